@@ -1,0 +1,135 @@
+"""Compile generated C into a cffi (API mode) Python extension.
+
+The cdef is rendered from the manifest (``cdef.h.j2``, sharing its prototypes
+with the public header), so the extension cannot drift from the C API.
+"""
+from __future__ import annotations
+
+import io
+import os
+import shutil
+import subprocess
+import sysconfig
+import tempfile
+import sys
+from contextlib import contextmanager, redirect_stderr, redirect_stdout
+from pathlib import Path
+from typing import Any, Iterator
+
+import cffi
+
+from ctcgen.emit import render
+from ctcgen.errors import BuildError
+
+#: Flags for the extension build. -O2 without -ffast-math: fast-math lets the
+#: compiler reassociate and drop NaN/inf handling, which would break the
+#: 1e-9 agreement with the reference and the NaN-propagation guarantees.
+DEFAULT_CFLAGS = ("-O2", "-std=c99")
+
+
+def module_name(manifest: dict[str, Any]) -> str:
+    """Extension module name; it carries a hash of the sources so that a rebuilt
+    kernel never collides with one already loaded in the same process."""
+    return f"_{manifest['name']}_cffi_{manifest['sources_sha256'][:12]}"
+
+
+def cflags() -> list[str]:
+    """Compiler flags: CTCGEN_CFLAGS replaces the defaults when set."""
+    env = os.environ.get("CTCGEN_CFLAGS")
+    return env.split() if env else list(DEFAULT_CFLAGS)
+
+
+def _compiler() -> str:
+    return os.environ.get("CC") or sysconfig.get_config_var("CC").split()[0] or "cc"
+
+
+def check_compile(src_dir: Path, manifest: dict[str, Any], log_dir: Path) -> None:
+    """Compile the kernel alone first, so a C error is reported cleanly."""
+    name = manifest["name"]
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [_compiler(), *cflags(), "-Wall", "-Wextra", "-c", str(src_dir / f"{name}.c"),
+               "-I", str(src_dir), "-o", str(Path(tmp) / f"{name}.o")]
+        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        log = log_dir / f"{name}-build.log"
+        log.write_text(" ".join(cmd) + "\n" + proc.stdout + proc.stderr, encoding="utf-8")
+        first = next((ln for ln in proc.stderr.splitlines() if "error" in ln),
+                     proc.stderr.strip().splitlines()[0] if proc.stderr.strip() else "unknown")
+        raise BuildError(" ".join(cmd), str(log), first)
+
+
+def compile_extension(src_dir: Path, manifest: dict[str, Any]) -> Path:
+    """Build the extension next to the sources in ``src_dir``; return its path."""
+    name = manifest["name"]
+    src_dir = src_dir.resolve()
+    check_compile(src_dir, manifest, src_dir.parent)
+    mod = module_name(manifest)
+    ffi = cffi.FFI()
+    ffi.cdef(render("cdef.h.j2", manifest))
+    batch = render("batch.c.j2", manifest)
+    ffi.set_source(mod, batch, sources=[str(src_dir / f"{name}.c")],
+                   include_dirs=[str(src_dir)], extra_compile_args=cflags(),
+                   libraries=["m"])
+    build_tmp = Path(tempfile.mkdtemp(prefix=f"ctcgen-{name}-"))
+    log_file = build_tmp / "compile.log"
+    try:
+        with _captured_output(log_file):
+            built = Path(ffi.compile(tmpdir=str(build_tmp), verbose=False))
+        target = src_dir / built.name
+        shutil.move(str(built), target)
+        return target
+    except Exception as exc:  # setuptools raises several unrelated types
+        log = src_dir.parent / f"{name}-build.log"
+        text = log_file.read_text(encoding="utf-8", errors="replace") if log_file.exists() else ""
+        log.write_text(text + f"\n{type(exc).__name__}: {exc}\n", encoding="utf-8")
+        first = next((ln for ln in text.splitlines() if "error" in ln), str(exc).splitlines()[0])
+        raise BuildError(f"cffi compile of {mod}", str(log), first) from None
+    finally:
+        shutil.rmtree(build_tmp, ignore_errors=True)
+
+
+@contextmanager
+def _captured_output(path: Path) -> Iterator[None]:
+    """Send this process's stdout and stderr (file descriptors 1 and 2, so the
+    compiler's output too) to ``path`` while the block runs."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    with open(path, "wb") as fh:
+        os.dup2(fh.fileno(), 1)
+        os.dup2(fh.fileno(), 2)
+        try:
+            with redirect_stdout(io.StringIO()), redirect_stderr(io.StringIO()):
+                yield
+        finally:
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved:
+                os.close(fd)
+
+
+def find_extension(out_dir: Path, manifest: dict[str, Any]) -> Path | None:
+    mod = module_name(manifest)
+    for suffix in _suffixes():
+        path = out_dir / f"{mod}{suffix}"
+        if path.is_file():
+            return path
+    return None
+
+
+def _suffixes() -> list[str]:
+    import importlib.machinery
+
+    return list(importlib.machinery.EXTENSION_SUFFIXES)
+
+
+def stale_extensions(out_dir: Path, manifest: dict[str, Any]) -> list[Path]:
+    """Extensions of earlier builds of this robot in ``out_dir`` (ctcgen wrote them)."""
+    keep = find_extension(out_dir, manifest)
+    prefix = f"_{manifest['name']}_cffi_"
+    return [p for p in out_dir.glob(f"{prefix}*") if p != keep and p.is_file()
+            and any(p.name.endswith(s) for s in _suffixes())]
+
+
+__all__ = ["compile_extension", "find_extension", "module_name", "cflags", "stale_extensions",
+           "DEFAULT_CFLAGS"]

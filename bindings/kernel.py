@@ -1,0 +1,189 @@
+"""Load a built kernel: NumPy in and out, methods named exactly like the C functions.
+
+Each method takes one state (arrays of shape ``(nq,)``) or a batch (shape
+``(N, nq)``, evaluated in one C call) and returns new arrays: vectors
+``(nq,)`` / ``(N, nq)``, matrices ``(nq, nq)`` / ``(N, nq, nq)`` (row-major).
+"""
+from __future__ import annotations
+
+import importlib.util
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ctcgen.bindings.build import find_extension, module_name
+
+_ERRORS = {1: "mass matrix is not positive definite (or not finite)",
+           2: "invalid argument (NULL pointer, or a settling time that is not finite and > 0)",
+           3: "internal evaluation error"}
+
+
+class KernelError(ValueError):
+    """A kernel returned a non-zero status code."""
+
+    def __init__(self, function: str, code: int):
+        self.function, self.code = function, code
+        super().__init__(f"{function}: {_ERRORS.get(code, f'error code {code}')}")
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Mirror of ``NAME_gains_t``: kp [1/s^2] and kv [1/s], each of shape (nq,)."""
+
+    kp: np.ndarray
+    kv: np.ndarray
+
+
+class Kernel:
+    """A compiled robot kernel; see the generated header for each function's equation."""
+
+    def __init__(self, out_dir: Path, manifest: dict[str, Any], module: Any):
+        self.out_dir = out_dir
+        self.manifest = manifest
+        self.name: str = manifest["name"]
+        self.nq: int = manifest["nq"]
+        self.joint_names: tuple[str, ...] = tuple(j["name"] for j in manifest["joints"])
+        self.dtype = np.float32 if manifest["real"] == "float" else np.float64
+        self._ffi, self._lib = module.ffi, module.lib
+        self._ctype = manifest["real"]
+
+    def __repr__(self) -> str:
+        return f"<ctcgen Kernel {self.name!r}: nq={self.nq}, {self.manifest['real']}, {self.out_dir}>"
+
+    # ------------------------------------------------------------------ plumbing
+
+    def _array(self, fname: str, argname: str, x: Any) -> np.ndarray:
+        a = np.asarray(x)
+        if a.dtype.kind not in "fiu":
+            raise TypeError(f"{fname}: {argname} must be numeric, got dtype {a.dtype}")
+        a = np.ascontiguousarray(a, dtype=self.dtype)
+        if a.ndim not in (1, 2) or a.shape[-1] != self.nq:
+            raise ValueError(f"{fname}: {argname} must have shape ({self.nq},) or (N, {self.nq}), "
+                             f"got {a.shape}")
+        return a
+
+    def _call(self, fname: str, inputs: dict[str, Any], outputs: dict[str, tuple[int, ...]],
+              gains: Gains | None = None) -> list[np.ndarray]:
+        arrays = [self._array(fname, k, v) for k, v in inputs.items()]
+        batched = {a.ndim == 2 for a in arrays}
+        if len(batched) > 1:
+            raise ValueError(f"{fname}: mix of single states and batches; give all inputs as "
+                             f"(nq,) or all as (N, nq)")
+        n = arrays[0].shape[0] if arrays[0].ndim == 2 else None
+        if n is not None and any(a.shape[0] != n for a in arrays):
+            raise ValueError(f"{fname}: batch sizes differ: {[a.shape[0] for a in arrays]}")
+        lead = () if n is None else (n,)
+        outs = [np.empty(lead + shape, dtype=self.dtype) for shape in outputs.values()]
+        ptr = f"{self._ctype}[]"
+        args = [self._ffi.from_buffer(ptr, a) for a in arrays]
+        args += [self._ffi.from_buffer(ptr, o, require_writable=True) for o in outs]
+        if gains is not None:
+            args.insert(0, self._gains_struct(gains))
+        if n is None:
+            rc = getattr(self._lib, f"{self.name}_{fname}")(*args)
+        else:
+            rc = getattr(self._lib, f"{self.name}_batch_{fname}")(n, *args)
+        if rc != 0:
+            raise KernelError(fname, rc)
+        return outs
+
+    def _gains_struct(self, gains: Gains | tuple[Any, Any]) -> Any:
+        kp, kv = (gains.kp, gains.kv) if isinstance(gains, Gains) else gains
+        kp = np.asarray(kp, dtype=float).reshape(-1)
+        kv = np.asarray(kv, dtype=float).reshape(-1)
+        if kp.shape != (self.nq,) or kv.shape != (self.nq,):
+            raise ValueError(f"gains: kp and kv must have shape ({self.nq},)")
+        g = self._ffi.new(f"{self.name}_gains_t *")
+        for i in range(self.nq):
+            g.kp[i], g.kv[i] = float(kp[i]), float(kv[i])
+        return g
+
+    # ------------------------------------------------------------------ the C API
+
+    def inverse_dynamics(self, q: Any, qd: Any, qdd: Any) -> np.ndarray:
+        """u = M(q) qdd + C(q, qd) qd + G(q) - u_f(qd)."""
+        return self._call("inverse_dynamics", {"q": q, "qd": qd, "qdd": qdd},
+                          {"u": (self.nq,)})[0]
+
+    def mass_matrix(self, q: Any) -> np.ndarray:
+        """M(q), full and symmetric, shape (nq, nq) or (N, nq, nq)."""
+        return self._call("mass_matrix", {"q": q}, {"M": (self.nq, self.nq)})[0]
+
+    def coriolis_matrix(self, q: Any, qd: Any) -> np.ndarray:
+        """C(q, qd) from the Christoffel symbols of M."""
+        return self._call("coriolis_matrix", {"q": q, "qd": qd}, {"C": (self.nq, self.nq)})[0]
+
+    def gravity_vector(self, q: Any) -> np.ndarray:
+        """G(q) = dV/dq."""
+        return self._call("gravity_vector", {"q": q}, {"G": (self.nq,)})[0]
+
+    def friction_force(self, qd: Any) -> np.ndarray:
+        """u_f(qd) = -(viscous qd + coulomb sign(qd))."""
+        return self._call("friction_force", {"qd": qd}, {"u_f": (self.nq,)})[0]
+
+    def nonlinear_effects(self, q: Any, qd: Any) -> np.ndarray:
+        """h = C(q, qd) qd + G(q) - u_f(qd)."""
+        return self._call("nonlinear_effects", {"q": q, "qd": qd}, {"h": (self.nq,)})[0]
+
+    def forward_dynamics(self, q: Any, qd: Any, u: Any) -> np.ndarray:
+        """qdd = M^-1 (u - h); raises KernelError if M is not positive definite."""
+        return self._call("forward_dynamics", {"q": q, "qd": qd, "u": u},
+                          {"qdd": (self.nq,)})[0]
+
+    def computed_torque(self, gains: Gains | tuple[Any, Any], q: Any, qd: Any, q_ref: Any,
+                        qd_ref: Any, qdd_ref: Any) -> np.ndarray:
+        """u = M v + C qd + G - u_f, v = qdd_ref - Kp (q - q_ref) - Kv (qd - qd_ref)."""
+        return self._call("computed_torque",
+                          {"q": q, "qd": qd, "q_ref": q_ref, "qd_ref": qd_ref,
+                           "qdd_ref": qdd_ref}, {"u": (self.nq,)}, gains=gains)[0]
+
+    def gains_from_settling_time(self, t_s: Any) -> Gains:
+        """kp = w0^2, kv = 2 w0 with w0 = P / t_s; ``t_s`` a scalar or shape (nq,)."""
+        t = np.broadcast_to(np.asarray(t_s, dtype=self.dtype), (self.nq,))
+        t = np.ascontiguousarray(t)
+        g = self._ffi.new(f"{self.name}_gains_t *")
+        rc = getattr(self._lib, f"{self.name}_gains_from_settling_time")(
+            self._ffi.from_buffer(f"{self._ctype}[]", t), g)
+        if rc != 0:
+            raise KernelError("gains_from_settling_time", rc)
+        return self._unpack(g)
+
+    def default_gains(self) -> Gains:
+        """Gains for the description's settling times."""
+        g = self._ffi.new(f"{self.name}_gains_t *")
+        rc = getattr(self._lib, f"{self.name}_default_gains")(g)
+        if rc != 0:
+            raise KernelError("default_gains", rc)
+        return self._unpack(g)
+
+    def _unpack(self, g: Any) -> Gains:
+        return Gains(kp=np.array([g.kp[i] for i in range(self.nq)], dtype=self.dtype),
+                     kv=np.array([g.kv[i] for i in range(self.nq)], dtype=self.dtype))
+
+
+def load_kernel(out_dir: str | Path) -> Kernel:
+    """Load the kernel built in ``out_dir`` (a folder written by ``ctcgen build``).
+
+    Raises
+    ------
+    FileNotFoundError
+        If the folder has no manifest or no compiled extension (build it first).
+    """
+    out_dir = Path(out_dir)
+    try:
+        manifest = json.loads((out_dir / "manifest.json").read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{out_dir}: no manifest.json; run `ctcgen build` first") from None
+    path = find_extension(out_dir, manifest)
+    if path is None:
+        raise FileNotFoundError(
+            f"{out_dir}: no compiled extension {module_name(manifest)}*; run `ctcgen build "
+            f"{manifest.get('source', 'ROBOT.yaml')} -o {out_dir}` to compile it")
+    spec = importlib.util.spec_from_file_location(module_name(manifest), path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return Kernel(out_dir, manifest, module)

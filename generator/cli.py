@@ -1,0 +1,161 @@
+"""``ctcgen`` command line: composes the stages, nothing more.
+
+Exit codes: 0 success, 2 bad input or usage, 1 build failure or a failed check.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import traceback
+import warnings
+from pathlib import Path
+from typing import Sequence
+
+from . import __version__
+from .errors import CtcgenError, DescriptionError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.print_usage(sys.stderr)
+        print(f"ctcgen: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="ctcgen", description="Robot description -> verified C kernels for "
+                                           "computed-torque control.")
+    p.add_argument("--version", action="version", version=f"ctcgen {__version__}")
+    p.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    def robot(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("file", help="robot description (YAML)")
+        sp.add_argument("--strict", action="store_true",
+                        help="inertia that breaks the triangle inequalities is an error")
+        sp.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+
+    b = sub.add_parser("build", help="derive, generate C and compile the Python extension")
+    robot(b)
+    b.add_argument("-o", "--out", help="output folder (default generated/NAME)")
+    b.add_argument("--precision", choices=("double", "float"), default="double")
+    b.add_argument("--no-compile", action="store_true", help="write the C sources only")
+    b.add_argument("--force", action="store_true", help="rebuild even if up to date")
+
+    c = sub.add_parser("check", help="validate a description and report every problem")
+    robot(c)
+
+    s = sub.add_parser("show", help="print M, C, G and u_f")
+    robot(s)
+    s.add_argument("--latex", action="store_true", help="print LaTeX instead of text")
+
+    v = sub.add_parser("verify", help="compare the compiled kernels with the SymPy reference")
+    robot(v)
+    v.add_argument("-o", "--out", help="folder of the build (default generated/NAME)")
+    v.add_argument("--precision", choices=("double", "float"), default="double")
+    v.add_argument("-n", "--states", type=int, default=1000, help="random states (default 1000)")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the CLI; returns the exit code (tests call ``main([...])``)."""
+    args = _parser().parse_args(argv)
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            code = _dispatch(args)
+        for w in caught:
+            print(f"warning: {w.message}", file=sys.stderr)
+        return code
+    except DescriptionError as exc:
+        for line in str(exc).splitlines():
+            print(line, file=sys.stderr)
+        return exc.exit_code
+    except CtcgenError as exc:
+        print(f"ctcgen: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("ctcgen: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # an internal error: one line, traceback on request
+        if args.debug:
+            traceback.print_exc()
+        print(f"ctcgen: internal error: {type(exc).__name__}: {exc} (--debug for the traceback)",
+              file=sys.stderr)
+        return 1
+
+
+def _dispatch(args: argparse.Namespace) -> int:
+    from .description import load_description
+
+    if args.command == "check":
+        desc = load_description(args.file, strict=args.strict)
+        if not args.quiet:
+            print(f"{args.file}: ok: robot {desc.name!r}, {desc.nq} actuated joint(s): "
+                  f"{', '.join(desc.joint_names)}")
+        return 0
+    if args.command == "show":
+        return _show(args)
+    if args.command == "build":
+        from .pipeline import build
+
+        result = build(args.file, args.out, precision=args.precision,
+                       compile=not args.no_compile, force=args.force, strict=args.strict,
+                       quiet=args.quiet)
+        if not args.quiet:
+            print(f"{result.out_dir}", file=sys.stdout)
+        return 0
+    if args.command == "verify":
+        return _verify(args)
+    raise AssertionError(args.command)
+
+
+def _show(args: argparse.Namespace) -> int:
+    import sympy as sp
+
+    from .description import load_description
+    from .dynamics import derive
+
+    desc = load_description(args.file, strict=args.strict)
+    dyn = derive(desc)
+
+    def tidy(m: sp.Matrix) -> sp.Matrix:
+        # Readability only: small entries are simplified, large ones shown as derived.
+        return m.applyfunc(lambda e: sp.simplify(e) if sp.count_ops(e) < 120 else e)
+
+    parts = [("M(q)", tidy(dyn.M)), ("C(q, qd)", tidy(dyn.C)), ("G(q)", tidy(dyn.G)),
+             ("u_f(qd)", dyn.u_f)]
+    print(f"# {desc.name}: M(q) qdd + C(q, qd) qd + G(q) - u_f(qd) = u")
+    print("# q = [" + ", ".join(f"{s} ({j.name}, {j.unit})"
+                                for s, j in zip(dyn.q, desc.actuated)) + "]")
+    for label, m in parts:
+        if args.latex:
+            print(f"{label} = {sp.latex(m)}")
+        else:
+            print(f"{label} =")
+            print(sp.pretty(m, use_unicode=False, wrap_line=False))
+        print()
+    return 0
+
+
+def _verify(args: argparse.Namespace) -> int:
+    from ctcgen.bindings.kernel import load_kernel
+
+    from .description import load_description
+    from .dynamics import derive
+    from .pipeline import build, default_out_dir
+    from .verify import verify
+
+    desc = load_description(args.file, strict=args.strict)
+    out = Path(args.out) if args.out else default_out_dir(desc)
+    build(args.file, out, precision=args.precision, quiet=args.quiet, strict=args.strict)
+    kernel = load_kernel(out)
+    report = verify(kernel, derive(desc), n=args.states)
+    for line in report.lines():
+        print(line)
+    print("verify: " + ("ok" if report.ok else "FAILED"))
+    return 0 if report.ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

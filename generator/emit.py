@@ -1,0 +1,337 @@
+"""KernelSet -> files: CasADi code generation, templates and ``manifest.json``.
+
+The manifest is the only render context: templates, the cffi cdef and the
+Python ``Kernel`` read nothing else. Every decision (names, sizes, literals,
+argument docs) is made here; templates only loop and print.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import jinja2
+import sympy
+
+from . import __version__
+from .control import settling_constant
+from .description import RobotDescription
+from .errors import CodegenError
+from .lowering import KernelSet
+
+PRECISIONS = ("double", "float")
+MANIFEST = "manifest.json"
+MATH_FUNCTIONS = ("sqrt", "sin", "cos", "tan", "exp", "log", "fabs", "asin", "acos", "atan",
+                  "atan2", "pow", "floor", "ceil", "fmin", "fmax", "tanh", "sinh", "cosh")
+
+
+@dataclass(frozen=True)
+class GeneratedFiles:
+    """What :func:`emit` wrote: the output folder, its manifest and file names."""
+
+    out_dir: Path
+    manifest: dict[str, Any]
+    files: tuple[str, ...]
+    rebuilt: bool
+
+
+def _arg(name: str, direction: str, real: str, size: str, size_c: str, doc: str) -> dict[str, str]:
+    const = "const " if direction == "in" else ""
+    return {"name": name, "direction": direction, "size": size,
+            "decl": f"{const}{real} {name}[{size_c}]", "doc": doc}
+
+
+def function_table(desc: RobotDescription, kernels: KernelSet, real: str) -> list[dict[str, Any]]:
+    """The public C API: one entry per function, in header order."""
+    NAME = desc.name.upper()
+    n, nn = f"{NAME}_NQ", f"{NAME}_NQ * {NAME}_NQ"
+    nq = desc.nq
+    q_unit = _unit_text(desc, "q")
+    u_unit = _unit_text(desc, "u")
+
+    def vec(name: str, direction: str, what: str) -> dict[str, str]:
+        return _arg(name, direction, real, str(nq), n, f"{what}, length {n}")
+
+    def mat(name: str, direction: str, what: str) -> dict[str, str]:
+        return _arg(name, direction, real, str(nq * nq), nn,
+                    f"{what}, {n}*{n}, row-major")
+
+    q = vec("q", "in", f"joint positions [{q_unit}]")
+    qd = vec("qd", "in", f"joint velocities [{q_unit}/s]")
+    qdd = vec("qdd", "in", f"joint accelerations [{q_unit}/s^2]")
+    ok = f"{NAME}_OK, or {NAME}_ERR_ARGUMENT for a NULL pointer"
+    table: list[dict[str, Any]] = [
+        dict(name="inverse_dynamics", kind="casadi", kernel="inverse_dynamics",
+             summary="Inverse dynamics: u = M(q) qdd + C(q, qd) qd + G(q) - u_f(qd).",
+             details=["Same quantity as pinocchio.rnea, plus friction and armature."],
+             args=[q, qd, qdd, vec("u", "out", f"joint efforts [{u_unit}]")], returns=ok),
+        dict(name="mass_matrix", kind="casadi", kernel="mass_matrix",
+             summary="Mass matrix M(q), symmetric positive definite, armature on the diagonal.",
+             details=["Full matrix (pinocchio.crba fills only the upper triangle)."],
+             args=[q, mat("M", "out", f"mass matrix [{_inertia_unit(desc)}]")], returns=ok),
+        dict(name="coriolis_matrix", kind="casadi", kernel="coriolis_matrix",
+             summary="Coriolis matrix C(q, qd) from the Christoffel symbols of M.",
+             details=["Mdot - 2 C is skew-symmetric; C qd holds the Coriolis and centrifugal",
+                      "efforts. Same factorisation as pinocchio.computeCoriolisMatrix."],
+             args=[q, qd, mat("C", "out", "Coriolis matrix [effort s/unit of q]")], returns=ok),
+        dict(name="gravity_vector", kind="casadi", kernel="gravity_vector",
+             summary="Gravity efforts G(q) = dV/dq (V: potential energy).",
+             details=["Same quantity as pinocchio.computeGeneralizedGravity."],
+             args=[q, vec("G", "out", f"gravity efforts [{u_unit}]")], returns=ok),
+        dict(name="friction_force", kind="casadi", kernel="friction_force",
+             summary="Friction u_f(qd) = -(viscous qd + coulomb sign(qd)), opposing motion.",
+             details=[], args=[qd, vec("u_f", "out", f"friction efforts [{u_unit}]")],
+             returns=ok),
+        dict(name="nonlinear_effects", kind="casadi", kernel="nonlinear_effects",
+             summary="Nonlinear effects h(q, qd) = C(q, qd) qd + G(q) - u_f(qd).",
+             details=[], args=[q, qd, vec("h", "out", f"efforts [{u_unit}]")], returns=ok),
+        dict(name="forward_dynamics", kind="forward_dynamics", kernel="mass_and_bias",
+             summary="Forward dynamics: qdd = M(q)^-1 (u - C(q, qd) qd - G(q) + u_f(qd)).",
+             details=["Solved by a Cholesky factorisation of M on the stack.",
+                      "Same quantity as pinocchio.aba, plus friction and armature."],
+             args=[q, qd, vec("u", "in", f"joint efforts [{u_unit}]"),
+                   vec("qdd", "out", f"joint accelerations [{q_unit}/s^2]")],
+             returns=f"{NAME}_OK; {NAME}_ERR_SINGULAR if M is not positive definite "
+                     f"(qdd set to NaN); {NAME}_ERR_ARGUMENT for a NULL pointer"),
+        dict(name="computed_torque", kind="computed_torque", kernel="computed_torque",
+             summary="Computed-torque law (eq. 2.10 of the note):",
+             details=["u = M(q) v + C(q, qd) qd + G(q) - u_f(qd),",
+                      "v = qdd_ref - Kp (q - q_ref) - Kv (qd - qd_ref).",
+                      "With an exact model every joint error e = q - q_ref obeys",
+                      "e'' + kv e' + kp e = 0."],
+             args=[{"name": "g", "direction": "in", "size": "1",
+                    "decl": f"const {desc.name}_gains_t *g",
+                    "doc": "gains kp, kv (see gains_from_settling_time)"},
+                   q, qd, vec("q_ref", "in", f"reference positions [{q_unit}]"),
+                   vec("qd_ref", "in", f"reference velocities [{q_unit}/s]"),
+                   vec("qdd_ref", "in", f"reference accelerations [{q_unit}/s^2]"),
+                   vec("u", "out", f"joint efforts [{u_unit}]")], returns=ok),
+        dict(name="gains_from_settling_time", kind="gains_from_settling_time", kernel=None,
+             summary="Gains for a settling time per joint: w0 = P / t_s, kp = w0^2, kv = 2 w0.",
+             details=[f"P solves (1 + P) = threshold e^P with threshold = "
+                      f"{desc.controller.threshold:g}: the error from rest stays below",
+                      "threshold times its initial value after t_s, with no overshoot."],
+             args=[vec("t_s", "in", "settling times [s], each finite and > 0"),
+                   {"name": "g", "direction": "out", "size": "1",
+                    "decl": f"{desc.name}_gains_t *g", "doc": "gains, written only on success"}],
+             returns=f"{NAME}_OK, or {NAME}_ERR_ARGUMENT (g unchanged)"),
+        dict(name="default_gains", kind="default_gains", kernel=None,
+             summary="Gains for the description's settling times: t_s = "
+                     f"[{', '.join(f'{t:g}' for t in desc.controller.settling_time)}] s.",
+             details=[],
+             args=[{"name": "g", "direction": "out", "size": "1",
+                    "decl": f"{desc.name}_gains_t *g", "doc": "gains"}],
+             returns=f"{NAME}_OK, or {NAME}_ERR_ARGUMENT for a NULL pointer"),
+    ]
+    for fn in table:
+        fn["c_name"] = f"{desc.name}_{fn['name']}"
+        fn["batch"] = fn["kind"] in ("casadi", "forward_dynamics", "computed_torque")
+        fn["prototype"] = f"int {fn['c_name']}(" + ", ".join(a["decl"] for a in fn["args"]) + ")"
+        k = fn["kernel"]
+        if k is None:
+            fn["cg"], fn["operations"] = None, None
+        else:
+            f = kernels.functions[k]
+            fn["cg"] = {"name": f.name(), "sz_arg": max(1, f.sz_arg()),
+                        "sz_res": max(1, f.sz_res()), "sz_iw": max(1, f.sz_iw()),
+                        "sz_w": max(1, f.sz_w())}
+            fn["operations"] = kernels.op_count(k)
+    return table
+
+
+def _unit_text(desc: RobotDescription, what: str) -> str:
+    units = {(j.unit if what == "q" else j.effort_unit) for j in desc.actuated}
+    return units.pop() if len(units) == 1 else (
+        "rad or m, per joint" if what == "q" else "N m or N, per joint")
+
+
+def _inertia_unit(desc: RobotDescription) -> str:
+    types = {j.type for j in desc.actuated}
+    return "kg m^2" if types == {"revolute"} else ("kg" if types == {"prismatic"} else
+                                                   "kg m^2 or kg m or kg, per entry")
+
+
+def c_literal(x: float, real: str) -> str:
+    """A float as a C literal that round-trips (``f``-suffixed for float)."""
+    text = repr(float(x))
+    if "e" not in text and "." not in text and "inf" not in text:
+        text += ".0"
+    return text + ("f" if real == "float" else "")
+
+
+def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str) -> dict[str, Any]:
+    """Everything the templates, cdef and Python Kernel need, as plain data."""
+    if precision not in PRECISIONS:
+        raise CodegenError(f"unknown precision {precision!r}; use one of {', '.join(PRECISIONS)}")
+    real = precision
+    P = settling_constant(desc.controller.threshold)
+
+    def finite(x: float) -> float | None:
+        return x if x not in (float("inf"), float("-inf")) else None
+
+    return {
+        "schema": 1,
+        "name": desc.name,
+        "NAME": desc.name.upper(),
+        "nq": desc.nq,
+        "real": real,
+        "precision": precision,
+        "formulation": kernels.formulation,
+        "source": desc.source,
+        "source_sha256": desc.sha256,
+        "versions": {"ctcgen": __version__, "sympy": sympy.__version__,
+                     "casadi": ca.__version__},
+        "gravity": list(desc.gravity),
+        "joints": [{"index": j.index, "name": j.name, "type": j.type, "unit": j.unit,
+                    "effort_unit": j.effort_unit, "effort": finite(j.effort),
+                    "lower": finite(j.lower), "upper": finite(j.upper),
+                    "velocity": finite(j.velocity), "viscous": j.viscous,
+                    "coulomb": j.coulomb, "armature": j.armature} for j in desc.actuated],
+        "controller": {"settling_time": list(desc.controller.settling_time),
+                       "threshold": desc.controller.threshold, "P": P,
+                       "P_literal": c_literal(P, real),
+                       "t_s_literals": [c_literal(t, real) for t in desc.controller.settling_time]},
+        "math": {f: (f + "f" if real == "float" else f) for f in MATH_FUNCTIONS},
+        "zero": c_literal(0.0, real),
+        "two": c_literal(2.0, real),
+        "functions": function_table(desc, kernels, real),
+    }
+
+
+# --------------------------------------------------------------------------- CasADi C
+
+
+_BOOKKEEPING = re.compile(
+    r"^(?:CASADI_SYMBOL_EXPORT )?[^\n]*?\b(\w+_(?:checkout|release|incref|decref|n_in|n_out|"
+    r"default_in|name_in|name_out|sparsity_in|sparsity_out|work|work_bytes|casadi_version|"
+    r"casadi_int_size|casadi_real_size))\([^\n]*\{\n(?:.*?\n)*?\}\n", re.MULTILINE)
+
+
+def casadi_source(name: str, kernels: KernelSet, real: str) -> str:
+    """CasADi's generated C for the kernels, reduced to what our wrapper calls.
+
+    Entry points become ``static`` and the runtime-query functions (sizes,
+    names, sparsity, memory) are dropped: sizes are compile-time constants in
+    our wrapper. In float mode, math functions get their ``f`` variants and
+    literals an ``f`` suffix, so nothing is promoted to double.
+    """
+    opts = {"with_header": False, "with_export": False, "casadi_int": "int",
+            "casadi_real": real, "include_math": False, "verbose": False}
+    cg = ca.CodeGenerator(f"{name}_casadi", opts)
+    for f in kernels.functions.values():
+        cg.add(f)
+    text = cg.dump()
+    text = _BOOKKEEPING.sub("", text)
+    text = re.sub(r"^[^\n]*\b\w+_casadi_(?:int|real)_size\(void\) \{[^\n]*\}\n", "", text,
+                  flags=re.MULTILINE)
+    text = text.replace("/* Configuration this file was compiled with */\n", "")
+    text = re.sub(r"^static const casadi_int casadi_s\d+\[\d+\] = \{[^}]*\};\n", "", text,
+                  flags=re.MULTILINE)
+    text = re.sub(r"^#define casadi_s\d+ CASADI_PREFIX\(s\d+\)\n", "", text, flags=re.MULTILINE)
+    text = re.sub(r"^int (\w+_cg_\w+)\(", r"static int \1(", text, flags=re.MULTILINE)
+    text = re.sub(r"^casadi_real (casadi_\w+)\(", r"static casadi_real \1(", text,
+                  flags=re.MULTILINE)
+    text = re.sub(r"^#ifndef casadi_(real|int)\n#define casadi_\w+ [^\n]*\n#endif\n", "", text,
+                  flags=re.MULTILINE)
+    text = re.sub(r"/\* This file was automatically generated.*?\*/\n", "", text, flags=re.DOTALL)
+    text = re.sub(r"#ifdef __cplusplus\nextern \"C\" \{\n#endif\n", "", text)
+    text = re.sub(r"#ifdef __cplusplus\n\} /\* extern \"C\" \*/\n#endif\n", "", text)
+    if real == "float":
+        text = _to_float(text)
+    text = re.sub(r"\n{3,}", "\n\n", text).strip() + "\n"
+    for leftover in ("_checkout(", "_sparsity_out(", "CASADI_SYMBOL_EXPORT"):
+        if leftover in text:
+            raise CodegenError(f"unexpected CasADi output ({leftover!r} left); "
+                               f"CasADi {ca.__version__} may not be supported")
+    return text
+
+
+def _to_float(text: str) -> str:
+    funcs = "|".join(MATH_FUNCTIONS)
+    text = re.sub(rf"(?<![\w.])({funcs})\(", r"\1f(", text)
+    literal = r"(?<![\w.])(\d+\.\d*(?:[eE][+-]?\d+)?|\d+[eE][+-]?\d+)(?![\w.])"
+    return re.sub(literal, r"\1f", text)
+
+
+# --------------------------------------------------------------------------- writing
+
+
+def _environment() -> jinja2.Environment:
+    return jinja2.Environment(
+        loader=jinja2.PackageLoader("ctcgen.templates", "."),
+        undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True,
+        keep_trailing_newline=True, autoescape=False)
+
+
+def render(template: str, context: dict[str, Any]) -> str:
+    try:
+        return _environment().get_template(template).render(**context)
+    except jinja2.TemplateError as exc:
+        raise CodegenError(f"template {template}: {exc}") from None
+
+
+def render_sources(desc: RobotDescription, kernels: KernelSet,
+                   precision: str = "double") -> tuple[dict[str, Any], dict[str, str]]:
+    """The manifest and the text of every generated file (nothing is written)."""
+    manifest = build_manifest(desc, kernels, precision)
+    name = desc.name
+    code = casadi_source(name, kernels, manifest["real"])
+    files = {
+        f"{name}.h": render("kernel.h.j2", manifest),
+        f"{name}.c": render("kernel.c.j2", {**manifest, "casadi_code": code}),
+        "__init__.py": render("package.py.j2", {**manifest, "package": name}),
+    }
+    digest = hashlib.sha256()
+    for key in sorted(files):
+        digest.update(key.encode() + b"\0" + files[key].encode() + b"\0")
+    manifest["files"] = sorted(files) + [MANIFEST]
+    manifest["sources_sha256"] = digest.hexdigest()
+    files[MANIFEST] = json.dumps(manifest, indent=2, sort_keys=True) + "\n"
+    return manifest, files
+
+
+def read_manifest(out_dir: Path) -> dict[str, Any] | None:
+    try:
+        with open(out_dir / MANIFEST, encoding="utf-8") as fh:
+            data = json.load(fh)
+        return data if isinstance(data, dict) else None
+    except (OSError, ValueError):
+        return None
+
+
+def staging_dir(out_dir: Path) -> Path:
+    """A fresh temporary sibling of ``out_dir`` (same file system, so renames are atomic)."""
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    return Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
+
+
+def write_files(stage: Path, files: dict[str, str]) -> None:
+    for rel, text in files.items():
+        (stage / rel).write_text(text, encoding="utf-8")
+
+
+def install(stage: Path, out_dir: Path, produced: list[str]) -> None:
+    """Move the staged outputs into ``out_dir``; the manifest goes last.
+
+    A new ``out_dir`` is renamed into place in one step. An existing one keeps
+    files ctcgen did not write; files of an earlier build that this build no
+    longer produces (listed in its manifest) are removed.
+    """
+    if not out_dir.exists():
+        os.replace(stage, out_dir)
+        return
+    old = read_manifest(out_dir) or {}
+    ordered = sorted(produced, key=lambda p: p == MANIFEST)
+    for rel in ordered:
+        os.replace(stage / rel, out_dir / rel)
+    for rel in old.get("files", []) + old.get("binaries", []):
+        if rel not in produced and "/" not in rel and (out_dir / rel).is_file():
+            (out_dir / rel).unlink()
+    shutil.rmtree(stage, ignore_errors=True)

@@ -1,0 +1,68 @@
+"""Exception hierarchy of ctcgen.
+
+Every error a user can cause is a :class:`CtcgenError`; the CLI prints it as
+one line per problem and exits with 2 (bad input) or 1 (build failure).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+class CtcgenError(Exception):
+    """Base class of all errors ctcgen reports to users."""
+
+    exit_code = 1
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One problem in a description file: ``file:line:col: field: problem; fix``."""
+
+    path: str
+    line: int
+    col: int
+    field: str
+    problem: str
+    fix: str = ""
+
+    def __str__(self) -> str:
+        text = f"{self.path}:{self.line}:{self.col}: {self.field}: {self.problem}"
+        return f"{text}; {self.fix}" if self.fix else text
+
+
+class DescriptionError(CtcgenError):
+    """A description file has one or more problems (all of them are listed)."""
+
+    exit_code = 2
+
+    def __init__(self, problems: list[Problem]):
+        self.problems = sorted(problems, key=lambda p: (p.line, p.col, p.field))
+        super().__init__("\n".join(str(p) for p in self.problems))
+
+
+class UsageError(CtcgenError):
+    """Wrong command-line usage or arguments."""
+
+    exit_code = 2
+
+
+class DerivationError(CtcgenError):
+    """The symbolic derivation failed."""
+
+
+class CodegenError(CtcgenError):
+    """Code generation or template rendering failed."""
+
+
+class BuildError(CtcgenError):
+    """The C compiler failed; carries the command, the log path and the first error line."""
+
+    def __init__(self, command: str, log_path: str, first_error: str):
+        self.command = command
+        self.log_path = log_path
+        self.first_error = first_error
+        super().__init__(f"C compilation failed: {first_error} (full log: {log_path})")
+
+
+class VerificationError(CtcgenError):
+    """Compiled kernels disagree with the symbolic reference."""

@@ -1,0 +1,120 @@
+"""The build pipeline, chained: describe -> derive -> lower -> emit -> compile.
+
+``build()`` is what ``ctcgen build`` runs. Stages are separate functions in
+their own modules; only this module and ``cli.py`` chain them.
+"""
+from __future__ import annotations
+
+import shutil
+import sys
+import time
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Iterator, TextIO
+
+from . import __version__
+from .description import RobotDescription, load_description
+from .dynamics import derive
+from .emit import (MANIFEST, GeneratedFiles, install, read_manifest, render_sources, staging_dir,
+                   write_files)
+from .lowering import lower
+
+
+class Progress:
+    """Stage timings on stderr (``derive 0.41 s``); silent when ``quiet``."""
+
+    def __init__(self, quiet: bool = False, stream: TextIO | None = None):
+        self.quiet = quiet
+        self.stream = stream or sys.stderr
+        self.times: dict[str, float] = {}
+
+    @contextmanager
+    def stage(self, name: str, what: str = "") -> Iterator[None]:
+        if not self.quiet:
+            print(f"{name:<9} {what}".rstrip() + " ...", end="", file=self.stream, flush=True)
+        start = time.perf_counter()
+        try:
+            yield
+        except BaseException:
+            if not self.quiet:
+                print(" failed", file=self.stream, flush=True)
+            raise
+        self.times[name] = time.perf_counter() - start
+        if not self.quiet:
+            print(f" {self.times[name]:.2f} s", file=self.stream, flush=True)
+
+    def say(self, text: str) -> None:
+        if not self.quiet:
+            print(text, file=self.stream, flush=True)
+
+
+def default_out_dir(desc: RobotDescription) -> Path:
+    return Path("generated") / desc.name
+
+
+def build(path: str | Path, out_dir: str | Path | None = None, *, precision: str = "double",
+          compile: bool = True, force: bool = False, strict: bool = False,
+          quiet: bool = True) -> GeneratedFiles:
+    """Build a description into C sources, a manifest and (by default) a Python extension.
+
+    Parameters
+    ----------
+    path : path-like
+        The robot description (YAML).
+    out_dir : path-like, optional
+        Output folder; default ``generated/NAME``.
+    precision : {"double", "float"}
+    compile : bool
+        Also compile the cffi extension (needed by :func:`ctcgen.load`).
+    force : bool
+        Rebuild even if the folder already holds this description's build.
+    strict : bool
+        Inertia that breaks the triangle inequalities is an error.
+    quiet : bool
+        No progress on stderr.
+
+    Returns
+    -------
+    GeneratedFiles
+    """
+    from ctcgen.bindings.build import compile_extension, find_extension, stale_extensions
+
+    progress = Progress(quiet)
+    with progress.stage("describe", str(path)):
+        desc = load_description(path, strict=strict)
+    out = Path(out_dir) if out_dir is not None else default_out_dir(desc)
+
+    old = read_manifest(out)
+    if (not force and old is not None and old.get("source_sha256") == desc.sha256
+            and old.get("precision") == precision
+            and old.get("versions", {}).get("ctcgen") == __version__
+            and (not compile or find_extension(out, old) is not None)):
+        progress.say(f"up to date {out} (description unchanged; --force rebuilds)")
+        return GeneratedFiles(out, old, tuple(old.get("files", [])), rebuilt=False)
+
+    with progress.stage("derive", f"{desc.nq} joints"):
+        dyn = derive(desc)
+    with progress.stage("lower"):
+        kernels = lower(dyn)
+    with progress.stage("generate"):
+        manifest, files = render_sources(desc, kernels, precision)
+    stage = staging_dir(out)
+    try:
+        write_files(stage, files)
+        produced = list(files)
+        if compile:
+            with progress.stage("compile"):
+                ext = compile_extension(stage, manifest)
+            produced.append(ext.name)
+        install(stage, out, produced)
+    finally:
+        if stage.exists():
+            shutil.rmtree(stage, ignore_errors=True)
+    if compile:
+        for stale in stale_extensions(out, manifest):
+            stale.unlink()
+    progress.say(f"wrote     {out}/ ({', '.join(sorted(files))})")
+    return GeneratedFiles(out, manifest, tuple(sorted(files)), rebuilt=True)
+
+
+__all__ = ["build", "Progress", "default_out_dir", "MANIFEST"]

@@ -1,0 +1,178 @@
+"""Compiled kernels against the SymPy reference (used by ``ctcgen verify`` and the tests).
+
+Error measure, per function: the largest over all sampled states of
+
+    ||compiled - reference||_inf / max(||reference||_inf, floor)
+
+where ``floor`` is 1e-6 times the largest ``||reference||_inf`` over the sample:
+a normwise relative error that compares near-zero outputs (G at the bottom of a
+pendulum) absolutely instead of dividing by zero.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+import sympy as sp
+
+from .control import auxiliary_input
+from .dynamics import Dynamics
+
+TOLERANCE = {"double": 1e-10, "float": 1e-4}
+
+
+class Reference:
+    """NumPy evaluation of a :class:`Dynamics` model, vectorised over states (N, nq)."""
+
+    def __init__(self, dyn: Dynamics):
+        self.dyn = dyn
+        self.nq = dyn.nq
+        q, qd = list(dyn.q), list(dyn.qd)
+        self._M = self._vectorised([q], dyn.M)
+        self._C = self._vectorised([q, qd], dyn.C)
+        self._G = self._vectorised([q], dyn.G)
+        self._u_f = self._vectorised([qd], dyn.u_f)
+        self._V = self._vectorised([q], sp.Matrix([dyn.V]))
+
+    @staticmethod
+    def _vectorised(args: list[list[sp.Symbol]], m: sp.Matrix) -> Callable[..., np.ndarray]:
+        entries = list(m)
+        f = sp.lambdify(args, entries, modules="numpy", cse=True)
+        shape = m.shape
+
+        def call(*xs: np.ndarray) -> np.ndarray:
+            xs2 = [np.atleast_2d(x).T for x in xs]  # (nq, N): one row per symbol
+            n = xs2[0].shape[1]
+            vals = f(*[list(x) for x in xs2])
+            out = np.stack([np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in vals],
+                           axis=-1)
+            return out.reshape((n,) + shape)
+
+        return call
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        return self._M(q)
+
+    def coriolis_matrix(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        return self._C(q, qd)
+
+    def gravity_vector(self, q: np.ndarray) -> np.ndarray:
+        return self._G(q)[..., 0]
+
+    def friction_force(self, qd: np.ndarray) -> np.ndarray:
+        return self._u_f(qd)[..., 0]
+
+    def potential_energy(self, q: np.ndarray) -> np.ndarray:
+        return self._V(q)[..., 0, 0]
+
+    def nonlinear_effects(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        return (np.einsum("nij,nj->ni", self.coriolis_matrix(q, qd), qd)
+                + self.gravity_vector(q) - self.friction_force(qd))
+
+    def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        return np.einsum("nij,nj->ni", self.mass_matrix(q), qdd) + self.nonlinear_effects(q, qd)
+
+    def forward_dynamics(self, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> np.ndarray:
+        rhs = u - self.nonlinear_effects(q, qd)
+        return np.linalg.solve(self.mass_matrix(q), rhs[..., None])[..., 0]
+
+    def computed_torque(self, kp: np.ndarray, kv: np.ndarray, q: np.ndarray, qd: np.ndarray,
+                        q_ref: np.ndarray, qd_ref: np.ndarray, qdd_ref: np.ndarray) -> np.ndarray:
+        v = auxiliary_input(kp, kv, q, qd, q_ref, qd_ref, qdd_ref)
+        return self.inverse_dynamics(q, qd, v)
+
+
+def sample_states(dyn: Dynamics, n: int, seed: int = 0) -> dict[str, np.ndarray]:
+    """``n`` random states within joint limits (or +-pi rad / +-0.5 m), then edge states:
+    zero velocity, zero acceleration, large angles (+-10 rad) on unbounded revolute joints."""
+    rng = np.random.default_rng(seed)
+    joints = dyn.desc.actuated
+    nq = dyn.nq
+    lo = np.array([j.lower if np.isfinite(j.lower) else (-np.pi if j.type == "revolute" else -0.5)
+                   for j in joints])
+    hi = np.array([j.upper if np.isfinite(j.upper) else (np.pi if j.type == "revolute" else 0.5)
+                   for j in joints])
+    q = rng.uniform(lo, hi, (n, nq))
+    qd = rng.uniform(-3, 3, (n, nq))
+    qdd = rng.uniform(-10, 10, (n, nq))
+    edges_q = [np.zeros(nq), lo, hi, np.where([j.type == "revolute" and not np.isfinite(j.lower)
+                                                 for j in joints], 10.0, (lo + hi) / 2)]
+    eq = np.array(edges_q)
+    e = len(eq)
+    q = np.vstack([q, eq, eq])
+    qd = np.vstack([qd, np.zeros((e, nq)), rng.uniform(-3, 3, (e, nq))])
+    qdd = np.vstack([qdd, np.zeros((e, nq)), np.zeros((e, nq))])
+    n_all = q.shape[0]
+    q_ref = q + rng.uniform(-0.5, 0.5, (n_all, nq))
+    qd_ref = rng.uniform(-1, 1, (n_all, nq))
+    qdd_ref = rng.uniform(-5, 5, (n_all, nq))
+    u = rng.uniform(-5, 5, (n_all, nq))
+    return {"q": q, "qd": qd, "qdd": qdd, "u": u, "q_ref": q_ref, "qd_ref": qd_ref,
+            "qdd_ref": qdd_ref}
+
+
+def relative_error(got: np.ndarray, want: np.ndarray) -> float:
+    """The normwise relative error described in this module's docstring."""
+    n = want.shape[0]
+    g, w = got.reshape(n, -1).astype(float), want.reshape(n, -1)
+    scale = np.max(np.abs(w), axis=1)
+    floor = max(1e-6 * float(np.max(scale)), np.finfo(float).tiny)
+    err = np.max(np.abs(g - w), axis=1) / np.maximum(scale, floor)
+    return float(np.max(err)) if np.all(np.isfinite(err)) else float("inf")
+
+
+@dataclass(frozen=True)
+class VerifyReport:
+    """Max relative error per function, the tolerance and the number of states."""
+
+    errors: dict[str, float]
+    tolerance: float
+    states: int
+
+    @property
+    def ok(self) -> bool:
+        return all(e <= self.tolerance for e in self.errors.values())
+
+    def lines(self) -> list[str]:
+        out = [f"{'function':<26} {'max rel. error':>15}   (tolerance {self.tolerance:.0e}, "
+               f"{self.states} states)"]
+        for name, e in self.errors.items():
+            flag = "ok" if e <= self.tolerance else "FAIL"
+            out.append(f"{name:<26} {e:>15.3e}   {flag}")
+        return out
+
+
+def verify(kernel: Any, dyn: Dynamics, n: int = 1000, seed: int = 0,
+           reference: Reference | None = None) -> VerifyReport:
+    """Evaluate every compiled function against the SymPy reference at ``n`` + edge states."""
+    ref = reference or Reference(dyn)
+    s = sample_states(dyn, n, seed)
+    q, qd, qdd, u = s["q"], s["qd"], s["qdd"], s["u"]
+    t_s = np.linspace(0.5, 2.0, dyn.nq)
+    g = kernel.gains_from_settling_time(t_s)
+    kp = np.broadcast_to(g.kp, q.shape)
+    kv = np.broadcast_to(g.kv, q.shape)
+    precision = kernel.manifest["real"]
+    from .control import gains as python_gains
+
+    want_g = python_gains(t_s, dyn.desc.controller.threshold)
+    errors = {
+        "mass_matrix": relative_error(kernel.mass_matrix(q), ref.mass_matrix(q)),
+        "coriolis_matrix": relative_error(kernel.coriolis_matrix(q, qd),
+                                          ref.coriolis_matrix(q, qd)),
+        "gravity_vector": relative_error(kernel.gravity_vector(q), ref.gravity_vector(q)),
+        "friction_force": relative_error(kernel.friction_force(qd), ref.friction_force(qd)),
+        "nonlinear_effects": relative_error(kernel.nonlinear_effects(q, qd),
+                                            ref.nonlinear_effects(q, qd)),
+        "inverse_dynamics": relative_error(kernel.inverse_dynamics(q, qd, qdd),
+                                           ref.inverse_dynamics(q, qd, qdd)),
+        "forward_dynamics": relative_error(kernel.forward_dynamics(q, qd, u),
+                                           ref.forward_dynamics(q, qd, u)),
+        "computed_torque": relative_error(
+            kernel.computed_torque(g, q, qd, s["q_ref"], s["qd_ref"], s["qdd_ref"]),
+            ref.computed_torque(kp, kv, q, qd, s["q_ref"], s["qd_ref"], s["qdd_ref"])),
+        "gains_from_settling_time": relative_error(
+            np.concatenate([g.kp, g.kv])[None], np.concatenate([want_g.kp, want_g.kv])[None]),
+    }
+    return VerifyReport(errors, TOLERANCE[precision], q.shape[0])
