@@ -148,8 +148,14 @@ def verify(kernel: Any, dyn: Dynamics, n: int = 1000, seed: int = 0,
     """Evaluate every compiled function against the SymPy reference at ``n`` + edge states."""
     ref = reference or Reference(dyn)
     s = sample_states(dyn, n, seed)
+    if kernel.manifest["real"] == "float":
+        # Compare arithmetic, not input quantisation: the reference sees the same
+        # float32-rounded inputs as the kernel.
+        s = {k: v.astype(np.float32).astype(float) for k, v in s.items()}
     q, qd, qdd, u = s["q"], s["qd"], s["qdd"], s["u"]
     t_s = np.linspace(0.5, 2.0, dyn.nq)
+    if kernel.manifest["real"] == "float":
+        t_s = t_s.astype(np.float32).astype(float)
     g = kernel.gains_from_settling_time(t_s)
     kp = np.broadcast_to(g.kp, q.shape)
     kv = np.broadcast_to(g.kv, q.shape)

@@ -1,0 +1,142 @@
+"""Generated code: committed outputs, reproducibility, C hygiene, importability."""
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import EXAMPLES, ROOT
+import ctcgen
+from ctcgen.emit import render_sources
+
+
+def _build_sources(name: str, out: Path, precision: str = "double") -> None:
+    cwd = os.getcwd()
+    os.chdir(ROOT)
+    try:
+        ctcgen.build(f"examples/{name}.yaml", out, precision=precision, compile=False,
+                     force=True)
+    finally:
+        os.chdir(cwd)
+
+
+def _text_files(folder: Path) -> dict[str, str]:
+    return {p.name: p.read_text(encoding="utf-8") for p in sorted(folder.iterdir())
+            if p.is_file() and p.suffix in {".c", ".h", ".json", ".py", ".md"}
+            or p.name == "Makefile"}
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_committed_outputs_are_current(name: str, tmp_path: Path, request) -> None:
+    """generated/NAME is exactly what the current generator writes (pytest
+    --update-generated rewrites it)."""
+    fresh = tmp_path / name
+    _build_sources(name, fresh)
+    committed = ROOT / "generated" / name
+    if request.config.getoption("--update-generated"):
+        shutil.rmtree(committed, ignore_errors=True)
+        shutil.copytree(fresh, committed)
+    want, got = _text_files(fresh), _text_files(committed)
+    assert sorted(got) == sorted(want), "file sets differ; run pytest --update-generated"
+    for fname in want:
+        assert got[fname] == want[fname], f"generated/{name}/{fname} is stale; " \
+                                          "run pytest --update-generated"
+
+
+def test_output_is_byte_identical_across_processes(tmp_path: Path) -> None:
+    """Two builds in fresh interpreters with different hash seeds write the same bytes."""
+    outs = []
+    for seed in ("1", "2"):
+        out = tmp_path / f"run{seed}"
+        code = ("import ctcgen; ctcgen.build('examples/arm3.yaml', %r, compile=False)" % str(out))
+        env = {**os.environ, "PYTHONHASHSEED": seed}
+        subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, check=True)
+        outs.append(_text_files(out))
+    assert outs[0] == outs[1]
+
+
+def test_unchanged_description_is_not_rebuilt(tmp_path: Path) -> None:
+    src = tmp_path / "pendulum.yaml"
+    shutil.copy(ROOT / "examples" / "pendulum.yaml", src)
+    first = ctcgen.build(src, tmp_path / "out", compile=False)
+    assert first.rebuilt
+    stamp = (tmp_path / "out" / "pendulum.c").stat().st_mtime_ns
+    src.write_text(src.read_text() + "\n# a comment changes nothing\n")
+    again = ctcgen.build(src, tmp_path / "out", compile=False)
+    assert not again.rebuilt
+    assert (tmp_path / "out" / "pendulum.c").stat().st_mtime_ns == stamp
+    src.write_text(src.read_text().replace("mass: 1.0", "mass: 1.5"))
+    assert ctcgen.build(src, tmp_path / "out", compile=False).rebuilt
+    assert ctcgen.build(src, tmp_path / "out", compile=False, force=True).rebuilt
+
+
+def test_build_keeps_files_it_did_not_write(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    _build_sources("pendulum", out)
+    (out / "notes.txt").write_text("mine")
+    _build_sources("pendulum", out)  # force=True: a real rebuild over the folder
+    assert (out / "notes.txt").read_text() == "mine"
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".out.tmp")]
+
+
+STRICT = ["-Wall", "-Wextra", "-Wpedantic", "-Wshadow", "-Wconversion", "-Werror"]
+
+
+@pytest.mark.parametrize("std", ["c99", "c11"])
+@pytest.mark.parametrize("precision", ["double", "float"])
+@pytest.mark.parametrize("cc", ["gcc", "clang"])
+def test_generated_c_compiles_cleanly(tmp_path: Path, cc: str, precision: str, std: str) -> None:
+    if shutil.which(cc) is None:
+        pytest.skip(f"{cc} is not installed")
+    for name in ("pendulum", "arm3", "hand"):
+        out = tmp_path / f"{name}-{precision}"
+        _build_sources(name, out, precision)
+        flags = STRICT + (["-Wdouble-promotion"] if precision == "float" else [])
+        obj = out / f"{name}.o"
+        proc = subprocess.run([cc, f"-std={std}", "-O2", *flags, "-c", str(out / f"{name}.c"),
+                               "-o", str(obj)], capture_output=True, text=True)
+        assert proc.returncode == 0, proc.stderr
+        undefined = subprocess.run(["nm", "-u", str(obj)], capture_output=True, text=True,
+                                   check=True).stdout.split()
+        symbols = {s for s in undefined if s != "U"}
+        libm = {"sin", "cos", "sincos", "sqrt", "tan", "exp", "log", "fabs", "atan2", "pow"}
+        allowed = libm | {f + "f" for f in libm}
+        assert symbols <= allowed, f"non-libm symbols: {sorted(symbols - allowed)}"
+        defined = subprocess.run(["nm", "-g", "--defined-only", str(obj)], capture_output=True,
+                                 text=True, check=True).stdout.split()[2::3]
+        assert all(s.startswith(f"{name}_") for s in defined), defined
+
+
+def test_header_documents_the_api() -> None:
+    header = (ROOT / "generated" / "arm3" / "arm3.h").read_text()
+    for fn in ("inverse_dynamics", "mass_matrix", "coriolis_matrix", "gravity_vector",
+               "friction_force", "nonlinear_effects", "forward_dynamics", "computed_torque",
+               "gains_from_settling_time", "default_gains"):
+        assert f"int arm3_{fn}(" in header
+    assert "#define ARM3_NQ 3" in header
+    assert "DO NOT EDIT" in header and "row-major" in header
+    assert "2: extend, prismatic [m; N]" in header
+    assert "casadi" not in header.lower().replace("casadi sx instructions", "")
+
+
+def test_built_folder_is_importable_as_a_module(built) -> None:
+    k = built("double_pendulum")
+    env = {**os.environ, "PYTHONPATH": str(k.out_dir.parent)}
+    code = (f"import importlib; m = importlib.import_module({k.out_dir.name!r}); "
+            "print(m.nq, m.joint_names, m.mass_matrix([0.0, 0.0]).shape)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split("(")[0].strip() == "2"
+
+
+def test_renderer_is_a_pure_function(models) -> None:
+    from ctcgen.lowering import lower
+
+    dyn = models("double_pendulum")
+    a = render_sources(dyn.desc, lower(dyn))[1]
+    b = render_sources(dyn.desc, lower(dyn))[1]
+    assert a == b

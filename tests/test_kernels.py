@@ -1,0 +1,187 @@
+"""Compiled C kernels against the SymPy reference, the numeric Newton-Euler
+reference and the physics identities (rtol 1e-9 in double)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import EXAMPLES, RTOL
+from ctcgen.bindings.kernel import KernelError
+from ctcgen.verify import Reference, relative_error, sample_states, verify
+from reference.rnea import rnea
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_verify_against_sympy(built, models, name: str) -> None:
+    report = verify(built(name), models(name), n=1000)
+    assert report.tolerance == 1e-10
+    assert report.ok, "\n".join(report.lines())
+    assert set(report.errors) >= {"mass_matrix", "coriolis_matrix", "gravity_vector",
+                                  "friction_force", "nonlinear_effects", "inverse_dynamics",
+                                  "forward_dynamics", "computed_torque"}
+
+
+@pytest.mark.parametrize("name", ["pendulum", "arm3"])
+def test_verify_float_build(built, models, name: str) -> None:
+    k = built(name, "float")
+    assert k.dtype == np.float32
+    report = verify(k, models(name), n=300)
+    assert report.tolerance == 1e-4
+    assert report.ok, "\n".join(report.lines())
+
+
+def test_verify_detects_a_wrong_kernel(built, models) -> None:
+    """The check can fail: the arm's kernel is not the hand's model."""
+    wrong = built("arm3")
+    other = models("hand")
+    with pytest.raises((ValueError, AssertionError)):
+        report = verify(wrong, other, n=10)
+        assert report.ok
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_inverse_dynamics_matches_newton_euler(built, models, name: str) -> None:
+    k, dyn = built(name), models(name)
+    s = sample_states(dyn, 200, seed=3)
+    got = k.inverse_dynamics(s["q"], s["qd"], s["qdd"])
+    want = np.array([rnea(dyn.desc, q, qd, qdd) for q, qd, qdd in zip(s["q"], s["qd"], s["qdd"])])
+    assert relative_error(got, want) <= RTOL
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_mass_matrix_columns_from_inverse_dynamics(built, models, name: str) -> None:
+    """M e_i = ID(q, 0, e_i) - ID(q, 0, 0); C qd - u_f = ID(q, qd, 0) - ID(q, 0, 0)."""
+    k, dyn = built(name), models(name)
+    s = sample_states(dyn, 50, seed=4)
+    zero = np.zeros_like(s["q"])
+    base = k.inverse_dynamics(s["q"], zero, zero)
+    M = k.mass_matrix(s["q"])
+    for i in range(dyn.nq):
+        e = np.zeros_like(s["q"])
+        e[:, i] = 1.0
+        col = k.inverse_dynamics(s["q"], zero, e) - base
+        assert relative_error(col, M[:, :, i]) <= RTOL
+    cqd = np.einsum("nij,nj->ni", k.coriolis_matrix(s["q"], s["qd"]), s["qd"])
+    diff = k.inverse_dynamics(s["q"], s["qd"], zero) - base
+    assert relative_error(diff, cqd - k.friction_force(s["qd"])) <= RTOL
+    np.testing.assert_allclose(base, k.gravity_vector(s["q"]), rtol=RTOL, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_forward_inverts_inverse_dynamics(built, models, name: str) -> None:
+    k, dyn = built(name), models(name)
+    s = sample_states(dyn, 200, seed=5)
+    u = k.inverse_dynamics(s["q"], s["qd"], s["qdd"])
+    assert relative_error(k.forward_dynamics(s["q"], s["qd"], u), s["qdd"]) <= 1e-8
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_mass_matrix_is_symmetric_and_skew_identity(built, models, name: str) -> None:
+    """M = M^T exactly; x^T (Mdot - 2C) x = 0 with Mdot by central differences."""
+    k, dyn = built(name), models(name)
+    s = sample_states(dyn, 50, seed=6)
+    M = k.mass_matrix(s["q"])
+    assert np.array_equal(M, np.swapaxes(M, 1, 2))
+    h = 1e-5
+    Mdot = (k.mass_matrix(s["q"] + h * s["qd"]) - k.mass_matrix(s["q"] - h * s["qd"])) / (2 * h)
+    N = Mdot - 2 * k.coriolis_matrix(s["q"], s["qd"])
+    x = np.random.default_rng(0).normal(size=s["q"].shape)
+    quad = np.einsum("ni,nij,nj->n", x, N, x)
+    # Scale: the terms' own size, plus the central-difference noise floor of M.
+    C = k.coriolis_matrix(s["q"], s["qd"])
+    scale = (np.einsum("ni,nij,nj->n", np.abs(x), np.abs(Mdot) + 2 * np.abs(C), np.abs(x))
+             + 1e-4 * np.max(np.abs(M)) * np.einsum("ni,ni->n", x, x))
+    assert np.max(np.abs(quad) / scale) < 1e-6
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_energy_conserved_in_free_frictionless_motion(built, models, name: str) -> None:
+    """u = -u_f cancels friction; RK4 at 1 ms for 1 s keeps E = T + V to 1e-7 relative."""
+    k, dyn = built(name), models(name)
+    ref = Reference(dyn)
+    s = sample_states(dyn, 1, seed=7)
+    q, qd = s["q"][0].copy(), s["qd"][0] * 0.5
+    lo = np.array([j.lower for j in dyn.desc.actuated])
+    q = np.where(np.isfinite(lo), q, q)
+
+    def f(q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return qd, k.forward_dynamics(q, qd, -k.friction_force(qd))
+
+    def energy(q: np.ndarray, qd: np.ndarray) -> float:
+        return 0.5 * qd @ k.mass_matrix(q) @ qd + ref.potential_energy(q[None])[0]
+
+    dt, e0 = 1e-3, energy(q, qd)
+    kinetic0 = 0.5 * qd @ k.mass_matrix(q) @ qd
+    for _ in range(1000):
+        k1 = f(q, qd)
+        k2 = f(q + dt / 2 * k1[0], qd + dt / 2 * k1[1])
+        k3 = f(q + dt / 2 * k2[0], qd + dt / 2 * k2[1])
+        k4 = f(q + dt * k3[0], qd + dt * k3[1])
+        q = q + dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+        qd = qd + dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+    scale = max(abs(e0), kinetic0, 1e-9)
+    assert abs(energy(q, qd) - e0) / scale < 1e-7
+
+
+def test_gains_from_settling_time(built) -> None:
+    from ctcgen.control import gains, settling_constant
+
+    k = built("double_pendulum")
+    P = settling_constant(0.02)
+    assert P == pytest.approx(5.8339, abs=1e-4)
+    assert (1 + P) == pytest.approx(0.02 * np.exp(P), rel=1e-14)
+    g = k.gains_from_settling_time([0.8, 0.6])
+    np.testing.assert_allclose(g.kp, (P / np.array([0.8, 0.6])) ** 2, rtol=1e-15)
+    np.testing.assert_allclose(g.kv, 2 * P / np.array([0.8, 0.6]), rtol=1e-15)
+    d = k.default_gains()  # the description's settling_time: [0.8, 0.6]
+    np.testing.assert_array_equal(d.kp, g.kp)
+    np.testing.assert_allclose(gains([0.8, 0.6]).kp, g.kp, rtol=1e-15)
+    for bad in ([0.0, 1.0], [-1.0, 1.0], [np.inf, 1.0], [np.nan, 1.0]):
+        with pytest.raises(KernelError, match="settling time"):
+            k.gains_from_settling_time(bad)
+
+
+def test_computed_torque_linearises_the_error(built, models) -> None:
+    """Feeding u back through forward dynamics gives qdd = v (eq. 2.3 of the note)."""
+    k, dyn = built("arm3"), models("arm3")
+    s = sample_states(dyn, 100, seed=8)
+    g = k.default_gains()
+    u = k.computed_torque(g, s["q"], s["qd"], s["q_ref"], s["qd_ref"], s["qdd_ref"])
+    v = s["qdd_ref"] - g.kp * (s["q"] - s["q_ref"]) - g.kv * (s["qd"] - s["qd_ref"])
+    assert relative_error(k.forward_dynamics(s["q"], s["qd"], u), v) <= 1e-8
+
+
+def test_single_and_batched_calls_agree(built) -> None:
+    k = built("hand")
+    s = np.random.default_rng(9).uniform(-1, 1, (7, k.nq))
+    batch = k.mass_matrix(s)
+    assert batch.shape == (7, k.nq, k.nq)
+    for i in range(7):
+        np.testing.assert_array_equal(k.mass_matrix(s[i]), batch[i])
+    assert k.inverse_dynamics(s[0], s[1], s[2]).shape == (k.nq,)
+
+
+def test_python_kernel_rejects_bad_arrays(built) -> None:
+    k = built("double_pendulum")
+    with pytest.raises(ValueError, match=r"shape \(2,\) or \(N, 2\)"):
+        k.mass_matrix([1.0, 2.0, 3.0])
+    with pytest.raises(ValueError, match="mix of single states and batches"):
+        k.inverse_dynamics(np.zeros(2), np.zeros((3, 2)), np.zeros(2))
+    with pytest.raises(TypeError, match="numeric"):
+        k.mass_matrix(["a", "b"])
+    strided = np.zeros((4, 4))[:, ::2]  # non-contiguous: converted, not misread
+    np.testing.assert_array_equal(k.mass_matrix(strided), k.mass_matrix(np.zeros((4, 2))))
+
+
+def test_forward_dynamics_reports_nan_state(built) -> None:
+    k = built("pendulum")
+    with pytest.raises(KernelError, match="not positive definite"):
+        k.forward_dynamics([np.nan], [0.0], [0.0])
+    assert np.isnan(k.mass_matrix([np.nan])[0, 0])
+
+
+def test_kernel_metadata(built) -> None:
+    k = built("arm3")
+    assert k.nq == 3
+    assert k.joint_names == ("yaw", "shoulder", "extend")
+    assert [j["type"] for j in k.manifest["joints"]] == ["revolute", "revolute", "prismatic"]
