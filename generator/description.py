@@ -49,6 +49,7 @@ from .expressions import ExpressionError, evaluate
 
 MAX_FILE_BYTES = 4 * 1024 * 1024
 MAX_NODES = 200_000
+MAX_DEPTH = 64
 JOINT_TYPES = ("revolute", "prismatic", "fixed")
 WORLD = "world"
 _C_IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
@@ -196,6 +197,7 @@ class Node:
     line: int
     col: int
     key_pos: dict[str, tuple[int, int]] = field(default_factory=dict)
+    rejected: bool = False  # already reported while composing; no further messages about it
 
     @property
     def kind(self) -> str:
@@ -214,16 +216,24 @@ class _Composer:
         self.problems = problems
         self.visits = 0
 
-    def convert(self, node: yaml.Node, where: str) -> Node:
+    def convert(self, node: yaml.Node, where: str, outer: tuple[int, ...] = ()) -> Node:
+        """``outer`` holds the ids of the enclosing nodes (recursive aliases, depth)."""
         self.visits += 1
         if self.visits > MAX_NODES:
             raise _TooBig()
         line, col = node.start_mark.line + 1, node.start_mark.column + 1
+        if id(node) in outer or len(outer) > MAX_DEPTH:
+            problem = "a YAML alias inside its own anchor (a recursive value)" \
+                if id(node) in outer else f"nested more than {MAX_DEPTH} levels deep"
+            self.problems.append(Problem(self.path, line, col, where or "(document)", problem,
+                                         "write the description without anchors and aliases"))
+            return Node(None, line, col, rejected=True)
+        outer = outer + (id(node),)
         if node.tag not in _STANDARD_TAGS:
             self.problems.append(Problem(
                 self.path, line, col, where or "(document)",
                 f"YAML tag {node.tag!r} is not allowed", "remove the tag and write plain data"))
-            return Node(None, line, col)
+            return Node(None, line, col, rejected=True)
         if isinstance(node, yaml.MappingNode):
             out: dict[str, Node] = {}
             key_pos: dict[str, tuple[int, int]] = {}
@@ -241,12 +251,12 @@ class _Composer:
                         self.path, kline, kcol, sub, "key appears twice",
                         "keep one of the two entries"))
                     continue
-                out[key] = self.convert(vnode, sub)
+                out[key] = self.convert(vnode, sub, outer)
                 key_pos[key] = (kline, kcol)
             return Node(out, line, col, key_pos)
         if isinstance(node, yaml.SequenceNode):
-            return Node([self.convert(v, f"{where}[{i}]") for i, v in enumerate(node.value)],
-                        line, col)
+            return Node([self.convert(v, f"{where}[{i}]", outer)
+                         for i, v in enumerate(node.value)], line, col)
         if node.tag == "tag:yaml.org,2002:null":
             return Node(None, line, col)
         return Node(str(node.value), line, col)
@@ -268,13 +278,16 @@ class _Reader:
         self.warnings: list[str] = []
 
     def error(self, node: Node | tuple[int, int], where: str, problem: str, fix: str = "") -> None:
+        if isinstance(node, Node) and node.rejected:
+            return
         line, col = (node.line, node.col) if isinstance(node, Node) else node
         self.problems.append(Problem(self.path, line, col, where, problem, fix))
 
     def mapping(self, node: Node, where: str, allowed: dict[str, bool], example: str) -> bool:
         """Check that ``node`` is a mapping with known keys; ``allowed`` maps key -> required."""
         if not isinstance(node.value, dict):
-            self.error(node, where, f"expected a mapping, got a {node.kind}", f"write e.g. {example}")
+            self.error(node, where or "(document)", f"expected a mapping, got a {node.kind}",
+                       f"write e.g. {example}")
             return False
         for key in node.value:
             if key not in allowed:
@@ -284,7 +297,8 @@ class _Reader:
                 self.error(node.key_pos[key], _join(where, key), "unknown key", fix)
         for key, required in allowed.items():
             if required and key not in node.value:
-                self.error(node, where, f"missing required key {key!r}", f"add {key}: ...")
+                self.error(node, where or "(document)", f"missing required key {key!r}",
+                           f"add {key}: ...")
         return True
 
     def number(self, node: Node, where: str, *, minimum: float | None = None,
@@ -310,7 +324,9 @@ class _Reader:
 
     def vector(self, node: Node, where: str, example: str = "[0, 0, 1]") -> tuple[float, ...] | None:
         if not isinstance(node.value, list) or len(node.value) != 3:
-            got = f"{len(node.value)} numbers" if isinstance(node.value, list) else f"a {node.kind}"
+            count = len(node.value) if isinstance(node.value, list) else 0
+            got = (f"{count} number" + ("" if count == 1 else "s")) \
+                if isinstance(node.value, list) else f"a {node.kind}"
             self.error(node, where, f"expected 3 numbers, got {got}", f"write e.g. {example}")
             return None
         values = [self.number(v, f"{where}[{i}]", example="0.0") for i, v in enumerate(node.value)]
@@ -373,7 +389,10 @@ def load_description(path: str | os.PathLike[str], *, strict: bool = False) -> R
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise DescriptionError([Problem(shown, 1, 1, "(file)", f"not UTF-8 text ({exc.reason})",
+        line = raw.count(b"\n", 0, exc.start) + 1
+        col = exc.start - (raw.rfind(b"\n", 0, exc.start) + 1) + 1
+        raise DescriptionError([Problem(shown, line, col, "(file)",
+                                        f"not UTF-8 text ({exc.reason})",
                                         "save the file as UTF-8")]) from None
     return parse_description(text, shown, strict=strict)
 
@@ -381,17 +400,34 @@ def load_description(path: str | os.PathLike[str], *, strict: bool = False) -> R
 def parse_description(text: str, path: str = "<string>", *, strict: bool = False) -> RobotDescription:
     """Validate description ``text``; ``path`` is used in messages only."""
     reader = _Reader(path)
+    loader = None
     try:
-        document = yaml.compose(text, Loader=yaml.SafeLoader)
+        loader = yaml.SafeLoader(text)  # checks the characters of the whole text
+        document = loader.get_single_node()
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         line, col = (mark.line + 1, mark.column + 1) if mark else (1, 1)
         raise DescriptionError([Problem(path, line, col, "(syntax)",
                                         f"YAML syntax error: {exc.problem}",
                                         "check indentation, colons and quotes")]) from None
+    except yaml.reader.ReaderError as exc:  # no mark; position is an index into text
+        line = text.count("\n", 0, exc.position) + 1
+        col = exc.position - (text.rfind("\n", 0, exc.position) + 1) + 1
+        raise DescriptionError([Problem(path, line, col, "(syntax)",
+                                        f"character {exc.character:#06x} is not allowed in YAML",
+                                        "remove the character")]) from None
     except yaml.YAMLError as exc:
-        raise DescriptionError([Problem(path, 1, 1, "(syntax)", f"YAML error: {exc}",
+        raise DescriptionError([Problem(path, 1, 1, "(syntax)",
+                                        "YAML error: " + " ".join(str(exc).split()),
                                         "check the file is valid YAML")]) from None
+    except RecursionError:
+        mark = loader.get_mark()  # type: ignore[union-attr]  # set: only parsing recurses
+        raise DescriptionError([Problem(path, mark.line + 1, mark.column + 1, "(syntax)",
+                                        "YAML is nested too deeply",
+                                        "a robot description nests a few levels")]) from None
+    finally:
+        if loader is not None:
+            loader.dispose()
     if document is None:
         raise DescriptionError([Problem(path, 1, 1, "(document)", "file is empty",
                                         "write a robot description, see examples/pendulum.yaml")])
@@ -447,7 +483,7 @@ def _build(r: _Reader, root: Node, path: str, strict: bool) -> RobotDescription 
         return None
     desc = RobotDescription(name=name, source=path, gravity=gravity, links=tuple(links),
                             joints=tuple(ordered), controller=controller, root=root_name)
-    _check_inertia_carried(r, desc)
+    _check_inertia_carried(r, desc, joints_raw)
     return desc
 
 
@@ -736,11 +772,12 @@ def _tree(r: _Reader, root: Node, links: list[Link],
 
     roots = [n for n in link_names if n not in parent_joint]
     uses_world = any(rj.joint.parent == WORLD for rj in raw)
-    link_line = {lk.name: lk.line for lk in links}
+    link_items = dict(zip(link_names, enumerate(root.value["links"].value)))
     if len(roots) + (1 if uses_world else 0) > 1:
         base = "world" if uses_world else repr(roots[0])
         for extra in roots[(0 if uses_world else 1):]:
-            r.error((link_line[extra], 3), "links",
+            i, item = link_items[extra]
+            r.error(item, f"links[{i}]",
                     f"link {extra!r} has no parent joint, so the tree has two roots "
                     f"({base} and {extra!r})",
                     f"attach {extra!r} with a joint, e.g. a fixed joint from {base}")
@@ -780,8 +817,8 @@ def _tree(r: _Reader, root: Node, links: list[Link],
             numbered.append(_replace(j, index=index))
             index += 1
     if index == 0:
-        r.error(root, "joints", "no revolute or prismatic joint: nothing to control",
-                "add an actuated joint")
+        r.error(root.value["joints"], "joints",
+                "no revolute or prismatic joint: nothing to control", "add an actuated joint")
         return None
     return numbered, root_name
 
@@ -833,13 +870,15 @@ def _controller(r: _Reader, node: Node | None, nq: int) -> Controller | None:
     return Controller(t_s, threshold)
 
 
-def _check_inertia_carried(r: _Reader, desc: RobotDescription) -> None:
+def _check_inertia_carried(r: _Reader, desc: RobotDescription, raw: list[_RawJoint]) -> None:
     """Each actuated joint must move something with inertia, else M is singular."""
     by_name = {lk.name: lk for lk in desc.links}
+    items = {rj.joint.name: (i, rj.node) for i, rj in enumerate(raw)}
     for j in desc.actuated:
         moved = [by_name[n] for n in desc.subtree_links(j)]
         carried = sum(lk.mass + float(np.trace(lk.inertia_matrix())) for lk in moved) + j.armature
         if carried == 0.0:
-            r.error((j.line, 3), f"joints[{j.name}]",
+            i, item = items[j.name]
+            r.error(item, f"joints[{i}]",
                     f"joint {j.name!r} moves no mass or inertia, so the mass matrix is singular",
                     "give its child link mass and inertia, add armature, or make it fixed")

@@ -1,0 +1,17 @@
+# Nesting 100 levels deep: more than a description needs.
+# expect: tests/bad/deep_nesting.yaml:17:10: gravity: expected 3 numbers, got 1 number
+# expect: tests/bad/deep_nesting.yaml:17:74: gravity[0][0]
+# expect: [0]: nested more than 64 levels deep
+name: pendulum
+links:
+  - name: rod
+    mass: 1.0
+    com: [0, 0, -0.5]
+    inertia: {ixx: 0.08, iyy: 0.08, izz: 0.001}
+joints:
+  - name: hinge
+    type: revolute
+    parent: world
+    child: rod
+    axis: [0, 1, 0]
+gravity: [[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]
