@@ -42,6 +42,12 @@ _BINARY: dict[type, Callable[[float, float], float]] = {
 }
 
 
+_OPERATOR_NAMES: dict[type, str] = {
+    ast.Mod: "%", ast.FloorDiv: "//", ast.MatMult: "@", ast.BitAnd: "&", ast.BitOr: "|",
+    ast.BitXor: "^", ast.LShift: "<<", ast.RShift: ">>", ast.Invert: "~", ast.Not: "not",
+}
+
+
 class ExpressionError(ValueError):
     """The text is not a number or an allowed arithmetic expression."""
 
@@ -128,6 +134,10 @@ def _eval(node: ast.AST) -> float:
             return _check(fn(*args))
         except ValueError:
             raise ExpressionError(f"{node.func.id}() is undefined for {args}") from None
-    raise ExpressionError(
-        f"{type(node).__name__} is not allowed; write a number or arithmetic such as 0.5*0.3**2"
-    )
+    if isinstance(node, (ast.BinOp, ast.UnaryOp)):
+        symbol = _OPERATOR_NAMES.get(type(node.op), type(node.op).__name__)
+        raise ExpressionError(f"operator {symbol} is not allowed; use + - * / **")
+    kind = {ast.Attribute: "attribute access", ast.Lambda: "lambda", ast.Subscript: "indexing",
+            ast.Compare: "comparison", ast.BoolOp: "boolean logic"}.get(type(node),
+                                                                        type(node).__name__)
+    raise ExpressionError(f"{kind} is not allowed in a number")

@@ -1,5 +1,5 @@
 # An expression with attribute access.
-# expect: tests/bad/expr_attribute.yaml:6:11: links[0].mass: Attribute is not allowed
+# expect: tests/bad/expr_attribute.yaml:6:11: links[0].mass: attribute access is not allowed in a number
 name: pendulum
 links:
   - name: rod

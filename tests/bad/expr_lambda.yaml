@@ -1,5 +1,5 @@
 # An expression with a lambda.
-# expect: tests/bad/expr_lambda.yaml:6:11: links[0].mass: Lambda is not allowed
+# expect: tests/bad/expr_lambda.yaml:6:11: links[0].mass: lambda is not allowed in a number
 name: pendulum
 links:
   - name: rod

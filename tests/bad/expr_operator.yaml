@@ -1,5 +1,5 @@
 # The % operator is not part of the grammar.
-# expect: tests/bad/expr_operator.yaml:6:11: links[0].mass: BinOp is not allowed
+# expect: tests/bad/expr_operator.yaml:6:11: links[0].mass: operator % is not allowed; use + - * / **
 name: pendulum
 links:
   - name: rod
