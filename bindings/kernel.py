@@ -159,6 +159,54 @@ class Kernel:
             raise KernelError("default_gains", rc)
         return self._unpack(g)
 
+    def simulate(self, gains: Gains | tuple[Any, Any], q0: Any, qd0: Any, q_ref: Any,
+                 qd_ref: Any, qdd_ref: Any, disturbance: Any = None, *, dt: float,
+                 control_every: int = 1, integrator: str = "rk4", saturate: bool = False,
+                 plant: "Kernel | None" = None, t0: float = 0.0) -> tuple[np.ndarray, ...]:
+        """Closed loop in C (``NAME_simulate``): returns t (n+1,), q, qd, u (n+1, nq).
+
+        The reference arrays have shape (n+1, nq), one sample per integrator step;
+        ``disturbance`` (n, nq) or (n+1, nq) is added to u; ``plant`` is another
+        kernel with the same joints whose forward dynamics is integrated instead
+        of this one's.
+        """
+        refs = [self._array("simulate", k, v) for k, v in
+                (("q_ref", q_ref), ("qd_ref", qd_ref), ("qdd_ref", qdd_ref))]
+        if refs[0].ndim != 2 or any(r.shape != refs[0].shape for r in refs):
+            raise ValueError("simulate: q_ref, qd_ref and qdd_ref must have one shape (n+1, nq)")
+        n = refs[0].shape[0] - 1
+        x0, v0 = self._array("simulate", "q0", q0), self._array("simulate", "qd0", qd0)
+        if x0.ndim != 1 or v0.ndim != 1:
+            raise ValueError(f"simulate: q0 and qd0 must have shape ({self.nq},)")
+        dist = self._ffi.NULL
+        if disturbance is not None:
+            d = self._array("simulate", "disturbance", disturbance)
+            if d.ndim != 2 or d.shape[0] not in (n, n + 1):
+                raise ValueError(f"simulate: disturbance must have shape ({n}, {self.nq})")
+            dist = self._ffi.from_buffer(f"{self._ctype}[]", d)
+        integrators = {"rk4": 0, "semi_implicit_euler": 1}
+        if integrator not in integrators:
+            raise ValueError(f"simulate: integrator must be one of {sorted(integrators)}")
+        opt = self._ffi.new(f"{self.name}_sim_options_t *")
+        opt.t0, opt.dt, opt.n_steps = t0, dt, n
+        opt.control_every, opt.integrator, opt.saturate = control_every, \
+            integrators[integrator], int(bool(saturate))
+        if plant is not None:
+            if plant.nq != self.nq or plant.dtype != self.dtype:
+                raise ValueError("simulate: the plant must have the same joints and precision")
+            fn = plant._ffi.addressof(plant._lib, f"{plant.name}_forward_dynamics")
+            address = int(plant._ffi.cast("uintptr_t", fn))
+            opt.plant = self._ffi.cast(f"{self.name}_plant_fn", address)
+        t = np.empty(n + 1, dtype=self.dtype)
+        q, qd, u = (np.empty((n + 1, self.nq), dtype=self.dtype) for _ in range(3))
+        buf = lambda a: self._ffi.from_buffer(f"{self._ctype}[]", a)  # noqa: E731
+        rc = getattr(self._lib, f"{self.name}_simulate")(
+            opt, self._gains_struct(gains), buf(x0), buf(v0), *map(buf, refs), dist,
+            buf(t), buf(q), buf(qd), buf(u))
+        if rc != 0:
+            raise KernelError("simulate", rc)
+        return t, q, qd, u
+
     def _unpack(self, g: Any) -> Gains:
         return Gains(kp=np.array([g.kp[i] for i in range(self.nq)], dtype=self.dtype),
                      kv=np.array([g.kv[i] for i in range(self.nq)], dtype=self.dtype))

@@ -17,7 +17,7 @@ joints:
     child: rod
     axis: [0, 1, 0]
     friction: {viscous: 0.1, coulomb: 0.0}
-    limits: {effort: 30.0, velocity: 20.0}
+    limits: {effort: 20.0, velocity: 20.0}
 controller:
   settling_time: 1.0                # s, to 2 % of the initial error
   threshold: 0.02

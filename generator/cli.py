@@ -49,6 +49,13 @@ def _parser() -> argparse.ArgumentParser:
     robot(s)
     s.add_argument("--latex", action="store_true", help="print LaTeX instead of text")
 
+    m = sub.add_parser("simulate", help="run a closed-loop scenario in the generated C loop")
+    robot(m)
+    m.add_argument("-s", "--scenario", help="scenario file (YAML); default: a step on each joint")
+    m.add_argument("-o", "--out", help="folder of the build (default generated/NAME)")
+    m.add_argument("--plot", metavar="PNG", help="write the figure (needs matplotlib)")
+    m.add_argument("--csv", metavar="CSV", help="write the samples")
+
     v = sub.add_parser("verify", help="compare the compiled kernels with the SymPy reference")
     robot(v)
     v.add_argument("-o", "--out", help="folder of the build (default generated/NAME)")
@@ -107,6 +114,8 @@ def _dispatch(args: argparse.Namespace) -> int:
         return 0
     if args.command == "verify":
         return _verify(args)
+    if args.command == "simulate":
+        return _simulate(args)
     raise AssertionError(args.command)
 
 
@@ -155,6 +164,32 @@ def _verify(args: argparse.Namespace) -> int:
         print(line)
     print("verify: " + ("ok" if report.ok else "FAILED"))
     return 0 if report.ok else 1
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from ctcgen.bindings.kernel import load_kernel
+
+    from .description import load_description
+    from .pipeline import build, default_out_dir
+    from .scenario import default_scenario, load_scenario
+    from .simulate import plot, simulate, write_csv
+
+    desc = load_description(args.file, strict=args.strict)
+    scenario = load_scenario(args.scenario, desc) if args.scenario else default_scenario(desc)
+    out = Path(args.out) if args.out else default_out_dir(desc)
+    build(args.file, out, quiet=args.quiet, strict=args.strict)
+    result = simulate(load_kernel(out), scenario, description=desc, progress=not args.quiet)
+    for line in result.summary_lines():
+        print(line)
+    if args.csv:
+        write_csv(result, args.csv)
+        print(f"wrote {args.csv}")
+    if args.plot:
+        title = f"{desc.name}: computed-torque control" + (
+            f" ({Path(args.scenario).name})" if args.scenario else "")
+        plot(result, args.plot, title)
+        print(f"wrote {args.plot}")
+    return 0
 
 
 if __name__ == "__main__":

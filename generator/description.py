@@ -269,7 +269,7 @@ class _TooBig(Exception):
 # --------------------------------------------------------------------------- reader
 
 
-class _Reader:
+class FieldReader:
     """Schema checks on :class:`Node` trees; collects every problem."""
 
     def __init__(self, path: str):
@@ -373,6 +373,28 @@ def load_description(path: str | os.PathLike[str], *, strict: bool = False) -> R
     DescriptionError
         Listing every problem found in the file, each with line and column.
     """
+    text, shown = read_text(path)
+    return parse_description(text, shown, strict=strict)
+
+
+def parse_description(text: str, path: str = "<string>", *, strict: bool = False) -> RobotDescription:
+    """Validate description ``text``; ``path`` is used in messages only."""
+    reader = FieldReader(path)
+    root = compose_document(text, path, reader, "write a robot description, see "
+                                                "examples/pendulum.yaml")
+    desc = _build(reader, root, path, strict)
+    if reader.problems or desc is None:
+        raise DescriptionError(reader.problems)
+    for message in reader.warnings:
+        warnings.warn(message, InertiaWarning, stacklevel=2)
+    return desc
+
+
+def read_text(path: str | os.PathLike[str]) -> tuple[str, str]:
+    """The UTF-8 text of a YAML file and the path as shown in messages.
+
+    Raises :class:`DescriptionError` for unreadable, oversized or non-UTF-8 files.
+    """
     path = os.fspath(path)
     shown = os.path.relpath(path) if not os.path.isabs(path) else path
     try:
@@ -387,19 +409,21 @@ def load_description(path: str | os.PathLike[str], *, strict: bool = False) -> R
         raise DescriptionError([Problem(shown, 1, 1, "(file)", f"cannot read: {exc.strerror}",
                                         "check the path")]) from None
     try:
-        text = raw.decode("utf-8")
+        return raw.decode("utf-8"), shown
     except UnicodeDecodeError as exc:
         line = raw.count(b"\n", 0, exc.start) + 1
         col = exc.start - (raw.rfind(b"\n", 0, exc.start) + 1) + 1
         raise DescriptionError([Problem(shown, line, col, "(file)",
                                         f"not UTF-8 text ({exc.reason})",
                                         "save the file as UTF-8")]) from None
-    return parse_description(text, shown, strict=strict)
 
 
-def parse_description(text: str, path: str = "<string>", *, strict: bool = False) -> RobotDescription:
-    """Validate description ``text``; ``path`` is used in messages only."""
-    reader = _Reader(path)
+def compose_document(text: str, path: str, reader: FieldReader, empty_fix: str) -> Node:
+    """Parse YAML ``text`` into a :class:`Node` tree, safely (no tags, bounded aliases).
+
+    Syntax errors raise :class:`DescriptionError` at once; problems found while
+    converting (tags, duplicate keys) are added to ``reader.problems``.
+    """
     loader = None
     try:
         loader = yaml.SafeLoader(text)  # checks the characters of the whole text
@@ -429,29 +453,22 @@ def parse_description(text: str, path: str = "<string>", *, strict: bool = False
         if loader is not None:
             loader.dispose()
     if document is None:
-        raise DescriptionError([Problem(path, 1, 1, "(document)", "file is empty",
-                                        "write a robot description, see examples/pendulum.yaml")])
+        raise DescriptionError([Problem(path, 1, 1, "(document)", "file is empty", empty_fix)])
     composer = _Composer(path, reader.problems)
     try:
-        root = composer.convert(document, "")
+        return composer.convert(document, "")
     except _TooBig:
         raise DescriptionError([Problem(path, 1, 1, "(document)",
                                         f"document expands to more than {MAX_NODES} values "
                                         "(YAML aliases?)",
                                         "write the description without anchors and aliases")]) \
             from None
-    desc = _build(reader, root, path, strict)
-    if reader.problems or desc is None:
-        raise DescriptionError(reader.problems)
-    for message in reader.warnings:
-        warnings.warn(message, InertiaWarning, stacklevel=2)
-    return desc
 
 
 # --------------------------------------------------------------------------- building
 
 
-def _build(r: _Reader, root: Node, path: str, strict: bool) -> RobotDescription | None:
+def _build(r: FieldReader, root: Node, path: str, strict: bool) -> RobotDescription | None:
     top = {"name": True, "gravity": False, "links": True, "joints": True, "controller": False}
     if not r.mapping(root, "", top, "name: pendulum"):
         return None
@@ -487,7 +504,7 @@ def _build(r: _Reader, root: Node, path: str, strict: bool) -> RobotDescription 
     return desc
 
 
-def _links(r: _Reader, node: Node | None, strict: bool) -> list[Link] | None:
+def _links(r: FieldReader, node: Node | None, strict: bool) -> list[Link] | None:
     if node is None:
         return None
     if not isinstance(node.value, list) or not node.value:
@@ -535,7 +552,7 @@ def _links(r: _Reader, node: Node | None, strict: bool) -> list[Link] | None:
     return out if ok else None
 
 
-def _inertia(r: _Reader, node: Node | None, where: str) -> tuple[float, ...] | None:
+def _inertia(r: FieldReader, node: Node | None, where: str) -> tuple[float, ...] | None:
     names = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
     if node is None:
         return (0.0,) * 6
@@ -553,7 +570,7 @@ def _inertia(r: _Reader, node: Node | None, where: str) -> tuple[float, ...] | N
     return tuple(values)
 
 
-def _check_link_inertia(r: _Reader, item: Node, where: str, link: Link, strict: bool) -> bool:
+def _check_link_inertia(r: FieldReader, item: Node, where: str, link: Link, strict: bool) -> bool:
     inertia = link.inertia_matrix()
     node = item.value.get("inertia", item)
     if link.mass == 0.0 and np.any(inertia != 0.0):
@@ -593,7 +610,7 @@ class _RawJoint:
     node: Node
 
 
-def _joints(r: _Reader, node: Node | None) -> list[_RawJoint] | None:
+def _joints(r: FieldReader, node: Node | None) -> list[_RawJoint] | None:
     if node is None:
         return None
     if not isinstance(node.value, list) or not node.value:
@@ -619,7 +636,7 @@ def _joints(r: _Reader, node: Node | None) -> list[_RawJoint] | None:
     return out if ok else None
 
 
-def _joint(r: _Reader, item: Node, where: str, seen: dict[str, Node]) -> Joint | None:
+def _joint(r: FieldReader, item: Node, where: str, seen: dict[str, Node]) -> Joint | None:
     d = item.value
     ok = True
     name = r.name(d["name"], f"{where}.name", _SAFE_NAME,
@@ -732,7 +749,7 @@ def _joint(r: _Reader, item: Node, where: str, seen: dict[str, Node]) -> Joint |
                  -1, item.line)
 
 
-def _tree(r: _Reader, root: Node, links: list[Link],
+def _tree(r: FieldReader, root: Node, links: list[Link],
           raw: list[_RawJoint]) -> tuple[list[Joint], str] | None:
     """Check that links and joints form one tree; return joints in tree order."""
     link_names = [lk.name for lk in links]
@@ -832,7 +849,7 @@ def _replace(j: Joint, **changes: Any) -> Joint:
     return Joint(**data)
 
 
-def _controller(r: _Reader, node: Node | None, nq: int) -> Controller | None:
+def _controller(r: FieldReader, node: Node | None, nq: int) -> Controller | None:
     if node is None:
         return Controller((1.0,) * nq, 0.02)
     if not r.mapping(node, "controller", {"settling_time": False, "threshold": False},
@@ -870,7 +887,7 @@ def _controller(r: _Reader, node: Node | None, nq: int) -> Controller | None:
     return Controller(t_s, threshold)
 
 
-def _check_inertia_carried(r: _Reader, desc: RobotDescription, raw: list[_RawJoint]) -> None:
+def _check_inertia_carried(r: FieldReader, desc: RobotDescription, raw: list[_RawJoint]) -> None:
     """Each actuated joint must move something with inertia, else M is singular."""
     by_name = {lk.name: lk for lk in desc.links}
     items = {rj.joint.name: (i, rj.node) for i, rj in enumerate(raw)}

@@ -77,13 +77,21 @@ def build(path: str | Path, out_dir: str | Path | None = None, *, precision: str
     -------
     GeneratedFiles
     """
-    from ctcgen.bindings.build import compile_extension, find_extension, stale_extensions
-
     progress = Progress(quiet)
     with progress.stage("describe", str(path)):
         desc = load_description(path, strict=strict)
-    out = Path(out_dir) if out_dir is not None else default_out_dir(desc)
+    return build_description(desc, out_dir, precision=precision, compile=compile, force=force,
+                             progress=progress)
 
+
+def build_description(desc: RobotDescription, out_dir: str | Path | None = None, *,
+                      precision: str = "double", compile: bool = True, force: bool = False,
+                      progress: Progress | None = None) -> GeneratedFiles:
+    """Like :func:`build`, from a validated :class:`RobotDescription`."""
+    from ctcgen.bindings.build import compile_extension, find_extension, stale_extensions
+
+    progress = progress or Progress(quiet=True)
+    out = Path(out_dir) if out_dir is not None else default_out_dir(desc)
     old = read_manifest(out)
     if (not force and old is not None and old.get("source_sha256") == desc.sha256
             and old.get("precision") == precision
@@ -117,4 +125,4 @@ def build(path: str | Path, out_dir: str | Path | None = None, *, precision: str
     return GeneratedFiles(out, manifest, tuple(sorted(files)), rebuilt=True)
 
 
-__all__ = ["build", "Progress", "default_out_dir", "MANIFEST"]
+__all__ = ["build", "build_description", "Progress", "default_out_dir", "MANIFEST"]

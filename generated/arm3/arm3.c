@@ -13332,6 +13332,30 @@ casadi_int arm3_cg_computed_torque_n_out(void) { return 1;}
 #endif
 /* ---- Public API --------------------------------------------------------------------------- */
 
+int arm3_forward_dynamics(const double q[ARM3_NQ], const double qd[ARM3_NQ],
+    const double u[ARM3_NQ], double qdd[ARM3_NQ]);
+int arm3_computed_torque(const arm3_gains_t *g, const double q[ARM3_NQ],
+    const double qd[ARM3_NQ], const double q_ref[ARM3_NQ],
+    const double qd_ref[ARM3_NQ], const double qdd_ref[ARM3_NQ],
+    double u[ARM3_NQ]);
+
+/* The control law, then (if limit is not NULL) clamping to +-limit. */
+static int arm3_control(const arm3_gains_t *g, const double q[ARM3_NQ],
+                              const double qd[ARM3_NQ], const double q_ref[ARM3_NQ],
+                              const double qd_ref[ARM3_NQ],
+                              const double qdd_ref[ARM3_NQ],
+                              const double *limit, double u[ARM3_NQ]) {
+  int i;
+  int rc = arm3_computed_torque(g, q, qd, q_ref, qd_ref, qdd_ref, u);
+  if (rc == ARM3_OK && limit) {
+    for (i = 0; i < ARM3_NQ; ++i) {
+      if (u[i] > limit[i]) u[i] = limit[i];
+      else if (u[i] < -limit[i]) u[i] = -limit[i];
+    }
+  }
+  return rc;
+}
+
 int arm3_inverse_dynamics(const double q[ARM3_NQ], const double qd[ARM3_NQ], const double qdd[ARM3_NQ], double u[ARM3_NQ]) {
   const casadi_real *arg[3] = {0};
   casadi_real *res[1] = {0};
@@ -13493,5 +13517,88 @@ int arm3_gains_from_settling_time(const double t_s[ARM3_NQ], arm3_gains_t *g) {
 int arm3_default_gains(arm3_gains_t *g) {
   static const double t_s[ARM3_NQ] = { 0.5, 0.5, 0.4 };
   return arm3_gains_from_settling_time(t_s, g);
+}
+
+int arm3_simulate(const arm3_sim_options_t *opt, const arm3_gains_t *g, const double q0[ARM3_NQ], const double qd0[ARM3_NQ], const double q_ref[], const double qd_ref[], const double qdd_ref[], const double disturbance[], double t[], double q[], double qd[], double u[]) {
+  static const double limit[ARM3_NQ] = ARM3_EFFORT_LIMIT;
+  arm3_plant_fn plant;
+  double x[ARM3_NQ], v[ARM3_NQ], uh[ARM3_NQ];
+  double dx[4][ARM3_NQ], dv[4][ARM3_NQ], xs[ARM3_NQ], vs[ARM3_NQ];
+  double us[ARM3_NQ];
+  long k, j;
+  int i, s, rc = ARM3_OK;
+  const int continuous = opt && opt->control_every == 0;
+  if (!opt || !g || !q0 || !qd0 || !q_ref || !qd_ref || !qdd_ref || !t || !q || !qd || !u)
+    return ARM3_ERR_ARGUMENT;
+  if (!(opt->dt > 0.0) || opt->n_steps < 0 || opt->control_every < 0 ||
+      (opt->integrator != ARM3_RK4 && opt->integrator != ARM3_SEMI_IMPLICIT_EULER))
+    return ARM3_ERR_ARGUMENT;
+  plant = opt->plant ? opt->plant : arm3_forward_dynamics;
+  for (i = 0; i < ARM3_NQ; ++i) { x[i] = q0[i]; v[i] = qd0[i]; }
+  for (k = 0; ; ++k) {
+    const double *r = q_ref + k * ARM3_NQ, *rd = qd_ref + k * ARM3_NQ;
+    const double *rdd = qdd_ref + k * ARM3_NQ;
+    const double *dist = (disturbance && k < opt->n_steps) ? disturbance + k * ARM3_NQ : 0;
+    t[k] = opt->t0 + (double)k * opt->dt;
+    for (i = 0; i < ARM3_NQ; ++i) {
+      q[k * ARM3_NQ + i] = x[i];
+      qd[k * ARM3_NQ + i] = v[i];
+    }
+    if (continuous || k % opt->control_every == 0) {
+      rc = arm3_control(g, x, v, r, rd, rdd, opt->saturate ? limit : 0, uh);
+      if (rc != ARM3_OK) break;
+    }
+    for (i = 0; i < ARM3_NQ; ++i) u[k * ARM3_NQ + i] = uh[i];
+    if (k == opt->n_steps) break;
+    if (opt->integrator == ARM3_SEMI_IMPLICIT_EULER) {
+      for (i = 0; i < ARM3_NQ; ++i) us[i] = uh[i] + (dist ? dist[i] : 0.0);
+      rc = plant(x, v, us, dv[0]);
+      if (rc != ARM3_OK) break;
+      for (i = 0; i < ARM3_NQ; ++i) {
+        v[i] += opt->dt * dv[0][i];
+        x[i] += opt->dt * v[i];
+      }
+      continue;
+    }
+    /* Classic RK4; stage s is evaluated at x + c_s dt dx[s-1]. */
+    for (s = 0; s < 4 && rc == ARM3_OK; ++s) {
+      const double c = s == 0 ? 0.0 : (s == 3 ? opt->dt : 0.5 * opt->dt);
+      for (i = 0; i < ARM3_NQ; ++i) {
+        xs[i] = s == 0 ? x[i] : x[i] + c * dx[s - 1][i];
+        vs[i] = s == 0 ? v[i] : v[i] + c * dv[s - 1][i];
+      }
+      if (continuous && s > 0) {
+        rc = arm3_control(g, xs, vs, r, rd, rdd, opt->saturate ? limit : 0, uh);
+        if (rc != ARM3_OK) break;
+      }
+      for (i = 0; i < ARM3_NQ; ++i) {
+        us[i] = uh[i] + (dist ? dist[i] : 0.0);
+        dx[s][i] = vs[i];
+      }
+      rc = plant(xs, vs, us, dv[s]);
+    }
+    if (rc != ARM3_OK) break;
+    for (i = 0; i < ARM3_NQ; ++i) {
+      x[i] += opt->dt / 6.0 * (dx[0][i] + 2.0 * dx[1][i] + 2.0 * dx[2][i] + dx[3][i]);
+      v[i] += opt->dt / 6.0 * (dv[0][i] + 2.0 * dv[1][i] + 2.0 * dv[2][i] + dv[3][i]);
+    }
+    if (continuous) {  /* the logged u[k + 1] is the control at the new state */
+      const long n1 = (k + 1) * ARM3_NQ;
+      rc = arm3_control(g, x, v, q_ref + n1, qd_ref + n1, qdd_ref + n1,
+                              opt->saturate ? limit : 0, uh);
+      if (rc != ARM3_OK) break;
+    }
+  }
+  if (rc != ARM3_OK) {
+    for (j = k + 1; j <= opt->n_steps; ++j) {
+      t[j] = opt->t0 + (double)j * opt->dt;
+      for (i = 0; i < ARM3_NQ; ++i) {
+        q[j * ARM3_NQ + i] = NAN;
+        qd[j * ARM3_NQ + i] = NAN;
+        u[j * ARM3_NQ + i] = NAN;
+      }
+    }
+  }
+  return rc;
 }
 

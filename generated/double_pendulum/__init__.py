@@ -20,3 +20,4 @@ forward_dynamics = kernel.forward_dynamics
 computed_torque = kernel.computed_torque
 gains_from_settling_time = kernel.gains_from_settling_time
 default_gains = kernel.default_gains
+simulate = kernel.simulate

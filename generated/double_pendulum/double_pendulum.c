@@ -1047,6 +1047,30 @@ casadi_int double_pendulum_cg_computed_torque_n_out(void) { return 1;}
 #endif
 /* ---- Public API --------------------------------------------------------------------------- */
 
+int double_pendulum_forward_dynamics(const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ],
+    const double u[DOUBLE_PENDULUM_NQ], double qdd[DOUBLE_PENDULUM_NQ]);
+int double_pendulum_computed_torque(const double_pendulum_gains_t *g, const double q[DOUBLE_PENDULUM_NQ],
+    const double qd[DOUBLE_PENDULUM_NQ], const double q_ref[DOUBLE_PENDULUM_NQ],
+    const double qd_ref[DOUBLE_PENDULUM_NQ], const double qdd_ref[DOUBLE_PENDULUM_NQ],
+    double u[DOUBLE_PENDULUM_NQ]);
+
+/* The control law, then (if limit is not NULL) clamping to +-limit. */
+static int double_pendulum_control(const double_pendulum_gains_t *g, const double q[DOUBLE_PENDULUM_NQ],
+                              const double qd[DOUBLE_PENDULUM_NQ], const double q_ref[DOUBLE_PENDULUM_NQ],
+                              const double qd_ref[DOUBLE_PENDULUM_NQ],
+                              const double qdd_ref[DOUBLE_PENDULUM_NQ],
+                              const double *limit, double u[DOUBLE_PENDULUM_NQ]) {
+  int i;
+  int rc = double_pendulum_computed_torque(g, q, qd, q_ref, qd_ref, qdd_ref, u);
+  if (rc == DOUBLE_PENDULUM_OK && limit) {
+    for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
+      if (u[i] > limit[i]) u[i] = limit[i];
+      else if (u[i] < -limit[i]) u[i] = -limit[i];
+    }
+  }
+  return rc;
+}
+
 int double_pendulum_inverse_dynamics(const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ], const double qdd[DOUBLE_PENDULUM_NQ], double u[DOUBLE_PENDULUM_NQ]) {
   const casadi_real *arg[3] = {0};
   casadi_real *res[1] = {0};
@@ -1208,5 +1232,88 @@ int double_pendulum_gains_from_settling_time(const double t_s[DOUBLE_PENDULUM_NQ
 int double_pendulum_default_gains(double_pendulum_gains_t *g) {
   static const double t_s[DOUBLE_PENDULUM_NQ] = { 0.8, 0.6 };
   return double_pendulum_gains_from_settling_time(t_s, g);
+}
+
+int double_pendulum_simulate(const double_pendulum_sim_options_t *opt, const double_pendulum_gains_t *g, const double q0[DOUBLE_PENDULUM_NQ], const double qd0[DOUBLE_PENDULUM_NQ], const double q_ref[], const double qd_ref[], const double qdd_ref[], const double disturbance[], double t[], double q[], double qd[], double u[]) {
+  static const double limit[DOUBLE_PENDULUM_NQ] = DOUBLE_PENDULUM_EFFORT_LIMIT;
+  double_pendulum_plant_fn plant;
+  double x[DOUBLE_PENDULUM_NQ], v[DOUBLE_PENDULUM_NQ], uh[DOUBLE_PENDULUM_NQ];
+  double dx[4][DOUBLE_PENDULUM_NQ], dv[4][DOUBLE_PENDULUM_NQ], xs[DOUBLE_PENDULUM_NQ], vs[DOUBLE_PENDULUM_NQ];
+  double us[DOUBLE_PENDULUM_NQ];
+  long k, j;
+  int i, s, rc = DOUBLE_PENDULUM_OK;
+  const int continuous = opt && opt->control_every == 0;
+  if (!opt || !g || !q0 || !qd0 || !q_ref || !qd_ref || !qdd_ref || !t || !q || !qd || !u)
+    return DOUBLE_PENDULUM_ERR_ARGUMENT;
+  if (!(opt->dt > 0.0) || opt->n_steps < 0 || opt->control_every < 0 ||
+      (opt->integrator != DOUBLE_PENDULUM_RK4 && opt->integrator != DOUBLE_PENDULUM_SEMI_IMPLICIT_EULER))
+    return DOUBLE_PENDULUM_ERR_ARGUMENT;
+  plant = opt->plant ? opt->plant : double_pendulum_forward_dynamics;
+  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) { x[i] = q0[i]; v[i] = qd0[i]; }
+  for (k = 0; ; ++k) {
+    const double *r = q_ref + k * DOUBLE_PENDULUM_NQ, *rd = qd_ref + k * DOUBLE_PENDULUM_NQ;
+    const double *rdd = qdd_ref + k * DOUBLE_PENDULUM_NQ;
+    const double *dist = (disturbance && k < opt->n_steps) ? disturbance + k * DOUBLE_PENDULUM_NQ : 0;
+    t[k] = opt->t0 + (double)k * opt->dt;
+    for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
+      q[k * DOUBLE_PENDULUM_NQ + i] = x[i];
+      qd[k * DOUBLE_PENDULUM_NQ + i] = v[i];
+    }
+    if (continuous || k % opt->control_every == 0) {
+      rc = double_pendulum_control(g, x, v, r, rd, rdd, opt->saturate ? limit : 0, uh);
+      if (rc != DOUBLE_PENDULUM_OK) break;
+    }
+    for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) u[k * DOUBLE_PENDULUM_NQ + i] = uh[i];
+    if (k == opt->n_steps) break;
+    if (opt->integrator == DOUBLE_PENDULUM_SEMI_IMPLICIT_EULER) {
+      for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) us[i] = uh[i] + (dist ? dist[i] : 0.0);
+      rc = plant(x, v, us, dv[0]);
+      if (rc != DOUBLE_PENDULUM_OK) break;
+      for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
+        v[i] += opt->dt * dv[0][i];
+        x[i] += opt->dt * v[i];
+      }
+      continue;
+    }
+    /* Classic RK4; stage s is evaluated at x + c_s dt dx[s-1]. */
+    for (s = 0; s < 4 && rc == DOUBLE_PENDULUM_OK; ++s) {
+      const double c = s == 0 ? 0.0 : (s == 3 ? opt->dt : 0.5 * opt->dt);
+      for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
+        xs[i] = s == 0 ? x[i] : x[i] + c * dx[s - 1][i];
+        vs[i] = s == 0 ? v[i] : v[i] + c * dv[s - 1][i];
+      }
+      if (continuous && s > 0) {
+        rc = double_pendulum_control(g, xs, vs, r, rd, rdd, opt->saturate ? limit : 0, uh);
+        if (rc != DOUBLE_PENDULUM_OK) break;
+      }
+      for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
+        us[i] = uh[i] + (dist ? dist[i] : 0.0);
+        dx[s][i] = vs[i];
+      }
+      rc = plant(xs, vs, us, dv[s]);
+    }
+    if (rc != DOUBLE_PENDULUM_OK) break;
+    for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
+      x[i] += opt->dt / 6.0 * (dx[0][i] + 2.0 * dx[1][i] + 2.0 * dx[2][i] + dx[3][i]);
+      v[i] += opt->dt / 6.0 * (dv[0][i] + 2.0 * dv[1][i] + 2.0 * dv[2][i] + dv[3][i]);
+    }
+    if (continuous) {  /* the logged u[k + 1] is the control at the new state */
+      const long n1 = (k + 1) * DOUBLE_PENDULUM_NQ;
+      rc = double_pendulum_control(g, x, v, q_ref + n1, qd_ref + n1, qdd_ref + n1,
+                              opt->saturate ? limit : 0, uh);
+      if (rc != DOUBLE_PENDULUM_OK) break;
+    }
+  }
+  if (rc != DOUBLE_PENDULUM_OK) {
+    for (j = k + 1; j <= opt->n_steps; ++j) {
+      t[j] = opt->t0 + (double)j * opt->dt;
+      for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
+        q[j * DOUBLE_PENDULUM_NQ + i] = NAN;
+        qd[j * DOUBLE_PENDULUM_NQ + i] = NAN;
+        u[j * DOUBLE_PENDULUM_NQ + i] = NAN;
+      }
+    }
+  }
+  return rc;
 }
 

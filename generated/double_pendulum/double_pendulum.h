@@ -48,6 +48,29 @@ typedef struct {
   double kv[DOUBLE_PENDULUM_NQ];
 } double_pendulum_gains_t;
 
+/** Integrators of double_pendulum_simulate. */
+#define DOUBLE_PENDULUM_RK4 0
+#define DOUBLE_PENDULUM_SEMI_IMPLICIT_EULER 1
+
+/** Effort limits per joint [N m or N] (HUGE_VAL where the description sets none). */
+#define DOUBLE_PENDULUM_EFFORT_LIMIT { 40.0, 20.0 }
+
+/** A plant for double_pendulum_simulate: forward dynamics with the signature of
+ *  double_pendulum_forward_dynamics (e.g. another robot description's kernel). */
+typedef int (*double_pendulum_plant_fn)(const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ],
+    const double u[DOUBLE_PENDULUM_NQ], double qdd[DOUBLE_PENDULUM_NQ]);
+
+/** Options of double_pendulum_simulate. */
+typedef struct {
+  double t0;              /**< time of the first sample [s] */
+  double dt;              /**< integrator step [s], > 0 */
+  long n_steps;               /**< steps to take, >= 0 (arrays hold n_steps + 1 samples) */
+  long control_every;         /**< controller period in steps (zero-order hold); 0: continuous */
+  int integrator;             /**< DOUBLE_PENDULUM_RK4 or DOUBLE_PENDULUM_SEMI_IMPLICIT_EULER */
+  int saturate;               /**< non-zero: clamp u to +-DOUBLE_PENDULUM_EFFORT_LIMIT */
+  double_pendulum_plant_fn plant;  /**< plant forward dynamics; NULL: this model */
+} double_pendulum_sim_options_t;
+
 /**
  * Inverse dynamics: u = M(q) qdd + C(q, qd) qd + G(q) - u_f(qd).
  * Same quantity as pinocchio.rnea, plus friction and armature.
@@ -160,6 +183,34 @@ int double_pendulum_gains_from_settling_time(const double t_s[DOUBLE_PENDULUM_NQ
  * @return DOUBLE_PENDULUM_OK, or DOUBLE_PENDULUM_ERR_ARGUMENT for a NULL pointer
  */
 int double_pendulum_default_gains(double_pendulum_gains_t *g);
+
+/**
+ * Closed-loop simulation: this model's computed-torque law on a plant.
+ * The plant (opt->plant, or this model's forward_dynamics when NULL) is
+ * integrated with fixed steps opt->dt (RK4 or semi-implicit Euler). The
+ * controller runs every opt->control_every steps with zero-order hold
+ * (0: at every integrator stage, i.e. continuous control); with
+ * opt->saturate, u is clamped to +-DOUBLE_PENDULUM_EFFORT_LIMIT per joint. The
+ * reference and the disturbance are sampled at the start of each step.
+ * Sample k of every array is at t = opt->t0 + k opt->dt, k = 0..n_steps;
+ * u[k] is the effort applied from sample k on (disturbance excluded).
+ * On failure, samples after the failing step are set to NaN.
+ *
+ * @param[in] opt      step, length, control period, integrator, saturation, plant
+ * @param[in] g        controller gains
+ * @param[in] q0       initial positions [rad], length DOUBLE_PENDULUM_NQ
+ * @param[in] qd0      initial velocities [rad/s], length DOUBLE_PENDULUM_NQ
+ * @param[in] q_ref    reference positions, (n_steps + 1)*DOUBLE_PENDULUM_NQ, row-major
+ * @param[in] qd_ref   reference velocities, same layout
+ * @param[in] qdd_ref  reference accelerations, same layout
+ * @param[in] disturbance external efforts [N m] added to u, n_steps*DOUBLE_PENDULUM_NQ, or NULL
+ * @param[out] t        sample times [s], n_steps + 1
+ * @param[out] q        positions, (n_steps + 1)*DOUBLE_PENDULUM_NQ
+ * @param[out] qd       velocities, (n_steps + 1)*DOUBLE_PENDULUM_NQ
+ * @param[out] u        applied efforts, (n_steps + 1)*DOUBLE_PENDULUM_NQ
+ * @return DOUBLE_PENDULUM_OK; DOUBLE_PENDULUM_ERR_ARGUMENT for NULL pointers or invalid options; the plant's code (e.g. DOUBLE_PENDULUM_ERR_SINGULAR) if it fails
+ */
+int double_pendulum_simulate(const double_pendulum_sim_options_t *opt, const double_pendulum_gains_t *g, const double q0[DOUBLE_PENDULUM_NQ], const double qd0[DOUBLE_PENDULUM_NQ], const double q_ref[], const double qd_ref[], const double qdd_ref[], const double disturbance[], double t[], double q[], double qd[], double u[]);
 
 #ifdef __cplusplus
 } /* extern "C" */

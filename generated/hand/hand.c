@@ -10384,6 +10384,30 @@ casadi_int hand_cg_computed_torque_n_out(void) { return 1;}
 #endif
 /* ---- Public API --------------------------------------------------------------------------- */
 
+int hand_forward_dynamics(const double q[HAND_NQ], const double qd[HAND_NQ],
+    const double u[HAND_NQ], double qdd[HAND_NQ]);
+int hand_computed_torque(const hand_gains_t *g, const double q[HAND_NQ],
+    const double qd[HAND_NQ], const double q_ref[HAND_NQ],
+    const double qd_ref[HAND_NQ], const double qdd_ref[HAND_NQ],
+    double u[HAND_NQ]);
+
+/* The control law, then (if limit is not NULL) clamping to +-limit. */
+static int hand_control(const hand_gains_t *g, const double q[HAND_NQ],
+                              const double qd[HAND_NQ], const double q_ref[HAND_NQ],
+                              const double qd_ref[HAND_NQ],
+                              const double qdd_ref[HAND_NQ],
+                              const double *limit, double u[HAND_NQ]) {
+  int i;
+  int rc = hand_computed_torque(g, q, qd, q_ref, qd_ref, qdd_ref, u);
+  if (rc == HAND_OK && limit) {
+    for (i = 0; i < HAND_NQ; ++i) {
+      if (u[i] > limit[i]) u[i] = limit[i];
+      else if (u[i] < -limit[i]) u[i] = -limit[i];
+    }
+  }
+  return rc;
+}
+
 int hand_inverse_dynamics(const double q[HAND_NQ], const double qd[HAND_NQ], const double qdd[HAND_NQ], double u[HAND_NQ]) {
   const casadi_real *arg[3] = {0};
   casadi_real *res[1] = {0};
@@ -10545,5 +10569,88 @@ int hand_gains_from_settling_time(const double t_s[HAND_NQ], hand_gains_t *g) {
 int hand_default_gains(hand_gains_t *g) {
   static const double t_s[HAND_NQ] = { 0.3, 0.3, 0.3, 0.3, 0.3 };
   return hand_gains_from_settling_time(t_s, g);
+}
+
+int hand_simulate(const hand_sim_options_t *opt, const hand_gains_t *g, const double q0[HAND_NQ], const double qd0[HAND_NQ], const double q_ref[], const double qd_ref[], const double qdd_ref[], const double disturbance[], double t[], double q[], double qd[], double u[]) {
+  static const double limit[HAND_NQ] = HAND_EFFORT_LIMIT;
+  hand_plant_fn plant;
+  double x[HAND_NQ], v[HAND_NQ], uh[HAND_NQ];
+  double dx[4][HAND_NQ], dv[4][HAND_NQ], xs[HAND_NQ], vs[HAND_NQ];
+  double us[HAND_NQ];
+  long k, j;
+  int i, s, rc = HAND_OK;
+  const int continuous = opt && opt->control_every == 0;
+  if (!opt || !g || !q0 || !qd0 || !q_ref || !qd_ref || !qdd_ref || !t || !q || !qd || !u)
+    return HAND_ERR_ARGUMENT;
+  if (!(opt->dt > 0.0) || opt->n_steps < 0 || opt->control_every < 0 ||
+      (opt->integrator != HAND_RK4 && opt->integrator != HAND_SEMI_IMPLICIT_EULER))
+    return HAND_ERR_ARGUMENT;
+  plant = opt->plant ? opt->plant : hand_forward_dynamics;
+  for (i = 0; i < HAND_NQ; ++i) { x[i] = q0[i]; v[i] = qd0[i]; }
+  for (k = 0; ; ++k) {
+    const double *r = q_ref + k * HAND_NQ, *rd = qd_ref + k * HAND_NQ;
+    const double *rdd = qdd_ref + k * HAND_NQ;
+    const double *dist = (disturbance && k < opt->n_steps) ? disturbance + k * HAND_NQ : 0;
+    t[k] = opt->t0 + (double)k * opt->dt;
+    for (i = 0; i < HAND_NQ; ++i) {
+      q[k * HAND_NQ + i] = x[i];
+      qd[k * HAND_NQ + i] = v[i];
+    }
+    if (continuous || k % opt->control_every == 0) {
+      rc = hand_control(g, x, v, r, rd, rdd, opt->saturate ? limit : 0, uh);
+      if (rc != HAND_OK) break;
+    }
+    for (i = 0; i < HAND_NQ; ++i) u[k * HAND_NQ + i] = uh[i];
+    if (k == opt->n_steps) break;
+    if (opt->integrator == HAND_SEMI_IMPLICIT_EULER) {
+      for (i = 0; i < HAND_NQ; ++i) us[i] = uh[i] + (dist ? dist[i] : 0.0);
+      rc = plant(x, v, us, dv[0]);
+      if (rc != HAND_OK) break;
+      for (i = 0; i < HAND_NQ; ++i) {
+        v[i] += opt->dt * dv[0][i];
+        x[i] += opt->dt * v[i];
+      }
+      continue;
+    }
+    /* Classic RK4; stage s is evaluated at x + c_s dt dx[s-1]. */
+    for (s = 0; s < 4 && rc == HAND_OK; ++s) {
+      const double c = s == 0 ? 0.0 : (s == 3 ? opt->dt : 0.5 * opt->dt);
+      for (i = 0; i < HAND_NQ; ++i) {
+        xs[i] = s == 0 ? x[i] : x[i] + c * dx[s - 1][i];
+        vs[i] = s == 0 ? v[i] : v[i] + c * dv[s - 1][i];
+      }
+      if (continuous && s > 0) {
+        rc = hand_control(g, xs, vs, r, rd, rdd, opt->saturate ? limit : 0, uh);
+        if (rc != HAND_OK) break;
+      }
+      for (i = 0; i < HAND_NQ; ++i) {
+        us[i] = uh[i] + (dist ? dist[i] : 0.0);
+        dx[s][i] = vs[i];
+      }
+      rc = plant(xs, vs, us, dv[s]);
+    }
+    if (rc != HAND_OK) break;
+    for (i = 0; i < HAND_NQ; ++i) {
+      x[i] += opt->dt / 6.0 * (dx[0][i] + 2.0 * dx[1][i] + 2.0 * dx[2][i] + dx[3][i]);
+      v[i] += opt->dt / 6.0 * (dv[0][i] + 2.0 * dv[1][i] + 2.0 * dv[2][i] + dv[3][i]);
+    }
+    if (continuous) {  /* the logged u[k + 1] is the control at the new state */
+      const long n1 = (k + 1) * HAND_NQ;
+      rc = hand_control(g, x, v, q_ref + n1, qd_ref + n1, qdd_ref + n1,
+                              opt->saturate ? limit : 0, uh);
+      if (rc != HAND_OK) break;
+    }
+  }
+  if (rc != HAND_OK) {
+    for (j = k + 1; j <= opt->n_steps; ++j) {
+      t[j] = opt->t0 + (double)j * opt->dt;
+      for (i = 0; i < HAND_NQ; ++i) {
+        q[j * HAND_NQ + i] = NAN;
+        qd[j * HAND_NQ + i] = NAN;
+        u[j * HAND_NQ + i] = NAN;
+      }
+    }
+  }
+  return rc;
 }
 

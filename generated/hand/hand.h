@@ -51,6 +51,29 @@ typedef struct {
   double kv[HAND_NQ];
 } hand_gains_t;
 
+/** Integrators of hand_simulate. */
+#define HAND_RK4 0
+#define HAND_SEMI_IMPLICIT_EULER 1
+
+/** Effort limits per joint [N m or N] (HUGE_VAL where the description sets none). */
+#define HAND_EFFORT_LIMIT { 5.0, 1.0, 1.0, 1.0, 10.0 }
+
+/** A plant for hand_simulate: forward dynamics with the signature of
+ *  hand_forward_dynamics (e.g. another robot description's kernel). */
+typedef int (*hand_plant_fn)(const double q[HAND_NQ], const double qd[HAND_NQ],
+    const double u[HAND_NQ], double qdd[HAND_NQ]);
+
+/** Options of hand_simulate. */
+typedef struct {
+  double t0;              /**< time of the first sample [s] */
+  double dt;              /**< integrator step [s], > 0 */
+  long n_steps;               /**< steps to take, >= 0 (arrays hold n_steps + 1 samples) */
+  long control_every;         /**< controller period in steps (zero-order hold); 0: continuous */
+  int integrator;             /**< HAND_RK4 or HAND_SEMI_IMPLICIT_EULER */
+  int saturate;               /**< non-zero: clamp u to +-HAND_EFFORT_LIMIT */
+  hand_plant_fn plant;  /**< plant forward dynamics; NULL: this model */
+} hand_sim_options_t;
+
 /**
  * Inverse dynamics: u = M(q) qdd + C(q, qd) qd + G(q) - u_f(qd).
  * Same quantity as pinocchio.rnea, plus friction and armature.
@@ -163,6 +186,34 @@ int hand_gains_from_settling_time(const double t_s[HAND_NQ], hand_gains_t *g);
  * @return HAND_OK, or HAND_ERR_ARGUMENT for a NULL pointer
  */
 int hand_default_gains(hand_gains_t *g);
+
+/**
+ * Closed-loop simulation: this model's computed-torque law on a plant.
+ * The plant (opt->plant, or this model's forward_dynamics when NULL) is
+ * integrated with fixed steps opt->dt (RK4 or semi-implicit Euler). The
+ * controller runs every opt->control_every steps with zero-order hold
+ * (0: at every integrator stage, i.e. continuous control); with
+ * opt->saturate, u is clamped to +-HAND_EFFORT_LIMIT per joint. The
+ * reference and the disturbance are sampled at the start of each step.
+ * Sample k of every array is at t = opt->t0 + k opt->dt, k = 0..n_steps;
+ * u[k] is the effort applied from sample k on (disturbance excluded).
+ * On failure, samples after the failing step are set to NaN.
+ *
+ * @param[in] opt      step, length, control period, integrator, saturation, plant
+ * @param[in] g        controller gains
+ * @param[in] q0       initial positions [rad or m, per joint], length HAND_NQ
+ * @param[in] qd0      initial velocities [rad or m, per joint/s], length HAND_NQ
+ * @param[in] q_ref    reference positions, (n_steps + 1)*HAND_NQ, row-major
+ * @param[in] qd_ref   reference velocities, same layout
+ * @param[in] qdd_ref  reference accelerations, same layout
+ * @param[in] disturbance external efforts [N m or N, per joint] added to u, n_steps*HAND_NQ, or NULL
+ * @param[out] t        sample times [s], n_steps + 1
+ * @param[out] q        positions, (n_steps + 1)*HAND_NQ
+ * @param[out] qd       velocities, (n_steps + 1)*HAND_NQ
+ * @param[out] u        applied efforts, (n_steps + 1)*HAND_NQ
+ * @return HAND_OK; HAND_ERR_ARGUMENT for NULL pointers or invalid options; the plant's code (e.g. HAND_ERR_SINGULAR) if it fails
+ */
+int hand_simulate(const hand_sim_options_t *opt, const hand_gains_t *g, const double q0[HAND_NQ], const double qd0[HAND_NQ], const double q_ref[], const double qd_ref[], const double qdd_ref[], const double disturbance[], double t[], double q[], double qd[], double u[]);
 
 #ifdef __cplusplus
 } /* extern "C" */

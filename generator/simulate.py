@@ -1,0 +1,424 @@
+"""Closed-loop simulation: a scenario on a compiled kernel (the fast C loop) or on
+the symbolic reference (SciPy ``solve_ivp``), a per-joint summary, plot and CSV.
+"""
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from .description import RobotDescription, load_description
+from .errors import CtcgenError
+from .scenario import Scenario, default_scenario, load_scenario, plant_description
+
+#: The C loop runs in chunks of about this many seconds, so that progress can be shown.
+CHUNK_SECONDS = 0.2
+
+
+@dataclass(frozen=True)
+class JointSummary:
+    """What a reader of the note looks at, for one joint."""
+
+    name: str
+    unit: str
+    requested_t_s: float
+    settling: tuple[tuple[float, float | None, float], ...]  # (step time, measured T_s, overshoot %)
+    peak_effort: float
+    effort_limit: float | None
+    time_saturated: float  # s at or over the effort limit (clamped there if saturation is on)
+    rms_error: float
+    disturbance_deviation: float | None  # max |e| from a disturbance's start to the next step
+    final_error: float
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Arrays of one run: t (n+1,), the rest (n+1, nq)."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    u: np.ndarray
+    q_ref: np.ndarray
+    qd_ref: np.ndarray
+    qdd_ref: np.ndarray
+    disturbance: np.ndarray
+    joint_names: tuple[str, ...]
+    scenario: Scenario
+    summary: tuple[JointSummary, ...] = ()
+    wall_time: float = 0.0
+
+    def summary_lines(self) -> list[str]:
+        return summary_lines(self)
+
+
+# --------------------------------------------------------------------------- the C loop
+
+
+def simulate(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str] | None = None, *,
+             description: RobotDescription | str | os.PathLike[str] | None = None,
+             progress: bool = False, plant_dir: str | os.PathLike[str] | None = None,
+             ) -> SimulationResult:
+    """Run ``scenario`` in the generated C loop of a kernel.
+
+    Parameters
+    ----------
+    kernel_or_dir : Kernel or path
+        A loaded kernel or the folder of a build.
+    scenario : Scenario, path or None
+        None: a step of 0.5 on every joint (see :func:`default_scenario`).
+    description : RobotDescription or path, optional
+        The controller's description; needed for plant overrides (default: the
+        scenario's ``robot``, else the source recorded in the kernel's manifest).
+    progress : bool
+        Show a progress bar on stderr when the run takes more than a second.
+    plant_dir : path, optional
+        Where to build a differing plant (default: next to the kernel's folder).
+    """
+    from ctcgen.bindings.kernel import Kernel, load_kernel
+
+    kernel: Kernel = kernel_or_dir if isinstance(kernel_or_dir, Kernel) else \
+        load_kernel(kernel_or_dir)
+    desc = _description(kernel, scenario, description)
+    if scenario is None:
+        scenario = default_scenario(desc) if desc is not None else _need_description(kernel)
+    elif not isinstance(scenario, Scenario):
+        if desc is None:
+            _need_description(kernel)
+        scenario = load_scenario(scenario, desc)  # type: ignore[arg-type]
+    assert isinstance(scenario, Scenario)
+    plant = None
+    if not scenario.plant.is_model:
+        if desc is None:
+            _need_description(kernel)
+        plant = build_plant(desc, scenario, kernel, plant_dir)  # type: ignore[arg-type]
+
+    nq = kernel.nq
+    q_ref, qd_ref, qdd_ref = scenario.reference(nq)
+    dist = scenario.disturbance(nq)
+    gains = kernel.default_gains()
+    n = scenario.n_steps
+    t = np.empty(n + 1)
+    q, qd, u = (np.empty((n + 1, nq)) for _ in range(3))
+    q0, qd0 = np.array(scenario.q0, dtype=float), np.array(scenario.qd0, dtype=float)
+    start = time.perf_counter()
+    bar = None
+    k = 0
+    chunk = max(scenario.control_every, 1) * 256
+    while k < n or k == 0:
+        m = min(chunk, n - k)
+        # Chunk boundaries fall on control updates, so the zero-order hold is unchanged.
+        tt, qq, vv, uu = kernel.simulate(
+            gains, q0, qd0, q_ref[k:k + m + 1], qd_ref[k:k + m + 1], qdd_ref[k:k + m + 1],
+            dist[k:k + m + 1], dt=scenario.dt, control_every=scenario.control_every,
+            integrator=scenario.integrator, saturate=scenario.saturation, plant=plant,
+            t0=k * scenario.dt)
+        t[k:k + m + 1], q[k:k + m + 1], qd[k:k + m + 1], u[k:k + m + 1] = tt, qq, vv, uu
+        q0, qd0 = qq[-1], vv[-1]
+        k += m
+        elapsed = time.perf_counter() - start
+        if elapsed < CHUNK_SECONDS / 4 and m == chunk:
+            chunk *= 2  # fast: bigger chunks, less Python overhead
+        if progress and bar is None and k < n and elapsed * n / max(k, 1) > 1.0:
+            bar = _progress_bar(n, k)
+        if bar is not None:
+            bar.update(m)
+        if m == 0:
+            break
+    if bar is not None:
+        bar.close()
+    wall = time.perf_counter() - start
+    result = SimulationResult(t, q, qd, u, q_ref, qd_ref, qdd_ref, dist, kernel.joint_names,
+                              scenario, wall_time=wall)
+    return _with_summary(result, kernel.manifest)
+
+
+def _progress_bar(total: int, done: int) -> Any:
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, initial=done, unit="step", unit_scale=True, file=sys.stderr,
+               desc="simulate", leave=False)
+    return bar
+
+
+def _need_description(kernel: Any) -> Any:
+    raise CtcgenError(f"{kernel.out_dir}: cannot find the robot description; pass "
+                      "description=PATH (or give the scenario a 'robot:' key)")
+
+
+def _description(kernel: Any, scenario: Any, description: Any) -> RobotDescription | None:
+    if isinstance(description, RobotDescription):
+        return description
+    if description is not None:
+        return load_description(description)
+    if isinstance(scenario, Scenario) and scenario.robot:
+        return load_description(scenario.robot)
+    source = kernel.manifest.get("source", "")
+    if source and Path(source).is_file():
+        desc = load_description(source)
+        if desc.sha256 == kernel.manifest.get("source_sha256"):
+            return desc
+    return None
+
+
+def build_plant(desc: RobotDescription, scenario: Scenario, kernel: Any,
+                plant_dir: str | os.PathLike[str] | None = None) -> Any:
+    """Build (once, cached by content) the kernel of the scenario's plant."""
+    from ctcgen.bindings.kernel import load_kernel
+
+    from .pipeline import build_description
+
+    other = load_description(scenario.plant.description) if scenario.plant.description else None
+    pdesc = plant_description(desc, scenario.plant, other)
+    base = Path(plant_dir) if plant_dir else Path(kernel.out_dir).resolve().parent / ".plants"
+    out = base / f"{pdesc.name}-{pdesc.sha256[:12]}"
+    build_description(pdesc, out, precision=kernel.manifest["real"])
+    return load_kernel(out)
+
+
+# --------------------------------------------------------------------------- reference
+
+
+def simulate_reference(desc: RobotDescription, scenario: Scenario,
+                       plant: RobotDescription | None = None, *, rtol: float = 1e-11,
+                       atol: float = 1e-12) -> SimulationResult:
+    """The same closed loop on the symbolic model, integrated by SciPy's ``solve_ivp``
+    (DOP853) step by step, with the controller's zero-order hold and the
+    reference and disturbance held over each step, as in the C loop."""
+    from scipy.integrate import solve_ivp
+
+    from .control import auxiliary_input, gains
+    from .dynamics import derive
+    from .verify import Reference
+
+    ctrl = Reference(derive(desc))
+    plant_ref = Reference(derive(plant)) if plant is not None else ctrl
+    g = gains(desc.controller.settling_time, desc.controller.threshold)
+    limit = np.array([j.effort for j in desc.actuated])
+    nq = desc.nq
+    q_ref, qd_ref, qdd_ref = scenario.reference(nq)
+    dist = scenario.disturbance(nq)
+    n, dt = scenario.n_steps, scenario.dt
+
+    def control(x: np.ndarray, v: np.ndarray, k: int) -> np.ndarray:
+        a = auxiliary_input(g.kp, g.kv, x, v, q_ref[k], qd_ref[k], qdd_ref[k])
+        u = ctrl.inverse_dynamics(x[None], v[None], a[None])[0]
+        return np.clip(u, -limit, limit) if scenario.saturation else u
+
+    t = np.arange(n + 1) * dt
+    q, qd, u = (np.empty((n + 1, nq)) for _ in range(3))
+    x, v = np.array(scenario.q0, dtype=float), np.array(scenario.qd0, dtype=float)
+    held = np.zeros(nq)
+    start = time.perf_counter()
+    for k in range(n + 1):
+        q[k], qd[k] = x, v
+        if scenario.control_every == 0 or k % scenario.control_every == 0:
+            held = control(x, v, k)
+        u[k] = held
+        if k == n:
+            break
+
+        def rhs(_t: float, y: np.ndarray, k: int = k, held: np.ndarray = held) -> np.ndarray:
+            xs, vs = y[:nq], y[nq:]
+            us = control(xs, vs, k) if scenario.control_every == 0 else held
+            acc = plant_ref.forward_dynamics(xs[None], vs[None], (us + dist[k])[None])[0]
+            return np.concatenate([vs, acc])
+
+        if scenario.integrator != "rk4":
+            raise CtcgenError("the reference simulator integrates the continuous dynamics "
+                              "(it has no semi-implicit Euler)")
+        sol = solve_ivp(rhs, (t[k], t[k] + dt), np.concatenate([x, v]), method="DOP853",
+                        rtol=rtol, atol=atol)
+        x, v = sol.y[:nq, -1], sol.y[nq:, -1]
+        if scenario.control_every == 0:
+            held = control(x, v, k + 1)
+    result = SimulationResult(t, q, qd, u, q_ref, qd_ref, qdd_ref, dist, desc.joint_names,
+                              scenario, wall_time=time.perf_counter() - start)
+    manifest = {"joints": [{"name": j.name, "unit": j.unit,
+                            "effort": j.effort if math.isfinite(j.effort) else None}
+                           for j in desc.actuated],
+                "controller": {"settling_time": list(desc.controller.settling_time),
+                               "threshold": desc.controller.threshold}}
+    return _with_summary(result, manifest)
+
+
+# --------------------------------------------------------------------------- summary
+
+
+def _with_summary(result: SimulationResult, manifest: dict[str, Any]) -> SimulationResult:
+    import dataclasses
+
+    return dataclasses.replace(result, summary=tuple(summarize(result, manifest)))
+
+
+def summarize(result: SimulationResult, manifest: dict[str, Any]) -> list[JointSummary]:
+    """Per joint: measured settling time and overshoot after each step, peak effort,
+    time at the effort limit, RMS tracking error, deviation under disturbance."""
+    sc = result.scenario
+    threshold = manifest["controller"]["threshold"]
+    t = result.t
+    e = result.q - result.q_ref
+    out = []
+    for i, joint in enumerate(manifest["joints"]):
+        events = []
+        for tr in sc.trajectories:
+            if tr.joint == i:
+                events.extend(tr.events(sc.q0[i]))
+        events.sort()
+        # A step's response is measured until the next step or disturbance.
+        cuts = sorted({ev[0] for ev in events} | {d.start for d in sc.disturbances}
+                      | {t[-1] + sc.dt})
+        settling = []
+        for t_step, before, after in events:
+            t_next = min(c for c in cuts if c > t_step)
+            size = abs(after - before)
+            window = (t >= t_step - 1e-12) & (t < t_next - 1e-12)
+            if size == 0 or not window.any():
+                continue
+            tw, ew, qw = t[window], e[window, i], result.q[window, i]
+            outside = np.nonzero(np.abs(ew) > threshold * size)[0]
+            if outside.size == 0:
+                measured: float | None = 0.0
+            elif outside[-1] + 1 < tw.size:
+                # linear interpolation of the last crossing into the band
+                j = outside[-1]
+                e0, e1 = abs(ew[j]), abs(ew[j + 1])
+                frac = (e0 - threshold * size) / (e0 - e1) if e0 != e1 else 0.0
+                measured = float(tw[j] + frac * (tw[j + 1] - tw[j]) - t_step)
+            else:
+                measured = None  # not settled before the next step or the end
+            overshoot = max(0.0, float(np.max((qw - after) * math.copysign(1.0, after - before))))
+            settling.append((t_step, measured, 100.0 * overshoot / size))
+        limit = joint.get("effort")
+        at_limit = np.abs(result.u[:, i]) >= (limit * (1 - 1e-9) if limit else np.inf)
+        deviation = None
+        if sc.disturbances:
+            mask = np.zeros_like(t, dtype=bool)
+            for d in sc.disturbances:
+                later = [ev[0] for ev in events if ev[0] > d.start]
+                end = min(later) if later else t[-1] + sc.dt
+                mask |= (t >= d.start) & (t < end)
+            deviation = float(np.max(np.abs(e[mask, i]))) if mask.any() else None
+        out.append(JointSummary(
+            name=joint["name"], unit=joint["unit"],
+            requested_t_s=manifest["controller"]["settling_time"][i],
+            settling=tuple(settling), peak_effort=float(np.max(np.abs(result.u[:, i]))),
+            effort_limit=limit, time_saturated=float(np.count_nonzero(at_limit[:-1]) * sc.dt),
+            rms_error=float(np.sqrt(np.mean(e[:, i] ** 2))), disturbance_deviation=deviation,
+            final_error=float(abs(e[-1, i]))))
+    return out
+
+
+def summary_lines(result: SimulationResult) -> list[str]:
+    sc = result.scenario
+    lines = [f"simulated {sc.horizon:g} s: {sc.n_steps} steps of {sc.dt:g} s ({sc.integrator}), "
+             + ("continuous control" if sc.control_every == 0 else
+                f"control at {1 / (sc.control_every * sc.dt):g} Hz")
+             + (", effort saturation on" if sc.saturation else "")
+             + ("" if sc.plant.is_model else ", plant differs from the model")
+             + (f"; {result.wall_time * 1e3:.1f} ms" if result.wall_time else "")]
+    for s in result.summary:
+        lines.append(f"joint {s.name} [{s.unit}]: requested settling time {s.requested_t_s:g} s")
+        for t_step, measured, overshoot in s.settling:
+            shown = f"{measured:.3f} s" if measured is not None else "not settled"
+            lines.append(f"  step at {t_step:g} s: settled to 2 % in {shown}, "
+                         f"overshoot {overshoot:.2f} %")
+        limit = f" (limit {s.effort_limit:g})" if s.effort_limit is not None else ""
+        lines.append(f"  peak effort {s.peak_effort:.4g}{limit}, at or over the limit for "
+                     f"{s.time_saturated:.3f} s")
+        lines.append(f"  RMS tracking error {s.rms_error:.4g} {s.unit}, final error "
+                     f"{s.final_error:.3g} {s.unit}")
+        if s.disturbance_deviation is not None:
+            lines.append(f"  largest deviation after the disturbance {s.disturbance_deviation:.4g}"
+                         f" {s.unit}")
+    return lines
+
+
+# --------------------------------------------------------------------------- output
+
+
+def write_csv(result: SimulationResult, path: str | os.PathLike[str]) -> None:
+    """One row per sample: t, then q, qd, u, q_ref, disturbance per joint."""
+    names = result.joint_names
+    cols = ["t"] + [f"{p}_{n}" for p in ("q", "qd", "u", "q_ref", "disturbance") for n in names]
+    data = np.column_stack([result.t, result.q, result.qd, result.u, result.q_ref,
+                            result.disturbance])
+    _atomic_write(path, lambda fh: np.savetxt(fh, data, delimiter=",", header=",".join(cols),
+                                              comments="", fmt="%.10g"))
+
+
+def plot(result: SimulationResult, path: str | os.PathLike[str], title: str = "") -> None:
+    """Per joint: q and q_ref, the error, and the effort with its limits; the
+    disturbance windows are shaded."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise CtcgenError("plotting needs matplotlib: pip install 'ctcgen[plot]'") from None
+    nq = len(result.joint_names)
+    fig, axes = plt.subplots(3, nq, figsize=(5.5 * nq, 7.5), sharex=True, squeeze=False)
+    sc = result.scenario
+    for i, (name, s) in enumerate(zip(result.joint_names, result.summary)):
+        ax_q, ax_e, ax_u = axes[:, i]
+        ax_q.plot(result.t, result.q_ref[:, i], "--", color="0.4", label="q_ref (reference)")
+        ax_q.plot(result.t, result.q[:, i], color="C0", label="q (simulated)")
+        ax_q.set_title(f"joint {name}")
+        ax_q.set_ylabel(f"position [{s.unit}]")
+        ax_q.legend(loc="best", fontsize=8)
+        ax_e.plot(result.t, result.q[:, i] - result.q_ref[:, i], color="C3")
+        ax_e.axhline(0.0, color="0.6", lw=0.8)
+        ax_e.set_ylabel(f"error q - q_ref [{s.unit}]")
+        ax_u.plot(result.t, result.u[:, i], color="C2", label="u (applied)")
+        if s.effort_limit is not None:
+            for sign in (1, -1):
+                ax_u.axhline(sign * s.effort_limit, color="C1", ls=":",
+                             label="effort limit" if sign == 1 else None)
+        ax_u.set_ylabel(f"effort [{'N m' if s.unit == 'rad' else 'N'}]")
+        ax_u.set_xlabel("time [s]")
+        ax_u.legend(loc="best", fontsize=8)
+        for d in sc.disturbances:
+            for ax in (ax_q, ax_e, ax_u):
+                ax.axvspan(d.start, d.end, color="C4", alpha=0.15,
+                           label="disturbance" if ax is ax_q and d is sc.disturbances[0] else None)
+        if sc.disturbances:
+            ax_q.legend(loc="best", fontsize=8)
+        marked = False
+        for t_step, measured, _ in s.settling:
+            if measured is not None:
+                ax_e.axvline(t_step + measured, color="0.3", ls=":", lw=0.8,
+                             label=None if marked else "settled to 2 % (measured)")
+                marked = True
+        if marked:
+            ax_e.legend(loc="best", fontsize=8)
+    fig.suptitle(title or "computed-torque control: tracking, error and effort")
+    fig.tight_layout()
+    _atomic_write(path, lambda fh: fig.savefig(fh, dpi=110, format=Path(path).suffix[1:] or "png"),
+                  binary=True)
+    plt.close(fig)
+
+
+def _atomic_write(path: str | os.PathLike[str], write: Any, binary: bool = False) -> None:
+    import tempfile
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb" if binary else "w") as fh:
+            write(fh)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+__all__: Sequence[str] = ["simulate", "simulate_reference", "summarize", "plot", "write_csv",
+                          "SimulationResult", "JointSummary"]

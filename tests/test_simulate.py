@@ -1,0 +1,206 @@
+"""Closed-loop simulation: the note's claims, checked on the generated C loop."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import ROOT
+from ctcgen.control import gains, settling_constant
+from ctcgen.description import load_description
+from ctcgen.errors import DescriptionError
+from ctcgen.scenario import load_scenario
+from ctcgen.simulate import simulate, simulate_reference
+
+
+def _scenario(tmp_path: Path, text: str, robot: str = "pendulum"):  # noqa: ANN202
+    path = tmp_path / "scenario.yaml"
+    path.write_text(text)
+    return load_scenario(path, load_description(ROOT / "examples" / f"{robot}.yaml"))
+
+
+def test_settling_constant_solves_the_note_equation() -> None:
+    for threshold in (0.02, 0.05, 0.001):
+        P = settling_constant(threshold)
+        assert (1 + P) == pytest.approx(threshold * math.exp(P), rel=1e-13)
+    assert settling_constant(0.02) == pytest.approx(5.8339, abs=5e-5)
+    g = gains([1.0, 2.0])
+    np.testing.assert_allclose(g.kv, 2 * np.sqrt(g.kp))
+    with pytest.raises(ValueError):
+        gains([0.0])
+
+
+def test_error_follows_the_critically_damped_curve(built, tmp_path: Path) -> None:
+    """Exact model, continuous control: e(t) = e0 (1 + w0 t) exp(-w0 t) per joint,
+    2 % at T_s, no overshoot, although the joints are dynamically coupled."""
+    k = built("double_pendulum")
+    sc = _scenario(tmp_path, """
+horizon: 2.0
+dt: 0.0005
+control_rate: continuous
+initial: {q: [0.3, -0.2]}
+reference: [{constant: 0.0}]
+""", robot="double_pendulum")
+    res = simulate(k, sc)
+    t_s = np.array([0.8, 0.6])  # examples/double_pendulum.yaml
+    w0 = settling_constant(0.02) / t_s
+    e0 = np.array([0.3, -0.2])
+    expected = e0 * (1 + w0 * res.t[:, None]) * np.exp(-w0 * res.t[:, None])
+    np.testing.assert_allclose(res.q - res.q_ref, expected, rtol=0, atol=1e-9)
+    for i in range(2):
+        ratio = np.abs(res.q[:, i] / e0[i])
+        crossed = res.t[np.nonzero(ratio > 0.02)[0][-1] + 1]
+        assert crossed == pytest.approx(t_s[i], rel=0.01)
+        assert np.all(np.sign(res.q[:, i]) == np.sign(e0[i]))  # never overshoots
+
+
+def test_note_experiment(built) -> None:
+    """Bottom -> upright -> push -> bottom: settles to 2 % within T_s +- 1 % after each step
+    (1 kHz zero-order hold), recovers from the push, no overshoot on the steps."""
+    k = built("pendulum")
+    sc = load_scenario(ROOT / "examples" / "pendulum_scenario.yaml",
+                       load_description(ROOT / "examples" / "pendulum.yaml"))
+    res = simulate(k, sc)
+    (s,) = res.summary
+    assert [round(step[0], 6) for step in s.settling] == [0.5, 6.0]
+    for _, measured, overshoot in s.settling:
+        assert measured == pytest.approx(1.0, rel=0.01)
+        assert overshoot < 0.01
+    assert s.disturbance_deviation is not None and s.disturbance_deviation > 0.05
+    before_return = (res.t > 5.0) & (res.t < 6.0)
+    assert np.max(np.abs(res.q[before_return, 0] - math.pi)) < 1e-3  # upright again
+    assert s.final_error < 1e-4
+    text = "\n".join(res.summary_lines())
+    assert "largest deviation after the disturbance" in text and "settled to 2 %" in text
+
+
+def test_c_loop_matches_reference_simulator(built, tmp_path: Path) -> None:
+    k = built("pendulum")
+    sc = _scenario(tmp_path, """
+horizon: 1.5
+dt: 0.002
+control_rate: 100
+reference: [{joint: hinge, steps: [{t: 0.1, q: 2.0}]}]
+disturbances: [{joint: hinge, start: 1.0, end: 1.1, effort: 3.0}]
+""")
+    c = simulate(k, sc)
+    ref = simulate_reference(load_description(ROOT / "examples" / "pendulum.yaml"), sc)
+    np.testing.assert_allclose(c.q, ref.q, atol=1e-8)
+    np.testing.assert_allclose(c.u, ref.u, atol=1e-6)
+
+
+def test_c_loop_matches_reference_with_model_mismatch(built, tmp_path: Path) -> None:
+    k = built("arm3")
+    sc = _scenario(tmp_path, """
+horizon: 0.4
+dt: 0.002
+control_rate: continuous
+initial: {q: [0.1, 0.2, 0.05]}
+reference:
+  - {joint: yaw, sinusoid: {amplitude: 0.3, frequency: 1.0}}
+  - {joint: shoulder, quintic: {t0: 0.0, t1: 0.3, q1: 0.6}}
+  - {joint: extend, constant: 0.1}
+plant:
+  links: {forearm: {mass_scale: 1.2}}
+  joints: {extend: {viscous: 8.0}}
+""", robot="arm3")
+    desc = load_description(ROOT / "examples" / "arm3.yaml")
+    c = simulate(k, sc, description=desc, plant_dir=tmp_path / "plants")
+    from ctcgen.scenario import plant_description
+
+    ref = simulate_reference(desc, sc, plant=plant_description(desc, sc.plant))
+    np.testing.assert_allclose(c.q, ref.q, atol=1e-7)
+
+
+def test_disturbance_is_rejected(built, tmp_path: Path) -> None:
+    k = built("pendulum")
+    sc = _scenario(tmp_path, """
+horizon: 3.0
+initial: {q: [3.141592653589793]}
+reference: [{constant: pi}]
+disturbances: [{joint: hinge, start: 0.5, end: 0.6, effort: 8.0}]
+""")
+    res = simulate(k, sc)
+    (s,) = res.summary
+    assert 0.05 < s.disturbance_deviation < 0.5
+    assert s.final_error < 1e-3
+
+
+def test_saturation_slows_the_response(built, tmp_path: Path) -> None:
+    """The law ignores effort limits (the note, sec. 3): clamped, the step takes longer."""
+    k = built("pendulum")
+    text = """
+horizon: 4.0
+reference: [{joint: hinge, steps: [{t: 0.5, q: pi}]}]
+saturation: SAT
+"""
+    free = simulate(k, _scenario(tmp_path, text.replace("SAT", "false"))).summary[0]
+    clamped = simulate(k, _scenario(tmp_path, text.replace("SAT", "true")))
+    s = clamped.summary[0]
+    assert free.peak_effort > 30.0  # the unclamped law asks for more than the 20 N m limit
+    assert s.peak_effort == pytest.approx(20.0)
+    assert s.time_saturated > 0.0
+    assert s.settling[0][1] > free.settling[0][1] * 1.01
+    assert "at or over the limit for" in "\n".join(clamped.summary_lines())
+
+
+def test_model_mismatch_leaves_a_tracking_error(built, tmp_path: Path) -> None:
+    """A plant 20 % heavier than the model: the error no longer vanishes at a pose
+    where gravity acts (the note: the law needs a good model)."""
+    k = built("pendulum")
+    text = """
+horizon: 5.0
+reference: [{joint: hinge, steps: [{t: 0.2, q: pi/2}]}]
+"""
+    exact = simulate(k, _scenario(tmp_path, text)).summary[0]
+    heavy = simulate(k, _scenario(tmp_path, text + "plant: {links: {rod: {mass_scale: 1.2}}}\n"),
+                     description=ROOT / "examples" / "pendulum.yaml",
+                     plant_dir=tmp_path / "plants").summary[0]
+    assert exact.final_error < 1e-6
+    assert heavy.final_error > 1e-3
+    assert heavy.rms_error > exact.rms_error
+
+
+def test_semi_implicit_euler_is_close_to_rk4(built, tmp_path: Path) -> None:
+    k = built("pendulum")
+    text = "horizon: 2.0\nintegrator: {i}\nreference: [{{steps: [{{t: 0.1, q: 1.0}}]}}]\n"
+    a = simulate(k, _scenario(tmp_path, text.format(i="rk4")))
+    b = simulate(k, _scenario(tmp_path, text.format(i="semi_implicit_euler")))
+    assert np.max(np.abs(a.q - b.q)) < 2e-2
+    assert np.max(np.abs(a.q - b.q)) > 0  # really another integrator
+
+
+@pytest.mark.parametrize("text, message", [
+    ("horizon: 1\nreference: [{joint: hing, constant: 0}]\n",
+     "scenario.yaml:2:21: reference[0].joint: unknown joint 'hing'; did you mean 'hinge'?"),
+    ("horizon: 1\ndt: 0.001\ncontrol_rate: 300\n",
+     "scenario.yaml:3:15: control_rate: a control period of 1/300 s is not a whole number"),
+    ("horizon: 1\nintegratr: rk4\n", "scenario.yaml:2:1: integratr: unknown key; did you mean"),
+    ("horizon: 1\nreference: [{steps: [{t: 1, q: 0}, {t: 0.5, q: 1}]}]\n",
+     "reference[0].steps[1].t: step times must increase"),
+    ("horizon: 1\nplant: {links: {bar: {mass_scale: 2}}}\n", "plant.links.bar: unknown link"),
+    ("horizon: 1.0005\ndt: 0.001\n", "horizon: horizon 1.0005 s is not a whole number"),
+])
+def test_bad_scenarios_are_reported(tmp_path: Path, text: str, message: str) -> None:
+    with pytest.raises(DescriptionError) as err:
+        _scenario(tmp_path, text)
+    assert message in str(err.value)
+
+
+def test_cli_simulate_writes_plot_and_csv(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                          capsys: pytest.CaptureFixture[str]) -> None:
+    from ctcgen.cli import main
+
+    monkeypatch.chdir(ROOT)
+    png, csv = tmp_path / "p.png", tmp_path / "p.csv"
+    assert main(["simulate", "examples/pendulum.yaml", "-s", "examples/pendulum_scenario.yaml",
+                 "-o", str(tmp_path / "k"), "--plot", str(png), "--csv", str(csv), "-q"]) == 0
+    out = capsys.readouterr().out
+    assert "step at 0.5 s: settled to 2 % in" in out
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+    rows = np.loadtxt(csv, delimiter=",", skiprows=1)
+    assert rows.shape == (9001, 6)
+    assert csv.read_text().splitlines()[0] == "t,q_hinge,qd_hinge,u_hinge,q_ref_hinge," \
+                                              "disturbance_hinge"
