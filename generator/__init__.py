@@ -18,6 +18,8 @@ _LAZY = {
     "derive": ("ctcgen.dynamics", "derive"),
     "gains": ("ctcgen.control", "gains"),
     "verify": ("ctcgen.verify", "verify"),
+    "simulate": ("ctcgen.simulate", "simulate"),
+    "load_scenario": ("ctcgen.scenario", "load_scenario"),
 }
 
 

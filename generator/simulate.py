@@ -19,6 +19,8 @@ from .scenario import Scenario, default_scenario, load_scenario, plant_descripti
 
 #: The C loop runs in chunks of about this many seconds, so that progress can be shown.
 CHUNK_SECONDS = 0.2
+#: A progress bar appears when a run is predicted to take longer than this [s].
+PROGRESS_AFTER = 1.0
 
 
 @dataclass(frozen=True)
@@ -125,7 +127,7 @@ def simulate(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str] | N
         elapsed = time.perf_counter() - start
         if elapsed < CHUNK_SECONDS / 4 and m == chunk:
             chunk *= 2  # fast: bigger chunks, less Python overhead
-        if progress and bar is None and k < n and elapsed * n / max(k, 1) > 1.0:
+        if progress and bar is None and k < n and elapsed * n / max(k, 1) > PROGRESS_AFTER:
             bar = _progress_bar(n, k)
         if bar is not None:
             bar.update(m)
@@ -276,6 +278,8 @@ def summarize(result: SimulationResult, manifest: dict[str, Any]) -> list[JointS
                       | {t[-1] + sc.dt})
         settling = []
         for t_step, before, after in events:
+            if t_step > t[-1]:
+                continue  # the step lies beyond the horizon
             t_next = min(c for c in cuts if c > t_step)
             size = abs(after - before)
             window = (t >= t_step - 1e-12) & (t < t_next - 1e-12)

@@ -204,3 +204,47 @@ def test_cli_simulate_writes_plot_and_csv(tmp_path: Path, monkeypatch: pytest.Mo
     assert rows.shape == (9001, 6)
     assert csv.read_text().splitlines()[0] == "t,q_hinge,qd_hinge,u_hinge,q_ref_hinge," \
                                               "disturbance_hinge"
+
+
+def test_closed_loop_matches_mujoco(built) -> None:
+    """MuJoCo (RK4, same step, the law evaluated from its own M and bias forces)
+    simulates the note's experiment and must land on the same trajectory."""
+    mujoco = pytest.importorskip("mujoco")
+    k = built("pendulum")
+    sc = load_scenario(ROOT / "examples" / "pendulum_scenario.yaml",
+                       load_description(ROOT / "examples" / "pendulum.yaml"))
+    res = simulate(k, sc)
+    model = mujoco.MjModel.from_xml_string("""
+<mujoco><option timestep="0.001" integrator="RK4" gravity="0 0 -9.81"/>
+  <worldbody><body><joint name="hinge" type="hinge" axis="0 1 0" damping="0.1"/>
+    <inertial pos="0 0 -0.5" mass="1" diaginertia="0.0833333333333333 0.0833333333333333 1e-9"/>
+  </body></worldbody><actuator><motor joint="hinge"/></actuator></mujoco>""")
+    data = mujoco.MjData(model)
+    M = np.zeros((1, 1))
+    g = k.default_gains()
+    q = np.zeros(sc.n_steps + 1)
+    for i in range(sc.n_steps):
+        q[i] = data.qpos[0]
+        mujoco.mj_forward(model, data)
+        try:
+            mujoco.mj_fullM(model, data, M)
+        except TypeError:  # MuJoCo < 3.4
+            mujoco.mj_fullM(model, M, data.qM)
+        v = res.qdd_ref[i, 0] - g.kp[0] * (data.qpos[0] - res.q_ref[i, 0]) \
+            - g.kv[0] * (data.qvel[0] - res.qd_ref[i, 0])
+        data.ctrl[0] = M[0, 0] * v + data.qfrc_bias[0] - data.qfrc_passive[0] \
+            + res.disturbance[i, 0]
+        mujoco.mj_step(model, data)
+    q[-1] = data.qpos[0]
+    np.testing.assert_allclose(res.q[:, 0], q, atol=1e-9)
+
+
+def test_long_runs_show_progress(built, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                 capsys: pytest.CaptureFixture[str]) -> None:
+    import ctcgen.simulate as sim
+
+    monkeypatch.setattr(sim, "PROGRESS_AFTER", 0.0)
+    k = built("pendulum")
+    res = simulate(k, _scenario(tmp_path, "horizon: 20.0\n"), progress=True)
+    assert res.q.shape == (20001, 1)
+    assert "simulate" in capsys.readouterr().err
