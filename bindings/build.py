@@ -44,10 +44,11 @@ def _compiler() -> str:
 
 
 def check_compile(src_dir: Path, manifest: dict[str, Any], log_dir: Path) -> None:
-    """Compile the kernel alone first, so a C error is reported cleanly."""
+    """Check the kernel alone first (syntax only: quick), so a C error is reported
+    cleanly rather than from inside setuptools."""
     name = manifest["name"]
     with tempfile.TemporaryDirectory() as tmp:
-        cmd = [_compiler(), *cflags(), "-Wall", "-Wextra", "-c", str(src_dir / f"{name}.c"),
+        cmd = [_compiler(), *cflags(), "-fsyntax-only", "-c", str(src_dir / f"{name}.c"),
                "-I", str(src_dir), "-o", str(Path(tmp) / f"{name}.o")]
         proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if proc.returncode != 0:

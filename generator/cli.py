@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Sequence
 
 from . import __version__
-from .errors import CtcgenError, DescriptionError
+from .errors import CtcgenError, DescriptionError, UsageError
 
 
 class _Parser(argparse.ArgumentParser):
@@ -30,10 +30,18 @@ def _parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     def robot(sp: argparse.ArgumentParser) -> None:
-        sp.add_argument("file", help="robot description (YAML)")
+        sp.add_argument("file", help="robot description (YAML, or URDF: *.urdf)")
         sp.add_argument("--strict", action="store_true",
                         help="inertia that breaks the triangle inequalities is an error")
+        sp.add_argument("--mimic", choices=("reject", "independent"), default="reject",
+                        help="URDF mimic joints: refuse (default) or treat each as its own "
+                             "actuated joint")
         sp.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+
+    def formulation(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--formulation", choices=("auto", "recursive", "lagrangian"),
+                        default="auto", help="kernels from recursive Newton-Euler/CRBA, the "
+                        "SymPy Lagrangian, or per function the cheaper (auto, default)")
 
     b = sub.add_parser("build", help="derive, generate C and compile the Python extension")
     robot(b)
@@ -41,6 +49,7 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--precision", choices=("double", "float"), default="double")
     b.add_argument("--no-compile", action="store_true", help="write the C sources only")
     b.add_argument("--force", action="store_true", help="rebuild even if up to date")
+    formulation(b)
 
     c = sub.add_parser("check", help="validate a description and report every problem")
     robot(c)
@@ -61,6 +70,16 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("-o", "--out", help="folder of the build (default generated/NAME)")
     v.add_argument("--precision", choices=("double", "float"), default="double")
     v.add_argument("-n", "--states", type=int, default=1000, help="random states (default 1000)")
+    formulation(v)
+
+    i = sub.add_parser("import", help="convert a URDF into a YAML description (lossless)")
+    robot(i)
+    i.add_argument("-o", "--out", required=True, help="YAML file to write")
+    i.add_argument("--name", help="robot name (default: the URDF's, as a C identifier)")
+
+    e = sub.add_parser("export-urdf", help="write a description as URDF")
+    robot(e)
+    e.add_argument("-o", "--out", required=True, help="URDF file to write")
     return p
 
 
@@ -96,7 +115,7 @@ def _dispatch(args: argparse.Namespace) -> int:
     from .description import load_description
 
     if args.command == "check":
-        desc = load_description(args.file, strict=args.strict)
+        desc = load_description(args.file, strict=args.strict, mimic=args.mimic)
         if not args.quiet:
             print(f"{args.file}: ok: robot {desc.name!r}, {desc.nq} actuated joint(s): "
                   f"{', '.join(desc.joint_names)}")
@@ -108,7 +127,7 @@ def _dispatch(args: argparse.Namespace) -> int:
 
         result = build(args.file, args.out, precision=args.precision,
                        compile=not args.no_compile, force=args.force, strict=args.strict,
-                       quiet=args.quiet)
+                       quiet=args.quiet, formulation=args.formulation, mimic=args.mimic)
         if not args.quiet:
             print(f"{result.out_dir}", file=sys.stdout)
         return 0
@@ -116,6 +135,10 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _verify(args)
     if args.command == "simulate":
         return _simulate(args)
+    if args.command == "import":
+        return _import(args)
+    if args.command == "export-urdf":
+        return _export_urdf(args)
     raise AssertionError(args.command)
 
 
@@ -125,7 +148,7 @@ def _show(args: argparse.Namespace) -> int:
     from .description import load_description
     from .dynamics import derive
 
-    desc = load_description(args.file, strict=args.strict)
+    desc = load_description(args.file, strict=args.strict, mimic=args.mimic)
     dyn = derive(desc)
 
     def tidy(m: sp.Matrix) -> sp.Matrix:
@@ -155,11 +178,19 @@ def _verify(args: argparse.Namespace) -> int:
     from .pipeline import build, default_out_dir
     from .verify import verify
 
-    desc = load_description(args.file, strict=args.strict)
+    from .pipeline import LAGRANGIAN_MAX_NQ, Progress
+
+    desc = load_description(args.file, strict=args.strict, mimic=args.mimic)
     out = Path(args.out) if args.out else default_out_dir(desc)
-    build(args.file, out, precision=args.precision, quiet=args.quiet, strict=args.strict)
+    build(args.file, out, precision=args.precision, quiet=args.quiet, strict=args.strict,
+          formulation=args.formulation, mimic=args.mimic)
     kernel = load_kernel(out)
-    report = verify(kernel, derive(desc), n=args.states)
+    full = desc.nq <= LAGRANGIAN_MAX_NQ
+    progress = Progress(args.quiet)
+    with progress.stage("reference", "SymPy Lagrangian" + ("" if full else
+                        " M, G (C: exact Christoffel derivative of that M)")):
+        dyn = derive(desc, coriolis=full)
+    report = verify(kernel, dyn, n=args.states)
     for line in report.lines():
         print(line)
     print("verify: " + ("ok" if report.ok else "FAILED"))
@@ -174,10 +205,10 @@ def _simulate(args: argparse.Namespace) -> int:
     from .scenario import default_scenario, load_scenario
     from .simulate import plot, simulate, write_csv
 
-    desc = load_description(args.file, strict=args.strict)
+    desc = load_description(args.file, strict=args.strict, mimic=args.mimic)
     scenario = load_scenario(args.scenario, desc) if args.scenario else default_scenario(desc)
     out = Path(args.out) if args.out else default_out_dir(desc)
-    build(args.file, out, quiet=args.quiet, strict=args.strict)
+    build(args.file, out, quiet=args.quiet, strict=args.strict, mimic=args.mimic)
     result = simulate(load_kernel(out), scenario, description=desc, progress=not args.quiet)
     for line in result.summary_lines():
         print(line)
@@ -189,6 +220,35 @@ def _simulate(args: argparse.Namespace) -> int:
             f" ({Path(args.scenario).name})" if args.scenario else "")
         plot(result, args.plot, title)
         print(f"wrote {args.plot}")
+    return 0
+
+
+def _import(args: argparse.Namespace) -> int:
+    from .description import load_description, to_yaml
+    from .simulate import _atomic_write
+
+    if not args.file.lower().endswith(".urdf"):
+        raise UsageError(f"{args.file}: import reads a URDF (*.urdf)")
+    from .urdf import load_urdf
+
+    desc = load_urdf(args.file, strict=args.strict, mimic=args.mimic, name=args.name)
+    header = (f"Imported by ctcgen {__version__} from {desc.source}\n"
+              f"(ctcgen import {Path(args.file).name}); edit freely: this file is the source now.")
+    _atomic_write(args.out, lambda fh: fh.write(to_yaml(desc, header)))
+    if not args.quiet:
+        print(f"wrote {args.out}: robot {desc.name!r}, {desc.nq} actuated joint(s)")
+    return 0
+
+
+def _export_urdf(args: argparse.Namespace) -> int:
+    from .description import load_description
+    from .simulate import _atomic_write
+    from .urdf import to_urdf
+
+    desc = load_description(args.file, strict=args.strict, mimic=args.mimic)
+    _atomic_write(args.out, lambda fh: fh.write(to_urdf(desc)))
+    if not args.quiet:
+        print(f"wrote {args.out}")
     return 0
 
 

@@ -354,7 +354,8 @@ def _join(where: str, key: str) -> str:
 # --------------------------------------------------------------------------- public API
 
 
-def load_description(path: str | os.PathLike[str], *, strict: bool = False) -> RobotDescription:
+def load_description(path: str | os.PathLike[str], *, strict: bool = False,
+                     mimic: str = "reject") -> RobotDescription:
     """Read and validate a robot description file.
 
     Parameters
@@ -373,8 +374,52 @@ def load_description(path: str | os.PathLike[str], *, strict: bool = False) -> R
     DescriptionError
         Listing every problem found in the file, each with line and column.
     """
+    if os.fspath(path).lower().endswith(".urdf"):
+        from .urdf import load_urdf
+
+        return load_urdf(path, strict=strict, mimic=mimic)
     text, shown = read_text(path)
     return parse_description(text, shown, strict=strict)
+
+
+def to_yaml(desc: RobotDescription, header: str = "") -> str:
+    """The description as YAML that loads back to an equal description (floats are
+    written with repr, so they round-trip exactly)."""
+    def num(x: float) -> str:
+        return repr(float(x))
+
+    def vec(v: tuple[float, ...]) -> str:
+        return "[" + ", ".join(num(x) for x in v) + "]"
+
+    out = [f"# {line}".rstrip() for line in header.splitlines()]
+    out += [f"name: {desc.name}", f"gravity: {vec(desc.gravity)}", "links:"]
+    for lk in desc.links:
+        ixx, iyy, izz, ixy, ixz, iyz = lk.inertia
+        out += [f"  - name: {json.dumps(lk.name)}", f"    mass: {num(lk.mass)}",
+                f"    com: {vec(lk.com)}",
+                f"    inertia: {{ixx: {num(ixx)}, iyy: {num(iyy)}, izz: {num(izz)}, "
+                f"ixy: {num(ixy)}, ixz: {num(ixz)}, iyz: {num(iyz)}}}"]
+    out.append("joints:")
+    for j in desc.joints:
+        parent = WORLD if j.parent == WORLD else j.parent
+        out += [f"  - name: {json.dumps(j.name)}", f"    type: {j.type}",
+                f"    parent: {json.dumps(parent)}", f"    child: {json.dumps(j.child)}",
+                f"    origin: {{xyz: {vec(j.xyz)}, rpy: {vec(j.rpy)}}}"]
+        if j.type == "fixed":
+            continue
+        out += [f"    axis: {vec(j.axis)}",
+                f"    friction: {{viscous: {num(j.viscous)}, coulomb: {num(j.coulomb)}}}",
+                f"    armature: {num(j.armature)}"]
+        limits = {k: getattr(j, k) for k in ("effort", "lower", "upper", "velocity")
+                  if math.isfinite(getattr(j, k))}
+        if limits:
+            out.append("    limits: {" + ", ".join(f"{k}: {num(v)}" for k, v in limits.items())
+                       + "}")
+    c = desc.controller
+    ts = c.settling_time
+    shown = num(ts[0]) if len(set(ts)) == 1 else vec(ts)
+    out += ["controller:", f"  settling_time: {shown}", f"  threshold: {num(c.threshold)}"]
+    return "\n".join(out) + "\n"
 
 
 def parse_description(text: str, path: str = "<string>", *, strict: bool = False) -> RobotDescription:
@@ -382,11 +427,17 @@ def parse_description(text: str, path: str = "<string>", *, strict: bool = False
     reader = FieldReader(path)
     root = compose_document(text, path, reader, "write a robot description, see "
                                                 "examples/pendulum.yaml")
+    return describe_nodes(reader, root, path, strict)
+
+
+def describe_nodes(reader: FieldReader, root: Node, path: str, strict: bool) -> RobotDescription:
+    """Validate a node tree (from YAML or URDF) into a description; every problem is
+    raised at once, warnings are issued as :class:`InertiaWarning`."""
     desc = _build(reader, root, path, strict)
     if reader.problems or desc is None:
         raise DescriptionError(reader.problems)
     for message in reader.warnings:
-        warnings.warn(message, InertiaWarning, stacklevel=2)
+        warnings.warn(message, InertiaWarning, stacklevel=3)
     return desc
 
 
@@ -689,7 +740,7 @@ def _joint(r: FieldReader, item: Node, where: str, seen: dict[str, Node]) -> Joi
                 r.error(d["axis"], f"{where}.axis", "axis is the zero vector",
                         "write a direction, e.g. axis: [0, 0, 1]")
                 axis = None
-            else:
+            elif abs(norm - 1.0) > 4e-16:  # already unit vectors keep their exact bits
                 axis = tuple(a / norm for a in axis)
     elif jtype in ("revolute", "prismatic"):
         r.error(item, f"{where}.axis", f"a {jtype} joint needs an axis", "add axis: [0, 0, 1]")

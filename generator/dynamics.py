@@ -12,6 +12,7 @@ not scale); common-subexpression elimination happens when they are lowered.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 import sympy as sp
@@ -30,7 +31,7 @@ class Dynamics:
     qd: tuple[sp.Symbol, ...]
     qdd: tuple[sp.Symbol, ...]
     M: sp.Matrix
-    C: sp.Matrix
+    C: sp.Matrix | None  # None when derived with coriolis=False (large robots)
     G: sp.Matrix
     u_f: sp.Matrix
     V: sp.Expr  # potential energy [J]
@@ -43,6 +44,8 @@ class Dynamics:
     @property
     def h(self) -> sp.Matrix:
         """Nonlinear effects C qd + G - u_f."""
+        if self.C is None:
+            raise ValueError("derived without the Coriolis matrix (coriolis=False)")
         return self.C * sp.Matrix(self.qd) + self.G - self.u_f
 
     def inverse_dynamics(self, qdd: sp.Matrix | None = None) -> sp.Matrix:
@@ -61,7 +64,7 @@ def symbols(nq: int) -> tuple[tuple[sp.Symbol, ...], ...]:
     return make("q"), make("qd"), make("qdd")
 
 
-def derive(desc: RobotDescription, check: bool = True) -> Dynamics:
+def derive(desc: RobotDescription, check: bool = True, coriolis: bool = True) -> Dynamics:
     """Derive the Euler-Lagrange model of ``desc``.
 
     Parameters
@@ -69,6 +72,9 @@ def derive(desc: RobotDescription, check: bool = True) -> Dynamics:
     desc : RobotDescription
     check : bool
         Evaluate M at a few configurations and raise if it is not positive definite.
+    coriolis : bool
+        Also derive C symbolically from the Christoffel symbols (n^3 derivatives of M:
+        the costly part for large robots; without it C is None).
 
     Raises
     ------
@@ -101,13 +107,15 @@ def derive(desc: RobotDescription, check: bool = True) -> Dynamics:
             M[j.index, j.index] += number(j.armature)
     M = sp.Matrix(n, n, lambda i, k: M[min(i, k), max(i, k)])  # exactly symmetric
 
-    dM = [M.diff(qk) for qk in q]  # dM[k] = dM/dq_k
-    C = sp.zeros(n, n)
-    for i in range(n):
-        for j in range(n):
-            C[i, j] = sum(
-                (dM[k][i, j] + dM[j][i, k] - dM[i][j, k]) * qd[k] for k in range(n)
-            ) / 2
+    C = None
+    if coriolis:
+        dM = [M.diff(qk) for qk in q]  # dM[k] = dM/dq_k
+        C = sp.zeros(n, n)
+        for i in range(n):
+            for j in range(n):
+                C[i, j] = sum(
+                    (dM[k][i, j] + dM[j][i, k] - dM[i][j, k]) * qd[k] for k in range(n)
+                ) / 2
     G = sp.Matrix([sp.diff(V, qk) for qk in q])
     u_f = sp.Matrix([
         -(number(j.viscous) * qd[j.index] + number(j.coulomb) * sp.sign(qd[j.index]))
@@ -121,12 +129,20 @@ def derive(desc: RobotDescription, check: bool = True) -> Dynamics:
 
 def check_positive_definite(dyn: Dynamics, samples: int = 4, seed: int = 0) -> None:
     """Raise :class:`DescriptionError` if M(q) fails Cholesky at sampled configurations."""
-    desc = dyn.desc
-    f = sp.lambdify([dyn.q], dyn.M, "numpy")
+    from .translate import sympy_function
+
+    f = sympy_function([dyn.q], [dyn.M])
+    check_mass_matrix(dyn.desc, lambda qv: np.array(f(qv)), samples, seed)
+
+
+def check_mass_matrix(desc: RobotDescription, mass_matrix: Callable[[np.ndarray], np.ndarray],
+                      samples: int = 4, seed: int = 0) -> None:
+    """Raise :class:`DescriptionError` if ``mass_matrix(q)`` is not positive definite at
+    q = 0 and a few random configurations; the message names the weak joints."""
     rng = np.random.default_rng(seed)
     for k in range(samples):
-        qv = np.zeros(dyn.nq) if k == 0 else rng.uniform(-np.pi, np.pi, dyn.nq)
-        Mv = np.array(f(qv), dtype=float)
+        qv = np.zeros(desc.nq) if k == 0 else rng.uniform(-np.pi, np.pi, desc.nq)
+        Mv = np.asarray(mass_matrix(qv), dtype=float)
         eig = np.linalg.eigvalsh(Mv)
         if eig[0] > 1e-12 * max(1.0, eig[-1]):
             continue

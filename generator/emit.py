@@ -167,13 +167,16 @@ def function_table(desc: RobotDescription, kernels: KernelSet, real: str) -> lis
         fn["prototype"] = f"int {fn['c_name']}(" + ", ".join(a["decl"] for a in fn["args"]) + ")"
         k = fn["kernel"]
         if k is None:
-            fn["cg"], fn["operations"] = None, None
+            fn["cg"], fn["operations"], fn["formulation"] = None, None, None
+            fn["operations_by_formulation"] = {}
         else:
             f = kernels.functions[k]
             fn["cg"] = {"name": f.name(), "sz_arg": max(1, f.sz_arg()),
                         "sz_res": max(1, f.sz_res()), "sz_iw": max(1, f.sz_iw()),
                         "sz_w": max(1, f.sz_w())}
             fn["operations"] = kernels.op_count(k)
+            fn["formulation"] = kernels.chosen.get(k, kernels.formulation)
+            fn["operations_by_formulation"] = kernels.operations.get(k, {})
     return table
 
 
@@ -197,7 +200,8 @@ def c_literal(x: float, real: str) -> str:
     return text + ("f" if real == "float" else "")
 
 
-def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str) -> dict[str, Any]:
+def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
+                   formulation: str = "auto") -> dict[str, Any]:
     """Everything the templates, cdef and Python Kernel need, as plain data."""
     if precision not in PRECISIONS:
         raise CodegenError(f"unknown precision {precision!r}; use one of {', '.join(PRECISIONS)}")
@@ -215,6 +219,7 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str) -
         "real": real,
         "precision": precision,
         "formulation": kernels.formulation,
+        "formulation_option": formulation,
         "source": desc.source,
         "source_sha256": desc.sha256,
         "versions": {"ctcgen": __version__, "sympy": sympy.__version__,
@@ -312,10 +317,10 @@ def render(template: str, context: dict[str, Any]) -> str:
         raise CodegenError(f"template {template}: {exc}") from None
 
 
-def render_sources(desc: RobotDescription, kernels: KernelSet,
-                   precision: str = "double") -> tuple[dict[str, Any], dict[str, str]]:
+def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = "double",
+                   formulation: str = "auto") -> tuple[dict[str, Any], dict[str, str]]:
     """The manifest and the text of every generated file (nothing is written)."""
-    manifest = build_manifest(desc, kernels, precision)
+    manifest = build_manifest(desc, kernels, precision, formulation)
     name = desc.name
     code = casadi_source(name, kernels, manifest["real"])
     files = {

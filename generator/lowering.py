@@ -23,15 +23,14 @@ storage is row-major in C.
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable
 
 import casadi as ca
-import sympy as sp
 
 from .control import auxiliary_input
 from .dynamics import Dynamics
-from .errors import DerivationError
+from .translate import SympyToCasadi
 
 SIGNATURES: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "mass_matrix": (("q",), ("M",)),
@@ -48,82 +47,39 @@ MATRIX_OUTPUTS = {"M", "C"}
 
 @dataclass(frozen=True)
 class KernelSet:
-    """Named CasADi Functions with the signatures in :data:`SIGNATURES`."""
+    """Named CasADi Functions with the signatures in :data:`SIGNATURES`.
+
+    ``chosen`` names the formulation of each function; ``operations`` holds the
+    operation count of every formulation that was built, per function.
+    """
 
     nq: int
     functions: dict[str, ca.Function]
     formulation: str
+    chosen: dict[str, str] = field(default_factory=dict)
+    operations: dict[str, dict[str, int]] = field(default_factory=dict)
 
     def op_count(self, name: str) -> int:
         return count_operations(self.functions[name])
+
+
+def select(*sets: KernelSet) -> KernelSet:
+    """Per function, the formulation with the fewest operations (the first on a tie)."""
+    functions, chosen, operations = {}, {}, {}
+    for name in SIGNATURES:
+        counts = {ks.formulation: ks.op_count(name) for ks in sets}
+        best = min(sets, key=lambda ks: counts[ks.formulation])
+        functions[name], chosen[name] = best.functions[name], best.formulation
+        operations[name] = counts
+    names = sorted(set(chosen.values()))
+    return KernelSet(sets[0].nq, functions, names[0] if len(names) == 1 else "+".join(names),
+                     chosen, operations)
 
 
 def count_operations(f: ca.Function) -> int:
     """Arithmetic and elementary-function instructions of an SX Function."""
     skip = {ca.OP_CONST, ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_PARAMETER}
     return sum(1 for k in range(f.n_instructions()) if f.instruction_id(k) not in skip)
-
-
-class SympyToCasadi:
-    """Translate SymPy expressions to CasADi SX, sharing identical subtrees."""
-
-    _UNARY: dict[type, Callable[[ca.SX], ca.SX]] = {
-        sp.sin: ca.sin, sp.cos: ca.cos, sp.tan: ca.tan, sp.exp: ca.exp, sp.log: ca.log,
-        sp.sign: ca.sign, sp.Abs: ca.fabs, sp.asin: ca.asin, sp.acos: ca.acos,
-        sp.atan: ca.atan, sp.sqrt: ca.sqrt,
-    }
-
-    def __init__(self, mapping: dict[sp.Symbol, ca.SX]):
-        self.memo: dict[sp.Expr, ca.SX] = dict(mapping)
-
-    def __call__(self, expr: sp.Expr) -> ca.SX:
-        hit = self.memo.get(expr)
-        if hit is not None:
-            return hit
-        out = self._convert(expr)
-        self.memo[expr] = out
-        return out
-
-    def _convert(self, e: sp.Expr) -> ca.SX:
-        if e.is_Number:
-            return ca.SX(float(e))
-        if e.is_Symbol:
-            raise DerivationError(f"unexpected free symbol {e} in the model")
-        if e.is_Add:
-            args = [self(a) for a in e.args]
-            out = args[0]
-            for a in args[1:]:
-                out = out + a
-            return out
-        if e.is_Mul:
-            args = [self(a) for a in e.args]
-            out = args[0]
-            for a in args[1:]:
-                out = out * a
-            return out
-        if e.is_Pow:
-            base, exp = e.args
-            b = self(base)
-            if exp == 2:
-                return b * b
-            if exp == -1:
-                return 1 / b
-            if exp == sp.Rational(1, 2):
-                return ca.sqrt(b)
-            if exp.is_Integer and exp > 0:
-                return ca.constpow(b, int(exp))
-            return ca.power(b, self(exp))
-        fn = self._UNARY.get(type(e))
-        if fn is not None and len(e.args) == 1:
-            return fn(self(e.args[0]))
-        raise DerivationError(f"cannot lower {type(e).__name__} to CasADi: {e}")
-
-    def matrix(self, m: sp.Matrix) -> ca.SX:
-        out = ca.SX(m.rows, m.cols)
-        for i in range(m.rows):
-            for k in range(m.cols):
-                out[i, k] = self(m[i, k])
-        return out
 
 
 def make_kernels(nq: int, build: Callable[[dict[str, ca.SX]], dict[str, ca.SX]],
@@ -150,7 +106,10 @@ def make_kernels(nq: int, build: Callable[[dict[str, ca.SX]], dict[str, ca.SX]],
         exprs = ca.cse(exprs)
         functions[name] = ca.Function(f"{prefix}_cg_{name}", [sym[i] for i in ins], exprs,
                                       list(ins), list(outs))
-    return KernelSet(nq, functions, formulation)
+    return KernelSet(nq, functions, formulation,
+                     chosen={name: formulation for name in functions},
+                     operations={name: {formulation: count_operations(f)}
+                                 for name, f in functions.items()})
 
 
 def lower(dyn: Dynamics, prefix: str | None = None) -> KernelSet:

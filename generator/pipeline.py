@@ -12,12 +12,16 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator, TextIO
 
+import numpy as np
+
 from . import __version__
 from .description import RobotDescription, load_description
-from .dynamics import derive
+from .dynamics import check_mass_matrix, derive
 from .emit import (MANIFEST, GeneratedFiles, install, read_manifest, render_sources, staging_dir,
                    write_files)
-from .lowering import lower
+from .errors import UsageError
+from .lowering import KernelSet, lower, select
+from .recursive import recursive_kernels
 
 
 class Progress:
@@ -54,7 +58,7 @@ def default_out_dir(desc: RobotDescription) -> Path:
 
 def build(path: str | Path, out_dir: str | Path | None = None, *, precision: str = "double",
           compile: bool = True, force: bool = False, strict: bool = False,
-          quiet: bool = True) -> GeneratedFiles:
+          quiet: bool = True, formulation: str = "auto", mimic: str = "reject") -> GeneratedFiles:
     """Build a description into C sources, a manifest and (by default) a Python extension.
 
     Parameters
@@ -72,6 +76,10 @@ def build(path: str | Path, out_dir: str | Path | None = None, *, precision: str
         Inertia that breaks the triangle inequalities is an error.
     quiet : bool
         No progress on stderr.
+    formulation : {"auto", "recursive", "lagrangian"}
+        See :func:`derive_kernels`.
+    mimic : {"reject", "independent"}
+        URDF mimic joints: refuse them, or treat each as its own actuated joint.
 
     Returns
     -------
@@ -79,13 +87,44 @@ def build(path: str | Path, out_dir: str | Path | None = None, *, precision: str
     """
     progress = Progress(quiet)
     with progress.stage("describe", str(path)):
-        desc = load_description(path, strict=strict)
+        desc = load_description(path, strict=strict, mimic=mimic)
     return build_description(desc, out_dir, precision=precision, compile=compile, force=force,
-                             progress=progress)
+                             formulation=formulation, progress=progress)
+
+
+#: Up to this many joints, ``auto`` also derives the SymPy Lagrangian (seconds) and
+#: keeps, per function, whichever formulation needs fewer operations.
+LAGRANGIAN_MAX_NQ = 5
+FORMULATIONS = ("auto", "recursive", "lagrangian")
+
+
+def derive_kernels(desc: RobotDescription, formulation: str = "auto",
+                   progress: Progress | None = None) -> KernelSet:
+    """The kernels of ``desc``: recursive, SymPy Lagrangian, or per function the
+    cheaper of the two (``auto``; the Lagrangian only up to LAGRANGIAN_MAX_NQ joints)."""
+    if formulation not in FORMULATIONS:
+        raise UsageError(f"unknown formulation {formulation!r}; use one of "
+                         f"{', '.join(FORMULATIONS)}")
+    progress = progress or Progress(quiet=True)
+    sets = []
+    if formulation == "lagrangian" or (formulation == "auto" and desc.nq <= LAGRANGIAN_MAX_NQ):
+        with progress.stage("derive", f"SymPy Lagrangian, {desc.nq} joints"):
+            dyn = derive(desc)
+        with progress.stage("lower", "SymPy -> CasADi"):
+            sets.append(lower(dyn))
+    if formulation != "lagrangian":
+        with progress.stage("recursive", f"Newton-Euler + CRBA in CasADi, {desc.nq} joints"):
+            rec = recursive_kernels(desc)
+            if not sets:
+                f = rec.functions["mass_matrix"]
+                check_mass_matrix(desc, lambda q: np.array(f(q)))
+            sets.append(rec)
+    return select(*sets)
 
 
 def build_description(desc: RobotDescription, out_dir: str | Path | None = None, *,
                       precision: str = "double", compile: bool = True, force: bool = False,
+                      formulation: str = "auto",
                       progress: Progress | None = None) -> GeneratedFiles:
     """Like :func:`build`, from a validated :class:`RobotDescription`."""
     from ctcgen.bindings.build import compile_extension, find_extension, stale_extensions
@@ -95,17 +134,15 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
     old = read_manifest(out)
     if (not force and old is not None and old.get("source_sha256") == desc.sha256
             and old.get("precision") == precision
+            and old.get("formulation_option", "auto") == formulation
             and old.get("versions", {}).get("ctcgen") == __version__
             and (not compile or find_extension(out, old) is not None)):
         progress.say(f"up to date {out} (description unchanged; --force rebuilds)")
         return GeneratedFiles(out, old, tuple(old.get("files", [])), rebuilt=False)
 
-    with progress.stage("derive", f"{desc.nq} joints"):
-        dyn = derive(desc)
-    with progress.stage("lower"):
-        kernels = lower(dyn)
+    kernels = derive_kernels(desc, formulation, progress)
     with progress.stage("generate"):
-        manifest, files = render_sources(desc, kernels, precision)
+        manifest, files = render_sources(desc, kernels, precision, formulation)
     stage = staging_dir(out)
     try:
         write_files(stage, files)
@@ -125,4 +162,4 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
     return GeneratedFiles(out, manifest, tuple(sorted(files)), rebuilt=True)
 
 
-__all__ = ["build", "build_description", "Progress", "default_out_dir", "MANIFEST"]
+__all__ = ["build", "build_description", "derive_kernels", "LAGRANGIAN_MAX_NQ", "Progress", "default_out_dir", "MANIFEST"]

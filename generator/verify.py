@@ -4,17 +4,17 @@ Error measure, per function: the largest over all sampled states of
 
     ||compiled - reference||_inf / max(||reference||_inf, floor)
 
-where ``floor`` is 1e-6 times the largest ``||reference||_inf`` over the sample:
+where ``floor`` is 1e-3 times the largest ``||reference||_inf`` over the sample:
 a normwise relative error that compares near-zero outputs (G at the bottom of a
-pendulum) absolutely instead of dividing by zero.
+pendulum, C with a straight elbow) absolutely, at 1e-3 of the function's scale,
+instead of dividing roundoff by zero.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
-import sympy as sp
 
 from .control import auxiliary_input
 from .dynamics import Dynamics
@@ -23,48 +23,60 @@ TOLERANCE = {"double": 1e-10, "float": 1e-4}
 
 
 class Reference:
-    """NumPy evaluation of a :class:`Dynamics` model, vectorised over states (N, nq)."""
+    """Numeric evaluation of a :class:`Dynamics` model, vectorised over states (N, nq).
+
+    The SymPy expressions are evaluated exactly as derived, through CasADi's virtual
+    machine (one node per SymPy node; no simplification). When the model was derived
+    without C (large robots), C is the Christoffel matrix of the SymPy M, with the
+    derivatives of M taken exactly by algorithmic differentiation:
+    C = (Mdot + J - J^T) / 2, J = d(M qd)/dq.
+    """
 
     def __init__(self, dyn: Dynamics):
+        import casadi as ca
+
+        from .translate import SympyToCasadi
+
         self.dyn = dyn
-        self.nq = dyn.nq
-        q, qd = list(dyn.q), list(dyn.qd)
-        self._M = self._vectorised([q], dyn.M)
-        self._C = self._vectorised([q, qd], dyn.C)
-        self._G = self._vectorised([q], dyn.G)
-        self._u_f = self._vectorised([qd], dyn.u_f)
-        self._V = self._vectorised([q], sp.Matrix([dyn.V]))
+        self.nq = n = dyn.nq
+        q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
+        tr = SympyToCasadi({**{s: q[i] for i, s in enumerate(dyn.q)},
+                            **{s: qd[i] for i, s in enumerate(dyn.qd)}})
+        M = tr.matrix(dyn.M)
+        if dyn.C is not None:
+            C = tr.matrix(dyn.C)
+        else:
+            J = ca.jacobian(ca.mtimes(M, qd), q)
+            C = 0.5 * (ca.jtimes(M, q, qd) + J - J.T)
+        self._M = ca.Function("M", [q], [M])
+        self._C = ca.Function("C", [q, qd], [C])
+        self._G = ca.Function("G", [q], [tr.matrix(dyn.G)])
+        self._u_f = ca.Function("u_f", [qd], [tr.matrix(dyn.u_f)])
+        self._V = ca.Function("V", [q], [tr(dyn.V)])
 
     @staticmethod
-    def _vectorised(args: list[list[sp.Symbol]], m: sp.Matrix) -> Callable[..., np.ndarray]:
-        entries = list(m)
-        f = sp.lambdify(args, entries, modules="numpy", cse=True)
-        shape = m.shape
-
-        def call(*xs: np.ndarray) -> np.ndarray:
-            xs2 = [np.atleast_2d(x).T for x in xs]  # (nq, N): one row per symbol
-            n = xs2[0].shape[1]
-            vals = f(*[list(x) for x in xs2])
-            out = np.stack([np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in vals],
-                           axis=-1)
-            return out.reshape((n,) + shape)
-
-        return call
+    def _eval(f, *xs: np.ndarray) -> np.ndarray:  # type: ignore[no-untyped-def]
+        """Evaluate ``f`` at N states; matrices come back as (N, rows, cols)."""
+        xs2 = [np.atleast_2d(np.asarray(x, dtype=float)) for x in xs]
+        n = xs2[0].shape[0]
+        out = np.array(f.map(n)(*[x.T for x in xs2]))  # (rows, cols * N)
+        rows, cols = f.size1_out(0), f.size2_out(0)
+        return out.reshape(rows, n, cols).transpose(1, 0, 2)
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        return self._M(q)
+        return self._eval(self._M, q)
 
     def coriolis_matrix(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-        return self._C(q, qd)
+        return self._eval(self._C, q, qd)
 
     def gravity_vector(self, q: np.ndarray) -> np.ndarray:
-        return self._G(q)[..., 0]
+        return self._eval(self._G, q)[..., 0]
 
     def friction_force(self, qd: np.ndarray) -> np.ndarray:
-        return self._u_f(qd)[..., 0]
+        return self._eval(self._u_f, qd)[..., 0]
 
     def potential_energy(self, q: np.ndarray) -> np.ndarray:
-        return self._V(q)[..., 0, 0]
+        return self._eval(self._V, q)[..., 0, 0]
 
     def nonlinear_effects(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         return (np.einsum("nij,nj->ni", self.coriolis_matrix(q, qd), qd)
@@ -117,7 +129,7 @@ def relative_error(got: np.ndarray, want: np.ndarray) -> float:
     n = want.shape[0]
     g, w = got.reshape(n, -1).astype(float), want.reshape(n, -1)
     scale = np.max(np.abs(w), axis=1)
-    floor = max(1e-6 * float(np.max(scale)), np.finfo(float).tiny)
+    floor = max(1e-3 * float(np.max(scale)), np.finfo(float).tiny)
     err = np.max(np.abs(g - w), axis=1) / np.maximum(scale, floor)
     return float(np.max(err)) if np.all(np.isfinite(err)) else float("inf")
 

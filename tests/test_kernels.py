@@ -173,11 +173,16 @@ def test_python_kernel_rejects_bad_arrays(built) -> None:
     np.testing.assert_array_equal(k.mass_matrix(strided), k.mass_matrix(np.zeros((4, 2))))
 
 
-def test_forward_dynamics_reports_nan_state(built) -> None:
-    k = built("pendulum")
+def test_forward_dynamics_with_nan_state(built) -> None:
+    """A NaN that reaches M is reported by the Cholesky's status code; one that does
+    not (the pendulum's M is constant) propagates to qdd."""
+    k = built("double_pendulum")
     with pytest.raises(KernelError, match="not positive definite"):
-        k.forward_dynamics([np.nan], [0.0], [0.0])
-    assert np.isnan(k.mass_matrix([np.nan])[0, 0])
+        k.forward_dynamics([np.nan, np.nan], [0.0, 0.0], [0.0, 0.0])
+    assert np.all(np.isnan(k.mass_matrix([np.nan, np.nan])[:, 0]))
+    p = built("pendulum")
+    assert np.isnan(p.forward_dynamics([np.nan], [0.0], [0.0])[0])
+    assert p.mass_matrix([np.nan])[0, 0] == pytest.approx(1 / 3)
 
 
 def test_kernel_metadata(built) -> None:

@@ -33,24 +33,11 @@
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
 #define casadi_f7 CASADI_PREFIX(f7)
-#define casadi_sq CASADI_PREFIX(sq)
-
-static casadi_real casadi_sq(casadi_real x) { return x*x;}
 
 /* pendulum_cg_mass_matrix:(q)->(M) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2, a3;
-  a0=8.3333333333333329e-02;
-  a1=2.5000000000000000e-01;
-  a2=arg[0]? arg[0][0] : 0;
-  a3=cos(a2);
-  a3=casadi_sq(a3);
-  a3=(a1*a3);
-  a0=(a0+a3);
-  a2=sin(a2);
-  a2=casadi_sq(a2);
-  a1=(a1*a2);
-  a0=(a0+a1);
+  casadi_real a0;
+  a0=3.3333333333333331e-01;
   if (res[0]!=0) res[0][0]=a0;
   return 0;
 }
@@ -141,27 +128,23 @@ casadi_int pendulum_cg_nonlinear_effects_n_out(void) { return 1;}
 
 /* pendulum_cg_inverse_dynamics:(q,qd,qdd)->(u) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2, a3;
-  a0=8.3333333333333329e-02;
-  a1=2.5000000000000000e-01;
-  a2=arg[0]? arg[0][0] : 0;
-  a3=cos(a2);
-  a3=casadi_sq(a3);
-  a3=(a1*a3);
-  a0=(a0+a3);
-  a2=sin(a2);
-  a3=casadi_sq(a2);
-  a1=(a1*a3);
-  a0=(a0+a1);
+  casadi_real a0, a1, a2, a3, a4;
+  a0=8.3333333333333315e-02;
   a1=arg[2]? arg[2][0] : 0;
   a0=(a0*a1);
-  a1=4.9050000000000002e+00;
-  a1=(a1*a2);
-  a2=-1.0000000000000001e-01;
-  a3=arg[1]? arg[1][0] : 0;
-  a2=(a2*a3);
-  a1=(a1-a2);
-  a0=(a0+a1);
+  a2=-5.0000000000000000e-01;
+  a1=(a2*a1);
+  a3=9.8100000000000005e+00;
+  a4=arg[0]? arg[0][0] : 0;
+  a4=sin(a4);
+  a3=(a3*a4);
+  a1=(a1-a3);
+  a2=(a2*a1);
+  a0=(a0+a2);
+  a2=1.0000000000000001e-01;
+  a1=arg[1]? arg[1][0] : 0;
+  a2=(a2*a1);
+  a0=(a0+a2);
   if (res[0]!=0) res[0][0]=a0;
   return 0;
 }
@@ -176,25 +159,17 @@ casadi_int pendulum_cg_inverse_dynamics_n_out(void) { return 1;}
 
 /* pendulum_cg_mass_and_bias:(q,qd)->(M,h) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2, a3;
-  a0=8.3333333333333329e-02;
-  a1=2.5000000000000000e-01;
-  a2=arg[0]? arg[0][0] : 0;
-  a3=cos(a2);
-  a3=casadi_sq(a3);
-  a3=(a1*a3);
-  a0=(a0+a3);
-  a2=sin(a2);
-  a3=casadi_sq(a2);
-  a1=(a1*a3);
-  a0=(a0+a1);
+  casadi_real a0, a1, a2;
+  a0=3.3333333333333331e-01;
   if (res[0]!=0) res[0][0]=a0;
-  a0=4.9050000000000002e+00;
-  a0=(a0*a2);
-  a2=-1.0000000000000001e-01;
+  a0=1.0000000000000001e-01;
   a1=arg[1]? arg[1][0] : 0;
-  a2=(a2*a1);
-  a0=(a0-a2);
+  a0=(a0*a1);
+  a1=-4.9050000000000002e+00;
+  a2=arg[0]? arg[0][0] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0-a1);
   if (res[1]!=0) res[1][0]=a0;
   return 0;
 }
@@ -210,36 +185,32 @@ casadi_int pendulum_cg_mass_and_bias_n_out(void) { return 2;}
 /* pendulum_cg_computed_torque:(kp,kv,q,qd,q_ref,qd_ref,qdd_ref)->(u) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5;
-  a0=8.3333333333333329e-02;
-  a1=2.5000000000000000e-01;
-  a2=arg[2]? arg[2][0] : 0;
-  a3=cos(a2);
-  a3=casadi_sq(a3);
-  a3=(a1*a3);
-  a0=(a0+a3);
-  a3=sin(a2);
-  a4=casadi_sq(a3);
-  a1=(a1*a4);
-  a0=(a0+a1);
+  a0=8.3333333333333315e-02;
   a1=arg[6]? arg[6][0] : 0;
-  a4=arg[0]? arg[0][0] : 0;
-  a5=arg[4]? arg[4][0] : 0;
-  a2=(a2-a5);
-  a4=(a4*a2);
-  a1=(a1-a4);
-  a4=arg[1]? arg[1][0] : 0;
-  a2=arg[3]? arg[3][0] : 0;
+  a2=arg[0]? arg[0][0] : 0;
+  a3=arg[2]? arg[2][0] : 0;
+  a4=arg[4]? arg[4][0] : 0;
+  a4=(a3-a4);
+  a2=(a2*a4);
+  a1=(a1-a2);
+  a2=arg[1]? arg[1][0] : 0;
+  a4=arg[3]? arg[3][0] : 0;
   a5=arg[5]? arg[5][0] : 0;
-  a5=(a2-a5);
-  a4=(a4*a5);
-  a1=(a1-a4);
+  a5=(a4-a5);
+  a2=(a2*a5);
+  a1=(a1-a2);
   a0=(a0*a1);
-  a1=4.9050000000000002e+00;
-  a1=(a1*a3);
-  a3=-1.0000000000000001e-01;
-  a3=(a3*a2);
-  a1=(a1-a3);
-  a0=(a0+a1);
+  a2=-5.0000000000000000e-01;
+  a1=(a2*a1);
+  a5=9.8100000000000005e+00;
+  a3=sin(a3);
+  a5=(a5*a3);
+  a1=(a1-a5);
+  a2=(a2*a1);
+  a0=(a0+a2);
+  a2=1.0000000000000001e-01;
+  a2=(a2*a4);
+  a0=(a0+a2);
   if (res[0]!=0) res[0][0]=a0;
   return 0;
 }
@@ -285,7 +256,7 @@ int pendulum_inverse_dynamics(const double q[PENDULUM_NQ], const double qd[PENDU
   const casadi_real *arg[3] = {0};
   casadi_real *res[1] = {0};
   casadi_int iw[1];
-  casadi_real w[4];
+  casadi_real w[5];
   if (!q) return PENDULUM_ERR_ARGUMENT;
   if (!qd) return PENDULUM_ERR_ARGUMENT;
   if (!qdd) return PENDULUM_ERR_ARGUMENT;
@@ -301,7 +272,7 @@ int pendulum_mass_matrix(const double q[PENDULUM_NQ], double M[PENDULUM_NQ * PEN
   const casadi_real *arg[1] = {0};
   casadi_real *res[1] = {0};
   casadi_int iw[1];
-  casadi_real w[4];
+  casadi_real w[1];
   if (!q) return PENDULUM_ERR_ARGUMENT;
   if (!M) return PENDULUM_ERR_ARGUMENT;
   arg[0] = q;
@@ -365,7 +336,7 @@ int pendulum_forward_dynamics(const double q[PENDULUM_NQ], const double qd[PENDU
   const casadi_real *arg[2] = {0};
   casadi_real *res[2] = {0};
   casadi_int iw[1];
-  casadi_real w[4];
+  casadi_real w[3];
   double L[PENDULUM_NQ * PENDULUM_NQ]; /* M, then its Cholesky factor (lower) */
   double y[PENDULUM_NQ];                /* u - h, then the solution of L y = u - h */
   int i, k, j;

@@ -1,0 +1,151 @@
+"""URDF input: mapping, bad files, lossless import, export, fixed-joint merging."""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import ROOT
+from ctcgen.cli import main
+from ctcgen.description import load_description, parse_description, to_yaml
+from ctcgen.errors import DescriptionError
+from ctcgen.urdf import to_urdf
+
+BAD = ROOT / "tests" / "bad_urdf"
+
+# fixture -> the one-line message `ctcgen check` must print (path relative to the root)
+EXPECTED = {
+    "malformed": "malformed.urdf:3:3: (xml): malformed XML: mismatched tag",
+    "entity_bomb": "entity_bomb.urdf:2:1: (xml): EntitiesForbidden: DTDs and entities are not "
+                   "allowed in a URDF",
+    "external_entity": "external_entity.urdf:2:1: (xml): EntitiesForbidden",
+    "floating": "floating.urdf:4:1: joint 'free': a floating joint is not actuated",
+    "planar": "planar.urdf:4:1: joint 'slide': a planar joint is not actuated",
+    "mimic": "mimic.urdf:6:1: joint 'finger2': mimics joint 'finger1': computed-torque control "
+             "needs every joint actuated independently; remove the <mimic>, or pass --mimic "
+             "independent",
+    "massless_end": "massless_end.urdf:6:1: joint 'j2': joint 'j2' moves no mass or inertia, so "
+                    "the mass matrix is singular",
+    "bad_joint_type": "bad_joint_type.urdf:4:1: (urdf): cannot read the URDF: Invalid joint "
+                      "type: hinge",
+    "unknown_parent": "unknown_parent.urdf:4:1: joint 'j'.parent: unknown link 'aa'; did you "
+                      "mean 'a'?",
+    "missing_child": "missing_child.urdf:4:1: (urdf): cannot read the URDF: Required element not "
+                     "set in XML: child",
+    "negative_mass": "negative_mass.urdf:3:1: link 'b'.mass: must be >= 0, got -1",
+    "not_a_number": "not_a_number.urdf:3:1: (urdf): cannot read the URDF: could not convert "
+                    "string to float: 'heavy'",
+}
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED))
+def test_bad_urdf_is_reported(name: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                              capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.chdir(ROOT)
+    path = f"tests/bad_urdf/{name}.urdf"
+    start = time.perf_counter()
+    assert main(["check", path]) == 2
+    assert time.perf_counter() - start < 1.0  # a hang guard for the bombs, not a benchmark
+    err = capsys.readouterr().err
+    assert f"tests/bad_urdf/{EXPECTED[name]}" in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert main(["build", path, "-o", str(tmp_path / "out"), "-q"]) == 2
+    assert not (tmp_path / "out").exists()
+
+
+def test_fixture_list_is_complete() -> None:
+    assert sorted(p.stem for p in BAD.glob("*.urdf")) == sorted(EXPECTED)
+
+
+def test_mimic_independent_builds_each_joint(tmp_path: Path) -> None:
+    desc = load_description(BAD / "mimic.urdf", mimic="independent")
+    assert desc.joint_names == ("finger1", "finger2")
+    assert desc.actuated[1].axis == (0.0, -1.0, 0.0)
+
+
+def test_urdf_mapping() -> None:
+    desc = load_description(ROOT / "examples" / "rrbot.urdf")
+    assert desc.root == "world" and desc.name == "rrbot"
+    shoulder, elbow = desc.actuated
+    assert shoulder.type == "revolute"  # continuous
+    assert not np.isfinite(shoulder.lower) and shoulder.effort == 40.0
+    assert (shoulder.viscous, shoulder.coulomb) == (0.2, 0.05)  # <dynamics damping friction>
+    assert (elbow.lower, elbow.upper) == (-2.5, 2.5)
+    upper = desc.link("upper")
+    # the inertial rpy (yaw 0.3) rotates the inertia into the link frame
+    c, s = np.cos(0.3), np.sin(0.3)
+    R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    np.testing.assert_allclose(upper.inertia_matrix(), R @ np.diag([0.0135, 0.0133, 0.0005]) @ R.T,
+                               rtol=1e-15, atol=1e-18)
+    assert [j.type for j in desc.joints] == ["fixed", "revolute", "revolute", "fixed"]
+
+
+def test_import_is_lossless(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(ROOT)
+    out = tmp_path / "rrbot.yaml"
+    assert main(["import", "examples/rrbot.urdf", "-o", str(out), "-q"]) == 0
+    text = out.read_text()
+    assert text.startswith("# Imported by ctcgen") and "examples/rrbot.urdf" in text.splitlines()[0]
+    assert load_description(out).sha256 == load_description(ROOT / "examples" / "rrbot.urdf").sha256
+
+
+def test_export_then_import_round_trips() -> None:
+    desc = load_description(ROOT / "examples" / "arm3.yaml")
+    again = parse_description(to_yaml(desc), "arm3.yaml")
+    assert again.sha256 == desc.sha256
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "arm3.urdf"
+        path.write_text(to_urdf(desc))
+        back = load_description(path)
+    # URDF has no armature or controller section; everything else survives
+    strip = lambda d: [(j.name, j.type, j.parent, j.child, j.xyz, j.rpy, j.axis, j.viscous,  # noqa: E731
+                        j.coulomb, j.effort, j.lower, j.upper) for j in d.joints]
+    assert strip(back) == strip(desc)
+    assert [(lk.name, lk.mass, lk.com, lk.inertia) for lk in back.links] == \
+        [(lk.name, lk.mass, lk.com, lk.inertia) for lk in desc.links]
+
+
+def test_fixed_joints_merge_with_composed_inertia(models) -> None:
+    """The recursive kernels merge arm3's fixed tool into the forearm; the SymPy
+    Lagrangian keeps it as a separate link. Both must give the same M, G and C."""
+    from ctcgen.recursive import merged_bodies, recursive_kernels
+
+    dyn = models("arm3")
+    bodies = merged_bodies(dyn.desc)
+    assert len(bodies) == 3 and bodies[2].mass == pytest.approx(0.7 + 0.3)
+    rec = recursive_kernels(dyn.desc)
+    from ctcgen.verify import Reference, sample_states
+
+    ref, s = Reference(dyn), sample_states(dyn, 20)
+    for i in range(20):
+        q, qd = s["q"][i], s["qd"][i]
+        np.testing.assert_allclose(np.array(rec.functions["mass_matrix"](q)).T,
+                                   ref.mass_matrix(q[None])[0], rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(np.array(rec.functions["gravity_vector"](q)).ravel(),
+                                   ref.gravity_vector(q[None])[0], rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(np.array(rec.functions["coriolis_matrix"](q, qd)).T,
+                                   ref.coriolis_matrix(q[None], qd[None])[0], rtol=1e-12,
+                                   atol=1e-14)
+
+
+def test_build_from_urdf_and_verify(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                    capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.chdir(ROOT)
+    assert main(["verify", "examples/rrbot.urdf", "-o", str(tmp_path / "rrbot"), "-q",
+                 "-n", "200"]) == 0
+    assert "verify: ok" in capsys.readouterr().out
+
+
+def test_world_link_must_not_carry_mass(tmp_path: Path) -> None:
+    path = tmp_path / "w.urdf"
+    path.write_text('<robot name="w"><link name="world"><inertial><mass value="1"/>'
+                    '<inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+                    '<link name="a"><inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" '
+                    'ixy="0" ixz="0" iyz="0"/></inertial></link><joint name="j" type="revolute">'
+                    '<parent link="world"/><child link="a"/><axis xyz="0 0 1"/></joint></robot>')
+    with pytest.raises(DescriptionError, match="the world link carries mass"):
+        load_description(path)
