@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -31,10 +31,15 @@ class KernelError(ValueError):
 
 @dataclass(frozen=True)
 class Gains:
-    """Mirror of ``NAME_gains_t``: kp [1/s^2] and kv [1/s], each of shape (nq,)."""
+    """Mirror of ``NAME_gains_t``: kp [1/s^2] and kv [1/s], each of shape (nq,).
+
+    Gains made by a kernel are read-only and carry their C struct, so passing them
+    to ``computed_torque`` costs no conversion.
+    """
 
     kp: np.ndarray
     kv: np.ndarray
+    struct: Any = field(default=None, compare=False, repr=False)
 
 
 class Kernel:
@@ -49,6 +54,14 @@ class Kernel:
         self.dtype = np.float32 if manifest["real"] == "float" else np.float64
         self._ffi, self._lib = module.ffi, module.lib
         self._ctype = manifest["real"]
+        self._array_type = self._ffi.typeof(f"{self._ctype}[]")
+        self._np_dtype = np.dtype(self.dtype)
+        self._vec, self._mat = (self.nq,), (self.nq, self.nq)
+        self._gains_ptr = self._ffi.typeof(f"{self.name}_gains_t *")
+        self._single = {f["name"]: getattr(self._lib, f"{self.name}_{f['name']}")
+                        for f in manifest["functions"]}
+        self._batch = {f["name"]: getattr(self._lib, f"{self.name}_batch_{f['name']}")
+                       for f in manifest["functions"] if f["batch"]}
 
     def __repr__(self) -> str:
         return f"<ctcgen Kernel {self.name!r}: nq={self.nq}, {self.manifest['real']}, {self.out_dir}>"
@@ -64,6 +77,30 @@ class Kernel:
             raise ValueError(f"{fname}: {argname} must have shape ({self.nq},) or (N, {self.nq}), "
                              f"got {a.shape}")
         return a
+
+    def _fast(self, fname: str, inputs: tuple[Any, ...], shape: tuple[int, ...],
+              gains: Any = None) -> np.ndarray | None:
+        """One state given as contiguous arrays of the kernel's dtype: no copies. None
+        means "take the general path" (other types, shapes, batches)."""
+        fb, T, nq, dt = self._ffi.from_buffer, self._array_type, self.nq, self._np_dtype
+        bufs = []
+        try:
+            for a in inputs:
+                if a.dtype is not dt or a.ndim != 1:
+                    return None
+                b = fb(T, a)
+                if len(b) != nq:
+                    return None
+                bufs.append(b)
+        except (AttributeError, TypeError, ValueError, BufferError):
+            return None
+        out = np.empty(shape, dtype=dt)
+        bufs.append(fb(T, out, require_writable=True))
+        rc = self._single[fname](gains, *bufs) if gains is not None else \
+            self._single[fname](*bufs)
+        if rc != 0:
+            raise KernelError(fname, rc)
+        return out
 
     def _call(self, fname: str, inputs: dict[str, Any], outputs: dict[str, tuple[int, ...]],
               gains: Gains | None = None) -> list[np.ndarray]:
@@ -83,14 +120,17 @@ class Kernel:
         if gains is not None:
             args.insert(0, self._gains_struct(gains))
         if n is None:
-            rc = getattr(self._lib, f"{self.name}_{fname}")(*args)
+            rc = self._single[fname](*args)
         else:
-            rc = getattr(self._lib, f"{self.name}_batch_{fname}")(n, *args)
+            rc = self._batch[fname](n, *args)
         if rc != 0:
             raise KernelError(fname, rc)
         return outs
 
     def _gains_struct(self, gains: Gains | tuple[Any, Any]) -> Any:
+        if isinstance(gains, Gains) and gains.struct is not None and \
+                self._ffi.typeof(gains.struct) is self._ffi.typeof(f"{self.name}_gains_t *"):
+            return gains.struct
         kp, kv = (gains.kp, gains.kv) if isinstance(gains, Gains) else gains
         kp = np.asarray(kp, dtype=float).reshape(-1)
         kv = np.asarray(kv, dtype=float).reshape(-1)
@@ -105,12 +145,15 @@ class Kernel:
 
     def inverse_dynamics(self, q: Any, qd: Any, qdd: Any) -> np.ndarray:
         """u = M(q) qdd + C(q, qd) qd + G(q) - u_f(qd)."""
-        return self._call("inverse_dynamics", {"q": q, "qd": qd, "qdd": qdd},
-                          {"u": (self.nq,)})[0]
+        out = self._fast("inverse_dynamics", (q, qd, qdd), self._vec)
+        return out if out is not None else self._call(
+            "inverse_dynamics", {"q": q, "qd": qd, "qdd": qdd}, {"u": (self.nq,)})[0]
 
     def mass_matrix(self, q: Any) -> np.ndarray:
         """M(q), full and symmetric, shape (nq, nq) or (N, nq, nq)."""
-        return self._call("mass_matrix", {"q": q}, {"M": (self.nq, self.nq)})[0]
+        out = self._fast("mass_matrix", (q,), self._mat)
+        return out if out is not None else self._call(
+            "mass_matrix", {"q": q}, {"M": (self.nq, self.nq)})[0]
 
     def coriolis_matrix(self, q: Any, qd: Any) -> np.ndarray:
         """C(q, qd) from the Christoffel symbols of M."""
@@ -118,7 +161,9 @@ class Kernel:
 
     def gravity_vector(self, q: Any) -> np.ndarray:
         """G(q) = dV/dq."""
-        return self._call("gravity_vector", {"q": q}, {"G": (self.nq,)})[0]
+        out = self._fast("gravity_vector", (q,), self._vec)
+        return out if out is not None else self._call(
+            "gravity_vector", {"q": q}, {"G": (self.nq,)})[0]
 
     def friction_force(self, qd: Any) -> np.ndarray:
         """u_f(qd) = -(viscous qd + coulomb sign(qd))."""
@@ -130,12 +175,19 @@ class Kernel:
 
     def forward_dynamics(self, q: Any, qd: Any, u: Any) -> np.ndarray:
         """qdd = M^-1 (u - h); raises KernelError if M is not positive definite."""
-        return self._call("forward_dynamics", {"q": q, "qd": qd, "u": u},
-                          {"qdd": (self.nq,)})[0]
+        out = self._fast("forward_dynamics", (q, qd, u), self._vec)
+        return out if out is not None else self._call(
+            "forward_dynamics", {"q": q, "qd": qd, "u": u}, {"qdd": (self.nq,)})[0]
 
     def computed_torque(self, gains: Gains | tuple[Any, Any], q: Any, qd: Any, q_ref: Any,
                         qd_ref: Any, qdd_ref: Any) -> np.ndarray:
         """u = M v + C qd + G - u_f, v = qdd_ref - Kp (q - q_ref) - Kv (qd - qd_ref)."""
+        if isinstance(gains, Gains) and gains.struct is not None:
+            out = self._fast("computed_torque", (q, qd, q_ref, qd_ref, qdd_ref), self._vec,
+                             gains=gains.struct if self._ffi.typeof(gains.struct)
+                             is self._gains_ptr else self._gains_struct(gains))
+            if out is not None:
+                return out
         return self._call("computed_torque",
                           {"q": q, "qd": qd, "q_ref": q_ref, "qd_ref": qd_ref,
                            "qdd_ref": qdd_ref}, {"u": (self.nq,)}, gains=gains)[0]
@@ -208,8 +260,11 @@ class Kernel:
         return t, q, qd, u
 
     def _unpack(self, g: Any) -> Gains:
-        return Gains(kp=np.array([g.kp[i] for i in range(self.nq)], dtype=self.dtype),
-                     kv=np.array([g.kv[i] for i in range(self.nq)], dtype=self.dtype))
+        kp = np.array([g.kp[i] for i in range(self.nq)], dtype=self.dtype)
+        kv = np.array([g.kv[i] for i in range(self.nq)], dtype=self.dtype)
+        kp.setflags(write=False)  # the struct below must stay in step with them
+        kv.setflags(write=False)
+        return Gains(kp=kp, kv=kv, struct=g)
 
 
 def load_kernel(out_dir: str | Path) -> Kernel:

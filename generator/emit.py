@@ -25,6 +25,7 @@ from .control import settling_constant
 from .description import RobotDescription
 from .errors import CodegenError
 from .lowering import KernelSet
+from .resources import measure
 
 PRECISIONS = ("double", "float")
 MANIFEST = "manifest.json"
@@ -242,6 +243,10 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
         "half": c_literal(0.5, real),
         "six": c_literal(6.0, real),
         "functions": function_table(desc, kernels, real),
+        # the firmware example: a step of 0.05 (rad or m) at 0.1 s, checked on the host
+        # after two of the longest settling times
+        "example": {"step": c_literal(0.05, real),
+                    "host_ticks": int(1000 * (0.1 + 2 * max(desc.controller.settling_time)))},
     }
 
 
@@ -323,10 +328,19 @@ def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = 
     manifest = build_manifest(desc, kernels, precision, formulation)
     name = desc.name
     code = casadi_source(name, kernels, manifest["real"])
+    manifest["resources"] = None
+    c_text = render("kernel.c.j2", {**manifest, "casadi_code": code})
+    h_text = render("kernel.h.j2", manifest)
+    # stack and code size, measured on the host compiler, go into the header banner
+    manifest["resources"] = measure({f"{name}.h": h_text, f"{name}.c": c_text}, f"{name}.c",
+                                    [fn["c_name"] for fn in manifest["functions"]])
     files = {
         f"{name}.h": render("kernel.h.j2", manifest),
-        f"{name}.c": render("kernel.c.j2", {**manifest, "casadi_code": code}),
+        f"{name}.c": c_text,
         "__init__.py": render("package.py.j2", {**manifest, "package": name}),
+        "firmware/main.c": render("example.c.j2", manifest),
+        "firmware/Makefile": render("firmware.mk.j2", manifest),
+        "firmware/README.md": render("firmware_readme.md.j2", manifest),
     }
     digest = hashlib.sha256()
     for key in sorted(files):
@@ -354,6 +368,7 @@ def staging_dir(out_dir: Path) -> Path:
 
 def write_files(stage: Path, files: dict[str, str]) -> None:
     for rel, text in files.items():
+        (stage / rel).parent.mkdir(parents=True, exist_ok=True)
         (stage / rel).write_text(text, encoding="utf-8")
 
 
@@ -370,8 +385,9 @@ def install(stage: Path, out_dir: Path, produced: list[str]) -> None:
     old = read_manifest(out_dir) or {}
     ordered = sorted(produced, key=lambda p: p == MANIFEST)
     for rel in ordered:
+        (out_dir / rel).parent.mkdir(parents=True, exist_ok=True)
         os.replace(stage / rel, out_dir / rel)
-    for rel in old.get("files", []) + old.get("binaries", []):
-        if rel not in produced and "/" not in rel and (out_dir / rel).is_file():
+    for rel in old.get("files", []):
+        if rel not in produced and ".." not in Path(rel).parts and (out_dir / rel).is_file():
             (out_dir / rel).unlink()
     shutil.rmtree(stage, ignore_errors=True)

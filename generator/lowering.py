@@ -69,9 +69,10 @@ def select(*sets: KernelSet) -> KernelSet:
     for name in SIGNATURES:
         counts = {ks.formulation: ks.op_count(name) for ks in sets}
         best = min(sets, key=lambda ks: counts[ks.formulation])
-        functions[name], chosen[name] = best.functions[name], best.formulation
-        operations[name] = counts
-    names = sorted(set(chosen.values()))
+        functions[name], chosen[name] = best.functions[name], best.chosen[name]
+        operations[name] = {k: v for ks in sets for k, v in ks.operations[name].items()}
+    names = sorted({best.formulation for best in sets if best.formulation in
+                    {c.split(" ")[0] for c in chosen.values()}})
     return KernelSet(sets[0].nq, functions, names[0] if len(names) == 1 else "+".join(names),
                      chosen, operations)
 

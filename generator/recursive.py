@@ -3,8 +3,10 @@
 - inverse dynamics, gravity, C qd + G and the control law: recursive Newton-Euler
   (body-frame 3-vectors; base acceleration -g carries gravity);
 - M: composite-rigid-body algorithm, each entry computed once and mirrored;
-- C: the Christoffel-consistent Coriolis matrix, C = (Mdot + J - J^T) / 2 with
-  J = d(M qd)/dq, by CasADi's algorithmic differentiation of the CRBA mass matrix.
+- C: the Christoffel-consistent Coriolis matrix, by the cheapest of three exact routes
+  (see :meth:`Model.coriolis_routes`): AD of the CRBA mass matrix, half the velocity
+  Jacobian of the Newton-Euler bias, or the recursion of Echeandia and Wensing (2021)
+  behind pinocchio.computeCoriolisMatrix.
 
 Fixed joints are merged first: each actuated joint moves one rigid body, the union
 of the links attached to its child by fixed joints, with mass, centre of mass and
@@ -101,10 +103,21 @@ def _cross(a: ca.SX, b: ca.SX) -> ca.SX:
 
 
 def _rotation(axis: np.ndarray, angle: ca.SX) -> ca.SX:
-    """Rodrigues' rotation about a constant unit axis; exact zeros fold away."""
+    """Rotation by ``angle`` about a constant unit axis: written out for axes along
+    +-x, +-y, +-z (no 1 - cos terms), Rodrigues' formula otherwise."""
+    c, s = ca.cos(angle), ca.sin(angle)
+    nonzero = np.flatnonzero(axis)
+    if len(nonzero) == 1:
+        k = int(nonzero[0])
+        sign = float(axis[k])
+        s = s if sign > 0 else -s
+        a, b = [(1, 2), (2, 0), (0, 1)][k]  # the plane rotated about axis k
+        R = ca.SX.eye(3)
+        R[a, a], R[b, b], R[a, b], R[b, a] = c, c, -s, s
+        return R
     k = _const(np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]],
                          [-axis[1], axis[0], 0]]))
-    return ca.SX.eye(3) + ca.sin(angle) * k + (1 - ca.cos(angle)) * ca.mtimes(k, k)
+    return ca.SX.eye(3) + s * k + (1 - c) * ca.mtimes(k, k)
 
 
 class Model:
@@ -226,6 +239,137 @@ class Model:
         return M
 
 
+    # ---------------------------------------------------------------- Coriolis matrix
+
+    def coriolis_routes(self, q: ca.SX, qd: ca.SX, M: ca.SX) -> dict[str, ca.SX]:
+        """Three exact routes to the Christoffel-consistent C (equal to roundoff):
+
+        - ``christoffel_ad``: C = (Mdot + J - J^T) / 2, J = d(M qd)/dq, by CasADi's
+          algorithmic differentiation of the CRBA mass matrix;
+        - ``velocity_jacobian``: C = (1/2) d(C qd)/d(qd), the velocity Jacobian of the
+          Newton-Euler bias (C qd = sum Gamma_ijk qd_j qd_k with Gamma symmetric in j, k);
+        - ``echeandia_wensing``: the recursion of :meth:`coriolis`.
+        """
+        J = ca.jacobian(ca.mtimes(M, qd), q)
+        return {"christoffel_ad": 0.5 * (ca.jtimes(M, q, qd) + J - J.T),
+                "velocity_jacobian": 0.5 * ca.jacobian(self.rnea(q, qd, None, gravity=False),
+                                                        qd),
+                "echeandia_wensing": self.coriolis(q, qd)}
+
+    def cheapest_coriolis(self, q: ca.SX, qd: ca.SX, M: ca.SX) -> ca.SX:
+        """The route of :meth:`coriolis_routes` with the fewest operations after CSE."""
+        from .lowering import count_operations
+
+        routes = self.coriolis_routes(q, qd, M)
+        self.coriolis_operations = {
+            name: count_operations(ca.Function("c", [q, qd], ca.cse([C])))
+            for name, C in routes.items()}
+        best = min(self.coriolis_operations, key=self.coriolis_operations.__getitem__)
+        self.coriolis_route = best
+        return routes[best]
+
+    def coriolis(self, q: ca.SX, qd: ca.SX) -> ca.SX:
+        """The Christoffel-consistent Coriolis matrix by the recursion of Echeandia &
+        Wensing (2021), the algorithm of pinocchio.computeCoriolisMatrix.
+
+        World-frame spatial quantities, motions (w, v) and forces (n, f) about the
+        world origin: S_i the joint's motion subspace, Sd_i = v_i x S_i, Y^C and B^C
+        composite inertias and body Coriolis matrices,
+        B = (v x* Y - Y v x + (Y v) xbar*) / 2. Then
+        C_ij = S_i^T (Y^C_j Sd_j + B^C_j S_j) for j in the subtree of i, and
+        C_ij = (Y^C_i S_i)^T Sd_j + S_i^T B^C_i S_j for j an ancestor of i.
+        """
+        X = self.transforms(q)
+        n = self.nq
+        R_w: dict[int, ca.SX] = {}
+        p_w: dict[int, ca.SX] = {}
+        S, Sd, V, Y = {}, {}, {}, {}
+        for b in self.bodies:
+            R, p = X[b.index]
+            if b.parent < 0:
+                Rw, pw, v_p = R, p, (ca.SX.zeros(3, 1), ca.SX.zeros(3, 1))
+            else:
+                Rp, pp = R_w[b.parent], p_w[b.parent]
+                Rw, pw, v_p = ca.mtimes(Rp, R), pp + ca.mtimes(Rp, p), V[b.parent]
+            R_w[b.index], p_w[b.index] = Rw, pw
+            z = ca.mtimes(Rw, _const(b.axis))
+            s_i = (z, _cross(pw, z)) if b.kind == "revolute" else (ca.SX.zeros(3, 1), z)
+            v_i = (v_p[0] + s_i[0] * qd[b.index], v_p[1] + s_i[1] * qd[b.index])
+            S[b.index], V[b.index] = s_i, v_i
+            Sd[b.index] = _motion_cross(v_i, s_i)
+            c = pw + ca.mtimes(Rw, _const(b.com))
+            Ic = ca.mtimes(ca.mtimes(Rw, _const(b.inertia)), Rw.T)
+            h = b.mass * c
+            Io = Ic + b.mass * (ca.dot(c, c) * ca.SX.eye(3) - ca.mtimes(c, c.T))
+            Y[b.index] = (b.mass, h, Io)
+        B = {i: _body_coriolis(Y[i], V[i]) for i in Y}
+        YC = dict(Y)
+        BC = dict(B)
+        for b in reversed(self.bodies):  # composites, leaves first
+            if b.parent >= 0:
+                m1, h1, I1 = YC[b.parent]
+                m2, h2, I2 = YC[b.index]
+                YC[b.parent] = (m1 + m2, h1 + h2, I1 + I2)
+                BC[b.parent] = BC[b.parent] + BC[b.index]
+        parent = {b.index: b.parent for b in self.bodies}
+
+        def ancestors(i: int) -> list[int]:
+            out, j = [], parent[i]
+            while j >= 0:
+                out.append(j)
+                j = parent[j]
+            return out
+
+        C = ca.SX(n, n)
+        for i in range(n):
+            si = _vec6(S[i])
+            for j in range(n):
+                if i == j or i in ancestors(j):  # j in the subtree of i
+                    dFdv = _vec6(_inertia_action(YC[j], Sd[j])) + ca.mtimes(BC[j], _vec6(S[j]))
+                    C[i, j] = ca.dot(si, dFdv)
+                elif j in ancestors(i):
+                    ag = _vec6(_inertia_action(YC[i], S[i]))
+                    C[i, j] = ca.dot(ag, _vec6(Sd[j])) + ca.dot(
+                        ca.mtimes(BC[i].T, si), _vec6(S[j]))
+        return C
+
+
+def _vec6(m: tuple[ca.SX, ca.SX]) -> ca.SX:
+    return ca.vertcat(m[0], m[1])
+
+
+def _motion_cross(a: tuple[ca.SX, ca.SX], b: tuple[ca.SX, ca.SX]) -> tuple[ca.SX, ca.SX]:
+    """a x b for spatial motions (w, v)."""
+    return _cross(a[0], b[0]), _cross(a[0], b[1]) + _cross(a[1], b[0])
+
+
+def _force_cross(a: tuple[ca.SX, ca.SX], f: tuple[ca.SX, ca.SX]) -> tuple[ca.SX, ca.SX]:
+    """a x* f for a motion a = (w, v) and a force f = (n, f)."""
+    return _cross(a[0], f[0]) + _cross(a[1], f[1]), _cross(a[0], f[1])
+
+
+def _inertia_action(Y: tuple, m: tuple[ca.SX, ca.SX]) -> tuple[ca.SX, ca.SX]:
+    """Y m for a spatial inertia (mass, first moment h, inertia about the origin)."""
+    mass, h, Io = Y
+    w, v = m
+    return ca.mtimes(Io, w) + _cross(h, v), mass * v - _cross(h, w)
+
+
+def _body_coriolis(Y: tuple, v: tuple[ca.SX, ca.SX]) -> ca.SX:
+    """The 6x6 matrix of m -> (v x* (Y m) - Y (v x m) + m x* (Y v)) / 2."""
+    hv = _inertia_action(Y, v)
+    cols = []
+    for k in range(6):
+        e = np.zeros(6)
+        e[k] = 1.0
+        m = (_const(e[:3]), _const(e[3:]))
+        t1 = _force_cross(v, _inertia_action(Y, m))
+        t2 = _inertia_action(Y, _motion_cross(v, m))
+        t3 = _force_cross(m, hv)
+        cols.append(0.5 * (_vec6(t1) - _vec6(t2) + _vec6(t3)))
+    return ca.horzcat(*cols)
+
+
 def recursive_kernels(desc: RobotDescription, prefix: str | None = None) -> KernelSet:
     """Kernels from the recursive formulations (see the module docstring)."""
     model = Model(desc)
@@ -243,10 +387,7 @@ def recursive_kernels(desc: RobotDescription, prefix: str | None = None) -> Kern
         u_f = -(_const(viscous) * qd + _const(coulomb) * ca.sign(qd))
         G = model.rnea(q, None, None)
         bias = model.rnea(q, qd, None)  # C qd + G
-        Mqd = ca.mtimes(M, qd)
-        Jac = ca.jacobian(Mqd, q)
-        Mdot = ca.jtimes(M, q, qd)
-        C = 0.5 * (Mdot + Jac - Jac.T)
+        C = model.cheapest_coriolis(q, qd, M)
         h = bias - u_f
         v = auxiliary_input(sym["kp"], sym["kv"], q, qd, sym["q_ref"], sym["qd_ref"],
                             sym["qdd_ref"])
@@ -255,4 +396,9 @@ def recursive_kernels(desc: RobotDescription, prefix: str | None = None) -> Kern
         u_ct = model.rnea(q, qd, v) + arm * v - u_f
         return {"M": M, "C": C, "G": G, "u_f": u_f, "h": h, "u": u, "u_ct": u_ct}
 
-    return make_kernels(n, build, prefix or desc.name, "recursive")
+    kernels = make_kernels(n, build, prefix or desc.name, "recursive")
+    # C was built by the cheapest route: record it and what the others cost (after CSE)
+    kernels.chosen["coriolis_matrix"] = f"recursive ({model.coriolis_route})"
+    kernels.operations["coriolis_matrix"].update(
+        {f"recursive ({name})": count for name, count in model.coriolis_operations.items()})
+    return kernels

@@ -25,9 +25,12 @@ def _build_sources(name: str, out: Path, precision: str = "double") -> None:
 
 
 def _text_files(folder: Path) -> dict[str, str]:
-    return {p.name: p.read_text(encoding="utf-8") for p in sorted(folder.iterdir())
-            if p.is_file() and p.suffix in {".c", ".h", ".json", ".py", ".md"}
-            or p.name == "Makefile"}
+    """Generated text files by relative path (firmware/ included; binaries, build logs
+    and the firmware example's build products left out)."""
+    return {str(p.relative_to(folder)): p.read_text(encoding="utf-8")
+            for p in sorted(folder.rglob("*"))
+            if p.is_file() and (p.suffix in {".c", ".h", ".json", ".py", ".md"}
+                                or p.name == "Makefile") and "__pycache__" not in p.parts}
 
 
 @pytest.mark.parametrize("name", EXAMPLES)
@@ -120,7 +123,7 @@ def test_header_documents_the_api() -> None:
     assert "#define ARM3_NQ 3" in header
     assert "DO NOT EDIT" in header and "row-major" in header
     assert "2: extend, prismatic [m; N]" in header
-    assert "casadi" not in header.lower().replace("casadi sx instructions", "")
+    assert "casadi" not in header.lower().replace("casadi sx operations", "")
 
 
 def test_built_folder_is_importable_as_a_module(built) -> None:

@@ -14,15 +14,21 @@
  * All functions: no heap, no static mutable state, no I/O, reentrant.
  * Inputs come first and are const; outputs come last.
  *
- * Operation counts (CasADi SX instructions) of the formulation used, per function:
- *   inverse_dynamics              301  recursive
- *   mass_matrix                   104  recursive
- *   coriolis_matrix               325  recursive
- *   gravity_vector                 15  lagrangian
- *   friction_force                 11  lagrangian
- *   nonlinear_effects             282  recursive
- *   forward_dynamics              376  recursive
- *   computed_torque               319  recursive
+ * Per function: CasADi SX operations of the formulation used, worst-case stack and code size
+ * (measured with gcc 12.2.0 -std=c99 -O2 (x86_64); code includes the static helpers a function
+ * calls; other compilers and targets differ, see firmware/README.md):
+ *   inverse_dynamics             301 ops    320 B stack    3505 B code  recursive
+ *   mass_matrix                  104 ops     80 B stack     998 B code  recursive
+ *   coriolis_matrix              325 ops    256 B stack    3433 B code  recursive (christoffel_ad)
+ *   gravity_vector                15 ops     48 B stack     214 B code  lagrangian
+ *   friction_force                11 ops      8 B stack     249 B code  lagrangian
+ *   nonlinear_effects            282 ops    256 B stack    3153 B code  recursive
+ *   forward_dynamics             376 ops    368 B stack    4656 B code  recursive
+ *   computed_torque              319 ops    336 B stack    3643 B code  recursive
+ *   gains_from_settling_time       - ops      8 B stack     134 B code
+ *   default_gains                  - ops     16 B stack     149 B code
+ *   simulate                       - ops    992 B stack    5631 B code
+ * Code in arm3.c: 22176 B in all.
  */
 #ifndef ARM3_H
 #define ARM3_H

@@ -16,15 +16,21 @@
  * All functions: no heap, no static mutable state, no I/O, reentrant.
  * Inputs come first and are const; outputs come last.
  *
- * Operation counts (CasADi SX instructions) of the formulation used, per function:
- *   inverse_dynamics              397  recursive
- *   mass_matrix                   156  recursive
- *   coriolis_matrix               512  recursive
- *   gravity_vector                 81  lagrangian
- *   friction_force                 11  lagrangian
- *   nonlinear_effects             348  recursive
- *   forward_dynamics              473  recursive
- *   computed_torque               427  recursive
+ * Per function: CasADi SX operations of the formulation used, worst-case stack and code size
+ * (measured with gcc 12.2.0 -std=c99 -O2 (x86_64); code includes the static helpers a function
+ * calls; other compilers and targets differ, see firmware/README.md):
+ *   inverse_dynamics             391 ops    304 B stack    4377 B code  recursive
+ *   mass_matrix                  152 ops    192 B stack    1646 B code  recursive
+ *   coriolis_matrix              499 ops    464 B stack    5077 B code  recursive (christoffel_ad)
+ *   gravity_vector                81 ops    160 B stack     934 B code  lagrangian
+ *   friction_force                11 ops      8 B stack     214 B code  lagrangian
+ *   nonlinear_effects            342 ops    256 B stack    3729 B code  recursive
+ *   forward_dynamics             467 ops    544 B stack    5667 B code  recursive
+ *   computed_torque              421 ops    320 B stack    4777 B code  recursive
+ *   gains_from_settling_time       - ops      8 B stack     134 B code
+ *   default_gains                  - ops     16 B stack     149 B code
+ *   simulate                       - ops   1184 B stack    6821 B code
+ * Code in hand.c: 28807 B in all.
  */
 #ifndef HAND_H
 #define HAND_H

@@ -1,0 +1,350 @@
+"""Kernel speed against Pinocchio's C++ library, generation time, and Python overhead.
+
+    pip install pin example-robot-data cmeel-eigen
+    python bench/perf.py [--robots panda7 panda ur5 allegro] [--states 1000] [--batches 31]
+
+For each robot it builds our kernels (double, default flags), builds Pinocchio's model
+from the same URDF in Python and serializes it, then compiles one C++ driver (g++ -O2)
+that links Pinocchio from the pip wheel (`libpinocchio_default`, Eigen from cmeel-eigen)
+and our generated C (gcc -O2), evaluates both over the same pool of random states and
+prints ns/call (median, min, max over batches) and our/Pinocchio ratios.
+
+`panda7` is the Panda arm with its two finger joints made fixed (7 DOF). Pinocchio's
+`crba` fills only the upper triangle of M; ours writes the full matrix (timed as is).
+Our inverse dynamics and control law include the URDF's joint friction; Pinocchio has none.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib.metadata
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+ROBOTS = {
+    "panda7": ("panda_description/urdf/panda.urdf", "independent", True),
+    "panda": ("panda_description/urdf/panda.urdf", "independent", False),
+    "ur5": ("ur_description/urdf/ur5_robot.urdf", "reject", False),
+    "allegro": ("allegro_hand_description/urdf/allegro_right_hand.urdf", "reject", False),
+}
+PAIRS = [  # (ours, Pinocchio's), the targets of issue 5
+    ("computed_torque", "rnea", 0.2), ("inverse_dynamics", "rnea", 0.2),
+    ("mass_matrix", "crba", 0.3), ("gravity_vector", "computeGeneralizedGravity", 0.3),
+    ("coriolis_matrix", "computeCoriolisMatrix", 0.2), ("forward_dynamics", "aba", 0.3),
+    ("nonlinear_effects", "nonLinearEffects", None),
+]
+
+DRIVER = r"""
+#include <pinocchio/multibody.hpp>
+#include <pinocchio/serialization.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
+#include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/algorithm/compute-all-terms.hpp>
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <vector>
+extern "C" {
+#include "@NAME@.h"
+}
+using Clock = std::chrono::steady_clock;
+static volatile double sink;
+
+template <class F> void timeit(const char *name, int n, int batches, F f) {
+  std::vector<double> ns;
+  for (int b = -1; b < batches; ++b) {
+    auto t0 = Clock::now();
+    for (int i = 0; i < n; ++i) f(i);
+    auto t1 = Clock::now();
+    if (b >= 0) ns.push_back(std::chrono::duration<double, std::nano>(t1 - t0).count() / n);
+  }
+  std::sort(ns.begin(), ns.end());
+  std::printf("%s %.2f %.2f %.2f\n", name, ns[ns.size() / 2], ns.front(), ns.back());
+}
+
+int main(int argc, char **argv) {
+  pinocchio::Model model;
+  model.loadFromBinary(argv[1]);
+  pinocchio::Data data(model);
+  const int n = std::atoi(argv[3]), batches = std::atoi(argv[4]);
+  const int nq = @NAME_UPPER@_NQ, pq = model.nq, nv = model.nv;
+  std::ifstream in(argv[2], std::ios::binary);
+  auto read = [&](int rows, int cols) {
+    std::vector<double> v((size_t)rows * cols);
+    in.read(reinterpret_cast<char *>(v.data()), v.size() * sizeof(double));
+    return v;
+  };
+  std::vector<double> q = read(n, nq), qd = read(n, nq), qdd = read(n, nq), u = read(n, nq);
+  std::vector<double> Q = read(n, pq), V = read(n, nv), A = read(n, nv), T = read(n, nv);
+  std::vector<Eigen::VectorXd> Qs, Vs, As, Ts;
+  for (int i = 0; i < n; ++i) {
+    Qs.push_back(Eigen::Map<Eigen::VectorXd>(&Q[(size_t)i * pq], pq));
+    Vs.push_back(Eigen::Map<Eigen::VectorXd>(&V[(size_t)i * nv], nv));
+    As.push_back(Eigen::Map<Eigen::VectorXd>(&A[(size_t)i * nv], nv));
+    Ts.push_back(Eigen::Map<Eigen::VectorXd>(&T[(size_t)i * nv], nv));
+  }
+  double out[nq * nq];
+  @NAME@_gains_t g;
+  @NAME@_default_gains(&g);
+  const double *Z = qdd.data();
+  timeit("computed_torque", n, batches, [&](int i) {
+    @NAME@_computed_torque(&g, &q[i * nq], &qd[i * nq], &u[i * nq], &qd[i * nq], &qdd[i * nq], out);
+    sink = out[0]; });
+  timeit("inverse_dynamics", n, batches, [&](int i) {
+    @NAME@_inverse_dynamics(&q[i * nq], &qd[i * nq], &qdd[i * nq], out); sink = out[0]; });
+  timeit("mass_matrix", n, batches, [&](int i) {
+    @NAME@_mass_matrix(&q[i * nq], out); sink = out[0]; });
+  timeit("gravity_vector", n, batches, [&](int i) {
+    @NAME@_gravity_vector(&q[i * nq], out); sink = out[0]; });
+  timeit("coriolis_matrix", n, batches, [&](int i) {
+    @NAME@_coriolis_matrix(&q[i * nq], &qd[i * nq], out); sink = out[0]; });
+  timeit("forward_dynamics", n, batches, [&](int i) {
+    @NAME@_forward_dynamics(&q[i * nq], &qd[i * nq], &u[i * nq], out); sink = out[0]; });
+  timeit("nonlinear_effects", n, batches, [&](int i) {
+    @NAME@_nonlinear_effects(&q[i * nq], &qd[i * nq], out); sink = out[0]; });
+  (void)Z;
+  timeit("rnea", n, batches, [&](int i) {
+    sink = pinocchio::rnea(model, data, Qs[i], Vs[i], As[i])[0]; });
+  timeit("crba", n, batches, [&](int i) {
+    sink = pinocchio::crba(model, data, Qs[i])(0, 0); });
+  timeit("computeGeneralizedGravity", n, batches, [&](int i) {
+    sink = pinocchio::computeGeneralizedGravity(model, data, Qs[i])[0]; });
+  timeit("computeCoriolisMatrix", n, batches, [&](int i) {
+    sink = pinocchio::computeCoriolisMatrix(model, data, Qs[i], Vs[i])(0, 0); });
+  timeit("crba_world", n, batches, [&](int i) {
+    sink = pinocchio::crba(model, data, Qs[i], pinocchio::Convention::WORLD)(0, 0); });
+  timeit("aba", n, batches, [&](int i) {
+    sink = pinocchio::aba(model, data, Qs[i], Vs[i], Ts[i])[0]; });
+  timeit("aba_world", n, batches, [&](int i) {
+    sink = pinocchio::aba(model, data, Qs[i], Vs[i], Ts[i], pinocchio::Convention::WORLD)[0]; });
+  timeit("nonLinearEffects", n, batches, [&](int i) {
+    sink = pinocchio::nonLinearEffects(model, data, Qs[i], Vs[i])[0]; });
+  return 0;
+}
+"""
+
+
+def robots_dir() -> Path:
+    dist = importlib.metadata.distribution("example-robot-data")
+    return Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))
+
+
+def cmeel_prefix() -> Path:
+    dist = importlib.metadata.distribution("pin")
+    return Path(str(dist.locate_file("cmeel.prefix")))
+
+
+def description(robot: str):  # noqa: ANN201
+    from ctcgen.description import load_description
+
+    rel, mimic, arm_only = ROBOTS[robot]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        desc = load_description(robots_dir() / rel, mimic=mimic)
+    if arm_only:  # the Panda's fingers made fixed: the 7-DOF arm
+        joints, index = [], 0
+        for j in desc.joints:
+            if "finger" in j.name:
+                j = dataclasses.replace(j, type="fixed", index=-1)
+            elif j.type != "fixed":
+                j = dataclasses.replace(j, index=index)
+                index += 1
+            joints.append(j)
+        controller = dataclasses.replace(desc.controller,
+                                         settling_time=desc.controller.settling_time[:index])
+        desc = dataclasses.replace(desc, name="panda7", joints=tuple(joints),
+                                   controller=controller)
+    return desc
+
+
+def generation(robot: str, out: Path) -> dict[str, float]:
+    """Stage times of a fresh build in a child process, and its peak memory (MB)."""
+    code = (
+        "import json, sys, time; sys.path.insert(0, %r); sys.path.insert(0, %r)\n"
+        "from perf import description\n"
+        "from ctcgen.pipeline import Progress, build_description\n"
+        "t0 = time.perf_counter(); d = description(%r); t1 = time.perf_counter()\n"
+        "p = Progress(quiet=True); build_description(d, %r, force=True, progress=p)\n"
+        "print(json.dumps({'describe': t1 - t0, **p.times}))\n"
+        % (str(ROOT), str(ROOT / "bench"), robot, str(out)))
+    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    start = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True)
+    total = time.perf_counter() - start
+    times = json.loads(proc.stdout.strip().splitlines()[-1])
+    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    times["total (process)"] = total
+    times["peak MB"] = max(peak, before) / 1024
+    return times
+
+
+def pin_states(model, desc, n: int, seed: int = 0):  # noqa: ANN001, ANN201
+    import pinocchio as pin
+
+    rng = np.random.default_rng(seed)
+    lo = np.array([j.lower if np.isfinite(j.lower) else -np.pi for j in desc.actuated])
+    hi = np.array([j.upper if np.isfinite(j.upper) else np.pi for j in desc.actuated])
+    nq = desc.nq
+    q, qd = rng.uniform(lo, hi, (n, nq)), rng.uniform(-2, 2, (n, nq))
+    qdd, u = rng.uniform(-5, 5, (n, nq)), rng.uniform(-5, 5, (n, nq))
+    names = list(model.names)
+    joints = [model.joints[names.index(name)] for name in desc.joint_names]
+    Q = np.tile(pin.neutral(model), (n, 1))
+    V, A, T = (np.zeros((n, model.nv)) for _ in range(3))
+    for i, jm in enumerate(joints):
+        if jm.nq == 2:
+            Q[:, jm.idx_q], Q[:, jm.idx_q + 1] = np.cos(q[:, i]), np.sin(q[:, i])
+        else:
+            Q[:, jm.idx_q] = q[:, i]
+        V[:, jm.idx_v], A[:, jm.idx_v], T[:, jm.idx_v] = qd[:, i], qdd[:, i], u[:, i]
+    return [q, qd, qdd, u, Q, V, A, T]
+
+
+def pinocchio_model(robot: str, desc):  # noqa: ANN001, ANN201
+    import pinocchio as pin
+
+    rel = ROBOTS[robot][0]
+    model = pin.buildModelFromUrdf(str(robots_dir() / rel))
+    if ROBOTS[robot][2]:  # lock the fingers at 0, as in our 7-DOF description
+        fingers = [model.getJointId(n) for n in model.names if "finger" in n]
+        model = pin.buildReducedModel(model, fingers, pin.neutral(model))
+    return model
+
+
+def kernel_speed(robot: str, desc, out: Path, n: int, batches: int,  # noqa: ANN001
+                 work: Path) -> dict[str, tuple[float, float, float]]:
+    model = pinocchio_model(robot, desc)
+    model_file = work / f"{robot}.bin"
+    model.saveToBinary(str(model_file))
+    states = work / f"{robot}.states"
+    with open(states, "wb") as fh:
+        for a in pin_states(model, desc, n):
+            fh.write(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+    name = desc.name
+    src = work / f"driver_{robot}.cpp"
+    src.write_text(DRIVER.replace("@NAME@", name).replace("@NAME_UPPER@", name.upper()))
+    prefix = cmeel_prefix()
+    obj = work / f"{name}.o"
+    subprocess.run(["gcc", "-O2", "-std=c99", "-c", str(out / f"{name}.c"), "-I", str(out),
+                    "-o", str(obj)], check=True)
+    exe = work / f"driver_{robot}"
+    subprocess.run(["g++", "-O2", "-std=c++17", "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION",
+                    "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
+                    "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", f"-I{prefix / 'include'}",
+                    f"-I{prefix / 'include' / 'eigen3'}", f"-I{out}", str(src), str(obj),
+                    "-o", str(exe), f"-L{prefix / 'lib'}", "-lpinocchio_default",
+                    "-lboost_serialization", f"-Wl,-rpath,{prefix / 'lib'}"], check=True)
+    proc = subprocess.run([str(exe), str(model_file), str(states), str(n), str(batches)],
+                          capture_output=True, text=True, check=True)
+    result = {}
+    for line in proc.stdout.splitlines():
+        key, med, lo, hi = line.split()
+        result[key] = (float(med), float(lo), float(hi))
+    for algo in ("crba", "aba"):  # compare with Pinocchio's faster convention
+        world = result.pop(f"{algo}_world")
+        result[f"{algo} (LOCAL)"] = result[algo]
+        result[f"{algo} (WORLD)"] = world
+        result[algo] = min(result[algo], world)
+    return result
+
+
+def python_overhead(out: Path, batch: int = 100_000) -> dict[str, float]:
+    """One computed_torque call through the Python kernel, and a batch of ``batch``
+    states through it, against the C loop over the same states (same process)."""
+    import timeit
+
+    import ctcgen
+
+    k = ctcgen.load(out)
+    g = k.default_gains()
+    rng = np.random.default_rng(0)
+    x = [rng.uniform(-1, 1, k.nq) for _ in range(5)]
+    reps = 20000
+    single = min(timeit.repeat(lambda: k.computed_torque(g, *x), number=reps, repeat=5)) / reps
+    X = [np.ascontiguousarray(rng.uniform(-1, 1, (batch, k.nq))) for _ in range(5)]
+    U = np.empty((batch, k.nq))
+    ffi, lib = k._ffi, k._lib
+    gs = k._gains_struct(g)
+    ptrs = [ffi.from_buffer("double[]", a) for a in X]
+    out_ptr = ffi.from_buffer("double[]", U, require_writable=True)
+    fn = getattr(lib, f"{k.name}_batch_computed_torque")
+    c_loop = min(timeit.repeat(lambda: fn(batch, gs, *ptrs, out_ptr), number=1, repeat=7))
+    py_batch = min(timeit.repeat(lambda: k.computed_torque(g, *X), number=1, repeat=7))
+    bufs = [ffi.from_buffer("double[]", a) for a in x]
+    u = np.empty(k.nq)
+    ub = ffi.from_buffer("double[]", u, require_writable=True)
+    raw_fn = getattr(lib, f"{k.name}_computed_torque")
+    raw = min(timeit.repeat(lambda: raw_fn(gs, *bufs, ub), number=reps, repeat=5)) / reps
+    return {"Kernel.computed_torque single call [us]": single * 1e6,
+            "raw cffi lib call [us]": raw * 1e6,
+            "batch via Kernel [ms]": py_batch * 1e3,
+            "C loop [ms]": c_loop * 1e3, "batch / C loop": py_batch / c_loop}
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--robots", nargs="+", default=list(ROBOTS), choices=list(ROBOTS))
+    p.add_argument("--states", type=int, default=1000, help="pool of random states")
+    p.add_argument("--batches", type=int, default=31, help="timed passes over the pool")
+    p.add_argument("--json", help="also write the results here")
+    args = p.parse_args()
+    results = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        for robot in args.robots:
+            desc = description(robot)
+            out = work / desc.name
+            gen = generation(robot, out)
+            manifest = json.loads((out / "manifest.json").read_text())
+            ops = {f["name"]: f["operations_by_formulation"] for f in manifest["functions"]
+                   if f["operations"] is not None}
+            speed = kernel_speed(robot, desc, out, args.states, args.batches, work)
+            results[robot] = {"nq": desc.nq, "generation": gen, "operations": ops,
+                              "speed": speed}
+            if desc.nq == 7:
+                results[robot]["python"] = python_overhead(out)
+            print_robot(robot, results[robot])
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=2))
+    return 0
+
+
+def print_robot(robot: str, r: dict) -> None:
+    print(f"\n## {robot} ({r['nq']} joints)")
+    gen = r["generation"]
+    print("generation: " + ", ".join(f"{k} {v:.2f} s" if k != "peak MB" else f"peak {v:.0f} MB"
+                                      for k, v in gen.items()))
+    print(f"{'ours':<20} {'ns (med/min/max)':>22}  {'Pinocchio':<26} {'ns (med/min/max)':>22}"
+          f"  {'ratio':>6}  {'target':>6}")
+    s = r["speed"]
+    for ours, theirs, target in PAIRS:
+        a, b = s[ours], s[theirs]
+        ratio = a[0] / b[0]
+        flag = "" if target is None else ("ok" if ratio <= target else "MISSED")
+        tgt = "" if target is None else f"<= {target}"
+        print(f"{ours:<20} {a[0]:>8.1f} {a[1]:>6.1f} {a[2]:>6.1f}  {theirs:<26} {b[0]:>8.1f} "
+              f"{b[1]:>6.1f} {b[2]:>6.1f}  {ratio:>6.3f}  {tgt:>6} {flag}")
+    print("operations (per formulation built): " + "; ".join(
+        f"{k} {'/'.join(f'{f}={n}' for f, n in v.items())}" for k, v in r["operations"].items()))
+    if "python" in r:
+        print("python: " + ", ".join(f"{k} {v:.3f}" for k, v in r["python"].items()))
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("PYTHONHASHSEED", "0")
+    raise SystemExit(main())

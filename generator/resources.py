@@ -1,0 +1,110 @@
+"""Stack and code size of generated C, measured with a compiler.
+
+``gcc -fstack-usage -fcallgraph-info=su`` reports each function's own frame and the
+call graph; the worst-case stack of a public function is the deepest path through its
+callees (generated code has no recursion, so the graph is a DAG). Code size is the
+size of each function's symbol in the object file (``nm -S``).
+"""
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+from typing import Any
+
+FLAGS = ("-std=c99", "-O2")
+
+
+def compiler() -> str | None:
+    """The host C compiler used for measuring (CC, else gcc, else cc), or None."""
+    for name in (os.environ.get("CC"), "gcc", "cc"):
+        if name and shutil.which(name):
+            return name
+    return None
+
+
+def _version(cc: str) -> str:
+    out = subprocess.run([cc, "--version"], capture_output=True, text=True, check=False)
+    first = out.stdout.splitlines()[0] if out.stdout else cc
+    m = re.search(r"(\d+\.\d+(\.\d+)?)", first)
+    family = "clang" if "clang" in first else ("gcc" if "gcc" in first or "GCC" in first
+                                                 else Path(cc).name)
+    return f"{family} {m.group(1) if m else ''}".strip()
+
+
+def _machine(cc: str) -> str:
+    out = subprocess.run([cc, "-dumpmachine"], capture_output=True, text=True, check=False)
+    return out.stdout.strip().split("-")[0] or "host"
+
+
+def parse_callgraph(text: str) -> tuple[dict[str, int], dict[str, set[str]]]:
+    """Own stack per function and call edges from a gcc ``.ci`` (VCG) file."""
+    frames: dict[str, int] = {}
+    edges: dict[str, set[str]] = {}
+    for m in re.finditer(r'node:\s*\{\s*title:\s*"([^"]+)"\s*label:\s*"([^"]*)"', text):
+        title, label = m.group(1), m.group(2)
+        su = re.search(r"(\d+) bytes", label)
+        frames[title] = int(su.group(1)) if su else 0
+    for m in re.finditer(r'edge:\s*\{\s*sourcename:\s*"([^"]+)"\s*targetname:\s*"([^"]+)"',
+                         text):
+        edges.setdefault(m.group(1), set()).add(m.group(2))
+    return frames, edges
+
+
+def worst_stack(fn: str, frames: dict[str, int], edges: dict[str, set[str]],
+                _seen: frozenset[str] = frozenset()) -> int:
+    """Own frame plus the deepest callee chain (external functions, e.g. libm, count 0)."""
+    if fn in _seen:
+        raise ValueError(f"recursion through {fn}")
+    callees = edges.get(fn, set())
+    deepest = max((worst_stack(c, frames, edges, _seen | {fn}) for c in callees), default=0)
+    return frames.get(fn, 0) + deepest
+
+
+def measure(sources: dict[str, str], c_file: str, public: list[str],
+            flags: tuple[str, ...] = FLAGS) -> dict[str, Any] | None:
+    """Compile ``c_file`` (with the other ``sources`` beside it) and return, per public
+    function, the worst-case stack [bytes] and code size [bytes]; None without a compiler."""
+    cc = compiler()
+    if cc is None:
+        return None
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, text in sources.items():
+            (Path(tmp) / name).write_text(text, encoding="utf-8")
+        obj = Path(tmp) / "kernel.o"
+        cmd = [cc, *flags, "-fstack-usage", "-fcallgraph-info=su", "-c", c_file, "-o",
+               str(obj)]
+        proc = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True, check=False)
+        if proc.returncode != 0:
+            return None
+        ci = next(Path(tmp).glob("*.ci"), None)
+        if ci is None:
+            return None
+        frames, edges = parse_callgraph(ci.read_text(encoding="utf-8", errors="replace"))
+        nm = subprocess.run(["nm", "-S", "--defined-only", str(obj)], capture_output=True,
+                            text=True, check=False).stdout
+    sizes = {}
+    for line in nm.splitlines():
+        parts = line.split()
+        if len(parts) == 4 and parts[2] in "tT":
+            sizes[parts[3]] = int(parts[1], 16)
+    stack = {fn: worst_stack(fn, frames, edges) for fn in public}
+    return {"compiler": f"{_version(cc)} {' '.join(flags)} ({_machine(cc)})",
+            "stack_bytes": stack,
+            "code_bytes": {fn: sum(sizes.get(g, 0) for g in reachable(fn, edges))
+                           for fn in public},
+            "text_bytes_total": sum(sizes.values())}
+
+
+def reachable(fn: str, edges: dict[str, set[str]]) -> set[str]:
+    """``fn`` and every function it calls, directly or not."""
+    out, stack = set(), [fn]
+    while stack:
+        f = stack.pop()
+        if f not in out:
+            out.add(f)
+            stack.extend(edges.get(f, ()))
+    return out
