@@ -20,7 +20,6 @@ import dataclasses
 import importlib.metadata
 import json
 import os
-import resource
 import subprocess
 import sys
 import tempfile
@@ -179,17 +178,17 @@ def generation(robot: str, out: Path) -> dict[str, float]:
         "from ctcgen.pipeline import Progress, build_description\n"
         "t0 = time.perf_counter(); d = description(%r); t1 = time.perf_counter()\n"
         "p = Progress(quiet=True); build_description(d, %r, force=True, progress=p)\n"
-        "print(json.dumps({'describe': t1 - t0, **p.times}))\n"
+        "import resource as r\n"
+        "peak = max(r.getrusage(r.RUSAGE_SELF).ru_maxrss,"
+        " r.getrusage(r.RUSAGE_CHILDREN).ru_maxrss) / 1024\n"
+        "print(json.dumps({'describe': t1 - t0, **p.times, 'peak MB': peak}))\n"
         % (str(ROOT), str(ROOT / "bench"), robot, str(out)))
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     start = time.perf_counter()
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           check=True)
     total = time.perf_counter() - start
     times = json.loads(proc.stdout.strip().splitlines()[-1])
-    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    times["total (process)"] = total
-    times["peak MB"] = max(peak, before) / 1024
+    times["total (process)"] = total  # includes Python start-up and imports
     return times
 
 

@@ -12,9 +12,10 @@ import os
 import re
 import shutil
 import tempfile
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 import casadi as ca
 import jinja2
@@ -379,9 +380,28 @@ def install(stage: Path, out_dir: Path, produced: list[str]) -> None:
     files ctcgen did not write; files of an earlier build that this build no
     longer produces (listed in its manifest) are removed.
     """
-    if not out_dir.exists():
-        os.replace(stage, out_dir)
-        return
+    with _install_lock(out_dir):
+        if not out_dir.exists():
+            os.replace(stage, out_dir)
+            return
+        _install_files(stage, out_dir, produced)
+
+
+@contextmanager
+def _install_lock(out_dir: Path) -> Iterator[None]:
+    """Serialise installs into one folder (concurrent builds of the same robot)."""
+    lock = out_dir.parent / f".{out_dir.name}.lock"
+    with open(lock, "a+") as fh:
+        try:
+            import fcntl
+
+            fcntl.flock(fh, fcntl.LOCK_EX)
+        except ImportError:  # not POSIX: no locking
+            pass
+        yield
+
+
+def _install_files(stage: Path, out_dir: Path, produced: list[str]) -> None:
     old = read_manifest(out_dir) or {}
     ordered = sorted(produced, key=lambda p: p == MANIFEST)
     for rel in ordered:

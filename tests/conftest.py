@@ -6,6 +6,7 @@ Newton-Euler reference and the compiled C, in double precision.
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 import pytest
@@ -13,6 +14,10 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ("pendulum", "double_pendulum", "arm3", "hand")
 RTOL = 1e-9
+
+# SymPy -> CasADi translation recurses over expression trees; set the limit once, before
+# hypothesis records it (it warns when a test changes it).
+sys.setrecursionlimit(max(sys.getrecursionlimit(), 20000))
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:
