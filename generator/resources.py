@@ -65,10 +65,10 @@ def worst_stack(fn: str, frames: dict[str, int], edges: dict[str, set[str]],
 
 
 def measure(sources: dict[str, str], c_file: str, public: list[str],
-            flags: tuple[str, ...] = FLAGS) -> dict[str, Any] | None:
+            flags: tuple[str, ...] = FLAGS, cc: str | None = None) -> dict[str, Any] | None:
     """Compile ``c_file`` (with the other ``sources`` beside it) and return, per public
     function, the worst-case stack [bytes] and code size [bytes]; None without a compiler."""
-    cc = compiler()
+    cc = cc or compiler()
     if cc is None:
         return None
     with tempfile.TemporaryDirectory() as tmp:
@@ -84,7 +84,8 @@ def measure(sources: dict[str, str], c_file: str, public: list[str],
         if ci is None:
             return None
         frames, edges = parse_callgraph(ci.read_text(encoding="utf-8", errors="replace"))
-        nm = subprocess.run(["nm", "-S", "--defined-only", str(obj)], capture_output=True,
+        nm_tool = "arm-none-eabi-nm" if Path(cc).name.startswith("arm-none-eabi") else "nm"
+        nm = subprocess.run([nm_tool, "-S", "--defined-only", str(obj)], capture_output=True,
                             text=True, check=False).stdout
     sizes = {}
     for line in nm.splitlines():
