@@ -301,6 +301,7 @@ def main() -> int:
     p.add_argument("--states", type=int, default=1000, help="pool of random states")
     p.add_argument("--batches", type=int, default=31, help="timed passes over the pool")
     p.add_argument("--json", help="also write the results here")
+    p.add_argument("--markdown", help="also write the tables of docs/performance.md here")
     args = p.parse_args()
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -320,7 +321,53 @@ def main() -> int:
             print_robot(robot, results[robot])
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2))
+    if args.markdown:
+        Path(args.markdown).write_text(markdown(results))
     return 0
+
+
+def markdown(results: dict) -> str:
+    """The measured tables, as they appear in docs/performance.md."""
+    out = ["### Kernel speed: ns per call, median (min-max) over batches; ratio = ours / "
+           "Pinocchio (medians)", "",
+           "| robot | ours | ns | Pinocchio | ns | ratio | target |", "|---|---|---:|---|---:|---:|---|"]
+    for robot, r in results.items():
+        s = r["speed"]
+        for ours, theirs, target in PAIRS:
+            a, b = s[ours], s[theirs]
+            ratio = a[0] / b[0]
+            verdict = "" if target is None else (f"<= {target} met" if ratio <= target else
+                                                 f"<= {target} **missed**")
+            out.append(f"| {robot} ({r['nq']}) | {ours} | {a[0]:.0f} ({a[1]:.0f}-{a[2]:.0f}) | "
+                       f"{theirs} | {b[0]:.0f} ({b[1]:.0f}-{b[2]:.0f}) | {ratio:.3f} | "
+                       f"{verdict} |")
+    out += ["", "Pinocchio's `crba` and `aba` are each timed in both conventions; the faster "
+                "is the peer:", "", "| robot | crba LOCAL | crba WORLD | aba LOCAL | aba WORLD |",
+            "|---|---:|---:|---:|---:|"]
+    for robot, r in results.items():
+        s = r["speed"]
+        out.append(f"| {robot} | {s['crba (LOCAL)'][0]:.0f} | {s['crba (WORLD)'][0]:.0f} | "
+                   f"{s['aba (LOCAL)'][0]:.0f} | {s['aba (WORLD)'][0]:.0f} |")
+    out += ["", "### Generation: seconds per stage (`ctcgen build`, fresh, in a child process)",
+            "", "| robot | describe | recursive | generate | compile | total (process) | "
+                "peak memory |", "|---|---:|---:|---:|---:|---:|---:|"]
+    for robot, r in results.items():
+        g = r["generation"]
+        out.append(f"| {robot} | {g['describe']:.2f} | {g['recursive']:.2f} | "
+                   f"{g['generate']:.2f} | {g['compile']:.2f} | {g['total (process)']:.2f} | "
+                   f"{g['peak MB']:.0f} MB |")
+    out += ["", "### Operation counts (CasADi SX instructions after CSE), per formulation built",
+            "", "| robot | function | operations |", "|---|---|---|"]
+    for robot, r in results.items():
+        for fn, counts in r["operations"].items():
+            shown = ", ".join(f"{k}: {v}" for k, v in counts.items())
+            out.append(f"| {robot} | {fn} | {shown} |")
+    for robot, r in results.items():
+        if "python" in r:
+            out += ["", f"### Python ({robot}, computed_torque)", "",
+                    "| measure | value |", "|---|---:|"]
+            out += [f"| {k} | {v:.3f} |" for k, v in r["python"].items()]
+    return "\n".join(out) + "\n"
 
 
 def print_robot(robot: str, r: dict) -> None:

@@ -469,6 +469,24 @@ def read_text(path: str | os.PathLike[str]) -> tuple[str, str]:
                                         "save the file as UTF-8")]) from None
 
 
+def _check_depth(text: str, path: str) -> None:
+    """Refuse nesting deeper than MAX_DEPTH before composing: PyYAML's parser is
+    iterative, its composer recursive, so this keeps the outcome independent of the
+    interpreter's recursion limit."""
+    depth = 0
+    for event in yaml.parse(text, Loader=yaml.SafeLoader):
+        if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
+            depth += 1
+            if depth > MAX_DEPTH:
+                mark = event.start_mark
+                raise DescriptionError([Problem(path, mark.line + 1, mark.column + 1,
+                                                "(syntax)",
+                                                f"YAML nests more than {MAX_DEPTH} levels deep",
+                                                "a robot description nests a few levels")])
+        elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+            depth -= 1
+
+
 def compose_document(text: str, path: str, reader: FieldReader, empty_fix: str) -> Node:
     """Parse YAML ``text`` into a :class:`Node` tree, safely (no tags, bounded aliases).
 
@@ -477,6 +495,7 @@ def compose_document(text: str, path: str, reader: FieldReader, empty_fix: str) 
     """
     loader = None
     try:
+        _check_depth(text, path)
         loader = yaml.SafeLoader(text)  # checks the characters of the whole text
         document = loader.get_single_node()
     except yaml.MarkedYAMLError as exc:

@@ -1,7 +1,5 @@
 # Nesting 100 levels deep: more than a description needs.
-# expect: tests/bad/deep_nesting.yaml:17:10: gravity: expected 3 numbers, got 1 number
-# expect: tests/bad/deep_nesting.yaml:17:74: gravity[0][0]
-# expect: [0]: nested more than 64 levels deep
+# expect: tests/bad/deep_nesting.yaml:15:73: (syntax): YAML nests more than 64 levels deep
 name: pendulum
 links:
   - name: rod

@@ -1,6 +1,5 @@
 # Nesting 2000 levels deep: the YAML parser itself would recurse too far.
-# expect: tests/bad/deep_nesting_parser.yaml:16:
-# expect: : (syntax): YAML is nested too deeply
+# expect: tests/bad/deep_nesting_parser.yaml:15:73: (syntax): YAML nests more than 64 levels deep
 name: pendulum
 links:
   - name: rod
