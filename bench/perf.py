@@ -38,12 +38,37 @@ ROBOTS = {
     "ur5": ("ur_description/urdf/ur5_robot.urdf", "reject", False),
     "allegro": ("allegro_hand_description/urdf/allegro_right_hand.urdf", "reject", False),
 }
-PAIRS = [  # (ours, Pinocchio's), the targets of issue 5
-    ("computed_torque", "rnea", 0.2), ("inverse_dynamics", "rnea", 0.2),
-    ("mass_matrix", "crba", 0.3), ("gravity_vector", "computeGeneralizedGravity", 0.3),
-    ("coriolis_matrix", "computeCoriolisMatrix", 0.2), ("forward_dynamics", "aba", 0.3),
-    ("nonlinear_effects", "nonLinearEffects", None),
+PAIRS = [  # (ours, Pinocchio's, target of issue 5); alternatives: Pinocchio's conventions
+    ("computed_torque", ["rnea"], 0.2), ("inverse_dynamics", ["rnea#2"], 0.2),
+    ("mass_matrix", ["crba_world", "crba"], 0.3),
+    ("gravity_vector", ["computeGeneralizedGravity"], 0.3),
+    ("coriolis_matrix", ["computeCoriolisMatrix"], 0.2),
+    ("forward_dynamics", ["aba_world", "aba"], 0.3),
+    ("nonlinear_effects", ["nonLinearEffects"], None),
 ]
+
+
+def stats(ns: np.ndarray) -> tuple[float, float, float]:
+    return float(np.median(ns)), float(np.min(ns)), float(np.max(ns))
+
+
+def speed_rows(batches_ns: dict[str, np.ndarray]) -> list[dict]:
+    """Per pair: our and Pinocchio's ns/call and the median of the per-batch ratios
+    (batches were interleaved). Where Pinocchio has two conventions, the faster one
+    (by median) is the peer."""
+    rows = []
+    for ours, peers, target in PAIRS:
+        options = []
+        for k, peer in enumerate(peers):
+            mine = batches_ns[ours if k == 0 else f"{ours}#2"]
+            theirs = batches_ns[peer]
+            options.append((float(np.median(theirs)), peer, mine, theirs))
+        _, peer, mine, theirs = min(options, key=lambda o: o[0])
+        rows.append({"ours": ours, "peer": peer.replace("#2", "").replace("_world", " (WORLD)"),
+                     "ours_ns": stats(mine), "peer_ns": stats(theirs),
+                     "ratio": float(np.median(mine / theirs)), "target": target,
+                     "alternatives": {o[1]: o[0] for o in options}})
+    return rows
 
 DRIVER = r"""
 #include <pinocchio/multibody.hpp>
@@ -63,16 +88,42 @@ extern "C" {
 using Clock = std::chrono::steady_clock;
 static volatile double sink;
 
-template <class F> void timeit(const char *name, int n, int batches, F f) {
-  std::vector<double> ns;
+/* Times f over the pool `batches` times (after one warm-up pass) and prints every
+ * batch's ns per call, so that the caller can pair batches of two functions. */
+template <class F> void timeit(const char *name, int n, int batches, F f,
+                               std::vector<std::vector<double>> *log = nullptr) {
+  (void)log;
+  std::printf("%s", name);
   for (int b = -1; b < batches; ++b) {
     auto t0 = Clock::now();
     for (int i = 0; i < n; ++i) f(i);
     auto t1 = Clock::now();
-    if (b >= 0) ns.push_back(std::chrono::duration<double, std::nano>(t1 - t0).count() / n);
+    if (b >= 0) std::printf(" %.3f", std::chrono::duration<double, std::nano>(t1 - t0).count() / n);
   }
-  std::sort(ns.begin(), ns.end());
-  std::printf("%s %.2f %.2f %.2f\n", name, ns[ns.size() / 2], ns.front(), ns.back());
+  std::printf("\n");
+}
+
+/* Interleaves the batches of two functions (a, b, a, b, ...) so that a burst of machine
+ * noise hits both alike; prints both as timeit does. */
+template <class F, class G> void pair(const char *na, F fa, const char *nb, G fb, int n,
+                                      int batches) {
+  std::vector<double> ta, tb;
+  for (int b = -1; b < batches; ++b) {
+    auto t0 = Clock::now();
+    for (int i = 0; i < n; ++i) fa(i);
+    auto t1 = Clock::now();
+    for (int i = 0; i < n; ++i) fb(i);
+    auto t2 = Clock::now();
+    if (b >= 0) {
+      ta.push_back(std::chrono::duration<double, std::nano>(t1 - t0).count() / n);
+      tb.push_back(std::chrono::duration<double, std::nano>(t2 - t1).count() / n);
+    }
+  }
+  std::printf("%s", na);
+  for (double t : ta) std::printf(" %.3f", t);
+  std::printf("\n%s", nb);
+  for (double t : tb) std::printf(" %.3f", t);
+  std::printf("\n");
 }
 
 int main(int argc, char **argv) {
@@ -100,38 +151,38 @@ int main(int argc, char **argv) {
   @NAME@_gains_t g;
   @NAME@_default_gains(&g);
   const double *Z = qdd.data();
-  timeit("computed_torque", n, batches, [&](int i) {
+  auto ct = [&](int i) {
     @NAME@_computed_torque(&g, &q[i * nq], &qd[i * nq], &u[i * nq], &qd[i * nq], &qdd[i * nq], out);
-    sink = out[0]; });
-  timeit("inverse_dynamics", n, batches, [&](int i) {
-    @NAME@_inverse_dynamics(&q[i * nq], &qd[i * nq], &qdd[i * nq], out); sink = out[0]; });
-  timeit("mass_matrix", n, batches, [&](int i) {
-    @NAME@_mass_matrix(&q[i * nq], out); sink = out[0]; });
-  timeit("gravity_vector", n, batches, [&](int i) {
-    @NAME@_gravity_vector(&q[i * nq], out); sink = out[0]; });
-  timeit("coriolis_matrix", n, batches, [&](int i) {
-    @NAME@_coriolis_matrix(&q[i * nq], &qd[i * nq], out); sink = out[0]; });
-  timeit("forward_dynamics", n, batches, [&](int i) {
-    @NAME@_forward_dynamics(&q[i * nq], &qd[i * nq], &u[i * nq], out); sink = out[0]; });
-  timeit("nonlinear_effects", n, batches, [&](int i) {
-    @NAME@_nonlinear_effects(&q[i * nq], &qd[i * nq], out); sink = out[0]; });
+    sink = out[0]; };
+  auto id = [&](int i) {
+    @NAME@_inverse_dynamics(&q[i * nq], &qd[i * nq], &qdd[i * nq], out); sink = out[0]; };
+  auto mm = [&](int i) { @NAME@_mass_matrix(&q[i * nq], out); sink = out[0]; };
+  auto gv = [&](int i) { @NAME@_gravity_vector(&q[i * nq], out); sink = out[0]; };
+  auto cm = [&](int i) { @NAME@_coriolis_matrix(&q[i * nq], &qd[i * nq], out); sink = out[0]; };
+  auto fd = [&](int i) {
+    @NAME@_forward_dynamics(&q[i * nq], &qd[i * nq], &u[i * nq], out); sink = out[0]; };
+  auto ne = [&](int i) { @NAME@_nonlinear_effects(&q[i * nq], &qd[i * nq], out); sink = out[0]; };
+  auto rnea = [&](int i) { sink = pinocchio::rnea(model, data, Qs[i], Vs[i], As[i])[0]; };
+  auto crba = [&](int i) { sink = pinocchio::crba(model, data, Qs[i])(0, 0); };
+  auto crbaw = [&](int i) {
+    sink = pinocchio::crba(model, data, Qs[i], pinocchio::Convention::WORLD)(0, 0); };
+  auto grav = [&](int i) { sink = pinocchio::computeGeneralizedGravity(model, data, Qs[i])[0]; };
+  auto cor = [&](int i) {
+    sink = pinocchio::computeCoriolisMatrix(model, data, Qs[i], Vs[i])(0, 0); };
+  auto aba = [&](int i) { sink = pinocchio::aba(model, data, Qs[i], Vs[i], Ts[i])[0]; };
+  auto abaw = [&](int i) {
+    sink = pinocchio::aba(model, data, Qs[i], Vs[i], Ts[i], pinocchio::Convention::WORLD)[0]; };
+  auto nle = [&](int i) { sink = pinocchio::nonLinearEffects(model, data, Qs[i], Vs[i])[0]; };
+  pair("computed_torque", ct, "rnea", rnea, n, batches);
+  pair("inverse_dynamics", id, "rnea#2", rnea, n, batches);
+  pair("mass_matrix", mm, "crba_world", crbaw, n, batches);
+  pair("mass_matrix#2", mm, "crba", crba, n, batches);
+  pair("gravity_vector", gv, "computeGeneralizedGravity", grav, n, batches);
+  pair("coriolis_matrix", cm, "computeCoriolisMatrix", cor, n, batches);
+  pair("forward_dynamics", fd, "aba_world", abaw, n, batches);
+  pair("forward_dynamics#2", fd, "aba", aba, n, batches);
+  pair("nonlinear_effects", ne, "nonLinearEffects", nle, n, batches);
   (void)Z;
-  timeit("rnea", n, batches, [&](int i) {
-    sink = pinocchio::rnea(model, data, Qs[i], Vs[i], As[i])[0]; });
-  timeit("crba", n, batches, [&](int i) {
-    sink = pinocchio::crba(model, data, Qs[i])(0, 0); });
-  timeit("computeGeneralizedGravity", n, batches, [&](int i) {
-    sink = pinocchio::computeGeneralizedGravity(model, data, Qs[i])[0]; });
-  timeit("computeCoriolisMatrix", n, batches, [&](int i) {
-    sink = pinocchio::computeCoriolisMatrix(model, data, Qs[i], Vs[i])(0, 0); });
-  timeit("crba_world", n, batches, [&](int i) {
-    sink = pinocchio::crba(model, data, Qs[i], pinocchio::Convention::WORLD)(0, 0); });
-  timeit("aba", n, batches, [&](int i) {
-    sink = pinocchio::aba(model, data, Qs[i], Vs[i], Ts[i])[0]; });
-  timeit("aba_world", n, batches, [&](int i) {
-    sink = pinocchio::aba(model, data, Qs[i], Vs[i], Ts[i], pinocchio::Convention::WORLD)[0]; });
-  timeit("nonLinearEffects", n, batches, [&](int i) {
-    sink = pinocchio::nonLinearEffects(model, data, Qs[i], Vs[i])[0]; });
   return 0;
 }
 """
@@ -226,7 +277,7 @@ def pinocchio_model(robot: str, desc):  # noqa: ANN001, ANN201
 
 
 def kernel_speed(robot: str, desc, out: Path, n: int, batches: int,  # noqa: ANN001
-                 work: Path) -> dict[str, tuple[float, float, float]]:
+                 work: Path) -> dict[str, np.ndarray]:
     model = pinocchio_model(robot, desc)
     model_file = work / f"{robot}.bin"
     model.saveToBinary(str(model_file))
@@ -250,16 +301,11 @@ def kernel_speed(robot: str, desc, out: Path, n: int, batches: int,  # noqa: ANN
                     "-lboost_serialization", f"-Wl,-rpath,{prefix / 'lib'}"], check=True)
     proc = subprocess.run([str(exe), str(model_file), str(states), str(n), str(batches)],
                           capture_output=True, text=True, check=True)
-    result = {}
+    batches_ns = {}
     for line in proc.stdout.splitlines():
-        key, med, lo, hi = line.split()
-        result[key] = (float(med), float(lo), float(hi))
-    for algo in ("crba", "aba"):  # compare with Pinocchio's faster convention
-        world = result.pop(f"{algo}_world")
-        result[f"{algo} (LOCAL)"] = result[algo]
-        result[f"{algo} (WORLD)"] = world
-        result[algo] = min(result[algo], world)
-    return result
+        key, *values = line.split()
+        batches_ns[key] = np.array([float(v) for v in values])
+    return batches_ns
 
 
 def python_overhead(out: Path, batch: int = 100_000) -> dict[str, float]:
@@ -313,7 +359,7 @@ def main() -> int:
             manifest = json.loads((out / "manifest.json").read_text())
             ops = {f["name"]: f["operations_by_formulation"] for f in manifest["functions"]
                    if f["operations"] is not None}
-            speed = kernel_speed(robot, desc, out, args.states, args.batches, work)
+            speed = speed_rows(kernel_speed(robot, desc, out, args.states, args.batches, work))
             results[robot] = {"nq": desc.nq, "generation": gen, "operations": ops,
                               "speed": speed}
             if desc.nq == 7:
@@ -328,26 +374,28 @@ def main() -> int:
 
 def markdown(results: dict) -> str:
     """The measured tables, as they appear in docs/performance.md."""
-    out = ["### Kernel speed: ns per call, median (min-max) over batches; ratio = ours / "
-           "Pinocchio (medians)", "",
-           "| robot | ours | ns | Pinocchio | ns | ratio | target |", "|---|---|---:|---|---:|---:|---|"]
+    out = ["### Kernel speed", "",
+           "ns per call: median (min-max) over interleaved batches; ratio: median of the "
+           "per-batch ratios ours / Pinocchio.", "",
+           "| robot | ours | ns | Pinocchio | ns | ratio | target |",
+           "|---|---|---:|---|---:|---:|---|"]
     for robot, r in results.items():
-        s = r["speed"]
-        for ours, theirs, target in PAIRS:
-            a, b = s[ours], s[theirs]
-            ratio = a[0] / b[0]
-            verdict = "" if target is None else (f"<= {target} met" if ratio <= target else
-                                                 f"<= {target} **missed**")
-            out.append(f"| {robot} ({r['nq']}) | {ours} | {a[0]:.0f} ({a[1]:.0f}-{a[2]:.0f}) | "
-                       f"{theirs} | {b[0]:.0f} ({b[1]:.0f}-{b[2]:.0f}) | {ratio:.3f} | "
-                       f"{verdict} |")
-    out += ["", "Pinocchio's `crba` and `aba` are each timed in both conventions; the faster "
-                "is the peer:", "", "| robot | crba LOCAL | crba WORLD | aba LOCAL | aba WORLD |",
+        for row in r["speed"]:
+            a, b, target = row["ours_ns"], row["peer_ns"], row["target"]
+            verdict = "" if target is None else (
+                f"<= {target} met" if row["ratio"] <= target else f"<= {target} **missed**")
+            out.append(f"| {robot} ({r['nq']}) | {row['ours']} | {a[0]:.0f} ({a[1]:.0f}-"
+                       f"{a[2]:.0f}) | {row['peer']} | {b[0]:.0f} ({b[1]:.0f}-{b[2]:.0f}) | "
+                       f"{row['ratio']:.3f} | {verdict} |")
+    out += ["", "Pinocchio's `crba` and `aba` were timed in both conventions (median ns); "
+                "the faster is the peer above:", "",
+            "| robot | crba LOCAL | crba WORLD | aba LOCAL | aba WORLD |",
             "|---|---:|---:|---:|---:|"]
     for robot, r in results.items():
-        s = r["speed"]
-        out.append(f"| {robot} | {s['crba (LOCAL)'][0]:.0f} | {s['crba (WORLD)'][0]:.0f} | "
-                   f"{s['aba (LOCAL)'][0]:.0f} | {s['aba (WORLD)'][0]:.0f} |")
+        alt = {row["ours"]: row["alternatives"] for row in r["speed"]}
+        m, f = alt["mass_matrix"], alt["forward_dynamics"]
+        out.append(f"| {robot} | {m['crba']:.0f} | {m['crba_world']:.0f} | {f['aba']:.0f} | "
+                   f"{f['aba_world']:.0f} |")
     out += ["", "### Generation: seconds per stage (`ctcgen build`, fresh, in a child process)",
             "", "| robot | describe | recursive | generate | compile | total (process) | "
                 "peak memory |", "|---|---:|---:|---:|---:|---:|---:|"]
@@ -375,16 +423,14 @@ def print_robot(robot: str, r: dict) -> None:
     gen = r["generation"]
     print("generation: " + ", ".join(f"{k} {v:.2f} s" if k != "peak MB" else f"peak {v:.0f} MB"
                                       for k, v in gen.items()))
-    print(f"{'ours':<20} {'ns (med/min/max)':>22}  {'Pinocchio':<26} {'ns (med/min/max)':>22}"
-          f"  {'ratio':>6}  {'target':>6}")
-    s = r["speed"]
-    for ours, theirs, target in PAIRS:
-        a, b = s[ours], s[theirs]
-        ratio = a[0] / b[0]
-        flag = "" if target is None else ("ok" if ratio <= target else "MISSED")
+    print(f"{'ours':<18} {'ns (med/min/max)':>22}  {'Pinocchio':<26} {'ns (med/min/max)':>22}"
+          f"  {'ratio':>6}  target")
+    for row in r["speed"]:
+        a, b, target = row["ours_ns"], row["peer_ns"], row["target"]
+        flag = "" if target is None else ("ok" if row["ratio"] <= target else "MISSED")
         tgt = "" if target is None else f"<= {target}"
-        print(f"{ours:<20} {a[0]:>8.1f} {a[1]:>6.1f} {a[2]:>6.1f}  {theirs:<26} {b[0]:>8.1f} "
-              f"{b[1]:>6.1f} {b[2]:>6.1f}  {ratio:>6.3f}  {tgt:>6} {flag}")
+        print(f"{row['ours']:<18} {a[0]:>8.1f} {a[1]:>6.1f} {a[2]:>6.1f}  {row['peer']:<26} "
+              f"{b[0]:>8.1f} {b[1]:>6.1f} {b[2]:>6.1f}  {row['ratio']:>6.3f}  {tgt} {flag}")
     print("operations (per formulation built): " + "; ".join(
         f"{k} {'/'.join(f'{f}={n}' for f, n in v.items())}" for k, v in r["operations"].items()))
     if "python" in r:

@@ -67,7 +67,9 @@ def test_check_reports_every_expected_problem(path: Path,
     expects, strict = header(path)
     assert expects, f"{path.name} has no '# expect:' line"
     rel = str(BAD / path.name)
+    start = time.perf_counter()
     code, err = run(capsys, "check", rel, *(["--strict"] if strict else []))
+    assert time.perf_counter() - start < 1.0  # a hang guard, not a benchmark
 
     assert code == 2, err
     for text in expects:
