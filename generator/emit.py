@@ -364,7 +364,11 @@ def read_manifest(out_dir: Path) -> dict[str, Any] | None:
 def staging_dir(out_dir: Path) -> Path:
     """A fresh temporary sibling of ``out_dir`` (same file system, so renames are atomic)."""
     out_dir.parent.mkdir(parents=True, exist_ok=True)
-    return Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
+    stage = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
+    mask = os.umask(0)
+    os.umask(mask)
+    os.chmod(stage, 0o777 & ~mask)  # it may become the output folder: not private
+    return stage
 
 
 def write_files(stage: Path, files: dict[str, str]) -> None:

@@ -409,6 +409,12 @@ def plot(result: SimulationResult, path: str | os.PathLike[str], title: str = ""
     plt.close(fig)
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def _atomic_write(path: str | os.PathLike[str], write: Any, binary: bool = False) -> None:
     import tempfile
 
@@ -418,6 +424,7 @@ def _atomic_write(path: str | os.PathLike[str], write: Any, binary: bool = False
     try:
         with os.fdopen(fd, "wb" if binary else "w") as fh:
             write(fh)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private; honour the umask
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

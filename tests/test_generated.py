@@ -143,3 +143,19 @@ def test_renderer_is_a_pure_function(models) -> None:
     a = render_sources(dyn.desc, lower(dyn))[1]
     b = render_sources(dyn.desc, lower(dyn))[1]
     assert a == b
+
+
+def test_outputs_honour_the_umask(tmp_path: Path) -> None:
+    import stat
+
+    old = os.umask(0o022)
+    try:
+        _build_sources("pendulum", tmp_path / "out")
+        from ctcgen.simulate import _atomic_write
+
+        _atomic_write(tmp_path / "x.csv", lambda fh: fh.write("1\n"))
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE((tmp_path / "out").stat().st_mode) == 0o755
+    assert stat.S_IMODE((tmp_path / "out" / "pendulum.c").stat().st_mode) == 0o644
+    assert stat.S_IMODE((tmp_path / "x.csv").stat().st_mode) == 0o644
