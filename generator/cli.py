@@ -224,7 +224,7 @@ def _simulate(args: argparse.Namespace) -> int:
 
 
 def _import(args: argparse.Namespace) -> int:
-    from .description import load_description, to_yaml
+    from .description import to_yaml
     from .simulate import _atomic_write
 
     if not args.file.lower().endswith(".urdf"):

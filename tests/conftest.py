@@ -25,6 +25,21 @@ def pytest_addoption(parser: pytest.Parser) -> None:
                      help="rewrite generated/ from the examples instead of diffing it")
 
 
+def build_sources(name: str, out: Path, precision: str = "double") -> Path:
+    """Generate (no compile) examples/NAME.yaml into ``out``, from the repo root so that
+    sources are recorded as in generated/; returns ``out``."""
+    import ctcgen
+
+    cwd = os.getcwd()
+    os.chdir(ROOT)
+    try:
+        ctcgen.build(f"examples/{name}.yaml", out, precision=precision, compile=False,
+                     force=True)
+    finally:
+        os.chdir(cwd)
+    return out
+
+
 class Built:
     """Kernels of the examples, built once per test session (in a temp folder)."""
 

@@ -18,7 +18,6 @@ Outside CI these tests are skipped, with the reason, when the tools are missing.
 """
 from __future__ import annotations
 
-import os
 import re
 import shutil
 import subprocess
@@ -27,8 +26,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import ROOT
-import ctcgen
+from conftest import ROOT, build_sources
 from ctcgen.verify import relative_error
 
 HERE = ROOT / "tests" / "firmware"
@@ -47,15 +45,7 @@ def need(*tools: str) -> None:
 
 
 def sources(name: str, precision: str, tmp: Path) -> Path:
-    out = tmp / f"{name}-{precision}"
-    cwd = os.getcwd()
-    os.chdir(ROOT)
-    try:
-        ctcgen.build(f"examples/{name}.yaml", out, precision=precision, compile=False,
-                     force=True)
-    finally:
-        os.chdir(cwd)
-    return out
+    return build_sources(name, tmp / f"{name}-{precision}", precision)
 
 
 def write_states(out: Path, nq: int, precision: str, seed: int = 0) -> dict[str, np.ndarray]:

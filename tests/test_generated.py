@@ -9,19 +9,13 @@ from pathlib import Path
 
 import pytest
 
-from conftest import EXAMPLES, ROOT
+from conftest import EXAMPLES, ROOT, build_sources
 import ctcgen
 from ctcgen.emit import render_sources
 
 
 def _build_sources(name: str, out: Path, precision: str = "double") -> None:
-    cwd = os.getcwd()
-    os.chdir(ROOT)
-    try:
-        ctcgen.build(f"examples/{name}.yaml", out, precision=precision, compile=False,
-                     force=True)
-    finally:
-        os.chdir(cwd)
+    build_sources(name, out, precision)
 
 
 def _text_files(folder: Path) -> dict[str, str]:

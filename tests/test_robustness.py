@@ -3,7 +3,6 @@ concurrency, and run-time behaviour on NaN, inf and badly shaped input."""
 from __future__ import annotations
 
 import math
-import os
 import signal
 import subprocess
 import sys
