@@ -265,7 +265,7 @@ def casadi_source(name: str, kernels: KernelSet, real: str) -> str:
 
     Entry points become ``static`` and the runtime-query functions (sizes,
     names, sparsity, memory) are dropped: sizes are compile-time constants in
-    our wrapper. In float mode, math functions get their ``f`` variants and
+    our wrapper, which also never passes NULL, so the per-element NULL checks go. In float mode, math functions get their ``f`` variants and
     literals an ``f`` suffix, so nothing is promoted to double.
     """
     opts = {"with_header": False, "with_export": False, "casadi_int": "int",
@@ -289,6 +289,13 @@ def casadi_source(name: str, kernels: KernelSet, real: str) -> str:
     text = re.sub(r"/\* This file was automatically generated.*?\*/\n", "", text, flags=re.DOTALL)
     text = re.sub(r"#ifdef __cplusplus\nextern \"C\" \{\n#endif\n", "", text)
     text = re.sub(r"#ifdef __cplusplus\n\} /\* extern \"C\" \*/\n#endif\n", "", text)
+    # Our wrapper passes every argument and result pointer (never NULL), so CasADi's
+    # per-element NULL checks are dead branches on the hot path: drop them.
+    text = re.sub(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0", r"arg[\1][\2]", text)
+    text = re.sub(r"if \(res\[(\d+)\]!=0\) (res\[\1\]\[\d+\]=)", r"\2", text)
+    if re.search(r"arg\[\d+\]\?|res\[\d+\]!=0", text):
+        raise CodegenError("unexpected CasADi output (NULL checks left); CasADi "
+                           f"{ca.__version__} may not be supported")
     if real == "float":
         text = _to_float(text)
     text = re.sub(r"\n{3,}", "\n\n", text).strip() + "\n"

@@ -7,7 +7,9 @@ Error measure, per function: the largest over all sampled states of
 where ``floor`` is 1e-3 times the largest ``||reference||_inf`` over the sample:
 a normwise relative error that compares near-zero outputs (G at the bottom of a
 pendulum, C with a straight elbow) absolutely, at 1e-3 of the function's scale,
-instead of dividing roundoff by zero.
+instead of dividing roundoff by zero. Where a function vanishes identically (C of a
+one-joint robot) even that scale is roundoff: differences below 64 eps times the
+physical scale (see :func:`roundoff`) then count as zero.
 """
 from __future__ import annotations
 
@@ -124,14 +126,34 @@ def sample_states(dyn: Dynamics, n: int, seed: int = 0) -> dict[str, np.ndarray]
             "qdd_ref": qdd_ref}
 
 
-def relative_error(got: np.ndarray, want: np.ndarray) -> float:
-    """The normwise relative error described in this module's docstring."""
+def relative_error(got: np.ndarray, want: np.ndarray, atol: float = 0.0) -> float:
+    """The normwise relative error described in this module's docstring. Differences
+    up to ``atol`` count as roundoff (zero): for outputs that vanish identically (C of
+    a one-joint robot), where the relative error of roundoff would be meaningless."""
     n = want.shape[0]
     g, w = got.reshape(n, -1).astype(float), want.reshape(n, -1)
     scale = np.max(np.abs(w), axis=1)
     floor = max(1e-3 * float(np.max(scale)), np.finfo(float).tiny)
-    err = np.max(np.abs(g - w), axis=1) / np.maximum(scale, floor)
+    diff = np.max(np.abs(g - w), axis=1)
+    diff = np.where(diff <= atol, 0.0, diff)
+    err = diff / np.maximum(scale, floor)
     return float(np.max(err)) if np.all(np.isfinite(err)) else float("inf")
+
+
+def roundoff(reference: "Reference", q: np.ndarray, qd: np.ndarray,
+             qdd: np.ndarray | None = None) -> dict[str, float]:
+    """Absolute roundoff thresholds from the physical scale of the sample: 64 eps
+    times |M| |qd| for C, |M| |g| for G, |M| (|qd|^2 + |g|) for C qd + G - u_f, and
+    |M| (|qdd| + |qd|^2 + |g|) for the efforts."""
+    eps = 64 * np.finfo(float).eps
+    m = float(np.max(np.abs(reference.mass_matrix(q))))
+    g = float(np.linalg.norm(reference.dyn.desc.gravity))
+    v = float(np.max(np.abs(qd)))
+    a = float(np.max(np.abs(qdd))) if qdd is not None else 0.0
+    return {"coriolis_matrix": eps * m * v, "gravity_vector": eps * m * g,
+            "nonlinear_effects": eps * m * (v * v + g),
+            "inverse_dynamics": eps * m * (a + v * v + g),
+            "computed_torque": eps * m * (a + v * v + g)}
 
 
 @dataclass(frozen=True)
@@ -175,21 +197,27 @@ def verify(kernel: Any, dyn: Dynamics, n: int = 1000, seed: int = 0,
     from .control import gains as python_gains
 
     want_g = python_gains(t_s, dyn.desc.controller.threshold)
+    atol = roundoff(ref, q, qd, np.concatenate([qdd, s["qdd_ref"]]))
     errors = {
         "mass_matrix": relative_error(kernel.mass_matrix(q), ref.mass_matrix(q)),
         "coriolis_matrix": relative_error(kernel.coriolis_matrix(q, qd),
-                                          ref.coriolis_matrix(q, qd)),
-        "gravity_vector": relative_error(kernel.gravity_vector(q), ref.gravity_vector(q)),
+                                          ref.coriolis_matrix(q, qd),
+                                          atol["coriolis_matrix"]),
+        "gravity_vector": relative_error(kernel.gravity_vector(q), ref.gravity_vector(q),
+                                         atol["gravity_vector"]),
         "friction_force": relative_error(kernel.friction_force(qd), ref.friction_force(qd)),
         "nonlinear_effects": relative_error(kernel.nonlinear_effects(q, qd),
-                                            ref.nonlinear_effects(q, qd)),
+                                            ref.nonlinear_effects(q, qd),
+                                            atol["nonlinear_effects"]),
         "inverse_dynamics": relative_error(kernel.inverse_dynamics(q, qd, qdd),
-                                           ref.inverse_dynamics(q, qd, qdd)),
+                                           ref.inverse_dynamics(q, qd, qdd),
+                                           atol["inverse_dynamics"]),
         "forward_dynamics": relative_error(kernel.forward_dynamics(q, qd, u),
                                            ref.forward_dynamics(q, qd, u)),
         "computed_torque": relative_error(
             kernel.computed_torque(g, q, qd, s["q_ref"], s["qd_ref"], s["qdd_ref"]),
-            ref.computed_torque(kp, kv, q, qd, s["q_ref"], s["qd_ref"], s["qdd_ref"])),
+            ref.computed_torque(kp, kv, q, qd, s["q_ref"], s["qd_ref"], s["qdd_ref"]),
+            atol["computed_torque"]),
         "gains_from_settling_time": relative_error(
             np.concatenate([g.kp, g.kv])[None], np.concatenate([want_g.kp, want_g.kv])[None]),
     }

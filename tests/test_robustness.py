@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from conftest import ROOT
@@ -21,7 +21,7 @@ from ctcgen.description import parse_description
 from ctcgen.dynamics import derive
 from ctcgen.errors import DescriptionError
 from ctcgen.pipeline import build_description
-from ctcgen.verify import Reference, relative_error, sample_states
+from ctcgen.verify import Reference, relative_error, roundoff, sample_states
 
 LINE = __import__("re").compile(r"^[^:]+:\d+:\d+: \S.*: .+")
 
@@ -59,9 +59,18 @@ def trees(draw, max_joints: int = 6):  # noqa: ANN001, ANN201
     return "\n".join(lines) + "\n"
 
 
+ONE_JOINT_ZERO_C = (  # found by hypothesis: C and h vanish identically, SymPy has roundoff
+    "name: random_tree\nlinks:\n  - name: l0\n    mass: 0.7500\n    com: [0.0, 0.5, 0.0]\n"
+    "    inertia: {ixx: 0.06250, iyy: 0.06250, izz: 0.12500, ixy: 0.000000}\njoints:\n"
+    "  - name: j0\n    type: revolute\n    parent: world\n    child: l0\n"
+    "    origin: {xyz: [0.0, 0.0, 0.0], rpy: [0.0, 0.0, 0.4]}\n    axis: [0.0, 0.0, 1.0]\n"
+    "    armature: 0.0000\n")
+
+
 @settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                                 HealthCheck.function_scoped_fixture])
 @given(text=trees())
+@example(text=ONE_JOINT_ZERO_C)
 def test_random_trees_match_sympy_and_pinocchio(text: str, tmp_path_factory) -> None:  # noqa: ANN001
     desc = parse_description(text, "random.yaml")
     tmp = tmp_path_factory.mktemp("tree")
@@ -70,10 +79,13 @@ def test_random_trees_match_sympy_and_pinocchio(text: str, tmp_path_factory) -> 
     dyn = derive(desc, coriolis=desc.nq <= 3)
     ref, s = Reference(dyn), sample_states(dyn, 30)
     assert relative_error(k.mass_matrix(s["q"]), ref.mass_matrix(s["q"])) <= 1e-9
+    atol = roundoff(ref, s["q"], s["qd"], s["qdd"])
     assert relative_error(k.inverse_dynamics(s["q"], s["qd"], s["qdd"]),
-                          ref.inverse_dynamics(s["q"], s["qd"], s["qdd"])) <= 1e-9
+                          ref.inverse_dynamics(s["q"], s["qd"], s["qdd"]),
+                          atol["inverse_dynamics"]) <= 1e-9
     assert relative_error(k.coriolis_matrix(s["q"], s["qd"]),
-                          ref.coriolis_matrix(s["q"], s["qd"])) <= 1e-9
+                          ref.coriolis_matrix(s["q"], s["qd"]),
+                          atol["coriolis_matrix"]) <= 1e-9
     pin = pytest.importorskip("pinocchio")
     from ctcgen.urdf import to_urdf
 
@@ -94,7 +106,7 @@ def test_random_trees_match_sympy_and_pinocchio(text: str, tmp_path_factory) -> 
         friction = np.array([j.viscous * a + j.coulomb * np.sign(a)
                              for j, a in zip(desc.actuated, s["qd"][i])])
         got = k.inverse_dynamics(s["q"][i], s["qd"][i], s["qdd"][i]) - friction
-        assert relative_error(got[None], want[None]) <= 1e-9
+        assert relative_error(got[None], want[None], atol["inverse_dynamics"]) <= 1e-9
 
 
 # --------------------------------------------------------------------------- mutations

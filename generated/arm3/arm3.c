@@ -46,12 +46,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   a00=8.0000000000000002e-03;
   a01=9.8058067569092011e-01;
-  a02=arg[0]? arg[0][1] : 0;
+  a02=arg[0][1];
   a03=sin(a02);
   a04=(a01*a03);
   a05=3.4679263147230871e-03;
   a06=-9.9833416646828155e-02;
-  a07=arg[0]? arg[0][2] : 0;
+  a07=arg[0][2];
   a08=(a06*a07);
   a09=casadi_sq(a08);
   a10=1.3392140359986895e-01;
@@ -146,7 +146,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a00=(a00+a05);
   a05=1.0000000000000000e-02;
   a00=(a00+a05);
-  if (res[0]!=0) res[0][0]=a00;
+  res[0][0]=a00;
   a00=1.9611613513818402e-01;
   a10=(a00*a10);
   a16=(a01*a16);
@@ -162,7 +162,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a09=(a09+a18);
   a15=(a15*a09);
   a04=(a04+a15);
-  if (res[0]!=0) res[0][1]=a04;
+  res[0][1]=a04;
   a15=-4.1533211852872972e-04;
   a15=(a15*a03);
   a03=3.4999999999999996e-03;
@@ -176,21 +176,21 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a14=-8.1181637605032947e-04;
   a14=(a14*a02);
   a15=(a15+a14);
-  if (res[0]!=0) res[0][2]=a15;
-  if (res[0]!=0) res[0][3]=a04;
+  res[0][2]=a15;
+  res[0][3]=a04;
   a21=(a00*a21);
   a01=(a01*a09);
   a21=(a21+a01);
   a21=(a21+a05);
-  if (res[0]!=0) res[0][4]=a21;
+  res[0][4]=a21;
   a00=(a00*a03);
   a03=-4.1394675429348082e-03;
   a00=(a00+a03);
-  if (res[0]!=0) res[0][5]=a00;
-  if (res[0]!=0) res[0][6]=a15;
-  if (res[0]!=0) res[0][7]=a00;
+  res[0][5]=a00;
+  res[0][6]=a15;
+  res[0][7]=a00;
   a00=1.0500000000000000e+00;
-  if (res[0]!=0) res[0][8]=a00;
+  res[0][8]=a00;
   return 0;
 }
 
@@ -211,12 +211,12 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a48, a49, a50;
   a00=5.0000000000000000e-01;
   a01=9.8058067569092011e-01;
-  a02=arg[0]? arg[0][1] : 0;
+  a02=arg[0][1];
   a03=sin(a02);
   a04=(a01*a03);
   a05=3.4679263147230871e-03;
   a06=-9.9833416646828155e-02;
-  a07=arg[0]? arg[0][2] : 0;
+  a07=arg[0][2];
   a08=(a06*a07);
   a09=casadi_sq(a08);
   a10=1.3392140359986895e-01;
@@ -234,13 +234,13 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a16=(a16-a10);
   a05=(a05+a16);
   a02=cos(a02);
-  a16=arg[1]? arg[1][1] : 0;
+  a16=arg[1][1];
   a10=(a02*a16);
   a17=(a01*a10);
   a18=(a05*a17);
   a19=-1.9966683329365631e-01;
   a19=(a19*a07);
-  a20=arg[1]? arg[1][2] : 0;
+  a20=arg[1][2];
   a21=(a06*a20);
   a19=(a19*a21);
   a22=1.3325235440174921e-01;
@@ -393,7 +393,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a08-a23);
   a18=(a18+a08);
   a18=(a00*a18);
-  if (res[0]!=0) res[0][0]=a18;
+  res[0][0]=a18;
   a18=1.9611613513818402e-01;
   a08=(a18*a24);
   a23=(a01*a27);
@@ -427,7 +427,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a15=(a39*a47);
   a37=(a37+a15);
   a17=(a17+a37);
-  a37=arg[1]? arg[1][0] : 0;
+  a37=arg[1][0];
   a15=(a01*a02);
   a05=(a05*a15);
   a22=(a22*a03);
@@ -491,7 +491,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a05+a20);
   a20=(a17+a05);
   a20=(a00*a20);
-  if (res[0]!=0) res[0][1]=a20;
+  res[0][1]=a20;
   a14=(a14*a10);
   a08=(a08*a26);
   a14=(a14+a08);
@@ -571,15 +571,15 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a25=(a25+a39);
   a39=(a14+a25);
   a39=(a00*a39);
-  if (res[0]!=0) res[0][2]=a39;
+  res[0][2]=a39;
   a17=(a17-a05);
   a17=(a00*a17);
-  if (res[0]!=0) res[0][3]=a17;
+  res[0][3]=a17;
   a19=(a18*a19);
   a47=(a01*a47);
   a19=(a19+a47);
   a19=(a00*a19);
-  if (res[0]!=0) res[0][4]=a19;
+  res[0][4]=a19;
   a04=(a37*a04);
   a18=(a18*a22);
   a01=(a01*a28);
@@ -589,15 +589,15 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a37=(a37*a02);
   a02=(a04-a37);
   a02=(a00*a02);
-  if (res[0]!=0) res[0][5]=a02;
+  res[0][5]=a02;
   a14=(a14-a25);
   a14=(a00*a14);
-  if (res[0]!=0) res[0][6]=a14;
+  res[0][6]=a14;
   a37=(a37-a04);
   a00=(a00*a37);
-  if (res[0]!=0) res[0][7]=a00;
+  res[0][7]=a00;
   a00=0.;
-  if (res[0]!=0) res[0][8]=a00;
+  res[0][8]=a00;
   return 0;
 }
 
@@ -613,9 +613,9 @@ casadi_int arm3_cg_coriolis_matrix_n_out(void) { return 1;}
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5;
   a0=0.;
-  if (res[0]!=0) res[0][0]=a0;
+  res[0][0]=a0;
   a0=6.3384920886095477e+00;
-  a1=arg[0]? arg[0][1] : 0;
+  a1=arg[0][1];
   a2=cos(a1);
   a0=(a0*a2);
   a3=-2.0022321369272181e-01;
@@ -623,7 +623,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a3=(a3*a1);
   a0=(a0+a3);
   a3=9.8100000000000005e+00;
-  a4=arg[0]? arg[0][2] : 0;
+  a4=arg[0][2];
   a3=(a3*a4);
   a4=9.7568185670360652e-01;
   a4=(a4*a2);
@@ -632,7 +632,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a4=(a4+a5);
   a3=(a3*a4);
   a0=(a0+a3);
-  if (res[0]!=0) res[0][1]=a0;
+  res[0][1]=a0;
   a0=-1.8833958025103539e-01;
   a3=1.8833958025103539e-01;
   a3=(a3*a2);
@@ -640,7 +640,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a3=9.5714390142623795e+00;
   a3=(a3*a1);
   a0=(a0+a3);
-  if (res[0]!=0) res[0][2]=a0;
+  res[0][2]=a0;
   return 0;
 }
 
@@ -656,25 +656,25 @@ casadi_int arm3_cg_gravity_vector_n_out(void) { return 1;}
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3;
   a0=-1.0000000000000001e-01;
-  a1=arg[0]? arg[0][0] : 0;
+  a1=arg[0][0];
   a2=casadi_sign(a1);
   a2=(a0*a2);
   a3=-2.0000000000000001e-01;
   a1=(a3*a1);
   a2=(a2+a1);
-  if (res[0]!=0) res[0][0]=a2;
-  a2=arg[0]? arg[0][1] : 0;
+  res[0][0]=a2;
+  a2=arg[0][1];
   a1=casadi_sign(a2);
   a0=(a0*a1);
   a3=(a3*a2);
   a0=(a0+a3);
-  if (res[0]!=0) res[0][1]=a0;
+  res[0][1]=a0;
   a0=-5.;
-  a3=arg[0]? arg[0][2] : 0;
+  a3=arg[0][2];
   a0=(a0*a3);
   a3=casadi_sign(a3);
   a0=(a0-a3);
-  if (res[0]!=0) res[0][2]=a0;
+  res[0][2]=a0;
   return 0;
 }
 
@@ -695,7 +695,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
   casadi_real a60, a61;
   a00=9.8058067569092011e-01;
-  a01=arg[0]? arg[0][1] : 0;
+  a01=arg[0][1];
   a02=sin(a01);
   a03=(a00*a02);
   a04=2.0000000000000000e-03;
@@ -705,9 +705,9 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a01=(a05-a01);
   a06=(a06*a01);
   a05=(a05+a06);
-  a06=arg[1]? arg[1][0] : 0;
+  a06=arg[1][0];
   a07=(a05*a06);
-  a08=arg[1]? arg[1][1] : 0;
+  a08=arg[1][1];
   a09=(a00*a08);
   a10=(a07*a09);
   a11=1.9230769230769229e-01;
@@ -806,7 +806,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a44=4.2426406871192849e-03;
   a47=9.6194964285279276e+00;
   a47=(a47*a02);
-  a02=arg[0]? arg[0][2] : 0;
+  a02=arg[0][2];
   a48=(a33*a02);
   a49=(a18*a48);
   a49=(a47-a49);
@@ -831,7 +831,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a25=(a25+a52);
   a52=(a29*a25);
   a51=(a51+a52);
-  a52=arg[1]? arg[1][2] : 0;
+  a52=arg[1][2];
   a54=(a07*a52);
   a54=(-a54);
   a54=(2.*a54);
@@ -1002,7 +1002,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a06=(a60*a06);
   a50=(a50+a06);
   a03=(a03+a50);
-  if (res[0]!=0) res[0][0]=a03;
+  res[0][0]=a03;
   a13=(a13*a15);
   a00=(a00*a19);
   a13=(a13+a00);
@@ -1011,13 +1011,13 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a60=(a60*a08);
   a11=(a11+a60);
   a13=(a13+a11);
-  if (res[0]!=0) res[0][1]=a13;
+  res[0][1]=a13;
   a13=5.;
   a13=(a13*a52);
   a52=casadi_sign(a52);
   a13=(a13+a52);
   a49=(a49+a13);
-  if (res[0]!=0) res[0][2]=a49;
+  res[0][2]=a49;
   return 0;
 }
 
@@ -1038,10 +1038,10 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
   casadi_real a60, a61, a62, a63, a64;
   a00=8.0000000000000002e-03;
-  a01=arg[2]? arg[2][0] : 0;
+  a01=arg[2][0];
   a00=(a00*a01);
   a02=9.8058067569092011e-01;
-  a03=arg[0]? arg[0][1] : 0;
+  a03=arg[0][1];
   a04=sin(a03);
   a05=(a02*a04);
   a06=2.0000000000000000e-03;
@@ -1052,9 +1052,9 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a03=(a08-a03);
   a09=(a09*a03);
   a08=(a08+a09);
-  a09=arg[1]? arg[1][0] : 0;
+  a09=arg[1][0];
   a10=(a08*a09);
-  a11=arg[1]? arg[1][1] : 0;
+  a11=arg[1][1];
   a12=(a02*a11);
   a13=(a10*a12);
   a14=1.9230769230769229e-01;
@@ -1071,7 +1071,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a20=(a05*a09);
   a21=(a20*a12);
   a19=(a19-a21);
-  a21=arg[2]? arg[2][1] : 0;
+  a21=arg[2][1];
   a22=(a16*a21);
   a19=(a19+a22);
   a22=(a18*a19);
@@ -1163,7 +1163,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a47=4.2426406871192849e-03;
   a50=9.6194964285279276e+00;
   a50=(a50*a04);
-  a04=arg[0]? arg[0][2] : 0;
+  a04=arg[0][2];
   a51=(a36*a04);
   a52=(a19*a51);
   a52=(a50+a52);
@@ -1188,7 +1188,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a28=(a28+a55);
   a55=(a32*a28);
   a54=(a54+a55);
-  a55=arg[1]? arg[1][2] : 0;
+  a55=arg[1][2];
   a57=(a10*a55);
   a57=(-a57);
   a57=(2.*a57);
@@ -1256,7 +1256,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a52=(a32*a52);
   a28=(a36*a28);
   a52=(a52+a28);
-  a28=arg[2]? arg[2][2] : 0;
+  a28=arg[2][2];
   a52=(a52+a28);
   a39=(a59*a19);
   a45=(a47*a41);
@@ -1364,7 +1364,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a09=(a14*a09);
   a05=(a05+a09);
   a00=(a00+a05);
-  if (res[0]!=0) res[0][0]=a00;
+  res[0][0]=a00;
   a16=(a16*a13);
   a02=(a02*a22);
   a16=(a16+a02);
@@ -1375,7 +1375,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a14=(a14*a11);
   a01=(a01+a14);
   a16=(a16+a01);
-  if (res[0]!=0) res[0][1]=a16;
+  res[0][1]=a16;
   a16=5.0000000000000003e-02;
   a16=(a16*a28);
   a52=(a52+a16);
@@ -1384,7 +1384,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a55=casadi_sign(a55);
   a16=(a16+a55);
   a52=(a52+a16);
-  if (res[0]!=0) res[0][2]=a52;
+  res[0][2]=a52;
   return 0;
 }
 
@@ -1406,12 +1406,12 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a60, a61;
   a00=8.0000000000000002e-03;
   a01=9.8058067569092011e-01;
-  a02=arg[0]? arg[0][1] : 0;
+  a02=arg[0][1];
   a03=sin(a02);
   a04=(a01*a03);
   a05=3.4679263147230871e-03;
   a06=-9.9833416646828155e-02;
-  a07=arg[0]? arg[0][2] : 0;
+  a07=arg[0][2];
   a08=(a06*a07);
   a09=casadi_sq(a08);
   a10=1.3392140359986895e-01;
@@ -1506,7 +1506,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a00=(a00+a05);
   a05=1.0000000000000000e-02;
   a00=(a00+a05);
-  if (res[0]!=0) res[0][0]=a00;
+  res[0][0]=a00;
   a00=1.9611613513818402e-01;
   a10=(a00*a10);
   a18=(a01*a18);
@@ -1522,7 +1522,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a09=(a09+a20);
   a20=(a17*a09);
   a10=(a10+a20);
-  if (res[0]!=0) res[0][1]=a10;
+  res[0][1]=a10;
   a20=-4.1533211852872972e-04;
   a20=(a20*a03);
   a18=3.4999999999999996e-03;
@@ -1536,25 +1536,25 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a07=-8.1181637605032947e-04;
   a07=(a07*a02);
   a20=(a20+a07);
-  if (res[0]!=0) res[0][2]=a20;
-  if (res[0]!=0) res[0][3]=a10;
+  res[0][2]=a20;
+  res[0][3]=a10;
   a23=(a00*a23);
   a09=(a01*a09);
   a23=(a23+a09);
   a23=(a23+a05);
-  if (res[0]!=0) res[0][4]=a23;
+  res[0][4]=a23;
   a21=(a00*a21);
   a23=-4.1394675429348082e-03;
   a21=(a21+a23);
-  if (res[0]!=0) res[0][5]=a21;
-  if (res[0]!=0) res[0][6]=a20;
-  if (res[0]!=0) res[0][7]=a21;
+  res[0][5]=a21;
+  res[0][6]=a20;
+  res[0][7]=a21;
   a21=1.0500000000000000e+00;
-  if (res[0]!=0) res[0][8]=a21;
+  res[0][8]=a21;
   a21=2.0000000000000000e-03;
-  a20=arg[1]? arg[1][0] : 0;
+  a20=arg[1][0];
   a23=(a15*a20);
-  a09=arg[1]? arg[1][1] : 0;
+  a09=arg[1][1];
   a10=(a01*a09);
   a07=(a23*a10);
   a19=(a17*a20);
@@ -1666,7 +1666,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a32=(a32+a53);
   a53=(a12*a32);
   a52=(a52+a53);
-  a53=arg[1]? arg[1][2] : 0;
+  a53=arg[1][2];
   a55=(a23*a53);
   a55=(-a55);
   a55=(2.*a55);
@@ -1836,7 +1836,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a20=(a60*a20);
   a11=(a11+a20);
   a04=(a04+a11);
-  if (res[1]!=0) res[1][0]=a04;
+  res[1][0]=a04;
   a00=(a00*a13);
   a01=(a01*a26);
   a00=(a00+a01);
@@ -1845,13 +1845,13 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a60=(a60*a09);
   a17=(a17+a60);
   a00=(a00+a17);
-  if (res[1]!=0) res[1][1]=a00;
+  res[1][1]=a00;
   a00=5.;
   a00=(a00*a53);
   a53=casadi_sign(a53);
   a00=(a00+a53);
   a03=(a03+a00);
-  if (res[1]!=0) res[1][2]=a03;
+  res[1][2]=a03;
   return 0;
 }
 
@@ -1872,22 +1872,22 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
   casadi_real a60, a61, a62, a63, a64, a65;
   a00=8.0000000000000002e-03;
-  a01=arg[6]? arg[6][0] : 0;
-  a02=arg[0]? arg[0][0] : 0;
-  a03=arg[2]? arg[2][0] : 0;
-  a04=arg[4]? arg[4][0] : 0;
+  a01=arg[6][0];
+  a02=arg[0][0];
+  a03=arg[2][0];
+  a04=arg[4][0];
   a03=(a03-a04);
   a02=(a02*a03);
   a01=(a01-a02);
-  a02=arg[1]? arg[1][0] : 0;
-  a03=arg[3]? arg[3][0] : 0;
-  a04=arg[5]? arg[5][0] : 0;
+  a02=arg[1][0];
+  a03=arg[3][0];
+  a04=arg[5][0];
   a04=(a03-a04);
   a02=(a02*a04);
   a01=(a01-a02);
   a00=(a00*a01);
   a02=9.8058067569092011e-01;
-  a04=arg[2]? arg[2][1] : 0;
+  a04=arg[2][1];
   a05=sin(a04);
   a06=(a02*a05);
   a07=2.0000000000000000e-03;
@@ -1899,7 +1899,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=(a10*a11);
   a09=(a09+a10);
   a10=(a09*a03);
-  a12=arg[3]? arg[3][1] : 0;
+  a12=arg[3][1];
   a13=(a02*a12);
   a14=(a10*a13);
   a15=1.9230769230769229e-01;
@@ -1916,14 +1916,14 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a21=(a06*a03);
   a22=(a21*a13);
   a20=(a20-a22);
-  a22=arg[6]? arg[6][1] : 0;
-  a23=arg[0]? arg[0][1] : 0;
-  a24=arg[4]? arg[4][1] : 0;
+  a22=arg[6][1];
+  a23=arg[0][1];
+  a24=arg[4][1];
   a04=(a04-a24);
   a23=(a23*a04);
   a22=(a22-a23);
-  a23=arg[1]? arg[1][1] : 0;
-  a04=arg[5]? arg[5][1] : 0;
+  a23=arg[1][1];
+  a04=arg[5][1];
   a04=(a12-a04);
   a23=(a23*a04);
   a22=(a22-a23);
@@ -2018,7 +2018,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a47=4.2426406871192849e-03;
   a50=9.6194964285279276e+00;
   a50=(a50*a05);
-  a05=arg[2]? arg[2][2] : 0;
+  a05=arg[2][2];
   a51=(a36*a05);
   a52=(a20*a51);
   a52=(a50+a52);
@@ -2043,7 +2043,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a28=(a28+a56);
   a56=(a32*a28);
   a55=(a55+a56);
-  a56=arg[3]? arg[3][2] : 0;
+  a56=arg[3][2];
   a58=(a10*a56);
   a58=(-a58);
   a58=(2.*a58);
@@ -2111,14 +2111,14 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a52=(a32*a52);
   a28=(a36*a28);
   a52=(a52+a28);
-  a28=arg[6]? arg[6][2] : 0;
-  a39=arg[0]? arg[0][2] : 0;
-  a45=arg[4]? arg[4][2] : 0;
+  a28=arg[6][2];
+  a39=arg[0][2];
+  a45=arg[4][2];
   a05=(a05-a45);
   a39=(a39*a05);
   a28=(a28-a39);
-  a39=arg[1]? arg[1][2] : 0;
-  a05=arg[5]? arg[5][2] : 0;
+  a39=arg[1][2];
+  a05=arg[5][2];
   a05=(a56-a05);
   a39=(a39*a05);
   a28=(a28-a39);
@@ -2229,7 +2229,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a03=(a15*a03);
   a06=(a06+a03);
   a00=(a00+a06);
-  if (res[0]!=0) res[0][0]=a00;
+  res[0][0]=a00;
   a17=(a17*a14);
   a02=(a02*a23);
   a17=(a17+a02);
@@ -2240,7 +2240,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a15=(a15*a12);
   a01=(a01+a15);
   a17=(a17+a01);
-  if (res[0]!=0) res[0][1]=a17;
+  res[0][1]=a17;
   a17=5.0000000000000003e-02;
   a17=(a17*a28);
   a52=(a52+a17);
@@ -2249,7 +2249,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a56=casadi_sign(a56);
   a17=(a17+a56);
   a52=(a52+a17);
-  if (res[0]!=0) res[0][2]=a52;
+  res[0][2]=a52;
   return 0;
 }
 

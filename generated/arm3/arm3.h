@@ -23,12 +23,12 @@
  *   gravity_vector                15 ops     48 B stack     214 B code  lagrangian
  *   friction_force                11 ops      8 B stack     249 B code  lagrangian
  *   nonlinear_effects            282 ops    256 B stack    3153 B code  recursive
- *   forward_dynamics             376 ops    368 B stack    4656 B code  recursive
- *   computed_torque              319 ops    336 B stack    3643 B code  recursive
+ *   forward_dynamics             376 ops    368 B stack    4672 B code  recursive
+ *   computed_torque              319 ops    336 B stack    3727 B code  recursive
  *   gains_from_settling_time       - ops      8 B stack     134 B code
  *   default_gains                  - ops     16 B stack     149 B code
- *   simulate                       - ops    992 B stack    5631 B code
- * Code in arm3.c: 22176 B in all.
+ *   simulate                       - ops    992 B stack    5715 B code
+ * Code in arm3.c: 22276 B in all.
  */
 #ifndef ARM3_H
 #define ARM3_H

@@ -43,19 +43,19 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0=1.2600000000000000e-01;
   a1=2.0000000000000001e-01;
   a2=1.6000000000000003e-01;
-  a3=arg[0]? arg[0][1] : 0;
+  a3=arg[0][1];
   a3=cos(a3);
   a2=(a2*a3);
   a1=(a1+a2);
   a0=(a0+a1);
-  if (res[0]!=0) res[0][0]=a0;
+  res[0][0]=a0;
   a0=4.2666666666666679e-02;
   a1=8.0000000000000016e-02;
   a1=(a1*a3);
   a1=(a0+a1);
-  if (res[0]!=0) res[0][1]=a1;
-  if (res[0]!=0) res[0][2]=a1;
-  if (res[0]!=0) res[0][3]=a0;
+  res[0][1]=a1;
+  res[0][2]=a1;
+  res[0][3]=a0;
   return 0;
 }
 
@@ -71,15 +71,15 @@ casadi_int double_pendulum_cg_mass_matrix_n_out(void) { return 1;}
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6;
   a0=8.0000000000000016e-02;
-  a1=arg[0]? arg[0][1] : 0;
+  a1=arg[0][1];
   a1=sin(a1);
-  a2=arg[1]? arg[1][1] : 0;
+  a2=arg[1][1];
   a3=(a1*a2);
   a3=(a0*a3);
   a4=(-a3);
-  if (res[0]!=0) res[0][0]=a4;
+  res[0][0]=a4;
   a4=5.0000000000000000e-01;
-  a5=arg[1]? arg[1][0] : 0;
+  a5=arg[1][0];
   a6=1.6000000000000003e-01;
   a6=(a6*a1);
   a5=(a5*a6);
@@ -89,12 +89,12 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a2=(a3+a5);
   a2=(a4*a2);
   a2=(-a2);
-  if (res[0]!=0) res[0][1]=a2;
+  res[0][1]=a2;
   a5=(a5-a3);
   a4=(a4*a5);
-  if (res[0]!=0) res[0][2]=a4;
+  res[0][2]=a4;
   a4=0.;
-  if (res[0]!=0) res[0][3]=a4;
+  res[0][3]=a4;
   return 0;
 }
 
@@ -110,13 +110,13 @@ casadi_int double_pendulum_cg_coriolis_matrix_n_out(void) { return 1;}
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5;
   a0=6.3765000000000009e+00;
-  a1=arg[0]? arg[0][0] : 0;
+  a1=arg[0][0];
   a2=sin(a1);
   a0=(a0*a2);
   a3=1.5696000000000003e+00;
   a1=cos(a1);
   a1=(a3*a1);
-  a4=arg[0]? arg[0][1] : 0;
+  a4=arg[0][1];
   a5=sin(a4);
   a1=(a1*a5);
   a0=(a0+a1);
@@ -124,9 +124,9 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a3=(a3*a4);
   a3=(a3*a2);
   a0=(a0+a3);
-  if (res[0]!=0) res[0][0]=a0;
+  res[0][0]=a0;
   a1=(a1+a3);
-  if (res[0]!=0) res[0][1]=a1;
+  res[0][1]=a1;
   return 0;
 }
 
@@ -142,19 +142,19 @@ casadi_int double_pendulum_cg_gravity_vector_n_out(void) { return 1;}
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3;
   a0=-5.0000000000000003e-02;
-  a1=arg[0]? arg[0][0] : 0;
+  a1=arg[0][0];
   a2=(a0*a1);
   a3=-2.0000000000000000e-02;
   a1=casadi_sign(a1);
   a1=(a3*a1);
   a2=(a2+a1);
-  if (res[0]!=0) res[0][0]=a2;
-  a2=arg[0]? arg[0][1] : 0;
+  res[0][0]=a2;
+  a2=arg[0][1];
   a0=(a0*a2);
   a2=casadi_sign(a2);
   a3=(a3*a2);
   a0=(a0+a3);
-  if (res[0]!=0) res[0][1]=a0;
+  res[0][1]=a0;
   return 0;
 }
 
@@ -170,15 +170,15 @@ casadi_int double_pendulum_cg_friction_force_n_out(void) { return 1;}
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   a00=-5.0000000000000000e-01;
-  a01=arg[0]? arg[0][1] : 0;
+  a01=arg[0][1];
   a02=sin(a01);
   a03=8.0000000000000004e-01;
   a01=cos(a01);
   a04=9.8100000000000005e+00;
-  a05=arg[0]? arg[0][0] : 0;
+  a05=arg[0][0];
   a06=cos(a05);
   a06=(a04*a06);
-  a07=arg[1]? arg[1][0] : 0;
+  a07=arg[1][0];
   a08=(a00*a07);
   a08=(a07*a08);
   a06=(a06-a08);
@@ -187,7 +187,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a04=(a04*a05);
   a09=(a02*a04);
   a08=(a08-a09);
-  a09=arg[1]? arg[1][1] : 0;
+  a09=arg[1][1];
   a10=(a07+a09);
   a11=-2.0000000000000004e-01;
   a11=(a11*a10);
@@ -215,13 +215,13 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a07=(a01*a07);
   a04=(a04+a07);
   a00=(a00+a04);
-  if (res[0]!=0) res[0][0]=a00;
+  res[0][0]=a00;
   a08=(a08*a09);
   a09=casadi_sign(a09);
   a01=(a01*a09);
   a08=(a08+a01);
   a08=(a08-a05);
-  if (res[0]!=0) res[0][1]=a08;
+  res[0][1]=a08;
   return 0;
 }
 
@@ -237,23 +237,23 @@ casadi_int double_pendulum_cg_nonlinear_effects_n_out(void) { return 1;}
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   a00=2.0833333333333329e-02;
-  a01=arg[2]? arg[2][0] : 0;
+  a01=arg[2][0];
   a00=(a00*a01);
   a02=-2.5000000000000000e-01;
   a03=(a02*a01);
   a04=9.8100000000000005e+00;
-  a05=arg[0]? arg[0][0] : 0;
+  a05=arg[0][0];
   a06=sin(a05);
   a06=(a04*a06);
   a03=(a03-a06);
   a02=(a02*a03);
   a00=(a00+a02);
   a02=1.0666666666666665e-02;
-  a03=arg[2]? arg[2][1] : 0;
+  a03=arg[2][1];
   a03=(a01+a03);
   a02=(a02*a03);
   a07=-1.6000000000000003e-01;
-  a08=arg[0]? arg[0][1] : 0;
+  a08=arg[0][1];
   a09=cos(a08);
   a10=-5.0000000000000000e-01;
   a01=(a10*a01);
@@ -262,7 +262,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=sin(a08);
   a05=cos(a05);
   a04=(a04*a05);
-  a05=arg[1]? arg[1][0] : 0;
+  a05=arg[1][0];
   a11=(a10*a05);
   a11=(a05*a11);
   a04=(a04-a11);
@@ -280,7 +280,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a01=(a08*a01);
   a09=(a09*a04);
   a01=(a01+a09);
-  a09=arg[1]? arg[1][1] : 0;
+  a09=arg[1][1];
   a04=(a05+a09);
   a11=(a11*a04);
   a04=(a04*a11);
@@ -297,13 +297,13 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a08*a05);
   a06=(a06+a05);
   a00=(a00+a06);
-  if (res[0]!=0) res[0][0]=a00;
+  res[0][0]=a00;
   a10=(a10*a09);
   a09=casadi_sign(a09);
   a08=(a08*a09);
   a10=(a10+a08);
   a02=(a02+a10);
-  if (res[0]!=0) res[0][1]=a02;
+  res[0][1]=a02;
   return 0;
 }
 
@@ -321,27 +321,27 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a00=1.2600000000000000e-01;
   a01=2.0000000000000001e-01;
   a02=1.6000000000000003e-01;
-  a03=arg[0]? arg[0][1] : 0;
+  a03=arg[0][1];
   a04=cos(a03);
   a02=(a02*a04);
   a01=(a01+a02);
   a00=(a00+a01);
-  if (res[0]!=0) res[0][0]=a00;
+  res[0][0]=a00;
   a00=4.2666666666666679e-02;
   a01=8.0000000000000016e-02;
   a01=(a01*a04);
   a01=(a00+a01);
-  if (res[0]!=0) res[0][1]=a01;
-  if (res[0]!=0) res[0][2]=a01;
-  if (res[0]!=0) res[0][3]=a00;
+  res[0][1]=a01;
+  res[0][2]=a01;
+  res[0][3]=a00;
   a00=-5.0000000000000000e-01;
   a03=sin(a03);
   a01=8.0000000000000004e-01;
   a02=9.8100000000000005e+00;
-  a05=arg[0]? arg[0][0] : 0;
+  a05=arg[0][0];
   a06=cos(a05);
   a06=(a02*a06);
-  a07=arg[1]? arg[1][0] : 0;
+  a07=arg[1][0];
   a08=(a00*a07);
   a08=(a07*a08);
   a06=(a06-a08);
@@ -350,7 +350,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a02=(a02*a05);
   a09=(a03*a02);
   a08=(a08-a09);
-  a09=arg[1]? arg[1][1] : 0;
+  a09=arg[1][1];
   a10=(a07+a09);
   a11=-2.0000000000000004e-01;
   a11=(a11*a10);
@@ -378,13 +378,13 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a07=(a04*a07);
   a02=(a02+a07);
   a00=(a00+a02);
-  if (res[1]!=0) res[1][0]=a00;
+  res[1][0]=a00;
   a08=(a08*a09);
   a09=casadi_sign(a09);
   a04=(a04*a09);
   a08=(a08+a04);
   a08=(a08-a05);
-  if (res[1]!=0) res[1][1]=a08;
+  res[1][1]=a08;
   return 0;
 }
 
@@ -401,16 +401,16 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12;
   a00=2.0833333333333329e-02;
-  a01=arg[6]? arg[6][0] : 0;
-  a02=arg[0]? arg[0][0] : 0;
-  a03=arg[2]? arg[2][0] : 0;
-  a04=arg[4]? arg[4][0] : 0;
+  a01=arg[6][0];
+  a02=arg[0][0];
+  a03=arg[2][0];
+  a04=arg[4][0];
   a04=(a03-a04);
   a02=(a02*a04);
   a01=(a01-a02);
-  a02=arg[1]? arg[1][0] : 0;
-  a04=arg[3]? arg[3][0] : 0;
-  a05=arg[5]? arg[5][0] : 0;
+  a02=arg[1][0];
+  a04=arg[3][0];
+  a05=arg[5][0];
   a05=(a04-a05);
   a02=(a02*a05);
   a01=(a01-a02);
@@ -424,16 +424,16 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a02=(a02*a05);
   a00=(a00+a02);
   a02=1.0666666666666665e-02;
-  a05=arg[6]? arg[6][1] : 0;
-  a08=arg[0]? arg[0][1] : 0;
-  a09=arg[2]? arg[2][1] : 0;
-  a10=arg[4]? arg[4][1] : 0;
+  a05=arg[6][1];
+  a08=arg[0][1];
+  a09=arg[2][1];
+  a10=arg[4][1];
   a10=(a09-a10);
   a08=(a08*a10);
   a05=(a05-a08);
-  a08=arg[1]? arg[1][1] : 0;
-  a10=arg[3]? arg[3][1] : 0;
-  a11=arg[5]? arg[5][1] : 0;
+  a08=arg[1][1];
+  a10=arg[3][1];
+  a11=arg[5][1];
   a11=(a10-a11);
   a08=(a08*a11);
   a05=(a05-a08);
@@ -481,13 +481,13 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a04=(a09*a04);
   a07=(a07+a04);
   a00=(a00+a07);
-  if (res[0]!=0) res[0][0]=a00;
+  res[0][0]=a00;
   a12=(a12*a10);
   a10=casadi_sign(a10);
   a09=(a09*a10);
   a12=(a12+a09);
   a02=(a02+a12);
-  if (res[0]!=0) res[0][1]=a02;
+  res[0][1]=a02;
   return 0;
 }
 

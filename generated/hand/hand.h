@@ -24,13 +24,13 @@
  *   coriolis_matrix              499 ops    464 B stack    5077 B code  recursive (christoffel_ad)
  *   gravity_vector                81 ops    160 B stack     934 B code  lagrangian
  *   friction_force                11 ops      8 B stack     214 B code  lagrangian
- *   nonlinear_effects            342 ops    256 B stack    3729 B code  recursive
+ *   nonlinear_effects            342 ops    256 B stack    3753 B code  recursive
  *   forward_dynamics             467 ops    544 B stack    5667 B code  recursive
- *   computed_torque              421 ops    320 B stack    4777 B code  recursive
+ *   computed_torque              421 ops    320 B stack    4761 B code  recursive
  *   gains_from_settling_time       - ops      8 B stack     134 B code
  *   default_gains                  - ops     16 B stack     149 B code
- *   simulate                       - ops   1184 B stack    6821 B code
- * Code in hand.c: 28807 B in all.
+ *   simulate                       - ops   1184 B stack    6805 B code
+ * Code in hand.c: 28815 B in all.
  */
 #ifndef HAND_H
 #define HAND_H

@@ -38,7 +38,7 @@
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0;
   a0=3.3333333333333331e-01;
-  if (res[0]!=0) res[0][0]=a0;
+  res[0][0]=a0;
   return 0;
 }
 
@@ -54,7 +54,7 @@ casadi_int pendulum_cg_mass_matrix_n_out(void) { return 1;}
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0;
   a0=0.;
-  if (res[0]!=0) res[0][0]=a0;
+  res[0][0]=a0;
   return 0;
 }
 
@@ -70,10 +70,10 @@ casadi_int pendulum_cg_coriolis_matrix_n_out(void) { return 1;}
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1;
   a0=4.9050000000000002e+00;
-  a1=arg[0]? arg[0][0] : 0;
+  a1=arg[0][0];
   a1=sin(a1);
   a0=(a0*a1);
-  if (res[0]!=0) res[0][0]=a0;
+  res[0][0]=a0;
   return 0;
 }
 
@@ -89,9 +89,9 @@ casadi_int pendulum_cg_gravity_vector_n_out(void) { return 1;}
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1;
   a0=-1.0000000000000001e-01;
-  a1=arg[0]? arg[0][0] : 0;
+  a1=arg[0][0];
   a0=(a0*a1);
-  if (res[0]!=0) res[0][0]=a0;
+  res[0][0]=a0;
   return 0;
 }
 
@@ -107,14 +107,14 @@ casadi_int pendulum_cg_friction_force_n_out(void) { return 1;}
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   a0=4.9050000000000002e+00;
-  a1=arg[0]? arg[0][0] : 0;
+  a1=arg[0][0];
   a1=sin(a1);
   a0=(a0*a1);
   a1=-1.0000000000000001e-01;
-  a2=arg[1]? arg[1][0] : 0;
+  a2=arg[1][0];
   a1=(a1*a2);
   a0=(a0-a1);
-  if (res[0]!=0) res[0][0]=a0;
+  res[0][0]=a0;
   return 0;
 }
 
@@ -130,22 +130,22 @@ casadi_int pendulum_cg_nonlinear_effects_n_out(void) { return 1;}
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4;
   a0=8.3333333333333315e-02;
-  a1=arg[2]? arg[2][0] : 0;
+  a1=arg[2][0];
   a0=(a0*a1);
   a2=-5.0000000000000000e-01;
   a1=(a2*a1);
   a3=9.8100000000000005e+00;
-  a4=arg[0]? arg[0][0] : 0;
+  a4=arg[0][0];
   a4=sin(a4);
   a3=(a3*a4);
   a1=(a1-a3);
   a2=(a2*a1);
   a0=(a0+a2);
   a2=1.0000000000000001e-01;
-  a1=arg[1]? arg[1][0] : 0;
+  a1=arg[1][0];
   a2=(a2*a1);
   a0=(a0+a2);
-  if (res[0]!=0) res[0][0]=a0;
+  res[0][0]=a0;
   return 0;
 }
 
@@ -161,16 +161,16 @@ casadi_int pendulum_cg_inverse_dynamics_n_out(void) { return 1;}
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   a0=3.3333333333333331e-01;
-  if (res[0]!=0) res[0][0]=a0;
+  res[0][0]=a0;
   a0=1.0000000000000001e-01;
-  a1=arg[1]? arg[1][0] : 0;
+  a1=arg[1][0];
   a0=(a0*a1);
   a1=-4.9050000000000002e+00;
-  a2=arg[0]? arg[0][0] : 0;
+  a2=arg[0][0];
   a2=sin(a2);
   a1=(a1*a2);
   a0=(a0-a1);
-  if (res[1]!=0) res[1][0]=a0;
+  res[1][0]=a0;
   return 0;
 }
 
@@ -186,16 +186,16 @@ casadi_int pendulum_cg_mass_and_bias_n_out(void) { return 2;}
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5;
   a0=8.3333333333333315e-02;
-  a1=arg[6]? arg[6][0] : 0;
-  a2=arg[0]? arg[0][0] : 0;
-  a3=arg[2]? arg[2][0] : 0;
-  a4=arg[4]? arg[4][0] : 0;
+  a1=arg[6][0];
+  a2=arg[0][0];
+  a3=arg[2][0];
+  a4=arg[4][0];
   a4=(a3-a4);
   a2=(a2*a4);
   a1=(a1-a2);
-  a2=arg[1]? arg[1][0] : 0;
-  a4=arg[3]? arg[3][0] : 0;
-  a5=arg[5]? arg[5][0] : 0;
+  a2=arg[1][0];
+  a4=arg[3][0];
+  a5=arg[5][0];
   a5=(a4-a5);
   a2=(a2*a5);
   a1=(a1-a2);
@@ -211,7 +211,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a2=1.0000000000000001e-01;
   a2=(a2*a4);
   a0=(a0+a2);
-  if (res[0]!=0) res[0][0]=a0;
+  res[0][0]=a0;
   return 0;
 }
 
