@@ -225,7 +225,7 @@ def _simulate(args: argparse.Namespace) -> int:
 
 def _import(args: argparse.Namespace) -> int:
     from .description import to_yaml
-    from .simulate import _atomic_write
+    from .files import atomic_write
 
     if not args.file.lower().endswith(".urdf"):
         raise UsageError(f"{args.file}: import reads a URDF (*.urdf)")
@@ -234,7 +234,7 @@ def _import(args: argparse.Namespace) -> int:
     desc = load_urdf(args.file, strict=args.strict, mimic=args.mimic, name=args.name)
     header = (f"Imported by ctcgen {__version__} from {desc.source}\n"
               f"(ctcgen import {Path(args.file).name}); edit freely: this file is the source now.")
-    _atomic_write(args.out, lambda fh: fh.write(to_yaml(desc, header)))
+    atomic_write(args.out, lambda fh: fh.write(to_yaml(desc, header)))
     if not args.quiet:
         print(f"wrote {args.out}: robot {desc.name!r}, {desc.nq} actuated joint(s)")
     return 0
@@ -242,11 +242,11 @@ def _import(args: argparse.Namespace) -> int:
 
 def _export_urdf(args: argparse.Namespace) -> int:
     from .description import load_description
-    from .simulate import _atomic_write
+    from .files import atomic_write
     from .urdf import to_urdf
 
     desc = load_description(args.file, strict=args.strict, mimic=args.mimic)
-    _atomic_write(args.out, lambda fh: fh.write(to_urdf(desc)))
+    atomic_write(args.out, lambda fh: fh.write(to_urdf(desc)))
     if not args.quiet:
         print(f"wrote {args.out}")
     return 0

@@ -25,6 +25,7 @@ from . import __version__
 from .control import settling_constant
 from .description import RobotDescription
 from .errors import CodegenError
+from .files import umask
 from .lowering import KernelSet
 from .resources import measure
 
@@ -372,9 +373,7 @@ def staging_dir(out_dir: Path) -> Path:
     """A fresh temporary sibling of ``out_dir`` (same file system, so renames are atomic)."""
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     stage = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
-    mask = os.umask(0)
-    os.umask(mask)
-    os.chmod(stage, 0o777 & ~mask)  # it may become the output folder: not private
+    os.chmod(stage, 0o777 & ~umask())  # it may become the output folder: not private
     return stage
 
 

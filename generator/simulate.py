@@ -15,6 +15,7 @@ import numpy as np
 
 from .description import RobotDescription, load_description
 from .errors import CtcgenError
+from .files import atomic_write
 from .scenario import Scenario, default_scenario, load_scenario, plant_description
 
 #: The C loop runs in chunks of about this many seconds, so that progress can be shown.
@@ -353,7 +354,7 @@ def write_csv(result: SimulationResult, path: str | os.PathLike[str]) -> None:
     cols = ["t"] + [f"{p}_{n}" for p in ("q", "qd", "u", "q_ref", "disturbance") for n in names]
     data = np.column_stack([result.t, result.q, result.qd, result.u, result.q_ref,
                             result.disturbance])
-    _atomic_write(path, lambda fh: np.savetxt(fh, data, delimiter=",", header=",".join(cols),
+    atomic_write(path, lambda fh: np.savetxt(fh, data, delimiter=",", header=",".join(cols),
                                               comments="", fmt="%.10g"))
 
 
@@ -404,31 +405,9 @@ def plot(result: SimulationResult, path: str | os.PathLike[str], title: str = ""
             ax_e.legend(loc="best", fontsize=8)
     fig.suptitle(title or "computed-torque control: tracking, error and effort")
     fig.tight_layout()
-    _atomic_write(path, lambda fh: fig.savefig(fh, dpi=110, format=Path(path).suffix[1:] or "png"),
+    atomic_write(path, lambda fh: fig.savefig(fh, dpi=110, format=Path(path).suffix[1:] or "png"),
                   binary=True)
     plt.close(fig)
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def _atomic_write(path: str | os.PathLike[str], write: Any, binary: bool = False) -> None:
-    import tempfile
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb" if binary else "w") as fh:
-            write(fh)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private; honour the umask
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 __all__: Sequence[str] = ["simulate", "simulate_reference", "summarize", "plot", "write_csv",

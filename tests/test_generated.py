@@ -145,9 +145,9 @@ def test_outputs_honour_the_umask(tmp_path: Path) -> None:
     old = os.umask(0o022)
     try:
         _build_sources("pendulum", tmp_path / "out")
-        from ctcgen.simulate import _atomic_write
+        from ctcgen.files import atomic_write
 
-        _atomic_write(tmp_path / "x.csv", lambda fh: fh.write("1\n"))
+        atomic_write(tmp_path / "x.csv", lambda fh: fh.write("1\n"))
     finally:
         os.umask(old)
     assert stat.S_IMODE((tmp_path / "out").stat().st_mode) == 0o755
