@@ -129,7 +129,7 @@ class Kernel:
 
     def _gains_struct(self, gains: Gains | tuple[Any, Any]) -> Any:
         if isinstance(gains, Gains) and gains.struct is not None and \
-                self._ffi.typeof(gains.struct) is self._ffi.typeof(f"{self.name}_gains_t *"):
+                self._ffi.typeof(gains.struct) is self._gains_ptr:
             return gains.struct
         kp, kv = (gains.kp, gains.kv) if isinstance(gains, Gains) else gains
         kp = np.asarray(kp, dtype=float).reshape(-1)
@@ -184,8 +184,7 @@ class Kernel:
         """u = M v + C qd + G - u_f, v = qdd_ref - Kp (q - q_ref) - Kv (qd - qd_ref)."""
         if isinstance(gains, Gains) and gains.struct is not None:
             out = self._fast("computed_torque", (q, qd, q_ref, qd_ref, qdd_ref), self._vec,
-                             gains=gains.struct if self._ffi.typeof(gains.struct)
-                             is self._gains_ptr else self._gains_struct(gains))
+                             gains=self._gains_struct(gains))
             if out is not None:
                 return out
         return self._call("computed_torque",
