@@ -200,6 +200,9 @@ def simulate_reference(desc: RobotDescription, scenario: Scenario,
     from .dynamics import derive
     from .verify import Reference
 
+    if scenario.integrator != "rk4":
+        raise CtcgenError("the reference simulator integrates the continuous dynamics "
+                          "(it has no semi-implicit Euler)")
     ctrl = Reference(derive(desc))
     plant_ref = Reference(derive(plant)) if plant is not None else ctrl
     g = gains(desc.controller.settling_time, desc.controller.threshold)
@@ -233,9 +236,6 @@ def simulate_reference(desc: RobotDescription, scenario: Scenario,
             acc = plant_ref.forward_dynamics(xs[None], vs[None], (us + dist[k])[None])[0]
             return np.concatenate([vs, acc])
 
-        if scenario.integrator != "rk4":
-            raise CtcgenError("the reference simulator integrates the continuous dynamics "
-                              "(it has no semi-implicit Euler)")
         sol = solve_ivp(rhs, (t[k], t[k] + dt), np.concatenate([x, v]), method="DOP853",
                         rtol=rtol, atol=atol)
         x, v = sol.y[:nq, -1], sol.y[nq:, -1]
