@@ -309,8 +309,9 @@ def kernel_speed(robot: str, desc, out: Path, n: int, batches: int,  # noqa: ANN
 
 
 def python_overhead(out: Path, batch: int = 100_000) -> dict[str, float]:
-    """One computed_torque call through the Python kernel, and a batch of ``batch``
-    states through it, against the C loop over the same states (same process)."""
+    """One computed_torque call through the Python kernel (the numpy method, and a
+    call bound to fixed arrays with ``Kernel.bind``), and a batch of ``batch`` states
+    through it, against the C loop over the same states (same process)."""
     import timeit
 
     import ctcgen
@@ -321,6 +322,8 @@ def python_overhead(out: Path, batch: int = 100_000) -> dict[str, float]:
     x = [rng.uniform(-1, 1, k.nq) for _ in range(5)]
     reps = 20000
     single = min(timeit.repeat(lambda: k.computed_torque(g, *x), number=reps, repeat=5)) / reps
+    bound = k.bind("computed_torque", g, *x)
+    bound_call = min(timeit.repeat(bound, number=reps, repeat=5)) / reps
     X = [np.ascontiguousarray(rng.uniform(-1, 1, (batch, k.nq))) for _ in range(5)]
     U = np.empty((batch, k.nq))
     ffi, lib = k._ffi, k._lib
@@ -336,6 +339,7 @@ def python_overhead(out: Path, batch: int = 100_000) -> dict[str, float]:
     raw_fn = getattr(lib, f"{k.name}_computed_torque")
     raw = min(timeit.repeat(lambda: raw_fn(gs, *bufs, ub), number=reps, repeat=5)) / reps
     return {"Kernel.computed_torque single call [us]": single * 1e6,
+            "Kernel.bind('computed_torque', ...) call [us]": bound_call * 1e6,
             "raw cffi lib call [us]": raw * 1e6,
             "batch via Kernel [ms]": py_batch * 1e3,
             "C loop [ms]": c_loop * 1e3, "batch / C loop": py_batch / c_loop}

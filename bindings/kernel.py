@@ -16,6 +16,8 @@ import numpy as np
 
 from ctcgen.bindings.build import find_extension, module_name
 
+MATRIX_NAMES = {"M", "C"}  # outputs of shape (nq, nq), as ctcgen.lowering.MATRIX_OUTPUTS
+
 _ERRORS = {1: "mass matrix is not positive definite (or not finite)",
            2: "invalid argument (NULL pointer, or a settling time that is not finite and > 0)",
            3: "internal evaluation error"}
@@ -42,6 +44,31 @@ class Gains:
     struct: Any = field(default=None, compare=False, repr=False)
 
 
+class Bound:
+    """One kernel function bound to fixed arrays by :meth:`Kernel.bind`.
+
+    Calling it (no arguments) runs the C function on the current contents of the
+    bound input arrays and writes ``out`` in place, with no conversion: the cost of
+    one cffi call. Update the inputs in place (``q[:] = ...``) between calls.
+    """
+
+    __slots__ = ("function", "inputs", "out", "_fn", "_args")
+
+    def __init__(self, function: str, inputs: dict[str, Any], out: np.ndarray, fn: Any,
+                 args: tuple[Any, ...]):
+        self.function, self.inputs, self.out = function, inputs, out
+        self._fn, self._args = fn, args
+
+    def __call__(self) -> np.ndarray:
+        rc = self._fn(*self._args)
+        if rc != 0:
+            raise KernelError(self.function, rc)
+        return self.out
+
+    def __repr__(self) -> str:
+        return f"<ctcgen Bound {self.function}({', '.join(self.inputs)}) -> {self.out.shape}>"
+
+
 class Kernel:
     """A compiled robot kernel; see the generated header for each function's equation."""
 
@@ -62,6 +89,8 @@ class Kernel:
                         for f in manifest["functions"]}
         self._batch = {f["name"]: getattr(self._lib, f"{self.name}_batch_{f['name']}")
                        for f in manifest["functions"] if f["batch"]}
+        self._specs = {f["name"]: f for f in manifest["functions"] if f["batch"]}
+        self._last_gains: tuple[Any, Any] = (None, None)
 
     def __repr__(self) -> str:
         return f"<ctcgen Kernel {self.name!r}: nq={self.nq}, {self.manifest['real']}, {self.out_dir}>"
@@ -82,20 +111,15 @@ class Kernel:
               gains: Any = None) -> np.ndarray | None:
         """One state given as contiguous arrays of the kernel's dtype: no copies. None
         means "take the general path" (other types, shapes, batches)."""
-        fb, T, nq, dt = self._ffi.from_buffer, self._array_type, self.nq, self._np_dtype
-        bufs = []
-        try:
-            for a in inputs:
-                if a.dtype is not dt or a.ndim != 1:
-                    return None
-                b = fb(T, a)
-                if len(b) != nq:
-                    return None
-                bufs.append(b)
+        fb, T, dt, vec = self._ffi.from_buffer, self._array_type, self._np_dtype, self._vec
+        try:  # from_buffer refuses non-contiguous arrays, getattr fails on non-arrays
+            bufs = [fb(T, a) for a in inputs if a.dtype is dt and a.shape == vec]
         except (AttributeError, TypeError, ValueError, BufferError):
             return None
+        if len(bufs) != len(inputs):
+            return None
         out = np.empty(shape, dtype=dt)
-        bufs.append(fb(T, out, require_writable=True))
+        bufs.append(fb(T, out))
         rc = self._single[fname](gains, *bufs) if gains is not None else \
             self._single[fname](*bufs)
         if rc != 0:
@@ -141,6 +165,63 @@ class Kernel:
             g.kp[i], g.kv[i] = float(kp[i]), float(kv[i])
         return g
 
+    def bind(self, function: str, *args: Any, out: np.ndarray | None = None) -> Bound:
+        """Bind ``function`` (a method name, e.g. ``"computed_torque"``) to arrays, for
+        hot loops: the returned :class:`Bound` call costs one cffi call.
+
+        ``args`` are the method's arguments in its order. Arrays are used in place, so
+        they must already be C-contiguous arrays of the kernel's dtype, all of shape
+        (nq,) or all (N, nq) (one batched C call); the bound object keeps them alive.
+        Gains are copied into their C struct now: bind again to change them. ``out``
+        (allocated when not given) must not overlap any input.
+        """
+        spec = self._specs.get(function)
+        if spec is None:
+            raise ValueError(f"bind: {function!r} is not a kernel function; one of "
+                             f"{', '.join(self._specs)}")
+        ins = [a["name"] for a in spec["args"] if a["direction"] == "in"]
+        (out_arg,) = [a for a in spec["args"] if a["direction"] == "out"]
+        shown = ["gains" if n == "g" else n for n in ins]
+        if len(args) != len(ins):
+            raise TypeError(f"bind: {function} takes {len(ins)} arguments "
+                            f"({', '.join(shown)}), got {len(args)}")
+        T = self._array_type
+        c_args: list[Any] = []
+        arrays: dict[str, np.ndarray] = {}
+        for name, x in zip(shown, args):
+            if name == "gains":
+                c_args.append(self._gains_struct(x))
+                continue
+            if not isinstance(x, np.ndarray) or x.dtype != self._np_dtype or \
+                    not x.flags.c_contiguous:
+                raise TypeError(f"bind: {name} must be a C-contiguous numpy array of dtype "
+                                f"{self._np_dtype} (it is used in place); convert it once "
+                                f"with np.ascontiguousarray({name}, dtype=np.{self._np_dtype})")
+            if x.ndim not in (1, 2) or x.shape[-1] != self.nq:
+                raise ValueError(f"bind: {name} must have shape ({self.nq},) or "
+                                 f"(N, {self.nq}), got {x.shape}")
+            arrays[name] = x
+            c_args.append(self._ffi.from_buffer(T, x))
+        lead = {x.shape[:-1] for x in arrays.values()}
+        if len(lead) != 1:
+            raise ValueError(f"bind: {function}: give all inputs as ({self.nq},) or all as "
+                             f"(N, {self.nq}) with one N, got shapes "
+                             f"{[x.shape for x in arrays.values()]}")
+        shape = next(iter(lead)) + (self._mat if out_arg["name"] in MATRIX_NAMES else self._vec)
+        if out is None:
+            out = np.empty(shape, dtype=self._np_dtype)
+        elif not isinstance(out, np.ndarray) or out.dtype != self._np_dtype or \
+                out.shape != shape or not out.flags.c_contiguous or not out.flags.writeable:
+            raise ValueError(f"bind: out must be a writable C-contiguous {self._np_dtype} "
+                             f"array of shape {shape}")
+        for name, x in arrays.items():
+            if np.may_share_memory(out, x):
+                raise ValueError(f"bind: out overlaps {name}; give it its own array")
+        c_args.append(self._ffi.from_buffer(T, out, require_writable=True))
+        if lead == {()}:
+            return Bound(function, arrays, out, self._single[function], tuple(c_args))
+        return Bound(function, arrays, out, self._batch[function], (shape[0], *c_args))
+
     # ------------------------------------------------------------------ the C API
 
     def inverse_dynamics(self, q: Any, qd: Any, qdd: Any) -> np.ndarray:
@@ -182,9 +263,16 @@ class Kernel:
     def computed_torque(self, gains: Gains | tuple[Any, Any], q: Any, qd: Any, q_ref: Any,
                         qd_ref: Any, qdd_ref: Any) -> np.ndarray:
         """u = M v + C qd + G - u_f, v = qdd_ref - Kp (q - q_ref) - Kv (qd - qd_ref)."""
-        if isinstance(gains, Gains) and gains.struct is not None:
+        if gains is self._last_gains[0]:  # the same Gains as the last call: checked then
             out = self._fast("computed_torque", (q, qd, q_ref, qd_ref, qdd_ref), self._vec,
-                             gains=self._gains_struct(gains))
+                             gains=self._last_gains[1])
+            if out is not None:
+                return out
+        elif isinstance(gains, Gains) and gains.struct is not None:
+            struct = self._gains_struct(gains)
+            self._last_gains = (gains, struct)
+            out = self._fast("computed_torque", (q, qd, q_ref, qd_ref, qdd_ref), self._vec,
+                             gains=struct)
             if out is not None:
                 return out
         return self._call("computed_torque",

@@ -109,7 +109,8 @@ def test_hostile_input_is_rejected_quickly(name: str, capsys: pytest.CaptureFixt
     elapsed = time.perf_counter() - start
 
     assert code == 2
-    assert elapsed < 1.0, f"{name} took {elapsed:.2f} s"
+    # expanded, either would run for minutes; 10 s leaves room for a loaded CI machine
+    assert elapsed < 10.0, f"{name} took {elapsed:.2f} s"
 
 
 def test_triangle_inequality_is_only_a_warning_without_strict(

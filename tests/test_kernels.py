@@ -173,6 +173,76 @@ def test_python_kernel_rejects_bad_arrays(built) -> None:
     np.testing.assert_array_equal(k.mass_matrix(strided), k.mass_matrix(np.zeros((4, 2))))
 
 
+def test_fast_single_state_path_falls_back_correctly(built) -> None:
+    """Single states that the zero-copy path must not take (strided, other dtype,
+    lists) give the same results; gains of another kernel are not mistaken for this
+    one's cached struct."""
+    k, other = built("arm3"), built("hand")
+    rng = np.random.default_rng(3)
+    x = [rng.uniform(-1, 1, 3) for _ in range(5)]
+    g = k.default_gains()
+    want = k.computed_torque(g, *x)
+    strided = np.zeros((3, 2))
+    strided[:, 0] = x[0]
+    variants = [(strided[:, 0], *x[1:]), (x[0].astype(np.float32), *x[1:]),
+                tuple(list(a) for a in x)]
+    for args in variants:
+        np.testing.assert_allclose(k.computed_torque(g, *args), want, rtol=1e-6)
+    np.testing.assert_array_equal(k.computed_torque((g.kp, g.kv), *x), want)
+    with pytest.raises(ValueError, match=r"kp and kv must have shape \(3,\)"):
+        k.computed_torque(other.default_gains(), *x)
+    np.testing.assert_array_equal(k.computed_torque(g, *x), want)
+
+
+def test_bound_calls_read_their_arrays_in_place(built) -> None:
+    k = built("arm3")
+    rng = np.random.default_rng(4)
+    x = [rng.uniform(-1, 1, 3) for _ in range(5)]
+    g = k.default_gains()
+    ct = k.bind("computed_torque", g, *x)
+    np.testing.assert_array_equal(ct(), k.computed_torque(g, *x))
+    out = ct.out
+    x[0][:] = rng.uniform(-1, 1, 3)  # updated in place: the next call sees it
+    assert ct() is out
+    np.testing.assert_array_equal(out, k.computed_torque(g, *x))
+    Q = rng.uniform(-1, 1, (6, 3))
+    M = np.empty((6, 3, 3))
+    mm = k.bind("mass_matrix", Q, out=M)
+    assert mm() is M
+    np.testing.assert_array_equal(M, k.mass_matrix(Q))
+    B = [rng.uniform(-1, 1, (6, 3)) for _ in range(5)]
+    np.testing.assert_array_equal(k.bind("computed_torque", g, *B)(),
+                                  k.computed_torque(g, *B))
+
+
+def test_bind_rejects_what_it_cannot_use_in_place(built) -> None:
+    k = built("arm3")
+    z = np.zeros(3)
+    with pytest.raises(ValueError, match="not a kernel function"):
+        k.bind("simulate", z)
+    with pytest.raises(TypeError, match=r"takes 3 arguments \(q, qd, qdd\), got 2"):
+        k.bind("inverse_dynamics", z, z)
+    with pytest.raises(TypeError, match="C-contiguous numpy array of dtype float64"):
+        k.bind("mass_matrix", [0.0, 0.0, 0.0])
+    with pytest.raises(TypeError, match="C-contiguous"):
+        k.bind("mass_matrix", np.zeros((3, 2))[:, 0])
+    with pytest.raises(TypeError, match="dtype float64"):
+        k.bind("mass_matrix", np.zeros(3, dtype=np.float32))
+    with pytest.raises(ValueError, match=r"shape \(3,\) or \(N, 3\)"):
+        k.bind("mass_matrix", np.zeros(4))
+    with pytest.raises(ValueError, match="all inputs"):
+        k.bind("coriolis_matrix", z, np.zeros((2, 3)))
+    with pytest.raises(ValueError, match=r"shape \(3, 3\)"):
+        k.bind("mass_matrix", z, out=np.zeros(3))
+    read_only = np.zeros(3)
+    read_only.setflags(write=False)
+    with pytest.raises(ValueError, match="writable"):
+        k.bind("gravity_vector", z, out=read_only)
+    buf = np.zeros(6)
+    with pytest.raises(ValueError, match="out overlaps q"):
+        k.bind("gravity_vector", buf[:3], out=buf[1:4])
+
+
 def test_forward_dynamics_with_nan_state(built) -> None:
     """A NaN that reaches M is reported by the Cholesky's status code; one that does
     not (the pendulum's M is constant) propagates to qdd."""
