@@ -3,10 +3,11 @@
 - inverse dynamics, gravity, C qd + G and the control law: recursive Newton-Euler
   (body-frame 3-vectors; base acceleration -g carries gravity);
 - M: composite-rigid-body algorithm, each entry computed once and mirrored;
-- C: the Christoffel-consistent Coriolis matrix, by the cheapest of three exact routes
-  (see :meth:`Model.coriolis_routes`): AD of the CRBA mass matrix, half the velocity
-  Jacobian of the Newton-Euler bias, or the recursion of Echeandia and Wensing (2021)
-  behind pinocchio.computeCoriolisMatrix.
+- C: the Christoffel-consistent Coriolis matrix, by the cheapest of four exact routes
+  (see :meth:`Model.coriolis_routes`): AD of the CRBA mass matrix, the same with the
+  Jacobian of M qd in closed form, half the velocity Jacobian of the Newton-Euler
+  bias, or the recursion of Echeandia and Wensing (2021) behind
+  pinocchio.computeCoriolisMatrix.
 
 Fixed joints are merged first: each actuated joint moves one rigid body, the union
 of the links attached to its child by fixed joints, with mass, centre of mass and
@@ -193,10 +194,9 @@ class Model:
                 N[b.parent] = N[b.parent] + ca.mtimes(R, n) + _cross(p, fp)
         return ca.vertcat(*tau)
 
-    def crba(self, q: ca.SX) -> ca.SX:
-        """Mass matrix of the rigid bodies (no armature), by composite inertias."""
-        X = self.transforms(q)
-        n = self.nq
+    def composite_inertias(self, X: list[tuple[ca.SX, ca.SX]]) -> dict[int, tuple]:
+        """Per body, its subtree's spatial inertia in its own frame: (mass, first
+        moment h = m c, inertia about the origin), leaves accumulated first."""
         m = {b.index: b.mass for b in self.bodies}
         h = {b.index: _const(b.mass * b.com) for b in self.bodies}
         c = {b.index: b.com for b in self.bodies}
@@ -216,15 +216,23 @@ class Model:
             m[b.parent] = m[b.parent] + mi
             h[b.parent] = h[b.parent] + hp + mi * p
             J[b.parent] = J[b.parent] + Jp + shift
+        return {i: (m[i], h[i], J[i]) for i in m}
+
+    def crba(self, q: ca.SX) -> ca.SX:
+        """Mass matrix of the rigid bodies (no armature), by composite inertias."""
+        X = self.transforms(q)
+        n = self.nq
+        composite = self.composite_inertias(X)
         M = ca.SX(n, n)
         by_index = {b.index: b for b in self.bodies}
         for b in self.bodies:
             a = _const(b.axis)
             i = b.index
+            m, h, J = composite[i]
             if b.kind == "revolute":  # F = I^C S: moment about the origin, force
-                nF, fF = ca.mtimes(J[i], a), -_cross(h[i], a)
+                nF, fF = ca.mtimes(J, a), -_cross(h, a)
             else:
-                nF, fF = _cross(h[i], a), m[i] * a
+                nF, fF = _cross(h, a), m * a
             M[i, i] = ca.dot(a, nF) if b.kind == "revolute" else ca.dot(a, fF)
             j = i
             while by_index[j].parent >= 0:
@@ -238,20 +246,70 @@ class Model:
                 M[j, i] = M[i, j]
         return M
 
+    def momentum_jacobian(self, q: ca.SX, qd: ca.SX) -> ca.SX:
+        """J = d(M qd)/dq in closed form, body-frame spatial algebra.
+
+        M qd stacks S_i . H_i, with H_i the momentum of the subtree of body i, S_i
+        the joint's motion subspace, Y_i the composite inertia, Sd_i = v_i x S_i:
+        J_ij = (Y_i S_i) . Sd_j for j an ancestor of i or i itself (turning joint j
+        moves the subtree rigidly and changes the velocities below it), and
+        J_ij = S_i . (S_j x* H_j + Y_j Sd_j) for j in the subtree of i.
+        """
+        X = self.transforms(q)
+        zero = ca.SX.zeros(3, 1)
+        S, V, Sd, H = {}, {}, {}, {}
+        for b in self.bodies:  # velocities, leaves last
+            R, p = X[b.index]
+            a = _const(b.axis)
+            s = (a, zero) if b.kind == "revolute" else (zero, a)
+            w, v = zero, zero
+            if b.parent >= 0:
+                w_p, v_p = V[b.parent]
+                w, v = ca.mtimes(R.T, w_p), ca.mtimes(R.T, v_p - _cross(p, w_p))
+            V[b.index] = (w + s[0] * qd[b.index], v + s[1] * qd[b.index])
+            S[b.index], Sd[b.index] = s, _motion_cross(V[b.index], s)
+            c = b.com
+            Y = (b.mass, _const(b.mass * c),
+                 _const(b.inertia + b.mass * (c @ c * np.eye(3) - np.outer(c, c))))
+            H[b.index] = _inertia_action(Y, V[b.index])
+        for b in reversed(self.bodies):  # subtree momenta, leaves first
+            if b.parent >= 0:
+                n_p, f_p = _force_to_parent(X[b.index], H[b.index])
+                H[b.parent] = (H[b.parent][0] + n_p, H[b.parent][1] + f_p)
+        composite = self.composite_inertias(X)
+        parent = {b.index: b.parent for b in self.bodies}
+        J = ca.SX(self.nq, self.nq)
+        for i in parent:
+            a_i = _inertia_action(composite[i], S[i])
+            k_i = tuple(x + y for x, y in zip(_force_cross(S[i], H[i]),
+                                               _inertia_action(composite[i], Sd[i])))
+            J[i, i] = _pair(Sd[i], a_i)
+            j = i
+            while parent[j] >= 0:  # carry both forces up to each ancestor's frame
+                a_i, k_i = _force_to_parent(X[j], a_i), _force_to_parent(X[j], k_i)
+                j = parent[j]
+                J[i, j] = _pair(Sd[j], a_i)
+                J[j, i] = _pair(S[j], k_i)
+        return J
 
     # ---------------------------------------------------------------- Coriolis matrix
 
     def coriolis_routes(self, q: ca.SX, qd: ca.SX, M: ca.SX) -> dict[str, ca.SX]:
-        """Three exact routes to the Christoffel-consistent C (equal to roundoff):
+        """Four exact routes to the Christoffel-consistent C (equal to roundoff):
 
         - ``christoffel_ad``: C = (Mdot + J - J^T) / 2, J = d(M qd)/dq, by CasADi's
           algorithmic differentiation of the CRBA mass matrix;
+        - ``christoffel_mixed``: the same with Mdot by AD and J in closed form
+          (:meth:`momentum_jacobian`);
         - ``velocity_jacobian``: C = (1/2) d(C qd)/d(qd), the velocity Jacobian of the
           Newton-Euler bias (C qd = sum Gamma_ijk qd_j qd_k with Gamma symmetric in j, k);
         - ``echeandia_wensing``: the recursion of :meth:`coriolis`.
         """
         J = ca.jacobian(ca.mtimes(M, qd), q)
-        return {"christoffel_ad": 0.5 * (ca.jtimes(M, q, qd) + J - J.T),
+        Mdot = ca.jtimes(M, q, qd)
+        Jc = self.momentum_jacobian(q, qd)
+        return {"christoffel_ad": 0.5 * (Mdot + J - J.T),
+                "christoffel_mixed": 0.5 * (Mdot + Jc - Jc.T),
                 "velocity_jacobian": 0.5 * ca.jacobian(self.rnea(q, qd, None, gravity=False),
                                                         qd),
                 "echeandia_wensing": self.coriolis(q, qd)}
@@ -332,6 +390,18 @@ class Model:
                     C[i, j] = ca.dot(ag, _vec6(Sd[j])) + ca.dot(
                         ca.mtimes(BC[i].T, si), _vec6(S[j]))
         return C
+
+
+def _force_to_parent(X: tuple[ca.SX, ca.SX], f: tuple[ca.SX, ca.SX]) -> tuple[ca.SX, ca.SX]:
+    """A force (n, f) in a body's frame, expressed in its parent's: (R n + p x R f, R f)."""
+    R, p = X
+    f_p = ca.mtimes(R, f[1])
+    return ca.mtimes(R, f[0]) + _cross(p, f_p), f_p
+
+
+def _pair(m: tuple[ca.SX, ca.SX], f: tuple[ca.SX, ca.SX]) -> ca.SX:
+    """The power m . f of a motion and a force."""
+    return ca.dot(m[0], f[0]) + ca.dot(m[1], f[1])
 
 
 def _vec6(m: tuple[ca.SX, ca.SX]) -> ca.SX:

@@ -109,6 +109,33 @@ def test_random_trees_match_sympy_and_pinocchio(text: str, tmp_path_factory) -> 
         assert relative_error(got[None], want[None], atol["inverse_dynamics"]) <= 1e-9
 
 
+@settings(max_examples=25, deadline=None)
+@given(text=trees(max_joints=7), seed=st.integers(0, 2**16))
+def test_coriolis_routes_agree_with_each_other_and_newton_euler(text: str, seed: int) -> None:
+    """Every route the generator may pick for C gives the same matrix, C qd equals the
+    Newton-Euler bias and C + C^T = dM/dt (rtol 1e-9, no compilation needed)."""
+    import casadi as ca
+
+    from ctcgen.recursive import Model
+
+    desc = parse_description(text, "random.yaml")
+    model, n = Model(desc), desc.nq
+    q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
+    M = model.crba(q)
+    routes = model.coriolis_routes(q, qd, M)
+    f = ca.Function("routes", [q, qd], [*routes.values(), model.rnea(q, qd, None, gravity=False),
+                                        ca.jtimes(M, q, qd), M])
+    rng = np.random.default_rng(seed)
+    for _ in range(5):
+        x, v = rng.uniform(-2, 2, n), rng.uniform(-2, 2, n)
+        *Cs, bias, Mdot, Mx = (np.array(o) for o in f(x, v))
+        atol = 64 * np.finfo(float).eps * np.max(np.abs(Mx)) * 2  # |M| |qd|, roundoff
+        for name, C in zip(routes, Cs):
+            assert relative_error(C[None], Cs[0][None], atol) <= 1e-9, name
+            assert relative_error((C @ v)[None], bias.T, 2 * atol) <= 1e-9, name
+            assert relative_error((C + C.T)[None], Mdot[None], atol) <= 1e-9, name
+
+
 # --------------------------------------------------------------------------- mutations
 
 EXAMPLE = (ROOT / "examples" / "arm3.yaml").read_text()
