@@ -45,6 +45,9 @@ class Body:
     inertia: np.ndarray  # about the COM, body frame
 
 
+_UPPER = [(r, c) for r in range(3) for c in range(r, 3)]
+
+
 def _snap(a: np.ndarray) -> np.ndarray:
     out = a.copy()
     for exact in (0.0, 1.0, -1.0):
@@ -121,14 +124,45 @@ def _rotation(axis: np.ndarray, angle: ca.SX) -> ca.SX:
     return ca.SX.eye(3) + s * k + (1 - c) * ca.mtimes(k, k)
 
 
+def _spin(axis: np.ndarray, angle: ca.SX, J: ca.SX) -> ca.SX | None:
+    """Rot J Rot^T for Rot = _rotation(axis, angle) and a symmetric J, written with
+    double angles (each entry once, then mirrored); None unless the axis is +-x, +-y
+    or +-z."""
+    nonzero = np.flatnonzero(axis)
+    if len(nonzero) != 1:
+        return None
+    k = int(nonzero[0])
+    c, s = ca.cos(angle), ca.sin(angle)
+    s = s if axis[k] > 0 else -s
+    a, b = [(1, 2), (2, 0), (0, 1)][k]  # the plane rotated about axis k
+    c2, s2 = c * c - s * s, 2 * c * s
+    mean, half = 0.5 * (J[a, a] + J[b, b]), 0.5 * (J[a, a] - J[b, b])
+    t = half * c2 - J[a, b] * s2
+    out = ca.SX(3, 3)
+    out[a, a], out[b, b], out[k, k] = mean + t, mean - t, J[k, k]
+    out[a, b] = out[b, a] = half * s2 + J[a, b] * c2
+    out[a, k] = out[k, a] = c * J[a, k] - s * J[b, k]
+    out[b, k] = out[k, b] = s * J[a, k] + c * J[b, k]
+    return out
+
+
 class Model:
     """The numeric tree of bodies with SX helpers for the recursions."""
 
     def __init__(self, desc: RobotDescription):
+        from .lowering import count_operations
+
         self.desc = desc
         self.bodies = merged_bodies(desc)
         self.nq = desc.nq
         self.gravity = np.array(desc.gravity)
+        # rotate composite inertias by double angles (_spin) where that makes the
+        # mass matrix cheaper: it depends on the robot's sparsity
+        q = ca.SX.sym("q", self.nq)
+        counts = {}
+        for self.spin in (True, False):
+            counts[self.spin] = count_operations(ca.Function("M", [q], ca.cse([self.crba(q)])))
+        self.spin = counts[True] < counts[False]
 
     def transforms(self, q: ca.SX) -> list[tuple[ca.SX, ca.SX]]:
         """Per body: (R, p) with x_parent = R x_child + p."""
@@ -194,7 +228,7 @@ class Model:
                 N[b.parent] = N[b.parent] + ca.mtimes(R, n) + _cross(p, fp)
         return ca.vertcat(*tau)
 
-    def composite_inertias(self, X: list[tuple[ca.SX, ca.SX]]) -> dict[int, tuple]:
+    def composite_inertias(self, q: ca.SX, X: list[tuple[ca.SX, ca.SX]]) -> dict[int, tuple]:
         """Per body, its subtree's spatial inertia in its own frame: (mass, first
         moment h = m c, inertia about the origin), leaves accumulated first."""
         m = {b.index: b.mass for b in self.bodies}
@@ -208,21 +242,31 @@ class Model:
                 continue
             R, p = X[b.index]
             hp = ca.mtimes(R, h[b.index])
-            Jp = ca.mtimes(ca.mtimes(R, J[b.index]), R.T)
+            spun = _spin(b.axis, q[b.index], J[b.index]) \
+                if b.kind == "revolute" and self.spin else None
+            if spun is None:
+                T = ca.mtimes(R, J[b.index])
+            else:  # R = E Rot(q): Rot J Rot^T by double angles, then E (.) E^T
+                T, R = ca.mtimes(_const(b.rotation), spun), _const(b.rotation)
             mi = m[b.index]
-            shift = (mi * (ca.dot(p, p) * ca.SX.eye(3) - ca.mtimes(p, p.T))
-                     + 2 * ca.dot(p, hp) * ca.SX.eye(3) - ca.mtimes(p, hp.T)
-                     - ca.mtimes(hp, p.T))
+            pp, php = ca.dot(p, p), ca.dot(p, hp)
+            Jn = J[b.parent]
+            for r, c_ in _UPPER:  # symmetric: each entry computed once, then mirrored
+                shift = -mi * p[r] * p[c_] - p[r] * hp[c_] - hp[r] * p[c_]
+                if r == c_:
+                    shift = shift + mi * pp + 2 * php
+                Jn[r, c_] = Jn[r, c_] + ca.dot(T[r, :].T, R[c_, :].T) + shift
+                Jn[c_, r] = Jn[r, c_]
             m[b.parent] = m[b.parent] + mi
             h[b.parent] = h[b.parent] + hp + mi * p
-            J[b.parent] = J[b.parent] + Jp + shift
+            J[b.parent] = Jn
         return {i: (m[i], h[i], J[i]) for i in m}
 
     def crba(self, q: ca.SX) -> ca.SX:
         """Mass matrix of the rigid bodies (no armature), by composite inertias."""
         X = self.transforms(q)
         n = self.nq
-        composite = self.composite_inertias(X)
+        composite = self.composite_inertias(q, X)
         M = ca.SX(n, n)
         by_index = {b.index: b for b in self.bodies}
         for b in self.bodies:
@@ -276,7 +320,7 @@ class Model:
             if b.parent >= 0:
                 n_p, f_p = _force_to_parent(X[b.index], H[b.index])
                 H[b.parent] = (H[b.parent][0] + n_p, H[b.parent][1] + f_p)
-        composite = self.composite_inertias(X)
+        composite = self.composite_inertias(q, X)
         parent = {b.index: b.parent for b in self.bodies}
         J = ca.SX(self.nq, self.nq)
         for i in parent:

@@ -113,7 +113,8 @@ def test_random_trees_match_sympy_and_pinocchio(text: str, tmp_path_factory) -> 
 @given(text=trees(max_joints=7), seed=st.integers(0, 2**16))
 def test_coriolis_routes_agree_with_each_other_and_newton_euler(text: str, seed: int) -> None:
     """Every route the generator may pick for C gives the same matrix, C qd equals the
-    Newton-Euler bias and C + C^T = dM/dt (rtol 1e-9, no compilation needed)."""
+    Newton-Euler bias and C + C^T = dM/dt; both ways of rotating the CRBA's composite
+    inertias give the same M (rtol 1e-9, no compilation needed)."""
     import casadi as ca
 
     from ctcgen.recursive import Model
@@ -122,13 +123,16 @@ def test_coriolis_routes_agree_with_each_other_and_newton_euler(text: str, seed:
     model, n = Model(desc), desc.nq
     q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
     M = model.crba(q)
+    model.spin = not model.spin  # the other way of rotating composite inertias
+    M_other = model.crba(q)
     routes = model.coriolis_routes(q, qd, M)
     f = ca.Function("routes", [q, qd], [*routes.values(), model.rnea(q, qd, None, gravity=False),
-                                        ca.jtimes(M, q, qd), M])
+                                        ca.jtimes(M, q, qd), M, M_other])
     rng = np.random.default_rng(seed)
     for _ in range(5):
         x, v = rng.uniform(-2, 2, n), rng.uniform(-2, 2, n)
-        *Cs, bias, Mdot, Mx = (np.array(o) for o in f(x, v))
+        *Cs, bias, Mdot, Mx, Mx_other = (np.array(o) for o in f(x, v))
+        assert relative_error(Mx_other[None], Mx[None]) <= 1e-9
         atol = 64 * np.finfo(float).eps * np.max(np.abs(Mx)) * 2  # |M| |qd|, roundoff
         for name, C in zip(routes, Cs):
             assert relative_error(C[None], Cs[0][None], atol) <= 1e-9, name

@@ -18,17 +18,17 @@
  * (measured with gcc 12.2.0 -std=c99 -O2 (x86_64); code includes the static helpers a function
  * calls; other compilers and targets differ, see firmware/README.md):
  *   inverse_dynamics             301 ops    320 B stack    3505 B code  recursive
- *   mass_matrix                  104 ops     80 B stack     998 B code  recursive
- *   coriolis_matrix              325 ops    256 B stack    3433 B code  recursive (christoffel_ad)
+ *   mass_matrix                  104 ops     64 B stack     998 B code  recursive
+ *   coriolis_matrix              287 ops    208 B stack    2929 B code  recursive (christoffel_ad)
  *   gravity_vector                15 ops     48 B stack     214 B code  lagrangian
  *   friction_force                11 ops      8 B stack     249 B code  lagrangian
  *   nonlinear_effects            282 ops    256 B stack    3153 B code  recursive
- *   forward_dynamics             376 ops    368 B stack    4672 B code  recursive
+ *   forward_dynamics             376 ops    368 B stack    4592 B code  recursive
  *   computed_torque              319 ops    336 B stack    3727 B code  recursive
  *   gains_from_settling_time       - ops      8 B stack     134 B code
  *   default_gains                  - ops     16 B stack     149 B code
  *   simulate                       - ops    992 B stack    5715 B code
- * Code in arm3.c: 22276 B in all.
+ * Code in arm3.c: 21692 B in all.
  */
 #ifndef ARM3_H
 #define ARM3_H
