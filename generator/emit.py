@@ -176,7 +176,9 @@ def function_table(desc: RobotDescription, kernels: KernelSet, real: str) -> lis
             f = kernels.functions[k]
             fn["cg"] = {"name": f.name(), "sz_arg": max(1, f.sz_arg()),
                         "sz_res": max(1, f.sz_res()), "sz_iw": max(1, f.sz_iw()),
-                        "sz_w": max(1, f.sz_w())}
+                        "sz_w": max(1, f.sz_w()),
+                        # index of the [cos q; sin q] input (lowering.hoist_trig), or None
+                        "trig": f.index_in("trig") if "trig" in f.name_in() else None}
             fn["operations"] = kernels.op_count(k)
             fn["formulation"] = kernels.chosen.get(k, kernels.formulation)
             fn["operations_by_formulation"] = kernels.operations.get(k, {})

@@ -18,15 +18,18 @@ computed_torque        kp, kv, q, qd, q_ref, qd_ref, qdd_ref        u
 =====================  ===========================================  ==========
 
 Matrices are returned transposed and dense, so that CasADi's column-major
-storage is row-major in C.
+storage is row-major in C. Every kernel that takes sin(q_i) or cos(q_i) reads them
+from one more, last input ``trig`` = [cos q; sin q] (:func:`hoist_trig`): the C
+wrapper evaluates them for all joints at once, vectorised where it can.
 """
 from __future__ import annotations
 
 import sys
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Any, Callable
 
 import casadi as ca
+import numpy as np
 
 from .control import auxiliary_input
 from .dynamics import Dynamics
@@ -62,6 +65,15 @@ class KernelSet:
     def op_count(self, name: str) -> int:
         return count_operations(self.functions[name])
 
+    def evaluate(self, name: str, *args: Any) -> Any:
+        """Evaluate kernel ``name`` numerically with its signature's inputs; the
+        [cos q; sin q] input of :func:`hoist_trig` is computed from q here."""
+        f = self.functions[name]
+        if "trig" in f.name_in():
+            q = np.asarray(args[f.index_in("q")], dtype=float).ravel()
+            args = (*args, np.concatenate([np.cos(q), np.sin(q)]))
+        return f(*args)
+
 
 def select(*sets: KernelSet) -> KernelSet:
     """Per function, the formulation with the fewest operations (the first on a tie)."""
@@ -81,6 +93,50 @@ def count_operations(f: ca.Function) -> int:
     """Arithmetic and elementary-function instructions of an SX Function."""
     skip = {ca.OP_CONST, ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_PARAMETER}
     return sum(1 for k in range(f.n_instructions()) if f.instruction_id(k) not in skip)
+
+
+def hoist_trig(f: ca.Function) -> ca.Function:
+    """``f`` with every sin(q_i) and cos(q_i) of its input ``q`` read from a new last
+    input ``trig`` = [cos q; sin q] (length 2 nq); ``f`` itself when it has none.
+
+    The Function's instructions are replayed into a new SX graph, so the
+    expression DAG (and its common subexpressions) is kept as it was.
+    """
+    names = f.name_in()
+    if "q" not in names:
+        return f
+    iq = names.index("q")
+    nq = f.nnz_in(iq)
+    ins = [ca.SX.sym(n, f.sparsity_in(i)) for i, n in enumerate(names)]
+    trig = ca.SX.sym("trig", 2 * nq)
+    outs = [ca.SX(f.sparsity_out(i)) for i in range(f.n_out())]
+    work: list[ca.SX | None] = [None] * f.sz_w()
+    joint: dict[int, int | None] = {}  # work slot -> i, while it holds q[i] as read
+    hoisted = False
+    for k in range(f.n_instructions()):
+        op, o, i = f.instruction_id(k), f.instruction_output(k), f.instruction_input(k)
+        if op == ca.OP_OUTPUT:
+            outs[o[0]].nz[o[1]] = work[i[0]]
+            continue
+        if op == ca.OP_INPUT:
+            work[o[0]] = ins[i[0]].nz[i[1]]
+            joint[o[0]] = i[1] if i[0] == iq else None
+            continue
+        if op == ca.OP_CONST:
+            value = ca.SX(f.instruction_constant(k))
+        elif op in (ca.OP_COS, ca.OP_SIN) and joint.get(i[0]) is not None:
+            value = trig[joint[i[0]] + (nq if op == ca.OP_SIN else 0)]
+            hoisted = True
+        elif len(i) == 1:
+            value = ca.SX.unary(op, work[i[0]])
+        elif len(i) == 2:
+            value = ca.SX.binary(op, work[i[0]], work[i[1]])
+        else:  # pragma: no cover - our kernels use no other instructions
+            raise NotImplementedError(f"{f.name()}: SX instruction {op} with {len(i)} inputs")
+        work[o[0]], joint[o[0]] = value, None
+    if not hoisted:
+        return f
+    return ca.Function(f.name(), [*ins, trig], outs, [*names, "trig"], f.name_out())
 
 
 def make_kernels(nq: int, build: Callable[[dict[str, ca.SX]], dict[str, ca.SX]],
@@ -105,8 +161,8 @@ def make_kernels(nq: int, build: Callable[[dict[str, ca.SX]], dict[str, ca.SX]],
         exprs = [ca.densify(x.T) if o in MATRIX_OUTPUTS else ca.densify(x)
                  for o, x in zip(outs, exprs)]
         exprs = ca.cse(exprs)
-        functions[name] = ca.Function(f"{prefix}_cg_{name}", [sym[i] for i in ins], exprs,
-                                      list(ins), list(outs))
+        functions[name] = hoist_trig(ca.Function(f"{prefix}_cg_{name}", [sym[i] for i in ins],
+                                                 exprs, list(ins), list(outs)))
     return KernelSet(nq, functions, formulation,
                      chosen={name: formulation for name in functions},
                      operations={name: {formulation: count_operations(f)}

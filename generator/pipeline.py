@@ -116,8 +116,7 @@ def derive_kernels(desc: RobotDescription, formulation: str = "auto",
         with progress.stage("recursive", f"Newton-Euler + CRBA in CasADi, {desc.nq} joints"):
             rec = recursive_kernels(desc)
             if not sets:
-                f = rec.functions["mass_matrix"]
-                check_mass_matrix(desc, lambda q: np.array(f(q)))
+                check_mass_matrix(desc, lambda q: np.array(rec.evaluate("mass_matrix", q)))
             sets.append(rec)
     return select(*sets)
 

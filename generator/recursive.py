@@ -360,11 +360,12 @@ class Model:
 
     def cheapest_coriolis(self, q: ca.SX, qd: ca.SX, M: ca.SX) -> ca.SX:
         """The route of :meth:`coriolis_routes` with the fewest operations after CSE."""
-        from .lowering import count_operations
+        from .lowering import count_operations, hoist_trig
 
         routes = self.coriolis_routes(q, qd, M)
-        self.coriolis_operations = {
-            name: count_operations(ca.Function("c", [q, qd], ca.cse([C])))
+        self.coriolis_operations = {  # counted as emitted: sin and cos of q hoisted
+            name: count_operations(hoist_trig(ca.Function("c", [q, qd], ca.cse([C]),
+                                                          ["q", "qd"], ["C"])))
             for name, C in routes.items()}
         best = min(self.coriolis_operations, key=self.coriolis_operations.__getitem__)
         self.coriolis_route = best

@@ -89,20 +89,27 @@ STRICT = ["-Wall", "-Wextra", "-Wpedantic", "-Wshadow", "-Wconversion", "-Werror
 def test_generated_c_compiles_cleanly(tmp_path: Path, cc: str, precision: str, std: str) -> None:
     if shutil.which(cc) is None:
         pytest.skip(f"{cc} is not installed")
+    libm = {"sin", "cos", "sincos", "sqrt", "tan", "exp", "log", "fabs", "atan2", "pow"}
+    libm |= {f + "f" for f in libm}
+    # double on x86-64 glibc: libmvec's vector cos and sin (part of libm, linked by -lm),
+    # chosen at run time by libgcc's CPU detection (__builtin_cpu_supports)
+    vector = {"_ZGVdN4v_cos", "_ZGVdN4v_sin", "__cpu_model", "_GLOBAL_OFFSET_TABLE_"}
     for name in ("pendulum", "arm3", "hand"):
         out = tmp_path / f"{name}-{precision}"
         _build_sources(name, out, precision)
         flags = STRICT + (["-Wdouble-promotion"] if precision == "float" else [])
-        obj = out / f"{name}.o"
-        proc = subprocess.run([cc, f"-std={std}", "-O2", *flags, "-c", str(out / f"{name}.c"),
-                               "-o", str(obj)], capture_output=True, text=True)
-        assert proc.returncode == 0, proc.stderr
-        undefined = subprocess.run(["nm", "-u", str(obj)], capture_output=True, text=True,
-                                   check=True).stdout.split()
-        symbols = {s for s in undefined if s != "U"}
-        libm = {"sin", "cos", "sincos", "sqrt", "tan", "exp", "log", "fabs", "atan2", "pow"}
-        allowed = libm | {f + "f" for f in libm}
-        assert symbols <= allowed, f"non-libm symbols: {sorted(symbols - allowed)}"
+        for defines, allowed in (([], libm | vector), ([f"-D{name.upper()}_NO_LIBMVEC"], libm)):
+            obj = out / f"{name}.o"
+            proc = subprocess.run([cc, f"-std={std}", "-O2", *flags, *defines, "-c",
+                                   str(out / f"{name}.c"), "-o", str(obj)],
+                                  capture_output=True, text=True)
+            assert proc.returncode == 0, proc.stderr
+            undefined = subprocess.run(["nm", "-u", str(obj)], capture_output=True,
+                                       text=True, check=True).stdout.split()
+            symbols = {s for s in undefined if s != "U"}
+            assert symbols <= allowed, f"{defines}: other symbols {sorted(symbols - allowed)}"
+            if precision == "float" or defines:
+                assert not symbols & vector
         defined = subprocess.run(["nm", "-g", "--defined-only", str(obj)], capture_output=True,
                                  text=True, check=True).stdout.split()[2::3]
         assert all(s.startswith(f"{name}_") for s in defined), defined

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import EXAMPLES, RTOL
+from conftest import EXAMPLES, ROOT, RTOL
 from ctcgen.bindings.kernel import KernelError
 from ctcgen.verify import Reference, relative_error, sample_states, verify
 from reference.rnea import rnea
@@ -241,6 +241,27 @@ def test_bind_rejects_what_it_cannot_use_in_place(built) -> None:
     buf = np.zeros(6)
     with pytest.raises(ValueError, match="out overlaps q"):
         k.bind("gravity_vector", buf[:3], out=buf[1:4])
+
+
+def test_vector_and_scalar_trig_paths_agree(built, tmp_path, monkeypatch) -> None:
+    """The kernels read cos q and sin q from one up-front evaluation: libmvec's vector
+    functions where available (x86-64 glibc with AVX2), libm otherwise. Both paths give
+    the same results to a few ulp."""
+    import ctcgen
+    from ctcgen.bindings.build import DEFAULT_CFLAGS
+
+    k = built("hand")
+    monkeypatch.setenv("CTCGEN_CFLAGS", " ".join([*DEFAULT_CFLAGS, "-DHAND_NO_LIBMVEC"]))
+    monkeypatch.chdir(ROOT)
+    ctcgen.build("examples/hand.yaml", tmp_path / "scalar", force=True)
+    scalar = ctcgen.load(tmp_path / "scalar")
+    rng = np.random.default_rng(5)
+    q, qd, qdd = (rng.uniform(-4, 4, (200, k.nq)) for _ in range(3))
+    for f, args in (("mass_matrix", (q,)), ("coriolis_matrix", (q, qd)),
+                    ("gravity_vector", (q,)), ("inverse_dynamics", (q, qd, qdd)),
+                    ("forward_dynamics", (q, qd, qdd))):
+        got, want = getattr(scalar, f)(*args), getattr(k, f)(*args)
+        assert relative_error(got, want) <= 1e-13, f
 
 
 def test_forward_dynamics_with_nan_state(built) -> None:

@@ -175,7 +175,7 @@ def test_mutated_descriptions_are_accepted_or_clearly_rejected(line: int, junk: 
     from ctcgen.recursive import recursive_kernels
 
     ks = recursive_kernels(desc)
-    M = np.array(ks.functions["mass_matrix"](np.full(desc.nq, 0.3)))
+    M = np.array(ks.evaluate("mass_matrix", np.full(desc.nq, 0.3)))
     assert np.all(np.isfinite(M)) and np.all(np.linalg.eigvalsh(M) > 0)
 
 

@@ -123,11 +123,11 @@ def test_fixed_joints_merge_with_composed_inertia(models) -> None:
     ref, s = Reference(dyn), sample_states(dyn, 20)
     for i in range(20):
         q, qd = s["q"][i], s["qd"][i]
-        np.testing.assert_allclose(np.array(rec.functions["mass_matrix"](q)).T,
+        np.testing.assert_allclose(np.array(rec.evaluate("mass_matrix", q)).T,
                                    ref.mass_matrix(q[None])[0], rtol=1e-12, atol=1e-15)
-        np.testing.assert_allclose(np.array(rec.functions["gravity_vector"](q)).ravel(),
+        np.testing.assert_allclose(np.array(rec.evaluate("gravity_vector", q)).ravel(),
                                    ref.gravity_vector(q[None])[0], rtol=1e-12, atol=1e-14)
-        np.testing.assert_allclose(np.array(rec.functions["coriolis_matrix"](q, qd)).T,
+        np.testing.assert_allclose(np.array(rec.evaluate("coriolis_matrix", q, qd)).T,
                                    ref.coriolis_matrix(q[None], qd[None])[0], rtol=1e-12,
                                    atol=1e-14)
 

@@ -17,18 +17,18 @@
  * Per function: CasADi SX operations of the formulation used, worst-case stack and code size
  * (measured with gcc 12.2.0 -std=c99 -O2 (x86_64); code includes the static helpers a function
  * calls; other compilers and targets differ, see firmware/README.md):
- *   inverse_dynamics             301 ops    320 B stack    3505 B code  recursive
- *   mass_matrix                  104 ops     64 B stack     998 B code  recursive
- *   coriolis_matrix              287 ops    208 B stack    2929 B code  recursive (christoffel_ad)
- *   gravity_vector                15 ops     48 B stack     214 B code  lagrangian
+ *   inverse_dynamics             299 ops    544 B stack    3473 B code  recursive
+ *   mass_matrix                  102 ops    288 B stack     990 B code  recursive
+ *   coriolis_matrix              285 ops    432 B stack    2913 B code  recursive (christoffel_ad)
+ *   gravity_vector                13 ops    272 B stack     206 B code  lagrangian
  *   friction_force                11 ops      8 B stack     249 B code  lagrangian
- *   nonlinear_effects            282 ops    256 B stack    3153 B code  recursive
- *   forward_dynamics             376 ops    368 B stack    4592 B code  recursive
- *   computed_torque              319 ops    336 B stack    3727 B code  recursive
+ *   nonlinear_effects            280 ops    480 B stack    3137 B code  recursive
+ *   forward_dynamics             374 ops    592 B stack    4576 B code  recursive
+ *   computed_torque              317 ops    560 B stack    3643 B code  recursive
  *   gains_from_settling_time       - ops      8 B stack     134 B code
  *   default_gains                  - ops     16 B stack     149 B code
- *   simulate                       - ops    992 B stack    5715 B code
- * Code in arm3.c: 21692 B in all.
+ *   simulate                       - ops   1216 B stack    5631 B code
+ * Code in arm3.c: 21741 B in all.
  */
 #ifndef ARM3_H
 #define ARM3_H

@@ -16,18 +16,18 @@
  * Per function: CasADi SX operations of the formulation used, worst-case stack and code size
  * (measured with gcc 12.2.0 -std=c99 -O2 (x86_64); code includes the static helpers a function
  * calls; other compilers and targets differ, see firmware/README.md):
- *   inverse_dynamics              50 ops    128 B stack     678 B code  recursive
- *   mass_matrix                    6 ops     16 B stack     118 B code  recursive
- *   coriolis_matrix               14 ops     32 B stack     204 B code  recursive (christoffel_ad)
- *   gravity_vector                12 ops     96 B stack     230 B code  lagrangian
+ *   inverse_dynamics              46 ops    256 B stack     534 B code  recursive
+ *   mass_matrix                    5 ops    240 B stack     126 B code  recursive
+ *   coriolis_matrix               13 ops    256 B stack     204 B code  recursive (christoffel_ad)
+ *   gravity_vector                 8 ops    240 B stack     134 B code  lagrangian
  *   friction_force                 8 ops      8 B stack     176 B code  lagrangian
- *   nonlinear_effects             39 ops     80 B stack     486 B code  recursive
- *   forward_dynamics              44 ops    160 B stack    1128 B code  recursive
- *   computed_torque               62 ops    160 B stack     854 B code  recursive
+ *   nonlinear_effects             35 ops    256 B stack     406 B code  recursive
+ *   forward_dynamics              40 ops    352 B stack    1018 B code  recursive
+ *   computed_torque               58 ops    288 B stack     694 B code  recursive
  *   gains_from_settling_time       - ops      8 B stack     166 B code
  *   default_gains                  - ops     16 B stack     181 B code
- *   simulate                       - ops    640 B stack    2833 B code
- * Code in double_pendulum.c: 6248 B in all.
+ *   simulate                       - ops    736 B stack    2556 B code
+ * Code in double_pendulum.c: 5770 B in all.
  */
 #ifndef DOUBLE_PENDULUM_H
 #define DOUBLE_PENDULUM_H

@@ -19,18 +19,18 @@
  * Per function: CasADi SX operations of the formulation used, worst-case stack and code size
  * (measured with gcc 12.2.0 -std=c99 -O2 (x86_64); code includes the static helpers a function
  * calls; other compilers and targets differ, see firmware/README.md):
- *   inverse_dynamics             391 ops    304 B stack    4377 B code  recursive
- *   mass_matrix                  156 ops    192 B stack    1726 B code  recursive
- *   coriolis_matrix              497 ops    448 B stack    5109 B code  recursive (christoffel_ad)
- *   gravity_vector                81 ops    160 B stack     934 B code  lagrangian
+ *   inverse_dynamics             383 ops    624 B stack    4081 B code  recursive
+ *   mass_matrix                  150 ops    464 B stack    1510 B code  recursive
+ *   coriolis_matrix              491 ops    768 B stack    4945 B code  recursive (christoffel_ad)
+ *   gravity_vector                73 ops    400 B stack     702 B code  lagrangian
  *   friction_force                11 ops      8 B stack     214 B code  lagrangian
- *   nonlinear_effects            342 ops    256 B stack    3753 B code  recursive
- *   forward_dynamics             471 ops    544 B stack    5683 B code  recursive
- *   computed_torque              421 ops    320 B stack    4761 B code  recursive
+ *   nonlinear_effects            334 ops    576 B stack    3465 B code  recursive
+ *   forward_dynamics             463 ops    864 B stack    5395 B code  recursive
+ *   computed_torque              413 ops    624 B stack    4409 B code  recursive
  *   gains_from_settling_time       - ops      8 B stack     134 B code
  *   default_gains                  - ops     16 B stack     149 B code
- *   simulate                       - ops   1184 B stack    6805 B code
- * Code in hand.c: 28943 B in all.
+ *   simulate                       - ops   1488 B stack    6445 B code
+ * Code in hand.c: 27408 B in all.
  */
 #ifndef HAND_H
 #define HAND_H

@@ -66,12 +66,11 @@ casadi_int pendulum_cg_coriolis_matrix_n_in(void) { return 2;}
 
 casadi_int pendulum_cg_coriolis_matrix_n_out(void) { return 1;}
 
-/* pendulum_cg_gravity_vector:(q)->(G) */
+/* pendulum_cg_gravity_vector:(q,trig[2])->(G) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1;
   a0=4.9050000000000002e+00;
-  a1=arg[0][0];
-  a1=sin(a1);
+  a1=arg[1][1];
   a0=(a0*a1);
   res[0][0]=a0;
   return 0;
@@ -81,7 +80,7 @@ static int pendulum_cg_gravity_vector(const casadi_real** arg, casadi_real** res
   return casadi_f2(arg, res, iw, w, mem);
 }
 
-casadi_int pendulum_cg_gravity_vector_n_in(void) { return 1;}
+casadi_int pendulum_cg_gravity_vector_n_in(void) { return 2;}
 
 casadi_int pendulum_cg_gravity_vector_n_out(void) { return 1;}
 
@@ -103,12 +102,11 @@ casadi_int pendulum_cg_friction_force_n_in(void) { return 1;}
 
 casadi_int pendulum_cg_friction_force_n_out(void) { return 1;}
 
-/* pendulum_cg_nonlinear_effects:(q,qd)->(h) */
+/* pendulum_cg_nonlinear_effects:(q,qd,trig[2])->(h) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   a0=4.9050000000000002e+00;
-  a1=arg[0][0];
-  a1=sin(a1);
+  a1=arg[2][1];
   a0=(a0*a1);
   a1=-1.0000000000000001e-01;
   a2=arg[1][0];
@@ -122,11 +120,11 @@ static int pendulum_cg_nonlinear_effects(const casadi_real** arg, casadi_real** 
   return casadi_f4(arg, res, iw, w, mem);
 }
 
-casadi_int pendulum_cg_nonlinear_effects_n_in(void) { return 2;}
+casadi_int pendulum_cg_nonlinear_effects_n_in(void) { return 3;}
 
 casadi_int pendulum_cg_nonlinear_effects_n_out(void) { return 1;}
 
-/* pendulum_cg_inverse_dynamics:(q,qd,qdd)->(u) */
+/* pendulum_cg_inverse_dynamics:(q,qd,qdd,trig[2])->(u) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4;
   a0=8.3333333333333315e-02;
@@ -135,8 +133,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a2=-5.0000000000000000e-01;
   a1=(a2*a1);
   a3=9.8100000000000005e+00;
-  a4=arg[0][0];
-  a4=sin(a4);
+  a4=arg[3][1];
   a3=(a3*a4);
   a1=(a1-a3);
   a2=(a2*a1);
@@ -153,11 +150,11 @@ static int pendulum_cg_inverse_dynamics(const casadi_real** arg, casadi_real** r
   return casadi_f5(arg, res, iw, w, mem);
 }
 
-casadi_int pendulum_cg_inverse_dynamics_n_in(void) { return 3;}
+casadi_int pendulum_cg_inverse_dynamics_n_in(void) { return 4;}
 
 casadi_int pendulum_cg_inverse_dynamics_n_out(void) { return 1;}
 
-/* pendulum_cg_mass_and_bias:(q,qd)->(M,h) */
+/* pendulum_cg_mass_and_bias:(q,qd,trig[2])->(M,h) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
   a0=3.3333333333333331e-01;
@@ -166,8 +163,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1=arg[1][0];
   a0=(a0*a1);
   a1=-4.9050000000000002e+00;
-  a2=arg[0][0];
-  a2=sin(a2);
+  a2=arg[2][1];
   a1=(a1*a2);
   a0=(a0-a1);
   res[1][0]=a0;
@@ -178,11 +174,11 @@ static int pendulum_cg_mass_and_bias(const casadi_real** arg, casadi_real** res,
   return casadi_f6(arg, res, iw, w, mem);
 }
 
-casadi_int pendulum_cg_mass_and_bias_n_in(void) { return 2;}
+casadi_int pendulum_cg_mass_and_bias_n_in(void) { return 3;}
 
 casadi_int pendulum_cg_mass_and_bias_n_out(void) { return 2;}
 
-/* pendulum_cg_computed_torque:(kp,kv,q,qd,q_ref,qd_ref,qdd_ref)->(u) */
+/* pendulum_cg_computed_torque:(kp,kv,q,qd,q_ref,qd_ref,qdd_ref,trig[2])->(u) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5;
   a0=8.3333333333333315e-02;
@@ -190,26 +186,26 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a2=arg[0][0];
   a3=arg[2][0];
   a4=arg[4][0];
-  a4=(a3-a4);
-  a2=(a2*a4);
+  a3=(a3-a4);
+  a2=(a2*a3);
   a1=(a1-a2);
   a2=arg[1][0];
-  a4=arg[3][0];
-  a5=arg[5][0];
-  a5=(a4-a5);
-  a2=(a2*a5);
+  a3=arg[3][0];
+  a4=arg[5][0];
+  a4=(a3-a4);
+  a2=(a2*a4);
   a1=(a1-a2);
   a0=(a0*a1);
   a2=-5.0000000000000000e-01;
   a1=(a2*a1);
-  a5=9.8100000000000005e+00;
-  a3=sin(a3);
-  a5=(a5*a3);
-  a1=(a1-a5);
+  a4=9.8100000000000005e+00;
+  a5=arg[7][1];
+  a4=(a4*a5);
+  a1=(a1-a4);
   a2=(a2*a1);
   a0=(a0+a2);
   a2=1.0000000000000001e-01;
-  a2=(a2*a4);
+  a2=(a2*a3);
   a0=(a0+a2);
   res[0][0]=a0;
   return 0;
@@ -219,13 +215,24 @@ static int pendulum_cg_computed_torque(const casadi_real** arg, casadi_real** re
   return casadi_f7(arg, res, iw, w, mem);
 }
 
-casadi_int pendulum_cg_computed_torque_n_in(void) { return 7;}
+casadi_int pendulum_cg_computed_torque_n_in(void) { return 8;}
 
 casadi_int pendulum_cg_computed_torque_n_out(void) { return 1;}
 
 #if defined(__GNUC__) || defined(__clang__)
 #pragma GCC diagnostic pop
 #endif
+/* ---- cos and sin of the joint positions ---------------------------------------------------- */
+/* t = [cos q; sin q] by libm, read by the expression code in place of calls to cos and sin. */
+
+static void pendulum_trig(const double q[PENDULUM_NQ], double t[2 * PENDULUM_NQ]) {
+  int i;
+  for (i = 0; i < PENDULUM_NQ; ++i) {
+    t[i] = cos(q[i]);
+    t[PENDULUM_NQ + i] = sin(q[i]);
+  }
+}
+
 /* ---- Public API --------------------------------------------------------------------------- */
 
 int pendulum_forward_dynamics(const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ],
@@ -253,10 +260,11 @@ static int pendulum_control(const pendulum_gains_t *g, const double q[PENDULUM_N
 }
 
 int pendulum_inverse_dynamics(const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ], const double qdd[PENDULUM_NQ], double u[PENDULUM_NQ]) {
-  const casadi_real *arg[3] = {0};
+  const casadi_real *arg[4] = {0};
   casadi_real *res[1] = {0};
   casadi_int iw[1];
   casadi_real w[5];
+  double trig[2 * PENDULUM_NQ]; /* [cos q; sin q] */
   if (!q) return PENDULUM_ERR_ARGUMENT;
   if (!qd) return PENDULUM_ERR_ARGUMENT;
   if (!qdd) return PENDULUM_ERR_ARGUMENT;
@@ -265,6 +273,8 @@ int pendulum_inverse_dynamics(const double q[PENDULUM_NQ], const double qd[PENDU
   arg[1] = qd;
   arg[2] = qdd;
   res[0] = u;
+  pendulum_trig(q, trig);
+  arg[3] = trig;
   return pendulum_cg_inverse_dynamics(arg, res, iw, w, 0) == 0 ? PENDULUM_OK : PENDULUM_ERR_INTERNAL;
 }
 
@@ -295,14 +305,17 @@ int pendulum_coriolis_matrix(const double q[PENDULUM_NQ], const double qd[PENDUL
 }
 
 int pendulum_gravity_vector(const double q[PENDULUM_NQ], double G[PENDULUM_NQ]) {
-  const casadi_real *arg[1] = {0};
+  const casadi_real *arg[2] = {0};
   casadi_real *res[1] = {0};
   casadi_int iw[1];
   casadi_real w[2];
+  double trig[2 * PENDULUM_NQ]; /* [cos q; sin q] */
   if (!q) return PENDULUM_ERR_ARGUMENT;
   if (!G) return PENDULUM_ERR_ARGUMENT;
   arg[0] = q;
   res[0] = G;
+  pendulum_trig(q, trig);
+  arg[1] = trig;
   return pendulum_cg_gravity_vector(arg, res, iw, w, 0) == 0 ? PENDULUM_OK : PENDULUM_ERR_INTERNAL;
 }
 
@@ -319,24 +332,28 @@ int pendulum_friction_force(const double qd[PENDULUM_NQ], double u_f[PENDULUM_NQ
 }
 
 int pendulum_nonlinear_effects(const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ], double h[PENDULUM_NQ]) {
-  const casadi_real *arg[2] = {0};
+  const casadi_real *arg[3] = {0};
   casadi_real *res[1] = {0};
   casadi_int iw[1];
   casadi_real w[3];
+  double trig[2 * PENDULUM_NQ]; /* [cos q; sin q] */
   if (!q) return PENDULUM_ERR_ARGUMENT;
   if (!qd) return PENDULUM_ERR_ARGUMENT;
   if (!h) return PENDULUM_ERR_ARGUMENT;
   arg[0] = q;
   arg[1] = qd;
   res[0] = h;
+  pendulum_trig(q, trig);
+  arg[2] = trig;
   return pendulum_cg_nonlinear_effects(arg, res, iw, w, 0) == 0 ? PENDULUM_OK : PENDULUM_ERR_INTERNAL;
 }
 
 int pendulum_forward_dynamics(const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ], const double u[PENDULUM_NQ], double qdd[PENDULUM_NQ]) {
-  const casadi_real *arg[2] = {0};
+  const casadi_real *arg[3] = {0};
   casadi_real *res[2] = {0};
   casadi_int iw[1];
   casadi_real w[3];
+  double trig[2 * PENDULUM_NQ]; /* [cos q; sin q] */
   double L[PENDULUM_NQ * PENDULUM_NQ]; /* M, then its Cholesky factor (lower) */
   double y[PENDULUM_NQ];                /* u - h, then the solution of L y = u - h */
   int i, k, j;
@@ -345,6 +362,8 @@ int pendulum_forward_dynamics(const double q[PENDULUM_NQ], const double qd[PENDU
   arg[1] = qd;
   res[0] = L;
   res[1] = y;
+  pendulum_trig(q, trig);
+  arg[2] = trig;
   if (pendulum_cg_mass_and_bias(arg, res, iw, w, 0) != 0) return PENDULUM_ERR_INTERNAL;
   for (i = 0; i < PENDULUM_NQ; ++i) y[i] = u[i] - y[i];
   /* Cholesky M = L L^T, in place in the lower triangle. */
@@ -378,10 +397,11 @@ int pendulum_forward_dynamics(const double q[PENDULUM_NQ], const double qd[PENDU
 }
 
 int pendulum_computed_torque(const pendulum_gains_t *g, const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ], const double q_ref[PENDULUM_NQ], const double qd_ref[PENDULUM_NQ], const double qdd_ref[PENDULUM_NQ], double u[PENDULUM_NQ]) {
-  const casadi_real *arg[7] = {0};
+  const casadi_real *arg[8] = {0};
   casadi_real *res[1] = {0};
   casadi_int iw[1];
   casadi_real w[6];
+  double trig[2 * PENDULUM_NQ]; /* [cos q; sin q] */
   if (!g || !q || !qd || !q_ref || !qd_ref || !qdd_ref || !u) return PENDULUM_ERR_ARGUMENT;
   arg[0] = g->kp;
   arg[1] = g->kv;
@@ -391,6 +411,8 @@ int pendulum_computed_torque(const pendulum_gains_t *g, const double q[PENDULUM_
   arg[5] = qd_ref;
   arg[6] = qdd_ref;
   res[0] = u;
+  pendulum_trig(q, trig);
+  arg[7] = trig;
   return pendulum_cg_computed_torque(arg, res, iw, w, 0) == 0 ? PENDULUM_OK : PENDULUM_ERR_INTERNAL;
 }
 

@@ -15,18 +15,18 @@
  * Per function: CasADi SX operations of the formulation used, worst-case stack and code size
  * (measured with gcc 12.2.0 -std=c99 -O2 (x86_64); code includes the static helpers a function
  * calls; other compilers and targets differ, see firmware/README.md):
- *   inverse_dynamics               9 ops     48 B stack     172 B code  recursive
+ *   inverse_dynamics               8 ops     32 B stack     146 B code  recursive
  *   mass_matrix                    0 ops      8 B stack      38 B code  recursive
  *   coriolis_matrix                0 ops      8 B stack      38 B code  lagrangian
- *   gravity_vector                 2 ops     16 B stack      70 B code  lagrangian
+ *   gravity_vector                 1 ops     16 B stack      54 B code  lagrangian
  *   friction_force                 1 ops      8 B stack      38 B code  lagrangian
- *   nonlinear_effects              4 ops     32 B stack      92 B code  lagrangian
- *   forward_dynamics               4 ops     48 B stack     150 B code  recursive
- *   computed_torque               15 ops     48 B stack     282 B code  recursive
+ *   nonlinear_effects              3 ops     32 B stack      92 B code  lagrangian
+ *   forward_dynamics               3 ops     32 B stack     134 B code  recursive
+ *   computed_torque               14 ops     64 B stack     278 B code  recursive
  *   gains_from_settling_time       - ops      8 B stack      94 B code
  *   default_gains                  - ops      8 B stack      24 B code
- *   simulate                       - ops    336 B stack    2333 B code
- * Code in pendulum.c: 3145 B in all.
+ *   simulate                       - ops    352 B stack    2329 B code
+ * Code in pendulum.c: 3083 B in all.
  */
 #ifndef PENDULUM_H
 #define PENDULUM_H
