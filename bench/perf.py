@@ -293,7 +293,8 @@ def kernel_speed(robot: str, desc, out: Path, n: int, batches: int,  # noqa: ANN
     subprocess.run(["gcc", "-O2", "-std=c99", "-c", str(out / f"{name}.c"), "-I", str(out),
                     "-o", str(obj)], check=True)
     exe = work / f"driver_{robot}"
-    subprocess.run(["g++", "-O2", "-std=c++17", "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION",
+    subprocess.run(["g++", "-O2", "-std=c++17", "-Wno-deprecated-declarations",
+                    "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION",
                     "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
                     "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", f"-I{prefix / 'include'}",
                     f"-I{prefix / 'include' / 'eigen3'}", f"-I{out}", str(src), str(obj),

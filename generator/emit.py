@@ -278,6 +278,8 @@ def casadi_source(name: str, kernels: KernelSet, real: str) -> str:
         cg.add(f)
     text = cg.dump()
     text = _BOOKKEEPING.sub("", text)
+    text = re.sub(r"^casadi_int \w+_n_(?:in|out)\(void\) \{ return \d+;\}\n\n?", "", text,
+                  flags=re.MULTILINE)  # the one-line queries _BOOKKEEPING does not catch
     text = re.sub(r"^[^\n]*\b\w+_casadi_(?:int|real)_size\(void\) \{[^\n]*\}\n", "", text,
                   flags=re.MULTILINE)
     text = text.replace("/* Configuration this file was compiled with */\n", "")

@@ -1,6 +1,7 @@
 """Generated code: committed outputs, reproducibility, C hygiene, importability."""
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -112,7 +113,9 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, cc: str, precision: str, s
                 assert not symbols & vector
         defined = subprocess.run(["nm", "-g", "--defined-only", str(obj)], capture_output=True,
                                  text=True, check=True).stdout.split()[2::3]
-        assert all(s.startswith(f"{name}_") for s in defined), defined
+        manifest = json.loads((out / "manifest.json").read_text())
+        public = {f["c_name"] for f in manifest["functions"]}
+        assert set(defined) == public, sorted(set(defined) ^ public)  # nothing of CasADi's
 
 
 def test_header_documents_the_api() -> None:

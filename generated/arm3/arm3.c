@@ -200,10 +200,6 @@ static int arm3_cg_mass_matrix(const casadi_real** arg, casadi_real** res, casad
   return casadi_f0(arg, res, iw, w, mem);
 }
 
-casadi_int arm3_cg_mass_matrix_n_in(void) { return 2;}
-
-casadi_int arm3_cg_mass_matrix_n_out(void) { return 1;}
-
 /* arm3_cg_coriolis_matrix:(q[3],qd[3],trig[6])->(C[3x3]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -559,10 +555,6 @@ static int arm3_cg_coriolis_matrix(const casadi_real** arg, casadi_real** res, c
   return casadi_f1(arg, res, iw, w, mem);
 }
 
-casadi_int arm3_cg_coriolis_matrix_n_in(void) { return 3;}
-
-casadi_int arm3_cg_coriolis_matrix_n_out(void) { return 1;}
-
 /* arm3_cg_gravity_vector:(q[3],trig[6])->(G[3]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5;
@@ -601,10 +593,6 @@ static int arm3_cg_gravity_vector(const casadi_real** arg, casadi_real** res, ca
   return casadi_f2(arg, res, iw, w, mem);
 }
 
-casadi_int arm3_cg_gravity_vector_n_in(void) { return 2;}
-
-casadi_int arm3_cg_gravity_vector_n_out(void) { return 1;}
-
 /* arm3_cg_friction_force:(qd[3])->(u_f[3]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3;
@@ -634,10 +622,6 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 static int arm3_cg_friction_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f3(arg, res, iw, w, mem);
 }
-
-casadi_int arm3_cg_friction_force_n_in(void) { return 1;}
-
-casadi_int arm3_cg_friction_force_n_out(void) { return 1;}
 
 /* arm3_cg_nonlinear_effects:(q[3],qd[3],trig[6])->(h[3]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -976,10 +960,6 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 static int arm3_cg_nonlinear_effects(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f4(arg, res, iw, w, mem);
 }
-
-casadi_int arm3_cg_nonlinear_effects_n_in(void) { return 3;}
-
-casadi_int arm3_cg_nonlinear_effects_n_out(void) { return 1;}
 
 /* arm3_cg_inverse_dynamics:(q[3],qd[3],qdd[3],trig[6])->(u[3]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -1342,10 +1322,6 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 static int arm3_cg_inverse_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f5(arg, res, iw, w, mem);
 }
-
-casadi_int arm3_cg_inverse_dynamics_n_in(void) { return 4;}
-
-casadi_int arm3_cg_inverse_dynamics_n_out(void) { return 1;}
 
 /* arm3_cg_mass_and_bias:(q[3],qd[3],trig[6])->(M[3x3],h[3]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -1811,10 +1787,6 @@ static int arm3_cg_mass_and_bias(const casadi_real** arg, casadi_real** res, cas
   return casadi_f6(arg, res, iw, w, mem);
 }
 
-casadi_int arm3_cg_mass_and_bias_n_in(void) { return 3;}
-
-casadi_int arm3_cg_mass_and_bias_n_out(void) { return 2;}
-
 /* arm3_cg_computed_torque:(kp[3],kv[3],q[3],qd[3],q_ref[3],qd_ref[3],qdd_ref[3],trig[6])->(u[3]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -2209,18 +2181,15 @@ static int arm3_cg_computed_torque(const casadi_real** arg, casadi_real** res, c
   return casadi_f7(arg, res, iw, w, mem);
 }
 
-casadi_int arm3_cg_computed_torque_n_in(void) { return 8;}
-
-casadi_int arm3_cg_computed_torque_n_out(void) { return 1;}
-
 #if defined(__GNUC__) || defined(__clang__)
 #pragma GCC diagnostic pop
 #endif
 /* ---- cos and sin of the joint positions ---------------------------------------------------- */
 /* t = [cos q; sin q], read by the expression code in place of calls to cos and sin.
  * With glibc on x86-64 and a processor that has AVX2 (checked at run time), glibc's
- * libmvec evaluates them four joints at a time (its vector functions are accurate to
- * 4 ulp); otherwise, or with ARM3_NO_LIBMVEC defined, libm one joint at a time. */
+ * libmvec evaluates them four joints at a time (within 4 ulp of libm, measured by
+ * ctcgen's bench/trig_accuracy.c); otherwise, or with ARM3_NO_LIBMVEC defined,
+ * libm one joint at a time. Static links need -lmvec -lm. */
 #if !defined(ARM3_NO_LIBMVEC) && defined(__x86_64__) && defined(__GLIBC__) && \
     (defined(__GNUC__) || defined(__clang__))
 #define ARM3_LIBMVEC 1

@@ -28,7 +28,7 @@
  *   gains_from_settling_time       - ops      8 B stack     134 B code
  *   default_gains                  - ops     16 B stack     149 B code
  *   simulate                       - ops   1216 B stack    5631 B code
- * Code in arm3.c: 21741 B in all.
+ * Code in arm3.c: 21645 B in all.
  */
 #ifndef ARM3_H
 #define ARM3_H

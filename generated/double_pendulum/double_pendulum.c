@@ -63,10 +63,6 @@ static int double_pendulum_cg_mass_matrix(const casadi_real** arg, casadi_real**
   return casadi_f0(arg, res, iw, w, mem);
 }
 
-casadi_int double_pendulum_cg_mass_matrix_n_in(void) { return 2;}
-
-casadi_int double_pendulum_cg_mass_matrix_n_out(void) { return 1;}
-
 /* double_pendulum_cg_coriolis_matrix:(q[2],qd[2],trig[4])->(C[2x2]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6;
@@ -101,10 +97,6 @@ static int double_pendulum_cg_coriolis_matrix(const casadi_real** arg, casadi_re
   return casadi_f1(arg, res, iw, w, mem);
 }
 
-casadi_int double_pendulum_cg_coriolis_matrix_n_in(void) { return 3;}
-
-casadi_int double_pendulum_cg_coriolis_matrix_n_out(void) { return 1;}
-
 /* double_pendulum_cg_gravity_vector:(q[2],trig[4])->(G[2]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4;
@@ -131,10 +123,6 @@ static int double_pendulum_cg_gravity_vector(const casadi_real** arg, casadi_rea
   return casadi_f2(arg, res, iw, w, mem);
 }
 
-casadi_int double_pendulum_cg_gravity_vector_n_in(void) { return 2;}
-
-casadi_int double_pendulum_cg_gravity_vector_n_out(void) { return 1;}
-
 /* double_pendulum_cg_friction_force:(qd[2])->(u_f[2]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3;
@@ -158,10 +146,6 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 static int double_pendulum_cg_friction_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f3(arg, res, iw, w, mem);
 }
-
-casadi_int double_pendulum_cg_friction_force_n_in(void) { return 1;}
-
-casadi_int double_pendulum_cg_friction_force_n_out(void) { return 1;}
 
 /* double_pendulum_cg_nonlinear_effects:(q[2],qd[2],trig[4])->(h[2]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -223,10 +207,6 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 static int double_pendulum_cg_nonlinear_effects(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f4(arg, res, iw, w, mem);
 }
-
-casadi_int double_pendulum_cg_nonlinear_effects_n_in(void) { return 3;}
-
-casadi_int double_pendulum_cg_nonlinear_effects_n_out(void) { return 1;}
 
 /* double_pendulum_cg_inverse_dynamics:(q[2],qd[2],qdd[2],trig[4])->(u[2]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -304,10 +284,6 @@ static int double_pendulum_cg_inverse_dynamics(const casadi_real** arg, casadi_r
   return casadi_f5(arg, res, iw, w, mem);
 }
 
-casadi_int double_pendulum_cg_inverse_dynamics_n_in(void) { return 4;}
-
-casadi_int double_pendulum_cg_inverse_dynamics_n_out(void) { return 1;}
-
 /* double_pendulum_cg_mass_and_bias:(q[2],qd[2],trig[4])->(M[2x2],h[2]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -382,10 +358,6 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 static int double_pendulum_cg_mass_and_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f6(arg, res, iw, w, mem);
 }
-
-casadi_int double_pendulum_cg_mass_and_bias_n_in(void) { return 3;}
-
-casadi_int double_pendulum_cg_mass_and_bias_n_out(void) { return 2;}
 
 /* double_pendulum_cg_computed_torque:(kp[2],kv[2],q[2],qd[2],q_ref[2],qd_ref[2],qdd_ref[2],trig[4])->(u[2]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -486,18 +458,15 @@ static int double_pendulum_cg_computed_torque(const casadi_real** arg, casadi_re
   return casadi_f7(arg, res, iw, w, mem);
 }
 
-casadi_int double_pendulum_cg_computed_torque_n_in(void) { return 8;}
-
-casadi_int double_pendulum_cg_computed_torque_n_out(void) { return 1;}
-
 #if defined(__GNUC__) || defined(__clang__)
 #pragma GCC diagnostic pop
 #endif
 /* ---- cos and sin of the joint positions ---------------------------------------------------- */
 /* t = [cos q; sin q], read by the expression code in place of calls to cos and sin.
  * With glibc on x86-64 and a processor that has AVX2 (checked at run time), glibc's
- * libmvec evaluates them four joints at a time (its vector functions are accurate to
- * 4 ulp); otherwise, or with DOUBLE_PENDULUM_NO_LIBMVEC defined, libm one joint at a time. */
+ * libmvec evaluates them four joints at a time (within 4 ulp of libm, measured by
+ * ctcgen's bench/trig_accuracy.c); otherwise, or with DOUBLE_PENDULUM_NO_LIBMVEC defined,
+ * libm one joint at a time. Static links need -lmvec -lm. */
 #if !defined(DOUBLE_PENDULUM_NO_LIBMVEC) && defined(__x86_64__) && defined(__GLIBC__) && \
     (defined(__GNUC__) || defined(__clang__))
 #define DOUBLE_PENDULUM_LIBMVEC 1

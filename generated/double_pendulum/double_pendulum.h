@@ -27,7 +27,7 @@
  *   gains_from_settling_time       - ops      8 B stack     166 B code
  *   default_gains                  - ops     16 B stack     181 B code
  *   simulate                       - ops    736 B stack    2556 B code
- * Code in double_pendulum.c: 5770 B in all.
+ * Code in double_pendulum.c: 5674 B in all.
  */
 #ifndef DOUBLE_PENDULUM_H
 #define DOUBLE_PENDULUM_H

@@ -285,10 +285,6 @@ static int hand_cg_mass_matrix(const casadi_real** arg, casadi_real** res, casad
   return casadi_f0(arg, res, iw, w, mem);
 }
 
-casadi_int hand_cg_mass_matrix_n_in(void) { return 2;}
-
-casadi_int hand_cg_mass_matrix_n_out(void) { return 1;}
-
 /* hand_cg_coriolis_matrix:(q[5],qd[5],trig[10])->(C[5x5]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -884,10 +880,6 @@ static int hand_cg_coriolis_matrix(const casadi_real** arg, casadi_real** res, c
   return casadi_f1(arg, res, iw, w, mem);
 }
 
-casadi_int hand_cg_coriolis_matrix_n_in(void) { return 3;}
-
-casadi_int hand_cg_coriolis_matrix_n_out(void) { return 1;}
-
 /* hand_cg_gravity_vector:(q[5],trig[10])->(G[5]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -1006,10 +998,6 @@ static int hand_cg_gravity_vector(const casadi_real** arg, casadi_real** res, ca
   return casadi_f2(arg, res, iw, w, mem);
 }
 
-casadi_int hand_cg_gravity_vector_n_in(void) { return 2;}
-
-casadi_int hand_cg_gravity_vector_n_out(void) { return 1;}
-
 /* hand_cg_friction_force:(qd[5])->(u_f[5]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3;
@@ -1044,10 +1032,6 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 static int hand_cg_friction_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f3(arg, res, iw, w, mem);
 }
-
-casadi_int hand_cg_friction_force_n_in(void) { return 1;}
-
-casadi_int hand_cg_friction_force_n_out(void) { return 1;}
 
 /* hand_cg_nonlinear_effects:(q[5],qd[5],trig[10])->(h[5]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -1456,10 +1440,6 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 static int hand_cg_nonlinear_effects(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f4(arg, res, iw, w, mem);
 }
-
-casadi_int hand_cg_nonlinear_effects_n_in(void) { return 3;}
-
-casadi_int hand_cg_nonlinear_effects_n_out(void) { return 1;}
 
 /* hand_cg_inverse_dynamics:(q[5],qd[5],qdd[5],trig[10])->(u[5]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -1924,10 +1904,6 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 static int hand_cg_inverse_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f5(arg, res, iw, w, mem);
 }
-
-casadi_int hand_cg_inverse_dynamics_n_in(void) { return 4;}
-
-casadi_int hand_cg_inverse_dynamics_n_out(void) { return 1;}
 
 /* hand_cg_mass_and_bias:(q[5],qd[5],trig[10])->(M[5x5],h[5]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -2516,10 +2492,6 @@ static int hand_cg_mass_and_bias(const casadi_real** arg, casadi_real** res, cas
   return casadi_f6(arg, res, iw, w, mem);
 }
 
-casadi_int hand_cg_mass_and_bias_n_in(void) { return 3;}
-
-casadi_int hand_cg_mass_and_bias_n_out(void) { return 2;}
-
 /* hand_cg_computed_torque:(kp[5],kv[5],q[5],qd[5],q_ref[5],qd_ref[5],qdd_ref[5],trig[10])->(u[5]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -3038,18 +3010,15 @@ static int hand_cg_computed_torque(const casadi_real** arg, casadi_real** res, c
   return casadi_f7(arg, res, iw, w, mem);
 }
 
-casadi_int hand_cg_computed_torque_n_in(void) { return 8;}
-
-casadi_int hand_cg_computed_torque_n_out(void) { return 1;}
-
 #if defined(__GNUC__) || defined(__clang__)
 #pragma GCC diagnostic pop
 #endif
 /* ---- cos and sin of the joint positions ---------------------------------------------------- */
 /* t = [cos q; sin q], read by the expression code in place of calls to cos and sin.
  * With glibc on x86-64 and a processor that has AVX2 (checked at run time), glibc's
- * libmvec evaluates them four joints at a time (its vector functions are accurate to
- * 4 ulp); otherwise, or with HAND_NO_LIBMVEC defined, libm one joint at a time. */
+ * libmvec evaluates them four joints at a time (within 4 ulp of libm, measured by
+ * ctcgen's bench/trig_accuracy.c); otherwise, or with HAND_NO_LIBMVEC defined,
+ * libm one joint at a time. Static links need -lmvec -lm. */
 #if !defined(HAND_NO_LIBMVEC) && defined(__x86_64__) && defined(__GLIBC__) && \
     (defined(__GNUC__) || defined(__clang__))
 #define HAND_LIBMVEC 1

@@ -30,7 +30,7 @@
  *   gains_from_settling_time       - ops      8 B stack     134 B code
  *   default_gains                  - ops     16 B stack     149 B code
  *   simulate                       - ops   1488 B stack    6445 B code
- * Code in hand.c: 27408 B in all.
+ * Code in hand.c: 27312 B in all.
  */
 #ifndef HAND_H
 #define HAND_H

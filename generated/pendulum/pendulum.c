@@ -46,10 +46,6 @@ static int pendulum_cg_mass_matrix(const casadi_real** arg, casadi_real** res, c
   return casadi_f0(arg, res, iw, w, mem);
 }
 
-casadi_int pendulum_cg_mass_matrix_n_in(void) { return 1;}
-
-casadi_int pendulum_cg_mass_matrix_n_out(void) { return 1;}
-
 /* pendulum_cg_coriolis_matrix:(q,qd)->(C) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0;
@@ -61,10 +57,6 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 static int pendulum_cg_coriolis_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f1(arg, res, iw, w, mem);
 }
-
-casadi_int pendulum_cg_coriolis_matrix_n_in(void) { return 2;}
-
-casadi_int pendulum_cg_coriolis_matrix_n_out(void) { return 1;}
 
 /* pendulum_cg_gravity_vector:(q,trig[2])->(G) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -80,10 +72,6 @@ static int pendulum_cg_gravity_vector(const casadi_real** arg, casadi_real** res
   return casadi_f2(arg, res, iw, w, mem);
 }
 
-casadi_int pendulum_cg_gravity_vector_n_in(void) { return 2;}
-
-casadi_int pendulum_cg_gravity_vector_n_out(void) { return 1;}
-
 /* pendulum_cg_friction_force:(qd)->(u_f) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1;
@@ -97,10 +85,6 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 static int pendulum_cg_friction_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f3(arg, res, iw, w, mem);
 }
-
-casadi_int pendulum_cg_friction_force_n_in(void) { return 1;}
-
-casadi_int pendulum_cg_friction_force_n_out(void) { return 1;}
 
 /* pendulum_cg_nonlinear_effects:(q,qd,trig[2])->(h) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -119,10 +103,6 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 static int pendulum_cg_nonlinear_effects(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f4(arg, res, iw, w, mem);
 }
-
-casadi_int pendulum_cg_nonlinear_effects_n_in(void) { return 3;}
-
-casadi_int pendulum_cg_nonlinear_effects_n_out(void) { return 1;}
 
 /* pendulum_cg_inverse_dynamics:(q,qd,qdd,trig[2])->(u) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -150,10 +130,6 @@ static int pendulum_cg_inverse_dynamics(const casadi_real** arg, casadi_real** r
   return casadi_f5(arg, res, iw, w, mem);
 }
 
-casadi_int pendulum_cg_inverse_dynamics_n_in(void) { return 4;}
-
-casadi_int pendulum_cg_inverse_dynamics_n_out(void) { return 1;}
-
 /* pendulum_cg_mass_and_bias:(q,qd,trig[2])->(M,h) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2;
@@ -173,10 +149,6 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 static int pendulum_cg_mass_and_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f6(arg, res, iw, w, mem);
 }
-
-casadi_int pendulum_cg_mass_and_bias_n_in(void) { return 3;}
-
-casadi_int pendulum_cg_mass_and_bias_n_out(void) { return 2;}
 
 /* pendulum_cg_computed_torque:(kp,kv,q,qd,q_ref,qd_ref,qdd_ref,trig[2])->(u) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -214,10 +186,6 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 static int pendulum_cg_computed_torque(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f7(arg, res, iw, w, mem);
 }
-
-casadi_int pendulum_cg_computed_torque_n_in(void) { return 8;}
-
-casadi_int pendulum_cg_computed_torque_n_out(void) { return 1;}
 
 #if defined(__GNUC__) || defined(__clang__)
 #pragma GCC diagnostic pop

@@ -26,7 +26,7 @@
  *   gains_from_settling_time       - ops      8 B stack      94 B code
  *   default_gains                  - ops      8 B stack      24 B code
  *   simulate                       - ops    352 B stack    2329 B code
- * Code in pendulum.c: 3083 B in all.
+ * Code in pendulum.c: 2987 B in all.
  */
 #ifndef PENDULUM_H
 #define PENDULUM_H
