@@ -13,6 +13,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ("pendulum", "double_pendulum", "arm3", "hand")
+# Time limit of the hang guards on hostile input: expanded, an alias bomb or a huge
+# power would run for minutes; 10 s leaves room for a loaded CI machine.
+HANG_GUARD_S = 10.0
 RTOL = 1e-9
 
 # SymPy -> CasADi translation recurses over expression trees; set the limit once, before

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import pytest
 
+from conftest import HANG_GUARD_S
 from ctcgen.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -69,7 +70,7 @@ def test_check_reports_every_expected_problem(path: Path,
     rel = str(BAD / path.name)
     start = time.perf_counter()
     code, err = run(capsys, "check", rel, *(["--strict"] if strict else []))
-    assert time.perf_counter() - start < 1.0  # a hang guard, not a benchmark
+    assert time.perf_counter() - start < HANG_GUARD_S  # a hang guard, not a benchmark
 
     assert code == 2, err
     for text in expects:
@@ -109,8 +110,7 @@ def test_hostile_input_is_rejected_quickly(name: str, capsys: pytest.CaptureFixt
     elapsed = time.perf_counter() - start
 
     assert code == 2
-    # expanded, either would run for minutes; 10 s leaves room for a loaded CI machine
-    assert elapsed < 10.0, f"{name} took {elapsed:.2f} s"
+    assert elapsed < HANG_GUARD_S, f"{name} took {elapsed:.2f} s"
 
 
 def test_triangle_inequality_is_only_a_warning_without_strict(

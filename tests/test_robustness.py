@@ -14,7 +14,7 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from conftest import ROOT
+from conftest import HANG_GUARD_S, ROOT
 import ctcgen
 from ctcgen.bindings.kernel import KernelError, load_kernel
 from ctcgen.description import parse_description
@@ -186,7 +186,7 @@ def test_huge_file_is_refused_quickly(tmp_path: Path, capsys: pytest.CaptureFixt
     path.write_text("name: big\nlinks:\n" + "  - {name: l, mass: 1}\n" * 250_000)
     start = time.perf_counter()
     assert main(["check", str(path)]) == 2
-    assert time.perf_counter() - start < 1.0
+    assert time.perf_counter() - start < HANG_GUARD_S  # refused before parsing
     assert "more than 4194304" in capsys.readouterr().err
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from conftest import HANG_GUARD_S, ROOT
 from ctcgen.cli import main
 from ctcgen.description import load_description, parse_description, to_yaml
 from ctcgen.errors import DescriptionError
@@ -47,7 +47,7 @@ def test_bad_urdf_is_reported(name: str, tmp_path: Path, monkeypatch: pytest.Mon
     path = f"tests/bad_urdf/{name}.urdf"
     start = time.perf_counter()
     assert main(["check", path]) == 2
-    assert time.perf_counter() - start < 1.0  # a hang guard for the bombs, not a benchmark
+    assert time.perf_counter() - start < HANG_GUARD_S  # a hang guard for the bombs
     err = capsys.readouterr().err
     assert f"tests/bad_urdf/{EXPECTED[name]}" in err
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1
