@@ -109,6 +109,7 @@ def test_random_trees_match_sympy_and_pinocchio(text: str, tmp_path_factory) -> 
         assert relative_error(got[None], want[None], atol["inverse_dynamics"]) <= 1e-9
 
 
+@pytest.mark.filterwarnings("ignore::ctcgen.description.InertiaWarning")  # identities hold anyway
 @settings(max_examples=25, deadline=None)
 @given(text=trees(max_joints=7), seed=st.integers(0, 2**16))
 def test_coriolis_routes_agree_with_each_other_and_newton_euler(text: str, seed: int) -> None:
