@@ -27,7 +27,7 @@ import numpy as np
 
 from .description import WORLD, RobotDescription
 from .kinematics import SNAP, rpy_matrix
-from .lowering import KernelSet, make_kernels
+from .lowering import KernelSet, count_operations, hoist_trig, make_kernels
 
 
 @dataclass(frozen=True)
@@ -150,8 +150,6 @@ class Model:
     """The numeric tree of bodies with SX helpers for the recursions."""
 
     def __init__(self, desc: RobotDescription):
-        from .lowering import count_operations
-
         self.desc = desc
         self.bodies = merged_bodies(desc)
         self.nq = desc.nq
@@ -231,12 +229,10 @@ class Model:
     def composite_inertias(self, q: ca.SX, X: list[tuple[ca.SX, ca.SX]]) -> dict[int, tuple]:
         """Per body, its subtree's spatial inertia in its own frame: (mass, first
         moment h = m c, inertia about the origin), leaves accumulated first."""
-        m = {b.index: b.mass for b in self.bodies}
-        h = {b.index: _const(b.mass * b.com) for b in self.bodies}
-        c = {b.index: b.com for b in self.bodies}
-        J = {b.index: _const(b.inertia + b.mass * (c[b.index] @ c[b.index] * np.eye(3)
-                                                   - np.outer(c[b.index], c[b.index])))
-             for b in self.bodies}
+        own = {b.index: _body_inertia(b) for b in self.bodies}
+        m = {i: y[0] for i, y in own.items()}
+        h = {i: y[1] for i, y in own.items()}
+        J = {i: y[2] for i, y in own.items()}
         for b in reversed(self.bodies):  # composite inertias, leaves first
             if b.parent < 0:
                 continue
@@ -280,9 +276,7 @@ class Model:
             M[i, i] = ca.dot(a, nF) if b.kind == "revolute" else ca.dot(a, fF)
             j = i
             while by_index[j].parent >= 0:
-                R, p = X[j]
-                fF = ca.mtimes(R, fF)
-                nF = ca.mtimes(R, nF) + _cross(p, fF)
+                nF, fF = _force_to_parent(X[j], (nF, fF))
                 j = by_index[j].parent
                 bj = by_index[j]
                 aj = _const(bj.axis)
@@ -312,10 +306,7 @@ class Model:
                 w, v = ca.mtimes(R.T, w_p), ca.mtimes(R.T, v_p - _cross(p, w_p))
             V[b.index] = (w + s[0] * qd[b.index], v + s[1] * qd[b.index])
             S[b.index], Sd[b.index] = s, _motion_cross(V[b.index], s)
-            c = b.com
-            Y = (b.mass, _const(b.mass * c),
-                 _const(b.inertia + b.mass * (c @ c * np.eye(3) - np.outer(c, c))))
-            H[b.index] = _inertia_action(Y, V[b.index])
+            H[b.index] = _inertia_action(_body_inertia(b), V[b.index])
         for b in reversed(self.bodies):  # subtree momenta, leaves first
             if b.parent >= 0:
                 n_p, f_p = _force_to_parent(X[b.index], H[b.index])
@@ -360,8 +351,6 @@ class Model:
 
     def cheapest_coriolis(self, q: ca.SX, qd: ca.SX, M: ca.SX) -> ca.SX:
         """The route of :meth:`coriolis_routes` with the fewest operations after CSE."""
-        from .lowering import count_operations, hoist_trig
-
         routes = self.coriolis_routes(q, qd, M)
         self.coriolis_operations = {  # counted as emitted: sin and cos of q hoisted
             name: count_operations(hoist_trig(ca.Function("c", [q, qd], ca.cse([C]),
@@ -435,6 +424,14 @@ class Model:
                     C[i, j] = ca.dot(ag, _vec6(Sd[j])) + ca.dot(
                         ca.mtimes(BC[i].T, si), _vec6(S[j]))
         return C
+
+
+def _body_inertia(b: Body) -> tuple[float, ca.SX, ca.SX]:
+    """The body's spatial inertia in its own frame: (mass, first moment h = m c,
+    inertia about the origin)."""
+    c = b.com
+    return b.mass, _const(b.mass * c), _const(b.inertia + b.mass * (c @ c * np.eye(3)
+                                                                    - np.outer(c, c)))
 
 
 def _force_to_parent(X: tuple[ca.SX, ca.SX], f: tuple[ca.SX, ca.SX]) -> tuple[ca.SX, ca.SX]:
