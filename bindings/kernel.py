@@ -263,16 +263,12 @@ class Kernel:
     def computed_torque(self, gains: Gains | tuple[Any, Any], q: Any, qd: Any, q_ref: Any,
                         qd_ref: Any, qdd_ref: Any) -> np.ndarray:
         """u = M v + C qd + G - u_f, v = qdd_ref - Kp (q - q_ref) - Kv (qd - qd_ref)."""
-        if gains is self._last_gains[0]:  # the same Gains as the last call: checked then
+        if gains is not self._last_gains[0] and isinstance(gains, Gains) and \
+                gains.struct is not None:  # checked once, then reused while it is the same
+            self._last_gains = (gains, self._gains_struct(gains))
+        if gains is self._last_gains[0] and gains is not None:
             out = self._fast("computed_torque", (q, qd, q_ref, qd_ref, qdd_ref), self._vec,
                              gains=self._last_gains[1])
-            if out is not None:
-                return out
-        elif isinstance(gains, Gains) and gains.struct is not None:
-            struct = self._gains_struct(gains)
-            self._last_gains = (gains, struct)
-            out = self._fast("computed_torque", (q, qd, q_ref, qd_ref, qdd_ref), self._vec,
-                             gains=struct)
             if out is not None:
                 return out
         return self._call("computed_torque",
