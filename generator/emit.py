@@ -27,7 +27,7 @@ from .description import RobotDescription
 from .errors import CodegenError
 from .files import umask
 from .lowering import KernelSet
-from .resources import measure
+from .resources import FLAGS, measure
 
 PRECISIONS = ("double", "float")
 MANIFEST = "manifest.json"
@@ -289,6 +289,9 @@ def casadi_source(name: str, kernels: KernelSet, real: str) -> str:
     text = re.sub(r"^int (\w+_cg_\w+)\(", r"static int \1(", text, flags=re.MULTILINE)
     text = re.sub(r"^casadi_real (casadi_\w+)\(", r"static casadi_real \1(", text,
                   flags=re.MULTILINE)
+    # the expression functions, compiled once per target where the C says so (kernel.c.j2)
+    text = re.sub(r"^static int (casadi_f\d+)\(", rf"{name.upper()}_CLONES static int \1(", text,
+                  flags=re.MULTILINE)
     text = re.sub(r"^#ifndef casadi_(real|int)\n#define casadi_\w+ [^\n]*\n#endif\n", "", text,
                   flags=re.MULTILINE)
     text = re.sub(r"/\* This file was automatically generated.*?\*/\n", "", text, flags=re.DOTALL)
@@ -344,9 +347,11 @@ def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = 
     manifest["resources"] = None
     c_text = render("kernel.c.j2", {**manifest, "casadi_code": code})
     h_text = render("kernel.h.j2", manifest)
-    # stack and code size, measured on the host compiler, go into the header banner
+    # stack and code size, measured on the host compiler, go into the header banner; of
+    # the portable code (an x86-64 gcc build also holds the AVX clones, see kernel.c.j2)
     manifest["resources"] = measure({f"{name}.h": h_text, f"{name}.c": c_text}, f"{name}.c",
-                                    [fn["c_name"] for fn in manifest["functions"]])
+                                    [fn["c_name"] for fn in manifest["functions"]],
+                                    (*FLAGS, f"-D{name.upper()}_NO_TARGET_CLONES"))
     files = {
         f"{name}.h": render("kernel.h.j2", manifest),
         f"{name}.c": c_text,

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import os
+import platform
 import shutil
 import subprocess
 import sys
@@ -95,11 +96,18 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, cc: str, precision: str, s
     # double on x86-64 glibc: libmvec's vector cos and sin (part of libm, linked by -lm),
     # chosen at run time by libgcc's CPU detection (__builtin_cpu_supports)
     vector = {"_ZGVdN4v_cos", "_ZGVdN4v_sin", "__cpu_model", "_GLOBAL_OFFSET_TABLE_"}
+    # gcc on x86-64 glibc: the expression code's AVX clones, chosen at load time by a
+    # resolver that calls libgcc's CPU detection
+    clones = ({"__cpu_indicator_init", "__cpu_model", "_GLOBAL_OFFSET_TABLE_"} if cc == "gcc"
+              else set())
     for name in ("pendulum", "arm3", "hand"):
         out = tmp_path / f"{name}-{precision}"
         _build_sources(name, out, precision)
         flags = STRICT + (["-Wdouble-promotion"] if precision == "float" else [])
-        for defines, allowed in (([], libm | vector), ([f"-D{name.upper()}_NO_LIBMVEC"], libm)):
+        upper = name.upper()
+        for defines, allowed in (([], libm | vector | clones),
+                                 ([f"-D{upper}_NO_LIBMVEC"], libm | clones),
+                                 ([f"-D{upper}_NO_LIBMVEC", f"-D{upper}_NO_TARGET_CLONES"], libm)):
             obj = out / f"{name}.o"
             proc = subprocess.run([cc, f"-std={std}", "-O2", *flags, *defines, "-c",
                                    str(out / f"{name}.c"), "-o", str(obj)],
@@ -110,12 +118,20 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, cc: str, precision: str, s
             symbols = {s for s in undefined if s != "U"}
             assert symbols <= allowed, f"{defines}: other symbols {sorted(symbols - allowed)}"
             if precision == "float" or defines:
+                assert not symbols & (vector - clones)
+            if len(defines) == 2:
                 assert not symbols & vector
-        defined = subprocess.run(["nm", "-g", "--defined-only", str(obj)], capture_output=True,
-                                 text=True, check=True).stdout.split()[2::3]
-        manifest = json.loads((out / "manifest.json").read_text())
-        public = {f["c_name"] for f in manifest["functions"]}
-        assert set(defined) == public, sorted(set(defined) ^ public)  # nothing of CasADi's
+            local = subprocess.run(["nm", str(obj)], capture_output=True, text=True,
+                                   check=True).stdout
+            has_clones = ".avx" in local
+            assert has_clones == bool(clones and len(defines) < 2 and platform.machine()
+                                      == "x86_64"), defines
+            defined = subprocess.run(["nm", "-g", "--defined-only", str(obj)],
+                                     capture_output=True, text=True,
+                                     check=True).stdout.split()[2::3]
+            manifest = json.loads((out / "manifest.json").read_text())
+            public = {f["c_name"] for f in manifest["functions"]}
+            assert set(defined) == public, sorted(set(defined) ^ public)  # nothing of CasADi's
 
 
 def test_header_documents_the_api() -> None:

@@ -264,6 +264,28 @@ def test_vector_and_scalar_trig_paths_agree(built, tmp_path, monkeypatch) -> Non
         assert relative_error(got, want) <= 1e-13, f
 
 
+def test_avx_clone_and_baseline_agree_bitwise(built, tmp_path, monkeypatch) -> None:
+    """With gcc on x86-64 glibc the expression code also has an AVX clone, picked at load
+    time (target_clones). It is the same IEEE operations in the same order, VEX-encoded
+    and without FMA, so it must agree with the baseline build bit for bit."""
+    import ctcgen
+    from ctcgen.bindings.build import DEFAULT_CFLAGS
+
+    k = built("hand")
+    monkeypatch.setenv("CTCGEN_CFLAGS", " ".join([*DEFAULT_CFLAGS, "-DHAND_NO_TARGET_CLONES"]))
+    monkeypatch.chdir(ROOT)
+    ctcgen.build("examples/hand.yaml", tmp_path / "baseline", force=True)
+    baseline = ctcgen.load(tmp_path / "baseline")
+    rng = np.random.default_rng(6)
+    q, qd, qdd = (rng.uniform(-4, 4, (200, k.nq)) for _ in range(3))
+    gains = k.default_gains()
+    for f, args in (("mass_matrix", (q,)), ("coriolis_matrix", (q, qd)),
+                    ("gravity_vector", (q,)), ("inverse_dynamics", (q, qd, qdd)),
+                    ("nonlinear_effects", (q, qd)), ("forward_dynamics", (q, qd, qdd)),
+                    ("computed_torque", (gains, q, qd, qdd, qd, qdd))):
+        np.testing.assert_array_equal(getattr(baseline, f)(*args), getattr(k, f)(*args), f)
+
+
 def test_forward_dynamics_with_nan_state(built) -> None:
     """A NaN that reaches M is reported by the Cholesky's status code; one that does
     not (the pendulum's M is constant) propagates to qdd."""

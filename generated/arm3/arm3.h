@@ -15,7 +15,7 @@
  * Inputs come first and are const; outputs come last.
  *
  * Per function: CasADi SX operations of the formulation used, worst-case stack and code size
- * (measured with gcc 12.2.0 -std=c99 -O2 (x86_64); code includes the static helpers a function
+ * (measured with gcc 12.2.0 -std=c99 -O2 -DARM3_NO_TARGET_CLONES (x86_64); code includes the static helpers a function
  * calls; other compilers and targets differ, see firmware/README.md):
  *   inverse_dynamics             299 ops    544 B stack    3473 B code  recursive
  *   mass_matrix                  102 ops    288 B stack     990 B code  recursive

@@ -17,7 +17,7 @@
  * Inputs come first and are const; outputs come last.
  *
  * Per function: CasADi SX operations of the formulation used, worst-case stack and code size
- * (measured with gcc 12.2.0 -std=c99 -O2 (x86_64); code includes the static helpers a function
+ * (measured with gcc 12.2.0 -std=c99 -O2 -DHAND_NO_TARGET_CLONES (x86_64); code includes the static helpers a function
  * calls; other compilers and targets differ, see firmware/README.md):
  *   inverse_dynamics             383 ops    624 B stack    4081 B code  recursive
  *   mass_matrix                  150 ops    464 B stack    1510 B code  recursive
