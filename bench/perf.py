@@ -2,12 +2,17 @@
 
     pip install pin example-robot-data cmeel-eigen
     python bench/perf.py [--robots panda7 panda ur5 allegro] [--states 1000] [--batches 31]
+                         [--clones all|avx|none]
 
 For each robot it builds our kernels (double, default flags), builds Pinocchio's model
 from the same URDF in Python and serializes it, then compiles one C++ driver (g++ -O2)
 that links Pinocchio from the pip wheel (`libpinocchio_default`, Eigen from cmeel-eigen)
-and our generated C (gcc -O2), evaluates both over the same pool of random states and
-prints ns/call (median, min, max over batches) and our/Pinocchio ratios.
+and our generated C (gcc -O2 -std=c99), evaluates both over the same pool of random states
+and prints ns/call (median, min, max over batches) and our/Pinocchio ratios.
+
+On x86-64 our C carries AVX-512 and AVX clones of its expression code, one picked at load
+time for the processor; `--clones avx` or `--clones none` times the others (the Pinocchio
+wheel is what pip installs, whatever its build flags).
 
 `panda7` is the Panda arm with its two finger joints made fixed (7 DOF). Pinocchio's
 `crba` fills only the upper triangle of M; ours writes the full matrix (timed as is).
@@ -276,8 +281,12 @@ def pinocchio_model(robot: str, desc):  # noqa: ANN001, ANN201
     return model
 
 
+CLONES = {  # --clones: which of the generated C's x86-64 clones the C driver may pick
+    "all": [], "avx": ["NO_AVX512"], "none": ["NO_TARGET_CLONES"]}
+
+
 def kernel_speed(robot: str, desc, out: Path, n: int, batches: int,  # noqa: ANN001
-                 work: Path) -> dict[str, np.ndarray]:
+                 work: Path, clones: str = "all") -> dict[str, np.ndarray]:
     model = pinocchio_model(robot, desc)
     model_file = work / f"{robot}.bin"
     model.saveToBinary(str(model_file))
@@ -290,8 +299,9 @@ def kernel_speed(robot: str, desc, out: Path, n: int, batches: int,  # noqa: ANN
     src.write_text(DRIVER.replace("@NAME@", name).replace("@NAME_UPPER@", name.upper()))
     prefix = cmeel_prefix()
     obj = work / f"{name}.o"
-    subprocess.run(["gcc", "-O2", "-std=c99", "-c", str(out / f"{name}.c"), "-I", str(out),
-                    "-o", str(obj)], check=True)
+    defines = [f"-D{name.upper()}_{d}" for d in CLONES[clones]]
+    subprocess.run(["gcc", "-O2", "-std=c99", *defines, "-c", str(out / f"{name}.c"), "-I",
+                    str(out), "-o", str(obj)], check=True)
     exe = work / f"driver_{robot}"
     subprocess.run(["g++", "-O2", "-std=c++17", "-Wno-deprecated-declarations",
                     "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION",
@@ -351,6 +361,9 @@ def main() -> int:
     p.add_argument("--robots", nargs="+", default=list(ROBOTS), choices=list(ROBOTS))
     p.add_argument("--states", type=int, default=1000, help="pool of random states")
     p.add_argument("--batches", type=int, default=31, help="timed passes over the pool")
+    p.add_argument("--clones", choices=list(CLONES), default="all",
+                   help="x86-64 clones of our expression code the driver may pick: all "
+                        "(default), avx (no AVX-512), none (baseline x86-64 only)")
     p.add_argument("--json", help="also write the results here")
     p.add_argument("--markdown", help="also write the tables of docs/performance.md here")
     args = p.parse_args()
@@ -364,9 +377,10 @@ def main() -> int:
             manifest = json.loads((out / "manifest.json").read_text())
             ops = {f["name"]: f["operations_by_formulation"] for f in manifest["functions"]
                    if f["operations"] is not None}
-            speed = speed_rows(kernel_speed(robot, desc, out, args.states, args.batches, work))
+            speed = speed_rows(kernel_speed(robot, desc, out, args.states, args.batches, work,
+                                            args.clones))
             results[robot] = {"nq": desc.nq, "generation": gen, "operations": ops,
-                              "speed": speed}
+                              "speed": speed, "clones": args.clones}
             if desc.nq == 7:
                 results[robot]["python"] = python_overhead(out)
             print_robot(robot, results[robot])
@@ -379,7 +393,8 @@ def main() -> int:
 
 def markdown(results: dict) -> str:
     """The measured tables, as they appear in docs/performance.md."""
-    out = ["### Kernel speed", "",
+    clones = {r["clones"] for r in results.values()}
+    out = [f"### Kernel speed (`--clones {', '.join(sorted(clones))}`)", "",
            "ns per call: median (min-max) over interleaved batches; ratio: median of the "
            "per-batch ratios ours / Pinocchio.", "",
            "| robot | ours | ns | Pinocchio | ns | ratio | target |",

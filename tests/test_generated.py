@@ -85,7 +85,7 @@ def test_build_keeps_files_it_did_not_write(tmp_path: Path) -> None:
 STRICT = ["-Wall", "-Wextra", "-Wpedantic", "-Wshadow", "-Wconversion", "-Werror"]
 
 
-@pytest.mark.parametrize("std", ["c99", "c11"])
+@pytest.mark.parametrize("std", ["c99", "c11", "gnu11"])
 @pytest.mark.parametrize("precision", ["double", "float"])
 @pytest.mark.parametrize("cc", ["gcc", "clang"])
 def test_generated_c_compiles_cleanly(tmp_path: Path, cc: str, precision: str, std: str) -> None:
@@ -106,7 +106,8 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, cc: str, precision: str, s
         flags = STRICT + (["-Wdouble-promotion"] if precision == "float" else [])
         upper = name.upper()
         for defines, allowed in (([], libm | vector | clones),
-                                 ([f"-D{upper}_NO_LIBMVEC"], libm | clones),
+                                 ([f"-D{upper}_NO_LIBMVEC", f"-D{upper}_NO_AVX512"],
+                                  libm | clones),
                                  ([f"-D{upper}_NO_LIBMVEC", f"-D{upper}_NO_TARGET_CLONES"], libm)):
             obj = out / f"{name}.o"
             proc = subprocess.run([cc, f"-std={std}", "-O2", *flags, *defines, "-c",
@@ -119,13 +120,15 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, cc: str, precision: str, s
             assert symbols <= allowed, f"{defines}: other symbols {sorted(symbols - allowed)}"
             if precision == "float" or defines:
                 assert not symbols & (vector - clones)
-            if len(defines) == 2:
+            baseline = f"-D{upper}_NO_TARGET_CLONES" in defines
+            if baseline:
                 assert not symbols & vector
-            local = subprocess.run(["nm", str(obj)], capture_output=True, text=True,
-                                   check=True).stdout
-            has_clones = ".avx" in local
-            assert has_clones == bool(clones and len(defines) < 2 and platform.machine()
-                                      == "x86_64"), defines
+            local = set(subprocess.run(["nm", str(obj)], capture_output=True, text=True,
+                                       check=True).stdout.split())
+            found = {c for c in (".avx", ".avx512f") if f"{name}_casadi_f0{c}" in local}
+            want = set() if baseline or not clones or platform.machine() != "x86_64" else (
+                {".avx"} if defines or std.startswith("gnu") else {".avx", ".avx512f"})
+            assert found == want, defines
             defined = subprocess.run(["nm", "-g", "--defined-only", str(obj)],
                                      capture_output=True, text=True,
                                      check=True).stdout.split()[2::3]

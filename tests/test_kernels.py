@@ -264,18 +264,22 @@ def test_vector_and_scalar_trig_paths_agree(built, tmp_path, monkeypatch) -> Non
         assert relative_error(got, want) <= 1e-13, f
 
 
-def test_avx_clone_and_baseline_agree_bitwise(built, tmp_path, monkeypatch) -> None:
-    """With gcc on x86-64 glibc the expression code also has an AVX clone, picked at load
-    time (target_clones). It is the same IEEE operations in the same order, VEX-encoded
-    and without FMA, so it must agree with the baseline build bit for bit."""
+def test_target_clones_agree_bitwise(built, tmp_path, monkeypatch) -> None:
+    """With gcc on x86-64 glibc the expression code also has AVX-512 and AVX clones, one
+    picked at load time (target_clones). They are the same IEEE operations in the same
+    order, with no FMA contraction, so whichever this processor runs must agree with the
+    baseline build bit for bit, with and without the AVX-512 clone."""
     import ctcgen
     from ctcgen.bindings.build import DEFAULT_CFLAGS
 
     k = built("hand")
-    monkeypatch.setenv("CTCGEN_CFLAGS", " ".join([*DEFAULT_CFLAGS, "-DHAND_NO_TARGET_CLONES"]))
     monkeypatch.chdir(ROOT)
-    ctcgen.build("examples/hand.yaml", tmp_path / "baseline", force=True)
-    baseline = ctcgen.load(tmp_path / "baseline")
+    builds = {}
+    for define in ("HAND_NO_TARGET_CLONES", "HAND_NO_AVX512"):
+        monkeypatch.setenv("CTCGEN_CFLAGS", " ".join([*DEFAULT_CFLAGS, f"-D{define}"]))
+        ctcgen.build("examples/hand.yaml", tmp_path / define, force=True)
+        builds[define] = ctcgen.load(tmp_path / define)
+    baseline = builds.pop("HAND_NO_TARGET_CLONES")
     rng = np.random.default_rng(6)
     q, qd, qdd = (rng.uniform(-4, 4, (200, k.nq)) for _ in range(3))
     gains = k.default_gains()
@@ -283,7 +287,9 @@ def test_avx_clone_and_baseline_agree_bitwise(built, tmp_path, monkeypatch) -> N
                     ("gravity_vector", (q,)), ("inverse_dynamics", (q, qd, qdd)),
                     ("nonlinear_effects", (q, qd)), ("forward_dynamics", (q, qd, qdd)),
                     ("computed_torque", (gains, q, qd, qdd, qd, qdd))):
-        np.testing.assert_array_equal(getattr(baseline, f)(*args), getattr(k, f)(*args), f)
+        want = getattr(baseline, f)(*args)
+        for kernel in (k, builds["HAND_NO_AVX512"]):
+            np.testing.assert_array_equal(getattr(kernel, f)(*args), want, f)
 
 
 def test_forward_dynamics_with_nan_state(built) -> None:
