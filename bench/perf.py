@@ -366,7 +366,13 @@ def main() -> int:
                         "(default), avx (no AVX-512), none (baseline x86-64 only)")
     p.add_argument("--json", help="also write the results here")
     p.add_argument("--markdown", help="also write the tables of docs/performance.md here")
+    p.add_argument("--compare", nargs="+", metavar="JSON",
+                   help="print only a table of the ratios in these --json results side by "
+                        "side (e.g. one run per --clones) and exit")
     args = p.parse_args()
+    if args.compare:
+        print(compare([json.loads(Path(f).read_text()) for f in args.compare]))
+        return 0
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
@@ -436,6 +442,21 @@ def markdown(results: dict) -> str:
                     "| measure | value |", "|---|---:|"]
             out += [f"| {k} | {v:.3f} |" for k, v in r["python"].items()]
     return "\n".join(out) + "\n"
+
+
+def compare(runs: list[dict]) -> str:
+    """Markdown: per robot and function, the ratio ours / Pinocchio of each run."""
+    names = [f"`--clones {next(iter(r.values()))['clones']}`" for r in runs]
+    out = ["| robot | function | " + " | ".join(names) + " | target |",
+           "|---|---|" + "---:|" * len(runs) + "---|"]
+    for robot, first in runs[0].items():
+        for k, row in enumerate(first["speed"]):
+            if row["target"] is None:
+                continue
+            ratios = [f"{r[robot]['speed'][k]['ratio']:.3f}" for r in runs]
+            out.append(f"| {robot} | {row['ours']} | " + " | ".join(ratios)
+                       + f" | <= {row['target']} |")
+    return "\n".join(out)
 
 
 def print_robot(robot: str, r: dict) -> None:

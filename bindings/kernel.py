@@ -127,7 +127,9 @@ class Kernel:
         return out
 
     def _call(self, fname: str, inputs: dict[str, Any], outputs: dict[str, tuple[int, ...]],
-              gains: Gains | None = None) -> list[np.ndarray]:
+              gains: Any = None) -> list[np.ndarray]:
+        """The general path: any array-likes, single states or batches. ``gains``: the
+        C struct of the gains, for computed_torque."""
         arrays = [self._array(fname, k, v) for k, v in inputs.items()]
         batched = {a.ndim == 2 for a in arrays}
         if len(batched) > 1:
@@ -142,7 +144,7 @@ class Kernel:
         args = [self._ffi.from_buffer(ptr, a) for a in arrays]
         args += [self._ffi.from_buffer(ptr, o, require_writable=True) for o in outs]
         if gains is not None:
-            args.insert(0, self._gains_struct(gains))
+            args.insert(0, gains)
         if n is None:
             rc = self._single[fname](*args)
         else:
@@ -155,7 +157,14 @@ class Kernel:
         if isinstance(gains, Gains) and gains.struct is not None and \
                 self._ffi.typeof(gains.struct) is self._gains_ptr:
             return gains.struct
-        kp, kv = (gains.kp, gains.kv) if isinstance(gains, Gains) else gains
+        if isinstance(gains, Gains):
+            kp, kv = gains.kp, gains.kv
+        elif isinstance(gains, (tuple, list)) and len(gains) == 2:
+            kp, kv = gains
+        else:
+            raise TypeError(f"gains must be a Gains (from default_gains() or "
+                            f"gains_from_settling_time()) or a pair (kp, kv), not "
+                            f"{type(gains).__name__}")
         kp = np.asarray(kp, dtype=float).reshape(-1)
         kv = np.asarray(kv, dtype=float).reshape(-1)
         if kp.shape != (self.nq,) or kv.shape != (self.nq,):
@@ -273,7 +282,8 @@ class Kernel:
                 return out
         return self._call("computed_torque",
                           {"q": q, "qd": qd, "q_ref": q_ref, "qd_ref": qd_ref,
-                           "qdd_ref": qdd_ref}, {"u": (self.nq,)}, gains=gains)[0]
+                           "qdd_ref": qdd_ref}, {"u": (self.nq,)},
+                          gains=self._gains_struct(gains))[0]
 
     def gains_from_settling_time(self, t_s: Any) -> Gains:
         """kp = w0^2, kv = 2 w0 with w0 = P / t_s; ``t_s`` a scalar or shape (nq,)."""
