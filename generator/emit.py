@@ -26,7 +26,7 @@ from .control import settling_constant
 from .description import RobotDescription
 from .errors import CodegenError
 from .files import umask
-from .lowering import KernelSet
+from .lowering import KernelSet, trig_input
 from .resources import FLAGS, measure
 
 PRECISIONS = ("double", "float")
@@ -177,8 +177,7 @@ def function_table(desc: RobotDescription, kernels: KernelSet, real: str) -> lis
             fn["cg"] = {"name": f.name(), "sz_arg": max(1, f.sz_arg()),
                         "sz_res": max(1, f.sz_res()), "sz_iw": max(1, f.sz_iw()),
                         "sz_w": max(1, f.sz_w()),
-                        # index of the [cos q; sin q] input (lowering.hoist_trig), or None
-                        "trig": f.index_in("trig") if "trig" in f.name_in() else None}
+                        "trig": trig_input(f)}
             fn["operations"] = kernels.op_count(k)
             fn["formulation"] = kernels.chosen.get(k, kernels.formulation)
             fn["operations_by_formulation"] = kernels.operations.get(k, {})

@@ -69,7 +69,7 @@ class KernelSet:
         """Evaluate kernel ``name`` numerically with its signature's inputs; the
         [cos q; sin q] input of :func:`hoist_trig` is computed from q here."""
         f = self.functions[name]
-        if "trig" in f.name_in():
+        if trig_input(f) is not None:
             q = np.asarray(args[f.index_in("q")], dtype=float).ravel()
             args = (*args, np.concatenate([np.cos(q), np.sin(q)]))
         return f(*args)
@@ -93,6 +93,11 @@ def count_operations(f: ca.Function) -> int:
     """Arithmetic and elementary-function instructions of an SX Function."""
     skip = {ca.OP_CONST, ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_PARAMETER}
     return sum(1 for k in range(f.n_instructions()) if f.instruction_id(k) not in skip)
+
+
+def trig_input(f: ca.Function) -> int | None:
+    """Index of the [cos q; sin q] input that :func:`hoist_trig` added to ``f``, or None."""
+    return f.index_in("trig") if "trig" in f.name_in() else None
 
 
 def hoist_trig(f: ca.Function) -> ca.Function:

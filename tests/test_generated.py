@@ -105,6 +105,8 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, cc: str, precision: str, s
         _build_sources(name, out, precision)
         flags = STRICT + (["-Wdouble-promotion"] if precision == "float" else [])
         upper = name.upper()
+        manifest = json.loads((out / "manifest.json").read_text())
+        public = {f["c_name"] for f in manifest["functions"]}
         for defines, allowed in (([], libm | vector | clones),
                                  ([f"-D{upper}_NO_LIBMVEC", f"-D{upper}_NO_AVX512"],
                                   libm | clones),
@@ -132,8 +134,6 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, cc: str, precision: str, s
             defined = subprocess.run(["nm", "-g", "--defined-only", str(obj)],
                                      capture_output=True, text=True,
                                      check=True).stdout.split()[2::3]
-            manifest = json.loads((out / "manifest.json").read_text())
-            public = {f["c_name"] for f in manifest["functions"]}
             assert set(defined) == public, sorted(set(defined) ^ public)  # nothing of CasADi's
 
 

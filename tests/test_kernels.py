@@ -257,23 +257,34 @@ def test_bind_rejects_what_it_cannot_use_in_place(built) -> None:
         k.bind("gravity_vector", buf[:3], out=buf[1:4])
 
 
+def _hand_built_with(define: str, out, monkeypatch):  # noqa: ANN001, ANN202
+    """examples/hand.yaml built into ``out`` with the default flags plus -D``define``."""
+    import ctcgen
+    from ctcgen.bindings.build import DEFAULT_CFLAGS
+
+    monkeypatch.setenv("CTCGEN_CFLAGS", " ".join([*DEFAULT_CFLAGS, f"-D{define}"]))
+    monkeypatch.chdir(ROOT)
+    ctcgen.build("examples/hand.yaml", out, force=True)
+    return ctcgen.load(out)
+
+
+def _every_function(k, seed: int) -> list[tuple[str, tuple]]:  # noqa: ANN001
+    """(method, arguments) for each kernel function, on 200 random states."""
+    rng = np.random.default_rng(seed)
+    q, qd, qdd = (rng.uniform(-4, 4, (200, k.nq)) for _ in range(3))
+    return [("mass_matrix", (q,)), ("coriolis_matrix", (q, qd)), ("gravity_vector", (q,)),
+            ("inverse_dynamics", (q, qd, qdd)), ("nonlinear_effects", (q, qd)),
+            ("forward_dynamics", (q, qd, qdd)),
+            ("computed_torque", (k.default_gains(), q, qd, qdd, qd, qdd))]
+
+
 def test_vector_and_scalar_trig_paths_agree(built, tmp_path, monkeypatch) -> None:
     """The kernels read cos q and sin q from one up-front evaluation: libmvec's vector
     functions where available (x86-64 glibc with AVX2), libm otherwise. Both paths give
     the same results to a few ulp."""
-    import ctcgen
-    from ctcgen.bindings.build import DEFAULT_CFLAGS
-
     k = built("hand")
-    monkeypatch.setenv("CTCGEN_CFLAGS", " ".join([*DEFAULT_CFLAGS, "-DHAND_NO_LIBMVEC"]))
-    monkeypatch.chdir(ROOT)
-    ctcgen.build("examples/hand.yaml", tmp_path / "scalar", force=True)
-    scalar = ctcgen.load(tmp_path / "scalar")
-    rng = np.random.default_rng(5)
-    q, qd, qdd = (rng.uniform(-4, 4, (200, k.nq)) for _ in range(3))
-    for f, args in (("mass_matrix", (q,)), ("coriolis_matrix", (q, qd)),
-                    ("gravity_vector", (q,)), ("inverse_dynamics", (q, qd, qdd)),
-                    ("forward_dynamics", (q, qd, qdd))):
+    scalar = _hand_built_with("HAND_NO_LIBMVEC", tmp_path / "scalar", monkeypatch)
+    for f, args in _every_function(k, seed=5):
         got, want = getattr(scalar, f)(*args), getattr(k, f)(*args)
         assert relative_error(got, want) <= 1e-13, f
 
@@ -283,26 +294,12 @@ def test_target_clones_agree_bitwise(built, tmp_path, monkeypatch) -> None:
     picked at load time (target_clones). They are the same IEEE operations in the same
     order, with no FMA contraction, so whichever this processor runs must agree with the
     baseline build bit for bit, with and without the AVX-512 clone."""
-    import ctcgen
-    from ctcgen.bindings.build import DEFAULT_CFLAGS
-
     k = built("hand")
-    monkeypatch.chdir(ROOT)
-    builds = {}
-    for define in ("HAND_NO_TARGET_CLONES", "HAND_NO_AVX512"):
-        monkeypatch.setenv("CTCGEN_CFLAGS", " ".join([*DEFAULT_CFLAGS, f"-D{define}"]))
-        ctcgen.build("examples/hand.yaml", tmp_path / define, force=True)
-        builds[define] = ctcgen.load(tmp_path / define)
-    baseline = builds.pop("HAND_NO_TARGET_CLONES")
-    rng = np.random.default_rng(6)
-    q, qd, qdd = (rng.uniform(-4, 4, (200, k.nq)) for _ in range(3))
-    gains = k.default_gains()
-    for f, args in (("mass_matrix", (q,)), ("coriolis_matrix", (q, qd)),
-                    ("gravity_vector", (q,)), ("inverse_dynamics", (q, qd, qdd)),
-                    ("nonlinear_effects", (q, qd)), ("forward_dynamics", (q, qd, qdd)),
-                    ("computed_torque", (gains, q, qd, qdd, qd, qdd))):
+    baseline = _hand_built_with("HAND_NO_TARGET_CLONES", tmp_path / "baseline", monkeypatch)
+    avx = _hand_built_with("HAND_NO_AVX512", tmp_path / "avx", monkeypatch)
+    for f, args in _every_function(k, seed=6):
         want = getattr(baseline, f)(*args)
-        for kernel in (k, builds["HAND_NO_AVX512"]):
+        for kernel in (k, avx):
             np.testing.assert_array_equal(getattr(kernel, f)(*args), want, f)
 
 
