@@ -44,6 +44,12 @@ class GeneratedFiles:
     files: tuple[str, ...]
     rebuilt: bool
 
+    def __repr__(self) -> str:  # the manifest is tens of kB: name what it describes
+        m = self.manifest
+        return (f"GeneratedFiles({str(self.out_dir)!r}, robot={m.get('name')!r}, "
+                f"nq={m.get('nq')}, {m.get('real', m.get('precision'))}, "
+                f"{len(self.files)} files, rebuilt={self.rebuilt})")
+
 
 def _arg(name: str, direction: str, real: str, size: str, size_c: str, doc: str) -> dict[str, str]:
     const = "const " if direction == "in" else ""
