@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import io
 import os
+import shlex
 import shutil
 import subprocess
 import sysconfig
@@ -19,7 +20,7 @@ from typing import Any, Iterator
 import cffi
 
 from ctcgen.emit import render
-from ctcgen.errors import BuildError
+from ctcgen.errors import BuildError, CompilerNotFoundError
 
 #: Flags for the extension build. -O2 without -ffast-math: fast-math lets the
 #: compiler reassociate and drop NaN/inf handling, which would break the
@@ -39,8 +40,50 @@ def cflags() -> list[str]:
     return env.split() if env else list(DEFAULT_CFLAGS)
 
 
-def _compiler() -> str:
-    return os.environ.get("CC") or sysconfig.get_config_var("CC").split()[0] or "cc"
+#: Compilers tried, in order, when $CC is not set (after the one Python was built with).
+COMPILERS = ("cc", "gcc", "clang")
+
+
+def find_compiler() -> list[str]:
+    """The C compiler command: ``$CC`` (which may carry arguments, e.g. ``ccache gcc``),
+    else the compiler Python was built with, else the first of ``cc``, ``gcc``, ``clang``
+    on the PATH.
+
+    Raises
+    ------
+    CompilerNotFoundError
+        If ``$CC`` names a program that does not exist, or none of the above is found.
+    """
+    env = os.environ.get("CC", "").strip()
+    if env:
+        cmd = shlex.split(env)
+        if shutil.which(cmd[0]) is None:
+            raise CompilerNotFoundError(
+                f"no C compiler found: $CC is {env!r}, which is not a program on the PATH; "
+                f"set CC to an installed compiler (or unset it), or build with --no-compile")
+        return cmd
+    python_cc = (sysconfig.get_config_var("CC") or "").split()[:1]
+    for name in dict.fromkeys(python_cc + list(COMPILERS)):
+        if shutil.which(name) is not None:
+            return [name]
+    looked = ", ".join(dict.fromkeys(["$CC", *COMPILERS, *python_cc]))
+    raise CompilerNotFoundError(
+        f"no C compiler found (looked for {looked}): install gcc, or build with --no-compile")
+
+
+@contextmanager
+def _setuptools_compiler(cmd: list[str]) -> Iterator[None]:
+    """Make setuptools (which cffi drives) use ``cmd``: it reads $CC, else Python's own
+    compiler, which may not be installed."""
+    python_cc = (sysconfig.get_config_var("CC") or "").split()[:1]
+    if "CC" in os.environ or cmd[:1] == python_cc:
+        yield
+        return
+    os.environ["CC"] = shlex.join(cmd)
+    try:
+        yield
+    finally:
+        os.environ.pop("CC", None)
 
 
 def check_compile(src_dir: Path, manifest: dict[str, Any], log_dir: Path) -> None:
@@ -48,7 +91,7 @@ def check_compile(src_dir: Path, manifest: dict[str, Any], log_dir: Path) -> Non
     cleanly rather than from inside setuptools."""
     name = manifest["name"]
     with tempfile.TemporaryDirectory() as tmp:
-        cmd = [_compiler(), *cflags(), "-fsyntax-only", "-c", str(src_dir / f"{name}.c"),
+        cmd = [*find_compiler(), *cflags(), "-fsyntax-only", "-c", str(src_dir / f"{name}.c"),
                "-I", str(src_dir), "-o", str(Path(tmp) / f"{name}.o")]
         proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if proc.returncode != 0:
@@ -74,7 +117,7 @@ def compile_extension(src_dir: Path, manifest: dict[str, Any]) -> Path:
     build_tmp = Path(tempfile.mkdtemp(prefix=f"ctcgen-{name}-"))
     log_file = build_tmp / "compile.log"
     try:
-        with _captured_output(log_file):
+        with _setuptools_compiler(find_compiler()), _captured_output(log_file):
             built = Path(ffi.compile(tmpdir=str(build_tmp), verbose=False))
         target = src_dir / built.name
         shutil.move(str(built), target)
@@ -132,5 +175,5 @@ def stale_extensions(out_dir: Path, manifest: dict[str, Any]) -> list[Path]:
             and any(p.name.endswith(s) for s in _suffixes())]
 
 
-__all__ = ["compile_extension", "find_extension", "module_name", "cflags", "stale_extensions",
+__all__ = ["compile_extension", "find_compiler", "find_extension", "module_name", "cflags", "stale_extensions",
            "DEFAULT_CFLAGS"]

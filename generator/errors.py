@@ -66,3 +66,11 @@ class BuildError(CtcgenError):
 
 class VerificationError(CtcgenError):
     """Compiled kernels disagree with the symbolic reference."""
+
+
+class CompilerNotFoundError(BuildError):
+    """No C compiler to build the extension with (exit 1: the build could not run)."""
+
+    def __init__(self, message: str):
+        self.command, self.log_path, self.first_error = "", "", message
+        CtcgenError.__init__(self, message)

@@ -1,10 +1,14 @@
-"""Writing files: atomically, with the permissions the user's umask asks for."""
+"""Writing files: atomically, with the permissions the user's umask asks for; and
+checking, before any work, that the paths a command will write can be written."""
 from __future__ import annotations
 
 import os
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
+
+from .errors import UsageError
 
 
 def umask() -> int:
@@ -29,3 +33,100 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[Any], Any],
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def _nearest_existing(path: Path) -> Path:
+    path = Path(os.path.abspath(path))
+    while not os.path.lexists(path) and path != path.parent:
+        path = path.parent
+    return path
+
+
+def _can_create_in(folder: Path) -> str | None:
+    """None if a file can be created in ``folder`` (tried for real: permission bits do not
+    stop root, a read-only mount or /proc does), else the reason."""
+    try:
+        tempfile.TemporaryDirectory(prefix=".ctcgen-probe-", dir=folder).cleanup()
+    except OSError as exc:
+        return exc.strerror or type(exc).__name__
+    return None
+
+
+def check_output_dir(path: str | os.PathLike[str], option: str = "-o") -> Path:
+    """Check, before any work, that ``path`` is a folder, or can be created as one (its
+    nearest existing ancestor is a folder that takes new entries); return it. Nothing is
+    created. An existing folder is not probed: an up-to-date build is only read, and a
+    write that fails later is reported by :func:`writing_into`.
+
+    Raises
+    ------
+    UsageError
+        Naming ``path`` (never a temporary sibling), the cause and the fix.
+    """
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"{path}: {option} is an existing file, not a folder; give a folder "
+                         f"(it is created if missing)")
+    if not path.exists():
+        where = _nearest_existing(path)
+        if not where.is_dir():
+            raise UsageError(f"{path}: cannot create this folder ({option}): {where} is a "
+                             f"file, not a folder; choose another {option}")
+        reason = _can_create_in(where)
+        if reason is not None:
+            raise UsageError(f"{path}: cannot create the output folder ({option}): {where}: "
+                             f"{reason}; choose another {option} or fix its permissions")
+    return path
+
+
+@contextmanager
+def writing_into(path: str | os.PathLike[str], option: str = "-o") -> Iterator[None]:
+    """Report a failed write in the output folder ``path`` or beside it (where builds
+    are staged) as a :class:`UsageError` naming ``path`` rather than a temporary file."""
+    given, path = path, Path(os.path.abspath(path))
+    try:
+        yield
+    except OSError as exc:
+        names = [n for n in (exc.filename, exc.filename2) if n is not None]
+        near = [Path(os.path.abspath(n)) for n in names]
+        if not near or not any(n == path.parent or path.parent in n.parents for n in near):
+            raise
+        raise UsageError(f"{given}: cannot write the output folder ({option}): "
+                         f"{exc.strerror or exc}; choose another {option} or fix its "
+                         f"permissions") from exc
+
+
+def check_output_file(path: str | os.PathLike[str], option: str,
+                      suffixes: dict[str, str] | None = None) -> Path:
+    """Check, before any work, that the file ``path`` can be written (its folder exists or
+    can be created and takes new files; ``path`` is not a folder) and, when ``suffixes``
+    (extension -> description) is given, that its extension is one of them."""
+    path = Path(path)
+    if path.is_dir():
+        raise UsageError(f"{path}: {option} is a folder; give a file name")
+    if suffixes is not None:
+        ext = path.suffix.lower().lstrip(".")
+        if ext not in suffixes:
+            known = ", ".join(f".{s}" for s in sorted(suffixes))
+            got = f"extension {path.suffix!r}" if path.suffix else "no extension"
+            raise UsageError(f"{path}: {option} has {got}; use one of {known}")
+    where = _nearest_existing(path.parent)
+    if not where.is_dir():
+        raise UsageError(f"{path}: cannot write this file ({option}): {where} is a file, not "
+                         f"a folder; choose another path")
+    reason = _can_create_in(where)
+    if reason is not None:
+        raise UsageError(f"{path}: cannot write this file ({option}): {where}: {reason}; "
+                         f"choose another path or fix its permissions")
+    return path
+
+
+def written_by_ctcgen(path: str | os.PathLike[str], marker: str) -> bool:
+    """Whether the existing file ``path`` carries ctcgen's header ``marker`` near its
+    start (every file ctcgen writes says so in a comment there)."""
+    try:
+        with open(path, encoding="utf-8", errors="replace") as fh:
+            head = fh.read(4096)
+    except OSError:
+        return False
+    return marker in head

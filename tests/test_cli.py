@@ -1,6 +1,10 @@
 """The command line: exit codes, output, and what it writes."""
 from __future__ import annotations
 
+import os
+import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -81,3 +85,174 @@ def test_compiler_failure_is_reported_and_leaves_no_output(
     assert "C compilation failed" in err and "full log:" in err
     assert not out.exists()
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".out.tmp")]
+
+
+# ----------------------------------------------------------------- errors a user can fix
+
+
+def _ctcgen(args: list[str], env: dict[str, str]) -> subprocess.CompletedProcess[str]:
+    """ctcgen in a fresh interpreter with exactly the environment ``env`` (plus what
+    Python needs to find ctcgen)."""
+    keep = {k: v for k, v in os.environ.items() if k in ("HOME", "PYTHONPATH", "LANG")}
+    return subprocess.run([sys.executable, "-m", "ctcgen.cli", *args], cwd=ROOT,
+                          env={**keep, **env}, capture_output=True, text=True, timeout=300)
+
+
+def test_no_c_compiler_says_so_and_how_to_go_on(tmp_path: Path) -> None:
+    empty = tmp_path / "bin"
+    empty.mkdir()
+    out = tmp_path / "out"
+    proc = _ctcgen(["build", "examples/pendulum.yaml", "-o", str(out), "-q"],
+                   {"PATH": str(empty)})
+    assert proc.returncode == 1, proc.stderr
+    assert proc.stderr.count("\n") == 1 and "internal error" not in proc.stderr
+    # (and the compiler Python was built with, when it is none of these)
+    assert re.fullmatch(r"ctcgen: error: no C compiler found \(looked for \$CC, cc, gcc, "
+                        r"clang(, [\w.+-]+)?\): install gcc, or build with --no-compile\n",
+                        proc.stderr), proc.stderr
+    assert not out.exists() and not [p for p in tmp_path.iterdir() if ".tmp" in p.name]
+    # the fix it names works: --no-compile needs no compiler
+    proc = _ctcgen(["build", "examples/pendulum.yaml", "-o", str(out), "-q", "--no-compile"],
+                   {"PATH": str(empty)})
+    assert proc.returncode == 0, proc.stderr
+    assert (out / "pendulum.c").is_file()
+
+
+def test_cc_naming_a_missing_program_says_so(tmp_path: Path) -> None:
+    proc = _ctcgen(["build", "examples/pendulum.yaml", "-o", str(tmp_path / "out"), "-q"],
+                   {"PATH": os.environ["PATH"], "CC": "/no/such/cc -O1"})
+    assert proc.returncode == 1
+    assert proc.stderr == ("ctcgen: error: no C compiler found: $CC is '/no/such/cc -O1', which "
+                           "is not a program on the PATH; set CC to an installed compiler (or "
+                           "unset it), or build with --no-compile\n")
+
+
+def test_cc_with_arguments_is_split_like_a_shell_would(tmp_path: Path,
+                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    from ctcgen.bindings.build import find_compiler
+
+    monkeypatch.setenv("CC", "gcc -O1 '-DX=a b'")
+    assert find_compiler() == ["gcc", "-O1", "-DX=a b"]
+
+
+def _root() -> bool:
+    return hasattr(os, "geteuid") and os.geteuid() == 0
+
+
+@pytest.mark.parametrize("case", ["existing file", "under a file", "under /proc",
+                                  "read-only folder"])
+def test_unwritable_output_folder_is_a_usage_error_naming_it(
+        case: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    afile = tmp_path / "afile"
+    afile.write_text("mine\n")
+    if case == "existing file":
+        out, why = afile, "-o is an existing file, not a folder"
+    elif case == "under a file":
+        out, why = afile / "out", f"{afile} is a file, not a folder"
+    elif case == "under /proc":  # refuses new entries even to root
+        if not Path("/proc/self").is_dir():
+            pytest.skip("no /proc")
+        out, why = Path("/proc/ctcgen-test/out"), "cannot create the output folder (-o): /proc:"
+    else:
+        if _root():
+            pytest.skip("root writes into read-only folders; the /proc case covers root")
+        (tmp_path / "ro").mkdir(mode=0o555)
+        out, why = tmp_path / "ro" / "out", "Permission denied"
+    for command in ("build", "verify", "simulate"):
+        assert main([command, "examples/pendulum.yaml", "-o", str(out), "-q"]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"ctcgen: error: {out}: ") and why in err, err
+        assert err.count("\n") == 1 and ".tmp-" not in err and "internal" not in err
+    assert afile.read_text() == "mine\n"
+
+
+def test_failed_write_into_an_existing_folder_names_it(capsys: pytest.CaptureFixture[str]) -> None:
+    """The folder exists (so it is not probed: an up-to-date build only reads), the write
+    fails late: the message names the folder, not the temporary one beside it."""
+    if not Path("/proc/sys").is_dir():
+        pytest.skip("no /proc/sys")
+    assert main(["build", "examples/pendulum.yaml", "-o", "/proc/sys", "-q",
+                 "--no-compile"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("ctcgen: error: /proc/sys: cannot write the output folder (-o): ")
+    assert ".tmp-" not in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("n", ["-5", "0", "ten"])
+def test_verify_needs_a_positive_number_of_states(n: str,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["verify", "examples/pendulum.yaml", "-n", n])
+    assert exc.value.code == 2
+    assert "argument -n/--states: " in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("option, path, why", [
+    ("--plot", "figure.xyz", "--plot has extension '.xyz'; use one of "),
+    ("--plot", "figure", "--plot has no extension; use one of "),
+    ("--plot", "afile/figure.png", "is a file, not a folder"),
+    ("--plot", ".", "--plot is a folder; give a file name"),
+    ("--csv", "afile/samples.csv", "is a file, not a folder"),
+    ("--csv", ".", "--csv is a folder; give a file name"),
+])
+def test_plot_and_csv_paths_are_checked_before_the_simulation(
+        option: str, path: str, why: str, tmp_path: Path,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("matplotlib")
+    (tmp_path / "afile").write_text("")
+    target = str(tmp_path / path)
+    out = tmp_path / "build"
+    assert main(["simulate", "examples/pendulum.yaml", "-o", str(out), "-q",
+                 option, target]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"ctcgen: error: {Path(target)}: ") and why in err, err
+    assert not out.exists()  # refused before building, let alone simulating
+    if option == "--plot" and path.endswith(".xyz"):
+        assert ".png" in err and ".pdf" in err and ".svg" in err
+
+
+@pytest.mark.parametrize("command, src", [("import", "examples/rrbot.urdf"),
+                                          ("export-urdf", "examples/pendulum.yaml")])
+def test_conversions_never_replace_their_input(command: str, src: str, tmp_path: Path,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
+    copy = tmp_path / Path(src).name
+    copy.write_bytes((ROOT / src).read_bytes())
+    for out in (copy, tmp_path / "." / copy.name):
+        for extra in ([], ["--force"]):
+            assert main([command, str(copy), "-o", str(out), "-q", *extra]) == 2
+            err = capsys.readouterr().err
+            assert f"-o is the input file {copy}" in err, err
+    assert copy.read_bytes() == (ROOT / src).read_bytes()
+
+
+@pytest.mark.parametrize("command, src, out_name", [
+    ("import", "examples/rrbot.urdf", "robot.yaml"),
+    ("export-urdf", "examples/pendulum.yaml", "robot.urdf")])
+def test_conversions_overwrite_only_their_own_files_without_force(
+        command: str, src: str, out_name: str, tmp_path: Path,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / out_name
+    out.write_text("# my own notes\n")
+    assert main([command, src, "-o", str(out), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert "was not written by ctcgen" in err and "--force" in err
+    assert out.read_text() == "# my own notes\n"
+    assert main([command, src, "-o", str(out), "-q", "--force"]) == 0
+    written = out.read_text()
+    assert main([command, src, "-o", str(out), "-q"]) == 0  # ctcgen's own: replaced
+    assert out.read_text() == written
+
+
+def test_internal_errors_stay_internal_with_a_traceback_on_request(
+        monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    import ctcgen.cli as cli
+
+    def broken(args: object) -> int:
+        raise RuntimeError("a bug")
+
+    monkeypatch.setattr(cli, "_dispatch", broken)
+    assert main(["check", "examples/pendulum.yaml"]) == 1
+    err = capsys.readouterr().err
+    assert err == "ctcgen: internal error: RuntimeError: a bug (--debug for the traceback)\n"
+    assert main(["--debug", "check", "examples/pendulum.yaml"]) == 1
+    assert "Traceback (most recent call last)" in capsys.readouterr().err
