@@ -43,6 +43,11 @@ class Gains:
     kv: np.ndarray
     struct: Any = field(default=None, compare=False, repr=False)
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Pickled as kp and kv (the C struct belongs to one process; a kernel makes a
+        new one from them when it needs it)."""
+        return (Gains, (np.array(self.kp), np.array(self.kv)))
+
 
 class Bound:
     """One kernel function bound to fixed arrays by :meth:`Kernel.bind`.
@@ -94,6 +99,11 @@ class Kernel:
 
     def __repr__(self) -> str:
         return f"<ctcgen Kernel {self.name!r}: nq={self.nq}, {self.manifest['real']}, {self.out_dir}>"
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Pickled as its folder (absolute) and the hash of the sources it was built from;
+        unpickling loads that folder again, e.g. in a process pool started with spawn."""
+        return (_reload, (str(Path(self.out_dir).resolve()), self.manifest["sources_sha256"]))
 
     # ------------------------------------------------------------------ plumbing
 
@@ -358,6 +368,16 @@ class Kernel:
         kp.setflags(write=False)  # the struct below must stay in step with them
         kv.setflags(write=False)
         return Gains(kp=kp, kv=kv, struct=g)
+
+
+def _reload(out_dir: str, sources_sha256: str) -> Kernel:
+    """Unpickle a :class:`Kernel`: load its folder, which must still hold that build."""
+    kernel = load_kernel(out_dir)
+    if kernel.manifest["sources_sha256"] != sources_sha256:
+        raise RuntimeError(f"{out_dir}: rebuilt since this kernel was pickled (sources "
+                           f"{sources_sha256[:12]}, now {kernel.manifest['sources_sha256'][:12]}); "
+                           f"load it again with ctcgen.load({out_dir!r})")
+    return kernel
 
 
 def load_kernel(out_dir: str | Path) -> Kernel:

@@ -128,3 +128,42 @@ def test_build_result_has_a_short_repr(tmp_path: Path, monkeypatch: pytest.Monke
     text = repr(result)
     assert len(text) < 200, text
     assert "pendulum" in text and "nq=1" in text and "rebuilt=True" in text
+
+
+def test_kernel_and_gains_pickle_into_a_spawned_process(built) -> None:  # noqa: ANN001
+    """Process pools started with spawn pickle their arguments: a Kernel travels as its
+    folder, Gains as kp and kv."""
+    import multiprocessing
+    import pickle
+    from operator import methodcaller
+
+    k = built("arm3")
+    g = k.gains_from_settling_time([0.5, 0.5, 0.4])
+    q = np.array([0.1, 0.2, 0.05])
+    qd = np.array([0.3, -0.1, 0.2])
+    g2 = pickle.loads(pickle.dumps(g))
+    np.testing.assert_array_equal(g2.kp, g.kp)
+    np.testing.assert_array_equal(g2.kv, g.kv)
+    k2 = pickle.loads(pickle.dumps(k))
+    assert k2.out_dir == Path(k.out_dir).resolve() and k2.joint_names == k.joint_names
+    with multiprocessing.get_context("spawn").Pool(1) as pool:
+        M = pool.apply(methodcaller("mass_matrix", q), (k,))
+        u = pool.apply(methodcaller("computed_torque", g, q, qd, 0 * q, 0 * q, 0 * q), (k,))
+        pid = pool.apply(os.getpid)
+    assert pid != os.getpid()
+    np.testing.assert_array_equal(M, k.mass_matrix(q))
+    np.testing.assert_array_equal(u, k.computed_torque(g, q, qd, 0 * q, 0 * q, 0 * q))
+
+
+def test_a_pickled_kernel_refuses_a_folder_rebuilt_since(tmp_path: Path,
+                                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    import pickle
+
+    import ctcgen
+
+    monkeypatch.chdir(ROOT)
+    ctcgen.build("examples/pendulum.yaml", tmp_path / "k")
+    data = pickle.dumps(ctcgen.load(tmp_path / "k"))
+    ctcgen.build("examples/pendulum.yaml", tmp_path / "k", precision="float")
+    with pytest.raises(RuntimeError, match="rebuilt since this kernel was pickled"):
+        pickle.loads(data)

@@ -256,3 +256,19 @@ def test_internal_errors_stay_internal_with_a_traceback_on_request(
     assert err == "ctcgen: internal error: RuntimeError: a bug (--debug for the traceback)\n"
     assert main(["--debug", "check", "examples/pendulum.yaml"]) == 1
     assert "Traceback (most recent call last)" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("error, code", [
+    (PermissionError(13, "Permission denied", "/some/where/file"), 2),
+    (OSError(28, "No space left on device", "/some/where/file"), 1)])
+def test_os_errors_name_their_file_and_are_not_internal(
+        error: OSError, code: int, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    import ctcgen.cli as cli
+
+    def failing(args: object) -> int:
+        raise error
+
+    monkeypatch.setattr(cli, "_dispatch", failing)
+    assert main(["check", "examples/pendulum.yaml"]) == code
+    assert capsys.readouterr().err == f"ctcgen: error: /some/where/file: {error.strerror}\n"
