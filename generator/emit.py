@@ -364,6 +364,7 @@ def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = 
         "firmware/main.c": render("example.c.j2", manifest),
         "firmware/Makefile": render("firmware.mk.j2", manifest),
         "firmware/README.md": render("firmware_readme.md.j2", manifest),
+        "firmware/.gitignore": render("firmware_gitignore.j2", manifest),
     }
     digest = hashlib.sha256()
     for key in sorted(files):
@@ -413,16 +414,41 @@ def install(stage: Path, out_dir: Path, produced: list[str]) -> None:
 
 @contextmanager
 def _install_lock(out_dir: Path) -> Iterator[None]:
-    """Serialise installs into one folder (concurrent builds of the same robot)."""
-    lock = out_dir.parent / f".{out_dir.name}.lock"
-    with open(lock, "a+") as fh:
-        try:
-            import fcntl
+    """Serialise installs into one folder (concurrent builds of the same robot).
 
-            fcntl.flock(fh, fcntl.LOCK_EX)
-        except ImportError:  # not POSIX: no locking
-            pass
+    The lock file ``.NAME.lock`` beside the folder exists only while a build holds it:
+    the holder deletes it before unlocking, and a process that got the lock on a file
+    already deleted (it opened the path before the holder deleted it) starts again, so
+    two processes never hold locks on different files of the same name at once.
+    """
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no locking
         yield
+        return
+    lock = out_dir.parent / f".{out_dir.name}.lock"
+    while True:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX)
+            try:
+                mine = os.stat(lock)
+                held = os.fstat(fd)
+                if (mine.st_dev, mine.st_ino) == (held.st_dev, held.st_ino):
+                    break
+            except FileNotFoundError:
+                pass
+        except BaseException:
+            os.close(fd)
+            raise
+        os.close(fd)  # the file was deleted by the previous holder: take the new one
+    try:
+        yield
+    finally:
+        try:
+            os.unlink(lock)
+        finally:
+            os.close(fd)
 
 
 def _install_files(stage: Path, out_dir: Path, produced: list[str]) -> None:

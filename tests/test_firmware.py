@@ -18,6 +18,7 @@ Outside CI these tests are skipped, with the reason, when the tools are missing.
 """
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import subprocess
@@ -42,6 +43,20 @@ def need(*tools: str) -> None:
     if missing:
         pytest.skip(f"{', '.join(missing)} not installed (Debian: gcc-arm-none-eabi, "
                     "libnewlib-arm-none-eabi, qemu-system-arm, valgrind; .ci/run installs them)")
+
+
+def need_newlib(*libraries: str) -> None:
+    """Skip unless arm-none-eabi-gcc finds newlib's ``libraries`` for the Cortex-M4F (the
+    compiler is often installed without it; it then echoes the bare name back)."""
+    need("arm-none-eabi-gcc")
+    for lib in libraries:
+        proc = subprocess.run(["arm-none-eabi-gcc", *M4F, f"-print-file-name={lib}"],
+                              capture_output=True, text=True)
+        found = proc.stdout.strip()
+        if proc.returncode != 0 or found == lib or not Path(found).is_file():
+            pytest.skip(f"newlib for arm-none-eabi is not installed ({lib} not found by "
+                        f"arm-none-eabi-gcc -print-file-name; Debian: libnewlib-arm-none-eabi, "
+                        f".ci/run installs it)")
 
 
 def sources(name: str, precision: str, tmp: Path) -> Path:
@@ -123,6 +138,7 @@ def host_kernels(built):  # noqa: ANN001, ANN201
 def test_runs_on_emulated_cortex_m4(name: str, precision: str, tmp_path: Path,
                                     host_kernels) -> None:  # noqa: ANN001
     need("arm-none-eabi-gcc", "qemu-system-arm")
+    need_newlib("libc.a", "librdimon.a")
     out = sources(name, precision, tmp_path)
     s = write_states(out, host_kernels[name].nq, precision)
     elf = tmp_path / "check.elf"
@@ -142,6 +158,7 @@ def test_runs_on_emulated_cortex_m4(name: str, precision: str, tmp_path: Path,
 @pytest.mark.parametrize("name", ["pendulum", "hand"])
 def test_firmware_example_cross_compiles(name: str, precision: str, tmp_path: Path) -> None:
     need("arm-none-eabi-gcc", "make")
+    need_newlib("libc_nano.a", "libm.a")
     out = sources(name, precision, tmp_path)
     proc = subprocess.run(["make", "-C", str(out / "firmware"), "arm"], capture_output=True,
                           text=True)
@@ -213,3 +230,42 @@ def test_no_mutable_global_state(precision: str, tmp_path: Path) -> None:
                              check=True).stdout.split("\n")
     writable = [s for s in symbols if len(s.split()) == 3 and s.split()[1] in "BbDdGgSs"]
     assert writable == [], writable
+
+
+def test_missing_newlib_skips_with_the_reason(tmp_path: Path,
+                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    """A cross compiler without newlib echoes the library name back: skip, saying so."""
+    fake = tmp_path / "arm-none-eabi-gcc"
+    fake.write_text("#!/bin/sh\nfor a; do case $a in -print-file-name=*) "
+                    "echo \"${a#-print-file-name=}\";; esac; done\n")
+    fake.chmod(0o755)
+    monkeypatch.setenv("PATH", f"{tmp_path}{os.pathsep}{os.environ['PATH']}")
+    with pytest.raises(pytest.skip.Exception, match="newlib for arm-none-eabi is not "
+                                                    "installed .libc.a not found"):
+        need_newlib("libc.a")
+
+
+def test_gitignore_covers_what_the_makefile_builds(tmp_path: Path) -> None:
+    """firmware/.gitignore ignores exactly the Makefile's products: those `make clean`
+    removes, and every file `make host` leaves behind (checked with git itself)."""
+    need("make", "cc", "git")
+    out = sources("pendulum", "double", tmp_path)
+    fw = out / "firmware"
+    patterns = [ln for ln in (fw / ".gitignore").read_text().splitlines()
+                if ln and not ln.startswith("#")]
+    makefile = (fw / "Makefile").read_text()
+    clean = re.search(r"^clean:\n\trm -f (.*)$", makefile, re.M).group(1).split()
+    assert sorted(p.lstrip("/") for p in patterns) == \
+        sorted(c.replace("$(NAME)", "pendulum") for c in clean)
+    before = {p.name for p in fw.iterdir()}
+    proc = subprocess.run(["make", "-C", str(fw), "host"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    built = sorted({p.name for p in fw.iterdir()} - before)
+    assert "pendulum_host" in built
+    subprocess.run(["git", "init", "-q", str(fw)], check=True)
+    ignored = subprocess.run(["git", "-C", str(fw), "check-ignore", *built],
+                             capture_output=True, text=True).stdout.split()
+    assert sorted(ignored) == built
+    sources_ignored = subprocess.run(["git", "-C", str(fw), "check-ignore", *sorted(before)],
+                                     capture_output=True, text=True).stdout.split()
+    assert sources_ignored == []

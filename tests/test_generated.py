@@ -26,7 +26,8 @@ def _text_files(folder: Path) -> dict[str, str]:
     return {str(p.relative_to(folder)): p.read_text(encoding="utf-8")
             for p in sorted(folder.rglob("*"))
             if p.is_file() and (p.suffix in {".c", ".h", ".json", ".py", ".md"}
-                                or p.name == "Makefile") and "__pycache__" not in p.parts}
+                                or p.name in ("Makefile", ".gitignore"))
+            and "__pycache__" not in p.parts}
 
 
 @pytest.mark.parametrize("name", EXAMPLES)
