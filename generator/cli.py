@@ -148,6 +148,11 @@ _USER_ERRNOS = {errno.ENOENT, errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOT
 def _dispatch(args: argparse.Namespace) -> int:
     from .description import load_description
 
+    for option in ("file", "out", "scenario", "plot", "csv"):  # Path("") would be "."
+        if getattr(args, option, None) == "":
+            flag = option if option == "file" else f"--{option}"
+            raise UsageError(f"{flag} is empty; give a path")
+
     if args.command == "check":
         desc = load_description(args.file, strict=args.strict, mimic=args.mimic)
         if not args.quiet:

@@ -178,6 +178,19 @@ def test_failed_write_into_an_existing_folder_names_it(capsys: pytest.CaptureFix
     assert ".tmp-" not in err and err.count("\n") == 1
 
 
+@pytest.mark.parametrize("args", [["build", "examples/pendulum.yaml", "-o", ""],
+                                  ["simulate", "examples/pendulum.yaml", "--plot", ""],
+                                  ["check", ""]])
+def test_an_empty_path_is_refused_not_taken_as_the_current_folder(
+        args: list[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / "examples").symlink_to(ROOT / "examples")
+    monkeypatch.chdir(tmp_path)
+    assert main(args) == 2
+    assert "is empty; give a path" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["examples"]
+
+
 @pytest.mark.parametrize("n", ["-5", "0", "ten"])
 def test_verify_needs_a_positive_number_of_states(n: str,
                                                   capsys: pytest.CaptureFixture[str]) -> None:
