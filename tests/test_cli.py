@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import os
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -135,6 +136,27 @@ def test_cc_with_arguments_is_split_like_a_shell_would(tmp_path: Path,
     assert find_compiler() == ["gcc", "-O1", "-DX=a b"]
 
 
+def test_without_pythons_own_compiler_the_first_found_builds(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Python may have been built with a compiler this machine lacks: ctcgen falls back
+    to cc, gcc or clang, for its own syntax check and for setuptools' build alike."""
+    import sysconfig
+
+    import ctcgen
+    from ctcgen.bindings import build
+
+    if shutil.which("cc") is None:
+        pytest.skip("no cc")
+    real = sysconfig.get_config_var
+    monkeypatch.setattr(build.sysconfig, "get_config_var",
+                        lambda name: "no-such-cc-4711 -pthread" if name == "CC" else real(name))
+    monkeypatch.delenv("CC", raising=False)
+    assert build.find_compiler() == ["cc"]
+    ctcgen.build("examples/pendulum.yaml", tmp_path / "p", force=True)
+    assert ctcgen.load(tmp_path / "p").mass_matrix([0.3]).shape == (1, 1)
+    assert "CC" not in os.environ
+
+
 def _root() -> bool:
     return hasattr(os, "geteuid") and os.geteuid() == 0
 
@@ -205,6 +227,7 @@ def test_verify_needs_a_positive_number_of_states(n: str,
     ("--plot", "figure", "--plot has no extension; use one of "),
     ("--plot", "afile/figure.png", "is a file, not a folder"),
     ("--plot", ".", "--plot is a folder; give a file name"),
+    ("--plot", "/proc/ctcgen-figure.png", "cannot write this file (--plot): /proc: "),
     ("--csv", "afile/samples.csv", "is a file, not a folder"),
     ("--csv", ".", "--csv is a folder; give a file name"),
 ])
@@ -212,8 +235,10 @@ def test_plot_and_csv_paths_are_checked_before_the_simulation(
         option: str, path: str, why: str, tmp_path: Path,
         capsys: pytest.CaptureFixture[str]) -> None:
     pytest.importorskip("matplotlib")
+    if path.startswith("/proc/") and not Path("/proc/self").is_dir():
+        pytest.skip("no /proc")
     (tmp_path / "afile").write_text("")
-    target = str(tmp_path / path)
+    target = str(tmp_path / path)  # an absolute path stays itself
     out = tmp_path / "build"
     assert main(["simulate", "examples/pendulum.yaml", "-o", str(out), "-q",
                  option, target]) == 2
