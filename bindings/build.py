@@ -59,16 +59,15 @@ def find_compiler() -> list[str]:
         cmd = shlex.split(env)
         if shutil.which(cmd[0]) is None:
             raise CompilerNotFoundError(
-                f"no C compiler found: $CC is {env!r}, which is not a program on the PATH; "
-                f"set CC to an installed compiler (or unset it), or build with --no-compile")
+                f"no C compiler found ($CC is {env!r}, not a program on the PATH)",
+                "set CC to an installed compiler (or unset it)")
         return cmd
     python_cc = (sysconfig.get_config_var("CC") or "").split()[:1]
     for name in dict.fromkeys(python_cc + list(COMPILERS)):
         if shutil.which(name) is not None:
             return [name]
     looked = ", ".join(dict.fromkeys(["$CC", *COMPILERS, *python_cc]))
-    raise CompilerNotFoundError(
-        f"no C compiler found (looked for {looked}): install gcc, or build with --no-compile")
+    raise CompilerNotFoundError(f"no C compiler found (looked for {looked})", "install gcc")
 
 
 @contextmanager

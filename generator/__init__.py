@@ -78,6 +78,10 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module 'ctcgen' has no attribute {name!r}")
 
 
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
+
 sys.modules[__name__].__class__ = _Package
 
 __all__ = list(_LAZY) + ["__version__"]

@@ -10,11 +10,12 @@ import os
 import sys
 import traceback
 import warnings
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Sequence
+from typing import Iterator, Sequence
 
 from . import __version__
-from .errors import CtcgenError, DescriptionError, UsageError
+from .errors import CompilerNotFoundError, CtcgenError, DescriptionError, UsageError
 from .files import check_output_dir, check_output_file, writing_into, written_by_ctcgen
 
 #: The header comments of the files ``import`` and ``export-urdf`` write: an existing
@@ -213,6 +214,17 @@ def _show(args: argparse.Namespace) -> int:
     return 0
 
 
+@contextmanager
+def _kernel_needed(command: str) -> Iterator[None]:
+    """Commands that run the compiled kernel cannot do without a compiler: say so,
+    rather than suggest --no-compile, which they do not have."""
+    try:
+        yield
+    except CompilerNotFoundError as exc:
+        raise CompilerNotFoundError(exc.problem, exc.fix,
+                                    f" ({command} runs the compiled kernel)") from None
+
+
 def _verify(args: argparse.Namespace) -> int:
     from ctcgen.bindings.kernel import load_kernel
 
@@ -225,7 +237,7 @@ def _verify(args: argparse.Namespace) -> int:
 
     desc = load_description(args.file, strict=args.strict, mimic=args.mimic)
     out = check_output_dir(Path(args.out) if args.out else default_out_dir(desc))
-    with writing_into(out):
+    with writing_into(out), _kernel_needed("verify"):
         build(args.file, out, precision=args.precision, quiet=args.quiet, strict=args.strict,
               formulation=args.formulation, mimic=args.mimic)
     kernel = load_kernel(out)
@@ -256,7 +268,7 @@ def _simulate(args: argparse.Namespace) -> int:
         check_output_file(args.csv, "--csv")
     if args.plot:  # checked now, not after the simulation has run
         check_output_file(args.plot, "--plot", _plot_formats())
-    with writing_into(out):
+    with writing_into(out), _kernel_needed("simulate"):
         build(args.file, out, quiet=args.quiet, strict=args.strict, mimic=args.mimic)
     result = simulate(load_kernel(out), scenario, description=desc, progress=not args.quiet)
     for line in result.summary_lines():

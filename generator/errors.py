@@ -69,8 +69,14 @@ class VerificationError(CtcgenError):
 
 
 class CompilerNotFoundError(BuildError):
-    """No C compiler to build the extension with (exit 1: the build could not run)."""
+    """No C compiler to build the extension with (exit 1: the build could not run).
 
-    def __init__(self, message: str):
-        self.command, self.log_path, self.first_error = "", "", message
-        CtcgenError.__init__(self, message)
+    The message is ``problem: fix`` and then ``alternative``, the way on without a
+    compiler (by default ``--no-compile``; commands that run the kernel have none).
+    """
+
+    def __init__(self, problem: str, fix: str,
+                 alternative: str = ", or build with --no-compile"):
+        self.problem, self.fix = problem, fix
+        self.command, self.log_path, self.first_error = "", "", problem
+        CtcgenError.__init__(self, f"{problem}: {fix}{alternative}")

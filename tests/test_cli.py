@@ -112,6 +112,14 @@ def test_no_c_compiler_says_so_and_how_to_go_on(tmp_path: Path) -> None:
                         r"clang(, [\w.+-]+)?\): install gcc, or build with --no-compile\n",
                         proc.stderr), proc.stderr
     assert not out.exists() and not [p for p in tmp_path.iterdir() if ".tmp" in p.name]
+    # commands that run the kernel have no --no-compile to suggest
+    for command in ("verify", "simulate"):
+        proc = _ctcgen([command, "examples/pendulum.yaml", "-o", str(out), "-q"],
+                       {"PATH": str(empty)})
+        assert proc.returncode == 1 and proc.stderr.startswith(
+            "ctcgen: error: no C compiler found (looked for $CC, cc, gcc, clang")
+        assert proc.stderr.endswith(f"): install gcc ({command} runs the compiled kernel)\n")
+    assert not out.exists()
     # the fix it names works: --no-compile needs no compiler
     proc = _ctcgen(["build", "examples/pendulum.yaml", "-o", str(out), "-q", "--no-compile"],
                    {"PATH": str(empty)})
@@ -123,9 +131,9 @@ def test_cc_naming_a_missing_program_says_so(tmp_path: Path) -> None:
     proc = _ctcgen(["build", "examples/pendulum.yaml", "-o", str(tmp_path / "out"), "-q"],
                    {"PATH": os.environ["PATH"], "CC": "/no/such/cc -O1"})
     assert proc.returncode == 1
-    assert proc.stderr == ("ctcgen: error: no C compiler found: $CC is '/no/such/cc -O1', which "
-                           "is not a program on the PATH; set CC to an installed compiler (or "
-                           "unset it), or build with --no-compile\n")
+    assert proc.stderr == ("ctcgen: error: no C compiler found ($CC is '/no/such/cc -O1', not "
+                           "a program on the PATH): set CC to an installed compiler (or unset "
+                           "it), or build with --no-compile\n")
 
 
 def test_cc_with_arguments_is_split_like_a_shell_would(tmp_path: Path,
