@@ -81,15 +81,19 @@ def check_output_dir(path: str | os.PathLike[str], option: str = "-o") -> Path:
 
 @contextmanager
 def writing_into(path: str | os.PathLike[str], option: str = "-o") -> Iterator[None]:
-    """Report a failed write in the output folder ``path`` or beside it (where builds
-    are staged) as a :class:`UsageError` naming ``path`` rather than a temporary file."""
+    """Report a failed write in the output folder ``path``, beside it (where builds are
+    staged, locked and logged) or on the way to it (its parents, when created) as a
+    :class:`UsageError` naming ``path`` rather than a temporary file."""
     given, path = path, Path(os.path.abspath(path))
+
+    def concerns_output(name: Any) -> bool:
+        p = Path(os.path.abspath(name))
+        return p == path or path in p.parents or p.parent == path.parent or p in path.parents
+
     try:
         yield
     except OSError as exc:
-        names = [n for n in (exc.filename, exc.filename2) if n is not None]
-        near = [Path(os.path.abspath(n)) for n in names]
-        if not near or not any(n == path.parent or path.parent in n.parents for n in near):
+        if not any(concerns_output(n) for n in (exc.filename, exc.filename2) if n is not None):
             raise
         raise UsageError(f"{given}: cannot write the output folder ({option}): "
                          f"{exc.strerror or exc}; choose another {option} or fix its "

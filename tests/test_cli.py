@@ -358,3 +358,19 @@ def test_install_lock_excludes_and_cleans_up_under_contention(tmp_path: Path) ->
         t.join(timeout=60)
     assert most[0] == 1 and inside[0] == 0
     assert list(tmp_path.iterdir()) == []
+
+
+def test_only_writes_at_the_output_folder_are_blamed_on_it(tmp_path: Path) -> None:
+    from ctcgen.errors import UsageError
+    from ctcgen.files import writing_into
+
+    out = tmp_path / "gen" / "robot"
+    for name in (out / "robot.c", tmp_path / "gen" / ".robot.tmp-x1y2", tmp_path / "gen"):
+        with pytest.raises(UsageError, match=f"^{re.escape(str(out))}: cannot write the "
+                                             f"output folder \\(-o\\): Permission denied; "):
+            with writing_into(out):
+                raise PermissionError(13, "Permission denied", str(name))
+    for name in (tmp_path / "elsewhere" / "file", tmp_path / "gen" / "other" / "deep", None):
+        with pytest.raises(PermissionError):
+            with writing_into(out):
+                raise PermissionError(13, "Permission denied", name)
