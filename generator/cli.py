@@ -62,8 +62,12 @@ def _parser() -> argparse.ArgumentParser:
     robot(m)
     m.add_argument("-s", "--scenario", help="scenario file (YAML); default: a step on each joint")
     m.add_argument("-o", "--out", help="folder of the build (default generated/NAME)")
-    m.add_argument("--plot", metavar="PNG", help="write the figure (needs matplotlib)")
-    m.add_argument("--csv", metavar="CSV", help="write the samples")
+    m.add_argument("--plot", metavar="PNG", help="write the figure (needs matplotlib); the "
+                   "format follows the suffix: .png, .pdf, .svg")
+    m.add_argument("--csv", metavar="CSV", help="write the samples: t, then q, qd, u, q_ref "
+                   "and the disturbance per joint")
+    m.add_argument("--json", metavar="SUMMARY.json", help="write the summary's numbers (per "
+                   "joint and step; see docs/simulation.md)")
 
     v = sub.add_parser("verify", help="compare the compiled kernels with the SymPy reference")
     robot(v)
@@ -203,7 +207,7 @@ def _simulate(args: argparse.Namespace) -> int:
     from .description import load_description
     from .pipeline import build, default_out_dir
     from .scenario import default_scenario, load_scenario
-    from .simulate import plot, simulate, write_csv
+    from .simulate import plot, simulate, write_csv, write_json
 
     desc = load_description(args.file, strict=args.strict, mimic=args.mimic)
     scenario = load_scenario(args.scenario, desc) if args.scenario else default_scenario(desc)
@@ -215,6 +219,9 @@ def _simulate(args: argparse.Namespace) -> int:
     if args.csv:
         write_csv(result, args.csv)
         print(f"wrote {args.csv}")
+    if args.json:
+        write_json(result, args.json, robot=desc.name, description=args.file)
+        print(f"wrote {args.json}")
     if args.plot:
         title = f"{desc.name}: computed-torque control" + (
             f" ({Path(args.scenario).name})" if args.scenario else "")

@@ -25,6 +25,25 @@ PROGRESS_AFTER = 1.0
 
 
 @dataclass(frozen=True)
+class StepResponse:
+    """The response to one step of a joint's reference, measured from the step until the
+    next step of that joint, the start of a disturbance, or the end of the run."""
+
+    t_step: float  # s
+    before: float  # q_ref before the step
+    after: float  # q_ref after it
+    t_end: float  # s: end of the measuring window
+    ended_by: str  # "end" (of the run) | "step" | "disturbance"
+    settling_time: float | None  # s after t_step; None: still outside the band at t_end
+    overshoot: float  # % of the step size
+    error_at_end: float  # |q - q_ref| at the last sample of the window
+
+    @property
+    def size(self) -> float:
+        return abs(self.after - self.before)
+
+
+@dataclass(frozen=True)
 class JointSummary:
     """What a reader of the note looks at, for one joint."""
 
@@ -38,6 +57,8 @@ class JointSummary:
     rms_error: float
     disturbance_deviation: float | None  # max |e| from a disturbance's start to the next step
     final_error: float
+    threshold: float  # the settling band, a fraction of each step (controller.threshold)
+    steps: tuple[StepResponse, ...]  # the same steps as ``settling``, in full
 
 
 @dataclass(frozen=True)
@@ -260,6 +281,24 @@ def _with_summary(result: SimulationResult, manifest: dict[str, Any]) -> Simulat
     return dataclasses.replace(result, summary=tuple(summarize(result, manifest)))
 
 
+def _step_windows(result: SimulationResult, i: int) -> list[tuple[float, float, float, float, str]]:
+    """Joint ``i``'s steps within the run as (t_step, before, after, cut, ended_by): a
+    step's response is measured until the next step of the joint, the start of a
+    disturbance (on any joint: they are coupled) or the end of the run."""
+    sc, t = result.scenario, result.t
+    events = sorted(ev for tr in sc.trajectories if tr.joint == i for ev in tr.events(sc.q0[i]))
+    cuts = sorted({(ev[0], "step") for ev in events}
+                  | {(d.start, "disturbance") for d in sc.disturbances if d.start <= t[-1]}
+                  | {(t[-1] + sc.dt / 2, "end")})
+    out = []
+    for t_step, before, after in events:
+        if t_step > t[-1]:
+            continue  # the step lies beyond the horizon
+        cut, ended_by = min((c for c in cuts if c[0] > t_step), key=lambda c: c[0])
+        out.append((t_step, before, after, cut, ended_by))
+    return out
+
+
 def summarize(result: SimulationResult, manifest: dict[str, Any]) -> list[JointSummary]:
     """Per joint: measured settling time and overshoot after each step, peak effort,
     time at the effort limit, RMS tracking error, deviation under disturbance."""
@@ -269,21 +308,10 @@ def summarize(result: SimulationResult, manifest: dict[str, Any]) -> list[JointS
     e = result.q - result.q_ref
     out = []
     for i, joint in enumerate(manifest["joints"]):
-        events = []
-        for tr in sc.trajectories:
-            if tr.joint == i:
-                events.extend(tr.events(sc.q0[i]))
-        events.sort()
-        # A step's response is measured until the next step or disturbance.
-        cuts = sorted({ev[0] for ev in events} | {d.start for d in sc.disturbances}
-                      | {t[-1] + sc.dt})
-        settling = []
-        for t_step, before, after in events:
-            if t_step > t[-1]:
-                continue  # the step lies beyond the horizon
-            t_next = min(c for c in cuts if c > t_step)
+        steps = []
+        for t_step, before, after, cut, ended_by in _step_windows(result, i):
             size = abs(after - before)
-            window = (t >= t_step - 1e-12) & (t < t_next - 1e-12)
+            window = (t >= t_step - 1e-12) & (t < cut - 1e-12)
             if size == 0 or not window.any():
                 continue
             tw, ew, qw = t[window], e[window, i], result.q[window, i]
@@ -299,11 +327,15 @@ def summarize(result: SimulationResult, manifest: dict[str, Any]) -> list[JointS
             else:
                 measured = None  # not settled before the next step or the end
             overshoot = max(0.0, float(np.max((qw - after) * math.copysign(1.0, after - before))))
-            settling.append((t_step, measured, 100.0 * overshoot / size))
+            steps.append(StepResponse(t_step, before, after, min(cut, float(t[-1])), ended_by,
+                                      measured,
+                                      100.0 * overshoot / size, float(abs(ew[-1]))))
         limit = joint.get("effort")
         at_limit = np.abs(result.u[:, i]) >= (limit * (1 - 1e-9) if limit else np.inf)
         deviation = None
         if sc.disturbances:
+            events = [ev for tr in sc.trajectories if tr.joint == i
+                      for ev in tr.events(sc.q0[i])]
             mask = np.zeros_like(t, dtype=bool)
             for d in sc.disturbances:
                 later = [ev[0] for ev in events if ev[0] > d.start]
@@ -313,14 +345,49 @@ def summarize(result: SimulationResult, manifest: dict[str, Any]) -> list[JointS
         out.append(JointSummary(
             name=joint["name"], unit=joint["unit"],
             requested_t_s=manifest["controller"]["settling_time"][i],
-            settling=tuple(settling), peak_effort=float(np.max(np.abs(result.u[:, i]))),
+            settling=tuple((st.t_step, st.settling_time, st.overshoot) for st in steps),
+            peak_effort=float(np.max(np.abs(result.u[:, i]))),
             effort_limit=limit, time_saturated=float(np.count_nonzero(at_limit[:-1]) * sc.dt),
             rms_error=float(np.sqrt(np.mean(e[:, i] ** 2))), disturbance_deviation=deviation,
-            final_error=float(abs(e[-1, i]))))
+            final_error=float(abs(e[-1, i])), threshold=threshold, steps=tuple(steps)))
     return out
 
 
+def _percent(fraction: float) -> str:
+    return f"{100 * fraction:.3g} %"
+
+
+def _effort_line(s: JointSummary, saturation: bool) -> str:
+    """Peak effort, and the limit only as far as it was reached."""
+    peak = f"peak effort {s.peak_effort:.4g}"
+    if s.effort_limit is None:
+        return f"  {peak} (no effort limit given)"
+    if s.time_saturated > 0:
+        where = "at the limit (clamped)" if saturation else "over the limit"
+        return f"  {peak} (limit {s.effort_limit:g}), {where} for {s.time_saturated:.3f} s"
+    if s.peak_effort < s.effort_limit * (1 - 1e-9):
+        return (f"  {peak}, within the limit {s.effort_limit:g} "
+                f"({_percent(s.peak_effort / s.effort_limit)} of it)")
+    return f"  {peak} (limit {s.effort_limit:g}), reached at the last sample only"
+
+
+def _step_line(st: StepResponse, threshold: float, unit: str) -> str:
+    head = f"  step at {st.t_step:g} s"
+    band = _percent(threshold)
+    if st.settling_time is not None:
+        return (f"{head}: settled to {band} in {st.settling_time:.3f} s, "
+                f"overshoot {st.overshoot:.2f} %")
+    error = f"error {st.error_at_end:.3g} {unit}"
+    share = f"{_percent(st.error_at_end / st.size)} of the step"
+    if st.ended_by == "end":
+        return f"{head}: did not settle to {band} within the run ({error} at the end, {share})"
+    what = "next step" if st.ended_by == "step" else "disturbance"
+    return (f"{head}: did not settle to {band} before the {what} at {st.t_end:g} s "
+            f"({error} then, {share})")
+
+
 def summary_lines(result: SimulationResult) -> list[str]:
+    """The summary as printed by ``ctcgen simulate``."""
     sc = result.scenario
     lines = [f"simulated {sc.horizon:g} s: {sc.n_steps} steps of {sc.dt:g} s ({sc.integrator}), "
              + ("continuous control" if sc.control_every == 0 else
@@ -330,19 +397,62 @@ def summary_lines(result: SimulationResult) -> list[str]:
              + (f"; {result.wall_time * 1e3:.1f} ms" if result.wall_time else "")]
     for s in result.summary:
         lines.append(f"joint {s.name} [{s.unit}]: requested settling time {s.requested_t_s:g} s")
-        for t_step, measured, overshoot in s.settling:
-            shown = f"{measured:.3f} s" if measured is not None else "not settled"
-            lines.append(f"  step at {t_step:g} s: settled to 2 % in {shown}, "
-                         f"overshoot {overshoot:.2f} %")
-        limit = f" (limit {s.effort_limit:g})" if s.effort_limit is not None else ""
-        lines.append(f"  peak effort {s.peak_effort:.4g}{limit}, at or over the limit for "
-                     f"{s.time_saturated:.3f} s")
+        lines.extend(_step_line(st, s.threshold, s.unit) for st in s.steps)
+        lines.append(_effort_line(s, sc.saturation))
         lines.append(f"  RMS tracking error {s.rms_error:.4g} {s.unit}, final error "
                      f"{s.final_error:.3g} {s.unit}")
         if s.disturbance_deviation is not None:
             lines.append(f"  largest deviation after the disturbance {s.disturbance_deviation:.4g}"
                          f" {s.unit}")
     return lines
+
+
+#: The version of the layout that :func:`summary_dict` writes; raised when a key
+#: changes meaning or goes away (new keys may be added without raising it).
+SUMMARY_FORMAT = 1
+
+
+def _finite(x: float | None) -> float | None:
+    """JSON has no inf or NaN: a diverged number is written as null."""
+    return float(x) if x is not None and math.isfinite(x) else None
+
+
+def summary_dict(result: SimulationResult, **run: Any) -> dict[str, Any]:
+    """The summary's numbers as plain JSON-ready data (SI units, times in s, overshoot
+    and percentages in %); ``run`` adds entries to the ``run`` block (robot, files)."""
+    from . import __version__
+
+    sc = result.scenario
+    info: dict[str, Any] = {
+        "horizon": sc.horizon, "dt": sc.dt, "n_steps": sc.n_steps, "integrator": sc.integrator,
+        "control_rate": None if sc.control_every == 0 else 1 / (sc.control_every * sc.dt),
+        "saturation": sc.saturation, "plant_is_model": sc.plant.is_model,
+        "scenario": sc.source, "wall_time": result.wall_time, **run}
+    joints = []
+    for s in result.summary:
+        joints.append({
+            "name": s.name, "unit": s.unit, "requested_settling_time": s.requested_t_s,
+            "threshold": s.threshold,
+            "steps": [{"t": st.t_step, "from": st.before, "to": st.after,
+                       "settled": st.settling_time is not None,
+                       "settling_time": _finite(st.settling_time),
+                       "overshoot_percent": _finite(st.overshoot),
+                       "window_end": st.t_end, "window_ended_by": st.ended_by,
+                       "error_at_window_end": _finite(st.error_at_end)} for st in s.steps],
+            "peak_effort": _finite(s.peak_effort), "effort_limit": s.effort_limit,
+            "time_at_limit": s.time_saturated,
+            "rms_error": _finite(s.rms_error), "final_error": _finite(s.final_error),
+            "disturbance_deviation": _finite(s.disturbance_deviation),
+        })
+    return {"format": SUMMARY_FORMAT, "ctcgen": __version__, "run": info, "joints": joints}
+
+
+def write_json(result: SimulationResult, path: str | os.PathLike[str], **run: Any) -> None:
+    """Write :func:`summary_dict` to ``path`` (atomically)."""
+    import json
+
+    data = summary_dict(result, **run)
+    atomic_write(path, lambda fh: fh.write(json.dumps(data, indent=2, allow_nan=False) + "\n"))
 
 
 # --------------------------------------------------------------------------- output
@@ -358,9 +468,17 @@ def write_csv(result: SimulationResult, path: str | os.PathLike[str]) -> None:
                                               comments="", fmt="%.10g"))
 
 
-def plot(result: SimulationResult, path: str | os.PathLike[str], title: str = "") -> None:
-    """Per joint: q and q_ref, the error, and the effort with its limits; the
-    disturbance windows are shaded."""
+#: The figure's grid: joints side by side in at most this many columns.
+PLOT_COLUMNS = 4
+#: Size of one joint's panel (position, error, effort) [inch] and the resolution:
+#: four columns stay within 4 * 4.6 * 110 = 2024 px.
+PLOT_PANEL = (4.6, 4.8)
+PLOT_DPI = 110
+#: After steps, the error axis shows this many times the settling band.
+PLOT_ERROR_ZOOM = 5.0
+
+
+def _matplotlib() -> Any:
     try:
         import matplotlib
 
@@ -368,47 +486,155 @@ def plot(result: SimulationResult, path: str | os.PathLike[str], title: str = ""
         import matplotlib.pyplot as plt
     except ImportError:
         raise CtcgenError("plotting needs matplotlib: pip install 'ctcgen[plot]'") from None
-    nq = len(result.joint_names)
-    fig, axes = plt.subplots(3, nq, figsize=(5.5 * nq, 7.5), sharex=True, squeeze=False)
+    return plt
+
+
+def _note(ax: Any, text: str, color: str) -> None:
+    """A small note in an axes' lower left corner (before the first step: mostly free)."""
+    ax.text(0.01, 0.04, text, transform=ax.transAxes, ha="left", va="bottom", fontsize=8,
+            color=color, zorder=5, bbox={"boxstyle": "round,pad=0.2", "fc": "white",
+                                         "ec": "none", "alpha": 0.85})
+
+
+def _effort_unit(unit: str) -> str:
+    return "N m" if unit == "rad" else "N"
+
+
+def figure(result: SimulationResult, title: str = "") -> Any:
+    """The figure of a run, as a matplotlib Figure (not saved, not shown).
+
+    One panel per joint, in a grid of at most :data:`PLOT_COLUMNS` columns; each panel
+    stacks q with q_ref, the error q - q_ref and the effort u with its limits. After a
+    step the settling band (+-threshold x the step, around the reference) is shaded,
+    the step time and the measured settling time are marked; a disturbance is shaded on
+    the joint it acts on. The axes carry labels ``JOINT:position``, ``JOINT:error`` and
+    ``JOINT:effort`` (``Axes.get_label()``), the shaded spans gids ``disturbance`` and
+    ``settling band``.
+    """
+    plt = _matplotlib()
     sc = result.scenario
+    handles = _legend_handles(result)
+    nq = len(result.joint_names)
+    rows = -(-nq // PLOT_COLUMNS)
+    cols = -(-nq // rows)  # balanced: 5 joints in 3 + 2, not 4 + 1
+    legend_cols = min(len(handles), 5 if cols > 1 else 3)
+    # Fixed margins in inches (title, y labels, x labels and legend), so that text keeps
+    # its size and place whatever the number of panels.
+    w, h = PLOT_PANEL
+    width = max(w * cols, 6.4)
+    top, bottom = 0.55, 0.7 + 0.2 * -(-len(handles) // legend_cols)
+    height = h * rows + top + bottom
+    fig = plt.figure(figsize=(width, height), dpi=PLOT_DPI)
+    outer = fig.add_gridspec(rows, cols, left=0.95 / width, right=1 - 0.15 / width,
+                             top=1 - top / height, bottom=bottom / height, wspace=0.36,
+                             hspace=0.2)
+    t = result.t
+    first = None
     for i, (name, s) in enumerate(zip(result.joint_names, result.summary)):
-        ax_q, ax_e, ax_u = axes[:, i]
-        ax_q.plot(result.t, result.q_ref[:, i], "--", color="0.4", label="q_ref (reference)")
-        ax_q.plot(result.t, result.q[:, i], color="C0", label="q (simulated)")
-        ax_q.set_title(f"joint {name}")
-        ax_q.set_ylabel(f"position [{s.unit}]")
-        ax_q.legend(loc="best", fontsize=8)
-        ax_e.plot(result.t, result.q[:, i] - result.q_ref[:, i], color="C3")
-        ax_e.axhline(0.0, color="0.6", lw=0.8)
-        ax_e.set_ylabel(f"error q - q_ref [{s.unit}]")
-        ax_u.plot(result.t, result.u[:, i], color="C2", label="u (applied)")
-        if s.effort_limit is not None:
-            for sign in (1, -1):
-                ax_u.axhline(sign * s.effort_limit, color="C1", ls=":",
-                             label="effort limit" if sign == 1 else None)
-        ax_u.set_ylabel(f"effort [{'N m' if s.unit == 'rad' else 'N'}]")
-        ax_u.set_xlabel("time [s]")
-        ax_u.legend(loc="best", fontsize=8)
-        for d in sc.disturbances:
+        inner = outer[i // cols, i % cols].subgridspec(3, 1, hspace=0.1,
+                                                        height_ratios=(1.2, 1, 1))
+        ax_q = fig.add_subplot(inner[0], sharex=first)
+        first = first or ax_q
+        ax_e = fig.add_subplot(inner[1], sharex=first)
+        ax_u = fig.add_subplot(inner[2], sharex=first)
+        for ax, what in ((ax_q, "position"), (ax_e, "error"), (ax_u, "effort")):
+            ax.set_label(f"{name}:{what}")
+            ax.grid(True, color="0.92", lw=0.6)
+        for ax in (ax_q, ax_e):
+            ax.tick_params(labelbottom=False)
+        ax_q.set_title(f"joint {name}: T_s {s.requested_t_s:g} s requested", fontsize=10)
+        ax_q.set_ylabel(f"q [{s.unit}]")
+        ax_e.set_ylabel(f"error [{s.unit}]")
+        ax_u.set_ylabel(f"u [{_effort_unit(s.unit)}]")
+        if i + cols >= nq:
+            ax_u.set_xlabel("time [s]")
+        fig.align_ylabels([ax_q, ax_e, ax_u])
+
+        for st in s.steps:
+            band = s.threshold * st.size
+            span = [st.t_step, st.t_end]  # q_ref holds st.after over the window
+            ax_q.fill_between(span, st.after - band, st.after + band, color="0.55", alpha=0.3,
+                              lw=0, gid="settling band")
+            ax_e.fill_between(span, -band, band, color="0.55", alpha=0.3, lw=0,
+                              gid="settling band")
             for ax in (ax_q, ax_e, ax_u):
-                ax.axvspan(d.start, d.end, color="C4", alpha=0.15,
-                           label="disturbance" if ax is ax_q and d is sc.disturbances[0] else None)
-        if sc.disturbances:
-            ax_q.legend(loc="best", fontsize=8)
-        marked = False
-        for t_step, measured, _ in s.settling:
-            if measured is not None:
-                ax_e.axvline(t_step + measured, color="0.3", ls=":", lw=0.8,
-                             label=None if marked else "settled to 2 % (measured)")
-                marked = True
-        if marked:
-            ax_e.legend(loc="best", fontsize=8)
-    fig.suptitle(title or "computed-torque control: tracking, error and effort")
-    fig.tight_layout()
-    atomic_write(path, lambda fh: fig.savefig(fh, dpi=110, format=Path(path).suffix[1:] or "png"),
-                  binary=True)
-    plt.close(fig)
+                ax.axvline(st.t_step, color="0.45", ls="--", lw=0.8, gid="step")
+            if st.settling_time is not None:
+                t_set = st.t_step + st.settling_time
+                ax_e.axvline(t_set, color="C3", ls=":", lw=1.0, gid="settled")
+                ax_e.annotate(f"{st.settling_time:.3f} s", (t_set, 1.0),
+                              xycoords=("data", "axes fraction"), xytext=(2, -2),
+                              textcoords="offset points", ha="left", va="top", fontsize=8,
+                              color="C3")
+        for d in sc.disturbances:
+            if d.joint == i:
+                for ax in (ax_q, ax_e, ax_u):
+                    ax.axvspan(d.start, d.end, color="C4", alpha=0.2, lw=0, gid="disturbance")
+
+        ax_q.plot(t, result.q_ref[:, i], "--", color="0.35", lw=1.2)
+        ax_q.plot(t, result.q[:, i], color="C0", lw=1.4)
+        ax_e.axhline(0.0, color="0.6", lw=0.8)
+        e = result.q[:, i] - result.q_ref[:, i]
+        ax_e.plot(t, e, color="C3", lw=1.2)
+        if s.steps:
+            # Zoomed on the band, where settling is decided; the position shows the rest.
+            zoom = PLOT_ERROR_ZOOM * max(s.threshold * st.size for st in s.steps)
+            if np.max(np.abs(e)) > zoom:
+                ax_e.set_ylim(-zoom, zoom)
+                _note(ax_e, f"zoomed: ±{PLOT_ERROR_ZOOM:g} × the band", "0.3")
+        ax_u.plot(t, result.u[:, i], color="C2", lw=1.2)
+        if s.effort_limit is not None:
+            lo, hi = ax_u.get_ylim()
+            for sign in (1, -1):
+                ax_u.axhline(sign * s.effort_limit, color="C1", ls=":", lw=1.2, gid="limit")
+            if s.peak_effort < 0.5 * s.effort_limit:
+                # A far-away limit would flatten the curve: keep the data's scale, say it.
+                ax_u.set_ylim(lo, hi)
+                _note(ax_u, f"limit ±{s.effort_limit:g} off scale", "C1")
+    if first is not None:
+        first.set_xlim(t[0], t[-1])
+
+    fig.suptitle(title or "computed-torque control: tracking, error and effort", fontsize=12,
+                 y=1 - 0.12 / height, va="top")
+    fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 0.0),
+               ncols=legend_cols, fontsize=9, frameon=False)
+    return fig
 
 
-__all__: Sequence[str] = ["simulate", "simulate_reference", "summarize", "plot", "write_csv",
-                          "SimulationResult", "JointSummary"]
+def _legend_handles(result: SimulationResult) -> list[Any]:
+    """One legend for the whole figure: what each line style and shade means."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    threshold = result.summary[0].threshold if result.summary else 0.0
+    handles = [Line2D([], [], ls="--", color="0.35", label="q_ref (reference)"),
+               Line2D([], [], color="C0", label="q (simulated)"),
+               Line2D([], [], color="C3", label="error q - q_ref"),
+               Line2D([], [], color="C2", label="u (applied effort)")]
+    if any(s.effort_limit is not None for s in result.summary):
+        handles.append(Line2D([], [], ls=":", color="C1", label="effort limit"))
+    if any(s.steps for s in result.summary):
+        handles += [Line2D([], [], ls="--", lw=0.8, color="0.45", label="step"),
+                    Patch(color="0.55", alpha=0.3, lw=0,
+                          label=f"settling band: ±{_percent(threshold)} of the step"),
+                    Line2D([], [], ls=":", color="C3",
+                           label=f"settled to {_percent(threshold)} (measured)")]
+    if result.scenario.disturbances:
+        handles.append(Patch(color="C4", alpha=0.2, lw=0, label="disturbance"))
+    return handles
+
+
+def plot(result: SimulationResult, path: str | os.PathLike[str], title: str = "") -> None:
+    """Write :func:`figure` to ``path``; the format follows the suffix (png, pdf, svg...)."""
+    plt = _matplotlib()
+    fig = figure(result, title)
+    try:
+        atomic_write(path, lambda fh: fig.savefig(fh, format=Path(path).suffix[1:] or "png"),
+                     binary=True)
+    finally:
+        plt.close(fig)
+
+
+__all__: Sequence[str] = ["simulate", "simulate_reference", "summarize", "summary_dict", "plot",
+                          "figure", "write_csv", "write_json", "SimulationResult", "JointSummary",
+                          "StepResponse"]

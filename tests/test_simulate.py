@@ -143,7 +143,7 @@ saturation: SAT
     assert s.peak_effort == pytest.approx(20.0)
     assert s.time_saturated > 0.0
     assert s.settling[0][1] > free.settling[0][1] * 1.01
-    assert "at or over the limit for" in "\n".join(clamped.summary_lines())
+    assert "at the limit (clamped) for" in "\n".join(clamped.summary_lines())
 
 
 def test_model_mismatch_leaves_a_tracking_error(built, tmp_path: Path) -> None:
