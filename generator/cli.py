@@ -36,31 +36,45 @@ def _parser() -> argparse.ArgumentParser:
         sp.add_argument("--mimic", choices=("reject", "independent"), default="reject",
                         help="URDF mimic joints: refuse (default) or treat each as its own "
                              "actuated joint")
-        sp.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+        sp.add_argument("-q", "--quiet", action="store_true",
+                        help="no progress on stderr (check, import, export-urdf: no result line)")
 
     def formulation(sp: argparse.ArgumentParser) -> None:
         sp.add_argument("--formulation", choices=("auto", "recursive", "lagrangian"),
                         default="auto", help="kernels from recursive Newton-Euler/CRBA, the "
                         "SymPy Lagrangian, or per function the cheaper (auto, default)")
 
-    b = sub.add_parser("build", help="derive, generate C and compile the Python extension")
+    b = sub.add_parser("build", help="derive, generate C and compile the Python extension",
+                       description="Derive the dynamics, generate the C kernels and the firmware "
+                       "example, and compile the Python extension; skipped when the output is up "
+                       "to date.")
     robot(b)
     b.add_argument("-o", "--out", help="output folder (default generated/NAME)")
-    b.add_argument("--precision", choices=("double", "float"), default="double")
+    b.add_argument("--precision", choices=("double", "float"), default="double",
+                   help="the C real type (default double)")
     b.add_argument("--no-compile", action="store_true", help="write the C sources only")
     b.add_argument("--force", action="store_true", help="rebuild even if up to date")
     formulation(b)
 
-    c = sub.add_parser("check", help="validate a description and report every problem")
+    c = sub.add_parser("check", help="validate a description and report every problem",
+                       description="Validate a description and report every problem, one line "
+                       "each with file, line, column and the fix; builds nothing.")
     robot(c)
 
-    s = sub.add_parser("show", help="print M, C, G and u_f")
+    s = sub.add_parser("show", help="print M, C, G and u_f",
+                       description="Print the symbolic M(q), C(q, qd), G(q) and u_f(qd) of "
+                       "M qdd + C qd + G - u_f = u.")
     robot(s)
     s.add_argument("--latex", action="store_true", help="print LaTeX instead of text")
 
-    m = sub.add_parser("simulate", help="run a closed-loop scenario in the generated C loop")
+    m = sub.add_parser("simulate", help="run a closed-loop scenario in the generated C loop",
+                       description="Build if needed, run a closed-loop scenario in the generated "
+                       "C loop and print a summary per joint (settling time and overshoot after "
+                       "each step, peak effort, tracking error); optionally write a figure, the "
+                       "samples and the summary as JSON.")
     robot(m)
-    m.add_argument("-s", "--scenario", help="scenario file (YAML); default: a step on each joint")
+    m.add_argument("-s", "--scenario", help="scenario file (YAML); default: each joint steps by 0.5 "
+                   "(rad or m, within its limits) at t = 0.5 s")
     m.add_argument("-o", "--out", help="folder of the build (default generated/NAME)")
     m.add_argument("--plot", metavar="PNG", help="write the figure (needs matplotlib); the "
                    "format follows the suffix: .png, .pdf, .svg")
@@ -69,19 +83,31 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--json", metavar="SUMMARY.json", help="write the summary's numbers (per "
                    "joint and step; see docs/simulation.md)")
 
-    v = sub.add_parser("verify", help="compare the compiled kernels with the SymPy reference")
+    v = sub.add_parser("verify", help="compare the compiled kernels with the SymPy reference",
+                       description="Build if needed and compare every compiled function with "
+                       "the SymPy reference at random and edge states; exit 1 when one is "
+                       "beyond the tolerance.")
     robot(v)
     v.add_argument("-o", "--out", help="folder of the build (default generated/NAME)")
-    v.add_argument("--precision", choices=("double", "float"), default="double")
-    v.add_argument("-n", "--states", type=int, default=1000, help="random states (default 1000)")
+    v.add_argument("--precision", choices=("double", "float"), default="double",
+                   help="the C real type of the build to check (default double)")
+    v.add_argument("-n", "--states", type=int, default=1000,
+                   help="random states (default 1000); 8 edge states are added (q at zero, "
+                        "at the limits and at large angles, each at rest and moving), so the "
+                        "report counts N + 8")
     formulation(v)
 
-    i = sub.add_parser("import", help="convert a URDF into a YAML description (lossless)")
+    i = sub.add_parser("import", help="convert a URDF into a YAML description (lossless)",
+                       description="Convert a URDF into a YAML description, losing nothing "
+                       "that the dynamics use; edit it from then on.")
     robot(i)
     i.add_argument("-o", "--out", required=True, help="YAML file to write")
     i.add_argument("--name", help="robot name (default: the URDF's, as a C identifier)")
 
-    e = sub.add_parser("export-urdf", help="write a description as URDF")
+    e = sub.add_parser("export-urdf", help="write a description as URDF",
+                       description="Write a description as URDF: links, joints, inertia, "
+                       "limits and friction; armature and the controller section, which URDF "
+                       "cannot say, as comments.")
     robot(e)
     e.add_argument("-o", "--out", required=True, help="URDF file to write")
     return p
@@ -94,8 +120,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             code = _dispatch(args)
-        for w in caught:
-            print(f"warning: {w.message}", file=sys.stderr)
+        # A description loaded twice (by the command and by build) warns twice: once is enough.
+        for message in dict.fromkeys(str(w.message) for w in caught):
+            print(f"warning: {message}", file=sys.stderr)
         return code
     except DescriptionError as exc:
         for line in str(exc).splitlines():
