@@ -427,7 +427,9 @@ def summary_dict(result: SimulationResult, **run: Any) -> dict[str, Any]:
         "horizon": sc.horizon, "dt": sc.dt, "n_steps": sc.n_steps, "integrator": sc.integrator,
         "control_rate": None if sc.control_every == 0 else 1 / (sc.control_every * sc.dt),
         "saturation": sc.saturation, "plant_is_model": sc.plant.is_model,
-        "scenario": sc.source, "wall_time": result.wall_time, **run}
+        "scenario": sc.source, "wall_time": result.wall_time,
+        "disturbances": [{"joint": result.joint_names[d.joint], "start": d.start, "end": d.end,
+                          "effort": d.effort} for d in sc.disturbances], **run}
     joints = []
     for s in result.summary:
         joints.append({

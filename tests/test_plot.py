@@ -189,7 +189,7 @@ def test_effort_wording_follows_the_limit() -> None:
 
 #: The keys of the JSON summary; changing them means raising SUMMARY_FORMAT.
 RUN_KEYS = {"horizon", "dt", "n_steps", "integrator", "control_rate", "saturation",
-            "plant_is_model", "scenario", "wall_time"}
+            "plant_is_model", "scenario", "wall_time", "disturbances"}
 JOINT_KEYS = {"name", "unit", "requested_settling_time", "threshold", "steps", "peak_effort",
               "effort_limit", "time_at_limit", "rms_error", "final_error",
               "disturbance_deviation"}
@@ -210,6 +210,8 @@ def test_summary_dict_has_stable_keys_and_json_values() -> None:
         assert step["window_ended_by"] == "disturbance" and step["window_end"] == 0.3
         assert joint["peak_effort"] == s.peak_effort and joint["final_error"] == s.final_error
     assert data["joints"][0]["disturbance_deviation"] is not None
+    assert data["run"]["disturbances"] == [{"joint": "j0", "start": 0.3, "end": 0.35,
+                                            "effort": 1.0}]
 
 
 def test_cli_simulate_json_plot_and_threshold(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
