@@ -510,9 +510,11 @@ def figure(result: SimulationResult, title: str = "") -> Any:
     step the settling band (+-threshold x the step, around the reference) is shaded,
     the step time and the measured settling time are marked; a disturbance is shaded on
     the joint it acts on. The axes carry labels ``JOINT:position``, ``JOINT:error`` and
-    ``JOINT:effort`` (``Axes.get_label()``), the shaded spans gids ``disturbance`` and
-    ``settling band``.
+    ``JOINT:effort`` (``Axes.get_label()``); the shaded spans have the gids
+    ``disturbance`` and ``settling band``, the vertical lines ``step`` and ``settled``.
     """
+    if len(result.summary) != len(result.joint_names):
+        raise ValueError("figure() needs a summarized result, as ctcgen.simulate returns")
     plt = _matplotlib()
     sc = result.scenario
     handles = _legend_handles(result)
@@ -544,7 +546,9 @@ def figure(result: SimulationResult, title: str = "") -> Any:
             ax.grid(True, color="0.92", lw=0.6)
         for ax in (ax_q, ax_e):
             ax.tick_params(labelbottom=False)
-        ax_q.set_title(f"joint {name}: T_s {s.requested_t_s:g} s requested", fontsize=10)
+        limit = "" if s.effort_limit is None else \
+            f", |u| ≤ {s.effort_limit:g} {_effort_unit(s.unit)}"
+        ax_q.set_title(f"{name}: T_s {s.requested_t_s:g} s{limit}", fontsize=10)
         ax_q.set_ylabel(f"q [{s.unit}]")
         ax_e.set_ylabel(f"error [{s.unit}]")
         ax_u.set_ylabel(f"u [{_effort_unit(s.unit)}]")
@@ -590,9 +594,9 @@ def figure(result: SimulationResult, title: str = "") -> Any:
             for sign in (1, -1):
                 ax_u.axhline(sign * s.effort_limit, color="C1", ls=":", lw=1.2, gid="limit")
             if s.peak_effort < 0.5 * s.effort_limit:
-                # A far-away limit would flatten the curve: keep the data's scale, say it.
+                # A far-away limit would flatten the curve: keep the data's scale (the
+                # panel's title gives the limit).
                 ax_u.set_ylim(lo, hi)
-                _note(ax_u, f"limit ±{s.effort_limit:g} off scale", "C1")
     if first is not None:
         first.set_xlim(t[0], t[-1])
 

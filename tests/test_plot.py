@@ -149,6 +149,7 @@ def test_labels_carry_the_real_threshold() -> None:
     try:
         legend = " ".join(t.get_text() for t in fig.legends[0].get_texts())
         assert "5 %" in legend and "2 %" not in legend
+        assert _axes(fig, "j0", "position").get_title() == "j0: T_s 0.3 s, |u| ≤ 5 N m"
     finally:
         plt.close(fig)
     text = "\n".join(summary_lines(res))
