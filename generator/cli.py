@@ -37,7 +37,8 @@ def _parser() -> argparse.ArgumentParser:
                         help="URDF mimic joints: refuse (default) or treat each as its own "
                              "actuated joint")
         sp.add_argument("-q", "--quiet", action="store_true",
-                        help="no progress on stderr (check, import, export-urdf: no result line)")
+                        help="no progress on stderr, no closing result line (simulate and "
+                             "verify still print their report)")
 
     def formulation(sp: argparse.ArgumentParser) -> None:
         sp.add_argument("--formulation", choices=("auto", "recursive", "lagrangian"),
@@ -73,8 +74,8 @@ def _parser() -> argparse.ArgumentParser:
                        "each step, peak effort, tracking error); optionally write a figure, the "
                        "samples and the summary as JSON.")
     robot(m)
-    m.add_argument("-s", "--scenario", help="scenario file (YAML); default: each joint steps by 0.5 "
-                   "(rad or m, within its limits) at t = 0.5 s")
+    m.add_argument("-s", "--scenario", help="scenario file (YAML); default: each joint steps "
+                   "by 0.5 (rad or m, within its limits) at t = 0.5 s")
     m.add_argument("-o", "--out", help="folder of the build (default generated/NAME)")
     m.add_argument("--plot", metavar="PNG", help="write the figure (needs matplotlib); the "
                    "format follows the suffix: .png, .pdf, .svg")

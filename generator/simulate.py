@@ -328,8 +328,7 @@ def summarize(result: SimulationResult, manifest: dict[str, Any]) -> list[JointS
                 measured = None  # not settled before the next step or the end
             overshoot = max(0.0, float(np.max((qw - after) * math.copysign(1.0, after - before))))
             steps.append(StepResponse(t_step, before, after, min(cut, float(t[-1])), ended_by,
-                                      measured,
-                                      100.0 * overshoot / size, float(abs(ew[-1]))))
+                                      measured, 100.0 * overshoot / size, float(abs(ew[-1]))))
         limit = joint.get("effort")
         at_limit = np.abs(result.u[:, i]) >= (limit * (1 - 1e-9) if limit else np.inf)
         deviation = None
@@ -476,7 +475,7 @@ PLOT_COLUMNS = 4
 #: four columns stay within 4 * 4.6 * 110 = 2024 px.
 PLOT_PANEL = (4.6, 4.8)
 PLOT_DPI = 110
-#: After steps, the error axis shows this many times the settling band.
+#: After steps, the error axis shows this many times the settling band (at least).
 PLOT_ERROR_ZOOM = 5.0
 
 
@@ -584,10 +583,12 @@ def figure(result: SimulationResult, title: str = "") -> Any:
         ax_e.plot(t, e, color="C3", lw=1.2)
         if s.steps:
             # Zoomed on the band, where settling is decided; the position shows the rest.
-            zoom = PLOT_ERROR_ZOOM * max(s.threshold * st.size for st in s.steps)
+            # A step that did not settle widens the view to its last error.
+            band = max(s.threshold * st.size for st in s.steps)
+            zoom = max(PLOT_ERROR_ZOOM * band, 1.5 * max(st.error_at_end for st in s.steps))
             if np.max(np.abs(e)) > zoom:
                 ax_e.set_ylim(-zoom, zoom)
-                _note(ax_e, f"zoomed: ±{PLOT_ERROR_ZOOM:g} × the band", "0.3")
+                _note(ax_e, f"zoomed: ±{zoom / band:.3g} × the band", "0.3")
         ax_u.plot(t, result.u[:, i], color="C2", lw=1.2)
         if s.effort_limit is not None:
             lo, hi = ax_u.get_ylim()

@@ -164,6 +164,13 @@ def test_unsettled_steps_say_so_in_words() -> None:
     e_end = float(abs(res.q[-1, 0] - res.q_ref[-1, 0]))
     assert (f"step at 0.2 s: did not settle to 2 % within the run (error {e_end:.3g} rad at "
             f"the end, {100 * e_end / 0.5:.3g} % of the step)") in text
+    import matplotlib.pyplot as plt
+
+    fig = figure(res)  # the error axis, zoomed on the band, still shows the error left
+    try:
+        assert _axes(fig, "j0", "error").get_ylim()[1] >= e_end
+    finally:
+        plt.close(fig)
     res = _result(1, horizon=1.0, steps=((0.2, 0.5), (0.4, 0.0)))
     text = "\n".join(summary_lines(res))
     assert "step at 0.2 s: did not settle to 2 % before the next step at 0.4 s (error" in text
