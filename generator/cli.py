@@ -22,6 +22,27 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
+#: What ``ctcgen COMMAND --help`` says first (the one-line help= is for ``ctcgen --help``).
+DESCRIPTIONS = {
+    "build": "Derive the dynamics, generate the C kernels and the firmware example, and "
+             "compile the Python extension; skipped when the output is up to date.",
+    "check": "Validate a description and report every problem, one line each with file, "
+             "line, column and the fix; builds nothing.",
+    "show": "Print the symbolic M(q), C(q, qd), G(q) and u_f(qd) of "
+            "M qdd + C qd + G - u_f = u.",
+    "simulate": "Build if needed, run a closed-loop scenario in the generated C loop and print "
+                "a summary per joint (settling time and overshoot after each step, peak "
+                "effort, tracking error); optionally write a figure, the samples and the "
+                "summary as JSON.",
+    "verify": "Build if needed and compare every compiled function with an independent "
+              "reference at random and edge states; exit 1 when one is beyond the tolerance.",
+    "import": "Convert a URDF into a YAML description, losing nothing that the dynamics use; "
+              "edit it from then on.",
+    "export-urdf": "Write a description as URDF: links, joints, inertia, limits and friction; "
+                   "armature and the controller section, which URDF cannot say, as comments.",
+}
+
+
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="ctcgen", description="Robot description -> verified C kernels for "
                                            "computed-torque control.")
@@ -36,19 +57,14 @@ def _parser() -> argparse.ArgumentParser:
         sp.add_argument("--mimic", choices=("reject", "independent"), default="reject",
                         help="URDF mimic joints: refuse (default) or treat each as its own "
                              "actuated joint")
-        sp.add_argument("-q", "--quiet", action="store_true",
-                        help="no progress on stderr, no closing result line (simulate and "
-                             "verify still print their report)")
+        sp.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
 
     def formulation(sp: argparse.ArgumentParser) -> None:
         sp.add_argument("--formulation", choices=("auto", "recursive", "lagrangian"),
                         default="auto", help="kernels from recursive Newton-Euler/CRBA, the "
                         "SymPy Lagrangian, or per function the cheaper (auto, default)")
 
-    b = sub.add_parser("build", help="derive, generate C and compile the Python extension",
-                       description="Derive the dynamics, generate the C kernels and the firmware "
-                       "example, and compile the Python extension; skipped when the output is up "
-                       "to date.")
+    b = sub.add_parser("build", help="derive, generate C and compile the Python extension")
     robot(b)
     b.add_argument("-o", "--out", help="output folder (default generated/NAME)")
     b.add_argument("--precision", choices=("double", "float"), default="double",
@@ -57,37 +73,23 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--force", action="store_true", help="rebuild even if up to date")
     formulation(b)
 
-    c = sub.add_parser("check", help="validate a description and report every problem",
-                       description="Validate a description and report every problem, one line "
-                       "each with file, line, column and the fix; builds nothing.")
+    c = sub.add_parser("check", help="validate a description and report every problem")
     robot(c)
 
-    s = sub.add_parser("show", help="print M, C, G and u_f",
-                       description="Print the symbolic M(q), C(q, qd), G(q) and u_f(qd) of "
-                       "M qdd + C qd + G - u_f = u.")
+    s = sub.add_parser("show", help="print M, C, G and u_f")
     robot(s)
     s.add_argument("--latex", action="store_true", help="print LaTeX instead of text")
 
-    m = sub.add_parser("simulate", help="run a closed-loop scenario in the generated C loop",
-                       description="Build if needed, run a closed-loop scenario in the generated "
-                       "C loop and print a summary per joint (settling time and overshoot after "
-                       "each step, peak effort, tracking error); optionally write a figure, the "
-                       "samples and the summary as JSON.")
+    m = sub.add_parser("simulate", help="run a closed-loop scenario in the generated C loop")
     robot(m)
-    m.add_argument("-s", "--scenario", help="scenario file (YAML); default: each joint steps "
-                   "by 0.5 (rad or m, within its limits) at t = 0.5 s")
+    m.add_argument("-s", "--scenario", help="scenario file (YAML); default: a step on each joint")
     m.add_argument("-o", "--out", help="folder of the build (default generated/NAME)")
-    m.add_argument("--plot", metavar="PNG", help="write the figure (needs matplotlib); the "
-                   "format follows the suffix: .png, .pdf, .svg")
-    m.add_argument("--csv", metavar="CSV", help="write the samples: t, then q, qd, u, q_ref "
-                   "and the disturbance per joint")
+    m.add_argument("--plot", metavar="PNG", help="write the figure (needs matplotlib)")
+    m.add_argument("--csv", metavar="CSV", help="write the samples")
     m.add_argument("--json", metavar="SUMMARY.json", help="write the summary's numbers (per "
                    "joint and step; see docs/simulation.md)")
 
-    v = sub.add_parser("verify", help="compare the compiled kernels with the SymPy reference",
-                       description="Build if needed and compare every compiled function with "
-                       "the SymPy reference at random and edge states; exit 1 when one is "
-                       "beyond the tolerance.")
+    v = sub.add_parser("verify", help="compare the compiled kernels with the SymPy reference")
     robot(v)
     v.add_argument("-o", "--out", help="folder of the build (default generated/NAME)")
     v.add_argument("--precision", choices=("double", "float"), default="double",
@@ -98,19 +100,16 @@ def _parser() -> argparse.ArgumentParser:
                         "report counts N + 8")
     formulation(v)
 
-    i = sub.add_parser("import", help="convert a URDF into a YAML description (lossless)",
-                       description="Convert a URDF into a YAML description, losing nothing "
-                       "that the dynamics use; edit it from then on.")
+    i = sub.add_parser("import", help="convert a URDF into a YAML description (lossless)")
     robot(i)
     i.add_argument("-o", "--out", required=True, help="YAML file to write")
     i.add_argument("--name", help="robot name (default: the URDF's, as a C identifier)")
 
-    e = sub.add_parser("export-urdf", help="write a description as URDF",
-                       description="Write a description as URDF: links, joints, inertia, "
-                       "limits and friction; armature and the controller section, which URDF "
-                       "cannot say, as comments.")
+    e = sub.add_parser("export-urdf", help="write a description as URDF")
     robot(e)
     e.add_argument("-o", "--out", required=True, help="URDF file to write")
+    for name, text in DESCRIPTIONS.items():
+        sub.choices[name].description = text
     return p
 
 
