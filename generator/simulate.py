@@ -479,15 +479,14 @@ PLOT_DPI = 110
 PLOT_ERROR_ZOOM = 5.0
 
 
-def _matplotlib() -> Any:
+def _figure_class() -> Any:
+    """matplotlib's Figure, used without pyplot: no global backend or figure registry
+    is touched, nothing needs closing, and savefig renders with Agg."""
     try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        from matplotlib.figure import Figure
     except ImportError:
         raise CtcgenError("plotting needs matplotlib: pip install 'ctcgen[plot]'") from None
-    return plt
+    return Figure
 
 
 def _note(ax: Any, text: str, color: str) -> None:
@@ -502,7 +501,8 @@ def _effort_unit(unit: str) -> str:
 
 
 def figure(result: SimulationResult, title: str = "") -> Any:
-    """The figure of a run, as a matplotlib Figure (not saved, not shown).
+    """The figure of a run, as a matplotlib Figure (not saved, not shown; made without
+    pyplot, so it needs no closing; in a notebook it displays as it is).
 
     One panel per joint, in a grid of at most :data:`PLOT_COLUMNS` columns; each panel
     stacks q with q_ref, the error q - q_ref and the effort u with its limits. After a
@@ -514,7 +514,7 @@ def figure(result: SimulationResult, title: str = "") -> Any:
     """
     if len(result.summary) != len(result.joint_names):
         raise ValueError("figure() needs a summarized result, as ctcgen.simulate returns")
-    plt = _matplotlib()
+    Figure = _figure_class()
     sc = result.scenario
     handles = _legend_handles(result)
     nq = len(result.joint_names)
@@ -527,7 +527,7 @@ def figure(result: SimulationResult, title: str = "") -> Any:
     width = max(w * cols, 6.4)
     top, bottom = 0.55, 0.7 + 0.2 * -(-len(handles) // legend_cols)
     height = h * rows + top + bottom
-    fig = plt.figure(figsize=(width, height), dpi=PLOT_DPI)
+    fig = Figure(figsize=(width, height), dpi=PLOT_DPI)
     outer = fig.add_gridspec(rows, cols, left=0.95 / width, right=1 - 0.15 / width,
                              top=1 - top / height, bottom=bottom / height, wspace=0.36,
                              hspace=0.2)
@@ -633,13 +633,9 @@ def _legend_handles(result: SimulationResult) -> list[Any]:
 
 def plot(result: SimulationResult, path: str | os.PathLike[str], title: str = "") -> None:
     """Write :func:`figure` to ``path``; the format follows the suffix (png, pdf, svg...)."""
-    plt = _matplotlib()
     fig = figure(result, title)
-    try:
-        atomic_write(path, lambda fh: fig.savefig(fh, format=Path(path).suffix[1:] or "png"),
-                     binary=True)
-    finally:
-        plt.close(fig)
+    atomic_write(path, lambda fh: fig.savefig(fh, format=Path(path).suffix[1:] or "png"),
+                 binary=True)
 
 
 __all__: Sequence[str] = ["simulate", "simulate_reference", "summarize", "summary_dict", "plot",
