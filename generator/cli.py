@@ -41,6 +41,27 @@ def _positive_int(text: str) -> int:
     return value
 
 
+#: What ``ctcgen COMMAND --help`` says first (the one-line help= is for ``ctcgen --help``).
+DESCRIPTIONS = {
+    "build": "Derive the dynamics, generate the C kernels and the firmware example, and "
+             "compile the Python extension; skipped when the output is up to date.",
+    "check": "Validate a description and report every problem, one line each with file, "
+             "line, column and the fix; builds nothing.",
+    "show": "Print the symbolic M(q), C(q, qd), G(q) and u_f(qd) of "
+            "M qdd + C qd + G - u_f = u.",
+    "simulate": "Build if needed, run a closed-loop scenario in the generated C loop and print "
+                "a summary per joint (settling time and overshoot after each step, peak "
+                "effort, tracking error); optionally write a figure, the samples and the "
+                "summary as JSON.",
+    "verify": "Build if needed and compare every compiled function with an independent "
+              "reference at random and edge states; exit 1 when one is beyond the tolerance.",
+    "import": "Convert a URDF into a YAML description, losing nothing that the dynamics use; "
+              "edit it from then on.",
+    "export-urdf": "Write a description as URDF: links, joints, inertia, limits and friction; "
+                   "armature and the controller section, which URDF cannot say, as comments.",
+}
+
+
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="ctcgen", description="Robot description -> verified C kernels for "
                                            "computed-torque control.")
@@ -65,7 +86,8 @@ def _parser() -> argparse.ArgumentParser:
     b = sub.add_parser("build", help="derive, generate C and compile the Python extension")
     robot(b)
     b.add_argument("-o", "--out", help="output folder (default generated/NAME)")
-    b.add_argument("--precision", choices=("double", "float"), default="double")
+    b.add_argument("--precision", choices=("double", "float"), default="double",
+                   help="the C real type (default double)")
     b.add_argument("--no-compile", action="store_true", help="write the C sources only")
     b.add_argument("--force", action="store_true", help="rebuild even if up to date")
     formulation(b)
@@ -83,13 +105,18 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("-o", "--out", help="folder of the build (default generated/NAME)")
     m.add_argument("--plot", metavar="PNG", help="write the figure (needs matplotlib)")
     m.add_argument("--csv", metavar="CSV", help="write the samples")
+    m.add_argument("--json", metavar="SUMMARY.json", help="write the summary's numbers (per "
+                   "joint and step; see docs/simulation.md)")
 
     v = sub.add_parser("verify", help="compare the compiled kernels with the SymPy reference")
     robot(v)
     v.add_argument("-o", "--out", help="folder of the build (default generated/NAME)")
-    v.add_argument("--precision", choices=("double", "float"), default="double")
+    v.add_argument("--precision", choices=("double", "float"), default="double",
+                   help="the C real type of the build to check (default double)")
     v.add_argument("-n", "--states", type=_positive_int, default=1000,
-                   help="random states, at least 1 (default 1000)")
+                   help="random states, at least 1 (default 1000); 8 edge states are added (q at "
+                        "zero, at the limits and at large angles, each at rest and moving), so "
+                        "the report counts N + 8")
     formulation(v)
 
     i = sub.add_parser("import", help="convert a URDF into a YAML description (lossless)")
@@ -104,6 +131,8 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("-o", "--out", required=True, help="URDF file to write")
     e.add_argument("--force", action="store_true",
                    help="overwrite OUT even if ctcgen did not write it")
+    for name, text in DESCRIPTIONS.items():
+        sub.choices[name].description = text
     return p
 
 
@@ -114,8 +143,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             code = _dispatch(args)
-        for w in caught:
-            print(f"warning: {w.message}", file=sys.stderr)
+        # A description loaded twice (by the command and by build) warns twice: once is enough.
+        for message in dict.fromkeys(str(w.message) for w in caught):
+            print(f"warning: {message}", file=sys.stderr)
         return code
     except DescriptionError as exc:
         for line in str(exc).splitlines():
@@ -149,7 +179,7 @@ _USER_ERRNOS = {errno.ENOENT, errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOT
 def _dispatch(args: argparse.Namespace) -> int:
     from .description import load_description
 
-    for option in ("file", "out", "scenario", "plot", "csv"):  # Path("") would be "."
+    for option in ("file", "out", "scenario", "plot", "csv", "json"):  # Path("") would be "."
         if getattr(args, option, None) == "":
             flag = option if option == "file" else f"--{option}"
             raise UsageError(f"{flag} is empty; give a path")
@@ -259,13 +289,15 @@ def _simulate(args: argparse.Namespace) -> int:
     from .description import load_description
     from .pipeline import build, default_out_dir
     from .scenario import default_scenario, load_scenario
-    from .simulate import plot, simulate, write_csv
+    from .simulate import plot, simulate, write_csv, write_json
 
     desc = load_description(args.file, strict=args.strict, mimic=args.mimic)
     scenario = load_scenario(args.scenario, desc) if args.scenario else default_scenario(desc)
     out = check_output_dir(Path(args.out) if args.out else default_out_dir(desc))
     if args.csv:
         check_output_file(args.csv, "--csv")
+    if args.json:
+        check_output_file(args.json, "--json")
     if args.plot:  # checked now, not after the simulation has run
         check_output_file(args.plot, "--plot", _plot_formats())
     with writing_into(out), _kernel_needed("simulate"):
@@ -276,6 +308,9 @@ def _simulate(args: argparse.Namespace) -> int:
     if args.csv:
         write_csv(result, args.csv)
         print(f"wrote {args.csv}")
+    if args.json:
+        write_json(result, args.json, robot=desc.name, description=args.file)
+        print(f"wrote {args.json}")
     if args.plot:
         title = f"{desc.name}: computed-torque control" + (
             f" ({Path(args.scenario).name})" if args.scenario else "")
