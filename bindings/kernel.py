@@ -19,7 +19,8 @@ from ctcgen.bindings.build import find_extension, module_name
 MATRIX_NAMES = {"M", "C"}  # outputs of shape (nq, nq), as ctcgen.lowering.MATRIX_OUTPUTS
 
 _ERRORS = {1: "mass matrix is not positive definite (or not finite)",
-           2: "invalid argument (NULL pointer, or a settling time that is not finite and > 0)",
+           2: "invalid argument (NULL pointer, or a settling time that is not finite and "
+              "> 0, or so small that the gains overflow)",
            3: "internal evaluation error"}
 
 

@@ -115,7 +115,10 @@ def _dispatch(args: argparse.Namespace) -> int:
     from .description import load_description
 
     if args.command == "check":
-        desc = load_description(args.file, strict=args.strict, mimic=args.mimic)
+        from .pipeline import check_description
+
+        desc = check_description(load_description(args.file, strict=args.strict,
+                                                  mimic=args.mimic))
         if not args.quiet:
             print(f"{args.file}: ok: robot {desc.name!r}, {desc.nq} actuated joint(s): "
                   f"{', '.join(desc.joint_names)}")

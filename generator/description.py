@@ -59,6 +59,27 @@ _C_RESERVED = set(keyword.kwlist) | {
     "extern", "float", "goto", "int", "long", "register", "short", "signed", "sizeof", "static",
     "struct", "switch", "typedef", "union", "unsigned", "void", "volatile", "inline", "restrict",
 }
+#: Robot names that would shadow something when used as a file or folder name. The
+#: compiler finds NAME.h through -I, so a header named like a standard or POSIX one hides
+#: it from every <...> include (C11, POSIX and the headers glibc and Python.h pull in).
+C_HEADERS = frozenset("""
+    assert complex ctype errno fenv float inttypes iso646 limits locale math setjmp signal
+    stdalign stdarg stdatomic stdbool stddef stdint stdio stdlib stdnoreturn string tgmath
+    threads time uchar wchar wctype aio alloca cpio dirent dlfcn endian fcntl features
+    fnmatch ftw getopt glob grp iconv langinfo libgen malloc memory monetary mqueue ndbm
+    netdb nl_types poll pthread pwd regex sched search semaphore spawn strings
+    stropts syslog tar termios unistd utime utmpx wordexp crypt
+    error execinfo ieee754 link mntent pty sgtty shadow stdc ttyent values xlocale
+    """.split())
+#: ... and a package folder named like a module hides it when generated/ is on sys.path:
+#: the standard library, ctcgen itself and its dependencies (lower case: file systems
+#: may ignore case).
+PYTHON_MODULES = frozenset({m.lower() for m in getattr(__import__("sys"), "stdlib_module_names",
+                                                       ())} | {
+    "ctcgen", "numpy", "sympy", "casadi", "cffi", "setuptools", "jinja2", "yaml", "tqdm",
+    "urdf_parser_py", "defusedxml", "matplotlib", "pytest", "hypothesis", "scipy", "mujoco",
+    "pinocchio", "example_robot_data", "mpmath", "markupsafe", "pycparser", "pip", "lxml",
+    "pkg_resources", "distutils", "_cffi_backend", "typing_extensions"})
 _STANDARD_TAGS = {
     "tag:yaml.org,2002:str", "tag:yaml.org,2002:int", "tag:yaml.org,2002:float",
     "tag:yaml.org,2002:bool", "tag:yaml.org,2002:null", "tag:yaml.org,2002:map",
@@ -548,9 +569,10 @@ def _build(r: FieldReader, root: Node, path: str, strict: bool) -> RobotDescript
     if "name" in doc:
         name = r.name(doc["name"], "name", _C_IDENT,
                       "use letters, digits and _ (a C identifier), e.g. name: my_arm")
-        if name is not None and (name in _C_RESERVED or name.lower() in _C_RESERVED):
-            r.error(doc["name"], "name", f"{name!r} is a reserved word in C or Python",
-                    "choose another robot name")
+        problem = robot_name_problem(name) if name is not None else None
+        if problem is not None:
+            r.error(doc["name"], "name", problem, f"choose another robot name, e.g. name: "
+                                                  f"{name.strip('_') or 'robot'}_arm")
             name = None
 
     gravity = (0.0, 0.0, -9.81)
@@ -572,6 +594,34 @@ def _build(r: FieldReader, root: Node, path: str, strict: bool) -> RobotDescript
                             joints=tuple(ordered), controller=controller, root=root_name)
     _check_inertia_carried(r, desc, joints_raw)
     return desc
+
+
+def robot_name_problem(name: str) -> str | None:
+    """Why ``name`` (a C identifier) cannot name a robot, or None.
+
+    The name prefixes every C symbol and names the generated files (NAME.h, NAME.c)
+    and the Python package folder, so it must not collide with C or Python names.
+    """
+    if name in _C_RESERVED or name.lower() in _C_RESERVED:
+        return f"{name!r} is a reserved word in C or Python"
+    if name.startswith("_"):
+        return (f"{name!r} starts with _ (C reserves such names for the compiler and the "
+                "standard library)")
+    if name.lower() in C_HEADERS:
+        return (f"{name!r} is the name of a standard C header: the generated {name}.h would "
+                f"hide <{name.lower()}.h> from the compiler")
+    if name.lower() in PYTHON_MODULES:
+        return (f"{name!r} is the name of a Python module: the generated package {name}/ "
+                f"would hide it when its folder is on sys.path")
+    return None
+
+
+def internal_name(name: str) -> str:
+    """The prefix of the internal (CasADi) functions: ``name`` with runs of _ made one and
+    a trailing _ dropped, since CasADi refuses such function names (``robot_``,
+    ``my__robot``). Those functions are static, so this needs no collision check; it
+    is ``name`` itself for every name without such underscores."""
+    return re.sub(r"_+", "_", name).strip("_") or "robot"
 
 
 def _links(r: FieldReader, node: Node | None, strict: bool) -> list[Link] | None:
@@ -954,7 +1004,39 @@ def _controller(r: FieldReader, node: Node | None, nq: int) -> Controller | None
             threshold = None
     if t_s is None or threshold is None:
         return None
+    if not _gains_finite(r, d.get("settling_time"), t_s, threshold):
+        return None
     return Controller(t_s, threshold)
+
+
+#: Largest gain kp = (P / t_s)^2 the kernels can hold: float's largest finite value, so
+#: the same settling times are accepted for double and float builds.
+MAX_GAIN = float(np.finfo(np.float32).max)
+
+
+def _gains_finite(r: FieldReader, node: Node | None, t_s: tuple[float, ...],
+                  threshold: float) -> bool:
+    """Refuse settling times so small that kp = (P / t_s)^2 overflows (kv = 2 P / t_s
+    is then finite too): computed_torque would return inf."""
+    from .control import settling_constant
+
+    P = settling_constant(threshold)
+    t_min = P / math.sqrt(MAX_GAIN)
+    ok = True
+    for i, t in enumerate(t_s):
+        w0 = P / t
+        if w0 * w0 <= MAX_GAIN:
+            continue
+        many = node is not None and isinstance(node.value, list)
+        where = f"controller.settling_time[{i}]" if many else "controller.settling_time"
+        at = node.value[i] if many else node  # type: ignore[index]
+        r.error(at if at is not None else (1, 1), where,
+                f"settling time {t:g} s gives gains kp = (P/t_s)^2 = {w0 * w0:.3g} that are "
+                "not finite in float", f"write a settling time of at least {t_min:.3g} s")
+        ok = False
+        if not many:
+            break
+    return ok
 
 
 def _check_inertia_carried(r: FieldReader, desc: RobotDescription, raw: list[_RawJoint]) -> None:

@@ -135,22 +135,40 @@ def check_positive_definite(dyn: Dynamics, samples: int = 4, seed: int = 0) -> N
     check_mass_matrix(dyn.desc, lambda qv: np.array(f(qv)), samples, seed)
 
 
+#: M counts as positive definite when its smallest eigenvalue exceeds this fraction of
+#: its largest: eigvalsh's own error is a few eps times the largest eigenvalue, so a
+#: smaller one is indistinguishable from zero. Relative, so a 1 mg pendulum or a 1e-9 kg
+#: link beside a 100 kg one passes (their M is well conditioned in double).
+PD_RTOL = 1000 * float(np.finfo(float).eps)
+
+
 def check_mass_matrix(desc: RobotDescription, mass_matrix: Callable[[np.ndarray], np.ndarray],
                       samples: int = 4, seed: int = 0) -> None:
     """Raise :class:`DescriptionError` if ``mass_matrix(q)`` is not positive definite at
-    q = 0 and a few random configurations; the message names the weak joints."""
+    q = 0 and a few random configurations; the message names the weak joints.
+
+    The test is scale-free (:data:`PD_RTOL` times M's largest eigenvalue), and is the
+    one both ``ctcgen check`` and ``ctcgen build`` run.
+    """
     rng = np.random.default_rng(seed)
     for k in range(samples):
         qv = np.zeros(desc.nq) if k == 0 else rng.uniform(-np.pi, np.pi, desc.nq)
         Mv = np.asarray(mass_matrix(qv), dtype=float)
+        if not np.all(np.isfinite(Mv)):
+            raise DescriptionError([Problem(
+                desc.source, 1, 1, "(model)",
+                f"mass matrix is not finite at q = {np.round(qv, 3).tolist()}",
+                "check masses, inertias and lengths for overflowing values")])
         eig = np.linalg.eigvalsh(Mv)
-        if eig[0] > 1e-12 * max(1.0, eig[-1]):
+        floor = PD_RTOL * max(float(eig[-1]), 0.0)
+        if eig[0] > floor and eig[-1] > 0.0:
             continue
-        weak = [j for j in desc.actuated if Mv[j.index, j.index] <= 1e-12 * max(1.0, eig[-1])]
+        weak = [j for j in desc.actuated if Mv[j.index, j.index] <= floor]
         names = ", ".join(repr(j.name) for j in weak) or "(a combination of joints)"
         line = weak[0].line if weak else 1
         raise DescriptionError([Problem(
             desc.source, line, 3, "joints",
-            f"mass matrix is not positive definite at q = {np.round(qv, 3).tolist()}: "
+            f"mass matrix is not positive definite at q = {np.round(qv, 3).tolist()} "
+            f"(smallest eigenvalue {eig[0]:.3g}, largest {eig[-1]:.3g}): "
             f"joint(s) {names} move no inertia about their axis",
             "give the links they move mass and inertia, add armature, or make them fixed")])

@@ -23,7 +23,7 @@ import sympy
 
 from . import __version__
 from .control import settling_constant
-from .description import RobotDescription
+from .description import RobotDescription, internal_name
 from .errors import CodegenError
 from .files import umask
 from .lowering import KernelSet, trig_input
@@ -121,7 +121,8 @@ def function_table(desc: RobotDescription, kernels: KernelSet, real: str) -> lis
              details=[f"P solves (1 + P) = threshold e^P with threshold = "
                       f"{desc.controller.threshold:g}: the error from rest stays below",
                       "threshold times its initial value after t_s, with no overshoot."],
-             args=[vec("t_s", "in", "settling times [s], each finite and > 0"),
+             args=[vec("t_s", "in", "settling times [s], each finite and > 0, and large "
+                       "enough that kp, kv are finite"),
                    {"name": "g", "direction": "out", "size": "1",
                     "decl": f"{desc.name}_gains_t *g", "doc": "gains, written only on success"}],
              returns=f"{NAME}_OK, or {NAME}_ERR_ARGUMENT (g unchanged)"),
@@ -272,7 +273,7 @@ def casadi_source(name: str, kernels: KernelSet, real: str) -> str:
     """
     opts = {"with_header": False, "with_export": False, "casadi_int": "int",
             "casadi_real": real, "include_math": False, "verbose": False}
-    cg = ca.CodeGenerator(f"{name}_casadi", opts)
+    cg = ca.CodeGenerator(f"{internal_name(name)}_casadi", opts)
     for f in kernels.functions.values():
         cg.add(f)
     text = cg.dump()

@@ -10,12 +10,12 @@ import sys
 import time
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator, TextIO
+from typing import Callable, Iterator, TextIO
 
 import numpy as np
 
 from . import __version__
-from .description import RobotDescription, load_description
+from .description import RobotDescription, internal_name, load_description
 from .dynamics import check_mass_matrix, derive
 from .emit import (MANIFEST, GeneratedFiles, install, read_manifest, render_sources, staging_dir,
                    write_files)
@@ -106,19 +106,41 @@ def derive_kernels(desc: RobotDescription, formulation: str = "auto",
         raise UsageError(f"unknown formulation {formulation!r}; use one of "
                          f"{', '.join(FORMULATIONS)}")
     progress = progress or Progress(quiet=True)
+    prefix = internal_name(desc.name)
     sets = []
     if formulation == "lagrangian" or (formulation == "auto" and desc.nq <= LAGRANGIAN_MAX_NQ):
         with progress.stage("derive", f"SymPy Lagrangian, {desc.nq} joints"):
             dyn = derive(desc)
         with progress.stage("lower", "SymPy -> CasADi"):
-            sets.append(lower(dyn))
+            sets.append(lower(dyn, prefix))
     if formulation != "lagrangian":
         with progress.stage("recursive", f"Newton-Euler + CRBA in CasADi, {desc.nq} joints"):
-            rec = recursive_kernels(desc)
+            rec = recursive_kernels(desc, prefix)
             if not sets:
                 check_mass_matrix(desc, lambda q: np.array(rec.evaluate("mass_matrix", q)))
             sets.append(rec)
     return select(*sets)
+
+
+def mass_matrix_function(desc: RobotDescription) -> Callable[[np.ndarray], np.ndarray]:
+    """M(q) evaluated numerically (CRBA in CasADi, armature included): cheap to set up,
+    for :func:`check_description`."""
+    import casadi as ca
+
+    from .recursive import Model
+
+    model = Model(desc)
+    q = ca.SX.sym("q", desc.nq)
+    armature = ca.DM([j.armature for j in desc.actuated])
+    f = ca.Function("M", [q], [model.crba(q) + ca.diag(armature)])
+    return lambda qv: np.array(f(qv))
+
+
+def check_description(desc: RobotDescription) -> RobotDescription:
+    """What ``ctcgen check`` adds to loading: M(q) must be positive definite, by the same
+    test (:func:`ctcgen.dynamics.check_mass_matrix`) that ``build`` runs."""
+    check_mass_matrix(desc, mass_matrix_function(desc))
+    return desc
 
 
 def build_description(desc: RobotDescription, out_dir: str | Path | None = None, *,

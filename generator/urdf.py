@@ -82,7 +82,7 @@ def _lines(text: str) -> dict[tuple[str, str], int]:
 
 
 def _c_identifier(name: str) -> str:
-    ident = re.sub(r"[^A-Za-z0-9_]", "_", name) or "robot"
+    ident = re.sub(r"[^A-Za-z0-9_]", "_", name).lstrip("_") or "robot"  # _x: reserved in C
     return ident if not ident[0].isdigit() else f"r_{ident}"
 
 

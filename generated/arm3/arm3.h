@@ -25,10 +25,10 @@
  *   nonlinear_effects            280 ops    480 B stack    3137 B code  recursive
  *   forward_dynamics             374 ops    592 B stack    4576 B code  recursive
  *   computed_torque              317 ops    560 B stack    3643 B code  recursive
- *   gains_from_settling_time       - ops      8 B stack     134 B code
- *   default_gains                  - ops     16 B stack     149 B code
+ *   gains_from_settling_time       - ops      8 B stack     182 B code
+ *   default_gains                  - ops     16 B stack     197 B code
  *   simulate                       - ops   1216 B stack    5631 B code
- * Code in arm3.c: 21645 B in all.
+ * Code in arm3.c: 21693 B in all.
  */
 #ifndef ARM3_H
 #define ARM3_H
@@ -177,7 +177,7 @@ int arm3_computed_torque(const arm3_gains_t *g, const double q[ARM3_NQ], const d
  * P solves (1 + P) = threshold e^P with threshold = 0.02: the error from rest stays below
  * threshold times its initial value after t_s, with no overshoot.
  *
- * @param[in] t_s      settling times [s], each finite and > 0, length ARM3_NQ
+ * @param[in] t_s      settling times [s], each finite and > 0, and large enough that kp, kv are finite, length ARM3_NQ
  * @param[out] g        gains, written only on success
  * @return ARM3_OK, or ARM3_ERR_ARGUMENT (g unchanged)
  */

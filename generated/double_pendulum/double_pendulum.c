@@ -724,15 +724,20 @@ int double_pendulum_computed_torque(const double_pendulum_gains_t *g, const doub
 int double_pendulum_gains_from_settling_time(const double t_s[DOUBLE_PENDULUM_NQ], double_pendulum_gains_t *g) {
   /* (1 + P) = 0.02 e^P  =>  P = 5.833921701917391 */
   const double P = 5.833921701917391;
+  double kp[DOUBLE_PENDULUM_NQ], kv[DOUBLE_PENDULUM_NQ];
   int i;
   if (!t_s || !g) return DOUBLE_PENDULUM_ERR_ARGUMENT;
   for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
+    double w0;
     if (!(t_s[i] > 0.0) || isinf(t_s[i])) return DOUBLE_PENDULUM_ERR_ARGUMENT;
+    w0 = P / t_s[i];
+    kp[i] = w0 * w0;
+    kv[i] = 2.0 * w0;
+    if (isinf(kp[i]) || isinf(kv[i])) return DOUBLE_PENDULUM_ERR_ARGUMENT; /* t_s too small */
   }
   for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
-    const double w0 = P / t_s[i];
-    g->kp[i] = w0 * w0;
-    g->kv[i] = 2.0 * w0;
+    g->kp[i] = kp[i];
+    g->kv[i] = kv[i];
   }
   return DOUBLE_PENDULUM_OK;
 }

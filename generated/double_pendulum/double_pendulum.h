@@ -24,10 +24,10 @@
  *   nonlinear_effects             35 ops    256 B stack     406 B code  recursive
  *   forward_dynamics              40 ops    352 B stack    1018 B code  recursive
  *   computed_torque               58 ops    288 B stack     694 B code  recursive
- *   gains_from_settling_time       - ops      8 B stack     166 B code
- *   default_gains                  - ops     16 B stack     181 B code
+ *   gains_from_settling_time       - ops      8 B stack     198 B code
+ *   default_gains                  - ops     16 B stack     213 B code
  *   simulate                       - ops    736 B stack    2556 B code
- * Code in double_pendulum.c: 5674 B in all.
+ * Code in double_pendulum.c: 5706 B in all.
  */
 #ifndef DOUBLE_PENDULUM_H
 #define DOUBLE_PENDULUM_H
@@ -176,7 +176,7 @@ int double_pendulum_computed_torque(const double_pendulum_gains_t *g, const doub
  * P solves (1 + P) = threshold e^P with threshold = 0.02: the error from rest stays below
  * threshold times its initial value after t_s, with no overshoot.
  *
- * @param[in] t_s      settling times [s], each finite and > 0, length DOUBLE_PENDULUM_NQ
+ * @param[in] t_s      settling times [s], each finite and > 0, and large enough that kp, kv are finite, length DOUBLE_PENDULUM_NQ
  * @param[out] g        gains, written only on success
  * @return DOUBLE_PENDULUM_OK, or DOUBLE_PENDULUM_ERR_ARGUMENT (g unchanged)
  */

@@ -27,10 +27,10 @@
  *   nonlinear_effects            334 ops    576 B stack    3465 B code  recursive
  *   forward_dynamics             463 ops    864 B stack    5395 B code  recursive
  *   computed_torque              413 ops    624 B stack    4409 B code  recursive
- *   gains_from_settling_time       - ops      8 B stack     134 B code
- *   default_gains                  - ops     16 B stack     149 B code
+ *   gains_from_settling_time       - ops      8 B stack     206 B code
+ *   default_gains                  - ops     16 B stack     221 B code
  *   simulate                       - ops   1488 B stack    6445 B code
- * Code in hand.c: 27312 B in all.
+ * Code in hand.c: 27384 B in all.
  */
 #ifndef HAND_H
 #define HAND_H
@@ -179,7 +179,7 @@ int hand_computed_torque(const hand_gains_t *g, const double q[HAND_NQ], const d
  * P solves (1 + P) = threshold e^P with threshold = 0.02: the error from rest stays below
  * threshold times its initial value after t_s, with no overshoot.
  *
- * @param[in] t_s      settling times [s], each finite and > 0, length HAND_NQ
+ * @param[in] t_s      settling times [s], each finite and > 0, and large enough that kp, kv are finite, length HAND_NQ
  * @param[out] g        gains, written only on success
  * @return HAND_OK, or HAND_ERR_ARGUMENT (g unchanged)
  */

@@ -414,15 +414,20 @@ int pendulum_computed_torque(const pendulum_gains_t *g, const double q[PENDULUM_
 int pendulum_gains_from_settling_time(const double t_s[PENDULUM_NQ], pendulum_gains_t *g) {
   /* (1 + P) = 0.02 e^P  =>  P = 5.833921701917391 */
   const double P = 5.833921701917391;
+  double kp[PENDULUM_NQ], kv[PENDULUM_NQ];
   int i;
   if (!t_s || !g) return PENDULUM_ERR_ARGUMENT;
   for (i = 0; i < PENDULUM_NQ; ++i) {
+    double w0;
     if (!(t_s[i] > 0.0) || isinf(t_s[i])) return PENDULUM_ERR_ARGUMENT;
+    w0 = P / t_s[i];
+    kp[i] = w0 * w0;
+    kv[i] = 2.0 * w0;
+    if (isinf(kp[i]) || isinf(kv[i])) return PENDULUM_ERR_ARGUMENT; /* t_s too small */
   }
   for (i = 0; i < PENDULUM_NQ; ++i) {
-    const double w0 = P / t_s[i];
-    g->kp[i] = w0 * w0;
-    g->kv[i] = 2.0 * w0;
+    g->kp[i] = kp[i];
+    g->kv[i] = kv[i];
   }
   return PENDULUM_OK;
 }

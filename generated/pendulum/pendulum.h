@@ -23,10 +23,10 @@
  *   nonlinear_effects              3 ops     32 B stack      92 B code  lagrangian
  *   forward_dynamics               3 ops     32 B stack     134 B code  recursive
  *   computed_torque               14 ops     64 B stack     278 B code  recursive
- *   gains_from_settling_time       - ops      8 B stack      94 B code
+ *   gains_from_settling_time       - ops      8 B stack     134 B code
  *   default_gains                  - ops      8 B stack      24 B code
  *   simulate                       - ops    352 B stack    2329 B code
- * Code in pendulum.c: 2987 B in all.
+ * Code in pendulum.c: 3027 B in all.
  */
 #ifndef PENDULUM_H
 #define PENDULUM_H
@@ -175,7 +175,7 @@ int pendulum_computed_torque(const pendulum_gains_t *g, const double q[PENDULUM_
  * P solves (1 + P) = threshold e^P with threshold = 0.02: the error from rest stays below
  * threshold times its initial value after t_s, with no overshoot.
  *
- * @param[in] t_s      settling times [s], each finite and > 0, length PENDULUM_NQ
+ * @param[in] t_s      settling times [s], each finite and > 0, and large enough that kp, kv are finite, length PENDULUM_NQ
  * @param[out] g        gains, written only on success
  * @return PENDULUM_OK, or PENDULUM_ERR_ARGUMENT (g unchanged)
  */
