@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from ctcgen.bindings.build import find_extension, module_name
+from ctcgen.errors import CtcgenError
 
 MATRIX_NAMES = {"M", "C"}  # outputs of shape (nq, nq), as ctcgen.lowering.MATRIX_OUTPUTS
 
@@ -361,6 +362,21 @@ class Kernel:
         return Gains(kp=kp, kv=kv, struct=g)
 
 
+#: The manifest layout this version of ctcgen reads (``schema`` in manifest.json).
+MANIFEST_SCHEMA = 1
+
+
+class StaleBuildError(CtcgenError, RuntimeError):
+    """The folder holds a build that this version of ctcgen cannot load."""
+
+    exit_code = 2
+
+
+def _rebuild_hint(out_dir: Path, manifest: dict[str, Any]) -> str:
+    source = manifest.get("source") if isinstance(manifest.get("source"), str) else None
+    return f"rebuild with `ctcgen build {source or 'ROBOT.yaml'} -o {out_dir} --force`"
+
+
 def load_kernel(out_dir: str | Path) -> Kernel:
     """Load the kernel built in ``out_dir`` (a folder written by ``ctcgen build``).
 
@@ -368,12 +384,30 @@ def load_kernel(out_dir: str | Path) -> Kernel:
     ------
     FileNotFoundError
         If the folder has no manifest or no compiled extension (build it first).
+    StaleBuildError
+        If the folder was built by another version of ctcgen, or its manifest or
+        extension cannot be read (the message says how to rebuild it).
     """
+    from ctcgen import __version__
+
     out_dir = Path(out_dir)
     try:
         manifest = json.loads((out_dir / "manifest.json").read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise FileNotFoundError(f"{out_dir}: no manifest.json; run `ctcgen build` first") from None
+    except (OSError, ValueError) as exc:
+        raise StaleBuildError(f"{out_dir}/manifest.json cannot be read ({exc}); "
+                              f"{_rebuild_hint(out_dir, {})}") from None
+    if not isinstance(manifest, dict):
+        raise StaleBuildError(f"{out_dir}/manifest.json is not a ctcgen manifest; "
+                              f"{_rebuild_hint(out_dir, {})}")
+    built_by = (manifest.get("versions") or {}).get("ctcgen") \
+        if isinstance(manifest.get("versions"), dict) else None
+    if manifest.get("schema") != MANIFEST_SCHEMA or built_by != __version__:
+        raise StaleBuildError(
+            f"{out_dir}: built by ctcgen {built_by or '(unknown version)'} (manifest schema "
+            f"{manifest.get('schema')}), which ctcgen {__version__} cannot load; "
+            f"{_rebuild_hint(out_dir, manifest)}")
     path = find_extension(out_dir, manifest)
     if path is None:
         raise FileNotFoundError(
@@ -382,5 +416,10 @@ def load_kernel(out_dir: str | Path) -> Kernel:
     spec = importlib.util.spec_from_file_location(module_name(manifest), path)
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return Kernel(out_dir, manifest, module)
+    try:
+        spec.loader.exec_module(module)
+        return Kernel(out_dir, manifest, module)
+    except (ImportError, AttributeError, KeyError, TypeError) as exc:  # damaged or mismatched
+        raise StaleBuildError(f"{path}: cannot be loaded ({type(exc).__name__}: "
+                              f"{str(exc).splitlines()[0] if str(exc) else ''}); "
+                              f"{_rebuild_hint(out_dir, manifest)}") from None

@@ -29,26 +29,45 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    def robot(sp: argparse.ArgumentParser) -> None:
+    def robot(sp: argparse.ArgumentParser, reuse: bool = False) -> None:
+        # reuse: options left out are those recorded by the build in -o DIR (None here)
+        recorded = " (default: as recorded by the build, else %s)" if reuse else " (default %s)"
         sp.add_argument("file", help="robot description (YAML, or URDF: *.urdf)")
-        sp.add_argument("--strict", action="store_true",
+        sp.add_argument("--strict", action="store_true", default=None if reuse else False,
                         help="inertia that breaks the triangle inequalities is an error")
-        sp.add_argument("--mimic", choices=("reject", "independent"), default="reject",
-                        help="URDF mimic joints: refuse (default) or treat each as its own "
-                             "actuated joint")
+        sp.add_argument("--mimic", choices=("reject", "independent"),
+                        default=None if reuse else "reject",
+                        help="URDF mimic joints: refuse or treat each as its own actuated "
+                             "joint" + recorded % "reject")
+        sp.add_argument("--overlay", metavar="YAML", default=None,
+                        help="YAML merged onto the description: name, gravity, controller, "
+                             "per-joint armature, friction, limits (see docs/description.md)")
+        sp.add_argument("--settling-time", metavar="T[,T...]", type=_settling_times,
+                        default=None, help="settling times [s], one or one per joint; replace "
+                                           "the description's")
         sp.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
 
-    def formulation(sp: argparse.ArgumentParser) -> None:
+    def formulation(sp: argparse.ArgumentParser, reuse: bool = False) -> None:
         sp.add_argument("--formulation", choices=("auto", "recursive", "lagrangian"),
-                        default="auto", help="kernels from recursive Newton-Euler/CRBA, the "
-                        "SymPy Lagrangian, or per function the cheaper (auto, default)")
+                        default=None if reuse else "auto",
+                        help="kernels from recursive Newton-Euler/CRBA, the SymPy Lagrangian, "
+                             "or per function the cheaper (auto" +
+                             (", or as recorded by the build)" if reuse else ", default)"))
+
+    def precision(sp: argparse.ArgumentParser, reuse: bool = False) -> None:
+        sp.add_argument("--precision", choices=("double", "float"),
+                        default=None if reuse else "double",
+                        help="real type of the kernels (double" +
+                             (", or as recorded by the build)" if reuse else ", default)"))
 
     b = sub.add_parser("build", help="derive, generate C and compile the Python extension")
     robot(b)
     b.add_argument("-o", "--out", help="output folder (default generated/NAME)")
-    b.add_argument("--precision", choices=("double", "float"), default="double")
+    precision(b)
     b.add_argument("--no-compile", action="store_true", help="write the C sources only")
-    b.add_argument("--force", action="store_true", help="rebuild even if up to date")
+    b.add_argument("--force", action="store_true",
+                   help="rebuild even if up to date, and overwrite files in the folder that "
+                        "ctcgen did not write (or another robot's build)")
     formulation(b)
 
     c = sub.add_parser("check", help="validate a description and report every problem")
@@ -59,18 +78,20 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--latex", action="store_true", help="print LaTeX instead of text")
 
     m = sub.add_parser("simulate", help="run a closed-loop scenario in the generated C loop")
-    robot(m)
+    robot(m, reuse=True)
     m.add_argument("-s", "--scenario", help="scenario file (YAML); default: a step on each joint")
     m.add_argument("-o", "--out", help="folder of the build (default generated/NAME)")
+    precision(m, reuse=True)
+    formulation(m, reuse=True)
     m.add_argument("--plot", metavar="PNG", help="write the figure (needs matplotlib)")
     m.add_argument("--csv", metavar="CSV", help="write the samples")
 
     v = sub.add_parser("verify", help="compare the compiled kernels with the SymPy reference")
-    robot(v)
+    robot(v, reuse=True)
     v.add_argument("-o", "--out", help="folder of the build (default generated/NAME)")
-    v.add_argument("--precision", choices=("double", "float"), default="double")
+    precision(v, reuse=True)
     v.add_argument("-n", "--states", type=int, default=1000, help="random states (default 1000)")
-    formulation(v)
+    formulation(v, reuse=True)
 
     i = sub.add_parser("import", help="convert a URDF into a YAML description (lossless)")
     robot(i)
@@ -81,6 +102,27 @@ def _parser() -> argparse.ArgumentParser:
     robot(e)
     e.add_argument("-o", "--out", required=True, help="URDF file to write")
     return p
+
+
+def _settling_times(text: str) -> list[float]:
+    """``--settling-time 0.5`` or ``0.5,0.3``: numbers (their range is checked with
+    the description)."""
+    try:
+        values = [float(part) for part in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a number or a comma-separated list of numbers "
+            "(write e.g. --settling-time 0.5 or --settling-time 0.5,0.3)") from None
+    return values
+
+
+def _load(args: argparse.Namespace, **options: object):  # noqa: ANN202
+    """The description named on the command line, with its overlay and settling times."""
+    from .description import load_description
+
+    opts = {"strict": args.strict, "mimic": args.mimic, "overlay": args.overlay,
+            "settling_time": args.settling_time, **options}
+    return load_description(args.file, **opts)  # type: ignore[arg-type]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -117,8 +159,7 @@ def _dispatch(args: argparse.Namespace) -> int:
     if args.command == "check":
         from .pipeline import check_description
 
-        desc = check_description(load_description(args.file, strict=args.strict,
-                                                  mimic=args.mimic))
+        desc = check_description(_load(args))
         if not args.quiet:
             print(f"{args.file}: ok: robot {desc.name!r}, {desc.nq} actuated joint(s): "
                   f"{', '.join(desc.joint_names)}")
@@ -130,7 +171,8 @@ def _dispatch(args: argparse.Namespace) -> int:
 
         result = build(args.file, args.out, precision=args.precision,
                        compile=not args.no_compile, force=args.force, strict=args.strict,
-                       quiet=args.quiet, formulation=args.formulation, mimic=args.mimic)
+                       quiet=args.quiet, formulation=args.formulation, mimic=args.mimic,
+                       overlay=args.overlay, settling_time=args.settling_time)
         if not args.quiet:
             print(f"{result.out_dir}", file=sys.stdout)
         return 0
@@ -151,7 +193,7 @@ def _show(args: argparse.Namespace) -> int:
     from .description import load_description
     from .dynamics import derive
 
-    desc = load_description(args.file, strict=args.strict, mimic=args.mimic)
+    desc = _load(args)
     dyn = derive(desc)
 
     def tidy(m: sp.Matrix) -> sp.Matrix:
@@ -183,10 +225,10 @@ def _verify(args: argparse.Namespace) -> int:
 
     from .pipeline import LAGRANGIAN_MAX_NQ, Progress
 
-    desc = load_description(args.file, strict=args.strict, mimic=args.mimic)
-    out = Path(args.out) if args.out else default_out_dir(desc)
-    build(args.file, out, precision=args.precision, quiet=args.quiet, strict=args.strict,
-          formulation=args.formulation, mimic=args.mimic)
+    out, opts = _reuse(args)
+    desc = _load(args, **_loading(opts))
+    out = out or default_out_dir(desc)
+    build(args.file, out, quiet=args.quiet, **opts)
     kernel = load_kernel(out)
     full = desc.nq <= LAGRANGIAN_MAX_NQ
     progress = Progress(args.quiet)
@@ -208,10 +250,11 @@ def _simulate(args: argparse.Namespace) -> int:
     from .scenario import default_scenario, load_scenario
     from .simulate import plot, simulate, write_csv
 
-    desc = load_description(args.file, strict=args.strict, mimic=args.mimic)
+    out, opts = _reuse(args)
+    desc = _load(args, **_loading(opts))
     scenario = load_scenario(args.scenario, desc) if args.scenario else default_scenario(desc)
-    out = Path(args.out) if args.out else default_out_dir(desc)
-    build(args.file, out, quiet=args.quiet, strict=args.strict, mimic=args.mimic)
+    out = out or default_out_dir(desc)
+    build(args.file, out, quiet=args.quiet, **opts)
     result = simulate(load_kernel(out), scenario, description=desc, progress=not args.quiet)
     for line in result.summary_lines():
         print(line)
@@ -226,6 +269,24 @@ def _simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _reuse(args: argparse.Namespace) -> tuple[Path | None, dict[str, object]]:
+    """The build's folder (if known yet) and the options for verify/simulate: those given,
+    else those recorded by the build there; says which given ones differ."""
+    from .pipeline import reuse_options
+
+    given = {k: getattr(args, k) for k in ("precision", "formulation", "mimic", "strict",
+                                            "overlay", "settling_time")}
+    out, opts, notes = reuse_options(args.file, args.out, given)
+    if not args.quiet:
+        for note in notes:
+            print(note, file=sys.stderr)
+    return out, opts
+
+
+def _loading(opts: dict[str, object]) -> dict[str, object]:
+    return {k: opts[k] for k in ("strict", "mimic", "overlay", "settling_time")}
+
+
 def _import(args: argparse.Namespace) -> int:
     from .description import to_yaml
     from .files import atomic_write
@@ -234,7 +295,10 @@ def _import(args: argparse.Namespace) -> int:
         raise UsageError(f"{args.file}: import reads a URDF (*.urdf)")
     from .urdf import load_urdf
 
-    desc = load_urdf(args.file, strict=args.strict, mimic=args.mimic, name=args.name)
+    from .description import overlay_merger
+
+    desc = load_urdf(args.file, strict=args.strict, mimic=args.mimic, name=args.name,
+                     merge=overlay_merger(args.overlay, args.settling_time))
     header = (f"Imported by ctcgen {__version__} from {desc.source}\n"
               f"(ctcgen import {Path(args.file).name}); edit freely: this file is the source now.")
     atomic_write(args.out, lambda fh: fh.write(to_yaml(desc, header)))
@@ -248,7 +312,7 @@ def _export_urdf(args: argparse.Namespace) -> int:
     from .files import atomic_write
     from .urdf import to_urdf
 
-    desc = load_description(args.file, strict=args.strict, mimic=args.mimic)
+    desc = _load(args)
     atomic_write(args.out, lambda fh: fh.write(to_urdf(desc)))
     if not args.quiet:
         print(f"wrote {args.out}")

@@ -205,8 +205,25 @@ def c_literal(x: float, real: str) -> str:
     return text + ("f" if real == "float" else "")
 
 
+#: What a build records of the options that loaded the description (the rest of
+#: "options" in the manifest is precision and formulation); verify and simulate reuse them.
+LOAD_OPTIONS = {"mimic": "reject", "strict": False, "overlay": None, "overlay_sha256": None,
+                "settling_time": None}
+
+
+def build_options(precision: str, formulation: str,
+                  load_options: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The manifest's "options": every option given at build time, defaults filled in."""
+    unknown = set(load_options or {}) - set(LOAD_OPTIONS)
+    if unknown:
+        raise CodegenError(f"unknown build option(s) {sorted(unknown)}")
+    return {"precision": precision, "formulation": formulation,
+            **LOAD_OPTIONS, **(load_options or {})}
+
+
 def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
-                   formulation: str = "auto") -> dict[str, Any]:
+                   formulation: str = "auto",
+                   load_options: dict[str, Any] | None = None) -> dict[str, Any]:
     """Everything the templates, cdef and Python Kernel need, as plain data."""
     if precision not in PRECISIONS:
         raise CodegenError(f"unknown precision {precision!r}; use one of {', '.join(PRECISIONS)}")
@@ -225,6 +242,7 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
         "precision": precision,
         "formulation": kernels.formulation,
         "formulation_option": formulation,
+        "options": build_options(precision, formulation, load_options),
         "source": desc.source,
         "source_sha256": desc.sha256,
         "versions": {"ctcgen": __version__, "sympy": sympy.__version__,
@@ -339,9 +357,10 @@ def render(template: str, context: dict[str, Any]) -> str:
 
 
 def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = "double",
-                   formulation: str = "auto") -> tuple[dict[str, Any], dict[str, str]]:
+                   formulation: str = "auto", load_options: dict[str, Any] | None = None
+                   ) -> tuple[dict[str, Any], dict[str, str]]:
     """The manifest and the text of every generated file (nothing is written)."""
-    manifest = build_manifest(desc, kernels, precision, formulation)
+    manifest = build_manifest(desc, kernels, precision, formulation, load_options)
     name = desc.name
     code = casadi_source(name, kernels, manifest["real"])
     manifest["resources"] = None
@@ -392,18 +411,41 @@ def write_files(stage: Path, files: dict[str, str]) -> None:
         (stage / rel).write_text(text, encoding="utf-8")
 
 
-def install(stage: Path, out_dir: Path, produced: list[str]) -> None:
-    """Move the staged outputs into ``out_dir``; the manifest goes last.
+def install(stage: Path, out_dir: Path, produced: list[str], last: str | None = None,
+            remove: list[str] | None = None) -> None:
+    """Move the staged outputs into ``out_dir``; the manifest goes last (then ``last``,
+    the build stamp, which marks the build complete).
 
     A new ``out_dir`` is renamed into place in one step. An existing one keeps
     files ctcgen did not write; files of an earlier build that this build no
-    longer produces (listed in its manifest) are removed.
+    longer produces (listed in its manifest) are removed, and so are ``remove``
+    (relative paths: another robot's build that ``--force`` replaces).
     """
     with _install_lock(out_dir):
         if not out_dir.exists():
             os.replace(stage, out_dir)
             return
-        _install_files(stage, out_dir, produced)
+        for rel in remove or []:
+            _remove(out_dir, rel)
+        _install_files(stage, out_dir, produced, last)
+
+
+def _remove(out_dir: Path, rel: str) -> None:
+    path = out_dir / rel
+    if ".." in Path(rel).parts or not path.is_file():
+        return
+    path.unlink()
+    parent = path.parent
+    while parent != out_dir and parent.is_dir() and not any(parent.iterdir()):
+        parent.rmdir()
+        parent = parent.parent
+
+
+def foreign_files(out_dir: Path, produced: list[str], owned: set[str]) -> list[str]:
+    """Files in ``out_dir`` a build would overwrite that ctcgen did not write (not in
+    ``owned``: the files listed by the folder's manifest and stamp)."""
+    return [rel for rel in sorted(produced)
+            if rel not in owned and ((out_dir / rel).exists() or (out_dir / rel).is_symlink())]
 
 
 @contextmanager
@@ -420,9 +462,10 @@ def _install_lock(out_dir: Path) -> Iterator[None]:
         yield
 
 
-def _install_files(stage: Path, out_dir: Path, produced: list[str]) -> None:
+def _install_files(stage: Path, out_dir: Path, produced: list[str],
+                   last: str | None = None) -> None:
     old = read_manifest(out_dir) or {}
-    ordered = sorted(produced, key=lambda p: p == MANIFEST)
+    ordered = sorted(produced, key=lambda p: (p == last, p == MANIFEST))
     for rel in ordered:
         (out_dir / rel).parent.mkdir(parents=True, exist_ok=True)
         os.replace(stage / rel, out_dir / rel)

@@ -5,20 +5,22 @@ their own modules; only this module and ``cli.py`` chain them.
 """
 from __future__ import annotations
 
+import hashlib
+import os
 import shutil
 import sys
 import time
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Callable, Iterator, TextIO
+from typing import Any, Callable, Iterator, Sequence, TextIO
 
 import numpy as np
 
 from . import __version__
 from .description import RobotDescription, internal_name, load_description
 from .dynamics import check_mass_matrix, derive
-from .emit import (MANIFEST, GeneratedFiles, install, read_manifest, render_sources, staging_dir,
-                   write_files)
+from .emit import (MANIFEST, GeneratedFiles, build_options, foreign_files, install,
+                   read_manifest, render_sources, staging_dir, write_files)
 from .errors import UsageError
 from .lowering import KernelSet, lower, select
 from .recursive import recursive_kernels
@@ -58,20 +60,23 @@ def default_out_dir(desc: RobotDescription) -> Path:
 
 def build(path: str | Path, out_dir: str | Path | None = None, *, precision: str = "double",
           compile: bool = True, force: bool = False, strict: bool = False,
-          quiet: bool = True, formulation: str = "auto", mimic: str = "reject") -> GeneratedFiles:
+          quiet: bool = True, formulation: str = "auto", mimic: str = "reject",
+          overlay: str | Path | None = None,
+          settling_time: float | Sequence[float] | None = None) -> GeneratedFiles:
     """Build a description into C sources, a manifest and (by default) a Python extension.
 
     Parameters
     ----------
     path : path-like
-        The robot description (YAML).
+        The robot description (YAML or URDF).
     out_dir : path-like, optional
         Output folder; default ``generated/NAME``.
     precision : {"double", "float"}
     compile : bool
         Also compile the cffi extension (needed by :func:`ctcgen.load`).
     force : bool
-        Rebuild even if the folder already holds this description's build.
+        Rebuild even if the folder already holds an up-to-date build, and overwrite
+        files there that ctcgen did not write (or another robot's build).
     strict : bool
         Inertia that breaks the triangle inequalities is an error.
     quiet : bool
@@ -80,6 +85,10 @@ def build(path: str | Path, out_dir: str | Path | None = None, *, precision: str
         See :func:`derive_kernels`.
     mimic : {"reject", "independent"}
         URDF mimic joints: refuse them, or treat each as its own actuated joint.
+    overlay : path-like, optional
+        A YAML overlay merged onto the description (see ``docs/description.md``).
+    settling_time : float or sequence of floats, optional
+        Replaces the description's (and overlay's) settling times [s].
 
     Returns
     -------
@@ -87,9 +96,25 @@ def build(path: str | Path, out_dir: str | Path | None = None, *, precision: str
     """
     progress = Progress(quiet)
     with progress.stage("describe", str(path)):
-        desc = load_description(path, strict=strict, mimic=mimic)
+        desc = load_description(path, strict=strict, mimic=mimic, overlay=overlay,
+                                settling_time=settling_time)
     return build_description(desc, out_dir, precision=precision, compile=compile, force=force,
-                             formulation=formulation, progress=progress)
+                             formulation=formulation, progress=progress,
+                             load_options=load_options(strict=strict, mimic=mimic,
+                                                       overlay=overlay,
+                                                       settling_time=settling_time))
+
+
+def load_options(*, strict: bool = False, mimic: str = "reject",
+                 overlay: str | Path | None = None,
+                 settling_time: float | Sequence[float] | None = None) -> dict[str, Any]:
+    """The options that shaped a description, as the manifest records them."""
+    ts = None if settling_time is None else [float(t) for t in np.atleast_1d(settling_time)]
+    return {"strict": bool(strict), "mimic": mimic,
+            "overlay": None if overlay is None else str(overlay),
+            "overlay_sha256": None if overlay is None else
+            hashlib.sha256(Path(overlay).read_bytes()).hexdigest(),
+            "settling_time": ts}
 
 
 #: Up to this many joints, ``auto`` also derives the SymPy Lagrangian (seconds) and
@@ -145,25 +170,58 @@ def check_description(desc: RobotDescription) -> RobotDescription:
 
 def build_description(desc: RobotDescription, out_dir: str | Path | None = None, *,
                       precision: str = "double", compile: bool = True, force: bool = False,
-                      formulation: str = "auto",
-                      progress: Progress | None = None) -> GeneratedFiles:
-    """Like :func:`build`, from a validated :class:`RobotDescription`."""
-    from ctcgen.bindings.build import compile_extension, find_extension, stale_extensions
+                      formulation: str = "auto", progress: Progress | None = None,
+                      load_options: dict[str, Any] | None = None) -> GeneratedFiles:
+    """Like :func:`build`, from a validated :class:`RobotDescription`.
+
+    The folder is up to date, and left alone, when its build stamp holds the same
+    fingerprint (description, options, ctcgen's version and source, CasADi, the
+    compiler, CTCGEN_CFLAGS) and every file it lists is there, unchanged. Files in the
+    folder that ctcgen did not write, and another robot's build, are never replaced
+    without ``force``.
+    """
+    from ctcgen.bindings.build import (STAMP, compile_extension, find_extension, read_stamp,
+                                       stale_extensions, stale_reason, write_stamp)
 
     progress = progress or Progress(quiet=True)
     out = Path(out_dir) if out_dir is not None else default_out_dir(desc)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"{out}: exists and is not a folder; give -o a folder")
     old = read_manifest(out)
-    if (not force and old is not None and old.get("source_sha256") == desc.sha256
-            and old.get("precision") == precision
-            and old.get("formulation_option", "auto") == formulation
-            and old.get("versions", {}).get("ctcgen") == __version__
-            and (not compile or find_extension(out, old) is not None)):
-        progress.say(f"up to date {out} (description unchanged; --force rebuilds)")
-        return GeneratedFiles(out, old, tuple(old.get("files", [])), rebuilt=False)
+    stamp = read_stamp(out) or {}
+    owned = set(stamp.get("files", {})) | {STAMP}
+    if old is not None:
+        owned |= set(old.get("files", []))
+    remove: list[str] = []
+    if old is not None and old.get("name") != desc.name:
+        if not force:
+            raise UsageError(
+                f"{out}: holds the build of robot {old.get('name')!r}; building {desc.name!r} "
+                f"there would replace it: choose another -o folder, or add --force to remove "
+                f"{old.get('name')!r}'s files first")
+        remove = sorted(owned) + [p.name for p in stale_extensions(out, old, keep=out / STAMP)]
+        owned = set()
+    wanted = {"source_sha256": desc.sha256, "versions": _versions(),
+              "options": build_options(precision, formulation, load_options)}
+    if not force and not remove and old is not None and old.get("name") == desc.name:
+        reason = stale_reason(out, wanted, compile)
+        if reason is None and (not compile or find_extension(out, old) is not None):
+            progress.say(f"up to date {out} (nothing that shapes it changed; --force rebuilds)")
+            return GeneratedFiles(out, old, tuple(old.get("files", [])), rebuilt=False)
+        if reason is not None and read_stamp(out) is not None:
+            progress.say(f"rebuild   {out}: {reason}")
 
     kernels = derive_kernels(desc, formulation, progress)
     with progress.stage("generate"):
-        manifest, files = render_sources(desc, kernels, precision, formulation)
+        manifest, files = render_sources(desc, kernels, precision, formulation, load_options)
+    foreign = foreign_files(out, list(files), owned) if out.is_dir() else []
+    if foreign and not force:
+        shown = ", ".join(str(out / rel) for rel in foreign[:3]) + \
+            (f" and {len(foreign) - 3} more" if len(foreign) > 3 else "")
+        raise UsageError(f"{shown}: not written by ctcgen; building into {out} would overwrite "
+                         f"{'it' if len(foreign) == 1 else 'them'}: move "
+                         f"{'it' if len(foreign) == 1 else 'them'} away, choose another -o "
+                         "folder, or add --force to overwrite")
     stage = staging_dir(out)
     try:
         write_files(stage, files)
@@ -172,7 +230,8 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
             with progress.stage("compile"):
                 ext = compile_extension(stage, manifest)
             produced.append(ext.name)
-        install(stage, out, produced)
+        produced.append(write_stamp(stage, manifest, produced))
+        install(stage, out, produced, last=STAMP, remove=remove)
     finally:
         if stage.exists():
             shutil.rmtree(stage, ignore_errors=True)
@@ -183,4 +242,78 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
     return GeneratedFiles(out, manifest, tuple(sorted(files)), rebuilt=True)
 
 
-__all__ = ["build", "build_description", "derive_kernels", "LAGRANGIAN_MAX_NQ", "Progress", "default_out_dir", "MANIFEST"]
+#: The options a build records and verify/simulate reuse, with their defaults.
+REUSED_OPTIONS = {"precision": "double", "formulation": "auto", "mimic": "reject",
+                  "strict": False, "overlay": None, "settling_time": None}
+
+
+def recorded_options(out_dir: str | Path) -> dict[str, Any] | None:
+    """The options the build in ``out_dir`` was made with, or None (no build there)."""
+    manifest = read_manifest(Path(out_dir))
+    if manifest is None:
+        return None
+    recorded = dict(manifest.get("options") or {})
+    recorded.setdefault("precision", manifest.get("precision", "double"))
+    recorded.setdefault("formulation", manifest.get("formulation_option", "auto"))
+    return {k: recorded.get(k, default) for k, default in REUSED_OPTIONS.items()}
+
+
+def find_build(path: str | Path, base: Path = Path("generated")) -> Path | None:
+    """The one folder under ``base`` whose manifest says it was built from ``path``."""
+    shown = str(path) if Path(path).is_absolute() else os.path.relpath(path)
+    found = []
+    for manifest in sorted(base.glob(f"*/{MANIFEST}")):
+        data = read_manifest(manifest.parent)
+        if data is not None and data.get("source") == shown:
+            found.append(manifest.parent)
+    return found[0] if len(found) == 1 else None
+
+
+def reuse_options(path: str | Path, out_dir: str | Path | None, given: dict[str, Any]
+                  ) -> tuple[Path | None, dict[str, Any], list[str]]:
+    """Options for a command that uses a build (verify, simulate): each one given
+    (not None) wins; the others are those recorded by the build in ``out_dir`` (or, with
+    no ``out_dir``, by the one build of ``path`` under generated/), else the defaults.
+
+    Returns the folder (None when not known before the description is loaded), the
+    options, and one note per given option that differs from the recorded one (the
+    build is then rebuilt with it).
+    """
+    out = Path(out_dir) if out_dir is not None else find_build(path)
+    recorded = recorded_options(out) if out is not None else None
+    options, notes = {}, []
+    for key, default in REUSED_OPTIONS.items():
+        value = given.get(key)
+        if value is None:
+            value = recorded[key] if recorded is not None else default
+        elif recorded is not None and key != "strict" and _differs(value, recorded[key]):
+            flag = "--" + key.replace("_", "-")
+            notes.append(f"rebuild   {out}: {flag} {_shown(value)} differs from the build's "
+                         f"{_shown(recorded[key])}")
+        options[key] = value
+    return out, options, notes
+
+
+def _differs(a: Any, b: Any) -> bool:
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return [float(x) for x in a] != [float(x) for x in b]
+    return str(a) != str(b) if a is not None and b is not None else a is not b
+
+
+def _shown(value: Any) -> str:
+    if value is None:
+        return "(none)"
+    if isinstance(value, (list, tuple)):
+        return ",".join(f"{float(v):g}" for v in value)
+    return str(value)
+
+
+def _versions() -> dict[str, str]:
+    import casadi
+    import sympy
+
+    return {"ctcgen": __version__, "casadi": casadi.__version__, "sympy": sympy.__version__}
+
+
+__all__ = ["build", "build_description", "check_description", "reuse_options",
+           "recorded_options", "derive_kernels", "LAGRANGIAN_MAX_NQ", "Progress", "default_out_dir", "MANIFEST"]

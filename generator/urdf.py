@@ -214,10 +214,13 @@ def urdf_nodes(text: str, path: str, *, mimic: str = "reject",
 
 
 def load_urdf(path: str | os.PathLike[str], *, strict: bool = False, mimic: str = "reject",
-              name: str | None = None) -> RobotDescription:
-    """Read a URDF file into a validated :class:`RobotDescription`."""
+              name: str | None = None, merge: Any = None) -> RobotDescription:
+    """Read a URDF file into a validated :class:`RobotDescription`; ``merge`` (from
+    :func:`ctcgen.description.overlay_merger`) changes the node tree first."""
     text, shown = read_text(path)
     root = urdf_nodes(text, shown, mimic=mimic, name=name)
+    if merge is not None:
+        merge(root)
     reader = FieldReader(shown)
     try:
         with warnings.catch_warnings(record=True) as caught:
