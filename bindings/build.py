@@ -127,9 +127,13 @@ def ctcgen_source_sha256() -> str:
     import ctcgen
     import ctcgen.templates
 
+    return tree_sha256([Path(ctcgen.__file__).parent, Path(ctcgen.templates.__file__).parent,
+                        Path(__file__).parent])
+
+
+def tree_sha256(roots: list[Path]) -> str:
+    """Hash of the source files (.py, .j2, .h, .c, .md) under ``roots``, by path and content."""
     digest = hashlib.sha256()
-    roots = [Path(ctcgen.__file__).parent, Path(ctcgen.templates.__file__).parent,
-             Path(__file__).parent]
     for root in roots:
         for path in sorted(root.rglob("*")):
             if path.is_file() and "__pycache__" not in path.parts and \
