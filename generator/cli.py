@@ -154,8 +154,6 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _dispatch(args: argparse.Namespace) -> int:
-    from .description import load_description
-
     if args.command == "check":
         from .pipeline import check_description
 
@@ -190,7 +188,6 @@ def _dispatch(args: argparse.Namespace) -> int:
 def _show(args: argparse.Namespace) -> int:
     import sympy as sp
 
-    from .description import load_description
     from .dynamics import derive
 
     desc = _load(args)
@@ -218,7 +215,6 @@ def _show(args: argparse.Namespace) -> int:
 def _verify(args: argparse.Namespace) -> int:
     from ctcgen.bindings.kernel import load_kernel
 
-    from .description import load_description
     from .dynamics import derive
     from .pipeline import build, default_out_dir
     from .verify import verify
@@ -245,7 +241,6 @@ def _verify(args: argparse.Namespace) -> int:
 def _simulate(args: argparse.Namespace) -> int:
     from ctcgen.bindings.kernel import load_kernel
 
-    from .description import load_description
     from .pipeline import build, default_out_dir
     from .scenario import default_scenario, load_scenario
     from .simulate import plot, simulate, write_csv
@@ -308,7 +303,6 @@ def _import(args: argparse.Namespace) -> int:
 
 
 def _export_urdf(args: argparse.Namespace) -> int:
-    from .description import load_description
     from .files import atomic_write
     from .urdf import to_urdf
 

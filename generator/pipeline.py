@@ -316,4 +316,5 @@ def _versions() -> dict[str, str]:
 
 
 __all__ = ["build", "build_description", "check_description", "reuse_options",
-           "recorded_options", "derive_kernels", "LAGRANGIAN_MAX_NQ", "Progress", "default_out_dir", "MANIFEST"]
+           "recorded_options", "derive_kernels", "LAGRANGIAN_MAX_NQ", "Progress",
+           "default_out_dir", "MANIFEST"]

@@ -96,10 +96,12 @@ def test_light_link_beside_a_heavy_one_builds(tmp_path: Path) -> None:
     text = """name: mixed
 links:
   - {name: heavy, mass: 100.0, com: [0, 0, -0.5], inertia: {ixx: 1.0, iyy: 1.0, izz: 1.0}}
-  - {name: light, mass: 1.0e-9, com: [0, 0, -0.1], inertia: {ixx: 1.0e-12, iyy: 1.0e-12, izz: 1.0e-12}}
+  - {name: light, mass: 1.0e-9, com: [0, 0, -0.1],
+     inertia: {ixx: 1.0e-12, iyy: 1.0e-12, izz: 1.0e-12}}
 joints:
   - {name: j1, type: revolute, parent: world, child: heavy, axis: [0, 1, 0]}
-  - {name: j2, type: revolute, parent: heavy, child: light, origin: {xyz: [0, 0, -1]}, axis: [0, 1, 0]}
+  - {name: j2, type: revolute, parent: heavy, child: light, origin: {xyz: [0, 0, -1]},
+     axis: [0, 1, 0]}
 """
     src = write(tmp_path, text)
     assert main(["check", str(src), "-q"]) == 0

@@ -85,7 +85,8 @@ def test_overlay_on_a_yaml_description_renames_and_sets_gravity(tmp_path: Path) 
 
 def test_overlay_errors_point_into_the_overlay(tmp_path: Path,
                                                 capsys: pytest.CaptureFixture[str]) -> None:
-    ov = write(tmp_path, "o.yaml", "joints:\n  elbw: {armature: 0.1}\n  shoulder: {axis: [1, 0, 0]}\n")
+    ov = write(tmp_path, "o.yaml",
+               "joints:\n  elbw: {armature: 0.1}\n  shoulder: {axis: [1, 0, 0]}\n")
     assert main(["check", str(RRBOT), "--overlay", str(ov)]) == 2
     err = capsys.readouterr().err.splitlines()
     assert err == [f"{ov}:2:3: joints.elbw: no joint named 'elbw' in the description; "
