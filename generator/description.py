@@ -719,8 +719,9 @@ def _build(r: FieldReader, root: Node, path: str, strict: bool) -> RobotDescript
                       "use letters, digits and _ (a C identifier), e.g. name: my_arm")
         problem = robot_name_problem(name) if name is not None else None
         if problem is not None:
-            r.error(doc["name"], "name", problem, f"choose another robot name, e.g. name: "
-                                                  f"{name.strip('_') or 'robot'}_arm")
+            r.error(doc["name"], "name", problem,
+                    f"choose another robot name, e.g. name: {name.strip('_') or 'robot'}_arm "
+                    "(for a URDF: in an --overlay)")
             name = None
 
     gravity = (0.0, 0.0, -9.81)

@@ -79,6 +79,18 @@ def test_names_that_would_shadow_or_break_are_refused_by_check_and_build(
     assert not (tmp_path / "out").exists()
 
 
+def test_a_urdf_named_like_a_header_is_renamed_by_an_overlay(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    text = (ROOT / "examples" / "rrbot.urdf").read_text()
+    src = write(tmp_path, text.replace('<robot name="rrbot">', '<robot name="math">'), "m.urdf")
+    assert main(["check", str(src)]) == 2
+    assert "standard C header" in capsys.readouterr().err
+    overlay = write(tmp_path, "name: math_arm\n", "m.ctcgen.yaml")
+    ctcgen.build(src, tmp_path / "out", overlay=overlay)
+    assert ctcgen.load(tmp_path / "out").name == "math_arm"
+    assert (tmp_path / "out" / "math_arm.h").is_file()
+
+
 # --------------------------------------------------------------------------- M positive definite
 
 
