@@ -208,8 +208,11 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
         if reason is None and (not compile or find_extension(out, old) is not None):
             progress.say(f"up to date {out} (nothing that shapes it changed; --force rebuilds)")
             return GeneratedFiles(out, old, tuple(old.get("files", [])), rebuilt=False)
-        if reason is not None and read_stamp(out) is not None:
+        built_by = (old.get("versions") or {}).get("ctcgen")
+        if reason is not None and stamp:
             progress.say(f"rebuild   {out}: {reason}")
+        elif built_by != __version__:
+            progress.say(f"rebuild   {out}: built by ctcgen {built_by}")
 
     kernels = derive_kernels(desc, formulation, progress)
     with progress.stage("generate"):
