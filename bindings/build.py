@@ -221,15 +221,18 @@ def stale_reason(out_dir: Path, wanted: dict[str, Any], compile: bool) -> str | 
     stamp = read_stamp(out_dir)
     if stamp is None:
         return "no build stamp (built by an older ctcgen, or not by ctcgen)"
-    old = stamp.get("fingerprint", {})
+    old, files = stamp.get("fingerprint"), stamp.get("files")
+    if not isinstance(old, dict) or not isinstance(files, dict):
+        return "the build stamp is damaged"
     new = fingerprint(wanted)
     changed = sorted({_WHAT.get(k, k) for k in set(old) | set(new) if old.get(k) != new.get(k)})
     if changed:
         return f"{' and '.join(changed)} changed since it was built"
-    files = stamp.get("files", {})
     for rel, sha in sorted(files.items()):
         path = out_dir / rel
-        if ".." in Path(rel).parts or not path.is_file():
+        if not isinstance(rel, str) or Path(rel).is_absolute() or ".." in Path(rel).parts:
+            return "the build stamp is damaged"
+        if not path.is_file():
             return f"{rel} is missing"
         if file_sha256(path) != sha:
             return f"{rel} was changed or damaged since it was built"

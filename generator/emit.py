@@ -430,9 +430,15 @@ def install(stage: Path, out_dir: Path, produced: list[str], last: str | None = 
         _install_files(stage, out_dir, produced, last)
 
 
+def inside(rel: str) -> bool:
+    """Whether ``rel`` (from a manifest or stamp, which a user may have edited) names a
+    path inside the output folder."""
+    return isinstance(rel, str) and not Path(rel).is_absolute() and ".." not in Path(rel).parts
+
+
 def _remove(out_dir: Path, rel: str) -> None:
     path = out_dir / rel
-    if ".." in Path(rel).parts or not path.is_file():
+    if not inside(rel) or not path.is_file():
         return
     path.unlink()
     parent = path.parent
@@ -470,6 +476,6 @@ def _install_files(stage: Path, out_dir: Path, produced: list[str],
         (out_dir / rel).parent.mkdir(parents=True, exist_ok=True)
         os.replace(stage / rel, out_dir / rel)
     for rel in old.get("files", []):
-        if rel not in produced and ".." not in Path(rel).parts and (out_dir / rel).is_file():
+        if rel not in produced and inside(rel) and (out_dir / rel).is_file():
             (out_dir / rel).unlink()
     shutil.rmtree(stage, ignore_errors=True)

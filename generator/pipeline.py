@@ -189,9 +189,9 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
         raise UsageError(f"{out}: exists and is not a folder; give -o a folder")
     old = read_manifest(out)
     stamp = read_stamp(out) or {}
-    owned = set(stamp.get("files", {})) | {STAMP}
-    if old is not None:
-        owned |= set(old.get("files", []))
+    owned = {STAMP} | (set(stamp["files"]) if isinstance(stamp.get("files"), dict) else set())
+    if old is not None and isinstance(old.get("files"), list):
+        owned |= {rel for rel in old["files"] if isinstance(rel, str)}
     remove: list[str] = []
     if old is not None and old.get("name") != desc.name:
         if not force:
@@ -199,7 +199,9 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
                 f"{out}: holds the build of robot {old.get('name')!r}; building {desc.name!r} "
                 f"there would replace it: choose another -o folder, or add --force to remove "
                 f"{old.get('name')!r}'s files first")
-        remove = sorted(owned) + [p.name for p in stale_extensions(out, old, keep=out / STAMP)]
+        remove = sorted(rel for rel in owned if isinstance(rel, str))
+        if isinstance(old.get("name"), str):
+            remove += [p.name for p in stale_extensions(out, old, keep=out / STAMP)]
         owned = set()
     wanted = {"source_sha256": desc.sha256, "versions": _versions(),
               "options": build_options(precision, formulation, load_options)}

@@ -287,3 +287,22 @@ def test_build_by_another_version(tmp_path: Path, monkeypatch: pytest.MonkeyPatc
     (out / "manifest.json").write_text("{")
     with pytest.raises(StaleBuildError, match="manifest.json cannot be read"):
         ctcgen.load(out)
+
+
+def test_edited_manifest_and_stamp_never_reach_outside_the_folder(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out, outside = tmp_path / "out", tmp_path / "outside.txt"
+    outside.write_text("keep")
+    src = str(ROOT / "examples" / "pendulum.yaml")
+    assert main(["build", src, "-o", str(out), "--no-compile", "-q"]) == 0
+    stamp = json.loads((out / bb.STAMP).read_text())
+    stamp["files"][str(outside)] = "0" * 64
+    (out / bb.STAMP).write_text(json.dumps(stamp))
+    assert main(["build", src, "-o", str(out), "--no-compile"]) == 0
+    assert f"rebuild   {out}: the build stamp is damaged" in capsys.readouterr().err
+    data = manifest(out)
+    data["files"] += ["../outside.txt", str(outside)]
+    (out / "manifest.json").write_text(json.dumps(data))
+    dp = str(ROOT / "examples" / "double_pendulum.yaml")
+    assert main(["build", dp, "-o", str(out), "--no-compile", "--force", "-q"]) == 0
+    assert outside.read_text() == "keep"
