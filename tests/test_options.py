@@ -306,3 +306,16 @@ def test_edited_manifest_and_stamp_never_reach_outside_the_folder(
     dp = str(ROOT / "examples" / "double_pendulum.yaml")
     assert main(["build", dp, "-o", str(out), "--no-compile", "--force", "-q"]) == 0
     assert outside.read_text() == "keep"
+
+
+def test_show_and_export_take_the_overlay(tmp_path: Path,
+                                          capsys: pytest.CaptureFixture[str]) -> None:
+    ov = write(tmp_path, "o.yaml", "joints:\n  hinge: {armature: 0.5}\n")
+    pendulum = str(ROOT / "examples" / "pendulum.yaml")
+    assert main(["show", pendulum, "--overlay", str(ov)]) == 0
+    out = capsys.readouterr().out
+    assert "0.833333" in out  # M = m l^2 / 3 + armature
+    urdf = tmp_path / "p.urdf"
+    assert main(["export-urdf", pendulum, "--overlay", str(ov), "--settling-time", "0.2",
+                 "-o", str(urdf), "-q"]) == 0
+    assert urdf.is_file()
