@@ -37,7 +37,11 @@ def gains(t_s: float | np.ndarray, threshold: float = 0.02) -> Gains:
     if np.any(~np.isfinite(t)) or np.any(t <= 0):
         raise ValueError(f"settling times must be finite and > 0, got {t}")
     w0 = settling_constant(threshold) / t
-    return Gains(kp=w0**2, kv=2.0 * w0)
+    with np.errstate(over="ignore"):
+        kp, kv = w0 * w0, 2.0 * w0
+    if not (np.all(np.isfinite(kp)) and np.all(np.isfinite(kv))):
+        raise ValueError(f"settling times {t} are so small that the gains overflow")
+    return Gains(kp=kp, kv=kv)
 
 
 def auxiliary_input(kp, kv, q, qd, q_ref, qd_ref, qdd_ref):  # type: ignore[no-untyped-def]

@@ -177,3 +177,9 @@ def test_gains_from_settling_time_refuses_overflowing_gains(
         k.gains_from_settling_time(t_s)
     g = k.gains_from_settling_time(1.0)  # still fine
     assert math.isclose(float(g.kp[0]), 5.833921701917391 ** 2, rel_tol=1e-6)
+
+
+def test_python_gains_refuse_overflow() -> None:
+    with pytest.raises(ValueError, match="gains overflow"):
+        ctcgen.gains(1e-200)
+    assert np.isfinite(ctcgen.gains([1e-100, 1.0]).kp).all()
