@@ -43,7 +43,8 @@ def cflags() -> list[str]:
 
 
 def _compiler() -> str:
-    return os.environ.get("CC") or sysconfig.get_config_var("CC").split()[0] or "cc"
+    configured = (sysconfig.get_config_var("CC") or "").split()
+    return os.environ.get("CC") or (configured[0] if configured else "") or "cc"
 
 
 def check_compile(src_dir: Path, manifest: dict[str, Any], log_dir: Path) -> None:

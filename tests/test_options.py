@@ -195,6 +195,9 @@ def test_fingerprint_changes_rebuild(tmp_path: Path, monkeypatch: pytest.MonkeyP
     monkeypatch.setattr(bb, "ctcgen_source_sha256", lambda: "0" * 64)  # an edited template
     assert main(args) == 0
     assert "ctcgen's source (generator, templates or bindings) changed" in capsys.readouterr().err
+    monkeypatch.setattr(bb, "_compiler_identity", lambda cc: "/opt/cc: other cc 1.0")
+    assert main(args) == 0
+    assert "the C compiler changed" in capsys.readouterr().err
     monkeypatch.setattr(ctcgen, "__version__", "99.0")
     assert main(args) == 0
     assert "ctcgen's version changed" in capsys.readouterr().err
