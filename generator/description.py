@@ -39,7 +39,7 @@ import os
 import re
 import warnings
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import Any, Callable, Sequence
 
 import numpy as np
 import yaml
@@ -59,6 +59,27 @@ _C_RESERVED = set(keyword.kwlist) | {
     "extern", "float", "goto", "int", "long", "register", "short", "signed", "sizeof", "static",
     "struct", "switch", "typedef", "union", "unsigned", "void", "volatile", "inline", "restrict",
 }
+#: Robot names that would shadow something when used as a file or folder name. The
+#: compiler finds NAME.h through -I, so a header named like a standard or POSIX one hides
+#: it from every <...> include (C11, POSIX and the headers glibc and Python.h pull in).
+C_HEADERS = frozenset("""
+    assert complex ctype errno fenv float inttypes iso646 limits locale math setjmp signal
+    stdalign stdarg stdatomic stdbool stddef stdint stdio stdlib stdnoreturn string tgmath
+    threads time uchar wchar wctype aio alloca cpio dirent dlfcn endian fcntl features
+    fnmatch ftw getopt glob grp iconv langinfo libgen malloc memory monetary mqueue ndbm
+    netdb nl_types poll pthread pwd regex sched search semaphore spawn strings
+    stropts syslog tar termios unistd utime utmpx wordexp crypt
+    error execinfo ieee754 link mntent pty sgtty shadow stdc ttyent values xlocale
+    """.split())
+#: ... and a package folder named like a module hides it when generated/ is on sys.path:
+#: the standard library, ctcgen itself and its dependencies (lower case: file systems
+#: may ignore case).
+PYTHON_MODULES = frozenset({m.lower() for m in getattr(__import__("sys"), "stdlib_module_names",
+                                                       ())} | {
+    "ctcgen", "numpy", "sympy", "casadi", "cffi", "setuptools", "jinja2", "yaml", "tqdm",
+    "urdf_parser_py", "defusedxml", "matplotlib", "pytest", "hypothesis", "scipy", "mujoco",
+    "pinocchio", "example_robot_data", "mpmath", "markupsafe", "pycparser", "pip", "lxml",
+    "pkg_resources", "distutils", "_cffi_backend", "typing_extensions"})
 _STANDARD_TAGS = {
     "tag:yaml.org,2002:str", "tag:yaml.org,2002:int", "tag:yaml.org,2002:float",
     "tag:yaml.org,2002:bool", "tag:yaml.org,2002:null", "tag:yaml.org,2002:map",
@@ -198,6 +219,7 @@ class Node:
     col: int
     key_pos: dict[str, tuple[int, int]] = field(default_factory=dict)
     rejected: bool = False  # already reported while composing; no further messages about it
+    path: str | None = None  # the file it comes from, when not the description's (an overlay)
 
     @property
     def kind(self) -> str:
@@ -277,11 +299,13 @@ class FieldReader:
         self.problems: list[Problem] = []
         self.warnings: list[str] = []
 
-    def error(self, node: Node | tuple[int, int], where: str, problem: str, fix: str = "") -> None:
+    def error(self, node: Node | tuple[int, int], where: str, problem: str, fix: str = "",
+              path: str | None = None) -> None:
         if isinstance(node, Node) and node.rejected:
             return
         line, col = (node.line, node.col) if isinstance(node, Node) else node
-        self.problems.append(Problem(self.path, line, col, where, problem, fix))
+        path = path or (node.path if isinstance(node, Node) else None) or self.path
+        self.problems.append(Problem(path, line, col, where, problem, fix))
 
     def mapping(self, node: Node, where: str, allowed: dict[str, bool], example: str) -> bool:
         """Check that ``node`` is a mapping with known keys; ``allowed`` maps key -> required."""
@@ -294,7 +318,8 @@ class FieldReader:
                 close = difflib.get_close_matches(key, list(allowed), n=1)
                 fix = f"did you mean {close[0]!r}?" if close else \
                     f"allowed keys are {', '.join(allowed)}"
-                self.error(node.key_pos[key], _join(where, key), "unknown key", fix)
+                self.error(node.key_pos[key], _join(where, key), "unknown key", fix,
+                           path=node.value[key].path)
         for key, required in allowed.items():
             if required and key not in node.value:
                 self.error(node, where or "(document)", f"missing required key {key!r}",
@@ -355,15 +380,25 @@ def _join(where: str, key: str) -> str:
 
 
 def load_description(path: str | os.PathLike[str], *, strict: bool = False,
-                     mimic: str = "reject") -> RobotDescription:
+                     mimic: str = "reject", overlay: str | os.PathLike[str] | None = None,
+                     settling_time: float | Sequence[float] | None = None) -> RobotDescription:
     """Read and validate a robot description file.
 
     Parameters
     ----------
     path : path-like
-        A YAML description (``.yaml``/``.yml``).
+        A YAML description (``.yaml``/``.yml``), or a URDF (``.urdf``).
     strict : bool
         Treat inertia that breaks the triangle inequalities as an error.
+    mimic : {"reject", "independent"}
+        URDF mimic joints: refuse them, or make each its own actuated joint.
+    overlay : path-like, optional
+        A YAML overlay (name, gravity, controller, per-joint armature, friction and
+        limits) merged onto the description before it is validated; its problems are
+        reported at their place in the overlay file.
+    settling_time : float or sequence, optional
+        Replaces the settling times (one value, or one per actuated joint), after the
+        overlay; checked like the description's.
 
     Returns
     -------
@@ -374,12 +409,142 @@ def load_description(path: str | os.PathLike[str], *, strict: bool = False,
     DescriptionError
         Listing every problem found in the file, each with line and column.
     """
+    merge = overlay_merger(overlay, settling_time)
     if os.fspath(path).lower().endswith(".urdf"):
         from .urdf import load_urdf
 
-        return load_urdf(path, strict=strict, mimic=mimic)
+        if merge is None:
+            return load_urdf(path, strict=strict, mimic=mimic)
+        return load_urdf(path, strict=strict, mimic=mimic, merge=merge)
     text, shown = read_text(path)
-    return parse_description(text, shown, strict=strict)
+    return parse_description(text, shown, strict=strict, merge=merge)
+
+
+# --------------------------------------------------------------------------- overlays
+
+
+OVERLAY_JOINT_KEYS = ("armature", "friction", "limits")
+OVERLAY_KEYS = ("name", "gravity", "controller", "joints")
+
+
+def overlay_merger(overlay: str | os.PathLike[str] | None,
+                   settling_time: float | Sequence[float] | None = None
+                   ) -> Callable[[Node], None] | None:
+    """A function that merges ``overlay`` (a YAML file) and then ``settling_time`` onto
+    a description's node tree, in place; None when there is nothing to merge.
+
+    The overlay has the description's keys ``name``, ``gravity`` and ``controller``,
+    and ``joints``: a mapping from joint name to ``armature``, ``friction`` and
+    ``limits``. Mappings are merged key by key (the overlay wins), other values are
+    replaced. Its values keep their file and position, so the description's checks
+    report them in the overlay.
+    """
+    if overlay is None and settling_time is None:
+        return None
+    tree = None
+    if overlay is not None:
+        text, shown = read_text(overlay)
+        reader = FieldReader(shown)
+        tree = compose_document(text, shown, reader, "write e.g. controller: {settling_time: 0.5}")
+        if reader.problems:
+            raise DescriptionError(reader.problems)
+        _set_path(tree, shown)
+        reader.mapping(tree, "", {k: False for k in OVERLAY_KEYS},
+                       "controller: {settling_time: 0.5}")
+        if reader.problems:
+            raise DescriptionError(reader.problems)
+    ts_node = None
+    if settling_time is not None:
+        values = [float(t) for t in np.atleast_1d(np.asarray(settling_time, dtype=float))]
+        items = [Node(repr(v), 1, 1, path="--settling-time") for v in values]
+        ts_node = items[0] if len(items) == 1 else Node(items, 1, 1, path="--settling-time")
+
+    def merge(root: Node) -> None:
+        if not isinstance(root.value, dict):
+            return  # the description's own checks report it
+        if tree is not None:
+            _merge_overlay(root, tree)
+        if ts_node is not None:
+            controller = root.value.get("controller")
+            if controller is None or not isinstance(controller.value, dict):
+                controller = Node({}, 1, 1, path="--settling-time")
+                root.value["controller"] = controller
+                root.key_pos["controller"] = (1, 1)
+            controller.value["settling_time"] = ts_node
+            controller.key_pos["settling_time"] = (1, 1)
+
+    return merge
+
+
+def _set_path(node: Node, path: str) -> None:
+    node.path = path
+    if isinstance(node.value, dict):
+        for sub in node.value.values():
+            _set_path(sub, path)
+    elif isinstance(node.value, list):
+        for sub in node.value:
+            _set_path(sub, path)
+
+
+def _merge_overlay(root: Node, tree: Node) -> None:
+    problems: list[Problem] = []
+    doc = root.value
+    for key, node in tree.value.items():
+        if key != "joints":
+            _merge_into(root, key, node, tree.key_pos[key])
+            continue
+        if not isinstance(node.value, dict):
+            problems.append(Problem(node.path or "", node.line, node.col, "joints",
+                                    f"expected a mapping from joint name to settings, got a "
+                                    f"{node.kind}", "write e.g. joints: {elbow: {armature: 0.01}}"))
+            continue
+        base = doc.get("joints")
+        by_name = {}
+        if base is not None and isinstance(base.value, list):
+            for item in base.value:
+                name = item.value.get("name") if isinstance(item.value, dict) else None
+                if name is not None and isinstance(name.value, str):
+                    by_name.setdefault(name.value, item)
+        for jname, settings in node.value.items():
+            kline, kcol = node.key_pos[jname]
+            where = f"joints.{jname}"
+            target = by_name.get(jname)
+            if target is None:
+                close = difflib.get_close_matches(jname, list(by_name), n=1)
+                problems.append(Problem(settings.path or "", kline, kcol, where,
+                                        f"no joint named {jname!r} in the description",
+                                        f"did you mean {close[0]!r}?" if close else
+                                        f"joints are {', '.join(by_name) or '(none)'}"))
+                continue
+            if not isinstance(settings.value, dict):
+                problems.append(Problem(settings.path or "", settings.line, settings.col, where,
+                                        f"expected a mapping, got a {settings.kind}",
+                                        "write e.g. {armature: 0.01, friction: {viscous: 0.1}}"))
+                continue
+            for key, value in settings.value.items():
+                if key not in OVERLAY_JOINT_KEYS:
+                    close = difflib.get_close_matches(key, OVERLAY_JOINT_KEYS, n=1)
+                    line, col = settings.key_pos[key]
+                    problems.append(Problem(
+                        value.path or "", line, col, f"{where}.{key}",
+                        "an overlay sets only armature, friction and limits of a joint",
+                        f"did you mean {close[0]!r}?" if close else
+                        "change the joint itself in the description"))
+                    continue
+                _merge_into(target, key, value, settings.key_pos[key])
+    if problems:
+        raise DescriptionError(problems)
+
+
+def _merge_into(parent: Node, key: str, node: Node, pos: tuple[int, int]) -> None:
+    """parent[key] = node, or key by key when both are mappings."""
+    old = parent.value.get(key)
+    if old is not None and isinstance(old.value, dict) and isinstance(node.value, dict):
+        for sub, value in node.value.items():
+            _merge_into(old, sub, value, node.key_pos[sub])
+        return
+    parent.value[key] = node
+    parent.key_pos[key] = pos
 
 
 def to_yaml(desc: RobotDescription, header: str = "") -> str:
@@ -422,11 +587,15 @@ def to_yaml(desc: RobotDescription, header: str = "") -> str:
     return "\n".join(out) + "\n"
 
 
-def parse_description(text: str, path: str = "<string>", *, strict: bool = False) -> RobotDescription:
-    """Validate description ``text``; ``path`` is used in messages only."""
+def parse_description(text: str, path: str = "<string>", *, strict: bool = False,
+                      merge: Callable[[Node], None] | None = None) -> RobotDescription:
+    """Validate description ``text``; ``path`` is used in messages only; ``merge``
+    (see :func:`overlay_merger`) changes the node tree before it is validated."""
     reader = FieldReader(path)
     root = compose_document(text, path, reader, "write a robot description, see "
                                                 "examples/pendulum.yaml")
+    if merge is not None:
+        merge(root)
     return describe_nodes(reader, root, path, strict)
 
 
@@ -548,9 +717,11 @@ def _build(r: FieldReader, root: Node, path: str, strict: bool) -> RobotDescript
     if "name" in doc:
         name = r.name(doc["name"], "name", _C_IDENT,
                       "use letters, digits and _ (a C identifier), e.g. name: my_arm")
-        if name is not None and (name in _C_RESERVED or name.lower() in _C_RESERVED):
-            r.error(doc["name"], "name", f"{name!r} is a reserved word in C or Python",
-                    "choose another robot name")
+        problem = robot_name_problem(name) if name is not None else None
+        if problem is not None:
+            r.error(doc["name"], "name", problem,
+                    f"choose another robot name, e.g. name: {name.strip('_') or 'robot'}_arm "
+                    "(for a URDF: in an --overlay)")
             name = None
 
     gravity = (0.0, 0.0, -9.81)
@@ -572,6 +743,34 @@ def _build(r: FieldReader, root: Node, path: str, strict: bool) -> RobotDescript
                             joints=tuple(ordered), controller=controller, root=root_name)
     _check_inertia_carried(r, desc, joints_raw)
     return desc
+
+
+def robot_name_problem(name: str) -> str | None:
+    """Why ``name`` (a C identifier) cannot name a robot, or None.
+
+    The name prefixes every C symbol and names the generated files (NAME.h, NAME.c)
+    and the Python package folder, so it must not collide with C or Python names.
+    """
+    if name in _C_RESERVED or name.lower() in _C_RESERVED:
+        return f"{name!r} is a reserved word in C or Python"
+    if name.startswith("_"):
+        return (f"{name!r} starts with _ (C reserves such names for the compiler and the "
+                "standard library)")
+    if name.lower() in C_HEADERS:
+        return (f"{name!r} is the name of a standard C header: the generated {name}.h would "
+                f"hide <{name.lower()}.h> from the compiler")
+    if name.lower() in PYTHON_MODULES:
+        return (f"{name!r} is the name of a Python module: the generated package {name}/ "
+                f"would hide it when its folder is on sys.path")
+    return None
+
+
+def internal_name(name: str) -> str:
+    """The prefix of the internal (CasADi) functions: ``name`` with runs of _ made one and
+    a trailing _ dropped, since CasADi refuses such function names (``robot_``,
+    ``my__robot``). Those functions are static, so this needs no collision check; it
+    is ``name`` itself for every name without such underscores."""
+    return re.sub(r"_+", "_", name).strip("_") or "robot"
 
 
 def _links(r: FieldReader, node: Node | None, strict: bool) -> list[Link] | None:
@@ -954,7 +1153,39 @@ def _controller(r: FieldReader, node: Node | None, nq: int) -> Controller | None
             threshold = None
     if t_s is None or threshold is None:
         return None
+    if not _gains_finite(r, d.get("settling_time"), t_s, threshold):
+        return None
     return Controller(t_s, threshold)
+
+
+#: Largest gain kp = (P / t_s)^2 the kernels can hold: float's largest finite value, so
+#: the same settling times are accepted for double and float builds.
+MAX_GAIN = float(np.finfo(np.float32).max)
+
+
+def _gains_finite(r: FieldReader, node: Node | None, t_s: tuple[float, ...],
+                  threshold: float) -> bool:
+    """Refuse settling times so small that kp = (P / t_s)^2 overflows (kv = 2 P / t_s
+    is then finite too): computed_torque would return inf."""
+    from .control import settling_constant
+
+    P = settling_constant(threshold)
+    t_min = P / math.sqrt(MAX_GAIN)
+    ok = True
+    for i, t in enumerate(t_s):
+        w0 = P / t
+        if w0 * w0 <= MAX_GAIN:
+            continue
+        many = node is not None and isinstance(node.value, list)
+        where = f"controller.settling_time[{i}]" if many else "controller.settling_time"
+        at = node.value[i] if many else node  # type: ignore[index]
+        r.error(at if at is not None else (1, 1), where,
+                f"settling time {t:g} s gives gains kp = (P/t_s)^2 = {w0 * w0:.3g} that are "
+                "not finite in float", f"write a settling time of at least {t_min:.3g} s")
+        ok = False
+        if not many:
+            break
+    return ok
 
 
 def _check_inertia_carried(r: FieldReader, desc: RobotDescription, raw: list[_RawJoint]) -> None:

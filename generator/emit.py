@@ -23,7 +23,7 @@ import sympy
 
 from . import __version__
 from .control import settling_constant
-from .description import RobotDescription
+from .description import RobotDescription, internal_name
 from .errors import CodegenError
 from .files import umask
 from .lowering import KernelSet, trig_input
@@ -127,7 +127,8 @@ def function_table(desc: RobotDescription, kernels: KernelSet, real: str) -> lis
              details=[f"P solves (1 + P) = threshold e^P with threshold = "
                       f"{desc.controller.threshold:g}: the error from rest stays below",
                       "threshold times its initial value after t_s, with no overshoot."],
-             args=[vec("t_s", "in", "settling times [s], each finite and > 0"),
+             args=[vec("t_s", "in", "settling times [s], each finite and > 0, and large "
+                       "enough that kp, kv are finite"),
                    {"name": "g", "direction": "out", "size": "1",
                     "decl": f"{desc.name}_gains_t *g", "doc": "gains, written only on success"}],
              returns=f"{NAME}_OK, or {NAME}_ERR_ARGUMENT (g unchanged)"),
@@ -210,8 +211,25 @@ def c_literal(x: float, real: str) -> str:
     return text + ("f" if real == "float" else "")
 
 
+#: What a build records of the options that loaded the description (the rest of
+#: "options" in the manifest is precision and formulation); verify and simulate reuse them.
+LOAD_OPTIONS = {"mimic": "reject", "strict": False, "overlay": None, "overlay_sha256": None,
+                "settling_time": None}
+
+
+def build_options(precision: str, formulation: str,
+                  load_options: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The manifest's "options": every option given at build time, defaults filled in."""
+    unknown = set(load_options or {}) - set(LOAD_OPTIONS)
+    if unknown:
+        raise CodegenError(f"unknown build option(s) {sorted(unknown)}")
+    return {"precision": precision, "formulation": formulation,
+            **LOAD_OPTIONS, **(load_options or {})}
+
+
 def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
-                   formulation: str = "auto") -> dict[str, Any]:
+                   formulation: str = "auto",
+                   load_options: dict[str, Any] | None = None) -> dict[str, Any]:
     """Everything the templates, cdef and Python Kernel need, as plain data."""
     if precision not in PRECISIONS:
         raise CodegenError(f"unknown precision {precision!r}; use one of {', '.join(PRECISIONS)}")
@@ -230,6 +248,7 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
         "precision": precision,
         "formulation": kernels.formulation,
         "formulation_option": formulation,
+        "options": build_options(precision, formulation, load_options),
         "source": desc.source,
         "source_sha256": desc.sha256,
         "versions": {"ctcgen": __version__, "sympy": sympy.__version__,
@@ -278,7 +297,7 @@ def casadi_source(name: str, kernels: KernelSet, real: str) -> str:
     """
     opts = {"with_header": False, "with_export": False, "casadi_int": "int",
             "casadi_real": real, "include_math": False, "verbose": False}
-    cg = ca.CodeGenerator(f"{name}_casadi", opts)
+    cg = ca.CodeGenerator(f"{internal_name(name)}_casadi", opts)
     for f in kernels.functions.values():
         cg.add(f)
     text = cg.dump()
@@ -344,9 +363,10 @@ def render(template: str, context: dict[str, Any]) -> str:
 
 
 def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = "double",
-                   formulation: str = "auto") -> tuple[dict[str, Any], dict[str, str]]:
+                   formulation: str = "auto", load_options: dict[str, Any] | None = None
+                   ) -> tuple[dict[str, Any], dict[str, str]]:
     """The manifest and the text of every generated file (nothing is written)."""
-    manifest = build_manifest(desc, kernels, precision, formulation)
+    manifest = build_manifest(desc, kernels, precision, formulation, load_options)
     name = desc.name
     code = casadi_source(name, kernels, manifest["real"])
     manifest["resources"] = None
@@ -398,18 +418,47 @@ def write_files(stage: Path, files: dict[str, str]) -> None:
         (stage / rel).write_text(text, encoding="utf-8")
 
 
-def install(stage: Path, out_dir: Path, produced: list[str]) -> None:
-    """Move the staged outputs into ``out_dir``; the manifest goes last.
+def install(stage: Path, out_dir: Path, produced: list[str], last: str | None = None,
+            remove: list[str] | None = None) -> None:
+    """Move the staged outputs into ``out_dir``; the manifest goes last (then ``last``,
+    the build stamp, which marks the build complete).
 
     A new ``out_dir`` is renamed into place in one step. An existing one keeps
     files ctcgen did not write; files of an earlier build that this build no
-    longer produces (listed in its manifest) are removed.
+    longer produces (listed in its manifest) are removed, and so are ``remove``
+    (relative paths: another robot's build that ``--force`` replaces).
     """
     with _install_lock(out_dir):
         if not out_dir.exists():
             os.replace(stage, out_dir)
             return
-        _install_files(stage, out_dir, produced)
+        for rel in remove or []:
+            _remove(out_dir, rel)
+        _install_files(stage, out_dir, produced, last)
+
+
+def inside(rel: str) -> bool:
+    """Whether ``rel`` (from a manifest or stamp, which a user may have edited) names a
+    path inside the output folder."""
+    return isinstance(rel, str) and not Path(rel).is_absolute() and ".." not in Path(rel).parts
+
+
+def _remove(out_dir: Path, rel: str) -> None:
+    path = out_dir / rel
+    if not inside(rel) or not path.is_file():
+        return
+    path.unlink()
+    parent = path.parent
+    while parent != out_dir and parent.is_dir() and not any(parent.iterdir()):
+        parent.rmdir()
+        parent = parent.parent
+
+
+def foreign_files(out_dir: Path, produced: list[str], owned: set[str]) -> list[str]:
+    """Files in ``out_dir`` a build would overwrite that ctcgen did not write (not in
+    ``owned``: the files listed by the folder's manifest and stamp)."""
+    return [rel for rel in sorted(produced)
+            if rel not in owned and ((out_dir / rel).exists() or (out_dir / rel).is_symlink())]
 
 
 @contextmanager
@@ -451,13 +500,14 @@ def _install_lock(out_dir: Path) -> Iterator[None]:
             os.close(fd)
 
 
-def _install_files(stage: Path, out_dir: Path, produced: list[str]) -> None:
+def _install_files(stage: Path, out_dir: Path, produced: list[str],
+                   last: str | None = None) -> None:
     old = read_manifest(out_dir) or {}
-    ordered = sorted(produced, key=lambda p: p == MANIFEST)
+    ordered = sorted(produced, key=lambda p: (p == last, p == MANIFEST))
     for rel in ordered:
         (out_dir / rel).parent.mkdir(parents=True, exist_ok=True)
         os.replace(stage / rel, out_dir / rel)
     for rel in old.get("files", []):
-        if rel not in produced and ".." not in Path(rel).parts and (out_dir / rel).is_file():
+        if rel not in produced and inside(rel) and (out_dir / rel).is_file():
             (out_dir / rel).unlink()
     shutil.rmtree(stage, ignore_errors=True)
