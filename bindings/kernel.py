@@ -20,7 +20,11 @@ MATRIX_NAMES = {"M", "C"}  # outputs of shape (nq, nq), as ctcgen.lowering.MATRI
 
 _ERRORS = {1: "mass matrix is not positive definite (or not finite)",
            2: "invalid argument (NULL pointer, or a settling time that is not finite and > 0)",
-           3: "internal evaluation error"}
+           3: "internal evaluation error",
+           4: "the state diverged (|q| or |qd| above 1e12, or not finite)"}
+
+#: Integrator ids of ``NAME_simulate`` (NAME_RK4, NAME_SEMI_IMPLICIT_EULER, NAME_IMPLICIT).
+INTEGRATORS = {"rk4": 0, "semi_implicit_euler": 1, "implicit": 2}
 
 
 class KernelError(ValueError):
@@ -28,6 +32,7 @@ class KernelError(ValueError):
 
     def __init__(self, function: str, code: int):
         self.function, self.code = function, code
+        self.samples: tuple[np.ndarray, ...] | None = None
         super().__init__(f"{function}: {_ERRORS.get(code, f'error code {code}')}")
 
 
@@ -312,8 +317,11 @@ class Kernel:
 
         The reference arrays have shape (n+1, nq), one sample per integrator step;
         ``disturbance`` (n, nq) or (n+1, nq) is added to u; ``plant`` is another
-        kernel with the same joints whose forward dynamics is integrated instead
-        of this one's.
+        kernel with the same joints whose forward dynamics (and, for ``implicit``,
+        mass matrix and viscous friction) is integrated instead of this one's.
+        ``integrator``: ``rk4``, ``semi_implicit_euler`` or ``implicit`` (Euler, implicit
+        in the joint damping). On a non-zero status the KernelError carries the arrays
+        as ``samples`` (NaN after the failing step).
         """
         refs = [self._array("simulate", k, v) for k, v in
                 (("q_ref", q_ref), ("qd_ref", qd_ref), ("qdd_ref", qdd_ref))]
@@ -329,27 +337,38 @@ class Kernel:
             if d.ndim != 2 or d.shape[0] not in (n, n + 1):
                 raise ValueError(f"simulate: disturbance must have shape ({n}, {self.nq})")
             dist = self._ffi.from_buffer(f"{self._ctype}[]", d)
-        integrators = {"rk4": 0, "semi_implicit_euler": 1}
-        if integrator not in integrators:
-            raise ValueError(f"simulate: integrator must be one of {sorted(integrators)}")
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"simulate: integrator must be one of {sorted(INTEGRATORS)}")
         opt = self._ffi.new(f"{self.name}_sim_options_t *")
         opt.t0, opt.dt, opt.n_steps = t0, dt, n
         opt.control_every, opt.integrator, opt.saturate = control_every, \
-            integrators[integrator], int(bool(saturate))
+            INTEGRATORS[integrator], int(bool(saturate))
+        plant_viscous = None
         if plant is not None:
             if plant.nq != self.nq or plant.dtype != self.dtype:
                 raise ValueError("simulate: the plant must have the same joints and precision")
-            fn = plant._ffi.addressof(plant._lib, f"{plant.name}_forward_dynamics")
-            address = int(plant._ffi.cast("uintptr_t", fn))
-            opt.plant = self._ffi.cast(f"{self.name}_plant_fn", address)
+
+            def address(function: str) -> int:
+                fn = plant._ffi.addressof(plant._lib, f"{plant.name}_{function}")
+                return int(plant._ffi.cast("uintptr_t", fn))
+
+            opt.plant = self._ffi.cast(f"{self.name}_plant_fn", address("forward_dynamics"))
+            opt.plant_mass_matrix = self._ffi.cast(f"{self.name}_mass_fn",
+                                                   address("mass_matrix"))
+            plant_viscous = np.array([j["viscous"] for j in plant.manifest["joints"]],
+                                     dtype=self.dtype)
+            opt.plant_viscous = self._ffi.from_buffer(f"{self._ctype}[]", plant_viscous)
         t = np.empty(n + 1, dtype=self.dtype)
         q, qd, u = (np.empty((n + 1, self.nq), dtype=self.dtype) for _ in range(3))
         buf = lambda a: self._ffi.from_buffer(f"{self._ctype}[]", a)  # noqa: E731
         rc = getattr(self._lib, f"{self.name}_simulate")(
             opt, self._gains_struct(gains), buf(x0), buf(v0), *map(buf, refs), dist,
             buf(t), buf(q), buf(qd), buf(u))
+        del plant_viscous  # read by the C loop through opt; alive until here
         if rc != 0:
-            raise KernelError("simulate", rc)
+            err = KernelError("simulate", rc)
+            err.samples = (t, q, qd, u)  # NaN after the failing step
+            raise err
         return t, q, qd, u
 
     def _unpack(self, g: Any) -> Gains:

@@ -51,8 +51,14 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--force", action="store_true", help="rebuild even if up to date")
     formulation(b)
 
+    def control_rate(sp: argparse.ArgumentParser, default: str) -> None:
+        sp.add_argument("--control-rate", type=float, metavar="HZ",
+                        help="controller rate for the per-joint sampled-loop report "
+                             f"(default: {default})")
+
     c = sub.add_parser("check", help="validate a description and report every problem")
     robot(c)
+    control_rate(c, "the default scenario's, 1000 Hz")
 
     s = sub.add_parser("show", help="print M, C, G and u_f")
     robot(s)
@@ -64,6 +70,7 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("-o", "--out", help="folder of the build (default generated/NAME)")
     m.add_argument("--plot", metavar="PNG", help="write the figure (needs matplotlib)")
     m.add_argument("--csv", metavar="CSV", help="write the samples")
+    control_rate(m, "the scenario's; this option overrides it")
 
     v = sub.add_parser("verify", help="compare the compiled kernels with the SymPy reference")
     robot(v)
@@ -119,6 +126,7 @@ def _dispatch(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(f"{args.file}: ok: robot {desc.name!r}, {desc.nq} actuated joint(s): "
                   f"{', '.join(desc.joint_names)}")
+        _rate_report(desc, None, args)
         return 0
     if args.command == "show":
         return _show(args)
@@ -207,9 +215,13 @@ def _simulate(args: argparse.Namespace) -> int:
 
     desc = load_description(args.file, strict=args.strict, mimic=args.mimic)
     scenario = load_scenario(args.scenario, desc) if args.scenario else default_scenario(desc)
+    if args.control_rate is not None:
+        scenario = _with_control_rate(scenario, args.control_rate)
     out = Path(args.out) if args.out else default_out_dir(desc)
     build(args.file, out, quiet=args.quiet, strict=args.strict, mimic=args.mimic)
-    result = simulate(load_kernel(out), scenario, description=desc, progress=not args.quiet)
+    kernel = load_kernel(out)
+    _rate_report(desc, kernel, args, scenario)
+    result = simulate(kernel, scenario, description=desc, progress=not args.quiet)
     for line in result.summary_lines():
         print(line)
     if args.csv:
@@ -221,6 +233,40 @@ def _simulate(args: argparse.Namespace) -> int:
         plot(result, args.plot, title)
         print(f"wrote {args.plot}")
     return 0
+
+
+def _with_control_rate(scenario, rate: float):  # type: ignore[no-untyped-def]
+    import dataclasses
+
+    steps = 1.0 / (rate * scenario.dt) if rate > 0 else 0.0
+    if not (rate > 0 and round(steps) >= 1 and abs(steps - round(steps)) <= 1e-6 * steps):
+        raise UsageError(f"--control-rate {rate:g}: the control period must be a whole number "
+                         f"of integrator steps of {scenario.dt:g} s; use e.g. "
+                         f"--control-rate {1 / scenario.dt:g}")
+    return dataclasses.replace(scenario, control_every=int(round(steps)))
+
+
+def _rate_report(desc, kernel, args, scenario=None) -> None:  # type: ignore[no-untyped-def]
+    """Print the per-joint control-rate report (stdout) and its warnings (stderr)."""
+    from .rates import damping, description_damping, rate_report
+    from .scenario import DEFAULT_CONTROL_EVERY, DEFAULT_DT
+
+    if scenario is not None:
+        rate = scenario.control_rate
+        if rate is None:
+            return  # continuous control: no sampling
+        t_s = scenario.settling_time or desc.controller.settling_time
+    else:
+        rate = args.control_rate or 1.0 / (DEFAULT_CONTROL_EVERY * DEFAULT_DT)
+        t_s = desc.controller.settling_time
+    model = damping(kernel.manifest, kernel.mass_matrix) if kernel is not None else \
+        description_damping(desc)
+    report = rate_report(model, t_s, desc.controller.threshold, rate)
+    if not args.quiet:
+        for line in report.lines():
+            print(line)
+    for line in report.warnings():
+        print(f"warning: {line}", file=sys.stderr)
 
 
 def _import(args: argparse.Namespace) -> int:

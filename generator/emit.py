@@ -135,14 +135,16 @@ def function_table(desc: RobotDescription, kernels: KernelSet, real: str) -> lis
         dict(name="simulate", kind="simulate", kernel=None,
              summary="Closed-loop simulation: this model's computed-torque law on a plant.",
              details=["The plant (opt->plant, or this model's forward_dynamics when NULL) is",
-                      "integrated with fixed steps opt->dt (RK4 or semi-implicit Euler). The",
+                      "integrated with fixed steps opt->dt (RK4, semi-implicit Euler, or Euler",
+                      "implicit in the joint damping: stable however stiff the damping). The",
                       "controller runs every opt->control_every steps with zero-order hold",
                       "(0: at every integrator stage, i.e. continuous control); with",
                       f"opt->saturate, u is clamped to +-{NAME}_EFFORT_LIMIT per joint. The",
                       "reference and the disturbance are sampled at the start of each step.",
                       "Sample k of every array is at t = opt->t0 + k opt->dt, k = 0..n_steps;",
                       "u[k] is the effort applied from sample k on (disturbance excluded).",
-                      "On failure, samples after the failing step are set to NaN."],
+                      "On failure, samples after the failing step are set to NaN; a state",
+                      f"beyond +-{NAME}_SIM_BOUND (or not finite) stops it with {NAME}_ERR_DIVERGED."],
              args=[{"name": "opt", "direction": "in", "size": "1",
                     "decl": f"const {desc.name}_sim_options_t *opt",
                     "doc": "step, length, control period, integrator, saturation, plant"},
@@ -162,7 +164,8 @@ def function_table(desc: RobotDescription, kernels: KernelSet, real: str) -> lis
                    _arg("qd", "out", real, "steps", "", f"velocities, (n_steps + 1)*{n}"),
                    _arg("u", "out", real, "steps", "", f"applied efforts, (n_steps + 1)*{n}")],
              returns=f"{NAME}_OK; {NAME}_ERR_ARGUMENT for NULL pointers or invalid options; "
-                     f"the plant's code (e.g. {NAME}_ERR_SINGULAR) if it fails"),
+                     f"{NAME}_ERR_DIVERGED for a diverging state; the plant's code (e.g. "
+                     f"{NAME}_ERR_SINGULAR) if it fails"),
     ]
     for fn in table:
         fn["c_name"] = f"{desc.name}_{fn['name']}"
@@ -240,17 +243,42 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
                        "t_s_literals": [c_literal(t, real) for t in desc.controller.settling_time]},
         "effort_limits": [c_literal(j.effort, real) if j.effort != float("inf") else
                           ("HUGE_VALF" if real == "float" else "HUGE_VAL") for j in desc.actuated],
+        "viscous_literals": [c_literal(j.viscous, real) for j in desc.actuated],
         "math": {f: (f + "f" if real == "float" else f) for f in MATH_FUNCTIONS},
         "zero": c_literal(0.0, real),
         "two": c_literal(2.0, real),
         "half": c_literal(0.5, real),
         "six": c_literal(6.0, real),
         "functions": function_table(desc, kernels, real),
+        "control_rate": _control_rate(desc, kernels),
         # the firmware example: a step of 0.05 (rad or m) at 0.1 s, checked on the host
         # after two of the longest settling times
         "example": {"step": c_literal(0.05, real),
                     "host_ticks": int(1000 * (0.1 + 2 * max(desc.controller.settling_time)))},
     }
+
+
+#: The firmware example's controller rate (CONTROL_RATE_HZ of example.c.j2) [Hz].
+FIRMWARE_RATE_HZ = 1000.0
+
+
+def _control_rate(desc: RobotDescription, kernels: KernelSet) -> dict[str, Any]:
+    """The per-joint sampled-loop report at the firmware rate (see ctcgen.rates)."""
+    from .rates import damping, kernelset_mass_matrix, rate_report
+
+    report = rate_report(damping(desc, kernelset_mass_matrix(kernels)),
+                         desc.controller.settling_time, desc.controller.threshold,
+                         FIRMWARE_RATE_HZ)
+
+    def g(x: float | None) -> str:
+        return "-" if x is None else f"{x:.4g}"
+
+    return {"rate_hz": f"{report.rate_hz:g}", "ok": report.ok, "warnings": report.warnings(),
+            "joints": [{"name": j.name, "b_over_m": f"{j.rate:.3g}", "bT_m": f"{j.bT_m:.3g}",
+                        "w0T": f"{j.w0T:.3g}", "stable": j.stable, "t_s": f"{j.t_s:g}",
+                        "t_s_sampled": g(j.t_s_sampled),
+                        "drift": "-" if j.drift is None else f"{100 * j.drift:+.1f} %"}
+                       for j in report.joints]}
 
 
 # --------------------------------------------------------------------------- CasADi C

@@ -66,3 +66,11 @@ class BuildError(CtcgenError):
 
 class VerificationError(CtcgenError):
     """Compiled kernels disagree with the symbolic reference."""
+
+
+class SimulationDiverged(CtcgenError):
+    """A closed-loop run blew up (the state left any sane bound): the integrator's step
+    is too long for the model's damping or gains; the message names the joint and
+    the options."""
+
+    exit_code = 2

@@ -8,7 +8,8 @@ a plant that may differ from the controller's model::
     horizon: 10.0                   # s
     dt: 0.001                       # integrator step [s]
     control_rate: 1000              # Hz (a whole number of steps), or continuous
-    integrator: rk4                 # rk4 | semi_implicit_euler
+    integrator: auto                # auto (default) | rk4 | semi_implicit_euler | implicit
+    controller: {settling_time: 0.5}  # s: one value, a list (one per joint) or {joint: value}
     initial: {q: [0.0], qd: [0.0]}
     reference:
       - joint: hinge                # omit to apply to every joint
@@ -40,8 +41,12 @@ import numpy as np
 from .description import FieldReader, Node, RobotDescription, compose_document, read_text
 from .errors import DescriptionError, Problem
 
-INTEGRATORS = ("rk4", "semi_implicit_euler")
+#: ``auto`` picks rk4 or implicit from the model (see ctcgen.rates.Damping.choose_integrator).
+INTEGRATORS = ("auto", "rk4", "semi_implicit_euler", "implicit")
 MAX_SAMPLES = 50_000_000
+#: Without a scenario file (and for ``check``): integrator step [s] and control period [steps].
+DEFAULT_DT = 1e-3
+DEFAULT_CONTROL_EVERY = 1
 
 
 @dataclass(frozen=True)
@@ -131,6 +136,14 @@ class Scenario:
     plant: PlantSpec
     source: str = "<default>"
     robot: str | None = None
+    #: per joint [s], from the scenario's ``controller: {settling_time: ...}``; None: the
+    #: description's (the kernel's default gains)
+    settling_time: tuple[float, ...] | None = None
+
+    @property
+    def control_rate(self) -> float | None:
+        """Hz; None for continuous control."""
+        return None if self.control_every == 0 else 1.0 / (self.control_every * self.dt)
 
     @property
     def n_steps(self) -> int:
@@ -170,7 +183,8 @@ def default_scenario(desc: RobotDescription) -> Scenario:
             target = (j.lower + j.upper) / 2
         steps.append(Trajectory(j.index, "steps", {"steps": [(0.5, target)]}))
     horizon = 0.5 + 2 * max(desc.controller.settling_time)
-    return Scenario(horizon=horizon, dt=1e-3, control_every=1, integrator="rk4", q0=q0,
+    return Scenario(horizon=horizon, dt=DEFAULT_DT, control_every=DEFAULT_CONTROL_EVERY,
+                    integrator="auto", q0=q0,
                     qd0=(0.0,) * desc.nq, trajectories=tuple(steps), disturbances=(),
                     saturation=False, plant=PlantSpec())
 
@@ -215,7 +229,7 @@ def _build(r: FieldReader, root: Node, desc: RobotDescription, path: str,
            base: Path) -> Scenario | None:
     keys = {"robot": False, "horizon": True, "dt": False, "control_rate": False,
             "integrator": False, "initial": False, "reference": False, "disturbances": False,
-            "saturation": False, "plant": False}
+            "saturation": False, "plant": False, "controller": False}
     if not r.mapping(root, "", keys, "horizon: 5.0"):
         return None
     d: dict[str, Node] = root.value
@@ -223,7 +237,7 @@ def _build(r: FieldReader, root: Node, desc: RobotDescription, path: str,
     horizon = r.number(d["horizon"], "horizon", minimum=0.0, strict_min=True, example="5.0") \
         if "horizon" in d else None
     dt = r.number(d["dt"], "dt", minimum=0.0, strict_min=True, example="0.001") \
-        if "dt" in d else 1e-3
+        if "dt" in d else DEFAULT_DT
     robot = None
     if "robot" in d:
         if isinstance(d["robot"].value, str):
@@ -231,7 +245,7 @@ def _build(r: FieldReader, root: Node, desc: RobotDescription, path: str,
         else:
             r.error(d["robot"], "robot", "expected a file name", "write robot: pendulum.yaml")
 
-    control_every: int | None = 1
+    control_every: int | None = DEFAULT_CONTROL_EVERY
     if "control_rate" in d and dt is not None:
         node = d["control_rate"]
         if node.value == "continuous":
@@ -249,7 +263,7 @@ def _build(r: FieldReader, root: Node, desc: RobotDescription, path: str,
                 else:
                     control_every = int(round(steps))
 
-    integrator = "rk4"
+    integrator = "auto"
     if "integrator" in d:
         node = d["integrator"]
         if node.value in INTEGRATORS:
@@ -281,7 +295,9 @@ def _build(r: FieldReader, root: Node, desc: RobotDescription, path: str,
             r.error(node, "saturation", "expected true or false", "write saturation: true")
 
     plant = _plant(r, d.get("plant"), desc, base)
-    if None in (horizon, dt, control_every, q0, qd0, trajectories, disturbances, plant):
+    settling_time, controller_ok = _controller(r, d.get("controller"), desc)
+    if None in (horizon, dt, control_every, q0, qd0, trajectories, disturbances, plant) \
+            or not controller_ok:
         return None
     assert horizon is not None and dt is not None
     steps = horizon / dt
@@ -297,7 +313,60 @@ def _build(r: FieldReader, root: Node, desc: RobotDescription, path: str,
                     integrator=integrator, q0=q0, qd0=qd0,  # type: ignore[arg-type]
                     trajectories=trajectories, disturbances=disturbances,  # type: ignore[arg-type]
                     saturation=saturation, plant=plant, source=path,  # type: ignore[arg-type]
-                    robot=robot)
+                    robot=robot, settling_time=settling_time)
+
+
+def _controller(r: FieldReader, node: Node | None,
+                desc: RobotDescription) -> tuple[tuple[float, ...] | None, bool]:
+    """``controller: {settling_time: ...}``: (per-joint settling times or None, valid)."""
+    if node is None:
+        return None, True
+    if not r.mapping(node, "controller", {"settling_time": True},
+                     "controller: {settling_time: 0.5}"):
+        return None, False
+    if "settling_time" not in node.value:
+        return None, False
+    ts = node.value["settling_time"]
+    n = desc.nq
+    where = "controller.settling_time"
+    if isinstance(ts.value, list):
+        if len(ts.value) != n:
+            r.error(ts, where, f"expected one value or {n} (one per actuated joint), got "
+                               f"{len(ts.value)}", f"write settling_time: 1.0 or a list of {n} "
+                                                   "values")
+            return None, False
+        values = [r.number(v, f"{where}[{i}]", minimum=0.0, strict_min=True, example="1.0")
+                  for i, v in enumerate(ts.value)]
+    elif isinstance(ts.value, dict):
+        values = list(desc.controller.settling_time)
+        for name, item in ts.value.items():
+            if name not in desc.joint_names:
+                import difflib
+
+                close = difflib.get_close_matches(name, desc.joint_names, n=1)
+                r.error(ts.key_pos[name], f"{where}.{name}", f"unknown joint {name!r}",
+                        f"did you mean {close[0]!r}?" if close else
+                        f"write one of {', '.join(desc.joint_names)}")
+                values.append(None)  # type: ignore[arg-type]
+                continue
+            values[desc.joint_names.index(name)] = r.number(  # type: ignore[call-overload]
+                item, f"{where}.{name}", minimum=0.0, strict_min=True, example="1.0")
+    else:
+        v = r.number(ts, where, minimum=0.0, strict_min=True, example="1.0")
+        values = [v] * n
+    if any(v is None for v in values):
+        return None, False
+    from .control import gains
+
+    try:
+        g = gains(np.asarray(values, dtype=float), desc.controller.threshold)
+    except ValueError:
+        g = None
+    if g is None or not (np.all(np.isfinite(g.kp)) and np.all(np.isfinite(g.kv))):
+        r.error(ts, where, "the gains of these settling times are not finite numbers",
+                "write settling times of a millisecond or more")
+        return None, False
+    return tuple(float(v) for v in values), True
 
 
 def _trajectories(r: FieldReader, node: Node | None,

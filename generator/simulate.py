@@ -14,7 +14,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from .description import RobotDescription, load_description
-from .errors import CtcgenError
+from .errors import CtcgenError, SimulationDiverged
 from .files import atomic_write
 from .scenario import Scenario, default_scenario, load_scenario, plant_description
 
@@ -84,7 +84,7 @@ def simulate(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str] | N
     plant_dir : path, optional
         Where to build a differing plant (default: next to the kernel's folder).
     """
-    from ctcgen.bindings.kernel import Kernel, load_kernel
+    from ctcgen.bindings.kernel import Kernel, KernelError, load_kernel
 
     kernel: Kernel = kernel_or_dir if isinstance(kernel_or_dir, Kernel) else \
         load_kernel(kernel_or_dir)
@@ -103,9 +103,20 @@ def simulate(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str] | N
         plant = build_plant(desc, scenario, kernel, plant_dir)  # type: ignore[arg-type]
 
     nq = kernel.nq
+    import dataclasses
+
+    from .rates import damping as damping_of
+
+    # the integrator of "auto", and the divergence diagnosis, read the simulated plant
+    simulated = plant if plant is not None else kernel
+    plant_damping = damping_of(simulated.manifest, simulated.mass_matrix)
+    if scenario.integrator == "auto":
+        scenario = dataclasses.replace(scenario,
+                                       integrator=plant_damping.choose_integrator(scenario.dt))
     q_ref, qd_ref, qdd_ref = scenario.reference(nq)
     dist = scenario.disturbance(nq)
-    gains = kernel.default_gains()
+    gains = kernel.default_gains() if scenario.settling_time is None else \
+        kernel.gains_from_settling_time(scenario.settling_time)
     n = scenario.n_steps
     t = np.empty(n + 1)
     q, qd, u = (np.empty((n + 1, nq)) for _ in range(3))
@@ -117,11 +128,18 @@ def simulate(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str] | N
     while k < n or k == 0:
         m = min(chunk, n - k)
         # Chunk boundaries fall on control updates, so the zero-order hold is unchanged.
-        tt, qq, vv, uu = kernel.simulate(
-            gains, q0, qd0, q_ref[k:k + m + 1], qd_ref[k:k + m + 1], qdd_ref[k:k + m + 1],
-            dist[k:k + m + 1], dt=scenario.dt, control_every=scenario.control_every,
-            integrator=scenario.integrator, saturate=scenario.saturation, plant=plant,
-            t0=k * scenario.dt)
+        try:
+            tt, qq, vv, uu = kernel.simulate(
+                gains, q0, qd0, q_ref[k:k + m + 1], qd_ref[k:k + m + 1], qdd_ref[k:k + m + 1],
+                dist[k:k + m + 1], dt=scenario.dt, control_every=scenario.control_every,
+                integrator=scenario.integrator, saturate=scenario.saturation, plant=plant,
+                t0=k * scenario.dt)
+        except KernelError as exc:
+            if bar is not None:
+                bar.close()
+            if exc.code in (DIVERGED, SINGULAR) and exc.samples is not None:
+                raise _diverged(exc, scenario, plant_damping, gains, k) from None
+            raise
         t[k:k + m + 1], q[k:k + m + 1], qd[k:k + m + 1], u[k:k + m + 1] = tt, qq, vv, uu
         q0, qd0 = qq[-1], vv[-1]
         k += m
@@ -139,7 +157,56 @@ def simulate(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str] | N
     wall = time.perf_counter() - start
     result = SimulationResult(t, q, qd, u, q_ref, qd_ref, qdd_ref, dist, kernel.joint_names,
                               scenario, wall_time=wall)
-    return _with_summary(result, kernel.manifest)
+    return _with_summary(result, _with_settling_time(kernel.manifest, scenario))
+
+
+#: C status codes of NAME_simulate that a blow-up produces (NAME_ERR_SINGULAR: the
+#: forward dynamics met a non-finite state; NAME_ERR_DIVERGED: the state left its bound).
+SINGULAR, DIVERGED = 1, 4
+
+
+def _with_settling_time(manifest: dict[str, Any], scenario: Scenario) -> dict[str, Any]:
+    """The manifest as the summary reads it, with the scenario's settling times."""
+    if scenario.settling_time is None:
+        return manifest
+    return {**manifest, "controller": {**manifest["controller"],
+                                       "settling_time": list(scenario.settling_time)}}
+
+
+def _diverged(exc: Any, scenario: Scenario, damping: Any, gains: Any,
+              offset: int) -> SimulationDiverged:
+    """The error of a run that blew up: where, which joint, its b/m, the options."""
+    from .rates import STABLE_X
+
+    t, q, qd, _ = exc.samples
+    finite = np.isfinite(q).all(axis=1) & np.isfinite(qd).all(axis=1)
+    last = int(np.nonzero(finite)[0][-1]) if finite.any() else 0
+    when = float(t[last]) if t.size else offset * scenario.dt
+    grew = damping.joints[int(np.argmax(np.abs(qd[last])))].name if finite.any() else "?"
+    integ, dt = scenario.integrator, scenario.dt
+    w = damping.worst
+    head = (f"simulate: the run diverged after t = {when:.4g} s ({integ}, dt = {dt:g} s; "
+            f"joint {grew} reached |qd| = {np.max(np.abs(qd[last])):.3g})")
+    if integ != "implicit" and damping.stiffest * dt > STABLE_X[integ]:
+        step = damping.largest_stable_step(integ)
+        return SimulationDiverged(
+            f"{head}: joint {w.name} has b/m = {w.rate:.3g} /s (viscous {w.viscous:g} "
+            f"{w.viscous_unit} on {w.inertia:.3g} {w.inertia_unit}), and {integ} is stable "
+            f"only for dt < {step:.3g} s with this damping; write integrator: implicit (or "
+            f"auto) in the scenario (stable for any damping), or dt: {_nice_below(step)} "
+            "or less, or reduce the joint's damping")
+    kv = float(np.max(gains.kv))
+    return SimulationDiverged(
+        f"{head}: the damping is not the cause (b dt/m = {damping.stiffest * dt:.3g}, "
+        f"{integ} is stable to {STABLE_X[integ]:g}); kv dt = {kv * dt:.3g}: use a smaller dt, "
+        "longer settling times, or check the plant")
+
+
+def _nice_below(x: float) -> str:
+    """A round number (1, 2 or 5 times a power of ten) not above ``x``."""
+    e = math.floor(math.log10(x))
+    m = next(m for m in (5, 2, 1) if m * 10.0 ** e <= x)
+    return f"{m * 10.0 ** e:g}"
 
 
 def _progress_bar(total: int, done: int) -> Any:
@@ -200,12 +267,13 @@ def simulate_reference(desc: RobotDescription, scenario: Scenario,
     from .dynamics import derive
     from .verify import Reference
 
-    if scenario.integrator != "rk4":
+    if scenario.integrator not in ("rk4", "auto"):
         raise CtcgenError("the reference simulator integrates the continuous dynamics "
-                          "(it has no semi-implicit Euler)")
+                          f"(it has no {scenario.integrator})")
     ctrl = Reference(derive(desc))
     plant_ref = Reference(derive(plant)) if plant is not None else ctrl
-    g = gains(desc.controller.settling_time, desc.controller.threshold)
+    settling_time = scenario.settling_time or desc.controller.settling_time
+    g = gains(np.asarray(settling_time), desc.controller.threshold)
     limit = np.array([j.effort for j in desc.actuated])
     nq = desc.nq
     q_ref, qd_ref, qdd_ref = scenario.reference(nq)
@@ -246,7 +314,7 @@ def simulate_reference(desc: RobotDescription, scenario: Scenario,
     manifest = {"joints": [{"name": j.name, "unit": j.unit,
                             "effort": j.effort if math.isfinite(j.effort) else None}
                            for j in desc.actuated],
-                "controller": {"settling_time": list(desc.controller.settling_time),
+                "controller": {"settling_time": list(settling_time),
                                "threshold": desc.controller.threshold}}
     return _with_summary(result, manifest)
 

@@ -2281,6 +2281,37 @@ static int arm3_control(const arm3_gains_t *g, const double q[ARM3_NQ],
   return rc;
 }
 
+/* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
+ * positive definite A, overwritten by its lower factor. */
+static int arm3_solve_spd(double A[ARM3_NQ * ARM3_NQ], double b[ARM3_NQ]) {
+  int i, k, j;
+  for (j = 0; j < ARM3_NQ; ++j) {
+    double d = A[j * ARM3_NQ + j];
+    for (k = 0; k < j; ++k) d -= A[j * ARM3_NQ + k] * A[j * ARM3_NQ + k];
+    if (!(d > 0.0)) return ARM3_ERR_SINGULAR; /* also catches NaN */
+    d = sqrt(d);
+    A[j * ARM3_NQ + j] = d;
+    for (i = j + 1; i < ARM3_NQ; ++i) {
+      double s = A[i * ARM3_NQ + j];
+      for (k = 0; k < j; ++k) s -= A[i * ARM3_NQ + k] * A[j * ARM3_NQ + k];
+      A[i * ARM3_NQ + j] = s / d;
+    }
+  }
+  for (i = 0; i < ARM3_NQ; ++i) {
+    double s = b[i];
+    for (k = 0; k < i; ++k) s -= A[i * ARM3_NQ + k] * b[k];
+    b[i] = s / A[i * ARM3_NQ + i];
+  }
+  for (i = ARM3_NQ - 1; i >= 0; --i) {
+    double s = b[i];
+    for (k = i + 1; k < ARM3_NQ; ++k) s -= A[k * ARM3_NQ + i] * b[k];
+    b[i] = s / A[i * ARM3_NQ + i];
+  }
+  return ARM3_OK;
+}
+
+int arm3_mass_matrix(const double q[ARM3_NQ], double M[ARM3_NQ * ARM3_NQ]);
+
 int arm3_inverse_dynamics(const double q[ARM3_NQ], const double qd[ARM3_NQ], const double qdd[ARM3_NQ], double u[ARM3_NQ]) {
   const casadi_real *arg[4] = {0};
   casadi_real *res[1] = {0};
@@ -2467,7 +2498,11 @@ int arm3_default_gains(arm3_gains_t *g) {
 
 int arm3_simulate(const arm3_sim_options_t *opt, const arm3_gains_t *g, const double q0[ARM3_NQ], const double qd0[ARM3_NQ], const double q_ref[], const double qd_ref[], const double qdd_ref[], const double disturbance[], double t[], double q[], double qd[], double u[]) {
   static const double limit[ARM3_NQ] = ARM3_EFFORT_LIMIT;
+  static const double viscous[ARM3_NQ] = ARM3_VISCOUS;
   arm3_plant_fn plant;
+  arm3_mass_fn mass = arm3_mass_matrix;
+  const double *b = viscous;
+  double A[ARM3_NQ * ARM3_NQ];
   double x[ARM3_NQ], v[ARM3_NQ], uh[ARM3_NQ];
   double dx[4][ARM3_NQ], dv[4][ARM3_NQ], xs[ARM3_NQ], vs[ARM3_NQ];
   double us[ARM3_NQ];
@@ -2477,9 +2512,16 @@ int arm3_simulate(const arm3_sim_options_t *opt, const arm3_gains_t *g, const do
   if (!opt || !g || !q0 || !qd0 || !q_ref || !qd_ref || !qdd_ref || !t || !q || !qd || !u)
     return ARM3_ERR_ARGUMENT;
   if (!(opt->dt > 0.0) || opt->n_steps < 0 || opt->control_every < 0 ||
-      (opt->integrator != ARM3_RK4 && opt->integrator != ARM3_SEMI_IMPLICIT_EULER))
+      (opt->integrator != ARM3_RK4 && opt->integrator != ARM3_SEMI_IMPLICIT_EULER &&
+       opt->integrator != ARM3_IMPLICIT))
     return ARM3_ERR_ARGUMENT;
   plant = opt->plant ? opt->plant : arm3_forward_dynamics;
+  if (opt->plant && opt->integrator == ARM3_IMPLICIT) {
+    /* the damping and the mass matrix must be the plant's */
+    if (!opt->plant_mass_matrix || !opt->plant_viscous) return ARM3_ERR_ARGUMENT;
+    mass = opt->plant_mass_matrix;
+    b = opt->plant_viscous;
+  }
   for (i = 0; i < ARM3_NQ; ++i) { x[i] = q0[i]; v[i] = qd0[i]; }
   for (k = 0; ; ++k) {
     const double *r = q_ref + k * ARM3_NQ, *rd = qd_ref + k * ARM3_NQ;
@@ -2504,31 +2546,58 @@ int arm3_simulate(const arm3_sim_options_t *opt, const arm3_gains_t *g, const do
         v[i] += opt->dt * dv[0][i];
         x[i] += opt->dt * v[i];
       }
-      continue;
+    } else if (opt->integrator == ARM3_IMPLICIT) {
+      /* M (qd+ - qd) = dt (u + d - h(q, qd+)) with h linearised in its damping term only,
+       * h(q, qd+) ~ h(q, qd) + B (qd+ - qd):  (M + dt B)(qd+ - qd) = dt (u + d - h(q, qd))
+       * = dt M a, a = plant(q, qd, u + d). u and d are held over the step, as above. */
+      for (i = 0; i < ARM3_NQ; ++i) us[i] = uh[i] + (dist ? dist[i] : 0.0);
+      rc = plant(x, v, us, dv[0]);
+      if (rc != ARM3_OK) break;
+      rc = mass(x, A);
+      if (rc != ARM3_OK) break;
+      for (i = 0; i < ARM3_NQ; ++i) {
+        double y = 0.0;
+        for (s = 0; s < ARM3_NQ; ++s) y += A[i * ARM3_NQ + s] * dv[0][s];
+        dv[1][i] = opt->dt * y;
+      }
+      for (i = 0; i < ARM3_NQ; ++i) A[i * ARM3_NQ + i] += opt->dt * b[i];
+      rc = arm3_solve_spd(A, dv[1]);
+      if (rc != ARM3_OK) break;
+      for (i = 0; i < ARM3_NQ; ++i) {
+        v[i] += dv[1][i];
+        x[i] += opt->dt * v[i];
+      }
+    } else {
+      /* Classic RK4; stage s is evaluated at x + c_s dt dx[s-1]. */
+      for (s = 0; s < 4 && rc == ARM3_OK; ++s) {
+        const double c = s == 0 ? 0.0 : (s == 3 ? opt->dt : 0.5 * opt->dt);
+        for (i = 0; i < ARM3_NQ; ++i) {
+          xs[i] = s == 0 ? x[i] : x[i] + c * dx[s - 1][i];
+          vs[i] = s == 0 ? v[i] : v[i] + c * dv[s - 1][i];
+        }
+        if (continuous && s > 0) {
+          rc = arm3_control(g, xs, vs, r, rd, rdd, opt->saturate ? limit : 0, uh);
+          if (rc != ARM3_OK) break;
+        }
+        for (i = 0; i < ARM3_NQ; ++i) {
+          us[i] = uh[i] + (dist ? dist[i] : 0.0);
+          dx[s][i] = vs[i];
+        }
+        rc = plant(xs, vs, us, dv[s]);
+      }
+      if (rc != ARM3_OK) break;
+      for (i = 0; i < ARM3_NQ; ++i) {
+        x[i] += opt->dt / 6.0 * (dx[0][i] + 2.0 * dx[1][i] + 2.0 * dx[2][i] + dx[3][i]);
+        v[i] += opt->dt / 6.0 * (dv[0][i] + 2.0 * dv[1][i] + 2.0 * dv[2][i] + dv[3][i]);
+      }
     }
-    /* Classic RK4; stage s is evaluated at x + c_s dt dx[s-1]. */
-    for (s = 0; s < 4 && rc == ARM3_OK; ++s) {
-      const double c = s == 0 ? 0.0 : (s == 3 ? opt->dt : 0.5 * opt->dt);
-      for (i = 0; i < ARM3_NQ; ++i) {
-        xs[i] = s == 0 ? x[i] : x[i] + c * dx[s - 1][i];
-        vs[i] = s == 0 ? v[i] : v[i] + c * dv[s - 1][i];
-      }
-      if (continuous && s > 0) {
-        rc = arm3_control(g, xs, vs, r, rd, rdd, opt->saturate ? limit : 0, uh);
-        if (rc != ARM3_OK) break;
-      }
-      for (i = 0; i < ARM3_NQ; ++i) {
-        us[i] = uh[i] + (dist ? dist[i] : 0.0);
-        dx[s][i] = vs[i];
-      }
-      rc = plant(xs, vs, us, dv[s]);
+    for (i = 0; i < ARM3_NQ; ++i) { /* a diverging run: stop at the last sane sample */
+      if (!(fabs(x[i]) <= (double)ARM3_SIM_BOUND &&
+            fabs(v[i]) <= (double)ARM3_SIM_BOUND))
+        rc = ARM3_ERR_DIVERGED;
     }
     if (rc != ARM3_OK) break;
-    for (i = 0; i < ARM3_NQ; ++i) {
-      x[i] += opt->dt / 6.0 * (dx[0][i] + 2.0 * dx[1][i] + 2.0 * dx[2][i] + dx[3][i]);
-      v[i] += opt->dt / 6.0 * (dv[0][i] + 2.0 * dv[1][i] + 2.0 * dv[2][i] + dv[3][i]);
-    }
-    if (continuous) {  /* the logged u[k + 1] is the control at the new state */
+    if (continuous && opt->integrator == ARM3_RK4) {  /* the logged u[k + 1] is the control at the new state */
       const long n1 = (k + 1) * ARM3_NQ;
       rc = arm3_control(g, x, v, q_ref + n1, qd_ref + n1, qdd_ref + n1,
                               opt->saturate ? limit : 0, uh);

@@ -27,8 +27,8 @@
  *   computed_torque              317 ops    560 B stack    3643 B code  recursive
  *   gains_from_settling_time       - ops      8 B stack     134 B code
  *   default_gains                  - ops     16 B stack     149 B code
- *   simulate                       - ops   1216 B stack    5631 B code
- * Code in arm3.c: 21645 B in all.
+ *   simulate                       - ops   1328 B stack    6801 B code
+ * Code in arm3.c: 22815 B in all.
  */
 #ifndef ARM3_H
 #define ARM3_H
@@ -48,6 +48,8 @@ extern "C" {
 #define ARM3_ERR_ARGUMENT 2
 /** The generated expression evaluation failed (should not happen). */
 #define ARM3_ERR_INTERNAL 3
+/** simulate: the state left |q|, |qd| <= ARM3_SIM_BOUND (or became non-finite). */
+#define ARM3_ERR_DIVERGED 4
 
 /** Computed-torque gains per joint: kp [1/s^2], kv [1/s]. */
 typedef struct {
@@ -55,9 +57,19 @@ typedef struct {
   double kv[ARM3_NQ];
 } arm3_gains_t;
 
-/** Integrators of arm3_simulate. */
+/** Integrators of arm3_simulate: classic RK4; semi-implicit (symplectic) Euler;
+ *  Euler implicit in the joint damping (MuJoCo's implicitfast without the Coriolis
+ *  derivative): (M + dt B)(qd+ - qd) = dt (u + d - h(q, qd)), q+ = q + dt qd+, B = diag of
+ *  the viscous coefficients, stable for any damping. */
 #define ARM3_RK4 0
 #define ARM3_SEMI_IMPLICIT_EULER 1
+#define ARM3_IMPLICIT 2
+
+/** arm3_simulate stops with ARM3_ERR_DIVERGED when |q| or |qd| exceeds this. */
+#define ARM3_SIM_BOUND 1e12
+
+/** Viscous friction per joint [N m s/rad or N s/m]: the damping B of ARM3_IMPLICIT. */
+#define ARM3_VISCOUS { 0.2, 0.2, 5.0 }
 
 /** Effort limits per joint [N m or N] (HUGE_VAL where the description sets none). */
 #define ARM3_EFFORT_LIMIT { 50.0, 40.0, 100.0 }
@@ -67,15 +79,22 @@ typedef struct {
 typedef int (*arm3_plant_fn)(const double q[ARM3_NQ], const double qd[ARM3_NQ],
     const double u[ARM3_NQ], double qdd[ARM3_NQ]);
 
+/** A plant's mass matrix, with the signature of arm3_mass_matrix (for ARM3_IMPLICIT). */
+typedef int (*arm3_mass_fn)(const double q[ARM3_NQ], double M[ARM3_NQ * ARM3_NQ]);
+
 /** Options of arm3_simulate. */
 typedef struct {
   double t0;              /**< time of the first sample [s] */
   double dt;              /**< integrator step [s], > 0 */
   long n_steps;               /**< steps to take, >= 0 (arrays hold n_steps + 1 samples) */
   long control_every;         /**< controller period in steps (zero-order hold); 0: continuous */
-  int integrator;             /**< ARM3_RK4 or ARM3_SEMI_IMPLICIT_EULER */
+  int integrator;             /**< ARM3_RK4, ARM3_SEMI_IMPLICIT_EULER or ARM3_IMPLICIT */
   int saturate;               /**< non-zero: clamp u to +-ARM3_EFFORT_LIMIT */
   arm3_plant_fn plant;  /**< plant forward dynamics; NULL: this model */
+  /** ARM3_IMPLICIT with a plant only (read only then): its mass matrix and its
+   *  viscous coefficients (ARM3_NQ); with plant NULL, this model's are used. */
+  arm3_mass_fn plant_mass_matrix;
+  const double *plant_viscous;
 } arm3_sim_options_t;
 
 /**
@@ -194,14 +213,16 @@ int arm3_default_gains(arm3_gains_t *g);
 /**
  * Closed-loop simulation: this model's computed-torque law on a plant.
  * The plant (opt->plant, or this model's forward_dynamics when NULL) is
- * integrated with fixed steps opt->dt (RK4 or semi-implicit Euler). The
+ * integrated with fixed steps opt->dt (RK4, semi-implicit Euler, or Euler
+ * implicit in the joint damping: stable however stiff the damping). The
  * controller runs every opt->control_every steps with zero-order hold
  * (0: at every integrator stage, i.e. continuous control); with
  * opt->saturate, u is clamped to +-ARM3_EFFORT_LIMIT per joint. The
  * reference and the disturbance are sampled at the start of each step.
  * Sample k of every array is at t = opt->t0 + k opt->dt, k = 0..n_steps;
  * u[k] is the effort applied from sample k on (disturbance excluded).
- * On failure, samples after the failing step are set to NaN.
+ * On failure, samples after the failing step are set to NaN; a state
+ * beyond +-ARM3_SIM_BOUND (or not finite) stops it with ARM3_ERR_DIVERGED.
  *
  * @param[in] opt      step, length, control period, integrator, saturation, plant
  * @param[in] g        controller gains
@@ -215,7 +236,7 @@ int arm3_default_gains(arm3_gains_t *g);
  * @param[out] q        positions, (n_steps + 1)*ARM3_NQ
  * @param[out] qd       velocities, (n_steps + 1)*ARM3_NQ
  * @param[out] u        applied efforts, (n_steps + 1)*ARM3_NQ
- * @return ARM3_OK; ARM3_ERR_ARGUMENT for NULL pointers or invalid options; the plant's code (e.g. ARM3_ERR_SINGULAR) if it fails
+ * @return ARM3_OK; ARM3_ERR_ARGUMENT for NULL pointers or invalid options; ARM3_ERR_DIVERGED for a diverging state; the plant's code (e.g. ARM3_ERR_SINGULAR) if it fails
  */
 int arm3_simulate(const arm3_sim_options_t *opt, const arm3_gains_t *g, const double q0[ARM3_NQ], const double qd0[ARM3_NQ], const double q_ref[], const double qd_ref[], const double qdd_ref[], const double disturbance[], double t[], double q[], double qd[], double u[]);
 

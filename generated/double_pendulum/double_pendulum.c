@@ -558,6 +558,37 @@ static int double_pendulum_control(const double_pendulum_gains_t *g, const doubl
   return rc;
 }
 
+/* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
+ * positive definite A, overwritten by its lower factor. */
+static int double_pendulum_solve_spd(double A[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ], double b[DOUBLE_PENDULUM_NQ]) {
+  int i, k, j;
+  for (j = 0; j < DOUBLE_PENDULUM_NQ; ++j) {
+    double d = A[j * DOUBLE_PENDULUM_NQ + j];
+    for (k = 0; k < j; ++k) d -= A[j * DOUBLE_PENDULUM_NQ + k] * A[j * DOUBLE_PENDULUM_NQ + k];
+    if (!(d > 0.0)) return DOUBLE_PENDULUM_ERR_SINGULAR; /* also catches NaN */
+    d = sqrt(d);
+    A[j * DOUBLE_PENDULUM_NQ + j] = d;
+    for (i = j + 1; i < DOUBLE_PENDULUM_NQ; ++i) {
+      double s = A[i * DOUBLE_PENDULUM_NQ + j];
+      for (k = 0; k < j; ++k) s -= A[i * DOUBLE_PENDULUM_NQ + k] * A[j * DOUBLE_PENDULUM_NQ + k];
+      A[i * DOUBLE_PENDULUM_NQ + j] = s / d;
+    }
+  }
+  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
+    double s = b[i];
+    for (k = 0; k < i; ++k) s -= A[i * DOUBLE_PENDULUM_NQ + k] * b[k];
+    b[i] = s / A[i * DOUBLE_PENDULUM_NQ + i];
+  }
+  for (i = DOUBLE_PENDULUM_NQ - 1; i >= 0; --i) {
+    double s = b[i];
+    for (k = i + 1; k < DOUBLE_PENDULUM_NQ; ++k) s -= A[k * DOUBLE_PENDULUM_NQ + i] * b[k];
+    b[i] = s / A[i * DOUBLE_PENDULUM_NQ + i];
+  }
+  return DOUBLE_PENDULUM_OK;
+}
+
+int double_pendulum_mass_matrix(const double q[DOUBLE_PENDULUM_NQ], double M[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ]);
+
 int double_pendulum_inverse_dynamics(const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ], const double qdd[DOUBLE_PENDULUM_NQ], double u[DOUBLE_PENDULUM_NQ]) {
   const casadi_real *arg[4] = {0};
   casadi_real *res[1] = {0};
@@ -744,7 +775,11 @@ int double_pendulum_default_gains(double_pendulum_gains_t *g) {
 
 int double_pendulum_simulate(const double_pendulum_sim_options_t *opt, const double_pendulum_gains_t *g, const double q0[DOUBLE_PENDULUM_NQ], const double qd0[DOUBLE_PENDULUM_NQ], const double q_ref[], const double qd_ref[], const double qdd_ref[], const double disturbance[], double t[], double q[], double qd[], double u[]) {
   static const double limit[DOUBLE_PENDULUM_NQ] = DOUBLE_PENDULUM_EFFORT_LIMIT;
+  static const double viscous[DOUBLE_PENDULUM_NQ] = DOUBLE_PENDULUM_VISCOUS;
   double_pendulum_plant_fn plant;
+  double_pendulum_mass_fn mass = double_pendulum_mass_matrix;
+  const double *b = viscous;
+  double A[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ];
   double x[DOUBLE_PENDULUM_NQ], v[DOUBLE_PENDULUM_NQ], uh[DOUBLE_PENDULUM_NQ];
   double dx[4][DOUBLE_PENDULUM_NQ], dv[4][DOUBLE_PENDULUM_NQ], xs[DOUBLE_PENDULUM_NQ], vs[DOUBLE_PENDULUM_NQ];
   double us[DOUBLE_PENDULUM_NQ];
@@ -754,9 +789,16 @@ int double_pendulum_simulate(const double_pendulum_sim_options_t *opt, const dou
   if (!opt || !g || !q0 || !qd0 || !q_ref || !qd_ref || !qdd_ref || !t || !q || !qd || !u)
     return DOUBLE_PENDULUM_ERR_ARGUMENT;
   if (!(opt->dt > 0.0) || opt->n_steps < 0 || opt->control_every < 0 ||
-      (opt->integrator != DOUBLE_PENDULUM_RK4 && opt->integrator != DOUBLE_PENDULUM_SEMI_IMPLICIT_EULER))
+      (opt->integrator != DOUBLE_PENDULUM_RK4 && opt->integrator != DOUBLE_PENDULUM_SEMI_IMPLICIT_EULER &&
+       opt->integrator != DOUBLE_PENDULUM_IMPLICIT))
     return DOUBLE_PENDULUM_ERR_ARGUMENT;
   plant = opt->plant ? opt->plant : double_pendulum_forward_dynamics;
+  if (opt->plant && opt->integrator == DOUBLE_PENDULUM_IMPLICIT) {
+    /* the damping and the mass matrix must be the plant's */
+    if (!opt->plant_mass_matrix || !opt->plant_viscous) return DOUBLE_PENDULUM_ERR_ARGUMENT;
+    mass = opt->plant_mass_matrix;
+    b = opt->plant_viscous;
+  }
   for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) { x[i] = q0[i]; v[i] = qd0[i]; }
   for (k = 0; ; ++k) {
     const double *r = q_ref + k * DOUBLE_PENDULUM_NQ, *rd = qd_ref + k * DOUBLE_PENDULUM_NQ;
@@ -781,31 +823,58 @@ int double_pendulum_simulate(const double_pendulum_sim_options_t *opt, const dou
         v[i] += opt->dt * dv[0][i];
         x[i] += opt->dt * v[i];
       }
-      continue;
+    } else if (opt->integrator == DOUBLE_PENDULUM_IMPLICIT) {
+      /* M (qd+ - qd) = dt (u + d - h(q, qd+)) with h linearised in its damping term only,
+       * h(q, qd+) ~ h(q, qd) + B (qd+ - qd):  (M + dt B)(qd+ - qd) = dt (u + d - h(q, qd))
+       * = dt M a, a = plant(q, qd, u + d). u and d are held over the step, as above. */
+      for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) us[i] = uh[i] + (dist ? dist[i] : 0.0);
+      rc = plant(x, v, us, dv[0]);
+      if (rc != DOUBLE_PENDULUM_OK) break;
+      rc = mass(x, A);
+      if (rc != DOUBLE_PENDULUM_OK) break;
+      for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
+        double y = 0.0;
+        for (s = 0; s < DOUBLE_PENDULUM_NQ; ++s) y += A[i * DOUBLE_PENDULUM_NQ + s] * dv[0][s];
+        dv[1][i] = opt->dt * y;
+      }
+      for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) A[i * DOUBLE_PENDULUM_NQ + i] += opt->dt * b[i];
+      rc = double_pendulum_solve_spd(A, dv[1]);
+      if (rc != DOUBLE_PENDULUM_OK) break;
+      for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
+        v[i] += dv[1][i];
+        x[i] += opt->dt * v[i];
+      }
+    } else {
+      /* Classic RK4; stage s is evaluated at x + c_s dt dx[s-1]. */
+      for (s = 0; s < 4 && rc == DOUBLE_PENDULUM_OK; ++s) {
+        const double c = s == 0 ? 0.0 : (s == 3 ? opt->dt : 0.5 * opt->dt);
+        for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
+          xs[i] = s == 0 ? x[i] : x[i] + c * dx[s - 1][i];
+          vs[i] = s == 0 ? v[i] : v[i] + c * dv[s - 1][i];
+        }
+        if (continuous && s > 0) {
+          rc = double_pendulum_control(g, xs, vs, r, rd, rdd, opt->saturate ? limit : 0, uh);
+          if (rc != DOUBLE_PENDULUM_OK) break;
+        }
+        for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
+          us[i] = uh[i] + (dist ? dist[i] : 0.0);
+          dx[s][i] = vs[i];
+        }
+        rc = plant(xs, vs, us, dv[s]);
+      }
+      if (rc != DOUBLE_PENDULUM_OK) break;
+      for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
+        x[i] += opt->dt / 6.0 * (dx[0][i] + 2.0 * dx[1][i] + 2.0 * dx[2][i] + dx[3][i]);
+        v[i] += opt->dt / 6.0 * (dv[0][i] + 2.0 * dv[1][i] + 2.0 * dv[2][i] + dv[3][i]);
+      }
     }
-    /* Classic RK4; stage s is evaluated at x + c_s dt dx[s-1]. */
-    for (s = 0; s < 4 && rc == DOUBLE_PENDULUM_OK; ++s) {
-      const double c = s == 0 ? 0.0 : (s == 3 ? opt->dt : 0.5 * opt->dt);
-      for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
-        xs[i] = s == 0 ? x[i] : x[i] + c * dx[s - 1][i];
-        vs[i] = s == 0 ? v[i] : v[i] + c * dv[s - 1][i];
-      }
-      if (continuous && s > 0) {
-        rc = double_pendulum_control(g, xs, vs, r, rd, rdd, opt->saturate ? limit : 0, uh);
-        if (rc != DOUBLE_PENDULUM_OK) break;
-      }
-      for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
-        us[i] = uh[i] + (dist ? dist[i] : 0.0);
-        dx[s][i] = vs[i];
-      }
-      rc = plant(xs, vs, us, dv[s]);
+    for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) { /* a diverging run: stop at the last sane sample */
+      if (!(fabs(x[i]) <= (double)DOUBLE_PENDULUM_SIM_BOUND &&
+            fabs(v[i]) <= (double)DOUBLE_PENDULUM_SIM_BOUND))
+        rc = DOUBLE_PENDULUM_ERR_DIVERGED;
     }
     if (rc != DOUBLE_PENDULUM_OK) break;
-    for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
-      x[i] += opt->dt / 6.0 * (dx[0][i] + 2.0 * dx[1][i] + 2.0 * dx[2][i] + dx[3][i]);
-      v[i] += opt->dt / 6.0 * (dv[0][i] + 2.0 * dv[1][i] + 2.0 * dv[2][i] + dv[3][i]);
-    }
-    if (continuous) {  /* the logged u[k + 1] is the control at the new state */
+    if (continuous && opt->integrator == DOUBLE_PENDULUM_RK4) {  /* the logged u[k + 1] is the control at the new state */
       const long n1 = (k + 1) * DOUBLE_PENDULUM_NQ;
       rc = double_pendulum_control(g, x, v, q_ref + n1, qd_ref + n1, qdd_ref + n1,
                               opt->saturate ? limit : 0, uh);

@@ -26,8 +26,8 @@
  *   computed_torque               58 ops    288 B stack     694 B code  recursive
  *   gains_from_settling_time       - ops      8 B stack     166 B code
  *   default_gains                  - ops     16 B stack     181 B code
- *   simulate                       - ops    736 B stack    2556 B code
- * Code in double_pendulum.c: 5674 B in all.
+ *   simulate                       - ops    800 B stack    3755 B code
+ * Code in double_pendulum.c: 6873 B in all.
  */
 #ifndef DOUBLE_PENDULUM_H
 #define DOUBLE_PENDULUM_H
@@ -47,6 +47,8 @@ extern "C" {
 #define DOUBLE_PENDULUM_ERR_ARGUMENT 2
 /** The generated expression evaluation failed (should not happen). */
 #define DOUBLE_PENDULUM_ERR_INTERNAL 3
+/** simulate: the state left |q|, |qd| <= DOUBLE_PENDULUM_SIM_BOUND (or became non-finite). */
+#define DOUBLE_PENDULUM_ERR_DIVERGED 4
 
 /** Computed-torque gains per joint: kp [1/s^2], kv [1/s]. */
 typedef struct {
@@ -54,9 +56,19 @@ typedef struct {
   double kv[DOUBLE_PENDULUM_NQ];
 } double_pendulum_gains_t;
 
-/** Integrators of double_pendulum_simulate. */
+/** Integrators of double_pendulum_simulate: classic RK4; semi-implicit (symplectic) Euler;
+ *  Euler implicit in the joint damping (MuJoCo's implicitfast without the Coriolis
+ *  derivative): (M + dt B)(qd+ - qd) = dt (u + d - h(q, qd)), q+ = q + dt qd+, B = diag of
+ *  the viscous coefficients, stable for any damping. */
 #define DOUBLE_PENDULUM_RK4 0
 #define DOUBLE_PENDULUM_SEMI_IMPLICIT_EULER 1
+#define DOUBLE_PENDULUM_IMPLICIT 2
+
+/** double_pendulum_simulate stops with DOUBLE_PENDULUM_ERR_DIVERGED when |q| or |qd| exceeds this. */
+#define DOUBLE_PENDULUM_SIM_BOUND 1e12
+
+/** Viscous friction per joint [N m s/rad or N s/m]: the damping B of DOUBLE_PENDULUM_IMPLICIT. */
+#define DOUBLE_PENDULUM_VISCOUS { 0.05, 0.05 }
 
 /** Effort limits per joint [N m or N] (HUGE_VAL where the description sets none). */
 #define DOUBLE_PENDULUM_EFFORT_LIMIT { 40.0, 20.0 }
@@ -66,15 +78,22 @@ typedef struct {
 typedef int (*double_pendulum_plant_fn)(const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ],
     const double u[DOUBLE_PENDULUM_NQ], double qdd[DOUBLE_PENDULUM_NQ]);
 
+/** A plant's mass matrix, with the signature of double_pendulum_mass_matrix (for DOUBLE_PENDULUM_IMPLICIT). */
+typedef int (*double_pendulum_mass_fn)(const double q[DOUBLE_PENDULUM_NQ], double M[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ]);
+
 /** Options of double_pendulum_simulate. */
 typedef struct {
   double t0;              /**< time of the first sample [s] */
   double dt;              /**< integrator step [s], > 0 */
   long n_steps;               /**< steps to take, >= 0 (arrays hold n_steps + 1 samples) */
   long control_every;         /**< controller period in steps (zero-order hold); 0: continuous */
-  int integrator;             /**< DOUBLE_PENDULUM_RK4 or DOUBLE_PENDULUM_SEMI_IMPLICIT_EULER */
+  int integrator;             /**< DOUBLE_PENDULUM_RK4, DOUBLE_PENDULUM_SEMI_IMPLICIT_EULER or DOUBLE_PENDULUM_IMPLICIT */
   int saturate;               /**< non-zero: clamp u to +-DOUBLE_PENDULUM_EFFORT_LIMIT */
   double_pendulum_plant_fn plant;  /**< plant forward dynamics; NULL: this model */
+  /** DOUBLE_PENDULUM_IMPLICIT with a plant only (read only then): its mass matrix and its
+   *  viscous coefficients (DOUBLE_PENDULUM_NQ); with plant NULL, this model's are used. */
+  double_pendulum_mass_fn plant_mass_matrix;
+  const double *plant_viscous;
 } double_pendulum_sim_options_t;
 
 /**
@@ -193,14 +212,16 @@ int double_pendulum_default_gains(double_pendulum_gains_t *g);
 /**
  * Closed-loop simulation: this model's computed-torque law on a plant.
  * The plant (opt->plant, or this model's forward_dynamics when NULL) is
- * integrated with fixed steps opt->dt (RK4 or semi-implicit Euler). The
+ * integrated with fixed steps opt->dt (RK4, semi-implicit Euler, or Euler
+ * implicit in the joint damping: stable however stiff the damping). The
  * controller runs every opt->control_every steps with zero-order hold
  * (0: at every integrator stage, i.e. continuous control); with
  * opt->saturate, u is clamped to +-DOUBLE_PENDULUM_EFFORT_LIMIT per joint. The
  * reference and the disturbance are sampled at the start of each step.
  * Sample k of every array is at t = opt->t0 + k opt->dt, k = 0..n_steps;
  * u[k] is the effort applied from sample k on (disturbance excluded).
- * On failure, samples after the failing step are set to NaN.
+ * On failure, samples after the failing step are set to NaN; a state
+ * beyond +-DOUBLE_PENDULUM_SIM_BOUND (or not finite) stops it with DOUBLE_PENDULUM_ERR_DIVERGED.
  *
  * @param[in] opt      step, length, control period, integrator, saturation, plant
  * @param[in] g        controller gains
@@ -214,7 +235,7 @@ int double_pendulum_default_gains(double_pendulum_gains_t *g);
  * @param[out] q        positions, (n_steps + 1)*DOUBLE_PENDULUM_NQ
  * @param[out] qd       velocities, (n_steps + 1)*DOUBLE_PENDULUM_NQ
  * @param[out] u        applied efforts, (n_steps + 1)*DOUBLE_PENDULUM_NQ
- * @return DOUBLE_PENDULUM_OK; DOUBLE_PENDULUM_ERR_ARGUMENT for NULL pointers or invalid options; the plant's code (e.g. DOUBLE_PENDULUM_ERR_SINGULAR) if it fails
+ * @return DOUBLE_PENDULUM_OK; DOUBLE_PENDULUM_ERR_ARGUMENT for NULL pointers or invalid options; DOUBLE_PENDULUM_ERR_DIVERGED for a diverging state; the plant's code (e.g. DOUBLE_PENDULUM_ERR_SINGULAR) if it fails
  */
 int double_pendulum_simulate(const double_pendulum_sim_options_t *opt, const double_pendulum_gains_t *g, const double q0[DOUBLE_PENDULUM_NQ], const double qd0[DOUBLE_PENDULUM_NQ], const double q_ref[], const double qd_ref[], const double qdd_ref[], const double disturbance[], double t[], double q[], double qd[], double u[]);
 

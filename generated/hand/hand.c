@@ -3110,6 +3110,37 @@ static int hand_control(const hand_gains_t *g, const double q[HAND_NQ],
   return rc;
 }
 
+/* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
+ * positive definite A, overwritten by its lower factor. */
+static int hand_solve_spd(double A[HAND_NQ * HAND_NQ], double b[HAND_NQ]) {
+  int i, k, j;
+  for (j = 0; j < HAND_NQ; ++j) {
+    double d = A[j * HAND_NQ + j];
+    for (k = 0; k < j; ++k) d -= A[j * HAND_NQ + k] * A[j * HAND_NQ + k];
+    if (!(d > 0.0)) return HAND_ERR_SINGULAR; /* also catches NaN */
+    d = sqrt(d);
+    A[j * HAND_NQ + j] = d;
+    for (i = j + 1; i < HAND_NQ; ++i) {
+      double s = A[i * HAND_NQ + j];
+      for (k = 0; k < j; ++k) s -= A[i * HAND_NQ + k] * A[j * HAND_NQ + k];
+      A[i * HAND_NQ + j] = s / d;
+    }
+  }
+  for (i = 0; i < HAND_NQ; ++i) {
+    double s = b[i];
+    for (k = 0; k < i; ++k) s -= A[i * HAND_NQ + k] * b[k];
+    b[i] = s / A[i * HAND_NQ + i];
+  }
+  for (i = HAND_NQ - 1; i >= 0; --i) {
+    double s = b[i];
+    for (k = i + 1; k < HAND_NQ; ++k) s -= A[k * HAND_NQ + i] * b[k];
+    b[i] = s / A[i * HAND_NQ + i];
+  }
+  return HAND_OK;
+}
+
+int hand_mass_matrix(const double q[HAND_NQ], double M[HAND_NQ * HAND_NQ]);
+
 int hand_inverse_dynamics(const double q[HAND_NQ], const double qd[HAND_NQ], const double qdd[HAND_NQ], double u[HAND_NQ]) {
   const casadi_real *arg[4] = {0};
   casadi_real *res[1] = {0};
@@ -3296,7 +3327,11 @@ int hand_default_gains(hand_gains_t *g) {
 
 int hand_simulate(const hand_sim_options_t *opt, const hand_gains_t *g, const double q0[HAND_NQ], const double qd0[HAND_NQ], const double q_ref[], const double qd_ref[], const double qdd_ref[], const double disturbance[], double t[], double q[], double qd[], double u[]) {
   static const double limit[HAND_NQ] = HAND_EFFORT_LIMIT;
+  static const double viscous[HAND_NQ] = HAND_VISCOUS;
   hand_plant_fn plant;
+  hand_mass_fn mass = hand_mass_matrix;
+  const double *b = viscous;
+  double A[HAND_NQ * HAND_NQ];
   double x[HAND_NQ], v[HAND_NQ], uh[HAND_NQ];
   double dx[4][HAND_NQ], dv[4][HAND_NQ], xs[HAND_NQ], vs[HAND_NQ];
   double us[HAND_NQ];
@@ -3306,9 +3341,16 @@ int hand_simulate(const hand_sim_options_t *opt, const hand_gains_t *g, const do
   if (!opt || !g || !q0 || !qd0 || !q_ref || !qd_ref || !qdd_ref || !t || !q || !qd || !u)
     return HAND_ERR_ARGUMENT;
   if (!(opt->dt > 0.0) || opt->n_steps < 0 || opt->control_every < 0 ||
-      (opt->integrator != HAND_RK4 && opt->integrator != HAND_SEMI_IMPLICIT_EULER))
+      (opt->integrator != HAND_RK4 && opt->integrator != HAND_SEMI_IMPLICIT_EULER &&
+       opt->integrator != HAND_IMPLICIT))
     return HAND_ERR_ARGUMENT;
   plant = opt->plant ? opt->plant : hand_forward_dynamics;
+  if (opt->plant && opt->integrator == HAND_IMPLICIT) {
+    /* the damping and the mass matrix must be the plant's */
+    if (!opt->plant_mass_matrix || !opt->plant_viscous) return HAND_ERR_ARGUMENT;
+    mass = opt->plant_mass_matrix;
+    b = opt->plant_viscous;
+  }
   for (i = 0; i < HAND_NQ; ++i) { x[i] = q0[i]; v[i] = qd0[i]; }
   for (k = 0; ; ++k) {
     const double *r = q_ref + k * HAND_NQ, *rd = qd_ref + k * HAND_NQ;
@@ -3333,31 +3375,58 @@ int hand_simulate(const hand_sim_options_t *opt, const hand_gains_t *g, const do
         v[i] += opt->dt * dv[0][i];
         x[i] += opt->dt * v[i];
       }
-      continue;
+    } else if (opt->integrator == HAND_IMPLICIT) {
+      /* M (qd+ - qd) = dt (u + d - h(q, qd+)) with h linearised in its damping term only,
+       * h(q, qd+) ~ h(q, qd) + B (qd+ - qd):  (M + dt B)(qd+ - qd) = dt (u + d - h(q, qd))
+       * = dt M a, a = plant(q, qd, u + d). u and d are held over the step, as above. */
+      for (i = 0; i < HAND_NQ; ++i) us[i] = uh[i] + (dist ? dist[i] : 0.0);
+      rc = plant(x, v, us, dv[0]);
+      if (rc != HAND_OK) break;
+      rc = mass(x, A);
+      if (rc != HAND_OK) break;
+      for (i = 0; i < HAND_NQ; ++i) {
+        double y = 0.0;
+        for (s = 0; s < HAND_NQ; ++s) y += A[i * HAND_NQ + s] * dv[0][s];
+        dv[1][i] = opt->dt * y;
+      }
+      for (i = 0; i < HAND_NQ; ++i) A[i * HAND_NQ + i] += opt->dt * b[i];
+      rc = hand_solve_spd(A, dv[1]);
+      if (rc != HAND_OK) break;
+      for (i = 0; i < HAND_NQ; ++i) {
+        v[i] += dv[1][i];
+        x[i] += opt->dt * v[i];
+      }
+    } else {
+      /* Classic RK4; stage s is evaluated at x + c_s dt dx[s-1]. */
+      for (s = 0; s < 4 && rc == HAND_OK; ++s) {
+        const double c = s == 0 ? 0.0 : (s == 3 ? opt->dt : 0.5 * opt->dt);
+        for (i = 0; i < HAND_NQ; ++i) {
+          xs[i] = s == 0 ? x[i] : x[i] + c * dx[s - 1][i];
+          vs[i] = s == 0 ? v[i] : v[i] + c * dv[s - 1][i];
+        }
+        if (continuous && s > 0) {
+          rc = hand_control(g, xs, vs, r, rd, rdd, opt->saturate ? limit : 0, uh);
+          if (rc != HAND_OK) break;
+        }
+        for (i = 0; i < HAND_NQ; ++i) {
+          us[i] = uh[i] + (dist ? dist[i] : 0.0);
+          dx[s][i] = vs[i];
+        }
+        rc = plant(xs, vs, us, dv[s]);
+      }
+      if (rc != HAND_OK) break;
+      for (i = 0; i < HAND_NQ; ++i) {
+        x[i] += opt->dt / 6.0 * (dx[0][i] + 2.0 * dx[1][i] + 2.0 * dx[2][i] + dx[3][i]);
+        v[i] += opt->dt / 6.0 * (dv[0][i] + 2.0 * dv[1][i] + 2.0 * dv[2][i] + dv[3][i]);
+      }
     }
-    /* Classic RK4; stage s is evaluated at x + c_s dt dx[s-1]. */
-    for (s = 0; s < 4 && rc == HAND_OK; ++s) {
-      const double c = s == 0 ? 0.0 : (s == 3 ? opt->dt : 0.5 * opt->dt);
-      for (i = 0; i < HAND_NQ; ++i) {
-        xs[i] = s == 0 ? x[i] : x[i] + c * dx[s - 1][i];
-        vs[i] = s == 0 ? v[i] : v[i] + c * dv[s - 1][i];
-      }
-      if (continuous && s > 0) {
-        rc = hand_control(g, xs, vs, r, rd, rdd, opt->saturate ? limit : 0, uh);
-        if (rc != HAND_OK) break;
-      }
-      for (i = 0; i < HAND_NQ; ++i) {
-        us[i] = uh[i] + (dist ? dist[i] : 0.0);
-        dx[s][i] = vs[i];
-      }
-      rc = plant(xs, vs, us, dv[s]);
+    for (i = 0; i < HAND_NQ; ++i) { /* a diverging run: stop at the last sane sample */
+      if (!(fabs(x[i]) <= (double)HAND_SIM_BOUND &&
+            fabs(v[i]) <= (double)HAND_SIM_BOUND))
+        rc = HAND_ERR_DIVERGED;
     }
     if (rc != HAND_OK) break;
-    for (i = 0; i < HAND_NQ; ++i) {
-      x[i] += opt->dt / 6.0 * (dx[0][i] + 2.0 * dx[1][i] + 2.0 * dx[2][i] + dx[3][i]);
-      v[i] += opt->dt / 6.0 * (dv[0][i] + 2.0 * dv[1][i] + 2.0 * dv[2][i] + dv[3][i]);
-    }
-    if (continuous) {  /* the logged u[k + 1] is the control at the new state */
+    if (continuous && opt->integrator == HAND_RK4) {  /* the logged u[k + 1] is the control at the new state */
       const long n1 = (k + 1) * HAND_NQ;
       rc = hand_control(g, x, v, q_ref + n1, qd_ref + n1, qdd_ref + n1,
                               opt->saturate ? limit : 0, uh);

@@ -29,8 +29,8 @@
  *   computed_torque              413 ops    624 B stack    4409 B code  recursive
  *   gains_from_settling_time       - ops      8 B stack     134 B code
  *   default_gains                  - ops     16 B stack     149 B code
- *   simulate                       - ops   1488 B stack    6445 B code
- * Code in hand.c: 27312 B in all.
+ *   simulate                       - ops   1728 B stack    7556 B code
+ * Code in hand.c: 28423 B in all.
  */
 #ifndef HAND_H
 #define HAND_H
@@ -50,6 +50,8 @@ extern "C" {
 #define HAND_ERR_ARGUMENT 2
 /** The generated expression evaluation failed (should not happen). */
 #define HAND_ERR_INTERNAL 3
+/** simulate: the state left |q|, |qd| <= HAND_SIM_BOUND (or became non-finite). */
+#define HAND_ERR_DIVERGED 4
 
 /** Computed-torque gains per joint: kp [1/s^2], kv [1/s]. */
 typedef struct {
@@ -57,9 +59,19 @@ typedef struct {
   double kv[HAND_NQ];
 } hand_gains_t;
 
-/** Integrators of hand_simulate. */
+/** Integrators of hand_simulate: classic RK4; semi-implicit (symplectic) Euler;
+ *  Euler implicit in the joint damping (MuJoCo's implicitfast without the Coriolis
+ *  derivative): (M + dt B)(qd+ - qd) = dt (u + d - h(q, qd)), q+ = q + dt qd+, B = diag of
+ *  the viscous coefficients, stable for any damping. */
 #define HAND_RK4 0
 #define HAND_SEMI_IMPLICIT_EULER 1
+#define HAND_IMPLICIT 2
+
+/** hand_simulate stops with HAND_ERR_DIVERGED when |q| or |qd| exceeds this. */
+#define HAND_SIM_BOUND 1e12
+
+/** Viscous friction per joint [N m s/rad or N s/m]: the damping B of HAND_IMPLICIT. */
+#define HAND_VISCOUS { 0.01, 0.002, 0.002, 0.002, 0.5 }
 
 /** Effort limits per joint [N m or N] (HUGE_VAL where the description sets none). */
 #define HAND_EFFORT_LIMIT { 5.0, 1.0, 1.0, 1.0, 10.0 }
@@ -69,15 +81,22 @@ typedef struct {
 typedef int (*hand_plant_fn)(const double q[HAND_NQ], const double qd[HAND_NQ],
     const double u[HAND_NQ], double qdd[HAND_NQ]);
 
+/** A plant's mass matrix, with the signature of hand_mass_matrix (for HAND_IMPLICIT). */
+typedef int (*hand_mass_fn)(const double q[HAND_NQ], double M[HAND_NQ * HAND_NQ]);
+
 /** Options of hand_simulate. */
 typedef struct {
   double t0;              /**< time of the first sample [s] */
   double dt;              /**< integrator step [s], > 0 */
   long n_steps;               /**< steps to take, >= 0 (arrays hold n_steps + 1 samples) */
   long control_every;         /**< controller period in steps (zero-order hold); 0: continuous */
-  int integrator;             /**< HAND_RK4 or HAND_SEMI_IMPLICIT_EULER */
+  int integrator;             /**< HAND_RK4, HAND_SEMI_IMPLICIT_EULER or HAND_IMPLICIT */
   int saturate;               /**< non-zero: clamp u to +-HAND_EFFORT_LIMIT */
   hand_plant_fn plant;  /**< plant forward dynamics; NULL: this model */
+  /** HAND_IMPLICIT with a plant only (read only then): its mass matrix and its
+   *  viscous coefficients (HAND_NQ); with plant NULL, this model's are used. */
+  hand_mass_fn plant_mass_matrix;
+  const double *plant_viscous;
 } hand_sim_options_t;
 
 /**
@@ -196,14 +215,16 @@ int hand_default_gains(hand_gains_t *g);
 /**
  * Closed-loop simulation: this model's computed-torque law on a plant.
  * The plant (opt->plant, or this model's forward_dynamics when NULL) is
- * integrated with fixed steps opt->dt (RK4 or semi-implicit Euler). The
+ * integrated with fixed steps opt->dt (RK4, semi-implicit Euler, or Euler
+ * implicit in the joint damping: stable however stiff the damping). The
  * controller runs every opt->control_every steps with zero-order hold
  * (0: at every integrator stage, i.e. continuous control); with
  * opt->saturate, u is clamped to +-HAND_EFFORT_LIMIT per joint. The
  * reference and the disturbance are sampled at the start of each step.
  * Sample k of every array is at t = opt->t0 + k opt->dt, k = 0..n_steps;
  * u[k] is the effort applied from sample k on (disturbance excluded).
- * On failure, samples after the failing step are set to NaN.
+ * On failure, samples after the failing step are set to NaN; a state
+ * beyond +-HAND_SIM_BOUND (or not finite) stops it with HAND_ERR_DIVERGED.
  *
  * @param[in] opt      step, length, control period, integrator, saturation, plant
  * @param[in] g        controller gains
@@ -217,7 +238,7 @@ int hand_default_gains(hand_gains_t *g);
  * @param[out] q        positions, (n_steps + 1)*HAND_NQ
  * @param[out] qd       velocities, (n_steps + 1)*HAND_NQ
  * @param[out] u        applied efforts, (n_steps + 1)*HAND_NQ
- * @return HAND_OK; HAND_ERR_ARGUMENT for NULL pointers or invalid options; the plant's code (e.g. HAND_ERR_SINGULAR) if it fails
+ * @return HAND_OK; HAND_ERR_ARGUMENT for NULL pointers or invalid options; HAND_ERR_DIVERGED for a diverging state; the plant's code (e.g. HAND_ERR_SINGULAR) if it fails
  */
 int hand_simulate(const hand_sim_options_t *opt, const hand_gains_t *g, const double q0[HAND_NQ], const double qd0[HAND_NQ], const double q_ref[], const double qd_ref[], const double qdd_ref[], const double disturbance[], double t[], double q[], double qd[], double u[]);
 

@@ -254,6 +254,37 @@ static int pendulum_control(const pendulum_gains_t *g, const double q[PENDULUM_N
   return rc;
 }
 
+/* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
+ * positive definite A, overwritten by its lower factor. */
+static int pendulum_solve_spd(double A[PENDULUM_NQ * PENDULUM_NQ], double b[PENDULUM_NQ]) {
+  int i, k, j;
+  for (j = 0; j < PENDULUM_NQ; ++j) {
+    double d = A[j * PENDULUM_NQ + j];
+    for (k = 0; k < j; ++k) d -= A[j * PENDULUM_NQ + k] * A[j * PENDULUM_NQ + k];
+    if (!(d > 0.0)) return PENDULUM_ERR_SINGULAR; /* also catches NaN */
+    d = sqrt(d);
+    A[j * PENDULUM_NQ + j] = d;
+    for (i = j + 1; i < PENDULUM_NQ; ++i) {
+      double s = A[i * PENDULUM_NQ + j];
+      for (k = 0; k < j; ++k) s -= A[i * PENDULUM_NQ + k] * A[j * PENDULUM_NQ + k];
+      A[i * PENDULUM_NQ + j] = s / d;
+    }
+  }
+  for (i = 0; i < PENDULUM_NQ; ++i) {
+    double s = b[i];
+    for (k = 0; k < i; ++k) s -= A[i * PENDULUM_NQ + k] * b[k];
+    b[i] = s / A[i * PENDULUM_NQ + i];
+  }
+  for (i = PENDULUM_NQ - 1; i >= 0; --i) {
+    double s = b[i];
+    for (k = i + 1; k < PENDULUM_NQ; ++k) s -= A[k * PENDULUM_NQ + i] * b[k];
+    b[i] = s / A[i * PENDULUM_NQ + i];
+  }
+  return PENDULUM_OK;
+}
+
+int pendulum_mass_matrix(const double q[PENDULUM_NQ], double M[PENDULUM_NQ * PENDULUM_NQ]);
+
 int pendulum_inverse_dynamics(const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ], const double qdd[PENDULUM_NQ], double u[PENDULUM_NQ]) {
   const casadi_real *arg[4] = {0};
   casadi_real *res[1] = {0};
@@ -434,7 +465,11 @@ int pendulum_default_gains(pendulum_gains_t *g) {
 
 int pendulum_simulate(const pendulum_sim_options_t *opt, const pendulum_gains_t *g, const double q0[PENDULUM_NQ], const double qd0[PENDULUM_NQ], const double q_ref[], const double qd_ref[], const double qdd_ref[], const double disturbance[], double t[], double q[], double qd[], double u[]) {
   static const double limit[PENDULUM_NQ] = PENDULUM_EFFORT_LIMIT;
+  static const double viscous[PENDULUM_NQ] = PENDULUM_VISCOUS;
   pendulum_plant_fn plant;
+  pendulum_mass_fn mass = pendulum_mass_matrix;
+  const double *b = viscous;
+  double A[PENDULUM_NQ * PENDULUM_NQ];
   double x[PENDULUM_NQ], v[PENDULUM_NQ], uh[PENDULUM_NQ];
   double dx[4][PENDULUM_NQ], dv[4][PENDULUM_NQ], xs[PENDULUM_NQ], vs[PENDULUM_NQ];
   double us[PENDULUM_NQ];
@@ -444,9 +479,16 @@ int pendulum_simulate(const pendulum_sim_options_t *opt, const pendulum_gains_t 
   if (!opt || !g || !q0 || !qd0 || !q_ref || !qd_ref || !qdd_ref || !t || !q || !qd || !u)
     return PENDULUM_ERR_ARGUMENT;
   if (!(opt->dt > 0.0) || opt->n_steps < 0 || opt->control_every < 0 ||
-      (opt->integrator != PENDULUM_RK4 && opt->integrator != PENDULUM_SEMI_IMPLICIT_EULER))
+      (opt->integrator != PENDULUM_RK4 && opt->integrator != PENDULUM_SEMI_IMPLICIT_EULER &&
+       opt->integrator != PENDULUM_IMPLICIT))
     return PENDULUM_ERR_ARGUMENT;
   plant = opt->plant ? opt->plant : pendulum_forward_dynamics;
+  if (opt->plant && opt->integrator == PENDULUM_IMPLICIT) {
+    /* the damping and the mass matrix must be the plant's */
+    if (!opt->plant_mass_matrix || !opt->plant_viscous) return PENDULUM_ERR_ARGUMENT;
+    mass = opt->plant_mass_matrix;
+    b = opt->plant_viscous;
+  }
   for (i = 0; i < PENDULUM_NQ; ++i) { x[i] = q0[i]; v[i] = qd0[i]; }
   for (k = 0; ; ++k) {
     const double *r = q_ref + k * PENDULUM_NQ, *rd = qd_ref + k * PENDULUM_NQ;
@@ -471,31 +513,58 @@ int pendulum_simulate(const pendulum_sim_options_t *opt, const pendulum_gains_t 
         v[i] += opt->dt * dv[0][i];
         x[i] += opt->dt * v[i];
       }
-      continue;
+    } else if (opt->integrator == PENDULUM_IMPLICIT) {
+      /* M (qd+ - qd) = dt (u + d - h(q, qd+)) with h linearised in its damping term only,
+       * h(q, qd+) ~ h(q, qd) + B (qd+ - qd):  (M + dt B)(qd+ - qd) = dt (u + d - h(q, qd))
+       * = dt M a, a = plant(q, qd, u + d). u and d are held over the step, as above. */
+      for (i = 0; i < PENDULUM_NQ; ++i) us[i] = uh[i] + (dist ? dist[i] : 0.0);
+      rc = plant(x, v, us, dv[0]);
+      if (rc != PENDULUM_OK) break;
+      rc = mass(x, A);
+      if (rc != PENDULUM_OK) break;
+      for (i = 0; i < PENDULUM_NQ; ++i) {
+        double y = 0.0;
+        for (s = 0; s < PENDULUM_NQ; ++s) y += A[i * PENDULUM_NQ + s] * dv[0][s];
+        dv[1][i] = opt->dt * y;
+      }
+      for (i = 0; i < PENDULUM_NQ; ++i) A[i * PENDULUM_NQ + i] += opt->dt * b[i];
+      rc = pendulum_solve_spd(A, dv[1]);
+      if (rc != PENDULUM_OK) break;
+      for (i = 0; i < PENDULUM_NQ; ++i) {
+        v[i] += dv[1][i];
+        x[i] += opt->dt * v[i];
+      }
+    } else {
+      /* Classic RK4; stage s is evaluated at x + c_s dt dx[s-1]. */
+      for (s = 0; s < 4 && rc == PENDULUM_OK; ++s) {
+        const double c = s == 0 ? 0.0 : (s == 3 ? opt->dt : 0.5 * opt->dt);
+        for (i = 0; i < PENDULUM_NQ; ++i) {
+          xs[i] = s == 0 ? x[i] : x[i] + c * dx[s - 1][i];
+          vs[i] = s == 0 ? v[i] : v[i] + c * dv[s - 1][i];
+        }
+        if (continuous && s > 0) {
+          rc = pendulum_control(g, xs, vs, r, rd, rdd, opt->saturate ? limit : 0, uh);
+          if (rc != PENDULUM_OK) break;
+        }
+        for (i = 0; i < PENDULUM_NQ; ++i) {
+          us[i] = uh[i] + (dist ? dist[i] : 0.0);
+          dx[s][i] = vs[i];
+        }
+        rc = plant(xs, vs, us, dv[s]);
+      }
+      if (rc != PENDULUM_OK) break;
+      for (i = 0; i < PENDULUM_NQ; ++i) {
+        x[i] += opt->dt / 6.0 * (dx[0][i] + 2.0 * dx[1][i] + 2.0 * dx[2][i] + dx[3][i]);
+        v[i] += opt->dt / 6.0 * (dv[0][i] + 2.0 * dv[1][i] + 2.0 * dv[2][i] + dv[3][i]);
+      }
     }
-    /* Classic RK4; stage s is evaluated at x + c_s dt dx[s-1]. */
-    for (s = 0; s < 4 && rc == PENDULUM_OK; ++s) {
-      const double c = s == 0 ? 0.0 : (s == 3 ? opt->dt : 0.5 * opt->dt);
-      for (i = 0; i < PENDULUM_NQ; ++i) {
-        xs[i] = s == 0 ? x[i] : x[i] + c * dx[s - 1][i];
-        vs[i] = s == 0 ? v[i] : v[i] + c * dv[s - 1][i];
-      }
-      if (continuous && s > 0) {
-        rc = pendulum_control(g, xs, vs, r, rd, rdd, opt->saturate ? limit : 0, uh);
-        if (rc != PENDULUM_OK) break;
-      }
-      for (i = 0; i < PENDULUM_NQ; ++i) {
-        us[i] = uh[i] + (dist ? dist[i] : 0.0);
-        dx[s][i] = vs[i];
-      }
-      rc = plant(xs, vs, us, dv[s]);
+    for (i = 0; i < PENDULUM_NQ; ++i) { /* a diverging run: stop at the last sane sample */
+      if (!(fabs(x[i]) <= (double)PENDULUM_SIM_BOUND &&
+            fabs(v[i]) <= (double)PENDULUM_SIM_BOUND))
+        rc = PENDULUM_ERR_DIVERGED;
     }
     if (rc != PENDULUM_OK) break;
-    for (i = 0; i < PENDULUM_NQ; ++i) {
-      x[i] += opt->dt / 6.0 * (dx[0][i] + 2.0 * dx[1][i] + 2.0 * dx[2][i] + dx[3][i]);
-      v[i] += opt->dt / 6.0 * (dv[0][i] + 2.0 * dv[1][i] + 2.0 * dv[2][i] + dv[3][i]);
-    }
-    if (continuous) {  /* the logged u[k + 1] is the control at the new state */
+    if (continuous && opt->integrator == PENDULUM_RK4) {  /* the logged u[k + 1] is the control at the new state */
       const long n1 = (k + 1) * PENDULUM_NQ;
       rc = pendulum_control(g, x, v, q_ref + n1, qd_ref + n1, qdd_ref + n1,
                               opt->saturate ? limit : 0, uh);

@@ -25,8 +25,8 @@
  *   computed_torque               14 ops     64 B stack     278 B code  recursive
  *   gains_from_settling_time       - ops      8 B stack      94 B code
  *   default_gains                  - ops      8 B stack      24 B code
- *   simulate                       - ops    352 B stack    2329 B code
- * Code in pendulum.c: 2987 B in all.
+ *   simulate                       - ops    400 B stack    2934 B code
+ * Code in pendulum.c: 3592 B in all.
  */
 #ifndef PENDULUM_H
 #define PENDULUM_H
@@ -46,6 +46,8 @@ extern "C" {
 #define PENDULUM_ERR_ARGUMENT 2
 /** The generated expression evaluation failed (should not happen). */
 #define PENDULUM_ERR_INTERNAL 3
+/** simulate: the state left |q|, |qd| <= PENDULUM_SIM_BOUND (or became non-finite). */
+#define PENDULUM_ERR_DIVERGED 4
 
 /** Computed-torque gains per joint: kp [1/s^2], kv [1/s]. */
 typedef struct {
@@ -53,9 +55,19 @@ typedef struct {
   double kv[PENDULUM_NQ];
 } pendulum_gains_t;
 
-/** Integrators of pendulum_simulate. */
+/** Integrators of pendulum_simulate: classic RK4; semi-implicit (symplectic) Euler;
+ *  Euler implicit in the joint damping (MuJoCo's implicitfast without the Coriolis
+ *  derivative): (M + dt B)(qd+ - qd) = dt (u + d - h(q, qd)), q+ = q + dt qd+, B = diag of
+ *  the viscous coefficients, stable for any damping. */
 #define PENDULUM_RK4 0
 #define PENDULUM_SEMI_IMPLICIT_EULER 1
+#define PENDULUM_IMPLICIT 2
+
+/** pendulum_simulate stops with PENDULUM_ERR_DIVERGED when |q| or |qd| exceeds this. */
+#define PENDULUM_SIM_BOUND 1e12
+
+/** Viscous friction per joint [N m s/rad or N s/m]: the damping B of PENDULUM_IMPLICIT. */
+#define PENDULUM_VISCOUS { 0.1 }
 
 /** Effort limits per joint [N m or N] (HUGE_VAL where the description sets none). */
 #define PENDULUM_EFFORT_LIMIT { 20.0 }
@@ -65,15 +77,22 @@ typedef struct {
 typedef int (*pendulum_plant_fn)(const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ],
     const double u[PENDULUM_NQ], double qdd[PENDULUM_NQ]);
 
+/** A plant's mass matrix, with the signature of pendulum_mass_matrix (for PENDULUM_IMPLICIT). */
+typedef int (*pendulum_mass_fn)(const double q[PENDULUM_NQ], double M[PENDULUM_NQ * PENDULUM_NQ]);
+
 /** Options of pendulum_simulate. */
 typedef struct {
   double t0;              /**< time of the first sample [s] */
   double dt;              /**< integrator step [s], > 0 */
   long n_steps;               /**< steps to take, >= 0 (arrays hold n_steps + 1 samples) */
   long control_every;         /**< controller period in steps (zero-order hold); 0: continuous */
-  int integrator;             /**< PENDULUM_RK4 or PENDULUM_SEMI_IMPLICIT_EULER */
+  int integrator;             /**< PENDULUM_RK4, PENDULUM_SEMI_IMPLICIT_EULER or PENDULUM_IMPLICIT */
   int saturate;               /**< non-zero: clamp u to +-PENDULUM_EFFORT_LIMIT */
   pendulum_plant_fn plant;  /**< plant forward dynamics; NULL: this model */
+  /** PENDULUM_IMPLICIT with a plant only (read only then): its mass matrix and its
+   *  viscous coefficients (PENDULUM_NQ); with plant NULL, this model's are used. */
+  pendulum_mass_fn plant_mass_matrix;
+  const double *plant_viscous;
 } pendulum_sim_options_t;
 
 /**
@@ -192,14 +211,16 @@ int pendulum_default_gains(pendulum_gains_t *g);
 /**
  * Closed-loop simulation: this model's computed-torque law on a plant.
  * The plant (opt->plant, or this model's forward_dynamics when NULL) is
- * integrated with fixed steps opt->dt (RK4 or semi-implicit Euler). The
+ * integrated with fixed steps opt->dt (RK4, semi-implicit Euler, or Euler
+ * implicit in the joint damping: stable however stiff the damping). The
  * controller runs every opt->control_every steps with zero-order hold
  * (0: at every integrator stage, i.e. continuous control); with
  * opt->saturate, u is clamped to +-PENDULUM_EFFORT_LIMIT per joint. The
  * reference and the disturbance are sampled at the start of each step.
  * Sample k of every array is at t = opt->t0 + k opt->dt, k = 0..n_steps;
  * u[k] is the effort applied from sample k on (disturbance excluded).
- * On failure, samples after the failing step are set to NaN.
+ * On failure, samples after the failing step are set to NaN; a state
+ * beyond +-PENDULUM_SIM_BOUND (or not finite) stops it with PENDULUM_ERR_DIVERGED.
  *
  * @param[in] opt      step, length, control period, integrator, saturation, plant
  * @param[in] g        controller gains
@@ -213,7 +234,7 @@ int pendulum_default_gains(pendulum_gains_t *g);
  * @param[out] q        positions, (n_steps + 1)*PENDULUM_NQ
  * @param[out] qd       velocities, (n_steps + 1)*PENDULUM_NQ
  * @param[out] u        applied efforts, (n_steps + 1)*PENDULUM_NQ
- * @return PENDULUM_OK; PENDULUM_ERR_ARGUMENT for NULL pointers or invalid options; the plant's code (e.g. PENDULUM_ERR_SINGULAR) if it fails
+ * @return PENDULUM_OK; PENDULUM_ERR_ARGUMENT for NULL pointers or invalid options; PENDULUM_ERR_DIVERGED for a diverging state; the plant's code (e.g. PENDULUM_ERR_SINGULAR) if it fails
  */
 int pendulum_simulate(const pendulum_sim_options_t *opt, const pendulum_gains_t *g, const double q0[PENDULUM_NQ], const double qd0[PENDULUM_NQ], const double q_ref[], const double qd_ref[], const double qdd_ref[], const double disturbance[], double t[], double q[], double qd[], double u[]);
 
