@@ -359,7 +359,8 @@ def _controller(r: FieldReader, node: Node | None,
     from .control import gains
 
     try:
-        g = gains(np.asarray(values, dtype=float), desc.controller.threshold)
+        with np.errstate(over="ignore"):  # an overflow is reported below
+            g = gains(np.asarray(values, dtype=float), desc.controller.threshold)
     except ValueError:
         g = None
     if g is None or not (np.all(np.isfinite(g.kp)) and np.all(np.isfinite(g.kv))):

@@ -248,3 +248,256 @@ def test_long_runs_show_progress(built, tmp_path: Path, monkeypatch: pytest.Monk
     res = simulate(k, _scenario(tmp_path, "horizon: 20.0\n"), progress=True)
     assert res.q.shape == (20001, 1)
     assert "simulate" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- stiff damping
+
+LIGHT = """name: light
+gravity: [0, 0, 0]
+links:
+  - name: rod
+    mass: 0.01
+    com: [0, 0, 0]
+    inertia: {ixx: 1e-4, iyy: 1e-4, izz: 1e-4}
+joints:
+  - name: wrist
+    type: revolute
+    parent: world
+    child: rod
+    axis: [0, 0, 1]
+    friction: {viscous: 0.02}     # b/m = 200 /s
+controller:
+  settling_time: 1.0
+"""
+
+
+@pytest.fixture(scope="module")
+def light(tmp_path_factory: pytest.TempPathFactory):  # noqa: ANN201
+    """A light, damped joint (b/m = 200 /s): (description path, kernel)."""
+    import ctcgen
+
+    base = tmp_path_factory.mktemp("light")
+    path = base / "light.yaml"
+    path.write_text(LIGHT)
+    ctcgen.build(path, base / "light", force=True)
+    return path, ctcgen.load(base / "light")
+
+
+def _light_scenario(path: Path, text: str):  # noqa: ANN202
+    sc = path.parent / "sc.yaml"
+    sc.write_text(text)
+    return load_scenario(sc, load_description(path))
+
+
+def test_implicit_is_first_order_and_close_to_rk4(built) -> None:
+    """The damping-implicit Euler converges to RK4's trajectory at order 1 (continuous
+    control, pendulum); at the default 1 ms / 1 kHz it stays within 1e-3 rad of RK4."""
+    k = built("pendulum")
+    g = k.default_gains()
+
+    def run(integrator: str, dt: float, control_every: int = 0) -> np.ndarray:
+        n = int(round(2.0 / dt))
+        ref = np.where(np.arange(n + 1)[:, None] * dt >= 0.1, 1.0, 0.0)
+        z = np.zeros((n + 1, 1))
+        return k.simulate(g, [0.0], [0.0], ref, z, z, dt=dt, control_every=control_every,
+                          integrator=integrator)[1][::int(round(4e-3 / dt)), 0]
+
+    exact = run("rk4", 1e-4)
+    errors = [np.max(np.abs(run("implicit", dt) - exact)) for dt in (4e-3, 2e-3, 1e-3, 5e-4)]
+    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    np.testing.assert_allclose(orders, 1.0, atol=0.1)
+    zoh = np.max(np.abs(run("implicit", 1e-3, 1) - run("rk4", 1e-3, 1)))
+    assert 0 < zoh < 1e-3
+
+
+def test_auto_integrator_follows_the_damping(light, built) -> None:
+    path, k = light
+    fast = simulate(k, _light_scenario(path, "horizon: 0.2\ndt: 0.001\n"))
+    slow = simulate(k, _light_scenario(path, "horizon: 0.2\ndt: 0.01\n"))
+    assert fast.scenario.integrator == "rk4"  # b dt/m = 0.2
+    assert slow.scenario.integrator == "implicit"  # b dt/m = 2
+    assert simulate(built("pendulum"), None).scenario.integrator == "rk4"
+
+
+def test_implicit_uses_the_plants_damping(light) -> None:
+    """A plant with ten times the damping: implicit at b dt/m = 2 lands near a fine
+    RK4 run of the same plant, and far from the controller's own damping."""
+    path, k = light
+    text = ("horizon: 1.0\ndt: {dt}\ncontrol_rate: 100\nintegrator: {i}\n"
+            "reference: [{{steps: [{{t: 0.0, q: 1.0}}]}}]\nplant: {{joints: {{wrist: "
+            "{{viscous: {b}}}}}}}\n")
+    plants = path.parent / "plants"
+    fine = simulate(k, _light_scenario(path, text.format(dt=1e-5, i="rk4", b=0.2)),
+                    plant_dir=plants)
+    implicit = simulate(k, _light_scenario(path, text.format(dt=1e-3, i="implicit", b=0.2)),
+                        plant_dir=plants)
+    own = simulate(k, _light_scenario(path, text.format(dt=1e-3, i="implicit", b=0.02)),
+                   plant_dir=plants)
+    dq = np.max(np.abs(implicit.q[:, 0] - fine.q[::100, 0]))
+    assert dq < 0.02
+    assert np.max(np.abs(own.q[:, 0] - fine.q[::100, 0])) > 5 * dq
+
+
+def test_forced_rk4_divergence_names_the_joint(light, capsys: pytest.CaptureFixture[str]) -> None:
+    """RK4 at b dt/m = 4 (> 2.785) blows up: exit 2, the joint, its b/m, the stable step
+    and the options; the mass matrix is not blamed."""
+    from ctcgen.cli import main
+    from ctcgen.errors import SimulationDiverged
+
+    path, k = light
+    text = "horizon: 5.0\ndt: 0.02\nintegrator: rk4\nreference: [{steps: [{t: 0.1, q: 1.0}]}]\n"
+    with pytest.raises(SimulationDiverged) as err:
+        simulate(k, _light_scenario(path, text))
+    message = str(err.value)
+    for part in ("diverged", "joint wrist has b/m = 200 /s", "rk4 is stable only for "
+                 "dt < 0.0139 s", "integrator: implicit", "dt: 0.01 or less"):
+        assert part in message
+    assert "mass matrix" not in message
+    sc = path.parent / "diverge.yaml"
+    sc.write_text(text)
+    assert main(["simulate", str(path), "-s", str(sc), "-o", str(k.out_dir), "-q"]) == 2
+    err_text = capsys.readouterr().err
+    assert "ctcgen: error: simulate: the run diverged" in err_text
+    assert "internal error" not in err_text and "mass matrix" not in err_text
+
+
+# --------------------------------------------------------------------------- control rate
+
+
+def test_sampled_loop_model() -> None:
+    from ctcgen.rates import period_map, sampled_settling_time
+
+    g = gains([1.0])
+    kp, kv = float(g.kp[0]), float(g.kv[0])
+    rho, t = sampled_settling_time(0.0, kp, kv, 1e-5, 0.02, 1.0)
+    assert rho < 1 and t == pytest.approx(1.0, rel=1e-4)  # the continuous loop
+    # exact in the period: with beta = 0 the map is the ZOH double integrator
+    T = 0.01
+    np.testing.assert_allclose(period_map(0.0, kp, kv, T),
+                               [[1 - kp * T * T / 2, T - kv * T * T / 2], [-kp * T, 1 - kv * T]],
+                               rtol=1e-12)
+    np.testing.assert_allclose(period_map(1e-9, kp, kv, T), period_map(0.0, kp, kv, T),
+                               rtol=1e-7)
+    g = gains([0.01])  # w0 T = 5.8 at 100 Hz: unstable
+    rho, t = sampled_settling_time(0.0, float(g.kp[0]), float(g.kv[0]), 0.01, 0.02, 0.01)
+    assert rho > 1 and t is None
+
+
+def test_control_rate_report_predicts_the_c_loop(light) -> None:
+    """Light damped joint at 50 Hz: the report's settling time is the C loop's."""
+    from ctcgen.rates import damping, rate_report
+
+    path, k = light
+    report = rate_report(damping(k.manifest, k.mass_matrix), [1.0], 0.02, 50.0)
+    (j,) = report.joints
+    assert j.rate == pytest.approx(200.0, rel=1e-9) and j.bT_m == pytest.approx(4.0)
+    assert j.stable and not report.ok and j.drift is not None and j.drift > 0.5
+    res = simulate(k, _light_scenario(path, "horizon: 6.0\ndt: 0.0005\ncontrol_rate: 50\n"
+                                            "reference: [{steps: [{t: 0.0, q: 1.0}]}]\n"))
+    measured = res.summary[0].settling[0][1]
+    assert measured == pytest.approx(j.t_s_sampled, rel=2e-3)
+    assert rate_report(damping(k.manifest, k.mass_matrix), [1.0], 0.02, 1000.0).ok
+
+
+def test_check_and_simulate_warn_about_a_slow_rate(light, capsys: pytest.CaptureFixture[str]
+                                                   ) -> None:
+    from ctcgen.cli import main
+
+    path, k = light
+    assert main(["check", str(path), "--control-rate", "50"]) == 0
+    out, err = capsys.readouterr()
+    assert "control at 50 Hz" in out and "wrist" in out
+    assert "warning: joint wrist settles in 2.762 s instead of 1 s at 50 Hz" in err
+    assert main(["check", str(path)]) == 0  # 1 kHz: within 5 %
+    out, err = capsys.readouterr()
+    assert "control at 1000 Hz" in out and "warning" not in err
+    assert main(["simulate", str(path), "-o", str(k.out_dir), "--control-rate", "50"]) == 0
+    out, err = capsys.readouterr()
+    assert "control at 50 Hz" in out and "warning: joint wrist settles in" in err
+    assert main(["simulate", str(path), "-o", str(k.out_dir), "--control-rate", "300"]) == 2
+    assert "--control-rate 300: the control period must be a whole number" in \
+        capsys.readouterr().err
+
+
+def test_firmware_readme_has_the_control_rate_table(light) -> None:
+    _, k = light
+    text = (Path(k.out_dir) / "firmware" / "README.md").read_text()
+    assert "## Control rate" in text and "| wrist | 200 | 0.2 |" in text
+
+
+# --------------------------------------------------------------------------- scenario gains
+
+
+@pytest.mark.parametrize("value", ["0.5", "[0.5]", "{hinge: 0.5}"])
+def test_scenario_settling_time_sets_the_gains(built, tmp_path: Path, value: str) -> None:
+    k = built("pendulum")
+    sc = _scenario(tmp_path, f"horizon: 2.0\ncontroller: {{settling_time: {value}}}\n"
+                             "reference: [{steps: [{t: 0.1, q: 1.0}]}]\n")
+    assert sc.settling_time == (0.5,)
+    res = simulate(k, sc)
+    (s,) = res.summary
+    assert s.requested_t_s == 0.5
+    assert s.settling[0][1] == pytest.approx(0.5, rel=0.01)  # the description says 1 s
+    ref = simulate_reference(load_description(ROOT / "examples" / "pendulum.yaml"), sc)
+    assert np.max(np.abs(res.q - ref.q)) < 1e-7
+
+
+@pytest.mark.parametrize("text, message", [
+    ("controller: {settling_time: [1, 2]}\n",
+     "scenario.yaml:2:29: controller.settling_time: expected one value or 1"),
+    ("controller: {settling_time: {hinj: 1}}\n",
+     "scenario.yaml:2:30: controller.settling_time.hinj: unknown joint 'hinj'; did you mean "
+     "'hinge'?"),
+    ("controller: {settling_time: -1}\n", "scenario.yaml:2:29: controller.settling_time:"),
+    ("controller: {settling_time: 1e-200}\n",
+     "controller.settling_time: the gains of these settling times are not finite"),
+    ("controller: {threshold: 0.05}\n", "scenario.yaml:2:14: controller.threshold: unknown key"),
+])
+def test_bad_scenario_controller(tmp_path: Path, text: str, message: str) -> None:
+    with pytest.raises(DescriptionError) as err:
+        _scenario(tmp_path, "horizon: 1\n" + text)
+    assert message in str(err.value)
+
+
+# --------------------------------------------------------------------------- the Allegro hand
+
+
+@pytest.fixture(scope="module")
+def allegro(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """example-robot-data's Allegro hand (b/m up to ~1e6 /s): (URDF, build folder)."""
+    import importlib.metadata
+
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError:
+        pytest.skip("example-robot-data is not installed")
+    urdf = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots"))) / \
+        "allegro_hand_description/urdf/allegro_right_hand.urdf"
+    if not urdf.is_file():
+        pytest.skip(f"no Allegro hand URDF at {urdf}")
+    return urdf, tmp_path_factory.mktemp("allegro") / "k"
+
+
+def test_allegro_default_scenario_simulates(allegro, capsys: pytest.CaptureFixture[str]) -> None:
+    from ctcgen.cli import main
+
+    urdf, out = allegro
+    assert main(["simulate", str(urdf), "-o", str(out), "-q"]) == 0
+    text, err = capsys.readouterr()
+    assert "(implicit)" in text and "joint joint_15.0" in text
+    assert "warning: joint joint_3.0 does not settle within 20 T_s at 1000 Hz" in err
+    assert "internal error" not in err and "mass matrix" not in err
+
+
+def test_allegro_forced_rk4_diverges(allegro, tmp_path: Path,
+                                     capsys: pytest.CaptureFixture[str]) -> None:
+    from ctcgen.cli import main
+
+    urdf, out = allegro
+    sc = tmp_path / "rk4.yaml"
+    sc.write_text("horizon: 0.5\nintegrator: rk4\nreference: [{steps: [{t: 0.1, q: 0.3}]}]\n")
+    assert main(["simulate", str(urdf), "-s", str(sc), "-o", str(out), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert "simulate: the run diverged after t = " in err
+    assert "joint joint_3.0 has b/m = 1.76e+06 /s" in err and "integrator: implicit" in err
+    assert "internal error" not in err and "mass matrix" not in err
