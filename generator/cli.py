@@ -259,8 +259,12 @@ def _rate_report(desc, kernel, args, scenario=None) -> None:  # type: ignore[no-
     else:
         rate = args.control_rate or 1.0 / (DEFAULT_CONTROL_EVERY * DEFAULT_DT)
         t_s = desc.controller.settling_time
-    model = damping(kernel.manifest, kernel.mass_matrix) if kernel is not None else \
-        description_damping(desc)
+    try:
+        model = damping(kernel.manifest, kernel.mass_matrix) if kernel is not None else \
+            description_damping(desc)
+    except CtcgenError as exc:
+        print(f"warning: {exc}", file=sys.stderr)
+        return
     report = rate_report(model, t_s, desc.controller.threshold, rate)
     if not args.quiet:
         for line in report.lines():

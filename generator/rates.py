@@ -29,6 +29,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from .description import RobotDescription
+from .errors import CtcgenError
 
 #: Largest x = (b/m) dt for which the integrator is stable on qd' = -(b/m) qd
 #: (RK4: the real stability interval, the root of 1 - x + x^2/2 - x^3/6 + x^4/24 = 1).
@@ -91,7 +92,6 @@ class JointDamping:
     unit: str  # of q: rad or m
     viscous: float  # b [N m s/rad or N s/m]
     inertia: float  # m = min over samples of 1 / (M^-1)_ii [kg m^2 or kg]
-    inertia_locked: float  # min over samples of M_ii (the other joints locked)
 
     @property
     def rate(self) -> float:
@@ -148,16 +148,23 @@ def damping(model: RobotDescription | dict[str, Any] | Sequence[JointSpec],
     q = joint_samples(joints)
     nq = len(joints)
     M = np.asarray(mass_matrix(q), dtype=float).reshape(len(q), nq, nq)
+    with np.errstate(invalid="ignore"):
+        finite = np.isfinite(M).all(axis=(1, 2))
+        M = M[finite]
+        M = M[np.linalg.eigvalsh(M)[:, 0] > 0] if len(M) else M
+    if not len(M):
+        raise CtcgenError("M(q) is not positive definite at any sampled configuration within "
+                          "the joint limits: no step-size or control-rate analysis; check "
+                          "the masses and inertias (every joint must move some inertia)")
     b = np.array([j.viscous for j in joints], dtype=float)
     Minv = np.linalg.inv(M)
     m = 1.0 / np.max(np.diagonal(Minv, axis1=1, axis2=2), axis=0)
-    m_locked = np.min(np.diagonal(M, axis1=1, axis2=2), axis=0)
     sb = np.sqrt(b)
     # eigenvalues of M^-1 B = those of the symmetric B^1/2 M^-1 B^1/2
     S = sb[None, :, None] * Minv * sb[None, None, :]
     stiffest = float(np.max(np.linalg.eigvalsh(S))) if b.any() else 0.0
-    return Damping(tuple(JointDamping(j.name, j.unit, float(bi), float(mi), float(li))
-                         for j, bi, mi, li in zip(joints, b, m, m_locked)), max(stiffest, 0.0))
+    return Damping(tuple(JointDamping(j.name, j.unit, float(bi), float(mi))
+                         for j, bi, mi in zip(joints, b, m)), max(stiffest, 0.0))
 
 
 def kernelset_mass_matrix(kernels) -> MassMatrix:  # type: ignore[no-untyped-def]
@@ -167,12 +174,26 @@ def kernelset_mass_matrix(kernels) -> MassMatrix:  # type: ignore[no-untyped-def
     return evaluate
 
 
-def description_damping(desc: RobotDescription) -> Damping:
-    """:func:`damping` from the recursive CasADi model of ``desc`` (what ``check``
-    uses: about a second for 16 joints, no C compiler)."""
-    from .recursive import recursive_kernels
+def description_mass_matrix(desc: RobotDescription) -> MassMatrix:
+    """M(q) of ``desc`` from its composite-rigid-body algorithm in CasADi SX (the
+    recursive formulation's M, armature included), evaluated numerically: what
+    ``check`` uses, with no build and no C compiler."""
+    import casadi as ca
 
-    return damping(desc, kernelset_mass_matrix(recursive_kernels(desc)))
+    from .recursive import Model
+
+    q = ca.SX.sym("q", desc.nq)
+    M = Model(desc).crba(q) + ca.diag(ca.DM([j.armature for j in desc.actuated]))
+    f = ca.Function("mass_matrix", [q], [ca.densify(M)])
+
+    def evaluate(qs: np.ndarray) -> np.ndarray:
+        return np.array([np.array(f(qi)) for qi in qs])
+    return evaluate
+
+
+def description_damping(desc: RobotDescription) -> Damping:
+    """:func:`damping` of a description, from :func:`description_mass_matrix`."""
+    return damping(desc, description_mass_matrix(desc))
 
 
 # --------------------------------------------------------------------------- control rate
