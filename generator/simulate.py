@@ -138,7 +138,13 @@ def simulate(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str] | N
             if bar is not None:
                 bar.close()
             if exc.code in (DIVERGED, SINGULAR) and exc.samples is not None:
-                raise _diverged(exc, scenario, plant_damping, gains, k) from None
+                tt, qq, vv, _ = exc.samples
+                if exc.code == SINGULAR and not _blew_up(simulated, qq, vv):
+                    raise CtcgenError(f"simulate: the plant's mass matrix is not positive "
+                                      f"definite at q = {np.array2string(qq[_last(qq, vv)])} "
+                                      f"(t = {tt[_last(qq, vv)]:.4g} s); check its masses "
+                                      "and inertias") from None
+                raise _diverged(exc.samples, scenario, plant_damping, gains) from None
             raise
         t[k:k + m + 1], q[k:k + m + 1], qd[k:k + m + 1], u[k:k + m + 1] = tt, qq, vv, uu
         q0, qd0 = qq[-1], vv[-1]
@@ -155,6 +161,8 @@ def simulate(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str] | N
     if bar is not None:
         bar.close()
     wall = time.perf_counter() - start
+    if _growing(scenario, plant_damping, qd):
+        raise _diverged((t, q, qd, u), scenario, plant_damping, gains, growing=True)
     result = SimulationResult(t, q, qd, u, q_ref, qd_ref, qdd_ref, dist, kernel.joint_names,
                               scenario, wall_time=wall)
     return _with_summary(result, _with_settling_time(kernel.manifest, scenario))
@@ -173,20 +181,52 @@ def _with_settling_time(manifest: dict[str, Any], scenario: Scenario) -> dict[st
                                        "settling_time": list(scenario.settling_time)}}
 
 
-def _diverged(exc: Any, scenario: Scenario, damping: Any, gains: Any,
-              offset: int) -> SimulationDiverged:
+def _last(q: np.ndarray, qd: np.ndarray) -> int:
+    """Index of the last sample whose state is finite (0 if none is)."""
+    finite = np.nonzero(np.isfinite(q).all(axis=1) & np.isfinite(qd).all(axis=1))[0]
+    return int(finite[-1]) if finite.size else 0
+
+
+def _blew_up(plant: Any, q: np.ndarray, qd: np.ndarray) -> bool:
+    """After NAME_ERR_SINGULAR: did the state blow up within the failing step (M is
+    positive definite at the last sane sample), or is M itself singular there?"""
+    last = _last(q, qd)
+    try:
+        np.linalg.cholesky(plant.mass_matrix(q[last]))
+    except np.linalg.LinAlgError:
+        return False
+    return True
+
+
+#: A run beyond its integrator's stable step whose |qd| grows this many times from the
+#: first half to the last twentieth is reported as diverging before it reaches the bound.
+GROWTH = 100.0
+
+
+def _growing(scenario: Scenario, damping: Any, qd: np.ndarray) -> bool:
+    from .rates import STABLE_X
+
+    if damping.stiffest * scenario.dt <= STABLE_X[scenario.integrator] or len(qd) < 40:
+        return False
+    early = np.max(np.abs(qd[:len(qd) // 2]))
+    late = np.max(np.abs(qd[-(len(qd) // 20):]))
+    return bool(late > GROWTH * max(early, 1e-300))
+
+
+def _diverged(samples: tuple[np.ndarray, ...], scenario: Scenario, damping: Any,
+              gains: Any, growing: bool = False) -> SimulationDiverged:
     """The error of a run that blew up: where, which joint, its b/m, the options."""
     from .rates import STABLE_X
 
-    t, q, qd, _ = exc.samples
-    finite = np.isfinite(q).all(axis=1) & np.isfinite(qd).all(axis=1)
-    last = int(np.nonzero(finite)[0][-1]) if finite.any() else 0
-    when = float(t[last]) if t.size else offset * scenario.dt
-    grew = damping.joints[int(np.argmax(np.abs(qd[last])))].name if finite.any() else "?"
+    t, q, qd, _ = samples
+    last = _last(q, qd)
+    when = float(t[last])
+    grew = damping.joints[int(np.argmax(np.abs(qd[last])))].name
     integ, dt = scenario.integrator, scenario.dt
     w = damping.worst
-    head = (f"simulate: the run diverged after t = {when:.4g} s ({integ}, dt = {dt:g} s; "
-            f"joint {grew} reached |qd| = {np.max(np.abs(qd[last])):.3g})")
+    head = (f"simulate: the run {'is diverging by' if growing else 'diverged after'} t = "
+            f"{when:.4g} s ({integ}, dt = {dt:g} s; joint {grew} reached |qd| = "
+            f"{np.max(np.abs(qd[last])):.3g}{', growing' if growing else ''})")
     if integ != "implicit" and damping.stiffest * dt > STABLE_X[integ]:
         step = damping.largest_stable_step(integ)
         return SimulationDiverged(

@@ -359,6 +359,28 @@ def test_forced_rk4_divergence_names_the_joint(light, capsys: pytest.CaptureFixt
     err_text = capsys.readouterr().err
     assert "ctcgen: error: simulate: the run diverged" in err_text
     assert "internal error" not in err_text and "mass matrix" not in err_text
+    # shorter: |qd| has grown 1e10-fold but not yet reached the C loop's bound
+    with pytest.raises(SimulationDiverged, match="the run is diverging by t = 2 s .* joint "
+                                                 "wrist has b/m = 200 /s"):
+        simulate(k, _light_scenario(path, text.replace("horizon: 5.0", "horizon: 2.0")))
+
+
+def test_singular_mass_matrix_is_told_apart_from_a_blow_up() -> None:
+    """NAME_ERR_SINGULAR after a blow-up is a divergence; at a sane state whose M is
+    not positive definite, it is the plant's mass matrix."""
+    from ctcgen.simulate import _blew_up
+
+    class Plant:
+        def __init__(self, M: np.ndarray):
+            self.M = M
+
+        def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+            return self.M
+
+    q = np.array([[0.1], [0.2], [np.nan]])
+    qd = np.array([[0.0], [1e11], [np.nan]])
+    assert _blew_up(Plant(np.eye(1)), q, qd)
+    assert not _blew_up(Plant(-np.eye(1)), q, qd)
 
 
 # --------------------------------------------------------------------------- control rate
