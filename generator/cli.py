@@ -257,7 +257,11 @@ def _rate_report(desc, kernel, args, scenario=None) -> None:  # type: ignore[no-
             return  # continuous control: no sampling
         t_s = scenario.settling_time or desc.controller.settling_time
     else:
-        rate = args.control_rate or 1.0 / (DEFAULT_CONTROL_EVERY * DEFAULT_DT)
+        rate = args.control_rate if args.control_rate is not None else \
+            1.0 / (DEFAULT_CONTROL_EVERY * DEFAULT_DT)
+        if not (0 < rate < float("inf")):
+            raise UsageError(f"--control-rate {args.control_rate:g}: expected a rate in Hz, "
+                             "> 0; use e.g. --control-rate 1000")
         t_s = desc.controller.settling_time
     try:
         model = damping(kernel.manifest, kernel.mass_matrix) if kernel is not None else \

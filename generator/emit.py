@@ -144,7 +144,8 @@ def function_table(desc: RobotDescription, kernels: KernelSet, real: str) -> lis
                       "Sample k of every array is at t = opt->t0 + k opt->dt, k = 0..n_steps;",
                       "u[k] is the effort applied from sample k on (disturbance excluded).",
                       "On failure, samples after the failing step are set to NaN; a state",
-                      f"beyond +-{NAME}_SIM_BOUND (or not finite) stops it with {NAME}_ERR_DIVERGED."],
+                      f"beyond +-{NAME}_SIM_BOUND (or not finite) stops it with "
+                      f"{NAME}_ERR_DIVERGED."],
              args=[{"name": "opt", "direction": "in", "size": "1",
                     "decl": f"const {desc.name}_sim_options_t *opt",
                     "doc": "step, length, control period, integrator, saturation, plant"},

@@ -334,8 +334,12 @@ class RateReport:
                 what = (f"settles in {j.t_s_sampled:.4g} s instead of {j.t_s:g} s at "
                         f"{self.rate_hz:g} Hz ({100 * j.drift:+.1f} %; b T/m = {j.bT_m:.3g}, "
                         f"w0 T = {j.w0T:.3g})")
-            out.append(f"joint {j.name} {what}: raise the control rate, or lengthen its "
-                       "settling time")
+            if j.bT_m >= j.w0T:  # the damping, not the gains, is fast against the period
+                fix = ("raise the control rate (the drift shrinks with b T/m), or check the "
+                       "joint's damping (a URDF's <dynamics damping>)")
+            else:
+                fix = "raise the control rate, or lengthen its settling time"
+            out.append(f"joint {j.name} {what}: {fix}")
         return out
 
 
@@ -356,6 +360,7 @@ def rate_report(damping_: Damping, settling_time: tuple[float, ...] | list[float
     return RateReport(rate_hz, threshold, tuple(joints))
 
 
-__all__ = ["Damping", "JointDamping", "JointSpec", "joint_specs", "RateReport", "JointRate", "damping",
+__all__ = ["Damping", "JointDamping", "JointSpec", "joint_specs", "RateReport", "JointRate",
+           "damping",
            "description_damping", "rate_report", "joint_samples", "period_map",
            "sampled_settling_time", "STABLE_X", "AUTO_RK4_MAX_X", "DRIFT_WARN"]

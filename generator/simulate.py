@@ -75,7 +75,16 @@ def simulate(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str] | N
     kernel_or_dir : Kernel or path
         A loaded kernel or the folder of a build.
     scenario : Scenario, path or None
-        None: a step of 0.5 on every joint (see :func:`default_scenario`).
+        None: a step of 0.5 on every joint (see :func:`default_scenario`). Its
+        ``integrator: auto`` (the default) becomes ``rk4``, or ``implicit`` where the
+        plant's joint damping is too stiff for RK4 at its step (see
+        :meth:`ctcgen.rates.Damping.choose_integrator`); the result's scenario says which.
+        Gains: the scenario's ``settling_time`` if it has one, else the kernel's defaults.
+
+    Raises
+    ------
+    SimulationDiverged
+        If the run blows up (names the joint, its b/m, the stable step and the options).
     description : RobotDescription or path, optional
         The controller's description; needed for plant overrides (default: the
         scenario's ``robot``, else the source recorded in the kernel's manifest).

@@ -349,8 +349,9 @@ def test_forced_rk4_divergence_names_the_joint(light, capsys: pytest.CaptureFixt
     with pytest.raises(SimulationDiverged) as err:
         simulate(k, _light_scenario(path, text))
     message = str(err.value)
-    for part in ("diverged", "joint wrist has b/m = 200 /s", "rk4 is stable only for "
-                 "dt < 0.0139 s", "integrator: implicit", "dt: 0.01 or less"):
+    for part in ("diverged", "joint wrist has b/m = 200 /s",
+                 "rk4 is stable only for dt < 0.0139 s", "integrator: implicit",
+                 "dt: 0.01 or less"):
         assert part in message
     assert "mass matrix" not in message
     sc = path.parent / "diverge.yaml"
@@ -405,6 +406,24 @@ def test_sampled_loop_model() -> None:
     assert rho > 1 and t is None
 
 
+def test_rate_report_warnings_name_the_cause() -> None:
+    from ctcgen.rates import Damping, JointDamping, rate_report
+
+    model = Damping((JointDamping("fast", "rad", 0.0, 1.0),
+                     JointDamping("damped", "rad", 0.2, 1e-3),
+                     JointDamping("fine", "rad", 0.0, 1.0)), 200.0)
+    report = rate_report(model, [0.05, 1.0, 1.0], 0.02, 100.0)
+    fast, damped, fine = report.joints
+    assert not fast.stable and fast.w0T == pytest.approx(5.8339 / 5, rel=1e-4)
+    assert damped.stable and damped.drift is not None and damped.drift > 0.05
+    assert fine.ok and not report.ok
+    (w_fast, w_damped) = report.warnings()
+    assert w_fast.startswith("joint fast is unstable at 100 Hz") and \
+        w_fast.endswith("lengthen its settling time")
+    assert w_damped.startswith("joint damped settles in")
+    assert "check the joint's damping" in w_damped
+
+
 def test_control_rate_report_predicts_the_c_loop(light) -> None:
     """Light damped joint at 50 Hz: the report's settling time is the C loop's."""
     from ctcgen.rates import damping, rate_report
@@ -439,6 +458,9 @@ def test_check_and_simulate_warn_about_a_slow_rate(light, capsys: pytest.Capture
     assert main(["simulate", str(path), "-o", str(k.out_dir), "--control-rate", "300"]) == 2
     assert "--control-rate 300: the control period must be a whole number" in \
         capsys.readouterr().err
+    for bad in ("0", "-5", "nan"):
+        assert main(["check", str(path), "--control-rate", bad]) == 2
+        assert f"--control-rate {bad}: expected a rate in Hz, > 0" in capsys.readouterr().err
 
 
 def test_firmware_readme_has_the_control_rate_table(light) -> None:
