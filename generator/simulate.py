@@ -3,6 +3,7 @@ the symbolic reference (SciPy ``solve_ivp``), a per-joint summary, plot and CSV.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import sys
@@ -16,12 +17,16 @@ import numpy as np
 from .description import RobotDescription, load_description
 from .errors import CtcgenError, SimulationDiverged
 from .files import atomic_write
+from .rates import damping as damping_of
 from .scenario import Scenario, default_scenario, load_scenario, plant_description
 
 #: The C loop runs in chunks of about this many seconds, so that progress can be shown.
 CHUNK_SECONDS = 0.2
 #: A progress bar appears when a run is predicted to take longer than this [s].
 PROGRESS_AFTER = 1.0
+#: C status codes of NAME_simulate that a blow-up produces (NAME_ERR_SINGULAR: the
+#: forward dynamics met a non-finite state; NAME_ERR_DIVERGED: the state left its bound).
+SINGULAR, DIVERGED = 1, 4
 
 
 @dataclass(frozen=True)
@@ -80,11 +85,6 @@ def simulate(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str] | N
         plant's joint damping is too stiff for RK4 at its step (see
         :meth:`ctcgen.rates.Damping.choose_integrator`); the result's scenario says which.
         Gains: the scenario's ``settling_time`` if it has one, else the kernel's defaults.
-
-    Raises
-    ------
-    SimulationDiverged
-        If the run blows up (names the joint, its b/m, the stable step and the options).
     description : RobotDescription or path, optional
         The controller's description; needed for plant overrides (default: the
         scenario's ``robot``, else the source recorded in the kernel's manifest).
@@ -92,6 +92,11 @@ def simulate(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str] | N
         Show a progress bar on stderr when the run takes more than a second.
     plant_dir : path, optional
         Where to build a differing plant (default: next to the kernel's folder).
+
+    Raises
+    ------
+    SimulationDiverged
+        If the run blows up (names the joint, its b/m, the stable step and the options).
     """
     from ctcgen.bindings.kernel import Kernel, KernelError, load_kernel
 
@@ -112,10 +117,6 @@ def simulate(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str] | N
         plant = build_plant(desc, scenario, kernel, plant_dir)  # type: ignore[arg-type]
 
     nq = kernel.nq
-    import dataclasses
-
-    from .rates import damping as damping_of
-
     # the integrator of "auto", and the divergence diagnosis, read the simulated plant
     simulated = plant if plant is not None else kernel
     plant_damping = damping_of(simulated.manifest, simulated.mass_matrix)
@@ -175,11 +176,6 @@ def simulate(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str] | N
     result = SimulationResult(t, q, qd, u, q_ref, qd_ref, qdd_ref, dist, kernel.joint_names,
                               scenario, wall_time=wall)
     return _with_summary(result, _with_settling_time(kernel.manifest, scenario))
-
-
-#: C status codes of NAME_simulate that a blow-up produces (NAME_ERR_SINGULAR: the
-#: forward dynamics met a non-finite state; NAME_ERR_DIVERGED: the state left its bound).
-SINGULAR, DIVERGED = 1, 4
 
 
 def _with_settling_time(manifest: dict[str, Any], scenario: Scenario) -> dict[str, Any]:
