@@ -545,3 +545,31 @@ def test_allegro_forced_rk4_diverges(allegro, tmp_path: Path,
     assert "simulate: the run diverged after t = " in err
     assert "joint joint_3.0 has b/m = 1.76e+06 /s" in err and "integrator: implicit" in err
     assert "internal error" not in err and "mass matrix" not in err
+
+
+def test_c_loop_implicit_with_a_plant_needs_its_mass_matrix_and_damping(light) -> None:
+    """NAME_IMPLICIT with opt->plant but without the plant's M or b: NAME_ERR_ARGUMENT
+    (never this model's damping for another plant, silently)."""
+    _, k = light
+    ffi, lib, name = k._ffi, k._lib, k.name
+    n = 10
+    opt = ffi.new(f"{name}_sim_options_t *")
+    opt.dt, opt.n_steps, opt.control_every = 1e-3, n, 1
+    opt.integrator = lib.LIGHT_IMPLICIT
+    g = k.default_gains()
+    arrays = [np.zeros(n + 1) for _ in range(3)] + [np.zeros(n + 1) for _ in range(4)]
+    buf = [ffi.from_buffer("double[]", a) for a in arrays]
+    x0 = ffi.new("double[1]")
+
+    def run() -> int:
+        return getattr(lib, f"{name}_simulate")(opt, g.struct, x0, x0, buf[0], buf[1], buf[2],
+                                                ffi.NULL, buf[3], buf[4], buf[5], buf[6])
+
+    assert run() == lib.LIGHT_OK  # this model: its own M and b
+    opt.plant = ffi.addressof(lib, f"{name}_forward_dynamics")
+    assert run() == lib.LIGHT_ERR_ARGUMENT
+    opt.plant_mass_matrix = ffi.addressof(lib, f"{name}_mass_matrix")
+    assert run() == lib.LIGHT_ERR_ARGUMENT
+    b = ffi.new("double[1]", [0.02])
+    opt.plant_viscous = b
+    assert run() == lib.LIGHT_OK
