@@ -80,3 +80,11 @@ class CompilerNotFoundError(BuildError):
         self.problem, self.fix = problem, fix
         self.command, self.log_path, self.first_error = "", "", problem
         CtcgenError.__init__(self, f"{problem}: {fix}{alternative}")
+
+
+class SimulationDiverged(CtcgenError):
+    """A closed-loop run blew up (the state left any sane bound): the integrator's step
+    is too long for the model's damping or gains; the message names the joint and
+    the options."""
+
+    exit_code = 2
