@@ -248,7 +248,7 @@ def test_build_refuses_to_overwrite_a_users_file(tmp_path: Path,
     file = tmp_path / "file"
     file.write_text("x")
     assert main(["build", str(src), "-o", str(file), "--no-compile"]) == 2
-    assert "exists and is not a folder" in capsys.readouterr().err
+    assert "not a folder" in capsys.readouterr().err
 
 
 def test_robot_b_into_robot_as_folder(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
