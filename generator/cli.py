@@ -65,11 +65,15 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--plot", metavar="PNG", help="write the figure (needs matplotlib)")
     m.add_argument("--csv", metavar="CSV", help="write the samples")
 
-    v = sub.add_parser("verify", help="compare the compiled kernels with the SymPy reference")
+    v = sub.add_parser("verify", help="compare the compiled kernels with independent references "
+                                      "(numeric Newton-Euler; SymPy up to 4 joints)")
     robot(v)
     v.add_argument("-o", "--out", help="folder of the build (default generated/NAME)")
     v.add_argument("--precision", choices=("double", "float"), default="double")
     v.add_argument("-n", "--states", type=int, default=1000, help="random states (default 1000)")
+    v.add_argument("--reference", choices=("auto", "numeric", "sympy"), default="auto",
+                   help="numeric Newton-Euler always; the SymPy model too up to 4 joints "
+                        "(auto, default), never (numeric) or whatever the size (sympy: slow)")
     formulation(v)
 
     i = sub.add_parser("import", help="convert a URDF into a YAML description (lossless)")
@@ -174,26 +178,19 @@ def _verify(args: argparse.Namespace) -> int:
     from ctcgen.bindings.kernel import load_kernel
 
     from .description import load_description
-    from .dynamics import derive
-    from .pipeline import build, default_out_dir
+    from .pipeline import Progress, build, default_out_dir
     from .verify import verify
-
-    from .pipeline import LAGRANGIAN_MAX_NQ, Progress
 
     desc = load_description(args.file, strict=args.strict, mimic=args.mimic)
     out = Path(args.out) if args.out else default_out_dir(desc)
     build(args.file, out, precision=args.precision, quiet=args.quiet, strict=args.strict,
           formulation=args.formulation, mimic=args.mimic)
-    kernel = load_kernel(out)
-    full = desc.nq <= LAGRANGIAN_MAX_NQ
-    progress = Progress(args.quiet)
-    with progress.stage("reference", "SymPy Lagrangian" + ("" if full else
-                        " M, G (C: exact Christoffel derivative of that M)")):
-        dyn = derive(desc, coriolis=full)
-    report = verify(kernel, dyn, n=args.states)
+    report = verify(load_kernel(out), desc, n=args.states, policy=args.reference,
+                    progress=Progress(args.quiet))
     for line in report.lines():
         print(line)
-    print("verify: " + ("ok" if report.ok else "FAILED"))
+    cost = sum(r.seconds or 0.0 for r in report.references) + report.seconds
+    print(f"verify: {'ok' if report.ok else 'FAILED'} ({report.states} states, {cost:.1f} s)")
     return 0 if report.ok else 1
 
 

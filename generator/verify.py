@@ -1,4 +1,16 @@
-"""Compiled kernels against the SymPy reference (used by ``ctcgen verify`` and the tests).
+"""Compiled kernels against independent references (used by ``ctcgen verify`` and the tests).
+
+Two references, both independent of the CasADi recursive formulation that generates
+the kernels for large robots:
+
+- ``numeric``: the numpy Newton-Euler model of :mod:`ctcgen.reference` (seconds for
+  any robot: 1000 states of a 12-joint chain in about a second); always used.
+- ``sympy``: the SymPy Euler-Lagrange model of :mod:`ctcgen.dynamics`, evaluated as
+  derived. Its derivation grows steeply with the number of joints (measured on a
+  random chain, with C: 2 s at 2 joints, 9 s at 3, 17 s at 4; without C, M and G only:
+  2 s at 4 joints, 8 s at 5, 30 s at 6), so by default (``auto``) it is used up to
+  SYMPY_MAX_NQ joints, with its symbolic C up to SYMPY_FULL_MAX_NQ and, between the
+  two, C as the exact Christoffel derivative of the SymPy M.
 
 Error measure, per function: the largest over all sampled states of
 
@@ -13,15 +25,24 @@ physical scale (see :func:`roundoff`) then count as zero.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any
+import time
+from dataclasses import dataclass, field
+from typing import Any, Sequence
 
 import numpy as np
 
 from .control import auxiliary_input
+from .description import RobotDescription
 from .dynamics import Dynamics
+from .errors import UsageError
+from .reference import NumericReference
 
 TOLERANCE = {"double": 1e-10, "float": 1e-4}
+#: ``auto`` derives the SymPy reference up to this many joints ...
+SYMPY_MAX_NQ = 4
+#: ... and its C symbolically (Christoffel symbols in SymPy) up to this many.
+SYMPY_FULL_MAX_NQ = 3
+REFERENCE_POLICIES = ("auto", "numeric", "sympy")
 
 
 class Reference:
@@ -33,6 +54,8 @@ class Reference:
     derivatives of M taken exactly by algorithmic differentiation:
     C = (Mdot + J - J^T) / 2, J = d(M qd)/dq.
     """
+
+    label = "sympy"
 
     def __init__(self, dyn: Dynamics):
         import casadi as ca
@@ -55,6 +78,12 @@ class Reference:
         self._G = ca.Function("G", [q], [tr.matrix(dyn.G)])
         self._u_f = ca.Function("u_f", [qd], [tr.matrix(dyn.u_f)])
         self._V = ca.Function("V", [q], [tr(dyn.V)])
+        self.what = ("SymPy Lagrangian M, C, G" if dyn.C is not None else
+                     "SymPy Lagrangian M, G (C: exact Christoffel derivative of that M)")
+
+    @property
+    def desc(self) -> RobotDescription:
+        return self.dyn.desc
 
     @staticmethod
     def _eval(f, *xs: np.ndarray) -> np.ndarray:  # type: ignore[no-untyped-def]
@@ -97,12 +126,14 @@ class Reference:
         return self.inverse_dynamics(q, qd, v)
 
 
-def sample_states(dyn: Dynamics, n: int, seed: int = 0) -> dict[str, np.ndarray]:
+def sample_states(model: Dynamics | RobotDescription, n: int,
+                  seed: int = 0) -> dict[str, np.ndarray]:
     """``n`` random states within joint limits (or +-pi rad / +-0.5 m), then edge states:
     zero velocity, zero acceleration, large angles (+-10 rad) on unbounded revolute joints."""
     rng = np.random.default_rng(seed)
-    joints = dyn.desc.actuated
-    nq = dyn.nq
+    desc = model.desc if isinstance(model, Dynamics) else model
+    joints = desc.actuated
+    nq = desc.nq
     lo = np.array([j.lower if np.isfinite(j.lower) else (-np.pi if j.type == "revolute" else -0.5)
                    for j in joints])
     hi = np.array([j.upper if np.isfinite(j.upper) else (np.pi if j.type == "revolute" else 0.5)
@@ -130,6 +161,25 @@ def relative_error(got: np.ndarray, want: np.ndarray, atol: float = 0.0) -> floa
     """The normwise relative error described in this module's docstring. Differences
     up to ``atol`` count as roundoff (zero): for outputs that vanish identically (C of
     a one-joint robot), where the relative error of roundoff would be meaningless."""
+    return _relative(got, want, atol)
+
+
+def _compare(got: np.ndarray, want: np.ndarray, atol: float,
+             tolerance: float) -> tuple[float, bool]:
+    """(error, below roundoff) for the report. The error is the plain relative error
+    (no ``atol``) when that is within ``tolerance``: a meaningful number. Otherwise it is
+    the error with differences up to ``atol`` counted as zero, as in
+    :func:`relative_error`; when that leaves nothing (every difference is within
+    roundoff, on an output that vanishes identically) the flag is True and the report
+    prints "below roundoff" instead of a misleading 0."""
+    plain = _relative(got, want, 0.0)
+    if plain <= tolerance:
+        return plain, False
+    err = _relative(got, want, atol)
+    return err, err == 0.0
+
+
+def _relative(got: np.ndarray, want: np.ndarray, atol: float) -> float:
     n = want.shape[0]
     g, w = got.reshape(n, -1).astype(float), want.reshape(n, -1)
     scale = np.max(np.abs(w), axis=1)
@@ -140,14 +190,14 @@ def relative_error(got: np.ndarray, want: np.ndarray, atol: float = 0.0) -> floa
     return float(np.max(err)) if np.all(np.isfinite(err)) else float("inf")
 
 
-def roundoff(reference: "Reference", q: np.ndarray, qd: np.ndarray,
+def roundoff(reference: Reference | NumericReference, q: np.ndarray, qd: np.ndarray,
              qdd: np.ndarray | None = None) -> dict[str, float]:
     """Absolute roundoff thresholds from the physical scale of the sample: 64 eps
     times |M| |qd| for C, |M| |g| for G, |M| (|qd|^2 + |g|) for C qd + G - u_f, and
     |M| (|qdd| + |qd|^2 + |g|) for the efforts."""
     eps = 64 * np.finfo(float).eps
     m = float(np.max(np.abs(reference.mass_matrix(q))))
-    g = float(np.linalg.norm(reference.dyn.desc.gravity))
+    g = float(np.linalg.norm(reference.desc.gravity))
     v = float(np.max(np.abs(qd)))
     a = float(np.max(np.abs(qdd))) if qdd is not None else 0.0
     return {"coriolis_matrix": eps * m * v, "gravity_vector": eps * m * g,
@@ -156,69 +206,222 @@ def roundoff(reference: "Reference", q: np.ndarray, qd: np.ndarray,
             "computed_torque": eps * m * (a + v * v + g)}
 
 
+FUNCTIONS = ("mass_matrix", "coriolis_matrix", "gravity_vector", "friction_force",
+             "nonlinear_effects", "inverse_dynamics", "forward_dynamics", "computed_torque",
+             "gains_from_settling_time")
+
+
+@dataclass(frozen=True)
+class ReferenceUsed:
+    """One reference of a run: its label (``numeric``, ``sympy``), what it is, why it was
+    used (or skipped: ``seconds`` is then None) and the seconds it took to set up."""
+
+    label: str
+    what: str
+    why: str
+    seconds: float | None
+
+    def line(self) -> str:
+        if self.seconds is None:
+            return f"reference {self.label}: not used: {self.why}"
+        return f"reference {self.label}: {self.what}; {self.why} ({self.seconds:.2f} s)"
+
+
 @dataclass(frozen=True)
 class VerifyReport:
-    """Max relative error per function, the tolerance and the number of states."""
+    """Max relative error per function (the worst over the references), the tolerance,
+    the number of states; per reference its errors, and which ones were below roundoff."""
 
     errors: dict[str, float]
     tolerance: float
     states: int
+    by_reference: dict[str, dict[str, float]] = field(default_factory=dict)
+    below_roundoff: dict[str, frozenset[str]] = field(default_factory=dict)
+    references: tuple[ReferenceUsed, ...] = ()
+    seconds: float = 0.0  # comparison time (evaluating kernels and references)
 
     @property
     def ok(self) -> bool:
         return all(e <= self.tolerance for e in self.errors.values())
 
     def lines(self) -> list[str]:
-        out = [f"{'function':<26} {'max rel. error':>15}   (tolerance {self.tolerance:.0e}, "
-               f"{self.states} states)"]
-        for name, e in self.errors.items():
-            flag = "ok" if e <= self.tolerance else "FAIL"
-            out.append(f"{name:<26} {e:>15.3e}   {flag}")
+        out = [r.line() for r in self.references]
+        labels = list(self.by_reference) or ["reference"]
+        table = self.by_reference or {"reference": self.errors}
+        out.append(f"{'function':<26}" + "".join(f" {'vs ' + lb:>15}" for lb in labels)
+                   + f"   (max rel. error; tolerance {self.tolerance:.0e}, {self.states} states)")
+        for name, worst in self.errors.items():
+            cells = []
+            for lb in labels:
+                e = table[lb].get(name)
+                if e is None:
+                    cells.append(f" {'-':>15}")
+                elif name in self.below_roundoff.get(lb, ()):
+                    cells.append(f" {'below roundoff':>15}")
+                else:
+                    cells.append(f" {e:>15.3e}")
+            out.append(f"{name:<26}" + "".join(cells)
+                       + f"   {'ok' if worst <= self.tolerance else 'FAIL'}")
         return out
 
 
-def verify(kernel: Any, dyn: Dynamics, n: int = 1000, seed: int = 0,
-           reference: Reference | None = None) -> VerifyReport:
-    """Evaluate every compiled function against the SymPy reference at ``n`` + edge states."""
-    ref = reference or Reference(dyn)
-    s = sample_states(dyn, n, seed)
+def check_kernel(kernel: Any, desc: RobotDescription) -> None:
+    """Raise :class:`UsageError` unless ``kernel`` has the joints of ``desc`` (count,
+    names and order): comparing other joints would be meaningless."""
+    names = tuple(kernel.joint_names)
+    if kernel.nq == desc.nq and names == desc.joint_names:
+        return
+    where = getattr(kernel, "out_dir", "the kernel")
+    raise UsageError(
+        f"{where}: the kernel has {kernel.nq} joint(s) ({', '.join(names)}) but {desc.source} "
+        f"has {desc.nq} ({', '.join(desc.joint_names)}): it was built from another "
+        f"description; rebuild it from {desc.source} (ctcgen build {desc.source} -o {where}) "
+        f"or verify it against its own description")
+
+
+def _plan(desc: RobotDescription, policy: str) -> tuple[str, str]:
+    """('full' | 'mg' | 'skip', why) for the SymPy reference under ``policy``."""
+    n = desc.nq
+    if policy not in REFERENCE_POLICIES:
+        raise UsageError(f"unknown reference policy {policy!r}; use one of "
+                         f"{', '.join(REFERENCE_POLICIES)}")
+    if policy == "numeric":
+        return "skip", "--reference numeric"
+    if policy == "sympy":
+        return ("full" if n <= SYMPY_FULL_MAX_NQ else "mg"), (
+            "--reference sympy" + ("" if n <= SYMPY_MAX_NQ else
+                                   f" (slow: {n} joints > {SYMPY_MAX_NQ}, minutes or more)"))
+    if n <= SYMPY_FULL_MAX_NQ:
+        return "full", f"{n} joint(s) <= {SYMPY_FULL_MAX_NQ}: cheap"
+    if n <= SYMPY_MAX_NQ:
+        return "mg", (f"{n} joints: symbolic C skipped above {SYMPY_FULL_MAX_NQ} "
+                      f"(its n^3 derivatives of M take tens of seconds)")
+    return "skip", (f"{n} joints > {SYMPY_MAX_NQ}: the SymPy derivation would take from "
+                    f"tens of seconds (5 joints) to hours (12); --reference sympy forces it")
+
+
+def references(model: Dynamics | RobotDescription, policy: str = "auto",
+               progress: Any = None) -> list[tuple[Any, ReferenceUsed]]:
+    """The references ``verify`` compares with, each with its :class:`ReferenceUsed`:
+    always the numeric one; the SymPy one when ``model`` is a :class:`Dynamics`, or
+    per ``policy`` (see the module docstring). A skipped one has no model (None)."""
+    from .dynamics import derive
+    from .pipeline import Progress
+
+    progress = progress or Progress(quiet=True)
+    desc = model.desc if isinstance(model, Dynamics) else model
+    out: list[tuple[Any, ReferenceUsed]] = []
+    with progress.stage("reference", f"numeric Newton-Euler (numpy), {desc.nq} joints"):
+        t0 = time.perf_counter()
+        num = NumericReference(desc)
+        num.mass_matrix(np.zeros((1, desc.nq)))  # fail here, not in the comparison
+    out.append((num, ReferenceUsed("numeric", num.what, "always used",
+                                   time.perf_counter() - t0)))
+    if isinstance(model, Dynamics):
+        t0 = time.perf_counter()
+        ref = Reference(model)
+        out.append((ref, ReferenceUsed("sympy", ref.what, "the model given",
+                                       time.perf_counter() - t0)))
+        return out
+    kind, why = _plan(desc, policy)
+    if kind == "skip":
+        out.append((None, ReferenceUsed("sympy", "", why, None)))
+        return out
+    what = ("SymPy Lagrangian M, C, G" if kind == "full" else
+            "SymPy Lagrangian M, G (C: exact Christoffel derivative of that M)")
+    with progress.stage("reference", f"{what}, {desc.nq} joints"):
+        t0 = time.perf_counter()
+        ref = Reference(derive(desc, coriolis=kind == "full"))
+    out.append((ref, ReferenceUsed("sympy", ref.what, why, time.perf_counter() - t0)))
+    return out
+
+
+def verify(kernel: Any, model: Dynamics | RobotDescription, n: int = 1000, seed: int = 0,
+           reference: Reference | None = None, policy: str = "auto",
+           progress: Any = None) -> VerifyReport:
+    """Evaluate every compiled function against the references at ``n`` + edge states.
+
+    Parameters
+    ----------
+    kernel : Kernel
+        Must have the joints of ``model`` (else :class:`UsageError`).
+    model : Dynamics or RobotDescription
+        A :class:`Dynamics` is used as the SymPy reference (with the numeric one); from a
+        description the SymPy reference is derived per ``policy``.
+    reference : Reference, optional
+        A SymPy reference already built from ``model`` (saves its set-up).
+    policy : {"auto", "numeric", "sympy"}
+        ``auto``: SymPy up to SYMPY_MAX_NQ joints; ``numeric``: the numeric one only;
+        ``sympy``: both, whatever the size.
+    progress : pipeline.Progress, optional
+        Stage lines on stderr.
+    """
+    from .pipeline import Progress
+
+    progress = progress or Progress(quiet=True)
+    desc = model.desc if isinstance(model, Dynamics) else model
+    check_kernel(kernel, desc)
+    if reference is not None:
+        num = references(desc, "numeric", progress)[0]
+        refs = [num, (reference, ReferenceUsed("sympy", reference.what, "the model given", 0.0))]
+    else:
+        refs = references(model, policy, progress)
+    used = tuple(r for _, r in refs)
+    refs = [(ref, r) for ref, r in refs if ref is not None]
+    s = sample_states(desc, n, seed)
     if kernel.manifest["real"] == "float":
         # Compare arithmetic, not input quantisation: the reference sees the same
         # float32-rounded inputs as the kernel.
         s = {k: v.astype(np.float32).astype(float) for k, v in s.items()}
     q, qd, qdd, u = s["q"], s["qd"], s["qdd"], s["u"]
-    t_s = np.linspace(0.5, 2.0, dyn.nq)
+    t_s = np.linspace(0.5, 2.0, desc.nq)
     if kernel.manifest["real"] == "float":
         t_s = t_s.astype(np.float32).astype(float)
-    g = kernel.gains_from_settling_time(t_s)
-    kp = np.broadcast_to(g.kp, q.shape)
-    kv = np.broadcast_to(g.kv, q.shape)
     precision = kernel.manifest["real"]
     from .control import gains as python_gains
 
-    want_g = python_gains(t_s, dyn.desc.controller.threshold)
-    atol = roundoff(ref, q, qd, np.concatenate([qdd, s["qdd_ref"]]))
-    errors = {
-        "mass_matrix": relative_error(kernel.mass_matrix(q), ref.mass_matrix(q)),
-        "coriolis_matrix": relative_error(kernel.coriolis_matrix(q, qd),
-                                          ref.coriolis_matrix(q, qd),
-                                          atol["coriolis_matrix"]),
-        "gravity_vector": relative_error(kernel.gravity_vector(q), ref.gravity_vector(q),
-                                         atol["gravity_vector"]),
-        "friction_force": relative_error(kernel.friction_force(qd), ref.friction_force(qd)),
-        "nonlinear_effects": relative_error(kernel.nonlinear_effects(q, qd),
-                                            ref.nonlinear_effects(q, qd),
-                                            atol["nonlinear_effects"]),
-        "inverse_dynamics": relative_error(kernel.inverse_dynamics(q, qd, qdd),
-                                           ref.inverse_dynamics(q, qd, qdd),
-                                           atol["inverse_dynamics"]),
-        "forward_dynamics": relative_error(kernel.forward_dynamics(q, qd, u),
-                                           ref.forward_dynamics(q, qd, u)),
-        "computed_torque": relative_error(
-            kernel.computed_torque(g, q, qd, s["q_ref"], s["qd_ref"], s["qdd_ref"]),
-            ref.computed_torque(kp, kv, q, qd, s["q_ref"], s["qd_ref"], s["qdd_ref"]),
-            atol["computed_torque"]),
-        "gains_from_settling_time": relative_error(
-            np.concatenate([g.kp, g.kv])[None], np.concatenate([want_g.kp, want_g.kv])[None]),
-    }
-    return VerifyReport(errors, TOLERANCE[precision], q.shape[0])
+    t0 = time.perf_counter()
+    with progress.stage("compare", f"{q.shape[0]} states, {len(FUNCTIONS)} functions, "
+                                   f"{len(refs)} reference(s)"):
+        g = kernel.gains_from_settling_time(t_s)
+        kp = np.broadcast_to(g.kp, q.shape)
+        kv = np.broadcast_to(g.kv, q.shape)
+        got = {
+            "mass_matrix": kernel.mass_matrix(q),
+            "coriolis_matrix": kernel.coriolis_matrix(q, qd),
+            "gravity_vector": kernel.gravity_vector(q),
+            "friction_force": kernel.friction_force(qd),
+            "nonlinear_effects": kernel.nonlinear_effects(q, qd),
+            "inverse_dynamics": kernel.inverse_dynamics(q, qd, qdd),
+            "forward_dynamics": kernel.forward_dynamics(q, qd, u),
+            "computed_torque": kernel.computed_torque(g, q, qd, s["q_ref"], s["qd_ref"],
+                                                      s["qdd_ref"]),
+        }
+        want_g = python_gains(t_s, desc.controller.threshold)
+        by_reference: dict[str, dict[str, float]] = {}
+        below: dict[str, frozenset[str]] = {}
+        for ref, r in refs:
+            atol = roundoff(ref, q, qd, np.concatenate([qdd, s["qdd_ref"]]))
+            want = {
+                "mass_matrix": ref.mass_matrix(q),
+                "coriolis_matrix": ref.coriolis_matrix(q, qd),
+                "gravity_vector": ref.gravity_vector(q),
+                "friction_force": ref.friction_force(qd),
+                "nonlinear_effects": ref.nonlinear_effects(q, qd),
+                "inverse_dynamics": ref.inverse_dynamics(q, qd, qdd),
+                "forward_dynamics": ref.forward_dynamics(q, qd, u),
+                "computed_torque": ref.computed_torque(kp, kv, q, qd, s["q_ref"], s["qd_ref"],
+                                                       s["qdd_ref"]),
+            }
+            errs, flags = {}, set()
+            for name, w in want.items():
+                errs[name], flag = _compare(got[name], w, atol.get(name, 0.0),
+                                             TOLERANCE[precision])
+                if flag:
+                    flags.add(name)
+            errs["gains_from_settling_time"] = relative_error(
+                np.concatenate([g.kp, g.kv])[None], np.concatenate([want_g.kp, want_g.kv])[None])
+            by_reference[r.label], below[r.label] = errs, frozenset(flags)
+    worst = {name: max(errs[name] for errs in by_reference.values()) for name in FUNCTIONS}
+    return VerifyReport(worst, TOLERANCE[precision], q.shape[0], by_reference, below, used,
+                        time.perf_counter() - t0)

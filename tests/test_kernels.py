@@ -7,8 +7,9 @@ import pytest
 
 from conftest import EXAMPLES, ROOT, RTOL
 from ctcgen.bindings.kernel import KernelError
+from ctcgen.errors import UsageError
+from ctcgen.reference import rnea
 from ctcgen.verify import Reference, relative_error, sample_states, verify
-from reference.rnea import rnea
 
 
 @pytest.mark.parametrize("name", EXAMPLES)
@@ -30,13 +31,11 @@ def test_verify_float_build(built, models, name: str) -> None:
     assert report.ok, "\n".join(report.lines())
 
 
-def test_verify_detects_a_wrong_kernel(built, models) -> None:
-    """The check can fail: the arm's kernel is not the hand's model."""
-    wrong = built("arm3")
-    other = models("hand")
-    with pytest.raises((ValueError, AssertionError)):
-        report = verify(wrong, other, n=10)
-        assert report.ok
+def test_verify_refuses_a_kernel_of_other_joints(built, models) -> None:
+    """The arm's kernel is not the hand's model: refused with the fix, not compared."""
+    with pytest.raises(UsageError, match=r"the kernel has 3 joint\(s\) \(yaw, shoulder, "
+                                         r"extend\) but .*hand.yaml has 5 .*rebuild it"):
+        verify(built("arm3"), models("hand"), n=10)
 
 
 @pytest.mark.parametrize("name", EXAMPLES)

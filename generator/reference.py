@@ -1,0 +1,215 @@
+"""A numeric reference model in numpy: recursive Newton-Euler, vectorised over states.
+
+Written independently of ctcgen's SymPy modules (kinematics, dynamics) and of the
+CasADi recursive formulation that generates the kernels (recursive.py): it reads the
+:class:`RobotDescription` directly and works in the world frame, one numpy array of
+shape (N, ...) per quantity, so that ``ctcgen verify`` can check robots of any size in
+seconds, where the SymPy derivation takes minutes beyond four joints.
+
+Everything comes from one algorithm, :func:`rnea` (same quantity as
+``pinocchio.rnea``, plus armature and friction):
+
+- u = M qdd + C qd + G - u_f: :func:`rnea` with gravity and friction;
+- G(q) = rnea(q, 0, 0) with gravity;
+- M(q) e_i = rnea(q, 0, e_i) without gravity (column by column; full, symmetric);
+- C(q, qd): the velocity term c(q, v) = rnea(q, v, 0) without gravity is the quadratic
+  form sum_jk Gamma_ijk v_j v_k of the Christoffel symbols of the first kind,
+  Gamma_ijk = (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i) / 2, which are symmetric in j, k;
+  a quadratic form determines its symmetric coefficients exactly (polarisation):
+  Gamma_ijj = c_i(e_j), Gamma_ijk = (c_i(e_j + e_k) - c_i(e_j) - c_i(e_k)) / 2, and
+  C_ij = sum_k Gamma_ijk qd_k. That is the Christoffel C of the note (Mdot - 2 C
+  skew-symmetric), with no numerical differentiation: only roundoff of n (n + 1) / 2
+  velocity passes.
+
+Cost per state: 1 + n + n (n + 1) / 2 passes of O(n) each, so O(n^3) for all
+functions; 1000 states of a 12-joint chain take about a second.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .control import auxiliary_input
+from .description import RobotDescription
+
+
+def _rpy(r: float, p: float, y: float) -> np.ndarray:
+    """URDF roll-pitch-yaw, R = Rz(y) Ry(p) Rx(r)."""
+    def rx(a: float) -> np.ndarray:
+        c, s = np.cos(a), np.sin(a)
+        return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+    def ry(a: float) -> np.ndarray:
+        c, s = np.cos(a), np.sin(a)
+        return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+    def rz(a: float) -> np.ndarray:
+        c, s = np.cos(a), np.sin(a)
+        return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+    return rz(y) @ ry(p) @ rx(r)
+
+
+def _skew(a: np.ndarray) -> np.ndarray:
+    return np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+
+
+def _mv(R: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Batched matrix-vector product: (B, 3, 3) x (B, 3)."""
+    return np.einsum("bij,bj->bi", R, v)
+
+
+def rnea(desc: RobotDescription, q: np.ndarray, qd: np.ndarray | None,
+         qdd: np.ndarray | None, gravity: bool = True, friction: bool = True) -> np.ndarray:
+    """Joint efforts u = M qdd + C qd + G - u_f at B states (arrays (B, nq) or (nq,)).
+
+    ``qd`` or ``qdd`` None means zero; ``gravity=False`` drops G, ``friction=False``
+    drops u_f (viscous qd + Coulomb sign(qd)). Armature is part of M (armature qdd).
+    """
+    q = np.asarray(q, dtype=float)
+    single = q.ndim == 1
+    q = np.atleast_2d(q)
+    b, nq = q.shape
+    qd = np.zeros_like(q) if qd is None else np.atleast_2d(np.asarray(qd, dtype=float))
+    qdd = np.zeros_like(q) if qdd is None else np.atleast_2d(np.asarray(qdd, dtype=float))
+    zero = np.zeros((b, 3))
+    g = np.array(desc.gravity, dtype=float) if gravity else np.zeros(3)
+    # Per frame: R, p (origin), w, dw (angular velocity, acceleration), a (origin accel.);
+    # gravity enters as an upward acceleration of the base.
+    base = (np.broadcast_to(np.eye(3), (b, 3, 3)), zero, zero, zero, np.broadcast_to(-g, (b, 3)))
+    state: dict[str, tuple[np.ndarray, ...]] = {desc.root: base, "world": base}
+    axes: dict[str, np.ndarray] = {}
+    for j in desc.joints:
+        R_p, p_p, w_p, dw_p, a_p = state[j.parent]
+        R_j = np.einsum("bij,jk->bik", R_p, _rpy(*j.rpy))
+        r = _mv(R_p, np.broadcast_to(np.array(j.xyz, dtype=float), (b, 3)))
+        p_j = p_p + r
+        axis = np.array(j.axis, dtype=float)
+        z = _mv(R_j, np.broadcast_to(axis, (b, 3)))
+        a_j = a_p + np.cross(dw_p, r) + np.cross(w_p, np.cross(w_p, r))
+        if j.type == "revolute":
+            i = j.index
+            k = _skew(axis)
+            s, c = np.sin(q[:, i])[:, None, None], np.cos(q[:, i])[:, None, None]
+            rot = np.eye(3) + s * k + (1 - c) * (k @ k)
+            R_c, p_c = R_j @ rot, p_j
+            w_c = w_p + z * qd[:, i, None]
+            dw_c = dw_p + z * qdd[:, i, None] + np.cross(w_p, z * qd[:, i, None])
+            a_c = a_j
+        elif j.type == "prismatic":
+            i = j.index
+            d = z * q[:, i, None]
+            R_c, p_c = R_j, p_j + d
+            w_c, dw_c = w_p, dw_p
+            a_c = (a_j + np.cross(dw_p, d) + np.cross(w_p, np.cross(w_p, d))
+                   + 2 * np.cross(w_p, z * qd[:, i, None]) + z * qdd[:, i, None])
+        else:
+            R_c, p_c, w_c, dw_c, a_c = R_j, p_j, w_p, dw_p, a_j
+        state[j.child] = (R_c, p_c, w_c, dw_c, a_c)
+        axes[j.name] = z
+
+    # Backward pass: force F and moment N (about the link origin) carried by each link.
+    F: dict[str, np.ndarray] = {}
+    N: dict[str, np.ndarray] = {}
+    for lk in desc.links:
+        R, p, w, dw, a = state[lk.name]
+        rc = _mv(R, np.broadcast_to(np.array(lk.com, dtype=float), (b, 3)))
+        ac = a + np.cross(dw, rc) + np.cross(w, np.cross(w, rc))
+        Iw = np.einsum("bij,jk,blk->bil", R, lk.inertia_matrix(), R)
+        f = lk.mass * ac
+        F[lk.name] = f
+        N[lk.name] = _mv(Iw, dw) + np.cross(w, _mv(Iw, w)) + np.cross(rc, f)
+    u = np.zeros((b, nq))
+    for j in reversed(desc.joints):
+        child = j.child
+        if j.parent in F:
+            r = state[child][1] - state[j.parent][1]
+            F[j.parent] = F[j.parent] + F[child]
+            N[j.parent] = N[j.parent] + N[child] + np.cross(r, F[child])
+        if j.type == "revolute":
+            u[:, j.index] = np.einsum("bi,bi->b", axes[j.name], N[child])
+        elif j.type == "prismatic":
+            u[:, j.index] = np.einsum("bi,bi->b", axes[j.name], F[child])
+    for j in desc.actuated:
+        i = j.index
+        u[:, i] += j.armature * qdd[:, i]
+        if friction:
+            u[:, i] += j.viscous * qd[:, i] + j.coulomb * np.sign(qd[:, i])
+    return u[0] if single else u
+
+
+class NumericReference:
+    """The numeric reference, vectorised over states (N, nq); same methods and shapes as
+    :class:`ctcgen.verify.Reference` (matrices (N, nq, nq), vectors (N, nq))."""
+
+    label = "numeric"
+    what = ("numeric Newton-Euler in numpy (M by columns, C from the Christoffel symbols "
+            "by polarisation)")
+
+    def __init__(self, desc: RobotDescription):
+        self.desc = desc
+        self.nq = desc.nq
+
+    def _states(self, q: Any) -> np.ndarray:
+        return np.atleast_2d(np.asarray(q, dtype=float))
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        q = self._states(q)
+        n, nq = q.shape
+        eye = np.eye(nq)
+        # column i of every state's M: rnea(q, 0, e_i) without gravity or friction
+        cols = rnea(self.desc, np.repeat(q, nq, axis=0), None, np.tile(eye, (n, 1)),
+                    gravity=False, friction=False)
+        M = cols.reshape(n, nq, nq).transpose(0, 2, 1)
+        return (M + M.transpose(0, 2, 1)) / 2  # exactly symmetric, like the kernels
+
+    def christoffel(self, q: np.ndarray) -> np.ndarray:
+        """Gamma[n, i, j, k], the Christoffel symbols of the first kind of M at each q."""
+        q = self._states(q)
+        n, nq = q.shape
+        pairs = [(j, k) for j in range(nq) for k in range(j, nq)]
+        v = np.zeros((len(pairs), nq))
+        for r, (j, k) in enumerate(pairs):
+            v[r, j] = v[r, k] = 1.0  # e_j (j == k) or e_j + e_k
+        c = rnea(self.desc, np.repeat(q, len(pairs), axis=0), np.tile(v, (n, 1)), None,
+                 gravity=False, friction=False).reshape(n, len(pairs), nq)
+        diag = {j: c[:, r] for r, (j, k) in enumerate(pairs) if j == k}  # c(e_j) = Gamma_.jj
+        gamma = np.zeros((n, nq, nq, nq))
+        for r, (j, k) in enumerate(pairs):
+            if j == k:
+                gamma[:, :, j, j] = diag[j]
+            else:
+                # c(e_j + e_k) = Gamma_.jj + Gamma_.kk + 2 Gamma_.jk
+                gamma[:, :, j, k] = gamma[:, :, k, j] = (c[:, r] - diag[j] - diag[k]) / 2
+        return gamma
+
+    def coriolis_matrix(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        return np.einsum("nijk,nk->nij", self.christoffel(q), self._states(qd))
+
+    def gravity_vector(self, q: np.ndarray) -> np.ndarray:
+        return rnea(self.desc, self._states(q), None, None, friction=False)
+
+    def friction_force(self, qd: np.ndarray) -> np.ndarray:
+        qd = self._states(qd)
+        viscous = np.array([j.viscous for j in self.desc.actuated])
+        coulomb = np.array([j.coulomb for j in self.desc.actuated])
+        return -(viscous * qd + coulomb * np.sign(qd))
+
+    def nonlinear_effects(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        return rnea(self.desc, self._states(q), self._states(qd), None)
+
+    def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        return rnea(self.desc, self._states(q), self._states(qd), self._states(qdd))
+
+    def forward_dynamics(self, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> np.ndarray:
+        rhs = self._states(u) - self.nonlinear_effects(q, qd)
+        return np.linalg.solve(self.mass_matrix(q), rhs[..., None])[..., 0]
+
+    def computed_torque(self, kp: np.ndarray, kv: np.ndarray, q: np.ndarray, qd: np.ndarray,
+                        q_ref: np.ndarray, qd_ref: np.ndarray, qdd_ref: np.ndarray) -> np.ndarray:
+        v = auxiliary_input(kp, kv, q, qd, q_ref, qd_ref, qdd_ref)
+        return self.inverse_dynamics(q, qd, v)
+
+
+__all__ = ["NumericReference", "rnea"]
