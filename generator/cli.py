@@ -54,9 +54,12 @@ def _parser() -> argparse.ArgumentParser:
     c = sub.add_parser("check", help="validate a description and report every problem")
     robot(c)
 
-    s = sub.add_parser("show", help="print M, C, G and u_f")
+    s = sub.add_parser("show", help="print M, C, G and u_f, one entry per line (closed form "
+                                    "up to 2 joints; beyond, kernel sizes and the small entries)")
     robot(s)
     s.add_argument("--latex", action="store_true", help="print LaTeX instead of text")
+    s.add_argument("--digits", type=int, default=6,
+                   help="significant digits of the numbers (default 6)")
 
     m = sub.add_parser("simulate", help="run a closed-loop scenario in the generated C loop")
     robot(m)
@@ -147,30 +150,15 @@ def _dispatch(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
-    import sympy as sp
-
     from .description import load_description
-    from .dynamics import derive
+    from .pipeline import Progress
+    from .show import check_digits, show_lines
 
+    check_digits(args.digits)
     desc = load_description(args.file, strict=args.strict, mimic=args.mimic)
-    dyn = derive(desc)
-
-    def tidy(m: sp.Matrix) -> sp.Matrix:
-        # Readability only: small entries are simplified, large ones shown as derived.
-        return m.applyfunc(lambda e: sp.simplify(e) if sp.count_ops(e) < 120 else e)
-
-    parts = [("M(q)", tidy(dyn.M)), ("C(q, qd)", tidy(dyn.C)), ("G(q)", tidy(dyn.G)),
-             ("u_f(qd)", dyn.u_f)]
-    print(f"# {desc.name}: M(q) qdd + C(q, qd) qd + G(q) - u_f(qd) = u")
-    print("# q = [" + ", ".join(f"{s} ({j.name}, {j.unit})"
-                                for s, j in zip(dyn.q, desc.actuated)) + "]")
-    for label, m in parts:
-        if args.latex:
-            print(f"{label} = {sp.latex(m)}")
-        else:
-            print(f"{label} =")
-            print(sp.pretty(m, use_unicode=False, wrap_line=False))
-        print()
+    for line in show_lines(desc, digits=args.digits, latex=args.latex,
+                           progress=Progress(args.quiet)):
+        print(line)
     return 0
 
 

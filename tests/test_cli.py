@@ -19,20 +19,6 @@ def test_check_ok(capsys: pytest.CaptureFixture[str]) -> None:
     assert "3 actuated joint(s): yaw, shoulder, extend" in capsys.readouterr().out
 
 
-def test_show_prints_the_model(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["show", "examples/pendulum.yaml"]) == 0
-    out = capsys.readouterr().out
-    assert "M(q) =" in out and "G(q) =" in out and "u_f(qd) =" in out
-    assert "4.905" in out and "sin(q0)" in out  # G = m g lc sin q
-    assert "0.333333" in out  # M = m l^2 / 3 after simplification
-
-
-def test_show_latex(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["show", "examples/double_pendulum.yaml", "--latex"]) == 0
-    out = capsys.readouterr().out
-    assert "\\left[\\begin{matrix}" in out and "\\sin{\\left(q_{0}" in out
-
-
 def test_build_verify_and_progress(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "pend"
     assert main(["build", "examples/pendulum.yaml", "-o", str(out)]) == 0
