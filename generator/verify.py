@@ -4,13 +4,15 @@ Two references, both independent of the CasADi recursive formulation that genera
 the kernels for large robots:
 
 - ``numeric``: the numpy Newton-Euler model of :mod:`ctcgen.reference` (seconds for
-  any robot: 1000 states of a 12-joint chain in about a second); always used.
+  any robot: the whole comparison at 1008 states takes about 1 s for a 6-joint chain
+  and 4 s for a 12-joint one); always used.
 - ``sympy``: the SymPy Euler-Lagrange model of :mod:`ctcgen.dynamics`, evaluated as
-  derived. Its derivation grows steeply with the number of joints (measured on a
-  random chain, with C: 2 s at 2 joints, 9 s at 3, 17 s at 4; without C, M and G only:
-  2 s at 4 joints, 8 s at 5, 30 s at 6), so by default (``auto``) it is used up to
-  SYMPY_MAX_NQ joints, with its symbolic C up to SYMPY_FULL_MAX_NQ and, between the
-  two, C as the exact Christoffel derivative of the SymPy M.
+  derived. Its derivation grows steeply with the number of joints (measured on random
+  chains, on a 2-core machine shared with other jobs: with C, 1 s at 2 joints, 9-37 s at
+  3, 17-98 s at 4; M and G only, 2-6 s at 4 joints, 8-24 s at 5, 29-90 s at 6), so by
+  default (``auto``) it is used up to SYMPY_MAX_NQ joints, with its symbolic C up to
+  SYMPY_FULL_MAX_NQ and, between the two, C as the exact Christoffel derivative of the
+  SymPy M (algorithmic differentiation of M in CasADi, not the kernels' formulation).
 
 Error measure, per function: the largest over all sampled states of
 
@@ -21,13 +23,14 @@ a normwise relative error that compares near-zero outputs (G at the bottom of a
 pendulum, C with a straight elbow) absolutely, at 1e-3 of the function's scale,
 instead of dividing roundoff by zero. Where a function vanishes identically (C of a
 one-joint robot) even that scale is roundoff: differences below 64 eps times the
-physical scale (see :func:`roundoff`) then count as zero.
+physical scale (see :func:`roundoff`) then count as zero, and the report says
+"below roundoff" rather than print a 0 that would read as exact agreement.
 """
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -41,7 +44,7 @@ TOLERANCE = {"double": 1e-10, "float": 1e-4}
 #: ``auto`` derives the SymPy reference up to this many joints ...
 SYMPY_MAX_NQ = 4
 #: ... and its C symbolically (Christoffel symbols in SymPy) up to this many.
-SYMPY_FULL_MAX_NQ = 3
+SYMPY_FULL_MAX_NQ = 2
 REFERENCE_POLICIES = ("auto", "numeric", "sympy")
 
 
@@ -294,10 +297,10 @@ def _plan(desc: RobotDescription, policy: str) -> tuple[str, str]:
     if n <= SYMPY_FULL_MAX_NQ:
         return "full", f"{n} joint(s) <= {SYMPY_FULL_MAX_NQ}: cheap"
     if n <= SYMPY_MAX_NQ:
-        return "mg", (f"{n} joints: symbolic C skipped above {SYMPY_FULL_MAX_NQ} "
-                      f"(its n^3 derivatives of M take tens of seconds)")
+        return "mg", (f"{n} joints: cheap without the symbolic C (tens of seconds beyond "
+                      f"{SYMPY_FULL_MAX_NQ} joints)")
     return "skip", (f"{n} joints > {SYMPY_MAX_NQ}: the SymPy derivation would take from "
-                    f"tens of seconds (5 joints) to hours (12); --reference sympy forces it")
+                    f"10 s (5 joints) to hours (12); --reference sympy forces it")
 
 
 def references(model: Dynamics | RobotDescription, policy: str = "auto",
