@@ -18,7 +18,9 @@ The rule (measured on a loaded 2-core machine; any robot answers within seconds)
   the kernel's form and its expansion), e.g. a gripper finger's constant mass, G of
   the first joints. u_f is always shown: it is per joint.
 - Either way an entry is printed when its simplified form has at most ENTRY_MAX_OPS
-  operations; the others are counted in one summary line per matrix.
+  operations; the others are counted in one summary line per matrix, and so, beyond
+  SYMPY_MAX_NQ joints, are the entries that are 0 (most of a hand's M and C: joints on
+  different fingers).
 
 Numbers are printed to ``digits`` significant digits; coefficients below 1e-12 of the
 largest one in an entry are roundoff of the float parameters (a cos^2 + sin^2 that
@@ -245,6 +247,7 @@ def show_lines(desc: RobotDescription, digits: int = 6, latex: bool = False,
     # label -> (rows, cols, candidates {k: expr}, ops of entries not converted)
     parts: list[tuple[str, int, int, dict[int, sp.Expr], dict[int, int]]] = []
     max_terms: int | None = None  # the SymPy route needs TR8 for its cancellations
+    closed_form = n <= SYMPY_MAX_NQ  # every entry printed, zeros too
     u_f = {k: -(sp.Float(j.viscous, 17) * qd[k] + sp.Float(j.coulomb, 17) * sp.sign(qd[k]))
            for k, j in enumerate(desc.actuated)}
     if n <= SYMPY_MAX_NQ:
@@ -285,6 +288,7 @@ def show_lines(desc: RobotDescription, digits: int = 6, latex: bool = False,
     with progress.stage("simplify", f"trigonometric, up to {SIMPLIFY_MAX_TERMS} terms"):
         for label, rows, cols, candidates, big in parts:
             hidden = dict(big)
+            zeros = 0
             scale = scale_of(candidates.values())
             memo: dict[sp.Expr, sp.Expr] = {}  # M is symmetric: each entry twice
             for k in range(rows * cols):
@@ -297,15 +301,23 @@ def show_lines(desc: RobotDescription, digits: int = 6, latex: bool = False,
                 if ops > ENTRY_MAX_OPS:
                     hidden[k] = ops
                     continue
-                text = printer.doprint(e)
-                name = _entry_name(label, k, cols, latex)
-                out.append(f"{name} = {text}")
-            if hidden:
-                lo, hi = min(hidden.values()), max(hidden.values())
-                shown = rows * cols - len(hidden)
-                out.append(f"# {label}: {shown} of {rows * cols} entries shown; the other "
-                           f"{len(hidden)} take {lo}" + (f" to {hi}" if hi > lo else "")
-                           + f" operations each (more than {ENTRY_MAX_OPS})")
+                if e == 0 and not closed_form and label != "u_f":
+                    zeros += 1  # many on trees (joints on other branches): counted only
+                    continue
+                out.append(f"{_entry_name(label, k, cols, latex)} = {printer.doprint(e)}")
+            if hidden or zeros:
+                shown = rows * cols - len(hidden) - zeros
+                text = f"# {label}: {shown} of {rows * cols} entries shown"
+                if zeros:
+                    text += f", {zeros} {'is' if zeros == 1 else 'are'} 0 (not listed)"
+                if hidden:
+                    lo, hi = min(hidden.values()), max(hidden.values())
+                    text += (f", the other {len(hidden)} "
+                             + (f"takes {lo} operations" if len(hidden) == 1 else
+                                f"take {lo}" + (f" to {hi}" if hi > lo else "")
+                                + " operations each")
+                             + f" (more than {ENTRY_MAX_OPS})")
+                out.append(text)
     return out
 
 

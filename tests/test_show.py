@@ -76,13 +76,19 @@ def test_double_pendulum_in_textbook_form(capsys: pytest.CaptureFixture[str]) ->
 @pytest.mark.parametrize("name", ["pendulum", "double_pendulum", "arm3", "hand"])
 def test_printed_entries_equal_the_model(capsys: pytest.CaptureFixture[str], name: str) -> None:
     path = f"examples/{name}.yaml"
-    entries = _entries(_show(capsys, path, "--digits", "17"))
+    lines = _show(capsys, path, "--digits", "17")
+    entries = _entries(lines)
     nq = load_description(path).nq
     assert sum(k.startswith("u_f") for k in entries) == nq
     if nq <= SYMPY_MAX_NQ:
         assert len(entries) == 2 * nq * nq + 2 * nq  # every entry, small robots
-    else:
-        assert any(k.startswith("M") for k in entries)  # the small ones
+    else:  # the small ones; the summary lines count what is not listed
+        for label, size in (("M", nq * nq), ("C", nq * nq), ("G", nq)):
+            summary = next(ln for ln in lines if ln.startswith(f"# {label}: "))
+            shown, total = map(int, re.match(r"# \w+: (\d+) of (\d+) entries shown",
+                                              summary).groups())
+            assert total == size
+            assert shown == sum(k.startswith(f"{label}[") for k in entries) > 0
     _agree_with_the_model(path, entries)
 
 
@@ -127,7 +133,8 @@ def test_large_robot_answers_in_seconds_with_a_short_useful_output(tmp_path) -> 
     assert elapsed < HANG_GUARD_S
     assert "closed form not shown: 9 joints > 2" in out
     assert re.search(r"#   mass_matrix +M +9x9 +\d+", out)
-    assert re.search(r"# C: \d+ of 81 entries shown; the other \d+ take \d+ to \d+ operations",
+    assert re.search(r"# C: \d+ of 81 entries shown(, \d+ are 0 \(not listed\))?, the other "
+                     r"\d+ take \d+ to \d+ operations each",
                      out)
     entries = _entries(out.splitlines())
     assert sum(k.startswith("u_f") for k in entries) == 9
