@@ -30,7 +30,6 @@ from typing import Any
 
 import numpy as np
 
-from .control import auxiliary_input
 from .description import RobotDescription
 
 
@@ -208,7 +207,8 @@ class NumericReference:
 
     def computed_torque(self, kp: np.ndarray, kv: np.ndarray, q: np.ndarray, qd: np.ndarray,
                         q_ref: np.ndarray, qd_ref: np.ndarray, qdd_ref: np.ndarray) -> np.ndarray:
-        v = auxiliary_input(kp, kv, q, qd, q_ref, qd_ref, qdd_ref)
+        # the note's auxiliary input (control.auxiliary_input, written out: numpy only)
+        v = qdd_ref - kp * (q - q_ref) - kv * (qd - qd_ref)
         return self.inverse_dynamics(q, qd, v)
 
 

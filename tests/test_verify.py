@@ -207,3 +207,15 @@ def test_a_kernel_built_with_another_mass_fails(tmp_path: Path,
         assert set(report.by_reference) == ({"numeric", "sympy"} if desc.nq <= SYMPY_MAX_NQ
                                             else {"numeric"})
         assert any(line.rstrip().endswith("FAIL") for line in report.lines())
+
+
+def test_numeric_reference_is_numpy_only() -> None:
+    """Independent of the SymPy model and of the CasADi kernels: imports neither."""
+    import subprocess
+    import sys
+
+    code = ("import sys, ctcgen.reference; "
+            "print(sorted(m for m in ('sympy', 'casadi') if m in sys.modules))")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert run.stdout.strip() == "[]"
