@@ -250,7 +250,7 @@ def show_lines(desc: RobotDescription, digits: int = 6, latex: bool = False,
     closed_form = n <= SYMPY_MAX_NQ  # every entry printed, zeros too
     u_f = {k: -(sp.Float(j.viscous, 17) * qd[k] + sp.Float(j.coulomb, 17) * sp.sign(qd[k]))
            for k, j in enumerate(desc.actuated)}
-    if n <= SYMPY_MAX_NQ:
+    if closed_form:
         from .dynamics import derive
 
         with progress.stage("derive", f"SymPy Lagrangian, {n} joint(s)"):
@@ -260,22 +260,26 @@ def show_lines(desc: RobotDescription, digits: int = 6, latex: bool = False,
         for label, m in (("M", dyn.M), ("C", dyn.C), ("G", dyn.G)):
             parts.append((label, m.rows, m.cols, dict(enumerate(m)), {}))
     else:
+        from .pipeline import LAGRANGIAN_MAX_NQ
         from .recursive import recursive_kernels
 
         max_terms = KERNEL_TR8_MAX_TERMS
         with progress.stage("recursive", f"Newton-Euler + CRBA in CasADi, {n} joints"):
             kernels = recursive_kernels(desc)
-        out.append(f"# closed form not shown: {n} joints > {SYMPY_MAX_NQ} (the SymPy "
-                   f"derivation takes seconds at 3 joints, minutes beyond 4, and its entries "
-                   f"run to thousands of operations); instead, the kernels that build "
-                   f"generates and their entries of <= {KERNEL_ENTRY_MAX_OPS} operations")
-        out.append("# kernel (recursive Newton-Euler + CRBA, CasADi)   output   operations")
+        out.append(f"# no SymPy closed form: {n} joints > {SYMPY_MAX_NQ} (its derivation "
+                   f"takes seconds at 3 joints, minutes beyond 4, and its entries run to "
+                   f"thousands of operations); shown instead: the recursive kernels' sizes "
+                   f"and their entries of <= {KERNEL_ENTRY_MAX_OPS} operations")
+        out.append("# recursive kernel (Newton-Euler + CRBA in CasADi; build uses it beyond "
+                   f"{LAGRANGIAN_MAX_NQ} joints, and below when cheaper than the Lagrangian's)")
+        out.append(f"#   {'function':<46} {'output':<10} {'operations':>8}")
         for name in ("mass_matrix", "coriolis_matrix", "gravity_vector", "friction_force",
                      "nonlinear_effects", "inverse_dynamics", "computed_torque"):
             f = kernels.functions[name]
             size = f"{f.size1_out(0)}x{f.size2_out(0)}" if f.size2_out(0) > 1 else \
                 f"{f.size1_out(0)}"
-            out.append(f"#   {name:<46} {f.name_out(0):<4} {size:>5} {kernels.op_count(name):>8}")
+            out.append(f"#   {name:<46} {f.name_out(0):<4} {size:>5} "
+                       f"{kernels.op_count(name):>10}")
         with progress.stage("entries", "the small ones, to SymPy"):
             for label, name, square in (("M", "mass_matrix", True), ("C", "coriolis_matrix", True),
                                         ("G", "gravity_vector", False)):

@@ -131,8 +131,8 @@ def test_large_robot_answers_in_seconds_with_a_short_useful_output(tmp_path) -> 
     out = run.stdout
     assert len(out.encode()) < 8000, len(out)
     assert elapsed < HANG_GUARD_S
-    assert "closed form not shown: 9 joints > 2" in out
-    assert re.search(r"#   mass_matrix +M +9x9 +\d+", out)
+    assert "no SymPy closed form: 9 joints > 2" in out
+    assert re.search(r"#   mass_matrix +M +9x9 +\d+\n", out)
     assert re.search(r"# C: \d+ of 81 entries shown(, \d+ are 0 \(not listed\))?, the other "
                      r"\d+ take \d+ to \d+ operations each",
                      out)
