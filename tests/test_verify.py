@@ -219,3 +219,58 @@ def test_numeric_reference_is_numpy_only() -> None:
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert run.stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize("robot", ["panda", "ur5", "allegro"])
+def test_numeric_reference_matches_pinocchio(robot: str) -> None:
+    """On real URDFs (a tree for the hand), against Pinocchio's rnea, crba,
+    computeCoriolisMatrix and aba: no kernel involved."""
+    import warnings
+
+    pin = pytest.importorskip("pinocchio")
+    from test_pinocchio import URDFS, robots_dir
+
+    rel, mimic = URDFS[robot]
+    urdf = robots_dir() / rel
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the Allegro's inertia breaks triangle inequalities
+        desc = load_description(urdf, mimic=mimic)
+    desc = dataclasses.replace(desc, joints=tuple(  # Pinocchio's algorithms have no friction
+        dataclasses.replace(j, viscous=0.0, coulomb=0.0, armature=0.0) for j in desc.joints))
+    model = pin.buildModelFromUrdf(str(urdf))
+    data = model.createData()
+    names = list(model.names)
+    joints = [model.joints[names.index(name)] for name in desc.joint_names]
+    iv = [jm.idx_v for jm in joints]
+
+    def pin_q(q: np.ndarray) -> np.ndarray:
+        out = pin.neutral(model)
+        for qi, jm in zip(q, joints):
+            if jm.nq == 2:  # continuous joint: (cos, sin)
+                out[jm.idx_q:jm.idx_q + 2] = np.cos(qi), np.sin(qi)
+            else:
+                out[jm.idx_q] = qi
+        return out
+
+    def pin_v(v: np.ndarray) -> np.ndarray:
+        out = np.zeros(model.nv)
+        out[iv] = v
+        return out
+
+    s = sample_states(desc, 20, seed=31)
+    q, qd, qdd, u = s["q"], s["qd"], s["qdd"], s["u"]
+    want: dict[str, list[np.ndarray]] = {k: [] for k in ("M", "C", "G", "u", "qdd")}
+    for k in range(q.shape[0]):
+        pq, pv = pin_q(q[k]), pin_v(qd[k])
+        M = pin.crba(model, data, pq).copy()
+        want["M"].append((np.triu(M) + np.triu(M, 1).T)[np.ix_(iv, iv)])
+        want["C"].append(pin.computeCoriolisMatrix(model, data, pq, pv)[np.ix_(iv, iv)])
+        want["G"].append(pin.computeGeneralizedGravity(model, data, pq)[iv])
+        want["u"].append(pin.rnea(model, data, pq, pv, pin_v(qdd[k]))[iv])
+        want["qdd"].append(pin.aba(model, data, pq, pv, pin_v(u[k]))[iv])
+    num = NumericReference(desc)
+    got = {"M": num.mass_matrix(q), "C": num.coriolis_matrix(q, qd),
+           "G": num.gravity_vector(q), "u": num.inverse_dynamics(q, qd, qdd),
+           "qdd": num.forward_dynamics(q, qd, u)}
+    for key, value in got.items():
+        assert relative_error(value, np.array(want[key])) <= RTOL, key
