@@ -119,9 +119,12 @@ def _parser() -> argparse.ArgumentParser:
     robot(c)
     control_rate(c, "the default scenario's, 1000 Hz")
 
-    s = sub.add_parser("show", help="print M, C, G and u_f")
+    s = sub.add_parser("show", help="print M, C, G and u_f, one entry per line (closed form "
+                                    "up to 2 joints; beyond, kernel sizes and the small entries)")
     robot(s)
     s.add_argument("--latex", action="store_true", help="print LaTeX instead of text")
+    s.add_argument("--digits", type=int, default=6,
+                   help="significant digits of the numbers (default 6)")
 
     m = sub.add_parser("simulate", help="run a closed-loop scenario in the generated C loop")
     robot(m, reuse=True)
@@ -135,7 +138,8 @@ def _parser() -> argparse.ArgumentParser:
                    "joint and step; see docs/simulation.md)")
     control_rate(m, "the scenario's; this option overrides it")
 
-    v = sub.add_parser("verify", help="compare the compiled kernels with the SymPy reference")
+    v = sub.add_parser("verify", help="compare the compiled kernels with independent references "
+                                      "(numeric Newton-Euler; SymPy up to 4 joints)")
     robot(v, reuse=True)
     v.add_argument("-o", "--out", help="folder of the build (default generated/NAME)")
     precision(v, reuse=True)
@@ -143,6 +147,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="random states, at least 1 (default 1000); 8 edge states are added (q at "
                         "zero, at the limits and at large angles, each at rest and moving), so "
                         "the report counts N + 8")
+    v.add_argument("--reference", choices=("auto", "numeric", "sympy"), default="auto",
+                   help="numeric Newton-Euler always; the SymPy model too up to 4 joints "
+                        "(auto, default), never (numeric) or whatever the size (sympy: slow)")
     formulation(v, reuse=True)
 
     i = sub.add_parser("import", help="convert a URDF into a YAML description (lossless)")
@@ -265,29 +272,14 @@ def _dispatch(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
-    import sympy as sp
+    from .pipeline import Progress
+    from .show import check_digits, show_lines
 
-    from .dynamics import derive
-
+    check_digits(args.digits)
     desc = _load(args)
-    dyn = derive(desc)
-
-    def tidy(m: sp.Matrix) -> sp.Matrix:
-        # Readability only: small entries are simplified, large ones shown as derived.
-        return m.applyfunc(lambda e: sp.simplify(e) if sp.count_ops(e) < 120 else e)
-
-    parts = [("M(q)", tidy(dyn.M)), ("C(q, qd)", tidy(dyn.C)), ("G(q)", tidy(dyn.G)),
-             ("u_f(qd)", dyn.u_f)]
-    print(f"# {desc.name}: M(q) qdd + C(q, qd) qd + G(q) - u_f(qd) = u")
-    print("# q = [" + ", ".join(f"{s} ({j.name}, {j.unit})"
-                                for s, j in zip(dyn.q, desc.actuated)) + "]")
-    for label, m in parts:
-        if args.latex:
-            print(f"{label} = {sp.latex(m)}")
-        else:
-            print(f"{label} =")
-            print(sp.pretty(m, use_unicode=False, wrap_line=False))
-        print()
+    for line in show_lines(desc, digits=args.digits, latex=args.latex,
+                           progress=Progress(args.quiet)):
+        print(line)
     return 0
 
 
@@ -305,27 +297,20 @@ def _kernel_needed(command: str) -> Iterator[None]:
 def _verify(args: argparse.Namespace) -> int:
     from ctcgen.bindings.kernel import load_kernel
 
-    from .dynamics import derive
-    from .pipeline import build, default_out_dir
+    from .pipeline import Progress, build, default_out_dir
     from .verify import verify
-
-    from .pipeline import LAGRANGIAN_MAX_NQ, Progress
 
     out, opts = _reuse(args)
     desc = _load(args, **_loading(opts))
     out = check_output_dir(out or default_out_dir(desc))
     with writing_into(out), _kernel_needed("verify"):
         build(args.file, out, quiet=args.quiet, **opts)
-    kernel = load_kernel(out)
-    full = desc.nq <= LAGRANGIAN_MAX_NQ
-    progress = Progress(args.quiet)
-    with progress.stage("reference", "SymPy Lagrangian" + ("" if full else
-                        " M, G (C: exact Christoffel derivative of that M)")):
-        dyn = derive(desc, coriolis=full)
-    report = verify(kernel, dyn, n=args.states)
+    report = verify(load_kernel(out), desc, n=args.states, policy=args.reference,
+                    progress=Progress(args.quiet))
     for line in report.lines():
         print(line)
-    print("verify: " + ("ok" if report.ok else "FAILED"))
+    cost = sum(r.seconds or 0.0 for r in report.references) + report.seconds
+    print(f"verify: {'ok' if report.ok else 'FAILED'} ({report.states} states, {cost:.1f} s)")
     return 0 if report.ok else 1
 
 
