@@ -211,6 +211,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("ctcgen: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `ctcgen show ... | head`: the reader left; not an error of ours
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except OSError:
+            pass
+        return 141  # 128 + SIGPIPE, as the shell's own tools
     except OSError as exc:  # the file system or the machine, not ctcgen: say which file
         if args.debug:
             traceback.print_exc()

@@ -360,3 +360,27 @@ def test_only_writes_at_the_output_folder_are_blamed_on_it(tmp_path: Path) -> No
         with pytest.raises(PermissionError):
             with writing_into(out):
                 raise PermissionError(13, "Permission denied", name)
+
+
+def test_output_cut_short_by_the_reader_is_not_an_internal_error(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    """`ctcgen show ... | head -1`: a closed pipe ends the command quietly (exit 141)."""
+    sink = open(tmp_path / "stdout", "w")
+
+    class ClosedPipe:
+        def write(self, text: str) -> int:
+            raise BrokenPipeError(32, "Broken pipe")
+
+        def flush(self) -> None:
+            pass
+
+        def fileno(self) -> int:
+            return sink.fileno()
+
+    monkeypatch.setattr(sys, "stdout", ClosedPipe())
+    code = main(["show", str(ROOT / "examples" / "double_pendulum.yaml"), "-q"])
+    monkeypatch.undo()
+    sink.close()
+    assert code == 141
+    err = capsys.readouterr().err
+    assert "internal error" not in err and "Broken pipe" not in err
