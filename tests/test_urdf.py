@@ -11,32 +11,42 @@ from conftest import HANG_GUARD_S, ROOT
 from ctcgen.cli import main
 from ctcgen.description import load_description, parse_description, to_yaml
 from ctcgen.errors import DescriptionError
-from ctcgen.urdf import to_urdf
+from ctcgen.urdf import to_urdf, urdf_nodes
 
 BAD = ROOT / "tests" / "bad_urdf"
 
-# fixture -> the one-line message `ctcgen check` must print (path relative to the root)
+# fixture -> the one-line message `ctcgen check` must print (path relative to the root);
+# line:col is the element's "<", or the attribute's first letter where one attribute is at fault
 EXPECTED = {
     "malformed": "malformed.urdf:3:3: (xml): malformed XML: mismatched tag",
     "entity_bomb": "entity_bomb.urdf:2:1: (xml): EntitiesForbidden: DTDs and entities are not "
                    "allowed in a URDF",
     "external_entity": "external_entity.urdf:2:1: (xml): EntitiesForbidden",
-    "floating": "floating.urdf:4:1: joint 'free': a floating joint is not actuated",
-    "planar": "planar.urdf:4:1: joint 'slide': a planar joint is not actuated",
-    "mimic": "mimic.urdf:6:1: joint 'finger2': mimics joint 'finger1': computed-torque control "
+    "floating": "floating.urdf:4:3: joint 'free': a floating joint is not actuated",
+    "planar": "planar.urdf:4:3: joint 'slide': a planar joint is not actuated",
+    "mimic": "mimic.urdf:6:3: joint 'finger2': mimics joint 'finger1': computed-torque control "
              "needs every joint actuated independently; remove the <mimic>, or pass --mimic "
              "independent",
-    "massless_end": "massless_end.urdf:6:1: joint 'j2': joint 'j2' moves no mass or inertia, so "
+    "massless_end": "massless_end.urdf:6:3: joint 'j2': joint 'j2' moves no mass or inertia, so "
                     "the mass matrix is singular",
-    "bad_joint_type": "bad_joint_type.urdf:4:1: (urdf): cannot read the URDF: Invalid joint "
-                      "type: hinge",
-    "unknown_parent": "unknown_parent.urdf:4:1: joint 'j'.parent: unknown link 'aa'; did you "
+    "bad_joint_type": "bad_joint_type.urdf:4:19: joint 'j'.type: type 'hinge': a URDF joint is "
+                      "one of revolute, continuous, prismatic, fixed, floating, planar",
+    "unknown_parent": "unknown_parent.urdf:4:43: joint 'j'.parent: unknown link 'aa'; did you "
                       "mean 'a'?",
-    "missing_child": "missing_child.urdf:4:1: (urdf): cannot read the URDF: Required element not "
-                     "set in XML: child",
-    "negative_mass": "negative_mass.urdf:3:1: link 'b'.mass: must be >= 0, got -1",
-    "not_a_number": "not_a_number.urdf:3:1: (urdf): cannot read the URDF: could not convert "
-                    "string to float: 'heavy'",
+    "missing_child": "missing_child.urdf:4:3: joint 'j': no <child link=\"...\"/>",
+    "negative_mass": "negative_mass.urdf:3:34: link 'b'.mass: must be >= 0, got -1",
+    "not_a_number": "not_a_number.urdf:3:34: link 'b'.mass.value: 'heavy' is not a number",
+    "no_joint": "no_joint.urdf:2:1: (urdf): the URDF has no <joint>: there is nothing to "
+                "actuate",
+    "xacro": "xacro.urdf:3:3: (urdf): <xacro:macro> is xacro, not URDF; expand the file first",
+    "not_robot": "not_robot.urdf:1:1: (urdf): the root element is <model>, not <robot>",
+    "axis_two_numbers": "axis_two_numbers.urdf:5:59: joint 'j'.axis.xyz: '0 1' is not three "
+                        "numbers",
+    "inertia_missing_izz": "inertia_missing_izz.urdf:4:5: link 'b'.inertia: <inertia> has no izz",
+    "unnamed_link": "unnamed_link.urdf:3:3: <link>: a <link> without a name",
+    "late_error": "late_error.urdf:36:7: joint 'elbow'.limit.effort: 'strong' is not a number",
+    "python_float_forms": "python_float_forms.urdf:3:54: link 'b'.inertia.ixx: '1_0' is not a "
+                          "number",
 }
 
 
@@ -57,6 +67,64 @@ def test_bad_urdf_is_reported(name: str, tmp_path: Path, monkeypatch: pytest.Mon
 
 def test_fixture_list_is_complete() -> None:
     assert sorted(p.stem for p in BAD.glob("*.urdf")) == sorted(EXPECTED)
+
+
+NUISANCE = ROOT / "tests" / "nuisance_urdf"
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in NUISANCE.glob("*.urdf")
+                                        if p.stem != "clean"))
+def test_content_without_dynamics_is_ignored(name: str) -> None:
+    """Visuals, collisions, materials, meshes, simulator and controller tags: the file
+    loads to exactly the clean file's description (so its kernels are the same)."""
+    clean = load_description(NUISANCE / "clean.urdf")
+    desc = load_description(NUISANCE / f"{name}.urdf")
+    assert desc.sha256 == clean.sha256
+    assert (desc.joint_names, desc.links) == (clean.joint_names, clean.links)
+
+
+def test_nuisance_fixtures_cover_the_issue() -> None:
+    names = {p.stem for p in NUISANCE.glob("*.urdf")}
+    assert {"visual_mesh_missing", "mesh_without_filename", "collision", "material_global",
+            "material_inline", "texture_without_file", "material_without_colour",
+            "material_undefined", "gazebo", "transmission", "ros2_control", "safety_controller",
+            "calibration", "unknown_element", "unknown_attribute"} <= names
+
+
+def test_nuisances_build_kernels_equal_to_the_clean_file(tmp_path: Path) -> None:
+    """All nuisances in one file (late_error's robot, with its error fixed), built and
+    compiled: every kernel equals the clean file's at random states."""
+    import ctcgen
+
+    text = (BAD / "late_error.urdf").read_text().replace('effort="strong"', 'effort="20"')
+    (tmp_path / "all.urdf").write_text(text)
+    assert load_description(tmp_path / "all.urdf").sha256 == \
+        load_description(NUISANCE / "clean.urdf").sha256
+    ctcgen.build(tmp_path / "all.urdf", tmp_path / "all", quiet=True)
+    ctcgen.build(NUISANCE / "clean.urdf", tmp_path / "clean", quiet=True)
+    a, b = ctcgen.load(tmp_path / "all"), ctcgen.load(tmp_path / "clean")
+    rng = np.random.default_rng(3)
+    q, qd, qdd = (rng.uniform(-2, 2, (20, 2)) for _ in range(3))
+    np.testing.assert_array_equal(a.mass_matrix(q), b.mass_matrix(q))
+    np.testing.assert_array_equal(a.inverse_dynamics(q, qd, qdd), b.inverse_dynamics(q, qd, qdd))
+
+
+def test_positions_point_at_the_attribute_after_nuisances(tmp_path: Path,
+                                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    """Several messages at once, each with its own line:col, past multi-line visuals."""
+    text = (BAD / "late_error.urdf").read_text()
+    text = text.replace('<mass value="1.2"/>', '<mass value="-1.2"/>')
+    text = text.replace('<axis xyz="0 1 0"/>', '<axis xyz="0 1 0 0"/>')
+    with pytest.raises(DescriptionError) as exc:
+        urdf_nodes(text, "x.urdf")
+    lines = {str(p).split(": ")[0] + ": " + str(p).split(": ")[1] for p in exc.value.problems}
+    assert lines == {"x.urdf:34:90: joint 'elbow'.axis.xyz",
+                     "x.urdf:36:7: joint 'elbow'.limit.effort"}
+    text = text.replace('effort="strong"', 'effort="20"').replace("0 1 0 0", "0 1 0")
+    monkeypatch.chdir(tmp_path)
+    Path("x.urdf").write_text(text)
+    with pytest.raises(DescriptionError, match=r"^x\.urdf:16:59: link 'upper'\.mass: must be >= 0"):
+        load_description("x.urdf")
 
 
 def test_mimic_independent_builds_each_joint(tmp_path: Path) -> None:

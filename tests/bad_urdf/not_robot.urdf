@@ -1,0 +1,1 @@
+<model name="arm"><link name="a"/></model>
