@@ -37,6 +37,7 @@ import keyword
 import math
 import os
 import re
+import unicodedata
 import warnings
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -53,7 +54,22 @@ MAX_DEPTH = 64
 JOINT_TYPES = ("revolute", "prismatic", "fixed")
 WORLD = "world"
 _C_IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
-_SAFE_NAME = re.compile(r"^[A-Za-z0-9_.\-]+$")
+# Link and joint names: any printable text (dots, dashes, spaces, "/", non-ASCII letters)
+# without control characters or surrounding space, at most 200 characters. They reach C
+# only through c_name(), which is checked for collisions.
+_BAD_CHARS = "\\x00-\\x1f\\x7f-\\x9f\\u2028\\u2029"
+_SAFE_NAME = re.compile(rf"^[^\s{_BAD_CHARS}](?:[^{_BAD_CHARS}]{{0,198}}[^\s{_BAD_CHARS}])?$")
+_NAME_RULE = "use printable characters without leading or trailing space, at most 200"
+
+
+def c_name(name: str) -> str:
+    """The C identifier form of a link or joint name: accents dropped (``ü`` -> ``u``),
+    every other character outside ``[A-Za-z0-9_]`` -> ``_``, a leading digit prefixed
+    with ``j_``. Python keeps the original names; generated C shows this form."""
+    folded = "".join(ch for ch in unicodedata.normalize("NFKD", name)
+                     if not unicodedata.combining(ch))
+    ident = re.sub(r"[^A-Za-z0-9_]", "_", folded)
+    return f"j_{ident}" if ident[0].isdigit() else ident
 _C_RESERVED = set(keyword.kwlist) | {
     "auto", "break", "case", "char", "const", "continue", "default", "do", "double", "enum",
     "extern", "float", "goto", "int", "long", "register", "short", "signed", "sizeof", "static",
@@ -118,6 +134,11 @@ class Joint:
     @property
     def effort_unit(self) -> str:
         return "N" if self.type == "prismatic" else "N m"
+
+    @property
+    def c_name(self) -> str:
+        """The name as generated C shows it (see :func:`c_name`)."""
+        return c_name(self.name)
 
 
 @dataclass(frozen=True)
@@ -592,7 +613,7 @@ def _links(r: FieldReader, node: Node | None, strict: bool) -> list[Link] | None
             continue
         d = item.value
         name = r.name(d["name"], f"{where}.name", _SAFE_NAME,
-                      "use letters, digits, _, . and -") if "name" in d else None
+                      _NAME_RULE) if "name" in d else None
         if name is not None:
             if name == WORLD:
                 r.error(d["name"], f"{where}.name", "'world' is reserved for the fixed frame",
@@ -709,16 +730,22 @@ def _joints(r: FieldReader, node: Node | None) -> list[_RawJoint] | None:
 def _joint(r: FieldReader, item: Node, where: str, seen: dict[str, Node]) -> Joint | None:
     d = item.value
     ok = True
-    name = r.name(d["name"], f"{where}.name", _SAFE_NAME,
-                  "use letters, digits, _, . and -") if "name" in d else None
+    name = r.name(d["name"], f"{where}.name", _SAFE_NAME, _NAME_RULE) if "name" in d else None
     if name is not None:
-        if name in seen:
+        ident = "\0" + c_name(name)  # C forms share ``seen`` behind a NUL (not in names)
+        if name not in seen and ident in seen:
+            other = seen[ident]
+            r.error(d["name"], f"{where}.name",
+                    f"joint {name!r} and joint {other.value!r} (line {other.line}) are both "
+                    f"{c_name(name)!r} in the generated C", "rename one of them")
+            name = None
+        elif name in seen:
             r.error(d["name"], f"{where}.name",
                     f"duplicate joint name {name!r} (first at line {seen[name].line})",
                     "give every joint a unique name")
             name = None
         else:
-            seen[name] = d["name"]
+            seen[name] = seen[ident] = d["name"]
     jtype = None
     if "type" in d:
         t = d["type"]

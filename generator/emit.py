@@ -23,7 +23,7 @@ import sympy
 
 from . import __version__
 from .control import settling_constant
-from .description import RobotDescription
+from .description import RobotDescription, c_name
 from .errors import CodegenError
 from .files import umask
 from .lowering import KernelSet, trig_input
@@ -323,11 +323,24 @@ def _to_float(text: str) -> str:
 # --------------------------------------------------------------------------- writing
 
 
+def _c_comment(text: str) -> str:
+    """``text`` as a quoted ASCII string that is safe inside a C comment."""
+    return json.dumps(text).replace("*/", "*\\/")
+
+
+def _md_cell(text: str) -> str:
+    """``text`` as one cell of a Markdown table."""
+    return re.sub(r"([\\|`*<>\[\]])", r"\\\1", text)
+
+
 def _environment() -> jinja2.Environment:
-    return jinja2.Environment(
+    env = jinja2.Environment(
         loader=jinja2.PackageLoader("ctcgen.templates", "."),
         undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True,
         keep_trailing_newline=True, autoescape=False)
+    # link and joint names are free text: C sees them as c_name(), or quoted in comments
+    env.filters.update(c_name=c_name, c_comment=_c_comment, md_cell=_md_cell)
+    return env
 
 
 def render(template: str, context: dict[str, Any]) -> str:
