@@ -1,0 +1,90 @@
+"""A representative subset of bench/urdf_sweep.py (issue 12): every example-robot-data
+URDF that Pinocchio loads either builds and agrees with Pinocchio, or is refused for a
+reason about dynamics. One or two fast files per outcome; the whole sweep (minutes) is
+``python bench/urdf_sweep.py``, its table in docs/urdf.md."""
+from __future__ import annotations
+
+import importlib.util
+import sys
+
+import pytest
+
+from conftest import ROOT
+
+pytest.importorskip("pinocchio")
+pytest.importorskip("cmeel")
+
+
+def _sweep():  # noqa: ANN202
+    spec = importlib.util.spec_from_file_location("urdf_sweep", ROOT / "bench" / "urdf_sweep.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["urdf_sweep"] = module  # dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
+
+
+sweep = _sweep()
+
+
+def _path(rel: str):  # noqa: ANN202
+    try:
+        path = sweep.robots_dir() / rel
+    except Exception:  # noqa: BLE001
+        pytest.skip("example-robot-data is not installed")
+    if not path.is_file():
+        pytest.skip(f"example-robot-data has no {rel}")
+    return path
+
+
+@pytest.mark.parametrize("rel", ["double_pendulum_description/urdf/double_pendulum_continuous.urdf",
+                                 "finger_edu_description/robots/finger_edu.urdf"])
+def test_builds_and_agrees_with_pinocchio(rel: str, tmp_path) -> None:  # noqa: ANN001
+    r = sweep.sweep_one(_path(rel), out=tmp_path / "out")
+    assert r.outcome == "agrees" and r.error <= 1e-9, r
+
+
+# file -> (outcome without building, mimic policy it needs, start of the detail)
+LOADS_OR_REFUSED = {
+    # refused before issue 12 for visual-only content ("Required attribute not set in XML:
+    # filename" for a <texture/>, duck-typed parsing of Gazebo extensions)
+    "icub_description/robots/icub_reduced.urdf": ("loads", "reject", ""),
+    # ... and this one then reaches the dynamics rules: a negative principal moment
+    "romeo_description/urdf/romeo_laas_small.urdf": ("refused", "reject", "inertia not "
+                                                     "physical: link 'body'"),
+    "pr2_description/urdf/pr2.urdf": ("loads", "independent", "mimic joint: "),
+    # names with "/" (iris__/imu_link): free-text names now
+    "iris_description/robots/iris.urdf": ("loads", "reject", ""),
+    # mimic joints: refused, then loaded with --mimic independent
+    "panda_description/urdf/panda.urdf": ("loads", "independent", "mimic joint: joint "
+                                          "'panda_finger_joint2'"),
+    # refusals for a reason about dynamics, each named in the message
+    "bolt_description/robots/bolt.urdf": ("refused", "reject", "inertia not physical: link "
+                                          "'FL_FOOT'.mass: a link with zero mass must have "
+                                          "zero inertia"),
+    "tiago_description/robots/tiago_no_hand.urdf": ("refused", "reject", "inertia not "
+                                                    "physical: link 'base_antenna_left_link'"
+                                                    ".inertia: inertia is not positive "
+                                                    "semi-definite"),
+    "hector_description/robots/quadrotor_base.urdf": ("refused", "reject", "no joint: (urdf): "
+                                                      "the URDF has no <joint>"),
+    # Pinocchio refuses it too ("No name given for the robot"): not part of the rule
+    "ur_description/urdf/ur3.urdf": ("skipped", "reject", "Pinocchio cannot load it"),
+}
+
+
+@pytest.mark.parametrize("rel", sorted(LOADS_OR_REFUSED))
+def test_loads_or_is_refused_for_a_dynamics_reason(rel: str) -> None:
+    outcome, mimic, detail = LOADS_OR_REFUSED[rel]
+    r = sweep.sweep_one(_path(rel), build=False)
+    assert (r.outcome, r.mimic) == (outcome, mimic), r
+    assert r.detail.startswith(detail), r.detail
+
+
+def test_refusals_for_other_reasons_are_flagged() -> None:
+    """The sweep's classifier: a refusal it cannot tie to the dynamics is a loader bug."""
+    assert sweep.reason("x.urdf:9:1: (urdf): cannot read the URDF: Required attribute not "
+                        "set in XML: filename") is None
+    assert sweep.reason("x.urdf:3:3: joint 'j': a planar joint is not actuated") == \
+        "planar joint"
+    assert sweep.reason("x.urdf:6:3: joint 'j2': joint 'j2' moves no mass or inertia, so the "
+                        "mass matrix is singular") == "massless leaf: M singular"
