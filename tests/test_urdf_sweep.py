@@ -65,8 +65,13 @@ LOADS_OR_REFUSED = {
                                                     "physical: link 'base_antenna_left_link'"
                                                     ".inertia: inertia is not positive "
                                                     "semi-definite"),
-    "hector_description/robots/quadrotor_base.urdf": ("refused", "reject", "no joint: (urdf): "
-                                                      "the URDF has no <joint>"),
+    "hector_description/robots/quadrotor_base.urdf": ("refused", "reject", "no actuated joint: "
+                                                      "(urdf): the URDF has no <joint>"),
+    "iris_description/robots/iris_simple.urdf": ("refused", "reject", "no actuated joint: "
+                                                 "joints: no revolute or prismatic joint"),
+    "romeo_description/urdf/romeo.urdf": ("refused", "independent", "massless leaf: M "
+                                          "singular: joint 'LHand': joint 'LHand' moves no "
+                                          "mass or inertia"),
     # Pinocchio refuses it too ("No name given for the robot"): not part of the rule
     "ur_description/urdf/ur3.urdf": ("skipped", "reject", "Pinocchio cannot load it"),
 }
