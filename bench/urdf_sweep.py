@@ -33,6 +33,7 @@ import importlib.metadata
 import json
 import os
 import re
+import signal
 import subprocess
 import sys
 import tempfile
@@ -230,15 +231,23 @@ def run_capped(path: Path, cap: float, max_joints: int, fast: bool = True) -> Re
     cmd = [sys.executable, __file__, "--one", str(path), "--max-joints", str(max_joints)]
     cmd += [] if fast else ["--default-cflags"]
     start = time.perf_counter()
+    # a session of its own, so that the compiler it runs goes with it on timeout
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONWARNINGS": "ignore"},
+                            start_new_session=True)
     try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=cap,
-                              env={**os.environ, "PYTHONWARNINGS": "ignore"})
+        stdout, stderr = proc.communicate(timeout=cap)
     except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
         return Result(rel, "too large", f"too large for the sweep: not done in {cap:.0f} s",
                       seconds=cap)
-    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("{")]
+    except BaseException:  # Ctrl-C: no orphaned build left running
+        os.killpg(proc.pid, signal.SIGKILL)
+        raise
+    lines = [ln for ln in stdout.splitlines() if ln.startswith("{")]
     if proc.returncode != 0 or not lines:
-        tail = " ".join(proc.stderr.split())[-200:]
+        tail = " ".join(stderr.split())[-200:]
         return Result(rel, "ERROR", f"exit {proc.returncode}: {tail}",
                       seconds=time.perf_counter() - start)
     return Result(**json.loads(lines[-1]))
