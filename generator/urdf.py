@@ -176,7 +176,7 @@ def _read_subset(text: str, path: str) -> _Element:
             m = re.search(rb"\s" + re.escape(k.encode()) + rb"\s*=", raw)
             if m:
                 at = offset + m.start() + 1
-                ln = data.count(b"\n", 0, at) + 1
+                ln = parser.CurrentLineNumber + raw.count(b"\n", 0, m.start() + 1)
                 attr_pos[k] = position(ln, at - starts[ln - 1])
         el = _Element(tag, line, col, wanted, attr_pos)
         if stack:
