@@ -253,14 +253,21 @@ def run_capped(path: Path, cap: float, max_joints: int, fast: bool = True) -> Re
     return Result(**json.loads(lines[-1]))
 
 
+SHORT = (("mass_matrix", "M"), ("inverse_dynamics", "ID"), ("gravity_vector", "G"),
+         ("friction_force", "u_f"), ("0.0e+00", "0"))
+
+
 def table(results: list[Result]) -> str:
+    """Markdown, one row per file; errors: M (crba), ID (rnea), G, u_f (friction)."""
     head = ["| file | outcome | nq | max rel. error | time [s] | detail | `--strict` |",
             "|---|---|---|---|---|---|---|"]
     rows = []
     for r in results:
         err = f"{r.error:.1e}" if r.error is not None else ""
         nq = "" if r.nq is None else str(r.nq)
-        detail = r.detail.replace("|", "\\|")
+        detail = r.detail.replace(str(robots_dir()) + os.sep, "").replace("|", "\\|")
+        for long, short in SHORT:
+            detail = detail.replace(long, short)
         rows.append(f"| `{r.file}` | {r.outcome} | {nq} | {err} | {r.seconds:.1f} | {detail} "
                     f"| {r.strict} |")
     return "\n".join(head + rows)

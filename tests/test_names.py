@@ -138,3 +138,16 @@ def test_names_still_refused(bad: str, tmp_path: Path) -> None:
     src.write_text(_yaml([bad, "b", "c", "d"], LINKS))
     with pytest.raises(DescriptionError, match="is not a valid name; use printable characters"):
         load_description(src)
+
+
+def test_free_text_names_survive_import_and_export(tmp_path: Path) -> None:
+    from ctcgen.description import parse_description, to_yaml
+    from ctcgen.urdf import to_urdf
+
+    src = tmp_path / "named.urdf"
+    src.write_text(_urdf(list(NAMES), LINKS), encoding="utf-8")
+    desc = load_description(src)
+    assert parse_description(to_yaml(desc), "named.yaml").sha256 == desc.sha256
+    back = tmp_path / "back.urdf"
+    back.write_text(to_urdf(desc), encoding="utf-8")
+    assert load_description(back).sha256 == desc.sha256
