@@ -200,7 +200,8 @@ def sweep_one(path: Path, max_joints: int = 60, build: bool = True,
             res.detail = f"too large for the sweep ({desc.nq} joints > {max_joints})"
         res.seconds = time.perf_counter() - start
         return res
-    if fast and "CTCGEN_CFLAGS" not in os.environ:
+    saved = os.environ.get("CTCGEN_CFLAGS")
+    if fast and saved is None:
         os.environ["CTCGEN_CFLAGS"] = FAST_CFLAGS.format(NAME=desc.name.upper())
     with tempfile.TemporaryDirectory() as tmp:
         target = out or Path(tmp) / "out"
@@ -214,6 +215,9 @@ def sweep_one(path: Path, max_joints: int = 60, build: bool = True,
             res.detail = f"{label}: {text}" if label else text
             res.seconds = time.perf_counter() - start
             return res
+        finally:  # in-process callers (the tests) keep their own flags
+            if saved is None:
+                os.environ.pop("CTCGEN_CFLAGS", None)
         kernel = load_kernel(target)
         errors = compare(kernel, desc, model)
     res.error = max(errors.values())

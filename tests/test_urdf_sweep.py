@@ -5,6 +5,7 @@ reason about dynamics. One or two fast files per outcome; the whole sweep (minut
 from __future__ import annotations
 
 import importlib.util
+import os
 import sys
 
 import pytest
@@ -38,9 +39,11 @@ def _path(rel: str):  # noqa: ANN202
 
 @pytest.mark.parametrize("rel", ["double_pendulum_description/urdf/double_pendulum_continuous.urdf",
                                  "finger_edu_description/robots/finger_edu.urdf"])
-def test_builds_and_agrees_with_pinocchio(rel: str, tmp_path) -> None:  # noqa: ANN001
+def test_builds_and_agrees_with_pinocchio(rel: str, tmp_path, monkeypatch) -> None:  # noqa: ANN001
+    monkeypatch.delenv("CTCGEN_CFLAGS", raising=False)
     r = sweep.sweep_one(_path(rel), out=tmp_path / "out")
     assert r.outcome == "agrees" and r.error <= 1e-9, r
+    assert "CTCGEN_CFLAGS" not in os.environ  # the sweep's fast flags do not leak
 
 
 # file -> (outcome without building, mimic policy it needs, start of the detail)
