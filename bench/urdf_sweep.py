@@ -13,7 +13,8 @@ friction force is checked separately against the ``damping`` and ``friction``
 Pinocchio reads), ``gravity_vector`` against ``computeGeneralizedGravity`` -- or is
 refused for a reason about dynamics: a floating or planar joint, a mimic joint without
 ``--mimic independent``, an inertia that is not physical, a massless leaf that leaves M
-singular, no actuated joint at all. A file refused for mimic joints is tried again with
+singular (or a configuration where joints together move no inertia), no actuated joint at
+all. A file refused for mimic joints is tried again with
 ``--mimic independent`` (what Pinocchio's parser does by default). A refusal for any
 other reason is a bug of the loader and is reported as such (exit status 1).
 
@@ -57,6 +58,7 @@ REASONS = (
     ("inertia not physical", r"inertia is not positive semi-definite|break the triangle "
                              r"inequalit|zero mass must have zero inertia"),
     ("massless leaf: M singular", r"moves no mass or inertia, so the mass matrix is singular"),
+    ("M singular", r"mass matrix is not positive definite at q ="),
     ("no actuated joint", r"the URDF has no <joint>|no revolute or prismatic joint"),
 )
 

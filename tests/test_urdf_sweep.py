@@ -96,3 +96,5 @@ def test_refusals_for_other_reasons_are_flagged() -> None:
         "planar joint"
     assert sweep.reason("x.urdf:6:3: joint 'j2': joint 'j2' moves no mass or inertia, so the "
                         "mass matrix is singular") == "massless leaf: M singular"
+    assert sweep.reason("x.urdf:1:3: joints: mass matrix is not positive definite at q = [0.0]: "
+                        "joint(s) (a combination of joints) move no inertia") == "M singular"
