@@ -84,7 +84,7 @@ def pinocchio_model(path: Path):  # noqa: ANN201
     try:
         return pin.buildModelFromUrdf(str(path)), None
     except Exception as exc:  # noqa: BLE001 -- any refusal of Pinocchio's is a skip
-        return None, " ".join(str(exc).split())[:120]
+        return None, " ".join(str(exc).replace(str(path), path.name).split())[:200]
 
 
 def compare(kernel, desc, model) -> dict[str, float]:  # noqa: ANN001
@@ -213,6 +213,10 @@ def sweep_one(path: Path, max_joints: int = 60, build: bool = True,
         except CtcgenError as exc:
             text = " ".join(str(exc).split())
             label = reason(text)
+            if isinstance(exc, DescriptionError):  # as for the load's refusals: no path
+                first = exc.problems[0]
+                text = re.sub(r"q = \[(0\.0, )*0\.0\]", "q = 0",
+                              f"{first.field}: {first.problem}")
             res.outcome = "refused" if label else "ERROR"
             res.detail = f"{label}: {text}" if label else text
             res.seconds = time.perf_counter() - start
