@@ -70,6 +70,8 @@ def c_name(name: str) -> str:
                      if not unicodedata.combining(ch))
     ident = re.sub(r"[^A-Za-z0-9_]", "_", folded)
     return f"j_{ident}" if ident[0].isdigit() else ident
+
+
 _C_RESERVED = set(keyword.kwlist) | {
     "auto", "break", "case", "char", "const", "continue", "default", "do", "double", "enum",
     "extern", "float", "goto", "int", "long", "register", "short", "signed", "sizeof", "static",
@@ -134,11 +136,6 @@ class Joint:
     @property
     def effort_unit(self) -> str:
         return "N" if self.type == "prismatic" else "N m"
-
-    @property
-    def c_name(self) -> str:
-        """The name as generated C shows it (see :func:`c_name`)."""
-        return c_name(self.name)
 
 
 @dataclass(frozen=True)
