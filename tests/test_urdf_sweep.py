@@ -49,7 +49,7 @@ def test_builds_and_agrees_with_pinocchio(rel: str, tmp_path, monkeypatch) -> No
 # file -> (outcome without building, mimic policy it needs, start of the detail)
 LOADS_OR_REFUSED = {
     # refused before issue 12 for visual-only content ("Required attribute not set in XML:
-    # filename" for a <texture/>, duck-typed parsing of Gazebo extensions)
+    # filename" for a <texture/>, "duck-typed parsing" of the PR2's old <transmission>)
     "icub_description/robots/icub_reduced.urdf": ("loads", "reject", ""),
     # ... and this one then reaches the dynamics rules: a negative principal moment
     "romeo_description/urdf/romeo_laas_small.urdf": ("refused", "reject", "inertia not "
