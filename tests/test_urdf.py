@@ -88,7 +88,8 @@ def test_nuisance_fixtures_cover_the_issue() -> None:
     assert {"visual_mesh_missing", "mesh_without_filename", "collision", "material_global",
             "material_inline", "texture_without_file", "material_without_colour",
             "material_undefined", "gazebo", "transmission", "ros2_control", "safety_controller",
-            "calibration", "unknown_element", "unknown_attribute"} <= names
+            "calibration", "unknown_element", "unknown_attribute",
+            "transmission_old_style"} <= names  # the PR2's WristTransmission
 
 
 def test_nuisances_build_kernels_equal_to_the_clean_file(tmp_path: Path) -> None:
