@@ -68,15 +68,21 @@ def check_output_dir(path: str | os.PathLike[str], option: str = "-o") -> Path:
         raise UsageError(f"{path}: {option} is an existing file, not a folder; give a folder "
                          f"(it is created if missing)")
     if not path.exists():
-        where = _nearest_existing(path)
-        if not where.is_dir():
-            raise UsageError(f"{path}: cannot create this folder ({option}): {where} is a "
-                             f"file, not a folder; choose another {option}")
-        reason = _can_create_in(where)
-        if reason is not None:
-            raise UsageError(f"{path}: cannot create the output folder ({option}): {where}: "
-                             f"{reason}; choose another {option} or fix its permissions")
+        _check_creatable(path, path, f"create this folder ({option})", f"another {option}")
     return path
+
+
+def _check_creatable(path: Path, target: Path, what: str, instead: str) -> None:
+    """``target`` (``path`` or its folder) can be created: its nearest existing ancestor
+    is a folder that takes new entries; else a UsageError naming ``path``."""
+    where = _nearest_existing(target)
+    if not where.is_dir():
+        raise UsageError(f"{path}: cannot {what}: {where} is a file, not a folder; "
+                         f"choose {instead}")
+    reason = _can_create_in(where)
+    if reason is not None:
+        raise UsageError(f"{path}: cannot {what}: {where}: {reason}; choose {instead} or "
+                         f"fix its permissions")
 
 
 @contextmanager
@@ -114,14 +120,7 @@ def check_output_file(path: str | os.PathLike[str], option: str,
             known = ", ".join(f".{s}" for s in sorted(suffixes))
             got = f"extension {path.suffix!r}" if path.suffix else "no extension"
             raise UsageError(f"{path}: {option} has {got}; use one of {known}")
-    where = _nearest_existing(path.parent)
-    if not where.is_dir():
-        raise UsageError(f"{path}: cannot write this file ({option}): {where} is a file, not "
-                         f"a folder; choose another path")
-    reason = _can_create_in(where)
-    if reason is not None:
-        raise UsageError(f"{path}: cannot write this file ({option}): {where}: {reason}; "
-                         f"choose another path or fix its permissions")
+    _check_creatable(path, path.parent, f"write this file ({option})", "another path")
     return path
 
 

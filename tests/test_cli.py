@@ -168,7 +168,7 @@ def test_unwritable_output_folder_is_a_usage_error_naming_it(
     elif case == "under /proc":  # refuses new entries even to root
         if not Path("/proc/self").is_dir():
             pytest.skip("no /proc")
-        out, why = Path("/proc/ctcgen-test/out"), "cannot create the output folder (-o): /proc:"
+        out, why = Path("/proc/ctcgen-test/out"), "cannot create this folder (-o): /proc:"
     else:
         if _root():
             pytest.skip("root writes into read-only folders; the /proc case covers root")

@@ -2414,8 +2414,8 @@ int arm3_forward_dynamics(const double q[ARM3_NQ], const double qd[ARM3_NQ], con
   casadi_real w[62];
   double trig[2 * ARM3_NQ]; /* [cos q; sin q] */
   double L[ARM3_NQ * ARM3_NQ]; /* M, then its Cholesky factor (lower) */
-  double y[ARM3_NQ];                /* u - h, then the solution of L y = u - h */
-  int i, k, j;
+  double y[ARM3_NQ];                /* h, then u - h, then qdd */
+  int i;
   if (!q || !qd || !u || !qdd) return ARM3_ERR_ARGUMENT;
   arg[0] = q;
   arg[1] = qd;
@@ -2425,33 +2425,11 @@ int arm3_forward_dynamics(const double q[ARM3_NQ], const double qd[ARM3_NQ], con
   arg[2] = trig;
   if (arm3_cg_mass_and_bias(arg, res, iw, w, 0) != 0) return ARM3_ERR_INTERNAL;
   for (i = 0; i < ARM3_NQ; ++i) y[i] = u[i] - y[i];
-  /* Cholesky M = L L^T, in place in the lower triangle. */
-  for (j = 0; j < ARM3_NQ; ++j) {
-    double d = L[j * ARM3_NQ + j];
-    for (k = 0; k < j; ++k) d -= L[j * ARM3_NQ + k] * L[j * ARM3_NQ + k];
-    if (!(d > 0.0)) { /* also catches NaN */
-      for (i = 0; i < ARM3_NQ; ++i) qdd[i] = NAN;
-      return ARM3_ERR_SINGULAR;
-    }
-    d = sqrt(d);
-    L[j * ARM3_NQ + j] = d;
-    for (i = j + 1; i < ARM3_NQ; ++i) {
-      double s = L[i * ARM3_NQ + j];
-      for (k = 0; k < j; ++k) s -= L[i * ARM3_NQ + k] * L[j * ARM3_NQ + k];
-      L[i * ARM3_NQ + j] = s / d;
-    }
+  if (arm3_solve_spd(L, y) != ARM3_OK) {
+    for (i = 0; i < ARM3_NQ; ++i) qdd[i] = NAN;
+    return ARM3_ERR_SINGULAR;
   }
-  /* Forward substitution L y = u - h, then back substitution L^T qdd = y. */
-  for (i = 0; i < ARM3_NQ; ++i) {
-    double s = y[i];
-    for (k = 0; k < i; ++k) s -= L[i * ARM3_NQ + k] * y[k];
-    y[i] = s / L[i * ARM3_NQ + i];
-  }
-  for (i = ARM3_NQ - 1; i >= 0; --i) {
-    double s = y[i];
-    for (k = i + 1; k < ARM3_NQ; ++k) s -= L[k * ARM3_NQ + i] * qdd[k];
-    qdd[i] = s / L[i * ARM3_NQ + i];
-  }
+  for (i = 0; i < ARM3_NQ; ++i) qdd[i] = y[i];
   return ARM3_OK;
 }
 

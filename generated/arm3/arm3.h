@@ -23,12 +23,12 @@
  *   gravity_vector                13 ops    272 B stack     206 B code  lagrangian
  *   friction_force                11 ops      8 B stack     249 B code  lagrangian
  *   nonlinear_effects            280 ops    480 B stack    3137 B code  recursive
- *   forward_dynamics             374 ops    592 B stack    4576 B code  recursive
+ *   forward_dynamics             374 ops    592 B stack    4214 B code  recursive
  *   computed_torque              317 ops    560 B stack    3643 B code  recursive
  *   gains_from_settling_time       - ops      8 B stack     182 B code
  *   default_gains                  - ops     16 B stack     197 B code
- *   simulate                       - ops   1328 B stack    6801 B code
- * Code in arm3.c: 22863 B in all.
+ *   simulate                       - ops   1312 B stack    6304 B code
+ * Code in arm3.c: 22504 B in all.
  */
 #ifndef ARM3_H
 #define ARM3_H

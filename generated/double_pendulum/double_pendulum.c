@@ -691,8 +691,8 @@ int double_pendulum_forward_dynamics(const double q[DOUBLE_PENDULUM_NQ], const d
   casadi_real w[12];
   double trig[2 * DOUBLE_PENDULUM_NQ]; /* [cos q; sin q] */
   double L[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ]; /* M, then its Cholesky factor (lower) */
-  double y[DOUBLE_PENDULUM_NQ];                /* u - h, then the solution of L y = u - h */
-  int i, k, j;
+  double y[DOUBLE_PENDULUM_NQ];                /* h, then u - h, then qdd */
+  int i;
   if (!q || !qd || !u || !qdd) return DOUBLE_PENDULUM_ERR_ARGUMENT;
   arg[0] = q;
   arg[1] = qd;
@@ -702,33 +702,11 @@ int double_pendulum_forward_dynamics(const double q[DOUBLE_PENDULUM_NQ], const d
   arg[2] = trig;
   if (double_pendulum_cg_mass_and_bias(arg, res, iw, w, 0) != 0) return DOUBLE_PENDULUM_ERR_INTERNAL;
   for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) y[i] = u[i] - y[i];
-  /* Cholesky M = L L^T, in place in the lower triangle. */
-  for (j = 0; j < DOUBLE_PENDULUM_NQ; ++j) {
-    double d = L[j * DOUBLE_PENDULUM_NQ + j];
-    for (k = 0; k < j; ++k) d -= L[j * DOUBLE_PENDULUM_NQ + k] * L[j * DOUBLE_PENDULUM_NQ + k];
-    if (!(d > 0.0)) { /* also catches NaN */
-      for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) qdd[i] = NAN;
-      return DOUBLE_PENDULUM_ERR_SINGULAR;
-    }
-    d = sqrt(d);
-    L[j * DOUBLE_PENDULUM_NQ + j] = d;
-    for (i = j + 1; i < DOUBLE_PENDULUM_NQ; ++i) {
-      double s = L[i * DOUBLE_PENDULUM_NQ + j];
-      for (k = 0; k < j; ++k) s -= L[i * DOUBLE_PENDULUM_NQ + k] * L[j * DOUBLE_PENDULUM_NQ + k];
-      L[i * DOUBLE_PENDULUM_NQ + j] = s / d;
-    }
+  if (double_pendulum_solve_spd(L, y) != DOUBLE_PENDULUM_OK) {
+    for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) qdd[i] = NAN;
+    return DOUBLE_PENDULUM_ERR_SINGULAR;
   }
-  /* Forward substitution L y = u - h, then back substitution L^T qdd = y. */
-  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
-    double s = y[i];
-    for (k = 0; k < i; ++k) s -= L[i * DOUBLE_PENDULUM_NQ + k] * y[k];
-    y[i] = s / L[i * DOUBLE_PENDULUM_NQ + i];
-  }
-  for (i = DOUBLE_PENDULUM_NQ - 1; i >= 0; --i) {
-    double s = y[i];
-    for (k = i + 1; k < DOUBLE_PENDULUM_NQ; ++k) s -= L[k * DOUBLE_PENDULUM_NQ + i] * qdd[k];
-    qdd[i] = s / L[i * DOUBLE_PENDULUM_NQ + i];
-  }
+  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) qdd[i] = y[i];
   return DOUBLE_PENDULUM_OK;
 }
 

@@ -22,12 +22,12 @@
  *   gravity_vector                 8 ops    240 B stack     134 B code  lagrangian
  *   friction_force                 8 ops      8 B stack     176 B code  lagrangian
  *   nonlinear_effects             35 ops    256 B stack     406 B code  recursive
- *   forward_dynamics              40 ops    352 B stack    1018 B code  recursive
+ *   forward_dynamics              40 ops    304 B stack     582 B code  recursive
  *   computed_torque               58 ops    288 B stack     694 B code  recursive
  *   gains_from_settling_time       - ops      8 B stack     198 B code
  *   default_gains                  - ops     16 B stack     213 B code
- *   simulate                       - ops    800 B stack    3755 B code
- * Code in double_pendulum.c: 6905 B in all.
+ *   simulate                       - ops    784 B stack    3363 B code
+ * Code in double_pendulum.c: 6339 B in all.
  */
 #ifndef DOUBLE_PENDULUM_H
 #define DOUBLE_PENDULUM_H

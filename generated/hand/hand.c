@@ -3243,8 +3243,8 @@ int hand_forward_dynamics(const double q[HAND_NQ], const double qd[HAND_NQ], con
   casadi_real w[60];
   double trig[2 * HAND_NQ]; /* [cos q; sin q] */
   double L[HAND_NQ * HAND_NQ]; /* M, then its Cholesky factor (lower) */
-  double y[HAND_NQ];                /* u - h, then the solution of L y = u - h */
-  int i, k, j;
+  double y[HAND_NQ];                /* h, then u - h, then qdd */
+  int i;
   if (!q || !qd || !u || !qdd) return HAND_ERR_ARGUMENT;
   arg[0] = q;
   arg[1] = qd;
@@ -3254,33 +3254,11 @@ int hand_forward_dynamics(const double q[HAND_NQ], const double qd[HAND_NQ], con
   arg[2] = trig;
   if (hand_cg_mass_and_bias(arg, res, iw, w, 0) != 0) return HAND_ERR_INTERNAL;
   for (i = 0; i < HAND_NQ; ++i) y[i] = u[i] - y[i];
-  /* Cholesky M = L L^T, in place in the lower triangle. */
-  for (j = 0; j < HAND_NQ; ++j) {
-    double d = L[j * HAND_NQ + j];
-    for (k = 0; k < j; ++k) d -= L[j * HAND_NQ + k] * L[j * HAND_NQ + k];
-    if (!(d > 0.0)) { /* also catches NaN */
-      for (i = 0; i < HAND_NQ; ++i) qdd[i] = NAN;
-      return HAND_ERR_SINGULAR;
-    }
-    d = sqrt(d);
-    L[j * HAND_NQ + j] = d;
-    for (i = j + 1; i < HAND_NQ; ++i) {
-      double s = L[i * HAND_NQ + j];
-      for (k = 0; k < j; ++k) s -= L[i * HAND_NQ + k] * L[j * HAND_NQ + k];
-      L[i * HAND_NQ + j] = s / d;
-    }
+  if (hand_solve_spd(L, y) != HAND_OK) {
+    for (i = 0; i < HAND_NQ; ++i) qdd[i] = NAN;
+    return HAND_ERR_SINGULAR;
   }
-  /* Forward substitution L y = u - h, then back substitution L^T qdd = y. */
-  for (i = 0; i < HAND_NQ; ++i) {
-    double s = y[i];
-    for (k = 0; k < i; ++k) s -= L[i * HAND_NQ + k] * y[k];
-    y[i] = s / L[i * HAND_NQ + i];
-  }
-  for (i = HAND_NQ - 1; i >= 0; --i) {
-    double s = y[i];
-    for (k = i + 1; k < HAND_NQ; ++k) s -= L[k * HAND_NQ + i] * qdd[k];
-    qdd[i] = s / L[i * HAND_NQ + i];
-  }
+  for (i = 0; i < HAND_NQ; ++i) qdd[i] = y[i];
   return HAND_OK;
 }
 

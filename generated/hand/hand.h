@@ -25,12 +25,12 @@
  *   gravity_vector                73 ops    400 B stack     702 B code  lagrangian
  *   friction_force                11 ops      8 B stack     214 B code  lagrangian
  *   nonlinear_effects            334 ops    576 B stack    3465 B code  recursive
- *   forward_dynamics             463 ops    864 B stack    5395 B code  recursive
+ *   forward_dynamics             463 ops    848 B stack    5030 B code  recursive
  *   computed_torque              413 ops    624 B stack    4409 B code  recursive
  *   gains_from_settling_time       - ops      8 B stack     206 B code
  *   default_gains                  - ops     16 B stack     221 B code
- *   simulate                       - ops   1728 B stack    7556 B code
- * Code in hand.c: 28495 B in all.
+ *   simulate                       - ops   1712 B stack    7095 B code
+ * Code in hand.c: 28164 B in all.
  */
 #ifndef HAND_H
 #define HAND_H

@@ -381,8 +381,8 @@ int pendulum_forward_dynamics(const double q[PENDULUM_NQ], const double qd[PENDU
   casadi_real w[3];
   double trig[2 * PENDULUM_NQ]; /* [cos q; sin q] */
   double L[PENDULUM_NQ * PENDULUM_NQ]; /* M, then its Cholesky factor (lower) */
-  double y[PENDULUM_NQ];                /* u - h, then the solution of L y = u - h */
-  int i, k, j;
+  double y[PENDULUM_NQ];                /* h, then u - h, then qdd */
+  int i;
   if (!q || !qd || !u || !qdd) return PENDULUM_ERR_ARGUMENT;
   arg[0] = q;
   arg[1] = qd;
@@ -392,33 +392,11 @@ int pendulum_forward_dynamics(const double q[PENDULUM_NQ], const double qd[PENDU
   arg[2] = trig;
   if (pendulum_cg_mass_and_bias(arg, res, iw, w, 0) != 0) return PENDULUM_ERR_INTERNAL;
   for (i = 0; i < PENDULUM_NQ; ++i) y[i] = u[i] - y[i];
-  /* Cholesky M = L L^T, in place in the lower triangle. */
-  for (j = 0; j < PENDULUM_NQ; ++j) {
-    double d = L[j * PENDULUM_NQ + j];
-    for (k = 0; k < j; ++k) d -= L[j * PENDULUM_NQ + k] * L[j * PENDULUM_NQ + k];
-    if (!(d > 0.0)) { /* also catches NaN */
-      for (i = 0; i < PENDULUM_NQ; ++i) qdd[i] = NAN;
-      return PENDULUM_ERR_SINGULAR;
-    }
-    d = sqrt(d);
-    L[j * PENDULUM_NQ + j] = d;
-    for (i = j + 1; i < PENDULUM_NQ; ++i) {
-      double s = L[i * PENDULUM_NQ + j];
-      for (k = 0; k < j; ++k) s -= L[i * PENDULUM_NQ + k] * L[j * PENDULUM_NQ + k];
-      L[i * PENDULUM_NQ + j] = s / d;
-    }
+  if (pendulum_solve_spd(L, y) != PENDULUM_OK) {
+    for (i = 0; i < PENDULUM_NQ; ++i) qdd[i] = NAN;
+    return PENDULUM_ERR_SINGULAR;
   }
-  /* Forward substitution L y = u - h, then back substitution L^T qdd = y. */
-  for (i = 0; i < PENDULUM_NQ; ++i) {
-    double s = y[i];
-    for (k = 0; k < i; ++k) s -= L[i * PENDULUM_NQ + k] * y[k];
-    y[i] = s / L[i * PENDULUM_NQ + i];
-  }
-  for (i = PENDULUM_NQ - 1; i >= 0; --i) {
-    double s = y[i];
-    for (k = i + 1; k < PENDULUM_NQ; ++k) s -= L[k * PENDULUM_NQ + i] * qdd[k];
-    qdd[i] = s / L[i * PENDULUM_NQ + i];
-  }
+  for (i = 0; i < PENDULUM_NQ; ++i) qdd[i] = y[i];
   return PENDULUM_OK;
 }
 
