@@ -211,8 +211,14 @@ def test_source_hash_covers_templates(tmp_path: Path) -> None:
     before = bb.tree_sha256([tree])
     (tree / "kernel.c.j2").write_text((tree / "kernel.c.j2").read_text() + "\n")
     assert bb.tree_sha256([tree]) != before
-    assert bb.ctcgen_source_sha256() == bb.tree_sha256(
-        [ROOT / "generator", ROOT / "templates", ROOT / "bindings"])
+    # The folders ctcgen runs from: the checkout (editable install) or site-packages.
+    import ctcgen
+    import ctcgen.templates
+
+    roots = [Path(ctcgen.__file__).parent, Path(ctcgen.templates.__file__).parent,
+             Path(bb.__file__).parent]
+    assert any((r / "kernel.c.j2").is_file() for r in roots)
+    assert bb.ctcgen_source_sha256() == bb.tree_sha256(roots)
 
 
 def test_damaged_outputs_are_rebuilt(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
