@@ -171,16 +171,25 @@ class Scenario:
         return d
 
 
+#: The default scenario's step on each joint [rad or m].
+DEFAULT_STEP = 0.5
+
+
 def default_scenario(desc: RobotDescription) -> Scenario:
-    """Without a scenario file: each joint steps by 0.5 (rad or m, kept within limits)
-    at t = 0.5 s, simulated for 0.5 s + 2 settling times."""
+    """Without a scenario file: each joint steps by 0.5 (rad or m) at t = 0.5 s, up where
+    its limits leave room, else down; a joint whose range is narrower steps to halfway
+    towards its farther limit. Simulated for 0.5 s + 2 settling times."""
     q0 = tuple(0.0 if not math.isfinite(j.lower) or j.lower <= 0 <= j.upper
                else (j.lower + j.upper) / 2 for j in desc.actuated)
     steps = []
     for j, start in zip(desc.actuated, q0):
-        target = start + 0.5 if start + 0.5 <= j.upper else start - 0.5
-        if not j.lower <= target <= j.upper:
-            target = (j.lower + j.upper) / 2
+        up, down = j.upper - start, start - j.lower  # room either way (inf without limits)
+        if up >= DEFAULT_STEP:
+            target = start + DEFAULT_STEP
+        elif down >= DEFAULT_STEP:
+            target = start - DEFAULT_STEP
+        else:
+            target = start + up / 2 if up >= down else start - down / 2
         steps.append(Trajectory(j.index, "steps", {"steps": [(0.5, target)]}))
     horizon = 0.5 + 2 * max(desc.controller.settling_time)
     return Scenario(horizon=horizon, dt=DEFAULT_DT, control_every=DEFAULT_CONTROL_EVERY,

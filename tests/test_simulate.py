@@ -573,3 +573,29 @@ def test_c_loop_implicit_with_a_plant_needs_its_mass_matrix_and_damping(light) -
     b = ffi.new("double[1]", [0.02])
     opt.plant_viscous = b
     assert run() == lib.LIGHT_OK
+
+
+def test_default_scenario_moves_every_joint_within_its_limits() -> None:
+    """A joint whose range is narrower than the default step (the Allegro hand's
+    joint_0.0: +-0.47 rad) still steps, to halfway towards its farther limit."""
+    import dataclasses
+
+    from ctcgen.description import parse_description
+    from ctcgen.scenario import DEFAULT_STEP, default_scenario
+
+    text = (ROOT / "examples" / "double_pendulum.yaml").read_text()
+    desc = parse_description(text)
+    narrow = list(desc.actuated)
+    joints = list(desc.joints)
+    limits = [(-0.47, 0.47), (-0.1, 0.3)]
+    for (lo, hi), j in zip(limits, narrow):
+        joints[desc.joints.index(j)] = dataclasses.replace(j, lower=lo, upper=hi)
+    desc = dataclasses.replace(desc, joints=tuple(joints))
+    scenario = default_scenario(desc)
+    targets = [t.params["steps"][0][1] for t in scenario.trajectories]
+    assert scenario.q0 == (0.0, 0.0)
+    assert targets == pytest.approx([0.235, 0.15])
+    for (lo, hi), start, target in zip(limits, scenario.q0, targets):
+        assert lo <= target <= hi and target != start
+    wide = default_scenario(parse_description(text))
+    assert [t.params["steps"][0][1] for t in wide.trajectories] == [DEFAULT_STEP, DEFAULT_STEP]
