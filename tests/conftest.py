@@ -1,22 +1,13 @@
-"""Shared fixtures: built kernels of the examples, the tolerance, the repo root.
-
-RTOL is the agreement demanded between the SymPy reference, the numeric
-Newton-Euler reference and the compiled C, in double precision.
-"""
+"""Shared fixtures: built kernels of the examples and their SymPy models. Constants and
+plain helpers live in tests/helpers.py; tests import them from there."""
 from __future__ import annotations
 
-import os
 import sys
 from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
-EXAMPLES = ("pendulum", "double_pendulum", "arm3", "hand")
-# Time limit of the hang guards on hostile input: expanded, an alias bomb or a huge
-# power would run for minutes; 10 s leaves room for a loaded CI machine.
-HANG_GUARD_S = 10.0
-RTOL = 1e-9
+from helpers import ROOT, build_example
 
 # SymPy -> CasADi translation recurses over expression trees; set the limit once, before
 # hypothesis records it (it warns when a test changes it).
@@ -26,21 +17,6 @@ sys.setrecursionlimit(max(sys.getrecursionlimit(), 20000))
 def pytest_addoption(parser: pytest.Parser) -> None:
     parser.addoption("--update-generated", action="store_true",
                      help="rewrite generated/ from the examples instead of diffing it")
-
-
-def build_sources(name: str, out: Path, precision: str = "double") -> Path:
-    """Generate (no compile) examples/NAME.yaml into ``out``, from the repo root so that
-    sources are recorded as in generated/; returns ``out``."""
-    import ctcgen
-
-    cwd = os.getcwd()
-    os.chdir(ROOT)
-    try:
-        ctcgen.build(f"examples/{name}.yaml", out, precision=precision, compile=False,
-                     force=True)
-    finally:
-        os.chdir(cwd)
-    return out
 
 
 class Built:
@@ -55,13 +31,7 @@ class Built:
         if key not in self._cache:
             import ctcgen
 
-            out = self.base / f"{name}-{precision}"
-            cwd = os.getcwd()
-            os.chdir(ROOT)  # sources are recorded relative to the working directory
-            try:
-                ctcgen.build(f"examples/{name}.yaml", out, precision=precision, force=True)
-            finally:
-                os.chdir(cwd)
+            out = build_example(name, self.base / f"{name}-{precision}", precision)
             self._cache[key] = ctcgen.load(out)
         return self._cache[key]
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from helpers import ROOT
 
 #: Each public name and the function it must call (module, attribute).
 PUBLIC = {

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import HANG_GUARD_S
+from helpers import HANG_GUARD_S
 from ctcgen.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from helpers import ROOT
 import ctcgen
 from ctcgen.bindings.kernel import KernelError
 from ctcgen.cli import main

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from conftest import EXAMPLES, RTOL
+from helpers import EXAMPLES, RTOL
 from ctcgen.verify import Reference, sample_states
 
 

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import ROOT, build_sources
+from helpers import ROOT, build_sources
 from ctcgen.verify import relative_error
 
 HERE = ROOT / "tests" / "firmware"

@@ -11,13 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from conftest import EXAMPLES, ROOT, build_sources
+from helpers import EXAMPLES, ROOT, build_sources
 import ctcgen
 from ctcgen.emit import render_sources
-
-
-def _build_sources(name: str, out: Path, precision: str = "double") -> None:
-    build_sources(name, out, precision)
 
 
 def _text_files(folder: Path) -> dict[str, str]:
@@ -35,7 +31,7 @@ def test_committed_outputs_are_current(name: str, tmp_path: Path, request) -> No
     """generated/NAME is exactly what the current generator writes (pytest
     --update-generated rewrites it)."""
     fresh = tmp_path / name
-    _build_sources(name, fresh)
+    build_sources(name, fresh)
     committed = ROOT / "generated" / name
     if request.config.getoption("--update-generated"):
         shutil.rmtree(committed, ignore_errors=True)
@@ -76,9 +72,9 @@ def test_unchanged_description_is_not_rebuilt(tmp_path: Path) -> None:
 
 def test_build_keeps_files_it_did_not_write(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    _build_sources("pendulum", out)
+    build_sources("pendulum", out)
     (out / "notes.txt").write_text("mine")
-    _build_sources("pendulum", out)  # force=True: a real rebuild over the folder
+    build_sources("pendulum", out)  # force=True: a real rebuild over the folder
     assert (out / "notes.txt").read_text() == "mine"
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".out.tmp")]
 
@@ -103,7 +99,7 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, cc: str, precision: str, s
               else set())
     for name in ("pendulum", "arm3", "hand"):
         out = tmp_path / f"{name}-{precision}"
-        _build_sources(name, out, precision)
+        build_sources(name, out, precision)
         flags = STRICT + (["-Wdouble-promotion"] if precision == "float" else [])
         upper = name.upper()
         manifest = json.loads((out / "manifest.json").read_text())
@@ -160,13 +156,41 @@ def test_built_folder_is_importable_as_a_module(built) -> None:
     assert proc.stdout.split("(")[0].strip() == "2"
 
 
+RENDER = """
+import json, sys
+from ctcgen.description import load_description
+from ctcgen.dynamics import derive
+from ctcgen.emit import render_sources
+from ctcgen.lowering import lower
+
+dyn = derive(load_description(sys.argv[1]))
+json.dump(render_sources(dyn.desc, lower(dyn))[1], sys.stdout, sort_keys=True)
+"""
+
+
 def test_renderer_is_a_pure_function(models) -> None:
+    """render_sources depends on its arguments only: two fresh interpreters with other
+    hash seeds (set and dict order, id()s) and this process, which has rendered another
+    robot first, give the same text for every file."""
     from ctcgen.lowering import lower
 
+    source = str(ROOT / "examples" / "double_pendulum.yaml")  # as the models fixture reads it
+    fresh = []
+    for seed in ("1", "2"):
+        proc = subprocess.run([sys.executable, "-c", RENDER, source], cwd=ROOT,
+                              capture_output=True, text=True,
+                              env={**os.environ, "PYTHONHASHSEED": seed})
+        assert proc.returncode == 0, proc.stderr
+        fresh.append(json.loads(proc.stdout))
+    assert fresh[0] == fresh[1]
+    other = models("pendulum")
+    render_sources(other.desc, lower(other))
     dyn = models("double_pendulum")
-    a = render_sources(dyn.desc, lower(dyn))[1]
-    b = render_sources(dyn.desc, lower(dyn))[1]
-    assert a == b
+    assert str(dyn.desc.source) == source
+    here = render_sources(dyn.desc, lower(dyn))[1]
+    assert sorted(here) == sorted(fresh[0])
+    for fname in here:
+        assert here[fname] == fresh[0][fname], fname
 
 
 def test_outputs_honour_the_umask(tmp_path: Path) -> None:
@@ -174,7 +198,7 @@ def test_outputs_honour_the_umask(tmp_path: Path) -> None:
 
     old = os.umask(0o022)
     try:
-        _build_sources("pendulum", tmp_path / "out")
+        build_sources("pendulum", tmp_path / "out")
         from ctcgen.files import atomic_write
 
         atomic_write(tmp_path / "x.csv", lambda fh: fh.write("1\n"))

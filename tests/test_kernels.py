@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import EXAMPLES, ROOT, RTOL
+from helpers import EXAMPLES, ROOT, RTOL, build_example
 from ctcgen.bindings.kernel import KernelError
 from ctcgen.errors import UsageError
 from ctcgen.reference import rnea
@@ -36,6 +36,21 @@ def test_verify_refuses_a_kernel_of_other_joints(built, models) -> None:
     with pytest.raises(UsageError, match=r"the kernel has 3 joint\(s\) \(yaw, shoulder, "
                                          r"extend\) but .*hand.yaml has 5 .*rebuild it"):
         verify(built("arm3"), models("hand"), n=10)
+
+
+def test_verify_refuses_a_kernel_whose_joints_are_named_otherwise(built, tmp_path) -> None:
+    """Same count, other names: the check is on the names too, not only on the shapes
+    (which would broadcast and compare the arm against itself)."""
+    from ctcgen.description import load_description
+
+    text = (ROOT / "examples" / "arm3.yaml").read_text()
+    renamed = tmp_path / "arm3.yaml"
+    renamed.write_text(text.replace("name: shoulder", "name: pitch"))
+    desc = load_description(renamed)
+    assert desc.nq == 3 and desc.joint_names == ("yaw", "pitch", "extend")
+    with pytest.raises(UsageError, match=r"\(yaw, shoulder, extend\) but .*arm3.yaml has 3 "
+                                         r"\(yaw, pitch, extend\)"):
+        verify(built("arm3"), desc, n=10)
 
 
 @pytest.mark.parametrize("name", EXAMPLES)
@@ -100,8 +115,6 @@ def test_energy_conserved_in_free_frictionless_motion(built, models, name: str) 
     ref = Reference(dyn)
     s = sample_states(dyn, 1, seed=7)
     q, qd = s["q"][0].copy(), s["qd"][0] * 0.5
-    lo = np.array([j.lower for j in dyn.desc.actuated])
-    q = np.where(np.isfinite(lo), q, q)
 
     def f(q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return qd, k.forward_dynamics(q, qd, -k.friction_force(qd))
@@ -262,9 +275,7 @@ def _hand_built_with(define: str, out, monkeypatch):  # noqa: ANN001, ANN202
     from ctcgen.bindings.build import DEFAULT_CFLAGS
 
     monkeypatch.setenv("CTCGEN_CFLAGS", " ".join([*DEFAULT_CFLAGS, f"-D{define}"]))
-    monkeypatch.chdir(ROOT)
-    ctcgen.build("examples/hand.yaml", out, force=True)
-    return ctcgen.load(out)
+    return ctcgen.load(build_example("hand", out))
 
 
 def _every_function(k, seed: int) -> list[tuple[str, tuple]]:  # noqa: ANN001

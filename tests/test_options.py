@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from helpers import ROOT
 import ctcgen
 import ctcgen.bindings.build as bb
 import ctcgen.emit

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from helpers import ROOT
 from ctcgen.bindings.kernel import load_kernel
 from ctcgen.description import load_description
 from ctcgen.pipeline import build_description

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from helpers import ROOT
 from ctcgen.control import settling_constant
 from ctcgen.scenario import Disturbance, PlantSpec, Scenario, Trajectory
 from ctcgen.simulate import (SimulationResult, figure, plot, summarize, summary_dict,

@@ -14,7 +14,7 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from conftest import HANG_GUARD_S, ROOT
+from helpers import HANG_GUARD_S, ROOT
 import ctcgen
 from ctcgen.bindings.kernel import KernelError, load_kernel
 from ctcgen.description import parse_description

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from conftest import HANG_GUARD_S, ROOT
+from helpers import HANG_GUARD_S, ROOT
 from ctcgen.cli import main
 from ctcgen.description import load_description
 from ctcgen.reference import NumericReference

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from helpers import ROOT
 from ctcgen.control import gains, settling_constant
 from ctcgen.description import load_description
 from ctcgen.errors import DescriptionError

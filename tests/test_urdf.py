@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import HANG_GUARD_S, ROOT
+from helpers import HANG_GUARD_S, ROOT
 from ctcgen.cli import main
 from ctcgen.description import load_description, parse_description, to_yaml
 from ctcgen.errors import DescriptionError

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import EXAMPLES, RTOL
+from helpers import EXAMPLES, RTOL
 from ctcgen.bindings.kernel import load_kernel
 from ctcgen.cli import main
 from ctcgen.description import load_description, parse_description
