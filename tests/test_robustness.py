@@ -321,5 +321,5 @@ def test_python_kernel_converts_what_it_safely_can(built) -> None:
     ro.setflags(write=False)
     np.testing.assert_array_equal(k.mass_matrix(ro), want)  # read-only inputs are fine
     g = k.default_gains()
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="read-only"):
         g.kp[0] = 1.0  # gains made by the kernel are read-only (they carry their C struct)

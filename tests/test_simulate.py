@@ -28,7 +28,7 @@ def test_settling_constant_solves_the_note_equation() -> None:
     assert settling_constant(0.02) == pytest.approx(5.8339, abs=5e-5)
     g = gains([1.0, 2.0])
     np.testing.assert_allclose(g.kv, 2 * np.sqrt(g.kp))
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"settling times must be finite and > 0, got \[0\.\]"):
         gains([0.0])
 
 

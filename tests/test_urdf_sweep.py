@@ -4,6 +4,7 @@ reason about dynamics. One or two fast files per outcome; the whole sweep (minut
 ``python bench/urdf_sweep.py``, its table in docs/urdf.md."""
 from __future__ import annotations
 
+import importlib.metadata
 import importlib.util
 import os
 import sys
@@ -30,7 +31,7 @@ sweep = _sweep()
 def _path(rel: str):  # noqa: ANN202
     try:
         path = sweep.robots_dir() / rel
-    except Exception:  # noqa: BLE001
+    except importlib.metadata.PackageNotFoundError:
         pytest.skip("example-robot-data is not installed")
     if not path.is_file():
         pytest.skip(f"example-robot-data has no {rel}")
