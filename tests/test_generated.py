@@ -82,6 +82,7 @@ def test_build_keeps_files_it_did_not_write(tmp_path: Path) -> None:
 STRICT = ["-Wall", "-Wextra", "-Wpedantic", "-Wshadow", "-Wconversion", "-Werror"]
 
 
+@pytest.mark.slow  # 8-11 s each with gcc: three robots, three flag sets
 @pytest.mark.parametrize("std", ["c99", "c11", "gnu11"])
 @pytest.mark.parametrize("precision", ["double", "float"])
 @pytest.mark.parametrize("cc", ["gcc", "clang"])

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from helpers import EXAMPLES, ROOT, RTOL, build_example
+from helpers import EXAMPLES, RTOL, build_example
 from ctcgen.bindings.kernel import KernelError
 from ctcgen.errors import UsageError
 from ctcgen.reference import rnea
@@ -36,21 +36,6 @@ def test_verify_refuses_a_kernel_of_other_joints(built, models) -> None:
     with pytest.raises(UsageError, match=r"the kernel has 3 joint\(s\) \(yaw, shoulder, "
                                          r"extend\) but .*hand.yaml has 5 .*rebuild it"):
         verify(built("arm3"), models("hand"), n=10)
-
-
-def test_verify_refuses_a_kernel_whose_joints_are_named_otherwise(built, tmp_path) -> None:
-    """Same count, other names: the check is on the names too, not only on the shapes
-    (which would broadcast and compare the arm against itself)."""
-    from ctcgen.description import load_description
-
-    text = (ROOT / "examples" / "arm3.yaml").read_text()
-    renamed = tmp_path / "arm3.yaml"
-    renamed.write_text(text.replace("name: shoulder", "name: pitch"))
-    desc = load_description(renamed)
-    assert desc.nq == 3 and desc.joint_names == ("yaw", "pitch", "extend")
-    with pytest.raises(UsageError, match=r"\(yaw, shoulder, extend\) but .*arm3.yaml has 3 "
-                                         r"\(yaw, pitch, extend\)"):
-        verify(built("arm3"), desc, n=10)
 
 
 @pytest.mark.parametrize("name", EXAMPLES)

@@ -136,7 +136,8 @@ def _load(path: Path, mimic: str):  # noqa: ANN202
         return load_description(path, mimic=mimic)
 
 
-@pytest.mark.parametrize("robot", list(URDFS))
+@pytest.mark.parametrize("robot", [pytest.param(r, marks=pytest.mark.slow) if r == "panda" else r
+                                   for r in URDFS])
 def test_urdf_robot_matches_pinocchio(robot: str, tmp_path: Path) -> None:
     rel, mimic = URDFS[robot]
     urdf = robots_dir() / rel

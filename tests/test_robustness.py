@@ -67,6 +67,7 @@ ONE_JOINT_ZERO_C = (  # found by hypothesis: C and h vanish identically, SymPy h
     "    armature: 0.0000\n")
 
 
+@pytest.mark.slow
 @settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                                 HealthCheck.function_scoped_fixture])
 @given(text=trees())
@@ -149,6 +150,7 @@ JUNK = ["", "-1", "1e400", "nan", "[1, 2]", "{a: 1}", "'text'", "__import__('os'
         "revolute", "0", "true", "null", "[[[[[]]]]]", "\t", "- x", ": :"]
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None)
 @given(line=st.integers(0, EXAMPLE.count("\n")), junk=st.sampled_from(JUNK),
        mode=st.sampled_from(["value", "delete", "duplicate", "insert"]))
@@ -245,6 +247,7 @@ def test_interrupted_build_keeps_the_previous_output(tmp_path: Path) -> None:
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".out.tmp")]
 
 
+@pytest.mark.slow
 def test_concurrent_builds_leave_one_valid_output(tmp_path: Path) -> None:
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "ctcgen.cli", "build", str(ROOT / "examples" / "arm3.yaml"),

@@ -522,6 +522,7 @@ def allegro(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     return urdf, tmp_path_factory.mktemp("allegro") / "k"
 
 
+@pytest.mark.slow
 def test_allegro_default_scenario_simulates(allegro, capsys: pytest.CaptureFixture[str]) -> None:
     from ctcgen.cli import main
 

@@ -164,7 +164,7 @@ def test_verify_refuses_a_kernel_with_other_joint_names(built) -> None:
         verify(built("double_pendulum"), renamed, n=5)
 
 
-@pytest.mark.parametrize("nq", [6, 12])
+@pytest.mark.parametrize("nq", [6, pytest.param(12, marks=pytest.mark.slow)])
 def test_random_chains_verify_ok_in_seconds(nq: int, tmp_path: Path,
                                             capsys: pytest.CaptureFixture[str],
                                             monkeypatch: pytest.MonkeyPatch) -> None:
