@@ -43,6 +43,7 @@ def test_committed_outputs_are_current(name: str, tmp_path: Path, request) -> No
                                           "run pytest --update-generated"
 
 
+@pytest.mark.slow
 def test_output_is_byte_identical_across_processes(tmp_path: Path) -> None:
     """Two builds in fresh interpreters with different hash seeds write the same bytes."""
     outs = []

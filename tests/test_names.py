@@ -65,6 +65,7 @@ def test_c_name_rule() -> None:
     assert c_name("2nd") == "j_2nd" and c_name("hinge") == "hinge"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["urdf", "yaml"])
 def test_free_text_names_build_compile_and_round_trip(kind: str, tmp_path: Path) -> None:
     import ctcgen

@@ -91,6 +91,7 @@ disturbances: [{joint: hinge, start: 1.0, end: 1.1, effort: 3.0}]
     np.testing.assert_allclose(c.u, ref.u, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_c_loop_matches_reference_with_model_mismatch(built, tmp_path: Path) -> None:
     k = built("arm3")
     sc = _scenario(tmp_path, """
