@@ -245,10 +245,14 @@ def file_sha256(path: Path) -> str:
     return digest.hexdigest()
 
 
-def write_stamp(folder: Path, manifest: dict[str, Any], files: list[str]) -> str:
-    """Write the stamp of the build staged in ``folder`` (``files`` relative to it)."""
+def write_stamp(folder: Path, manifest: dict[str, Any], files: list[str],
+                paths: dict[str, str] | None = None) -> str:
+    """Write the stamp of the build staged in ``folder`` (``files`` relative to it);
+    ``paths``: the absolute paths of the inputs on this machine (the description, an
+    overlay), which the portable outputs name by file name only."""
     stamp = {"schema": STAMP_SCHEMA, "fingerprint": fingerprint(manifest),
-             "files": {rel: file_sha256(folder / rel) for rel in sorted(files)}}
+             "files": {rel: file_sha256(folder / rel) for rel in sorted(files)},
+             "paths": dict(paths or {})}
     (folder / STAMP).write_text(json.dumps(stamp, indent=2, sort_keys=True) + "\n",
                                 encoding="utf-8")
     return STAMP

@@ -27,10 +27,13 @@ from .description import RobotDescription, c_name, internal_name
 from .errors import CodegenError
 from .files import umask
 from .lowering import KernelSet, trig_input
-from .resources import FLAGS, measure
+from .resources import FLAGS, compiler, measure
 
 PRECISIONS = ("double", "float")
 MANIFEST = "manifest.json"
+#: Stack and code size measured with the host compiler: the one output that depends on
+#: the host (the golden test compares only its layout).
+RESOURCES = "resources.json"
 MATH_FUNCTIONS = ("sqrt", "sin", "cos", "tan", "exp", "log", "fabs", "asin", "acos", "atan",
                   "atan2", "pow", "floor", "ceil", "fmin", "fmax", "tanh", "sinh", "cosh")
 
@@ -227,8 +230,18 @@ def build_options(precision: str, formulation: str,
     unknown = set(load_options or {}) - set(LOAD_OPTIONS)
     if unknown:
         raise CodegenError(f"unknown build option(s) {sorted(unknown)}")
-    return {"precision": precision, "formulation": formulation,
-            **LOAD_OPTIONS, **(load_options or {})}
+    options = {"precision": precision, "formulation": formulation,
+               **LOAD_OPTIONS, **(load_options or {})}
+    if options["overlay"] is not None:
+        options["overlay"] = portable_name(options["overlay"])
+    return options
+
+
+def portable_name(path: str | os.PathLike[str]) -> str:
+    """How outputs name an input file: its name only, the same whichever working
+    directory or absolute or relative path the build was given (the build stamp keeps the
+    full path, for verify and simulate on this machine)."""
+    return Path(path).name
 
 
 def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
@@ -253,7 +266,7 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
         "formulation": kernels.formulation,
         "formulation_option": formulation,
         "options": build_options(precision, formulation, load_options),
-        "source": desc.source,
+        "source": portable_name(desc.source),
         "source_sha256": desc.sha256,
         "versions": {"ctcgen": __version__, "sympy": sympy.__version__,
                      "casadi": ca.__version__},
@@ -407,21 +420,20 @@ def render(template: str, context: dict[str, Any]) -> str:
 def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = "double",
                    formulation: str = "auto", load_options: dict[str, Any] | None = None
                    ) -> tuple[dict[str, Any], dict[str, str]]:
-    """The manifest and the text of every generated file (nothing is written)."""
+    """The manifest and the text of every generated file (nothing is written).
+
+    Every file but ``resources.json`` depends only on the description, the options and
+    the versions of ctcgen, SymPy and CasADi (not on the host, its compiler, the working
+    directory or how the description's path was written); ``resources.json`` holds the
+    stack and code sizes measured with the host compiler, and is left out of
+    ``sources_sha256``.
+    """
     manifest = build_manifest(desc, kernels, precision, formulation, load_options)
     name = desc.name
     code = casadi_source(name, kernels, manifest["real"])
-    manifest["resources"] = None
-    c_text = render("kernel.c.j2", {**manifest, "casadi_code": code})
-    h_text = render("kernel.h.j2", manifest)
-    # stack and code size, measured on the host compiler, go into the header banner; of
-    # the portable code (an x86-64 gcc build also holds the AVX clones, see kernel.c.j2)
-    manifest["resources"] = measure({f"{name}.h": h_text, f"{name}.c": c_text}, f"{name}.c",
-                                    [fn["c_name"] for fn in manifest["functions"]],
-                                    (*FLAGS, f"-D{name.upper()}_NO_TARGET_CLONES"))
     files = {
         f"{name}.h": render("kernel.h.j2", manifest),
-        f"{name}.c": c_text,
+        f"{name}.c": render("kernel.c.j2", {**manifest, "casadi_code": code}),
         "__init__.py": render("package.py.j2", {**manifest, "package": name}),
         "firmware/main.c": render("example.c.j2", manifest),
         "firmware/Makefile": render("firmware.mk.j2", manifest),
@@ -431,10 +443,34 @@ def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = 
     digest = hashlib.sha256()
     for key in sorted(files):
         digest.update(key.encode() + b"\0" + files[key].encode() + b"\0")
-    manifest["files"] = sorted(files) + [MANIFEST]
+    manifest["files"] = sorted([*files, RESOURCES]) + [MANIFEST]
     manifest["sources_sha256"] = digest.hexdigest()
+    files[RESOURCES] = json.dumps(measured_resources(manifest, files), indent=2,
+                                  sort_keys=True) + "\n"
     files[MANIFEST] = json.dumps(manifest, indent=2, sort_keys=True) + "\n"
     return manifest, files
+
+
+def measured_resources(manifest: dict[str, Any], files: dict[str, str]) -> dict[str, Any]:
+    """The content of ``resources.json``: per public function, the worst-case stack and
+    code size [bytes] measured with the host compiler, of the portable code (an x86-64
+    gcc build also holds the AVX clones, see kernel.c.j2); without a working compiler,
+    the reason instead of the figures."""
+    name = manifest["name"]
+    flags = (*FLAGS, f"-D{name.upper()}_NO_TARGET_CLONES")
+    record: dict[str, Any] = {"schema": 1, "name": name, "sources_sha256":
+                              manifest["sources_sha256"], "flags": list(flags)}
+    cc = compiler()
+    if cc is None:
+        return {**record, "compiler": None,
+                "reason": "no C compiler found (tried $CC, gcc, cc)"}
+    found = measure({f"{name}.h": files[f"{name}.h"], f"{name}.c": files[f"{name}.c"]},
+                    f"{name}.c", [fn["c_name"] for fn in manifest["functions"]], flags, cc)
+    if found is None:
+        return {**record, "compiler": None,
+                "reason": f"{Path(cc).name} could not compile {name}.c with -fstack-usage "
+                          "-fcallgraph-info=su (gcc >= 10 can)"}
+    return {**record, **found}
 
 
 def read_manifest(out_dir: Path) -> dict[str, Any] | None:

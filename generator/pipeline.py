@@ -235,7 +235,10 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
             with progress.stage("compile"):
                 ext = compile_extension(stage, manifest)
             produced.append(ext.name)
-        produced.append(write_stamp(stage, manifest, produced))
+        paths = {"source": os.path.abspath(desc.source)}
+        if (load_options or {}).get("overlay") is not None:
+            paths["overlay"] = os.path.abspath(load_options["overlay"])  # type: ignore[index]
+        produced.append(write_stamp(stage, manifest, produced, paths))
         install(stage, out, produced, last=STAMP, remove=remove)
     finally:
         if stage.exists():
@@ -258,6 +261,8 @@ def recorded_options(out_dir: str | Path) -> dict[str, Any] | None:
     if manifest is None:
         return None
     recorded = dict(manifest.get("options") or {})
+    if recorded.get("overlay") is not None:  # the manifest names it; the stamp locates it
+        recorded["overlay"] = input_paths(out_dir).get("overlay", recorded["overlay"])
     recorded.setdefault("precision", manifest.get("precision", "double"))
     recorded.setdefault("formulation", manifest.get("formulation_option", "auto"))
     return {k: recorded.get(k, default) for k, default in REUSED_OPTIONS.items()}
@@ -265,13 +270,26 @@ def recorded_options(out_dir: str | Path) -> dict[str, Any] | None:
 
 def find_build(path: str | Path, base: Path = Path("generated")) -> Path | None:
     """The one folder under ``base`` whose manifest says it was built from ``path``."""
-    shown = str(path) if Path(path).is_absolute() else os.path.relpath(path)
-    found = []
+    full = os.path.abspath(path)
+    named, found = [], []
     for manifest in sorted(base.glob(f"*/{MANIFEST}")):
         data = read_manifest(manifest.parent)
-        if data is not None and data.get("source") == shown:
-            found.append(manifest.parent)
+        if data is not None and data.get("source") == Path(path).name:
+            named.append(manifest.parent)
+            if input_paths(manifest.parent).get("source") == full:
+                found.append(manifest.parent)
+    found = found or named  # built elsewhere (no stamp, or moved): by file name
     return found[0] if len(found) == 1 else None
+
+
+def input_paths(out_dir: str | Path) -> dict[str, str]:
+    """The absolute paths of the inputs of the build in ``out_dir`` on this machine (the
+    build stamp's "paths": "source", "overlay"), or {}."""
+    from ctcgen.bindings.build import read_stamp
+
+    paths = (read_stamp(Path(out_dir)) or {}).get("paths")
+    return {k: v for k, v in paths.items() if isinstance(v, str)} \
+        if isinstance(paths, dict) else {}
 
 
 def reuse_options(path: str | Path, out_dir: str | Path | None, given: dict[str, Any]

@@ -295,7 +295,9 @@ def _description(kernel: Any, scenario: Any, description: Any) -> RobotDescripti
         return load_description(description)
     if isinstance(scenario, Scenario) and scenario.robot:
         return load_description(scenario.robot)
-    source = kernel.manifest.get("source", "")
+    from .pipeline import input_paths
+
+    source = input_paths(kernel.out_dir).get("source", kernel.manifest.get("source", ""))
     if source and Path(source).is_file():
         desc = load_description(source)
         if desc.sha256 == kernel.manifest.get("source_sha256"):

@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import os
 import platform
+import re
 import shutil
 import subprocess
 import sys
@@ -13,7 +14,8 @@ import pytest
 
 from conftest import EXAMPLES, ROOT, build_sources
 import ctcgen
-from ctcgen.emit import render_sources
+from ctcgen.bindings.build import STAMP
+from ctcgen.emit import RESOURCES, render_sources
 
 
 def _build_sources(name: str, out: Path, precision: str = "double") -> None:
@@ -30,21 +32,107 @@ def _text_files(folder: Path) -> dict[str, str]:
             and "__pycache__" not in p.parts}
 
 
+def _portable(files: dict[str, str]) -> dict[str, str]:
+    """The files that must be byte-identical on every host: all but resources.json
+    (stack and code size measured with the host compiler)."""
+    return {k: v for k, v in files.items() if k != RESOURCES}
+
+
+def _assert_same_resources_layout(got: str, want: str, where: str) -> None:
+    """resources.json: the same functions and fields; the figures (and the compiler that
+    measured them) may differ from host to host."""
+    a, b = json.loads(got), json.loads(want)
+    assert a["name"] == b["name"] and a["flags"] == b["flags"], where
+    measured = [r for r in (a, b) if r["compiler"] is not None]
+    for r in measured:
+        assert set(r) == {"schema", "name", "sources_sha256", "flags", "compiler",
+                          "stack_bytes", "code_bytes", "text_bytes_total"}, where
+        assert all(isinstance(v, int) and v > 0 for key in ("stack_bytes", "code_bytes")
+                   for v in r[key].values()), where
+    if len(measured) == 2:
+        for key in ("stack_bytes", "code_bytes"):
+            assert sorted(a[key]) == sorted(b[key]), f"{where}: {key} lists other functions"
+    for r in (a, b):
+        if r["compiler"] is None:
+            assert r["reason"], where
+
+
 @pytest.mark.parametrize("name", EXAMPLES)
 def test_committed_outputs_are_current(name: str, tmp_path: Path, request) -> None:
     """generated/NAME is exactly what the current generator writes (pytest
-    --update-generated rewrites it)."""
+    --update-generated rewrites it); resources.json only in its layout."""
     fresh = tmp_path / name
     _build_sources(name, fresh)
     committed = ROOT / "generated" / name
     if request.config.getoption("--update-generated"):
         shutil.rmtree(committed, ignore_errors=True)
-        shutil.copytree(fresh, committed)
+        shutil.copytree(fresh, committed, ignore=shutil.ignore_patterns(STAMP))
     want, got = _text_files(fresh), _text_files(committed)
     assert sorted(got) == sorted(want), "file sets differ; run pytest --update-generated"
-    for fname in want:
+    for fname in _portable(want):
         assert got[fname] == want[fname], f"generated/{name}/{fname} is stale; " \
                                           "run pytest --update-generated"
+    _assert_same_resources_layout(got[RESOURCES], want[RESOURCES], f"generated/{name}")
+    manifest = json.loads(want["manifest.json"])
+    assert RESOURCES in manifest["files"]
+    assert json.loads(want[RESOURCES])["sources_sha256"] == manifest["sources_sha256"]
+
+
+#: Builds of the examples that must write the committed bytes: another working directory,
+#: an absolute description path, a relative output path, and (if installed) clang as $CC.
+_ELSEWHERE = """
+import os, sys, ctcgen
+root, out, how = sys.argv[1:4]
+for name in sys.argv[4:]:
+    src = os.path.join(root, "examples", name + ".yaml")
+    if how == "relative":
+        src = os.path.relpath(src)
+    dest = os.path.join(out, name)
+    ctcgen.build(src, dest if how == "absolute" else os.path.relpath(dest), compile=False)
+"""
+
+#: An absolute path in generated text: "/" and two or more path components, not after a
+#: word character, a dot, a colon or a slash (units such as m/s, URLs, C comments).
+_ABSOLUTE = re.compile(r"(?<![\w.:/*<])/(?:[\w.+-]+/)+[\w.+-]+")
+
+
+@pytest.mark.parametrize("how", ["absolute", "relative", "clang"])
+def test_outputs_do_not_depend_on_the_host(tmp_path: Path, how: str) -> None:
+    """The golden-compared files are the same bytes whichever working directory, absolute
+    or relative description and output paths, or compiler ($CC) the build ran with, and
+    no absolute path enters any output (resources.json included)."""
+    env = {**os.environ, "PYTHONHASHSEED": "3"}
+    if how == "clang":
+        if shutil.which("clang") is None:
+            pytest.skip("clang is not installed")
+        env["CC"] = "clang"
+    cwd = tmp_path / "elsewhere" / "deeper"
+    cwd.mkdir(parents=True)
+    out = tmp_path / "out"
+    names = ["pendulum", "arm3"]
+    subprocess.run([sys.executable, "-c", _ELSEWHERE, str(ROOT), str(out),
+                    "absolute" if how == "clang" else how, *names],
+                   cwd=cwd, env=env, check=True)
+    for name in names:
+        got, committed = _text_files(out / name), _text_files(ROOT / "generated" / name)
+        assert sorted(got) == sorted(committed)
+        for fname, text in _portable(got).items():
+            assert text == committed[fname], f"{how}: {name}/{fname} differs"
+        _assert_same_resources_layout(got[RESOURCES], committed[RESOURCES], f"{how}: {name}")
+        for fname, text in got.items():
+            for root in {str(ROOT), str(tmp_path), str(Path.home()), sys.prefix}:
+                assert root not in text, f"{how}: {root} in {name}/{fname}"
+            assert not _ABSOLUTE.findall(text), f"{how}: {name}/{fname}"
+    if how == "clang":
+        resources = json.loads((out / "arm3" / RESOURCES).read_text())
+        assert resources["compiler"] is None or resources["compiler"].startswith("clang")
+
+
+def test_no_absolute_path_pattern_is_missed() -> None:
+    """The pattern the test above greps with finds absolute paths, not units or URLs."""
+    assert _ABSOLUTE.findall('from /home/me/robot.yaml; "x": "/tmp/a/b.c"') == \
+        ["/home/me/robot.yaml", "/tmp/a/b.c"]
+    assert not _ABSOLUTE.findall("[rad or m, per joint/s^2] /* a/b */ https://a.b/c/d")
 
 
 def test_output_is_byte_identical_across_processes(tmp_path: Path) -> None:

@@ -66,7 +66,7 @@ def test_overlay_adds_what_a_urdf_cannot_say(tmp_path: Path) -> None:
     np.testing.assert_allclose(k.friction_force([1.0, -2.0]), [-(0.3 + 0.05), -(0.1 * -2.0 - 0.1)],
                                rtol=1e-12)
     opts = manifest(out)["options"]
-    assert opts["overlay"] == str(ov) and len(opts["overlay_sha256"]) == 64
+    assert opts["overlay"] == ov.name and len(opts["overlay_sha256"]) == 64
     np.testing.assert_allclose(k.default_gains().kv, ctcgen.gains(1.0, 0.05).kv[0] /
                                np.array([0.4, 0.6]), rtol=1e-12)
 
