@@ -12,6 +12,7 @@ import os
 import re
 import shutil
 import tempfile
+import textwrap
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -400,13 +401,68 @@ def _md_cell(text: str) -> str:
     return re.sub(r"([\\|`*<>\[\]])", r"\\\1", text)
 
 
+#: Column limit of the header's lines (its declarations and comments wrap at spaces).
+WIDTH = 100
+
+
+def _fill(text: str, first: str, rest: str | None = None, width: int = WIDTH) -> str:
+    """``first + text``, wrapped at spaces to ``width`` columns; the later lines start
+    with ``rest`` (default: " *" and spaces up to the column where ``text`` starts)."""
+    if rest is None:
+        rest = " *" + " " * max(len(first) - 2, 1)
+    if len(first + text) <= width:
+        return first + text
+    return textwrap.fill(text, width, initial_indent=first, subsequent_indent=rest,
+                         break_long_words=False, break_on_hyphens=False)
+
+
+def _c_doc(text: str) -> str:
+    """A one-paragraph ``/** text */`` comment, wrapped with " *  " continuations."""
+    return _fill(text, "/** ", " *  ", WIDTH - 3) + " */"
+
+
+def _c_member(decl: str, doc: str, column: int) -> str:
+    """A struct member ``decl`` with its ``/**< doc */`` comment starting at ``column``
+    (wrapped under the comment's first word)."""
+    first = f"  {decl}".ljust(column) + " /**< "
+    return _fill(doc, first, " " * len(first), WIDTH - 3) + " */"
+
+
+def _c_decl(head: str, params: list[str], end: str = ";") -> str:
+    """``head`` (up to and including the opening parenthesis), the ``params`` and
+    ``)end``, wrapped after commas with 4-space continuations to fit ``WIDTH``."""
+    lines, line = [], head
+    for i, param in enumerate(params):
+        piece = param + ("," if i + 1 < len(params) else ")" + end)
+        joined = line + ("" if line.endswith("(") else " ") + piece
+        if len(joined) > WIDTH and line.strip() and not line.endswith("("):
+            lines.append(line)
+            line = "    " + piece
+        else:
+            line = joined
+    return "\n".join([*lines, line if params else head + "void)" + end])
+
+
+def _c_initializer(name: str, values: list[str]) -> str:
+    """``#define name { values }``, continued with backslashes where it would pass
+    ``WIDTH``."""
+    one = f"#define {name} {{ {', '.join(values)} }}"
+    if len(one) <= WIDTH:
+        return one
+    body = textwrap.wrap(", ".join(values), WIDTH - 6, break_long_words=False,
+                         break_on_hyphens=False)
+    return f"#define {name} {{ \\\n" + " \\\n".join("    " + b for b in body) + " }"
+
+
 def _environment() -> jinja2.Environment:
     env = jinja2.Environment(
         loader=jinja2.PackageLoader("ctcgen.templates", "."),
         undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True,
         keep_trailing_newline=True, autoescape=False)
     # link and joint names are free text: C sees them as c_name(), or quoted in comments
-    env.filters.update(c_name=c_name, c_comment=_c_comment, md_cell=_md_cell)
+    env.filters.update(c_name=c_name, c_comment=_c_comment, md_cell=_md_cell, fill=_fill,
+                       c_doc=_c_doc, c_member=_c_member, c_decl=_c_decl,
+                       c_initializer=_c_initializer)
     return env
 
 

@@ -226,6 +226,57 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, cc: str, precision: str, s
             assert set(defined) == public, sorted(set(defined) ^ public)  # nothing of CasADi's
 
 
+@pytest.mark.parametrize("precision", ["double", "float"])
+@pytest.mark.parametrize("cc", ["gcc", "clang"])
+def test_header_compiles_alone(tmp_path: Path, cc: str, precision: str) -> None:
+    """The header, first in a translation unit, compiles strictly with every macro used
+    (HUGE_VAL in the effort limits of a joint without one needs <math.h>)."""
+    if shutil.which(cc) is None:
+        pytest.skip(f"{cc} is not installed")
+    text = (ROOT / "examples" / "pendulum.yaml").read_text()
+    assert "effort: 20.0, " in text
+    src = tmp_path / "pendulum.yaml"
+    src.write_text(text.replace("effort: 20.0, ", ""))  # no effort limit: HUGE_VAL
+    out = tmp_path / "out"
+    ctcgen.build(src, out, precision=precision, compile=False)
+    header = (out / "pendulum.h").read_text()
+    assert "HUGE_VAL" in header.split("_EFFORT_LIMIT {")[1].split("}")[0]
+    real = "float" if precision == "float" else "double"
+    (tmp_path / "tu.c").write_text(
+        '#include "pendulum.h"\n'
+        f"static const {real} effort[PENDULUM_NQ] = PENDULUM_EFFORT_LIMIT;\n"
+        f"static const {real} viscous[PENDULUM_NQ] = PENDULUM_VISCOUS;\n"
+        "int main(void) { pendulum_gains_t g; pendulum_sim_options_t o;\n"
+        "  (void)g; (void)o; return effort[0] > viscous[0] ? 0 : 1; }\n")
+    proc = subprocess.run([cc, "-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror",
+                           "-I", str(out), "-c", "tu.c", "-o", "tu.o"], cwd=tmp_path,
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    _assert_fits(header, "pendulum.h (no effort limit)")
+
+
+def _assert_fits(text: str, where: str, width: int = 100) -> None:
+    long = [i + 1 for i, line in enumerate(text.splitlines()) if len(line) > width]
+    assert not long, f"{where}: lines {long} are longer than {width} columns"
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_header_lines_fit_and_comments_align(name: str) -> None:
+    """Prototypes and comments wrap at 100 columns; a struct's member comments start in
+    one column, and so do a function's @param descriptions."""
+    header = (ROOT / "generated" / name / f"{name}.h").read_text()
+    _assert_fits(header, f"generated/{name}/{name}.h")
+    lines = header.splitlines()
+    start = lines.index("typedef struct {", lines.index(f"/** Options of {name}_simulate. */"))
+    members = [ln for ln in lines[start + 1:] if ln.startswith("  ") and "/**<" in ln]
+    members = members[:next(i for i, ln in enumerate(members) if "plant;" in ln) + 1]
+    assert len(members) == 7 and len({ln.index("/**<") for ln in members}) == 1, members
+    for doc in header.split("/**\n")[1:]:
+        params = [ln for ln in doc.split("*/")[0].splitlines() if "@param[" in ln]
+        columns = {len(ln) - len(ln.split(maxsplit=3)[-1]) for ln in params}
+        assert len(columns) <= 1, params
+
+
 def test_header_documents_the_api() -> None:
     header = (ROOT / "generated" / "arm3" / "arm3.h").read_text()
     for fn in ("inverse_dynamics", "mass_matrix", "coriolis_matrix", "gravity_vector",
