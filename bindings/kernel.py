@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ctcgen.bindings.build import find_extension, module_name
+from ctcgen.bindings.build import find_extension, module_name, read_stamp
 from ctcgen.errors import CtcgenError
 
 MATRIX_NAMES = {"M", "C"}  # outputs of shape (nq, nq), as ctcgen.lowering.MATRIX_OUTPUTS
@@ -412,7 +412,10 @@ class StaleBuildError(CtcgenError, RuntimeError):
 
 
 def _rebuild_hint(out_dir: Path, manifest: dict[str, Any]) -> str:
-    source = manifest.get("source") if isinstance(manifest.get("source"), str) else None
+    paths = (read_stamp(out_dir) or {}).get("paths")  # this machine's path, if it built it
+    source = paths.get("source") if isinstance(paths, dict) else None
+    if not isinstance(source, str):
+        source = manifest.get("source") if isinstance(manifest.get("source"), str) else None
     return f"rebuild with `ctcgen build {source or 'ROBOT.yaml'} -o {out_dir} --force`"
 
 

@@ -18,6 +18,8 @@ Outside CI these tests are skipped, with the reason, when the tools are missing.
 """
 from __future__ import annotations
 
+import json
+
 import os
 import re
 import shutil
@@ -185,7 +187,10 @@ def test_firmware_example_runs_on_host(precision: str, tmp_path: Path) -> None:
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "largest |q - q_ref|" in proc.stdout
     readme = (out / "firmware" / "README.md").read_text()
-    assert "hand_computed_torque" in readme and "stack [B]" in readme
+    assert "hand_computed_torque" in readme and "`../resources.json`" in readme
+    resources = json.loads((out / "resources.json").read_text())
+    assert (resources["stack_bytes"]["hand_computed_torque"] > 0 if resources["compiler"]
+            else resources["reason"]), resources  # no figures only with a reason (not gcc)
 
 
 @pytest.mark.parametrize("name", ["arm3", "hand"])
