@@ -235,9 +235,10 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
             with progress.stage("compile"):
                 ext = compile_extension(stage, manifest)
             produced.append(ext.name)
-        paths = {"source": os.path.abspath(desc.source)}
-        if (load_options or {}).get("overlay") is not None:
-            paths["overlay"] = os.path.abspath(load_options["overlay"])  # type: ignore[index]
+        paths = {"source": os.path.abspath(desc.source)}  # the outputs name only the file
+        overlay = (load_options or {}).get("overlay")
+        if overlay is not None:
+            paths["overlay"] = os.path.abspath(overlay)
         produced.append(write_stamp(stage, manifest, produced, paths))
         install(stage, out, produced, last=STAMP, remove=remove)
     finally:

@@ -322,3 +322,22 @@ def test_outputs_honour_the_umask(tmp_path: Path) -> None:
     assert stat.S_IMODE((tmp_path / "out").stat().st_mode) == 0o755
     assert stat.S_IMODE((tmp_path / "out" / "pendulum.c").stat().st_mode) == 0o644
     assert stat.S_IMODE((tmp_path / "x.csv").stat().st_mode) == 0o644
+
+
+def test_builds_are_found_by_this_machines_path(tmp_path: Path) -> None:
+    """Outputs name the description by file name only; the build stamp keeps its path
+    here, so verify and simulate still find the build of each of two same-named files."""
+    from ctcgen.pipeline import find_build, input_paths
+
+    other = tmp_path / "other" / "pendulum.yaml"
+    other.parent.mkdir()
+    other.write_text((ROOT / "examples" / "pendulum.yaml").read_text()
+                     .replace("mass: 1.0", "mass: 2.0"))
+    base = tmp_path / "generated"
+    mine = build_sources("pendulum", base / "a")
+    ctcgen.build(other, base / "b", compile=False)
+    assert json.loads((base / "b" / "manifest.json").read_text())["source"] == "pendulum.yaml"
+    assert input_paths(base / "b") == {"source": str(other)}
+    assert find_build(other, base) == base / "b"
+    assert find_build(ROOT / "examples" / "pendulum.yaml", base) == mine
+    assert find_build(tmp_path / "elsewhere" / "pendulum.yaml", base) is None  # two by name
