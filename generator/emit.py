@@ -10,8 +10,8 @@ import hashlib
 import json
 import os
 import re
+import secrets
 import shutil
-import tempfile
 import textwrap
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -539,11 +539,16 @@ def read_manifest(out_dir: Path) -> dict[str, Any] | None:
 
 
 def staging_dir(out_dir: Path) -> Path:
-    """A fresh temporary sibling of ``out_dir`` (same file system, so renames are atomic)."""
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
-    os.chmod(stage, 0o777 & ~umask())  # it may become the output folder: not private
-    return stage
+    """The path of a fresh temporary sibling of ``out_dir`` (same file system, so renames
+    are atomic), not yet created: the caller knows the name before the folder exists, so
+    an interrupt at any moment leaves nothing its ``finally`` cannot remove."""
+    return out_dir.parent / f".{out_dir.name}.tmp-{os.getpid()}-{secrets.token_hex(6)}"
+
+
+def make_staging_dir(stage: Path) -> None:
+    stage.parent.mkdir(parents=True, exist_ok=True)
+    stage.mkdir(mode=0o777 & ~umask())  # it may become the output folder: not private
+    os.chmod(stage, 0o777 & ~umask())
 
 
 def write_files(stage: Path, files: dict[str, str]) -> None:

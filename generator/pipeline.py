@@ -20,7 +20,8 @@ from . import __version__
 from .description import RobotDescription, internal_name, load_description
 from .dynamics import check_mass_matrix, derive
 from .emit import (MANIFEST, GeneratedFiles, build_options, foreign_files, install,
-                   read_manifest, render_sources, staging_dir, write_files)
+                   make_staging_dir, read_manifest, render_sources, staging_dir,
+                   write_files)
 from .errors import UsageError
 from .lowering import KernelSet, lower, select
 from .recursive import recursive_kernels
@@ -229,6 +230,7 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
                          "folder, or add --force to overwrite")
     stage = staging_dir(out)
     try:
+        make_staging_dir(stage)
         write_files(stage, files)
         produced = list(files)
         if compile:

@@ -235,10 +235,14 @@ def test_interrupted_build_keeps_the_previous_output(tmp_path: Path) -> None:
         if proc.poll() is None:
             proc.send_signal(signal.SIGINT)
             err = proc.communicate(timeout=60)[1]
-            assert proc.returncode == 130, err
-            assert "Traceback" not in err
-            break
-        proc.communicate()
+            if proc.returncode != 0:  # 0: it finished between the poll and the signal
+                assert proc.returncode == 130, err
+                assert "Traceback" not in err
+                break
+            before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+        else:
+            proc.communicate()
+            before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
         src.write_text(src.read_text().replace("mass: 0.5", f"mass: 0.5{attempt}"))
     else:
         pytest.skip("the build always finished before it could be interrupted")
