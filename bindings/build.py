@@ -22,7 +22,7 @@ from typing import Any, Iterator
 
 import cffi
 
-from ctcgen.emit import render
+from ctcgen.emit import inside, render
 from ctcgen.errors import BuildError, CompilerNotFoundError
 
 #: Flags for the extension build. -O2 without -ffast-math: fast-math lets the
@@ -47,6 +47,11 @@ def cflags() -> list[str]:
 COMPILERS = ("cc", "gcc", "clang")
 
 
+def _python_cc() -> list[str]:
+    """The program of the compiler Python was built with ([] if it does not say)."""
+    return (sysconfig.get_config_var("CC") or "").split()[:1]
+
+
 def find_compiler() -> list[str]:
     """The C compiler command: ``$CC`` (which may carry arguments, e.g. ``ccache gcc``),
     else the compiler Python was built with, else the first of ``cc``, ``gcc``, ``clang``
@@ -65,7 +70,7 @@ def find_compiler() -> list[str]:
                 f"no C compiler found ($CC is {env!r}, not a program on the PATH)",
                 "set CC to an installed compiler (or unset it)")
         return cmd
-    python_cc = (sysconfig.get_config_var("CC") or "").split()[:1]
+    python_cc = _python_cc()
     for name in dict.fromkeys(python_cc + list(COMPILERS)):
         if shutil.which(name) is not None:
             return [name]
@@ -77,8 +82,7 @@ def find_compiler() -> list[str]:
 def _setuptools_compiler(cmd: list[str]) -> Iterator[None]:
     """Make setuptools (which cffi drives) use ``cmd``: it reads $CC, else Python's own
     compiler, which may not be installed."""
-    python_cc = (sysconfig.get_config_var("CC") or "").split()[:1]
-    if "CC" in os.environ or cmd[:1] == python_cc:
+    if "CC" in os.environ or cmd[:1] == _python_cc():
         yield
         return
     os.environ["CC"] = shlex.join(cmd)
@@ -217,6 +221,7 @@ def fingerprint(manifest: dict[str, Any]) -> dict[str, Any]:
 
     versions = manifest.get("versions", {})
     measuring = measuring_compiler()
+    cc = _compiler()
     return {
         "description_sha256": manifest.get("source_sha256"),
         "options": manifest.get("options"),
@@ -224,7 +229,7 @@ def fingerprint(manifest: dict[str, Any]) -> dict[str, Any]:
         "ctcgen_source_sha256": ctcgen_source_sha256(),
         "casadi": versions.get("casadi"),
         "sympy": versions.get("sympy"),
-        "compiler": _compiler_identity(_compiler()) if _compiler() else None,
+        "compiler": _compiler_identity(cc) if cc else None,
         "measuring_compiler": _compiler_identity(measuring) if measuring else None,
         "CTCGEN_CFLAGS": os.environ.get("CTCGEN_CFLAGS"),
     }
@@ -283,9 +288,9 @@ def stale_reason(out_dir: Path, wanted: dict[str, Any], compile: bool) -> str | 
     if changed:
         return f"{' and '.join(changed)} changed since it was built"
     for rel, sha in sorted(files.items()):
-        path = out_dir / rel
-        if not isinstance(rel, str) or Path(rel).is_absolute() or ".." in Path(rel).parts:
+        if not inside(rel):
             return "the build stamp is damaged"
+        path = out_dir / rel
         if not path.is_file():
             return f"{rel} is missing"
         if file_sha256(path) != sha:
@@ -321,7 +326,7 @@ def stale_extensions(out_dir: Path, manifest: dict[str, Any],
     keep = keep if keep is not None else find_extension(out_dir, manifest)
     prefix = f"_{manifest['name']}_cffi_"
     return [p for p in out_dir.glob(f"{prefix}*") if p != keep and p.is_file()
-            and any(p.name.endswith(s) for s in _suffixes())]
+            and _is_extension(p.name)]
 
 
 __all__ = ["compile_extension", "find_compiler", "find_extension", "module_name", "cflags",
