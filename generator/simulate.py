@@ -55,7 +55,6 @@ class JointSummary:
     name: str
     unit: str
     requested_t_s: float
-    settling: tuple[tuple[float, float | None, float], ...]  # (step time, measured T_s, overshoot %)
     peak_effort: float
     effort_limit: float | None
     time_saturated: float  # s at or over the effort limit (clamped there if saturation is on)
@@ -63,7 +62,12 @@ class JointSummary:
     disturbance_deviation: float | None  # max |e| from a disturbance's start to the next step
     final_error: float
     threshold: float  # the settling band, a fraction of each step (controller.threshold)
-    steps: tuple[StepResponse, ...]  # the same steps as ``settling``, in full
+    steps: tuple[StepResponse, ...]  # each step's response, in full
+
+    @property
+    def settling(self) -> tuple[tuple[float, float | None, float], ...]:
+        """(step time, measured T_s or None, overshoot %) per step: ``steps`` in short."""
+        return tuple((st.t_step, st.settling_time, st.overshoot) for st in self.steps)
 
 
 @dataclass(frozen=True)
@@ -459,7 +463,6 @@ def summarize(result: SimulationResult, manifest: dict[str, Any]) -> list[JointS
         out.append(JointSummary(
             name=joint["name"], unit=joint["unit"],
             requested_t_s=manifest["controller"]["settling_time"][i],
-            settling=tuple((st.t_step, st.settling_time, st.overshoot) for st in steps),
             peak_effort=float(np.max(np.abs(result.u[:, i]))),
             effort_limit=limit, time_saturated=float(np.count_nonzero(at_limit[:-1]) * sc.dt),
             rms_error=float(np.sqrt(np.mean(e[:, i] ** 2))), disturbance_deviation=deviation,
