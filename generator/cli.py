@@ -244,12 +244,15 @@ def _dispatch(args: argparse.Namespace) -> int:
 
     if args.command == "check":
         from .pipeline import check_description
+        from .recursive import numeric_mass_matrix
 
-        desc = check_description(_load(args))
+        desc = _load(args)
+        mass_matrix = numeric_mass_matrix(desc)  # for the M test and the rate report
+        check_description(desc, mass_matrix)
         if not args.quiet:
             print(f"{args.file}: ok: robot {desc.name!r}, {desc.nq} actuated joint(s): "
                   f"{', '.join(desc.joint_names)}")
-        _rate_report(desc, None, args)
+        _rate_report(desc, None, args, mass_matrix=mass_matrix)
         return 0
     if args.command == "show":
         return _show(args)
@@ -413,8 +416,10 @@ def _with_control_rate(scenario, rate: float):  # type: ignore[no-untyped-def]
     return dataclasses.replace(scenario, control_every=int(round(steps)))
 
 
-def _rate_report(desc, kernel, args, scenario=None) -> None:  # type: ignore[no-untyped-def]
-    """Print the per-joint control-rate report (stdout) and its warnings (stderr)."""
+def _rate_report(desc, kernel, args, scenario=None,  # type: ignore[no-untyped-def]
+                 mass_matrix=None) -> None:
+    """Print the per-joint control-rate report (stdout) and its warnings (stderr); M(q)
+    from ``kernel``, else ``mass_matrix`` (or the description's CRBA)."""
     from .rates import damping, description_damping, rate_report
     from .scenario import DEFAULT_CONTROL_EVERY, DEFAULT_DT
 
@@ -432,7 +437,7 @@ def _rate_report(desc, kernel, args, scenario=None) -> None:  # type: ignore[no-
         t_s = desc.controller.settling_time
     try:
         model = damping(kernel.manifest, kernel.mass_matrix) if kernel is not None else \
-            description_damping(desc)
+            description_damping(desc, mass_matrix)
     except CtcgenError as exc:
         print(f"warning: {exc}", file=sys.stderr)
         return

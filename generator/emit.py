@@ -26,7 +26,6 @@ from . import __version__
 from .control import settling_constant
 from .description import RobotDescription, c_name, internal_name
 from .errors import CodegenError
-from .files import umask
 from .lowering import KernelSet, trig_input
 from .resources import FLAGS, compiler, measure
 
@@ -245,6 +244,11 @@ def portable_name(path: str | os.PathLike[str]) -> str:
     return Path(path).name
 
 
+def versions() -> dict[str, str]:
+    """The versions a build records: ctcgen's, SymPy's and CasADi's."""
+    return {"ctcgen": __version__, "sympy": sympy.__version__, "casadi": ca.__version__}
+
+
 def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
                    formulation: str = "auto",
                    load_options: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -269,8 +273,7 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
         "options": build_options(precision, formulation, load_options),
         "source": portable_name(desc.source),
         "source_sha256": desc.sha256,
-        "versions": {"ctcgen": __version__, "sympy": sympy.__version__,
-                     "casadi": ca.__version__},
+        "versions": versions(),
         "gravity": list(desc.gravity),
         "joints": [{"index": j.index, "name": j.name, "type": j.type, "unit": j.unit,
                     "effort_unit": j.effort_unit, "effort": finite(j.effort),
@@ -546,9 +549,10 @@ def staging_dir(out_dir: Path) -> Path:
 
 
 def make_staging_dir(stage: Path) -> None:
+    """Create the folder :func:`staging_dir` named, with the umask's permissions (it may
+    become the output folder: not private; mkdir applies the umask itself)."""
     stage.parent.mkdir(parents=True, exist_ok=True)
-    stage.mkdir(mode=0o777 & ~umask())  # it may become the output folder: not private
-    os.chmod(stage, 0o777 & ~umask())
+    stage.mkdir()
 
 
 def write_files(stage: Path, files: dict[str, str]) -> None:

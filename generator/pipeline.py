@@ -21,7 +21,7 @@ from .description import RobotDescription, internal_name, load_description
 from .dynamics import check_mass_matrix, derive
 from .emit import (MANIFEST, GeneratedFiles, build_options, foreign_files, install,
                    make_staging_dir, read_manifest, render_sources, staging_dir,
-                   write_files)
+                   versions, write_files)
 from .errors import UsageError
 from .lowering import KernelSet, lower, select
 from .recursive import recursive_kernels
@@ -148,24 +148,15 @@ def derive_kernels(desc: RobotDescription, formulation: str = "auto",
     return select(*sets)
 
 
-def mass_matrix_function(desc: RobotDescription) -> Callable[[np.ndarray], np.ndarray]:
-    """M(q) evaluated numerically (CRBA in CasADi, armature included): cheap to set up,
-    for :func:`check_description`."""
-    import casadi as ca
-
-    from .recursive import Model
-
-    model = Model(desc)
-    q = ca.SX.sym("q", desc.nq)
-    armature = ca.DM([j.armature for j in desc.actuated])
-    f = ca.Function("M", [q], [model.crba(q) + ca.diag(armature)])
-    return lambda qv: np.array(f(qv))
-
-
-def check_description(desc: RobotDescription) -> RobotDescription:
+def check_description(desc: RobotDescription,
+                      mass_matrix: Callable[[np.ndarray], np.ndarray] | None = None
+                      ) -> RobotDescription:
     """What ``ctcgen check`` adds to loading: M(q) must be positive definite, by the same
-    test (:func:`ctcgen.dynamics.check_mass_matrix`) that ``build`` runs."""
-    check_mass_matrix(desc, mass_matrix_function(desc))
+    test (:func:`ctcgen.dynamics.check_mass_matrix`) that ``build`` runs. ``mass_matrix``:
+    M(q) of ``desc`` (default :func:`ctcgen.recursive.numeric_mass_matrix`)."""
+    from .recursive import numeric_mass_matrix
+
+    check_mass_matrix(desc, mass_matrix or numeric_mass_matrix(desc))
     return desc
 
 
@@ -204,7 +195,7 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
         if isinstance(old.get("name"), str):
             remove += [p.name for p in stale_extensions(out, old, keep=out / STAMP)]
         owned = set()
-    wanted = {"source_sha256": desc.sha256, "versions": _versions(),
+    wanted = {"source_sha256": desc.sha256, "versions": versions(),
               "options": build_options(precision, formulation, load_options)}
     if not force and not remove and old is not None and old.get("name") == desc.name:
         reason = stale_reason(out, wanted, compile)
@@ -332,13 +323,6 @@ def _shown(value: Any) -> str:
     if isinstance(value, (list, tuple)):
         return ",".join(f"{float(v):g}" for v in value)
     return str(value)
-
-
-def _versions() -> dict[str, str]:
-    import casadi
-    import sympy
-
-    return {"ctcgen": __version__, "casadi": casadi.__version__, "sympy": sympy.__version__}
 
 
 __all__ = ["build", "build_description", "check_description", "reuse_options",

@@ -133,7 +133,7 @@ class Damping:
         """Why :meth:`choose_integrator` chose what it did, in one clause."""
         w = self.worst
         x = self.stiffest * dt
-        what = "rk4" if x <= AUTO_RK4_MAX_X else "implicit"
+        what = self.choose_integrator(dt)
         return (f"integrator {what} (auto): the stiffest damping has b dt/m = {x:.3g} "
                 f"{'<=' if what == 'rk4' else '>'} {AUTO_RK4_MAX_X:g} (joint {w.name}: "
                 f"b/m = {w.rate:.3g} /s)")
@@ -174,26 +174,13 @@ def kernelset_mass_matrix(kernels) -> MassMatrix:  # type: ignore[no-untyped-def
     return evaluate
 
 
-def description_mass_matrix(desc: RobotDescription) -> MassMatrix:
-    """M(q) of ``desc`` from its composite-rigid-body algorithm in CasADi SX (the
-    recursive formulation's M, armature included), evaluated numerically: what
-    ``check`` uses, with no build and no C compiler."""
-    import casadi as ca
+def description_damping(desc: RobotDescription,
+                        mass_matrix: MassMatrix | None = None) -> Damping:
+    """:func:`damping` of a description, with no build: ``mass_matrix`` (default
+    :func:`ctcgen.recursive.numeric_mass_matrix`) maps (N, nq) to (N, nq, nq)."""
+    from .recursive import numeric_mass_matrix
 
-    from .recursive import Model
-
-    q = ca.SX.sym("q", desc.nq)
-    M = Model(desc).crba(q) + ca.diag(ca.DM([j.armature for j in desc.actuated]))
-    f = ca.Function("mass_matrix", [q], [ca.densify(M)])
-
-    def evaluate(qs: np.ndarray) -> np.ndarray:
-        return np.array([np.array(f(qi)) for qi in qs])
-    return evaluate
-
-
-def description_damping(desc: RobotDescription) -> Damping:
-    """:func:`damping` of a description, from :func:`description_mass_matrix`."""
-    return damping(desc, description_mass_matrix(desc))
+    return damping(desc, mass_matrix or numeric_mass_matrix(desc))
 
 
 # --------------------------------------------------------------------------- control rate

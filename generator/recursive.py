@@ -482,6 +482,23 @@ def _body_coriolis(Y: tuple, v: tuple[ca.SX, ca.SX]) -> ca.SX:
     return ca.horzcat(*cols)
 
 
+def numeric_mass_matrix(desc: RobotDescription):  # type: ignore[no-untyped-def]
+    """M(q) of ``desc`` (this module's CRBA, armature included) evaluated numerically,
+    with no build and no C compiler: ``q`` of shape (nq,) gives (nq, nq), a batch
+    (N, nq) gives (N, nq, nq). What ``ctcgen check`` tests M with and samples for the
+    control-rate report."""
+    q = ca.SX.sym("q", desc.nq)
+    M = Model(desc).crba(q) + ca.diag(ca.DM([j.armature for j in desc.actuated]))
+    f = ca.Function("mass_matrix", [q], [ca.densify(M)])
+
+    def evaluate(qv: np.ndarray) -> np.ndarray:
+        qv = np.asarray(qv, dtype=float)
+        if qv.ndim == 1:
+            return np.array(f(qv))
+        return np.array([np.array(f(qi)) for qi in qv])
+    return evaluate
+
+
 def recursive_kernels(desc: RobotDescription, prefix: str | None = None) -> KernelSet:
     """Kernels from the recursive formulations (see the module docstring)."""
     model = Model(desc)
