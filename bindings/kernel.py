@@ -17,7 +17,7 @@ import numpy as np
 from ctcgen.bindings.build import find_extension, module_name, read_stamp
 from ctcgen.errors import CtcgenError
 
-MATRIX_NAMES = {"M", "C"}  # outputs of shape (nq, nq), as ctcgen.lowering.MATRIX_OUTPUTS
+MATRIX_NAMES = {"M", "C"}  # outputs of shape (nq, nq), as ctcgen.kernels.MATRIX_OUTPUTS
 
 _ERRORS = {1: "mass matrix is not positive definite (or not finite)",
            2: "invalid argument (NULL pointer, or a settling time that is not finite and "

@@ -26,7 +26,7 @@ from . import __version__
 from .control import settling_constant
 from .description import RobotDescription, c_name, internal_name
 from .errors import CodegenError
-from .lowering import KernelSet, trig_input
+from .kernels import KernelSet, trig_input
 from .resources import FLAGS, compiler, measure
 
 PRECISIONS = ("double", "float")

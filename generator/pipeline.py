@@ -23,7 +23,8 @@ from .emit import (MANIFEST, GeneratedFiles, build_options, foreign_files, insta
                    make_staging_dir, read_manifest, render_sources, staging_dir,
                    versions, write_files)
 from .errors import UsageError
-from .lowering import KernelSet, lower, select
+from .kernels import KernelSet, select
+from .lowering import lower
 from .recursive import recursive_kernels
 
 

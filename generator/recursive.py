@@ -27,7 +27,7 @@ import numpy as np
 
 from .description import WORLD, RobotDescription
 from .kinematics import SNAP, rpy_matrix
-from .lowering import KernelSet, count_operations, hoist_trig, make_kernels
+from .kernels import KernelSet, count_operations, hoist_trig, make_kernels
 
 
 @dataclass(frozen=True)

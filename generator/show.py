@@ -202,7 +202,7 @@ def _kernel_entries(f: Any, nq: int, q: tuple[sp.Symbol, ...],
     kernel ``f``; its inputs are q, qd (some of them) and the hoisted trig input."""
     import casadi as ca
 
-    from .lowering import count_operations
+    from .kernels import count_operations
 
     values: dict[str, list[sp.Expr]] = {
         "q": list(q), "qd": list(qd),
