@@ -7,27 +7,17 @@ Each method takes one state (arrays of shape ``(nq,)``) or a batch (shape
 from __future__ import annotations
 
 import importlib.util
+import inspect
 import json
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ctcgen.bindings.build import find_extension, module_name, read_stamp
+from ctcgen.control import Gains
 from ctcgen.errors import CtcgenError
-
-MATRIX_NAMES = {"M", "C"}  # outputs of shape (nq, nq), as ctcgen.kernels.MATRIX_OUTPUTS
-
-_ERRORS = {1: "mass matrix is not positive definite (or not finite)",
-           2: "invalid argument (NULL pointer, or a settling time that is not finite and "
-              "> 0, or so small that the gains overflow)",
-           3: "internal evaluation error",
-           4: "the state diverged (|q| or |qd| above 1e12, or not finite)"}
-
-#: Integrator ids of ``NAME_simulate`` (NAME_RK4, NAME_SEMI_IMPLICIT_EULER, NAME_IMPLICIT).
-INTEGRATORS = {"rk4": 0, "semi_implicit_euler": 1, "implicit": 2}
-
+from ctcgen.functions import ERROR_MESSAGES, INTEGRATOR_IDS, TABLE, KernelFunction
 
 class KernelError(ValueError):
     """A kernel returned a non-zero status code."""
@@ -35,25 +25,7 @@ class KernelError(ValueError):
     def __init__(self, function: str, code: int):
         self.function, self.code = function, code
         self.samples: tuple[np.ndarray, ...] | None = None
-        super().__init__(f"{function}: {_ERRORS.get(code, f'error code {code}')}")
-
-
-@dataclass(frozen=True)
-class Gains:
-    """Mirror of ``NAME_gains_t``: kp [1/s^2] and kv [1/s], each of shape (nq,).
-
-    Gains made by a kernel are read-only and carry their C struct, so passing them
-    to ``computed_torque`` costs no conversion.
-    """
-
-    kp: np.ndarray
-    kv: np.ndarray
-    struct: Any = field(default=None, compare=False, repr=False)
-
-    def __reduce__(self) -> tuple[Any, ...]:
-        """Pickled as kp and kv (the C struct belongs to one process; a kernel makes a
-        new one from them when it needs it)."""
-        return (Gains, (np.array(self.kp), np.array(self.kv)))
+        super().__init__(f"{function}: {ERROR_MESSAGES.get(code, f'error code {code}')}")
 
 
 class Bound:
@@ -233,7 +205,7 @@ class Kernel:
             raise ValueError(f"bind: {function}: give all inputs as ({self.nq},) or all as "
                              f"(N, {self.nq}) with one N, got shapes "
                              f"{[x.shape for x in arrays.values()]}")
-        shape = next(iter(lead)) + (self._mat if out_arg["name"] in MATRIX_NAMES else self._vec)
+        shape = next(iter(lead)) + (self._mat if out_arg["shape"] == "matrix" else self._vec)
         if out is None:
             out = np.empty(shape, dtype=self._np_dtype)
         elif not isinstance(out, np.ndarray) or out.dtype != self._np_dtype or \
@@ -250,57 +222,8 @@ class Kernel:
 
     # ------------------------------------------------------------------ the C API
 
-    def inverse_dynamics(self, q: Any, qd: Any, qdd: Any) -> np.ndarray:
-        """u = M(q) qdd + C(q, qd) qd + G(q) - u_f(qd)."""
-        out = self._fast("inverse_dynamics", (q, qd, qdd), self._vec)
-        return out if out is not None else self._call(
-            "inverse_dynamics", {"q": q, "qd": qd, "qdd": qdd}, {"u": (self.nq,)})[0]
-
-    def mass_matrix(self, q: Any) -> np.ndarray:
-        """M(q), full and symmetric, shape (nq, nq) or (N, nq, nq)."""
-        out = self._fast("mass_matrix", (q,), self._mat)
-        return out if out is not None else self._call(
-            "mass_matrix", {"q": q}, {"M": (self.nq, self.nq)})[0]
-
-    def coriolis_matrix(self, q: Any, qd: Any) -> np.ndarray:
-        """C(q, qd) from the Christoffel symbols of M."""
-        return self._call("coriolis_matrix", {"q": q, "qd": qd}, {"C": (self.nq, self.nq)})[0]
-
-    def gravity_vector(self, q: Any) -> np.ndarray:
-        """G(q) = dV/dq."""
-        out = self._fast("gravity_vector", (q,), self._vec)
-        return out if out is not None else self._call(
-            "gravity_vector", {"q": q}, {"G": (self.nq,)})[0]
-
-    def friction_force(self, qd: Any) -> np.ndarray:
-        """u_f(qd) = -(viscous qd + coulomb sign(qd))."""
-        return self._call("friction_force", {"qd": qd}, {"u_f": (self.nq,)})[0]
-
-    def nonlinear_effects(self, q: Any, qd: Any) -> np.ndarray:
-        """h = C(q, qd) qd + G(q) - u_f(qd)."""
-        return self._call("nonlinear_effects", {"q": q, "qd": qd}, {"h": (self.nq,)})[0]
-
-    def forward_dynamics(self, q: Any, qd: Any, u: Any) -> np.ndarray:
-        """qdd = M^-1 (u - h); raises KernelError if M is not positive definite."""
-        out = self._fast("forward_dynamics", (q, qd, u), self._vec)
-        return out if out is not None else self._call(
-            "forward_dynamics", {"q": q, "qd": qd, "u": u}, {"qdd": (self.nq,)})[0]
-
-    def computed_torque(self, gains: Gains | tuple[Any, Any], q: Any, qd: Any, q_ref: Any,
-                        qd_ref: Any, qdd_ref: Any) -> np.ndarray:
-        """u = M v + C qd + G - u_f, v = qdd_ref - Kp (q - q_ref) - Kv (qd - qd_ref)."""
-        if gains is not self._last_gains[0] and isinstance(gains, Gains) and \
-                gains.struct is not None:  # checked once, then reused while it is the same
-            self._last_gains = (gains, self._gains_struct(gains))
-        if gains is self._last_gains[0] and gains is not None:
-            out = self._fast("computed_torque", (q, qd, q_ref, qd_ref, qdd_ref), self._vec,
-                             gains=self._last_gains[1])
-            if out is not None:
-                return out
-        return self._call("computed_torque",
-                          {"q": q, "qd": qd, "q_ref": q_ref, "qd_ref": qd_ref,
-                           "qdd_ref": qdd_ref}, {"u": (self.nq,)},
-                          gains=self._gains_struct(gains))[0]
+    # The array functions of the C API (inverse_dynamics, mass_matrix, ...,
+    # computed_torque) are methods made from ctcgen.functions.TABLE below the class.
 
     def gains_from_settling_time(self, t_s: Any) -> Gains:
         """kp = w0^2, kv = 2 w0 with w0 = P / t_s; ``t_s`` a scalar or shape (nq,)."""
@@ -349,12 +272,12 @@ class Kernel:
             if d.ndim != 2 or d.shape[0] not in (n, n + 1):
                 raise ValueError(f"simulate: disturbance must have shape ({n}, {self.nq})")
             dist = self._ffi.from_buffer(f"{self._ctype}[]", d)
-        if integrator not in INTEGRATORS:
-            raise ValueError(f"simulate: integrator must be one of {sorted(INTEGRATORS)}")
+        if integrator not in INTEGRATOR_IDS:
+            raise ValueError(f"simulate: integrator must be one of {sorted(INTEGRATOR_IDS)}")
         opt = self._ffi.new(f"{self.name}_sim_options_t *")
         opt.t0, opt.dt, opt.n_steps = t0, dt, n
         opt.control_every, opt.integrator, opt.saturate = control_every, \
-            INTEGRATORS[integrator], int(bool(saturate))
+            INTEGRATOR_IDS[integrator], int(bool(saturate))
         plant_viscous = None
         if plant is not None:
             if plant.nq != self.nq or plant.dtype != self.dtype:
@@ -389,6 +312,57 @@ class Kernel:
         kp.setflags(write=False)  # the struct below must stay in step with them
         kv.setflags(write=False)
         return Gains(kp=kp, kv=kv, struct=g)
+
+
+def _array_method(spec: KernelFunction) -> Any:
+    """The :class:`Kernel` method of an array function of the table: NumPy arrays in,
+    one new array out; one state through the no-copy fast path, anything else (other
+    dtypes, lists, batches) through :meth:`Kernel._call`."""
+    fname, out = spec.name, spec.outputs[0]
+    gains = bool(spec.inputs) and spec.inputs[0].shape == "gains"
+    names = [a.python_name for a in spec.inputs if a.shape != "gains"]
+    arity = len(spec.inputs)
+    params = [inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD)] + [
+        inspect.Parameter(a.python_name, inspect.Parameter.POSITIONAL_OR_KEYWORD)
+        for a in spec.inputs]
+    signature = inspect.Signature(params, return_annotation=np.ndarray)
+
+    def method(self: Kernel, *args: Any, **kwargs: Any) -> np.ndarray:
+        if kwargs or len(args) != arity:
+            args = signature.bind(self, *args, **kwargs).args[1:]
+        shape = self._mat if out.shape == "matrix" else self._vec
+        if not gains:
+            found = self._fast(fname, args, shape)
+            return found if found is not None else self._call(
+                fname, dict(zip(names, args)), {out.name: shape})[0]
+        g, arrays = args[0], args[1:]
+        if g is not self._last_gains[0] and isinstance(g, Gains) and g.struct is not None:
+            self._last_gains = (g, self._gains_struct(g))  # checked once, then reused
+        if g is self._last_gains[0] and g is not None:
+            found = self._fast(fname, arrays, shape, gains=self._last_gains[1])
+            if found is not None:
+                return found
+        return self._call(fname, dict(zip(names, arrays)), {out.name: shape},
+                          gains=self._gains_struct(g))[0]
+
+    size = "(nq, nq) or, for a batch, (N, nq, nq)" if out.shape == "matrix" else \
+        "(nq,) or, for a batch, (N, nq)"
+    doc = [spec.summary, *spec.details, "",
+           f"Inputs of shape (nq,), or all (N, nq) for a batch; returns {out.name} of shape "
+           f"{size}. Same as the C function NAME_{fname}."]
+    method.__name__ = method.__qualname__ = fname
+    method.__qualname__ = f"Kernel.{fname}"
+    method.__doc__ = "\n".join(doc)
+    method.__signature__ = signature  # type: ignore[attr-defined]
+    return method
+
+
+for _spec in TABLE:
+    if _spec.python == "array":
+        setattr(Kernel, _spec.name, _array_method(_spec))
+    elif not callable(getattr(Kernel, _spec.name, None)):
+        raise RuntimeError(f"Kernel has no method for {_spec.name} (python='custom')")
+del _spec
 
 
 def _reload(out_dir: str, sources_sha256: str) -> Kernel:

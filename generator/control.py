@@ -6,7 +6,8 @@ falls to ``threshold`` * e0 at t_s when w0 = P / t_s and (1 + P) = threshold e^P
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import sympy as sp
@@ -25,10 +26,21 @@ def settling_constant(threshold: float = 0.02) -> float:
 
 @dataclass(frozen=True)
 class Gains:
-    """Per-joint gains: kp [1/s^2], kv [1/s], shapes (nq,)."""
+    """Per-joint gains: kp [1/s^2] and kv [1/s], each of shape (nq,); the Python side of
+    ``NAME_gains_t``.
+
+    Gains made by a kernel are read-only and carry their C struct (``struct``), so
+    passing them to ``computed_torque`` costs no conversion.
+    """
 
     kp: np.ndarray
     kv: np.ndarray
+    struct: Any = field(default=None, compare=False, repr=False)
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Pickled as kp and kv (the C struct belongs to one process; a kernel makes a
+        new one from them when it needs it)."""
+        return (Gains, (np.array(self.kp), np.array(self.kv)))
 
 
 def gains(t_s: float | np.ndarray, threshold: float = 0.02) -> Gains:

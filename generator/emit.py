@@ -26,6 +26,7 @@ from . import __version__
 from .control import settling_constant
 from .description import RobotDescription, c_name, internal_name
 from .errors import CodegenError
+from .functions import INTEGRATORS, RETURN_CODES, TABLE
 from .kernels import KernelSet, trig_input
 from .resources import FLAGS, compiler, measure
 
@@ -54,147 +55,64 @@ class GeneratedFiles:
                 f"{len(self.files)} files, rebuilt={self.rebuilt})")
 
 
-def _arg(name: str, direction: str, real: str, size: str, size_c: str, doc: str) -> dict[str, str]:
-    const = "const " if direction == "in" else ""
-    return {"name": name, "direction": direction, "size": size,
-            "decl": f"{const}{real} {name}[{size_c}]", "doc": doc}
-
-
 def function_table(desc: RobotDescription, kernels: KernelSet, real: str) -> list[dict[str, Any]]:
-    """The public C API: one entry per function, in header order."""
-    NAME = desc.name.upper()
+    """The public C API as plain data for the templates and the Python kernel: one entry
+    per :data:`ctcgen.functions.TABLE` function, in header order, its docs filled in."""
+    name, NAME = desc.name, desc.name.upper()
+    words = {"NAME": NAME, "n": f"{NAME}_NQ", "q_unit": _unit_text(desc, "q"),
+             "u_unit": _unit_text(desc, "u"), "inertia_unit": _inertia_unit(desc),
+             "threshold": f"{desc.controller.threshold:g}",
+             "t_s": ", ".join(f"{t:g}" for t in desc.controller.settling_time)}
     n, nn = f"{NAME}_NQ", f"{NAME}_NQ * {NAME}_NQ"
     nq = desc.nq
-    q_unit = _unit_text(desc, "q")
-    u_unit = _unit_text(desc, "u")
-
-    def vec(name: str, direction: str, what: str) -> dict[str, str]:
-        return _arg(name, direction, real, str(nq), n, f"{what}, length {n}")
-
-    def mat(name: str, direction: str, what: str) -> dict[str, str]:
-        return _arg(name, direction, real, str(nq * nq), nn,
-                    f"{what}, {n}*{n}, row-major")
-
-    q = vec("q", "in", f"joint positions [{q_unit}]")
-    qd = vec("qd", "in", f"joint velocities [{q_unit}/s]")
-    qdd = vec("qdd", "in", f"joint accelerations [{q_unit}/s^2]")
-    ok = f"{NAME}_OK, or {NAME}_ERR_ARGUMENT for a NULL pointer"
-    table: list[dict[str, Any]] = [
-        dict(name="inverse_dynamics", kind="casadi", kernel="inverse_dynamics",
-             summary="Inverse dynamics: u = M(q) qdd + C(q, qd) qd + G(q) - u_f(qd).",
-             details=["Same quantity as pinocchio.rnea, plus friction and armature."],
-             args=[q, qd, qdd, vec("u", "out", f"joint efforts [{u_unit}]")], returns=ok),
-        dict(name="mass_matrix", kind="casadi", kernel="mass_matrix",
-             summary="Mass matrix M(q), symmetric positive definite, armature on the diagonal.",
-             details=["Full matrix (pinocchio.crba fills only the upper triangle)."],
-             args=[q, mat("M", "out", f"mass matrix [{_inertia_unit(desc)}]")], returns=ok),
-        dict(name="coriolis_matrix", kind="casadi", kernel="coriolis_matrix",
-             summary="Coriolis matrix C(q, qd) from the Christoffel symbols of M.",
-             details=["Mdot - 2 C is skew-symmetric; C qd holds the Coriolis and centrifugal",
-                      "efforts. Same factorisation as pinocchio.computeCoriolisMatrix."],
-             args=[q, qd, mat("C", "out", "Coriolis matrix [effort s/unit of q]")], returns=ok),
-        dict(name="gravity_vector", kind="casadi", kernel="gravity_vector",
-             summary="Gravity efforts G(q) = dV/dq (V: potential energy).",
-             details=["Same quantity as pinocchio.computeGeneralizedGravity."],
-             args=[q, vec("G", "out", f"gravity efforts [{u_unit}]")], returns=ok),
-        dict(name="friction_force", kind="casadi", kernel="friction_force",
-             summary="Friction u_f(qd) = -(viscous qd + coulomb sign(qd)), opposing motion.",
-             details=[], args=[qd, vec("u_f", "out", f"friction efforts [{u_unit}]")],
-             returns=ok),
-        dict(name="nonlinear_effects", kind="casadi", kernel="nonlinear_effects",
-             summary="Nonlinear effects h(q, qd) = C(q, qd) qd + G(q) - u_f(qd).",
-             details=[], args=[q, qd, vec("h", "out", f"efforts [{u_unit}]")], returns=ok),
-        dict(name="forward_dynamics", kind="forward_dynamics", kernel="mass_and_bias",
-             summary="Forward dynamics: qdd = M(q)^-1 (u - C(q, qd) qd - G(q) + u_f(qd)).",
-             details=["Solved by a Cholesky factorisation of M on the stack.",
-                      "Same quantity as pinocchio.aba, plus friction and armature."],
-             args=[q, qd, vec("u", "in", f"joint efforts [{u_unit}]"),
-                   vec("qdd", "out", f"joint accelerations [{q_unit}/s^2]")],
-             returns=f"{NAME}_OK; {NAME}_ERR_SINGULAR if M is not positive definite "
-                     f"(qdd set to NaN); {NAME}_ERR_ARGUMENT for a NULL pointer"),
-        dict(name="computed_torque", kind="computed_torque", kernel="computed_torque",
-             summary="Computed-torque law (eq. 2.10 of the note):",
-             details=["u = M(q) v + C(q, qd) qd + G(q) - u_f(qd),",
-                      "v = qdd_ref - Kp (q - q_ref) - Kv (qd - qd_ref).",
-                      "With an exact model every joint error e = q - q_ref obeys",
-                      "e'' + kv e' + kp e = 0."],
-             args=[{"name": "g", "direction": "in", "size": "1",
-                    "decl": f"const {desc.name}_gains_t *g",
-                    "doc": "gains kp, kv (see gains_from_settling_time)"},
-                   q, qd, vec("q_ref", "in", f"reference positions [{q_unit}]"),
-                   vec("qd_ref", "in", f"reference velocities [{q_unit}/s]"),
-                   vec("qdd_ref", "in", f"reference accelerations [{q_unit}/s^2]"),
-                   vec("u", "out", f"joint efforts [{u_unit}]")], returns=ok),
-        dict(name="gains_from_settling_time", kind="gains_from_settling_time", kernel=None,
-             summary="Gains for a settling time per joint: w0 = P / t_s, kp = w0^2, kv = 2 w0.",
-             details=[f"P solves (1 + P) = threshold e^P with threshold = "
-                      f"{desc.controller.threshold:g}: the error from rest stays below",
-                      "threshold times its initial value after t_s, with no overshoot."],
-             args=[vec("t_s", "in", "settling times [s], each finite and > 0, and large "
-                       "enough that kp, kv are finite"),
-                   {"name": "g", "direction": "out", "size": "1",
-                    "decl": f"{desc.name}_gains_t *g", "doc": "gains, written only on success"}],
-             returns=f"{NAME}_OK, or {NAME}_ERR_ARGUMENT (g unchanged)"),
-        dict(name="default_gains", kind="default_gains", kernel=None,
-             summary="Gains for the description's settling times: t_s = "
-                     f"[{', '.join(f'{t:g}' for t in desc.controller.settling_time)}] s.",
-             details=[],
-             args=[{"name": "g", "direction": "out", "size": "1",
-                    "decl": f"{desc.name}_gains_t *g", "doc": "gains"}],
-             returns=f"{NAME}_OK, or {NAME}_ERR_ARGUMENT for a NULL pointer"),
-        dict(name="simulate", kind="simulate", kernel=None,
-             summary="Closed-loop simulation: this model's computed-torque law on a plant.",
-             details=["The plant (opt->plant, or this model's forward_dynamics when NULL) is",
-                      "integrated with fixed steps opt->dt (RK4, semi-implicit Euler, or Euler",
-                      "implicit in the joint damping: stable however stiff the damping). The",
-                      "controller runs every opt->control_every steps with zero-order hold",
-                      "(0: at every integrator stage, i.e. continuous control); with",
-                      f"opt->saturate, u is clamped to +-{NAME}_EFFORT_LIMIT per joint. The",
-                      "reference and the disturbance are sampled at the start of each step.",
-                      "Sample k of every array is at t = opt->t0 + k opt->dt, k = 0..n_steps;",
-                      "u[k] is the effort applied from sample k on (disturbance excluded).",
-                      "On failure, samples after the failing step are set to NaN; a state",
-                      f"beyond +-{NAME}_SIM_BOUND (or not finite) stops it with "
-                      f"{NAME}_ERR_DIVERGED."],
-             args=[{"name": "opt", "direction": "in", "size": "1",
-                    "decl": f"const {desc.name}_sim_options_t *opt",
-                    "doc": "step, length, control period, integrator, saturation, plant"},
-                   {"name": "g", "direction": "in", "size": "1",
-                    "decl": f"const {desc.name}_gains_t *g", "doc": "controller gains"},
-                   vec("q0", "in", f"initial positions [{q_unit}]"),
-                   vec("qd0", "in", f"initial velocities [{q_unit}/s]"),
-                   _arg("q_ref", "in", real, "steps", "",
-                        f"reference positions, (n_steps + 1)*{n}, row-major"),
-                   _arg("qd_ref", "in", real, "steps", "", "reference velocities, same layout"),
-                   _arg("qdd_ref", "in", real, "steps", "",
-                        "reference accelerations, same layout"),
-                   _arg("disturbance", "in", real, "steps", "",
-                        f"external efforts [{u_unit}] added to u, n_steps*{n}, or NULL"),
-                   _arg("t", "out", real, "steps", "", "sample times [s], n_steps + 1"),
-                   _arg("q", "out", real, "steps", "", f"positions, (n_steps + 1)*{n}"),
-                   _arg("qd", "out", real, "steps", "", f"velocities, (n_steps + 1)*{n}"),
-                   _arg("u", "out", real, "steps", "", f"applied efforts, (n_steps + 1)*{n}")],
-             returns=f"{NAME}_OK; {NAME}_ERR_ARGUMENT for NULL pointers or invalid options; "
-                     f"{NAME}_ERR_DIVERGED for a diverging state; the plant's code (e.g. "
-                     f"{NAME}_ERR_SINGULAR) if it fails"),
-    ]
-    for fn in table:
-        fn["c_name"] = f"{desc.name}_{fn['name']}"
-        fn["batch"] = fn["kind"] in ("casadi", "forward_dynamics", "computed_torque")
-        fn["prototype"] = f"int {fn['c_name']}(" + ", ".join(a["decl"] for a in fn["args"]) + ")"
-        k = fn["kernel"]
-        if k is None:
-            fn["cg"], fn["operations"], fn["formulation"] = None, None, None
-            fn["operations_by_formulation"] = {}
-        else:
+    table = []
+    for spec in TABLE:
+        args = []
+        for a in spec.args:
+            const = "const " if a.direction == "in" else ""
+            doc = a.doc.format(**words)
+            if a.shape == "vector":
+                size, decl, doc = str(nq), f"{const}{real} {a.name}[{n}]", f"{doc}, length {n}"
+            elif a.shape == "matrix":
+                size, decl = str(nq * nq), f"{const}{real} {a.name}[{nn}]"
+                doc = f"{doc}, {n}*{n}, row-major"
+            elif a.shape == "gains":
+                size, decl = "1", f"{const}{name}_gains_t *{a.name}"
+            elif a.shape == "options":
+                size, decl = "1", f"{const}{name}_sim_options_t *{a.name}"
+            else:  # samples
+                size, decl = "steps", f"{const}{real} {a.name}[]"
+            args.append({"name": a.name, "direction": a.direction, "shape": a.shape,
+                         "size": size, "decl": decl, "doc": doc})
+        fn: dict[str, Any] = {
+            "name": spec.name, "c_name": f"{name}_{spec.name}", "body": spec.body,
+            "summary": spec.summary.format(**words),
+            "details": [line.format(**words) for line in spec.details],
+            "args": args, "returns": spec.returns.format(**words), "codes": list(spec.codes),
+            "batch": spec.batch, "python": spec.python,
+            "prototype": f"int {name}_{spec.name}(" + ", ".join(a["decl"] for a in args) + ")",
+            "cg": None, "operations": None, "formulation": None,
+            "operations_by_formulation": {}}
+        if spec.expression is not None:
+            k = spec.expression.name
             f = kernels.functions[k]
+            # a casadi body passes its arguments (a gains struct as its kp and kv); other
+            # bodies pass their own arrays, named here as the expression names them
+            if spec.body == "casadi":
+                ins = [part for a in spec.inputs for part in
+                       ((f"{a.name}->kp", f"{a.name}->kv") if a.shape == "gains" else (a.name,))]
+                outs = [a.name for a in spec.outputs]
+            else:
+                ins = list(spec.expression.inputs)
+                outs = [o for o, _ in spec.expression.outputs]
             fn["cg"] = {"name": f.name(), "sz_arg": max(1, f.sz_arg()),
                         "sz_res": max(1, f.sz_res()), "sz_iw": max(1, f.sz_iw()),
-                        "sz_w": max(1, f.sz_w()),
-                        "trig": trig_input(f)}
+                        "sz_w": max(1, f.sz_w()), "trig": trig_input(f),
+                        "inputs": ins, "outputs": outs}
             fn["operations"] = kernels.op_count(k)
             fn["formulation"] = kernels.chosen.get(k, kernels.formulation)
             fn["operations_by_formulation"] = kernels.operations.get(k, {})
+        table.append(fn)
     return table
 
 
@@ -293,6 +211,11 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
         "half": c_literal(0.5, real),
         "six": c_literal(6.0, real),
         "functions": function_table(desc, kernels, real),
+        "return_codes": [{"name": f"{desc.name.upper()}_{c.name}", "value": c.value,
+                          "doc": None if c.doc is None else c.doc.format(NAME=desc.name.upper()),
+                          "message": c.message} for c in RETURN_CODES],
+        "integrators": [{"name": i.name, "macro": f"{desc.name.upper()}_{i.macro}",
+                         "value": i.value} for i in INTEGRATORS],
         "control_rate": _control_rate(desc, kernels),
         # the firmware example: a step of 0.05 (rad or m) at 0.1 s, checked on the host
         # after two of the longest settling times

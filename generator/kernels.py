@@ -1,25 +1,12 @@
-"""Formulation-agnostic kernels: named CasADi Functions and what every formulation provides.
+"""Formulation-agnostic kernels: named CasADi Functions, and what a formulation provides.
 
 A formulation (the SymPy Lagrangian of :mod:`ctcgen.lowering`, the recursive algorithms
 of :mod:`ctcgen.recursive`) is an object with the methods of :class:`Formulation`,
 returning CasADi SX expressions; a method may return a :class:`Route` instead when it
 chose among exact alternatives, to record which one and what each would cost.
-:func:`make_kernels` wraps the expressions in named Functions with the standard
-signatures below; the emitter only needs those, so every formulation shares one path to C.
-This module imports neither SymPy nor the description's readers.
-
-=====================  ===========================================  ==========
-kernel                 inputs                                       outputs
-=====================  ===========================================  ==========
-mass_matrix            q                                            M
-coriolis_matrix        q, qd                                        C
-gravity_vector         q                                            G
-friction_force         qd                                           u_f
-nonlinear_effects      q, qd                                        h
-inverse_dynamics       q, qd, qdd                                   u
-mass_and_bias          q, qd                                        M, h
-computed_torque        kp, kv, q, qd, q_ref, qd_ref, qdd_ref        u
-=====================  ===========================================  ==========
+:func:`make_kernels` builds the CasADi Function of every expression of the kernel table
+(:data:`ctcgen.functions.EXPRESSIONS`) from them, so every formulation shares one path
+to C. This module imports neither SymPy nor the description's readers.
 
 Matrices are returned transposed and dense, so that CasADi's column-major
 storage is row-major in C. Every kernel that takes sin(q_i) or cos(q_i) reads them
@@ -29,10 +16,12 @@ wrapper evaluates them for all joints at once, vectorised where it can.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Callable, Protocol
+from typing import Any, Protocol
 
 import casadi as ca
 import numpy as np
+
+from .functions import EXPRESSIONS, SIGNATURES
 
 
 @dataclass(frozen=True)
@@ -68,17 +57,6 @@ class Formulation(Protocol):
     def inverse_dynamics(self, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> ca.SX | Route: ...
 
 
-SIGNATURES: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
-    "mass_matrix": (("q",), ("M",)),
-    "coriolis_matrix": (("q", "qd"), ("C",)),
-    "gravity_vector": (("q",), ("G",)),
-    "friction_force": (("qd",), ("u_f",)),
-    "nonlinear_effects": (("q", "qd"), ("h",)),
-    "inverse_dynamics": (("q", "qd", "qdd"), ("u",)),
-    "mass_and_bias": (("q", "qd"), ("M", "h")),
-    "computed_torque": (("kp", "kv", "q", "qd", "q_ref", "qd_ref", "qdd_ref"), ("u",)),
-}
-MATRIX_OUTPUTS = {"M", "C"}
 
 
 @dataclass(frozen=True)
@@ -177,31 +155,33 @@ def hoist_trig(f: ca.Function) -> ca.Function:
     return ca.Function(f.name(), [*ins, trig], outs, [*names, "trig"], f.name_out())
 
 
-def make_kernels(nq: int, build: Callable[[dict[str, ca.SX]], dict[str, ca.SX]],
-                 prefix: str, formulation: str) -> KernelSet:
-    """Wrap expressions in named Functions with the standard signatures.
+#: The SX input symbols, in the order they are created.
+INPUTS = ("kp", "kv", "q", "qd", "qdd", "q_ref", "qd_ref", "qdd_ref")
 
-    ``build(inputs)`` maps input symbols to the outputs M, C, G, u_f, h, u (for
-    qdd) and u_ct (for the control law's v).
-    """
-    sym = {n: ca.SX.sym(n, nq) for n in ("kp", "kv", "q", "qd", "qdd", "q_ref", "qd_ref",
-                                         "qdd_ref")}
-    out = build(sym)
-    outputs = {"M": out["M"], "C": out["C"], "G": out["G"], "u_f": out["u_f"], "h": out["h"]}
+
+def make_kernels(nq: int, formulation: Formulation, prefix: str) -> KernelSet:
+    """The CasADi Function of every :data:`ctcgen.functions.EXPRESSIONS` entry, built
+    from ``formulation``'s methods: named ``<prefix>_cg_<name>``, matrices transposed
+    (row-major in C), CSE applied, sin and cos of q hoisted (:func:`hoist_trig`).
+
+    Where a method returned a :class:`Route`, the function is labelled with the route
+    taken and the operation counts of the alternatives are recorded."""
+    x = {n: ca.SX.sym(n, nq) for n in INPUTS}
+    label = formulation.name
     functions: dict[str, ca.Function] = {}
-    for name, (ins, outs) in SIGNATURES.items():
-        if name == "inverse_dynamics":
-            exprs = [out["u"]]
-        elif name == "computed_torque":
-            exprs = [out["u_ct"]]
-        else:
-            exprs = [outputs[o] for o in outs]
-        exprs = [ca.densify(x.T) if o in MATRIX_OUTPUTS else ca.densify(x)
-                 for o, x in zip(outs, exprs)]
-        exprs = ca.cse(exprs)
-        functions[name] = hoist_trig(ca.Function(f"{prefix}_cg_{name}", [sym[i] for i in ins],
-                                                 exprs, list(ins), list(outs)))
-    return KernelSet(nq, functions, formulation,
-                     chosen={name: formulation for name in functions},
-                     operations={name: {formulation: count_operations(f)}
-                                 for name, f in functions.items()})
+    chosen: dict[str, str] = {}
+    operations: dict[str, dict[str, int]] = {}
+    for e in EXPRESSIONS:
+        exprs, chosen[e.name], others = [], label, {}
+        for (_, shape), value in zip(e.outputs, e.build(formulation, x), strict=True):
+            if isinstance(value, Route):
+                if len(e.outputs) == 1:
+                    chosen[e.name] = f"{label} ({value.name})"
+                    others = {f"{label} ({k})": v for k, v in value.operations.items()}
+                value = value.expression
+            exprs.append(ca.densify(value.T) if shape == "matrix" else ca.densify(value))
+        f = hoist_trig(ca.Function(f"{prefix}_cg_{e.name}", [x[i] for i in e.inputs],
+                                   ca.cse(exprs), list(e.inputs), [o for o, _ in e.outputs]))
+        functions[e.name] = f
+        operations[e.name] = {label: count_operations(f), **others}
+    return KernelSet(nq, functions, label, chosen, operations)

@@ -12,7 +12,6 @@ from typing import Any
 
 import casadi as ca
 
-from .control import auxiliary_input
 from .dynamics import Dynamics
 from .kernels import KernelSet, make_kernels
 from .translate import SympyToCasadi
@@ -68,20 +67,6 @@ class LagrangianFormulation:
         return ca.mtimes(self._matrices(q, qd)["M"], qdd) + self.nonlinear_effects(q, qd)
 
 
-def formulation_outputs(f: Any, sym: dict[str, ca.SX]) -> dict[str, ca.SX]:
-    """The outputs :func:`make_kernels` reads, built from a formulation's methods."""
-    def expr(x: Any) -> ca.SX:
-        return x.expression if hasattr(x, "expression") else x
-    q, qd = sym["q"], sym["qd"]
-    v = auxiliary_input(sym["kp"], sym["kv"], q, qd, sym["q_ref"], sym["qd_ref"], sym["qdd_ref"])
-    return {"M": expr(f.mass_matrix(q)), "C": expr(f.coriolis_matrix(q, qd)),
-            "G": expr(f.gravity_vector(q)), "u_f": expr(f.friction_force(qd)),
-            "h": expr(f.nonlinear_effects(q, qd)), "u": expr(f.inverse_dynamics(q, qd, sym["qdd"])),
-            "u_ct": expr(f.inverse_dynamics(q, qd, v))}
-
-
 def lower(dyn: Dynamics, prefix: str | None = None) -> KernelSet:
     """Kernels from the SymPy Lagrangian (the reference formulation)."""
-    f = LagrangianFormulation(dyn)
-    return make_kernels(dyn.nq, lambda sym: formulation_outputs(f, sym),
-                        prefix or dyn.desc.name, "lagrangian")
+    return make_kernels(dyn.nq, LagrangianFormulation(dyn), prefix or dyn.desc.name)

@@ -27,7 +27,7 @@ import numpy as np
 
 from .description import WORLD, RobotDescription
 from .kinematics import SNAP, rpy_matrix
-from .kernels import KernelSet, count_operations, hoist_trig, make_kernels
+from .kernels import KernelSet, Route, count_operations, hoist_trig, make_kernels
 
 
 @dataclass(frozen=True)
@@ -499,35 +499,43 @@ def numeric_mass_matrix(desc: RobotDescription):  # type: ignore[no-untyped-def]
     return evaluate
 
 
+@dataclass(frozen=True, eq=False)
+class RecursiveFormulation:
+    """The :class:`~ctcgen.kernels.Formulation` of the recursive algorithms."""
+
+    model: Model
+    armature: np.ndarray
+    viscous: np.ndarray
+    coulomb: np.ndarray
+    name: str = "recursive"
+
+    @classmethod
+    def of(cls, desc: RobotDescription) -> "RecursiveFormulation":
+        joints = desc.actuated
+        return cls(Model(desc), np.array([j.armature for j in joints]),
+                   np.array([j.viscous for j in joints]), np.array([j.coulomb for j in joints]))
+
+    def mass_matrix(self, q: ca.SX) -> ca.SX:
+        return self.model.crba(q) + ca.diag(_const(self.armature))
+
+    def friction_force(self, qd: ca.SX) -> ca.SX:
+        return -(_const(self.viscous) * qd + _const(self.coulomb) * ca.sign(qd))
+
+    def gravity_vector(self, q: ca.SX) -> ca.SX:
+        return self.model.rnea(q, None, None)
+
+    def coriolis_matrix(self, q: ca.SX, qd: ca.SX) -> Route:
+        C = self.model.cheapest_coriolis(q, qd, self.mass_matrix(q))
+        return Route(self.model.coriolis_route, C, dict(self.model.coriolis_operations))
+
+    def nonlinear_effects(self, q: ca.SX, qd: ca.SX) -> ca.SX:
+        return self.model.rnea(q, qd, None) - self.friction_force(qd)
+
+    def inverse_dynamics(self, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> ca.SX:
+        return (self.model.rnea(q, qd, qdd) + _const(self.armature) * qdd
+                - self.friction_force(qd))
+
+
 def recursive_kernels(desc: RobotDescription, prefix: str | None = None) -> KernelSet:
     """Kernels from the recursive formulations (see the module docstring)."""
-    model = Model(desc)
-    n = desc.nq
-    joints = desc.actuated
-    armature = np.array([j.armature for j in joints])
-    viscous = np.array([j.viscous for j in joints])
-    coulomb = np.array([j.coulomb for j in joints])
-
-    def build(sym: dict[str, ca.SX]) -> dict[str, ca.SX]:
-        from .control import auxiliary_input
-
-        q, qd = sym["q"], sym["qd"]
-        M = model.crba(q) + ca.diag(_const(armature))
-        u_f = -(_const(viscous) * qd + _const(coulomb) * ca.sign(qd))
-        G = model.rnea(q, None, None)
-        bias = model.rnea(q, qd, None)  # C qd + G
-        C = model.cheapest_coriolis(q, qd, M)
-        h = bias - u_f
-        v = auxiliary_input(sym["kp"], sym["kv"], q, qd, sym["q_ref"], sym["qd_ref"],
-                            sym["qdd_ref"])
-        arm = _const(armature)
-        u = model.rnea(q, qd, sym["qdd"]) + arm * sym["qdd"] - u_f
-        u_ct = model.rnea(q, qd, v) + arm * v - u_f
-        return {"M": M, "C": C, "G": G, "u_f": u_f, "h": h, "u": u, "u_ct": u_ct}
-
-    kernels = make_kernels(n, build, prefix or desc.name, "recursive")
-    # C was built by the cheapest route: record it and what the others cost (after CSE)
-    kernels.chosen["coriolis_matrix"] = f"recursive ({model.coriolis_route})"
-    kernels.operations["coriolis_matrix"].update(
-        {f"recursive ({name})": count for name, count in model.coriolis_operations.items()})
-    return kernels
+    return make_kernels(desc.nq, RecursiveFormulation.of(desc), prefix or desc.name)

@@ -34,10 +34,11 @@ from typing import Any
 
 import numpy as np
 
-from .control import auxiliary_input
+from .control import Gains, auxiliary_input
 from .description import RobotDescription
 from .dynamics import Dynamics
 from .errors import UsageError
+from .functions import TABLE, KernelFunction, Scale
 from .reference import NumericReference
 
 TOLERANCE = {"double": 1e-10, "float": 1e-4}
@@ -195,23 +196,38 @@ def _relative(got: np.ndarray, want: np.ndarray, atol: float) -> float:
 
 def roundoff(reference: Reference | NumericReference, q: np.ndarray, qd: np.ndarray,
              qdd: np.ndarray | None = None) -> dict[str, float]:
-    """Absolute roundoff thresholds from the physical scale of the sample: 64 eps
-    times |M| |qd| for C, |M| |g| for G, |M| (|qd|^2 + |g|) for C qd + G - u_f, and
-    |M| (|qdd| + |qd|^2 + |g|) for the efforts."""
+    """Absolute roundoff thresholds from the physical scale of the sample: 64 eps times
+    each function's ``roundoff(scale)`` of the kernel table (e.g. |M| |qd| for C, |M| |g|
+    for G, |M| (|qdd| + |qd|^2 + |g|) for the efforts)."""
     eps = 64 * np.finfo(float).eps
-    m = float(np.max(np.abs(reference.mass_matrix(q))))
-    g = float(np.linalg.norm(reference.desc.gravity))
-    v = float(np.max(np.abs(qd)))
-    a = float(np.max(np.abs(qdd))) if qdd is not None else 0.0
-    return {"coriolis_matrix": eps * m * v, "gravity_vector": eps * m * g,
-            "nonlinear_effects": eps * m * (v * v + g),
-            "inverse_dynamics": eps * m * (a + v * v + g),
-            "computed_torque": eps * m * (a + v * v + g)}
+    scale = Scale(m=float(np.max(np.abs(reference.mass_matrix(q)))),
+                  g=float(np.linalg.norm(reference.desc.gravity)),
+                  v=float(np.max(np.abs(qd))),
+                  a=float(np.max(np.abs(qdd))) if qdd is not None else 0.0)
+    return {fn.name: eps * fn.roundoff(scale) for fn in TABLE if fn.roundoff is not None}
 
 
-FUNCTIONS = ("mass_matrix", "coriolis_matrix", "gravity_vector", "friction_force",
-             "nonlinear_effects", "inverse_dynamics", "forward_dynamics", "computed_torque",
-             "gains_from_settling_time")
+#: The functions ``verify`` compares, in header order.
+FUNCTIONS = tuple(fn.name for fn in TABLE if fn.verify is not None)
+
+
+def _kernel_value(kernel: Any, fn: KernelFunction, inputs: dict[str, Any]) -> np.ndarray:
+    out = getattr(kernel, fn.name)(*[inputs[a.name] for a in fn.inputs])
+    if isinstance(out, Gains):
+        out = np.concatenate([out.kp, out.kv])
+    return np.asarray(out) if fn.verify == "states" else np.asarray(out)[None]
+
+
+def _reference_value(ref: Any, fn: KernelFunction, inputs: dict[str, Any]) -> np.ndarray:
+    """The reference's value of ``fn``: ``fn.reference`` if the table gives one, else the
+    reference model's method of the same name (gains passed as kp, kv)."""
+    if fn.reference is not None:
+        out = fn.reference(ref, inputs)
+    else:
+        args = [x for a in fn.inputs for x in
+                ((inputs["kp"], inputs["kv"]) if a.shape == "gains" else (inputs[a.name],))]
+        out = getattr(ref, fn.name)(*args)
+    return np.asarray(out) if fn.verify == "states" else np.asarray(out)[None]
 
 
 @dataclass(frozen=True)
@@ -376,54 +392,29 @@ def verify(kernel: Any, model: Dynamics | RobotDescription, n: int = 1000, seed:
         # Compare arithmetic, not input quantisation: the reference sees the same
         # float32-rounded inputs as the kernel.
         s = {k: v.astype(np.float32).astype(float) for k, v in s.items()}
-    q, qd, qdd, u = s["q"], s["qd"], s["qdd"], s["u"]
+    q, qd, qdd = s["q"], s["qd"], s["qdd"]
     t_s = np.linspace(0.5, 2.0, desc.nq)
     if kernel.manifest["real"] == "float":
         t_s = t_s.astype(np.float32).astype(float)
     precision = kernel.manifest["real"]
-    from .control import gains as python_gains
-
     t0 = time.perf_counter()
-    with progress.stage("compare", f"{q.shape[0]} states, {len(FUNCTIONS)} functions, "
+    checked = [fn for fn in TABLE if fn.verify is not None]
+    with progress.stage("compare", f"{q.shape[0]} states, {len(checked)} functions, "
                                    f"{len(refs)} reference(s)"):
         g = kernel.gains_from_settling_time(t_s)
-        kp = np.broadcast_to(g.kp, q.shape)
-        kv = np.broadcast_to(g.kv, q.shape)
-        got = {
-            "mass_matrix": kernel.mass_matrix(q),
-            "coriolis_matrix": kernel.coriolis_matrix(q, qd),
-            "gravity_vector": kernel.gravity_vector(q),
-            "friction_force": kernel.friction_force(qd),
-            "nonlinear_effects": kernel.nonlinear_effects(q, qd),
-            "inverse_dynamics": kernel.inverse_dynamics(q, qd, qdd),
-            "forward_dynamics": kernel.forward_dynamics(q, qd, u),
-            "computed_torque": kernel.computed_torque(g, q, qd, s["q_ref"], s["qd_ref"],
-                                                      s["qdd_ref"]),
-        }
-        want_g = python_gains(t_s, desc.controller.threshold)
+        inputs = {**s, "t_s": t_s, "g": g, "kp": np.broadcast_to(g.kp, q.shape),
+                  "kv": np.broadcast_to(g.kv, q.shape)}
+        got = {fn.name: _kernel_value(kernel, fn, inputs) for fn in checked}
         by_reference: dict[str, dict[str, float]] = {}
         below: dict[str, frozenset[str]] = {}
         for ref, r in refs:
             atol = roundoff(ref, q, qd, np.concatenate([qdd, s["qdd_ref"]]))
-            want = {
-                "mass_matrix": ref.mass_matrix(q),
-                "coriolis_matrix": ref.coriolis_matrix(q, qd),
-                "gravity_vector": ref.gravity_vector(q),
-                "friction_force": ref.friction_force(qd),
-                "nonlinear_effects": ref.nonlinear_effects(q, qd),
-                "inverse_dynamics": ref.inverse_dynamics(q, qd, qdd),
-                "forward_dynamics": ref.forward_dynamics(q, qd, u),
-                "computed_torque": ref.computed_torque(kp, kv, q, qd, s["q_ref"], s["qd_ref"],
-                                                       s["qdd_ref"]),
-            }
             errs, flags = {}, set()
-            for name, w in want.items():
-                errs[name], flag = _compare(got[name], w, atol.get(name, 0.0),
-                                             TOLERANCE[precision])
+            for fn in checked:
+                errs[fn.name], flag = _compare(got[fn.name], _reference_value(ref, fn, inputs),
+                                               atol.get(fn.name, 0.0), TOLERANCE[precision])
                 if flag:
-                    flags.add(name)
-            errs["gains_from_settling_time"] = relative_error(
-                np.concatenate([g.kp, g.kv])[None], np.concatenate([want_g.kp, want_g.kv])[None])
+                    flags.add(fn.name)
             by_reference[r.label], below[r.label] = errs, frozenset(flags)
     worst = {name: max(errs[name] for errs in by_reference.values()) for name in FUNCTIONS}
     return VerifyReport(worst, TOLERANCE[precision], q.shape[0], by_reference, below, used,

@@ -65,178 +65,8 @@
 
 static casadi_real casadi_sign(casadi_real x) { return x<0 ? -1 : x>0 ? 1 : x;}
 
-/* double_pendulum_cg_mass_matrix:(q[2],trig[4])->(M[2x2]) */
-DOUBLE_PENDULUM_CLONES static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2, a3;
-  a0=1.2600000000000000e-01;
-  a1=2.0000000000000001e-01;
-  a2=1.6000000000000003e-01;
-  a3=arg[1][1];
-  a2=(a2*a3);
-  a1=(a1+a2);
-  a0=(a0+a1);
-  res[0][0]=a0;
-  a0=4.2666666666666679e-02;
-  a1=8.0000000000000016e-02;
-  a1=(a1*a3);
-  a1=(a0+a1);
-  res[0][1]=a1;
-  res[0][2]=a1;
-  res[0][3]=a0;
-  return 0;
-}
-
-static int double_pendulum_cg_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f0(arg, res, iw, w, mem);
-}
-
-/* double_pendulum_cg_coriolis_matrix:(q[2],qd[2],trig[4])->(C[2x2]) */
-DOUBLE_PENDULUM_CLONES static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2, a3, a4, a5, a6;
-  a0=8.0000000000000016e-02;
-  a1=arg[2][3];
-  a2=arg[1][1];
-  a3=(a1*a2);
-  a3=(a0*a3);
-  a4=(-a3);
-  res[0][0]=a4;
-  a4=5.0000000000000000e-01;
-  a5=arg[1][0];
-  a6=1.6000000000000003e-01;
-  a6=(a6*a1);
-  a5=(a5*a6);
-  a0=(a0*a1);
-  a2=(a2*a0);
-  a5=(a5+a2);
-  a2=(a3+a5);
-  a2=(a4*a2);
-  a2=(-a2);
-  res[0][1]=a2;
-  a5=(a5-a3);
-  a4=(a4*a5);
-  res[0][2]=a4;
-  a4=0.;
-  res[0][3]=a4;
-  return 0;
-}
-
-static int double_pendulum_cg_coriolis_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f1(arg, res, iw, w, mem);
-}
-
-/* double_pendulum_cg_gravity_vector:(q[2],trig[4])->(G[2]) */
-DOUBLE_PENDULUM_CLONES static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2, a3, a4;
-  a0=6.3765000000000009e+00;
-  a1=arg[1][2];
-  a0=(a0*a1);
-  a2=1.5696000000000003e+00;
-  a3=arg[1][0];
-  a3=(a2*a3);
-  a4=arg[1][3];
-  a3=(a3*a4);
-  a0=(a0+a3);
-  a4=arg[1][1];
-  a2=(a2*a4);
-  a2=(a2*a1);
-  a0=(a0+a2);
-  res[0][0]=a0;
-  a3=(a3+a2);
-  res[0][1]=a3;
-  return 0;
-}
-
-static int double_pendulum_cg_gravity_vector(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
-}
-
-/* double_pendulum_cg_friction_force:(qd[2])->(u_f[2]) */
-DOUBLE_PENDULUM_CLONES static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2, a3;
-  a0=-5.0000000000000003e-02;
-  a1=arg[0][0];
-  a2=(a0*a1);
-  a3=-2.0000000000000000e-02;
-  a1=casadi_sign(a1);
-  a1=(a3*a1);
-  a2=(a2+a1);
-  res[0][0]=a2;
-  a2=arg[0][1];
-  a0=(a0*a2);
-  a2=casadi_sign(a2);
-  a3=(a3*a2);
-  a0=(a0+a3);
-  res[0][1]=a0;
-  return 0;
-}
-
-static int double_pendulum_cg_friction_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
-}
-
-/* double_pendulum_cg_nonlinear_effects:(q[2],qd[2],trig[4])->(h[2]) */
-DOUBLE_PENDULUM_CLONES static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  a00=-5.0000000000000000e-01;
-  a01=arg[2][3];
-  a02=8.0000000000000004e-01;
-  a03=arg[2][1];
-  a04=9.8100000000000005e+00;
-  a05=arg[2][0];
-  a05=(a04*a05);
-  a06=arg[1][0];
-  a07=(a00*a06);
-  a07=(a06*a07);
-  a05=(a05-a07);
-  a07=(a03*a05);
-  a08=arg[2][2];
-  a04=(a04*a08);
-  a09=(a01*a04);
-  a07=(a07-a09);
-  a09=arg[1][1];
-  a10=(a06+a09);
-  a11=-2.0000000000000004e-01;
-  a11=(a11*a10);
-  a10=(a10*a11);
-  a07=(a07-a10);
-  a07=(a02*a07);
-  a07=(a01*a07);
-  a04=(a03*a04);
-  a01=(a01*a05);
-  a04=(a04+a01);
-  a02=(a02*a04);
-  a03=(a03*a02);
-  a07=(a07-a03);
-  a00=(a00*a07);
-  a07=-2.4525000000000001e+00;
-  a07=(a07*a08);
-  a08=-1.6000000000000003e-01;
-  a08=(a08*a04);
-  a07=(a07+a08);
-  a00=(a00-a07);
-  a07=5.0000000000000003e-02;
-  a04=(a07*a06);
-  a03=2.0000000000000000e-02;
-  a06=casadi_sign(a06);
-  a06=(a03*a06);
-  a04=(a04+a06);
-  a00=(a00+a04);
-  res[0][0]=a00;
-  a07=(a07*a09);
-  a09=casadi_sign(a09);
-  a03=(a03*a09);
-  a07=(a07+a03);
-  a07=(a07-a08);
-  res[0][1]=a07;
-  return 0;
-}
-
-static int double_pendulum_cg_nonlinear_effects(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
-}
-
 /* double_pendulum_cg_inverse_dynamics:(q[2],qd[2],qdd[2],trig[4])->(u[2]) */
-DOUBLE_PENDULUM_CLONES static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+DOUBLE_PENDULUM_CLONES static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   a00=2.0833333333333329e-02;
   a01=arg[2][0];
@@ -308,6 +138,176 @@ DOUBLE_PENDULUM_CLONES static int casadi_f5(const casadi_real** arg, casadi_real
 }
 
 static int double_pendulum_cg_inverse_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f0(arg, res, iw, w, mem);
+}
+
+/* double_pendulum_cg_mass_matrix:(q[2],trig[4])->(M[2x2]) */
+DOUBLE_PENDULUM_CLONES static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3;
+  a0=1.2600000000000000e-01;
+  a1=2.0000000000000001e-01;
+  a2=1.6000000000000003e-01;
+  a3=arg[1][1];
+  a2=(a2*a3);
+  a1=(a1+a2);
+  a0=(a0+a1);
+  res[0][0]=a0;
+  a0=4.2666666666666679e-02;
+  a1=8.0000000000000016e-02;
+  a1=(a1*a3);
+  a1=(a0+a1);
+  res[0][1]=a1;
+  res[0][2]=a1;
+  res[0][3]=a0;
+  return 0;
+}
+
+static int double_pendulum_cg_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f1(arg, res, iw, w, mem);
+}
+
+/* double_pendulum_cg_coriolis_matrix:(q[2],qd[2],trig[4])->(C[2x2]) */
+DOUBLE_PENDULUM_CLONES static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3, a4, a5, a6;
+  a0=8.0000000000000016e-02;
+  a1=arg[2][3];
+  a2=arg[1][1];
+  a3=(a1*a2);
+  a3=(a0*a3);
+  a4=(-a3);
+  res[0][0]=a4;
+  a4=5.0000000000000000e-01;
+  a5=arg[1][0];
+  a6=1.6000000000000003e-01;
+  a6=(a6*a1);
+  a5=(a5*a6);
+  a0=(a0*a1);
+  a2=(a2*a0);
+  a5=(a5+a2);
+  a2=(a3+a5);
+  a2=(a4*a2);
+  a2=(-a2);
+  res[0][1]=a2;
+  a5=(a5-a3);
+  a4=(a4*a5);
+  res[0][2]=a4;
+  a4=0.;
+  res[0][3]=a4;
+  return 0;
+}
+
+static int double_pendulum_cg_coriolis_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f2(arg, res, iw, w, mem);
+}
+
+/* double_pendulum_cg_gravity_vector:(q[2],trig[4])->(G[2]) */
+DOUBLE_PENDULUM_CLONES static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3, a4;
+  a0=6.3765000000000009e+00;
+  a1=arg[1][2];
+  a0=(a0*a1);
+  a2=1.5696000000000003e+00;
+  a3=arg[1][0];
+  a3=(a2*a3);
+  a4=arg[1][3];
+  a3=(a3*a4);
+  a0=(a0+a3);
+  a4=arg[1][1];
+  a2=(a2*a4);
+  a2=(a2*a1);
+  a0=(a0+a2);
+  res[0][0]=a0;
+  a3=(a3+a2);
+  res[0][1]=a3;
+  return 0;
+}
+
+static int double_pendulum_cg_gravity_vector(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f3(arg, res, iw, w, mem);
+}
+
+/* double_pendulum_cg_friction_force:(qd[2])->(u_f[2]) */
+DOUBLE_PENDULUM_CLONES static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3;
+  a0=-5.0000000000000003e-02;
+  a1=arg[0][0];
+  a2=(a0*a1);
+  a3=-2.0000000000000000e-02;
+  a1=casadi_sign(a1);
+  a1=(a3*a1);
+  a2=(a2+a1);
+  res[0][0]=a2;
+  a2=arg[0][1];
+  a0=(a0*a2);
+  a2=casadi_sign(a2);
+  a3=(a3*a2);
+  a0=(a0+a3);
+  res[0][1]=a0;
+  return 0;
+}
+
+static int double_pendulum_cg_friction_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f4(arg, res, iw, w, mem);
+}
+
+/* double_pendulum_cg_nonlinear_effects:(q[2],qd[2],trig[4])->(h[2]) */
+DOUBLE_PENDULUM_CLONES static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  a00=-5.0000000000000000e-01;
+  a01=arg[2][3];
+  a02=8.0000000000000004e-01;
+  a03=arg[2][1];
+  a04=9.8100000000000005e+00;
+  a05=arg[2][0];
+  a05=(a04*a05);
+  a06=arg[1][0];
+  a07=(a00*a06);
+  a07=(a06*a07);
+  a05=(a05-a07);
+  a07=(a03*a05);
+  a08=arg[2][2];
+  a04=(a04*a08);
+  a09=(a01*a04);
+  a07=(a07-a09);
+  a09=arg[1][1];
+  a10=(a06+a09);
+  a11=-2.0000000000000004e-01;
+  a11=(a11*a10);
+  a10=(a10*a11);
+  a07=(a07-a10);
+  a07=(a02*a07);
+  a07=(a01*a07);
+  a04=(a03*a04);
+  a01=(a01*a05);
+  a04=(a04+a01);
+  a02=(a02*a04);
+  a03=(a03*a02);
+  a07=(a07-a03);
+  a00=(a00*a07);
+  a07=-2.4525000000000001e+00;
+  a07=(a07*a08);
+  a08=-1.6000000000000003e-01;
+  a08=(a08*a04);
+  a07=(a07+a08);
+  a00=(a00-a07);
+  a07=5.0000000000000003e-02;
+  a04=(a07*a06);
+  a03=2.0000000000000000e-02;
+  a06=casadi_sign(a06);
+  a06=(a03*a06);
+  a04=(a04+a06);
+  a00=(a00+a04);
+  res[0][0]=a00;
+  a07=(a07*a09);
+  a09=casadi_sign(a09);
+  a03=(a03*a09);
+  a07=(a07+a03);
+  a07=(a07-a08);
+  res[0][1]=a07;
+  return 0;
+}
+
+static int double_pendulum_cg_nonlinear_effects(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f5(arg, res, iw, w, mem);
 }
 
@@ -595,10 +595,7 @@ int double_pendulum_inverse_dynamics(const double q[DOUBLE_PENDULUM_NQ], const d
   casadi_int iw[1];
   casadi_real w[12];
   double trig[2 * DOUBLE_PENDULUM_NQ]; /* [cos q; sin q] */
-  if (!q) return DOUBLE_PENDULUM_ERR_ARGUMENT;
-  if (!qd) return DOUBLE_PENDULUM_ERR_ARGUMENT;
-  if (!qdd) return DOUBLE_PENDULUM_ERR_ARGUMENT;
-  if (!u) return DOUBLE_PENDULUM_ERR_ARGUMENT;
+  if (!q || !qd || !qdd || !u) return DOUBLE_PENDULUM_ERR_ARGUMENT;
   arg[0] = q;
   arg[1] = qd;
   arg[2] = qdd;
@@ -614,8 +611,7 @@ int double_pendulum_mass_matrix(const double q[DOUBLE_PENDULUM_NQ], double M[DOU
   casadi_int iw[1];
   casadi_real w[4];
   double trig[2 * DOUBLE_PENDULUM_NQ]; /* [cos q; sin q] */
-  if (!q) return DOUBLE_PENDULUM_ERR_ARGUMENT;
-  if (!M) return DOUBLE_PENDULUM_ERR_ARGUMENT;
+  if (!q || !M) return DOUBLE_PENDULUM_ERR_ARGUMENT;
   arg[0] = q;
   res[0] = M;
   double_pendulum_trig(q, trig);
@@ -629,9 +625,7 @@ int double_pendulum_coriolis_matrix(const double q[DOUBLE_PENDULUM_NQ], const do
   casadi_int iw[1];
   casadi_real w[7];
   double trig[2 * DOUBLE_PENDULUM_NQ]; /* [cos q; sin q] */
-  if (!q) return DOUBLE_PENDULUM_ERR_ARGUMENT;
-  if (!qd) return DOUBLE_PENDULUM_ERR_ARGUMENT;
-  if (!C) return DOUBLE_PENDULUM_ERR_ARGUMENT;
+  if (!q || !qd || !C) return DOUBLE_PENDULUM_ERR_ARGUMENT;
   arg[0] = q;
   arg[1] = qd;
   res[0] = C;
@@ -646,8 +640,7 @@ int double_pendulum_gravity_vector(const double q[DOUBLE_PENDULUM_NQ], double G[
   casadi_int iw[1];
   casadi_real w[5];
   double trig[2 * DOUBLE_PENDULUM_NQ]; /* [cos q; sin q] */
-  if (!q) return DOUBLE_PENDULUM_ERR_ARGUMENT;
-  if (!G) return DOUBLE_PENDULUM_ERR_ARGUMENT;
+  if (!q || !G) return DOUBLE_PENDULUM_ERR_ARGUMENT;
   arg[0] = q;
   res[0] = G;
   double_pendulum_trig(q, trig);
@@ -660,8 +653,7 @@ int double_pendulum_friction_force(const double qd[DOUBLE_PENDULUM_NQ], double u
   casadi_real *res[1] = {0};
   casadi_int iw[1];
   casadi_real w[4];
-  if (!qd) return DOUBLE_PENDULUM_ERR_ARGUMENT;
-  if (!u_f) return DOUBLE_PENDULUM_ERR_ARGUMENT;
+  if (!qd || !u_f) return DOUBLE_PENDULUM_ERR_ARGUMENT;
   arg[0] = qd;
   res[0] = u_f;
   return double_pendulum_cg_friction_force(arg, res, iw, w, 0) == 0 ? DOUBLE_PENDULUM_OK : DOUBLE_PENDULUM_ERR_INTERNAL;
@@ -673,9 +665,7 @@ int double_pendulum_nonlinear_effects(const double q[DOUBLE_PENDULUM_NQ], const 
   casadi_int iw[1];
   casadi_real w[12];
   double trig[2 * DOUBLE_PENDULUM_NQ]; /* [cos q; sin q] */
-  if (!q) return DOUBLE_PENDULUM_ERR_ARGUMENT;
-  if (!qd) return DOUBLE_PENDULUM_ERR_ARGUMENT;
-  if (!h) return DOUBLE_PENDULUM_ERR_ARGUMENT;
+  if (!q || !qd || !h) return DOUBLE_PENDULUM_ERR_ARGUMENT;
   arg[0] = q;
   arg[1] = qd;
   res[0] = h;

@@ -61,78 +61,8 @@
 #define casadi_f6 CASADI_PREFIX(f6)
 #define casadi_f7 CASADI_PREFIX(f7)
 
-/* pendulum_cg_mass_matrix:(q)->(M) */
-PENDULUM_CLONES static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0;
-  a0=3.3333333333333331e-01;
-  res[0][0]=a0;
-  return 0;
-}
-
-static int pendulum_cg_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f0(arg, res, iw, w, mem);
-}
-
-/* pendulum_cg_coriolis_matrix:(q,qd)->(C) */
-PENDULUM_CLONES static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0;
-  a0=0.;
-  res[0][0]=a0;
-  return 0;
-}
-
-static int pendulum_cg_coriolis_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f1(arg, res, iw, w, mem);
-}
-
-/* pendulum_cg_gravity_vector:(q,trig[2])->(G) */
-PENDULUM_CLONES static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1;
-  a0=4.9050000000000002e+00;
-  a1=arg[1][1];
-  a0=(a0*a1);
-  res[0][0]=a0;
-  return 0;
-}
-
-static int pendulum_cg_gravity_vector(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
-}
-
-/* pendulum_cg_friction_force:(qd)->(u_f) */
-PENDULUM_CLONES static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1;
-  a0=-1.0000000000000001e-01;
-  a1=arg[0][0];
-  a0=(a0*a1);
-  res[0][0]=a0;
-  return 0;
-}
-
-static int pendulum_cg_friction_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
-}
-
-/* pendulum_cg_nonlinear_effects:(q,qd,trig[2])->(h) */
-PENDULUM_CLONES static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a0, a1, a2;
-  a0=4.9050000000000002e+00;
-  a1=arg[2][1];
-  a0=(a0*a1);
-  a1=-1.0000000000000001e-01;
-  a2=arg[1][0];
-  a1=(a1*a2);
-  a0=(a0-a1);
-  res[0][0]=a0;
-  return 0;
-}
-
-static int pendulum_cg_nonlinear_effects(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
-}
-
 /* pendulum_cg_inverse_dynamics:(q,qd,qdd,trig[2])->(u) */
-PENDULUM_CLONES static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+PENDULUM_CLONES static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4;
   a0=8.3333333333333315e-02;
   a1=arg[2][0];
@@ -154,6 +84,76 @@ PENDULUM_CLONES static int casadi_f5(const casadi_real** arg, casadi_real** res,
 }
 
 static int pendulum_cg_inverse_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f0(arg, res, iw, w, mem);
+}
+
+/* pendulum_cg_mass_matrix:(q)->(M) */
+PENDULUM_CLONES static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0;
+  a0=3.3333333333333331e-01;
+  res[0][0]=a0;
+  return 0;
+}
+
+static int pendulum_cg_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f1(arg, res, iw, w, mem);
+}
+
+/* pendulum_cg_coriolis_matrix:(q,qd)->(C) */
+PENDULUM_CLONES static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0;
+  a0=0.;
+  res[0][0]=a0;
+  return 0;
+}
+
+static int pendulum_cg_coriolis_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f2(arg, res, iw, w, mem);
+}
+
+/* pendulum_cg_gravity_vector:(q,trig[2])->(G) */
+PENDULUM_CLONES static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1;
+  a0=4.9050000000000002e+00;
+  a1=arg[1][1];
+  a0=(a0*a1);
+  res[0][0]=a0;
+  return 0;
+}
+
+static int pendulum_cg_gravity_vector(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f3(arg, res, iw, w, mem);
+}
+
+/* pendulum_cg_friction_force:(qd)->(u_f) */
+PENDULUM_CLONES static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1;
+  a0=-1.0000000000000001e-01;
+  a1=arg[0][0];
+  a0=(a0*a1);
+  res[0][0]=a0;
+  return 0;
+}
+
+static int pendulum_cg_friction_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f4(arg, res, iw, w, mem);
+}
+
+/* pendulum_cg_nonlinear_effects:(q,qd,trig[2])->(h) */
+PENDULUM_CLONES static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2;
+  a0=4.9050000000000002e+00;
+  a1=arg[2][1];
+  a0=(a0*a1);
+  a1=-1.0000000000000001e-01;
+  a2=arg[1][0];
+  a1=(a1*a2);
+  a0=(a0-a1);
+  res[0][0]=a0;
+  return 0;
+}
+
+static int pendulum_cg_nonlinear_effects(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f5(arg, res, iw, w, mem);
 }
 
@@ -291,10 +291,7 @@ int pendulum_inverse_dynamics(const double q[PENDULUM_NQ], const double qd[PENDU
   casadi_int iw[1];
   casadi_real w[5];
   double trig[2 * PENDULUM_NQ]; /* [cos q; sin q] */
-  if (!q) return PENDULUM_ERR_ARGUMENT;
-  if (!qd) return PENDULUM_ERR_ARGUMENT;
-  if (!qdd) return PENDULUM_ERR_ARGUMENT;
-  if (!u) return PENDULUM_ERR_ARGUMENT;
+  if (!q || !qd || !qdd || !u) return PENDULUM_ERR_ARGUMENT;
   arg[0] = q;
   arg[1] = qd;
   arg[2] = qdd;
@@ -309,8 +306,7 @@ int pendulum_mass_matrix(const double q[PENDULUM_NQ], double M[PENDULUM_NQ * PEN
   casadi_real *res[1] = {0};
   casadi_int iw[1];
   casadi_real w[1];
-  if (!q) return PENDULUM_ERR_ARGUMENT;
-  if (!M) return PENDULUM_ERR_ARGUMENT;
+  if (!q || !M) return PENDULUM_ERR_ARGUMENT;
   arg[0] = q;
   res[0] = M;
   return pendulum_cg_mass_matrix(arg, res, iw, w, 0) == 0 ? PENDULUM_OK : PENDULUM_ERR_INTERNAL;
@@ -321,9 +317,7 @@ int pendulum_coriolis_matrix(const double q[PENDULUM_NQ], const double qd[PENDUL
   casadi_real *res[1] = {0};
   casadi_int iw[1];
   casadi_real w[1];
-  if (!q) return PENDULUM_ERR_ARGUMENT;
-  if (!qd) return PENDULUM_ERR_ARGUMENT;
-  if (!C) return PENDULUM_ERR_ARGUMENT;
+  if (!q || !qd || !C) return PENDULUM_ERR_ARGUMENT;
   arg[0] = q;
   arg[1] = qd;
   res[0] = C;
@@ -336,8 +330,7 @@ int pendulum_gravity_vector(const double q[PENDULUM_NQ], double G[PENDULUM_NQ]) 
   casadi_int iw[1];
   casadi_real w[2];
   double trig[2 * PENDULUM_NQ]; /* [cos q; sin q] */
-  if (!q) return PENDULUM_ERR_ARGUMENT;
-  if (!G) return PENDULUM_ERR_ARGUMENT;
+  if (!q || !G) return PENDULUM_ERR_ARGUMENT;
   arg[0] = q;
   res[0] = G;
   pendulum_trig(q, trig);
@@ -350,8 +343,7 @@ int pendulum_friction_force(const double qd[PENDULUM_NQ], double u_f[PENDULUM_NQ
   casadi_real *res[1] = {0};
   casadi_int iw[1];
   casadi_real w[2];
-  if (!qd) return PENDULUM_ERR_ARGUMENT;
-  if (!u_f) return PENDULUM_ERR_ARGUMENT;
+  if (!qd || !u_f) return PENDULUM_ERR_ARGUMENT;
   arg[0] = qd;
   res[0] = u_f;
   return pendulum_cg_friction_force(arg, res, iw, w, 0) == 0 ? PENDULUM_OK : PENDULUM_ERR_INTERNAL;
@@ -363,9 +355,7 @@ int pendulum_nonlinear_effects(const double q[PENDULUM_NQ], const double qd[PEND
   casadi_int iw[1];
   casadi_real w[3];
   double trig[2 * PENDULUM_NQ]; /* [cos q; sin q] */
-  if (!q) return PENDULUM_ERR_ARGUMENT;
-  if (!qd) return PENDULUM_ERR_ARGUMENT;
-  if (!h) return PENDULUM_ERR_ARGUMENT;
+  if (!q || !qd || !h) return PENDULUM_ERR_ARGUMENT;
   arg[0] = q;
   arg[1] = qd;
   res[0] = h;

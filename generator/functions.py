@@ -1,0 +1,362 @@
+"""The generated functions: one declarative entry per C function of ``NAME.h``.
+
+Each :class:`KernelFunction` says everything about one function: its name, its
+arguments (shape, direction, unit, doc line), the return codes it may give, how its
+C body is written, the CasADi expression it evaluates (built from a
+:class:`~ctcgen.kernels.Formulation`), the reference that verifies it and the scale
+of its roundoff, and whether it is batched for Python. Everything else is derived
+from :data:`TABLE`:
+
+- the CasADi Functions (:func:`ctcgen.kernels.make_kernels`, :data:`SIGNATURES`);
+- the manifest's function table (:func:`ctcgen.emit.function_table`), which the
+  header, the cffi declarations, the batch wrappers and the Python package read;
+- the methods of :class:`ctcgen.bindings.kernel.Kernel`;
+- the rows of ``ctcgen verify`` (:func:`ctcgen.verify.verify`).
+
+The return codes (:data:`RETURN_CODES`) and the integrators of ``NAME_simulate``
+(:data:`INTEGRATORS`) are defined here once, for C and Python alike.
+docs/architecture.md says how to add a function. This module imports neither SymPy
+nor CasADi.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+
+def _require(ok: bool, what: str) -> None:
+    if not ok:
+        raise ValueError(f"ctcgen.functions.TABLE: {what}")
+
+
+@dataclass(frozen=True)
+class ReturnCode:
+    """``NAME_<name>`` = ``value`` in C; ``doc`` is its header comment (None: none),
+    ``message`` what :class:`~ctcgen.bindings.kernel.KernelError` says."""
+
+    name: str
+    value: int
+    doc: str | None
+    message: str
+
+
+RETURN_CODES: tuple[ReturnCode, ...] = (
+    ReturnCode("OK", 0, None, "success"),
+    ReturnCode("ERR_SINGULAR", 1,
+               "forward_dynamics: M(q) is not positive definite (or not finite); outputs are "
+               "NaN.", "mass matrix is not positive definite (or not finite)"),
+    ReturnCode("ERR_ARGUMENT", 2,
+               "A pointer argument is NULL, or a settling time is not finite and > 0.",
+               "invalid argument (NULL pointer, or a settling time that is not finite and "
+               "> 0, or so small that the gains overflow)"),
+    ReturnCode("ERR_INTERNAL", 3,
+               "The generated expression evaluation failed (should not happen).",
+               "internal evaluation error"),
+    ReturnCode("ERR_DIVERGED", 4,
+               "simulate: the state left |q|, |qd| <= {NAME}_SIM_BOUND (or became "
+               "non-finite).", "the state diverged (|q| or |qd| above 1e12, or not finite)"),
+)
+ERROR_MESSAGES: dict[int, str] = {c.value: c.message for c in RETURN_CODES if c.value}
+
+
+@dataclass(frozen=True)
+class Integrator:
+    """An integrator of ``NAME_simulate``: ``NAME_<macro>`` = ``value`` in C, ``name``
+    in Python, the scenario and the CLI."""
+
+    name: str
+    macro: str
+    value: int
+
+
+INTEGRATORS: tuple[Integrator, ...] = (
+    Integrator("rk4", "RK4", 0),
+    Integrator("semi_implicit_euler", "SEMI_IMPLICIT_EULER", 1),
+    Integrator("implicit", "IMPLICIT", 2),
+)
+INTEGRATOR_IDS: dict[str, int] = {i.name: i.value for i in INTEGRATORS}
+
+#: Argument shapes. ``vector``: nq values; ``matrix``: nq x nq, row-major; ``gains``: a
+#: pointer to ``NAME_gains_t`` (kp and kv, each nq); ``options``: a pointer to
+#: ``NAME_sim_options_t``; ``samples``: an array of samples whose length the call
+#: decides (``doc`` then says the layout).
+SHAPES = ("vector", "matrix", "gains", "options", "samples")
+
+
+@dataclass(frozen=True)
+class Arg:
+    """One argument. ``doc`` may use {q_unit}, {u_unit}, {inertia_unit}, {NAME} and
+    {n} (``NAME_NQ``); a vector's and a matrix's doc get their layout appended."""
+
+    name: str
+    direction: str  # "in" | "out"
+    shape: str
+    doc: str
+
+    def __post_init__(self) -> None:
+        _require(self.direction in ("in", "out") and self.shape in SHAPES, repr(self))
+
+    @property
+    def python_name(self) -> str:
+        """The name of the Python method's parameter (``gains`` for the C ``g``)."""
+        return "gains" if self.shape == "gains" else self.name
+
+
+@dataclass(frozen=True)
+class Expression:
+    """The CasADi Function a C function evaluates: named ``<prefix>_cg_<name>``, with SX
+    inputs (each of length nq; ``kp``, ``kv`` come from a gains argument) and outputs
+    (name, shape), built by ``build(formulation, x)`` where ``x`` maps input names to SX
+    symbols. A formulation method may return a :class:`~ctcgen.kernels.Route`."""
+
+    name: str
+    inputs: tuple[str, ...]
+    outputs: tuple[tuple[str, str], ...]
+    build: Callable[[Any, dict[str, Any]], tuple[Any, ...]]
+
+
+@dataclass(frozen=True)
+class Scale:
+    """The physical scale of a sample of states, for roundoff thresholds: |M|, |g|,
+    |qd| and |qdd| (max abs)."""
+
+    m: float
+    g: float
+    v: float
+    a: float
+
+
+@dataclass(frozen=True)
+class KernelFunction:
+    """Everything about one generated C function ``NAME_<name>``.
+
+    ``body`` names how its C body is written: ``casadi`` (check the pointers, evaluate
+    ``expression`` into the outputs: the default, nothing to write in a template) or the
+    name of a block in ``templates/bodies.c.j2``. ``verify``: ``states`` (compared at
+    every sampled state), ``once`` (no state input), or None (not compared). The
+    reference is the reference model's method of the same name (gains passed as kp, kv),
+    unless ``reference`` is given: ``reference(ref, inputs)``. ``roundoff(scale)`` times
+    64 eps is the difference that counts as zero for an output that vanishes
+    identically (see :mod:`ctcgen.verify`). ``python``: ``array`` (a
+    :class:`~ctcgen.bindings.kernel.Kernel` method from the arguments) or ``custom``
+    (written by hand in bindings/kernel.py).
+    """
+
+    name: str
+    summary: str
+    args: tuple[Arg, ...]
+    returns: str
+    details: tuple[str, ...] = ()
+    body: str = "casadi"
+    expression: Expression | None = None
+    batch: bool = True
+    python: str = "array"
+    verify: str | None = "states"
+    reference: Callable[[Any, dict[str, Any]], Any] | None = None
+    roundoff: Callable[[Scale], float] | None = None
+    codes: tuple[str, ...] = field(default=("OK", "ERR_ARGUMENT"))
+
+    @property
+    def inputs(self) -> tuple[Arg, ...]:
+        return tuple(a for a in self.args if a.direction == "in")
+
+    @property
+    def outputs(self) -> tuple[Arg, ...]:
+        return tuple(a for a in self.args if a.direction == "out")
+
+
+def _ct(f: Any, x: dict[str, Any]) -> tuple[Any, ...]:
+    from .control import auxiliary_input
+
+    v = auxiliary_input(x["kp"], x["kv"], x["q"], x["qd"], x["q_ref"], x["qd_ref"],
+                        x["qdd_ref"])
+    return (f.inverse_dynamics(x["q"], x["qd"], v),)
+
+
+def _gains_row(ref: Any, x: dict[str, Any]) -> Any:
+    """The reference gains for settling times ``t_s`` (kp then kv)."""
+    import numpy as np
+
+    from .control import gains
+
+    g = gains(x["t_s"], ref.desc.controller.threshold)
+    return np.concatenate([g.kp, g.kv])
+
+
+def _default_gains_row(ref: Any, x: dict[str, Any]) -> Any:
+    return _gains_row(ref, {"t_s": ref.desc.controller.settling_time})
+
+
+_q = Arg("q", "in", "vector", "joint positions [{q_unit}]")
+_qd = Arg("qd", "in", "vector", "joint velocities [{q_unit}/s]")
+_qdd = Arg("qdd", "in", "vector", "joint accelerations [{q_unit}/s^2]")
+_OK = "{NAME}_OK, or {NAME}_ERR_ARGUMENT for a NULL pointer"
+
+#: The public C API, in header order.
+TABLE: tuple[KernelFunction, ...] = (
+    KernelFunction(
+        "inverse_dynamics",
+        "Inverse dynamics: u = M(q) qdd + C(q, qd) qd + G(q) - u_f(qd).",
+        (_q, _qd, _qdd, Arg("u", "out", "vector", "joint efforts [{u_unit}]")), _OK,
+        details=("Same quantity as pinocchio.rnea, plus friction and armature.",),
+        expression=Expression("inverse_dynamics", ("q", "qd", "qdd"), (("u", "vector"),),
+                              lambda f, x: (f.inverse_dynamics(x["q"], x["qd"], x["qdd"]),)),
+        roundoff=lambda s: s.m * (s.a + s.v * s.v + s.g)),
+    KernelFunction(
+        "mass_matrix",
+        "Mass matrix M(q), symmetric positive definite, armature on the diagonal.",
+        (_q, Arg("M", "out", "matrix", "mass matrix [{inertia_unit}]")), _OK,
+        details=("Full matrix (pinocchio.crba fills only the upper triangle).",),
+        expression=Expression("mass_matrix", ("q",), (("M", "matrix"),),
+                              lambda f, x: (f.mass_matrix(x["q"]),))),
+    KernelFunction(
+        "coriolis_matrix",
+        "Coriolis matrix C(q, qd) from the Christoffel symbols of M.",
+        (_q, _qd, Arg("C", "out", "matrix", "Coriolis matrix [effort s/unit of q]")), _OK,
+        details=("Mdot - 2 C is skew-symmetric; C qd holds the Coriolis and centrifugal",
+                 "efforts. Same factorisation as pinocchio.computeCoriolisMatrix."),
+        expression=Expression("coriolis_matrix", ("q", "qd"), (("C", "matrix"),),
+                              lambda f, x: (f.coriolis_matrix(x["q"], x["qd"]),)),
+        roundoff=lambda s: s.m * s.v),
+    KernelFunction(
+        "gravity_vector",
+        "Gravity efforts G(q) = dV/dq (V: potential energy).",
+        (_q, Arg("G", "out", "vector", "gravity efforts [{u_unit}]")), _OK,
+        details=("Same quantity as pinocchio.computeGeneralizedGravity.",),
+        expression=Expression("gravity_vector", ("q",), (("G", "vector"),),
+                              lambda f, x: (f.gravity_vector(x["q"]),)),
+        roundoff=lambda s: s.m * s.g),
+    KernelFunction(
+        "friction_force",
+        "Friction u_f(qd) = -(viscous qd + coulomb sign(qd)), opposing motion.",
+        (_qd, Arg("u_f", "out", "vector", "friction efforts [{u_unit}]")), _OK,
+        expression=Expression("friction_force", ("qd",), (("u_f", "vector"),),
+                              lambda f, x: (f.friction_force(x["qd"]),))),
+    KernelFunction(
+        "nonlinear_effects",
+        "Nonlinear effects h(q, qd) = C(q, qd) qd + G(q) - u_f(qd).",
+        (_q, _qd, Arg("h", "out", "vector", "efforts [{u_unit}]")), _OK,
+        expression=Expression("nonlinear_effects", ("q", "qd"), (("h", "vector"),),
+                              lambda f, x: (f.nonlinear_effects(x["q"], x["qd"]),)),
+        roundoff=lambda s: s.m * (s.v * s.v + s.g)),
+    KernelFunction(
+        "forward_dynamics",
+        "Forward dynamics: qdd = M(q)^-1 (u - C(q, qd) qd - G(q) + u_f(qd)).",
+        (_q, _qd, Arg("u", "in", "vector", "joint efforts [{u_unit}]"),
+         Arg("qdd", "out", "vector", "joint accelerations [{q_unit}/s^2]")),
+        "{NAME}_OK; {NAME}_ERR_SINGULAR if M is not positive definite (qdd set to NaN); "
+        "{NAME}_ERR_ARGUMENT for a NULL pointer",
+        details=("Solved by a Cholesky factorisation of M on the stack.",
+                 "Same quantity as pinocchio.aba, plus friction and armature."),
+        body="forward_dynamics",
+        expression=Expression("mass_and_bias", ("q", "qd"), (("M", "matrix"), ("h", "vector")),
+                              lambda f, x: (f.mass_matrix(x["q"]),
+                                            f.nonlinear_effects(x["q"], x["qd"]))),
+        codes=("OK", "ERR_SINGULAR", "ERR_ARGUMENT")),
+    KernelFunction(
+        "computed_torque",
+        "Computed-torque law (eq. 2.10 of the note):",
+        (Arg("g", "in", "gains", "gains kp, kv (see gains_from_settling_time)"), _q, _qd,
+         Arg("q_ref", "in", "vector", "reference positions [{q_unit}]"),
+         Arg("qd_ref", "in", "vector", "reference velocities [{q_unit}/s]"),
+         Arg("qdd_ref", "in", "vector", "reference accelerations [{q_unit}/s^2]"),
+         Arg("u", "out", "vector", "joint efforts [{u_unit}]")), _OK,
+        details=("u = M(q) v + C(q, qd) qd + G(q) - u_f(qd),",
+                 "v = qdd_ref - Kp (q - q_ref) - Kv (qd - qd_ref).",
+                 "With an exact model every joint error e = q - q_ref obeys",
+                 "e'' + kv e' + kp e = 0."),
+        expression=Expression("computed_torque",
+                              ("kp", "kv", "q", "qd", "q_ref", "qd_ref", "qdd_ref"),
+                              (("u", "vector"),), _ct),
+        roundoff=lambda s: s.m * (s.a + s.v * s.v + s.g)),
+    KernelFunction(
+        "gains_from_settling_time",
+        "Gains for a settling time per joint: w0 = P / t_s, kp = w0^2, kv = 2 w0.",
+        (Arg("t_s", "in", "vector", "settling times [s], each finite and > 0, and large "
+             "enough that kp, kv are finite"),
+         Arg("g", "out", "gains", "gains, written only on success")),
+        "{NAME}_OK, or {NAME}_ERR_ARGUMENT (g unchanged)",
+        details=("P solves (1 + P) = threshold e^P with threshold = {threshold}: the error "
+                 "from rest stays below",
+                 "threshold times its initial value after t_s, with no overshoot."),
+        body="gains_from_settling_time", batch=False, python="custom", verify="once",
+        reference=_gains_row),
+    KernelFunction(
+        "default_gains",
+        "Gains for the description's settling times: t_s = [{t_s}] s.",
+        (Arg("g", "out", "gains", "gains"),), _OK,
+        body="default_gains", batch=False, python="custom", verify="once",
+        reference=_default_gains_row),
+    KernelFunction(
+        "simulate",
+        "Closed-loop simulation: this model's computed-torque law on a plant.",
+        (Arg("opt", "in", "options", "step, length, control period, integrator, saturation, "
+             "plant"),
+         Arg("g", "in", "gains", "controller gains"),
+         Arg("q0", "in", "vector", "initial positions [{q_unit}]"),
+         Arg("qd0", "in", "vector", "initial velocities [{q_unit}/s]"),
+         Arg("q_ref", "in", "samples", "reference positions, (n_steps + 1)*{n}, row-major"),
+         Arg("qd_ref", "in", "samples", "reference velocities, same layout"),
+         Arg("qdd_ref", "in", "samples", "reference accelerations, same layout"),
+         Arg("disturbance", "in", "samples",
+             "external efforts [{u_unit}] added to u, n_steps*{n}, or NULL"),
+         Arg("t", "out", "samples", "sample times [s], n_steps + 1"),
+         Arg("q", "out", "samples", "positions, (n_steps + 1)*{n}"),
+         Arg("qd", "out", "samples", "velocities, (n_steps + 1)*{n}"),
+         Arg("u", "out", "samples", "applied efforts, (n_steps + 1)*{n}")),
+        "{NAME}_OK; {NAME}_ERR_ARGUMENT for NULL pointers or invalid options; "
+        "{NAME}_ERR_DIVERGED for a diverging state; the plant's code (e.g. "
+        "{NAME}_ERR_SINGULAR) if it fails",
+        details=("The plant (opt->plant, or this model's forward_dynamics when NULL) is",
+                 "integrated with fixed steps opt->dt (RK4, semi-implicit Euler, or Euler",
+                 "implicit in the joint damping: stable however stiff the damping). The",
+                 "controller runs every opt->control_every steps with zero-order hold",
+                 "(0: at every integrator stage, i.e. continuous control); with",
+                 "opt->saturate, u is clamped to +-{NAME}_EFFORT_LIMIT per joint. The",
+                 "reference and the disturbance are sampled at the start of each step.",
+                 "Sample k of every array is at t = opt->t0 + k opt->dt, k = 0..n_steps;",
+                 "u[k] is the effort applied from sample k on (disturbance excluded).",
+                 "On failure, samples after the failing step are set to NaN; a state",
+                 "beyond +-{NAME}_SIM_BOUND (or not finite) stops it with "
+                 "{NAME}_ERR_DIVERGED."),
+        body="simulate", batch=False, python="custom", verify=None,
+        codes=("OK", "ERR_SINGULAR", "ERR_ARGUMENT", "ERR_DIVERGED")),
+)
+
+BY_NAME: dict[str, KernelFunction] = {fn.name: fn for fn in TABLE}
+EXPRESSIONS: tuple[Expression, ...] = tuple(fn.expression for fn in TABLE
+                                            if fn.expression is not None)
+#: Per CasADi Function: (input names, output names).
+SIGNATURES: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    e.name: (e.inputs, tuple(o for o, _ in e.outputs)) for e in EXPRESSIONS}
+
+
+def _check_table() -> None:
+    """The rules the derived artefacts rely on (checked at import: a wrong entry fails
+    at once, with its name)."""
+    codes = {c.name for c in RETURN_CODES}
+    names = [fn.name for fn in TABLE]
+    _require(len(set(names)) == len(names), "duplicate function names")
+    _require(len({e.name for e in EXPRESSIONS}) == len(EXPRESSIONS), "duplicate expressions")
+    for fn in TABLE:
+        _require(set(fn.codes) <= codes, f"{fn.name}: unknown return code")
+        _require(fn.verify in ("states", "once", None), f"{fn.name}: verify")
+        _require(fn.python in ("array", "custom"), f"{fn.name}: python")
+        e = fn.expression
+        if fn.body == "casadi":  # C arguments map onto the expression one to one
+            _require(e is not None, f"{fn.name}: a casadi body needs an expression")
+            assert e is not None
+            ins = [n for a in fn.inputs
+                   for n in (("kp", "kv") if a.shape == "gains" else (a.name,))]
+            _require(tuple(ins) == e.inputs, f"{fn.name}: inputs differ from the expression's")
+            _require(tuple(a.name for a in fn.outputs) == tuple(o for o, _ in e.outputs),
+                     f"{fn.name}: outputs differ from the expression's")
+        if fn.python == "array":
+            _require(len(fn.outputs) == 1 and fn.outputs[0].shape in ("vector", "matrix")
+                     and all(a.shape == "vector" for a in fn.inputs[1:])
+                     and bool(fn.inputs) and fn.inputs[0].shape in ("vector", "gains"),
+                     f"{fn.name}: an array method takes vectors (gains, if any, first) and "
+                     "returns one vector or matrix")
+
+
+_check_table()
