@@ -67,7 +67,12 @@ class Kernel:
         self._ctype = manifest["real"]
         self._array_type = self._ffi.typeof(f"{self._ctype}[]")
         self._np_dtype = np.dtype(self.dtype)
-        self._vec, self._mat = (self.nq,), (self.nq, self.nq)
+        self._vec = (self.nq,)
+        #: The sizes of the kernel's arrays (NAME_NQ, ...), by name.
+        self.sizes: dict[str, int] = {z["name"]: z["value"] for z in manifest["sizes"]}
+        self._shapes = {f["name"]: tuple(self.sizes[d] for d in a["dims"])
+                        for f in manifest["functions"] for a in f["args"]
+                        if a["direction"] == "out" and a["dims"]}
         self._gains_ptr = self._ffi.typeof(f"{self.name}_gains_t *")
         self._single = {f["name"]: getattr(self._lib, f"{self.name}_{f['name']}")
                         for f in manifest["functions"]}
@@ -205,7 +210,7 @@ class Kernel:
             raise ValueError(f"bind: {function}: give all inputs as ({self.nq},) or all as "
                              f"(N, {self.nq}) with one N, got shapes "
                              f"{[x.shape for x in arrays.values()]}")
-        shape = next(iter(lead)) + (self._mat if out_arg["shape"] == "matrix" else self._vec)
+        shape = next(iter(lead)) + self._shapes[function]
         if out is None:
             out = np.empty(shape, dtype=self._np_dtype)
         elif not isinstance(out, np.ndarray) or out.dtype != self._np_dtype or \
@@ -330,7 +335,7 @@ def _array_method(spec: KernelFunction) -> Any:
     def method(self: Kernel, *args: Any, **kwargs: Any) -> np.ndarray:
         if kwargs or len(args) != arity:
             args = signature.bind(self, *args, **kwargs).args[1:]
-        shape = self._mat if out.shape == "matrix" else self._vec
+        shape = self._shapes[fname]
         if not gains:
             found = self._fast(fname, args, shape)
             return found if found is not None else self._call(
@@ -345,8 +350,8 @@ def _array_method(spec: KernelFunction) -> Any:
         return self._call(fname, dict(zip(names, arrays)), {out.name: shape},
                           gains=self._gains_struct(g))[0]
 
-    size = "(nq, nq) or, for a batch, (N, nq, nq)" if out.shape == "matrix" else \
-        "(nq,) or, for a batch, (N, nq)"
+    dims = ", ".join(out.dims)
+    size = f"({dims}{',' if len(out.dims) == 1 else ''}) or, for a batch, (N, {dims})"
     doc = [spec.summary, *spec.details, "",
            f"Inputs of shape (nq,), or all (N, nq) for a batch; returns {out.name} of shape "
            f"{size}. Same as the C function NAME_{fname}."]

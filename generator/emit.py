@@ -26,7 +26,7 @@ from . import __version__
 from .control import settling_constant
 from .description import RobotDescription, c_name, internal_name
 from .errors import CodegenError
-from .functions import INTEGRATORS, RETURN_CODES, TABLE
+from .functions import INTEGRATORS, RETURN_CODES, SIZES, TABLE
 from .kernels import KernelSet, trig_input
 from .resources import FLAGS, compiler, measure
 
@@ -63,19 +63,21 @@ def function_table(desc: RobotDescription, kernels: KernelSet, real: str) -> lis
              "u_unit": _unit_text(desc, "u"), "inertia_unit": _inertia_unit(desc),
              "threshold": f"{desc.controller.threshold:g}",
              "t_s": ", ".join(f"{t:g}" for t in desc.controller.settling_time)}
-    n, nn = f"{NAME}_NQ", f"{NAME}_NQ * {NAME}_NQ"
-    nq = desc.nq
+    value = sizes(desc, kernels)
     table = []
     for spec in TABLE:
         args = []
         for a in spec.args:
             const = "const " if a.direction == "in" else ""
             doc = a.doc.format(**words)
+            macros = [f"{NAME}_{d.upper()}" for d in a.dims]
             if a.shape == "vector":
-                size, decl, doc = str(nq), f"{const}{real} {a.name}[{n}]", f"{doc}, length {n}"
+                size, decl = str(value[a.dims[0]]), f"{const}{real} {a.name}[{macros[0]}]"
+                doc = f"{doc}, length {macros[0]}"
             elif a.shape == "matrix":
-                size, decl = str(nq * nq), f"{const}{real} {a.name}[{nn}]"
-                doc = f"{doc}, {n}*{n}, row-major"
+                size = str(value[a.dims[0]] * value[a.dims[1]])
+                decl = f"{const}{real} {a.name}[{' * '.join(macros)}]"
+                doc = f"{doc}, {'*'.join(macros)}, row-major"
             elif a.shape == "gains":
                 size, decl = "1", f"{const}{name}_gains_t *{a.name}"
             elif a.shape == "options":
@@ -83,7 +85,7 @@ def function_table(desc: RobotDescription, kernels: KernelSet, real: str) -> lis
             else:  # samples
                 size, decl = "steps", f"{const}{real} {a.name}[]"
             args.append({"name": a.name, "direction": a.direction, "shape": a.shape,
-                         "size": size, "decl": decl, "doc": doc})
+                         "dims": list(a.dims), "size": size, "decl": decl, "doc": doc})
         fn: dict[str, Any] = {
             "name": spec.name, "c_name": f"{name}_{spec.name}", "body": spec.body,
             "summary": spec.summary.format(**words),
@@ -114,6 +116,26 @@ def function_table(desc: RobotDescription, kernels: KernelSet, real: str) -> lis
             fn["operations_by_formulation"] = kernels.operations.get(k, {})
         table.append(fn)
     return table
+
+
+def sizes(desc: RobotDescription, kernels: KernelSet) -> dict[str, int]:
+    """The value of every size of :data:`ctcgen.functions.SIZES`: nq from the description,
+    the others from the CasADi outputs that have them (the second of two dims)."""
+    found = {"nq": desc.nq}
+    for spec in TABLE:
+        if spec.expression is None:
+            continue
+        f = kernels.functions[spec.expression.name]
+        for i, a in enumerate(spec.outputs if spec.body == "casadi" else ()):
+            for k, d in enumerate(a.dims):
+                n = f.size1_out(i) if k == len(a.dims) - 1 else f.size2_out(i)  # transposed
+                if found.setdefault(d, n) != n:
+                    raise CodegenError(f"{spec.name}: {a.name} has {n} for size {d}, "
+                                       f"elsewhere {found[d]}")
+    missing = set(SIZES) - set(found)
+    if missing:
+        raise CodegenError(f"sizes {sorted(missing)} are not the size of any output")
+    return found
 
 
 def _unit_text(desc: RobotDescription, what: str) -> str:
@@ -211,6 +233,8 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
         "half": c_literal(0.5, real),
         "six": c_literal(6.0, real),
         "functions": function_table(desc, kernels, real),
+        "sizes": [{"name": k, "macro": f"{desc.name.upper()}_{k.upper()}", "value": v,
+                   "doc": SIZES[k]} for k, v in sizes(desc, kernels).items()],
         "return_codes": [{"name": f"{desc.name.upper()}_{c.name}", "value": c.value,
                           "doc": None if c.doc is None else c.doc.format(NAME=desc.name.upper()),
                           "message": c.message} for c in RETURN_CODES],

@@ -76,11 +76,16 @@ INTEGRATORS: tuple[Integrator, ...] = (
 )
 INTEGRATOR_IDS: dict[str, int] = {i.name: i.value for i in INTEGRATORS}
 
-#: Argument shapes. ``vector``: nq values; ``matrix``: nq x nq, row-major; ``gains``: a
-#: pointer to ``NAME_gains_t`` (kp and kv, each nq); ``options``: a pointer to
-#: ``NAME_sim_options_t``; ``samples``: an array of samples whose length the call
+#: Argument shapes. ``vector``: nq values; ``matrix``: nq x nq (or ``dims``), row-major;
+#: ``gains``: a pointer to ``NAME_gains_t`` (kp and kv, each nq); ``options``: a pointer
+#: to ``NAME_sim_options_t``; ``samples``: an array of samples whose length the call
 #: decides (``doc`` then says the layout).
 SHAPES = ("vector", "matrix", "gains", "options", "samples")
+
+#: The sizes arrays are made of: ``NAME_<SIZE>`` in C, ``kernel.sizes[size]`` in Python.
+#: ``nq`` is the description's; any other is read from the CasADi output that has it
+#: (e.g. a regressor's columns).
+SIZES: dict[str, str] = {"nq": "Number of actuated joints (length of q, qd, qdd, u)."}
 
 
 @dataclass(frozen=True)
@@ -92,9 +97,15 @@ class Arg:
     direction: str  # "in" | "out"
     shape: str
     doc: str
+    dims: tuple[str, ...] = ()  # sizes (of SIZES); default ("nq",) or ("nq", "nq")
 
     def __post_init__(self) -> None:
         _require(self.direction in ("in", "out") and self.shape in SHAPES, repr(self))
+        if not self.dims and self.shape in ("vector", "matrix"):
+            object.__setattr__(self, "dims", ("nq",) if self.shape == "vector" else ("nq", "nq"))
+        _require(set(self.dims) <= set(SIZES), f"{self.name}: unknown size in {self.dims}")
+        _require(len(self.dims) == {"vector": 1, "matrix": 2}.get(self.shape, 0),
+                 f"{self.name}: dims {self.dims} do not fit shape {self.shape}")
 
     @property
     def python_name(self) -> str:
@@ -323,12 +334,19 @@ TABLE: tuple[KernelFunction, ...] = (
         codes=("OK", "ERR_SINGULAR", "ERR_ARGUMENT", "ERR_DIVERGED")),
 )
 
-BY_NAME: dict[str, KernelFunction] = {fn.name: fn for fn in TABLE}
-EXPRESSIONS: tuple[Expression, ...] = tuple(fn.expression for fn in TABLE
-                                            if fn.expression is not None)
-#: Per CasADi Function: (input names, output names).
-SIGNATURES: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
-    e.name: (e.inputs, tuple(o for o, _ in e.outputs)) for e in EXPRESSIONS}
+
+
+def derived(table: tuple[KernelFunction, ...]) -> tuple[
+        dict[str, KernelFunction], tuple[Expression, ...],
+        dict[str, tuple[tuple[str, ...], tuple[str, ...]]]]:
+    """What the module derives from ``table``: the functions by name, the CasADi
+    expressions, and per expression (input names, output names)."""
+    expressions = tuple(fn.expression for fn in table if fn.expression is not None)
+    return ({fn.name: fn for fn in table}, expressions,
+            {e.name: (e.inputs, tuple(o for o, _ in e.outputs)) for e in expressions})
+
+
+BY_NAME, EXPRESSIONS, SIGNATURES = derived(TABLE)
 
 
 def _check_table() -> None:
