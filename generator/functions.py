@@ -20,6 +20,7 @@ nor CasADi.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -62,17 +63,19 @@ ERROR_MESSAGES: dict[int, str] = {c.value: c.message for c in RETURN_CODES if c.
 @dataclass(frozen=True)
 class Integrator:
     """An integrator of ``NAME_simulate``: ``NAME_<macro>`` = ``value`` in C, ``name``
-    in Python, the scenario and the CLI."""
+    in Python, the scenario and the CLI. ``stable_x``: the largest (b/m) dt of a damped
+    joint it integrates stably (see :mod:`ctcgen.rates`)."""
 
     name: str
     macro: str
     value: int
+    stable_x: float
 
 
 INTEGRATORS: tuple[Integrator, ...] = (
-    Integrator("rk4", "RK4", 0),
-    Integrator("semi_implicit_euler", "SEMI_IMPLICIT_EULER", 1),
-    Integrator("implicit", "IMPLICIT", 2),
+    Integrator("rk4", "RK4", 0, 2.785293563405282),  # the real root of RK4's R(-x) = -1
+    Integrator("semi_implicit_euler", "SEMI_IMPLICIT_EULER", 1, 2.0),
+    Integrator("implicit", "IMPLICIT", 2, math.inf),
 )
 INTEGRATOR_IDS: dict[str, int] = {i.name: i.value for i in INTEGRATORS}
 

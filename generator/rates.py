@@ -30,10 +30,11 @@ import numpy as np
 
 from .description import RobotDescription
 from .errors import CtcgenError
+from .functions import INTEGRATORS
 
 #: Largest x = (b/m) dt for which the integrator is stable on qd' = -(b/m) qd
 #: (RK4: the real stability interval, the root of 1 - x + x^2/2 - x^3/6 + x^4/24 = 1).
-STABLE_X = {"rk4": 2.785293563405282, "semi_implicit_euler": 2.0, "implicit": math.inf}
+STABLE_X = {i.name: i.stable_x for i in INTEGRATORS}
 #: "auto" keeps RK4 while the stiffest damping mode has (b/m) dt <= this everywhere
 #: in the joint range (there RK4 is stable with margin and resolves the damping:
 #: its factor per step matches exp(-x) within 2 %); above it, "implicit".
