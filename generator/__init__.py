@@ -84,4 +84,5 @@ def __dir__() -> list[str]:
 
 sys.modules[__name__].__class__ = _Package
 
-__all__ = list(_LAZY) + ["__version__"]
+__all__ = list(_LAZY)
+__all__ += ["__version__"]

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import ast
 import math
-from typing import Callable
+from collections.abc import Callable
 
 MAX_LENGTH = 200
 MAX_MAGNITUDE = 1e300

@@ -23,13 +23,17 @@ step, e(0) = 1, e'(0) = 0, against the requested t_s.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .description import RobotDescription
 from .errors import CtcgenError
+
+if TYPE_CHECKING:
+    from .lowering import KernelSet
 
 #: Largest x = (b/m) dt for which the integrator is stable on qd' = -(b/m) qd
 #: (RK4: the real stability interval, the root of 1 - x + x^2/2 - x^3/6 + x^4/24 = 1).
@@ -144,7 +148,7 @@ def damping(model: RobotDescription | dict[str, Any] | Sequence[JointSpec],
     """Per joint b and m over the joint range of ``model`` (a description, a kernel's
     manifest or joint specs); ``mass_matrix`` maps (N, nq) configurations to (N, nq, nq)
     matrices (a Kernel's ``mass_matrix``, or :func:`kernelset_mass_matrix`)."""
-    joints = model if isinstance(model, (tuple, list)) else joint_specs(model)  # type: ignore
+    joints = joint_specs(model) if isinstance(model, (RobotDescription, dict)) else model
     q = joint_samples(joints)
     nq = len(joints)
     M = np.asarray(mass_matrix(q), dtype=float).reshape(len(q), nq, nq)
@@ -167,7 +171,7 @@ def damping(model: RobotDescription | dict[str, Any] | Sequence[JointSpec],
                          for j, bi, mi in zip(joints, b, m)), max(stiffest, 0.0))
 
 
-def kernelset_mass_matrix(kernels) -> MassMatrix:  # type: ignore[no-untyped-def]
+def kernelset_mass_matrix(kernels: KernelSet) -> MassMatrix:
     """A :data:`MassMatrix` from a lowering KernelSet (no compiled build needed)."""
     def evaluate(q: np.ndarray) -> np.ndarray:
         return np.array([np.array(kernels.evaluate("mass_matrix", qi)) for qi in q])
@@ -221,7 +225,7 @@ def sampled_settling_time(beta: float, kp: float, kv: float, T: float, threshold
     rho = float(np.max(np.abs(np.linalg.eigvals(F))))
     if not rho < 1.0:
         return rho, None
-    n_max = int(math.ceil(SETTLE_HORIZON * t_s / T))
+    n_max = math.ceil(SETTLE_HORIZON * t_s / T)
     f00, f01, f10, f11 = F[0, 0], F[0, 1], F[1, 0], F[1, 1]
     e, v = 1.0, 0.0
     last_out = -1  # the last period whose start lies outside the band
@@ -347,7 +351,20 @@ def rate_report(damping_: Damping, settling_time: tuple[float, ...] | list[float
     return RateReport(rate_hz, threshold, tuple(joints))
 
 
-__all__ = ["Damping", "JointDamping", "JointSpec", "joint_specs", "RateReport", "JointRate",
-           "damping",
-           "description_damping", "rate_report", "joint_samples", "period_map",
-           "sampled_settling_time", "STABLE_X", "AUTO_RK4_MAX_X", "DRIFT_WARN"]
+__all__ = [
+    "AUTO_RK4_MAX_X",
+    "DRIFT_WARN",
+    "STABLE_X",
+    "Damping",
+    "JointDamping",
+    "JointRate",
+    "JointSpec",
+    "RateReport",
+    "damping",
+    "description_damping",
+    "joint_samples",
+    "joint_specs",
+    "period_map",
+    "rate_report",
+    "sampled_settling_time",
+]

@@ -112,7 +112,7 @@ def rnea(desc: RobotDescription, q: np.ndarray, qd: np.ndarray | None,
     F: dict[str, np.ndarray] = {}
     N: dict[str, np.ndarray] = {}
     for lk in desc.links:
-        R, p, w, dw, a = state[lk.name]
+        R, _, w, dw, a = state[lk.name]
         rc = _mv(R, np.broadcast_to(np.array(lk.com, dtype=float), (b, 3)))
         ac = a + np.cross(dw, rc) + np.cross(w, np.cross(w, rc))
         Iw = np.einsum("bij,jk,blk->bil", R, lk.inertia_matrix(), R)

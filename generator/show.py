@@ -28,7 +28,9 @@ does not cancel exactly) and dropped.
 """
 from __future__ import annotations
 
-from typing import Any, Callable
+import contextlib
+from collections.abc import Callable
+from typing import Any
 
 import sympy as sp
 from sympy.printing.latex import LatexPrinter
@@ -214,10 +216,8 @@ def _kernel_entries(f: Any, nq: int, q: tuple[sp.Symbol, ...],
         g = ca.Function("entry", sx_in, [expr[k]])
         counts.append(count_operations(g))
         if counts[-1] <= KERNEL_ENTRY_MAX_OPS:
-            try:
+            with contextlib.suppress(_Unsupported):
                 small[k] = _to_sympy(g, [values[n] for n in f.name_in()])[0]
-            except _Unsupported:
-                pass
     return counts, small
 
 
@@ -255,6 +255,7 @@ def show_lines(desc: RobotDescription, digits: int = 6, latex: bool = False,
 
         with progress.stage("derive", f"SymPy Lagrangian, {n} joint(s)"):
             dyn = derive(desc)
+        assert dyn.C is not None  # derive's default coriolis=True
         out.append(f"# closed form: SymPy Lagrangian ({n} joint(s) <= {SYMPY_MAX_NQ}), "
                    f"trigonometric simplification")
         for label, m in (("M", dyn.M), ("C", dyn.C), ("G", dyn.G)):
@@ -335,4 +336,4 @@ def check_digits(digits: int) -> int:
     return digits
 
 
-__all__ = ["canonical", "show_lines", "SYMPY_MAX_NQ", "ENTRY_MAX_OPS"]
+__all__ = ["ENTRY_MAX_OPS", "SYMPY_MAX_NQ", "canonical", "show_lines"]

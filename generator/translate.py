@@ -6,7 +6,8 @@ shared subexpressions; CasADi's ``cse`` finishes the job before code generation.
 from __future__ import annotations
 
 import sys
-from typing import Callable
+from collections.abc import Callable
+from typing import ClassVar
 
 import casadi as ca
 import sympy as sp
@@ -17,7 +18,7 @@ from .errors import DerivationError
 class SympyToCasadi:
     """Translate SymPy expressions to CasADi SX, sharing identical subtrees."""
 
-    _UNARY: dict[type, Callable[[ca.SX], ca.SX]] = {
+    _UNARY: ClassVar[dict[type, Callable[[ca.SX], ca.SX]]] = {
         sp.sin: ca.sin, sp.cos: ca.cos, sp.tan: ca.tan, sp.exp: ca.exp, sp.log: ca.log,
         sp.sign: ca.sign, sp.Abs: ca.fabs, sp.asin: ca.asin, sp.acos: ca.acos,
         sp.atan: ca.atan, sp.sqrt: ca.sqrt,
