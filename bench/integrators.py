@@ -33,12 +33,12 @@ def main() -> int:
         gains = kernel.default_gains()
 
         def run(integrator: str, dt: float) -> np.ndarray:
-            n = int(round(2.0 / dt))
+            n = round(2.0 / dt)
             ref = np.where(np.arange(n + 1)[:, None] * dt >= 0.1, 1.0, 0.0)
             zero = np.zeros((n + 1, 1))
             q = kernel.simulate(gains, [0.0], [0.0], ref, zero, zero, dt=dt, control_every=0,
                                 integrator=integrator)[1]
-            return q[::int(round(STEPS[0] / dt)), 0]  # common samples, every 4 ms
+            return q[::round(STEPS[0] / dt), 0]  # common samples, every 4 ms
 
         exact = run("rk4", 1e-4)
         print("max |dq| [rad] against rk4 at dt = 1e-4 s; dt [s]: "

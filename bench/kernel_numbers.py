@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ("pendulum", "double_pendulum", "arm3", "hand")
 
 
-def outputs(kernel, desc) -> dict[str, np.ndarray]:  # type: ignore[no-untyped-def]
+def outputs(kernel, desc) -> dict[str, np.ndarray]:
     from ctcgen.verify import sample_states
 
     s = sample_states(desc, 64, seed=7)
@@ -44,7 +44,7 @@ def outputs(kernel, desc) -> dict[str, np.ndarray]:  # type: ignore[no-untyped-d
     t_ref = np.zeros((n + 1, desc.nq), dtype=kernel.dtype)
     q_ref = t_ref + s["q_ref"][0]
     try:
-        t, q, qd, u = kernel.simulate(g, s["q"][0], s["qd"][0], q_ref, t_ref, t_ref,
+        _, q, qd, u = kernel.simulate(g, s["q"][0], s["qd"][0], q_ref, t_ref, t_ref,
                                       dt=1e-3)
         out["simulate"] = np.concatenate([q, qd, u], axis=1)
     except Exception as exc:  # noqa: BLE001 - a failing run is a number too

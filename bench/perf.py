@@ -203,7 +203,7 @@ def cmeel_prefix() -> Path:
     return Path(str(dist.locate_file("cmeel.prefix")))
 
 
-def description(robot: str):  # noqa: ANN201
+def description(robot: str):
     from ctcgen.description import load_description
 
     rel, mimic, arm_only = ROBOTS[robot]
@@ -214,11 +214,12 @@ def description(robot: str):  # noqa: ANN201
         joints, index = [], 0
         for j in desc.joints:
             if "finger" in j.name:
-                j = dataclasses.replace(j, type="fixed", index=-1)
+                joints.append(dataclasses.replace(j, type="fixed", index=-1))
             elif j.type != "fixed":
-                j = dataclasses.replace(j, index=index)
+                joints.append(dataclasses.replace(j, index=index))
                 index += 1
-            joints.append(j)
+            else:
+                joints.append(j)
         controller = dataclasses.replace(desc.controller,
                                          settling_time=desc.controller.settling_time[:index])
         desc = dataclasses.replace(desc, name="panda7", joints=tuple(joints),
@@ -229,16 +230,16 @@ def description(robot: str):  # noqa: ANN201
 def generation(robot: str, out: Path) -> dict[str, float]:
     """Stage times of a fresh build in a child process, and its peak memory (MB)."""
     code = (
-        "import json, sys, time; sys.path.insert(0, %r); sys.path.insert(0, %r)\n"
+        f"import json, sys, time; sys.path.insert(0, {str(ROOT)!r}); "
+        f"sys.path.insert(0, {str(ROOT / 'bench')!r})\n"
         "from perf import description\n"
         "from ctcgen.pipeline import Progress, build_description\n"
-        "t0 = time.perf_counter(); d = description(%r); t1 = time.perf_counter()\n"
-        "p = Progress(quiet=True); build_description(d, %r, force=True, progress=p)\n"
+        f"t0 = time.perf_counter(); d = description({robot!r}); t1 = time.perf_counter()\n"
+        f"p = Progress(quiet=True); build_description(d, {str(out)!r}, force=True, progress=p)\n"
         "import resource as r\n"
         "peak = max(r.getrusage(r.RUSAGE_SELF).ru_maxrss,"
         " r.getrusage(r.RUSAGE_CHILDREN).ru_maxrss) / 1024\n"
-        "print(json.dumps({'describe': t1 - t0, **p.times, 'peak MB': peak}))\n"
-        % (str(ROOT), str(ROOT / "bench"), robot, str(out)))
+        "print(json.dumps({'describe': t1 - t0, **p.times, 'peak MB': peak}))\n")
     start = time.perf_counter()
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           check=True)
@@ -248,7 +249,7 @@ def generation(robot: str, out: Path) -> dict[str, float]:
     return times
 
 
-def pin_states(model, desc, n: int, seed: int = 0):  # noqa: ANN001, ANN201
+def pin_states(model, desc, n: int, seed: int = 0):
     import pinocchio as pin
 
     rng = np.random.default_rng(seed)
@@ -270,7 +271,7 @@ def pin_states(model, desc, n: int, seed: int = 0):  # noqa: ANN001, ANN201
     return [q, qd, qdd, u, Q, V, A, T]
 
 
-def pinocchio_model(robot: str, desc):  # noqa: ANN001, ANN201
+def pinocchio_model(robot: str, desc):
     import pinocchio as pin
 
     rel = ROBOTS[robot][0]
@@ -285,15 +286,15 @@ CLONES = {  # --clones: which of the generated C's x86-64 clones the C driver ma
     "all": [], "avx": ["NO_AVX512"], "none": ["NO_TARGET_CLONES"]}
 
 
-def kernel_speed(robot: str, desc, out: Path, n: int, batches: int,  # noqa: ANN001
+def kernel_speed(robot: str, desc, out: Path, n: int, batches: int,
                  work: Path, clones: str = "all") -> dict[str, np.ndarray]:
     model = pinocchio_model(robot, desc)
     model_file = work / f"{robot}.bin"
     model.saveToBinary(str(model_file))
     states = work / f"{robot}.states"
     with open(states, "wb") as fh:
-        for a in pin_states(model, desc, n):
-            fh.write(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+        fh.writelines(np.ascontiguousarray(a, dtype=np.float64).tobytes()
+                      for a in pin_states(model, desc, n))
     name = desc.name
     src = work / f"driver_{robot}.cpp"
     src.write_text(DRIVER.replace("@NAME@", name).replace("@NAME_UPPER@", name.upper()))

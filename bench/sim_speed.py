@@ -50,7 +50,7 @@ MJCF = """
 """
 
 
-def rate(fn, steps: int, repeat: int = 3) -> float:  # noqa: ANN001
+def rate(fn, steps: int, repeat: int = 3) -> float:
     """Best steps/s of ``repeat`` runs."""
     best = math.inf
     for _ in range(repeat):
@@ -87,9 +87,6 @@ def main() -> int:
         def python_loop() -> None:
             x, v, dt = np.zeros(1), np.zeros(1), sc.dt
             for i in range(n):
-                def f(x: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-                    u = k.computed_torque(g, x, v, q_ref[i], qd_ref[i], qdd_ref[i])
-                    return v, k.forward_dynamics(x, v, u + dist[i])
                 u0 = k.computed_torque(g, x, v, q_ref[i], qd_ref[i], qdd_ref[i]) + dist[i]
                 a1 = (v, k.forward_dynamics(x, v, u0))
                 a2 = (v + dt / 2 * a1[1], k.forward_dynamics(x + dt / 2 * a1[0],

@@ -77,7 +77,7 @@ def reason(message: str) -> str | None:
     return None
 
 
-def pinocchio_model(path: Path):  # noqa: ANN201
+def pinocchio_model(path: Path):
     """Pinocchio's fixed-base model of ``path``, or the one-line reason it refuses it."""
     import pinocchio as pin
 
@@ -87,7 +87,7 @@ def pinocchio_model(path: Path):  # noqa: ANN201
         return None, " ".join(str(exc).replace(str(path), path.name).split())[:200]
 
 
-def compare(kernel, desc, model) -> dict[str, float]:  # noqa: ANN001
+def compare(kernel, desc, model) -> dict[str, float]:
     """Normwise relative errors of our kernel against Pinocchio at STATES random states.
 
     Joints are matched by name (Pinocchio orders siblings by name, we by file order);
@@ -171,7 +171,7 @@ def sweep_one(path: Path, max_joints: int = 60, build: bool = True,
         return Result(rel, "skipped", f"Pinocchio cannot load it: {why}")
     res = Result(rel, "", nq=model.nv)
 
-    def load(mimic: str, strict: bool = False):  # noqa: ANN202
+    def load(mimic: str, strict: bool = False):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the triangle-inequality warnings
             return load_description(path, mimic=mimic, strict=strict)
