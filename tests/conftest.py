@@ -26,7 +26,7 @@ class Built:
         self.base = base
         self._cache: dict[tuple[str, str], object] = {}
 
-    def __call__(self, name: str, precision: str = "double"):  # noqa: ANN204
+    def __call__(self, name: str, precision: str = "double"):
         key = (name, precision)
         if key not in self._cache:
             import ctcgen
@@ -42,14 +42,14 @@ def built(tmp_path_factory: pytest.TempPathFactory) -> Built:
 
 
 @pytest.fixture(scope="session")
-def models():  # noqa: ANN201
+def models():
     """SymPy models of the examples, derived once."""
     from ctcgen.description import load_description
     from ctcgen.dynamics import derive
 
     cache: dict[str, object] = {}
 
-    def get(name: str):  # noqa: ANN202
+    def get(name: str):
         if name not in cache:
             cache[name] = derive(load_description(ROOT / "examples" / f"{name}.yaml"))
         return cache[name]

@@ -55,7 +55,8 @@ def test_every_public_name_is_its_function_before_and_after_every_import() -> No
     for _ in range(2):
         for name, (module, attr) in PUBLIC.items():
             assert _calls(getattr(ctcgen, name), module, attr), name
-            exec(f"from ctcgen import {name} as obj", ns := {})
+            # the import statement itself: it may bind the submodule instead of the function
+            exec(f"from ctcgen import {name} as obj", ns := {})  # noqa: S102 -- our own text
             assert _calls(ns["obj"], module, attr), name
 
 
@@ -95,7 +96,7 @@ def test_monkeypatching_the_submodule_still_works(monkeypatch: pytest.MonkeyPatc
 def _readme_python_block() -> str:
     text = (ROOT / "README.md").read_text(encoding="utf-8")
     section = text.split("## The Python API", 1)[1]
-    match = re.search(r"```python\n(.*?)```", section, re.S)
+    match = re.search(r"```python\n(.*?)```", section, re.DOTALL)
     assert match, "no ```python block in README's 'The Python API'"
     return match.group(1)
 
@@ -109,8 +110,8 @@ def test_readme_python_block_runs_as_written(tmp_path: Path,
     (tmp_path / "examples").symlink_to(ROOT / "examples")  # it writes generated/arm3 here
     monkeypatch.chdir(tmp_path)
     sensed = np.array([0.3, -0.2, 0.02])
-    namespace: dict[str, object] = {"read_sensors": lambda: sensed.copy()}
-    exec(compile(block, "README.md", "exec"), namespace)
+    namespace: dict[str, object] = {"read_sensors": sensed.copy}
+    exec(compile(block, "README.md", "exec"), namespace)  # noqa: S102 -- the README's own code
     k, g = namespace["k"], namespace["g"]
     assert (k.nq, k.joint_names) == (3, ("yaw", "shoulder", "extend"))
     assert namespace["M"].shape == (3, 3) and namespace["U"].shape == (100, 3)
@@ -130,7 +131,7 @@ def test_build_result_has_a_short_repr(tmp_path: Path, monkeypatch: pytest.Monke
     assert "pendulum" in text and "nq=1" in text and "rebuilt=True" in text
 
 
-def test_kernel_and_gains_pickle_into_a_spawned_process(built) -> None:  # noqa: ANN001
+def test_kernel_and_gains_pickle_into_a_spawned_process(built) -> None:
     """Process pools started with spawn pickle their arguments: a Kernel travels as its
     folder, Gains as kp and kv."""
     import multiprocessing

@@ -19,8 +19,9 @@ from pathlib import Path
 
 import pytest
 
-from helpers import HANG_GUARD_S
 from ctcgen.cli import main
+
+from helpers import HANG_GUARD_S
 
 ROOT = Path(__file__).resolve().parent.parent
 BAD = Path("tests/bad")  # relative to ROOT, as the messages print it

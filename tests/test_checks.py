@@ -8,12 +8,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import ROOT
 import ctcgen
 from ctcgen.bindings.kernel import KernelError
 from ctcgen.cli import main
 from ctcgen.description import load_description
 from ctcgen.errors import DescriptionError
+
+from helpers import ROOT
 
 
 def pendulum(name: str = "p", *, mass: float = 1.0, length: float = 0.5, inertia: float = 0.01,

@@ -10,8 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from helpers import ROOT
 from ctcgen.cli import main
+
+from helpers import ROOT
 
 
 @pytest.fixture(autouse=True)
@@ -352,35 +353,34 @@ def test_only_writes_at_the_output_folder_are_blamed_on_it(tmp_path: Path) -> No
 
     out = tmp_path / "gen" / "robot"
     for name in (out / "robot.c", tmp_path / "gen" / ".robot.tmp-x1y2", tmp_path / "gen"):
-        with pytest.raises(UsageError, match=f"^{re.escape(str(out))}: cannot write the "
-                                             f"output folder \\(-o\\): Permission denied; "):
-            with writing_into(out):
-                raise PermissionError(13, "Permission denied", str(name))
+        blamed = (f"^{re.escape(str(out))}: cannot write the output folder \\(-o\\): "
+                  "Permission denied; ")
+        with pytest.raises(UsageError, match=blamed), writing_into(out):
+            raise PermissionError(13, "Permission denied", str(name))
     for name in (tmp_path / "elsewhere" / "file", tmp_path / "gen" / "other" / "deep", None):
-        with pytest.raises(PermissionError):
-            with writing_into(out):
-                raise PermissionError(13, "Permission denied", name)
+        with pytest.raises(PermissionError), writing_into(out):
+            raise PermissionError(13, "Permission denied", name)
 
 
 def test_output_cut_short_by_the_reader_is_not_an_internal_error(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
     """`ctcgen show ... | head -1`: a closed pipe ends the command quietly (exit 141)."""
-    sink = open(tmp_path / "stdout", "w")
+    with open(tmp_path / "stdout", "w") as sink:
 
-    class ClosedPipe:
-        def write(self, text: str) -> int:
-            raise BrokenPipeError(32, "Broken pipe")
+        class ClosedPipe:
+            def write(self, text: str) -> int:
+                raise BrokenPipeError(32, "Broken pipe")
 
-        def flush(self) -> None:
-            pass
+            def flush(self) -> None:
+                pass
 
-        def fileno(self) -> int:
-            return sink.fileno()
+            def fileno(self) -> int:
+                return sink.fileno()
 
-    monkeypatch.setattr(sys, "stdout", ClosedPipe())
-    code = main(["show", str(ROOT / "examples" / "double_pendulum.yaml"), "-q"])
-    monkeypatch.undo()
-    sink.close()
+        monkeypatch.setattr(sys, "stdout", ClosedPipe())
+        code = main(["show", str(ROOT / "examples" / "double_pendulum.yaml"), "-q"])
+        monkeypatch.undo()
     assert code == 141
     err = capsys.readouterr().err
     assert "internal error" not in err and "Broken pipe" not in err

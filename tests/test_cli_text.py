@@ -7,8 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from helpers import ROOT
 from ctcgen.cli import _parser, main
+
+from helpers import ROOT
 
 
 def _subparsers(p: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:

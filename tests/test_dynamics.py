@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from helpers import EXAMPLES, RTOL
 from ctcgen.verify import Reference, sample_states
+
+from helpers import EXAMPLES, RTOL
 
 
 def test_pendulum_closed_form(models) -> None:

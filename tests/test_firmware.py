@@ -19,7 +19,6 @@ Outside CI these tests are skipped, with the reason, when the tools are missing.
 from __future__ import annotations
 
 import json
-
 import os
 import re
 import shutil
@@ -29,8 +28,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import ROOT, build_sources
 from ctcgen.verify import relative_error
+
+from helpers import ROOT, build_sources
 
 HERE = ROOT / "tests" / "firmware"
 M4F = ["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard", "-O2"]
@@ -81,7 +81,7 @@ def write_states(out: Path, nq: int, precision: str, seed: int = 0) -> dict[str,
     return arrays
 
 
-def expected(kernel, s: dict[str, np.ndarray]) -> dict[str, np.ndarray]:  # noqa: ANN001
+def expected(kernel, s: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     g = kernel.default_gains()
     want = {
         "computed_torque": kernel.computed_torque(g, s["Q"], s["QD"], s["Q_REF"], s["QD_REF"],
@@ -131,21 +131,21 @@ def compile_harness(cc: str, flags: list[str], out: Path, name: str, precision: 
 
 
 @pytest.fixture(scope="module")
-def host_kernels(built):  # noqa: ANN001, ANN201
+def host_kernels(built):
     return {name: built(name) for name in ("pendulum", "hand")}
 
 
 @pytest.mark.parametrize("precision", ["float", "double"])
 @pytest.mark.parametrize("name", ["pendulum", "hand"])
 def test_runs_on_emulated_cortex_m4(name: str, precision: str, tmp_path: Path,
-                                    host_kernels) -> None:  # noqa: ANN001
+                                    host_kernels) -> None:
     need("arm-none-eabi-gcc", "qemu-system-arm")
     need_newlib("libc.a", "librdimon.a")
     out = sources(name, precision, tmp_path)
     s = write_states(out, host_kernels[name].nq, precision)
     elf = tmp_path / "check.elf"
-    compile_harness("arm-none-eabi-gcc", M4F + ["--specs=rdimon.specs", "-T",
-                                                str(HERE / "mps2.ld")],
+    compile_harness("arm-none-eabi-gcc", [*M4F, "--specs=rdimon.specs", "-T",
+                                          str(HERE / "mps2.ld")],
                     out, name, precision, elf, [str(HERE / "startup.c")])
     proc = subprocess.run(["qemu-system-arm", "-machine", "mps2-an386", "-cpu", "cortex-m4",
                            "-nographic", "-monitor", "none", "-serial", "none",
@@ -194,7 +194,7 @@ def test_firmware_example_runs_on_host(precision: str, tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("name", ["arm3", "hand"])
-def test_sanitizers_report_nothing(name: str, tmp_path: Path, built) -> None:  # noqa: ANN001
+def test_sanitizers_report_nothing(name: str, tmp_path: Path, built) -> None:
     need("gcc")
     out = sources(name, "double", tmp_path)
     k = built(name)
@@ -211,7 +211,7 @@ def test_sanitizers_report_nothing(name: str, tmp_path: Path, built) -> None:  #
 
 
 @pytest.mark.parametrize("name", ["arm3", "hand"])
-def test_valgrind_reports_nothing(name: str, tmp_path: Path, built) -> None:  # noqa: ANN001
+def test_valgrind_reports_nothing(name: str, tmp_path: Path, built) -> None:
     need("gcc", "valgrind")
     out = sources(name, "double", tmp_path)
     write_states(out, built(name).nq, "double")
@@ -245,8 +245,8 @@ def test_missing_newlib_skips_with_the_reason(tmp_path: Path,
                     "echo \"${a#-print-file-name=}\";; esac; done\n")
     fake.chmod(0o755)
     monkeypatch.setenv("PATH", f"{tmp_path}{os.pathsep}{os.environ['PATH']}")
-    with pytest.raises(pytest.skip.Exception, match="newlib for arm-none-eabi is not "
-                                                    "installed .libc.a not found"):
+    with pytest.raises(pytest.skip.Exception, match=re.escape("newlib for arm-none-eabi is "
+                                                              "not installed (libc.a not found")):
         need_newlib("libc.a")
 
 
@@ -259,7 +259,7 @@ def test_gitignore_covers_what_the_makefile_builds(tmp_path: Path) -> None:
     patterns = [ln for ln in (fw / ".gitignore").read_text().splitlines()
                 if ln and not ln.startswith("#")]
     makefile = (fw / "Makefile").read_text()
-    clean = re.search(r"^clean:\n\trm -f (.*)$", makefile, re.M).group(1).split()
+    clean = re.search(r"^clean:\n\trm -f (.*)$", makefile, re.MULTILINE).group(1).split()
     assert sorted(p.lstrip("/") for p in patterns) == \
         sorted(c.replace("$(NAME)", "pendulum") for c in clean)
     before = {p.name for p in fw.iterdir()}

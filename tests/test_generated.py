@@ -12,10 +12,11 @@ from pathlib import Path
 
 import pytest
 
-from helpers import EXAMPLES, ROOT, build_sources
 import ctcgen
 from ctcgen.bindings.build import STAMP
 from ctcgen.emit import RESOURCES, render_sources
+
+from helpers import EXAMPLES, ROOT, build_sources
 
 
 def _text_files(folder: Path) -> dict[str, str]:
@@ -66,8 +67,8 @@ def test_committed_outputs_are_current(name: str, tmp_path: Path, request) -> No
     want, got = _text_files(fresh), _text_files(committed)
     assert sorted(got) == sorted(want), "file sets differ; run pytest --update-generated"
     for fname in _portable(want):
-        assert got[fname] == want[fname], f"generated/{name}/{fname} is stale; " \
-                                          "run pytest --update-generated"
+        assert got[fname] == want[fname], (f"generated/{name}/{fname} is stale; "
+                                           "run pytest --update-generated")
     _assert_same_resources_layout(got[RESOURCES], want[RESOURCES], f"generated/{name}")
     manifest = json.loads(want["manifest.json"])
     assert RESOURCES in manifest["files"]
@@ -137,7 +138,7 @@ def test_output_is_byte_identical_across_processes(tmp_path: Path) -> None:
     outs = []
     for seed in ("1", "2"):
         out = tmp_path / f"run{seed}"
-        code = ("import ctcgen; ctcgen.build('examples/arm3.yaml', %r, compile=False)" % str(out))
+        code = f"import ctcgen; ctcgen.build('examples/arm3.yaml', {str(out)!r}, compile=False)"
         env = {**os.environ, "PYTHONHASHSEED": seed}
         subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, check=True)
         outs.append(_text_files(out))

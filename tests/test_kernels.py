@@ -5,11 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from helpers import EXAMPLES, RTOL, build_example
 from ctcgen.bindings.kernel import KernelError
 from ctcgen.errors import UsageError
 from ctcgen.reference import rnea
 from ctcgen.verify import Reference, relative_error, sample_states, verify
+
+from helpers import EXAMPLES, RTOL, build_example
 
 
 @pytest.mark.parametrize("name", EXAMPLES)
@@ -254,7 +255,7 @@ def test_bind_rejects_what_it_cannot_use_in_place(built) -> None:
         k.bind("gravity_vector", buf[:3], out=buf[1:4])
 
 
-def _hand_built_with(define: str, out, monkeypatch):  # noqa: ANN001, ANN202
+def _hand_built_with(define: str, out, monkeypatch):
     """examples/hand.yaml built into ``out`` with the default flags plus -D``define``."""
     import ctcgen
     from ctcgen.bindings.build import DEFAULT_CFLAGS
@@ -263,7 +264,7 @@ def _hand_built_with(define: str, out, monkeypatch):  # noqa: ANN001, ANN202
     return ctcgen.load(build_example("hand", out))
 
 
-def _every_function(k, seed: int) -> list[tuple[str, tuple]]:  # noqa: ANN001
+def _every_function(k, seed: int) -> list[tuple[str, tuple]]:
     """(method, arguments) for each kernel function, on 200 random states."""
     rng = np.random.default_rng(seed)
     q, qd, qdd = (rng.uniform(-4, 4, (200, k.nq)) for _ in range(3))

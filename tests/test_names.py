@@ -37,7 +37,7 @@ def _urdf(joints: list[str], links: list[str]) -> str:
                    f'<child link="{lk}"/><origin xyz="0 0 0.2"/><axis xyz="{axis}"/>'
                    '<limit effort="10" velocity="2" lower="-2" upper="2"/></joint>')
         parent = lk
-    return "\n".join(out + ["</robot>"]) + "\n"
+    return "\n".join([*out, "</robot>"]) + "\n"
 
 
 def _yaml(joints: list[str], links: list[str]) -> str:

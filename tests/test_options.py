@@ -10,7 +10,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import ROOT
 import ctcgen
 import ctcgen.bindings.build as bb
 import ctcgen.emit
@@ -18,7 +17,9 @@ import ctcgen.pipeline
 from ctcgen.bindings.kernel import StaleBuildError
 from ctcgen.cli import main
 from ctcgen.description import load_description
-from ctcgen.errors import DescriptionError, UsageError
+from ctcgen.errors import DescriptionError
+
+from helpers import ROOT
 
 RRBOT = ROOT / "examples" / "rrbot.urdf"
 OVERLAY = """# settings a URDF cannot hold
@@ -294,7 +295,7 @@ def test_build_by_another_version(tmp_path: Path, monkeypatch: pytest.MonkeyPatc
     assert "ctcgen's version changed" in capsys.readouterr().err
     assert ctcgen.load(out).manifest["versions"]["ctcgen"] == ctcgen.__version__
     (out / "manifest.json").write_text("{")
-    with pytest.raises(StaleBuildError, match="manifest.json cannot be read"):
+    with pytest.raises(StaleBuildError, match=r"manifest\.json cannot be read"):
         ctcgen.load(out)
 
 

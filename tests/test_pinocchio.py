@@ -18,12 +18,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import ROOT
 from ctcgen.bindings.kernel import load_kernel
 from ctcgen.description import load_description
 from ctcgen.pipeline import build_description
 from ctcgen.urdf import to_urdf
 from ctcgen.verify import relative_error
+
+from helpers import ROOT
 
 pin = pytest.importorskip("pinocchio")
 
@@ -54,7 +55,7 @@ URDFS = {
 class Pair:
     """Our kernel and Pinocchio's model of one URDF, with joints matched by name."""
 
-    def __init__(self, urdf: Path, desc, tmp: Path):  # noqa: ANN001
+    def __init__(self, urdf: Path, desc, tmp: Path):
         rng = np.random.default_rng(0)
         # armature on both sides; no friction (Pinocchio's algorithms have none)
         joints = tuple(dataclasses.replace(j, viscous=0.0, coulomb=0.0,
@@ -130,7 +131,7 @@ class Pair:
         }
 
 
-def _load(path: Path, mimic: str):  # noqa: ANN202
+def _load(path: Path, mimic: str):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the Allegro's inertia breaks triangle inequalities
         return load_description(path, mimic=mimic)

@@ -13,11 +13,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import ROOT
 from ctcgen.control import settling_constant
 from ctcgen.scenario import Disturbance, PlantSpec, Scenario, Trajectory
-from ctcgen.simulate import (SimulationResult, figure, plot, summarize, summary_dict,
-                             summary_lines)
+from ctcgen.simulate import SimulationResult, figure, plot, summarize, summary_dict, summary_lines
+
+from helpers import ROOT
 
 pytest.importorskip("matplotlib")
 
@@ -65,7 +65,7 @@ def _png_size(path: Path) -> tuple[int, int]:
     return struct.unpack(">II", data[16:24])
 
 
-def _axes(fig, joint: str, what: str):  # noqa: ANN001, ANN202
+def _axes(fig, joint: str, what: str):
     (ax,) = [a for a in fig.axes if a.get_label() == f"{joint}:{what}"]
     return ax
 

@@ -14,7 +14,6 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from helpers import HANG_GUARD_S, ROOT
 import ctcgen
 from ctcgen.bindings.kernel import KernelError, load_kernel
 from ctcgen.description import parse_description
@@ -23,13 +22,15 @@ from ctcgen.errors import DescriptionError
 from ctcgen.pipeline import build_description
 from ctcgen.verify import Reference, relative_error, roundoff, sample_states
 
+from helpers import HANG_GUARD_S, ROOT
+
 LINE = __import__("re").compile(r"^[^:]+:\d+:\d+: \S.*: .+")
 
 # --------------------------------------------------------------------------- random trees
 
 
 @st.composite
-def trees(draw, max_joints: int = 6):  # noqa: ANN001, ANN201
+def trees(draw, max_joints: int = 6):
     """YAML of a random valid tree: random parents, axes, origins, inertias, joint types."""
     n = draw(st.integers(1, max_joints))
     real = st.floats(-0.5, 0.5, allow_nan=False).map(lambda x: round(x, 3))
@@ -72,7 +73,7 @@ ONE_JOINT_ZERO_C = (  # found by hypothesis: C and h vanish identically, SymPy h
                                                                 HealthCheck.function_scoped_fixture])
 @given(text=trees())
 @example(text=ONE_JOINT_ZERO_C)
-def test_random_trees_match_sympy_and_pinocchio(text: str, tmp_path_factory) -> None:  # noqa: ANN001
+def test_random_trees_match_sympy_and_pinocchio(text: str, tmp_path_factory) -> None:
     desc = parse_description(text, "random.yaml")
     tmp = tmp_path_factory.mktemp("tree")
     build_description(desc, tmp / "k", formulation="recursive")
@@ -307,7 +308,7 @@ def test_singular_mass_matrix_is_a_return_code(tmp_path: Path) -> None:
     (np.array([True, False, True]), "numeric"), (np.array([object(), 1, 2]), "numeric"),
     (3.0, "shape"),
 ])
-def test_python_kernel_rejects_bad_arrays(built, value, error: str) -> None:  # noqa: ANN001
+def test_python_kernel_rejects_bad_arrays(built, value, error: str) -> None:
     k = built("arm3")
     with pytest.raises((ValueError, TypeError), match=error):
         k.mass_matrix(value)

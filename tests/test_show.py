@@ -11,12 +11,13 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from helpers import HANG_GUARD_S, ROOT
 from ctcgen.cli import main
 from ctcgen.description import load_description
 from ctcgen.reference import NumericReference
 from ctcgen.show import SYMPY_MAX_NQ, canonical
 from ctcgen.verify import relative_error, sample_states
+
+from helpers import HANG_GUARD_S, ROOT
 
 ENTRY = re.compile(r"^(M|C|G|u_f)\[(\d+)(?:,(\d+))?\] = (.*)$")
 
@@ -116,7 +117,7 @@ def test_canonical_form_drops_roundoff_and_uses_identities() -> None:
     assert canonical(e) == sp.sin(q0 + q1)
 
 
-def test_large_robot_answers_in_seconds_with_a_short_useful_output(tmp_path) -> None:  # noqa: ANN001
+def test_large_robot_answers_in_seconds_with_a_short_useful_output(tmp_path) -> None:
     from test_pinocchio import URDFS, robots_dir
 
     rel, mimic = URDFS["panda"]

@@ -7,15 +7,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import ROOT
 from ctcgen.control import gains, settling_constant
 from ctcgen.description import load_description
 from ctcgen.errors import DescriptionError
 from ctcgen.scenario import load_scenario
 from ctcgen.simulate import simulate, simulate_reference
 
+from helpers import ROOT
 
-def _scenario(tmp_path: Path, text: str, robot: str = "pendulum"):  # noqa: ANN202
+
+def _scenario(tmp_path: Path, text: str, robot: str = "pendulum"):
     path = tmp_path / "scenario.yaml"
     path.write_text(text)
     return load_scenario(path, load_description(ROOT / "examples" / f"{robot}.yaml"))
@@ -203,8 +204,8 @@ def test_cli_simulate_writes_plot_and_csv(tmp_path: Path, monkeypatch: pytest.Mo
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
     rows = np.loadtxt(csv, delimiter=",", skiprows=1)
     assert rows.shape == (9001, 6)
-    assert csv.read_text().splitlines()[0] == "t,q_hinge,qd_hinge,u_hinge,q_ref_hinge," \
-                                              "disturbance_hinge"
+    assert csv.read_text().splitlines()[0] == ("t,q_hinge,qd_hinge,u_hinge,q_ref_hinge,"
+                                               "disturbance_hinge")
 
 
 def test_closed_loop_matches_mujoco(built) -> None:
@@ -273,7 +274,7 @@ controller:
 
 
 @pytest.fixture(scope="module")
-def light(tmp_path_factory: pytest.TempPathFactory):  # noqa: ANN201
+def light(tmp_path_factory: pytest.TempPathFactory):
     """A light, damped joint (b/m = 200 /s): (description path, kernel)."""
     import ctcgen
 
@@ -284,7 +285,7 @@ def light(tmp_path_factory: pytest.TempPathFactory):  # noqa: ANN201
     return path, ctcgen.load(base / "light")
 
 
-def _light_scenario(path: Path, text: str):  # noqa: ANN202
+def _light_scenario(path: Path, text: str):
     sc = path.parent / "sc.yaml"
     sc.write_text(text)
     return load_scenario(sc, load_description(path))
@@ -297,11 +298,11 @@ def test_implicit_is_first_order_and_close_to_rk4(built) -> None:
     g = k.default_gains()
 
     def run(integrator: str, dt: float, control_every: int = 0) -> np.ndarray:
-        n = int(round(2.0 / dt))
+        n = round(2.0 / dt)
         ref = np.where(np.arange(n + 1)[:, None] * dt >= 0.1, 1.0, 0.0)
         z = np.zeros((n + 1, 1))
         return k.simulate(g, [0.0], [0.0], ref, z, z, dt=dt, control_every=control_every,
-                          integrator=integrator)[1][::int(round(4e-3 / dt)), 0]
+                          integrator=integrator)[1][::round(4e-3 / dt), 0]
 
     exact = run("rk4", 1e-4)
     errors = [np.max(np.abs(run("implicit", dt) - exact)) for dt in (4e-3, 2e-3, 1e-3, 5e-4)]
@@ -362,8 +363,8 @@ def test_forced_rk4_divergence_names_the_joint(light, capsys: pytest.CaptureFixt
     assert "ctcgen: error: simulate: the run diverged" in err_text
     assert "internal error" not in err_text and "mass matrix" not in err_text
     # shorter: |qd| has grown 1e10-fold but not yet reached the C loop's bound
-    with pytest.raises(SimulationDiverged, match="the run is diverging by t = 2 s .* joint "
-                                                 "wrist has b/m = 200 /s"):
+    with pytest.raises(SimulationDiverged, match=r"the run is diverging by t = 2 s .* joint "
+                                                 r"wrist has b/m = 200 /s"):
         simulate(k, _light_scenario(path, text.replace("horizon: 5.0", "horizon: 2.0")))
 
 

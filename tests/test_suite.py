@@ -28,5 +28,5 @@ def test_ci_and_the_defaults_deselect_nothing() -> None:
 def test_tests_import_helpers_not_conftest() -> None:
     offenders = [p.name for p in sorted(HERE.glob("*.py"))
                  if re.search(r"^\s*(from conftest import|import conftest)", p.read_text(),
-                              re.M)]
+                              re.MULTILINE)]
     assert offenders == []

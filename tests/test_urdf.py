@@ -7,11 +7,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import HANG_GUARD_S, ROOT
 from ctcgen.cli import main
 from ctcgen.description import load_description, parse_description, to_yaml
 from ctcgen.errors import DescriptionError
 from ctcgen.urdf import to_urdf, urdf_nodes
+
+from helpers import HANG_GUARD_S, ROOT
 
 BAD = ROOT / "tests" / "bad_urdf"
 

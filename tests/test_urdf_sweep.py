@@ -17,7 +17,7 @@ pytest.importorskip("pinocchio")
 pytest.importorskip("cmeel")
 
 
-def _sweep():  # noqa: ANN202
+def _sweep():
     spec = importlib.util.spec_from_file_location("urdf_sweep", ROOT / "bench" / "urdf_sweep.py")
     module = importlib.util.module_from_spec(spec)
     sys.modules["urdf_sweep"] = module  # dataclasses look their module up
@@ -28,7 +28,7 @@ def _sweep():  # noqa: ANN202
 sweep = _sweep()
 
 
-def _path(rel: str):  # noqa: ANN202
+def _path(rel: str):
     try:
         path = sweep.robots_dir() / rel
     except importlib.metadata.PackageNotFoundError:
@@ -40,7 +40,7 @@ def _path(rel: str):  # noqa: ANN202
 
 @pytest.mark.parametrize("rel", ["double_pendulum_description/urdf/double_pendulum_continuous.urdf",
                                  "finger_edu_description/robots/finger_edu.urdf"])
-def test_builds_and_agrees_with_pinocchio(rel: str, tmp_path, monkeypatch) -> None:  # noqa: ANN001
+def test_builds_and_agrees_with_pinocchio(rel: str, tmp_path, monkeypatch) -> None:
     monkeypatch.delenv("CTCGEN_CFLAGS", raising=False)
     r = sweep.sweep_one(_path(rel), out=tmp_path / "out")
     assert r.outcome == "agrees" and r.error <= 1e-9, r

@@ -10,15 +10,24 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import EXAMPLES, RTOL
 from ctcgen.bindings.kernel import load_kernel
 from ctcgen.cli import main
 from ctcgen.description import load_description, parse_description
 from ctcgen.errors import UsageError
 from ctcgen.pipeline import build_description
 from ctcgen.reference import NumericReference, rnea
-from ctcgen.verify import (SYMPY_MAX_NQ, Reference, ReferenceUsed, VerifyReport, _compare,
-                           relative_error, sample_states, verify)
+from ctcgen.verify import (
+    SYMPY_MAX_NQ,
+    Reference,
+    ReferenceUsed,
+    VerifyReport,
+    _compare,
+    relative_error,
+    sample_states,
+    verify,
+)
+
+from helpers import EXAMPLES, RTOL
 
 
 def chain_yaml(n: int, seed: int, name: str = "chain") -> str:
@@ -110,7 +119,7 @@ def test_policy_uses_sympy_only_while_cheap(tmp_path: Path) -> None:
     assert labels == [(True, "numeric"), (True, "sympy")]
     assert [r.label for ref, r in references(small, "numeric") if ref is not None] == ["numeric"]
     big = load_description(_write(tmp_path, chain_yaml(SYMPY_MAX_NQ + 1, 5), "big"))
-    (num, used_num), (sym, used_sym) = references(big)
+    (num, _), (sym, used_sym) = references(big)
     assert isinstance(num, NumericReference) and sym is None and used_sym.seconds is None
     assert f"{SYMPY_MAX_NQ + 1} joints > {SYMPY_MAX_NQ}" in used_sym.line()
     assert "--reference sympy forces it" in used_sym.line()
