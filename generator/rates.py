@@ -25,15 +25,12 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 
 from .description import RobotDescription
 from .errors import CtcgenError
-
-if TYPE_CHECKING:
-    from .lowering import KernelSet
 
 #: Largest x = (b/m) dt for which the integrator is stable on qd' = -(b/m) qd
 #: (RK4: the real stability interval, the root of 1 - x + x^2/2 - x^3/6 + x^4/24 = 1).
@@ -171,8 +168,14 @@ def damping(model: RobotDescription | dict[str, Any] | Sequence[JointSpec],
                          for j, bi, mi in zip(joints, b, m)), max(stiffest, 0.0))
 
 
-def kernelset_mass_matrix(kernels: KernelSet) -> MassMatrix:
-    """A :data:`MassMatrix` from a lowering KernelSet (no compiled build needed)."""
+class _Evaluates(Protocol):
+    """What :func:`kernelset_mass_matrix` needs of a KernelSet."""
+
+    def evaluate(self, name: str, *args: Any) -> Any: ...
+
+
+def kernelset_mass_matrix(kernels: _Evaluates) -> MassMatrix:
+    """A :data:`MassMatrix` from a KernelSet (no compiled build needed)."""
     def evaluate(q: np.ndarray) -> np.ndarray:
         return np.array([np.array(kernels.evaluate("mass_matrix", qi)) for qi in q])
     return evaluate
