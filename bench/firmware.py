@@ -15,15 +15,13 @@ import argparse
 import os
 import shutil
 import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+import ctcgen
+from ctcgen.resources import measure
 
-import ctcgen  # noqa: E402
-from ctcgen.resources import measure  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
 
 M4F = ("-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard", "-O2",
        "-std=c99")

@@ -21,20 +21,18 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+import ctcgen
+from ctcgen.description import load_description
+from ctcgen.scenario import load_scenario
+from ctcgen.simulate import simulate, simulate_reference
 
-import ctcgen  # noqa: E402
-from ctcgen.description import load_description  # noqa: E402
-from ctcgen.scenario import load_scenario  # noqa: E402
-from ctcgen.simulate import simulate, simulate_reference  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
 
 MJCF = """
 <mujoco model="pendulum">
@@ -78,8 +76,11 @@ def main() -> int:
         q_ref, qd_ref, qdd_ref = sc.reference(1)
         dist = sc.disturbance(1)
         g = k.default_gains()
-        c_run = lambda: k.simulate(g, [0.0], [0.0], q_ref, qd_ref, qdd_ref, dist,  # noqa: E731
-                                   dt=sc.dt, control_every=1)
+
+        def c_run() -> tuple[np.ndarray, ...]:
+            return k.simulate(g, [0.0], [0.0], q_ref, qd_ref, qdd_ref, dist, dt=sc.dt,
+                              control_every=1)
+
         results["C loop (pendulum_simulate)"] = rate(c_run, n, repeat=5)
         results["ctcgen.simulate (C loop + scenario + summary)"] = rate(lambda: simulate(k, sc), n)
         q_c = c_run()[1][:, 0]

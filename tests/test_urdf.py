@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from ctcgen.cli import main
-from ctcgen.description import load_description, parse_description, to_yaml
+from ctcgen.description import RobotDescription, load_description, parse_description, to_yaml
 from ctcgen.errors import DescriptionError
 from ctcgen.urdf import to_urdf, urdf_nodes
 
@@ -172,8 +172,10 @@ def test_export_then_import_round_trips() -> None:
         path.write_text(to_urdf(desc))
         back = load_description(path)
     # URDF has no armature or controller section; everything else survives
-    strip = lambda d: [(j.name, j.type, j.parent, j.child, j.xyz, j.rpy, j.axis, j.viscous,  # noqa: E731
-                        j.coulomb, j.effort, j.lower, j.upper) for j in d.joints]
+    def strip(d: RobotDescription) -> list[tuple[object, ...]]:
+        return [(j.name, j.type, j.parent, j.child, j.xyz, j.rpy, j.axis, j.viscous,
+                 j.coulomb, j.effort, j.lower, j.upper) for j in d.joints]
+
     assert strip(back) == strip(desc)
     assert [(lk.name, lk.mass, lk.com, lk.inertia) for lk in back.links] == \
         [(lk.name, lk.mass, lk.com, lk.inertia) for lk in desc.links]
