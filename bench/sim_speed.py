@@ -21,20 +21,18 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+import ctcgen
+from ctcgen.description import load_description
+from ctcgen.scenario import load_scenario
+from ctcgen.simulate import simulate, simulate_reference
 
-import ctcgen  # noqa: E402
-from ctcgen.description import load_description  # noqa: E402
-from ctcgen.scenario import load_scenario  # noqa: E402
-from ctcgen.simulate import simulate, simulate_reference  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
 
 MJCF = """
 <mujoco model="pendulum">
@@ -50,7 +48,7 @@ MJCF = """
 """
 
 
-def rate(fn, steps: int, repeat: int = 3) -> float:  # noqa: ANN001
+def rate(fn, steps: int, repeat: int = 3) -> float:
     """Best steps/s of ``repeat`` runs."""
     best = math.inf
     for _ in range(repeat):
@@ -78,8 +76,11 @@ def main() -> int:
         q_ref, qd_ref, qdd_ref = sc.reference(1)
         dist = sc.disturbance(1)
         g = k.default_gains()
-        c_run = lambda: k.simulate(g, [0.0], [0.0], q_ref, qd_ref, qdd_ref, dist,  # noqa: E731
-                                   dt=sc.dt, control_every=1)
+
+        def c_run() -> tuple[np.ndarray, ...]:
+            return k.simulate(g, [0.0], [0.0], q_ref, qd_ref, qdd_ref, dist, dt=sc.dt,
+                              control_every=1)
+
         results["C loop (pendulum_simulate)"] = rate(c_run, n, repeat=5)
         results["ctcgen.simulate (C loop + scenario + summary)"] = rate(lambda: simulate(k, sc), n)
         q_c = c_run()[1][:, 0]
@@ -87,9 +88,6 @@ def main() -> int:
         def python_loop() -> None:
             x, v, dt = np.zeros(1), np.zeros(1), sc.dt
             for i in range(n):
-                def f(x: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-                    u = k.computed_torque(g, x, v, q_ref[i], qd_ref[i], qdd_ref[i])
-                    return v, k.forward_dynamics(x, v, u + dist[i])
                 u0 = k.computed_torque(g, x, v, q_ref[i], qd_ref[i], qdd_ref[i]) + dist[i]
                 a1 = (v, k.forward_dynamics(x, v, u0))
                 a2 = (v + dt / 2 * a1[1], k.forward_dynamics(x + dt / 2 * a1[0],
