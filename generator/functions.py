@@ -21,8 +21,9 @@ nor CasADi.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 
 def _require(ok: bool, what: str) -> None:

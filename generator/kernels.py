@@ -126,7 +126,7 @@ def hoist_trig(f: ca.Function) -> ca.Function:
     ins = [ca.SX.sym(n, f.sparsity_in(i)) for i, n in enumerate(names)]
     trig = ca.SX.sym("trig", 2 * nq)
     outs = [ca.SX(f.sparsity_out(i)) for i in range(f.n_out())]
-    work: list[ca.SX | None] = [None] * f.sz_w()
+    work: list[ca.SX] = [ca.SX(0)] * f.sz_w()  # every slot is written before it is read
     joint: dict[int, int | None] = {}  # work slot -> i, while it holds q[i] as read
     hoisted = False
     for k in range(f.n_instructions()):
@@ -138,10 +138,11 @@ def hoist_trig(f: ca.Function) -> ca.Function:
             work[o[0]] = ins[i[0]].nz[i[1]]
             joint[o[0]] = i[1] if i[0] == iq else None
             continue
+        j = joint.get(i[0]) if op in (ca.OP_COS, ca.OP_SIN) else None
         if op == ca.OP_CONST:
             value = ca.SX(f.instruction_constant(k))
-        elif op in (ca.OP_COS, ca.OP_SIN) and joint.get(i[0]) is not None:
-            value = trig[joint[i[0]] + (nq if op == ca.OP_SIN else 0)]
+        elif j is not None:
+            value = trig[j + (nq if op == ca.OP_SIN else 0)]
             hoisted = True
         elif len(i) == 1:
             value = ca.SX.unary(op, work[i[0]])
@@ -173,13 +174,12 @@ def make_kernels(nq: int, formulation: Formulation, prefix: str) -> KernelSet:
     operations: dict[str, dict[str, int]] = {}
     for e in EXPRESSIONS:
         exprs, chosen[e.name], others = [], label, {}
-        for (_, shape), value in zip(e.outputs, e.build(formulation, x), strict=True):
-            if isinstance(value, Route):
-                if len(e.outputs) == 1:
-                    chosen[e.name] = f"{label} ({value.name})"
-                    others = {f"{label} ({k})": v for k, v in value.operations.items()}
-                value = value.expression
-            exprs.append(ca.densify(value.T) if shape == "matrix" else ca.densify(value))
+        for (_, shape), built in zip(e.outputs, e.build(formulation, x), strict=True):
+            if isinstance(built, Route) and len(e.outputs) == 1:  # label the function
+                chosen[e.name] = f"{label} ({built.name})"
+                others = {f"{label} ({k})": v for k, v in built.operations.items()}
+            sx = built.expression if isinstance(built, Route) else built
+            exprs.append(ca.densify(sx.T) if shape == "matrix" else ca.densify(sx))
         f = hoist_trig(ca.Function(f"{prefix}_cg_{e.name}", [x[i] for i in e.inputs],
                                    ca.cse(exprs), list(e.inputs), [o for o, _ in e.outputs]))
         functions[e.name] = f

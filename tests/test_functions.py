@@ -11,10 +11,11 @@ from pathlib import Path
 
 import pytest
 
-from helpers import EXAMPLES, ROOT
 from ctcgen.bindings.kernel import Kernel, KernelError
-from ctcgen.functions import (ERROR_MESSAGES, INTEGRATORS, RETURN_CODES, TABLE, Arg)
+from ctcgen.functions import ERROR_MESSAGES, INTEGRATORS, RETURN_CODES, TABLE, Arg
 from ctcgen.verify import FUNCTIONS
+
+from helpers import EXAMPLES, ROOT
 
 
 def test_header_and_manifest_follow_the_table() -> None:

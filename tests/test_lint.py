@@ -34,6 +34,7 @@ PENDING = [
     "bindings/kernel.py",
     "bindings/build.py",
     "templates/",  # only templates/__init__.py is Python (clean today)
+    "generator/functions.py",  # calls control.auxiliary_input, typed when control.py merges
 ]
 
 #: A finding's line as both tools print it: "path:line:...".
