@@ -450,7 +450,7 @@ def _rate_report(desc, kernel, args, scenario=None,  # type: ignore[no-untyped-d
 
 
 def _import(args: argparse.Namespace) -> int:
-    from .description import to_yaml
+    from .yaml_format import to_yaml
     from .files import atomic_write
 
     if not args.file.lower().endswith(".urdf"):
@@ -459,7 +459,7 @@ def _import(args: argparse.Namespace) -> int:
 
     _check_conversion_target(args, IMPORT_MARKER)
 
-    from .description import overlay_merger
+    from .overlay import overlay_merger
 
     desc = load_urdf(args.file, strict=args.strict, mimic=args.mimic, name=args.name,
                      merge=overlay_merger(args.overlay, args.settling_time))

@@ -17,9 +17,9 @@ from typing import Callable
 import numpy as np
 import sympy as sp
 
-from .description import RobotDescription
 from .errors import DescriptionError, Problem
 from .kinematics import Frames, frames, number, to_sympy
+from .robot import RobotDescription
 
 
 @dataclass(frozen=True)

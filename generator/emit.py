@@ -24,10 +24,10 @@ import sympy
 
 from . import __version__
 from .control import settling_constant
-from .description import RobotDescription, c_name, internal_name
 from .errors import CodegenError
 from .lowering import KernelSet, trig_input
 from .resources import FLAGS, compiler, measure
+from .robot import RobotDescription, c_name, internal_name
 
 PRECISIONS = ("double", "float")
 MANIFEST = "manifest.json"

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
-from .description import WORLD, Joint, RobotDescription
+from .robot import WORLD, Joint, RobotDescription
 
 #: Numbers this close to 0 or +-1 in fixed transforms become exact integers, so
 #: that e.g. cos(pi/2) adds no 6e-17 terms to the model.

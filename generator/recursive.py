@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .description import WORLD, RobotDescription
+from .robot import WORLD, RobotDescription
 from .kinematics import SNAP, rpy_matrix
 from .lowering import KernelSet, count_operations, hoist_trig, make_kernels
 

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from .description import RobotDescription
+from .robot import RobotDescription
 
 
 def _rpy(r: float, p: float, y: float) -> np.ndarray:

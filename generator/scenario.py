@@ -38,8 +38,9 @@ from typing import Any
 
 import numpy as np
 
-from .description import FieldReader, Node, RobotDescription, compose_document, read_text
 from .errors import DescriptionError, Problem
+from .nodes import FieldReader, Node, compose_document, read_text
+from .robot import RobotDescription
 
 #: ``auto`` picks rk4 or implicit from the model (see ctcgen.rates.Damping.choose_integrator).
 INTEGRATORS = ("auto", "rk4", "semi_implicit_euler", "implicit")

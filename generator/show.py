@@ -35,8 +35,8 @@ from sympy.printing.latex import LatexPrinter
 from sympy.printing.str import StrPrinter
 from sympy.simplify.fu import TR8
 
-from .description import RobotDescription
 from .dynamics import symbols
+from .robot import RobotDescription
 
 SYMPY_MAX_NQ = 2
 SIMPLIFY_MAX_TERMS = 1000

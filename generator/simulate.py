@@ -14,10 +14,11 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .description import RobotDescription, load_description
+from .description import load_description
 from .errors import CtcgenError, SimulationDiverged
 from .files import atomic_write
 from .rates import damping as damping_of
+from .robot import RobotDescription
 from .scenario import Scenario, default_scenario, load_scenario, plant_description
 
 #: The C loop runs in chunks of about this many seconds, so that progress can be shown.

@@ -16,7 +16,7 @@ external references, so entity-expansion bombs never reach a parser; the subset 
 then read with the standard library's expat parser, which gives the line and column
 of every element, and each attribute is located in its start tag. The result is the
 same node tree a YAML file gives, with the URDF's positions, so every validation rule
-of :mod:`ctcgen.description` applies unchanged and points into the URDF.
+of :mod:`ctcgen.validation` applies unchanged and points into the URDF.
 
 Mapping (see docs/urdf.md), as in urdfdom (ROS's C++ parser, which Pinocchio uses):
 - ``continuous`` -> revolute without position limits; ``fixed`` stays fixed (merged
@@ -46,10 +46,11 @@ from xml.parsers import expat
 
 import numpy as np
 
-from .description import (MAX_FILE_BYTES, WORLD, FieldReader, Node, RobotDescription,
-                          describe_nodes, read_text)
 from .errors import DescriptionError, Problem
 from .kinematics import rpy_matrix
+from .nodes import MAX_FILE_BYTES, FieldReader, Node, read_text
+from .robot import WORLD, RobotDescription
+from .validation import describe_nodes
 
 MIMIC_MODES = ("reject", "independent")
 JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
@@ -397,7 +398,7 @@ def urdf_nodes(text: str, path: str, *, mimic: str = "reject",
 def load_urdf(path: str | os.PathLike[str], *, strict: bool = False, mimic: str = "reject",
               name: str | None = None, merge: Any = None) -> RobotDescription:
     """Read a URDF file into a validated :class:`RobotDescription`; ``merge`` (from
-    :func:`ctcgen.description.overlay_merger`) changes the node tree first."""
+    :func:`ctcgen.overlay.overlay_merger`) changes the node tree first."""
     text, shown = read_text(path)
     root = urdf_nodes(text, shown, mimic=mimic, name=name)
     if merge is not None:

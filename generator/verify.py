@@ -35,10 +35,10 @@ from typing import Any
 import numpy as np
 
 from .control import auxiliary_input
-from .description import RobotDescription
 from .dynamics import Dynamics
 from .errors import UsageError
 from .reference import NumericReference
+from .robot import RobotDescription
 
 TOLERANCE = {"double": 1e-10, "float": 1e-4}
 #: ``auto`` derives the SymPy reference up to this many joints ...

@@ -1,0 +1,136 @@
+"""Overlays: a YAML file (and ``--settling-time``) merged onto a description's node
+tree before it is validated, so that its values are checked by the description's own
+rules and reported at their place in the overlay file."""
+from __future__ import annotations
+
+import difflib
+import os
+from typing import Callable, Sequence
+
+import numpy as np
+
+from .errors import DescriptionError, Problem
+from .nodes import FieldReader, Node, compose_document, read_text
+
+OVERLAY_JOINT_KEYS = ("armature", "friction", "limits")
+OVERLAY_KEYS = ("name", "gravity", "controller", "joints")
+
+
+def overlay_merger(overlay: str | os.PathLike[str] | None,
+                   settling_time: float | Sequence[float] | None = None
+                   ) -> Callable[[Node], None] | None:
+    """A function that merges ``overlay`` (a YAML file) and then ``settling_time`` onto
+    a description's node tree, in place; None when there is nothing to merge.
+
+    The overlay has the description's keys ``name``, ``gravity`` and ``controller``,
+    and ``joints``: a mapping from joint name to ``armature``, ``friction`` and
+    ``limits``. Mappings are merged key by key (the overlay wins), other values are
+    replaced. Its values keep their file and position, so the description's checks
+    report them in the overlay.
+    """
+    if overlay is None and settling_time is None:
+        return None
+    tree = None
+    if overlay is not None:
+        text, shown = read_text(overlay)
+        reader = FieldReader(shown)
+        tree = compose_document(text, shown, reader, "write e.g. controller: {settling_time: 0.5}")
+        if reader.problems:
+            raise DescriptionError(reader.problems)
+        _set_path(tree, shown)
+        reader.mapping(tree, "", {k: False for k in OVERLAY_KEYS},
+                       "controller: {settling_time: 0.5}")
+        if reader.problems:
+            raise DescriptionError(reader.problems)
+    ts_node = None
+    if settling_time is not None:
+        values = [float(t) for t in np.atleast_1d(np.asarray(settling_time, dtype=float))]
+        items = [Node(repr(v), 1, 1, path="--settling-time") for v in values]
+        ts_node = items[0] if len(items) == 1 else Node(items, 1, 1, path="--settling-time")
+
+    def merge(root: Node) -> None:
+        if not isinstance(root.value, dict):
+            return  # the description's own checks report it
+        if tree is not None:
+            _merge_overlay(root, tree)
+        if ts_node is not None:
+            controller = root.value.get("controller")
+            if controller is None or not isinstance(controller.value, dict):
+                controller = Node({}, 1, 1, path="--settling-time")
+                root.value["controller"] = controller
+                root.key_pos["controller"] = (1, 1)
+            controller.value["settling_time"] = ts_node
+            controller.key_pos["settling_time"] = (1, 1)
+
+    return merge
+
+
+def _set_path(node: Node, path: str) -> None:
+    node.path = path
+    if isinstance(node.value, dict):
+        for sub in node.value.values():
+            _set_path(sub, path)
+    elif isinstance(node.value, list):
+        for sub in node.value:
+            _set_path(sub, path)
+
+
+def _merge_overlay(root: Node, tree: Node) -> None:
+    problems: list[Problem] = []
+    doc = root.value
+    for key, node in tree.value.items():
+        if key != "joints":
+            _merge_into(root, key, node, tree.key_pos[key])
+            continue
+        if not isinstance(node.value, dict):
+            problems.append(Problem(node.path or "", node.line, node.col, "joints",
+                                    f"expected a mapping from joint name to settings, got a "
+                                    f"{node.kind}", "write e.g. joints: {elbow: {armature: 0.01}}"))
+            continue
+        base = doc.get("joints")
+        by_name = {}
+        if base is not None and isinstance(base.value, list):
+            for item in base.value:
+                name = item.value.get("name") if isinstance(item.value, dict) else None
+                if name is not None and isinstance(name.value, str):
+                    by_name.setdefault(name.value, item)
+        for jname, settings in node.value.items():
+            kline, kcol = node.key_pos[jname]
+            where = f"joints.{jname}"
+            target = by_name.get(jname)
+            if target is None:
+                close = difflib.get_close_matches(jname, list(by_name), n=1)
+                problems.append(Problem(settings.path or "", kline, kcol, where,
+                                        f"no joint named {jname!r} in the description",
+                                        f"did you mean {close[0]!r}?" if close else
+                                        f"joints are {', '.join(by_name) or '(none)'}"))
+                continue
+            if not isinstance(settings.value, dict):
+                problems.append(Problem(settings.path or "", settings.line, settings.col, where,
+                                        f"expected a mapping, got a {settings.kind}",
+                                        "write e.g. {armature: 0.01, friction: {viscous: 0.1}}"))
+                continue
+            for key, value in settings.value.items():
+                if key not in OVERLAY_JOINT_KEYS:
+                    close = difflib.get_close_matches(key, OVERLAY_JOINT_KEYS, n=1)
+                    line, col = settings.key_pos[key]
+                    problems.append(Problem(
+                        value.path or "", line, col, f"{where}.{key}",
+                        "an overlay sets only armature, friction and limits of a joint",
+                        f"did you mean {close[0]!r}?" if close else
+                        "change the joint itself in the description"))
+                    continue
+                _merge_into(target, key, value, settings.key_pos[key])
+    if problems:
+        raise DescriptionError(problems)
+
+
+def _merge_into(parent: Node, key: str, node: Node, pos: tuple[int, int]) -> None:
+    """parent[key] = node, or key by key when both are mappings."""
+    old = parent.value.get(key)
+    if old is not None and isinstance(old.value, dict) and isinstance(node.value, dict):
+        for sub, value in node.value.items():
+            _merge_into(old, sub, value, node.key_pos[sub])
+        return
+    parent.value[key] = node
+    parent.key_pos[key] = pos
