@@ -24,7 +24,7 @@ __version__ = "0.1.0"
 _LAZY = {
     "build": ("ctcgen.pipeline", "build"),
     "load": ("ctcgen.bindings.kernel", "load_kernel"),
-    "load_description": ("ctcgen.description", "load_description"),
+    "load_description": ("ctcgen.loader", "load_description"),
     "derive": ("ctcgen.dynamics", "derive"),
     "gains": ("ctcgen.control", "gains"),
     "verify": ("ctcgen.verify", "verify"),

@@ -183,7 +183,7 @@ def _settling_times(text: str) -> list[float]:
 
 def _load(args: argparse.Namespace, **options: object):  # noqa: ANN202
     """The description named on the command line, with its overlay and settling times."""
-    from .description import load_description
+    from .loader import load_description
 
     opts = {"strict": args.strict, "mimic": args.mimic, "overlay": args.overlay,
             "settling_time": args.settling_time, **options}

@@ -17,12 +17,12 @@ from typing import Any, Callable, Iterator, Sequence, TextIO
 import numpy as np
 
 from . import __version__
-from .description import load_description
 from .dynamics import check_mass_matrix, derive
 from .emit import (MANIFEST, GeneratedFiles, build_options, foreign_files, install,
                    make_staging_dir, read_manifest, render_sources, staging_dir,
                    versions, write_files)
 from .errors import UsageError
+from .loader import load_description
 from .lowering import KernelSet, lower, select
 from .recursive import recursive_kernels
 from .robot import RobotDescription, internal_name

@@ -14,9 +14,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .description import load_description
 from .errors import CtcgenError, SimulationDiverged
 from .files import atomic_write
+from .loader import load_description
 from .rates import damping as damping_of
 from .robot import RobotDescription
 from .scenario import Scenario, default_scenario, load_scenario, plant_description
