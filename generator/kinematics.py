@@ -3,21 +3,18 @@
 URDF conventions: a joint's frame is its parent's frame moved by ``origin``
 (translation ``xyz``, then the fixed-axis rotation ``rpy``: R = Rz(y) Ry(p) Rx(r));
 the child link's frame is the joint frame moved by the joint (rotation about
-``axis`` by q, or translation along it by q).
+``axis`` by q, or translation along it by q). The numeric rotation is
+:func:`ctcgen.spatial.rpy_matrix`.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 import sympy as sp
 
 from .robot import WORLD, Joint, RobotDescription
-
-#: Numbers this close to 0 or +-1 in fixed transforms become exact integers, so
-#: that e.g. cos(pi/2) adds no 6e-17 terms to the model.
-SNAP = 1e-14
+from .spatial import SNAP, rpy_matrix
 
 
 def number(x: float) -> sp.Expr:
@@ -26,18 +23,6 @@ def number(x: float) -> sp.Expr:
         if abs(x - exact) <= SNAP:
             return sp.Integer(exact)
     return sp.Float(x, 17)
-
-
-def rpy_matrix(rpy: tuple[float, float, float]) -> np.ndarray:
-    """URDF roll-pitch-yaw: R = Rz(yaw) Ry(pitch) Rx(roll), numerically."""
-    r, p, y = rpy
-    cr, sr, cp, spp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), \
-        math.cos(y), math.sin(y)
-    return np.array([
-        [cy * cp, cy * spp * sr - sy * cr, cy * spp * cr + sy * sr],
-        [sy * cp, sy * spp * sr + cy * cr, sy * spp * cr - cy * sr],
-        [-spp, cp * sr, cp * cr],
-    ])
 
 
 def to_sympy(a: np.ndarray) -> sp.Matrix:

@@ -25,9 +25,9 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .robot import WORLD, RobotDescription
-from .kinematics import SNAP, rpy_matrix
 from .lowering import KernelSet, count_operations, hoist_trig, make_kernels
+from .robot import WORLD, RobotDescription
+from .spatial import SNAP, rpy_matrix
 
 
 @dataclass(frozen=True)

@@ -47,9 +47,9 @@ from xml.parsers import expat
 import numpy as np
 
 from .errors import DescriptionError, Problem
-from .kinematics import rpy_matrix
 from .nodes import MAX_FILE_BYTES, FieldReader, Node, read_text
 from .robot import WORLD, RobotDescription
+from .spatial import rpy_matrix
 from .validation import describe_nodes
 
 MIMIC_MODES = ("reject", "independent")

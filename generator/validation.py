@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from .control import settling_constant
 from .errors import DescriptionError
 from .nodes import FieldReader, Node
 from .robot import (JOINT_TYPES, WORLD, Controller, InertiaWarning, Joint, Link,
@@ -528,8 +529,6 @@ def _gains_finite(r: FieldReader, node: Node | None, t_s: tuple[float, ...],
                   threshold: float) -> bool:
     """Refuse settling times so small that kp = (P / t_s)^2 overflows (kv = 2 P / t_s
     is then finite too): computed_torque would return inf."""
-    from .control import settling_constant
-
     P = settling_constant(threshold)
     t_min = P / math.sqrt(MAX_GAIN)
     ok = True
