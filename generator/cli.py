@@ -281,7 +281,7 @@ def _dispatch(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
-    from .pipeline import Progress
+    from .progress import Progress
     from .show import check_digits, show_lines
 
     check_digits(args.digits)
@@ -306,7 +306,8 @@ def _kernel_needed(command: str) -> Iterator[None]:
 def _verify(args: argparse.Namespace) -> int:
     from ctcgen.bindings.kernel import load_kernel
 
-    from .pipeline import Progress, build, default_out_dir
+    from .pipeline import build, default_out_dir
+    from .progress import Progress
     from .verify import verify
 
     out, opts = _reuse(args)

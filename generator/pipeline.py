@@ -8,11 +8,8 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
-import sys
-import time
-from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Callable, Iterator, Sequence, TextIO
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -24,36 +21,9 @@ from .emit import (MANIFEST, GeneratedFiles, build_options, foreign_files, insta
 from .errors import UsageError
 from .loader import load_description
 from .lowering import KernelSet, lower, select
+from .progress import Progress
 from .recursive import recursive_kernels
 from .robot import RobotDescription, internal_name
-
-
-class Progress:
-    """Stage timings on stderr (``derive 0.41 s``); silent when ``quiet``."""
-
-    def __init__(self, quiet: bool = False, stream: TextIO | None = None):
-        self.quiet = quiet
-        self.stream = stream or sys.stderr
-        self.times: dict[str, float] = {}
-
-    @contextmanager
-    def stage(self, name: str, what: str = "") -> Iterator[None]:
-        if not self.quiet:
-            print(f"{name:<9} {what}".rstrip() + " ...", end="", file=self.stream, flush=True)
-        start = time.perf_counter()
-        try:
-            yield
-        except BaseException:
-            if not self.quiet:
-                print(" failed", file=self.stream, flush=True)
-            raise
-        self.times[name] = time.perf_counter() - start
-        if not self.quiet:
-            print(f" {self.times[name]:.2f} s", file=self.stream, flush=True)
-
-    def say(self, text: str) -> None:
-        if not self.quiet:
-            print(text, file=self.stream, flush=True)
 
 
 def default_out_dir(desc: RobotDescription) -> Path:

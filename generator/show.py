@@ -234,7 +234,7 @@ def _entry_name(label: str, k: int, cols: int, latex: bool) -> str:
 def show_lines(desc: RobotDescription, digits: int = 6, latex: bool = False,
                progress: Any = None) -> list[str]:
     """The lines ``ctcgen show`` prints (see the module docstring for the rule)."""
-    from .pipeline import Progress
+    from .progress import Progress
 
     progress = progress or Progress(quiet=True)
     printer = _Latex(digits) if latex else _Str(digits)

@@ -309,7 +309,7 @@ def references(model: Dynamics | RobotDescription, policy: str = "auto",
     always the numeric one; the SymPy one when ``model`` is a :class:`Dynamics`, or
     per ``policy`` (see the module docstring). A skipped one has no model (None)."""
     from .dynamics import derive
-    from .pipeline import Progress
+    from .progress import Progress
 
     progress = progress or Progress(quiet=True)
     desc = model.desc if isinstance(model, Dynamics) else model
@@ -359,7 +359,7 @@ def verify(kernel: Any, model: Dynamics | RobotDescription, n: int = 1000, seed:
     progress : pipeline.Progress, optional
         Stage lines on stderr.
     """
-    from .pipeline import Progress
+    from .progress import Progress
 
     progress = progress or Progress(quiet=True)
     desc = model.desc if isinstance(model, Dynamics) else model
