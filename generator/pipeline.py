@@ -9,7 +9,7 @@ import hashlib
 import os
 import shutil
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 import numpy as np
 
@@ -24,6 +24,9 @@ from .lowering import KernelSet, lower, select
 from .progress import Progress
 from .recursive import recursive_kernels
 from .robot import RobotDescription, internal_name
+
+if TYPE_CHECKING:
+    from ctcgen.bindings.kernel import Kernel
 
 
 def default_out_dir(desc: RobotDescription) -> Path:
@@ -215,6 +218,17 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
     return GeneratedFiles(out, manifest, tuple(sorted(files)), rebuilt=True)
 
 
+def build_kernel(desc: RobotDescription, out_dir: str | Path, *,
+                 precision: str = "double") -> Kernel:
+    """Build ``desc`` into ``out_dir`` (left alone when up to date, as by
+    :func:`build_description`) and load its kernel: how a stage above the pipeline
+    (the plant models of ``ctcgen simulate``) gets a kernel of a description it made."""
+    from ctcgen.bindings.kernel import load_kernel
+
+    build_description(desc, out_dir, precision=precision)
+    return load_kernel(out_dir)
+
+
 #: The options a build records and verify/simulate reuse, with their defaults.
 REUSED_OPTIONS = {"precision": "double", "formulation": "auto", "mimic": "reject",
                   "strict": False, "overlay": None, "settling_time": None}
@@ -296,6 +310,6 @@ def _shown(value: Any) -> str:
     return str(value)
 
 
-__all__ = ["build", "build_description", "check_description", "reuse_options",
-           "recorded_options", "derive_kernels", "LAGRANGIAN_MAX_NQ", "Progress",
-           "default_out_dir", "MANIFEST"]
+__all__ = ["build", "build_description", "build_kernel", "check_description",
+           "reuse_options", "recorded_options", "derive_kernels", "LAGRANGIAN_MAX_NQ",
+           "Progress", "default_out_dir", "MANIFEST"]

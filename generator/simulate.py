@@ -313,16 +313,13 @@ def _description(kernel: Any, scenario: Any, description: Any) -> RobotDescripti
 def build_plant(desc: RobotDescription, scenario: Scenario, kernel: Any,
                 plant_dir: str | os.PathLike[str] | None = None) -> Any:
     """Build (once, cached by content) the kernel of the scenario's plant."""
-    from ctcgen.bindings.kernel import load_kernel
-
-    from .pipeline import build_description
+    from .pipeline import build_kernel
 
     other = load_description(scenario.plant.description) if scenario.plant.description else None
     pdesc = plant_description(desc, scenario.plant, other)
     base = Path(plant_dir) if plant_dir else Path(kernel.out_dir).resolve().parent / ".plants"
     out = base / f"{pdesc.name}-{pdesc.sha256[:12]}"
-    build_description(pdesc, out, precision=kernel.manifest["real"])
-    return load_kernel(out)
+    return build_kernel(pdesc, out, precision=kernel.manifest["real"])
 
 
 # --------------------------------------------------------------------------- reference
