@@ -146,7 +146,8 @@ class FieldReader:
     def number(self, node: Node, where: str, *, minimum: float | None = None,
                strict_min: bool = False, example: str = "1.0") -> float | None:
         if not isinstance(node.value, str):
-            self.error(node, where, f"expected a number, got a {node.kind}", f"write e.g. {example}")
+            self.error(node, where, f"expected a number, got a {node.kind}",
+                       f"write e.g. {example}")
             return None
         text = node.value.strip()
         if text.lower() in {"nan", ".nan", "inf", ".inf", "-inf", "-.inf", "+inf", "+.inf"}:
@@ -164,7 +165,8 @@ class FieldReader:
             return None
         return value
 
-    def vector(self, node: Node, where: str, example: str = "[0, 0, 1]") -> tuple[float, ...] | None:
+    def vector(self, node: Node, where: str,
+               example: str = "[0, 0, 1]") -> tuple[float, ...] | None:
         if not isinstance(node.value, list) or len(node.value) != 3:
             count = len(node.value) if isinstance(node.value, list) else 0
             got = (f"{count} number" + ("" if count == 1 else "s")) \

@@ -402,8 +402,8 @@ def _tree(r: FieldReader, root: Node, links: list[Link],
             ok = False
             continue
         if j.child == j.parent:
-            r.error(d["child"], f"{_where(rj, raw)}.child", "a joint cannot connect a link to itself",
-                    "name two different links")
+            r.error(d["child"], f"{_where(rj, raw)}.child",
+                    "a joint cannot connect a link to itself", "name two different links")
             ok = False
             continue
         if j.child in parent_joint:
