@@ -23,7 +23,7 @@ from .files import check_output_dir, check_output_file, writing_into, written_by
 if TYPE_CHECKING:  # the stages are imported when a command needs them (start-up time)
     from ctcgen.bindings.kernel import Kernel
 
-    from .description import RobotDescription
+    from .robot import RobotDescription
     from .rates import MassMatrix
     from .scenario import Scenario
 
@@ -192,7 +192,7 @@ def _settling_times(text: str) -> list[float]:
 
 def _load(args: argparse.Namespace, **options: object) -> RobotDescription:
     """The description named on the command line, with its overlay and settling times."""
-    from .description import load_description
+    from .loader import load_description
 
     opts = {"strict": args.strict, "mimic": args.mimic, "overlay": args.overlay,
             "settling_time": args.settling_time, **options}
@@ -288,7 +288,7 @@ def _dispatch(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
-    from .pipeline import Progress
+    from .progress import Progress
     from .show import check_digits, show_lines
 
     check_digits(args.digits)
@@ -313,7 +313,8 @@ def _kernel_needed(command: str) -> Iterator[None]:
 def _verify(args: argparse.Namespace) -> int:
     from ctcgen.bindings.kernel import load_kernel
 
-    from .pipeline import Progress, build, default_out_dir
+    from .pipeline import build, default_out_dir
+    from .progress import Progress
     from .verify import verify
 
     out, opts = _reuse(args)
@@ -458,7 +459,7 @@ def _rate_report(desc: RobotDescription, kernel: Kernel | None, args: argparse.N
 
 
 def _import(args: argparse.Namespace) -> int:
-    from .description import to_yaml
+    from .yaml_format import to_yaml
     from .files import atomic_write
 
     if not args.file.lower().endswith(".urdf"):
@@ -467,7 +468,7 @@ def _import(args: argparse.Namespace) -> int:
 
     _check_conversion_target(args, IMPORT_MARKER)
 
-    from .description import overlay_merger
+    from .overlay import overlay_merger
 
     desc = load_urdf(args.file, strict=args.strict, mimic=args.mimic, name=args.name,
                      merge=overlay_merger(args.overlay, args.settling_time))

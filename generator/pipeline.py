@@ -8,52 +8,26 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
-import sys
-import time
-from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Callable, Iterator, Sequence, TextIO
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 import numpy as np
 
 from . import __version__
-from .description import RobotDescription, internal_name, load_description
 from .dynamics import check_mass_matrix, derive
 from .emit import (MANIFEST, GeneratedFiles, build_options, foreign_files, install,
                    make_staging_dir, read_manifest, render_sources, staging_dir,
                    versions, write_files)
 from .errors import UsageError
 from .kernels import KernelSet, select
+from .loader import load_description
 from .lowering import lower
+from .progress import Progress
 from .recursive import recursive_kernels
+from .robot import RobotDescription, internal_name
 
-
-class Progress:
-    """Stage timings on stderr (``derive 0.41 s``); silent when ``quiet``."""
-
-    def __init__(self, quiet: bool = False, stream: TextIO | None = None):
-        self.quiet = quiet
-        self.stream = stream or sys.stderr
-        self.times: dict[str, float] = {}
-
-    @contextmanager
-    def stage(self, name: str, what: str = "") -> Iterator[None]:
-        if not self.quiet:
-            print(f"{name:<9} {what}".rstrip() + " ...", end="", file=self.stream, flush=True)
-        start = time.perf_counter()
-        try:
-            yield
-        except BaseException:
-            if not self.quiet:
-                print(" failed", file=self.stream, flush=True)
-            raise
-        self.times[name] = time.perf_counter() - start
-        if not self.quiet:
-            print(f" {self.times[name]:.2f} s", file=self.stream, flush=True)
-
-    def say(self, text: str) -> None:
-        if not self.quiet:
-            print(text, file=self.stream, flush=True)
+if TYPE_CHECKING:
+    from ctcgen.bindings.kernel import Kernel
 
 
 def default_out_dir(desc: RobotDescription) -> Path:
@@ -245,6 +219,17 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
     return GeneratedFiles(out, manifest, tuple(sorted(files)), rebuilt=True)
 
 
+def build_kernel(desc: RobotDescription, out_dir: str | Path, *,
+                 precision: str = "double") -> Kernel:
+    """Build ``desc`` into ``out_dir`` (left alone when up to date, as by
+    :func:`build_description`) and load its kernel: how a stage above the pipeline
+    (the plant models of ``ctcgen simulate``) gets a kernel of a description it made."""
+    from ctcgen.bindings.kernel import load_kernel
+
+    build_description(desc, out_dir, precision=precision)
+    return load_kernel(out_dir)
+
+
 #: The options a build records and verify/simulate reuse, with their defaults.
 REUSED_OPTIONS = {"precision": "double", "formulation": "auto", "mimic": "reject",
                   "strict": False, "overlay": None, "settling_time": None}
@@ -326,6 +311,6 @@ def _shown(value: Any) -> str:
     return str(value)
 
 
-__all__ = ["build", "build_description", "check_description", "reuse_options",
-           "recorded_options", "derive_kernels", "LAGRANGIAN_MAX_NQ", "Progress",
-           "default_out_dir", "MANIFEST"]
+__all__ = ["build", "build_description", "build_kernel", "check_description",
+           "reuse_options", "recorded_options", "derive_kernels", "LAGRANGIAN_MAX_NQ",
+           "Progress", "default_out_dir", "MANIFEST"]

@@ -35,11 +35,11 @@ from typing import Any
 import numpy as np
 
 from .control import Gains, auxiliary_input
-from .description import RobotDescription
 from .dynamics import Dynamics
 from .errors import UsageError
 from .functions import TABLE, KernelFunction, Scale
 from .reference import NumericReference
+from .robot import RobotDescription
 
 TOLERANCE = {"double": 1e-10, "float": 1e-4}
 #: ``auto`` derives the SymPy reference up to this many joints ...
@@ -325,7 +325,7 @@ def references(model: Dynamics | RobotDescription, policy: str = "auto",
     always the numeric one; the SymPy one when ``model`` is a :class:`Dynamics`, or
     per ``policy`` (see the module docstring). A skipped one has no model (None)."""
     from .dynamics import derive
-    from .pipeline import Progress
+    from .progress import Progress
 
     progress = progress or Progress(quiet=True)
     desc = model.desc if isinstance(model, Dynamics) else model
@@ -375,7 +375,7 @@ def verify(kernel: Any, model: Dynamics | RobotDescription, n: int = 1000, seed:
     progress : pipeline.Progress, optional
         Stage lines on stderr.
     """
-    from .pipeline import Progress
+    from .progress import Progress
 
     progress = progress or Progress(quiet=True)
     desc = model.desc if isinstance(model, Dynamics) else model
