@@ -9,7 +9,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import sympy as sp
 
 
 def settling_constant(threshold: float = 0.02) -> float:
@@ -19,6 +18,8 @@ def settling_constant(threshold: float = 0.02) -> float:
     """
     if not 0.0 < threshold < 1.0:
         raise ValueError(f"threshold must be in (0, 1), got {threshold}")
+    import sympy as sp  # here, so that the kernels can use auxiliary_input without SymPy
+
     w = sp.LambertW(-sp.Float(threshold, 30) / sp.E, -1)
     return float(sp.N(-1 - w, 30))
 

@@ -4,8 +4,9 @@ A formulation (the SymPy Lagrangian of :mod:`ctcgen.lowering`, the recursive alg
 of :mod:`ctcgen.recursive`) is an object with the methods of :class:`Formulation`,
 returning CasADi SX expressions; a method may return a :class:`Route` instead when it
 chose among exact alternatives, to record which one and what each would cost.
-:func:`make_kernels` wraps the expressions in named Functions with the standard
-signatures below; the emitter only needs those, so every formulation shares one path to C.
+:func:`formulation_outputs` calls them and :func:`make_kernels` wraps the expressions in
+named Functions with the standard signatures below (recording the Routes); the emitter
+only needs those, so every formulation shares one path to C.
 This module imports neither SymPy nor the description's readers.
 
 =====================  ===========================================  ==========
@@ -34,6 +35,8 @@ from typing import Any, Callable, Protocol
 import casadi as ca
 import numpy as np
 
+from .control import auxiliary_input
+
 
 @dataclass(frozen=True)
 class Route:
@@ -53,7 +56,8 @@ class Formulation(Protocol):
     M qdd + C qd + G - u_f = u.
     """
 
-    name: str
+    @property
+    def name(self) -> str: ...  # read-only: formulations are frozen values
 
     def mass_matrix(self, q: ca.SX) -> ca.SX | Route: ...
 
@@ -177,31 +181,50 @@ def hoist_trig(f: ca.Function) -> ca.Function:
     return ca.Function(f.name(), [*ins, trig], outs, [*names, "trig"], f.name_out())
 
 
-def make_kernels(nq: int, build: Callable[[dict[str, ca.SX]], dict[str, ca.SX]],
+def formulation_outputs(f: Formulation, sym: dict[str, ca.SX]) -> dict[str, ca.SX | Route]:
+    """The outputs :func:`make_kernels` reads, built from a formulation's methods (a
+    :class:`Route` kept as returned): M, C, G, u_f, h, u for ``sym["qdd"]`` and u_ct, the
+    inverse dynamics for the control law's auxiliary input v."""
+    q, qd = sym["q"], sym["qd"]
+    v = auxiliary_input(sym["kp"], sym["kv"], q, qd, sym["q_ref"], sym["qd_ref"], sym["qdd_ref"])
+    return {"M": f.mass_matrix(q), "C": f.coriolis_matrix(q, qd), "G": f.gravity_vector(q),
+            "u_f": f.friction_force(qd), "h": f.nonlinear_effects(q, qd),
+            "u": f.inverse_dynamics(q, qd, sym["qdd"]), "u_ct": f.inverse_dynamics(q, qd, v)}
+
+
+def make_kernels(nq: int, build: Callable[[dict[str, ca.SX]], dict[str, ca.SX | Route]],
                  prefix: str, formulation: str) -> KernelSet:
     """Wrap expressions in named Functions with the standard signatures.
 
     ``build(inputs)`` maps input symbols to the outputs M, C, G, u_f, h, u (for
-    qdd) and u_ct (for the control law's v).
+    qdd) and u_ct (for the control law's v), e.g. :func:`formulation_outputs`. Where a
+    function's one output is a :class:`Route`, ``chosen`` names it as
+    ``"FORMULATION (ROUTE)"`` and ``operations`` adds every route's count.
     """
     sym = {n: ca.SX.sym(n, nq) for n in ("kp", "kv", "q", "qd", "qdd", "q_ref", "qd_ref",
                                          "qdd_ref")}
     out = build(sym)
-    outputs = {"M": out["M"], "C": out["C"], "G": out["G"], "u_f": out["u_f"], "h": out["h"]}
+    reads = {name: ("u",) if name == "inverse_dynamics" else
+             ("u_ct",) if name == "computed_torque" else outs
+             for name, (_, outs) in SIGNATURES.items()}
     functions: dict[str, ca.Function] = {}
     for name, (ins, outs) in SIGNATURES.items():
-        if name == "inverse_dynamics":
-            exprs = [out["u"]]
-        elif name == "computed_torque":
-            exprs = [out["u_ct"]]
-        else:
-            exprs = [outputs[o] for o in outs]
+        exprs = [_expression(out[k]) for k in reads[name]]
         exprs = [ca.densify(x.T) if o in MATRIX_OUTPUTS else ca.densify(x)
                  for o, x in zip(outs, exprs)]
         exprs = ca.cse(exprs)
         functions[name] = hoist_trig(ca.Function(f"{prefix}_cg_{name}", [sym[i] for i in ins],
                                                  exprs, list(ins), list(outs)))
-    return KernelSet(nq, functions, formulation,
-                     chosen={name: formulation for name in functions},
-                     operations={name: {formulation: count_operations(f)}
-                                 for name, f in functions.items()})
+    chosen = {name: formulation for name in functions}
+    operations = {name: {formulation: count_operations(f)} for name, f in functions.items()}
+    for name, keys in reads.items():
+        route = out[keys[0]] if len(keys) == 1 else None
+        if isinstance(route, Route):
+            chosen[name] = f"{formulation} ({route.name})"
+            operations[name].update({f"{formulation} ({k})": count
+                                     for k, count in route.operations.items()})
+    return KernelSet(nq, functions, formulation, chosen=chosen, operations=operations)
+
+
+def _expression(x: ca.SX | Route) -> ca.SX:
+    return x.expression if isinstance(x, Route) else x

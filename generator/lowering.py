@@ -2,7 +2,8 @@
 
 :class:`LagrangianFormulation` translates the matrices of a :class:`~ctcgen.dynamics.Dynamics`
 into SX once per set of input symbols and builds every quantity from them
-(h = C qd + G - u_f, u = M qdd + h), for :func:`ctcgen.kernels.make_kernels`.
+(h = C qd + G - u_f, u = M qdd + h), for :func:`ctcgen.kernels.make_kernels`
+(through :func:`ctcgen.kernels.formulation_outputs`).
 """
 from __future__ import annotations
 
@@ -12,9 +13,8 @@ from typing import Any
 
 import casadi as ca
 
-from .control import auxiliary_input
 from .dynamics import Dynamics
-from .kernels import KernelSet, make_kernels
+from .kernels import KernelSet, formulation_outputs, make_kernels
 from .translate import SympyToCasadi
 
 @dataclass(frozen=True, eq=False)
@@ -66,18 +66,6 @@ class LagrangianFormulation:
 
     def inverse_dynamics(self, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> ca.SX:
         return ca.mtimes(self._matrices(q, qd)["M"], qdd) + self.nonlinear_effects(q, qd)
-
-
-def formulation_outputs(f: Any, sym: dict[str, ca.SX]) -> dict[str, ca.SX]:
-    """The outputs :func:`make_kernels` reads, built from a formulation's methods."""
-    def expr(x: Any) -> ca.SX:
-        return x.expression if hasattr(x, "expression") else x
-    q, qd = sym["q"], sym["qd"]
-    v = auxiliary_input(sym["kp"], sym["kv"], q, qd, sym["q_ref"], sym["qd_ref"], sym["qdd_ref"])
-    return {"M": expr(f.mass_matrix(q)), "C": expr(f.coriolis_matrix(q, qd)),
-            "G": expr(f.gravity_vector(q)), "u_f": expr(f.friction_force(qd)),
-            "h": expr(f.nonlinear_effects(q, qd)), "u": expr(f.inverse_dynamics(q, qd, sym["qdd"])),
-            "u_ct": expr(f.inverse_dynamics(q, qd, v))}
 
 
 def lower(dyn: Dynamics, prefix: str | None = None) -> KernelSet:
