@@ -4,7 +4,7 @@
   (body-frame 3-vectors; base acceleration -g carries gravity);
 - M: composite-rigid-body algorithm, each entry computed once and mirrored;
 - C: the Christoffel-consistent Coriolis matrix, by the cheapest of four exact routes
-  (see :meth:`Model.coriolis_routes`): AD of the CRBA mass matrix, the same with the
+  (see :func:`coriolis_routes`): AD of the CRBA mass matrix, the same with the
   Jacobian of M qd in closed form, half the velocity Jacobian of the Newton-Euler
   bias, or the recursion of Echeandia and Wensing (2021) behind
   pinocchio.computeCoriolisMatrix.
@@ -14,6 +14,12 @@ of the links attached to its child by fixed joints, with mass, centre of mass an
 inertia composed exactly (parallel-axis theorem); the fixed transforms are folded
 into the joint origins. Numbers that are exactly 0 or +-1 (axis-aligned joints,
 zero inertia products) are folded away by CasADi's SX simplification.
+
+As in Pinocchio, the model and the algorithms are apart: :class:`Model` is a frozen
+value (the merged bodies, nq, gravity and one CRBA option, decided once by
+:meth:`Model.of`), and :func:`transforms`, :func:`rnea`, :func:`composite_inertias`,
+:func:`crba`, :func:`momentum_jacobian`, :func:`coriolis`, :func:`coriolis_routes` and
+:func:`cheapest_coriolis` are free functions of it that build SX and keep nothing.
 
 This module is cross-checked against the SymPy Lagrangian (``dynamics.py``) and
 Pinocchio by the tests; never the other way round.
@@ -26,8 +32,8 @@ import casadi as ca
 import numpy as np
 
 from .description import WORLD, RobotDescription
+from .kernels import KernelSet, Route, count_operations, hoist_trig, make_kernels
 from .kinematics import SNAP, rpy_matrix
-from .kernels import KernelSet, count_operations, hoist_trig, make_kernels
 
 
 @dataclass(frozen=True)
@@ -146,284 +152,306 @@ def _spin(axis: np.ndarray, angle: ca.SX, J: ca.SX) -> ca.SX | None:
     return out
 
 
+@dataclass(frozen=True, eq=False)
 class Model:
-    """The numeric tree of bodies with SX helpers for the recursions."""
+    """The numeric tree of bodies that the recursions below run on (Pinocchio's Model):
+    a constant value, made once per description by :meth:`of`.
 
-    def __init__(self, desc: RobotDescription):
-        self.desc = desc
-        self.bodies = merged_bodies(desc)
-        self.nq = desc.nq
-        self.gravity = np.array(desc.gravity)
-        # rotate composite inertias by double angles (_spin) where that makes the
-        # mass matrix cheaper: it depends on the robot's sparsity
-        q = ca.SX.sym("q", self.nq)
-        counts = {}
-        for self.spin in (True, False):
-            counts[self.spin] = count_operations(ca.Function("M", [q], ca.cse([self.crba(q)])))
-        self.spin = counts[True] < counts[False]
+    ``bodies`` are the merged bodies in q order (:func:`merged_bodies`), ``gravity``
+    the gravitational acceleration [m/s^2], shape (3,), in base coordinates. ``spin``:
+    the CRBA rotates composite inertias by double angles (:func:`_spin`) where a joint
+    axis is along x, y or z; whether that is cheaper depends on the robot's sparsity,
+    so :meth:`of` counts both. Holds numpy arrays: compared by identity.
+    """
 
-    def transforms(self, q: ca.SX) -> list[tuple[ca.SX, ca.SX]]:
-        """Per body: (R, p) with x_parent = R x_child + p."""
-        out = []
-        for b in self.bodies:
-            E = _const(b.rotation)
-            if b.kind == "revolute":
-                R = ca.mtimes(E, _rotation(b.axis, q[b.index]))
-                p = _const(b.translation)
-            else:
-                R = E
-                p = _const(b.translation) + ca.mtimes(E, _const(b.axis)) * q[b.index]
-            out.append((R, p))
+    bodies: tuple[Body, ...]
+    nq: int
+    gravity: np.ndarray
+    spin: bool
+
+    @classmethod
+    def of(cls, desc: RobotDescription) -> Model:
+        """The model of ``desc``; ``spin`` is True where it gives the mass matrix
+        fewer operations after CSE than without (each variant's CRBA built once)."""
+        bodies, gravity = tuple(merged_bodies(desc)), np.array(desc.gravity)
+        variants = {spin: cls(bodies, desc.nq, gravity, spin) for spin in (True, False)}
+        q = ca.SX.sym("q", desc.nq)
+        counts = {spin: count_operations(ca.Function("M", [q], ca.cse([crba(model, q)])))
+                  for spin, model in variants.items()}
+        return variants[counts[True] < counts[False]]
+
+
+def transforms(model: Model, q: ca.SX) -> list[tuple[ca.SX, ca.SX]]:
+    """Per body: (R, p) with x_parent = R x_child + p."""
+    out = []
+    for b in model.bodies:
+        E = _const(b.rotation)
+        if b.kind == "revolute":
+            R = ca.mtimes(E, _rotation(b.axis, q[b.index]))
+            p = _const(b.translation)
+        else:
+            R = E
+            p = _const(b.translation) + ca.mtimes(E, _const(b.axis)) * q[b.index]
+        out.append((R, p))
+    return out
+
+
+def rnea(model: Model, q: ca.SX, qd: ca.SX | None, qdd: ca.SX | None,
+         gravity: bool = True) -> ca.SX:
+    """Rigid-body efforts M qdd + C qd + G (no friction, no armature)."""
+    X = transforms(model, q)
+    zero = ca.SX.zeros(3, 1)
+    w, dw, acc, F, N = {}, {}, {}, {}, {}
+    base_acc = _const(-model.gravity) if gravity else zero
+    for b in model.bodies:
+        R, p = X[b.index]
+        a = _const(b.axis)
+        if b.parent < 0:
+            w_p, dw_p, acc_p = zero, zero, base_acc
+        else:
+            w_p, dw_p, acc_p = w[b.parent], dw[b.parent], acc[b.parent]
+        Rt = R.T
+        acc_o = acc_p + _cross(dw_p, p) + _cross(w_p, _cross(w_p, p))
+        wi = ca.mtimes(Rt, w_p)
+        dwi = ca.mtimes(Rt, dw_p)
+        ai = ca.mtimes(Rt, acc_o)
+        rate = qd[b.index] if qd is not None else 0
+        acc_q = qdd[b.index] if qdd is not None else 0
+        if b.kind == "revolute":
+            if qd is not None:
+                dwi = dwi + _cross(wi, a * rate)
+                wi = wi + a * rate
+            if qdd is not None:
+                dwi = dwi + a * acc_q
+        else:
+            if qd is not None:
+                ai = ai + 2 * _cross(wi, a * rate)
+            if qdd is not None:
+                ai = ai + a * acc_q
+        w[b.index], dw[b.index], acc[b.index] = wi, dwi, ai
+        c, m, Ic = _const(b.com), b.mass, _const(b.inertia)
+        ac = ai + _cross(dwi, c) + _cross(wi, _cross(wi, c))
+        f = m * ac
+        F[b.index] = f
+        N[b.index] = ca.mtimes(Ic, dwi) + _cross(wi, ca.mtimes(Ic, wi)) + _cross(c, f)
+    tau = [ca.SX(0)] * model.nq
+    for b in reversed(model.bodies):
+        a = _const(b.axis)
+        f, n = F[b.index], N[b.index]
+        tau[b.index] = ca.dot(a, n) if b.kind == "revolute" else ca.dot(a, f)
+        if b.parent >= 0:
+            R, p = X[b.index]
+            fp = ca.mtimes(R, f)
+            F[b.parent] = F[b.parent] + fp
+            N[b.parent] = N[b.parent] + ca.mtimes(R, n) + _cross(p, fp)
+    return ca.vertcat(*tau)
+
+
+def composite_inertias(model: Model, q: ca.SX,
+                       X: list[tuple[ca.SX, ca.SX]]) -> dict[int, tuple]:
+    """Per body, its subtree's spatial inertia in its own frame: (mass, first
+    moment h = m c, inertia about the origin), leaves accumulated first."""
+    own = {b.index: _body_inertia(b) for b in model.bodies}
+    m = {i: y[0] for i, y in own.items()}
+    h = {i: y[1] for i, y in own.items()}
+    J = {i: y[2] for i, y in own.items()}
+    for b in reversed(model.bodies):  # composite inertias, leaves first
+        if b.parent < 0:
+            continue
+        R, p = X[b.index]
+        hp = ca.mtimes(R, h[b.index])
+        spun = _spin(b.axis, q[b.index], J[b.index]) \
+            if b.kind == "revolute" and model.spin else None
+        if spun is None:
+            T = ca.mtimes(R, J[b.index])
+        else:  # R = E Rot(q): Rot J Rot^T by double angles, then E (.) E^T
+            T, R = ca.mtimes(_const(b.rotation), spun), _const(b.rotation)
+        mi = m[b.index]
+        pp, php = ca.dot(p, p), ca.dot(p, hp)
+        Jn = J[b.parent]
+        for r, c_ in _UPPER:  # symmetric: each entry computed once, then mirrored
+            shift = -mi * p[r] * p[c_] - p[r] * hp[c_] - hp[r] * p[c_]
+            if r == c_:
+                shift = shift + mi * pp + 2 * php
+            Jn[r, c_] = Jn[r, c_] + ca.dot(T[r, :].T, R[c_, :].T) + shift
+            Jn[c_, r] = Jn[r, c_]
+        m[b.parent] = m[b.parent] + mi
+        h[b.parent] = h[b.parent] + hp + mi * p
+        J[b.parent] = Jn
+    return {i: (m[i], h[i], J[i]) for i in m}
+
+
+def crba(model: Model, q: ca.SX) -> ca.SX:
+    """Mass matrix of the rigid bodies (no armature), by composite inertias."""
+    X = transforms(model, q)
+    n = model.nq
+    composite = composite_inertias(model, q, X)
+    M = ca.SX(n, n)
+    by_index = {b.index: b for b in model.bodies}
+    for b in model.bodies:
+        a = _const(b.axis)
+        i = b.index
+        m, h, J = composite[i]
+        if b.kind == "revolute":  # F = I^C S: moment about the origin, force
+            nF, fF = ca.mtimes(J, a), -_cross(h, a)
+        else:
+            nF, fF = _cross(h, a), m * a
+        M[i, i] = ca.dot(a, nF) if b.kind == "revolute" else ca.dot(a, fF)
+        j = i
+        while by_index[j].parent >= 0:
+            nF, fF = _force_to_parent(X[j], (nF, fF))
+            j = by_index[j].parent
+            bj = by_index[j]
+            aj = _const(bj.axis)
+            M[i, j] = ca.dot(aj, nF) if bj.kind == "revolute" else ca.dot(aj, fF)
+            M[j, i] = M[i, j]
+    return M
+
+
+def momentum_jacobian(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
+    """J = d(M qd)/dq in closed form, body-frame spatial algebra.
+
+    M qd stacks S_i . H_i, with H_i the momentum of the subtree of body i, S_i
+    the joint's motion subspace, Y_i the composite inertia, Sd_i = v_i x S_i:
+    J_ij = (Y_i S_i) . Sd_j for j an ancestor of i or i itself (turning joint j
+    moves the subtree rigidly and changes the velocities below it), and
+    J_ij = S_i . (S_j x* H_j + Y_j Sd_j) for j in the subtree of i.
+    """
+    X = transforms(model, q)
+    zero = ca.SX.zeros(3, 1)
+    S, V, Sd, H = {}, {}, {}, {}
+    for b in model.bodies:  # velocities, leaves last
+        R, p = X[b.index]
+        a = _const(b.axis)
+        s = (a, zero) if b.kind == "revolute" else (zero, a)
+        w, v = zero, zero
+        if b.parent >= 0:
+            w_p, v_p = V[b.parent]
+            w, v = ca.mtimes(R.T, w_p), ca.mtimes(R.T, v_p - _cross(p, w_p))
+        V[b.index] = (w + s[0] * qd[b.index], v + s[1] * qd[b.index])
+        S[b.index], Sd[b.index] = s, _motion_cross(V[b.index], s)
+        H[b.index] = _inertia_action(_body_inertia(b), V[b.index])
+    for b in reversed(model.bodies):  # subtree momenta, leaves first
+        if b.parent >= 0:
+            n_p, f_p = _force_to_parent(X[b.index], H[b.index])
+            H[b.parent] = (H[b.parent][0] + n_p, H[b.parent][1] + f_p)
+    composite = composite_inertias(model, q, X)
+    parent = {b.index: b.parent for b in model.bodies}
+    J = ca.SX(model.nq, model.nq)
+    for i in parent:
+        a_i = _inertia_action(composite[i], S[i])
+        k_i = tuple(x + y for x, y in zip(_force_cross(S[i], H[i]),
+                                           _inertia_action(composite[i], Sd[i])))
+        J[i, i] = _pair(Sd[i], a_i)
+        j = i
+        while parent[j] >= 0:  # carry both forces up to each ancestor's frame
+            a_i, k_i = _force_to_parent(X[j], a_i), _force_to_parent(X[j], k_i)
+            j = parent[j]
+            J[i, j] = _pair(Sd[j], a_i)
+            J[j, i] = _pair(S[j], k_i)
+    return J
+
+
+# ------------------------------------------------------------------- Coriolis matrix
+
+def coriolis_routes(model: Model, q: ca.SX, qd: ca.SX, M: ca.SX) -> dict[str, ca.SX]:
+    """Four exact routes to the Christoffel-consistent C (equal to roundoff):
+
+    - ``christoffel_ad``: C = (Mdot + J - J^T) / 2, J = d(M qd)/dq, by CasADi's
+      algorithmic differentiation of the CRBA mass matrix;
+    - ``christoffel_mixed``: the same with Mdot by AD and J in closed form
+      (:func:`momentum_jacobian`);
+    - ``velocity_jacobian``: C = (1/2) d(C qd)/d(qd), the velocity Jacobian of the
+      Newton-Euler bias (C qd = sum Gamma_ijk qd_j qd_k with Gamma symmetric in j, k);
+    - ``echeandia_wensing``: the recursion of :func:`coriolis`.
+    """
+    J = ca.jacobian(ca.mtimes(M, qd), q)
+    Mdot = ca.jtimes(M, q, qd)
+    Jc = momentum_jacobian(model, q, qd)
+    return {"christoffel_ad": 0.5 * (Mdot + J - J.T),
+            "christoffel_mixed": 0.5 * (Mdot + Jc - Jc.T),
+            "velocity_jacobian": 0.5 * ca.jacobian(rnea(model, q, qd, None, gravity=False),
+                                                    qd),
+            "echeandia_wensing": coriolis(model, q, qd)}
+
+
+def cheapest_coriolis(model: Model, q: ca.SX, qd: ca.SX, M: ca.SX) -> Route:
+    """The route of :func:`coriolis_routes` with the fewest operations after CSE,
+    counted as emitted (sin and cos of q hoisted, :func:`~ctcgen.kernels.hoist_trig`),
+    with every route's count. ``M`` is the mass matrix the AD routes differentiate
+    (armature included or not: it is constant in q)."""
+    routes = coriolis_routes(model, q, qd, M)
+    operations = {name: count_operations(hoist_trig(ca.Function("c", [q, qd], ca.cse([C]),
+                                                                ["q", "qd"], ["C"])))
+                  for name, C in routes.items()}
+    best = min(operations, key=operations.__getitem__)
+    return Route(best, routes[best], operations)
+
+
+def coriolis(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
+    """The Christoffel-consistent Coriolis matrix by the recursion of Echeandia &
+    Wensing (2021), the algorithm of pinocchio.computeCoriolisMatrix.
+
+    World-frame spatial quantities, motions (w, v) and forces (n, f) about the
+    world origin: S_i the joint's motion subspace, Sd_i = v_i x S_i, Y^C and B^C
+    composite inertias and body Coriolis matrices,
+    B = (v x* Y - Y v x + (Y v) xbar*) / 2. Then
+    C_ij = S_i^T (Y^C_j Sd_j + B^C_j S_j) for j in the subtree of i, and
+    C_ij = (Y^C_i S_i)^T Sd_j + S_i^T B^C_i S_j for j an ancestor of i.
+    """
+    X = transforms(model, q)
+    n = model.nq
+    R_w: dict[int, ca.SX] = {}
+    p_w: dict[int, ca.SX] = {}
+    S, Sd, V, Y = {}, {}, {}, {}
+    for b in model.bodies:
+        R, p = X[b.index]
+        if b.parent < 0:
+            Rw, pw, v_p = R, p, (ca.SX.zeros(3, 1), ca.SX.zeros(3, 1))
+        else:
+            Rp, pp = R_w[b.parent], p_w[b.parent]
+            Rw, pw, v_p = ca.mtimes(Rp, R), pp + ca.mtimes(Rp, p), V[b.parent]
+        R_w[b.index], p_w[b.index] = Rw, pw
+        z = ca.mtimes(Rw, _const(b.axis))
+        s_i = (z, _cross(pw, z)) if b.kind == "revolute" else (ca.SX.zeros(3, 1), z)
+        v_i = (v_p[0] + s_i[0] * qd[b.index], v_p[1] + s_i[1] * qd[b.index])
+        S[b.index], V[b.index] = s_i, v_i
+        Sd[b.index] = _motion_cross(v_i, s_i)
+        c = pw + ca.mtimes(Rw, _const(b.com))
+        Ic = ca.mtimes(ca.mtimes(Rw, _const(b.inertia)), Rw.T)
+        h = b.mass * c
+        Io = Ic + b.mass * (ca.dot(c, c) * ca.SX.eye(3) - ca.mtimes(c, c.T))
+        Y[b.index] = (b.mass, h, Io)
+    B = {i: _body_coriolis(Y[i], V[i]) for i in Y}
+    YC = dict(Y)
+    BC = dict(B)
+    for b in reversed(model.bodies):  # composites, leaves first
+        if b.parent >= 0:
+            m1, h1, I1 = YC[b.parent]
+            m2, h2, I2 = YC[b.index]
+            YC[b.parent] = (m1 + m2, h1 + h2, I1 + I2)
+            BC[b.parent] = BC[b.parent] + BC[b.index]
+    parent = {b.index: b.parent for b in model.bodies}
+
+    def ancestors(i: int) -> list[int]:
+        out, j = [], parent[i]
+        while j >= 0:
+            out.append(j)
+            j = parent[j]
         return out
 
-    def rnea(self, q: ca.SX, qd: ca.SX | None, qdd: ca.SX | None,
-             gravity: bool = True) -> ca.SX:
-        """Rigid-body efforts M qdd + C qd + G (no friction, no armature)."""
-        X = self.transforms(q)
-        zero = ca.SX.zeros(3, 1)
-        w, dw, acc, F, N = {}, {}, {}, {}, {}
-        base_acc = _const(-self.gravity) if gravity else zero
-        for b in self.bodies:
-            R, p = X[b.index]
-            a = _const(b.axis)
-            if b.parent < 0:
-                w_p, dw_p, acc_p = zero, zero, base_acc
-            else:
-                w_p, dw_p, acc_p = w[b.parent], dw[b.parent], acc[b.parent]
-            Rt = R.T
-            acc_o = acc_p + _cross(dw_p, p) + _cross(w_p, _cross(w_p, p))
-            wi = ca.mtimes(Rt, w_p)
-            dwi = ca.mtimes(Rt, dw_p)
-            ai = ca.mtimes(Rt, acc_o)
-            rate = qd[b.index] if qd is not None else 0
-            acc_q = qdd[b.index] if qdd is not None else 0
-            if b.kind == "revolute":
-                if qd is not None:
-                    dwi = dwi + _cross(wi, a * rate)
-                    wi = wi + a * rate
-                if qdd is not None:
-                    dwi = dwi + a * acc_q
-            else:
-                if qd is not None:
-                    ai = ai + 2 * _cross(wi, a * rate)
-                if qdd is not None:
-                    ai = ai + a * acc_q
-            w[b.index], dw[b.index], acc[b.index] = wi, dwi, ai
-            c, m, Ic = _const(b.com), b.mass, _const(b.inertia)
-            ac = ai + _cross(dwi, c) + _cross(wi, _cross(wi, c))
-            f = m * ac
-            F[b.index] = f
-            N[b.index] = ca.mtimes(Ic, dwi) + _cross(wi, ca.mtimes(Ic, wi)) + _cross(c, f)
-        tau = [ca.SX(0)] * self.nq
-        for b in reversed(self.bodies):
-            a = _const(b.axis)
-            f, n = F[b.index], N[b.index]
-            tau[b.index] = ca.dot(a, n) if b.kind == "revolute" else ca.dot(a, f)
-            if b.parent >= 0:
-                R, p = X[b.index]
-                fp = ca.mtimes(R, f)
-                F[b.parent] = F[b.parent] + fp
-                N[b.parent] = N[b.parent] + ca.mtimes(R, n) + _cross(p, fp)
-        return ca.vertcat(*tau)
-
-    def composite_inertias(self, q: ca.SX, X: list[tuple[ca.SX, ca.SX]]) -> dict[int, tuple]:
-        """Per body, its subtree's spatial inertia in its own frame: (mass, first
-        moment h = m c, inertia about the origin), leaves accumulated first."""
-        own = {b.index: _body_inertia(b) for b in self.bodies}
-        m = {i: y[0] for i, y in own.items()}
-        h = {i: y[1] for i, y in own.items()}
-        J = {i: y[2] for i, y in own.items()}
-        for b in reversed(self.bodies):  # composite inertias, leaves first
-            if b.parent < 0:
-                continue
-            R, p = X[b.index]
-            hp = ca.mtimes(R, h[b.index])
-            spun = _spin(b.axis, q[b.index], J[b.index]) \
-                if b.kind == "revolute" and self.spin else None
-            if spun is None:
-                T = ca.mtimes(R, J[b.index])
-            else:  # R = E Rot(q): Rot J Rot^T by double angles, then E (.) E^T
-                T, R = ca.mtimes(_const(b.rotation), spun), _const(b.rotation)
-            mi = m[b.index]
-            pp, php = ca.dot(p, p), ca.dot(p, hp)
-            Jn = J[b.parent]
-            for r, c_ in _UPPER:  # symmetric: each entry computed once, then mirrored
-                shift = -mi * p[r] * p[c_] - p[r] * hp[c_] - hp[r] * p[c_]
-                if r == c_:
-                    shift = shift + mi * pp + 2 * php
-                Jn[r, c_] = Jn[r, c_] + ca.dot(T[r, :].T, R[c_, :].T) + shift
-                Jn[c_, r] = Jn[r, c_]
-            m[b.parent] = m[b.parent] + mi
-            h[b.parent] = h[b.parent] + hp + mi * p
-            J[b.parent] = Jn
-        return {i: (m[i], h[i], J[i]) for i in m}
-
-    def crba(self, q: ca.SX) -> ca.SX:
-        """Mass matrix of the rigid bodies (no armature), by composite inertias."""
-        X = self.transforms(q)
-        n = self.nq
-        composite = self.composite_inertias(q, X)
-        M = ca.SX(n, n)
-        by_index = {b.index: b for b in self.bodies}
-        for b in self.bodies:
-            a = _const(b.axis)
-            i = b.index
-            m, h, J = composite[i]
-            if b.kind == "revolute":  # F = I^C S: moment about the origin, force
-                nF, fF = ca.mtimes(J, a), -_cross(h, a)
-            else:
-                nF, fF = _cross(h, a), m * a
-            M[i, i] = ca.dot(a, nF) if b.kind == "revolute" else ca.dot(a, fF)
-            j = i
-            while by_index[j].parent >= 0:
-                nF, fF = _force_to_parent(X[j], (nF, fF))
-                j = by_index[j].parent
-                bj = by_index[j]
-                aj = _const(bj.axis)
-                M[i, j] = ca.dot(aj, nF) if bj.kind == "revolute" else ca.dot(aj, fF)
-                M[j, i] = M[i, j]
-        return M
-
-    def momentum_jacobian(self, q: ca.SX, qd: ca.SX) -> ca.SX:
-        """J = d(M qd)/dq in closed form, body-frame spatial algebra.
-
-        M qd stacks S_i . H_i, with H_i the momentum of the subtree of body i, S_i
-        the joint's motion subspace, Y_i the composite inertia, Sd_i = v_i x S_i:
-        J_ij = (Y_i S_i) . Sd_j for j an ancestor of i or i itself (turning joint j
-        moves the subtree rigidly and changes the velocities below it), and
-        J_ij = S_i . (S_j x* H_j + Y_j Sd_j) for j in the subtree of i.
-        """
-        X = self.transforms(q)
-        zero = ca.SX.zeros(3, 1)
-        S, V, Sd, H = {}, {}, {}, {}
-        for b in self.bodies:  # velocities, leaves last
-            R, p = X[b.index]
-            a = _const(b.axis)
-            s = (a, zero) if b.kind == "revolute" else (zero, a)
-            w, v = zero, zero
-            if b.parent >= 0:
-                w_p, v_p = V[b.parent]
-                w, v = ca.mtimes(R.T, w_p), ca.mtimes(R.T, v_p - _cross(p, w_p))
-            V[b.index] = (w + s[0] * qd[b.index], v + s[1] * qd[b.index])
-            S[b.index], Sd[b.index] = s, _motion_cross(V[b.index], s)
-            H[b.index] = _inertia_action(_body_inertia(b), V[b.index])
-        for b in reversed(self.bodies):  # subtree momenta, leaves first
-            if b.parent >= 0:
-                n_p, f_p = _force_to_parent(X[b.index], H[b.index])
-                H[b.parent] = (H[b.parent][0] + n_p, H[b.parent][1] + f_p)
-        composite = self.composite_inertias(q, X)
-        parent = {b.index: b.parent for b in self.bodies}
-        J = ca.SX(self.nq, self.nq)
-        for i in parent:
-            a_i = _inertia_action(composite[i], S[i])
-            k_i = tuple(x + y for x, y in zip(_force_cross(S[i], H[i]),
-                                               _inertia_action(composite[i], Sd[i])))
-            J[i, i] = _pair(Sd[i], a_i)
-            j = i
-            while parent[j] >= 0:  # carry both forces up to each ancestor's frame
-                a_i, k_i = _force_to_parent(X[j], a_i), _force_to_parent(X[j], k_i)
-                j = parent[j]
-                J[i, j] = _pair(Sd[j], a_i)
-                J[j, i] = _pair(S[j], k_i)
-        return J
-
-    # ---------------------------------------------------------------- Coriolis matrix
-
-    def coriolis_routes(self, q: ca.SX, qd: ca.SX, M: ca.SX) -> dict[str, ca.SX]:
-        """Four exact routes to the Christoffel-consistent C (equal to roundoff):
-
-        - ``christoffel_ad``: C = (Mdot + J - J^T) / 2, J = d(M qd)/dq, by CasADi's
-          algorithmic differentiation of the CRBA mass matrix;
-        - ``christoffel_mixed``: the same with Mdot by AD and J in closed form
-          (:meth:`momentum_jacobian`);
-        - ``velocity_jacobian``: C = (1/2) d(C qd)/d(qd), the velocity Jacobian of the
-          Newton-Euler bias (C qd = sum Gamma_ijk qd_j qd_k with Gamma symmetric in j, k);
-        - ``echeandia_wensing``: the recursion of :meth:`coriolis`.
-        """
-        J = ca.jacobian(ca.mtimes(M, qd), q)
-        Mdot = ca.jtimes(M, q, qd)
-        Jc = self.momentum_jacobian(q, qd)
-        return {"christoffel_ad": 0.5 * (Mdot + J - J.T),
-                "christoffel_mixed": 0.5 * (Mdot + Jc - Jc.T),
-                "velocity_jacobian": 0.5 * ca.jacobian(self.rnea(q, qd, None, gravity=False),
-                                                        qd),
-                "echeandia_wensing": self.coriolis(q, qd)}
-
-    def cheapest_coriolis(self, q: ca.SX, qd: ca.SX, M: ca.SX) -> ca.SX:
-        """The route of :meth:`coriolis_routes` with the fewest operations after CSE."""
-        routes = self.coriolis_routes(q, qd, M)
-        self.coriolis_operations = {  # counted as emitted: sin and cos of q hoisted
-            name: count_operations(hoist_trig(ca.Function("c", [q, qd], ca.cse([C]),
-                                                          ["q", "qd"], ["C"])))
-            for name, C in routes.items()}
-        best = min(self.coriolis_operations, key=self.coriolis_operations.__getitem__)
-        self.coriolis_route = best
-        return routes[best]
-
-    def coriolis(self, q: ca.SX, qd: ca.SX) -> ca.SX:
-        """The Christoffel-consistent Coriolis matrix by the recursion of Echeandia &
-        Wensing (2021), the algorithm of pinocchio.computeCoriolisMatrix.
-
-        World-frame spatial quantities, motions (w, v) and forces (n, f) about the
-        world origin: S_i the joint's motion subspace, Sd_i = v_i x S_i, Y^C and B^C
-        composite inertias and body Coriolis matrices,
-        B = (v x* Y - Y v x + (Y v) xbar*) / 2. Then
-        C_ij = S_i^T (Y^C_j Sd_j + B^C_j S_j) for j in the subtree of i, and
-        C_ij = (Y^C_i S_i)^T Sd_j + S_i^T B^C_i S_j for j an ancestor of i.
-        """
-        X = self.transforms(q)
-        n = self.nq
-        R_w: dict[int, ca.SX] = {}
-        p_w: dict[int, ca.SX] = {}
-        S, Sd, V, Y = {}, {}, {}, {}
-        for b in self.bodies:
-            R, p = X[b.index]
-            if b.parent < 0:
-                Rw, pw, v_p = R, p, (ca.SX.zeros(3, 1), ca.SX.zeros(3, 1))
-            else:
-                Rp, pp = R_w[b.parent], p_w[b.parent]
-                Rw, pw, v_p = ca.mtimes(Rp, R), pp + ca.mtimes(Rp, p), V[b.parent]
-            R_w[b.index], p_w[b.index] = Rw, pw
-            z = ca.mtimes(Rw, _const(b.axis))
-            s_i = (z, _cross(pw, z)) if b.kind == "revolute" else (ca.SX.zeros(3, 1), z)
-            v_i = (v_p[0] + s_i[0] * qd[b.index], v_p[1] + s_i[1] * qd[b.index])
-            S[b.index], V[b.index] = s_i, v_i
-            Sd[b.index] = _motion_cross(v_i, s_i)
-            c = pw + ca.mtimes(Rw, _const(b.com))
-            Ic = ca.mtimes(ca.mtimes(Rw, _const(b.inertia)), Rw.T)
-            h = b.mass * c
-            Io = Ic + b.mass * (ca.dot(c, c) * ca.SX.eye(3) - ca.mtimes(c, c.T))
-            Y[b.index] = (b.mass, h, Io)
-        B = {i: _body_coriolis(Y[i], V[i]) for i in Y}
-        YC = dict(Y)
-        BC = dict(B)
-        for b in reversed(self.bodies):  # composites, leaves first
-            if b.parent >= 0:
-                m1, h1, I1 = YC[b.parent]
-                m2, h2, I2 = YC[b.index]
-                YC[b.parent] = (m1 + m2, h1 + h2, I1 + I2)
-                BC[b.parent] = BC[b.parent] + BC[b.index]
-        parent = {b.index: b.parent for b in self.bodies}
-
-        def ancestors(i: int) -> list[int]:
-            out, j = [], parent[i]
-            while j >= 0:
-                out.append(j)
-                j = parent[j]
-            return out
-
-        C = ca.SX(n, n)
-        for i in range(n):
-            si = _vec6(S[i])
-            for j in range(n):
-                if i == j or i in ancestors(j):  # j in the subtree of i
-                    dFdv = _vec6(_inertia_action(YC[j], Sd[j])) + ca.mtimes(BC[j], _vec6(S[j]))
-                    C[i, j] = ca.dot(si, dFdv)
-                elif j in ancestors(i):
-                    ag = _vec6(_inertia_action(YC[i], S[i]))
-                    C[i, j] = ca.dot(ag, _vec6(Sd[j])) + ca.dot(
-                        ca.mtimes(BC[i].T, si), _vec6(S[j]))
-        return C
+    C = ca.SX(n, n)
+    for i in range(n):
+        si = _vec6(S[i])
+        for j in range(n):
+            if i == j or i in ancestors(j):  # j in the subtree of i
+                dFdv = _vec6(_inertia_action(YC[j], Sd[j])) + ca.mtimes(BC[j], _vec6(S[j]))
+                C[i, j] = ca.dot(si, dFdv)
+            elif j in ancestors(i):
+                ag = _vec6(_inertia_action(YC[i], S[i]))
+                C[i, j] = ca.dot(ag, _vec6(Sd[j])) + ca.dot(
+                    ca.mtimes(BC[i].T, si), _vec6(S[j]))
+    return C
 
 
 def _body_inertia(b: Body) -> tuple[float, ca.SX, ca.SX]:
@@ -488,7 +516,7 @@ def numeric_mass_matrix(desc: RobotDescription):  # type: ignore[no-untyped-def]
     (N, nq) gives (N, nq, nq). What ``ctcgen check`` tests M with and samples for the
     control-rate report."""
     q = ca.SX.sym("q", desc.nq)
-    M = Model(desc).crba(q) + ca.diag(ca.DM([j.armature for j in desc.actuated]))
+    M = crba(Model.of(desc), q) + ca.diag(ca.DM([j.armature for j in desc.actuated]))
     f = ca.Function("mass_matrix", [q], [ca.densify(M)])
 
     def evaluate(qv: np.ndarray) -> np.ndarray:
@@ -500,34 +528,30 @@ def numeric_mass_matrix(desc: RobotDescription):  # type: ignore[no-untyped-def]
 
 
 def recursive_kernels(desc: RobotDescription, prefix: str | None = None) -> KernelSet:
-    """Kernels from the recursive formulations (see the module docstring)."""
-    model = Model(desc)
+    """Kernels from the recursive formulations (see the module docstring); C's route
+    and what the others cost (after CSE) are recorded in ``chosen`` and ``operations``."""
+    model = Model.of(desc)
     n = desc.nq
     joints = desc.actuated
     armature = np.array([j.armature for j in joints])
     viscous = np.array([j.viscous for j in joints])
     coulomb = np.array([j.coulomb for j in joints])
 
-    def build(sym: dict[str, ca.SX]) -> dict[str, ca.SX]:
+    def build(sym: dict[str, ca.SX]) -> dict[str, ca.SX | Route]:
         from .control import auxiliary_input
 
         q, qd = sym["q"], sym["qd"]
-        M = model.crba(q) + ca.diag(_const(armature))
+        M = crba(model, q) + ca.diag(_const(armature))
         u_f = -(_const(viscous) * qd + _const(coulomb) * ca.sign(qd))
-        G = model.rnea(q, None, None)
-        bias = model.rnea(q, qd, None)  # C qd + G
-        C = model.cheapest_coriolis(q, qd, M)
+        G = rnea(model, q, None, None)
+        bias = rnea(model, q, qd, None)  # C qd + G
+        C = cheapest_coriolis(model, q, qd, M)
         h = bias - u_f
         v = auxiliary_input(sym["kp"], sym["kv"], q, qd, sym["q_ref"], sym["qd_ref"],
                             sym["qdd_ref"])
         arm = _const(armature)
-        u = model.rnea(q, qd, sym["qdd"]) + arm * sym["qdd"] - u_f
-        u_ct = model.rnea(q, qd, v) + arm * v - u_f
+        u = rnea(model, q, qd, sym["qdd"]) + arm * sym["qdd"] - u_f
+        u_ct = rnea(model, q, qd, v) + arm * v - u_f
         return {"M": M, "C": C, "G": G, "u_f": u_f, "h": h, "u": u, "u_ct": u_ct}
 
-    kernels = make_kernels(n, build, prefix or desc.name, "recursive")
-    # C was built by the cheapest route: record it and what the others cost (after CSE)
-    kernels.chosen["coriolis_matrix"] = f"recursive ({model.coriolis_route})"
-    kernels.operations["coriolis_matrix"].update(
-        {f"recursive ({name})": count for name, count in model.coriolis_operations.items()})
-    return kernels
+    return make_kernels(n, build, prefix or desc.name, "recursive")

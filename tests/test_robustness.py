@@ -117,18 +117,19 @@ def test_coriolis_routes_agree_with_each_other_and_newton_euler(text: str, seed:
     """Every route the generator may pick for C gives the same matrix, C qd equals the
     Newton-Euler bias and C + C^T = dM/dt; both ways of rotating the CRBA's composite
     inertias give the same M (rtol 1e-9, no compilation needed)."""
+    from dataclasses import replace
+
     import casadi as ca
 
-    from ctcgen.recursive import Model
+    from ctcgen.recursive import Model, coriolis_routes, crba, rnea
 
     desc = parse_description(text, "random.yaml")
-    model, n = Model(desc), desc.nq
+    model, n = Model.of(desc), desc.nq
     q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
-    M = model.crba(q)
-    model.spin = not model.spin  # the other way of rotating composite inertias
-    M_other = model.crba(q)
-    routes = model.coriolis_routes(q, qd, M)
-    f = ca.Function("routes", [q, qd], [*routes.values(), model.rnea(q, qd, None, gravity=False),
+    M = crba(model, q)
+    M_other = crba(replace(model, spin=not model.spin), q)  # the other way of rotating
+    routes = coriolis_routes(model, q, qd, M)
+    f = ca.Function("routes", [q, qd], [*routes.values(), rnea(model, q, qd, None, gravity=False),
                                         ca.jtimes(M, q, qd), M, M_other])
     rng = np.random.default_rng(seed)
     for _ in range(5):
