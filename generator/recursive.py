@@ -20,6 +20,8 @@ value (the merged bodies, nq, gravity and one CRBA option, decided once by
 :meth:`Model.of`), and :func:`transforms`, :func:`rnea`, :func:`composite_inertias`,
 :func:`crba`, :func:`momentum_jacobian`, :func:`coriolis`, :func:`coriolis_routes` and
 :func:`cheapest_coriolis` are free functions of it that build SX and keep nothing.
+:class:`RecursiveFormulation` adds armature and friction and is the
+:class:`~ctcgen.kernels.Formulation` that :func:`recursive_kernels` lowers.
 
 This module is cross-checked against the SymPy Lagrangian (``dynamics.py``) and
 Pinocchio by the tests; never the other way round.
@@ -32,7 +34,8 @@ import casadi as ca
 import numpy as np
 
 from .description import WORLD, RobotDescription
-from .kernels import KernelSet, Route, count_operations, hoist_trig, make_kernels
+from .kernels import (KernelSet, Route, count_operations, formulation_outputs, hoist_trig,
+                      make_kernels)
 from .kinematics import SNAP, rpy_matrix
 
 
@@ -510,13 +513,61 @@ def _body_coriolis(Y: tuple, v: tuple[ca.SX, ca.SX]) -> ca.SX:
     return ca.horzcat(*cols)
 
 
+@dataclass(frozen=True, eq=False)
+class RecursiveFormulation:
+    """The :class:`~ctcgen.kernels.Formulation` of the recursive algorithms: a
+    :class:`Model` plus per-joint armature [kg m^2 or kg], viscous [N m s/rad or N s/m]
+    and Coulomb [N m or N] friction, arrays of shape (nq,). Stateless: every method
+    builds its expression from the model. Holds numpy arrays: compared by identity.
+    """
+
+    model: Model
+    armature: np.ndarray
+    viscous: np.ndarray
+    coulomb: np.ndarray
+    name: str = "recursive"
+
+    @classmethod
+    def of(cls, desc: RobotDescription) -> RecursiveFormulation:
+        """The formulation of ``desc``: :meth:`Model.of` and the actuated joints' data."""
+        joints = desc.actuated
+        return cls(Model.of(desc), np.array([j.armature for j in joints]),
+                   np.array([j.viscous for j in joints]), np.array([j.coulomb for j in joints]))
+
+    def mass_matrix(self, q: ca.SX) -> ca.SX:
+        """M = CRBA + diag(armature), (nq, nq)."""
+        return crba(self.model, q) + ca.diag(_const(self.armature))
+
+    def coriolis_matrix(self, q: ca.SX, qd: ca.SX) -> Route:
+        """C by the cheapest route of :func:`coriolis_routes` (:func:`cheapest_coriolis`
+        on this formulation's M), (nq, nq)."""
+        return cheapest_coriolis(self.model, q, qd, self.mass_matrix(q))
+
+    def gravity_vector(self, q: ca.SX) -> ca.SX:
+        """G = rnea(q, 0, 0), (nq, 1)."""
+        return rnea(self.model, q, None, None)
+
+    def friction_force(self, qd: ca.SX) -> ca.SX:
+        """u_f = -(viscous qd + coulomb sign(qd)), (nq, 1)."""
+        return -(_const(self.viscous) * qd + _const(self.coulomb) * ca.sign(qd))
+
+    def nonlinear_effects(self, q: ca.SX, qd: ca.SX) -> ca.SX:
+        """h = C qd + G - u_f = rnea(q, qd, 0) - u_f, (nq, 1)."""
+        return rnea(self.model, q, qd, None) - self.friction_force(qd)
+
+    def inverse_dynamics(self, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> ca.SX:
+        """u = M qdd + C qd + G - u_f = rnea(q, qd, qdd) + armature qdd - u_f, (nq, 1)."""
+        return (rnea(self.model, q, qd, qdd) + _const(self.armature) * qdd
+                - self.friction_force(qd))
+
+
 def numeric_mass_matrix(desc: RobotDescription):  # type: ignore[no-untyped-def]
     """M(q) of ``desc`` (this module's CRBA, armature included) evaluated numerically,
     with no build and no C compiler: ``q`` of shape (nq,) gives (nq, nq), a batch
     (N, nq) gives (N, nq, nq). What ``ctcgen check`` tests M with and samples for the
     control-rate report."""
     q = ca.SX.sym("q", desc.nq)
-    M = crba(Model.of(desc), q) + ca.diag(ca.DM([j.armature for j in desc.actuated]))
+    M = RecursiveFormulation.of(desc).mass_matrix(q)
     f = ca.Function("mass_matrix", [q], [ca.densify(M)])
 
     def evaluate(qv: np.ndarray) -> np.ndarray:
@@ -530,28 +581,6 @@ def numeric_mass_matrix(desc: RobotDescription):  # type: ignore[no-untyped-def]
 def recursive_kernels(desc: RobotDescription, prefix: str | None = None) -> KernelSet:
     """Kernels from the recursive formulations (see the module docstring); C's route
     and what the others cost (after CSE) are recorded in ``chosen`` and ``operations``."""
-    model = Model.of(desc)
-    n = desc.nq
-    joints = desc.actuated
-    armature = np.array([j.armature for j in joints])
-    viscous = np.array([j.viscous for j in joints])
-    coulomb = np.array([j.coulomb for j in joints])
-
-    def build(sym: dict[str, ca.SX]) -> dict[str, ca.SX | Route]:
-        from .control import auxiliary_input
-
-        q, qd = sym["q"], sym["qd"]
-        M = crba(model, q) + ca.diag(_const(armature))
-        u_f = -(_const(viscous) * qd + _const(coulomb) * ca.sign(qd))
-        G = rnea(model, q, None, None)
-        bias = rnea(model, q, qd, None)  # C qd + G
-        C = cheapest_coriolis(model, q, qd, M)
-        h = bias - u_f
-        v = auxiliary_input(sym["kp"], sym["kv"], q, qd, sym["q_ref"], sym["qd_ref"],
-                            sym["qdd_ref"])
-        arm = _const(armature)
-        u = rnea(model, q, qd, sym["qdd"]) + arm * sym["qdd"] - u_f
-        u_ct = rnea(model, q, qd, v) + arm * v - u_f
-        return {"M": M, "C": C, "G": G, "u_f": u_f, "h": h, "u": u, "u_ct": u_ct}
-
-    return make_kernels(n, build, prefix or desc.name, "recursive")
+    f = RecursiveFormulation.of(desc)
+    return make_kernels(desc.nq, lambda sym: formulation_outputs(f, sym), prefix or desc.name,
+                        f.name)

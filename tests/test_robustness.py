@@ -143,6 +143,36 @@ def test_coriolis_routes_agree_with_each_other_and_newton_euler(text: str, seed:
             assert relative_error((C + C.T)[None], Mdot[None], atol) <= 1e-9, name
 
 
+
+def test_recursive_formulation_returns_its_route_and_keeps_no_state() -> None:
+    """C's route is returned (a Route), not stored: the model is frozen, the same call
+    twice chooses the same, the kernels record exactly that Route, and the kernel's
+    own count is the chosen route's (both counted as emitted)."""
+    import dataclasses
+
+    import casadi as ca
+
+    from ctcgen.description import load_description
+    from ctcgen.kernels import Route
+    from ctcgen.recursive import RecursiveFormulation, recursive_kernels
+
+    desc = load_description(ROOT / "examples" / "hand.yaml")
+    f = RecursiveFormulation.of(desc)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        f.model.spin = not f.model.spin  # type: ignore[misc]
+    q, qd = ca.SX.sym("q", desc.nq), ca.SX.sym("qd", desc.nq)
+    route, again = f.coriolis_matrix(q, qd), f.coriolis_matrix(q, qd)
+    assert isinstance(route, Route) and set(route.operations) == {
+        "christoffel_ad", "christoffel_mixed", "velocity_jacobian", "echeandia_wensing"}
+    assert (again.name, again.operations) == (route.name, route.operations)
+    assert route.operations[route.name] == min(route.operations.values())
+    ks = recursive_kernels(desc)
+    assert ks.chosen["coriolis_matrix"] == f"recursive ({route.name})"
+    assert ks.operations["coriolis_matrix"] == {
+        "recursive": route.operations[route.name],
+        **{f"recursive ({name})": count for name, count in route.operations.items()}}
+
+
 # --------------------------------------------------------------------------- mutations
 
 EXAMPLE = (ROOT / "examples" / "arm3.yaml").read_text()
