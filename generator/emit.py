@@ -26,7 +26,8 @@ from . import __version__
 from .control import settling_constant
 from .errors import CodegenError
 from .functions import INTEGRATORS, RETURN_CODES, SIZES, TABLE
-from .kernels import KernelSet, trig_input
+from .formulation import trig_input
+from .kernels import KernelSet
 from .resources import FLAGS, compiler, measure
 from .robot import RobotDescription, c_name, internal_name
 

@@ -37,7 +37,8 @@ class Formulation(Protocol):
     M qdd + C qd + G - u_f = u.
     """
 
-    name: str
+    @property
+    def name(self) -> str: ...  # read-only: formulations are frozen values
 
     def mass_matrix(self, q: ca.SX) -> ca.SX | Route: ...
 

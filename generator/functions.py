@@ -3,7 +3,7 @@
 Each :class:`KernelFunction` says everything about one function: its name, its
 arguments (shape, direction, unit, doc line), the return codes it may give, how its
 C body is written, the CasADi expression it evaluates (built from a
-:class:`~ctcgen.kernels.Formulation`), the reference that verifies it and the scale
+:class:`~ctcgen.formulation.Formulation`), the reference that verifies it and the scale
 of its roundoff, and whether it is batched for Python. Everything else is derived
 from :data:`TABLE`:
 
@@ -122,7 +122,7 @@ class Expression:
     """The CasADi Function a C function evaluates: named ``<prefix>_cg_<name>``, with SX
     inputs (each of length nq; ``kp``, ``kv`` come from a gains argument) and outputs
     (name, shape), built by ``build(formulation, x)`` where ``x`` maps input names to SX
-    symbols. A formulation method may return a :class:`~ctcgen.kernels.Route`."""
+    symbols. A formulation method may return a :class:`~ctcgen.formulation.Route`."""
 
     name: str
     inputs: tuple[str, ...]

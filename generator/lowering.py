@@ -2,7 +2,8 @@
 
 :class:`LagrangianFormulation` translates the matrices of a :class:`~ctcgen.dynamics.Dynamics`
 into SX once per set of input symbols and builds every quantity from them
-(h = C qd + G - u_f, u = M qdd + h), for :func:`ctcgen.kernels.make_kernels`.
+(h = C qd + G - u_f, u = M qdd + h): :func:`ctcgen.kernels.lagrangian_kernels` makes
+the kernels from it.
 """
 from __future__ import annotations
 
@@ -13,12 +14,12 @@ from typing import Any
 import casadi as ca
 
 from .dynamics import Dynamics
-from .kernels import KernelSet, make_kernels
 from .translate import SympyToCasadi
+
 
 @dataclass(frozen=True, eq=False)
 class LagrangianFormulation:
-    """The :class:`~ctcgen.kernels.Formulation` of a SymPy :class:`Dynamics`.
+    """The :class:`~ctcgen.formulation.Formulation` of a SymPy :class:`Dynamics`.
 
     M, C, G and u_f are translated into SX by one translator per pair of input symbols
     (q, qd) (so shared SymPy subexpressions become shared SX nodes) and reused by every
@@ -65,8 +66,3 @@ class LagrangianFormulation:
 
     def inverse_dynamics(self, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> ca.SX:
         return ca.mtimes(self._matrices(q, qd)["M"], qdd) + self.nonlinear_effects(q, qd)
-
-
-def lower(dyn: Dynamics, prefix: str | None = None) -> KernelSet:
-    """Kernels from the SymPy Lagrangian (the reference formulation)."""
-    return make_kernels(dyn.nq, LagrangianFormulation(dyn), prefix or dyn.desc.name)

@@ -19,11 +19,9 @@ from .emit import (MANIFEST, GeneratedFiles, build_options, foreign_files, insta
                    make_staging_dir, read_manifest, render_sources, staging_dir,
                    versions, write_files)
 from .errors import UsageError
-from .kernels import KernelSet, select
+from .kernels import KernelSet, lagrangian_kernels, recursive_kernels, select
 from .loader import load_description
-from .lowering import lower
 from .progress import Progress
-from .recursive import recursive_kernels
 from .robot import RobotDescription, internal_name
 
 if TYPE_CHECKING:
@@ -113,7 +111,7 @@ def derive_kernels(desc: RobotDescription, formulation: str = "auto",
         with progress.stage("derive", f"SymPy Lagrangian, {desc.nq} joints"):
             dyn = derive(desc)
         with progress.stage("lower", "SymPy -> CasADi"):
-            sets.append(lower(dyn, prefix))
+            sets.append(lagrangian_kernels(dyn, prefix))
     if formulation != "lagrangian":
         with progress.stage("recursive", f"Newton-Euler + CRBA in CasADi, {desc.nq} joints"):
             rec = recursive_kernels(desc, prefix)

@@ -204,7 +204,7 @@ def _kernel_entries(f: Any, nq: int, q: tuple[sp.Symbol, ...],
     kernel ``f``; its inputs are q, qd (some of them) and the hoisted trig input."""
     import casadi as ca
 
-    from .kernels import count_operations
+    from .formulation import count_operations
 
     values: dict[str, list[sp.Expr]] = {
         "q": list(q), "qd": list(qd),
@@ -262,7 +262,7 @@ def show_lines(desc: RobotDescription, digits: int = 6, latex: bool = False,
             parts.append((label, m.rows, m.cols, dict(enumerate(m)), {}))
     else:
         from .pipeline import LAGRANGIAN_MAX_NQ
-        from .recursive import recursive_kernels
+        from .kernels import recursive_kernels
 
         max_terms = KERNEL_TR8_MAX_TERMS
         with progress.stage("recursive", f"Newton-Euler + CRBA in CasADi, {n} joints"):

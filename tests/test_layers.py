@@ -32,12 +32,13 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("description: readers and validation", ("validation", "overlay", "yaml_format", "urdf",
                                              "loader", "description", "scenario")),
     ("model", ("kinematics",)),
-    # kernels: the neutral KernelSet module another branch adds
-    ("formulations", ("translate", "dynamics", "lowering", "recursive", "reference",
-                      "kernels")),
-    # functions: the kernel table another branch adds; rates is here, not with the
-    # commands, because emit writes its control-rate report into the manifest
-    ("kernel table and codegen", ("functions", "emit", "rates", "templates")),
+    # formulation: what every formulation provides (the protocol, Route, SX utilities)
+    ("formulations", ("formulation", "translate", "dynamics", "lowering", "recursive",
+                      "reference")),
+    # functions: the kernel table; kernels: its CasADi Functions from a formulation;
+    # rates is here, not with the commands, because emit writes its control-rate report
+    # into the manifest
+    ("kernel table and codegen", ("functions", "kernels", "emit", "rates", "templates")),
     ("bindings", ("bindings", "bindings.build", "bindings.kernel")),
     ("pipeline", ("pipeline",)),
     ("commands", ("verify", "simulate", "show", "cli")),

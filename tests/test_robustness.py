@@ -118,18 +118,19 @@ def test_coriolis_routes_agree_with_each_other_and_newton_euler(text: str, seed:
     """Every route the generator may pick for C gives the same matrix, C qd equals the
     Newton-Euler bias and C + C^T = dM/dt; both ways of rotating the CRBA's composite
     inertias give the same M (rtol 1e-9, no compilation needed)."""
+    from dataclasses import replace
+
     import casadi as ca
 
-    from ctcgen.recursive import Model
+    from ctcgen.recursive import Model, coriolis_routes, crba, rnea
 
     desc = parse_description(text, "random.yaml")
-    model, n = Model(desc), desc.nq
+    model, n = Model.of(desc), desc.nq
     q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
-    M = model.crba(q)
-    model.spin = not model.spin  # the other way of rotating composite inertias
-    M_other = model.crba(q)
-    routes = model.coriolis_routes(q, qd, M)
-    f = ca.Function("routes", [q, qd], [*routes.values(), model.rnea(q, qd, None, gravity=False),
+    M = crba(model, q)
+    M_other = crba(replace(model, spin=not model.spin), q)  # the other way of rotating
+    routes = coriolis_routes(model, q, qd, M)
+    f = ca.Function("routes", [q, qd], [*routes.values(), rnea(model, q, qd, None, gravity=False),
                                         ca.jtimes(M, q, qd), M, M_other])
     rng = np.random.default_rng(seed)
     for _ in range(5):
@@ -141,6 +142,36 @@ def test_coriolis_routes_agree_with_each_other_and_newton_euler(text: str, seed:
             assert relative_error(C[None], Cs[0][None], atol) <= 1e-9, name
             assert relative_error((C @ v)[None], bias.T, 2 * atol) <= 1e-9, name
             assert relative_error((C + C.T)[None], Mdot[None], atol) <= 1e-9, name
+
+
+def test_recursive_formulation_returns_its_route_and_keeps_no_state() -> None:
+    """C's route is returned (a Route), not stored: the model is frozen, the same call
+    twice chooses the same, the kernels record exactly that Route, and the kernel's
+    own count is the chosen route's (both counted as emitted)."""
+    import dataclasses
+
+    import casadi as ca
+
+    from ctcgen.description import load_description
+    from ctcgen.formulation import Route
+    from ctcgen.kernels import recursive_kernels
+    from ctcgen.recursive import RecursiveFormulation
+
+    desc = load_description(ROOT / "examples" / "hand.yaml")
+    f = RecursiveFormulation.of(desc)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        f.model.spin = not f.model.spin  # type: ignore[misc]
+    q, qd = ca.SX.sym("q", desc.nq), ca.SX.sym("qd", desc.nq)
+    route, again = f.coriolis_matrix(q, qd), f.coriolis_matrix(q, qd)
+    assert isinstance(route, Route) and set(route.operations) == {
+        "christoffel_ad", "christoffel_mixed", "velocity_jacobian", "echeandia_wensing"}
+    assert (again.name, again.operations) == (route.name, route.operations)
+    assert route.operations[route.name] == min(route.operations.values())
+    ks = recursive_kernels(desc)
+    assert ks.chosen["coriolis_matrix"] == f"recursive ({route.name})"
+    assert ks.operations["coriolis_matrix"] == {
+        "recursive": route.operations[route.name],
+        **{f"recursive ({name})": count for name, count in route.operations.items()}}
 
 
 # --------------------------------------------------------------------------- mutations
@@ -176,7 +207,7 @@ def test_mutated_descriptions_are_accepted_or_clearly_rejected(line: int, junk: 
         assert out and all(LINE.match(x) for x in out), out
         return
     # accepted: then it is a consistent robot (a positive-definite M, finite dynamics)
-    from ctcgen.recursive import recursive_kernels
+    from ctcgen.kernels import recursive_kernels
 
     ks = recursive_kernels(desc)
     M = np.array(ks.evaluate("mass_matrix", np.full(desc.nq, 0.3)))

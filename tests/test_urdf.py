@@ -184,7 +184,8 @@ def test_export_then_import_round_trips() -> None:
 def test_fixed_joints_merge_with_composed_inertia(models) -> None:
     """The recursive kernels merge arm3's fixed tool into the forearm; the SymPy
     Lagrangian keeps it as a separate link. Both must give the same M, G and C."""
-    from ctcgen.recursive import merged_bodies, recursive_kernels
+    from ctcgen.kernels import recursive_kernels
+    from ctcgen.recursive import merged_bodies
 
     dyn = models("arm3")
     bodies = merged_bodies(dyn.desc)
