@@ -19,6 +19,7 @@ from ctcgen.control import Gains
 from ctcgen.errors import CtcgenError
 from ctcgen.functions import ERROR_MESSAGES, INTEGRATOR_IDS, TABLE, KernelFunction
 
+
 class KernelError(ValueError):
     """A kernel returned a non-zero status code."""
 
@@ -36,7 +37,7 @@ class Bound:
     one cffi call. Update the inputs in place (``q[:] = ...``) between calls.
     """
 
-    __slots__ = ("function", "inputs", "out", "_fn", "_args")
+    __slots__ = ("_args", "_fn", "function", "inputs", "out")
 
     def __init__(self, function: str, inputs: dict[str, Any], out: np.ndarray, fn: Any,
                  args: tuple[Any, ...]):
@@ -82,7 +83,8 @@ class Kernel:
         self._last_gains: tuple[Any, Any] = (None, None)
 
     def __repr__(self) -> str:
-        return f"<ctcgen Kernel {self.name!r}: nq={self.nq}, {self.manifest['real']}, {self.out_dir}>"
+        return (f"<ctcgen Kernel {self.name!r}: nq={self.nq}, {self.manifest['real']}, "
+                f"{self.out_dir}>")
 
     def __reduce__(self) -> tuple[Any, ...]:
         """Pickled as its folder (absolute) and the hash of the sources it was built from;
@@ -139,10 +141,7 @@ class Kernel:
         args += [self._ffi.from_buffer(ptr, o, require_writable=True) for o in outs]
         if gains is not None:
             args.insert(0, gains)
-        if n is None:
-            rc = self._single[fname](*args)
-        else:
-            rc = self._batch[fname](n, *args)
+        rc = self._single[fname](*args) if n is None else self._batch[fname](n, *args)
         if rc != 0:
             raise KernelError(fname, rc)
         return outs
@@ -183,7 +182,6 @@ class Kernel:
             raise ValueError(f"bind: {function!r} is not a kernel function; one of "
                              f"{', '.join(self._specs)}")
         ins = [a["name"] for a in spec["args"] if a["direction"] == "in"]
-        (out_arg,) = [a for a in spec["args"] if a["direction"] == "out"]
         shown = ["gains" if n == "g" else n for n in ins]
         if len(args) != len(ins):
             raise TypeError(f"bind: {function} takes {len(ins)} arguments "
@@ -252,7 +250,7 @@ class Kernel:
     def simulate(self, gains: Gains | tuple[Any, Any], q0: Any, qd0: Any, q_ref: Any,
                  qd_ref: Any, qdd_ref: Any, disturbance: Any = None, *, dt: float,
                  control_every: int = 1, integrator: str = "rk4", saturate: bool = False,
-                 plant: "Kernel | None" = None, t0: float = 0.0) -> tuple[np.ndarray, ...]:
+                 plant: Kernel | None = None, t0: float = 0.0) -> tuple[np.ndarray, ...]:
         """Closed loop in C (``NAME_simulate``): returns t (n+1,), q, qd, u (n+1, nq).
 
         The reference arrays have shape (n+1, nq), one sample per integrator step;

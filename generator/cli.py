@@ -23,8 +23,8 @@ from .files import check_output_dir, check_output_file, writing_into, written_by
 if TYPE_CHECKING:  # the stages are imported when a command needs them (start-up time)
     from ctcgen.bindings.kernel import Kernel
 
-    from .robot import RobotDescription
     from .rates import MassMatrix
+    from .robot import RobotDescription
     from .scenario import Scenario
 
 #: The header comments of the files ``import`` and ``export-urdf`` write: an existing
@@ -459,8 +459,8 @@ def _rate_report(desc: RobotDescription, kernel: Kernel | None, args: argparse.N
 
 
 def _import(args: argparse.Namespace) -> int:
-    from .yaml_format import to_yaml
     from .files import atomic_write
+    from .yaml_format import to_yaml
 
     if not args.file.lower().endswith(".urdf"):
         raise UsageError(f"{args.file}: import reads a URDF (*.urdf)")

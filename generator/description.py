@@ -17,18 +17,56 @@ ctcgen's own modules import from those homes, not from here.
 from __future__ import annotations
 
 from .loader import load_description
-from .nodes import (MAX_DEPTH, MAX_FILE_BYTES, MAX_NODES, FieldReader, Node, compose_document,
-                    read_text)
+from .nodes import (
+                    MAX_DEPTH,
+                    MAX_FILE_BYTES,
+                    MAX_NODES,
+                    FieldReader,
+                    Node,
+                    compose_document,
+                    read_text,
+)
 from .overlay import OVERLAY_JOINT_KEYS, OVERLAY_KEYS, overlay_merger
-from .robot import (JOINT_TYPES, WORLD, Controller, InertiaWarning, Joint, Link,
-                    RobotDescription, c_name, internal_name)
+from .robot import (
+                    JOINT_TYPES,
+                    WORLD,
+                    Controller,
+                    InertiaWarning,
+                    Joint,
+                    Link,
+                    RobotDescription,
+                    c_name,
+                    internal_name,
+)
 from .validation import C_HEADERS, MAX_GAIN, PYTHON_MODULES, describe_nodes, robot_name_problem
 from .yaml_format import parse_description, to_yaml
 
-
-__all__ = ["load_description", "parse_description", "to_yaml", "describe_nodes",
-           "overlay_merger", "robot_name_problem", "RobotDescription", "Link", "Joint",
-           "Controller", "InertiaWarning", "c_name", "internal_name", "Node", "FieldReader",
-           "compose_document", "read_text", "WORLD", "JOINT_TYPES", "MAX_FILE_BYTES",
-           "MAX_NODES", "MAX_DEPTH", "MAX_GAIN", "C_HEADERS", "PYTHON_MODULES",
-           "OVERLAY_KEYS", "OVERLAY_JOINT_KEYS"]
+__all__ = [
+                    "C_HEADERS",
+                    "JOINT_TYPES",
+                    "MAX_DEPTH",
+                    "MAX_FILE_BYTES",
+                    "MAX_GAIN",
+                    "MAX_NODES",
+                    "OVERLAY_JOINT_KEYS",
+                    "OVERLAY_KEYS",
+                    "PYTHON_MODULES",
+                    "WORLD",
+                    "Controller",
+                    "FieldReader",
+                    "InertiaWarning",
+                    "Joint",
+                    "Link",
+                    "Node",
+                    "RobotDescription",
+                    "c_name",
+                    "compose_document",
+                    "describe_nodes",
+                    "internal_name",
+                    "load_description",
+                    "overlay_merger",
+                    "parse_description",
+                    "read_text",
+                    "robot_name_problem",
+                    "to_yaml",
+]

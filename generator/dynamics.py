@@ -11,8 +11,8 @@ not scale); common-subexpression elimination happens when they are lowered.
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 import sympy as sp

@@ -68,6 +68,6 @@ def frames(desc: RobotDescription, q: tuple[sp.Symbol, ...]) -> Frames:
             R_c, p_c = R_joint, p_joint
         if j.type != "fixed":
             axis_world[j.name] = R_joint * axis
-            chain = chain + (j,)
+            chain = (*chain, j)
         rotation[j.child], position[j.child], ancestors[j.child] = R_c, p_c, chain
     return Frames(q, rotation, position, axis_world, ancestors)

@@ -6,7 +6,7 @@ not import each other or this module. Loading imports neither SymPy nor CasADi.
 from __future__ import annotations
 
 import os
-from typing import Sequence
+from collections.abc import Sequence
 
 from .nodes import read_text
 from .overlay import overlay_merger

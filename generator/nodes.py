@@ -70,7 +70,7 @@ class _Composer:
             self.problems.append(Problem(self.path, line, col, where or "(document)", problem,
                                          "write the description without anchors and aliases"))
             return Node(None, line, col, rejected=True)
-        outer = outer + (id(node),)
+        outer = (*outer, id(node))
         if node.tag not in _STANDARD_TAGS:
             self.problems.append(Problem(
                 self.path, line, col, where or "(document)",

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import difflib
 import os
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -38,7 +38,7 @@ def overlay_merger(overlay: str | os.PathLike[str] | None,
         if reader.problems:
             raise DescriptionError(reader.problems)
         _set_path(tree, shown)
-        reader.mapping(tree, "", {k: False for k in OVERLAY_KEYS},
+        reader.mapping(tree, "", dict.fromkeys(OVERLAY_KEYS, False),
                        "controller: {settling_time: 0.5}")
         if reader.problems:
             raise DescriptionError(reader.problems)
@@ -110,17 +110,17 @@ def _merge_overlay(root: Node, tree: Node) -> None:
                                         f"expected a mapping, got a {settings.kind}",
                                         "write e.g. {armature: 0.01, friction: {viscous: 0.1}}"))
                 continue
-            for key, value in settings.value.items():
-                if key not in OVERLAY_JOINT_KEYS:
-                    close = difflib.get_close_matches(key, OVERLAY_JOINT_KEYS, n=1)
-                    line, col = settings.key_pos[key]
+            for field, value in settings.value.items():
+                if field not in OVERLAY_JOINT_KEYS:
+                    close = difflib.get_close_matches(field, OVERLAY_JOINT_KEYS, n=1)
+                    line, col = settings.key_pos[field]
                     problems.append(Problem(
-                        value.path or "", line, col, f"{where}.{key}",
+                        value.path or "", line, col, f"{where}.{field}",
                         "an overlay sets only armature, friction and limits of a joint",
                         f"did you mean {close[0]!r}?" if close else
                         "change the joint itself in the description"))
                     continue
-                _merge_into(target, key, value, settings.key_pos[key])
+                _merge_into(target, field, value, settings.key_pos[field])
     if problems:
         raise DescriptionError(problems)
 

@@ -8,16 +8,27 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from . import __version__
 from .dynamics import check_mass_matrix, derive
-from .emit import (MANIFEST, GeneratedFiles, build_options, foreign_files, install,
-                   make_staging_dir, read_manifest, render_sources, staging_dir,
-                   versions, write_files)
+from .emit import (
+    MANIFEST,
+    GeneratedFiles,
+    build_options,
+    foreign_files,
+    install,
+    make_staging_dir,
+    read_manifest,
+    render_sources,
+    staging_dir,
+    versions,
+    write_files,
+)
 from .errors import UsageError
 from .kernels import KernelSet, lagrangian_kernels, recursive_kernels, select
 from .loader import load_description
@@ -145,8 +156,15 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
     folder that ctcgen did not write, and another robot's build, are never replaced
     without ``force``.
     """
-    from ctcgen.bindings.build import (STAMP, compile_extension, find_extension, read_stamp,
-                                       stale_extensions, stale_reason, write_stamp)
+    from ctcgen.bindings.build import (
+        STAMP,
+        compile_extension,
+        find_extension,
+        read_stamp,
+        stale_extensions,
+        stale_reason,
+        write_stamp,
+    )
 
     progress = progress or Progress(quiet=True)
     out = Path(out_dir) if out_dir is not None else default_out_dir(desc)
@@ -309,6 +327,16 @@ def _shown(value: Any) -> str:
     return str(value)
 
 
-__all__ = ["build", "build_description", "build_kernel", "check_description",
-           "reuse_options", "recorded_options", "derive_kernels", "LAGRANGIAN_MAX_NQ",
-           "Progress", "default_out_dir", "MANIFEST"]
+__all__ = [
+    "LAGRANGIAN_MAX_NQ",
+    "MANIFEST",
+    "Progress",
+    "build",
+    "build_description",
+    "build_kernel",
+    "check_description",
+    "default_out_dir",
+    "derive_kernels",
+    "recorded_options",
+    "reuse_options",
+]

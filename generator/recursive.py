@@ -81,7 +81,7 @@ def merged_bodies(desc: RobotDescription) -> list[Body]:
             owner[j.child] = j.index
             pose[j.child] = (np.eye(3), np.zeros(3))
             joint_of[j.index] = (owner[j.parent], j.type, R_o, p_o, np.array(j.axis))
-    mass = {i: 0.0 for i in joint_of}
+    mass = dict.fromkeys(joint_of, 0.0)
     first = {i: np.zeros(3) for i in joint_of}
     inertia_o = {i: np.zeros((3, 3)) for i in joint_of}  # about the body origin
     for lk in desc.links:

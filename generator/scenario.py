@@ -148,7 +148,7 @@ class Scenario:
 
     @property
     def n_steps(self) -> int:
-        return int(round(self.horizon / self.dt))
+        return round(self.horizon / self.dt)
 
     def times(self) -> np.ndarray:
         return np.arange(self.n_steps + 1) * self.dt
@@ -271,7 +271,7 @@ def _build(r: FieldReader, root: Node, desc: RobotDescription, path: str,
                             f"integrator steps of {dt:g} s",
                             f"choose a rate such that 1/(rate*dt) is an integer, e.g. {1 / dt:g}")
                 else:
-                    control_every = int(round(steps))
+                    control_every = round(steps)
 
     integrator = "auto"
     if "integrator" in d:
@@ -394,7 +394,7 @@ def _trajectories(r: FieldReader, node: Node | None,
     for i, item in enumerate(node.value):
         where = f"reference[{i}]"
         if not r.mapping(item, where, {"joint": False, "initial": False,
-                                       **{k: False for k in kinds}},
+                                       **dict.fromkeys(kinds, False)},
                          "{joint: hinge, steps: [{t: 1.0, q: pi}]}"):
             ok = False
             continue

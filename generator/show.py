@@ -261,8 +261,8 @@ def show_lines(desc: RobotDescription, digits: int = 6, latex: bool = False,
         for label, m in (("M", dyn.M), ("C", dyn.C), ("G", dyn.G)):
             parts.append((label, m.rows, m.cols, dict(enumerate(m)), {}))
     else:
-        from .pipeline import LAGRANGIAN_MAX_NQ
         from .kernels import recursive_kernels
+        from .pipeline import LAGRANGIAN_MAX_NQ
 
         max_terms = KERNEL_TR8_MAX_TERMS
         with progress.stage("recursive", f"Newton-Euler + CRBA in CasADi, {n} joints"):

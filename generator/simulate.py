@@ -8,9 +8,10 @@ import math
 import os
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -754,6 +755,16 @@ def plot(result: SimulationResult, path: str | os.PathLike[str], title: str = ""
                  binary=True)
 
 
-__all__: Sequence[str] = ["simulate", "simulate_reference", "summarize", "summary_dict", "plot",
-                          "figure", "write_csv", "write_json", "SimulationResult", "JointSummary",
-                          "StepResponse"]
+__all__: Sequence[str] = [
+    "JointSummary",
+    "SimulationResult",
+    "StepResponse",
+    "figure",
+    "plot",
+    "simulate",
+    "simulate_reference",
+    "summarize",
+    "summary_dict",
+    "write_csv",
+    "write_json",
+]

@@ -475,4 +475,4 @@ def to_urdf(desc: RobotDescription) -> str:
     return ET.tostring(robot, encoding="unicode") + "\n"
 
 
-__all__ = ["load_urdf", "to_urdf", "urdf_nodes", "MIMIC_MODES", "MAX_FILE_BYTES"]
+__all__ = ["MAX_FILE_BYTES", "MIMIC_MODES", "load_urdf", "to_urdf", "urdf_nodes"]

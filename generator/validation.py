@@ -20,8 +20,16 @@ import numpy as np
 from .control import settling_constant
 from .errors import DescriptionError
 from .nodes import FieldReader, Node
-from .robot import (JOINT_TYPES, WORLD, Controller, InertiaWarning, Joint, Link,
-                    RobotDescription, c_name)
+from .robot import (
+    JOINT_TYPES,
+    WORLD,
+    Controller,
+    InertiaWarning,
+    Joint,
+    Link,
+    RobotDescription,
+    c_name,
+)
 
 _C_IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 # Link and joint names: any printable text (dots, dashes, spaces, "/", non-ASCII letters)
@@ -40,15 +48,17 @@ _C_RESERVED = set(keyword.kwlist) | {
 #: Robot names that would shadow something when used as a file or folder name. The
 #: compiler finds NAME.h through -I, so a header named like a standard or POSIX one hides
 #: it from every <...> include (C11, POSIX and the headers glibc and Python.h pull in).
-C_HEADERS = frozenset("""
-    assert complex ctype errno fenv float inttypes iso646 limits locale math setjmp signal
-    stdalign stdarg stdatomic stdbool stddef stdint stdio stdlib stdnoreturn string tgmath
-    threads time uchar wchar wctype aio alloca cpio dirent dlfcn endian fcntl features
-    fnmatch ftw getopt glob grp iconv langinfo libgen malloc memory monetary mqueue ndbm
-    netdb nl_types poll pthread pwd regex sched search semaphore spawn strings
-    stropts syslog tar termios unistd utime utmpx wordexp crypt
-    error execinfo ieee754 link mntent pty sgtty shadow stdc ttyent values xlocale
-    """.split())
+C_HEADERS = frozenset([
+    "assert", "complex", "ctype", "errno", "fenv", "float", "inttypes", "iso646", "limits",
+    "locale", "math", "setjmp", "signal", "stdalign", "stdarg", "stdatomic", "stdbool",
+    "stddef", "stdint", "stdio", "stdlib", "stdnoreturn", "string", "tgmath", "threads", "time",
+    "uchar", "wchar", "wctype", "aio", "alloca", "cpio", "dirent", "dlfcn", "endian", "fcntl",
+    "features", "fnmatch", "ftw", "getopt", "glob", "grp", "iconv", "langinfo", "libgen",
+    "malloc", "memory", "monetary", "mqueue", "ndbm", "netdb", "nl_types", "poll", "pthread",
+    "pwd", "regex", "sched", "search", "semaphore", "spawn", "strings", "stropts", "syslog",
+    "tar", "termios", "unistd", "utime", "utmpx", "wordexp", "crypt", "error", "execinfo",
+    "ieee754", "link", "mntent", "pty", "sgtty", "shadow", "stdc", "ttyent", "values", "xlocale"
+])
 #: ... and a package folder named like a module hides it when generated/ is on sys.path:
 #: the standard library, ctcgen itself and its dependencies (lower case: file systems
 #: may ignore case).
@@ -181,7 +191,7 @@ def _inertia(r: FieldReader, node: Node | None, where: str) -> tuple[float, ...]
     names = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
     if node is None:
         return (0.0,) * 6
-    if not r.mapping(node, where, {k: False for k in names}, "{ixx: 0.01, iyy: 0.01, izz: 0.01}"):
+    if not r.mapping(node, where, dict.fromkeys(names, False), "{ixx: 0.01, iyy: 0.01, izz: 0.01}"):
         return None
     values = []
     for k in names:
@@ -390,7 +400,7 @@ def _tree(r: FieldReader, root: Node, links: list[Link],
     for rj in raw:
         j, d = rj.joint, rj.node.value
         if j.parent != WORLD and j.parent not in known:
-            close = difflib.get_close_matches(j.parent, link_names + [WORLD], n=1)
+            close = difflib.get_close_matches(j.parent, [*link_names, WORLD], n=1)
             r.error(d["parent"], f"{_where(rj, raw)}.parent", f"unknown link {j.parent!r}",
                     f"did you mean {close[0]!r}?" if close else "name a link or world")
             ok = False
@@ -499,7 +509,8 @@ def _controller(r: FieldReader, node: Node | None, nq: int) -> Controller | None
             else:
                 values = [r.number(v, f"controller.settling_time[{i}]", minimum=0.0,
                                    strict_min=True, example="1.0") for i, v in enumerate(ts.value)]
-                t_s = None if any(v is None for v in values) else tuple(values)  # type: ignore
+                t_s = None if any(v is None for v in values) else \
+                    tuple(v for v in values if v is not None)
         else:
             v = r.number(ts, "controller.settling_time", minimum=0.0, strict_min=True,
                          example="1.0")

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import json
 import math
-from typing import Callable
+from collections.abc import Callable
 
 from .nodes import FieldReader, Node, compose_document
 from .robot import WORLD, RobotDescription

@@ -176,8 +176,8 @@ def test_the_check_sees_every_kind_of_import() -> None:
         ("newcomer", "in g()")]
     found = violations("nodes", source)
     assert len(found) == 4, found  # robot, __init__ and nodes itself are allowed
-    assert "generator/nodes.py:6 (in f()) imports ctcgen.pipeline of the later layer " \
-           "'pipeline' from the layer 'description: node reader'" in found[0]
+    assert ("generator/nodes.py:6 (in f()) imports ctcgen.pipeline of the later layer "
+            "'pipeline' from the layer 'description: node reader'") in found[0]
     assert "ctcgen.newcomer, which is not in LAYERS" in found[-1]
     assert imports("bindings.kernel", "from .build import x\n") == \
         [(1, "module level", "bindings.build")]
