@@ -166,17 +166,18 @@ class FieldReader:
         return value
 
     def vector(self, node: Node, where: str,
-               example: str = "[0, 0, 1]") -> tuple[float, ...] | None:
+               example: str = "[0, 0, 1]") -> tuple[float, float, float] | None:
         if not isinstance(node.value, list) or len(node.value) != 3:
             count = len(node.value) if isinstance(node.value, list) else 0
             got = (f"{count} number" + ("" if count == 1 else "s")) \
                 if isinstance(node.value, list) else f"a {node.kind}"
             self.error(node, where, f"expected 3 numbers, got {got}", f"write e.g. {example}")
             return None
-        values = [self.number(v, f"{where}[{i}]", example="0.0") for i, v in enumerate(node.value)]
-        if any(v is None for v in values):
+        x, y, z = [self.number(v, f"{where}[{i}]", example="0.0")
+                   for i, v in enumerate(node.value)]
+        if x is None or y is None or z is None:
             return None
-        return tuple(float(v) for v in values)  # type: ignore[arg-type]
+        return float(x), float(y), float(z)
 
     def name(self, node: Node, where: str, pattern: re.Pattern[str], rule: str) -> str | None:
         if not isinstance(node.value, str) or not node.value:
@@ -233,6 +234,7 @@ def _check_depth(text: str, path: str) -> None:
             depth += 1
             if depth > MAX_DEPTH:
                 mark = event.start_mark
+                assert mark is not None  # the parser marks every event it emits
                 raise DescriptionError([Problem(path, mark.line + 1, mark.column + 1,
                                                 "(syntax)",
                                                 f"YAML nests more than {MAX_DEPTH} levels deep",

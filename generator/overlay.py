@@ -88,7 +88,7 @@ def _merge_overlay(root: Node, tree: Node) -> None:
                                     f"{node.kind}", "write e.g. joints: {elbow: {armature: 0.01}}"))
             continue
         base = doc.get("joints")
-        by_name = {}
+        by_name: dict[str, Node] = {}
         if base is not None and isinstance(base.value, list):
             for item in base.value:
                 name = item.value.get("name") if isinstance(item.value, dict) else None

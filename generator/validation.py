@@ -92,7 +92,7 @@ def _build(r: FieldReader, root: Node, path: str, strict: bool) -> RobotDescript
         name = r.name(doc["name"], "name", _C_IDENT,
                       "use letters, digits and _ (a C identifier), e.g. name: my_arm")
         problem = robot_name_problem(name) if name is not None else None
-        if problem is not None:
+        if name is not None and problem is not None:
             r.error(doc["name"], "name", problem,
                     f"choose another robot name, e.g. name: {name.strip('_') or 'robot'}_arm "
                     "(for a URDF: in an --overlay)")
@@ -386,7 +386,7 @@ def _joint(r: FieldReader, item: Node, where: str, seen: dict[str, Node]) -> Joi
     if not ok or any(v is None for v in values):
         return None
     return Joint(name, jtype, parent, child, xyz, rpy, axis,  # type: ignore[arg-type]
-                 viscous, coulomb, armature, effort, lower, upper, velocity,  # type: ignore[arg-type]
+                 viscous, coulomb, armature, effort, lower, upper, velocity,
                  -1, item.line)
 
 
@@ -543,18 +543,20 @@ def _gains_finite(r: FieldReader, node: Node | None, t_s: tuple[float, ...],
     P = settling_constant(threshold)
     t_min = P / math.sqrt(MAX_GAIN)
     ok = True
+    items: list[Node] | None = node.value \
+        if node is not None and isinstance(node.value, list) else None
     for i, t in enumerate(t_s):
         w0 = P / t
         if w0 * w0 <= MAX_GAIN:
             continue
-        many = node is not None and isinstance(node.value, list)
-        where = f"controller.settling_time[{i}]" if many else "controller.settling_time"
-        at = node.value[i] if many else node  # type: ignore[index]
+        where = f"controller.settling_time[{i}]" if items is not None \
+            else "controller.settling_time"
+        at = items[i] if items is not None else node
         r.error(at if at is not None else (1, 1), where,
                 f"settling time {t:g} s gives gains kp = (P/t_s)^2 = {w0 * w0:.3g} that are "
                 "not finite in float", f"write a settling time of at least {t_min:.3g} s")
         ok = False
-        if not many:
+        if items is None:
             break
     return ok
 
