@@ -8,9 +8,15 @@ from __future__ import annotations
 
 import decimal
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
+
+if TYPE_CHECKING:  # casadi is imported by the stages that build SX graphs, not here
+    import casadi as ca
+
+#: An array of the control law: NumPy for the numeric loops, CasADi SX for the kernels.
+Vector = TypeVar("Vector", np.ndarray, "ca.SX")
 
 
 def settling_constant(threshold: float = 0.02) -> float:
@@ -71,7 +77,8 @@ def gains(t_s: float | np.ndarray, threshold: float = 0.02) -> Gains:
     return Gains(kp=kp, kv=kv)
 
 
-def auxiliary_input(kp, kv, q, qd, q_ref, qd_ref, qdd_ref):  # type: ignore[no-untyped-def]
+def auxiliary_input(kp: Vector, kv: Vector, q: Vector, qd: Vector, q_ref: Vector,
+                    qd_ref: Vector, qdd_ref: Vector) -> Vector:
     """v = qdd_ref - Kp (q - q_ref) - Kv (qd - qd_ref), elementwise (eq. 2.9).
 
     Works on NumPy arrays and CasADi column vectors alike.
