@@ -727,14 +727,16 @@ def figure(result: SimulationResult, title: str = "") -> Any:
 
 def _legend_handles(result: SimulationResult) -> list[Any]:
     """One legend for the whole figure: what each line style and shade means."""
+    from matplotlib.artist import Artist
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
     threshold = result.summary[0].threshold if result.summary else 0.0
-    handles = [Line2D([], [], ls="--", color="0.35", label="q_ref (reference)"),
-               Line2D([], [], color="C0", label="q (simulated)"),
-               Line2D([], [], color="C3", label="error q - q_ref"),
-               Line2D([], [], color="C2", label="u (applied effort)")]
+    handles: list[Artist] = [
+        Line2D([], [], ls="--", color="0.35", label="q_ref (reference)"),
+        Line2D([], [], color="C0", label="q (simulated)"),
+        Line2D([], [], color="C3", label="error q - q_ref"),
+        Line2D([], [], color="C2", label="u (applied effort)")]
     if any(s.effort_limit is not None for s in result.summary):
         handles.append(Line2D([], [], ls=":", color="C1", label="effort limit"))
     if any(s.steps for s in result.summary):
