@@ -216,7 +216,7 @@ def _number(el: _Element, attr: str, path: str, where: str, problems: list[Probl
 
 
 def _vector(el: _Element | None, attr: str, path: str, where: str, problems: list[Problem],
-            default: tuple[float, ...]) -> tuple[float, ...] | None:
+            default: tuple[float, float, float]) -> tuple[float, float, float] | None:
     if el is None or attr not in el.attrs:
         return default
     line, col = el.pos(attr)
@@ -226,7 +226,8 @@ def _vector(el: _Element | None, attr: str, path: str, where: str, problems: lis
                                 f"{el.attrs[attr]!r} is not three numbers",
                                 f"write {attr}=\"x y z\", e.g. {attr}=\"0 0 1\""))
         return None
-    return tuple(float(p) for p in parts)
+    x, y, z = parts
+    return float(x), float(y), float(z)
 
 
 def urdf_nodes(text: str, path: str, *, mimic: str = "reject",
@@ -299,7 +300,8 @@ def urdf_nodes(text: str, path: str, *, mimic: str = "reject",
             inertia0 = np.zeros((3, 3))
             for k, (a, b) in keys.items():
                 inertia0[a, b] = inertia0[b, a] = values[k]
-            R = rpy_matrix(tuple(float(v) for v in rpy))
+            roll, pitch, yaw = rpy
+            R = rpy_matrix((float(roll), float(pitch), float(yaw)))
             inertia = R @ inertia0 @ R.T if any(rpy) else inertia0
             ipos = i.pos() if i is not None else inertial.pos()
             d["mass"] = node(_num(mass), mass_el.pos("value"))
@@ -371,16 +373,17 @@ def urdf_nodes(text: str, path: str, *, mimic: str = "reject",
                      "coulomb": node(_num(friction or 0.0), dyn.pos("friction"))}, dyn.pos())
             lim = j.first("limit")
             if lim is not None:
-                values = {k: _number(lim, k, path, where + ".limit", problems, math.nan)
-                          for k in ("effort", "velocity", "lower", "upper")}
-                if None in values.values():
-                    values = dict.fromkeys(values, math.nan)
+                numbers = {k: _number(lim, k, path, where + ".limit", problems, math.nan)
+                           for k in ("effort", "velocity", "lower", "upper")}
+                bounds = {k: v for k, v in numbers.items() if v is not None}
+                if len(bounds) < len(numbers):  # a bad number: reported; use none of them
+                    bounds = dict.fromkeys(numbers, math.nan)
                 ld: dict[str, Node] = {}
                 for k in ("effort", "velocity"):
-                    if values[k] > 0:  # NaN (absent) compares False
-                        ld[k] = node(_num(values[k]), lim.pos(k))
-                lower = values["lower"] if not math.isnan(values["lower"]) else 0.0
-                upper = values["upper"] if not math.isnan(values["upper"]) else 0.0
+                    if bounds[k] > 0:  # NaN (absent) compares False
+                        ld[k] = node(_num(bounds[k]), lim.pos(k))
+                lower = bounds["lower"] if not math.isnan(bounds["lower"]) else 0.0
+                upper = bounds["upper"] if not math.isnan(bounds["upper"]) else 0.0
                 if jtype_urdf != "continuous" and lower < upper:
                     ld["lower"] = node(_num(lower), lim.pos("lower"))
                     ld["upper"] = node(_num(upper), lim.pos("upper"))
@@ -468,7 +471,7 @@ def to_urdf(desc: RobotDescription) -> str:
                  "velocity": _num(j.velocity) if math.isfinite(j.velocity) else "0"}
         if math.isfinite(j.lower) and math.isfinite(j.upper):
             limit.update(lower=_num(j.lower), upper=_num(j.upper))
-        ET.SubElement(joint, "limit", **limit)
+        ET.SubElement(joint, "limit", limit)
         if j.armature:
             joint.append(ET.Comment(f" armature {_num(j.armature)} (not part of URDF) "))
     ET.indent(robot)
