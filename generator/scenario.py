@@ -34,13 +34,13 @@ import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 
 from .errors import DescriptionError, Problem
 from .nodes import FieldReader, Node, compose_document, read_text
-from .robot import RobotDescription
+from .robot import Link, RobotDescription
 
 #: ``auto`` picks rk4 or implicit from the model (see ctcgen.rates.Damping.choose_integrator).
 INTEGRATORS = ("auto", "rk4", "semi_implicit_euler", "implicit")
@@ -108,13 +108,20 @@ class Disturbance:
     effort: float
 
 
+class FrictionOverride(TypedDict, total=False):
+    """A joint's friction in the plant, where it differs from the description's."""
+
+    viscous: float
+    coulomb: float
+
+
 @dataclass(frozen=True)
 class PlantSpec:
     """How the simulated plant differs from the controller's model."""
 
     description: str | None = None
     mass_scale: dict[str, float] = field(default_factory=dict)
-    friction: dict[str, dict[str, float]] = field(default_factory=dict)
+    friction: dict[str, FrictionOverride] = field(default_factory=dict)
 
     @property
     def is_model(self) -> bool:
@@ -345,8 +352,9 @@ def _controller(r: FieldReader, node: Node | None,
                                f"{len(ts.value)}", f"write settling_time: 1.0 or a list of {n} "
                                                    "values")
             return None, False
-        values = [r.number(v, f"{where}[{i}]", minimum=0.0, strict_min=True, example="1.0")
-                  for i, v in enumerate(ts.value)]
+        values: list[float | None] = [
+            r.number(v, f"{where}[{i}]", minimum=0.0, strict_min=True, example="1.0")
+            for i, v in enumerate(ts.value)]
     elif isinstance(ts.value, dict):
         values = list(desc.controller.settling_time)
         for name, item in ts.value.items():
@@ -357,27 +365,28 @@ def _controller(r: FieldReader, node: Node | None,
                 r.error(ts.key_pos[name], f"{where}.{name}", f"unknown joint {name!r}",
                         f"did you mean {close[0]!r}?" if close else
                         f"write one of {', '.join(desc.joint_names)}")
-                values.append(None)  # type: ignore[arg-type]
+                values.append(None)
                 continue
-            values[desc.joint_names.index(name)] = r.number(  # type: ignore[call-overload]
+            values[desc.joint_names.index(name)] = r.number(
                 item, f"{where}.{name}", minimum=0.0, strict_min=True, example="1.0")
     else:
         v = r.number(ts, where, minimum=0.0, strict_min=True, example="1.0")
         values = [v] * n
-    if any(v is None for v in values):
+    times = [v for v in values if v is not None]
+    if len(times) < len(values):
         return None, False
     from .control import gains
 
     try:
         with np.errstate(over="ignore"):  # an overflow is reported below
-            g = gains(np.asarray(values, dtype=float), desc.controller.threshold)
+            g = gains(np.asarray(times, dtype=float), desc.controller.threshold)
     except ValueError:
         g = None
     if g is None or not (np.all(np.isfinite(g.kp)) and np.all(np.isfinite(g.kv))):
         r.error(ts, where, "the gains of these settling times are not finite numbers",
                 "write settling times of a millisecond or more")
         return None, False
-    return tuple(float(v) for v in values), True
+    return tuple(float(v) for v in times), True
 
 
 def _trajectories(r: FieldReader, node: Node | None,
@@ -437,7 +446,7 @@ def _trajectory_params(r: FieldReader, node: Node, where: str, kind: str) -> dic
         if not isinstance(node.value, list) or not node.value:
             r.error(node, where, "expected a list of {t, q} steps", "write [{t: 1.0, q: pi}]")
             return None
-        steps = []
+        steps: list[tuple[float, float]] = []
         for i, s in enumerate(node.value):
             if not r.mapping(s, f"{where}[{i}]", {"t": True, "q": True}, "{t: 1.0, q: pi}"):
                 return None
@@ -544,7 +553,7 @@ def _plant(r: FieldReader, node: Node | None, desc: RobotDescription,
             if scale is None:
                 return None
             mass_scale[name] = scale
-    friction: dict[str, dict[str, float]] = {}
+    friction: dict[str, FrictionOverride] = {}
     if "joints" in v:
         joints = v["joints"]
         if not isinstance(joints.value, dict):
@@ -560,12 +569,16 @@ def _plant(r: FieldReader, node: Node | None, desc: RobotDescription,
             if not r.mapping(item, where, {"viscous": False, "coulomb": False},
                              "{viscous: 0.3, coulomb: 0.1}"):
                 return None
-            values = {}
+            values: FrictionOverride = {}
             for key, sub in item.value.items():
                 value = r.number(sub, f"{where}.{key}", minimum=0.0)
                 if value is None:
                     return None
-                values[key] = value
+                if key == "viscous":
+                    values["viscous"] = value
+                elif key == "coulomb":
+                    values["coulomb"] = value
+                # (another key is reported by r.mapping, and the scenario is refused)
             friction[name] = values
     return PlantSpec(description, mass_scale, friction)
 
@@ -582,10 +595,15 @@ def plant_description(desc: RobotDescription, spec: PlantSpec,
                                         f"the plant's joints {list(base.joint_names)} differ "
                                         f"from the controller's {list(desc.joint_names)}",
                                         "describe the same joints in the same order")])
-    links = tuple(dataclasses.replace(lk, mass=lk.mass * spec.mass_scale.get(lk.name, 1.0),
-                                      inertia=tuple(i * spec.mass_scale.get(lk.name, 1.0)
-                                                    for i in lk.inertia))
-                  for lk in base.links)
+
+    def scaled(lk: Link) -> Link:
+        scale = spec.mass_scale.get(lk.name, 1.0)
+        ixx, iyy, izz, ixy, ixz, iyz = lk.inertia
+        return dataclasses.replace(lk, mass=lk.mass * scale,
+                                   inertia=(ixx * scale, iyy * scale, izz * scale,
+                                            ixy * scale, ixz * scale, iyz * scale))
+
+    links = tuple(scaled(lk) for lk in base.links)
     joints = tuple(dataclasses.replace(j, **spec.friction.get(j.name, {})) for j in base.joints)
     return dataclasses.replace(base, name=f"{desc.name}_plant", links=links, joints=joints,
                                source=f"plant of {desc.source}")
