@@ -60,7 +60,9 @@ class Dynamics:
 
 def symbols(nq: int) -> tuple[tuple[sp.Symbol, ...], ...]:
     """Plain real symbols q0.., qd0.., qdd0.. (not dynamicsymbols)."""
-    make = lambda p: tuple(sp.Symbol(f"{p}{i}", real=True) for i in range(nq))  # noqa: E731
+    def make(p: str) -> tuple[sp.Symbol, ...]:
+        return tuple(sp.Symbol(f"{p}{i}", real=True) for i in range(nq))
+
     return make("q"), make("qd"), make("qdd")
 
 
@@ -94,17 +96,17 @@ def derive(desc: RobotDescription, check: bool = True, coriolis: bool = True) ->
         c = p + R * to_sympy(np.array(link.com))  # COM in world
         Jv = c.jacobian(sp.Matrix(q))
         Jw = sp.zeros(3, n)
-        for j in fr.ancestors[link.name]:
-            if j.type == "revolute":
-                Jw[:, j.index] = fr.axis_world[j.name]
+        for joint in fr.ancestors[link.name]:
+            if joint.type == "revolute":
+                Jw[:, joint.index] = fr.axis_world[joint.name]
         Jw_body = R.T * Jw
         m = number(link.mass)
         I_c = to_sympy(link.inertia_matrix())
         M += m * (Jv.T * Jv) + Jw_body.T * I_c * Jw_body
         V += -m * (g.T * c)[0, 0]
-    for j in desc.actuated:
-        if j.armature:
-            M[j.index, j.index] += number(j.armature)
+    for joint in desc.actuated:
+        if joint.armature:
+            M[joint.index, joint.index] += number(joint.armature)
     M = sp.Matrix(n, n, lambda i, k: M[min(i, k), max(i, k)])  # exactly symmetric
 
     C = None
