@@ -298,7 +298,10 @@ class Kernel:
             opt.plant_viscous = self._ffi.from_buffer(f"{self._ctype}[]", plant_viscous)
         t = np.empty(n + 1, dtype=self.dtype)
         q, qd, u = (np.empty((n + 1, self.nq), dtype=self.dtype) for _ in range(3))
-        buf = lambda a: self._ffi.from_buffer(f"{self._ctype}[]", a)  # noqa: E731
+
+        def buf(a: np.ndarray) -> Any:
+            return self._ffi.from_buffer(f"{self._ctype}[]", a)
+
         rc = getattr(self._lib, f"{self.name}_simulate")(
             opt, self._gains_struct(gains), buf(x0), buf(v0), *map(buf, refs), dist,
             buf(t), buf(q), buf(qd), buf(u))
