@@ -29,6 +29,7 @@ Pinocchio by the tests; never the other way round.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TypeAlias
 
 import casadi as ca
 import numpy as np
@@ -55,6 +56,9 @@ class Body:
 
 _UPPER = [(r, c) for r in range(3) for c in range(r, 3)]
 
+#: A spatial inertia: (mass, first moment h = m c, inertia about the origin).
+SpatialInertia: TypeAlias = tuple[float, ca.SX, ca.SX]
+
 
 def _snap(a: np.ndarray) -> np.ndarray:
     out = a.copy()
@@ -69,7 +73,8 @@ def merged_bodies(desc: RobotDescription) -> list[Body]:
     owner: dict[str, int] = {WORLD: -1, desc.root: -1}
     pose: dict[str, tuple[np.ndarray, np.ndarray]] = {WORLD: (np.eye(3), np.zeros(3)),
                                                        desc.root: (np.eye(3), np.zeros(3))}
-    joint_of: dict[int, tuple] = {}
+    # per body: (parent body, kind, origin rotation, origin translation, axis)
+    joint_of: dict[int, tuple[int, str, np.ndarray, np.ndarray, np.ndarray]] = {}
     for j in desc.joints:  # tree order
         R_p, p_p = pose[j.parent]
         E = _snap(rpy_matrix(j.rpy))
@@ -127,9 +132,9 @@ def _rotation(axis: np.ndarray, angle: ca.SX) -> ca.SX:
         R = ca.SX.eye(3)
         R[a, a], R[b, b], R[a, b], R[b, a] = c, c, -s, s
         return R
-    k = _const(np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]],
+    K = _const(np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]],
                          [-axis[1], axis[0], 0]]))
-    return ca.SX.eye(3) + s * k + (1 - c) * ca.mtimes(k, k)
+    return ca.SX.eye(3) + s * K + (1 - c) * ca.mtimes(K, K)
 
 
 def _spin(axis: np.ndarray, angle: ca.SX, J: ca.SX) -> ca.SX | None:
@@ -203,7 +208,11 @@ def rnea(model: Model, q: ca.SX, qd: ca.SX | None, qdd: ca.SX | None,
     """Rigid-body efforts M qdd + C qd + G (no friction, no armature)."""
     X = transforms(model, q)
     zero = ca.SX.zeros(3, 1)
-    w, dw, acc, F, N = {}, {}, {}, {}, {}
+    w: dict[int, ca.SX] = {}
+    dw: dict[int, ca.SX] = {}
+    acc: dict[int, ca.SX] = {}
+    F: dict[int, ca.SX] = {}
+    N: dict[int, ca.SX] = {}
     base_acc = _const(-model.gravity) if gravity else zero
     for b in model.bodies:
         R, p = X[b.index]
@@ -250,7 +259,7 @@ def rnea(model: Model, q: ca.SX, qd: ca.SX | None, qdd: ca.SX | None,
 
 
 def composite_inertias(model: Model, q: ca.SX,
-                       X: list[tuple[ca.SX, ca.SX]]) -> dict[int, tuple]:
+                       X: list[tuple[ca.SX, ca.SX]]) -> dict[int, SpatialInertia]:
     """Per body, its subtree's spatial inertia in its own frame: (mass, first
     moment h = m c, inertia about the origin), leaves accumulated first."""
     own = {b.index: _body_inertia(b) for b in model.bodies}
@@ -321,7 +330,10 @@ def momentum_jacobian(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
     """
     X = transforms(model, q)
     zero = ca.SX.zeros(3, 1)
-    S, V, Sd, H = {}, {}, {}, {}
+    S: dict[int, tuple[ca.SX, ca.SX]] = {}
+    V: dict[int, tuple[ca.SX, ca.SX]] = {}
+    Sd: dict[int, tuple[ca.SX, ca.SX]] = {}
+    H: dict[int, tuple[ca.SX, ca.SX]] = {}
     for b in model.bodies:  # velocities, leaves last
         R, p = X[b.index]
         a = _const(b.axis)
@@ -342,8 +354,9 @@ def momentum_jacobian(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
     J = ca.SX(model.nq, model.nq)
     for i in parent:
         a_i = _inertia_action(composite[i], S[i])
-        k_i = tuple(x + y for x, y in zip(_force_cross(S[i], H[i]),
-                                           _inertia_action(composite[i], Sd[i])))
+        n_h, f_h = _force_cross(S[i], H[i])
+        n_d, f_d = _inertia_action(composite[i], Sd[i])
+        k_i = (n_h + n_d, f_h + f_d)
         J[i, i] = _pair(Sd[i], a_i)
         j = i
         while parent[j] >= 0:  # carry both forces up to each ancestor's frame
@@ -405,7 +418,10 @@ def coriolis(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
     n = model.nq
     R_w: dict[int, ca.SX] = {}
     p_w: dict[int, ca.SX] = {}
-    S, Sd, V, Y = {}, {}, {}, {}
+    S: dict[int, tuple[ca.SX, ca.SX]] = {}
+    Sd: dict[int, tuple[ca.SX, ca.SX]] = {}
+    V: dict[int, tuple[ca.SX, ca.SX]] = {}
+    Y: dict[int, SpatialInertia] = {}
     for b in model.bodies:
         R, p = X[b.index]
         if b.parent < 0:
@@ -490,14 +506,14 @@ def _force_cross(a: tuple[ca.SX, ca.SX], f: tuple[ca.SX, ca.SX]) -> tuple[ca.SX,
     return _cross(a[0], f[0]) + _cross(a[1], f[1]), _cross(a[0], f[1])
 
 
-def _inertia_action(Y: tuple, m: tuple[ca.SX, ca.SX]) -> tuple[ca.SX, ca.SX]:
+def _inertia_action(Y: SpatialInertia, m: tuple[ca.SX, ca.SX]) -> tuple[ca.SX, ca.SX]:
     """Y m for a spatial inertia (mass, first moment h, inertia about the origin)."""
     mass, h, Io = Y
     w, v = m
     return ca.mtimes(Io, w) + _cross(h, v), mass * v - _cross(h, w)
 
 
-def _body_coriolis(Y: tuple, v: tuple[ca.SX, ca.SX]) -> ca.SX:
+def _body_coriolis(Y: SpatialInertia, v: tuple[ca.SX, ca.SX]) -> ca.SX:
     """The 6x6 matrix of m -> (v x* (Y m) - Y (v x m) + m x* (Y v)) / 2."""
     hv = _inertia_action(Y, v)
     cols = []
