@@ -19,22 +19,8 @@ from helpers import ROOT
 #: merge, and until then they are not held against this test (the tools still run on them).
 #: The lead empties this list after the merges; once it is empty, the tools must exit 0.
 PENDING = [
-    "generator/description.py",
-    "generator/urdf.py",
-    "generator/scenario.py",
-    "generator/recursive.py",
-    "generator/lowering.py",
     "generator/emit.py",
-    "generator/verify.py",
-    "generator/pipeline.py",
-    "generator/simulate.py",
-    "generator/kinematics.py",
-    "generator/control.py",
-    "generator/dynamics.py",
-    "bindings/kernel.py",
     "bindings/build.py",
-    "templates/",  # only templates/__init__.py is Python (clean today)
-    "generator/functions.py",  # calls control.auxiliary_input, typed when control.py merges
 ]
 
 #: A finding's line as both tools print it: "path:line:...".
