@@ -16,57 +16,30 @@ ctcgen's own modules import from those homes, not from here.
 """
 from __future__ import annotations
 
-from .loader import load_description
-from .nodes import (
-                    MAX_DEPTH,
-                    MAX_FILE_BYTES,
-                    MAX_NODES,
-                    FieldReader,
-                    Node,
-                    compose_document,
-                    read_text,
-)
-from .overlay import OVERLAY_JOINT_KEYS, OVERLAY_KEYS, overlay_merger
-from .robot import (
-                    JOINT_TYPES,
-                    WORLD,
-                    Controller,
-                    InertiaWarning,
-                    Joint,
-                    Link,
-                    RobotDescription,
-                    c_name,
-                    internal_name,
-)
-from .validation import C_HEADERS, MAX_GAIN, PYTHON_MODULES, describe_nodes, robot_name_problem
-from .yaml_format import parse_description, to_yaml
+import importlib
+from typing import Any
 
-__all__ = [
-                    "C_HEADERS",
-                    "JOINT_TYPES",
-                    "MAX_DEPTH",
-                    "MAX_FILE_BYTES",
-                    "MAX_GAIN",
-                    "MAX_NODES",
-                    "OVERLAY_JOINT_KEYS",
-                    "OVERLAY_KEYS",
-                    "PYTHON_MODULES",
-                    "WORLD",
-                    "Controller",
-                    "FieldReader",
-                    "InertiaWarning",
-                    "Joint",
-                    "Link",
-                    "Node",
-                    "RobotDescription",
-                    "c_name",
-                    "compose_document",
-                    "describe_nodes",
-                    "internal_name",
-                    "load_description",
-                    "overlay_merger",
-                    "parse_description",
-                    "read_text",
-                    "robot_name_problem",
-                    "to_yaml",
-]
+#: Where each public name of the description stage lives (imported on first use).
+HOMES: dict[str, tuple[str, ...]] = {
+    "robot": ("JOINT_TYPES", "WORLD", "Controller", "InertiaWarning", "Joint", "Link",
+              "RobotDescription", "c_name", "internal_name"),
+    "nodes": ("MAX_DEPTH", "MAX_FILE_BYTES", "MAX_NODES", "FieldReader", "Node",
+              "compose_document", "read_text"),
+    "validation": ("C_HEADERS", "MAX_GAIN", "PYTHON_MODULES", "describe_nodes",
+                   "robot_name_problem"),
+    "overlay": ("OVERLAY_JOINT_KEYS", "OVERLAY_KEYS", "overlay_merger"),
+    "yaml_format": ("parse_description", "to_yaml"),
+    "loader": ("load_description",),
+}
+_HOME = {name: module for module, names in HOMES.items() for name in names}
+
+
+def __getattr__(name: str) -> Any:
+    """``ctcgen.description.X``: X from its home module (PEP 562)."""
+    if name not in _HOME:
+        raise AttributeError(f"module 'ctcgen.description' has no attribute {name!r}")
+    return getattr(importlib.import_module(f"ctcgen.{_HOME[name]}"), name)
+
+
+def __dir__() -> list[str]:
+    return sorted([*_HOME, "HOMES"])

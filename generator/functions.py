@@ -13,72 +13,29 @@ from :data:`TABLE`:
 - the methods of :class:`ctcgen.bindings.kernel.Kernel`;
 - the rows of ``ctcgen verify`` (:func:`ctcgen.verify.verify`).
 
-The return codes (:data:`RETURN_CODES`) and the integrators of ``NAME_simulate``
-(:data:`INTEGRATORS`) are defined here once, for C and Python alike.
+The return codes and the integrators of ``NAME_simulate`` are defined once, in
+:mod:`ctcgen.codes` (re-exported here), for C and Python alike.
 docs/architecture.md says how to add a function. This module imports neither SymPy
 nor CasADi.
 """
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
+
+from .codes import ERROR_MESSAGES as ERROR_MESSAGES
+from .codes import INTEGRATOR_IDS as INTEGRATOR_IDS
+from .codes import INTEGRATORS as INTEGRATORS
+from .codes import RETURN_CODES as RETURN_CODES
+from .codes import Integrator as Integrator
+from .codes import ReturnCode as ReturnCode
 
 
 def _require(ok: bool, what: str) -> None:
     if not ok:
         raise ValueError(f"ctcgen.functions.TABLE: {what}")
 
-
-@dataclass(frozen=True)
-class ReturnCode:
-    """``NAME_<name>`` = ``value`` in C; ``doc`` is its header comment (None: none),
-    ``message`` what :class:`~ctcgen.bindings.kernel.KernelError` says."""
-
-    name: str
-    value: int
-    doc: str | None
-    message: str
-
-
-RETURN_CODES: tuple[ReturnCode, ...] = (
-    ReturnCode("OK", 0, None, "success"),
-    ReturnCode("ERR_SINGULAR", 1,
-               "forward_dynamics: M(q) is not positive definite (or not finite); outputs are "
-               "NaN.", "mass matrix is not positive definite (or not finite)"),
-    ReturnCode("ERR_ARGUMENT", 2,
-               "A pointer argument is NULL, or a settling time is not finite and > 0.",
-               "invalid argument (NULL pointer, or a settling time that is not finite and "
-               "> 0, or so small that the gains overflow)"),
-    ReturnCode("ERR_INTERNAL", 3,
-               "The generated expression evaluation failed (should not happen).",
-               "internal evaluation error"),
-    ReturnCode("ERR_DIVERGED", 4,
-               "simulate: the state left |q|, |qd| <= {NAME}_SIM_BOUND (or became "
-               "non-finite).", "the state diverged (|q| or |qd| above 1e12, or not finite)"),
-)
-ERROR_MESSAGES: dict[int, str] = {c.value: c.message for c in RETURN_CODES if c.value}
-
-
-@dataclass(frozen=True)
-class Integrator:
-    """An integrator of ``NAME_simulate``: ``NAME_<macro>`` = ``value`` in C, ``name``
-    in Python, the scenario and the CLI. ``stable_x``: the largest (b/m) dt of a damped
-    joint it integrates stably (see :mod:`ctcgen.rates`)."""
-
-    name: str
-    macro: str
-    value: int
-    stable_x: float
-
-
-INTEGRATORS: tuple[Integrator, ...] = (
-    Integrator("rk4", "RK4", 0, 2.785293563405282),  # the real root of RK4's R(-x) = -1
-    Integrator("semi_implicit_euler", "SEMI_IMPLICIT_EULER", 1, 2.0),
-    Integrator("implicit", "IMPLICIT", 2, math.inf),
-)
-INTEGRATOR_IDS: dict[str, int] = {i.name: i.value for i in INTEGRATORS}
 
 #: Argument shapes. ``vector``: nq values; ``matrix``: nq x nq (or ``dims``), row-major;
 #: ``gains``: a pointer to ``NAME_gains_t`` (kp and kv, each nq); ``options``: a pointer
@@ -202,6 +159,12 @@ def _default_gains_row(ref: Any, x: dict[str, Any]) -> Any:
     return _gains_row(ref, {"t_s": ref.desc.controller.settling_time})
 
 
+def _method(name: str, inputs: tuple[str, ...], output: tuple[str, str]) -> Expression:
+    """The expression of the formulation's method ``name`` on ``inputs`` (one output)."""
+    return Expression(name, inputs, (output,),
+                      lambda f, x: (getattr(f, name)(*[x[i] for i in inputs]),))
+
+
 _q = Arg("q", "in", "vector", "joint positions [{q_unit}]")
 _qd = Arg("qd", "in", "vector", "joint velocities [{q_unit}/s]")
 _qdd = Arg("qdd", "in", "vector", "joint accelerations [{q_unit}/s^2]")
@@ -214,45 +177,39 @@ TABLE: tuple[KernelFunction, ...] = (
         "Inverse dynamics: u = M(q) qdd + C(q, qd) qd + G(q) - u_f(qd).",
         (_q, _qd, _qdd, Arg("u", "out", "vector", "joint efforts [{u_unit}]")), _OK,
         details=("Same quantity as pinocchio.rnea, plus friction and armature.",),
-        expression=Expression("inverse_dynamics", ("q", "qd", "qdd"), (("u", "vector"),),
-                              lambda f, x: (f.inverse_dynamics(x["q"], x["qd"], x["qdd"]),)),
+        expression=_method("inverse_dynamics", ("q", "qd", "qdd"), ("u", "vector")),
         roundoff=lambda s: s.m * (s.a + s.v * s.v + s.g)),
     KernelFunction(
         "mass_matrix",
         "Mass matrix M(q), symmetric positive definite, armature on the diagonal.",
         (_q, Arg("M", "out", "matrix", "mass matrix [{inertia_unit}]")), _OK,
         details=("Full matrix (pinocchio.crba fills only the upper triangle).",),
-        expression=Expression("mass_matrix", ("q",), (("M", "matrix"),),
-                              lambda f, x: (f.mass_matrix(x["q"]),))),
+        expression=_method("mass_matrix", ("q",), ("M", "matrix"))),
     KernelFunction(
         "coriolis_matrix",
         "Coriolis matrix C(q, qd) from the Christoffel symbols of M.",
         (_q, _qd, Arg("C", "out", "matrix", "Coriolis matrix [effort s/unit of q]")), _OK,
         details=("Mdot - 2 C is skew-symmetric; C qd holds the Coriolis and centrifugal",
                  "efforts. Same factorisation as pinocchio.computeCoriolisMatrix."),
-        expression=Expression("coriolis_matrix", ("q", "qd"), (("C", "matrix"),),
-                              lambda f, x: (f.coriolis_matrix(x["q"], x["qd"]),)),
+        expression=_method("coriolis_matrix", ("q", "qd"), ("C", "matrix")),
         roundoff=lambda s: s.m * s.v),
     KernelFunction(
         "gravity_vector",
         "Gravity efforts G(q) = dV/dq (V: potential energy).",
         (_q, Arg("G", "out", "vector", "gravity efforts [{u_unit}]")), _OK,
         details=("Same quantity as pinocchio.computeGeneralizedGravity.",),
-        expression=Expression("gravity_vector", ("q",), (("G", "vector"),),
-                              lambda f, x: (f.gravity_vector(x["q"]),)),
+        expression=_method("gravity_vector", ("q",), ("G", "vector")),
         roundoff=lambda s: s.m * s.g),
     KernelFunction(
         "friction_force",
         "Friction u_f(qd) = -(viscous qd + coulomb sign(qd)), opposing motion.",
         (_qd, Arg("u_f", "out", "vector", "friction efforts [{u_unit}]")), _OK,
-        expression=Expression("friction_force", ("qd",), (("u_f", "vector"),),
-                              lambda f, x: (f.friction_force(x["qd"]),))),
+        expression=_method("friction_force", ("qd",), ("u_f", "vector"))),
     KernelFunction(
         "nonlinear_effects",
         "Nonlinear effects h(q, qd) = C(q, qd) qd + G(q) - u_f(qd).",
         (_q, _qd, Arg("h", "out", "vector", "efforts [{u_unit}]")), _OK,
-        expression=Expression("nonlinear_effects", ("q", "qd"), (("h", "vector"),),
-                              lambda f, x: (f.nonlinear_effects(x["q"], x["qd"]),)),
+        expression=_method("nonlinear_effects", ("q", "qd"), ("h", "vector")),
         roundoff=lambda s: s.m * (s.v * s.v + s.g)),
     KernelFunction(
         "forward_dynamics",

@@ -30,8 +30,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from .errors import CtcgenError
-from .functions import INTEGRATORS
-from .robot import RobotDescription
+from .codes import INTEGRATORS
+from .robot import UNITS, RobotDescription
 
 #: Largest x = (b/m) dt for which the integrator is stable on qd' = -(b/m) qd
 #: (RK4: the real stability interval, the root of 1 - x + x^2/2 - x^3/6 + x^4/24 = 1).
@@ -102,11 +102,11 @@ class JointDamping:
 
     @property
     def inertia_unit(self) -> str:
-        return "kg m^2" if self.unit == "rad" else "kg"
+        return UNITS[self.unit]["inertia"]
 
     @property
     def viscous_unit(self) -> str:
-        return "N m s/rad" if self.unit == "rad" else "N s/m"
+        return UNITS[self.unit]["viscous"]
 
 
 @dataclass(frozen=True)

@@ -34,6 +34,13 @@ class InertiaWarning(UserWarning):
     """Inertia that is positive semi-definite but breaks the triangle inequalities."""
 
 
+#: SI units per unit of q (rad: revolute, m: prismatic): of the effort, of the inertia
+#: that a joint moves, and of a viscous friction coefficient.
+UNITS: dict[str, dict[str, str]] = {
+    "rad": {"effort": "N m", "inertia": "kg m^2", "viscous": "N m s/rad"},
+    "m": {"effort": "N", "inertia": "kg", "viscous": "N s/m"}}
+
+
 @dataclass(frozen=True)
 class Link:
     """A rigid body. Inertia is about the centre of mass, in the link frame [kg m^2]."""
@@ -78,7 +85,7 @@ class Joint:
 
     @property
     def effort_unit(self) -> str:
-        return "N" if self.type == "prismatic" else "N m"
+        return UNITS[self.unit]["effort"]
 
 
 @dataclass(frozen=True)

@@ -32,18 +32,20 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypedDict
 
 import numpy as np
 
+from . import codes
 from .errors import DescriptionError, Problem
 from .nodes import FieldReader, Node, compose_document, read_text
 from .robot import Link, RobotDescription
 
 #: ``auto`` picks rk4 or implicit from the model (see ctcgen.rates.Damping.choose_integrator).
-INTEGRATORS = ("auto", "rk4", "semi_implicit_euler", "implicit")
+INTEGRATORS = ("auto", *(i.name for i in codes.INTEGRATORS))
 MAX_SAMPLES = 50_000_000
 #: Without a scenario file (and for ``check``): integrator step [s] and control period [steps].
 DEFAULT_DT = 1e-3
@@ -533,19 +535,13 @@ def _plant(r: FieldReader, node: Node | None, desc: RobotDescription,
     mass_scale: dict[str, float] = {}
     link_names = [lk.name for lk in desc.links]
     if "links" in v:
-        links = v["links"]
-        if not isinstance(links.value, dict):
-            r.error(links, "plant.links", "expected a mapping of link names",
-                    "write {rod: {mass_scale: 1.2}}")
-            return None
-        for name, item in links.value.items():
-            where = f"plant.links.{name}"
-            if name not in link_names:
-                r.error(links.key_pos[name], where, f"unknown link {name!r}",
-                        f"write one of {', '.join(link_names)}")
+        entries = _named_entries(r, v["links"], "plant.links", "link", link_names,
+                                 {"mass_scale": True}, "{rod: {mass_scale: 1.2}}",
+                                 "{mass_scale: 1.2}")
+        for entry in entries:
+            if entry is None:
                 return None
-            if not r.mapping(item, where, {"mass_scale": True}, "{mass_scale: 1.2}"):
-                return None
+            name, where, item = entry
             if "mass_scale" not in item.value:
                 return None
             scale = r.number(item.value["mass_scale"], f"{where}.mass_scale", minimum=0.0,
@@ -555,20 +551,13 @@ def _plant(r: FieldReader, node: Node | None, desc: RobotDescription,
             mass_scale[name] = scale
     friction: dict[str, FrictionOverride] = {}
     if "joints" in v:
-        joints = v["joints"]
-        if not isinstance(joints.value, dict):
-            r.error(joints, "plant.joints", "expected a mapping of joint names",
-                    "write {hinge: {viscous: 0.3}}")
-            return None
-        for name, item in joints.value.items():
-            where = f"plant.joints.{name}"
-            if name not in desc.joint_names:
-                r.error(joints.key_pos[name], where, f"unknown joint {name!r}",
-                        f"write one of {', '.join(desc.joint_names)}")
+        entries = _named_entries(r, v["joints"], "plant.joints", "joint", desc.joint_names,
+                                 {"viscous": False, "coulomb": False},
+                                 "{hinge: {viscous: 0.3}}", "{viscous: 0.3, coulomb: 0.1}")
+        for entry in entries:
+            if entry is None:
                 return None
-            if not r.mapping(item, where, {"viscous": False, "coulomb": False},
-                             "{viscous: 0.3, coulomb: 0.1}"):
-                return None
+            name, where, item = entry
             values: FrictionOverride = {}
             for key, sub in item.value.items():
                 value = r.number(sub, f"{where}.{key}", minimum=0.0)
@@ -581,6 +570,30 @@ def _plant(r: FieldReader, node: Node | None, desc: RobotDescription,
                 # (another key is reported by r.mapping, and the scenario is refused)
             friction[name] = values
     return PlantSpec(description, mass_scale, friction)
+
+
+def _named_entries(r: FieldReader, node: Node, where: str, kind: str,
+                   known: Sequence[str], keys: dict[str, bool], example: str,
+                   item_example: str) -> Iterator[tuple[str, str, Node] | None]:
+    """(name, place, mapping) of each entry of the mapping ``node`` (``where``) from names
+    of ``known`` (links or joints: ``kind``) to mappings with ``keys``, one at a time (so
+    that the caller's checks of an entry come before the next entry's); None, after the
+    error is reported, for the first that is not."""
+    if not isinstance(node.value, dict):
+        r.error(node, where, f"expected a mapping of {kind} names", f"write {example}")
+        yield None
+        return
+    for name, item in node.value.items():
+        place = f"{where}.{name}"
+        if name not in known:
+            r.error(node.key_pos[name], place, f"unknown {kind} {name!r}",
+                    f"write one of {', '.join(known)}")
+            yield None
+            return
+        if not r.mapping(item, place, keys, item_example):
+            yield None
+            return
+        yield name, place, item
 
 
 def plant_description(desc: RobotDescription, spec: PlantSpec,

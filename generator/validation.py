@@ -12,8 +12,9 @@ import keyword
 import math
 import re
 import warnings
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -30,6 +31,8 @@ from .robot import (
     RobotDescription,
     c_name,
 )
+
+T = TypeVar("T")
 
 _C_IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 # Link and joint names: any printable text (dots, dashes, spaces, "/", non-ASCII letters)
@@ -139,37 +142,67 @@ def robot_name_problem(name: str) -> str | None:
     return None
 
 
-def _links(r: FieldReader, node: Node | None, strict: bool) -> list[Link] | None:
+def _read_list(r: FieldReader, node: Node | None, section: str, keys: dict[str, bool],
+               example: str, item_example: str,
+               read: Callable[[str, Node], T | None]) -> list[T] | None:
+    """``read(place, entry)`` of every entry of the non-empty list ``section`` that is a
+    mapping with ``keys``; None (every problem reported) if any entry is not, or reads as
+    None, or the section is not such a list."""
     if node is None:
         return None
     if not isinstance(node.value, list) or not node.value:
-        r.error(node, "links", "expected a non-empty list of links",
-                "write e.g. links: [{name: rod, mass: 1.0}]")
+        r.error(node, section, f"expected a non-empty list of {section}",
+                f"write e.g. {example}")
         return None
-    keys = {"name": True, "mass": True, "com": False, "inertia": False}
-    out: list[Link] = []
+    out: list[T] = []
     ok = True
-    seen: dict[str, Node] = {}
     for i, item in enumerate(node.value):
-        where = f"links[{i}]"
-        if not r.mapping(item, where, keys, "{name: rod, mass: 1.0}"):
+        where = f"{section}[{i}]"
+        value = read(where, item) if r.mapping(item, where, keys, item_example) else None
+        if value is None:
             ok = False
-            continue
+        else:
+            out.append(value)
+    return out if ok else None
+
+
+def _unique_name(r: FieldReader, d: dict[str, Node], where: str, kind: str,
+                 seen: dict[str, Node]) -> str | None:
+    """The entry's ``name``, valid and unique among the ``kind``s in ``seen`` (which it
+    joins), or None (reported). A link may not be called world; two joints may not
+    share a C form (``c_name``: their C comments and names would collide)."""
+    if "name" not in d:
+        return None
+    name = r.name(d["name"], f"{where}.name", _SAFE_NAME, _NAME_RULE)
+    if name is None:
+        return None
+    ident = "\0" + c_name(name)  # C forms share ``seen`` behind a NUL (not in names)
+    if kind == "link" and name == WORLD:
+        r.error(d["name"], f"{where}.name", "'world' is reserved for the fixed frame",
+                "rename the link")
+    elif kind == "joint" and name not in seen and ident in seen:
+        other = seen[ident]
+        r.error(d["name"], f"{where}.name",
+                f"joint {name!r} and joint {other.value!r} (line {other.line}) are both "
+                f"{c_name(name)!r} in the generated C", "rename one of them")
+    elif name in seen:
+        r.error(d["name"], f"{where}.name",
+                f"duplicate {kind} name {name!r} (first at line {seen[name].line})",
+                f"give every {kind} a unique name")
+    else:
+        seen[name] = d["name"]
+        if kind == "joint":
+            seen[ident] = d["name"]
+        return name
+    return None
+
+
+def _links(r: FieldReader, node: Node | None, strict: bool) -> list[Link] | None:
+    seen: dict[str, Node] = {}
+
+    def read(where: str, item: Node) -> Link | None:
         d = item.value
-        name = r.name(d["name"], f"{where}.name", _SAFE_NAME,
-                      _NAME_RULE) if "name" in d else None
-        if name is not None:
-            if name == WORLD:
-                r.error(d["name"], f"{where}.name", "'world' is reserved for the fixed frame",
-                        "rename the link")
-                name = None
-            elif name in seen:
-                r.error(d["name"], f"{where}.name",
-                        f"duplicate link name {name!r} (first at line {seen[name].line})",
-                        "give every link a unique name")
-                name = None
-            else:
-                seen[name] = d["name"]
+        name = _unique_name(r, d, where, "link", seen)
         mass = r.number(d["mass"], f"{where}.mass", minimum=0.0, example="1.0") \
             if "mass" in d else None
         com: tuple[float, ...] | None = (0.0, 0.0, 0.0)
@@ -177,14 +210,13 @@ def _links(r: FieldReader, node: Node | None, strict: bool) -> list[Link] | None
             com = r.vector(d["com"], f"{where}.com", "[0, 0, -0.5]")
         inertia = _inertia(r, d.get("inertia"), f"{where}.inertia")
         if name is None or mass is None or com is None or inertia is None:
-            ok = False
-            continue
+            return None
         link = Link(name, mass, com, inertia, item.line)  # type: ignore[arg-type]
-        if not _check_link_inertia(r, item, where, link, strict):
-            ok = False
-            continue
-        out.append(link)
-    return out if ok else None
+        return link if _check_link_inertia(r, item, where, link, strict) else None
+
+    return _read_list(r, node, "links", {"name": True, "mass": True, "com": False,
+                                         "inertia": False},
+                      "links: [{name: rod, mass: 1.0}]", "{name: rod, mass: 1.0}", read)
 
 
 def _inertia(r: FieldReader, node: Node | None, where: str) -> tuple[float, ...] | None:
@@ -246,50 +278,24 @@ class _RawJoint:
 
 
 def _joints(r: FieldReader, node: Node | None) -> list[_RawJoint] | None:
-    if node is None:
-        return None
-    if not isinstance(node.value, list) or not node.value:
-        r.error(node, "joints", "expected a non-empty list of joints",
-                "write e.g. joints: [{name: hinge, type: revolute, parent: world, child: rod, "
-                "axis: [0, 1, 0]}]")
-        return None
+    seen: dict[str, Node] = {}
+
+    def read(where: str, item: Node) -> _RawJoint | None:
+        j = _joint(r, item, where, seen)
+        return None if j is None else _RawJoint(j, item)
+
     keys = {"name": True, "type": True, "parent": True, "child": True, "origin": False,
             "axis": False, "friction": False, "armature": False, "limits": False}
-    out: list[_RawJoint] = []
-    ok = True
-    seen: dict[str, Node] = {}
-    for i, item in enumerate(node.value):
-        where = f"joints[{i}]"
-        if not r.mapping(item, where, keys, "{name: hinge, type: revolute, parent: world, ...}"):
-            ok = False
-            continue
-        j = _joint(r, item, where, seen)
-        if j is None:
-            ok = False
-        else:
-            out.append(_RawJoint(j, item))
-    return out if ok else None
+    return _read_list(r, node, "joints", keys,
+                      "joints: [{name: hinge, type: revolute, parent: world, child: rod, "
+                      "axis: [0, 1, 0]}]", "{name: hinge, type: revolute, parent: world, ...}",
+                      read)
 
 
 def _joint(r: FieldReader, item: Node, where: str, seen: dict[str, Node]) -> Joint | None:
     d = item.value
     ok = True
-    name = r.name(d["name"], f"{where}.name", _SAFE_NAME, _NAME_RULE) if "name" in d else None
-    if name is not None:
-        ident = "\0" + c_name(name)  # C forms share ``seen`` behind a NUL (not in names)
-        if name not in seen and ident in seen:
-            other = seen[ident]
-            r.error(d["name"], f"{where}.name",
-                    f"joint {name!r} and joint {other.value!r} (line {other.line}) are both "
-                    f"{c_name(name)!r} in the generated C", "rename one of them")
-            name = None
-        elif name in seen:
-            r.error(d["name"], f"{where}.name",
-                    f"duplicate joint name {name!r} (first at line {seen[name].line})",
-                    "give every joint a unique name")
-            name = None
-        else:
-            seen[name] = seen[ident] = d["name"]
+    name = _unique_name(r, d, where, "joint", seen)
     jtype = None
     if "type" in d:
         t = d["type"]

@@ -22,7 +22,7 @@ from helpers import ROOT
 
 LAYERS: list[tuple[str, tuple[str, ...]]] = [
     # neutral helpers that import no stage (control: the gains and P, NumPy only)
-    ("base", ("__init__", "errors", "expressions", "files", "resources", "progress",
+    ("base", ("__init__", "codes", "errors", "expressions", "files", "resources", "progress",
               "spatial", "control")),
     # the description stage, in three steps: the data model (no YAML, no checks), the
     # hardened YAML node reader, then the readers (YAML, URDF, overlays, scenarios),
