@@ -29,8 +29,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from .errors import CtcgenError
 from .codes import INTEGRATORS
+from .errors import CtcgenError
 from .robot import UNITS, RobotDescription
 
 #: Largest x = (b/m) dt for which the integrator is stable on qd' = -(b/m) qd
