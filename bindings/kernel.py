@@ -18,6 +18,7 @@ from ctcgen.bindings.build import find_extension, module_name, read_stamp
 from ctcgen.control import Gains
 from ctcgen.errors import CtcgenError
 from ctcgen.functions import ERROR_MESSAGES, INTEGRATOR_IDS, TABLE, KernelFunction
+from ctcgen.parameters import base_from_manifest
 
 
 class KernelError(ValueError):
@@ -81,6 +82,13 @@ class Kernel:
                        for f in manifest["functions"] if f["batch"]}
         self._specs = {f["name"]: f for f in manifest["functions"] if f["batch"]}
         self._last_gains: tuple[Any, Any] = (None, None)
+        params = manifest.get("parameters")
+        #: The names of the dynamic parameters pi, the columns of ``regressor`` (length
+        #: ``sizes["np"]``), and the description's values of them.
+        self.param_names: tuple[str, ...] = tuple(params["names"]) if params else ()
+        self.default_params: np.ndarray = np.array(params["default"] if params else [])
+        #: The base parameters (columns of ``base_regressor``), as the build computed them.
+        self.base_parameters = base_from_manifest(params) if params else None
 
     def __repr__(self) -> str:
         return (f"<ctcgen Kernel {self.name!r}: nq={self.nq}, {self.manifest['real']}, "

@@ -30,6 +30,7 @@ _LAZY = {
     "verify": ("ctcgen.verify", "verify"),
     "simulate": ("ctcgen.simulate", "simulate"),
     "load_scenario": ("ctcgen.scenario", "load_scenario"),
+    "base_parameters": ("ctcgen.parameters", "base_parameters"),
 }
 #: Public functions that share their name with the submodule defining them.
 _CALLABLE_SUBMODULES = {name for name, (module, attr) in _LAZY.items()

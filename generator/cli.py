@@ -134,6 +134,9 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--latex", action="store_true", help="print LaTeX instead of text")
     s.add_argument("--digits", type=int, default=6,
                    help="significant digits of the numbers (default 6)")
+    s.add_argument("--base-parameters", action="store_true",
+                   help="print the base parameters instead: their number NB and each as a "
+                        "combination of the dynamic parameters pi (docs/identification.md)")
 
     m = sub.add_parser("simulate", help="run a closed-loop scenario in the generated C loop")
     robot(m, reuse=True)
@@ -292,7 +295,15 @@ def _show(args: argparse.Namespace) -> int:
     from .show import check_digits, show_lines
 
     check_digits(args.digits)
+    if args.base_parameters and args.latex:
+        raise UsageError("show: --latex does not apply to --base-parameters")
     desc = _load(args)
+    if args.base_parameters:
+        from .show import base_parameter_lines
+
+        for line in base_parameter_lines(desc, args.digits):
+            print(line)
+        return 0
     for line in show_lines(desc, digits=args.digits, latex=args.latex,
                            progress=Progress(args.quiet)):
         print(line)

@@ -27,7 +27,7 @@ from .control import settling_constant
 from .errors import CodegenError
 from .functions import INTEGRATORS, RETURN_CODES, SIZES, TABLE
 from .formulation import trig_input
-from .kernels import KernelSet
+from .kernels import KernelSet, missing
 from .resources import FLAGS, compiler, measure
 from .robot import RobotDescription, c_name, internal_name
 
@@ -196,6 +196,10 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
     """Everything the templates, cdef and Python Kernel need, as plain data."""
     if precision not in PRECISIONS:
         raise CodegenError(f"unknown precision {precision!r}; use one of {', '.join(PRECISIONS)}")
+    lacking = missing(kernels)
+    if lacking:  # e.g. lagrangian_kernels alone: no regressors (pipeline.derive_kernels)
+        raise CodegenError(f"the kernel set ({kernels.formulation}) lacks "
+                           f"{', '.join(sorted(lacking))}; add a formulation that provides it")
     real = precision
     P = settling_constant(desc.controller.threshold)
 
@@ -242,6 +246,9 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
         "integrators": [{"name": i.name, "macro": f"{desc.name.upper()}_{i.macro}",
                          "value": i.value} for i in INTEGRATORS],
         "control_rate": _control_rate(desc, kernels),
+        # pi of the regressors and the base parameters (ctcgen.parameters)
+        "parameters": None if kernels.parameters is None else
+        kernels.parameters.manifest(lambda x: c_literal(x, real)),
         # the firmware example: a step of 0.05 (rad or m) at 0.1 s, checked on the host
         # after two of the longest settling times
         "example": {"step": c_literal(0.05, real),

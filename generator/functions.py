@@ -46,7 +46,10 @@ SHAPES = ("vector", "matrix", "gains", "options", "samples")
 #: The sizes arrays are made of: ``NAME_<SIZE>`` in C, ``kernel.sizes[size]`` in Python.
 #: ``nq`` is the description's; any other is read from the CasADi output that has it
 #: (e.g. a regressor's columns).
-SIZES: dict[str, str] = {"nq": "Number of actuated joints (length of q, qd, qdd, u)."}
+SIZES: dict[str, str] = {
+    "nq": "Number of actuated joints (length of q, qd, qdd, u).",
+    "np": "Number of dynamic parameters pi (columns of the regressor): 10 per body, 3 per joint.",
+    "nb": "Number of base parameters pi_b (columns of the base regressor)."}
 
 
 @dataclass(frozen=True)
@@ -85,6 +88,11 @@ class Expression:
     inputs: tuple[str, ...]
     outputs: tuple[tuple[str, str], ...]
     build: Callable[[Any, dict[str, Any]], tuple[Any, ...]]
+    #: The formulation methods ``build`` calls that not every formulation has: a
+    #: formulation without one of them does not provide this expression
+    #: (:func:`ctcgen.kernels.make_kernels` skips it, :func:`~ctcgen.kernels.select`
+    #: takes it from the sets that have it).
+    optional: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -159,10 +167,13 @@ def _default_gains_row(ref: Any, x: dict[str, Any]) -> Any:
     return _gains_row(ref, {"t_s": ref.desc.controller.settling_time})
 
 
-def _method(name: str, inputs: tuple[str, ...], output: tuple[str, str]) -> Expression:
-    """The expression of the formulation's method ``name`` on ``inputs`` (one output)."""
+def _method(name: str, inputs: tuple[str, ...], output: tuple[str, str],
+            optional: bool = False) -> Expression:
+    """The expression of the formulation's method ``name`` on ``inputs`` (one output);
+    ``optional``: a method only some formulations have."""
     return Expression(name, inputs, (output,),
-                      lambda f, x: (getattr(f, name)(*[x[i] for i in inputs]),))
+                      lambda f, x: (getattr(f, name)(*[x[i] for i in inputs]),),
+                      (name,) if optional else ())
 
 
 _q = Arg("q", "in", "vector", "joint positions [{q_unit}]")
@@ -241,6 +252,39 @@ TABLE: tuple[KernelFunction, ...] = (
                               ("kp", "kv", "q", "qd", "q_ref", "qd_ref", "qdd_ref"),
                               (("u", "vector"),), _ct),
         roundoff=lambda s: s.m * (s.a + s.v * s.v + s.g)),
+    KernelFunction(
+        "regressor",
+        "Regressor Y(q, qd, qdd) of the dynamic parameters: u = Y pi.",
+        (_q, _qd, _qdd, Arg("Y", "out", "matrix", "regressor [{u_unit} per unit of each "
+                            "parameter]", dims=("nq", "np"))), _OK,
+        details=("pi (the banner lists its columns; {NAME}_DEFAULT_PARAMS holds the",
+                 "description's values): per body m, m c, I about the body frame's origin",
+                 "(pinocchio.Inertia.toDynamicParameters), then per joint viscous, Coulomb",
+                 "and armature. Body columns: same as pinocchio.computeJointTorqueRegressor."),
+        expression=_method("regressor", ("q", "qd", "qdd"), ("Y", "matrix"), optional=True),
+        roundoff=lambda s: s.a + s.v * s.v + s.g),
+    KernelFunction(
+        "regressor_sl",
+        "Slotine-Li regressor: Y pi = M(q) qdd_r + C(q, qd) qd_r + G(q) - u_f(qd).",
+        (_q, _qd, Arg("qd_r", "in", "vector", "reference velocities [{q_unit}/s]"),
+         Arg("qdd_r", "in", "vector", "reference accelerations [{q_unit}/s^2]"),
+         Arg("Y", "out", "matrix", "regressor (columns: pi, as for the regressor)",
+             dims=("nq", "np"))), _OK,
+        details=("For adaptive laws (Slotine and Li): C is the Christoffel matrix of",
+                 "{NAME}_coriolis_matrix; the friction columns are qd, sign(qd), qdd_r."),
+        expression=_method("regressor_sl", ("q", "qd", "qd_r", "qdd_r"), ("Y", "matrix"),
+                           optional=True),
+        roundoff=lambda s: s.a + s.v * s.v + s.g),
+    KernelFunction(
+        "base_regressor",
+        "Base regressor Y_b(q, qd, qdd): u = Y_b pi_b, pi_b = the base parameters.",
+        (_q, _qd, _qdd, Arg("Yb", "out", "matrix", "the base columns of the regressor",
+                            dims=("nq", "nb"))), _OK,
+        details=("The banner gives pi_b as combinations of pi (Gautier's numerical",
+                 "method); {NAME}_DEFAULT_BASE_PARAMS holds the description's values."),
+        expression=_method("base_regressor", ("q", "qd", "qdd"), ("Yb", "matrix"),
+                           optional=True),
+        roundoff=lambda s: s.a + s.v * s.v + s.g),
     KernelFunction(
         "gains_from_settling_time",
         "Gains for a settling time per joint: w0 = P / t_s, kp = w0^2, kv = 2 w0.",

@@ -18,6 +18,7 @@ import numpy as np
 
 from .formulation import Formulation, Route, count_operations, hoist_trig, trig_input
 from .functions import EXPRESSIONS, SIGNATURES
+from .parameters import Parameters
 from .robot import RobotDescription
 
 if TYPE_CHECKING:
@@ -37,6 +38,9 @@ class KernelSet:
     formulation: str
     chosen: dict[str, str] = field(default_factory=dict)
     operations: dict[str, dict[str, int]] = field(default_factory=dict)
+    #: pi of the regressors (names, the description's values, base parameters), where
+    #: the set has a regressor
+    parameters: Parameters | None = None
 
     def op_count(self, name: str) -> int:
         return count_operations(self.functions[name])
@@ -52,27 +56,35 @@ class KernelSet:
 
 
 def select(*sets: KernelSet) -> KernelSet:
-    """Per function, the formulation with the fewest operations (the first on a tie)."""
+    """Per function, the formulation with the fewest operations (the first on a tie),
+    among the sets that have it (a function no set has is left out)."""
     functions, chosen, operations = {}, {}, {}
     for name in SIGNATURES:
-        counts = {ks.formulation: ks.op_count(name) for ks in sets}
-        best = min(sets, key=lambda ks: counts[ks.formulation])
+        having = [ks for ks in sets if name in ks.functions]
+        if not having:
+            continue
+        counts = {ks.formulation: ks.op_count(name) for ks in having}
+        best = min(having, key=lambda ks: counts[ks.formulation])
         functions[name], chosen[name] = best.functions[name], best.chosen[name]
-        operations[name] = {k: v for ks in sets for k, v in ks.operations[name].items()}
+        operations[name] = {k: v for ks in having for k, v in ks.operations[name].items()}
     names = sorted({best.formulation for best in sets if best.formulation in
                     {c.split(" ")[0] for c in chosen.values()}})
+    parameters = next((ks.parameters for ks in sets if ks.parameters is not None), None)
     return KernelSet(sets[0].nq, functions, names[0] if len(names) == 1 else "+".join(names),
-                     chosen, operations)
+                     chosen, operations, parameters)
 
 
 #: The SX input symbols, in the order they are created.
-INPUTS = ("kp", "kv", "q", "qd", "qdd", "q_ref", "qd_ref", "qdd_ref")
+INPUTS = ("kp", "kv", "q", "qd", "qdd", "q_ref", "qd_ref", "qdd_ref", "qd_r", "qdd_r")
 
 
-def make_kernels(nq: int, formulation: Formulation, prefix: str) -> KernelSet:
-    """The CasADi Function of every :data:`ctcgen.functions.EXPRESSIONS` entry, built
-    from ``formulation``'s methods: named ``<prefix>_cg_<name>``, matrices transposed
-    (row-major in C), CSE applied, sin and cos of q hoisted (:func:`hoist_trig`).
+def make_kernels(nq: int, formulation: Formulation, prefix: str,
+                 names: frozenset[str] | None = None) -> KernelSet:
+    """The CasADi Function of every :data:`ctcgen.functions.EXPRESSIONS` entry (of
+    those in ``names``, if given) that ``formulation`` provides (it has every method of
+    the expression's ``optional``), built from its methods: named ``<prefix>_cg_<name>``,
+    matrices transposed (row-major in C), CSE applied, sin and cos of q hoisted
+    (:func:`hoist_trig`).
 
     Where a method returned a :class:`Route`, the function is labelled with the route
     taken and the operation counts of the alternatives are recorded."""
@@ -82,6 +94,9 @@ def make_kernels(nq: int, formulation: Formulation, prefix: str) -> KernelSet:
     chosen: dict[str, str] = {}
     operations: dict[str, dict[str, int]] = {}
     for e in EXPRESSIONS:
+        if (names is not None and e.name not in names) or \
+                not all(hasattr(formulation, m) for m in e.optional):
+            continue
         exprs, chosen[e.name], others = [], label, {}
         for (_, shape), built in zip(e.outputs, e.build(formulation, x), strict=True):
             if isinstance(built, Route) and len(e.outputs) == 1:  # label the function
@@ -93,14 +108,27 @@ def make_kernels(nq: int, formulation: Formulation, prefix: str) -> KernelSet:
                                    ca.cse(exprs), list(e.inputs), [o for o, _ in e.outputs]))
         functions[e.name] = f
         operations[e.name] = {label: count_operations(f), **others}
-    return KernelSet(nq, functions, label, chosen, operations)
+    parameters = None
+    if any(e.optional for e in EXPRESSIONS if e.name in functions) and \
+            hasattr(formulation, "base_parameters"):
+        rf: Any = formulation
+        parameters = Parameters(rf.parameter_names(), rf.parameters(), rf.base_parameters())
+    return KernelSet(nq, functions, label, chosen, operations, parameters)
 
 
-def recursive_kernels(desc: RobotDescription, prefix: str | None = None) -> KernelSet:
-    """The kernels of the recursive formulations (:mod:`ctcgen.recursive`)."""
+def recursive_kernels(desc: RobotDescription, prefix: str | None = None,
+                      names: frozenset[str] | None = None) -> KernelSet:
+    """The kernels of the recursive formulations (:mod:`ctcgen.recursive`): all of
+    them, or those in ``names``."""
     from .recursive import RecursiveFormulation
 
-    return make_kernels(desc.nq, RecursiveFormulation.of(desc), prefix or desc.name)
+    return make_kernels(desc.nq, RecursiveFormulation.of(desc), prefix or desc.name, names)
+
+
+def missing(ks: KernelSet) -> frozenset[str]:
+    """The expressions of the table that ``ks`` lacks (its formulation does not
+    provide them)."""
+    return frozenset(SIGNATURES) - set(ks.functions)
 
 
 def lagrangian_kernels(dyn: Dynamics, prefix: str | None = None) -> KernelSet:

@@ -30,7 +30,7 @@ from .emit import (
     write_files,
 )
 from .errors import UsageError
-from .kernels import KernelSet, lagrangian_kernels, recursive_kernels, select
+from .kernels import KernelSet, lagrangian_kernels, missing, recursive_kernels, select
 from .loader import load_description
 from .progress import Progress
 from .robot import RobotDescription, internal_name
@@ -111,7 +111,9 @@ FORMULATIONS = ("auto", "recursive", "lagrangian")
 def derive_kernels(desc: RobotDescription, formulation: str = "auto",
                    progress: Progress | None = None) -> KernelSet:
     """The kernels of ``desc``: recursive, SymPy Lagrangian, or per function the
-    cheaper of the two (``auto``; the Lagrangian only up to LAGRANGIAN_MAX_NQ joints)."""
+    cheaper of the two (``auto``; the Lagrangian only up to LAGRANGIAN_MAX_NQ joints).
+    The functions the Lagrangian does not provide (the regressors) are recursive with
+    ``lagrangian`` too."""
     if formulation not in FORMULATIONS:
         raise UsageError(f"unknown formulation {formulation!r}; use one of "
                          f"{', '.join(FORMULATIONS)}")
@@ -129,6 +131,12 @@ def derive_kernels(desc: RobotDescription, formulation: str = "auto",
             if not sets:
                 check_mass_matrix(desc, lambda q: np.array(rec.evaluate("mass_matrix", q)))
             sets.append(rec)
+    else:
+        lacking = missing(sets[0])  # what the Lagrangian does not provide: the regressors
+        if lacking:
+            with progress.stage("recursive", f"{', '.join(sorted(lacking))} (Newton-Euler "
+                                             "in CasADi)"):
+                sets.append(recursive_kernels(desc, prefix, lacking))
     return select(*sets)
 
 

@@ -28,14 +28,15 @@ Pinocchio by the tests; never the other way round.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TypeAlias
 
 import casadi as ca
 import numpy as np
 
 from .formulation import Route, count_operations, hoist_trig
-from .robot import WORLD, RobotDescription
+from .parameters import SEED, STATES, BaseParameters, base_map, parameter_names, sample_states
+from .robot import WORLD, Joint, RobotDescription
 from .spatial import SNAP, rpy_matrix
 
 
@@ -52,6 +53,10 @@ class Body:
     mass: float
     com: np.ndarray  # in the body frame
     inertia: np.ndarray  # about the COM, body frame
+    link: str = ""  # the joint's child link: the body's frame and name
+    joint: str = ""  # the actuated joint's name
+    lower: float = -np.inf  # the joint's position limits [rad or m]
+    upper: float = np.inf
 
 
 _UPPER = [(r, c) for r in range(3) for c in range(r, 3)]
@@ -75,6 +80,7 @@ def merged_bodies(desc: RobotDescription) -> list[Body]:
                                                        desc.root: (np.eye(3), np.zeros(3))}
     # per body: (parent body, kind, origin rotation, origin translation, axis)
     joint_of: dict[int, tuple[int, str, np.ndarray, np.ndarray, np.ndarray]] = {}
+    named: dict[int, Joint] = {}
     for j in desc.joints:  # tree order
         R_p, p_p = pose[j.parent]
         E = _snap(rpy_matrix(j.rpy))
@@ -86,6 +92,7 @@ def merged_bodies(desc: RobotDescription) -> list[Body]:
             owner[j.child] = j.index
             pose[j.child] = (np.eye(3), np.zeros(3))
             joint_of[j.index] = (owner[j.parent], j.type, R_o, p_o, np.array(j.axis))
+            named[j.index] = j
     mass = dict.fromkeys(joint_of, 0.0)
     first = {i: np.zeros(3) for i in joint_of}
     inertia_o = {i: np.zeros((3, 3)) for i in joint_of}  # about the body origin
@@ -105,8 +112,9 @@ def merged_bodies(desc: RobotDescription) -> list[Body]:
         m = mass[i]
         com = first[i] / m if m > 0 else np.zeros(3)
         Ic = inertia_o[i] - m * (com @ com * np.eye(3) - np.outer(com, com))
+        j = named[i]
         bodies.append(Body(i, parent, kind, R_o, p_o, _snap(axis), m, com,
-                           0.5 * (Ic + Ic.T)))
+                           0.5 * (Ic + Ic.T), j.child, j.name, j.lower, j.upper))
     return bodies
 
 
@@ -203,16 +211,16 @@ def transforms(model: Model, q: ca.SX) -> list[tuple[ca.SX, ca.SX]]:
     return out
 
 
-def rnea(model: Model, q: ca.SX, qd: ca.SX | None, qdd: ca.SX | None,
-         gravity: bool = True) -> ca.SX:
-    """Rigid-body efforts M qdd + C qd + G (no friction, no armature)."""
-    X = transforms(model, q)
+def motions(model: Model, q: ca.SX, qd: ca.SX | None, qdd: ca.SX | None,
+            gravity: bool, X: list[tuple[ca.SX, ca.SX]]) -> tuple[
+                dict[int, ca.SX], dict[int, ca.SX], dict[int, ca.SX]]:
+    """The forward pass of Newton-Euler: per body, its angular velocity w, angular
+    acceleration dw and origin acceleration a (base acceleration -g with ``gravity``),
+    in its own frame. ``qd`` or ``qdd`` None means zero; ``X`` = :func:`transforms`."""
     zero = ca.SX.zeros(3, 1)
     w: dict[int, ca.SX] = {}
     dw: dict[int, ca.SX] = {}
     acc: dict[int, ca.SX] = {}
-    F: dict[int, ca.SX] = {}
-    N: dict[int, ca.SX] = {}
     base_acc = _const(-model.gravity) if gravity else zero
     for b in model.bodies:
         R, p = X[b.index]
@@ -240,6 +248,18 @@ def rnea(model: Model, q: ca.SX, qd: ca.SX | None, qdd: ca.SX | None,
             if qdd is not None:
                 ai = ai + a * acc_q
         w[b.index], dw[b.index], acc[b.index] = wi, dwi, ai
+    return w, dw, acc
+
+
+def rnea(model: Model, q: ca.SX, qd: ca.SX | None, qdd: ca.SX | None,
+         gravity: bool = True) -> ca.SX:
+    """Rigid-body efforts M qdd + C qd + G (no friction, no armature)."""
+    X = transforms(model, q)
+    w, dw, acc = motions(model, q, qd, qdd, gravity, X)
+    F: dict[int, ca.SX] = {}
+    N: dict[int, ca.SX] = {}
+    for b in model.bodies:
+        wi, dwi, ai = w[b.index], dw[b.index], acc[b.index]
         c, m, Ic = _const(b.com), b.mass, _const(b.inertia)
         ac = ai + _cross(dwi, c) + _cross(wi, _cross(wi, c))
         f = m * ac
@@ -472,6 +492,85 @@ def coriolis(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
     return C
 
 
+# ------------------------------------------------------------------------ regressor
+
+#: The ten dynamic parameters of a body, in Pinocchio's order
+#: (``pinocchio.Inertia.toDynamicParameters``): mass, first moment h = m c, and the
+#: inertia about the body frame's origin, all in the body (joint child) frame.
+BODY_PARAMETERS = ("m", "mc_x", "mc_y", "mc_z", "I_xx", "I_xy", "I_yy", "I_xz", "I_yz", "I_zz")
+#: The three parameters of a joint: u gets viscous qd + coulomb sign(qd) + armature qdd.
+JOINT_PARAMETERS = ("viscous", "coulomb", "armature")
+_INERTIA_ENTRIES = ((0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2))
+
+
+def dynamic_parameters(b: Body) -> np.ndarray:
+    """The body's :data:`BODY_PARAMETERS`, shape (10,)."""
+    c = b.com
+    Io = b.inertia + b.mass * (c @ c * np.eye(3) - np.outer(c, c))
+    return np.array([b.mass, *(b.mass * c), *(Io[r, k] for r, k in _INERTIA_ENTRIES)])
+
+
+def _unit_wrenches(w: ca.SX, dw: ca.SX, a: ca.SX) -> list[tuple[ca.SX, ca.SX]]:
+    """The wrench (moment n about the origin, force f) a body needs per unit of each of
+    its :data:`BODY_PARAMETERS`, in its frame: f = m a + dw x h + w x (w x h),
+    n = I dw + w x (I w) + h x a, linear in (m, h, I)."""
+    zero = ca.SX.zeros(3, 1)
+    out = [(zero, a)]
+    for k in range(3):
+        e = _const(np.eye(3)[k])
+        out.append((_cross(e, a), _cross(dw, e) + _cross(w, _cross(w, e))))
+    for r, k in _INERTIA_ENTRIES:
+        E = np.zeros((3, 3))
+        E[r, k] = E[k, r] = 1.0
+        out.append((ca.mtimes(_const(E), dw) + _cross(w, ca.mtimes(_const(E), w)), zero))
+    return out
+
+
+def body_regressor(model: Model, q: ca.SX, qd: ca.SX | None, qdd: ca.SX | None,
+                   gravity: bool = True) -> ca.SX:
+    """Y_b, (nq, 10 nq), with rnea(q, qd, qdd) = Y_b pi_b for the bodies' parameters pi_b
+    (:func:`dynamic_parameters`, body after body): the same quantity as
+    pinocchio.computeJointTorqueRegressor.
+
+    A direct recursion (no differentiation): the forward pass of :func:`motions`, then
+    Y[j, 10 i + k] = S_j . w_ik for j = i and each ancestor of i, with w_ik the wrench
+    of :func:`_unit_wrenches` and S_j (the motion subspace of joint j) carried down to
+    body i's frame, one motion transform per step. Measured after CSE, fewer
+    operations than carrying the ten wrenches up to each ancestor, or than the
+    Jacobian of a Newton-Euler pass with symbolic parameters (docs/identification.md).
+    """
+    X = transforms(model, q)
+    w, dw, acc = motions(model, q, qd, qdd, gravity, X)
+    zero = ca.SX.zeros(3, 1)
+    parent = {b.index: b.parent for b in model.bodies}
+    Y = ca.SX(model.nq, 10 * model.nq)
+    for b in model.bodies:
+        i = b.index
+        wrenches = _unit_wrenches(w[i], dw[i], acc[i])
+        path = [i]  # body i and its ancestors, i first
+        while parent[path[-1]] >= 0:
+            path.append(parent[path[-1]])
+        for depth, j in enumerate(path):
+            a = _const(model.bodies[j].axis)
+            s = (a, zero) if model.bodies[j].kind == "revolute" else (zero, a)
+            for k in reversed(path[:depth]):  # down from j's child to i
+                R, p = X[k]
+                s = (ca.mtimes(R.T, s[0]), ca.mtimes(R.T, s[1] - _cross(p, s[0])))
+            for c, (n_c, f_c) in enumerate(wrenches):
+                Y[j, 10 * i + c] = ca.dot(s[0], n_c) + ca.dot(s[1], f_c)
+    return Y
+
+
+def joint_regressor(qd: ca.SX, qdd: ca.SX) -> ca.SX:
+    """The columns of :data:`JOINT_PARAMETERS`, (nq, 3 nq): joint j's are qd_j,
+    sign(qd_j) and qdd_j in row j."""
+    n = qd.numel()
+    Y = ca.SX(n, 3 * n)
+    for j in range(n):
+        Y[j, 3 * j], Y[j, 3 * j + 1], Y[j, 3 * j + 2] = qd[j], ca.sign(qd[j]), qdd[j]
+    return Y
+
+
 def _body_inertia(b: Body) -> tuple[float, ca.SX, ca.SX]:
     """The body's spatial inertia in its own frame: (mass, first moment h = m c,
     inertia about the origin)."""
@@ -541,6 +640,7 @@ class RecursiveFormulation:
     viscous: np.ndarray
     coulomb: np.ndarray
     name: str = "recursive"
+    _base: list[BaseParameters] = field(default_factory=list, repr=False, compare=False)
 
     @classmethod
     def of(cls, desc: RobotDescription) -> RecursiveFormulation:
@@ -574,6 +674,60 @@ class RecursiveFormulation:
         """u = M qdd + C qd + G - u_f = rnea(q, qd, qdd) + armature qdd - u_f, (nq, 1)."""
         return (rnea(self.model, q, qd, qdd) + _const(self.armature) * qdd
                 - self.friction_force(qd))
+
+    # the regressors: methods the Lagrangian formulation lacks (make_kernels skips them)
+
+    def parameter_names(self) -> tuple[str, ...]:
+        """The names of pi (:mod:`ctcgen.parameters`), length 13 nq."""
+        bodies = self.model.bodies
+        return parameter_names([b.link for b in bodies], [b.joint for b in bodies],
+                               BODY_PARAMETERS, JOINT_PARAMETERS)
+
+    def parameters(self) -> np.ndarray:
+        """pi of this model, (13 nq,): :func:`dynamic_parameters` per body, then viscous,
+        Coulomb and armature per joint."""
+        joints = np.column_stack([self.viscous, self.coulomb, self.armature]).ravel()
+        return np.concatenate([*(dynamic_parameters(b) for b in self.model.bodies), joints])
+
+    def regressor(self, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> ca.SX:
+        """Y, (nq, 13 nq), with u = inverse_dynamics(q, qd, qdd) = Y pi: the columns of
+        :func:`body_regressor`, then those of :func:`joint_regressor`."""
+        return ca.horzcat(body_regressor(self.model, q, qd, qdd), joint_regressor(qd, qdd))
+
+    def regressor_sl(self, q: ca.SX, qd: ca.SX, qd_r: ca.SX, qdd_r: ca.SX) -> ca.SX:
+        """The Slotine-Li regressor, (nq, 13 nq): Y pi = M qdd_r + C(q, qd) qd_r + G
+        - u_f(qd), with the Christoffel C.
+
+        C(q, qd) qd_r is the symmetric bilinear form of the Christoffel symbols, so by
+        polarisation of c(v) = C(q, v) v = rnea(q, v, 0) without gravity it is
+        (c(qd + qd_r) - c(qd) - c(qd_r)) / 2; c(v) / 2 = c(v / sqrt 2). Hence three body
+        regressor passes, the first with qdd_r and gravity."""
+        h = 1.0 / np.sqrt(2.0)
+        body = (body_regressor(self.model, q, (qd + qd_r) * h, qdd_r)
+                - body_regressor(self.model, q, qd * h, None, gravity=False)
+                - body_regressor(self.model, q, qd_r * h, None, gravity=False))
+        return ca.horzcat(body, joint_regressor(qd, qdd_r))
+
+    def base_parameters(self) -> BaseParameters:
+        """The base parameters of :meth:`regressor` (:func:`ctcgen.parameters.base_map`),
+        from Y at STATES states drawn with SEED within the joint limits; computed once."""
+        if not self._base:
+            n, bodies = self.model.nq, self.model.bodies
+            q, qd, qdd = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n)
+            f = ca.Function("Y", [q, qd, qdd], [ca.densify(self.regressor(q, qd, qdd))])
+            xs = sample_states(np.array([b.lower for b in bodies]),
+                               np.array([b.upper for b in bodies]),
+                               np.array([b.kind == "revolute" for b in bodies]), STATES, SEED)
+            Y = np.array(f.map(STATES)(*[x.T for x in xs]))  # (n, STATES * np)
+            npar = Y.shape[1] // STATES
+            stacked = Y.reshape(n, STATES, npar).transpose(1, 0, 2).reshape(-1, npar)
+            self._base.append(base_map(stacked, self.parameter_names(), states=STATES,
+                                       seed=SEED))
+        return self._base[0]
+
+    def base_regressor(self, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> ca.SX:
+        """Y_b, (nq, nb): the base columns of :meth:`regressor`, u = Y_b pi_b."""
+        return self.regressor(q, qd, qdd)[:, list(self.base_parameters().columns)]
 
 
 def numeric_mass_matrix(desc: RobotDescription):  # type: ignore[no-untyped-def]

@@ -26,6 +26,7 @@ functions; 1000 states of a 12-joint chain take about a second.
 """
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -210,6 +211,98 @@ class NumericReference:
         # the note's auxiliary input (control.auxiliary_input, written out: numpy only)
         v = qdd_ref - kp * (q - q_ref) - kv * (qd - qd_ref)
         return self.inverse_dynamics(q, qd, v)
+
+    # ------------------------------------------------------------------ regressors
+
+    def _unit_bodies(self) -> list[list[tuple[float, RobotDescription]]]:
+        """Per actuated joint i, per body parameter k (ctcgen.parameters' order: m, m c,
+        I about the origin of the joint's child frame), descriptions whose rigid-body
+        efforts, weighted and summed, are column 10 i + k of the regressor: every link
+        massless but the joint's child, no armature. rnea is linear in each link's
+        (m, m c, I about its origin); a link holds (m, c, I about c), so m c alone is
+        (m = 1, c = e, I_c = -(I - e e^T)) minus (m = 1), and I alone is m = 0, I_c = E."""
+        if not hasattr(self, "_units"):
+            bare = [replace(lk, mass=0.0, com=(0.0, 0.0, 0.0), inertia=(0.0,) * 6)
+                    for lk in self.desc.links]
+            joints = tuple(replace(j, armature=0.0) for j in self.desc.joints)
+            names = [lk.name for lk in self.desc.links]
+
+            def one(link: str, mass: float, com: np.ndarray,
+                    inertia: np.ndarray) -> RobotDescription:
+                links = list(bare)
+                k = names.index(link)
+                links[k] = replace(bare[k], mass=mass, com=tuple(com), inertia=(
+                    inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1],
+                    inertia[0, 2], inertia[1, 2]))
+                return replace(self.desc, links=tuple(links), joints=joints)
+
+            zero, eye = np.zeros(3), np.eye(3)
+            units = []
+            for j in self.desc.actuated:
+                mass = one(j.child, 1.0, zero, np.zeros((3, 3)))
+                cols = [[(1.0, mass)]]
+                for e in eye:
+                    cols.append([(1.0, one(j.child, 1.0, e, -(eye - np.outer(e, e)))),
+                                 (-1.0, mass)])
+                for r, c in ((0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2)):
+                    E = np.zeros((3, 3))
+                    E[r, c] = E[c, r] = 1.0
+                    cols.append([(1.0, one(j.child, 0.0, zero, E))])
+                units.extend(cols)
+            self._units = units
+        return self._units
+
+    def _regressor(self, columns: Any, friction: tuple[np.ndarray, np.ndarray, np.ndarray]
+                   ) -> np.ndarray:
+        """(N, nq, 13 nq): ``columns(desc)`` (N, nq) per weighted unit description, then
+        the joint columns (qd, sign(qd), acceleration) of ``friction``."""
+        body = [sum(w * columns(d) for w, d in unit) for unit in self._unit_bodies()]
+        v, s, a = friction
+        n, nq = v.shape
+        joints = np.zeros((n, nq, 3 * nq))
+        for j in range(nq):
+            joints[:, j, 3 * j:3 * j + 3] = np.stack([v[:, j], s[:, j], a[:, j]], axis=1)
+        return np.concatenate([np.stack(body, axis=2), joints], axis=2)
+
+    def regressor(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        """Y (N, nq, 13 nq) with inverse_dynamics = Y pi, by linearity of :func:`rnea`."""
+        q, qd, qdd = self._states(q), self._states(qd), self._states(qdd)
+        return self._regressor(lambda d: rnea(d, q, qd, qdd, friction=False),
+                               (qd, np.sign(qd), qdd))
+
+    def regressor_sl(self, q: np.ndarray, qd: np.ndarray, qd_r: np.ndarray,
+                     qdd_r: np.ndarray) -> np.ndarray:
+        """Y (N, nq, 13 nq) with Y pi = M qdd_r + C(q, qd) qd_r + G - u_f(qd): the
+        velocity term c(v) = C(q, v) v is quadratic with symmetric coefficients, so
+        C(q, qd) qd_r = (c(qd + qd_r) - c(qd) - c(qd_r)) / 2."""
+        q, qd, qd_r, qdd_r = (self._states(x) for x in (q, qd, qd_r, qdd_r))
+
+        def column(d: RobotDescription) -> np.ndarray:
+            def c(v: np.ndarray) -> np.ndarray:
+                return rnea(d, q, v, None, gravity=False, friction=False)
+            return (rnea(d, q, None, qdd_r, friction=False)
+                    + (c(qd + qd_r) - c(qd) - c(qd_r)) / 2)
+        return self._regressor(column, (qd, np.sign(qd), qdd_r))
+
+    def base_parameters(self) -> Any:
+        """The base parameters of :meth:`regressor` (:func:`ctcgen.parameters.base_map`
+        at the states and seed the kernels' are computed from)."""
+        from .parameters import SEED, STATES, base_map, sample_states
+
+        if not hasattr(self, "_base"):
+            joints = self.desc.actuated
+            xs = sample_states(np.array([j.lower for j in joints]),
+                               np.array([j.upper for j in joints]),
+                               np.array([j.type == "revolute" for j in joints]), STATES, SEED)
+            Y = self.regressor(*xs)
+            names = tuple(f"p{k}" for k in range(Y.shape[2]))
+            self._base = base_map(Y.reshape(-1, Y.shape[2]), names, states=STATES, seed=SEED)
+        return self._base
+
+    def base_regressor(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        """Y_b (N, nq, nb): the base columns of :meth:`regressor`, chosen from this
+        reference's own Y."""
+        return self.regressor(q, qd, qdd)[:, :, list(self.base_parameters().columns)]
 
 
 __all__ = ["NumericReference", "rnea"]

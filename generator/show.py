@@ -337,3 +337,27 @@ def check_digits(digits: int) -> int:
 
 
 __all__ = ["ENTRY_MAX_OPS", "SYMPY_MAX_NQ", "canonical", "show_lines"]
+
+
+# --------------------------------------------------------------------------- base parameters
+
+
+def base_parameter_lines(desc: RobotDescription, digits: int = 6) -> list[str]:
+    """``ctcgen show --base-parameters``: NB, how it was found, the parameters with no
+    effect on u, then each base parameter as a combination of pi with its value."""
+    from .parameters import base_parameters
+    from .recursive import RecursiveFormulation
+
+    f = RecursiveFormulation.of(desc)
+    b = base_parameters(desc)
+    n_body = 10 * desc.nq
+    body = sum(1 for c in b.columns if c < n_body)
+    none = b.unidentifiable
+    return [f"{desc.name}: NP = {b.n_params} dynamic parameters (10 per body, viscous, "
+            f"coulomb, armature per joint), NB = {b.nb} base parameters ({body} of the "
+            f"bodies, {b.nb - body} of the joints)",
+            f"Gautier's QR criterion in the order of pi on Y at {b.states} random states "
+            f"(seed {b.seed}, within the joint limits), tolerance {b.tolerance:g} "
+            f"(rank gap {b.gap:.1e})",
+            f"no effect on u ({len(none)}): {', '.join(none) if none else '-'}",
+            *b.lines(digits, f.parameters())]

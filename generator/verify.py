@@ -133,7 +133,8 @@ class Reference:
 def sample_states(model: Dynamics | RobotDescription, n: int,
                   seed: int = 0) -> dict[str, np.ndarray]:
     """``n`` random states within joint limits (or +-pi rad / +-0.5 m), then edge states:
-    zero velocity, zero acceleration, large angles (+-10 rad) on unbounded revolute joints."""
+    zero velocity, zero acceleration, large angles (+-10 rad) on unbounded revolute joints.
+    Also the Slotine-Li inputs qd_r (qd plus up to +-0.5) and qdd_r."""
     rng = np.random.default_rng(seed)
     desc = model.desc if isinstance(model, Dynamics) else model
     joints = desc.actuated
@@ -157,8 +158,11 @@ def sample_states(model: Dynamics | RobotDescription, n: int,
     qd_ref = rng.uniform(-1, 1, (n_all, nq))
     qdd_ref = rng.uniform(-5, 5, (n_all, nq))
     u = rng.uniform(-5, 5, (n_all, nq))
+    # the Slotine-Li reference motion, near the state's (drawn last: the rest is unchanged)
+    qd_r = qd + rng.uniform(-0.5, 0.5, (n_all, nq))
+    qdd_r = rng.uniform(-10, 10, (n_all, nq))
     return {"q": q, "qd": qd, "qdd": qdd, "u": u, "q_ref": q_ref, "qd_ref": qd_ref,
-            "qdd_ref": qdd_ref}
+            "qdd_ref": qdd_ref, "qd_r": qd_r, "qdd_r": qdd_r}
 
 
 def relative_error(got: np.ndarray, want: np.ndarray, atol: float = 0.0) -> float:
@@ -411,11 +415,14 @@ def verify(kernel: Any, model: Dynamics | RobotDescription, n: int = 1000, seed:
             atol = roundoff(ref, q, qd, np.concatenate([qdd, s["qdd_ref"]]))
             errs, flags = {}, set()
             for fn in checked:
+                if fn.reference is None and not hasattr(ref, fn.name):
+                    continue  # e.g. the SymPy reference has no regressor
                 errs[fn.name], flag = _compare(got[fn.name], _reference_value(ref, fn, inputs),
                                                atol.get(fn.name, 0.0), TOLERANCE[precision])
                 if flag:
                     flags.add(fn.name)
             by_reference[r.label], below[r.label] = errs, frozenset(flags)
-    worst = {name: max(errs[name] for errs in by_reference.values()) for name in FUNCTIONS}
+    worst = {name: max(errs[name] for errs in by_reference.values() if name in errs)
+             for name in FUNCTIONS}
     return VerifyReport(worst, TOLERANCE[precision], q.shape[0], by_reference, below, used,
                         time.perf_counter() - t0)

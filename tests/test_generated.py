@@ -303,18 +303,26 @@ import json, sys
 from ctcgen.description import load_description
 from ctcgen.dynamics import derive
 from ctcgen.emit import render_sources
-from ctcgen.kernels import lagrangian_kernels
+from ctcgen.kernels import lagrangian_kernels, recursive_kernels, select
 
 dyn = derive(load_description(sys.argv[1]))
-json.dump(render_sources(dyn.desc, lagrangian_kernels(dyn))[1], sys.stdout, sort_keys=True)
+regressors = frozenset({"regressor", "regressor_sl", "base_regressor"})
+ks = select(lagrangian_kernels(dyn), recursive_kernels(dyn.desc, names=regressors))
+json.dump(render_sources(dyn.desc, ks)[1], sys.stdout, sort_keys=True)
 """
+
+#: What the Lagrangian formulation does not provide, from the recursive one.
+REGRESSORS = frozenset({"regressor", "regressor_sl", "base_regressor"})
 
 
 def test_renderer_is_a_pure_function(models) -> None:
     """render_sources depends on its arguments only: two fresh interpreters with other
     hash seeds (set and dict order, id()s) and this process, which has rendered another
     robot first, give the same text for every file."""
-    from ctcgen.kernels import lagrangian_kernels
+    from ctcgen.kernels import lagrangian_kernels, recursive_kernels, select
+
+    def complete(dyn):
+        return select(lagrangian_kernels(dyn), recursive_kernels(dyn.desc, names=REGRESSORS))
 
     source = str(ROOT / "examples" / "double_pendulum.yaml")  # as the models fixture reads it
     fresh = []
@@ -326,10 +334,10 @@ def test_renderer_is_a_pure_function(models) -> None:
         fresh.append(json.loads(proc.stdout))
     assert fresh[0] == fresh[1]
     other = models("pendulum")
-    render_sources(other.desc, lagrangian_kernels(other))
+    render_sources(other.desc, complete(other))
     dyn = models("double_pendulum")
     assert str(dyn.desc.source) == source
-    here = render_sources(dyn.desc, lagrangian_kernels(dyn))[1]
+    here = render_sources(dyn.desc, complete(dyn))[1]
     assert sorted(here) == sorted(fresh[0])
     for fname in here:
         assert here[fname] == fresh[0][fname], fname

@@ -33,8 +33,9 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
                                              "loader", "description", "scenario")),
     ("model", ("kinematics",)),
     # formulation: what every formulation provides (the protocol, Route, SX utilities)
-    ("formulations", ("formulation", "translate", "dynamics", "lowering", "recursive",
-                      "reference")),
+    # (parameters: pi's names and the base-parameter map, numpy only)
+    ("formulations", ("formulation", "translate", "dynamics", "lowering", "parameters",
+                      "recursive", "reference")),
     # functions: the kernel table; kernels: its CasADi Functions from a formulation;
     # rates is here, not with the commands, because emit writes its control-rate report
     # into the manifest

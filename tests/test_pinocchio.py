@@ -172,3 +172,37 @@ def test_friction_matches_the_urdf_dynamics_tags(tmp_path: Path) -> None:
     qd = np.random.default_rng(2).uniform(-2, 2, (50, desc.nq))
     np.testing.assert_allclose(k.friction_force(qd), -(damping * qd + friction * np.sign(qd)),
                                rtol=1e-15)
+
+
+def _regressor_error(pair: Pair, n: int = STATES) -> float:
+    """The body columns of our regressor against pinocchio.computeJointTorqueRegressor
+    (rows and column blocks matched by joint name; fixed joints merged on both sides)."""
+    q, qd, qdd, _ = pair.states(n, seed=3)
+    nq = pair.desc.nq
+    cols = [c for jid in pair.joint_ids for c in range(10 * (jid - 1), 10 * jid)]
+    want = np.array([pin.computeJointTorqueRegressor(
+        pair.model, pair.data, pair.pin_q(q[i]), pair.pin_v(qd[i]), pair.pin_v(qdd[i]))
+        [np.ix_(pair.iv, cols)] for i in range(n)])
+    got = pair.k.regressor(q, qd, qdd)[:, :, :10 * nq]
+    return relative_error(got, want)
+
+
+@pytest.mark.parametrize("robot", [pytest.param(r, marks=pytest.mark.slow) if r == "panda" else r
+                                   for r in URDFS])
+def test_regressor_matches_pinocchio(robot: str, tmp_path: Path) -> None:
+    rel, mimic = URDFS[robot]
+    urdf = robots_dir() / rel
+    assert _regressor_error(Pair(urdf, _load(urdf, mimic), tmp_path)) <= RTOL
+
+
+@pytest.mark.parametrize("name", ["double_pendulum", "arm3", "hand"])
+def test_regressor_of_yaml_examples_matches_pinocchio(name: str, tmp_path: Path) -> None:
+    desc = load_description(ROOT / "examples" / f"{name}.yaml")
+    urdf = tmp_path / f"{name}.urdf"
+    urdf.write_text(to_urdf(desc))
+    assert _regressor_error(Pair(urdf, desc, tmp_path)) <= RTOL
+
+
+def test_regressor_of_rrbot_matches_pinocchio(tmp_path: Path) -> None:
+    urdf = ROOT / "examples" / "rrbot.urdf"
+    assert _regressor_error(Pair(urdf, load_description(urdf), tmp_path)) <= RTOL

@@ -10,6 +10,43 @@
  *   1: shoulder, revolute [rad; N m]
  *   2: extend, prismatic [m; N]
  *
+ * Dynamic parameters pi (ARM3_NP), the columns of the regressor; m c and the inertia
+ * about the origin of each body's frame (its joint's child link frame):
+ *   0-9: body 'base': m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
+ *   10-19: body 'upper_arm': m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
+ *   20-29: body 'forearm': m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
+ *   30-32: joint 'yaw': viscous, coulomb, armature
+ *   33-35: joint 'shoulder': viscous, coulomb, armature
+ *   36-38: joint 'extend': viscous, coulomb, armature
+ * Base parameters pi_b (ARM3_NB), the columns of the base regressor, as combinations
+ * of pi (exact coefficients in manifest.json, "parameters"):
+ *   b0 = I_zz_base + 25 I_zz_upper_arm + 0.249167776984 I_xx_forearm - 4.96673326988 I_xz_forearm +
+ *       24.750832223 I_zz_forearm + armature_yaw
+ *   b1 = mc_x_upper_arm
+ *   b2 = mc_y_upper_arm - 0.2 mc_z_upper_arm
+ *   b3 = I_xx_upper_arm - 26 I_zz_upper_arm + 0.730898800857 I_xx_forearm + 5.36407193147
+ *       I_xz_forearm - 25.7308988009 I_zz_forearm
+ *   b4 = I_xy_upper_arm + 0.995004165278 I_xy_forearm + 0.0998334166468 I_yz_forearm
+ *   b5 = I_yy_upper_arm - 25 I_zz_upper_arm - 0.249167776984 I_xx_forearm + I_yy_forearm +
+ *       4.96673326988 I_xz_forearm - 24.750832223 I_zz_forearm
+ *   b6 = I_xz_upper_arm - 0.0993346653975 I_xx_forearm + 0.980066577841 I_xz_forearm +
+ *       0.0993346653975 I_zz_forearm
+ *   b7 = I_yz_upper_arm + 5 I_zz_upper_arm + 0.0498335553969 I_xx_forearm - 0.0998334166468
+ *       I_xy_forearm - 0.993346653975 I_xz_forearm + 0.995004165278 I_yz_forearm + 4.9501664446
+ *       I_zz_forearm
+ *   b8 = m_forearm
+ *   b9 = mc_x_forearm
+ *   b10 = mc_y_forearm
+ *   b11 = mc_z_forearm
+ *   b12 = viscous_yaw
+ *   b13 = coulomb_yaw
+ *   b14 = viscous_shoulder
+ *   b15 = coulomb_shoulder
+ *   b16 = armature_shoulder
+ *   b17 = viscous_extend
+ *   b18 = coulomb_extend
+ *   b19 = armature_extend
+ *
  * Arrays are dense; matrices are NQ*NQ, row-major (element (i, k) at [i*NQ + k]),
  * full (never a packed triangle).
  * All functions: no heap, no static mutable state, no I/O, reentrant.
@@ -26,6 +63,9 @@
  *   nonlinear_effects            280 ops  recursive
  *   forward_dynamics             374 ops  recursive
  *   computed_torque              317 ops  recursive
+ *   regressor                    341 ops  recursive
+ *   regressor_sl                 967 ops  recursive
+ *   base_regressor               262 ops  recursive
  *   gains_from_settling_time       - ops
  *   default_gains                  - ops
  *   simulate                       - ops
@@ -39,6 +79,10 @@ extern "C" {
 
 /** Number of actuated joints (length of q, qd, qdd, u). */
 #define ARM3_NQ 3
+/** Number of dynamic parameters pi (columns of the regressor): 10 per body, 3 per joint. */
+#define ARM3_NP 39
+/** Number of base parameters pi_b (columns of the base regressor). */
+#define ARM3_NB 20
 
 /** Return codes. */
 #define ARM3_OK 0
@@ -73,6 +117,22 @@ typedef struct {
 
 /** Effort limits per joint [N m or N] (HUGE_VAL where the description sets none). */
 #define ARM3_EFFORT_LIMIT { 50.0, 40.0, 100.0 }
+
+/** The description's dynamic parameters pi (ARM3_NP, in the banner's order), an initializer:
+ *  static const double pi[ARM3_NP] = ARM3_DEFAULT_PARAMS; puts them in flash, a non-const array
+ *  in RAM (for an adaptive law). */
+#define ARM3_DEFAULT_PARAMS { \
+    2.0, 0.0, 0.0, 0.1, 0.015000000000000001, 0.001, 0.017, 0.0, 0.0, 0.008, 1.5, \
+    0.22499999999999998, 0.015, 0.0, 0.002149999999999999, -0.0027500000000000003, 0.04575, \
+    0.0003, 0.0002, 0.0469, 1.0, 0.13424264068711927, 0.004242640687119285, 0.0034999999999999996, \
+    0.0011275, -0.0009585281374238571, 0.025024556274847717, -0.00025, 0.0, 0.025217056274847716, \
+    0.2, 0.1, 0.01, 0.2, 0.1, 0.01, 5.0, 1.0, 0.05 }
+
+/** The description's base parameters pi_b (ARM3_NB), an initializer like ARM3_DEFAULT_PARAMS. */
+#define ARM3_DEFAULT_BASE_PARAMS { \
+    1.8161657490030814, 0.22499999999999998, 0.015, -1.8666244526484819, -0.0037037394892729257, \
+    -1.727391192728233, 0.0024479113676766358, 0.3599288429395276, 1.0, 0.13424264068711927, \
+    0.004242640687119285, 0.0034999999999999996, 0.2, 0.1, 0.2, 0.1, 0.01, 5.0, 1.0, 0.05 }
 
 /** A plant for arm3_simulate: forward dynamics with the signature of
  *  arm3_forward_dynamics (e.g. another robot description's kernel). */
@@ -196,6 +256,52 @@ int arm3_forward_dynamics(const double q[ARM3_NQ], const double qd[ARM3_NQ],
 int arm3_computed_torque(const arm3_gains_t *g, const double q[ARM3_NQ], const double qd[ARM3_NQ],
     const double q_ref[ARM3_NQ], const double qd_ref[ARM3_NQ], const double qdd_ref[ARM3_NQ],
     double u[ARM3_NQ]);
+
+/**
+ * Regressor Y(q, qd, qdd) of the dynamic parameters: u = Y pi.
+ * pi (the banner lists its columns; ARM3_DEFAULT_PARAMS holds the
+ * description's values): per body m, m c, I about the body frame's origin
+ * (pinocchio.Inertia.toDynamicParameters), then per joint viscous, Coulomb
+ * and armature. Body columns: same as pinocchio.computeJointTorqueRegressor.
+ *
+ * @param[in]  q        joint positions [rad or m, per joint], length ARM3_NQ
+ * @param[in]  qd       joint velocities [rad or m, per joint/s], length ARM3_NQ
+ * @param[in]  qdd      joint accelerations [rad or m, per joint/s^2], length ARM3_NQ
+ * @param[out] Y        regressor [N m or N, per joint per unit of each parameter], ARM3_NQ*ARM3_NP,
+ *                      row-major
+ * @return ARM3_OK, or ARM3_ERR_ARGUMENT for a NULL pointer
+ */
+int arm3_regressor(const double q[ARM3_NQ], const double qd[ARM3_NQ], const double qdd[ARM3_NQ],
+    double Y[ARM3_NQ * ARM3_NP]);
+
+/**
+ * Slotine-Li regressor: Y pi = M(q) qdd_r + C(q, qd) qd_r + G(q) - u_f(qd).
+ * For adaptive laws (Slotine and Li): C is the Christoffel matrix of
+ * ARM3_coriolis_matrix; the friction columns are qd, sign(qd), qdd_r.
+ *
+ * @param[in]  q        joint positions [rad or m, per joint], length ARM3_NQ
+ * @param[in]  qd       joint velocities [rad or m, per joint/s], length ARM3_NQ
+ * @param[in]  qd_r     reference velocities [rad or m, per joint/s], length ARM3_NQ
+ * @param[in]  qdd_r    reference accelerations [rad or m, per joint/s^2], length ARM3_NQ
+ * @param[out] Y        regressor (columns: pi, as for the regressor), ARM3_NQ*ARM3_NP, row-major
+ * @return ARM3_OK, or ARM3_ERR_ARGUMENT for a NULL pointer
+ */
+int arm3_regressor_sl(const double q[ARM3_NQ], const double qd[ARM3_NQ], const double qd_r[ARM3_NQ],
+    const double qdd_r[ARM3_NQ], double Y[ARM3_NQ * ARM3_NP]);
+
+/**
+ * Base regressor Y_b(q, qd, qdd): u = Y_b pi_b, pi_b = the base parameters.
+ * The banner gives pi_b as combinations of pi (Gautier's numerical
+ * method); ARM3_DEFAULT_BASE_PARAMS holds the description's values.
+ *
+ * @param[in]  q        joint positions [rad or m, per joint], length ARM3_NQ
+ * @param[in]  qd       joint velocities [rad or m, per joint/s], length ARM3_NQ
+ * @param[in]  qdd      joint accelerations [rad or m, per joint/s^2], length ARM3_NQ
+ * @param[out] Yb       the base columns of the regressor, ARM3_NQ*ARM3_NB, row-major
+ * @return ARM3_OK, or ARM3_ERR_ARGUMENT for a NULL pointer
+ */
+int arm3_base_regressor(const double q[ARM3_NQ], const double qd[ARM3_NQ],
+    const double qdd[ARM3_NQ], double Yb[ARM3_NQ * ARM3_NB]);
 
 /**
  * Gains for a settling time per joint: w0 = P / t_s, kp = w0^2, kv = 2 w0.

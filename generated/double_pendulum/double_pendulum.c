@@ -55,15 +55,21 @@
 /* Add prefix to internal symbols */
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
+#define casadi_f10 CASADI_PREFIX(f10)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
 #define casadi_f7 CASADI_PREFIX(f7)
+#define casadi_f8 CASADI_PREFIX(f8)
+#define casadi_f9 CASADI_PREFIX(f9)
 #define casadi_sign CASADI_PREFIX(sign)
+#define casadi_sq CASADI_PREFIX(sq)
 
 static casadi_real casadi_sign(casadi_real x) { return x<0 ? -1 : x>0 ? 1 : x;}
+
+static casadi_real casadi_sq(casadi_real x) { return x*x;}
 
 /* double_pendulum_cg_inverse_dynamics:(q[2],qd[2],qdd[2],trig[4])->(u[2]) */
 DOUBLE_PENDULUM_CLONES static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -485,6 +491,348 @@ static int double_pendulum_cg_computed_torque(const casadi_real** arg, casadi_re
   return casadi_f7(arg, res, iw, w, mem);
 }
 
+/* double_pendulum_cg_regressor:(q[2],qd[2],qdd[2],trig[4])->(Y[26x2]) */
+DOUBLE_PENDULUM_CLONES static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12;
+  a00=0.;
+  res[0][0]=a00;
+  a01=9.8100000000000005e+00;
+  a02=arg[3][0];
+  a02=(a01*a02);
+  a03=(-a02);
+  res[0][1]=a03;
+  res[0][2]=a00;
+  a03=arg[3][2];
+  a01=(a01*a03);
+  a03=(-a01);
+  res[0][3]=a03;
+  res[0][4]=a00;
+  res[0][5]=a00;
+  a03=arg[2][0];
+  res[0][6]=a03;
+  res[0][7]=a00;
+  res[0][8]=a00;
+  res[0][9]=a00;
+  a04=-5.0000000000000000e-01;
+  a05=arg[3][1];
+  a06=(a04*a05);
+  a07=(a04*a03);
+  a07=(a07-a01);
+  a01=(a05*a07);
+  a08=arg[3][3];
+  a09=arg[1][0];
+  a10=(a04*a09);
+  a10=(a09*a10);
+  a02=(a02-a10);
+  a10=(a08*a02);
+  a01=(a01-a10);
+  a10=(a06*a01);
+  a04=(a04*a08);
+  a08=(a08*a07);
+  a05=(a05*a02);
+  a08=(a08+a05);
+  a05=(a04*a08);
+  a10=(a10+a05);
+  res[0][10]=a10;
+  a10=arg[1][1];
+  a05=(a09+a10);
+  a05=casadi_sq(a05);
+  a02=(a06*a05);
+  a07=arg[2][1];
+  a11=(a03+a07);
+  a12=(a04*a11);
+  a02=(a02+a12);
+  a02=(a08+a02);
+  a02=(-a02);
+  res[0][11]=a02;
+  res[0][12]=a00;
+  a06=(a06*a11);
+  a04=(a04*a05);
+  a06=(a06-a04);
+  a06=(a01+a06);
+  res[0][13]=a06;
+  res[0][14]=a00;
+  res[0][15]=a00;
+  res[0][16]=a11;
+  res[0][17]=a00;
+  res[0][18]=a00;
+  res[0][19]=a00;
+  res[0][20]=a09;
+  a09=casadi_sign(a09);
+  res[0][21]=a09;
+  res[0][22]=a03;
+  res[0][23]=a00;
+  res[0][24]=a00;
+  res[0][25]=a00;
+  res[0][26]=a00;
+  res[0][27]=a00;
+  res[0][28]=a00;
+  res[0][29]=a00;
+  res[0][30]=a00;
+  res[0][31]=a00;
+  res[0][32]=a00;
+  res[0][33]=a00;
+  res[0][34]=a00;
+  res[0][35]=a00;
+  res[0][36]=a00;
+  a08=(-a08);
+  res[0][37]=a08;
+  res[0][38]=a00;
+  res[0][39]=a01;
+  res[0][40]=a00;
+  res[0][41]=a00;
+  res[0][42]=a11;
+  res[0][43]=a00;
+  res[0][44]=a00;
+  res[0][45]=a00;
+  res[0][46]=a00;
+  res[0][47]=a00;
+  res[0][48]=a00;
+  res[0][49]=a10;
+  a10=casadi_sign(a10);
+  res[0][50]=a10;
+  res[0][51]=a07;
+  return 0;
+}
+
+static int double_pendulum_cg_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f8(arg, res, iw, w, mem);
+}
+
+/* double_pendulum_cg_regressor_sl:(q[2],qd[2],qd_r[2],qdd_r[2],trig[4])->(Y[26x2]) */
+DOUBLE_PENDULUM_CLONES static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20;
+  a00=0.;
+  res[0][0]=a00;
+  a01=9.8100000000000005e+00;
+  a02=arg[4][0];
+  a02=(a01*a02);
+  a03=(-a02);
+  res[0][1]=a03;
+  res[0][2]=a00;
+  a03=arg[4][2];
+  a01=(a01*a03);
+  a03=(-a01);
+  res[0][3]=a03;
+  res[0][4]=a00;
+  res[0][5]=a00;
+  a03=arg[3][0];
+  res[0][6]=a03;
+  res[0][7]=a00;
+  res[0][8]=a00;
+  res[0][9]=a00;
+  a04=-5.0000000000000000e-01;
+  a05=arg[4][1];
+  a06=(a04*a05);
+  a07=(a04*a03);
+  a07=(a07-a01);
+  a01=(a05*a07);
+  a08=arg[4][3];
+  a09=7.0710678118654746e-01;
+  a10=arg[1][0];
+  a11=arg[2][0];
+  a12=(a10+a11);
+  a13=(a09*a12);
+  a14=-3.5355339059327373e-01;
+  a12=(a14*a12);
+  a12=(a13*a12);
+  a02=(a02-a12);
+  a12=(a08*a02);
+  a01=(a01-a12);
+  a12=(a06*a01);
+  a04=(a04*a08);
+  a07=(a08*a07);
+  a02=(a05*a02);
+  a07=(a07+a02);
+  a02=(a04*a07);
+  a12=(a12+a02);
+  a02=(a09*a10);
+  a15=(a14*a10);
+  a15=(a02*a15);
+  a16=(a08*a15);
+  a17=(a06*a16);
+  a15=(a05*a15);
+  a18=(a04*a15);
+  a17=(a17-a18);
+  a12=(a12-a17);
+  a17=(a09*a11);
+  a14=(a14*a11);
+  a14=(a17*a14);
+  a08=(a08*a14);
+  a11=(a06*a08);
+  a05=(a05*a14);
+  a14=(a04*a05);
+  a11=(a11-a14);
+  a12=(a12-a11);
+  res[0][10]=a12;
+  a12=arg[1][1];
+  a11=arg[2][1];
+  a14=(a12+a11);
+  a14=(a09*a14);
+  a13=(a13+a14);
+  a13=casadi_sq(a13);
+  a14=(a06*a13);
+  a18=arg[3][1];
+  a19=(a03+a18);
+  a20=(a04*a19);
+  a14=(a14+a20);
+  a14=(a07+a14);
+  a20=(a09*a12);
+  a02=(a02+a20);
+  a02=casadi_sq(a02);
+  a20=(a06*a02);
+  a20=(a15-a20);
+  a14=(a14+a20);
+  a09=(a09*a11);
+  a17=(a17+a09);
+  a17=casadi_sq(a17);
+  a09=(a06*a17);
+  a09=(a05-a09);
+  a14=(a14+a09);
+  a14=(-a14);
+  res[0][11]=a14;
+  res[0][12]=a00;
+  a06=(a06*a19);
+  a13=(a04*a13);
+  a06=(a06-a13);
+  a06=(a01+a06);
+  a02=(a04*a02);
+  a02=(a16-a02);
+  a06=(a06-a02);
+  a04=(a04*a17);
+  a04=(a08-a04);
+  a06=(a06-a04);
+  res[0][13]=a06;
+  res[0][14]=a00;
+  res[0][15]=a00;
+  res[0][16]=a19;
+  res[0][17]=a00;
+  res[0][18]=a00;
+  res[0][19]=a00;
+  res[0][20]=a10;
+  a10=casadi_sign(a10);
+  res[0][21]=a10;
+  res[0][22]=a03;
+  res[0][23]=a00;
+  res[0][24]=a00;
+  res[0][25]=a00;
+  res[0][26]=a00;
+  res[0][27]=a00;
+  res[0][28]=a00;
+  res[0][29]=a00;
+  res[0][30]=a00;
+  res[0][31]=a00;
+  res[0][32]=a00;
+  res[0][33]=a00;
+  res[0][34]=a00;
+  res[0][35]=a00;
+  res[0][36]=a00;
+  a07=(a07+a15);
+  a07=(a07+a05);
+  a07=(-a07);
+  res[0][37]=a07;
+  res[0][38]=a00;
+  a01=(a01-a16);
+  a01=(a01-a08);
+  res[0][39]=a01;
+  res[0][40]=a00;
+  res[0][41]=a00;
+  res[0][42]=a19;
+  res[0][43]=a00;
+  res[0][44]=a00;
+  res[0][45]=a00;
+  res[0][46]=a00;
+  res[0][47]=a00;
+  res[0][48]=a00;
+  res[0][49]=a12;
+  a12=casadi_sign(a12);
+  res[0][50]=a12;
+  res[0][51]=a18;
+  return 0;
+}
+
+static int double_pendulum_cg_regressor_sl(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f9(arg, res, iw, w, mem);
+}
+
+/* double_pendulum_cg_base_regressor:(q[2],qd[2],qdd[2],trig[4])->(Yb[11x2]) */
+DOUBLE_PENDULUM_CLONES static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13;
+  a00=9.8100000000000005e+00;
+  a01=arg[3][0];
+  a01=(a00*a01);
+  a02=(-a01);
+  res[0][0]=a02;
+  a02=arg[3][2];
+  a00=(a00*a02);
+  a02=(-a00);
+  res[0][1]=a02;
+  a02=arg[2][0];
+  res[0][2]=a02;
+  a03=arg[3][3];
+  a04=-5.0000000000000000e-01;
+  a05=(a04*a02);
+  a05=(a05-a00);
+  a00=(a03*a05);
+  a06=arg[3][1];
+  a07=arg[1][0];
+  a08=(a04*a07);
+  a08=(a07*a08);
+  a01=(a01-a08);
+  a08=(a06*a01);
+  a00=(a00+a08);
+  a08=(a04*a06);
+  a09=arg[1][1];
+  a10=(a07+a09);
+  a10=casadi_sq(a10);
+  a11=(a08*a10);
+  a04=(a04*a03);
+  a12=arg[2][1];
+  a02=(a02+a12);
+  a13=(a04*a02);
+  a11=(a11+a13);
+  a11=(a00+a11);
+  a11=(-a11);
+  res[0][3]=a11;
+  a06=(a06*a05);
+  a03=(a03*a01);
+  a06=(a06-a03);
+  a08=(a08*a02);
+  a04=(a04*a10);
+  a08=(a08-a04);
+  a08=(a06+a08);
+  res[0][4]=a08;
+  res[0][5]=a02;
+  res[0][6]=a07;
+  a07=casadi_sign(a07);
+  res[0][7]=a07;
+  a07=0.;
+  res[0][8]=a07;
+  res[0][9]=a07;
+  res[0][10]=a07;
+  res[0][11]=a07;
+  res[0][12]=a07;
+  res[0][13]=a07;
+  a00=(-a00);
+  res[0][14]=a00;
+  res[0][15]=a06;
+  res[0][16]=a02;
+  res[0][17]=a07;
+  res[0][18]=a07;
+  res[0][19]=a09;
+  a09=casadi_sign(a09);
+  res[0][20]=a09;
+  res[0][21]=a12;
+  return 0;
+}
+
+static int double_pendulum_cg_base_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f10(arg, res, iw, w, mem);
+}
+
 #if defined(__GNUC__) || defined(__clang__)
 #pragma GCC diagnostic pop
 #endif
@@ -718,6 +1066,55 @@ int double_pendulum_computed_torque(const double_pendulum_gains_t *g, const doub
   double_pendulum_trig(q, trig);
   arg[7] = trig;
   return double_pendulum_cg_computed_torque(arg, res, iw, w, 0) == 0 ? DOUBLE_PENDULUM_OK : DOUBLE_PENDULUM_ERR_INTERNAL;
+}
+
+int double_pendulum_regressor(const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ], const double qdd[DOUBLE_PENDULUM_NQ], double Y[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NP]) {
+  const casadi_real *arg[4] = {0};
+  casadi_real *res[1] = {0};
+  casadi_int iw[1];
+  casadi_real w[13];
+  double trig[2 * DOUBLE_PENDULUM_NQ]; /* [cos q; sin q] */
+  if (!q || !qd || !qdd || !Y) return DOUBLE_PENDULUM_ERR_ARGUMENT;
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qdd;
+  res[0] = Y;
+  double_pendulum_trig(q, trig);
+  arg[3] = trig;
+  return double_pendulum_cg_regressor(arg, res, iw, w, 0) == 0 ? DOUBLE_PENDULUM_OK : DOUBLE_PENDULUM_ERR_INTERNAL;
+}
+
+int double_pendulum_regressor_sl(const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ], const double qd_r[DOUBLE_PENDULUM_NQ], const double qdd_r[DOUBLE_PENDULUM_NQ], double Y[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NP]) {
+  const casadi_real *arg[5] = {0};
+  casadi_real *res[1] = {0};
+  casadi_int iw[1];
+  casadi_real w[21];
+  double trig[2 * DOUBLE_PENDULUM_NQ]; /* [cos q; sin q] */
+  if (!q || !qd || !qd_r || !qdd_r || !Y) return DOUBLE_PENDULUM_ERR_ARGUMENT;
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qd_r;
+  arg[3] = qdd_r;
+  res[0] = Y;
+  double_pendulum_trig(q, trig);
+  arg[4] = trig;
+  return double_pendulum_cg_regressor_sl(arg, res, iw, w, 0) == 0 ? DOUBLE_PENDULUM_OK : DOUBLE_PENDULUM_ERR_INTERNAL;
+}
+
+int double_pendulum_base_regressor(const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ], const double qdd[DOUBLE_PENDULUM_NQ], double Yb[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NB]) {
+  const casadi_real *arg[4] = {0};
+  casadi_real *res[1] = {0};
+  casadi_int iw[1];
+  casadi_real w[14];
+  double trig[2 * DOUBLE_PENDULUM_NQ]; /* [cos q; sin q] */
+  if (!q || !qd || !qdd || !Yb) return DOUBLE_PENDULUM_ERR_ARGUMENT;
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qdd;
+  res[0] = Yb;
+  double_pendulum_trig(q, trig);
+  arg[3] = trig;
+  return double_pendulum_cg_base_regressor(arg, res, iw, w, 0) == 0 ? DOUBLE_PENDULUM_OK : DOUBLE_PENDULUM_ERR_INTERNAL;
 }
 
 int double_pendulum_gains_from_settling_time(const double t_s[DOUBLE_PENDULUM_NQ], double_pendulum_gains_t *g) {

@@ -9,6 +9,26 @@
  *   0: shoulder, revolute [rad; N m]
  *   1: elbow, revolute [rad; N m]
  *
+ * Dynamic parameters pi (DOUBLE_PENDULUM_NP), the columns of the regressor; m c and the inertia
+ * about the origin of each body's frame (its joint's child link frame):
+ *   0-9: body 'upper': m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
+ *   10-19: body 'lower': m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
+ *   20-22: joint 'shoulder': viscous, coulomb, armature
+ *   23-25: joint 'elbow': viscous, coulomb, armature
+ * Base parameters pi_b (DOUBLE_PENDULUM_NB), the columns of the base regressor, as combinations
+ * of pi (exact coefficients in manifest.json, "parameters"):
+ *   b0 = mc_x_upper
+ *   b1 = mc_z_upper - 0.5 m_lower
+ *   b2 = I_yy_upper + 0.25 m_lower + armature_shoulder
+ *   b3 = mc_x_lower
+ *   b4 = mc_z_lower
+ *   b5 = I_yy_lower
+ *   b6 = viscous_shoulder
+ *   b7 = coulomb_shoulder
+ *   b8 = viscous_elbow
+ *   b9 = coulomb_elbow
+ *   b10 = armature_elbow
+ *
  * Arrays are dense; matrices are NQ*NQ, row-major (element (i, k) at [i*NQ + k]),
  * full (never a packed triangle).
  * All functions: no heap, no static mutable state, no I/O, reentrant.
@@ -25,6 +45,9 @@
  *   nonlinear_effects             35 ops  recursive
  *   forward_dynamics              40 ops  recursive
  *   computed_torque               58 ops  recursive
+ *   regressor                     35 ops  recursive
+ *   regressor_sl                  79 ops  recursive
+ *   base_regressor                32 ops  recursive
  *   gains_from_settling_time       - ops
  *   default_gains                  - ops
  *   simulate                       - ops
@@ -38,6 +61,10 @@ extern "C" {
 
 /** Number of actuated joints (length of q, qd, qdd, u). */
 #define DOUBLE_PENDULUM_NQ 2
+/** Number of dynamic parameters pi (columns of the regressor): 10 per body, 3 per joint. */
+#define DOUBLE_PENDULUM_NP 26
+/** Number of base parameters pi_b (columns of the base regressor). */
+#define DOUBLE_PENDULUM_NB 11
 
 /** Return codes. */
 #define DOUBLE_PENDULUM_OK 0
@@ -73,6 +100,20 @@ typedef struct {
 
 /** Effort limits per joint [N m or N] (HUGE_VAL where the description sets none). */
 #define DOUBLE_PENDULUM_EFFORT_LIMIT { 40.0, 20.0 }
+
+/** The description's dynamic parameters pi (DOUBLE_PENDULUM_NP, in the banner's order), an
+ *  initializer: static const double pi[DOUBLE_PENDULUM_NP] = DOUBLE_PENDULUM_DEFAULT_PARAMS;
+ *  puts them in flash, a non-const array in RAM (for an adaptive law). */
+#define DOUBLE_PENDULUM_DEFAULT_PARAMS { \
+    1.0, 0.0, 0.0, -0.25, 0.08333333333333333, 0.0, 0.08333333333333333, 0.0, 0.0, 0.0, 0.8, 0.0, \
+    0.0, -0.16000000000000003, 0.04266666666666668, 0.0, 0.04266666666666668, 0.0, 0.0, 0.0, 0.05, \
+    0.02, 0.0, 0.05, 0.02, 0.0 }
+
+/** The description's base parameters pi_b (DOUBLE_PENDULUM_NB), an initializer like
+ *  DOUBLE_PENDULUM_DEFAULT_PARAMS. */
+#define DOUBLE_PENDULUM_DEFAULT_BASE_PARAMS { \
+    0.0, -0.6499999999999999, 0.2833333333333332, 0.0, -0.16000000000000003, 0.04266666666666668, \
+    0.05, 0.02, 0.05, 0.02, 0.0 }
 
 /** A plant for double_pendulum_simulate: forward dynamics with the signature of
  *  double_pendulum_forward_dynamics (e.g. another robot description's kernel). */
@@ -209,6 +250,57 @@ int double_pendulum_computed_torque(const double_pendulum_gains_t *g,
     const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ],
     const double q_ref[DOUBLE_PENDULUM_NQ], const double qd_ref[DOUBLE_PENDULUM_NQ],
     const double qdd_ref[DOUBLE_PENDULUM_NQ], double u[DOUBLE_PENDULUM_NQ]);
+
+/**
+ * Regressor Y(q, qd, qdd) of the dynamic parameters: u = Y pi.
+ * pi (the banner lists its columns; DOUBLE_PENDULUM_DEFAULT_PARAMS holds the
+ * description's values): per body m, m c, I about the body frame's origin
+ * (pinocchio.Inertia.toDynamicParameters), then per joint viscous, Coulomb
+ * and armature. Body columns: same as pinocchio.computeJointTorqueRegressor.
+ *
+ * @param[in]  q        joint positions [rad], length DOUBLE_PENDULUM_NQ
+ * @param[in]  qd       joint velocities [rad/s], length DOUBLE_PENDULUM_NQ
+ * @param[in]  qdd      joint accelerations [rad/s^2], length DOUBLE_PENDULUM_NQ
+ * @param[out] Y        regressor [N m per unit of each parameter],
+ *                      DOUBLE_PENDULUM_NQ*DOUBLE_PENDULUM_NP, row-major
+ * @return DOUBLE_PENDULUM_OK, or DOUBLE_PENDULUM_ERR_ARGUMENT for a NULL pointer
+ */
+int double_pendulum_regressor(const double q[DOUBLE_PENDULUM_NQ],
+    const double qd[DOUBLE_PENDULUM_NQ], const double qdd[DOUBLE_PENDULUM_NQ],
+    double Y[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NP]);
+
+/**
+ * Slotine-Li regressor: Y pi = M(q) qdd_r + C(q, qd) qd_r + G(q) - u_f(qd).
+ * For adaptive laws (Slotine and Li): C is the Christoffel matrix of
+ * DOUBLE_PENDULUM_coriolis_matrix; the friction columns are qd, sign(qd), qdd_r.
+ *
+ * @param[in]  q        joint positions [rad], length DOUBLE_PENDULUM_NQ
+ * @param[in]  qd       joint velocities [rad/s], length DOUBLE_PENDULUM_NQ
+ * @param[in]  qd_r     reference velocities [rad/s], length DOUBLE_PENDULUM_NQ
+ * @param[in]  qdd_r    reference accelerations [rad/s^2], length DOUBLE_PENDULUM_NQ
+ * @param[out] Y        regressor (columns: pi, as for the regressor),
+ *                      DOUBLE_PENDULUM_NQ*DOUBLE_PENDULUM_NP, row-major
+ * @return DOUBLE_PENDULUM_OK, or DOUBLE_PENDULUM_ERR_ARGUMENT for a NULL pointer
+ */
+int double_pendulum_regressor_sl(const double q[DOUBLE_PENDULUM_NQ],
+    const double qd[DOUBLE_PENDULUM_NQ], const double qd_r[DOUBLE_PENDULUM_NQ],
+    const double qdd_r[DOUBLE_PENDULUM_NQ], double Y[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NP]);
+
+/**
+ * Base regressor Y_b(q, qd, qdd): u = Y_b pi_b, pi_b = the base parameters.
+ * The banner gives pi_b as combinations of pi (Gautier's numerical
+ * method); DOUBLE_PENDULUM_DEFAULT_BASE_PARAMS holds the description's values.
+ *
+ * @param[in]  q        joint positions [rad], length DOUBLE_PENDULUM_NQ
+ * @param[in]  qd       joint velocities [rad/s], length DOUBLE_PENDULUM_NQ
+ * @param[in]  qdd      joint accelerations [rad/s^2], length DOUBLE_PENDULUM_NQ
+ * @param[out] Yb       the base columns of the regressor, DOUBLE_PENDULUM_NQ*DOUBLE_PENDULUM_NB,
+ *                      row-major
+ * @return DOUBLE_PENDULUM_OK, or DOUBLE_PENDULUM_ERR_ARGUMENT for a NULL pointer
+ */
+int double_pendulum_base_regressor(const double q[DOUBLE_PENDULUM_NQ],
+    const double qd[DOUBLE_PENDULUM_NQ], const double qdd[DOUBLE_PENDULUM_NQ],
+    double Yb[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NB]);
 
 /**
  * Gains for a settling time per joint: w0 = P / t_s, kp = w0^2, kv = 2 w0.

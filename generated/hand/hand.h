@@ -12,6 +12,64 @@
  *   3: thumb_base, revolute [rad; N m]
  *   4: thumb_slide, prismatic [m; N]
  *
+ * Dynamic parameters pi (HAND_NP), the columns of the regressor; m c and the inertia
+ * about the origin of each body's frame (its joint's child link frame):
+ *   0-9: body 'palm': m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
+ *   10-19: body 'finger_proximal': m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
+ *   20-29: body 'finger_distal': m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
+ *   30-39: body 'thumb': m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
+ *   40-49: body 'thumb_tip': m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
+ *   50-52: joint 'wrist': viscous, coulomb, armature
+ *   53-55: joint 'finger_base': viscous, coulomb, armature
+ *   56-58: joint 'finger_tip': viscous, coulomb, armature
+ *   59-61: joint 'thumb_base': viscous, coulomb, armature
+ *   62-64: joint 'thumb_slide': viscous, coulomb, armature
+ * Base parameters pi_b (HAND_NB), the columns of the base regressor, as combinations
+ * of pi (exact coefficients in manifest.json, "parameters"):
+ *   b0 = mc_y_palm + mc_y_finger_proximal + mc_y_finger_distal + 0.366025403784 mc_y_thumb
+ *   b1 = mc_z_palm + 0.08 m_finger_proximal + 0.08 m_finger_distal + 0.03 m_thumb
+ *   b2 = I_xx_palm + 0.0064 m_finger_proximal + I_zz_finger_proximal + 0.0064 m_finger_distal +
+ *       I_zz_finger_distal + 0.0009 m_thumb + 0.0669872981078 I_zz_thumb + 0.0669872981078
+ *       I_zz_thumb_tip + armature_wrist
+ *   b3 = mc_x_finger_proximal
+ *   b4 = mc_z_finger_proximal + 0.04 m_finger_distal
+ *   b5 = I_xx_finger_proximal - I_zz_finger_proximal + 0.0016 m_finger_distal
+ *   b6 = I_xy_finger_proximal
+ *   b7 = I_yy_finger_proximal + 0.0016 m_finger_distal + armature_finger_base
+ *   b8 = I_xz_finger_proximal
+ *   b9 = I_yz_finger_proximal - 0.04 mc_y_finger_distal
+ *   b10 = mc_x_finger_distal
+ *   b11 = mc_z_finger_distal
+ *   b12 = I_xx_finger_distal - I_zz_finger_distal
+ *   b13 = I_xy_finger_distal
+ *   b14 = I_yy_finger_distal
+ *   b15 = I_xz_finger_distal
+ *   b16 = I_yz_finger_distal
+ *   b17 = mc_x_thumb - mc_y_thumb
+ *   b18 = mc_z_thumb
+ *   b19 = I_xx_thumb - 0.5 I_zz_thumb + I_xx_thumb_tip - 0.5 I_zz_thumb_tip
+ *   b20 = I_xy_thumb + 0.5 I_zz_thumb + I_xy_thumb_tip + 0.5 I_zz_thumb_tip
+ *   b21 = I_yy_thumb - 0.5 I_zz_thumb + I_yy_thumb_tip - 0.5 I_zz_thumb_tip
+ *   b22 = I_xz_thumb + I_xz_thumb_tip
+ *   b23 = I_yz_thumb + I_yz_thumb_tip
+ *   b24 = m_thumb_tip
+ *   b25 = mc_x_thumb_tip
+ *   b26 = mc_y_thumb_tip
+ *   b27 = mc_z_thumb_tip
+ *   b28 = viscous_wrist
+ *   b29 = coulomb_wrist
+ *   b30 = viscous_finger_base
+ *   b31 = coulomb_finger_base
+ *   b32 = viscous_finger_tip
+ *   b33 = coulomb_finger_tip
+ *   b34 = armature_finger_tip
+ *   b35 = viscous_thumb_base
+ *   b36 = coulomb_thumb_base
+ *   b37 = armature_thumb_base
+ *   b38 = viscous_thumb_slide
+ *   b39 = coulomb_thumb_slide
+ *   b40 = armature_thumb_slide
+ *
  * Arrays are dense; matrices are NQ*NQ, row-major (element (i, k) at [i*NQ + k]),
  * full (never a packed triangle).
  * All functions: no heap, no static mutable state, no I/O, reentrant.
@@ -28,6 +86,9 @@
  *   nonlinear_effects            334 ops  recursive
  *   forward_dynamics             463 ops  recursive
  *   computed_torque              413 ops  recursive
+ *   regressor                    442 ops  recursive
+ *   regressor_sl                1261 ops  recursive
+ *   base_regressor               391 ops  recursive
  *   gains_from_settling_time       - ops
  *   default_gains                  - ops
  *   simulate                       - ops
@@ -41,6 +102,10 @@ extern "C" {
 
 /** Number of actuated joints (length of q, qd, qdd, u). */
 #define HAND_NQ 5
+/** Number of dynamic parameters pi (columns of the regressor): 10 per body, 3 per joint. */
+#define HAND_NP 65
+/** Number of base parameters pi_b (columns of the base regressor). */
+#define HAND_NB 41
 
 /** Return codes. */
 #define HAND_OK 0
@@ -75,6 +140,25 @@ typedef struct {
 
 /** Effort limits per joint [N m or N] (HUGE_VAL where the description sets none). */
 #define HAND_EFFORT_LIMIT { 5.0, 1.0, 1.0, 1.0, 10.0 }
+
+/** The description's dynamic parameters pi (HAND_NP, in the banner's order), an initializer:
+ *  static const double pi[HAND_NP] = HAND_DEFAULT_PARAMS; puts them in flash, a non-const array
+ *  in RAM (for an adaptive law). */
+#define HAND_DEFAULT_PARAMS { \
+    0.4, 0.0, 0.0, 0.016, 0.0010400000000000001, 0.0, 0.0009400000000000001, 0.0, 0.0, 0.0002, \
+    0.05, 0.0, 0.0, 0.001, 2.8000000000000003e-05, 0.0, 2.8000000000000003e-05, 0.0, 0.0, 1e-06, \
+    0.03, 0.0, 0.0, 0.00045, 9.75e-06, 2e-07, 9.75e-06, 0.0, 0.0, 5e-07, 0.06, 0.0006, 0.0, \
+    0.0012, 3.3e-05, 0.0, 4e-05, -1.2e-05, 0.0, 8e-06, 0.02, 0.0, 0.0, 0.0002, 3e-06, 0.0, 3e-06, \
+    0.0, 0.0, 3e-07, 0.01, 0.0, 0.001, 0.002, 0.001, 0.0001, 0.002, 0.001, 0.0001, 0.002, 0.0, \
+    0.0001, 0.5, 0.0, 0.01 }
+
+/** The description's base parameters pi_b (HAND_NB), an initializer like HAND_DEFAULT_PARAMS. */
+#define HAND_DEFAULT_BASE_PARAMS { \
+    0.0, 0.024199999999999996, 0.002608055994574301, 0.0, 0.0022000000000000023, \
+    7.499999999999873e-05, 0.0, 0.00017600000000000195, 0.0, 0.0, 0.0, 0.00045, 9.25e-06, 2e-07, \
+    9.75e-06, 0.0, 0.0, 0.0006, 0.0012, 3.184999999999999e-05, 4.1500000000000035e-06, \
+    3.885000000000001e-05, -1.2e-05, 0.0, 0.02, 0.0, 0.0, 0.0002, 0.01, 0.0, 0.002, 0.001, 0.002, \
+    0.001, 0.0001, 0.002, 0.0, 0.0001, 0.5, 0.0, 0.01 }
 
 /** A plant for hand_simulate: forward dynamics with the signature of
  *  hand_forward_dynamics (e.g. another robot description's kernel). */
@@ -198,6 +282,52 @@ int hand_forward_dynamics(const double q[HAND_NQ], const double qd[HAND_NQ],
 int hand_computed_torque(const hand_gains_t *g, const double q[HAND_NQ], const double qd[HAND_NQ],
     const double q_ref[HAND_NQ], const double qd_ref[HAND_NQ], const double qdd_ref[HAND_NQ],
     double u[HAND_NQ]);
+
+/**
+ * Regressor Y(q, qd, qdd) of the dynamic parameters: u = Y pi.
+ * pi (the banner lists its columns; HAND_DEFAULT_PARAMS holds the
+ * description's values): per body m, m c, I about the body frame's origin
+ * (pinocchio.Inertia.toDynamicParameters), then per joint viscous, Coulomb
+ * and armature. Body columns: same as pinocchio.computeJointTorqueRegressor.
+ *
+ * @param[in]  q        joint positions [rad or m, per joint], length HAND_NQ
+ * @param[in]  qd       joint velocities [rad or m, per joint/s], length HAND_NQ
+ * @param[in]  qdd      joint accelerations [rad or m, per joint/s^2], length HAND_NQ
+ * @param[out] Y        regressor [N m or N, per joint per unit of each parameter], HAND_NQ*HAND_NP,
+ *                      row-major
+ * @return HAND_OK, or HAND_ERR_ARGUMENT for a NULL pointer
+ */
+int hand_regressor(const double q[HAND_NQ], const double qd[HAND_NQ], const double qdd[HAND_NQ],
+    double Y[HAND_NQ * HAND_NP]);
+
+/**
+ * Slotine-Li regressor: Y pi = M(q) qdd_r + C(q, qd) qd_r + G(q) - u_f(qd).
+ * For adaptive laws (Slotine and Li): C is the Christoffel matrix of
+ * HAND_coriolis_matrix; the friction columns are qd, sign(qd), qdd_r.
+ *
+ * @param[in]  q        joint positions [rad or m, per joint], length HAND_NQ
+ * @param[in]  qd       joint velocities [rad or m, per joint/s], length HAND_NQ
+ * @param[in]  qd_r     reference velocities [rad or m, per joint/s], length HAND_NQ
+ * @param[in]  qdd_r    reference accelerations [rad or m, per joint/s^2], length HAND_NQ
+ * @param[out] Y        regressor (columns: pi, as for the regressor), HAND_NQ*HAND_NP, row-major
+ * @return HAND_OK, or HAND_ERR_ARGUMENT for a NULL pointer
+ */
+int hand_regressor_sl(const double q[HAND_NQ], const double qd[HAND_NQ], const double qd_r[HAND_NQ],
+    const double qdd_r[HAND_NQ], double Y[HAND_NQ * HAND_NP]);
+
+/**
+ * Base regressor Y_b(q, qd, qdd): u = Y_b pi_b, pi_b = the base parameters.
+ * The banner gives pi_b as combinations of pi (Gautier's numerical
+ * method); HAND_DEFAULT_BASE_PARAMS holds the description's values.
+ *
+ * @param[in]  q        joint positions [rad or m, per joint], length HAND_NQ
+ * @param[in]  qd       joint velocities [rad or m, per joint/s], length HAND_NQ
+ * @param[in]  qdd      joint accelerations [rad or m, per joint/s^2], length HAND_NQ
+ * @param[out] Yb       the base columns of the regressor, HAND_NQ*HAND_NB, row-major
+ * @return HAND_OK, or HAND_ERR_ARGUMENT for a NULL pointer
+ */
+int hand_base_regressor(const double q[HAND_NQ], const double qd[HAND_NQ],
+    const double qdd[HAND_NQ], double Yb[HAND_NQ * HAND_NB]);
 
 /**
  * Gains for a settling time per joint: w0 = P / t_s, kp = w0^2, kv = 2 w0.

@@ -54,12 +54,18 @@
 /* Add prefix to internal symbols */
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
+#define casadi_f10 CASADI_PREFIX(f10)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
 #define casadi_f7 CASADI_PREFIX(f7)
+#define casadi_f8 CASADI_PREFIX(f8)
+#define casadi_f9 CASADI_PREFIX(f9)
+#define casadi_sign CASADI_PREFIX(sign)
+
+static casadi_real casadi_sign(casadi_real x) { return x<0 ? -1 : x>0 ? 1 : x;}
 
 /* pendulum_cg_inverse_dynamics:(q,qd,qdd,trig[2])->(u) */
 PENDULUM_CLONES static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -212,6 +218,99 @@ PENDULUM_CLONES static int casadi_f7(const casadi_real** arg, casadi_real** res,
 
 static int pendulum_cg_computed_torque(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f7(arg, res, iw, w, mem);
+}
+
+/* pendulum_cg_regressor:(q,qd,qdd,trig[2])->(Y[13]) */
+PENDULUM_CLONES static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2;
+  a0=0.;
+  res[0][0]=a0;
+  a1=9.8100000000000005e+00;
+  a2=arg[3][0];
+  a2=(a1*a2);
+  a2=(-a2);
+  res[0][1]=a2;
+  res[0][2]=a0;
+  a2=arg[3][1];
+  a1=(a1*a2);
+  a1=(-a1);
+  res[0][3]=a1;
+  res[0][4]=a0;
+  res[0][5]=a0;
+  a1=arg[2][0];
+  res[0][6]=a1;
+  res[0][7]=a0;
+  res[0][8]=a0;
+  res[0][9]=a0;
+  a0=arg[1][0];
+  res[0][10]=a0;
+  a0=casadi_sign(a0);
+  res[0][11]=a0;
+  res[0][12]=a1;
+  return 0;
+}
+
+static int pendulum_cg_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f8(arg, res, iw, w, mem);
+}
+
+/* pendulum_cg_regressor_sl:(q,qd,qd_r,qdd_r,trig[2])->(Y[13]) */
+PENDULUM_CLONES static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2;
+  a0=0.;
+  res[0][0]=a0;
+  a1=9.8100000000000005e+00;
+  a2=arg[4][0];
+  a2=(a1*a2);
+  a2=(-a2);
+  res[0][1]=a2;
+  res[0][2]=a0;
+  a2=arg[4][1];
+  a1=(a1*a2);
+  a1=(-a1);
+  res[0][3]=a1;
+  res[0][4]=a0;
+  res[0][5]=a0;
+  a1=arg[3][0];
+  res[0][6]=a1;
+  res[0][7]=a0;
+  res[0][8]=a0;
+  res[0][9]=a0;
+  a0=arg[1][0];
+  res[0][10]=a0;
+  a0=casadi_sign(a0);
+  res[0][11]=a0;
+  res[0][12]=a1;
+  return 0;
+}
+
+static int pendulum_cg_regressor_sl(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f9(arg, res, iw, w, mem);
+}
+
+/* pendulum_cg_base_regressor:(q,qd,qdd,trig[2])->(Yb[5]) */
+PENDULUM_CLONES static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1;
+  a0=9.8100000000000005e+00;
+  a1=arg[3][0];
+  a1=(a0*a1);
+  a1=(-a1);
+  res[0][0]=a1;
+  a1=arg[3][1];
+  a0=(a0*a1);
+  a0=(-a0);
+  res[0][1]=a0;
+  a0=arg[2][0];
+  res[0][2]=a0;
+  a0=arg[1][0];
+  res[0][3]=a0;
+  a0=casadi_sign(a0);
+  res[0][4]=a0;
+  return 0;
+}
+
+static int pendulum_cg_base_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 #if defined(__GNUC__) || defined(__clang__)
@@ -408,6 +507,55 @@ int pendulum_computed_torque(const pendulum_gains_t *g, const double q[PENDULUM_
   pendulum_trig(q, trig);
   arg[7] = trig;
   return pendulum_cg_computed_torque(arg, res, iw, w, 0) == 0 ? PENDULUM_OK : PENDULUM_ERR_INTERNAL;
+}
+
+int pendulum_regressor(const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ], const double qdd[PENDULUM_NQ], double Y[PENDULUM_NQ * PENDULUM_NP]) {
+  const casadi_real *arg[4] = {0};
+  casadi_real *res[1] = {0};
+  casadi_int iw[1];
+  casadi_real w[3];
+  double trig[2 * PENDULUM_NQ]; /* [cos q; sin q] */
+  if (!q || !qd || !qdd || !Y) return PENDULUM_ERR_ARGUMENT;
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qdd;
+  res[0] = Y;
+  pendulum_trig(q, trig);
+  arg[3] = trig;
+  return pendulum_cg_regressor(arg, res, iw, w, 0) == 0 ? PENDULUM_OK : PENDULUM_ERR_INTERNAL;
+}
+
+int pendulum_regressor_sl(const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ], const double qd_r[PENDULUM_NQ], const double qdd_r[PENDULUM_NQ], double Y[PENDULUM_NQ * PENDULUM_NP]) {
+  const casadi_real *arg[5] = {0};
+  casadi_real *res[1] = {0};
+  casadi_int iw[1];
+  casadi_real w[3];
+  double trig[2 * PENDULUM_NQ]; /* [cos q; sin q] */
+  if (!q || !qd || !qd_r || !qdd_r || !Y) return PENDULUM_ERR_ARGUMENT;
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qd_r;
+  arg[3] = qdd_r;
+  res[0] = Y;
+  pendulum_trig(q, trig);
+  arg[4] = trig;
+  return pendulum_cg_regressor_sl(arg, res, iw, w, 0) == 0 ? PENDULUM_OK : PENDULUM_ERR_INTERNAL;
+}
+
+int pendulum_base_regressor(const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ], const double qdd[PENDULUM_NQ], double Yb[PENDULUM_NQ * PENDULUM_NB]) {
+  const casadi_real *arg[4] = {0};
+  casadi_real *res[1] = {0};
+  casadi_int iw[1];
+  casadi_real w[2];
+  double trig[2 * PENDULUM_NQ]; /* [cos q; sin q] */
+  if (!q || !qd || !qdd || !Yb) return PENDULUM_ERR_ARGUMENT;
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qdd;
+  res[0] = Yb;
+  pendulum_trig(q, trig);
+  arg[3] = trig;
+  return pendulum_cg_base_regressor(arg, res, iw, w, 0) == 0 ? PENDULUM_OK : PENDULUM_ERR_INTERNAL;
 }
 
 int pendulum_gains_from_settling_time(const double t_s[PENDULUM_NQ], pendulum_gains_t *g) {

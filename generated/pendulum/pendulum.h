@@ -8,6 +8,18 @@
  * Joints (index: name, type [unit of q; unit of u]):
  *   0: hinge, revolute [rad; N m]
  *
+ * Dynamic parameters pi (PENDULUM_NP), the columns of the regressor; m c and the inertia
+ * about the origin of each body's frame (its joint's child link frame):
+ *   0-9: body 'rod': m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
+ *   10-12: joint 'hinge': viscous, coulomb, armature
+ * Base parameters pi_b (PENDULUM_NB), the columns of the base regressor, as combinations
+ * of pi (exact coefficients in manifest.json, "parameters"):
+ *   b0 = mc_x_rod
+ *   b1 = mc_z_rod
+ *   b2 = I_yy_rod + armature_hinge
+ *   b3 = viscous_hinge
+ *   b4 = coulomb_hinge
+ *
  * Arrays are dense; matrices are NQ*NQ, row-major (element (i, k) at [i*NQ + k]),
  * full (never a packed triangle).
  * All functions: no heap, no static mutable state, no I/O, reentrant.
@@ -24,6 +36,9 @@
  *   nonlinear_effects              3 ops  lagrangian
  *   forward_dynamics               3 ops  recursive
  *   computed_torque               14 ops  recursive
+ *   regressor                      5 ops  recursive
+ *   regressor_sl                   5 ops  recursive
+ *   base_regressor                 5 ops  recursive
  *   gains_from_settling_time       - ops
  *   default_gains                  - ops
  *   simulate                       - ops
@@ -37,6 +52,10 @@ extern "C" {
 
 /** Number of actuated joints (length of q, qd, qdd, u). */
 #define PENDULUM_NQ 1
+/** Number of dynamic parameters pi (columns of the regressor): 10 per body, 3 per joint. */
+#define PENDULUM_NP 13
+/** Number of base parameters pi_b (columns of the base regressor). */
+#define PENDULUM_NB 5
 
 /** Return codes. */
 #define PENDULUM_OK 0
@@ -71,6 +90,16 @@ typedef struct {
 
 /** Effort limits per joint [N m or N] (HUGE_VAL where the description sets none). */
 #define PENDULUM_EFFORT_LIMIT { 20.0 }
+
+/** The description's dynamic parameters pi (PENDULUM_NP, in the banner's order), an initializer:
+ *  static const double pi[PENDULUM_NP] = PENDULUM_DEFAULT_PARAMS; puts them in flash, a
+ *  non-const array in RAM (for an adaptive law). */
+#define PENDULUM_DEFAULT_PARAMS { \
+    1.0, 0.0, 0.0, -0.5, 0.3333333333333333, 0.0, 0.3333333333333333, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0 }
+
+/** The description's base parameters pi_b (PENDULUM_NB), an initializer like
+ *  PENDULUM_DEFAULT_PARAMS. */
+#define PENDULUM_DEFAULT_BASE_PARAMS { 0.0, -0.5, 0.3333333333333333, 0.1, 0.0 }
 
 /** A plant for pendulum_simulate: forward dynamics with the signature of
  *  pendulum_forward_dynamics (e.g. another robot description's kernel). */
@@ -195,6 +224,54 @@ int pendulum_forward_dynamics(const double q[PENDULUM_NQ], const double qd[PENDU
 int pendulum_computed_torque(const pendulum_gains_t *g, const double q[PENDULUM_NQ],
     const double qd[PENDULUM_NQ], const double q_ref[PENDULUM_NQ], const double qd_ref[PENDULUM_NQ],
     const double qdd_ref[PENDULUM_NQ], double u[PENDULUM_NQ]);
+
+/**
+ * Regressor Y(q, qd, qdd) of the dynamic parameters: u = Y pi.
+ * pi (the banner lists its columns; PENDULUM_DEFAULT_PARAMS holds the
+ * description's values): per body m, m c, I about the body frame's origin
+ * (pinocchio.Inertia.toDynamicParameters), then per joint viscous, Coulomb
+ * and armature. Body columns: same as pinocchio.computeJointTorqueRegressor.
+ *
+ * @param[in]  q        joint positions [rad], length PENDULUM_NQ
+ * @param[in]  qd       joint velocities [rad/s], length PENDULUM_NQ
+ * @param[in]  qdd      joint accelerations [rad/s^2], length PENDULUM_NQ
+ * @param[out] Y        regressor [N m per unit of each parameter], PENDULUM_NQ*PENDULUM_NP,
+ *                      row-major
+ * @return PENDULUM_OK, or PENDULUM_ERR_ARGUMENT for a NULL pointer
+ */
+int pendulum_regressor(const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ],
+    const double qdd[PENDULUM_NQ], double Y[PENDULUM_NQ * PENDULUM_NP]);
+
+/**
+ * Slotine-Li regressor: Y pi = M(q) qdd_r + C(q, qd) qd_r + G(q) - u_f(qd).
+ * For adaptive laws (Slotine and Li): C is the Christoffel matrix of
+ * PENDULUM_coriolis_matrix; the friction columns are qd, sign(qd), qdd_r.
+ *
+ * @param[in]  q        joint positions [rad], length PENDULUM_NQ
+ * @param[in]  qd       joint velocities [rad/s], length PENDULUM_NQ
+ * @param[in]  qd_r     reference velocities [rad/s], length PENDULUM_NQ
+ * @param[in]  qdd_r    reference accelerations [rad/s^2], length PENDULUM_NQ
+ * @param[out] Y        regressor (columns: pi, as for the regressor), PENDULUM_NQ*PENDULUM_NP,
+ *                      row-major
+ * @return PENDULUM_OK, or PENDULUM_ERR_ARGUMENT for a NULL pointer
+ */
+int pendulum_regressor_sl(const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ],
+    const double qd_r[PENDULUM_NQ], const double qdd_r[PENDULUM_NQ],
+    double Y[PENDULUM_NQ * PENDULUM_NP]);
+
+/**
+ * Base regressor Y_b(q, qd, qdd): u = Y_b pi_b, pi_b = the base parameters.
+ * The banner gives pi_b as combinations of pi (Gautier's numerical
+ * method); PENDULUM_DEFAULT_BASE_PARAMS holds the description's values.
+ *
+ * @param[in]  q        joint positions [rad], length PENDULUM_NQ
+ * @param[in]  qd       joint velocities [rad/s], length PENDULUM_NQ
+ * @param[in]  qdd      joint accelerations [rad/s^2], length PENDULUM_NQ
+ * @param[out] Yb       the base columns of the regressor, PENDULUM_NQ*PENDULUM_NB, row-major
+ * @return PENDULUM_OK, or PENDULUM_ERR_ARGUMENT for a NULL pointer
+ */
+int pendulum_base_regressor(const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ],
+    const double qdd[PENDULUM_NQ], double Yb[PENDULUM_NQ * PENDULUM_NB]);
 
 /**
  * Gains for a settling time per joint: w0 = P / t_s, kp = w0^2, kv = 2 w0.
