@@ -19,11 +19,14 @@ evaluates Y.
 """
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+from .robot import c_name
 
 #: A column whose part orthogonal to the kept ones is below this fraction of its norm
 #: is dependent on them; coefficients of K below COEFFICIENT_TOLERANCE are roundoff.
@@ -178,19 +181,22 @@ class Parameters:
         base_values = b.to_base(self.values)
         nq = len(self.names) // 13
         links = [self.names[10 * i][len("m_"):] for i in range(nq)]
-        columns = [f"{10 * i}-{10 * i + 9}: body {lk!r}: "
+        joints = [self.names[10 * nq + 3 * j][len("viscous_"):] for j in range(nq)]
+        columns = [f"{10 * i}-{10 * i + 9}: body {_c_text(lk)}: "
                    + ", ".join(n[:len(n) - len(lk) - 1] for n in self.names[10 * i:10 * i + 10])
                    for i, lk in enumerate(links)]
-        columns += [f"{10 * nq + 3 * j}-{10 * nq + 3 * j + 2}: joint "
-                    f"{self.names[10 * nq + 3 * j][len('viscous_'):]!r}: viscous, coulomb, "
-                    "armature" for j in range(nq)]
+        columns += [f"{10 * nq + 3 * j}-{10 * nq + 3 * j + 2}: joint {_c_text(jn)}: viscous, "
+                    "coulomb, armature" for j, jn in enumerate(joints)]
+        c_names = BaseParameters(tuple(c_name(n) for n in self.names), b.columns, b.matrix,
+                                 b.states, b.seed, b.tolerance, b.gap)
         return {"names": list(self.names), "columns": columns,
+                "c_names": list(c_names.names),
                 "default": self.values.tolist(),
                 "default_literals": [literal(x) for x in self.values],
                 "base": {"nb": b.nb, "columns": list(b.columns), "names": list(b.base_names),
                          "combinations": [[[int(k), float(row[k])] for k in np.flatnonzero(row)]
                                           for row in b.matrix],
-                         "lines": b.lines(12),
+                         "lines": b.lines(12), "c_lines": c_names.lines(12),
                          "default": base_values.tolist(),
                          "default_literals": [literal(x) for x in base_values],
                          "states": b.states, "seed": b.seed, "tolerance": b.tolerance,
@@ -219,3 +225,10 @@ def base_parameters(desc: Any) -> BaseParameters:
     if not isinstance(desc, RobotDescription):
         desc = load_description(desc)
     return RecursiveFormulation.of(desc).base_parameters()
+
+
+def _c_text(name: str) -> str:
+    """``name`` for a C comment: its C form, then the original quoted in ASCII (no
+    ``*/``) where it differs, as the header lists the joints."""
+    ident, quoted = c_name(name), json.dumps(name).replace("*/", "*\\/")
+    return ident if ident == name else f"{ident} {quoted}"

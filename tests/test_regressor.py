@@ -180,9 +180,9 @@ def test_default_params_initializer_compiles_to_the_manifest_values(built, tmp_p
 
 def test_header_lists_the_columns_and_the_base_map() -> None:
     header = (ROOT / "generated" / "arm3" / "arm3.h").read_text()
-    assert " *   0-9: body 'base': m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz\n" \
+    assert " *   0-9: body base: m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz\n" \
         in header
-    assert " *   30-32: joint 'yaw': viscous, coulomb, armature\n" in header
+    assert " *   30-32: joint yaw: viscous, coulomb, armature\n" in header
     assert " *   b0 = I_zz_base + " in header
     assert all(len(line) <= 100 for line in header.splitlines())
 

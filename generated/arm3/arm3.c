@@ -39,6 +39,13 @@
 #endif
 #endif
 #endif
+/* Clang (not GCC) would turn the runs of zeros a regressor stores into calls to memset, a
+ * dependency beyond <math.h>: not in the expression code. */
+#if !defined(ARM3_CLONES) && defined(__clang__) && defined(__has_attribute)
+#if __has_attribute(no_builtin)
+#define ARM3_CLONES __attribute__((no_builtin("memset")))
+#endif
+#endif
 #ifndef ARM3_CLONES
 #define ARM3_CLONES
 #endif

@@ -12,12 +12,12 @@
  *
  * Dynamic parameters pi (ARM3_NP), the columns of the regressor; m c and the inertia
  * about the origin of each body's frame (its joint's child link frame):
- *   0-9: body 'base': m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
- *   10-19: body 'upper_arm': m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
- *   20-29: body 'forearm': m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
- *   30-32: joint 'yaw': viscous, coulomb, armature
- *   33-35: joint 'shoulder': viscous, coulomb, armature
- *   36-38: joint 'extend': viscous, coulomb, armature
+ *   0-9: body base: m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
+ *   10-19: body upper_arm: m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
+ *   20-29: body forearm: m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
+ *   30-32: joint yaw: viscous, coulomb, armature
+ *   33-35: joint shoulder: viscous, coulomb, armature
+ *   36-38: joint extend: viscous, coulomb, armature
  * Base parameters pi_b (ARM3_NB), the columns of the base regressor, as combinations
  * of pi (exact coefficients in manifest.json, "parameters"):
  *   b0 = I_zz_base + 25 I_zz_upper_arm + 0.249167776984 I_xx_forearm - 4.96673326988 I_xz_forearm +

@@ -11,10 +11,10 @@
  *
  * Dynamic parameters pi (DOUBLE_PENDULUM_NP), the columns of the regressor; m c and the inertia
  * about the origin of each body's frame (its joint's child link frame):
- *   0-9: body 'upper': m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
- *   10-19: body 'lower': m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
- *   20-22: joint 'shoulder': viscous, coulomb, armature
- *   23-25: joint 'elbow': viscous, coulomb, armature
+ *   0-9: body upper: m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
+ *   10-19: body lower: m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
+ *   20-22: joint shoulder: viscous, coulomb, armature
+ *   23-25: joint elbow: viscous, coulomb, armature
  * Base parameters pi_b (DOUBLE_PENDULUM_NB), the columns of the base regressor, as combinations
  * of pi (exact coefficients in manifest.json, "parameters"):
  *   b0 = mc_x_upper

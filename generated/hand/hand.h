@@ -14,16 +14,16 @@
  *
  * Dynamic parameters pi (HAND_NP), the columns of the regressor; m c and the inertia
  * about the origin of each body's frame (its joint's child link frame):
- *   0-9: body 'palm': m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
- *   10-19: body 'finger_proximal': m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
- *   20-29: body 'finger_distal': m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
- *   30-39: body 'thumb': m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
- *   40-49: body 'thumb_tip': m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
- *   50-52: joint 'wrist': viscous, coulomb, armature
- *   53-55: joint 'finger_base': viscous, coulomb, armature
- *   56-58: joint 'finger_tip': viscous, coulomb, armature
- *   59-61: joint 'thumb_base': viscous, coulomb, armature
- *   62-64: joint 'thumb_slide': viscous, coulomb, armature
+ *   0-9: body palm: m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
+ *   10-19: body finger_proximal: m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
+ *   20-29: body finger_distal: m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
+ *   30-39: body thumb: m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
+ *   40-49: body thumb_tip: m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
+ *   50-52: joint wrist: viscous, coulomb, armature
+ *   53-55: joint finger_base: viscous, coulomb, armature
+ *   56-58: joint finger_tip: viscous, coulomb, armature
+ *   59-61: joint thumb_base: viscous, coulomb, armature
+ *   62-64: joint thumb_slide: viscous, coulomb, armature
  * Base parameters pi_b (HAND_NB), the columns of the base regressor, as combinations
  * of pi (exact coefficients in manifest.json, "parameters"):
  *   b0 = mc_y_palm + mc_y_finger_proximal + mc_y_finger_distal + 0.366025403784 mc_y_thumb

@@ -38,6 +38,13 @@
 #endif
 #endif
 #endif
+/* Clang (not GCC) would turn the runs of zeros a regressor stores into calls to memset, a
+ * dependency beyond <math.h>: not in the expression code. */
+#if !defined(PENDULUM_CLONES) && defined(__clang__) && defined(__has_attribute)
+#if __has_attribute(no_builtin)
+#define PENDULUM_CLONES __attribute__((no_builtin("memset")))
+#endif
+#endif
 #ifndef PENDULUM_CLONES
 #define PENDULUM_CLONES
 #endif

@@ -10,8 +10,8 @@
  *
  * Dynamic parameters pi (PENDULUM_NP), the columns of the regressor; m c and the inertia
  * about the origin of each body's frame (its joint's child link frame):
- *   0-9: body 'rod': m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
- *   10-12: joint 'hinge': viscous, coulomb, armature
+ *   0-9: body rod: m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
+ *   10-12: joint hinge: viscous, coulomb, armature
  * Base parameters pi_b (PENDULUM_NB), the columns of the base regressor, as combinations
  * of pi (exact coefficients in manifest.json, "parameters"):
  *   b0 = mc_x_rod
