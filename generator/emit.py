@@ -23,6 +23,7 @@ import jinja2
 import sympy
 
 from . import __version__
+from .casadi_c import MATH_FUNCTIONS, casadi_source
 from .control import settling_constant
 from .description import RobotDescription, c_name, internal_name
 from .errors import CodegenError
@@ -34,8 +35,6 @@ MANIFEST = "manifest.json"
 #: Stack and code size measured with the host compiler: the one output that depends on
 #: the host (the golden test compares only its layout).
 RESOURCES = "resources.json"
-MATH_FUNCTIONS = ("sqrt", "sin", "cos", "tan", "exp", "log", "fabs", "asin", "acos", "atan",
-                  "atan2", "pow", "floor", "ceil", "fmin", "fmax", "tanh", "sinh", "cosh")
 
 
 @dataclass(frozen=True)
@@ -189,9 +188,7 @@ def function_table(desc: RobotDescription, kernels: KernelSet, real: str) -> lis
         else:
             f = kernels.functions[k]
             fn["cg"] = {"name": f.name(), "sz_arg": max(1, f.sz_arg()),
-                        "sz_res": max(1, f.sz_res()), "sz_iw": max(1, f.sz_iw()),
-                        "sz_w": max(1, f.sz_w()),
-                        "trig": trig_input(f)}
+                        "sz_res": max(1, f.sz_res()), "trig": trig_input(f)}
             fn["operations"] = kernels.op_count(k)
             fn["formulation"] = kernels.chosen.get(k, kernels.formulation)
             fn["operations_by_formulation"] = kernels.operations.get(k, {})
@@ -324,73 +321,6 @@ def _control_rate(desc: RobotDescription, kernels: KernelSet) -> dict[str, Any]:
                        for j in report.joints]}
 
 
-# --------------------------------------------------------------------------- CasADi C
-
-
-_BOOKKEEPING = re.compile(
-    r"^(?:CASADI_SYMBOL_EXPORT )?[^\n]*?\b(\w+_(?:checkout|release|incref|decref|n_in|n_out|"
-    r"default_in|name_in|name_out|sparsity_in|sparsity_out|work|work_bytes|casadi_version|"
-    r"casadi_int_size|casadi_real_size))\([^\n]*\{\n(?:.*?\n)*?\}\n", re.MULTILINE)
-
-
-def casadi_source(name: str, kernels: KernelSet, real: str) -> str:
-    """CasADi's generated C for the kernels, reduced to what our wrapper calls.
-
-    Entry points become ``static`` and the runtime-query functions (sizes,
-    names, sparsity, memory) are dropped: sizes are compile-time constants in
-    our wrapper, which also never passes NULL, so the per-element NULL checks go. In float mode, math functions get their ``f`` variants and
-    literals an ``f`` suffix, so nothing is promoted to double.
-    """
-    opts = {"with_header": False, "with_export": False, "casadi_int": "int",
-            "casadi_real": real, "include_math": False, "verbose": False}
-    cg = ca.CodeGenerator(f"{internal_name(name)}_casadi", opts)
-    for f in kernels.functions.values():
-        cg.add(f)
-    text = cg.dump()
-    text = _BOOKKEEPING.sub("", text)
-    text = re.sub(r"^casadi_int \w+_n_(?:in|out)\(void\) \{ return \d+;\}\n\n?", "", text,
-                  flags=re.MULTILINE)  # the one-line queries _BOOKKEEPING does not catch
-    text = re.sub(r"^[^\n]*\b\w+_casadi_(?:int|real)_size\(void\) \{[^\n]*\}\n", "", text,
-                  flags=re.MULTILINE)
-    text = text.replace("/* Configuration this file was compiled with */\n", "")
-    text = re.sub(r"^static const casadi_int casadi_s\d+\[\d+\] = \{[^}]*\};\n", "", text,
-                  flags=re.MULTILINE)
-    text = re.sub(r"^#define casadi_s\d+ CASADI_PREFIX\(s\d+\)\n", "", text, flags=re.MULTILINE)
-    text = re.sub(r"^int (\w+_cg_\w+)\(", r"static int \1(", text, flags=re.MULTILINE)
-    text = re.sub(r"^casadi_real (casadi_\w+)\(", r"static casadi_real \1(", text,
-                  flags=re.MULTILINE)
-    # the expression functions, compiled once per target where the C says so (kernel.c.j2)
-    text = re.sub(r"^static int (casadi_f\d+)\(", rf"{name.upper()}_CLONES static int \1(", text,
-                  flags=re.MULTILINE)
-    text = re.sub(r"^#ifndef casadi_(real|int)\n#define casadi_\w+ [^\n]*\n#endif\n", "", text,
-                  flags=re.MULTILINE)
-    text = re.sub(r"/\* This file was automatically generated.*?\*/\n", "", text, flags=re.DOTALL)
-    text = re.sub(r"#ifdef __cplusplus\nextern \"C\" \{\n#endif\n", "", text)
-    text = re.sub(r"#ifdef __cplusplus\n\} /\* extern \"C\" \*/\n#endif\n", "", text)
-    # Our wrapper passes every argument and result pointer (never NULL), so CasADi's
-    # per-element NULL checks are dead branches on the hot path: drop them.
-    text = re.sub(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0", r"arg[\1][\2]", text)
-    text = re.sub(r"if \(res\[(\d+)\]!=0\) (res\[\1\]\[\d+\]=)", r"\2", text)
-    if re.search(r"arg\[\d+\]\?|res\[\d+\]!=0", text):
-        raise CodegenError("unexpected CasADi output (NULL checks left); CasADi "
-                           f"{ca.__version__} may not be supported")
-    if real == "float":
-        text = _to_float(text)
-    text = re.sub(r"\n{3,}", "\n\n", text).strip() + "\n"
-    for leftover in ("_checkout(", "_sparsity_out(", "CASADI_SYMBOL_EXPORT"):
-        if leftover in text:
-            raise CodegenError(f"unexpected CasADi output ({leftover!r} left); "
-                               f"CasADi {ca.__version__} may not be supported")
-    return text
-
-
-def _to_float(text: str) -> str:
-    funcs = "|".join(MATH_FUNCTIONS)
-    text = re.sub(rf"(?<![\w.])({funcs})\(", r"\1f(", text)
-    literal = r"(?<![\w.])(\d+\.\d*(?:[eE][+-]?\d+)?|\d+[eE][+-]?\d+)(?![\w.])"
-    return re.sub(literal, r"\1f", text)
-
-
 # --------------------------------------------------------------------------- writing
 
 
@@ -489,7 +419,8 @@ def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = 
     """
     manifest = build_manifest(desc, kernels, precision, formulation, load_options)
     name = desc.name
-    code = casadi_source(name, kernels, manifest["real"])
+    code = casadi_source(internal_name(name), kernels.functions, manifest["real"],
+                         f"{manifest['NAME']}_CLONES")
     files = {
         f"{name}.h": render("kernel.h.j2", manifest),
         f"{name}.c": render("kernel.c.j2", {**manifest, "casadi_code": code}),

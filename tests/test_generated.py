@@ -214,7 +214,7 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, cc: str, precision: str, s
                 assert not symbols & vector
             local = set(subprocess.run(["nm", str(obj)], capture_output=True, text=True,
                                        check=True).stdout.split())
-            found = {c for c in (".avx", ".avx512f") if f"{name}_casadi_f0{c}" in local}
+            found = {c for c in (".avx", ".avx512f") if f"{name}_cg_mass_matrix{c}" in local}
             want = set() if baseline or not clones or platform.machine() != "x86_64" else (
                 {".avx"} if defines or std.startswith("gnu") else {".avx", ".avx512f"})
             assert found == want, defines
