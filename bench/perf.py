@@ -7,10 +7,11 @@
 For each robot it builds our kernels (double, default flags), builds Pinocchio's model
 from the same URDF in Python and serializes it, then compiles one C++ driver (g++ -O2)
 that links Pinocchio from the pip wheel (`libpinocchio_default`, Eigen from cmeel-eigen)
-and our generated C (gcc -O2 -std=c99), evaluates both over the same pool of random states
+and our generated C as the Python extension compiles it (NAME_ext.c, i.e. NAME.c with the
+x86-64 speed-ups, gcc -O2 -std=c99), evaluates both over the same pool of random states
 and prints ns/call (median, min, max over batches) and our/Pinocchio ratios.
 
-On x86-64 our C carries AVX-512 and AVX clones of its expression code, one picked at load
+On x86-64 that C carries AVX-512 and AVX clones of its expression code, one picked at load
 time for the processor; `--clones avx` or `--clones none` times the others (the Pinocchio
 wheel is what pip installs, whatever its build flags).
 
@@ -281,12 +282,14 @@ def pinocchio_model(robot: str, desc):  # noqa: ANN001, ANN201
     return model
 
 
-CLONES = {  # --clones: which of the generated C's x86-64 clones the C driver may pick
+CLONES = {  # --clones: which of the extension C's x86-64 clones the C driver may pick
     "all": [], "avx": ["NO_AVX512"], "none": ["NO_TARGET_CLONES"]}
 
 
 def kernel_speed(robot: str, desc, out: Path, n: int, batches: int,  # noqa: ANN001
                  work: Path, clones: str = "all") -> dict[str, np.ndarray]:
+    from ctcgen.bindings.build import extension_source
+
     model = pinocchio_model(robot, desc)
     model_file = work / f"{robot}.bin"
     model.saveToBinary(str(model_file))
@@ -300,8 +303,10 @@ def kernel_speed(robot: str, desc, out: Path, n: int, batches: int,  # noqa: ANN
     prefix = cmeel_prefix()
     obj = work / f"{name}.o"
     defines = [f"-D{name.upper()}_{d}" for d in CLONES[clones]]
-    subprocess.run(["gcc", "-O2", "-std=c99", *defines, "-c", str(out / f"{name}.c"), "-I",
-                    str(out), "-o", str(obj)], check=True)
+    ext = work / f"{name}_ext.c"  # what the Python extension compiles in place of NAME.c
+    ext.write_text(extension_source(json.loads((out / "manifest.json").read_text())))
+    subprocess.run(["gcc", "-O2", "-std=c99", *defines, "-c", str(ext), "-I", str(out), "-o",
+                    str(obj)], check=True)
     exe = work / f"driver_{robot}"
     subprocess.run(["g++", "-O2", "-std=c++17", "-Wno-deprecated-declarations",
                     "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION",

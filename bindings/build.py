@@ -100,14 +100,37 @@ def _compiler() -> str:
         return ""
 
 
+def extension_source(manifest: dict[str, Any]) -> str:
+    """The C of NAME_ext.c, the extension's translation unit for NAME.c: it includes NAME.c
+    with the speed-ups for x86-64 that the portable file leaves out (target clones of the
+    expression code; glibc's vector cos and sin in double precision, where there are at
+    least two joints to share a vector). See extension.c.j2."""
+    trig = any(fn["cg"] and fn["cg"]["trig"] is not None for fn in manifest["functions"])
+    nq = manifest["nq"]
+    return render("extension.c.j2", {**manifest, "lanes": (nq + 3) // 4 * 4,
+                                     "vector_trig": trig and manifest["real"] == "double"
+                                     and nq >= 2})
+
+
+def extension_units(src_dir: Path, manifest: dict[str, Any], work: Path) -> list[Path]:
+    """The C files the extension compiles besides the cffi module: NAME_ext.c, written to
+    ``work`` (it includes NAME.c from ``src_dir``: compile it with ``-I src_dir``)."""
+    ext = work / f"{manifest['name']}_ext.c"
+    ext.write_text(extension_source(manifest), encoding="utf-8")
+    return [ext]
+
+
 def check_compile(src_dir: Path, manifest: dict[str, Any], log_dir: Path) -> None:
-    """Check the kernel alone first (syntax only: quick), so a C error is reported
+    """Check the extension's C first (syntax only: quick), so a C error is reported
     cleanly rather than from inside setuptools."""
     name = manifest["name"]
     with tempfile.TemporaryDirectory() as tmp:
-        cmd = [*find_compiler(), *cflags(), "-fsyntax-only", "-c", str(src_dir / f"{name}.c"),
-               "-I", str(src_dir), "-o", str(Path(tmp) / f"{name}.o")]
-        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        for unit in extension_units(src_dir, manifest, Path(tmp)):
+            cmd = [*find_compiler(), *cflags(), "-fsyntax-only", "-c", str(unit),
+                   "-I", str(src_dir), "-o", str(Path(tmp) / f"{unit.stem}.o")]
+            proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+            if proc.returncode != 0:
+                break
     if proc.returncode != 0:
         log = log_dir / f"{name}-build.log"
         log.write_text(" ".join(cmd) + "\n" + proc.stdout + proc.stderr, encoding="utf-8")
@@ -125,12 +148,13 @@ def compile_extension(src_dir: Path, manifest: dict[str, Any]) -> Path:
     ffi = cffi.FFI()
     ffi.cdef(render("cdef.h.j2", manifest))
     batch = render("batch.c.j2", manifest)
-    ffi.set_source(mod, batch, sources=[str(src_dir / f"{name}.c")],
-                   include_dirs=[str(src_dir)], extra_compile_args=cflags(),
-                   libraries=["m"])
     build_tmp = Path(tempfile.mkdtemp(prefix=f"ctcgen-{name}-"))
     log_file = build_tmp / "compile.log"
     try:
+        units = extension_units(src_dir, manifest, build_tmp)
+        ffi.set_source(mod, batch, sources=[str(u) for u in units],
+                       include_dirs=[str(src_dir)], extra_compile_args=cflags(),
+                       libraries=["m"])
         with _setuptools_compiler(find_compiler()), _captured_output(log_file):
             built = Path(ffi.compile(tmpdir=str(build_tmp), verbose=False))
         target = src_dir / built.name
@@ -329,6 +353,6 @@ def stale_extensions(out_dir: Path, manifest: dict[str, Any],
             and _is_extension(p.name)]
 
 
-__all__ = ["compile_extension", "find_compiler", "find_extension", "module_name", "cflags",
-           "stale_extensions", "DEFAULT_CFLAGS", "STAMP", "fingerprint", "stale_reason",
-           "write_stamp", "read_stamp"]
+__all__ = ["compile_extension", "extension_source", "find_compiler", "find_extension",
+           "module_name", "cflags", "stale_extensions", "DEFAULT_CFLAGS", "STAMP",
+           "fingerprint", "stale_reason", "write_stamp", "read_stamp"]

@@ -420,7 +420,7 @@ def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = 
     manifest = build_manifest(desc, kernels, precision, formulation, load_options)
     name = desc.name
     code = casadi_source(internal_name(name), kernels.functions, manifest["real"],
-                         f"{manifest['NAME']}_CLONES")
+                         f"{manifest['NAME']}_EXPR_ATTR")
     files = {
         f"{name}.h": render("kernel.h.j2", manifest),
         f"{name}.c": render("kernel.c.j2", {**manifest, "casadi_code": code}),
@@ -443,11 +443,11 @@ def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = 
 
 def measured_resources(manifest: dict[str, Any], files: dict[str, str]) -> dict[str, Any]:
     """The content of ``resources.json``: per public function, the worst-case stack and
-    code size [bytes] measured with the host compiler, of the portable code (an x86-64
-    gcc build also holds the AVX clones, see kernel.c.j2); without a working compiler,
+    code size [bytes] measured with the host compiler, of NAME.c as written (the portable
+    code, without the Python extension's x86-64 speed-ups); without a working compiler,
     the reason instead of the figures."""
     name = manifest["name"]
-    flags = (*FLAGS, f"-D{name.upper()}_NO_TARGET_CLONES")
+    flags = FLAGS
     record: dict[str, Any] = {"schema": 1, "name": name, "sources_sha256":
                               manifest["sources_sha256"], "flags": list(flags)}
     cc = compiler()

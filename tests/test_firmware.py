@@ -30,6 +30,7 @@ import numpy as np
 import pytest
 
 from helpers import ROOT, build_sources
+from ctcgen.bindings.build import extension_source
 from ctcgen.verify import relative_error
 
 HERE = ROOT / "tests" / "firmware"
@@ -122,10 +123,16 @@ def check(got: dict[str, np.ndarray], want: dict[str, np.ndarray], tol: float) -
 
 
 def compile_harness(cc: str, flags: list[str], out: Path, name: str, precision: str,
-                    exe: Path, extra: list[str] = ()) -> None:
+                    exe: Path, extra: list[str] = (), extension: bool = False) -> None:
+    """check_kernels.c with NAME.c as firmware compiles it, or (with ``extension``) with
+    the Python extension's NAME_ext.c in its place."""
+    kernel = out / f"{name}.c"
+    if extension:
+        kernel = out / f"{name}_ext.c"
+        kernel.write_text(extension_source(json.loads((out / "manifest.json").read_text())))
     cmd = [cc, *flags, "-std=c99", f"-DROBOT={name}", f"-DROBOT_UPPER={name.upper()}",
            f"-DREAL={precision}", "-include", str(out / f"{name}.h"), "-I", str(out),
-           str(HERE / "check_kernels.c"), str(out / f"{name}.c"), *extra, "-lm", "-o", str(exe)]
+           str(HERE / "check_kernels.c"), str(kernel), *extra, "-lm", "-o", str(exe)]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
 
@@ -193,8 +200,11 @@ def test_firmware_example_runs_on_host(precision: str, tmp_path: Path) -> None:
             else resources["reason"]), resources  # no figures only with a reason (not gcc)
 
 
+@pytest.mark.parametrize("extension", [False, True], ids=["portable", "extension"])
 @pytest.mark.parametrize("name", ["arm3", "hand"])
-def test_sanitizers_report_nothing(name: str, tmp_path: Path, built) -> None:  # noqa: ANN001
+def test_sanitizers_report_nothing(name: str, extension: bool, tmp_path: Path,
+                                   built) -> None:  # noqa: ANN001
+    """The portable files, and the extension's C (the clones, the vector cos and sin)."""
     need("gcc")
     out = sources(name, "double", tmp_path)
     k = built(name)
@@ -202,7 +212,7 @@ def test_sanitizers_report_nothing(name: str, tmp_path: Path, built) -> None:  #
     exe = tmp_path / "check_asan"
     compile_harness("gcc", ["-O1", "-g", "-fsanitize=address,undefined",
                             "-fno-sanitize-recover=all", "-fno-omit-frame-pointer"],
-                    out, name, "double", exe)
+                    out, name, "double", exe, extension=extension)
     proc = subprocess.run([str(exe)], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0 and proc.stderr == "", proc.stderr[-2000:]
     got, status = parse(proc.stdout)
@@ -235,6 +245,22 @@ def test_no_mutable_global_state(precision: str, tmp_path: Path) -> None:
                              check=True).stdout.split("\n")
     writable = [s for s in symbols if len(s.split()) == 3 and s.split()[1] in "BbDdGgSs"]
     assert writable == [], writable
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_portable_files_compile_strictly_for_cortex_m4(precision: str, tmp_path: Path) -> None:
+    """NAME.c as a firmware build compiles it: arm-none-eabi-gcc, ISO C99, every warning
+    an error (the host compilers' checks are in test_generated.py)."""
+    need("arm-none-eabi-gcc")
+    for name in ("pendulum", "hand"):
+        out = sources(name, precision, tmp_path)
+        for unit in (f"{name}.c",):
+            proc = subprocess.run(["arm-none-eabi-gcc", *M4F, "-std=c99", "-pedantic", "-Wall",
+                                   "-Wextra", "-Wshadow", "-Wconversion", "-Werror",
+                                   *(["-Wdouble-promotion"] if precision == "float" else []),
+                                   "-I", str(out), "-c", str(out / unit), "-o",
+                                   str(tmp_path / "unit.o")], capture_output=True, text=True)
+            assert proc.returncode == 0, f"{unit}: {proc.stderr}"
 
 
 def test_missing_newlib_skips_with_the_reason(tmp_path: Path,

@@ -171,11 +171,35 @@ def test_build_keeps_files_it_did_not_write(tmp_path: Path) -> None:
 STRICT = ["-Wall", "-Wextra", "-Wpedantic", "-Wshadow", "-Wconversion", "-Werror"]
 
 
-@pytest.mark.slow  # 8-11 s each with gcc: three robots, three flag sets
+#: What only the Python extension's C may hold: x86-64, GCC or glibc specifics.
+NOT_PORTABLE = ("__attribute__", "__builtin", "#pragma", "immintrin", "__x86_64__", "__GLIBC__",
+                "__GNUC__", "__clang__", "target_clones", "_ZGV", "__m256d")
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_portable_files_hold_nothing_for_one_target(name: str) -> None:
+    """NAME.c, the file firmware copies, is plain C99: the x86-64 clones and glibc's
+    vector cos and sin live in the extension's translation unit only, and NAME.c only
+    leaves a neutral hook for each (NAME_EXPR_ATTR, NAME_TRIG)."""
+    folder = ROOT / "generated" / name
+    upper = name.upper()
+    for fname in (f"{name}.c", f"{name}.h"):
+        text = (folder / fname).read_text()
+        assert not [w for w in NOT_PORTABLE if w in text], fname
+    kernel = (folder / f"{name}.c").read_text()
+    assert f"#ifndef {upper}_EXPR_ATTR\n#define {upper}_EXPR_ATTR\n#endif" in kernel
+
+
+@pytest.mark.slow  # 8-11 s each with gcc: three robots, four builds each
 @pytest.mark.parametrize("std", ["c99", "c11", "gnu11"])
 @pytest.mark.parametrize("precision", ["double", "float"])
 @pytest.mark.parametrize("cc", ["gcc", "clang"])
 def test_generated_c_compiles_cleanly(tmp_path: Path, cc: str, precision: str, std: str) -> None:
+    """NAME.c compiles strictly, needs only libm and exports only the API;
+    the extension's NAME_ext.c (NAME.c with the x86-64 speed-ups) compiles strictly too,
+    with each opt-out macro, and holds the clones and vector calls just where they apply."""
+    from ctcgen.bindings.build import extension_source
+
     if shutil.which(cc) is None:
         pytest.skip(f"{cc} is not installed")
     libm = {"sin", "cos", "sincos", "sqrt", "tan", "exp", "log", "fabs", "atan2", "pow"}
@@ -187,6 +211,19 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, cc: str, precision: str, s
     # resolver that calls libgcc's CPU detection
     clones = ({"__cpu_indicator_init", "__cpu_model", "_GLOBAL_OFFSET_TABLE_"} if cc == "gcc"
               else set())
+    x86 = platform.machine() == "x86_64"
+
+    def compile_unit(src: Path, defines: list[str], flags: list[str]) -> Path:
+        obj = src.with_suffix(".o")
+        proc = subprocess.run([cc, f"-std={std}", "-O2", *flags, *defines, "-I", str(out),
+                               "-c", str(src), "-o", str(obj)], capture_output=True, text=True)
+        assert proc.returncode == 0, proc.stderr
+        return obj
+
+    def nm(*args: str) -> list[str]:
+        return subprocess.run(["nm", *args], capture_output=True, text=True,
+                              check=True).stdout.split()
+
     for name in ("pendulum", "arm3", "hand"):
         out = tmp_path / f"{name}-{precision}"
         build_sources(name, out, precision)
@@ -194,34 +231,34 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, cc: str, precision: str, s
         upper = name.upper()
         manifest = json.loads((out / "manifest.json").read_text())
         public = {f["c_name"] for f in manifest["functions"]}
+        obj = compile_unit(out / f"{name}.c", [], flags)  # the portable file, as users copy it
+        undefined = {s for s in nm("-u", str(obj)) if s != "U"}
+        assert undefined <= libm, sorted(undefined - libm)
+        assert not [s for s in nm(str(obj)) if ".avx" in s]
+        assert set(nm("-g", "--defined-only", str(obj))[2::3]) == public  # nothing of CasADi's
+        ext = tmp_path / "ext" / f"{name}-{precision}" / f"{name}_ext.c"
+        ext.parent.mkdir(parents=True)
+        ext.write_text(extension_source(manifest))
         for defines, allowed in (([], libm | vector | clones),
                                  ([f"-D{upper}_NO_LIBMVEC", f"-D{upper}_NO_AVX512"],
                                   libm | clones),
                                  ([f"-D{upper}_NO_LIBMVEC", f"-D{upper}_NO_TARGET_CLONES"], libm)):
-            obj = out / f"{name}.o"
-            proc = subprocess.run([cc, f"-std={std}", "-O2", *flags, *defines, "-c",
-                                   str(out / f"{name}.c"), "-o", str(obj)],
-                                  capture_output=True, text=True)
-            assert proc.returncode == 0, proc.stderr
-            undefined = subprocess.run(["nm", "-u", str(obj)], capture_output=True,
-                                       text=True, check=True).stdout.split()
-            symbols = {s for s in undefined if s != "U"}
+            obj = compile_unit(ext, defines, flags)
+            symbols = {s for s in nm("-u", str(obj)) if s != "U"}
             assert symbols <= allowed, f"{defines}: other symbols {sorted(symbols - allowed)}"
-            if precision == "float" or defines:
+            if precision == "float" or defines or name == "pendulum":  # one joint: no vector
                 assert not symbols & (vector - clones)
+            elif x86:
+                assert {"_ZGVdN4v_cos", "_ZGVdN4v_sin"} <= symbols
             baseline = f"-D{upper}_NO_TARGET_CLONES" in defines
             if baseline:
                 assert not symbols & vector
-            local = set(subprocess.run(["nm", str(obj)], capture_output=True, text=True,
-                                       check=True).stdout.split())
+            local = set(nm(str(obj)))
             found = {c for c in (".avx", ".avx512f") if f"{name}_cg_mass_matrix{c}" in local}
-            want = set() if baseline or not clones or platform.machine() != "x86_64" else (
+            want = set() if baseline or not clones or not x86 else (
                 {".avx"} if defines or std.startswith("gnu") else {".avx", ".avx512f"})
             assert found == want, defines
-            defined = subprocess.run(["nm", "-g", "--defined-only", str(obj)],
-                                     capture_output=True, text=True,
-                                     check=True).stdout.split()[2::3]
-            assert set(defined) == public, sorted(set(defined) ^ public)  # nothing of CasADi's
+            assert set(nm("-g", "--defined-only", str(obj))[2::3]) == public
 
 
 @pytest.mark.parametrize("precision", ["double", "float"])
@@ -367,3 +404,4 @@ def test_builds_are_found_by_this_machines_path(tmp_path: Path) -> None:
     assert find_build(other, base) == base / "b"
     assert find_build(ROOT / "examples" / "pendulum.yaml", base) == mine
     assert find_build(tmp_path / "elsewhere" / "pendulum.yaml", base) is None  # two by name
+
