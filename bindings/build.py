@@ -114,10 +114,13 @@ def extension_source(manifest: dict[str, Any]) -> str:
 
 def extension_units(src_dir: Path, manifest: dict[str, Any], work: Path) -> list[Path]:
     """The C files the extension compiles besides the cffi module: NAME_ext.c, written to
-    ``work`` (it includes NAME.c from ``src_dir``: compile it with ``-I src_dir``)."""
-    ext = work / f"{manifest['name']}_ext.c"
+    ``work`` (it includes NAME.c from ``src_dir``), and every other C file of the build
+    (NAME_sim.c), each its own translation unit. Compile them with ``-I src_dir``."""
+    name = manifest["name"]
+    ext = work / f"{name}_ext.c"
     ext.write_text(extension_source(manifest), encoding="utf-8")
-    return [ext]
+    others = sorted({fn["c_file"] for fn in manifest["functions"]} - {f"{name}.c"})
+    return [ext, *(src_dir / f for f in others)]
 
 
 def check_compile(src_dir: Path, manifest: dict[str, Any], log_dir: Path) -> None:

@@ -154,7 +154,9 @@ def function_table(desc: RobotDescription, kernels: KernelSet, real: str) -> lis
                       "u[k] is the effort applied from sample k on (disturbance excluded).",
                       "On failure, samples after the failing step are set to NaN; a state",
                       f"beyond +-{NAME}_SIM_BOUND (or not finite) stops it with "
-                      f"{NAME}_ERR_DIVERGED."],
+                      f"{NAME}_ERR_DIVERGED.",
+                      f"Defined in {desc.name}_sim.c (firmware that runs only the law leaves "
+                      "it out)."],
              args=[{"name": "opt", "direction": "in", "size": "1",
                     "decl": f"const {desc.name}_sim_options_t *opt",
                     "doc": "step, length, control period, integrator, saturation, plant"},
@@ -179,6 +181,7 @@ def function_table(desc: RobotDescription, kernels: KernelSet, real: str) -> lis
     ]
     for fn in table:
         fn["c_name"] = f"{desc.name}_{fn['name']}"
+        fn["c_file"] = f"{desc.name}_sim.c" if fn["kind"] == "simulate" else f"{desc.name}.c"
         fn["batch"] = fn["kind"] in ("casadi", "forward_dynamics", "computed_torque")
         fn["prototype"] = f"int {fn['c_name']}(" + ", ".join(a["decl"] for a in fn["args"]) + ")"
         k = fn["kernel"]
@@ -424,6 +427,7 @@ def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = 
     files = {
         f"{name}.h": render("kernel.h.j2", manifest),
         f"{name}.c": render("kernel.c.j2", {**manifest, "casadi_code": code}),
+        f"{name}_sim.c": render("sim.c.j2", manifest),
         "__init__.py": render("package.py.j2", {**manifest, "package": name}),
         "firmware/main.c": render("example.c.j2", manifest),
         "firmware/Makefile": render("firmware.mk.j2", manifest),
@@ -443,23 +447,23 @@ def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = 
 
 def measured_resources(manifest: dict[str, Any], files: dict[str, str]) -> dict[str, Any]:
     """The content of ``resources.json``: per public function, the worst-case stack and
-    code size [bytes] measured with the host compiler, of NAME.c as written (the portable
-    code, without the Python extension's x86-64 speed-ups); without a working compiler,
+    code size [bytes] measured with the host compiler, of NAME.c and NAME_sim.c as
+    written (each its own translation unit, as in firmware); without a working compiler,
     the reason instead of the figures."""
     name = manifest["name"]
-    flags = FLAGS
+    units = sorted({fn["c_file"] for fn in manifest["functions"]})
     record: dict[str, Any] = {"schema": 1, "name": name, "sources_sha256":
-                              manifest["sources_sha256"], "flags": list(flags)}
+                              manifest["sources_sha256"], "flags": list(FLAGS)}
     cc = compiler()
     if cc is None:
         return {**record, "compiler": None,
                 "reason": "no C compiler found (tried $CC, gcc, cc)"}
-    found = measure({f"{name}.h": files[f"{name}.h"], f"{name}.c": files[f"{name}.c"]},
-                    f"{name}.c", [fn["c_name"] for fn in manifest["functions"]], flags, cc)
+    found = measure({f: files[f] for f in (f"{name}.h", *units)}, units,
+                    [fn["c_name"] for fn in manifest["functions"]], FLAGS, cc)
     if found is None:
         return {**record, "compiler": None,
-                "reason": f"{Path(cc).name} could not compile {name}.c with -fstack-usage "
-                          "-fcallgraph-info=su (gcc >= 10 can)"}
+                "reason": f"{Path(cc).name} could not compile {' and '.join(units)} with "
+                          "-fstack-usage -fcallgraph-info=su (gcc >= 10 can)"}
     return {**record, **found}
 
 

@@ -12,6 +12,7 @@ import re
 import shutil
 import subprocess
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -64,40 +65,52 @@ def worst_stack(fn: str, frames: dict[str, int], edges: dict[str, set[str]],
     return frames.get(fn, 0) + deepest
 
 
-def measure(sources: dict[str, str], c_file: str, public: list[str],
+def measure(sources: dict[str, str], c_files: str | Sequence[str], public: list[str],
             flags: tuple[str, ...] = FLAGS, cc: str | None = None) -> dict[str, Any] | None:
-    """Compile ``c_file`` (with the other ``sources`` beside it) and return, per public
-    function, the worst-case stack [bytes] and code size [bytes]; None without a compiler."""
+    """Compile ``c_files`` (one name, or several compiled as separate translation units
+    and measured as one program), with the other ``sources`` beside them, and return, per
+    public function, the worst-case stack [bytes] and code size [bytes]; None without a
+    compiler."""
     cc = cc or compiler()
     if cc is None:
         return None
+    units = [c_files] if isinstance(c_files, str) else list(c_files)
+    frames: dict[str, int] = {}
+    edges: dict[str, set[str]] = {}
+    sizes: dict[str, int] = {}
+    total = 0
+    nm_tool = "arm-none-eabi-nm" if Path(cc).name.startswith("arm-none-eabi") else "nm"
     with tempfile.TemporaryDirectory() as tmp:
         for name, text in sources.items():
             (Path(tmp) / name).write_text(text, encoding="utf-8")
-        obj = Path(tmp) / "kernel.o"
-        cmd = [cc, *flags, "-fstack-usage", "-fcallgraph-info=su", "-c", c_file, "-o",
-               str(obj)]
-        proc = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True, check=False)
-        if proc.returncode != 0:
-            return None
-        ci = next(Path(tmp).glob("*.ci"), None)
-        if ci is None:
-            return None
-        frames, edges = parse_callgraph(ci.read_text(encoding="utf-8", errors="replace"))
-        nm_tool = "arm-none-eabi-nm" if Path(cc).name.startswith("arm-none-eabi") else "nm"
-        nm = subprocess.run([nm_tool, "-S", "--defined-only", str(obj)], capture_output=True,
-                            text=True, check=False).stdout
-    sizes = {}
-    for line in nm.splitlines():
-        parts = line.split()
-        if len(parts) == 4 and parts[2] in "tT":
-            sizes[parts[3]] = int(parts[1], 16)
+        for unit in units:
+            obj = Path(tmp) / f"{Path(unit).stem}.o"
+            cmd = [cc, *flags, "-fstack-usage", "-fcallgraph-info=su", "-c", unit, "-o",
+                   str(obj)]
+            proc = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True, check=False)
+            ci = obj.with_suffix(".ci")
+            if proc.returncode != 0 or not ci.is_file():
+                return None
+            # a function defined in one unit is an external node (0 bytes) in another
+            own, calls = parse_callgraph(ci.read_text(encoding="utf-8", errors="replace"))
+            for fn, frame in own.items():
+                frames[fn] = max(frames.get(fn, 0), frame)
+            for fn, callees in calls.items():
+                edges.setdefault(fn, set()).update(callees)
+            nm = subprocess.run([nm_tool, "-S", "--defined-only", str(obj)],
+                                capture_output=True, text=True, check=False).stdout
+            for line in nm.splitlines():
+                parts = line.split()
+                if len(parts) == 4 and parts[2] in "tT":
+                    size = int(parts[1], 16)
+                    sizes[parts[3]] = max(sizes.get(parts[3], 0), size)  # a static copy each
+                    total += size
     stack = {fn: worst_stack(fn, frames, edges) for fn in public}
     return {"compiler": f"{_version(cc)} {' '.join(flags)} ({_machine(cc)})",
             "stack_bytes": stack,
             "code_bytes": {fn: sum(sizes.get(g, 0) for g in reachable(fn, edges))
                            for fn in public},
-            "text_bytes_total": sum(sizes.values())}
+            "text_bytes_total": total}
 
 
 def reachable(fn: str, edges: dict[str, set[str]]) -> set[str]:

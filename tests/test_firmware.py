@@ -124,15 +124,16 @@ def check(got: dict[str, np.ndarray], want: dict[str, np.ndarray], tol: float) -
 
 def compile_harness(cc: str, flags: list[str], out: Path, name: str, precision: str,
                     exe: Path, extra: list[str] = (), extension: bool = False) -> None:
-    """check_kernels.c with NAME.c as firmware compiles it, or (with ``extension``) with
-    the Python extension's NAME_ext.c in its place."""
+    """check_kernels.c with NAME.c and NAME_sim.c as firmware compiles them, or (with
+    ``extension``) with the Python extension's NAME_ext.c in place of NAME.c."""
     kernel = out / f"{name}.c"
     if extension:
         kernel = out / f"{name}_ext.c"
         kernel.write_text(extension_source(json.loads((out / "manifest.json").read_text())))
     cmd = [cc, *flags, "-std=c99", f"-DROBOT={name}", f"-DROBOT_UPPER={name.upper()}",
            f"-DREAL={precision}", "-include", str(out / f"{name}.h"), "-I", str(out),
-           str(HERE / "check_kernels.c"), str(kernel), *extra, "-lm", "-o", str(exe)]
+           str(HERE / "check_kernels.c"), str(kernel), str(out / f"{name}_sim.c"), *extra,
+           "-lm", "-o", str(exe)]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
 
@@ -235,26 +236,28 @@ def test_valgrind_reports_nothing(name: str, tmp_path: Path, built) -> None:  # 
 
 @pytest.mark.parametrize("precision", ["double", "float"])
 def test_no_mutable_global_state(precision: str, tmp_path: Path) -> None:
-    """The kernel object defines no writable data (no .data/.bss symbols): reentrant."""
+    """The kernel and simulator objects define no writable data (no .data/.bss symbols):
+    reentrant."""
     need("gcc", "nm")
     out = sources("hand", precision, tmp_path)
-    obj = tmp_path / "hand.o"
-    subprocess.run(["gcc", "-std=c99", "-O2", "-c", str(out / "hand.c"), "-o", str(obj)],
-                   check=True)
-    symbols = subprocess.run(["nm", str(obj)], capture_output=True, text=True,
-                             check=True).stdout.split("\n")
-    writable = [s for s in symbols if len(s.split()) == 3 and s.split()[1] in "BbDdGgSs"]
-    assert writable == [], writable
+    for unit in ("hand.c", "hand_sim.c"):
+        obj = tmp_path / "hand.o"
+        subprocess.run(["gcc", "-std=c99", "-O2", "-I", str(out), "-c", str(out / unit), "-o",
+                        str(obj)], check=True)
+        symbols = subprocess.run(["nm", str(obj)], capture_output=True, text=True,
+                                 check=True).stdout.split("\n")
+        writable = [s for s in symbols if len(s.split()) == 3 and s.split()[1] in "BbDdGgSs"]
+        assert writable == [], (unit, writable)
 
 
 @pytest.mark.parametrize("precision", ["double", "float"])
 def test_portable_files_compile_strictly_for_cortex_m4(precision: str, tmp_path: Path) -> None:
-    """NAME.c as a firmware build compiles it: arm-none-eabi-gcc, ISO C99, every warning
-    an error (the host compilers' checks are in test_generated.py)."""
+    """NAME.c and NAME_sim.c as a firmware build compiles them: arm-none-eabi-gcc, ISO C99,
+    every warning an error (the host compilers' checks are in test_generated.py)."""
     need("arm-none-eabi-gcc")
     for name in ("pendulum", "hand"):
         out = sources(name, precision, tmp_path)
-        for unit in (f"{name}.c",):
+        for unit in (f"{name}.c", f"{name}_sim.c"):
             proc = subprocess.run(["arm-none-eabi-gcc", *M4F, "-std=c99", "-pedantic", "-Wall",
                                    "-Wextra", "-Wshadow", "-Wconversion", "-Werror",
                                    *(["-Wdouble-promotion"] if precision == "float" else []),

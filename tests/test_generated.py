@@ -178,24 +178,27 @@ NOT_PORTABLE = ("__attribute__", "__builtin", "#pragma", "immintrin", "__x86_64_
 
 @pytest.mark.parametrize("name", EXAMPLES)
 def test_portable_files_hold_nothing_for_one_target(name: str) -> None:
-    """NAME.c, the file firmware copies, is plain C99: the x86-64 clones and glibc's
-    vector cos and sin live in the extension's translation unit only, and NAME.c only
-    leaves a neutral hook for each (NAME_EXPR_ATTR, NAME_TRIG)."""
+    """NAME.c and NAME_sim.c, the files firmware copies, are plain C99: the x86-64 clones
+    and glibc's vector cos and sin live in the extension's translation unit only, and
+    NAME.c only leaves a neutral hook for each (NAME_EXPR_ATTR, NAME_TRIG)."""
     folder = ROOT / "generated" / name
     upper = name.upper()
-    for fname in (f"{name}.c", f"{name}.h"):
+    for fname in (f"{name}.c", f"{name}_sim.c", f"{name}.h"):
         text = (folder / fname).read_text()
         assert not [w for w in NOT_PORTABLE if w in text], fname
     kernel = (folder / f"{name}.c").read_text()
     assert f"#ifndef {upper}_EXPR_ATTR\n#define {upper}_EXPR_ATTR\n#endif" in kernel
+    assert "_simulate(" not in kernel and "_control(" not in kernel
+    sim = (folder / f"{name}_sim.c").read_text()
+    assert f"int {name}_simulate(" in sim and "_cg_" not in sim
 
 
-@pytest.mark.slow  # 8-11 s each with gcc: three robots, four builds each
+@pytest.mark.slow  # 8-11 s each with gcc: three robots, four translation units
 @pytest.mark.parametrize("std", ["c99", "c11", "gnu11"])
 @pytest.mark.parametrize("precision", ["double", "float"])
 @pytest.mark.parametrize("cc", ["gcc", "clang"])
 def test_generated_c_compiles_cleanly(tmp_path: Path, cc: str, precision: str, std: str) -> None:
-    """NAME.c compiles strictly, needs only libm and exports only the API;
+    """NAME.c and NAME_sim.c compile strictly, need only libm and export only the API;
     the extension's NAME_ext.c (NAME.c with the x86-64 speed-ups) compiles strictly too,
     with each opt-out macro, and holds the clones and vector calls just where they apply."""
     from ctcgen.bindings.build import extension_source
@@ -230,12 +233,17 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, cc: str, precision: str, s
         flags = STRICT + (["-Wdouble-promotion"] if precision == "float" else [])
         upper = name.upper()
         manifest = json.loads((out / "manifest.json").read_text())
-        public = {f["c_name"] for f in manifest["functions"]}
-        obj = compile_unit(out / f"{name}.c", [], flags)  # the portable file, as users copy it
-        undefined = {s for s in nm("-u", str(obj)) if s != "U"}
-        assert undefined <= libm, sorted(undefined - libm)
-        assert not [s for s in nm(str(obj)) if ".avx" in s]
-        assert set(nm("-g", "--defined-only", str(obj))[2::3]) == public  # nothing of CasADi's
+        for unit in (f"{name}.c", f"{name}_sim.c"):  # the portable files, as users copy them
+            obj = compile_unit(out / unit, [], flags)
+            undefined = {s for s in nm("-u", str(obj)) if s != "U"}
+            # NAME_sim.c calls NAME.c's API, and takes the address of two of its functions
+            # (a linker symbol in position-independent code)
+            api = {f["c_name"] for f in manifest["functions"]} | {"_GLOBAL_OFFSET_TABLE_"}
+            assert undefined <= libm | api, f"{unit}: {sorted(undefined - libm - api)}"
+            assert not [s for s in nm(str(obj)) if ".avx" in s], unit
+            defined = set(nm("-g", "--defined-only", str(obj))[2::3])
+            assert defined == {f["c_name"] for f in manifest["functions"]
+                               if f["c_file"] == unit}, unit  # nothing of CasADi's
         ext = tmp_path / "ext" / f"{name}-{precision}" / f"{name}_ext.c"
         ext.parent.mkdir(parents=True)
         ext.write_text(extension_source(manifest))
@@ -258,7 +266,9 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, cc: str, precision: str, s
             want = set() if baseline or not clones or not x86 else (
                 {".avx"} if defines or std.startswith("gnu") else {".avx", ".avx512f"})
             assert found == want, defines
-            assert set(nm("-g", "--defined-only", str(obj))[2::3]) == public
+            defined = set(nm("-g", "--defined-only", str(obj))[2::3])
+            assert defined == {f["c_name"] for f in manifest["functions"]
+                               if f["c_file"] == f"{name}.c"}, defined
 
 
 @pytest.mark.parametrize("precision", ["double", "float"])

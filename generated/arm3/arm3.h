@@ -14,6 +14,8 @@
  * full (never a packed triangle).
  * All functions: no heap, no static mutable state, no I/O, reentrant.
  * Inputs come first and are const; outputs come last.
+ * arm3.c defines them all but arm3_simulate, which arm3_sim.c defines: firmware that runs only the
+ * law leaves that file out.
  *
  * CasADi SX operations per function, of the formulation used (worst-case stack and code
  * size depend on the compiler: resources.json beside this file holds those of the build
@@ -230,6 +232,7 @@ int arm3_default_gains(arm3_gains_t *g);
  * u[k] is the effort applied from sample k on (disturbance excluded).
  * On failure, samples after the failing step are set to NaN; a state
  * beyond +-ARM3_SIM_BOUND (or not finite) stops it with ARM3_ERR_DIVERGED.
+ * Defined in arm3_sim.c (firmware that runs only the law leaves it out).
  *
  * @param[in]  opt         step, length, control period, integrator, saturation, plant
  * @param[in]  g           controller gains

@@ -13,6 +13,8 @@
  * full (never a packed triangle).
  * All functions: no heap, no static mutable state, no I/O, reentrant.
  * Inputs come first and are const; outputs come last.
+ * double_pendulum.c defines them all but double_pendulum_simulate, which double_pendulum_sim.c
+ * defines: firmware that runs only the law leaves that file out.
  *
  * CasADi SX operations per function, of the formulation used (worst-case stack and code
  * size depend on the compiler: resources.json beside this file holds those of the build
@@ -244,6 +246,7 @@ int double_pendulum_default_gains(double_pendulum_gains_t *g);
  * u[k] is the effort applied from sample k on (disturbance excluded).
  * On failure, samples after the failing step are set to NaN; a state
  * beyond +-DOUBLE_PENDULUM_SIM_BOUND (or not finite) stops it with DOUBLE_PENDULUM_ERR_DIVERGED.
+ * Defined in double_pendulum_sim.c (firmware that runs only the law leaves it out).
  *
  * @param[in]  opt         step, length, control period, integrator, saturation, plant
  * @param[in]  g           controller gains

@@ -12,6 +12,8 @@
  * full (never a packed triangle).
  * All functions: no heap, no static mutable state, no I/O, reentrant.
  * Inputs come first and are const; outputs come last.
+ * pendulum.c defines them all but pendulum_simulate, which pendulum_sim.c defines: firmware that
+ * runs only the law leaves that file out.
  *
  * CasADi SX operations per function, of the formulation used (worst-case stack and code
  * size depend on the compiler: resources.json beside this file holds those of the build
@@ -229,6 +231,7 @@ int pendulum_default_gains(pendulum_gains_t *g);
  * u[k] is the effort applied from sample k on (disturbance excluded).
  * On failure, samples after the failing step are set to NaN; a state
  * beyond +-PENDULUM_SIM_BOUND (or not finite) stops it with PENDULUM_ERR_DIVERGED.
+ * Defined in pendulum_sim.c (firmware that runs only the law leaves it out).
  *
  * @param[in]  opt         step, length, control period, integrator, saturation, plant
  * @param[in]  g           controller gains

@@ -7,6 +7,7 @@ ARM_CC ?= arm-none-eabi-gcc
 CFLAGS ?= -std=c99 -O2 -Wall -Wextra -Wpedantic -Wshadow -Wconversion
 ARM_FLAGS ?= -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard -O2 \
              -ffunction-sections -fdata-sections -fstack-usage
+# The law needs only the kernel; ../$(NAME)_sim.c (the host simulator) is left out.
 KERNEL  = ../$(NAME).c ../$(NAME).h
 
 .PHONY: host arm clean
