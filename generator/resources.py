@@ -42,16 +42,21 @@ def _machine(cc: str) -> str:
 
 
 def parse_callgraph(text: str) -> tuple[dict[str, int], dict[str, set[str]]]:
-    """Own stack per function and call edges from a gcc ``.ci`` (VCG) file."""
+    """Own stack per function and call edges from a gcc ``.ci`` (VCG) file, by function
+    name (gcc titles a static function ``file.c:name``; ``nm`` names it ``name``)."""
     frames: dict[str, int] = {}
     edges: dict[str, set[str]] = {}
+
+    def name(title: str) -> str:
+        return title.rpartition(":")[2]
+
     for m in re.finditer(r'node:\s*\{\s*title:\s*"([^"]+)"\s*label:\s*"([^"]*)"', text):
-        title, label = m.group(1), m.group(2)
+        title, label = name(m.group(1)), m.group(2)
         su = re.search(r"(\d+) bytes", label)
-        frames[title] = int(su.group(1)) if su else 0
+        frames[title] = max(frames.get(title, 0), int(su.group(1)) if su else 0)
     for m in re.finditer(r'edge:\s*\{\s*sourcename:\s*"([^"]+)"\s*targetname:\s*"([^"]+)"',
                          text):
-        edges.setdefault(m.group(1), set()).add(m.group(2))
+        edges.setdefault(name(m.group(1)), set()).add(name(m.group(2)))
     return frames, edges
 
 

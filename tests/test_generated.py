@@ -415,3 +415,22 @@ def test_builds_are_found_by_this_machines_path(tmp_path: Path) -> None:
     assert find_build(ROOT / "examples" / "pendulum.yaml", base) == mine
     assert find_build(tmp_path / "elsewhere" / "pendulum.yaml", base) is None  # two by name
 
+
+def test_code_size_counts_the_static_helpers(tmp_path: Path) -> None:
+    """resources.json's code size of a function includes the static functions it calls
+    (gcc's call graph titles them ``file.c:name``, nm ``name``), and a program of two
+    translation units is measured through both."""
+    from ctcgen.resources import compiler, measure
+
+    if compiler() is None or not shutil.which("nm"):
+        pytest.skip("no C compiler or nm")
+    sources = {"a.c": "int b(int);\n__attribute__((noinline)) static int helper(int x) "
+                      "{ return x * x + 3; }\nint a(int x) { return helper(x) + b(x); }\n",
+               "b.c": "int c(int *v);\nint b(int x) { int v[32]; v[0] = x; return c(v); }\n"}
+    found = measure(sources, ["a.c", "b.c"], ["a", "b", "helper"])
+    if found is None:
+        pytest.skip("the compiler does not write gcc's call graph")
+    code, stack = found["code_bytes"], found["stack_bytes"]
+    assert code["helper"] > 0 and stack["helper"] > 0
+    assert code["a"] == found["text_bytes_total"]  # a, helper and b: all of the program
+    assert stack["a"] > stack["b"] >= 32 * 4
