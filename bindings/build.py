@@ -13,12 +13,13 @@ import os
 import shlex
 import shutil
 import subprocess
+import sys
 import sysconfig
 import tempfile
-import sys
+from collections.abc import Iterator
 from contextlib import contextmanager, redirect_stderr, redirect_stdout
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import cffi
 
@@ -100,20 +101,46 @@ def _compiler() -> str:
         return ""
 
 
+def extension_source(manifest: dict[str, Any]) -> str:
+    """The C of NAME_ext.c, the extension's translation unit for NAME.c: it includes NAME.c
+    with the speed-ups for x86-64 that the portable file leaves out (target clones of the
+    expression code; glibc's vector cos and sin in double precision, where there are at
+    least two joints to share a vector). See extension.c.j2."""
+    trig = any(fn["cg"] and fn["cg"]["trig"] is not None for fn in manifest["functions"])
+    nq = manifest["nq"]
+    return render("extension.c.j2", {**manifest, "lanes": (nq + 3) // 4 * 4,
+                                     "vector_trig": trig and manifest["real"] == "double"
+                                     and nq >= 2})
+
+
+def extension_units(src_dir: Path, manifest: dict[str, Any], work: Path) -> list[Path]:
+    """The C files the extension compiles besides the cffi module: NAME_ext.c, written to
+    ``work`` (it includes NAME.c from ``src_dir``), and every other C file of the build
+    (NAME_sim.c), each its own translation unit. Compile them with ``-I src_dir``."""
+    name = manifest["name"]
+    ext = work / f"{name}_ext.c"
+    ext.write_text(extension_source(manifest), encoding="utf-8")
+    others = sorted({fn["c_file"] for fn in manifest["functions"]} - {f"{name}.c"})
+    return [ext, *(src_dir / f for f in others)]
+
+
 def check_compile(src_dir: Path, manifest: dict[str, Any], log_dir: Path) -> None:
-    """Check the kernel alone first (syntax only: quick), so a C error is reported
+    """Check the extension's C first (syntax only: quick), so a C error is reported
     cleanly rather than from inside setuptools."""
     name = manifest["name"]
     with tempfile.TemporaryDirectory() as tmp:
-        cmd = [*find_compiler(), *cflags(), "-fsyntax-only", "-c", str(src_dir / f"{name}.c"),
-               "-I", str(src_dir), "-o", str(Path(tmp) / f"{name}.o")]
-        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
-    if proc.returncode != 0:
-        log = log_dir / f"{name}-build.log"
-        log.write_text(" ".join(cmd) + "\n" + proc.stdout + proc.stderr, encoding="utf-8")
-        first = next((ln for ln in proc.stderr.splitlines() if "error" in ln),
-                     proc.stderr.strip().splitlines()[0] if proc.stderr.strip() else "unknown")
-        raise BuildError(" ".join(cmd), str(log), first)
+        for unit in extension_units(src_dir, manifest, Path(tmp)):
+            cmd = [*find_compiler(), *cflags(), "-fsyntax-only", "-c", str(unit),
+                   "-I", str(src_dir), "-o", str(Path(tmp) / f"{unit.stem}.o")]
+            proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+            if proc.returncode == 0:
+                continue
+            log = log_dir / f"{name}-build.log"
+            log.write_text(" ".join(cmd) + "\n" + proc.stdout + proc.stderr, encoding="utf-8")
+            first = next((ln for ln in proc.stderr.splitlines() if "error" in ln),
+                         proc.stderr.strip().splitlines()[0] if proc.stderr.strip() else
+                         "unknown")
+            raise BuildError(" ".join(cmd), str(log), first)
 
 
 def compile_extension(src_dir: Path, manifest: dict[str, Any]) -> Path:
@@ -125,18 +152,19 @@ def compile_extension(src_dir: Path, manifest: dict[str, Any]) -> Path:
     ffi = cffi.FFI()
     ffi.cdef(render("cdef.h.j2", manifest))
     batch = render("batch.c.j2", manifest)
-    ffi.set_source(mod, batch, sources=[str(src_dir / f"{name}.c")],
-                   include_dirs=[str(src_dir)], extra_compile_args=cflags(),
-                   libraries=["m"])
     build_tmp = Path(tempfile.mkdtemp(prefix=f"ctcgen-{name}-"))
     log_file = build_tmp / "compile.log"
     try:
+        units = extension_units(src_dir, manifest, build_tmp)
+        ffi.set_source(mod, batch, sources=[str(u) for u in units],
+                       include_dirs=[str(src_dir)], extra_compile_args=cflags(),
+                       libraries=["m"])
         with _setuptools_compiler(find_compiler()), _captured_output(log_file):
             built = Path(ffi.compile(tmpdir=str(build_tmp), verbose=False))
         target = src_dir / built.name
         shutil.move(str(built), target)
         return target
-    except Exception as exc:  # setuptools raises several unrelated types
+    except Exception as exc:  # noqa: BLE001 - setuptools raises several unrelated types
         log = src_dir.parent / f"{name}-build.log"
         text = log_file.read_text(encoding="utf-8", errors="replace") if log_file.exists() else ""
         log.write_text(text + f"\n{type(exc).__name__}: {exc}\n", encoding="utf-8")
@@ -175,7 +203,7 @@ STAMP = ".ctcgen-stamp"
 STAMP_SCHEMA = 1
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def ctcgen_source_sha256() -> str:
     """Hash of ctcgen's own code: generator/, bindings/ (Python) and templates/."""
     import ctcgen
@@ -197,7 +225,7 @@ def tree_sha256(roots: list[Path]) -> str:
     return digest.hexdigest()
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _compiler_identity(cc: str) -> str:
     path = shutil.which(cc)
     if path is None:
@@ -329,6 +357,18 @@ def stale_extensions(out_dir: Path, manifest: dict[str, Any],
             and _is_extension(p.name)]
 
 
-__all__ = ["compile_extension", "find_compiler", "find_extension", "module_name", "cflags",
-           "stale_extensions", "DEFAULT_CFLAGS", "STAMP", "fingerprint", "stale_reason",
-           "write_stamp", "read_stamp"]
+__all__ = [
+    "DEFAULT_CFLAGS",
+    "STAMP",
+    "cflags",
+    "compile_extension",
+    "extension_source",
+    "find_compiler",
+    "find_extension",
+    "fingerprint",
+    "module_name",
+    "read_stamp",
+    "stale_extensions",
+    "stale_reason",
+    "write_stamp",
+]

@@ -7,26 +7,27 @@ argument docs) is made here; templates only loop and print.
 from __future__ import annotations
 
 import hashlib
+import importlib.metadata
 import json
 import os
 import re
 import secrets
 import shutil
 import textwrap
+from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
-import casadi as ca
 import jinja2
-import sympy
 
 from . import __version__
+from .casadi_c import MATH_FUNCTIONS, casadi_source
 from .control import settling_constant
 from .errors import CodegenError
-from .functions import INTEGRATORS, RETURN_CODES, SIZES, TABLE
 from .formulation import trig_input
+from .functions import INTEGRATORS, RETURN_CODES, SIZES, TABLE
 from .kernels import KernelSet
 from .resources import FLAGS, compiler, measure
 from .robot import RobotDescription, c_name, internal_name
@@ -36,8 +37,6 @@ MANIFEST = "manifest.json"
 #: Stack and code size measured with the host compiler: the one output that depends on
 #: the host (the golden test compares only its layout).
 RESOURCES = "resources.json"
-MATH_FUNCTIONS = ("sqrt", "sin", "cos", "tan", "exp", "log", "fabs", "asin", "acos", "atan",
-                  "atan2", "pow", "floor", "ceil", "fmin", "fmax", "tanh", "sinh", "cosh")
 
 
 @dataclass(frozen=True)
@@ -60,14 +59,14 @@ def function_table(desc: RobotDescription, kernels: KernelSet, real: str) -> lis
     """The public C API as plain data for the templates and the Python kernel: one entry
     per :data:`ctcgen.functions.TABLE` function, in header order, its docs filled in."""
     name, NAME = desc.name, desc.name.upper()
-    words = {"NAME": NAME, "n": f"{NAME}_NQ", "q_unit": _unit_text(desc, "q"),
+    words = {"name": name, "NAME": NAME, "n": f"{NAME}_NQ", "q_unit": _unit_text(desc, "q"),
              "u_unit": _unit_text(desc, "u"), "inertia_unit": _inertia_unit(desc),
              "threshold": f"{desc.controller.threshold:g}",
              "t_s": ", ".join(f"{t:g}" for t in desc.controller.settling_time)}
     value = sizes(desc, kernels)
     table = []
     for spec in TABLE:
-        args = []
+        args: list[dict[str, Any]] = []
         for a in spec.args:
             const = "const " if a.direction == "in" else ""
             doc = a.doc.format(**words)
@@ -89,6 +88,7 @@ def function_table(desc: RobotDescription, kernels: KernelSet, real: str) -> lis
                          "dims": list(a.dims), "size": size, "decl": decl, "doc": doc})
         fn: dict[str, Any] = {
             "name": spec.name, "c_name": f"{name}_{spec.name}", "body": spec.body,
+            "c_file": f"{name}{spec.c_file}.c",
             "summary": spec.summary.format(**words),
             "details": [line.format(**words) for line in spec.details],
             "args": args, "returns": spec.returns.format(**words), "codes": list(spec.codes),
@@ -109,8 +109,7 @@ def function_table(desc: RobotDescription, kernels: KernelSet, real: str) -> lis
                 ins = list(spec.expression.inputs)
                 outs = [o for o, _ in spec.expression.outputs]
             fn["cg"] = {"name": f.name(), "sz_arg": max(1, f.sz_arg()),
-                        "sz_res": max(1, f.sz_res()), "sz_iw": max(1, f.sz_iw()),
-                        "sz_w": max(1, f.sz_w()), "trig": trig_input(f),
+                        "sz_res": max(1, f.sz_res()), "trig": trig_input(f),
                         "inputs": ins, "outputs": outs}
             fn["operations"] = kernels.op_count(k)
             fn["formulation"] = kernels.chosen.get(k, kernels.formulation)
@@ -187,7 +186,8 @@ def portable_name(path: str | os.PathLike[str]) -> str:
 
 def versions() -> dict[str, str]:
     """The versions a build records: ctcgen's, SymPy's and CasADi's."""
-    return {"ctcgen": __version__, "sympy": sympy.__version__, "casadi": ca.__version__}
+    return {"ctcgen": __version__, "sympy": importlib.metadata.version("sympy"),
+            "casadi": importlib.metadata.version("casadi")}
 
 
 def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
@@ -270,73 +270,6 @@ def _control_rate(desc: RobotDescription, kernels: KernelSet) -> dict[str, Any]:
                         "t_s_sampled": g(j.t_s_sampled),
                         "drift": "-" if j.drift is None else f"{100 * j.drift:+.1f} %"}
                        for j in report.joints]}
-
-
-# --------------------------------------------------------------------------- CasADi C
-
-
-_BOOKKEEPING = re.compile(
-    r"^(?:CASADI_SYMBOL_EXPORT )?[^\n]*?\b(\w+_(?:checkout|release|incref|decref|n_in|n_out|"
-    r"default_in|name_in|name_out|sparsity_in|sparsity_out|work|work_bytes|casadi_version|"
-    r"casadi_int_size|casadi_real_size))\([^\n]*\{\n(?:.*?\n)*?\}\n", re.MULTILINE)
-
-
-def casadi_source(name: str, kernels: KernelSet, real: str) -> str:
-    """CasADi's generated C for the kernels, reduced to what our wrapper calls.
-
-    Entry points become ``static`` and the runtime-query functions (sizes,
-    names, sparsity, memory) are dropped: sizes are compile-time constants in
-    our wrapper, which also never passes NULL, so the per-element NULL checks go. In float mode, math functions get their ``f`` variants and
-    literals an ``f`` suffix, so nothing is promoted to double.
-    """
-    opts = {"with_header": False, "with_export": False, "casadi_int": "int",
-            "casadi_real": real, "include_math": False, "verbose": False}
-    cg = ca.CodeGenerator(f"{internal_name(name)}_casadi", opts)
-    for f in kernels.functions.values():
-        cg.add(f)
-    text = cg.dump()
-    text = _BOOKKEEPING.sub("", text)
-    text = re.sub(r"^casadi_int \w+_n_(?:in|out)\(void\) \{ return \d+;\}\n\n?", "", text,
-                  flags=re.MULTILINE)  # the one-line queries _BOOKKEEPING does not catch
-    text = re.sub(r"^[^\n]*\b\w+_casadi_(?:int|real)_size\(void\) \{[^\n]*\}\n", "", text,
-                  flags=re.MULTILINE)
-    text = text.replace("/* Configuration this file was compiled with */\n", "")
-    text = re.sub(r"^static const casadi_int casadi_s\d+\[\d+\] = \{[^}]*\};\n", "", text,
-                  flags=re.MULTILINE)
-    text = re.sub(r"^#define casadi_s\d+ CASADI_PREFIX\(s\d+\)\n", "", text, flags=re.MULTILINE)
-    text = re.sub(r"^int (\w+_cg_\w+)\(", r"static int \1(", text, flags=re.MULTILINE)
-    text = re.sub(r"^casadi_real (casadi_\w+)\(", r"static casadi_real \1(", text,
-                  flags=re.MULTILINE)
-    # the expression functions, compiled once per target where the C says so (kernel.c.j2)
-    text = re.sub(r"^static int (casadi_f\d+)\(", rf"{name.upper()}_CLONES static int \1(", text,
-                  flags=re.MULTILINE)
-    text = re.sub(r"^#ifndef casadi_(real|int)\n#define casadi_\w+ [^\n]*\n#endif\n", "", text,
-                  flags=re.MULTILINE)
-    text = re.sub(r"/\* This file was automatically generated.*?\*/\n", "", text, flags=re.DOTALL)
-    text = re.sub(r"#ifdef __cplusplus\nextern \"C\" \{\n#endif\n", "", text)
-    text = re.sub(r"#ifdef __cplusplus\n\} /\* extern \"C\" \*/\n#endif\n", "", text)
-    # Our wrapper passes every argument and result pointer (never NULL), so CasADi's
-    # per-element NULL checks are dead branches on the hot path: drop them.
-    text = re.sub(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0", r"arg[\1][\2]", text)
-    text = re.sub(r"if \(res\[(\d+)\]!=0\) (res\[\1\]\[\d+\]=)", r"\2", text)
-    if re.search(r"arg\[\d+\]\?|res\[\d+\]!=0", text):
-        raise CodegenError("unexpected CasADi output (NULL checks left); CasADi "
-                           f"{ca.__version__} may not be supported")
-    if real == "float":
-        text = _to_float(text)
-    text = re.sub(r"\n{3,}", "\n\n", text).strip() + "\n"
-    for leftover in ("_checkout(", "_sparsity_out(", "CASADI_SYMBOL_EXPORT"):
-        if leftover in text:
-            raise CodegenError(f"unexpected CasADi output ({leftover!r} left); "
-                               f"CasADi {ca.__version__} may not be supported")
-    return text
-
-
-def _to_float(text: str) -> str:
-    funcs = "|".join(MATH_FUNCTIONS)
-    text = re.sub(rf"(?<![\w.])({funcs})\(", r"\1f(", text)
-    literal = r"(?<![\w.])(\d+\.\d*(?:[eE][+-]?\d+)?|\d+[eE][+-]?\d+)(?![\w.])"
-    return re.sub(literal, r"\1f", text)
 
 
 # --------------------------------------------------------------------------- writing
@@ -437,10 +370,12 @@ def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = 
     """
     manifest = build_manifest(desc, kernels, precision, formulation, load_options)
     name = desc.name
-    code = casadi_source(name, kernels, manifest["real"])
+    code = casadi_source(internal_name(name), kernels.functions, manifest["real"],
+                         f"{manifest['NAME']}_EXPR_ATTR")
     files = {
         f"{name}.h": render("kernel.h.j2", manifest),
         f"{name}.c": render("kernel.c.j2", {**manifest, "casadi_code": code}),
+        f"{name}_sim.c": render("sim.c.j2", manifest),
         "__init__.py": render("package.py.j2", {**manifest, "package": name}),
         "firmware/main.c": render("example.c.j2", manifest),
         "firmware/Makefile": render("firmware.mk.j2", manifest),
@@ -450,7 +385,7 @@ def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = 
     digest = hashlib.sha256()
     for key in sorted(files):
         digest.update(key.encode() + b"\0" + files[key].encode() + b"\0")
-    manifest["files"] = sorted([*files, RESOURCES]) + [MANIFEST]
+    manifest["files"] = [*sorted([*files, RESOURCES]), MANIFEST]
     manifest["sources_sha256"] = digest.hexdigest()
     files[RESOURCES] = json.dumps(measured_resources(manifest, files), indent=2,
                                   sort_keys=True) + "\n"
@@ -460,23 +395,23 @@ def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = 
 
 def measured_resources(manifest: dict[str, Any], files: dict[str, str]) -> dict[str, Any]:
     """The content of ``resources.json``: per public function, the worst-case stack and
-    code size [bytes] measured with the host compiler, of the portable code (an x86-64
-    gcc build also holds the AVX clones, see kernel.c.j2); without a working compiler,
+    code size [bytes] measured with the host compiler, of NAME.c and NAME_sim.c as
+    written (each its own translation unit, as in firmware); without a working compiler,
     the reason instead of the figures."""
     name = manifest["name"]
-    flags = (*FLAGS, f"-D{name.upper()}_NO_TARGET_CLONES")
+    units = sorted({fn["c_file"] for fn in manifest["functions"]})
     record: dict[str, Any] = {"schema": 1, "name": name, "sources_sha256":
-                              manifest["sources_sha256"], "flags": list(flags)}
+                              manifest["sources_sha256"], "flags": list(FLAGS)}
     cc = compiler()
     if cc is None:
         return {**record, "compiler": None,
                 "reason": "no C compiler found (tried $CC, gcc, cc)"}
-    found = measure({f"{name}.h": files[f"{name}.h"], f"{name}.c": files[f"{name}.c"]},
-                    f"{name}.c", [fn["c_name"] for fn in manifest["functions"]], flags, cc)
+    found = measure({f: files[f] for f in (f"{name}.h", *units)}, units,
+                    [fn["c_name"] for fn in manifest["functions"]], FLAGS, cc)
     if found is None:
         return {**record, "compiler": None,
-                "reason": f"{Path(cc).name} could not compile {name}.c with -fstack-usage "
-                          "-fcallgraph-info=su (gcc >= 10 can)"}
+                "reason": f"{Path(cc).name} could not compile {' and '.join(units)} with "
+                          "-fstack-usage -fcallgraph-info=su (gcc >= 10 can)"}
     return {**record, **found}
 
 
