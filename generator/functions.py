@@ -54,8 +54,8 @@ SIZES: dict[str, str] = {
 
 @dataclass(frozen=True)
 class Arg:
-    """One argument. ``doc`` may use {q_unit}, {u_unit}, {inertia_unit}, {NAME} and
-    {n} (``NAME_NQ``); a vector's and a matrix's doc get their layout appended."""
+    """One argument. ``doc`` may use {q_unit}, {u_unit}, {inertia_unit}, {name}, {NAME}
+    and {n} (``NAME_NQ``); a vector's and a matrix's doc get their layout appended."""
 
     name: str
     direction: str  # "in" | "out"
@@ -135,6 +135,7 @@ class KernelFunction:
     reference: Callable[[Any, dict[str, Any]], Any] | None = None
     roundoff: Callable[[Scale], float] | None = None
     codes: tuple[str, ...] = field(default=("OK", "ERR_ARGUMENT"))
+    c_file: str = ""  # the C file that defines it: NAME<c_file>.c
 
     @property
     def inputs(self) -> tuple[Arg, ...]:
@@ -334,8 +335,9 @@ TABLE: tuple[KernelFunction, ...] = (
                  "u[k] is the effort applied from sample k on (disturbance excluded).",
                  "On failure, samples after the failing step are set to NaN; a state",
                  "beyond +-{NAME}_SIM_BOUND (or not finite) stops it with "
-                 "{NAME}_ERR_DIVERGED."),
-        body="simulate", batch=False, python="custom", verify=None,
+                 "{NAME}_ERR_DIVERGED.",
+                 "Defined in {name}_sim.c (firmware that runs only the law leaves it out)."),
+        body="simulate", batch=False, python="custom", verify=None, c_file="_sim",
         codes=("OK", "ERR_SINGULAR", "ERR_ARGUMENT", "ERR_DIVERGED")),
 )
 

@@ -39,7 +39,8 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     # functions: the kernel table; kernels: its CasADi Functions from a formulation;
     # rates is here, not with the commands, because emit writes its control-rate report
     # into the manifest
-    ("kernel table and codegen", ("functions", "kernels", "emit", "rates", "templates")),
+    ("kernel table and codegen", ("functions", "kernels", "casadi_c", "emit", "rates",
+                                  "templates")),
     ("bindings", ("bindings", "bindings.build", "bindings.kernel")),
     ("pipeline", ("pipeline",)),
     ("commands", ("verify", "simulate", "show", "cli")),
