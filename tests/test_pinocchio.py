@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import importlib.metadata
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -137,12 +138,25 @@ def _load(path: Path, mimic: str):
         return load_description(path, mimic=mimic)
 
 
+@pytest.fixture(scope="module")
+def urdf_pair(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], Pair]:
+    """``urdf_pair(robot)``: the Pair of a URDF of URDFS, built once per module (the
+    kernel comparison and the regressor comparison share the build)."""
+    pairs: dict[str, Pair] = {}
+
+    def get(robot: str) -> Pair:
+        if robot not in pairs:
+            rel, mimic = URDFS[robot]
+            urdf = robots_dir() / rel
+            pairs[robot] = Pair(urdf, _load(urdf, mimic), tmp_path_factory.mktemp(robot))
+        return pairs[robot]
+    return get
+
+
 @pytest.mark.parametrize("robot", [pytest.param(r, marks=pytest.mark.slow) if r == "panda" else r
                                    for r in URDFS])
-def test_urdf_robot_matches_pinocchio(robot: str, tmp_path: Path) -> None:
-    rel, mimic = URDFS[robot]
-    urdf = robots_dir() / rel
-    pair = Pair(urdf, _load(urdf, mimic), tmp_path)
+def test_urdf_robot_matches_pinocchio(robot: str, urdf_pair) -> None:
+    pair = urdf_pair(robot)
     errors = pair.compare()
     assert max(errors.values()) <= RTOL, errors
 
@@ -189,10 +203,8 @@ def _regressor_error(pair: Pair, n: int = STATES) -> float:
 
 @pytest.mark.parametrize("robot", [pytest.param(r, marks=pytest.mark.slow) if r == "panda" else r
                                    for r in URDFS])
-def test_regressor_matches_pinocchio(robot: str, tmp_path: Path) -> None:
-    rel, mimic = URDFS[robot]
-    urdf = robots_dir() / rel
-    assert _regressor_error(Pair(urdf, _load(urdf, mimic), tmp_path)) <= RTOL
+def test_regressor_matches_pinocchio(robot: str, urdf_pair) -> None:
+    assert _regressor_error(urdf_pair(robot)) <= RTOL
 
 
 @pytest.mark.parametrize("name", ["double_pendulum", "arm3", "hand"])
