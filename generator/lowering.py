@@ -21,48 +21,50 @@ from .translate import SympyToCasadi
 class LagrangianFormulation:
     """The :class:`~ctcgen.formulation.Formulation` of a SymPy :class:`Dynamics`.
 
-    M, C, G and u_f are translated into SX by one translator per pair of input symbols
-    (q, qd) (so shared SymPy subexpressions become shared SX nodes) and reused by every
-    quantity built on the same symbols.
+    Each matrix is translated into SX once per set of the input symbols it depends on
+    (M, G: q; C: q, qd; u_f: qd), when first asked for, and reused by every quantity
+    built on the same symbols.
     """
 
     dyn: Dynamics
     name: str = "lagrangian"
-    _translated: list[tuple[Any, Any, dict[str, ca.SX]]] = field(
+    _translated: list[tuple[Any, Any, SympyToCasadi, dict[str, ca.SX]]] = field(
         default_factory=list, repr=False, compare=False)
 
-    def _matrices(self, q: ca.SX, qd: ca.SX | None) -> dict[str, ca.SX]:
-        for q0, qd0, found in self._translated:
-            if q0 is q and qd0 is qd:
-                return found
-        if self.dyn.C is None:
-            raise ValueError("the Lagrangian formulation needs C (derive with coriolis=True)")
-        sys.setrecursionlimit(max(sys.getrecursionlimit(), 20000))
-        qd_sx = qd if qd is not None else ca.SX.sym("qd", self.dyn.nq)
-        mapping = {s: q[i] for i, s in enumerate(self.dyn.q)}
-        mapping.update({s: qd_sx[i] for i, s in enumerate(self.dyn.qd)})
-        tr = SympyToCasadi(mapping)
-        found = {"M": tr.matrix(self.dyn.M), "C": tr.matrix(self.dyn.C),
-                 "G": tr.matrix(self.dyn.G), "u_f": tr.matrix(self.dyn.u_f)}
-        self._translated.append((q, qd, found))
-        return found
+    def _matrix(self, name: str, q: ca.SX | None, qd: ca.SX | None) -> ca.SX:
+        """``dyn.<name>`` in SX, its q and qd symbols replaced by ``q`` and ``qd``."""
+        found = next(((tr, done) for q0, qd0, tr, done in self._translated
+                      if q0 is q and qd0 is qd), None)
+        if found is None:
+            if self.dyn.C is None:
+                raise ValueError("the Lagrangian formulation needs C (derive with "
+                                 "coriolis=True)")
+            sys.setrecursionlimit(max(sys.getrecursionlimit(), 20000))
+            mapping = {} if q is None else {s: q[i] for i, s in enumerate(self.dyn.q)}
+            if qd is not None:
+                mapping.update({s: qd[i] for i, s in enumerate(self.dyn.qd)})
+            found = (SympyToCasadi(mapping), {})
+            self._translated.append((q, qd, *found))
+        tr, done = found
+        if name not in done:
+            done[name] = tr.matrix(getattr(self.dyn, name))
+        return done[name]
 
     def mass_matrix(self, q: ca.SX) -> ca.SX:
-        return self._matrices(q, None)["M"]
+        return self._matrix("M", q, None)
 
     def coriolis_matrix(self, q: ca.SX, qd: ca.SX) -> ca.SX:
-        return self._matrices(q, qd)["C"]
+        return self._matrix("C", q, qd)
 
     def gravity_vector(self, q: ca.SX) -> ca.SX:
-        return self._matrices(q, None)["G"]
+        return self._matrix("G", q, None)
 
     def friction_force(self, qd: ca.SX) -> ca.SX:
-        # u_f depends on qd only: translated with placeholder positions
-        return self._matrices(ca.SX.sym("q", self.dyn.nq), qd)["u_f"]
+        return self._matrix("u_f", None, qd)
 
     def nonlinear_effects(self, q: ca.SX, qd: ca.SX) -> ca.SX:
-        m = self._matrices(q, qd)
-        return ca.mtimes(m["C"], qd) + m["G"] - m["u_f"]
+        return (ca.mtimes(self.coriolis_matrix(q, qd), qd) + self.gravity_vector(q)
+                - self.friction_force(qd))
 
     def inverse_dynamics(self, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> ca.SX:
-        return ca.mtimes(self._matrices(q, qd)["M"], qdd) + self.nonlinear_effects(q, qd)
+        return ca.mtimes(self.mass_matrix(q), qdd) + self.nonlinear_effects(q, qd)
