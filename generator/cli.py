@@ -66,6 +66,10 @@ DESCRIPTIONS = {
               "reference at random and edge states; exit 1 when one is beyond the tolerance.",
     "import": "Convert a URDF into a YAML description, losing nothing that the dynamics use; "
               "edit it from then on.",
+    "excite": "Optimise an excitation trajectory for identification (one finite Fourier "
+              "series per joint, minimising the condition number of the base regressor "
+              "within the joints' position, velocity and effort limits) and write it as a "
+              "scenario for `ctcgen simulate`.",
     "export-urdf": "Write a description as URDF: links, joints, inertia, limits and friction; "
                    "armature and the controller section, which URDF cannot say, as comments.",
 }
@@ -164,6 +168,36 @@ def _parser() -> argparse.ArgumentParser:
                         "(auto, default), never (numeric) or whatever the size (sympy: slow)")
     formulation(v, reuse=True)
 
+    x = sub.add_parser("excite", help="optimise an excitation trajectory for identification, "
+                                      "written as a scenario")
+    robot(x, reuse=True)
+    x.add_argument("-o", "--out", required=True, metavar="SCENARIO.yaml",
+                   help="scenario file to write")
+    x.add_argument("--periods", type=_positive_int, default=5,
+                   help="periods of the trajectory within the duration (default 5)")
+    x.add_argument("--harmonics", type=_positive_int, default=5,
+                   help="harmonics of each joint's Fourier series (default 5)")
+    x.add_argument("--duration", type=_positive_float, default=20.0,
+                   help="the scenario's horizon [s] (default 20); period = duration / periods")
+    x.add_argument("--seed", type=int, default=0, help="seed of the random starts (default 0)")
+    x.add_argument("--restarts", type=_positive_int, default=4,
+                   help="random starts, the best kept (default 4)")
+    x.add_argument("--samples", type=_positive_int, default=None,
+                   help="instants per period for the condition number and the limits "
+                        "(default 20 per harmonic, at least 64)")
+    x.add_argument("--criterion", choices=("scaled", "unscaled"), default="scaled",
+                   help="condition number of the base regressor with unit-norm columns "
+                        "(default) or as it is, in SI units")
+    x.add_argument("--dt", type=_positive_float, default=0.001,
+                   help="the scenario's integrator step [s] (default 0.001)")
+    x.add_argument("--control-rate", type=_positive_float, default=1000.0, metavar="HZ",
+                   help="the scenario's control rate (default 1000)")
+    x.add_argument("--build-dir", metavar="DIR",
+                   help="folder of the robot's build, whose kernel evaluates the regressor "
+                        "(default generated/NAME)")
+    x.add_argument("--force", action="store_true",
+                   help="overwrite OUT even if ctcgen did not write it")
+
     i = sub.add_parser("import", help="convert a URDF into a YAML description (lossless)")
     robot(i)
     i.add_argument("-o", "--out", required=True, help="YAML file to write")
@@ -179,6 +213,16 @@ def _parser() -> argparse.ArgumentParser:
     for name, text in DESCRIPTIONS.items():
         sub.choices[name].description = text
     return p
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text}")
+    return value
 
 
 def _settling_times(text: str) -> list[float]:
@@ -247,9 +291,10 @@ _USER_ERRNOS = {errno.ENOENT, errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOT
 
 
 def _dispatch(args: argparse.Namespace) -> int:
-    for option in ("file", "out", "scenario", "plot", "csv", "json"):  # Path("") would be "."
+    # Path("") would be "."
+    for option in ("file", "out", "scenario", "plot", "csv", "json", "build_dir"):
         if getattr(args, option, None) == "":
-            flag = option if option == "file" else f"--{option}"
+            flag = option if option == "file" else f"--{option.replace('_', '-')}"
             raise UsageError(f"{flag} is empty; give a path")
 
     if args.command == "check":
@@ -283,6 +328,8 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _verify(args)
     if args.command == "simulate":
         return _simulate(args)
+    if args.command == "excite":
+        return _excite(args)
     if args.command == "import":
         return _import(args)
     if args.command == "export-urdf":
@@ -379,6 +426,53 @@ def _simulate(args: argparse.Namespace) -> int:
             f" ({Path(args.scenario).name})" if args.scenario else "")
         plot(result, args.plot, title)
         print(f"wrote {args.plot}")
+    return 0
+
+
+def _excite(args: argparse.Namespace) -> int:
+    from .excite import MARKER, excite
+    from .pipeline import build, default_out_dir, reuse_options
+    from .progress import Progress
+
+    out_file = Path(args.out)
+    if Path(os.path.abspath(out_file)) == Path(os.path.abspath(args.file)):
+        raise UsageError(f"{args.out}: -o is the robot description; give another -o")
+    check_output_file(out_file, "-o")
+    if out_file.exists() and not args.force and not written_by_ctcgen(out_file, MARKER):
+        raise UsageError(f"{args.out}: exists and was not written by ctcgen excite (no "
+                         f"'{MARKER}' header); refusing to overwrite it: give another -o, or "
+                         "--force to overwrite")
+    given = {k: getattr(args, k, None) for k in ("formulation", "mimic", "strict", "overlay",
+                                                 "settling_time")}
+    out, opts, notes = reuse_options(args.file, args.build_dir, {**given, "precision": None})
+    if not args.quiet:
+        for note in notes:
+            print(note, file=sys.stderr)
+    if opts["precision"] != "double":
+        raise UsageError(f"{out}: holds a {opts['precision']} build; excite needs double "
+                         "precision: give --build-dir another folder")
+    desc = _load(args, **_loading(opts))
+    out = check_output_dir(out or default_out_dir(desc), "--build-dir")
+    with writing_into(out), _kernel_needed("excite"):
+        build(args.file, out, quiet=args.quiet, **opts)
+    from ctcgen.bindings.kernel import load_kernel
+
+    result = excite(desc, periods=args.periods, harmonics=args.harmonics,
+                    duration=args.duration, seed=args.seed, restarts=args.restarts,
+                    samples=args.samples, dt=args.dt, control_rate=args.control_rate,
+                    criterion=args.criterion, kernel=load_kernel(out),
+                    progress=Progress(args.quiet))
+    command = (f"ctcgen excite {args.file} -o {args.out} --periods {args.periods} "
+               f"--harmonics {args.harmonics} --duration {args.duration:g} --seed {args.seed} "
+               f"--restarts {args.restarts}"
+               + (f" --samples {args.samples}" if args.samples else "")
+               + (f" --criterion {args.criterion}" if args.criterion != "scaled" else "")
+               + f" --dt {args.dt:g} --control-rate {args.control_rate:g}")
+    result.write(out_file, command)
+    if not args.quiet:
+        for line in result.summary_lines():
+            print(line)
+        print(f"wrote {args.out}")
     return 0
 
 

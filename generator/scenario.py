@@ -17,6 +17,7 @@ a plant that may differ from the controller's model::
       # or  quintic: {t0: 0, t1: 2, q0: 0, q1: 1}
       # or  sinusoid: {amplitude: 0.5, frequency: 0.5, offset: 0, phase: 0}
       # or  constant: 0.3
+      # or  fourier: {period: 4.0, offset: 0.1, a: [0.5, -0.2], b: [0.1, 0.3]}
     disturbances:
       - {joint: hinge, start: 4.0, end: 4.2, effort: 10.0}
     saturation: false               # clamp u to the joints' effort limits
@@ -27,6 +28,16 @@ a plant that may differ from the controller's model::
 
 Joints without a reference hold their initial position. Steps follow the note:
 q_ref jumps, qd_ref = qdd_ref = 0.
+
+``fourier`` is the finite Fourier series of excitation trajectories (Swevers et al.,
+1997), with w_f = 2 pi / period and L = len(a) = len(b) harmonics::
+
+    q_ref(t)   = offset + sum_l a_l / (w_f l) sin(w_f l t) - b_l / (w_f l) cos(w_f l t)
+    qd_ref(t)  = sum_l a_l cos(w_f l t) + b_l sin(w_f l t)
+    qdd_ref(t) = sum_l w_f l (b_l cos(w_f l t) - a_l sin(w_f l t))
+
+(a and b in units of q per s; ``ctcgen excite`` writes them, with ``initial:`` on the
+trajectory, q0 = q_ref(0) and qd0 = qd_ref(0)).
 """
 from __future__ import annotations
 
@@ -54,7 +65,7 @@ DEFAULT_CONTROL_EVERY = 1
 
 @dataclass(frozen=True)
 class Trajectory:
-    """One joint's reference: ``kind`` in steps | quintic | sinusoid | constant."""
+    """One joint's reference: ``kind`` in steps | quintic | sinusoid | constant | fourier."""
 
     joint: int
     kind: str
@@ -87,6 +98,8 @@ class Trajectory:
             a = p["amplitude"]
             return (p.get("offset", 0.0) + a * np.sin(arg), a * w * np.cos(arg),
                     -a * w * w * np.sin(arg))
+        if self.kind == "fourier":
+            return fourier_series(t, p["period"], p.get("offset", 0.0), p["a"], p["b"])
         raise AssertionError(self.kind)
 
     def events(self, q_initial: float) -> list[tuple[float, float, float]]:
@@ -98,6 +111,23 @@ class Trajectory:
             out.append((time, before, value))
             before = value
         return out
+
+
+def fourier_series(t: np.ndarray, period: float, offset: float, a: Sequence[float],
+                   b: Sequence[float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """q, qd, qdd of the finite Fourier series (Swevers et al.) at times ``t``:
+    q = offset + sum_l a_l/(w l) sin(w l t) - b_l/(w l) cos(w l t), w = 2 pi/period,
+    l = 1..L; ``a``, ``b`` of length L (units of q per s)."""
+    t = np.asarray(t, dtype=float)
+    w = 2 * math.pi / period
+    wl = w * np.arange(1, len(a) + 1)
+    arg = np.multiply.outer(t, wl)  # (..., L)
+    sin, cos = np.sin(arg), np.cos(arg)
+    a_, b_ = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    q = offset + (sin * (a_ / wl) - cos * (b_ / wl)).sum(axis=-1)
+    qd = (cos * a_ + sin * b_).sum(axis=-1)
+    qdd = (cos * (b_ * wl) - sin * (a_ * wl)).sum(axis=-1)
+    return q, qd, qdd
 
 
 @dataclass(frozen=True)
@@ -399,7 +429,7 @@ def _trajectories(r: FieldReader, node: Node | None,
         r.error(node, "reference", "expected a list of per-joint references",
                 "write e.g. reference: [{joint: hinge, steps: [{t: 1.0, q: pi}]}]")
         return None
-    kinds = ("steps", "quintic", "sinusoid", "constant")
+    kinds = ("steps", "quintic", "sinusoid", "constant", "fourier")
     out: list[Trajectory] = []
     ok = True
     for i, item in enumerate(node.value):
@@ -464,6 +494,8 @@ def _trajectory_params(r: FieldReader, node: Node, where: str, kind: str) -> dic
                 return None
             steps.append((t, q))
         return {"steps": steps}
+    if kind == "fourier":
+        return _fourier_params(r, node, where)
     spec = {"quintic": {"t0": True, "t1": True, "q0": False, "q1": True},
             "sinusoid": {"amplitude": True, "frequency": True, "offset": False,
                          "phase": False}}[kind]
@@ -483,6 +515,39 @@ def _trajectory_params(r: FieldReader, node: Node, where: str, kind: str) -> dic
         r.error(node, where, "t1 must be after t0", "write e.g. {t0: 0, t1: 2, q1: 1}")
         return None
     return params
+
+
+def _fourier_params(r: FieldReader, node: Node, where: str) -> dict[str, Any] | None:
+    """``fourier: {period: T, offset: q, a: [...], b: [...]}``: T > 0, a and b lists of
+    numbers of one length (at least 1)."""
+    example = "{period: 4.0, offset: 0, a: [0.5, 0.1], b: [0.2, -0.1]}"
+    spec = {"period": True, "offset": False, "a": True, "b": True}
+    if not r.mapping(node, where, spec, example):
+        return None
+    v = node.value
+    if any(key not in v for key, req in spec.items() if req):
+        return None
+    period = r.number(v["period"], f"{where}.period", minimum=0.0, strict_min=True,
+                      example="4.0")
+    offset = r.number(v["offset"], f"{where}.offset") if "offset" in v else 0.0
+    coefficients: dict[str, list[float]] = {}
+    for key in ("a", "b"):
+        item = v[key]
+        if not isinstance(item.value, list) or not item.value:
+            r.error(item, f"{where}.{key}", f"expected a list of numbers (one per harmonic), "
+                                            f"got a {item.kind}", f"write {key}: [0.5, 0.1]")
+            continue
+        values = [r.number(x, f"{where}.{key}[{i}]") for i, x in enumerate(item.value)]
+        if all(x is not None for x in values):
+            coefficients[key] = [float(x) for x in values]  # type: ignore[arg-type]
+    if period is None or offset is None or len(coefficients) < 2:
+        return None
+    if len(coefficients["a"]) != len(coefficients["b"]):
+        r.error(v["b"], f"{where}.b", f"a has {len(coefficients['a'])} harmonics and b "
+                                      f"{len(coefficients['b'])}; they must have one length",
+                "give a and b one coefficient per harmonic each")
+        return None
+    return {"period": period, "offset": offset, **coefficients}
 
 
 def _disturbances(r: FieldReader, node: Node | None,

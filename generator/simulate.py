@@ -74,7 +74,13 @@ class JointSummary:
 
 @dataclass(frozen=True)
 class SimulationResult:
-    """Arrays of one run: t (n+1,), the rest (n+1, nq)."""
+    """Arrays of one run: t (n+1,), the rest (n+1, nq).
+
+    ``u`` is the controller's effort applied from each sample on (the disturbance
+    excluded); the plant is driven by ``u + disturbance``. ``qdd`` is the plant's
+    acceleration at each sample, its forward dynamics at (q, qd, u + disturbance) (NaN
+    where the state is not finite; None for a result made without it).
+    """
 
     t: np.ndarray
     q: np.ndarray
@@ -88,6 +94,7 @@ class SimulationResult:
     scenario: Scenario
     summary: tuple[JointSummary, ...] = ()
     wall_time: float = 0.0
+    qdd: np.ndarray | None = None
 
     def summary_lines(self) -> list[str]:
         return summary_lines(self)
@@ -200,9 +207,26 @@ def simulate(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str] | N
     wall = time.perf_counter() - start
     if _growing(scenario, plant_damping, qd):
         raise _diverged((t, q, qd, u), scenario, plant_damping, gains, growing=True)
+    qdd = plant_acceleration(simulated.forward_dynamics, q, qd, u + dist)
     result = SimulationResult(t, q, qd, u, q_ref, qd_ref, qdd_ref, dist, kernel.joint_names,
-                              scenario, wall_time=wall)
+                              scenario, wall_time=wall, qdd=qdd)
     return _with_summary(result, _with_settling_time(kernel.manifest, scenario))
+
+
+def plant_acceleration(forward_dynamics: Any, q: np.ndarray, qd: np.ndarray,
+                       effort: np.ndarray) -> np.ndarray:
+    """qdd (n, nq) = ``forward_dynamics(q, qd, effort)`` in one batch over the rows whose
+    q, qd and effort are finite; NaN in the others (the tail of a run that failed).
+
+    With ``effort`` = u + disturbance of the samples this is the plant's acceleration at
+    each sample: exact for the zero-order hold, since u[k] is applied from sample k on
+    (it is the first RK4 stage of the step from k, bitwise)."""
+    qdd = np.full(np.shape(q), np.nan)
+    ok = np.isfinite(q).all(axis=1) & np.isfinite(qd).all(axis=1) & \
+        np.isfinite(effort).all(axis=1)
+    if ok.any():
+        qdd[ok] = forward_dynamics(q[ok], qd[ok], effort[ok])
+    return qdd
 
 
 def _with_settling_time(manifest: dict[str, Any], scenario: Scenario) -> dict[str, Any]:
@@ -380,8 +404,9 @@ def simulate_reference(desc: RobotDescription, scenario: Scenario,
         x, v = sol.y[:nq, -1], sol.y[nq:, -1]
         if scenario.control_every == 0:
             held = control(x, v, k + 1)
+    qdd = plant_acceleration(plant_ref.forward_dynamics, q, qd, u + dist)
     result = SimulationResult(t, q, qd, u, q_ref, qd_ref, qdd_ref, dist, desc.joint_names,
-                              scenario, wall_time=time.perf_counter() - start)
+                              scenario, wall_time=time.perf_counter() - start, qdd=qdd)
     manifest = {"joints": [{"name": j.name, "unit": j.unit,
                             "effort": j.effort if math.isfinite(j.effort) else None}
                            for j in desc.actuated],
@@ -576,14 +601,26 @@ def write_json(result: SimulationResult, path: str | os.PathLike[str], **run: An
 # --------------------------------------------------------------------------- output
 
 
+#: The columns of :func:`write_csv` after ``t``, each once per joint (``q_<joint>``, ...).
+CSV_COLUMNS = ("q", "qd", "qdd", "u", "q_ref", "disturbance")
+
+
 def write_csv(result: SimulationResult, path: str | os.PathLike[str]) -> None:
-    """One row per sample: t, then q, qd, u, q_ref, disturbance per joint."""
+    """One row per sample, with a header: ``t``, then per joint ``q_<joint>``,
+    ``qd_<joint>``, ``qdd_<joint>`` (the plant's acceleration), ``u_<joint>`` (the
+    controller's effort, disturbance excluded), ``q_ref_<joint>``,
+    ``disturbance_<joint>``; SI units, every number to 17 significant digits (read back,
+    it is the same double). The first columns are the LOG.csv format that
+    identification reads (docs/identification.md). A result without ``qdd`` (made by
+    hand) is written without its columns; a failed run's NaN samples as ``nan``."""
     names = result.joint_names
-    cols = ["t"] + [f"{p}_{n}" for p in ("q", "qd", "u", "q_ref", "disturbance") for n in names]
-    data = np.column_stack([result.t, result.q, result.qd, result.u, result.q_ref,
-                            result.disturbance])
+    given = [("q", result.q), ("qd", result.qd), ("qdd", result.qdd), ("u", result.u),
+             ("q_ref", result.q_ref), ("disturbance", result.disturbance)]
+    parts = [(p, a) for p, a in given if a is not None]
+    cols = ["t"] + [f"{p}_{n}" for p, _ in parts for n in names]
+    data = np.column_stack([result.t] + [a for _, a in parts])
     atomic_write(path, lambda fh: np.savetxt(fh, data, delimiter=",", header=",".join(cols),
-                                              comments="", fmt="%.10g"))
+                                              comments="", fmt="%.17g"))
 
 
 #: The figure's grid: joints side by side in at most this many columns.
@@ -758,10 +795,12 @@ def plot(result: SimulationResult, path: str | os.PathLike[str], title: str = ""
 
 
 __all__: Sequence[str] = [
+    "CSV_COLUMNS",
     "JointSummary",
     "SimulationResult",
     "StepResponse",
     "figure",
+    "plant_acceleration",
     "plot",
     "simulate",
     "simulate_reference",

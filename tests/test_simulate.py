@@ -203,9 +203,18 @@ def test_cli_simulate_writes_plot_and_csv(tmp_path: Path, monkeypatch: pytest.Mo
     assert "step at 0.5 s: settled to 2 % in" in out
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
     rows = np.loadtxt(csv, delimiter=",", skiprows=1)
-    assert rows.shape == (9001, 6)
-    assert csv.read_text().splitlines()[0] == ("t,q_hinge,qd_hinge,u_hinge,q_ref_hinge,"
-                                               "disturbance_hinge")
+    assert rows.shape == (9001, 7)
+    assert csv.read_text().splitlines()[0] == ("t,q_hinge,qd_hinge,qdd_hinge,u_hinge,"
+                                               "q_ref_hinge,disturbance_hinge")
+    # qdd is the plant's (here the model's) forward dynamics at (q, qd, u + disturbance)
+    # of each row, bitwise: every number is written with 17 significant digits
+    import ctcgen
+
+    t, q, qd, qdd, u, d = rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3], rows[:, 4], rows[:, 6]
+    k = ctcgen.load(tmp_path / "k")
+    np.testing.assert_array_equal(qdd, k.forward_dynamics(q[:, None], qd[:, None],
+                                                          (u + d)[:, None])[:, 0])
+    assert float(csv.read_text().splitlines()[2].split(",")[0]) == t[1] == 0.001
 
 
 def test_closed_loop_matches_mujoco(built) -> None:
