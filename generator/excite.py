@@ -485,7 +485,10 @@ def excite(robot: RobotDescription | str | os.PathLike[str], *, periods: int = P
         with progress.stage("excite", f"start {i + 1}/{restarts}: cond {math.exp(f0):.4g}"):
             res = minimize(problem.log_cond, x0, method="SLSQP", constraints=constraints,
                            options={"maxiter": MAX_ITERATIONS, "ftol": TOLERANCE})
-            x = problem.shrink(res.x if np.all(np.isfinite(res.x)) else x0)
+            try:
+                x = problem.shrink(res.x) if np.all(np.isfinite(res.x)) else x0
+            except CtcgenError:  # SLSQP ended far outside: keep the (feasible) start
+                x = x0
             f = problem.log_cond(x)
             if not f <= f0:  # never worse than where it started
                 x, f = x0, f0
