@@ -186,8 +186,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="instants per period for the condition number and the limits "
                         "(default 20 per harmonic, at least 64)")
     x.add_argument("--criterion", choices=("scaled", "unscaled"), default="scaled",
-                   help="condition number of the base regressor with unit-norm columns "
-                        "(default) or as it is, in SI units")
+                   help="minimise the condition number of the base regressor with its "
+                        "columns scaled by their norms over the joints' ranges (default) or "
+                        "as it is, in SI units (docs/identification.md)")
     x.add_argument("--dt", type=_positive_float, default=0.001,
                    help="the scenario's integrator step [s] (default 0.001)")
     x.add_argument("--control-rate", type=_positive_float, default=1000.0, metavar="HZ",

@@ -307,3 +307,29 @@ def test_excite_checks_its_kernel(arm3) -> None:
         excite(ROOT / "examples" / "double_pendulum.yaml", kernel=arm3, **SMALL)
     with pytest.raises(UsageError, match="unknown criterion 'best'"):
         excite(ARM3, kernel=arm3, criterion="best", **SMALL)
+
+
+def test_qdd_of_a_failed_run_is_nan_where_the_state_is(arm3, tmp_path: Path) -> None:
+    """The samples after a failing step are NaN (NAME_simulate): their qdd is NaN too,
+    the others' the plant's forward dynamics, and the CSV writes them as nan."""
+    import dataclasses
+
+    from ctcgen.simulate import plant_acceleration
+
+    rng = np.random.default_rng(3)
+    q, qd, u = (rng.uniform(-1, 1, (6, 3)) for _ in range(3))
+    q[4:] = np.nan
+    qdd = plant_acceleration(arm3.forward_dynamics, q, qd, u)
+    assert np.all(np.isnan(qdd[4:])) and np.all(np.isfinite(qdd[:4]))
+    np.testing.assert_array_equal(qdd[:4], arm3.forward_dynamics(q[:4], qd[:4], u[:4]))
+    sc = load_scenario(ROOT / "examples" / "pendulum_scenario.yaml",
+                       load_description(ROOT / "examples" / "pendulum.yaml"))
+    from ctcgen.simulate import SimulationResult
+
+    res = SimulationResult(np.arange(6.0), q, qd, u, q, qd, qdd, np.zeros_like(q),
+                           ("yaw", "shoulder", "extend"), sc)
+    write_csv(dataclasses.replace(res, qdd=qdd), tmp_path / "failed.csv")
+    last = (tmp_path / "failed.csv").read_text().splitlines()[-1].split(",")
+    assert last[1:4] == ["nan"] * 3 and last[7:10] == ["nan"] * 3
+    write_csv(res, tmp_path / "by_hand.csv")  # no qdd: its columns are left out
+    assert "qdd_" not in (tmp_path / "by_hand.csv").read_text().splitlines()[0]
