@@ -333,3 +333,13 @@ def test_qdd_of_a_failed_run_is_nan_where_the_state_is(arm3, tmp_path: Path) -> 
     assert last[1:4] == ["nan"] * 3 and last[7:10] == ["nan"] * 3
     write_csv(res, tmp_path / "by_hand.csv")  # no qdd: its columns are left out
     assert "qdd_" not in (tmp_path / "by_hand.csv").read_text().splitlines()[0]
+
+
+def test_excite_without_scipy_says_what_to_install(arm3, monkeypatch: pytest.MonkeyPatch) -> None:
+    import sys
+
+    from ctcgen.errors import CtcgenError
+
+    monkeypatch.setitem(sys.modules, "scipy.optimize", None)  # import fails
+    with pytest.raises(CtcgenError, match=r"excite needs SciPy .*ctcgen\[identify\]"):
+        excite(ARM3, kernel=arm3, **SMALL)
