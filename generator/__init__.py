@@ -5,12 +5,12 @@
     >>> k = ctcgen.load("generated/pendulum")           # doctest: +SKIP
     >>> k.mass_matrix([0.3])                            # doctest: +SKIP
 
-``ctcgen.verify`` and ``ctcgen.simulate`` are both a function and a submodule of that
-name. Importing a submodule binds it on the package (``import ctcgen.verify`` does, and so
-does any import of ``ctcgen.verify.something``), so a plain lazily imported function would
-be replaced by the module after the first import. Instead the name is always the
-submodule, made callable: ``ctcgen.verify(...)`` calls ``ctcgen.verify.verify(...)``,
-before and after any import, while ``import ctcgen.verify as m`` and
+``ctcgen.verify``, ``ctcgen.simulate`` and ``ctcgen.identify`` are each both a function and
+a submodule of that name. Importing a submodule binds it on the package (``import
+ctcgen.verify`` does, and so does any import of ``ctcgen.verify.something``), so a plain
+lazily imported function would be replaced by the module after the first import.
+Instead the name is always the submodule, made callable: ``ctcgen.verify(...)`` calls
+``ctcgen.verify.verify(...)``, before and after any import, while ``import ctcgen.verify as m`` and
 ``from ctcgen.verify import relative_error`` keep their usual meaning.
 """
 from __future__ import annotations
@@ -31,6 +31,7 @@ _LAZY = {
     "simulate": ("ctcgen.simulate", "simulate"),
     "load_scenario": ("ctcgen.scenario", "load_scenario"),
     "base_parameters": ("ctcgen.parameters", "base_parameters"),
+    "identify": ("ctcgen.identify", "identify"),
 }
 #: Public functions that share their name with the submodule defining them.
 _CALLABLE_SUBMODULES = {name for name, (module, attr) in _LAZY.items()

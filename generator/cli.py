@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
 
 from . import __version__
-from .errors import CompilerNotFoundError, CtcgenError, DescriptionError, UsageError
+from .errors import CompilerNotFoundError, CtcgenError, DescriptionError, LogError, UsageError
 from .files import check_output_dir, check_output_file, writing_into, written_by_ctcgen
 
 if TYPE_CHECKING:  # the stages are imported when a command needs them (start-up time)
@@ -68,6 +68,11 @@ DESCRIPTIONS = {
               "edit it from then on.",
     "export-urdf": "Write a description as URDF: links, joints, inertia, limits and friction; "
                    "armature and the controller section, which URDF cannot say, as comments.",
+    "identify": "Fit the dynamic parameters (masses, first moments, inertias, friction, "
+                "armature) to measurement logs: weighted least squares on the base "
+                "regressor, then a physically consistent fit; write the description with "
+                "the identified values, and optionally a report and a figure "
+                "(docs/identification.md).",
 }
 
 
@@ -176,6 +181,27 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("-o", "--out", required=True, help="URDF file to write")
     e.add_argument("--force", action="store_true",
                    help="overwrite OUT even if ctcgen did not write it")
+    d = sub.add_parser("identify", help="fit the dynamic parameters to logs; write the "
+                                        "identified description")
+    robot(d)
+    d.add_argument("--data", metavar="LOG.csv", action="append", required=True,
+                   help="a log: t, q_<joint>, [qd_<joint>, qdd_<joint>,] u_<joint> (the "
+                        "total joint effort), SI units; repeat for more logs")
+    d.add_argument("-o", "--out", required=True, help="identified description (YAML) to write")
+    d.add_argument("--consistent", action=argparse.BooleanOptionalAction, default=True,
+                   help="physically consistent fit (pseudo-inertias positive definite, "
+                        "friction and armature >= 0; default), or least squares only")
+    d.add_argument("--report", metavar="REPORT.md", help="write the report (markdown)")
+    d.add_argument("--plot", metavar="PNG", help="write measured vs predicted effort (needs "
+                                                 "matplotlib)")
+    d.add_argument("--cutoff", metavar="HZ", type=float,
+                   help="low-pass cut-off for logs without qd and qdd (default: 5 times the "
+                        "band of q, at most 20%% of the sample rate)")
+    d.add_argument("--regularisation", metavar="LAMBDA", type=float, default=None,
+                   help="weight of the pull towards the description's values in the "
+                        "consistent fit (default 1: a prior worth one sample)")
+    d.add_argument("--force", action="store_true",
+                   help="overwrite OUT even if ctcgen did not write it")
     for name, text in DESCRIPTIONS.items():
         sub.choices[name].description = text
     return p
@@ -213,7 +239,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for message in dict.fromkeys(str(w.message) for w in caught):
             print(f"warning: {message}", file=sys.stderr)
         return code
-    except DescriptionError as exc:
+    except (DescriptionError, LogError) as exc:
         for line in str(exc).splitlines():
             print(line, file=sys.stderr)
         return exc.exit_code
@@ -247,7 +273,8 @@ _USER_ERRNOS = {errno.ENOENT, errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOT
 
 
 def _dispatch(args: argparse.Namespace) -> int:
-    for option in ("file", "out", "scenario", "plot", "csv", "json"):  # Path("") would be "."
+    # Path("") would be "."
+    for option in ("file", "out", "scenario", "plot", "csv", "json", "report"):
         if getattr(args, option, None) == "":
             flag = option if option == "file" else f"--{option}"
             raise UsageError(f"{flag} is empty; give a path")
@@ -287,6 +314,8 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _import(args)
     if args.command == "export-urdf":
         return _export_urdf(args)
+    if args.command == "identify":
+        return _identify(args)
     raise AssertionError(args.command)
 
 
@@ -500,6 +529,48 @@ def _export_urdf(args: argparse.Namespace) -> int:
     atomic_write(args.out, lambda fh: fh.write(to_urdf(desc)))
     if not args.quiet:
         print(f"wrote {args.out}")
+    return 0
+
+
+def _identify(args: argparse.Namespace) -> int:
+    from .identify import IDENTIFIED_MARKER, REGULARISATION, identify
+    from .progress import Progress
+
+    _check_conversion_target(args, IDENTIFIED_MARKER)
+    for log in args.data:
+        if Path(os.path.abspath(log)) == Path(os.path.abspath(args.out)):
+            raise UsageError(f"{args.out}: -o is the log {log}; give another -o")
+    if args.report:
+        check_output_file(args.report, "--report")
+    if args.plot:  # checked now, not after the fit
+        check_output_file(args.plot, "--plot", _plot_formats())
+    regularisation = REGULARISATION if args.regularisation is None else args.regularisation
+    if args.regularisation is not None and not args.consistent:
+        raise UsageError("--regularisation applies to the consistent fit; drop it or "
+                         "--no-consistent")
+    if not regularisation > 0:
+        raise UsageError(f"--regularisation {regularisation:g}: expected a number > 0, "
+                         "e.g. 1")
+    desc = _load(args)
+    result = identify(desc, args.data, consistent=args.consistent, cutoff=args.cutoff,
+                      regularisation=regularisation, progress=Progress(args.quiet))
+    text = result.yaml_text()  # refuses a non-physical least-squares fit: nothing written
+    figure = result.figure() if args.plot else None
+    from .files import atomic_write
+
+    atomic_write(args.out, lambda fh: fh.write(text))
+    if args.report:
+        result.write_report(args.report)
+    if figure is not None:
+        atomic_write(args.plot, lambda fh: figure.savefig(
+            fh, format=Path(args.plot).suffix[1:] or "png"), binary=True)
+    if not args.quiet:
+        joints = ", ".join(f"{j} {a:.3g} -> {b:.3g}" for j, a, b in zip(
+            desc.joint_names, result.rms_description, result.rms))
+        print(f"identify: {result.base.nb} base parameters from {result.samples} samples, "
+              f"condition number {result.cond:.3g}; residual RMS (description -> "
+              f"identified): {joints}")
+        print(f"wrote {args.out}" + "".join(f", {p}" for p in (args.report, args.plot) if p))
     return 0
 
 

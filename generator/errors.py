@@ -88,3 +88,22 @@ class SimulationDiverged(CtcgenError):
     the options."""
 
     exit_code = 2
+
+
+class LogError(CtcgenError):
+    """A measurement log (``ctcgen identify --data``) cannot be used: one line,
+    ``FILE:LINE: problem; fix`` (exit 2)."""
+
+    exit_code = 2
+
+    def __init__(self, path: str, line: int, problem: str, fix: str = ""):
+        self.path, self.line, self.problem, self.fix = path, line, problem, fix
+        text = f"{path}:{line}: {problem}"
+        super().__init__(f"{text}; {fix}" if fix else text)
+
+
+class IdentificationError(CtcgenError):
+    """The logs do not determine the parameters (too little excitation), or the fit
+    cannot be written as a description (exit 2: the data or the options are at fault)."""
+
+    exit_code = 2

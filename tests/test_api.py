@@ -27,6 +27,7 @@ PUBLIC = {
     "verify": ("ctcgen.verify", "verify"),
     "simulate": ("ctcgen.simulate", "simulate"),
     "load_scenario": ("ctcgen.scenario", "load_scenario"),
+    "identify": ("ctcgen.identify", "identify"),
 }
 
 

@@ -20,7 +20,8 @@ def _subparsers(p: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser
 def test_every_subcommand_and_option_has_help(capsys: pytest.CaptureFixture[str]) -> None:
     top = _parser()
     subs = _subparsers(top)
-    assert set(subs) >= {"build", "check", "show", "simulate", "verify", "import", "export-urdf"}
+    assert set(subs) >= {"build", "check", "show", "simulate", "verify", "import", "export-urdf",
+                         "identify"}
     for name, sp in [("ctcgen", top), *subs.items()]:
         assert sp.description, f"{name}: no description"
         for action in sp._actions:

@@ -30,7 +30,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("description: data model", ("robot",)),
     ("description: node reader", ("nodes",)),
     ("description: readers and validation", ("validation", "overlay", "yaml_format", "urdf",
-                                             "loader", "description", "scenario")),
+                                             "loader", "description", "scenario", "logs")),
     ("model", ("kinematics",)),
     # formulation: what every formulation provides (the protocol, Route, SX utilities)
     # (parameters: pi's names and the base-parameter map, numpy only)
@@ -43,7 +43,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
                                   "templates")),
     ("bindings", ("bindings", "bindings.build", "bindings.kernel")),
     ("pipeline", ("pipeline",)),
-    ("commands", ("verify", "simulate", "show", "cli")),
+    ("commands", ("verify", "simulate", "show", "identify", "cli")),
 ]
 #: Folders of the modules outside generator/ (the first part of their name).
 FOLDERS = {"bindings": "bindings", "templates": "templates"}
