@@ -227,13 +227,15 @@ class Identification:
         axes = fig.subplots(nq, 1, sharex=True, squeeze=False)[:, 0]
         x = np.arange(len(self.t), dtype=float)
         many = len(self.segments) > 1
+        filtered = any(not f.startswith("none") for f in self.filters)
+        measured = "measured (low-passed)" if filtered else "measured"
         for k, (ax, name) in enumerate(zip(axes, joints)):
             unit = self.original.actuated[k].effort_unit
             for start, stop in self.segments:
                 xs = x[start:stop] if many else self.t[start:stop]
                 first = start == self.segments[0][0]
-                ax.plot(xs, self.u[start:stop, k], color="0.55", lw=1.0,
-                        label="measured" if first else None)
+                ax.plot(xs, self.u[start:stop, k], color="0.75", lw=3.0,
+                        label=measured if first else None)
                 ax.plot(xs, self.u_description[start:stop, k], color="C1", lw=0.9, ls="--",
                         label="description" if first else None)
                 ax.plot(xs, self.u_fit[start:stop, k], color="C0", lw=1.0,

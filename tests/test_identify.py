@@ -1,9 +1,10 @@
 """``ctcgen identify``: logs -> base parameters -> an identified description.
 
 End to end on arm3 (a tilted shoulder, a prismatic forearm and a fixed tool): a "true"
-robot (masses x0.8..1.2, COMs shifted by about 1 cm, more friction and armature) is
-driven along a multi-sine trajectory, its efforts come from its own compiled kernel, and
-the log is identified against the original description. Without noise, with the exact
+robot (masses x0.8..1.2, COMs shifted by about 1 cm, the example's friction and armature
+increased) is driven along a multi-sine trajectory, its efforts come from its own
+compiled kernel, and the log is identified against the example without friction and
+armature (the description). Without noise, with the exact
 qd and qdd in the log, least squares recovers pi_b to 1e-6; with noise (q: 1e-4 rad or
 m, u: 2 % of each joint's effort RMS, Gaussian; no qd/qdd in the log, so they are
 filtered), the identified kernel predicts the true efforts on another trajectory, and
@@ -35,6 +36,13 @@ RATE = 1000.0  # Hz
 DURATION = 10.0  # s
 Q_NOISE = 1e-4  # rad or m
 U_NOISE = 0.02  # of each joint's effort RMS
+
+
+def without_friction(desc: ctcgen.robot.RobotDescription) -> ctcgen.robot.RobotDescription:
+    """``desc`` with no friction and no armature: the description to identify (as a CAD
+    export gives it)."""
+    return dataclasses.replace(desc, joints=tuple(dataclasses.replace(
+        j, viscous=0.0, coulomb=0.0, armature=0.0) for j in desc.joints))
 
 
 def true_robot(desc: ctcgen.robot.RobotDescription) -> ctcgen.robot.RobotDescription:
@@ -73,8 +81,9 @@ class Case:
     """A description, its true robot (built), and logs of the true robot."""
 
     def __init__(self, source: Path, base: Path):
-        self.desc = ctcgen.load_description(source)
-        self.true = true_robot(self.desc)
+        given = ctcgen.load_description(source)
+        self.desc = without_friction(given)
+        self.true = true_robot(given)
         self.true_kernel = build_kernel(self.true, base / "true")
         self.t = np.arange(0.0, DURATION, 1.0 / RATE)
         self.q, self.qd, self.qdd = multisine(self.desc, 1, self.t)
@@ -140,6 +149,12 @@ def test_consistent_fit_is_physical_and_builds(arm3: Case) -> None:
 
 
 @pytest.fixture(scope="module")
+def original(arm3: Case) -> object:
+    """The kernel of the description."""
+    return build_kernel(arm3.desc, arm3.base / "original")
+
+
+@pytest.fixture(scope="module")
 def noisy(arm3: Case) -> tuple[ctcgen.identify.Identification, object]:
     rng = np.random.default_rng(7)
     u_rms = np.sqrt(np.mean(arm3.u ** 2, axis=0))
@@ -153,10 +168,9 @@ def noisy(arm3: Case) -> tuple[ctcgen.identify.Identification, object]:
 
 
 @pytest.mark.slow
-def test_noisy_identification_predicts_ten_times_better(arm3: Case, noisy, built) -> None:
+def test_noisy_identification_predicts_ten_times_better(arm3: Case, noisy, original) -> None:
     r, kernel = noisy
     assert r.filters[0].startswith("zero-phase Butterworth")
-    original = built("arm3")
     q, qd, qdd = multisine(arm3.desc, 2, arm3.t)  # another trajectory
     u = arm3.true_kernel.inverse_dynamics(q, qd, qdd)
     before = np.sqrt(np.mean((original.inverse_dynamics(q, qd, qdd) - u) ** 2))
@@ -165,9 +179,8 @@ def test_noisy_identification_predicts_ten_times_better(arm3: Case, noisy, built
 
 
 @pytest.mark.slow
-def test_noisy_identification_tracks_ten_times_better(arm3: Case, noisy, built) -> None:
+def test_noisy_identification_tracks_ten_times_better(arm3: Case, noisy, original) -> None:
     _, kernel = noisy
-    original = built("arm3")
     q, qd, qdd = multisine(arm3.desc, 2, arm3.t)
 
     def tracking(k: object) -> float:
@@ -209,7 +222,7 @@ def test_cli_writes_the_description_report_and_plot(arm3: Case, tmp_path: Path,
     np.savetxt(log, data, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
     out, report, png = tmp_path / "id.yaml", tmp_path / "report.md", tmp_path / "fit.png"
     code = main(["identify", str(ROOT / "examples" / "arm3.yaml"), "--data", str(log), "-o",
-                 str(out), "--report", str(report), "--plot", str(png), "-q"])
+                 str(out), "--report", str(report), "--plot", str(png), "-q"])  # the example
     assert code == 0, capsys.readouterr().err
     assert ctcgen.load_description(out).name == "arm3"
     text = report.read_text()
