@@ -3,9 +3,9 @@
 The description is examples/arm3.yaml without friction and armature. The "true" arm3
 differs from it: masses x1.2 / x0.8 (alternating by link), COMs moved by (1, -0.6,
 0.8) cm, and the example's friction and armature, increased (viscous x1.5 + 0.1,
-Coulomb x2 + 0.05, armature x1.3 + 0.005). It follows a multi-sine trajectory (5 harmonics of 0.2 Hz per
-joint) for 10 s at 1 kHz; its efforts come from its own compiled kernel. The logs are
-identified against the description:
+Coulomb x2 + 0.05, armature x1.3 + 0.005). It follows a multi-sine trajectory (5
+harmonics of 0.2 Hz per joint) for 10 s at 1 kHz; its efforts come from its own
+compiled kernel. The logs are identified against the description:
 
 - exact: the log holds q, qd, qdd and u without noise;
 - noisy: q + N(0, 1e-4) [rad or m], u + N(0, 2 % of each joint's effort RMS), and no
@@ -33,6 +33,7 @@ import numpy as np
 import ctcgen
 from ctcgen.logs import write_log
 from ctcgen.pipeline import build_kernel
+from ctcgen.progress import Progress
 from ctcgen.recursive import RecursiveFormulation
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -139,8 +140,9 @@ def main() -> None:
             k = build_kernel(ctcgen.load_description(path), out / path.stem)
             after_u = rms(k.inverse_dynamics(q2, qd2, qdd2) - u2)
             after_e = tracking(k)
-            line += (f"\n      prediction RMS {before_u:.4g} -> {after_u:.4g} (x{before_u / after_u:.1f}"
-                     f" better); tracking RMS {before_e:.4g} -> {after_e:.4g} "
+            line += (f"\n      prediction RMS {before_u:.4g} -> {after_u:.4g} "
+                     f"(x{before_u / after_u:.1f} better); tracking RMS {before_e:.4g} -> "
+                     f"{after_e:.4g} "
                      f"(x{before_e / after_e:.1f} better)")
         print(line)
     from ctcgen.cli import main as cli
@@ -157,8 +159,9 @@ def main() -> None:
         write_log(out / "long.csv", desc.joint_names, tl, ql + rng.normal(0, Q_NOISE, ql.shape),
                   ul + rng.normal(0, 1, ul.shape) * U_NOISE * u_rms)
         start = time.perf_counter()
-        r = ctcgen.identify(desc, [out / "long.csv"], progress=ctcgen.progress.Progress())
-        print(f"long  consistent   : {len(tl)} samples, identify {time.perf_counter() - start:.2f} s")
+        ctcgen.identify(desc, [out / "long.csv"], progress=Progress())
+        seconds = time.perf_counter() - start
+        print(f"long  consistent   : {len(tl)} samples, identify {seconds:.2f} s")
     print(f"outputs in {out}")
 
 
