@@ -121,7 +121,7 @@ class Identification:
         """The header comment of the written YAML (no timestamps, no absolute paths)."""
         logs = ", ".join(Path(p).name for p in self.logs)
         fit = ("physically consistent fit (pseudo-inertias positive definite, cvxpy + "
-               f"{self.solver}, lambda {self.regularisation:g})" if self.consistent
+               f"{self.solver.split(',')[0]}, lambda {self.regularisation:g})" if self.consistent
                else "weighted least squares, minimum scaled change of the description")
         return (f"{IDENTIFIED_MARKER} {__version__} from {Path(self.original.source).name} "
                 f"and {logs}\n({fit}; {self.samples} samples). Everything but the links' "
@@ -163,7 +163,7 @@ class Identification:
         out += [f"- condition number of the stacked base regressor (rows weighted by "
                 f"1/sigma_j, columns scaled to unit norm): {self.cond:.4g} (unscaled: "
                 f"{self.cond_unscaled:.4g})",
-                "- fit: " + (f"physically consistent (cvxpy + {self.solver}, regularisation "
+                "- fit: " + (f"physically consistent (cvxpy + {self.solver}; regularisation "
                              f"lambda = {self.regularisation:g})" if self.consistent else
                              "weighted least squares only (--no-consistent)"),
                 f"- identify took {self.seconds:.2f} s", ""]
@@ -529,8 +529,12 @@ def _consistent_fit(ls: _LeastSquares, base: BaseParameters, pi0: np.ndarray,
     solver = "CLARABEL" if "CLARABEL" in installed else "SCS"
     options: dict[str, Any] = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-8,
                                "max_iter": 500} if solver == "CLARABEL" else {"eps": 1e-9}
+    import warnings
+
     try:
-        problem.solve(solver=solver, **options)
+        with warnings.catch_warnings():  # "may be inaccurate": the status says it, below
+            warnings.simplefilter("ignore", UserWarning)
+            problem.solve(solver=solver, **options)
     except cp.error.SolverError as exc:
         raise IdentificationError(f"the consistent fit failed: {solver}: {exc}") from None
     if problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or delta.value is None:
@@ -539,7 +543,7 @@ def _consistent_fit(ls: _LeastSquares, base: BaseParameters, pi0: np.ndarray,
     out = pi0 + scales * np.asarray(delta.value)
     joints = out[10 * nq:]
     joints[joints < 0] = 0.0  # roundoff of the solver below the bound
-    return out, solver.capitalize()
+    return out, f"{solver.capitalize()}, {problem.status.replace('_', ' ')}"
 
 
 def with_parameters(desc: RobotDescription, pi: np.ndarray

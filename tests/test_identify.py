@@ -145,6 +145,22 @@ def test_consistent_fit_is_physical_and_builds(arm3: Case) -> None:
         assert words in report
 
 
+def test_several_logs_are_stacked(arm3: Case, tmp_path: Path) -> None:
+    half = len(arm3.t) // 2
+    paths = []
+    for k, rows in enumerate((slice(0, half), slice(half, None))):
+        paths.append(tmp_path / f"part{k}.csv")
+        write_log(paths[-1], arm3.desc.joint_names, arm3.t[rows], arm3.q[rows], arm3.u[rows],
+                  arm3.qd[rows], arm3.qdd[rows])
+    r = ctcgen.identify(arm3.desc, paths, consistent=False)
+    assert relative(r.pi_b, arm3.pi_b_true) < 1e-6
+    assert r.segments == ((0, half), (half, len(arm3.t))) and len(r.logs) == 2
+    if pytest.importorskip("matplotlib"):
+        fig = r.figure()
+        assert [ax.get_label() for ax in fig.axes] == [f"{j}:effort" for j in
+                                                       arm3.desc.joint_names]
+
+
 # ----------------------------------------------------------------------------- noisy
 
 
@@ -155,13 +171,18 @@ def original(arm3: Case) -> object:
 
 
 @pytest.fixture(scope="module")
-def noisy(arm3: Case) -> tuple[ctcgen.identify.Identification, object]:
+def noisy_log(arm3: Case) -> Path:
     rng = np.random.default_rng(7)
     u_rms = np.sqrt(np.mean(arm3.u ** 2, axis=0))
     path = arm3.base / "noisy.csv"
     write_log(path, arm3.desc.joint_names, arm3.t, arm3.q + rng.normal(0, Q_NOISE, arm3.q.shape),
               arm3.u + rng.normal(0, 1, arm3.u.shape) * U_NOISE * u_rms)
-    r = ctcgen.identify(arm3.desc, [path])
+    return path
+
+
+@pytest.fixture(scope="module")
+def noisy(arm3: Case, noisy_log: Path) -> tuple[ctcgen.identify.Identification, object]:
+    r = ctcgen.identify(arm3.desc, [noisy_log])
     out = arm3.base / "noisy.yaml"
     r.write_yaml(out)
     return r, build_kernel(ctcgen.load_description(out), arm3.base / "noisy")
@@ -190,6 +211,24 @@ def test_noisy_identification_tracks_ten_times_better(arm3: Case, noisy, origina
 
     before, after = tracking(original), tracking(kernel)
     assert before > 10 * after, (before, after)
+
+
+def test_a_non_physical_least_squares_fit_is_not_written(arm3: Case, noisy_log: Path,
+                                                         tmp_path: Path,
+                                                         capsys: pytest.CaptureFixture[str]
+                                                         ) -> None:
+    from ctcgen.cli import main
+    from ctcgen.yaml_format import to_yaml
+
+    robot = tmp_path / "arm3.yaml"
+    robot.write_text(to_yaml(arm3.desc))
+    out = tmp_path / "id.yaml"
+    code = main(["identify", str(robot), "--data", str(noisy_log), "-o", str(out), "-q",
+                 "--no-consistent"])
+    err = capsys.readouterr().err
+    assert code == 2 and not out.exists()
+    assert "the least-squares parameters are not physical" in err and "--consistent" in err
+    assert len(err.strip().splitlines()) == 1
 
 
 # ----------------------------------------------------------------------------- URDF
