@@ -6,8 +6,10 @@
 1. Ordinary least squares on the stacked base regressor, then again with each joint's
    rows weighted by 1 / sigma_j, sigma_j^2 its residual variance (weighted least
    squares). The covariance of pi_b is s^2 ((W Y_b)^T (W Y_b))^-1, s^2 the weighted
-   residual variance; the relative standard deviation of each base parameter is
-   100 std / |pi_b| %.
+   residual variance, for samples with independent noise; a low-passed log's residuals
+   are correlated over rate / (2 cutoff) samples, which the covariance takes into
+   account (see :func:`_weighted_least_squares`). The relative standard deviation of
+   each base parameter is 100 std / |pi_b| %.
 2. Unless ``consistent=False``: a physically consistent fit of the full pi (a convex
    problem solved by Clarabel through cvxpy, SCS when Clarabel is missing)::
 
@@ -337,7 +339,9 @@ def identify(robot: RobotDescription | str | os.PathLike[str],
                        "log a longer run (or more runs)")
     pi0 = form.parameters()
     with progress.stage("fit", f"weighted least squares, {n * nq} equations, {nb} unknowns"):
-        ls = _weighted_least_squares(Yb, u, base)
+        correlation = np.concatenate([np.full(len(s.t[s.keep]), s.filter.correlation)
+                                      for s in samples])
+        ls = _weighted_least_squares(Yb, u, base, correlation)
     scales = parameter_scales(desc, pi0, samples)
     solver = ""
     if consistent:
@@ -409,8 +413,14 @@ class _LeastSquares:
     norm: float  # ||W u||
 
 
-def _weighted_least_squares(Yb: np.ndarray, u: np.ndarray,
-                            base: BaseParameters) -> _LeastSquares:
+def _weighted_least_squares(Yb: np.ndarray, u: np.ndarray, base: BaseParameters,
+                            correlation: np.ndarray) -> _LeastSquares:
+    """OLS, then WLS with joint j's rows weighted by 1 / sigma_j. ``correlation`` (N,):
+    per sample, how many consecutive samples share one sample's worth of noise (1 for
+    logs used as they are; rate / (2 cutoff) for low-passed ones, whose residuals are
+    correlated over that many samples): the covariance is the sandwich
+    (A^T A)^-1 (sum_k c_k a_k^T a_k) (A^T A)^-1 s^2, which is s^2 (A^T A)^-1 for
+    independent samples."""
     n, nq, nb = Yb.shape
     A = Yb.reshape(n * nq, nb)
     x0 = _solve(A, u.reshape(-1), base)[0]
@@ -421,27 +431,35 @@ def _weighted_least_squares(Yb: np.ndarray, u: np.ndarray,
     sigma = np.maximum(sigma, floor)
     w = np.tile(1.0 / sigma, n)
     Aw, bw = A * w[:, None], u.reshape(-1) * w
-    x, scale, sv, Vt = _solve(Aw, bw, base)
+    x, scale, R, c, Vt, sv = _solve(Aw, bw, base)
     s2 = float(np.sum((Aw @ x - bw) ** 2)) / (n * nq - nb)
-    cov = (Vt.T / sv ** 2) @ Vt / np.outer(scale, scale)
+    inverse = (Vt.T / sv ** 2) @ Vt  # ((A S^-1)^T (A S^-1))^-1
+    As = Aw / scale
+    rows = np.repeat(correlation, nq)
+    meat = (As * rows[:, None]).T @ As
+    cov = inverse @ meat @ inverse / np.outer(scale, scale)
     std = np.sqrt(s2 * np.diag(cov))
-    Q, R = np.linalg.qr(Aw / scale)
-    return _LeastSquares(x, std, sigma, float(sv[0] / sv[-1]), float(np.linalg.cond(Aw)),
-                         R, Q.T @ bw, scale, float(np.linalg.norm(bw)))
+    unscaled = np.linalg.svd(R * scale, compute_uv=False)
+    return _LeastSquares(x, std, sigma, float(sv[0] / sv[-1]),
+                         float(unscaled[0] / unscaled[-1]), R, c, scale,
+                         float(np.linalg.norm(bw)))
 
 
 def _solve(A: np.ndarray, b: np.ndarray, base: BaseParameters
-           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Least squares with columns scaled to unit norm, by SVD; refuses a rank-deficient
-    (not excited) regressor, naming the base parameters of the weakest direction."""
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Least squares with columns scaled to unit norm (S), by QR then the SVD of R;
+    refuses a rank-deficient (not excited) regressor, naming the base parameters of the
+    weakest direction. Returns x, the column norms, R and Q^T b of A S^-1 = Q R, and the
+    SVD's V^T and singular values."""
     scale = np.linalg.norm(A, axis=0)
     if np.any(scale == 0):
         dead = [f"b{k} = {base.base_names[k]}" for k in np.flatnonzero(scale == 0)]
         raise IdentificationError(f"the logs do not move {', '.join(dead)} at all (its "
                                   "regressor column is zero): log a trajectory that excites "
                                   "every joint (position, velocity and acceleration)")
-    As = A / scale
-    U, sv, Vt = np.linalg.svd(As, full_matrices=False)
+    Q, R = np.linalg.qr(A / scale)
+    c = Q.T @ b
+    U, sv, Vt = np.linalg.svd(R)
     cond = sv[0] / sv[-1] if sv[-1] > 0 else np.inf
     if cond > MAX_CONDITION:
         weak = np.argsort(-np.abs(Vt[-1]))[:3]
@@ -450,8 +468,8 @@ def _solve(A: np.ndarray, b: np.ndarray, base: BaseParameters
                                   f"condition number of the column-scaled regressor is "
                                   f"{cond:.3g} (over {MAX_CONDITION:g}), weakest in {names}; "
                                   f"log a richer excitation trajectory")
-    x = (Vt.T @ ((U.T @ b) / sv)) / scale
-    return x, scale, sv, Vt
+    x = (Vt.T @ ((U.T @ c) / sv)) / scale
+    return x, scale, R, c, Vt, sv
 
 
 def parameter_scales(desc: RobotDescription, pi0: np.ndarray,

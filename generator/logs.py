@@ -84,6 +84,12 @@ class Filter:
     polyorder: int = SAVGOL_ORDER
     trimmed: int = 0  # samples dropped at each end
 
+    @property
+    def correlation(self) -> float:
+        """How many consecutive samples share one sample's worth of noise after the
+        low-pass: rate / (2 cutoff) (the Nyquist rate of the cut-off); 1 unfiltered."""
+        return 1.0 if self.cutoff is None else max(1.0, 0.5 * self.rate / self.cutoff)
+
     def text(self) -> str:
         """One line for the report."""
         if self.cutoff is None:
@@ -93,7 +99,8 @@ class Filter:
                 f"Savitzky-Golay (scipy.signal.savgol_filter, order {self.polyorder}, window "
                 f"{self.window} samples) for q, qd, qdd; the same low-pass on u and on the "
                 f"regressor's columns; {self.rate:.6g} Hz sampling, {self.trimmed} samples "
-                f"dropped at each end")
+                f"dropped at each end; the std counts the residuals as correlated over "
+                f"{self.correlation:.3g} samples")
 
 
 @dataclass(frozen=True, eq=False)
