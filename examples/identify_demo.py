@@ -121,6 +121,8 @@ def main() -> None:
 
     before_u = rms(original.inverse_dynamics(q2, qd2, qdd2) - u2)
     before_e = tracking(original)
+    print(f"validation trajectory: tracking RMS with the true model itself {tracking(plant):.4g} "
+          "(the floor: Coulomb friction switching in the sampled loop)")
     for name, consistent in (("exact", False), ("exact", True), ("noisy", True),
                              ("noisy", False)):
         start = time.perf_counter()
@@ -128,10 +130,11 @@ def main() -> None:
         seconds = time.perf_counter() - start
         fit = "consistent" if consistent else "least squares"
         err = float(np.max(np.abs(r.pi_b - pi_b_true) / np.abs(pi_b_true)))
-        in_std = float(np.max(np.abs(r.pi_b_ls - pi_b_true) / r.std))
         line = (f"{name:5} {fit:13}: identify {seconds:.2f} s, cond {r.cond:.4g}, max relative "
-                f"error of pi_b {err:.3g} (least squares: {in_std:.3g} std at most), round "
-                f"trip {r.roundtrip_error:.1e}")
+                f"error of pi_b {err:.3g}, round trip {r.roundtrip_error:.1e}")
+        if name == "noisy":
+            in_std = float(np.max(np.abs(r.pi_b_ls - pi_b_true) / r.std))
+            line += f"\n      least-squares pi_b within {in_std:.3g} std of the truth"
         if r.problems:
             line += "\n      not physical: " + "; ".join(r.problems)
         if name == "noisy" and r.description is not None:

@@ -122,13 +122,14 @@ class Identification:
     def header(self) -> str:
         """The header comment of the written YAML (no timestamps, no absolute paths)."""
         logs = ", ".join(Path(p).name for p in self.logs)
-        fit = ("physically consistent fit (pseudo-inertias positive definite, cvxpy + "
-               f"{self.solver.split(',')[0]}, lambda {self.regularisation:g})" if self.consistent
-               else "weighted least squares, minimum scaled change of the description")
+        fit = (f"physically consistent fit (pseudo-inertias positive definite; cvxpy + "
+               f"{self.solver.split(',')[0]}, lambda {self.regularisation:g})"
+               if self.consistent else
+               "weighted least squares, smallest scaled change of the description")
         return (f"{IDENTIFIED_MARKER} {__version__} from {Path(self.original.source).name} "
-                f"and {logs}\n({fit}; {self.samples} samples). Everything but the links' "
-                f"mass, com, inertia and the joints'\nfriction and armature is copied from "
-                f"the description.")
+                f"and {logs} ({self.samples} samples):\n{fit}.\nOnly the links' mass, com, "
+                f"inertia and the joints' friction and armature differ from the "
+                f"description.")
 
     def yaml_text(self) -> str:
         """The identified description as YAML (:func:`ctcgen.yaml_format.to_yaml`)."""
@@ -457,8 +458,9 @@ def _solve(A: np.ndarray, b: np.ndarray, base: BaseParameters
         raise IdentificationError(f"the logs do not move {', '.join(dead)} at all (its "
                                   "regressor column is zero): log a trajectory that excites "
                                   "every joint (position, velocity and acceleration)")
-    Q, R = np.linalg.qr(A / scale)
-    c = Q.T @ b
+    # QR of [A S^-1, b] without forming Q: its R holds R and Q^T b in its last column
+    Rb = np.asarray(np.linalg.qr(np.column_stack([A / scale, b]), mode="r"))
+    R, c = Rb[:-1, :-1], Rb[:-1, -1]
     U, sv, Vt = np.linalg.svd(R)
     cond = sv[0] / sv[-1] if sv[-1] > 0 else np.inf
     if cond > MAX_CONDITION:
