@@ -322,6 +322,10 @@ def identify(robot: RobotDescription | str | os.PathLike[str],
             if lg.joint_names != desc.joint_names:
                 raise IdentificationError(f"{lg.path}: a log of the joints "
                                           f"{', '.join(lg.joint_names)}, not of {desc.name}'s")
+        if cutoff is not None and all(lg.qd is not None for lg in read):
+            raise LogError(read[0].path, int(read[0].lines[0]), "a cut-off was given but no "
+                           "log is filtered (every one has qd and qdd)",
+                           "leave out --cutoff, or drop the qd_ and qdd_ columns")
         samples = [estimate(lg, cutoff) for lg in read]
     form = RecursiveFormulation.of(desc)
     with progress.stage("regressor", "base parameters and Y_b at every sample"):

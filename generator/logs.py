@@ -257,6 +257,8 @@ def estimate(log: Log, cutoff: float | None = None) -> Samples:
     qdd from it; :meth:`Samples.smooth` is then that low-pass, and ``keep`` leaves out
     the samples near the ends where the filters have transients.
 
+    A log with qd and qdd ignores ``cutoff``.
+
     Raises
     ------
     LogError
@@ -267,10 +269,6 @@ def estimate(log: Log, cutoff: float | None = None) -> Samples:
     dt = np.diff(log.t)
     rate = 1.0 / float(np.median(dt))
     if log.qd is not None and log.qdd is not None:
-        if cutoff is not None:
-            raise LogError(log.path, int(log.lines[0]), "the log has qd and qdd, so it is "
-                           "not filtered, but a cut-off was given",
-                           "leave out --cutoff, or drop the qd_ and qdd_ columns")
         return Samples(log.path, log.t, log.q, log.qd, log.qdd, log.u, log.lines,
                        Filter(rate=(log.n - 1) / float(log.t[-1] - log.t[0])),
                        ignored=log.ignored)

@@ -353,6 +353,12 @@ def test_filtering_needs_uniform_sampling(tmp_path: Path) -> None:
         ctcgen.identify(ROOT / "examples" / "double_pendulum.yaml", [path])
 
 
+def test_a_cutoff_needs_a_log_to_filter(tmp_path: Path) -> None:
+    path = _log(tmp_path, np.arange(0.0, 1.0, 0.01), derivatives=True)
+    with pytest.raises(LogError, match=r"log.csv:2: a cut-off was given but no log is filtered"):
+        ctcgen.identify(ROOT / "examples" / "double_pendulum.yaml", [path], cutoff=5.0)
+
+
 def test_too_few_samples_for_the_base_parameters(tmp_path: Path) -> None:
     path = _log(tmp_path, np.arange(0.0, 0.1, 0.01), derivatives=True)  # 10 samples, NB 11
     with pytest.raises(LogError, match=r"log.csv:11: 10 samples in all .* more than 11, the "
