@@ -136,10 +136,12 @@ class Identification:
         from .yaml_format import to_yaml
 
         if self.description is None:
+            fit = "consistent" if self.consistent else "least-squares"
+            hint = ("report this as a bug" if self.consistent else
+                    "identify with the consistent fit (--consistent, the default)")
             raise IdentificationError(
-                "the least-squares parameters are not physical (" + "; ".join(self.problems)
-                + "): no description written; identify with the consistent fit "
-                "(--consistent, the default)")
+                f"the {fit} parameters are not physical (" + "; ".join(self.problems)
+                + f"): no description written; {hint}")
         return to_yaml(self.description, self.header())
 
     def write_yaml(self, path: str | os.PathLike[str]) -> None:
