@@ -289,7 +289,8 @@ def identify(robot: RobotDescription | str | os.PathLike[str],
     consistent : bool
         Add the physically consistent fit (default); else least squares only.
     cutoff : float, optional
-        Low-pass cut-off [Hz] for logs without qd and qdd (default: 5 % of each log's
+        Low-pass cut-off [Hz] for logs without qd and qdd (default: per log,
+        :func:`ctcgen.logs.default_cutoff`: 5 times the band of q, at most 20 % of the
         sample rate).
     regularisation : float
         lambda of the consistent fit (> 0).
