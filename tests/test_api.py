@@ -28,6 +28,7 @@ PUBLIC = {
     "simulate": ("ctcgen.simulate", "simulate"),
     "load_scenario": ("ctcgen.scenario", "load_scenario"),
     "excite": ("ctcgen.excite", "excite"),
+    "identify": ("ctcgen.identify", "identify"),
 }
 
 
