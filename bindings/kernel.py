@@ -89,6 +89,18 @@ class Kernel:
         self.default_params: np.ndarray = np.array(params["default"] if params else [])
         #: The base parameters (columns of ``base_regressor``), as the build computed them.
         self.base_parameters = base_from_manifest(params) if params else None
+        runtime = manifest.get("runtime_params")
+        #: Whether the functions read pi at run time (``--params runtime``): from the
+        #: C struct behind :attr:`params`, passed to every call.
+        self.runtime_params: bool = runtime is not None
+        self._p_struct: Any = None
+        self._p_view: np.ndarray | None = None
+        self._pargs: tuple[Any, ...] = ()
+        if runtime is not None:
+            self._p_struct = self._ffi.new(f"{runtime['struct']} *")
+            self._p_view = np.frombuffer(self._ffi.buffer(self._p_struct), dtype=self.dtype)
+            self._pargs = (self._p_struct,)
+            self.params_default()
 
     def __repr__(self) -> str:
         return (f"<ctcgen Kernel {self.name!r}: nq={self.nq}, {self.manifest['real']}, "
@@ -98,6 +110,78 @@ class Kernel:
         """Pickled as its folder (absolute) and the hash of the sources it was built from;
         unpickling loads that folder again, e.g. in a process pool started with spawn."""
         return (_reload, (str(Path(self.out_dir).resolve()), self.manifest["sources_sha256"]))
+
+    # ------------------------------------------------------------ run-time parameters
+
+    def _runtime(self, what: str) -> np.ndarray:
+        if self._p_view is None:
+            raise AttributeError(
+                f"{what}: kernel {self.name!r} was built with --params literal (pi baked into "
+                f"the C); rebuild it with `ctcgen build {self.manifest.get('source', 'ROBOT')} "
+                f"--params runtime` to set the parameters at run time")
+        return self._p_view
+
+    @property
+    def params(self) -> np.ndarray:
+        """pi, (NP,): a numpy view of the C ``NAME_params_t`` that this kernel passes to
+        every function (``--params runtime`` builds only; AttributeError otherwise).
+        Writable in place (``k.params[3] = 0.1``, ``k.params[:] = pi``) or by assignment
+        (``k.params = pi``, shape (NP,)); calls read it as it is then, :meth:`bind`'s
+        included. Same order as :attr:`param_names`."""
+        return self._runtime("params")
+
+    @params.setter
+    def params(self, pi: Any) -> None:
+        view = self._runtime("params")
+        a = np.asarray(pi)
+        if a.dtype.kind not in "fiu":
+            raise ValueError(f"params: pi must be numeric, got dtype {a.dtype}")
+        if a.shape != view.shape:
+            raise ValueError(f"params: pi must have shape {view.shape} (NP = "
+                             f"{view.shape[0]}: {', '.join(self.param_names[:2])}, ...), got "
+                             f"{a.shape}")
+        view[:] = a
+
+    def params_default(self) -> np.ndarray:
+        """Reset :attr:`params` to the description's pi (``NAME_params_default``);
+        returns :attr:`params`."""
+        view = self._runtime("params_default")
+        rc = getattr(self._lib, f"{self.name}_params_default")(self._p_struct)
+        if rc != 0:
+            raise KernelError("params_default", rc)
+        return view
+
+    def add_payload(self, body: int | str, mass: float, com: Any = (0.0, 0.0, 0.0),
+                    inertia: Any = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)) -> np.ndarray:
+        """Add a rigid payload to a body's ten parameters in :attr:`params`
+        (``NAME_params_add_payload``): ``body`` its index (the joint that moves it,
+        0..nq-1) or its link name; ``mass`` [kg] >= 0; ``com`` (3,) in the body frame [m];
+        ``inertia`` (6,) about the payload's centre of mass, body axes, ixx iyy izz ixy
+        ixz iyz [kg m^2]. Returns :attr:`params`."""
+        view = self._runtime("add_payload")
+        links = [b["link"] for b in self.manifest["runtime_params"]["bodies"]]
+        if isinstance(body, str):
+            if body not in links:
+                raise ValueError(f"add_payload: no body {body!r}; one of {', '.join(links)}")
+            body = links.index(body)
+        if isinstance(body, bool) or not isinstance(body, (int, np.integer)) or \
+                not 0 <= int(body) < self.nq:
+            raise ValueError(f"add_payload: body must be an index 0..{self.nq - 1} or a link "
+                             f"name, got {body!r}")
+        c = np.ascontiguousarray(np.asarray(com, dtype=self.dtype).reshape(-1))
+        inertia_a = np.ascontiguousarray(np.asarray(inertia, dtype=self.dtype).reshape(-1))
+        if c.shape != (3,) or inertia_a.shape != (6,):
+            raise ValueError(f"add_payload: com must have shape (3,) and inertia (6,), got "
+                             f"{np.shape(com)} and {np.shape(inertia)}")
+        if not (np.isfinite(mass) and mass >= 0):
+            raise ValueError(f"add_payload: mass must be finite and >= 0, got {mass!r}")
+        T = self._array_type
+        rc = getattr(self._lib, f"{self.name}_params_add_payload")(
+            self._p_struct, int(body), float(mass), self._ffi.from_buffer(T, c),
+            self._ffi.from_buffer(T, inertia_a))
+        if rc != 0:
+            raise KernelError("add_payload", rc)
+        return view
 
     # ------------------------------------------------------------------ plumbing
 
@@ -124,8 +208,8 @@ class Kernel:
             return None
         out = np.empty(shape, dtype=dt)
         bufs.append(fb(T, out))
-        rc = self._single[fname](gains, *bufs) if gains is not None else \
-            self._single[fname](*bufs)
+        rc = self._single[fname](*self._pargs, gains, *bufs) if gains is not None else \
+            self._single[fname](*self._pargs, *bufs)
         if rc != 0:
             raise KernelError(fname, rc)
         return out
@@ -149,6 +233,7 @@ class Kernel:
         args += [self._ffi.from_buffer(ptr, o, require_writable=True) for o in outs]
         if gains is not None:
             args.insert(0, gains)
+        args[:0] = self._pargs
         rc = self._single[fname](*args) if n is None else self._batch[fname](n, *args)
         if rc != 0:
             raise KernelError(fname, rc)
@@ -189,13 +274,14 @@ class Kernel:
         if spec is None:
             raise ValueError(f"bind: {function!r} is not a kernel function; one of "
                              f"{', '.join(self._specs)}")
-        ins = [a["name"] for a in spec["args"] if a["direction"] == "in"]
+        ins = [a["name"] for a in spec["args"] if a["direction"] == "in"
+               and a["shape"] != "params"]
         shown = ["gains" if n == "g" else n for n in ins]
         if len(args) != len(ins):
             raise TypeError(f"bind: {function} takes {len(ins)} arguments "
                             f"({', '.join(shown)}), got {len(args)}")
         T = self._array_type
-        c_args: list[Any] = []
+        c_args: list[Any] = list(self._pargs)  # the kernel's parameters, read at each call
         arrays: dict[str, np.ndarray] = {}
         for name, x in zip(shown, args):
             if name == "gains":
@@ -293,6 +379,10 @@ class Kernel:
         if plant is not None:
             if plant.nq != self.nq or plant.dtype != self.dtype:
                 raise ValueError("simulate: the plant must have the same joints and precision")
+            if plant.runtime_params:
+                raise ValueError("simulate: the plant must be a --params literal build (its "
+                                 "functions take no parameters); for this model with other "
+                                 "parameters, build the plant's description literally")
 
             def address(function: str) -> int:
                 fn = plant._ffi.addressof(plant._lib, f"{plant.name}_{function}")
@@ -311,7 +401,7 @@ class Kernel:
             return self._ffi.from_buffer(f"{self._ctype}[]", a)
 
         rc = getattr(self._lib, f"{self.name}_simulate")(
-            opt, self._gains_struct(gains), buf(x0), buf(v0), *map(buf, refs), dist,
+            *self._pargs, opt, self._gains_struct(gains), buf(x0), buf(v0), *map(buf, refs), dist,
             buf(t), buf(q), buf(qd), buf(u))
         del plant_viscous  # read by the C loop through opt; alive until here
         if rc != 0:

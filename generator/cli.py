@@ -103,6 +103,15 @@ def _parser() -> argparse.ArgumentParser:
                              "or per function the cheaper (auto" +
                              (", or as recorded by the build)" if reuse else ", default)"))
 
+    def params(sp: argparse.ArgumentParser, reuse: bool = False) -> None:
+        sp.add_argument("--params", choices=("literal", "runtime"),
+                        default=None if reuse else "literal",
+                        help="dynamic parameters pi baked into the C as literals (literal" +
+                             (", or as recorded by the build)" if reuse else ", default") +
+                             ", fastest), or read at run time from a NAME_params_t that every "
+                             "function of the model takes first (runtime: load identified "
+                             "values or a payload without regenerating)")
+
     def precision(sp: argparse.ArgumentParser, reuse: bool = False) -> None:
         sp.add_argument("--precision", choices=("double", "float"),
                         default=None if reuse else "double",
@@ -118,6 +127,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="rebuild even if up to date, and overwrite files in the folder that "
                         "ctcgen did not write (or another robot's build)")
     formulation(b)
+    params(b)
 
     def control_rate(sp: argparse.ArgumentParser, default: str) -> None:
         sp.add_argument("--control-rate", type=float, metavar="HZ",
@@ -144,6 +154,7 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("-o", "--out", help="folder of the build (default generated/NAME)")
     precision(m, reuse=True)
     formulation(m, reuse=True)
+    params(m, reuse=True)
     m.add_argument("--plot", metavar="PNG", help="write the figure (needs matplotlib)")
     m.add_argument("--csv", metavar="CSV", help="write the samples")
     m.add_argument("--json", metavar="SUMMARY.json", help="write the summary's numbers (per "
@@ -163,6 +174,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="numeric Newton-Euler always; the SymPy model too up to 4 joints "
                         "(auto, default), never (numeric) or whatever the size (sympy: slow)")
     formulation(v, reuse=True)
+    params(v, reuse=True)
 
     i = sub.add_parser("import", help="convert a URDF into a YAML description (lossless)")
     robot(i)
@@ -275,7 +287,8 @@ def _dispatch(args: argparse.Namespace) -> int:
             result = build(args.file, args.out, precision=args.precision,
                            compile=not args.no_compile, force=args.force, strict=args.strict,
                            quiet=args.quiet, formulation=args.formulation, mimic=args.mimic,
-                           overlay=args.overlay, settling_time=args.settling_time)
+                           overlay=args.overlay, settling_time=args.settling_time,
+                           params=args.params)
         if not args.quiet:
             print(f"{result.out_dir}", file=sys.stdout)
         return 0
@@ -412,7 +425,7 @@ def _reuse(args: argparse.Namespace) -> tuple[Path | None, dict[str, Any]]:
     from .pipeline import reuse_options
 
     given = {k: getattr(args, k) for k in ("precision", "formulation", "mimic", "strict",
-                                            "overlay", "settling_time")}
+                                            "overlay", "settling_time", "params")}
     out, opts, notes = reuse_options(args.file, args.out, given)
     if not args.quiet:
         for note in notes:

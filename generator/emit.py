@@ -65,8 +65,13 @@ def function_table(desc: RobotDescription, kernels: KernelSet, real: str) -> lis
              "t_s": ", ".join(f"{t:g}" for t in desc.controller.settling_time)}
     value = sizes(desc, kernels)
     table = []
+    params_arg = {"name": "p", "direction": "in", "shape": "params", "dims": [], "size": "1",
+                  "decl": f"const {name}_params_t *p",
+                  "doc": f"dynamic parameters pi ({NAME}_NP; see {name}_params_t)"}
     for spec in TABLE:
         args: list[dict[str, Any]] = []
+        if kernels.runtime and spec.takes_params:
+            args.append(dict(params_arg))
         for a in spec.args:
             const = "const " if a.direction == "in" else ""
             doc = a.doc.format(**words)
@@ -108,6 +113,8 @@ def function_table(desc: RobotDescription, kernels: KernelSet, real: str) -> lis
             else:
                 ins = list(spec.expression.inputs)
                 outs = [o for o, _ in spec.expression.outputs]
+            if kernels.runtime:  # pi, first: the struct's fields viewed as an array
+                ins.insert(0, f"(const {real} *)p")
             fn["cg"] = {"name": f.name(), "sz_arg": max(1, f.sz_arg()),
                         "sz_res": max(1, f.sz_res()), "trig": trig_input(f),
                         "inputs": ins, "outputs": outs}
@@ -164,13 +171,24 @@ LOAD_OPTIONS = {"mimic": "reject", "strict": False, "overlay": None, "overlay_sh
                 "settling_time": None}
 
 
+#: How the kernels get the dynamic parameters pi: baked in as literals (the default), or
+#: from a ``NAME_params_t`` argument at run time.
+PARAMS = ("literal", "runtime")
+
+
 def build_options(precision: str, formulation: str,
-                  load_options: dict[str, Any] | None = None) -> dict[str, Any]:
-    """The manifest's "options": every option given at build time, defaults filled in."""
+                  load_options: dict[str, Any] | None = None,
+                  params: str = "literal") -> dict[str, Any]:
+    """The manifest's "options": every option given at build time, defaults filled in;
+    "params" only when it is not the default "literal" (so that a literal build's
+    manifest is what it was before the option existed)."""
     unknown = set(load_options or {}) - set(LOAD_OPTIONS)
     if unknown:
         raise CodegenError(f"unknown build option(s) {sorted(unknown)}")
+    if params not in PARAMS:
+        raise CodegenError(f"unknown params {params!r}; use one of {', '.join(PARAMS)}")
     options = {"precision": precision, "formulation": formulation,
+               **({"params": params} if params != "literal" else {}),
                **LOAD_OPTIONS, **(load_options or {})}
     if options["overlay"] is not None:
         options["overlay"] = portable_name(options["overlay"])
@@ -206,6 +224,7 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
     def finite(x: float) -> float | None:
         return x if x not in (float("inf"), float("-inf")) else None
 
+    runtime = {"runtime_params": runtime_params(desc, kernels, real)} if kernels.runtime else {}
     return {
         "schema": 1,
         "name": desc.name,
@@ -215,7 +234,9 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
         "precision": precision,
         "formulation": kernels.formulation,
         "formulation_option": formulation,
-        "options": build_options(precision, formulation, load_options),
+        "options": build_options(precision, formulation, load_options,
+                                 "runtime" if kernels.runtime else "literal"),
+        **runtime,
         "source": portable_name(desc.source),
         "source_sha256": desc.sha256,
         "versions": versions(),
@@ -254,6 +275,30 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
         "example": {"step": c_literal(0.05, real),
                     "host_ticks": int(1000 * (0.1 + 2 * max(desc.controller.settling_time)))},
     }
+
+
+def runtime_params(desc: RobotDescription, kernels: KernelSet, real: str) -> dict[str, Any]:
+    """The manifest's "runtime_params" (``--params runtime`` only): the fields of
+    ``NAME_params_t`` (one per entry of pi, in pi's order, C identifiers of pi's names),
+    and the bodies that ``NAME_params_add_payload`` indexes."""
+    pars = kernels.parameters
+    if pars is None:
+        raise CodegenError("--params runtime: the kernel set has no parameters pi")
+    fields = [c_name(n) for n in pars.names]
+    twice = sorted({f for f in fields if fields.count(f) > 1})
+    if twice:
+        raise CodegenError(f"--params runtime: the parameters {', '.join(twice)} have the same "
+                           "C name (link or joint names that differ only in characters C "
+                           "identifiers cannot hold); rename one of the links or joints")
+    nq = desc.nq
+    links = [pars.names[10 * i][len("m_"):] for i in range(nq)]
+    return {"struct": f"{desc.name}_params_t", "np": len(fields),
+            "fields": [{"name": n, "c_name": f, "default": lit}
+                       for n, f, lit in zip(pars.names, fields,
+                                            [c_literal(x, real) for x in pars.values],
+                                            strict=True)],
+            "bodies": [{"index": i, "link": lk, "c_link": c_name(lk)}
+                       for i, lk in enumerate(links)]}
 
 
 #: The firmware example's controller rate (CONTROL_RATE_HZ of example.c.j2) [Hz].
@@ -358,8 +403,11 @@ def _environment() -> jinja2.Environment:
 
 
 def render(template: str, context: dict[str, Any]) -> str:
+    """``template`` rendered with ``context`` (a manifest, maybe with more); a manifest of
+    a literal build has no "runtime_params": the templates see None."""
     try:
-        return _environment().get_template(template).render(**context)
+        return _environment().get_template(template).render(
+            **{"runtime_params": None, **context})
     except jinja2.TemplateError as exc:
         raise CodegenError(f"template {template}: {exc}") from None
 

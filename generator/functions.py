@@ -136,6 +136,9 @@ class KernelFunction:
     roundoff: Callable[[Scale], float] | None = None
     codes: tuple[str, ...] = field(default=("OK", "ERR_ARGUMENT"))
     c_file: str = ""  # the C file that defines it: NAME<c_file>.c
+    #: With ``--params runtime``, it takes ``const NAME_params_t *p`` first (every
+    #: function of the model; not the gains, which depend on the settling times only).
+    takes_params: bool = True
 
     @property
     def inputs(self) -> tuple[Arg, ...]:
@@ -297,13 +300,13 @@ TABLE: tuple[KernelFunction, ...] = (
                  "from rest stays below",
                  "threshold times its initial value after t_s, with no overshoot."),
         body="gains_from_settling_time", batch=False, python="custom", verify="once",
-        reference=_gains_row),
+        reference=_gains_row, takes_params=False),
     KernelFunction(
         "default_gains",
         "Gains for the description's settling times: t_s = [{t_s}] s.",
         (Arg("g", "out", "gains", "gains"),), _OK,
         body="default_gains", batch=False, python="custom", verify="once",
-        reference=_default_gains_row),
+        reference=_default_gains_row, takes_params=False),
     KernelFunction(
         "simulate",
         "Closed-loop simulation: this model's computed-torque law on a plant.",

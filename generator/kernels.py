@@ -41,14 +41,21 @@ class KernelSet:
     #: pi of the regressors (names, the description's values, base parameters), where
     #: the set has a regressor
     parameters: Parameters | None = None
+    #: ``--params runtime``: every function takes pi as its first input ``p`` (13 nq)
+    runtime: bool = False
 
     def op_count(self, name: str) -> int:
         return count_operations(self.functions[name])
 
     def evaluate(self, name: str, *args: Any) -> Any:
         """Evaluate kernel ``name`` numerically with its signature's inputs; the
-        [cos q; sin q] input of :func:`hoist_trig` is computed from q here."""
+        [cos q; sin q] input of :func:`hoist_trig` is computed from q here. With
+        run-time parameters, ``p`` may be left out: the description's pi."""
         f = self.functions[name]
+        if self.runtime and len(args) == f.n_in() - 1 - (trig_input(f) is not None):
+            if self.parameters is None:
+                raise ValueError(f"{name}: a run-time parameter set without pi's values")
+            args = (self.parameters.values, *args)  # p left out: the description's pi
         if trig_input(f) is not None:
             q = np.asarray(args[f.index_in("q")], dtype=float).ravel()
             args = (*args, np.concatenate([np.cos(q), np.sin(q)]))
@@ -70,8 +77,11 @@ def select(*sets: KernelSet) -> KernelSet:
     names = sorted({best.formulation for best in sets if best.formulation in
                     {c.split(" ")[0] for c in chosen.values()}})
     parameters = next((ks.parameters for ks in sets if ks.parameters is not None), None)
+    runtime = {ks.runtime for ks in sets}
+    if len(runtime) > 1:
+        raise ValueError("select: kernel sets with and without run-time parameters")
     return KernelSet(sets[0].nq, functions, names[0] if len(names) == 1 else "+".join(names),
-                     chosen, operations, parameters)
+                     chosen, operations, parameters, runtime.pop())
 
 
 #: The SX input symbols, in the order they are created.
@@ -87,8 +97,15 @@ def make_kernels(nq: int, formulation: Formulation, prefix: str,
     (:func:`hoist_trig`).
 
     Where a method returned a :class:`Route`, the function is labelled with the route
-    taken and the operation counts of the alternatives are recorded."""
+    taken and the operation counts of the alternatives are recorded. A formulation whose
+    ``params`` is an SX symbol (pi read at run time) gives every function that symbol as
+    its first input, ``p``, whether its expression depends on it or not (the regressors
+    do not)."""
     x = {n: ca.SX.sym(n, nq) for n in INPUTS}
+    params = getattr(formulation, "params", None)
+    first: tuple[str, ...] = ()
+    if params is not None:
+        x["p"], first = params, ("p",)
     label = formulation.name
     functions: dict[str, ca.Function] = {}
     chosen: dict[str, str] = {}
@@ -104,8 +121,9 @@ def make_kernels(nq: int, formulation: Formulation, prefix: str,
                 others = {f"{label} ({k})": v for k, v in built.operations.items()}
             sx = built.expression if isinstance(built, Route) else built
             exprs.append(ca.densify(sx.T) if shape == "matrix" else ca.densify(sx))
-        f = hoist_trig(ca.Function(f"{prefix}_cg_{e.name}", [x[i] for i in e.inputs],
-                                   ca.cse(exprs), list(e.inputs), [o for o, _ in e.outputs]))
+        inputs = first + e.inputs
+        f = hoist_trig(ca.Function(f"{prefix}_cg_{e.name}", [x[i] for i in inputs],
+                                   ca.cse(exprs), list(inputs), [o for o, _ in e.outputs]))
         functions[e.name] = f
         operations[e.name] = {label: count_operations(f), **others}
     parameters = None
@@ -113,16 +131,18 @@ def make_kernels(nq: int, formulation: Formulation, prefix: str,
             hasattr(formulation, "base_parameters"):
         rf: Any = formulation
         parameters = Parameters(rf.parameter_names(), rf.parameters(), rf.base_parameters())
-    return KernelSet(nq, functions, label, chosen, operations, parameters)
+    return KernelSet(nq, functions, label, chosen, operations, parameters, params is not None)
 
 
 def recursive_kernels(desc: RobotDescription, prefix: str | None = None,
-                      names: frozenset[str] | None = None) -> KernelSet:
+                      names: frozenset[str] | None = None, runtime: bool = False) -> KernelSet:
     """The kernels of the recursive formulations (:mod:`ctcgen.recursive`): all of
-    them, or those in ``names``."""
+    them, or those in ``names``; ``runtime``: pi is every function's first input ``p``
+    (``--params runtime``) instead of literals."""
     from .recursive import RecursiveFormulation
 
-    return make_kernels(desc.nq, RecursiveFormulation.of(desc), prefix or desc.name, names)
+    return make_kernels(desc.nq, RecursiveFormulation.of(desc, runtime), prefix or desc.name,
+                        names)
 
 
 def missing(ks: KernelSet) -> frozenset[str]:

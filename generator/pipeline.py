@@ -18,6 +18,7 @@ from . import __version__
 from .dynamics import check_mass_matrix, derive
 from .emit import (
     MANIFEST,
+    PARAMS,
     GeneratedFiles,
     build_options,
     foreign_files,
@@ -47,7 +48,8 @@ def build(path: str | Path, out_dir: str | Path | None = None, *, precision: str
           compile: bool = True, force: bool = False, strict: bool = False,
           quiet: bool = True, formulation: str = "auto", mimic: str = "reject",
           overlay: str | Path | None = None,
-          settling_time: float | Sequence[float] | None = None) -> GeneratedFiles:
+          settling_time: float | Sequence[float] | None = None,
+          params: str = "literal") -> GeneratedFiles:
     """Build a description into C sources, a manifest and (by default) a Python extension.
 
     Parameters
@@ -74,6 +76,10 @@ def build(path: str | Path, out_dir: str | Path | None = None, *, precision: str
         A YAML overlay merged onto the description (see ``docs/description.md``).
     settling_time : float or sequence of floats, optional
         Replaces the description's (and overlay's) settling times [s].
+    params : {"literal", "runtime"}
+        The dynamic parameters pi baked into the C as literals (default, fastest), or read
+        at run time from a ``NAME_params_t`` that every function of the model takes first
+        (docs/identification.md, "Parameters at run time").
 
     Returns
     -------
@@ -84,7 +90,7 @@ def build(path: str | Path, out_dir: str | Path | None = None, *, precision: str
         desc = load_description(path, strict=strict, mimic=mimic, overlay=overlay,
                                 settling_time=settling_time)
     return build_description(desc, out_dir, precision=precision, compile=compile, force=force,
-                             formulation=formulation, progress=progress,
+                             formulation=formulation, progress=progress, params=params,
                              load_options=load_options(strict=strict, mimic=mimic,
                                                        overlay=overlay,
                                                        settling_time=settling_time))
@@ -109,16 +115,29 @@ FORMULATIONS = ("auto", "recursive", "lagrangian")
 
 
 def derive_kernels(desc: RobotDescription, formulation: str = "auto",
-                   progress: Progress | None = None) -> KernelSet:
+                   progress: Progress | None = None, params: str = "literal") -> KernelSet:
     """The kernels of ``desc``: recursive, SymPy Lagrangian, or per function the
     cheaper of the two (``auto``; the Lagrangian only up to LAGRANGIAN_MAX_NQ joints).
     The functions the Lagrangian does not provide (the regressors) are recursive with
-    ``lagrangian`` too."""
+    ``lagrangian`` too. ``params="runtime"``: recursive only (pi as an SX input; the
+    SymPy Lagrangian holds numbers), so ``auto`` means ``recursive`` then."""
     if formulation not in FORMULATIONS:
         raise UsageError(f"unknown formulation {formulation!r}; use one of "
                          f"{', '.join(FORMULATIONS)}")
+    if params not in PARAMS:
+        raise UsageError(f"unknown params {params!r}; use one of {', '.join(PARAMS)}")
     progress = progress or Progress(quiet=True)
     prefix = internal_name(desc.name)
+    if params == "runtime":
+        if formulation == "lagrangian":
+            raise UsageError("--params runtime needs the recursive formulation (the SymPy "
+                             "Lagrangian bakes the parameters in): use --formulation auto or "
+                             "recursive")
+        with progress.stage("recursive", f"Newton-Euler + CRBA in CasADi, {desc.nq} joints, "
+                                         "parameters at run time"):
+            rec = recursive_kernels(desc, prefix, runtime=True)
+            check_mass_matrix(desc, lambda q: np.array(rec.evaluate("mass_matrix", q)))
+        return rec
     sets = []
     if formulation == "lagrangian" or (formulation == "auto" and desc.nq <= LAGRANGIAN_MAX_NQ):
         with progress.stage("derive", f"SymPy Lagrangian, {desc.nq} joints"):
@@ -155,7 +174,8 @@ def check_description(desc: RobotDescription,
 def build_description(desc: RobotDescription, out_dir: str | Path | None = None, *,
                       precision: str = "double", compile: bool = True, force: bool = False,
                       formulation: str = "auto", progress: Progress | None = None,
-                      load_options: dict[str, Any] | None = None) -> GeneratedFiles:
+                      load_options: dict[str, Any] | None = None,
+                      params: str = "literal") -> GeneratedFiles:
     """Like :func:`build`, from a validated :class:`RobotDescription`.
 
     The folder is up to date, and left alone, when its build stamp holds the same
@@ -195,7 +215,7 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
             remove += [p.name for p in stale_extensions(out, old, keep=out / STAMP)]
         owned = set()
     wanted = {"source_sha256": desc.sha256, "versions": versions(),
-              "options": build_options(precision, formulation, load_options)}
+              "options": build_options(precision, formulation, load_options, params)}
     if not force and not remove and old is not None and old.get("name") == desc.name:
         reason = stale_reason(out, wanted, compile)
         if reason is None and (not compile or find_extension(out, old) is not None):
@@ -207,7 +227,7 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
         elif built_by != __version__:
             progress.say(f"rebuild   {out}: built by ctcgen {built_by}")
 
-    kernels = derive_kernels(desc, formulation, progress)
+    kernels = derive_kernels(desc, formulation, progress, params)
     with progress.stage("generate"):
         manifest, files = render_sources(desc, kernels, precision, formulation, load_options)
     foreign = foreign_files(out, list(files), owned) if out.is_dir() else []
@@ -244,19 +264,20 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
 
 
 def build_kernel(desc: RobotDescription, out_dir: str | Path, *,
-                 precision: str = "double") -> Kernel:
+                 precision: str = "double", params: str = "literal") -> Kernel:
     """Build ``desc`` into ``out_dir`` (left alone when up to date, as by
     :func:`build_description`) and load its kernel: how a stage above the pipeline
     (the plant models of ``ctcgen simulate``) gets a kernel of a description it made."""
     from ctcgen.bindings.kernel import load_kernel
 
-    build_description(desc, out_dir, precision=precision)
+    build_description(desc, out_dir, precision=precision, params=params)
     return load_kernel(out_dir)
 
 
 #: The options a build records and verify/simulate reuse, with their defaults.
 REUSED_OPTIONS = {"precision": "double", "formulation": "auto", "mimic": "reject",
-                  "strict": False, "overlay": None, "settling_time": None}
+                  "strict": False, "overlay": None, "settling_time": None,
+                  "params": "literal"}
 
 
 def recorded_options(out_dir: str | Path) -> dict[str, Any] | None:

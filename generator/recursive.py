@@ -62,7 +62,7 @@ class Body:
 _UPPER = [(r, c) for r in range(3) for c in range(r, 3)]
 
 #: A spatial inertia: (mass, first moment h = m c, inertia about the origin).
-SpatialInertia: TypeAlias = tuple[float, ca.SX, ca.SX]
+SpatialInertia: TypeAlias = tuple[float | ca.SX, ca.SX, ca.SX]
 
 
 def _snap(a: np.ndarray) -> np.ndarray:
@@ -183,15 +183,21 @@ class Model:
     nq: int
     gravity: np.ndarray
     spin: bool
+    #: With ``--params runtime``: the SX symbol of pi (13 nq), from which every body's
+    #: spatial inertia is read (:func:`body_inertia`); None: the bodies' numbers, as
+    #: literals.
+    params: ca.SX | None = None
 
     @classmethod
-    def of(cls, desc: RobotDescription) -> Model:
+    def of(cls, desc: RobotDescription, params: ca.SX | None = None) -> Model:
         """The model of ``desc``; ``spin`` is True where it gives the mass matrix
-        fewer operations after CSE than without (each variant's CRBA built once)."""
+        fewer operations after CSE than without (each variant's CRBA built once).
+        ``params``: pi's symbol, for kernels that read the parameters at run time."""
         bodies, gravity = tuple(merged_bodies(desc)), np.array(desc.gravity)
-        variants = {spin: cls(bodies, desc.nq, gravity, spin) for spin in (True, False)}
+        variants = {spin: cls(bodies, desc.nq, gravity, spin, params) for spin in (True, False)}
         q = ca.SX.sym("q", desc.nq)
-        counts = {spin: count_operations(ca.Function("M", [q], ca.cse([crba(model, q)])))
+        ins = [q] if params is None else [q, params]
+        counts = {spin: count_operations(ca.Function("M", ins, ca.cse([crba(model, q)])))
                   for spin, model in variants.items()}
         return variants[counts[True] < counts[False]]
 
@@ -260,6 +266,11 @@ def rnea(model: Model, q: ca.SX, qd: ca.SX | None, qdd: ca.SX | None,
     N: dict[int, ca.SX] = {}
     for b in model.bodies:
         wi, dwi, ai = w[b.index], dw[b.index], acc[b.index]
+        if model.params is not None:  # pi at run time: f = m a + dw x h + w x (w x h),
+            m_, h, Io = body_inertia(model, b)  # n = Io dw + w x (Io w) + h x a
+            F[b.index] = m_ * ai + _cross(dwi, h) + _cross(wi, _cross(wi, h))
+            N[b.index] = ca.mtimes(Io, dwi) + _cross(wi, ca.mtimes(Io, wi)) + _cross(h, ai)
+            continue
         c, m, Ic = _const(b.com), b.mass, _const(b.inertia)
         ac = ai + _cross(dwi, c) + _cross(wi, _cross(wi, c))
         f = m * ac
@@ -282,7 +293,7 @@ def composite_inertias(model: Model, q: ca.SX,
                        X: list[tuple[ca.SX, ca.SX]]) -> dict[int, SpatialInertia]:
     """Per body, its subtree's spatial inertia in its own frame: (mass, first
     moment h = m c, inertia about the origin), leaves accumulated first."""
-    own = {b.index: _body_inertia(b) for b in model.bodies}
+    own = {b.index: body_inertia(model, b) for b in model.bodies}
     m = {i: y[0] for i, y in own.items()}
     h = {i: y[1] for i, y in own.items()}
     J = {i: y[2] for i, y in own.items()}
@@ -364,7 +375,7 @@ def momentum_jacobian(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
             w, v = ca.mtimes(R.T, w_p), ca.mtimes(R.T, v_p - _cross(p, w_p))
         V[b.index] = (w + s[0] * qd[b.index], v + s[1] * qd[b.index])
         S[b.index], Sd[b.index] = s, _motion_cross(V[b.index], s)
-        H[b.index] = _inertia_action(_body_inertia(b), V[b.index])
+        H[b.index] = _inertia_action(body_inertia(model, b), V[b.index])
     for b in reversed(model.bodies):  # subtree momenta, leaves first
         if b.parent >= 0:
             n_p, f_p = _force_to_parent(X[b.index], H[b.index])
@@ -416,8 +427,10 @@ def cheapest_coriolis(model: Model, q: ca.SX, qd: ca.SX, M: ca.SX) -> Route:
     with every route's count. ``M`` is the mass matrix the AD routes differentiate
     (armature included or not: it is constant in q)."""
     routes = coriolis_routes(model, q, qd, M)
-    operations = {name: count_operations(hoist_trig(ca.Function("c", [q, qd], ca.cse([C]),
-                                                                ["q", "qd"], ["C"])))
+    ins, names = ([q, qd], ["q", "qd"]) if model.params is None else \
+        ([model.params, q, qd], ["p", "q", "qd"])
+    operations = {name: count_operations(hoist_trig(ca.Function("c", ins, ca.cse([C]),
+                                                                names, ["C"])))
                   for name, C in routes.items()}
     best = min(operations, key=operations.__getitem__)
     return Route(best, routes[best], operations)
@@ -455,6 +468,14 @@ def coriolis(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
         v_i = (v_p[0] + s_i[0] * qd[b.index], v_p[1] + s_i[1] * qd[b.index])
         S[b.index], V[b.index] = s_i, v_i
         Sd[b.index] = _motion_cross(v_i, s_i)
+        if model.params is not None:  # pi at run time: the body's inertia moved to the
+            m_, h_b, Io_b = body_inertia(model, b)  # world origin (parallel axes)
+            hr = ca.mtimes(Rw, h_b)
+            Io = ca.mtimes(ca.mtimes(Rw, Io_b), Rw.T) \
+                + m_ * (ca.dot(pw, pw) * ca.SX.eye(3) - ca.mtimes(pw, pw.T)) \
+                + 2 * ca.dot(pw, hr) * ca.SX.eye(3) - ca.mtimes(pw, hr.T) - ca.mtimes(hr, pw.T)
+            Y[b.index] = (m_, m_ * pw + hr, Io)
+            continue
         c = pw + ca.mtimes(Rw, _const(b.com))
         Ic = ca.mtimes(ca.mtimes(Rw, _const(b.inertia)), Rw.T)
         h = b.mass * c
@@ -571,9 +592,16 @@ def joint_regressor(qd: ca.SX, qdd: ca.SX) -> ca.SX:
     return Y
 
 
-def _body_inertia(b: Body) -> tuple[float, ca.SX, ca.SX]:
+def body_inertia(model: Model, b: Body) -> SpatialInertia:
     """The body's spatial inertia in its own frame: (mass, first moment h = m c,
-    inertia about the origin)."""
+    inertia about the origin): the body's numbers, or, with ``model.params``, its ten
+    entries of pi (:data:`BODY_PARAMETERS`), a new SX each call."""
+    if model.params is not None:
+        p = model.params[10 * b.index:10 * b.index + 10]
+        Io = ca.SX(3, 3)
+        for k, (r, c_) in enumerate(_INERTIA_ENTRIES):
+            Io[r, c_] = Io[c_, r] = p[4 + k]
+        return p[0], p[1:4], Io
     c = b.com
     return b.mass, _const(b.mass * c), _const(b.inertia + b.mass * (c @ c * np.eye(3)
                                                                     - np.outer(c, c)))
@@ -643,15 +671,31 @@ class RecursiveFormulation:
     _base: list[BaseParameters] = field(default_factory=list, repr=False, compare=False)
 
     @classmethod
-    def of(cls, desc: RobotDescription) -> RecursiveFormulation:
-        """The formulation of ``desc``: :meth:`Model.of` and the actuated joints' data."""
+    def of(cls, desc: RobotDescription, runtime: bool = False) -> RecursiveFormulation:
+        """The formulation of ``desc``: :meth:`Model.of` and the actuated joints' data.
+        ``runtime``: the expressions read pi from an SX input ``p`` (:attr:`params`)
+        instead of holding the description's numbers (``--params runtime``)."""
         joints = desc.actuated
-        return cls(Model.of(desc), np.array([j.armature for j in joints]),
+        params = ca.SX.sym("p", 13 * desc.nq) if runtime else None
+        return cls(Model.of(desc, params), np.array([j.armature for j in joints]),
                    np.array([j.viscous for j in joints]), np.array([j.coulomb for j in joints]))
+
+    @property
+    def params(self) -> ca.SX | None:
+        """The SX symbol of pi, (13 nq,), that the expressions read at run time, or None
+        (the description's numbers are literals)."""
+        return self.model.params
+
+    def _joint_parameter(self, k: int) -> ca.SX:
+        """Per joint, :data:`JOINT_PARAMETERS` ``[k]``, (nq, 1): literals, or pi's entries."""
+        p, n = self.model.params, self.model.nq
+        if p is None:
+            return _const((self.viscous, self.coulomb, self.armature)[k])
+        return ca.vertcat(*[p[10 * n + 3 * j + k] for j in range(n)])
 
     def mass_matrix(self, q: ca.SX) -> ca.SX:
         """M = CRBA + diag(armature), (nq, nq)."""
-        return crba(self.model, q) + ca.diag(_const(self.armature))
+        return crba(self.model, q) + ca.diag(self._joint_parameter(2))
 
     def coriolis_matrix(self, q: ca.SX, qd: ca.SX) -> Route:
         """C by the cheapest route of :func:`coriolis_routes` (:func:`cheapest_coriolis`
@@ -664,7 +708,7 @@ class RecursiveFormulation:
 
     def friction_force(self, qd: ca.SX) -> ca.SX:
         """u_f = -(viscous qd + coulomb sign(qd)), (nq, 1)."""
-        return -(_const(self.viscous) * qd + _const(self.coulomb) * ca.sign(qd))
+        return -(self._joint_parameter(0) * qd + self._joint_parameter(1) * ca.sign(qd))
 
     def nonlinear_effects(self, q: ca.SX, qd: ca.SX) -> ca.SX:
         """h = C qd + G - u_f = rnea(q, qd, 0) - u_f, (nq, 1)."""
@@ -672,7 +716,7 @@ class RecursiveFormulation:
 
     def inverse_dynamics(self, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> ca.SX:
         """u = M qdd + C qd + G - u_f = rnea(q, qd, qdd) + armature qdd - u_f, (nq, 1)."""
-        return (rnea(self.model, q, qd, qdd) + _const(self.armature) * qdd
+        return (rnea(self.model, q, qd, qdd) + self._joint_parameter(2) * qdd
                 - self.friction_force(qd))
 
     # the regressors: methods the Lagrangian formulation lacks (make_kernels skips them)
