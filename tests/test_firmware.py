@@ -31,7 +31,7 @@ import pytest
 from ctcgen.bindings.build import extension_source
 from ctcgen.verify import relative_error
 
-from helpers import ROOT, build_sources
+from helpers import ROOT, at_root, build_sources
 
 HERE = ROOT / "tests" / "firmware"
 M4F = ["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard", "-O2"]
@@ -264,6 +264,37 @@ def test_portable_files_compile_strictly_for_cortex_m4(precision: str, tmp_path:
                                    "-I", str(out), "-c", str(out / unit), "-o",
                                    str(tmp_path / "unit.o")], capture_output=True, text=True)
             assert proc.returncode == 0, f"{unit}: {proc.stderr}"
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_runtime_params_build_compiles_strictly_for_cortex_m4(precision: str,
+                                                              tmp_path: Path) -> None:
+    """A --params runtime build (every function takes NAME_params_t *p) compiles for the
+    Cortex-M4F as strictly as the literal one (compile only); its firmware example runs
+    on the host."""
+    import ctcgen
+
+    need("arm-none-eabi-gcc")
+    out = tmp_path / "arm3"
+    with at_root():
+        ctcgen.build("examples/arm3.yaml", out, precision=precision, params="runtime",
+                     compile=False, force=True)
+    for unit in ("arm3.c", "arm3_sim.c"):
+        obj = tmp_path / f"{unit}.o"
+        proc = subprocess.run(["arm-none-eabi-gcc", *M4F, "-std=c99", "-pedantic", "-Wall",
+                               "-Wextra", "-Wshadow", "-Wconversion", "-Werror",
+                               *(["-Wdouble-promotion"] if precision == "float" else []),
+                               "-I", str(out), "-c", str(out / unit), "-o", str(obj)],
+                              capture_output=True, text=True)
+        assert proc.returncode == 0, f"{unit}: {proc.stderr}"
+    assert "arm3_params_t" in (out / "arm3.h").read_text()
+    if shutil.which("make") and shutil.which("gcc"):  # the example's loop, on the host
+        flags = "-std=c99 -O2 -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Werror" + (
+            " -Wdouble-promotion" if precision == "float" else "")
+        proc = subprocess.run(["make", "-C", str(out / "firmware"), "host", f"CFLAGS={flags}"],
+                              capture_output=True, text=True)
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        assert "largest |q - q_ref|" in proc.stdout
 
 
 def test_missing_newlib_skips_with_the_reason(tmp_path: Path,
