@@ -210,8 +210,9 @@ def table(robot: str, rows: dict[str, dict[str, float]]) -> str:
         mark = "" if target is None else (" (target <= 1.5)" if r["ratio"] <= target
                                           else " (**over 1.5**)")
         ops = ("-", "-") if r["literal_ops"] is None else (r["literal_ops"], r["runtime_ops"])
+        ratio = f"{r['ratio']:.3f}" if target is not None else f"{r['ratio']:.2f}"
         lines.append(f"| {name} | {r['literal_ns']:.0f} | {r['runtime_ns']:.0f} | "
-                     f"{r['ratio']:.2f}{mark} | {ops[0]} | {ops[1]} |")
+                     f"{ratio}{mark} | {ops[0]} | {ops[1]} |")
     return "\n".join(lines)
 
 

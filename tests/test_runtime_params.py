@@ -311,3 +311,7 @@ def test_header_documents_the_parameters(kernels: Kernels) -> None:
     for fn in rt.manifest["functions"]:
         if fn["name"] not in ("gains_from_settling_time", "default_gains"):
             assert f"int arm3_{fn['name']}(const arm3_params_t *p," in header, fn["name"]
+    assert max(len(ln) for ln in header.splitlines()) <= 100
+    for doc in header.split("/**")[1:]:  # each doc's @param descriptions in one column
+        params = [ln for ln in doc.split("*/")[0].splitlines() if "@param[" in ln]
+        assert len({len(ln) - len(ln.split(maxsplit=3)[-1]) for ln in params}) <= 1, params
