@@ -107,9 +107,12 @@ class Kernel:
                 f"{self.out_dir}>")
 
     def __reduce__(self) -> tuple[Any, ...]:
-        """Pickled as its folder (absolute) and the hash of the sources it was built from;
-        unpickling loads that folder again, e.g. in a process pool started with spawn."""
-        return (_reload, (str(Path(self.out_dir).resolve()), self.manifest["sources_sha256"]))
+        """Pickled as its folder (absolute) and the hash of the sources it was built from
+        (and :attr:`params`, with run-time parameters); unpickling loads that folder
+        again, e.g. in a process pool started with spawn."""
+        params = None if self._p_view is None else self._p_view.tolist()
+        return (_reload, (str(Path(self.out_dir).resolve()), self.manifest["sources_sha256"],
+                          params))
 
     # ------------------------------------------------------------ run-time parameters
 
@@ -469,13 +472,16 @@ for _spec in TABLE:
 del _spec
 
 
-def _reload(out_dir: str, sources_sha256: str) -> Kernel:
-    """Unpickle a :class:`Kernel`: load its folder, which must still hold that build."""
+def _reload(out_dir: str, sources_sha256: str, params: list[float] | None = None) -> Kernel:
+    """Unpickle a :class:`Kernel`: load its folder, which must still hold that build
+    (and set its run-time parameters, if it had them)."""
     kernel = load_kernel(out_dir)
     if kernel.manifest["sources_sha256"] != sources_sha256:
         raise RuntimeError(f"{out_dir}: rebuilt since this kernel was pickled (sources "
                            f"{sources_sha256[:12]}, now {kernel.manifest['sources_sha256'][:12]}); "
                            f"load it again with ctcgen.load({out_dir!r})")
+    if params is not None:
+        kernel.params = params
     return kernel
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import pickle
 from pathlib import Path
 from typing import Any
 
@@ -248,6 +249,11 @@ def test_python_api(kernels: Kernels) -> None:
     finally:
         rt.params_default()
     np.testing.assert_array_equal(bound(), u0)
+    rt.params[0] += 1.0  # a pickled kernel keeps its parameters
+    try:
+        np.testing.assert_array_equal(pickle.loads(pickle.dumps(rt)).params, rt.params)
+    finally:
+        rt.params_default()
     for what in ("params", "params_default", "add_payload"):
         with pytest.raises(AttributeError, match="--params runtime"):
             attr = getattr(lit, what)
