@@ -321,3 +321,41 @@ def test_header_documents_the_parameters(kernels: Kernels) -> None:
     for doc in header.split("/**")[1:]:  # each doc's @param descriptions in one column
         params = [ln for ln in doc.split("*/")[0].splitlines() if "@param[" in ln]
         assert len({len(ln) - len(ln.split(maxsplit=3)[-1]) for ln in params}) <= 1, params
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+@pytest.mark.parametrize("cc", ["gcc", "clang"])
+def test_runtime_c_compiles_strictly(cc: str, precision: str, tmp_path: Path) -> None:
+    """NAME.c and NAME_sim.c of a runtime build compile with every warning an error, need
+    only libm (no malloc) and export just the API, the two parameter helpers included."""
+    import json
+    import shutil
+    import subprocess
+
+    if shutil.which(cc) is None or shutil.which("nm") is None:
+        pytest.skip(f"{cc} or nm is not installed")
+    out = tmp_path / "arm3"
+    with at_root():
+        ctcgen.build("examples/arm3.yaml", out, precision=precision, params="runtime",
+                     compile=False, force=True)
+    manifest = json.loads((out / "manifest.json").read_text())
+    api = {f["c_name"] for f in manifest["functions"]}
+    helpers = {"arm3_params_default", "arm3_params_add_payload"}
+    libm = {"sin", "cos", "sqrt", "fabs", "memset", "memcpy"}
+    libm |= {f + "f" for f in libm}
+    flags = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Wshadow", "-Wconversion",
+             "-Werror", *(["-Wdouble-promotion"] if precision == "float" else [])]
+    for unit in ("arm3.c", "arm3_sim.c"):
+        obj = tmp_path / f"{unit}.o"
+        proc = subprocess.run([cc, *flags, "-I", str(out), "-c", str(out / unit), "-o",
+                               str(obj)], capture_output=True, text=True)
+        assert proc.returncode == 0, f"{unit}: {proc.stderr}"
+        nm = subprocess.run(["nm", "-u", str(obj)], capture_output=True, text=True,
+                            check=True).stdout.split()
+        undefined = {s for s in nm if s != "U"} - {"_GLOBAL_OFFSET_TABLE_"}
+        assert undefined <= libm | api, f"{unit}: {sorted(undefined - libm - api)}"
+        defined = set(subprocess.run(["nm", "-g", "--defined-only", str(obj)],
+                                     capture_output=True, text=True,
+                                     check=True).stdout.split()[2::3])
+        want = {f["c_name"] for f in manifest["functions"] if f["c_file"] == unit}
+        assert defined == (want | helpers if unit == "arm3.c" else want), unit
