@@ -233,6 +233,9 @@ def test_python_api(kernels: Kernels) -> None:
                                    2 * u0, rtol=1e-13)  # the batch passes p too
         rt.params = list(3 * rt.default_params)
         np.testing.assert_allclose(bound(), 3 * u0, rtol=1e-13)
+        Q, QD, QDD = (np.ascontiguousarray(np.stack([x, x])) for x in (q, qd, qdd))
+        np.testing.assert_allclose(rt.bind("inverse_dynamics", Q, QD, QDD)(),
+                                   [3 * u0, 3 * u0], rtol=1e-13)  # a bound batch too
         np.testing.assert_allclose(rt.regressor(q, qd, qdd) @ rt.params, 3 * u0, rtol=1e-12)
         for bad in (rt.params[:-1], np.zeros((2, len(rt.params))), ["a"] * len(rt.params)):
             with pytest.raises(ValueError, match="params: pi must"):
