@@ -298,7 +298,8 @@ def runtime_params(desc: RobotDescription, kernels: KernelSet, real: str) -> dic
                                             [c_literal(x, real) for x in pars.values],
                                             strict=True)],
             "bodies": [{"index": i, "link": lk, "c_link": c_name(lk)}
-                       for i, lk in enumerate(links)]}
+                       for i, lk in enumerate(links)],
+            "body_list": ", ".join(f"{i} {c_name(lk)}" for i, lk in enumerate(links))}
 
 
 #: The firmware example's controller rate (CONTROL_RATE_HZ of example.c.j2) [Hz].
