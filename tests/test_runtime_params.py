@@ -165,6 +165,39 @@ def test_identified_params_equal_a_rebuilt_kernel(kernels: Kernels, name: str,
     np.testing.assert_array_equal(rt.params, rt.default_params)
 
 
+def test_identified_pi_equals_the_kernel_rebuilt_from_the_identified_yaml(
+        kernels: Kernels, tmp_path: Path) -> None:
+    """The loop of issue 14 closed at run time: identify a log of a modified arm3
+    against the example (consistent fit), load the identified pi into the runtime kernel,
+    and it equals a literal build of IDENTIFIED.yaml to 1e-10."""
+    pytest.importorskip("cvxpy")
+    from ctcgen.logs import write_log
+
+    rt = kernels("arm3")
+    desc = load_description(_path("arm3"))
+    true = _build(_write(modified(desc), tmp_path / "true.yaml"), tmp_path / "true")
+    t = np.arange(0.0, 4.0, 2e-3)
+    w = 2 * np.pi * 0.25 * np.arange(1, 4)
+    phase = np.arange(desc.nq)[:, None] + np.arange(1, 4)[None, :]
+    q = np.stack([0.3 * np.sin(np.outer(t, w) + phase[j]).sum(axis=1) for j in range(3)],
+                 axis=1) * np.array([1.0, 1.0, 0.2]) + np.array([0.0, 0.0, 0.1])
+    qd = np.gradient(q, t, axis=0)
+    qdd = np.gradient(qd, t, axis=0)  # any smooth states do: u is computed from them
+    write_log(tmp_path / "log.csv", desc.joint_names, t, q, true.inverse_dynamics(q, qd, qdd),
+              qd, qdd)
+    r = ctcgen.identify(desc, [tmp_path / "log.csv"])
+    assert r.description is not None
+    r.write_yaml(tmp_path / "identified.yaml")
+    rebuilt = _build(tmp_path / "identified.yaml", tmp_path / "identified")
+    np.testing.assert_allclose(rebuilt.default_params, r.pi, rtol=1e-9, atol=1e-12)
+    try:
+        rt.params = r.pi
+        identified = load_description(tmp_path / "identified.yaml")
+        _assert_close(_outputs(rt, identified), _outputs(rebuilt, identified), 1e-10, "arm3")
+    finally:
+        rt.params_default()
+
+
 def test_payload_equals_a_fixed_link(kernels: Kernels, tmp_path: Path) -> None:
     """add_payload (Python and C) equals the description with the payload fixed to the
     body, to 1e-10; two payloads add up."""
