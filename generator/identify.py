@@ -338,6 +338,7 @@ def identify(robot: RobotDescription | str | os.PathLike[str],
         Yb = np.concatenate([s.smooth(regressor(s.q, s.qd, s.qdd))[s.keep]
                              for s in samples])  # (N, nq, nb)
     u = np.concatenate([s.smooth(s.u)[s.keep] for s in samples])
+    use = np.concatenate([s.used() for s in samples])  # (N, nq): the equations fitted
     n, nq, nb = Yb.shape
     if n <= nb:
         last = samples[-1]
@@ -349,7 +350,7 @@ def identify(robot: RobotDescription | str | os.PathLike[str],
     with progress.stage("fit", f"weighted least squares, {n * nq} equations, {nb} unknowns"):
         correlation = np.concatenate([np.full(len(s.t[s.keep]), s.filter.correlation)
                                       for s in samples])
-        ls = _weighted_least_squares(Yb, u, base, correlation)
+        ls = _weighted_least_squares(Yb, u, base, correlation, use)
     scales = parameter_scales(desc, pi0, samples)
     solver = ""
     if consistent:
@@ -372,8 +373,9 @@ def identify(robot: RobotDescription | str | os.PathLike[str],
     return Identification(
         original=desc, description=identified, base=base, consistent=consistent, pi=pi,
         pi_b=pi_b, pi_b_ls=ls.x, pi_description=pi0, std=ls.std, sigma=ls.sigma,
-        rms_description=_rms(u - u_desc), rms_ls=_rms(u - np.einsum("njb,b->nj", Yb, ls.x)),
-        rms=_rms(u - u_fit), cond=ls.cond, cond_unscaled=ls.cond_unscaled, samples=n,
+        rms_description=_rms(u - u_desc, use),
+        rms_ls=_rms(u - np.einsum("njb,b->nj", Yb, ls.x), use), rms=_rms(u - u_fit, use),
+        cond=ls.cond, cond_unscaled=ls.cond_unscaled, samples=n,
         logs=tuple(s.path for s in samples), filters=tuple(s.filter.text() for s in samples),
         ignored=tuple(s.ignored for s in samples), t=np.concatenate([s.t[s.keep] for s in samples]),
         segments=tuple(segments), u=u, u_fit=u_fit, u_description=u_desc,
@@ -382,8 +384,11 @@ def identify(robot: RobotDescription | str | os.PathLike[str],
         seconds=time.perf_counter() - start)
 
 
-def _rms(r: np.ndarray) -> np.ndarray:
-    return np.asarray(np.sqrt(np.mean(r ** 2, axis=0)))
+def _rms(r: np.ndarray, use: np.ndarray | None = None) -> np.ndarray:
+    """RMS per joint of ``r`` (N, nq), over the equations ``use`` (N, nq) (default all)."""
+    if use is None:
+        return np.asarray(np.sqrt(np.mean(r ** 2, axis=0)))
+    return np.asarray(np.sqrt(np.sum(r ** 2 * use, axis=0) / np.maximum(use.sum(axis=0), 1)))
 
 
 def _base_regressor(form: Any) -> Any:
@@ -422,25 +427,30 @@ class _LeastSquares:
 
 
 def _weighted_least_squares(Yb: np.ndarray, u: np.ndarray, base: BaseParameters,
-                            correlation: np.ndarray) -> _LeastSquares:
+                            correlation: np.ndarray, use: np.ndarray | None = None
+                            ) -> _LeastSquares:
     """OLS, then WLS with joint j's rows weighted by 1 / sigma_j. ``correlation`` (N,):
     per sample, how many consecutive samples share one sample's worth of noise (1 for
     logs used as they are; rate / (2 cutoff) for low-passed ones, whose residuals are
     correlated over that many samples): the covariance is the sandwich
     (A^T A)^-1 (sum_k c_k a_k^T a_k) (A^T A)^-1 s^2, which is s^2 (A^T A)^-1 for
-    independent samples."""
+    independent samples. ``use`` (N, nq) bool: the equations fitted (default all); the
+    others get weight 0."""
     n, nq, nb = Yb.shape
+    if use is None:
+        use = np.ones((n, nq), dtype=bool)
+    Yb, u = Yb * use[:, :, None], u * use
     A = Yb.reshape(n * nq, nb)
     x0 = _solve(A, u.reshape(-1), base)[0]
     r = u - np.einsum("njb,b->nj", Yb, x0)
-    dof = n - nb / nq
+    dof = np.maximum(use.sum(axis=0) - nb / nq, 1.0)
     sigma = np.sqrt(np.sum(r ** 2, axis=0) / dof)
-    floor = SIGMA_FLOOR * max(float(np.max(_rms(u))), np.finfo(float).tiny)
+    floor = SIGMA_FLOOR * max(float(np.max(_rms(u, use))), np.finfo(float).tiny)
     sigma = np.maximum(sigma, floor)
     w = np.tile(1.0 / sigma, n)
     Aw, bw = A * w[:, None], u.reshape(-1) * w
     x, scale, R, c, Vt, sv = _solve(Aw, bw, base)
-    s2 = float(np.sum((Aw @ x - bw) ** 2)) / (n * nq - nb)
+    s2 = float(np.sum((Aw @ x - bw) ** 2)) / max(int(use.sum()) - nb, 1)
     inverse = (Vt.T / sv ** 2) @ Vt  # ((A S^-1)^T (A S^-1))^-1
     As = Aw / scale
     rows = np.repeat(correlation, nq)
@@ -636,8 +646,11 @@ def _eigs(p: np.ndarray) -> str:
 
 def _link(lk: Link, p: np.ndarray) -> Link | None:
     """The link with the ten parameters ``p`` (its frame), or None when they are not a
-    physical body that the description accepts (mass > 0, inertia about the COM
-    positive semi-definite)."""
+    physical body that the description accepts without a warning (mass > 0, inertia
+    about the COM positive semi-definite and within the triangle inequalities, the
+    tolerances of :mod:`ctcgen.validation`). A body's pseudo-inertia J >= 0 implies
+    both; a moving link alone, the body less the links fixed to it, need not satisfy
+    the second."""
     m = float(p[0])
     if m <= 0:
         return None
@@ -647,7 +660,8 @@ def _link(lk: Link, p: np.ndarray) -> Link | None:
     Ic = Io - m * (c @ c * np.eye(3) - np.outer(c, c))
     Ic = 0.5 * (Ic + Ic.T)
     eig = np.linalg.eigvalsh(Ic)
-    if eig[0] < -1e-12 * max(1.0, float(np.max(np.abs(eig)))):
+    tol = 1e-12 * max(1.0, float(np.max(np.abs(eig))))
+    if eig[0] < -tol or eig[0] + eig[1] < eig[2] - tol:
         return None
     return dataclasses.replace(lk, mass=m, com=(float(c[0]), float(c[1]), float(c[2])),
                                inertia=(float(Ic[0, 0]), float(Ic[1, 1]), float(Ic[2, 2]),

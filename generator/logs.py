@@ -49,6 +49,13 @@ CUTOFF_FRACTION = 0.2
 BUTTER_ORDER = 4
 #: Savitzky-Golay polynomial order.
 SAVGOL_ORDER = 3
+#: In a filtered log, a joint's equations are left out of the fit where its estimated
+#: |qd| is below SLOW_SHARE of its largest, and within a Savitzky-Golay window of such a
+#: sample: at a velocity reversal Coulomb friction's sign(qd) switches u (and a joint
+#: that sticks dwells there, its friction anywhere within +-coulomb, which a simulated
+#: log shows as qd chattering about zero from one step to the next); the filtered
+#: derivatives cannot follow either, and their equations would bias the fit.
+SLOW_SHARE = 0.02
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,6 +90,7 @@ class Filter:
     window: int | None = None  # Savitzky-Golay window [samples]
     polyorder: int = SAVGOL_ORDER
     trimmed: int = 0  # samples dropped at each end
+    slow: tuple[float, ...] = ()  # per joint, the share of its equations left out (kept rows)
 
     @property
     def correlation(self) -> float:
@@ -94,13 +102,16 @@ class Filter:
         """One line for the report."""
         if self.cutoff is None:
             return (f"none: qd and qdd as logged ({self.rate:.6g} Hz mean sample rate)")
+        slow = ", ".join(f"{100 * x:.3g} %" for x in self.slow)
         return (f"zero-phase Butterworth low-pass (order {self.order}, applied forward and "
                 f"backward by scipy.signal.filtfilt) at {self.cutoff:.3g} Hz on q, then "
                 f"Savitzky-Golay (scipy.signal.savgol_filter, order {self.polyorder}, window "
                 f"{self.window} samples) for q, qd, qdd; the same low-pass on u and on the "
                 f"regressor's columns; {self.rate:.6g} Hz sampling, {self.trimmed} samples "
                 f"dropped at each end; the std counts the residuals as correlated over "
-                f"{self.correlation:.3g} samples")
+                f"{self.correlation:.3g} samples; equations left out near velocity reversals "
+                f"(|qd| below {100 * SLOW_SHARE:g} % of its peak, and a window around), per "
+                f"joint: {slow}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -108,6 +119,8 @@ class Samples:
     """One log as the fit uses it, after :func:`estimate`: t (N,), q, qd, qdd (as
     logged, or estimated) and u (as logged) of shape (N, nq), the file line of each
     sample (N,); ``keep``, the samples that the fit uses (the filters' edges dropped);
+    ``use`` (N, nq) bool, per sample and joint whether the fit uses that joint's
+    equation (None: all; see SLOW_SHARE) and :meth:`used`, its kept rows;
     :meth:`smooth`, the low-pass filter that the fit applies to u and, alike, to the
     columns of the regressor (Gautier's parallel filtering: filter(Y pi) = filter(Y)
     pi, so both sides of u = Y pi see the same filter)."""
@@ -122,6 +135,14 @@ class Samples:
     filter: Filter
     keep: slice = field(default_factory=lambda: slice(None))
     ignored: tuple[str, ...] = field(default=())
+    use: np.ndarray | None = None  # (N, nq) bool; None: every equation
+
+    def used(self) -> np.ndarray:
+        """``use`` of the kept samples, (n_kept, nq) bool."""
+        n = len(self.t[self.keep])
+        if self.use is None:
+            return np.ones((n, self.q.shape[1]), dtype=bool)
+        return self.use[self.keep]
 
     def smooth(self, x: np.ndarray) -> np.ndarray:
         """The zero-phase low-pass filter along the first axis (samples) of ``x``; ``x``
@@ -303,9 +324,24 @@ def estimate(log: Log, cutoff: float | None = None) -> Samples:
         return np.asarray(savgol_filter(x, window, SAVGOL_ORDER, deriv=deriv, delta=step,
                                         axis=0))
 
-    return Samples(log.path, log.t, sg(q_f, 0), sg(q_f, 1), sg(q_f, 2), log.u, log.lines,
-                   Filter(rate, fc, BUTTER_ORDER, window, SAVGOL_ORDER, trim),
-                   slice(trim, log.n - trim), log.ignored)
+    q_s, qd_s, qdd_s = sg(q_f, 0), sg(q_f, 1), sg(q_f, 2)
+    use = ~near_slow(qd_s, window)
+    kept = use[trim:log.n - trim]
+    slow = tuple(float(x) for x in 1.0 - np.mean(kept, axis=0))
+    return Samples(log.path, log.t, q_s, qd_s, qdd_s, log.u, log.lines,
+                   Filter(rate, fc, BUTTER_ORDER, window, SAVGOL_ORDER, trim, slow),
+                   slice(trim, log.n - trim), log.ignored, use)
+
+
+def near_slow(qd: np.ndarray, window: int) -> np.ndarray:
+    """(N, nq) bool: within ``window`` samples of a sample where the joint's |qd| is
+    below SLOW_SHARE of its largest |qd| (``qd`` (N, nq), the estimated velocity)."""
+    peak = np.max(np.abs(qd), axis=0)
+    slow = (np.abs(qd) < SLOW_SHARE * peak).astype(float)
+    kernel = np.ones(2 * window + 1)
+    spread = np.stack([np.convolve(slow[:, j], kernel, mode="same")
+                       for j in range(qd.shape[1])], axis=1) if len(qd) else slow
+    return np.asarray(spread > 0.5)
 
 
 def write_log(path: str | os.PathLike[str], joint_names: tuple[str, ...], t: np.ndarray,

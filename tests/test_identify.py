@@ -5,10 +5,12 @@ robot (masses x0.8..1.2, COMs shifted by about 1 cm, the example's friction and 
 increased) is driven along a multi-sine trajectory, its efforts come from its own
 compiled kernel, and the log is identified against the example without friction and
 armature (the description). Without noise, with the exact
-qd and qdd in the log, least squares recovers pi_b to 1e-6; with noise (q: 1e-4 rad or
-m, u: 2 % of each joint's effort RMS, Gaussian; no qd/qdd in the log, so they are
-filtered), the identified kernel predicts the true efforts on another trajectory, and
-tracks it under computed torque, at least 10 times better than the description.
+qd and qdd in the log, least squares recovers pi_b to 1e-6, and the consistent fit is
+physical and builds; a noisy log (q: 1e-4 rad or m, u: 2 % of each joint's effort RMS,
+Gaussian; no qd/qdd) gives a least-squares fit that is not physical, which is not
+written. The same chain through ``ctcgen excite`` and ``ctcgen simulate`` (a closed
+loop on the true robot), with the prediction and tracking on another trajectory, is
+tests/test_identify_e2e.py.
 """
 from __future__ import annotations
 
@@ -165,12 +167,6 @@ def test_several_logs_are_stacked(arm3: Case, tmp_path: Path) -> None:
 
 
 @pytest.fixture(scope="module")
-def original(arm3: Case) -> object:
-    """The kernel of the description."""
-    return build_kernel(arm3.desc, arm3.base / "original")
-
-
-@pytest.fixture(scope="module")
 def noisy_log(arm3: Case) -> Path:
     rng = np.random.default_rng(7)
     u_rms = np.sqrt(np.mean(arm3.u ** 2, axis=0))
@@ -178,39 +174,6 @@ def noisy_log(arm3: Case) -> Path:
     write_log(path, arm3.desc.joint_names, arm3.t, arm3.q + rng.normal(0, Q_NOISE, arm3.q.shape),
               arm3.u + rng.normal(0, 1, arm3.u.shape) * U_NOISE * u_rms)
     return path
-
-
-@pytest.fixture(scope="module")
-def noisy(arm3: Case, noisy_log: Path) -> tuple[ctcgen.identify.Identification, object]:
-    r = ctcgen.identify(arm3.desc, [noisy_log])
-    out = arm3.base / "noisy.yaml"
-    r.write_yaml(out)
-    return r, build_kernel(ctcgen.load_description(out), arm3.base / "noisy")
-
-
-@pytest.mark.slow
-def test_noisy_identification_predicts_ten_times_better(arm3: Case, noisy, original) -> None:
-    r, kernel = noisy
-    assert r.filters[0].startswith("zero-phase Butterworth")
-    q, qd, qdd = multisine(arm3.desc, 2, arm3.t)  # another trajectory
-    u = arm3.true_kernel.inverse_dynamics(q, qd, qdd)
-    before = np.sqrt(np.mean((original.inverse_dynamics(q, qd, qdd) - u) ** 2))
-    after = np.sqrt(np.mean((kernel.inverse_dynamics(q, qd, qdd) - u) ** 2))
-    assert before > 10 * after, (before, after)
-
-
-@pytest.mark.slow
-def test_noisy_identification_tracks_ten_times_better(arm3: Case, noisy, original) -> None:
-    _, kernel = noisy
-    q, qd, qdd = multisine(arm3.desc, 2, arm3.t)
-
-    def tracking(k: object) -> float:
-        _, qs, _, _ = k.simulate(k.default_gains(), q[0], qd[0], q, qd, qdd,
-                                 dt=1.0 / RATE, plant=arm3.true_kernel)
-        return float(np.sqrt(np.mean((qs - q) ** 2)))
-
-    before, after = tracking(original), tracking(kernel)
-    assert before > 10 * after, (before, after)
 
 
 def test_a_non_physical_least_squares_fit_is_not_written(arm3: Case, noisy_log: Path,
@@ -382,3 +345,57 @@ def test_import_ctcgen_does_not_import_the_solvers() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_a_moving_link_that_would_break_the_triangle_inequality_takes_the_whole_body() -> None:
+    """arm3's forearm carries the tool (a fixed joint): a change of the body's I_xx that
+    leaves the body physical but the forearm alone within positive semi-definite and
+    outside the triangle inequality (I_xx + I_yy < I_zz about its COM) is written onto
+    the forearm with the whole body, so the YAML loads without an InertiaWarning."""
+    import warnings
+
+    from ctcgen.identify import with_parameters
+    from ctcgen.robot import InertiaWarning
+    from ctcgen.yaml_format import parse_description, to_yaml
+
+    desc = ctcgen.load_description(ROOT / "examples" / "arm3.yaml")
+    pi = RecursiveFormulation.of(desc).parameters().copy()
+    pi[10 * 2 + 4] -= 0.00075  # body 2 (forearm + tool): I_xx about the forearm's origin
+    identified, problems, moved = with_parameters(desc, pi)
+    assert identified is not None and not problems
+    assert moved == ["forearm"]
+    assert [lk.mass for lk in identified.links if lk.name == "tool"] == [0.0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", InertiaWarning)
+        back = parse_description(to_yaml(identified), "identified")
+    np.testing.assert_allclose(RecursiveFormulation.of(back).parameters(), pi, rtol=1e-9,
+                               atol=1e-12)
+
+
+def test_filtered_logs_leave_out_each_joint_s_equations_near_its_velocity_reversals(
+        tmp_path: Path) -> None:
+    """Coulomb friction switches u at a reversal (and a sticking joint dwells there),
+    which the filtered derivatives cannot follow: a joint's equations within a window of
+    |qd| < SLOW_SHARE of its peak are not fitted; a log with qd and qdd keeps them all."""
+    from ctcgen.logs import SLOW_SHARE, estimate
+
+    t = np.arange(0.0, 20.0, 0.001)
+    w = 2 * np.pi * 0.25
+    q = np.column_stack([np.sin(w * t), 0.3 * np.cos(2 * w * t)])
+    path = tmp_path / "reversals.csv"
+    write_log(path, ("shoulder", "elbow"), t, q, q)
+    desc = ctcgen.load_description(ROOT / "examples" / "double_pendulum.yaml")
+    s = estimate(read_log(path, desc))
+    assert s.use is not None and s.filter.window is not None
+    slow = np.abs(s.qd) < SLOW_SHARE * np.max(np.abs(s.qd), axis=0)
+    assert not np.any(s.use[slow])
+    # far (more than a window) from every slow sample, every equation is used
+    far = np.ones_like(s.use)
+    for j in range(2):
+        for k in np.flatnonzero(slow[:, j]):
+            far[max(0, k - s.filter.window):k + s.filter.window + 1, j] = False
+    assert np.all(s.use[far])
+    assert 0.02 < min(s.filter.slow) and max(s.filter.slow) < 0.3
+    assert "equations left out near velocity reversals" in s.filter.text()
+    exact = estimate(read_log(_log(tmp_path, t, derivatives=True), desc))
+    assert exact.use is None and exact.used().all()
