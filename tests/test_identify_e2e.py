@@ -26,6 +26,7 @@ from helpers import ROOT
 
 pytest.importorskip("scipy")
 pytest.importorskip("cvxpy")
+pytestmark = pytest.mark.slow  # one run of the chain: about 30 s on 2 cores
 
 #: Small: 2 periods of 4 s with 4 harmonics, one start; validation: 1 period of 5 s. (With 3
 #: harmonics the optimum leaves the prismatic joint within 2 cm at 1-3 % of its velocity limit,
