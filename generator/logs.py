@@ -21,7 +21,9 @@ When qd and qdd are given for every joint they are used as they are. Otherwise
 ``filtfilt``) and differentiates it with a Savitzky-Golay filter (SciPy's
 ``savgol_filter``, deriv 1 and 2); the fit then applies the same low-pass to u and to
 the regressor's columns (:meth:`Samples.smooth`) and drops the samples near both ends
-where the filters have transients. The log must then be uniformly sampled.
+where the filters have transients, and each joint's equations near its velocity
+reversals, where Coulomb friction switches and a joint may stick (:data:`SLOW_SHARE`,
+``Samples.use``). The log must then be uniformly sampled.
 """
 from __future__ import annotations
 
