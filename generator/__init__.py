@@ -5,8 +5,9 @@
     >>> k = ctcgen.load("generated/pendulum")           # doctest: +SKIP
     >>> k.mass_matrix([0.3])                            # doctest: +SKIP
 
-``ctcgen.verify``, ``ctcgen.simulate``, ``ctcgen.excite`` and ``ctcgen.identify`` are each
-both a function and a submodule of that name. Importing a submodule binds it on the package
+``ctcgen.verify``, ``ctcgen.simulate``, ``ctcgen.animate``, ``ctcgen.excite`` and
+``ctcgen.identify`` are each both a function and a submodule of that name. Importing a
+submodule binds it on the package
 (``import ctcgen.verify`` does, and so does any import of ``ctcgen.verify.something``), so a
 plain lazily imported function would be replaced by the module after the first import.
 Instead the name is always the submodule, made callable: ``ctcgen.verify(...)`` calls
@@ -29,6 +30,7 @@ _LAZY = {
     "gains": ("ctcgen.control", "gains"),
     "verify": ("ctcgen.verify", "verify"),
     "simulate": ("ctcgen.simulate", "simulate"),
+    "animate": ("ctcgen.animate", "animate"),
     "load_scenario": ("ctcgen.scenario", "load_scenario"),
     "base_parameters": ("ctcgen.parameters", "base_parameters"),
     "excite": ("ctcgen.excite", "excite"),

@@ -9,6 +9,7 @@ import contextlib
 import errno
 import os
 import sys
+import time
 import traceback
 import warnings
 from collections.abc import Iterator, Sequence
@@ -60,8 +61,8 @@ DESCRIPTIONS = {
             "M qdd + C qd + G - u_f = u.",
     "simulate": "Build if needed, run a closed-loop scenario in the generated C loop and print "
                 "a summary per joint (settling time and overshoot after each step, peak "
-                "effort, tracking error); optionally write a figure, the samples and the "
-                "summary as JSON.",
+                "effort, tracking error); optionally write a figure, the samples, the "
+                "summary as JSON and an animation of the robot (GIF, MP4 or HTML).",
     "verify": "Build if needed and compare every compiled function with an independent "
               "reference at random and edge states; exit 1 when one is beyond the tolerance.",
     "import": "Convert a URDF into a YAML description, losing nothing that the dynamics use; "
@@ -157,6 +158,15 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--csv", metavar="CSV", help="write the samples")
     m.add_argument("--json", metavar="SUMMARY.json", help="write the summary's numbers (per "
                    "joint and step; see docs/simulation.md)")
+    m.add_argument("--animate", metavar="OUT", help="write an animation of the run: .gif, .mp4 "
+                   "(needs ffmpeg) or .html (a self-contained page); needs matplotlib")
+    m.add_argument("--fps", type=_positive_int, default=None,
+                   help="frames per second of --animate (default 30; a GIF at most 50)")
+    m.add_argument("--speed", type=_positive_float, default=None,
+                   help="seconds of the run per second of --animate (default 1: real time)")
+    m.add_argument("--view", metavar="AZ,EL", type=_view, default=None,
+                   help="camera of --animate: azimuth and elevation in degrees "
+                        "(default -60,20; a negative azimuth needs '=': --view=-60,20)")
     control_rate(m, "the scenario's; this option overrides it")
 
     v = sub.add_parser("verify", help="compare the compiled kernels with independent references "
@@ -252,6 +262,21 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _view(text: str) -> tuple[float, float]:
+    """``--view=-60,20``: azimuth and elevation in degrees."""
+    parts = text.split(",")
+    try:
+        az, el = (float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: expected azimuth,elevation in degrees, e.g. --view=-60,20") from None
+    if not (abs(az) < float("inf") and -90.0 <= el <= 90.0):
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: the azimuth must be finite and the elevation within [-90, 90] "
+            "degrees, e.g. --view=-60,20")
+    return az, el
+
+
 def _settling_times(text: str) -> list[float]:
     """``--settling-time 0.5`` or ``0.5,0.3``: numbers (their range is checked with
     the description)."""
@@ -319,7 +344,8 @@ _USER_ERRNOS = {errno.ENOENT, errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOT
 
 def _dispatch(args: argparse.Namespace) -> int:
     # Path("") would be "."
-    for option in ("file", "out", "scenario", "plot", "csv", "json", "build_dir", "report"):
+    for option in ("file", "out", "scenario", "plot", "csv", "json", "build_dir", "report",
+                   "animate"):
         if getattr(args, option, None) == "":
             flag = option if option == "file" else f"--{option.replace('_', '-')}"
             raise UsageError(f"{flag} is empty; give a path")
@@ -437,6 +463,7 @@ def _simulate(args: argparse.Namespace) -> int:
         check_output_file(args.json, "--json")
     if args.plot:  # checked now, not after the simulation has run
         check_output_file(args.plot, "--plot", _plot_formats())
+    animation = _animation_options(args)
     with writing_into(out), _kernel_needed("simulate"):
         build(args.file, out, quiet=args.quiet, **opts)
     kernel = load_kernel(out)
@@ -455,7 +482,29 @@ def _simulate(args: argparse.Namespace) -> int:
             f" ({Path(args.scenario).name})" if args.scenario else "")
         plot(result, args.plot, title)
         print(f"wrote {args.plot}")
+    if args.animate:
+        from .animate import animate
+
+        start = time.perf_counter()
+        frames = animate(result, desc, args.animate, progress=not args.quiet, **animation)
+        print(f"wrote {args.animate} ({frames} frames, {time.perf_counter() - start:.1f} s)")
     return 0
+
+
+def _animation_options(args: argparse.Namespace) -> dict[str, Any]:
+    """--animate's options, checked before the simulation runs (the path, its format,
+    ffmpeg for .mp4); --fps, --speed and --view only with --animate."""
+    given = {k: getattr(args, k) for k in ("fps", "speed", "view") if getattr(args, k) is not None}
+    if not args.animate:
+        if given:
+            flags = ", ".join(f"--{k}" for k in given)
+            raise UsageError(f"{flags} set the animation: add --animate OUT (.gif, .mp4 or "
+                             ".html), or drop them")
+        return {}
+    from .animate import check_options
+
+    check_options(args.animate, **given)
+    return given
 
 
 def _excite(args: argparse.Namespace) -> int:
