@@ -42,8 +42,11 @@ FORMATS = {"gif": "GIF (Pillow)", "mp4": "MP4 (ffmpeg)",
            "html": "a self-contained HTML page (matplotlib's JavaScript player)"}
 #: Defaults: frames per second of the file; seconds of the run per second of the file.
 FPS, SPEED = 30, 1.0
-#: The default camera: azimuth and elevation [deg] (matplotlib's view_init).
+#: The default camera: azimuth and elevation [deg] (matplotlib's view_init); a planar
+#: robot (all joint axes parallel, not vertical) is seen along its axes instead, turned
+#: by PLANAR_TURN and raised by PLANAR_ELEVATION so that depth still shows.
 VIEW = (-60.0, 20.0)
+PLANAR_TURN, PLANAR_ELEVATION = 20.0, 15.0
 #: GIF delays are whole hundredths of a second and browsers slow down delays under
 #: 2/100 s to 1/10 s: above 50 fps a GIF would not play at its rate.
 GIF_MAX_FPS = 50
@@ -260,7 +263,7 @@ class _Scene:
     """A figure and its artists; :meth:`show` moves them to frame k."""
 
     def __init__(self, desc: RobotDescription, frames: _Frames, view: tuple[float, float],
-                 title: str):
+                 title: str, cached_text: bool = True):
         Figure = _figure_class()
         self.desc, self.frames = desc, frames
         self.skel = skeleton(desc)
@@ -296,14 +299,19 @@ class _Scene:
         self.axes = ax.plot(empty, empty, empty, color="C4", lw=1.2, gid="axes")[0]
         self.push = ax.plot(empty, empty, empty, "o", ms=11, mfc="none", mec="C3", mew=2.0,
                             gid="disturbance")[0]
-        # The title and the legend do not change: rendered once into an image, which is
-        # cheaper to draw on each frame than their glyphs (text is most of a frame's cost).
         legend = (("robot (q)", "C0"), ("reference (q_ref)", "0.55"))
-        fig.add_artist(_overlay(_text_layer(
-            [(0.5, 0.985, title, {"fontsize": 10, "ha": "center", "va": "top"})] +
-            [(0.96, 0.92 - 0.045 * i, text, {"fontsize": 8, "color": color, "ha": "right",
-                                              "va": "top"})
-             for i, (text, color) in enumerate(legend)])))
+        static = [(0.5, 0.985, title, {"fontsize": 10, "ha": "center", "va": "top"})] + [
+            (0.96, 0.92 - 0.045 * i, text, {"fontsize": 8, "color": color, "ha": "right",
+                                             "va": "top"})
+            for i, (text, color) in enumerate(legend)]
+        if cached_text:
+            # The title and the legend do not change: rendered once into an image, which is
+            # cheaper to paint on each frame than their glyphs (text is most of a frame's
+            # cost). Valid at the frame's size and dpi only, which the writers keep.
+            fig.add_artist(_overlay(_text_layer(static)))
+        else:
+            for x, y, text, style in static:
+                fig.text(x, y, text, **style)
         self.clock = fig.text(0.03, 0.92, "", fontsize=9, family="monospace", va="top",
                               gid="time")
         self.push_text = fig.text(0.03, 0.03, "", fontsize=9, color="C3", gid="disturbance")
@@ -376,9 +384,28 @@ def _canvas_class() -> Any:
     return Canvas
 
 
-def _view(view: Sequence[float] | None) -> tuple[float, float]:
-    if view is None:
+def default_view(desc: RobotDescription, q: np.ndarray | None = None) -> tuple[float, float]:
+    """The camera when none is given: (azimuth, elevation) [deg]. A robot whose joint
+    axes are all parallel at ``q`` (default zero) moves in the plane across them: it is
+    seen nearly along them (from the side where the plane's axes read right-handed),
+    turned by :data:`PLANAR_TURN`; any other robot from :data:`VIEW`."""
+    q = np.zeros(desc.nq) if q is None else np.asarray(q, dtype=float)
+    axes = forward_kinematics(desc, q).joint_axis[0][
+        [k for k, j in enumerate(desc.joints) if j.type == "revolute"]]
+    if len(axes) == 0 or len(axes) != desc.nq:
         return VIEW
+    a = axes[0]
+    if not np.allclose(np.abs(axes @ a), 1.0, atol=1e-9) or abs(a[2]) > 0.9:
+        return VIEW
+    # the camera on the -a side, looking along +a
+    azimuth = math.degrees(math.atan2(-a[1], -a[0])) + PLANAR_TURN
+    return (azimuth + 180.0) % 360.0 - 180.0, PLANAR_ELEVATION
+
+
+def _view(view: Sequence[float] | None, desc: RobotDescription,
+          result: SimulationResult) -> tuple[float, float]:
+    if view is None:
+        return default_view(desc, result.q[0] if np.isfinite(result.q[0]).all() else None)
     az, el = (float(v) for v in view)
     return az, el
 
@@ -398,7 +425,8 @@ def figure_at(result: SimulationResult, description: RobotDescription, t: float,
     camera = _sample_indices(result, FPS, SPEED)
     k = int(np.argmin(np.abs(result.t - t)))
     frames = _frames(result, description, np.array([k]), camera_idx=camera)
-    scene = _Scene(description, frames, _view(view), title or _title(description))
+    scene = _Scene(description, frames, _view(view, description, result),
+                   title or _title(description), cached_text=False)
     scene.show(0)
     return scene.fig
 
@@ -492,7 +520,8 @@ def animate(result: SimulationResult, description: RobotDescription,
     speed : float
         Seconds of the run per second of the file (default 1: real time).
     view : (azimuth, elevation) in degrees, optional
-        The camera (default (-60, 20)); it frames the robot's extent over the run.
+        The camera (default: :func:`default_view`: along the axes of a planar robot,
+        else (-60, 20)); it frames the robot's extent over the run.
     progress : bool
         Show a progress bar on stderr when the render takes more than a second.
 
@@ -512,7 +541,8 @@ def animate(result: SimulationResult, description: RobotDescription,
     path = Path(path)
     idx = _sample_indices(result, fps, speed)
     frames = _frames(result, description, idx)
-    scene = _Scene(description, frames, _view(view), title or _title(description))
+    scene = _Scene(description, frames, _view(view, description, result),
+                   title or _title(description))
     anim = animation.FuncAnimation(scene.fig, scene.show, frames=len(idx), blit=False,
                                    repeat=False, cache_frame_data=False)
     ext = path.suffix.lower()
@@ -675,6 +705,7 @@ __all__: Sequence[str] = [
     "Skeleton",
     "animate",
     "check_options",
+    "default_view",
     "ffmpeg_available",
     "figure_at",
     "forward_kinematics",
