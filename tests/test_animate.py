@@ -186,13 +186,28 @@ def test_html_is_a_self_contained_page(tmp_path: Path) -> None:
     assert "http" not in text and "<link" not in text and "fa-" not in text
 
 
-def test_mp4_when_ffmpeg_is_there(tmp_path: Path) -> None:
+def test_mp4_when_ffmpeg_is_there(tmp_path: Path, monkeypatch) -> None:
+    import subprocess
+
+    import matplotlib
+
     if not anim_module.ffmpeg_available():
-        pytest.skip("ffmpeg is not installed")
+        try:  # the static ffmpeg of imageio-ffmpeg, where that is installed
+            import imageio_ffmpeg
+        except ImportError:
+            pytest.skip("ffmpeg is not installed")
+        monkeypatch.setitem(matplotlib.rcParams, "animation.ffmpeg_path",
+                            imageio_ffmpeg.get_ffmpeg_exe())
     desc = load_description(ROOT / "examples" / "pendulum.yaml")
     out = tmp_path / "p.mp4"
-    animate(_synthetic(desc), desc, out, fps=10)
+    n = animate(_synthetic(desc), desc, out, fps=10)
     assert out.read_bytes()[4:8] == b"ftyp"
+    decoded = subprocess.run([matplotlib.rcParams["animation.ffmpeg_path"], "-i", str(out),
+                              "-f", "null", "-"], capture_output=True, text=True)
+    frames = re.findall(r"frame=\s*(\d+)", decoded.stderr)
+    assert frames and int(frames[-1]) == n == 11
+    assert "320x320" in decoded.stderr
+    assert [p.name for p in tmp_path.iterdir()] == ["p.mp4"]
 
 
 def test_mp4_without_ffmpeg_is_refused_in_one_line(monkeypatch, tmp_path: Path) -> None:
@@ -201,6 +216,15 @@ def test_mp4_without_ffmpeg_is_refused_in_one_line(monkeypatch, tmp_path: Path) 
     with pytest.raises(ctcgen.errors.UsageError, match=r"needs ffmpeg.*write \.gif or \.html"):
         animate(_synthetic(desc), desc, tmp_path / "p.mp4")
     assert not list(tmp_path.iterdir())
+
+
+def test_long_renders_show_a_progress_bar(monkeypatch, tmp_path: Path, capsys) -> None:
+    monkeypatch.setattr(anim_module, "PROGRESS_AFTER", 0.0)
+    desc = load_description(ROOT / "examples" / "pendulum.yaml")
+    animate(_synthetic(desc), desc, tmp_path / "p.gif", fps=10, progress=True)
+    assert "animate" in capsys.readouterr().err
+    animate(_synthetic(desc), desc, tmp_path / "p.gif", fps=10)  # progress=False: silent
+    assert capsys.readouterr().err == ""
 
 
 # --------------------------------------------------------------------------- what is drawn
