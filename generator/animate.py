@@ -128,11 +128,10 @@ def forward_kinematics(desc: RobotDescription, q: np.ndarray) -> Poses:
     masses = {lk.name: lk for lk in desc.links}
     com = [position[name] + rotation[name] @ np.array(masses[name].com)
            if name in masses else position[name] for name in links]
-    stack = np.stack if desc.joints else (lambda a, axis: np.zeros((n, 0, 3)))
     return Poses(links, tuple(j.name for j in desc.joints),
                  np.stack([np.broadcast_to(rotation[name], (n, 3, 3)) for name in links], 1),
                  np.stack([position[name] for name in links], 1), np.stack(com, 1),
-                 stack(joint_position, axis=1), stack(joint_axis, axis=1))
+                 np.stack(joint_position, axis=1), np.stack(joint_axis, axis=1))
 
 
 # --------------------------------------------------------------------------- the figure

@@ -336,6 +336,9 @@ def test_formats_and_api() -> None:
     desc = load_description(ROOT / "examples" / "pendulum.yaml")
     with pytest.raises(ValueError, match="columns"):
         forward_kinematics(desc, np.zeros((3, 2)))
+    assert anim_module.default_view(desc) == (-70.0, 15.0)  # along the hinge's axis y
+    arm = load_description(ROOT / "examples" / "arm3.yaml")
+    assert anim_module.default_view(arm) == anim_module.VIEW
     # a result that is a single sample is one frame
     one = _synthetic(desc)
     one = dataclasses.replace(one, t=one.t[:1], q=one.q[:1], q_ref=one.q_ref[:1],
