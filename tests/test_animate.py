@@ -267,11 +267,22 @@ def test_hand_fingers_are_distinct_branches() -> None:
     assert len(skel.segments) == len(desc.links)
 
 
-@pytest.mark.parametrize("name", ["double_pendulum", "arm3"])
-def test_other_examples_animate(name: str, tmp_path: Path) -> None:
-    desc = load_description(ROOT / "examples" / f"{name}.yaml")
+@pytest.mark.filterwarnings("ignore::ctcgen.robot.InertiaWarning")  # the Allegro's data
+@pytest.mark.parametrize("name", ["double_pendulum", "arm3", "rrbot", "panda", "allegro"])
+def test_other_robots_animate(name: str, tmp_path: Path) -> None:
+    urdfs = {"panda": ("panda_description/urdf/panda.urdf", "independent"),
+             "allegro": ("allegro_hand_description/urdf/allegro_right_hand.urdf", "reject")}
+    if name in urdfs:
+        sub, mimic = urdfs[name]
+        desc = load_description(_robots_dir() / sub, mimic=mimic)
+    else:
+        suffix = ".urdf" if name == "rrbot" else ".yaml"
+        desc = load_description(ROOT / "examples" / f"{name}{suffix}")
     result = _synthetic(desc, horizon=0.5)
     assert animate(result, desc, tmp_path / "a.gif", fps=10) == 6
+    fig = figure_at(result, desc, 0.5)
+    drawn = [a for a in fig.findobj() if str(a.get_gid()).startswith("link:")]
+    assert len(drawn) == len(skeleton(desc).links) >= desc.nq
 
 
 # --------------------------------------------------------------------------- the CLI
