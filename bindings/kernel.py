@@ -17,7 +17,7 @@ import numpy as np
 from ctcgen.bindings.build import find_extension, module_name, read_stamp
 from ctcgen.control import Gains
 from ctcgen.errors import CtcgenError
-from ctcgen.functions import ERROR_MESSAGES, INTEGRATOR_IDS, TABLE, KernelFunction
+from ctcgen.functions import ERROR_MESSAGES, INTEGRATOR_IDS, TABLE, Arg, KernelFunction
 from ctcgen.parameters import base_from_manifest
 
 
@@ -40,19 +40,20 @@ class Bound:
 
     __slots__ = ("_args", "_fn", "function", "inputs", "out")
 
-    def __init__(self, function: str, inputs: dict[str, Any], out: np.ndarray, fn: Any,
+    def __init__(self, function: str, inputs: dict[str, Any], out: Any, fn: Any,
                  args: tuple[Any, ...]):
         self.function, self.inputs, self.out = function, inputs, out
         self._fn, self._args = fn, args
 
-    def __call__(self) -> np.ndarray:
+    def __call__(self) -> Any:
         rc = self._fn(*self._args)
         if rc != 0:
             raise KernelError(self.function, rc)
         return self.out
 
     def __repr__(self) -> str:
-        return f"<ctcgen Bound {self.function}({', '.join(self.inputs)}) -> {self.out.shape}>"
+        shapes = [o.shape for o in self.out] if isinstance(self.out, tuple) else self.out.shape
+        return f"<ctcgen Bound {self.function}({', '.join(self.inputs)}) -> {shapes}>"
 
 
 class Kernel:
@@ -72,9 +73,12 @@ class Kernel:
         self._vec = (self.nq,)
         #: The sizes of the kernel's arrays (NAME_NQ, ...), by name.
         self.sizes: dict[str, int] = {z["name"]: z["value"] for z in manifest["sizes"]}
-        self._shapes = {f["name"]: tuple(self.sizes[d] for d in a["dims"])
-                        for f in manifest["functions"] for a in f["args"]
-                        if a["direction"] == "out" and a["dims"]}
+        #: Per array function, the shape of each of its outputs (one state).
+        self._shapes: dict[str, tuple[tuple[int, ...], ...]] = {
+            f["name"]: tuple(tuple(self.sizes[d] for d in a["dims"]) for a in f["args"]
+                             if a["direction"] == "out")
+            for f in manifest["functions"]
+            if all(a["dims"] for a in f["args"] if a["direction"] == "out")}
         self._gains_ptr = self._ffi.typeof(f"{self.name}_gains_t *")
         self._single = {f["name"]: getattr(self._lib, f"{self.name}_{f['name']}")
                         for f in manifest["functions"]}
@@ -198,8 +202,8 @@ class Kernel:
                              f"got {a.shape}")
         return a
 
-    def _fast(self, fname: str, inputs: tuple[Any, ...], shape: tuple[int, ...],
-              gains: Any = None) -> np.ndarray | None:
+    def _fast(self, fname: str, inputs: tuple[Any, ...], shapes: tuple[tuple[int, ...], ...],
+              gains: Any = None) -> list[np.ndarray] | None:
         """One state given as contiguous arrays of the kernel's dtype: no copies. None
         means "take the general path" (other types, shapes, batches)."""
         fb, T, dt, vec = self._ffi.from_buffer, self._array_type, self._np_dtype, self._vec
@@ -209,13 +213,13 @@ class Kernel:
             return None
         if len(bufs) != len(inputs):
             return None
-        out = np.empty(shape, dtype=dt)
-        bufs.append(fb(T, out))
+        outs = [np.empty(shape, dtype=dt) for shape in shapes]
+        bufs.extend(fb(T, out) for out in outs)
         rc = self._single[fname](*self._pargs, gains, *bufs) if gains is not None else \
             self._single[fname](*self._pargs, *bufs)
         if rc != 0:
             raise KernelError(fname, rc)
-        return out
+        return outs
 
     def _call(self, fname: str, inputs: dict[str, Any], outputs: dict[str, tuple[int, ...]],
               gains: Any = None) -> list[np.ndarray]:
@@ -263,7 +267,8 @@ class Kernel:
             g.kp[i], g.kv[i] = float(kp[i]), float(kv[i])
         return g
 
-    def bind(self, function: str, *args: Any, out: np.ndarray | None = None) -> Bound:
+    def bind(self, function: str, *args: Any,
+             out: np.ndarray | tuple[np.ndarray, ...] | None = None) -> Bound:
         """Bind ``function`` (a method name, e.g. ``"computed_torque"``) to arrays, for
         hot loops: the returned :class:`Bound` call costs one cffi call.
 
@@ -271,7 +276,8 @@ class Kernel:
         they must already be C-contiguous arrays of the kernel's dtype, all of shape
         (nq,) or all (N, nq) (one batched C call); the bound object keeps them alive.
         Gains are copied into their C struct now: bind again to change them. ``out``
-        (allocated when not given) must not overlap any input.
+        (allocated when not given; a tuple of arrays for a function with several outputs,
+        e.g. the derivatives) must not overlap any input.
         """
         spec = self._specs.get(function)
         if spec is None:
@@ -305,20 +311,29 @@ class Kernel:
             raise ValueError(f"bind: {function}: give all inputs as ({self.nq},) or all as "
                              f"(N, {self.nq}) with one N, got shapes "
                              f"{[x.shape for x in arrays.values()]}")
-        shape = next(iter(lead)) + self._shapes[function]
-        if out is None:
-            out = np.empty(shape, dtype=self._np_dtype)
-        elif not isinstance(out, np.ndarray) or out.dtype != self._np_dtype or \
-                out.shape != shape or not out.flags.c_contiguous or not out.flags.writeable:
-            raise ValueError(f"bind: out must be a writable C-contiguous {self._np_dtype} "
-                             f"array of shape {shape}")
-        for name, x in arrays.items():
-            if np.may_share_memory(out, x):
-                raise ValueError(f"bind: out overlaps {name}; give it its own array")
-        c_args.append(self._ffi.from_buffer(T, out, require_writable=True))
+        shapes = [next(iter(lead)) + shape for shape in self._shapes[function]]
+        single = len(shapes) == 1
+        given = (None,) * len(shapes) if out is None else (out,) if single else out
+        if not isinstance(given, (tuple, list)) or len(given) != len(shapes):
+            raise ValueError(f"bind: {function} has {len(shapes)} outputs; out must be a "
+                             f"tuple of {len(shapes)} arrays of shapes {shapes}")
+        outs: list[np.ndarray] = []
+        for o_given, shape in zip(given, shapes):
+            o = np.empty(shape, dtype=self._np_dtype) if o_given is None else o_given
+            if not isinstance(o, np.ndarray) or o.dtype != self._np_dtype or \
+                    o.shape != shape or not o.flags.c_contiguous or not o.flags.writeable:
+                raise ValueError(f"bind: out must be a writable C-contiguous {self._np_dtype} "
+                                 f"array of shape {shape}" + ("" if single else
+                                                              f" (one of {shapes})"))
+            for name, x in [*arrays.items(), *(("another output", p) for p in outs)]:
+                if np.may_share_memory(o, x):
+                    raise ValueError(f"bind: out overlaps {name}; give it its own array")
+            outs.append(o)
+        c_args.extend(self._ffi.from_buffer(T, o, require_writable=True) for o in outs)
+        result = outs[0] if single else tuple(outs)
         if lead == {()}:
-            return Bound(function, arrays, out, self._single[function], tuple(c_args))
-        return Bound(function, arrays, out, self._batch[function], (shape[0], *c_args))
+            return Bound(function, arrays, result, self._single[function], tuple(c_args))
+        return Bound(function, arrays, result, self._batch[function], (shapes[0][0], *c_args))
 
     # ------------------------------------------------------------------ the C API
 
@@ -425,38 +440,47 @@ def _array_method(spec: KernelFunction) -> Any:
     """The :class:`Kernel` method of an array function of the table: NumPy arrays in,
     one new array out; one state through the no-copy fast path, anything else (other
     dtypes, lists, batches) through :meth:`Kernel._call`."""
-    fname, out = spec.name, spec.outputs[0]
+    fname, outputs = spec.name, spec.outputs
+    single = len(outputs) == 1
     gains = bool(spec.inputs) and spec.inputs[0].shape == "gains"
     names = [a.python_name for a in spec.inputs if a.shape != "gains"]
     arity = len(spec.inputs)
     params = [inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD)] + [
         inspect.Parameter(a.python_name, inspect.Parameter.POSITIONAL_OR_KEYWORD)
         for a in spec.inputs]
-    signature = inspect.Signature(params, return_annotation=np.ndarray)
+    signature = inspect.Signature(params, return_annotation=np.ndarray if single else tuple)
 
-    def method(self: Kernel, *args: Any, **kwargs: Any) -> np.ndarray:
+    def result(outs: list[np.ndarray]) -> Any:
+        return outs[0] if single else tuple(outs)
+
+    def method(self: Kernel, *args: Any, **kwargs: Any) -> Any:
         if kwargs or len(args) != arity:
             args = signature.bind(self, *args, **kwargs).args[1:]
-        shape = self._shapes[fname]
+        shapes = self._shapes[fname]
+        named = dict(zip([o.name for o in outputs], shapes))
         if not gains:
-            found = self._fast(fname, args, shape)
-            return found if found is not None else self._call(
-                fname, dict(zip(names, args)), {out.name: shape})[0]
+            found = self._fast(fname, args, shapes)
+            return result(found if found is not None else
+                          self._call(fname, dict(zip(names, args)), named))
         g, arrays = args[0], args[1:]
         if g is not self._last_gains[0] and isinstance(g, Gains) and g.struct is not None:
             self._last_gains = (g, self._gains_struct(g))  # checked once, then reused
         if g is self._last_gains[0] and g is not None:
-            found = self._fast(fname, arrays, shape, gains=self._last_gains[1])
+            found = self._fast(fname, arrays, shapes, gains=self._last_gains[1])
             if found is not None:
-                return found
-        return self._call(fname, dict(zip(names, arrays)), {out.name: shape},
-                          gains=self._gains_struct(g))[0]
+                return result(found)
+        return result(self._call(fname, dict(zip(names, arrays)), named,
+                                 gains=self._gains_struct(g)))
 
-    dims = ", ".join(out.dims)
-    size = f"({dims}{',' if len(out.dims) == 1 else ''}) or, for a batch, (N, {dims})"
+    def shape_text(out: Arg) -> str:
+        dims = ", ".join(out.dims)
+        return f"{out.name} of shape ({dims}{',' if len(out.dims) == 1 else ''})"
+
+    what = shape_text(outputs[0]) if single else \
+        "a tuple (" + ", ".join(shape_text(o) for o in outputs) + ")"
     doc = [spec.summary, *spec.details, "",
-           f"Inputs of shape (nq,), or all (N, nq) for a batch; returns {out.name} of shape "
-           f"{size}. Same as the C function NAME_{fname}."]
+           f"Inputs of shape (nq,), or all (N, nq) for a batch; returns {what}, each with a "
+           f"leading N for a batch. Same as the C function NAME_{fname}."]
     method.__name__ = method.__qualname__ = fname
     method.__qualname__ = f"Kernel.{fname}"
     method.__doc__ = "\n".join(doc)

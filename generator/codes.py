@@ -23,8 +23,8 @@ class ReturnCode:
 RETURN_CODES: tuple[ReturnCode, ...] = (
     ReturnCode("OK", 0, None, "success"),
     ReturnCode("ERR_SINGULAR", 1,
-               "forward_dynamics: M(q) is not positive definite (or not finite); outputs are "
-               "NaN.", "mass matrix is not positive definite (or not finite)"),
+               "forward dynamics and its derivatives: M(q) is not positive definite (or not "
+               "finite); outputs are NaN.", "mass matrix is not positive definite (or not finite)"),
     ReturnCode("ERR_ARGUMENT", 2,
                "A pointer argument is NULL, or a settling time is not finite and > 0.",
                "invalid argument (NULL pointer, or a settling time that is not finite and "

@@ -122,6 +122,12 @@ def function_table(desc: RobotDescription, kernels: KernelSet, real: str) -> lis
             fn["formulation"] = kernels.chosen.get(k, kernels.formulation)
             fn["operations_by_formulation"] = kernels.operations.get(k, {})
         table.append(fn)
+    by_name = {fn["name"]: fn for fn in table}
+    for spec in TABLE:  # a body that evaluates other functions' code: their counts, summed
+        if spec.uses:
+            used = [by_name[u] for u in spec.uses]
+            by_name[spec.name]["operations"] = sum(u["operations"] for u in used)
+            by_name[spec.name]["formulation"] = "= " + " + ".join(spec.uses)
     return table
 
 
@@ -255,6 +261,7 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
         "viscous_literals": [c_literal(j.viscous, real) for j in desc.actuated],
         "math": {f: (f + "f" if real == "float" else f) for f in MATH_FUNCTIONS},
         "zero": c_literal(0.0, real),
+        "one": c_literal(1.0, real),
         "two": c_literal(2.0, real),
         "half": c_literal(0.5, real),
         "six": c_literal(6.0, real),

@@ -22,10 +22,12 @@ import casadi as ca
 @dataclass(frozen=True)
 class Route:
     """An expression chosen among exact alternatives (e.g. four routes to the Coriolis
-    matrix): the one taken, and the operation count of each (after CSE, as emitted)."""
+    matrix): the one taken, and the operation count of each (after CSE, as emitted).
+    For a function with several outputs (the derivatives), ``expression`` is the tuple
+    of them."""
 
     name: str
-    expression: ca.SX
+    expression: ca.SX | tuple[ca.SX, ...]
     operations: dict[str, int]
 
 

@@ -87,7 +87,7 @@ class Expression:
     name: str
     inputs: tuple[str, ...]
     outputs: tuple[tuple[str, str], ...]
-    build: Callable[[Any, dict[str, Any]], tuple[Any, ...]]
+    build: Callable[[Any, dict[str, Any]], Any]  # a tuple of SX, or a Route to one
     #: The formulation methods ``build`` calls that not every formulation has: a
     #: formulation without one of them does not provide this expression
     #: (:func:`ctcgen.kernels.make_kernels` skips it, :func:`~ctcgen.kernels.select`
@@ -139,6 +139,10 @@ class KernelFunction:
     #: With ``--params runtime``, it takes ``const NAME_params_t *p`` first (every
     #: function of the model; not the gains, which depend on the settling times only).
     takes_params: bool = True
+    #: Other functions of the table whose CasADi code a template body evaluates (e.g.
+    #: forward_dynamics_derivatives: forward_dynamics' M and h, then the derivatives of
+    #: the inverse dynamics); its operation count is theirs, summed.
+    uses: tuple[str, ...] = ()
 
     @property
     def inputs(self) -> tuple[Arg, ...]:
@@ -155,6 +159,64 @@ def _ct(f: Any, x: dict[str, Any]) -> tuple[Any, ...]:
     v = auxiliary_input(x["kp"], x["kv"], x["q"], x["qd"], x["q_ref"], x["qd_ref"],
                         x["qdd_ref"])
     return (f.inverse_dynamics(x["q"], x["qd"], v),)
+
+
+def _expression(built: Any) -> Any:
+    """The SX of a formulation method's result (a Route's expression)."""
+    return getattr(built, "expression", built)
+
+
+def _cheapest(x: dict[str, Any], inputs: tuple[str, ...],
+              candidates: dict[str, tuple[Any, ...]]) -> Any:
+    """A :class:`~ctcgen.formulation.Route` to the outputs of the candidate with the
+    fewest operations (after CSE, sin and cos hoisted, as emitted), among exact
+    alternatives."""
+    import casadi as ca
+
+    from .formulation import Route, count_operations, hoist_trig
+
+    names = (("p",) if "p" in x else ()) + inputs
+    counts = {name: count_operations(hoist_trig(ca.Function(
+        "d", [x[i] for i in names], ca.cse([ca.densify(o) for o in outs]), list(names),
+        [f"o{k}" for k in range(len(outs))]))) for name, outs in candidates.items()}
+    best = min(counts, key=counts.__getitem__)
+    return Route(best, candidates[best], counts)
+
+
+def _derivatives(f: Any, x: dict[str, Any], inputs: tuple[str, ...], qdd: Any,
+                 kv: Any = None) -> Any:
+    """du/dq and du/dqd of the inverse dynamics at (q, qd, ``qdd``) where ``qdd`` may
+    depend on q and qd (the law's auxiliary input v = ... - Kv qd: then ``kv``), by the
+    cheaper of two exact routes: both by CasADi's algorithmic differentiation
+    (forward mode on the formulation's graph, CSE after), or du/dqd in closed form,
+    2 C(q, qd) - du_f/dqd (- M Kv): C qd = sum Gamma_ijk qd_j qd_k with Gamma symmetric
+    in j, k, so d(C qd)/dqd = 2 C."""
+    import casadi as ca
+
+    q, qd = x["q"], x["qd"]
+    u = _expression(f.inverse_dynamics(q, qd, qdd))
+    du_dq = ca.jacobian(u, q)
+    closed = 2 * _expression(f.coriolis_matrix(q, qd)) - ca.jacobian(
+        _expression(f.friction_force(qd)), qd)
+    if kv is not None:
+        closed = closed - ca.mtimes(_expression(f.mass_matrix(q)), ca.diag(kv))
+    return _cheapest(x, inputs, {"AD": (du_dq, ca.jacobian(u, qd)),
+                                 "AD, du/dqd = 2 C": (du_dq, closed)})
+
+
+def _id_derivatives(f: Any, x: dict[str, Any]) -> Any:
+    return _derivatives(f, x, ("q", "qd", "qdd"), x["qdd"])
+
+
+def _ct_derivatives(f: Any, x: dict[str, Any]) -> Any:
+    """du/dq and du/dqd of the control law at a fixed reference: the inverse dynamics'
+    at qdd = v, through v (the chain rule: - M Kp, - M Kv)."""
+    from .control import auxiliary_input
+
+    v = auxiliary_input(x["kp"], x["kv"], x["q"], x["qd"], x["q_ref"], x["qd_ref"],
+                        x["qdd_ref"])
+    return _derivatives(f, x, ("kp", "kv", "q", "qd", "q_ref", "qd_ref", "qdd_ref"), v,
+                        kv=x["kv"])
 
 
 def _gains_row(ref: Any, x: dict[str, Any]) -> Any:
@@ -241,6 +303,39 @@ TABLE: tuple[KernelFunction, ...] = (
                                             f.nonlinear_effects(x["q"], x["qd"]))),
         codes=("OK", "ERR_SINGULAR", "ERR_ARGUMENT")),
     KernelFunction(
+        "inverse_dynamics_derivatives",
+        "Derivatives of the inverse dynamics: du_dq = du/dq, du_dqd = du/dqd.",
+        (_q, _qd, _qdd,
+         Arg("du_dq", "out", "matrix", "du/dq, entry (i, j) = du_i/dq_j [{u_unit}/{q_unit}]"),
+         Arg("du_dqd", "out", "matrix", "du/dqd [{u_unit} s/{q_unit}]")), _OK,
+        details=("du/dqdd is M(q) ({NAME}_mass_matrix). Same quantities as",
+                 "pinocchio.computeRNEADerivatives, plus friction and armature: viscous",
+                 "friction adds diag(viscous) to du_dqd; Coulomb's sign(qd) adds nothing",
+                 "(its derivative is taken as 0 everywhere, at qd = 0 too). Exact:",
+                 "algorithmic differentiation of the inverse dynamics, no finite differences."),
+        expression=Expression("inverse_dynamics_derivatives", ("q", "qd", "qdd"),
+                              (("du_dq", "matrix"), ("du_dqd", "matrix")), _id_derivatives),
+        roundoff=lambda s: s.m * (s.a + s.v * s.v + s.g)),
+    KernelFunction(
+        "forward_dynamics_derivatives",
+        "Derivatives of the forward dynamics: dqdd/dq, dqdd/dqd and dqdd/du = M^-1.",
+        (_q, _qd, Arg("u", "in", "vector", "joint efforts [{u_unit}]"),
+         Arg("dqdd_dq", "out", "matrix", "dqdd/dq [1/s^2]"),
+         Arg("dqdd_dqd", "out", "matrix", "dqdd/dqd [1/s]"),
+         Arg("M_inv", "out", "matrix", "dqdd/du = M(q)^-1 [per {inertia_unit}]")),
+        "{NAME}_OK; {NAME}_ERR_SINGULAR if M is not positive definite (every output set to "
+        "NaN); {NAME}_ERR_ARGUMENT for a NULL pointer",
+        details=("At qdd = forward_dynamics(q, qd, u): dqdd_dq = -M^-1 du/dq, dqdd_dqd =",
+                 "-M^-1 du/dqd (du/dq, du/dqd of {NAME}_inverse_dynamics_derivatives at",
+                 "that qdd), M_inv = M^-1.",
+                 "Same quantities as pinocchio.computeABADerivatives, plus friction and",
+                 "armature (Coulomb friction: as for inverse_dynamics_derivatives). One",
+                 "Cholesky factorisation of M on the stack, 3 NQ triangular solve pairs."),
+        body="forward_dynamics_derivatives",
+        uses=("forward_dynamics", "inverse_dynamics_derivatives"),
+        codes=("OK", "ERR_SINGULAR", "ERR_ARGUMENT"),
+        roundoff=lambda s: s.a + s.v * s.v + s.v + s.g),  # M^-1 du/dq, M^-1 du/dqd
+    KernelFunction(
         "computed_torque",
         "Computed-torque law (eq. 2.10 of the note):",
         (Arg("g", "in", "gains", "gains kp, kv (see gains_from_settling_time)"), _q, _qd,
@@ -255,6 +350,25 @@ TABLE: tuple[KernelFunction, ...] = (
         expression=Expression("computed_torque",
                               ("kp", "kv", "q", "qd", "q_ref", "qd_ref", "qdd_ref"),
                               (("u", "vector"),), _ct),
+        roundoff=lambda s: s.m * (s.a + s.v * s.v + s.g)),
+    KernelFunction(
+        "computed_torque_derivatives",
+        "Derivatives of the computed-torque law in the state: du/dq, du/dqd.",
+        (Arg("g", "in", "gains", "gains kp, kv (see gains_from_settling_time)"), _q, _qd,
+         Arg("q_ref", "in", "vector", "reference positions [{q_unit}]"),
+         Arg("qd_ref", "in", "vector", "reference velocities [{q_unit}/s]"),
+         Arg("qdd_ref", "in", "vector", "reference accelerations [{q_unit}/s^2]"),
+         Arg("du_dq", "out", "matrix", "du/dq of the law [{u_unit}/{q_unit}]"),
+         Arg("du_dqd", "out", "matrix", "du/dqd of the law [{u_unit} s/{q_unit}]")), _OK,
+        details=("At a fixed reference: du_dq = du/dq(q, qd, v) - M(q) Kp and",
+                 "du_dqd = du/dqd(q, qd, v) - M(q) Kv,",
+                 "with du/dq, du/dqd those of the inverse dynamics at qdd = v (the",
+                 "auxiliary input of computed_torque): the closed loop's linearisation in",
+                 "the state, e.g. for gain scheduling or a stability analysis. The",
+                 "derivatives with respect to the reference are M Kp, M Kv and M."),
+        expression=Expression("computed_torque_derivatives",
+                              ("kp", "kv", "q", "qd", "q_ref", "qd_ref", "qdd_ref"),
+                              (("du_dq", "matrix"), ("du_dqd", "matrix")), _ct_derivatives),
         roundoff=lambda s: s.m * (s.a + s.v * s.v + s.g)),
     KernelFunction(
         "regressor",
@@ -366,6 +480,7 @@ def _check_table() -> None:
     names = [fn.name for fn in TABLE]
     _require(len(set(names)) == len(names), "duplicate function names")
     _require(len({e.name for e in EXPRESSIONS}) == len(EXPRESSIONS), "duplicate expressions")
+    known = {f.name: f for f in TABLE}
     for fn in TABLE:
         _require(set(fn.codes) <= codes, f"{fn.name}: unknown return code")
         _require(fn.verify in ("states", "once", None), f"{fn.name}: verify")
@@ -379,12 +494,15 @@ def _check_table() -> None:
             _require(tuple(ins) == e.inputs, f"{fn.name}: inputs differ from the expression's")
             _require(tuple(a.name for a in fn.outputs) == tuple(o for o, _ in e.outputs),
                      f"{fn.name}: outputs differ from the expression's")
+        _require(all(u in known and known[u].expression is not None for u in fn.uses),
+                 f"{fn.name}: uses a function that is not in the table or has no expression")
         if fn.python == "array":
-            _require(len(fn.outputs) == 1 and fn.outputs[0].shape in ("vector", "matrix")
+            _require(bool(fn.outputs)
+                     and all(a.shape in ("vector", "matrix") for a in fn.outputs)
                      and all(a.shape == "vector" for a in fn.inputs[1:])
                      and bool(fn.inputs) and fn.inputs[0].shape in ("vector", "gains"),
                      f"{fn.name}: an array method takes vectors (gains, if any, first) and "
-                     "returns one vector or matrix")
+                     "returns vectors or matrices")
 
 
 _check_table()

@@ -115,11 +115,16 @@ def make_kernels(nq: int, formulation: Formulation, prefix: str,
                 not all(hasattr(formulation, m) for m in e.optional):
             continue
         exprs, chosen[e.name], others = [], label, {}
-        for (_, shape), built in zip(e.outputs, e.build(formulation, x), strict=True):
+        outputs = e.build(formulation, x)
+        if isinstance(outputs, Route):  # one route to all the outputs
+            chosen[e.name] = f"{label} ({outputs.name})"
+            others = {f"{label} ({k})": v for k, v in outputs.operations.items()}
+            outputs = outputs.expression
+        for (_, shape), built in zip(e.outputs, outputs, strict=True):
             if isinstance(built, Route) and len(e.outputs) == 1:  # label the function
                 chosen[e.name] = f"{label} ({built.name})"
                 others = {f"{label} ({k})": v for k, v in built.operations.items()}
-            sx = built.expression if isinstance(built, Route) else built
+            sx: Any = built.expression if isinstance(built, Route) else built
             exprs.append(ca.densify(sx.T) if shape == "matrix" else ca.densify(sx))
         inputs = first + e.inputs
         f = hoist_trig(ca.Function(f"{prefix}_cg_{e.name}", [x[i] for i in inputs],

@@ -67,12 +67,12 @@ def rnea(desc: RobotDescription, q: np.ndarray, qd: np.ndarray | None,
     ``qd`` or ``qdd`` None means zero; ``gravity=False`` drops G, ``friction=False``
     drops u_f (viscous qd + Coulomb sign(qd)). Armature is part of M (armature qdd).
     """
-    q = np.asarray(q, dtype=float)
+    q = _real_or_complex(q)
     single = q.ndim == 1
     q = np.atleast_2d(q)
     b, nq = q.shape
-    qd = np.zeros_like(q) if qd is None else np.atleast_2d(np.asarray(qd, dtype=float))
-    qdd = np.zeros_like(q) if qdd is None else np.atleast_2d(np.asarray(qdd, dtype=float))
+    qd = np.zeros_like(q) if qd is None else np.atleast_2d(_real_or_complex(qd))
+    qdd = np.zeros_like(q) if qdd is None else np.atleast_2d(_real_or_complex(qdd))
     zero = np.zeros((b, 3))
     g = np.array(desc.gravity, dtype=float) if gravity else np.zeros(3)
     # Per frame: R, p (origin), w, dw (angular velocity, acceleration), a (origin accel.);
@@ -120,7 +120,7 @@ def rnea(desc: RobotDescription, q: np.ndarray, qd: np.ndarray | None,
         f = lk.mass * ac
         F[lk.name] = f
         N[lk.name] = _mv(Iw, dw) + np.cross(w, _mv(Iw, w)) + np.cross(rc, f)
-    u = np.zeros((b, nq))
+    u = np.zeros((b, nq), dtype=np.result_type(q, qd, qdd))
     for j in reversed(desc.joints):
         child = j.child
         if j.parent in F:
@@ -135,8 +135,31 @@ def rnea(desc: RobotDescription, q: np.ndarray, qd: np.ndarray | None,
         i = j.index
         u[:, i] += j.armature * qdd[:, i]
         if friction:
-            u[:, i] += j.viscous * qd[:, i] + j.coulomb * np.sign(qd[:, i])
+            u[:, i] += j.viscous * qd[:, i] + j.coulomb * np.sign(qd[:, i].real)
     return u[0] if single else u
+
+
+def _real_or_complex(x: Any) -> np.ndarray:
+    """``x`` as float, or as complex where it is (the complex-step derivatives)."""
+    a = np.asarray(x)
+    return a.astype(complex if np.iscomplexobj(a) else float)
+
+
+#: The complex step: derivatives f'(x) = Im f(x + i h) / h, exact to roundoff (no
+#: difference of nearby values) for code that is analytic in x; sign(qd) is taken of
+#: the real part, so Coulomb friction contributes 0, as in the kernels.
+COMPLEX_STEP = 1e-30
+
+
+def complex_step(f: Any, x: np.ndarray) -> np.ndarray:
+    """d f / d x at N states: ``f`` maps (N, n) to (N, m); returns (N, m, n)."""
+    x = np.atleast_2d(np.asarray(x, dtype=float))
+    cols = []
+    for k in range(x.shape[1]):
+        z = x.astype(complex)
+        z[:, k] += 1j * COMPLEX_STEP
+        cols.append(np.imag(f(z)) / COMPLEX_STEP)
+    return np.stack(cols, axis=2)
 
 
 class NumericReference:
@@ -152,7 +175,7 @@ class NumericReference:
         self.nq = desc.nq
 
     def _states(self, q: Any) -> np.ndarray:
-        return np.atleast_2d(np.asarray(q, dtype=float))
+        return np.atleast_2d(_real_or_complex(q))
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         q = self._states(q)
@@ -211,6 +234,36 @@ class NumericReference:
         # the note's auxiliary input (control.auxiliary_input, written out: numpy only)
         v = qdd_ref - kp * (q - q_ref) - kv * (qd - qd_ref)
         return self.inverse_dynamics(q, qd, v)
+
+    # ------------------------------------------------------------------ derivatives
+
+    def inverse_dynamics_derivatives(self, q: np.ndarray, qd: np.ndarray,
+                                     qdd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """du/dq and du/dqd (N, nq, nq), by the complex step through :func:`rnea`."""
+        q, qd, qdd = self._states(q), self._states(qd), self._states(qdd)
+        return (complex_step(lambda z: rnea(self.desc, z, qd, qdd), q),
+                complex_step(lambda z: rnea(self.desc, q, z, qdd), qd))
+
+    def forward_dynamics_derivatives(self, q: np.ndarray, qd: np.ndarray, u: np.ndarray
+                                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """dqdd/dq, dqdd/dqd and M^-1 (N, nq, nq): the implicit function theorem on
+        rnea(q, qd, qdd) = u at qdd = forward_dynamics, with rnea's complex-step
+        derivatives."""
+        qdd = self.forward_dynamics(q, qd, u)
+        du_dq, du_dqd = self.inverse_dynamics_derivatives(q, qd, qdd)
+        M_inv = np.linalg.inv(self.mass_matrix(q))
+        return -M_inv @ du_dq, -M_inv @ du_dqd, M_inv
+
+    def computed_torque_derivatives(self, kp: np.ndarray, kv: np.ndarray, q: np.ndarray,
+                                    qd: np.ndarray, q_ref: np.ndarray, qd_ref: np.ndarray,
+                                    qdd_ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """du/dq and du/dqd of the law (N, nq, nq), by the complex step through
+        :meth:`computed_torque` (q and qd enter the auxiliary input too)."""
+        q, qd = self._states(q), self._states(qd)
+        return (complex_step(lambda z: self.computed_torque(kp, kv, z, qd, q_ref, qd_ref,
+                                                            qdd_ref), q),
+                complex_step(lambda z: self.computed_torque(kp, kv, q, z, q_ref, qd_ref,
+                                                            qdd_ref), qd))
 
     # ------------------------------------------------------------------ regressors
 
@@ -305,4 +358,4 @@ class NumericReference:
         return self.regressor(q, qd, qdd)[:, :, list(self.base_parameters().columns)]
 
 
-__all__ = ["NumericReference", "rnea"]
+__all__ = ["NumericReference", "complex_step", "rnea"]

@@ -82,6 +82,19 @@ class Reference:
         self._G = ca.Function("G", [q], [tr.matrix(dyn.G)])
         self._u_f = ca.Function("u_f", [qd], [tr.matrix(dyn.u_f)])
         self._V = ca.Function("V", [q], [tr(dyn.V)])
+        # the derivatives: CasADi's AD of this model's u = M qdd + C qd + G - u_f (the
+        # law's through its auxiliary input), not of the kernels' formulation
+        qdd, kp, kv, q_ref, qd_ref, qdd_ref = (ca.SX.sym(s, n) for s in (
+            "qdd", "kp", "kv", "q_ref", "qd_ref", "qdd_ref"))
+
+        def u_of(a: Any) -> Any:
+            return ca.mtimes(M, a) + ca.mtimes(C, qd) + tr.matrix(dyn.G) - tr.matrix(dyn.u_f)
+
+        u = u_of(qdd)
+        self._dID = ca.Function("dID", [q, qd, qdd], [ca.jacobian(u, q), ca.jacobian(u, qd)])
+        law = u_of(auxiliary_input(kp, kv, q, qd, q_ref, qd_ref, qdd_ref))
+        self._dCT = ca.Function("dCT", [kp, kv, q, qd, q_ref, qd_ref, qdd_ref],
+                                [ca.jacobian(law, q), ca.jacobian(law, qd)])
         self.what = ("SymPy Lagrangian M, C, G" if dyn.C is not None else
                      "SymPy Lagrangian M, G (C: exact Christoffel derivative of that M)")
 
@@ -92,11 +105,18 @@ class Reference:
     @staticmethod
     def _eval(f, *xs: np.ndarray) -> np.ndarray:  # type: ignore[no-untyped-def]
         """Evaluate ``f`` at N states; matrices come back as (N, rows, cols)."""
+        return Reference._eval_all(f, *xs)[0]
+
+    @staticmethod
+    def _eval_all(f, *xs: np.ndarray) -> list[np.ndarray]:  # type: ignore[no-untyped-def]
+        """Every output of ``f`` at N states, each (N, rows, cols)."""
         xs2 = [np.atleast_2d(np.asarray(x, dtype=float)) for x in xs]
-        n = xs2[0].shape[0]
-        out = np.array(f.map(n)(*[x.T for x in xs2]))  # (rows, cols * N)
-        rows, cols = f.size1_out(0), f.size2_out(0)
-        return out.reshape(rows, n, cols).transpose(1, 0, 2)
+        n = max(x.shape[0] for x in xs2)
+        xs2 = [np.broadcast_to(x, (n, x.shape[1])) for x in xs2]
+        outs = f.map(n)(*[x.T for x in xs2])  # each (rows, cols * N)
+        outs = [outs] if f.n_out() == 1 else list(outs)
+        return [np.array(o).reshape(f.size1_out(k), n, f.size2_out(k)).transpose(1, 0, 2)
+                for k, o in enumerate(outs)]
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         return self._eval(self._M, q)
@@ -128,6 +148,22 @@ class Reference:
                         q_ref: np.ndarray, qd_ref: np.ndarray, qdd_ref: np.ndarray) -> np.ndarray:
         v = auxiliary_input(kp, kv, q, qd, q_ref, qd_ref, qdd_ref)
         return self.inverse_dynamics(q, qd, v)
+
+    def inverse_dynamics_derivatives(self, q: np.ndarray, qd: np.ndarray,
+                                     qdd: np.ndarray) -> tuple[np.ndarray, ...]:
+        return tuple(self._eval_all(self._dID, q, qd, qdd))
+
+    def forward_dynamics_derivatives(self, q: np.ndarray, qd: np.ndarray,
+                                     u: np.ndarray) -> tuple[np.ndarray, ...]:
+        M_inv = np.linalg.inv(self.mass_matrix(q))
+        du_dq, du_dqd = self.inverse_dynamics_derivatives(q, qd,
+                                                          self.forward_dynamics(q, qd, u))
+        return -M_inv @ du_dq, -M_inv @ du_dqd, M_inv
+
+    def computed_torque_derivatives(self, kp: np.ndarray, kv: np.ndarray, q: np.ndarray,
+                                    qd: np.ndarray, q_ref: np.ndarray, qd_ref: np.ndarray,
+                                    qdd_ref: np.ndarray) -> tuple[np.ndarray, ...]:
+        return tuple(self._eval_all(self._dCT, kp, kv, q, qd, q_ref, qd_ref, qdd_ref))
 
 
 def sample_states(model: Dynamics | RobotDescription, n: int,
@@ -172,8 +208,17 @@ def relative_error(got: np.ndarray, want: np.ndarray, atol: float = 0.0) -> floa
     return _relative(got, want, atol)
 
 
-def _compare(got: np.ndarray, want: np.ndarray, atol: float,
-             tolerance: float) -> tuple[float, bool]:
+def _compare(got: Any, want: Any, atol: float, tolerance: float) -> tuple[float, bool]:
+    """:func:`_compare_one`, of one output or the worst of several (each output compared
+    at its own scale)."""
+    if not isinstance(got, tuple):
+        return _compare_one(got, want, atol, tolerance)
+    results = [_compare_one(g, w, atol, tolerance) for g, w in zip(got, want, strict=True)]
+    return max(e for e, _ in results), all(flag for _, flag in results)
+
+
+def _compare_one(got: np.ndarray, want: np.ndarray, atol: float,
+                 tolerance: float) -> tuple[float, bool]:
     """(error, below roundoff) for the report. The error is the plain relative error
     (no ``atol``) when that is within ``tolerance``: a meaningful number. Otherwise it is
     the error with differences up to ``atol`` counted as zero, as in
@@ -215,14 +260,18 @@ def roundoff(reference: Reference | NumericReference, q: np.ndarray, qd: np.ndar
 FUNCTIONS = tuple(fn.name for fn in TABLE if fn.verify is not None)
 
 
-def _kernel_value(kernel: Any, fn: KernelFunction, inputs: dict[str, Any]) -> np.ndarray:
+def _kernel_value(kernel: Any, fn: KernelFunction, inputs: dict[str, Any]) -> Any:
+    """The kernel's value of ``fn``: an array, or a tuple of arrays for a function with
+    several outputs (compared one by one)."""
     out = getattr(kernel, fn.name)(*[inputs[a.name] for a in fn.inputs])
     if isinstance(out, Gains):
         out = np.concatenate([out.kp, out.kv])
+    if isinstance(out, tuple):
+        return tuple(np.asarray(o) for o in out)
     return np.asarray(out) if fn.verify == "states" else np.asarray(out)[None]
 
 
-def _reference_value(ref: Any, fn: KernelFunction, inputs: dict[str, Any]) -> np.ndarray:
+def _reference_value(ref: Any, fn: KernelFunction, inputs: dict[str, Any]) -> Any:
     """The reference's value of ``fn``: ``fn.reference`` if the table gives one, else the
     reference model's method of the same name (gains passed as kp, kv)."""
     if fn.reference is not None:
@@ -231,6 +280,8 @@ def _reference_value(ref: Any, fn: KernelFunction, inputs: dict[str, Any]) -> np
         args = [x for a in fn.inputs for x in
                 ((inputs["kp"], inputs["kv"]) if a.shape == "gains" else (inputs[a.name],))]
         out = getattr(ref, fn.name)(*args)
+    if isinstance(out, tuple):
+        return tuple(np.asarray(o) for o in out)
     return np.asarray(out) if fn.verify == "states" else np.asarray(out)[None]
 
 
@@ -271,7 +322,7 @@ class VerifyReport:
         out = [r.line() for r in self.references]
         labels = list(self.by_reference) or ["reference"]
         table = self.by_reference or {"reference": self.errors}
-        out.append(f"{'function':<26}" + "".join(f" {'vs ' + lb:>15}" for lb in labels)
+        out.append(f"{'function':<30}" + "".join(f" {'vs ' + lb:>15}" for lb in labels)
                    + f"   (max rel. error; tolerance {self.tolerance:.0e}, {self.states} states)")
         for name, worst in self.errors.items():
             cells = []
@@ -283,7 +334,7 @@ class VerifyReport:
                     cells.append(f" {'below roundoff':>15}")
                 else:
                     cells.append(f" {e:>15.3e}")
-            out.append(f"{name:<26}" + "".join(cells)
+            out.append(f"{name:<30}" + "".join(cells)
                        + f"   {'ok' if worst <= self.tolerance else 'FAIL'}")
         return out
 

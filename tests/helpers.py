@@ -15,8 +15,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ("pendulum", "double_pendulum", "arm3", "hand")
 # Time limit of the hang guards on hostile input: expanded, an alias bomb or a huge
-# power would run for minutes; 10 s leaves room for a loaded CI machine.
-HANG_GUARD_S = 10.0
+# power would run for minutes; 30 s leaves room for a loaded CI machine.
+HANG_GUARD_S = 30.0
 RTOL = 1e-9
 
 

@@ -331,7 +331,8 @@ def test_header_documents_the_api() -> None:
     header = (ROOT / "generated" / "arm3" / "arm3.h").read_text()
     for fn in ("inverse_dynamics", "mass_matrix", "coriolis_matrix", "gravity_vector",
                "friction_force", "nonlinear_effects", "forward_dynamics", "computed_torque",
-               "gains_from_settling_time", "default_gains"):
+               "inverse_dynamics_derivatives", "forward_dynamics_derivatives",
+               "computed_torque_derivatives", "gains_from_settling_time", "default_gains"):
         assert f"int arm3_{fn}(" in header
     assert "#define ARM3_NQ 3" in header
     assert "DO NOT EDIT" in header and "row-major" in header

@@ -4,9 +4,12 @@ example-robot-data and on our YAML examples exported to URDF.
 At >= 100 random states per robot, the normwise relative error must be <= 1e-9:
 inverse_dynamics vs rnea, mass_matrix vs crba (Pinocchio fills the upper triangle;
 we mirror it), gravity_vector vs computeGeneralizedGravity, coriolis_matrix vs
-computeCoriolisMatrix, forward_dynamics vs aba. Armature is set on both sides;
-friction is zero for these comparisons (Pinocchio has none) and checked separately
-against the damping and friction Pinocchio reads from the URDF.
+computeCoriolisMatrix, forward_dynamics vs aba, inverse_dynamics_derivatives vs
+computeRNEADerivatives (du/dq, du/dqd), forward_dynamics_derivatives vs
+computeABADerivatives (dqdd/dq, dqdd/dqd, M^-1), each output at its own scale.
+Armature is set on both sides; friction is zero for these comparisons (Pinocchio has
+none) and checked separately against the damping and friction Pinocchio reads from the
+URDF.
 """
 from __future__ import annotations
 
@@ -106,8 +109,9 @@ class Pair:
     def compare(self, n: int = STATES) -> dict[str, float]:
         q, qd, qdd, u = self.states(n)
         model, data, k = self.model, self.data, self.k
-        want: dict[str, list[np.ndarray]] = {f: [] for f in
-                                             ("rnea", "crba", "gravity", "coriolis", "aba")}
+        want: dict[str, list[np.ndarray]] = {f: [] for f in (
+            "rnea", "crba", "gravity", "coriolis", "aba", "drnea_dq", "drnea_dv", "daba_dq",
+            "daba_dv", "daba_dtau")}
         for i in range(n):
             pq, pv, pa, pu = self.pin_q(q[i]), self.pin_v(qd[i]), self.pin_v(qdd[i]), \
                 self.pin_v(u[i])
@@ -120,6 +124,16 @@ class Pair:
             want["coriolis"].append(self.ours_matrix(pin.computeCoriolisMatrix(model, data, pq,
                                                                                pv).copy()))
             want["aba"].append(self.ours(pin.aba(model, data, pq, pv, pu).copy()))
+            d_dq, d_dv, _ = pin.computeRNEADerivatives(model, data, pq, pv, pa)
+            want["drnea_dq"].append(self.ours_matrix(d_dq.copy()))
+            want["drnea_dv"].append(self.ours_matrix(d_dv.copy()))
+            d_dq, d_dv, d_dtau = pin.computeABADerivatives(model, data, pq, pv, pu)
+            want["daba_dq"].append(self.ours_matrix(d_dq.copy()))
+            want["daba_dv"].append(self.ours_matrix(d_dv.copy()))
+            d_dtau = np.triu(d_dtau) + np.triu(d_dtau, 1).T  # in case only the upper is set
+            want["daba_dtau"].append(self.ours_matrix(d_dtau))
+        du_dq, du_dqd = k.inverse_dynamics_derivatives(q, qd, qdd)
+        fd_dq, fd_dqd, M_inv = k.forward_dynamics_derivatives(q, qd, u)
         return {
             "inverse_dynamics": relative_error(k.inverse_dynamics(q, qd, qdd),
                                                np.array(want["rnea"])),
@@ -129,6 +143,13 @@ class Pair:
                                               np.array(want["coriolis"])),
             "forward_dynamics": relative_error(k.forward_dynamics(q, qd, u),
                                                np.array(want["aba"])),
+            "inverse_dynamics_derivatives": max(
+                relative_error(du_dq, np.array(want["drnea_dq"])),
+                relative_error(du_dqd, np.array(want["drnea_dv"]))),
+            "forward_dynamics_derivatives": max(
+                relative_error(fd_dq, np.array(want["daba_dq"])),
+                relative_error(fd_dqd, np.array(want["daba_dv"])),
+                relative_error(M_inv, np.array(want["daba_dtau"]))),
         }
 
 

@@ -57,20 +57,23 @@
  * CasADi SX operations per function, of the formulation used (worst-case stack and code
  * size depend on the compiler: resources.json beside this file holds those of the build
  * machine, firmware/README.md says how to measure them for a target):
- *   inverse_dynamics             299 ops  recursive
- *   mass_matrix                  102 ops  recursive
- *   coriolis_matrix              285 ops  recursive (christoffel_ad)
- *   gravity_vector                13 ops  lagrangian
- *   friction_force                11 ops  lagrangian
- *   nonlinear_effects            280 ops  recursive
- *   forward_dynamics             374 ops  recursive
- *   computed_torque              317 ops  recursive
- *   regressor                    341 ops  recursive
- *   regressor_sl                 967 ops  recursive
- *   base_regressor               262 ops  recursive
- *   gains_from_settling_time       - ops
- *   default_gains                  - ops
- *   simulate                       - ops
+ *   inverse_dynamics                299 ops  recursive
+ *   mass_matrix                     102 ops  recursive
+ *   coriolis_matrix                 285 ops  recursive (christoffel_ad)
+ *   gravity_vector                   13 ops  lagrangian
+ *   friction_force                   11 ops  lagrangian
+ *   nonlinear_effects               280 ops  recursive
+ *   forward_dynamics                374 ops  recursive
+ *   inverse_dynamics_derivatives    937 ops  recursive (AD, du/dqd = 2 C)
+ *   forward_dynamics_derivatives   1311 ops  = forward_dynamics + inverse_dynamics_derivatives
+ *   computed_torque                 317 ops  recursive
+ *   computed_torque_derivatives    1139 ops  recursive (AD, du/dqd = 2 C)
+ *   regressor                       341 ops  recursive
+ *   regressor_sl                    967 ops  recursive
+ *   base_regressor                  262 ops  recursive
+ *   gains_from_settling_time          - ops
+ *   default_gains                     - ops
+ *   simulate                          - ops
  */
 #ifndef ARM3_H
 #define ARM3_H
@@ -88,7 +91,8 @@ extern "C" {
 
 /** Return codes. */
 #define ARM3_OK 0
-/** forward_dynamics: M(q) is not positive definite (or not finite); outputs are NaN. */
+/** forward dynamics and its derivatives: M(q) is not positive definite (or not finite); outputs
+ *  are NaN. */
 #define ARM3_ERR_SINGULAR 1
 /** A pointer argument is NULL, or a settling time is not finite and > 0. */
 #define ARM3_ERR_ARGUMENT 2
@@ -240,6 +244,49 @@ int arm3_forward_dynamics(const double q[ARM3_NQ], const double qd[ARM3_NQ],
     const double u[ARM3_NQ], double qdd[ARM3_NQ]);
 
 /**
+ * Derivatives of the inverse dynamics: du_dq = du/dq, du_dqd = du/dqd.
+ * du/dqdd is M(q) (ARM3_mass_matrix). Same quantities as
+ * pinocchio.computeRNEADerivatives, plus friction and armature: viscous
+ * friction adds diag(viscous) to du_dqd; Coulomb's sign(qd) adds nothing
+ * (its derivative is taken as 0 everywhere, at qd = 0 too). Exact:
+ * algorithmic differentiation of the inverse dynamics, no finite differences.
+ *
+ * @param[in]  q        joint positions [rad or m, per joint], length ARM3_NQ
+ * @param[in]  qd       joint velocities [rad or m, per joint/s], length ARM3_NQ
+ * @param[in]  qdd      joint accelerations [rad or m, per joint/s^2], length ARM3_NQ
+ * @param[out] du_dq    du/dq, entry (i, j) = du_i/dq_j [N m or N, per joint/rad or m, per joint],
+ *                      ARM3_NQ*ARM3_NQ, row-major
+ * @param[out] du_dqd   du/dqd [N m or N, per joint s/rad or m, per joint], ARM3_NQ*ARM3_NQ,
+ *                      row-major
+ * @return ARM3_OK, or ARM3_ERR_ARGUMENT for a NULL pointer
+ */
+int arm3_inverse_dynamics_derivatives(const double q[ARM3_NQ], const double qd[ARM3_NQ],
+    const double qdd[ARM3_NQ], double du_dq[ARM3_NQ * ARM3_NQ], double du_dqd[ARM3_NQ * ARM3_NQ]);
+
+/**
+ * Derivatives of the forward dynamics: dqdd/dq, dqdd/dqd and dqdd/du = M^-1.
+ * At qdd = forward_dynamics(q, qd, u): dqdd_dq = -M^-1 du/dq, dqdd_dqd =
+ * -M^-1 du/dqd (du/dq, du/dqd of ARM3_inverse_dynamics_derivatives at
+ * that qdd), M_inv = M^-1.
+ * Same quantities as pinocchio.computeABADerivatives, plus friction and
+ * armature (Coulomb friction: as for inverse_dynamics_derivatives). One
+ * Cholesky factorisation of M on the stack, 3 NQ triangular solve pairs.
+ *
+ * @param[in]  q        joint positions [rad or m, per joint], length ARM3_NQ
+ * @param[in]  qd       joint velocities [rad or m, per joint/s], length ARM3_NQ
+ * @param[in]  u        joint efforts [N m or N, per joint], length ARM3_NQ
+ * @param[out] dqdd_dq  dqdd/dq [1/s^2], ARM3_NQ*ARM3_NQ, row-major
+ * @param[out] dqdd_dqd dqdd/dqd [1/s], ARM3_NQ*ARM3_NQ, row-major
+ * @param[out] M_inv    dqdd/du = M(q)^-1 [per kg m^2 or kg m or kg, per entry], ARM3_NQ*ARM3_NQ,
+ *                      row-major
+ * @return ARM3_OK; ARM3_ERR_SINGULAR if M is not positive definite (every output set to NaN);
+ *         ARM3_ERR_ARGUMENT for a NULL pointer
+ */
+int arm3_forward_dynamics_derivatives(const double q[ARM3_NQ], const double qd[ARM3_NQ],
+    const double u[ARM3_NQ], double dqdd_dq[ARM3_NQ * ARM3_NQ], double dqdd_dqd[ARM3_NQ * ARM3_NQ],
+    double M_inv[ARM3_NQ * ARM3_NQ]);
+
+/**
  * Computed-torque law (eq. 2.10 of the note):
  * u = M(q) v + C(q, qd) qd + G(q) - u_f(qd),
  * v = qdd_ref - Kp (q - q_ref) - Kv (qd - qd_ref).
@@ -258,6 +305,32 @@ int arm3_forward_dynamics(const double q[ARM3_NQ], const double qd[ARM3_NQ],
 int arm3_computed_torque(const arm3_gains_t *g, const double q[ARM3_NQ], const double qd[ARM3_NQ],
     const double q_ref[ARM3_NQ], const double qd_ref[ARM3_NQ], const double qdd_ref[ARM3_NQ],
     double u[ARM3_NQ]);
+
+/**
+ * Derivatives of the computed-torque law in the state: du/dq, du/dqd.
+ * At a fixed reference: du_dq = du/dq(q, qd, v) - M(q) Kp and
+ * du_dqd = du/dqd(q, qd, v) - M(q) Kv,
+ * with du/dq, du/dqd those of the inverse dynamics at qdd = v (the
+ * auxiliary input of computed_torque): the closed loop's linearisation in
+ * the state, e.g. for gain scheduling or a stability analysis. The
+ * derivatives with respect to the reference are M Kp, M Kv and M.
+ *
+ * @param[in]  g        gains kp, kv (see gains_from_settling_time)
+ * @param[in]  q        joint positions [rad or m, per joint], length ARM3_NQ
+ * @param[in]  qd       joint velocities [rad or m, per joint/s], length ARM3_NQ
+ * @param[in]  q_ref    reference positions [rad or m, per joint], length ARM3_NQ
+ * @param[in]  qd_ref   reference velocities [rad or m, per joint/s], length ARM3_NQ
+ * @param[in]  qdd_ref  reference accelerations [rad or m, per joint/s^2], length ARM3_NQ
+ * @param[out] du_dq    du/dq of the law [N m or N, per joint/rad or m, per joint], ARM3_NQ*ARM3_NQ,
+ *                      row-major
+ * @param[out] du_dqd   du/dqd of the law [N m or N, per joint s/rad or m, per joint],
+ *                      ARM3_NQ*ARM3_NQ, row-major
+ * @return ARM3_OK, or ARM3_ERR_ARGUMENT for a NULL pointer
+ */
+int arm3_computed_torque_derivatives(const arm3_gains_t *g, const double q[ARM3_NQ],
+    const double qd[ARM3_NQ], const double q_ref[ARM3_NQ], const double qd_ref[ARM3_NQ],
+    const double qdd_ref[ARM3_NQ], double du_dq[ARM3_NQ * ARM3_NQ],
+    double du_dqd[ARM3_NQ * ARM3_NQ]);
 
 /**
  * Regressor Y(q, qd, qdd) of the dynamic parameters: u = Y pi.

@@ -24,9 +24,9 @@ static int arm3_control(const arm3_gains_t *g, const double q[ARM3_NQ], const do
   return rc;
 }
 
-/* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
- * positive definite A, overwritten by its lower factor. */
-static int arm3_solve_spd(double A[ARM3_NQ * ARM3_NQ], double b[ARM3_NQ]) {
+/* Cholesky factorisation in place of the symmetric positive definite A: its lower
+ * triangle is overwritten by L with A = L L^T. */
+static int arm3_cholesky(double A[ARM3_NQ * ARM3_NQ]) {
   int i, k, j;
   for (j = 0; j < ARM3_NQ; ++j) {
     double d = A[j * ARM3_NQ + j];
@@ -40,16 +40,30 @@ static int arm3_solve_spd(double A[ARM3_NQ * ARM3_NQ], double b[ARM3_NQ]) {
       A[i * ARM3_NQ + j] = s / d;
     }
   }
+  return ARM3_OK;
+}
+
+/* Solve L L^T x = b in place (x overwrites b), L from arm3_cholesky. */
+static void arm3_cholesky_solve(const double L[ARM3_NQ * ARM3_NQ],
+                                      double b[ARM3_NQ]) {
+  int i, k;
   for (i = 0; i < ARM3_NQ; ++i) {
     double s = b[i];
-    for (k = 0; k < i; ++k) s -= A[i * ARM3_NQ + k] * b[k];
-    b[i] = s / A[i * ARM3_NQ + i];
+    for (k = 0; k < i; ++k) s -= L[i * ARM3_NQ + k] * b[k];
+    b[i] = s / L[i * ARM3_NQ + i];
   }
   for (i = ARM3_NQ - 1; i >= 0; --i) {
     double s = b[i];
-    for (k = i + 1; k < ARM3_NQ; ++k) s -= A[k * ARM3_NQ + i] * b[k];
-    b[i] = s / A[i * ARM3_NQ + i];
+    for (k = i + 1; k < ARM3_NQ; ++k) s -= L[k * ARM3_NQ + i] * b[k];
+    b[i] = s / L[i * ARM3_NQ + i];
   }
+}
+
+/* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
+ * positive definite A, overwritten by its lower factor. */
+static int arm3_solve_spd(double A[ARM3_NQ * ARM3_NQ], double b[ARM3_NQ]) {
+  if (arm3_cholesky(A) != ARM3_OK) return ARM3_ERR_SINGULAR;
+  arm3_cholesky_solve(A, b);
   return ARM3_OK;
 }
 

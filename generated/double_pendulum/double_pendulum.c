@@ -312,6 +312,112 @@ DOUBLE_PENDULUM_EXPR_ATTR static int double_pendulum_cg_mass_and_bias(const doub
   return 0;
 }
 
+/* double_pendulum_cg_inverse_dynamics_derivatives:(q[2],qd[2],qdd[2],trig[4])->(du_dq[2x2],du_dqd[2x2]) */
+DOUBLE_PENDULUM_EXPR_ATTR static int double_pendulum_cg_inverse_dynamics_derivatives(const double** arg, double** res) {
+  double a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  double a12, a13, a14;
+  a00=-1.6000000000000003e-01;
+  a01=arg[3][3];
+  a02=9.8100000000000005e+00;
+  a03=arg[3][2];
+  a03=(a02*a03);
+  a04=(a01*a03);
+  a05=arg[3][1];
+  a06=arg[3][0];
+  a02=(a02*a06);
+  a07=(a05*a02);
+  a04=(a04-a07);
+  a07=(a00*a04);
+  a08=-2.4525000000000001e+00;
+  a08=(a08*a06);
+  a08=(a07-a08);
+  a06=-5.0000000000000000e-01;
+  a09=8.0000000000000004e-01;
+  a04=(a09*a04);
+  a04=(a05*a04);
+  a10=(a01*a02);
+  a11=(a05*a03);
+  a10=(a10+a11);
+  a10=(a09*a10);
+  a10=(a01*a10);
+  a04=(a04-a10);
+  a04=(a06*a04);
+  a08=(a08+a04);
+  res[0][0]=a08;
+  a08=arg[2][0];
+  a04=(a06*a08);
+  a04=(a04-a03);
+  a03=(a01*a04);
+  a10=arg[1][0];
+  a11=(a06*a10);
+  a11=(a10*a11);
+  a02=(a02-a11);
+  a11=(a05*a02);
+  a03=(a03+a11);
+  a11=arg[1][1];
+  a12=(a10+a11);
+  a13=-2.0000000000000004e-01;
+  a14=(a13*a12);
+  a12=(a12*a14);
+  a03=(a03-a12);
+  a03=(a09*a03);
+  a03=(a03*a05);
+  a12=(a04*a05);
+  a14=(a02*a01);
+  a12=(a12-a14);
+  a12=(a09*a12);
+  a12=(a01*a12);
+  a03=(a03+a12);
+  a12=(a05*a04);
+  a14=(a01*a02);
+  a12=(a12-a14);
+  a14=arg[2][1];
+  a08=(a08+a14);
+  a13=(a13*a08);
+  a12=(a12+a13);
+  a12=(a09*a12);
+  a12=(a12*a01);
+  a04=(a04*a01);
+  a02=(a02*a05);
+  a04=(a04+a02);
+  a09=(a09*a04);
+  a05=(a05*a09);
+  a12=(a12+a05);
+  a03=(a03-a12);
+  a06=(a06*a03);
+  a00=(a00*a04);
+  a06=(a06-a00);
+  res[0][1]=a06;
+  res[0][2]=a07;
+  a00=(-a00);
+  res[0][3]=a00;
+  a00=8.0000000000000016e-02;
+  a07=(a01*a11);
+  a07=(a00*a07);
+  a06=(-a07);
+  a06=(2.*a06);
+  a04=-5.0000000000000003e-02;
+  a06=(a06-a04);
+  res[1][0]=a06;
+  a06=5.0000000000000000e-01;
+  a04=1.6000000000000003e-01;
+  a04=(a04*a01);
+  a10=(a10*a04);
+  a00=(a00*a01);
+  a11=(a11*a00);
+  a10=(a10+a11);
+  a11=(a07+a10);
+  a06=(a06*a11);
+  a06=(-a06);
+  a06=(2.*a06);
+  res[1][1]=a06;
+  a10=(a10-a07);
+  res[1][2]=a10;
+  a10=5.0000000000000003e-02;
+  res[1][3]=a10;
+  return 0;
+}
+
 /* double_pendulum_cg_computed_torque:(kp[2],kv[2],q[2],qd[2],q_ref[2],qd_ref[2],qdd_ref[2],trig[4])->(u[2]) */
 DOUBLE_PENDULUM_EXPR_ATTR static int double_pendulum_cg_computed_torque(const double** arg, double** res) {
   double a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -404,6 +510,166 @@ DOUBLE_PENDULUM_EXPR_ATTR static int double_pendulum_cg_computed_torque(const do
   a10=(a10+a11);
   a02=(a02+a10);
   res[0][1]=a02;
+  return 0;
+}
+
+/* double_pendulum_cg_computed_torque_derivatives:(kp[2],kv[2],q[2],qd[2],q_ref[2],qd_ref[2],qdd_ref[2],trig[4])->(du_dq[2x2],du_dqd[2x2]) */
+DOUBLE_PENDULUM_EXPR_ATTR static int double_pendulum_cg_computed_torque_derivatives(const double** arg, double** res) {
+  double a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  double a12, a13, a14, a15, a16, a17, a18, a19;
+  a00=-1.6000000000000003e-01;
+  a01=arg[7][3];
+  a02=9.8100000000000005e+00;
+  a03=arg[7][2];
+  a03=(a02*a03);
+  a04=(a01*a03);
+  a05=arg[7][1];
+  a06=-5.0000000000000000e-01;
+  a07=arg[0][0];
+  a08=(a06*a07);
+  a09=arg[7][0];
+  a02=(a02*a09);
+  a08=(a08+a02);
+  a09=(a05*a08);
+  a04=(a04-a09);
+  a09=-2.0000000000000004e-01;
+  a10=(a09*a07);
+  a04=(a04-a10);
+  a10=(a00*a04);
+  a11=1.0666666666666665e-02;
+  a12=(a11*a07);
+  a10=(a10-a12);
+  a12=2.0833333333333329e-02;
+  a12=(a12*a07);
+  a13=-2.5000000000000000e-01;
+  a14=(a13*a07);
+  a14=(a14+a02);
+  a13=(a13*a14);
+  a12=(a12+a13);
+  a12=(a10-a12);
+  a13=8.0000000000000004e-01;
+  a04=(a13*a04);
+  a04=(a05*a04);
+  a08=(a01*a08);
+  a14=(a05*a03);
+  a08=(a08+a14);
+  a08=(a13*a08);
+  a08=(a01*a08);
+  a04=(a04-a08);
+  a04=(a06*a04);
+  a12=(a12+a04);
+  res[0][0]=a12;
+  a12=arg[6][0];
+  a04=arg[2][0];
+  a08=arg[4][0];
+  a04=(a04-a08);
+  a07=(a07*a04);
+  a12=(a12-a07);
+  a07=arg[1][0];
+  a04=arg[3][0];
+  a08=arg[5][0];
+  a08=(a04-a08);
+  a08=(a07*a08);
+  a12=(a12-a08);
+  a08=(a06*a12);
+  a08=(a08-a03);
+  a03=(a01*a08);
+  a14=(a06*a04);
+  a14=(a04*a14);
+  a02=(a02-a14);
+  a14=(a05*a02);
+  a03=(a03+a14);
+  a14=arg[3][1];
+  a15=(a04+a14);
+  a16=(a09*a15);
+  a15=(a15*a16);
+  a03=(a03-a15);
+  a03=(a13*a03);
+  a03=(a03*a05);
+  a15=(a08*a05);
+  a16=(a02*a01);
+  a15=(a15-a16);
+  a15=(a13*a15);
+  a15=(a01*a15);
+  a03=(a03+a15);
+  a15=(a05*a08);
+  a16=(a01*a02);
+  a15=(a15-a16);
+  a16=arg[6][1];
+  a17=arg[0][1];
+  a18=arg[2][1];
+  a19=arg[4][1];
+  a18=(a18-a19);
+  a18=(a17*a18);
+  a16=(a16-a18);
+  a18=arg[1][1];
+  a19=arg[5][1];
+  a19=(a14-a19);
+  a19=(a18*a19);
+  a16=(a16-a19);
+  a12=(a12+a16);
+  a12=(a09*a12);
+  a15=(a15+a12);
+  a15=(a13*a15);
+  a15=(a15*a01);
+  a08=(a08*a01);
+  a02=(a02*a05);
+  a08=(a08+a02);
+  a09=(a09*a17);
+  a08=(a08+a09);
+  a13=(a13*a08);
+  a13=(a05*a13);
+  a15=(a15+a13);
+  a03=(a03-a15);
+  a06=(a06*a03);
+  a11=(a11*a17);
+  a00=(a00*a08);
+  a11=(a11+a00);
+  a06=(a06-a11);
+  res[0][1]=a06;
+  res[0][2]=a10;
+  a11=(-a11);
+  res[0][3]=a11;
+  a11=8.0000000000000016e-02;
+  a10=(a01*a14);
+  a10=(a11*a10);
+  a06=(-a10);
+  a06=(2.*a06);
+  a00=-5.0000000000000003e-02;
+  a06=(a06-a00);
+  a00=1.2600000000000000e-01;
+  a08=2.0000000000000001e-01;
+  a17=1.6000000000000003e-01;
+  a03=(a17*a05);
+  a08=(a08+a03);
+  a00=(a00+a08);
+  a00=(a00*a07);
+  a06=(a06-a00);
+  res[1][0]=a06;
+  a06=5.0000000000000000e-01;
+  a17=(a17*a01);
+  a04=(a04*a17);
+  a01=(a11*a01);
+  a14=(a14*a01);
+  a04=(a04+a14);
+  a14=(a10+a04);
+  a06=(a06*a14);
+  a06=(-a06);
+  a06=(2.*a06);
+  a14=4.2666666666666679e-02;
+  a11=(a11*a05);
+  a11=(a14+a11);
+  a05=(a11*a18);
+  a06=(a06-a05);
+  res[1][1]=a06;
+  a04=(a04-a10);
+  a11=(a11*a07);
+  a04=(a04-a11);
+  res[1][2]=a04;
+  a04=5.0000000000000003e-02;
+  a14=(a14*a18);
+  a04=(a04-a14);
+  res[1][3]=a04;
   return 0;
 }
 
@@ -753,9 +1019,9 @@ static void double_pendulum_trig(const double q[DOUBLE_PENDULUM_NQ], double t[2 
 #define DOUBLE_PENDULUM_TRIG double_pendulum_trig
 #endif
 
-/* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
- * positive definite A, overwritten by its lower factor. */
-static int double_pendulum_solve_spd(double A[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ], double b[DOUBLE_PENDULUM_NQ]) {
+/* Cholesky factorisation in place of the symmetric positive definite A: its lower
+ * triangle is overwritten by L with A = L L^T. */
+static int double_pendulum_cholesky(double A[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ]) {
   int i, k, j;
   for (j = 0; j < DOUBLE_PENDULUM_NQ; ++j) {
     double d = A[j * DOUBLE_PENDULUM_NQ + j];
@@ -769,16 +1035,30 @@ static int double_pendulum_solve_spd(double A[DOUBLE_PENDULUM_NQ * DOUBLE_PENDUL
       A[i * DOUBLE_PENDULUM_NQ + j] = s / d;
     }
   }
+  return DOUBLE_PENDULUM_OK;
+}
+
+/* Solve L L^T x = b in place (x overwrites b), L from double_pendulum_cholesky. */
+static void double_pendulum_cholesky_solve(const double L[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ],
+                                      double b[DOUBLE_PENDULUM_NQ]) {
+  int i, k;
   for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
     double s = b[i];
-    for (k = 0; k < i; ++k) s -= A[i * DOUBLE_PENDULUM_NQ + k] * b[k];
-    b[i] = s / A[i * DOUBLE_PENDULUM_NQ + i];
+    for (k = 0; k < i; ++k) s -= L[i * DOUBLE_PENDULUM_NQ + k] * b[k];
+    b[i] = s / L[i * DOUBLE_PENDULUM_NQ + i];
   }
   for (i = DOUBLE_PENDULUM_NQ - 1; i >= 0; --i) {
     double s = b[i];
-    for (k = i + 1; k < DOUBLE_PENDULUM_NQ; ++k) s -= A[k * DOUBLE_PENDULUM_NQ + i] * b[k];
-    b[i] = s / A[i * DOUBLE_PENDULUM_NQ + i];
+    for (k = i + 1; k < DOUBLE_PENDULUM_NQ; ++k) s -= L[k * DOUBLE_PENDULUM_NQ + i] * b[k];
+    b[i] = s / L[i * DOUBLE_PENDULUM_NQ + i];
   }
+}
+
+/* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
+ * positive definite A, overwritten by its lower factor. */
+static int double_pendulum_solve_spd(double A[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ], double b[DOUBLE_PENDULUM_NQ]) {
+  if (double_pendulum_cholesky(A) != DOUBLE_PENDULUM_OK) return DOUBLE_PENDULUM_ERR_SINGULAR;
+  double_pendulum_cholesky_solve(A, b);
   return DOUBLE_PENDULUM_OK;
 }
 
@@ -881,6 +1161,69 @@ int double_pendulum_forward_dynamics(const double q[DOUBLE_PENDULUM_NQ], const d
   return DOUBLE_PENDULUM_OK;
 }
 
+int double_pendulum_inverse_dynamics_derivatives(const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ], const double qdd[DOUBLE_PENDULUM_NQ], double du_dq[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ], double du_dqd[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ]) {
+  const double *arg[4] = {0};
+  double *res[2] = {0};
+  double trig[2 * DOUBLE_PENDULUM_NQ]; /* [cos q; sin q] */
+  if (!q || !qd || !qdd || !du_dq || !du_dqd) return DOUBLE_PENDULUM_ERR_ARGUMENT;
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qdd;
+  res[0] = du_dq;
+  res[1] = du_dqd;
+  DOUBLE_PENDULUM_TRIG(q, trig);
+  arg[3] = trig;
+  return double_pendulum_cg_inverse_dynamics_derivatives(arg, res) == 0 ? DOUBLE_PENDULUM_OK : DOUBLE_PENDULUM_ERR_INTERNAL;
+}
+
+int double_pendulum_forward_dynamics_derivatives(const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ], const double u[DOUBLE_PENDULUM_NQ], double dqdd_dq[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ], double dqdd_dqd[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ], double M_inv[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ]) {
+  const double *arg[4] = {0};
+  double *res[2] = {0};
+  double trig[2 * DOUBLE_PENDULUM_NQ]; /* [cos q; sin q] */
+  double L[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ]; /* M, then its Cholesky factor (lower) */
+  double y[DOUBLE_PENDULUM_NQ];                /* h, then u - h, then qdd */
+  double x[DOUBLE_PENDULUM_NQ];                /* one column of a solve */
+  double *out[3];
+  int i, j, k;
+  if (!q || !qd || !u || !dqdd_dq || !dqdd_dqd || !M_inv) return DOUBLE_PENDULUM_ERR_ARGUMENT;
+  out[0] = dqdd_dq;
+  out[1] = dqdd_dqd;
+  out[2] = M_inv;
+  DOUBLE_PENDULUM_TRIG(q, trig);
+  /* qdd = M^-1 (u - h), as forward_dynamics */
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = trig;
+  res[0] = L;
+  res[1] = y;
+  if (double_pendulum_cg_mass_and_bias(arg, res) != 0) return DOUBLE_PENDULUM_ERR_INTERNAL;
+  if (double_pendulum_cholesky(L) != DOUBLE_PENDULUM_OK) {
+    for (k = 0; k < 3; ++k)
+      for (i = 0; i < DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ; ++i) out[k][i] = NAN;
+    return DOUBLE_PENDULUM_ERR_SINGULAR;
+  }
+  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) y[i] = u[i] - y[i];
+  double_pendulum_cholesky_solve(L, y);
+  /* du/dq and du/dqd of the inverse dynamics at (q, qd, qdd) */
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = y;
+  arg[3] = trig;
+  res[0] = dqdd_dq;
+  res[1] = dqdd_dqd;
+  if (double_pendulum_cg_inverse_dynamics_derivatives(arg, res) != 0) return DOUBLE_PENDULUM_ERR_INTERNAL;
+  /* dqdd_dq = -M^-1 du/dq, dqdd_dqd = -M^-1 du/dqd, M_inv = M^-1: column by column */
+  for (k = 0; k < 3; ++k) {
+    for (j = 0; j < DOUBLE_PENDULUM_NQ; ++j) {
+      for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i)
+        x[i] = k < 2 ? -out[k][i * DOUBLE_PENDULUM_NQ + j] : (i == j ? 1.0 : 0.0);
+      double_pendulum_cholesky_solve(L, x);
+      for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) out[k][i * DOUBLE_PENDULUM_NQ + j] = x[i];
+    }
+  }
+  return DOUBLE_PENDULUM_OK;
+}
+
 int double_pendulum_computed_torque(const double_pendulum_gains_t *g, const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ], const double q_ref[DOUBLE_PENDULUM_NQ], const double qd_ref[DOUBLE_PENDULUM_NQ], const double qdd_ref[DOUBLE_PENDULUM_NQ], double u[DOUBLE_PENDULUM_NQ]) {
   const double *arg[8] = {0};
   double *res[1] = {0};
@@ -897,6 +1240,25 @@ int double_pendulum_computed_torque(const double_pendulum_gains_t *g, const doub
   DOUBLE_PENDULUM_TRIG(q, trig);
   arg[7] = trig;
   return double_pendulum_cg_computed_torque(arg, res) == 0 ? DOUBLE_PENDULUM_OK : DOUBLE_PENDULUM_ERR_INTERNAL;
+}
+
+int double_pendulum_computed_torque_derivatives(const double_pendulum_gains_t *g, const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ], const double q_ref[DOUBLE_PENDULUM_NQ], const double qd_ref[DOUBLE_PENDULUM_NQ], const double qdd_ref[DOUBLE_PENDULUM_NQ], double du_dq[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ], double du_dqd[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ]) {
+  const double *arg[8] = {0};
+  double *res[2] = {0};
+  double trig[2 * DOUBLE_PENDULUM_NQ]; /* [cos q; sin q] */
+  if (!g || !q || !qd || !q_ref || !qd_ref || !qdd_ref || !du_dq || !du_dqd) return DOUBLE_PENDULUM_ERR_ARGUMENT;
+  arg[0] = g->kp;
+  arg[1] = g->kv;
+  arg[2] = q;
+  arg[3] = qd;
+  arg[4] = q_ref;
+  arg[5] = qd_ref;
+  arg[6] = qdd_ref;
+  res[0] = du_dq;
+  res[1] = du_dqd;
+  DOUBLE_PENDULUM_TRIG(q, trig);
+  arg[7] = trig;
+  return double_pendulum_cg_computed_torque_derivatives(arg, res) == 0 ? DOUBLE_PENDULUM_OK : DOUBLE_PENDULUM_ERR_INTERNAL;
 }
 
 int double_pendulum_regressor(const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ], const double qdd[DOUBLE_PENDULUM_NQ], double Y[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NP]) {

@@ -39,20 +39,23 @@
  * CasADi SX operations per function, of the formulation used (worst-case stack and code
  * size depend on the compiler: resources.json beside this file holds those of the build
  * machine, firmware/README.md says how to measure them for a target):
- *   inverse_dynamics              46 ops  recursive
- *   mass_matrix                    5 ops  recursive
- *   coriolis_matrix               13 ops  recursive (christoffel_ad)
- *   gravity_vector                 8 ops  lagrangian
- *   friction_force                 8 ops  lagrangian
- *   nonlinear_effects             35 ops  recursive
- *   forward_dynamics              40 ops  recursive
- *   computed_torque               58 ops  recursive
- *   regressor                     35 ops  recursive
- *   regressor_sl                  79 ops  recursive
- *   base_regressor                32 ops  recursive
- *   gains_from_settling_time       - ops
- *   default_gains                  - ops
- *   simulate                       - ops
+ *   inverse_dynamics                 46 ops  recursive
+ *   mass_matrix                       5 ops  recursive
+ *   coriolis_matrix                  13 ops  recursive (christoffel_ad)
+ *   gravity_vector                    8 ops  lagrangian
+ *   friction_force                    8 ops  lagrangian
+ *   nonlinear_effects                35 ops  recursive
+ *   forward_dynamics                 40 ops  recursive
+ *   inverse_dynamics_derivatives     72 ops  recursive (AD, du/dqd = 2 C)
+ *   forward_dynamics_derivatives    112 ops  = forward_dynamics + inverse_dynamics_derivatives
+ *   computed_torque                  58 ops  recursive
+ *   computed_torque_derivatives     111 ops  recursive (AD, du/dqd = 2 C)
+ *   regressor                        35 ops  recursive
+ *   regressor_sl                     79 ops  recursive
+ *   base_regressor                   32 ops  recursive
+ *   gains_from_settling_time          - ops
+ *   default_gains                     - ops
+ *   simulate                          - ops
  */
 #ifndef DOUBLE_PENDULUM_H
 #define DOUBLE_PENDULUM_H
@@ -70,7 +73,8 @@ extern "C" {
 
 /** Return codes. */
 #define DOUBLE_PENDULUM_OK 0
-/** forward_dynamics: M(q) is not positive definite (or not finite); outputs are NaN. */
+/** forward dynamics and its derivatives: M(q) is not positive definite (or not finite); outputs
+ *  are NaN. */
 #define DOUBLE_PENDULUM_ERR_SINGULAR 1
 /** A pointer argument is NULL, or a settling time is not finite and > 0. */
 #define DOUBLE_PENDULUM_ERR_ARGUMENT 2
@@ -233,6 +237,52 @@ int double_pendulum_forward_dynamics(const double q[DOUBLE_PENDULUM_NQ],
     double qdd[DOUBLE_PENDULUM_NQ]);
 
 /**
+ * Derivatives of the inverse dynamics: du_dq = du/dq, du_dqd = du/dqd.
+ * du/dqdd is M(q) (DOUBLE_PENDULUM_mass_matrix). Same quantities as
+ * pinocchio.computeRNEADerivatives, plus friction and armature: viscous
+ * friction adds diag(viscous) to du_dqd; Coulomb's sign(qd) adds nothing
+ * (its derivative is taken as 0 everywhere, at qd = 0 too). Exact:
+ * algorithmic differentiation of the inverse dynamics, no finite differences.
+ *
+ * @param[in]  q        joint positions [rad], length DOUBLE_PENDULUM_NQ
+ * @param[in]  qd       joint velocities [rad/s], length DOUBLE_PENDULUM_NQ
+ * @param[in]  qdd      joint accelerations [rad/s^2], length DOUBLE_PENDULUM_NQ
+ * @param[out] du_dq    du/dq, entry (i, j) = du_i/dq_j [N m/rad],
+ *                      DOUBLE_PENDULUM_NQ*DOUBLE_PENDULUM_NQ, row-major
+ * @param[out] du_dqd   du/dqd [N m s/rad], DOUBLE_PENDULUM_NQ*DOUBLE_PENDULUM_NQ, row-major
+ * @return DOUBLE_PENDULUM_OK, or DOUBLE_PENDULUM_ERR_ARGUMENT for a NULL pointer
+ */
+int double_pendulum_inverse_dynamics_derivatives(const double q[DOUBLE_PENDULUM_NQ],
+    const double qd[DOUBLE_PENDULUM_NQ], const double qdd[DOUBLE_PENDULUM_NQ],
+    double du_dq[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ],
+    double du_dqd[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ]);
+
+/**
+ * Derivatives of the forward dynamics: dqdd/dq, dqdd/dqd and dqdd/du = M^-1.
+ * At qdd = forward_dynamics(q, qd, u): dqdd_dq = -M^-1 du/dq, dqdd_dqd =
+ * -M^-1 du/dqd (du/dq, du/dqd of DOUBLE_PENDULUM_inverse_dynamics_derivatives at
+ * that qdd), M_inv = M^-1.
+ * Same quantities as pinocchio.computeABADerivatives, plus friction and
+ * armature (Coulomb friction: as for inverse_dynamics_derivatives). One
+ * Cholesky factorisation of M on the stack, 3 NQ triangular solve pairs.
+ *
+ * @param[in]  q        joint positions [rad], length DOUBLE_PENDULUM_NQ
+ * @param[in]  qd       joint velocities [rad/s], length DOUBLE_PENDULUM_NQ
+ * @param[in]  u        joint efforts [N m], length DOUBLE_PENDULUM_NQ
+ * @param[out] dqdd_dq  dqdd/dq [1/s^2], DOUBLE_PENDULUM_NQ*DOUBLE_PENDULUM_NQ, row-major
+ * @param[out] dqdd_dqd dqdd/dqd [1/s], DOUBLE_PENDULUM_NQ*DOUBLE_PENDULUM_NQ, row-major
+ * @param[out] M_inv    dqdd/du = M(q)^-1 [per kg m^2], DOUBLE_PENDULUM_NQ*DOUBLE_PENDULUM_NQ,
+ *                      row-major
+ * @return DOUBLE_PENDULUM_OK; DOUBLE_PENDULUM_ERR_SINGULAR if M is not positive definite (every
+ *         output set to NaN); DOUBLE_PENDULUM_ERR_ARGUMENT for a NULL pointer
+ */
+int double_pendulum_forward_dynamics_derivatives(const double q[DOUBLE_PENDULUM_NQ],
+    const double qd[DOUBLE_PENDULUM_NQ], const double u[DOUBLE_PENDULUM_NQ],
+    double dqdd_dq[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ],
+    double dqdd_dqd[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ],
+    double M_inv[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ]);
+
+/**
  * Computed-torque law (eq. 2.10 of the note):
  * u = M(q) v + C(q, qd) qd + G(q) - u_f(qd),
  * v = qdd_ref - Kp (q - q_ref) - Kv (qd - qd_ref).
@@ -252,6 +302,32 @@ int double_pendulum_computed_torque(const double_pendulum_gains_t *g,
     const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ],
     const double q_ref[DOUBLE_PENDULUM_NQ], const double qd_ref[DOUBLE_PENDULUM_NQ],
     const double qdd_ref[DOUBLE_PENDULUM_NQ], double u[DOUBLE_PENDULUM_NQ]);
+
+/**
+ * Derivatives of the computed-torque law in the state: du/dq, du/dqd.
+ * At a fixed reference: du_dq = du/dq(q, qd, v) - M(q) Kp and
+ * du_dqd = du/dqd(q, qd, v) - M(q) Kv,
+ * with du/dq, du/dqd those of the inverse dynamics at qdd = v (the
+ * auxiliary input of computed_torque): the closed loop's linearisation in
+ * the state, e.g. for gain scheduling or a stability analysis. The
+ * derivatives with respect to the reference are M Kp, M Kv and M.
+ *
+ * @param[in]  g        gains kp, kv (see gains_from_settling_time)
+ * @param[in]  q        joint positions [rad], length DOUBLE_PENDULUM_NQ
+ * @param[in]  qd       joint velocities [rad/s], length DOUBLE_PENDULUM_NQ
+ * @param[in]  q_ref    reference positions [rad], length DOUBLE_PENDULUM_NQ
+ * @param[in]  qd_ref   reference velocities [rad/s], length DOUBLE_PENDULUM_NQ
+ * @param[in]  qdd_ref  reference accelerations [rad/s^2], length DOUBLE_PENDULUM_NQ
+ * @param[out] du_dq    du/dq of the law [N m/rad], DOUBLE_PENDULUM_NQ*DOUBLE_PENDULUM_NQ, row-major
+ * @param[out] du_dqd   du/dqd of the law [N m s/rad], DOUBLE_PENDULUM_NQ*DOUBLE_PENDULUM_NQ,
+ *                      row-major
+ * @return DOUBLE_PENDULUM_OK, or DOUBLE_PENDULUM_ERR_ARGUMENT for a NULL pointer
+ */
+int double_pendulum_computed_torque_derivatives(const double_pendulum_gains_t *g,
+    const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ],
+    const double q_ref[DOUBLE_PENDULUM_NQ], const double qd_ref[DOUBLE_PENDULUM_NQ],
+    const double qdd_ref[DOUBLE_PENDULUM_NQ], double du_dq[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ],
+    double du_dqd[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ]);
 
 /**
  * Regressor Y(q, qd, qdd) of the dynamic parameters: u = Y pi.

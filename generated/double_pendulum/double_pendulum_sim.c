@@ -25,9 +25,9 @@ static int double_pendulum_control(const double_pendulum_gains_t *g,
   return rc;
 }
 
-/* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
- * positive definite A, overwritten by its lower factor. */
-static int double_pendulum_solve_spd(double A[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ], double b[DOUBLE_PENDULUM_NQ]) {
+/* Cholesky factorisation in place of the symmetric positive definite A: its lower
+ * triangle is overwritten by L with A = L L^T. */
+static int double_pendulum_cholesky(double A[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ]) {
   int i, k, j;
   for (j = 0; j < DOUBLE_PENDULUM_NQ; ++j) {
     double d = A[j * DOUBLE_PENDULUM_NQ + j];
@@ -41,16 +41,30 @@ static int double_pendulum_solve_spd(double A[DOUBLE_PENDULUM_NQ * DOUBLE_PENDUL
       A[i * DOUBLE_PENDULUM_NQ + j] = s / d;
     }
   }
+  return DOUBLE_PENDULUM_OK;
+}
+
+/* Solve L L^T x = b in place (x overwrites b), L from double_pendulum_cholesky. */
+static void double_pendulum_cholesky_solve(const double L[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ],
+                                      double b[DOUBLE_PENDULUM_NQ]) {
+  int i, k;
   for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
     double s = b[i];
-    for (k = 0; k < i; ++k) s -= A[i * DOUBLE_PENDULUM_NQ + k] * b[k];
-    b[i] = s / A[i * DOUBLE_PENDULUM_NQ + i];
+    for (k = 0; k < i; ++k) s -= L[i * DOUBLE_PENDULUM_NQ + k] * b[k];
+    b[i] = s / L[i * DOUBLE_PENDULUM_NQ + i];
   }
   for (i = DOUBLE_PENDULUM_NQ - 1; i >= 0; --i) {
     double s = b[i];
-    for (k = i + 1; k < DOUBLE_PENDULUM_NQ; ++k) s -= A[k * DOUBLE_PENDULUM_NQ + i] * b[k];
-    b[i] = s / A[i * DOUBLE_PENDULUM_NQ + i];
+    for (k = i + 1; k < DOUBLE_PENDULUM_NQ; ++k) s -= L[k * DOUBLE_PENDULUM_NQ + i] * b[k];
+    b[i] = s / L[i * DOUBLE_PENDULUM_NQ + i];
   }
+}
+
+/* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
+ * positive definite A, overwritten by its lower factor. */
+static int double_pendulum_solve_spd(double A[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ], double b[DOUBLE_PENDULUM_NQ]) {
+  if (double_pendulum_cholesky(A) != DOUBLE_PENDULUM_OK) return DOUBLE_PENDULUM_ERR_SINGULAR;
+  double_pendulum_cholesky_solve(A, b);
   return DOUBLE_PENDULUM_OK;
 }
 

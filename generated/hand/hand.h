@@ -80,20 +80,23 @@
  * CasADi SX operations per function, of the formulation used (worst-case stack and code
  * size depend on the compiler: resources.json beside this file holds those of the build
  * machine, firmware/README.md says how to measure them for a target):
- *   inverse_dynamics             383 ops  recursive
- *   mass_matrix                  150 ops  recursive
- *   coriolis_matrix              491 ops  recursive (christoffel_ad)
- *   gravity_vector                73 ops  lagrangian
- *   friction_force                11 ops  lagrangian
- *   nonlinear_effects            334 ops  recursive
- *   forward_dynamics             463 ops  recursive
- *   computed_torque              413 ops  recursive
- *   regressor                    442 ops  recursive
- *   regressor_sl                1261 ops  recursive
- *   base_regressor               391 ops  recursive
- *   gains_from_settling_time       - ops
- *   default_gains                  - ops
- *   simulate                       - ops
+ *   inverse_dynamics                383 ops  recursive
+ *   mass_matrix                     150 ops  recursive
+ *   coriolis_matrix                 491 ops  recursive (christoffel_ad)
+ *   gravity_vector                   73 ops  lagrangian
+ *   friction_force                   11 ops  lagrangian
+ *   nonlinear_effects               334 ops  recursive
+ *   forward_dynamics                463 ops  recursive
+ *   inverse_dynamics_derivatives   1352 ops  recursive (AD, du/dqd = 2 C)
+ *   forward_dynamics_derivatives   1815 ops  = forward_dynamics + inverse_dynamics_derivatives
+ *   computed_torque                 413 ops  recursive
+ *   computed_torque_derivatives    1570 ops  recursive (AD, du/dqd = 2 C)
+ *   regressor                       442 ops  recursive
+ *   regressor_sl                   1261 ops  recursive
+ *   base_regressor                  391 ops  recursive
+ *   gains_from_settling_time          - ops
+ *   default_gains                     - ops
+ *   simulate                          - ops
  */
 #ifndef HAND_H
 #define HAND_H
@@ -111,7 +114,8 @@ extern "C" {
 
 /** Return codes. */
 #define HAND_OK 0
-/** forward_dynamics: M(q) is not positive definite (or not finite); outputs are NaN. */
+/** forward dynamics and its derivatives: M(q) is not positive definite (or not finite); outputs
+ *  are NaN. */
 #define HAND_ERR_SINGULAR 1
 /** A pointer argument is NULL, or a settling time is not finite and > 0. */
 #define HAND_ERR_ARGUMENT 2
@@ -266,6 +270,49 @@ int hand_forward_dynamics(const double q[HAND_NQ], const double qd[HAND_NQ],
     const double u[HAND_NQ], double qdd[HAND_NQ]);
 
 /**
+ * Derivatives of the inverse dynamics: du_dq = du/dq, du_dqd = du/dqd.
+ * du/dqdd is M(q) (HAND_mass_matrix). Same quantities as
+ * pinocchio.computeRNEADerivatives, plus friction and armature: viscous
+ * friction adds diag(viscous) to du_dqd; Coulomb's sign(qd) adds nothing
+ * (its derivative is taken as 0 everywhere, at qd = 0 too). Exact:
+ * algorithmic differentiation of the inverse dynamics, no finite differences.
+ *
+ * @param[in]  q        joint positions [rad or m, per joint], length HAND_NQ
+ * @param[in]  qd       joint velocities [rad or m, per joint/s], length HAND_NQ
+ * @param[in]  qdd      joint accelerations [rad or m, per joint/s^2], length HAND_NQ
+ * @param[out] du_dq    du/dq, entry (i, j) = du_i/dq_j [N m or N, per joint/rad or m, per joint],
+ *                      HAND_NQ*HAND_NQ, row-major
+ * @param[out] du_dqd   du/dqd [N m or N, per joint s/rad or m, per joint], HAND_NQ*HAND_NQ,
+ *                      row-major
+ * @return HAND_OK, or HAND_ERR_ARGUMENT for a NULL pointer
+ */
+int hand_inverse_dynamics_derivatives(const double q[HAND_NQ], const double qd[HAND_NQ],
+    const double qdd[HAND_NQ], double du_dq[HAND_NQ * HAND_NQ], double du_dqd[HAND_NQ * HAND_NQ]);
+
+/**
+ * Derivatives of the forward dynamics: dqdd/dq, dqdd/dqd and dqdd/du = M^-1.
+ * At qdd = forward_dynamics(q, qd, u): dqdd_dq = -M^-1 du/dq, dqdd_dqd =
+ * -M^-1 du/dqd (du/dq, du/dqd of HAND_inverse_dynamics_derivatives at
+ * that qdd), M_inv = M^-1.
+ * Same quantities as pinocchio.computeABADerivatives, plus friction and
+ * armature (Coulomb friction: as for inverse_dynamics_derivatives). One
+ * Cholesky factorisation of M on the stack, 3 NQ triangular solve pairs.
+ *
+ * @param[in]  q        joint positions [rad or m, per joint], length HAND_NQ
+ * @param[in]  qd       joint velocities [rad or m, per joint/s], length HAND_NQ
+ * @param[in]  u        joint efforts [N m or N, per joint], length HAND_NQ
+ * @param[out] dqdd_dq  dqdd/dq [1/s^2], HAND_NQ*HAND_NQ, row-major
+ * @param[out] dqdd_dqd dqdd/dqd [1/s], HAND_NQ*HAND_NQ, row-major
+ * @param[out] M_inv    dqdd/du = M(q)^-1 [per kg m^2 or kg m or kg, per entry], HAND_NQ*HAND_NQ,
+ *                      row-major
+ * @return HAND_OK; HAND_ERR_SINGULAR if M is not positive definite (every output set to NaN);
+ *         HAND_ERR_ARGUMENT for a NULL pointer
+ */
+int hand_forward_dynamics_derivatives(const double q[HAND_NQ], const double qd[HAND_NQ],
+    const double u[HAND_NQ], double dqdd_dq[HAND_NQ * HAND_NQ], double dqdd_dqd[HAND_NQ * HAND_NQ],
+    double M_inv[HAND_NQ * HAND_NQ]);
+
+/**
  * Computed-torque law (eq. 2.10 of the note):
  * u = M(q) v + C(q, qd) qd + G(q) - u_f(qd),
  * v = qdd_ref - Kp (q - q_ref) - Kv (qd - qd_ref).
@@ -284,6 +331,32 @@ int hand_forward_dynamics(const double q[HAND_NQ], const double qd[HAND_NQ],
 int hand_computed_torque(const hand_gains_t *g, const double q[HAND_NQ], const double qd[HAND_NQ],
     const double q_ref[HAND_NQ], const double qd_ref[HAND_NQ], const double qdd_ref[HAND_NQ],
     double u[HAND_NQ]);
+
+/**
+ * Derivatives of the computed-torque law in the state: du/dq, du/dqd.
+ * At a fixed reference: du_dq = du/dq(q, qd, v) - M(q) Kp and
+ * du_dqd = du/dqd(q, qd, v) - M(q) Kv,
+ * with du/dq, du/dqd those of the inverse dynamics at qdd = v (the
+ * auxiliary input of computed_torque): the closed loop's linearisation in
+ * the state, e.g. for gain scheduling or a stability analysis. The
+ * derivatives with respect to the reference are M Kp, M Kv and M.
+ *
+ * @param[in]  g        gains kp, kv (see gains_from_settling_time)
+ * @param[in]  q        joint positions [rad or m, per joint], length HAND_NQ
+ * @param[in]  qd       joint velocities [rad or m, per joint/s], length HAND_NQ
+ * @param[in]  q_ref    reference positions [rad or m, per joint], length HAND_NQ
+ * @param[in]  qd_ref   reference velocities [rad or m, per joint/s], length HAND_NQ
+ * @param[in]  qdd_ref  reference accelerations [rad or m, per joint/s^2], length HAND_NQ
+ * @param[out] du_dq    du/dq of the law [N m or N, per joint/rad or m, per joint], HAND_NQ*HAND_NQ,
+ *                      row-major
+ * @param[out] du_dqd   du/dqd of the law [N m or N, per joint s/rad or m, per joint],
+ *                      HAND_NQ*HAND_NQ, row-major
+ * @return HAND_OK, or HAND_ERR_ARGUMENT for a NULL pointer
+ */
+int hand_computed_torque_derivatives(const hand_gains_t *g, const double q[HAND_NQ],
+    const double qd[HAND_NQ], const double q_ref[HAND_NQ], const double qd_ref[HAND_NQ],
+    const double qdd_ref[HAND_NQ], double du_dq[HAND_NQ * HAND_NQ],
+    double du_dqd[HAND_NQ * HAND_NQ]);
 
 /**
  * Regressor Y(q, qd, qdd) of the dynamic parameters: u = Y pi.

@@ -24,9 +24,9 @@ static int hand_control(const hand_gains_t *g, const double q[HAND_NQ], const do
   return rc;
 }
 
-/* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
- * positive definite A, overwritten by its lower factor. */
-static int hand_solve_spd(double A[HAND_NQ * HAND_NQ], double b[HAND_NQ]) {
+/* Cholesky factorisation in place of the symmetric positive definite A: its lower
+ * triangle is overwritten by L with A = L L^T. */
+static int hand_cholesky(double A[HAND_NQ * HAND_NQ]) {
   int i, k, j;
   for (j = 0; j < HAND_NQ; ++j) {
     double d = A[j * HAND_NQ + j];
@@ -40,16 +40,30 @@ static int hand_solve_spd(double A[HAND_NQ * HAND_NQ], double b[HAND_NQ]) {
       A[i * HAND_NQ + j] = s / d;
     }
   }
+  return HAND_OK;
+}
+
+/* Solve L L^T x = b in place (x overwrites b), L from hand_cholesky. */
+static void hand_cholesky_solve(const double L[HAND_NQ * HAND_NQ],
+                                      double b[HAND_NQ]) {
+  int i, k;
   for (i = 0; i < HAND_NQ; ++i) {
     double s = b[i];
-    for (k = 0; k < i; ++k) s -= A[i * HAND_NQ + k] * b[k];
-    b[i] = s / A[i * HAND_NQ + i];
+    for (k = 0; k < i; ++k) s -= L[i * HAND_NQ + k] * b[k];
+    b[i] = s / L[i * HAND_NQ + i];
   }
   for (i = HAND_NQ - 1; i >= 0; --i) {
     double s = b[i];
-    for (k = i + 1; k < HAND_NQ; ++k) s -= A[k * HAND_NQ + i] * b[k];
-    b[i] = s / A[i * HAND_NQ + i];
+    for (k = i + 1; k < HAND_NQ; ++k) s -= L[k * HAND_NQ + i] * b[k];
+    b[i] = s / L[i * HAND_NQ + i];
   }
+}
+
+/* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
+ * positive definite A, overwritten by its lower factor. */
+static int hand_solve_spd(double A[HAND_NQ * HAND_NQ], double b[HAND_NQ]) {
+  if (hand_cholesky(A) != HAND_OK) return HAND_ERR_SINGULAR;
+  hand_cholesky_solve(A, b);
   return HAND_OK;
 }
 

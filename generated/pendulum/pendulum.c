@@ -107,6 +107,19 @@ PENDULUM_EXPR_ATTR static int pendulum_cg_mass_and_bias(const double** arg, doub
   return 0;
 }
 
+/* pendulum_cg_inverse_dynamics_derivatives:(q,qd,qdd,trig[2])->(du_dq,du_dqd) */
+PENDULUM_EXPR_ATTR static int pendulum_cg_inverse_dynamics_derivatives(const double** arg, double** res) {
+  double a0, a1;
+  a0=-4.9050000000000002e+00;
+  a1=arg[3][0];
+  a0=(a0*a1);
+  a0=(-a0);
+  res[0][0]=a0;
+  a0=1.0000000000000001e-01;
+  res[1][0]=a0;
+  return 0;
+}
+
 /* pendulum_cg_computed_torque:(kp,kv,q,qd,q_ref,qd_ref,qdd_ref,trig[2])->(u) */
 PENDULUM_EXPR_ATTR static int pendulum_cg_computed_torque(const double** arg, double** res) {
   double a0, a1, a2, a3, a4, a5;
@@ -137,6 +150,31 @@ PENDULUM_EXPR_ATTR static int pendulum_cg_computed_torque(const double** arg, do
   a2=(a2*a3);
   a0=(a0+a2);
   res[0][0]=a0;
+  return 0;
+}
+
+/* pendulum_cg_computed_torque_derivatives:(kp,kv,q,qd,q_ref,qd_ref,qdd_ref,trig[2])->(du_dq,du_dqd) */
+PENDULUM_EXPR_ATTR static int pendulum_cg_computed_torque_derivatives(const double** arg, double** res) {
+  double a0, a1, a2, a3, a4;
+  a0=8.3333333333333315e-02;
+  a1=arg[0][0];
+  a0=(a0*a1);
+  a2=-5.0000000000000000e-01;
+  a1=(a2*a1);
+  a3=9.8100000000000005e+00;
+  a4=arg[7][0];
+  a3=(a3*a4);
+  a1=(a1+a3);
+  a2=(a2*a1);
+  a0=(a0+a2);
+  a0=(-a0);
+  res[0][0]=a0;
+  a0=1.0000000000000001e-01;
+  a2=3.3333333333333331e-01;
+  a1=arg[1][0];
+  a2=(a2*a1);
+  a0=(a0-a2);
+  res[1][0]=a0;
   return 0;
 }
 
@@ -237,9 +275,9 @@ static void pendulum_trig(const double q[PENDULUM_NQ], double t[2 * PENDULUM_NQ]
 #define PENDULUM_TRIG pendulum_trig
 #endif
 
-/* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
- * positive definite A, overwritten by its lower factor. */
-static int pendulum_solve_spd(double A[PENDULUM_NQ * PENDULUM_NQ], double b[PENDULUM_NQ]) {
+/* Cholesky factorisation in place of the symmetric positive definite A: its lower
+ * triangle is overwritten by L with A = L L^T. */
+static int pendulum_cholesky(double A[PENDULUM_NQ * PENDULUM_NQ]) {
   int i, k, j;
   for (j = 0; j < PENDULUM_NQ; ++j) {
     double d = A[j * PENDULUM_NQ + j];
@@ -253,16 +291,30 @@ static int pendulum_solve_spd(double A[PENDULUM_NQ * PENDULUM_NQ], double b[PEND
       A[i * PENDULUM_NQ + j] = s / d;
     }
   }
+  return PENDULUM_OK;
+}
+
+/* Solve L L^T x = b in place (x overwrites b), L from pendulum_cholesky. */
+static void pendulum_cholesky_solve(const double L[PENDULUM_NQ * PENDULUM_NQ],
+                                      double b[PENDULUM_NQ]) {
+  int i, k;
   for (i = 0; i < PENDULUM_NQ; ++i) {
     double s = b[i];
-    for (k = 0; k < i; ++k) s -= A[i * PENDULUM_NQ + k] * b[k];
-    b[i] = s / A[i * PENDULUM_NQ + i];
+    for (k = 0; k < i; ++k) s -= L[i * PENDULUM_NQ + k] * b[k];
+    b[i] = s / L[i * PENDULUM_NQ + i];
   }
   for (i = PENDULUM_NQ - 1; i >= 0; --i) {
     double s = b[i];
-    for (k = i + 1; k < PENDULUM_NQ; ++k) s -= A[k * PENDULUM_NQ + i] * b[k];
-    b[i] = s / A[i * PENDULUM_NQ + i];
+    for (k = i + 1; k < PENDULUM_NQ; ++k) s -= L[k * PENDULUM_NQ + i] * b[k];
+    b[i] = s / L[i * PENDULUM_NQ + i];
   }
+}
+
+/* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
+ * positive definite A, overwritten by its lower factor. */
+static int pendulum_solve_spd(double A[PENDULUM_NQ * PENDULUM_NQ], double b[PENDULUM_NQ]) {
+  if (pendulum_cholesky(A) != PENDULUM_OK) return PENDULUM_ERR_SINGULAR;
+  pendulum_cholesky_solve(A, b);
   return PENDULUM_OK;
 }
 
@@ -359,6 +411,69 @@ int pendulum_forward_dynamics(const double q[PENDULUM_NQ], const double qd[PENDU
   return PENDULUM_OK;
 }
 
+int pendulum_inverse_dynamics_derivatives(const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ], const double qdd[PENDULUM_NQ], double du_dq[PENDULUM_NQ * PENDULUM_NQ], double du_dqd[PENDULUM_NQ * PENDULUM_NQ]) {
+  const double *arg[4] = {0};
+  double *res[2] = {0};
+  double trig[2 * PENDULUM_NQ]; /* [cos q; sin q] */
+  if (!q || !qd || !qdd || !du_dq || !du_dqd) return PENDULUM_ERR_ARGUMENT;
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qdd;
+  res[0] = du_dq;
+  res[1] = du_dqd;
+  PENDULUM_TRIG(q, trig);
+  arg[3] = trig;
+  return pendulum_cg_inverse_dynamics_derivatives(arg, res) == 0 ? PENDULUM_OK : PENDULUM_ERR_INTERNAL;
+}
+
+int pendulum_forward_dynamics_derivatives(const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ], const double u[PENDULUM_NQ], double dqdd_dq[PENDULUM_NQ * PENDULUM_NQ], double dqdd_dqd[PENDULUM_NQ * PENDULUM_NQ], double M_inv[PENDULUM_NQ * PENDULUM_NQ]) {
+  const double *arg[4] = {0};
+  double *res[2] = {0};
+  double trig[2 * PENDULUM_NQ]; /* [cos q; sin q] */
+  double L[PENDULUM_NQ * PENDULUM_NQ]; /* M, then its Cholesky factor (lower) */
+  double y[PENDULUM_NQ];                /* h, then u - h, then qdd */
+  double x[PENDULUM_NQ];                /* one column of a solve */
+  double *out[3];
+  int i, j, k;
+  if (!q || !qd || !u || !dqdd_dq || !dqdd_dqd || !M_inv) return PENDULUM_ERR_ARGUMENT;
+  out[0] = dqdd_dq;
+  out[1] = dqdd_dqd;
+  out[2] = M_inv;
+  PENDULUM_TRIG(q, trig);
+  /* qdd = M^-1 (u - h), as forward_dynamics */
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = trig;
+  res[0] = L;
+  res[1] = y;
+  if (pendulum_cg_mass_and_bias(arg, res) != 0) return PENDULUM_ERR_INTERNAL;
+  if (pendulum_cholesky(L) != PENDULUM_OK) {
+    for (k = 0; k < 3; ++k)
+      for (i = 0; i < PENDULUM_NQ * PENDULUM_NQ; ++i) out[k][i] = NAN;
+    return PENDULUM_ERR_SINGULAR;
+  }
+  for (i = 0; i < PENDULUM_NQ; ++i) y[i] = u[i] - y[i];
+  pendulum_cholesky_solve(L, y);
+  /* du/dq and du/dqd of the inverse dynamics at (q, qd, qdd) */
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = y;
+  arg[3] = trig;
+  res[0] = dqdd_dq;
+  res[1] = dqdd_dqd;
+  if (pendulum_cg_inverse_dynamics_derivatives(arg, res) != 0) return PENDULUM_ERR_INTERNAL;
+  /* dqdd_dq = -M^-1 du/dq, dqdd_dqd = -M^-1 du/dqd, M_inv = M^-1: column by column */
+  for (k = 0; k < 3; ++k) {
+    for (j = 0; j < PENDULUM_NQ; ++j) {
+      for (i = 0; i < PENDULUM_NQ; ++i)
+        x[i] = k < 2 ? -out[k][i * PENDULUM_NQ + j] : (i == j ? 1.0 : 0.0);
+      pendulum_cholesky_solve(L, x);
+      for (i = 0; i < PENDULUM_NQ; ++i) out[k][i * PENDULUM_NQ + j] = x[i];
+    }
+  }
+  return PENDULUM_OK;
+}
+
 int pendulum_computed_torque(const pendulum_gains_t *g, const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ], const double q_ref[PENDULUM_NQ], const double qd_ref[PENDULUM_NQ], const double qdd_ref[PENDULUM_NQ], double u[PENDULUM_NQ]) {
   const double *arg[8] = {0};
   double *res[1] = {0};
@@ -375,6 +490,25 @@ int pendulum_computed_torque(const pendulum_gains_t *g, const double q[PENDULUM_
   PENDULUM_TRIG(q, trig);
   arg[7] = trig;
   return pendulum_cg_computed_torque(arg, res) == 0 ? PENDULUM_OK : PENDULUM_ERR_INTERNAL;
+}
+
+int pendulum_computed_torque_derivatives(const pendulum_gains_t *g, const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ], const double q_ref[PENDULUM_NQ], const double qd_ref[PENDULUM_NQ], const double qdd_ref[PENDULUM_NQ], double du_dq[PENDULUM_NQ * PENDULUM_NQ], double du_dqd[PENDULUM_NQ * PENDULUM_NQ]) {
+  const double *arg[8] = {0};
+  double *res[2] = {0};
+  double trig[2 * PENDULUM_NQ]; /* [cos q; sin q] */
+  if (!g || !q || !qd || !q_ref || !qd_ref || !qdd_ref || !du_dq || !du_dqd) return PENDULUM_ERR_ARGUMENT;
+  arg[0] = g->kp;
+  arg[1] = g->kv;
+  arg[2] = q;
+  arg[3] = qd;
+  arg[4] = q_ref;
+  arg[5] = qd_ref;
+  arg[6] = qdd_ref;
+  res[0] = du_dq;
+  res[1] = du_dqd;
+  PENDULUM_TRIG(q, trig);
+  arg[7] = trig;
+  return pendulum_cg_computed_torque_derivatives(arg, res) == 0 ? PENDULUM_OK : PENDULUM_ERR_INTERNAL;
 }
 
 int pendulum_regressor(const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ], const double qdd[PENDULUM_NQ], double Y[PENDULUM_NQ * PENDULUM_NP]) {

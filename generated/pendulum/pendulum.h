@@ -30,20 +30,23 @@
  * CasADi SX operations per function, of the formulation used (worst-case stack and code
  * size depend on the compiler: resources.json beside this file holds those of the build
  * machine, firmware/README.md says how to measure them for a target):
- *   inverse_dynamics               8 ops  recursive
- *   mass_matrix                    0 ops  recursive
- *   coriolis_matrix                0 ops  lagrangian
- *   gravity_vector                 1 ops  lagrangian
- *   friction_force                 1 ops  lagrangian
- *   nonlinear_effects              3 ops  lagrangian
- *   forward_dynamics               3 ops  recursive
- *   computed_torque               14 ops  recursive
- *   regressor                      5 ops  recursive
- *   regressor_sl                   5 ops  recursive
- *   base_regressor                 5 ops  recursive
- *   gains_from_settling_time       - ops
- *   default_gains                  - ops
- *   simulate                       - ops
+ *   inverse_dynamics                  8 ops  recursive
+ *   mass_matrix                       0 ops  recursive
+ *   coriolis_matrix                   0 ops  lagrangian
+ *   gravity_vector                    1 ops  lagrangian
+ *   friction_force                    1 ops  lagrangian
+ *   nonlinear_effects                 3 ops  lagrangian
+ *   forward_dynamics                  3 ops  recursive
+ *   inverse_dynamics_derivatives      2 ops  recursive (AD)
+ *   forward_dynamics_derivatives      5 ops  = forward_dynamics + inverse_dynamics_derivatives
+ *   computed_torque                  14 ops  recursive
+ *   computed_torque_derivatives       9 ops  recursive (AD, du/dqd = 2 C)
+ *   regressor                         5 ops  recursive
+ *   regressor_sl                      5 ops  recursive
+ *   base_regressor                    5 ops  recursive
+ *   gains_from_settling_time          - ops
+ *   default_gains                     - ops
+ *   simulate                          - ops
  */
 #ifndef PENDULUM_H
 #define PENDULUM_H
@@ -61,7 +64,8 @@ extern "C" {
 
 /** Return codes. */
 #define PENDULUM_OK 0
-/** forward_dynamics: M(q) is not positive definite (or not finite); outputs are NaN. */
+/** forward dynamics and its derivatives: M(q) is not positive definite (or not finite); outputs
+ *  are NaN. */
 #define PENDULUM_ERR_SINGULAR 1
 /** A pointer argument is NULL, or a settling time is not finite and > 0. */
 #define PENDULUM_ERR_ARGUMENT 2
@@ -208,6 +212,48 @@ int pendulum_forward_dynamics(const double q[PENDULUM_NQ], const double qd[PENDU
     const double u[PENDULUM_NQ], double qdd[PENDULUM_NQ]);
 
 /**
+ * Derivatives of the inverse dynamics: du_dq = du/dq, du_dqd = du/dqd.
+ * du/dqdd is M(q) (PENDULUM_mass_matrix). Same quantities as
+ * pinocchio.computeRNEADerivatives, plus friction and armature: viscous
+ * friction adds diag(viscous) to du_dqd; Coulomb's sign(qd) adds nothing
+ * (its derivative is taken as 0 everywhere, at qd = 0 too). Exact:
+ * algorithmic differentiation of the inverse dynamics, no finite differences.
+ *
+ * @param[in]  q        joint positions [rad], length PENDULUM_NQ
+ * @param[in]  qd       joint velocities [rad/s], length PENDULUM_NQ
+ * @param[in]  qdd      joint accelerations [rad/s^2], length PENDULUM_NQ
+ * @param[out] du_dq    du/dq, entry (i, j) = du_i/dq_j [N m/rad], PENDULUM_NQ*PENDULUM_NQ,
+ *                      row-major
+ * @param[out] du_dqd   du/dqd [N m s/rad], PENDULUM_NQ*PENDULUM_NQ, row-major
+ * @return PENDULUM_OK, or PENDULUM_ERR_ARGUMENT for a NULL pointer
+ */
+int pendulum_inverse_dynamics_derivatives(const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ],
+    const double qdd[PENDULUM_NQ], double du_dq[PENDULUM_NQ * PENDULUM_NQ],
+    double du_dqd[PENDULUM_NQ * PENDULUM_NQ]);
+
+/**
+ * Derivatives of the forward dynamics: dqdd/dq, dqdd/dqd and dqdd/du = M^-1.
+ * At qdd = forward_dynamics(q, qd, u): dqdd_dq = -M^-1 du/dq, dqdd_dqd =
+ * -M^-1 du/dqd (du/dq, du/dqd of PENDULUM_inverse_dynamics_derivatives at
+ * that qdd), M_inv = M^-1.
+ * Same quantities as pinocchio.computeABADerivatives, plus friction and
+ * armature (Coulomb friction: as for inverse_dynamics_derivatives). One
+ * Cholesky factorisation of M on the stack, 3 NQ triangular solve pairs.
+ *
+ * @param[in]  q        joint positions [rad], length PENDULUM_NQ
+ * @param[in]  qd       joint velocities [rad/s], length PENDULUM_NQ
+ * @param[in]  u        joint efforts [N m], length PENDULUM_NQ
+ * @param[out] dqdd_dq  dqdd/dq [1/s^2], PENDULUM_NQ*PENDULUM_NQ, row-major
+ * @param[out] dqdd_dqd dqdd/dqd [1/s], PENDULUM_NQ*PENDULUM_NQ, row-major
+ * @param[out] M_inv    dqdd/du = M(q)^-1 [per kg m^2], PENDULUM_NQ*PENDULUM_NQ, row-major
+ * @return PENDULUM_OK; PENDULUM_ERR_SINGULAR if M is not positive definite (every output set to
+ *         NaN); PENDULUM_ERR_ARGUMENT for a NULL pointer
+ */
+int pendulum_forward_dynamics_derivatives(const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ],
+    const double u[PENDULUM_NQ], double dqdd_dq[PENDULUM_NQ * PENDULUM_NQ],
+    double dqdd_dqd[PENDULUM_NQ * PENDULUM_NQ], double M_inv[PENDULUM_NQ * PENDULUM_NQ]);
+
+/**
  * Computed-torque law (eq. 2.10 of the note):
  * u = M(q) v + C(q, qd) qd + G(q) - u_f(qd),
  * v = qdd_ref - Kp (q - q_ref) - Kv (qd - qd_ref).
@@ -226,6 +272,30 @@ int pendulum_forward_dynamics(const double q[PENDULUM_NQ], const double qd[PENDU
 int pendulum_computed_torque(const pendulum_gains_t *g, const double q[PENDULUM_NQ],
     const double qd[PENDULUM_NQ], const double q_ref[PENDULUM_NQ], const double qd_ref[PENDULUM_NQ],
     const double qdd_ref[PENDULUM_NQ], double u[PENDULUM_NQ]);
+
+/**
+ * Derivatives of the computed-torque law in the state: du/dq, du/dqd.
+ * At a fixed reference: du_dq = du/dq(q, qd, v) - M(q) Kp and
+ * du_dqd = du/dqd(q, qd, v) - M(q) Kv,
+ * with du/dq, du/dqd those of the inverse dynamics at qdd = v (the
+ * auxiliary input of computed_torque): the closed loop's linearisation in
+ * the state, e.g. for gain scheduling or a stability analysis. The
+ * derivatives with respect to the reference are M Kp, M Kv and M.
+ *
+ * @param[in]  g        gains kp, kv (see gains_from_settling_time)
+ * @param[in]  q        joint positions [rad], length PENDULUM_NQ
+ * @param[in]  qd       joint velocities [rad/s], length PENDULUM_NQ
+ * @param[in]  q_ref    reference positions [rad], length PENDULUM_NQ
+ * @param[in]  qd_ref   reference velocities [rad/s], length PENDULUM_NQ
+ * @param[in]  qdd_ref  reference accelerations [rad/s^2], length PENDULUM_NQ
+ * @param[out] du_dq    du/dq of the law [N m/rad], PENDULUM_NQ*PENDULUM_NQ, row-major
+ * @param[out] du_dqd   du/dqd of the law [N m s/rad], PENDULUM_NQ*PENDULUM_NQ, row-major
+ * @return PENDULUM_OK, or PENDULUM_ERR_ARGUMENT for a NULL pointer
+ */
+int pendulum_computed_torque_derivatives(const pendulum_gains_t *g, const double q[PENDULUM_NQ],
+    const double qd[PENDULUM_NQ], const double q_ref[PENDULUM_NQ], const double qd_ref[PENDULUM_NQ],
+    const double qdd_ref[PENDULUM_NQ], double du_dq[PENDULUM_NQ * PENDULUM_NQ],
+    double du_dqd[PENDULUM_NQ * PENDULUM_NQ]);
 
 /**
  * Regressor Y(q, qd, qdd) of the dynamic parameters: u = Y pi.

@@ -24,9 +24,9 @@ static int pendulum_control(const pendulum_gains_t *g, const double q[PENDULUM_N
   return rc;
 }
 
-/* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
- * positive definite A, overwritten by its lower factor. */
-static int pendulum_solve_spd(double A[PENDULUM_NQ * PENDULUM_NQ], double b[PENDULUM_NQ]) {
+/* Cholesky factorisation in place of the symmetric positive definite A: its lower
+ * triangle is overwritten by L with A = L L^T. */
+static int pendulum_cholesky(double A[PENDULUM_NQ * PENDULUM_NQ]) {
   int i, k, j;
   for (j = 0; j < PENDULUM_NQ; ++j) {
     double d = A[j * PENDULUM_NQ + j];
@@ -40,16 +40,30 @@ static int pendulum_solve_spd(double A[PENDULUM_NQ * PENDULUM_NQ], double b[PEND
       A[i * PENDULUM_NQ + j] = s / d;
     }
   }
+  return PENDULUM_OK;
+}
+
+/* Solve L L^T x = b in place (x overwrites b), L from pendulum_cholesky. */
+static void pendulum_cholesky_solve(const double L[PENDULUM_NQ * PENDULUM_NQ],
+                                      double b[PENDULUM_NQ]) {
+  int i, k;
   for (i = 0; i < PENDULUM_NQ; ++i) {
     double s = b[i];
-    for (k = 0; k < i; ++k) s -= A[i * PENDULUM_NQ + k] * b[k];
-    b[i] = s / A[i * PENDULUM_NQ + i];
+    for (k = 0; k < i; ++k) s -= L[i * PENDULUM_NQ + k] * b[k];
+    b[i] = s / L[i * PENDULUM_NQ + i];
   }
   for (i = PENDULUM_NQ - 1; i >= 0; --i) {
     double s = b[i];
-    for (k = i + 1; k < PENDULUM_NQ; ++k) s -= A[k * PENDULUM_NQ + i] * b[k];
-    b[i] = s / A[i * PENDULUM_NQ + i];
+    for (k = i + 1; k < PENDULUM_NQ; ++k) s -= L[k * PENDULUM_NQ + i] * b[k];
+    b[i] = s / L[i * PENDULUM_NQ + i];
   }
+}
+
+/* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
+ * positive definite A, overwritten by its lower factor. */
+static int pendulum_solve_spd(double A[PENDULUM_NQ * PENDULUM_NQ], double b[PENDULUM_NQ]) {
+  if (pendulum_cholesky(A) != PENDULUM_OK) return PENDULUM_ERR_SINGULAR;
+  pendulum_cholesky_solve(A, b);
   return PENDULUM_OK;
 }
 
