@@ -1,0 +1,60 @@
+"""Operation counts of the derivative kernels, per route, against the inverse dynamics.
+
+    pip install example-robot-data
+    python bench/derivatives.py [--robots panda7 ur5 allegro]
+
+For each robot it builds the recursive formulation's expressions (no C compile) and
+prints the CasADi SX operation count (after CSE, sin and cos hoisted, as emitted) of
+inverse_dynamics, of each exact route to inverse_dynamics_derivatives and
+computed_torque_derivatives (the one with the fewest is generated), and of
+forward_dynamics_derivatives (forward_dynamics' M and h plus the derivatives; its
+Cholesky factorisation and 3 nq triangular solve pairs, about 3 nq^3 flops, come on top).
+Speed against Pinocchio is bench/perf.py's job.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+
+def _routes(ks: Any, name: str) -> str:
+    """Each route's count, the generated one marked."""
+    chosen = ks.op_count(name)
+    return ", ".join(f"{k.split('(', 1)[1].rstrip(')')}: {v}" + (" (chosen)" if v == chosen else "")
+                     for k, v in ks.operations[name].items() if "(" in k)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--robots", nargs="+", default=["panda7", "ur5", "allegro"])
+    args = p.parse_args(argv)
+    from perf import description
+
+    from ctcgen.kernels import recursive_kernels
+
+    names = frozenset({"inverse_dynamics", "mass_and_bias", "inverse_dynamics_derivatives",
+                       "computed_torque_derivatives"})
+    print("| robot (nq) | inverse_dynamics | inverse_dynamics_derivatives: routes | "
+          "computed_torque_derivatives: routes | forward_dynamics_derivatives | "
+          "ID derivatives / ID | seconds |")
+    print("|---|---|---|---|---|---|---|")
+    for robot in args.robots:
+        desc = description(robot)
+        t0 = time.perf_counter()
+        ks = recursive_kernels(desc, names=names)
+        seconds = time.perf_counter() - t0
+        print(f"| {robot} ({desc.nq}) | {ks.op_count('inverse_dynamics')} | "
+              f"{_routes(ks, 'inverse_dynamics_derivatives')} | "
+              f"{_routes(ks, 'computed_torque_derivatives')} | ", end="")
+        n_id, n_dd = ks.op_count("inverse_dynamics"), ks.op_count("inverse_dynamics_derivatives")
+        print(f"{ks.op_count('mass_and_bias') + n_dd} | {n_dd / n_id:.1f} | {seconds:.1f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
