@@ -247,6 +247,7 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
         "source_sha256": desc.sha256,
         "versions": versions(),
         "gravity": list(desc.gravity),
+        "tree": tree(desc),
         "joints": [{"index": j.index, "name": j.name, "type": j.type, "unit": j.unit,
                     "effort_unit": j.effort_unit, "effort": finite(j.effort),
                     "lower": finite(j.lower), "upper": finite(j.upper),
@@ -282,6 +283,26 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
         "example": {"step": c_literal(0.05, real),
                     "host_ticks": int(1000 * (0.1 + 2 * max(desc.controller.settling_time)))},
     }
+
+
+def tree(desc: RobotDescription) -> dict[str, Any]:
+    """The manifest's "tree": each actuated joint's nearest actuated ancestor ("parents",
+    -1 for the base; fixed joints merged) and whether the tree branches (a chain has
+    parents[i] == i - 1 for every joint). A branching tree's mass matrix is factorised
+    without fill-in (Featherstone's LTL, templates/_solve_spd.c.j2)."""
+    by_child = {j.child: j for j in desc.joints}
+    parents = []
+    for j in desc.actuated:
+        link, parent = j.parent, -1
+        while link in by_child:
+            up = by_child[link]
+            if up.type != "fixed":
+                parent = up.index
+                break
+            link = up.parent
+        parents.append(parent)
+    return {"parents": parents,
+            "branched": any(p != i - 1 for i, p in enumerate(parents))}
 
 
 def runtime_params(desc: RobotDescription, kernels: KernelSet, real: str) -> dict[str, Any]:

@@ -6499,7 +6499,7 @@ static void arm3_cholesky_solve(const double L[ARM3_NQ * ARM3_NQ],
 }
 
 /* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
- * positive definite A, overwritten by its lower factor. */
+ * positive definite A, overwritten by its factor. */
 static int arm3_solve_spd(double A[ARM3_NQ * ARM3_NQ], double b[ARM3_NQ]) {
   if (arm3_cholesky(A) != ARM3_OK) return ARM3_ERR_SINGULAR;
   arm3_cholesky_solve(A, b);

@@ -1055,7 +1055,7 @@ static void double_pendulum_cholesky_solve(const double L[DOUBLE_PENDULUM_NQ * D
 }
 
 /* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
- * positive definite A, overwritten by its lower factor. */
+ * positive definite A, overwritten by its factor. */
 static int double_pendulum_solve_spd(double A[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ], double b[DOUBLE_PENDULUM_NQ]) {
   if (double_pendulum_cholesky(A) != DOUBLE_PENDULUM_OK) return DOUBLE_PENDULUM_ERR_SINGULAR;
   double_pendulum_cholesky_solve(A, b);

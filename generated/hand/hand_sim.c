@@ -24,43 +24,47 @@ static int hand_control(const hand_gains_t *g, const double q[HAND_NQ], const do
   return rc;
 }
 
-/* Cholesky factorisation in place of the symmetric positive definite A: its lower
- * triangle is overwritten by L with A = L L^T. */
+/* Each joint's parent in the tree (-1: the base). M(q)_ij is 0 unless i is an ancestor
+ * of j or j of i, so M factorises as L^T L with L's nonzeros at (k, each ancestor of k):
+ * no fill-in, about sum(depth^2) flops instead of NQ^3 / 6 (Featherstone's LTL). */
+static const int hand_parent[HAND_NQ] = { -1, 0, 1, 0, 3 };
+
+/* LTL factorisation in place of the symmetric positive definite A of the tree: its lower
+ * triangle is overwritten by L with A = L^T L (entries off the tree's structure unused). */
 static int hand_cholesky(double A[HAND_NQ * HAND_NQ]) {
-  int i, k, j;
-  for (j = 0; j < HAND_NQ; ++j) {
-    double d = A[j * HAND_NQ + j];
-    for (k = 0; k < j; ++k) d -= A[j * HAND_NQ + k] * A[j * HAND_NQ + k];
+  int i, j, k;
+  for (k = HAND_NQ - 1; k >= 0; --k) {
+    double d = A[k * HAND_NQ + k];
     if (!(d > 0.0)) return HAND_ERR_SINGULAR; /* also catches NaN */
     d = sqrt(d);
-    A[j * HAND_NQ + j] = d;
-    for (i = j + 1; i < HAND_NQ; ++i) {
-      double s = A[i * HAND_NQ + j];
-      for (k = 0; k < j; ++k) s -= A[i * HAND_NQ + k] * A[j * HAND_NQ + k];
-      A[i * HAND_NQ + j] = s / d;
-    }
+    A[k * HAND_NQ + k] = d;
+    for (i = hand_parent[k]; i >= 0; i = hand_parent[i])
+      A[k * HAND_NQ + i] /= d;
+    for (i = hand_parent[k]; i >= 0; i = hand_parent[i])
+      for (j = i; j >= 0; j = hand_parent[j])
+        A[i * HAND_NQ + j] -= A[k * HAND_NQ + i] * A[k * HAND_NQ + j];
   }
   return HAND_OK;
 }
 
-/* Solve L L^T x = b in place (x overwrites b), L from hand_cholesky. */
+/* Solve L^T L x = b in place (x overwrites b), L from hand_cholesky. */
 static void hand_cholesky_solve(const double L[HAND_NQ * HAND_NQ],
                                       double b[HAND_NQ]) {
   int i, k;
-  for (i = 0; i < HAND_NQ; ++i) {
-    double s = b[i];
-    for (k = 0; k < i; ++k) s -= L[i * HAND_NQ + k] * b[k];
-    b[i] = s / L[i * HAND_NQ + i];
+  for (k = HAND_NQ - 1; k >= 0; --k) {
+    b[k] /= L[k * HAND_NQ + k];
+    for (i = hand_parent[k]; i >= 0; i = hand_parent[i])
+      b[i] -= L[k * HAND_NQ + i] * b[k];
   }
-  for (i = HAND_NQ - 1; i >= 0; --i) {
-    double s = b[i];
-    for (k = i + 1; k < HAND_NQ; ++k) s -= L[k * HAND_NQ + i] * b[k];
-    b[i] = s / L[i * HAND_NQ + i];
+  for (k = 0; k < HAND_NQ; ++k) {
+    for (i = hand_parent[k]; i >= 0; i = hand_parent[i])
+      b[k] -= L[k * HAND_NQ + i] * b[i];
+    b[k] /= L[k * HAND_NQ + k];
   }
 }
 
 /* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
- * positive definite A, overwritten by its lower factor. */
+ * positive definite A, overwritten by its factor. */
 static int hand_solve_spd(double A[HAND_NQ * HAND_NQ], double b[HAND_NQ]) {
   if (hand_cholesky(A) != HAND_OK) return HAND_ERR_SINGULAR;
   hand_cholesky_solve(A, b);

@@ -311,7 +311,7 @@ static void pendulum_cholesky_solve(const double L[PENDULUM_NQ * PENDULUM_NQ],
 }
 
 /* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
- * positive definite A, overwritten by its lower factor. */
+ * positive definite A, overwritten by its factor. */
 static int pendulum_solve_spd(double A[PENDULUM_NQ * PENDULUM_NQ], double b[PENDULUM_NQ]) {
   if (pendulum_cholesky(A) != PENDULUM_OK) return PENDULUM_ERR_SINGULAR;
   pendulum_cholesky_solve(A, b);
