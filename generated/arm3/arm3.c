@@ -6498,6 +6498,27 @@ static void arm3_cholesky_solve(const double L[ARM3_NQ * ARM3_NQ],
   }
 }
 
+
+/* Solve L L^T X = X in place for an NQ x NQ row-major X (every column at once: the
+ * inner loops run along rows, contiguous), L from arm3_cholesky. */
+static void arm3_cholesky_solve_rows(const double L[ARM3_NQ * ARM3_NQ],
+                                           double X[ARM3_NQ * ARM3_NQ]) {
+  double r[ARM3_NQ];
+  int i, c, k;
+  for (k = 0; k < ARM3_NQ; ++k) r[k] = 1.0 / L[k * ARM3_NQ + k];
+  for (i = 0; i < ARM3_NQ; ++i) {
+    for (k = 0; k < i; ++k)
+      for (c = 0; c < ARM3_NQ; ++c)
+        X[i * ARM3_NQ + c] -= L[i * ARM3_NQ + k] * X[k * ARM3_NQ + c];
+    for (c = 0; c < ARM3_NQ; ++c) X[i * ARM3_NQ + c] *= r[i];
+  }
+  for (i = ARM3_NQ - 1; i >= 0; --i) {
+    for (k = i + 1; k < ARM3_NQ; ++k)
+      for (c = 0; c < ARM3_NQ; ++c)
+        X[i * ARM3_NQ + c] -= L[k * ARM3_NQ + i] * X[k * ARM3_NQ + c];
+    for (c = 0; c < ARM3_NQ; ++c) X[i * ARM3_NQ + c] *= r[i];
+  }
+}
 /* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
  * positive definite A, overwritten by its factor. */
 static int arm3_solve_spd(double A[ARM3_NQ * ARM3_NQ], double b[ARM3_NQ]) {
@@ -6626,9 +6647,8 @@ int arm3_forward_dynamics_derivatives(const double q[ARM3_NQ], const double qd[A
   double trig[2 * ARM3_NQ]; /* [cos q; sin q] */
   double L[ARM3_NQ * ARM3_NQ]; /* M, then its Cholesky factor (lower) */
   double y[ARM3_NQ];                /* h, then u - h, then qdd */
-  double x[ARM3_NQ];                /* one column of a solve */
   double *out[3];
-  int i, j, k;
+  int i, k;
   if (!q || !qd || !u || !dqdd_dq || !dqdd_dqd || !M_inv) return ARM3_ERR_ARGUMENT;
   out[0] = dqdd_dq;
   out[1] = dqdd_dqd;
@@ -6656,15 +6676,16 @@ int arm3_forward_dynamics_derivatives(const double q[ARM3_NQ], const double qd[A
   res[0] = dqdd_dq;
   res[1] = dqdd_dqd;
   if (arm3_cg_inverse_dynamics_derivatives(arg, res) != 0) return ARM3_ERR_INTERNAL;
-  /* dqdd_dq = -M^-1 du/dq, dqdd_dqd = -M^-1 du/dqd, M_inv = M^-1: column by column */
-  for (k = 0; k < 3; ++k) {
-    for (j = 0; j < ARM3_NQ; ++j) {
-      for (i = 0; i < ARM3_NQ; ++i)
-        x[i] = k < 2 ? -out[k][i * ARM3_NQ + j] : (i == j ? 1.0 : 0.0);
-      arm3_cholesky_solve(L, x);
-      for (i = 0; i < ARM3_NQ; ++i) out[k][i * ARM3_NQ + j] = x[i];
-    }
+  /* dqdd_dq = -M^-1 du/dq, dqdd_dqd = -M^-1 du/dqd, M_inv = M^-1 */
+  for (i = 0; i < ARM3_NQ * ARM3_NQ; ++i) {
+    dqdd_dq[i] = -dqdd_dq[i];
+    dqdd_dqd[i] = -dqdd_dqd[i];
+    M_inv[i] = 0.0;
   }
+  for (i = 0; i < ARM3_NQ; ++i) M_inv[i * ARM3_NQ + i] = 1.0;
+  arm3_cholesky_solve_rows(L, dqdd_dq);
+  arm3_cholesky_solve_rows(L, dqdd_dqd);
+  arm3_cholesky_solve_rows(L, M_inv);
   return ARM3_OK;
 }
 

@@ -1054,6 +1054,27 @@ static void double_pendulum_cholesky_solve(const double L[DOUBLE_PENDULUM_NQ * D
   }
 }
 
+
+/* Solve L L^T X = X in place for an NQ x NQ row-major X (every column at once: the
+ * inner loops run along rows, contiguous), L from double_pendulum_cholesky. */
+static void double_pendulum_cholesky_solve_rows(const double L[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ],
+                                           double X[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ]) {
+  double r[DOUBLE_PENDULUM_NQ];
+  int i, c, k;
+  for (k = 0; k < DOUBLE_PENDULUM_NQ; ++k) r[k] = 1.0 / L[k * DOUBLE_PENDULUM_NQ + k];
+  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
+    for (k = 0; k < i; ++k)
+      for (c = 0; c < DOUBLE_PENDULUM_NQ; ++c)
+        X[i * DOUBLE_PENDULUM_NQ + c] -= L[i * DOUBLE_PENDULUM_NQ + k] * X[k * DOUBLE_PENDULUM_NQ + c];
+    for (c = 0; c < DOUBLE_PENDULUM_NQ; ++c) X[i * DOUBLE_PENDULUM_NQ + c] *= r[i];
+  }
+  for (i = DOUBLE_PENDULUM_NQ - 1; i >= 0; --i) {
+    for (k = i + 1; k < DOUBLE_PENDULUM_NQ; ++k)
+      for (c = 0; c < DOUBLE_PENDULUM_NQ; ++c)
+        X[i * DOUBLE_PENDULUM_NQ + c] -= L[k * DOUBLE_PENDULUM_NQ + i] * X[k * DOUBLE_PENDULUM_NQ + c];
+    for (c = 0; c < DOUBLE_PENDULUM_NQ; ++c) X[i * DOUBLE_PENDULUM_NQ + c] *= r[i];
+  }
+}
 /* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
  * positive definite A, overwritten by its factor. */
 static int double_pendulum_solve_spd(double A[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ], double b[DOUBLE_PENDULUM_NQ]) {
@@ -1182,9 +1203,8 @@ int double_pendulum_forward_dynamics_derivatives(const double q[DOUBLE_PENDULUM_
   double trig[2 * DOUBLE_PENDULUM_NQ]; /* [cos q; sin q] */
   double L[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ]; /* M, then its Cholesky factor (lower) */
   double y[DOUBLE_PENDULUM_NQ];                /* h, then u - h, then qdd */
-  double x[DOUBLE_PENDULUM_NQ];                /* one column of a solve */
   double *out[3];
-  int i, j, k;
+  int i, k;
   if (!q || !qd || !u || !dqdd_dq || !dqdd_dqd || !M_inv) return DOUBLE_PENDULUM_ERR_ARGUMENT;
   out[0] = dqdd_dq;
   out[1] = dqdd_dqd;
@@ -1212,15 +1232,16 @@ int double_pendulum_forward_dynamics_derivatives(const double q[DOUBLE_PENDULUM_
   res[0] = dqdd_dq;
   res[1] = dqdd_dqd;
   if (double_pendulum_cg_inverse_dynamics_derivatives(arg, res) != 0) return DOUBLE_PENDULUM_ERR_INTERNAL;
-  /* dqdd_dq = -M^-1 du/dq, dqdd_dqd = -M^-1 du/dqd, M_inv = M^-1: column by column */
-  for (k = 0; k < 3; ++k) {
-    for (j = 0; j < DOUBLE_PENDULUM_NQ; ++j) {
-      for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i)
-        x[i] = k < 2 ? -out[k][i * DOUBLE_PENDULUM_NQ + j] : (i == j ? 1.0 : 0.0);
-      double_pendulum_cholesky_solve(L, x);
-      for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) out[k][i * DOUBLE_PENDULUM_NQ + j] = x[i];
-    }
+  /* dqdd_dq = -M^-1 du/dq, dqdd_dqd = -M^-1 du/dqd, M_inv = M^-1 */
+  for (i = 0; i < DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ; ++i) {
+    dqdd_dq[i] = -dqdd_dq[i];
+    dqdd_dqd[i] = -dqdd_dqd[i];
+    M_inv[i] = 0.0;
   }
+  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) M_inv[i * DOUBLE_PENDULUM_NQ + i] = 1.0;
+  double_pendulum_cholesky_solve_rows(L, dqdd_dq);
+  double_pendulum_cholesky_solve_rows(L, dqdd_dqd);
+  double_pendulum_cholesky_solve_rows(L, M_inv);
   return DOUBLE_PENDULUM_OK;
 }
 

@@ -9405,6 +9405,27 @@ static void hand_cholesky_solve(const double L[HAND_NQ * HAND_NQ],
   }
 }
 
+
+/* Solve L^T L X = X in place for an NQ x NQ row-major X (every column at once: the
+ * inner loops run along rows, contiguous), L from hand_cholesky. */
+static void hand_cholesky_solve_rows(const double L[HAND_NQ * HAND_NQ],
+                                           double X[HAND_NQ * HAND_NQ]) {
+  double r[HAND_NQ];
+  int i, c, k;
+  for (k = 0; k < HAND_NQ; ++k) r[k] = 1.0 / L[k * HAND_NQ + k];
+  for (k = HAND_NQ - 1; k >= 0; --k) {
+    for (c = 0; c < HAND_NQ; ++c) X[k * HAND_NQ + c] *= r[k];
+    for (i = hand_parent[k]; i >= 0; i = hand_parent[i])
+      for (c = 0; c < HAND_NQ; ++c)
+        X[i * HAND_NQ + c] -= L[k * HAND_NQ + i] * X[k * HAND_NQ + c];
+  }
+  for (k = 0; k < HAND_NQ; ++k) {
+    for (i = hand_parent[k]; i >= 0; i = hand_parent[i])
+      for (c = 0; c < HAND_NQ; ++c)
+        X[k * HAND_NQ + c] -= L[k * HAND_NQ + i] * X[i * HAND_NQ + c];
+    for (c = 0; c < HAND_NQ; ++c) X[k * HAND_NQ + c] *= r[k];
+  }
+}
 /* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
  * positive definite A, overwritten by its factor. */
 static int hand_solve_spd(double A[HAND_NQ * HAND_NQ], double b[HAND_NQ]) {
@@ -9533,9 +9554,8 @@ int hand_forward_dynamics_derivatives(const double q[HAND_NQ], const double qd[H
   double trig[2 * HAND_NQ]; /* [cos q; sin q] */
   double L[HAND_NQ * HAND_NQ]; /* M, then its Cholesky factor (lower) */
   double y[HAND_NQ];                /* h, then u - h, then qdd */
-  double x[HAND_NQ];                /* one column of a solve */
   double *out[3];
-  int i, j, k;
+  int i, k;
   if (!q || !qd || !u || !dqdd_dq || !dqdd_dqd || !M_inv) return HAND_ERR_ARGUMENT;
   out[0] = dqdd_dq;
   out[1] = dqdd_dqd;
@@ -9563,15 +9583,16 @@ int hand_forward_dynamics_derivatives(const double q[HAND_NQ], const double qd[H
   res[0] = dqdd_dq;
   res[1] = dqdd_dqd;
   if (hand_cg_inverse_dynamics_derivatives(arg, res) != 0) return HAND_ERR_INTERNAL;
-  /* dqdd_dq = -M^-1 du/dq, dqdd_dqd = -M^-1 du/dqd, M_inv = M^-1: column by column */
-  for (k = 0; k < 3; ++k) {
-    for (j = 0; j < HAND_NQ; ++j) {
-      for (i = 0; i < HAND_NQ; ++i)
-        x[i] = k < 2 ? -out[k][i * HAND_NQ + j] : (i == j ? 1.0 : 0.0);
-      hand_cholesky_solve(L, x);
-      for (i = 0; i < HAND_NQ; ++i) out[k][i * HAND_NQ + j] = x[i];
-    }
+  /* dqdd_dq = -M^-1 du/dq, dqdd_dqd = -M^-1 du/dqd, M_inv = M^-1 */
+  for (i = 0; i < HAND_NQ * HAND_NQ; ++i) {
+    dqdd_dq[i] = -dqdd_dq[i];
+    dqdd_dqd[i] = -dqdd_dqd[i];
+    M_inv[i] = 0.0;
   }
+  for (i = 0; i < HAND_NQ; ++i) M_inv[i * HAND_NQ + i] = 1.0;
+  hand_cholesky_solve_rows(L, dqdd_dq);
+  hand_cholesky_solve_rows(L, dqdd_dqd);
+  hand_cholesky_solve_rows(L, M_inv);
   return HAND_OK;
 }
 

@@ -310,6 +310,27 @@ static void pendulum_cholesky_solve(const double L[PENDULUM_NQ * PENDULUM_NQ],
   }
 }
 
+
+/* Solve L L^T X = X in place for an NQ x NQ row-major X (every column at once: the
+ * inner loops run along rows, contiguous), L from pendulum_cholesky. */
+static void pendulum_cholesky_solve_rows(const double L[PENDULUM_NQ * PENDULUM_NQ],
+                                           double X[PENDULUM_NQ * PENDULUM_NQ]) {
+  double r[PENDULUM_NQ];
+  int i, c, k;
+  for (k = 0; k < PENDULUM_NQ; ++k) r[k] = 1.0 / L[k * PENDULUM_NQ + k];
+  for (i = 0; i < PENDULUM_NQ; ++i) {
+    for (k = 0; k < i; ++k)
+      for (c = 0; c < PENDULUM_NQ; ++c)
+        X[i * PENDULUM_NQ + c] -= L[i * PENDULUM_NQ + k] * X[k * PENDULUM_NQ + c];
+    for (c = 0; c < PENDULUM_NQ; ++c) X[i * PENDULUM_NQ + c] *= r[i];
+  }
+  for (i = PENDULUM_NQ - 1; i >= 0; --i) {
+    for (k = i + 1; k < PENDULUM_NQ; ++k)
+      for (c = 0; c < PENDULUM_NQ; ++c)
+        X[i * PENDULUM_NQ + c] -= L[k * PENDULUM_NQ + i] * X[k * PENDULUM_NQ + c];
+    for (c = 0; c < PENDULUM_NQ; ++c) X[i * PENDULUM_NQ + c] *= r[i];
+  }
+}
 /* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
  * positive definite A, overwritten by its factor. */
 static int pendulum_solve_spd(double A[PENDULUM_NQ * PENDULUM_NQ], double b[PENDULUM_NQ]) {
@@ -432,9 +453,8 @@ int pendulum_forward_dynamics_derivatives(const double q[PENDULUM_NQ], const dou
   double trig[2 * PENDULUM_NQ]; /* [cos q; sin q] */
   double L[PENDULUM_NQ * PENDULUM_NQ]; /* M, then its Cholesky factor (lower) */
   double y[PENDULUM_NQ];                /* h, then u - h, then qdd */
-  double x[PENDULUM_NQ];                /* one column of a solve */
   double *out[3];
-  int i, j, k;
+  int i, k;
   if (!q || !qd || !u || !dqdd_dq || !dqdd_dqd || !M_inv) return PENDULUM_ERR_ARGUMENT;
   out[0] = dqdd_dq;
   out[1] = dqdd_dqd;
@@ -462,15 +482,16 @@ int pendulum_forward_dynamics_derivatives(const double q[PENDULUM_NQ], const dou
   res[0] = dqdd_dq;
   res[1] = dqdd_dqd;
   if (pendulum_cg_inverse_dynamics_derivatives(arg, res) != 0) return PENDULUM_ERR_INTERNAL;
-  /* dqdd_dq = -M^-1 du/dq, dqdd_dqd = -M^-1 du/dqd, M_inv = M^-1: column by column */
-  for (k = 0; k < 3; ++k) {
-    for (j = 0; j < PENDULUM_NQ; ++j) {
-      for (i = 0; i < PENDULUM_NQ; ++i)
-        x[i] = k < 2 ? -out[k][i * PENDULUM_NQ + j] : (i == j ? 1.0 : 0.0);
-      pendulum_cholesky_solve(L, x);
-      for (i = 0; i < PENDULUM_NQ; ++i) out[k][i * PENDULUM_NQ + j] = x[i];
-    }
+  /* dqdd_dq = -M^-1 du/dq, dqdd_dqd = -M^-1 du/dqd, M_inv = M^-1 */
+  for (i = 0; i < PENDULUM_NQ * PENDULUM_NQ; ++i) {
+    dqdd_dq[i] = -dqdd_dq[i];
+    dqdd_dqd[i] = -dqdd_dqd[i];
+    M_inv[i] = 0.0;
   }
+  for (i = 0; i < PENDULUM_NQ; ++i) M_inv[i * PENDULUM_NQ + i] = 1.0;
+  pendulum_cholesky_solve_rows(L, dqdd_dq);
+  pendulum_cholesky_solve_rows(L, dqdd_dqd);
+  pendulum_cholesky_solve_rows(L, M_inv);
   return PENDULUM_OK;
 }
 
