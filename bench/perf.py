@@ -1,8 +1,10 @@
-"""Kernel speed against Pinocchio's C++ library, generation time, and Python overhead.
+"""Kernel speed against Pinocchio (its C++ library and its generated code), generation time,
+and Python overhead.
 
-    pip install pin example-robot-data cmeel-eigen
+    pip install pin example-robot-data cmeel-eigen [cmeel-cppad cmeel-cppadcodegen]
     python bench/perf.py [--robots panda7 panda ur5 allegro] [--states 1000] [--batches 31]
-                         [--clones all|avx|none]
+                         [--clones all|avx|none] [--peers library,codegen] [--work DIR]
+                         [--regenerate]
 
 For each robot it builds our kernels (double, default flags), builds Pinocchio's model
 from the same URDF in Python and serializes it, then compiles one C++ driver (g++ -O2)
@@ -10,6 +12,20 @@ that links Pinocchio from the pip wheel (`libpinocchio_default`, Eigen from cmee
 and our generated C as the Python extension compiles it (NAME_ext.c, i.e. NAME.c with the
 x86-64 speed-ups, gcc -O2 -std=c99), evaluates both over the same pool of random states
 and prints ns/call (median, min, max over batches) and our/Pinocchio ratios.
+
+Peers (`--peers`, default both): `library`, Pinocchio's functions in libpinocchio_default;
+`codegen`, the C that Pinocchio's own code generation writes (its CodeGenRNEA, CodeGenCRBA,
+CodeGenABA, CodeGenRNEADerivatives and CodeGenABADerivatives classes on CppADCodeGen, from
+cmeel-cppad and cmeel-cppadcodegen; bench/pinocchio_codegen.cpp), compiled with the flags
+of ours (gcc -O2 -std=c99) and linked into the same driver. The driver checks the
+generated code against the library at every state (1e-9 relative) before it times
+anything. That code is kept per robot under --work (default build/perf) and made again
+only when the model or the generator changed, or with --regenerate. Without the CppAD
+headers the codegen peer is skipped with a one-line message.
+
+Derivative kernels (NAME_inverse_dynamics_derivatives, NAME_forward_dynamics_derivatives,
+NAME_computed_torque_derivatives) are timed where the build's manifest lists them, against
+computeRNEADerivatives and computeABADerivatives and their generated code.
 
 On x86-64 that C carries AVX-512 and AVX clones of its expression code, one picked at load
 time for the processor; `--clones avx` or `--clones none` times the others (the Pinocchio
@@ -23,12 +39,13 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
 import importlib.metadata
 import json
 import os
+import shutil
 import subprocess
 import sys
-import tempfile
 import time
 import warnings
 from pathlib import Path
@@ -44,14 +61,54 @@ ROBOTS = {
     "ur5": ("ur_description/urdf/ur5_robot.urdf", "reject", False),
     "allegro": ("allegro_hand_description/urdf/allegro_right_hand.urdf", "reject", False),
 }
-PAIRS = [  # (ours, Pinocchio's, target of issue 5); alternatives: Pinocchio's conventions
-    ("computed_torque", ["rnea"], 0.2), ("inverse_dynamics", ["rnea#2"], 0.2),
+# Our side of a pair: function -> (lambda of the driver, define that compiles it in). The
+# derivative kernels are timed only where the build's manifest lists them.
+OURS = {
+    "computed_torque": ("ct", None), "inverse_dynamics": ("id", None),
+    "mass_matrix": ("mm", None), "gravity_vector": ("gv", None),
+    "coriolis_matrix": ("cm", None), "forward_dynamics": ("fd", None),
+    "nonlinear_effects": ("ne", None),
+    "inverse_dynamics_derivatives": ("idd", "WITH_ID_DERIVATIVES"),
+    "forward_dynamics_derivatives": ("fdd", "WITH_FD_DERIVATIVES"),
+    "computed_torque_derivatives": ("ctd", "WITH_CT_DERIVATIVES"),
+}
+# Pinocchio's side: name -> (peer, lambda of the driver). "library": libpinocchio_default;
+# "codegen": the C that Pinocchio's CodeGen classes generate (bench/pinocchio_codegen.cpp).
+PEERS = {
+    "rnea": ("library", "rnea"), "crba": ("library", "crba"),
+    "crba_world": ("library", "crbaw"), "computeGeneralizedGravity": ("library", "grav"),
+    "computeCoriolisMatrix": ("library", "cor"), "aba": ("library", "aba"),
+    "aba_world": ("library", "abaw"), "nonLinearEffects": ("library", "nle"),
+    "computeRNEADerivatives": ("library", "drnea"),
+    "computeABADerivatives": ("library", "daba"),
+    "aba_world+computeABADerivatives": ("library", "daba_after"),
+    "CodeGenRNEA": ("codegen", "cg_rnea"), "CodeGenCRBA": ("codegen", "cg_crba"),
+    "CodeGenABA": ("codegen", "cg_aba"),
+    "CodeGenRNEADerivatives": ("codegen", "cg_drnea"),
+    "CodeGenABADerivatives": ("codegen", "cg_daba"),
+}
+PAIRS = [  # (ours, Pinocchio's alternatives: the faster by median is the peer, target)
+    # the library, targets of issue 5
+    ("computed_torque", ["rnea"], 0.2), ("inverse_dynamics", ["rnea"], 0.2),
     ("mass_matrix", ["crba_world", "crba"], 0.3),
     ("gravity_vector", ["computeGeneralizedGravity"], 0.3),
     ("coriolis_matrix", ["computeCoriolisMatrix"], 0.2),
     ("forward_dynamics", ["aba_world", "aba"], 0.3),
     ("nonlinear_effects", ["nonLinearEffects"], None),
+    # the library's derivatives, targets of issue 15 (computeABADerivatives: the overload
+    # that runs its own passes, and aba (WORLD) followed by the one that reuses them)
+    ("inverse_dynamics_derivatives", ["computeRNEADerivatives"], 0.15),
+    ("forward_dynamics_derivatives",
+     ["computeABADerivatives", "aba_world+computeABADerivatives"], 0.15),
+    ("computed_torque_derivatives", ["computeRNEADerivatives"], None),
+    # Pinocchio's generated code, targets of issue 15
+    ("inverse_dynamics", ["CodeGenRNEA"], 0.6), ("mass_matrix", ["CodeGenCRBA"], 0.6),
+    ("forward_dynamics", ["CodeGenABA"], 0.6),
+    ("inverse_dynamics_derivatives", ["CodeGenRNEADerivatives"], 0.5),
+    ("forward_dynamics_derivatives", ["CodeGenABADerivatives"], 0.5),
 ]
+
+ORDER = list(OURS)  # the order of the rows in the tables
 
 
 def stats(ns: np.ndarray) -> tuple[float, float, float]:
@@ -59,22 +116,40 @@ def stats(ns: np.ndarray) -> tuple[float, float, float]:
 
 
 def speed_rows(batches_ns: dict[str, np.ndarray]) -> list[dict]:
-    """Per pair: our and Pinocchio's ns/call and the median of the per-batch ratios
-    (batches were interleaved). Where Pinocchio has two conventions, the faster one
-    (by median) is the peer."""
+    """Per pair the driver timed: our and Pinocchio's ns/call and the median of the
+    per-batch ratios (batches were interleaved). Where Pinocchio has alternatives, the
+    faster one (by median) is the peer."""
     rows = []
     for ours, peers, target in PAIRS:
         options = []
-        for k, peer in enumerate(peers):
-            mine = batches_ns[ours if k == 0 else f"{ours}#2"]
-            theirs = batches_ns[peer]
+        for peer in peers:
+            if f"{ours}/{peer}:ours" not in batches_ns:
+                continue
+            mine, theirs = batches_ns[f"{ours}/{peer}:ours"], batches_ns[f"{ours}/{peer}:peer"]
             options.append((float(np.median(theirs)), peer, mine, theirs))
+        if not options:
+            continue
         _, peer, mine, theirs = min(options, key=lambda o: o[0])
-        rows.append({"ours": ours, "peer": peer.replace("#2", "").replace("_world", " (WORLD)"),
+        rows.append({"ours": ours, "kind": PEERS[peer][0],
+                     "peer": peer.replace("aba_world+", "aba (WORLD) + ").replace(
+                         "_world", " (WORLD)"),
                      "ours_ns": stats(mine), "peer_ns": stats(theirs),
                      "ratio": float(np.median(mine / theirs)), "target": target,
                      "alternatives": {o[1]: o[0] for o in options}})
     return rows
+
+
+def driver_pairs(ours_available: set[str], peers_available: set[str]) -> list[str]:
+    """The driver's pair() calls for the pairs whose both sides are there."""
+    calls = []
+    for ours, peers, _ in PAIRS:
+        if ours not in ours_available:
+            continue
+        for peer in peers:
+            if peer in peers_available:
+                calls.append(f'  pair("{ours}/{peer}", {OURS[ours][0]}, {PEERS[peer][1]}, '
+                             "n, batches);")
+    return calls
 
 DRIVER = r"""
 #include <pinocchio/multibody.hpp>
@@ -83,36 +158,45 @@ DRIVER = r"""
 #include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/compute-all-terms.hpp>
+#include <pinocchio/algorithm/rnea-derivatives.hpp>
+#include <pinocchio/algorithm/aba-derivatives.hpp>
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
+#include <string>
 #include <vector>
 extern "C" {
 #include "@NAME@.h"
+#ifdef WITH_CODEGEN
+/* The two types of CppADCodeGen's C (every generated file defines them the same way). */
+typedef struct Array {
+  void *data;
+  unsigned long size;
+  int sparse;
+  const unsigned long *idx;
+  unsigned long nnz;
+} Array;
+struct LangCAtomicFun {
+  void *libModel;
+  int (*forward)(void *libModel, int atomicIndex, int q, int p, const Array tx[], Array *ty);
+  int (*reverse)(void *libModel, int atomicIndex, int p, const Array tx[], Array *px,
+                 const Array py[]);
+};
+#define PINCG(f) void pincg_##f##_forward_zero(double const *const *in, double *const *out, \
+                                                struct LangCAtomicFun atomicFun);
+@PINCG_DECLS@
+#endif
 }
 using Clock = std::chrono::steady_clock;
 static volatile double sink;
 
-/* Times f over the pool `batches` times (after one warm-up pass) and prints every
- * batch's ns per call, so that the caller can pair batches of two functions. */
-template <class F> void timeit(const char *name, int n, int batches, F f,
-                               std::vector<std::vector<double>> *log = nullptr) {
-  (void)log;
-  std::printf("%s", name);
-  for (int b = -1; b < batches; ++b) {
-    auto t0 = Clock::now();
-    for (int i = 0; i < n; ++i) f(i);
-    auto t1 = Clock::now();
-    if (b >= 0) std::printf(" %.3f", std::chrono::duration<double, std::nano>(t1 - t0).count() / n);
-  }
-  std::printf("\n");
-}
-
-/* Interleaves the batches of two functions (a, b, a, b, ...) so that a burst of machine
- * noise hits both alike; prints both as timeit does. */
-template <class F, class G> void pair(const char *na, F fa, const char *nb, G fb, int n,
-                                      int batches) {
+/* Interleaves the batches of two functions (a, b, a, b, ...), after one warm-up pass of
+ * each, so that a burst of machine noise hits both alike; prints every batch's ns per
+ * call as "ID:ours t1 t2 ..." and "ID:peer t1 t2 ...". */
+template <class F, class G> void pair(const char *id, F fa, G fb, int n, int batches) {
   std::vector<double> ta, tb;
   for (int b = -1; b < batches; ++b) {
     auto t0 = Clock::now();
@@ -125,12 +209,34 @@ template <class F, class G> void pair(const char *na, F fa, const char *nb, G fb
       tb.push_back(std::chrono::duration<double, std::nano>(t2 - t1).count() / n);
     }
   }
-  std::printf("%s", na);
+  std::printf("%s:ours", id);
   for (double t : ta) std::printf(" %.3f", t);
-  std::printf("\n%s", nb);
+  std::printf("\n%s:peer", id);
   for (double t : tb) std::printf(" %.3f", t);
   std::printf("\n");
 }
+
+/* Largest relative deviation ||got - ref||_inf / ||ref||_inf of one check over all
+ * states; exits (status 3) at the first state beyond 1e-9. */
+struct Check {
+  const char *name;
+  double worst = 0.0;
+  void operator()(int state, const double *got, const double *ref, int size) {
+    double diff = 0.0, scale = 0.0;
+    for (int k = 0; k < size; ++k) {
+      diff = std::max(diff, std::fabs(got[k] - ref[k]));
+      scale = std::max(scale, std::fabs(ref[k]));
+    }
+    const double rel = scale > 0.0 ? diff / scale : diff;
+    if (!(rel <= 1e-9)) {
+      std::fprintf(stderr, "CHECK FAILED: %s at state %d: relative deviation %.3e > 1e-9 "
+                   "(max |diff| %.3e, max |ref| %.3e)\n", name, state, rel, diff, scale);
+      std::exit(3);
+    }
+    worst = std::max(worst, rel);
+  }
+  ~Check() { std::printf("#check %s %.3e\n", name, worst); }
+};
 
 int main(int argc, char **argv) {
   pinocchio::Model model;
@@ -154,9 +260,10 @@ int main(int argc, char **argv) {
     Ts.push_back(Eigen::Map<Eigen::VectorXd>(&T[(size_t)i * nv], nv));
   }
   double out[nq * nq];
+  std::vector<double> d1(nq * nq), d2(nq * nq), d3(nq * nq);
+  (void)d1; (void)d2; (void)d3;
   @NAME@_gains_t g;
   @NAME@_default_gains(&g);
-  const double *Z = qdd.data();
   auto ct = [&](int i) {
     @NAME@_computed_torque(&g, &q[i * nq], &qd[i * nq], &u[i * nq], &qd[i * nq], &qdd[i * nq], out);
     sink = out[0]; };
@@ -168,6 +275,26 @@ int main(int argc, char **argv) {
   auto fd = [&](int i) {
     @NAME@_forward_dynamics(&q[i * nq], &qd[i * nq], &u[i * nq], out); sink = out[0]; };
   auto ne = [&](int i) { @NAME@_nonlinear_effects(&q[i * nq], &qd[i * nq], out); sink = out[0]; };
+#ifdef WITH_ID_DERIVATIVES
+  auto idd = [&](int i) {
+    @NAME@_inverse_dynamics_derivatives(&q[i * nq], &qd[i * nq], &qdd[i * nq], d1.data(),
+                                        d2.data());
+    sink = d1[0]; };
+#endif
+#ifdef WITH_FD_DERIVATIVES
+  auto fdd = [&](int i) {
+    @NAME@_forward_dynamics_derivatives(&q[i * nq], &qd[i * nq], &u[i * nq], d1.data(),
+                                        d2.data(), d3.data());
+    sink = d1[0]; };
+#endif
+#ifdef WITH_CT_DERIVATIVES
+  auto ctd = [&](int i) {
+    @NAME@_computed_torque_derivatives(&g, &q[i * nq], &qd[i * nq], &u[i * nq], &qd[i * nq],
+                                       &qdd[i * nq], d1.data(), d2.data());
+    sink = d1[0]; };
+#endif
+  Eigen::MatrixXd Dq = Eigen::MatrixXd::Zero(nv, nv), Dv = Eigen::MatrixXd::Zero(nv, nv),
+                  Da = Eigen::MatrixXd::Zero(nv, nv);
   auto rnea = [&](int i) { sink = pinocchio::rnea(model, data, Qs[i], Vs[i], As[i])[0]; };
   auto crba = [&](int i) { sink = pinocchio::crba(model, data, Qs[i])(0, 0); };
   auto crbaw = [&](int i) {
@@ -179,16 +306,131 @@ int main(int argc, char **argv) {
   auto abaw = [&](int i) {
     sink = pinocchio::aba(model, data, Qs[i], Vs[i], Ts[i], pinocchio::Convention::WORLD)[0]; };
   auto nle = [&](int i) { sink = pinocchio::nonLinearEffects(model, data, Qs[i], Vs[i])[0]; };
-  pair("computed_torque", ct, "rnea", rnea, n, batches);
-  pair("inverse_dynamics", id, "rnea#2", rnea, n, batches);
-  pair("mass_matrix", mm, "crba_world", crbaw, n, batches);
-  pair("mass_matrix#2", mm, "crba", crba, n, batches);
-  pair("gravity_vector", gv, "computeGeneralizedGravity", grav, n, batches);
-  pair("coriolis_matrix", cm, "computeCoriolisMatrix", cor, n, batches);
-  pair("forward_dynamics", fd, "aba_world", abaw, n, batches);
-  pair("forward_dynamics#2", fd, "aba", aba, n, batches);
-  pair("nonlinear_effects", ne, "nonLinearEffects", nle, n, batches);
-  (void)Z;
+  auto drnea = [&](int i) {
+    pinocchio::computeRNEADerivatives(model, data, Qs[i], Vs[i], As[i], Dq, Dv, Da);
+    sink = Dq(0, 0); };
+  auto daba = [&](int i) {
+    pinocchio::computeABADerivatives(model, data, Qs[i], Vs[i], Ts[i], Dq, Dv, Da);
+    sink = Dq(0, 0); };
+  auto daba_after = [&](int i) {  // the overload that reuses what aba (WORLD) left in data
+    pinocchio::aba(model, data, Qs[i], Vs[i], Ts[i], pinocchio::Convention::WORLD);
+    pinocchio::computeABADerivatives(model, data, Dq, Dv, Da);
+    sink = Dq(0, 0); };
+  (void)drnea; (void)daba; (void)daba_after;
+  {  // the reuse overload against the plain one, so that its timing is of the same result
+    Check check{"computeABADerivatives(model, data) after aba(WORLD)"};
+    Eigen::MatrixXd ref(nv, 3 * nv), got(nv, 3 * nv);
+    for (int i = 0; i < n; ++i) {
+      daba(i);
+      ref << Dq, Dv, Da;
+      daba_after(i);
+      got << Dq, Dv, Da;
+      check(i, got.data(), ref.data(), 3 * nv * nv);
+    }
+  }
+#ifdef WITH_CODEGEN
+  /* Pinocchio's generated code takes one input array [q; v; a or tau], packed here once
+   * per state (the packing is not timed), and is called through its C entry point. */
+  const int nx = pq + 2 * nv;
+  std::vector<double> XA((size_t)n * nx), XT((size_t)n * nx);
+  for (int i = 0; i < n; ++i) {
+    double *xa = &XA[(size_t)i * nx], *xt = &XT[(size_t)i * nx];
+    std::copy(Qs[i].data(), Qs[i].data() + pq, xa);
+    std::copy(Vs[i].data(), Vs[i].data() + nv, xa + pq);
+    std::copy(As[i].data(), As[i].data() + nv, xa + pq + nv);
+    std::copy(Qs[i].data(), Qs[i].data() + pq, xt);
+    std::copy(Vs[i].data(), Vs[i].data() + nv, xt + pq);
+    std::copy(Ts[i].data(), Ts[i].data() + nv, xt + pq + nv);
+  }
+  struct LangCAtomicFun atomic = {nullptr, nullptr, nullptr};
+  std::vector<double> cg(3 * nv * nv);
+  double *cgo[1] = {cg.data()};
+  (void)atomic; (void)cgo;
+  typedef Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> RowMatrix;
+#ifdef PINCG_RNEA
+  auto cg_rnea = [&](int i) {
+    const double *x[1] = {&XA[(size_t)i * nx]};
+    pincg_rnea_forward_zero(x, cgo, atomic); sink = cg[0]; };
+  {
+    Check check{"CodeGenRNEA vs rnea"};
+    for (int i = 0; i < n; ++i) {
+      cg_rnea(i);
+      Eigen::VectorXd ref = pinocchio::rnea(model, data, Qs[i], Vs[i], As[i]);
+      check(i, cg.data(), ref.data(), nv);
+    }
+  }
+#endif
+#ifdef PINCG_CRBA
+  auto cg_crba = [&](int i) {
+    const double *x[1] = {&Q[(size_t)i * pq]};
+    pincg_crba_forward_zero(x, cgo, atomic); sink = cg[0]; };
+  {
+    Check check{"CodeGenCRBA vs crba (WORLD), upper triangle"};
+    std::vector<double> ref(nv * (nv + 1) / 2);
+    for (int i = 0; i < n; ++i) {
+      cg_crba(i);
+      pinocchio::crba(model, data, Qs[i], pinocchio::Convention::WORLD);
+      for (int r = 0, k = 0; r < nv; ++r)
+        for (int c = r; c < nv; ++c) ref[k++] = data.M(r, c);
+      check(i, cg.data(), ref.data(), (int)ref.size());
+    }
+  }
+#endif
+#ifdef PINCG_ABA
+  auto cg_aba = [&](int i) {
+    const double *x[1] = {&XT[(size_t)i * nx]};
+    pincg_aba_forward_zero(x, cgo, atomic); sink = cg[0]; };
+  {
+    Check check{"CodeGenABA vs aba"};
+    for (int i = 0; i < n; ++i) {
+      cg_aba(i);
+      Eigen::VectorXd ref = pinocchio::aba(model, data, Qs[i], Vs[i], Ts[i]);
+      check(i, cg.data(), ref.data(), nv);
+    }
+  }
+#endif
+#ifdef PINCG_RNEA_DERIVATIVES
+  auto cg_drnea = [&](int i) {
+    const double *x[1] = {&XA[(size_t)i * nx]};
+    pincg_rnea_derivatives_forward_zero(x, cgo, atomic); sink = cg[0]; };
+  {
+    Check check{"CodeGenRNEADerivatives vs computeRNEADerivatives"};
+    RowMatrix ref(nv, 3 * nv);
+    for (int i = 0; i < n; ++i) {
+      cg_drnea(i);
+      drnea(i);
+      /* dtau/da is M: computeRNEADerivatives writes its upper triangle only (the rest of Da
+       * is what computeABADerivatives left there); the generated code has zeros below. */
+      Da.triangularView<Eigen::StrictlyLower>().setZero();
+      ref << Dq, Dv, Da;
+      RowMatrix got(nv, 3 * nv);  // the generated code writes the three blocks one by one
+      for (int b = 0; b < 3; ++b)
+        got.middleCols(b * nv, nv) = Eigen::Map<RowMatrix>(&cg[(size_t)b * nv * nv], nv, nv);
+      check(i, got.data(), ref.data(), 3 * nv * nv);
+    }
+  }
+#endif
+#ifdef PINCG_ABA_DERIVATIVES
+  auto cg_daba = [&](int i) {
+    const double *x[1] = {&XT[(size_t)i * nx]};
+    pincg_aba_derivatives_forward_zero(x, cgo, atomic); sink = cg[0]; };
+  {
+    Check check{"CodeGenABADerivatives vs computeABADerivatives"};
+    RowMatrix ref(nv, 3 * nv);
+    for (int i = 0; i < n; ++i) {
+      cg_daba(i);
+      daba(i);
+      ref << Dq, Dv, Da;
+      RowMatrix got(nv, 3 * nv);
+      for (int b = 0; b < 3; ++b)
+        got.middleCols(b * nv, nv) = Eigen::Map<RowMatrix>(&cg[(size_t)b * nv * nv], nv, nv);
+      check(i, got.data(), ref.data(), 3 * nv * nv);
+    }
+  }
+#endif
+#endif
+  std::fflush(stdout);
+@PAIRS@
   return 0;
 }
 """
@@ -285,10 +527,158 @@ def pinocchio_model(robot: str, desc):
 
 CLONES = {  # --clones: which of the extension C's x86-64 clones the C driver may pick
     "all": [], "avx": ["NO_AVX512"], "none": ["NO_TARGET_CLONES"]}
+PIN_FLAGS = [  # what Pinocchio's CMake config gives its users (pinocchioTargets.cmake)
+    "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
+    "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12"]
+# Pinocchio's CodeGen classes: (name in bench/pinocchio_codegen.cpp, class)
+CODEGEN = [("rnea", "CodeGenRNEA"), ("crba", "CodeGenCRBA"), ("aba", "CodeGenABA"),
+           ("rnea_derivatives", "CodeGenRNEADerivatives"),
+           ("aba_derivatives", "CodeGenABADerivatives")]
+GENERATOR_SRC = ROOT / "bench" / "pinocchio_codegen.cpp"
+GENERATOR_FLAGS = ["-O1", "-std=c++17", "-Wno-deprecated-declarations"]
 
 
-def kernel_speed(robot: str, desc, out: Path, n: int, batches: int,
-                 work: Path, clones: str = "all") -> dict[str, np.ndarray]:
+def cppadcg_prefixes() -> list[Path] | None:
+    """The cmeel prefixes of CppAD and CppADCodeGen, or None where either is missing."""
+    found = []
+    for dist_name, header in (("cmeel-cppad", "cppad/cppad.hpp"),
+                              ("cmeel-cppadcodegen", "cppad/cg.hpp")):
+        try:
+            dist = importlib.metadata.distribution(dist_name)
+        except importlib.metadata.PackageNotFoundError:
+            return None
+        prefix = Path(str(dist.locate_file("cmeel.prefix")))
+        if not (prefix / "include" / header).is_file():
+            return None
+        found.append(prefix)
+    return found
+
+
+def run_parallel(commands: list[list[str]], jobs: int = 2) -> list[subprocess.CompletedProcess]:
+    """Runs the commands, `jobs` at a time (the machine has two cores); results in order."""
+    results: list[subprocess.CompletedProcess | None] = [None] * len(commands)
+    running: list[tuple[int, subprocess.Popen]] = []
+    pending = list(enumerate(commands))
+    while pending or running:
+        while pending and len(running) < jobs:
+            k, cmd = pending.pop(0)
+            running.append((k, subprocess.Popen(cmd, stdout=subprocess.PIPE,
+                                                stderr=subprocess.PIPE, text=True)))
+        k, proc = running.pop(0)
+        out, err = proc.communicate()
+        results[k] = subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
+    return [r for r in results if r is not None]
+
+
+def codegen_generators(work: Path) -> tuple[dict[str, Path], dict[str, str], dict]:
+    """The generator program (bench/pinocchio_codegen.cpp with all five CodeGen classes),
+    built once per version of that file, Pinocchio, CppAD and CppADCodeGen and kept under
+    WORK; if it does not build, one program per class, keeping those that do. Returns
+    {name: executable}, {name: why it was left out}, and how the build went."""
+    prefixes = cppadcg_prefixes()
+    assert prefixes is not None
+    pin = cmeel_prefix()
+    versions = [importlib.metadata.version(d) for d in ("pin", "cmeel-cppad",
+                                                        "cmeel-cppadcodegen")]
+    key = hashlib.sha256("\n".join([GENERATOR_SRC.read_text(), *GENERATOR_FLAGS, *PIN_FLAGS,
+                                    *versions]).encode()).hexdigest()[:16]
+    folder = work / "pincg" / f"generator-{key}"
+    stamp = folder / "build.json"
+    if stamp.is_file():
+        info = json.loads(stamp.read_text())
+        return ({k: Path(v) for k, v in info["programs"].items()}, info["failed"],
+                {**info, "cached": True})
+    folder.mkdir(parents=True, exist_ok=True)
+    includes = [f"-I{p / 'include'}" for p in (pin, *prefixes)] + [
+        f"-I{pin / 'include' / 'eigen3'}"]
+    libs = sorted({str(p / "lib") for p in (pin, *prefixes)})
+
+    def command(names: list[str], exe: Path) -> list[str]:
+        return ["g++", *GENERATOR_FLAGS, *PIN_FLAGS,
+                *(f"-DPINCG_WITH_{n.upper()}" for n in names), *includes, str(GENERATOR_SRC),
+                "-o", str(exe), *(f"-L{d}" for d in libs), "-lpinocchio_default",
+                "-lboost_serialization", "-lcppad_lib", *(f"-Wl,-rpath,{d}" for d in libs)]
+
+    print(f"building Pinocchio's code generator (once; kept in {folder}; minutes) ...",
+          flush=True)
+    start = time.perf_counter()
+    names = [n for n, _ in CODEGEN]
+    res = run_parallel([command(names, folder / "pincg_gen")])[0]
+    programs, failed = {}, {}
+    if res.returncode == 0:
+        programs = dict.fromkeys(names, folder / "pincg_gen")
+    else:
+        print("  it does not build with all five classes; trying one program per class",
+              flush=True)
+        results = run_parallel([command([n], folder / f"pincg_gen_{n}") for n in names])
+        for (n, cls), r in zip(CODEGEN, results):
+            if r.returncode == 0:
+                programs[n] = folder / f"pincg_gen_{n}"
+            else:
+                errors = [line for line in r.stderr.splitlines() if "error" in line]
+                failed[n] = f"{cls} does not compile: {(errors or ['?'])[0][:300]}"
+    info = {"programs": {k: str(v) for k, v in programs.items()}, "failed": failed,
+            "seconds": time.perf_counter() - start, "flags": GENERATOR_FLAGS,
+            "versions": dict(zip(("pin", "cmeel-cppad", "cmeel-cppadcodegen"), versions))}
+    stamp.write_text(json.dumps(info, indent=2))
+    return programs, failed, {**info, "cached": False}
+
+
+def codegen_peer(robot: str, model_file: Path, work: Path, regenerate: bool) -> dict:
+    """Pinocchio's generated C for one robot, compiled as ours is (gcc -O2 -std=c99), kept
+    under WORK/pincg/ROBOT: regenerated only when the model, the generators or
+    bench/pinocchio_codegen.cpp changed, or with --regenerate. Returns the objects, the
+    functions it holds, and the times of the generation that made them."""
+    exes, failed, build = codegen_generators(work)
+    model_sha = hashlib.sha256(model_file.read_bytes()).hexdigest()
+    key = hashlib.sha256(("\n".join([model_sha, *sorted(str(e) for e in exes.values())]))
+                         .encode()).hexdigest()[:16]
+    folder = work / "pincg" / robot
+    stamp = folder / "peer.json"
+    if not regenerate and stamp.is_file():
+        info = json.loads(stamp.read_text())
+        if info["key"] == key and all(Path(o).is_file() for o in info["objects"].values()):
+            return {**info, "cached": True, "failed": failed, "generators": build}
+    if folder.exists():
+        shutil.rmtree(folder)
+    src = folder / "src"
+    src.mkdir(parents=True)
+    names = list(exes)
+    by_program: dict[Path, list[str]] = {}
+    for name in names:
+        by_program.setdefault(exes[name], []).append(name)
+    start = time.perf_counter()
+    generated = run_parallel([[str(exe), str(model_file), str(src), *algos]
+                              for exe, algos in by_program.items()])
+    generate = time.perf_counter() - start
+    tape_and_emit = {}
+    for res in generated:
+        if res.returncode != 0:
+            raise RuntimeError(f"Pinocchio's code generator failed:\n{res.stderr}")
+        tape_and_emit.update({line.split()[0]: float(line.split()[1])
+                              for line in res.stdout.splitlines()})
+    sources = {name: src / name / f"pincg_{name}_forward_zero.c" for name in names}
+    objects = {name: folder / f"pincg_{name}.o" for name in names}
+    start = time.perf_counter()
+    results = run_parallel([["gcc", "-O2", "-std=c99", "-c", str(sources[name]), "-o",
+                             str(objects[name])] for name in names])
+    compile_s = time.perf_counter() - start
+    for name, res in zip(names, results):
+        if res.returncode != 0:
+            raise RuntimeError(f"gcc -O2 on Pinocchio's generated {name} failed:\n{res.stderr}")
+    info = {"key": key, "objects": {k: str(v) for k, v in objects.items()},
+            "generate": generate, "compile": compile_s,
+            "tape_and_emit": tape_and_emit,
+            "lines": {name: len(sources[name].read_text().splitlines()) for name in names}}
+    stamp.write_text(json.dumps(info, indent=2))
+    return {**info, "cached": False, "failed": failed, "generators": build}
+
+
+def kernel_speed(robot: str, desc, out: Path, n: int, batches: int, work: Path,
+                 clones: str = "all", peers: tuple[str, ...] = ("library",),
+                 regenerate: bool = False) -> tuple[dict[str, np.ndarray], dict]:
+    """Batches of every pair (ours against each peer asked for), and what the driver
+    checked and how the codegen peer was made."""
     from ctcgen.bindings.build import extension_source
 
     model = pinocchio_model(robot, desc)
@@ -299,30 +689,52 @@ def kernel_speed(robot: str, desc, out: Path, n: int, batches: int,
         fh.writelines(np.ascontiguousarray(a, dtype=np.float64).tobytes()
                       for a in pin_states(model, desc, n))
     name = desc.name
+    manifest = json.loads((out / "manifest.json").read_text())
+    ours = {f["name"] for f in manifest["functions"]} & set(OURS)
+    available = {p for p, (kind, _) in PEERS.items() if kind == "library"} \
+        if "library" in peers else set()
+    defines = [f"-D{OURS[f][1]}" for f in sorted(ours) if OURS[f][1]]
+    objects: list[str] = []
+    info: dict = {}
+    if "codegen" in peers:
+        info["codegen"] = cg = codegen_peer(robot, model_file, work, regenerate)
+        made = set(cg["objects"])
+        available |= {cls for cname, cls in CODEGEN if cname in made}
+        defines += ["-DWITH_CODEGEN", *(f"-DPINCG_{c.upper()}" for c in sorted(made))]
+        objects = list(cg["objects"].values())
+    decls = "\n".join(f"PINCG({c})" for c, _ in CODEGEN if f"-DPINCG_{c.upper()}" in defines)
     src = work / f"driver_{robot}.cpp"
-    src.write_text(DRIVER.replace("@NAME@", name).replace("@NAME_UPPER@", name.upper()))
+    src.write_text(DRIVER.replace("@NAME@", name).replace("@NAME_UPPER@", name.upper())
+                   .replace("@PINCG_DECLS@", decls)
+                   .replace("@PAIRS@", "\n".join(driver_pairs(ours, available))))
     prefix = cmeel_prefix()
     obj = work / f"{name}.o"
-    defines = [f"-D{name.upper()}_{d}" for d in CLONES[clones]]
     ext = work / f"{name}_ext.c"  # what the Python extension compiles in place of NAME.c
-    ext.write_text(extension_source(json.loads((out / "manifest.json").read_text())))
-    subprocess.run(["gcc", "-O2", "-std=c99", *defines, "-c", str(ext), "-I", str(out), "-o",
-                    str(obj)], check=True)
+    ext.write_text(extension_source(manifest))
+    subprocess.run(["gcc", "-O2", "-std=c99", *(f"-D{name.upper()}_{d}" for d in CLONES[clones]),
+                    "-c", str(ext), "-I", str(out), "-o", str(obj)], check=True)
     exe = work / f"driver_{robot}"
     subprocess.run(["g++", "-O2", "-std=c++17", "-Wno-deprecated-declarations",
-                    "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION",
-                    "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
-                    "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", f"-I{prefix / 'include'}",
-                    f"-I{prefix / 'include' / 'eigen3'}", f"-I{out}", str(src), str(obj),
-                    "-o", str(exe), f"-L{prefix / 'lib'}", "-lpinocchio_default",
-                    "-lboost_serialization", f"-Wl,-rpath,{prefix / 'lib'}"], check=True)
+                    "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", *PIN_FLAGS, *defines,
+                    f"-I{prefix / 'include'}", f"-I{prefix / 'include' / 'eigen3'}",
+                    f"-I{out}", str(src), str(obj), *objects, "-o", str(exe),
+                    f"-L{prefix / 'lib'}", "-lpinocchio_default", "-lboost_serialization",
+                    f"-Wl,-rpath,{prefix / 'lib'}"], check=True)
     proc = subprocess.run([str(exe), str(model_file), str(states), str(n), str(batches)],
-                          capture_output=True, text=True, check=True)
-    batches_ns = {}
+                          check=False, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise SystemExit(f"{robot}: the driver failed (status {proc.returncode}):\n"
+                         f"{proc.stderr}{proc.stdout[-2000:]}")
+    batches_ns, checks = {}, {}
     for line in proc.stdout.splitlines():
+        if line.startswith("#check "):
+            what, worst = line[len("#check "):].rsplit(" ", 1)
+            checks[what] = float(worst)
+            continue
         key, *values = line.split()
         batches_ns[key] = np.array([float(v) for v in values])
-    return batches_ns
+    info["checks"] = checks
+    return batches_ns, info
 
 
 def python_overhead(out: Path, batch: int = 100_000) -> dict[str, float]:
@@ -370,6 +782,15 @@ def main() -> int:
     p.add_argument("--clones", choices=list(CLONES), default="all",
                    help="x86-64 clones of our expression code the driver may pick: all "
                         "(default), avx (no AVX-512), none (baseline x86-64 only)")
+    p.add_argument("--peers", default="library,codegen",
+                   help="comma-separated: library (libpinocchio_default), codegen (the C "
+                        "of Pinocchio's CodeGen classes; needs cmeel-cppad and "
+                        "cmeel-cppadcodegen). Default: both where available")
+    p.add_argument("--work", default=str(ROOT / "build" / "perf"),
+                   help="work folder; Pinocchio's generated code is kept there per robot "
+                        "(default: build/perf)")
+    p.add_argument("--regenerate", action="store_true",
+                   help="regenerate Pinocchio's code even where it is kept in --work")
     p.add_argument("--json", help="also write the results here")
     p.add_argument("--markdown", help="also write the tables of docs/performance.md here")
     p.add_argument("--compare", nargs="+", metavar="JSON",
@@ -379,23 +800,32 @@ def main() -> int:
     if args.compare:
         print(compare([json.loads(Path(f).read_text()) for f in args.compare]))
         return 0
+    peers = tuple(x.strip() for x in args.peers.split(",") if x.strip())
+    unknown = set(peers) - {"library", "codegen"}
+    if unknown:
+        p.error(f"--peers: unknown {', '.join(sorted(unknown))} (library, codegen)")
+    if "codegen" in peers and cppadcg_prefixes() is None:
+        print("codegen peer skipped: the CppAD/CppADCodeGen headers are not installed "
+              "(pip install cmeel-cppad cmeel-cppadcodegen)")
+        peers = tuple(x for x in peers if x != "codegen")
+    work = Path(args.work).resolve()
+    work.mkdir(parents=True, exist_ok=True)
     results = {}
-    with tempfile.TemporaryDirectory() as tmp:
-        work = Path(tmp)
-        for robot in args.robots:
-            desc = description(robot)
-            out = work / desc.name
-            gen = generation(robot, out)
-            manifest = json.loads((out / "manifest.json").read_text())
-            ops = {f["name"]: f["operations_by_formulation"] for f in manifest["functions"]
-                   if f["operations"] is not None}
-            speed = speed_rows(kernel_speed(robot, desc, out, args.states, args.batches, work,
-                                            args.clones))
-            results[robot] = {"nq": desc.nq, "generation": gen, "operations": ops,
-                              "speed": speed, "clones": args.clones}
-            if desc.nq == 7:
-                results[robot]["python"] = python_overhead(out)
-            print_robot(robot, results[robot])
+    for robot in args.robots:
+        desc = description(robot)
+        out = work / desc.name
+        gen = generation(robot, out)
+        manifest = json.loads((out / "manifest.json").read_text())
+        ops = {f["name"]: f["operations_by_formulation"] for f in manifest["functions"]
+               if f["operations"] is not None}
+        batches_ns, info = kernel_speed(robot, desc, out, args.states, args.batches, work,
+                                        args.clones, peers, args.regenerate)
+        results[robot] = {"nq": desc.nq, "generation": gen, "operations": ops,
+                          "speed": speed_rows(batches_ns), "clones": args.clones,
+                          "peers": list(peers), **info}
+        if desc.nq == 7:
+            results[robot]["python"] = python_overhead(out)
+        print_robot(robot, results[robot])
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2))
     if args.markdown:
@@ -408,26 +838,51 @@ def markdown(results: dict) -> str:
     clones = {r["clones"] for r in results.values()}
     out = [f"### Kernel speed (`--clones {', '.join(sorted(clones))}`)", "",
            "ns per call: median (min-max) over interleaved batches; ratio: median of the "
-           "per-batch ratios ours / Pinocchio.", "",
-           "| robot | ours | ns | Pinocchio | ns | ratio | target |",
-           "|---|---|---:|---|---:|---:|---|"]
+           "per-batch ratios ours / Pinocchio; peer: Pinocchio's library (`libpinocchio_"
+           "default`) or the C its CodeGen classes generate (codegen, gcc -O2).", "",
+           "| robot | ours | ns | peer | Pinocchio | ns | ratio | target |",
+           "|---|---|---:|---|---|---:|---:|---|"]
     for robot, r in results.items():
-        for row in r["speed"]:
+        for row in sorted(r["speed"], key=lambda row: ORDER.index(row["ours"])):
             a, b, target = row["ours_ns"], row["peer_ns"], row["target"]
             verdict = "" if target is None else (
                 f"<= {target} met" if row["ratio"] <= target else f"<= {target} **missed**")
             out.append(f"| {robot} ({r['nq']}) | {row['ours']} | {a[0]:.0f} ({a[1]:.0f}-"
-                       f"{a[2]:.0f}) | {row['peer']} | {b[0]:.0f} ({b[1]:.0f}-{b[2]:.0f}) | "
-                       f"{row['ratio']:.3f} | {verdict} |")
-    out += ["", "Pinocchio's `crba` and `aba` were timed in both conventions (median ns); "
-                "the faster is the peer above:", "",
-            "| robot | crba LOCAL | crba WORLD | aba LOCAL | aba WORLD |",
-            "|---|---:|---:|---:|---:|"]
+                       f"{a[2]:.0f}) | {row.get('kind', 'library')} | {row['peer']} | "
+                       f"{b[0]:.0f} ({b[1]:.0f}-{b[2]:.0f}) | {row['ratio']:.3f} | "
+                       f"{verdict} |")
+    out += ["", "Where Pinocchio's library offers alternatives, each was timed (median ns); "
+                "the faster is the peer above:", "", "| robot | function | alternatives |",
+            "|---|---|---|"]
     for robot, r in results.items():
-        alt = {row["ours"]: row["alternatives"] for row in r["speed"]}
-        m, f = alt["mass_matrix"], alt["forward_dynamics"]
-        out.append(f"| {robot} | {m['crba']:.0f} | {m['crba_world']:.0f} | {f['aba']:.0f} | "
-                   f"{f['aba_world']:.0f} |")
+        for row in r["speed"]:
+            if len(row["alternatives"]) > 1:
+                shown = ", ".join(f"{k.replace('aba_world+', 'aba (WORLD) + ')}: {v:.0f}"
+                                  for k, v in row["alternatives"].items())
+                out.append(f"| {robot} | {row['ours']} | {shown} |")
+    codegen = {robot: r["codegen"] for robot, r in results.items() if "codegen" in r}
+    if codegen:
+        out += ["", "### Pinocchio's generated code: how long it took to make", "",
+                "Seconds of wall time (two jobs at a time): the CodeGen classes taping and "
+                "writing C, then gcc -O2 -std=c99 on it; lines of C per function.", "",
+                "| robot | generate | compile | lines of C | made in this run |",
+                "|---|---:|---:|---|---|"]
+        for robot, cg in codegen.items():
+            lines = ", ".join(f"{k}: {v}" for k, v in cg["lines"].items())
+            out.append(f"| {robot} | {cg['generate']:.2f} | {cg['compile']:.2f} | {lines} | "
+                       f"{'no (kept from an earlier run)' if cg['cached'] else 'yes'} |")
+        build = next(iter(codegen.values()))["generators"]
+        out += ["", f"The five generator programs (built once, in parallel, g++ "
+                    f"{' '.join(build['flags'])}): {build['seconds']:.0f} s."]
+        failed = next(iter(codegen.values()))["failed"]
+        out += [f"Left out: {v}" for v in failed.values()]
+    checks = {robot: r.get("checks", {}) for robot, r in results.items()}
+    if any(checks.values()):
+        out += ["", "Largest relative deviation (inf-norm) over the states, checked before "
+                    "timing (limit 1e-9):", "", "| robot | check | deviation |",
+                "|---|---|---:|"]
+        for robot, c in checks.items():
+            out += [f"| {robot} | {k} | {v:.1e} |" for k, v in c.items()]
     out += ["", "### Generation: seconds per stage (`ctcgen build`, fresh, in a child process)",
             "", "| robot | describe | recursive | generate | compile | total (process) | "
                 "peak memory |", "|---|---:|---:|---:|---:|---:|---:|"]
@@ -451,16 +906,21 @@ def markdown(results: dict) -> str:
 
 
 def compare(runs: list[dict]) -> str:
-    """Markdown: per robot and function, the ratio ours / Pinocchio of each run."""
+    """Markdown: per robot, function and peer, the ratio ours / Pinocchio of each run."""
     names = [f"`--clones {next(iter(r.values()))['clones']}`" for r in runs]
-    out = ["| robot | function | " + " | ".join(names) + " | target |",
-           "|---|---|" + "---:|" * len(runs) + "---|"]
-    for robot, first in runs[0].items():
-        for k, row in enumerate(first["speed"]):
+    out = ["| robot | function | peer | " + " | ".join(names) + " | target |",
+           "|---|---|---|" + "---:|" * len(runs) + "---|"]
+
+    def rows(run: dict, robot: str) -> dict:
+        return {(row["ours"], row.get("kind", "library")): row for row in run[robot]["speed"]}
+
+    for robot in runs[0]:
+        for (ours, kind), row in rows(runs[0], robot).items():
             if row["target"] is None:
                 continue
-            ratios = [f"{r[robot]['speed'][k]['ratio']:.3f}" for r in runs]
-            out.append(f"| {robot} | {row['ours']} | " + " | ".join(ratios)
+            ratios = [rows(r, robot).get((ours, kind)) for r in runs]
+            shown = [f"{x['ratio']:.3f}" if x else "-" for x in ratios]
+            out.append(f"| {robot} | {ours} | {kind} | " + " | ".join(shown)
                        + f" | <= {row['target']} |")
     return "\n".join(out)
 
@@ -470,13 +930,23 @@ def print_robot(robot: str, r: dict) -> None:
     gen = r["generation"]
     print("generation: " + ", ".join(f"{k} {v:.2f} s" if k != "peak MB" else f"peak {v:.0f} MB"
                                       for k, v in gen.items()))
-    print(f"{'ours':<18} {'ns (med/min/max)':>22}  {'Pinocchio':<26} {'ns (med/min/max)':>22}"
+    if "codegen" in r:
+        cg = r["codegen"]
+        print(f"Pinocchio's generated code: generate {cg['generate']:.2f} s, compile (gcc -O2) "
+              f"{cg['compile']:.2f} s" + (" (kept from an earlier run)" if cg["cached"] else "")
+              + "; " + ", ".join(f"{k} {v} lines" for k, v in cg["lines"].items()))
+        for why in cg["failed"].values():
+            print(f"  left out: {why}")
+    for what, worst in r.get("checks", {}).items():
+        print(f"checked: {what}: max relative deviation {worst:.1e}")
+    print(f"{'ours':<29} {'ns (med/min/max)':>22}  {'Pinocchio':<34} {'ns (med/min/max)':>22}"
           f"  {'ratio':>6}  target")
-    for row in r["speed"]:
+    for row in sorted(r["speed"], key=lambda row: ORDER.index(row["ours"])):
         a, b, target = row["ours_ns"], row["peer_ns"], row["target"]
         flag = "" if target is None else ("ok" if row["ratio"] <= target else "MISSED")
         tgt = "" if target is None else f"<= {target}"
-        print(f"{row['ours']:<18} {a[0]:>8.1f} {a[1]:>6.1f} {a[2]:>6.1f}  {row['peer']:<26} "
+        peer = f"{row['kind']}: {row['peer']}"
+        print(f"{row['ours']:<29} {a[0]:>8.1f} {a[1]:>6.1f} {a[2]:>6.1f}  {peer:<34} "
               f"{b[0]:>8.1f} {b[1]:>6.1f} {b[2]:>6.1f}  {row['ratio']:>6.3f}  {tgt} {flag}")
     print("operations (per formulation built): " + "; ".join(
         f"{k} {'/'.join(f'{f}={n}' for f, n in v.items())}" for k, v in r["operations"].items()))
