@@ -796,9 +796,21 @@ def main() -> int:
     p.add_argument("--compare", nargs="+", metavar="JSON",
                    help="print only a table of the ratios in these --json results side by "
                         "side (e.g. one run per --clones) and exit")
+    p.add_argument("--merge", nargs="+", metavar="JSON",
+                   help="write only --markdown (and --json) for these --json results, "
+                        "robots of separate runs together, and exit")
     args = p.parse_args()
     if args.compare:
         print(compare([json.loads(Path(f).read_text()) for f in args.compare]))
+        return 0
+    if args.merge:
+        merged: dict = {}
+        for f in args.merge:
+            merged.update(json.loads(Path(f).read_text()))
+        if args.json:
+            Path(args.json).write_text(json.dumps(merged, indent=2))
+        if args.markdown:
+            Path(args.markdown).write_text(markdown(merged))
         return 0
     peers = tuple(x.strip() for x in args.peers.split(",") if x.strip())
     unknown = set(peers) - {"library", "codegen"}
