@@ -884,8 +884,9 @@ def markdown(results: dict) -> str:
             out.append(f"| {robot} | {cg['generate']:.2f} | {cg['compile']:.2f} | {lines} | "
                        f"{'no (kept from an earlier run)' if cg['cached'] else 'yes'} |")
         build = next(iter(codegen.values()))["generators"]
-        out += ["", f"The five generator programs (built once, in parallel, g++ "
-                    f"{' '.join(build['flags'])}): {build['seconds']:.0f} s."]
+        out += ["", f"The generator program, built once and kept (g++ "
+                    f"{' '.join(build['flags'])}, all five CodeGen classes): "
+                    f"{build['seconds']:.0f} s."]
         failed = next(iter(codegen.values()))["failed"]
         out += [f"Left out: {v}" for v in failed.values()]
     checks = {robot: r.get("checks", {}) for robot, r in results.items()}
