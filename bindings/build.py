@@ -28,8 +28,11 @@ from ctcgen.errors import BuildError, CompilerNotFoundError
 
 #: Flags for the extension build. -O2 without -ffast-math: fast-math lets the
 #: compiler reassociate and drop NaN/inf handling, which would break the
-#: 1e-9 agreement with the reference and the NaN-propagation guarantees.
-DEFAULT_CFLAGS = ("-O2", "-std=c99")
+#: 1e-9 agreement with the reference and the NaN-propagation guarantees. -g0 undoes
+#: the -g of Python's own CFLAGS, which cffi passes first: debug information for the
+#: long expression functions costs gcc about 45 % more time (arm3's extension: 2.48 s
+#: against 1.70 s of gcc user time) and nobody debugs generated straight-line code.
+DEFAULT_CFLAGS = ("-O2", "-std=c99", "-g0")
 
 
 def module_name(manifest: dict[str, Any]) -> str:
