@@ -1,6 +1,6 @@
 """Generation cost of large trees (issue 15): Baxter, TALOS and random chains and trees.
 
-    python bench/tree_build.py                              # baxter talos chain12 tree12 chain24 tree24
+    python bench/tree_build.py                     # baxter talos chain12 tree12 chain24 tree24
     python bench/tree_build.py --robots chain24 tree60 --limit 600 --markdown
     python bench/tree_build.py --robots chain12 --cflags "-O1 -std=c99"   # CTCGEN_CFLAGS
 

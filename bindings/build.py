@@ -28,8 +28,19 @@ from ctcgen.errors import BuildError, CompilerNotFoundError
 
 #: Flags for the extension build. -O2 without -ffast-math: fast-math lets the
 #: compiler reassociate and drop NaN/inf handling, which would break the
-#: 1e-9 agreement with the reference and the NaN-propagation guarantees.
-DEFAULT_CFLAGS = ("-O2", "-std=c99")
+#: 1e-9 agreement with the reference and the NaN-propagation guarantees. -g0: Python's
+#: own CFLAGS (which setuptools passes first) hold -g, and debug information for the
+#: expression code's thousands of locals costs about 40 % of gcc's time on a large
+#: function (docs/performance.md, "Large trees: generation cost"); nobody steps through it.
+DEFAULT_CFLAGS = ("-O2", "-std=c99", "-g0")
+
+#: An expression function of more operations than this is compiled once, for baseline
+#: x86-64, instead of in the three target clones (avx512f, avx, default): gcc's time grows
+#: faster than linearly with a function's size, and the clones would triple it. The
+#: clones give bitwise identical results, so this changes no number. The examples' and
+#: the usual arms' functions are far below it (under 2,000); the derivatives of a
+#: 12-joint random chain are above it (31,000 to 39,000).
+CLONE_MAX_OPERATIONS = 20000
 
 
 def module_name(manifest: dict[str, Any]) -> str:
@@ -110,7 +121,20 @@ def extension_source(manifest: dict[str, Any]) -> str:
     nq = manifest["nq"]
     return render("extension.c.j2", {**manifest, "lanes": (nq + 3) // 4 * 4,
                                      "vector_trig": trig and manifest["real"] == "double"
-                                     and nq >= 2})
+                                     and nq >= 2, "cloned": cloned(manifest)})
+
+
+def expression_operations(manifest: dict[str, Any]) -> dict[str, int]:
+    """The operation count of each expression function of NAME.c, by its C name."""
+    return {fn["cg"]["name"]: int(fn["operations"] or 0) for fn in manifest["functions"]
+            if fn["cg"] is not None}
+
+
+def cloned(manifest: dict[str, Any]) -> list[str]:
+    """The expression functions the extension compiles in target clones: those of at
+    most CLONE_MAX_OPERATIONS operations (the others once, for baseline x86-64)."""
+    return [name for name, ops in expression_operations(manifest).items()
+            if ops <= CLONE_MAX_OPERATIONS]
 
 
 def extension_units(src_dir: Path, manifest: dict[str, Any], work: Path) -> list[Path]:
@@ -358,9 +382,11 @@ def stale_extensions(out_dir: Path, manifest: dict[str, Any],
 
 
 __all__ = [
+    "CLONE_MAX_OPERATIONS",
     "DEFAULT_CFLAGS",
     "STAMP",
     "cflags",
+    "cloned",
     "compile_extension",
     "extension_source",
     "find_compiler",

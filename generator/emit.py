@@ -14,7 +14,8 @@ import re
 import secrets
 import shutil
 import textwrap
-from collections.abc import Iterator
+import time
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -421,7 +422,8 @@ def render(template: str, context: dict[str, Any]) -> str:
 
 
 def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = "double",
-                   formulation: str = "auto", load_options: dict[str, Any] | None = None
+                   formulation: str = "auto", load_options: dict[str, Any] | None = None,
+                   resources: bool = True, report: Callable[[str], None] | None = None
                    ) -> tuple[dict[str, Any], dict[str, str]]:
     """The manifest and the text of every generated file (nothing is written).
 
@@ -429,12 +431,21 @@ def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = 
     the versions of ctcgen, SymPy and CasADi (not on the host, its compiler, the working
     directory or how the description's path was written); ``resources.json`` holds the
     stack and code sizes measured with the host compiler, and is left out of
-    ``sources_sha256``.
+    ``sources_sha256``. ``resources=False``: ``resources.json`` is left for the caller
+    to add (``measured_resources``; the pipeline measures while the extension compiles).
+    ``report`` is told each step and its time.
     """
+    report = report or (lambda text: None)
+    start = time.perf_counter()
     manifest = build_manifest(desc, kernels, precision, formulation, load_options)
     name = desc.name
+    report(f"manifest ({time.perf_counter() - start:.1f} s)")
+    start = time.perf_counter()
     code = casadi_source(internal_name(name), kernels.functions, manifest["real"],
                          f"{manifest['NAME']}_EXPR_ATTR")
+    report(f"CasADi C of {len(kernels.functions)} expression functions: "
+           f"{len(code) / 1e6:.1f} MB ({time.perf_counter() - start:.1f} s)")
+    start = time.perf_counter()
     files = {
         f"{name}.h": render("kernel.h.j2", manifest),
         f"{name}.c": render("kernel.c.j2", {**manifest, "casadi_code": code}),
@@ -450,10 +461,18 @@ def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = 
         digest.update(key.encode() + b"\0" + files[key].encode() + b"\0")
     manifest["files"] = [*sorted([*files, RESOURCES]), MANIFEST]
     manifest["sources_sha256"] = digest.hexdigest()
-    files[RESOURCES] = json.dumps(measured_resources(manifest, files), indent=2,
-                                  sort_keys=True) + "\n"
+    report(f"templates ({time.perf_counter() - start:.1f} s)")
+    if resources:
+        start = time.perf_counter()
+        files[RESOURCES] = resources_text(manifest, files)
+        report(f"stack and code size, {RESOURCES} ({time.perf_counter() - start:.1f} s)")
     files[MANIFEST] = json.dumps(manifest, indent=2, sort_keys=True) + "\n"
     return manifest, files
+
+
+def resources_text(manifest: dict[str, Any], files: dict[str, str]) -> str:
+    """The text of ``resources.json`` (:func:`measured_resources`)."""
+    return json.dumps(measured_resources(manifest, files), indent=2, sort_keys=True) + "\n"
 
 
 def measured_resources(manifest: dict[str, Any], files: dict[str, str]) -> dict[str, Any]:

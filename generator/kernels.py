@@ -10,6 +10,8 @@ the :class:`~ctcgen.dynamics.Dynamics` it is given).
 """
 from __future__ import annotations
 
+import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -89,7 +91,8 @@ INPUTS = ("kp", "kv", "q", "qd", "qdd", "q_ref", "qd_ref", "qdd_ref", "qd_r", "q
 
 
 def make_kernels(nq: int, formulation: Formulation, prefix: str,
-                 names: frozenset[str] | None = None) -> KernelSet:
+                 names: frozenset[str] | None = None,
+                 report: Callable[[str], None] | None = None) -> KernelSet:
     """The CasADi Function of every :data:`ctcgen.functions.EXPRESSIONS` entry (of
     those in ``names``, if given) that ``formulation`` provides (it has every method of
     the expression's ``optional``), built from its methods: named ``<prefix>_cg_<name>``,
@@ -100,7 +103,7 @@ def make_kernels(nq: int, formulation: Formulation, prefix: str,
     taken and the operation counts of the alternatives are recorded. A formulation whose
     ``params`` is an SX symbol (pi read at run time) gives every function that symbol as
     its first input, ``p``, whether its expression depends on it or not (the regressors
-    do not)."""
+    do not). ``report`` is told each function's operation count and time as it is made."""
     x = {n: ca.SX.sym(n, nq) for n in INPUTS}
     params = getattr(formulation, "params", None)
     first: tuple[str, ...] = ()
@@ -115,6 +118,7 @@ def make_kernels(nq: int, formulation: Formulation, prefix: str,
                 not all(hasattr(formulation, m) for m in e.optional):
             continue
         exprs, chosen[e.name], others = [], label, {}
+        start = time.perf_counter()
         outputs = e.build(formulation, x)
         if isinstance(outputs, Route):  # one route to all the outputs
             chosen[e.name] = f"{label} ({outputs.name})"
@@ -131,23 +135,31 @@ def make_kernels(nq: int, formulation: Formulation, prefix: str,
                                    ca.cse(exprs), list(inputs), [o for o, _ in e.outputs]))
         functions[e.name] = f
         operations[e.name] = {label: count_operations(f), **others}
+        if report is not None:
+            report(f"{e.name}: {operations[e.name][label]} operations "
+                   f"({time.perf_counter() - start:.1f} s)")
     parameters = None
     if any(e.optional for e in EXPRESSIONS if e.name in functions) and \
             hasattr(formulation, "base_parameters"):
         rf: Any = formulation
+        start = time.perf_counter()
         parameters = Parameters(rf.parameter_names(), rf.parameters(), rf.base_parameters())
+        if report is not None:
+            report(f"base parameters: {len(parameters.base.columns)} of "
+                   f"{len(parameters.names)} ({time.perf_counter() - start:.1f} s)")
     return KernelSet(nq, functions, label, chosen, operations, parameters, params is not None)
 
 
 def recursive_kernels(desc: RobotDescription, prefix: str | None = None,
-                      names: frozenset[str] | None = None, runtime: bool = False) -> KernelSet:
+                      names: frozenset[str] | None = None, runtime: bool = False,
+                      report: Callable[[str], None] | None = None) -> KernelSet:
     """The kernels of the recursive formulations (:mod:`ctcgen.recursive`): all of
     them, or those in ``names``; ``runtime``: pi is every function's first input ``p``
     (``--params runtime``) instead of literals."""
     from .recursive import RecursiveFormulation
 
     return make_kernels(desc.nq, RecursiveFormulation.of(desc, runtime), prefix or desc.name,
-                        names)
+                        names, report)
 
 
 def missing(ks: KernelSet) -> frozenset[str]:

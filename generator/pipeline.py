@@ -8,7 +8,9 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
+import time
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -19,6 +21,7 @@ from .dynamics import check_mass_matrix, derive
 from .emit import (
     MANIFEST,
     PARAMS,
+    RESOURCES,
     GeneratedFiles,
     build_options,
     foreign_files,
@@ -26,6 +29,7 @@ from .emit import (
     make_staging_dir,
     read_manifest,
     render_sources,
+    resources_text,
     staging_dir,
     versions,
     write_files,
@@ -135,7 +139,7 @@ def derive_kernels(desc: RobotDescription, formulation: str = "auto",
                              "recursive")
         with progress.stage("recursive", f"Newton-Euler + CRBA in CasADi, {desc.nq} joints, "
                                          "parameters at run time"):
-            rec = recursive_kernels(desc, prefix, runtime=True)
+            rec = recursive_kernels(desc, prefix, runtime=True, report=progress.step)
             check_mass_matrix(desc, lambda q: np.array(rec.evaluate("mass_matrix", q)))
         return rec
     sets = []
@@ -146,7 +150,7 @@ def derive_kernels(desc: RobotDescription, formulation: str = "auto",
             sets.append(lagrangian_kernels(dyn, prefix))
     if formulation != "lagrangian":
         with progress.stage("recursive", f"Newton-Euler + CRBA in CasADi, {desc.nq} joints"):
-            rec = recursive_kernels(desc, prefix)
+            rec = recursive_kernels(desc, prefix, report=progress.step)
             if not sets:
                 check_mass_matrix(desc, lambda q: np.array(rec.evaluate("mass_matrix", q)))
             sets.append(rec)
@@ -155,7 +159,7 @@ def derive_kernels(desc: RobotDescription, formulation: str = "auto",
         if lacking:
             with progress.stage("recursive", f"{', '.join(sorted(lacking))} (Newton-Euler "
                                              "in CasADi)"):
-                sets.append(recursive_kernels(desc, prefix, lacking))
+                sets.append(recursive_kernels(desc, prefix, lacking, report=progress.step))
     return select(*sets)
 
 
@@ -186,7 +190,6 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
     """
     from ctcgen.bindings.build import (
         STAMP,
-        compile_extension,
         find_extension,
         read_stamp,
         stale_extensions,
@@ -227,9 +230,15 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
         elif built_by != __version__:
             progress.say(f"rebuild   {out}: built by ctcgen {built_by}")
 
+    if desc.nq >= MINUTES_NQ:
+        progress.say(f"large     {desc.nq} joints: this build takes minutes (about "
+                     f"{_minutes(estimated_seconds(desc.nq))} on an idle core; "
+                     "docs/performance.md, \"Large trees\")")
     kernels = derive_kernels(desc, formulation, progress, params)
-    with progress.stage("generate"):
-        manifest, files = render_sources(desc, kernels, precision, formulation, load_options)
+    operations = sum(kernels.op_count(k) for k in kernels.functions)
+    with progress.stage("generate", f"C of {operations} operations"):
+        manifest, files = render_sources(desc, kernels, precision, formulation, load_options,
+                                         resources=not compile, report=progress.step)
     foreign = foreign_files(out, list(files), owned) if out.is_dir() else []
     if foreign and not force:
         shown = ", ".join(str(out / rel) for rel in foreign[:3]) + \
@@ -242,11 +251,9 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
     try:
         make_staging_dir(stage)
         write_files(stage, files)
-        produced = list(files)
-        if compile:
-            with progress.stage("compile"):
-                ext = compile_extension(stage, manifest)
-            produced.append(ext.name)
+        extension = [_compile(stage, manifest, files, operations, progress).name] \
+            if compile else []
+        produced = [*files, *extension]
         paths = {"source": os.path.abspath(desc.source)}  # the outputs name only the file
         overlay = (load_options or {}).get("overlay")
         if overlay is not None:
@@ -261,6 +268,50 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
             stale.unlink()
     progress.say(f"wrote     {out}/ ({', '.join(sorted(files))})")
     return GeneratedFiles(out, manifest, tuple(sorted(files)), rebuilt=True)
+
+
+#: From this many joints a build is said at its start to take minutes, with an estimate.
+MINUTES_NQ = 12
+#: The estimate: seconds of a whole build of a random tree of ``nq`` joints,
+#: ESTIMATE_SECONDS * (nq / 12) ** ESTIMATE_POWER (fitted to bench/tree_build.py).
+ESTIMATE_SECONDS, ESTIMATE_POWER = 150.0, 3.0
+#: Seconds per operation of the extension's compile (the largest part of a large
+#: build), for its estimate (bench/tree_build.py).
+COMPILE_SECONDS_PER_OPERATION = 4e-4
+
+
+def estimated_seconds(nq: int) -> float:
+    """About how long a build of ``nq`` joints of general geometry takes (one core)."""
+    return ESTIMATE_SECONDS * (nq / 12) ** ESTIMATE_POWER
+
+
+def _minutes(seconds: float) -> str:
+    return f"{seconds:.0f} s" if seconds < 90 else f"{seconds / 60:.0f} min"
+
+
+def _compile(stage: Path, manifest: dict[str, Any], files: dict[str, str], operations: int,
+             progress: Progress) -> Path:
+    """Compile the extension in ``stage`` and, at the same time (in a second compiler
+    process), measure the stack and code size of NAME.c for ``resources.json``, which is
+    added to ``files`` and written to ``stage``."""
+    from ctcgen.bindings.build import cloned, compile_extension, expression_operations
+
+    n, k = len(expression_operations(manifest)), len(cloned(manifest))
+    guess = COMPILE_SECONDS_PER_OPERATION * operations
+    with progress.stage("compile", f"extension: {n} expression functions, {k} in x86-64 "
+                                   f"clones{f', about {_minutes(guess)}' if guess > 60 else ''}"
+                                   f"; {RESOURCES} beside it"):
+        with ThreadPoolExecutor(1) as pool:
+            measuring = pool.submit(resources_text, manifest, files)
+            start = time.perf_counter()
+            with progress.own_stream(), progress.ticking("compiling"):
+                ext = compile_extension(stage, manifest)
+                progress.step(f"extension compiled ({time.perf_counter() - start:.1f} s)")
+                files[RESOURCES] = measuring.result()
+            progress.step(f"stack and code size measured ({time.perf_counter() - start:.1f} s "
+                          "from the start of the stage)")
+        (stage / RESOURCES).write_text(files[RESOURCES], encoding="utf-8")
+    return ext
 
 
 def build_kernel(desc: RobotDescription, out_dir: str | Path, *,

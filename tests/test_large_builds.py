@@ -1,0 +1,96 @@
+"""What large builds do differently (issue 15): they say at the start that they take
+minutes and report progress within each stage, and the extension compiles a function
+above ``CLONE_MAX_OPERATIONS`` once instead of in x86-64 clones (same numbers)."""
+from __future__ import annotations
+
+import io
+import json
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import ctcgen
+from ctcgen import pipeline
+from ctcgen.bindings import build as ext_build
+from ctcgen.description import load_description
+from ctcgen.progress import Progress
+
+from helpers import ROOT, build_example
+
+
+def test_steps_within_a_stage_and_ticks() -> None:
+    out = io.StringIO()
+    p = Progress(stream=out)
+    with p.stage("recursive", "Newton-Euler"):
+        p.step("inverse_dynamics: 12 operations (0.0 s)")
+        with p.ticking("compiling", every=0.02):
+            time.sleep(0.1)
+    with p.stage("generate"):
+        pass
+    lines = out.getvalue().splitlines()
+    assert lines[0] == "recursive Newton-Euler ..."
+    assert lines[1] == "  inverse_dynamics: 12 operations (0.0 s)"
+    assert any(ln.startswith("  compiling: ") and ln.endswith(" s so far") for ln in lines)
+    assert lines[-2].startswith("recursive ") and lines[-2].endswith(" s")
+    assert lines[-1].startswith("generate ... ") and lines[-1].endswith(" s")
+    assert set(p.times) == {"recursive", "generate"}
+    quiet = Progress(quiet=True, stream=io.StringIO())
+    with quiet.stage("x"), quiet.ticking("y", every=0.01):
+        quiet.step("z")
+        time.sleep(0.03)
+    assert quiet.stream.getvalue() == ""
+
+
+def test_a_large_build_says_so_and_reports_each_kernel(tmp_path: Path,
+                                                       monkeypatch: pytest.MonkeyPatch) -> None:
+    desc = load_description(ROOT / "examples" / "arm3.yaml")
+    monkeypatch.setattr(pipeline, "MINUTES_NQ", 3)
+    out = io.StringIO()
+    pipeline.build_description(desc, tmp_path / "arm3", compile=False, formulation="recursive",
+                               progress=Progress(stream=out))
+    text = out.getvalue()
+    assert text.startswith("large     3 joints: this build takes minutes (about ")
+    manifest = json.loads((tmp_path / "arm3" / "manifest.json").read_text())
+    for fn in manifest["functions"]:
+        if fn["cg"] is not None:
+            expression = fn["cg"]["name"].partition("_cg_")[2]
+            assert f"  {expression}: {fn['operations']} operations (" in text
+    assert "  CasADi C of 13 expression functions: " in text
+    assert (tmp_path / "arm3" / "resources.json").is_file()
+    monkeypatch.setattr(pipeline, "MINUTES_NQ", 4)
+    out = io.StringIO()
+    pipeline.build_description(desc, tmp_path / "arm3", compile=False, force=True,
+                               formulation="recursive", progress=Progress(stream=out))
+    assert "this build takes minutes" not in out.getvalue()
+
+
+def test_functions_above_the_threshold_are_not_cloned(built, tmp_path: Path,
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    """With the threshold lowered, hand's larger functions are compiled once (no .avx
+    clone in the extension) and give the same numbers bit for bit."""
+    k = built("hand")  # the default threshold: every function of hand's in clones
+    manifest = json.loads((ROOT / "generated" / "hand" / "manifest.json").read_text())
+    ops = ext_build.expression_operations(manifest)
+    limit = sorted(ops.values())[len(ops) // 2]
+    monkeypatch.setattr(ext_build, "CLONE_MAX_OPERATIONS", limit)
+    small = {n for n, k in ops.items() if k <= limit}
+    assert set(ext_build.cloned(manifest)) == small and 0 < len(small) < len(ops)
+    source = ext_build.extension_source(manifest)
+    for name in ops:
+        assert (f"HAND_CLONES static int {name}(" in source) == (name in small)
+    fewer = ctcgen.load(build_example("hand", tmp_path / "hand"))
+    symbols = subprocess.run(["nm", str(next((tmp_path / "hand").glob("_hand_cffi_*")))],
+                             capture_output=True, text=True, check=True).stdout
+    if ".avx" in symbols:  # gcc on x86-64 glibc: the clones exist
+        for name in ops:
+            assert (f"{name}.avx" in symbols) == (name in small), name
+    rng = np.random.default_rng(3)
+    q, qd, qdd = (rng.uniform(-3, 3, (50, k.nq)) for _ in range(3))
+    for f, args in (("mass_matrix", (q,)), ("inverse_dynamics", (q, qd, qdd)),
+                    ("coriolis_matrix", (q, qd)), ("inverse_dynamics_derivatives",
+                                                   (q, qd, qdd))):
+        np.testing.assert_array_equal(np.asarray(getattr(fewer, f)(*args)),
+                                      np.asarray(getattr(k, f)(*args)), f)
