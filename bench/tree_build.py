@@ -3,6 +3,7 @@
     python bench/tree_build.py                     # baxter talos chain12 tree12 chain24 tree24
     python bench/tree_build.py --robots chain24 tree60 --limit 600 --markdown
     python bench/tree_build.py --robots chain12 --cflags "-O1 -std=c99"   # CTCGEN_CFLAGS
+    python bench/tree_build.py --profile chain12 --markdown  # gcc on the largest functions
 
 Each build runs ``ctcgen.pipeline.build_description`` (the default build: recursive
 formulation, double, compiled extension) in a fresh child process, as ``generation()``
@@ -20,6 +21,13 @@ Robots: ``baxter`` (19 joints) and ``talos`` (32) are example-robot-data's
 tree (each joint's parent a random earlier link), both with general axes, rotated joint
 frames and full inertias (:func:`random_yaml`, from ``chain_yaml`` of
 tests/test_verify.py). Requires the test extras (example-robot-data).
+
+``--profile ROBOT`` generates ROBOT's C (no extension) and compiles each of its
+``--functions`` largest expression functions alone, in a translation unit of its own,
+with each of ``VARIANTS`` of flags (the extension's before and after issue 15, -O1, -O0,
+and the AVX and AVX-512F clones as ``-mavx``/``-mavx512f``), reporting gcc's CPU
+seconds and peak memory and the function's ns per call (best of 15 runs of 200 calls,
+from a small C driver, on arbitrary inputs).
 """
 from __future__ import annotations
 
@@ -131,6 +139,97 @@ def build(robot: str, work: Path, limit: float, cflags: str | None) -> dict:
     return row
 
 
+#: The flag sets of --profile: label -> gcc flags (after -std=c99 -fPIC).
+VARIANTS = {"-O2 -g (before)": ["-O2", "-g"], "-O2 -g0": ["-O2", "-g0"],
+            "-O1 -g0": ["-O1", "-g0"], "-O0": ["-O0"],
+            "-O2 -g0 -mavx": ["-O2", "-g0", "-mavx"],
+            "-O2 -g0 -mavx512f": ["-O2", "-g0", "-mavx512f"]}
+
+DRIVER = r"""
+#include <stdio.h>
+#include <time.h>
+int FN(const double **arg, double **res);
+static double in[NARG][8192], out[NRES][8192];
+int main(void) {
+  const double *arg[NARG]; double *res[NRES]; double best = 1e30; int i, j, r, k;
+  for (i = 0; i < NARG; ++i) {
+    arg[i] = in[i];
+    for (j = 0; j < 8192; ++j) in[i][j] = 0.1 * ((i * 7 + j) % 13) - 0.5;
+  }
+  for (i = 0; i < NRES; ++i) res[i] = out[i];
+  for (r = 0; r < 15; ++r) {
+    struct timespec a, b; double t;
+    clock_gettime(CLOCK_MONOTONIC, &a);
+    for (k = 0; k < 200; ++k) FN(arg, res);
+    clock_gettime(CLOCK_MONOTONIC, &b);
+    t = ((b.tv_sec - a.tv_sec) * 1e9 + (b.tv_nsec - a.tv_nsec)) / 200;
+    if (t < best) best = t;
+  }
+  printf("%.0f\n", best);
+  return 0;
+}
+"""
+
+
+def profile(robot: str, work: Path, count: int) -> list[dict]:
+    """gcc's CPU seconds, peak memory and the code's ns/call for ``robot``'s ``count``
+    largest expression functions, each alone, per flag set of VARIANTS."""
+    import resource
+
+    from ctcgen.description import load_description
+    from ctcgen.pipeline import build_description
+
+    desc = load_description(description_path(robot, work), mimic="independent")
+    out = work / robot
+    build_description(desc, out, compile=False, force=True)
+    manifest = json.loads((out / "manifest.json").read_text())
+    text = (out / f"{manifest['name']}.c").read_text()
+    attr = f"{manifest['NAME']}_EXPR_ATTR static int "
+    first = re.search(r"/\* \w+_cg_\w+:\(", text)
+    assert first is not None, "no expression function in the C"
+    head = text[:first.start()]  # the includes and CasADi's helpers
+    fns = sorted((fn for fn in manifest["functions"] if fn["cg"] is not None),
+                 key=lambda fn: -fn["operations"])[:count]
+    rows = []
+    for fn in fns:
+        name = fn["cg"]["name"]
+        start = text.index(attr + name + "(")
+        body = text[start:text.index("\n}\n", start) + 3].replace(attr, "int ", 1)
+        unit = work / f"{name}.c"
+        unit.write_text(head + body)
+        drv = work / f"{name}_driver.c"
+        drv.write_text(DRIVER.replace("FN", name).replace("NARG", str(fn["cg"]["sz_arg"]))
+                       .replace("NRES", str(fn["cg"]["sz_res"])))
+        for label, flags in VARIANTS.items():
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
+            obj = work / f"{name}.o"
+            proc = subprocess.run(["gcc", "-std=c99", "-fPIC", *flags, f"-I{out}", "-c",
+                                   str(unit), "-o", str(obj), "-Wno-unused-function"],
+                                  capture_output=True, text=True, check=True)
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            exe = work / f"{name}.x"
+            subprocess.run(["gcc", "-O2", str(drv), str(obj), "-lm", "-o", str(exe)],
+                           check=True, capture_output=True)
+            ns = float(subprocess.run([str(exe)], capture_output=True, text=True,
+                                      check=True).stdout)
+            rows.append({"function": name.partition("_cg_")[2], "operations":
+                         fn["operations"], "flags": label, "gcc_s":
+                         after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime,
+                         "gcc_MB": after.ru_maxrss / 1024, "ns": ns, "log": proc.stderr})
+            print(f"{rows[-1]['function']} ({fn['operations']} operations) {label}: gcc "
+                  f"{rows[-1]['gcc_s']:.1f} s CPU, {ns:.0f} ns/call", file=sys.stderr,
+                  flush=True)
+    return rows
+
+
+def profile_markdown(rows: list[dict]) -> str:
+    lines = ["| function | operations | flags | gcc CPU [s] | ns/call |",
+             "|---|---:|---|---:|---:|"]
+    lines += [f"| {r['function']} | {r['operations']} | `{r['flags']}` | {r['gcc_s']:.1f} | "
+              f"{r['ns']:.0f} |" for r in rows]
+    return "\n".join(lines)
+
+
 STAGES = ("describe", "recursive", "generate", "compile")
 
 
@@ -164,8 +263,20 @@ def main() -> int:
     ap.add_argument("--cflags", help="CTCGEN_CFLAGS for the builds (default: ctcgen's)")
     ap.add_argument("--markdown", action="store_true", help="a markdown table")
     ap.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
+    ap.add_argument("--profile", metavar="ROBOT",
+                    help="compile ROBOT's largest functions alone with each of VARIANTS")
+    ap.add_argument("--functions", type=int, default=3,
+                    help="how many functions --profile compiles (3)")
     args = ap.parse_args()
     rows = []
+    if args.profile:
+        with tempfile.TemporaryDirectory(prefix="tree_build-") as tmp:
+            rows = profile(args.profile, Path(tmp), args.functions)
+        if args.json:
+            Path(args.json).write_text(json.dumps(rows, indent=2) + "\n")
+        if args.markdown:
+            print(profile_markdown(rows))
+        return 0
     with tempfile.TemporaryDirectory(prefix="tree_build-") as tmp:
         for robot in args.robots:
             row = build(robot, Path(tmp), args.limit, args.cflags)
