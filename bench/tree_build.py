@@ -8,8 +8,10 @@
 Each build runs ``ctcgen.pipeline.build_description`` (the default build: recursive
 formulation, double, compiled extension) in a fresh child process, as ``generation()``
 in bench/perf.py does, and is killed after ``--limit`` seconds. Reported per build: the
-seconds of each pipeline stage (the ``Progress`` stage times; ``generate`` includes the
-stack and code size measurement of resources.json, ``compile`` the extension), the
+seconds of each pipeline stage (the ``Progress`` stage times), wall and CPU (of the process
+and the compilers it ran: less sensitive to a shared machine; before issue 15
+``generate`` included the stack and code size measurement of resources.json, since it
+runs beside the extension's compile, in ``compile``), the
 process's wall time, the peak resident memory (the largest of the process and of its
 children, the compilers: ``getrusage`` ``ru_maxrss``), the size of NAME.c and each
 kernel's operation count.
@@ -92,18 +94,32 @@ def description_path(robot: str, work: Path) -> Path:
 
 
 CHILD = """
-import json, resource as r, sys, time, warnings
+import contextlib, json, resource as r, sys, time, warnings
 t0 = time.perf_counter()
 from ctcgen.description import load_description
 from ctcgen.pipeline import Progress, build_description
 warnings.simplefilter("ignore")
-p = Progress(quiet=False)
+
+def cpu():
+    s, c = r.getrusage(r.RUSAGE_SELF), r.getrusage(r.RUSAGE_CHILDREN)
+    return s.ru_utime + s.ru_stime + c.ru_utime + c.ru_stime
+
+class CPUProgress(Progress):  # also the CPU seconds of each stage (this process + compilers)
+    cpu = {}
+    @contextlib.contextmanager
+    def stage(self, name, what=""):
+        start = cpu()
+        with super().stage(name, what):
+            yield
+        self.cpu[name] = cpu() - start
+
+p = CPUProgress(quiet=False)
 with p.stage("describe"):
     d = load_description(sys.argv[1], mimic="independent")
 build_description(d, sys.argv[2], force=True, progress=p)
 peak = max(r.getrusage(r.RUSAGE_SELF).ru_maxrss, r.getrusage(r.RUSAGE_CHILDREN).ru_maxrss)
-print(json.dumps({"nq": d.nq, "stages": p.times, "wall": time.perf_counter() - t0,
-                  "peak_MB": peak / 1024}))
+print(json.dumps({"nq": d.nq, "stages": p.times, "cpu": p.cpu, "cpu_total": cpu(),
+                  "wall": time.perf_counter() - t0, "peak_MB": peak / 1024}))
 """
 
 
@@ -235,19 +251,27 @@ STAGES = ("describe", "recursive", "generate", "compile")
 
 def markdown(rows: list[dict]) -> str:
     head = ("| robot | nq | " + " | ".join(f"{s} [s]" for s in STAGES) +
-            " | total [s] | peak RSS [GB] | NAME.c [MB] | extension [MB] | operations |")
+            " | total [s] | CPU [s] | peak RSS [GB] | NAME.c [MB] | extension [MB] | "
+            "operations |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for r in rows:
         if "error" in r:
             lines.append(f"| {r['robot']} | | {r['error']} (stage reached: "
-                         f"{_reached(r.get('progress', ''))}) |" + " |" * (len(STAGES) + 3))
+                         f"{_reached(r.get('progress', ''))}) |" + " |" * (len(STAGES) + 5))
             continue
         ops = sum(r["operations"].values())
         lines.append(f"| {r['robot']} | {r['nq']} | " +
-                     " | ".join(f"{r['stages'].get(s, 0):.1f}" for s in STAGES) +
-                     f" | {r['process']:.1f} | {r['peak_MB'] / 1024:.2f} | {r['c_MB']:.1f} | "
+                     " | ".join(_stage(r, s) for s in STAGES) +
+                     f" | {r['process']:.1f} | {r.get('cpu_total', float('nan')):.0f} | "
+                     f"{r['peak_MB'] / 1024:.2f} | {r['c_MB']:.1f} | "
                      f"{r['ext_MB']:.1f} | {ops} |")
     return "\n".join(lines)
+
+
+def _stage(row: dict, name: str) -> str:
+    """Wall seconds of a stage, and its CPU seconds (process and compilers) after a /."""
+    wall, cpu = row["stages"].get(name, 0.0), row.get("cpu", {}).get(name)
+    return f"{wall:.1f}" if cpu is None else f"{wall:.1f} / {cpu:.1f}"
 
 
 def _reached(progress: str) -> str:
