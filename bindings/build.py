@@ -37,10 +37,12 @@ DEFAULT_CFLAGS = ("-O2", "-std=c99", "-g0")
 #: An expression function of more operations than this is compiled once, for baseline
 #: x86-64, instead of in the three target clones (avx512f, avx, default): gcc's time grows
 #: faster than linearly with a function's size, and the clones would triple it. The
-#: clones give bitwise identical results, so this changes no number. The examples' and
-#: the usual arms' functions are far below it (under 2,000); the derivatives of a
-#: 12-joint random chain are above it (31,000 to 39,000).
-CLONE_MAX_OPERATIONS = 20000
+#: clones give bitwise identical results, so this changes no number, but the baseline
+#: code is slower (about 20 % on a 38,000-operation function: docs/performance.md).
+#: Every function of the examples and of bench/perf.py's arms (panda, ur5, allegro: at
+#: most 7,100 operations, the derivatives) is below it; Baxter's derivatives, Coriolis
+#: matrix and regressor_sl and a 12-joint random chain's are above it.
+CLONE_MAX_OPERATIONS = 10000
 
 
 def module_name(manifest: dict[str, Any]) -> str:
