@@ -38,7 +38,9 @@ DEFAULT_CFLAGS = ("-O2", "-std=c99", "-g0")
 #: x86-64, instead of in the three target clones (avx512f, avx, default): gcc's time grows
 #: faster than linearly with a function's size, and the clones would triple it. The
 #: clones give bitwise identical results, so this changes no number, but the baseline
-#: code is slower (about 20 % on a 38,000-operation function: docs/performance.md).
+#: code is slower (about 20 % on a 38,000-operation function: docs/performance.md). With
+#: GCC it is also compiled at -O1 (extension.c.j2): as fast as -O2 there, a quarter less
+#: compile time.
 #: Every function of the examples and of bench/perf.py's arms (panda, ur5, allegro: at
 #: most 7,100 operations, the derivatives) is below it; Baxter's derivatives, Coriolis
 #: matrix and regressor_sl and a 12-joint random chain's are above it.
@@ -123,7 +125,9 @@ def extension_source(manifest: dict[str, Any]) -> str:
     nq = manifest["nq"]
     return render("extension.c.j2", {**manifest, "lanes": (nq + 3) // 4 * 4,
                                      "vector_trig": trig and manifest["real"] == "double"
-                                     and nq >= 2, "cloned": cloned(manifest)})
+                                     and nq >= 2, "cloned": cloned(manifest),
+                                     "large": [n for n in expression_operations(manifest)
+                                               if n not in cloned(manifest)]})
 
 
 def expression_operations(manifest: dict[str, Any]) -> dict[str, int]:

@@ -69,8 +69,8 @@ def test_a_large_build_says_so_and_reports_each_kernel(tmp_path: Path,
 
 def test_functions_above_the_threshold_are_not_cloned(built, tmp_path: Path,
                                                       monkeypatch: pytest.MonkeyPatch) -> None:
-    """With the threshold lowered, hand's larger functions are compiled once (no .avx
-    clone in the extension) and give the same numbers bit for bit."""
+    """With the threshold lowered, hand's larger functions are compiled once, at -O1 (no
+    .avx clone in the extension), and give the same numbers bit for bit."""
     k = built("hand")  # the default threshold: every function of hand's in clones
     manifest = json.loads((ROOT / "generated" / "hand" / "manifest.json").read_text())
     ops = ext_build.expression_operations(manifest)
@@ -81,6 +81,7 @@ def test_functions_above_the_threshold_are_not_cloned(built, tmp_path: Path,
     source = ext_build.extension_source(manifest)
     for name in ops:
         assert (f"HAND_CLONES static int {name}(" in source) == (name in small)
+        assert (f"HAND_LARGE static int {name}(" in source) == (name not in small)
     fewer = ctcgen.load(build_example("hand", tmp_path / "hand"))
     symbols = subprocess.run(["nm", str(next((tmp_path / "hand").glob("_hand_cffi_*")))],
                              capture_output=True, text=True, check=True).stdout
