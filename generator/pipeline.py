@@ -272,12 +272,14 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
 
 #: From this many joints a build is said at its start to take minutes, with an estimate.
 MINUTES_NQ = 12
-#: The estimate: seconds of a whole build of a random tree of ``nq`` joints,
-#: ESTIMATE_SECONDS * (nq / 12) ** ESTIMATE_POWER (fitted to bench/tree_build.py).
-ESTIMATE_SECONDS, ESTIMATE_POWER = 150.0, 3.0
-#: Seconds per operation of the extension's compile (the largest part of a large
-#: build), for its estimate (bench/tree_build.py).
-COMPILE_SECONDS_PER_OPERATION = 4e-4
+#: The estimate: seconds of a whole build of a tree of ``nq`` joints, ESTIMATE_SECONDS *
+#: (nq / 12) ** ESTIMATE_POWER, fitted to the CPU seconds of bench/tree_build.py's Baxter
+#: (19 joints: 82 s), random tree of 24 (130 s) and TALOS (32: 230 s). Rough: a serial
+#: chain of general geometry costs more than a tree of as many joints.
+ESTIMATE_SECONDS, ESTIMATE_POWER = 35.0, 2.0
+#: Seconds per operation (the kernels' counts, summed) of the compile stage, the
+#: largest part of a large build, for its estimate (the same runs: 5e-4 to 1e-3).
+COMPILE_SECONDS_PER_OPERATION = 7e-4
 
 
 def estimated_seconds(nq: int) -> float:
