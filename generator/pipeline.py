@@ -303,15 +303,18 @@ def _compile(stage: Path, manifest: dict[str, Any], files: dict[str, str], opera
     with progress.stage("compile", f"extension: {n} expression functions, {k} in x86-64 "
                                    f"clones{f', about {_minutes(guess)}' if guess > 60 else ''}"
                                    f"; {RESOURCES} beside it"):
+        start = time.perf_counter()
+
+        def measure() -> tuple[str, float]:
+            return resources_text(manifest, files), time.perf_counter() - start
+
         with ThreadPoolExecutor(1) as pool:
-            measuring = pool.submit(resources_text, manifest, files)
-            start = time.perf_counter()
+            measuring = pool.submit(measure)
             with progress.own_stream(), progress.ticking("compiling"):
                 ext = compile_extension(stage, manifest)
                 progress.step(f"extension compiled ({time.perf_counter() - start:.1f} s)")
-                files[RESOURCES] = measuring.result()
-            progress.step(f"stack and code size measured ({time.perf_counter() - start:.1f} s "
-                          "from the start of the stage)")
+                files[RESOURCES], took = measuring.result()
+            progress.step(f"stack and code size measured ({took:.1f} s)")
         (stage / RESOURCES).write_text(files[RESOURCES], encoding="utf-8")
     return ext
 
