@@ -140,8 +140,10 @@ def build(robot: str, work: Path, limit: float, cflags: str | None) -> dict:
     except subprocess.TimeoutExpired:
         os.killpg(proc.pid, signal.SIGKILL)
         stdout, stderr = proc.communicate()
-        return {"robot": robot, "error": f"over {limit:g} s", "progress": stderr.strip()[-300:],
-                "wall": time.perf_counter() - start}
+        done = {m.group(1): float(m.group(2)) for m in
+                re.finditer(r"^(\w+) .*?(\d+\.\d+) s$", stderr, re.MULTILINE)}
+        return {"robot": robot, "error": f"over {limit:g} s", "progress": stderr,
+                "stages": done, "wall": time.perf_counter() - start}
     if proc.returncode != 0:
         return {"robot": robot, "error": (stderr.strip().splitlines() or ["?"])[-1],
                 "wall": time.perf_counter() - start}
@@ -256,8 +258,11 @@ def markdown(rows: list[dict]) -> str:
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for r in rows:
         if "error" in r:
-            lines.append(f"| {r['robot']} | | {r['error']} (stage reached: "
-                         f"{_reached(r.get('progress', ''))}) |" + " |" * (len(STAGES) + 5))
+            done = r.get("stages", {})
+            lines.append(f"| {r['robot']} | | " + " | ".join(
+                f"{done[s]:.1f}" if s in done else "" for s in STAGES) +
+                f" | {r['error']} (stage reached: {_reached(r.get('progress', ''))}) |" +
+                " |" * 5)
             continue
         ops = sum(r["operations"].values())
         lines.append(f"| {r['robot']} | {r['nq']} | " +
@@ -275,7 +280,8 @@ def _stage(row: dict, name: str) -> str:
 
 
 def _reached(progress: str) -> str:
-    words = [ln.split()[0] for ln in progress.splitlines() if ln.strip()]
+    words = [ln.split()[0] for ln in progress.splitlines() if ln.strip() and
+             not ln[0].isspace() and ln.split()[0] != "large"]
     return words[-1] if words else "start"
 
 
