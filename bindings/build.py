@@ -28,11 +28,23 @@ from ctcgen.errors import BuildError, CompilerNotFoundError
 
 #: Flags for the extension build. -O2 without -ffast-math: fast-math lets the
 #: compiler reassociate and drop NaN/inf handling, which would break the
-#: 1e-9 agreement with the reference and the NaN-propagation guarantees. -g0 undoes
-#: the -g of Python's own CFLAGS, which cffi passes first: debug information for the
-#: long expression functions costs gcc about 45 % more time (arm3's extension: 2.48 s
-#: against 1.70 s of gcc user time) and nobody debugs generated straight-line code.
+#: 1e-9 agreement with the reference and the NaN-propagation guarantees. -g0: Python's
+#: own CFLAGS (which setuptools passes first) hold -g, and debug information for the
+#: expression code's thousands of locals costs about 40 % of gcc's time on a large
+#: function (docs/performance.md, "Large trees: generation cost"); nobody steps through it.
 DEFAULT_CFLAGS = ("-O2", "-std=c99", "-g0")
+
+#: An expression function of more operations than this is compiled once, for baseline
+#: x86-64, instead of in the three target clones (avx512f, avx, default): gcc's time grows
+#: faster than linearly with a function's size, and the clones would triple it. The
+#: clones give bitwise identical results, so this changes no number, but the baseline
+#: code is slower (about 20 % on a 38,000-operation function: docs/performance.md). With
+#: GCC it is also compiled at -O1 (extension.c.j2): as fast as -O2 there, a quarter less
+#: compile time.
+#: Every function of the examples and of bench/perf.py's arms (panda, ur5, allegro: at
+#: most 7,100 operations, the derivatives) is below it; Baxter's derivatives, Coriolis
+#: matrix and regressor_sl and a 12-joint random chain's are above it.
+CLONE_MAX_OPERATIONS = 10000
 
 
 def module_name(manifest: dict[str, Any]) -> str:
@@ -113,7 +125,22 @@ def extension_source(manifest: dict[str, Any]) -> str:
     nq = manifest["nq"]
     return render("extension.c.j2", {**manifest, "lanes": (nq + 3) // 4 * 4,
                                      "vector_trig": trig and manifest["real"] == "double"
-                                     and nq >= 2})
+                                     and nq >= 2, "cloned": cloned(manifest),
+                                     "large": [n for n in expression_operations(manifest)
+                                               if n not in cloned(manifest)]})
+
+
+def expression_operations(manifest: dict[str, Any]) -> dict[str, int]:
+    """The operation count of each expression function of NAME.c, by its C name."""
+    return {fn["cg"]["name"]: int(fn["operations"] or 0) for fn in manifest["functions"]
+            if fn["cg"] is not None}
+
+
+def cloned(manifest: dict[str, Any]) -> list[str]:
+    """The expression functions the extension compiles in target clones: those of at
+    most CLONE_MAX_OPERATIONS operations (the others once, for baseline x86-64)."""
+    return [name for name, ops in expression_operations(manifest).items()
+            if ops <= CLONE_MAX_OPERATIONS]
 
 
 def extension_units(src_dir: Path, manifest: dict[str, Any], work: Path) -> list[Path]:
@@ -361,9 +388,11 @@ def stale_extensions(out_dir: Path, manifest: dict[str, Any],
 
 
 __all__ = [
+    "CLONE_MAX_OPERATIONS",
     "DEFAULT_CFLAGS",
     "STAMP",
     "cflags",
+    "cloned",
     "compile_extension",
     "extension_source",
     "find_compiler",

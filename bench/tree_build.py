@@ -1,0 +1,333 @@
+"""Generation cost of large trees (issue 15): Baxter, TALOS and random chains and trees.
+
+    python bench/tree_build.py                     # baxter talos chain12 tree12 chain24 tree24
+    python bench/tree_build.py --robots chain24 tree60 --limit 600 --markdown
+    python bench/tree_build.py --robots chain12 --cflags "-O1 -std=c99"   # CTCGEN_CFLAGS
+    python bench/tree_build.py --profile chain12 --markdown  # gcc on the largest functions
+
+Each build runs ``ctcgen.pipeline.build_description`` (the default build: recursive
+formulation, double, compiled extension) in a fresh child process, as ``generation()``
+in bench/perf.py does, and is killed after ``--limit`` seconds. Reported per build: the
+seconds of each pipeline stage (the ``Progress`` stage times), wall and CPU (of the process
+and the compilers it ran: less sensitive to a shared machine; before issue 15
+``generate`` included the stack and code size measurement of resources.json, since it
+runs beside the extension's compile, in ``compile``), the
+process's wall time, the peak resident memory (the largest of the process and of its
+children, the compilers: ``getrusage`` ``ru_maxrss``), the size of NAME.c and each
+kernel's operation count.
+
+Robots: ``baxter`` (19 joints) and ``talos`` (32) are example-robot-data's
+``baxter_description/urdf/baxter.urdf`` and ``talos_data/robots/talos_reduced.urdf``
+(fixed roots; Baxter's gripper mimic joints loaded with ``--mimic independent``);
+``chainN`` is a random serial chain of N joints and ``treeN`` a random
+tree (each joint's parent a random earlier link), both with general axes, rotated joint
+frames and full inertias (:func:`random_yaml`, from ``chain_yaml`` of
+tests/test_verify.py). Requires the test extras (example-robot-data).
+
+``--profile ROBOT`` generates ROBOT's C (no extension) and compiles each of its
+``--functions`` largest expression functions alone, in a translation unit of its own,
+with each of ``VARIANTS`` of flags (the extension's before and after issue 15, -O1, -O0,
+and the AVX and AVX-512F clones as ``-mavx``/``-mavx512f``), reporting gcc's CPU
+seconds and peak memory and the function's ns per call (best of 15 runs of 200 calls,
+from a small C driver, on arbitrary inputs).
+"""
+from __future__ import annotations
+
+import argparse
+import importlib.metadata
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "tests"))
+
+URDFS = {"baxter": "baxter_description/urdf/baxter.urdf",
+         "talos": "talos_data/robots/talos_reduced.urdf"}
+DEFAULT = ("baxter", "talos", "chain12", "tree12", "chain24", "tree24")
+
+
+def random_yaml(n: int, seed: int, tree: bool) -> str:
+    """``chain_yaml(n, seed)`` (random axes, origins, rotated frames, COMs, inertias,
+    armature, friction) with full inertias (ixz, iyz added: small beside the principal
+    moments, so positive definite and within the triangle inequalities) and, for a tree,
+    each joint's parent a random earlier link (or the world)."""
+    from test_verify import chain_yaml
+
+    rng = np.random.default_rng(1000 + seed)
+    name = f"{'tree' if tree else 'chain'}{n}"
+    text = chain_yaml(n, seed, name)
+    text = re.sub(r"(ixy: -?[\d.]+)\}", lambda m: f"{m.group(1)}, ixz: "
+                  f"{rng.uniform(-1e-3, 1e-3):.6f}, iyz: {rng.uniform(-1e-3, 1e-3):.6f}}}",
+                  text)
+    if tree:
+        def parent(m: re.Match[str]) -> str:
+            i = int(m.group(1)) + 1
+            p = int(rng.integers(-1, i))  # -1: the world
+            return f"parent: {'world' if p < 0 else f'l{p}'}\n    child: l{i}"
+        text = re.sub(r"parent: l(\d+)\n    child: l\d+", parent, text)
+    return text
+
+
+def robots_dir() -> Path:
+    dist = importlib.metadata.distribution("example-robot-data")
+    return Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))
+
+
+def description_path(robot: str, work: Path) -> Path:
+    if robot in URDFS:
+        return robots_dir() / URDFS[robot]
+    m = re.fullmatch(r"(chain|tree)(\d+)", robot)
+    if m is None:
+        raise SystemExit(f"unknown robot {robot!r}: baxter, talos, chainN or treeN")
+    path = work / f"{robot}.yaml"
+    path.write_text(random_yaml(int(m.group(2)), int(m.group(2)), m.group(1) == "tree"))
+    return path
+
+
+CHILD = """
+import contextlib, json, resource as r, sys, time, warnings
+t0 = time.perf_counter()
+from ctcgen.description import load_description
+from ctcgen.pipeline import Progress, build_description
+warnings.simplefilter("ignore")
+
+def cpu():
+    s, c = r.getrusage(r.RUSAGE_SELF), r.getrusage(r.RUSAGE_CHILDREN)
+    return s.ru_utime + s.ru_stime + c.ru_utime + c.ru_stime
+
+class CPUProgress(Progress):  # also the CPU seconds of each stage (this process + compilers)
+    cpu = {}
+    @contextlib.contextmanager
+    def stage(self, name, what=""):
+        start = cpu()
+        with super().stage(name, what):
+            yield
+        self.cpu[name] = cpu() - start
+
+p = CPUProgress(quiet=False)
+with p.stage("describe"):
+    d = load_description(sys.argv[1], mimic="independent")
+build_description(d, sys.argv[2], force=True, progress=p)
+peak = max(r.getrusage(r.RUSAGE_SELF).ru_maxrss, r.getrusage(r.RUSAGE_CHILDREN).ru_maxrss)
+print(json.dumps({"nq": d.nq, "stages": p.times, "cpu": p.cpu, "cpu_total": cpu(),
+                  "wall": time.perf_counter() - t0, "peak_MB": peak / 1024}))
+"""
+
+
+def build(robot: str, work: Path, limit: float, cflags: str | None) -> dict:
+    """One fresh build in a child process; its stage times, peak memory, C size and
+    operation counts (or how far it got when it ran past ``limit``)."""
+    src = description_path(robot, work)
+    out = work / robot
+    env = dict(os.environ)
+    if cflags is not None:
+        env["CTCGEN_CFLAGS"] = cflags
+    start = time.perf_counter()
+    proc = subprocess.Popen([sys.executable, "-c", CHILD, str(src), str(out)], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        stdout, stderr = proc.communicate(timeout=limit)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        stdout, stderr = proc.communicate()
+        done = {m.group(1): float(m.group(2)) for m in
+                re.finditer(r"^(\w+) .*?(\d+\.\d+) s$", stderr, re.MULTILINE)}
+        return {"robot": robot, "error": f"over {limit:g} s", "progress": stderr,
+                "stages": done, "wall": time.perf_counter() - start}
+    if proc.returncode != 0:
+        return {"robot": robot, "error": (stderr.strip().splitlines() or ["?"])[-1],
+                "wall": time.perf_counter() - start}
+    row = {"robot": robot, **json.loads(stdout.strip().splitlines()[-1]),
+           "process": time.perf_counter() - start, "progress": stderr}
+    manifest = json.loads((out / "manifest.json").read_text())
+    row["c_MB"] = (out / f"{manifest['name']}.c").stat().st_size / 1e6
+    row["ext_MB"] = sum(p.stat().st_size for p in out.glob(f"_{manifest['name']}_cffi_*")) / 1e6
+    row["operations"] = {f["name"]: f["operations"] for f in manifest["functions"]
+                         if f.get("operations") is not None}
+    return row
+
+
+#: The flag sets of --profile: label -> gcc flags (after -std=c99 -fPIC).
+VARIANTS = {"-O2 -g (before)": ["-O2", "-g"], "-O2 -g0": ["-O2", "-g0"],
+            "-O1 -g0": ["-O1", "-g0"], "-O0": ["-O0"],
+            "-O2 -g0 -mavx": ["-O2", "-g0", "-mavx"],
+            "-O2 -g0 -mavx512f": ["-O2", "-g0", "-mavx512f"]}
+
+DRIVER = r"""
+#include <stdio.h>
+#include <time.h>
+int FN(const double **arg, double **res);
+static double in[NARG][8192], out[NRES][8192];
+int main(void) {
+  const double *arg[NARG]; double *res[NRES]; double best = 1e30; int i, j, r, k;
+  for (i = 0; i < NARG; ++i) {
+    arg[i] = in[i];
+    for (j = 0; j < 8192; ++j) in[i][j] = 0.1 * ((i * 7 + j) % 13) - 0.5;
+  }
+  for (i = 0; i < NRES; ++i) res[i] = out[i];
+  for (r = 0; r < 15; ++r) {
+    struct timespec a, b; double t;
+    clock_gettime(CLOCK_MONOTONIC, &a);
+    for (k = 0; k < 200; ++k) FN(arg, res);
+    clock_gettime(CLOCK_MONOTONIC, &b);
+    t = ((b.tv_sec - a.tv_sec) * 1e9 + (b.tv_nsec - a.tv_nsec)) / 200;
+    if (t < best) best = t;
+  }
+  printf("%.0f\n", best);
+  return 0;
+}
+"""
+
+
+def profile(robot: str, work: Path, count: int) -> list[dict]:
+    """gcc's CPU seconds, peak memory and the code's ns/call for ``robot``'s ``count``
+    largest expression functions, each alone, per flag set of VARIANTS."""
+    import resource
+
+    from ctcgen.description import load_description
+    from ctcgen.pipeline import build_description
+
+    desc = load_description(description_path(robot, work), mimic="independent")
+    out = work / robot
+    build_description(desc, out, compile=False, force=True)
+    manifest = json.loads((out / "manifest.json").read_text())
+    text = (out / f"{manifest['name']}.c").read_text()
+    attr = f"{manifest['NAME']}_EXPR_ATTR static int "
+    first = re.search(r"/\* \w+_cg_\w+:\(", text)
+    assert first is not None, "no expression function in the C"
+    head = text[:first.start()]  # the includes and CasADi's helpers
+    fns = sorted((fn for fn in manifest["functions"] if fn["cg"] is not None),
+                 key=lambda fn: -fn["operations"])[:count]
+    rows = []
+    for fn in fns:
+        name = fn["cg"]["name"]
+        start = text.index(attr + name + "(")
+        body = text[start:text.index("\n}\n", start) + 3].replace(attr, "int ", 1)
+        unit = work / f"{name}.c"
+        unit.write_text(head + body)
+        drv = work / f"{name}_driver.c"
+        drv.write_text(DRIVER.replace("FN", name).replace("NARG", str(fn["cg"]["sz_arg"]))
+                       .replace("NRES", str(fn["cg"]["sz_res"])))
+        for label, flags in VARIANTS.items():
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
+            obj = work / f"{name}.o"
+            proc = subprocess.run(["gcc", "-std=c99", "-fPIC", *flags, f"-I{out}", "-c",
+                                   str(unit), "-o", str(obj), "-Wno-unused-function"],
+                                  capture_output=True, text=True, check=True)
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            exe = work / f"{name}.x"
+            subprocess.run(["gcc", "-O2", str(drv), str(obj), "-lm", "-o", str(exe)],
+                           check=True, capture_output=True)
+            ns = float(subprocess.run([str(exe)], capture_output=True, text=True,
+                                      check=True).stdout)
+            rows.append({"function": name.partition("_cg_")[2], "operations":
+                         fn["operations"], "flags": label, "gcc_s":
+                         after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime,
+                         "gcc_MB": after.ru_maxrss / 1024, "ns": ns, "log": proc.stderr})
+            print(f"{rows[-1]['function']} ({fn['operations']} operations) {label}: gcc "
+                  f"{rows[-1]['gcc_s']:.1f} s CPU, {ns:.0f} ns/call", file=sys.stderr,
+                  flush=True)
+    return rows
+
+
+def profile_markdown(rows: list[dict]) -> str:
+    lines = ["| function | operations | flags | gcc CPU [s] | ns/call |",
+             "|---|---:|---|---:|---:|"]
+    lines += [f"| {r['function']} | {r['operations']} | `{r['flags']}` | {r['gcc_s']:.1f} | "
+              f"{r['ns']:.0f} |" for r in rows]
+    return "\n".join(lines)
+
+
+STAGES = ("describe", "recursive", "generate", "compile")
+
+
+def markdown(rows: list[dict]) -> str:
+    head = ("| robot | nq | " + " | ".join(f"{s} [s]" for s in STAGES) +
+            " | total [s] | CPU [s] | peak RSS [GB] | NAME.c [MB] | extension [MB] | "
+            "operations |")
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for r in rows:
+        if "error" in r:
+            done = r.get("stages", {})
+            lines.append(f"| {r['robot']} | | " + " | ".join(
+                f"{done[s]:.1f}" if s in done else "" for s in STAGES) +
+                f" | {r['error']} (stage reached: {_reached(r.get('progress', ''))}) |" +
+                " |" * 5)
+            continue
+        ops = sum(r["operations"].values())
+        lines.append(f"| {r['robot']} | {r['nq']} | " +
+                     " | ".join(_stage(r, s) for s in STAGES) +
+                     f" | {r['process']:.1f} | {r.get('cpu_total', float('nan')):.0f} | "
+                     f"{r['peak_MB'] / 1024:.2f} | {r['c_MB']:.1f} | "
+                     f"{r['ext_MB']:.1f} | {ops} |")
+    return "\n".join(lines)
+
+
+def _stage(row: dict, name: str) -> str:
+    """Wall seconds of a stage, and its CPU seconds (process and compilers) after a /."""
+    wall, cpu = row["stages"].get(name, 0.0), row.get("cpu", {}).get(name)
+    return f"{wall:.1f}" if cpu is None else f"{wall:.1f} / {cpu:.1f}"
+
+
+def _reached(progress: str) -> str:
+    words = [ln.split()[0] for ln in progress.splitlines() if ln.strip() and
+             not ln[0].isspace() and ln.split()[0] != "large"]
+    return words[-1] if words else "start"
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--robots", nargs="+", default=list(DEFAULT),
+                    help="baxter, talos, chainN, treeN (default: %(default)s)")
+    ap.add_argument("--limit", type=float, default=420, help="seconds per build (420)")
+    ap.add_argument("--cflags", help="CTCGEN_CFLAGS for the builds (default: ctcgen's)")
+    ap.add_argument("--markdown", action="store_true", help="a markdown table")
+    ap.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
+    ap.add_argument("--profile", metavar="ROBOT",
+                    help="compile ROBOT's largest functions alone with each of VARIANTS")
+    ap.add_argument("--functions", type=int, default=3,
+                    help="how many functions --profile compiles (3)")
+    args = ap.parse_args()
+    rows = []
+    if args.profile:
+        with tempfile.TemporaryDirectory(prefix="tree_build-") as tmp:
+            rows = profile(args.profile, Path(tmp), args.functions)
+        if args.json:
+            Path(args.json).write_text(json.dumps(rows, indent=2) + "\n")
+        if args.markdown:
+            print(profile_markdown(rows))
+        return 0
+    with tempfile.TemporaryDirectory(prefix="tree_build-") as tmp:
+        for robot in args.robots:
+            row = build(robot, Path(tmp), args.limit, args.cflags)
+            rows.append(row)
+            if "error" in row:
+                print(f"{robot}: {row['error']}; reached {_reached(row.get('progress', ''))}",
+                      file=sys.stderr, flush=True)
+                continue
+            stages = ", ".join(f"{k} {v:.1f} s" for k, v in row["stages"].items())
+            print(f"{robot} ({row['nq']} joints): {stages}; total {row['process']:.1f} s, "
+                  f"peak {row['peak_MB']:.0f} MB, {row['c_MB']:.1f} MB of C, extension "
+                  f"{row['ext_MB']:.1f} MB", file=sys.stderr, flush=True)
+            ops = row["operations"]
+            print("  operations: " + ", ".join(f"{k} {v}" for k, v in ops.items()),
+                  file=sys.stderr, flush=True)
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=2) + "\n")
+    if args.markdown:
+        print(markdown(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
