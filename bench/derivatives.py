@@ -8,7 +8,8 @@ prints the CasADi SX operation count (after CSE, sin and cos hoisted, as emitted
 inverse_dynamics, of each exact route to inverse_dynamics_derivatives and
 computed_torque_derivatives (the one with the fewest is generated), and of
 forward_dynamics_derivatives (forward_dynamics' M and h plus the derivatives; its
-Cholesky factorisation and 3 nq triangular solve pairs, about 3 nq^3 flops, come on top).
+factorisation of M and its three solves of nq right-hand sides, up to about 3 nq^3
+multiply-adds for a chain, come on top).
 Speed against Pinocchio is bench/perf.py's job.
 """
 from __future__ import annotations

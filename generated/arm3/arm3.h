@@ -270,7 +270,8 @@ int arm3_inverse_dynamics_derivatives(const double q[ARM3_NQ], const double qd[A
  * that qdd), M_inv = M^-1.
  * Same quantities as pinocchio.computeABADerivatives, plus friction and
  * armature (Coulomb friction: as for inverse_dynamics_derivatives). One
- * Cholesky factorisation of M on the stack, 3 NQ triangular solve pairs.
+ * factorisation of M on the stack (Cholesky; L^T L along the tree where it
+ * branches), then three solves of NQ right-hand sides each.
  *
  * @param[in]  q        joint positions [rad or m, per joint], length ARM3_NQ
  * @param[in]  qd       joint velocities [rad or m, per joint/s], length ARM3_NQ

@@ -238,7 +238,8 @@ int pendulum_inverse_dynamics_derivatives(const double q[PENDULUM_NQ], const dou
  * that qdd), M_inv = M^-1.
  * Same quantities as pinocchio.computeABADerivatives, plus friction and
  * armature (Coulomb friction: as for inverse_dynamics_derivatives). One
- * Cholesky factorisation of M on the stack, 3 NQ triangular solve pairs.
+ * factorisation of M on the stack (Cholesky; L^T L along the tree where it
+ * branches), then three solves of NQ right-hand sides each.
  *
  * @param[in]  q        joint positions [rad], length PENDULUM_NQ
  * @param[in]  qd       joint velocities [rad/s], length PENDULUM_NQ
