@@ -1038,48 +1038,28 @@ static int double_pendulum_cholesky(double A[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULU
   return DOUBLE_PENDULUM_OK;
 }
 
-/* Solve L L^T x = b in place (x overwrites b), L from double_pendulum_cholesky. */
+/* Solve L L^T X = B in place (X overwrites B) for n right-hand sides: B is NQ x n,
+ * row-major (n = 1: a vector; the inner loops run along its rows), L from
+ * double_pendulum_cholesky. */
 static void double_pendulum_cholesky_solve(const double L[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ],
-                                      double b[DOUBLE_PENDULUM_NQ]) {
-  int i, k;
-  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
-    double s = b[i];
-    for (k = 0; k < i; ++k) s -= L[i * DOUBLE_PENDULUM_NQ + k] * b[k];
-    b[i] = s / L[i * DOUBLE_PENDULUM_NQ + i];
-  }
-  for (i = DOUBLE_PENDULUM_NQ - 1; i >= 0; --i) {
-    double s = b[i];
-    for (k = i + 1; k < DOUBLE_PENDULUM_NQ; ++k) s -= L[k * DOUBLE_PENDULUM_NQ + i] * b[k];
-    b[i] = s / L[i * DOUBLE_PENDULUM_NQ + i];
-  }
-}
-
-
-/* Solve L L^T X = X in place for an NQ x NQ row-major X (every column at once: the
- * inner loops run along rows, contiguous), L from double_pendulum_cholesky. */
-static void double_pendulum_cholesky_solve_rows(const double L[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ],
-                                           double X[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ]) {
-  double r[DOUBLE_PENDULUM_NQ];
-  int i, c, k;
-  for (k = 0; k < DOUBLE_PENDULUM_NQ; ++k) r[k] = 1.0 / L[k * DOUBLE_PENDULUM_NQ + k];
+                                      double X[], int n) {
+  int i, k, c;
   for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
     for (k = 0; k < i; ++k)
-      for (c = 0; c < DOUBLE_PENDULUM_NQ; ++c)
-        X[i * DOUBLE_PENDULUM_NQ + c] -= L[i * DOUBLE_PENDULUM_NQ + k] * X[k * DOUBLE_PENDULUM_NQ + c];
-    for (c = 0; c < DOUBLE_PENDULUM_NQ; ++c) X[i * DOUBLE_PENDULUM_NQ + c] *= r[i];
+      for (c = 0; c < n; ++c) X[i * n + c] -= L[i * DOUBLE_PENDULUM_NQ + k] * X[k * n + c];
+    for (c = 0; c < n; ++c) X[i * n + c] /= L[i * DOUBLE_PENDULUM_NQ + i];
   }
   for (i = DOUBLE_PENDULUM_NQ - 1; i >= 0; --i) {
     for (k = i + 1; k < DOUBLE_PENDULUM_NQ; ++k)
-      for (c = 0; c < DOUBLE_PENDULUM_NQ; ++c)
-        X[i * DOUBLE_PENDULUM_NQ + c] -= L[k * DOUBLE_PENDULUM_NQ + i] * X[k * DOUBLE_PENDULUM_NQ + c];
-    for (c = 0; c < DOUBLE_PENDULUM_NQ; ++c) X[i * DOUBLE_PENDULUM_NQ + c] *= r[i];
+      for (c = 0; c < n; ++c) X[i * n + c] -= L[k * DOUBLE_PENDULUM_NQ + i] * X[k * n + c];
+    for (c = 0; c < n; ++c) X[i * n + c] /= L[i * DOUBLE_PENDULUM_NQ + i];
   }
 }
 /* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
  * positive definite A, overwritten by its factor. */
 static int double_pendulum_solve_spd(double A[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ], double b[DOUBLE_PENDULUM_NQ]) {
   if (double_pendulum_cholesky(A) != DOUBLE_PENDULUM_OK) return DOUBLE_PENDULUM_ERR_SINGULAR;
-  double_pendulum_cholesky_solve(A, b);
+  double_pendulum_cholesky_solve(A, b, 1);
   return DOUBLE_PENDULUM_OK;
 }
 
@@ -1223,7 +1203,7 @@ int double_pendulum_forward_dynamics_derivatives(const double q[DOUBLE_PENDULUM_
     return DOUBLE_PENDULUM_ERR_SINGULAR;
   }
   for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) y[i] = u[i] - y[i];
-  double_pendulum_cholesky_solve(L, y);
+  double_pendulum_cholesky_solve(L, y, 1);
   /* du/dq and du/dqd of the inverse dynamics at (q, qd, qdd) */
   arg[0] = q;
   arg[1] = qd;
@@ -1239,9 +1219,9 @@ int double_pendulum_forward_dynamics_derivatives(const double q[DOUBLE_PENDULUM_
     M_inv[i] = 0.0;
   }
   for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) M_inv[i * DOUBLE_PENDULUM_NQ + i] = 1.0;
-  double_pendulum_cholesky_solve_rows(L, dqdd_dq);
-  double_pendulum_cholesky_solve_rows(L, dqdd_dqd);
-  double_pendulum_cholesky_solve_rows(L, M_inv);
+  double_pendulum_cholesky_solve(L, dqdd_dq, DOUBLE_PENDULUM_NQ);
+  double_pendulum_cholesky_solve(L, dqdd_dqd, DOUBLE_PENDULUM_NQ);
+  double_pendulum_cholesky_solve(L, M_inv, DOUBLE_PENDULUM_NQ);
   return DOUBLE_PENDULUM_OK;
 }
 

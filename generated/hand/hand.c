@@ -9389,48 +9389,28 @@ static int hand_cholesky(double A[HAND_NQ * HAND_NQ]) {
   return HAND_OK;
 }
 
-/* Solve L^T L x = b in place (x overwrites b), L from hand_cholesky. */
+/* Solve L^T L X = B in place (X overwrites B) for n right-hand sides: B is NQ x n,
+ * row-major (n = 1: a vector; the inner loops run along its rows), L from
+ * hand_cholesky. */
 static void hand_cholesky_solve(const double L[HAND_NQ * HAND_NQ],
-                                      double b[HAND_NQ]) {
-  int i, k;
+                                      double X[], int n) {
+  int i, k, c;
   for (k = HAND_NQ - 1; k >= 0; --k) {
-    b[k] /= L[k * HAND_NQ + k];
+    for (c = 0; c < n; ++c) X[k * n + c] /= L[k * HAND_NQ + k];
     for (i = hand_parent[k]; i >= 0; i = hand_parent[i])
-      b[i] -= L[k * HAND_NQ + i] * b[k];
+      for (c = 0; c < n; ++c) X[i * n + c] -= L[k * HAND_NQ + i] * X[k * n + c];
   }
   for (k = 0; k < HAND_NQ; ++k) {
     for (i = hand_parent[k]; i >= 0; i = hand_parent[i])
-      b[k] -= L[k * HAND_NQ + i] * b[i];
-    b[k] /= L[k * HAND_NQ + k];
-  }
-}
-
-
-/* Solve L^T L X = X in place for an NQ x NQ row-major X (every column at once: the
- * inner loops run along rows, contiguous), L from hand_cholesky. */
-static void hand_cholesky_solve_rows(const double L[HAND_NQ * HAND_NQ],
-                                           double X[HAND_NQ * HAND_NQ]) {
-  double r[HAND_NQ];
-  int i, c, k;
-  for (k = 0; k < HAND_NQ; ++k) r[k] = 1.0 / L[k * HAND_NQ + k];
-  for (k = HAND_NQ - 1; k >= 0; --k) {
-    for (c = 0; c < HAND_NQ; ++c) X[k * HAND_NQ + c] *= r[k];
-    for (i = hand_parent[k]; i >= 0; i = hand_parent[i])
-      for (c = 0; c < HAND_NQ; ++c)
-        X[i * HAND_NQ + c] -= L[k * HAND_NQ + i] * X[k * HAND_NQ + c];
-  }
-  for (k = 0; k < HAND_NQ; ++k) {
-    for (i = hand_parent[k]; i >= 0; i = hand_parent[i])
-      for (c = 0; c < HAND_NQ; ++c)
-        X[k * HAND_NQ + c] -= L[k * HAND_NQ + i] * X[i * HAND_NQ + c];
-    for (c = 0; c < HAND_NQ; ++c) X[k * HAND_NQ + c] *= r[k];
+      for (c = 0; c < n; ++c) X[k * n + c] -= L[k * HAND_NQ + i] * X[i * n + c];
+    for (c = 0; c < n; ++c) X[k * n + c] /= L[k * HAND_NQ + k];
   }
 }
 /* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
  * positive definite A, overwritten by its factor. */
 static int hand_solve_spd(double A[HAND_NQ * HAND_NQ], double b[HAND_NQ]) {
   if (hand_cholesky(A) != HAND_OK) return HAND_ERR_SINGULAR;
-  hand_cholesky_solve(A, b);
+  hand_cholesky_solve(A, b, 1);
   return HAND_OK;
 }
 
@@ -9574,7 +9554,7 @@ int hand_forward_dynamics_derivatives(const double q[HAND_NQ], const double qd[H
     return HAND_ERR_SINGULAR;
   }
   for (i = 0; i < HAND_NQ; ++i) y[i] = u[i] - y[i];
-  hand_cholesky_solve(L, y);
+  hand_cholesky_solve(L, y, 1);
   /* du/dq and du/dqd of the inverse dynamics at (q, qd, qdd) */
   arg[0] = q;
   arg[1] = qd;
@@ -9590,9 +9570,9 @@ int hand_forward_dynamics_derivatives(const double q[HAND_NQ], const double qd[H
     M_inv[i] = 0.0;
   }
   for (i = 0; i < HAND_NQ; ++i) M_inv[i * HAND_NQ + i] = 1.0;
-  hand_cholesky_solve_rows(L, dqdd_dq);
-  hand_cholesky_solve_rows(L, dqdd_dqd);
-  hand_cholesky_solve_rows(L, M_inv);
+  hand_cholesky_solve(L, dqdd_dq, HAND_NQ);
+  hand_cholesky_solve(L, dqdd_dqd, HAND_NQ);
+  hand_cholesky_solve(L, M_inv, HAND_NQ);
   return HAND_OK;
 }
 

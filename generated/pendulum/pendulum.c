@@ -294,48 +294,28 @@ static int pendulum_cholesky(double A[PENDULUM_NQ * PENDULUM_NQ]) {
   return PENDULUM_OK;
 }
 
-/* Solve L L^T x = b in place (x overwrites b), L from pendulum_cholesky. */
+/* Solve L L^T X = B in place (X overwrites B) for n right-hand sides: B is NQ x n,
+ * row-major (n = 1: a vector; the inner loops run along its rows), L from
+ * pendulum_cholesky. */
 static void pendulum_cholesky_solve(const double L[PENDULUM_NQ * PENDULUM_NQ],
-                                      double b[PENDULUM_NQ]) {
-  int i, k;
-  for (i = 0; i < PENDULUM_NQ; ++i) {
-    double s = b[i];
-    for (k = 0; k < i; ++k) s -= L[i * PENDULUM_NQ + k] * b[k];
-    b[i] = s / L[i * PENDULUM_NQ + i];
-  }
-  for (i = PENDULUM_NQ - 1; i >= 0; --i) {
-    double s = b[i];
-    for (k = i + 1; k < PENDULUM_NQ; ++k) s -= L[k * PENDULUM_NQ + i] * b[k];
-    b[i] = s / L[i * PENDULUM_NQ + i];
-  }
-}
-
-
-/* Solve L L^T X = X in place for an NQ x NQ row-major X (every column at once: the
- * inner loops run along rows, contiguous), L from pendulum_cholesky. */
-static void pendulum_cholesky_solve_rows(const double L[PENDULUM_NQ * PENDULUM_NQ],
-                                           double X[PENDULUM_NQ * PENDULUM_NQ]) {
-  double r[PENDULUM_NQ];
-  int i, c, k;
-  for (k = 0; k < PENDULUM_NQ; ++k) r[k] = 1.0 / L[k * PENDULUM_NQ + k];
+                                      double X[], int n) {
+  int i, k, c;
   for (i = 0; i < PENDULUM_NQ; ++i) {
     for (k = 0; k < i; ++k)
-      for (c = 0; c < PENDULUM_NQ; ++c)
-        X[i * PENDULUM_NQ + c] -= L[i * PENDULUM_NQ + k] * X[k * PENDULUM_NQ + c];
-    for (c = 0; c < PENDULUM_NQ; ++c) X[i * PENDULUM_NQ + c] *= r[i];
+      for (c = 0; c < n; ++c) X[i * n + c] -= L[i * PENDULUM_NQ + k] * X[k * n + c];
+    for (c = 0; c < n; ++c) X[i * n + c] /= L[i * PENDULUM_NQ + i];
   }
   for (i = PENDULUM_NQ - 1; i >= 0; --i) {
     for (k = i + 1; k < PENDULUM_NQ; ++k)
-      for (c = 0; c < PENDULUM_NQ; ++c)
-        X[i * PENDULUM_NQ + c] -= L[k * PENDULUM_NQ + i] * X[k * PENDULUM_NQ + c];
-    for (c = 0; c < PENDULUM_NQ; ++c) X[i * PENDULUM_NQ + c] *= r[i];
+      for (c = 0; c < n; ++c) X[i * n + c] -= L[k * PENDULUM_NQ + i] * X[k * n + c];
+    for (c = 0; c < n; ++c) X[i * n + c] /= L[i * PENDULUM_NQ + i];
   }
 }
 /* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
  * positive definite A, overwritten by its factor. */
 static int pendulum_solve_spd(double A[PENDULUM_NQ * PENDULUM_NQ], double b[PENDULUM_NQ]) {
   if (pendulum_cholesky(A) != PENDULUM_OK) return PENDULUM_ERR_SINGULAR;
-  pendulum_cholesky_solve(A, b);
+  pendulum_cholesky_solve(A, b, 1);
   return PENDULUM_OK;
 }
 
@@ -473,7 +453,7 @@ int pendulum_forward_dynamics_derivatives(const double q[PENDULUM_NQ], const dou
     return PENDULUM_ERR_SINGULAR;
   }
   for (i = 0; i < PENDULUM_NQ; ++i) y[i] = u[i] - y[i];
-  pendulum_cholesky_solve(L, y);
+  pendulum_cholesky_solve(L, y, 1);
   /* du/dq and du/dqd of the inverse dynamics at (q, qd, qdd) */
   arg[0] = q;
   arg[1] = qd;
@@ -489,9 +469,9 @@ int pendulum_forward_dynamics_derivatives(const double q[PENDULUM_NQ], const dou
     M_inv[i] = 0.0;
   }
   for (i = 0; i < PENDULUM_NQ; ++i) M_inv[i * PENDULUM_NQ + i] = 1.0;
-  pendulum_cholesky_solve_rows(L, dqdd_dq);
-  pendulum_cholesky_solve_rows(L, dqdd_dqd);
-  pendulum_cholesky_solve_rows(L, M_inv);
+  pendulum_cholesky_solve(L, dqdd_dq, PENDULUM_NQ);
+  pendulum_cholesky_solve(L, dqdd_dqd, PENDULUM_NQ);
+  pendulum_cholesky_solve(L, M_inv, PENDULUM_NQ);
   return PENDULUM_OK;
 }
 
