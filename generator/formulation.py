@@ -13,6 +13,7 @@ joints at once, vectorised where it can.
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -55,6 +56,22 @@ class Formulation(Protocol):
     def inverse_dynamics(self, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> ca.SX | Route: ...
 
 
+
+
+def cheapest(inputs: list[ca.SX], names: list[str],
+             candidates: Mapping[str, ca.SX | tuple[ca.SX, ...]]) -> Route:
+    """The :class:`Route` to the candidate (an expression, or a tuple of them for a
+    function with several outputs) with the fewest operations after CSE, counted as
+    emitted (sin and cos of q hoisted, :func:`hoist_trig`), with every candidate's
+    count; ``inputs`` are the SX symbols it is a function of, ``names`` theirs."""
+    def count(outs: ca.SX | tuple[ca.SX, ...]) -> int:
+        exprs = list(outs) if isinstance(outs, tuple) else [outs]
+        return count_operations(hoist_trig(ca.Function(
+            "c", inputs, ca.cse(exprs), names, [f"o{k}" for k in range(len(exprs))])))
+
+    operations = {name: count(outs) for name, outs in candidates.items()}
+    best = min(operations, key=operations.__getitem__)
+    return Route(best, candidates[best], operations)
 
 
 def count_operations(f: ca.Function) -> int:

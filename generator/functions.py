@@ -166,23 +166,6 @@ def _expression(built: Any) -> Any:
     return getattr(built, "expression", built)
 
 
-def _cheapest(x: dict[str, Any], inputs: tuple[str, ...],
-              candidates: dict[str, tuple[Any, ...]]) -> Any:
-    """A :class:`~ctcgen.formulation.Route` to the outputs of the candidate with the
-    fewest operations (after CSE, sin and cos hoisted, as emitted), among exact
-    alternatives."""
-    import casadi as ca
-
-    from .formulation import Route, count_operations, hoist_trig
-
-    names = (("p",) if "p" in x else ()) + inputs
-    counts = {name: count_operations(hoist_trig(ca.Function(
-        "d", [x[i] for i in names], ca.cse([ca.densify(o) for o in outs]), list(names),
-        [f"o{k}" for k in range(len(outs))]))) for name, outs in candidates.items()}
-    best = min(counts, key=counts.__getitem__)
-    return Route(best, candidates[best], counts)
-
-
 def _derivatives(f: Any, x: dict[str, Any], inputs: tuple[str, ...], qdd: Any,
                  kv: Any = None) -> Any:
     """du/dq and du/dqd of the inverse dynamics at (q, qd, ``qdd``) where ``qdd`` may
@@ -200,8 +183,11 @@ def _derivatives(f: Any, x: dict[str, Any], inputs: tuple[str, ...], qdd: Any,
         _expression(f.friction_force(qd)), qd)
     if kv is not None:
         closed = closed - ca.mtimes(_expression(f.mass_matrix(q)), ca.diag(kv))
-    return _cheapest(x, inputs, {"AD": (du_dq, ca.jacobian(u, qd)),
-                                 "AD, du/dqd = 2 C": (du_dq, closed)})
+    from .formulation import cheapest
+
+    names = (["p"] if "p" in x else []) + list(inputs)
+    return cheapest([x[i] for i in names], names,
+                    {"AD": (du_dq, ca.jacobian(u, qd)), "AD, du/dqd = 2 C": (du_dq, closed)})
 
 
 def _id_derivatives(f: Any, x: dict[str, Any]) -> Any:

@@ -120,14 +120,15 @@ def make_kernels(nq: int, formulation: Formulation, prefix: str,
         exprs, chosen[e.name], others = [], label, {}
         start = time.perf_counter()
         outputs = e.build(formulation, x)
-        if isinstance(outputs, Route):  # one route to all the outputs
+        if not isinstance(outputs, Route) and len(outputs) == 1 and \
+                isinstance(outputs[0], Route):  # one output, by a route
+            one: Any = outputs[0]
+            outputs = Route(one.name, (one.expression,), one.operations)
+        if isinstance(outputs, Route):  # label the function with the route taken
             chosen[e.name] = f"{label} ({outputs.name})"
             others = {f"{label} ({k})": v for k, v in outputs.operations.items()}
             outputs = outputs.expression
         for (_, shape), built in zip(e.outputs, outputs, strict=True):
-            if isinstance(built, Route) and len(e.outputs) == 1:  # label the function
-                chosen[e.name] = f"{label} ({built.name})"
-                others = {f"{label} ({k})": v for k, v in built.operations.items()}
             sx: Any = built.expression if isinstance(built, Route) else built
             exprs.append(ca.densify(sx.T) if shape == "matrix" else ca.densify(sx))
         inputs = first + e.inputs

@@ -34,7 +34,7 @@ from typing import TypeAlias
 import casadi as ca
 import numpy as np
 
-from .formulation import Route, count_operations, hoist_trig
+from .formulation import Route, cheapest, count_operations
 from .parameters import SEED, STATES, BaseParameters, base_map, parameter_names, sample_states
 from .robot import WORLD, Joint, RobotDescription
 from .spatial import SNAP, rpy_matrix
@@ -426,14 +426,9 @@ def cheapest_coriolis(model: Model, q: ca.SX, qd: ca.SX, M: ca.SX) -> Route:
     counted as emitted (sin and cos of q hoisted, :func:`~ctcgen.kernels.hoist_trig`),
     with every route's count. ``M`` is the mass matrix the AD routes differentiate
     (armature included or not: it is constant in q)."""
-    routes = coriolis_routes(model, q, qd, M)
     ins, names = ([q, qd], ["q", "qd"]) if model.params is None else \
         ([model.params, q, qd], ["p", "q", "qd"])
-    operations = {name: count_operations(hoist_trig(ca.Function("c", ins, ca.cse([C]),
-                                                                names, ["C"])))
-                  for name, C in routes.items()}
-    best = min(operations, key=operations.__getitem__)
-    return Route(best, routes[best], operations)
+    return cheapest(ins, names, coriolis_routes(model, q, qd, M))
 
 
 def coriolis(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
