@@ -162,6 +162,16 @@ def complex_step(f: Any, x: np.ndarray) -> np.ndarray:
     return np.stack(cols, axis=2)
 
 
+def forward_dynamics_derivatives(ref: Any, q: np.ndarray, qd: np.ndarray, u: np.ndarray
+                                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """dqdd/dq, dqdd/dqd and M^-1 (N, nq, nq) of a reference model ``ref`` (its
+    forward_dynamics, inverse_dynamics_derivatives and mass_matrix): the implicit
+    function theorem on inverse_dynamics(q, qd, qdd) = u at qdd = forward_dynamics."""
+    du_dq, du_dqd = ref.inverse_dynamics_derivatives(q, qd, ref.forward_dynamics(q, qd, u))
+    M_inv = np.linalg.inv(ref.mass_matrix(q))
+    return -M_inv @ du_dq, -M_inv @ du_dqd, M_inv
+
+
 class NumericReference:
     """The numeric reference, vectorised over states (N, nq); same methods and shapes as
     :class:`ctcgen.verify.Reference` (matrices (N, nq, nq), vectors (N, nq))."""
@@ -249,10 +259,7 @@ class NumericReference:
         """dqdd/dq, dqdd/dqd and M^-1 (N, nq, nq): the implicit function theorem on
         rnea(q, qd, qdd) = u at qdd = forward_dynamics, with rnea's complex-step
         derivatives."""
-        qdd = self.forward_dynamics(q, qd, u)
-        du_dq, du_dqd = self.inverse_dynamics_derivatives(q, qd, qdd)
-        M_inv = np.linalg.inv(self.mass_matrix(q))
-        return -M_inv @ du_dq, -M_inv @ du_dqd, M_inv
+        return forward_dynamics_derivatives(self, q, qd, u)
 
     def computed_torque_derivatives(self, kp: np.ndarray, kv: np.ndarray, q: np.ndarray,
                                     qd: np.ndarray, q_ref: np.ndarray, qd_ref: np.ndarray,
@@ -358,4 +365,4 @@ class NumericReference:
         return self.regressor(q, qd, qdd)[:, :, list(self.base_parameters().columns)]
 
 
-__all__ = ["NumericReference", "complex_step", "rnea"]
+__all__ = ["NumericReference", "complex_step", "forward_dynamics_derivatives", "rnea"]

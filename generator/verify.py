@@ -38,7 +38,7 @@ from .control import Gains, auxiliary_input
 from .dynamics import Dynamics
 from .errors import UsageError
 from .functions import TABLE, KernelFunction, Scale
-from .reference import NumericReference
+from .reference import NumericReference, forward_dynamics_derivatives
 from .robot import RobotDescription
 
 TOLERANCE = {"double": 1e-10, "float": 1e-4}
@@ -155,10 +155,7 @@ class Reference:
 
     def forward_dynamics_derivatives(self, q: np.ndarray, qd: np.ndarray,
                                      u: np.ndarray) -> tuple[np.ndarray, ...]:
-        M_inv = np.linalg.inv(self.mass_matrix(q))
-        du_dq, du_dqd = self.inverse_dynamics_derivatives(q, qd,
-                                                          self.forward_dynamics(q, qd, u))
-        return -M_inv @ du_dq, -M_inv @ du_dqd, M_inv
+        return forward_dynamics_derivatives(self, q, qd, u)
 
     def computed_torque_derivatives(self, kp: np.ndarray, kv: np.ndarray, q: np.ndarray,
                                     qd: np.ndarray, q_ref: np.ndarray, qd_ref: np.ndarray,
