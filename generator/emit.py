@@ -291,17 +291,9 @@ def tree(desc: RobotDescription) -> dict[str, Any]:
     -1 for the base; fixed joints merged) and whether the tree branches (a chain has
     parents[i] == i - 1 for every joint). A branching tree's mass matrix is factorised
     without fill-in (Featherstone's LTL, templates/_solve_spd.c.j2)."""
-    by_child = {j.child: j for j in desc.joints}
-    parents = []
-    for j in desc.actuated:
-        link, parent = j.parent, -1
-        while link in by_child:
-            up = by_child[link]
-            if up.type != "fixed":
-                parent = up.index
-                break
-            link = up.parent
-        parents.append(parent)
+    from .recursive import merged_bodies
+
+    parents = [b.parent for b in merged_bodies(desc)]
     return {"parents": parents,
             "branched": any(p != i - 1 for i, p in enumerate(parents))}
 
