@@ -23,23 +23,21 @@ EXAMPLES = ("pendulum", "double_pendulum", "arm3", "hand")
 
 
 def outputs(kernel, desc) -> dict[str, np.ndarray]:
+    from ctcgen.functions import TABLE
     from ctcgen.verify import sample_states
 
     s = sample_states(desc, 64, seed=7)
     s = {k: v.astype(kernel.dtype) for k, v in s.items()}
     g = kernel.gains_from_settling_time(np.linspace(0.5, 2.0, desc.nq))
-    out = {
-        "mass_matrix": kernel.mass_matrix(s["q"]),
-        "coriolis_matrix": kernel.coriolis_matrix(s["q"], s["qd"]),
-        "gravity_vector": kernel.gravity_vector(s["q"]),
-        "friction_force": kernel.friction_force(s["qd"]),
-        "nonlinear_effects": kernel.nonlinear_effects(s["q"], s["qd"]),
-        "inverse_dynamics": kernel.inverse_dynamics(s["q"], s["qd"], s["qdd"]),
-        "forward_dynamics": kernel.forward_dynamics(s["q"], s["qd"], s["u"]),
-        "computed_torque": kernel.computed_torque(g, s["q"], s["qd"], s["q_ref"],
-                                                  s["qd_ref"], s["qdd_ref"]),
-        "gains": np.concatenate([g.kp, g.kv]),
-    }
+    out: dict[str, np.ndarray] = {"gains": np.concatenate([g.kp, g.kv])}
+    for fn in TABLE:  # every array function of the table, each output by its name
+        if fn.python != "array":
+            continue
+        value = getattr(kernel, fn.name)(*[g if a.shape == "gains" else s[a.name]
+                                           for a in fn.inputs])
+        values = value if isinstance(value, tuple) else (value,)
+        for arg, v in zip(fn.outputs, values, strict=True):
+            out[fn.name if len(values) == 1 else f"{fn.name}.{arg.name}"] = v
     n = 200
     t_ref = np.zeros((n + 1, desc.nq), dtype=kernel.dtype)
     q_ref = t_ref + s["q_ref"][0]
