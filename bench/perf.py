@@ -2,9 +2,9 @@
 and Python overhead.
 
     pip install pin example-robot-data cmeel-eigen [cmeel-cppad cmeel-cppadcodegen]
-    python bench/perf.py [--robots panda7 panda ur5 allegro] [--states 1000] [--batches 31]
-                         [--clones all|avx|none] [--peers library,codegen] [--work DIR]
-                         [--regenerate]
+    python bench/perf.py [--robots panda7 panda ur5 allegro baxter talos] [--states 1000]
+                         [--batches 31] [--clones all|avx|none] [--peers library,codegen]
+                         [--work DIR] [--regenerate]
 
 For each robot it builds our kernels (double, default flags), builds Pinocchio's model
 from the same URDF in Python and serializes it, then compiles one C++ driver (g++ -O2)
@@ -60,7 +60,10 @@ ROBOTS = {
     "panda": ("panda_description/urdf/panda.urdf", "independent", False),
     "ur5": ("ur_description/urdf/ur5_robot.urdf", "reject", False),
     "allegro": ("allegro_hand_description/urdf/allegro_right_hand.urdf", "reject", False),
+    "baxter": ("baxter_description/urdf/baxter.urdf", "independent", False),
+    "talos": ("talos_data/robots/talos_reduced.urdf", "independent", False),
 }
+DEFAULT_ROBOTS = ("panda7", "panda", "ur5", "allegro")
 # Our side of a pair: function -> (lambda of the driver, define that compiles it in). The
 # derivative kernels are timed only where the build's manifest lists them.
 OURS = {
@@ -776,7 +779,9 @@ def python_overhead(out: Path, batch: int = 100_000) -> dict[str, float]:
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--robots", nargs="+", default=list(ROBOTS), choices=list(ROBOTS))
+    p.add_argument("--robots", nargs="+", default=list(DEFAULT_ROBOTS), choices=list(ROBOTS),
+                   help="default: %(default)s (baxter, 19 joints, and talos, 32, on request: "
+                        "their builds take minutes)")
     p.add_argument("--states", type=int, default=1000, help="pool of random states")
     p.add_argument("--batches", type=int, default=31, help="timed passes over the pool")
     p.add_argument("--clones", choices=list(CLONES), default="all",
