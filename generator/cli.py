@@ -138,6 +138,11 @@ def _parser() -> argparse.ArgumentParser:
                         "ctcgen did not write (or another robot's build)")
     formulation(b)
     params(b)
+    b.add_argument("--resources", action=argparse.BooleanOptionalAction, default=None,
+                   help="measure every public function's stack and code size for "
+                        "resources.json (a second compile of NAME.c at -O2, beside the "
+                        "extension's). Default: yes, unless a function has more than 10000 "
+                        "operations (a large tree), where it would double the build's time")
 
     def control_rate(sp: argparse.ArgumentParser, default: str) -> None:
         sp.add_argument("--control-rate", type=float, metavar="HZ",
@@ -386,7 +391,7 @@ def _dispatch(args: argparse.Namespace) -> int:
                            compile=not args.no_compile, force=args.force, strict=args.strict,
                            quiet=args.quiet, formulation=args.formulation, mimic=args.mimic,
                            overlay=args.overlay, settling_time=args.settling_time,
-                           params=args.params)
+                           params=args.params, resources=args.resources)
         if not args.quiet:
             print(f"{result.out_dir}", file=sys.stdout)
         return 0

@@ -488,6 +488,15 @@ def resources_text(manifest: dict[str, Any], files: dict[str, str]) -> str:
     return json.dumps(measured_resources(manifest, files), indent=2, sort_keys=True) + "\n"
 
 
+def unmeasured_resources_text(manifest: dict[str, Any], reason: str) -> str:
+    """The text of a ``resources.json`` whose measurement was skipped: no figures, only
+    why (``reason``), and ``"skipped": true``."""
+    record = {"schema": 1, "name": manifest["name"], "sources_sha256":
+              manifest["sources_sha256"], "flags": list(FLAGS), "compiler": None,
+              "reason": reason, "skipped": True}
+    return json.dumps(record, indent=2, sort_keys=True) + "\n"
+
+
 def measured_resources(manifest: dict[str, Any], files: dict[str, str]) -> dict[str, Any]:
     """The content of ``resources.json``: per public function, the worst-case stack and
     code size [bytes] measured with the host compiler, of NAME.c and NAME_sim.c as

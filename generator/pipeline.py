@@ -6,6 +6,7 @@ their own modules; only this module and ``cli.py`` chain them.
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import shutil
 import time
@@ -31,6 +32,7 @@ from .emit import (
     render_sources,
     resources_text,
     staging_dir,
+    unmeasured_resources_text,
     versions,
     write_files,
 )
@@ -53,7 +55,7 @@ def build(path: str | Path, out_dir: str | Path | None = None, *, precision: str
           quiet: bool = True, formulation: str = "auto", mimic: str = "reject",
           overlay: str | Path | None = None,
           settling_time: float | Sequence[float] | None = None,
-          params: str = "literal") -> GeneratedFiles:
+          params: str = "literal", resources: bool | None = None) -> GeneratedFiles:
     """Build a description into C sources, a manifest and (by default) a Python extension.
 
     Parameters
@@ -84,6 +86,11 @@ def build(path: str | Path, out_dir: str | Path | None = None, *, precision: str
         The dynamic parameters pi baked into the C as literals (default, fastest), or read
         at run time from a ``NAME_params_t`` that every function of the model takes first
         (docs/identification.md, "Parameters at run time").
+    resources : bool, optional
+        Measure the stack and code size of every public function for ``resources.json``
+        (True), or not (False); default: yes, unless the build has an expression function
+        above ``CLONE_MAX_OPERATIONS`` (:func:`unmeasured_reason`). Unmeasured, the file
+        holds the reason instead of the figures. It does not change the other files.
 
     Returns
     -------
@@ -95,6 +102,7 @@ def build(path: str | Path, out_dir: str | Path | None = None, *, precision: str
                                 settling_time=settling_time)
     return build_description(desc, out_dir, precision=precision, compile=compile, force=force,
                              formulation=formulation, progress=progress, params=params,
+                             resources=resources,
                              load_options=load_options(strict=strict, mimic=mimic,
                                                        overlay=overlay,
                                                        settling_time=settling_time))
@@ -179,7 +187,8 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
                       precision: str = "double", compile: bool = True, force: bool = False,
                       formulation: str = "auto", progress: Progress | None = None,
                       load_options: dict[str, Any] | None = None,
-                      params: str = "literal") -> GeneratedFiles:
+                      params: str = "literal", resources: bool | None = None
+                      ) -> GeneratedFiles:
     """Like :func:`build`, from a validated :class:`RobotDescription`.
 
     The folder is up to date, and left alone, when its build stamp holds the same
@@ -221,6 +230,8 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
               "options": build_options(precision, formulation, load_options, params)}
     if not force and not remove and old is not None and old.get("name") == desc.name:
         reason = stale_reason(out, wanted, compile)
+        if reason is None and resources is True and not resources_measured(out):
+            reason = f"{RESOURCES} was not measured (--resources)"
         if reason is None and (not compile or find_extension(out, old) is not None):
             progress.say(f"up to date {out} (nothing that shapes it changed; --force rebuilds)")
             return GeneratedFiles(out, old, tuple(old.get("files", [])), rebuilt=False)
@@ -238,7 +249,16 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
     operations = sum(kernels.op_count(k) for k in kernels.functions)
     with progress.stage("generate", f"C of {operations} operations"):
         manifest, files = render_sources(desc, kernels, precision, formulation, load_options,
-                                         resources=not compile, report=progress.step)
+                                         resources=False, report=progress.step)
+        unmeasured = unmeasured_reason(manifest, resources)
+        if unmeasured is not None:
+            files[RESOURCES] = unmeasured_resources_text(manifest, unmeasured)
+            progress.step(f"{RESOURCES}: not measured ({unmeasured})")
+        elif not compile:
+            start = time.perf_counter()
+            files[RESOURCES] = resources_text(manifest, files)
+            progress.step(f"stack and code size, {RESOURCES} "
+                          f"({time.perf_counter() - start:.1f} s)")
     foreign = foreign_files(out, list(files), owned) if out.is_dir() else []
     if foreign and not force:
         shown = ", ".join(str(out / rel) for rel in foreign[:3]) + \
@@ -251,8 +271,8 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
     try:
         make_staging_dir(stage)
         write_files(stage, files)
-        extension = [_compile(stage, manifest, files, operations, progress).name] \
-            if compile else []
+        extension = [_compile(stage, manifest, files, operations, progress,
+                              measure=unmeasured is None).name] if compile else []
         produced = [*files, *extension]
         paths = {"source": os.path.abspath(desc.source)}  # the outputs name only the file
         overlay = (load_options or {}).get("overlay")
@@ -291,25 +311,61 @@ def _minutes(seconds: float) -> str:
     return f"{seconds:.0f} s" if seconds < 90 else f"{seconds / 60:.0f} min"
 
 
+def resources_measured(out_dir: Path) -> bool:
+    """Whether ``out_dir/resources.json`` was measured (not skipped: its ``"skipped"``)."""
+    try:
+        data = json.loads((out_dir / RESOURCES).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return isinstance(data, dict) and not data.get("skipped", False)
+
+
+def unmeasured_reason(manifest: dict[str, Any], resources: bool | None) -> str | None:
+    """Why ``resources.json`` is not measured, or None when it is: ``resources`` True
+    (always), False (never), None (unless an expression function is above
+    CLONE_MAX_OPERATIONS: its measuring compile, NAME.c at -O2, takes as long as the
+    extension's or longer; for a random tree of 60 joints 441 against 290 s,
+    docs/performance.md, "Large trees")."""
+    from ctcgen.bindings.build import CLONE_MAX_OPERATIONS, expression_operations
+
+    if resources is True:
+        return None
+    if resources is False:
+        return "built with --no-resources; rebuild with --resources to measure"
+    ops = expression_operations(manifest)
+    large = max(ops, key=ops.get, default=None)
+    if large is None or ops[large] <= CLONE_MAX_OPERATIONS:
+        return None
+    return (f"a large build: {large.partition('_cg_')[2]} has {ops[large]} operations, above "
+            f"{CLONE_MAX_OPERATIONS}, and measuring would compile NAME.c a second time at -O2; "
+            "rebuild with --resources to measure")
+
+
 def _compile(stage: Path, manifest: dict[str, Any], files: dict[str, str], operations: int,
-             progress: Progress) -> Path:
-    """Compile the extension in ``stage`` and, at the same time (in a second compiler
-    process), measure the stack and code size of NAME.c for ``resources.json``, which is
-    added to ``files`` and written to ``stage``."""
+             progress: Progress, measure: bool = True) -> Path:
+    """Compile the extension in ``stage`` and, if ``measure``, at the same time (in a
+    second compiler process) measure the stack and code size of NAME.c for
+    ``resources.json``, which is added to ``files`` and written to ``stage`` (else
+    ``files`` holds it already)."""
     from ctcgen.bindings.build import cloned, compile_extension, expression_operations
 
     n, k = len(expression_operations(manifest)), len(cloned(manifest))
     guess = COMPILE_SECONDS_PER_OPERATION * operations
     with progress.stage("compile", f"extension: {n} expression functions, {k} in x86-64 "
                                    f"clones{f', about {_minutes(guess)}' if guess > 60 else ''}"
-                                   f"; {RESOURCES} beside it"):
+                                   f"{f'; {RESOURCES} beside it' if measure else ''}"):
         start = time.perf_counter()
+        if not measure:
+            with progress.own_stream(), progress.ticking("compiling"):
+                ext = compile_extension(stage, manifest)
+            (stage / RESOURCES).write_text(files[RESOURCES], encoding="utf-8")
+            return ext
 
-        def measure() -> tuple[str, float]:
+        def stack_and_size() -> tuple[str, float]:
             return resources_text(manifest, files), time.perf_counter() - start
 
         with ThreadPoolExecutor(1) as pool:
-            measuring = pool.submit(measure)
+            measuring = pool.submit(stack_and_size)
             with progress.own_stream(), progress.ticking("compiling"):
                 ext = compile_extension(stage, manifest)
                 progress.step(f"extension compiled ({time.perf_counter() - start:.1f} s)")

@@ -83,6 +83,7 @@ def test_functions_above_the_threshold_are_not_cloned(built, tmp_path: Path,
         assert (f"HAND_CLONES static int {name}(" in source) == (name in small)
         assert (f"HAND_LARGE static int {name}(" in source) == (name not in small)
     fewer = ctcgen.load(build_example("hand", tmp_path / "hand"))
+    assert json.loads((tmp_path / "hand" / "resources.json").read_text())["skipped"] is True
     symbols = subprocess.run(["nm", str(next((tmp_path / "hand").glob("_hand_cffi_*")))],
                              capture_output=True, text=True, check=True).stdout
     if ".avx" in symbols:  # gcc on x86-64 glibc: the clones exist
@@ -95,3 +96,48 @@ def test_functions_above_the_threshold_are_not_cloned(built, tmp_path: Path,
                                                    (q, qd, qdd))):
         np.testing.assert_array_equal(np.asarray(getattr(fewer, f)(*args)),
                                       np.asarray(getattr(k, f)(*args)), f)
+
+
+def test_a_large_build_skips_resources_unless_asked(tmp_path: Path,
+                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    """Above CLONE_MAX_OPERATIONS resources.json is not measured by default (it says why,
+    and that --resources measures it); --resources measures it, rebuilding a folder that
+    holds an unmeasured one, and --no-resources skips it for any build. The other files
+    do not change."""
+    desc = load_description(ROOT / "examples" / "arm3.yaml")
+    out, text = tmp_path / "arm3", io.StringIO()
+    monkeypatch.setattr(ext_build, "CLONE_MAX_OPERATIONS", 100)
+    pipeline.build_description(desc, out, compile=False, formulation="recursive",
+                               progress=Progress(stream=text))
+    skipped = json.loads((out / "resources.json").read_text())
+    assert skipped["skipped"] is True and "functions" not in skipped
+    assert "above 100" in skipped["reason"] and "--resources" in skipped["reason"]
+    assert "resources.json: not measured (a large build: " in text.getvalue()
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    text = io.StringIO()
+    pipeline.build_description(desc, out, compile=False, formulation="recursive",
+                               progress=Progress(stream=text))
+    assert "up to date" in text.getvalue()
+    text = io.StringIO()
+    pipeline.build_description(desc, out, compile=False, formulation="recursive",
+                               resources=True, progress=Progress(stream=text))
+    assert "resources.json was not measured (--resources)" in text.getvalue()
+    measured = json.loads((out / "resources.json").read_text())
+    assert "skipped" not in measured and measured["sources_sha256"] == skipped["sources_sha256"]
+    after = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    assert {k: v for k, v in after.items() if k not in ("resources.json", ext_build.STAMP)} \
+        == {k: v for k, v in before.items() if k not in ("resources.json", ext_build.STAMP)}
+    monkeypatch.setattr(ext_build, "CLONE_MAX_OPERATIONS", 10 ** 9)  # small: measured
+    pipeline.build_description(desc, out, compile=False, formulation="recursive", force=True,
+                               resources=False, progress=Progress(quiet=True))
+    assert "--no-resources" in json.loads((out / "resources.json").read_text())["reason"]
+
+
+def test_the_resources_help_names_the_threshold() -> None:
+    import argparse
+
+    from ctcgen.cli import _parser
+
+    sub = next(a for a in _parser()._actions if isinstance(a, argparse._SubParsersAction))
+    action = next(a for a in sub.choices["build"]._actions if "--resources" in a.option_strings)
+    assert f"more than {ext_build.CLONE_MAX_OPERATIONS} operations" in " ".join(action.help.split())
