@@ -35,6 +35,7 @@ _LAZY = {
     "base_parameters": ("ctcgen.parameters", "base_parameters"),
     "excite": ("ctcgen.excite", "excite"),
     "identify": ("ctcgen.identify", "identify"),
+    "tune": ("ctcgen.tune", "tune"),
 }
 #: Public functions that share their name with the submodule defining them.
 _CALLABLE_SUBMODULES = {name for name, (module, attr) in _LAZY.items()

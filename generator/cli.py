@@ -63,6 +63,11 @@ DESCRIPTIONS = {
                 "a summary per joint (settling time and overshoot after each step, peak "
                 "effort, tracking error); optionally write a figure, the samples, the "
                 "summary as JSON and an animation of the robot (GIF, MP4 or HTML).",
+    "tune": "Build if needed and find the shortest settling times (one per joint, or one "
+            "common value) whose computed-torque effort, simulated for a scenario on the "
+            "nominal model in the generated C loop, stays within (1 - margin) x each joint's "
+            "effort limit; print the table, optionally write it as JSON, as an overlay that "
+            "`build` takes, and a plot of peak effort against T_s (docs/tuning.md).",
     "verify": "Build if needed and compare every compiled function with an independent "
               "reference at random and edge states; exit 1 when one is beyond the tolerance.",
     "import": "Convert a URDF into a YAML description, losing nothing that the dynamics use; "
@@ -179,6 +184,39 @@ def _parser() -> argparse.ArgumentParser:
                    help="camera of --animate: azimuth and elevation in degrees "
                         "(default -60,20; a negative azimuth needs '=': --view=-60,20)")
     control_rate(m, "the scenario's; this option overrides it")
+
+    t = sub.add_parser("tune", help="the shortest settling times within the effort limits "
+                                    "for a scenario")
+    robot(t, reuse=True)
+    t.add_argument("-s", "--scenario", required=True,
+                   help="scenario file (YAML): its reference, initial state, step, rate and "
+                        "disturbances")
+    t.add_argument("-o", "--out", help="folder of the build (default generated/NAME)")
+    precision(t, reuse=True)
+    formulation(t, reuse=True)
+    params(t, reuse=True)
+    # defaults: ctcgen.tune.MARGIN and TOLERANCE (not imported here: start-up time)
+    t.add_argument("--margin", type=float, default=None,
+                   help="keep |u| <= (1 - MARGIN) x each effort limit; in [0, 1) "
+                        "(default 0.1)")
+    group = t.add_mutually_exclusive_group()
+    group.add_argument("--per-joint", dest="mode", action="store_const", const="per_joint",
+                       default="per_joint",
+                       help="one settling time per joint with a limit, each as short as its "
+                            "own limit allows with the others' fixed (default)")
+    group.add_argument("--common", dest="mode", action="store_const", const="common",
+                       help="one settling time for every joint")
+    t.add_argument("--tolerance", type=float, default=None, metavar="SECONDS",
+                   help="absolute tolerance on each settling time (default 0.001 s)")
+    t.add_argument("--json", metavar="OUT.json", help="write the table (settling_time, "
+                   "peak_effort, binding_joint, ... by joint; see docs/tuning.md)")
+    t.add_argument("--plot", metavar="PNG", help="write peak effort against T_s per joint, "
+                   "with the limits (needs matplotlib)")
+    t.add_argument("--write-overlay", metavar="OUT.yaml",
+                   help="write the settling times as an overlay: ctcgen build ROBOT "
+                        "--overlay OUT.yaml")
+    t.add_argument("--force", action="store_true",
+                   help="let --write-overlay replace a file that ctcgen tune did not write")
 
     v = sub.add_parser("verify", help="compare the compiled kernels with independent references "
                                       "(numeric Newton-Euler; SymPy up to 4 joints)")
@@ -357,7 +395,7 @@ _USER_ERRNOS = {errno.ENOENT, errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOT
 def _dispatch(args: argparse.Namespace) -> int:
     # Path("") would be "."
     for option in ("file", "out", "scenario", "plot", "csv", "json", "build_dir", "report",
-                   "animate"):
+                   "animate", "write_overlay"):
         if getattr(args, option, None) == "":
             flag = option if option == "file" else f"--{option.replace('_', '-')}"
             raise UsageError(f"{flag} is empty; give a path")
@@ -394,6 +432,8 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _verify(args)
     if args.command == "simulate":
         return _simulate(args)
+    if args.command == "tune":
+        return _tune(args)
     if args.command == "excite":
         return _excite(args)
     if args.command == "import":
@@ -501,6 +541,59 @@ def _simulate(args: argparse.Namespace) -> int:
         start = time.perf_counter()
         frames = animate(result, desc, args.animate, progress=not args.quiet, **animation)
         print(f"wrote {args.animate} ({frames} frames, {time.perf_counter() - start:.1f} s)")
+    return 0
+
+
+def _tune(args: argparse.Namespace) -> int:
+    from ctcgen.bindings.kernel import load_kernel
+
+    from .pipeline import build, default_out_dir
+    from .progress import Progress
+    from .scenario import load_scenario
+    from .tune import MARGIN, OVERLAY_MARKER, TOLERANCE, check_options, tune
+
+    margin = MARGIN if args.margin is None else args.margin
+    tolerance = TOLERANCE if args.tolerance is None else args.tolerance
+    check_options(margin, args.mode, tolerance)
+    if args.write_overlay:
+        target = Path(args.write_overlay)
+        if Path(os.path.abspath(target)) == Path(os.path.abspath(args.file)):
+            raise UsageError(f"{args.write_overlay}: --write-overlay is the robot description; "
+                             "give another path")
+        check_output_file(target, "--write-overlay", {"yaml": "YAML", "yml": "YAML"})
+        if target.exists() and not args.force and not written_by_ctcgen(target,
+                                                                         OVERLAY_MARKER):
+            raise UsageError(f"{args.write_overlay}: exists and was not written by ctcgen tune "
+                             f"(no '{OVERLAY_MARKER}' header); refusing to overwrite it: give "
+                             "another path, or --force")
+    if args.json:
+        check_output_file(args.json, "--json")
+    if args.plot:  # checked now, not after the search
+        check_output_file(args.plot, "--plot", _plot_formats())
+    out, opts = _reuse(args)
+    desc = _load(args, **_loading(opts))
+    scenario = load_scenario(args.scenario, desc)
+    out = check_output_dir(out or default_out_dir(desc))
+    with writing_into(out), _kernel_needed("tune"):
+        build(args.file, out, quiet=args.quiet, **opts)
+    result = tune(load_kernel(out), scenario, desc, margin=margin, mode=args.mode,
+                  tolerance=tolerance, curves=bool(args.plot),
+                  progress=Progress(args.quiet))
+    for line in result.lines():
+        print(line)
+    command = (f"ctcgen tune {args.file} --scenario {args.scenario} --margin {margin:g} "
+               f"--{args.mode.replace('_', '-')} --tolerance {tolerance:g}")
+    if args.json:
+        result.write_json(args.json, robot=desc.name, description=args.file,
+                          scenario=args.scenario)
+        print(f"wrote {args.json}")
+    if args.write_overlay:
+        result.write_overlay(args.write_overlay, command)
+        print(f"wrote {args.write_overlay}")
+    if args.plot:
+        result.plot(args.plot, f"{desc.name}: peak effort against the settling time "
+                               f"({Path(args.scenario).name})")
+        print(f"wrote {args.plot}")
     return 0
 
 

@@ -43,7 +43,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
                                   "templates")),
     ("bindings", ("bindings", "bindings.build", "bindings.kernel")),
     ("pipeline", ("pipeline",)),
-    ("commands", ("verify", "simulate", "animate", "show", "excite", "identify", "cli")),
+    ("commands", ("verify", "simulate", "animate", "show", "excite", "identify", "tune", "cli")),
 ]
 #: Folders of the modules outside generator/ (the first part of their name).
 FOLDERS = {"bindings": "bindings", "templates": "templates"}
