@@ -545,6 +545,8 @@ def _simulate(args: argparse.Namespace) -> int:
 
 
 def _tune(args: argparse.Namespace) -> int:
+    import dataclasses
+
     from ctcgen.bindings.kernel import load_kernel
 
     from .pipeline import build, default_out_dir
@@ -576,13 +578,19 @@ def _tune(args: argparse.Namespace) -> int:
     out = check_output_dir(out or default_out_dir(desc))
     with writing_into(out), _kernel_needed("tune"):
         build(args.file, out, quiet=args.quiet, **opts)
-    result = tune(load_kernel(out), scenario, desc, margin=margin, mode=args.mode,
+    kernel = load_kernel(out)
+    result = tune(kernel, scenario, desc, margin=margin, mode=args.mode,
                   tolerance=tolerance, curves=bool(args.plot),
                   progress=Progress(args.quiet))
     for line in result.lines():
         print(line)
+    # the tuned settling times at the scenario's control rate (drift, stability)
+    _rate_report(desc, kernel, args, dataclasses.replace(
+        scenario, settling_time=tuple(float(t) for t in result.settling_time)))
     command = (f"ctcgen tune {args.file} --scenario {args.scenario} --margin {margin:g} "
                f"--{args.mode.replace('_', '-')} --tolerance {tolerance:g}")
+    figure = result.figure(f"{desc.name}: peak effort against the settling time "
+                           f"({Path(args.scenario).name})") if args.plot else None
     if args.json:
         result.write_json(args.json, robot=desc.name, description=args.file,
                           scenario=args.scenario)
@@ -590,9 +598,11 @@ def _tune(args: argparse.Namespace) -> int:
     if args.write_overlay:
         result.write_overlay(args.write_overlay, command)
         print(f"wrote {args.write_overlay}")
-    if args.plot:
-        result.plot(args.plot, f"{desc.name}: peak effort against the settling time "
-                               f"({Path(args.scenario).name})")
+    if figure is not None:
+        from .files import atomic_write
+
+        atomic_write(args.plot, lambda fh: figure.savefig(
+            fh, format=Path(args.plot).suffix[1:] or "png"), binary=True)
         print(f"wrote {args.plot}")
     return 0
 

@@ -29,6 +29,7 @@ PUBLIC = {
     "load_scenario": ("ctcgen.scenario", "load_scenario"),
     "excite": ("ctcgen.excite", "excite"),
     "identify": ("ctcgen.identify", "identify"),
+    "tune": ("ctcgen.tune", "tune"),
 }
 
 
