@@ -30,8 +30,8 @@ Two modes:
   stop there; repeated until none can. Then coordinate descent (each T_i in q order as
   short as every cap allows, the others fixed) until a whole sweep changes none, which
   makes the property above exact. Both steps only shorten, so no T_i ends longer than
-  the common answer, and the joints that bind it stay at it. Joints without a limit
-  keep the scenario's (else the description's) T_s.
+  the common answer. Joints without a limit keep the scenario's (else the
+  description's) T_s.
 
 Each one-dimensional problem: from a starting T, double T until the effort is within
 the cap (at most MAX_DOUBLINGS times; beyond, the reference is reported as
@@ -40,12 +40,14 @@ control periods: below ~5 the sampled loop is unstable, at 10 its settling time
 drifts by 1 %); then shrink the bracket [over the cap, within it] until it is
 narrower than the tolerance (absolute, default 1 ms). The bracket is shrunk by
 interpolating log(peak / cap) linearly in log T (the effort of a step goes as 1/T^2,
-so one or two estimates land within the tolerance) and probing half a tolerance on
-the far side of each estimate, with a bisection whenever a step fails to halve it.
-The effort need not be monotone in T: the answer is the lower end of a bracket whose
-upper end, and every scanned T above it, are within the caps; a feasible island below
-a scanned T that is over the cap is not looked for. Every answer is the settling time
-of a simulation that was run, and the peaks reported are that simulation's.
+so one or two estimates land within the tolerance) and probing half a tolerance past
+each estimate, alternately on either side, with a bisection whenever two steps
+together fail to halve it. The effort need not be monotone in T: the answer is the
+upper end of the last bracket (within the caps, its lower end less than a tolerance
+below it over them), and every T scanned above it was within the caps too; a
+feasible island below the first scanned T that is over them is not looked for.
+Every answer is the settling time of a simulation that was run, and the peaks
+reported are that simulation's.
 
 Before any search, the reference itself is checked: with zero tracking error the law's
 effort is the inverse dynamics of (q_ref, qd_ref, qdd_ref) (gravity, friction and the
@@ -59,7 +61,7 @@ import math
 import os
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -310,6 +312,8 @@ class _Runner:
     def __call__(self, settling_time: Sequence[float] | np.ndarray) -> Evaluation:
         from ctcgen.bindings.kernel import KernelError
 
+        from .simulate import DIVERGED, SINGULAR
+
         key = tuple(float(v) for v in settling_time)
         hit = self.cache.get(key)
         if hit is not None:
@@ -322,7 +326,9 @@ class _Runner:
                                     control_every=sc.control_every,
                                     integrator=self.integrator, saturate=False)
             diverged = not bool(np.isfinite(u).all())
-        except KernelError:
+        except KernelError as exc:  # the state blew up: infinite effort
+            if exc.code not in (SINGULAR, DIVERGED):
+                raise
             u, diverged = None, True
         if diverged or u is None:
             ev = Evaluation(key, np.full(k.nq, np.inf), np.full(k.nq, np.nan), True)
@@ -342,7 +348,6 @@ class _Bracket:
     T: float
     good: Evaluation
     bad: Evaluation | None = None
-    notes: list[str] = field(default_factory=list)
 
 
 def _excess(ev: Evaluation, cap: np.ndarray, joints: Sequence[int]) -> float:

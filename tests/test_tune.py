@@ -31,6 +31,7 @@ from ctcgen.tune import (
     TuneError,
     _excess,
     _infeasible,
+    _Runner,
     _smallest,
     tune,
 )
@@ -105,13 +106,10 @@ def test_arm(built, mode: str) -> None:
         assert len(set(result.settling_time)) == 1
         assert len(set(result.binding_joint)) == 1
         return
-    # per joint: no T_i longer than the common answer, the joint binding that one
-    # stays at it, and no T_i can be shortened by the tolerance alone: its binding
-    # joint goes over its cap
+    # per joint: no T_i longer than the common answer, and no T_i can be shortened by
+    # the tolerance alone: its binding joint goes over its cap
     common = tune(kernel, scenario, desc, mode="common")
     assert np.all(result.settling_time <= common.settling_time)
-    b = desc.joint_names.index(common.binding_joint[0])
-    assert result.settling_time[b] == common.settling_time[b]
     assert len(set(result.settling_time)) > 1
     for i in range(desc.nq):
         ts = np.array(result.settling_time)
@@ -404,3 +402,13 @@ def test_api_checks_its_options(built) -> None:
                          ({"tolerance": -1.0}, "--tolerance")):
         with pytest.raises(UsageError, match=text):
             ctcgen.tune(kernel, scenario, desc, **kwargs)
+
+
+def test_a_run_that_diverges_counts_as_infinite_effort(built) -> None:
+    """T_s = 1 ms at dt = 1 ms (w0 dt = 5.8, far below the floor of 10 control
+    periods): the sampled loop is unstable and the C loop stops with
+    NAME_ERR_DIVERGED; the runner reports infinite peaks, not an error."""
+    kernel, _, scenario = _setup(built, "pendulum", PENDULUM_SCENARIO)
+    ev = _Runner(kernel, scenario)([0.001])
+    assert ev.diverged and ev.peak[0] == math.inf
+    assert not _Runner(kernel, scenario)([1.0]).diverged
