@@ -855,10 +855,12 @@ def markdown(results: dict) -> str:
     clones = {r["clones"] for r in results.values()}
     out = [f"### Kernel speed (`--clones {', '.join(sorted(clones))}`)", "",
            "ns per call: median (min-max) over interleaved batches; ratio: median of the "
-           "per-batch ratios ours / Pinocchio; peer: Pinocchio's library (`libpinocchio_"
-           "default`) or the C its CodeGen classes generate (codegen, gcc -O2).", "",
-           "| robot | ours | ns | peer | Pinocchio | ns | ratio | target |",
-           "|---|---|---:|---|---|---:|---:|---|"]
+           "per-batch ratios ours / Pinocchio; min ratio: fastest batch over fastest "
+           "batch (the figure least disturbed by other load on the machine); peer: "
+           "Pinocchio's library (`libpinocchio_default`) or the C its CodeGen classes "
+           "generate (codegen, gcc -O2).", "",
+           "| robot | ours | ns | peer | Pinocchio | ns | ratio | min ratio | target |",
+           "|---|---|---:|---|---|---:|---:|---:|---|"]
     for robot, r in results.items():
         for row in sorted(r["speed"], key=lambda row: ORDER.index(row["ours"])):
             a, b, target = row["ours_ns"], row["peer_ns"], row["target"]
@@ -867,7 +869,7 @@ def markdown(results: dict) -> str:
             out.append(f"| {robot} ({r['nq']}) | {row['ours']} | {a[0]:.0f} ({a[1]:.0f}-"
                        f"{a[2]:.0f}) | {row.get('kind', 'library')} | {row['peer']} | "
                        f"{b[0]:.0f} ({b[1]:.0f}-{b[2]:.0f}) | {row['ratio']:.3f} | "
-                       f"{verdict} |")
+                       f"{a[1] / b[1]:.3f} | {verdict} |")
     out += ["", "Where Pinocchio's library offers alternatives, each was timed (median ns); "
                 "the faster is the peer above:", "", "| robot | function | alternatives |",
             "|---|---|---|"]
