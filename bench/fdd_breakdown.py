@@ -71,9 +71,9 @@ int main(int argc, char **argv) {
           case 3: @NAME@_forward_dynamics_derivatives(Q[p], QD[p], U[p], d1, d2, d3); break;
           default:
             memcpy(d2, d1, sizeof d2);
-            @NAME@_cholesky_solve(L[p], d2, N);
-            @NAME@_cholesky_solve(L[p], d2, N);
-            @NAME@_cholesky_solve(L[p], d2, N);
+            @NAME@_cholesky_solve_matrix(L[p], d2);
+            @NAME@_cholesky_solve_matrix(L[p], d2);
+            @NAME@_cholesky_solve_matrix(L[p], d2);
         }
         sink = d1[0] + d2[0];
       }

@@ -295,7 +295,26 @@ def tree(desc: RobotDescription) -> dict[str, Any]:
 
     parents = [b.parent for b in merged_bodies(desc)]
     return {"parents": parents,
-            "branched": any(p != i - 1 for i, p in enumerate(parents))}
+            "branched": any(p != i - 1 for i, p in enumerate(parents)),
+            "blocks": (b := blocks(parents)),
+            "subtrees": 1 if b is None else len({tuple(x) for x in b})}
+
+
+def blocks(parents: list[int]) -> list[list[int]] | None:
+    """Where the joints hang from the base in more than one subtree (a hand's fingers,
+    a dual-arm torso's arms and head), M and M^-1 are block diagonal, one block per
+    subtree: per joint, the [first, end) range of its subtree's indices (contiguous, the
+    joints being in depth-first order); None for a single subtree. The forward-dynamics
+    derivatives' solves skip the columns outside a row's block, which stay 0."""
+    root: list[int] = []
+    for i, p in enumerate(parents):
+        root.append(i if p < 0 else root[p])
+    if len(set(root)) < 2:
+        return None
+    span = {r: [root.index(r), len(root) - root[::-1].index(r)] for r in set(root)}
+    if any(root[i] != r for r, (a, b) in span.items() for i in range(a, b)):
+        return None  # not contiguous (not depth-first order): no blocks
+    return [span[r] for r in root]
 
 
 def runtime_params(desc: RobotDescription, kernels: KernelSet, real: str) -> dict[str, Any]:

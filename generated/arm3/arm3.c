@@ -6482,28 +6482,47 @@ static int arm3_cholesky(double A[ARM3_NQ * ARM3_NQ]) {
   return ARM3_OK;
 }
 
-/* Solve L L^T X = B in place (X overwrites B) for n right-hand sides: B is NQ x n,
- * row-major (n = 1: a vector; the inner loops run along its rows), L from
- * arm3_cholesky. */
+/* Solve L L^T x = b in place (x overwrites b), L from arm3_cholesky. */
 static void arm3_cholesky_solve(const double L[ARM3_NQ * ARM3_NQ],
-                                      double X[], int n) {
-  int i, k, c;
+                                      double x[ARM3_NQ]) {
+  int i, k;
   for (i = 0; i < ARM3_NQ; ++i) {
     for (k = 0; k < i; ++k)
-      for (c = 0; c < n; ++c) X[i * n + c] -= L[i * ARM3_NQ + k] * X[k * n + c];
-    for (c = 0; c < n; ++c) X[i * n + c] /= L[i * ARM3_NQ + i];
+      x[i] -= L[i * ARM3_NQ + k] * x[k];
+    x[i] /= L[i * ARM3_NQ + i];
   }
   for (i = ARM3_NQ - 1; i >= 0; --i) {
     for (k = i + 1; k < ARM3_NQ; ++k)
-      for (c = 0; c < n; ++c) X[i * n + c] -= L[k * ARM3_NQ + i] * X[k * n + c];
-    for (c = 0; c < n; ++c) X[i * n + c] /= L[i * ARM3_NQ + i];
+      x[i] -= L[k * ARM3_NQ + i] * x[k];
+    x[i] /= L[i * ARM3_NQ + i];
   }
 }
+
+/* The same for NQ right-hand sides at once: X (NQ x NQ, row-major) overwrites B; the
+ * inner loops run along its rows, and multiply by the reciprocals of L's diagonal
+ * (the results differ from NQ vector solves at roundoff level). */
+static void arm3_cholesky_solve_matrix(const double L[ARM3_NQ * ARM3_NQ],
+                                             double X[ARM3_NQ * ARM3_NQ]) {
+  double r[ARM3_NQ]; /* 1 / L's diagonal: NQ divisions instead of 2 NQ^2 */
+  int i, k, c;
+  for (i = 0; i < ARM3_NQ; ++i) r[i] = 1.0 / L[i * ARM3_NQ + i];
+  for (i = 0; i < ARM3_NQ; ++i) {
+    for (k = 0; k < i; ++k)
+      for (c = 0; c < ARM3_NQ; ++c) X[i * ARM3_NQ + c] -= L[i * ARM3_NQ + k] * X[k * ARM3_NQ + c];
+    for (c = 0; c < ARM3_NQ; ++c) X[i * ARM3_NQ + c] *= r[i];
+  }
+  for (i = ARM3_NQ - 1; i >= 0; --i) {
+    for (k = i + 1; k < ARM3_NQ; ++k)
+      for (c = 0; c < ARM3_NQ; ++c) X[i * ARM3_NQ + c] -= L[k * ARM3_NQ + i] * X[k * ARM3_NQ + c];
+    for (c = 0; c < ARM3_NQ; ++c) X[i * ARM3_NQ + c] *= r[i];
+  }
+}
+
 /* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
  * positive definite A, overwritten by its factor. */
 static int arm3_solve_spd(double A[ARM3_NQ * ARM3_NQ], double b[ARM3_NQ]) {
   if (arm3_cholesky(A) != ARM3_OK) return ARM3_ERR_SINGULAR;
-  arm3_cholesky_solve(A, b, 1);
+  arm3_cholesky_solve(A, b);
   return ARM3_OK;
 }
 
@@ -6647,7 +6666,7 @@ int arm3_forward_dynamics_derivatives(const double q[ARM3_NQ], const double qd[A
     return ARM3_ERR_SINGULAR;
   }
   for (i = 0; i < ARM3_NQ; ++i) y[i] = u[i] - y[i];
-  arm3_cholesky_solve(L, y, 1);
+  arm3_cholesky_solve(L, y);
   /* du/dq and du/dqd of the inverse dynamics at (q, qd, qdd) */
   arg[0] = q;
   arg[1] = qd;
@@ -6663,9 +6682,9 @@ int arm3_forward_dynamics_derivatives(const double q[ARM3_NQ], const double qd[A
     M_inv[i] = 0.0;
   }
   for (i = 0; i < ARM3_NQ; ++i) M_inv[i * ARM3_NQ + i] = 1.0;
-  arm3_cholesky_solve(L, dqdd_dq, ARM3_NQ);
-  arm3_cholesky_solve(L, dqdd_dqd, ARM3_NQ);
-  arm3_cholesky_solve(L, M_inv, ARM3_NQ);
+  arm3_cholesky_solve_matrix(L, dqdd_dq);
+  arm3_cholesky_solve_matrix(L, dqdd_dqd);
+  arm3_cholesky_solve_matrix(L, M_inv);
   return ARM3_OK;
 }
 

@@ -43,28 +43,27 @@ static int arm3_cholesky(double A[ARM3_NQ * ARM3_NQ]) {
   return ARM3_OK;
 }
 
-/* Solve L L^T X = B in place (X overwrites B) for n right-hand sides: B is NQ x n,
- * row-major (n = 1: a vector; the inner loops run along its rows), L from
- * arm3_cholesky. */
+/* Solve L L^T x = b in place (x overwrites b), L from arm3_cholesky. */
 static void arm3_cholesky_solve(const double L[ARM3_NQ * ARM3_NQ],
-                                      double X[], int n) {
-  int i, k, c;
+                                      double x[ARM3_NQ]) {
+  int i, k;
   for (i = 0; i < ARM3_NQ; ++i) {
     for (k = 0; k < i; ++k)
-      for (c = 0; c < n; ++c) X[i * n + c] -= L[i * ARM3_NQ + k] * X[k * n + c];
-    for (c = 0; c < n; ++c) X[i * n + c] /= L[i * ARM3_NQ + i];
+      x[i] -= L[i * ARM3_NQ + k] * x[k];
+    x[i] /= L[i * ARM3_NQ + i];
   }
   for (i = ARM3_NQ - 1; i >= 0; --i) {
     for (k = i + 1; k < ARM3_NQ; ++k)
-      for (c = 0; c < n; ++c) X[i * n + c] -= L[k * ARM3_NQ + i] * X[k * n + c];
-    for (c = 0; c < n; ++c) X[i * n + c] /= L[i * ARM3_NQ + i];
+      x[i] -= L[k * ARM3_NQ + i] * x[k];
+    x[i] /= L[i * ARM3_NQ + i];
   }
 }
+
 /* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
  * positive definite A, overwritten by its factor. */
 static int arm3_solve_spd(double A[ARM3_NQ * ARM3_NQ], double b[ARM3_NQ]) {
   if (arm3_cholesky(A) != ARM3_OK) return ARM3_ERR_SINGULAR;
-  arm3_cholesky_solve(A, b, 1);
+  arm3_cholesky_solve(A, b);
   return ARM3_OK;
 }
 

@@ -1038,28 +1038,47 @@ static int double_pendulum_cholesky(double A[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULU
   return DOUBLE_PENDULUM_OK;
 }
 
-/* Solve L L^T X = B in place (X overwrites B) for n right-hand sides: B is NQ x n,
- * row-major (n = 1: a vector; the inner loops run along its rows), L from
- * double_pendulum_cholesky. */
+/* Solve L L^T x = b in place (x overwrites b), L from double_pendulum_cholesky. */
 static void double_pendulum_cholesky_solve(const double L[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ],
-                                      double X[], int n) {
-  int i, k, c;
+                                      double x[DOUBLE_PENDULUM_NQ]) {
+  int i, k;
   for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
     for (k = 0; k < i; ++k)
-      for (c = 0; c < n; ++c) X[i * n + c] -= L[i * DOUBLE_PENDULUM_NQ + k] * X[k * n + c];
-    for (c = 0; c < n; ++c) X[i * n + c] /= L[i * DOUBLE_PENDULUM_NQ + i];
+      x[i] -= L[i * DOUBLE_PENDULUM_NQ + k] * x[k];
+    x[i] /= L[i * DOUBLE_PENDULUM_NQ + i];
   }
   for (i = DOUBLE_PENDULUM_NQ - 1; i >= 0; --i) {
     for (k = i + 1; k < DOUBLE_PENDULUM_NQ; ++k)
-      for (c = 0; c < n; ++c) X[i * n + c] -= L[k * DOUBLE_PENDULUM_NQ + i] * X[k * n + c];
-    for (c = 0; c < n; ++c) X[i * n + c] /= L[i * DOUBLE_PENDULUM_NQ + i];
+      x[i] -= L[k * DOUBLE_PENDULUM_NQ + i] * x[k];
+    x[i] /= L[i * DOUBLE_PENDULUM_NQ + i];
   }
 }
+
+/* The same for NQ right-hand sides at once: X (NQ x NQ, row-major) overwrites B; the
+ * inner loops run along its rows, and multiply by the reciprocals of L's diagonal
+ * (the results differ from NQ vector solves at roundoff level). */
+static void double_pendulum_cholesky_solve_matrix(const double L[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ],
+                                             double X[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ]) {
+  double r[DOUBLE_PENDULUM_NQ]; /* 1 / L's diagonal: NQ divisions instead of 2 NQ^2 */
+  int i, k, c;
+  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) r[i] = 1.0 / L[i * DOUBLE_PENDULUM_NQ + i];
+  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
+    for (k = 0; k < i; ++k)
+      for (c = 0; c < DOUBLE_PENDULUM_NQ; ++c) X[i * DOUBLE_PENDULUM_NQ + c] -= L[i * DOUBLE_PENDULUM_NQ + k] * X[k * DOUBLE_PENDULUM_NQ + c];
+    for (c = 0; c < DOUBLE_PENDULUM_NQ; ++c) X[i * DOUBLE_PENDULUM_NQ + c] *= r[i];
+  }
+  for (i = DOUBLE_PENDULUM_NQ - 1; i >= 0; --i) {
+    for (k = i + 1; k < DOUBLE_PENDULUM_NQ; ++k)
+      for (c = 0; c < DOUBLE_PENDULUM_NQ; ++c) X[i * DOUBLE_PENDULUM_NQ + c] -= L[k * DOUBLE_PENDULUM_NQ + i] * X[k * DOUBLE_PENDULUM_NQ + c];
+    for (c = 0; c < DOUBLE_PENDULUM_NQ; ++c) X[i * DOUBLE_PENDULUM_NQ + c] *= r[i];
+  }
+}
+
 /* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
  * positive definite A, overwritten by its factor. */
 static int double_pendulum_solve_spd(double A[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ], double b[DOUBLE_PENDULUM_NQ]) {
   if (double_pendulum_cholesky(A) != DOUBLE_PENDULUM_OK) return DOUBLE_PENDULUM_ERR_SINGULAR;
-  double_pendulum_cholesky_solve(A, b, 1);
+  double_pendulum_cholesky_solve(A, b);
   return DOUBLE_PENDULUM_OK;
 }
 
@@ -1203,7 +1222,7 @@ int double_pendulum_forward_dynamics_derivatives(const double q[DOUBLE_PENDULUM_
     return DOUBLE_PENDULUM_ERR_SINGULAR;
   }
   for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) y[i] = u[i] - y[i];
-  double_pendulum_cholesky_solve(L, y, 1);
+  double_pendulum_cholesky_solve(L, y);
   /* du/dq and du/dqd of the inverse dynamics at (q, qd, qdd) */
   arg[0] = q;
   arg[1] = qd;
@@ -1219,9 +1238,9 @@ int double_pendulum_forward_dynamics_derivatives(const double q[DOUBLE_PENDULUM_
     M_inv[i] = 0.0;
   }
   for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) M_inv[i * DOUBLE_PENDULUM_NQ + i] = 1.0;
-  double_pendulum_cholesky_solve(L, dqdd_dq, DOUBLE_PENDULUM_NQ);
-  double_pendulum_cholesky_solve(L, dqdd_dqd, DOUBLE_PENDULUM_NQ);
-  double_pendulum_cholesky_solve(L, M_inv, DOUBLE_PENDULUM_NQ);
+  double_pendulum_cholesky_solve_matrix(L, dqdd_dq);
+  double_pendulum_cholesky_solve_matrix(L, dqdd_dqd);
+  double_pendulum_cholesky_solve_matrix(L, M_inv);
   return DOUBLE_PENDULUM_OK;
 }
 

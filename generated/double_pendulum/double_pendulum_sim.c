@@ -44,28 +44,27 @@ static int double_pendulum_cholesky(double A[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULU
   return DOUBLE_PENDULUM_OK;
 }
 
-/* Solve L L^T X = B in place (X overwrites B) for n right-hand sides: B is NQ x n,
- * row-major (n = 1: a vector; the inner loops run along its rows), L from
- * double_pendulum_cholesky. */
+/* Solve L L^T x = b in place (x overwrites b), L from double_pendulum_cholesky. */
 static void double_pendulum_cholesky_solve(const double L[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ],
-                                      double X[], int n) {
-  int i, k, c;
+                                      double x[DOUBLE_PENDULUM_NQ]) {
+  int i, k;
   for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
     for (k = 0; k < i; ++k)
-      for (c = 0; c < n; ++c) X[i * n + c] -= L[i * DOUBLE_PENDULUM_NQ + k] * X[k * n + c];
-    for (c = 0; c < n; ++c) X[i * n + c] /= L[i * DOUBLE_PENDULUM_NQ + i];
+      x[i] -= L[i * DOUBLE_PENDULUM_NQ + k] * x[k];
+    x[i] /= L[i * DOUBLE_PENDULUM_NQ + i];
   }
   for (i = DOUBLE_PENDULUM_NQ - 1; i >= 0; --i) {
     for (k = i + 1; k < DOUBLE_PENDULUM_NQ; ++k)
-      for (c = 0; c < n; ++c) X[i * n + c] -= L[k * DOUBLE_PENDULUM_NQ + i] * X[k * n + c];
-    for (c = 0; c < n; ++c) X[i * n + c] /= L[i * DOUBLE_PENDULUM_NQ + i];
+      x[i] -= L[k * DOUBLE_PENDULUM_NQ + i] * x[k];
+    x[i] /= L[i * DOUBLE_PENDULUM_NQ + i];
   }
 }
+
 /* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
  * positive definite A, overwritten by its factor. */
 static int double_pendulum_solve_spd(double A[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ], double b[DOUBLE_PENDULUM_NQ]) {
   if (double_pendulum_cholesky(A) != DOUBLE_PENDULUM_OK) return DOUBLE_PENDULUM_ERR_SINGULAR;
-  double_pendulum_cholesky_solve(A, b, 1);
+  double_pendulum_cholesky_solve(A, b);
   return DOUBLE_PENDULUM_OK;
 }
 

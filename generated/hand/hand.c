@@ -9389,28 +9389,47 @@ static int hand_cholesky(double A[HAND_NQ * HAND_NQ]) {
   return HAND_OK;
 }
 
-/* Solve L^T L X = B in place (X overwrites B) for n right-hand sides: B is NQ x n,
- * row-major (n = 1: a vector; the inner loops run along its rows), L from
- * hand_cholesky. */
+/* Solve L^T L x = b in place (x overwrites b), L from hand_cholesky. */
 static void hand_cholesky_solve(const double L[HAND_NQ * HAND_NQ],
-                                      double X[], int n) {
-  int i, k, c;
+                                      double x[HAND_NQ]) {
+  int i, k;
   for (k = HAND_NQ - 1; k >= 0; --k) {
-    for (c = 0; c < n; ++c) X[k * n + c] /= L[k * HAND_NQ + k];
+    x[k] /= L[k * HAND_NQ + k];
     for (i = hand_parent[k]; i >= 0; i = hand_parent[i])
-      for (c = 0; c < n; ++c) X[i * n + c] -= L[k * HAND_NQ + i] * X[k * n + c];
+      x[i] -= L[k * HAND_NQ + i] * x[k];
   }
   for (k = 0; k < HAND_NQ; ++k) {
     for (i = hand_parent[k]; i >= 0; i = hand_parent[i])
-      for (c = 0; c < n; ++c) X[k * n + c] -= L[k * HAND_NQ + i] * X[i * n + c];
-    for (c = 0; c < n; ++c) X[k * n + c] /= L[k * HAND_NQ + k];
+      x[k] -= L[k * HAND_NQ + i] * x[i];
+    x[k] /= L[k * HAND_NQ + k];
   }
 }
+
+/* The same for NQ right-hand sides at once: X (NQ x NQ, row-major) overwrites B; the
+ * inner loops run along its rows, and multiply by the reciprocals of L's diagonal
+ * (the results differ from NQ vector solves at roundoff level). */
+static void hand_cholesky_solve_matrix(const double L[HAND_NQ * HAND_NQ],
+                                             double X[HAND_NQ * HAND_NQ]) {
+  double r[HAND_NQ]; /* 1 / L's diagonal: NQ divisions instead of 2 NQ^2 */
+  int i, k, c;
+  for (i = 0; i < HAND_NQ; ++i) r[i] = 1.0 / L[i * HAND_NQ + i];
+  for (k = HAND_NQ - 1; k >= 0; --k) {
+    for (c = 0; c < HAND_NQ; ++c) X[k * HAND_NQ + c] *= r[k];
+    for (i = hand_parent[k]; i >= 0; i = hand_parent[i])
+      for (c = 0; c < HAND_NQ; ++c) X[i * HAND_NQ + c] -= L[k * HAND_NQ + i] * X[k * HAND_NQ + c];
+  }
+  for (k = 0; k < HAND_NQ; ++k) {
+    for (i = hand_parent[k]; i >= 0; i = hand_parent[i])
+      for (c = 0; c < HAND_NQ; ++c) X[k * HAND_NQ + c] -= L[k * HAND_NQ + i] * X[i * HAND_NQ + c];
+    for (c = 0; c < HAND_NQ; ++c) X[k * HAND_NQ + c] *= r[k];
+  }
+}
+
 /* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
  * positive definite A, overwritten by its factor. */
 static int hand_solve_spd(double A[HAND_NQ * HAND_NQ], double b[HAND_NQ]) {
   if (hand_cholesky(A) != HAND_OK) return HAND_ERR_SINGULAR;
-  hand_cholesky_solve(A, b, 1);
+  hand_cholesky_solve(A, b);
   return HAND_OK;
 }
 
@@ -9554,7 +9573,7 @@ int hand_forward_dynamics_derivatives(const double q[HAND_NQ], const double qd[H
     return HAND_ERR_SINGULAR;
   }
   for (i = 0; i < HAND_NQ; ++i) y[i] = u[i] - y[i];
-  hand_cholesky_solve(L, y, 1);
+  hand_cholesky_solve(L, y);
   /* du/dq and du/dqd of the inverse dynamics at (q, qd, qdd) */
   arg[0] = q;
   arg[1] = qd;
@@ -9570,9 +9589,9 @@ int hand_forward_dynamics_derivatives(const double q[HAND_NQ], const double qd[H
     M_inv[i] = 0.0;
   }
   for (i = 0; i < HAND_NQ; ++i) M_inv[i * HAND_NQ + i] = 1.0;
-  hand_cholesky_solve(L, dqdd_dq, HAND_NQ);
-  hand_cholesky_solve(L, dqdd_dqd, HAND_NQ);
-  hand_cholesky_solve(L, M_inv, HAND_NQ);
+  hand_cholesky_solve_matrix(L, dqdd_dq);
+  hand_cholesky_solve_matrix(L, dqdd_dqd);
+  hand_cholesky_solve_matrix(L, M_inv);
   return HAND_OK;
 }
 

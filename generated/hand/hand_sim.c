@@ -47,28 +47,27 @@ static int hand_cholesky(double A[HAND_NQ * HAND_NQ]) {
   return HAND_OK;
 }
 
-/* Solve L^T L X = B in place (X overwrites B) for n right-hand sides: B is NQ x n,
- * row-major (n = 1: a vector; the inner loops run along its rows), L from
- * hand_cholesky. */
+/* Solve L^T L x = b in place (x overwrites b), L from hand_cholesky. */
 static void hand_cholesky_solve(const double L[HAND_NQ * HAND_NQ],
-                                      double X[], int n) {
-  int i, k, c;
+                                      double x[HAND_NQ]) {
+  int i, k;
   for (k = HAND_NQ - 1; k >= 0; --k) {
-    for (c = 0; c < n; ++c) X[k * n + c] /= L[k * HAND_NQ + k];
+    x[k] /= L[k * HAND_NQ + k];
     for (i = hand_parent[k]; i >= 0; i = hand_parent[i])
-      for (c = 0; c < n; ++c) X[i * n + c] -= L[k * HAND_NQ + i] * X[k * n + c];
+      x[i] -= L[k * HAND_NQ + i] * x[k];
   }
   for (k = 0; k < HAND_NQ; ++k) {
     for (i = hand_parent[k]; i >= 0; i = hand_parent[i])
-      for (c = 0; c < n; ++c) X[k * n + c] -= L[k * HAND_NQ + i] * X[i * n + c];
-    for (c = 0; c < n; ++c) X[k * n + c] /= L[k * HAND_NQ + k];
+      x[k] -= L[k * HAND_NQ + i] * x[i];
+    x[k] /= L[k * HAND_NQ + k];
   }
 }
+
 /* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
  * positive definite A, overwritten by its factor. */
 static int hand_solve_spd(double A[HAND_NQ * HAND_NQ], double b[HAND_NQ]) {
   if (hand_cholesky(A) != HAND_OK) return HAND_ERR_SINGULAR;
-  hand_cholesky_solve(A, b, 1);
+  hand_cholesky_solve(A, b);
   return HAND_OK;
 }
 

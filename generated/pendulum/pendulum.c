@@ -294,28 +294,47 @@ static int pendulum_cholesky(double A[PENDULUM_NQ * PENDULUM_NQ]) {
   return PENDULUM_OK;
 }
 
-/* Solve L L^T X = B in place (X overwrites B) for n right-hand sides: B is NQ x n,
- * row-major (n = 1: a vector; the inner loops run along its rows), L from
- * pendulum_cholesky. */
+/* Solve L L^T x = b in place (x overwrites b), L from pendulum_cholesky. */
 static void pendulum_cholesky_solve(const double L[PENDULUM_NQ * PENDULUM_NQ],
-                                      double X[], int n) {
-  int i, k, c;
+                                      double x[PENDULUM_NQ]) {
+  int i, k;
   for (i = 0; i < PENDULUM_NQ; ++i) {
     for (k = 0; k < i; ++k)
-      for (c = 0; c < n; ++c) X[i * n + c] -= L[i * PENDULUM_NQ + k] * X[k * n + c];
-    for (c = 0; c < n; ++c) X[i * n + c] /= L[i * PENDULUM_NQ + i];
+      x[i] -= L[i * PENDULUM_NQ + k] * x[k];
+    x[i] /= L[i * PENDULUM_NQ + i];
   }
   for (i = PENDULUM_NQ - 1; i >= 0; --i) {
     for (k = i + 1; k < PENDULUM_NQ; ++k)
-      for (c = 0; c < n; ++c) X[i * n + c] -= L[k * PENDULUM_NQ + i] * X[k * n + c];
-    for (c = 0; c < n; ++c) X[i * n + c] /= L[i * PENDULUM_NQ + i];
+      x[i] -= L[k * PENDULUM_NQ + i] * x[k];
+    x[i] /= L[i * PENDULUM_NQ + i];
   }
 }
+
+/* The same for NQ right-hand sides at once: X (NQ x NQ, row-major) overwrites B; the
+ * inner loops run along its rows, and multiply by the reciprocals of L's diagonal
+ * (the results differ from NQ vector solves at roundoff level). */
+static void pendulum_cholesky_solve_matrix(const double L[PENDULUM_NQ * PENDULUM_NQ],
+                                             double X[PENDULUM_NQ * PENDULUM_NQ]) {
+  double r[PENDULUM_NQ]; /* 1 / L's diagonal: NQ divisions instead of 2 NQ^2 */
+  int i, k, c;
+  for (i = 0; i < PENDULUM_NQ; ++i) r[i] = 1.0 / L[i * PENDULUM_NQ + i];
+  for (i = 0; i < PENDULUM_NQ; ++i) {
+    for (k = 0; k < i; ++k)
+      for (c = 0; c < PENDULUM_NQ; ++c) X[i * PENDULUM_NQ + c] -= L[i * PENDULUM_NQ + k] * X[k * PENDULUM_NQ + c];
+    for (c = 0; c < PENDULUM_NQ; ++c) X[i * PENDULUM_NQ + c] *= r[i];
+  }
+  for (i = PENDULUM_NQ - 1; i >= 0; --i) {
+    for (k = i + 1; k < PENDULUM_NQ; ++k)
+      for (c = 0; c < PENDULUM_NQ; ++c) X[i * PENDULUM_NQ + c] -= L[k * PENDULUM_NQ + i] * X[k * PENDULUM_NQ + c];
+    for (c = 0; c < PENDULUM_NQ; ++c) X[i * PENDULUM_NQ + c] *= r[i];
+  }
+}
+
 /* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
  * positive definite A, overwritten by its factor. */
 static int pendulum_solve_spd(double A[PENDULUM_NQ * PENDULUM_NQ], double b[PENDULUM_NQ]) {
   if (pendulum_cholesky(A) != PENDULUM_OK) return PENDULUM_ERR_SINGULAR;
-  pendulum_cholesky_solve(A, b, 1);
+  pendulum_cholesky_solve(A, b);
   return PENDULUM_OK;
 }
 
@@ -453,7 +472,7 @@ int pendulum_forward_dynamics_derivatives(const double q[PENDULUM_NQ], const dou
     return PENDULUM_ERR_SINGULAR;
   }
   for (i = 0; i < PENDULUM_NQ; ++i) y[i] = u[i] - y[i];
-  pendulum_cholesky_solve(L, y, 1);
+  pendulum_cholesky_solve(L, y);
   /* du/dq and du/dqd of the inverse dynamics at (q, qd, qdd) */
   arg[0] = q;
   arg[1] = qd;
@@ -469,9 +488,9 @@ int pendulum_forward_dynamics_derivatives(const double q[PENDULUM_NQ], const dou
     M_inv[i] = 0.0;
   }
   for (i = 0; i < PENDULUM_NQ; ++i) M_inv[i * PENDULUM_NQ + i] = 1.0;
-  pendulum_cholesky_solve(L, dqdd_dq, PENDULUM_NQ);
-  pendulum_cholesky_solve(L, dqdd_dqd, PENDULUM_NQ);
-  pendulum_cholesky_solve(L, M_inv, PENDULUM_NQ);
+  pendulum_cholesky_solve_matrix(L, dqdd_dq);
+  pendulum_cholesky_solve_matrix(L, dqdd_dqd);
+  pendulum_cholesky_solve_matrix(L, M_inv);
   return PENDULUM_OK;
 }
 

@@ -43,28 +43,27 @@ static int pendulum_cholesky(double A[PENDULUM_NQ * PENDULUM_NQ]) {
   return PENDULUM_OK;
 }
 
-/* Solve L L^T X = B in place (X overwrites B) for n right-hand sides: B is NQ x n,
- * row-major (n = 1: a vector; the inner loops run along its rows), L from
- * pendulum_cholesky. */
+/* Solve L L^T x = b in place (x overwrites b), L from pendulum_cholesky. */
 static void pendulum_cholesky_solve(const double L[PENDULUM_NQ * PENDULUM_NQ],
-                                      double X[], int n) {
-  int i, k, c;
+                                      double x[PENDULUM_NQ]) {
+  int i, k;
   for (i = 0; i < PENDULUM_NQ; ++i) {
     for (k = 0; k < i; ++k)
-      for (c = 0; c < n; ++c) X[i * n + c] -= L[i * PENDULUM_NQ + k] * X[k * n + c];
-    for (c = 0; c < n; ++c) X[i * n + c] /= L[i * PENDULUM_NQ + i];
+      x[i] -= L[i * PENDULUM_NQ + k] * x[k];
+    x[i] /= L[i * PENDULUM_NQ + i];
   }
   for (i = PENDULUM_NQ - 1; i >= 0; --i) {
     for (k = i + 1; k < PENDULUM_NQ; ++k)
-      for (c = 0; c < n; ++c) X[i * n + c] -= L[k * PENDULUM_NQ + i] * X[k * n + c];
-    for (c = 0; c < n; ++c) X[i * n + c] /= L[i * PENDULUM_NQ + i];
+      x[i] -= L[k * PENDULUM_NQ + i] * x[k];
+    x[i] /= L[i * PENDULUM_NQ + i];
   }
 }
+
 /* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
  * positive definite A, overwritten by its factor. */
 static int pendulum_solve_spd(double A[PENDULUM_NQ * PENDULUM_NQ], double b[PENDULUM_NQ]) {
   if (pendulum_cholesky(A) != PENDULUM_OK) return PENDULUM_ERR_SINGULAR;
-  pendulum_cholesky_solve(A, b, 1);
+  pendulum_cholesky_solve(A, b);
   return PENDULUM_OK;
 }
 
