@@ -15,9 +15,17 @@ from typing import Any
 import numpy as np
 
 from ctcgen.bindings.build import find_extension, module_name, read_stamp
-from ctcgen.control import Gains
+from ctcgen.control import Gains, Robust
 from ctcgen.errors import CtcgenError
-from ctcgen.functions import ERROR_MESSAGES, INTEGRATOR_IDS, TABLE, Arg, KernelFunction
+from ctcgen.functions import (
+    ERROR_MESSAGES,
+    INTEGRATOR_IDS,
+    LAW_IDS,
+    TABLE,
+    Arg,
+    KernelFunction,
+    structs_first,
+)
 from ctcgen.parameters import base_from_manifest
 
 
@@ -203,7 +211,7 @@ class Kernel:
         return a
 
     def _fast(self, fname: str, inputs: tuple[Any, ...], shapes: tuple[tuple[int, ...], ...],
-              gains: Any = None) -> list[np.ndarray] | None:
+              structs: tuple[Any, ...] = ()) -> list[np.ndarray] | None:
         """One state given as contiguous arrays of the kernel's dtype: no copies. None
         means "take the general path" (other types, shapes, batches)."""
         fb, T, dt, vec = self._ffi.from_buffer, self._array_type, self._np_dtype, self._vec
@@ -215,16 +223,15 @@ class Kernel:
             return None
         outs = [np.empty(shape, dtype=dt) for shape in shapes]
         bufs.extend(fb(T, out) for out in outs)
-        rc = self._single[fname](*self._pargs, gains, *bufs) if gains is not None else \
-            self._single[fname](*self._pargs, *bufs)
+        rc = self._single[fname](*self._pargs, *structs, *bufs)
         if rc != 0:
             raise KernelError(fname, rc)
         return outs
 
     def _call(self, fname: str, inputs: dict[str, Any], outputs: dict[str, tuple[int, ...]],
-              gains: Any = None) -> list[np.ndarray]:
-        """The general path: any array-likes, single states or batches. ``gains``: the
-        C struct of the gains, for computed_torque."""
+              structs: tuple[Any, ...] = ()) -> list[np.ndarray]:
+        """The general path: any array-likes, single states or batches. ``structs``: the
+        C structs passed first (the gains, the robust constants), shared by a batch."""
         arrays = [self._array(fname, k, v) for k, v in inputs.items()]
         batched = {a.ndim == 2 for a in arrays}
         if len(batched) > 1:
@@ -238,9 +245,7 @@ class Kernel:
         ptr = f"{self._ctype}[]"
         args = [self._ffi.from_buffer(ptr, a) for a in arrays]
         args += [self._ffi.from_buffer(ptr, o, require_writable=True) for o in outs]
-        if gains is not None:
-            args.insert(0, gains)
-        args[:0] = self._pargs
+        args[:0] = [*self._pargs, *structs]
         rc = self._single[fname](*args) if n is None else self._batch[fname](n, *args)
         if rc != 0:
             raise KernelError(fname, rc)
@@ -267,6 +272,39 @@ class Kernel:
             g.kp[i], g.kv[i] = float(kp[i]), float(kv[i])
         return g
 
+    def _robust_struct(self, robust: Robust) -> Any:
+        """The C struct of the robust law's constants (a kernel's Robust carries its own)."""
+        if isinstance(robust, Robust) and robust.struct is not None and \
+                self._ffi.typeof(robust.struct) is self._ffi.typeof(f"{self.name}_robust_t *"):
+            return robust.struct
+        if not isinstance(robust, Robust):
+            raise TypeError(f"robust must be a Robust (from robust_default() or "
+                            f"ctcgen.control.Robust(alpha, phi0, phi1, phi2, epsilon)), not "
+                            f"{type(robust).__name__}")
+        r = self._ffi.new(f"{self.name}_robust_t *")
+        for f in Robust.FIELDS:
+            setattr(r, f, float(getattr(robust, f)))
+        return r
+
+    def _struct(self, shape: str, x: Any) -> Any:
+        """The C struct of a leading struct argument: gains (cached: the last kernel
+        Gains given) or robust constants."""
+        if shape != "gains":
+            return self._robust_struct(x)
+        if x is not self._last_gains[0] and isinstance(x, Gains) and x.struct is not None:
+            self._last_gains = (x, self._gains_struct(x))  # checked once, then reused
+        return self._last_gains[1] if x is self._last_gains[0] and x is not None else \
+            self._gains_struct(x)
+
+    def robust_default(self) -> Robust:
+        """This build's robust constants (``NAME_robust_default``,
+        ``NAME_ROBUST_DEFAULT``): sampled from the description's uncertainty."""
+        r = self._ffi.new(f"{self.name}_robust_t *")
+        rc = getattr(self._lib, f"{self.name}_robust_default")(r)
+        if rc != 0:
+            raise KernelError("robust_default", rc)
+        return Robust(*(float(getattr(r, f)) for f in Robust.FIELDS), struct=r)
+
     def bind(self, function: str, *args: Any,
              out: np.ndarray | tuple[np.ndarray, ...] | None = None) -> Bound:
         """Bind ``function`` (a method name, e.g. ``"computed_torque"``) to arrays, for
@@ -283,9 +321,9 @@ class Kernel:
         if spec is None:
             raise ValueError(f"bind: {function!r} is not a kernel function; one of "
                              f"{', '.join(self._specs)}")
-        ins = [a["name"] for a in spec["args"] if a["direction"] == "in"
+        ins = [(a["name"], a["shape"]) for a in spec["args"] if a["direction"] == "in"
                and a["shape"] != "params"]
-        shown = ["gains" if n == "g" else n for n in ins]
+        shown = [shape if shape in ("gains", "robust") else n for n, shape in ins]
         if len(args) != len(ins):
             raise TypeError(f"bind: {function} takes {len(ins)} arguments "
                             f"({', '.join(shown)}), got {len(args)}")
@@ -295,6 +333,9 @@ class Kernel:
         for name, x in zip(shown, args):
             if name == "gains":
                 c_args.append(self._gains_struct(x))
+                continue
+            if name == "robust":
+                c_args.append(self._robust_struct(x))
                 continue
             if not isinstance(x, np.ndarray) or x.dtype != self._np_dtype or \
                     not x.flags.c_contiguous:
@@ -362,7 +403,8 @@ class Kernel:
     def simulate(self, gains: Gains | tuple[Any, Any], q0: Any, qd0: Any, q_ref: Any,
                  qd_ref: Any, qdd_ref: Any, disturbance: Any = None, *, dt: float,
                  control_every: int = 1, integrator: str = "rk4", saturate: bool = False,
-                 plant: Kernel | None = None, t0: float = 0.0) -> tuple[np.ndarray, ...]:
+                 plant: Kernel | None = None, t0: float = 0.0, law: str = "computed_torque",
+                 robust: Robust | None = None) -> tuple[np.ndarray, ...]:
         """Closed loop in C (``NAME_simulate``): returns t (n+1,), q, qd, u (n+1, nq).
 
         The reference arrays have shape (n+1, nq), one sample per integrator step;
@@ -370,8 +412,9 @@ class Kernel:
         kernel with the same joints whose forward dynamics (and, for ``implicit``,
         mass matrix and viscous friction) is integrated instead of this one's.
         ``integrator``: ``rk4``, ``semi_implicit_euler`` or ``implicit`` (Euler, implicit
-        in the joint damping). On a non-zero status the KernelError carries the arrays
-        as ``samples`` (NaN after the failing step).
+        in the joint damping). ``law``: ``computed_torque`` or ``robust`` (with ``robust``,
+        its constants; default :meth:`robust_default`). On a non-zero status the
+        KernelError carries the arrays as ``samples`` (NaN after the failing step).
         """
         refs = [self._array("simulate", k, v) for k, v in
                 (("q_ref", q_ref), ("qd_ref", qd_ref), ("qdd_ref", qdd_ref))]
@@ -389,7 +432,15 @@ class Kernel:
             dist = self._ffi.from_buffer(f"{self._ctype}[]", d)
         if integrator not in INTEGRATOR_IDS:
             raise ValueError(f"simulate: integrator must be one of {sorted(INTEGRATOR_IDS)}")
+        if law not in LAW_IDS:
+            raise ValueError(f"simulate: law must be one of {', '.join(LAW_IDS)}, got {law!r}")
         opt = self._ffi.new(f"{self.name}_sim_options_t *")
+        opt.law = LAW_IDS[law]
+        robust_struct = None
+        if law == "robust":
+            robust_struct = self._robust_struct(robust if robust is not None else
+                                                self.robust_default())
+            opt.robust = robust_struct
         opt.t0, opt.dt, opt.n_steps = t0, dt, n
         opt.control_every, opt.integrator, opt.saturate = control_every, \
             INTEGRATOR_IDS[integrator], int(bool(saturate))
@@ -421,7 +472,7 @@ class Kernel:
         rc = getattr(self._lib, f"{self.name}_simulate")(
             *self._pargs, opt, self._gains_struct(gains), buf(x0), buf(v0), *map(buf, refs), dist,
             buf(t), buf(q), buf(qd), buf(u))
-        del plant_viscous  # read by the C loop through opt; alive until here
+        del plant_viscous, robust_struct  # read by the C loop through opt; alive until here
         if rc != 0:
             err = KernelError("simulate", rc)
             err.samples = (t, q, qd, u)  # NaN after the failing step
@@ -442,8 +493,9 @@ def _array_method(spec: KernelFunction) -> Any:
     dtypes, lists, batches) through :meth:`Kernel._call`."""
     fname, outputs = spec.name, spec.outputs
     single = len(outputs) == 1
-    gains = bool(spec.inputs) and spec.inputs[0].shape == "gains"
-    names = [a.python_name for a in spec.inputs if a.shape != "gains"]
+    structs = [a.shape for a in structs_first(spec)]  # gains, robust constants: first
+    n_structs = len(structs)
+    names = [a.python_name for a in spec.inputs[n_structs:]]
     arity = len(spec.inputs)
     params = [inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD)] + [
         inspect.Parameter(a.python_name, inspect.Parameter.POSITIONAL_OR_KEYWORD)
@@ -458,19 +510,16 @@ def _array_method(spec: KernelFunction) -> Any:
             args = signature.bind(self, *args, **kwargs).args[1:]
         shapes = self._shapes[fname]
         named = dict(zip([o.name for o in outputs], shapes))
-        if not gains:
+        if not n_structs:
             found = self._fast(fname, args, shapes)
             return result(found if found is not None else
                           self._call(fname, dict(zip(names, args)), named))
-        g, arrays = args[0], args[1:]
-        if g is not self._last_gains[0] and isinstance(g, Gains) and g.struct is not None:
-            self._last_gains = (g, self._gains_struct(g))  # checked once, then reused
-        if g is self._last_gains[0] and g is not None:
-            found = self._fast(fname, arrays, shapes, gains=self._last_gains[1])
-            if found is not None:
-                return result(found)
-        return result(self._call(fname, dict(zip(names, arrays)), named,
-                                 gains=self._gains_struct(g)))
+        c_structs = tuple(self._struct(shape, x) for shape, x in zip(structs, args[:n_structs]))
+        arrays = args[n_structs:]
+        found = self._fast(fname, arrays, shapes, structs=c_structs)
+        if found is not None:
+            return result(found)
+        return result(self._call(fname, dict(zip(names, arrays)), named, structs=c_structs))
 
     def shape_text(out: Arg) -> str:
         dims = ", ".join(out.dims)

@@ -166,6 +166,11 @@ def _parser() -> argparse.ArgumentParser:
     formulation(m, reuse=True)
     params(m, reuse=True)
     m.add_argument("--plot", metavar="PNG", help="write the figure (needs matplotlib)")
+    m.add_argument("--law", metavar="LAW[,LAW...]", type=_laws, default=None,
+                   help="the control law: computed_torque or robust (default: the scenario's "
+                        "controller.law, else computed_torque); several, comma-separated, run "
+                        "one after another on the same plant and are compared side by side in "
+                        "the summary, --plot and --json")
     m.add_argument("--csv", metavar="CSV", help="write the samples")
     m.add_argument("--json", metavar="SUMMARY.json", help="write the summary's numbers (per "
                    "joint and step; see docs/simulation.md)")
@@ -457,6 +462,20 @@ def _verify(args: argparse.Namespace) -> int:
     return 0 if report.ok else 1
 
 
+def _laws(text: str) -> list[str]:
+    """--law's value: one law or several, comma-separated, each once."""
+    from .scenario import law_problem
+
+    laws = [w.strip() for w in text.split(",")]
+    for law in laws:
+        problem = law_problem(law)
+        if problem is not None:
+            raise argparse.ArgumentTypeError(problem)
+    if len(set(laws)) != len(laws):
+        raise argparse.ArgumentTypeError(f"{text!r} names a law twice")
+    return laws
+
+
 def _simulate(args: argparse.Namespace) -> int:
     from ctcgen.bindings.kernel import load_kernel
 
@@ -464,6 +483,8 @@ def _simulate(args: argparse.Namespace) -> int:
     from .scenario import default_scenario, load_scenario
     from .simulate import plot, simulate, write_csv, write_json
 
+    if args.law is not None and len(args.law) > 1:
+        return _simulate_laws(args)
     out, opts = _reuse(args)
     desc = _load(args, **_loading(opts))
     scenario = load_scenario(args.scenario, desc) if args.scenario else default_scenario(desc)
@@ -481,7 +502,8 @@ def _simulate(args: argparse.Namespace) -> int:
         build(args.file, out, quiet=args.quiet, **opts)
     kernel = load_kernel(out)
     _rate_report(desc, kernel, args, scenario)
-    result = simulate(kernel, scenario, description=desc, progress=not args.quiet)
+    result = simulate(kernel, scenario, description=desc, progress=not args.quiet,
+                      law=args.law[0] if args.law else None)
     for line in result.summary_lines():
         print(line)
     if args.csv:
@@ -491,7 +513,8 @@ def _simulate(args: argparse.Namespace) -> int:
         write_json(result, args.json, robot=desc.name, description=args.file)
         print(f"wrote {args.json}")
     if args.plot:
-        title = f"{desc.name}: computed-torque control" + (
+        what = "computed-torque" if result.law == "computed_torque" else result.law
+        title = f"{desc.name}: {what} control" + (
             f" ({Path(args.scenario).name})" if args.scenario else "")
         plot(result, args.plot, title)
         print(f"wrote {args.plot}")
@@ -501,6 +524,55 @@ def _simulate(args: argparse.Namespace) -> int:
         start = time.perf_counter()
         frames = animate(result, desc, args.animate, progress=not args.quiet, **animation)
         print(f"wrote {args.animate} ({frames} frames, {time.perf_counter() - start:.1f} s)")
+    return 0
+
+
+def _simulate_laws(args: argparse.Namespace) -> int:
+    """``simulate --law a,b``: one run per law on the same plant, each law's summary, then
+    the side-by-side comparison; --plot and --json compare them (--csv and --animate take
+    one run: refused)."""
+    from ctcgen.bindings.kernel import load_kernel
+
+    from .pipeline import build, default_out_dir
+    from .scenario import default_scenario, load_scenario
+    from .simulate import comparison_lines, plot, simulate_laws, write_comparison_json
+
+    for flag in ("csv", "animate"):
+        if getattr(args, flag):
+            raise UsageError(f"--{flag} writes one run; with --law {','.join(args.law)} "
+                             f"give one law (e.g. --law {args.law[-1]}), or drop --{flag}")
+    out, opts = _reuse(args)
+    desc = _load(args, **_loading(opts))
+    scenario = load_scenario(args.scenario, desc) if args.scenario else default_scenario(desc)
+    if args.control_rate is not None:
+        scenario = _with_control_rate(scenario, args.control_rate)
+    out = check_output_dir(out or default_out_dir(desc))
+    if args.json:
+        check_output_file(args.json, "--json")
+    if args.plot:
+        check_output_file(args.plot, "--plot", _plot_formats())
+    _animation_options(args)
+    with writing_into(out), _kernel_needed("simulate"):
+        build(args.file, out, quiet=args.quiet, **opts)
+    kernel = load_kernel(out)
+    _rate_report(desc, kernel, args, scenario)
+    results = simulate_laws(kernel, scenario, args.law, description=desc,
+                            progress=not args.quiet)
+    for result in results:
+        print(f"== law {result.law}")
+        for line in result.summary_lines():
+            print(line)
+    print("==")
+    for line in comparison_lines(results):
+        print(line)
+    if args.json:
+        write_comparison_json(results, args.json, robot=desc.name, description=args.file)
+        print(f"wrote {args.json}")
+    if args.plot:
+        title = f"{desc.name}: {', '.join(args.law)} compared" + (
+            f" ({Path(args.scenario).name})" if args.scenario else "")
+        plot(results, args.plot, title)
+        print(f"wrote {args.plot}")
     return 0
 
 

@@ -1,7 +1,8 @@
-"""The return codes of the generated C functions and the integrators of ``NAME_simulate``:
-defined once, here, for C (the header's macros, through the manifest) and Python
-(:class:`~ctcgen.bindings.kernel.KernelError`, the scenario's ``integrator:``, the rate
-report). NumPy-free and stage-free: every stage may import it.
+"""The return codes of the generated C functions, the integrators and the control laws of
+``NAME_simulate``: defined once, here, for C (the header's macros, through the manifest)
+and Python (:class:`~ctcgen.bindings.kernel.KernelError`, the scenario's ``integrator:``
+and ``controller: {law: ...}``, the rate report, ``ctcgen simulate --law``). NumPy-free
+and stage-free: every stage may import it.
 """
 from __future__ import annotations
 
@@ -57,3 +58,30 @@ INTEGRATORS: tuple[Integrator, ...] = (
     Integrator("implicit", "IMPLICIT", 2, math.inf),
 )
 INTEGRATOR_IDS: dict[str, int] = {i.name: i.value for i in INTEGRATORS}
+
+
+@dataclass(frozen=True)
+class Law:
+    """A control law ``NAME_simulate`` can run (``opt->law``) and the firmware example can
+    be built with (``-DCTCGEN_LAW=NAME_<macro>``): ``NAME_<macro>`` = ``value`` in C,
+    ``name`` in Python, the scenario and the CLI; ``function`` is the generated C function
+    that computes it (``NAME_<function>``); ``doc`` one line for the header and the help.
+
+    A law with state of its own (an adaptive law's parameter estimate) adds its entry
+    here, its function to :data:`ctcgen.functions.TABLE`, and its state to
+    ``NAME_sim_options_t`` and the loop (templates/sim.c.j2, ``NAME_control``)."""
+
+    name: str
+    macro: str
+    value: int
+    function: str
+    doc: str
+
+
+LAWS: tuple[Law, ...] = (
+    Law("computed_torque", "LAW_COMPUTED_TORQUE", 0, "computed_torque",
+        "the computed-torque law (eq. 2.10 of the note)"),
+    Law("robust", "LAW_ROBUST", 1, "robust_torque",
+        "the robust computed-torque law (Spong's Lyapunov redesign, a boundary layer)"),
+)
+LAW_IDS: dict[str, int] = {law.name: law.value for law in LAWS}

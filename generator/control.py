@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import decimal
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
 
 import numpy as np
 
@@ -84,3 +84,145 @@ def auxiliary_input(kp: Vector, kv: Vector, q: Vector, qd: Vector, q_ref: Vector
     Works on NumPy arrays and CasADi column vectors alike.
     """
     return qdd_ref - kp * (q - q_ref) - kv * (qd - qd_ref)
+
+
+# --------------------------------------------------------------------------- the robust law
+
+
+@dataclass(frozen=True)
+class Robust:
+    """The constants of the robust computed-torque law; the Python side of
+    ``NAME_robust_t`` (see :func:`robust_auxiliary` and docs/control.md).
+
+    rho = (alpha |a| + phi0 + phi1 |qd| + phi2 |qd|^2) / (1 - alpha) bounds the
+    uncertainty's acceleration |eta| (norms are Euclidean over the joints, SI units);
+    ``epsilon`` > 0 is the width of the boundary layer in w (units of w). All zero but
+    epsilon: rho = 0, the plain computed-torque law. A kernel's Robust carries its C
+    struct (``struct``), as Gains do.
+    """
+
+    alpha: float
+    phi0: float
+    phi1: float
+    phi2: float
+    epsilon: float
+    struct: Any = field(default=None, compare=False, repr=False)
+
+    FIELDS: ClassVar[tuple[str, ...]] = ("alpha", "phi0", "phi1", "phi2", "epsilon")
+
+    def __post_init__(self) -> None:
+        values = [getattr(self, f) for f in self.FIELDS]
+        if not all(np.isfinite(values)) or not 0.0 <= self.alpha < 1.0 or \
+                min(self.phi0, self.phi1, self.phi2) < 0.0 or not self.epsilon > 0.0:
+            raise ValueError(f"robust constants need 0 <= alpha < 1, phi0, phi1, phi2 >= 0 and "
+                             f"epsilon > 0, all finite; got {self}")
+
+    def rho(self, a_norm: Any, qd_norm: Any) -> Any:
+        """rho at |a| = ``a_norm`` and |qd| = ``qd_norm`` (scalars or arrays)."""
+        return (self.alpha * a_norm + self.phi0 + self.phi1 * qd_norm
+                + self.phi2 * qd_norm * qd_norm) / (1.0 - self.alpha)
+
+    def replace(self, **changes: float) -> Robust:
+        """A copy with some constants changed (e.g. ``epsilon``), without the C struct."""
+        values = {f: float(getattr(self, f)) for f in self.FIELDS}
+        values.update({k: float(v) for k, v in changes.items()})
+        return Robust(**values)
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (Robust, tuple(float(getattr(self, f)) for f in self.FIELDS))
+
+
+def lyapunov_blocks(kp: np.ndarray, kv: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Per joint, the entries (P11, P12, P22) of the 2x2 block of P in V = x^T P x,
+    x = [e; e'], that solves A^T P + P A = -Q for the joint's error dynamics
+    A = [[0, 1], [-kp, -kv]] with Q = w0 diag(w0^2, 1), w0 = sqrt(kp), zeta = kv / (2 w0):
+
+        P11 = kp (w0 / kv + kv / (2 w0)),  P12 = w0 / 2,  P22 = w0 / kv
+
+    (in the scaled error z = [w0 e; e'] this is P0 = [[1/(2 zeta) + zeta, 1/2],
+    [1/2, 1/(2 zeta)]] with Q0 = w0 I, the same for every settling time). Each of shape
+    (nq,); kp, kv > 0."""
+    kp, kv = np.asarray(kp, dtype=float), np.asarray(kv, dtype=float)
+    w0 = np.sqrt(kp)
+    return kp * (w0 / kv + kv / (2.0 * w0)), w0 / 2.0, w0 / kv
+
+
+def robust_auxiliary(kp: np.ndarray, kv: np.ndarray, robust: Robust, q: np.ndarray,
+                     qd: np.ndarray, q_ref: np.ndarray, qd_ref: np.ndarray,
+                     qdd_ref: np.ndarray) -> np.ndarray:
+    """v = a + dv of the robust law, a = qdd_ref - Kp e - Kv e' (:func:`auxiliary_input`),
+
+        w = B^T P x = P12 e + P22 e'   (per joint, :func:`lyapunov_blocks`)
+        dv = -rho w / max(|w|, epsilon),  rho = robust.rho(|a|, |qd|)
+
+    i.e. -rho w/|w| outside the boundary layer |w| > epsilon and the linear -rho w/epsilon
+    inside it (Spong's Lyapunov redesign with a boundary layer). Arrays (nq,) or (N, nq)."""
+    _, p12, p22 = lyapunov_blocks(kp, kv)
+    e, ed = q - q_ref, qd - qd_ref
+    a = auxiliary_input(kp, kv, q, qd, q_ref, qd_ref, qdd_ref)
+    w = p12 * e + p22 * ed
+    norm = np.linalg.norm(w, axis=-1, keepdims=True)
+    rho = robust.rho(np.linalg.norm(a, axis=-1, keepdims=True),
+                     np.linalg.norm(qd, axis=-1, keepdims=True))
+    result: np.ndarray = a - rho * w / np.maximum(norm, robust.epsilon)
+    return result
+
+
+@dataclass(frozen=True)
+class UltimateBound:
+    """The robust law's predicted ultimate bound (continuous control): once inside,
+    |z| <= ``z`` for ever, z = (w0_i e_i, e'_i) per joint, so |e_i| <= z / w0_i and
+    |e'_i| <= z. ``rho`` is the largest rho on that set, ``radius`` the ball outside
+    which V decreases, ``ratio`` sqrt(lambda_max / lambda_min) of P0."""
+
+    z: float
+    rho: float
+    radius: float
+    ratio: float
+    w0: tuple[float, ...]
+
+    def error(self) -> np.ndarray:
+        """The bound on each joint's |e| [rad or m]: z / w0_i."""
+        return self.z / np.asarray(self.w0)
+
+
+def ultimate_bound(kp: np.ndarray, kv: np.ndarray, robust: Robust, qdd_ref_max: float,
+                   qd_ref_max: float, iterations: int = 200) -> UltimateBound | None:
+    """The ultimate bound of the tracking error under the robust law, from the Lyapunov
+    function V = sum_i z_i^T P0_i z_i (:func:`lyapunov_blocks`), for a reference with
+    |qdd_ref| <= ``qdd_ref_max`` and |qd_ref| <= ``qd_ref_max`` (Euclidean norms over the
+    joints, their largest over the run), assuming |eta| <= rho (what the sampled bound
+    says) and continuous control. None when there is no finite fixed point.
+
+    dV/dt = -x^T Q x + 2 w^T (dv + eta) <= -w0_min |z|^2 + rho epsilon / 2 (the worst
+    case of the layer, |w| = epsilon / 2; outside it the w-term is <= 0), so V decreases
+    outside |z| = r = sqrt(rho epsilon / (2 w0_min)) and the level set of V holding that
+    ball, |z| <= sqrt(lambda_max / lambda_min) r = b, is invariant and attracts. On it
+    |a| <= qdd_ref_max + k b (kp e + kv e' = (kp / w0)(w0 e) + kv e', so
+    k = max_i sqrt(kp_i + kv_i^2)) and |qd| <= qd_ref_max + b, which bound rho: b is the
+    smallest fixed point of b = ratio sqrt(rho(b) epsilon / (2 w0_min)), found by
+    iterating from b = 0 (the sequence increases to it)."""
+    kp, kv = np.asarray(kp, dtype=float), np.asarray(kv, dtype=float)
+    w0 = np.sqrt(kp)
+    zeta = kv / (2.0 * w0)
+    eig: list[float] = []
+    for z in zeta:  # P0 of each joint
+        P0 = np.array([[1.0 / (2 * z) + z, 0.5], [0.5, 1.0 / (2 * z)]])
+        eig.extend(np.linalg.eigvalsh(P0))
+    ratio = float(np.sqrt(max(eig) / min(eig)))
+    k = float(np.max(np.sqrt(kp + kv ** 2)))
+    w_min = float(np.min(w0))
+    b = 0.0
+    for _ in range(iterations):
+        rho = float(robust.rho(qdd_ref_max + k * b, qd_ref_max + b))
+        r = float(np.sqrt(rho * robust.epsilon / (2.0 * w_min)))
+        new = ratio * r
+        if not np.isfinite(new) or new > 1e9:
+            return None
+        if abs(new - b) <= 1e-12 * max(new, 1e-300):
+            b = new
+            break
+        b = new
+    else:
+        return None
+    return UltimateBound(b, rho, r, ratio, tuple(float(x) for x in w0))

@@ -28,7 +28,7 @@ from .casadi_c import MATH_FUNCTIONS, casadi_source
 from .control import settling_constant
 from .errors import CodegenError
 from .formulation import trig_input
-from .functions import INTEGRATORS, RETURN_CODES, SIZES, TABLE
+from .functions import INTEGRATORS, LAWS, RETURN_CODES, SIZES, TABLE
 from .kernels import KernelSet, missing
 from .resources import FLAGS, compiler, measure
 from .robot import RobotDescription, c_name, internal_name
@@ -86,6 +86,8 @@ def function_table(desc: RobotDescription, kernels: KernelSet, real: str) -> lis
                 doc = f"{doc}, {'*'.join(macros)}, row-major"
             elif a.shape == "gains":
                 size, decl = "1", f"{const}{name}_gains_t *{a.name}"
+            elif a.shape == "robust":
+                size, decl = "1", f"{const}{name}_robust_t *{a.name}"
             elif a.shape == "options":
                 size, decl = "1", f"{const}{name}_sim_options_t *{a.name}"
             else:  # samples
@@ -275,6 +277,10 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
                           "message": c.message} for c in RETURN_CODES],
         "integrators": [{"name": i.name, "macro": f"{desc.name.upper()}_{i.macro}",
                          "value": i.value} for i in INTEGRATORS],
+        "laws": [{"name": law.name, "macro": f"{desc.name.upper()}_{law.macro}",
+                  "value": law.value, "function": f"{desc.name}_{law.function}",
+                  "doc": law.doc} for law in LAWS],
+        "robust": robust_constants(desc, kernels, real),
         "control_rate": _control_rate(desc, kernels),
         # pi of the regressors and the base parameters (ctcgen.parameters)
         "parameters": None if kernels.parameters is None else
@@ -284,6 +290,37 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
         "example": {"step": c_literal(0.05, real),
                     "host_ticks": int(1000 * (0.1 + 2 * max(desc.controller.settling_time)))},
     }
+
+
+def robust_constants(desc: RobotDescription, kernels: KernelSet, real: str) -> dict[str, Any]:
+    """The manifest's "robust": the robust law's constants of this build
+    (``NAME_ROBUST_DEFAULT``), sampled from the description's uncertainty with the
+    generated regressor (:mod:`ctcgen.robust`), and what they were sampled over."""
+    from . import robust
+
+    pi = kernels.parameters.values if kernels.runtime and kernels.parameters else None
+    bounds = robust.kernel_bounds(desc, kernels.functions["regressor"], pi)
+    r = robust.design(desc, bounds)
+    values = {f: getattr(r, f) for f in r.FIELDS}
+    u = desc.uncertainty
+    if bounds is None:
+        origin = ("the description states no uncertainty: rho = 0, so robust_torque is "
+                  "computed_torque")
+    else:
+        assert u is not None
+        box = robust.groups(desc)
+        plants = robust.samples(desc, box).s.shape[0]
+        stated = [f"{g.name} {'0 to 1 x its mass' if g.lo == 0 else f'+-{g.hi:g}'}"
+                  if not g.name.startswith("joint") else g.name + " friction" for g in box]
+        origin = (f"sampled (not proven) from the description's uncertainty ({'; '.join(stated)})"
+                  f": the largest |M^-1 dM| and |M^-1 dh| terms over "
+                  f"{robust.CONFIGURATIONS + 4} configurations within the joint limits, "
+                  f"{robust.DIRECTIONS} directions of qd each and {plants} plants of the "
+                  "uncertainty box; epsilon " + ("from the description" if u.boundary_layer
+                                                 is not None else
+                                                 f"for {robust.DESIGN_RATE_HZ:g} Hz control"))
+    return {**values, "uncertain": bounds is not None, "origin": origin,
+            "literals": [c_literal(values[f], real) for f in r.FIELDS]}
 
 
 def tree(desc: RobotDescription) -> dict[str, Any]:

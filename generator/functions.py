@@ -27,8 +27,11 @@ from typing import Any
 from .codes import ERROR_MESSAGES as ERROR_MESSAGES
 from .codes import INTEGRATOR_IDS as INTEGRATOR_IDS
 from .codes import INTEGRATORS as INTEGRATORS
+from .codes import LAW_IDS as LAW_IDS
+from .codes import LAWS as LAWS
 from .codes import RETURN_CODES as RETURN_CODES
 from .codes import Integrator as Integrator
+from .codes import Law as Law
 from .codes import ReturnCode as ReturnCode
 
 
@@ -38,10 +41,13 @@ def _require(ok: bool, what: str) -> None:
 
 
 #: Argument shapes. ``vector``: nq values; ``matrix``: nq x nq (or ``dims``), row-major;
-#: ``gains``: a pointer to ``NAME_gains_t`` (kp and kv, each nq); ``options``: a pointer
-#: to ``NAME_sim_options_t``; ``samples``: an array of samples whose length the call
+#: ``gains``: a pointer to ``NAME_gains_t`` (kp and kv, each nq); ``robust``: a pointer to
+#: ``NAME_robust_t`` (the robust law's constants); ``options``: a pointer to
+#: ``NAME_sim_options_t``; ``samples``: an array of samples whose length the call
 #: decides (``doc`` then says the layout).
-SHAPES = ("vector", "matrix", "gains", "options", "samples")
+SHAPES = ("vector", "matrix", "gains", "robust", "options", "samples")
+#: The shapes of a struct shared by every state of a batch (and passed first).
+STRUCTS = ("gains", "robust")
 
 #: The sizes arrays are made of: ``NAME_<SIZE>`` in C, ``kernel.sizes[size]`` in Python.
 #: ``nq`` is the description's; any other is read from the CasADi output that has it
@@ -73,8 +79,9 @@ class Arg:
 
     @property
     def python_name(self) -> str:
-        """The name of the Python method's parameter (``gains`` for the C ``g``)."""
-        return "gains" if self.shape == "gains" else self.name
+        """The name of the Python method's parameter (``gains`` for the C ``g``,
+        ``robust`` for ``r``)."""
+        return self.shape if self.shape in STRUCTS else self.name
 
 
 @dataclass(frozen=True)
@@ -203,6 +210,26 @@ def _ct_derivatives(f: Any, x: dict[str, Any]) -> Any:
                         x["qdd_ref"])
     return _derivatives(f, x, ("kp", "kv", "q", "qd", "q_ref", "qd_ref", "qdd_ref"), v,
                         kv=x["kv"])
+
+
+def _robust_row(ref: Any, x: dict[str, Any]) -> Any:
+    """The reference's robust law: its inverse dynamics at v = a + dv."""
+    from .control import robust_auxiliary
+
+    v = robust_auxiliary(x["kp"], x["kv"], x["r"], x["q"], x["qd"], x["q_ref"], x["qd_ref"],
+                         x["qdd_ref"])
+    return ref.inverse_dynamics(x["q"], x["qd"], v)
+
+
+def _robust_default_row(ref: Any, x: dict[str, Any]) -> Any:
+    """The build's robust constants from the reference: the sampled bound computed from
+    each plant's own numpy Newton-Euler model (:func:`ctcgen.robust.reference_bounds`)."""
+    import numpy as np
+
+    from .robust import design, reference_bounds
+
+    r = design(ref.desc, reference_bounds(ref.desc))
+    return np.array([getattr(r, f) for f in r.FIELDS])
 
 
 def _gains_row(ref: Any, x: dict[str, Any]) -> Any:
@@ -358,6 +385,33 @@ TABLE: tuple[KernelFunction, ...] = (
                               (("du_dq", "matrix"), ("du_dqd", "matrix")), _ct_derivatives),
         roundoff=lambda s: s.m * (s.a + s.v * s.v + s.g)),
     KernelFunction(
+        "robust_torque",
+        "Robust computed-torque law (Spong's Lyapunov redesign with a boundary layer):",
+        (Arg("g", "in", "gains", "gains kp, kv > 0 (see gains_from_settling_time)"),
+         Arg("r", "in", "robust", "the law's constants (see {name}_robust_t, robust_default)"),
+         _q, _qd,
+         Arg("q_ref", "in", "vector", "reference positions [{q_unit}]"),
+         Arg("qd_ref", "in", "vector", "reference velocities [{q_unit}/s]"),
+         Arg("qdd_ref", "in", "vector", "reference accelerations [{q_unit}/s^2]"),
+         Arg("u", "out", "vector", "joint efforts [{u_unit}]")),
+        "{NAME}_OK, or {NAME}_ERR_ARGUMENT (u unchanged) for a NULL pointer, a kp or kv that "
+        "is not > 0, or constants out of range (alpha not in [0, 1), a phi < 0, epsilon not "
+        "> 0)",
+        details=("u = M(q) v + C(q, qd) qd + G(q) - u_f(qd), v = a + dv,",
+                 "a = qdd_ref - Kp e - Kv e' (computed_torque's v), e = q - q_ref,",
+                 "w_i = P12_i e_i + P22_i e'_i with P12 = sqrt(kp) / 2, P22 = sqrt(kp) / kv",
+                 "(B^T P x, P of the error dynamics' Lyapunov equation, docs/control.md),",
+                 "dv = -rho w / max(|w|, epsilon),",
+                 "rho = (alpha |a| + phi0 + phi1 |qd| + phi2 |qd|^2) / (1 - alpha)",
+                 "(Euclidean norms over the joints). Outside the boundary layer |w| > epsilon",
+                 "dv = -rho w / |w|; inside it the linear -rho w / epsilon, so u is continuous.",
+                 "If the plant's acceleration is q'' = v + eta with |eta| <= rho, the error",
+                 "is ultimately bounded, the bound shrinking with epsilon. With rho = 0 (a",
+                 "build without uncertainty: {NAME}_ROBUST_DEFAULT's phi and alpha are 0) it",
+                 "is {NAME}_computed_torque, to roundoff."),
+        body="robust_torque", uses=("inverse_dynamics",), reference=_robust_row,
+        roundoff=lambda s: s.m * (s.a + s.v * s.v + s.g)),
+    KernelFunction(
         "regressor",
         "Regressor Y(q, qd, qdd) of the dynamic parameters: u = Y pi.",
         (_q, _qd, _qdd, Arg("Y", "out", "matrix", "regressor [{u_unit} per unit of each "
@@ -409,10 +463,18 @@ TABLE: tuple[KernelFunction, ...] = (
         body="default_gains", batch=False, python="custom", verify="once",
         reference=_default_gains_row, takes_params=False),
     KernelFunction(
+        "robust_default",
+        "The robust law's constants of this build: {NAME}_ROBUST_DEFAULT.",
+        (Arg("r", "out", "robust", "the constants"),), _OK,
+        details=("From the description's uncertainty (a sampled bound, not a proof; see",
+                 "{name}_robust_t); without one, alpha = phi = 0: the plain law."),
+        body="robust_default", batch=False, python="custom", verify="once",
+        reference=_robust_default_row, takes_params=False),
+    KernelFunction(
         "simulate",
-        "Closed-loop simulation: this model's computed-torque law on a plant.",
+        "Closed-loop simulation: this model's control law (opt->law) on a plant.",
         (Arg("opt", "in", "options", "step, length, control period, integrator, saturation, "
-             "plant"),
+             "plant, law"),
          Arg("g", "in", "gains", "controller gains"),
          Arg("q0", "in", "vector", "initial positions [{q_unit}]"),
          Arg("qd0", "in", "vector", "initial velocities [{q_unit}/s]"),
@@ -433,7 +495,8 @@ TABLE: tuple[KernelFunction, ...] = (
                  "implicit in the joint damping: stable however stiff the damping). The",
                  "controller runs every opt->control_every steps with zero-order hold",
                  "(0: at every integrator stage, i.e. continuous control); with",
-                 "opt->saturate, u is clamped to +-{NAME}_EFFORT_LIMIT per joint. The",
+                 "opt->saturate, u is clamped to +-{NAME}_EFFORT_LIMIT per joint. The law:",
+                 "{NAME}_LAW_COMPUTED_TORQUE (0) or {NAME}_LAW_ROBUST (with opt->robust). The",
                  "reference and the disturbance are sampled at the start of each step.",
                  "Sample k of every array is at t = opt->t0 + k opt->dt, k = 0..n_steps;",
                  "u[k] is the effort applied from sample k on (disturbance excluded).",
@@ -460,6 +523,16 @@ def derived(table: tuple[KernelFunction, ...]) -> tuple[
 BY_NAME, EXPRESSIONS, SIGNATURES = derived(TABLE)
 
 
+def structs_first(fn: KernelFunction) -> tuple[Arg, ...]:
+    """The leading struct arguments of ``fn`` (:data:`STRUCTS`: gains, robust constants)."""
+    out = []
+    for a in fn.inputs:
+        if a.shape not in STRUCTS:
+            break
+        out.append(a)
+    return tuple(out)
+
+
 def _check_table() -> None:
     """The rules the derived artefacts rely on (checked at import: a wrong entry fails
     at once, with its name)."""
@@ -484,12 +557,13 @@ def _check_table() -> None:
         _require(all(u in known and known[u].expression is not None for u in fn.uses),
                  f"{fn.name}: uses a function that is not in the table or has no expression")
         if fn.python == "array":
+            structs = structs_first(fn)
             _require(bool(fn.outputs)
                      and all(a.shape in ("vector", "matrix") for a in fn.outputs)
-                     and all(a.shape == "vector" for a in fn.inputs[1:])
-                     and bool(fn.inputs) and fn.inputs[0].shape in ("vector", "gains"),
-                     f"{fn.name}: an array method takes vectors (gains, if any, first) and "
-                     "returns vectors or matrices")
+                     and len(fn.inputs) > len(structs)
+                     and all(a.shape == "vector" for a in fn.inputs[len(structs):]),
+                     f"{fn.name}: an array method takes vectors (gains and the robust "
+                     "constants, if any, first) and returns vectors or matrices")
 
 
 _check_table()

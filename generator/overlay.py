@@ -13,7 +13,7 @@ from .errors import DescriptionError, Problem
 from .nodes import FieldReader, Node, compose_document, read_text
 
 OVERLAY_JOINT_KEYS = ("armature", "friction", "limits")
-OVERLAY_KEYS = ("name", "gravity", "controller", "joints")
+OVERLAY_KEYS = ("name", "gravity", "controller", "uncertainty", "joints")
 
 
 def overlay_merger(overlay: str | os.PathLike[str] | None,
@@ -22,8 +22,8 @@ def overlay_merger(overlay: str | os.PathLike[str] | None,
     """A function that merges ``overlay`` (a YAML file) and then ``settling_time`` onto
     a description's node tree, in place; None when there is nothing to merge.
 
-    The overlay has the description's keys ``name``, ``gravity`` and ``controller``,
-    and ``joints``: a mapping from joint name to ``armature``, ``friction`` and
+    The overlay has the description's keys ``name``, ``gravity``, ``controller`` and
+    ``uncertainty``, and ``joints``: a mapping from joint name to ``armature``, ``friction`` and
     ``limits``. Mappings are merged key by key (the overlay wins), other values are
     replaced. Its values keep their file and position, so the description's checks
     report them in the overlay.

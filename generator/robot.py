@@ -97,6 +97,52 @@ class Controller:
 
 
 @dataclass(frozen=True)
+class LinkUncertainty:
+    """A link whose mass is known to a fraction: the true mass and inertia are the
+    description's times a factor in [1 - relative, 1 + relative] (its centre of mass
+    unchanged), 0 <= relative < 1."""
+
+    link: str
+    relative: float
+
+
+@dataclass(frozen=True)
+class JointUncertainty:
+    """A joint whose friction is known to within +-viscous [N m s/rad or N s/m] and
+    +-coulomb [N m or N] of the description's."""
+
+    joint: str
+    viscous: float
+    coulomb: float
+
+
+@dataclass(frozen=True)
+class Payload:
+    """An unknown payload held by ``link``: anything from nothing to ``mass`` [kg], a
+    rigid body with its centre of mass at ``com`` (link frame [m]) and ``inertia`` about
+    it (ixx, iyy, izz, ixy, ixz, iyz [kg m^2], link axes) scaled with its mass."""
+
+    link: str
+    mass: float
+    com: tuple[float, float, float]
+    inertia: tuple[float, float, float, float, float, float]
+
+
+@dataclass(frozen=True)
+class Uncertainty:
+    """What the description's ``uncertainty:`` says the model may get wrong, for the robust
+    law's bound (:mod:`ctcgen.robust`); ``boundary_layer`` its epsilon, None for the
+    default. ``line``, ``col``: where the block is (for errors found at build time)."""
+
+    links: tuple[LinkUncertainty, ...] = ()
+    joints: tuple[JointUncertainty, ...] = ()
+    payload: Payload | None = None
+    boundary_layer: float | None = None
+    line: int = field(default=0, compare=False)
+    col: int = field(default=0, compare=False)
+
+
+@dataclass(frozen=True)
 class RobotDescription:
     """A validated, normalised robot description (SI units).
 
@@ -111,6 +157,8 @@ class RobotDescription:
     joints: tuple[Joint, ...]
     controller: Controller
     root: str
+    #: None: no ``uncertainty:`` (the robust law's bound is zero: it is the plain law)
+    uncertainty: Uncertainty | None = None
 
     @property
     def actuated(self) -> tuple[Joint, ...]:
@@ -133,6 +181,11 @@ class RobotDescription:
         data.pop("source")
         for item in data["links"] + data["joints"]:
             item.pop("line")
+        if data["uncertainty"] is None:  # descriptions without one hash as before it existed
+            data.pop("uncertainty")
+        else:
+            data["uncertainty"].pop("line")
+            data["uncertainty"].pop("col")
         return data
 
     @property

@@ -10,6 +10,7 @@ a plant that may differ from the controller's model::
     control_rate: 1000              # Hz (a whole number of steps), or continuous
     integrator: auto                # auto (default) | rk4 | semi_implicit_euler | implicit
     controller: {settling_time: 0.5}  # s: one value, a list (one per joint) or {joint: value}
+    # controller: {law: robust, boundary_layer: 0.01}  # computed_torque (default) | robust
     initial: {q: [0.0], qd: [0.0]}
     reference:
       - joint: hinge                # omit to apply to every joint
@@ -57,6 +58,8 @@ from .robot import Link, RobotDescription
 
 #: ``auto`` picks rk4 or implicit from the model (see ctcgen.rates.Damping.choose_integrator).
 INTEGRATORS = ("auto", *(i.name for i in codes.INTEGRATORS))
+#: The control laws a scenario may name (``controller: {law: ...}``; ``--law``).
+LAWS = tuple(law.name for law in codes.LAWS)
 MAX_SAMPLES = 50_000_000
 #: Without a scenario file (and for ``check``): integrator step [s] and control period [steps].
 DEFAULT_DT = 1e-3
@@ -179,6 +182,10 @@ class Scenario:
     #: per joint [s], from the scenario's ``controller: {settling_time: ...}``; None: the
     #: description's (the kernel's default gains)
     settling_time: tuple[float, ...] | None = None
+    #: the control law (``controller: {law: ...}``, one of :data:`LAWS`)
+    law: str = "computed_torque"
+    #: the robust law's epsilon (``controller: {boundary_layer: ...}``); None: the build's
+    boundary_layer: float | None = None
 
     @property
     def control_rate(self) -> float | None:
@@ -344,7 +351,7 @@ def _build(r: FieldReader, root: Node, desc: RobotDescription, path: str,
             r.error(node, "saturation", "expected true or false", "write saturation: true")
 
     plant = _plant(r, d.get("plant"), desc, base)
-    settling_time, controller_ok = _controller(r, d.get("controller"), desc)
+    settling_time, law, boundary_layer, controller_ok = _controller(r, d.get("controller"), desc)
     if None in (horizon, dt, control_every, q0, qd0, trajectories, disturbances, plant) \
             or not controller_ok:
         return None
@@ -362,20 +369,55 @@ def _build(r: FieldReader, root: Node, desc: RobotDescription, path: str,
                     integrator=integrator, q0=q0, qd0=qd0,  # type: ignore[arg-type]
                     trajectories=trajectories, disturbances=disturbances,  # type: ignore[arg-type]
                     saturation=saturation, plant=plant, source=path,  # type: ignore[arg-type]
-                    robot=robot, settling_time=settling_time)
+                    robot=robot, settling_time=settling_time, law=law,
+                    boundary_layer=boundary_layer)
 
 
-def _controller(r: FieldReader, node: Node | None,
-                desc: RobotDescription) -> tuple[tuple[float, ...] | None, bool]:
-    """``controller: {settling_time: ...}``: (per-joint settling times or None, valid)."""
+def law_problem(name: str) -> str | None:
+    """Why ``name`` is not a control law (one line naming the laws), or None."""
+    if name in LAWS:
+        return None
+    import difflib
+
+    close = difflib.get_close_matches(name, LAWS, n=1)
+    return (f"unknown control law {name!r}" + (f" (did you mean {close[0]!r}?)" if close else "")
+            + f"; the laws are {', '.join(LAWS)}")
+
+
+def _controller(r: FieldReader, node: Node | None, desc: RobotDescription
+                ) -> tuple[tuple[float, ...] | None, str, float | None, bool]:
+    """``controller: {settling_time: ..., law: ..., boundary_layer: ...}``: (per-joint
+    settling times or None, the law, epsilon or None, valid)."""
+    law, layer = "computed_torque", None
     if node is None:
-        return None, True
-    if not r.mapping(node, "controller", {"settling_time": True},
-                     "controller: {settling_time: 0.5}"):
-        return None, False
+        return None, law, layer, True
+    if not r.mapping(node, "controller", {"settling_time": False, "law": False,
+                                          "boundary_layer": False},
+                     "controller: {settling_time: 0.5, law: robust}"):
+        return None, law, layer, False
+    ok = True
+    if "law" in node.value:
+        item = node.value["law"]
+        problem = law_problem(item.value) if isinstance(item.value, str) else \
+            f"expected a law's name, got a {item.kind}; the laws are {', '.join(LAWS)}"
+        if problem is None:
+            law = item.value
+        else:
+            r.error(item, "controller.law", problem, f"write e.g. law: {LAWS[-1]}")
+            ok = False
+    if "boundary_layer" in node.value:
+        layer = r.number(node.value["boundary_layer"], "controller.boundary_layer",
+                         minimum=0.0, strict_min=True, example="0.01")
+        ok &= layer is not None
     if "settling_time" not in node.value:
-        return None, False
-    ts = node.value["settling_time"]
+        return None, law, layer, ok
+    times, ts_ok = _settling_times(r, node.value["settling_time"], desc)
+    return times, law, layer, ok and ts_ok
+
+
+def _settling_times(r: FieldReader, ts: Node, desc: RobotDescription
+                    ) -> tuple[tuple[float, ...] | None, bool]:
+    """``controller.settling_time``: (per-joint settling times, valid)."""
     n = desc.nq
     where = "controller.settling_time"
     if isinstance(ts.value, list):

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from .control import Gains, Robust, UltimateBound, ultimate_bound
 from .errors import CtcgenError, SimulationDiverged
 from .files import atomic_write
 from .loader import load_description
@@ -79,7 +80,9 @@ class SimulationResult:
     ``u`` is the controller's effort applied from each sample on (the disturbance
     excluded); the plant is driven by ``u + disturbance``. ``qdd`` is the plant's
     acceleration at each sample, its forward dynamics at (q, qd, u + disturbance) (NaN
-    where the state is not finite; None for a result made without it).
+    where the state is not finite; None for a result made without it). ``law`` is the
+    control law, ``gains`` its gains; for the robust law ``robust`` holds its constants
+    and ``bound`` its predicted ultimate bound (None if there is none).
     """
 
     t: np.ndarray
@@ -95,9 +98,30 @@ class SimulationResult:
     summary: tuple[JointSummary, ...] = ()
     wall_time: float = 0.0
     qdd: np.ndarray | None = None
+    law: str = "computed_torque"
+    gains: Gains | None = None
+    robust: Robust | None = None
+    bound: UltimateBound | None = None
 
     def summary_lines(self) -> list[str]:
         return summary_lines(self)
+
+    def weighted_error(self) -> np.ndarray | None:
+        """|z| per sample, z = (w0_i e_i, e'_i) over the joints (w0 = sqrt(kp)), the error
+        the robust law's ultimate bound is stated in; None without gains."""
+        if self.gains is None:
+            return None
+        w0 = np.sqrt(np.asarray(self.gains.kp, dtype=float))
+        e, ed = self.q - self.q_ref, self.qd - self.qd_ref
+        return np.asarray(np.sqrt(np.sum((w0 * e) ** 2 + ed ** 2, axis=1)))
+
+    def settled_weighted_error(self) -> float | None:
+        """The largest :meth:`weighted_error` over the second half of the run (after the
+        transient, where the ultimate bound applies)."""
+        z = self.weighted_error()
+        if z is None:
+            return None
+        return float(np.max(z[len(z) // 2:]))
 
 
 # --------------------------------------------------------------------------- the C loop
@@ -106,7 +130,7 @@ class SimulationResult:
 def simulate(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str] | None = None, *,
              description: RobotDescription | str | os.PathLike[str] | None = None,
              progress: bool = False, plant_dir: str | os.PathLike[str] | None = None,
-             ) -> SimulationResult:
+             law: str | None = None, robust: Robust | None = None) -> SimulationResult:
     """Run ``scenario`` in the generated C loop of a kernel.
 
     Parameters
@@ -126,6 +150,12 @@ def simulate(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str] | N
         Show a progress bar on stderr when the run takes more than a second.
     plant_dir : path, optional
         Where to build a differing plant (default: next to the kernel's folder).
+    law : str, optional
+        The control law (``computed_torque`` or ``robust``, :data:`ctcgen.codes.LAWS`);
+        default the scenario's ``controller: {law: ...}``.
+    robust : Robust, optional
+        The robust law's constants; default the kernel's (``robust_default``), with the
+        scenario's ``boundary_layer`` as epsilon when it gives one.
 
     Raises
     ------
@@ -161,6 +191,19 @@ def simulate(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str] | N
     dist = scenario.disturbance(nq)
     gains = kernel.default_gains() if scenario.settling_time is None else \
         kernel.gains_from_settling_time(scenario.settling_time)
+    law = law or scenario.law
+    from .scenario import law_problem
+
+    problem = law_problem(law)
+    if problem is not None:
+        raise CtcgenError(f"simulate: {problem}")
+    constants = None
+    if law == "robust":
+        constants = robust
+        if constants is None:
+            constants = kernel.robust_default()
+            if scenario.boundary_layer is not None:
+                constants = constants.replace(epsilon=scenario.boundary_layer)
     n = scenario.n_steps
     t = np.empty(n + 1)
     q, qd, u = (np.empty((n + 1, nq)) for _ in range(3))
@@ -177,7 +220,7 @@ def simulate(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str] | N
                 gains, q0, qd0, q_ref[k:k + m + 1], qd_ref[k:k + m + 1], qdd_ref[k:k + m + 1],
                 dist[k:k + m + 1], dt=scenario.dt, control_every=scenario.control_every,
                 integrator=scenario.integrator, saturate=scenario.saturation, plant=plant,
-                t0=k * scenario.dt)
+                t0=k * scenario.dt, law=law, robust=constants)
         except KernelError as exc:
             if bar is not None:
                 bar.close()
@@ -208,9 +251,30 @@ def simulate(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str] | N
     if _growing(scenario, plant_damping, qd):
         raise _diverged((t, q, qd, u), scenario, plant_damping, gains, growing=True)
     qdd = plant_acceleration(simulated.forward_dynamics, q, qd, u + dist)
+    bound = None
+    if constants is not None:
+        bound = ultimate_bound(gains.kp, gains.kv, constants,
+                               float(np.max(np.linalg.norm(qdd_ref, axis=1))),
+                               float(np.max(np.linalg.norm(qd_ref, axis=1))))
     result = SimulationResult(t, q, qd, u, q_ref, qd_ref, qdd_ref, dist, kernel.joint_names,
-                              scenario, wall_time=wall, qdd=qdd)
+                              scenario, wall_time=wall, qdd=qdd, law=law, gains=gains,
+                              robust=constants, bound=bound)
     return _with_summary(result, _with_settling_time(kernel.manifest, scenario))
+
+
+def simulate_laws(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str] | None,
+                  laws: Sequence[str], **options: Any) -> list[SimulationResult]:
+    """:func:`simulate` once per law of ``laws``, on the same plant and scenario (the
+    plant is built once); ``options`` as for :func:`simulate`."""
+    from ctcgen.bindings.kernel import Kernel, load_kernel
+
+    kernel = kernel_or_dir if isinstance(kernel_or_dir, Kernel) else load_kernel(kernel_or_dir)
+    desc = _description(kernel, scenario, options.pop("description", None))
+    if scenario is not None and not isinstance(scenario, Scenario):
+        if desc is None:
+            _need_description(kernel)
+        scenario = load_scenario(scenario, desc)  # type: ignore[arg-type]
+    return [simulate(kernel, scenario, description=desc, law=law, **options) for law in laws]
 
 
 def plant_acceleration(forward_dynamics: Any, q: np.ndarray, qd: np.ndarray,
@@ -535,7 +599,9 @@ def summary_lines(result: SimulationResult) -> list[str]:
                 f"control at {1 / (sc.control_every * sc.dt):g} Hz")
              + (", effort saturation on" if sc.saturation else "")
              + ("" if sc.plant.is_model else ", plant differs from the model")
+             + ("" if result.law == "computed_torque" else f", {result.law} law")
              + (f"; {result.wall_time * 1e3:.1f} ms" if result.wall_time else "")]
+    lines.extend(_robust_lines(result))
     for s in result.summary:
         lines.append(f"joint {s.name} [{s.unit}]: requested settling time {s.requested_t_s:g} s")
         lines.extend(_step_line(st, s.threshold, s.unit) for st in s.steps)
@@ -545,6 +611,69 @@ def summary_lines(result: SimulationResult) -> list[str]:
         if s.disturbance_deviation is not None:
             lines.append(f"  largest deviation after the disturbance {s.disturbance_deviation:.4g}"
                          f" {s.unit}")
+    return lines
+
+
+def _robust_lines(result: SimulationResult) -> list[str]:
+    """The robust law's constants, its predicted ultimate bound and the measured error."""
+    r = result.robust
+    if r is None:
+        return []
+    lines = [f"robust law: rho = ({r.alpha:.4g} |a| + {r.phi0:.4g} + {r.phi1:.4g} |qd| + "
+             f"{r.phi2:.4g} |qd|^2) / (1 - {r.alpha:.4g}), boundary layer {r.epsilon:.4g}"]
+    measured = result.settled_weighted_error()
+    b = result.bound
+    if b is None:
+        lines.append("  no predicted ultimate bound: rho grows too fast with the error for "
+                     "this boundary layer (narrow it, or lengthen the settling times)")
+    else:
+        per_joint = ", ".join(f"{name} {e:.3g} {s.unit}" for name, e, s in
+                              zip(result.joint_names, b.error(), result.summary))
+        lines.append(f"  predicted ultimate bound |(w0 e, e')| <= {b.z:.4g} (continuous "
+                     f"control; |e| <= {per_joint})")
+    if measured is not None:
+        verdict = "" if b is None else (" (within the bound)" if measured <= b.z else
+                                         " (BEYOND the bound)")
+        lines.append(f"  largest |(w0 e, e')| over the second half of the run "
+                     f"{measured:.4g}{verdict}")
+    return lines
+
+
+def comparison_lines(results: Sequence[SimulationResult]) -> list[str]:
+    """Several laws on one scenario, side by side: per joint the settling time of each
+    step, the RMS and final error and the peak effort, then |(w0 e, e')| over the second
+    half of the run against the robust law's predicted ultimate bound."""
+    laws = [r.law for r in results]
+    width = max(12, *(len(law) for law in laws))
+    label = 38
+
+    def row(name: str, cells: Sequence[str]) -> str:
+        return f"  {name:<{label}}" + "".join(f"{c:>{width + 2}}" for c in cells)
+
+    lines = ["compared: " + ", ".join(laws), row("", laws)]
+    first = results[0]
+    for i, name in enumerate(first.joint_names):
+        unit = first.summary[i].unit
+        lines.append(f"joint {name} [{unit}]")
+        for k, st in enumerate(first.summary[i].steps):
+            cells = []
+            for r in results:
+                t_s = r.summary[i].steps[k].settling_time
+                cells.append("not settled" if t_s is None else f"{t_s:.3f} s")
+            lines.append(row(f"step at {st.t_step:g} s: settled to "
+                             f"{_percent(first.summary[i].threshold)} in", cells))
+        lines.append(row("RMS tracking error", [f"{r.summary[i].rms_error:.4g}" for r in results]))
+        lines.append(row("final error", [f"{r.summary[i].final_error:.3g}" for r in results]))
+        lines.append(row("peak effort", [f"{r.summary[i].peak_effort:.4g}" for r in results]))
+    measured = [r.settled_weighted_error() for r in results]
+    lines.append(row("|(w0 e, e')|, max over the 2nd half",
+                     ["-" if m is None else f"{m:.4g}" for m in measured]))
+    for r in results:
+        if r.bound is not None:
+            over = [law for law, m in zip(laws, measured) if m is not None and m > r.bound.z]
+            lines.append(f"  {r.law}'s predicted ultimate bound {r.bound.z:.4g}: "
+                         + (f"exceeded by {', '.join(over)}" if over else
+                            "every law stays within it"))
     return lines
 
 
@@ -568,7 +697,7 @@ def summary_dict(result: SimulationResult, **run: Any) -> dict[str, Any]:
         "horizon": sc.horizon, "dt": sc.dt, "n_steps": sc.n_steps, "integrator": sc.integrator,
         "control_rate": None if sc.control_every == 0 else 1 / (sc.control_every * sc.dt),
         "saturation": sc.saturation, "plant_is_model": sc.plant.is_model,
-        "scenario": sc.source, "wall_time": result.wall_time,
+        "scenario": sc.source, "wall_time": result.wall_time, "law": result.law,
         "disturbances": [{"joint": result.joint_names[d.joint], "start": d.start, "end": d.end,
                           "effort": d.effort} for d in sc.disturbances], **run}
     joints = []
@@ -587,7 +716,27 @@ def summary_dict(result: SimulationResult, **run: Any) -> dict[str, Any]:
             "rms_error": _finite(s.rms_error), "final_error": _finite(s.final_error),
             "disturbance_deviation": _finite(s.disturbance_deviation),
         })
-    return {"format": SUMMARY_FORMAT, "ctcgen": __version__, "run": info, "joints": joints}
+    out = {"format": SUMMARY_FORMAT, "ctcgen": __version__, "run": info, "joints": joints}
+    if result.robust is not None:
+        r, b = result.robust, result.bound
+        out["robust"] = {
+            **{f: getattr(r, f) for f in r.FIELDS},
+            "ultimate_bound": None if b is None else b.z,
+            "error_bounds": None if b is None else [float(x) for x in b.error()],
+            "largest_weighted_error_second_half": _finite(result.settled_weighted_error())}
+    return out
+
+
+def write_comparison_json(results: Sequence[SimulationResult], path: str | os.PathLike[str],
+                          **run: Any) -> None:
+    """Several laws' summaries: ``{"format", "ctcgen", "laws": [summary_dict, ...]}``."""
+    import json
+
+    from . import __version__
+
+    data = {"format": SUMMARY_FORMAT, "ctcgen": __version__,
+            "laws": [summary_dict(r, **run) for r in results]}
+    atomic_write(path, lambda fh: fh.write(json.dumps(data, indent=2, allow_nan=False) + "\n"))
 
 
 def write_json(result: SimulationResult, path: str | os.PathLike[str], **run: Any) -> None:
@@ -654,9 +803,15 @@ def _effort_unit(unit: str) -> str:
     return "N m" if unit == "rad" else "N"
 
 
-def figure(result: SimulationResult, title: str = "") -> Any:
+#: The colour of each law's curves when laws are compared in one figure.
+LAW_COLOURS = ("C0", "C3", "C2", "C4", "C1", "C5")
+
+
+def figure(result: SimulationResult | Sequence[SimulationResult], title: str = "") -> Any:
     """The figure of a run, as a matplotlib Figure (not saved, not shown; made without
-    pyplot, so it needs no closing; in a notebook it displays as it is).
+    pyplot, so it needs no closing; in a notebook it displays as it is). Given several
+    runs of one scenario (:func:`simulate_laws`), their laws are compared: each law's
+    q, error and effort in its own colour (:data:`LAW_COLOURS`) in the same panels.
 
     One panel per joint, in a grid of at most :data:`PLOT_COLUMNS` columns; each panel
     stacks q with q_ref, the error q - q_ref and the effort u with its limits. After a
@@ -666,11 +821,14 @@ def figure(result: SimulationResult, title: str = "") -> Any:
     ``JOINT:effort`` (``Axes.get_label()``); the shaded spans have the gids
     ``disturbance`` and ``settling band``, the vertical lines ``step`` and ``settled``.
     """
-    if len(result.summary) != len(result.joint_names):
+    results = [result] if isinstance(result, SimulationResult) else list(result)
+    result = results[0]
+    if any(len(r.summary) != len(r.joint_names) for r in results):
         raise ValueError("figure() needs a summarized result, as ctcgen.simulate returns")
+    compared = len(results) > 1
     Figure = _figure_class()
     sc = result.scenario
-    handles = _legend_handles(result)
+    handles = _legend_handles(result, results if compared else None)
     nq = len(result.joint_names)
     rows = -(-nq // PLOT_COLUMNS)
     cols = -(-nq // rows)  # balanced: 5 joints in 3 + 2, not 4 + 1
@@ -718,7 +876,7 @@ def figure(result: SimulationResult, title: str = "") -> Any:
                               gid="settling band")
             for ax in (ax_q, ax_e, ax_u):
                 ax.axvline(st.t_step, color="0.45", ls="--", lw=0.8, gid="step")
-            if st.settling_time is not None:
+            if st.settling_time is not None and not compared:
                 t_set = st.t_step + st.settling_time
                 ax_e.axvline(t_set, color="C3", ls=":", lw=1.0, gid="settled")
                 ax_e.annotate(f"{st.settling_time:.3f} s", (t_set, 1.0),
@@ -731,10 +889,14 @@ def figure(result: SimulationResult, title: str = "") -> Any:
                     ax.axvspan(d.start, d.end, color="C4", alpha=0.2, lw=0, gid="disturbance")
 
         ax_q.plot(t, result.q_ref[:, i], "--", color="0.35", lw=1.2)
-        ax_q.plot(t, result.q[:, i], color="C0", lw=1.4)
         ax_e.axhline(0.0, color="0.6", lw=0.8)
-        e = result.q[:, i] - result.q_ref[:, i]
-        ax_e.plot(t, e, color="C3", lw=1.2)
+        for k, r in enumerate(results):
+            colour = LAW_COLOURS[k % len(LAW_COLOURS)] if compared else None
+            ax_q.plot(r.t, r.q[:, i], color=colour or "C0", lw=1.4, gid=f"q:{r.law}")
+            ax_e.plot(r.t, r.q[:, i] - r.q_ref[:, i], color=colour or "C3", lw=1.2,
+                      gid=f"error:{r.law}")
+            ax_u.plot(r.t, r.u[:, i], color=colour or "C2", lw=1.2, gid=f"effort:{r.law}")
+        e = np.concatenate([r.q[:, i] - r.q_ref[:, i] for r in results])
         if s.steps:
             # Zoomed on the band, where settling is decided; the position shows the rest.
             # A step that did not settle widens the view to its last error.
@@ -743,51 +905,59 @@ def figure(result: SimulationResult, title: str = "") -> Any:
             if np.max(np.abs(e)) > zoom:
                 ax_e.set_ylim(-zoom, zoom)
                 _note(ax_e, f"zoomed: ±{zoom / band:.3g} × the band", "0.3")
-        ax_u.plot(t, result.u[:, i], color="C2", lw=1.2)
         if s.effort_limit is not None:
             lo, hi = ax_u.get_ylim()
             for sign in (1, -1):
                 ax_u.axhline(sign * s.effort_limit, color="C1", ls=":", lw=1.2, gid="limit")
-            if s.peak_effort < 0.5 * s.effort_limit:
+            if max(r.summary[i].peak_effort for r in results) < 0.5 * s.effort_limit:
                 # A far-away limit would flatten the curve: keep the data's scale (the
                 # panel's title gives the limit).
                 ax_u.set_ylim(lo, hi)
     if first is not None:
         first.set_xlim(t[0], t[-1])
 
-    fig.suptitle(title or "computed-torque control: tracking, error and effort", fontsize=12,
+    default = "computed-torque control: tracking, error and effort" if not compared else \
+        "control laws compared: " + ", ".join(r.law for r in results)
+    fig.suptitle(title or default, fontsize=12,
                  y=1 - 0.12 / height, va="top")
     fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 0.0),
                ncols=legend_cols, fontsize=9, frameon=False)
     return fig
 
 
-def _legend_handles(result: SimulationResult) -> list[Any]:
-    """One legend for the whole figure: what each line style and shade means."""
+def _legend_handles(result: SimulationResult,
+                    compared: Sequence[SimulationResult] | None = None) -> list[Any]:
+    """One legend for the whole figure: what each line style and shade means (with
+    several laws, one colour per law)."""
     from matplotlib.artist import Artist
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
     threshold = result.summary[0].threshold if result.summary else 0.0
-    handles: list[Artist] = [
-        Line2D([], [], ls="--", color="0.35", label="q_ref (reference)"),
-        Line2D([], [], color="C0", label="q (simulated)"),
-        Line2D([], [], color="C3", label="error q - q_ref"),
-        Line2D([], [], color="C2", label="u (applied effort)")]
+    handles: list[Artist] = [Line2D([], [], ls="--", color="0.35", label="q_ref (reference)")]
+    if compared:
+        handles += [Line2D([], [], color=LAW_COLOURS[k % len(LAW_COLOURS)],
+                           label=f"{r.law}: q, error, u") for k, r in enumerate(compared)]
+    else:
+        handles += [Line2D([], [], color="C0", label="q (simulated)"),
+                    Line2D([], [], color="C3", label="error q - q_ref"),
+                    Line2D([], [], color="C2", label="u (applied effort)")]
     if any(s.effort_limit is not None for s in result.summary):
         handles.append(Line2D([], [], ls=":", color="C1", label="effort limit"))
     if any(s.steps for s in result.summary):
         handles += [Line2D([], [], ls="--", lw=0.8, color="0.45", label="step"),
                     Patch(color="0.55", alpha=0.3, lw=0,
                           label=f"settling band: ±{_percent(threshold)} of the step"),
-                    Line2D([], [], ls=":", color="C3",
-                           label=f"settled to {_percent(threshold)} (measured)")]
+                    *([] if compared else [Line2D([], [], ls=":", color="C3",
+                                                  label=f"settled to {_percent(threshold)} "
+                                                        "(measured)")])]
     if result.scenario.disturbances:
         handles.append(Patch(color="C4", alpha=0.2, lw=0, label="disturbance"))
     return handles
 
 
-def plot(result: SimulationResult, path: str | os.PathLike[str], title: str = "") -> None:
+def plot(result: SimulationResult | Sequence[SimulationResult], path: str | os.PathLike[str],
+         title: str = "") -> None:
     """Write :func:`figure` to ``path``; the format follows the suffix (png, pdf, svg...)."""
     fig = figure(result, title)
     atomic_write(path, lambda fh: fig.savefig(fh, format=Path(path).suffix[1:] or "png"),
@@ -799,13 +969,16 @@ __all__: Sequence[str] = [
     "JointSummary",
     "SimulationResult",
     "StepResponse",
+    "comparison_lines",
     "figure",
     "plant_acceleration",
     "plot",
     "simulate",
+    "simulate_laws",
     "simulate_reference",
     "summarize",
     "summary_dict",
+    "write_comparison_json",
     "write_csv",
     "write_json",
 ]

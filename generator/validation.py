@@ -27,8 +27,12 @@ from .robot import (
     Controller,
     InertiaWarning,
     Joint,
+    JointUncertainty,
     Link,
+    LinkUncertainty,
+    Payload,
     RobotDescription,
+    Uncertainty,
     c_name,
 )
 
@@ -85,7 +89,8 @@ def describe_nodes(reader: FieldReader, root: Node, path: str, strict: bool) -> 
 
 
 def _build(r: FieldReader, root: Node, path: str, strict: bool) -> RobotDescription | None:
-    top = {"name": True, "gravity": False, "links": True, "joints": True, "controller": False}
+    top = {"name": True, "gravity": False, "links": True, "joints": True, "controller": False,
+           "uncertainty": False}
     if not r.mapping(root, "", top, "name: pendulum"):
         return None
     doc: dict[str, Node] = root.value
@@ -116,8 +121,13 @@ def _build(r: FieldReader, root: Node, path: str, strict: bool) -> RobotDescript
     controller = _controller(r, doc.get("controller"), sum(1 for j in ordered if j.type != "fixed"))
     if controller is None:
         return None
+    uncertainty = _uncertainty(r, doc["uncertainty"], links, ordered) \
+        if "uncertainty" in doc else None
+    if "uncertainty" in doc and uncertainty is None:
+        return None
     desc = RobotDescription(name=name, source=path, gravity=gravity, links=tuple(links),
-                            joints=tuple(ordered), controller=controller, root=root_name)
+                            joints=tuple(ordered), controller=controller, root=root_name,
+                            uncertainty=uncertainty)
     _check_inertia_carried(r, desc, joints_raw)
     return desc
 
@@ -579,3 +589,171 @@ def _check_inertia_carried(r: FieldReader, desc: RobotDescription, raw: list[_Ra
             r.error(item, f"joints[{i}]",
                     f"joint {j.name!r} moves no mass or inertia, so the mass matrix is singular",
                     "give its child link mass and inertia, add armature, or make it fixed")
+
+
+def _uncertainty(r: FieldReader, node: Node, links: list[Link],
+                 joints: list[Joint]) -> Uncertainty | None:
+    """``uncertainty:``, what the model may get wrong (the robust law's bound)::
+
+        uncertainty:
+          links: {forearm: {mass: 0.2}, hand: {mass: {absolute: 0.3}}}  # +-20 %, +-0.3 kg
+          joints: {elbow: {viscous: 0.05, coulomb: 0.1}}                 # +- these
+          payload: {link: hand, mass: 2.0, com: [0, 0, 0.05]}            # 0 to 2 kg
+          boundary_layer: 0.01                                           # epsilon
+
+    A link's mass (and its inertia with it) may be off by a fraction below 1, or by an
+    absolute mass below its own; None (every problem reported) when anything is wrong.
+    """
+    example = "{links: {forearm: {mass: 0.2}}}"
+    if not r.mapping(node, "uncertainty", {"links": False, "joints": False, "payload": False,
+                                           "boundary_layer": False}, example):
+        return None
+    d = node.value
+    ok = True
+    by_name = {lk.name: lk for lk in links}
+    link_items: list[LinkUncertainty] = []
+    if "links" in d:
+        for name, where, item in _named(r, d["links"], "uncertainty.links", "link",
+                                        list(by_name), {"mass": True}, "{forearm: {mass: 0.2}}",
+                                        "{mass: 0.2}"):
+            relative = _mass_uncertainty(r, item.value["mass"], f"{where}.mass",
+                                         by_name[name].mass) if "mass" in item.value else None
+            if relative is None:
+                ok = False
+            else:
+                link_items.append(LinkUncertainty(name, relative))
+        ok &= not _unread(d["links"])
+    joint_items: list[JointUncertainty] = []
+    if "joints" in d:
+        actuated = [j.name for j in joints if j.type != "fixed"]
+        for name, where, item in _named(r, d["joints"], "uncertainty.joints", "actuated joint",
+                                        actuated, {"viscous": False, "coulomb": False},
+                                        "{elbow: {viscous: 0.05}}",
+                                        "{viscous: 0.05, coulomb: 0.1}"):
+            values = {k: r.number(item.value[k], f"{where}.{k}", minimum=0.0, example="0.05")
+                      if k in item.value else 0.0 for k in ("viscous", "coulomb")}
+            if any(v is None for v in values.values()):
+                ok = False
+            else:
+                joint_items.append(JointUncertainty(name, values["viscous"] or 0.0,
+                                                    values["coulomb"] or 0.0))
+        ok &= not _unread(d["joints"])
+    payload = None
+    if "payload" in d:
+        payload = _payload(r, d["payload"], list(by_name))
+        ok &= payload is not None
+    boundary_layer = None
+    if "boundary_layer" in d:
+        boundary_layer = r.number(d["boundary_layer"], "uncertainty.boundary_layer",
+                                  minimum=0.0, strict_min=True, example="0.01")
+        ok &= boundary_layer is not None
+    if not ok:
+        return None
+    return Uncertainty(tuple(link_items), tuple(joint_items), payload, boundary_layer,
+                       node.line, node.col)
+
+
+def _unread(node: Node) -> bool:
+    """Whether a mapping of names was refused as a whole (not a mapping: reported)."""
+    return not isinstance(node.value, dict)
+
+
+def _named(r: FieldReader, node: Node, where: str, kind: str, known: list[str],
+           keys: dict[str, bool], example: str, item_example: str) -> list[tuple[str, str, Node]]:
+    """(name, place, mapping) of each entry of the mapping ``node`` whose name is one of
+    ``known`` and whose value is a mapping with ``keys``; the others are reported."""
+    if not isinstance(node.value, dict):
+        r.error(node, where, f"expected a mapping of {kind} names, got a {node.kind}",
+                f"write e.g. {example}")
+        return []
+    out = []
+    for name, item in node.value.items():
+        place = f"{where}.{name}"
+        if name not in known:
+            close = difflib.get_close_matches(name, known, n=1)
+            r.error(node.key_pos[name], place, f"no {kind} named {name!r}",
+                    f"did you mean {close[0]!r}?" if close else
+                    f"write one of {', '.join(known) or '(none)'}")
+            continue
+        if r.mapping(item, place, keys, item_example) and all(
+                k in item.value for k, required in keys.items() if required):
+            out.append((name, place, item))
+    return out
+
+
+def _mass_uncertainty(r: FieldReader, node: Node, where: str, mass: float) -> float | None:
+    """A link's mass uncertainty as a fraction of its mass: ``0.2`` or ``{relative: 0.2}``
+    (below 1), or ``{absolute: 0.3}`` kg (below the link's mass)."""
+    if isinstance(node.value, dict):
+        if not r.mapping(node, where, {"relative": False, "absolute": False},
+                         "{absolute: 0.3}"):
+            return None
+        given = [k for k in ("relative", "absolute") if k in node.value]
+        if len(given) != 1:
+            r.error(node, where, "give exactly one of relative and absolute",
+                    "write e.g. mass: {absolute: 0.3} (kg) or mass: 0.2 (a fraction)")
+            return None
+        kind = given[0]
+        at = node.value[kind]
+        value = r.number(at, f"{where}.{kind}", minimum=0.0, example="0.3")
+        if value is None:
+            return None
+        if kind == "absolute":
+            if mass == 0.0:
+                r.error(at, f"{where}.absolute", "the link has no mass to be off by a part of",
+                        "describe the unknown mass as a payload: {link: ..., mass: ...}")
+                return None
+            if value >= mass:
+                r.error(at, f"{where}.absolute", f"+-{value:g} kg is not below the link's "
+                        f"mass {mass:g} kg (the true mass could be 0 or less)",
+                        f"write less than {mass:g}, or describe it as a payload")
+                return None
+            return value / mass
+        where, node = f"{where}.relative", at
+    else:
+        value = r.number(node, where, minimum=0.0, example="0.2")
+        if value is None:
+            return None
+    if value >= 1.0:
+        r.error(node, where, f"a fraction of the mass must be below 1, got {value:g} (the true "
+                "mass could be 0 or less)", "write e.g. 0.2 for +-20 %, or mass: {absolute: "
+                "KG}")
+        return None
+    return value
+
+
+def _payload(r: FieldReader, node: Node, links: list[str]) -> Payload | None:
+    """``payload: {link: hand, mass: 2.0, com: [0, 0, 0.05], inertia: {...}}``: 0 to
+    ``mass`` kg on ``link``; com (link frame) and inertia (about the com) default to 0."""
+    where = "uncertainty.payload"
+    if not r.mapping(node, where, {"link": True, "mass": True, "com": False,
+                                   "inertia": False}, "{link: hand, mass: 2.0}"):
+        return None
+    d = node.value
+    link = None
+    if "link" in d:
+        item = d["link"]
+        if isinstance(item.value, str) and item.value in links:
+            link = item.value
+        else:
+            shown = item.value if isinstance(item.value, str) else f"a {item.kind}"
+            close = difflib.get_close_matches(str(shown), links, n=1)
+            r.error(item, f"{where}.link", f"no link named {shown!r}" if isinstance(
+                item.value, str) else f"expected a link name, got {shown}",
+                f"did you mean {close[0]!r}?" if close else f"write one of {', '.join(links)}")
+    mass = r.number(d["mass"], f"{where}.mass", minimum=0.0, strict_min=True,
+                    example="2.0") if "mass" in d else None
+    com: tuple[float, ...] | None = (0.0, 0.0, 0.0)
+    if "com" in d:
+        com = r.vector(d["com"], f"{where}.com", "[0, 0, 0.05]")
+    inertia = _inertia(r, d.get("inertia"), f"{where}.inertia")
+    if link is None or mass is None or com is None or inertia is None:
+        return None
+    if inertia != (0.0,) * 6:
+        eig = np.linalg.eigvalsh(Link("payload", mass, com, inertia).inertia_matrix())  # type: ignore[arg-type]
+        if eig[0] < -1e-12 * max(1.0, float(np.max(np.abs(eig)))):
+            r.error(d["inertia"], f"{where}.inertia", f"inertia is not positive "
+                    f"semi-definite (principal moments {_fmt(eig)})",
+                    "check the signs of ixy, ixz, iyz and the diagonal")
+            return None
+    return Payload(link, mass, com, inertia)  # type: ignore[arg-type]

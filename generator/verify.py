@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from .control import Gains, auxiliary_input
+from .control import Gains, Robust, auxiliary_input, lyapunov_blocks
 from .dynamics import Dynamics
 from .errors import UsageError
 from .functions import TABLE, KernelFunction, Scale
@@ -253,6 +253,19 @@ def roundoff(reference: Reference | NumericReference, q: np.ndarray, qd: np.ndar
     return {fn.name: eps * fn.roundoff(scale) for fn in TABLE if fn.roundoff is not None}
 
 
+def verify_robust(inputs: dict[str, Any], precision: str) -> Robust:
+    """Robust constants that exercise every branch of robust_torque at the sampled states
+    (a build's own are zero without an uncertainty): rho > 0 growing with |a| and |qd|,
+    and epsilon the median |w| of the states, so that half of them lie inside the
+    boundary layer and half outside."""
+    _, p12, p22 = lyapunov_blocks(inputs["kp"][0], inputs["kv"][0])
+    w = p12 * (inputs["q"] - inputs["q_ref"]) + p22 * (inputs["qd"] - inputs["qd_ref"])
+    epsilon = float(np.median(np.linalg.norm(w, axis=1)))
+    if precision == "float":
+        epsilon = float(np.float32(epsilon))
+    return Robust(0.25, 2.0, 0.5, 0.125, epsilon)
+
+
 #: The functions ``verify`` compares, in header order.
 FUNCTIONS = tuple(fn.name for fn in TABLE if fn.verify is not None)
 
@@ -263,6 +276,8 @@ def _kernel_value(kernel: Any, fn: KernelFunction, inputs: dict[str, Any]) -> An
     out = getattr(kernel, fn.name)(*[inputs[a.name] for a in fn.inputs])
     if isinstance(out, Gains):
         out = np.concatenate([out.kp, out.kv])
+    if isinstance(out, Robust):
+        out = np.array([getattr(out, f) for f in out.FIELDS])
     if isinstance(out, tuple):
         return tuple(np.asarray(o) for o in out)
     return np.asarray(out) if fn.verify == "states" else np.asarray(out)[None]
@@ -456,6 +471,7 @@ def verify(kernel: Any, model: Dynamics | RobotDescription, n: int = 1000, seed:
         g = kernel.gains_from_settling_time(t_s)
         inputs = {**s, "t_s": t_s, "g": g, "kp": np.broadcast_to(g.kp, q.shape),
                   "kv": np.broadcast_to(g.kv, q.shape)}
+        inputs["r"] = verify_robust(inputs, precision)
         got = {fn.name: _kernel_value(kernel, fn, inputs) for fn in checked}
         by_reference: dict[str, dict[str, float]] = {}
         below: dict[str, frozenset[str]] = {}

@@ -77,6 +77,24 @@ def to_yaml(desc: RobotDescription, header: str = "") -> str:
     ts = c.settling_time
     shown = num(ts[0]) if len(set(ts)) == 1 else vec(ts)
     out += ["controller:", f"  settling_time: {shown}", f"  threshold: {num(c.threshold)}"]
+    u = desc.uncertainty
+    if u is not None:
+        out.append("uncertainty:")
+        if u.links:
+            out.append("  links:")
+            out += [f"    {json.dumps(lu.link)}: {{mass: {num(lu.relative)}}}" for lu in u.links]
+        if u.joints:
+            out.append("  joints:")
+            out += [f"    {json.dumps(ju.joint)}: {{viscous: {num(ju.viscous)}, "
+                    f"coulomb: {num(ju.coulomb)}}}" for ju in u.joints]
+        if u.payload is not None:
+            p = u.payload
+            ixx, iyy, izz, ixy, ixz, iyz = p.inertia
+            out.append(f"  payload: {{link: {json.dumps(p.link)}, mass: {num(p.mass)}, "
+                       f"com: {vec(p.com)}, inertia: {{ixx: {num(ixx)}, iyy: {num(iyy)}, "
+                       f"izz: {num(izz)}, ixy: {num(ixy)}, ixz: {num(ixz)}, iyz: {num(iyz)}}}}}")
+        if u.boundary_layer is not None:
+            out.append(f"  boundary_layer: {num(u.boundary_layer)}")
     return "\n".join(out) + "\n"
 
 

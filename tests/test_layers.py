@@ -39,8 +39,9 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     # functions: the kernel table; kernels: its CasADi Functions from a formulation;
     # rates is here, not with the commands, because emit writes its control-rate report
     # into the manifest
+    # (robust: the robust law's sampled bound, which emit writes into the build)
     ("kernel table and codegen", ("functions", "kernels", "casadi_c", "emit", "rates",
-                                  "templates")),
+                                  "robust", "templates")),
     ("bindings", ("bindings", "bindings.build", "bindings.kernel")),
     ("pipeline", ("pipeline",)),
     ("commands", ("verify", "simulate", "animate", "show", "excite", "identify", "cli")),

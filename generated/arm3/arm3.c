@@ -6706,6 +6706,47 @@ int arm3_computed_torque_derivatives(const arm3_gains_t *g, const double q[ARM3_
   return arm3_cg_computed_torque_derivatives(arg, res) == 0 ? ARM3_OK : ARM3_ERR_INTERNAL;
 }
 
+int arm3_robust_torque(const arm3_gains_t *g, const arm3_robust_t *r, const double q[ARM3_NQ], const double qd[ARM3_NQ], const double q_ref[ARM3_NQ], const double qd_ref[ARM3_NQ], const double qdd_ref[ARM3_NQ], double u[ARM3_NQ]) {
+  const double *arg[4] = {0};
+  double *res[1] = {0};
+  double trig[2 * ARM3_NQ]; /* [cos q; sin q] */
+  double v[ARM3_NQ]; /* a, then v = a + dv */
+  double w[ARM3_NQ]; /* B^T P x */
+  double a2 = 0.0, w2 = 0.0, qd2 = 0.0, rho, norm_w, scale;
+  int i;
+  if (!g || !r || !q || !qd || !q_ref || !qd_ref || !qdd_ref || !u) return ARM3_ERR_ARGUMENT;
+  if (!(r->alpha >= 0.0 && r->alpha < 1.0) || !(r->phi0 >= 0.0) ||
+      !(r->phi1 >= 0.0) || !(r->phi2 >= 0.0) || !(r->epsilon > 0.0) ||
+      isinf(r->phi0) || isinf(r->phi1) || isinf(r->phi2) || isinf(r->epsilon))
+    return ARM3_ERR_ARGUMENT;
+  for (i = 0; i < ARM3_NQ; ++i) {
+    const double kp = g->kp[i], kv = g->kv[i];
+    const double e = q[i] - q_ref[i], ed = qd[i] - qd_ref[i];
+    double w0;
+    if (!(kp > 0.0) || !(kv > 0.0) || isinf(kp) || isinf(kv)) return ARM3_ERR_ARGUMENT;
+    w0 = sqrt(kp);
+    v[i] = qdd_ref[i] - kp * e - kv * ed;
+    w[i] = 0.5 * w0 * e + w0 / kv * ed; /* P12 e + P22 e' */
+    a2 += v[i] * v[i];
+    w2 += w[i] * w[i];
+    qd2 += qd[i] * qd[i];
+  }
+  rho = (r->alpha * sqrt(a2) + r->phi0 + r->phi1 * sqrt(qd2) + r->phi2 * qd2) /
+        (1.0 - r->alpha);
+  norm_w = sqrt(w2);
+  /* dv = -rho w / |w| outside the boundary layer, -rho w / epsilon inside it */
+  scale = rho / (norm_w > r->epsilon ? norm_w : r->epsilon);
+  for (i = 0; i < ARM3_NQ; ++i) v[i] -= scale * w[i];
+  /* u = M(q) v + C(q, qd) qd + G(q) - u_f(qd): the inverse dynamics at qdd = v */
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = v;
+  res[0] = u;
+  ARM3_TRIG(q, trig);
+  arg[3] = trig;
+  return arm3_cg_inverse_dynamics(arg, res) == 0 ? ARM3_OK : ARM3_ERR_INTERNAL;
+}
+
 int arm3_regressor(const double q[ARM3_NQ], const double qd[ARM3_NQ], const double qdd[ARM3_NQ], double Y[ARM3_NQ * ARM3_NP]) {
   const double *arg[4] = {0};
   double *res[1] = {0};
@@ -6773,5 +6814,12 @@ int arm3_gains_from_settling_time(const double t_s[ARM3_NQ], arm3_gains_t *g) {
 int arm3_default_gains(arm3_gains_t *g) {
   static const double t_s[ARM3_NQ] = { 0.5, 0.5, 0.4 };
   return arm3_gains_from_settling_time(t_s, g);
+}
+
+int arm3_robust_default(arm3_robust_t *r) {
+  static const arm3_robust_t defaults = ARM3_ROBUST_DEFAULT;
+  if (!r) return ARM3_ERR_ARGUMENT;
+  *r = defaults;
+  return ARM3_OK;
 }
 

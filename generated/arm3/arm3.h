@@ -68,11 +68,13 @@
  *   forward_dynamics_derivatives   1311 ops  = forward_dynamics + inverse_dynamics_derivatives
  *   computed_torque                 317 ops  recursive
  *   computed_torque_derivatives    1139 ops  recursive (AD, du/dqd = 2 C)
+ *   robust_torque                   299 ops  = inverse_dynamics
  *   regressor                       341 ops  recursive
  *   regressor_sl                    967 ops  recursive
  *   base_regressor                  262 ops  recursive
  *   gains_from_settling_time          - ops
  *   default_gains                     - ops
+ *   robust_default                    - ops
  *   simulate                          - ops
  */
 #ifndef ARM3_H
@@ -106,6 +108,31 @@ typedef struct {
   double kp[ARM3_NQ];
   double kv[ARM3_NQ];
 } arm3_gains_t;
+
+/** Constants of the robust computed-torque law (arm3_robust_torque): rho = (alpha |a| + phi0 +
+ *  phi1 |qd| + phi2 |qd|^2) / (1 - alpha) is the bound on the acceleration error eta (Euclidean
+ *  norms over the joints, SI) that the law covers, epsilon the width of its boundary layer.
+ *  ARM3_ROBUST_DEFAULT holds this build's: a bound sampled over the description's uncertainty,
+ *  not proven (docs/control.md says how). */
+typedef struct {
+  double alpha;      /**< sup |M^-1 dM| over the uncertainty, 0 <= alpha < 1 */
+  double phi0;       /**< |M^-1 dh| <= phi0 + phi1 |qd| + phi2 |qd|^2 [units of qdd]: at rest
+                          (gravity, Coulomb friction) */
+  double phi1;       /**< its growth with |qd| (viscous friction) [1/s] */
+  double phi2;       /**< its growth with |qd|^2 (Coriolis, centrifugal) [1/unit of q] */
+  double epsilon;    /**< width of the boundary layer in |w|, > 0 */
+} arm3_robust_t;
+
+/** This build's constants (alpha, phi0, phi1, phi2, epsilon), an initializer: static const
+ *  arm3_robust_t r = ARM3_ROBUST_DEFAULT; the description states no uncertainty: rho = 0, so
+ *  robust_torque is computed_torque. */
+#define ARM3_ROBUST_DEFAULT { 0.0, 0.0, 0.0, 0.0, 1.0 }
+
+/** Control laws: arm3_simulate's opt->law, and the firmware example's -DCTCGEN_LAW=ARM3_LAW_...
+ *  (firmware/main.c). */
+#define ARM3_LAW_COMPUTED_TORQUE 0
+#define ARM3_LAW_ROBUST 1
+
 
 /** Integrators of arm3_simulate: classic RK4; semi-implicit (symplectic) Euler;
  *  Euler implicit in the joint damping (MuJoCo's implicitfast without the Coriolis
@@ -161,6 +188,9 @@ typedef struct {
    *  viscous coefficients (ARM3_NQ); with plant NULL, this model's are used. */
   arm3_mass_fn plant_mass_matrix;
   const double *plant_viscous;
+  int law;             /**< ARM3_LAW_COMPUTED_TORQUE (0, the default of a zeroed struct) or
+                            ARM3_LAW_ROBUST */
+  const arm3_robust_t *robust; /**< ARM3_LAW_ROBUST: its constants (read only then) */
 } arm3_sim_options_t;
 
 /**
@@ -334,6 +364,36 @@ int arm3_computed_torque_derivatives(const arm3_gains_t *g, const double q[ARM3_
     double du_dqd[ARM3_NQ * ARM3_NQ]);
 
 /**
+ * Robust computed-torque law (Spong's Lyapunov redesign with a boundary layer):
+ * u = M(q) v + C(q, qd) qd + G(q) - u_f(qd), v = a + dv,
+ * a = qdd_ref - Kp e - Kv e' (computed_torque's v), e = q - q_ref,
+ * w_i = P12_i e_i + P22_i e'_i with P12 = sqrt(kp) / 2, P22 = sqrt(kp) / kv
+ * (B^T P x, P of the error dynamics' Lyapunov equation, docs/control.md),
+ * dv = -rho w / max(|w|, epsilon),
+ * rho = (alpha |a| + phi0 + phi1 |qd| + phi2 |qd|^2) / (1 - alpha)
+ * (Euclidean norms over the joints). Outside the boundary layer |w| > epsilon
+ * dv = -rho w / |w|; inside it the linear -rho w / epsilon, so u is continuous.
+ * If the plant's acceleration is q'' = v + eta with |eta| <= rho, the error
+ * is ultimately bounded, the bound shrinking with epsilon. With rho = 0 (a
+ * build without uncertainty: ARM3_ROBUST_DEFAULT's phi and alpha are 0) it
+ * is ARM3_computed_torque, to roundoff.
+ *
+ * @param[in]  g        gains kp, kv > 0 (see gains_from_settling_time)
+ * @param[in]  r        the law's constants (see arm3_robust_t, robust_default)
+ * @param[in]  q        joint positions [rad or m, per joint], length ARM3_NQ
+ * @param[in]  qd       joint velocities [rad or m, per joint/s], length ARM3_NQ
+ * @param[in]  q_ref    reference positions [rad or m, per joint], length ARM3_NQ
+ * @param[in]  qd_ref   reference velocities [rad or m, per joint/s], length ARM3_NQ
+ * @param[in]  qdd_ref  reference accelerations [rad or m, per joint/s^2], length ARM3_NQ
+ * @param[out] u        joint efforts [N m or N, per joint], length ARM3_NQ
+ * @return ARM3_OK, or ARM3_ERR_ARGUMENT (u unchanged) for a NULL pointer, a kp or kv that is not >
+ *         0, or constants out of range (alpha not in [0, 1), a phi < 0, epsilon not > 0)
+ */
+int arm3_robust_torque(const arm3_gains_t *g, const arm3_robust_t *r, const double q[ARM3_NQ],
+    const double qd[ARM3_NQ], const double q_ref[ARM3_NQ], const double qd_ref[ARM3_NQ],
+    const double qdd_ref[ARM3_NQ], double u[ARM3_NQ]);
+
+/**
  * Regressor Y(q, qd, qdd) of the dynamic parameters: u = Y pi.
  * pi (the banner lists its columns; ARM3_DEFAULT_PARAMS holds the
  * description's values): per body m, m c, I about the body frame's origin
@@ -400,13 +460,24 @@ int arm3_gains_from_settling_time(const double t_s[ARM3_NQ], arm3_gains_t *g);
 int arm3_default_gains(arm3_gains_t *g);
 
 /**
- * Closed-loop simulation: this model's computed-torque law on a plant.
+ * The robust law's constants of this build: ARM3_ROBUST_DEFAULT.
+ * From the description's uncertainty (a sampled bound, not a proof; see
+ * arm3_robust_t); without one, alpha = phi = 0: the plain law.
+ *
+ * @param[out] r        the constants
+ * @return ARM3_OK, or ARM3_ERR_ARGUMENT for a NULL pointer
+ */
+int arm3_robust_default(arm3_robust_t *r);
+
+/**
+ * Closed-loop simulation: this model's control law (opt->law) on a plant.
  * The plant (opt->plant, or this model's forward_dynamics when NULL) is
  * integrated with fixed steps opt->dt (RK4, semi-implicit Euler, or Euler
  * implicit in the joint damping: stable however stiff the damping). The
  * controller runs every opt->control_every steps with zero-order hold
  * (0: at every integrator stage, i.e. continuous control); with
- * opt->saturate, u is clamped to +-ARM3_EFFORT_LIMIT per joint. The
+ * opt->saturate, u is clamped to +-ARM3_EFFORT_LIMIT per joint. The law:
+ * ARM3_LAW_COMPUTED_TORQUE (0) or ARM3_LAW_ROBUST (with opt->robust). The
  * reference and the disturbance are sampled at the start of each step.
  * Sample k of every array is at t = opt->t0 + k opt->dt, k = 0..n_steps;
  * u[k] is the effort applied from sample k on (disturbance excluded).
@@ -414,7 +485,7 @@ int arm3_default_gains(arm3_gains_t *g);
  * beyond +-ARM3_SIM_BOUND (or not finite) stops it with ARM3_ERR_DIVERGED.
  * Defined in arm3_sim.c (firmware that runs only the law leaves it out).
  *
- * @param[in]  opt         step, length, control period, integrator, saturation, plant
+ * @param[in]  opt         step, length, control period, integrator, saturation, plant, law
  * @param[in]  g           controller gains
  * @param[in]  q0          initial positions [rad or m, per joint], length ARM3_NQ
  * @param[in]  qd0         initial velocities [rad or m, per joint/s], length ARM3_NQ

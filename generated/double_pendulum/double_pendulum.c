@@ -1262,6 +1262,47 @@ int double_pendulum_computed_torque_derivatives(const double_pendulum_gains_t *g
   return double_pendulum_cg_computed_torque_derivatives(arg, res) == 0 ? DOUBLE_PENDULUM_OK : DOUBLE_PENDULUM_ERR_INTERNAL;
 }
 
+int double_pendulum_robust_torque(const double_pendulum_gains_t *g, const double_pendulum_robust_t *r, const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ], const double q_ref[DOUBLE_PENDULUM_NQ], const double qd_ref[DOUBLE_PENDULUM_NQ], const double qdd_ref[DOUBLE_PENDULUM_NQ], double u[DOUBLE_PENDULUM_NQ]) {
+  const double *arg[4] = {0};
+  double *res[1] = {0};
+  double trig[2 * DOUBLE_PENDULUM_NQ]; /* [cos q; sin q] */
+  double v[DOUBLE_PENDULUM_NQ]; /* a, then v = a + dv */
+  double w[DOUBLE_PENDULUM_NQ]; /* B^T P x */
+  double a2 = 0.0, w2 = 0.0, qd2 = 0.0, rho, norm_w, scale;
+  int i;
+  if (!g || !r || !q || !qd || !q_ref || !qd_ref || !qdd_ref || !u) return DOUBLE_PENDULUM_ERR_ARGUMENT;
+  if (!(r->alpha >= 0.0 && r->alpha < 1.0) || !(r->phi0 >= 0.0) ||
+      !(r->phi1 >= 0.0) || !(r->phi2 >= 0.0) || !(r->epsilon > 0.0) ||
+      isinf(r->phi0) || isinf(r->phi1) || isinf(r->phi2) || isinf(r->epsilon))
+    return DOUBLE_PENDULUM_ERR_ARGUMENT;
+  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
+    const double kp = g->kp[i], kv = g->kv[i];
+    const double e = q[i] - q_ref[i], ed = qd[i] - qd_ref[i];
+    double w0;
+    if (!(kp > 0.0) || !(kv > 0.0) || isinf(kp) || isinf(kv)) return DOUBLE_PENDULUM_ERR_ARGUMENT;
+    w0 = sqrt(kp);
+    v[i] = qdd_ref[i] - kp * e - kv * ed;
+    w[i] = 0.5 * w0 * e + w0 / kv * ed; /* P12 e + P22 e' */
+    a2 += v[i] * v[i];
+    w2 += w[i] * w[i];
+    qd2 += qd[i] * qd[i];
+  }
+  rho = (r->alpha * sqrt(a2) + r->phi0 + r->phi1 * sqrt(qd2) + r->phi2 * qd2) /
+        (1.0 - r->alpha);
+  norm_w = sqrt(w2);
+  /* dv = -rho w / |w| outside the boundary layer, -rho w / epsilon inside it */
+  scale = rho / (norm_w > r->epsilon ? norm_w : r->epsilon);
+  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) v[i] -= scale * w[i];
+  /* u = M(q) v + C(q, qd) qd + G(q) - u_f(qd): the inverse dynamics at qdd = v */
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = v;
+  res[0] = u;
+  DOUBLE_PENDULUM_TRIG(q, trig);
+  arg[3] = trig;
+  return double_pendulum_cg_inverse_dynamics(arg, res) == 0 ? DOUBLE_PENDULUM_OK : DOUBLE_PENDULUM_ERR_INTERNAL;
+}
+
 int double_pendulum_regressor(const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ], const double qdd[DOUBLE_PENDULUM_NQ], double Y[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NP]) {
   const double *arg[4] = {0};
   double *res[1] = {0};
@@ -1329,5 +1370,12 @@ int double_pendulum_gains_from_settling_time(const double t_s[DOUBLE_PENDULUM_NQ
 int double_pendulum_default_gains(double_pendulum_gains_t *g) {
   static const double t_s[DOUBLE_PENDULUM_NQ] = { 0.8, 0.6 };
   return double_pendulum_gains_from_settling_time(t_s, g);
+}
+
+int double_pendulum_robust_default(double_pendulum_robust_t *r) {
+  static const double_pendulum_robust_t defaults = DOUBLE_PENDULUM_ROBUST_DEFAULT;
+  if (!r) return DOUBLE_PENDULUM_ERR_ARGUMENT;
+  *r = defaults;
+  return DOUBLE_PENDULUM_OK;
 }
 

@@ -50,11 +50,13 @@
  *   forward_dynamics_derivatives    112 ops  = forward_dynamics + inverse_dynamics_derivatives
  *   computed_torque                  58 ops  recursive
  *   computed_torque_derivatives     111 ops  recursive (AD, du/dqd = 2 C)
+ *   robust_torque                    46 ops  = inverse_dynamics
  *   regressor                        35 ops  recursive
  *   regressor_sl                     79 ops  recursive
  *   base_regressor                   32 ops  recursive
  *   gains_from_settling_time          - ops
  *   default_gains                     - ops
+ *   robust_default                    - ops
  *   simulate                          - ops
  */
 #ifndef DOUBLE_PENDULUM_H
@@ -88,6 +90,31 @@ typedef struct {
   double kp[DOUBLE_PENDULUM_NQ];
   double kv[DOUBLE_PENDULUM_NQ];
 } double_pendulum_gains_t;
+
+/** Constants of the robust computed-torque law (double_pendulum_robust_torque): rho = (alpha |a|
+ *  + phi0 + phi1 |qd| + phi2 |qd|^2) / (1 - alpha) is the bound on the acceleration error eta
+ *  (Euclidean norms over the joints, SI) that the law covers, epsilon the width of its boundary
+ *  layer. DOUBLE_PENDULUM_ROBUST_DEFAULT holds this build's: a bound sampled over the
+ *  description's uncertainty, not proven (docs/control.md says how). */
+typedef struct {
+  double alpha;      /**< sup |M^-1 dM| over the uncertainty, 0 <= alpha < 1 */
+  double phi0;       /**< |M^-1 dh| <= phi0 + phi1 |qd| + phi2 |qd|^2 [units of qdd]: at rest
+                          (gravity, Coulomb friction) */
+  double phi1;       /**< its growth with |qd| (viscous friction) [1/s] */
+  double phi2;       /**< its growth with |qd|^2 (Coriolis, centrifugal) [1/unit of q] */
+  double epsilon;    /**< width of the boundary layer in |w|, > 0 */
+} double_pendulum_robust_t;
+
+/** This build's constants (alpha, phi0, phi1, phi2, epsilon), an initializer: static const
+ *  double_pendulum_robust_t r = DOUBLE_PENDULUM_ROBUST_DEFAULT; the description states no
+ *  uncertainty: rho = 0, so robust_torque is computed_torque. */
+#define DOUBLE_PENDULUM_ROBUST_DEFAULT { 0.0, 0.0, 0.0, 0.0, 1.0 }
+
+/** Control laws: double_pendulum_simulate's opt->law, and the firmware example's
+ *  -DCTCGEN_LAW=DOUBLE_PENDULUM_LAW_... (firmware/main.c). */
+#define DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE 0
+#define DOUBLE_PENDULUM_LAW_ROBUST 1
+
 
 /** Integrators of double_pendulum_simulate: classic RK4; semi-implicit (symplectic) Euler;
  *  Euler implicit in the joint damping (MuJoCo's implicitfast without the Coriolis
@@ -147,6 +174,10 @@ typedef struct {
    *  viscous coefficients (DOUBLE_PENDULUM_NQ); with plant NULL, this model's are used. */
   double_pendulum_mass_fn plant_mass_matrix;
   const double *plant_viscous;
+  int law;                        /**< DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE (0, the default of a
+                                       zeroed struct) or DOUBLE_PENDULUM_LAW_ROBUST */
+  const double_pendulum_robust_t *robust; /**< DOUBLE_PENDULUM_LAW_ROBUST: its constants (read
+                                               only then) */
 } double_pendulum_sim_options_t;
 
 /**
@@ -331,6 +362,39 @@ int double_pendulum_computed_torque_derivatives(const double_pendulum_gains_t *g
     double du_dqd[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ]);
 
 /**
+ * Robust computed-torque law (Spong's Lyapunov redesign with a boundary layer):
+ * u = M(q) v + C(q, qd) qd + G(q) - u_f(qd), v = a + dv,
+ * a = qdd_ref - Kp e - Kv e' (computed_torque's v), e = q - q_ref,
+ * w_i = P12_i e_i + P22_i e'_i with P12 = sqrt(kp) / 2, P22 = sqrt(kp) / kv
+ * (B^T P x, P of the error dynamics' Lyapunov equation, docs/control.md),
+ * dv = -rho w / max(|w|, epsilon),
+ * rho = (alpha |a| + phi0 + phi1 |qd| + phi2 |qd|^2) / (1 - alpha)
+ * (Euclidean norms over the joints). Outside the boundary layer |w| > epsilon
+ * dv = -rho w / |w|; inside it the linear -rho w / epsilon, so u is continuous.
+ * If the plant's acceleration is q'' = v + eta with |eta| <= rho, the error
+ * is ultimately bounded, the bound shrinking with epsilon. With rho = 0 (a
+ * build without uncertainty: DOUBLE_PENDULUM_ROBUST_DEFAULT's phi and alpha are 0) it
+ * is DOUBLE_PENDULUM_computed_torque, to roundoff.
+ *
+ * @param[in]  g        gains kp, kv > 0 (see gains_from_settling_time)
+ * @param[in]  r        the law's constants (see double_pendulum_robust_t, robust_default)
+ * @param[in]  q        joint positions [rad], length DOUBLE_PENDULUM_NQ
+ * @param[in]  qd       joint velocities [rad/s], length DOUBLE_PENDULUM_NQ
+ * @param[in]  q_ref    reference positions [rad], length DOUBLE_PENDULUM_NQ
+ * @param[in]  qd_ref   reference velocities [rad/s], length DOUBLE_PENDULUM_NQ
+ * @param[in]  qdd_ref  reference accelerations [rad/s^2], length DOUBLE_PENDULUM_NQ
+ * @param[out] u        joint efforts [N m], length DOUBLE_PENDULUM_NQ
+ * @return DOUBLE_PENDULUM_OK, or DOUBLE_PENDULUM_ERR_ARGUMENT (u unchanged) for a NULL pointer, a
+ *         kp or kv that is not > 0, or constants out of range (alpha not in [0, 1), a phi < 0,
+ *         epsilon not > 0)
+ */
+int double_pendulum_robust_torque(const double_pendulum_gains_t *g,
+    const double_pendulum_robust_t *r, const double q[DOUBLE_PENDULUM_NQ],
+    const double qd[DOUBLE_PENDULUM_NQ], const double q_ref[DOUBLE_PENDULUM_NQ],
+    const double qd_ref[DOUBLE_PENDULUM_NQ], const double qdd_ref[DOUBLE_PENDULUM_NQ],
+    double u[DOUBLE_PENDULUM_NQ]);
+
+/**
  * Regressor Y(q, qd, qdd) of the dynamic parameters: u = Y pi.
  * pi (the banner lists its columns; DOUBLE_PENDULUM_DEFAULT_PARAMS holds the
  * description's values): per body m, m c, I about the body frame's origin
@@ -403,13 +467,24 @@ int double_pendulum_gains_from_settling_time(const double t_s[DOUBLE_PENDULUM_NQ
 int double_pendulum_default_gains(double_pendulum_gains_t *g);
 
 /**
- * Closed-loop simulation: this model's computed-torque law on a plant.
+ * The robust law's constants of this build: DOUBLE_PENDULUM_ROBUST_DEFAULT.
+ * From the description's uncertainty (a sampled bound, not a proof; see
+ * double_pendulum_robust_t); without one, alpha = phi = 0: the plain law.
+ *
+ * @param[out] r        the constants
+ * @return DOUBLE_PENDULUM_OK, or DOUBLE_PENDULUM_ERR_ARGUMENT for a NULL pointer
+ */
+int double_pendulum_robust_default(double_pendulum_robust_t *r);
+
+/**
+ * Closed-loop simulation: this model's control law (opt->law) on a plant.
  * The plant (opt->plant, or this model's forward_dynamics when NULL) is
  * integrated with fixed steps opt->dt (RK4, semi-implicit Euler, or Euler
  * implicit in the joint damping: stable however stiff the damping). The
  * controller runs every opt->control_every steps with zero-order hold
  * (0: at every integrator stage, i.e. continuous control); with
- * opt->saturate, u is clamped to +-DOUBLE_PENDULUM_EFFORT_LIMIT per joint. The
+ * opt->saturate, u is clamped to +-DOUBLE_PENDULUM_EFFORT_LIMIT per joint. The law:
+ * DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE (0) or DOUBLE_PENDULUM_LAW_ROBUST (with opt->robust). The
  * reference and the disturbance are sampled at the start of each step.
  * Sample k of every array is at t = opt->t0 + k opt->dt, k = 0..n_steps;
  * u[k] is the effort applied from sample k on (disturbance excluded).
@@ -417,7 +492,7 @@ int double_pendulum_default_gains(double_pendulum_gains_t *g);
  * beyond +-DOUBLE_PENDULUM_SIM_BOUND (or not finite) stops it with DOUBLE_PENDULUM_ERR_DIVERGED.
  * Defined in double_pendulum_sim.c (firmware that runs only the law leaves it out).
  *
- * @param[in]  opt         step, length, control period, integrator, saturation, plant
+ * @param[in]  opt         step, length, control period, integrator, saturation, plant, law
  * @param[in]  g           controller gains
  * @param[in]  q0          initial positions [rad], length DOUBLE_PENDULUM_NQ
  * @param[in]  qd0         initial velocities [rad/s], length DOUBLE_PENDULUM_NQ

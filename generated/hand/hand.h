@@ -91,11 +91,13 @@
  *   forward_dynamics_derivatives   1815 ops  = forward_dynamics + inverse_dynamics_derivatives
  *   computed_torque                 413 ops  recursive
  *   computed_torque_derivatives    1570 ops  recursive (AD, du/dqd = 2 C)
+ *   robust_torque                   383 ops  = inverse_dynamics
  *   regressor                       442 ops  recursive
  *   regressor_sl                   1261 ops  recursive
  *   base_regressor                  391 ops  recursive
  *   gains_from_settling_time          - ops
  *   default_gains                     - ops
+ *   robust_default                    - ops
  *   simulate                          - ops
  */
 #ifndef HAND_H
@@ -129,6 +131,31 @@ typedef struct {
   double kp[HAND_NQ];
   double kv[HAND_NQ];
 } hand_gains_t;
+
+/** Constants of the robust computed-torque law (hand_robust_torque): rho = (alpha |a| + phi0 +
+ *  phi1 |qd| + phi2 |qd|^2) / (1 - alpha) is the bound on the acceleration error eta (Euclidean
+ *  norms over the joints, SI) that the law covers, epsilon the width of its boundary layer.
+ *  HAND_ROBUST_DEFAULT holds this build's: a bound sampled over the description's uncertainty,
+ *  not proven (docs/control.md says how). */
+typedef struct {
+  double alpha;      /**< sup |M^-1 dM| over the uncertainty, 0 <= alpha < 1 */
+  double phi0;       /**< |M^-1 dh| <= phi0 + phi1 |qd| + phi2 |qd|^2 [units of qdd]: at rest
+                          (gravity, Coulomb friction) */
+  double phi1;       /**< its growth with |qd| (viscous friction) [1/s] */
+  double phi2;       /**< its growth with |qd|^2 (Coriolis, centrifugal) [1/unit of q] */
+  double epsilon;    /**< width of the boundary layer in |w|, > 0 */
+} hand_robust_t;
+
+/** This build's constants (alpha, phi0, phi1, phi2, epsilon), an initializer: static const
+ *  hand_robust_t r = HAND_ROBUST_DEFAULT; the description states no uncertainty: rho = 0, so
+ *  robust_torque is computed_torque. */
+#define HAND_ROBUST_DEFAULT { 0.0, 0.0, 0.0, 0.0, 1.0 }
+
+/** Control laws: hand_simulate's opt->law, and the firmware example's -DCTCGEN_LAW=HAND_LAW_...
+ *  (firmware/main.c). */
+#define HAND_LAW_COMPUTED_TORQUE 0
+#define HAND_LAW_ROBUST 1
+
 
 /** Integrators of hand_simulate: classic RK4; semi-implicit (symplectic) Euler;
  *  Euler implicit in the joint damping (MuJoCo's implicitfast without the Coriolis
@@ -187,6 +214,9 @@ typedef struct {
    *  viscous coefficients (HAND_NQ); with plant NULL, this model's are used. */
   hand_mass_fn plant_mass_matrix;
   const double *plant_viscous;
+  int law;             /**< HAND_LAW_COMPUTED_TORQUE (0, the default of a zeroed struct) or
+                            HAND_LAW_ROBUST */
+  const hand_robust_t *robust; /**< HAND_LAW_ROBUST: its constants (read only then) */
 } hand_sim_options_t;
 
 /**
@@ -360,6 +390,36 @@ int hand_computed_torque_derivatives(const hand_gains_t *g, const double q[HAND_
     double du_dqd[HAND_NQ * HAND_NQ]);
 
 /**
+ * Robust computed-torque law (Spong's Lyapunov redesign with a boundary layer):
+ * u = M(q) v + C(q, qd) qd + G(q) - u_f(qd), v = a + dv,
+ * a = qdd_ref - Kp e - Kv e' (computed_torque's v), e = q - q_ref,
+ * w_i = P12_i e_i + P22_i e'_i with P12 = sqrt(kp) / 2, P22 = sqrt(kp) / kv
+ * (B^T P x, P of the error dynamics' Lyapunov equation, docs/control.md),
+ * dv = -rho w / max(|w|, epsilon),
+ * rho = (alpha |a| + phi0 + phi1 |qd| + phi2 |qd|^2) / (1 - alpha)
+ * (Euclidean norms over the joints). Outside the boundary layer |w| > epsilon
+ * dv = -rho w / |w|; inside it the linear -rho w / epsilon, so u is continuous.
+ * If the plant's acceleration is q'' = v + eta with |eta| <= rho, the error
+ * is ultimately bounded, the bound shrinking with epsilon. With rho = 0 (a
+ * build without uncertainty: HAND_ROBUST_DEFAULT's phi and alpha are 0) it
+ * is HAND_computed_torque, to roundoff.
+ *
+ * @param[in]  g        gains kp, kv > 0 (see gains_from_settling_time)
+ * @param[in]  r        the law's constants (see hand_robust_t, robust_default)
+ * @param[in]  q        joint positions [rad or m, per joint], length HAND_NQ
+ * @param[in]  qd       joint velocities [rad or m, per joint/s], length HAND_NQ
+ * @param[in]  q_ref    reference positions [rad or m, per joint], length HAND_NQ
+ * @param[in]  qd_ref   reference velocities [rad or m, per joint/s], length HAND_NQ
+ * @param[in]  qdd_ref  reference accelerations [rad or m, per joint/s^2], length HAND_NQ
+ * @param[out] u        joint efforts [N m or N, per joint], length HAND_NQ
+ * @return HAND_OK, or HAND_ERR_ARGUMENT (u unchanged) for a NULL pointer, a kp or kv that is not >
+ *         0, or constants out of range (alpha not in [0, 1), a phi < 0, epsilon not > 0)
+ */
+int hand_robust_torque(const hand_gains_t *g, const hand_robust_t *r, const double q[HAND_NQ],
+    const double qd[HAND_NQ], const double q_ref[HAND_NQ], const double qd_ref[HAND_NQ],
+    const double qdd_ref[HAND_NQ], double u[HAND_NQ]);
+
+/**
  * Regressor Y(q, qd, qdd) of the dynamic parameters: u = Y pi.
  * pi (the banner lists its columns; HAND_DEFAULT_PARAMS holds the
  * description's values): per body m, m c, I about the body frame's origin
@@ -426,13 +486,24 @@ int hand_gains_from_settling_time(const double t_s[HAND_NQ], hand_gains_t *g);
 int hand_default_gains(hand_gains_t *g);
 
 /**
- * Closed-loop simulation: this model's computed-torque law on a plant.
+ * The robust law's constants of this build: HAND_ROBUST_DEFAULT.
+ * From the description's uncertainty (a sampled bound, not a proof; see
+ * hand_robust_t); without one, alpha = phi = 0: the plain law.
+ *
+ * @param[out] r        the constants
+ * @return HAND_OK, or HAND_ERR_ARGUMENT for a NULL pointer
+ */
+int hand_robust_default(hand_robust_t *r);
+
+/**
+ * Closed-loop simulation: this model's control law (opt->law) on a plant.
  * The plant (opt->plant, or this model's forward_dynamics when NULL) is
  * integrated with fixed steps opt->dt (RK4, semi-implicit Euler, or Euler
  * implicit in the joint damping: stable however stiff the damping). The
  * controller runs every opt->control_every steps with zero-order hold
  * (0: at every integrator stage, i.e. continuous control); with
- * opt->saturate, u is clamped to +-HAND_EFFORT_LIMIT per joint. The
+ * opt->saturate, u is clamped to +-HAND_EFFORT_LIMIT per joint. The law:
+ * HAND_LAW_COMPUTED_TORQUE (0) or HAND_LAW_ROBUST (with opt->robust). The
  * reference and the disturbance are sampled at the start of each step.
  * Sample k of every array is at t = opt->t0 + k opt->dt, k = 0..n_steps;
  * u[k] is the effort applied from sample k on (disturbance excluded).
@@ -440,7 +511,7 @@ int hand_default_gains(hand_gains_t *g);
  * beyond +-HAND_SIM_BOUND (or not finite) stops it with HAND_ERR_DIVERGED.
  * Defined in hand_sim.c (firmware that runs only the law leaves it out).
  *
- * @param[in]  opt         step, length, control period, integrator, saturation, plant
+ * @param[in]  opt         step, length, control period, integrator, saturation, plant, law
  * @param[in]  g           controller gains
  * @param[in]  q0          initial positions [rad or m, per joint], length HAND_NQ
  * @param[in]  qd0         initial velocities [rad or m, per joint/s], length HAND_NQ

@@ -512,6 +512,47 @@ int pendulum_computed_torque_derivatives(const pendulum_gains_t *g, const double
   return pendulum_cg_computed_torque_derivatives(arg, res) == 0 ? PENDULUM_OK : PENDULUM_ERR_INTERNAL;
 }
 
+int pendulum_robust_torque(const pendulum_gains_t *g, const pendulum_robust_t *r, const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ], const double q_ref[PENDULUM_NQ], const double qd_ref[PENDULUM_NQ], const double qdd_ref[PENDULUM_NQ], double u[PENDULUM_NQ]) {
+  const double *arg[4] = {0};
+  double *res[1] = {0};
+  double trig[2 * PENDULUM_NQ]; /* [cos q; sin q] */
+  double v[PENDULUM_NQ]; /* a, then v = a + dv */
+  double w[PENDULUM_NQ]; /* B^T P x */
+  double a2 = 0.0, w2 = 0.0, qd2 = 0.0, rho, norm_w, scale;
+  int i;
+  if (!g || !r || !q || !qd || !q_ref || !qd_ref || !qdd_ref || !u) return PENDULUM_ERR_ARGUMENT;
+  if (!(r->alpha >= 0.0 && r->alpha < 1.0) || !(r->phi0 >= 0.0) ||
+      !(r->phi1 >= 0.0) || !(r->phi2 >= 0.0) || !(r->epsilon > 0.0) ||
+      isinf(r->phi0) || isinf(r->phi1) || isinf(r->phi2) || isinf(r->epsilon))
+    return PENDULUM_ERR_ARGUMENT;
+  for (i = 0; i < PENDULUM_NQ; ++i) {
+    const double kp = g->kp[i], kv = g->kv[i];
+    const double e = q[i] - q_ref[i], ed = qd[i] - qd_ref[i];
+    double w0;
+    if (!(kp > 0.0) || !(kv > 0.0) || isinf(kp) || isinf(kv)) return PENDULUM_ERR_ARGUMENT;
+    w0 = sqrt(kp);
+    v[i] = qdd_ref[i] - kp * e - kv * ed;
+    w[i] = 0.5 * w0 * e + w0 / kv * ed; /* P12 e + P22 e' */
+    a2 += v[i] * v[i];
+    w2 += w[i] * w[i];
+    qd2 += qd[i] * qd[i];
+  }
+  rho = (r->alpha * sqrt(a2) + r->phi0 + r->phi1 * sqrt(qd2) + r->phi2 * qd2) /
+        (1.0 - r->alpha);
+  norm_w = sqrt(w2);
+  /* dv = -rho w / |w| outside the boundary layer, -rho w / epsilon inside it */
+  scale = rho / (norm_w > r->epsilon ? norm_w : r->epsilon);
+  for (i = 0; i < PENDULUM_NQ; ++i) v[i] -= scale * w[i];
+  /* u = M(q) v + C(q, qd) qd + G(q) - u_f(qd): the inverse dynamics at qdd = v */
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = v;
+  res[0] = u;
+  PENDULUM_TRIG(q, trig);
+  arg[3] = trig;
+  return pendulum_cg_inverse_dynamics(arg, res) == 0 ? PENDULUM_OK : PENDULUM_ERR_INTERNAL;
+}
+
 int pendulum_regressor(const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ], const double qdd[PENDULUM_NQ], double Y[PENDULUM_NQ * PENDULUM_NP]) {
   const double *arg[4] = {0};
   double *res[1] = {0};
@@ -579,5 +620,12 @@ int pendulum_gains_from_settling_time(const double t_s[PENDULUM_NQ], pendulum_ga
 int pendulum_default_gains(pendulum_gains_t *g) {
   static const double t_s[PENDULUM_NQ] = { 1.0 };
   return pendulum_gains_from_settling_time(t_s, g);
+}
+
+int pendulum_robust_default(pendulum_robust_t *r) {
+  static const pendulum_robust_t defaults = PENDULUM_ROBUST_DEFAULT;
+  if (!r) return PENDULUM_ERR_ARGUMENT;
+  *r = defaults;
+  return PENDULUM_OK;
 }
 

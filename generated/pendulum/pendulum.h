@@ -41,11 +41,13 @@
  *   forward_dynamics_derivatives      5 ops  = forward_dynamics + inverse_dynamics_derivatives
  *   computed_torque                  14 ops  recursive
  *   computed_torque_derivatives       9 ops  recursive (AD, du/dqd = 2 C)
+ *   robust_torque                     8 ops  = inverse_dynamics
  *   regressor                         5 ops  recursive
  *   regressor_sl                      5 ops  recursive
  *   base_regressor                    5 ops  recursive
  *   gains_from_settling_time          - ops
  *   default_gains                     - ops
+ *   robust_default                    - ops
  *   simulate                          - ops
  */
 #ifndef PENDULUM_H
@@ -79,6 +81,31 @@ typedef struct {
   double kp[PENDULUM_NQ];
   double kv[PENDULUM_NQ];
 } pendulum_gains_t;
+
+/** Constants of the robust computed-torque law (pendulum_robust_torque): rho = (alpha |a| + phi0
+ *  + phi1 |qd| + phi2 |qd|^2) / (1 - alpha) is the bound on the acceleration error eta
+ *  (Euclidean norms over the joints, SI) that the law covers, epsilon the width of its boundary
+ *  layer. PENDULUM_ROBUST_DEFAULT holds this build's: a bound sampled over the description's
+ *  uncertainty, not proven (docs/control.md says how). */
+typedef struct {
+  double alpha;      /**< sup |M^-1 dM| over the uncertainty, 0 <= alpha < 1 */
+  double phi0;       /**< |M^-1 dh| <= phi0 + phi1 |qd| + phi2 |qd|^2 [units of qdd]: at rest
+                          (gravity, Coulomb friction) */
+  double phi1;       /**< its growth with |qd| (viscous friction) [1/s] */
+  double phi2;       /**< its growth with |qd|^2 (Coriolis, centrifugal) [1/unit of q] */
+  double epsilon;    /**< width of the boundary layer in |w|, > 0 */
+} pendulum_robust_t;
+
+/** This build's constants (alpha, phi0, phi1, phi2, epsilon), an initializer: static const
+ *  pendulum_robust_t r = PENDULUM_ROBUST_DEFAULT; the description states no uncertainty: rho =
+ *  0, so robust_torque is computed_torque. */
+#define PENDULUM_ROBUST_DEFAULT { 0.0, 0.0, 0.0, 0.0, 1.0 }
+
+/** Control laws: pendulum_simulate's opt->law, and the firmware example's
+ *  -DCTCGEN_LAW=PENDULUM_LAW_... (firmware/main.c). */
+#define PENDULUM_LAW_COMPUTED_TORQUE 0
+#define PENDULUM_LAW_ROBUST 1
+
 
 /** Integrators of pendulum_simulate: classic RK4; semi-implicit (symplectic) Euler;
  *  Euler implicit in the joint damping (MuJoCo's implicitfast without the Coriolis
@@ -128,6 +155,9 @@ typedef struct {
    *  viscous coefficients (PENDULUM_NQ); with plant NULL, this model's are used. */
   pendulum_mass_fn plant_mass_matrix;
   const double *plant_viscous;
+  int law;                 /**< PENDULUM_LAW_COMPUTED_TORQUE (0, the default of a zeroed struct)
+                                or PENDULUM_LAW_ROBUST */
+  const pendulum_robust_t *robust; /**< PENDULUM_LAW_ROBUST: its constants (read only then) */
 } pendulum_sim_options_t;
 
 /**
@@ -299,6 +329,36 @@ int pendulum_computed_torque_derivatives(const pendulum_gains_t *g, const double
     double du_dqd[PENDULUM_NQ * PENDULUM_NQ]);
 
 /**
+ * Robust computed-torque law (Spong's Lyapunov redesign with a boundary layer):
+ * u = M(q) v + C(q, qd) qd + G(q) - u_f(qd), v = a + dv,
+ * a = qdd_ref - Kp e - Kv e' (computed_torque's v), e = q - q_ref,
+ * w_i = P12_i e_i + P22_i e'_i with P12 = sqrt(kp) / 2, P22 = sqrt(kp) / kv
+ * (B^T P x, P of the error dynamics' Lyapunov equation, docs/control.md),
+ * dv = -rho w / max(|w|, epsilon),
+ * rho = (alpha |a| + phi0 + phi1 |qd| + phi2 |qd|^2) / (1 - alpha)
+ * (Euclidean norms over the joints). Outside the boundary layer |w| > epsilon
+ * dv = -rho w / |w|; inside it the linear -rho w / epsilon, so u is continuous.
+ * If the plant's acceleration is q'' = v + eta with |eta| <= rho, the error
+ * is ultimately bounded, the bound shrinking with epsilon. With rho = 0 (a
+ * build without uncertainty: PENDULUM_ROBUST_DEFAULT's phi and alpha are 0) it
+ * is PENDULUM_computed_torque, to roundoff.
+ *
+ * @param[in]  g        gains kp, kv > 0 (see gains_from_settling_time)
+ * @param[in]  r        the law's constants (see pendulum_robust_t, robust_default)
+ * @param[in]  q        joint positions [rad], length PENDULUM_NQ
+ * @param[in]  qd       joint velocities [rad/s], length PENDULUM_NQ
+ * @param[in]  q_ref    reference positions [rad], length PENDULUM_NQ
+ * @param[in]  qd_ref   reference velocities [rad/s], length PENDULUM_NQ
+ * @param[in]  qdd_ref  reference accelerations [rad/s^2], length PENDULUM_NQ
+ * @param[out] u        joint efforts [N m], length PENDULUM_NQ
+ * @return PENDULUM_OK, or PENDULUM_ERR_ARGUMENT (u unchanged) for a NULL pointer, a kp or kv that
+ *         is not > 0, or constants out of range (alpha not in [0, 1), a phi < 0, epsilon not > 0)
+ */
+int pendulum_robust_torque(const pendulum_gains_t *g, const pendulum_robust_t *r,
+    const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ], const double q_ref[PENDULUM_NQ],
+    const double qd_ref[PENDULUM_NQ], const double qdd_ref[PENDULUM_NQ], double u[PENDULUM_NQ]);
+
+/**
  * Regressor Y(q, qd, qdd) of the dynamic parameters: u = Y pi.
  * pi (the banner lists its columns; PENDULUM_DEFAULT_PARAMS holds the
  * description's values): per body m, m c, I about the body frame's origin
@@ -367,13 +427,24 @@ int pendulum_gains_from_settling_time(const double t_s[PENDULUM_NQ], pendulum_ga
 int pendulum_default_gains(pendulum_gains_t *g);
 
 /**
- * Closed-loop simulation: this model's computed-torque law on a plant.
+ * The robust law's constants of this build: PENDULUM_ROBUST_DEFAULT.
+ * From the description's uncertainty (a sampled bound, not a proof; see
+ * pendulum_robust_t); without one, alpha = phi = 0: the plain law.
+ *
+ * @param[out] r        the constants
+ * @return PENDULUM_OK, or PENDULUM_ERR_ARGUMENT for a NULL pointer
+ */
+int pendulum_robust_default(pendulum_robust_t *r);
+
+/**
+ * Closed-loop simulation: this model's control law (opt->law) on a plant.
  * The plant (opt->plant, or this model's forward_dynamics when NULL) is
  * integrated with fixed steps opt->dt (RK4, semi-implicit Euler, or Euler
  * implicit in the joint damping: stable however stiff the damping). The
  * controller runs every opt->control_every steps with zero-order hold
  * (0: at every integrator stage, i.e. continuous control); with
- * opt->saturate, u is clamped to +-PENDULUM_EFFORT_LIMIT per joint. The
+ * opt->saturate, u is clamped to +-PENDULUM_EFFORT_LIMIT per joint. The law:
+ * PENDULUM_LAW_COMPUTED_TORQUE (0) or PENDULUM_LAW_ROBUST (with opt->robust). The
  * reference and the disturbance are sampled at the start of each step.
  * Sample k of every array is at t = opt->t0 + k opt->dt, k = 0..n_steps;
  * u[k] is the effort applied from sample k on (disturbance excluded).
@@ -381,7 +452,7 @@ int pendulum_default_gains(pendulum_gains_t *g);
  * beyond +-PENDULUM_SIM_BOUND (or not finite) stops it with PENDULUM_ERR_DIVERGED.
  * Defined in pendulum_sim.c (firmware that runs only the law leaves it out).
  *
- * @param[in]  opt         step, length, control period, integrator, saturation, plant
+ * @param[in]  opt         step, length, control period, integrator, saturation, plant, law
  * @param[in]  g           controller gains
  * @param[in]  q0          initial positions [rad], length PENDULUM_NQ
  * @param[in]  qd0         initial velocities [rad/s], length PENDULUM_NQ

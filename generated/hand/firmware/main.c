@@ -5,6 +5,7 @@
  *   make host && ./hand_host   the stubs drive a simulated plant (this model), and the
  *                                   program checks that the step below settles
  *   make arm                        Cortex-M4F (arm-none-eabi-gcc), prints flash and RAM
+ *   make host LAW=ROBUST            either, with the robust law (-DCTCGEN_LAW, below)
  *
  * Units SI: q [rad or m], u [N m or N]; arrays of HAND_NQ = 5 values, joint
  * order as in hand.h.
@@ -22,7 +23,21 @@
 #define STEP_TIME_TICKS (CONTROL_RATE_HZ / 10)
 #define STEP (0.05)
 
+/* The control law, chosen when this file is compiled: -DCTCGEN_LAW=HAND_LAW_ROBUST (make
+ * LAW=ROBUST) runs hand_robust_torque with this build's constants (HAND_ROBUST_DEFAULT,
+ * sampled from the description's uncertainty); the default, HAND_LAW_COMPUTED_TORQUE,
+ * hand_computed_torque. */
+#ifndef CTCGEN_LAW
+#define CTCGEN_LAW HAND_LAW_COMPUTED_TORQUE
+#endif
+#if CTCGEN_LAW != HAND_LAW_COMPUTED_TORQUE && CTCGEN_LAW != HAND_LAW_ROBUST
+#error "CTCGEN_LAW must be HAND_LAW_COMPUTED_TORQUE or HAND_LAW_ROBUST"
+#endif
+
 static const double effort_limit[HAND_NQ] = HAND_EFFORT_LIMIT;
+#if CTCGEN_LAW == HAND_LAW_ROBUST
+static const hand_robust_t robust = HAND_ROBUST_DEFAULT;
+#endif
 
 /* Static buffers: no heap, nothing on the stack but the kernels' own work. */
 static hand_gains_t gains;
@@ -76,6 +91,15 @@ static void saturate(double v[]) {
   }
 }
 
+/* u from the sensed state and the reference, by the law chosen above. */
+static int control(void) {
+#if CTCGEN_LAW == HAND_LAW_ROBUST
+  return hand_robust_torque(&gains, &robust, q, qd, q_ref, qd_ref, qdd_ref, u);
+#else
+  return hand_computed_torque(&gains, q, qd, q_ref, qd_ref, qdd_ref, u);
+#endif
+}
+
 static void reference(unsigned long tick) {
   int i;
   for (i = 0; i < HAND_NQ; ++i) {
@@ -101,7 +125,7 @@ int main(void) {
     wait_for_tick();
     read_sensors(q, qd);
     reference(tick);
-    if (hand_computed_torque(&gains, q, qd, q_ref, qd_ref, qdd_ref, u) != HAND_OK) {
+    if (control() != HAND_OK) {
       for (i = 0; i < HAND_NQ; ++i) u[i] = 0; /* fail safe: no effort */
     }
     saturate(u);

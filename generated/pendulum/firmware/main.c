@@ -5,6 +5,7 @@
  *   make host && ./pendulum_host   the stubs drive a simulated plant (this model), and the
  *                                   program checks that the step below settles
  *   make arm                        Cortex-M4F (arm-none-eabi-gcc), prints flash and RAM
+ *   make host LAW=ROBUST            either, with the robust law (-DCTCGEN_LAW, below)
  *
  * Units SI: q [rad or m], u [N m or N]; arrays of PENDULUM_NQ = 1 values, joint
  * order as in pendulum.h.
@@ -22,7 +23,21 @@
 #define STEP_TIME_TICKS (CONTROL_RATE_HZ / 10)
 #define STEP (0.05)
 
+/* The control law, chosen when this file is compiled: -DCTCGEN_LAW=PENDULUM_LAW_ROBUST (make
+ * LAW=ROBUST) runs pendulum_robust_torque with this build's constants (PENDULUM_ROBUST_DEFAULT,
+ * sampled from the description's uncertainty); the default, PENDULUM_LAW_COMPUTED_TORQUE,
+ * pendulum_computed_torque. */
+#ifndef CTCGEN_LAW
+#define CTCGEN_LAW PENDULUM_LAW_COMPUTED_TORQUE
+#endif
+#if CTCGEN_LAW != PENDULUM_LAW_COMPUTED_TORQUE && CTCGEN_LAW != PENDULUM_LAW_ROBUST
+#error "CTCGEN_LAW must be PENDULUM_LAW_COMPUTED_TORQUE or PENDULUM_LAW_ROBUST"
+#endif
+
 static const double effort_limit[PENDULUM_NQ] = PENDULUM_EFFORT_LIMIT;
+#if CTCGEN_LAW == PENDULUM_LAW_ROBUST
+static const pendulum_robust_t robust = PENDULUM_ROBUST_DEFAULT;
+#endif
 
 /* Static buffers: no heap, nothing on the stack but the kernels' own work. */
 static pendulum_gains_t gains;
@@ -76,6 +91,15 @@ static void saturate(double v[]) {
   }
 }
 
+/* u from the sensed state and the reference, by the law chosen above. */
+static int control(void) {
+#if CTCGEN_LAW == PENDULUM_LAW_ROBUST
+  return pendulum_robust_torque(&gains, &robust, q, qd, q_ref, qd_ref, qdd_ref, u);
+#else
+  return pendulum_computed_torque(&gains, q, qd, q_ref, qd_ref, qdd_ref, u);
+#endif
+}
+
 static void reference(unsigned long tick) {
   int i;
   for (i = 0; i < PENDULUM_NQ; ++i) {
@@ -101,7 +125,7 @@ int main(void) {
     wait_for_tick();
     read_sensors(q, qd);
     reference(tick);
-    if (pendulum_computed_torque(&gains, q, qd, q_ref, qd_ref, qdd_ref, u) != PENDULUM_OK) {
+    if (control() != PENDULUM_OK) {
       for (i = 0; i < PENDULUM_NQ; ++i) u[i] = 0; /* fail safe: no effort */
     }
     saturate(u);
