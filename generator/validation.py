@@ -121,8 +121,8 @@ def _build(r: FieldReader, root: Node, path: str, strict: bool) -> RobotDescript
     controller = _controller(r, doc.get("controller"), sum(1 for j in ordered if j.type != "fixed"))
     if controller is None:
         return None
-    uncertainty = _uncertainty(r, doc["uncertainty"], links, ordered) \
-        if "uncertainty" in doc else None
+    uncertainty = _uncertainty(r, doc["uncertainty"], root.key_pos["uncertainty"], links,
+                               ordered) if "uncertainty" in doc else None
     if "uncertainty" in doc and uncertainty is None:
         return None
     desc = RobotDescription(name=name, source=path, gravity=gravity, links=tuple(links),
@@ -591,7 +591,7 @@ def _check_inertia_carried(r: FieldReader, desc: RobotDescription, raw: list[_Ra
                     "give its child link mass and inertia, add armature, or make it fixed")
 
 
-def _uncertainty(r: FieldReader, node: Node, links: list[Link],
+def _uncertainty(r: FieldReader, node: Node, pos: tuple[int, int], links: list[Link],
                  joints: list[Joint]) -> Uncertainty | None:
     """``uncertainty:``, what the model may get wrong (the robust law's bound)::
 
@@ -603,6 +603,7 @@ def _uncertainty(r: FieldReader, node: Node, links: list[Link],
 
     A link's mass (and its inertia with it) may be off by a fraction below 1, or by an
     absolute mass below its own; None (every problem reported) when anything is wrong.
+    ``pos``: where the key is, for problems found at build time.
     """
     example = "{links: {forearm: {mass: 0.2}}}"
     if not r.mapping(node, "uncertainty", {"links": False, "joints": False, "payload": False,
@@ -649,8 +650,7 @@ def _uncertainty(r: FieldReader, node: Node, links: list[Link],
         ok &= boundary_layer is not None
     if not ok:
         return None
-    return Uncertainty(tuple(link_items), tuple(joint_items), payload, boundary_layer,
-                       node.line, node.col)
+    return Uncertainty(tuple(link_items), tuple(joint_items), payload, boundary_layer, *pos)
 
 
 def _unread(node: Node) -> bool:

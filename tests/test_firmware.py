@@ -194,6 +194,14 @@ def test_firmware_example_runs_on_host(precision: str, tmp_path: Path) -> None:
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "largest |q - q_ref|" in proc.stdout
+    # the law chosen at build time: the robust law (its constants zero without an
+    # uncertainty, so it settles as the plain law does), and an unknown law refused
+    for law, ok in (("ROBUST", True), ("ADAPTIVE_X", False)):
+        subprocess.run(["make", "-C", str(out / "firmware"), "clean"], capture_output=True)
+        proc = subprocess.run(["make", "-C", str(out / "firmware"), "host", f"LAW={law}",
+                               f"CFLAGS={flags}"], capture_output=True, text=True)
+        assert (proc.returncode == 0) == ok, proc.stdout + proc.stderr
+        assert ("largest |q - q_ref|" in proc.stdout) == ok
     readme = (out / "firmware" / "README.md").read_text()
     assert "hand_computed_torque" in readme and "`../resources.json`" in readme
     resources = json.loads((out / "resources.json").read_text())

@@ -172,7 +172,7 @@ def test_effort_wording_follows_the_limit() -> None:
 
 #: The keys of the JSON summary; changing them means raising SUMMARY_FORMAT.
 RUN_KEYS = {"horizon", "dt", "n_steps", "integrator", "control_rate", "saturation",
-            "plant_is_model", "scenario", "wall_time", "disturbances"}
+            "plant_is_model", "scenario", "wall_time", "disturbances", "law"}
 JOINT_KEYS = {"name", "unit", "requested_settling_time", "threshold", "steps", "peak_effort",
               "effort_limit", "time_at_limit", "rms_error", "final_error",
               "disturbance_deviation"}
