@@ -5,6 +5,10 @@
 #                `make clean` when you change it)
 NAME    = double_pendulum
 LAW    ?= COMPUTED_TORQUE
+LAWS    = COMPUTED_TORQUE ROBUST
+ifeq ($(filter $(LAW),$(LAWS)),)
+$(error LAW=$(LAW) is not a law of $(NAME).h; use one of $(LAWS))
+endif
 CC     ?= cc
 ARM_CC ?= arm-none-eabi-gcc
 CFLAGS ?= -std=c99 -O2 -Wall -Wextra -Wpedantic -Wshadow -Wconversion
