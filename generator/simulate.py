@@ -419,7 +419,10 @@ def simulate_reference(desc: RobotDescription, scenario: Scenario,
                        atol: float = 1e-12) -> SimulationResult:
     """The same closed loop on the symbolic model, integrated by SciPy's ``solve_ivp``
     (DOP853) step by step, with the controller's zero-order hold and the
-    reference and disturbance held over each step, as in the C loop."""
+    reference and disturbance held over each step, as in the C loop. The scenario's law:
+    the robust law with constants computed from the description by the reference's own
+    route (:func:`ctcgen.robust.reference_bounds`; the scenario's ``boundary_layer`` as
+    epsilon when it gives one)."""
     from scipy.integrate import solve_ivp
 
     from .control import auxiliary_input, gains
@@ -438,9 +441,22 @@ def simulate_reference(desc: RobotDescription, scenario: Scenario,
     q_ref, qd_ref, qdd_ref = scenario.reference(nq)
     dist = scenario.disturbance(nq)
     n, dt = scenario.n_steps, scenario.dt
+    constants = None
+    if scenario.law == "robust":
+        from .control import robust_auxiliary
+        from .robust import design, reference_bounds
+
+        constants = design(desc, reference_bounds(desc))
+        if scenario.boundary_layer is not None:
+            constants = constants.replace(epsilon=scenario.boundary_layer)
+    elif scenario.law != "computed_torque":
+        raise CtcgenError(f"the reference simulator has no {scenario.law} law")
 
     def control(x: np.ndarray, v: np.ndarray, k: int) -> np.ndarray:
-        a = auxiliary_input(g.kp, g.kv, x, v, q_ref[k], qd_ref[k], qdd_ref[k])
+        if constants is not None:
+            a = robust_auxiliary(g.kp, g.kv, constants, x, v, q_ref[k], qd_ref[k], qdd_ref[k])
+        else:
+            a = auxiliary_input(g.kp, g.kv, x, v, q_ref[k], qd_ref[k], qdd_ref[k])
         u = ctrl.inverse_dynamics(x[None], v[None], a[None])[0]
         return np.clip(u, -limit, limit) if scenario.saturation else u
 
@@ -470,7 +486,8 @@ def simulate_reference(desc: RobotDescription, scenario: Scenario,
             held = control(x, v, k + 1)
     qdd = plant_acceleration(plant_ref.forward_dynamics, q, qd, u + dist)
     result = SimulationResult(t, q, qd, u, q_ref, qd_ref, qdd_ref, dist, desc.joint_names,
-                              scenario, wall_time=time.perf_counter() - start, qdd=qdd)
+                              scenario, wall_time=time.perf_counter() - start, qdd=qdd,
+                              law=scenario.law, gains=g, robust=constants)
     manifest = {"joints": [{"name": j.name, "unit": j.unit,
                             "effort": j.effort if math.isfinite(j.effort) else None}
                            for j in desc.actuated],
