@@ -18,8 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ctcgen.control import Robust
+
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ("pendulum", "double_pendulum", "arm3", "hand")
+#: The robust law's constants for robust_torque (the examples' own are zero).
+ROBUST = Robust(0.25, 2.0, 0.5, 0.125, 0.3)
 
 
 def outputs(kernel, desc) -> dict[str, np.ndarray]:
@@ -33,7 +37,8 @@ def outputs(kernel, desc) -> dict[str, np.ndarray]:
     for fn in TABLE:  # every array function of the table, each output by its name
         if fn.python != "array":
             continue
-        value = getattr(kernel, fn.name)(*[g if a.shape == "gains" else s[a.name]
+        structs = {"gains": g, "robust": ROBUST}  # nonzero constants: every branch
+        value = getattr(kernel, fn.name)(*[structs.get(a.shape, s.get(a.name))
                                            for a in fn.inputs])
         values = value if isinstance(value, tuple) else (value,)
         for arg, v in zip(fn.outputs, values, strict=True):

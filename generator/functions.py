@@ -408,7 +408,7 @@ TABLE: tuple[KernelFunction, ...] = (
                  "If the plant's acceleration is q'' = v + eta with |eta| <= rho, the error",
                  "is ultimately bounded, the bound shrinking with epsilon. With rho = 0 (a",
                  "build without uncertainty: {NAME}_ROBUST_DEFAULT's phi and alpha are 0) it",
-                 "is {NAME}_computed_torque, to roundoff."),
+                 "is {name}_computed_torque, to roundoff."),
         body="robust_torque", uses=("inverse_dynamics",), reference=_robust_row,
         roundoff=lambda s: s.m * (s.a + s.v * s.v + s.g)),
     KernelFunction(

@@ -2,8 +2,9 @@
 the firmware example, sanitizers, valgrind, and no mutable global state.
 
 The MCU check: ``tests/firmware/check_kernels.c`` evaluates computed_torque,
-inverse_dynamics, mass_matrix, coriolis_matrix, gravity_vector, forward_dynamics and a
-short closed loop at reference states produced here, on QEMU's ``mps2-an386``
+robust_torque, inverse_dynamics, mass_matrix, coriolis_matrix, gravity_vector,
+forward_dynamics and a short closed loop at reference states produced here, on QEMU's
+``mps2-an386``
 (Cortex-M4F, newlib semihosting), and its printout is compared with the host's double
 kernel at the same inputs. Bounds (normwise relative error, see ctcgen.verify):
 
@@ -29,6 +30,7 @@ import numpy as np
 import pytest
 
 from ctcgen.bindings.build import extension_source
+from ctcgen.control import Robust
 from ctcgen.verify import relative_error
 
 from helpers import ROOT, at_root, build_sources
@@ -37,8 +39,10 @@ HERE = ROOT / "tests" / "firmware"
 M4F = ["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard", "-O2"]
 N_STATES, SIM_STEPS = 12, 50
 TOLERANCE = {"float": 1e-4, "double": 1e-12}
-FUNCTIONS = ("computed_torque", "inverse_dynamics", "mass_matrix", "coriolis_matrix",
-             "gravity_vector", "forward_dynamics")
+FUNCTIONS = ("computed_torque", "robust_torque", "inverse_dynamics", "mass_matrix",
+             "coriolis_matrix", "gravity_vector", "forward_dynamics")
+#: The robust law's constants in check_kernels.c (nonzero: the examples have none).
+ROBUST = Robust(0.25, 2.0, 0.5, 0.125, 0.3)
 
 
 def need(*tools: str) -> None:
@@ -87,6 +91,8 @@ def expected(kernel, s: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     want = {
         "computed_torque": kernel.computed_torque(g, s["Q"], s["QD"], s["Q_REF"], s["QD_REF"],
                                                   s["QDD_REF"]),
+        "robust_torque": kernel.robust_torque(g, ROBUST, s["Q"], s["QD"], s["Q_REF"],
+                                              s["QD_REF"], s["QDD_REF"]),
         "inverse_dynamics": kernel.inverse_dynamics(s["Q"], s["QD"], s["QDD"]),
         "mass_matrix": kernel.mass_matrix(s["Q"]),
         "coriolis_matrix": kernel.coriolis_matrix(s["Q"], s["QD"]),

@@ -133,7 +133,6 @@ typedef struct {
 #define ARM3_LAW_COMPUTED_TORQUE 0
 #define ARM3_LAW_ROBUST 1
 
-
 /** Integrators of arm3_simulate: classic RK4; semi-implicit (symplectic) Euler;
  *  Euler implicit in the joint damping (MuJoCo's implicitfast without the Coriolis
  *  derivative): (M + dt B)(qd+ - qd) = dt (u + d - h(q, qd)), q+ = q + dt qd+, B = diag of
@@ -376,7 +375,7 @@ int arm3_computed_torque_derivatives(const arm3_gains_t *g, const double q[ARM3_
  * If the plant's acceleration is q'' = v + eta with |eta| <= rho, the error
  * is ultimately bounded, the bound shrinking with epsilon. With rho = 0 (a
  * build without uncertainty: ARM3_ROBUST_DEFAULT's phi and alpha are 0) it
- * is ARM3_computed_torque, to roundoff.
+ * is arm3_computed_torque, to roundoff.
  *
  * @param[in]  g        gains kp, kv > 0 (see gains_from_settling_time)
  * @param[in]  r        the law's constants (see arm3_robust_t, robust_default)

@@ -115,7 +115,6 @@ typedef struct {
 #define DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE 0
 #define DOUBLE_PENDULUM_LAW_ROBUST 1
 
-
 /** Integrators of double_pendulum_simulate: classic RK4; semi-implicit (symplectic) Euler;
  *  Euler implicit in the joint damping (MuJoCo's implicitfast without the Coriolis
  *  derivative): (M + dt B)(qd+ - qd) = dt (u + d - h(q, qd)), q+ = q + dt qd+, B = diag of
@@ -374,7 +373,7 @@ int double_pendulum_computed_torque_derivatives(const double_pendulum_gains_t *g
  * If the plant's acceleration is q'' = v + eta with |eta| <= rho, the error
  * is ultimately bounded, the bound shrinking with epsilon. With rho = 0 (a
  * build without uncertainty: DOUBLE_PENDULUM_ROBUST_DEFAULT's phi and alpha are 0) it
- * is DOUBLE_PENDULUM_computed_torque, to roundoff.
+ * is double_pendulum_computed_torque, to roundoff.
  *
  * @param[in]  g        gains kp, kv > 0 (see gains_from_settling_time)
  * @param[in]  r        the law's constants (see double_pendulum_robust_t, robust_default)

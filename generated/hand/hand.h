@@ -156,7 +156,6 @@ typedef struct {
 #define HAND_LAW_COMPUTED_TORQUE 0
 #define HAND_LAW_ROBUST 1
 
-
 /** Integrators of hand_simulate: classic RK4; semi-implicit (symplectic) Euler;
  *  Euler implicit in the joint damping (MuJoCo's implicitfast without the Coriolis
  *  derivative): (M + dt B)(qd+ - qd) = dt (u + d - h(q, qd)), q+ = q + dt qd+, B = diag of
@@ -402,7 +401,7 @@ int hand_computed_torque_derivatives(const hand_gains_t *g, const double q[HAND_
  * If the plant's acceleration is q'' = v + eta with |eta| <= rho, the error
  * is ultimately bounded, the bound shrinking with epsilon. With rho = 0 (a
  * build without uncertainty: HAND_ROBUST_DEFAULT's phi and alpha are 0) it
- * is HAND_computed_torque, to roundoff.
+ * is hand_computed_torque, to roundoff.
  *
  * @param[in]  g        gains kp, kv > 0 (see gains_from_settling_time)
  * @param[in]  r        the law's constants (see hand_robust_t, robust_default)

@@ -106,7 +106,6 @@ typedef struct {
 #define PENDULUM_LAW_COMPUTED_TORQUE 0
 #define PENDULUM_LAW_ROBUST 1
 
-
 /** Integrators of pendulum_simulate: classic RK4; semi-implicit (symplectic) Euler;
  *  Euler implicit in the joint damping (MuJoCo's implicitfast without the Coriolis
  *  derivative): (M + dt B)(qd+ - qd) = dt (u + d - h(q, qd)), q+ = q + dt qd+, B = diag of
@@ -341,7 +340,7 @@ int pendulum_computed_torque_derivatives(const pendulum_gains_t *g, const double
  * If the plant's acceleration is q'' = v + eta with |eta| <= rho, the error
  * is ultimately bounded, the bound shrinking with epsilon. With rho = 0 (a
  * build without uncertainty: PENDULUM_ROBUST_DEFAULT's phi and alpha are 0) it
- * is PENDULUM_computed_torque, to roundoff.
+ * is pendulum_computed_torque, to roundoff.
  *
  * @param[in]  g        gains kp, kv > 0 (see gains_from_settling_time)
  * @param[in]  r        the law's constants (see pendulum_robust_t, robust_default)

@@ -24,11 +24,15 @@ static REAL t[SIM_STEPS + 1], sq[(SIM_STEPS + 1) * N], sqd[(SIM_STEPS + 1) * N],
 int main(void) {
   K(gains_t) g;
   K(sim_options_t) opt;
+  /* nonzero constants (the examples have no uncertainty), as ROBUST in test_firmware.py */
+  const K(robust_t) robust = {(REAL)0.25, (REAL)2, (REAL)0.5, (REAL)0.125, (REAL)0.3};
   REAL out[N * N];
   int i, k, rc = K(default_gains)(&g);
   for (i = 0; i < N_STATES; ++i) {
     rc |= K(computed_torque)(&g, Q[i], QD[i], Q_REF[i], QD_REF[i], QDD_REF[i], out);
     print("computed_torque", i, out, N);
+    rc |= K(robust_torque)(&g, &robust, Q[i], QD[i], Q_REF[i], QD_REF[i], QDD_REF[i], out);
+    print("robust_torque", i, out, N);
     rc |= K(inverse_dynamics)(Q[i], QD[i], QDD[i], out);
     print("inverse_dynamics", i, out, N);
     rc |= K(mass_matrix)(Q[i], out);
@@ -50,6 +54,8 @@ int main(void) {
   opt.integrator = CAT(ROBOT_UPPER, _RK4);
   opt.saturate = 0;
   opt.plant = 0;
+  opt.law = CAT(ROBOT_UPPER, _LAW_COMPUTED_TORQUE);
+  opt.robust = 0;
   rc |= K(simulate)(&opt, &g, Q[0], QD[0], r, z, z, z, t, sq, sqd, su);
   print("simulate", 0, &sq[SIM_STEPS * N], N);
   printf("status %d\n", rc);
