@@ -476,6 +476,9 @@ def tune(kernel: Any, scenario: Scenario, description: RobotDescription, *,
     if not scenario.plant.is_model:
         notes.append("the scenario's plant: is ignored: tuning simulates the controller's "
                      "own model")
+    if scenario.law != "computed_torque":
+        notes.append(f"the scenario's law: {scenario.law} is ignored: tuning runs the plain "
+                     "computed-torque law (docs/control.md)")
     if scenario.saturation:
         notes.append("the scenario's saturation: true is ignored: tuning measures the "
                      "unsaturated effort")
