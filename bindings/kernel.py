@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from ctcgen.adaptive import Adaptive
 from ctcgen.bindings.build import find_extension, module_name, read_stamp
 from ctcgen.control import Gains
 from ctcgen.errors import CtcgenError
@@ -373,6 +374,18 @@ class Kernel:
         in the joint damping). On a non-zero status the KernelError carries the arrays
         as ``samples`` (NaN after the failing step).
         """
+        return self._run_loop("simulate", lambda: [self._gains_struct(gains)], q0, qd0, q_ref,
+                              qd_ref, qdd_ref, disturbance, dt=dt, control_every=control_every,
+                              integrator=integrator, saturate=saturate, plant=plant, t0=t0)
+
+    def _run_loop(self, fname: str, settings: Any, q0: Any, qd0: Any, q_ref: Any,
+                  qd_ref: Any, qdd_ref: Any, disturbance: Any, *, dt: float,
+                  control_every: int, integrator: str, saturate: bool,
+                  plant: Kernel | None, t0: float, pi_hat0: Any = None
+                  ) -> tuple[np.ndarray, ...]:
+        """The C loop ``NAME_<fname>``: ``simulate`` (``settings()``: [gains struct]) or
+        ``simulate_adaptive`` ([adaptive struct]; ``pi_hat0`` (nb,), and pi_hat
+        (n+1, nb) returned last)."""
         refs = [self._array("simulate", k, v) for k, v in
                 (("q_ref", q_ref), ("qd_ref", qd_ref), ("qdd_ref", qdd_ref))]
         if refs[0].ndim != 2 or any(r.shape != refs[0].shape for r in refs):
@@ -414,19 +427,133 @@ class Kernel:
             opt.plant_viscous = self._ffi.from_buffer(f"{self._ctype}[]", plant_viscous)
         t = np.empty(n + 1, dtype=self.dtype)
         q, qd, u = (np.empty((n + 1, self.nq), dtype=self.dtype) for _ in range(3))
+        extra_in: list[np.ndarray] = []
+        extra_out: list[np.ndarray] = []
+        if pi_hat0 is not None:
+            nb = self._nb()
+            p0 = np.ascontiguousarray(np.asarray(pi_hat0, dtype=self.dtype))
+            if p0.shape != (nb,):
+                raise ValueError(f"{fname}: pi_hat0 must have shape ({nb},), got {p0.shape}")
+            extra_in.append(p0)
+            extra_out.append(np.empty((n + 1, nb), dtype=self.dtype))
 
         def buf(a: np.ndarray) -> Any:
             return self._ffi.from_buffer(f"{self._ctype}[]", a)
 
-        rc = getattr(self._lib, f"{self.name}_simulate")(
-            *self._pargs, opt, self._gains_struct(gains), buf(x0), buf(v0), *map(buf, refs), dist,
-            buf(t), buf(q), buf(qd), buf(u))
+        rc = getattr(self._lib, f"{self.name}_{fname}")(
+            *self._pargs, opt, *settings(), buf(x0), buf(v0), *map(buf, extra_in),
+            *map(buf, refs), dist, buf(t), buf(q), buf(qd), buf(u), *map(buf, extra_out))
         del plant_viscous  # read by the C loop through opt; alive until here
         if rc != 0:
-            err = KernelError("simulate", rc)
-            err.samples = (t, q, qd, u)  # NaN after the failing step
+            err = KernelError(fname, rc)
+            err.samples = (t, q, qd, u, *extra_out)  # NaN after the failing step
             raise err
-        return t, q, qd, u
+        return (t, q, qd, u, *extra_out)
+
+    # ------------------------------------------------------------ the adaptive law
+
+    def _nb(self) -> int:
+        return self.sizes["nb"]
+
+    def _adaptive_struct(self, adaptive: Adaptive) -> Any:
+        """The ``NAME_adaptive_t`` of ``adaptive`` (its own, when a kernel made it)."""
+        if not isinstance(adaptive, Adaptive):
+            raise TypeError(f"adaptive must be an Adaptive (from default_adaptive() or "
+                            f"adaptive_settings()), not {type(adaptive).__name__}")
+        if adaptive.struct is not None and \
+                self._ffi.typeof(adaptive.struct) is self._ffi.typeof(f"{self.name}_adaptive_t *"):
+            return adaptive.struct
+        nq, nb = self.nq, self._nb()
+        parts = {k: np.asarray(getattr(adaptive, k), dtype=float).reshape(-1)
+                 for k in ("lam", "kd", "gamma", "lower", "upper")}
+        for k, x in parts.items():
+            n = nq if k in ("lam", "kd") else nb
+            if x.shape != (n,):
+                raise ValueError(f"adaptive: {k} must have shape ({n},), got {x.shape}")
+        a = self._ffi.new(f"{self.name}_adaptive_t *")
+        for i in range(nq):
+            getattr(a, "lambda")[i] = float(parts["lam"][i])
+            a.kd[i] = float(parts["kd"][i])
+        for i in range(nb):
+            a.gamma[i], a.lower[i], a.upper[i] = (float(parts[k][i]) for k in
+                                                  ("gamma", "lower", "upper"))
+        return a
+
+    def _unpack_adaptive(self, a: Any) -> Adaptive:
+        nq, nb = self.nq, self._nb()
+        lam = getattr(a, "lambda")
+        arrays = [np.array([lam[i] for i in range(nq)], dtype=self.dtype),
+                  np.array([a.kd[i] for i in range(nq)], dtype=self.dtype),
+                  *(np.array([getattr(a, k)[i] for i in range(nb)], dtype=self.dtype)
+                    for k in ("gamma", "lower", "upper"))]
+        for x in arrays:
+            x.setflags(write=False)  # the struct below must stay in step with them
+        return Adaptive(*arrays, struct=a)
+
+    def default_adaptive(self) -> Adaptive:
+        """The adaptive law's settings for the description's settling times
+        (``NAME_default_adaptive``)."""
+        a = self._ffi.new(f"{self.name}_adaptive_t *")
+        rc = getattr(self._lib, f"{self.name}_default_adaptive")(a)
+        if rc != 0:
+            raise KernelError("default_adaptive", rc)
+        return self._unpack_adaptive(a)
+
+    def adaptive_settings(self, t_s: Any = None, adaptation: float | None = None) -> Adaptive:
+        """Settings for settling times ``t_s`` [s] (scalar or (nq,); None: the
+        description's) and the rate factor ``adaptation`` (None: the default,
+        :data:`ctcgen.adaptive.ADAPTATION`), from the
+        build's scaling (manifest "adaptive"; :func:`ctcgen.adaptive.settings`)."""
+        from ctcgen.adaptive import ADAPTATION, Scaling, settings
+
+        ctl = self.manifest["controller"]
+        a = settings(Scaling.from_manifest(self.manifest["adaptive"]),
+                     ctl["settling_time"] if t_s is None else t_s, ctl["threshold"],
+                     ADAPTATION if adaptation is None else adaptation)
+        return self._unpack_adaptive(self._adaptive_struct(a))
+
+    def adaptive_torque(self, adaptive: Adaptive, q: Any, qd: Any, q_ref: Any, qd_ref: Any,
+                        qdd_ref: Any, pi_hat: Any) -> tuple[np.ndarray, np.ndarray]:
+        """The Slotine-Li law (``NAME_adaptive_torque``): (u, pi_hat_dot), of shapes
+        (nq,) and (nb,), or (N, nq) and (N, nb) for a batch (q, ... of shape (N, nq),
+        pi_hat (N, nb))."""
+        fname, nb = "adaptive_torque", self._nb()
+        arrays = [self._array(fname, k, v) for k, v in
+                  (("q", q), ("qd", qd), ("q_ref", q_ref), ("qd_ref", qd_ref),
+                   ("qdd_ref", qdd_ref))]
+        p = np.ascontiguousarray(np.asarray(pi_hat, dtype=self.dtype))
+        if p.dtype.kind != "f" or p.ndim not in (1, 2) or p.shape[-1] != nb:
+            raise ValueError(f"{fname}: pi_hat must have shape ({nb},) or (N, {nb}), got "
+                             f"{p.shape}")
+        shapes = {a.shape[:-1] for a in arrays} | {p.shape[:-1]}
+        if len(shapes) != 1:
+            raise ValueError(f"{fname}: give all inputs as single states or all as one batch "
+                             f"of N, got shapes {[a.shape for a in arrays]} and {p.shape}")
+        lead = shapes.pop()
+        u = np.empty((*lead, self.nq), dtype=self.dtype)
+        rate = np.empty((*lead, nb), dtype=self.dtype)
+        T = f"{self._ctype}[]"
+        args = [*self._pargs, self._adaptive_struct(adaptive),
+                *(self._ffi.from_buffer(T, a) for a in (*arrays, p)),
+                self._ffi.from_buffer(T, u, require_writable=True),
+                self._ffi.from_buffer(T, rate, require_writable=True)]
+        rc = self._single[fname](*args) if not lead else self._batch[fname](lead[0], *args)
+        if rc != 0:
+            raise KernelError(fname, rc)
+        return u, rate
+
+    def simulate_adaptive(self, adaptive: Adaptive, q0: Any, qd0: Any, pi_hat0: Any,
+                          q_ref: Any, qd_ref: Any, qdd_ref: Any, disturbance: Any = None, *,
+                          dt: float, control_every: int = 1, integrator: str = "rk4",
+                          saturate: bool = False, plant: Kernel | None = None,
+                          t0: float = 0.0) -> tuple[np.ndarray, ...]:
+        """The adaptive law in the C loop (``NAME_simulate_adaptive``): returns t (n+1,),
+        q, qd, u (n+1, nq) and pi_hat (n+1, nb). Arguments as :meth:`simulate`, with
+        the settings ``adaptive`` and the initial estimates ``pi_hat0`` (nb,)."""
+        return self._run_loop("simulate_adaptive", lambda: [self._adaptive_struct(adaptive)],
+                              q0, qd0, q_ref, qd_ref, qdd_ref, disturbance, dt=dt,
+                              control_every=control_every, integrator=integrator,
+                              saturate=saturate, plant=plant, t0=t0, pi_hat0=pi_hat0)
 
     def _unpack(self, g: Any) -> Gains:
         kp = np.array([g.kp[i] for i in range(self.nq)], dtype=self.dtype)

@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 import jinja2
+import numpy as np
 
 from . import __version__
 from .casadi_c import MATH_FUNCTIONS, casadi_source
@@ -86,6 +87,8 @@ def function_table(desc: RobotDescription, kernels: KernelSet, real: str) -> lis
                 doc = f"{doc}, {'*'.join(macros)}, row-major"
             elif a.shape == "gains":
                 size, decl = "1", f"{const}{name}_gains_t *{a.name}"
+            elif a.shape == "adaptive":
+                size, decl = "1", f"{const}{name}_adaptive_t *{a.name}"
             elif a.shape == "options":
                 size, decl = "1", f"{const}{name}_sim_options_t *{a.name}"
             else:  # samples
@@ -276,6 +279,7 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
         "integrators": [{"name": i.name, "macro": f"{desc.name.upper()}_{i.macro}",
                          "value": i.value} for i in INTEGRATORS],
         "control_rate": _control_rate(desc, kernels),
+        "adaptive": _adaptive(desc, kernels, real),
         # pi of the regressors and the base parameters (ctcgen.parameters)
         "parameters": None if kernels.parameters is None else
         kernels.parameters.manifest(lambda x: c_literal(x, real)),
@@ -321,6 +325,36 @@ def runtime_params(desc: RobotDescription, kernels: KernelSet, real: str) -> dic
             "bodies": [{"index": i, "link": lk, "c_link": c_name(lk)}
                        for i, lk in enumerate(links)],
             "body_list": ", ".join(f"{i} {c_name(lk)}" for i, lk in enumerate(links))}
+
+
+def _adaptive(desc: RobotDescription, kernels: KernelSet, real: str) -> dict[str, Any]:
+    """The manifest's "adaptive": the :class:`~ctcgen.adaptive.Scaling` of the model (M
+    and the Slotine-Li base regressor at the base map's states) and the default settings
+    of the description's settling times, as C literals (an infinite bound as
+    -INFINITY / INFINITY, from <math.h>)."""
+    from .adaptive import ADAPTATION, scaling, settings
+    from .parameters import SEED, STATES, sample_states
+    from .recursive import merged_bodies
+
+    pars = kernels.parameters
+    if pars is None:
+        raise CodegenError("the kernel set has no parameters pi (no regressor)")
+    bodies = merged_bodies(desc)
+    q, qd, qdd = sample_states(np.array([b.lower for b in bodies]),
+                               np.array([b.upper for b in bodies]),
+                               np.array([b.kind == "revolute" for b in bodies]), STATES, SEED)
+    M = np.array([np.array(kernels.evaluate("mass_matrix", *x)) for x in zip(q)])
+    Yb = np.array([np.array(kernels.evaluate("base_regressor_sl", *x)).T
+                   for x in zip(q, qd, qd, qdd)])
+    s = scaling(pars.base, M, Yb)
+    a = settings(s, desc.controller.settling_time, desc.controller.threshold)
+
+    def literals(x: np.ndarray) -> list[str]:
+        return [c_literal(v, real) if np.isfinite(v) else ("INFINITY" if v > 0 else "-INFINITY")
+                for v in x]
+    return {**s.manifest(), "adaptation": ADAPTATION,
+            "default": {k: literals(getattr(a, k)) for k in ("lam", "kd", "gamma", "lower",
+                                                                "upper")}}
 
 
 #: The firmware example's controller rate (CONTROL_RATE_HZ of example.c.j2) [Hz].

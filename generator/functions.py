@@ -38,10 +38,11 @@ def _require(ok: bool, what: str) -> None:
 
 
 #: Argument shapes. ``vector``: nq values; ``matrix``: nq x nq (or ``dims``), row-major;
-#: ``gains``: a pointer to ``NAME_gains_t`` (kp and kv, each nq); ``options``: a pointer
+#: ``gains``: a pointer to ``NAME_gains_t`` (kp and kv, each nq); ``adaptive``: a pointer
+#: to ``NAME_adaptive_t`` (the adaptive law's settings); ``options``: a pointer
 #: to ``NAME_sim_options_t``; ``samples``: an array of samples whose length the call
 #: decides (``doc`` then says the layout).
-SHAPES = ("vector", "matrix", "gains", "options", "samples")
+SHAPES = ("vector", "matrix", "gains", "adaptive", "options", "samples")
 
 #: The sizes arrays are made of: ``NAME_<SIZE>`` in C, ``kernel.sizes[size]`` in Python.
 #: ``nq`` is the description's; any other is read from the CasADi output that has it
@@ -73,8 +74,9 @@ class Arg:
 
     @property
     def python_name(self) -> str:
-        """The name of the Python method's parameter (``gains`` for the C ``g``)."""
-        return "gains" if self.shape == "gains" else self.name
+        """The name of the Python method's parameter (``gains`` for the C ``g``,
+        ``adaptive`` for the C ``a``)."""
+        return self.shape if self.shape in ("gains", "adaptive") else self.name
 
 
 @dataclass(frozen=True)
@@ -219,6 +221,44 @@ def _default_gains_row(ref: Any, x: dict[str, Any]) -> Any:
     return _gains_row(ref, {"t_s": ref.desc.controller.settling_time})
 
 
+def _default_adaptive_row(ref: Any, x: dict[str, Any]) -> Any:
+    """The default adaptive settings recomputed from the numeric reference of the
+    description (its M and Slotine-Li base regressor at the build's states): lam, kd,
+    gamma, then the box with an infinite bound read as +-1."""
+    import dataclasses
+
+    import numpy as np
+
+    from .adaptive import scaling, settings
+    from .parameters import SEED, STATES, sample_states
+    from .recursive import RecursiveFormulation
+    from .reference import NumericReference
+
+    desc = ref.desc
+    num = NumericReference(desc)
+    joints = desc.actuated
+    q, qd, qdd = sample_states(np.array([j.lower for j in joints]),
+                               np.array([j.upper for j in joints]),
+                               np.array([j.type == "revolute" for j in joints]), STATES, SEED)
+    # the reference's own base map, with pi's names (the box reads them)
+    base = dataclasses.replace(num.base_parameters(),
+                               names=RecursiveFormulation.of(desc).parameter_names())
+    a = settings(scaling(base, num.mass_matrix(q),
+                         num.base_regressor_sl(q, qd, qd, qdd)),
+                 desc.controller.settling_time, desc.controller.threshold)
+    return adaptive_row(a)
+
+
+def adaptive_row(a: Any) -> Any:
+    """An :class:`~ctcgen.adaptive.Adaptive` as one row for ``verify``: lam, kd, gamma,
+    lower, upper, with an infinite bound as +-1."""
+    import numpy as np
+
+    return np.concatenate([a.lam, a.kd, a.gamma,
+                           *(np.nan_to_num(np.asarray(b, dtype=float), posinf=1.0, neginf=-1.0)
+                             for b in (a.lower, a.upper))])
+
+
 def _method(name: str, inputs: tuple[str, ...], output: tuple[str, str],
             optional: bool = False) -> Expression:
     """The expression of the formulation's method ``name`` on ``inputs`` (one output);
@@ -229,6 +269,10 @@ def _method(name: str, inputs: tuple[str, ...], output: tuple[str, str],
 
 
 _q = Arg("q", "in", "vector", "joint positions [{q_unit}]")
+_qd_r = Arg("qd_r", "in", "vector", "reference velocities [{q_unit}/s]")
+_qdd_r = Arg("qdd_r", "in", "vector", "reference accelerations [{q_unit}/s^2]")
+_adaptive = Arg("a", "in", "adaptive", "settings lambda, kd, gamma, lower, upper (see "
+                "{name}_default_adaptive)")
 _qd = Arg("qd", "in", "vector", "joint velocities [{q_unit}/s]")
 _qdd = Arg("qdd", "in", "vector", "joint accelerations [{q_unit}/s^2]")
 _OK = "{NAME}_OK, or {NAME}_ERR_ARGUMENT for a NULL pointer"
@@ -371,8 +415,7 @@ TABLE: tuple[KernelFunction, ...] = (
     KernelFunction(
         "regressor_sl",
         "Slotine-Li regressor: Y pi = M(q) qdd_r + C(q, qd) qd_r + G(q) - u_f(qd).",
-        (_q, _qd, Arg("qd_r", "in", "vector", "reference velocities [{q_unit}/s]"),
-         Arg("qdd_r", "in", "vector", "reference accelerations [{q_unit}/s^2]"),
+        (_q, _qd, _qd_r, _qdd_r,
          Arg("Y", "out", "matrix", "regressor (columns: pi, as for the regressor)",
              dims=("nq", "np"))), _OK,
         details=("For adaptive laws (Slotine and Li): C is the Christoffel matrix of",
@@ -389,6 +432,43 @@ TABLE: tuple[KernelFunction, ...] = (
                  "method); {NAME}_DEFAULT_BASE_PARAMS holds the description's values."),
         expression=_method("base_regressor", ("q", "qd", "qdd"), ("Yb", "matrix"),
                            optional=True),
+        roundoff=lambda s: s.a + s.v * s.v + s.g),
+    KernelFunction(
+        "base_regressor_sl",
+        "Slotine-Li base regressor: Yb pi_b = M(q) qdd_r + C(q, qd) qd_r + G(q) - u_f(qd).",
+        (_q, _qd, _qd_r, _qdd_r,
+         Arg("Yb", "out", "matrix", "the base columns of the Slotine-Li regressor",
+             dims=("nq", "nb"))), _OK,
+        details=("The columns of {name}_regressor_sl that {name}_base_regressor keeps (the",
+                 "same pi_b): what {name}_adaptive_torque evaluates. Friction columns: qd,",
+                 "sign(qd); armature: qdd_r."),
+        expression=_method("base_regressor_sl", ("q", "qd", "qd_r", "qdd_r"), ("Yb", "matrix"),
+                           optional=True),
+        roundoff=lambda s: s.a + s.v * s.v + s.g),
+    KernelFunction(
+        "adaptive_torque",
+        "Slotine-Li adaptive law on the base parameters pi_b (docs/adaptive.md):",
+        (_adaptive, _q, _qd,
+         Arg("q_ref", "in", "vector", "reference positions [{q_unit}]"),
+         Arg("qd_ref", "in", "vector", "reference velocities [{q_unit}/s]"),
+         Arg("qdd_ref", "in", "vector", "reference accelerations [{q_unit}/s^2]"),
+         Arg("pi_hat", "in", "vector", "estimated base parameters (start from "
+             "{NAME}_DEFAULT_BASE_PARAMS)", dims=("nb",)),
+         Arg("u", "out", "vector", "joint efforts [{u_unit}]"),
+         Arg("pi_hat_dot", "out", "vector", "d pi_hat / dt, per s (integrate it: pi_hat += "
+             "T pi_hat_dot each period T, then clamp pi_hat to [lower, upper])",
+             dims=("nb",))), _OK,
+        details=("e = q - q_ref, s = (qd - qd_ref) + Lambda e, qd_r = qd_ref - Lambda e,",
+                 "qdd_r = qdd_ref - Lambda (qd - qd_ref),",
+                 "u = Yb(q, qd, qd_r, qdd_r) pi_hat - K_D s,",
+                 "pi_hat_dot = -Gamma Yb(q, qd, qd_r, qdd_r)^T s, with each component that",
+                 "would leave the box [a->lower, a->upper] at its face set to 0.",
+                 "Lambda, K_D, Gamma: the diagonals a->lambda, a->kd, a->gamma; Yb is",
+                 "{name}_base_regressor_sl (evaluated on the stack, {NAME}_NQ*{NAME}_NB).",
+                 "On a plant of this structure the error s and the estimation error obey",
+                 "V' = -s^T K_D s <= 0 for V = s^T M s / 2 + (pi_hat - pi_b)^T Gamma^-1",
+                 "(pi_hat - pi_b) / 2."),
+        body="adaptive_torque", uses=("base_regressor_sl",), python="custom",
         roundoff=lambda s: s.a + s.v * s.v + s.g),
     KernelFunction(
         "gains_from_settling_time",
@@ -408,6 +488,18 @@ TABLE: tuple[KernelFunction, ...] = (
         (Arg("g", "out", "gains", "gains"),), _OK,
         body="default_gains", batch=False, python="custom", verify="once",
         reference=_default_gains_row, takes_params=False),
+    KernelFunction(
+        "default_adaptive",
+        "Settings of {name}_adaptive_torque for the description's settling times:",
+        (Arg("a", "out", "adaptive", "settings"),), _OK,
+        details=("lambda = w0 = P / t_s (as {name}_gains_from_settling_time), kd = lambda m",
+                 "with m per joint the largest M_ii over sampled configurations, gamma from",
+                 "the scale of each base parameter's effect on the efforts, and the",
+                 "box [0, inf) for base parameters no consistent model makes negative,",
+                 "(-inf, inf) for the others. The values and their derivation: manifest.json",
+                 "(\"adaptive\") and docs/adaptive.md."),
+        body="default_adaptive", batch=False, python="custom", verify="once",
+        reference=_default_adaptive_row, takes_params=False),
     KernelFunction(
         "simulate",
         "Closed-loop simulation: this model's computed-torque law on a plant.",
@@ -442,6 +534,37 @@ TABLE: tuple[KernelFunction, ...] = (
                  "{NAME}_ERR_DIVERGED.",
                  "Defined in {name}_sim.c (firmware that runs only the law leaves it out)."),
         body="simulate", batch=False, python="custom", verify=None, c_file="_sim",
+        codes=("OK", "ERR_SINGULAR", "ERR_ARGUMENT", "ERR_DIVERGED")),
+    KernelFunction(
+        "simulate_adaptive",
+        "Closed-loop simulation of {name}_adaptive_torque on a plant, estimates included.",
+        (Arg("opt", "in", "options", "as for {name}_simulate"),
+         _adaptive,
+         Arg("q0", "in", "vector", "initial positions [{q_unit}]"),
+         Arg("qd0", "in", "vector", "initial velocities [{q_unit}/s]"),
+         Arg("pi_hat0", "in", "vector", "initial estimates of the base parameters",
+             dims=("nb",)),
+         Arg("q_ref", "in", "samples", "reference positions, (n_steps + 1)*{n}, row-major"),
+         Arg("qd_ref", "in", "samples", "reference velocities, same layout"),
+         Arg("qdd_ref", "in", "samples", "reference accelerations, same layout"),
+         Arg("disturbance", "in", "samples",
+             "external efforts [{u_unit}] added to u, n_steps*{n}, or NULL"),
+         Arg("t", "out", "samples", "sample times [s], n_steps + 1"),
+         Arg("q", "out", "samples", "positions, (n_steps + 1)*{n}"),
+         Arg("qd", "out", "samples", "velocities, (n_steps + 1)*{n}"),
+         Arg("u", "out", "samples", "applied efforts, (n_steps + 1)*{n}"),
+         Arg("pi_hat", "out", "samples", "estimates, (n_steps + 1)*{NAME}_NB")),
+        "{NAME}_OK; {NAME}_ERR_ARGUMENT for NULL pointers or invalid options; "
+        "{NAME}_ERR_DIVERGED for a diverging state or estimate; the plant's code if it fails",
+        details=("As {name}_simulate, with the estimates pi_hat part of the state. In",
+                 "continuous control (opt->control_every = 0) with RK4 they are integrated",
+                 "with q and qd (the law at every stage); otherwise at each control update,",
+                 "every T = opt->control_every opt->dt (or opt->dt), as firmware would: u",
+                 "from pi_hat, then pi_hat += T pi_hat_dot. After each update pi_hat is",
+                 "clamped to [a->lower, a->upper]. Sample k of pi_hat is the estimate at",
+                 "t[k]; at a control update, the one u[k] is computed from.",
+                 "Defined in {name}_sim.c."),
+        body="simulate_adaptive", batch=False, python="custom", verify=None, c_file="_sim",
         codes=("OK", "ERR_SINGULAR", "ERR_ARGUMENT", "ERR_DIVERGED")),
 )
 
@@ -486,7 +609,7 @@ def _check_table() -> None:
         if fn.python == "array":
             _require(bool(fn.outputs)
                      and all(a.shape in ("vector", "matrix") for a in fn.outputs)
-                     and all(a.shape == "vector" for a in fn.inputs[1:])
+                     and all(a.shape == "vector" and a.dims == ("nq",) for a in fn.inputs[1:])
                      and bool(fn.inputs) and fn.inputs[0].shape in ("vector", "gains"),
                      f"{fn.name}: an array method takes vectors (gains, if any, first) and "
                      "returns vectors or matrices")

@@ -768,6 +768,14 @@ class RecursiveFormulation:
         """Y_b, (nq, nb): the base columns of :meth:`regressor`, u = Y_b pi_b."""
         return self.regressor(q, qd, qdd)[:, list(self.base_parameters().columns)]
 
+    def base_regressor_sl(self, q: ca.SX, qd: ca.SX, qd_r: ca.SX, qdd_r: ca.SX) -> ca.SX:
+        """Y_b,sl, (nq, nb): the base columns of :meth:`regressor_sl`, with Y_b,sl pi_b =
+        M qdd_r + C(q, qd) qd_r + G - u_f(qd). The base map of :meth:`regressor` holds
+        for it: a combination of pi with Y pi = 0 at every state has M, G and u_f zero,
+        hence C (the Christoffel symbols of M) zero too, so its Slotine-Li columns
+        vanish as well."""
+        return self.regressor_sl(q, qd, qd_r, qdd_r)[:, list(self.base_parameters().columns)]
+
 
 def numeric_mass_matrix(desc: RobotDescription):  # type: ignore[no-untyped-def]
     """M(q) of ``desc`` (this module's CRBA, armature included) evaluated numerically,

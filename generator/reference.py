@@ -364,5 +364,23 @@ class NumericReference:
         reference's own Y."""
         return self.regressor(q, qd, qdd)[:, :, list(self.base_parameters().columns)]
 
+    def base_regressor_sl(self, q: np.ndarray, qd: np.ndarray, qd_r: np.ndarray,
+                          qdd_r: np.ndarray) -> np.ndarray:
+        """Y_b,sl (N, nq, nb): the base columns of :meth:`regressor_sl`."""
+        return self.regressor_sl(q, qd, qd_r, qdd_r)[:, :, list(self.base_parameters().columns)]
+
+    def adaptive_torque(self, adaptive: Any, q: np.ndarray, qd: np.ndarray, q_ref: np.ndarray,
+                        qd_ref: np.ndarray, qdd_ref: np.ndarray, pi_hat: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray]:
+        """The Slotine-Li law (:func:`ctcgen.adaptive.law`): u (N, nq) and pi_hat_dot
+        (N, nb) on this reference's base regressor."""
+        from .adaptive import law, reference_motion
+
+        q, qd, q_ref, qd_ref, qdd_ref = (self._states(x) for x in (q, qd, q_ref, qd_ref,
+                                                                  qdd_ref))
+        s, qd_r, qdd_r = reference_motion(adaptive.lam, q, qd, q_ref, qd_ref, qdd_ref)
+        pi_hat = np.atleast_2d(np.asarray(pi_hat, dtype=float))
+        return law(adaptive, self.base_regressor_sl(q, qd, qd_r, qdd_r), s, pi_hat)
+
 
 __all__ = ["NumericReference", "complex_step", "forward_dynamics_derivatives", "rnea"]

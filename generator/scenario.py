@@ -179,6 +179,9 @@ class Scenario:
     #: per joint [s], from the scenario's ``controller: {settling_time: ...}``; None: the
     #: description's (the kernel's default gains)
     settling_time: tuple[float, ...] | None = None
+    #: the adaptive law's rate factor, from ``controller: {adaptation: ...}``; None: the
+    #: default (:data:`ctcgen.adaptive.ADAPTATION`)
+    adaptation: float | None = None
 
     @property
     def control_rate(self) -> float | None:
@@ -345,6 +348,8 @@ def _build(r: FieldReader, root: Node, desc: RobotDescription, path: str,
 
     plant = _plant(r, d.get("plant"), desc, base)
     settling_time, controller_ok = _controller(r, d.get("controller"), desc)
+    adaptation, adaptation_ok = _adaptation(r, d.get("controller"))
+    controller_ok = controller_ok and adaptation_ok
     if None in (horizon, dt, control_every, q0, qd0, trajectories, disturbances, plant) \
             or not controller_ok:
         return None
@@ -362,7 +367,7 @@ def _build(r: FieldReader, root: Node, desc: RobotDescription, path: str,
                     integrator=integrator, q0=q0, qd0=qd0,  # type: ignore[arg-type]
                     trajectories=trajectories, disturbances=disturbances,  # type: ignore[arg-type]
                     saturation=saturation, plant=plant, source=path,  # type: ignore[arg-type]
-                    robot=robot, settling_time=settling_time)
+                    robot=robot, settling_time=settling_time, adaptation=adaptation)
 
 
 def _controller(r: FieldReader, node: Node | None,
@@ -370,11 +375,11 @@ def _controller(r: FieldReader, node: Node | None,
     """``controller: {settling_time: ...}``: (per-joint settling times or None, valid)."""
     if node is None:
         return None, True
-    if not r.mapping(node, "controller", {"settling_time": True},
+    if not r.mapping(node, "controller", {"settling_time": False, "adaptation": False},
                      "controller: {settling_time: 0.5}"):
         return None, False
     if "settling_time" not in node.value:
-        return None, False
+        return None, True
     ts = node.value["settling_time"]
     n = desc.nq
     where = "controller.settling_time"
@@ -419,6 +424,16 @@ def _controller(r: FieldReader, node: Node | None,
                 "write settling times of a millisecond or more")
         return None, False
     return tuple(float(v) for v in times), True
+
+
+def _adaptation(r: FieldReader, node: Node | None) -> tuple[float | None, bool]:
+    """``controller: {adaptation: ...}`` (the adaptive law's rate factor, >= 0):
+    (the value or None, valid). The mapping itself is checked by :func:`_controller`."""
+    if node is None or not isinstance(node.value, dict) or "adaptation" not in node.value:
+        return None, True
+    value = r.number(node.value["adaptation"], "controller.adaptation", minimum=0.0,
+                     example="0.5")
+    return value, value is not None
 
 
 def _trajectories(r: FieldReader, node: Node | None,

@@ -213,6 +213,177 @@ def simulate(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str] | N
     return _with_summary(result, _with_settling_time(kernel.manifest, scenario))
 
 
+@dataclass(frozen=True)
+class AdaptiveResult(SimulationResult):
+    """A run of the adaptive law: a :class:`SimulationResult` plus the estimates of the
+    base parameters, ``pi_hat`` (n+1, nb), their names ``base_names``, and the simulated
+    plant's base parameters ``pi_plant`` (nb,) (the model's base map applied to the
+    plant's pi; None when the plant's description is not known)."""
+
+    pi_hat: np.ndarray | None = None
+    base_names: tuple[str, ...] = ()
+    pi_plant: np.ndarray | None = None
+
+    def summary_lines(self) -> list[str]:
+        return summary_lines(self) + estimate_lines(self)
+
+
+def simulate_adaptive(kernel_or_dir: Any,
+                      scenario: Scenario | str | os.PathLike[str] | None = None, *,
+                      description: RobotDescription | str | os.PathLike[str] | None = None,
+                      adaptive: Any = None, pi_hat0: Any = None,
+                      plant_dir: str | os.PathLike[str] | None = None) -> AdaptiveResult:
+    """Run ``scenario`` with the Slotine-Li adaptive law in the generated C loop
+    (``NAME_simulate_adaptive``); arguments as :func:`simulate`.
+
+    ``adaptive``: the law's settings (default: the kernel's
+    :meth:`~ctcgen.bindings.kernel.Kernel.adaptive_settings` for the scenario's settling
+    times and ``controller: {adaptation: ...}``); ``pi_hat0`` (nb,): the initial
+    estimates (default: the model's base parameters, ``NAME_DEFAULT_BASE_PARAMS``). In
+    continuous control with RK4 the estimates are integrated with the state; otherwise
+    they are updated at each control update (see the C function)."""
+    from ctcgen.bindings.kernel import Kernel, KernelError, load_kernel
+
+    from .control import Gains
+
+    kernel: Kernel = kernel_or_dir if isinstance(kernel_or_dir, Kernel) else \
+        load_kernel(kernel_or_dir)
+    desc = _description(kernel, scenario, description)
+    if scenario is None:
+        scenario = default_scenario(desc) if desc is not None else _need_description(kernel)
+    elif not isinstance(scenario, Scenario):
+        if desc is None:
+            _need_description(kernel)
+        scenario = load_scenario(scenario, desc)  # type: ignore[arg-type]
+    assert isinstance(scenario, Scenario)
+    plant = None
+    base = kernel.base_parameters
+    pi_plant = None if base is None else base.to_base(kernel.default_params)
+    if not scenario.plant.is_model:
+        if desc is None:
+            _need_description(kernel)
+        plant = build_plant(desc, scenario, kernel, plant_dir)  # type: ignore[arg-type]
+        pi_plant = None if base is None else base.to_base(plant.default_params)
+    simulated = plant if plant is not None else kernel
+    plant_damping = damping_of(simulated.manifest, simulated.mass_matrix)
+    if scenario.integrator == "auto":
+        scenario = dataclasses.replace(scenario,
+                                       integrator=plant_damping.choose_integrator(scenario.dt))
+    if adaptive is None:
+        adaptive = kernel.adaptive_settings(scenario.settling_time, scenario.adaptation)
+    p0 = np.asarray(pi_hat0 if pi_hat0 is not None else
+                    kernel.base_parameters.to_base(kernel.default_params), dtype=float)
+    q_ref, qd_ref, qdd_ref = scenario.reference(kernel.nq)
+    dist = scenario.disturbance(kernel.nq)
+    start = time.perf_counter()
+    lam = np.asarray(adaptive.lam, dtype=float)
+    try:
+        t, q, qd, u, pi_hat = kernel.simulate_adaptive(
+            adaptive, np.array(scenario.q0, dtype=float), np.array(scenario.qd0, dtype=float),
+            p0, q_ref, qd_ref, qdd_ref, dist, dt=scenario.dt,
+            control_every=scenario.control_every, integrator=scenario.integrator,
+            saturate=scenario.saturation, plant=plant)
+    except KernelError as exc:
+        if exc.code in (DIVERGED, SINGULAR) and exc.samples is not None:
+            # the error loop of the adaptive law is critically damped at lam: the plain
+            # law's kv = 2 lam, for the diagnosis
+            raise _diverged(exc.samples[:4], scenario, plant_damping,
+                            Gains(kp=lam * lam, kv=2 * lam)) from None
+        raise
+    wall = time.perf_counter() - start
+    qdd = plant_acceleration(simulated.forward_dynamics, q, qd, u + dist)
+    result = AdaptiveResult(t, q, qd, u, q_ref, qd_ref, qdd_ref, dist, kernel.joint_names,
+                            scenario, wall_time=wall, qdd=qdd, pi_hat=pi_hat,
+                            base_names=() if base is None else base.base_names,
+                            pi_plant=pi_plant)
+    return _with_summary(result, _with_settling_time(kernel.manifest, scenario))  # type: ignore[return-value]
+
+
+def estimate_lines(result: AdaptiveResult) -> list[str]:
+    """The summary lines of the estimates: the largest error relative to the plant's
+    base parameters at the start and at the end (with the parameter), or, with the plant
+    unknown, the largest change."""
+    if result.pi_hat is None or len(result.pi_hat) == 0:
+        return []
+    first, last = result.pi_hat[0], result.pi_hat[-1]
+    nb = len(first)
+    if result.pi_plant is None:
+        k = int(np.argmax(np.abs(last - first)))
+        return [f"estimates ({nb} base parameters): largest change {last[k] - first[k]:.4g} "
+                f"({result.base_names[k] if result.base_names else k})"]
+    floor = ESTIMATE_FLOOR * max(float(np.max(np.abs(result.pi_plant))), np.finfo(float).tiny)
+    scale = np.abs(result.pi_plant) + floor
+    e0, e1 = np.abs(first - result.pi_plant) / scale, np.abs(last - result.pi_plant) / scale
+    k = int(np.argmax(e1))
+    name = result.base_names[k] if result.base_names else str(k)
+    return [f"estimates ({nb} base parameters) against the plant's: largest relative error "
+            f"{np.max(e0):.3g} at the start, {e1[k]:.3g} at the end ({name})"]
+
+
+#: Relative estimate errors are taken over |pi_plant| + this fraction of its largest
+#: entry (a base parameter that is 0 in the plant is then measured on the others' scale).
+ESTIMATE_FLOOR = 1e-3
+
+
+def estimate_errors(result: AdaptiveResult) -> np.ndarray:
+    """(n+1, nb): |pi_hat - pi_plant| / (|pi_plant| + ESTIMATE_FLOOR max |pi_plant|)."""
+    if result.pi_hat is None or result.pi_plant is None:
+        raise ValueError("estimate_errors: the result has no estimates or no plant parameters")
+    floor = ESTIMATE_FLOOR * max(float(np.max(np.abs(result.pi_plant))), np.finfo(float).tiny)
+    return np.abs(result.pi_hat - result.pi_plant) / (np.abs(result.pi_plant) + floor)
+
+
+def estimates_figure(result: AdaptiveResult, title: str = "") -> Any:
+    """The estimates of an adaptive run as a matplotlib Figure: the estimates, each
+    relative to its start (pi_hat / |pi_hat(0)|, or pi_hat itself where that is 0), and,
+    when the plant is known, each relative error :func:`estimate_errors` on a log scale.
+    Axes labels ``estimates`` and ``estimate errors``; a line per base parameter, labelled
+    with its name (the legend lists at most :data:`ESTIMATE_LEGEND` of them)."""
+    if result.pi_hat is None:
+        raise ValueError("estimates_figure() needs the result of simulate_adaptive")
+    Figure = _figure_class()
+    rows = 1 if result.pi_plant is None else 2
+    fig = Figure(figsize=(8.0, 2.6 * rows + 1.0), dpi=PLOT_DPI)
+    axes = [fig.add_subplot(rows, 1, r + 1) for r in range(rows)]
+    t, ph = result.t, result.pi_hat
+    names = result.base_names or tuple(f"b{k}" for k in range(ph.shape[1]))
+    start = np.abs(ph[0])
+    norm = np.where(start > 0, start, 1.0)
+    ax = axes[0]
+    ax.set_label("estimates")
+    for k, name in enumerate(names):
+        ax.plot(t, ph[:, k] / norm[k], lw=1.0, label=name)
+    ax.set_ylabel("pi_hat / |pi_hat(0)|")
+    ax.grid(True, color="0.92", lw=0.6)
+    if rows == 2:
+        ax_e = axes[1]
+        ax_e.set_label("estimate errors")
+        err = estimate_errors(result)
+        for k, name in enumerate(names):
+            ax_e.semilogy(t, np.maximum(err[:, k], 1e-16), lw=1.0, label=name)
+        ax_e.set_ylabel("|pi_hat - pi_plant| (relative)")
+        ax_e.grid(True, color="0.92", lw=0.6)
+    axes[-1].set_xlabel("time [s]")
+    for a in axes:
+        a.set_xlim(t[0], t[-1])
+    if len(names) <= ESTIMATE_LEGEND:
+        axes[0].legend(fontsize=7, ncols=min(4, len(names)), loc="best", frameon=False)
+    fig.suptitle(title or f"adaptive law: estimates of the {len(names)} base parameters",
+                 fontsize=11)
+    return fig
+
+
+#: :func:`estimates_figure` names the parameters in a legend up to this many.
+ESTIMATE_LEGEND = 16
+
+
+def plot_estimates(result: AdaptiveResult, path: str | os.PathLike[str], title: str = "") -> None:
+    """Write :func:`estimates_figure` to ``path`` (format from the suffix)."""
+    fig = estimates_figure(result, title)
+    atomic_write(path, lambda fh: fig.savefig(fh, format=Path(path).suffix[1:] or "png"),
+                 binary=True)
+
+
 def plant_acceleration(forward_dynamics: Any, q: np.ndarray, qd: np.ndarray,
                        effort: np.ndarray) -> np.ndarray:
     """qdd (n, nq) = ``forward_dynamics(q, qd, effort)`` in one batch over the rows whose
@@ -796,13 +967,18 @@ def plot(result: SimulationResult, path: str | os.PathLike[str], title: str = ""
 
 __all__: Sequence[str] = [
     "CSV_COLUMNS",
+    "AdaptiveResult",
     "JointSummary",
     "SimulationResult",
     "StepResponse",
+    "estimate_errors",
+    "estimates_figure",
     "figure",
     "plant_acceleration",
     "plot",
+    "plot_estimates",
     "simulate",
+    "simulate_adaptive",
     "simulate_reference",
     "summarize",
     "summary_dict",

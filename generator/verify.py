@@ -34,10 +34,11 @@ from typing import Any
 
 import numpy as np
 
+from .adaptive import Adaptive
 from .control import Gains, auxiliary_input
 from .dynamics import Dynamics
 from .errors import UsageError
-from .functions import TABLE, KernelFunction, Scale
+from .functions import TABLE, KernelFunction, Scale, adaptive_row
 from .reference import NumericReference, forward_dynamics_derivatives
 from .robot import RobotDescription
 
@@ -263,9 +264,24 @@ def _kernel_value(kernel: Any, fn: KernelFunction, inputs: dict[str, Any]) -> An
     out = getattr(kernel, fn.name)(*[inputs[a.name] for a in fn.inputs])
     if isinstance(out, Gains):
         out = np.concatenate([out.kp, out.kv])
+    if isinstance(out, Adaptive):
+        out = adaptive_row(out)
     if isinstance(out, tuple):
         return tuple(np.asarray(o) for o in out)
     return np.asarray(out) if fn.verify == "states" else np.asarray(out)[None]
+
+
+def _adaptive_inputs(kernel: Any, n: int, seed: int) -> dict[str, Any]:
+    """The adaptive law's inputs: the kernel's default settings ``a`` and, per state,
+    estimates ``pi_hat`` of the base parameters, the description's times factors
+    uniform in [0.5, 1.5] (drawn from their own generator: the states are unchanged)."""
+    a = kernel.default_adaptive()
+    pi_b = kernel.base_parameters.to_base(kernel.default_params)
+    rng = np.random.default_rng([seed, 16])
+    pi_hat = pi_b * rng.uniform(0.5, 1.5, (n, pi_b.size))
+    if kernel.manifest["real"] == "float":
+        pi_hat = pi_hat.astype(np.float32).astype(float)
+    return {"a": a, "pi_hat": pi_hat}
 
 
 def _reference_value(ref: Any, fn: KernelFunction, inputs: dict[str, Any]) -> Any:
@@ -455,7 +471,8 @@ def verify(kernel: Any, model: Dynamics | RobotDescription, n: int = 1000, seed:
                                    f"{len(refs)} reference(s)"):
         g = kernel.gains_from_settling_time(t_s)
         inputs = {**s, "t_s": t_s, "g": g, "kp": np.broadcast_to(g.kp, q.shape),
-                  "kv": np.broadcast_to(g.kv, q.shape)}
+                  "kv": np.broadcast_to(g.kv, q.shape), **_adaptive_inputs(kernel, q.shape[0],
+                                                                            seed)}
         got = {fn.name: _kernel_value(kernel, fn, inputs) for fn in checked}
         by_reference: dict[str, dict[str, float]] = {}
         below: dict[str, frozenset[str]] = {}

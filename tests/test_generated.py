@@ -358,13 +358,13 @@ from ctcgen.emit import render_sources
 from ctcgen.kernels import lagrangian_kernels, recursive_kernels, select
 
 dyn = derive(load_description(sys.argv[1]))
-regressors = frozenset({"regressor", "regressor_sl", "base_regressor"})
+regressors = frozenset({"regressor", "regressor_sl", "base_regressor", "base_regressor_sl"})
 ks = select(lagrangian_kernels(dyn), recursive_kernels(dyn.desc, names=regressors))
 json.dump(render_sources(dyn.desc, ks)[1], sys.stdout, sort_keys=True)
 """
 
 #: What the Lagrangian formulation does not provide, from the recursive one.
-REGRESSORS = frozenset({"regressor", "regressor_sl", "base_regressor"})
+REGRESSORS = frozenset({"regressor", "regressor_sl", "base_regressor", "base_regressor_sl"})
 
 
 def test_renderer_is_a_pure_function(models) -> None:

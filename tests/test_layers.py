@@ -34,8 +34,9 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("model", ("kinematics",)),
     # formulation: what every formulation provides (the protocol, Route, SX utilities)
     # (parameters: pi's names and the base-parameter map, numpy only)
+    # (adaptive: the Slotine-Li law's reference and default settings, numpy only)
     ("formulations", ("formulation", "translate", "dynamics", "lowering", "parameters",
-                      "recursive", "reference")),
+                      "adaptive", "recursive", "reference")),
     # functions: the kernel table; kernels: its CasADi Functions from a formulation;
     # rates is here, not with the commands, because emit writes its control-rate report
     # into the manifest

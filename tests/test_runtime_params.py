@@ -231,11 +231,12 @@ def test_bad_arguments_give_err_argument(kernels: Kernels) -> None:
     g = ffi.new(f"{name}_gains_t *")
     for fn in rt.manifest["functions"]:
         if not fn["args"] or fn["args"][0]["shape"] != "params":
-            assert fn["name"] in ("gains_from_settling_time", "default_gains")
+            assert fn["name"] in ("gains_from_settling_time", "default_gains", "default_adaptive")
             continue
         args: list[Any] = [ffi.NULL]
         for a in fn["args"][1:]:
             args.append(g if a["shape"] == "gains" else
+                        ffi.new(f"{name}_adaptive_t *") if a["shape"] == "adaptive" else
                         ffi.new(f"{name}_sim_options_t *") if a["shape"] == "options" else
                         out if a["direction"] == "out" else q)
         assert getattr(lib, f"{name}_{fn['name']}")(*args) == ERR_ARGUMENT, fn["name"]
@@ -351,7 +352,7 @@ def test_header_documents_the_parameters(kernels: Kernels) -> None:
     assert "int arm3_params_default(arm3_params_t *p);" in header
     assert "int arm3_params_add_payload(arm3_params_t *p, int body_index" in header
     for fn in rt.manifest["functions"]:
-        if fn["name"] not in ("gains_from_settling_time", "default_gains"):
+        if fn["name"] not in ("gains_from_settling_time", "default_gains", "default_adaptive"):
             assert f"int arm3_{fn['name']}(const arm3_params_t *p," in header, fn["name"]
     assert max(len(ln) for ln in header.splitlines()) <= 100
     for doc in header.split("/**")[1:]:  # each doc's @param descriptions in one column

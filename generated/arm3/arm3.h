@@ -71,9 +71,13 @@
  *   regressor                       341 ops  recursive
  *   regressor_sl                    967 ops  recursive
  *   base_regressor                  262 ops  recursive
+ *   base_regressor_sl               710 ops  recursive
+ *   adaptive_torque                 710 ops  = base_regressor_sl
  *   gains_from_settling_time          - ops
  *   default_gains                     - ops
+ *   default_adaptive                  - ops
  *   simulate                          - ops
+ *   simulate_adaptive                 - ops
  */
 #ifndef ARM3_H
 #define ARM3_H
@@ -106,6 +110,16 @@ typedef struct {
   double kp[ARM3_NQ];
   double kv[ARM3_NQ];
 } arm3_gains_t;
+
+/** Settings of the Slotine-Li adaptive law (arm3_adaptive_torque; defaults:
+ *  arm3_default_adaptive). Lambda, K_D, Gamma are diagonal. */
+typedef struct {
+  double lambda[ARM3_NQ]; /**< Lambda's diagonal [1/s], > 0 */
+  double kd[ARM3_NQ];     /**< K_D's diagonal [effort s per unit of q], > 0 */
+  double gamma[ARM3_NB];  /**< Gamma's diagonal, >= 0 (0: that estimate is held) */
+  double lower[ARM3_NB];  /**< projection box of pi_hat; -INFINITY: no bound */
+  double upper[ARM3_NB];  /**< +INFINITY: no bound */
+} arm3_adaptive_t;
 
 /** Integrators of arm3_simulate: classic RK4; semi-implicit (symplectic) Euler;
  *  Euler implicit in the joint damping (MuJoCo's implicitfast without the Coriolis
@@ -380,6 +394,53 @@ int arm3_base_regressor(const double q[ARM3_NQ], const double qd[ARM3_NQ],
     const double qdd[ARM3_NQ], double Yb[ARM3_NQ * ARM3_NB]);
 
 /**
+ * Slotine-Li base regressor: Yb pi_b = M(q) qdd_r + C(q, qd) qd_r + G(q) - u_f(qd).
+ * The columns of arm3_regressor_sl that arm3_base_regressor keeps (the
+ * same pi_b): what arm3_adaptive_torque evaluates. Friction columns: qd,
+ * sign(qd); armature: qdd_r.
+ *
+ * @param[in]  q        joint positions [rad or m, per joint], length ARM3_NQ
+ * @param[in]  qd       joint velocities [rad or m, per joint/s], length ARM3_NQ
+ * @param[in]  qd_r     reference velocities [rad or m, per joint/s], length ARM3_NQ
+ * @param[in]  qdd_r    reference accelerations [rad or m, per joint/s^2], length ARM3_NQ
+ * @param[out] Yb       the base columns of the Slotine-Li regressor, ARM3_NQ*ARM3_NB, row-major
+ * @return ARM3_OK, or ARM3_ERR_ARGUMENT for a NULL pointer
+ */
+int arm3_base_regressor_sl(const double q[ARM3_NQ], const double qd[ARM3_NQ],
+    const double qd_r[ARM3_NQ], const double qdd_r[ARM3_NQ], double Yb[ARM3_NQ * ARM3_NB]);
+
+/**
+ * Slotine-Li adaptive law on the base parameters pi_b (docs/adaptive.md):
+ * e = q - q_ref, s = (qd - qd_ref) + Lambda e, qd_r = qd_ref - Lambda e,
+ * qdd_r = qdd_ref - Lambda (qd - qd_ref),
+ * u = Yb(q, qd, qd_r, qdd_r) pi_hat - K_D s,
+ * pi_hat_dot = -Gamma Yb(q, qd, qd_r, qdd_r)^T s, with each component that
+ * would leave the box [a->lower, a->upper] at its face set to 0.
+ * Lambda, K_D, Gamma: the diagonals a->lambda, a->kd, a->gamma; Yb is
+ * arm3_base_regressor_sl (evaluated on the stack, ARM3_NQ*ARM3_NB).
+ * On a plant of this structure the error s and the estimation error obey
+ * V' = -s^T K_D s <= 0 for V = s^T M s / 2 + (pi_hat - pi_b)^T Gamma^-1
+ * (pi_hat - pi_b) / 2.
+ *
+ * @param[in]  a          settings lambda, kd, gamma, lower, upper (see arm3_default_adaptive)
+ * @param[in]  q          joint positions [rad or m, per joint], length ARM3_NQ
+ * @param[in]  qd         joint velocities [rad or m, per joint/s], length ARM3_NQ
+ * @param[in]  q_ref      reference positions [rad or m, per joint], length ARM3_NQ
+ * @param[in]  qd_ref     reference velocities [rad or m, per joint/s], length ARM3_NQ
+ * @param[in]  qdd_ref    reference accelerations [rad or m, per joint/s^2], length ARM3_NQ
+ * @param[in]  pi_hat     estimated base parameters (start from ARM3_DEFAULT_BASE_PARAMS), length
+ *                        ARM3_NB
+ * @param[out] u          joint efforts [N m or N, per joint], length ARM3_NQ
+ * @param[out] pi_hat_dot d pi_hat / dt, per s (integrate it: pi_hat += T pi_hat_dot each period T,
+ *                        then clamp pi_hat to [lower, upper]), length ARM3_NB
+ * @return ARM3_OK, or ARM3_ERR_ARGUMENT for a NULL pointer
+ */
+int arm3_adaptive_torque(const arm3_adaptive_t *a, const double q[ARM3_NQ],
+    const double qd[ARM3_NQ], const double q_ref[ARM3_NQ], const double qd_ref[ARM3_NQ],
+    const double qdd_ref[ARM3_NQ], const double pi_hat[ARM3_NB], double u[ARM3_NQ],
+    double pi_hat_dot[ARM3_NB]);
+
+/**
  * Gains for a settling time per joint: w0 = P / t_s, kp = w0^2, kv = 2 w0.
  * P solves (1 + P) = threshold e^P with threshold = 0.02: the error from rest stays below
  * threshold times its initial value after t_s, with no overshoot.
@@ -398,6 +459,20 @@ int arm3_gains_from_settling_time(const double t_s[ARM3_NQ], arm3_gains_t *g);
  * @return ARM3_OK, or ARM3_ERR_ARGUMENT for a NULL pointer
  */
 int arm3_default_gains(arm3_gains_t *g);
+
+/**
+ * Settings of arm3_adaptive_torque for the description's settling times:
+ * lambda = w0 = P / t_s (as arm3_gains_from_settling_time), kd = lambda m
+ * with m per joint the largest M_ii over sampled configurations, gamma from
+ * the scale of each base parameter's effect on the efforts, and the
+ * box [0, inf) for base parameters no consistent model makes negative,
+ * (-inf, inf) for the others. The values and their derivation: manifest.json
+ * ("adaptive") and docs/adaptive.md.
+ *
+ * @param[out] a        settings
+ * @return ARM3_OK, or ARM3_ERR_ARGUMENT for a NULL pointer
+ */
+int arm3_default_adaptive(arm3_adaptive_t *a);
 
 /**
  * Closed-loop simulation: this model's computed-torque law on a plant.
@@ -433,6 +508,40 @@ int arm3_default_gains(arm3_gains_t *g);
 int arm3_simulate(const arm3_sim_options_t *opt, const arm3_gains_t *g, const double q0[ARM3_NQ],
     const double qd0[ARM3_NQ], const double q_ref[], const double qd_ref[], const double qdd_ref[],
     const double disturbance[], double t[], double q[], double qd[], double u[]);
+
+/**
+ * Closed-loop simulation of arm3_adaptive_torque on a plant, estimates included.
+ * As arm3_simulate, with the estimates pi_hat part of the state. In
+ * continuous control (opt->control_every = 0) with RK4 they are integrated
+ * with q and qd (the law at every stage); otherwise at each control update,
+ * every T = opt->control_every opt->dt (or opt->dt), as firmware would: u
+ * from pi_hat, then pi_hat += T pi_hat_dot. After each update pi_hat is
+ * clamped to [a->lower, a->upper]. Sample k of pi_hat is the estimate at
+ * t[k]; at a control update, the one u[k] is computed from.
+ * Defined in arm3_sim.c.
+ *
+ * @param[in]  opt         as for arm3_simulate
+ * @param[in]  a           settings lambda, kd, gamma, lower, upper (see arm3_default_adaptive)
+ * @param[in]  q0          initial positions [rad or m, per joint], length ARM3_NQ
+ * @param[in]  qd0         initial velocities [rad or m, per joint/s], length ARM3_NQ
+ * @param[in]  pi_hat0     initial estimates of the base parameters, length ARM3_NB
+ * @param[in]  q_ref       reference positions, (n_steps + 1)*ARM3_NQ, row-major
+ * @param[in]  qd_ref      reference velocities, same layout
+ * @param[in]  qdd_ref     reference accelerations, same layout
+ * @param[in]  disturbance external efforts [N m or N, per joint] added to u, n_steps*ARM3_NQ, or
+ *                         NULL
+ * @param[out] t           sample times [s], n_steps + 1
+ * @param[out] q           positions, (n_steps + 1)*ARM3_NQ
+ * @param[out] qd          velocities, (n_steps + 1)*ARM3_NQ
+ * @param[out] u           applied efforts, (n_steps + 1)*ARM3_NQ
+ * @param[out] pi_hat      estimates, (n_steps + 1)*ARM3_NB
+ * @return ARM3_OK; ARM3_ERR_ARGUMENT for NULL pointers or invalid options; ARM3_ERR_DIVERGED for a
+ *         diverging state or estimate; the plant's code if it fails
+ */
+int arm3_simulate_adaptive(const arm3_sim_options_t *opt, const arm3_adaptive_t *a,
+    const double q0[ARM3_NQ], const double qd0[ARM3_NQ], const double pi_hat0[ARM3_NB],
+    const double q_ref[], const double qd_ref[], const double qdd_ref[], const double disturbance[],
+    double t[], double q[], double qd[], double u[], double pi_hat[]);
 
 #ifdef __cplusplus
 } /* extern "C" */

@@ -1003,6 +1003,118 @@ DOUBLE_PENDULUM_EXPR_ATTR static int double_pendulum_cg_base_regressor(const dou
   return 0;
 }
 
+/* double_pendulum_cg_base_regressor_sl:(q[2],qd[2],qd_r[2],qdd_r[2],trig[4])->(Yb[11x2]) */
+DOUBLE_PENDULUM_EXPR_ATTR static int double_pendulum_cg_base_regressor_sl(const double** arg, double** res) {
+  double a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  double a12, a13, a14, a15, a16, a17, a18, a19, a20;
+  a00=9.8100000000000005e+00;
+  a01=arg[4][0];
+  a01=(a00*a01);
+  a02=(-a01);
+  res[0][0]=a02;
+  a02=arg[4][2];
+  a00=(a00*a02);
+  a02=(-a00);
+  res[0][1]=a02;
+  a02=arg[3][0];
+  res[0][2]=a02;
+  a03=arg[4][3];
+  a04=-5.0000000000000000e-01;
+  a05=(a04*a02);
+  a05=(a05-a00);
+  a00=(a03*a05);
+  a06=arg[4][1];
+  a07=7.0710678118654746e-01;
+  a08=arg[1][0];
+  a09=arg[2][0];
+  a10=(a08+a09);
+  a11=(a07*a10);
+  a12=-3.5355339059327373e-01;
+  a10=(a12*a10);
+  a10=(a11*a10);
+  a01=(a01-a10);
+  a10=(a06*a01);
+  a00=(a00+a10);
+  a10=(a04*a06);
+  a13=arg[1][1];
+  a14=arg[2][1];
+  a15=(a13+a14);
+  a15=(a07*a15);
+  a11=(a11+a15);
+  a11=double_pendulum_casadi_sq(a11);
+  a15=(a10*a11);
+  a04=(a04*a03);
+  a16=arg[3][1];
+  a02=(a02+a16);
+  a17=(a04*a02);
+  a15=(a15+a17);
+  a15=(a00+a15);
+  a17=(a07*a08);
+  a18=(a12*a08);
+  a18=(a17*a18);
+  a19=(a06*a18);
+  a20=(a07*a13);
+  a17=(a17+a20);
+  a17=double_pendulum_casadi_sq(a17);
+  a20=(a10*a17);
+  a20=(a19-a20);
+  a15=(a15+a20);
+  a20=(a07*a09);
+  a12=(a12*a09);
+  a12=(a20*a12);
+  a09=(a06*a12);
+  a07=(a07*a14);
+  a20=(a20+a07);
+  a20=double_pendulum_casadi_sq(a20);
+  a07=(a10*a20);
+  a07=(a09-a07);
+  a15=(a15+a07);
+  a15=(-a15);
+  res[0][3]=a15;
+  a06=(a06*a05);
+  a01=(a03*a01);
+  a06=(a06-a01);
+  a10=(a10*a02);
+  a11=(a04*a11);
+  a10=(a10-a11);
+  a10=(a06+a10);
+  a18=(a03*a18);
+  a17=(a04*a17);
+  a17=(a18-a17);
+  a10=(a10-a17);
+  a03=(a03*a12);
+  a04=(a04*a20);
+  a04=(a03-a04);
+  a10=(a10-a04);
+  res[0][4]=a10;
+  res[0][5]=a02;
+  res[0][6]=a08;
+  a08=double_pendulum_casadi_sign(a08);
+  res[0][7]=a08;
+  a08=0.;
+  res[0][8]=a08;
+  res[0][9]=a08;
+  res[0][10]=a08;
+  res[0][11]=a08;
+  res[0][12]=a08;
+  res[0][13]=a08;
+  a00=(a00+a19);
+  a00=(a00+a09);
+  a00=(-a00);
+  res[0][14]=a00;
+  a06=(a06-a18);
+  a06=(a06-a03);
+  res[0][15]=a06;
+  res[0][16]=a02;
+  res[0][17]=a08;
+  res[0][18]=a08;
+  res[0][19]=a13;
+  a13=double_pendulum_casadi_sign(a13);
+  res[0][20]=a13;
+  res[0][21]=a16;
+  return 0;
+}
+
 /* ---- cos and sin of the joint positions ---------------------------------------------------- */
 
 /* t = [cos q; sin q] by libm, read by the expression code in place of calls to cos and sin. */
@@ -1305,6 +1417,60 @@ int double_pendulum_base_regressor(const double q[DOUBLE_PENDULUM_NQ], const dou
   return double_pendulum_cg_base_regressor(arg, res) == 0 ? DOUBLE_PENDULUM_OK : DOUBLE_PENDULUM_ERR_INTERNAL;
 }
 
+int double_pendulum_base_regressor_sl(const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ], const double qd_r[DOUBLE_PENDULUM_NQ], const double qdd_r[DOUBLE_PENDULUM_NQ], double Yb[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NB]) {
+  const double *arg[5] = {0};
+  double *res[1] = {0};
+  double trig[2 * DOUBLE_PENDULUM_NQ]; /* [cos q; sin q] */
+  if (!q || !qd || !qd_r || !qdd_r || !Yb) return DOUBLE_PENDULUM_ERR_ARGUMENT;
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qd_r;
+  arg[3] = qdd_r;
+  res[0] = Yb;
+  DOUBLE_PENDULUM_TRIG(q, trig);
+  arg[4] = trig;
+  return double_pendulum_cg_base_regressor_sl(arg, res) == 0 ? DOUBLE_PENDULUM_OK : DOUBLE_PENDULUM_ERR_INTERNAL;
+}
+
+int double_pendulum_adaptive_torque(const double_pendulum_adaptive_t *a, const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ], const double q_ref[DOUBLE_PENDULUM_NQ], const double qd_ref[DOUBLE_PENDULUM_NQ], const double qdd_ref[DOUBLE_PENDULUM_NQ], const double pi_hat[DOUBLE_PENDULUM_NB], double u[DOUBLE_PENDULUM_NQ], double pi_hat_dot[DOUBLE_PENDULUM_NB]) {
+  const double *arg[5] = {0};
+  double *res[1] = {0};
+  double trig[2 * DOUBLE_PENDULUM_NQ]; /* [cos q; sin q] */
+  double Yb[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NB]; /* Yb(q, qd, qd_r, qdd_r), row-major */
+  double s[DOUBLE_PENDULUM_NQ], qd_r[DOUBLE_PENDULUM_NQ], qdd_r[DOUBLE_PENDULUM_NQ];
+  int i, b;
+  if (!a || !q || !qd || !q_ref || !qd_ref || !qdd_ref || !pi_hat || !u || !pi_hat_dot) return DOUBLE_PENDULUM_ERR_ARGUMENT;
+  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
+    const double e = q[i] - q_ref[i], ed = qd[i] - qd_ref[i];
+    s[i] = ed + a->lambda[i] * e;
+    qd_r[i] = qd_ref[i] - a->lambda[i] * e;
+    qdd_r[i] = qdd_ref[i] - a->lambda[i] * ed;
+  }
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qd_r;
+  arg[3] = qdd_r;
+  DOUBLE_PENDULUM_TRIG(q, trig);
+  arg[4] = trig;
+  res[0] = Yb;
+  if (double_pendulum_cg_base_regressor_sl(arg, res) != 0) return DOUBLE_PENDULUM_ERR_INTERNAL;
+  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
+    double y = -a->kd[i] * s[i];
+    for (b = 0; b < DOUBLE_PENDULUM_NB; ++b) y += Yb[i * DOUBLE_PENDULUM_NB + b] * pi_hat[b];
+    u[i] = y;
+  }
+  for (b = 0; b < DOUBLE_PENDULUM_NB; ++b) {
+    double y = 0.0;
+    for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) y += Yb[i * DOUBLE_PENDULUM_NB + b] * s[i];
+    y = -a->gamma[b] * y;
+    /* projection: no rate out of the box at its faces */
+    if ((pi_hat[b] <= a->lower[b] && y < 0.0) || (pi_hat[b] >= a->upper[b] && y > 0.0))
+      y = 0.0;
+    pi_hat_dot[b] = y;
+  }
+  return DOUBLE_PENDULUM_OK;
+}
+
 int double_pendulum_gains_from_settling_time(const double t_s[DOUBLE_PENDULUM_NQ], double_pendulum_gains_t *g) {
   /* (1 + P) = 0.02 e^P  =>  P = 5.833921701917391 */
   const double P = 5.833921701917391;
@@ -1329,5 +1495,28 @@ int double_pendulum_gains_from_settling_time(const double t_s[DOUBLE_PENDULUM_NQ
 int double_pendulum_default_gains(double_pendulum_gains_t *g) {
   static const double t_s[DOUBLE_PENDULUM_NQ] = { 0.8, 0.6 };
   return double_pendulum_gains_from_settling_time(t_s, g);
+}
+
+int double_pendulum_default_adaptive(double_pendulum_adaptive_t *a) {
+  static const double lambda[DOUBLE_PENDULUM_NQ] = { 7.2924021273967385, 9.723202836528985 };
+  static const double kd[DOUBLE_PENDULUM_NQ] = { 3.543853470333084, 0.41485665435857016 };
+  static const double gamma[DOUBLE_PENDULUM_NB] = { 0.3523725413951263, 0.37966984306454055, 0.5221713761338344, 0.024537923224168808,
+    0.025495918116100975, 0.02199488539761088, 6.0425084842132675, 17.58773645452401,
+    0.52468290804677, 1.54416433220466, 0.04879080410576417 };
+  static const double lower[DOUBLE_PENDULUM_NB] = { -INFINITY, -INFINITY, 0.0, -INFINITY, -INFINITY, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0 };
+  static const double upper[DOUBLE_PENDULUM_NB] = { INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY,
+    INFINITY, INFINITY, INFINITY };
+  int i;
+  if (!a) return DOUBLE_PENDULUM_ERR_ARGUMENT;
+  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
+    a->lambda[i] = lambda[i];
+    a->kd[i] = kd[i];
+  }
+  for (i = 0; i < DOUBLE_PENDULUM_NB; ++i) {
+    a->gamma[i] = gamma[i];
+    a->lower[i] = lower[i];
+    a->upper[i] = upper[i];
+  }
+  return DOUBLE_PENDULUM_OK;
 }
 

@@ -94,9 +94,13 @@
  *   regressor                       442 ops  recursive
  *   regressor_sl                   1261 ops  recursive
  *   base_regressor                  391 ops  recursive
+ *   base_regressor_sl              1090 ops  recursive
+ *   adaptive_torque                1090 ops  = base_regressor_sl
  *   gains_from_settling_time          - ops
  *   default_gains                     - ops
+ *   default_adaptive                  - ops
  *   simulate                          - ops
+ *   simulate_adaptive                 - ops
  */
 #ifndef HAND_H
 #define HAND_H
@@ -129,6 +133,16 @@ typedef struct {
   double kp[HAND_NQ];
   double kv[HAND_NQ];
 } hand_gains_t;
+
+/** Settings of the Slotine-Li adaptive law (hand_adaptive_torque; defaults:
+ *  hand_default_adaptive). Lambda, K_D, Gamma are diagonal. */
+typedef struct {
+  double lambda[HAND_NQ]; /**< Lambda's diagonal [1/s], > 0 */
+  double kd[HAND_NQ];     /**< K_D's diagonal [effort s per unit of q], > 0 */
+  double gamma[HAND_NB];  /**< Gamma's diagonal, >= 0 (0: that estimate is held) */
+  double lower[HAND_NB];  /**< projection box of pi_hat; -INFINITY: no bound */
+  double upper[HAND_NB];  /**< +INFINITY: no bound */
+} hand_adaptive_t;
 
 /** Integrators of hand_simulate: classic RK4; semi-implicit (symplectic) Euler;
  *  Euler implicit in the joint damping (MuJoCo's implicitfast without the Coriolis
@@ -406,6 +420,53 @@ int hand_base_regressor(const double q[HAND_NQ], const double qd[HAND_NQ],
     const double qdd[HAND_NQ], double Yb[HAND_NQ * HAND_NB]);
 
 /**
+ * Slotine-Li base regressor: Yb pi_b = M(q) qdd_r + C(q, qd) qd_r + G(q) - u_f(qd).
+ * The columns of hand_regressor_sl that hand_base_regressor keeps (the
+ * same pi_b): what hand_adaptive_torque evaluates. Friction columns: qd,
+ * sign(qd); armature: qdd_r.
+ *
+ * @param[in]  q        joint positions [rad or m, per joint], length HAND_NQ
+ * @param[in]  qd       joint velocities [rad or m, per joint/s], length HAND_NQ
+ * @param[in]  qd_r     reference velocities [rad or m, per joint/s], length HAND_NQ
+ * @param[in]  qdd_r    reference accelerations [rad or m, per joint/s^2], length HAND_NQ
+ * @param[out] Yb       the base columns of the Slotine-Li regressor, HAND_NQ*HAND_NB, row-major
+ * @return HAND_OK, or HAND_ERR_ARGUMENT for a NULL pointer
+ */
+int hand_base_regressor_sl(const double q[HAND_NQ], const double qd[HAND_NQ],
+    const double qd_r[HAND_NQ], const double qdd_r[HAND_NQ], double Yb[HAND_NQ * HAND_NB]);
+
+/**
+ * Slotine-Li adaptive law on the base parameters pi_b (docs/adaptive.md):
+ * e = q - q_ref, s = (qd - qd_ref) + Lambda e, qd_r = qd_ref - Lambda e,
+ * qdd_r = qdd_ref - Lambda (qd - qd_ref),
+ * u = Yb(q, qd, qd_r, qdd_r) pi_hat - K_D s,
+ * pi_hat_dot = -Gamma Yb(q, qd, qd_r, qdd_r)^T s, with each component that
+ * would leave the box [a->lower, a->upper] at its face set to 0.
+ * Lambda, K_D, Gamma: the diagonals a->lambda, a->kd, a->gamma; Yb is
+ * hand_base_regressor_sl (evaluated on the stack, HAND_NQ*HAND_NB).
+ * On a plant of this structure the error s and the estimation error obey
+ * V' = -s^T K_D s <= 0 for V = s^T M s / 2 + (pi_hat - pi_b)^T Gamma^-1
+ * (pi_hat - pi_b) / 2.
+ *
+ * @param[in]  a          settings lambda, kd, gamma, lower, upper (see hand_default_adaptive)
+ * @param[in]  q          joint positions [rad or m, per joint], length HAND_NQ
+ * @param[in]  qd         joint velocities [rad or m, per joint/s], length HAND_NQ
+ * @param[in]  q_ref      reference positions [rad or m, per joint], length HAND_NQ
+ * @param[in]  qd_ref     reference velocities [rad or m, per joint/s], length HAND_NQ
+ * @param[in]  qdd_ref    reference accelerations [rad or m, per joint/s^2], length HAND_NQ
+ * @param[in]  pi_hat     estimated base parameters (start from HAND_DEFAULT_BASE_PARAMS), length
+ *                        HAND_NB
+ * @param[out] u          joint efforts [N m or N, per joint], length HAND_NQ
+ * @param[out] pi_hat_dot d pi_hat / dt, per s (integrate it: pi_hat += T pi_hat_dot each period T,
+ *                        then clamp pi_hat to [lower, upper]), length HAND_NB
+ * @return HAND_OK, or HAND_ERR_ARGUMENT for a NULL pointer
+ */
+int hand_adaptive_torque(const hand_adaptive_t *a, const double q[HAND_NQ],
+    const double qd[HAND_NQ], const double q_ref[HAND_NQ], const double qd_ref[HAND_NQ],
+    const double qdd_ref[HAND_NQ], const double pi_hat[HAND_NB], double u[HAND_NQ],
+    double pi_hat_dot[HAND_NB]);
+
+/**
  * Gains for a settling time per joint: w0 = P / t_s, kp = w0^2, kv = 2 w0.
  * P solves (1 + P) = threshold e^P with threshold = 0.02: the error from rest stays below
  * threshold times its initial value after t_s, with no overshoot.
@@ -424,6 +485,20 @@ int hand_gains_from_settling_time(const double t_s[HAND_NQ], hand_gains_t *g);
  * @return HAND_OK, or HAND_ERR_ARGUMENT for a NULL pointer
  */
 int hand_default_gains(hand_gains_t *g);
+
+/**
+ * Settings of hand_adaptive_torque for the description's settling times:
+ * lambda = w0 = P / t_s (as hand_gains_from_settling_time), kd = lambda m
+ * with m per joint the largest M_ii over sampled configurations, gamma from
+ * the scale of each base parameter's effect on the efforts, and the
+ * box [0, inf) for base parameters no consistent model makes negative,
+ * (-inf, inf) for the others. The values and their derivation: manifest.json
+ * ("adaptive") and docs/adaptive.md.
+ *
+ * @param[out] a        settings
+ * @return HAND_OK, or HAND_ERR_ARGUMENT for a NULL pointer
+ */
+int hand_default_adaptive(hand_adaptive_t *a);
 
 /**
  * Closed-loop simulation: this model's computed-torque law on a plant.
@@ -459,6 +534,40 @@ int hand_default_gains(hand_gains_t *g);
 int hand_simulate(const hand_sim_options_t *opt, const hand_gains_t *g, const double q0[HAND_NQ],
     const double qd0[HAND_NQ], const double q_ref[], const double qd_ref[], const double qdd_ref[],
     const double disturbance[], double t[], double q[], double qd[], double u[]);
+
+/**
+ * Closed-loop simulation of hand_adaptive_torque on a plant, estimates included.
+ * As hand_simulate, with the estimates pi_hat part of the state. In
+ * continuous control (opt->control_every = 0) with RK4 they are integrated
+ * with q and qd (the law at every stage); otherwise at each control update,
+ * every T = opt->control_every opt->dt (or opt->dt), as firmware would: u
+ * from pi_hat, then pi_hat += T pi_hat_dot. After each update pi_hat is
+ * clamped to [a->lower, a->upper]. Sample k of pi_hat is the estimate at
+ * t[k]; at a control update, the one u[k] is computed from.
+ * Defined in hand_sim.c.
+ *
+ * @param[in]  opt         as for hand_simulate
+ * @param[in]  a           settings lambda, kd, gamma, lower, upper (see hand_default_adaptive)
+ * @param[in]  q0          initial positions [rad or m, per joint], length HAND_NQ
+ * @param[in]  qd0         initial velocities [rad or m, per joint/s], length HAND_NQ
+ * @param[in]  pi_hat0     initial estimates of the base parameters, length HAND_NB
+ * @param[in]  q_ref       reference positions, (n_steps + 1)*HAND_NQ, row-major
+ * @param[in]  qd_ref      reference velocities, same layout
+ * @param[in]  qdd_ref     reference accelerations, same layout
+ * @param[in]  disturbance external efforts [N m or N, per joint] added to u, n_steps*HAND_NQ, or
+ *                         NULL
+ * @param[out] t           sample times [s], n_steps + 1
+ * @param[out] q           positions, (n_steps + 1)*HAND_NQ
+ * @param[out] qd          velocities, (n_steps + 1)*HAND_NQ
+ * @param[out] u           applied efforts, (n_steps + 1)*HAND_NQ
+ * @param[out] pi_hat      estimates, (n_steps + 1)*HAND_NB
+ * @return HAND_OK; HAND_ERR_ARGUMENT for NULL pointers or invalid options; HAND_ERR_DIVERGED for a
+ *         diverging state or estimate; the plant's code if it fails
+ */
+int hand_simulate_adaptive(const hand_sim_options_t *opt, const hand_adaptive_t *a,
+    const double q0[HAND_NQ], const double qd0[HAND_NQ], const double pi_hat0[HAND_NB],
+    const double q_ref[], const double qd_ref[], const double qdd_ref[], const double disturbance[],
+    double t[], double q[], double qd[], double u[], double pi_hat[]);
 
 #ifdef __cplusplus
 } /* extern "C" */

@@ -259,6 +259,27 @@ PENDULUM_EXPR_ATTR static int pendulum_cg_base_regressor(const double** arg, dou
   return 0;
 }
 
+/* pendulum_cg_base_regressor_sl:(q,qd,qd_r,qdd_r,trig[2])->(Yb[5]) */
+PENDULUM_EXPR_ATTR static int pendulum_cg_base_regressor_sl(const double** arg, double** res) {
+  double a0, a1;
+  a0=9.8100000000000005e+00;
+  a1=arg[4][0];
+  a1=(a0*a1);
+  a1=(-a1);
+  res[0][0]=a1;
+  a1=arg[4][1];
+  a0=(a0*a1);
+  a0=(-a0);
+  res[0][1]=a0;
+  a0=arg[3][0];
+  res[0][2]=a0;
+  a0=arg[1][0];
+  res[0][3]=a0;
+  a0=pendulum_casadi_sign(a0);
+  res[0][4]=a0;
+  return 0;
+}
+
 /* ---- cos and sin of the joint positions ---------------------------------------------------- */
 
 /* t = [cos q; sin q] by libm, read by the expression code in place of calls to cos and sin. */
@@ -555,6 +576,60 @@ int pendulum_base_regressor(const double q[PENDULUM_NQ], const double qd[PENDULU
   return pendulum_cg_base_regressor(arg, res) == 0 ? PENDULUM_OK : PENDULUM_ERR_INTERNAL;
 }
 
+int pendulum_base_regressor_sl(const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ], const double qd_r[PENDULUM_NQ], const double qdd_r[PENDULUM_NQ], double Yb[PENDULUM_NQ * PENDULUM_NB]) {
+  const double *arg[5] = {0};
+  double *res[1] = {0};
+  double trig[2 * PENDULUM_NQ]; /* [cos q; sin q] */
+  if (!q || !qd || !qd_r || !qdd_r || !Yb) return PENDULUM_ERR_ARGUMENT;
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qd_r;
+  arg[3] = qdd_r;
+  res[0] = Yb;
+  PENDULUM_TRIG(q, trig);
+  arg[4] = trig;
+  return pendulum_cg_base_regressor_sl(arg, res) == 0 ? PENDULUM_OK : PENDULUM_ERR_INTERNAL;
+}
+
+int pendulum_adaptive_torque(const pendulum_adaptive_t *a, const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ], const double q_ref[PENDULUM_NQ], const double qd_ref[PENDULUM_NQ], const double qdd_ref[PENDULUM_NQ], const double pi_hat[PENDULUM_NB], double u[PENDULUM_NQ], double pi_hat_dot[PENDULUM_NB]) {
+  const double *arg[5] = {0};
+  double *res[1] = {0};
+  double trig[2 * PENDULUM_NQ]; /* [cos q; sin q] */
+  double Yb[PENDULUM_NQ * PENDULUM_NB]; /* Yb(q, qd, qd_r, qdd_r), row-major */
+  double s[PENDULUM_NQ], qd_r[PENDULUM_NQ], qdd_r[PENDULUM_NQ];
+  int i, b;
+  if (!a || !q || !qd || !q_ref || !qd_ref || !qdd_ref || !pi_hat || !u || !pi_hat_dot) return PENDULUM_ERR_ARGUMENT;
+  for (i = 0; i < PENDULUM_NQ; ++i) {
+    const double e = q[i] - q_ref[i], ed = qd[i] - qd_ref[i];
+    s[i] = ed + a->lambda[i] * e;
+    qd_r[i] = qd_ref[i] - a->lambda[i] * e;
+    qdd_r[i] = qdd_ref[i] - a->lambda[i] * ed;
+  }
+  arg[0] = q;
+  arg[1] = qd;
+  arg[2] = qd_r;
+  arg[3] = qdd_r;
+  PENDULUM_TRIG(q, trig);
+  arg[4] = trig;
+  res[0] = Yb;
+  if (pendulum_cg_base_regressor_sl(arg, res) != 0) return PENDULUM_ERR_INTERNAL;
+  for (i = 0; i < PENDULUM_NQ; ++i) {
+    double y = -a->kd[i] * s[i];
+    for (b = 0; b < PENDULUM_NB; ++b) y += Yb[i * PENDULUM_NB + b] * pi_hat[b];
+    u[i] = y;
+  }
+  for (b = 0; b < PENDULUM_NB; ++b) {
+    double y = 0.0;
+    for (i = 0; i < PENDULUM_NQ; ++i) y += Yb[i * PENDULUM_NB + b] * s[i];
+    y = -a->gamma[b] * y;
+    /* projection: no rate out of the box at its faces */
+    if ((pi_hat[b] <= a->lower[b] && y < 0.0) || (pi_hat[b] >= a->upper[b] && y > 0.0))
+      y = 0.0;
+    pi_hat_dot[b] = y;
+  }
+  return PENDULUM_OK;
+}
+
 int pendulum_gains_from_settling_time(const double t_s[PENDULUM_NQ], pendulum_gains_t *g) {
   /* (1 + P) = 0.02 e^P  =>  P = 5.833921701917391 */
   const double P = 5.833921701917391;
@@ -579,5 +654,26 @@ int pendulum_gains_from_settling_time(const double t_s[PENDULUM_NQ], pendulum_ga
 int pendulum_default_gains(pendulum_gains_t *g) {
   static const double t_s[PENDULUM_NQ] = { 1.0 };
   return pendulum_gains_from_settling_time(t_s, g);
+}
+
+int pendulum_default_adaptive(pendulum_adaptive_t *a) {
+  static const double lambda[PENDULUM_NQ] = { 5.833921701917391 };
+  static const double kd[PENDULUM_NQ] = { 1.944640567305797 };
+  static const double gamma[PENDULUM_NB] = { 0.12735480166692503, 0.10972761925917798, 0.16614831742096756, 2.0343582483660723,
+    5.6724404040171175 };
+  static const double lower[PENDULUM_NB] = { -INFINITY, -INFINITY, 0.0, 0.0, 0.0 };
+  static const double upper[PENDULUM_NB] = { INFINITY, INFINITY, INFINITY, INFINITY, INFINITY };
+  int i;
+  if (!a) return PENDULUM_ERR_ARGUMENT;
+  for (i = 0; i < PENDULUM_NQ; ++i) {
+    a->lambda[i] = lambda[i];
+    a->kd[i] = kd[i];
+  }
+  for (i = 0; i < PENDULUM_NB; ++i) {
+    a->gamma[i] = gamma[i];
+    a->lower[i] = lower[i];
+    a->upper[i] = upper[i];
+  }
+  return PENDULUM_OK;
 }
 

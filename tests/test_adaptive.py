@@ -1,0 +1,297 @@
+"""The Slotine-Li adaptive law (issue 16, part 3): NAME_base_regressor_sl,
+NAME_adaptive_torque, NAME_default_adaptive, NAME_simulate_adaptive and
+ctcgen.simulate.simulate_adaptive.
+
+Tolerances: the kernels against the numpy reference at 1e-10 (relative, verify's
+measure); the base Slotine-Li regressor against M, C, G, u_f at RTOL; the closed loop's
+figures as stated in each test (measured values in docs/adaptive.md)."""
+from __future__ import annotations
+
+import dataclasses
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import ctcgen
+from ctcgen.adaptive import Adaptive, law, lyapunov, reference_motion
+from ctcgen.reference import NumericReference
+from ctcgen.simulate import estimate_errors, estimates_figure, plot_estimates, simulate_adaptive
+
+from helpers import ROOT, RTOL
+
+DP = ROOT / "examples" / "double_pendulum.yaml"
+
+
+def _states(k, n: int, seed: int = 1):
+    rng = np.random.default_rng(seed)
+    return [rng.uniform(-2, 2, (n, k.nq)) for _ in range(5)]
+
+
+@pytest.mark.parametrize("name", ["double_pendulum", "arm3"])
+def test_base_regressor_sl_is_m_c_g_and_friction_on_the_base_parameters(built, name) -> None:
+    k = built(name)
+    q, qd, qd_r, qdd_r, _ = _states(k, 50)
+    Yb = k.base_regressor_sl(q, qd, qd_r, qdd_r)
+    pi_b = k.base_parameters.to_base(k.default_params)
+    want = (np.einsum("nij,nj->ni", k.mass_matrix(q), qdd_r)
+            + np.einsum("nij,nj->ni", k.coriolis_matrix(q, qd), qd_r)
+            + k.gravity_vector(q) - k.friction_force(qd))
+    np.testing.assert_allclose(Yb @ pi_b if Yb.ndim == 2 else np.einsum("nib,b->ni", Yb, pi_b),
+                               want, rtol=RTOL, atol=RTOL * np.max(np.abs(want)))
+    # the base columns of the full Slotine-Li regressor
+    cols = list(k.base_parameters.columns)
+    np.testing.assert_array_equal(Yb, k.regressor_sl(q, qd, qd_r, qdd_r)[:, :, cols])
+
+
+@pytest.mark.parametrize("name", ["double_pendulum", "arm3"])
+def test_verify_rows_of_the_adaptive_law(built, name) -> None:
+    """ctcgen verify's rows: adaptive_torque (u and pi_hat_dot) and base_regressor_sl
+    against the numpy Newton-Euler reference, default_adaptive against the settings
+    recomputed from that reference, each at 1e-10."""
+    from ctcgen.verify import verify
+
+    k = built(name)
+    desc = ctcgen.load_description(ROOT / "examples" / f"{name}.yaml")
+    report = verify(k, desc, n=200, policy="numeric")
+    for fn in ("base_regressor_sl", "adaptive_torque", "default_adaptive"):
+        assert report.errors[fn] <= 1e-10, (fn, report.errors[fn])
+
+
+def test_adaptive_torque_single_batch_reference_and_projection(built) -> None:
+    k = built("arm3")
+    a = k.default_adaptive()
+    nb = k.sizes["nb"]
+    q, qd, q_ref, qd_ref, qdd_ref = _states(k, 20, seed=3)
+    rng = np.random.default_rng(4)
+    pi_hat = k.base_parameters.to_base(k.default_params) * rng.uniform(0.5, 1.5, (20, nb))
+    # put some estimates on their lower bound (0), where the projection may act
+    bounded = np.flatnonzero(a.lower == 0.0)
+    assert bounded.size > 0
+    pi_hat[:10, bounded] = 0.0
+    u, rate = k.adaptive_torque(a, q, qd, q_ref, qd_ref, qdd_ref, pi_hat)
+    assert u.shape == (20, k.nq) and rate.shape == (20, nb)
+    ref = NumericReference(ctcgen.load_description(ROOT / "examples" / "arm3.yaml"))
+    u_ref, rate_ref = ref.adaptive_torque(a, q, qd, q_ref, qd_ref, qdd_ref, pi_hat)
+    np.testing.assert_allclose(u, u_ref, rtol=1e-10, atol=1e-10 * np.max(np.abs(u_ref)))
+    np.testing.assert_allclose(rate, rate_ref, rtol=1e-10, atol=1e-10 * np.max(np.abs(rate_ref)))
+    # the projection: no rate below a bound the estimate sits on, the others untouched
+    s, qd_r, qdd_r = reference_motion(a.lam, q, qd, q_ref, qd_ref, qdd_ref)
+    raw = -a.gamma * np.einsum("nib,ni->nb", k.base_regressor_sl(q, qd, qd_r, qdd_r), s)
+    at = np.zeros_like(raw, dtype=bool)
+    at[:10, bounded] = True
+    assert np.any(at & (raw < 0)), "no case where the projection acts"
+    assert np.all(rate[at & (raw < 0)] == 0.0)
+    free = ~(at & (raw < 0))
+    np.testing.assert_allclose(rate[free], raw[free], rtol=1e-12, atol=1e-14 * np.max(np.abs(raw)))
+    # one state at a time: the same numbers as the batch
+    u1, rate1 = k.adaptive_torque(a, q[0], qd[0], q_ref[0], qd_ref[0], qdd_ref[0], pi_hat[0])
+    np.testing.assert_array_equal(u1, u[0])
+    np.testing.assert_array_equal(rate1, rate[0])
+    with pytest.raises(ValueError, match="pi_hat must have shape"):
+        k.adaptive_torque(a, q[0], qd[0], q_ref[0], qd_ref[0], qdd_ref[0], pi_hat[0, :-1])
+    with pytest.raises(TypeError, match="adaptive must be an Adaptive"):
+        k.adaptive_torque((1, 2), q[0], qd[0], q_ref[0], qd_ref[0], qdd_ref[0], pi_hat[0])
+
+
+def test_settings_are_the_plain_law_gains_for_a_constant_inertia(built, tmp_path) -> None:
+    """lam = w0 = P / t_s and kd = lam m: with M constant (the pendulum) and Gamma = 0
+    the law is the computed-torque law with kp = w0^2, kv = 2 w0, so a step settles as
+    the plain law's does (1 s to 2 %)."""
+    k = built("pendulum")
+    a = k.default_adaptive()
+    g = k.default_gains()
+    np.testing.assert_allclose(a.lam ** 2, g.kp, rtol=1e-15)
+    np.testing.assert_allclose(2 * a.lam, g.kv, rtol=1e-15)
+    np.testing.assert_allclose(a.kd, a.lam * k.mass_matrix(np.zeros(1))[0, 0], rtol=1e-14)
+    frozen = Adaptive(a.lam, a.kd, np.zeros_like(a.gamma), a.lower, a.upper)
+    text = ("horizon: 3.0\ncontrol_rate: continuous\n"
+            "reference: [{joint: hinge, steps: [{t: 0.5, q: 1.0}]}]\n")
+    path = ROOT / "examples" / "pendulum.yaml"
+    sc = _write(tmp_path / "pendulum_step.yaml", text)
+    plain = ctcgen.simulate(k, sc, description=path)
+    adaptive = simulate_adaptive(k, sc, description=path, adaptive=frozen)
+    t_plain = plain.summary[0].steps[0].settling_time
+    t_adaptive = adaptive.summary[0].steps[0].settling_time
+    assert abs(t_plain - 1.0) < 2e-3 and abs(t_adaptive - t_plain) < 1e-6
+    np.testing.assert_allclose(adaptive.q, plain.q, atol=1e-9)
+
+
+def _write(path: Path, text: str) -> Path:
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+@pytest.fixture(scope="module")
+def heavier(built, tmp_path_factory):
+    """The double pendulum, a plant 30 % heavier (both links' mass and inertia), on a
+    persistently exciting trajectory (ctcgen excite, one start), continuous control with
+    RK4 at dt = 0.25 ms for 60 s (15 periods of 4 s)."""
+    from ctcgen.excite import excite
+
+    k = built("double_pendulum")
+    desc = ctcgen.load_description(DP)
+    exc = excite(desc, kernel=k, restarts=1, seed=0, periods=5, duration=20.0)
+    base = tmp_path_factory.mktemp("adaptive")
+    text = exc.scenario_text(base / "excite.yaml")
+    text = re.sub(r"(?m)^horizon: .*$", "horizon: 60.0", text)
+    text = re.sub(r"(?m)^dt: .*$", "dt: 0.00025", text)
+    text = re.sub(r"(?m)^control_rate: .*$", "control_rate: continuous", text)
+    text = re.sub(r"(?m)^robot: .*$", f"robot: {DP.as_posix()!r}", text)
+    text += "plant:\n  links: {upper: {mass_scale: 1.3}, lower: {mass_scale: 1.3}}\n"
+    sc = _write(base / "heavier.yaml", text)
+    adaptive = simulate_adaptive(k, sc, description=DP, plant_dir=base / "plants")
+    plain = ctcgen.simulate(k, sc, description=DP, plant_dir=base / "plants")
+    return k, desc, adaptive, plain, base
+
+
+def test_adaptive_law_on_a_heavier_plant_tracks_and_identifies(heavier) -> None:
+    """The issue's test: the tracking error goes to zero (RMS over the last quarter at
+    least 100 times below the plain law's; measured ~500) and the estimates converge to
+    the plant's base parameters (each within 1 % of |pi_b| + 1e-3 max |pi_b| at the end;
+    measured ~3e-3), which differ from the model's by up to 30 %."""
+    k, desc, adaptive, plain, _ = heavier
+    n = len(adaptive.t)
+    last = slice(3 * n // 4, None)
+    rms_a = np.sqrt(np.mean((adaptive.q - adaptive.q_ref)[last] ** 2))
+    rms_p = np.sqrt(np.mean((plain.q - plain.q_ref)[last] ** 2))
+    assert rms_p >= 100 * rms_a, (rms_p, rms_a)
+    # the plant's base parameters: the model's base map on the plant's pi
+    from ctcgen.recursive import RecursiveFormulation
+    from ctcgen.scenario import plant_description
+
+    pdesc = plant_description(desc, adaptive.scenario.plant)
+    pi_plant = k.base_parameters.to_base(RecursiveFormulation.of(pdesc).parameters())
+    np.testing.assert_allclose(adaptive.pi_plant, pi_plant, rtol=1e-12, atol=1e-15)
+    model = k.base_parameters.to_base(k.default_params)
+    assert np.max(np.abs(pi_plant - model)) > 0.1 * np.max(np.abs(model))
+    err = estimate_errors(adaptive)
+    assert np.max(err[0]) > 0.2  # the model's values, 30 % off in the heavy parameters
+    assert np.max(err[-1]) < 1e-2, dict(zip(adaptive.base_names, err[-1]))
+    lines = adaptive.summary_lines()
+    assert any(line.startswith("estimates (11 base parameters) against the plant's") for line
+               in lines)
+
+
+def test_the_estimates_plot(heavier) -> None:
+    pytest.importorskip("matplotlib")
+    _, _, adaptive, _, base = heavier
+    fig = estimates_figure(adaptive)
+    labels = [ax.get_label() for ax in fig.axes]
+    assert labels == ["estimates", "estimate errors"]
+    assert len(fig.axes[1].get_lines()) == 11
+    out = base / "estimates.png"
+    plot_estimates(adaptive, out)
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_lyapunov_function_decreases_in_the_ideal_continuous_loop(built, tmp_path) -> None:
+    """V = s^T M s / 2 + pi_tilde^T Gamma^-1 pi_tilde / 2 on the double pendulum and a
+    plant 30 % heavier with viscous friction only (its Coulomb friction set to 0),
+    integrated by SciPy (DOP853, rtol 1e-11) with the reference evaluated exactly at
+    every time (not held over a step as in the C loop). Conditions: no projection
+    (unbounded box), and the Coulomb estimates held at 0 (gamma 0; the plant's value):
+    adapted, their sign(qd) column would make the loop discontinuous at qd = 0. V never
+    increases (by more than 1e-9 V(0) between samples) and V(T) - V(0) = -integral of
+    s^T K_D s within 1e-6 V(0)."""
+    from scipy.integrate import solve_ivp
+
+    from ctcgen.scenario import load_scenario
+    from ctcgen.simulate import build_plant
+
+    k = built("double_pendulum")
+    desc = ctcgen.load_description(DP)
+    sc = load_scenario(_write(tmp_path / "sc.yaml", (
+        "horizon: 4.0\nreference:\n"
+        "  - {joint: shoulder, fourier: {period: 4.0, a: [0.8, -0.3], b: [0.2, 0.4]}}\n"
+        "  - {joint: elbow, fourier: {period: 4.0, a: [-0.5, 0.6], b: [0.3, -0.2]}}\n"
+        "plant:\n  links: {upper: {mass_scale: 1.3}, lower: {mass_scale: 1.3}}\n"
+        "  joints: {shoulder: {coulomb: 0}, elbow: {coulomb: 0}}\n")), desc)
+    plant = build_plant(desc, sc, k, tmp_path / "plants")
+    a0 = k.default_adaptive()
+    coulomb = np.array([n.startswith("coulomb_") for n in k.base_parameters.base_names])
+    assert coulomb.sum() == 2
+    a = Adaptive(a0.lam, a0.kd, np.where(coulomb, 0.0, a0.gamma),
+                 np.full_like(a0.lower, -np.inf), a0.upper)
+    nq, nb = k.nq, k.sizes["nb"]
+    pi_plant = k.base_parameters.to_base(plant.default_params)
+    assert np.all(pi_plant[coulomb] == 0.0)
+    pi_hat0 = np.where(coulomb, 0.0, k.base_parameters.to_base(k.default_params))
+
+    def reference(t: float):
+        out = np.zeros((3, nq))
+        for tr in sc.trajectories:
+            out[:, tr.joint] = [x[0] for x in tr.sample(np.array([t]), 0.0)]
+        return out[0], out[1], out[2]
+
+    def rhs(t: float, y: np.ndarray) -> np.ndarray:
+        q, qd, ph = y[:nq], y[nq:2 * nq], y[2 * nq:2 * nq + nb]
+        r, rd, rdd = reference(t)
+        u, rate = k.adaptive_torque(a, q, qd, r, rd, rdd, ph)
+        s = (qd - rd) + a.lam * (q - r)
+        return np.concatenate([qd, plant.forward_dynamics(q, qd, u), rate, [s @ (a.kd * s)]])
+
+    r0, rd0, _ = reference(0.0)
+    y0 = np.concatenate([r0 + 0.05, rd0, pi_hat0, [0.0]])
+    times = np.linspace(0.0, sc.horizon, 401)
+    sol = solve_ivp(rhs, (0.0, sc.horizon), y0, method="DOP853", rtol=1e-11, atol=1e-12,
+                    t_eval=times)
+    assert sol.success
+    q, qd, ph = sol.y[:nq].T, sol.y[nq:2 * nq].T, sol.y[2 * nq:2 * nq + nb].T
+    refs = np.array([np.concatenate(reference(t)[:2]) for t in times])
+    s = (qd - refs[:, nq:]) + a.lam * (q - refs[:, :nq])
+    V = lyapunov(plant.mass_matrix(q), s, ph - pi_plant, a.gamma)
+    assert np.all(np.diff(V) <= 1e-9 * V[0]), np.max(np.diff(V))
+    assert V[-1] < 0.5 * V[0]  # it does decrease
+    dissipated = sol.y[-1, -1]
+    assert abs((V[-1] - V[0]) + dissipated) <= 1e-6 * V[0], (V[-1] - V[0], -dissipated)
+
+
+def test_zero_order_hold_updates_the_estimates_at_the_control_rate(heavier) -> None:
+    """At 250 Hz (every 16 steps of 0.25 ms) the C loop updates pi_hat by one Euler step
+    of the control period, pi_hat += T pi_hat_dot (then the box), from the estimate and
+    state at the update: pi_hat is constant between updates."""
+    k, desc, _, _, base = heavier
+    from ctcgen.scenario import load_scenario
+
+    sc = load_scenario(base / "heavier.yaml", desc)
+    sc = dataclasses.replace(sc, horizon=0.5, control_every=16)
+    res = simulate_adaptive(k, sc, description=DP, plant_dir=base / "plants")
+    a = k.adaptive_settings(sc.settling_time)
+    ph, T = res.pi_hat, 16 * sc.dt
+    for j in range(0, 64, 16):
+        assert np.all(ph[j + 1:j + 16] == ph[j + 1])
+        u, rate = k.adaptive_torque(a, res.q[j], res.qd[j], res.q_ref[j], res.qd_ref[j],
+                                    res.qdd_ref[j], ph[j])
+        np.testing.assert_array_equal(res.u[j], u)
+        np.testing.assert_allclose(ph[j + 1], np.clip(ph[j] + T * rate, a.lower, a.upper),
+                                   rtol=1e-15, atol=1e-18)
+
+
+def test_scenario_adaptation_key(built, tmp_path) -> None:
+    from ctcgen.errors import DescriptionError
+    from ctcgen.scenario import load_scenario
+
+    k = built("pendulum")
+    desc = ctcgen.load_description(ROOT / "examples" / "pendulum.yaml")
+    sc = load_scenario(_write(tmp_path / "a.yaml", "horizon: 1.0\ncontroller: {adaptation: 0.2}\n"),
+                       desc)
+    assert sc.adaptation == 0.2 and sc.settling_time is None
+    a = k.adaptive_settings(None, sc.adaptation)
+    np.testing.assert_allclose(a.gamma, 0.4 * k.default_adaptive().gamma, rtol=1e-14)
+    with pytest.raises(DescriptionError, match=r"a.yaml:2:26: controller.adaptation: must be >= 0"):
+        load_scenario(_write(tmp_path / "a.yaml", "horizon: 1.0\ncontroller: {adaptation: -1}\n"),
+                      desc)
+
+
+def test_numpy_law_matches_its_equations() -> None:
+    """ctcgen.adaptive.law is u = Yb pi_hat - K_D s, rate = -Gamma Yb^T s (projected)."""
+    rng = np.random.default_rng(0)
+    Yb, s, ph = rng.normal(size=(3, 2, 4)), rng.normal(size=(3, 2)), rng.normal(size=(3, 4))
+    a = Adaptive(np.ones(2), np.array([2.0, 3.0]), np.array([1.0, 0.5, 0.0, 2.0]),
+                 np.full(4, -np.inf), np.full(4, np.inf))
+    u, rate = law(a, Yb, s, ph)
+    for n in range(3):
+        np.testing.assert_allclose(u[n], Yb[n] @ ph[n] - a.kd * s[n], rtol=1e-14)
+        np.testing.assert_allclose(rate[n], -a.gamma * (Yb[n].T @ s[n]), rtol=1e-14)
