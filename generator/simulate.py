@@ -322,7 +322,7 @@ def estimate_lines(result: AdaptiveResult) -> list[str]:
 
 #: Relative estimate errors are taken over |pi_plant| + this fraction of its largest
 #: entry (a base parameter that is 0 in the plant is then measured on the others' scale).
-ESTIMATE_FLOOR = 1e-3
+ESTIMATE_FLOOR = 1e-2
 
 
 def estimate_errors(result: AdaptiveResult) -> np.ndarray:

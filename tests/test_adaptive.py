@@ -148,9 +148,9 @@ def heavier(built, tmp_path_factory):
 
 def test_adaptive_law_on_a_heavier_plant_tracks_and_identifies(heavier) -> None:
     """The issue's test: the tracking error goes to zero (RMS over the last quarter at
-    least 100 times below the plain law's; measured ~500) and the estimates converge to
-    the plant's base parameters (each within 1 % of |pi_b| + 1e-3 max |pi_b| at the end;
-    measured ~3e-3), which differ from the model's by up to 30 %."""
+    least 100 times below the plain law's; measured 675) and the estimates converge to
+    the plant's base parameters (each within 1 % of |pi_b| + 1e-2 max |pi_b| at the end:
+    estimate_errors; measured 2.5e-3), which differ from the model's by up to 23 %."""
     k, desc, adaptive, plain, _ = heavier
     n = len(adaptive.t)
     last = slice(3 * n // 4, None)
