@@ -16,6 +16,7 @@ import ctcgen
 from ctcgen import pipeline
 from ctcgen.bindings import build as ext_build
 from ctcgen.description import load_description
+from ctcgen.functions import EXPRESSIONS
 from ctcgen.progress import Progress
 
 from helpers import ROOT, build_example
@@ -58,7 +59,7 @@ def test_a_large_build_says_so_and_reports_each_kernel(tmp_path: Path,
         if fn["cg"] is not None:
             expression = fn["cg"]["name"].partition("_cg_")[2]
             assert f"  {expression}: {fn['operations']} operations (" in text
-    assert "  CasADi C of 13 expression functions: " in text
+    assert f"  CasADi C of {len(EXPRESSIONS)} expression functions: " in text
     assert (tmp_path / "arm3" / "resources.json").is_file()
     monkeypatch.setattr(pipeline, "MINUTES_NQ", 4)
     out = io.StringIO()

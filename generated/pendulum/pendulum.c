@@ -657,12 +657,17 @@ int pendulum_default_gains(pendulum_gains_t *g) {
 }
 
 int pendulum_default_adaptive(pendulum_adaptive_t *a) {
-  static const double lambda[PENDULUM_NQ] = { 5.833921701917391 };
-  static const double kd[PENDULUM_NQ] = { 1.944640567305797 };
-  static const double gamma[PENDULUM_NB] = { 0.12735480166692503, 0.10972761925917798, 0.16614831742096756, 2.0343582483660723,
+  static const double lambda[PENDULUM_NQ] = {
+    5.833921701917391 };
+  static const double kd[PENDULUM_NQ] = {
+    1.944640567305797 };
+  static const double gamma[PENDULUM_NB] = {
+    0.12735480166692503, 0.10972761925917798, 0.16614831742096756, 2.0343582483660723,
     5.6724404040171175 };
-  static const double lower[PENDULUM_NB] = { -INFINITY, -INFINITY, 0.0, 0.0, 0.0 };
-  static const double upper[PENDULUM_NB] = { INFINITY, INFINITY, INFINITY, INFINITY, INFINITY };
+  static const double lower[PENDULUM_NB] = {
+    -INFINITY, -INFINITY, 0.0, 0.0, 0.0 };
+  static const double upper[PENDULUM_NB] = {
+    INFINITY, INFINITY, INFINITY, INFINITY, INFINITY };
   int i;
   if (!a) return PENDULUM_ERR_ARGUMENT;
   for (i = 0; i < PENDULUM_NQ; ++i) {
