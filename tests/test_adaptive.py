@@ -247,6 +247,31 @@ def test_lyapunov_function_decreases_in_the_ideal_continuous_loop(built, tmp_pat
     dissipated = sol.y[-1, -1]
     assert abs((V[-1] - V[0]) + dissipated) <= 1e-6 * V[0], (V[-1] - V[0], -dissipated)
 
+    # The C loop integrates the same ODE (continuous control, RK4: pi_hat with the state)
+    # where holding the reference over a step is exact: a constant reference, 1 s from
+    # an offset, against SciPy; the difference falls as dt^4 (measured: 3.6e-7 relative
+    # at 1 ms, 2.2e-8 at 0.5 ms).
+    target = np.array([0.3, -0.2])
+
+    def held(t: float, y: np.ndarray) -> np.ndarray:
+        q, qd, ph = y[:nq], y[nq:2 * nq], y[2 * nq:]
+        u, rate = k.adaptive_torque(a, q, qd, target, np.zeros(nq), np.zeros(nq), ph)
+        return np.concatenate([qd, plant.forward_dynamics(q, qd, u), rate])
+
+    ref = solve_ivp(held, (0.0, 1.0), np.concatenate([np.zeros(2 * nq), pi_hat0]),
+                    method="DOP853", rtol=1e-12, atol=1e-13, t_eval=[1.0]).y[:, -1]
+    assert np.max(np.abs(ref[2 * nq:] - pi_hat0)) > 1e-2  # the estimates did move
+    errors = []
+    for n in (1000, 2000):
+        hold = np.tile(target, (n + 1, 1))
+        zero = np.zeros_like(hold)
+        _, qc, qdc, _, phc = k.simulate_adaptive(a, np.zeros(nq), np.zeros(nq), pi_hat0, hold,
+                                                 zero, zero, dt=1.0 / n, control_every=0,
+                                                 integrator="rk4", plant=plant)
+        y = np.concatenate([qc[-1], qdc[-1], phc[-1]])
+        errors.append(np.max(np.abs(y - ref) / (np.abs(ref) + 1e-3)))
+    assert errors[0] < 1e-6 and errors[1] < errors[0] / 10, errors
+
 
 def test_zero_order_hold_updates_the_estimates_at_the_control_rate(heavier) -> None:
     """At 250 Hz (every 16 steps of 0.25 ms) the C loop updates pi_hat by one Euler step
