@@ -563,6 +563,7 @@ def _simulate(args: argparse.Namespace) -> int:
             f" ({Path(args.scenario).name})" if args.scenario else "")
         plot(result, args.plot, title)
         print(f"wrote {args.plot}")
+        _plot_estimates([result], args.plot, desc.name)
     if args.animate:
         from .animate import animate
 
@@ -681,7 +682,21 @@ def _simulate_laws(args: argparse.Namespace) -> int:
             f" ({Path(args.scenario).name})" if args.scenario else "")
         plot(results, args.plot, title)
         print(f"wrote {args.plot}")
+        _plot_estimates(results, args.plot, desc.name)
     return 0
+
+
+def _plot_estimates(results: Sequence[Any], path: str, robot: str) -> None:
+    """Beside --plot PATH, an adaptive run's estimates of the base parameters
+    (PATH_estimates.png: ctcgen.simulate.estimates_path)."""
+    from .simulate import AdaptiveResult, estimates_path, plot_estimates
+
+    for result in results:
+        if isinstance(result, AdaptiveResult) and result.pi_hat is not None:
+            where = estimates_path(path)
+            plot_estimates(result, where, f"{robot}: adaptive law, estimates of the "
+                                          f"{result.pi_hat.shape[1]} base parameters")
+            print(f"wrote {where}")
 
 
 def _animation_options(args: argparse.Namespace) -> dict[str, Any]:

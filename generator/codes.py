@@ -67,9 +67,9 @@ class Law:
     ``name`` in Python, the scenario and the CLI; ``function`` is the generated C function
     that computes it (``NAME_<function>``); ``doc`` one line for the header and the help.
 
-    A law with state of its own (an adaptive law's parameter estimate) adds its entry
-    here, its function to :data:`ctcgen.functions.TABLE`, and its state to
-    ``NAME_sim_options_t`` and the loop (templates/sim.c.j2, ``NAME_control``)."""
+    A law with state of its own (the adaptive law's parameter estimate) has a loop of its
+    own (``NAME_simulate_adaptive``, templates/_simulate_adaptive.c.j2), which
+    ``NAME_simulate`` refuses to stand in for (``NAME_ERR_ARGUMENT``)."""
 
     name: str
     macro: str
@@ -83,5 +83,8 @@ LAWS: tuple[Law, ...] = (
         "the computed-torque law (eq. 2.10 of the note)"),
     Law("robust", "LAW_ROBUST", 1, "robust_torque",
         "the robust computed-torque law (Spong's Lyapunov redesign, a boundary layer)"),
+    Law("adaptive", "LAW_ADAPTIVE", 2, "adaptive_torque",
+        "the adaptive law (Slotine-Li, base parameters estimated on line; its loop is "
+        "NAME_simulate_adaptive)"),
 )
 LAW_IDS: dict[str, int] = {law.name: law.value for law in LAWS}

@@ -186,6 +186,9 @@ class Scenario:
     law: str = "computed_torque"
     #: the robust law's epsilon (``controller: {boundary_layer: ...}``); None: the build's
     boundary_layer: float | None = None
+    #: the adaptive law's rate factor, from ``controller: {adaptation: ...}``; None: the
+    #: default (:data:`ctcgen.adaptive.ADAPTATION`)
+    adaptation: float | None = None
 
     @property
     def control_rate(self) -> float | None:
@@ -352,6 +355,8 @@ def _build(r: FieldReader, root: Node, desc: RobotDescription, path: str,
 
     plant = _plant(r, d.get("plant"), desc, base)
     settling_time, law, boundary_layer, controller_ok = _controller(r, d.get("controller"), desc)
+    adaptation, adaptation_ok = _adaptation(r, d.get("controller"))
+    controller_ok = controller_ok and adaptation_ok
     if None in (horizon, dt, control_every, q0, qd0, trajectories, disturbances, plant) \
             or not controller_ok:
         return None
@@ -370,7 +375,7 @@ def _build(r: FieldReader, root: Node, desc: RobotDescription, path: str,
                     trajectories=trajectories, disturbances=disturbances,  # type: ignore[arg-type]
                     saturation=saturation, plant=plant, source=path,  # type: ignore[arg-type]
                     robot=robot, settling_time=settling_time, law=law,
-                    boundary_layer=boundary_layer)
+                    boundary_layer=boundary_layer, adaptation=adaptation)
 
 
 def law_problem(name: str) -> str | None:
@@ -392,7 +397,7 @@ def _controller(r: FieldReader, node: Node | None, desc: RobotDescription
     if node is None:
         return None, law, layer, True
     if not r.mapping(node, "controller", {"settling_time": False, "law": False,
-                                          "boundary_layer": False},
+                                          "boundary_layer": False, "adaptation": False},
                      "controller: {settling_time: 0.5, law: robust}"):
         return None, law, layer, False
     ok = True
@@ -461,6 +466,16 @@ def _settling_times(r: FieldReader, ts: Node, desc: RobotDescription
                 "write settling times of a millisecond or more")
         return None, False
     return tuple(float(v) for v in times), True
+
+
+def _adaptation(r: FieldReader, node: Node | None) -> tuple[float | None, bool]:
+    """``controller: {adaptation: ...}`` (the adaptive law's rate factor, >= 0):
+    (the value or None, valid). The mapping itself is checked by :func:`_controller`."""
+    if node is None or not isinstance(node.value, dict) or "adaptation" not in node.value:
+        return None, True
+    value = r.number(node.value["adaptation"], "controller.adaptation", minimum=0.0,
+                     example="0.5")
+    return value, value is not None
 
 
 def _trajectories(r: FieldReader, node: Node | None,

@@ -5,7 +5,8 @@
  *   make host && ./double_pendulum_host   the stubs drive a simulated plant (this model), and the
  *                                   program checks that the step below settles
  *   make arm                        Cortex-M4F (arm-none-eabi-gcc), prints flash and RAM
- *   make host LAW=ROBUST            either, with the robust law (-DCTCGEN_LAW, below)
+ *   make host LAW=ROBUST            either, with the robust law (-DCTCGEN_LAW, below;
+ *                                   LAW=ADAPTIVE: the adaptive law)
  *
  * Units SI: q [rad or m], u [N m or N]; arrays of DOUBLE_PENDULUM_NQ = 2 values, joint
  * order as in double_pendulum.h.
@@ -25,18 +26,27 @@
 
 /* The control law, chosen when this file is compiled: -DCTCGEN_LAW=DOUBLE_PENDULUM_LAW_ROBUST (make
  * LAW=ROBUST) runs double_pendulum_robust_torque with this build's constants (DOUBLE_PENDULUM_ROBUST_DEFAULT,
- * sampled from the description's uncertainty); the default, DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE,
- * double_pendulum_computed_torque. */
+ * sampled from the description's uncertainty); -DCTCGEN_LAW=DOUBLE_PENDULUM_LAW_ADAPTIVE (make
+ * LAW=ADAPTIVE) double_pendulum_adaptive_torque with double_pendulum_default_adaptive's settings; the
+ * default, DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE, double_pendulum_computed_torque. */
 #ifndef CTCGEN_LAW
 #define CTCGEN_LAW DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE
 #endif
-#if CTCGEN_LAW != DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE && CTCGEN_LAW != DOUBLE_PENDULUM_LAW_ROBUST
-#error "CTCGEN_LAW must be DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE or DOUBLE_PENDULUM_LAW_ROBUST"
+#if CTCGEN_LAW != DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE && CTCGEN_LAW != DOUBLE_PENDULUM_LAW_ROBUST && CTCGEN_LAW != DOUBLE_PENDULUM_LAW_ADAPTIVE
+#error "CTCGEN_LAW must be one of DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE, DOUBLE_PENDULUM_LAW_ROBUST, DOUBLE_PENDULUM_LAW_ADAPTIVE"
 #endif
 
 static const double effort_limit[DOUBLE_PENDULUM_NQ] = DOUBLE_PENDULUM_EFFORT_LIMIT;
 #if CTCGEN_LAW == DOUBLE_PENDULUM_LAW_ROBUST
 static const double_pendulum_robust_t robust = DOUBLE_PENDULUM_ROBUST_DEFAULT;
+#endif
+#if CTCGEN_LAW == DOUBLE_PENDULUM_LAW_ADAPTIVE
+/* The adaptive law (make LAW=ADAPTIVE): its settings, and the estimates of the base
+ * parameters, in RAM (they change), from the description's, updated every period by an
+ * Euler step of double_pendulum_adaptive_torque's pi_hat_dot and clamped to the settings' box. */
+static double_pendulum_adaptive_t adaptive;
+static double pi_hat[DOUBLE_PENDULUM_NB] = DOUBLE_PENDULUM_DEFAULT_BASE_PARAMS;
+static double pi_hat_dot[DOUBLE_PENDULUM_NB];
 #endif
 
 /* Static buffers: no heap, nothing on the stack but the kernels' own work. */
@@ -95,6 +105,16 @@ static void saturate(double v[]) {
 static int control(void) {
 #if CTCGEN_LAW == DOUBLE_PENDULUM_LAW_ROBUST
   return double_pendulum_robust_torque(&gains, &robust, q, qd, q_ref, qd_ref, qdd_ref, u);
+#elif CTCGEN_LAW == DOUBLE_PENDULUM_LAW_ADAPTIVE
+  int b, rc = double_pendulum_adaptive_torque(&adaptive, q, qd, q_ref, qd_ref, qdd_ref, pi_hat, u,
+                                         pi_hat_dot);
+  if (rc != DOUBLE_PENDULUM_OK) return rc;
+  for (b = 0; b < DOUBLE_PENDULUM_NB; ++b) {
+    pi_hat[b] += DT * pi_hat_dot[b];
+    if (pi_hat[b] < adaptive.lower[b]) pi_hat[b] = adaptive.lower[b];
+    else if (pi_hat[b] > adaptive.upper[b]) pi_hat[b] = adaptive.upper[b];
+  }
+  return rc;
 #else
   return double_pendulum_computed_torque(&gains, q, qd, q_ref, qd_ref, qdd_ref, u);
 #endif
@@ -115,6 +135,9 @@ int main(void) {
   /* Gains from the description's settling times; retune at run time with
    * double_pendulum_gains_from_settling_time(t_s, &gains). */
   if (double_pendulum_default_gains(&gains) != DOUBLE_PENDULUM_OK) return 1;
+#if CTCGEN_LAW == DOUBLE_PENDULUM_LAW_ADAPTIVE
+  if (double_pendulum_default_adaptive(&adaptive) != DOUBLE_PENDULUM_OK) return 1;
+#endif
   read_sensors(q, qd);
   for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) q_start[i] = q[i];
 #ifdef CTCGEN_HOST_SIMULATION

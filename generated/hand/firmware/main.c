@@ -5,7 +5,8 @@
  *   make host && ./hand_host   the stubs drive a simulated plant (this model), and the
  *                                   program checks that the step below settles
  *   make arm                        Cortex-M4F (arm-none-eabi-gcc), prints flash and RAM
- *   make host LAW=ROBUST            either, with the robust law (-DCTCGEN_LAW, below)
+ *   make host LAW=ROBUST            either, with the robust law (-DCTCGEN_LAW, below;
+ *                                   LAW=ADAPTIVE: the adaptive law)
  *
  * Units SI: q [rad or m], u [N m or N]; arrays of HAND_NQ = 5 values, joint
  * order as in hand.h.
@@ -25,18 +26,27 @@
 
 /* The control law, chosen when this file is compiled: -DCTCGEN_LAW=HAND_LAW_ROBUST (make
  * LAW=ROBUST) runs hand_robust_torque with this build's constants (HAND_ROBUST_DEFAULT,
- * sampled from the description's uncertainty); the default, HAND_LAW_COMPUTED_TORQUE,
- * hand_computed_torque. */
+ * sampled from the description's uncertainty); -DCTCGEN_LAW=HAND_LAW_ADAPTIVE (make
+ * LAW=ADAPTIVE) hand_adaptive_torque with hand_default_adaptive's settings; the
+ * default, HAND_LAW_COMPUTED_TORQUE, hand_computed_torque. */
 #ifndef CTCGEN_LAW
 #define CTCGEN_LAW HAND_LAW_COMPUTED_TORQUE
 #endif
-#if CTCGEN_LAW != HAND_LAW_COMPUTED_TORQUE && CTCGEN_LAW != HAND_LAW_ROBUST
-#error "CTCGEN_LAW must be HAND_LAW_COMPUTED_TORQUE or HAND_LAW_ROBUST"
+#if CTCGEN_LAW != HAND_LAW_COMPUTED_TORQUE && CTCGEN_LAW != HAND_LAW_ROBUST && CTCGEN_LAW != HAND_LAW_ADAPTIVE
+#error "CTCGEN_LAW must be one of HAND_LAW_COMPUTED_TORQUE, HAND_LAW_ROBUST, HAND_LAW_ADAPTIVE"
 #endif
 
 static const double effort_limit[HAND_NQ] = HAND_EFFORT_LIMIT;
 #if CTCGEN_LAW == HAND_LAW_ROBUST
 static const hand_robust_t robust = HAND_ROBUST_DEFAULT;
+#endif
+#if CTCGEN_LAW == HAND_LAW_ADAPTIVE
+/* The adaptive law (make LAW=ADAPTIVE): its settings, and the estimates of the base
+ * parameters, in RAM (they change), from the description's, updated every period by an
+ * Euler step of hand_adaptive_torque's pi_hat_dot and clamped to the settings' box. */
+static hand_adaptive_t adaptive;
+static double pi_hat[HAND_NB] = HAND_DEFAULT_BASE_PARAMS;
+static double pi_hat_dot[HAND_NB];
 #endif
 
 /* Static buffers: no heap, nothing on the stack but the kernels' own work. */
@@ -95,6 +105,16 @@ static void saturate(double v[]) {
 static int control(void) {
 #if CTCGEN_LAW == HAND_LAW_ROBUST
   return hand_robust_torque(&gains, &robust, q, qd, q_ref, qd_ref, qdd_ref, u);
+#elif CTCGEN_LAW == HAND_LAW_ADAPTIVE
+  int b, rc = hand_adaptive_torque(&adaptive, q, qd, q_ref, qd_ref, qdd_ref, pi_hat, u,
+                                         pi_hat_dot);
+  if (rc != HAND_OK) return rc;
+  for (b = 0; b < HAND_NB; ++b) {
+    pi_hat[b] += DT * pi_hat_dot[b];
+    if (pi_hat[b] < adaptive.lower[b]) pi_hat[b] = adaptive.lower[b];
+    else if (pi_hat[b] > adaptive.upper[b]) pi_hat[b] = adaptive.upper[b];
+  }
+  return rc;
 #else
   return hand_computed_torque(&gains, q, qd, q_ref, qd_ref, qdd_ref, u);
 #endif
@@ -115,6 +135,9 @@ int main(void) {
   /* Gains from the description's settling times; retune at run time with
    * hand_gains_from_settling_time(t_s, &gains). */
   if (hand_default_gains(&gains) != HAND_OK) return 1;
+#if CTCGEN_LAW == HAND_LAW_ADAPTIVE
+  if (hand_default_adaptive(&adaptive) != HAND_OK) return 1;
+#endif
   read_sensors(q, qd);
   for (i = 0; i < HAND_NQ; ++i) q_start[i] = q[i];
 #ifdef CTCGEN_HOST_SIMULATION
