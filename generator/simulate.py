@@ -385,9 +385,8 @@ def estimate_lines(result: AdaptiveResult) -> list[str]:
         k = int(np.argmax(np.abs(last - first)))
         return [f"estimates ({nb} base parameters): largest change {last[k] - first[k]:.4g} "
                 f"({result.base_names[k] if result.base_names else k})"]
-    floor = ESTIMATE_FLOOR * max(float(np.max(np.abs(result.pi_plant))), np.finfo(float).tiny)
-    scale = np.abs(result.pi_plant) + floor
-    e0, e1 = np.abs(first - result.pi_plant) / scale, np.abs(last - result.pi_plant) / scale
+    errors = estimate_errors(result)
+    e0, e1 = errors[0], errors[-1]
     k = int(np.argmax(e1))
     name = result.base_names[k] if result.base_names else str(k)
     return [f"estimates ({nb} base parameters) against the plant's: largest relative error "
