@@ -28,6 +28,7 @@ from ctcgen.functions import (
     structs_first,
 )
 from ctcgen.parameters import base_from_manifest
+from ctcgen.validation import payload_problem
 
 
 class KernelError(ValueError):
@@ -173,7 +174,12 @@ class Kernel:
         (``NAME_params_add_payload``): ``body`` its index (the joint that moves it,
         0..nq-1) or its link name; ``mass`` [kg] >= 0; ``com`` (3,) in the body frame [m];
         ``inertia`` (6,) about the payload's centre of mass, body axes, ixx iyy izz ixy
-        ixz iyz [kg m^2]. Returns :attr:`params`."""
+        ixz iyz [kg m^2]. Returns :attr:`params`.
+
+        A payload that is not a rigid body is a ValueError with the description's
+        message (``ctcgen.validation.payload_problem``: a value not finite, a negative
+        mass, inertia without mass, inertia not positive semi-definite or breaking a
+        triangle inequality); :attr:`params` is then unchanged."""
         view = self._runtime("add_payload")
         links = [b["link"] for b in self.manifest["runtime_params"]["bodies"]]
         if isinstance(body, str):
@@ -184,13 +190,16 @@ class Kernel:
                 not 0 <= int(body) < self.nq:
             raise ValueError(f"add_payload: body must be an index 0..{self.nq - 1} or a link "
                              f"name, got {body!r}")
-        c = np.ascontiguousarray(np.asarray(com, dtype=self.dtype).reshape(-1))
-        inertia_a = np.ascontiguousarray(np.asarray(inertia, dtype=self.dtype).reshape(-1))
-        if c.shape != (3,) or inertia_a.shape != (6,):
+        c64 = np.asarray(com, dtype=float).reshape(-1)
+        inertia64 = np.asarray(inertia, dtype=float).reshape(-1)
+        if c64.shape != (3,) or inertia64.shape != (6,):
             raise ValueError(f"add_payload: com must have shape (3,) and inertia (6,), got "
                              f"{np.shape(com)} and {np.shape(inertia)}")
-        if not (np.isfinite(mass) and mass >= 0):
-            raise ValueError(f"add_payload: mass must be finite and >= 0, got {mass!r}")
+        problem = payload_problem(float(mass), c64, inertia64)
+        if problem is not None:  # the description's rules, before the values are rounded
+            raise ValueError(f"add_payload: {problem}")
+        c = np.ascontiguousarray(c64, dtype=self.dtype)
+        inertia_a = np.ascontiguousarray(inertia64, dtype=self.dtype)
         T = self._array_type
         rc = getattr(self._lib, f"{self.name}_params_add_payload")(
             self._p_struct, int(body), float(mass), self._ffi.from_buffer(T, c),

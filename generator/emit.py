@@ -33,6 +33,7 @@ from .functions import INTEGRATORS, LAWS, RETURN_CODES, SIZES, TABLE
 from .kernels import KernelSet, missing
 from .resources import FLAGS, compiler, measure
 from .robot import RobotDescription, c_name, internal_name
+from .validation import INERTIA_TOLERANCE
 
 PRECISIONS = ("double", "float")
 MANIFEST = "manifest.json"
@@ -358,6 +359,14 @@ def blocks(parents: list[int]) -> list[list[int]] | None:
     return [span[r] for r in root]
 
 
+#: NAME_params_add_payload refuses a payload inertia whose "second moment" matrix
+#: (tr I / 2) 1 - I (PSD exactly when I is PSD and meets the triangle inequalities) has
+#: an eigenvalue below -(PAYLOAD_TOLERANCE[real] * sum |I_ij| + INERTIA_TOLERANCE): at
+#: least as wide as the description's test, which Kernel.add_payload applies first, plus
+#: the rounding of the inputs to the real type.
+PAYLOAD_TOLERANCE = {"double": 1e-12, "float": 1e-5}
+
+
 def runtime_params(desc: RobotDescription, kernels: KernelSet, real: str) -> dict[str, Any]:
     """The manifest's "runtime_params" (``--params runtime`` only): the fields of
     ``NAME_params_t`` (one per entry of pi, in pi's order, C identifiers of pi's names),
@@ -380,7 +389,10 @@ def runtime_params(desc: RobotDescription, kernels: KernelSet, real: str) -> dic
                                             strict=True)],
             "bodies": [{"index": i, "link": lk, "c_link": c_name(lk)}
                        for i, lk in enumerate(links)],
-            "body_list": ", ".join(f"{i} {c_name(lk)}" for i, lk in enumerate(links))}
+            "body_list": ", ".join(f"{i} {c_name(lk)}" for i, lk in enumerate(links)),
+            # NAME_params_add_payload's test of the payload's inertia (see there)
+            "inertia_tolerance": c_literal(PAYLOAD_TOLERANCE[real], real),
+            "inertia_floor": c_literal(INERTIA_TOLERANCE, real)}
 
 
 def _adaptive(desc: RobotDescription, kernels: KernelSet, real: str) -> dict[str, Any]:

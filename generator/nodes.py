@@ -10,6 +10,7 @@ values after alias expansion (MAX_NODES), and only the standard tags.
 from __future__ import annotations
 
 import difflib
+import math
 import os
 import re
 from dataclasses import dataclass, field
@@ -151,17 +152,17 @@ class FieldReader:
             return None
         text = node.value.strip()
         if text.lower() in {"nan", ".nan", "inf", ".inf", "-inf", "-.inf", "+inf", "+.inf"}:
-            self.error(node, where, f"{text} is not a finite number", f"write e.g. {example}")
+            self.error(node, where, *number_problem(math.nan, text, example=example))
             return None
         try:
             value = evaluate(text)
         except ExpressionError as exc:
             self.error(node, where, str(exc), f"write e.g. {example}")
             return None
-        if minimum is not None and (value < minimum or (strict_min and value == minimum)):
-            rel = ">" if strict_min else ">="
-            self.error(node, where, f"must be {rel} {minimum:g}, got {value:g}",
-                       f"write a value {rel} {minimum:g}")
+        problem = number_problem(value, text, minimum=minimum, strict_min=strict_min,
+                                 example=example)
+        if problem is not None:
+            self.error(node, where, *problem)
             return None
         return value
 
@@ -190,6 +191,19 @@ class FieldReader:
 
     def get(self, node: Node, key: str) -> Node | None:
         return node.value.get(key) if isinstance(node.value, dict) else None
+
+
+def number_problem(value: float, shown: str, *, minimum: float | None = None,
+                   strict_min: bool = False, example: str = "1.0") -> tuple[str, str] | None:
+    """Why ``value`` (written ``shown``) is not an accepted number: (problem, fix), or
+    None. The rule of every number of a description, and of the values the Python
+    kernel's helpers take (``Kernel.add_payload``)."""
+    if not math.isfinite(value):
+        return f"{shown} is not a finite number", f"write e.g. {example}"
+    if minimum is not None and (value < minimum or (strict_min and value == minimum)):
+        rel = ">" if strict_min else ">="
+        return f"must be {rel} {minimum:g}, got {value:g}", f"write a value {rel} {minimum:g}"
+    return None
 
 
 def _join(where: str, key: str) -> str:

@@ -20,7 +20,7 @@ import numpy as np
 
 from .control import settling_constant
 from .errors import DescriptionError
-from .nodes import FieldReader, Node
+from .nodes import FieldReader, Node, number_problem
 from .robot import (
     JOINT_TYPES,
     WORLD,
@@ -247,33 +247,90 @@ def _inertia(r: FieldReader, node: Node | None, where: str) -> tuple[float, ...]
     return tuple(values)
 
 
-def _check_link_inertia(r: FieldReader, item: Node, where: str, link: Link, strict: bool) -> bool:
-    inertia = link.inertia_matrix()
-    node = item.value.get("inertia", item)
-    if link.mass == 0.0 and np.any(inertia != 0.0):
-        r.error(item.value["mass"], f"{where}.mass",
-                "a link with zero mass must have zero inertia (massless frame)",
-                "give the link its mass, or remove its inertia")
-        return False
-    eig = np.linalg.eigvalsh(inertia)
-    scale = max(1.0, float(np.max(np.abs(eig))))
-    if eig[0] < -1e-12 * scale:
-        r.error(node, f"{where}.inertia",
-                f"inertia is not positive semi-definite (principal moments {_fmt(eig)})",
-                "check the signs of ixy, ixz, iyz and the diagonal")
-        return False
-    tol = 1e-12 * scale
+#: Roundoff allowed in the principal moments, relative to the largest one (and at least
+#: this much in kg m^2): a rigid body's tensor written to a few digits stays accepted.
+INERTIA_TOLERANCE = 1e-12
+
+
+@dataclass(frozen=True)
+class InertiaProblem:
+    """What :func:`check_inertia` found: the value at fault (``key``: "mass" or
+    "inertia"), the problem and its fix; ``consistency``: the tensor is positive
+    semi-definite but breaks a triangle inequality (a link's: a warning unless --strict;
+    a payload's: refused)."""
+
+    key: str
+    problem: str
+    fix: str
+    consistency: bool = False
+
+
+def check_inertia(mass: float, inertia: tuple[float, ...] | np.ndarray, noun: str,
+                  name: str | None = None) -> InertiaProblem | None:
+    """The first rule a rigid body's finite ``mass`` >= 0 and ``inertia`` (ixx, iyy, izz,
+    ixy, ixz, iyz about its centre of mass) break, or None: zero mass
+    carries zero inertia, the tensor is positive semi-definite, and its principal
+    moments satisfy I1 + I2 >= I3 (each within :data:`INERTIA_TOLERANCE`). ``noun``
+    ("link", "payload") and ``name`` word the messages. The rule of the description's
+    links and payloads and of ``Kernel.add_payload``."""
+    ixx, iyy, izz, ixy, ixz, iyz = (float(v) for v in inertia)
+    tensor = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    if mass == 0.0 and np.any(tensor != 0.0):
+        return InertiaProblem("mass", f"a {noun} with zero mass must have zero inertia "
+                              "(massless frame)", f"give the {noun} its mass, or remove its "
+                              "inertia")
+    eig = np.linalg.eigvalsh(tensor)
+    tol = INERTIA_TOLERANCE * max(1.0, float(np.max(np.abs(eig))))
+    if eig[0] < -tol:
+        return InertiaProblem("inertia", f"inertia is not positive semi-definite (principal "
+                              f"moments {_fmt(eig)})",
+                              "check the signs of ixy, ixz, iyz and the diagonal")
     for a, b, c in ((0, 1, 2), (0, 2, 1), (1, 2, 0)):
         if eig[a] + eig[b] < eig[c] - tol:
-            message = (f"link {link.name!r}: principal moments {_fmt(eig)} break the triangle "
-                       f"inequality I{a + 1} + I{b + 1} >= I{c + 1}")
-            if strict:
-                r.error(node, f"{where}.inertia", message + " (--strict)",
-                        "fix the inertia data, or build without --strict")
-                return False
-            r.warnings.append(f"{r.path}:{node.line}:{node.col}: {where}.inertia: {message}; "
-                              "the data is not physically consistent")
-            break
+            who = f"{noun} {name!r}" if name is not None else noun
+            return InertiaProblem("inertia", f"{who}: principal moments {_fmt(eig)} break the "
+                                  f"triangle inequality I{a + 1} + I{b + 1} >= I{c + 1}",
+                                  "fix the inertia data (no rigid body has these moments)",
+                                  consistency=True)
+    return None
+
+
+def payload_problem(mass: float, com: tuple[float, ...] | np.ndarray,
+                    inertia: tuple[float, ...] | np.ndarray) -> str | None:
+    """Why a payload (``mass`` [kg], ``com`` (3,), ``inertia`` (6,) ixx iyy izz ixy ixz iyz
+    about its centre of mass) is not a rigid body that can be added to a link, as
+    ``FIELD: problem; fix``, or None: the rules of the description's numbers
+    (finite, mass >= 0) and of :func:`check_inertia`, the triangle inequality included
+    (``Kernel.add_payload``; the C ``NAME_params_add_payload`` applies the same rules
+    within a tolerance at least as wide)."""
+    values = [("mass", float(mass), 0.0, "1.0")]
+    values += [(f"com[{i}]", float(v), None, "0.0") for i, v in enumerate(com)]
+    values += [(f"inertia[{i}]", float(v), None, "0.01") for i, v in enumerate(inertia)]
+    for field, value, minimum, example in values:
+        found = number_problem(value, repr(value), minimum=minimum, example=example)
+        if found is not None:
+            return f"{field}: {found[0]}; {found[1]}"
+    inertia_found = check_inertia(float(mass), inertia, "payload")
+    if inertia_found is not None:
+        return f"{inertia_found.key}: {inertia_found.problem}; {inertia_found.fix}"
+    return None
+
+
+def _check_link_inertia(r: FieldReader, item: Node, where: str, link: Link, strict: bool) -> bool:
+    node = item.value.get("inertia", item)
+    found = check_inertia(link.mass, link.inertia, "link", link.name)
+    if found is None:
+        return True
+    if not found.consistency:
+        r.error(item.value["mass"] if found.key == "mass" else node, f"{where}.{found.key}",
+                found.problem, found.fix)
+        return False
+    if strict:
+        r.error(node, f"{where}.inertia", found.problem + " (--strict)",
+                "fix the inertia data, or build without --strict")
+        return False
+    r.warnings.append(f"{r.path}:{node.line}:{node.col}: {where}.inertia: {found.problem}; "
+                      "the data is not physically consistent")
     return True
 
 
@@ -749,11 +806,8 @@ def _payload(r: FieldReader, node: Node, links: list[str]) -> Payload | None:
     inertia = _inertia(r, d.get("inertia"), f"{where}.inertia")
     if link is None or mass is None or com is None or inertia is None:
         return None
-    if inertia != (0.0,) * 6:
-        eig = np.linalg.eigvalsh(Link("payload", mass, com, inertia).inertia_matrix())  # type: ignore[arg-type]
-        if eig[0] < -1e-12 * max(1.0, float(np.max(np.abs(eig)))):
-            r.error(d["inertia"], f"{where}.inertia", f"inertia is not positive "
-                    f"semi-definite (principal moments {_fmt(eig)})",
-                    "check the signs of ixy, ixz, iyz and the diagonal")
-            return None
+    found = check_inertia(mass, inertia, "payload")
+    if found is not None:
+        r.error(d.get(found.key, node), f"{where}.{found.key}", found.problem, found.fix)
+        return None
     return Payload(link, mass, com, inertia)  # type: ignore[arg-type]
