@@ -21,12 +21,12 @@ from typing import Any
 
 #: Where each public name of the description stage lives (imported on first use).
 HOMES: dict[str, tuple[str, ...]] = {
-    "robot": ("JOINT_TYPES", "WORLD", "Controller", "InertiaWarning", "Joint", "Link",
-              "RobotDescription", "c_name", "internal_name"),
+    "robot": ("JOINT_TYPES", "WORLD", "Controller", "IgnoredWarning", "InertiaWarning",
+              "Joint", "Link", "RobotDescription", "c_name", "internal_name"),
     "nodes": ("MAX_DEPTH", "MAX_FILE_BYTES", "MAX_NODES", "FieldReader", "Node",
               "compose_document", "read_text"),
-    "validation": ("C_HEADERS", "MAX_GAIN", "PYTHON_MODULES", "describe_nodes",
-                   "robot_name_problem"),
+    "validation": ("C_HEADERS", "MAX_GAIN", "PYTHON_MODULES", "check_inertia",
+                   "describe_nodes", "payload_problem", "robot_name_problem"),
     "overlay": ("OVERLAY_JOINT_KEYS", "OVERLAY_KEYS", "overlay_merger"),
     "yaml_format": ("parse_description", "to_yaml"),
     "loader": ("load_description",),

@@ -34,6 +34,11 @@ class InertiaWarning(UserWarning):
     """Inertia that is positive semi-definite but breaks the triangle inequalities."""
 
 
+class IgnoredWarning(UserWarning):
+    """Something in a description that has no effect and is ignored (a fixed URDF
+    joint's ``<mimic>``); the message names its place and says why."""
+
+
 #: SI units per unit of q (rad: revolute, m: prismatic): of the effort, of the inertia
 #: that a joint moves, and of a viscous friction coefficient.
 UNITS: dict[str, dict[str, str]] = {

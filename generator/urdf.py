@@ -31,7 +31,8 @@ Mapping (see docs/urdf.md), as in urdfdom (ROS's C++ parser, which Pinocchio use
 - a root link named ``world`` is the world frame;
 - ``floating``, ``planar`` and mimic joints are refused (every joint must be
   actuated); ``mimic="independent"`` treats a mimic joint as its own actuated joint,
-  as Pinocchio's URDF parser does by default.
+  as Pinocchio's URDF parser does by default. A fixed joint's ``<mimic>`` has no
+  effect: it is ignored, with an :class:`~ctcgen.robot.IgnoredWarning`.
 """
 from __future__ import annotations
 
@@ -48,7 +49,7 @@ import numpy as np
 
 from .errors import DescriptionError, Problem
 from .nodes import MAX_FILE_BYTES, FieldReader, Node, read_text
-from .robot import WORLD, RobotDescription
+from .robot import WORLD, IgnoredWarning, RobotDescription
 from .spatial import rpy_matrix
 from .validation import describe_nodes
 
@@ -330,6 +331,13 @@ def urdf_nodes(text: str, path: str, *, mimic: str = "reject",
                                     "or prismatic joints)", "remove it, or make it fixed"))
             continue
         mimic_el = j.first("mimic")
+        if mimic_el is not None and jtype_urdf == "fixed":
+            # A fixed joint has no coordinate to couple: the tag is a leftover (a gripper
+            # made rigid) and is ignored, as urdfdom and Pinocchio do.
+            warnings.warn(f"{path}:{mimic_el.line}:{mimic_el.col}: {where}.mimic: a fixed "
+                          f"joint's <mimic> (of joint {mimic_el.attrs.get('joint', '?')!r}) "
+                          "has no effect; ignored", IgnoredWarning, stacklevel=2)
+            mimic_el = None
         if mimic_el is not None and mimic == "reject":
             problems.append(Problem(path, *pos, where,
                                     f"mimics joint {mimic_el.attrs.get('joint', '?')!r}: "

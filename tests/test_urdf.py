@@ -1,6 +1,7 @@
 """URDF input: mapping, bad files, lossless import, export, fixed-joint merging."""
 from __future__ import annotations
 
+import re
 import time
 from pathlib import Path
 
@@ -10,6 +11,7 @@ import pytest
 from ctcgen.cli import main
 from ctcgen.description import RobotDescription, load_description, parse_description, to_yaml
 from ctcgen.errors import DescriptionError
+from ctcgen.robot import IgnoredWarning
 from ctcgen.urdf import to_urdf, urdf_nodes
 
 from helpers import HANG_GUARD_S, ROOT
@@ -133,6 +135,57 @@ def test_mimic_independent_builds_each_joint(tmp_path: Path) -> None:
     desc = load_description(BAD / "mimic.urdf", mimic="independent")
     assert desc.joint_names == ("finger1", "finger2")
     assert desc.actuated[1].axis == (0.0, -1.0, 0.0)
+
+
+def _panda_urdf() -> Path:
+    import importlib.metadata
+
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError:
+        pytest.skip("example-robot-data is not installed")
+    path = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots"))) / \
+        "panda_description" / "urdf" / "panda.urdf"
+    if not path.is_file():
+        pytest.skip("example-robot-data has no panda.urdf")
+    return path
+
+
+@pytest.mark.parametrize("mimic", ["reject", "independent"])
+def test_a_fixed_joints_mimic_is_ignored_and_said_so(mimic: str, tmp_path: Path,
+                                                     monkeypatch: pytest.MonkeyPatch,
+                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    """A Panda with its fingers made rigid (type="fixed", the <mimic> left in): its
+    mimic has no effect, so the robot loads as the same URDF without the tag (7 joints),
+    and `ctcgen check` says, at the tag, that it is ignored."""
+    text = _panda_urdf().read_text()
+    fixed = re.sub(r'(<joint name="panda_finger_joint[12]" type=)"prismatic"', r'\1"fixed"', text)
+    assert fixed.count('type="fixed"') == text.count('type="fixed"') + 2
+    monkeypatch.chdir(tmp_path)
+    Path("rigid.urdf").write_text(fixed)
+    Path("plain.urdf").write_text(re.sub(r"<mimic [^>]*/>", "", fixed))
+    with pytest.warns(IgnoredWarning) as caught:
+        desc = load_description("rigid.urdf", mimic=mimic)
+    assert desc.normalised() == load_description("plain.urdf").normalised()
+    assert desc.nq == 7 and "panda_finger_joint2" not in desc.joint_names
+    line = next(i for i, ln in enumerate(fixed.splitlines(), 1) if "<mimic" in ln)
+    col = fixed.splitlines()[line - 1].index("<mimic") + 1
+    want = (f"rigid.urdf:{line}:{col}: joint 'panda_finger_joint2'.mimic: a fixed joint's "
+            "<mimic> (of joint 'panda_finger_joint1') has no effect; ignored")
+    assert [str(w.message) for w in caught] == [want]
+    capsys.readouterr()
+    assert main(["check", "rigid.urdf", "--mimic", mimic]) == 0
+    err = capsys.readouterr().err
+    assert err.splitlines() == [f"warning: {want}"], err
+    # a moving joint's <mimic> is still refused (or made independent)
+    moving = fixed.replace('<joint name="panda_finger_joint2" type="fixed"',
+                           '<joint name="panda_finger_joint2" type="prismatic"')
+    Path("moving.urdf").write_text(moving)
+    if mimic == "reject":
+        with pytest.raises(DescriptionError, match="mimics joint 'panda_finger_joint1'"):
+            load_description("moving.urdf")
+    else:
+        assert load_description("moving.urdf", mimic=mimic).nq == 8
 
 
 def test_urdf_mapping() -> None:
