@@ -31,12 +31,13 @@ class Problem:
 
 
 class DescriptionError(CtcgenError):
-    """A description file has one or more problems (all of them are listed)."""
+    """A description file has one or more problems (all of them are listed), file by
+    file (a description and its overlay), each file's by line."""
 
     exit_code = 2
 
     def __init__(self, problems: list[Problem]):
-        self.problems = sorted(problems, key=lambda p: (p.line, p.col, p.field))
+        self.problems = sorted(problems, key=lambda p: (p.path, p.line, p.col, p.field))
         super().__init__("\n".join(str(p) for p in self.problems))
 
 

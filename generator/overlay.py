@@ -16,9 +16,14 @@ OVERLAY_JOINT_KEYS = ("armature", "friction", "limits")
 OVERLAY_KEYS = ("name", "gravity", "controller", "uncertainty", "joints")
 
 
+#: What an overlay merger does: merge onto the node tree in place and return the
+#: problems of the overlay that the description's checks do not see (unknown keys and
+#: joints), for the loader to report with the description's own, all at once.
+Merger = Callable[[Node], list[Problem]]
+
+
 def overlay_merger(overlay: str | os.PathLike[str] | None,
-                   settling_time: float | Sequence[float] | None = None
-                   ) -> Callable[[Node], None] | None:
+                   settling_time: float | Sequence[float] | None = None) -> Merger | None:
     """A function that merges ``overlay`` (a YAML file) and then ``settling_time`` onto
     a description's node tree, in place; None when there is nothing to merge.
 
@@ -26,11 +31,15 @@ def overlay_merger(overlay: str | os.PathLike[str] | None,
     ``uncertainty``, and ``joints``: a mapping from joint name to ``armature``, ``friction`` and
     ``limits``. Mappings are merged key by key (the overlay wins), other values are
     replaced. Its values keep their file and position, so the description's checks
-    report them in the overlay.
+    report them in the overlay. An unknown key or joint is left out of the merge and
+    returned as a problem, so that the loader reports it with every problem of the
+    merged values at once; only a file that cannot be read or parsed as YAML, or is not
+    a mapping, raises here.
     """
     if overlay is None and settling_time is None:
         return None
     tree = None
+    early: list[Problem] = []
     if overlay is not None:
         text, shown = read_text(overlay)
         reader = FieldReader(shown)
@@ -38,21 +47,24 @@ def overlay_merger(overlay: str | os.PathLike[str] | None,
         if reader.problems:
             raise DescriptionError(reader.problems)
         _set_path(tree, shown)
-        reader.mapping(tree, "", dict.fromkeys(OVERLAY_KEYS, False),
-                       "controller: {settling_time: 0.5}")
-        if reader.problems:
+        if not reader.mapping(tree, "", dict.fromkeys(OVERLAY_KEYS, False),
+                              "controller: {settling_time: 0.5}"):
             raise DescriptionError(reader.problems)
+        early = reader.problems  # unknown keys: left out of the merge
+        for key in [k for k in tree.value if k not in OVERLAY_KEYS]:
+            del tree.value[key]
     ts_node = None
     if settling_time is not None:
         values = [float(t) for t in np.atleast_1d(np.asarray(settling_time, dtype=float))]
         items = [Node(repr(v), 1, 1, path="--settling-time") for v in values]
         ts_node = items[0] if len(items) == 1 else Node(items, 1, 1, path="--settling-time")
 
-    def merge(root: Node) -> None:
+    def merge(root: Node) -> list[Problem]:
         if not isinstance(root.value, dict):
-            return  # the description's own checks report it
+            return list(early)  # the description's own checks report the rest
+        problems = list(early)
         if tree is not None:
-            _merge_overlay(root, tree)
+            problems += _merge_overlay(root, tree)
         if ts_node is not None:
             controller = root.value.get("controller")
             if controller is None or not isinstance(controller.value, dict):
@@ -61,6 +73,7 @@ def overlay_merger(overlay: str | os.PathLike[str] | None,
                 root.key_pos["controller"] = (1, 1)
             controller.value["settling_time"] = ts_node
             controller.key_pos["settling_time"] = (1, 1)
+        return problems
 
     return merge
 
@@ -75,7 +88,8 @@ def _set_path(node: Node, path: str) -> None:
             _set_path(sub, path)
 
 
-def _merge_overlay(root: Node, tree: Node) -> None:
+def _merge_overlay(root: Node, tree: Node) -> list[Problem]:
+    """Merge ``tree`` onto ``root``; the problems of what could not be merged."""
     problems: list[Problem] = []
     doc = root.value
     for key, node in tree.value.items():
@@ -121,8 +135,7 @@ def _merge_overlay(root: Node, tree: Node) -> None:
                         "change the joint itself in the description"))
                     continue
                 _merge_into(target, field, value, settings.key_pos[field])
-    if problems:
-        raise DescriptionError(problems)
+    return problems
 
 
 def _merge_into(parent: Node, key: str, node: Node, pos: tuple[int, int]) -> None:

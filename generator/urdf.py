@@ -409,12 +409,13 @@ def urdf_nodes(text: str, path: str, *, mimic: str = "reject",
 def load_urdf(path: str | os.PathLike[str], *, strict: bool = False, mimic: str = "reject",
               name: str | None = None, merge: Any = None) -> RobotDescription:
     """Read a URDF file into a validated :class:`RobotDescription`; ``merge`` (from
-    :func:`ctcgen.overlay.overlay_merger`) changes the node tree first."""
+    :func:`ctcgen.overlay.overlay_merger`) changes the node tree first, and its problems
+    are reported with the description's."""
     text, shown = read_text(path)
     root = urdf_nodes(text, shown, mimic=mimic, name=name)
-    if merge is not None:
-        merge(root)
     reader = FieldReader(shown)
+    if merge is not None:
+        reader.problems += merge(root)
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")

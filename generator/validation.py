@@ -112,19 +112,22 @@ def _build(r: FieldReader, root: Node, path: str, strict: bool) -> RobotDescript
 
     links = _links(r, doc.get("links"), strict)
     joints_raw = _joints(r, doc.get("joints"))
-    if name is None or links is None or joints_raw is None:
-        return None
-    tree = _tree(r, root, links, joints_raw)
-    if tree is None:
+    tree = _tree(r, root, links, joints_raw) \
+        if links is not None and joints_raw is not None else None
+    # The controller and the uncertainty are checked even when the rest has problems
+    # (every problem at once), with the actuated joints as far as they can be told.
+    actuated = [rj.joint.name for rj in joints_raw if rj.joint.type != "fixed"] \
+        if joints_raw is not None else _actuated_names(doc.get("joints"))
+    controller = _controller(r, doc.get("controller"),
+                             len(actuated) if actuated is not None else None)
+    uncertainty = None
+    if "uncertainty" in doc and links is not None and actuated is not None:
+        uncertainty = _uncertainty(r, doc["uncertainty"], root.key_pos["uncertainty"], links,
+                                   actuated)
+    if name is None or links is None or tree is None or controller is None or \
+            ("uncertainty" in doc and uncertainty is None):
         return None
     ordered, root_name = tree
-    controller = _controller(r, doc.get("controller"), sum(1 for j in ordered if j.type != "fixed"))
-    if controller is None:
-        return None
-    uncertainty = _uncertainty(r, doc["uncertainty"], root.key_pos["uncertainty"], links,
-                               ordered) if "uncertainty" in doc else None
-    if "uncertainty" in doc and uncertainty is None:
-        return None
     desc = RobotDescription(name=name, source=path, gravity=gravity, links=tuple(links),
                             joints=tuple(ordered), controller=controller, root=root_name,
                             uncertainty=uncertainty)
@@ -563,18 +566,38 @@ def _replace(j: Joint, **changes: Any) -> Joint:
     return Joint(**data)
 
 
-def _controller(r: FieldReader, node: Node | None, nq: int) -> Controller | None:
+def _actuated_names(node: Node | None) -> list[str] | None:
+    """The names of the joints that are not fixed, read from the raw ``joints`` list
+    (some of whose entries have problems), or None when an entry's name or type cannot
+    be read."""
+    if node is None or not isinstance(node.value, list):
+        return None
+    names = []
+    for item in node.value:
+        d = item.value if isinstance(item.value, dict) else {}
+        name, jtype = d.get("name"), d.get("type")
+        if name is None or jtype is None or not isinstance(name.value, str) or \
+                jtype.value not in JOINT_TYPES:
+            return None
+        if jtype.value != "fixed":
+            names.append(name.value)
+    return names
+
+
+def _controller(r: FieldReader, node: Node | None, nq: int | None) -> Controller | None:
+    """``controller:``; ``nq`` None when the number of actuated joints is not known (the
+    joints have problems): a list of settling times is then checked value by value."""
     if node is None:
-        return Controller((1.0,) * nq, 0.02)
+        return Controller((1.0,) * nq, 0.02) if nq is not None else None
     if not r.mapping(node, "controller", {"settling_time": False, "threshold": False},
                      "{settling_time: 1.0, threshold: 0.02}"):
         return None
     d = node.value
-    t_s: tuple[float, ...] | None = (1.0,) * nq
+    t_s: tuple[float, ...] | None = (1.0,) * (nq or 1)
     if "settling_time" in d:
         ts = d["settling_time"]
         if isinstance(ts.value, list):
-            if len(ts.value) != nq:
+            if nq is not None and len(ts.value) != nq:
                 r.error(ts, "controller.settling_time",
                         f"expected one value or {nq} (one per actuated joint), got {len(ts.value)}",
                         f"write settling_time: 1.0 or a list of {nq} values")
@@ -587,7 +610,7 @@ def _controller(r: FieldReader, node: Node | None, nq: int) -> Controller | None
         else:
             v = r.number(ts, "controller.settling_time", minimum=0.0, strict_min=True,
                          example="1.0")
-            t_s = None if v is None else (v,) * nq
+            t_s = None if v is None else (v,) * (nq or 1)
     threshold: float | None = 0.02
     if "threshold" in d:
         threshold = r.number(d["threshold"], "controller.threshold", minimum=0.0,
@@ -599,7 +622,7 @@ def _controller(r: FieldReader, node: Node | None, nq: int) -> Controller | None
             threshold = None
     if t_s is None or threshold is None:
         return None
-    if not _gains_finite(r, d.get("settling_time"), t_s, threshold):
+    if not _gains_finite(r, d.get("settling_time"), t_s, threshold) or nq is None:
         return None
     return Controller(t_s, threshold)
 
@@ -649,7 +672,7 @@ def _check_inertia_carried(r: FieldReader, desc: RobotDescription, raw: list[_Ra
 
 
 def _uncertainty(r: FieldReader, node: Node, pos: tuple[int, int], links: list[Link],
-                 joints: list[Joint]) -> Uncertainty | None:
+                 actuated: list[str]) -> Uncertainty | None:
     """``uncertainty:``, what the model may get wrong (the robust law's bound)::
 
         uncertainty:
@@ -660,7 +683,8 @@ def _uncertainty(r: FieldReader, node: Node, pos: tuple[int, int], links: list[L
 
     A link's mass (and its inertia with it) may be off by a fraction below 1, or by an
     absolute mass below its own; None (every problem reported) when anything is wrong.
-    ``pos``: where the key is, for problems found at build time.
+    ``pos``: where the key is, for problems found at build time; ``actuated``: the names
+    of the joints that are not fixed.
     """
     example = "{links: {forearm: {mass: 0.2}}}"
     if not r.mapping(node, "uncertainty", {"links": False, "joints": False, "payload": False,
@@ -683,7 +707,6 @@ def _uncertainty(r: FieldReader, node: Node, pos: tuple[int, int], links: list[L
         ok &= not _unread(d["links"])
     joint_items: list[JointUncertainty] = []
     if "joints" in d:
-        actuated = [j.name for j in joints if j.type != "fixed"]
         for name, where, item in _named(r, d["joints"], "uncertainty.joints", "actuated joint",
                                         actuated, {"viscous": False, "coulomb": False},
                                         "{elbow: {viscous: 0.05}}",
@@ -730,7 +753,7 @@ def _named(r: FieldReader, node: Node, where: str, kind: str, known: list[str],
             close = difflib.get_close_matches(name, known, n=1)
             r.error(node.key_pos[name], place, f"no {kind} named {name!r}",
                     f"did you mean {close[0]!r}?" if close else
-                    f"write one of {', '.join(known) or '(none)'}")
+                    f"write one of {', '.join(known) or '(none)'}", path=item.path)
             continue
         if r.mapping(item, place, keys, item_example) and all(
                 k in item.value for k, required in keys.items() if required):

@@ -35,6 +35,7 @@ import json
 import math
 from collections.abc import Callable
 
+from .errors import Problem
 from .nodes import FieldReader, Node, compose_document
 from .robot import WORLD, RobotDescription
 from .validation import describe_nodes
@@ -99,12 +100,14 @@ def to_yaml(desc: RobotDescription, header: str = "") -> str:
 
 
 def parse_description(text: str, path: str = "<string>", *, strict: bool = False,
-                      merge: Callable[[Node], None] | None = None) -> RobotDescription:
+                      merge: Callable[[Node], list[Problem]] | None = None
+                      ) -> RobotDescription:
     """Validate description ``text``; ``path`` is used in messages only; ``merge``
-    (see :func:`overlay_merger`) changes the node tree before it is validated."""
+    (see :func:`overlay_merger`) changes the node tree before it is validated, and its
+    problems are reported with the description's."""
     reader = FieldReader(path)
     root = compose_document(text, path, reader, "write a robot description, see "
                                                 "examples/pendulum.yaml")
     if merge is not None:
-        merge(root)
+        reader.problems += merge(root)
     return describe_nodes(reader, root, path, strict)

@@ -10,6 +10,10 @@ Each ``# expect:`` text must occur in stderr, so the line, column and field path
 are tested, not just the wording; every error line must contain one of them, so
 no unexpected or duplicate message goes unnoticed. Paths are printed relative to
 the working directory, so every command runs from the repository root.
+
+``tests/bad_overlay/*.yaml`` are overlays with several kinds of problem, checked the
+same way (``check DESCRIPTION --overlay FIXTURE``), the description named by their
+``# on:`` line: every problem in one run, not one kind per run.
 """
 from __future__ import annotations
 
@@ -74,6 +78,12 @@ def test_check_reports_every_expected_problem(path: Path,
     assert time.perf_counter() - start < HANG_GUARD_S  # a hang guard, not a benchmark
 
     assert code == 2, err
+    _check_errors(err, expects, rel)
+
+
+def _check_errors(err: str, expects: list[str], rel: str) -> None:
+    """Every ``expects`` text in ``err``; every error line one of them, in ``rel``,
+    ``path:line:col: field: problem``, sorted by line."""
     for text in expects:
         assert text in err, f"missing {text!r} in:\n{err}"
     assert "Traceback" not in err
@@ -87,6 +97,54 @@ def test_check_reports_every_expected_problem(path: Path,
     positions = [tuple(int(g) for g in ERROR_LINE.match(line).group("line", "col"))
                  for line in errors]
     assert positions == sorted(positions), "problems are not sorted by line"
+
+
+BAD_OVERLAY = Path("tests/bad_overlay")
+OVERLAY_FIXTURES = sorted((ROOT / BAD_OVERLAY).glob("*.yaml"))
+
+
+def _overlay_target(path: Path) -> str:
+    """The description a ``tests/bad_overlay`` fixture's ``# on:`` line names: a path
+    from the repository root, or ``example-robot-data:REL`` (skipped without it)."""
+    text = path.read_text()
+    (on,) = [line[len("# on:"):].strip() for line in text.splitlines() if line.startswith("# on:")]
+    if not on.startswith("example-robot-data:"):
+        return on
+    import importlib.metadata
+
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError:
+        pytest.skip("example-robot-data is not installed")
+    target = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots"))) / \
+        on.split(":", 1)[1]
+    if not target.is_file():
+        pytest.skip(f"example-robot-data has no {on}")
+    return str(target)
+
+
+def test_there_are_overlay_fixtures() -> None:
+    assert len(OVERLAY_FIXTURES) >= 4
+
+
+@pytest.mark.parametrize("path", OVERLAY_FIXTURES, ids=lambda p: p.stem)
+def test_an_overlay_reports_every_problem_at_once(path: Path, tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    """``tests/bad_overlay/*.yaml``: overlays with several kinds of problem (unknown
+    keys and joints, bad values, settling times), each fixture on the description its
+    ``# on:`` line names; one run of ``check --overlay`` prints every problem, one line
+    each in the overlay, sorted by line, and build writes nothing."""
+    expects, _ = header(path)
+    assert expects, f"{path.name} has no '# expect:' line"
+    rel, target = str(BAD_OVERLAY / path.name), _overlay_target(path)
+    code, err = run(capsys, "check", target, "--overlay", rel)
+    assert code == 2, err
+    _check_errors(err, expects, rel)
+    out = tmp_path / "out"
+    code, err = run(capsys, "build", target, "--overlay", rel, "-o", str(out), "-q")
+    assert code == 2, err
+    _check_errors(err, expects, rel)
+    assert list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.parametrize("path", FIXTURES, ids=lambda p: p.stem)
