@@ -36,7 +36,7 @@ from .emit import (
     versions,
     write_files,
 )
-from .errors import UsageError
+from .errors import DescriptionError, Problem, UsageError
 from .kernels import KernelSet, lagrangian_kernels, missing, recursive_kernels, select
 from .loader import load_description
 from .progress import Progress
@@ -451,7 +451,24 @@ def reuse_options(path: str | Path, out_dir: str | Path | None, given: dict[str,
             notes.append(f"rebuild   {out}: {flag} {_shown(value)} differs from the build's "
                          f"{_shown(recorded[key])}")
         options[key] = value
+    if given.get("overlay") is None and recorded is not None and out is not None:
+        _check_recorded_overlay(path, out, options["overlay"])
     return out, options, notes
+
+
+def _check_recorded_overlay(path: str | Path, out: Path, overlay: str | None) -> None:
+    """Refuse an overlay that the build in ``out`` recorded (and that is now reused) but
+    that cannot be read any more, saying where the path came from and how to go on."""
+    if overlay is None or (os.path.isfile(overlay) and os.access(overlay, os.R_OK)):
+        return
+    shown = os.path.relpath(overlay) if not os.path.isabs(overlay) else overlay
+    why = "no such file" if not os.path.exists(overlay) else "not a readable file"
+    raise DescriptionError([Problem(
+        shown, 1, 1, "(file)",
+        f"cannot read ({why}): this overlay was recorded by the build in "
+        f"{out / MANIFEST} and is reused with its other options",
+        f"pass --overlay with its new path, or rebuild without it: ctcgen build {path} "
+        f"-o {out}")])
 
 
 def _differs(a: Any, b: Any) -> bool:

@@ -167,6 +167,36 @@ def test_verify_and_simulate_reuse_the_build_options(tmp_path: Path,
                                                                          [0.3])
 
 
+def test_a_deleted_recorded_overlay_says_where_it_was_recorded(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """verify and simulate reuse the overlay a build recorded: once it is deleted, the
+    message names the build's manifest as the path's origin and the two ways on (the
+    new path with --overlay, or a build without it), which both work."""
+    monkeypatch.chdir(tmp_path)
+    shutil.copy(ROOT / "examples" / "double_pendulum.yaml", "dp.yaml")
+    write(tmp_path, "ov.yaml", "controller: {settling_time: 0.7}\n")
+    assert main(["build", "dp.yaml", "--overlay", "ov.yaml", "-o", "out", "--no-compile",
+                 "-q"]) == 0
+    Path("ov.yaml").rename("moved.yaml")
+    want = (f"{tmp_path / 'ov.yaml'}:1:1: (file): cannot read (no such file): this overlay was "
+            f"recorded by the build in {Path('out') / 'manifest.json'} and is reused with its "
+            "other options; pass --overlay with its new path, or rebuild without it: "
+            "ctcgen build dp.yaml -o out")
+    for command in (["verify", "dp.yaml", "-o", "out", "-n", "5"],
+                    ["simulate", "dp.yaml", "-o", "out"]):
+        capsys.readouterr()
+        assert main(command) == 2
+        assert capsys.readouterr().err.splitlines() == [want]
+    _, opts, _ = ctcgen.pipeline.reuse_options("dp.yaml", "out", {"overlay": "moved.yaml"})
+    assert opts["overlay"] == "moved.yaml"  # the new path: accepted
+    assert load_description("dp.yaml", overlay=opts["overlay"]).controller.settling_time == \
+        (0.7, 0.7)
+    assert main(["build", "dp.yaml", "-o", "out", "--no-compile", "-q"]) == 0  # without it
+    _, opts, _ = ctcgen.pipeline.reuse_options("dp.yaml", "out", {})
+    assert opts["overlay"] is None
+
+
 def test_simulate_finds_the_default_folder_of_a_build(tmp_path: Path,
                                                       monkeypatch: pytest.MonkeyPatch,
                                                       capsys: pytest.CaptureFixture[str]) -> None:
