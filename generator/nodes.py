@@ -152,7 +152,9 @@ class FieldReader:
             return None
         text = node.value.strip()
         if text.lower() in {"nan", ".nan", "inf", ".inf", "-inf", "-.inf", "+inf", "+.inf"}:
-            self.error(node, where, *number_problem(math.nan, text, example=example))
+            found = number_problem(math.nan, text, example=example)
+            assert found is not None
+            self.error(node, where, *found)
             return None
         try:
             value = evaluate(text)

@@ -452,7 +452,8 @@ def reuse_options(path: str | Path, out_dir: str | Path | None, given: dict[str,
                          f"{_shown(recorded[key])}")
         options[key] = value
     if given.get("overlay") is None and recorded is not None and out is not None:
-        _check_recorded_overlay(path, out, options["overlay"])
+        overlay = options["overlay"]
+        _check_recorded_overlay(path, out, str(overlay) if overlay is not None else None)
     return out, options, notes
 
 

@@ -124,8 +124,8 @@ def _build(r: FieldReader, root: Node, path: str, strict: bool) -> RobotDescript
     if "uncertainty" in doc and links is not None and actuated is not None:
         uncertainty = _uncertainty(r, doc["uncertainty"], root.key_pos["uncertainty"], links,
                                    actuated)
-    if name is None or links is None or tree is None or controller is None or \
-            ("uncertainty" in doc and uncertainty is None):
+    if name is None or links is None or joints_raw is None or tree is None or \
+            controller is None or ("uncertainty" in doc and uncertainty is None):
         return None
     ordered, root_name = tree
     desc = RobotDescription(name=name, source=path, gravity=gravity, links=tuple(links),
@@ -306,7 +306,7 @@ def payload_problem(mass: float, com: tuple[float, ...] | np.ndarray,
     (finite, mass >= 0) and of :func:`check_inertia`, the triangle inequality included
     (``Kernel.add_payload``; the C ``NAME_params_add_payload`` applies the same rules
     within a tolerance at least as wide)."""
-    values = [("mass", float(mass), 0.0, "1.0")]
+    values: list[tuple[str, float, float | None, str]] = [("mass", float(mass), 0.0, "1.0")]
     values += [(f"com[{i}]", float(v), None, "0.0") for i, v in enumerate(com)]
     values += [(f"inertia[{i}]", float(v), None, "0.01") for i, v in enumerate(inertia)]
     for field, value, minimum, example in values:

@@ -427,8 +427,7 @@ NOT_A_BODY = [
 ]
 
 
-@pytest.fixture(scope="module")
-def twodof(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Any]:
+def _twodof_urdf() -> Path:
     import importlib.metadata
 
     try:
@@ -438,14 +437,27 @@ def twodof(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Any]:
     urdf = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots"))) / TWODOF
     if not urdf.is_file():
         pytest.skip(f"example-robot-data has no {TWODOF}")
+    return urdf
+
+
+@pytest.fixture(scope="module")
+def twodof(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Any]:
+    urdf = _twodof_urdf()
     return urdf, _build(urdf, tmp_path_factory.mktemp("twodof") / "out", params="runtime")
 
 
+@pytest.fixture(scope="module")
+def twodof_float(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Any]:
+    urdf = _twodof_urdf()
+    return urdf, _build(urdf, tmp_path_factory.mktemp("twodof_float") / "out",
+                        params="runtime", precision="float")
+
+
 def _c_add_payload(rt: Any, body: int, mass: float, com: Any, inertia: Any) -> int:
-    ffi = rt._ffi
+    ffi, real = rt._ffi, "float" if rt.dtype == np.float32 else "double"
     return int(getattr(rt._lib, f"{rt.name}_params_add_payload")(
-        rt._p_struct, body, mass, ffi.new("double[3]", [float(x) for x in com]),
-        ffi.new("double[6]", [float(x) for x in inertia])))
+        rt._p_struct, body, mass, ffi.new(f"{real}[3]", [float(x) for x in com]),
+        ffi.new(f"{real}[6]", [float(x) for x in inertia])))
 
 
 @pytest.mark.parametrize("case", NOT_A_BODY, ids=lambda c: c[3].split(":")[0])
@@ -484,12 +496,16 @@ def test_payload_messages_are_the_descriptions(twodof: tuple[Path, Any],
         assert str(python.value) == f"add_payload: inertia: {problem.problem}; {problem.fix}"
 
 
-def test_c_refuses_exactly_the_inertias_no_body_has(twodof: tuple[Path, Any]) -> None:
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_c_refuses_exactly_the_inertias_no_body_has(precision: str,
+                                                    request: pytest.FixtureRequest) -> None:
     """Random symmetric tensors (half of them physical): NAME_params_add_payload accepts
     those whose principal moments (numpy's eigvalsh, an independent test) are >= 0 and
-    meet the triangle inequalities, refuses the others; boundary cases (a rod, a thin
-    disc, a point mass, rotated) are accepted; M stays positive definite."""
-    _, rt = twodof
+    meet the triangle inequalities, refuses the others (away from the boundary by more
+    than the tolerance: 1e-9 relative in double, 1e-4 in float); boundary cases (a rod,
+    a thin disc, a point mass, rotated) are accepted; M stays positive definite."""
+    _, rt = request.getfixturevalue("twodof" if precision == "double" else "twodof_float")
+    boundary = 1e-9 if precision == "double" else 1e-4
     rng = np.random.default_rng(23)
     q = rng.uniform(-1, 1, size=(8, rt.nq))
     verdicts: list[bool] = []
@@ -504,8 +520,8 @@ def test_c_refuses_exactly_the_inertias_no_body_has(twodof: tuple[Path, Any]) ->
             inertia = (T[0, 0], T[1, 1], T[2, 2], T[0, 1], T[0, 2], T[1, 2])
             e = np.sort(moments)
             physical = e[0] >= 0 and e[0] + e[1] >= e[2]
-            margin = abs(e[0] + e[1] - e[2]) / e[2]
-            if margin < 1e-9:
+            margin = min(abs(e[0] + e[1] - e[2]), abs(e[0])) / np.max(np.abs(e))
+            if margin < boundary:
                 continue  # too close to the boundary for either test to be exact
             before = rt.params.copy()
             rc = _c_add_payload(rt, trial % rt.nq, 0.3, (0.01, -0.02, 0.03), inertia)
@@ -520,7 +536,7 @@ def test_c_refuses_exactly_the_inertias_no_body_has(twodof: tuple[Path, Any]) ->
                 inertia = (T[0, 0], T[1, 1], T[2, 2], T[0, 1], T[0, 2], T[1, 2])
                 assert _c_add_payload(rt, 0, 0.3, (0, 0, 0), inertia) == 0, moments
                 rt.add_payload(1, 0.3, (0, 0, 0), inertia)  # Python accepts them too
-        for x in q:
-            assert np.linalg.eigvalsh(rt.mass_matrix(x))[0] > 0
+        for x in q.astype(rt.dtype):
+            assert np.linalg.eigvalsh(rt.mass_matrix(x).astype(float))[0] > 0
     finally:
         rt.params_default()
