@@ -376,13 +376,15 @@ def _compile(stage: Path, manifest: dict[str, Any], files: dict[str, str], opera
 
 
 def build_kernel(desc: RobotDescription, out_dir: str | Path, *,
-                 precision: str = "double", params: str = "literal") -> Kernel:
+                 precision: str = "double", params: str = "literal",
+                 progress: Progress | None = None) -> Kernel:
     """Build ``desc`` into ``out_dir`` (left alone when up to date, as by
     :func:`build_description`) and load its kernel: how a stage above the pipeline
-    (the plant models of ``ctcgen simulate``) gets a kernel of a description it made."""
+    (the plant models of ``ctcgen simulate``) gets a kernel of a description it made.
+    ``progress``: the build's stages on stderr (default: silent)."""
     from ctcgen.bindings.kernel import load_kernel
 
-    build_description(desc, out_dir, precision=precision, params=params)
+    build_description(desc, out_dir, precision=precision, params=params, progress=progress)
     return load_kernel(out_dir)
 
 

@@ -57,8 +57,10 @@ class Progress:
             print(f"  {text}", file=self.stream, flush=True)
 
     @contextmanager
-    def ticking(self, what: str, every: float = 30.0) -> Iterator[None]:
-        """While the block runs, ``what: 30 s so far`` every ``every`` seconds."""
+    def ticking(self, what: str, every: float = 30.0,
+                first: float | None = None) -> Iterator[None]:
+        """While the block runs, ``what: 30 s so far`` every ``every`` seconds (the first
+        time after ``first`` seconds, default ``every``)."""
         if self.quiet:
             yield
             return
@@ -66,8 +68,10 @@ class Progress:
         start = time.perf_counter()
 
         def tick() -> None:
-            while not done.wait(every):
+            wait = every if first is None else first
+            while not done.wait(wait):
                 self.step(f"{what}: {time.perf_counter() - start:.0f} s so far")
+                wait = every
 
         thread = threading.Thread(target=tick, daemon=True)
         thread.start()

@@ -19,6 +19,7 @@ from .control import Gains, Robust, UltimateBound, ultimate_bound
 from .errors import CtcgenError, SimulationDiverged
 from .files import atomic_write
 from .loader import load_description
+from .progress import Progress
 from .rates import damping as damping_of
 from .robot import RobotDescription
 from .scenario import Scenario, default_scenario, load_scenario, plant_description
@@ -147,7 +148,8 @@ def simulate(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str] | N
         The controller's description; needed for plant overrides (default: the
         scenario's ``robot``, else the source recorded in the kernel's manifest).
     progress : bool
-        Show a progress bar on stderr when the run takes more than a second.
+        Report on stderr what takes more than a second: the build of a differing plant
+        (its stages), and a progress bar while the run takes more than a second.
     plant_dir : path, optional
         Where to build a differing plant (default: next to the kernel's folder).
     law : str, optional
@@ -176,12 +178,14 @@ def simulate(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str] | N
         scenario = load_scenario(scenario, desc)  # type: ignore[arg-type]
     assert isinstance(scenario, Scenario)
     if (law or scenario.law) == "adaptive":  # its own loop, with the estimates
-        return simulate_adaptive(kernel, scenario, description=desc, plant_dir=plant_dir)
+        return simulate_adaptive(kernel, scenario, description=desc, plant_dir=plant_dir,
+                                 progress=progress)
     plant = None
     if not scenario.plant.is_model:
         if desc is None:
             _need_description(kernel)
-        plant = build_plant(desc, scenario, kernel, plant_dir)  # type: ignore[arg-type]
+        plant = build_plant(desc, scenario, kernel, plant_dir,  # type: ignore[arg-type]
+                            progress=Progress(quiet=not progress))
 
     nq = kernel.nq
     # the integrator of "auto", and the divergence diagnosis, read the simulated plant
@@ -292,11 +296,15 @@ class AdaptiveResult(SimulationResult):
     """A run of the adaptive law: a :class:`SimulationResult` plus the estimates of the
     base parameters, ``pi_hat`` (n+1, nb), their names ``base_names``, and the simulated
     plant's base parameters ``pi_plant`` (nb,) (the model's base map applied to the
-    plant's pi; None when the plant's description is not known)."""
+    plant's pi; None when the plant's description is not known). ``sensitivity`` (nb,)
+    is the build's g_b (``manifest.json`` ``adaptive.sensitivity``: the mean squared
+    effort per unit of pi_b, :mod:`ctcgen.adaptive`), which :func:`estimate_scale` reads;
+    None where the build has none."""
 
     pi_hat: np.ndarray | None = None
     base_names: tuple[str, ...] = ()
     pi_plant: np.ndarray | None = None
+    sensitivity: np.ndarray | None = None
 
     def summary_lines(self) -> list[str]:
         return summary_lines(self) + estimate_lines(self)
@@ -306,7 +314,8 @@ def simulate_adaptive(kernel_or_dir: Any,
                       scenario: Scenario | str | os.PathLike[str] | None = None, *,
                       description: RobotDescription | str | os.PathLike[str] | None = None,
                       adaptive: Any = None, pi_hat0: Any = None,
-                      plant_dir: str | os.PathLike[str] | None = None) -> AdaptiveResult:
+                      plant_dir: str | os.PathLike[str] | None = None,
+                      progress: bool = False) -> AdaptiveResult:
     """Run ``scenario`` with the Slotine-Li adaptive law in the generated C loop
     (``NAME_simulate_adaptive``); arguments as :func:`simulate`.
 
@@ -315,7 +324,8 @@ def simulate_adaptive(kernel_or_dir: Any,
     times and ``controller: {adaptation: ...}``); ``pi_hat0`` (nb,): the initial
     estimates (default: the model's base parameters, ``NAME_DEFAULT_BASE_PARAMS``). In
     continuous control with RK4 the estimates are integrated with the state; otherwise
-    they are updated at each control update (see the C function)."""
+    they are updated at each control update (see the C function). ``progress``: the
+    plant's build and, after a second, how long the run has taken, on stderr."""
     from ctcgen.bindings.kernel import Kernel, KernelError, load_kernel
 
     from .control import Gains
@@ -333,10 +343,12 @@ def simulate_adaptive(kernel_or_dir: Any,
     plant = None
     base = kernel.base_parameters
     pi_plant = None if base is None else base.to_base(kernel.default_params)
+    report = Progress(quiet=not progress)
     if not scenario.plant.is_model:
         if desc is None:
             _need_description(kernel)
-        plant = build_plant(desc, scenario, kernel, plant_dir)  # type: ignore[arg-type]
+        plant = build_plant(desc, scenario, kernel, plant_dir,  # type: ignore[arg-type]
+                            progress=report)
         pi_plant = None if base is None else base.to_base(plant.default_params)
     simulated = plant if plant is not None else kernel
     plant_damping = damping_of(simulated.manifest, simulated.mass_matrix)
@@ -352,11 +364,15 @@ def simulate_adaptive(kernel_or_dir: Any,
     start = time.perf_counter()
     lam = np.asarray(adaptive.lam, dtype=float)
     try:
-        t, q, qd, u, pi_hat = kernel.simulate_adaptive(
-            adaptive, np.array(scenario.q0, dtype=float), np.array(scenario.qd0, dtype=float),
-            p0, q_ref, qd_ref, qdd_ref, dist, dt=scenario.dt,
-            control_every=scenario.control_every, integrator=scenario.integrator,
-            saturate=scenario.saturation, plant=plant)
+        # one C call (pi_hat is part of the state): no bar, a line every few seconds
+        with report.ticking(
+                f"simulate: adaptive law, {scenario.n_steps} steps", every=10.0,
+                first=PROGRESS_AFTER):
+            t, q, qd, u, pi_hat = kernel.simulate_adaptive(
+                adaptive, np.array(scenario.q0, dtype=float),
+                np.array(scenario.qd0, dtype=float), p0, q_ref, qd_ref, qdd_ref, dist,
+                dt=scenario.dt, control_every=scenario.control_every,
+                integrator=scenario.integrator, saturate=scenario.saturation, plant=plant)
     except KernelError as exc:
         if exc.code in (DIVERGED, SINGULAR) and exc.samples is not None:
             # the error loop of the adaptive law is critically damped at lam: the plain
@@ -366,10 +382,12 @@ def simulate_adaptive(kernel_or_dir: Any,
         raise
     wall = time.perf_counter() - start
     qdd = plant_acceleration(simulated.forward_dynamics, q, qd, u + dist)
+    g = (kernel.manifest.get("adaptive") or {}).get("sensitivity")
     result = AdaptiveResult(t, q, qd, u, q_ref, qd_ref, qdd_ref, dist, kernel.joint_names,
                             scenario, wall_time=wall, qdd=qdd, law="adaptive", pi_hat=pi_hat,
                             base_names=() if base is None else base.base_names,
-                            pi_plant=pi_plant)
+                            pi_plant=pi_plant,
+                            sensitivity=None if g is None else np.asarray(g, dtype=float))
     return _with_summary(result, _with_settling_time(kernel.manifest, scenario))  # type: ignore[return-value]
 
 
@@ -393,61 +411,130 @@ def estimate_lines(result: AdaptiveResult) -> list[str]:
             f"{np.max(e0):.3g} at the start, {e1[k]:.3g} at the end ({name})"]
 
 
-#: Relative estimate errors are taken over |pi_plant| + this fraction of its largest
-#: entry (a base parameter that is 0 in the plant is then measured on the others' scale).
+#: The floor of :func:`estimate_scale`: a base parameter is measured on at least the
+#: magnitude at which its effect on the efforts is this fraction of the largest
+#: parameter's (so that one that is 0, or roundoff, is measured on the others' scale).
 ESTIMATE_FLOOR = 1e-2
 
 
+def estimate_scale(reference: np.ndarray, sensitivity: np.ndarray | None = None
+                   ) -> np.ndarray:
+    """(nb,) the magnitude each base parameter's estimate is measured on:
+    ``max(|pi_b|, floor_b)`` with ``pi`` = ``reference`` (the plant's base parameters,
+    else the initial estimates).
+
+    The floor is physical: with g_b = ``sensitivity`` (the mean squared effort per unit
+    of pi_b over the joint range, divided by the joints' inertia: the manifest's
+    ``adaptive.sensitivity``), sqrt(g_b) |pi_b| is the size of parameter b's effect on
+    the efforts, in the same unit for every parameter (pi_b are in kg, kg m, kg m^2,
+    N m s/rad, ...: their magnitudes are not comparable, their effects are). floor_b is
+    the value whose effect is ESTIMATE_FLOOR x the largest effect, ``ESTIMATE_FLOOR max_c
+    (sqrt(g_c) |pi_c|) / sqrt(g_b)``. Without a sensitivity (or where g_b is 0) it is
+    ESTIMATE_FLOOR x the largest |pi_c|. A value of roundoff size (1e-19 from the base
+    map) is then measured on this floor, not on itself."""
+    ref = np.abs(np.asarray(reference, dtype=float))
+    tiny = np.finfo(float).tiny
+    plain = ESTIMATE_FLOOR * max(float(np.max(ref, initial=0.0)), tiny)
+    floor = np.full(ref.shape, plain)
+    if sensitivity is not None:
+        root = np.sqrt(np.maximum(np.asarray(sensitivity, dtype=float), 0.0))
+        effect = float(np.max(root * ref, initial=0.0))
+        live = root > 0
+        if effect > 0:
+            floor[live] = ESTIMATE_FLOOR * effect / root[live]
+    return np.maximum(ref, floor)
+
+
 def estimate_errors(result: AdaptiveResult) -> np.ndarray:
-    """(n+1, nb): |pi_hat - pi_plant| / (|pi_plant| + ESTIMATE_FLOOR max |pi_plant|)."""
+    """(n+1, nb): |pi_hat - pi_plant| / :func:`estimate_scale` (of pi_plant and the
+    result's sensitivity)."""
     if result.pi_hat is None or result.pi_plant is None:
         raise ValueError("estimate_errors: the result has no estimates or no plant parameters")
-    floor = ESTIMATE_FLOOR * max(float(np.max(np.abs(result.pi_plant))), np.finfo(float).tiny)
-    return np.abs(result.pi_hat - result.pi_plant) / (np.abs(result.pi_plant) + floor)
+    return np.abs(result.pi_hat - result.pi_plant) / estimate_scale(result.pi_plant,
+                                                                    result.sensitivity)
+
+
+def estimate_changes(result: AdaptiveResult) -> np.ndarray:
+    """(n+1, nb): (pi_hat - pi_hat(0)) / :func:`estimate_scale` (of pi_plant where it
+    is known, else of pi_hat(0)): how far each estimate moved, on its own scale."""
+    if result.pi_hat is None:
+        raise ValueError("estimate_changes: the result has no estimates")
+    ref = result.pi_plant if result.pi_plant is not None else result.pi_hat[0]
+    return (result.pi_hat - result.pi_hat[0]) / estimate_scale(ref, result.sensitivity)
 
 
 def estimates_figure(result: AdaptiveResult, title: str = "") -> Any:
-    """The estimates of an adaptive run as a matplotlib Figure: the estimates, each
-    relative to its start (pi_hat / |pi_hat(0)|, or pi_hat itself where that is 0), and,
-    when the plant is known, each relative error :func:`estimate_errors` on a log scale.
-    Axes labels ``estimates`` and ``estimate errors``; a line per base parameter, labelled
-    with its name (the legend lists at most :data:`ESTIMATE_LEGEND` of them)."""
+    """The estimates of an adaptive run as a matplotlib Figure, each on its own scale
+    (:func:`estimate_scale`): how far each moved, :func:`estimate_changes`, and, when the
+    plant is known, each relative error :func:`estimate_errors` on a log scale. Axes
+    labels ``estimates`` and ``estimate errors``.
+
+    Up to :data:`ESTIMATE_LEGEND` base parameters: a line each, labelled with its name.
+    Beyond, each panel shows the spread over all of them (gids ``range``: min to max,
+    ``band``: the 10th to the 90th percentile, and the ``median`` line) and the
+    :data:`ESTIMATE_NAMED` parameters largest at the end as lines labelled with their
+    names (the largest change, or the largest error)."""
     if result.pi_hat is None:
         raise ValueError("estimates_figure() needs the result of simulate_adaptive")
     Figure = _figure_class()
     rows = 1 if result.pi_plant is None else 2
     fig = Figure(figsize=(8.0, 2.6 * rows + 1.0), dpi=PLOT_DPI)
     axes = [fig.add_subplot(rows, 1, r + 1) for r in range(rows)]
-    t, ph = result.t, result.pi_hat
-    names = result.base_names or tuple(f"b{k}" for k in range(ph.shape[1]))
-    start = np.abs(ph[0])
-    norm = np.where(start > 0, start, 1.0)
+    t = result.t
+    nb = result.pi_hat.shape[1]
+    names = result.base_names or tuple(f"b{k}" for k in range(nb))
+    many = nb > ESTIMATE_LEGEND
+
+    def panel(ax: Any, values: np.ndarray, log: bool) -> None:
+        if log:
+            ax.set_yscale("log")
+            values = np.maximum(values, ESTIMATE_PLOT_FLOOR)
+        if not many:
+            for k, name in enumerate(names):
+                ax.plot(t, values[:, k], lw=1.0, label=name)
+            return
+        lo, p10, med, p90, hi = np.percentile(values, [0, 10, 50, 90, 100], axis=1)
+        ax.fill_between(t, lo, hi, color="C0", alpha=0.12, lw=0, gid="range",
+                        label=f"all {nb}: min to max")
+        ax.fill_between(t, p10, p90, color="C0", alpha=0.3, lw=0, gid="band",
+                        label="10th to 90th percentile")
+        ax.plot(t, med, color="C0", lw=1.4, label="median", gid="median")
+        worst = np.argsort(-np.abs(values[-1]), kind="stable")[:ESTIMATE_NAMED]
+        for c, k in enumerate(worst):
+            ax.plot(t, values[:, k], lw=1.0, color=f"C{c + 1}", label=names[k])
+        ax.legend(fontsize=7, ncols=2, loc="best", frameon=False)
+
     ax = axes[0]
     ax.set_label("estimates")
-    for k, name in enumerate(names):
-        ax.plot(t, ph[:, k] / norm[k], lw=1.0, label=name)
-    ax.set_ylabel("pi_hat / |pi_hat(0)|")
+    panel(ax, estimate_changes(result), log=False)
+    ax.set_ylabel("(pi_hat - pi_hat(0)) / scale", fontsize=9)
     ax.grid(True, color="0.92", lw=0.6)
     if rows == 2:
         ax_e = axes[1]
         ax_e.set_label("estimate errors")
-        err = estimate_errors(result)
-        for k, name in enumerate(names):
-            ax_e.semilogy(t, np.maximum(err[:, k], 1e-16), lw=1.0, label=name)
-        ax_e.set_ylabel("|pi_hat - pi_plant| (relative)")
+        panel(ax_e, estimate_errors(result), log=True)
+        ax_e.set_ylabel("|pi_hat - pi_plant| / scale", fontsize=9)
         ax_e.grid(True, color="0.92", lw=0.6)
     axes[-1].set_xlabel("time [s]")
     for a in axes:
         a.set_xlim(t[0], t[-1])
-    if len(names) <= ESTIMATE_LEGEND:
-        axes[0].legend(fontsize=7, ncols=min(4, len(names)), loc="best", frameon=False)
-    fig.suptitle(title or f"adaptive law: estimates of the {len(names)} base parameters",
+    if not many:
+        axes[0].legend(fontsize=7, ncols=min(4, nb), loc="best", frameon=False)
+    what = "largest at the end named" if many else "each"
+    fig.suptitle(title or f"adaptive law: estimates of the {nb} base parameters",
                  fontsize=11)
+    fig.text(0.5, 0.925, f"scale: max(|pi_b|, the value whose effect on the efforts is "
+             f"{ESTIMATE_FLOOR:g} x the largest parameter's); {what}", ha="center",
+             fontsize=7, color="0.35")
     return fig
 
 
-#: :func:`estimates_figure` names the parameters in a legend up to this many.
+#: :func:`estimates_figure` names the parameters in a legend up to this many; beyond, it
+#: draws their spread and names the ESTIMATE_NAMED largest at the end.
 ESTIMATE_LEGEND = 16
+ESTIMATE_NAMED = 5
+#: The error panel's log scale starts here (an error crossing zero would dive to 1e-16).
+ESTIMATE_PLOT_FLOOR = 1e-6
 
 
 def plot_estimates(result: AdaptiveResult, path: str | os.PathLike[str], title: str = "") -> None:
@@ -580,15 +667,19 @@ def _description(kernel: Any, scenario: Any, description: Any) -> RobotDescripti
 
 
 def build_plant(desc: RobotDescription, scenario: Scenario, kernel: Any,
-                plant_dir: str | os.PathLike[str] | None = None) -> Any:
-    """Build (once, cached by content) the kernel of the scenario's plant."""
+                plant_dir: str | os.PathLike[str] | None = None,
+                progress: Progress | None = None) -> Any:
+    """Build (once, cached by content) the kernel of the scenario's plant; ``progress``
+    reports where and the build's stages (a first build takes as long as the model's)."""
     from .pipeline import build_kernel
 
+    progress = progress or Progress(quiet=True)
     other = load_description(scenario.plant.description) if scenario.plant.description else None
     pdesc = plant_description(desc, scenario.plant, other)
     base = Path(plant_dir) if plant_dir else Path(kernel.out_dir).resolve().parent / ".plants"
     out = base / f"{pdesc.name}-{pdesc.sha256[:12]}"
-    return build_kernel(pdesc, out, precision=kernel.manifest["real"])
+    progress.say(f"plant     the scenario's plant differs from the model: its build in {out}")
+    return build_kernel(pdesc, out, precision=kernel.manifest["real"], progress=progress)
 
 
 # --------------------------------------------------------------------------- reference

@@ -49,6 +49,17 @@ feasible island below the first scanned T that is over them is not looked for.
 Every answer is the settling time of a simulation that was run, and the peaks
 reported are that simulation's.
 
+What the answer delivers: the settling time is a request (the gains kp = w0^2, kv = 2 w0
+of the continuous loop); the sampled loop need not achieve it. The answer's run is
+therefore measured as ``ctcgen simulate`` measures a run: per joint, the time each of its
+steps takes to enter and stay in the settling band (the longest over its steps), beside
+the requested T_s; and at the scenario's control rate the per-joint sampled-loop model of
+:mod:`ctcgen.rates` (stability, predicted drift) is evaluated at the answer. A joint whose
+measured settling time (or, without a step, whose predicted one) is off T_s by more than
+DRIFT_WARN (5 %), or whose sampled loop is unstable, is flagged in the table (``!``) and in
+a note that names the cause (the damping against the control period, or w0 T) and the
+fix: the rate cannot deliver that T_s, and shortening T_s does not make it settle sooner.
+
 Before any search, the reference itself is checked: with zero tracking error the law's
 effort is the inverse dynamics of (q_ref, qd_ref, qdd_ref) (gravity, friction and the
 feed-forward of the reference); where it exceeds a cap, no settling time follows the
@@ -71,6 +82,7 @@ from . import __version__
 from .errors import CtcgenError, UsageError
 from .files import atomic_write
 from .progress import Progress
+from .rates import DRIFT_WARN, SETTLE_HORIZON, RateReport
 from .robot import RobotDescription
 from .scenario import Scenario
 
@@ -147,6 +159,29 @@ class TuneResult:
     wall_time: float
     notes: tuple[str, ...] = ()
     curves: tuple[Curve, ...] = ()
+    #: Per joint, measured in the answer's run: the longest time its steps took to settle
+    #: into the band [s] (inf: a step that had not settled when its window ended; NaN: the
+    #: scenario has no step of that joint).
+    settled: np.ndarray | None = None
+    #: The per-joint sampled-loop model at the scenario's control rate, at the answer
+    #: (None: continuous control).
+    rates: RateReport | None = None
+
+    def delivered(self) -> tuple[bool | None, ...]:
+        """Per joint: does the loop achieve the settling time (measured within DRIFT_WARN
+        of T_s; without a step, the rate report's prediction; None: nothing tells)."""
+        out: list[bool | None] = []
+        for i, t_s in enumerate(self.settling_time):
+            rate = self.rates.joints[i] if self.rates is not None else None
+            if rate is not None and not rate.stable:
+                out.append(False)
+                continue
+            got = None if self.settled is None else float(self.settled[i])
+            if got is not None and not math.isnan(got):
+                out.append(bool(abs(got / float(t_s) - 1.0) <= DRIFT_WARN))
+            else:
+                out.append(None if rate is None else rate.ok)
+        return tuple(out)
 
     @property
     def cap(self) -> np.ndarray:
@@ -159,7 +194,13 @@ class TuneResult:
         out = [f"tune ({title}): the shortest settling times with |u| <= (1 - "
                f"{self.margin:g}) x the effort limit, to {self.tolerance * 1e3:g} ms; "
                f"{self.simulations} simulations in {self.wall_time:.2f} s"]
-        rows = [("joint", "T_s [s]", "peak |u|", "at t [s]", "limit", "binds")]
+        measured = self.settled is not None
+        if measured:
+            out.append("  T_s: the gains' settling time; settled: measured in the simulated "
+                       "loop (the longest step; ! where it is not T_s)")
+        rows = [("joint", "T_s [s]") + (("settled [s]",) if measured else ()) +
+                ("peak |u|", "at t [s]", "limit", "binds")]
+        delivered = self.delivered()
         for i, name in enumerate(self.joint_names):
             unit = self.effort_units[i]
             limit = "no limit" if not math.isfinite(self.effort_limit[i]) else \
@@ -172,19 +213,64 @@ class TuneResult:
                 binds = "(the floor)"
             else:
                 binds = "-"
-            rows.append((name, f"{self.settling_time[i]:.4f}",
+            settled: tuple[str, ...] = ()
+            if self.settled is not None:
+                got = float(self.settled[i])
+                cell = ("no step" if math.isnan(got) else "not settled" if math.isinf(got)
+                        else f"{got:.4f}")
+                settled = (cell + (" !" if delivered[i] is False else ""),)
+            rows.append((name, f"{self.settling_time[i]:.4f}", *settled,
                          f"{self.peak_effort[i]:.4g} {unit}", f"{self.peak_time[i]:.3f}",
                          limit, str(binds)))
         widths = [max(len(r[c]) for r in rows) for c in range(len(rows[0]))]
         for r in rows:
             out.append("  " + "  ".join(cell.ljust(w) for cell, w in zip(r, widths)).rstrip())
-        out += [f"note: {n}" for n in self.notes]
+        out += [f"note: {n}" for n in self.notes + self.rate_notes()]
         return out
+
+    def rate_notes(self) -> tuple[str, ...]:
+        """One note naming the joints whose settling time the loop does not deliver
+        (:meth:`delivered`): what was measured, the rate report's figures and the fix."""
+        delivered = self.delivered()
+        bad = [i for i, ok in enumerate(delivered) if ok is False]
+        if not bad:
+            return ()
+        rate = (f" at {self.rates.rate_hz:g} Hz" if self.rates is not None else "")
+        parts = []
+        for i in bad:
+            got = None if self.settled is None else float(self.settled[i])
+            what = ("" if got is None or math.isnan(got) else
+                    "not settled within its window" if math.isinf(got) else
+                    f"settles in {got:.4g} s")
+            r = self.rates.joints[i] if self.rates is not None else None
+            if r is not None:
+                model = ("unstable" if not r.stable else
+                         f"drift {100 * r.drift:+.0f} %" if r.drift is not None else
+                         f"not settled in {SETTLE_HORIZON:g} T_s")
+                what += (", " if what else "") + (f"predicted {model} in the worst case "
+                                                  f"(b T/m = {r.bT_m:.3g}, w0 T = "
+                                                  f"{r.w0T:.3g})")
+            parts.append(f"{self.joint_names[i]} ({what})")
+        shown = parts if len(parts) <= 4 else parts[:3] + [f"... {len(parts) - 3} more"]
+        damping = self.rates is not None and any(
+            self.rates.joints[i].bT_m >= self.rates.joints[i].w0T for i in bad)
+        cause = ("the joints' damping is fast against the control period (b T/m), so the "
+                 "held friction compensation slows the loop whatever T_s is: raise the "
+                 "control rate, or check the joints' damping (a URDF's <dynamics damping>)"
+                 if damping else
+                 "raise the control rate, or lengthen the settling times")
+        return (f"the sampled loop{rate} does not deliver the settling times of "
+                f"{len(bad)} joint{'s' if len(bad) > 1 else ''}: {'; '.join(shown)}; the "
+                f"peaks above are those of this slower loop; {cause}",)
 
     def to_dict(self, **run: Any) -> dict[str, Any]:
         """The JSON form: ``settling_time``, ``peak_effort``, ``binding_joint`` and the
         rest keyed by joint name (SI units; null for no limit / not searched)."""
         names = self.joint_names
+        settled = [None] * len(names) if self.settled is None else \
+            [float(v) for v in self.settled]
+        sampled = [None] * len(names) if self.rates is None else \
+            [j.t_s_sampled for j in self.rates.joints]
 
         def by_joint(values: Sequence[Any]) -> dict[str, Any]:
             return {n: (None if isinstance(v, float) and not math.isfinite(v) else v)
@@ -200,8 +286,11 @@ class TuneResult:
                 "binding_joint": by_joint(list(self.binding_joint)),
                 "tuned": by_joint(list(self.tuned)),
                 "start": by_joint([float(v) for v in self.start]),
+                "settled": by_joint(settled), "delivered": by_joint(list(self.delivered())),
+                "sampled_settling_time": by_joint(sampled),
+                "control_rate": None if self.rates is None else self.rates.rate_hz,
                 "simulations": self.simulations, "wall_time": self.wall_time,
-                "notes": list(self.notes), **run}
+                "notes": list(self.notes + self.rate_notes()), **run}
 
     def write_json(self, path: str | os.PathLike[str], **run: Any) -> None:
         data = self.to_dict(**run)
@@ -338,6 +427,28 @@ class _Runner:
             ev = Evaluation(key, a[at, np.arange(k.nq)], self.t[at], False)
         self.cache[key] = ev
         return ev
+
+    def settled(self, settling_time: np.ndarray, manifest: dict[str, Any]) -> np.ndarray:
+        """Per joint, the longest time its steps take to settle in the run at
+        ``settling_time``, measured as ``ctcgen simulate`` does (inf: a step not settled
+        when its window ends; NaN: no step of that joint)."""
+        from .simulate import SimulationResult, summarize
+
+        k, sc = self.kernel, self.scenario
+        ts = [float(v) for v in settling_time]
+        t, q, qd, u = k.simulate(k.gains_from_settling_time(ts), sc.q0, sc.qd0, *self.refs,
+                                 self.dist, dt=sc.dt, control_every=sc.control_every,
+                                 integrator=self.integrator, saturate=False)
+        dist = self.dist if self.dist is not None else np.zeros_like(u)
+        run = SimulationResult(t, q, qd, u, *self.refs, dist, tuple(k.joint_names), sc)
+        summary = summarize(run, {**manifest, "controller": {**manifest["controller"],
+                                                             "settling_time": ts}})
+        out = np.full(len(ts), np.nan)
+        for i, joint in enumerate(summary):
+            times = [st.settling_time for st in joint.steps]
+            if times:
+                out[i] = math.inf if None in times else max(t for t in times if t is not None)
+        return out
 
 
 @dataclass
@@ -535,13 +646,22 @@ def tune(kernel: Any, scenario: Scenario, description: RobotDescription, *,
     curve_list: tuple[Curve, ...] = ()
     if curves:
         curve_list = _curves(runner, ts, mode, free)
+    settled = runner.settled(ts, kernel.manifest)
+    report = None
+    if scenario.control_rate is not None:
+        from .rates import damping, rate_report
+
+        report = rate_report(damping(kernel.manifest, kernel.mass_matrix),
+                             tuple(float(v) for v in ts), description.controller.threshold,
+                             scenario.control_rate)
     return TuneResult(
         mode=mode, joint_names=names,
         effort_units=tuple(j.effort_unit for j in description.actuated),
         settling_time=ts, start=start, peak_effort=final.peak, peak_time=final.peak_time,
         effort_limit=limit, margin=margin, tolerance=tolerance, floor=floor, tuned=tuned,
         binding_joint=tuple(binding), simulations=runner.count,
-        wall_time=time.perf_counter() - started, notes=tuple(notes), curves=curve_list)
+        wall_time=time.perf_counter() - started, notes=tuple(notes), curves=curve_list,
+        settled=settled, rates=report)
 
 
 def _per_joint(runner: _Runner, ts: np.ndarray, cap: np.ndarray, limited: list[int],

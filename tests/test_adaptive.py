@@ -17,7 +17,17 @@ import pytest
 import ctcgen
 from ctcgen.adaptive import Adaptive, law, lyapunov, reference_motion
 from ctcgen.reference import NumericReference
-from ctcgen.simulate import estimate_errors, estimates_figure, plot_estimates, simulate_adaptive
+from ctcgen.simulate import (
+    ESTIMATE_FLOOR,
+    ESTIMATE_NAMED,
+    AdaptiveResult,
+    estimate_changes,
+    estimate_errors,
+    estimate_scale,
+    estimates_figure,
+    plot_estimates,
+    simulate_adaptive,
+)
 
 from helpers import ROOT, RTOL
 
@@ -184,6 +194,81 @@ def test_the_estimates_plot(heavier) -> None:
     out = base / "estimates.png"
     plot_estimates(adaptive, out)
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def _many_estimates(nb: int = 60, seed: int = 3) -> AdaptiveResult:
+    """A synthetic adaptive result with nb base parameters: magnitudes over four decades,
+    some exactly 0 and some roundoff in the plant (the Kinova's -1.08e-19 and 6.98e-16),
+    the initial estimates 20 % off (roundoff stays roundoff), decaying to the plant's."""
+    from ctcgen.scenario import PlantSpec, Scenario
+
+    rng = np.random.default_rng(seed)
+    pi = rng.choice([-1.0, 1.0], nb) * 10.0 ** rng.uniform(-3, 1, nb)
+    pi[:4] = [0.0, -1.08e-19, 6.98e-16, 0.0]
+    g = 10.0 ** rng.uniform(-2, 4, nb)
+    t = np.linspace(0.0, 2.0, 201)
+    decay = np.exp(-2.0 * t)[:, None] * (1.0 + 0.5 * np.sin(7 * t)[:, None])
+    start = 0.8 * pi
+    start[:4] += [0.0, 3e-19, -2e-16, 0.0]
+    pi_hat = pi + (start - pi) * decay
+    pi_hat[:, 0] = 0.05 * np.sin(3 * t)  # an estimate that moves off an exact zero
+    z = np.zeros((len(t), 1))
+    sc = Scenario(horizon=2.0, dt=0.01, control_every=1, integrator="rk4", q0=(0.0,),
+                  qd0=(0.0,), trajectories=(), disturbances=(), saturation=False,
+                  plant=PlantSpec())
+    return AdaptiveResult(t, z, z, z, z, z, z, z, ("j",), sc, law="adaptive",
+                          pi_hat=pi_hat, base_names=tuple(f"p{k}" for k in range(nb)),
+                          pi_plant=pi, sensitivity=g)
+
+
+def test_estimates_are_measured_on_their_physical_scale() -> None:
+    """The scale of a base parameter is max(|pi_b|, floor_b), floor_b the value whose
+    effect on the efforts (sqrt(g_b) |pi_b|) is 1 % of the largest effect: roundoff values
+    are measured on that floor, not on themselves (the old "pi_hat / |pi_hat(0)|" gave
+    1e16), and the relative errors do not change when a parameter's unit does (pi_b -> c
+    pi_b, g_b -> g_b / c^2), which a floor of 1 % of max |pi| (mixing kg, kg m and
+    kg m^2) does not satisfy."""
+    r = _many_estimates()
+    pi, g = r.pi_plant, r.sensitivity
+    effect = ESTIMATE_FLOOR * np.max(np.sqrt(g) * np.abs(pi))
+    floor = effect / np.sqrt(g)
+    scale = estimate_scale(pi, g)
+    np.testing.assert_allclose(scale, np.maximum(np.abs(pi), floor), rtol=1e-15)
+    assert np.all(scale[:4] == floor[:4])  # zero and roundoff: the floor
+    err = estimate_errors(r)
+    np.testing.assert_allclose(err, np.abs(r.pi_hat - pi) / scale, rtol=1e-15)
+    assert np.max(err[:, 1:4]) < 1e-12  # roundoff errors are roundoff on their scale
+    c = 10.0 ** np.arange(-3, 3, dtype=float).repeat(10)  # change the units
+    rescaled = dataclasses.replace(r, pi_hat=r.pi_hat * c, pi_plant=pi * c,
+                                   sensitivity=g / c ** 2)
+    np.testing.assert_allclose(estimate_errors(rescaled), err, rtol=1e-12)
+    # without a sensitivity: 1 % of the largest |pi_b|
+    np.testing.assert_allclose(estimate_scale(pi), np.maximum(np.abs(pi),
+                                                               1e-2 * np.max(np.abs(pi))))
+
+
+def test_estimates_plot_of_many_parameters_is_readable() -> None:
+    """60 base parameters: each panel shows the spread (min to max, 10th to 90th
+    percentile, median) and names the 5 largest at the end; every plotted value is the
+    change or error on the parameter's scale, bounded (no 1e16 from roundoff starts)."""
+    pytest.importorskip("matplotlib")
+    r = _many_estimates()
+    fig = estimates_figure(r)
+    est, errs = fig.axes
+    assert [est.get_label(), errs.get_label()] == ["estimates", "estimate errors"]
+    changes = estimate_changes(r)
+    assert np.max(np.abs(changes)) < 10  # 20 % of |pi_b|, 0.05 / floor for p0
+    final = estimate_errors(r)[-1]
+    for ax, values in ((est, changes[-1]), (errs, final)):
+        named = [ln.get_label() for ln in ax.get_lines() if ln.get_label() != "median"]
+        expected = [f"p{k}" for k in np.argsort(-np.abs(values), kind="stable")[:ESTIMATE_NAMED]]
+        assert named == expected
+        assert [ln.get_gid() for ln in ax.get_lines()].count("median") == 1
+        assert {c.get_gid() for c in ax.collections} == {"range", "band"}
+        for ln in ax.get_lines():
+            assert np.all(np.isfinite(ln.get_ydata()))
+    lo, hi = est.get_ylim()
+    assert -10 < lo < hi < 10
 
 
 def test_lyapunov_function_decreases_in_the_ideal_continuous_loop(built, tmp_path) -> None:

@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import math
+import re
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +15,7 @@ from ctcgen.errors import DescriptionError
 from ctcgen.scenario import load_scenario
 from ctcgen.simulate import simulate, simulate_reference
 
-from helpers import ROOT
+from helpers import ROOT, at_root
 
 
 def _scenario(tmp_path: Path, text: str, robot: str = "pendulum"):
@@ -163,6 +165,34 @@ reference: [{joint: hinge, steps: [{t: 0.2, q: pi/2}]}]
     assert exact.final_error < 1e-6
     assert heavy.final_error > 1e-3
     assert heavy.rms_error > exact.rms_error
+
+
+def test_building_a_plant_reports_progress(built, tmp_path: Path,
+                                          capfd: pytest.CaptureFixture[str]) -> None:
+    """``simulate`` with a plant that differs from the model builds it (as long as the
+    model's build): stderr says so and shows the build's stages; -q silences them; a
+    second run reuses the plant and says that."""
+    from ctcgen.cli import main
+
+    k = built("pendulum")
+    sc = tmp_path / "heavy.yaml"
+    sc.write_text("horizon: 0.5\nreference: [{joint: hinge, steps: [{t: 0.1, q: 0.5}]}]\n"
+                  "plant: {links: {rod: {mass_scale: 1.25}}}\n")
+    argv = ["simulate", "examples/pendulum.yaml", "-o", str(k.out_dir), "-s", str(sc)]
+    with at_root():
+        assert main(argv + ["-q"]) == 0
+        assert capfd.readouterr().err == ""  # -q: nothing on stderr (the plant was built)
+        plants = Path(k.out_dir).resolve().parent / ".plants"
+        (folder,) = [p for p in plants.iterdir() if p.name.startswith("pendulum_plant-")]
+        shutil.rmtree(folder)  # built again, now with the progress shown
+        assert main(argv) == 0
+        err = capfd.readouterr().err
+        assert f"plant     the scenario's plant differs from the model: its build in " \
+            f"{folder}" in err
+        for stage in ("generate", "compile"):
+            assert re.search(rf"(?m)^{stage} .* s$", err), err
+        assert main(argv) == 0  # the plant is reused
+        assert f"up to date {folder}" in capfd.readouterr().err
 
 
 def test_semi_implicit_euler_is_close_to_rk4(built, tmp_path: Path) -> None:
@@ -557,6 +587,55 @@ def test_allegro_forced_rk4_diverges(allegro, tmp_path: Path,
     assert "simulate: the run diverged after t = " in err
     assert "joint joint_3.0 has b/m = 1.76e+06 /s" in err and "integrator: implicit" in err
     assert "internal error" not in err and "mass matrix" not in err
+
+
+@pytest.mark.filterwarnings("ignore::ctcgen.robot.InertiaWarning")
+def test_tune_on_the_allegro_flags_settling_times_the_rate_cannot_deliver(
+        allegro, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The hand's joints have b T/m = 20 .. 1800 at 1 kHz: the held friction compensation
+    makes the sampled loop settle many times slower than T_s, whatever T_s is. tune's table
+    gives the measured settling time beside T_s (the same as ctcgen.simulate measures)
+    with "!", and a note names the joints, the rate report's drift and the fix; the JSON
+    says delivered: false."""
+    import dataclasses
+    import json
+
+    import ctcgen
+    from ctcgen.cli import main
+    from ctcgen.scenario import PlantSpec
+
+    urdf, out = allegro
+    sc = tmp_path / "steps.yaml"
+    sc.write_text("horizon: 3.0\nreference:\n"
+                  "  - {joint: joint_0.0, steps: [{t: 0.2, q: 0.2}]}\n"
+                  "  - {joint: joint_12.0, steps: [{t: 0.2, q: 0.5}]}\n")
+    js = tmp_path / "t.json"
+    assert main(["tune", str(urdf), "-o", str(out), "-s", str(sc), "--common", "--json",
+                 str(js), "-q"]) == 0
+    text = capsys.readouterr().out
+    data = json.loads(js.read_text())
+    t_s = data["settling_time"]["joint_0.0"]
+    # measured on the answer's run, as simulate measures it
+    desc = ctcgen.load_description(urdf)
+    scenario = load_scenario(sc, desc)
+    kernel = ctcgen.load(out)
+    res = simulate(kernel, dataclasses.replace(
+        scenario, settling_time=tuple(data["settling_time"].values()), saturation=False,
+        plant=PlantSpec()), description=desc)
+    for i in (0, 12):
+        (step,) = res.summary[i].steps
+        got = data["settled"][desc.joint_names[i]]
+        assert (got is None and step.settling_time is None) or \
+            got == pytest.approx(step.settling_time, rel=1e-12)
+    assert step.settling_time is not None and step.settling_time > 2 * t_s  # joint_12.0
+    assert data["delivered"]["joint_0.0"] is False and data["delivered"]["joint_12.0"] is False
+    (row,) = [line for line in text.splitlines() if line.strip().startswith("joint_12.0 ")]
+    assert f"{data['settled']['joint_12.0']:.4f} !" in row
+    (note,) = [line for line in text.splitlines() if "does not deliver" in line]
+    assert note.startswith("note: the sampled loop at 1000 Hz does not deliver the settling "
+                           "times of 16 joints: joint_0.0 (")
+    assert re.search(r"joint_0\.0 \(.*predicted drift \+1[67]\d\d % in the worst case", note)
+    assert "raise the control rate" in note
 
 
 def test_c_loop_implicit_with_a_plant_needs_its_mass_matrix_and_damping(light) -> None:

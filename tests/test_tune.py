@@ -97,6 +97,30 @@ def test_pendulum_experiment(built, mode: str, margin: float) -> None:
     assert any("disturbances" in n for n in result.notes)
 
 
+def test_reported_settling_time_is_the_measured_one(built) -> None:
+    """The table's "settled" is what ``ctcgen simulate`` measures on the answer's run
+    (the longest of the joint's steps, same numbers to 1e-12), and on the pendulum at
+    1 kHz (T_s = 1400 control periods) it is T_s within 0.2 %: delivered, no note."""
+    from ctcgen.scenario import PlantSpec
+
+    kernel, desc, scenario = _setup(built, "pendulum", PENDULUM_SCENARIO)
+    result = tune(kernel, scenario, desc, mode="common")
+    sc = dataclasses.replace(scenario, settling_time=tuple(float(t) for t in
+                                                          result.settling_time),
+                             saturation=False, plant=PlantSpec())
+    res = ctcgen.simulate(kernel, sc, description=desc)
+    expected = [max(st.settling_time for st in s.steps) for s in res.summary]
+    np.testing.assert_allclose(result.settled, expected, rtol=1e-12)
+    assert abs(result.settled[0] / result.settling_time[0] - 1) < 2e-3
+    assert result.delivered() == (True,) and result.rate_notes() == ()
+    assert result.rates is not None and result.rates.rate_hz == 1000.0
+    (row,) = [line for line in result.lines() if line.strip().startswith("hinge")]
+    assert f"{result.settled[0]:.4f}" in row and "!" not in row
+    data = result.to_dict()
+    assert data["settled"] == {"hinge": pytest.approx(expected[0], rel=1e-12)}
+    assert data["delivered"] == {"hinge": True} and data["control_rate"] == 1000.0
+
+
 @pytest.mark.parametrize("mode", ["common", "per_joint"])
 def test_arm(built, mode: str) -> None:
     kernel, desc, scenario = _setup(built, "arm3", ARM_SCENARIO)
@@ -277,15 +301,17 @@ def test_cli_json_overlay_and_plot(built, tmp_path: Path,
     lines = out.splitlines()
     assert lines[0].startswith("tune (one common settling time): the shortest settling times "
                                "with |u| <= (1 - 0.1) x the effort limit, to 1 ms;")
-    assert lines[1].split() == ["joint", "T_s", "[s]", "peak", "|u|", "at", "t", "[s]",
-                                "limit", "binds"]
+    assert lines[1].startswith("  T_s: the gains' settling time; settled: measured in the "
+                               "simulated loop")
+    assert lines[2].split() == ["joint", "T_s", "[s]", "settled", "[s]", "peak", "|u|", "at",
+                                "t", "[s]", "limit", "binds"]
     data = json.loads(js.read_text())
     assert {"settling_time", "peak_effort", "binding_joint", "effort_limit", "mode",
             "margin", "tolerance", "simulations"} <= set(data)
     assert data["mode"] == "common" and data["margin"] == 0.1 and data["tolerance"] == 0.001
     assert set(data["settling_time"]) == {"hinge"} and data["binding_joint"] == {"hinge": "hinge"}
     t_s = data["settling_time"]["hinge"]
-    assert f"{t_s:.4f}" in lines[2] and data["effort_limit"] == {"hinge": 20.0}
+    assert f"{t_s:.4f}" in lines[3] and data["effort_limit"] == {"hinge": 20.0}
     assert data["peak_effort"]["hinge"] <= 18.0
     assert data["scenario"] == "examples/pendulum_scenario.yaml"
     assert png.stat().st_size > 10_000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
