@@ -13,8 +13,13 @@ What a frame shows: each link as segments from the point where its parent joint 
 (the link frame's origin) to each of its child joints and to its centre of mass; a sphere
 at the COM whose volume follows the link's mass; each actuated joint's axis as a short
 arrow; the world frame (x red, y green, z blue); the reference pose q_ref in grey; the
-time; and a red marker on a joint while a disturbance pushes it. The camera frames the
-bounding box of every drawn point over the run, with equal scales.
+time; and a red marker on a joint while a disturbance pushes it.
+
+The framing follows the robot: the axes span the bounding box of every drawn point (link
+and joint frames, COMs, of q and q_ref) over the whole run, with equal scales; that box
+seen from the camera decides the frame's shape (``size``: the longer side, default
+:data:`SIZE` px, the other from the robot's projected extent) and the robot is zoomed to
+fill the frame below the title (:data:`ROBOT_REGION`), whatever its size.
 """
 from __future__ import annotations
 
@@ -52,8 +57,17 @@ PLANAR_TURN, PLANAR_ELEVATION = 20.0, 15.0
 GIF_MAX_FPS = 50
 #: The colours of a GIF's palette (one for all frames).
 GIF_COLORS = 64
-#: The frame's size [inch] and resolution: 4 x 4 inch at 80 dpi is 320 x 320 px.
-FRAME_INCHES, FRAME_DPI = (4.0, 4.0), 80
+#: The frame's resolution [dpi] (text sizes are in points), and its default longer side
+#: [px]: the other side follows the robot's extent as the camera sees it, within
+#: ASPECT_RANGE (width / height). ``size`` (``--size``) sets the longer side, or both.
+FRAME_DPI = 80
+SIZE = 480
+ASPECT_RANGE = (0.6, 1.8)
+#: ``--size`` bounds, per side [px].
+SIZE_RANGE = (64, 4096)
+#: Where the robot is fitted, in figure fractions (x0, y0, x1, y1): below the title, the
+#: clock and the legend, above the disturbance's text.
+ROBOT_REGION = (0.03, 0.06, 0.97, 0.85)
 #: The diameter of the heaviest link's sphere [points]; the others' scale as mass^(1/3).
 SPHERE_POINTS = 14.0
 #: The largest HTML page [MB] (matplotlib's rcParams["animation.embed_limit"], 20 MB by
@@ -61,6 +75,10 @@ SPHERE_POINTS = 14.0
 HTML_LIMIT_MB = 200.0
 #: A progress bar appears when a render is predicted to take longer than this [s].
 PROGRESS_AFTER = 1.0
+#: The camera fits at most about this many of the run's points into the frame.
+EXTENT_POINTS = 20000
+#: The joint axes' arrows and the world frame's axes, in half the robot's extent.
+ARROW, WORLD_FRAME = 0.15, 0.25
 
 
 # --------------------------------------------------------------------------- kinematics
@@ -214,8 +232,10 @@ class _Frames:
     arrows: np.ndarray  # (F, A, 3)
     pushed: np.ndarray  # (F, J) bool: a disturbance acts on the joint's axis
     push_text: tuple[str, ...]  # (F,)
-    center: np.ndarray  # (3,)
-    half: float  # half the side of the cubic view [m]
+    lower: np.ndarray  # (3,) the view's box [m]: every drawn point over the run, padded
+    upper: np.ndarray  # (3,)
+    extent: np.ndarray  # (N, 3) the points the camera fits into the frame
+    half: float  # half the robot's largest extent [m]: the arrows and world frame scale by it
 
 
 def _sample_indices(result: SimulationResult, fps: int, speed: float) -> np.ndarray:
@@ -235,16 +255,25 @@ def _frames(result: SimulationResult, desc: RobotDescription, idx: np.ndarray,
     poses = forward_kinematics(desc, result.q[idx])
     ghost = forward_kinematics(desc, result.q_ref[idx])
     pts, gpts = _points(poses), _points(ghost)
-    if camera_idx is not None:  # a still: the camera of the whole animation
-        cam = np.concatenate([_points(forward_kinematics(desc, result.q[camera_idx])),
-                              _points(forward_kinematics(desc, result.q_ref[camera_idx]))], 1)
-    else:
-        cam = np.concatenate([pts, gpts], 1)
+    cam_poses = poses if camera_idx is None else \
+        forward_kinematics(desc, result.q[camera_idx])  # a still: the animation's camera
+    cam = np.concatenate([pts, gpts], 1) if camera_idx is None else np.concatenate(
+        [_points(cam_poses), _points(forward_kinematics(desc, result.q_ref[camera_idx]))], 1)
     finite = cam[np.isfinite(cam).all(axis=-1)]
     lo, hi = finite.min(axis=0), finite.max(axis=0)
-    half = max(0.5 * float(np.max(hi - lo)), 0.05) * 1.1
+    half = max(0.5 * float(np.max(hi - lo)), 0.025)
     actuated = np.array([k for k, j in enumerate(desc.joints) if j.type != "fixed"], dtype=int)
-    arrows = _arrows(poses, actuated, 0.15 * half)
+    arrows = _arrows(poses, actuated, ARROW * half)
+    # what is drawn besides the links: the axes' arrows and the world frame
+    extra = np.concatenate([_arrows(cam_poses, actuated, ARROW * half).reshape(-1, 3),
+                            np.vstack([np.zeros(3), WORLD_FRAME * half * np.eye(3)])])
+    step = max(1, len(finite) // EXTENT_POINTS)
+    extent = np.concatenate([finite[::step], extra[np.isfinite(extra).all(axis=-1)]])
+    lo, hi = extent.min(axis=0), extent.max(axis=0)
+    # padded by 5 % of the largest side, each side at least 2 % of it
+    side = float(np.max(hi - lo))
+    span = np.maximum(hi - lo, 0.02 * side) + 0.1 * side
+    lower, upper = 0.5 * (lo + hi) - 0.5 * span, 0.5 * (lo + hi) + 0.5 * span
     dist = result.disturbance[idx]
     pushed_q = np.abs(dist) > 0.0
     pushed = np.zeros((len(idx), len(desc.joints)), dtype=bool)
@@ -254,30 +283,31 @@ def _frames(result: SimulationResult, desc: RobotDescription, idx: np.ndarray,
         texts.append(", ".join(
             f"push {row[i]:g} {desc.actuated[i].effort_unit} on {desc.actuated[i].name}"
             for i in np.nonzero(on)[0]))
-    return _Frames(result.t[idx], pts, gpts, arrows, pushed, tuple(texts),
-                   0.5 * (lo + hi), half)
+    return _Frames(result.t[idx], pts, gpts, arrows, pushed, tuple(texts), lower, upper,
+                   extent, half)
 
 
 class _Scene:
     """A figure and its artists; :meth:`show` moves them to frame k."""
 
     def __init__(self, desc: RobotDescription, frames: _Frames, view: tuple[float, float],
-                 title: str, cached_text: bool = True):
+                 title: str, cached_text: bool = True,
+                 size: tuple[int | None, int | None] = (None, None)):
         Figure = _figure_class()
         self.desc, self.frames = desc, frames
         self.skel = skeleton(desc)
-        self.fig = fig = Figure(figsize=FRAME_INCHES, dpi=FRAME_DPI)
+        self.fig = fig = Figure(figsize=(4.0, 4.0), dpi=FRAME_DPI)
         _canvas_class()(fig)  # rendered by Agg, with no display
-        ax = fig.add_axes((0.0, 0.0, 1.0, 0.92), projection="3d")
+        ax = fig.add_axes((0.0, 0.0, 1.0, 1.0), projection="3d")
         self.ax = ax
         ax.set_axis_off()  # no panes, grid or ticks: the world frame is drawn instead
-        c, h = frames.center, frames.half
-        ax.set_xlim(c[0] - h, c[0] + h)
-        ax.set_ylim(c[1] - h, c[1] + h)
-        ax.set_zlim(c[2] - h, c[2] + h)
-        ax.set_box_aspect((1, 1, 1), zoom=1.25)
+        ax.set_xlim(frames.lower[0], frames.upper[0])
+        ax.set_ylim(frames.lower[1], frames.upper[1])
+        ax.set_zlim(frames.lower[2], frames.upper[2])
+        ax.set_box_aspect(tuple(frames.upper - frames.lower))  # equal scales
         ax.view_init(elev=view[1], azim=view[0])
-        length = 0.25 * h
+        self.size = _fit(fig, ax, frames.extent, size)
+        length = WORLD_FRAME * frames.half
         for k, color in enumerate(("C3", "C2", "C0")):
             end = np.zeros(3)
             end[k] = length
@@ -307,7 +337,7 @@ class _Scene:
             # The title and the legend do not change: rendered once into an image, which is
             # cheaper to paint on each frame than their glyphs (text is most of a frame's
             # cost). Valid at the frame's size and dpi only, which the writers keep.
-            fig.add_artist(_overlay(_text_layer(static)))
+            fig.add_artist(_overlay(_text_layer(static, self.size)))
         else:
             for x, y, text, style in static:
                 fig.text(x, y, text, **style)
@@ -341,11 +371,78 @@ class _Scene:
         return self.artists
 
 
-def _text_layer(texts: list[tuple[float, float, str, dict[str, Any]]]) -> np.ndarray:
+def _fit(fig: Any, ax: Any, points: np.ndarray,
+         size: tuple[int | None, int | None]) -> tuple[int, int]:
+    """Size ``fig`` and place ``ax`` so that ``points`` (N, 3), as the camera sees them,
+    fill :data:`ROBOT_REGION` of the frame; returns the frame's (width, height) [px].
+
+    The 3-D axes draw their box in the largest square of their position, scaled with it,
+    so the points' place relative to that square does not depend on the figure's size:
+    measured once, it gives the frame's shape (the longer side ``size[0]`` with
+    ``size[1]`` None, default :data:`SIZE`; else ``size`` exactly) and the square's side
+    and centre that fit the points."""
+    from mpl_toolkits.mplot3d import proj3d  # type: ignore[import-untyped]
+
+    fig.set_size_inches(4.0, 4.0)
+    ax.set_position((0.0, 0.0, 1.0, 1.0))
+    ax.apply_aspect()
+    xs, ys, _ = proj3d.proj_transform(*points.T, ax.get_proj())
+    px = ax.transData.transform(np.column_stack([xs, ys]))
+    box = ax.get_position()  # the square, in figure fractions of the 4 x 4 inch figure
+    side = box.width * 4.0 * FRAME_DPI
+    centre = np.array([box.x0 + box.width / 2, box.y0 + box.height / 2]) * 4.0 * FRAME_DPI
+    rel = (px - centre) / side
+    (rx0, ry0), (rx1, ry1) = rel.min(axis=0), rel.max(axis=0)
+    rw, rh = max(rx1 - rx0, 1e-9), max(ry1 - ry0, 1e-9)
+    fx0, fy0, fx1, fy1 = ROBOT_REGION
+    width, height = size
+    if height is None:
+        longer = width or SIZE
+        aspect = min(max(rw / rh * (fy1 - fy0) / (fx1 - fx0), ASPECT_RANGE[0]),
+                     ASPECT_RANGE[1])
+        w, h = (longer, longer / aspect) if aspect >= 1 else (longer * aspect, longer)
+        width, height = 2 * round(w / 2), 2 * round(h / 2)  # even: H.264's 4:2:0
+    assert width is not None
+    fig.set_size_inches(width / FRAME_DPI, height / FRAME_DPI)
+    s = min((fx1 - fx0) * width / rw, (fy1 - fy0) * height / rh)
+    cx = 0.5 * (fx0 + fx1) * width - s * 0.5 * (rx0 + rx1)
+    cy = 0.5 * (fy0 + fy1) * height - s * 0.5 * (ry0 + ry1)
+    ax.set_position(((cx - s / 2) / width, (cy - s / 2) / height, s / width, s / height))
+    return int(width), int(height)
+
+
+Size = str | int | tuple[int, int] | None
+
+
+def parse_size(text: Size) -> tuple[int | None, int | None]:
+    """``--size``: ``N`` (the longer side, the other from the robot's extent) or ``WxH``
+    [px] (a string, an int or a (width, height) pair), each within :data:`SIZE_RANGE`;
+    None: the default. Raises :class:`UsageError` (one line) otherwise."""
+    if text is None:
+        return None, None
+    if isinstance(text, tuple) and len(text) == 2:
+        text = f"{text[0]}x{text[1]}"
+    elif isinstance(text, int) and not isinstance(text, bool):
+        text = str(text)
+    m = re.fullmatch(r"\s*(\d+)\s*(?:[xX]\s*(\d+)\s*)?", str(text))
+    lo, hi = SIZE_RANGE
+    example = f"e.g. --size {SIZE} or --size 640x480"
+    if m is None:
+        raise UsageError(f"--size {text}: expected N (the longer side) or WxH in pixels, "
+                         f"{example}")
+    sides = [int(v) for v in m.groups() if v is not None]
+    if not all(lo <= v <= hi for v in sides):
+        raise UsageError(f"--size {text}: each side must be {lo} to {hi} px; {example}")
+    return (sides[0], None) if len(sides) == 1 else (sides[0], sides[1])
+
+
+def _text_layer(texts: list[tuple[float, float, str, dict[str, Any]]],
+                size: tuple[int, int]) -> np.ndarray:
     """Texts at figure coordinates, rendered on a transparent frame-sized image (RGBA)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    layer = _figure_class()(figsize=FRAME_INCHES, dpi=FRAME_DPI, facecolor="none")
+    layer = _figure_class()(figsize=(size[0] / FRAME_DPI, size[1] / FRAME_DPI),
+                            dpi=FRAME_DPI, facecolor="none")
     canvas: Any = FigureCanvasAgg(layer)
     for x, y, text, style in texts:
         layer.text(x, y, text, **style)
@@ -410,7 +507,8 @@ def _view(view: Sequence[float] | None, desc: RobotDescription,
 
 
 def figure_at(result: SimulationResult, description: RobotDescription, t: float, *,
-              view: Sequence[float] | None = None, title: str = "") -> Any:
+              view: Sequence[float] | None = None, title: str = "",
+              size: Size = None) -> Any:
     """The animation's frame at the sample nearest ``t`` [s], as a matplotlib Figure
     (made without pyplot: nothing to close). The camera is the animation's (the run's
     extent at the default 30 fps and real time).
@@ -418,14 +516,15 @@ def figure_at(result: SimulationResult, description: RobotDescription, t: float,
     The artists carry gids: ``link:NAME`` (its segments: a polyline, NaN between
     segments, from the link's origin to each joint it holds and to its COM),
     ``com:NAME``, ``reference`` (the ghost of q_ref), ``axes`` (the joint axes),
-    ``base``, ``world:x|y|z``, ``disturbance`` and ``time``.
+    ``base``, ``world:x|y|z``, ``disturbance`` and ``time``. ``size`` as for
+    :func:`animate`.
     """
-    check_options(view=view)
+    check_options(view=view, size=size)
     camera = _sample_indices(result, FPS, SPEED)
     k = int(np.argmin(np.abs(result.t - t)))
     frames = _frames(result, description, np.array([k]), camera_idx=camera)
     scene = _Scene(description, frames, _view(view, description, result),
-                   title or _title(description), cached_text=False)
+                   title or _title(description), cached_text=False, size=parse_size(size))
     scene.show(0)
     return scene.fig
 
@@ -447,11 +546,12 @@ def ffmpeg_available() -> bool:
 
 def check_options(path: str | os.PathLike[str] | None = None, fps: int = FPS,
                   speed: float = SPEED, view: Sequence[float] | None = None,
-                  option: str = "--animate") -> None:
+                  option: str = "--animate", size: Size = None) -> None:
     """Refuse, before any work, what :func:`animate` could not write: a path whose folder
     cannot take the file or whose extension is not .gif, .mp4 or .html; .mp4 without
     ffmpeg; fps or speed not a positive number; a view that is not (azimuth,
-    elevation) in degrees with the elevation within [-90, 90].
+    elevation) in degrees with the elevation within [-90, 90]; a size that
+    :func:`parse_size` refuses, or odd sides for .mp4 (H.264's 4:2:0 needs even ones).
 
     Raises
     ------
@@ -476,6 +576,7 @@ def check_options(path: str | os.PathLike[str] | None = None, fps: int = FPS,
         if not -90.0 <= view[1] <= 90.0:
             raise UsageError(f"--view: elevation {view[1]:g} is outside [-90, 90] degrees; "
                              "e.g. --view=-60,20")
+    width, height = parse_size(size)
     if path is None:
         return
     out = check_output_file(path, option, FORMATS)
@@ -484,6 +585,9 @@ def check_options(path: str | os.PathLike[str] | None = None, fps: int = FPS,
         raise UsageError(f"{path}: a GIF plays at most {GIF_MAX_FPS:g} fps (its delays are "
                          f"hundredths of a second, and browsers slow shorter ones down); "
                          f"use --fps {GIF_MAX_FPS:g} or less, or write .mp4 or .html")
+    if ext == "mp4" and height is not None and (width or 0) % 2 + height % 2:
+        raise UsageError(f"--size {size}: an .mp4 (H.264, 4:2:0) needs even sides; use "
+                         f"--size {width + width % 2}x{height + height % 2}")  # type: ignore[operator]
     if ext == "mp4" and not ffmpeg_available():
         raise UsageError(f"{path}: writing .mp4 needs ffmpeg, which is not on the PATH; "
                          "install it (e.g. apt install ffmpeg), or write .gif or .html")
@@ -501,7 +605,7 @@ def frame_count(result: SimulationResult, fps: int = FPS, speed: float = SPEED) 
 def animate(result: SimulationResult, description: RobotDescription,
             path: str | os.PathLike[str], *, fps: int = FPS, speed: float = SPEED,
             view: Sequence[float] | None = None, progress: bool = False,
-            title: str = "") -> int:
+            title: str = "", size: Size = None) -> int:
     """Write the run as an animation; the format follows the suffix of ``path``.
 
     Parameters
@@ -523,6 +627,10 @@ def animate(result: SimulationResult, description: RobotDescription,
         else (-60, 20)); it frames the robot's extent over the run.
     progress : bool
         Show a progress bar on stderr when the render takes more than a second.
+    size : "N", "WxH", N or (W, H), optional
+        The frame [px]: the longer side N (default :data:`SIZE`), the other from the
+        robot's extent over the run as the camera sees it; or W x H exactly. Either way
+        the robot is zoomed to fill the frame below the title.
 
     Returns
     -------
@@ -534,14 +642,14 @@ def animate(result: SimulationResult, description: RobotDescription,
     UsageError
         As :func:`check_options`, before any frame is drawn.
     """
-    check_options(path, fps, speed, view)
+    check_options(path, fps, speed, view, size=size)
     from matplotlib import animation
 
     path = Path(path)
     idx = _sample_indices(result, fps, speed)
     frames = _frames(result, description, idx)
     scene = _Scene(description, frames, _view(view, description, result),
-                   title or _title(description))
+                   title or _title(description), size=parse_size(size))
     anim = animation.FuncAnimation(scene.fig, scene.show, frames=len(idx), blit=False,
                                    repeat=False, cache_frame_data=False)
     ext = path.suffix.lower()
@@ -709,5 +817,6 @@ __all__: Sequence[str] = [
     "figure_at",
     "forward_kinematics",
     "frame_count",
+    "parse_size",
     "skeleton",
 ]

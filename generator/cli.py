@@ -193,6 +193,9 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--view", metavar="AZ,EL", type=_view, default=None,
                    help="camera of --animate: azimuth and elevation in degrees "
                         "(default -60,20; a negative azimuth needs '=': --view=-60,20)")
+    m.add_argument("--size", metavar="N|WxH", default=None,
+                   help="frame of --animate in pixels: the longer side N (default 480; the "
+                        "other from the robot's extent) or WxH; the robot fills it")
     control_rate(m, "the scenario's; this option overrides it")
 
     t = sub.add_parser("tune", help="the shortest settling times within the effort limits "
@@ -702,7 +705,8 @@ def _plot_estimates(results: Sequence[Any], path: str, robot: str) -> None:
 def _animation_options(args: argparse.Namespace) -> dict[str, Any]:
     """--animate's options, checked before the simulation runs (the path, its format,
     ffmpeg for .mp4); --fps, --speed and --view only with --animate."""
-    given = {k: getattr(args, k) for k in ("fps", "speed", "view") if getattr(args, k) is not None}
+    given = {k: getattr(args, k) for k in ("fps", "speed", "view", "size")
+             if getattr(args, k) is not None}
     if not args.animate:
         if given:
             flags = ", ".join(f"--{k}" for k in given)

@@ -251,7 +251,7 @@ class TuneResult:
                                                   f"(b T/m = {r.bT_m:.3g}, w0 T = "
                                                   f"{r.w0T:.3g})")
             parts.append(f"{self.joint_names[i]} ({what})")
-        shown = parts if len(parts) <= 4 else parts[:3] + [f"... {len(parts) - 3} more"]
+        shown = parts if len(parts) <= 4 else [*parts[:3], f"... {len(parts) - 3} more"]
         damping = self.rates is not None and any(
             self.rates.joints[i].bT_m >= self.rates.joints[i].w0T for i in bad)
         cause = ("the joints' damping is fast against the control period (b T/m), so the "

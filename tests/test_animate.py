@@ -149,7 +149,7 @@ def test_gif_has_the_frames_at_real_time(pendulum, tmp_path: Path) -> None:
     with Image.open(out) as im:
         assert im.format == "GIF"
         assert im.n_frames == n
-        assert im.size == (320, 320)
+        assert max(im.size) == anim_module.SIZE and im.size[0] % 2 == im.size[1] % 2 == 0
         total = 0
         for i in range(im.n_frames):
             im.seek(i)
@@ -200,13 +200,13 @@ def test_mp4_when_ffmpeg_is_there(tmp_path: Path, monkeypatch) -> None:
                             imageio_ffmpeg.get_ffmpeg_exe())
     desc = load_description(ROOT / "examples" / "pendulum.yaml")
     out = tmp_path / "p.mp4"
-    n = animate(_synthetic(desc), desc, out, fps=10)
+    n = animate(_synthetic(desc), desc, out, fps=10, size="320x240")
     assert out.read_bytes()[4:8] == b"ftyp"
     decoded = subprocess.run([matplotlib.rcParams["animation.ffmpeg_path"], "-i", str(out),
                               "-f", "null", "-"], capture_output=True, text=True)
     frames = re.findall(r"frame=\s*(\d+)", decoded.stderr)
     assert frames and int(frames[-1]) == n == 11
-    assert "320x320" in decoded.stderr
+    assert "320x240" in decoded.stderr
     assert [p.name for p in tmp_path.iterdir()] == ["p.mp4"]
 
 
@@ -285,6 +285,56 @@ def test_other_robots_animate(name: str, tmp_path: Path) -> None:
     assert len(drawn) == len(skeleton(desc).links) >= desc.nq
 
 
+def _robot_box(fig, desc) -> tuple[np.ndarray, np.ndarray]:
+    """The frame's size [px] and the pixel box of every drawn point of the robot (links,
+    joints, COMs, the ghost: the lines whose gid starts with link:, com: or reference)."""
+    from mpl_toolkits.mplot3d import proj3d
+
+    fig.canvas.draw()
+    (ax,) = [a for a in fig.axes if hasattr(a, "get_proj")]
+    pts = np.concatenate([np.array(a.get_data_3d()).T for a in fig.findobj()
+                          if hasattr(a, "get_data_3d") and str(a.get_gid()).startswith(
+                              ("link:", "com:", "reference"))])
+    pts = pts[np.isfinite(pts).all(axis=1)]
+    xs, ys, _ = proj3d.proj_transform(*pts.T, ax.get_proj())
+    px = ax.transData.transform(np.column_stack([xs, ys]))
+    size = fig.get_size_inches() * fig.dpi
+    return size, np.array([px.min(axis=0), px.max(axis=0)])
+
+
+@pytest.mark.filterwarnings("ignore::ctcgen.robot.InertiaWarning")
+@pytest.mark.parametrize("name", ["baxter", "ur5", "pendulum"])
+def test_the_robot_fills_the_frame(name: str) -> None:
+    """Baxter (19 joints, about 2 m) was a third of a 320 x 320 frame: now the frame's
+    shape follows the robot's extent over the run as the camera sees it (the longer side
+    SIZE px), and the robot spans the frame's robot region (ROBOT_REGION) in one
+    direction and stays inside it in the other, at the default size and at --size WxH."""
+    if name == "pendulum":
+        desc = load_description(ROOT / "examples" / "pendulum.yaml")
+    else:
+        sub = {"baxter": "baxter_description/urdf/baxter.urdf",
+               "ur5": "ur_description/urdf/ur5_robot.urdf"}[name]
+        desc = load_description(_robots_dir() / sub, mimic="independent")
+    result = _synthetic(desc, horizon=1.0)
+    x0, y0, x1, y1 = anim_module.ROBOT_REGION
+    for size, expect in ((None, None), ("640x360", (640, 360)), ("300", None)):
+        # the still at the run's end, with the camera of the whole run: inside the region
+        fig = figure_at(result, desc, 1.0, size=size)
+        (w, h), box = _robot_box(fig, desc)
+        if expect is not None:
+            assert (w, h) == expect
+        else:
+            assert max(w, h) == (anim_module.SIZE if size is None else 300)
+        assert box[0, 0] >= x0 * w - 1 and box[1, 0] <= x1 * w + 1
+        assert box[0, 1] >= y0 * h - 1 and box[1, 1] <= y1 * h + 1
+    # over the whole run, the drawn points span the region in width or in height
+    boxes = [_robot_box(figure_at(result, desc, t), desc)[1] for t in (0.0, 0.5, 1.0)]
+    lo, hi = np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)
+    (w, h), _ = _robot_box(figure_at(result, desc, 0.0), desc)
+    span = (hi - lo) / [(x1 - x0) * w, (y1 - y0) * h]
+    assert np.max(span) > 0.7, span  # the padding (10 %), arrows and world frame the rest
+
+
 # --------------------------------------------------------------------------- the CLI
 
 
@@ -297,6 +347,14 @@ def test_other_robots_animate(name: str, tmp_path: Path) -> None:
     (["--animate", "{tmp}/a.gif", "--fps", "60"], "a GIF plays at most 50 fps"),
     (["--fps", "10"], "--fps set the animation: add --animate OUT"),
     (["--animate", "{tmp}/a.mp4"], "needs ffmpeg"),
+    (["--animate", "{tmp}/a.gif", "--size", "big"], "--size big: expected N (the longer "
+                                                     "side) or WxH in pixels"),
+    (["--animate", "{tmp}/a.gif", "--size", "20x20"], "--size 20x20: each side must be 64 "
+                                                      "to 4096 px"),
+    (["--animate", "{tmp}/a.gif", "--size", "640x0"], "each side must be 64 to 4096 px"),
+    (["--animate", "{tmp}/a.mp4", "--size", "641x480"], "an .mp4 (H.264, 4:2:0) needs even "
+                                                        "sides; use --size 642x480"),
+    (["--size", "640"], "--size set the animation: add --animate OUT"),
 ])
 def test_bad_animation_options_are_refused_before_the_simulation(
         args: list[str], message: str, tmp_path: Path, monkeypatch, capsys) -> None:

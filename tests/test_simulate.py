@@ -180,15 +180,15 @@ def test_building_a_plant_reports_progress(built, tmp_path: Path,
                   "plant: {links: {rod: {mass_scale: 1.25}}}\n")
     argv = ["simulate", "examples/pendulum.yaml", "-o", str(k.out_dir), "-s", str(sc)]
     with at_root():
-        assert main(argv + ["-q"]) == 0
+        assert main([*argv, "-q"]) == 0
         assert capfd.readouterr().err == ""  # -q: nothing on stderr (the plant was built)
         plants = Path(k.out_dir).resolve().parent / ".plants"
         (folder,) = [p for p in plants.iterdir() if p.name.startswith("pendulum_plant-")]
         shutil.rmtree(folder)  # built again, now with the progress shown
         assert main(argv) == 0
         err = capfd.readouterr().err
-        assert f"plant     the scenario's plant differs from the model: its build in " \
-            f"{folder}" in err
+        head = "plant     the scenario's plant differs from the model: its build in"
+        assert f"{head} {folder}" in err
         for stage in ("generate", "compile"):
             assert re.search(rf"(?m)^{stage} .* s$", err), err
         assert main(argv) == 0  # the plant is reused
