@@ -62,12 +62,12 @@ GIF_COLORS = 64
 #: ASPECT_RANGE (width / height). ``size`` (``--size``) sets the longer side, or both.
 FRAME_DPI = 80
 SIZE = 480
-ASPECT_RANGE = (0.6, 1.8)
+ASPECT_RANGE = (0.75, 1.8)
 #: ``--size`` bounds, per side [px].
 SIZE_RANGE = (64, 4096)
 #: Where the robot is fitted, in figure fractions (x0, y0, x1, y1): below the title, the
 #: clock and the legend, above the disturbance's text.
-ROBOT_REGION = (0.03, 0.06, 0.97, 0.85)
+ROBOT_REGION = (0.03, 0.06, 0.97, 0.84)
 #: The diameter of the heaviest link's sphere [points]; the others' scale as mass^(1/3).
 SPHERE_POINTS = 14.0
 #: The largest HTML page [MB] (matplotlib's rcParams["animation.embed_limit"], 20 MB by
@@ -400,8 +400,8 @@ def _fit(fig: Any, ax: Any, points: np.ndarray,
         longer = width or SIZE
         aspect = min(max(rw / rh * (fy1 - fy0) / (fx1 - fx0), ASPECT_RANGE[0]),
                      ASPECT_RANGE[1])
-        w, h = (longer, longer / aspect) if aspect >= 1 else (longer * aspect, longer)
-        width, height = 2 * round(w / 2), 2 * round(h / 2)  # even: H.264's 4:2:0
+        other = 2 * round(longer * min(aspect, 1 / aspect) / 2)  # even: H.264's 4:2:0
+        width, height = (longer, other) if aspect >= 1 else (other, longer)
     assert width is not None
     fig.set_size_inches(width / FRAME_DPI, height / FRAME_DPI)
     s = min((fx1 - fx0) * width / rw, (fy1 - fy0) * height / rh)
@@ -585,9 +585,10 @@ def check_options(path: str | os.PathLike[str] | None = None, fps: int = FPS,
         raise UsageError(f"{path}: a GIF plays at most {GIF_MAX_FPS:g} fps (its delays are "
                          f"hundredths of a second, and browsers slow shorter ones down); "
                          f"use --fps {GIF_MAX_FPS:g} or less, or write .mp4 or .html")
-    if ext == "mp4" and height is not None and (width or 0) % 2 + height % 2:
+    if ext == "mp4" and width is not None and width % 2 + (height or 0) % 2:
+        even = f"{width + width % 2}" + ("" if height is None else f"x{height + height % 2}")
         raise UsageError(f"--size {size}: an .mp4 (H.264, 4:2:0) needs even sides; use "
-                         f"--size {width + width % 2}x{height + height % 2}")  # type: ignore[operator]
+                         f"--size {even}")
     if ext == "mp4" and not ffmpeg_available():
         raise UsageError(f"{path}: writing .mp4 needs ffmpeg, which is not on the PATH; "
                          "install it (e.g. apt install ffmpeg), or write .gif or .html")

@@ -704,7 +704,7 @@ def _plot_estimates(results: Sequence[Any], path: str, robot: str) -> None:
 
 def _animation_options(args: argparse.Namespace) -> dict[str, Any]:
     """--animate's options, checked before the simulation runs (the path, its format,
-    ffmpeg for .mp4); --fps, --speed and --view only with --animate."""
+    ffmpeg for .mp4, the size); --fps, --speed, --view and --size only with --animate."""
     given = {k: getattr(args, k) for k in ("fps", "speed", "view", "size")
              if getattr(args, k) is not None}
     if not args.animate:

@@ -158,9 +158,9 @@ def heavier(built, tmp_path_factory):
 
 def test_adaptive_law_on_a_heavier_plant_tracks_and_identifies(heavier) -> None:
     """The issue's test: the tracking error goes to zero (RMS over the last quarter at
-    least 100 times below the plain law's; measured 675) and the estimates converge to
-    the plant's base parameters (each within 1 % of |pi_b| + 1e-2 max |pi_b| at the end:
-    estimate_errors; measured 2.5e-3), which differ from the model's by up to 23 %."""
+    least 100 times below the plain law's; measured 704) and the estimates converge to
+    the plant's base parameters (each within 1 % of its scale at the end: estimate_errors;
+    measured 1.1e-3), which differ from the model's by up to 23 %."""
     k, desc, adaptive, plain, _ = heavier
     n = len(adaptive.t)
     last = slice(3 * n // 4, None)
@@ -269,6 +269,11 @@ def test_estimates_plot_of_many_parameters_is_readable() -> None:
             assert np.all(np.isfinite(ln.get_ydata()))
     lo, hi = est.get_ylim()
     assert -10 < lo < hi < 10
+    # the plant unknown: one panel, the changes on the scale of the initial estimates
+    alone = dataclasses.replace(r, pi_plant=None)
+    (only,) = estimates_figure(alone).axes
+    assert only.get_label() == "estimates"
+    assert np.max(np.abs(estimate_changes(alone))) < 1e3  # roundoff starts: on the floor
 
 
 def test_lyapunov_function_decreases_in_the_ideal_continuous_loop(built, tmp_path) -> None:

@@ -285,16 +285,16 @@ def test_other_robots_animate(name: str, tmp_path: Path) -> None:
     assert len(drawn) == len(skeleton(desc).links) >= desc.nq
 
 
-def _robot_box(fig, desc) -> tuple[np.ndarray, np.ndarray]:
-    """The frame's size [px] and the pixel box of every drawn point of the robot (links,
-    joints, COMs, the ghost: the lines whose gid starts with link:, com: or reference)."""
+def _drawn_box(fig, prefixes: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """The frame's size [px] and the pixel box of the drawn 3-D lines whose gid starts
+    with one of ``prefixes``, projected by the axes' own camera."""
     from mpl_toolkits.mplot3d import proj3d
 
     fig.canvas.draw()
     (ax,) = [a for a in fig.axes if hasattr(a, "get_proj")]
     pts = np.concatenate([np.array(a.get_data_3d()).T for a in fig.findobj()
                           if hasattr(a, "get_data_3d") and str(a.get_gid()).startswith(
-                              ("link:", "com:", "reference"))])
+                              prefixes)])
     pts = pts[np.isfinite(pts).all(axis=1)]
     xs, ys, _ = proj3d.proj_transform(*pts.T, ax.get_proj())
     px = ax.transData.transform(np.column_stack([xs, ys]))
@@ -302,37 +302,43 @@ def _robot_box(fig, desc) -> tuple[np.ndarray, np.ndarray]:
     return size, np.array([px.min(axis=0), px.max(axis=0)])
 
 
+ROBOT = ("link:", "com:", "reference")
+
+
 @pytest.mark.filterwarnings("ignore::ctcgen.robot.InertiaWarning")
 @pytest.mark.parametrize("name", ["baxter", "ur5", "pendulum"])
 def test_the_robot_fills_the_frame(name: str) -> None:
     """Baxter (19 joints, about 2 m) was a third of a 320 x 320 frame: now the frame's
     shape follows the robot's extent over the run as the camera sees it (the longer side
-    SIZE px), and the robot spans the frame's robot region (ROBOT_REGION) in one
-    direction and stays inside it in the other, at the default size and at --size WxH."""
+    SIZE px), the robot stays inside the frame's robot region (ROBOT_REGION) at every
+    instant, and what is drawn over the run (the robot, its ghost, the axes' arrows, the
+    world frame) spans at least 85 % of the region in width or in height (the rest: the
+    5 % padding of the view's box on each side), at the default size, --size N and WxH."""
     if name == "pendulum":
         desc = load_description(ROOT / "examples" / "pendulum.yaml")
     else:
         sub = {"baxter": "baxter_description/urdf/baxter.urdf",
                "ur5": "ur_description/urdf/ur5_robot.urdf"}[name]
         desc = load_description(_robots_dir() / sub, mimic="independent")
-    result = _synthetic(desc, horizon=1.0)
+    result = _synthetic(desc, horizon=1.0, dt=0.1)
     x0, y0, x1, y1 = anim_module.ROBOT_REGION
-    for size, expect in ((None, None), ("640x360", (640, 360)), ("300", None)):
-        # the still at the run's end, with the camera of the whole run: inside the region
-        fig = figure_at(result, desc, 1.0, size=size)
-        (w, h), box = _robot_box(fig, desc)
+    for size, expect in ((None, None), ("640x360", (640, 360)), ("301", None)):
+        boxes = []
+        for t in result.t:  # the camera is the whole run's: every instant inside
+            fig = figure_at(result, desc, t, size=size)
+            (w, h), box = _drawn_box(fig, ROBOT)
+            assert box[0, 0] >= x0 * w - 1 and box[1, 0] <= x1 * w + 1
+            assert box[0, 1] >= y0 * h - 1 and box[1, 1] <= y1 * h + 1
+            boxes.append(_drawn_box(fig, (*ROBOT, "axes", "world:"))[1])
         if expect is not None:
             assert (w, h) == expect
         else:
-            assert max(w, h) == (anim_module.SIZE if size is None else 300)
-        assert box[0, 0] >= x0 * w - 1 and box[1, 0] <= x1 * w + 1
-        assert box[0, 1] >= y0 * h - 1 and box[1, 1] <= y1 * h + 1
-    # over the whole run, the drawn points span the region in width or in height
-    boxes = [_robot_box(figure_at(result, desc, t), desc)[1] for t in (0.0, 0.5, 1.0)]
-    lo, hi = np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)
-    (w, h), _ = _robot_box(figure_at(result, desc, 0.0), desc)
-    span = (hi - lo) / [(x1 - x0) * w, (y1 - y0) * h]
-    assert np.max(span) > 0.7, span  # the padding (10 %), arrows and world frame the rest
+            assert max(w, h) == (anim_module.SIZE if size is None else 301)
+            assert min(w, h) % 2 == 0  # the side that follows the robot: even
+        lo = np.min([b[0] for b in boxes], axis=0)
+        hi = np.max([b[1] for b in boxes], axis=0)
+        span = (hi - lo) / [(x1 - x0) * w, (y1 - y0) * h]
+        assert np.max(span) > 0.85, (size, span)
 
 
 # --------------------------------------------------------------------------- the CLI
@@ -354,6 +360,7 @@ def test_the_robot_fills_the_frame(name: str) -> None:
     (["--animate", "{tmp}/a.gif", "--size", "640x0"], "each side must be 64 to 4096 px"),
     (["--animate", "{tmp}/a.mp4", "--size", "641x480"], "an .mp4 (H.264, 4:2:0) needs even "
                                                         "sides; use --size 642x480"),
+    (["--animate", "{tmp}/a.mp4", "--size", "481"], "needs even sides; use --size 482"),
     (["--size", "640"], "--size set the animation: add --animate OUT"),
 ])
 def test_bad_animation_options_are_refused_before_the_simulation(
