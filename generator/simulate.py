@@ -502,8 +502,11 @@ def estimates_figure(result: AdaptiveResult, title: str = "") -> Any:
         worst = np.argsort(-np.abs(values[-1]), kind="stable")[:ESTIMATE_NAMED]
         for c, k in enumerate(worst):
             ax.plot(t, values[:, k], lw=1.0, color=f"C{c + 1}", label=names[k])
-        ax.legend(fontsize=7, ncols=2, loc="best", frameon=False)
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
 
+    if many:  # the legends beside the panels, not over the curves
+        fig.set_size_inches(10.0, fig.get_size_inches()[1])
+        fig.subplots_adjust(right=0.75)
     ax = axes[0]
     ax.set_label("estimates")
     panel(ax, estimate_changes(result), log=False)
