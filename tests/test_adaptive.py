@@ -212,6 +212,7 @@ def _many_estimates(nb: int = 60, seed: int = 3) -> AdaptiveResult:
     start[:4] += [0.0, 3e-19, -2e-16, 0.0]
     pi_hat = pi + (start - pi) * decay
     pi_hat[:, 0] = 0.05 * np.sin(3 * t)  # an estimate that moves off an exact zero
+    pi_hat[:, 1] += 0.01 * (1.0 - np.exp(-3.0 * t))  # and one off roundoff (the Kinova's)
     z = np.zeros((len(t), 1))
     sc = Scenario(horizon=2.0, dt=0.01, control_every=1, integrator="rk4", q0=(0.0,),
                   qd0=(0.0,), trajectories=(), disturbances=(), saturation=False,
@@ -237,7 +238,7 @@ def test_estimates_are_measured_on_their_physical_scale() -> None:
     assert np.all(scale[:4] == floor[:4])  # zero and roundoff: the floor
     err = estimate_errors(r)
     np.testing.assert_allclose(err, np.abs(r.pi_hat - pi) / scale, rtol=1e-15)
-    assert np.max(err[:, 1:4]) < 1e-12  # roundoff errors are roundoff on their scale
+    assert np.max(err[:, 2:4]) < 1e-12  # roundoff errors are roundoff on their scale
     c = 10.0 ** np.arange(-3, 3, dtype=float).repeat(10)  # change the units
     rescaled = dataclasses.replace(r, pi_hat=r.pi_hat * c, pi_plant=pi * c,
                                    sensitivity=g / c ** 2)
@@ -257,7 +258,10 @@ def test_estimates_plot_of_many_parameters_is_readable() -> None:
     est, errs = fig.axes
     assert [est.get_label(), errs.get_label()] == ["estimates", "estimate errors"]
     changes = estimate_changes(r)
-    assert np.max(np.abs(changes)) < 10  # 20 % of |pi_b|, 0.05 / floor for p0
+    assert np.max(np.abs(changes)) < 10  # 20 % of |pi_b|; p0 and p1 on their floor
+    start = np.abs(r.pi_hat[0])
+    old = r.pi_hat / np.where(start > 0, start, 1.0)  # the former "pi_hat / |pi_hat(0)|"
+    assert np.max(np.abs(old)) > 1e15
     final = estimate_errors(r)[-1]
     for ax, values in ((est, changes[-1]), (errs, final)):
         named = [ln.get_label() for ln in ax.get_lines() if ln.get_label() != "median"]
