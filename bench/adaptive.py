@@ -1,11 +1,19 @@
 """The adaptive law's figures for docs/control.md: the double pendulum on a plant 30 %
 heavier, on an excitation trajectory (ctcgen excite), adaptive against plain
-computed torque; the sweep of the rate factor; the rates of two choices of Gamma.
+computed torque; the sweep of the rate factor; the rates of two choices of Gamma; the
+leak (e-modification) on the default step scenario and on the excitation trajectory.
+With --robot URDF: a 6-7-joint arm on its excitation trajectory, the links' masses
+and inertias +-20 % (alternately 1.2 and 0.8), and per base parameter its excitation
+(ctcgen.adaptive.excitation: the rate at which the trajectory lets it converge) against
+its error at the end.
 
     python bench/adaptive.py [--dt 0.00025] [--horizon 60] [--sweep]
+    python bench/adaptive.py --robot kinova.urdf [--scenario EXCITE.yaml] [--work DIR]
+                             [--dt 0.0005] [--horizon 60]
 
-Builds the double pendulum and the plant under $TMPDIR/ctcgen-bench-adaptive/ (ctcgen build
-reuses them).
+Builds the robot and the plant under $TMPDIR/ctcgen-bench-adaptive/ (or --work; ctcgen
+build reuses them). Without --scenario the arm's trajectory is made by ctcgen excite with
+one start (minutes on 6 joints): pass the scenario it wrote (WORK/excite.yaml) to reuse it.
 """
 from __future__ import annotations
 
@@ -32,9 +40,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--dt", type=float, default=0.00025)
     ap.add_argument("--horizon", type=float, default=60.0)
     ap.add_argument("--sweep", action="store_true", help="also the sweep of adaptation")
+    ap.add_argument("--robot", type=Path, help="a URDF or YAML arm instead of the double "
+                    "pendulum: the per-parameter excitation report")
+    ap.add_argument("--scenario", type=Path, help="with --robot: its excitation scenario")
+    ap.add_argument("--work", type=Path, help="folder of the builds")
+    ap.add_argument("--leakage", type=float, default=None, help="with --robot: the leak "
+                    "factor (default ctcgen.adaptive.LEAKAGE)")
     args = ap.parse_args(argv)
-    work = Path(tempfile.gettempdir()) / "ctcgen-bench-adaptive"
+    work = args.work or Path(tempfile.gettempdir()) / "ctcgen-bench-adaptive"
     work.mkdir(parents=True, exist_ok=True)
+    if args.robot is not None:
+        return arm(args.robot, args.scenario, work, args.dt, args.horizon, args.leakage)
     k = ctcgen.load(ctcgen.build(DP, work / "double_pendulum").out_dir)
     desc = ctcgen.load_description(DP)
     exc = excite(desc, kernel=k, restarts=1, seed=0, periods=5, duration=20.0)
@@ -92,12 +108,99 @@ def main(argv: list[str] | None = None) -> int:
             np.sqrt(a.gamma)[:, None] * W * np.sqrt(a.gamma)[None, :]))
         print(f"  rates with {label}, scaled to the same fastest: {ev.min():.3g} .. "
               f"{ev.max():.3g} /s (spread {ev.max() / ev.min():.3g})")
+    # the leak (e-modification): the default step scenario (no excitation) and the
+    # excitation trajectory above, per leak factor
+    from ctcgen.scenario import default_scenario
+
+    step = default_scenario(desc)
+    print(f"  the leak: default step scenario ({step.horizon:g} s, steps of 0.5 rad at 0.5 s, "
+          "plant = model) | the excitation trajectory above")
+    for leakage in (0.0, 0.1, 0.3, 1.0, 3.0, 10.0, 30.0):
+        rs = simulate_adaptive(k, dataclasses.replace(step, leakage=leakage), description=DP)
+        over = max(j.steps[0].overshoot for j in rs.summary)
+        final = float(np.max(np.abs(rs.q[-1] - rs.q_ref[-1])))
+        re_ = simulate_adaptive(k, dataclasses.replace(sc, leakage=leakage), description=DP,
+                                plant_dir=plants)
+        print(f"    leakage {leakage:4g}: step: estimates' largest error "
+              f"{np.max(estimate_errors(rs)[-1]):.3g} "
+              f"at the end (largest during the run {np.max(estimate_errors(rs)):.3g}), "
+              f"overshoot {over:.2f} %, final error {final:.2e} rad | excitation: "
+              f"largest error {np.max(estimate_errors(re_)[-1]):.3g}, "
+              f"RMS {rms_last_quarter(re_):.3e} rad")
     if args.sweep:
         print("  adaptation sweep (RMS last quarter, estimates' largest relative error):")
         for alpha in (0.1, 0.2, 0.3, 0.5, 1.0, 3.0):
             r = run(alpha)
             print(f"    {alpha:4g}: {rms_last_quarter(r):.3e} rad, "
                   f"{np.max(estimate_errors(r)[-1]):.3g}")
+    return 0
+
+
+def arm(robot: Path, scenario: Path | None, work: Path, dt: float, horizon: float,
+        leakage: float | None) -> int:
+    """The per-parameter report on an arm (see the module docstring)."""
+    import ctcgen
+    from ctcgen.adaptive import excitation
+    from ctcgen.excite import excite
+    from ctcgen.scenario import load_scenario
+    from ctcgen.simulate import estimate_errors, simulate_adaptive
+
+    robot = robot.resolve()
+    name = robot.stem
+    k = ctcgen.load(ctcgen.build(robot, work / name).out_dir)
+    desc = ctcgen.load_description(robot)
+    if scenario is None:
+        scenario = work / "excite.yaml"
+        exc = excite(desc, kernel=k, restarts=1, seed=0)
+        scenario.write_text(exc.scenario_text(scenario), encoding="utf-8")
+    text = scenario.read_text(encoding="utf-8")
+    text = re.sub(r"(?m)^horizon: .*$", f"horizon: {horizon:g}", text)
+    text = re.sub(r"(?m)^dt: .*$", f"dt: {dt:g}", text)
+    text = re.sub(r"(?m)^control_rate: .*$", "control_rate: continuous", text)
+    text = re.sub(r"(?m)^robot: .*$", f"robot: {robot.as_posix()!r}", text)
+    text = re.sub(r"(?ms)^plant:.*\Z", "", text)
+    links = [lk.name for lk in desc.links if lk.mass > 0]
+    scales = ", ".join(f"{lk!r}: {{mass_scale: {1.2 if i % 2 == 0 else 0.8}}}"
+                       for i, lk in enumerate(links))
+    text += f"plant:\n  links: {{{scales}}}\n"
+    path = work / f"{name}_adaptive.yaml"
+    path.write_text(text, encoding="utf-8")
+    sc = load_scenario(path, desc)
+    if leakage is not None:
+        sc = dataclasses.replace(sc, leakage=leakage)
+    a = k.adaptive_settings(sc.settling_time, sc.adaptation, sc.leakage)
+    res = simulate_adaptive(k, sc, description=robot, adaptive=a, plant_dir=work / "plants")
+    err = estimate_errors(res)
+    q_ref, qd_ref, qdd_ref = sc.reference(k.nq)
+    idx = slice(0, None, max(1, round(0.01 / sc.dt)))
+    Y = k.base_regressor_sl(q_ref[idx], qd_ref[idx], qd_ref[idx], qdd_ref[idx])
+    ex = excitation(a, Y)
+    folds = ex.e_folds(sc.horizon)
+    n = len(res.t)
+    rms = float(np.sqrt(np.mean((res.q - res.q_ref)[3 * n // 4:] ** 2)))
+    nb = len(res.base_names)
+    print(f"{name}: {k.nq} joints, {nb} base parameters; plant: links' mass and inertia "
+          f"x1.2 / x0.8 alternately ({len(links)} links); {sc.horizon:g} s, dt {sc.dt:g} s, "
+          f"continuous control (RK4); leakage {sc.leakage or 0.0:g}")
+    print(f"  RMS tracking error over the last quarter {rms:.3e}")
+    print(f"  estimates: median error {np.median(err[0]):.3g} -> {np.median(err[-1]):.3g}, "
+          f"largest {np.max(err[0]):.3g} -> {np.max(err[-1]):.3g}, within 1 % at the end: "
+          f"{np.mean(err[-1] <= 0.01) * 100:.0f} %")
+    mu = ex.eigenvalues[ex.eigenvalues > 0]
+    print(f"  rates of Gamma W (averaged linearisation) {mu.min():.3g} .. {mu.max():.3g} /s "
+          f"(spread {mu.max() / mu.min():.3g}; {nb - mu.size} unexcited directions)")
+    for lo, hi, label in ((3.0, np.inf, "rate T >= 3 (excited)"),
+                          (0.3, 3.0, "0.3 <= rate T < 3"), (-1.0, 0.3, "rate T < 0.3")):
+        sel = (folds >= lo) & (folds < hi)
+        if sel.any():
+            print(f"  {label}: {sel.sum()} parameters, median error at the end "
+                  f"{np.median(err[-1][sel]):.3g}, within 1 %: {np.sum(err[-1][sel] <= 0.01)}, "
+                  f"error fallen: {np.sum(err[-1][sel] < err[0][sel])}")
+    print(f"  {'base parameter':<28} {'rate [1/s]':>10} {'rate T':>8} {'error 0':>9} "
+          f"{'error end':>9}")
+    for b in np.argsort(-folds):
+        print(f"  {res.base_names[b]:<28} {ex.rate[b]:10.3g} {folds[b]:8.3g} {err[0][b]:9.3g} "
+              f"{err[-1][b]:9.3g}")
     return 0
 
 

@@ -522,6 +522,7 @@ class Kernel:
         nq, nb = self.nq, self._nb()
         parts = {k: np.asarray(getattr(adaptive, k), dtype=float).reshape(-1)
                  for k in ("lam", "kd", "gamma", "lower", "upper")}
+        parts["leak"], parts["nominal"] = (np.reshape(x, -1) for x in adaptive.leak_terms())
         for k, x in parts.items():
             n = nq if k in ("lam", "kd") else nb
             if x.shape != (n,):
@@ -531,8 +532,8 @@ class Kernel:
             getattr(a, "lambda")[i] = float(parts["lam"][i])
             a.kd[i] = float(parts["kd"][i])
         for i in range(nb):
-            a.gamma[i], a.lower[i], a.upper[i] = (float(parts[k][i]) for k in
-                                                  ("gamma", "lower", "upper"))
+            for k in ("gamma", "lower", "upper", "leak", "nominal"):
+                getattr(a, k)[i] = float(parts[k][i])
         return a
 
     def _unpack_adaptive(self, a: Any) -> Adaptive:
@@ -541,7 +542,7 @@ class Kernel:
         arrays = [np.array([lam[i] for i in range(nq)], dtype=self.dtype),
                   np.array([a.kd[i] for i in range(nq)], dtype=self.dtype),
                   *(np.array([getattr(a, k)[i] for i in range(nb)], dtype=self.dtype)
-                    for k in ("gamma", "lower", "upper"))]
+                    for k in ("gamma", "lower", "upper", "leak", "nominal"))]
         for x in arrays:
             x.setflags(write=False)  # the struct below must stay in step with them
         return Adaptive(*arrays, struct=a)
@@ -555,17 +556,22 @@ class Kernel:
             raise KernelError("default_adaptive", rc)
         return self._unpack_adaptive(a)
 
-    def adaptive_settings(self, t_s: Any = None, adaptation: float | None = None) -> Adaptive:
+    def adaptive_settings(self, t_s: Any = None, adaptation: float | None = None,
+                          leakage: float | None = None) -> Adaptive:
         """Settings for settling times ``t_s`` [s] (scalar or (nq,); None: the
-        description's) and the rate factor ``adaptation`` (None: the default,
-        :data:`ctcgen.adaptive.ADAPTATION`), from the
-        build's scaling (manifest "adaptive"; :func:`ctcgen.adaptive.settings`)."""
-        from ctcgen.adaptive import ADAPTATION, Scaling, settings
+        description's), the rate factor ``adaptation`` and the leak factor ``leakage``
+        (None: the defaults, :data:`ctcgen.adaptive.ADAPTATION` and
+        :data:`~ctcgen.adaptive.LEAKAGE`), from the build's scaling (manifest
+        "adaptive"; :func:`ctcgen.adaptive.settings`); the leak pulls towards the
+        description's base parameters."""
+        from ctcgen.adaptive import ADAPTATION, LEAKAGE, Scaling, settings
 
         ctl = self.manifest["controller"]
         a = settings(Scaling.from_manifest(self.manifest["adaptive"]),
                      ctl["settling_time"] if t_s is None else t_s, ctl["threshold"],
-                     ADAPTATION if adaptation is None else adaptation)
+                     ADAPTATION if adaptation is None else adaptation,
+                     nominal=np.array(self.manifest["parameters"]["base"]["default"]),
+                     leakage=LEAKAGE if leakage is None else leakage)
         return self._unpack_adaptive(self._adaptive_struct(a))
 
     def adaptive_torque(self, adaptive: Adaptive, q: Any, qd: Any, q_ref: Any, qd_ref: Any,

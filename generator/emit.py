@@ -388,7 +388,7 @@ def _adaptive(desc: RobotDescription, kernels: KernelSet, real: str) -> dict[str
     and the Slotine-Li base regressor at the base map's states) and the default settings
     of the description's settling times, as C literals (an infinite bound as
     -INFINITY / INFINITY, from <math.h>)."""
-    from .adaptive import ADAPTATION, scaling, settings
+    from .adaptive import ADAPTATION, LEAKAGE, scaling, settings
     from .parameters import SEED, STATES, sample_states
     from .recursive import merged_bodies
 
@@ -403,14 +403,15 @@ def _adaptive(desc: RobotDescription, kernels: KernelSet, real: str) -> dict[str
     Yb = np.array([np.array(kernels.evaluate("base_regressor_sl", *x)).T
                    for x in zip(q, qd, qd, qdd)])
     s = scaling(pars.base, M, Yb)
-    a = settings(s, desc.controller.settling_time, desc.controller.threshold)
+    a = settings(s, desc.controller.settling_time, desc.controller.threshold,
+                 nominal=pars.base.to_base(pars.values))
 
     def literals(x: np.ndarray) -> list[str]:
         return [c_literal(v, real) if np.isfinite(v) else ("INFINITY" if v > 0 else "-INFINITY")
                 for v in x]
-    return {**s.manifest(), "adaptation": ADAPTATION,
+    return {**s.manifest(), "adaptation": ADAPTATION, "leakage": LEAKAGE,
             "default": {k: literals(getattr(a, k)) for k in ("lam", "kd", "gamma", "lower",
-                                                                "upper")}}
+                                                                "upper", "leak")}}
 
 
 #: The firmware example's controller rate (CONTROL_RATE_HZ of example.c.j2) [Hz].

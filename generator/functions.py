@@ -271,18 +271,19 @@ def _default_adaptive_row(ref: Any, x: dict[str, Any]) -> Any:
                                names=RecursiveFormulation.of(desc).parameter_names())
     a = settings(scaling(base, num.mass_matrix(q),
                          num.base_regressor_sl(q, qd, qd, qdd)),
-                 desc.controller.settling_time, desc.controller.threshold)
+                 desc.controller.settling_time, desc.controller.threshold,
+                 nominal=base.to_base(RecursiveFormulation.of(desc).parameters()))
     return adaptive_row(a)
 
 
 def adaptive_row(a: Any) -> Any:
     """An :class:`~ctcgen.adaptive.Adaptive` as one row for ``verify``: lam, kd, gamma,
-    lower, upper, with an infinite bound as +-1."""
+    lower, upper, leak, nominal, with an infinite bound as +-1."""
     import numpy as np
 
     return np.concatenate([a.lam, a.kd, a.gamma,
                            *(np.nan_to_num(np.asarray(b, dtype=float), posinf=1.0, neginf=-1.0)
-                             for b in (a.lower, a.upper))])
+                             for b in (a.lower, a.upper)), *a.leak_terms()])
 
 
 def _method(name: str, inputs: tuple[str, ...], output: tuple[str, str],
@@ -297,8 +298,8 @@ def _method(name: str, inputs: tuple[str, ...], output: tuple[str, str],
 _q = Arg("q", "in", "vector", "joint positions [{q_unit}]")
 _qd_r = Arg("qd_r", "in", "vector", "reference velocities [{q_unit}/s]")
 _qdd_r = Arg("qdd_r", "in", "vector", "reference accelerations [{q_unit}/s^2]")
-_adaptive = Arg("a", "in", "adaptive", "settings lambda, kd, gamma, lower, upper (see "
-                "{name}_default_adaptive)")
+_adaptive = Arg("a", "in", "adaptive", "settings lambda, kd, gamma, lower, upper, leak, "
+                "nominal (see {name}_default_adaptive)")
 _qd = Arg("qd", "in", "vector", "joint velocities [{q_unit}/s]")
 _qdd = Arg("qdd", "in", "vector", "joint accelerations [{q_unit}/s^2]")
 _OK = "{NAME}_OK, or {NAME}_ERR_ARGUMENT for a NULL pointer"
@@ -514,13 +515,15 @@ TABLE: tuple[KernelFunction, ...] = (
         details=("e = q - q_ref, s = (qd - qd_ref) + Lambda e, qd_r = qd_ref - Lambda e,",
                  "qdd_r = qdd_ref - Lambda (qd - qd_ref),",
                  "u = Yb(q, qd, qd_r, qdd_r) pi_hat - K_D s,",
-                 "pi_hat_dot = -Gamma Yb(q, qd, qd_r, qdd_r)^T s, with each component that",
-                 "would leave the box [a->lower, a->upper] at its face set to 0.",
+                 "pi_hat_dot = -Gamma Yb(q, qd, qd_r, qdd_r)^T s - eps L (pi_hat - a->nominal),",
+                 "eps = max_i |s_i| / lambda_i (the leak, e-modification; L = diag(a->leak)),",
+                 "with each component that would leave the box [a->lower, a->upper] at its",
+                 "face set to 0.",
                  "Lambda, K_D, Gamma: the diagonals a->lambda, a->kd, a->gamma; Yb is",
                  "{name}_base_regressor_sl (evaluated on the stack, {NAME}_NQ*{NAME}_NB).",
                  "On a plant of this structure the error s and the estimation error obey",
                  "V' = -s^T K_D s <= 0 for V = s^T M s / 2 + (pi_hat - pi_b)^T Gamma^-1",
-                 "(pi_hat - pi_b) / 2."),
+                 "(pi_hat - pi_b) / 2 without the leak; with it, pi_hat stays bounded."),
         body="adaptive_torque", uses=("base_regressor_sl",), python="custom",
         roundoff=lambda s: s.a + s.v * s.v + s.g),
     KernelFunction(
@@ -557,7 +560,8 @@ TABLE: tuple[KernelFunction, ...] = (
                  "with m per joint the largest M_ii over sampled configurations, gamma from",
                  "the scale of each base parameter's effect on the efforts, and the",
                  "box [0, inf) for base parameters no consistent model makes negative,",
-                 "(-inf, inf) for the others. The values and their derivation: manifest.json",
+                 "(-inf, inf) for the others, the leak's rates and, as its nominal values,",
+                 "{NAME}_DEFAULT_BASE_PARAMS. The values and their derivation: manifest.json",
                  "(\"adaptive\") and docs/control.md."),
         body="default_adaptive", batch=False, python="custom", verify="once",
         reference=_default_adaptive_row, takes_params=False),

@@ -11,6 +11,7 @@ a plant that may differ from the controller's model::
     integrator: auto                # auto (default) | rk4 | semi_implicit_euler | implicit
     controller: {settling_time: 0.5}  # s: one value, a list (one per joint) or {joint: value}
     # controller: {law: robust, boundary_layer: 0.01}  # computed_torque (default) | robust
+    # controller: {law: adaptive, adaptation: 0.5, leakage: 0}  # | adaptive (docs/control.md)
     initial: {q: [0.0], qd: [0.0]}
     reference:
       - joint: hinge                # omit to apply to every joint
@@ -189,6 +190,13 @@ class Scenario:
     #: the adaptive law's rate factor, from ``controller: {adaptation: ...}``; None: the
     #: default (:data:`ctcgen.adaptive.ADAPTATION`)
     adaptation: float | None = None
+    #: the adaptive law's leak factor (e-modification), from ``controller: {leakage:
+    #: ...}``; None: the default (:data:`ctcgen.adaptive.LEAKAGE`)
+    leakage: float | None = None
+    #: what the adaptive law's Gamma is scaled on, from ``controller: {gamma: ...}``: the
+    #: build's sampled states (``states``, the default, ``NAME_default_adaptive``'s) or
+    #: this scenario's reference (``reference``: :func:`ctcgen.adaptive.along_reference`)
+    gamma: str = "states"
 
     @property
     def control_rate(self) -> float | None:
@@ -355,8 +363,10 @@ def _build(r: FieldReader, root: Node, desc: RobotDescription, path: str,
 
     plant = _plant(r, d.get("plant"), desc, base)
     settling_time, law, boundary_layer, controller_ok = _controller(r, d.get("controller"), desc)
-    adaptation, adaptation_ok = _adaptation(r, d.get("controller"))
-    controller_ok = controller_ok and adaptation_ok
+    adaptation, adaptation_ok = _adaptation(r, d.get("controller"), "adaptation", "0.5")
+    leakage, leakage_ok = _adaptation(r, d.get("controller"), "leakage", "2")
+    gamma, gamma_ok = _gamma(r, d.get("controller"))
+    controller_ok = controller_ok and adaptation_ok and leakage_ok and gamma_ok
     if None in (horizon, dt, control_every, q0, qd0, trajectories, disturbances, plant) \
             or not controller_ok:
         return None
@@ -375,7 +385,8 @@ def _build(r: FieldReader, root: Node, desc: RobotDescription, path: str,
                     trajectories=trajectories, disturbances=disturbances,  # type: ignore[arg-type]
                     saturation=saturation, plant=plant, source=path,  # type: ignore[arg-type]
                     robot=robot, settling_time=settling_time, law=law,
-                    boundary_layer=boundary_layer, adaptation=adaptation)
+                    boundary_layer=boundary_layer, adaptation=adaptation, leakage=leakage,
+                    gamma=gamma)
 
 
 def law_problem(name: str) -> str | None:
@@ -397,7 +408,8 @@ def _controller(r: FieldReader, node: Node | None, desc: RobotDescription
     if node is None:
         return None, law, layer, True
     if not r.mapping(node, "controller", {"settling_time": False, "law": False,
-                                          "boundary_layer": False, "adaptation": False},
+                                          "boundary_layer": False, "adaptation": False,
+                                          "leakage": False, "gamma": False},
                      "controller: {settling_time: 0.5, law: robust}"):
         return None, law, layer, False
     ok = True
@@ -468,14 +480,32 @@ def _settling_times(r: FieldReader, ts: Node, desc: RobotDescription
     return tuple(float(v) for v in times), True
 
 
-def _adaptation(r: FieldReader, node: Node | None) -> tuple[float | None, bool]:
-    """``controller: {adaptation: ...}`` (the adaptive law's rate factor, >= 0):
-    (the value or None, valid). The mapping itself is checked by :func:`_controller`."""
-    if node is None or not isinstance(node.value, dict) or "adaptation" not in node.value:
+def _adaptation(r: FieldReader, node: Node | None, key: str,
+                example: str) -> tuple[float | None, bool]:
+    """``controller: {adaptation: ...}`` or ``{leakage: ...}`` (the adaptive law's rate
+    and leak factors, each >= 0): (the value or None, valid). The mapping itself is
+    checked by :func:`_controller`."""
+    if node is None or not isinstance(node.value, dict) or key not in node.value:
         return None, True
-    value = r.number(node.value["adaptation"], "controller.adaptation", minimum=0.0,
-                     example="0.5")
+    value = r.number(node.value[key], f"controller.{key}", minimum=0.0, example=example)
     return value, value is not None
+
+
+#: The scalings of the adaptive law's Gamma a scenario may name (``controller: {gamma:}``).
+GAMMA_SCALINGS = ("states", "reference")
+
+
+def _gamma(r: FieldReader, node: Node | None) -> tuple[str, bool]:
+    """``controller: {gamma: states | reference}``: (the scaling, valid)."""
+    if node is None or not isinstance(node.value, dict) or "gamma" not in node.value:
+        return GAMMA_SCALINGS[0], True
+    item = node.value["gamma"]
+    if isinstance(item.value, str) and item.value in GAMMA_SCALINGS:
+        return item.value, True
+    got = repr(item.value) if isinstance(item.value, str) else f"a {item.kind}"
+    r.error(item, "controller.gamma", f"expected {' or '.join(GAMMA_SCALINGS)}, got {got}",
+            "write gamma: reference (scaled on this scenario's reference) or gamma: states")
+    return GAMMA_SCALINGS[0], False
 
 
 def _trajectories(r: FieldReader, node: Node | None,

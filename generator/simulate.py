@@ -302,6 +302,22 @@ class AdaptiveResult(SimulationResult):
         return summary_lines(self) + estimate_lines(self)
 
 
+#: Samples of the reference per second for ``controller: {gamma: reference}``.
+GAMMA_SAMPLES_PER_S = 100
+
+
+def _along_reference(kernel: Any, scenario: Scenario, adaptive: Any) -> Any:
+    """``adaptive`` with Gamma scaled on the scenario's reference (sampled at
+    :data:`GAMMA_SAMPLES_PER_S`): :func:`ctcgen.adaptive.along_reference`."""
+    from .adaptive import ADAPTATION, along_reference
+
+    q_ref, qd_ref, qdd_ref = scenario.reference(kernel.nq)
+    every = slice(0, None, max(1, round(1.0 / (GAMMA_SAMPLES_PER_S * scenario.dt))))
+    Y = kernel.base_regressor_sl(q_ref[every], qd_ref[every], qd_ref[every], qdd_ref[every])
+    alpha = ADAPTATION if scenario.adaptation is None else scenario.adaptation
+    return along_reference(adaptive, Y, alpha)
+
+
 def simulate_adaptive(kernel_or_dir: Any,
                       scenario: Scenario | str | os.PathLike[str] | None = None, *,
                       description: RobotDescription | str | os.PathLike[str] | None = None,
@@ -312,7 +328,8 @@ def simulate_adaptive(kernel_or_dir: Any,
 
     ``adaptive``: the law's settings (default: the kernel's
     :meth:`~ctcgen.bindings.kernel.Kernel.adaptive_settings` for the scenario's settling
-    times and ``controller: {adaptation: ...}``); ``pi_hat0`` (nb,): the initial
+    times and ``controller: {adaptation: ..., leakage: ..., gamma: ...}``); ``pi_hat0``
+    (nb,): the initial
     estimates (default: the model's base parameters, ``NAME_DEFAULT_BASE_PARAMS``). In
     continuous control with RK4 the estimates are integrated with the state; otherwise
     they are updated at each control update (see the C function)."""
@@ -344,7 +361,10 @@ def simulate_adaptive(kernel_or_dir: Any,
         scenario = dataclasses.replace(scenario,
                                        integrator=plant_damping.choose_integrator(scenario.dt))
     if adaptive is None:
-        adaptive = kernel.adaptive_settings(scenario.settling_time, scenario.adaptation)
+        adaptive = kernel.adaptive_settings(scenario.settling_time, scenario.adaptation,
+                                            scenario.leakage)
+        if scenario.gamma == "reference":
+            adaptive = _along_reference(kernel, scenario, adaptive)
     p0 = np.asarray(pi_hat0 if pi_hat0 is not None else
                     kernel.base_parameters.to_base(kernel.default_params), dtype=float)
     q_ref, qd_ref, qdd_ref = scenario.reference(kernel.nq)

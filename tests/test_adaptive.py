@@ -355,3 +355,205 @@ def test_the_law_selection_runs_the_adaptive_law(built, tmp_path) -> None:
     assert main(["simulate", str(path), "-s", str(sc), "-o", str(tmp_path / "build"), "-q",
                  "--law", "computed_torque,adaptive", "--plot", str(plot)]) == 0
     assert plot.is_file() and estimates_path(plot).is_file()
+
+
+def test_numpy_law_leak_is_e_modification() -> None:
+    """With a leak: rate = -Gamma Yb^T s - eps(s) L (pi_hat - nominal), eps = max |s_i| /
+    lam_i, then projected; leak None is the plain law."""
+    from ctcgen.adaptive import error_size
+
+    rng = np.random.default_rng(1)
+    Yb, s, ph = rng.normal(size=(3, 2, 4)), rng.normal(size=(3, 2)), rng.normal(size=(3, 4))
+    lam = np.array([2.0, 5.0])
+    leak, nominal = np.array([0.5, 0.0, 2.0, 1.0]), rng.normal(size=4)
+    a = Adaptive(lam, np.array([2.0, 3.0]), np.array([1.0, 0.5, 0.0, 2.0]),
+                 np.full(4, -np.inf), np.full(4, np.inf), leak, nominal)
+    u, rate = law(a, Yb, s, ph)
+    for n in range(3):
+        eps = max(abs(s[n, 0]) / 2.0, abs(s[n, 1]) / 5.0)
+        assert error_size(lam, s[n]) == eps
+        np.testing.assert_allclose(rate[n], -a.gamma * (Yb[n].T @ s[n])
+                                   - eps * leak * (ph[n] - nominal), rtol=1e-14)
+        np.testing.assert_allclose(u[n], Yb[n] @ ph[n] - a.kd * s[n], rtol=1e-14)
+    plain = dataclasses.replace(a, leak=None, nominal=None)
+    np.testing.assert_allclose(law(plain, Yb, s, ph)[1], -a.gamma * np.einsum("nib,ni->nb", Yb, s),
+                               rtol=1e-14)
+
+
+def test_kernel_leak_against_the_reference(built) -> None:
+    """NAME_adaptive_torque's leak against the numpy reference at 1e-10, on arm3 with a
+    leak (leakage 5) and estimates away from the nominal values; the kernel's settings
+    carry the leak rates and the description's base parameters as nominal."""
+    k = built("arm3")
+    a = k.adaptive_settings(leakage=5.0)
+    leak, nominal = a.leak_terms()
+    pi_b = k.base_parameters.to_base(k.default_params)
+    np.testing.assert_array_equal(nominal, pi_b)
+    np.testing.assert_allclose(leak[a.gamma > 0], 5.0 * 0.5 * np.mean(a.lam), rtol=1e-14)
+    np.testing.assert_array_equal(k.default_adaptive().leak_terms()[0], 0.0)  # the default
+    q, qd, q_ref, qd_ref, qdd_ref = _states(k, 20, seed=5)
+    pi_hat = pi_b * np.random.default_rng(6).uniform(0.5, 1.5, (20, pi_b.size))
+    u, rate = k.adaptive_torque(a, q, qd, q_ref, qd_ref, qdd_ref, pi_hat)
+    ref = NumericReference(ctcgen.load_description(ROOT / "examples" / "arm3.yaml"))
+    u_ref, rate_ref = ref.adaptive_torque(a, q, qd, q_ref, qd_ref, qdd_ref, pi_hat)
+    np.testing.assert_allclose(u, u_ref, rtol=1e-10, atol=1e-10 * np.max(np.abs(u_ref)))
+    np.testing.assert_allclose(rate, rate_ref, rtol=1e-10, atol=1e-10 * np.max(np.abs(rate_ref)))
+    _, plain = k.adaptive_torque(k.adaptive_settings(leakage=0.0), q, qd, q_ref, qd_ref,
+                                 qdd_ref, pi_hat)
+    assert np.max(np.abs(rate - plain)) > 1e-3 * np.max(np.abs(plain))  # the leak acts
+
+
+def test_leak_holds_the_estimates_through_a_step(built) -> None:
+    """The double pendulum's default step scenario (0.5 rad on both joints at 0.5 s,
+    plant = model, pi_hat starts exact): without a leak the estimates end 27.8 (relative,
+    estimate_errors) off and the elbow overshoots by 9.9 %; with leakage 10 they end
+    within 5 (measured 4.0), the overshoot below 2 % (0.66 %), and both joints settle
+    within 1.5 times their settling times (0.78 s of 0.8, 0.89 s of 0.6; without the
+    leak the elbow takes 1.25 s) with a final error below 5e-3 rad (2.7e-3): tracking
+    still converges."""
+    from ctcgen.scenario import default_scenario
+
+    k = built("double_pendulum")
+    desc = ctcgen.load_description(DP)
+    sc = default_scenario(desc)
+    plain = simulate_adaptive(k, dataclasses.replace(sc, leakage=0.0), description=DP)
+    leaky = simulate_adaptive(k, dataclasses.replace(sc, leakage=10.0), description=DP)
+    e_plain, e_leaky = estimate_errors(plain), estimate_errors(leaky)
+    assert np.max(e_plain[0]) == 0.0 and np.max(e_plain[-1]) > 20
+    assert np.max(e_leaky[-1]) < 5.0 and np.max(e_leaky) < 0.5 * np.max(e_plain)
+    assert max(j.steps[0].overshoot for j in plain.summary) > 9.0
+    assert max(j.steps[0].overshoot for j in leaky.summary) < 2.0
+    for j, t_s in zip(leaky.summary, desc.controller.settling_time, strict=True):
+        assert j.steps[0].settling_time < 1.5 * t_s
+    assert np.max(np.abs(leaky.q[-1] - leaky.q_ref[-1])) < 5e-3
+
+
+def test_a_weak_leak_keeps_convergence_on_an_excitation_trajectory(heavier) -> None:
+    """The heavier plant on the excitation trajectory with leakage 0.1: the estimates
+    still converge within 1e-2 (measured 3.5e-3; 2e-3 without a leak) and tracking
+    keeps its floor."""
+    k, desc, adaptive, _, base = heavier
+    from ctcgen.scenario import load_scenario
+
+    sc = dataclasses.replace(load_scenario(base / "heavier.yaml", desc), leakage=0.1)
+    res = simulate_adaptive(k, sc, description=DP, plant_dir=base / "plants")
+    assert np.max(estimate_errors(res)[-1]) < 1e-2
+    n = len(res.t)
+    rms = np.sqrt(np.mean((res.q - res.q_ref)[3 * n // 4:] ** 2))
+    rms0 = np.sqrt(np.mean((adaptive.q - adaptive.q_ref)[3 * n // 4:] ** 2))
+    assert rms < 1.1 * rms0, (rms, rms0)
+
+
+def test_scenario_leakage_key(built, tmp_path) -> None:
+    from ctcgen.errors import DescriptionError
+    from ctcgen.scenario import load_scenario
+
+    k = built("pendulum")
+    desc = ctcgen.load_description(ROOT / "examples" / "pendulum.yaml")
+    sc = load_scenario(_write(tmp_path / "l.yaml", "horizon: 1.0\ncontroller: {leakage: 3}\n"),
+                       desc)
+    assert sc.leakage == 3.0 and sc.adaptation is None
+    a = k.adaptive_settings(None, sc.adaptation, sc.leakage)
+    np.testing.assert_allclose(a.leak_terms()[0], np.full(a.gamma.shape, 1.5 * a.lam[0]),
+                               rtol=1e-14)
+    for bad, problem in (("-1", "must be >= 0"), ("fast", "")):
+        with pytest.raises(DescriptionError, match=r"l.yaml:2:23: controller.leakage: " + problem):
+            load_scenario(_write(tmp_path / "l.yaml",
+                                 f"horizon: 1.0\ncontroller: {{leakage: {bad}}}\n"), desc)
+    assert sc.gamma == "states"
+    sc = load_scenario(_write(tmp_path / "g.yaml",
+                              "horizon: 1.0\ncontroller: {gamma: reference}\n"), desc)
+    assert sc.gamma == "reference"
+    with pytest.raises(DescriptionError, match=r"g.yaml:2:21: controller.gamma: expected "
+                                               r"states or reference, got 'fast'; write"):
+        load_scenario(_write(tmp_path / "g.yaml", "horizon: 1.0\ncontroller: {gamma: fast}\n"),
+                      desc)
+
+
+def test_excitation_rates_of_a_diagonal_design() -> None:
+    """ctcgen.adaptive.excitation: with orthogonal columns A = Gamma W is diagonal and
+    each rate is gamma_b w_bb exactly; a column that is zero along the reference is
+    unexcited (rate 0), and so is a parameter whose column is a combination of others
+    (a direction of rate 0 it takes part in)."""
+    from ctcgen.adaptive import excitation
+
+    t = np.linspace(0, 2 * np.pi, 400, endpoint=False)
+    Y = np.zeros((t.size, 2, 4))
+    Y[:, 0, 0], Y[:, 0, 1], Y[:, 1, 2] = np.sin(t), np.cos(3 * t), 2 * np.sin(2 * t)
+    a = Adaptive(np.ones(2), np.array([2.0, 4.0]), np.array([1.0, 3.0, 0.5, 1.0]),
+                 np.full(4, -np.inf), np.full(4, np.inf))
+    ex = excitation(a, Y)
+    want = np.array([1.0 * 0.5 / 2, 3.0 * 0.5 / 2, 0.5 * 2.0 / 4, 0.0])
+    np.testing.assert_allclose(ex.rate, want, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(ex.e_folds(10.0), 10 * want, rtol=1e-12, atol=1e-15)
+    Y[:, 1, 3] = Y[:, 1, 2]  # columns 2 and 3 equal: only their sum is excited
+    ex = excitation(a, Y)
+    assert ex.rate[2] == 0.0 and ex.rate[3] == 0.0 and np.all(ex.rate[:2] > 0)
+    assert np.sum(ex.eigenvalues == 0.0) == 1
+
+
+RRBOT = ROOT / "examples" / "rrbot.urdf"
+
+
+def test_excitation_predicts_which_estimates_converge_on_rrbot(tmp_path) -> None:
+    """rrbot (a URDF the adaptive tests did not use): the shoulder swings (two
+    harmonics), the elbow holds 0.5 rad; the plant's links are 1.2 x heavier and its
+    elbow's viscous friction doubled. ctcgen.adaptive.excitation along the reference
+    ranks the base parameters: those that start off (by 14-17 %, relative,
+    estimate_errors) and that it gives rate T >= 5 end at most a quarter as far off
+    (measured 0.165 -> 0.033 at rate T 5.9, 0.16 -> 0.0099 at 7.6), and the elbow's
+    viscous friction, whose column qd_elbow is zero along the reference (rate 0), keeps
+    at least half its starting error (0.49 -> 0.63). The decay is slower than
+    exp(-rate T): the parameters that the reference leaves unexcited drift on the
+    closed loop's tracking errors (armature_elbow ends 2.7 off) and slow the others."""
+    from ctcgen.adaptive import excitation
+
+    k = ctcgen.load(ctcgen.build(RRBOT, tmp_path / "rrbot").out_dir)
+    desc = ctcgen.load_description(RRBOT)
+    heavy = ", ".join(f"{lk.name}: {{mass_scale: 1.2}}" for lk in desc.links if lk.mass > 0)
+    sc = _write(tmp_path / "rrbot.yaml", (
+        "horizon: 30.0\ndt: 0.0005\ncontrol_rate: continuous\ninitial: {q: [0.0, 0.5]}\n"
+        "reference:\n"
+        "  - {joint: shoulder,\n"
+        "     fourier: {period: 3.0, offset: 0.0, a: [0.9, 0.4], b: [0.3, -0.5]}}\n"
+        "  - {joint: elbow, constant: 0.5}\n"
+        f"plant:\n  links: {{{heavy}}}\n  joints: {{elbow: {{viscous: 0.2}}}}\n"))
+    res = simulate_adaptive(k, sc, description=RRBOT, plant_dir=tmp_path / "plants")
+    from ctcgen.scenario import load_scenario
+
+    scn = load_scenario(sc, desc)
+    a = k.adaptive_settings(scn.settling_time)
+    q_ref, qd_ref, qdd_ref = scn.reference(k.nq)
+    Y = k.base_regressor_sl(q_ref[::20], qd_ref[::20], qd_ref[::20], qdd_ref[::20])
+    folds = excitation(a, Y).e_folds(scn.horizon)
+    err = estimate_errors(res)
+    names = res.base_names
+    excited = (folds >= 5) & (err[0] > 0.1)
+    assert excited.sum() >= 2, dict(zip(names, folds))
+    assert np.all(err[-1][excited] <= 0.25 * err[0][excited]), dict(zip(names, err[-1]))
+    b = names.index("viscous_elbow")
+    assert folds[b] == 0.0 and err[0][b] > 0.3
+    assert err[-1][b] > 0.5 * err[0][b], (err[0][b], err[-1][b])
+
+
+def test_gamma_along_the_reference(heavier) -> None:
+    """``controller: {gamma: reference}``: Gamma's Jacobi scaling on the scenario's own
+    reference makes every diagonal entry of Gamma W equal adaptation lam_mean (W = mean
+    Y_b^T K_D^-1 Y_b along it); on the heavier plant's excitation trajectory the
+    slowest rate of Gamma W rises (0.32 -> 0.63 /s) and the estimates end closer
+    (within 1e-3, measured 1.5e-4; 2.1e-3 with the default Gamma)."""
+    from ctcgen.adaptive import along_reference, excitation
+    from ctcgen.scenario import load_scenario
+
+    k, desc, adaptive, _, base = heavier
+    sc = dataclasses.replace(load_scenario(base / "heavier.yaml", desc), gamma="reference")
+    a = k.adaptive_settings(sc.settling_time)
+    q_ref, qd_ref, qdd_ref = sc.reference(k.nq)
+    Y = k.base_regressor_sl(q_ref[::40], qd_ref[::40], qd_ref[::40], qdd_ref[::40])
+    b = along_reference(a, Y)
+    W = np.einsum("nib,i,nic->bc", Y, 1 / a.kd, Y) / Y.shape[0]
+    np.testing.assert_allclose(b.gamma * np.diag(W), 0.5 * np.mean(a.lam), rtol=1e-12)
+    assert excitation(b, Y).eigenvalues.min() > 1.5 * excitation(a, Y).eigenvalues.min()
+    res = simulate_adaptive(k, sc, description=DP, plant_dir=base / "plants")
+    assert np.max(estimate_errors(res)[-1]) < 1e-3
+    assert np.max(estimate_errors(res)[-1]) < 0.5 * np.max(estimate_errors(adaptive)[-1])
