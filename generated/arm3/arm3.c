@@ -7652,7 +7652,7 @@ int arm3_adaptive_torque(const arm3_adaptive_t *a, const double q[ARM3_NQ], cons
   double *res[1] = {0};
   double trig[2 * ARM3_NQ]; /* [cos q; sin q] */
   double Yb[ARM3_NQ * ARM3_NB]; /* Yb(q, qd, qd_r, qdd_r), row-major */
-  double s[ARM3_NQ], qd_r[ARM3_NQ], qdd_r[ARM3_NQ];
+  double s[ARM3_NQ], qd_r[ARM3_NQ], qdd_r[ARM3_NQ], eps = 0.0;
   int i, b;
   if (!a || !q || !qd || !q_ref || !qd_ref || !qdd_ref || !pi_hat || !u || !pi_hat_dot) return ARM3_ERR_ARGUMENT;
   for (i = 0; i < ARM3_NQ; ++i) {
@@ -7669,6 +7669,10 @@ int arm3_adaptive_torque(const arm3_adaptive_t *a, const double q[ARM3_NQ], cons
   arg[4] = trig;
   res[0] = Yb;
   if (arm3_cg_base_regressor_sl(arg, res) != 0) return ARM3_ERR_INTERNAL;
+  for (i = 0; i < ARM3_NQ; ++i) { /* eps = max |s_i| / lambda_i, the leak's error size */
+    const double r = fabs(s[i]) / a->lambda[i];
+    if (r > eps) eps = r;
+  }
   for (i = 0; i < ARM3_NQ; ++i) {
     double y = -a->kd[i] * s[i];
     for (b = 0; b < ARM3_NB; ++b) y += Yb[i * ARM3_NB + b] * pi_hat[b];
@@ -7677,7 +7681,7 @@ int arm3_adaptive_torque(const arm3_adaptive_t *a, const double q[ARM3_NQ], cons
   for (b = 0; b < ARM3_NB; ++b) {
     double y = 0.0;
     for (i = 0; i < ARM3_NQ; ++i) y += Yb[i * ARM3_NB + b] * s[i];
-    y = -a->gamma[b] * y;
+    y = -a->gamma[b] * y - eps * a->leak[b] * (pi_hat[b] - a->nominal[b]); /* the leak */
     /* projection: no rate out of the box at its faces */
     if ((pi_hat[b] <= a->lower[b] && y < 0.0) || (pi_hat[b] >= a->upper[b] && y > 0.0))
       y = 0.0;
@@ -7737,6 +7741,10 @@ int arm3_default_adaptive(arm3_adaptive_t *a) {
     INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY,
     INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY,
     INFINITY, INFINITY };
+  static const double leak[ARM3_NB] = {
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0 };
+  static const double nominal[ARM3_NB] = ARM3_DEFAULT_BASE_PARAMS;
   int i;
   if (!a) return ARM3_ERR_ARGUMENT;
   for (i = 0; i < ARM3_NQ; ++i) {
@@ -7747,6 +7755,8 @@ int arm3_default_adaptive(arm3_adaptive_t *a) {
     a->gamma[i] = gamma[i];
     a->lower[i] = lower[i];
     a->upper[i] = upper[i];
+    a->leak[i] = leak[i];
+    a->nominal[i] = nominal[i];
   }
   return ARM3_OK;
 }

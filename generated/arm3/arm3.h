@@ -147,6 +147,8 @@ typedef struct {
   double gamma[ARM3_NB];  /**< Gamma's diagonal, >= 0 (0: that estimate is held) */
   double lower[ARM3_NB];  /**< projection box of pi_hat; -INFINITY: no bound */
   double upper[ARM3_NB];  /**< +INFINITY: no bound */
+  double leak[ARM3_NB];   /**< leak rates [1/(s unit of q)], >= 0 (0: none) */
+  double nominal[ARM3_NB]; /**< the values the leak pulls pi_hat towards */
 } arm3_adaptive_t;
 
 /** Integrators of arm3_simulate: classic RK4; semi-implicit (symplectic) Euler;
@@ -178,8 +180,8 @@ typedef struct {
 
 /** The description's base parameters pi_b (ARM3_NB), an initializer like ARM3_DEFAULT_PARAMS. */
 #define ARM3_DEFAULT_BASE_PARAMS { \
-    1.8161657490030814, 0.22499999999999998, 0.015, -1.8666244526484819, -0.0037037394892729257, \
-    -1.727391192728233, 0.0024479113676766358, 0.3599288429395276, 1.0, 0.13424264068711927, \
+    1.8161657490031182, 0.22499999999999998, 0.015, -1.86662445264852, -0.003703739489272926, \
+    -1.7273911927282708, 0.002447911367676534, 0.3599288429395346, 1.0, 0.13424264068711927, \
     0.004242640687119285, 0.0034999999999999996, 0.2, 0.1, 0.2, 0.1, 0.01, 5.0, 1.0, 0.05 }
 
 /** A plant for arm3_simulate: forward dynamics with the signature of
@@ -475,15 +477,18 @@ int arm3_base_regressor_sl(const double q[ARM3_NQ], const double qd[ARM3_NQ],
  * e = q - q_ref, s = (qd - qd_ref) + Lambda e, qd_r = qd_ref - Lambda e,
  * qdd_r = qdd_ref - Lambda (qd - qd_ref),
  * u = Yb(q, qd, qd_r, qdd_r) pi_hat - K_D s,
- * pi_hat_dot = -Gamma Yb(q, qd, qd_r, qdd_r)^T s, with each component that
- * would leave the box [a->lower, a->upper] at its face set to 0.
+ * pi_hat_dot = -Gamma Yb(q, qd, qd_r, qdd_r)^T s - eps L (pi_hat - a->nominal),
+ * eps = max_i |s_i| / lambda_i (the leak, e-modification; L = diag(a->leak)),
+ * with each component that would leave the box [a->lower, a->upper] at its
+ * face set to 0.
  * Lambda, K_D, Gamma: the diagonals a->lambda, a->kd, a->gamma; Yb is
  * arm3_base_regressor_sl (evaluated on the stack, ARM3_NQ*ARM3_NB).
  * On a plant of this structure the error s and the estimation error obey
  * V' = -s^T K_D s <= 0 for V = s^T M s / 2 + (pi_hat - pi_b)^T Gamma^-1
- * (pi_hat - pi_b) / 2.
+ * (pi_hat - pi_b) / 2 without the leak; with it, pi_hat stays bounded.
  *
- * @param[in]  a          settings lambda, kd, gamma, lower, upper (see arm3_default_adaptive)
+ * @param[in]  a          settings lambda, kd, gamma, lower, upper, leak, nominal (see
+ *                        arm3_default_adaptive)
  * @param[in]  q          joint positions [rad or m, per joint], length ARM3_NQ
  * @param[in]  qd         joint velocities [rad or m, per joint/s], length ARM3_NQ
  * @param[in]  q_ref      reference positions [rad or m, per joint], length ARM3_NQ
@@ -537,7 +542,8 @@ int arm3_robust_default(arm3_robust_t *r);
  * with m per joint the largest M_ii over sampled configurations, gamma from
  * the scale of each base parameter's effect on the efforts, and the
  * box [0, inf) for base parameters no consistent model makes negative,
- * (-inf, inf) for the others. The values and their derivation: manifest.json
+ * (-inf, inf) for the others, the leak's rates and, as its nominal values,
+ * ARM3_DEFAULT_BASE_PARAMS. The values and their derivation: manifest.json
  * ("adaptive") and docs/control.md.
  *
  * @param[out] a        settings
@@ -593,7 +599,8 @@ int arm3_simulate(const arm3_sim_options_t *opt, const arm3_gains_t *g, const do
  * Defined in arm3_sim.c.
  *
  * @param[in]  opt         as for arm3_simulate
- * @param[in]  a           settings lambda, kd, gamma, lower, upper (see arm3_default_adaptive)
+ * @param[in]  a           settings lambda, kd, gamma, lower, upper, leak, nominal (see
+ *                         arm3_default_adaptive)
  * @param[in]  q0          initial positions [rad or m, per joint], length ARM3_NQ
  * @param[in]  qd0         initial velocities [rad or m, per joint/s], length ARM3_NQ
  * @param[in]  pi_hat0     initial estimates of the base parameters, length ARM3_NB

@@ -1497,7 +1497,7 @@ int double_pendulum_adaptive_torque(const double_pendulum_adaptive_t *a, const d
   double *res[1] = {0};
   double trig[2 * DOUBLE_PENDULUM_NQ]; /* [cos q; sin q] */
   double Yb[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NB]; /* Yb(q, qd, qd_r, qdd_r), row-major */
-  double s[DOUBLE_PENDULUM_NQ], qd_r[DOUBLE_PENDULUM_NQ], qdd_r[DOUBLE_PENDULUM_NQ];
+  double s[DOUBLE_PENDULUM_NQ], qd_r[DOUBLE_PENDULUM_NQ], qdd_r[DOUBLE_PENDULUM_NQ], eps = 0.0;
   int i, b;
   if (!a || !q || !qd || !q_ref || !qd_ref || !qdd_ref || !pi_hat || !u || !pi_hat_dot) return DOUBLE_PENDULUM_ERR_ARGUMENT;
   for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
@@ -1514,6 +1514,10 @@ int double_pendulum_adaptive_torque(const double_pendulum_adaptive_t *a, const d
   arg[4] = trig;
   res[0] = Yb;
   if (double_pendulum_cg_base_regressor_sl(arg, res) != 0) return DOUBLE_PENDULUM_ERR_INTERNAL;
+  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) { /* eps = max |s_i| / lambda_i, the leak's error size */
+    const double r = fabs(s[i]) / a->lambda[i];
+    if (r > eps) eps = r;
+  }
   for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
     double y = -a->kd[i] * s[i];
     for (b = 0; b < DOUBLE_PENDULUM_NB; ++b) y += Yb[i * DOUBLE_PENDULUM_NB + b] * pi_hat[b];
@@ -1522,7 +1526,7 @@ int double_pendulum_adaptive_torque(const double_pendulum_adaptive_t *a, const d
   for (b = 0; b < DOUBLE_PENDULUM_NB; ++b) {
     double y = 0.0;
     for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) y += Yb[i * DOUBLE_PENDULUM_NB + b] * s[i];
-    y = -a->gamma[b] * y;
+    y = -a->gamma[b] * y - eps * a->leak[b] * (pi_hat[b] - a->nominal[b]); /* the leak */
     /* projection: no rate out of the box at its faces */
     if ((pi_hat[b] <= a->lower[b] && y < 0.0) || (pi_hat[b] >= a->upper[b] && y > 0.0))
       y = 0.0;
@@ -1578,6 +1582,9 @@ int double_pendulum_default_adaptive(double_pendulum_adaptive_t *a) {
   static const double upper[DOUBLE_PENDULUM_NB] = {
     INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY,
     INFINITY, INFINITY };
+  static const double leak[DOUBLE_PENDULUM_NB] = {
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0 };
+  static const double nominal[DOUBLE_PENDULUM_NB] = DOUBLE_PENDULUM_DEFAULT_BASE_PARAMS;
   int i;
   if (!a) return DOUBLE_PENDULUM_ERR_ARGUMENT;
   for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
@@ -1588,6 +1595,8 @@ int double_pendulum_default_adaptive(double_pendulum_adaptive_t *a) {
     a->gamma[i] = gamma[i];
     a->lower[i] = lower[i];
     a->upper[i] = upper[i];
+    a->leak[i] = leak[i];
+    a->nominal[i] = nominal[i];
   }
   return DOUBLE_PENDULUM_OK;
 }

@@ -129,6 +129,8 @@ typedef struct {
   double gamma[DOUBLE_PENDULUM_NB];  /**< Gamma's diagonal, >= 0 (0: that estimate is held) */
   double lower[DOUBLE_PENDULUM_NB];  /**< projection box of pi_hat; -INFINITY: no bound */
   double upper[DOUBLE_PENDULUM_NB];  /**< +INFINITY: no bound */
+  double leak[DOUBLE_PENDULUM_NB];   /**< leak rates [1/(s unit of q)], >= 0 (0: none) */
+  double nominal[DOUBLE_PENDULUM_NB]; /**< the values the leak pulls pi_hat towards */
 } double_pendulum_adaptive_t;
 
 /** Integrators of double_pendulum_simulate: classic RK4; semi-implicit (symplectic) Euler;
@@ -160,7 +162,7 @@ typedef struct {
 /** The description's base parameters pi_b (DOUBLE_PENDULUM_NB), an initializer like
  *  DOUBLE_PENDULUM_DEFAULT_PARAMS. */
 #define DOUBLE_PENDULUM_DEFAULT_BASE_PARAMS { \
-    0.0, -0.6499999999999999, 0.2833333333333332, 0.0, -0.16000000000000003, 0.04266666666666668, \
+    0.0, -0.6499999999999995, 0.28333333333333316, 0.0, -0.16000000000000003, 0.04266666666666668, \
     0.05, 0.02, 0.05, 0.02, 0.0 }
 
 /** A plant for double_pendulum_simulate: forward dynamics with the signature of
@@ -483,16 +485,18 @@ int double_pendulum_base_regressor_sl(const double q[DOUBLE_PENDULUM_NQ],
  * e = q - q_ref, s = (qd - qd_ref) + Lambda e, qd_r = qd_ref - Lambda e,
  * qdd_r = qdd_ref - Lambda (qd - qd_ref),
  * u = Yb(q, qd, qd_r, qdd_r) pi_hat - K_D s,
- * pi_hat_dot = -Gamma Yb(q, qd, qd_r, qdd_r)^T s, with each component that
- * would leave the box [a->lower, a->upper] at its face set to 0.
+ * pi_hat_dot = -Gamma Yb(q, qd, qd_r, qdd_r)^T s - eps L (pi_hat - a->nominal),
+ * eps = max_i |s_i| / lambda_i (the leak, e-modification; L = diag(a->leak)),
+ * with each component that would leave the box [a->lower, a->upper] at its
+ * face set to 0.
  * Lambda, K_D, Gamma: the diagonals a->lambda, a->kd, a->gamma; Yb is
  * double_pendulum_base_regressor_sl (evaluated on the stack,
  * DOUBLE_PENDULUM_NQ*DOUBLE_PENDULUM_NB).
  * On a plant of this structure the error s and the estimation error obey
  * V' = -s^T K_D s <= 0 for V = s^T M s / 2 + (pi_hat - pi_b)^T Gamma^-1
- * (pi_hat - pi_b) / 2.
+ * (pi_hat - pi_b) / 2 without the leak; with it, pi_hat stays bounded.
  *
- * @param[in]  a          settings lambda, kd, gamma, lower, upper (see
+ * @param[in]  a          settings lambda, kd, gamma, lower, upper, leak, nominal (see
  *                        double_pendulum_default_adaptive)
  * @param[in]  q          joint positions [rad], length DOUBLE_PENDULUM_NQ
  * @param[in]  qd         joint velocities [rad/s], length DOUBLE_PENDULUM_NQ
@@ -549,7 +553,8 @@ int double_pendulum_robust_default(double_pendulum_robust_t *r);
  * with m per joint the largest M_ii over sampled configurations, gamma from
  * the scale of each base parameter's effect on the efforts, and the
  * box [0, inf) for base parameters no consistent model makes negative,
- * (-inf, inf) for the others. The values and their derivation: manifest.json
+ * (-inf, inf) for the others, the leak's rates and, as its nominal values,
+ * DOUBLE_PENDULUM_DEFAULT_BASE_PARAMS. The values and their derivation: manifest.json
  * ("adaptive") and docs/control.md.
  *
  * @param[out] a        settings
@@ -607,7 +612,7 @@ int double_pendulum_simulate(const double_pendulum_sim_options_t *opt,
  * Defined in double_pendulum_sim.c.
  *
  * @param[in]  opt         as for double_pendulum_simulate
- * @param[in]  a           settings lambda, kd, gamma, lower, upper (see
+ * @param[in]  a           settings lambda, kd, gamma, lower, upper, leak, nominal (see
  *                         double_pendulum_default_adaptive)
  * @param[in]  q0          initial positions [rad], length DOUBLE_PENDULUM_NQ
  * @param[in]  qd0         initial velocities [rad/s], length DOUBLE_PENDULUM_NQ

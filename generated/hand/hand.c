@@ -11101,7 +11101,7 @@ int hand_adaptive_torque(const hand_adaptive_t *a, const double q[HAND_NQ], cons
   double *res[1] = {0};
   double trig[2 * HAND_NQ]; /* [cos q; sin q] */
   double Yb[HAND_NQ * HAND_NB]; /* Yb(q, qd, qd_r, qdd_r), row-major */
-  double s[HAND_NQ], qd_r[HAND_NQ], qdd_r[HAND_NQ];
+  double s[HAND_NQ], qd_r[HAND_NQ], qdd_r[HAND_NQ], eps = 0.0;
   int i, b;
   if (!a || !q || !qd || !q_ref || !qd_ref || !qdd_ref || !pi_hat || !u || !pi_hat_dot) return HAND_ERR_ARGUMENT;
   for (i = 0; i < HAND_NQ; ++i) {
@@ -11118,6 +11118,10 @@ int hand_adaptive_torque(const hand_adaptive_t *a, const double q[HAND_NQ], cons
   arg[4] = trig;
   res[0] = Yb;
   if (hand_cg_base_regressor_sl(arg, res) != 0) return HAND_ERR_INTERNAL;
+  for (i = 0; i < HAND_NQ; ++i) { /* eps = max |s_i| / lambda_i, the leak's error size */
+    const double r = fabs(s[i]) / a->lambda[i];
+    if (r > eps) eps = r;
+  }
   for (i = 0; i < HAND_NQ; ++i) {
     double y = -a->kd[i] * s[i];
     for (b = 0; b < HAND_NB; ++b) y += Yb[i * HAND_NB + b] * pi_hat[b];
@@ -11126,7 +11130,7 @@ int hand_adaptive_torque(const hand_adaptive_t *a, const double q[HAND_NQ], cons
   for (b = 0; b < HAND_NB; ++b) {
     double y = 0.0;
     for (i = 0; i < HAND_NQ; ++i) y += Yb[i * HAND_NB + b] * s[i];
-    y = -a->gamma[b] * y;
+    y = -a->gamma[b] * y - eps * a->leak[b] * (pi_hat[b] - a->nominal[b]); /* the leak */
     /* projection: no rate out of the box at its faces */
     if ((pi_hat[b] <= a->lower[b] && y < 0.0) || (pi_hat[b] >= a->upper[b] && y > 0.0))
       y = 0.0;
@@ -11198,6 +11202,11 @@ int hand_default_adaptive(hand_adaptive_t *a) {
     INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY,
     INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY,
     INFINITY, INFINITY, INFINITY, INFINITY, INFINITY };
+  static const double leak[HAND_NB] = {
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0, 0.0, 0.0, 0.0, 0.0 };
+  static const double nominal[HAND_NB] = HAND_DEFAULT_BASE_PARAMS;
   int i;
   if (!a) return HAND_ERR_ARGUMENT;
   for (i = 0; i < HAND_NQ; ++i) {
@@ -11208,6 +11217,8 @@ int hand_default_adaptive(hand_adaptive_t *a) {
     a->gamma[i] = gamma[i];
     a->lower[i] = lower[i];
     a->upper[i] = upper[i];
+    a->leak[i] = leak[i];
+    a->nominal[i] = nominal[i];
   }
   return HAND_OK;
 }

@@ -170,6 +170,8 @@ typedef struct {
   double gamma[HAND_NB];  /**< Gamma's diagonal, >= 0 (0: that estimate is held) */
   double lower[HAND_NB];  /**< projection box of pi_hat; -INFINITY: no bound */
   double upper[HAND_NB];  /**< +INFINITY: no bound */
+  double leak[HAND_NB];   /**< leak rates [1/(s unit of q)], >= 0 (0: none) */
+  double nominal[HAND_NB]; /**< the values the leak pulls pi_hat towards */
 } hand_adaptive_t;
 
 /** Integrators of hand_simulate: classic RK4; semi-implicit (symplectic) Euler;
@@ -202,11 +204,10 @@ typedef struct {
 
 /** The description's base parameters pi_b (HAND_NB), an initializer like HAND_DEFAULT_PARAMS. */
 #define HAND_DEFAULT_BASE_PARAMS { \
-    0.0, 0.024199999999999996, 0.002608055994574301, 0.0, 0.0022000000000000023, \
-    7.499999999999873e-05, 0.0, 0.00017600000000000195, 0.0, 0.0, 0.0, 0.00045, 9.25e-06, 2e-07, \
-    9.75e-06, 0.0, 0.0, 0.0006, 0.0012, 3.184999999999999e-05, 4.1500000000000035e-06, \
-    3.885000000000001e-05, -1.2e-05, 0.0, 0.02, 0.0, 0.0, 0.0002, 0.01, 0.0, 0.002, 0.001, 0.002, \
-    0.001, 0.0001, 0.002, 0.0, 0.0001, 0.5, 0.0, 0.01 }
+    0.0, 0.0242, 0.002608055994574294, 0.0, 0.0022000000000000014, 7.500000000000101e-05, 0.0, \
+    0.00017599999999999986, 0.0, 0.0, 0.0, 0.00045, 9.25e-06, 2e-07, 9.75e-06, 0.0, 0.0, 0.0006, \
+    0.0012, 3.185e-05, 4.149999999999999e-06, 3.8849999999999996e-05, -1.2e-05, 0.0, 0.02, 0.0, \
+    0.0, 0.0002, 0.01, 0.0, 0.002, 0.001, 0.002, 0.001, 0.0001, 0.002, 0.0, 0.0001, 0.5, 0.0, 0.01 }
 
 /** A plant for hand_simulate: forward dynamics with the signature of
  *  hand_forward_dynamics (e.g. another robot description's kernel). */
@@ -501,15 +502,18 @@ int hand_base_regressor_sl(const double q[HAND_NQ], const double qd[HAND_NQ],
  * e = q - q_ref, s = (qd - qd_ref) + Lambda e, qd_r = qd_ref - Lambda e,
  * qdd_r = qdd_ref - Lambda (qd - qd_ref),
  * u = Yb(q, qd, qd_r, qdd_r) pi_hat - K_D s,
- * pi_hat_dot = -Gamma Yb(q, qd, qd_r, qdd_r)^T s, with each component that
- * would leave the box [a->lower, a->upper] at its face set to 0.
+ * pi_hat_dot = -Gamma Yb(q, qd, qd_r, qdd_r)^T s - eps L (pi_hat - a->nominal),
+ * eps = max_i |s_i| / lambda_i (the leak, e-modification; L = diag(a->leak)),
+ * with each component that would leave the box [a->lower, a->upper] at its
+ * face set to 0.
  * Lambda, K_D, Gamma: the diagonals a->lambda, a->kd, a->gamma; Yb is
  * hand_base_regressor_sl (evaluated on the stack, HAND_NQ*HAND_NB).
  * On a plant of this structure the error s and the estimation error obey
  * V' = -s^T K_D s <= 0 for V = s^T M s / 2 + (pi_hat - pi_b)^T Gamma^-1
- * (pi_hat - pi_b) / 2.
+ * (pi_hat - pi_b) / 2 without the leak; with it, pi_hat stays bounded.
  *
- * @param[in]  a          settings lambda, kd, gamma, lower, upper (see hand_default_adaptive)
+ * @param[in]  a          settings lambda, kd, gamma, lower, upper, leak, nominal (see
+ *                        hand_default_adaptive)
  * @param[in]  q          joint positions [rad or m, per joint], length HAND_NQ
  * @param[in]  qd         joint velocities [rad or m, per joint/s], length HAND_NQ
  * @param[in]  q_ref      reference positions [rad or m, per joint], length HAND_NQ
@@ -563,7 +567,8 @@ int hand_robust_default(hand_robust_t *r);
  * with m per joint the largest M_ii over sampled configurations, gamma from
  * the scale of each base parameter's effect on the efforts, and the
  * box [0, inf) for base parameters no consistent model makes negative,
- * (-inf, inf) for the others. The values and their derivation: manifest.json
+ * (-inf, inf) for the others, the leak's rates and, as its nominal values,
+ * HAND_DEFAULT_BASE_PARAMS. The values and their derivation: manifest.json
  * ("adaptive") and docs/control.md.
  *
  * @param[out] a        settings
@@ -619,7 +624,8 @@ int hand_simulate(const hand_sim_options_t *opt, const hand_gains_t *g, const do
  * Defined in hand_sim.c.
  *
  * @param[in]  opt         as for hand_simulate
- * @param[in]  a           settings lambda, kd, gamma, lower, upper (see hand_default_adaptive)
+ * @param[in]  a           settings lambda, kd, gamma, lower, upper, leak, nominal (see
+ *                         hand_default_adaptive)
  * @param[in]  q0          initial positions [rad or m, per joint], length HAND_NQ
  * @param[in]  qd0         initial velocities [rad or m, per joint/s], length HAND_NQ
  * @param[in]  pi_hat0     initial estimates of the base parameters, length HAND_NB

@@ -656,7 +656,7 @@ int pendulum_adaptive_torque(const pendulum_adaptive_t *a, const double q[PENDUL
   double *res[1] = {0};
   double trig[2 * PENDULUM_NQ]; /* [cos q; sin q] */
   double Yb[PENDULUM_NQ * PENDULUM_NB]; /* Yb(q, qd, qd_r, qdd_r), row-major */
-  double s[PENDULUM_NQ], qd_r[PENDULUM_NQ], qdd_r[PENDULUM_NQ];
+  double s[PENDULUM_NQ], qd_r[PENDULUM_NQ], qdd_r[PENDULUM_NQ], eps = 0.0;
   int i, b;
   if (!a || !q || !qd || !q_ref || !qd_ref || !qdd_ref || !pi_hat || !u || !pi_hat_dot) return PENDULUM_ERR_ARGUMENT;
   for (i = 0; i < PENDULUM_NQ; ++i) {
@@ -673,6 +673,10 @@ int pendulum_adaptive_torque(const pendulum_adaptive_t *a, const double q[PENDUL
   arg[4] = trig;
   res[0] = Yb;
   if (pendulum_cg_base_regressor_sl(arg, res) != 0) return PENDULUM_ERR_INTERNAL;
+  for (i = 0; i < PENDULUM_NQ; ++i) { /* eps = max |s_i| / lambda_i, the leak's error size */
+    const double r = fabs(s[i]) / a->lambda[i];
+    if (r > eps) eps = r;
+  }
   for (i = 0; i < PENDULUM_NQ; ++i) {
     double y = -a->kd[i] * s[i];
     for (b = 0; b < PENDULUM_NB; ++b) y += Yb[i * PENDULUM_NB + b] * pi_hat[b];
@@ -681,7 +685,7 @@ int pendulum_adaptive_torque(const pendulum_adaptive_t *a, const double q[PENDUL
   for (b = 0; b < PENDULUM_NB; ++b) {
     double y = 0.0;
     for (i = 0; i < PENDULUM_NQ; ++i) y += Yb[i * PENDULUM_NB + b] * s[i];
-    y = -a->gamma[b] * y;
+    y = -a->gamma[b] * y - eps * a->leak[b] * (pi_hat[b] - a->nominal[b]); /* the leak */
     /* projection: no rate out of the box at its faces */
     if ((pi_hat[b] <= a->lower[b] && y < 0.0) || (pi_hat[b] >= a->upper[b] && y > 0.0))
       y = 0.0;
@@ -735,6 +739,9 @@ int pendulum_default_adaptive(pendulum_adaptive_t *a) {
     -INFINITY, -INFINITY, 0.0, 0.0, 0.0 };
   static const double upper[PENDULUM_NB] = {
     INFINITY, INFINITY, INFINITY, INFINITY, INFINITY };
+  static const double leak[PENDULUM_NB] = {
+    0.0, 0.0, 0.0, 0.0, 0.0 };
+  static const double nominal[PENDULUM_NB] = PENDULUM_DEFAULT_BASE_PARAMS;
   int i;
   if (!a) return PENDULUM_ERR_ARGUMENT;
   for (i = 0; i < PENDULUM_NQ; ++i) {
@@ -745,6 +752,8 @@ int pendulum_default_adaptive(pendulum_adaptive_t *a) {
     a->gamma[i] = gamma[i];
     a->lower[i] = lower[i];
     a->upper[i] = upper[i];
+    a->leak[i] = leak[i];
+    a->nominal[i] = nominal[i];
   }
   return PENDULUM_OK;
 }

@@ -120,6 +120,8 @@ typedef struct {
   double gamma[PENDULUM_NB];  /**< Gamma's diagonal, >= 0 (0: that estimate is held) */
   double lower[PENDULUM_NB];  /**< projection box of pi_hat; -INFINITY: no bound */
   double upper[PENDULUM_NB];  /**< +INFINITY: no bound */
+  double leak[PENDULUM_NB];   /**< leak rates [1/(s unit of q)], >= 0 (0: none) */
+  double nominal[PENDULUM_NB]; /**< the values the leak pulls pi_hat towards */
 } pendulum_adaptive_t;
 
 /** Integrators of pendulum_simulate: classic RK4; semi-implicit (symplectic) Euler;
@@ -444,15 +446,18 @@ int pendulum_base_regressor_sl(const double q[PENDULUM_NQ], const double qd[PEND
  * e = q - q_ref, s = (qd - qd_ref) + Lambda e, qd_r = qd_ref - Lambda e,
  * qdd_r = qdd_ref - Lambda (qd - qd_ref),
  * u = Yb(q, qd, qd_r, qdd_r) pi_hat - K_D s,
- * pi_hat_dot = -Gamma Yb(q, qd, qd_r, qdd_r)^T s, with each component that
- * would leave the box [a->lower, a->upper] at its face set to 0.
+ * pi_hat_dot = -Gamma Yb(q, qd, qd_r, qdd_r)^T s - eps L (pi_hat - a->nominal),
+ * eps = max_i |s_i| / lambda_i (the leak, e-modification; L = diag(a->leak)),
+ * with each component that would leave the box [a->lower, a->upper] at its
+ * face set to 0.
  * Lambda, K_D, Gamma: the diagonals a->lambda, a->kd, a->gamma; Yb is
  * pendulum_base_regressor_sl (evaluated on the stack, PENDULUM_NQ*PENDULUM_NB).
  * On a plant of this structure the error s and the estimation error obey
  * V' = -s^T K_D s <= 0 for V = s^T M s / 2 + (pi_hat - pi_b)^T Gamma^-1
- * (pi_hat - pi_b) / 2.
+ * (pi_hat - pi_b) / 2 without the leak; with it, pi_hat stays bounded.
  *
- * @param[in]  a          settings lambda, kd, gamma, lower, upper (see pendulum_default_adaptive)
+ * @param[in]  a          settings lambda, kd, gamma, lower, upper, leak, nominal (see
+ *                        pendulum_default_adaptive)
  * @param[in]  q          joint positions [rad], length PENDULUM_NQ
  * @param[in]  qd         joint velocities [rad/s], length PENDULUM_NQ
  * @param[in]  q_ref      reference positions [rad], length PENDULUM_NQ
@@ -506,7 +511,8 @@ int pendulum_robust_default(pendulum_robust_t *r);
  * with m per joint the largest M_ii over sampled configurations, gamma from
  * the scale of each base parameter's effect on the efforts, and the
  * box [0, inf) for base parameters no consistent model makes negative,
- * (-inf, inf) for the others. The values and their derivation: manifest.json
+ * (-inf, inf) for the others, the leak's rates and, as its nominal values,
+ * PENDULUM_DEFAULT_BASE_PARAMS. The values and their derivation: manifest.json
  * ("adaptive") and docs/control.md.
  *
  * @param[out] a        settings
@@ -563,7 +569,8 @@ int pendulum_simulate(const pendulum_sim_options_t *opt, const pendulum_gains_t 
  * Defined in pendulum_sim.c.
  *
  * @param[in]  opt         as for pendulum_simulate
- * @param[in]  a           settings lambda, kd, gamma, lower, upper (see pendulum_default_adaptive)
+ * @param[in]  a           settings lambda, kd, gamma, lower, upper, leak, nominal (see
+ *                         pendulum_default_adaptive)
  * @param[in]  q0          initial positions [rad], length PENDULUM_NQ
  * @param[in]  qd0         initial velocities [rad/s], length PENDULUM_NQ
  * @param[in]  pi_hat0     initial estimates of the base parameters, length PENDULUM_NB
