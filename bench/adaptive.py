@@ -8,8 +8,9 @@ and inertias +-20 % (alternately 1.2 and 0.8), and per base parameter its excita
 its error at the end.
 
     python bench/adaptive.py [--dt 0.00025] [--horizon 60] [--sweep]
-    python bench/adaptive.py --robot kinova.urdf [--scenario EXCITE.yaml] [--work DIR]
-                             [--dt 0.0005] [--horizon 60]
+    python bench/adaptive.py --robot kinova.urdf [--scenario EXCITE.yaml | --multisine]
+                             [--work DIR] [--dt 0.0005] [--horizon 60] [--leakage B]
+                             [--gamma states|reference]
 
 Builds the robot and the plant under $TMPDIR/ctcgen-bench-adaptive/ (or --work; ctcgen
 build reuses them). Without --scenario the arm's trajectory is made by ctcgen excite with
@@ -46,11 +47,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--work", type=Path, help="folder of the builds")
     ap.add_argument("--leakage", type=float, default=None, help="with --robot: the leak "
                     "factor (default ctcgen.adaptive.LEAKAGE)")
+    ap.add_argument("--multisine", action="store_true", help="with --robot and no "
+                    "--scenario: a random Fourier series per joint instead of ctcgen excite")
+    ap.add_argument("--gamma", choices=("states", "reference"), default="states",
+                    help="with --robot: Gamma's scaling (controller: {gamma: ...})")
     args = ap.parse_args(argv)
     work = args.work or Path(tempfile.gettempdir()) / "ctcgen-bench-adaptive"
     work.mkdir(parents=True, exist_ok=True)
     if args.robot is not None:
-        return arm(args.robot, args.scenario, work, args.dt, args.horizon, args.leakage)
+        return arm(args.robot, args.scenario, work, args.dt, args.horizon, args.leakage,
+                   args.multisine, args.gamma)
     k = ctcgen.load(ctcgen.build(DP, work / "double_pendulum").out_dir)
     desc = ctcgen.load_description(DP)
     exc = excite(desc, kernel=k, restarts=1, seed=0, periods=5, duration=20.0)
@@ -136,8 +142,32 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def multisine_text(desc, harmonics: int = 3, period: float = 4.0,  # type: ignore[no-untyped-def]
+                   seed: int = 0) -> str:
+    """A scenario of one random Fourier series per joint (not optimised: ctcgen excite's
+    cheap stand-in), about the middle of each joint's range (0 without limits), its
+    coefficients scaled so that sum |a_l| + |b_l| is 95 % of the joint's velocity limit
+    (1 rad/s without one)."""
+    rng = np.random.default_rng(seed)
+    lines = ["horizon: 20.0", "dt: 0.001", "control_rate: continuous", "reference:"]
+    mids = []
+    for j in desc.actuated:
+        mid = (j.lower + j.upper) / 2 if np.isfinite(j.lower) and np.isfinite(j.upper) else 0.0
+        vmax = j.velocity if np.isfinite(getattr(j, "velocity", np.inf)) else 1.0
+        a, b = rng.uniform(-1, 1, harmonics), rng.uniform(-1, 1, harmonics)
+        scale = 0.95 * vmax / (np.sum(np.abs(a)) + np.sum(np.abs(b)))
+        a, b = a * scale, b * scale
+        w = 2 * np.pi / period
+        q0 = mid - sum(b[i] / (w * (i + 1)) for i in range(harmonics))  # q(0) of the series
+        mids.append(q0)
+        lines.append(f"  - {{joint: {j.name}, fourier: {{period: {period:g}, offset: {mid!r}, "
+                     f"a: {[float(x) for x in a]}, b: {[float(x) for x in b]}}}}}")
+    lines.insert(3, f"initial: {{q: {[float(x) for x in mids]}}}")
+    return "\n".join(lines) + "\n"
+
+
 def arm(robot: Path, scenario: Path | None, work: Path, dt: float, horizon: float,
-        leakage: float | None) -> int:
+        leakage: float | None, multisine: bool = False, gamma: str | None = None) -> int:
     """The per-parameter report on an arm (see the module docstring)."""
     import ctcgen
     from ctcgen.adaptive import excitation
@@ -149,7 +179,10 @@ def arm(robot: Path, scenario: Path | None, work: Path, dt: float, horizon: floa
     name = robot.stem
     k = ctcgen.load(ctcgen.build(robot, work / name).out_dir)
     desc = ctcgen.load_description(robot)
-    if scenario is None:
+    if scenario is None and multisine:
+        scenario = work / f"{name}_multisine.yaml"
+        scenario.write_text(multisine_text(desc), encoding="utf-8")
+    elif scenario is None:
         scenario = work / "excite.yaml"
         exc = excite(desc, kernel=k, restarts=1, seed=0)
         scenario.write_text(exc.scenario_text(scenario), encoding="utf-8")
@@ -169,11 +202,15 @@ def arm(robot: Path, scenario: Path | None, work: Path, dt: float, horizon: floa
     if leakage is not None:
         sc = dataclasses.replace(sc, leakage=leakage)
     a = k.adaptive_settings(sc.settling_time, sc.adaptation, sc.leakage)
-    res = simulate_adaptive(k, sc, description=robot, adaptive=a, plant_dir=work / "plants")
-    err = estimate_errors(res)
     q_ref, qd_ref, qdd_ref = sc.reference(k.nq)
     idx = slice(0, None, max(1, round(0.01 / sc.dt)))
     Y = k.base_regressor_sl(q_ref[idx], qd_ref[idx], qd_ref[idx], qdd_ref[idx])
+    if gamma == "reference":
+        from ctcgen.adaptive import along_reference
+
+        a = along_reference(a, Y)
+    res = simulate_adaptive(k, sc, description=robot, adaptive=a, plant_dir=work / "plants")
+    err = estimate_errors(res)
     ex = excitation(a, Y)
     folds = ex.e_folds(sc.horizon)
     n = len(res.t)
@@ -181,7 +218,8 @@ def arm(robot: Path, scenario: Path | None, work: Path, dt: float, horizon: floa
     nb = len(res.base_names)
     print(f"{name}: {k.nq} joints, {nb} base parameters; plant: links' mass and inertia "
           f"x1.2 / x0.8 alternately ({len(links)} links); {sc.horizon:g} s, dt {sc.dt:g} s, "
-          f"continuous control (RK4); leakage {sc.leakage or 0.0:g}")
+          f"continuous control (RK4); leakage {sc.leakage or 0.0:g}; Gamma on the "
+          f"{gamma or 'states'}; reference {scenario.name}")
     print(f"  RMS tracking error over the last quarter {rms:.3e}")
     print(f"  estimates: median error {np.median(err[0]):.3g} -> {np.median(err[-1]):.3g}, "
           f"largest {np.max(err[0]):.3g} -> {np.max(err[-1]):.3g}, within 1 % at the end: "
