@@ -1,11 +1,20 @@
 """The adaptive law's figures for docs/control.md: the double pendulum on a plant 30 %
 heavier, on an excitation trajectory (ctcgen excite), adaptive against plain
-computed torque; the sweep of the rate factor; the rates of two choices of Gamma.
+computed torque; the sweep of the rate factor; the rates of two choices of Gamma; the
+leak (e-modification) on the default step scenario and on the excitation trajectory.
+With --robot URDF: a 6-7-joint arm on its excitation trajectory, the links' masses
+and inertias +-20 % (alternately 1.2 and 0.8), and per base parameter its excitation
+(ctcgen.adaptive.excitation: the rate at which the trajectory lets it converge) against
+its error at the end.
 
     python bench/adaptive.py [--dt 0.00025] [--horizon 60] [--sweep]
+    python bench/adaptive.py --robot kinova.urdf [--scenario EXCITE.yaml | --multisine]
+                             [--work DIR] [--dt 0.0005] [--horizon 60] [--leakage B]
+                             [--gamma states|reference]
 
-Builds the double pendulum and the plant under $TMPDIR/ctcgen-bench-adaptive/ (ctcgen build
-reuses them).
+Builds the robot and the plant under $TMPDIR/ctcgen-bench-adaptive/ (or --work; ctcgen
+build reuses them). Without --scenario the arm's trajectory is made by ctcgen excite with
+one start (minutes on 6 joints): pass the scenario it wrote (WORK/excite.yaml) to reuse it.
 """
 from __future__ import annotations
 
@@ -32,9 +41,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--dt", type=float, default=0.00025)
     ap.add_argument("--horizon", type=float, default=60.0)
     ap.add_argument("--sweep", action="store_true", help="also the sweep of adaptation")
+    ap.add_argument("--robot", type=Path, help="a URDF or YAML arm instead of the double "
+                    "pendulum: the per-parameter excitation report")
+    ap.add_argument("--scenario", type=Path, help="with --robot: its excitation scenario")
+    ap.add_argument("--work", type=Path, help="folder of the builds")
+    ap.add_argument("--leakage", type=float, default=None, help="with --robot: the leak "
+                    "factor (default ctcgen.adaptive.LEAKAGE)")
+    ap.add_argument("--multisine", action="store_true", help="with --robot and no "
+                    "--scenario: a random Fourier series per joint instead of ctcgen excite")
+    ap.add_argument("--gamma", choices=("states", "reference"), default="states",
+                    help="with --robot: Gamma's scaling (controller: {gamma: ...})")
     args = ap.parse_args(argv)
-    work = Path(tempfile.gettempdir()) / "ctcgen-bench-adaptive"
+    work = args.work or Path(tempfile.gettempdir()) / "ctcgen-bench-adaptive"
     work.mkdir(parents=True, exist_ok=True)
+    if args.robot is not None:
+        return arm(args.robot, args.scenario, work, args.dt, args.horizon, args.leakage,
+                   args.multisine, args.gamma)
     k = ctcgen.load(ctcgen.build(DP, work / "double_pendulum").out_dir)
     desc = ctcgen.load_description(DP)
     exc = excite(desc, kernel=k, restarts=1, seed=0, periods=5, duration=20.0)
@@ -92,12 +114,131 @@ def main(argv: list[str] | None = None) -> int:
             np.sqrt(a.gamma)[:, None] * W * np.sqrt(a.gamma)[None, :]))
         print(f"  rates with {label}, scaled to the same fastest: {ev.min():.3g} .. "
               f"{ev.max():.3g} /s (spread {ev.max() / ev.min():.3g})")
+    # the leak (e-modification): the default step scenario (no excitation) and the
+    # excitation trajectory above, per leak factor
+    from ctcgen.scenario import default_scenario
+
+    step = default_scenario(desc)
+    print(f"  the leak: default step scenario ({step.horizon:g} s, steps of 0.5 rad at 0.5 s, "
+          "plant = model) | the excitation trajectory above")
+    for leakage in (0.0, 0.1, 0.3, 1.0, 3.0, 10.0, 30.0):
+        rs = simulate_adaptive(k, dataclasses.replace(step, leakage=leakage), description=DP)
+        over = max(j.steps[0].overshoot for j in rs.summary)
+        final = float(np.max(np.abs(rs.q[-1] - rs.q_ref[-1])))
+        re_ = simulate_adaptive(k, dataclasses.replace(sc, leakage=leakage), description=DP,
+                                plant_dir=plants)
+        print(f"    leakage {leakage:4g}: step: estimates' largest error "
+              f"{np.max(estimate_errors(rs)[-1]):.3g} "
+              f"at the end (largest during the run {np.max(estimate_errors(rs)):.3g}), "
+              f"overshoot {over:.2f} %, final error {final:.2e} rad | excitation: "
+              f"largest error {np.max(estimate_errors(re_)[-1]):.3g}, "
+              f"RMS {rms_last_quarter(re_):.3e} rad")
     if args.sweep:
         print("  adaptation sweep (RMS last quarter, estimates' largest relative error):")
         for alpha in (0.1, 0.2, 0.3, 0.5, 1.0, 3.0):
             r = run(alpha)
             print(f"    {alpha:4g}: {rms_last_quarter(r):.3e} rad, "
                   f"{np.max(estimate_errors(r)[-1]):.3g}")
+    return 0
+
+
+def multisine_text(desc, harmonics: int = 3, period: float = 4.0,  # type: ignore[no-untyped-def]
+                   seed: int = 0) -> str:
+    """A scenario of one random Fourier series per joint (not optimised: ctcgen excite's
+    cheap stand-in), about the middle of each joint's range (0 without limits), its
+    coefficients scaled so that sum |a_l| + |b_l| is 95 % of the joint's velocity limit
+    (1 rad/s without one)."""
+    rng = np.random.default_rng(seed)
+    lines = ["horizon: 20.0", "dt: 0.001", "control_rate: continuous", "reference:"]
+    mids = []
+    for j in desc.actuated:
+        mid = (j.lower + j.upper) / 2 if np.isfinite(j.lower) and np.isfinite(j.upper) else 0.0
+        vmax = j.velocity if np.isfinite(getattr(j, "velocity", np.inf)) else 1.0
+        a, b = rng.uniform(-1, 1, harmonics), rng.uniform(-1, 1, harmonics)
+        scale = 0.95 * vmax / (np.sum(np.abs(a)) + np.sum(np.abs(b)))
+        a, b = a * scale, b * scale
+        w = 2 * np.pi / period
+        q0 = mid - sum(b[i] / (w * (i + 1)) for i in range(harmonics))  # q(0) of the series
+        mids.append(q0)
+        lines.append(f"  - {{joint: {j.name}, fourier: {{period: {period:g}, offset: {mid!r}, "
+                     f"a: {[float(x) for x in a]}, b: {[float(x) for x in b]}}}}}")
+    lines.insert(3, f"initial: {{q: {[float(x) for x in mids]}}}")
+    return "\n".join(lines) + "\n"
+
+
+def arm(robot: Path, scenario: Path | None, work: Path, dt: float, horizon: float,
+        leakage: float | None, multisine: bool = False, gamma: str | None = None) -> int:
+    """The per-parameter report on an arm (see the module docstring)."""
+    import ctcgen
+    from ctcgen.adaptive import excitation
+    from ctcgen.excite import excite
+    from ctcgen.scenario import load_scenario
+    from ctcgen.simulate import estimate_errors, simulate_adaptive
+
+    robot = robot.resolve()
+    name = robot.stem
+    k = ctcgen.load(ctcgen.build(robot, work / name).out_dir)
+    desc = ctcgen.load_description(robot)
+    if scenario is None and multisine:
+        scenario = work / f"{name}_multisine.yaml"
+        scenario.write_text(multisine_text(desc), encoding="utf-8")
+    elif scenario is None:
+        scenario = work / "excite.yaml"
+        exc = excite(desc, kernel=k, restarts=1, seed=0)
+        scenario.write_text(exc.scenario_text(scenario), encoding="utf-8")
+    text = scenario.read_text(encoding="utf-8")
+    text = re.sub(r"(?m)^horizon: .*$", f"horizon: {horizon:g}", text)
+    text = re.sub(r"(?m)^dt: .*$", f"dt: {dt:g}", text)
+    text = re.sub(r"(?m)^control_rate: .*$", "control_rate: continuous", text)
+    text = re.sub(r"(?m)^robot: .*$", f"robot: {robot.as_posix()!r}", text)
+    text = re.sub(r"(?ms)^plant:.*\Z", "", text)
+    links = [lk.name for lk in desc.links if lk.mass > 0]
+    scales = ", ".join(f"{lk!r}: {{mass_scale: {1.2 if i % 2 == 0 else 0.8}}}"
+                       for i, lk in enumerate(links))
+    text += f"plant:\n  links: {{{scales}}}\n"
+    path = work / f"{name}_adaptive.yaml"
+    path.write_text(text, encoding="utf-8")
+    sc = load_scenario(path, desc)
+    if leakage is not None:
+        sc = dataclasses.replace(sc, leakage=leakage)
+    a = k.adaptive_settings(sc.settling_time, sc.adaptation, sc.leakage)
+    q_ref, qd_ref, qdd_ref = sc.reference(k.nq)
+    idx = slice(0, None, max(1, round(0.01 / sc.dt)))
+    Y = k.base_regressor_sl(q_ref[idx], qd_ref[idx], qd_ref[idx], qdd_ref[idx])
+    if gamma == "reference":
+        from ctcgen.adaptive import along_reference
+
+        a = along_reference(a, Y)
+    res = simulate_adaptive(k, sc, description=robot, adaptive=a, plant_dir=work / "plants")
+    err = estimate_errors(res)
+    ex = excitation(a, Y)
+    folds = ex.e_folds(sc.horizon)
+    n = len(res.t)
+    rms = float(np.sqrt(np.mean((res.q - res.q_ref)[3 * n // 4:] ** 2)))
+    nb = len(res.base_names)
+    print(f"{name}: {k.nq} joints, {nb} base parameters; plant: links' mass and inertia "
+          f"x1.2 / x0.8 alternately ({len(links)} links); {sc.horizon:g} s, dt {sc.dt:g} s, "
+          f"continuous control (RK4); leakage {sc.leakage or 0.0:g}; Gamma on the "
+          f"{gamma or 'states'}; reference {scenario.name}")
+    print(f"  RMS tracking error over the last quarter {rms:.3e}")
+    print(f"  estimates: median error {np.median(err[0]):.3g} -> {np.median(err[-1]):.3g}, "
+          f"largest {np.max(err[0]):.3g} -> {np.max(err[-1]):.3g}, within 1 % at the end: "
+          f"{np.mean(err[-1] <= 0.01) * 100:.0f} %")
+    mu = ex.eigenvalues[ex.eigenvalues > 0]
+    print(f"  rates of Gamma W (averaged linearisation) {mu.min():.3g} .. {mu.max():.3g} /s "
+          f"(spread {mu.max() / mu.min():.3g}; {nb - mu.size} unexcited directions)")
+    for lo, hi, label in ((3.0, np.inf, "rate T >= 3 (excited)"),
+                          (0.3, 3.0, "0.3 <= rate T < 3"), (-1.0, 0.3, "rate T < 0.3")):
+        sel = (folds >= lo) & (folds < hi)
+        if sel.any():
+            print(f"  {label}: {sel.sum()} parameters, median error at the end "
+                  f"{np.median(err[-1][sel]):.3g}, within 1 %: {np.sum(err[-1][sel] <= 0.01)}, "
+                  f"error fallen: {np.sum(err[-1][sel] < err[0][sel])}")
+    print(f"  {'base parameter':<28} {'rate [1/s]':>10} {'rate T':>8} {'error 0':>9} "
+          f"{'error end':>9}")
+    for b in np.argsort(-folds):
+        print(f"  {res.base_names[b]:<28} {ex.rate[b]:10.3g} {folds[b]:8.3g} {err[0][b]:9.3g} "
+              f"{err[-1][b]:9.3g}")
     return 0
 
 
