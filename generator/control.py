@@ -95,8 +95,10 @@ class Robust:
     ``NAME_robust_t`` (see :func:`robust_auxiliary` and docs/control.md).
 
     rho = (alpha |a| + phi0 + phi1 |qd| + phi2 |qd|^2) / (1 - alpha) bounds the
-    uncertainty's acceleration |eta| (norms are Euclidean over the joints, SI units);
-    ``epsilon`` > 0 is the width of the boundary layer in w (units of w). All zero but
+    uncertainty's acceleration |eta| (norms weighted by the model's mass matrix,
+    |x| = |x|_M = sqrt(x^T M(q) x), so that the constants do not depend on the joints'
+    units or scales: docs/control.md); ``epsilon`` > 0 is the width of the boundary layer
+    in |w|_M^-1 = sqrt(w^T M(q)^-1 w). All zero but
     epsilon: rho = 0, the plain computed-torque law. A kernel's Robust carries its C
     struct (``struct``), as Gains do.
     """
@@ -147,24 +149,37 @@ def lyapunov_blocks(kp: np.ndarray, kv: np.ndarray) -> tuple[np.ndarray, ...]:
     return kp * (w0 / kv + kv / (2.0 * w0)), w0 / 2.0, w0 / kv
 
 
-def robust_auxiliary(kp: np.ndarray, kv: np.ndarray, robust: Robust, q: np.ndarray,
-                     qd: np.ndarray, q_ref: np.ndarray, qd_ref: np.ndarray,
+def weighted_norm(M: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """|x|_M = sqrt(x^T M x) for M (nq, nq) or (N, nq, nq) and x (nq,) or (N, nq): the
+    norm of the robust law (docs/control.md), of shape x's without its last axis. A
+    rounding error that would make x^T M x negative gives 0."""
+    quad = np.einsum("...i,...ij,...j->...", x, M, x)
+    result: np.ndarray = np.sqrt(np.maximum(quad, 0.0))
+    return result
+
+
+def robust_auxiliary(kp: np.ndarray, kv: np.ndarray, robust: Robust, M: np.ndarray,
+                     q: np.ndarray, qd: np.ndarray, q_ref: np.ndarray, qd_ref: np.ndarray,
                      qdd_ref: np.ndarray) -> np.ndarray:
     """v = a + dv of the robust law, a = qdd_ref - Kp e - Kv e' (:func:`auxiliary_input`),
+    M = M(q) the model's mass matrix:
 
         w = B^T P x = P12 e + P22 e'   (per joint, :func:`lyapunov_blocks`)
-        dv = -rho w / max(|w|, epsilon),  rho = robust.rho(|a|, |qd|)
+        dv = -rho M^-1 w / max(|w|_M^-1, epsilon),  rho = robust.rho(|a|_M, |qd|_M)
 
-    i.e. -rho w/|w| outside the boundary layer |w| > epsilon and the linear -rho w/epsilon
-    inside it (Spong's Lyapunov redesign with a boundary layer). Arrays (nq,) or (N, nq)."""
+    with |x|_M = sqrt(x^T M x) (:func:`weighted_norm`) and |w|_M^-1 = sqrt(w^T M^-1 w):
+    -rho M^-1 w / |w|_M^-1 outside the boundary layer |w|_M^-1 > epsilon and the linear
+    -rho M^-1 w / epsilon inside it (Spong's Lyapunov redesign with a boundary layer, in
+    the metric of M; the effort M v then holds -rho w / max(|w|_M^-1, epsilon)). Arrays
+    (nq,) or (N, nq), M (nq, nq) or (N, nq, nq)."""
     _, p12, p22 = lyapunov_blocks(kp, kv)
     e, ed = q - q_ref, qd - qd_ref
     a = auxiliary_input(kp, kv, q, qd, q_ref, qd_ref, qdd_ref)
     w = p12 * e + p22 * ed
-    norm = np.linalg.norm(w, axis=-1, keepdims=True)
-    rho = robust.rho(np.linalg.norm(a, axis=-1, keepdims=True),
-                     np.linalg.norm(qd, axis=-1, keepdims=True))
-    result: np.ndarray = a - rho * w / np.maximum(norm, robust.epsilon)
+    y = np.linalg.solve(M, w[..., None])[..., 0]  # M^-1 w
+    norm = np.sqrt(np.maximum(np.sum(w * y, axis=-1, keepdims=True), 0.0))
+    rho = robust.rho(weighted_norm(M, a)[..., None], weighted_norm(M, qd)[..., None])
+    result: np.ndarray = a - rho * y / np.maximum(norm, robust.epsilon)
     return result
 
 
@@ -187,21 +202,24 @@ class UltimateBound:
 
 
 def ultimate_bound(kp: np.ndarray, kv: np.ndarray, robust: Robust, qdd_ref_max: float,
-                   qd_ref_max: float, iterations: int = 200) -> UltimateBound | None:
+                   qd_ref_max: float, mass_max: float,
+                   iterations: int = 200) -> UltimateBound | None:
     """The ultimate bound of the tracking error under the robust law, from the Lyapunov
     function V = sum_i z_i^T P0_i z_i (:func:`lyapunov_blocks`), for a reference with
     |qdd_ref| <= ``qdd_ref_max`` and |qd_ref| <= ``qd_ref_max`` (Euclidean norms over the
-    joints, their largest over the run), assuming |eta| <= rho (what the sampled bound
-    says) and continuous control. None when there is no finite fixed point.
+    joints, their largest over the run) and a model whose mass matrix has eigenvalues
+    <= ``mass_max`` [kg m^2 or kg], assuming |eta|_M <= rho (what the sampled bound says)
+    and continuous control. None when there is no finite fixed point.
 
     dV/dt = -x^T Q x + 2 w^T (dv + eta) <= -w0_min |z|^2 + rho epsilon / 2 (the worst
-    case of the layer, |w| = epsilon / 2; outside it the w-term is <= 0), so V decreases
-    outside |z| = r = sqrt(rho epsilon / (2 w0_min)) and the level set of V holding that
-    ball, |z| <= sqrt(lambda_max / lambda_min) r = b, is invariant and attracts. On it
-    |a| <= qdd_ref_max + k b (kp e + kv e' = (kp / w0)(w0 e) + kv e', so
-    k = max_i sqrt(kp_i + kv_i^2)) and |qd| <= qd_ref_max + b, which bound rho: b is the
-    smallest fixed point of b = ratio sqrt(rho(b) epsilon / (2 w0_min)), found by
-    iterating from b = 0 (the sequence increases to it)."""
+    case of the layer, |w|_M^-1 = epsilon / 2; outside it the w-term is <= 0), so V
+    decreases outside |z| = r = sqrt(rho epsilon / (2 w0_min)) and the level set of V
+    holding that ball, |z| <= sqrt(lambda_max / lambda_min) r = b, is invariant and
+    attracts. On it |a| <= qdd_ref_max + k b (kp e + kv e' = (kp / w0)(w0 e) + kv e', so
+    k = max_i sqrt(kp_i + kv_i^2)) and |qd| <= qd_ref_max + b, and |x|_M <=
+    sqrt(mass_max) |x|, which bound rho: b is the smallest fixed point of
+    b = ratio sqrt(rho(b) epsilon / (2 w0_min)), found by iterating from b = 0 (the
+    sequence increases to it)."""
     kp, kv = np.asarray(kp, dtype=float), np.asarray(kv, dtype=float)
     w0 = np.sqrt(kp)
     zeta = kv / (2.0 * w0)
@@ -212,9 +230,10 @@ def ultimate_bound(kp: np.ndarray, kv: np.ndarray, robust: Robust, qdd_ref_max: 
     ratio = float(np.sqrt(max(eig) / min(eig)))
     k = float(np.max(np.sqrt(kp + kv ** 2)))
     w_min = float(np.min(w0))
+    m = float(np.sqrt(mass_max))
     b = 0.0
     for _ in range(iterations):
-        rho = float(robust.rho(qdd_ref_max + k * b, qd_ref_max + b))
+        rho = float(robust.rho(m * (qdd_ref_max + k * b), m * (qd_ref_max + b)))
         r = float(np.sqrt(rho * robust.epsilon / (2.0 * w_min)))
         new = ratio * r
         if not np.isfinite(new) or new > 1e9:

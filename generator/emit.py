@@ -317,13 +317,21 @@ def robust_constants(desc: RobotDescription, kernels: KernelSet, real: str) -> d
         stated = [f"{g.name} {'0 to 1 x its mass' if g.lo == 0 else f'+-{g.hi:g}'}"
                   if not g.name.startswith("joint") else g.name + " friction" for g in box]
         origin = (f"sampled (not proven) from the description's uncertainty ({'; '.join(stated)})"
-                  f": the largest |M^-1 dM| and |M^-1 dh| terms over "
+                  f": the largest ||M^-1 dM|| and |M^-1 dh| terms (norms of the metric "
+                  f"of M) over "
                   f"{robust.CONFIGURATIONS + 4} configurations within the joint limits, "
                   f"{robust.DIRECTIONS} directions of qd each and {plants} plants of the "
                   "uncertainty box; epsilon " + ("from the description" if u.boundary_layer
                                                  is not None else
                                                  f"for {robust.DESIGN_RATE_HZ:g} Hz control"))
+    if bounds is None:  # the ultimate bound needs M's range, with any constants
+        q = robust.samples(desc, []).q
+        M0, _, _ = robust.kernel_mass_matrices(desc, kernels.functions["regressor"], pi, q)
+        mass = robust.mass_range(M0)
+    else:
+        mass = (bounds.mass_min, bounds.mass_max)
     return {**values, "uncertain": bounds is not None, "origin": origin,
+            "mass_range": list(mass),
             "literals": [c_literal(values[f], real) for f in r.FIELDS]}
 
 

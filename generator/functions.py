@@ -214,11 +214,12 @@ def _ct_derivatives(f: Any, x: dict[str, Any]) -> Any:
 
 
 def _robust_row(ref: Any, x: dict[str, Any]) -> Any:
-    """The reference's robust law: its inverse dynamics at v = a + dv."""
+    """The reference's robust law: its inverse dynamics at v = a + dv (norms in the
+    metric of the reference's M)."""
     from .control import robust_auxiliary
 
-    v = robust_auxiliary(x["kp"], x["kv"], x["r"], x["q"], x["qd"], x["q_ref"], x["qd_ref"],
-                         x["qdd_ref"])
+    v = robust_auxiliary(x["kp"], x["kv"], x["r"], ref.mass_matrix(x["q"]), x["q"], x["qd"],
+                         x["q_ref"], x["qd_ref"], x["qdd_ref"])
     return ref.inverse_dynamics(x["q"], x["qd"], v)
 
 
@@ -439,20 +440,22 @@ TABLE: tuple[KernelFunction, ...] = (
          Arg("u", "out", "vector", "joint efforts [{u_unit}]")),
         "{NAME}_OK, or {NAME}_ERR_ARGUMENT (u unchanged) for a NULL pointer, a kp or kv that "
         "is not > 0, or constants out of range (alpha not in [0, 1), a phi < 0, epsilon not "
-        "> 0)",
+        "> 0); {NAME}_ERR_SINGULAR if M is not positive definite (u set to NaN)",
         details=("u = M(q) v + C(q, qd) qd + G(q) - u_f(qd), v = a + dv,",
                  "a = qdd_ref - Kp e - Kv e' (computed_torque's v), e = q - q_ref,",
                  "w_i = P12_i e_i + P22_i e'_i with P12 = sqrt(kp) / 2, P22 = sqrt(kp) / kv",
                  "(B^T P x, P of the error dynamics' Lyapunov equation, docs/control.md),",
-                 "dv = -rho w / max(|w|, epsilon),",
-                 "rho = (alpha |a| + phi0 + phi1 |qd| + phi2 |qd|^2) / (1 - alpha)",
-                 "(Euclidean norms over the joints). Outside the boundary layer |w| > epsilon",
-                 "dv = -rho w / |w|; inside it the linear -rho w / epsilon, so u is continuous.",
-                 "If the plant's acceleration is q'' = v + eta with |eta| <= rho, the error",
-                 "is ultimately bounded, the bound shrinking with epsilon. With rho = 0 (a",
-                 "build without uncertainty: {NAME}_ROBUST_DEFAULT's phi and alpha are 0) it",
-                 "is {name}_computed_torque, to roundoff."),
-        body="robust_torque", uses=("inverse_dynamics",), reference=_robust_row,
+                 "dv = -rho M^-1 w / max(|w|_M^-1, epsilon),",
+                 "rho = (alpha |a|_M + phi0 + phi1 |qd|_M + phi2 |qd|_M^2) / (1 - alpha),",
+                 "norms in the metric of M(q): |x|_M = sqrt(x^T M x), |w|_M^-1 =",
+                 "sqrt(w^T M^-1 w) (so the constants do not depend on the joints' units).",
+                 "Outside the boundary layer |w|_M^-1 > epsilon dv = -rho M^-1 w / |w|_M^-1;",
+                 "inside it the linear -rho M^-1 w / epsilon, so u is continuous.",
+                 "If the plant's acceleration is q'' = v + eta with |eta|_M <= rho, the",
+                 "error is ultimately bounded, the bound shrinking with epsilon. With rho = 0",
+                 "(a build without uncertainty: {NAME}_ROBUST_DEFAULT's phi and alpha are 0)",
+                 "it is {name}_computed_torque, to roundoff."),
+        body="robust_torque", uses=("forward_dynamics",), reference=_robust_row,
         roundoff=lambda s: s.m * (s.a + s.v * s.v + s.g)),
     KernelFunction(
         "regressor",

@@ -132,7 +132,8 @@ class Payload:
 class Uncertainty:
     """What the description's ``uncertainty:`` says the model may get wrong, for the robust
     law's bound (:mod:`ctcgen.robust`); ``boundary_layer`` its epsilon, None for the
-    default. ``line``, ``col``: where the block is (for errors found at build time)."""
+    default. ``line``, ``col``: where the block is (for errors found at build time), in
+    ``path`` when an overlay gave it (None: in the description's own file)."""
 
     links: tuple[LinkUncertainty, ...] = ()
     joints: tuple[JointUncertainty, ...] = ()
@@ -140,6 +141,7 @@ class Uncertainty:
     boundary_layer: float | None = None
     line: int = field(default=0, compare=False)
     col: int = field(default=0, compare=False)
+    path: str | None = field(default=None, compare=False)
 
 
 @dataclass(frozen=True)
@@ -186,6 +188,7 @@ class RobotDescription:
         else:
             data["uncertainty"].pop("line")
             data["uncertainty"].pop("col")
+            data["uncertainty"].pop("path")
         return data
 
     @property

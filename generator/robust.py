@@ -7,10 +7,18 @@ plant's acceleration is q'' = v + eta with
     eta = (M^-1 M^ - I) v + M^-1 (h^ - h) = -M^-1 dM v - M^-1 dh,   dM = M - M^, dh = h - h^
 
 (M, h the plant's). The robust law (:func:`ctcgen.control.robust_auxiliary`) needs
-|eta| <= rho; Spong's condition is |M^-1 dM| <= alpha < 1, and with
-|M^-1 dh| <= phi0 + phi1 |qd| + phi2 |qd|^2 that holds for
+|eta| <= rho in the norm weighted by the model's mass matrix, |x| = |x|_M^ =
+sqrt(x^T M^ x) (the law's dv is -rho M^-1 w / |w|_M^-1, the dual of that norm); Spong's
+condition is then ||M^-1 dM|| <= alpha < 1 in the norm that |.|_M^ induces,
 
-    rho = (alpha |a| + phi0 + phi1 |qd| + phi2 |qd|^2) / (1 - alpha)
+    ||M^-1 dM||_M^ = ||L^T M^-1 dM L^-T||_2   (M^ = L L^T)
+
+which is the largest |lambda| of the eigenvalues of M^-1 dM (L^T M^-1 dM L^-T =
+(I + D)^-1 D with D = L^-1 dM L^-T symmetric): invariant to the joints' units and scales,
+r / (1 - r) when every link's mass may be r too light. With |M^-1 dh|_M^ <= phi0 +
+phi1 |qd|_M^ + phi2 |qd|_M^^2 the law covers eta for
+
+    rho = (alpha |a|_M^ + phi0 + phi1 |qd|_M^ + phi2 |qd|_M^^2) / (1 - alpha)
 
 (|eta| <= alpha |v| + |M^-1 dh| and |v| <= |a| + rho). dh splits by how it grows with
 qd: gravity dG(q) and Coulomb friction (phi0), viscous friction (phi1) and the Coriolis
@@ -24,13 +32,15 @@ s_g in [0, 1]; a joint's viscous and Coulomb friction plus s_g times their bound
 in [-1, 1]. M and h are linear in the dynamic parameters pi, so dM and the inertial dh
 are the generated regressor's columns (the CasADi Function the C is generated from) times
 dpi = sum_g s_g dpi_g: every plant of the box is exact from one regressor, without a
-kernel per plant. The maxima of |M^-1 dM| (spectral norm), |M^-1 (dG + dc sign qd)|,
-|M^-1 db qd| and |M^-1 dC(q, qd) qd| are taken over
+kernel per plant. The maxima of ||M^-1 dM||_M^, |M^-1 (dG + dc sign qd)|_M^,
+|M^-1 db qd|_M^ and |M^-1 dC(q, qd) qd|_M^ at |qd|_M^ = 1 are taken over
 
 - :data:`CONFIGURATIONS` random configurations within the joint limits (+-pi rad or
   +-0.5 m for a joint without limits) and four more: zero, the lower and upper limits
   and their middle;
-- :data:`DIRECTIONS` random unit directions of qd per configuration;
+- :data:`DIRECTIONS` random directions of qd per configuration, uniform on the sphere
+  |qd|_M^ = 1 (qd = L^-T n, n uniform on the unit sphere: the samples, too, do not depend
+  on the joints' scales);
 - every vertex of the box of s (at most :data:`VERTICES`; beyond, that many random
   vertices, the two extreme ones included) and :data:`INTERIOR` random points inside it,
 
@@ -134,8 +144,9 @@ def groups(desc: RobotDescription) -> list[Group]:
 
 @dataclass(frozen=True)
 class Samples:
-    """Where the bound is sampled: configurations q (S, nq), unit directions of qd
-    (S, D, nq), and points s of the uncertainty box (K, G)."""
+    """Where the bound is sampled: configurations q (S, nq), unit vectors n (S, D, nq)
+    that give the directions of qd (:func:`weighted_directions`), and points s of the
+    uncertainty box (K, G)."""
 
     q: np.ndarray
     directions: np.ndarray
@@ -170,36 +181,61 @@ def samples(desc: RobotDescription, box: list[Group]) -> Samples:
 
 @dataclass(frozen=True)
 class Bounds:
-    """The sampled bound: alpha (sup |M^-1 dM|) and phi0, phi1, phi2 (of |M^-1 dh|)."""
+    """The sampled bound: alpha (sup ||M^-1 dM||_M^) and phi0, phi1, phi2 (of
+    |M^-1 dh|_M^); ``mass_min``, ``mass_max`` the smallest and largest eigenvalue of the
+    model's M^ over the sampled configurations [kg m^2 or kg] (the default boundary layer
+    and the ultimate bound need them)."""
 
     alpha: float
     phi0: float
     phi1: float
     phi2: float
+    mass_min: float = 1.0
+    mass_max: float = 1.0
 
     def as_tuple(self) -> tuple[float, float, float, float]:
         return self.alpha, self.phi0, self.phi1, self.phi2
 
 
+def weighted_directions(M0: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """The directions of qd at each configuration: d = L^-T n with M0 = L L^T, so that
+    |d|_M0 = |n| = 1. M0 (S, nq, nq) the model's mass matrices, n (S, D, nq)."""
+    L = np.linalg.cholesky(M0)
+    d: np.ndarray = np.linalg.solve(np.swapaxes(L, -2, -1)[:, None], n[..., None])[..., 0]
+    return d
+
+
+def mass_range(M0: np.ndarray) -> tuple[float, float]:
+    """The smallest and largest eigenvalue of the mass matrices M0 (S, nq, nq)."""
+    eig = np.linalg.eigvalsh(M0)
+    return float(np.min(eig)), float(np.max(eig))
+
+
 def _maxima(M0: np.ndarray, dM: np.ndarray, dG: np.ndarray, dc: np.ndarray,
             db: np.ndarray, dcoul: np.ndarray, directions: np.ndarray) -> Bounds:
     """The maxima over every (configuration, point of the box, direction) of the plant
-    M = M0 + dM: M0 (S, nq, nq); dM (K, S, nq, nq), dG (K, S, nq), dc (K, S, D, nq) the
-    Coriolis and centrifugal change at the unit directions, db, dcoul (K, nq) the
-    friction change; directions (S, D, nq)."""
+    M = M0 + dM, in the norm |x|_M0 = |L^T x| (M0 = L L^T, the model's): M0 (S, nq, nq);
+    dM (K, S, nq, nq), dG (K, S, nq), dc (K, S, D, nq) the Coriolis and centrifugal
+    change at the directions, db, dcoul (K, nq) the friction change; directions
+    (S, D, nq), of |d|_M0 = 1 (:func:`weighted_directions`)."""
     M = M0[None] + dM
     Minv = np.linalg.inv(M)
-    alpha = float(np.max(np.linalg.norm(Minv @ dM, ord=2, axis=(-2, -1)), initial=0.0))
+    LT = np.swapaxes(np.linalg.cholesky(M0), -2, -1)  # (S, nq, nq): |x|_M0 = |L^T x|
+    # ||M^-1 dM||_M0 = ||L^T M^-1 dM L^-T||_2
+    E = LT[None] @ np.linalg.solve(np.swapaxes(LT, -2, -1)[None],
+                                   np.swapaxes(Minv @ dM, -2, -1)).swapaxes(-2, -1)
+    alpha = float(np.max(np.linalg.norm(E, ord=2, axis=(-2, -1)), initial=0.0))
+
+    def largest(x: np.ndarray) -> float:  # max |M^-1 x|_M0 over (K, S, D) of x (K, S, D, nq)
+        y = np.einsum("ksij,ksdj->ksdi", Minv, x)
+        return float(np.max(np.linalg.norm(np.einsum("sij,ksdj->ksdi", LT, y), axis=-1),
+                            initial=0.0))
+
     sign = np.sign(directions)  # (S, D, nq)
-    constant = dG[:, :, None, :] + dcoul[:, None, None, :] * sign[None]
-    phi0 = float(np.max(np.linalg.norm(np.einsum("ksij,ksdj->ksdi", Minv, constant),
-                                       axis=-1), initial=0.0))
-    viscous = db[:, None, None, :] * directions[None]
-    phi1 = float(np.max(np.linalg.norm(np.einsum("ksij,ksdj->ksdi", Minv, viscous),
-                                       axis=-1), initial=0.0))
-    phi2 = float(np.max(np.linalg.norm(np.einsum("ksij,ksdj->ksdi", Minv, dc), axis=-1),
-                        initial=0.0))
-    return Bounds(alpha, phi0, phi1, phi2)
+    phi0 = largest(dG[:, :, None, :] + dcoul[:, None, None, :] * sign[None])
+    phi1 = largest(db[:, None, None, :] * directions[None])
+    phi2 = largest(dc)
+    return Bounds(alpha, phi0, phi1, phi2, *mass_range(M0))
 
 
 def regressor_batch(regressor: Any, runtime_pi: np.ndarray | None, q: np.ndarray,
@@ -220,6 +256,25 @@ def regressor_batch(regressor: Any, runtime_pi: np.ndarray | None, q: np.ndarray
     return out.reshape(npar, n, -1).transpose(1, 2, 0)
 
 
+def kernel_mass_matrices(desc: RobotDescription, regressor: Any,
+                         runtime_pi: np.ndarray | None, q: np.ndarray
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The model's M^ at the configurations q (S, nq) from the generated regressor
+    (M's column k is (Y(q, 0, e_k) - Y(q, 0, 0)) pi, plus the armature), with the
+    regressor's body columns: (M0 (S, nq, nq), Y0 (S, nq, 10 nq) at rest,
+    cols (S, k, nq, 10 nq) of M's columns)."""
+    S, nq = q.shape
+    zero = np.zeros((S, nq))
+    q_all = np.vstack([q, np.repeat(q, nq, axis=0)])
+    qd_all = np.zeros((S + S * nq, nq))
+    qdd_all = np.vstack([zero, np.tile(np.eye(nq), (S, 1))])
+    Y = regressor_batch(regressor, runtime_pi, q_all, qd_all, qdd_all)[:, :, :10 * nq]
+    Y0 = Y[:S]  # (S, nq, np): gravity
+    cols = Y[S:].reshape(S, nq, nq, -1) - Y0[:, None]  # (S, k, nq, np)
+    M0 = np.einsum("skip,p->sik", cols, body_parameters(desc))  # rows i, columns k
+    return M0 + np.diag([j.armature for j in desc.actuated]), Y0, cols
+
+
 def kernel_bounds(desc: RobotDescription, regressor: Any,
                   runtime_pi: np.ndarray | None = None) -> Bounds | None:
     """The sampled bound from the generated regressor (``regressor``: its CasADi Function;
@@ -231,20 +286,13 @@ def kernel_bounds(desc: RobotDescription, regressor: Any,
     nq = desc.nq
     sm = samples(desc, box)
     S, D = sm.q.shape[0], DIRECTIONS
-    zero = np.zeros((S, nq))
-    # per configuration: qdd = 0 (gravity), qdd = e_k (M's columns), qd = unit directions
-    q_all = np.vstack([sm.q, np.repeat(sm.q, nq, axis=0), np.repeat(sm.q, D, axis=0)])
-    qd_all = np.vstack([zero, np.zeros((S * nq, nq)), sm.directions.reshape(S * D, nq)])
-    qdd_all = np.vstack([zero, np.tile(np.eye(nq), (S, 1)), np.zeros((S * D, nq))])
-    Y = regressor_batch(regressor, runtime_pi, q_all, qd_all, qdd_all)[:, :, :10 * nq]
-    pi0 = body_parameters(desc)
+    M0, Y0, cols = kernel_mass_matrices(desc, regressor, runtime_pi, sm.q)
+    directions = weighted_directions(M0, sm.directions)
+    # (Y(q, d, 0) - Y0) pi = C(q, d) d at the directions d
+    Yc = regressor_batch(regressor, runtime_pi, np.repeat(sm.q, D, axis=0),
+                         directions.reshape(S * D, nq),
+                         np.zeros((S * D, nq)))[:, :, :10 * nq].reshape(S, D, nq, -1)
     dpi = np.array([b.dpi for b in box])  # (G, 10 nq)
-    Y0 = Y[:S]  # (S, nq, np): gravity
-    YM = Y[S:S + S * nq].reshape(S, nq, nq, -1)  # column k of M: (Y(e_k) - Y0) pi
-    Yc = Y[S + S * nq:].reshape(S, D, nq, -1)  # (Y(qd) - Y0) pi: C(q, qd) qd
-    cols = YM - Y0[:, None]  # (S, k, nq, np)
-    M0 = np.einsum("skip,p->sik", cols, pi0)  # rows i, columns k
-    M0 = M0 + np.diag([j.armature for j in desc.actuated])
     s = sm.s  # (K, G)
     dpis = s @ dpi  # (K, 10 nq)
     dM = np.einsum("skip,cp->csik", cols, dpis)
@@ -252,7 +300,7 @@ def kernel_bounds(desc: RobotDescription, regressor: Any,
     dc = np.einsum("sdip,cp->csdi", Yc - Y0[:, None], dpis)
     db = s @ np.array([b.viscous for b in box])
     dcoul = s @ np.array([b.coulomb for b in box])
-    return _maxima(M0, dM, dG, dc, db, dcoul, sm.directions)
+    return _maxima(M0, dM, dG, dc, db, dcoul, directions)
 
 
 def plant(desc: RobotDescription, box: list[Group], s: np.ndarray) -> RobotDescription:
@@ -296,7 +344,9 @@ def reference_bounds(desc: RobotDescription) -> Bounds | None:
         return None
     sm = samples(desc, box)
     S, D, nq = sm.q.shape[0], DIRECTIONS, desc.nq
-    qd_dirs = sm.directions.reshape(S * D, nq)
+    M0 = NumericReference(desc).mass_matrix(sm.q)
+    directions = weighted_directions(M0, sm.directions)
+    qd_dirs = directions.reshape(S * D, nq)
     q_dirs = np.repeat(sm.q, D, axis=0)
 
     def model(d: RobotDescription) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -304,7 +354,7 @@ def reference_bounds(desc: RobotDescription) -> Bounds | None:
         c = rnea(d, q_dirs, qd_dirs, None, gravity=False, friction=False).reshape(S, D, nq)
         return ref.mass_matrix(sm.q), ref.gravity_vector(sm.q), c
 
-    M0, G0, c0 = model(desc)
+    _, G0, c0 = model(desc)
     dM, dG, dc = [], [], []
     for s in sm.s:
         M, G, c = model(plant(desc, box, s))
@@ -313,33 +363,38 @@ def reference_bounds(desc: RobotDescription) -> Bounds | None:
         dc.append(c - c0)
     db = sm.s @ np.array([b.viscous for b in box])
     dcoul = sm.s @ np.array([b.coulomb for b in box])
-    return _maxima(M0, np.array(dM), np.array(dG), np.array(dc), db, dcoul, sm.directions)
+    return _maxima(M0, np.array(dM), np.array(dG), np.array(dc), db, dcoul, directions)
 
 
 def default_boundary_layer(bounds: Bounds) -> float:
-    """epsilon when the description gives none: inside the layer the law adds the linear
-    feedback -rho w / epsilon, i.e. rho / (2 epsilon) to every joint's kv (w = (w0 e + e')
-    / 2 for the critically damped gains); epsilon = 2 rho_1 T makes that 1 / (4 T) at the
-    design rate 1 / T = :data:`DESIGN_RATE_HZ`, for rho_1 = rho at |a| = 1 and |qd| = 1
-    (SI), so that the sampled loop does not chatter in the layer. 1 when rho_1 = 0 (no
+    """epsilon when the description gives none. Inside the layer the law adds the
+    linear feedback dv = -rho M^-1 w / epsilon, i.e. (rho / (2 epsilon)) M^-1 to the
+    damping of e' (w = (w0 e + e') / 2 for the critically damped gains), at most
+    rho / (2 epsilon mass_min); epsilon = 2 rho_1 T / mass_min makes that 1 / (4 T) at
+    the design rate 1 / T = :data:`DESIGN_RATE_HZ`, for rho_1 = rho at |a|_M =
+    |qd|_M = sqrt(mass_max) (the largest rho of an |a| and a |qd| of 1 in SI units), so
+    that the sampled loop does not chatter in the layer. 1 when rho_1 = 0 (no
     uncertainty: any epsilon gives the plain law)."""
-    r1 = Robust(*bounds.as_tuple(), 1.0).rho(1.0, 1.0)
-    return 2.0 * r1 / DESIGN_RATE_HZ if r1 > 0 else 1.0
+    m = math.sqrt(bounds.mass_max)
+    r1 = Robust(*bounds.as_tuple(), 1.0).rho(m, m)
+    return 2.0 * r1 / (DESIGN_RATE_HZ * bounds.mass_min) if r1 > 0 else 1.0
 
 
 def design(desc: RobotDescription, bounds: Bounds | None) -> Robust:
     """The constants written into the build (``NAME_ROBUST_DEFAULT``): the sampled bound
     (zero without an uncertainty) and epsilon (the description's, else
     :func:`default_boundary_layer`). Raises DescriptionError when alpha >= 1, which no
-    rho can cover."""
+    rho can cover, at the ``uncertainty:`` block (in the overlay that gave it, if one
+    did)."""
     b = bounds or Bounds(0.0, 0.0, 0.0, 0.0)
     u = desc.uncertainty
     if b.alpha >= 1.0:
         assert u is not None
         raise DescriptionError([Problem(
-            desc.source, u.line, u.col, "uncertainty",
-            f"the stated uncertainty lets |M^-1 dM| reach {b.alpha:.3g} >= 1 (sampled), which "
-            "no robust computed-torque law covers (Spong's alpha < 1)",
+            u.path or desc.source, u.line, u.col, "uncertainty",
+            f"the stated uncertainty lets an eigenvalue of M^-1 dM reach {b.alpha:.3g} in "
+            "modulus (>= 1, sampled), which no robust computed-torque law covers (Spong's "
+            "alpha < 1: the plant's inertia may not fall to half the model's)",
             "state a smaller uncertainty (a link's mass fraction, the payload's mass)")])
     epsilon = u.boundary_layer if u is not None and u.boundary_layer is not None else \
         default_boundary_layer(b)

@@ -258,7 +258,8 @@ def simulate(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str] | N
     if constants is not None:
         bound = ultimate_bound(gains.kp, gains.kv, constants,
                                float(np.max(np.linalg.norm(qdd_ref, axis=1))),
-                               float(np.max(np.linalg.norm(qd_ref, axis=1))))
+                               float(np.max(np.linalg.norm(qd_ref, axis=1))),
+                               mass_max=float(kernel.manifest["robust"]["mass_range"][1]))
     result = SimulationResult(t, q, qd, u, q_ref, qd_ref, qdd_ref, dist, kernel.joint_names,
                               scenario, wall_time=wall, qdd=qdd, law=law, gains=gains,
                               robust=constants, bound=bound)
@@ -634,7 +635,8 @@ def simulate_reference(desc: RobotDescription, scenario: Scenario,
 
     def control(x: np.ndarray, v: np.ndarray, k: int) -> np.ndarray:
         if constants is not None:
-            a = robust_auxiliary(g.kp, g.kv, constants, x, v, q_ref[k], qd_ref[k], qdd_ref[k])
+            a = robust_auxiliary(g.kp, g.kv, constants, ctrl.mass_matrix(x[None])[0], x, v,
+                                 q_ref[k], qd_ref[k], qdd_ref[k])
         else:
             a = auxiliary_input(g.kp, g.kv, x, v, q_ref[k], qd_ref[k], qdd_ref[k])
         u = ctrl.inverse_dynamics(x[None], v[None], a[None])[0]
@@ -816,8 +818,9 @@ def _robust_lines(result: SimulationResult) -> list[str]:
     r = result.robust
     if r is None:
         return []
-    lines = [f"robust law: rho = ({r.alpha:.4g} |a| + {r.phi0:.4g} + {r.phi1:.4g} |qd| + "
-             f"{r.phi2:.4g} |qd|^2) / (1 - {r.alpha:.4g}), boundary layer {r.epsilon:.4g}"]
+    lines = [f"robust law: rho = ({r.alpha:.4g} |a|_M + {r.phi0:.4g} + {r.phi1:.4g} |qd|_M + "
+             f"{r.phi2:.4g} |qd|_M^2) / (1 - {r.alpha:.4g}), boundary layer {r.epsilon:.4g} "
+             "(in |w|_M^-1)"]
     measured = result.settled_weighted_error()
     b = result.bound
     if b is None:

@@ -650,7 +650,8 @@ def _uncertainty(r: FieldReader, node: Node, pos: tuple[int, int], links: list[L
         ok &= boundary_layer is not None
     if not ok:
         return None
-    return Uncertainty(tuple(link_items), tuple(joint_items), payload, boundary_layer, *pos)
+    return Uncertainty(tuple(link_items), tuple(joint_items), payload, boundary_layer, *pos,
+                       path=node.path)
 
 
 def _unread(node: Node) -> bool:

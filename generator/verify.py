@@ -254,14 +254,15 @@ def roundoff(reference: Reference | NumericReference, q: np.ndarray, qd: np.ndar
     return {fn.name: eps * fn.roundoff(scale) for fn in TABLE if fn.roundoff is not None}
 
 
-def verify_robust(inputs: dict[str, Any], precision: str) -> Robust:
+def verify_robust(inputs: dict[str, Any], precision: str, M: np.ndarray) -> Robust:
     """Robust constants that exercise every branch of robust_torque at the sampled states
     (a build's own are zero without an uncertainty): rho > 0 growing with |a| and |qd|,
-    and epsilon the median |w| of the states, so that half of them lie inside the
-    boundary layer and half outside."""
+    and epsilon the median |w|_M^-1 of the states (M (N, nq, nq): the mass matrix at
+    them), so that half of them lie inside the boundary layer and half outside."""
     _, p12, p22 = lyapunov_blocks(inputs["kp"][0], inputs["kv"][0])
     w = p12 * (inputs["q"] - inputs["q_ref"]) + p22 * (inputs["qd"] - inputs["qd_ref"])
-    epsilon = float(np.median(np.linalg.norm(w, axis=1)))
+    w2 = np.sum(w * np.linalg.solve(M, w[..., None])[..., 0], axis=1)
+    epsilon = float(np.median(np.sqrt(np.maximum(w2, 0.0))))
     if precision == "float":
         epsilon = float(np.float32(epsilon))
     return Robust(0.25, 2.0, 0.5, 0.125, epsilon)
@@ -488,7 +489,7 @@ def verify(kernel: Any, model: Dynamics | RobotDescription, n: int = 1000, seed:
         inputs = {**s, "t_s": t_s, "g": g, "kp": np.broadcast_to(g.kp, q.shape),
                   "kv": np.broadcast_to(g.kv, q.shape), **_adaptive_inputs(kernel, q.shape[0],
                                                                             seed)}
-        inputs["r"] = verify_robust(inputs, precision)
+        inputs["r"] = verify_robust(inputs, precision, refs[0][0].mass_matrix(q))
         got = {fn.name: _kernel_value(kernel, fn, inputs) for fn in checked}
         by_reference: dict[str, dict[str, float]] = {}
         below: dict[str, frozenset[str]] = {}

@@ -22,7 +22,8 @@ from ctcgen import robust as rb
 from ctcgen.bindings.kernel import KernelError
 from ctcgen.cli import main
 from ctcgen.codes import LAWS
-from ctcgen.control import Robust, auxiliary_input, robust_auxiliary, ultimate_bound
+from ctcgen.control import (Robust, auxiliary_input, robust_auxiliary, ultimate_bound,
+                            weighted_norm)
 from ctcgen.errors import CtcgenError
 from ctcgen.kernels import recursive_kernels
 from ctcgen.reference import NumericReference
@@ -119,8 +120,8 @@ def test_alpha_of_one_or_more_is_refused_at_build(tmp_path: Path,
     out = tmp_path / "out"
     assert main(["build", str(path), "-o", str(out), "--no-compile", "-q"]) == 2
     err = capsys.readouterr().err
-    assert (f"{path}:{line}:1: uncertainty: the stated uncertainty lets |M^-1 dM| reach 1.5 "
-            ">= 1 (sampled)") in err, err
+    assert (f"{path}:{line}:1: uncertainty: the stated uncertainty lets an eigenvalue of "
+            "M^-1 dM reach 1.5 in modulus (>= 1, sampled)") in err, err
     assert not out.exists()
 
 
@@ -147,8 +148,12 @@ def test_header_documents_the_constants(arm3: tuple[Path, Path]) -> None:
     values = [float(x) for x in macro.group(1).replace("\\", " ").split(",")]
     assert values == [getattr(r, f) for f in r.FIELDS]
     assert "int arm3_robust_torque(const arm3_gains_t *g, const arm3_robust_t *r," in header
-    # the default boundary layer: rho at |a| = |qd| = 1 times 2 ms (docs/control.md)
-    assert r.epsilon == pytest.approx(2 * r.rho(1.0, 1.0) / 1000.0, rel=1e-15)
+    # the default boundary layer: rho at |a|_M = |qd|_M = sqrt(mass_max) times
+    # 2 ms / mass_min (docs/control.md)
+    m_min, m_max = k.manifest["robust"]["mass_range"]
+    assert 0 < m_min < m_max
+    assert r.epsilon == pytest.approx(2 * r.rho(np.sqrt(m_max), np.sqrt(m_max)) /
+                                      (1000.0 * m_min), rel=1e-15)
 
 
 # --------------------------------------------------------------------------- the law
@@ -166,8 +171,9 @@ def test_without_uncertainty_the_robust_law_is_the_plain_law(built) -> None:
 
 
 def test_robust_torque_boundary_layer_and_its_checks(built) -> None:
-    """Outside the layer |dv| = rho, inside it rho |w| / epsilon (continuous at the
-    edge); constants or gains out of range are refused by the C (u unchanged)."""
+    """Outside the layer |dv|_M = rho, inside it rho |w|_M^-1 / epsilon (continuous at
+    the edge; for one joint |x|_M = sqrt(M) |x|); constants or gains out of range are
+    refused by the C (u unchanged)."""
     k = built("pendulum")
     g = k.default_gains()
     M = k.mass_matrix([0.4])[0, 0]
@@ -178,10 +184,11 @@ def test_robust_torque_boundary_layer_and_its_checks(built) -> None:
         u_plain = k.computed_torque(g, *x)
         dv = (k.robust_torque(g, r, *x) - u_plain)[0] / M
         a = -kp * e
-        rho = r.rho(abs(a), 0.0)
+        rho = r.rho(np.sqrt(M) * abs(a), 0.0)
         w = np.sqrt(kp) / 2 * e
-        assert dv == pytest.approx(-rho * (w / r.epsilon if inside else np.sign(w)), rel=1e-9)
-        assert (abs(w) <= r.epsilon) == inside
+        w_norm = abs(w) / np.sqrt(M)  # |w|_M^-1
+        assert dv == pytest.approx(-rho * w / M / max(w_norm, r.epsilon), rel=1e-9)
+        assert (w_norm <= r.epsilon) == inside
     bad = k._ffi.new("pendulum_robust_t *")
     bad.alpha, bad.epsilon = 1.0, 0.05  # alpha must be below 1
     with pytest.raises(KernelError, match="invalid argument"):
@@ -227,19 +234,21 @@ def test_robust_law_stays_within_its_ultimate_bound_where_the_plain_law_does_not
 
     g, r = robust.gains, robust.robust
     assert g is not None
-    v = robust_auxiliary(g.kp, g.kv, r, robust.q, robust.qd, robust.q_ref, robust.qd_ref,
+    M = ctcgen.load(out).mass_matrix(robust.q)
+    v = robust_auxiliary(g.kp, g.kv, r, M, robust.q, robust.qd, robust.q_ref, robust.qd_ref,
                          robust.qdd_ref)
     a = auxiliary_input(g.kp, g.kv, robust.q, robust.qd, robust.q_ref, robust.qd_ref,
                         robust.qdd_ref)
     assert robust.qdd is not None
-    eta = np.linalg.norm(robust.qdd - v, axis=1)
-    rho = r.rho(np.linalg.norm(a, axis=1), np.linalg.norm(robust.qd, axis=1))
+    eta = weighted_norm(M, robust.qdd - v)
+    rho = r.rho(weighted_norm(M, a), weighted_norm(M, robust.qd))
     assert np.all(eta <= rho)
 
     assert np.all(np.isfinite(robust.u))
     p22 = np.sqrt(g.kp) / g.kv
     w = np.sqrt(g.kp) / 2 * (robust.q - robust.q_ref) + p22 * (robust.qd - robust.qd_ref)
-    assert np.all(np.linalg.norm(w[half:], axis=1) <= r.epsilon)
+    w_norm = np.sqrt(np.sum(w * np.linalg.solve(M, w[..., None])[..., 0], axis=1))
+    assert np.all(w_norm[half:] <= r.epsilon)
     dv = v - a
     assert np.max(np.abs(np.diff(dv[half:], axis=0))) <= 1e-3 * np.ptp(dv)
     jump = np.max(np.abs(np.diff(robust.u[half:], axis=0)), axis=0)
@@ -252,7 +261,7 @@ def test_ultimate_bound_shrinks_with_the_boundary_layer() -> None:
     rho outgrows it (phi2 huge)."""
     kp, kv = np.full(2, 100.0), np.full(2, 20.0)
     r = Robust(0.3, 2.0, 0.5, 0.2, 0.01)
-    wide, narrow = (ultimate_bound(kp, kv, r.replace(epsilon=eps), 3.0, 1.0)
+    wide, narrow = (ultimate_bound(kp, kv, r.replace(epsilon=eps), 3.0, 1.0, mass_max=1.0)
                     for eps in (0.01, 0.0001))
     assert wide is not None and narrow is not None
     assert narrow.z < wide.z / 9 and narrow.rho <= wide.rho
@@ -260,7 +269,12 @@ def test_ultimate_bound_shrinks_with_the_boundary_layer() -> None:
     # [[1.5, 0.5], [0.5, 0.5]] for critically damped gains
     assert wide.ratio == pytest.approx(np.sqrt((1 + np.sqrt(0.5)) / (1 - np.sqrt(0.5))))
     assert wide.z == pytest.approx(wide.ratio * np.sqrt(wide.rho * 0.01 / 20.0), rel=1e-9)
-    assert ultimate_bound(kp, kv, r.replace(phi2=1e6, epsilon=10.0), 3.0, 1.0) is None
+    assert ultimate_bound(kp, kv, r.replace(phi2=1e6, epsilon=10.0), 3.0, 1.0,
+                          mass_max=1.0) is None
+    # |a|_M <= sqrt(mass_max) |a|: a heavier robot's rho, and bound, at the same reference
+    heavy = ultimate_bound(kp, kv, r, 3.0, 1.0, mass_max=4.0)
+    assert heavy is not None and heavy.rho == pytest.approx(
+        r.rho(2 * (3.0 + np.sqrt(100 + 400) * heavy.z), 2 * (1.0 + heavy.z)), rel=1e-9)
 
 
 def test_simulate_robust_without_uncertainty_is_the_plain_run(built) -> None:
@@ -271,7 +285,7 @@ def test_simulate_robust_without_uncertainty_is_the_plain_run(built) -> None:
                       law="robust")
     assert robust.law == "robust" and plain.law == "computed_torque"
     assert np.allclose(robust.q, plain.q, rtol=0, atol=1e-10)
-    assert "robust law: rho = (0 |a| + 0 + 0 |qd| + 0 |qd|^2) / (1 - 0)" in \
+    assert "robust law: rho = (0 |a|_M + 0 + 0 |qd|_M + 0 |qd|_M^2) / (1 - 0)" in \
         "\n".join(robust.summary_lines())
 
 
