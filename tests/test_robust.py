@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import re
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -22,8 +23,7 @@ from ctcgen import robust as rb
 from ctcgen.bindings.kernel import KernelError
 from ctcgen.cli import main
 from ctcgen.codes import LAWS
-from ctcgen.control import (Robust, auxiliary_input, robust_auxiliary, ultimate_bound,
-                            weighted_norm)
+from ctcgen.control import Robust, auxiliary_input, robust_auxiliary, ultimate_bound, weighted_norm
 from ctcgen.errors import CtcgenError
 from ctcgen.kernels import recursive_kernels
 from ctcgen.reference import NumericReference
@@ -123,6 +123,141 @@ def test_alpha_of_one_or_more_is_refused_at_build(tmp_path: Path,
     assert (f"{path}:{line}:1: uncertainty: the stated uncertainty lets an eigenvalue of "
             "M^-1 dM reach 1.5 in modulus (>= 1, sampled)") in err, err
     assert not out.exists()
+
+
+def test_uncertainty_errors_point_at_the_overlay(tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    """A URDF's uncertainty from an overlay: the refusal names the overlay's file, line
+    and column (not the URDF's 1:1). Every moving link 60 % lighter: the eigenvalues of
+    M^-1 dM are -0.6 / 0.4 = -1.5 at that vertex (the URDF has no armature)."""
+    overlay = tmp_path / "ov.yaml"
+    overlay.write_text("# the arm's uncertainty\nuncertainty:\n  links: {upper: {mass: 0.6}, "
+                       "fore: {mass: 0.6}, tool: {mass: 0.6}}\n")
+    out = tmp_path / "out"
+    urdf = ROOT / "tests" / "nuisance_urdf" / "clean.urdf"
+    assert main(["build", str(urdf), "--overlay", str(overlay), "-o", str(out),
+                 "--no-compile", "-q"]) == 2
+    err = capsys.readouterr().err
+    assert (f"{overlay}:2:1: uncertainty: the stated uncertainty lets an eigenvalue of "
+            "M^-1 dM reach 1.5 in modulus (>= 1, sampled)") in err, err
+    assert str(urdf) not in err
+    assert not out.exists()
+
+
+def _scaled_maxima(rng: np.random.Generator, scale: np.ndarray) -> tuple[rb.Bounds, float]:
+    """:func:`ctcgen.robust._maxima` on random plants (S configurations, K plants, nq
+    joints) in joint coordinates scaled by ``scale`` (q = diag(scale) q'), and the
+    Euclidean alpha (the measure before issue 23) of the same plants."""
+    S, K, D, nq = 6, 5, 4, scale.size
+    A = rng.standard_normal((S, nq, nq))
+    M0 = A @ np.swapaxes(A, 1, 2) + 0.1 * np.eye(nq)
+    B = rng.standard_normal((K, S, nq, nq))
+    dM = 0.05 * (B + np.swapaxes(B, 2, 3))
+    dG, dc = rng.standard_normal((K, S, nq)), rng.standard_normal((K, S, D, nq))
+    db, dcoul = rng.uniform(-1, 1, (K, nq)), rng.uniform(-1, 1, (K, nq))
+    n = rng.standard_normal((S, D, nq))
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    T = np.diag(scale)  # efforts transform with T, velocities with T^-1
+    M0s, dMs = T @ M0 @ T, T @ dM @ T
+    bounds = rb._maxima(M0s, dMs, dG * scale, dc * scale, db * scale ** 2, dcoul * scale,
+                        rb.weighted_directions(M0s, n))
+    M = M0s[None] + dMs
+    return bounds, float(np.max(np.linalg.norm(np.linalg.solve(M, dMs), ord=2, axis=(-2, -1))))
+
+
+def test_the_bound_does_not_depend_on_the_joints_units_or_scales() -> None:
+    """The same plants written in other joint units (a joint in mm, another in 1/30 of
+    its unit): alpha and the phi are the same to roundoff (norms of the metric of M, and
+    directions of qd drawn uniformly in that metric), the Euclidean alpha of before is
+    not; alpha is the largest modulus of M^-1 dM's eigenvalues."""
+    unit = np.ones(3)
+    scaled = np.array([1.0, 1e-3, 30.0])
+    ours, euclid = _scaled_maxima(np.random.default_rng(7), unit)
+    theirs, euclid_scaled = _scaled_maxima(np.random.default_rng(7), scaled)
+    assert np.allclose(ours.as_tuple(), theirs.as_tuple(), rtol=1e-9, atol=0)
+    assert euclid_scaled > 10 * euclid
+    rng = np.random.default_rng(7)  # the same draws: alpha is the spectral radius
+    A = rng.standard_normal((6, 3, 3))
+    M0 = A @ np.swapaxes(A, 1, 2) + 0.1 * np.eye(3)
+    B = rng.standard_normal((5, 6, 3, 3))
+    dM = 0.05 * (B + np.swapaxes(B, 2, 3))
+    radius = np.max(np.abs(np.linalg.eigvals(np.linalg.solve(M0[None] + dM, dM))))
+    assert ours.alpha == pytest.approx(radius, rel=1e-12)
+
+
+def _arm(robot: str) -> tuple[Any, Path, str]:
+    """An arm of example-robot-data (skipped when it is not installed): its description,
+    its URDF and the mimic policy to load it with."""
+    import importlib.metadata
+
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError:
+        pytest.skip("example-robot-data is not installed (pip install example-robot-data)")
+    rel, mimic = ARMS[robot]
+    urdf = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots"))) / rel
+    if not urdf.is_file():
+        pytest.skip(f"example-robot-data has no {rel}")
+    return ctcgen.load_description(urdf, mimic=mimic), urdf, mimic
+
+
+ARMS = {"kinova": ("kinova_description/robots/kinova.urdf", "reject"),
+        "ur5": ("ur_description/urdf/ur5_robot.urdf", "reject"),
+        "panda": ("panda_description/urdf/panda.urdf", "independent")}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", ["kinova", "ur5", "panda"])
+def test_twenty_percent_masses_give_alpha_a_quarter_on_real_arms(
+        robot: str, tmp_path: Path) -> None:
+    """Issue 23: every link with mass +-20 % on a 6-9 joint arm whose M is badly
+    conditioned (the Kinova's eigenvalues span 8.8e-5 to 1.8 kg m^2). The eigenvalues of
+    M^-1 dM are within 0.2 / 0.8 = 0.25 for any such plant, and reach it at the vertex
+    where every link is 20 % light (M = 0.8 M^: the URDFs have no armature), so the
+    sampled alpha is 0.25 to roundoff, where the Euclidean measure of before passed 1
+    (the build was refused)."""
+    plain, urdf, mimic = _arm(robot)
+    links = [lk.name for lk in plain.links if lk.mass > 0 and lk.name != plain.root]
+    assert all(j.armature == 0 for j in plain.actuated)
+    overlay = tmp_path / "ov.yaml"
+    overlay.write_text("uncertainty:\n  links:\n" +
+                       "".join(f"    {name}: {{mass: 0.2}}\n" for name in links))
+    desc = ctcgen.load_description(urdf, mimic=mimic, overlay=overlay)
+    assert desc.uncertainty is not None and desc.uncertainty.path == str(overlay)
+    bounds = rb.reference_bounds(desc)
+    assert bounds is not None
+    assert bounds.alpha == pytest.approx(0.25, rel=1e-12)
+    assert bounds.mass_max / bounds.mass_min > 100  # badly conditioned
+    r = rb.design(desc, bounds)
+    assert r.alpha < 1
+    if robot == "kinova":  # the issue's figure: the Euclidean measure passes 1 at a vertex
+        box = rb.groups(desc)
+        sm = rb.samples(desc, box)
+        M0 = NumericReference(desc).mass_matrix(sm.q)
+        euclid = 0.0
+        for s in sm.s[:16]:  # vertices of the box: some links heavy, others light
+            M = NumericReference(rb.plant(desc, box, s)).mass_matrix(sm.q)
+            euclid = max(euclid, float(np.max(np.linalg.norm(np.linalg.solve(M, M - M0),
+                                                             ord=2, axis=(-2, -1)))))
+        assert euclid > 1
+
+
+@pytest.mark.slow
+def test_sampled_bound_from_the_regressor_on_a_real_arm(tmp_path: Path) -> None:
+    """The UR5 (6 joints) with its links +-20 % and a 2 kg payload: the generated
+    regressor's bound is each plant's own Newton-Euler model's at 1e-12."""
+    plain, urdf, mimic = _arm("ur5")
+    links = [j.child for j in plain.actuated]
+    overlay = tmp_path / "ov.yaml"
+    overlay.write_text("uncertainty:\n  links:\n" +
+                       "".join(f"    {name}: {{mass: 0.2}}\n" for name in links) +
+                       f"  payload: {{link: {links[-1]}, mass: 2.0, com: [0, 0, 0.05]}}\n")
+    desc = ctcgen.load_description(urdf, mimic=mimic, overlay=overlay)
+    kernel = rb.kernel_bounds(desc, recursive_kernels(desc).functions["regressor"])
+    reference = rb.reference_bounds(desc)
+    assert kernel is not None and reference is not None
+    assert np.allclose(kernel.as_tuple(), reference.as_tuple(), rtol=1e-12, atol=0)
+    assert 0 < kernel.alpha < 1  # a payload only adds inertia: its eigenvalues < 1
 
 
 def test_verify_checks_the_robust_rows(arm3: tuple[Path, Path]) -> None:
