@@ -7549,13 +7549,18 @@ int arm3_computed_torque_derivatives(const arm3_gains_t *g, const double q[ARM3_
 }
 
 int arm3_robust_torque(const arm3_gains_t *g, const arm3_robust_t *r, const double q[ARM3_NQ], const double qd[ARM3_NQ], const double q_ref[ARM3_NQ], const double qd_ref[ARM3_NQ], const double qdd_ref[ARM3_NQ], double u[ARM3_NQ]) {
-  const double *arg[4] = {0};
-  double *res[1] = {0};
+  const double *arg[3] = {0};
+  double *res[2] = {0};
   double trig[2 * ARM3_NQ]; /* [cos q; sin q] */
-  double v[ARM3_NQ]; /* a, then v = a + dv */
-  double w[ARM3_NQ]; /* B^T P x */
-  double a2 = 0.0, w2 = 0.0, qd2 = 0.0, rho, norm_w, scale;
-  int i;
+  double M[ARM3_NQ * ARM3_NQ]; /* M(q) */
+  double L[ARM3_NQ * ARM3_NQ]; /* its Cholesky factor */
+  double h[ARM3_NQ];  /* C(q, qd) qd + G(q) - u_f(qd) */
+  double a[ARM3_NQ];  /* qdd_ref - Kp e - Kv e' */
+  double ma[ARM3_NQ]; /* M a */
+  double w[ARM3_NQ];  /* B^T P x */
+  double y[ARM3_NQ];  /* M^-1 w */
+  double a2 = 0.0, qd2 = 0.0, w2 = 0.0, mqd, norm_a, rho, norm_w, scale;
+  int i, j;
   if (!g || !r || !q || !qd || !q_ref || !qd_ref || !qdd_ref || !u) return ARM3_ERR_ARGUMENT;
   if (!(r->alpha >= 0.0 && r->alpha < 1.0) || !(r->phi0 >= 0.0) ||
       !(r->phi1 >= 0.0) || !(r->phi2 >= 0.0) || !(r->epsilon > 0.0) ||
@@ -7567,26 +7572,46 @@ int arm3_robust_torque(const arm3_gains_t *g, const arm3_robust_t *r, const doub
     double w0;
     if (!(kp > 0.0) || !(kv > 0.0) || isinf(kp) || isinf(kv)) return ARM3_ERR_ARGUMENT;
     w0 = sqrt(kp);
-    v[i] = qdd_ref[i] - kp * e - kv * ed;
+    a[i] = qdd_ref[i] - kp * e - kv * ed;
     w[i] = 0.5 * w0 * e + w0 / kv * ed; /* P12 e + P22 e' */
-    a2 += v[i] * v[i];
-    w2 += w[i] * w[i];
-    qd2 += qd[i] * qd[i];
   }
-  rho = (r->alpha * sqrt(a2) + r->phi0 + r->phi1 * sqrt(qd2) + r->phi2 * qd2) /
-        (1.0 - r->alpha);
-  norm_w = sqrt(w2);
-  /* dv = -rho w / |w| outside the boundary layer, -rho w / epsilon inside it */
-  scale = rho / (norm_w > r->epsilon ? norm_w : r->epsilon);
-  for (i = 0; i < ARM3_NQ; ++i) v[i] -= scale * w[i];
-  /* u = M(q) v + C(q, qd) qd + G(q) - u_f(qd): the inverse dynamics at qdd = v */
+  /* M(q) and h(q, qd), as forward_dynamics */
   arg[0] = q;
   arg[1] = qd;
-  arg[2] = v;
-  res[0] = u;
+  res[0] = M;
+  res[1] = h;
   ARM3_TRIG(q, trig);
-  arg[3] = trig;
-  return arm3_cg_inverse_dynamics(arg, res) == 0 ? ARM3_OK : ARM3_ERR_INTERNAL;
+  arg[2] = trig;
+  if (arm3_cg_mass_and_bias(arg, res) != 0) return ARM3_ERR_INTERNAL;
+  /* the norms of the metric of M: |a|_M^2 = a^T M a, |qd|_M^2, |w|_M^-1^2 = w^T M^-1 w */
+  for (i = 0; i < ARM3_NQ; ++i) {
+    ma[i] = 0.0;
+    mqd = 0.0;
+    for (j = 0; j < ARM3_NQ; ++j) {
+      L[i * ARM3_NQ + j] = M[i * ARM3_NQ + j];
+      ma[i] += M[i * ARM3_NQ + j] * a[j];
+      mqd += M[i * ARM3_NQ + j] * qd[j];
+    }
+    a2 += a[i] * ma[i];
+    qd2 += qd[i] * mqd;
+    y[i] = w[i];
+  }
+  if (arm3_cholesky(L) != ARM3_OK) {
+    for (i = 0; i < ARM3_NQ; ++i) u[i] = NAN;
+    return ARM3_ERR_SINGULAR;
+  }
+  arm3_cholesky_solve(L, y);
+  for (i = 0; i < ARM3_NQ; ++i) w2 += w[i] * y[i];
+  norm_a = a2 > 0.0 ? sqrt(a2) : 0.0;
+  qd2 = qd2 > 0.0 ? qd2 : 0.0;
+  norm_w = w2 > 0.0 ? sqrt(w2) : 0.0;
+  rho = (r->alpha * norm_a + r->phi0 + r->phi1 * sqrt(qd2) + r->phi2 * qd2) /
+        (1.0 - r->alpha);
+  /* dv = -rho M^-1 w / |w|_M^-1 outside the boundary layer, -rho M^-1 w / epsilon inside
+     it; u = M (a + dv) + h = M a + h - rho w / max(|w|_M^-1, epsilon) */
+  scale = rho / (norm_w > r->epsilon ? norm_w : r->epsilon);
+  for (i = 0; i < ARM3_NQ; ++i) u[i] = ma[i] + h[i] - scale * w[i];
+  return ARM3_OK;
 }
 
 int arm3_regressor(const double q[ARM3_NQ], const double qd[ARM3_NQ], const double qdd[ARM3_NQ], double Y[ARM3_NQ * ARM3_NP]) {

@@ -68,7 +68,7 @@
  *   forward_dynamics_derivatives   1311 ops  = forward_dynamics + inverse_dynamics_derivatives
  *   computed_torque                 317 ops  recursive
  *   computed_torque_derivatives    1139 ops  recursive (AD, du/dqd = 2 C)
- *   robust_torque                   299 ops  = inverse_dynamics
+ *   robust_torque                   374 ops  = forward_dynamics
  *   regressor                       341 ops  recursive
  *   regressor_sl                    967 ops  recursive
  *   base_regressor                  262 ops  recursive
@@ -113,18 +113,20 @@ typedef struct {
   double kv[ARM3_NQ];
 } arm3_gains_t;
 
-/** Constants of the robust computed-torque law (arm3_robust_torque): rho = (alpha |a| + phi0 +
- *  phi1 |qd| + phi2 |qd|^2) / (1 - alpha) is the bound on the acceleration error eta (Euclidean
- *  norms over the joints, SI) that the law covers, epsilon the width of its boundary layer.
+/** Constants of the robust computed-torque law (arm3_robust_torque): rho = (alpha |a|_M + phi0 +
+ *  phi1 |qd|_M + phi2 |qd|_M^2) / (1 - alpha) is the bound on the acceleration error eta that
+ *  the law covers (norms of the metric of M(q): |x|_M = sqrt(x^T M x), the same in any joint
+ *  units), epsilon the width of its boundary layer in |w|_M^-1 = sqrt(w^T M^-1 w).
  *  ARM3_ROBUST_DEFAULT holds this build's: a bound sampled over the description's uncertainty,
  *  not proven (docs/control.md says how). */
 typedef struct {
-  double alpha;      /**< sup |M^-1 dM| over the uncertainty, 0 <= alpha < 1 */
-  double phi0;       /**< |M^-1 dh| <= phi0 + phi1 |qd| + phi2 |qd|^2 [units of qdd]: at rest
-                          (gravity, Coulomb friction) */
-  double phi1;       /**< its growth with |qd| (viscous friction) [1/s] */
-  double phi2;       /**< its growth with |qd|^2 (Coriolis, centrifugal) [1/unit of q] */
-  double epsilon;    /**< width of the boundary layer in |w|, > 0 */
+  double alpha;      /**< sup ||M^-1 dM|| over the uncertainty (the largest |eigenvalue| of M^-1
+                          dM), 0 <= alpha < 1 */
+  double phi0;       /**< |M^-1 dh|_M <= phi0 + phi1 |qd|_M + phi2 |qd|_M^2 [sqrt(kg) m/s^2]: at
+                          rest (gravity, Coulomb friction) */
+  double phi1;       /**< its growth with |qd|_M (viscous friction) [1/s] */
+  double phi2;       /**< its growth with |qd|_M^2 (Coriolis, centrifugal) [1/(sqrt(kg) m)] */
+  double epsilon;    /**< width of the boundary layer in |w|_M^-1, > 0 */
 } arm3_robust_t;
 
 /** This build's constants (alpha, phi0, phi1, phi2, epsilon), an initializer: static const
@@ -178,8 +180,8 @@ typedef struct {
 
 /** The description's base parameters pi_b (ARM3_NB), an initializer like ARM3_DEFAULT_PARAMS. */
 #define ARM3_DEFAULT_BASE_PARAMS { \
-    1.8161657490030814, 0.22499999999999998, 0.015, -1.8666244526484819, -0.0037037394892729257, \
-    -1.727391192728233, 0.0024479113676766358, 0.3599288429395276, 1.0, 0.13424264068711927, \
+    1.8161657490031182, 0.22499999999999998, 0.015, -1.86662445264852, -0.003703739489272926, \
+    -1.7273911927282708, 0.002447911367676534, 0.3599288429395346, 1.0, 0.13424264068711927, \
     0.004242640687119285, 0.0034999999999999996, 0.2, 0.1, 0.2, 0.1, 0.01, 5.0, 1.0, 0.05 }
 
 /** A plant for arm3_simulate: forward dynamics with the signature of
@@ -384,14 +386,16 @@ int arm3_computed_torque_derivatives(const arm3_gains_t *g, const double q[ARM3_
  * a = qdd_ref - Kp e - Kv e' (computed_torque's v), e = q - q_ref,
  * w_i = P12_i e_i + P22_i e'_i with P12 = sqrt(kp) / 2, P22 = sqrt(kp) / kv
  * (B^T P x, P of the error dynamics' Lyapunov equation, docs/control.md),
- * dv = -rho w / max(|w|, epsilon),
- * rho = (alpha |a| + phi0 + phi1 |qd| + phi2 |qd|^2) / (1 - alpha)
- * (Euclidean norms over the joints). Outside the boundary layer |w| > epsilon
- * dv = -rho w / |w|; inside it the linear -rho w / epsilon, so u is continuous.
- * If the plant's acceleration is q'' = v + eta with |eta| <= rho, the error
- * is ultimately bounded, the bound shrinking with epsilon. With rho = 0 (a
- * build without uncertainty: ARM3_ROBUST_DEFAULT's phi and alpha are 0) it
- * is arm3_computed_torque, to roundoff.
+ * dv = -rho M^-1 w / max(|w|_M^-1, epsilon),
+ * rho = (alpha |a|_M + phi0 + phi1 |qd|_M + phi2 |qd|_M^2) / (1 - alpha),
+ * norms in the metric of M(q): |x|_M = sqrt(x^T M x), |w|_M^-1 =
+ * sqrt(w^T M^-1 w) (so the constants do not depend on the joints' units).
+ * Outside the boundary layer |w|_M^-1 > epsilon dv = -rho M^-1 w / |w|_M^-1;
+ * inside it the linear -rho M^-1 w / epsilon, so u is continuous.
+ * If the plant's acceleration is q'' = v + eta with |eta|_M <= rho, the
+ * error is ultimately bounded, the bound shrinking with epsilon. With rho = 0
+ * (a build without uncertainty: ARM3_ROBUST_DEFAULT's phi and alpha are 0)
+ * it is arm3_computed_torque, to roundoff.
  *
  * @param[in]  g        gains kp, kv > 0 (see gains_from_settling_time)
  * @param[in]  r        the law's constants (see arm3_robust_t, robust_default)
@@ -402,7 +406,8 @@ int arm3_computed_torque_derivatives(const arm3_gains_t *g, const double q[ARM3_
  * @param[in]  qdd_ref  reference accelerations [rad or m, per joint/s^2], length ARM3_NQ
  * @param[out] u        joint efforts [N m or N, per joint], length ARM3_NQ
  * @return ARM3_OK, or ARM3_ERR_ARGUMENT (u unchanged) for a NULL pointer, a kp or kv that is not >
- *         0, or constants out of range (alpha not in [0, 1), a phi < 0, epsilon not > 0)
+ *         0, or constants out of range (alpha not in [0, 1), a phi < 0, epsilon not > 0);
+ *         ARM3_ERR_SINGULAR if M is not positive definite (u set to NaN)
  */
 int arm3_robust_torque(const arm3_gains_t *g, const arm3_robust_t *r, const double q[ARM3_NQ],
     const double qd[ARM3_NQ], const double q_ref[ARM3_NQ], const double qd_ref[ARM3_NQ],

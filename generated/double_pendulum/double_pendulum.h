@@ -50,7 +50,7 @@
  *   forward_dynamics_derivatives    112 ops  = forward_dynamics + inverse_dynamics_derivatives
  *   computed_torque                  58 ops  recursive
  *   computed_torque_derivatives     111 ops  recursive (AD, du/dqd = 2 C)
- *   robust_torque                    46 ops  = inverse_dynamics
+ *   robust_torque                    40 ops  = forward_dynamics
  *   regressor                        35 ops  recursive
  *   regressor_sl                     79 ops  recursive
  *   base_regressor                   32 ops  recursive
@@ -95,18 +95,20 @@ typedef struct {
   double kv[DOUBLE_PENDULUM_NQ];
 } double_pendulum_gains_t;
 
-/** Constants of the robust computed-torque law (double_pendulum_robust_torque): rho = (alpha |a|
- *  + phi0 + phi1 |qd| + phi2 |qd|^2) / (1 - alpha) is the bound on the acceleration error eta
- *  (Euclidean norms over the joints, SI) that the law covers, epsilon the width of its boundary
- *  layer. DOUBLE_PENDULUM_ROBUST_DEFAULT holds this build's: a bound sampled over the
- *  description's uncertainty, not proven (docs/control.md says how). */
+/** Constants of the robust computed-torque law (double_pendulum_robust_torque): rho = (alpha
+ *  |a|_M + phi0 + phi1 |qd|_M + phi2 |qd|_M^2) / (1 - alpha) is the bound on the acceleration
+ *  error eta that the law covers (norms of the metric of M(q): |x|_M = sqrt(x^T M x), the same
+ *  in any joint units), epsilon the width of its boundary layer in |w|_M^-1 = sqrt(w^T M^-1 w).
+ *  DOUBLE_PENDULUM_ROBUST_DEFAULT holds this build's: a bound sampled over the description's
+ *  uncertainty, not proven (docs/control.md says how). */
 typedef struct {
-  double alpha;      /**< sup |M^-1 dM| over the uncertainty, 0 <= alpha < 1 */
-  double phi0;       /**< |M^-1 dh| <= phi0 + phi1 |qd| + phi2 |qd|^2 [units of qdd]: at rest
-                          (gravity, Coulomb friction) */
-  double phi1;       /**< its growth with |qd| (viscous friction) [1/s] */
-  double phi2;       /**< its growth with |qd|^2 (Coriolis, centrifugal) [1/unit of q] */
-  double epsilon;    /**< width of the boundary layer in |w|, > 0 */
+  double alpha;      /**< sup ||M^-1 dM|| over the uncertainty (the largest |eigenvalue| of M^-1
+                          dM), 0 <= alpha < 1 */
+  double phi0;       /**< |M^-1 dh|_M <= phi0 + phi1 |qd|_M + phi2 |qd|_M^2 [sqrt(kg) m/s^2]: at
+                          rest (gravity, Coulomb friction) */
+  double phi1;       /**< its growth with |qd|_M (viscous friction) [1/s] */
+  double phi2;       /**< its growth with |qd|_M^2 (Coriolis, centrifugal) [1/(sqrt(kg) m)] */
+  double epsilon;    /**< width of the boundary layer in |w|_M^-1, > 0 */
 } double_pendulum_robust_t;
 
 /** This build's constants (alpha, phi0, phi1, phi2, epsilon), an initializer: static const
@@ -160,7 +162,7 @@ typedef struct {
 /** The description's base parameters pi_b (DOUBLE_PENDULUM_NB), an initializer like
  *  DOUBLE_PENDULUM_DEFAULT_PARAMS. */
 #define DOUBLE_PENDULUM_DEFAULT_BASE_PARAMS { \
-    0.0, -0.6499999999999999, 0.2833333333333332, 0.0, -0.16000000000000003, 0.04266666666666668, \
+    0.0, -0.6499999999999995, 0.28333333333333316, 0.0, -0.16000000000000003, 0.04266666666666668, \
     0.05, 0.02, 0.05, 0.02, 0.0 }
 
 /** A plant for double_pendulum_simulate: forward dynamics with the signature of
@@ -382,14 +384,16 @@ int double_pendulum_computed_torque_derivatives(const double_pendulum_gains_t *g
  * a = qdd_ref - Kp e - Kv e' (computed_torque's v), e = q - q_ref,
  * w_i = P12_i e_i + P22_i e'_i with P12 = sqrt(kp) / 2, P22 = sqrt(kp) / kv
  * (B^T P x, P of the error dynamics' Lyapunov equation, docs/control.md),
- * dv = -rho w / max(|w|, epsilon),
- * rho = (alpha |a| + phi0 + phi1 |qd| + phi2 |qd|^2) / (1 - alpha)
- * (Euclidean norms over the joints). Outside the boundary layer |w| > epsilon
- * dv = -rho w / |w|; inside it the linear -rho w / epsilon, so u is continuous.
- * If the plant's acceleration is q'' = v + eta with |eta| <= rho, the error
- * is ultimately bounded, the bound shrinking with epsilon. With rho = 0 (a
- * build without uncertainty: DOUBLE_PENDULUM_ROBUST_DEFAULT's phi and alpha are 0) it
- * is double_pendulum_computed_torque, to roundoff.
+ * dv = -rho M^-1 w / max(|w|_M^-1, epsilon),
+ * rho = (alpha |a|_M + phi0 + phi1 |qd|_M + phi2 |qd|_M^2) / (1 - alpha),
+ * norms in the metric of M(q): |x|_M = sqrt(x^T M x), |w|_M^-1 =
+ * sqrt(w^T M^-1 w) (so the constants do not depend on the joints' units).
+ * Outside the boundary layer |w|_M^-1 > epsilon dv = -rho M^-1 w / |w|_M^-1;
+ * inside it the linear -rho M^-1 w / epsilon, so u is continuous.
+ * If the plant's acceleration is q'' = v + eta with |eta|_M <= rho, the
+ * error is ultimately bounded, the bound shrinking with epsilon. With rho = 0
+ * (a build without uncertainty: DOUBLE_PENDULUM_ROBUST_DEFAULT's phi and alpha are 0)
+ * it is double_pendulum_computed_torque, to roundoff.
  *
  * @param[in]  g        gains kp, kv > 0 (see gains_from_settling_time)
  * @param[in]  r        the law's constants (see double_pendulum_robust_t, robust_default)
@@ -401,7 +405,8 @@ int double_pendulum_computed_torque_derivatives(const double_pendulum_gains_t *g
  * @param[out] u        joint efforts [N m], length DOUBLE_PENDULUM_NQ
  * @return DOUBLE_PENDULUM_OK, or DOUBLE_PENDULUM_ERR_ARGUMENT (u unchanged) for a NULL pointer, a
  *         kp or kv that is not > 0, or constants out of range (alpha not in [0, 1), a phi < 0,
- *         epsilon not > 0)
+ *         epsilon not > 0); DOUBLE_PENDULUM_ERR_SINGULAR if M is not positive definite (u set to
+ *         NaN)
  */
 int double_pendulum_robust_torque(const double_pendulum_gains_t *g,
     const double_pendulum_robust_t *r, const double q[DOUBLE_PENDULUM_NQ],

@@ -10998,13 +10998,18 @@ int hand_computed_torque_derivatives(const hand_gains_t *g, const double q[HAND_
 }
 
 int hand_robust_torque(const hand_gains_t *g, const hand_robust_t *r, const double q[HAND_NQ], const double qd[HAND_NQ], const double q_ref[HAND_NQ], const double qd_ref[HAND_NQ], const double qdd_ref[HAND_NQ], double u[HAND_NQ]) {
-  const double *arg[4] = {0};
-  double *res[1] = {0};
+  const double *arg[3] = {0};
+  double *res[2] = {0};
   double trig[2 * HAND_NQ]; /* [cos q; sin q] */
-  double v[HAND_NQ]; /* a, then v = a + dv */
-  double w[HAND_NQ]; /* B^T P x */
-  double a2 = 0.0, w2 = 0.0, qd2 = 0.0, rho, norm_w, scale;
-  int i;
+  double M[HAND_NQ * HAND_NQ]; /* M(q) */
+  double L[HAND_NQ * HAND_NQ]; /* its Cholesky factor */
+  double h[HAND_NQ];  /* C(q, qd) qd + G(q) - u_f(qd) */
+  double a[HAND_NQ];  /* qdd_ref - Kp e - Kv e' */
+  double ma[HAND_NQ]; /* M a */
+  double w[HAND_NQ];  /* B^T P x */
+  double y[HAND_NQ];  /* M^-1 w */
+  double a2 = 0.0, qd2 = 0.0, w2 = 0.0, mqd, norm_a, rho, norm_w, scale;
+  int i, j;
   if (!g || !r || !q || !qd || !q_ref || !qd_ref || !qdd_ref || !u) return HAND_ERR_ARGUMENT;
   if (!(r->alpha >= 0.0 && r->alpha < 1.0) || !(r->phi0 >= 0.0) ||
       !(r->phi1 >= 0.0) || !(r->phi2 >= 0.0) || !(r->epsilon > 0.0) ||
@@ -11016,26 +11021,46 @@ int hand_robust_torque(const hand_gains_t *g, const hand_robust_t *r, const doub
     double w0;
     if (!(kp > 0.0) || !(kv > 0.0) || isinf(kp) || isinf(kv)) return HAND_ERR_ARGUMENT;
     w0 = sqrt(kp);
-    v[i] = qdd_ref[i] - kp * e - kv * ed;
+    a[i] = qdd_ref[i] - kp * e - kv * ed;
     w[i] = 0.5 * w0 * e + w0 / kv * ed; /* P12 e + P22 e' */
-    a2 += v[i] * v[i];
-    w2 += w[i] * w[i];
-    qd2 += qd[i] * qd[i];
   }
-  rho = (r->alpha * sqrt(a2) + r->phi0 + r->phi1 * sqrt(qd2) + r->phi2 * qd2) /
-        (1.0 - r->alpha);
-  norm_w = sqrt(w2);
-  /* dv = -rho w / |w| outside the boundary layer, -rho w / epsilon inside it */
-  scale = rho / (norm_w > r->epsilon ? norm_w : r->epsilon);
-  for (i = 0; i < HAND_NQ; ++i) v[i] -= scale * w[i];
-  /* u = M(q) v + C(q, qd) qd + G(q) - u_f(qd): the inverse dynamics at qdd = v */
+  /* M(q) and h(q, qd), as forward_dynamics */
   arg[0] = q;
   arg[1] = qd;
-  arg[2] = v;
-  res[0] = u;
+  res[0] = M;
+  res[1] = h;
   HAND_TRIG(q, trig);
-  arg[3] = trig;
-  return hand_cg_inverse_dynamics(arg, res) == 0 ? HAND_OK : HAND_ERR_INTERNAL;
+  arg[2] = trig;
+  if (hand_cg_mass_and_bias(arg, res) != 0) return HAND_ERR_INTERNAL;
+  /* the norms of the metric of M: |a|_M^2 = a^T M a, |qd|_M^2, |w|_M^-1^2 = w^T M^-1 w */
+  for (i = 0; i < HAND_NQ; ++i) {
+    ma[i] = 0.0;
+    mqd = 0.0;
+    for (j = 0; j < HAND_NQ; ++j) {
+      L[i * HAND_NQ + j] = M[i * HAND_NQ + j];
+      ma[i] += M[i * HAND_NQ + j] * a[j];
+      mqd += M[i * HAND_NQ + j] * qd[j];
+    }
+    a2 += a[i] * ma[i];
+    qd2 += qd[i] * mqd;
+    y[i] = w[i];
+  }
+  if (hand_cholesky(L) != HAND_OK) {
+    for (i = 0; i < HAND_NQ; ++i) u[i] = NAN;
+    return HAND_ERR_SINGULAR;
+  }
+  hand_cholesky_solve(L, y);
+  for (i = 0; i < HAND_NQ; ++i) w2 += w[i] * y[i];
+  norm_a = a2 > 0.0 ? sqrt(a2) : 0.0;
+  qd2 = qd2 > 0.0 ? qd2 : 0.0;
+  norm_w = w2 > 0.0 ? sqrt(w2) : 0.0;
+  rho = (r->alpha * norm_a + r->phi0 + r->phi1 * sqrt(qd2) + r->phi2 * qd2) /
+        (1.0 - r->alpha);
+  /* dv = -rho M^-1 w / |w|_M^-1 outside the boundary layer, -rho M^-1 w / epsilon inside
+     it; u = M (a + dv) + h = M a + h - rho w / max(|w|_M^-1, epsilon) */
+  scale = rho / (norm_w > r->epsilon ? norm_w : r->epsilon);
+  for (i = 0; i < HAND_NQ; ++i) u[i] = ma[i] + h[i] - scale * w[i];
+  return HAND_OK;
 }
 
 int hand_regressor(const double q[HAND_NQ], const double qd[HAND_NQ], const double qdd[HAND_NQ], double Y[HAND_NQ * HAND_NP]) {

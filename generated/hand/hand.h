@@ -91,7 +91,7 @@
  *   forward_dynamics_derivatives   1815 ops  = forward_dynamics + inverse_dynamics_derivatives
  *   computed_torque                 413 ops  recursive
  *   computed_torque_derivatives    1570 ops  recursive (AD, du/dqd = 2 C)
- *   robust_torque                   383 ops  = inverse_dynamics
+ *   robust_torque                   463 ops  = forward_dynamics
  *   regressor                       442 ops  recursive
  *   regressor_sl                   1261 ops  recursive
  *   base_regressor                  391 ops  recursive
@@ -136,18 +136,20 @@ typedef struct {
   double kv[HAND_NQ];
 } hand_gains_t;
 
-/** Constants of the robust computed-torque law (hand_robust_torque): rho = (alpha |a| + phi0 +
- *  phi1 |qd| + phi2 |qd|^2) / (1 - alpha) is the bound on the acceleration error eta (Euclidean
- *  norms over the joints, SI) that the law covers, epsilon the width of its boundary layer.
+/** Constants of the robust computed-torque law (hand_robust_torque): rho = (alpha |a|_M + phi0 +
+ *  phi1 |qd|_M + phi2 |qd|_M^2) / (1 - alpha) is the bound on the acceleration error eta that
+ *  the law covers (norms of the metric of M(q): |x|_M = sqrt(x^T M x), the same in any joint
+ *  units), epsilon the width of its boundary layer in |w|_M^-1 = sqrt(w^T M^-1 w).
  *  HAND_ROBUST_DEFAULT holds this build's: a bound sampled over the description's uncertainty,
  *  not proven (docs/control.md says how). */
 typedef struct {
-  double alpha;      /**< sup |M^-1 dM| over the uncertainty, 0 <= alpha < 1 */
-  double phi0;       /**< |M^-1 dh| <= phi0 + phi1 |qd| + phi2 |qd|^2 [units of qdd]: at rest
-                          (gravity, Coulomb friction) */
-  double phi1;       /**< its growth with |qd| (viscous friction) [1/s] */
-  double phi2;       /**< its growth with |qd|^2 (Coriolis, centrifugal) [1/unit of q] */
-  double epsilon;    /**< width of the boundary layer in |w|, > 0 */
+  double alpha;      /**< sup ||M^-1 dM|| over the uncertainty (the largest |eigenvalue| of M^-1
+                          dM), 0 <= alpha < 1 */
+  double phi0;       /**< |M^-1 dh|_M <= phi0 + phi1 |qd|_M + phi2 |qd|_M^2 [sqrt(kg) m/s^2]: at
+                          rest (gravity, Coulomb friction) */
+  double phi1;       /**< its growth with |qd|_M (viscous friction) [1/s] */
+  double phi2;       /**< its growth with |qd|_M^2 (Coriolis, centrifugal) [1/(sqrt(kg) m)] */
+  double epsilon;    /**< width of the boundary layer in |w|_M^-1, > 0 */
 } hand_robust_t;
 
 /** This build's constants (alpha, phi0, phi1, phi2, epsilon), an initializer: static const
@@ -202,11 +204,10 @@ typedef struct {
 
 /** The description's base parameters pi_b (HAND_NB), an initializer like HAND_DEFAULT_PARAMS. */
 #define HAND_DEFAULT_BASE_PARAMS { \
-    0.0, 0.024199999999999996, 0.002608055994574301, 0.0, 0.0022000000000000023, \
-    7.499999999999873e-05, 0.0, 0.00017600000000000195, 0.0, 0.0, 0.0, 0.00045, 9.25e-06, 2e-07, \
-    9.75e-06, 0.0, 0.0, 0.0006, 0.0012, 3.184999999999999e-05, 4.1500000000000035e-06, \
-    3.885000000000001e-05, -1.2e-05, 0.0, 0.02, 0.0, 0.0, 0.0002, 0.01, 0.0, 0.002, 0.001, 0.002, \
-    0.001, 0.0001, 0.002, 0.0, 0.0001, 0.5, 0.0, 0.01 }
+    0.0, 0.0242, 0.002608055994574294, 0.0, 0.0022000000000000014, 7.500000000000101e-05, 0.0, \
+    0.00017599999999999986, 0.0, 0.0, 0.0, 0.00045, 9.25e-06, 2e-07, 9.75e-06, 0.0, 0.0, 0.0006, \
+    0.0012, 3.185e-05, 4.149999999999999e-06, 3.8849999999999996e-05, -1.2e-05, 0.0, 0.02, 0.0, \
+    0.0, 0.0002, 0.01, 0.0, 0.002, 0.001, 0.002, 0.001, 0.0001, 0.002, 0.0, 0.0001, 0.5, 0.0, 0.01 }
 
 /** A plant for hand_simulate: forward dynamics with the signature of
  *  hand_forward_dynamics (e.g. another robot description's kernel). */
@@ -410,14 +411,16 @@ int hand_computed_torque_derivatives(const hand_gains_t *g, const double q[HAND_
  * a = qdd_ref - Kp e - Kv e' (computed_torque's v), e = q - q_ref,
  * w_i = P12_i e_i + P22_i e'_i with P12 = sqrt(kp) / 2, P22 = sqrt(kp) / kv
  * (B^T P x, P of the error dynamics' Lyapunov equation, docs/control.md),
- * dv = -rho w / max(|w|, epsilon),
- * rho = (alpha |a| + phi0 + phi1 |qd| + phi2 |qd|^2) / (1 - alpha)
- * (Euclidean norms over the joints). Outside the boundary layer |w| > epsilon
- * dv = -rho w / |w|; inside it the linear -rho w / epsilon, so u is continuous.
- * If the plant's acceleration is q'' = v + eta with |eta| <= rho, the error
- * is ultimately bounded, the bound shrinking with epsilon. With rho = 0 (a
- * build without uncertainty: HAND_ROBUST_DEFAULT's phi and alpha are 0) it
- * is hand_computed_torque, to roundoff.
+ * dv = -rho M^-1 w / max(|w|_M^-1, epsilon),
+ * rho = (alpha |a|_M + phi0 + phi1 |qd|_M + phi2 |qd|_M^2) / (1 - alpha),
+ * norms in the metric of M(q): |x|_M = sqrt(x^T M x), |w|_M^-1 =
+ * sqrt(w^T M^-1 w) (so the constants do not depend on the joints' units).
+ * Outside the boundary layer |w|_M^-1 > epsilon dv = -rho M^-1 w / |w|_M^-1;
+ * inside it the linear -rho M^-1 w / epsilon, so u is continuous.
+ * If the plant's acceleration is q'' = v + eta with |eta|_M <= rho, the
+ * error is ultimately bounded, the bound shrinking with epsilon. With rho = 0
+ * (a build without uncertainty: HAND_ROBUST_DEFAULT's phi and alpha are 0)
+ * it is hand_computed_torque, to roundoff.
  *
  * @param[in]  g        gains kp, kv > 0 (see gains_from_settling_time)
  * @param[in]  r        the law's constants (see hand_robust_t, robust_default)
@@ -428,7 +431,8 @@ int hand_computed_torque_derivatives(const hand_gains_t *g, const double q[HAND_
  * @param[in]  qdd_ref  reference accelerations [rad or m, per joint/s^2], length HAND_NQ
  * @param[out] u        joint efforts [N m or N, per joint], length HAND_NQ
  * @return HAND_OK, or HAND_ERR_ARGUMENT (u unchanged) for a NULL pointer, a kp or kv that is not >
- *         0, or constants out of range (alpha not in [0, 1), a phi < 0, epsilon not > 0)
+ *         0, or constants out of range (alpha not in [0, 1), a phi < 0, epsilon not > 0);
+ *         HAND_ERR_SINGULAR if M is not positive definite (u set to NaN)
  */
 int hand_robust_torque(const hand_gains_t *g, const hand_robust_t *r, const double q[HAND_NQ],
     const double qd[HAND_NQ], const double q_ref[HAND_NQ], const double qd_ref[HAND_NQ],

@@ -41,7 +41,7 @@
  *   forward_dynamics_derivatives      5 ops  = forward_dynamics + inverse_dynamics_derivatives
  *   computed_torque                  14 ops  recursive
  *   computed_torque_derivatives       9 ops  recursive (AD, du/dqd = 2 C)
- *   robust_torque                     8 ops  = inverse_dynamics
+ *   robust_torque                     3 ops  = forward_dynamics
  *   regressor                         5 ops  recursive
  *   regressor_sl                      5 ops  recursive
  *   base_regressor                    5 ops  recursive
@@ -86,18 +86,20 @@ typedef struct {
   double kv[PENDULUM_NQ];
 } pendulum_gains_t;
 
-/** Constants of the robust computed-torque law (pendulum_robust_torque): rho = (alpha |a| + phi0
- *  + phi1 |qd| + phi2 |qd|^2) / (1 - alpha) is the bound on the acceleration error eta
- *  (Euclidean norms over the joints, SI) that the law covers, epsilon the width of its boundary
- *  layer. PENDULUM_ROBUST_DEFAULT holds this build's: a bound sampled over the description's
+/** Constants of the robust computed-torque law (pendulum_robust_torque): rho = (alpha |a|_M +
+ *  phi0 + phi1 |qd|_M + phi2 |qd|_M^2) / (1 - alpha) is the bound on the acceleration error eta
+ *  that the law covers (norms of the metric of M(q): |x|_M = sqrt(x^T M x), the same in any
+ *  joint units), epsilon the width of its boundary layer in |w|_M^-1 = sqrt(w^T M^-1 w).
+ *  PENDULUM_ROBUST_DEFAULT holds this build's: a bound sampled over the description's
  *  uncertainty, not proven (docs/control.md says how). */
 typedef struct {
-  double alpha;      /**< sup |M^-1 dM| over the uncertainty, 0 <= alpha < 1 */
-  double phi0;       /**< |M^-1 dh| <= phi0 + phi1 |qd| + phi2 |qd|^2 [units of qdd]: at rest
-                          (gravity, Coulomb friction) */
-  double phi1;       /**< its growth with |qd| (viscous friction) [1/s] */
-  double phi2;       /**< its growth with |qd|^2 (Coriolis, centrifugal) [1/unit of q] */
-  double epsilon;    /**< width of the boundary layer in |w|, > 0 */
+  double alpha;      /**< sup ||M^-1 dM|| over the uncertainty (the largest |eigenvalue| of M^-1
+                          dM), 0 <= alpha < 1 */
+  double phi0;       /**< |M^-1 dh|_M <= phi0 + phi1 |qd|_M + phi2 |qd|_M^2 [sqrt(kg) m/s^2]: at
+                          rest (gravity, Coulomb friction) */
+  double phi1;       /**< its growth with |qd|_M (viscous friction) [1/s] */
+  double phi2;       /**< its growth with |qd|_M^2 (Coriolis, centrifugal) [1/(sqrt(kg) m)] */
+  double epsilon;    /**< width of the boundary layer in |w|_M^-1, > 0 */
 } pendulum_robust_t;
 
 /** This build's constants (alpha, phi0, phi1, phi2, epsilon), an initializer: static const
@@ -349,14 +351,16 @@ int pendulum_computed_torque_derivatives(const pendulum_gains_t *g, const double
  * a = qdd_ref - Kp e - Kv e' (computed_torque's v), e = q - q_ref,
  * w_i = P12_i e_i + P22_i e'_i with P12 = sqrt(kp) / 2, P22 = sqrt(kp) / kv
  * (B^T P x, P of the error dynamics' Lyapunov equation, docs/control.md),
- * dv = -rho w / max(|w|, epsilon),
- * rho = (alpha |a| + phi0 + phi1 |qd| + phi2 |qd|^2) / (1 - alpha)
- * (Euclidean norms over the joints). Outside the boundary layer |w| > epsilon
- * dv = -rho w / |w|; inside it the linear -rho w / epsilon, so u is continuous.
- * If the plant's acceleration is q'' = v + eta with |eta| <= rho, the error
- * is ultimately bounded, the bound shrinking with epsilon. With rho = 0 (a
- * build without uncertainty: PENDULUM_ROBUST_DEFAULT's phi and alpha are 0) it
- * is pendulum_computed_torque, to roundoff.
+ * dv = -rho M^-1 w / max(|w|_M^-1, epsilon),
+ * rho = (alpha |a|_M + phi0 + phi1 |qd|_M + phi2 |qd|_M^2) / (1 - alpha),
+ * norms in the metric of M(q): |x|_M = sqrt(x^T M x), |w|_M^-1 =
+ * sqrt(w^T M^-1 w) (so the constants do not depend on the joints' units).
+ * Outside the boundary layer |w|_M^-1 > epsilon dv = -rho M^-1 w / |w|_M^-1;
+ * inside it the linear -rho M^-1 w / epsilon, so u is continuous.
+ * If the plant's acceleration is q'' = v + eta with |eta|_M <= rho, the
+ * error is ultimately bounded, the bound shrinking with epsilon. With rho = 0
+ * (a build without uncertainty: PENDULUM_ROBUST_DEFAULT's phi and alpha are 0)
+ * it is pendulum_computed_torque, to roundoff.
  *
  * @param[in]  g        gains kp, kv > 0 (see gains_from_settling_time)
  * @param[in]  r        the law's constants (see pendulum_robust_t, robust_default)
@@ -367,7 +371,8 @@ int pendulum_computed_torque_derivatives(const pendulum_gains_t *g, const double
  * @param[in]  qdd_ref  reference accelerations [rad/s^2], length PENDULUM_NQ
  * @param[out] u        joint efforts [N m], length PENDULUM_NQ
  * @return PENDULUM_OK, or PENDULUM_ERR_ARGUMENT (u unchanged) for a NULL pointer, a kp or kv that
- *         is not > 0, or constants out of range (alpha not in [0, 1), a phi < 0, epsilon not > 0)
+ *         is not > 0, or constants out of range (alpha not in [0, 1), a phi < 0, epsilon not > 0);
+ *         PENDULUM_ERR_SINGULAR if M is not positive definite (u set to NaN)
  */
 int pendulum_robust_torque(const pendulum_gains_t *g, const pendulum_robust_t *r,
     const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ], const double q_ref[PENDULUM_NQ],
