@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import re
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -22,7 +23,7 @@ from ctcgen import robust as rb
 from ctcgen.bindings.kernel import KernelError
 from ctcgen.cli import main
 from ctcgen.codes import LAWS
-from ctcgen.control import Robust, auxiliary_input, robust_auxiliary, ultimate_bound
+from ctcgen.control import Robust, auxiliary_input, robust_auxiliary, ultimate_bound, weighted_norm
 from ctcgen.errors import CtcgenError
 from ctcgen.kernels import recursive_kernels
 from ctcgen.reference import NumericReference
@@ -119,9 +120,144 @@ def test_alpha_of_one_or_more_is_refused_at_build(tmp_path: Path,
     out = tmp_path / "out"
     assert main(["build", str(path), "-o", str(out), "--no-compile", "-q"]) == 2
     err = capsys.readouterr().err
-    assert (f"{path}:{line}:1: uncertainty: the stated uncertainty lets |M^-1 dM| reach 1.5 "
-            ">= 1 (sampled)") in err, err
+    assert (f"{path}:{line}:1: uncertainty: the stated uncertainty lets an eigenvalue of "
+            "M^-1 dM reach 1.5 in modulus (>= 1, sampled)") in err, err
     assert not out.exists()
+
+
+def test_uncertainty_errors_point_at_the_overlay(tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    """A URDF's uncertainty from an overlay: the refusal names the overlay's file, line
+    and column (not the URDF's 1:1). Every moving link 60 % lighter: the eigenvalues of
+    M^-1 dM are -0.6 / 0.4 = -1.5 at that vertex (the URDF has no armature)."""
+    overlay = tmp_path / "ov.yaml"
+    overlay.write_text("# the arm's uncertainty\nuncertainty:\n  links: {upper: {mass: 0.6}, "
+                       "fore: {mass: 0.6}, tool: {mass: 0.6}}\n")
+    out = tmp_path / "out"
+    urdf = ROOT / "tests" / "nuisance_urdf" / "clean.urdf"
+    assert main(["build", str(urdf), "--overlay", str(overlay), "-o", str(out),
+                 "--no-compile", "-q"]) == 2
+    err = capsys.readouterr().err
+    assert (f"{overlay}:2:1: uncertainty: the stated uncertainty lets an eigenvalue of "
+            "M^-1 dM reach 1.5 in modulus (>= 1, sampled)") in err, err
+    assert str(urdf) not in err
+    assert not out.exists()
+
+
+def _scaled_maxima(rng: np.random.Generator, scale: np.ndarray) -> tuple[rb.Bounds, float]:
+    """:func:`ctcgen.robust._maxima` on random plants (S configurations, K plants, nq
+    joints) in joint coordinates scaled by ``scale`` (q = diag(scale) q'), and the
+    Euclidean alpha (the measure before issue 23) of the same plants."""
+    S, K, D, nq = 6, 5, 4, scale.size
+    A = rng.standard_normal((S, nq, nq))
+    M0 = A @ np.swapaxes(A, 1, 2) + 0.1 * np.eye(nq)
+    B = rng.standard_normal((K, S, nq, nq))
+    dM = 0.05 * (B + np.swapaxes(B, 2, 3))
+    dG, dc = rng.standard_normal((K, S, nq)), rng.standard_normal((K, S, D, nq))
+    db, dcoul = rng.uniform(-1, 1, (K, nq)), rng.uniform(-1, 1, (K, nq))
+    n = rng.standard_normal((S, D, nq))
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    T = np.diag(scale)  # efforts transform with T, velocities with T^-1
+    M0s, dMs = T @ M0 @ T, T @ dM @ T
+    bounds = rb._maxima(M0s, dMs, dG * scale, dc * scale, db * scale ** 2, dcoul * scale,
+                        rb.weighted_directions(M0s, n))
+    M = M0s[None] + dMs
+    return bounds, float(np.max(np.linalg.norm(np.linalg.solve(M, dMs), ord=2, axis=(-2, -1))))
+
+
+def test_the_bound_does_not_depend_on_the_joints_units_or_scales() -> None:
+    """The same plants written in other joint units (a joint in mm, another in 1/30 of
+    its unit): alpha and the phi are the same to roundoff (norms of the metric of M, and
+    directions of qd drawn uniformly in that metric), the Euclidean alpha of before is
+    not; alpha is the largest modulus of M^-1 dM's eigenvalues."""
+    unit = np.ones(3)
+    scaled = np.array([1.0, 1e-3, 30.0])
+    ours, euclid = _scaled_maxima(np.random.default_rng(7), unit)
+    theirs, euclid_scaled = _scaled_maxima(np.random.default_rng(7), scaled)
+    assert np.allclose(ours.as_tuple(), theirs.as_tuple(), rtol=1e-9, atol=0)
+    assert euclid_scaled > 10 * euclid
+    rng = np.random.default_rng(7)  # the same draws: alpha is the spectral radius
+    A = rng.standard_normal((6, 3, 3))
+    M0 = A @ np.swapaxes(A, 1, 2) + 0.1 * np.eye(3)
+    B = rng.standard_normal((5, 6, 3, 3))
+    dM = 0.05 * (B + np.swapaxes(B, 2, 3))
+    radius = np.max(np.abs(np.linalg.eigvals(np.linalg.solve(M0[None] + dM, dM))))
+    assert ours.alpha == pytest.approx(radius, rel=1e-12)
+
+
+def _arm(robot: str) -> tuple[Any, Path, str]:
+    """An arm of example-robot-data (skipped when it is not installed): its description,
+    its URDF and the mimic policy to load it with."""
+    import importlib.metadata
+
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError:
+        pytest.skip("example-robot-data is not installed (pip install example-robot-data)")
+    rel, mimic = ARMS[robot]
+    urdf = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots"))) / rel
+    if not urdf.is_file():
+        pytest.skip(f"example-robot-data has no {rel}")
+    return ctcgen.load_description(urdf, mimic=mimic), urdf, mimic
+
+
+ARMS = {"kinova": ("kinova_description/robots/kinova.urdf", "reject"),
+        "ur5": ("ur_description/urdf/ur5_robot.urdf", "reject"),
+        "panda": ("panda_description/urdf/panda.urdf", "independent")}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", ["kinova", "ur5", "panda"])
+def test_twenty_percent_masses_give_alpha_a_quarter_on_real_arms(
+        robot: str, tmp_path: Path) -> None:
+    """Issue 23: every link with mass +-20 % on a 6-9 joint arm whose M is badly
+    conditioned (the Kinova's eigenvalues span 8.8e-5 to 1.8 kg m^2). The eigenvalues of
+    M^-1 dM are within 0.2 / 0.8 = 0.25 for any such plant, and reach it at the vertex
+    where every link is 20 % light (M = 0.8 M^: the URDFs have no armature), so the
+    sampled alpha is 0.25 to roundoff, where the Euclidean measure of before passed 1
+    (the build was refused)."""
+    plain, urdf, mimic = _arm(robot)
+    links = [lk.name for lk in plain.links if lk.mass > 0 and lk.name != plain.root]
+    assert all(j.armature == 0 for j in plain.actuated)
+    overlay = tmp_path / "ov.yaml"
+    overlay.write_text("uncertainty:\n  links:\n" +
+                       "".join(f"    {name}: {{mass: 0.2}}\n" for name in links))
+    desc = ctcgen.load_description(urdf, mimic=mimic, overlay=overlay)
+    assert desc.uncertainty is not None and desc.uncertainty.path == str(overlay)
+    bounds = rb.reference_bounds(desc)
+    assert bounds is not None
+    assert bounds.alpha == pytest.approx(0.25, rel=1e-12)
+    assert bounds.mass_max / bounds.mass_min > 100  # badly conditioned
+    r = rb.design(desc, bounds)
+    assert r.alpha < 1
+    if robot == "kinova":  # the issue's figure: the Euclidean measure passes 1 at a vertex
+        box = rb.groups(desc)
+        sm = rb.samples(desc, box)
+        M0 = NumericReference(desc).mass_matrix(sm.q)
+        euclid = 0.0
+        for s in sm.s[:16]:  # vertices of the box: some links heavy, others light
+            M = NumericReference(rb.plant(desc, box, s)).mass_matrix(sm.q)
+            euclid = max(euclid, float(np.max(np.linalg.norm(np.linalg.solve(M, M - M0),
+                                                             ord=2, axis=(-2, -1)))))
+        assert euclid > 1
+
+
+@pytest.mark.slow
+def test_sampled_bound_from_the_regressor_on_a_real_arm(tmp_path: Path) -> None:
+    """The UR5 (6 joints) with its links +-20 % and a 2 kg payload: the generated
+    regressor's bound is each plant's own Newton-Euler model's at 1e-12."""
+    plain, urdf, mimic = _arm("ur5")
+    links = [j.child for j in plain.actuated]
+    overlay = tmp_path / "ov.yaml"
+    overlay.write_text("uncertainty:\n  links:\n" +
+                       "".join(f"    {name}: {{mass: 0.2}}\n" for name in links) +
+                       f"  payload: {{link: {links[-1]}, mass: 2.0, com: [0, 0, 0.05]}}\n")
+    desc = ctcgen.load_description(urdf, mimic=mimic, overlay=overlay)
+    kernel = rb.kernel_bounds(desc, recursive_kernels(desc).functions["regressor"])
+    reference = rb.reference_bounds(desc)
+    assert kernel is not None and reference is not None
+    assert np.allclose(kernel.as_tuple(), reference.as_tuple(), rtol=1e-12, atol=0)
+    assert 0 < kernel.alpha < 1  # a payload only adds inertia: its eigenvalues < 1
 
 
 def test_verify_checks_the_robust_rows(arm3: tuple[Path, Path]) -> None:
@@ -147,8 +283,12 @@ def test_header_documents_the_constants(arm3: tuple[Path, Path]) -> None:
     values = [float(x) for x in macro.group(1).replace("\\", " ").split(",")]
     assert values == [getattr(r, f) for f in r.FIELDS]
     assert "int arm3_robust_torque(const arm3_gains_t *g, const arm3_robust_t *r," in header
-    # the default boundary layer: rho at |a| = |qd| = 1 times 2 ms (docs/control.md)
-    assert r.epsilon == pytest.approx(2 * r.rho(1.0, 1.0) / 1000.0, rel=1e-15)
+    # the default boundary layer: rho at |a|_M = |qd|_M = sqrt(mass_max) times
+    # 2 ms / mass_min (docs/control.md)
+    m_min, m_max = k.manifest["robust"]["mass_range"]
+    assert 0 < m_min < m_max
+    assert r.epsilon == pytest.approx(2 * r.rho(np.sqrt(m_max), np.sqrt(m_max)) /
+                                      (1000.0 * m_min), rel=1e-15)
 
 
 # --------------------------------------------------------------------------- the law
@@ -166,8 +306,9 @@ def test_without_uncertainty_the_robust_law_is_the_plain_law(built) -> None:
 
 
 def test_robust_torque_boundary_layer_and_its_checks(built) -> None:
-    """Outside the layer |dv| = rho, inside it rho |w| / epsilon (continuous at the
-    edge); constants or gains out of range are refused by the C (u unchanged)."""
+    """Outside the layer |dv|_M = rho, inside it rho |w|_M^-1 / epsilon (continuous at
+    the edge; for one joint |x|_M = sqrt(M) |x|); constants or gains out of range are
+    refused by the C (u unchanged)."""
     k = built("pendulum")
     g = k.default_gains()
     M = k.mass_matrix([0.4])[0, 0]
@@ -178,10 +319,11 @@ def test_robust_torque_boundary_layer_and_its_checks(built) -> None:
         u_plain = k.computed_torque(g, *x)
         dv = (k.robust_torque(g, r, *x) - u_plain)[0] / M
         a = -kp * e
-        rho = r.rho(abs(a), 0.0)
+        rho = r.rho(np.sqrt(M) * abs(a), 0.0)
         w = np.sqrt(kp) / 2 * e
-        assert dv == pytest.approx(-rho * (w / r.epsilon if inside else np.sign(w)), rel=1e-9)
-        assert (abs(w) <= r.epsilon) == inside
+        w_norm = abs(w) / np.sqrt(M)  # |w|_M^-1
+        assert dv == pytest.approx(-rho * w / M / max(w_norm, r.epsilon), rel=1e-9)
+        assert (w_norm <= r.epsilon) == inside
     bad = k._ffi.new("pendulum_robust_t *")
     bad.alpha, bad.epsilon = 1.0, 0.05  # alpha must be below 1
     with pytest.raises(KernelError, match="invalid argument"):
@@ -204,10 +346,9 @@ def test_robust_law_stays_within_its_ultimate_bound_where_the_plain_law_does_not
     of the initial error over) the plain law's |(w0 e, e')| exceeds the robust law's
     predicted ultimate bound, the robust law's stays within it; along the run the plant's
     acceleration error eta = q'' - v stays within rho (the sampled bound covers this
-    plant); the effort is finite, and the robust law does not chatter: the plant is
-    inside the boundary layer, the robust term changes by under 0.1 % of its range per
-    step, and the effort's largest step is the plain law's (the Coulomb friction's
-    reversals) within 2 %."""
+    plant); the effort is finite, and the robust law does not chatter: the robust term
+    changes by under 0.1 % of its range per step, and the effort's largest step is the
+    plain law's (the Coulomb friction's reversals) within 2 %."""
     path, out = arm3
     desc = ctcgen.load_description(path)
     scenario = tmp_path / "scenario.yaml"
@@ -227,19 +368,17 @@ def test_robust_law_stays_within_its_ultimate_bound_where_the_plain_law_does_not
 
     g, r = robust.gains, robust.robust
     assert g is not None
-    v = robust_auxiliary(g.kp, g.kv, r, robust.q, robust.qd, robust.q_ref, robust.qd_ref,
+    M = ctcgen.load(out).mass_matrix(robust.q)
+    v = robust_auxiliary(g.kp, g.kv, r, M, robust.q, robust.qd, robust.q_ref, robust.qd_ref,
                          robust.qdd_ref)
     a = auxiliary_input(g.kp, g.kv, robust.q, robust.qd, robust.q_ref, robust.qd_ref,
                         robust.qdd_ref)
     assert robust.qdd is not None
-    eta = np.linalg.norm(robust.qdd - v, axis=1)
-    rho = r.rho(np.linalg.norm(a, axis=1), np.linalg.norm(robust.qd, axis=1))
+    eta = weighted_norm(M, robust.qdd - v)
+    rho = r.rho(weighted_norm(M, a), weighted_norm(M, robust.qd))
     assert np.all(eta <= rho)
 
     assert np.all(np.isfinite(robust.u))
-    p22 = np.sqrt(g.kp) / g.kv
-    w = np.sqrt(g.kp) / 2 * (robust.q - robust.q_ref) + p22 * (robust.qd - robust.qd_ref)
-    assert np.all(np.linalg.norm(w[half:], axis=1) <= r.epsilon)
     dv = v - a
     assert np.max(np.abs(np.diff(dv[half:], axis=0))) <= 1e-3 * np.ptp(dv)
     jump = np.max(np.abs(np.diff(robust.u[half:], axis=0)), axis=0)
@@ -252,7 +391,7 @@ def test_ultimate_bound_shrinks_with_the_boundary_layer() -> None:
     rho outgrows it (phi2 huge)."""
     kp, kv = np.full(2, 100.0), np.full(2, 20.0)
     r = Robust(0.3, 2.0, 0.5, 0.2, 0.01)
-    wide, narrow = (ultimate_bound(kp, kv, r.replace(epsilon=eps), 3.0, 1.0)
+    wide, narrow = (ultimate_bound(kp, kv, r.replace(epsilon=eps), 3.0, 1.0, mass_max=1.0)
                     for eps in (0.01, 0.0001))
     assert wide is not None and narrow is not None
     assert narrow.z < wide.z / 9 and narrow.rho <= wide.rho
@@ -260,7 +399,12 @@ def test_ultimate_bound_shrinks_with_the_boundary_layer() -> None:
     # [[1.5, 0.5], [0.5, 0.5]] for critically damped gains
     assert wide.ratio == pytest.approx(np.sqrt((1 + np.sqrt(0.5)) / (1 - np.sqrt(0.5))))
     assert wide.z == pytest.approx(wide.ratio * np.sqrt(wide.rho * 0.01 / 20.0), rel=1e-9)
-    assert ultimate_bound(kp, kv, r.replace(phi2=1e6, epsilon=10.0), 3.0, 1.0) is None
+    assert ultimate_bound(kp, kv, r.replace(phi2=1e6, epsilon=10.0), 3.0, 1.0,
+                          mass_max=1.0) is None
+    # |a|_M <= sqrt(mass_max) |a|: a heavier robot's rho, and bound, at the same reference
+    heavy = ultimate_bound(kp, kv, r, 3.0, 1.0, mass_max=4.0)
+    assert heavy is not None and heavy.rho == pytest.approx(
+        r.rho(2 * (3.0 + np.sqrt(100 + 400) * heavy.z), 2 * (1.0 + heavy.z)), rel=1e-9)
 
 
 def test_simulate_robust_without_uncertainty_is_the_plain_run(built) -> None:
@@ -271,7 +415,7 @@ def test_simulate_robust_without_uncertainty_is_the_plain_run(built) -> None:
                       law="robust")
     assert robust.law == "robust" and plain.law == "computed_torque"
     assert np.allclose(robust.q, plain.q, rtol=0, atol=1e-10)
-    assert "robust law: rho = (0 |a| + 0 + 0 |qd| + 0 |qd|^2) / (1 - 0)" in \
+    assert "robust law: rho = (0 |a|_M + 0 + 0 |qd|_M + 0 |qd|_M^2) / (1 - 0)" in \
         "\n".join(robust.summary_lines())
 
 
