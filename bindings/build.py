@@ -10,13 +10,15 @@ import hashlib
 import io
 import json
 import os
+import re
 import shlex
 import shutil
 import subprocess
 import sys
 import sysconfig
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager, redirect_stderr, redirect_stdout
 from pathlib import Path
 from typing import Any
@@ -35,8 +37,9 @@ from ctcgen.errors import BuildError, CompilerNotFoundError
 DEFAULT_CFLAGS = ("-O2", "-std=c99", "-g0")
 
 #: An expression function of more operations than this is compiled once, for baseline
-#: x86-64, instead of in the three target clones (avx512f, avx, default): gcc's time grows
-#: faster than linearly with a function's size, and the clones would triple it. The
+#: x86-64, instead of in two target clones (the best of avx512f and avx that the building
+#: processor has, and default: :func:`clone_targets`): gcc's time grows faster than
+#: linearly with a function's size, and the clones would double it. The
 #: clones give bitwise identical results, so this changes no number, but the baseline
 #: code is slower (about 20 % on a 38,000-operation function: docs/performance.md). With
 #: GCC it is also compiled at -O1 (extension.c.j2): as fast as -O2 there, a quarter less
@@ -116,18 +119,48 @@ def _compiler() -> str:
         return ""
 
 
+@functools.cache
+def clone_targets() -> tuple[str, ...]:
+    """The instruction sets of target clones that this machine's processor can run, of
+    ``avx512f`` and ``avx`` (read from /proc/cpuinfo's flags; ``("avx",)`` where that cannot
+    be read): the extension compiles a clone for the best of them beside the baseline one
+    (extension.c.j2), none for a set the processor lacks, which would never be picked here."""
+    try:
+        text = Path("/proc/cpuinfo").read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        return ("avx",)
+    flags = next((line.partition(":")[2].split() for line in text.splitlines()
+                  if line.startswith("flags")), None)
+    if flags is None:
+        return ("avx",)
+    return tuple(t for t in ("avx512f", "avx") if t in flags)
+
+
+def _context(manifest: dict[str, Any], functions: list[str], *, source: str,
+             external: list[str], storage: str, trig: bool) -> dict[str, Any]:
+    names = set(functions)
+    return {**manifest, "lanes": (manifest["nq"] + 3) // 4 * 4, "vector_trig": trig,
+            "cloned": [n for n in cloned(manifest) if n in names],
+            "large": [n for n in expression_operations(manifest)
+                      if n in names and n not in cloned(manifest)],
+            "targets": clone_targets(), "source": source, "external": external,
+            "storage": storage}
+
+
+def _vector_trig(manifest: dict[str, Any]) -> bool:
+    trig = any(fn["cg"] and fn["cg"]["trig"] is not None for fn in manifest["functions"])
+    return bool(trig and manifest["real"] == "double" and manifest["nq"] >= 2)
+
+
 def extension_source(manifest: dict[str, Any]) -> str:
     """The C of NAME_ext.c, the extension's translation unit for NAME.c: it includes NAME.c
     with the speed-ups for x86-64 that the portable file leaves out (target clones of the
     expression code; glibc's vector cos and sin in double precision, where there are at
-    least two joints to share a vector). See extension.c.j2."""
-    trig = any(fn["cg"] and fn["cg"]["trig"] is not None for fn in manifest["functions"])
-    nq = manifest["nq"]
-    return render("extension.c.j2", {**manifest, "lanes": (nq + 3) // 4 * 4,
-                                     "vector_trig": trig and manifest["real"] == "double"
-                                     and nq >= 2, "cloned": cloned(manifest),
-                                     "large": [n for n in expression_operations(manifest)
-                                               if n not in cloned(manifest)]})
+    least two joints to share a vector). See extension.c.j2. The extension itself compiles
+    the same code split into several units (:func:`split_sources`)."""
+    return render("extension.c.j2", _context(
+        manifest, list(expression_operations(manifest)), source=f"{manifest['name']}.c",
+        external=[], storage="static", trig=_vector_trig(manifest)))
 
 
 def expression_operations(manifest: dict[str, Any]) -> dict[str, int]:
@@ -143,41 +176,170 @@ def cloned(manifest: dict[str, Any]) -> list[str]:
             if ops <= CLONE_MAX_OPERATIONS]
 
 
+#: An expression function of at least this many operations is compiled in a translation
+#: unit of its own, in parallel with the others (:func:`split_sources`); the smaller ones
+#: stay with the public functions in NAME_ext.c.
+SPLIT_MIN_OPERATIONS = 1000
+
+#: Hidden: the linkage of an expression function defined in one unit of the extension and
+#: called from another (not exported from the shared object).
+_HIDDEN = '__attribute__((visibility("hidden")))'
+
+
+def _definitions(manifest: dict[str, Any], c_text: str, names: list[str]
+                 ) -> dict[str, tuple[int, int]] | None:
+    """Where NAME.c defines each expression function of ``names``: (start, end) of its
+    comment line through its closing brace; None if one is not found as emit writes it."""
+    upper = manifest["NAME"]
+    spans = {}
+    for fn in names:
+        m = re.search(rf"^/\* {re.escape(fn)}:.*\n{upper}_EXPR_ATTR static int "
+                      rf"{re.escape(fn)}\(", c_text, re.MULTILINE)
+        end = c_text.find("\n}\n", m.end()) if m else -1
+        if m is None or end < 0:
+            return None
+        spans[fn] = (m.start(), end + 3)
+    return spans
+
+
+def split_sources(manifest: dict[str, Any], c_text: str) -> dict[str, str]:
+    """The extension's translation units for NAME.c (text ``c_text``), by file name:
+    NAME_ext.c (NAME.c but for the expression functions of at least SPLIT_MIN_OPERATIONS
+    operations, with the speed-ups of :func:`extension_source`) and one NAME_ext_K.c per
+    such function (NAME.c's preamble, the CasADi helpers, and that function with the same
+    attributes, hidden instead of static), each including a NAME_part_K.inc beside it.
+    The same functions with the same attributes and flags: the same machine code as
+    the one unit of :func:`extension_source`, compiled concurrently. With nothing to split
+    (or NAME.c not as emit writes it), NAME_ext.c alone, as :func:`extension_source`."""
+    name = manifest["name"]
+    ops = expression_operations(manifest)
+    big = sorted((fn for fn, n in ops.items() if n >= SPLIT_MIN_OPERATIONS),
+                 key=lambda fn: -ops[fn])
+    spans = _definitions(manifest, c_text, big) if big else None
+    if not spans:
+        return {f"{name}_ext.c": extension_source(manifest)}
+    first = min(start for start, _ in spans.values())
+    preamble = c_text[:first]
+    rest, at = [], 0
+    for start, end in sorted(spans.values()):
+        rest.append(c_text[at:start])
+        at = end
+    rest.append(c_text[at:])
+    upper = manifest["NAME"]
+    units = {f"{name}_ext.c": render("extension.c.j2", _context(
+        manifest, [fn for fn in ops if fn not in spans], source=f"{name}_part_0.inc",
+        external=big, storage="static", trig=_vector_trig(manifest))),
+        f"{name}_part_0.inc": "".join(rest)}
+    for k, fn in enumerate(big, 1):
+        start, end = spans[fn]
+        body = c_text[start:end].replace(f"{upper}_EXPR_ATTR static int {fn}(",
+                                         f"{upper}_EXPR_ATTR int {fn}(", 1)
+        units[f"{name}_ext_{k}.c"] = render("extension.c.j2", _context(
+            manifest, [fn], source=f"{name}_part_{k}.inc", external=[], storage=_HIDDEN,
+            trig=False))
+        units[f"{name}_part_{k}.inc"] = preamble + body
+    return units
+
+
+def jobs() -> int:
+    """How many compiler processes run at once: $CTCGEN_JOBS, else the processors this
+    process may run on."""
+    env = os.environ.get("CTCGEN_JOBS", "").strip()
+    if env.isdigit() and int(env) > 0:
+        return int(env)
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
 def extension_units(src_dir: Path, manifest: dict[str, Any], work: Path) -> list[Path]:
-    """The C files the extension compiles besides the cffi module: NAME_ext.c, written to
-    ``work`` (it includes NAME.c from ``src_dir``), and every other C file of the build
-    (NAME_sim.c), each its own translation unit. Compile them with ``-I src_dir``."""
+    """The C files the extension compiles besides the cffi module, largest first: the
+    units of :func:`split_sources`, written to ``work`` (they include NAME.h from
+    ``src_dir``), and every other C file of the build (NAME_sim.c), each its own
+    translation unit. Compile them with ``-I src_dir``."""
     name = manifest["name"]
-    ext = work / f"{name}_ext.c"
-    ext.write_text(extension_source(manifest), encoding="utf-8")
+    c_text = (src_dir / f"{name}.c").read_text(encoding="utf-8")
+    units = []
+    for rel, text in split_sources(manifest, c_text).items():
+        (work / rel).write_text(text, encoding="utf-8")
+        if rel.endswith(".c"):
+            units.append(work / rel)
     others = sorted({fn["c_file"] for fn in manifest["functions"]} - {f"{name}.c"})
-    return [ext, *(src_dir / f for f in others)]
+    return [*units, *(src_dir / f for f in others)]
 
 
-def check_compile(src_dir: Path, manifest: dict[str, Any], log_dir: Path) -> None:
-    """Check the extension's C first (syntax only: quick), so a C error is reported
-    cleanly rather than from inside setuptools."""
+def _unit_cost(manifest: dict[str, Any], unit: Path) -> int:
+    """A guess at a unit's compile time, to start the longest first: the size of the C it
+    compiles (the NAME_part_K.inc that NAME_ext[_K].c includes), times the clones where
+    it holds cloned functions."""
     name = manifest["name"]
-    with tempfile.TemporaryDirectory() as tmp:
-        for unit in extension_units(src_dir, manifest, Path(tmp)):
-            cmd = [*find_compiler(), *cflags(), "-fsyntax-only", "-c", str(unit),
-                   "-I", str(src_dir), "-o", str(Path(tmp) / f"{unit.stem}.o")]
+    k = "0" if unit.stem == f"{name}_ext" else unit.stem.rpartition("_")[2]
+    inc = unit.with_name(f"{name}_part_{k}.inc")
+    size = (inc if inc.is_file() else unit).stat().st_size
+    text = unit.read_text(encoding="utf-8", errors="replace")
+    clones = 1 + bool(clone_targets()) if any(f" {fn}(" in text for fn in cloned(manifest)) \
+        else 1
+    return size * clones
+
+
+def unit_command(unit: Path, obj: Path, src_dir: Path) -> list[str]:
+    """The compiler command for one unit of the extension: the flags setuptools gives the
+    cffi module's sources (Python's CFLAGS, $CFLAGS, $CPPFLAGS, CCSHARED, then
+    :func:`cflags`)."""
+    base = [*shlex.split(sysconfig.get_config_var("CFLAGS") or ""),
+            *shlex.split(os.environ.get("CFLAGS", "")),
+            *shlex.split(os.environ.get("CPPFLAGS", "")),
+            *shlex.split(sysconfig.get_config_var("CCSHARED") or "")]
+    return [*find_compiler(), *base, *cflags(), "-I", str(src_dir), "-c", str(unit),
+            "-o", str(obj)]
+
+
+def compile_units(src_dir: Path, manifest: dict[str, Any], work: Path,
+                  beside: Callable[[], object] | None = None, beside_cost: int = 0
+                  ) -> list[Path]:
+    """Compile the units of :func:`extension_units` into objects in ``work``, up to
+    :func:`jobs` compiler processes at once, longest first; ``beside`` (another compile,
+    of about ``beside_cost`` operations: resources.json's) runs in the same pool. A
+    compile error raises BuildError with the log in ``src_dir``'s parent."""
+    units = extension_units(src_dir, manifest, work)
+    tasks: list[tuple[int, Callable[[], object]]] = []
+
+    def compile_one(unit: Path, obj: Path) -> Callable[[], object]:
+        def run() -> object:
+            cmd = unit_command(unit, obj, src_dir)
             proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
-            if proc.returncode == 0:
-                continue
-            log = log_dir / f"{name}-build.log"
-            log.write_text(" ".join(cmd) + "\n" + proc.stdout + proc.stderr, encoding="utf-8")
-            first = next((ln for ln in proc.stderr.splitlines() if "error" in ln),
-                         proc.stderr.strip().splitlines()[0] if proc.stderr.strip() else
-                         "unknown")
-            raise BuildError(" ".join(cmd), str(log), first)
+            if proc.returncode != 0:
+                log = src_dir.parent / f"{manifest['name']}-build.log"
+                log.write_text(" ".join(cmd) + "\n" + proc.stdout + proc.stderr,
+                               encoding="utf-8")
+                first = next((ln for ln in proc.stderr.splitlines() if "error" in ln),
+                             proc.stderr.strip().splitlines()[0] if proc.stderr.strip()
+                             else "unknown")
+                raise BuildError(" ".join(cmd), str(log), first)
+            return obj
+        return run
+
+    objects = [work / f"{u.stem}.o" for u in units]
+    tasks = [(_unit_cost(manifest, u), compile_one(u, o)) for u, o in zip(units, objects)]
+    if beside is not None:
+        tasks.append((beside_cost, beside))
+    tasks.sort(key=lambda t: -t[0])
+    with ThreadPoolExecutor(max(1, min(jobs(), len(tasks)))) as pool:
+        futures = [pool.submit(task) for _, task in tasks]
+        for future in futures:
+            future.result()
+    return objects
 
 
-def compile_extension(src_dir: Path, manifest: dict[str, Any]) -> Path:
-    """Build the extension next to the sources in ``src_dir``; return its path."""
+def compile_extension(src_dir: Path, manifest: dict[str, Any],
+                      beside: Callable[[], object] | None = None, beside_cost: int = 0
+                      ) -> Path:
+    """Build the extension next to the sources in ``src_dir``; return its path. Its C is
+    compiled by :func:`compile_units` (``beside`` runs among those compiles), then the cffi
+    module, linked with those objects."""
     name = manifest["name"]
     src_dir = src_dir.resolve()
-    check_compile(src_dir, manifest, src_dir.parent)
     mod = module_name(manifest)
     ffi = cffi.FFI()
     ffi.cdef(render("cdef.h.j2", manifest))
@@ -185,15 +347,23 @@ def compile_extension(src_dir: Path, manifest: dict[str, Any]) -> Path:
     build_tmp = Path(tempfile.mkdtemp(prefix=f"ctcgen-{name}-"))
     log_file = build_tmp / "compile.log"
     try:
-        units = extension_units(src_dir, manifest, build_tmp)
-        ffi.set_source(mod, batch, sources=[str(u) for u in units],
+        objects = compile_units(src_dir, manifest, build_tmp, beside, beside_cost)
+        link = []
+        if sys.platform.startswith("linux"):  # export the module's init only: GCC gives
+            # the resolvers of non-static target clones default visibility, hidden or not
+            script = build_tmp / "exports.map"
+            script.write_text(f"{{ global: PyInit_{mod}; local: *; }};\n", encoding="utf-8")
+            link = [f"-Wl,--version-script={script}"]
+        ffi.set_source(mod, batch, extra_objects=[str(o) for o in objects],
                        include_dirs=[str(src_dir)], extra_compile_args=cflags(),
-                       libraries=["m"])
+                       extra_link_args=link, libraries=["m"])
         with _setuptools_compiler(find_compiler()), _captured_output(log_file):
             built = Path(ffi.compile(tmpdir=str(build_tmp), verbose=False))
         target = src_dir / built.name
         shutil.move(str(built), target)
         return target
+    except BuildError:
+        raise
     except Exception as exc:  # noqa: BLE001 - setuptools raises several unrelated types
         log = src_dir.parent / f"{name}-build.log"
         text = log_file.read_text(encoding="utf-8", errors="replace") if log_file.exists() else ""
@@ -290,6 +460,7 @@ def fingerprint(manifest: dict[str, Any]) -> dict[str, Any]:
         "compiler": _compiler_identity(cc) if cc else None,
         "measuring_compiler": _compiler_identity(measuring) if measuring else None,
         "CTCGEN_CFLAGS": os.environ.get("CTCGEN_CFLAGS"),
+        "clone_targets": list(clone_targets()),
     }
 
 
@@ -297,7 +468,8 @@ _WHAT = {"description_sha256": "the description", "options": "the build options"
          "ctcgen": "ctcgen's version", "ctcgen_source_sha256": "ctcgen's source (generator, "
          "templates or bindings)", "casadi": "CasADi's version", "sympy": "SymPy's version",
          "compiler": "the C compiler", "measuring_compiler": "the C compiler",
-         "CTCGEN_CFLAGS": "CTCGEN_CFLAGS"}
+         "CTCGEN_CFLAGS": "CTCGEN_CFLAGS",
+         "clone_targets": "the processor's instruction sets (AVX, AVX-512)"}
 
 
 def file_sha256(path: Path) -> str:
@@ -391,16 +563,22 @@ __all__ = [
     "CLONE_MAX_OPERATIONS",
     "DEFAULT_CFLAGS",
     "STAMP",
+    "SPLIT_MIN_OPERATIONS",
     "cflags",
+    "clone_targets",
     "cloned",
     "compile_extension",
+    "compile_units",
     "extension_source",
     "find_compiler",
     "find_extension",
     "fingerprint",
+    "jobs",
     "module_name",
     "read_stamp",
     "stale_extensions",
+    "split_sources",
     "stale_reason",
+    "unit_command",
     "write_stamp",
 ]

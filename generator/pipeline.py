@@ -11,7 +11,6 @@ import os
 import shutil
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -343,11 +342,11 @@ def unmeasured_reason(manifest: dict[str, Any], resources: bool | None) -> str |
 
 def _compile(stage: Path, manifest: dict[str, Any], files: dict[str, str], operations: int,
              progress: Progress, measure: bool = True) -> Path:
-    """Compile the extension in ``stage`` and, if ``measure``, at the same time (in a
-    second compiler process) measure the stack and code size of NAME.c for
+    """Compile the extension in ``stage`` and, if ``measure``, at the same time (among its
+    compiler processes: bindings.build.compile_units) measure the stack and code size of NAME.c for
     ``resources.json``, which is added to ``files`` and written to ``stage`` (else
     ``files`` holds it already)."""
-    from ctcgen.bindings.build import cloned, compile_extension, expression_operations
+    from ctcgen.bindings.build import cloned, compile_extension, expression_operations, jobs
 
     n, k = len(expression_operations(manifest)), len(cloned(manifest))
     guess = COMPILE_SECONDS_PER_OPERATION * operations
@@ -361,16 +360,19 @@ def _compile(stage: Path, manifest: dict[str, Any], files: dict[str, str], opera
             (stage / RESOURCES).write_text(files[RESOURCES], encoding="utf-8")
             return ext
 
-        def stack_and_size() -> tuple[str, float]:
-            return resources_text(manifest, files), time.perf_counter() - start
+        measured: dict[str, Any] = {}
 
-        with ThreadPoolExecutor(1) as pool:
-            measuring = pool.submit(stack_and_size)
-            with progress.own_stream(), progress.ticking("compiling"):
-                ext = compile_extension(stage, manifest)
-                progress.step(f"extension compiled ({time.perf_counter() - start:.1f} s)")
-                files[RESOURCES], took = measuring.result()
-            progress.step(f"stack and code size measured ({took:.1f} s)")
+        def stack_and_size() -> None:
+            measured["text"] = resources_text(manifest, files)
+            measured["took"] = time.perf_counter() - start
+
+        with progress.own_stream(), progress.ticking("compiling"):
+            ext = compile_extension(stage, manifest, beside=stack_and_size,
+                                    beside_cost=len(files[f"{manifest['name']}.c"]))
+            progress.step(f"extension compiled ({time.perf_counter() - start:.1f} s, "
+                          f"{jobs()} jobs)")
+        files[RESOURCES] = measured["text"]
+        progress.step(f"stack and code size measured ({measured['took']:.1f} s)")
         (stage / RESOURCES).write_text(files[RESOURCES], encoding="utf-8")
     return ext
 

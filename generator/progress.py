@@ -10,6 +10,12 @@ from contextlib import contextmanager
 from typing import TextIO
 
 
+def _cpu_seconds() -> float:
+    """CPU seconds so far of this process and of the children it has waited for."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
 class Progress:
     """Stage timings on stderr (``derive 0.41 s``); silent when ``quiet``.
 
@@ -21,6 +27,9 @@ class Progress:
         self.quiet = quiet
         self.stream = stream or sys.stderr
         self.times: dict[str, float] = {}
+        #: CPU seconds of each stage: this process's (all threads) and its waited-for
+        #: children's (the compilers)
+        self.cpu: dict[str, float] = {}
         self._open: str | None = None  # the stage whose "name ..." line is unfinished
         self._stepped = False
         self._lock = threading.Lock()
@@ -30,13 +39,14 @@ class Progress:
         if not self.quiet:
             print(f"{name:<9} {what}".rstrip() + " ...", end="", file=self.stream, flush=True)
         self._open, self._stepped = name, False
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), _cpu_seconds()
         try:
             yield
         except BaseException:
             self._close(name, "failed")
             raise
         self.times[name] = time.perf_counter() - start
+        self.cpu[name] = _cpu_seconds() - cpu
         self._close(name, f"{self.times[name]:.2f} s")
 
     def _close(self, name: str, end: str) -> None:

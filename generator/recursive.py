@@ -664,6 +664,11 @@ class RecursiveFormulation:
     coulomb: np.ndarray
     name: str = "recursive"
     _base: list[BaseParameters] = field(default_factory=list, repr=False, compare=False)
+    #: coriolis_matrix's routes by the (q, qd) symbols they were built on: the table asks
+    #: for C three times on the same symbols (C itself, and du/dqd = 2 C in both
+    #: derivatives), and choosing its route costs seconds (four routes, each CSE'd)
+    _coriolis: list[tuple[ca.SX, ca.SX, Route]] = field(default_factory=list, repr=False,
+                                                        compare=False)
 
     @classmethod
     def of(cls, desc: RobotDescription, runtime: bool = False) -> RecursiveFormulation:
@@ -694,8 +699,13 @@ class RecursiveFormulation:
 
     def coriolis_matrix(self, q: ca.SX, qd: ca.SX) -> Route:
         """C by the cheapest route of :func:`coriolis_routes` (:func:`cheapest_coriolis`
-        on this formulation's M), (nq, nq)."""
-        return cheapest_coriolis(self.model, q, qd, self.mass_matrix(q))
+        on this formulation's M), (nq, nq); chosen once per pair of symbols."""
+        for q0, qd0, route in self._coriolis:
+            if q0 is q and qd0 is qd:
+                return route
+        route = cheapest_coriolis(self.model, q, qd, self.mass_matrix(q))
+        self._coriolis.append((q, qd, route))
+        return route
 
     def gravity_vector(self, q: ca.SX) -> ca.SX:
         """G = rnea(q, 0, 0), (nq, 1)."""
