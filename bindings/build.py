@@ -215,11 +215,11 @@ def split_sources(manifest: dict[str, Any], c_text: str) -> dict[str, str]:
     ops = expression_operations(manifest)
     big = sorted((fn for fn, n in ops.items() if n >= SPLIT_MIN_OPERATIONS),
                  key=lambda fn: -ops[fn])
-    spans = _definitions(manifest, c_text, big) if big else None
-    if not spans:
+    every = _definitions(manifest, c_text, list(ops)) if big else None
+    if not every:
         return {f"{name}_ext.c": extension_source(manifest)}
-    first = min(start for start, _ in spans.values())
-    preamble = c_text[:first]
+    spans = {fn: every[fn] for fn in big}
+    preamble = c_text[:min(start for start, _ in every.values())]  # the CasADi helpers
     rest, at = [], 0
     for start, end in sorted(spans.values()):
         rest.append(c_text[at:start])

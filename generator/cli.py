@@ -147,7 +147,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="measure every public function's stack and code size for "
                         "resources.json (a second compile of NAME.c at -O2, beside the "
                         "extension's). Default: yes, unless a function has more than 10000 "
-                        "operations (a large tree), where it would double the build's time")
+                        "operations (a large tree), where it would double the build's time, "
+                        "or the extension is compiled and its functions have more than 15000 "
+                        "operations in all (a 6-7-joint arm: a quarter of the build's time)")
 
     def control_rate(sp: argparse.ArgumentParser, default: str) -> None:
         sp.add_argument("--control-rate", type=float, metavar="HZ",

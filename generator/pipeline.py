@@ -88,7 +88,9 @@ def build(path: str | Path, out_dir: str | Path | None = None, *, precision: str
     resources : bool, optional
         Measure the stack and code size of every public function for ``resources.json``
         (True), or not (False); default: yes, unless the build has an expression function
-        above ``CLONE_MAX_OPERATIONS`` (:func:`unmeasured_reason`). Unmeasured, the file
+        above ``CLONE_MAX_OPERATIONS`` or, compiling the extension, more than
+        ``RESOURCES_MAX_OPERATIONS`` operations in all (a 6-7-joint arm:
+        :func:`unmeasured_reason`). Unmeasured, the file
         holds the reason instead of the figures. It does not change the other files.
 
     Returns
@@ -249,7 +251,7 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
     with progress.stage("generate", f"C of {operations} operations"):
         manifest, files = render_sources(desc, kernels, precision, formulation, load_options,
                                          resources=False, report=progress.step)
-        unmeasured = unmeasured_reason(manifest, resources)
+        unmeasured = unmeasured_reason(manifest, resources, compile)
         if unmeasured is not None:
             files[RESOURCES] = unmeasured_resources_text(manifest, unmeasured)
             progress.step(f"{RESOURCES}: not measured ({unmeasured})")
@@ -319,12 +321,23 @@ def resources_measured(out_dir: Path) -> bool:
     return isinstance(data, dict) and not data.get("skipped", False)
 
 
-def unmeasured_reason(manifest: dict[str, Any], resources: bool | None) -> str | None:
+#: A build that compiles the extension measures resources.json by default only up to this
+#: many operations in NAME.c's expression functions (summed): above, the measuring
+#: compile (NAME.c again, at -O2, with every function in one process) is about a quarter
+#: of the build's CPU time, for figures that only firmware needs (bench/build_time.py,
+#: docs/performance.md "Build time"). ``--no-compile`` builds (firmware's) measure it.
+RESOURCES_MAX_OPERATIONS = 15000
+
+
+def unmeasured_reason(manifest: dict[str, Any], resources: bool | None,
+                      compile: bool = True) -> str | None:
     """Why ``resources.json`` is not measured, or None when it is: ``resources`` True
     (always), False (never), None (unless an expression function is above
     CLONE_MAX_OPERATIONS: its measuring compile, NAME.c at -O2, takes as long as the
     extension's or longer; for a random tree of 60 joints 441 against 290 s,
-    docs/performance.md, "Large trees")."""
+    docs/performance.md, "Large trees"; or, when the extension is compiled too
+    (``compile``), unless the expression functions add up to more than
+    RESOURCES_MAX_OPERATIONS)."""
     from ctcgen.bindings.build import CLONE_MAX_OPERATIONS, expression_operations
 
     if resources is True:
@@ -333,11 +346,17 @@ def unmeasured_reason(manifest: dict[str, Any], resources: bool | None) -> str |
         return "built with --no-resources; rebuild with --resources to measure"
     ops = expression_operations(manifest)
     large = max(ops, key=ops.get, default=None)
-    if large is None or ops[large] <= CLONE_MAX_OPERATIONS:
-        return None
-    return (f"a large build: {large.partition('_cg_')[2]} has {ops[large]} operations, above "
-            f"{CLONE_MAX_OPERATIONS}, and measuring would compile NAME.c a second time at -O2; "
-            "rebuild with --resources to measure")
+    if large is not None and ops[large] > CLONE_MAX_OPERATIONS:
+        return (f"a large build: {large.partition('_cg_')[2]} has {ops[large]} operations, "
+                f"above {CLONE_MAX_OPERATIONS}, and measuring would compile NAME.c a second "
+                "time at -O2; rebuild with --resources to measure")
+    total = sum(ops.values())
+    if compile and total > RESOURCES_MAX_OPERATIONS:
+        return (f"the expression functions have {total} operations, above "
+                f"{RESOURCES_MAX_OPERATIONS}, and measuring would compile NAME.c a second time "
+                "at -O2 (a quarter of the build's time); rebuild with --resources, or build "
+                "with --no-compile, to measure")
+    return None
 
 
 def _compile(stage: Path, manifest: dict[str, Any], files: dict[str, str], operations: int,

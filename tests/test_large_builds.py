@@ -141,4 +141,104 @@ def test_the_resources_help_names_the_threshold() -> None:
 
     sub = next(a for a in _parser()._actions if isinstance(a, argparse._SubParsersAction))
     action = next(a for a in sub.choices["build"]._actions if "--resources" in a.option_strings)
-    assert f"more than {ext_build.CLONE_MAX_OPERATIONS} operations" in " ".join(action.help.split())
+    text = " ".join(action.help.split())
+    assert f"more than {ext_build.CLONE_MAX_OPERATIONS} operations" in text
+    assert f"more than {pipeline.RESOURCES_MAX_OPERATIONS} operations in all" in text
+
+
+def test_a_compiled_build_of_many_operations_skips_resources(tmp_path: Path,
+                                                              monkeypatch: pytest.MonkeyPatch
+                                                              ) -> None:
+    """Above RESOURCES_MAX_OPERATIONS in all (a 6-7-joint arm) a build that compiles the
+    extension leaves resources.json unmeasured by default and says why; --no-compile
+    (firmware's build) and --resources measure it."""
+    manifest = json.loads((ROOT / "generated" / "arm3" / "manifest.json").read_text())
+    total = sum(ext_build.expression_operations(manifest).values())
+    monkeypatch.setattr(pipeline, "RESOURCES_MAX_OPERATIONS", total - 1)
+    reason = pipeline.unmeasured_reason(manifest, None, compile=True)
+    assert reason is not None and f"{total} operations, above {total - 1}" in reason
+    assert "--resources" in reason and "--no-compile" in reason
+    assert pipeline.unmeasured_reason(manifest, None, compile=False) is None
+    assert pipeline.unmeasured_reason(manifest, True, compile=True) is None
+    monkeypatch.setattr(pipeline, "RESOURCES_MAX_OPERATIONS", total)
+    assert pipeline.unmeasured_reason(manifest, None, compile=True) is None
+    monkeypatch.setattr(pipeline, "RESOURCES_MAX_OPERATIONS", 10)
+    monkeypatch.setenv("CTCGEN_CFLAGS", "-O0 -std=c99")
+    desc = load_description(ROOT / "examples" / "pendulum.yaml")
+    text = io.StringIO()
+    pipeline.build_description(desc, tmp_path / "p", progress=Progress(stream=text))
+    assert json.loads((tmp_path / "p" / "resources.json").read_text())["skipped"] is True
+    assert "resources.json: not measured (the expression functions have " in text.getvalue()
+    ctcgen.load(tmp_path / "p")
+
+
+def test_the_extension_is_split_into_units_that_define_each_function_once() -> None:
+    """NAME_ext.c keeps the small expression functions and the public API; each function
+    of at least SPLIT_MIN_OPERATIONS operations is defined in a unit of its own (hidden,
+    with the same clone attribute), and nowhere else; the units hold all of NAME.c."""
+    manifest = json.loads((ROOT / "generated" / "hand" / "manifest.json").read_text())
+    c_text = (ROOT / "generated" / "hand" / "hand.c").read_text()
+    ops = ext_build.expression_operations(manifest)
+    big = {n for n, k in ops.items() if k >= ext_build.SPLIT_MIN_OPERATIONS}
+    assert big and big != set(ops)  # hand has both kinds
+    units = ext_build.split_sources(manifest, c_text)
+    included = {rel: text for rel, text in units.items() if rel.endswith(".inc")}
+    assert sorted(units) == sorted([f"hand_ext{'' if k == 0 else f'_{k}'}.c"
+                                    for k in range(len(big) + 1)] + list(included))
+    for name in ops:
+        defined = [rel for rel, text in included.items() if f" int {name}(const" in text]
+        assert len(defined) == 1 and (defined[0] == "hand_part_0.inc") == (name not in big), \
+            (name, defined)
+    main = units["hand_ext.c"]
+    for name in big:
+        assert f'__attribute__((visibility("hidden"))) int {name}(' in main
+        unit = next(rel for rel, text in units.items() if rel.endswith(".c") and rel !=
+                    "hand_ext.c" and f" int {name}(" in text)
+        clone = "HAND_CLONES" if name in ext_build.cloned(manifest) else "HAND_LARGE"
+        assert f'{clone} __attribute__((visibility("hidden"))) int {name}(' in units[unit]
+    # every line of hand.c is in exactly one .inc but the preamble, which each repeats
+    preamble = c_text[:c_text.index("/* hand_cg_")]
+    assert all(text.startswith(preamble) for text in included.values())
+    assert sum(len(text) for text in included.values()) - len(big) * len(preamble) + \
+        len(big) * len("static ") == len(c_text)  # each moved function: hidden, not static
+
+
+def test_split_and_single_unit_extensions_agree_bitwise(built, tmp_path: Path,
+                                                         monkeypatch: pytest.MonkeyPatch
+                                                         ) -> None:
+    """The split extension (the default) and the one unit of extension_source give the
+    same numbers bit for bit; its shared object exports the module's init only (GCC gives
+    the resolvers of the units' clones default visibility)."""
+    k = built("hand")  # split: hand has functions above SPLIT_MIN_OPERATIONS
+    monkeypatch.setattr(ext_build, "SPLIT_MIN_OPERATIONS", 10 ** 9)
+    one = ctcgen.load(build_example("hand", tmp_path / "hand"))
+    rng = np.random.default_rng(4)
+    q, qd, qdd = (rng.uniform(-3, 3, (50, k.nq)) for _ in range(3))
+    for f, args in (("mass_matrix", (q,)), ("inverse_dynamics", (q, qd, qdd)),
+                    ("coriolis_matrix", (q, qd)), ("regressor_sl", (q, qd, qd, qdd)),
+                    ("inverse_dynamics_derivatives", (q, qd, qdd))):
+        np.testing.assert_array_equal(np.asarray(getattr(one, f)(*args)),
+                                      np.asarray(getattr(k, f)(*args)), f)
+    for out in (k.out_dir, tmp_path / "hand"):
+        lib = next(Path(out).glob("_hand_cffi_*"))
+        exported = subprocess.run(["nm", "-D", "--defined-only", str(lib)],
+                                  capture_output=True, text=True, check=True).stdout
+        assert "cg_" not in exported, lib
+
+
+def test_clones_only_for_instruction_sets_the_host_has() -> None:
+    """The extension's clones are for the best of avx512f and avx that /proc/cpuinfo
+    lists (and the baseline): never one this processor could not run."""
+    manifest = json.loads((ROOT / "generated" / "hand" / "manifest.json").read_text())
+    source = ext_build.extension_source(manifest)
+    targets = ext_build.clone_targets()
+    try:
+        flags = next(ln for ln in Path("/proc/cpuinfo").read_text().splitlines()
+                     if ln.startswith("flags")).split()
+    except (OSError, StopIteration):
+        pytest.skip("no /proc/cpuinfo flags here")
+    assert targets == tuple(t for t in ("avx512f", "avx") if t in flags)
+    assert ('"avx512f"' in source) == ("avx512f" in flags)
+    assert ('target_clones("avx", "default")' in source) == ("avx" in flags)
+    assert source.count('target_clones("') <= 2
+    assert ext_build.fingerprint(manifest)["clone_targets"] == list(targets)
