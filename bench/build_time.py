@@ -2,7 +2,8 @@
 
     python bench/build_time.py [--robots pendulum ur5 kinova panda7 allegro]
                                [--baseline REV] [--write FILE.json] [--compare FILE.json]
-                               [--work DIR] [--params literal|runtime]
+                               [--work DIR] [--params literal|runtime] [--markdown]
+    python bench/build_time.py --from-json FILE.json   # the tables of a stored run
 
 Each robot is built into a fresh folder under --work (default build/build_time) by a child
 process (`build_description(..., force=True)`, the default options of `ctcgen build`),
@@ -19,7 +20,9 @@ stored run's. The machine's load average (/proc/loadavg) is printed before and a
 each build: wall seconds on a shared machine say little, CPU seconds are the comparable
 figure. The wall time of an idle machine is estimated as the derivation's CPU seconds
 (serial) plus the compile stage's CPU seconds divided by min(cores, compiler jobs)
-(it runs that many compilers at once) plus the rest, serial.
+(it runs that many compilers at once) plus the rest, serial. A revision that does not
+say how many compilers it runs at once (before bindings.build.jobs) is counted as one:
+an upper bound for those that ran resources.json's compile in a second process.
 
 `panda7` is bench/perf.py's Panda with its finger joints fixed (7 DOF); `kinova` is
 example-robot-data's kinova.urdf (6 joints), `ur5` its ur5_robot.urdf, `allegro` the
@@ -182,6 +185,27 @@ def table(results: dict[str, dict[str, dict]], cores: int) -> str:
     return "\n".join(lines)
 
 
+def markdown(results: dict[str, dict[str, dict]], cores: int) -> str:
+    """One row per robot and revision: wall / CPU seconds of each stage, the totals, the
+    idle estimate and the load average at the start."""
+    stages = list(dict.fromkeys(s for runs in results.values() for r in runs.values()
+                                for s in r["wall"] if s != "describe"))
+    head = ["robot", "nq", "code", *(f"{s} [s]" for s in stages), "total wall [s]",
+            "total CPU [s]", f"idle {cores}-core estimate [s]", "load"]
+    rows = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for robot, runs in results.items():
+        for label, r in runs.items():
+            cells = [robot, str(r["nq"]), label]
+            cells += [f"{r['wall'][s]:.1f} / {r['cpu'][s]:.1f}" if s in r["wall"] else "-"
+                      for s in stages]
+            cells += [f"{r['total_wall']:.1f}", f"{r['total_cpu']:.1f}",
+                      f"{idle_estimate(r, cores):.1f}" + (" (upper bound)" if not r.get("jobs")
+                                                          else ""),
+                      r["load_before"].split()[0]]
+            rows.append("| " + " | ".join(cells) + " |")
+    return "\n".join(rows)
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--robots", nargs="+", default=list(DEFAULT_ROBOTS), choices=ROBOTS)
@@ -190,9 +214,19 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--compare", type=Path, help="stored figures (--write) to print beside")
     ap.add_argument("--work", type=Path, default=ROOT / "build" / "build_time")
     ap.add_argument("--params", choices=("literal", "runtime"), default="literal")
+    ap.add_argument("--markdown", action="store_true", help="also print a Markdown table")
+    ap.add_argument("--from-json", type=Path,
+                    help="print the tables of a stored run (--write) and exit")
     ap.add_argument("--cores", type=int, default=2,
                     help="cores of the idle machine the estimate is for (default 2)")
     args = ap.parse_args(argv)
+    if args.from_json:
+        data = json.loads(args.from_json.read_text())
+        runs = {r: {**({v["baseline_rev"]: v["baseline"]} if "baseline" in v else {}),
+                    "current": v["current"]} for r, v in data.items()}
+        print(table(runs, args.cores))
+        print(markdown(runs, args.cores))
+        return
     args.work.mkdir(parents=True, exist_ok=True)
     stored = json.loads(args.compare.read_text()) if args.compare else {}
     results: dict[str, dict[str, dict]] = {}
@@ -223,6 +257,8 @@ def main(argv: list[str] | None = None) -> None:
     print(f"build time, --params {args.params}, {os.cpu_count()} processors here; "
           "seconds (wall, CPU = own + compilers')")
     print(table(results, args.cores))
+    if args.markdown:
+        print(markdown(results, args.cores))
     if args.write:
         args.write.write_text(json.dumps({r: {"current": runs["current"], **(
             {"baseline": runs[args.baseline], "baseline_rev": args.baseline}

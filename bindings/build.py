@@ -202,6 +202,24 @@ def _definitions(manifest: dict[str, Any], c_text: str, names: list[str]
     return spans
 
 
+def _used_helpers(preamble: str, body: str, name: str) -> str:
+    """``preamble`` without the definitions of the CasADi helpers (``NAME_casadi_sq``, ...)
+    that ``body`` does not call: an unused static function is a warning."""
+    for helper in re.findall(rf"^static [^\n(]*\b({re.escape(name)}_casadi_\w+)\(",
+                             preamble, re.MULTILINE):
+        if re.search(rf"\b{helper}\(", body):
+            continue
+        m = re.search(rf"^static [^\n(]*\b{helper}\(", preamble, re.MULTILINE)
+        assert m is not None
+        eol = preamble.index("\n", m.start())
+        end = eol + 1 if preamble[:eol].rstrip().endswith("}") else \
+            preamble.index("\n}\n", m.start()) + 3
+        if preamble.startswith("\n", end):
+            end += 1
+        preamble = preamble[:m.start()] + preamble[end:]
+    return preamble
+
+
 def split_sources(manifest: dict[str, Any], c_text: str) -> dict[str, str]:
     """The extension's translation units for NAME.c (text ``c_text``), by file name:
     NAME_ext.c (NAME.c but for the expression functions of at least SPLIT_MIN_OPERATIONS
@@ -237,7 +255,7 @@ def split_sources(manifest: dict[str, Any], c_text: str) -> dict[str, str]:
         units[f"{name}_ext_{k}.c"] = render("extension.c.j2", _context(
             manifest, [fn], source=f"{name}_part_{k}.inc", external=[], storage=_HIDDEN,
             trig=False))
-        units[f"{name}_part_{k}.inc"] = preamble + body
+        units[f"{name}_part_{k}.inc"] = _used_helpers(preamble, body, name) + body
     return units
 
 
@@ -562,8 +580,8 @@ def stale_extensions(out_dir: Path, manifest: dict[str, Any],
 __all__ = [
     "CLONE_MAX_OPERATIONS",
     "DEFAULT_CFLAGS",
-    "STAMP",
     "SPLIT_MIN_OPERATIONS",
+    "STAMP",
     "cflags",
     "clone_targets",
     "cloned",
@@ -576,8 +594,8 @@ __all__ = [
     "jobs",
     "module_name",
     "read_stamp",
-    "stale_extensions",
     "split_sources",
+    "stale_extensions",
     "stale_reason",
     "unit_command",
     "write_stamp",

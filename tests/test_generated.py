@@ -202,7 +202,12 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, cc: str, precision: str, s
     """NAME.c and NAME_sim.c compile strictly, need only libm and export only the API;
     the extension's NAME_ext.c (NAME.c with the x86-64 speed-ups) compiles strictly too,
     with each opt-out macro, and holds the clones and vector calls just where they apply."""
-    from ctcgen.bindings.build import extension_source
+    from ctcgen.bindings.build import (
+        clone_targets,
+        expression_operations,
+        extension_source,
+        split_sources,
+    )
 
     if shutil.which(cc) is None:
         pytest.skip(f"{cc} is not installed")
@@ -268,12 +273,31 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, cc: str, precision: str, s
                 assert not symbols & vector
             local = set(nm(str(obj)))
             found = {c for c in (".avx", ".avx512f") if f"{name}_cg_mass_matrix{c}" in local}
-            want = set() if baseline or not clones or not x86 else (
-                {".avx"} if defines or std.startswith("gnu") else {".avx", ".avx512f"})
+            targets = clone_targets()  # only the best the building processor has
+            want = set() if baseline or not clones or not x86 or not targets else (
+                {".avx"} if defines or std.startswith("gnu") or "avx512f" not in targets
+                else {".avx512f"})
             assert found == want, defines
             defined = set(nm("-g", "--defined-only", str(obj))[2::3])
             assert defined == {f["c_name"] for f in manifest["functions"]
                                if f["c_file"] == f"{name}.c"}, defined
+        # the units the extension compiles in parallel: strict too, and together they
+        # define the API and, hidden, the expression functions moved out of NAME_ext.c
+        units = split_sources(manifest, (out / f"{name}.c").read_text())
+        for rel, text in units.items():
+            (ext.parent / rel).write_text(text)
+        defined = set()
+        for rel in units:
+            if rel.endswith(".c"):
+                obj = compile_unit(ext.parent / rel, [], flags)
+                symbols = {s for s in nm("-u", str(obj)) if s != "U"}
+                assert symbols <= libm | vector | clones | set(units and
+                                                               expression_operations(manifest))
+                defined |= set(nm("-g", "--defined-only", str(obj))[2::3])
+        api = {f["c_name"] for f in manifest["functions"] if f["c_file"] == f"{name}.c"}
+        assert api <= defined and defined - api <= {
+            f for f in expression_operations(manifest)} | {
+            f"{f}.resolver" for f in expression_operations(manifest)}, defined - api
 
 
 @pytest.mark.parametrize("precision", ["double", "float"])

@@ -198,9 +198,10 @@ def test_the_extension_is_split_into_units_that_define_each_function_once() -> N
         assert f'{clone} __attribute__((visibility("hidden"))) int {name}(' in units[unit]
     # every line of hand.c is in exactly one .inc but the preamble, which each repeats
     preamble = c_text[:c_text.index("/* hand_cg_")]
-    assert all(text.startswith(preamble) for text in included.values())
-    assert sum(len(text) for text in included.values()) - len(big) * len(preamble) + \
-        len(big) * len("static ") == len(c_text)  # each moved function: hidden, not static
+    assert included["hand_part_0.inc"].startswith(preamble)
+    lines = set().union(*(text.splitlines() for text in included.values()))
+    missing = [ln for ln in c_text.splitlines() if ln not in lines]
+    assert len(missing) == len(big) and all("static int hand_cg_" in ln for ln in missing)
 
 
 def test_split_and_single_unit_extensions_agree_bitwise(built, tmp_path: Path,
