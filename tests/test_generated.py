@@ -291,13 +291,12 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, cc: str, precision: str, s
             if rel.endswith(".c"):
                 obj = compile_unit(ext.parent / rel, [], flags)
                 symbols = {s for s in nm("-u", str(obj)) if s != "U"}
-                assert symbols <= libm | vector | clones | set(units and
-                                                               expression_operations(manifest))
+                assert symbols <= libm | vector | clones | set(expression_operations(manifest))
                 defined |= set(nm("-g", "--defined-only", str(obj))[2::3])
         api = {f["c_name"] for f in manifest["functions"] if f["c_file"] == f"{name}.c"}
-        assert api <= defined and defined - api <= {
-            f for f in expression_operations(manifest)} | {
-            f"{f}.resolver" for f in expression_operations(manifest)}, defined - api
+        moved = set(expression_operations(manifest))
+        assert api <= defined and defined - api <= moved | {f"{f}.resolver" for f in moved}, \
+            defined - api
 
 
 @pytest.mark.parametrize("precision", ["double", "float"])
