@@ -1,24 +1,23 @@
 """``ctcgen show``: the model's entries in closed form, one per line, where that is useful.
 
-The rule (CPU seconds in bench/show_time.py; every robot of the URDF sweep within 10):
+The rule (CPU seconds in bench/show_time.py; every robot of the URDF sweep within about 10):
 
 - Up to SYMPY_MAX_NQ joints, every entry of M, C, G and u_f comes from the SymPy
   Lagrangian of :mod:`ctcgen.dynamics` (its derivation takes 0.3 s at 2 joints, but
-  4 s at 3 and minutes beyond 4), simplified to its canonical trigonometric form: expanded,
-  products of sines and cosines turned into sums (so sin^2 + cos^2 = 1 and the angle
-  sums of serial chains come out), collected by trigonometric factor. Entries whose
-  expansion would exceed SIMPLIFY_MAX_TERMS terms are not simplified (each would take
-  seconds to minutes) and not printed.
+  4 s at 3 and minutes beyond 4), in its canonical trigonometric form
+  (:class:`TrigAlgebra`): expanded, products of sines and cosines turned into sums (so
+  sin^2 + cos^2 = 1 and the angle sums of serial chains come out), collected by
+  trigonometric factor. An entry outside that algebra goes through SymPy's expand, TR8
+  and collect instead, unless its expansion would exceed SIMPLIFY_MAX_TERMS terms.
 - Beyond that, the closed form is too large to be useful (hundreds to thousands of
   operations per entry). ``show`` then prints the sizes and operation counts of the
   kernels that ``build`` generates (recursive Newton-Euler + CRBA in CasADi; beyond
-  ROUTES_MAX_NQ joints C by one route, christoffel_mixed, instead of the cheapest of
-  four, which takes seconds more to find), and the entries that those kernels compute
-  in at most KERNEL_ENTRY_MAX_OPS operations (counted per entry on the kernel's
-  instructions), turned into SymPy and simplified the same way where that stays small
-  (at most KERNEL_TR8_MAX_TERMS terms from products of sines and cosines; else the
-  expansion), e.g. a gripper finger's constant mass, G of the first joints.
-- Either way an entry is printed when its simplified form has at most ENTRY_MAX_OPS
+  ROUTES_MAX_NQ joints only M, C and G, and C by one route, christoffel_mixed, instead of
+  the cheapest of four, which takes seconds more to find), and the entries that those
+  kernels compute in at most KERNEL_ENTRY_MAX_OPS operations (counted per entry on the
+  kernel's instructions, :func:`kernel_entries`), evaluated in the same algebra from the
+  kernel's instructions, e.g. a gripper finger's constant mass, G of the first joints.
+- Either way an entry is printed when its canonical form has at most ENTRY_MAX_OPS
   operations; the others are counted in one summary line per matrix, and so are the
   entries that are 0 (named when there are at most ZEROS_NAMED_MAX).
 
@@ -698,14 +697,15 @@ def _part_lines(part: _Part, alg: TrigAlgebra, scales: Scales,
 def _kernel_parts(desc: RobotDescription, alg: TrigAlgebra, out: list[str],
                   progress: Any) -> list[_Part]:
     """M, C and G from the recursive kernels, with their header lines added to ``out``:
-    each entry's operation count, and the SymPy form of the small ones."""
+    each entry's operation count, and the :class:`TrigAlgebra` value of the small ones."""
     from .kernels import recursive_kernels
     from .pipeline import LAGRANGIAN_MAX_NQ
 
     n = desc.nq
     q, qd, _ = symbols(n)
-    table = ("mass_matrix", "coriolis_matrix", "gravity_vector", "friction_force",
-             "nonlinear_effects", "inverse_dynamics", "computed_torque")
+    table: tuple[str, ...] = ("mass_matrix", "coriolis_matrix", "gravity_vector",
+                              "friction_force", "nonlinear_effects", "inverse_dynamics",
+                              "computed_torque")
     one_route = n > ROUTES_MAX_NQ
     if one_route:  # the kernels of M, G and u_f only; C by one route
         table = table[:4]
