@@ -18,6 +18,15 @@ all. A file refused for mimic joints is tried again with
 ``--mimic independent`` (what Pinocchio's parser does by default). A refusal for any
 other reason is a bug of the loader and is reported as such (exit status 1).
 
+With ``--precision float`` each file that builds is built in float instead
+(``--no-resources``) and checked by ``ctcgen verify`` against the numeric Newton-Euler
+reference at FLOAT_STATES random states plus the edge states, at verify's float
+tolerance (1e-4; for the functions that solve with M, per state max(1e-4, nq u cond(M))
+up to 1e-2): outcome ``verifies`` or ``FAILS VERIFY``; the error column is then the
+largest error / tolerance over the functions, the detail the errors of
+``forward_dynamics`` and ``forward_dynamics_derivatives``, the largest cond(M) and any
+function that failed.
+
 Each file runs in its own process with a time cap (``--cap``, default 300 s); files
 with more than ``--max-joints`` actuated joints (default 60) are not built ("too large
 for the sweep"). Compiling the extension dominates the time of large robots, so the
@@ -49,6 +58,7 @@ DOCS = ROOT / "docs" / "urdf.md"
 BEGIN, END = "<!-- urdf_sweep: begin -->", "<!-- urdf_sweep: end -->"
 STATES = 20
 RTOL = 1e-9
+FLOAT_STATES = 200
 
 # refusal message -> the dynamics reason it names; anything else is a loader bug
 REASONS = (
@@ -140,7 +150,9 @@ def compare(kernel, desc, model) -> dict[str, float]:
 @dataclasses.dataclass
 class Result:
     file: str
-    outcome: str  # agrees | DISAGREES | refused | WRONG REFUSAL | skipped | too large | ERROR
+    # agrees | DISAGREES | refused | WRONG REFUSAL | skipped | too large | ERROR; in float
+    # verifies | FAILS VERIFY
+    outcome: str
     detail: str = ""
     nq: int | None = None
     mimic: str = "reject"
@@ -150,15 +162,17 @@ class Result:
 
     @property
     def ok(self) -> bool:
-        return self.outcome in ("agrees", "refused", "skipped", "too large")
+        return self.outcome in ("agrees", "verifies", "refused", "skipped", "too large")
 
 
 FAST_CFLAGS = "-O1 -std=c99 -D{NAME}_NO_TARGET_CLONES"
 
 
 def sweep_one(path: Path, max_joints: int = 60, build: bool = True,
-              out: Path | None = None, fast: bool = True) -> Result:
-    """One URDF through the rule (in this process)."""
+              out: Path | None = None, fast: bool = True, precision: str = "double",
+              states: int = FLOAT_STATES) -> Result:
+    """One URDF through the rule (in this process); in float, built in float and
+    verified (see the module docstring) at ``states`` random states."""
     import ctcgen
     from ctcgen.bindings.kernel import load_kernel
     from ctcgen.description import load_description
@@ -209,7 +223,8 @@ def sweep_one(path: Path, max_joints: int = 60, build: bool = True,
         target = out or Path(tmp) / "out"
         try:
             ctcgen.build(path, target, quiet=True, formulation="recursive", mimic=res.mimic,
-                         force=True)
+                         force=True, precision=precision,
+                         resources=False if precision == "float" else None)
         except CtcgenError as exc:
             text = " ".join(str(exc).split())
             label = reason(text)
@@ -225,6 +240,8 @@ def sweep_one(path: Path, max_joints: int = 60, build: bool = True,
             if saved is None:
                 os.environ.pop("CTCGEN_CFLAGS", None)
         kernel = load_kernel(target)
+        if precision == "float":
+            return _float_result(res, kernel, desc, states, start)
         errors = compare(kernel, desc, model)
     res.error = max(errors.values())
     res.outcome = "agrees" if res.error <= RTOL else "DISAGREES"
@@ -235,10 +252,29 @@ def sweep_one(path: Path, max_joints: int = 60, build: bool = True,
     return res
 
 
-def run_capped(path: Path, cap: float, max_joints: int, fast: bool = True) -> Result:
+def _float_result(res: Result, kernel, desc, states: int, start: float) -> Result:
+    """``res`` completed by ``ctcgen verify`` of a float build (numeric reference)."""
+    from ctcgen.verify import verify
+
+    report = verify(kernel, desc, n=states, policy="numeric")
+    res.outcome = "verifies" if report.ok else "FAILS VERIFY"
+    res.error = max(report.margins.values())
+    failed = [name for name in report.errors if not report.passed(name)]
+    res.detail = (f"FD {report.errors['forward_dynamics']:.1e}, FDD "
+                  f"{report.errors['forward_dynamics_derivatives']:.1e}, cond(M) "
+                  f"{report.cond:.1e}" + (f"; FAIL: {', '.join(failed)}" if failed else ""))
+    if res.mimic == "independent":
+        res.detail = "--mimic independent; " + res.detail
+    res.seconds = time.perf_counter() - start
+    return res
+
+
+def run_capped(path: Path, cap: float, max_joints: int, fast: bool = True,
+               precision: str = "double") -> Result:
     """sweep_one in a child process, killed after ``cap`` seconds."""
     rel = str(path.relative_to(robots_dir()))
-    cmd = [sys.executable, __file__, "--one", str(path), "--max-joints", str(max_joints)]
+    cmd = [sys.executable, __file__, "--one", str(path), "--max-joints", str(max_joints),
+           "--precision", precision]
     cmd += [] if fast else ["--default-cflags"]
     start = time.perf_counter()
     # a session of its own, so that the compiler it runs goes with it on timeout
@@ -318,11 +354,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--from-json", help="no sweep: the table of a --json file (with --write-docs)")
     ap.add_argument("--default-cflags", action="store_true",
                     help="compile with ctcgen's flags (-O2, clones) instead of -O1, no clones")
+    ap.add_argument("--precision", choices=("double", "float"), default="double",
+                    help="float: build in float and run ctcgen verify instead of comparing "
+                         "with Pinocchio")
     ap.add_argument("--one", help=argparse.SUPPRESS)  # the child process of run_capped
     args = ap.parse_args(argv)
+    if args.write_docs and args.precision == "float":
+        ap.error("--write-docs writes the double sweep's table; drop it with --precision float")
     if args.one:
         sys.setrecursionlimit(max(sys.getrecursionlimit(), 20000))
-        result = sweep_one(Path(args.one), args.max_joints, fast=not args.default_cflags)
+        result = sweep_one(Path(args.one), args.max_joints, fast=not args.default_cflags,
+                           precision=args.precision)
         print(json.dumps(dataclasses.asdict(result)))
         return 0
     if args.from_json:
@@ -337,7 +379,8 @@ def main(argv: list[str] | None = None) -> int:
         files = [f for f in files if any(w in str(f.relative_to(robots_dir())) for w in args.only)]
     results = []
     for f in sorted(files, key=lambda f: f.stat().st_size):  # small robots first
-        r = run_capped(f, args.cap, args.max_joints, fast=not args.default_cflags)
+        r = run_capped(f, args.cap, args.max_joints, fast=not args.default_cflags,
+                       precision=args.precision)
         results.append(r)
         results.sort(key=lambda r: r.file)
         err = f"{r.error:.1e}" if r.error is not None else "-"

@@ -151,6 +151,10 @@ class KernelFunction:
     #: forward_dynamics_derivatives: forward_dynamics' M and h, then the derivatives of
     #: the inverse dynamics); its operation count is theirs, summed.
     uses: tuple[str, ...] = ()
+    #: Its outputs apply M(q)^-1 (a solve with M): their roundoff grows with M's
+    #: condition number, and so does the tolerance ``verify`` holds them to (see
+    #: :func:`ctcgen.verify.tolerance_per_state`).
+    solves_m: bool = False
 
     @property
     def inputs(self) -> tuple[Arg, ...]:
@@ -181,21 +185,28 @@ def _derivatives(f: Any, x: dict[str, Any], inputs: tuple[str, ...], qdd: Any,
     cheaper of two exact routes: both by CasADi's algorithmic differentiation
     (forward mode on the formulation's graph, CSE after), or du/dqd in closed form,
     2 C(q, qd) - du_f/dqd (- M Kv): C qd = sum Gamma_ijk qd_j qd_k with Gamma symmetric
-    in j, k, so d(C qd)/dqd = 2 C."""
+    in j, k, so d(C qd)/dqd = 2 C. The inverse dynamics' (no ``kv``) of a formulation
+    that is ``accurate`` (float builds, whose forward_dynamics_derivatives solves with
+    M) takes AD: each row of du/dqd to a few units of roundoff of its own size, where
+    the rows of 2 C for a small inertia carry the roundoff of the large ones (in float
+    on the Kinova arm, 1500 u; M^-1 du/dqd then 20 times less accurate;
+    bench/float_accuracy.py)."""
     import casadi as ca
+
+    from .formulation import cheapest
 
     q, qd = x["q"], x["qd"]
     u = _expression(f.inverse_dynamics(q, qd, qdd))
     du_dq = ca.jacobian(u, q)
-    closed = 2 * _expression(f.coriolis_matrix(q, qd)) - ca.jacobian(
-        _expression(f.friction_force(qd)), qd)
-    if kv is not None:
-        closed = closed - ca.mtimes(_expression(f.mass_matrix(q)), ca.diag(kv))
-    from .formulation import cheapest
-
     names = (["p"] if "p" in x else []) + list(inputs)
-    return cheapest([x[i] for i in names], names,
-                    {"AD": (du_dq, ca.jacobian(u, qd)), "AD, du/dqd = 2 C": (du_dq, closed)})
+    candidates = {"AD": (du_dq, ca.jacobian(u, qd))}
+    if kv is not None or not getattr(f, "accurate", False):
+        closed = 2 * _expression(f.coriolis_matrix(q, qd)) - ca.jacobian(
+            _expression(f.friction_force(qd)), qd)
+        if kv is not None:
+            closed = closed - ca.mtimes(_expression(f.mass_matrix(q)), ca.diag(kv))
+        candidates["AD, du/dqd = 2 C"] = (du_dq, closed)
+    return cheapest([x[i] for i in names], names, candidates)
 
 
 def _id_derivatives(f: Any, x: dict[str, Any]) -> Any:
@@ -353,7 +364,7 @@ TABLE: tuple[KernelFunction, ...] = (
         "{NAME}_ERR_ARGUMENT for a NULL pointer",
         details=("Solved by a Cholesky factorisation of M on the stack.",
                  "Same quantity as pinocchio.aba, plus friction and armature."),
-        body="forward_dynamics",
+        body="forward_dynamics", solves_m=True,
         expression=Expression("mass_and_bias", ("q", "qd"), (("M", "matrix"), ("h", "vector")),
                               lambda f, x: (f.mass_matrix(x["q"]),
                                             f.nonlinear_effects(x["q"], x["qd"]))),
@@ -388,7 +399,7 @@ TABLE: tuple[KernelFunction, ...] = (
                  "armature (Coulomb friction: as for inverse_dynamics_derivatives). One",
                  "factorisation of M on the stack (Cholesky; L^T L along the tree where it",
                  "branches), then three solves of NQ right-hand sides each."),
-        body="forward_dynamics_derivatives",
+        body="forward_dynamics_derivatives", solves_m=True,
         uses=("forward_dynamics", "inverse_dynamics_derivatives"),
         codes=("OK", "ERR_SINGULAR", "ERR_ARGUMENT"),
         roundoff=lambda s: s.a + s.v * s.v + s.v + s.g),  # M^-1 du/dq, M^-1 du/dqd

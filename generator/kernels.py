@@ -153,14 +153,17 @@ def make_kernels(nq: int, formulation: Formulation, prefix: str,
 
 def recursive_kernels(desc: RobotDescription, prefix: str | None = None,
                       names: frozenset[str] | None = None, runtime: bool = False,
-                      report: Callable[[str], None] | None = None) -> KernelSet:
+                      report: Callable[[str], None] | None = None,
+                      accurate: bool = False) -> KernelSet:
     """The kernels of the recursive formulations (:mod:`ctcgen.recursive`): all of
     them, or those in ``names``; ``runtime``: pi is every function's first input ``p``
-    (``--params runtime``) instead of literals."""
+    (``--params runtime``) instead of literals; ``accurate``: the routes accurate row
+    by row for the solves with M (float builds;
+    :attr:`~ctcgen.recursive.RecursiveFormulation.accurate`)."""
     from .recursive import RecursiveFormulation
 
-    return make_kernels(desc.nq, RecursiveFormulation.of(desc, runtime), prefix or desc.name,
-                        names, report)
+    return make_kernels(desc.nq, RecursiveFormulation.of(desc, runtime, accurate),
+                        prefix or desc.name, names, report)
 
 
 def missing(ks: KernelSet) -> frozenset[str]:

@@ -127,12 +127,16 @@ FORMULATIONS = ("auto", "recursive", "lagrangian")
 
 
 def derive_kernels(desc: RobotDescription, formulation: str = "auto",
-                   progress: Progress | None = None, params: str = "literal") -> KernelSet:
+                   progress: Progress | None = None, params: str = "literal",
+                   precision: str = "double") -> KernelSet:
     """The kernels of ``desc``: recursive, SymPy Lagrangian, or per function the
     cheaper of the two (``auto``; the Lagrangian only up to LAGRANGIAN_MAX_NQ joints).
     The functions the Lagrangian does not provide (the regressors) are recursive with
     ``lagrangian`` too. ``params="runtime"``: recursive only (pi as an SX input; the
-    SymPy Lagrangian holds numbers), so ``auto`` means ``recursive`` then."""
+    SymPy Lagrangian holds numbers), so ``auto`` means ``recursive`` then. In float the
+    recursive kernels take the routes accurate row by row for the solves with M
+    (:attr:`ctcgen.recursive.RecursiveFormulation.accurate`)."""
+    accurate = precision == "float"
     if formulation not in FORMULATIONS:
         raise UsageError(f"unknown formulation {formulation!r}; use one of "
                          f"{', '.join(FORMULATIONS)}")
@@ -147,7 +151,8 @@ def derive_kernels(desc: RobotDescription, formulation: str = "auto",
                              "recursive")
         with progress.stage("recursive", f"Newton-Euler + CRBA in CasADi, {desc.nq} joints, "
                                          "parameters at run time"):
-            rec = recursive_kernels(desc, prefix, runtime=True, report=progress.step)
+            rec = recursive_kernels(desc, prefix, runtime=True, report=progress.step,
+                                    accurate=accurate)
             check_mass_matrix(desc, lambda q: np.array(rec.evaluate("mass_matrix", q)))
         return rec
     sets = []
@@ -158,7 +163,7 @@ def derive_kernels(desc: RobotDescription, formulation: str = "auto",
             sets.append(lagrangian_kernels(dyn, prefix))
     if formulation != "lagrangian":
         with progress.stage("recursive", f"Newton-Euler + CRBA in CasADi, {desc.nq} joints"):
-            rec = recursive_kernels(desc, prefix, report=progress.step)
+            rec = recursive_kernels(desc, prefix, report=progress.step, accurate=accurate)
             if not sets:
                 check_mass_matrix(desc, lambda q: np.array(rec.evaluate("mass_matrix", q)))
             sets.append(rec)
@@ -167,7 +172,8 @@ def derive_kernels(desc: RobotDescription, formulation: str = "auto",
         if lacking:
             with progress.stage("recursive", f"{', '.join(sorted(lacking))} (Newton-Euler "
                                              "in CasADi)"):
-                sets.append(recursive_kernels(desc, prefix, lacking, report=progress.step))
+                sets.append(recursive_kernels(desc, prefix, lacking, report=progress.step,
+                                              accurate=accurate))
     return select(*sets)
 
 
@@ -245,7 +251,7 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
         progress.say(f"large     {desc.nq} joints: this build takes minutes (about "
                      f"{_minutes(estimated_seconds(desc.nq))} on an idle core; "
                      "docs/performance.md, \"Large trees\")")
-    kernels = derive_kernels(desc, formulation, progress, params)
+    kernels = derive_kernels(desc, formulation, progress, params, precision)
     operations = sum(kernels.op_count(k) for k in kernels.functions)
     with progress.stage("generate", f"C of {operations} operations"):
         manifest, files = render_sources(desc, kernels, precision, formulation, load_options,

@@ -664,16 +664,23 @@ class RecursiveFormulation:
     coulomb: np.ndarray
     name: str = "recursive"
     _base: list[BaseParameters] = field(default_factory=list, repr=False, compare=False)
+    #: Routes accurate row by row rather than the cheapest, where a solve with M would
+    #: amplify their roundoff (float builds; see :meth:`mass_matrix` and
+    #: ``ctcgen.functions``' derivatives).
+    accurate: bool = False
 
     @classmethod
-    def of(cls, desc: RobotDescription, runtime: bool = False) -> RecursiveFormulation:
+    def of(cls, desc: RobotDescription, runtime: bool = False,
+           accurate: bool = False) -> RecursiveFormulation:
         """The formulation of ``desc``: :meth:`Model.of` and the actuated joints' data.
         ``runtime``: the expressions read pi from an SX input ``p`` (:attr:`params`)
-        instead of holding the description's numbers (``--params runtime``)."""
+        instead of holding the description's numbers (``--params runtime``).
+        ``accurate``: see :attr:`accurate`."""
         joints = desc.actuated
         params = ca.SX.sym("p", 13 * desc.nq) if runtime else None
         return cls(Model.of(desc, params), np.array([j.armature for j in joints]),
-                   np.array([j.viscous for j in joints]), np.array([j.coulomb for j in joints]))
+                   np.array([j.viscous for j in joints]), np.array([j.coulomb for j in joints]),
+                   accurate=accurate)
 
     @property
     def params(self) -> ca.SX | None:
@@ -689,13 +696,24 @@ class RecursiveFormulation:
         return ca.vertcat(*[p[10 * n + 3 * j + k] for j in range(n)])
 
     def mass_matrix(self, q: ca.SX) -> ca.SX:
-        """M = CRBA + diag(armature), (nq, nq)."""
-        return crba(self.model, q) + ca.diag(self._joint_parameter(2))
+        """M = CRBA + diag(armature), (nq, nq). :attr:`accurate`: M = d rnea(q, 0,
+        qdd) / d qdd + diag(armature) instead (algorithmic differentiation of the
+        Newton-Euler recursion, about twice the operations): each row to a few units of
+        roundoff of its own size, where the CRBA's composite inertias lose the rows of a
+        small inertia to the roundoff of the large ones (in float on the Kinova arm, 100 u
+        of M[0, 0] at a folded pose; M^-1 then 30 times less accurate;
+        bench/float_accuracy.py)."""
+        if not self.accurate:
+            return crba(self.model, q) + ca.diag(self._joint_parameter(2))
+        qdd = ca.SX.sym("qdd", self.model.nq)
+        return (ca.jacobian(rnea(self.model, q, None, qdd, gravity=False), qdd)
+                + ca.diag(self._joint_parameter(2)))
 
     def coriolis_matrix(self, q: ca.SX, qd: ca.SX) -> Route:
         """C by the cheapest route of :func:`coriolis_routes` (:func:`cheapest_coriolis`
-        on this formulation's M), (nq, nq)."""
-        return cheapest_coriolis(self.model, q, qd, self.mass_matrix(q))
+        on the CRBA's M plus armature: the AD routes differentiate it), (nq, nq)."""
+        return cheapest_coriolis(self.model, q, qd,
+                                 crba(self.model, q) + ca.diag(self._joint_parameter(2)))
 
     def gravity_vector(self, q: ca.SX) -> ca.SX:
         """G = rnea(q, 0, 0), (nq, 1)."""

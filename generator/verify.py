@@ -25,6 +25,25 @@ instead of dividing roundoff by zero. Where a function vanishes identically (C o
 one-joint robot) even that scale is roundoff: differences below 64 eps times the
 physical scale (see :func:`roundoff`) then count as zero, and the report says
 "below roundoff" rather than print a 0 that would read as exact agreement.
+
+Tolerance: TOLERANCE of the build's precision (1e-10 in double, 1e-4 in float), at every
+state; except for the functions that solve with M(q) (``forward_dynamics``,
+``forward_dynamics_derivatives``: ``solves_m`` in the kernel table), whose roundoff is
+that of their inputs (M, h, du/dq, du/dqd: a few units u of roundoff, normwise) times
+the condition number of M. At each state they are held to
+
+    min(TOLERANCE_CAP, max(TOLERANCE, nq u cond(M(q))))
+
+with u the unit roundoff (2^-53 in double, 2^-24 in float) and cond(M) = lambda_max /
+lambda_min of the reference's M at that state: the first-order perturbation bound of a
+solve, ||dx|| / ||x|| <= cond(M) (||dM|| / ||M|| + ||db|| / ||b||), with nq u for the
+inputs' errors (the bound of an nq-term sum). It exceeds TOLERANCE only where M is badly
+conditioned (in float, cond(M) above 1e-4 / (nq u), 280 for 6 joints; in double above
+9e5 / nq); the cap (1e-2 in float, 1e-8 in double) keeps it a test: a wrong result is
+off by O(1). On the Kinova arm (cond(M) up to 2.1e4 at 1008 states) the float kernel's
+error is at most 0.16 u cond(M), and its own float inputs solved exactly in double give
+about the same: the loss is the inputs' roundoff amplified by cond(M), not the solve
+(docs/firmware.md, ``bench/float_accuracy.py``).
 """
 from __future__ import annotations
 
@@ -43,6 +62,11 @@ from .reference import NumericReference, forward_dynamics_derivatives
 from .robot import RobotDescription
 
 TOLERANCE = {"double": 1e-10, "float": 1e-4}
+#: Unit roundoff of each precision (half the machine epsilon).
+UNIT_ROUNDOFF = {"double": 2.0 ** -53, "float": 2.0 ** -24}
+#: The largest tolerance of a function that solves with M, however badly conditioned M
+#: is: beyond it the comparison would no longer tell a right result from a wrong one.
+TOLERANCE_CAP = {"double": 1e-8, "float": 1e-2}
 #: ``auto`` derives the SymPy reference up to this many joints ...
 SYMPY_MAX_NQ = 4
 #: ... and its C symbolically (Christoffel symbols in SymPy) up to this many.
@@ -206,31 +230,64 @@ def relative_error(got: np.ndarray, want: np.ndarray, atol: float = 0.0) -> floa
     return _relative(got, want, atol)
 
 
-def _compare(got: Any, want: Any, atol: float, tolerance: float) -> tuple[float, bool]:
-    """:func:`_compare_one`, of one output or the worst of several (each output compared
+def condition_numbers(M: np.ndarray) -> np.ndarray:
+    """cond_2(M) = lambda_max / lambda_min of each symmetric positive definite M
+    (N, nq, nq), shape (N,); inf where M is not positive definite."""
+    ev = np.linalg.eigvalsh(np.asarray(M, dtype=float))
+    return np.where(ev[:, 0] > 0, ev[:, -1] / np.where(ev[:, 0] > 0, ev[:, 0], 1.0), np.inf)
+
+
+def tolerance_per_state(cond: np.ndarray, nq: int, precision: str) -> np.ndarray:
+    """The tolerance of a function that solves with M at states where M has condition
+    number ``cond`` (N,): min(TOLERANCE_CAP, max(TOLERANCE, nq u cond)), see the module
+    docstring."""
+    u = UNIT_ROUNDOFF[precision]
+    return np.minimum(TOLERANCE_CAP[precision],
+                      np.maximum(TOLERANCE[precision], nq * u * np.asarray(cond, dtype=float)))
+
+
+def _compare(got: Any, want: Any, atol: float, tolerance: float | np.ndarray
+             ) -> tuple[float, bool]:
+    """(error, below roundoff) of :func:`_check`."""
+    err, flag, _ = _check(got, want, atol, tolerance)
+    return err, flag
+
+
+def _check(got: Any, want: Any, atol: float, tolerance: float | np.ndarray
+           ) -> tuple[float, bool, float]:
+    """:func:`_check_one`, of one output or the worst of several (each output compared
     at its own scale)."""
     if not isinstance(got, tuple):
-        return _compare_one(got, want, atol, tolerance)
-    results = [_compare_one(g, w, atol, tolerance) for g, w in zip(got, want, strict=True)]
-    return max(e for e, _ in results), all(flag for _, flag in results)
+        return _check_one(got, want, atol, tolerance)
+    results = [_check_one(g, w, atol, tolerance) for g, w in zip(got, want, strict=True)]
+    return (max(e for e, _, _ in results), all(flag for _, flag, _ in results),
+            max(m for _, _, m in results))
 
 
-def _compare_one(got: np.ndarray, want: np.ndarray, atol: float,
-                 tolerance: float) -> tuple[float, bool]:
-    """(error, below roundoff) for the report. The error is the plain relative error
-    (no ``atol``) when that is within ``tolerance``: a meaningful number. Otherwise it is
+def _check_one(got: np.ndarray, want: np.ndarray, atol: float,
+               tolerance: float | np.ndarray) -> tuple[float, bool, float]:
+    """(error, below roundoff, margin) for the report; ``tolerance`` is one number or
+    one per state, and the margin is the largest error / tolerance over the states (the
+    output passes when it is at most 1). The error is the plain relative error (no
+    ``atol``) when that is within ``tolerance``: a meaningful number. Otherwise it is
     the error with differences up to ``atol`` counted as zero, as in
     :func:`relative_error`; when that leaves nothing (every difference is within
     roundoff, on an output that vanishes identically) the flag is True and the report
     prints "below roundoff" instead of a misleading 0."""
-    plain = _relative(got, want, 0.0)
-    if plain <= tolerance:
-        return plain, False
-    err = _relative(got, want, atol)
-    return err, err == 0.0
+    plain = _relative_states(got, want, 0.0)
+    if np.all(plain <= tolerance):
+        return float(np.max(plain)), False, float(np.max(plain / tolerance))
+    err = _relative_states(got, want, atol)
+    worst = float(np.max(err))
+    return worst, worst == 0.0, float(np.max(err / tolerance))
 
 
 def _relative(got: np.ndarray, want: np.ndarray, atol: float) -> float:
+    return float(np.max(_relative_states(got, want, atol)))
+
+
+def _relative_states(got: np.ndarray, want: np.ndarray, atol: float) -> np.ndarray:
+    """The relative error of each state (N,); inf where it is not finite."""
     n = want.shape[0]
     g, w = got.reshape(n, -1).astype(float), want.reshape(n, -1)
     scale = np.max(np.abs(w), axis=1)
@@ -238,7 +295,7 @@ def _relative(got: np.ndarray, want: np.ndarray, atol: float) -> float:
     diff = np.max(np.abs(g - w), axis=1)
     diff = np.where(diff <= atol, 0.0, diff)
     err = diff / np.maximum(scale, floor)
-    return float(np.max(err)) if np.all(np.isfinite(err)) else float("inf")
+    return np.where(np.isfinite(err), err, np.inf)
 
 
 def roundoff(reference: Reference | NumericReference, q: np.ndarray, qd: np.ndarray,
@@ -341,10 +398,28 @@ class VerifyReport:
     below_roundoff: dict[str, frozenset[str]] = field(default_factory=dict)
     references: tuple[ReferenceUsed, ...] = ()
     seconds: float = 0.0  # comparison time (evaluating kernels and references)
+    #: per function, the largest error / tolerance over the states (at most 1: ok); a
+    #: function missing here is held to ``tolerance`` at every state
+    margins: dict[str, float] = field(default_factory=dict)
+    #: the functions held to a tolerance per state (they solve with M; see
+    #: tolerance_per_state), with the largest such tolerance of the sample
+    scaled: dict[str, float] = field(default_factory=dict)
+    #: what set those tolerances: the largest cond(M) of the sample, nq, the unit
+    #: roundoff, the cap, and the number of states where the cap applied
+    cond: float = 1.0
+    nq: int = 0
+    unit_roundoff: float = 0.0
+    cap: float = 0.0
+    capped: int = 0
+
+    def passed(self, name: str) -> bool:
+        if name in self.margins:
+            return self.margins[name] <= 1.0
+        return self.errors[name] <= self.tolerance
 
     @property
     def ok(self) -> bool:
-        return all(e <= self.tolerance for e in self.errors.values())
+        return all(self.passed(name) for name in self.errors)
 
     def lines(self) -> list[str]:
         out = [r.line() for r in self.references]
@@ -352,7 +427,7 @@ class VerifyReport:
         table = self.by_reference or {"reference": self.errors}
         out.append(f"{'function':<30}" + "".join(f" {'vs ' + lb:>15}" for lb in labels)
                    + f"   (max rel. error; tolerance {self.tolerance:.0e}, {self.states} states)")
-        for name, worst in self.errors.items():
+        for name in self.errors:
             cells = []
             for lb in labels:
                 e = table[lb].get(name)
@@ -362,8 +437,17 @@ class VerifyReport:
                     cells.append(f" {'below roundoff':>15}")
                 else:
                     cells.append(f" {e:>15.3e}")
-            out.append(f"{name:<30}" + "".join(cells)
-                       + f"   {'ok' if worst <= self.tolerance else 'FAIL'}")
+            mark = "*" if name in self.scaled else ""
+            out.append(f"{name + mark:<30}" + "".join(cells)
+                       + f"   {'ok' if self.passed(name) else 'FAIL'}")
+        if self.scaled:
+            worst = max(self.margins.get(name, 0.0) for name in self.scaled)
+            capped = (f"; the cap applied at {self.capped} state(s)" if self.capped else "")
+            out.append(f"* solves with M(q): held at each state to max({self.tolerance:.0e}, "
+                       f"nq u cond(M)), at most {self.cap:.0e} (nq {self.nq}, u "
+                       f"{self.unit_roundoff:.2e}); cond(M) up to {self.cond:.2e} here, so "
+                       f"up to {max(self.scaled.values()):.2e}{capped}; worst error / "
+                       f"tolerance {worst:.2f}")
         return out
 
 
@@ -482,6 +566,11 @@ def verify(kernel: Any, model: Dynamics | RobotDescription, n: int = 1000, seed:
     precision = kernel.manifest["real"]
     t0 = time.perf_counter()
     checked = [fn for fn in TABLE if fn.verify is not None]
+    numeric = next(ref for ref, r in refs if r.label == "numeric")
+    cond = condition_numbers(numeric.mass_matrix(q))
+    per_state = tolerance_per_state(cond, desc.nq, precision)
+    tolerance = {fn.name: per_state if fn.solves_m and fn.verify == "states"
+                 else TOLERANCE[precision] for fn in checked}
     with progress.stage("compare", f"{q.shape[0]} states, {len(checked)} functions, "
                                    f"{len(refs)} reference(s)"):
         g = kernel.gains_from_settling_time(t_s)
@@ -492,18 +581,25 @@ def verify(kernel: Any, model: Dynamics | RobotDescription, n: int = 1000, seed:
         got = {fn.name: _kernel_value(kernel, fn, inputs) for fn in checked}
         by_reference: dict[str, dict[str, float]] = {}
         below: dict[str, frozenset[str]] = {}
+        margins: dict[str, float] = {}
         for ref, r in refs:
             atol = roundoff(ref, q, qd, np.concatenate([qdd, s["qdd_ref"]]))
             errs, flags = {}, set()
             for fn in checked:
                 if fn.reference is None and not hasattr(ref, fn.name):
                     continue  # e.g. the SymPy reference has no regressor
-                errs[fn.name], flag = _compare(got[fn.name], _reference_value(ref, fn, inputs),
-                                               atol.get(fn.name, 0.0), TOLERANCE[precision])
+                errs[fn.name], flag, margin = _check(
+                    got[fn.name], _reference_value(ref, fn, inputs), atol.get(fn.name, 0.0),
+                    tolerance[fn.name])
+                margins[fn.name] = max(margins.get(fn.name, 0.0), margin)
                 if flag:
                     flags.add(fn.name)
             by_reference[r.label], below[r.label] = errs, frozenset(flags)
     worst = {name: max(errs[name] for errs in by_reference.values() if name in errs)
              for name in FUNCTIONS}
+    scaled = {fn.name: float(np.max(per_state)) for fn in checked
+              if fn.solves_m and fn.verify == "states"}
     return VerifyReport(worst, TOLERANCE[precision], q.shape[0], by_reference, below, used,
-                        time.perf_counter() - t0)
+                        time.perf_counter() - t0, margins, scaled, float(np.max(cond)),
+                        desc.nq, UNIT_ROUNDOFF[precision], TOLERANCE_CAP[precision],
+                        int(np.sum(per_state >= TOLERANCE_CAP[precision])))

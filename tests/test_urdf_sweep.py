@@ -7,6 +7,7 @@ from __future__ import annotations
 import importlib.metadata
 import importlib.util
 import os
+import re
 import sys
 
 import pytest
@@ -99,3 +100,29 @@ def test_refusals_for_other_reasons_are_flagged() -> None:
                         "mass matrix is singular") == "massless leaf: M singular"
     assert sweep.reason("x.urdf:1:3: joints: mass matrix is not positive definite at q = [0.0]: "
                         "joint(s) (a combination of joints) move no inertia") == "M singular"
+
+
+# float builds verified (issue 23): the Kinova (cond(M) up to 2e4, whose
+# forward_dynamics_derivatives failed the constant 1e-4), another arm and a hand. The whole
+# sweep in float: python bench/urdf_sweep.py --precision float
+FLOAT_BUILDS = ["kinova_description/robots/kinova.urdf", "z1_description/urdf/z1.urdf",
+                "allegro_hand_description/urdf/allegro_left_hand.urdf"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("rel", FLOAT_BUILDS)
+def test_float_build_verifies(rel: str, tmp_path, monkeypatch) -> None:
+    from ctcgen.description import load_description
+
+    path = _path(rel)
+    name = load_description(path).name.upper()
+    # -O0 and one copy of the code: the same IEEE results as -O2, a faster build
+    monkeypatch.setenv("CTCGEN_CFLAGS", f"-O0 -std=c99 -D{name}_NO_TARGET_CLONES")
+    r = sweep.sweep_one(path, out=tmp_path / "out", precision="float", states=100)
+    assert r.outcome == "verifies", r
+    assert 0 < r.error <= 1, r  # the largest error / tolerance over the functions
+    assert "FAIL" not in r.detail and "cond(M)" in r.detail, r
+    # within the constant 1e-4 that the Kinova's forward_dynamics_derivatives missed
+    # (1.4e-4) before the float kernels took the routes accurate row by row (1.4e-5)
+    fdd = float(re.search(r"FDD ([-+.e\d]+),", r.detail).group(1))
+    assert fdd < 1e-4, r

@@ -18,12 +18,18 @@ from ctcgen.pipeline import build_description
 from ctcgen.reference import NumericReference, rnea
 from ctcgen.verify import (
     SYMPY_MAX_NQ,
+    TOLERANCE,
+    TOLERANCE_CAP,
+    UNIT_ROUNDOFF,
     Reference,
     ReferenceUsed,
     VerifyReport,
+    _check,
     _compare,
+    condition_numbers,
     relative_error,
     sample_states,
+    tolerance_per_state,
     verify,
 )
 
@@ -145,6 +151,84 @@ def test_below_roundoff_instead_of_a_misleading_zero() -> None:
     text = "\n".join(report.lines())
     assert "coriolis_matrix" in text and "below roundoff" in text
     assert "0.000e+00" not in text and "2.000e-16" in text
+
+
+def test_tolerance_of_a_solve_with_m_grows_with_its_condition_number() -> None:
+    """max(TOLERANCE, nq u cond(M)), capped: the constant where M is well conditioned,
+    then proportional to cond(M), then the cap (a wrong result still fails)."""
+    M = np.array([np.diag([1.0, 1.0]), np.diag([2.0, 1e-3]), np.diag([1.0, 1e-9]),
+                  [[1.0, 2.0], [2.0, 1.0]]])  # the last one indefinite
+    cond = condition_numbers(M)
+    assert cond[:3] == pytest.approx([1.0, 2e3, 1e9], rel=1e-12) and cond[3] == np.inf
+    for precision in ("float", "double"):
+        tol = tolerance_per_state(cond, 6, precision)
+        u = UNIT_ROUNDOFF[precision]
+        assert tol[0] == TOLERANCE[precision]
+        assert tol[1] == max(TOLERANCE[precision], 6 * u * 2e3)
+        assert tol[2] == min(TOLERANCE_CAP[precision], 6 * u * 1e9)
+        assert tol[3] == TOLERANCE_CAP[precision]
+    assert tolerance_per_state(cond, 6, "float")[1] == pytest.approx(6 * 2.0 ** -24 * 2e3)
+    assert tolerance_per_state(np.array([1e6]), 6, "double")[0] == pytest.approx(
+        6 * 2.0 ** -53 * 1e6)  # 6.7e-10: between the double tolerance and its cap
+
+
+def test_per_state_tolerance_passes_only_where_the_state_allows_it() -> None:
+    want = np.ones((3, 2))
+    got = want.copy()
+    got[0] += 1e-3  # 1e-3 at state 0, held to 1e-2 there: passes
+    tol = np.array([1e-2, 1e-4, 1e-4])
+    err, flag, margin = _check(got, want, 0.0, tol)
+    assert err == pytest.approx(1e-3) and not flag and margin == pytest.approx(0.1)
+    # the same error at a well-conditioned state fails
+    err, flag, margin = _check(got[::-1], want, 0.0, tol)
+    assert err == pytest.approx(1e-3) and margin == pytest.approx(10.0)
+    # several outputs: the worst margin
+    _, _, margin = _check((got, got[::-1]), (want, want), 0.0, tol)
+    assert margin == pytest.approx(10.0)
+    scaled = {"forward_dynamics": 1e-2}
+    args = ({"forward_dynamics": 1e-3, "mass_matrix": 1e-6}, 1e-4, 3,
+            {"numeric": {"forward_dynamics": 1e-3, "mass_matrix": 1e-6}}, {}, (), 0.0)
+    fine = VerifyReport(*args, {"forward_dynamics": 0.1, "mass_matrix": 0.01}, scaled,
+                        cond=2.8e4, nq=6, unit_roundoff=2.0 ** -24, cap=1e-2, capped=1)
+    assert fine.ok
+    text = "\n".join(fine.lines())
+    assert "forward_dynamics*" in text and "cond(M) up to 2.80e+04" in text
+    assert "max(1e-04, nq u cond(M)), at most 1e-02 (nq 6, u 5.96e-08)" in text
+    assert "the cap applied at 1 state(s)" in text
+    bad = dataclasses.replace(fine, margins={"forward_dynamics": 10.0, "mass_matrix": 0.01})
+    assert not bad.ok
+    assert next(line for line in bad.lines() if line.startswith("forward_dynamics*")
+                ).endswith("FAIL")
+
+
+def test_float_kernels_take_the_routes_accurate_row_by_row() -> None:
+    """In float, M (for the solves) by AD of the Newton-Euler recursion in qdd and
+    du/dqd by AD (bench/float_accuracy.py: each row accurate to its own scale); the same
+    quantities as the double build's CRBA and 2 C routes, to roundoff."""
+    from ctcgen.kernels import recursive_kernels
+
+    desc = parse_description(chain_yaml(5, seed=2), "chain.yaml")
+    names = frozenset({"mass_matrix", "mass_and_bias", "inverse_dynamics_derivatives"})
+    double = recursive_kernels(desc, names=names)
+    single = recursive_kernels(desc, names=names, accurate=True)
+    # double: the cheaper of the two routes; float: AD, the only candidate
+    assert set(double.operations["inverse_dynamics_derivatives"]) >= {
+        "recursive (AD)", "recursive (AD, du/dqd = 2 C)"}
+    assert "recursive (AD, du/dqd = 2 C)" not in single.operations[
+        "inverse_dynamics_derivatives"]
+    assert single.chosen["inverse_dynamics_derivatives"] == "recursive (AD)"
+    s = sample_states(desc, 20, seed=1)
+    for i in range(0, 24, 5):
+        q, qd, qdd = s["q"][i], s["qd"][i], s["qdd"][i]
+        for name, args in (("mass_matrix", (q,)), ("mass_and_bias", (q, qd)),
+                           ("inverse_dynamics_derivatives", (q, qd, qdd))):
+            got, want = single.evaluate(name, *args), double.evaluate(name, *args)
+            if not isinstance(got, (list, tuple)):
+                got, want = [got], [want]
+            for a, b in zip(got, want, strict=True):
+                assert relative_error(np.array(a)[None], np.array(b)[None]) <= 1e-12, name
+    # more operations: the price of the accuracy, in float builds only
+    assert single.op_count("mass_matrix") > double.op_count("mass_matrix")
 
 
 def test_one_joint_with_vanishing_coriolis_says_below_roundoff(tmp_path: Path,
