@@ -9,6 +9,7 @@ import importlib.util
 import os
 import re
 import sys
+import warnings
 
 import pytest
 
@@ -115,7 +116,9 @@ def test_float_build_verifies(rel: str, tmp_path, monkeypatch) -> None:
     from ctcgen.description import load_description
 
     path = _path(rel)
-    name = load_description(path).name.upper()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the triangle-inequality warnings (the sweep's too)
+        name = load_description(path).name.upper()
     # -O0 and one copy of the code: the same IEEE results as -O2, a faster build
     monkeypatch.setenv("CTCGEN_CFLAGS", f"-O0 -std=c99 -D{name}_NO_TARGET_CLONES")
     r = sweep.sweep_one(path, out=tmp_path / "out", precision="float", states=100)
