@@ -89,6 +89,27 @@ def auxiliary_input(kp: Vector, kv: Vector, q: Vector, qd: Vector, q_ref: Vector
 # --------------------------------------------------------------------------- the robust law
 
 
+#: The significant digits of a sampled bound that a build writes (:func:`round_up`).
+BOUND_DIGITS = 6
+
+
+def round_up(x: float, digits: int = BOUND_DIGITS) -> float:
+    """``x`` >= 0 rounded up to ``digits`` significant digits after a widening by 1e-9
+    of itself: the canonical value of a sampled bound that a build writes (the robust
+    law's alpha and phi, :func:`ctcgen.emit.robust_constants`), the same bits on every
+    host. Unrounded they are not: they are maxima of LAPACK inverses and norms (numpy's
+    OpenBLAS picks its kernels by CPU at run time) and of numpy's cos and sin (SIMD code
+    chosen by CPU), which differ in the last digits. Rounded, two hosts agree unless
+    their values straddle a rounding point, which a relative difference of 1e-15 does
+    with a chance of about 1e-9; the widening moves round values such as 0.25 (which two
+    hosts would put on both sides of the point) away from it. Rounding up keeps a bound
+    a bound."""
+    if not (np.isfinite(x) and x > 0):
+        return float(x)
+    widened = decimal.Decimal(float(x)) * (1 + decimal.Decimal("1e-9"))
+    return float(decimal.Context(prec=digits, rounding=decimal.ROUND_CEILING).plus(widened))
+
+
 @dataclass(frozen=True)
 class Robust:
     """The constants of the robust computed-torque law; the Python side of

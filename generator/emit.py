@@ -26,7 +26,7 @@ import numpy as np
 
 from . import __version__
 from .casadi_c import MATH_FUNCTIONS, casadi_source
-from .control import settling_constant
+from .control import round_up, settling_constant
 from .errors import CodegenError
 from .formulation import trig_input
 from .functions import INTEGRATORS, LAWS, RETURN_CODES, SIZES, TABLE
@@ -304,6 +304,8 @@ def robust_constants(desc: RobotDescription, kernels: KernelSet, real: str) -> d
 
     pi = kernels.parameters.values if kernels.runtime and kernels.parameters else None
     bounds = robust.kernel_bounds(desc, kernels.functions["regressor"], pi)
+    if bounds is not None:  # the same bits on every host (see control.round_up)
+        bounds = robust.Bounds(*(round_up(x) for x in bounds.as_tuple()))
     r = robust.design(desc, bounds)
     values = {f: getattr(r, f) for f in r.FIELDS}
     u = desc.uncertainty
@@ -402,6 +404,8 @@ def _adaptive(desc: RobotDescription, kernels: KernelSet, real: str) -> dict[str
     M = np.array([np.array(kernels.evaluate("mass_matrix", *x)) for x in zip(q)])
     Yb = np.array([np.array(kernels.evaluate("base_regressor_sl", *x)).T
                    for x in zip(q, qd, qd, qdd)])
+    # the same bits on every host: M and Y_b from the kernels (CasADi's scalar code,
+    # libm's cos and sin), then elementwise products, einsum without BLAS and means
     s = scaling(pars.base, M, Yb)
     a = settings(s, desc.controller.settling_time, desc.controller.threshold)
 
@@ -418,7 +422,12 @@ FIRMWARE_RATE_HZ = 1000.0
 
 
 def _control_rate(desc: RobotDescription, kernels: KernelSet) -> dict[str, Any]:
-    """The per-joint sampled-loop report at the firmware rate (see ctcgen.rates)."""
+    """The per-joint sampled-loop report at the firmware rate (see ctcgen.rates).
+
+    Its figures come from LAPACK (M^-1, eigenvalues), which differ from CPU to CPU in
+    the last digits; the report holds them as text to 3 or 4 significant digits (a
+    canonical rounding: two hosts write other text only where a figure lies within
+    1e-15 of a rounding point, a chance of about 1e-12), never as full doubles."""
     from .rates import damping, kernelset_mass_matrix, rate_report
 
     report = rate_report(damping(desc, kernelset_mass_matrix(kernels)),

@@ -10,6 +10,7 @@ the :class:`~ctcgen.dynamics.Dynamics` it is given).
 """
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -59,8 +60,11 @@ class KernelSet:
                 raise ValueError(f"{name}: a run-time parameter set without pi's values")
             args = (self.parameters.values, *args)  # p left out: the description's pi
         if trig_input(f) is not None:
+            # libm's cos and sin (math, as CasADi's own evaluation and the C kernels call
+            # them), not numpy's, whose SIMD code is chosen by CPU: the numbers a build
+            # writes from its kernels (ctcgen.emit) are then the same on every host
             q = np.asarray(args[f.index_in("q")], dtype=float).ravel()
-            args = (*args, np.concatenate([np.cos(q), np.sin(q)]))
+            args = (*args, np.array([math.cos(x) for x in q] + [math.sin(x) for x in q]))
         return f(*args)
 
 

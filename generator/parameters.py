@@ -77,12 +77,18 @@ class BaseParameters:
         return tuple(n for n, u in zip(self.names, used, strict=True) if not u)
 
     def to_base(self, pi: np.ndarray) -> np.ndarray:
-        """pi_b = matrix @ pi; ``pi`` of shape (np,) or (N, np)."""
+        """pi_b = matrix @ pi; ``pi`` of shape (np,) or (N, np). Summed term by term in
+        the order of pi (a row of ``matrix`` has a few non-zeros), not by BLAS, so that
+        the base parameters a build writes are the same bits on every CPU."""
         pi = np.asarray(pi, dtype=float)
         if pi.shape[-1] != self.n_params:
             raise ValueError(f"to_base: pi must have {self.n_params} entries (NP), got shape "
                              f"{pi.shape}")
-        return pi @ self.matrix.T
+        out = np.zeros((*pi.shape[:-1], self.nb))
+        for b, row in enumerate(self.matrix):
+            for k in np.flatnonzero(row):
+                out[..., b] += row[k] * pi[..., k]
+        return out
 
     def lines(self, digits: int = 6, values: np.ndarray | None = None) -> list[str]:
         """One line per base parameter, ``b3 = I_zz_link2 + 0.42 m_link3 + ...``
@@ -103,45 +109,85 @@ class BaseParameters:
         return out
 
 
+def _dots(rows: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``rows @ v`` for ``rows`` (k, n) C-contiguous and ``v`` (n,), without BLAS: an
+    elementwise product, then numpy's pairwise sum along each row (the same operations
+    in the same order on every CPU; see :func:`base_map`)."""
+    return np.add.reduce(rows * v, axis=1)
+
+
+def _combine(rows: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """``rows.T @ h`` for ``rows`` (k, n) and ``h`` (k,), without BLAS: an elementwise
+    product, then a sum down the columns, row after row."""
+    return np.add.reduce(rows * h[:, None], axis=0)
+
+
 def base_map(Y: np.ndarray, names: tuple[str, ...], *, states: int, seed: int,
              tolerance: float = TOLERANCE) -> BaseParameters:
     """The :class:`BaseParameters` of the stacked regressor ``Y`` (rows: states x
     joints, columns: pi). Raises ValueError when the rank is not clear (the SVD of the
     column-scaled Y disagrees with the count), which a different tolerance or more
-    states would settle."""
+    states would settle.
+
+    Every number of the result is the same bits on every host, whatever BLAS/LAPACK
+    kernel numpy's OpenBLAS picks for the CPU at run time (those kernels block, vectorise
+    and fuse multiply-adds differently per CPU, so ``@``, ``norm`` and ``lstsq`` differ in
+    the last digits from one CPU to another): the Gram-Schmidt (classical, applied twice)
+    and the back substitution for K use only elementwise products, ``np.add.reduce`` and
+    ``sqrt``, whose order of operations numpy fixes. Only the SVD cross-check of the
+    rank calls LAPACK; it decides nothing but whether to raise."""
     Y = np.asarray(Y, dtype=float)
     if Y.ndim != 2 or Y.shape[1] != len(names):
         raise ValueError(f"base_map: Y must have {len(names)} columns, got shape {Y.shape}")
-    norms = np.linalg.norm(Y, axis=0)
+    rows, npar = Y.shape
+    norms = np.sqrt(np.add.reduce(Y * Y, axis=0))
     live = norms > tolerance * max(float(np.max(norms, initial=0.0)), np.finfo(float).tiny)
-    basis = np.zeros((Y.shape[0], 0))
+    columns = np.ascontiguousarray(Y.T)  # column k of Y as a contiguous row
+    basis = np.zeros((npar, rows))  # the orthonormal basis, one row per kept column
+    R = np.zeros((npar, npar))  # column k: the scaled column k on the basis before it
     kept: list[int] = []
-    residual = np.zeros(Y.shape[1])
+    residual = np.zeros(npar)
     for k in np.flatnonzero(live):
-        c = Y[:, k] / norms[k]
-        r = c - basis @ (basis.T @ c)
-        r = r - basis @ (basis.T @ r)  # twice is enough (Kahan, Parlett)
-        residual[k] = float(np.linalg.norm(r))
+        Q = basis[:len(kept)]
+        c = columns[k] / norms[k]
+        h = _dots(Q, c)
+        r = c - _combine(Q, h)
+        h2 = _dots(Q, r)  # twice is enough (Kahan, Parlett)
+        r = r - _combine(Q, h2)
+        R[:len(kept), k] = h + h2
+        residual[k] = float(np.sqrt(np.add.reduce(r * r)))
         if residual[k] > tolerance:
+            R[len(kept), k] = residual[k]
+            basis[len(kept)] = r / residual[k]
             kept.append(int(k))
-            basis = np.column_stack([basis, r / residual[k]])
     scaled = Y[:, live] / norms[live]
-    rank = int(np.linalg.matrix_rank(scaled, tol=tolerance * np.sqrt(Y.shape[0])))
+    rank = int(np.linalg.matrix_rank(scaled, tol=tolerance * np.sqrt(rows)))
     if rank != len(kept):
         raise ValueError(f"base parameters: {len(kept)} independent columns in pi's order "
                          f"but rank {rank} by SVD: the regressor is ill-conditioned at "
                          f"tolerance {tolerance:g}")
-    dropped = [k for k in range(Y.shape[1]) if k not in kept]
-    Y1 = Y[:, kept]
-    K = np.linalg.lstsq(Y1, Y[:, dropped], rcond=None)[0] if dropped else np.zeros((len(kept), 0))
+    dropped = [k for k in range(npar) if k not in kept]
+    K = _back_substitute(R[:len(kept)][:, kept], R[:len(kept)][:, dropped])
+    # scaled columns c = Y / norm: Y_dropped = Y_1 K with K[b] = c-coefficient * n_d / n_b
+    if dropped:
+        K = K * norms[dropped][None, :] / norms[kept][:, None]
     K[np.abs(K) < COEFFICIENT_TOLERANCE] = 0.0
-    matrix = np.zeros((len(kept), Y.shape[1]))
+    matrix = np.zeros((len(kept), npar))
     matrix[np.arange(len(kept)), kept] = 1.0
     matrix[:, dropped] = K
     gone = [residual[k] for k in np.flatnonzero(live) if k not in kept]
     gap = min(residual[kept], default=1.0) / max(max(gone, default=0.0), np.finfo(float).tiny)
     return BaseParameters(tuple(names), tuple(kept), matrix, states, seed, tolerance,
                           float(gap))
+
+
+def _back_substitute(R: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """X with ``R X = B``, ``R`` (n, n) upper triangular, ``B`` (n, m): row by row from
+    the last, each with elementwise products and ``np.add.reduce`` (no BLAS)."""
+    X = np.zeros(B.shape)
+    for i in range(R.shape[0] - 1, -1, -1):
+        X[i] = (B[i] - np.add.reduce(R[i, i + 1:, None] * X[i + 1:], axis=0)) / R[i, i]
+    return X
 
 
 def parameter_names(links: list[str], joints: list[str], body: tuple[str, ...],

@@ -37,7 +37,7 @@ import numpy as np
 from .formulation import Route, cheapest, count_operations
 from .parameters import SEED, STATES, BaseParameters, base_map, parameter_names, sample_states
 from .robot import WORLD, Joint, RobotDescription
-from .spatial import SNAP, rpy_matrix
+from .spatial import SNAP, dot, matmul, rpy_matrix
 
 
 @dataclass(frozen=True)
@@ -84,7 +84,7 @@ def merged_bodies(desc: RobotDescription) -> list[Body]:
     for j in desc.joints:  # tree order
         R_p, p_p = pose[j.parent]
         E = _snap(rpy_matrix(j.rpy))
-        R_o, p_o = _snap(R_p @ E), p_p + R_p @ np.array(j.xyz)
+        R_o, p_o = _snap(matmul(R_p, E)), p_p + matmul(R_p, np.array(j.xyz))
         if j.type == "fixed":
             owner[j.child] = owner[j.parent]
             pose[j.child] = (R_o, p_o)
@@ -101,17 +101,17 @@ def merged_bodies(desc: RobotDescription) -> list[Body]:
         if i < 0 or lk.mass == 0.0:
             continue
         R, p = pose[lk.name]
-        c = p + R @ np.array(lk.com)
-        Ic = R @ lk.inertia_matrix() @ R.T
+        c = p + matmul(R, np.array(lk.com))
+        Ic = matmul(matmul(R, lk.inertia_matrix()), R.T)
         mass[i] += lk.mass
         first[i] += lk.mass * c
-        inertia_o[i] += Ic + lk.mass * (c @ c * np.eye(3) - np.outer(c, c))
+        inertia_o[i] += Ic + lk.mass * (dot(c, c) * np.eye(3) - np.outer(c, c))
     bodies = []
     for i in sorted(joint_of):
         parent, kind, R_o, p_o, axis = joint_of[i]
         m = mass[i]
         com = first[i] / m if m > 0 else np.zeros(3)
-        Ic = inertia_o[i] - m * (com @ com * np.eye(3) - np.outer(com, com))
+        Ic = inertia_o[i] - m * (dot(com, com) * np.eye(3) - np.outer(com, com))
         j = named[i]
         bodies.append(Body(i, parent, kind, R_o, p_o, _snap(axis), m, com,
                            0.5 * (Ic + Ic.T), j.child, j.name, j.lower, j.upper))
@@ -522,7 +522,7 @@ _INERTIA_ENTRIES = ((0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2))
 def dynamic_parameters(b: Body) -> np.ndarray:
     """The body's :data:`BODY_PARAMETERS`, shape (10,)."""
     c = b.com
-    Io = b.inertia + b.mass * (c @ c * np.eye(3) - np.outer(c, c))
+    Io = b.inertia + b.mass * (dot(c, c) * np.eye(3) - np.outer(c, c))
     return np.array([b.mass, *(b.mass * c), *(Io[r, k] for r, k in _INERTIA_ENTRIES)])
 
 
@@ -598,7 +598,7 @@ def body_inertia(model: Model, b: Body) -> SpatialInertia:
             Io[r, c_] = Io[c_, r] = p[4 + k]
         return p[0], p[1:4], Io
     c = b.com
-    return b.mass, _const(b.mass * c), _const(b.inertia + b.mass * (c @ c * np.eye(3)
+    return b.mass, _const(b.mass * c), _const(b.inertia + b.mass * (dot(c, c) * np.eye(3)
                                                                     - np.outer(c, c)))
 
 

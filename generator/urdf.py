@@ -49,7 +49,7 @@ import numpy as np
 from .errors import DescriptionError, Problem
 from .nodes import MAX_FILE_BYTES, FieldReader, Node, read_text
 from .robot import WORLD, RobotDescription
-from .spatial import rpy_matrix
+from .spatial import matmul, rpy_matrix
 from .validation import describe_nodes
 
 MIMIC_MODES = ("reject", "independent")
@@ -302,7 +302,7 @@ def urdf_nodes(text: str, path: str, *, mimic: str = "reject",
                 inertia0[a, b] = inertia0[b, a] = values[k]
             roll, pitch, yaw = rpy
             R = rpy_matrix((float(roll), float(pitch), float(yaw)))
-            inertia = R @ inertia0 @ R.T if any(rpy) else inertia0
+            inertia = matmul(matmul(R, inertia0), R.T) if any(rpy) else inertia0
             ipos = i.pos() if i is not None else inertial.pos()
             d["mass"] = node(_num(mass), mass_el.pos("value"))
             d["com"] = vec(xyz, origin.pos("xyz") if origin is not None else inertial.pos())

@@ -16,7 +16,7 @@ import ctcgen
 from ctcgen.bindings.build import STAMP
 from ctcgen.emit import RESOURCES, render_sources
 
-from helpers import EXAMPLES, ROOT, build_sources
+from helpers import EXAMPLES, KILL_TIMEOUT_S, ROOT, build_sources
 
 
 def _text_files(folder: Path) -> dict[str, str]:
@@ -123,6 +123,96 @@ def test_outputs_do_not_depend_on_the_host(tmp_path: Path, how: str) -> None:
     if how == "clang":
         resources = json.loads((out / "arm3" / RESOURCES).read_text())
         assert resources["compiler"] is None or resources["compiler"].startswith("clang")
+
+
+#: The generation under one OpenBLAS kernel: prints the kernel OpenBLAS runs (its core
+#: name), then writes arm3 with an uncertainty (the robust constants), the hand (a tree)
+#: and, of a URDF arm with frames and inertias rotated (the Kinova, with an uncertainty
+#: overlay), what a build's manifest holds of numbers: pi, the base map and its values,
+#: the adaptive scaling and settings, the control-rate report and the robust constants.
+_UNDER_KERNEL = """
+import ctypes, json, os, sys
+import ctcgen
+from ctcgen import emit
+from ctcgen.kernels import recursive_kernels
+from ctcgen.recursive import merged_bodies
+
+def corename():
+    with open("/proc/self/maps") as maps:
+        paths = {line.split()[-1] for line in maps if "openblas" in line.lower()}
+    for path in sorted(paths):
+        lib = ctypes.CDLL(path)
+        for symbol in ("scipy_openblas_get_corename64_", "scipy_openblas_get_corename",
+                       "openblas_get_corename64_", "openblas_get_corename"):
+            if hasattr(lib, symbol):
+                getattr(lib, symbol).restype = ctypes.c_char_p
+                return getattr(lib, symbol)().decode()
+    return None
+
+import numpy  # loads OpenBLAS
+print(corename())
+arm3, hand, urdf, overlay, out = sys.argv[1:6]
+ctcgen.build(arm3, os.path.join(out, "arm3u"), compile=False)
+ctcgen.build(hand, os.path.join(out, "hand"), compile=False)
+desc = ctcgen.load_description(urdf, overlay=overlay)
+ks = recursive_kernels(desc, names=frozenset({"regressor", "base_regressor_sl", "mass_matrix"}))
+numbers = {"bodies": [[x.tolist() for x in (b.rotation, b.translation, b.com, b.inertia)]
+                      for b in merged_bodies(desc)],
+           "parameters": ks.parameters.manifest(repr),
+           "adaptive": emit._adaptive(desc, ks, "double"),
+           "control_rate": emit._control_rate(desc, ks),
+           "robust": emit.robust_constants(desc, ks, "double")}
+with open(os.path.join(out, "kinova.json"), "w") as f:
+    json.dump(numbers, f, indent=1)
+"""
+
+#: Two OpenBLAS kernels of other generations (AVX2 with FMA, and SSE3), which block and
+#: round their products and sums differently.
+_CORETYPES = ("Haswell", "Prescott")
+
+
+@pytest.mark.slow  # two generations of arm3 and the hand: about 30 s of CPU
+def test_outputs_do_not_depend_on_the_blas_kernel(tmp_path: Path) -> None:
+    """numpy's OpenBLAS picks its kernels by CPU at run time (OPENBLAS_CORETYPE forces
+    one): the generated files, and every number a URDF arm's manifest holds, are the
+    same bytes under two kernels. Before the generator avoided BLAS, the base map, the
+    base parameters' values and the URDF's rotated inertias differed in the last digits."""
+    from test_pinocchio import robots_dir
+
+    urdf = robots_dir() / "kinova_description" / "robots" / "kinova.urdf"
+    arm3 = tmp_path / "arm3u.yaml"
+    arm3.write_text((ROOT / "examples" / "arm3.yaml").read_text()
+                    .replace("name: arm3", "name: arm3u")
+                    + "\nuncertainty:\n  links: {upper_arm: {mass: 0.2}, tool: {mass: 0.2}}\n")
+    overlay = tmp_path / "kinova_overlay.yaml"
+    overlay.write_text("uncertainty:\n  links: {j2s6s200_link_4: {mass: 0.01}}\n")
+    runs = {}
+    for core in _CORETYPES:
+        out = tmp_path / core
+        # both variables set here, whatever the machine's environment holds (some set
+        # OPENBLAS_CORETYPE and OPENBLAS_L2_SIZE for old OpenBLAS builds)
+        env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_L2_SIZE"}
+        env.update(OPENBLAS_CORETYPE=core, OPENBLAS_NUM_THREADS="1", PYTHONHASHSEED="0")
+        runs[core] = (out, subprocess.Popen(
+            [sys.executable, "-c", _UNDER_KERNEL, str(arm3), str(ROOT / "examples" / "hand.yaml"),
+             str(urdf), str(overlay), str(out)], cwd=tmp_path, env=env, text=True,
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE))
+    kernels = {}
+    for core, (_, proc) in runs.items():
+        stdout, stderr = proc.communicate(timeout=KILL_TIMEOUT_S)
+        assert proc.returncode == 0, stderr
+        kernels[core] = stdout.splitlines()[0]
+    if "None" in kernels.values():
+        pytest.skip("numpy does not run OpenBLAS here: no kernel to force")
+    assert kernels["Haswell"] != kernels["Prescott"], kernels  # the kernels really differ
+    a, b = (_text_files(runs[core][0]) | {"kinova.json": (runs[core][0] / "kinova.json")
+                                          .read_text()} for core in _CORETYPES)
+    assert sorted(a) == sorted(b)
+    for fname in _portable(a):
+        assert a[fname] == b[fname], f"{fname} differs between the OpenBLAS kernels {kernels}"
+    robust = json.loads(a["arm3u/manifest.json"])["robust"]
+    assert robust["uncertain"] and robust["alpha"] > 0  # the rounded bounds are exercised
+    assert json.loads(a["kinova.json"])["robust"]["uncertain"]
 
 
 def test_no_absolute_path_pattern_is_missed() -> None:

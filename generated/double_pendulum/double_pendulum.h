@@ -160,8 +160,8 @@ typedef struct {
 /** The description's base parameters pi_b (DOUBLE_PENDULUM_NB), an initializer like
  *  DOUBLE_PENDULUM_DEFAULT_PARAMS. */
 #define DOUBLE_PENDULUM_DEFAULT_BASE_PARAMS { \
-    0.0, -0.6499999999999999, 0.2833333333333332, 0.0, -0.16000000000000003, 0.04266666666666668, \
-    0.05, 0.02, 0.05, 0.02, 0.0 }
+    0.0, -0.65, 0.2833333333333333, 0.0, -0.16000000000000003, 0.04266666666666668, 0.05, 0.02, \
+    0.05, 0.02, 0.0 }
 
 /** A plant for double_pendulum_simulate: forward dynamics with the signature of
  *  double_pendulum_forward_dynamics (e.g. another robot description's kernel). */
