@@ -14,10 +14,25 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ("pendulum", "double_pendulum", "arm3", "hand")
-# Time limit of the hang guards on hostile input: expanded, an alias bomb or a huge
-# power would run for minutes; 30 s leaves room for a loaded CI machine.
-HANG_GUARD_S = 30.0
+# The hang guards bound CPU seconds (cpu_seconds), not wall time: a busy machine
+# stretches the wall time of a test but not the work it does. Expanded, an alias bomb
+# or a huge power would compute for minutes; refused, each takes well under a second.
+CPU_GUARD_S = 30.0
+# A child process that runs past this is killed (subprocess.run(timeout=)): a genuine
+# hang ends the test, and minutes leave room for a machine loaded many times over.
+KILL_TIMEOUT_S = 600.0
 RTOL = 1e-9
+
+
+def cpu_seconds() -> float:
+    """CPU seconds (user and system) of this process, all its threads, and of the child
+    processes it has waited for (subprocess.run's): the work a block did is the
+    difference of two readings, whatever else the machine runs."""
+    import resource
+    import time
+
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time() + children.ru_utime + children.ru_stime
 
 
 @contextlib.contextmanager

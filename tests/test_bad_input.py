@@ -14,14 +14,13 @@ the working directory, so every command runs from the repository root.
 from __future__ import annotations
 
 import re
-import time
 from pathlib import Path
 
 import pytest
 
 from ctcgen.cli import main
 
-from helpers import HANG_GUARD_S
+from helpers import CPU_GUARD_S, cpu_seconds
 
 ROOT = Path(__file__).resolve().parent.parent
 BAD = Path("tests/bad")  # relative to ROOT, as the messages print it
@@ -69,9 +68,9 @@ def test_check_reports_every_expected_problem(path: Path,
     expects, strict = header(path)
     assert expects, f"{path.name} has no '# expect:' line"
     rel = str(BAD / path.name)
-    start = time.perf_counter()
+    start = cpu_seconds()
     code, err = run(capsys, "check", rel, *(["--strict"] if strict else []))
-    assert time.perf_counter() - start < HANG_GUARD_S  # a hang guard, not a benchmark
+    assert cpu_seconds() - start < CPU_GUARD_S  # a hang guard, not a benchmark
 
     assert code == 2, err
     for text in expects:
@@ -106,12 +105,12 @@ def test_build_refuses_and_writes_nothing(path: Path, tmp_path: Path,
 @pytest.mark.parametrize("name", ["alias_bomb", "expr_huge_power"])
 def test_hostile_input_is_rejected_quickly(name: str, capsys: pytest.CaptureFixture[str]) -> None:
     """A hang guard, not a benchmark: these must be refused, never expanded or computed."""
-    start = time.perf_counter()
+    start = cpu_seconds()
     code, _ = run(capsys, "check", str(BAD / f"{name}.yaml"))
-    elapsed = time.perf_counter() - start
+    used = cpu_seconds() - start
 
     assert code == 2
-    assert elapsed < HANG_GUARD_S, f"{name} took {elapsed:.2f} s"
+    assert used < CPU_GUARD_S, f"{name} took {used:.2f} s of CPU"
 
 
 def test_triangle_inequality_is_only_a_warning_without_strict(

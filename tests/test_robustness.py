@@ -22,7 +22,7 @@ from ctcgen.errors import DescriptionError
 from ctcgen.pipeline import build_description
 from ctcgen.verify import Reference, relative_error, roundoff, sample_states
 
-from helpers import HANG_GUARD_S, ROOT
+from helpers import CPU_GUARD_S, ROOT, cpu_seconds
 
 LINE = __import__("re").compile(r"^[^:]+:\d+:\d+: \S.*: .+")
 
@@ -219,9 +219,9 @@ def test_huge_file_is_refused_quickly(tmp_path: Path, capsys: pytest.CaptureFixt
 
     path = tmp_path / "huge.yaml"
     path.write_text("name: big\nlinks:\n" + "  - {name: l, mass: 1}\n" * 250_000)
-    start = time.perf_counter()
+    start = cpu_seconds()
     assert main(["check", str(path)]) == 2
-    assert time.perf_counter() - start < HANG_GUARD_S  # refused before parsing
+    assert cpu_seconds() - start < CPU_GUARD_S  # refused before parsing
     assert "more than 4194304" in capsys.readouterr().err
 
 

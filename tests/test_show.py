@@ -5,7 +5,6 @@ from __future__ import annotations
 import re
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -17,7 +16,7 @@ from ctcgen.reference import NumericReference
 from ctcgen.show import SYMPY_MAX_NQ, canonical
 from ctcgen.verify import relative_error, sample_states
 
-from helpers import HANG_GUARD_S, ROOT
+from helpers import CPU_GUARD_S, KILL_TIMEOUT_S, ROOT, cpu_seconds
 
 ENTRY = re.compile(r"^(M|C|G|u_f)\[(\d+)(?:,(\d+))?\] = (.*)$")
 
@@ -122,16 +121,18 @@ def test_large_robot_answers_in_seconds_with_a_short_useful_output(tmp_path) -> 
 
     rel, mimic = URDFS["panda"]
     urdf = robots_dir() / rel
-    start = time.perf_counter()
-    # A hang guard, not a benchmark: this took minutes and wrote megabytes before.
+    start = cpu_seconds()
+    # A hang guard, not a benchmark: this took minutes and wrote megabytes before. The
+    # child's CPU seconds are bounded (a busy machine does not stretch them); the
+    # timeout only kills a genuine hang.
     run = subprocess.run([sys.executable, "-m", "ctcgen.cli", "show", str(urdf), "--mimic",
                           mimic, "-q"], capture_output=True, text=True, cwd=ROOT,
-                         timeout=HANG_GUARD_S)
-    elapsed = time.perf_counter() - start
+                         timeout=KILL_TIMEOUT_S)
+    used = cpu_seconds() - start
     assert run.returncode == 0, run.stderr
     out = run.stdout
     assert len(out.encode()) < 8000, len(out)
-    assert elapsed < HANG_GUARD_S
+    assert used < CPU_GUARD_S, f"show took {used:.1f} s of CPU"
     assert "no SymPy closed form: 9 joints > 2" in out
     assert re.search(r"#   mass_matrix +M +9x9 +\d+\n", out)
     assert re.search(r"# C: \d+ of 81 entries shown(, \d+ are 0 \(not listed\))?, the other "

@@ -1,7 +1,6 @@
 """URDF input: mapping, bad files, lossless import, export, fixed-joint merging."""
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +11,7 @@ from ctcgen.description import RobotDescription, load_description, parse_descrip
 from ctcgen.errors import DescriptionError
 from ctcgen.urdf import to_urdf, urdf_nodes
 
-from helpers import HANG_GUARD_S, ROOT
+from helpers import CPU_GUARD_S, ROOT, cpu_seconds
 
 BAD = ROOT / "tests" / "bad_urdf"
 
@@ -56,9 +55,9 @@ def test_bad_urdf_is_reported(name: str, tmp_path: Path, monkeypatch: pytest.Mon
                               capsys: pytest.CaptureFixture[str]) -> None:
     monkeypatch.chdir(ROOT)
     path = f"tests/bad_urdf/{name}.urdf"
-    start = time.perf_counter()
+    start = cpu_seconds()
     assert main(["check", path]) == 2
-    assert time.perf_counter() - start < HANG_GUARD_S  # a hang guard for the bombs
+    assert cpu_seconds() - start < CPU_GUARD_S  # a hang guard for the bombs
     err = capsys.readouterr().err
     assert f"tests/bad_urdf/{EXPECTED[name]}" in err
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1

@@ -4,7 +4,6 @@ and "below roundoff" for outputs that vanish identically."""
 from __future__ import annotations
 
 import dataclasses
-import time
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +26,7 @@ from ctcgen.verify import (
     verify,
 )
 
-from helpers import EXAMPLES, RTOL
+from helpers import EXAMPLES, RTOL, cpu_seconds
 
 
 def chain_yaml(n: int, seed: int, name: str = "chain") -> str:
@@ -174,17 +173,19 @@ def test_verify_refuses_a_kernel_with_other_joint_names(built) -> None:
 
 
 @pytest.mark.parametrize("nq", [6, pytest.param(12, marks=pytest.mark.slow)])
-def test_random_chains_verify_ok_in_seconds(nq: int, tmp_path: Path,
-                                            capsys: pytest.CaptureFixture[str],
-                                            monkeypatch: pytest.MonkeyPatch) -> None:
+def test_random_chains_verify_ok_against_the_numeric_reference(
+        nq: int, tmp_path: Path, capsys: pytest.CaptureFixture[str],
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """Past SYMPY_MAX_NQ joints verify compares with the numpy Newton-Euler reference
+    alone, and passes, within a bound on the CPU seconds it uses (not wall time)."""
     path = _write(tmp_path, chain_yaml(nq, seed=nq), f"chain{nq}")
     out = tmp_path / "out"
     monkeypatch.setenv("CTCGEN_CFLAGS", "-O0 -std=c99")  # same IEEE results, faster build
     assert main(["build", str(path), "-o", str(out), "-q"]) == 0
     capsys.readouterr()
-    start = time.perf_counter()
+    start = cpu_seconds()
     code = main(["verify", str(path), "-o", str(out)])
-    elapsed = time.perf_counter() - start
+    used = cpu_seconds() - start
     cap = capsys.readouterr()
     assert code == 0, cap.out
     assert "verify: ok (1008 states" in cap.out
@@ -192,8 +193,9 @@ def test_random_chains_verify_ok_in_seconds(nq: int, tmp_path: Path,
     assert f"reference sympy: not used: {nq} joints > {SYMPY_MAX_NQ}" in cap.out
     assert "reference numeric Newton-Euler (numpy)" in cap.err and "compare " in cap.err
     # A hang guard, not a benchmark: the SymPy reference took 382 s at 6 joints and
-    # more than 10 minutes at 12; the numeric one takes about 1 s and 4 s.
-    assert elapsed < 60, elapsed
+    # more than 10 minutes at 12; the numeric one takes a few CPU seconds. CPU seconds,
+    # not wall time: the wall time was 113 s on a loaded machine.
+    assert used < 60, f"verify took {used:.1f} s of CPU"
 
 
 def test_a_kernel_built_with_another_mass_fails(tmp_path: Path,
