@@ -192,10 +192,11 @@ def test_random_chains_verify_ok_against_the_numeric_reference(
     assert "reference numeric: numeric Newton-Euler" in cap.out
     assert f"reference sympy: not used: {nq} joints > {SYMPY_MAX_NQ}" in cap.out
     assert "reference numeric Newton-Euler (numpy)" in cap.err and "compare " in cap.err
-    # A hang guard, not a benchmark: the SymPy reference took 382 s at 6 joints and
-    # more than 10 minutes at 12; the numeric one takes a few CPU seconds. CPU seconds,
-    # not wall time: the wall time was 113 s on a loaded machine.
-    assert used < 60, f"verify took {used:.1f} s of CPU"
+    # A hang guard, not a benchmark (the lines above say which reference ran): the SymPy
+    # reference took 382 s at 6 joints and more than 10 minutes at 12. CPU seconds, not
+    # wall time (113 s on a loaded machine); generous, since they count numpy's BLAS
+    # threads too (more than 60 s at 12 joints on a 2-core machine under load).
+    assert used < 300, f"verify took {used:.1f} s of CPU"
 
 
 def test_a_kernel_built_with_another_mass_fails(tmp_path: Path,
