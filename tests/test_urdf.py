@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import re
-import time
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +13,7 @@ from ctcgen.errors import DescriptionError
 from ctcgen.robot import IgnoredWarning
 from ctcgen.urdf import to_urdf, urdf_nodes
 
-from helpers import HANG_GUARD_S, ROOT
+from helpers import CPU_GUARD_S, ROOT, cpu_seconds
 
 BAD = ROOT / "tests" / "bad_urdf"
 
@@ -58,9 +57,9 @@ def test_bad_urdf_is_reported(name: str, tmp_path: Path, monkeypatch: pytest.Mon
                               capsys: pytest.CaptureFixture[str]) -> None:
     monkeypatch.chdir(ROOT)
     path = f"tests/bad_urdf/{name}.urdf"
-    start = time.perf_counter()
+    start = cpu_seconds()
     assert main(["check", path]) == 2
-    assert time.perf_counter() - start < HANG_GUARD_S  # a hang guard for the bombs
+    assert cpu_seconds() - start < CPU_GUARD_S  # a hang guard for the bombs
     err = capsys.readouterr().err
     assert f"tests/bad_urdf/{EXPECTED[name]}" in err
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1
