@@ -306,7 +306,7 @@ def robust_constants(desc: RobotDescription, kernels: KernelSet, real: str) -> d
     pi = kernels.parameters.values if kernels.runtime and kernels.parameters else None
     bounds = robust.kernel_bounds(desc, kernels.functions["regressor"], pi)
     if bounds is not None:  # the same bits on every host (see control.round_up)
-        bounds = robust.Bounds(*(round_up(x) for x in bounds.as_tuple()))
+        bounds = bounds.rounded()
     r = robust.design(desc, bounds)
     values = {f: getattr(r, f) for f in r.FIELDS}
     u = desc.uncertainty
@@ -330,7 +330,7 @@ def robust_constants(desc: RobotDescription, kernels: KernelSet, real: str) -> d
     if bounds is None:  # the ultimate bound needs M's range, with any constants
         q = robust.samples(desc, []).q
         M0, _, _ = robust.kernel_mass_matrices(desc, kernels.functions["regressor"], pi, q)
-        mass = robust.mass_range(M0)
+        mass = tuple(round_up(x) for x in robust.mass_range(M0))  # as Bounds.rounded
     else:
         mass = (bounds.mass_min, bounds.mass_max)
     return {**values, "uncertain": bounds is not None, "origin": origin,

@@ -239,11 +239,10 @@ def _robust_default_row(ref: Any, x: dict[str, Any]) -> Any:
     each plant's own numpy Newton-Euler model (:func:`ctcgen.robust.reference_bounds`)."""
     import numpy as np
 
-    from .control import round_up
-    from .robust import Bounds, design, reference_bounds
+    from .robust import design, reference_bounds
 
     b = reference_bounds(ref.desc)  # rounded as the build's (ctcgen.emit.robust_constants)
-    r = design(ref.desc, None if b is None else Bounds(*(round_up(x) for x in b.as_tuple())))
+    r = design(ref.desc, None if b is None else b.rounded())
     return np.array([getattr(r, f) for f in r.FIELDS])
 
 

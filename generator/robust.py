@@ -59,7 +59,7 @@ from typing import Any
 
 import numpy as np
 
-from .control import Robust
+from .control import Robust, round_up
 from .errors import DescriptionError, Problem
 from .robot import Joint, Link, RobotDescription
 
@@ -195,6 +195,11 @@ class Bounds:
 
     def as_tuple(self) -> tuple[float, float, float, float]:
         return self.alpha, self.phi0, self.phi1, self.phi2
+
+    def rounded(self) -> Bounds:
+        """Every field rounded up by :func:`ctcgen.control.round_up`: the canonical
+        values a build writes, the same bits on every host."""
+        return Bounds(*(round_up(getattr(self, f.name)) for f in dataclasses.fields(self)))
 
 
 def weighted_directions(M0: np.ndarray, n: np.ndarray) -> np.ndarray:

@@ -738,12 +738,11 @@ def simulate_reference(desc: RobotDescription, scenario: Scenario,
     n, dt = scenario.n_steps, scenario.dt
     constants = None
     if scenario.law == "robust":
-        from .control import robust_auxiliary, round_up
-        from .robust import Bounds, design, reference_bounds
+        from .control import robust_auxiliary
+        from .robust import design, reference_bounds
 
         b = reference_bounds(desc)  # rounded as the build's (ctcgen.emit.robust_constants)
-        constants = design(desc, None if b is None else
-                           Bounds(*(round_up(x) for x in b.as_tuple())))
+        constants = design(desc, None if b is None else b.rounded())
         if scenario.boundary_layer is not None:
             constants = constants.replace(epsilon=scenario.boundary_layer)
     elif scenario.law != "computed_torque":

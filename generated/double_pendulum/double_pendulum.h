@@ -50,7 +50,7 @@
  *   forward_dynamics_derivatives    112 ops  = forward_dynamics + inverse_dynamics_derivatives
  *   computed_torque                  58 ops  recursive
  *   computed_torque_derivatives     111 ops  recursive (AD, du/dqd = 2 C)
- *   robust_torque                    46 ops  = inverse_dynamics
+ *   robust_torque                    40 ops  = forward_dynamics
  *   regressor                        35 ops  recursive
  *   regressor_sl                     79 ops  recursive
  *   base_regressor                   32 ops  recursive
@@ -95,18 +95,20 @@ typedef struct {
   double kv[DOUBLE_PENDULUM_NQ];
 } double_pendulum_gains_t;
 
-/** Constants of the robust computed-torque law (double_pendulum_robust_torque): rho = (alpha |a|
- *  + phi0 + phi1 |qd| + phi2 |qd|^2) / (1 - alpha) is the bound on the acceleration error eta
- *  (Euclidean norms over the joints, SI) that the law covers, epsilon the width of its boundary
- *  layer. DOUBLE_PENDULUM_ROBUST_DEFAULT holds this build's: a bound sampled over the
- *  description's uncertainty, not proven (docs/control.md says how). */
+/** Constants of the robust computed-torque law (double_pendulum_robust_torque): rho = (alpha
+ *  |a|_M + phi0 + phi1 |qd|_M + phi2 |qd|_M^2) / (1 - alpha) is the bound on the acceleration
+ *  error eta that the law covers (norms of the metric of M(q): |x|_M = sqrt(x^T M x), the same
+ *  in any joint units), epsilon the width of its boundary layer in |w|_M^-1 = sqrt(w^T M^-1 w).
+ *  DOUBLE_PENDULUM_ROBUST_DEFAULT holds this build's: a bound sampled over the description's
+ *  uncertainty, not proven (docs/control.md says how). */
 typedef struct {
-  double alpha;      /**< sup |M^-1 dM| over the uncertainty, 0 <= alpha < 1 */
-  double phi0;       /**< |M^-1 dh| <= phi0 + phi1 |qd| + phi2 |qd|^2 [units of qdd]: at rest
-                          (gravity, Coulomb friction) */
-  double phi1;       /**< its growth with |qd| (viscous friction) [1/s] */
-  double phi2;       /**< its growth with |qd|^2 (Coriolis, centrifugal) [1/unit of q] */
-  double epsilon;    /**< width of the boundary layer in |w|, > 0 */
+  double alpha;      /**< sup ||M^-1 dM|| over the uncertainty (the largest |eigenvalue| of M^-1
+                          dM), 0 <= alpha < 1 */
+  double phi0;       /**< |M^-1 dh|_M <= phi0 + phi1 |qd|_M + phi2 |qd|_M^2 [sqrt(kg) m/s^2]: at
+                          rest (gravity, Coulomb friction) */
+  double phi1;       /**< its growth with |qd|_M (viscous friction) [1/s] */
+  double phi2;       /**< its growth with |qd|_M^2 (Coriolis, centrifugal) [1/(sqrt(kg) m)] */
+  double epsilon;    /**< width of the boundary layer in |w|_M^-1, > 0 */
 } double_pendulum_robust_t;
 
 /** This build's constants (alpha, phi0, phi1, phi2, epsilon), an initializer: static const
@@ -129,6 +131,8 @@ typedef struct {
   double gamma[DOUBLE_PENDULUM_NB];  /**< Gamma's diagonal, >= 0 (0: that estimate is held) */
   double lower[DOUBLE_PENDULUM_NB];  /**< projection box of pi_hat; -INFINITY: no bound */
   double upper[DOUBLE_PENDULUM_NB];  /**< +INFINITY: no bound */
+  double leak[DOUBLE_PENDULUM_NB];   /**< leak rates [1/(s unit of q)], >= 0 (0: none) */
+  double nominal[DOUBLE_PENDULUM_NB]; /**< the values the leak pulls pi_hat towards */
 } double_pendulum_adaptive_t;
 
 /** Integrators of double_pendulum_simulate: classic RK4; semi-implicit (symplectic) Euler;
@@ -382,14 +386,16 @@ int double_pendulum_computed_torque_derivatives(const double_pendulum_gains_t *g
  * a = qdd_ref - Kp e - Kv e' (computed_torque's v), e = q - q_ref,
  * w_i = P12_i e_i + P22_i e'_i with P12 = sqrt(kp) / 2, P22 = sqrt(kp) / kv
  * (B^T P x, P of the error dynamics' Lyapunov equation, docs/control.md),
- * dv = -rho w / max(|w|, epsilon),
- * rho = (alpha |a| + phi0 + phi1 |qd| + phi2 |qd|^2) / (1 - alpha)
- * (Euclidean norms over the joints). Outside the boundary layer |w| > epsilon
- * dv = -rho w / |w|; inside it the linear -rho w / epsilon, so u is continuous.
- * If the plant's acceleration is q'' = v + eta with |eta| <= rho, the error
- * is ultimately bounded, the bound shrinking with epsilon. With rho = 0 (a
- * build without uncertainty: DOUBLE_PENDULUM_ROBUST_DEFAULT's phi and alpha are 0) it
- * is double_pendulum_computed_torque, to roundoff.
+ * dv = -rho M^-1 w / max(|w|_M^-1, epsilon),
+ * rho = (alpha |a|_M + phi0 + phi1 |qd|_M + phi2 |qd|_M^2) / (1 - alpha),
+ * norms in the metric of M(q): |x|_M = sqrt(x^T M x), |w|_M^-1 =
+ * sqrt(w^T M^-1 w) (so the constants do not depend on the joints' units).
+ * Outside the boundary layer |w|_M^-1 > epsilon dv = -rho M^-1 w / |w|_M^-1;
+ * inside it the linear -rho M^-1 w / epsilon, so u is continuous.
+ * If the plant's acceleration is q'' = v + eta with |eta|_M <= rho, the
+ * error is ultimately bounded, the bound shrinking with epsilon. With rho = 0
+ * (a build without uncertainty: DOUBLE_PENDULUM_ROBUST_DEFAULT's phi and alpha are 0)
+ * it is double_pendulum_computed_torque, to roundoff.
  *
  * @param[in]  g        gains kp, kv > 0 (see gains_from_settling_time)
  * @param[in]  r        the law's constants (see double_pendulum_robust_t, robust_default)
@@ -401,7 +407,8 @@ int double_pendulum_computed_torque_derivatives(const double_pendulum_gains_t *g
  * @param[out] u        joint efforts [N m], length DOUBLE_PENDULUM_NQ
  * @return DOUBLE_PENDULUM_OK, or DOUBLE_PENDULUM_ERR_ARGUMENT (u unchanged) for a NULL pointer, a
  *         kp or kv that is not > 0, or constants out of range (alpha not in [0, 1), a phi < 0,
- *         epsilon not > 0)
+ *         epsilon not > 0); DOUBLE_PENDULUM_ERR_SINGULAR if M is not positive definite (u set to
+ *         NaN)
  */
 int double_pendulum_robust_torque(const double_pendulum_gains_t *g,
     const double_pendulum_robust_t *r, const double q[DOUBLE_PENDULUM_NQ],
@@ -483,16 +490,18 @@ int double_pendulum_base_regressor_sl(const double q[DOUBLE_PENDULUM_NQ],
  * e = q - q_ref, s = (qd - qd_ref) + Lambda e, qd_r = qd_ref - Lambda e,
  * qdd_r = qdd_ref - Lambda (qd - qd_ref),
  * u = Yb(q, qd, qd_r, qdd_r) pi_hat - K_D s,
- * pi_hat_dot = -Gamma Yb(q, qd, qd_r, qdd_r)^T s, with each component that
- * would leave the box [a->lower, a->upper] at its face set to 0.
+ * pi_hat_dot = -Gamma Yb(q, qd, qd_r, qdd_r)^T s - eps L (pi_hat - a->nominal),
+ * eps = max_i |s_i| / lambda_i (the leak, e-modification; L = diag(a->leak)),
+ * with each component that would leave the box [a->lower, a->upper] at its
+ * face set to 0.
  * Lambda, K_D, Gamma: the diagonals a->lambda, a->kd, a->gamma; Yb is
  * double_pendulum_base_regressor_sl (evaluated on the stack,
  * DOUBLE_PENDULUM_NQ*DOUBLE_PENDULUM_NB).
  * On a plant of this structure the error s and the estimation error obey
  * V' = -s^T K_D s <= 0 for V = s^T M s / 2 + (pi_hat - pi_b)^T Gamma^-1
- * (pi_hat - pi_b) / 2.
+ * (pi_hat - pi_b) / 2 without the leak; with it, pi_hat stays bounded.
  *
- * @param[in]  a          settings lambda, kd, gamma, lower, upper (see
+ * @param[in]  a          settings lambda, kd, gamma, lower, upper, leak, nominal (see
  *                        double_pendulum_default_adaptive)
  * @param[in]  q          joint positions [rad], length DOUBLE_PENDULUM_NQ
  * @param[in]  qd         joint velocities [rad/s], length DOUBLE_PENDULUM_NQ
@@ -549,7 +558,8 @@ int double_pendulum_robust_default(double_pendulum_robust_t *r);
  * with m per joint the largest M_ii over sampled configurations, gamma from
  * the scale of each base parameter's effect on the efforts, and the
  * box [0, inf) for base parameters no consistent model makes negative,
- * (-inf, inf) for the others. The values and their derivation: manifest.json
+ * (-inf, inf) for the others, the leak's rates and, as its nominal values,
+ * DOUBLE_PENDULUM_DEFAULT_BASE_PARAMS. The values and their derivation: manifest.json
  * ("adaptive") and docs/control.md.
  *
  * @param[out] a        settings
@@ -607,7 +617,7 @@ int double_pendulum_simulate(const double_pendulum_sim_options_t *opt,
  * Defined in double_pendulum_sim.c.
  *
  * @param[in]  opt         as for double_pendulum_simulate
- * @param[in]  a           settings lambda, kd, gamma, lower, upper (see
+ * @param[in]  a           settings lambda, kd, gamma, lower, upper, leak, nominal (see
  *                         double_pendulum_default_adaptive)
  * @param[in]  q0          initial positions [rad], length DOUBLE_PENDULUM_NQ
  * @param[in]  qd0         initial velocities [rad/s], length DOUBLE_PENDULUM_NQ
