@@ -2,6 +2,9 @@
 plain helpers live in tests/helpers.py; tests import them from there."""
 from __future__ import annotations
 
+import json
+import os
+import resource
 import sys
 from pathlib import Path
 
@@ -17,6 +20,25 @@ sys.setrecursionlimit(max(sys.getrecursionlimit(), 20000))
 def pytest_addoption(parser: pytest.Parser) -> None:
     parser.addoption("--update-generated", action="store_true",
                      help="rewrite generated/ from the examples instead of diffing it")
+
+
+def _cpu_seconds() -> float:
+    """User + system CPU seconds of this process and its waited-for children."""
+    return sum(r.ru_utime + r.ru_stime for r in (resource.getrusage(resource.RUSAGE_SELF),
+                                                 resource.getrusage(resource.RUSAGE_CHILDREN)))
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None):
+    """With CTCGEN_TEST_CPU=FILE, append each test's CPU seconds (setup, call and
+    teardown, module fixtures included where they run) to FILE as a JSON line;
+    ``python bench/test_cpu.py FILE`` sums them per test file."""
+    log = os.environ.get("CTCGEN_TEST_CPU")
+    start = _cpu_seconds()
+    yield
+    if log:
+        with open(log, "a", encoding="utf-8") as f:
+            f.write(json.dumps({"test": item.nodeid, "cpu": _cpu_seconds() - start}) + "\n")
 
 
 class Built:

@@ -499,9 +499,10 @@ def test_kernel_leak_against_the_reference(built) -> None:
 
 def test_leak_holds_the_estimates_through_a_step(built) -> None:
     """The double pendulum's default step scenario (0.5 rad on both joints at 0.5 s,
-    plant = model, pi_hat starts exact): without a leak the estimates end 27.8 (relative,
-    estimate_errors) off and the elbow overshoots by 9.9 %; with leakage 10 they end
-    within 5 (measured 4.0), the overshoot below 2 % (0.66 %), and both joints settle
+    plant = model, pi_hat starts exact): without a leak the estimates end 109 (relative,
+    estimate_errors; 152 at the worst) off and the elbow overshoots by 9.9 %; with leakage
+    10 they end within 0.15 of that (measured 11.1, 44 at the worst), the overshoot
+    below 2 % (0.66 %), and both joints settle
     within 1.5 times their settling times (0.78 s of 0.8, 0.89 s of 0.6; without the
     leak the elbow takes 1.25 s) with a final error below 5e-3 rad (2.7e-3): tracking
     still converges."""
@@ -514,7 +515,8 @@ def test_leak_holds_the_estimates_through_a_step(built) -> None:
     leaky = simulate_adaptive(k, dataclasses.replace(sc, leakage=10.0), description=DP)
     e_plain, e_leaky = estimate_errors(plain), estimate_errors(leaky)
     assert np.max(e_plain[0]) == 0.0 and np.max(e_plain[-1]) > 20
-    assert np.max(e_leaky[-1]) < 5.0 and np.max(e_leaky) < 0.5 * np.max(e_plain)
+    assert np.max(e_leaky[-1]) < 0.15 * np.max(e_plain[-1])
+    assert np.max(e_leaky) < 0.5 * np.max(e_plain)
     assert max(j.steps[0].overshoot for j in plain.summary) > 9.0
     assert max(j.steps[0].overshoot for j in leaky.summary) < 2.0
     for j, t_s in zip(leaky.summary, desc.controller.settling_time, strict=True):

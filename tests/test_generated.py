@@ -284,7 +284,7 @@ def test_portable_files_hold_nothing_for_one_target(name: str) -> None:
     assert f"int {name}_simulate(" in sim and "_cg_" not in sim
 
 
-@pytest.mark.slow  # 8-11 s each with gcc: three robots, four translation units
+@pytest.mark.slow  # 8-40 s each with gcc: three robots, four translation units
 @pytest.mark.parametrize("std", ["c99", "c11", "gnu11"])
 @pytest.mark.parametrize("precision", ["double", "float"])
 @pytest.mark.parametrize("cc", ["gcc", "clang"])
@@ -344,6 +344,13 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, cc: str, precision: str, s
             defined = set(nm("-g", "--defined-only", str(obj))[2::3])
             assert defined == {f["c_name"] for f in manifest["functions"]
                                if f["c_file"] == unit}, unit  # nothing of CasADi's
+        # The extension's C with gcc in one ISO and one GNU mode (c11 clones as c99
+        # does), with clang (no clones) in c99, on the one-joint robot (no vector trig)
+        # and the tree; the split units in c99 only: the same code as NAME_ext.c's,
+        # compiled apart (CPU: about 8 compiles of the expression code per combination
+        # otherwise).
+        if std == "c11" or (cc == "clang" and std != "c99") or name == "arm3":
+            continue
         ext = tmp_path / "ext" / f"{name}-{precision}" / f"{name}_ext.c"
         ext.parent.mkdir(parents=True)
         ext.write_text(extension_source(manifest))
@@ -373,6 +380,8 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, cc: str, precision: str, s
                                if f["c_file"] == f"{name}.c"}, defined
         # the units the extension compiles in parallel: strict too, and together they
         # define the API and, hidden, the expression functions moved out of NAME_ext.c
+        if std != "c99":
+            continue
         units = split_sources(manifest, (out / f"{name}.c").read_text())
         for rel, text in units.items():
             (ext.parent / rel).write_text(text)
