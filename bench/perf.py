@@ -114,6 +114,23 @@ PAIRS = [  # (ours, Pinocchio's alternatives: the faster by median is the peer, 
 ORDER = list(OURS)  # the order of the rows in the tables
 
 
+
+def fix_fingers(desc):
+    """The Panda's finger joints made fixed: the 7-joint arm (joint indices renumbered,
+    settling times cut to the arm's)."""
+    joints, index = [], 0
+    for j in desc.joints:
+        if "finger" in j.name:
+            joints.append(dataclasses.replace(j, type="fixed", index=-1))
+        elif j.type != "fixed":
+            joints.append(dataclasses.replace(j, index=index))
+            index += 1
+        else:
+            joints.append(j)
+    controller = dataclasses.replace(desc.controller,
+                                     settling_time=desc.controller.settling_time[:index])
+    return dataclasses.replace(desc, joints=tuple(joints), controller=controller)
+
 def stats(ns: np.ndarray) -> tuple[float, float, float]:
     return float(np.median(ns)), float(np.min(ns)), float(np.max(ns))
 
@@ -457,19 +474,7 @@ def description(robot: str):
         warnings.simplefilter("ignore")
         desc = load_description(robots_dir() / rel, mimic=mimic)
     if arm_only:  # the Panda's fingers made fixed: the 7-DOF arm
-        joints, index = [], 0
-        for j in desc.joints:
-            if "finger" in j.name:
-                joints.append(dataclasses.replace(j, type="fixed", index=-1))
-            elif j.type != "fixed":
-                joints.append(dataclasses.replace(j, index=index))
-                index += 1
-            else:
-                joints.append(j)
-        controller = dataclasses.replace(desc.controller,
-                                         settling_time=desc.controller.settling_time[:index])
-        desc = dataclasses.replace(desc, name="panda7", joints=tuple(joints),
-                                   controller=controller)
+        desc = dataclasses.replace(fix_fingers(desc), name="panda7")
     return desc
 
 

@@ -30,6 +30,9 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from perf import fix_fingers  # bench/perf.py: the 7-joint Panda, the same as there
+
 #: arm -> (URDF under example-robot-data's robots/, mimic policy, fingers fixed,
 #: payload [kg])
 ARMS = {
@@ -59,22 +62,6 @@ def overlay_text(desc, payload: float) -> str:
     return (f"uncertainty:\n  links:\n{links}\n  payload: {{link: {desc.actuated[-1].child}, "
             f"mass: {payload}, com: [0, 0, 0.05], inertia: {{ixx: {i:.6g}, iyy: {i:.6g}, "
             f"izz: {i:.6g}}}}}\n")
-
-
-def fix_fingers(desc):
-    """The Panda's finger joints made fixed: the 7-joint arm."""
-    joints, index = [], 0
-    for j in desc.joints:
-        if "finger" in j.name:
-            joints.append(dataclasses.replace(j, type="fixed", index=-1))
-        elif j.type != "fixed":
-            joints.append(dataclasses.replace(j, index=index))
-            index += 1
-        else:
-            joints.append(j)
-    controller = dataclasses.replace(desc.controller,
-                                     settling_time=desc.controller.settling_time[:index])
-    return dataclasses.replace(desc, joints=tuple(joints), controller=controller)
 
 
 def load(arm: str, work: Path):
