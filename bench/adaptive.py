@@ -4,7 +4,7 @@ computed torque; the sweep of the rate factor; the rates of two choices of Gamma
 leak (e-modification) on the default step scenario and on the excitation trajectory.
 With --robot URDF: a 6-7-joint arm on its excitation trajectory, the links' masses
 and inertias +-20 % (alternately 1.2 and 0.8), and per base parameter its excitation
-(ctcgen.adaptive.excitation: the rate at which the trajectory lets it converge) against
+(ctcgen.control.adaptive.excitation: the rate at which the trajectory lets it converge) against
 its error at the end.
 
     python bench/adaptive.py [--dt 0.00025] [--horizon 60] [--sweep]
@@ -33,9 +33,9 @@ DP = ROOT / "examples" / "double_pendulum.yaml"
 
 def main(argv: list[str] | None = None) -> int:
     import ctcgen
-    from ctcgen.excite import excite
-    from ctcgen.scenario import load_scenario
-    from ctcgen.simulate import estimate_errors, simulate_adaptive
+    from ctcgen.commands.excite import excite
+    from ctcgen.commands.scenario import load_scenario
+    from ctcgen.commands.simulate import estimate_errors, simulate_adaptive
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--dt", type=float, default=0.00025)
@@ -46,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scenario", type=Path, help="with --robot: its excitation scenario")
     ap.add_argument("--work", type=Path, help="folder of the builds")
     ap.add_argument("--leakage", type=float, default=None, help="with --robot: the leak "
-                    "factor (default ctcgen.adaptive.LEAKAGE)")
+                    "factor (default ctcgen.control.adaptive.LEAKAGE)")
     ap.add_argument("--multisine", action="store_true", help="with --robot and no "
                     "--scenario: a random Fourier series per joint instead of ctcgen excite")
     ap.add_argument("--gamma", choices=("states", "reference"), default="states",
@@ -116,7 +116,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{ev.max():.3g} /s (spread {ev.max() / ev.min():.3g})")
     # the leak (e-modification): the default step scenario (no excitation) and the
     # excitation trajectory above, per leak factor
-    from ctcgen.scenario import default_scenario
+    from ctcgen.commands.scenario import default_scenario
 
     step = default_scenario(desc)
     print(f"  the leak: default step scenario ({step.horizon:g} s, steps of 0.5 rad at 0.5 s, "
@@ -170,10 +170,10 @@ def arm(robot: Path, scenario: Path | None, work: Path, dt: float, horizon: floa
         leakage: float | None, multisine: bool = False, gamma: str | None = None) -> int:
     """The per-parameter report on an arm (see the module docstring)."""
     import ctcgen
-    from ctcgen.adaptive import excitation
-    from ctcgen.excite import excite
-    from ctcgen.scenario import load_scenario
-    from ctcgen.simulate import estimate_errors, simulate_adaptive
+    from ctcgen.commands.excite import excite
+    from ctcgen.commands.scenario import load_scenario
+    from ctcgen.commands.simulate import estimate_errors, simulate_adaptive
+    from ctcgen.control.adaptive import excitation
 
     robot = robot.resolve()
     name = robot.stem
@@ -206,7 +206,7 @@ def arm(robot: Path, scenario: Path | None, work: Path, dt: float, horizon: floa
     idx = slice(0, None, max(1, round(0.01 / sc.dt)))
     Y = k.base_regressor_sl(q_ref[idx], qd_ref[idx], qd_ref[idx], qdd_ref[idx])
     if gamma == "reference":
-        from ctcgen.adaptive import along_reference
+        from ctcgen.control.adaptive import along_reference
 
         a = along_reference(a, Y)
     res = simulate_adaptive(k, sc, description=robot, adaptive=a, plant_dir=work / "plants")

@@ -18,9 +18,9 @@ import time
 from pathlib import Path
 
 import ctcgen
-from ctcgen import animate as anim
-from ctcgen.loader import load_description
-from ctcgen.scenario import load_scenario
+from ctcgen.commands import animate as anim
+from ctcgen.commands.scenario import load_scenario
+from ctcgen.description.loader import load_description
 
 ROOT = Path(__file__).resolve().parent.parent
 

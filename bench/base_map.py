@@ -6,7 +6,7 @@ replaced, on big trees.
 
 Per robot: the stacked regressor Y at the build's STATES states (as
 ``RecursiveFormulation.base_parameters`` evaluates it), then the CPU seconds (best of
-``--repeat``) of :func:`ctcgen.parameters.base_map` (elementwise products and numpy's
+``--repeat``) of :func:`ctcgen.model.parameters.base_map` (elementwise products and numpy's
 fixed-order sums: the same bits on every CPU) and of its peer in this file, the same
 Gram-Schmidt with ``@`` and ``np.linalg.norm`` and K from ``np.linalg.lstsq`` (OpenBLAS,
 whose kernels numpy picks by CPU), their ratio, and the largest difference of the two
@@ -37,7 +37,7 @@ sys.path[:0] = [str(ROOT / "bench"), str(ROOT / "tests")]
 from tree_build import URDFS, description_path, robots_dir  # noqa: E402
 
 from ctcgen.description import load_description  # noqa: E402
-from ctcgen.parameters import (  # noqa: E402
+from ctcgen.model.parameters import (  # noqa: E402
     COEFFICIENT_TOLERANCE,
     SEED,
     STATES,
@@ -45,7 +45,7 @@ from ctcgen.parameters import (  # noqa: E402
     base_map,
     sample_states,
 )
-from ctcgen.recursive import RecursiveFormulation  # noqa: E402
+from ctcgen.model.recursive import RecursiveFormulation  # noqa: E402
 
 
 def blas_base_map(Y: np.ndarray, tolerance: float = TOLERANCE) -> tuple[list[int], np.ndarray]:

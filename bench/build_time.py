@@ -58,7 +58,7 @@ sys.path.insert(0, {pkg!r})
 sys.path.insert(1, {bench!r})
 start = time.perf_counter()
 import ctcgen
-from ctcgen import progress as P
+from ctcgen.core import progress as P
 def cpu():
     t = os.times()
     return t.user + t.system + t.children_user + t.children_system
@@ -72,7 +72,7 @@ def stage(self, name, what=""):
     wall[name] = wall.get(name, 0.0) + time.perf_counter() - t0
     cpus[name] = cpus.get(name, 0.0) + cpu() - c0
 P.Progress.stage = stage
-from ctcgen.pipeline import build_description
+from ctcgen.pipeline.stages import build_description
 from ctcgen.description import load_description
 robot, path, mimic, out, params = {robot!r}, {path!r}, {mimic!r}, {out!r}, {params!r}
 t0, c0 = time.perf_counter(), cpu()

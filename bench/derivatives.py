@@ -36,7 +36,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     from perf import description
 
-    from ctcgen.kernels import recursive_kernels
+    from ctcgen.codegen.kernels import recursive_kernels
 
     names = frozenset({"inverse_dynamics", "mass_and_bias", "inverse_dynamics_derivatives",
                        "computed_torque_derivatives"})

@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-import ctcgen.excite as ex
+import ctcgen.commands.excite as ex
 from ctcgen.description import load_description
-from ctcgen.pipeline import build_kernel
+from ctcgen.pipeline.stages import build_kernel
 
 ROOT = Path(__file__).resolve().parent.parent
 

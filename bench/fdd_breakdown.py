@@ -96,7 +96,7 @@ def main() -> int:
     p.add_argument("--native", action="store_true", help="also -march=native")
     p.add_argument("--work", default=str(ROOT / "build" / "fdd_breakdown"))
     args = p.parse_args()
-    from ctcgen.pipeline import Progress, build_description
+    from ctcgen.pipeline.stages import Progress, build_description
 
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)

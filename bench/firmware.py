@@ -19,7 +19,7 @@ import tempfile
 from pathlib import Path
 
 import ctcgen
-from ctcgen.resources import measure
+from ctcgen.codegen.resources import measure
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -43,9 +43,9 @@ def _chol32(M: np.ndarray, B: np.ndarray) -> np.ndarray:
 def main(argv: list[str] | None = None) -> int:
     import ctcgen
     from ctcgen.bindings.kernel import load_kernel
+    from ctcgen.commands.verify import condition_numbers, relative_error, sample_states
     from ctcgen.description import load_description
-    from ctcgen.reference import NumericReference
-    from ctcgen.verify import condition_numbers, relative_error, sample_states
+    from ctcgen.model.reference import NumericReference
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("robot")

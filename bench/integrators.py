@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 
 import ctcgen
+from ctcgen.commands.scenario import load_scenario
+from ctcgen.commands.simulate import simulate
 from ctcgen.description import load_description
-from ctcgen.scenario import load_scenario
-from ctcgen.simulate import simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 STEPS = (4e-3, 2e-3, 1e-3, 5e-4)

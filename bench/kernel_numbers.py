@@ -5,7 +5,7 @@
 
 Builds every example (double and float) and the URDF robots named by ``--urdf`` into a
 temporary folder, evaluates every array function of the kernel at 64 seeded states
-(``ctcgen.verify.sample_states``) and stores the outputs. ``--compare`` demands bitwise
+(``ctcgen.commands.verify.sample_states``) and stores the outputs. ``--compare`` demands bitwise
 equality (NaN equal to NaN), function by function; a function that exists on only
 one side is listed, not failed (a new kernel function is not a changed number).
 """
@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ctcgen.control import Robust
+from ctcgen.control.gains import Robust
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ("pendulum", "double_pendulum", "arm3", "hand")
@@ -27,8 +27,8 @@ ROBUST = Robust(0.25, 2.0, 0.5, 0.125, 0.3)
 
 
 def outputs(kernel, desc) -> dict[str, np.ndarray]:
-    from ctcgen.functions import TABLE
-    from ctcgen.verify import sample_states
+    from ctcgen.codegen.functions import TABLE
+    from ctcgen.commands.verify import sample_states
 
     s = sample_states(desc, 64, seed=7)
     s = {k: v.astype(kernel.dtype) for k, v in s.items()}

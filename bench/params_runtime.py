@@ -38,7 +38,7 @@ SIM_STEPS = 10
 def load(robot: str):
     """A description: a bench/perf.py robot name, or a file path."""
     if Path(robot).suffix in (".yaml", ".urdf"):
-        from ctcgen.loader import load_description
+        from ctcgen.description.loader import load_description
 
         return load_description(robot)
     from perf import description
@@ -155,7 +155,7 @@ def driver(literal: dict, runtime: dict, n: int) -> tuple[str, list[str]]:
 def measure(robot: str, work: Path, n: int, batches: int) -> dict[str, dict[str, float]]:
     """Per function: literal and runtime ns/call (medians) and the median ratio."""
     from ctcgen.bindings.build import extension_source
-    from ctcgen.pipeline import build_description
+    from ctcgen.pipeline.stages import build_description
 
     desc = load(robot)
     rt_desc = dataclasses.replace(desc, name=f"{desc.name}_rt")

@@ -484,7 +484,7 @@ def generation(robot: str, out: Path) -> dict[str, float]:
         f"import json, sys, time; sys.path.insert(0, {str(ROOT)!r}); "
         f"sys.path.insert(0, {str(ROOT / 'bench')!r})\n"
         "from perf import description\n"
-        "from ctcgen.pipeline import Progress, build_description\n"
+        "from ctcgen.pipeline.stages import Progress, build_description\n"
         f"t0 = time.perf_counter(); d = description({robot!r}); t1 = time.perf_counter()\n"
         f"p = Progress(quiet=True); build_description(d, {str(out)!r}, force=True, progress=p)\n"
         "import resource as r\n"

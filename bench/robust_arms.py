@@ -15,7 +15,7 @@ for 1 kHz sampled control; continuous control at dt = 0.2 ms allows a narrower o
 ``--epsilon``.
 
 The plant (a payload, which a scenario's ``plant:`` cannot express) is the sampled plant
-of ctcgen.robust.plant at the box's heavy vertex, built as its own kernel. Builds go to
+of ctcgen.control.robust.plant at the box's heavy vertex, built as its own kernel. Builds go to
 WORK (default $TMPDIR/ctcgen-bench-robust) and are reused.
 """
 from __future__ import annotations
@@ -81,9 +81,9 @@ def load(arm: str, work: Path):
 
 
 def named_payload(desc):
-    """ctcgen.robust's payload link and joint (a name no description can have) renamed
+    """ctcgen.control.robust's payload link and joint (a name no description can have) renamed
     ``payload``, for a build of its own."""
-    from ctcgen import robust as rb
+    from ctcgen.control import robust as rb
 
     def name(x: str) -> str:
         return "payload" if x == rb.PAYLOAD else x
@@ -108,8 +108,8 @@ def reference_text(desc) -> str:
 def euclidean_alpha(desc) -> float:
     """alpha as measured before issue 23: the largest spectral norm of M^-1 dM (SI
     units) over the same samples."""
-    from ctcgen import robust as rb
-    from ctcgen.reference import NumericReference
+    from ctcgen.control import robust as rb
+    from ctcgen.model.reference import NumericReference
 
     box = rb.groups(desc)
     sm = rb.samples(desc, box)
@@ -123,10 +123,15 @@ def euclidean_alpha(desc) -> float:
 
 
 def run_arm(arm: str, args: argparse.Namespace) -> list[str]:
-    from ctcgen import robust as rb
-    from ctcgen.control import auxiliary_input, robust_auxiliary, ultimate_bound, weighted_norm
-    from ctcgen.pipeline import build_kernel
-    from ctcgen.scenario import load_scenario
+    from ctcgen.commands.scenario import load_scenario
+    from ctcgen.control import robust as rb
+    from ctcgen.control.gains import (
+        auxiliary_input,
+        robust_auxiliary,
+        ultimate_bound,
+        weighted_norm,
+    )
+    from ctcgen.pipeline.stages import build_kernel
 
     work: Path = args.work
     desc = load(arm, work)

@@ -6,7 +6,7 @@
     python bench/show_time.py --all                # every URDF of example-robot-data
 
 Each robot runs in a fresh child process, as a user's ``ctcgen show FILE`` would: load the
-description, ``ctcgen.show.show_lines``, print. The table gives the child's whole CPU time
+description, ``ctcgen.commands.show.show_lines``, print. The table gives the child's whole CPU time
 (user + system, interpreter start-up and imports included), the CPU time of
 ``show_lines`` alone, the wall time, and the size of the output. CPU time, not wall time,
 is the figure to compare: on a shared machine the wall time depends on the other work.
@@ -49,7 +49,7 @@ import json, sys, time, warnings
 sys.path.insert(0, {bench!r})
 robot, path, mimic = {robot!r}, {path!r}, {mimic!r}
 from ctcgen.description import load_description
-from ctcgen.show import show_lines
+from ctcgen.commands.show import show_lines
 with warnings.catch_warnings():
     warnings.simplefilter("ignore")
     if robot == "panda7":
@@ -93,8 +93,9 @@ def main() -> int:
                   for f in sorted(robots_dir().rglob("*.urdf"))}
     if args.only:
         robots = {k: v for k, v in robots.items() if any(w in k for w in args.only)}
-    peer, _, _ = child("import ctcgen.cli, ctcgen.show, sympy, casadi", args.cap)
-    print(f"peer: python -c 'import ctcgen.cli, ctcgen.show, sympy, casadi': {peer:.2f} s CPU")
+    peer, _, _ = child("import ctcgen.cli.app, ctcgen.commands.show, sympy, casadi", args.cap)
+    print("peer: python -c 'import ctcgen.cli.app, ctcgen.commands.show, sympy, casadi': "
+          f"{peer:.2f} s CPU")
     print(f"{'robot':<24} {'nq':>3} {'CPU [s]':>8} {'show_lines CPU [s]':>19} "
           f"{'wall [s]':>9} {'output':>9}")
     worst = 0.0

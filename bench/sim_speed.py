@@ -8,7 +8,7 @@ dt = 1 ms, computed-torque control every step):
 - ``C loop``: ``pendulum_simulate``, the generated C closed loop (one call).
 - ``Python loop on the C kernel``: a Python RK4 loop calling the compiled
   ``computed_torque`` and ``forward_dynamics`` once per stage.
-- ``Python reference``: ``ctcgen.simulate.simulate_reference`` (SciPy solve_ivp on
+- ``Python reference``: ``ctcgen.commands.simulate.simulate_reference`` (SciPy solve_ivp on
   the SymPy model, per step) -- the loop the tests check the C loop against.
 - ``MuJoCo``: ``mj_step`` with its RK4 integrator on the same pendulum, the
   computed-torque law evaluated in Python each step from MuJoCo's own mass matrix
@@ -28,9 +28,9 @@ from pathlib import Path
 import numpy as np
 
 import ctcgen
+from ctcgen.commands.scenario import load_scenario
+from ctcgen.commands.simulate import simulate, simulate_reference
 from ctcgen.description import load_description
-from ctcgen.scenario import load_scenario
-from ctcgen.simulate import simulate, simulate_reference
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -5,7 +5,7 @@
     python bench/tree_build.py --robots chain12 --cflags "-O1 -std=c99"   # CTCGEN_CFLAGS
     python bench/tree_build.py --profile chain12 --markdown  # gcc on the largest functions
 
-Each build runs ``ctcgen.pipeline.build_description`` (the default build: recursive
+Each build runs ``ctcgen.pipeline.stages.build_description`` (the default build: recursive
 formulation, double, compiled extension) in a fresh child process, as ``generation()``
 in bench/perf.py does, and is killed after ``--limit`` seconds. Reported per build: the
 seconds of each pipeline stage (the ``Progress`` stage times), wall and CPU (of the process
@@ -22,7 +22,7 @@ Robots: ``baxter`` (19 joints) and ``talos`` (32) are example-robot-data's
 ``chainN`` is a random serial chain of N joints and ``treeN`` a random
 tree (each joint's parent a random earlier link), both with general axes, rotated joint
 frames and full inertias (:func:`random_yaml`, from ``chain_yaml`` of
-tests/test_verify.py). Requires the test extras (example-robot-data).
+tests/commands/test_verify.py). Requires the test extras (example-robot-data).
 
 ``--profile ROBOT`` generates ROBOT's C (no extension) and compiles each of its
 ``--functions`` largest expression functions alone, in a translation unit of its own,
@@ -97,7 +97,7 @@ CHILD = """
 import contextlib, json, resource as r, sys, time, warnings
 t0 = time.perf_counter()
 from ctcgen.description import load_description
-from ctcgen.pipeline import Progress, build_description
+from ctcgen.pipeline.stages import Progress, build_description
 warnings.simplefilter("ignore")
 
 def cpu():
@@ -195,7 +195,7 @@ def profile(robot: str, work: Path, count: int) -> list[dict]:
     import resource
 
     from ctcgen.description import load_description
-    from ctcgen.pipeline import build_description
+    from ctcgen.pipeline.stages import build_description
 
     desc = load_description(description_path(robot, work), mimic="independent")
     out = work / robot

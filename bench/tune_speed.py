@@ -7,12 +7,12 @@ For each robot: its default scenario (every joint steps by 0.5 rad or m at 0.5 s
 simulated for 0.5 s + 2 settling times at dt = 1 ms, control at 1 kHz, RK4), except the
 pendulum, which runs the note's experiment (examples/pendulum_scenario.yaml). It times
 
-- ``tune --common`` and ``tune --per-joint`` (``ctcgen.tune.tune``): simulations, total
+- ``tune --common`` and ``tune --per-joint`` (``ctcgen.commands.tune.tune``): simulations, total
   time and simulations per second (best of ``--repeat``; each repeat a fresh search,
   with no cache carried over);
 - the same number of runs of the C loop alone (``Kernel.simulate`` at one settling
   time, arrays prepared once): what the search costs beyond the simulations;
-- one ``ctcgen.simulate`` (the full command's path: chunked C loop, the plant's qdd
+- one ``ctcgen.commands.simulate`` (the full command's path: chunked C loop, the plant's qdd
   of every sample, the per-joint summary), the peer that tune does not use per run.
 
 `panda7` is the Panda of example-robot-data with its two finger joints made fixed (as
@@ -33,8 +33,8 @@ sys.path.insert(0, str(ROOT / "bench"))
 
 def kernel_and_scenario(robot: str, work: Path):
     import ctcgen
-    from ctcgen.pipeline import build_description
-    from ctcgen.scenario import default_scenario, load_scenario
+    from ctcgen.commands.scenario import default_scenario, load_scenario
+    from ctcgen.pipeline.stages import build_description
 
     if robot == "panda7":
         from perf import description
@@ -62,8 +62,8 @@ def best(fn, repeat: int):
 
 
 def bench_robot(robot: str, work: Path, repeat: int) -> None:
-    from ctcgen.simulate import simulate
-    from ctcgen.tune import tune
+    from ctcgen.commands.simulate import simulate
+    from ctcgen.commands.tune import tune
 
     desc, kernel, scenario = kernel_and_scenario(robot, work)
     one_sim, _ = best(lambda: simulate(kernel, scenario, description=desc), repeat)

@@ -32,7 +32,7 @@ with more than ``--max-joints`` actuated joints (default 60) are not built ("too
 for the sweep"). Compiling the extension dominates the time of large robots, so the
 sweep compiles with ``CTCGEN_CFLAGS="-O1 -std=c99 -DNAME_NO_TARGET_CLONES"`` (one
 copy of the code instead of three; the clones are bitwise equal to it, see
-tests/test_kernels.py); ``--default-cflags`` keeps ctcgen's own flags. Requires the
+tests/codegen/test_kernels.py); ``--default-cflags`` keeps ctcgen's own flags. Requires the
 test extras (``pip install -e ".[test]"``).
 """
 from __future__ import annotations
@@ -104,7 +104,7 @@ def compare(kernel, desc, model) -> dict[str, float]:
     continuous joints are (cos, sin) in Pinocchio's q."""
     import pinocchio as pin
 
-    from ctcgen.verify import relative_error
+    from ctcgen.commands.verify import relative_error
 
     names = list(model.names)
     ids = [names.index(n) for n in desc.joint_names]
@@ -175,8 +175,8 @@ def sweep_one(path: Path, max_joints: int = 60, build: bool = True,
     verified (see the module docstring) at ``states`` random states."""
     import ctcgen
     from ctcgen.bindings.kernel import load_kernel
+    from ctcgen.core.errors import CtcgenError, DescriptionError
     from ctcgen.description import load_description
-    from ctcgen.errors import CtcgenError, DescriptionError
 
     start = time.perf_counter()
     rel = str(path.relative_to(robots_dir())) if path.is_relative_to(robots_dir()) else str(path)
@@ -254,7 +254,7 @@ def sweep_one(path: Path, max_joints: int = 60, build: bool = True,
 
 def _float_result(res: Result, kernel, desc, states: int, start: float) -> Result:
     """``res`` completed by ``ctcgen verify`` of a float build (numeric reference)."""
-    from ctcgen.verify import verify
+    from ctcgen.commands.verify import verify
 
     report = verify(kernel, desc, n=states, policy="numeric")
     res.outcome = "verifies" if report.ok else "FAILS VERIFY"

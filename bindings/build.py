@@ -1,6 +1,6 @@
 """Compile generated C into a cffi (API mode) Python extension.
 
-The cdef is rendered from the manifest (``cdef.h.j2``, sharing its prototypes
+The cdef is rendered from the manifest (``python/cdef.h.j2``, sharing its prototypes
 with the public header), so the extension cannot drift from the C API.
 """
 from __future__ import annotations
@@ -25,8 +25,8 @@ from typing import Any
 
 import cffi
 
-from ctcgen.emit import inside, render
-from ctcgen.errors import BuildError, CompilerNotFoundError
+from ctcgen.codegen.emit import inside, render
+from ctcgen.core.errors import BuildError, CompilerNotFoundError
 
 #: Flags for the extension build. -O2 without -ffast-math: fast-math lets the
 #: compiler reassociate and drop NaN/inf handling, which would break the
@@ -42,7 +42,7 @@ DEFAULT_CFLAGS = ("-O2", "-std=c99", "-g0")
 #: linearly with a function's size, and the clones would double it. The
 #: clones give bitwise identical results, so this changes no number, but the baseline
 #: code is slower (about 20 % on a 38,000-operation function: docs/performance.md). With
-#: GCC it is also compiled at -O1 (extension.c.j2): as fast as -O2 there, a quarter less
+#: GCC it is also compiled at -O1 (python/extension.c.j2): as fast as -O2 there, a quarter less
 #: compile time.
 #: Every function of the examples and of bench/perf.py's arms (panda, ur5, allegro: at
 #: most 7,100 operations, the derivatives) is below it; Baxter's derivatives, Coriolis
@@ -124,7 +124,8 @@ def clone_targets() -> tuple[str, ...]:
     """The instruction sets of target clones that this machine's processor can run, of
     ``avx512f`` and ``avx`` (read from /proc/cpuinfo's flags; ``("avx",)`` where that cannot
     be read): the extension compiles a clone for the best of them beside the baseline one
-    (extension.c.j2), none for a set the processor lacks, which would never be picked here."""
+    (python/extension.c.j2), none for a set the processor lacks, which would never be picked
+    here."""
     try:
         text = Path("/proc/cpuinfo").read_text(encoding="utf-8", errors="replace")
     except OSError:
@@ -156,9 +157,9 @@ def extension_source(manifest: dict[str, Any]) -> str:
     """The C of NAME_ext.c, the extension's translation unit for NAME.c: it includes NAME.c
     with the speed-ups for x86-64 that the portable file leaves out (target clones of the
     expression code; glibc's vector cos and sin in double precision, where there are at
-    least two joints to share a vector). See extension.c.j2. The extension itself compiles
+    least two joints to share a vector). See python/extension.c.j2. The extension itself compiles
     the same code split into several units (:func:`split_sources`)."""
-    return render("extension.c.j2", _context(
+    return render("python/extension.c.j2", _context(
         manifest, list(expression_operations(manifest)), source=f"{manifest['name']}.c",
         external=[], storage="static", trig=_vector_trig(manifest)))
 
@@ -244,7 +245,7 @@ def split_sources(manifest: dict[str, Any], c_text: str) -> dict[str, str]:
         at = end
     rest.append(c_text[at:])
     upper = manifest["NAME"]
-    units = {f"{name}_ext.c": render("extension.c.j2", _context(
+    units = {f"{name}_ext.c": render("python/extension.c.j2", _context(
         manifest, [fn for fn in ops if fn not in spans], source=f"{name}_part_0.inc",
         external=big, storage="static", trig=_vector_trig(manifest))),
         f"{name}_part_0.inc": "".join(rest)}
@@ -252,7 +253,7 @@ def split_sources(manifest: dict[str, Any], c_text: str) -> dict[str, str]:
         start, end = spans[fn]
         body = c_text[start:end].replace(f"{upper}_EXPR_ATTR static int {fn}(",
                                          f"{upper}_EXPR_ATTR int {fn}(", 1)
-        units[f"{name}_ext_{k}.c"] = render("extension.c.j2", _context(
+        units[f"{name}_ext_{k}.c"] = render("python/extension.c.j2", _context(
             manifest, [fn], source=f"{name}_part_{k}.inc", external=[], storage=_HIDDEN,
             trig=False))
         units[f"{name}_part_{k}.inc"] = _used_helpers(preamble, body, name) + body
@@ -360,8 +361,8 @@ def compile_extension(src_dir: Path, manifest: dict[str, Any],
     src_dir = src_dir.resolve()
     mod = module_name(manifest)
     ffi = cffi.FFI()
-    ffi.cdef(render("cdef.h.j2", manifest))
-    batch = render("batch.c.j2", manifest)
+    ffi.cdef(render("python/cdef.h.j2", manifest))
+    batch = render("python/batch.c.j2", manifest)
     build_tmp = Path(tempfile.mkdtemp(prefix=f"ctcgen-{name}-"))
     log_file = build_tmp / "compile.log"
     try:
@@ -463,7 +464,7 @@ def fingerprint(manifest: dict[str, Any]) -> dict[str, Any]:
     versions, the compilers (the extension's, and the one that measures stack and code
     size for the header) and CTCGEN_CFLAGS."""
     from ctcgen import __version__
-    from ctcgen.resources import compiler as measuring_compiler
+    from ctcgen.codegen.resources import compiler as measuring_compiler
 
     versions = manifest.get("versions", {})
     measuring = measuring_compiler()

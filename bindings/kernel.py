@@ -14,11 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from ctcgen.adaptive import Adaptive
 from ctcgen.bindings.build import find_extension, module_name, read_stamp
-from ctcgen.control import Gains, Robust
-from ctcgen.errors import CtcgenError
-from ctcgen.functions import (
+from ctcgen.codegen.functions import (
     ERROR_MESSAGES,
     INTEGRATOR_IDS,
     LAW_IDS,
@@ -27,8 +24,11 @@ from ctcgen.functions import (
     KernelFunction,
     structs_first,
 )
-from ctcgen.parameters import base_from_manifest
-from ctcgen.validation import payload_problem
+from ctcgen.control.adaptive import Adaptive
+from ctcgen.control.gains import Gains, Robust
+from ctcgen.core.errors import CtcgenError
+from ctcgen.description.validation import payload_problem
+from ctcgen.model.parameters import base_from_manifest
 
 
 class KernelError(ValueError):
@@ -177,7 +177,7 @@ class Kernel:
         ixz iyz [kg m^2]. Returns :attr:`params`.
 
         A payload that is not a rigid body is a ValueError with the description's
-        message (``ctcgen.validation.payload_problem``: a value not finite, a negative
+        message (``ctcgen.description.validation.payload_problem``: a value not finite, a negative
         mass, inertia without mass, inertia not positive semi-definite or breaking a
         triangle inequality); :attr:`params` is then unchanged."""
         view = self._runtime("add_payload")
@@ -289,7 +289,7 @@ class Kernel:
             return robust.struct
         if not isinstance(robust, Robust):
             raise TypeError(f"robust must be a Robust (from robust_default() or "
-                            f"ctcgen.control.Robust(alpha, phi0, phi1, phi2, epsilon)), not "
+                            f"ctcgen.control.gains.Robust(alpha, phi0, phi1, phi2, epsilon)), not "
                             f"{type(robust).__name__}")
         r = self._ffi.new(f"{self.name}_robust_t *")
         for f in Robust.FIELDS:
@@ -389,7 +389,7 @@ class Kernel:
     # ------------------------------------------------------------------ the C API
 
     # The array functions of the C API (inverse_dynamics, mass_matrix, ...,
-    # computed_torque) are methods made from ctcgen.functions.TABLE below the class.
+    # computed_torque) are methods made from ctcgen.codegen.functions.TABLE below the class.
 
     def gains_from_settling_time(self, t_s: Any) -> Gains:
         """kp = w0^2, kv = 2 w0 with w0 = P / t_s; ``t_s`` a scalar or shape (nq,)."""
@@ -569,11 +569,11 @@ class Kernel:
                           leakage: float | None = None) -> Adaptive:
         """Settings for settling times ``t_s`` [s] (scalar or (nq,); None: the
         description's), the rate factor ``adaptation`` and the leak factor ``leakage``
-        (None: the defaults, :data:`ctcgen.adaptive.ADAPTATION` and
-        :data:`~ctcgen.adaptive.LEAKAGE`), from the build's scaling (manifest
-        "adaptive"; :func:`ctcgen.adaptive.settings`); the leak pulls towards the
+        (None: the defaults, :data:`ctcgen.control.adaptive.ADAPTATION` and
+        :data:`~ctcgen.control.adaptive.LEAKAGE`), from the build's scaling (manifest
+        "adaptive"; :func:`ctcgen.control.adaptive.settings`); the leak pulls towards the
         description's base parameters."""
-        from ctcgen.adaptive import ADAPTATION, LEAKAGE, Scaling, settings
+        from ctcgen.control.adaptive import ADAPTATION, LEAKAGE, Scaling, settings
 
         ctl = self.manifest["controller"]
         a = settings(Scaling.from_manifest(self.manifest["adaptive"]),

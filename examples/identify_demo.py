@@ -25,9 +25,9 @@ x1.5 + 0.1, Coulomb x2 + 0.05, armature x1.3 + 0.005). Both are written as YAML,
     python examples/identify_demo.py [--out DIR]
 
 Python is used only for the noise and the comparisons; every other step is
-``ctcgen.cli.main([...])``, the ``ctcgen`` command in this process. It prints the
+``ctcgen.cli.app([...])``, the ``ctcgen`` command in this process. It prints the
 commands and a table of the numbers; DIR keeps every file (docs/img/identify_fit.png is
-DIR/fit.png). tests/test_identify_e2e.py runs :func:`run` at a smaller size.
+DIR/fit.png). tests/commands/test_identify_e2e.py runs :func:`run` at a smaller size.
 """
 from __future__ import annotations
 
@@ -44,9 +44,10 @@ import numpy as np
 
 import ctcgen
 from ctcgen.cli import main as ctcgen_main
-from ctcgen.logs import read_log, write_log
-from ctcgen.recursive import RecursiveFormulation
-from ctcgen.yaml_format import to_yaml
+from ctcgen.commands.logs import read_log, write_log
+from ctcgen.description.robot import RobotDescription
+from ctcgen.description.yaml_format import to_yaml
+from ctcgen.model.recursive import RecursiveFormulation
 
 ROOT = Path(__file__).resolve().parent.parent
 #: Sensor noise of the noisy log (Gaussian): q in rad or m, u as a share of each joint's
@@ -59,13 +60,13 @@ VALIDATION = ("--periods", "2", "--harmonics", "4", "--duration", "12", "--resta
               "--seed", "1")
 
 
-def without_friction(desc: ctcgen.robot.RobotDescription) -> ctcgen.robot.RobotDescription:
+def without_friction(desc: RobotDescription) -> RobotDescription:
     """``desc`` with no friction and no armature: the description to identify."""
     return dataclasses.replace(desc, joints=tuple(dataclasses.replace(
         j, viscous=0.0, coulomb=0.0, armature=0.0) for j in desc.joints))
 
 
-def true_robot(desc: ctcgen.robot.RobotDescription) -> ctcgen.robot.RobotDescription:
+def true_robot(desc: RobotDescription) -> RobotDescription:
     """``desc`` with masses x1.2, x0.8, ... (by link), COMs moved by (1, -0.6, 0.8) cm,
     and more viscous and Coulomb friction and armature at every moving joint."""
     links = tuple(dataclasses.replace(

@@ -5,90 +5,50 @@
     >>> k = ctcgen.load("generated/pendulum")           # doctest: +SKIP
     >>> k.mass_matrix([0.3])                            # doctest: +SKIP
 
-``ctcgen.verify``, ``ctcgen.simulate``, ``ctcgen.animate``, ``ctcgen.excite`` and
-``ctcgen.identify`` are each both a function and a submodule of that name. Importing a
-submodule binds it on the package
-(``import ctcgen.verify`` does, and so does any import of ``ctcgen.verify.something``), so a
-plain lazily imported function would be replaced by the module after the first import.
-Instead the name is always the submodule, made callable: ``ctcgen.verify(...)`` calls
-``ctcgen.verify.verify(...)``, before and after any import, while ``import ctcgen.verify
-as m`` and ``from ctcgen.verify import relative_error`` keep their usual meaning.
+The public API is the names below, each imported from its stage's package on first use
+(loading a description needs neither SymPy nor CasADi). The packages, one per stage, are
+listed in docs/architecture.md; no public function shares its name with a module.
 """
 from __future__ import annotations
 
-import sys
-import types
 from typing import Any
 
 __version__ = "0.1.0"
 
-_LAZY = {
-    "build": ("ctcgen.pipeline", "build"),
+#: Every public name: (the module that defines it, its name there).
+_PUBLIC = {
+    "build": ("ctcgen.pipeline.stages", "build"),
     "load": ("ctcgen.bindings.kernel", "load_kernel"),
-    "load_description": ("ctcgen.loader", "load_description"),
-    "derive": ("ctcgen.dynamics", "derive"),
-    "gains": ("ctcgen.control", "gains"),
-    "verify": ("ctcgen.verify", "verify"),
-    "simulate": ("ctcgen.simulate", "simulate"),
-    "animate": ("ctcgen.animate", "animate"),
-    "load_scenario": ("ctcgen.scenario", "load_scenario"),
-    "base_parameters": ("ctcgen.parameters", "base_parameters"),
-    "excite": ("ctcgen.excite", "excite"),
-    "identify": ("ctcgen.identify", "identify"),
-    "tune": ("ctcgen.tune", "tune"),
+    "load_description": ("ctcgen.description.loader", "load_description"),
+    "derive": ("ctcgen.model.dynamics", "derive"),
+    "gains": ("ctcgen.control.gains", "gains"),
+    "verify": ("ctcgen.commands.verify", "verify"),
+    "simulate": ("ctcgen.commands.simulate", "simulate"),
+    "animate": ("ctcgen.commands.animate", "animate"),
+    "load_scenario": ("ctcgen.commands.scenario", "load_scenario"),
+    "base_parameters": ("ctcgen.model.parameters", "base_parameters"),
+    "excite": ("ctcgen.commands.excite", "excite"),
+    "identify": ("ctcgen.commands.identify", "identify"),
+    "tune": ("ctcgen.commands.tune", "tune"),
 }
-#: Public functions that share their name with the submodule defining them.
-_CALLABLE_SUBMODULES = {name for name, (module, attr) in _LAZY.items()
-                        if module == f"{__name__}.{name}" and attr == name}
-
-
-class _CallableModule(types.ModuleType):
-    """A submodule that is also its namesake function: calling it calls ``module.NAME``
-    (looked up at each call, so patching the function works as usual)."""
-
-    def _function(self) -> Any:
-        return self.__dict__[self.__name__.rpartition(".")[2]]
-
-    def __call__(self, *args: Any, **kwargs: Any) -> Any:
-        return self._function()(*args, **kwargs)
-
-    @property
-    def __wrapped__(self) -> Any:  # inspect.signature() and help() follow it
-        return self._function()
-
-    def __repr__(self) -> str:
-        name = self.__name__
-        return f"<function {name} (and module {name!r}): call {name}(...)>"
-
-
-class _Package(types.ModuleType):
-    """The ``ctcgen`` package: binding a submodule onto it cannot shadow a public function."""
-
-    def __setattr__(self, name: str, value: Any) -> None:
-        if name in _CALLABLE_SUBMODULES and isinstance(value, types.ModuleType) and \
-                type(value) is types.ModuleType:
-            value.__class__ = _CallableModule
-        super().__setattr__(name, value)
 
 
 def __getattr__(name: str) -> Any:
-    """Import heavy stages (SymPy, CasADi) only when they are used."""
-    if name in _LAZY:
+    """Import heavy stages (SymPy, CasADi) only when they are used (PEP 562)."""
+    if name in _PUBLIC:
         import importlib
 
-        module, attr = _LAZY[name]
-        loaded = importlib.import_module(module)
-        if name in _CALLABLE_SUBMODULES:
-            return loaded  # bound on the package by the import, made callable above
-        return getattr(loaded, attr)
+        module, attr = _PUBLIC[name]
+        value = getattr(importlib.import_module(module), attr)
+        globals()[name] = value
+        return value
     raise AttributeError(f"module 'ctcgen' has no attribute {name!r}")
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+    return sorted(set(globals()) | set(_PUBLIC))
 
 
-sys.modules[__name__].__class__ = _Package
-
-__all__ = list(_LAZY)
-__all__ += ["__version__"]
+__all__ = ["__version__", "animate", "base_parameters", "build", "derive", "excite", "gains",
+           "identify", "load", "load_description", "load_scenario", "simulate", "tune",
+           "verify"]

@@ -67,7 +67,7 @@ def built(tmp_path_factory: pytest.TempPathFactory) -> Built:
 def models():
     """SymPy models of the examples, derived once."""
     from ctcgen.description import load_description
-    from ctcgen.dynamics import derive
+    from ctcgen.model.dynamics import derive
 
     cache: dict[str, object] = {}
 

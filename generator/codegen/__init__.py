@@ -1,0 +1,2 @@
+"""The code-generation stage: the kernel table, CasADi Functions and C, the manifest and
+rendering."""

@@ -1,0 +1,183 @@
+"""The kernels of the table: one CasADi Function per expression of
+:data:`ctcgen.codegen.functions.TABLE`, built from a formulation (:func:`make_kernels`).
+
+Matrices are returned transposed and dense, so that CasADi's column-major storage is
+row-major in C; sin and cos of q are hoisted into a ``trig`` input
+(:func:`ctcgen.model.formulation.hoist_trig`). :func:`recursive_kernels` and
+:func:`lagrangian_kernels` are the two formulations' kernel sets; :func:`select` keeps,
+per function, the cheaper. This module imports no SymPy (the Lagrangian's comes in with
+the :class:`~ctcgen.model.dynamics.Dynamics` it is given).
+"""
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import casadi as ca
+import numpy as np
+
+from ..description.robot import RobotDescription
+from ..model.formulation import Formulation, Route, count_operations, hoist_trig, trig_input
+from ..model.parameters import Parameters
+from .functions import EXPRESSIONS, SIGNATURES
+
+if TYPE_CHECKING:
+    from ..model.dynamics import Dynamics
+
+
+@dataclass(frozen=True)
+class KernelSet:
+    """Named CasADi Functions with the signatures in :data:`SIGNATURES`.
+
+    ``chosen`` names the formulation of each function; ``operations`` holds the
+    operation count of every formulation that was built, per function.
+    """
+
+    nq: int
+    functions: dict[str, ca.Function]
+    formulation: str
+    chosen: dict[str, str] = field(default_factory=dict)
+    operations: dict[str, dict[str, int]] = field(default_factory=dict)
+    #: pi of the regressors (names, the description's values, base parameters), where
+    #: the set has a regressor
+    parameters: Parameters | None = None
+    #: ``--params runtime``: every function takes pi as its first input ``p`` (13 nq)
+    runtime: bool = False
+
+    def op_count(self, name: str) -> int:
+        return count_operations(self.functions[name])
+
+    def evaluate(self, name: str, *args: Any) -> Any:
+        """Evaluate kernel ``name`` numerically with its signature's inputs; the
+        [cos q; sin q] input of :func:`hoist_trig` is computed from q here. With
+        run-time parameters, ``p`` may be left out: the description's pi."""
+        f = self.functions[name]
+        if self.runtime and len(args) == f.n_in() - 1 - (trig_input(f) is not None):
+            if self.parameters is None:
+                raise ValueError(f"{name}: a run-time parameter set without pi's values")
+            args = (self.parameters.values, *args)  # p left out: the description's pi
+        if trig_input(f) is not None:
+            # libm's cos and sin (math, as CasADi's own evaluation and the C kernels call
+            # them), not numpy's, whose SIMD code is chosen by CPU: the numbers a build
+            # writes from its kernels (ctcgen.codegen.emit) are then the same on every host
+            q = np.asarray(args[f.index_in("q")], dtype=float).ravel()
+            args = (*args, np.array([math.cos(x) for x in q] + [math.sin(x) for x in q]))
+        return f(*args)
+
+
+def select(*sets: KernelSet) -> KernelSet:
+    """Per function, the formulation with the fewest operations (the first on a tie),
+    among the sets that have it (a function no set has is left out)."""
+    functions, chosen, operations = {}, {}, {}
+    for name in SIGNATURES:
+        having = [ks for ks in sets if name in ks.functions]
+        if not having:
+            continue
+        counts = {ks.formulation: ks.op_count(name) for ks in having}
+        best = min(having, key=lambda ks: counts[ks.formulation])
+        functions[name], chosen[name] = best.functions[name], best.chosen[name]
+        operations[name] = {k: v for ks in having for k, v in ks.operations[name].items()}
+    names = sorted({best.formulation for best in sets if best.formulation in
+                    {c.split(" ")[0] for c in chosen.values()}})
+    parameters = next((ks.parameters for ks in sets if ks.parameters is not None), None)
+    runtime = {ks.runtime for ks in sets}
+    if len(runtime) > 1:
+        raise ValueError("select: kernel sets with and without run-time parameters")
+    return KernelSet(sets[0].nq, functions, names[0] if len(names) == 1 else "+".join(names),
+                     chosen, operations, parameters, runtime.pop())
+
+
+#: The SX input symbols, in the order they are created.
+INPUTS = ("kp", "kv", "q", "qd", "qdd", "q_ref", "qd_ref", "qdd_ref", "qd_r", "qdd_r")
+
+
+def make_kernels(nq: int, formulation: Formulation, prefix: str,
+                 names: frozenset[str] | None = None,
+                 report: Callable[[str], None] | None = None) -> KernelSet:
+    """The CasADi Function of every :data:`ctcgen.codegen.functions.EXPRESSIONS` entry (of
+    those in ``names``, if given) that ``formulation`` provides (it has every method of
+    the expression's ``optional``), built from its methods: named ``<prefix>_cg_<name>``,
+    matrices transposed (row-major in C), CSE applied, sin and cos of q hoisted
+    (:func:`hoist_trig`).
+
+    Where a method returned a :class:`Route`, the function is labelled with the route
+    taken and the operation counts of the alternatives are recorded. A formulation whose
+    ``params`` is an SX symbol (pi read at run time) gives every function that symbol as
+    its first input, ``p``, whether its expression depends on it or not (the regressors
+    do not). ``report`` is told each function's operation count and time as it is made."""
+    x = {n: ca.SX.sym(n, nq) for n in INPUTS}
+    params = getattr(formulation, "params", None)
+    first: tuple[str, ...] = ()
+    if params is not None:
+        x["p"], first = params, ("p",)
+    label = formulation.name
+    functions: dict[str, ca.Function] = {}
+    chosen: dict[str, str] = {}
+    operations: dict[str, dict[str, int]] = {}
+    for e in EXPRESSIONS:
+        if (names is not None and e.name not in names) or \
+                not all(hasattr(formulation, m) for m in e.optional):
+            continue
+        exprs, chosen[e.name], others = [], label, {}
+        start = time.perf_counter()
+        outputs = e.build(formulation, x)
+        if not isinstance(outputs, Route) and len(outputs) == 1 and \
+                isinstance(outputs[0], Route):  # one output, by a route
+            one: Any = outputs[0]
+            outputs = Route(one.name, (one.expression,), one.operations)
+        if isinstance(outputs, Route):  # label the function with the route taken
+            chosen[e.name] = f"{label} ({outputs.name})"
+            others = {f"{label} ({k})": v for k, v in outputs.operations.items()}
+            outputs = outputs.expression
+        for (_, shape), built in zip(e.outputs, outputs, strict=True):
+            sx: Any = built.expression if isinstance(built, Route) else built
+            exprs.append(ca.densify(sx.T) if shape == "matrix" else ca.densify(sx))
+        inputs = first + e.inputs
+        f = hoist_trig(ca.Function(f"{prefix}_cg_{e.name}", [x[i] for i in inputs],
+                                   ca.cse(exprs), list(inputs), [o for o, _ in e.outputs]))
+        functions[e.name] = f
+        operations[e.name] = {label: count_operations(f), **others}
+        if report is not None:
+            report(f"{e.name}: {operations[e.name][label]} operations "
+                   f"({time.perf_counter() - start:.1f} s)")
+    parameters = None
+    if any(e.optional for e in EXPRESSIONS if e.name in functions) and \
+            hasattr(formulation, "base_parameters"):
+        rf: Any = formulation
+        start = time.perf_counter()
+        parameters = Parameters(rf.parameter_names(), rf.parameters(), rf.base_parameters())
+        if report is not None:
+            report(f"base parameters: {len(parameters.base.columns)} of "
+                   f"{len(parameters.names)} ({time.perf_counter() - start:.1f} s)")
+    return KernelSet(nq, functions, label, chosen, operations, parameters, params is not None)
+
+
+def recursive_kernels(desc: RobotDescription, prefix: str | None = None,
+                      names: frozenset[str] | None = None, runtime: bool = False,
+                      report: Callable[[str], None] | None = None,
+                      accurate: bool = False) -> KernelSet:
+    """The kernels of the recursive formulations (:mod:`ctcgen.model.recursive`): all of
+    them, or those in ``names``; ``runtime``: pi is every function's first input ``p``
+    (``--params runtime``) instead of literals; ``accurate``: the routes accurate row
+    by row for the solves with M (float builds;
+    :attr:`~ctcgen.model.recursive.RecursiveFormulation.accurate`)."""
+    from ..model.recursive import RecursiveFormulation
+
+    return make_kernels(desc.nq, RecursiveFormulation.of(desc, runtime, accurate),
+                        prefix or desc.name, names, report)
+
+
+def missing(ks: KernelSet) -> frozenset[str]:
+    """The expressions of the table that ``ks`` lacks (its formulation does not
+    provide them)."""
+    return frozenset(SIGNATURES) - set(ks.functions)
+
+
+def lagrangian_kernels(dyn: Dynamics, prefix: str | None = None) -> KernelSet:
+    """The kernels of the SymPy Lagrangian ``dyn`` (:mod:`ctcgen.model.lowering`)."""
+    from ..model.lowering import LagrangianFormulation
+
+    return make_kernels(dyn.nq, LagrangianFormulation(dyn), prefix or dyn.desc.name)

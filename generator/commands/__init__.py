@@ -1,0 +1,1 @@
+"""What runs on a build: verify, simulate, tune, excite, identify, show, animate."""

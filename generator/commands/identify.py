@@ -1,0 +1,696 @@
+"""Identification: measurement logs -> the dynamic parameters pi -> a description.
+
+:func:`identify` fits the base parameters pi_b of u = Y_b(q, qd, qdd) pi_b
+(:mod:`ctcgen.model.parameters`) to the logs (:mod:`ctcgen.commands.logs`), in two or three steps:
+
+1. Ordinary least squares on the stacked base regressor, then again with each joint's
+   rows weighted by 1 / sigma_j, sigma_j^2 its residual variance (weighted least
+   squares). The covariance of pi_b is s^2 ((W Y_b)^T (W Y_b))^-1, s^2 the weighted
+   residual variance, for samples with independent noise; a low-passed log's residuals
+   are correlated over rate / (2 cutoff) samples, which the covariance takes into
+   account (see :func:`_weighted_least_squares`). The relative standard deviation of
+   each base parameter is 100 std / |pi_b| %.
+2. Unless ``consistent=False``: a physically consistent fit of the full pi (a convex
+   problem solved by Clarabel through cvxpy, SCS when Clarabel is missing)::
+
+       minimise  || W (Y_b B pi - u) ||^2 + lambda || D (pi - pi_0) ||^2
+       subject to  J_i(pi) >= margin (positive definite, per body),  m_i >= 0,
+                   viscous, Coulomb, armature >= 0
+
+   with J_i = [[tr(I_i)/2 1 - I_i, h_i], [h_i^T, m_i]] the pseudo-inertia of body i
+   (Wensing, Kim and Slotine 2017; I_i about the body frame's origin, h_i = m_i c_i),
+   B the base map (pi_b = B pi), pi_0 the description's pi and D the scaling of
+   :func:`parameter_scales` (each parameter divided by a typical size of its kind, so
+   that D (pi - pi_0) is dimensionless). With the rows weighted by 1 / sigma_j, the
+   data term is the sum of squared standardised residuals (a log-likelihood), so
+   lambda (REGULARISATION, 1) is the precision of a prior on the relative deviations
+   from the description: the prior is worth one sample's residual, which N nq
+   equations outweigh in every direction the data excite; the description fills in
+   only what they leave free. The data term is reduced by a QR decomposition of W Y_b
+   (NB rows instead of N nq), so the problem's size does not grow with the log; the
+   solver minimises the norm of the stacked residual, which has the same minimiser.
+3. With ``consistent=False``, pi is the description's pi moved by the smallest scaled
+   change that gives the least-squares pi_b:
+   pi = pi_0 + D^-1 (B D^-1)^+ (pi_b - B pi_0); it is not checked to be physical, and
+   a description is written only when it is valid.
+
+The identified pi is written into a copy of the description (:func:`with_parameters`):
+each body's change is put on its moving link (the joint's child, in its frame), and
+the links merged into it by fixed joints keep their values, unless the moving link
+would then not be physical: it then takes the whole body and they become massless.
+"""
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import __version__
+from ..core.errors import CtcgenError, IdentificationError, LogError
+from ..core.progress import Progress
+from ..description.robot import WORLD, Joint, Link, RobotDescription
+from ..model.parameters import BaseParameters
+from .logs import Log, Samples, estimate, read_log
+
+#: The weight lambda of the regularisation of the consistent fit (see the module doc).
+REGULARISATION = 1.0
+#: Each body's scaled pseudo-inertia must exceed this (positive definite, not only
+#: semi-definite: the written link's inertia about its COM must be valid).
+MARGIN = 1e-9
+#: A base regressor whose column-scaled condition number exceeds this does not
+#: determine the base parameters: the logs do not excite the robot enough.
+MAX_CONDITION = 1e10
+#: Joint residual standard deviations are at least this fraction of the largest joint
+#: effort RMS (noise-free logs would otherwise get infinite weights).
+SIGMA_FLOOR = 1e-7
+
+
+@dataclass(frozen=True, eq=False)
+class Identification:
+    """The result of :func:`identify`. Arrays: pi (np,), pi_b and std (nb,), per-joint
+    values (nq,); ``u``, ``u_fit``, ``u_description`` (N, nq) the efforts used, as fitted
+    and as the description predicts them, ``t`` (N,) and ``segments`` (a (start, stop)
+    row range per log) for the plot.
+
+    ``description`` is the identified description (None when the least-squares pi is
+    not physical: ``problems`` says why, and :meth:`write_yaml` refuses).
+    """
+
+    original: RobotDescription
+    description: RobotDescription | None
+    base: BaseParameters
+    consistent: bool
+    pi: np.ndarray
+    pi_b: np.ndarray
+    pi_b_ls: np.ndarray
+    pi_description: np.ndarray
+    std: np.ndarray
+    sigma: np.ndarray
+    rms_description: np.ndarray
+    rms_ls: np.ndarray
+    rms: np.ndarray
+    cond: float
+    cond_unscaled: float
+    samples: int
+    logs: tuple[str, ...]
+    filters: tuple[str, ...]
+    ignored: tuple[tuple[str, ...], ...]
+    t: np.ndarray
+    segments: tuple[tuple[int, int], ...]
+    u: np.ndarray
+    u_fit: np.ndarray
+    u_description: np.ndarray
+    regularisation: float
+    solver: str
+    problems: tuple[str, ...]
+    roundtrip_error: float
+    moved_whole: tuple[str, ...]
+    seconds: float
+
+    @property
+    def relative_std(self) -> np.ndarray:
+        """100 std / |pi_b| [%] per base parameter (inf where pi_b is 0)."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(self.pi_b_ls != 0, 100.0 * self.std / np.abs(self.pi_b_ls), np.inf)
+
+    def header(self) -> str:
+        """The header comment of the written YAML (no timestamps, no absolute paths)."""
+        logs = ", ".join(Path(p).name for p in self.logs)
+        fit = (f"physically consistent fit (pseudo-inertias positive definite; cvxpy + "
+               f"{self.solver.split(',')[0]}, lambda {self.regularisation:g})"
+               if self.consistent else
+               "weighted least squares, smallest scaled change of the description")
+        return (f"{IDENTIFIED_MARKER} {__version__} from {Path(self.original.source).name} "
+                f"and {logs} ({self.samples} samples):\n{fit}.\nOnly the links' mass, com, "
+                f"inertia and the joints' friction and armature differ from the "
+                f"description.")
+
+    def yaml_text(self) -> str:
+        """The identified description as YAML (:func:`ctcgen.description.yaml_format.to_yaml`)."""
+        from ..description.yaml_format import to_yaml
+
+        if self.description is None:
+            fit = "consistent" if self.consistent else "least-squares"
+            hint = ("report this as a bug" if self.consistent else
+                    "identify with the consistent fit (--consistent, the default)")
+            raise IdentificationError(
+                f"the {fit} parameters are not physical (" + "; ".join(self.problems)
+                + f"): no description written; {hint}")
+        return to_yaml(self.description, self.header())
+
+    def write_yaml(self, path: str | os.PathLike[str]) -> None:
+        """Write :meth:`yaml_text` to ``path`` (atomically)."""
+        from ..core.files import atomic_write
+
+        text = self.yaml_text()
+        atomic_write(path, lambda fh: fh.write(text))
+
+    def report(self, digits: int = 6) -> str:
+        """The report, as markdown: the data, per joint the residual RMS, per base
+        parameter its values and relative standard deviation, the condition number."""
+        joints = self.original.joint_names
+        units = [j.effort_unit for j in self.original.actuated]
+        out = [f"# Identification of {self.original.name}", "",
+               f"- description: `{Path(self.original.source).name}`",
+               f"- logs: {', '.join(f'`{Path(p).name}`' for p in self.logs)}",
+               f"- samples used: {self.samples} ({self.samples * len(joints)} equations, "
+               f"{self.base.nb} base parameters)"]
+        for p, f, ign in zip(self.logs, self.filters, self.ignored):
+            out.append(f"- `{Path(p).name}`: filter: {f}")
+            if ign:
+                out.append(f"  - columns not used: {', '.join(ign)}")
+        out += [f"- condition number of the stacked base regressor (rows weighted by "
+                f"1/sigma_j, columns scaled to unit norm): {self.cond:.4g} (unscaled: "
+                f"{self.cond_unscaled:.4g})",
+                "- fit: " + (f"physically consistent (cvxpy + {self.solver}; regularisation "
+                             f"lambda = {self.regularisation:g})" if self.consistent else
+                             "weighted least squares only (--no-consistent)"),
+                f"- identify took {self.seconds:.2f} s", ""]
+        if self.problems:
+            out += ["**Not physical:** " + "; ".join(self.problems), ""]
+        if self.moved_whole:
+            out += ["Bodies written whole onto their moving link (the links fixed to it "
+                    "made massless): " + ", ".join(self.moved_whole), ""]
+        out += ["## Residual RMS per joint", "",
+                "| joint | unit | description | least squares | identified | sigma_j |",
+                "|---|---|---|---|---|---|"]
+        for k, j in enumerate(joints):
+            out.append(f"| {j} | {units[k]} | {self.rms_description[k]:.{digits}g} | "
+                       f"{self.rms_ls[k]:.{digits}g} | {self.rms[k]:.{digits}g} | "
+                       f"{self.sigma[k]:.{digits}g} |")
+        if self.consistent:
+            ls = float(np.sqrt(np.mean(self.rms_ls ** 2)))
+            cons = float(np.sqrt(np.mean(self.rms ** 2)))
+            diff = np.abs(self.pi_b - self.pi_b_ls)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                in_std = np.where(self.std > 0, diff / self.std, np.inf)
+            worst = int(np.argmax(in_std))
+            out += ["", f"The consistent fit raises the residual RMS (all joints) from "
+                        f"{ls:.{digits}g} to {cons:.{digits}g} ({_ratio(cons, ls)}); its base "
+                        f"parameters differ from the least-squares ones by at most "
+                        f"{float(in_std[worst]):.3g} standard deviations "
+                        f"(b{worst}).", ""]
+        out += ["", "## Base parameters", "",
+                "| | name | description | least squares | identified | std | rel. std % "
+                "| combination |", "|---|---|---|---|---|---|---|---|"]
+        lines = self.base.lines(digits)
+        desc_b = self.base.to_base(self.pi_description)
+        rel = self.relative_std
+        for b, name in enumerate(self.base.base_names):
+            combination = lines[b].split(" = ", 1)[1]
+            out.append(f"| b{b} | {name} | {desc_b[b]:.{digits}g} | {self.pi_b_ls[b]:.{digits}g}"
+                       f" | {self.pi_b[b]:.{digits}g} | {self.std[b]:.3g} | "
+                       f"{rel[b]:.3g} | {combination} |")
+        if self.base.unidentifiable:
+            out += ["", "No effect on u (kept from the description where the fit allows): "
+                    + ", ".join(self.base.unidentifiable)]
+        return "\n".join(out) + "\n"
+
+    def write_report(self, path: str | os.PathLike[str]) -> None:
+        """Write :meth:`report` to ``path`` (atomically)."""
+        from ..core.files import atomic_write
+
+        text = self.report()
+        atomic_write(path, lambda fh: fh.write(text))
+
+    def figure(self) -> Any:
+        """Measured vs predicted effort per joint (identified and description), one
+        panel per joint, as a matplotlib Figure made without pyplot."""
+        try:
+            from matplotlib.figure import Figure  # without pyplot: no global state
+        except ImportError:
+            raise CtcgenError("plotting needs matplotlib: pip install 'ctcgen[plot]'") from None
+        joints = self.original.joint_names
+        nq = len(joints)
+        fig = Figure(figsize=(9.0, 2.2 * nq + 0.9), dpi=110)
+        axes = fig.subplots(nq, 1, sharex=True, squeeze=False)[:, 0]
+        x = np.arange(len(self.t), dtype=float)
+        many = len(self.segments) > 1
+        filtered = any(not f.startswith("none") for f in self.filters)
+        measured = "measured (low-passed)" if filtered else "measured"
+        for k, (ax, name) in enumerate(zip(axes, joints)):
+            unit = self.original.actuated[k].effort_unit
+            for start, stop in self.segments:
+                xs = x[start:stop] if many else self.t[start:stop]
+                first = start == self.segments[0][0]
+                ax.plot(xs, self.u[start:stop, k], color="0.75", lw=3.0,
+                        label=measured if first else None)
+                ax.plot(xs, self.u_description[start:stop, k], color="C1", lw=0.9, ls="--",
+                        label="description" if first else None)
+                ax.plot(xs, self.u_fit[start:stop, k], color="C0", lw=1.0,
+                        label="identified" if first else None)
+            ax.set_label(f"{name}:effort")
+            ax.set_ylabel(f"u [{unit}]")
+            ax.set_title(f"{name}: residual RMS {self.rms_description[k]:.3g} -> "
+                         f"{self.rms[k]:.3g} {unit}", fontsize=10)
+            ax.grid(True, color="0.92", lw=0.6)
+        axes[-1].set_xlabel("sample (logs one after the other)" if many else "time [s]")
+        axes[0].legend(loc="upper right", fontsize=8, ncols=3)
+        fig.suptitle(f"{self.original.name}: measured and predicted effort", fontsize=12)
+        fig.tight_layout()
+        return fig
+
+    def plot(self, path: str | os.PathLike[str]) -> None:
+        """Write :meth:`figure` to ``path``; the format follows the suffix."""
+        from ..core.files import atomic_write
+
+        fig = self.figure()
+        atomic_write(path, lambda fh: fig.savefig(fh, format=Path(path).suffix[1:] or "png"),
+                     binary=True)
+
+
+#: The header comment of an identified description (the CLI overwrites only such files
+#: without --force).
+IDENTIFIED_MARKER = "Identified by ctcgen"
+
+
+def _ratio(a: float, b: float) -> str:
+    return f"x {a / b:.4g}" if b > 0 else "from 0"
+
+
+def identify(robot: RobotDescription | str | os.PathLike[str],
+             logs: Sequence[Log | str | os.PathLike[str]], *, consistent: bool = True,
+             cutoff: float | None = None, regularisation: float = REGULARISATION,
+             progress: Progress | None = None) -> Identification:
+    """Identify the dynamic parameters of ``robot`` from measurement logs.
+
+    Parameters
+    ----------
+    robot : RobotDescription or path-like
+        The description (its geometry is kept; its pi is the prior of the fit).
+    logs : sequence of Log or path-like
+        The logs (:func:`ctcgen.commands.logs.read_log`); at least one.
+    consistent : bool
+        Add the physically consistent fit (default); else least squares only.
+    cutoff : float, optional
+        Low-pass cut-off [Hz] for logs without qd and qdd (default: per log,
+        :func:`ctcgen.commands.logs.default_cutoff`: 5 times the band of q, at most 20 % of the
+        sample rate).
+    regularisation : float
+        lambda of the consistent fit (> 0).
+    progress : Progress, optional
+        Stage timings on stderr.
+
+    Returns
+    -------
+    Identification
+
+    Raises
+    ------
+    LogError
+        A log cannot be read or filtered, or all of them hold too few samples.
+    IdentificationError
+        The logs do not excite every base parameter (condition number above
+        MAX_CONDITION), or the solver fails.
+    """
+    from ..description.loader import load_description
+    from ..model.recursive import RecursiveFormulation
+
+    start = time.perf_counter()
+    progress = progress or Progress(quiet=True)
+    desc = robot if isinstance(robot, RobotDescription) else load_description(robot)
+    if not logs:
+        raise IdentificationError("identify: no logs given; give at least one (--data LOG.csv)")
+    if not regularisation > 0:
+        raise IdentificationError(f"identify: regularisation must be > 0, got {regularisation}")
+    with progress.stage("read", f"{len(logs)} log{'s' if len(logs) > 1 else ''}"):
+        read = [lg if isinstance(lg, Log) else read_log(lg, desc) for lg in logs]
+        for lg in read:
+            if lg.joint_names != desc.joint_names:
+                raise IdentificationError(f"{lg.path}: a log of the joints "
+                                          f"{', '.join(lg.joint_names)}, not of {desc.name}'s")
+        if cutoff is not None and all(lg.qd is not None for lg in read):
+            raise LogError(read[0].path, int(read[0].lines[0]), "a cut-off was given but no "
+                           "log is filtered (every one has qd and qdd)",
+                           "leave out --cutoff, or drop the qd_ and qdd_ columns")
+        samples = [estimate(lg, cutoff) for lg in read]
+    form = RecursiveFormulation.of(desc)
+    with progress.stage("regressor", "base parameters and Y_b at every sample"):
+        base = form.base_parameters()
+        regressor = _base_regressor(form)
+        # the same low-pass on both sides of u = Y_b pi_b, then the filters' edges dropped
+        Yb = np.concatenate([s.smooth(regressor(s.q, s.qd, s.qdd))[s.keep]
+                             for s in samples])  # (N, nq, nb)
+    u = np.concatenate([s.smooth(s.u)[s.keep] for s in samples])
+    use = np.concatenate([s.used() for s in samples])  # (N, nq): the equations fitted
+    n, nq, nb = Yb.shape
+    if n <= nb:
+        last = samples[-1]
+        raise LogError(last.path, int(last.lines[-1]),
+                       f"{n} samples in all (after the filters' trim), but the fit needs "
+                       f"more than {nb}, the number of base parameters",
+                       "log a longer run (or more runs)")
+    pi0 = form.parameters()
+    with progress.stage("fit", f"weighted least squares, {n * nq} equations, {nb} unknowns"):
+        correlation = np.concatenate([np.full(len(s.t[s.keep]), s.filter.correlation)
+                                      for s in samples])
+        ls = _weighted_least_squares(Yb, u, base, correlation, use)
+    scales = parameter_scales(desc, pi0, samples)
+    solver = ""
+    if consistent:
+        with progress.stage("consistent", "pseudo-inertias positive definite (cvxpy)"):
+            pi, solver = _consistent_fit(ls, base, pi0, scales, regularisation, desc)
+    else:
+        pi = pi0 + _min_change(base.matrix, scales, ls.x - base.to_base(pi0))
+    pi_b = base.to_base(pi)
+    identified, problems, moved = with_parameters(desc, pi)
+    roundtrip = np.nan
+    if identified is not None:
+        identified, roundtrip = _check_roundtrip(identified, pi, desc)
+    u_fit = np.einsum("njb,b->nj", Yb, pi_b)
+    u_desc = np.einsum("njb,b->nj", Yb, base.to_base(pi0))
+    segments, first = [], 0
+    for s in samples:
+        used = len(s.t[s.keep])
+        segments.append((first, first + used))
+        first += used
+    return Identification(
+        original=desc, description=identified, base=base, consistent=consistent, pi=pi,
+        pi_b=pi_b, pi_b_ls=ls.x, pi_description=pi0, std=ls.std, sigma=ls.sigma,
+        rms_description=_rms(u - u_desc, use),
+        rms_ls=_rms(u - np.einsum("njb,b->nj", Yb, ls.x), use), rms=_rms(u - u_fit, use),
+        cond=ls.cond, cond_unscaled=ls.cond_unscaled, samples=n,
+        logs=tuple(s.path for s in samples), filters=tuple(s.filter.text() for s in samples),
+        ignored=tuple(s.ignored for s in samples), t=np.concatenate([s.t[s.keep] for s in samples]),
+        segments=tuple(segments), u=u, u_fit=u_fit, u_description=u_desc,
+        regularisation=regularisation, solver=solver, problems=tuple(problems),
+        roundtrip_error=float(roundtrip), moved_whole=tuple(moved),
+        seconds=time.perf_counter() - start)
+
+
+def _rms(r: np.ndarray, use: np.ndarray | None = None) -> np.ndarray:
+    """RMS per joint of ``r`` (N, nq), over the equations ``use`` (N, nq) (default all)."""
+    if use is None:
+        return np.asarray(np.sqrt(np.mean(r ** 2, axis=0)))
+    return np.asarray(np.sqrt(np.sum(r ** 2 * use, axis=0) / np.maximum(use.sum(axis=0), 1)))
+
+
+def _base_regressor(form: Any) -> Any:
+    """Y_b of the recursive formulation, evaluated by CasADi (no build, no compiler):
+    (N, nq) arrays -> (N, nq, nb)."""
+    import casadi as ca
+
+    nq = form.model.nq
+    q, qd, qdd = ca.SX.sym("q", nq), ca.SX.sym("qd", nq), ca.SX.sym("qdd", nq)
+    f = ca.Function("Yb", [q, qd, qdd], [ca.densify(form.base_regressor(q, qd, qdd))])
+    nb = f.size2_out(0)
+
+    def evaluate(qv: np.ndarray, qdv: np.ndarray, qddv: np.ndarray) -> np.ndarray:
+        out = []
+        chunk = 4096
+        for s in range(0, len(qv), chunk):
+            m = min(chunk, len(qv) - s)
+            fm = f.map(m)
+            Y = np.array(fm(qv[s:s + m].T, qdv[s:s + m].T, qddv[s:s + m].T))  # (nq, m nb)
+            out.append(Y.reshape(nq, m, nb).transpose(1, 0, 2))
+        return np.concatenate(out) if out else np.zeros((0, nq, nb))
+    return evaluate
+
+
+@dataclass(frozen=True, eq=False)
+class _LeastSquares:
+    x: np.ndarray  # pi_b (nb,)
+    std: np.ndarray  # (nb,)
+    sigma: np.ndarray  # per joint (nq,)
+    cond: float
+    cond_unscaled: float
+    R: np.ndarray  # R of the QR of the weighted, column-scaled regressor (nb, nb)
+    c: np.ndarray  # Q^T (W u) (nb,)
+    scale: np.ndarray  # the column norms (nb,)
+    norm: float  # ||W u||
+
+
+def _weighted_least_squares(Yb: np.ndarray, u: np.ndarray, base: BaseParameters,
+                            correlation: np.ndarray, use: np.ndarray | None = None
+                            ) -> _LeastSquares:
+    """OLS, then WLS with joint j's rows weighted by 1 / sigma_j. ``correlation`` (N,):
+    per sample, how many consecutive samples share one sample's worth of noise (1 for
+    logs used as they are; rate / (2 cutoff) for low-passed ones, whose residuals are
+    correlated over that many samples): the covariance is the sandwich
+    (A^T A)^-1 (sum_k c_k a_k^T a_k) (A^T A)^-1 s^2, which is s^2 (A^T A)^-1 for
+    independent samples. ``use`` (N, nq) bool: the equations fitted (default all); the
+    others get weight 0."""
+    n, nq, nb = Yb.shape
+    if use is None:
+        use = np.ones((n, nq), dtype=bool)
+    Yb, u = Yb * use[:, :, None], u * use
+    A = Yb.reshape(n * nq, nb)
+    x0 = _solve(A, u.reshape(-1), base)[0]
+    r = u - np.einsum("njb,b->nj", Yb, x0)
+    dof = np.maximum(use.sum(axis=0) - nb / nq, 1.0)
+    sigma = np.sqrt(np.sum(r ** 2, axis=0) / dof)
+    floor = SIGMA_FLOOR * max(float(np.max(_rms(u, use))), np.finfo(float).tiny)
+    sigma = np.maximum(sigma, floor)
+    w = np.tile(1.0 / sigma, n)
+    Aw, bw = A * w[:, None], u.reshape(-1) * w
+    x, scale, R, c, Vt, sv = _solve(Aw, bw, base)
+    s2 = float(np.sum((Aw @ x - bw) ** 2)) / max(int(use.sum()) - nb, 1)
+    inverse = (Vt.T / sv ** 2) @ Vt  # ((A S^-1)^T (A S^-1))^-1
+    As = Aw / scale
+    rows = np.repeat(correlation, nq)
+    meat = (As * rows[:, None]).T @ As
+    cov = inverse @ meat @ inverse / np.outer(scale, scale)
+    std = np.sqrt(s2 * np.diag(cov))
+    unscaled = np.linalg.svd(R * scale, compute_uv=False)
+    return _LeastSquares(x, std, sigma, float(sv[0] / sv[-1]),
+                         float(unscaled[0] / unscaled[-1]), R, c, scale,
+                         float(np.linalg.norm(bw)))
+
+
+def _solve(A: np.ndarray, b: np.ndarray, base: BaseParameters
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Least squares with columns scaled to unit norm (S), by QR then the SVD of R;
+    refuses a rank-deficient (not excited) regressor, naming the base parameters of the
+    weakest direction. Returns x, the column norms, R and Q^T b of A S^-1 = Q R, and the
+    SVD's V^T and singular values."""
+    scale = np.linalg.norm(A, axis=0)
+    if np.any(scale == 0):
+        dead = [f"b{k} = {base.base_names[k]}" for k in np.flatnonzero(scale == 0)]
+        raise IdentificationError(f"the logs do not move {', '.join(dead)} at all (its "
+                                  "regressor column is zero): log a trajectory that excites "
+                                  "every joint (position, velocity and acceleration)")
+    # QR of [A S^-1, b] without forming Q: its R holds R and Q^T b in its last column
+    Rb = np.asarray(np.linalg.qr(np.column_stack([A / scale, b]), mode="r"))
+    R, c = Rb[:-1, :-1], Rb[:-1, -1]
+    U, sv, Vt = np.linalg.svd(R)
+    cond = sv[0] / sv[-1] if sv[-1] > 0 else np.inf
+    if cond > MAX_CONDITION:
+        weak = np.argsort(-np.abs(Vt[-1]))[:3]
+        names = ", ".join(f"b{k} = {base.base_names[k]}" for k in weak)
+        raise IdentificationError(f"the logs do not determine the base parameters: the "
+                                  f"condition number of the column-scaled regressor is "
+                                  f"{cond:.3g} (over {MAX_CONDITION:g}), weakest in {names}; "
+                                  f"log a richer excitation trajectory")
+    x = (Vt.T @ ((U.T @ c) / sv)) / scale
+    return x, scale, R, c, Vt, sv
+
+
+def parameter_scales(desc: RobotDescription, pi0: np.ndarray,
+                     samples: Sequence[Samples]) -> np.ndarray:
+    """D^-1 of the consistent fit, (np,): a typical size of each parameter. Body i:
+    m_i (at least 1/10 of the mean body mass), m_i L, m_i L^2 with L the robot's length
+    scale (the largest joint offset or COM distance, 1 m when there is none); joint j:
+    U_j / rms(qd_j), U_j, U_j / rms(qdd_j) with U_j the RMS of its logged effort."""
+    nq = desc.nq
+    masses = pi0[0:10 * nq:10]
+    mean = float(np.mean(masses)) if np.any(masses > 0) else 1.0
+    lengths = [float(np.linalg.norm(j.xyz)) for j in desc.joints]
+    lengths += [float(np.linalg.norm(lk.com)) for lk in desc.links]
+    length = max(lengths, default=0.0) or 1.0
+    out = np.empty(13 * nq)
+    for i in range(nq):
+        m = max(float(masses[i]), 0.1 * mean)
+        out[10 * i:10 * i + 10] = [m, m * length, m * length, m * length] + [m * length ** 2] * 6
+    u = np.concatenate([s.u[s.keep] for s in samples])
+    qd = np.concatenate([s.qd[s.keep] for s in samples])
+    qdd = np.concatenate([s.qdd[s.keep] for s in samples])
+    tiny = np.finfo(float).tiny
+    for j in range(nq):
+        U = max(float(np.sqrt(np.mean(u[:, j] ** 2))), tiny)
+        v = max(float(np.sqrt(np.mean(qd[:, j] ** 2))), tiny)
+        a = max(float(np.sqrt(np.mean(qdd[:, j] ** 2))), tiny)
+        out[10 * nq + 3 * j:10 * nq + 3 * j + 3] = [U / v, U, U / a]
+    return out
+
+
+def _min_change(B: np.ndarray, scales: np.ndarray, db: np.ndarray) -> np.ndarray:
+    """The change of pi with the smallest scaled norm ||D dpi|| that changes pi_b by
+    ``db``: D^-1 (B D^-1)^+ db."""
+    return scales * (np.linalg.pinv(B * scales) @ db)
+
+
+def pseudo_inertia(p: np.ndarray) -> np.ndarray:
+    """The 4 x 4 pseudo-inertia J = [[tr(I)/2 1 - I, h], [h^T, m]] of a body's ten
+    parameters (m, h, I about the origin; :data:`ctcgen.model.recursive.BODY_PARAMETERS`'
+    order). J is positive semi-definite exactly for physical bodies (Wensing et al.
+    2017: J = integral of [x; 1][x; 1]^T dm)."""
+    m, hx, hy, hz, ixx, ixy, iyy, ixz, iyz, izz = p
+    inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    J = np.zeros((4, 4))
+    J[:3, :3] = 0.5 * np.trace(inertia) * np.eye(3) - inertia
+    J[:3, 3] = J[3, :3] = (hx, hy, hz)
+    J[3, 3] = m
+    return J
+
+
+def _consistent_fit(ls: _LeastSquares, base: BaseParameters, pi0: np.ndarray,
+                    scales: np.ndarray, regularisation: float,
+                    desc: RobotDescription) -> tuple[np.ndarray, str]:
+    try:
+        import cvxpy as cp
+    except ImportError:
+        raise CtcgenError("the consistent fit needs cvxpy: pip install 'ctcgen[identify]' "
+                          "(or identify with --no-consistent)") from None
+    nq, npar = desc.nq, len(pi0)
+    delta = cp.Variable(npar)  # D (pi - pi0), dimensionless
+    pi = pi0 + cp.multiply(scales, delta)
+    M = ls.R @ np.diag(ls.scale) @ base.matrix  # data term: M pi - c
+    objective = cp.norm(cp.hstack([M @ pi - ls.c, np.sqrt(regularisation) * delta]), 2)
+    length = scales[1] / scales[0]
+    T = np.diag([1.0 / length] * 3 + [1.0])
+    # J_i scaled by T J_i T / m_i (entries of order 1), as a (16, 10) map of pi_i
+    E = np.stack([(T @ pseudo_inertia(e) @ T).ravel(order="F") for e in np.eye(10)], axis=1)
+    constraints = []
+    for i in range(nq):
+        J = cp.reshape(E @ pi[10 * i:10 * i + 10] / scales[10 * i], (4, 4), order="F")
+        constraints += [(J + J.T) / 2 >> MARGIN * np.eye(4), pi[10 * i] >= 0]
+    constraints.append(pi[10 * nq:] >= 0)
+    problem = cp.Problem(cp.Minimize(objective), constraints)
+    installed = cp.installed_solvers()
+    solver = "CLARABEL" if "CLARABEL" in installed else "SCS"
+    options: dict[str, Any] = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-8,
+                               "max_iter": 500} if solver == "CLARABEL" else {"eps": 1e-9}
+    import warnings
+
+    try:
+        with warnings.catch_warnings():  # "may be inaccurate": the status says it, below
+            warnings.simplefilter("ignore", UserWarning)
+            problem.solve(solver=solver, **options)
+    except cp.error.SolverError as exc:
+        raise IdentificationError(f"the consistent fit failed: {solver}: {exc}") from None
+    if problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or delta.value is None:
+        raise IdentificationError(f"the consistent fit failed: {solver} ended {problem.status}; "
+                                  "identify with --no-consistent to see the least-squares fit")
+    out = pi0 + scales * np.asarray(delta.value)
+    joints = out[10 * nq:]
+    joints[joints < 0] = 0.0  # roundoff of the solver below the bound
+    return out, f"{solver.capitalize()}, {problem.status.replace('_', ' ')}"
+
+
+def with_parameters(desc: RobotDescription, pi: np.ndarray
+                    ) -> tuple[RobotDescription | None, list[str], list[str]]:
+    """``desc`` with the dynamic parameters ``pi`` (np,): the description (None when pi
+    is not physical), the problems found, and the bodies written whole onto their
+    moving link (see the module doc)."""
+    from ..model.recursive import dynamic_parameters, merged_bodies
+
+    nq = desc.nq
+    bodies = merged_bodies(desc)
+    owner: dict[str, int] = {WORLD: -1, desc.root: -1}
+    for j in desc.joints:
+        owner[j.child] = owner[j.parent] if j.type == "fixed" else j.index
+    links = {lk.name: lk for lk in desc.links}
+    problems, moved = [], []
+    for i, body in enumerate(bodies):
+        new = pi[10 * i:10 * i + 10]
+        moving = links[body.link]
+        own = _link_parameters(moving)
+        tried = own + new - dynamic_parameters(body)
+        link = _link(moving, tried)
+        if link is None:
+            link = _link(moving, new)
+            if link is None:
+                problems.append(f"body {body.link!r}: mass {new[0]:.4g}, pseudo-inertia "
+                                f"eigenvalues {_eigs(new)}")
+                continue
+            moved.append(body.link)
+            for name, k in owner.items():
+                if k == i and name != body.link and name in links:
+                    links[name] = dataclasses.replace(links[name], mass=0.0, com=(0.0, 0.0, 0.0),
+                                                      inertia=(0.0,) * 6)
+        links[body.link] = link
+    joints: list[Joint] = []
+    for j in desc.joints:
+        if j.type == "fixed":
+            joints.append(j)
+            continue
+        v, c, a = pi[10 * nq + 3 * j.index:10 * nq + 3 * j.index + 3]
+        for what, x in (("viscous", v), ("coulomb", c), ("armature", a)):
+            if x < 0:
+                problems.append(f"joint {j.name!r}: {what} {x:.4g} < 0")
+        joints.append(dataclasses.replace(j, viscous=float(v), coulomb=float(c),
+                                          armature=float(a)))
+    if problems:
+        return None, problems, moved
+    return (dataclasses.replace(desc, links=tuple(links[lk.name] for lk in desc.links),
+                                joints=tuple(joints)), problems, moved)
+
+
+def _link_parameters(lk: Link) -> np.ndarray:
+    """The ten dynamic parameters of one link in its own frame."""
+    c = np.array(lk.com)
+    Io = lk.inertia_matrix() + lk.mass * (c @ c * np.eye(3) - np.outer(c, c))
+    return np.array([lk.mass, *(lk.mass * c), Io[0, 0], Io[0, 1], Io[1, 1], Io[0, 2], Io[1, 2],
+                     Io[2, 2]])
+
+
+def _eigs(p: np.ndarray) -> str:
+    return "[" + ", ".join(f"{e:.3g}" for e in np.linalg.eigvalsh(pseudo_inertia(p))) + "]"
+
+
+def _link(lk: Link, p: np.ndarray) -> Link | None:
+    """The link with the ten parameters ``p`` (its frame), or None when they are not a
+    physical body that the description accepts without a warning (mass > 0, inertia
+    about the COM positive semi-definite and within the triangle inequalities, the
+    tolerances of :mod:`ctcgen.description.validation`). A body's pseudo-inertia J >= 0 implies
+    both; a moving link alone, the body less the links fixed to it, need not satisfy
+    the second."""
+    m = float(p[0])
+    if m <= 0:
+        return None
+    c = p[1:4] / m
+    _, ixy, _, ixz, iyz, _ = p[4:]
+    Io = np.array([[p[4], ixy, ixz], [ixy, p[6], iyz], [ixz, iyz, p[9]]])
+    Ic = Io - m * (c @ c * np.eye(3) - np.outer(c, c))
+    Ic = 0.5 * (Ic + Ic.T)
+    eig = np.linalg.eigvalsh(Ic)
+    tol = 1e-12 * max(1.0, float(np.max(np.abs(eig))))
+    if eig[0] < -tol or eig[0] + eig[1] < eig[2] - tol:
+        return None
+    return dataclasses.replace(lk, mass=m, com=(float(c[0]), float(c[1]), float(c[2])),
+                               inertia=(float(Ic[0, 0]), float(Ic[1, 1]), float(Ic[2, 2]),
+                                        float(Ic[0, 1]), float(Ic[0, 2]), float(Ic[1, 2])))
+
+
+def _check_roundtrip(identified: RobotDescription, pi: np.ndarray, desc: RobotDescription
+                     ) -> tuple[RobotDescription, float]:
+    """Load the YAML of ``identified`` back: it must be a valid description whose pi is
+    ``pi``; returns the loaded description and the relative difference of pi."""
+    import warnings
+
+    from ..core.errors import DescriptionError
+    from ..description.yaml_format import parse_description, to_yaml
+    from ..model.recursive import RecursiveFormulation
+
+    text = to_yaml(identified)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            loaded = parse_description(text, f"{desc.name} (identified)")
+    except DescriptionError as exc:
+        raise IdentificationError(f"the identified description is not valid: {exc}; identify "
+                                  "with the consistent fit (--consistent)") from None
+    back = RecursiveFormulation.of(loaded).parameters()
+    floor = 1e-6 * max(float(np.max(np.abs(pi))), np.finfo(float).tiny)
+    err = float(np.max(np.abs(back - pi) / np.maximum(np.abs(pi), floor)))
+    return dataclasses.replace(loaded, source=desc.source), err
+
+
+__all__ = ["IDENTIFIED_MARKER", "REGULARISATION", "Identification", "identify",
+           "parameter_scales", "pseudo_inertia", "with_parameters"]

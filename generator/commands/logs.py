@@ -1,0 +1,366 @@
+"""Measurement logs for identification: LOG.csv -> :class:`Log`, and the filters that
+estimate what a log lacks.
+
+A log is a CSV file: a header, then one row per sample::
+
+    t,q_shoulder,q_elbow,u_shoulder,u_elbow
+    0.000,0.1,-0.2,1.52,0.31
+    ...
+
+``t`` [s], then per joint (names as in the description) ``q_<joint>`` [rad or m],
+optionally ``qd_<joint>`` and ``qdd_<joint>``, and ``u_<joint>``, the total joint
+effort [N m or N] (everything the actuator applied: a log of ``ctcgen simulate --csv``
+holds u without the scenario's external disturbance, which is a separate column).
+Columns are matched by name, in any order; other columns (``q_ref_<joint>``,
+``disturbance_<joint>``, ...) are ignored and listed by the report. Lines starting with
+``#`` and blank lines are skipped. Every problem is a :class:`~ctcgen.core.errors.LogError`,
+``FILE:LINE: problem; fix``.
+
+When qd and qdd are given for every joint they are used as they are. Otherwise
+:func:`estimate` low-passes q with a zero-phase filter (SciPy's Butterworth through
+``filtfilt``) and differentiates it with a Savitzky-Golay filter (SciPy's
+``savgol_filter``, deriv 1 and 2); the fit then applies the same low-pass to u and to
+the regressor's columns (:meth:`Samples.smooth`) and drops the samples near both ends
+where the filters have transients, and each joint's equations near its velocity
+reversals, where Coulomb friction switches and a joint may stick (:data:`SLOW_SHARE`,
+``Samples.use``). The log must then be uniformly sampled.
+"""
+from __future__ import annotations
+
+import csv
+import difflib
+import math
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..core.errors import LogError
+from ..description.robot import RobotDescription
+
+#: Columns whose values the fit uses, by prefix (``q`` + ``_`` + the joint's name).
+SIGNALS = ("q", "qd", "qdd", "u")
+#: Sample intervals may differ from their median by this fraction at most (filtering).
+UNIFORM_TOLERANCE = 1e-3
+#: The default low-pass cut-off: CUTOFF_FACTOR times the frequency below which
+#: CUTOFF_POWER of the power of q lies, at most CUTOFF_FRACTION of the sample rate.
+CUTOFF_FACTOR = 5.0
+CUTOFF_POWER = 0.999
+CUTOFF_FRACTION = 0.2
+#: Butterworth order (filtfilt applies it twice: order 8 magnitude, zero phase).
+BUTTER_ORDER = 4
+#: Savitzky-Golay polynomial order.
+SAVGOL_ORDER = 3
+#: In a filtered log, a joint's equations are left out of the fit where its estimated
+#: |qd| is below SLOW_SHARE of its largest, and within a Savitzky-Golay window of such a
+#: sample: at a velocity reversal Coulomb friction's sign(qd) switches u (and a joint
+#: that sticks dwells there, its friction anywhere within +-coulomb, which a simulated
+#: log shows as qd chattering about zero from one step to the next); the filtered
+#: derivatives cannot follow either, and their equations would bias the fit.
+SLOW_SHARE = 0.02
+
+
+@dataclass(frozen=True, eq=False)
+class Log:
+    """One measurement log, as read: arrays of shape (N,) and (N, nq), joints in the
+    description's q order; ``qd``/``qdd`` None when the file lacks them. ``lines``:
+    the file line of each sample (N,); ``ignored``: the columns not used."""
+
+    path: str
+    joint_names: tuple[str, ...]
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray | None
+    qdd: np.ndarray | None
+    u: np.ndarray
+    lines: np.ndarray
+    ignored: tuple[str, ...] = ()
+
+    @property
+    def n(self) -> int:
+        """The number of samples."""
+        return len(self.t)
+
+
+@dataclass(frozen=True)
+class Filter:
+    """How :func:`estimate` filtered a log (``None`` fields: not filtered)."""
+
+    rate: float  # sample rate [Hz]
+    cutoff: float | None = None  # Butterworth cut-off [Hz]
+    order: int = BUTTER_ORDER
+    window: int | None = None  # Savitzky-Golay window [samples]
+    polyorder: int = SAVGOL_ORDER
+    trimmed: int = 0  # samples dropped at each end
+    slow: tuple[float, ...] = ()  # per joint, the share of its equations left out (kept rows)
+
+    @property
+    def correlation(self) -> float:
+        """How many consecutive samples share one sample's worth of noise after the
+        low-pass: rate / (2 cutoff) (the Nyquist rate of the cut-off); 1 unfiltered."""
+        return 1.0 if self.cutoff is None else max(1.0, 0.5 * self.rate / self.cutoff)
+
+    def text(self) -> str:
+        """One line for the report."""
+        if self.cutoff is None:
+            return (f"none: qd and qdd as logged ({self.rate:.6g} Hz mean sample rate)")
+        slow = ", ".join(f"{100 * x:.3g} %" for x in self.slow)
+        return (f"zero-phase Butterworth low-pass (order {self.order}, applied forward and "
+                f"backward by scipy.signal.filtfilt) at {self.cutoff:.3g} Hz on q, then "
+                f"Savitzky-Golay (scipy.signal.savgol_filter, order {self.polyorder}, window "
+                f"{self.window} samples) for q, qd, qdd; the same low-pass on u and on the "
+                f"regressor's columns; {self.rate:.6g} Hz sampling, {self.trimmed} samples "
+                f"dropped at each end; the std counts the residuals as correlated over "
+                f"{self.correlation:.3g} samples; equations left out near velocity reversals "
+                f"(|qd| below {100 * SLOW_SHARE:g} % of its peak, and a window around), per "
+                f"joint: {slow}")
+
+
+@dataclass(frozen=True, eq=False)
+class Samples:
+    """One log as the fit uses it, after :func:`estimate`: t (N,), q, qd, qdd (as
+    logged, or estimated) and u (as logged) of shape (N, nq), the file line of each
+    sample (N,); ``keep``, the samples that the fit uses (the filters' edges dropped);
+    ``use`` (N, nq) bool, per sample and joint whether the fit uses that joint's
+    equation (None: all; see SLOW_SHARE) and :meth:`used`, its kept rows;
+    :meth:`smooth`, the low-pass filter that the fit applies to u and, alike, to the
+    columns of the regressor (Gautier's parallel filtering: filter(Y pi) = filter(Y)
+    pi, so both sides of u = Y pi see the same filter)."""
+
+    path: str
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    u: np.ndarray
+    lines: np.ndarray
+    filter: Filter
+    keep: slice = field(default_factory=lambda: slice(None))
+    ignored: tuple[str, ...] = field(default=())
+    use: np.ndarray | None = None  # (N, nq) bool; None: every equation
+
+    def used(self) -> np.ndarray:
+        """``use`` of the kept samples, (n_kept, nq) bool."""
+        n = len(self.t[self.keep])
+        if self.use is None:
+            return np.ones((n, self.q.shape[1]), dtype=bool)
+        return self.use[self.keep]
+
+    def smooth(self, x: np.ndarray) -> np.ndarray:
+        """The zero-phase low-pass filter along the first axis (samples) of ``x``; ``x``
+        itself when the log is not filtered."""
+        f = self.filter
+        if f.cutoff is None:
+            return x
+        from scipy.signal import butter, filtfilt
+
+        b, a = butter(f.order, f.cutoff, fs=f.rate)
+        return np.asarray(filtfilt(b, a, x, axis=0))
+
+
+def read_log(path: str | os.PathLike[str], desc: RobotDescription) -> Log:
+    """Read and check a log of ``desc``'s joints.
+
+    Raises
+    ------
+    LogError
+        ``FILE:LINE: problem; fix`` for the first problem: no header, a missing,
+        duplicated or partly given column, a row with the wrong number of fields, a
+        value that is not a finite number, a time that does not increase, fewer than
+        two samples.
+    """
+    shown = os.fspath(path)
+    names = desc.joint_names
+    try:
+        with open(path, encoding="utf-8", newline="") as fh:
+            rows = [(i + 1, row) for i, row in enumerate(csv.reader(fh))]
+    except UnicodeDecodeError as exc:
+        raise LogError(shown, 1, f"not UTF-8 text ({exc.reason})",
+                       "write the log as a CSV text file") from None
+    except csv.Error as exc:
+        raise LogError(shown, 1, f"not a CSV file ({exc})", "write one row per sample") from None
+    rows = [(n, r) for n, r in rows
+            if r and not (len(r) == 1 and not r[0].strip()) and not r[0].lstrip().startswith("#")]
+    if not rows:
+        raise LogError(shown, 1, "empty: no header",
+                       f"write a header such as t,{','.join(f'q_{j}' for j in names)},"
+                       f"{','.join(f'u_{j}' for j in names)} and one row per sample")
+    head_line, header = rows[0]
+    header = [h.strip() for h in header]
+    seen: dict[str, int] = {}
+    for k, h in enumerate(header):
+        if h in seen:
+            raise LogError(shown, head_line, f"column {h!r} appears twice (columns "
+                                             f"{seen[h] + 1} and {k + 1})",
+                           "keep one of them")
+        seen[h] = k
+    wanted = {"t": "t"} | {f"{s}_{j}": s for s in SIGNALS for j in names}
+    unknown = [h for h in header if h not in wanted]
+    required = ["t"] + [f"{s}_{j}" for s in ("q", "u") for j in names]
+    lacking = [c for c in required if c not in seen]
+    if lacking:
+        hints = [f"{c!r} (found {close[0]!r})" for c in lacking
+                 if (close := difflib.get_close_matches(c, unknown, n=1, cutoff=0.8))]
+        raise LogError(shown, head_line, f"missing column{'s' if len(lacking) > 1 else ''} "
+                       f"{', '.join(lacking)}" + (f"; did you mean: {', '.join(hints)}"
+                                                  if hints else ""),
+                       f"the header needs t, q_<joint> and u_<joint> for the joints "
+                       f"{', '.join(names)} (names as in the description)")
+    optional = {}
+    for s in ("qd", "qdd"):
+        given = [j for j in names if f"{s}_{j}" in seen]
+        if given and len(given) < len(names):
+            missing = [f"{s}_{j}" for j in names if j not in given]
+            raise LogError(shown, head_line, f"{s} given for some joints only: no "
+                           f"{', '.join(missing)}", f"give {s}_<joint> for every joint or "
+                                                    "for none (then it is estimated)")
+        optional[s] = bool(given)
+    data = np.empty((len(rows) - 1, len(header)))
+    for r, (line, row) in enumerate(rows[1:]):
+        if len(row) != len(header):
+            raise LogError(shown, line, f"{len(row)} fields, the header has {len(header)}",
+                           "write one value per column")
+        for k, text in enumerate(row):
+            try:
+                x = float(text)
+            except ValueError:
+                raise LogError(shown, line, f"{header[k]}: {text.strip()!r} is not a number",
+                               "write a decimal number") from None
+            if not math.isfinite(x):
+                raise LogError(shown, line, f"{header[k]}: {text.strip()} is not a finite "
+                               "number", "drop the row or fill in the value")
+            data[r, k] = x
+    lines = np.array([line for line, _ in rows[1:]], dtype=int)
+    if len(data) < 2:
+        raise LogError(shown, lines[-1] if len(lines) else head_line,
+                       f"{len(data)} sample{'' if len(data) == 1 else 's'}; the fit needs many",
+                       "log the robot moving along an excitation trajectory")
+    t = data[:, seen["t"]]
+    bad = np.flatnonzero(np.diff(t) <= 0.0)
+    if len(bad):
+        r = int(bad[0])
+        raise LogError(shown, int(lines[r + 1]), f"t = {t[r + 1]:.10g} s is not after the "
+                       f"previous sample's t = {t[r]:.10g} s (line {lines[r]})",
+                       "sort the rows by time and drop repeated samples")
+
+    def columns(s: str) -> np.ndarray:
+        return np.ascontiguousarray(data[:, [seen[f"{s}_{j}"] for j in names]])
+
+    both = optional["qd"] and optional["qdd"]
+    unused = [h for h in header if h in unknown]
+    if not both:  # a lone qd (or qdd) is estimated again with the other, for one phase
+        unused += [h for h in header if wanted.get(h) in ("qd", "qdd")]
+    return Log(shown, names, t, columns("q"), columns("qd") if both else None,
+               columns("qdd") if both else None, columns("u"), lines, tuple(unused))
+
+
+def default_cutoff(q: np.ndarray, rate: float) -> float:
+    """The default low-pass cut-off [Hz] for positions ``q`` (N, nq) sampled at ``rate``
+    [Hz]: CUTOFF_FACTOR times the frequency below which CUTOFF_POWER of the power of q
+    lies (Welch's periodogram, ``scipy.signal.welch``, linear trend removed; the largest
+    over the joints), at most CUTOFF_FRACTION of the rate. The motion then passes
+    unchanged, and the sensor noise above it, which differentiation amplifies, does not."""
+    from scipy.signal import detrend, welch
+
+    f, P = welch(detrend(q, axis=0), fs=rate, nperseg=min(len(q), 4096), axis=0)
+    cumulative = np.cumsum(P, axis=0)
+    total = cumulative[-1]
+    band = 0.0
+    for k in range(q.shape[1]):
+        if total[k] > 0:
+            band = max(band, float(f[np.searchsorted(cumulative[:, k], CUTOFF_POWER * total[k])]))
+    band = band or float(f[1])
+    return min(CUTOFF_FACTOR * band, CUTOFF_FRACTION * rate)
+
+
+def estimate(log: Log, cutoff: float | None = None) -> Samples:
+    """The samples the fit uses: the log's own qd and qdd when it has them (nothing is
+    filtered), else q low-passed at ``cutoff`` [Hz] (default :func:`default_cutoff` of
+    the log) by a zero-phase Butterworth filter and Savitzky-Golay estimates of q, qd,
+    qdd from it; :meth:`Samples.smooth` is then that low-pass, and ``keep`` leaves out
+    the samples near the ends where the filters have transients.
+
+    A log with qd and qdd ignores ``cutoff``.
+
+    Raises
+    ------
+    LogError
+        When the log must be filtered and is not uniformly sampled (intervals within
+        UNIFORM_TOLERANCE of their median), the cut-off is not below the Nyquist
+        frequency, or too few samples remain after the trim.
+    """
+    dt = np.diff(log.t)
+    rate = 1.0 / float(np.median(dt))
+    if log.qd is not None and log.qdd is not None:
+        return Samples(log.path, log.t, log.q, log.qd, log.qdd, log.u, log.lines,
+                       Filter(rate=(log.n - 1) / float(log.t[-1] - log.t[0])),
+                       ignored=log.ignored)
+    from scipy.signal import butter, filtfilt, savgol_filter
+
+    step = float(np.median(dt))
+    off = np.flatnonzero(np.abs(dt - step) > UNIFORM_TOLERANCE * step)
+    if len(off):
+        r = int(off[0])
+        raise LogError(log.path, int(log.lines[r + 1]), f"sample interval {dt[r]:.6g} s "
+                       f"differs from the median {step:.6g} s by more than "
+                       f"{UNIFORM_TOLERANCE:.1%}: the filters need uniform sampling",
+                       "resample the log onto a uniform time grid, or log qd_ and qdd_ too")
+    fc = default_cutoff(log.q, rate) if cutoff is None else float(cutoff)
+    if not 0.0 < fc < 0.5 * rate:
+        raise LogError(log.path, int(log.lines[0]), f"cut-off {fc:g} Hz is not between 0 and "
+                       f"the Nyquist frequency {0.5 * rate:g} Hz of this log",
+                       f"give e.g. --cutoff {default_cutoff(log.q, rate):.3g}")
+    # The Savitzky-Golay window spans about half a period of the cut-off (odd, and
+    # longer than the polynomial), so that it adds little filtering of its own.
+    window = max(SAVGOL_ORDER + 2, round(0.5 * rate / fc) | 1)
+    # The Butterworth transients last a few periods of the cut-off: drop 3 of them.
+    trim = math.ceil(3.0 * rate / fc) + window // 2
+    if log.n <= 2 * trim + 1:
+        raise LogError(log.path, int(log.lines[-1]), f"{log.n} samples; the filters need "
+                       f"more than {2 * trim + 1} ({trim} are dropped at each end at "
+                       f"{fc:g} Hz)", "log a longer run, or give qd_ and qdd_ columns")
+    b, a = butter(BUTTER_ORDER, fc, fs=rate)
+    q_f = filtfilt(b, a, log.q, axis=0)
+
+    def sg(x: np.ndarray, deriv: int) -> np.ndarray:
+        return np.asarray(savgol_filter(x, window, SAVGOL_ORDER, deriv=deriv, delta=step,
+                                        axis=0))
+
+    q_s, qd_s, qdd_s = sg(q_f, 0), sg(q_f, 1), sg(q_f, 2)
+    use = ~near_slow(qd_s, window)
+    kept = use[trim:log.n - trim]
+    slow = tuple(float(x) for x in 1.0 - np.mean(kept, axis=0))
+    return Samples(log.path, log.t, q_s, qd_s, qdd_s, log.u, log.lines,
+                   Filter(rate, fc, BUTTER_ORDER, window, SAVGOL_ORDER, trim, slow),
+                   slice(trim, log.n - trim), log.ignored, use)
+
+
+def near_slow(qd: np.ndarray, window: int) -> np.ndarray:
+    """(N, nq) bool: within ``window`` samples of a sample where the joint's |qd| is
+    below SLOW_SHARE of its largest |qd| (``qd`` (N, nq), the estimated velocity)."""
+    peak = np.max(np.abs(qd), axis=0)
+    slow = (np.abs(qd) < SLOW_SHARE * peak).astype(float)
+    kernel = np.ones(2 * window + 1)
+    spread = np.stack([np.convolve(slow[:, j], kernel, mode="same")
+                       for j in range(qd.shape[1])], axis=1) if len(qd) else slow
+    return np.asarray(spread > 0.5)
+
+
+def write_log(path: str | os.PathLike[str], joint_names: tuple[str, ...], t: np.ndarray,
+              q: np.ndarray, u: np.ndarray, qd: np.ndarray | None = None,
+              qdd: np.ndarray | None = None) -> None:
+    """Write a log that :func:`read_log` reads (atomically): t, q, [qd, qdd,] u."""
+    from ..core.files import atomic_write
+
+    parts = [("q", q)] + ([("qd", qd)] if qd is not None else []) + \
+        ([("qdd", qdd)] if qdd is not None else []) + [("u", u)]
+    cols = ["t"] + [f"{s}_{j}" for s, _ in parts for j in joint_names]
+    data = np.column_stack([t] + [x for _, x in parts])
+
+    def write(fh: object) -> None:
+        w = csv.writer(fh, lineterminator="\n")  # type: ignore[arg-type]
+        w.writerow(cols)
+        for row in data:
+            w.writerow([repr(float(x)) for x in row])
+
+    atomic_write(path, write)

@@ -1,0 +1,149 @@
+"""Overlays: a YAML file (and ``--settling-time``) merged onto a description's node
+tree before it is validated, so that its values are checked by the description's own
+rules and reported at their place in the overlay file."""
+from __future__ import annotations
+
+import difflib
+import os
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from ..core.errors import DescriptionError, Problem
+from .nodes import FieldReader, Node, compose_document, read_text
+
+OVERLAY_JOINT_KEYS = ("armature", "friction", "limits")
+OVERLAY_KEYS = ("name", "gravity", "controller", "uncertainty", "joints")
+
+
+#: What an overlay merger does: merge onto the node tree in place and return the
+#: problems of the overlay that the description's checks do not see (unknown keys and
+#: joints), for the loader to report with the description's own, all at once.
+Merger = Callable[[Node], list[Problem]]
+
+
+def overlay_merger(overlay: str | os.PathLike[str] | None,
+                   settling_time: float | Sequence[float] | None = None) -> Merger | None:
+    """A function that merges ``overlay`` (a YAML file) and then ``settling_time`` onto
+    a description's node tree, in place; None when there is nothing to merge.
+
+    The overlay has the description's keys ``name``, ``gravity``, ``controller`` and
+    ``uncertainty``, and ``joints``: a mapping from joint name to ``armature``, ``friction`` and
+    ``limits``. Mappings are merged key by key (the overlay wins), other values are
+    replaced. Its values keep their file and position, so the description's checks
+    report them in the overlay. An unknown key or joint is left out of the merge and
+    returned as a problem, so that the loader reports it with every problem of the
+    merged values at once; only a file that cannot be read or parsed as YAML, or is not
+    a mapping, raises here.
+    """
+    if overlay is None and settling_time is None:
+        return None
+    tree = None
+    early: list[Problem] = []
+    if overlay is not None:
+        text, shown = read_text(overlay)
+        reader = FieldReader(shown)
+        tree = compose_document(text, shown, reader, "write e.g. controller: {settling_time: 0.5}")
+        if reader.problems:
+            raise DescriptionError(reader.problems)
+        _set_path(tree, shown)
+        if not reader.mapping(tree, "", dict.fromkeys(OVERLAY_KEYS, False),
+                              "controller: {settling_time: 0.5}"):
+            raise DescriptionError(reader.problems)
+        early = reader.problems  # unknown keys: left out of the merge
+        for key in [k for k in tree.value if k not in OVERLAY_KEYS]:
+            del tree.value[key]
+    ts_node = None
+    if settling_time is not None:
+        values = [float(t) for t in np.atleast_1d(np.asarray(settling_time, dtype=float))]
+        items = [Node(repr(v), 1, 1, path="--settling-time") for v in values]
+        ts_node = items[0] if len(items) == 1 else Node(items, 1, 1, path="--settling-time")
+
+    def merge(root: Node) -> list[Problem]:
+        if not isinstance(root.value, dict):
+            return list(early)  # the description's own checks report the rest
+        problems = list(early)
+        if tree is not None:
+            problems += _merge_overlay(root, tree)
+        if ts_node is not None:
+            controller = root.value.get("controller")
+            if controller is None or not isinstance(controller.value, dict):
+                controller = Node({}, 1, 1, path="--settling-time")
+                root.value["controller"] = controller
+                root.key_pos["controller"] = (1, 1)
+            controller.value["settling_time"] = ts_node
+            controller.key_pos["settling_time"] = (1, 1)
+        return problems
+
+    return merge
+
+
+def _set_path(node: Node, path: str) -> None:
+    node.path = path
+    if isinstance(node.value, dict):
+        for sub in node.value.values():
+            _set_path(sub, path)
+    elif isinstance(node.value, list):
+        for sub in node.value:
+            _set_path(sub, path)
+
+
+def _merge_overlay(root: Node, tree: Node) -> list[Problem]:
+    """Merge ``tree`` onto ``root``; the problems of what could not be merged."""
+    problems: list[Problem] = []
+    doc = root.value
+    for key, node in tree.value.items():
+        if key != "joints":
+            _merge_into(root, key, node, tree.key_pos[key])
+            continue
+        if not isinstance(node.value, dict):
+            problems.append(Problem(node.path or "", node.line, node.col, "joints",
+                                    f"expected a mapping from joint name to settings, got a "
+                                    f"{node.kind}", "write e.g. joints: {elbow: {armature: 0.01}}"))
+            continue
+        base = doc.get("joints")
+        by_name: dict[str, Node] = {}
+        if base is not None and isinstance(base.value, list):
+            for item in base.value:
+                name = item.value.get("name") if isinstance(item.value, dict) else None
+                if name is not None and isinstance(name.value, str):
+                    by_name.setdefault(name.value, item)
+        for jname, settings in node.value.items():
+            kline, kcol = node.key_pos[jname]
+            where = f"joints.{jname}"
+            target = by_name.get(jname)
+            if target is None:
+                close = difflib.get_close_matches(jname, list(by_name), n=1)
+                problems.append(Problem(settings.path or "", kline, kcol, where,
+                                        f"no joint named {jname!r} in the description",
+                                        f"did you mean {close[0]!r}?" if close else
+                                        f"joints are {', '.join(by_name) or '(none)'}"))
+                continue
+            if not isinstance(settings.value, dict):
+                problems.append(Problem(settings.path or "", settings.line, settings.col, where,
+                                        f"expected a mapping, got a {settings.kind}",
+                                        "write e.g. {armature: 0.01, friction: {viscous: 0.1}}"))
+                continue
+            for field, value in settings.value.items():
+                if field not in OVERLAY_JOINT_KEYS:
+                    close = difflib.get_close_matches(field, OVERLAY_JOINT_KEYS, n=1)
+                    line, col = settings.key_pos[field]
+                    problems.append(Problem(
+                        value.path or "", line, col, f"{where}.{field}",
+                        "an overlay sets only armature, friction and limits of a joint",
+                        f"did you mean {close[0]!r}?" if close else
+                        "change the joint itself in the description"))
+                    continue
+                _merge_into(target, field, value, settings.key_pos[field])
+    return problems
+
+
+def _merge_into(parent: Node, key: str, node: Node, pos: tuple[int, int]) -> None:
+    """parent[key] = node, or key by key when both are mappings."""
+    old = parent.value.get(key)
+    if old is not None and isinstance(old.value, dict) and isinstance(node.value, dict):
+        for sub, value in node.value.items():
+            _merge_into(old, sub, value, node.key_pos[sub])
+        return
+    parent.value[key] = node
+    parent.key_pos[key] = pos

@@ -1,0 +1,2 @@
+"""The model stage: numeric tree, the recursive and symbolic formulations, dynamic
+parameters, the numeric reference."""

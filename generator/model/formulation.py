@@ -1,0 +1,130 @@
+"""What a formulation provides, and the SX utilities formulations share.
+
+A formulation (the SymPy Lagrangian of :mod:`ctcgen.model.lowering`, the recursive algorithms
+of :mod:`ctcgen.model.recursive`) is an object with the methods of :class:`Formulation`,
+returning CasADi SX expressions; a method may return a :class:`Route` instead when it
+chose among exact alternatives, to record which one and what each would cost.
+:func:`ctcgen.codegen.kernels.make_kernels` turns a formulation into the kernels of the table.
+This module imports neither SymPy nor the description's readers.
+
+Every kernel that takes sin(q_i) or cos(q_i) reads them from one more, last input
+``trig`` = [cos q; sin q] (:func:`hoist_trig`): the C wrapper evaluates them for all
+joints at once, vectorised where it can.
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Protocol
+
+import casadi as ca
+
+
+@dataclass(frozen=True)
+class Route:
+    """An expression chosen among exact alternatives (e.g. four routes to the Coriolis
+    matrix): the one taken, and the operation count of each (after CSE, as emitted).
+    For a function with several outputs (the derivatives), ``expression`` is the tuple
+    of them."""
+
+    name: str
+    expression: ca.SX | tuple[ca.SX, ...]
+    operations: dict[str, int]
+
+
+class Formulation(Protocol):
+    """What a formulation provides: SX expressions of the model's quantities.
+
+    Inputs are SX column vectors of length nq; matrices are (nq, nq), vectors (nq, 1).
+    Friction and armature are included where the equation of motion has them:
+    M qdd + C qd + G - u_f = u.
+    """
+
+    @property
+    def name(self) -> str: ...  # read-only: formulations are frozen values
+
+    def mass_matrix(self, q: ca.SX) -> ca.SX | Route: ...
+
+    def coriolis_matrix(self, q: ca.SX, qd: ca.SX) -> ca.SX | Route: ...
+
+    def gravity_vector(self, q: ca.SX) -> ca.SX | Route: ...
+
+    def friction_force(self, qd: ca.SX) -> ca.SX | Route: ...
+
+    def nonlinear_effects(self, q: ca.SX, qd: ca.SX) -> ca.SX | Route: ...
+
+    def inverse_dynamics(self, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> ca.SX | Route: ...
+
+
+
+
+def cheapest(inputs: list[ca.SX], names: list[str],
+             candidates: Mapping[str, ca.SX | tuple[ca.SX, ...]]) -> Route:
+    """The :class:`Route` to the candidate (an expression, or a tuple of them for a
+    function with several outputs) with the fewest operations after CSE, counted as
+    emitted (sin and cos of q hoisted, :func:`hoist_trig`), with every candidate's
+    count; ``inputs`` are the SX symbols it is a function of, ``names`` theirs."""
+    def count(outs: ca.SX | tuple[ca.SX, ...]) -> int:
+        exprs = list(outs) if isinstance(outs, tuple) else [outs]
+        return count_operations(hoist_trig(ca.Function(
+            "c", inputs, ca.cse(exprs), names, [f"o{k}" for k in range(len(exprs))])))
+
+    operations = {name: count(outs) for name, outs in candidates.items()}
+    best = min(operations, key=operations.__getitem__)
+    return Route(best, candidates[best], operations)
+
+
+def count_operations(f: ca.Function) -> int:
+    """Arithmetic and elementary-function instructions of an SX Function."""
+    skip = {ca.OP_CONST, ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_PARAMETER}
+    return sum(1 for k in range(f.n_instructions()) if f.instruction_id(k) not in skip)
+
+
+def trig_input(f: ca.Function) -> int | None:
+    """Index of the [cos q; sin q] input that :func:`hoist_trig` added to ``f``, or None."""
+    return f.index_in("trig") if "trig" in f.name_in() else None
+
+
+def hoist_trig(f: ca.Function) -> ca.Function:
+    """``f`` with every sin(q_i) and cos(q_i) of its input ``q`` read from a new last
+    input ``trig`` = [cos q; sin q] (length 2 nq); ``f`` itself when it has none.
+
+    The Function's instructions are replayed into a new SX graph, so the
+    expression DAG (and its common subexpressions) is kept as it was.
+    """
+    names = f.name_in()
+    if "q" not in names:
+        return f
+    iq = names.index("q")
+    nq = f.nnz_in(iq)
+    ins = [ca.SX.sym(n, f.sparsity_in(i)) for i, n in enumerate(names)]
+    trig = ca.SX.sym("trig", 2 * nq)
+    outs = [ca.SX(f.sparsity_out(i)) for i in range(f.n_out())]
+    work: list[ca.SX] = [ca.SX(0)] * f.sz_w()  # every slot is written before it is read
+    joint: dict[int, int | None] = {}  # work slot -> i, while it holds q[i] as read
+    hoisted = False
+    for k in range(f.n_instructions()):
+        op, o, i = f.instruction_id(k), f.instruction_output(k), f.instruction_input(k)
+        if op == ca.OP_OUTPUT:
+            outs[o[0]].nz[o[1]] = work[i[0]]
+            continue
+        if op == ca.OP_INPUT:
+            work[o[0]] = ins[i[0]].nz[i[1]]
+            joint[o[0]] = i[1] if i[0] == iq else None
+            continue
+        j = joint.get(i[0]) if op in (ca.OP_COS, ca.OP_SIN) else None
+        if op == ca.OP_CONST:
+            value = ca.SX(f.instruction_constant(k))
+        elif j is not None:
+            value = trig[j + (nq if op == ca.OP_SIN else 0)]
+            hoisted = True
+        elif len(i) == 1:
+            value = ca.SX.unary(op, work[i[0]])
+        elif len(i) == 2:
+            value = ca.SX.binary(op, work[i[0]], work[i[1]])
+        else:  # pragma: no cover - our kernels use no other instructions
+            raise NotImplementedError(f"{f.name()}: SX instruction {op} with {len(i)} inputs")
+        work[o[0]], joint[o[0]] = value, None
+    if not hoisted:
+        return f
+    return ca.Function(f.name(), [*ins, trig], outs, [*names, "trig"], f.name_out())

@@ -1,0 +1,830 @@
+"""Recursive formulations built directly in CasADi SX: the fast kernels.
+
+- inverse dynamics, gravity, C qd + G and the control law: recursive Newton-Euler
+  (body-frame 3-vectors; base acceleration -g carries gravity);
+- M: composite-rigid-body algorithm, each entry computed once and mirrored;
+- C: the Christoffel-consistent Coriolis matrix, by the cheapest of four exact routes
+  (see :func:`coriolis_routes`): AD of the CRBA mass matrix, the same with the
+  Jacobian of M qd in closed form, half the velocity Jacobian of the Newton-Euler
+  bias, or the recursion of Echeandia and Wensing (2021) behind
+  pinocchio.computeCoriolisMatrix.
+
+Fixed joints are merged first: each actuated joint moves one rigid body, the union
+of the links attached to its child by fixed joints, with mass, centre of mass and
+inertia composed exactly (parallel-axis theorem); the fixed transforms are folded
+into the joint origins. Numbers that are exactly 0 or +-1 (axis-aligned joints,
+zero inertia products) are folded away by CasADi's SX simplification.
+
+As in Pinocchio, the model and the algorithms are apart: :class:`Model` is a frozen
+value (the merged bodies, nq, gravity and one CRBA option, decided once by
+:meth:`Model.of`), and :func:`transforms`, :func:`rnea`, :func:`composite_inertias`,
+:func:`crba`, :func:`momentum_jacobian`, :func:`coriolis`, :func:`coriolis_routes` and
+:func:`cheapest_coriolis` are free functions of it that build SX and keep nothing.
+:class:`RecursiveFormulation` adds armature and friction and is the
+:class:`~ctcgen.model.formulation.Formulation` that :func:`recursive_kernels` lowers.
+
+This module is cross-checked against the SymPy Lagrangian (``dynamics.py``) and
+Pinocchio by the tests; never the other way round.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TypeAlias
+
+import casadi as ca
+import numpy as np
+
+from ..core.spatial import SNAP, dot, matmul, rpy_matrix
+from ..description.robot import WORLD, Joint, RobotDescription
+from .formulation import Route, cheapest, count_operations
+from .parameters import (
+    SEED,
+    STATES,
+    BaseParameters,
+    base_map,
+    parameter_names,
+    sample_states,
+)
+
+
+@dataclass(frozen=True)
+class Body:
+    """The rigid body moved by actuated joint ``index`` (frames: the child link's)."""
+
+    index: int
+    parent: int  # index of the parent body, -1 for the fixed base
+    kind: str  # revolute | prismatic
+    rotation: np.ndarray  # origin rotation E: parent-body coordinates of the joint frame
+    translation: np.ndarray  # joint origin in parent-body coordinates
+    axis: np.ndarray  # unit axis in the joint (= child) frame
+    mass: float
+    com: np.ndarray  # in the body frame
+    inertia: np.ndarray  # about the COM, body frame
+    link: str = ""  # the joint's child link: the body's frame and name
+    joint: str = ""  # the actuated joint's name
+    lower: float = -np.inf  # the joint's position limits [rad or m]
+    upper: float = np.inf
+
+
+_UPPER = [(r, c) for r in range(3) for c in range(r, 3)]
+
+#: A spatial inertia: (mass, first moment h = m c, inertia about the origin).
+SpatialInertia: TypeAlias = tuple[float | ca.SX, ca.SX, ca.SX]
+
+
+def _snap(a: np.ndarray) -> np.ndarray:
+    out = a.copy()
+    for exact in (0.0, 1.0, -1.0):
+        out[np.abs(out - exact) <= SNAP] = exact
+    return out
+
+
+def merged_bodies(desc: RobotDescription) -> list[Body]:
+    """One :class:`Body` per actuated joint, in q order, with fixed joints merged."""
+    # pose of every link relative to the frame of the body it belongs to
+    owner: dict[str, int] = {WORLD: -1, desc.root: -1}
+    pose: dict[str, tuple[np.ndarray, np.ndarray]] = {WORLD: (np.eye(3), np.zeros(3)),
+                                                       desc.root: (np.eye(3), np.zeros(3))}
+    # per body: (parent body, kind, origin rotation, origin translation, axis)
+    joint_of: dict[int, tuple[int, str, np.ndarray, np.ndarray, np.ndarray]] = {}
+    named: dict[int, Joint] = {}
+    for j in desc.joints:  # tree order
+        R_p, p_p = pose[j.parent]
+        E = _snap(rpy_matrix(j.rpy))
+        R_o, p_o = _snap(matmul(R_p, E)), p_p + matmul(R_p, np.array(j.xyz))
+        if j.type == "fixed":
+            owner[j.child] = owner[j.parent]
+            pose[j.child] = (R_o, p_o)
+        else:
+            owner[j.child] = j.index
+            pose[j.child] = (np.eye(3), np.zeros(3))
+            joint_of[j.index] = (owner[j.parent], j.type, R_o, p_o, np.array(j.axis))
+            named[j.index] = j
+    mass = dict.fromkeys(joint_of, 0.0)
+    first = {i: np.zeros(3) for i in joint_of}
+    inertia_o = {i: np.zeros((3, 3)) for i in joint_of}  # about the body origin
+    for lk in desc.links:
+        i = owner.get(lk.name, -1)
+        if i < 0 or lk.mass == 0.0:
+            continue
+        R, p = pose[lk.name]
+        c = p + matmul(R, np.array(lk.com))
+        Ic = matmul(matmul(R, lk.inertia_matrix()), R.T)
+        mass[i] += lk.mass
+        first[i] += lk.mass * c
+        inertia_o[i] += Ic + lk.mass * (dot(c, c) * np.eye(3) - np.outer(c, c))
+    bodies = []
+    for i in sorted(joint_of):
+        parent, kind, R_o, p_o, axis = joint_of[i]
+        m = mass[i]
+        com = first[i] / m if m > 0 else np.zeros(3)
+        Ic = inertia_o[i] - m * (dot(com, com) * np.eye(3) - np.outer(com, com))
+        j = named[i]
+        bodies.append(Body(i, parent, kind, R_o, p_o, _snap(axis), m, com,
+                           0.5 * (Ic + Ic.T), j.child, j.name, j.lower, j.upper))
+    return bodies
+
+
+def _const(a: np.ndarray) -> ca.SX:
+    return ca.SX(ca.DM(a.tolist() if a.ndim == 2 else [[x] for x in a.tolist()]))
+
+
+def _cross(a: ca.SX, b: ca.SX) -> ca.SX:
+    return ca.vertcat(a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                      a[0] * b[1] - a[1] * b[0])
+
+
+def _rotation(axis: np.ndarray, angle: ca.SX) -> ca.SX:
+    """Rotation by ``angle`` about a constant unit axis: written out for axes along
+    +-x, +-y, +-z (no 1 - cos terms), Rodrigues' formula otherwise."""
+    c, s = ca.cos(angle), ca.sin(angle)
+    nonzero = np.flatnonzero(axis)
+    if len(nonzero) == 1:
+        k = int(nonzero[0])
+        sign = float(axis[k])
+        s = s if sign > 0 else -s
+        a, b = [(1, 2), (2, 0), (0, 1)][k]  # the plane rotated about axis k
+        R = ca.SX.eye(3)
+        R[a, a], R[b, b], R[a, b], R[b, a] = c, c, -s, s
+        return R
+    K = _const(np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]],
+                         [-axis[1], axis[0], 0]]))
+    return ca.SX.eye(3) + s * K + (1 - c) * ca.mtimes(K, K)
+
+
+def _spin(axis: np.ndarray, angle: ca.SX, J: ca.SX) -> ca.SX | None:
+    """Rot J Rot^T for Rot = _rotation(axis, angle) and a symmetric J, written with
+    double angles (each entry once, then mirrored); None unless the axis is +-x, +-y
+    or +-z."""
+    nonzero = np.flatnonzero(axis)
+    if len(nonzero) != 1:
+        return None
+    k = int(nonzero[0])
+    c, s = ca.cos(angle), ca.sin(angle)
+    s = s if axis[k] > 0 else -s
+    a, b = [(1, 2), (2, 0), (0, 1)][k]  # the plane rotated about axis k
+    c2, s2 = c * c - s * s, 2 * c * s
+    mean, half = 0.5 * (J[a, a] + J[b, b]), 0.5 * (J[a, a] - J[b, b])
+    t = half * c2 - J[a, b] * s2
+    out = ca.SX(3, 3)
+    out[a, a], out[b, b], out[k, k] = mean + t, mean - t, J[k, k]
+    out[a, b] = out[b, a] = half * s2 + J[a, b] * c2
+    out[a, k] = out[k, a] = c * J[a, k] - s * J[b, k]
+    out[b, k] = out[k, b] = s * J[a, k] + c * J[b, k]
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class Model:
+    """The numeric tree of bodies that the recursions below run on (Pinocchio's Model):
+    a constant value, made once per description by :meth:`of`.
+
+    ``bodies`` are the merged bodies in q order (:func:`merged_bodies`), ``gravity``
+    the gravitational acceleration [m/s^2], shape (3,), in base coordinates. ``spin``:
+    the CRBA rotates composite inertias by double angles (:func:`_spin`) where a joint
+    axis is along x, y or z; whether that is cheaper depends on the robot's sparsity,
+    so :meth:`of` counts both. Holds numpy arrays: compared by identity.
+    """
+
+    bodies: tuple[Body, ...]
+    nq: int
+    gravity: np.ndarray
+    spin: bool
+    #: With ``--params runtime``: the SX symbol of pi (13 nq), from which every body's
+    #: spatial inertia is read (:func:`body_inertia`); None: the bodies' numbers, as
+    #: literals.
+    params: ca.SX | None = None
+
+    @classmethod
+    def of(cls, desc: RobotDescription, params: ca.SX | None = None) -> Model:
+        """The model of ``desc``; ``spin`` is True where it gives the mass matrix
+        fewer operations after CSE than without (each variant's CRBA built once).
+        ``params``: pi's symbol, for kernels that read the parameters at run time."""
+        bodies, gravity = tuple(merged_bodies(desc)), np.array(desc.gravity)
+        variants = {spin: cls(bodies, desc.nq, gravity, spin, params) for spin in (True, False)}
+        q = ca.SX.sym("q", desc.nq)
+        ins = [q] if params is None else [q, params]
+        counts = {spin: count_operations(ca.Function("M", ins, ca.cse([crba(model, q)])))
+                  for spin, model in variants.items()}
+        return variants[counts[True] < counts[False]]
+
+
+def transforms(model: Model, q: ca.SX) -> list[tuple[ca.SX, ca.SX]]:
+    """Per body: (R, p) with x_parent = R x_child + p."""
+    out = []
+    for b in model.bodies:
+        E = _const(b.rotation)
+        if b.kind == "revolute":
+            R = ca.mtimes(E, _rotation(b.axis, q[b.index]))
+            p = _const(b.translation)
+        else:
+            R = E
+            p = _const(b.translation) + ca.mtimes(E, _const(b.axis)) * q[b.index]
+        out.append((R, p))
+    return out
+
+
+def motions(model: Model, q: ca.SX, qd: ca.SX | None, qdd: ca.SX | None,
+            gravity: bool, X: list[tuple[ca.SX, ca.SX]]) -> tuple[
+                dict[int, ca.SX], dict[int, ca.SX], dict[int, ca.SX]]:
+    """The forward pass of Newton-Euler: per body, its angular velocity w, angular
+    acceleration dw and origin acceleration a (base acceleration -g with ``gravity``),
+    in its own frame. ``qd`` or ``qdd`` None means zero; ``X`` = :func:`transforms`."""
+    zero = ca.SX.zeros(3, 1)
+    w: dict[int, ca.SX] = {}
+    dw: dict[int, ca.SX] = {}
+    acc: dict[int, ca.SX] = {}
+    base_acc = _const(-model.gravity) if gravity else zero
+    for b in model.bodies:
+        R, p = X[b.index]
+        a = _const(b.axis)
+        if b.parent < 0:
+            w_p, dw_p, acc_p = zero, zero, base_acc
+        else:
+            w_p, dw_p, acc_p = w[b.parent], dw[b.parent], acc[b.parent]
+        Rt = R.T
+        acc_o = acc_p + _cross(dw_p, p) + _cross(w_p, _cross(w_p, p))
+        wi = ca.mtimes(Rt, w_p)
+        dwi = ca.mtimes(Rt, dw_p)
+        ai = ca.mtimes(Rt, acc_o)
+        rate = qd[b.index] if qd is not None else 0
+        acc_q = qdd[b.index] if qdd is not None else 0
+        if b.kind == "revolute":
+            if qd is not None:
+                dwi = dwi + _cross(wi, a * rate)
+                wi = wi + a * rate
+            if qdd is not None:
+                dwi = dwi + a * acc_q
+        else:
+            if qd is not None:
+                ai = ai + 2 * _cross(wi, a * rate)
+            if qdd is not None:
+                ai = ai + a * acc_q
+        w[b.index], dw[b.index], acc[b.index] = wi, dwi, ai
+    return w, dw, acc
+
+
+def rnea(model: Model, q: ca.SX, qd: ca.SX | None, qdd: ca.SX | None,
+         gravity: bool = True) -> ca.SX:
+    """Rigid-body efforts M qdd + C qd + G (no friction, no armature)."""
+    X = transforms(model, q)
+    w, dw, acc = motions(model, q, qd, qdd, gravity, X)
+    F: dict[int, ca.SX] = {}
+    N: dict[int, ca.SX] = {}
+    for b in model.bodies:
+        wi, dwi, ai = w[b.index], dw[b.index], acc[b.index]
+        if model.params is not None:  # pi at run time: f = m a + dw x h + w x (w x h),
+            m_, h, Io = body_inertia(model, b)  # n = Io dw + w x (Io w) + h x a
+            F[b.index] = m_ * ai + _cross(dwi, h) + _cross(wi, _cross(wi, h))
+            N[b.index] = ca.mtimes(Io, dwi) + _cross(wi, ca.mtimes(Io, wi)) + _cross(h, ai)
+            continue
+        c, m, Ic = _const(b.com), b.mass, _const(b.inertia)
+        ac = ai + _cross(dwi, c) + _cross(wi, _cross(wi, c))
+        f = m * ac
+        F[b.index] = f
+        N[b.index] = ca.mtimes(Ic, dwi) + _cross(wi, ca.mtimes(Ic, wi)) + _cross(c, f)
+    tau = [ca.SX(0)] * model.nq
+    for b in reversed(model.bodies):
+        a = _const(b.axis)
+        f, n = F[b.index], N[b.index]
+        tau[b.index] = ca.dot(a, n) if b.kind == "revolute" else ca.dot(a, f)
+        if b.parent >= 0:
+            R, p = X[b.index]
+            fp = ca.mtimes(R, f)
+            F[b.parent] = F[b.parent] + fp
+            N[b.parent] = N[b.parent] + ca.mtimes(R, n) + _cross(p, fp)
+    return ca.vertcat(*tau)
+
+
+def composite_inertias(model: Model, q: ca.SX,
+                       X: list[tuple[ca.SX, ca.SX]]) -> dict[int, SpatialInertia]:
+    """Per body, its subtree's spatial inertia in its own frame: (mass, first
+    moment h = m c, inertia about the origin), leaves accumulated first."""
+    own = {b.index: body_inertia(model, b) for b in model.bodies}
+    m = {i: y[0] for i, y in own.items()}
+    h = {i: y[1] for i, y in own.items()}
+    J = {i: y[2] for i, y in own.items()}
+    for b in reversed(model.bodies):  # composite inertias, leaves first
+        if b.parent < 0:
+            continue
+        R, p = X[b.index]
+        hp = ca.mtimes(R, h[b.index])
+        spun = _spin(b.axis, q[b.index], J[b.index]) \
+            if b.kind == "revolute" and model.spin else None
+        if spun is None:
+            T = ca.mtimes(R, J[b.index])
+        else:  # R = E Rot(q): Rot J Rot^T by double angles, then E (.) E^T
+            T, R = ca.mtimes(_const(b.rotation), spun), _const(b.rotation)
+        mi = m[b.index]
+        pp, php = ca.dot(p, p), ca.dot(p, hp)
+        Jn = J[b.parent]
+        for r, c_ in _UPPER:  # symmetric: each entry computed once, then mirrored
+            shift = -mi * p[r] * p[c_] - p[r] * hp[c_] - hp[r] * p[c_]
+            if r == c_:
+                shift = shift + mi * pp + 2 * php
+            Jn[r, c_] = Jn[r, c_] + ca.dot(T[r, :].T, R[c_, :].T) + shift
+            Jn[c_, r] = Jn[r, c_]
+        m[b.parent] = m[b.parent] + mi
+        h[b.parent] = h[b.parent] + hp + mi * p
+        J[b.parent] = Jn
+    return {i: (m[i], h[i], J[i]) for i in m}
+
+
+def crba(model: Model, q: ca.SX) -> ca.SX:
+    """Mass matrix of the rigid bodies (no armature), by composite inertias."""
+    X = transforms(model, q)
+    n = model.nq
+    composite = composite_inertias(model, q, X)
+    M = ca.SX(n, n)
+    by_index = {b.index: b for b in model.bodies}
+    for b in model.bodies:
+        a = _const(b.axis)
+        i = b.index
+        m, h, J = composite[i]
+        if b.kind == "revolute":  # F = I^C S: moment about the origin, force
+            nF, fF = ca.mtimes(J, a), -_cross(h, a)
+        else:
+            nF, fF = _cross(h, a), m * a
+        M[i, i] = ca.dot(a, nF) if b.kind == "revolute" else ca.dot(a, fF)
+        j = i
+        while by_index[j].parent >= 0:
+            nF, fF = _force_to_parent(X[j], (nF, fF))
+            j = by_index[j].parent
+            bj = by_index[j]
+            aj = _const(bj.axis)
+            M[i, j] = ca.dot(aj, nF) if bj.kind == "revolute" else ca.dot(aj, fF)
+            M[j, i] = M[i, j]
+    return M
+
+
+def momentum_jacobian(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
+    """J = d(M qd)/dq in closed form, body-frame spatial algebra.
+
+    M qd stacks S_i . H_i, with H_i the momentum of the subtree of body i, S_i
+    the joint's motion subspace, Y_i the composite inertia, Sd_i = v_i x S_i:
+    J_ij = (Y_i S_i) . Sd_j for j an ancestor of i or i itself (turning joint j
+    moves the subtree rigidly and changes the velocities below it), and
+    J_ij = S_i . (S_j x* H_j + Y_j Sd_j) for j in the subtree of i.
+    """
+    X = transforms(model, q)
+    zero = ca.SX.zeros(3, 1)
+    S: dict[int, tuple[ca.SX, ca.SX]] = {}
+    V: dict[int, tuple[ca.SX, ca.SX]] = {}
+    Sd: dict[int, tuple[ca.SX, ca.SX]] = {}
+    H: dict[int, tuple[ca.SX, ca.SX]] = {}
+    for b in model.bodies:  # velocities, leaves last
+        R, p = X[b.index]
+        a = _const(b.axis)
+        s = (a, zero) if b.kind == "revolute" else (zero, a)
+        w, v = zero, zero
+        if b.parent >= 0:
+            w_p, v_p = V[b.parent]
+            w, v = ca.mtimes(R.T, w_p), ca.mtimes(R.T, v_p - _cross(p, w_p))
+        V[b.index] = (w + s[0] * qd[b.index], v + s[1] * qd[b.index])
+        S[b.index], Sd[b.index] = s, _motion_cross(V[b.index], s)
+        H[b.index] = _inertia_action(body_inertia(model, b), V[b.index])
+    for b in reversed(model.bodies):  # subtree momenta, leaves first
+        if b.parent >= 0:
+            n_p, f_p = _force_to_parent(X[b.index], H[b.index])
+            H[b.parent] = (H[b.parent][0] + n_p, H[b.parent][1] + f_p)
+    composite = composite_inertias(model, q, X)
+    parent = {b.index: b.parent for b in model.bodies}
+    J = ca.SX(model.nq, model.nq)
+    for i in parent:
+        a_i = _inertia_action(composite[i], S[i])
+        n_h, f_h = _force_cross(S[i], H[i])
+        n_d, f_d = _inertia_action(composite[i], Sd[i])
+        k_i = (n_h + n_d, f_h + f_d)
+        J[i, i] = _pair(Sd[i], a_i)
+        j = i
+        while parent[j] >= 0:  # carry both forces up to each ancestor's frame
+            a_i, k_i = _force_to_parent(X[j], a_i), _force_to_parent(X[j], k_i)
+            j = parent[j]
+            J[i, j] = _pair(Sd[j], a_i)
+            J[j, i] = _pair(S[j], k_i)
+    return J
+
+
+# ------------------------------------------------------------------- Coriolis matrix
+
+def coriolis_routes(model: Model, q: ca.SX, qd: ca.SX, M: ca.SX) -> dict[str, ca.SX]:
+    """Four exact routes to the Christoffel-consistent C (equal to roundoff):
+
+    - ``christoffel_ad``: C = (Mdot + J - J^T) / 2, J = d(M qd)/dq, by CasADi's
+      algorithmic differentiation of the CRBA mass matrix;
+    - ``christoffel_mixed``: the same with Mdot by AD and J in closed form
+      (:func:`momentum_jacobian`);
+    - ``velocity_jacobian``: C = (1/2) d(C qd)/d(qd), the velocity Jacobian of the
+      Newton-Euler bias (C qd = sum Gamma_ijk qd_j qd_k with Gamma symmetric in j, k);
+    - ``echeandia_wensing``: the recursion of :func:`coriolis`.
+    """
+    J = ca.jacobian(ca.mtimes(M, qd), q)
+    Mdot = ca.jtimes(M, q, qd)
+    Jc = momentum_jacobian(model, q, qd)
+    return {"christoffel_ad": 0.5 * (Mdot + J - J.T),
+            "christoffel_mixed": 0.5 * (Mdot + Jc - Jc.T),
+            "velocity_jacobian": 0.5 * ca.jacobian(rnea(model, q, qd, None, gravity=False),
+                                                    qd),
+            "echeandia_wensing": coriolis(model, q, qd)}
+
+
+def cheapest_coriolis(model: Model, q: ca.SX, qd: ca.SX, M: ca.SX) -> Route:
+    """The route of :func:`coriolis_routes` with the fewest operations after CSE,
+    counted as emitted (sin and cos of q hoisted, :func:`~ctcgen.codegen.kernels.hoist_trig`),
+    with every route's count. ``M`` is the mass matrix the AD routes differentiate
+    (armature included or not: it is constant in q)."""
+    ins, names = ([q, qd], ["q", "qd"]) if model.params is None else \
+        ([model.params, q, qd], ["p", "q", "qd"])
+    return cheapest(ins, names, coriolis_routes(model, q, qd, M))
+
+
+def coriolis(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
+    """The Christoffel-consistent Coriolis matrix by the recursion of Echeandia &
+    Wensing (2021), the algorithm of pinocchio.computeCoriolisMatrix.
+
+    World-frame spatial quantities, motions (w, v) and forces (n, f) about the
+    world origin: S_i the joint's motion subspace, Sd_i = v_i x S_i, Y^C and B^C
+    composite inertias and body Coriolis matrices,
+    B = (v x* Y - Y v x + (Y v) xbar*) / 2. Then
+    C_ij = S_i^T (Y^C_j Sd_j + B^C_j S_j) for j in the subtree of i, and
+    C_ij = (Y^C_i S_i)^T Sd_j + S_i^T B^C_i S_j for j an ancestor of i.
+    """
+    X = transforms(model, q)
+    n = model.nq
+    R_w: dict[int, ca.SX] = {}
+    p_w: dict[int, ca.SX] = {}
+    S: dict[int, tuple[ca.SX, ca.SX]] = {}
+    Sd: dict[int, tuple[ca.SX, ca.SX]] = {}
+    V: dict[int, tuple[ca.SX, ca.SX]] = {}
+    Y: dict[int, SpatialInertia] = {}
+    for b in model.bodies:
+        R, p = X[b.index]
+        if b.parent < 0:
+            Rw, pw, v_p = R, p, (ca.SX.zeros(3, 1), ca.SX.zeros(3, 1))
+        else:
+            Rp, pp = R_w[b.parent], p_w[b.parent]
+            Rw, pw, v_p = ca.mtimes(Rp, R), pp + ca.mtimes(Rp, p), V[b.parent]
+        R_w[b.index], p_w[b.index] = Rw, pw
+        z = ca.mtimes(Rw, _const(b.axis))
+        s_i = (z, _cross(pw, z)) if b.kind == "revolute" else (ca.SX.zeros(3, 1), z)
+        v_i = (v_p[0] + s_i[0] * qd[b.index], v_p[1] + s_i[1] * qd[b.index])
+        S[b.index], V[b.index] = s_i, v_i
+        Sd[b.index] = _motion_cross(v_i, s_i)
+        if model.params is not None:  # pi at run time: the body's inertia moved to the
+            m_, h_b, Io_b = body_inertia(model, b)  # world origin (parallel axes)
+            hr = ca.mtimes(Rw, h_b)
+            Io = ca.mtimes(ca.mtimes(Rw, Io_b), Rw.T) \
+                + m_ * (ca.dot(pw, pw) * ca.SX.eye(3) - ca.mtimes(pw, pw.T)) \
+                + 2 * ca.dot(pw, hr) * ca.SX.eye(3) - ca.mtimes(pw, hr.T) - ca.mtimes(hr, pw.T)
+            Y[b.index] = (m_, m_ * pw + hr, Io)
+            continue
+        c = pw + ca.mtimes(Rw, _const(b.com))
+        Ic = ca.mtimes(ca.mtimes(Rw, _const(b.inertia)), Rw.T)
+        h = b.mass * c
+        Io = Ic + b.mass * (ca.dot(c, c) * ca.SX.eye(3) - ca.mtimes(c, c.T))
+        Y[b.index] = (b.mass, h, Io)
+    B = {i: _body_coriolis(Y[i], V[i]) for i in Y}
+    YC = dict(Y)
+    BC = dict(B)
+    for b in reversed(model.bodies):  # composites, leaves first
+        if b.parent >= 0:
+            m1, h1, I1 = YC[b.parent]
+            m2, h2, I2 = YC[b.index]
+            YC[b.parent] = (m1 + m2, h1 + h2, I1 + I2)
+            BC[b.parent] = BC[b.parent] + BC[b.index]
+    parent = {b.index: b.parent for b in model.bodies}
+
+    def ancestors(i: int) -> list[int]:
+        out, j = [], parent[i]
+        while j >= 0:
+            out.append(j)
+            j = parent[j]
+        return out
+
+    C = ca.SX(n, n)
+    for i in range(n):
+        si = _vec6(S[i])
+        for j in range(n):
+            if i == j or i in ancestors(j):  # j in the subtree of i
+                dFdv = _vec6(_inertia_action(YC[j], Sd[j])) + ca.mtimes(BC[j], _vec6(S[j]))
+                C[i, j] = ca.dot(si, dFdv)
+            elif j in ancestors(i):
+                ag = _vec6(_inertia_action(YC[i], S[i]))
+                C[i, j] = ca.dot(ag, _vec6(Sd[j])) + ca.dot(
+                    ca.mtimes(BC[i].T, si), _vec6(S[j]))
+    return C
+
+
+# ------------------------------------------------------------------------ regressor
+
+#: The ten dynamic parameters of a body, in Pinocchio's order
+#: (``pinocchio.Inertia.toDynamicParameters``): mass, first moment h = m c, and the
+#: inertia about the body frame's origin, all in the body (joint child) frame.
+BODY_PARAMETERS = ("m", "mc_x", "mc_y", "mc_z", "I_xx", "I_xy", "I_yy", "I_xz", "I_yz", "I_zz")
+#: The three parameters of a joint: u gets viscous qd + coulomb sign(qd) + armature qdd.
+JOINT_PARAMETERS = ("viscous", "coulomb", "armature")
+_INERTIA_ENTRIES = ((0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2))
+
+
+def dynamic_parameters(b: Body) -> np.ndarray:
+    """The body's :data:`BODY_PARAMETERS`, shape (10,)."""
+    c = b.com
+    Io = b.inertia + b.mass * (dot(c, c) * np.eye(3) - np.outer(c, c))
+    return np.array([b.mass, *(b.mass * c), *(Io[r, k] for r, k in _INERTIA_ENTRIES)])
+
+
+def _unit_wrenches(w: ca.SX, dw: ca.SX, a: ca.SX) -> list[tuple[ca.SX, ca.SX]]:
+    """The wrench (moment n about the origin, force f) a body needs per unit of each of
+    its :data:`BODY_PARAMETERS`, in its frame: f = m a + dw x h + w x (w x h),
+    n = I dw + w x (I w) + h x a, linear in (m, h, I)."""
+    zero = ca.SX.zeros(3, 1)
+    out = [(zero, a)]
+    for k in range(3):
+        e = _const(np.eye(3)[k])
+        out.append((_cross(e, a), _cross(dw, e) + _cross(w, _cross(w, e))))
+    for r, k in _INERTIA_ENTRIES:
+        E = np.zeros((3, 3))
+        E[r, k] = E[k, r] = 1.0
+        out.append((ca.mtimes(_const(E), dw) + _cross(w, ca.mtimes(_const(E), w)), zero))
+    return out
+
+
+def body_regressor(model: Model, q: ca.SX, qd: ca.SX | None, qdd: ca.SX | None,
+                   gravity: bool = True) -> ca.SX:
+    """Y_b, (nq, 10 nq), with rnea(q, qd, qdd) = Y_b pi_b for the bodies' parameters pi_b
+    (:func:`dynamic_parameters`, body after body): the same quantity as
+    pinocchio.computeJointTorqueRegressor.
+
+    A direct recursion (no differentiation): the forward pass of :func:`motions`, then
+    Y[j, 10 i + k] = S_j . w_ik for j = i and each ancestor of i, with w_ik the wrench
+    of :func:`_unit_wrenches` and S_j (the motion subspace of joint j) carried down to
+    body i's frame, one motion transform per step. Measured after CSE, fewer
+    operations than carrying the ten wrenches up to each ancestor, or than the
+    Jacobian of a Newton-Euler pass with symbolic parameters (docs/identification.md).
+    """
+    X = transforms(model, q)
+    w, dw, acc = motions(model, q, qd, qdd, gravity, X)
+    zero = ca.SX.zeros(3, 1)
+    parent = {b.index: b.parent for b in model.bodies}
+    Y = ca.SX(model.nq, 10 * model.nq)
+    for b in model.bodies:
+        i = b.index
+        wrenches = _unit_wrenches(w[i], dw[i], acc[i])
+        path = [i]  # body i and its ancestors, i first
+        while parent[path[-1]] >= 0:
+            path.append(parent[path[-1]])
+        for depth, j in enumerate(path):
+            a = _const(model.bodies[j].axis)
+            s = (a, zero) if model.bodies[j].kind == "revolute" else (zero, a)
+            for k in reversed(path[:depth]):  # down from j's child to i
+                R, p = X[k]
+                s = (ca.mtimes(R.T, s[0]), ca.mtimes(R.T, s[1] - _cross(p, s[0])))
+            for c, (n_c, f_c) in enumerate(wrenches):
+                Y[j, 10 * i + c] = ca.dot(s[0], n_c) + ca.dot(s[1], f_c)
+    return Y
+
+
+def joint_regressor(qd: ca.SX, qdd: ca.SX) -> ca.SX:
+    """The columns of :data:`JOINT_PARAMETERS`, (nq, 3 nq): joint j's are qd_j,
+    sign(qd_j) and qdd_j in row j."""
+    n = qd.numel()
+    Y = ca.SX(n, 3 * n)
+    for j in range(n):
+        Y[j, 3 * j], Y[j, 3 * j + 1], Y[j, 3 * j + 2] = qd[j], ca.sign(qd[j]), qdd[j]
+    return Y
+
+
+def body_inertia(model: Model, b: Body) -> SpatialInertia:
+    """The body's spatial inertia in its own frame: (mass, first moment h = m c,
+    inertia about the origin): the body's numbers, or, with ``model.params``, its ten
+    entries of pi (:data:`BODY_PARAMETERS`), a new SX each call."""
+    if model.params is not None:
+        p = model.params[10 * b.index:10 * b.index + 10]
+        Io = ca.SX(3, 3)
+        for k, (r, c_) in enumerate(_INERTIA_ENTRIES):
+            Io[r, c_] = Io[c_, r] = p[4 + k]
+        return p[0], p[1:4], Io
+    c = b.com
+    return b.mass, _const(b.mass * c), _const(b.inertia + b.mass * (dot(c, c) * np.eye(3)
+                                                                    - np.outer(c, c)))
+
+
+def _force_to_parent(X: tuple[ca.SX, ca.SX], f: tuple[ca.SX, ca.SX]) -> tuple[ca.SX, ca.SX]:
+    """A force (n, f) in a body's frame, expressed in its parent's: (R n + p x R f, R f)."""
+    R, p = X
+    f_p = ca.mtimes(R, f[1])
+    return ca.mtimes(R, f[0]) + _cross(p, f_p), f_p
+
+
+def _pair(m: tuple[ca.SX, ca.SX], f: tuple[ca.SX, ca.SX]) -> ca.SX:
+    """The power m . f of a motion and a force."""
+    return ca.dot(m[0], f[0]) + ca.dot(m[1], f[1])
+
+
+def _vec6(m: tuple[ca.SX, ca.SX]) -> ca.SX:
+    return ca.vertcat(m[0], m[1])
+
+
+def _motion_cross(a: tuple[ca.SX, ca.SX], b: tuple[ca.SX, ca.SX]) -> tuple[ca.SX, ca.SX]:
+    """a x b for spatial motions (w, v)."""
+    return _cross(a[0], b[0]), _cross(a[0], b[1]) + _cross(a[1], b[0])
+
+
+def _force_cross(a: tuple[ca.SX, ca.SX], f: tuple[ca.SX, ca.SX]) -> tuple[ca.SX, ca.SX]:
+    """a x* f for a motion a = (w, v) and a force f = (n, f)."""
+    return _cross(a[0], f[0]) + _cross(a[1], f[1]), _cross(a[0], f[1])
+
+
+def _inertia_action(Y: SpatialInertia, m: tuple[ca.SX, ca.SX]) -> tuple[ca.SX, ca.SX]:
+    """Y m for a spatial inertia (mass, first moment h, inertia about the origin)."""
+    mass, h, Io = Y
+    w, v = m
+    return ca.mtimes(Io, w) + _cross(h, v), mass * v - _cross(h, w)
+
+
+def _body_coriolis(Y: SpatialInertia, v: tuple[ca.SX, ca.SX]) -> ca.SX:
+    """The 6x6 matrix of m -> (v x* (Y m) - Y (v x m) + m x* (Y v)) / 2."""
+    hv = _inertia_action(Y, v)
+    cols = []
+    for k in range(6):
+        e = np.zeros(6)
+        e[k] = 1.0
+        m = (_const(e[:3]), _const(e[3:]))
+        t1 = _force_cross(v, _inertia_action(Y, m))
+        t2 = _inertia_action(Y, _motion_cross(v, m))
+        t3 = _force_cross(m, hv)
+        cols.append(0.5 * (_vec6(t1) - _vec6(t2) + _vec6(t3)))
+    return ca.horzcat(*cols)
+
+
+@dataclass(frozen=True, eq=False)
+class RecursiveFormulation:
+    """The :class:`~ctcgen.model.formulation.Formulation` of the recursive algorithms: a
+    :class:`Model` plus per-joint armature [kg m^2 or kg], viscous [N m s/rad or N s/m]
+    and Coulomb [N m or N] friction, arrays of shape (nq,). Stateless: every method
+    builds its expression from the model. Holds numpy arrays: compared by identity.
+    """
+
+    model: Model
+    armature: np.ndarray
+    viscous: np.ndarray
+    coulomb: np.ndarray
+    name: str = "recursive"
+    _base: list[BaseParameters] = field(default_factory=list, repr=False, compare=False)
+    #: coriolis_matrix's routes by the (q, qd) symbols they were built on: the table asks
+    #: for C three times on the same symbols (C itself, and du/dqd = 2 C in both
+    #: derivatives), and choosing its route costs seconds (four routes, each CSE'd)
+    _coriolis: list[tuple[ca.SX, ca.SX, Route]] = field(default_factory=list, repr=False,
+                                                        compare=False)
+    #: Routes accurate row by row rather than the cheapest, where a solve with M would
+    #: amplify their roundoff (float builds; see :meth:`mass_matrix` and
+    #: ``ctcgen.codegen.functions``' derivatives).
+    accurate: bool = False
+
+    @classmethod
+    def of(cls, desc: RobotDescription, runtime: bool = False,
+           accurate: bool = False) -> RecursiveFormulation:
+        """The formulation of ``desc``: :meth:`Model.of` and the actuated joints' data.
+        ``runtime``: the expressions read pi from an SX input ``p`` (:attr:`params`)
+        instead of holding the description's numbers (``--params runtime``).
+        ``accurate``: see :attr:`accurate`."""
+        joints = desc.actuated
+        params = ca.SX.sym("p", 13 * desc.nq) if runtime else None
+        return cls(Model.of(desc, params), np.array([j.armature for j in joints]),
+                   np.array([j.viscous for j in joints]), np.array([j.coulomb for j in joints]),
+                   accurate=accurate)
+
+    @property
+    def params(self) -> ca.SX | None:
+        """The SX symbol of pi, (13 nq,), that the expressions read at run time, or None
+        (the description's numbers are literals)."""
+        return self.model.params
+
+    def _joint_parameter(self, k: int) -> ca.SX:
+        """Per joint, :data:`JOINT_PARAMETERS` ``[k]``, (nq, 1): literals, or pi's entries."""
+        p, n = self.model.params, self.model.nq
+        if p is None:
+            return _const((self.viscous, self.coulomb, self.armature)[k])
+        return ca.vertcat(*[p[10 * n + 3 * j + k] for j in range(n)])
+
+    def mass_matrix(self, q: ca.SX) -> ca.SX:
+        """M = CRBA + diag(armature), (nq, nq). :attr:`accurate`: M = d rnea(q, 0,
+        qdd) / d qdd + diag(armature) instead (algorithmic differentiation of the
+        Newton-Euler recursion, about twice the operations): each row to a few units of
+        roundoff of its own size, where the CRBA's composite inertias lose the rows of a
+        small inertia to the roundoff of the large ones (in float on the Kinova arm, 100 u
+        of M[0, 0] at a folded pose; M^-1 then 30 times less accurate;
+        bench/float_accuracy.py)."""
+        if not self.accurate:
+            return crba(self.model, q) + ca.diag(self._joint_parameter(2))
+        qdd = ca.SX.sym("qdd", self.model.nq)
+        return (ca.jacobian(rnea(self.model, q, None, qdd, gravity=False), qdd)
+                + ca.diag(self._joint_parameter(2)))
+
+    def coriolis_matrix(self, q: ca.SX, qd: ca.SX) -> Route:
+        """C by the cheapest route of :func:`coriolis_routes` (:func:`cheapest_coriolis`
+        on the CRBA's M plus armature: the AD routes differentiate it), (nq, nq); chosen
+        once per pair of symbols."""
+        for q0, qd0, route in self._coriolis:
+            if q0 is q and qd0 is qd:
+                return route
+        route = cheapest_coriolis(self.model, q, qd,
+                                  crba(self.model, q) + ca.diag(self._joint_parameter(2)))
+        self._coriolis.append((q, qd, route))
+        return route
+
+    def gravity_vector(self, q: ca.SX) -> ca.SX:
+        """G = rnea(q, 0, 0), (nq, 1)."""
+        return rnea(self.model, q, None, None)
+
+    def friction_force(self, qd: ca.SX) -> ca.SX:
+        """u_f = -(viscous qd + coulomb sign(qd)), (nq, 1)."""
+        return -(self._joint_parameter(0) * qd + self._joint_parameter(1) * ca.sign(qd))
+
+    def nonlinear_effects(self, q: ca.SX, qd: ca.SX) -> ca.SX:
+        """h = C qd + G - u_f = rnea(q, qd, 0) - u_f, (nq, 1)."""
+        return rnea(self.model, q, qd, None) - self.friction_force(qd)
+
+    def inverse_dynamics(self, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> ca.SX:
+        """u = M qdd + C qd + G - u_f = rnea(q, qd, qdd) + armature qdd - u_f, (nq, 1)."""
+        return (rnea(self.model, q, qd, qdd) + self._joint_parameter(2) * qdd
+                - self.friction_force(qd))
+
+    # the regressors: methods the Lagrangian formulation lacks (make_kernels skips them)
+
+    def parameter_names(self) -> tuple[str, ...]:
+        """The names of pi (:mod:`ctcgen.model.parameters`), length 13 nq."""
+        bodies = self.model.bodies
+        return parameter_names([b.link for b in bodies], [b.joint for b in bodies],
+                               BODY_PARAMETERS, JOINT_PARAMETERS)
+
+    def parameters(self) -> np.ndarray:
+        """pi of this model, (13 nq,): :func:`dynamic_parameters` per body, then viscous,
+        Coulomb and armature per joint."""
+        joints = np.column_stack([self.viscous, self.coulomb, self.armature]).ravel()
+        return np.concatenate([*(dynamic_parameters(b) for b in self.model.bodies), joints])
+
+    def regressor(self, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> ca.SX:
+        """Y, (nq, 13 nq), with u = inverse_dynamics(q, qd, qdd) = Y pi: the columns of
+        :func:`body_regressor`, then those of :func:`joint_regressor`."""
+        return ca.horzcat(body_regressor(self.model, q, qd, qdd), joint_regressor(qd, qdd))
+
+    def regressor_sl(self, q: ca.SX, qd: ca.SX, qd_r: ca.SX, qdd_r: ca.SX) -> ca.SX:
+        """The Slotine-Li regressor, (nq, 13 nq): Y pi = M qdd_r + C(q, qd) qd_r + G
+        - u_f(qd), with the Christoffel C.
+
+        C(q, qd) qd_r is the symmetric bilinear form of the Christoffel symbols, so by
+        polarisation of c(v) = C(q, v) v = rnea(q, v, 0) without gravity it is
+        (c(qd + qd_r) - c(qd) - c(qd_r)) / 2; c(v) / 2 = c(v / sqrt 2). Hence three body
+        regressor passes, the first with qdd_r and gravity."""
+        h = 1.0 / np.sqrt(2.0)
+        body = (body_regressor(self.model, q, (qd + qd_r) * h, qdd_r)
+                - body_regressor(self.model, q, qd * h, None, gravity=False)
+                - body_regressor(self.model, q, qd_r * h, None, gravity=False))
+        return ca.horzcat(body, joint_regressor(qd, qdd_r))
+
+    def base_parameters(self) -> BaseParameters:
+        """The base parameters of :meth:`regressor` (:func:`ctcgen.model.parameters.base_map`),
+        from Y at STATES states drawn with SEED within the joint limits; computed once."""
+        if not self._base:
+            n, bodies = self.model.nq, self.model.bodies
+            q, qd, qdd = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n)
+            f = ca.Function("Y", [q, qd, qdd], [ca.densify(self.regressor(q, qd, qdd))])
+            xs = sample_states(np.array([b.lower for b in bodies]),
+                               np.array([b.upper for b in bodies]),
+                               np.array([b.kind == "revolute" for b in bodies]), STATES, SEED)
+            Y = np.array(f.map(STATES)(*[x.T for x in xs]))  # (n, STATES * np)
+            npar = Y.shape[1] // STATES
+            stacked = Y.reshape(n, STATES, npar).transpose(1, 0, 2).reshape(-1, npar)
+            self._base.append(base_map(stacked, self.parameter_names(), states=STATES,
+                                       seed=SEED))
+        return self._base[0]
+
+    def base_regressor(self, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> ca.SX:
+        """Y_b, (nq, nb): the base columns of :meth:`regressor`, u = Y_b pi_b."""
+        return self.regressor(q, qd, qdd)[:, list(self.base_parameters().columns)]
+
+    def base_regressor_sl(self, q: ca.SX, qd: ca.SX, qd_r: ca.SX, qdd_r: ca.SX) -> ca.SX:
+        """Y_b,sl, (nq, nb): the base columns of :meth:`regressor_sl`, with Y_b,sl pi_b =
+        M qdd_r + C(q, qd) qd_r + G - u_f(qd). The base map of :meth:`regressor` holds
+        for it: a combination of pi with Y pi = 0 at every state has M, G and u_f zero,
+        hence C (the Christoffel symbols of M) zero too, so its Slotine-Li columns
+        vanish as well."""
+        return self.regressor_sl(q, qd, qd_r, qdd_r)[:, list(self.base_parameters().columns)]
+
+
+def numeric_mass_matrix(desc: RobotDescription):  # type: ignore[no-untyped-def]
+    """M(q) of ``desc`` (this module's CRBA, armature included) evaluated numerically,
+    with no build and no C compiler: ``q`` of shape (nq,) gives (nq, nq), a batch
+    (N, nq) gives (N, nq, nq). What ``ctcgen check`` tests M with and samples for the
+    control-rate report."""
+    q = ca.SX.sym("q", desc.nq)
+    M = RecursiveFormulation.of(desc).mass_matrix(q)
+    f = ca.Function("mass_matrix", [q], [ca.densify(M)])
+
+    def evaluate(qv: np.ndarray) -> np.ndarray:
+        qv = np.asarray(qv, dtype=float)
+        if qv.ndim == 1:
+            return np.array(f(qv))
+        return np.array([np.array(f(qi)) for qi in qv])
+    return evaluate

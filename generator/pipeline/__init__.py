@@ -1,0 +1,1 @@
+"""The pipeline: load -> derive -> plan -> render -> compile -> install, and the output folder."""

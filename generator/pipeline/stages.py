@@ -1,0 +1,530 @@
+"""The build pipeline, chained: describe -> derive -> lower -> emit -> compile.
+
+``build()`` is what ``ctcgen build`` runs. Stages are separate functions in
+their own modules; only this module and ``cli.py`` chain them.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .. import __version__
+from ..codegen.emit import (
+    MANIFEST,
+    PARAMS,
+    RESOURCES,
+    GeneratedFiles,
+    build_options,
+    foreign_files,
+    install,
+    make_staging_dir,
+    read_manifest,
+    render_sources,
+    resources_text,
+    staging_dir,
+    unmeasured_resources_text,
+    versions,
+    write_files,
+)
+from ..codegen.kernels import KernelSet, lagrangian_kernels, missing, recursive_kernels, select
+from ..core.errors import DescriptionError, Problem, UsageError
+from ..core.progress import Progress
+from ..description.loader import load_description
+from ..description.robot import RobotDescription, internal_name
+from ..model.dynamics import check_mass_matrix, derive
+
+if TYPE_CHECKING:
+    from ctcgen.bindings.kernel import Kernel
+
+
+def default_out_dir(desc: RobotDescription) -> Path:
+    return Path("generated") / desc.name
+
+
+def build(path: str | Path, out_dir: str | Path | None = None, *, precision: str = "double",
+          compile: bool = True, force: bool = False, strict: bool = False,
+          quiet: bool = True, formulation: str = "auto", mimic: str = "reject",
+          overlay: str | Path | None = None,
+          settling_time: float | Sequence[float] | None = None,
+          params: str = "literal", resources: bool | None = None) -> GeneratedFiles:
+    """Build a description into C sources, a manifest and (by default) a Python extension.
+
+    Parameters
+    ----------
+    path : path-like
+        The robot description (YAML or URDF).
+    out_dir : path-like, optional
+        Output folder; default ``generated/NAME``.
+    precision : {"double", "float"}
+    compile : bool
+        Also compile the cffi extension (needed by :func:`ctcgen.load`).
+    force : bool
+        Rebuild even if the folder already holds an up-to-date build, and overwrite
+        files there that ctcgen did not write (or another robot's build).
+    strict : bool
+        Inertia that breaks the triangle inequalities is an error.
+    quiet : bool
+        No progress on stderr.
+    formulation : {"auto", "recursive", "lagrangian"}
+        See :func:`derive_kernels`.
+    mimic : {"reject", "independent"}
+        URDF mimic joints: refuse them, or treat each as its own actuated joint.
+    overlay : path-like, optional
+        A YAML overlay merged onto the description (see ``docs/description.md``).
+    settling_time : float or sequence of floats, optional
+        Replaces the description's (and overlay's) settling times [s].
+    params : {"literal", "runtime"}
+        The dynamic parameters pi baked into the C as literals (default, fastest), or read
+        at run time from a ``NAME_params_t`` that every function of the model takes first
+        (docs/identification.md, "Parameters at run time").
+    resources : bool, optional
+        Measure the stack and code size of every public function for ``resources.json``
+        (True), or not (False); default: yes, unless the build has an expression function
+        above ``CLONE_MAX_OPERATIONS`` or, compiling the extension, more than
+        ``RESOURCES_MAX_OPERATIONS`` operations in all (a 6-7-joint arm:
+        :func:`unmeasured_reason`). Unmeasured, the file
+        holds the reason instead of the figures. It does not change the other files.
+
+    Returns
+    -------
+    GeneratedFiles
+    """
+    progress = Progress(quiet)
+    with progress.stage("describe", str(path)):
+        desc = load_description(path, strict=strict, mimic=mimic, overlay=overlay,
+                                settling_time=settling_time)
+    return build_description(desc, out_dir, precision=precision, compile=compile, force=force,
+                             formulation=formulation, progress=progress, params=params,
+                             resources=resources,
+                             load_options=load_options(strict=strict, mimic=mimic,
+                                                       overlay=overlay,
+                                                       settling_time=settling_time))
+
+
+def load_options(*, strict: bool = False, mimic: str = "reject",
+                 overlay: str | Path | None = None,
+                 settling_time: float | Sequence[float] | None = None) -> dict[str, Any]:
+    """The options that shaped a description, as the manifest records them."""
+    ts = None if settling_time is None else [float(t) for t in np.atleast_1d(settling_time)]
+    return {"strict": bool(strict), "mimic": mimic,
+            "overlay": None if overlay is None else str(overlay),
+            "overlay_sha256": None if overlay is None else
+            hashlib.sha256(Path(overlay).read_bytes()).hexdigest(),
+            "settling_time": ts}
+
+
+#: Up to this many joints, ``auto`` also derives the SymPy Lagrangian (seconds) and
+#: keeps, per function, whichever formulation needs fewer operations.
+LAGRANGIAN_MAX_NQ = 5
+FORMULATIONS = ("auto", "recursive", "lagrangian")
+
+
+def derive_kernels(desc: RobotDescription, formulation: str = "auto",
+                   progress: Progress | None = None, params: str = "literal",
+                   precision: str = "double") -> KernelSet:
+    """The kernels of ``desc``: recursive, SymPy Lagrangian, or per function the
+    cheaper of the two (``auto``; the Lagrangian only up to LAGRANGIAN_MAX_NQ joints).
+    The functions the Lagrangian does not provide (the regressors) are recursive with
+    ``lagrangian`` too. ``params="runtime"``: recursive only (pi as an SX input; the
+    SymPy Lagrangian holds numbers), so ``auto`` means ``recursive`` then. In float the
+    recursive kernels take the routes accurate row by row for the solves with M
+    (:attr:`ctcgen.model.recursive.RecursiveFormulation.accurate`)."""
+    accurate = precision == "float"
+    if formulation not in FORMULATIONS:
+        raise UsageError(f"unknown formulation {formulation!r}; use one of "
+                         f"{', '.join(FORMULATIONS)}")
+    if params not in PARAMS:
+        raise UsageError(f"unknown params {params!r}; use one of {', '.join(PARAMS)}")
+    progress = progress or Progress(quiet=True)
+    prefix = internal_name(desc.name)
+    if params == "runtime":
+        if formulation == "lagrangian":
+            raise UsageError("--params runtime needs the recursive formulation (the SymPy "
+                             "Lagrangian bakes the parameters in): use --formulation auto or "
+                             "recursive")
+        with progress.stage("recursive", f"Newton-Euler + CRBA in CasADi, {desc.nq} joints, "
+                                         "parameters at run time"):
+            rec = recursive_kernels(desc, prefix, runtime=True, report=progress.step,
+                                    accurate=accurate)
+            check_mass_matrix(desc, lambda q: np.array(rec.evaluate("mass_matrix", q)))
+        return rec
+    sets = []
+    if formulation == "lagrangian" or (formulation == "auto" and desc.nq <= LAGRANGIAN_MAX_NQ):
+        with progress.stage("derive", f"SymPy Lagrangian, {desc.nq} joints"):
+            dyn = derive(desc)
+        with progress.stage("lower", "SymPy -> CasADi"):
+            sets.append(lagrangian_kernels(dyn, prefix))
+    if formulation != "lagrangian":
+        with progress.stage("recursive", f"Newton-Euler + CRBA in CasADi, {desc.nq} joints"):
+            rec = recursive_kernels(desc, prefix, report=progress.step, accurate=accurate)
+            if not sets:
+                check_mass_matrix(desc, lambda q: np.array(rec.evaluate("mass_matrix", q)))
+            sets.append(rec)
+    else:
+        lacking = missing(sets[0])  # what the Lagrangian does not provide: the regressors
+        if lacking:
+            with progress.stage("recursive", f"{', '.join(sorted(lacking))} (Newton-Euler "
+                                             "in CasADi)"):
+                sets.append(recursive_kernels(desc, prefix, lacking, report=progress.step,
+                                              accurate=accurate))
+    return select(*sets)
+
+
+def check_description(desc: RobotDescription,
+                      mass_matrix: Callable[[np.ndarray], np.ndarray] | None = None
+                      ) -> RobotDescription:
+    """What ``ctcgen check`` adds to loading: M(q) must be positive definite, by the same
+    test (:func:`ctcgen.model.dynamics.check_mass_matrix`) that ``build`` runs. ``mass_matrix``:
+    M(q) of ``desc`` (default :func:`ctcgen.model.recursive.numeric_mass_matrix`)."""
+    from ..model.recursive import numeric_mass_matrix
+
+    check_mass_matrix(desc, mass_matrix or numeric_mass_matrix(desc))
+    return desc
+
+
+def build_description(desc: RobotDescription, out_dir: str | Path | None = None, *,
+                      precision: str = "double", compile: bool = True, force: bool = False,
+                      formulation: str = "auto", progress: Progress | None = None,
+                      load_options: dict[str, Any] | None = None,
+                      params: str = "literal", resources: bool | None = None
+                      ) -> GeneratedFiles:
+    """Like :func:`build`, from a validated :class:`RobotDescription`.
+
+    The folder is up to date, and left alone, when its build stamp holds the same
+    fingerprint (description, options, ctcgen's version and source, CasADi, the
+    compiler, CTCGEN_CFLAGS) and every file it lists is there, unchanged. Files in the
+    folder that ctcgen did not write, and another robot's build, are never replaced
+    without ``force``.
+    """
+    from ctcgen.bindings.build import (
+        STAMP,
+        find_extension,
+        read_stamp,
+        stale_extensions,
+        stale_reason,
+        write_stamp,
+    )
+
+    progress = progress or Progress(quiet=True)
+    out = Path(out_dir) if out_dir is not None else default_out_dir(desc)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"{out}: exists and is not a folder; give -o a folder")
+    old = read_manifest(out)
+    stamp = read_stamp(out) or {}
+    owned = {STAMP} | (set(stamp["files"]) if isinstance(stamp.get("files"), dict) else set())
+    if old is not None and isinstance(old.get("files"), list):
+        owned |= {rel for rel in old["files"] if isinstance(rel, str)}
+    remove: list[str] = []
+    if old is not None and old.get("name") != desc.name:
+        if not force:
+            raise UsageError(
+                f"{out}: holds the build of robot {old.get('name')!r}; building {desc.name!r} "
+                f"there would replace it: choose another -o folder, or add --force to remove "
+                f"{old.get('name')!r}'s files first")
+        remove = sorted(rel for rel in owned if isinstance(rel, str))
+        if isinstance(old.get("name"), str):
+            remove += [p.name for p in stale_extensions(out, old, keep=out / STAMP)]
+        owned = set()
+    wanted = {"source_sha256": desc.sha256, "versions": versions(),
+              "options": build_options(precision, formulation, load_options, params)}
+    if not force and not remove and old is not None and old.get("name") == desc.name:
+        reason = stale_reason(out, wanted, compile)
+        if reason is None and resources is True and not resources_measured(out):
+            reason = f"{RESOURCES} was not measured (--resources)"
+        if reason is None and (not compile or find_extension(out, old) is not None):
+            progress.say(f"up to date {out} (nothing that shapes it changed; --force rebuilds)")
+            return GeneratedFiles(out, old, tuple(old.get("files", [])), rebuilt=False)
+        built_by = (old.get("versions") or {}).get("ctcgen")
+        if reason is not None and stamp:
+            progress.say(f"rebuild   {out}: {reason}")
+        elif built_by != __version__:
+            progress.say(f"rebuild   {out}: built by ctcgen {built_by}")
+
+    if desc.nq >= MINUTES_NQ:
+        progress.say(f"large     {desc.nq} joints: this build takes minutes (about "
+                     f"{_minutes(estimated_seconds(desc.nq))} on an idle core; "
+                     "docs/performance.md, \"Large trees\")")
+    kernels = derive_kernels(desc, formulation, progress, params, precision)
+    operations = sum(kernels.op_count(k) for k in kernels.functions)
+    with progress.stage("generate", f"C of {operations} operations"):
+        manifest, files = render_sources(desc, kernels, precision, formulation, load_options,
+                                         resources=False, report=progress.step)
+        unmeasured = unmeasured_reason(manifest, resources, compile)
+        if unmeasured is not None:
+            files[RESOURCES] = unmeasured_resources_text(manifest, unmeasured)
+            progress.step(f"{RESOURCES}: not measured ({unmeasured})")
+        elif not compile:
+            start = time.perf_counter()
+            files[RESOURCES] = resources_text(manifest, files)
+            progress.step(f"stack and code size, {RESOURCES} "
+                          f"({time.perf_counter() - start:.1f} s)")
+    foreign = foreign_files(out, list(files), owned) if out.is_dir() else []
+    if foreign and not force:
+        shown = ", ".join(str(out / rel) for rel in foreign[:3]) + \
+            (f" and {len(foreign) - 3} more" if len(foreign) > 3 else "")
+        raise UsageError(f"{shown}: not written by ctcgen; building into {out} would overwrite "
+                         f"{'it' if len(foreign) == 1 else 'them'}: move "
+                         f"{'it' if len(foreign) == 1 else 'them'} away, choose another -o "
+                         "folder, or add --force to overwrite")
+    stage = staging_dir(out)
+    try:
+        make_staging_dir(stage)
+        write_files(stage, files)
+        extension = [_compile(stage, manifest, files, operations, progress,
+                              measure=unmeasured is None).name] if compile else []
+        produced = [*files, *extension]
+        paths = {"source": os.path.abspath(desc.source)}  # the outputs name only the file
+        overlay = (load_options or {}).get("overlay")
+        if overlay is not None:
+            paths["overlay"] = os.path.abspath(overlay)
+        produced.append(write_stamp(stage, manifest, produced, paths))
+        install(stage, out, produced, last=STAMP, remove=remove)
+    finally:
+        if stage.exists():
+            shutil.rmtree(stage, ignore_errors=True)
+    if compile:
+        for stale in stale_extensions(out, manifest):
+            stale.unlink()
+    progress.say(f"wrote     {out}/ ({', '.join(sorted(files))})")
+    return GeneratedFiles(out, manifest, tuple(sorted(files)), rebuilt=True)
+
+
+#: From this many joints a build is said at its start to take minutes, with an estimate.
+MINUTES_NQ = 12
+#: The estimate: seconds of a whole build of a tree of ``nq`` joints, ESTIMATE_SECONDS *
+#: (nq / 12) ** ESTIMATE_POWER, fitted to the CPU seconds of bench/tree_build.py's Baxter
+#: (19 joints: 82 s), random tree of 24 (130 s) and TALOS (32: 230 s). Rough: a serial
+#: chain of general geometry costs more than a tree of as many joints.
+ESTIMATE_SECONDS, ESTIMATE_POWER = 35.0, 2.0
+#: Seconds per operation (the kernels' counts, summed) of the compile stage, the
+#: largest part of a large build, for its estimate (the same runs: 5e-4 to 1e-3).
+COMPILE_SECONDS_PER_OPERATION = 7e-4
+
+
+def estimated_seconds(nq: int) -> float:
+    """About how long a build of ``nq`` joints of general geometry takes (one core)."""
+    return ESTIMATE_SECONDS * (nq / 12) ** ESTIMATE_POWER
+
+
+def _minutes(seconds: float) -> str:
+    return f"{seconds:.0f} s" if seconds < 90 else f"{seconds / 60:.0f} min"
+
+
+def resources_measured(out_dir: Path) -> bool:
+    """Whether ``out_dir/resources.json`` was measured (not skipped: its ``"skipped"``)."""
+    try:
+        data = json.loads((out_dir / RESOURCES).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return isinstance(data, dict) and not data.get("skipped", False)
+
+
+#: A build that compiles the extension measures resources.json by default only up to this
+#: many operations in NAME.c's expression functions (summed): above, the measuring
+#: compile (NAME.c again, at -O2, with every function in one process) is about a quarter
+#: of the build's CPU time, for figures that only firmware needs (bench/build_time.py,
+#: docs/performance.md "Build time"). ``--no-compile`` builds (firmware's) measure it.
+RESOURCES_MAX_OPERATIONS = 15000
+
+
+def unmeasured_reason(manifest: dict[str, Any], resources: bool | None,
+                      compile: bool = True) -> str | None:
+    """Why ``resources.json`` is not measured, or None when it is: ``resources`` True
+    (always), False (never), None (unless an expression function is above
+    CLONE_MAX_OPERATIONS: its measuring compile, NAME.c at -O2, takes as long as the
+    extension's or longer; for a random tree of 60 joints 441 against 290 s,
+    docs/performance.md, "Large trees"; or, when the extension is compiled too
+    (``compile``), unless the expression functions add up to more than
+    RESOURCES_MAX_OPERATIONS)."""
+    from ctcgen.bindings.build import CLONE_MAX_OPERATIONS, expression_operations
+
+    if resources is True:
+        return None
+    if resources is False:
+        return "built with --no-resources; rebuild with --resources to measure"
+    ops = expression_operations(manifest)
+    large = max(ops, key=ops.get, default=None)
+    if large is not None and ops[large] > CLONE_MAX_OPERATIONS:
+        return (f"a large build: {large.partition('_cg_')[2]} has {ops[large]} operations, "
+                f"above {CLONE_MAX_OPERATIONS}, and measuring would compile NAME.c a second "
+                "time at -O2; rebuild with --resources to measure")
+    total = sum(ops.values())
+    if compile and total > RESOURCES_MAX_OPERATIONS:
+        return (f"the expression functions have {total} operations, above "
+                f"{RESOURCES_MAX_OPERATIONS}, and measuring would compile NAME.c a second time "
+                "at -O2 (a quarter of the build's time); rebuild with --resources, or build "
+                "with --no-compile, to measure")
+    return None
+
+
+def _compile(stage: Path, manifest: dict[str, Any], files: dict[str, str], operations: int,
+             progress: Progress, measure: bool = True) -> Path:
+    """Compile the extension in ``stage`` and, if ``measure``, at the same time (among its
+    compiler processes: bindings.build.compile_units) measure the stack and code size of NAME.c for
+    ``resources.json``, which is added to ``files`` and written to ``stage`` (else
+    ``files`` holds it already)."""
+    from ctcgen.bindings.build import cloned, compile_extension, expression_operations, jobs
+
+    n, k = len(expression_operations(manifest)), len(cloned(manifest))
+    guess = COMPILE_SECONDS_PER_OPERATION * operations
+    with progress.stage("compile", f"extension: {n} expression functions, {k} in x86-64 "
+                                   f"clones{f', about {_minutes(guess)}' if guess > 60 else ''}"
+                                   f"{f'; {RESOURCES} beside it' if measure else ''}"):
+        start = time.perf_counter()
+        if not measure:
+            with progress.own_stream(), progress.ticking("compiling"):
+                ext = compile_extension(stage, manifest)
+            (stage / RESOURCES).write_text(files[RESOURCES], encoding="utf-8")
+            return ext
+
+        measured: dict[str, Any] = {}
+
+        def stack_and_size() -> None:
+            measured["text"] = resources_text(manifest, files)
+            measured["took"] = time.perf_counter() - start
+
+        with progress.own_stream(), progress.ticking("compiling"):
+            ext = compile_extension(stage, manifest, beside=stack_and_size,
+                                    beside_cost=len(files[f"{manifest['name']}.c"]))
+            progress.step(f"extension compiled ({time.perf_counter() - start:.1f} s, "
+                          f"{jobs()} jobs)")
+        files[RESOURCES] = measured["text"]
+        progress.step(f"stack and code size measured ({measured['took']:.1f} s)")
+        (stage / RESOURCES).write_text(files[RESOURCES], encoding="utf-8")
+    return ext
+
+
+def build_kernel(desc: RobotDescription, out_dir: str | Path, *,
+                 precision: str = "double", params: str = "literal",
+                 progress: Progress | None = None) -> Kernel:
+    """Build ``desc`` into ``out_dir`` (left alone when up to date, as by
+    :func:`build_description`) and load its kernel: how a stage above the pipeline
+    (the plant models of ``ctcgen simulate``) gets a kernel of a description it made.
+    ``progress``: the build's stages on stderr (default: silent)."""
+    from ctcgen.bindings.kernel import load_kernel
+
+    build_description(desc, out_dir, precision=precision, params=params, progress=progress)
+    return load_kernel(out_dir)
+
+
+#: The options a build records and verify/simulate reuse, with their defaults.
+REUSED_OPTIONS = {"precision": "double", "formulation": "auto", "mimic": "reject",
+                  "strict": False, "overlay": None, "settling_time": None,
+                  "params": "literal"}
+
+
+def recorded_options(out_dir: str | Path) -> dict[str, Any] | None:
+    """The options the build in ``out_dir`` was made with, or None (no build there)."""
+    manifest = read_manifest(Path(out_dir))
+    if manifest is None:
+        return None
+    recorded = dict(manifest.get("options") or {})
+    if recorded.get("overlay") is not None:  # the manifest names it; the stamp locates it
+        recorded["overlay"] = input_paths(out_dir).get("overlay", recorded["overlay"])
+    recorded.setdefault("precision", manifest.get("precision", "double"))
+    recorded.setdefault("formulation", manifest.get("formulation_option", "auto"))
+    return {k: recorded.get(k, default) for k, default in REUSED_OPTIONS.items()}
+
+
+def find_build(path: str | Path, base: Path = Path("generated")) -> Path | None:
+    """The one folder under ``base`` whose manifest says it was built from ``path``."""
+    full = os.path.abspath(path)
+    named, found = [], []
+    for manifest in sorted(base.glob(f"*/{MANIFEST}")):
+        data = read_manifest(manifest.parent)
+        if data is not None and data.get("source") == Path(path).name:
+            named.append(manifest.parent)
+            if input_paths(manifest.parent).get("source") == full:
+                found.append(manifest.parent)
+    found = found or named  # built elsewhere (no stamp, or moved): by file name
+    return found[0] if len(found) == 1 else None
+
+
+def input_paths(out_dir: str | Path) -> dict[str, str]:
+    """The absolute paths of the inputs of the build in ``out_dir`` on this machine (the
+    build stamp's "paths": "source", "overlay"), or {}."""
+    from ctcgen.bindings.build import read_stamp
+
+    paths = (read_stamp(Path(out_dir)) or {}).get("paths")
+    return {k: v for k, v in paths.items() if isinstance(v, str)} \
+        if isinstance(paths, dict) else {}
+
+
+def reuse_options(path: str | Path, out_dir: str | Path | None, given: dict[str, Any]
+                  ) -> tuple[Path | None, dict[str, Any], list[str]]:
+    """Options for a command that uses a build (verify, simulate): each one given
+    (not None) wins; the others are those recorded by the build in ``out_dir`` (or, with
+    no ``out_dir``, by the one build of ``path`` under generated/), else the defaults.
+
+    Returns the folder (None when not known before the description is loaded), the
+    options, and one note per given option that differs from the recorded one (the
+    build is then rebuilt with it).
+    """
+    out = Path(out_dir) if out_dir is not None else find_build(path)
+    recorded = recorded_options(out) if out is not None else None
+    options, notes = {}, []
+    for key, default in REUSED_OPTIONS.items():
+        value = given.get(key)
+        if value is None:
+            value = recorded[key] if recorded is not None else default
+        elif recorded is not None and key != "strict" and _differs(value, recorded[key]):
+            flag = "--" + key.replace("_", "-")
+            notes.append(f"rebuild   {out}: {flag} {_shown(value)} differs from the build's "
+                         f"{_shown(recorded[key])}")
+        options[key] = value
+    if given.get("overlay") is None and recorded is not None and out is not None:
+        overlay = options["overlay"]
+        _check_recorded_overlay(path, out, str(overlay) if overlay is not None else None)
+    return out, options, notes
+
+
+def _check_recorded_overlay(path: str | Path, out: Path, overlay: str | None) -> None:
+    """Refuse an overlay that the build in ``out`` recorded (and that is now reused) but
+    that cannot be read any more, saying where the path came from and how to go on."""
+    if overlay is None or (os.path.isfile(overlay) and os.access(overlay, os.R_OK)):
+        return
+    shown = os.path.relpath(overlay) if not os.path.isabs(overlay) else overlay
+    why = "no such file" if not os.path.exists(overlay) else "not a readable file"
+    raise DescriptionError([Problem(
+        shown, 1, 1, "(file)",
+        f"cannot read ({why}): this overlay was recorded by the build in "
+        f"{out / MANIFEST} and is reused with its other options",
+        f"pass --overlay with its new path, or rebuild without it: ctcgen build {path} "
+        f"-o {out}")])
+
+
+def _differs(a: Any, b: Any) -> bool:
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return [float(x) for x in a] != [float(x) for x in b]
+    return str(a) != str(b) if a is not None and b is not None else a is not b
+
+
+def _shown(value: Any) -> str:
+    if value is None:
+        return "(none)"
+    if isinstance(value, (list, tuple)):
+        return ",".join(f"{float(v):g}" for v in value)
+    return str(value)
+
+
+__all__ = [
+    "LAGRANGIAN_MAX_NQ",
+    "MANIFEST",
+    "Progress",
+    "build",
+    "build_description",
+    "build_kernel",
+    "check_description",
+    "default_out_dir",
+    "derive_kernels",
+    "recorded_options",
+    "reuse_options",
+]

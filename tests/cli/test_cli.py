@@ -1,0 +1,386 @@
+"""The command line: exit codes, output, and what it writes."""
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from ctcgen.cli import main
+
+from helpers import ROOT
+
+
+@pytest.fixture(autouse=True)
+def _in_root(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(ROOT)
+
+
+def test_check_ok(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["check", "examples/arm3.yaml"]) == 0
+    assert "3 actuated joint(s): yaw, shoulder, extend" in capsys.readouterr().out
+
+
+def test_build_verify_and_progress(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "pend"
+    assert main(["build", "examples/pendulum.yaml", "-o", str(out)]) == 0
+    err = capsys.readouterr().err
+    for stage in ("describe", "derive", "lower", "generate", "compile"):
+        assert stage in err
+    assert " s\n" in err  # timings
+    assert (out / "pendulum.c").is_file() and (out / "manifest.json").is_file()
+    assert list(out.glob("_pendulum_cffi_*"))
+    assert main(["build", "examples/pendulum.yaml", "-o", str(out)]) == 0
+    assert "up to date" in capsys.readouterr().err
+    assert main(["verify", "examples/pendulum.yaml", "-o", str(out), "-q", "-n", "50"]) == 0
+    text = capsys.readouterr().out
+    assert "verify: ok" in text and "forward_dynamics" in text
+
+
+def test_quiet_build_prints_nothing_on_stderr(tmp_path: Path,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["build", "examples/pendulum.yaml", "-o", str(tmp_path / "o"), "-q",
+                 "--no-compile"]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_missing_file_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["check", "no/such.yaml"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("no/such.yaml:1:1: (file): cannot read")
+
+
+def test_bad_usage_exits_2(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["build"])
+    assert exc.value.code == 2
+    with pytest.raises(SystemExit) as exc:
+        main(["build", "examples/pendulum.yaml", "--precision", "half"])
+    assert exc.value.code == 2
+
+
+def test_compiler_failure_is_reported_and_leaves_no_output(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.setenv("CTCGEN_CFLAGS", "-O2 -DTHIS_IS=broken -include /no/such/header.h")
+    out = tmp_path / "out"
+    assert main(["build", "examples/pendulum.yaml", "-o", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "C compilation failed" in err and "full log:" in err
+    assert not out.exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".out.tmp")]
+
+
+# ----------------------------------------------------------------- errors a user can fix
+
+
+def _ctcgen(args: list[str], env: dict[str, str]) -> subprocess.CompletedProcess[str]:
+    """ctcgen in a fresh interpreter with exactly the environment ``env`` (plus what
+    Python needs to find ctcgen)."""
+    keep = {k: v for k, v in os.environ.items() if k in ("HOME", "PYTHONPATH", "LANG")}
+    return subprocess.run([sys.executable, "-m", "ctcgen.cli", *args], cwd=ROOT,
+                          env={**keep, **env}, capture_output=True, text=True, timeout=300)
+
+
+def test_no_c_compiler_says_so_and_how_to_go_on(tmp_path: Path) -> None:
+    empty = tmp_path / "bin"
+    empty.mkdir()
+    out = tmp_path / "out"
+    proc = _ctcgen(["build", "examples/pendulum.yaml", "-o", str(out), "-q"],
+                   {"PATH": str(empty)})
+    assert proc.returncode == 1, proc.stderr
+    assert proc.stderr.count("\n") == 1 and "internal error" not in proc.stderr
+    # (and the compiler Python was built with, when it is none of these)
+    assert re.fullmatch(r"ctcgen: error: no C compiler found \(looked for \$CC, cc, gcc, "
+                        r"clang(, [\w.+-]+)?\): install gcc, or build with --no-compile\n",
+                        proc.stderr), proc.stderr
+    assert not out.exists() and not [p for p in tmp_path.iterdir() if ".tmp" in p.name]
+    # commands that run the kernel have no --no-compile to suggest
+    for command in ("verify", "simulate"):
+        proc = _ctcgen([command, "examples/pendulum.yaml", "-o", str(out), "-q"],
+                       {"PATH": str(empty)})
+        assert proc.returncode == 1 and proc.stderr.startswith(
+            "ctcgen: error: no C compiler found (looked for $CC, cc, gcc, clang")
+        assert proc.stderr.endswith(f"): install gcc ({command} runs the compiled kernel)\n")
+    assert not out.exists()
+    # the fix it names works: --no-compile needs no compiler
+    proc = _ctcgen(["build", "examples/pendulum.yaml", "-o", str(out), "-q", "--no-compile"],
+                   {"PATH": str(empty)})
+    assert proc.returncode == 0, proc.stderr
+    assert (out / "pendulum.c").is_file()
+
+
+def test_cc_naming_a_missing_program_says_so(tmp_path: Path) -> None:
+    proc = _ctcgen(["build", "examples/pendulum.yaml", "-o", str(tmp_path / "out"), "-q"],
+                   {"PATH": os.environ["PATH"], "CC": "/no/such/cc -O1"})
+    assert proc.returncode == 1
+    assert proc.stderr == ("ctcgen: error: no C compiler found ($CC is '/no/such/cc -O1', not "
+                           "a program on the PATH): set CC to an installed compiler (or unset "
+                           "it), or build with --no-compile\n")
+
+
+def test_cc_with_arguments_is_split_like_a_shell_would(tmp_path: Path,
+                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    from ctcgen.bindings.build import find_compiler
+
+    monkeypatch.setenv("CC", "gcc -O1 '-DX=a b'")
+    assert find_compiler() == ["gcc", "-O1", "-DX=a b"]
+
+
+def test_without_pythons_own_compiler_the_first_found_builds(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Python may have been built with a compiler this machine lacks: ctcgen falls back
+    to cc, gcc or clang, for its own syntax check and for setuptools' build alike."""
+    import sysconfig
+
+    import ctcgen
+    from ctcgen.bindings import build
+
+    if shutil.which("cc") is None:
+        pytest.skip("no cc")
+    real = sysconfig.get_config_var
+    monkeypatch.setattr(build.sysconfig, "get_config_var",
+                        lambda name: "no-such-cc-4711 -pthread" if name == "CC" else real(name))
+    monkeypatch.delenv("CC", raising=False)
+    assert build.find_compiler() == ["cc"]
+    ctcgen.build("examples/pendulum.yaml", tmp_path / "p", force=True)
+    assert ctcgen.load(tmp_path / "p").mass_matrix([0.3]).shape == (1, 1)
+    assert "CC" not in os.environ
+
+
+def _root() -> bool:
+    return hasattr(os, "geteuid") and os.geteuid() == 0
+
+
+@pytest.mark.parametrize("case", ["existing file", "under a file", "under /proc",
+                                  "read-only folder"])
+def test_unwritable_output_folder_is_a_usage_error_naming_it(
+        case: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    afile = tmp_path / "afile"
+    afile.write_text("mine\n")
+    if case == "existing file":
+        out, why = afile, "-o is an existing file, not a folder"
+    elif case == "under a file":
+        out, why = afile / "out", f"{afile} is a file, not a folder"
+    elif case == "under /proc":  # refuses new entries even to root
+        if not Path("/proc/self").is_dir():
+            pytest.skip("no /proc")
+        out, why = Path("/proc/ctcgen-test/out"), "cannot create this folder (-o): /proc:"
+    else:
+        if _root():
+            pytest.skip("root writes into read-only folders; the /proc case covers root")
+        (tmp_path / "ro").mkdir(mode=0o555)
+        out, why = tmp_path / "ro" / "out", "Permission denied"
+    for command in ("build", "verify", "simulate"):
+        assert main([command, "examples/pendulum.yaml", "-o", str(out), "-q"]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"ctcgen: error: {out}: ") and why in err, err
+        assert err.count("\n") == 1 and ".tmp-" not in err and "internal" not in err
+    assert afile.read_text() == "mine\n"
+
+
+def test_failed_write_into_an_existing_folder_names_it(capsys: pytest.CaptureFixture[str]) -> None:
+    """The folder exists (so it is not probed: an up-to-date build only reads), the write
+    fails late: the message names the folder, not the temporary one beside it."""
+    if not Path("/proc/sys").is_dir():
+        pytest.skip("no /proc/sys")
+    assert main(["build", "examples/pendulum.yaml", "-o", "/proc/sys", "-q",
+                 "--no-compile"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("ctcgen: error: /proc/sys: cannot write the output folder (-o): ")
+    assert ".tmp-" not in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("args", [["build", "examples/pendulum.yaml", "-o", ""],
+                                  ["simulate", "examples/pendulum.yaml", "--plot", ""],
+                                  ["check", ""]])
+def test_an_empty_path_is_refused_not_taken_as_the_current_folder(
+        args: list[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / "examples").symlink_to(ROOT / "examples")
+    monkeypatch.chdir(tmp_path)
+    assert main(args) == 2
+    assert "is empty; give a path" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["examples"]
+
+
+@pytest.mark.parametrize("n", ["-5", "0", "ten"])
+def test_verify_needs_a_positive_number_of_states(n: str,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["verify", "examples/pendulum.yaml", "-n", n])
+    assert exc.value.code == 2
+    assert "argument -n/--states: " in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("option, path, why", [
+    ("--plot", "figure.xyz", "--plot has extension '.xyz'; use one of "),
+    ("--plot", "figure", "--plot has no extension; use one of "),
+    ("--plot", "afile/figure.png", "is a file, not a folder"),
+    ("--plot", ".", "--plot is a folder; give a file name"),
+    ("--plot", "/proc/ctcgen-figure.png", "cannot write this file (--plot): /proc: "),
+    ("--csv", "afile/samples.csv", "is a file, not a folder"),
+    ("--csv", ".", "--csv is a folder; give a file name"),
+])
+def test_plot_and_csv_paths_are_checked_before_the_simulation(
+        option: str, path: str, why: str, tmp_path: Path,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("matplotlib")
+    if path.startswith("/proc/") and not Path("/proc/self").is_dir():
+        pytest.skip("no /proc")
+    (tmp_path / "afile").write_text("")
+    target = str(tmp_path / path)  # an absolute path stays itself
+    out = tmp_path / "build"
+    assert main(["simulate", "examples/pendulum.yaml", "-o", str(out), "-q",
+                 option, target]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"ctcgen: error: {Path(target)}: ") and why in err, err
+    assert not out.exists()  # refused before building, let alone simulating
+    if option == "--plot" and path.endswith(".xyz"):
+        assert ".png" in err and ".pdf" in err and ".svg" in err
+
+
+@pytest.mark.parametrize("command, src", [("import", "examples/rrbot.urdf"),
+                                          ("export-urdf", "examples/pendulum.yaml")])
+def test_conversions_never_replace_their_input(command: str, src: str, tmp_path: Path,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
+    copy = tmp_path / Path(src).name
+    copy.write_bytes((ROOT / src).read_bytes())
+    for out in (copy, tmp_path / "." / copy.name):
+        for extra in ([], ["--force"]):
+            assert main([command, str(copy), "-o", str(out), "-q", *extra]) == 2
+            err = capsys.readouterr().err
+            assert f"-o is the input file {copy}" in err, err
+    assert copy.read_bytes() == (ROOT / src).read_bytes()
+
+
+@pytest.mark.parametrize("command, src, out_name", [
+    ("import", "examples/rrbot.urdf", "robot.yaml"),
+    ("export-urdf", "examples/pendulum.yaml", "robot.urdf")])
+def test_conversions_overwrite_only_their_own_files_without_force(
+        command: str, src: str, out_name: str, tmp_path: Path,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / out_name
+    out.write_text("# my own notes\n")
+    assert main([command, src, "-o", str(out), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert "was not written by ctcgen" in err and "--force" in err
+    assert out.read_text() == "# my own notes\n"
+    assert main([command, src, "-o", str(out), "-q", "--force"]) == 0
+    written = out.read_text()
+    assert main([command, src, "-o", str(out), "-q"]) == 0  # ctcgen's own: replaced
+    assert out.read_text() == written
+
+
+def test_internal_errors_stay_internal_with_a_traceback_on_request(
+        monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    import ctcgen.cli.app as cli
+
+    def broken(args: object) -> int:
+        raise RuntimeError("a bug")
+
+    monkeypatch.setattr(cli, "_dispatch", broken)
+    assert main(["check", "examples/pendulum.yaml"]) == 1
+    err = capsys.readouterr().err
+    assert err == "ctcgen: internal error: RuntimeError: a bug (--debug for the traceback)\n"
+    assert main(["--debug", "check", "examples/pendulum.yaml"]) == 1
+    assert "Traceback (most recent call last)" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("error, code", [
+    (PermissionError(13, "Permission denied", "/some/where/file"), 2),
+    (OSError(28, "No space left on device", "/some/where/file"), 1)])
+def test_os_errors_name_their_file_and_are_not_internal(
+        error: OSError, code: int, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    import ctcgen.cli.app as cli
+
+    def failing(args: object) -> int:
+        raise error
+
+    monkeypatch.setattr(cli, "_dispatch", failing)
+    assert main(["check", "examples/pendulum.yaml"]) == code
+    assert capsys.readouterr().err == f"ctcgen: error: /some/where/file: {error.strerror}\n"
+
+
+# ----------------------------------------------------------------- what a build leaves behind
+
+
+def test_a_build_leaves_no_lock_file(tmp_path: Path) -> None:
+    out = tmp_path / "gen" / "pend"
+    assert main(["build", "examples/pendulum.yaml", "-o", str(out), "-q"]) == 0
+    assert main(["build", "examples/pendulum.yaml", "-o", str(out), "-q", "--force"]) == 0
+    left = sorted(p.name for p in (tmp_path / "gen").iterdir())
+    assert left == ["pend"], left  # no .pend.lock, no staging folder
+
+
+def test_install_lock_excludes_and_cleans_up_under_contention(tmp_path: Path) -> None:
+    """Threads stand in for processes: flock locks belong to open files, not processes."""
+    import threading
+    import time
+
+    from ctcgen.codegen.emit import _install_lock
+
+    out = tmp_path / "robot"
+    inside, most, lock = [0], [0], threading.Lock()
+
+    def work() -> None:
+        for _ in range(20):
+            with _install_lock(out):
+                with lock:
+                    inside[0] += 1
+                    most[0] = max(most[0], inside[0])
+                time.sleep(0.0005)
+                with lock:
+                    inside[0] -= 1
+
+    threads = [threading.Thread(target=work) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=60)
+    assert most[0] == 1 and inside[0] == 0
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_only_writes_at_the_output_folder_are_blamed_on_it(tmp_path: Path) -> None:
+    from ctcgen.core.errors import UsageError
+    from ctcgen.core.files import writing_into
+
+    out = tmp_path / "gen" / "robot"
+    for name in (out / "robot.c", tmp_path / "gen" / ".robot.tmp-x1y2", tmp_path / "gen"):
+        blamed = (f"^{re.escape(str(out))}: cannot write the output folder \\(-o\\): "
+                  "Permission denied; ")
+        with pytest.raises(UsageError, match=blamed), writing_into(out):
+            raise PermissionError(13, "Permission denied", str(name))
+    for name in (tmp_path / "elsewhere" / "file", tmp_path / "gen" / "other" / "deep", None):
+        with pytest.raises(PermissionError), writing_into(out):
+            raise PermissionError(13, "Permission denied", name)
+
+
+def test_output_cut_short_by_the_reader_is_not_an_internal_error(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """`ctcgen show ... | head -1`: a closed pipe ends the command quietly (exit 141)."""
+    with open(tmp_path / "stdout", "w") as sink:
+
+        class ClosedPipe:
+            def write(self, text: str) -> int:
+                raise BrokenPipeError(32, "Broken pipe")
+
+            def flush(self) -> None:
+                pass
+
+            def fileno(self) -> int:
+                return sink.fileno()
+
+        monkeypatch.setattr(sys, "stdout", ClosedPipe())
+        code = main(["show", str(ROOT / "examples" / "double_pendulum.yaml"), "-q"])
+        monkeypatch.undo()
+    assert code == 141
+    err = capsys.readouterr().err
+    assert "internal error" not in err and "Broken pipe" not in err

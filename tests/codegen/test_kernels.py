@@ -1,0 +1,319 @@
+"""Compiled C kernels against the SymPy reference, the numeric Newton-Euler
+reference and the physics identities (rtol 1e-9 in double)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ctcgen.bindings.kernel import KernelError
+from ctcgen.commands.verify import Reference, relative_error, sample_states, verify
+from ctcgen.core.errors import UsageError
+from ctcgen.model.reference import rnea
+
+from helpers import EXAMPLES, RTOL, build_example
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_verify_against_sympy(built, models, name: str) -> None:
+    report = verify(built(name), models(name), n=1000)
+    assert report.tolerance == 1e-10
+    assert report.ok, "\n".join(report.lines())
+    assert set(report.errors) >= {"mass_matrix", "coriolis_matrix", "gravity_vector",
+                                  "friction_force", "nonlinear_effects", "inverse_dynamics",
+                                  "forward_dynamics", "computed_torque"}
+
+
+@pytest.mark.parametrize("name", ["pendulum", "arm3"])
+def test_verify_float_build(built, models, name: str) -> None:
+    k = built(name, "float")
+    assert k.dtype == np.float32
+    report = verify(k, models(name), n=300)
+    assert report.tolerance == 1e-4
+    assert report.ok, "\n".join(report.lines())
+
+
+def test_verify_refuses_a_kernel_of_other_joints(built, models) -> None:
+    """The arm's kernel is not the hand's model: refused with the fix, not compared."""
+    with pytest.raises(UsageError, match=r"the kernel has 3 joint\(s\) \(yaw, shoulder, "
+                                         r"extend\) but .*hand.yaml has 5 .*rebuild it"):
+        verify(built("arm3"), models("hand"), n=10)
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_inverse_dynamics_matches_newton_euler(built, models, name: str) -> None:
+    k, dyn = built(name), models(name)
+    s = sample_states(dyn, 200, seed=3)
+    got = k.inverse_dynamics(s["q"], s["qd"], s["qdd"])
+    want = np.array([rnea(dyn.desc, q, qd, qdd) for q, qd, qdd in zip(s["q"], s["qd"], s["qdd"])])
+    assert relative_error(got, want) <= RTOL
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_mass_matrix_columns_from_inverse_dynamics(built, models, name: str) -> None:
+    """M e_i = ID(q, 0, e_i) - ID(q, 0, 0); C qd - u_f = ID(q, qd, 0) - ID(q, 0, 0)."""
+    k, dyn = built(name), models(name)
+    s = sample_states(dyn, 50, seed=4)
+    zero = np.zeros_like(s["q"])
+    base = k.inverse_dynamics(s["q"], zero, zero)
+    M = k.mass_matrix(s["q"])
+    for i in range(dyn.nq):
+        e = np.zeros_like(s["q"])
+        e[:, i] = 1.0
+        col = k.inverse_dynamics(s["q"], zero, e) - base
+        assert relative_error(col, M[:, :, i]) <= RTOL
+    cqd = np.einsum("nij,nj->ni", k.coriolis_matrix(s["q"], s["qd"]), s["qd"])
+    diff = k.inverse_dynamics(s["q"], s["qd"], zero) - base
+    assert relative_error(diff, cqd - k.friction_force(s["qd"])) <= RTOL
+    np.testing.assert_allclose(base, k.gravity_vector(s["q"]), rtol=RTOL, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_forward_inverts_inverse_dynamics(built, models, name: str) -> None:
+    k, dyn = built(name), models(name)
+    s = sample_states(dyn, 200, seed=5)
+    u = k.inverse_dynamics(s["q"], s["qd"], s["qdd"])
+    assert relative_error(k.forward_dynamics(s["q"], s["qd"], u), s["qdd"]) <= 1e-8
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_mass_matrix_is_symmetric_and_skew_identity(built, models, name: str) -> None:
+    """M = M^T exactly; x^T (Mdot - 2C) x = 0 with Mdot by central differences."""
+    k, dyn = built(name), models(name)
+    s = sample_states(dyn, 50, seed=6)
+    M = k.mass_matrix(s["q"])
+    assert np.array_equal(M, np.swapaxes(M, 1, 2))
+    h = 1e-5
+    Mdot = (k.mass_matrix(s["q"] + h * s["qd"]) - k.mass_matrix(s["q"] - h * s["qd"])) / (2 * h)
+    N = Mdot - 2 * k.coriolis_matrix(s["q"], s["qd"])
+    x = np.random.default_rng(0).normal(size=s["q"].shape)
+    quad = np.einsum("ni,nij,nj->n", x, N, x)
+    # Scale: the terms' own size, plus the central-difference noise floor of M.
+    C = k.coriolis_matrix(s["q"], s["qd"])
+    scale = (np.einsum("ni,nij,nj->n", np.abs(x), np.abs(Mdot) + 2 * np.abs(C), np.abs(x))
+             + 1e-4 * np.max(np.abs(M)) * np.einsum("ni,ni->n", x, x))
+    assert np.max(np.abs(quad) / scale) < 1e-6
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_energy_conserved_in_free_frictionless_motion(built, models, name: str) -> None:
+    """u = -u_f cancels friction; RK4 at 1 ms for 1 s keeps E = T + V to 1e-7 relative."""
+    k, dyn = built(name), models(name)
+    ref = Reference(dyn)
+    s = sample_states(dyn, 1, seed=7)
+    q, qd = s["q"][0].copy(), s["qd"][0] * 0.5
+
+    def f(q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return qd, k.forward_dynamics(q, qd, -k.friction_force(qd))
+
+    def energy(q: np.ndarray, qd: np.ndarray) -> float:
+        return 0.5 * qd @ k.mass_matrix(q) @ qd + ref.potential_energy(q[None])[0]
+
+    dt, e0 = 1e-3, energy(q, qd)
+    kinetic0 = 0.5 * qd @ k.mass_matrix(q) @ qd
+    for _ in range(1000):
+        k1 = f(q, qd)
+        k2 = f(q + dt / 2 * k1[0], qd + dt / 2 * k1[1])
+        k3 = f(q + dt / 2 * k2[0], qd + dt / 2 * k2[1])
+        k4 = f(q + dt * k3[0], qd + dt * k3[1])
+        q = q + dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+        qd = qd + dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+    scale = max(abs(e0), kinetic0, 1e-9)
+    assert abs(energy(q, qd) - e0) / scale < 1e-7
+
+
+def test_gains_from_settling_time(built) -> None:
+    from ctcgen.control.gains import gains
+    from ctcgen.core.settling import settling_constant
+
+    k = built("double_pendulum")
+    P = settling_constant(0.02)
+    assert P == pytest.approx(5.8339, abs=1e-4)
+    assert (1 + P) == pytest.approx(0.02 * np.exp(P), rel=1e-14)
+    g = k.gains_from_settling_time([0.8, 0.6])
+    np.testing.assert_allclose(g.kp, (P / np.array([0.8, 0.6])) ** 2, rtol=1e-15)
+    np.testing.assert_allclose(g.kv, 2 * P / np.array([0.8, 0.6]), rtol=1e-15)
+    d = k.default_gains()  # the description's settling_time: [0.8, 0.6]
+    np.testing.assert_array_equal(d.kp, g.kp)
+    np.testing.assert_allclose(gains([0.8, 0.6]).kp, g.kp, rtol=1e-15)
+    for bad in ([0.0, 1.0], [-1.0, 1.0], [np.inf, 1.0], [np.nan, 1.0]):
+        with pytest.raises(KernelError, match="settling time"):
+            k.gains_from_settling_time(bad)
+
+
+def test_computed_torque_rejects_gains_that_are_not_gains(built) -> None:
+    k = built("double_pendulum")
+    z = np.zeros(2)
+    for bad in (None, 3.0, (np.ones(2),), "kp"):
+        with pytest.raises(TypeError, match=r"gains must be a Gains .* or a pair \(kp, kv\)"):
+            k.computed_torque(bad, z, z, z, z, z)
+        with pytest.raises(TypeError, match="gains must be"):
+            k.bind("computed_torque", bad, z, z, z, z, z)
+    with pytest.raises(ValueError, match=r"kp and kv must have shape \(2,\)"):
+        k.computed_torque((np.ones(3), np.ones(3)), z, z, z, z, z)
+    np.testing.assert_array_equal(k.computed_torque((np.ones(2), np.ones(2)), z, z, z, z, z),
+                                  k.computed_torque(([1.0, 1.0], [1.0, 1.0]), z, z, z, z, z))
+
+
+def test_computed_torque_linearises_the_error(built, models) -> None:
+    """Feeding u back through forward dynamics gives qdd = v (eq. 2.3 of the note)."""
+    k, dyn = built("arm3"), models("arm3")
+    s = sample_states(dyn, 100, seed=8)
+    g = k.default_gains()
+    u = k.computed_torque(g, s["q"], s["qd"], s["q_ref"], s["qd_ref"], s["qdd_ref"])
+    v = s["qdd_ref"] - g.kp * (s["q"] - s["q_ref"]) - g.kv * (s["qd"] - s["qd_ref"])
+    assert relative_error(k.forward_dynamics(s["q"], s["qd"], u), v) <= 1e-8
+
+
+def test_single_and_batched_calls_agree(built) -> None:
+    k = built("hand")
+    s = np.random.default_rng(9).uniform(-1, 1, (7, k.nq))
+    batch = k.mass_matrix(s)
+    assert batch.shape == (7, k.nq, k.nq)
+    for i in range(7):
+        np.testing.assert_array_equal(k.mass_matrix(s[i]), batch[i])
+    assert k.inverse_dynamics(s[0], s[1], s[2]).shape == (k.nq,)
+
+
+def test_python_kernel_rejects_bad_arrays(built) -> None:
+    k = built("double_pendulum")
+    with pytest.raises(ValueError, match=r"shape \(2,\) or \(N, 2\)"):
+        k.mass_matrix([1.0, 2.0, 3.0])
+    with pytest.raises(ValueError, match="mix of single states and batches"):
+        k.inverse_dynamics(np.zeros(2), np.zeros((3, 2)), np.zeros(2))
+    with pytest.raises(TypeError, match="numeric"):
+        k.mass_matrix(["a", "b"])
+    strided = np.zeros((4, 4))[:, ::2]  # non-contiguous: converted, not misread
+    np.testing.assert_array_equal(k.mass_matrix(strided), k.mass_matrix(np.zeros((4, 2))))
+
+
+def test_fast_single_state_path_falls_back_correctly(built) -> None:
+    """Single states that the zero-copy path must not take (strided, other dtype,
+    lists) give the same results; gains of another kernel are not mistaken for this
+    one's cached struct."""
+    k, other = built("arm3"), built("hand")
+    rng = np.random.default_rng(3)
+    x = [rng.uniform(-1, 1, 3) for _ in range(5)]
+    g = k.default_gains()
+    want = k.computed_torque(g, *x)
+    strided = np.zeros((3, 2))
+    strided[:, 0] = x[0]
+    variants = [(strided[:, 0], *x[1:]), (x[0].astype(np.float32), *x[1:]),
+                tuple(list(a) for a in x)]
+    for args in variants:
+        np.testing.assert_allclose(k.computed_torque(g, *args), want, rtol=1e-6)
+    np.testing.assert_array_equal(k.computed_torque((g.kp, g.kv), *x), want)
+    with pytest.raises(ValueError, match=r"kp and kv must have shape \(3,\)"):
+        k.computed_torque(other.default_gains(), *x)
+    np.testing.assert_array_equal(k.computed_torque(g, *x), want)
+
+
+def test_bound_calls_read_their_arrays_in_place(built) -> None:
+    k = built("arm3")
+    rng = np.random.default_rng(4)
+    x = [rng.uniform(-1, 1, 3) for _ in range(5)]
+    g = k.default_gains()
+    ct = k.bind("computed_torque", g, *x)
+    np.testing.assert_array_equal(ct(), k.computed_torque(g, *x))
+    out = ct.out
+    x[0][:] = rng.uniform(-1, 1, 3)  # updated in place: the next call sees it
+    assert ct() is out
+    np.testing.assert_array_equal(out, k.computed_torque(g, *x))
+    Q = rng.uniform(-1, 1, (6, 3))
+    M = np.empty((6, 3, 3))
+    mm = k.bind("mass_matrix", Q, out=M)
+    assert mm() is M
+    np.testing.assert_array_equal(M, k.mass_matrix(Q))
+    B = [rng.uniform(-1, 1, (6, 3)) for _ in range(5)]
+    np.testing.assert_array_equal(k.bind("computed_torque", g, *B)(),
+                                  k.computed_torque(g, *B))
+
+
+def test_bind_rejects_what_it_cannot_use_in_place(built) -> None:
+    k = built("arm3")
+    z = np.zeros(3)
+    with pytest.raises(ValueError, match="not a kernel function"):
+        k.bind("simulate", z)
+    with pytest.raises(TypeError, match=r"takes 3 arguments \(q, qd, qdd\), got 2"):
+        k.bind("inverse_dynamics", z, z)
+    with pytest.raises(TypeError, match="C-contiguous numpy array of dtype float64"):
+        k.bind("mass_matrix", [0.0, 0.0, 0.0])
+    with pytest.raises(TypeError, match="C-contiguous"):
+        k.bind("mass_matrix", np.zeros((3, 2))[:, 0])
+    with pytest.raises(TypeError, match="dtype float64"):
+        k.bind("mass_matrix", np.zeros(3, dtype=np.float32))
+    with pytest.raises(ValueError, match=r"shape \(3,\) or \(N, 3\)"):
+        k.bind("mass_matrix", np.zeros(4))
+    with pytest.raises(ValueError, match="all inputs"):
+        k.bind("coriolis_matrix", z, np.zeros((2, 3)))
+    with pytest.raises(ValueError, match=r"shape \(3, 3\)"):
+        k.bind("mass_matrix", z, out=np.zeros(3))
+    read_only = np.zeros(3)
+    read_only.setflags(write=False)
+    with pytest.raises(ValueError, match="writable"):
+        k.bind("gravity_vector", z, out=read_only)
+    buf = np.zeros(6)
+    with pytest.raises(ValueError, match="out overlaps q"):
+        k.bind("gravity_vector", buf[:3], out=buf[1:4])
+
+
+def _hand_built_with(define: str, out, monkeypatch):
+    """examples/hand.yaml built into ``out`` with the default flags plus -D``define``."""
+    import ctcgen
+    from ctcgen.bindings.build import DEFAULT_CFLAGS
+
+    monkeypatch.setenv("CTCGEN_CFLAGS", " ".join([*DEFAULT_CFLAGS, f"-D{define}"]))
+    return ctcgen.load(build_example("hand", out))
+
+
+def _every_function(k, seed: int) -> list[tuple[str, tuple]]:
+    """(method, arguments) for each kernel function, on 200 random states."""
+    rng = np.random.default_rng(seed)
+    q, qd, qdd = (rng.uniform(-4, 4, (200, k.nq)) for _ in range(3))
+    return [("mass_matrix", (q,)), ("coriolis_matrix", (q, qd)), ("gravity_vector", (q,)),
+            ("inverse_dynamics", (q, qd, qdd)), ("nonlinear_effects", (q, qd)),
+            ("forward_dynamics", (q, qd, qdd)),
+            ("computed_torque", (k.default_gains(), q, qd, qdd, qd, qdd))]
+
+
+def test_vector_and_scalar_trig_paths_agree(built, tmp_path, monkeypatch) -> None:
+    """The kernels read cos q and sin q from one up-front evaluation: libmvec's vector
+    functions where available (x86-64 glibc with AVX2), libm otherwise. Both paths give
+    the same results to a few ulp."""
+    k = built("hand")
+    scalar = _hand_built_with("HAND_NO_LIBMVEC", tmp_path / "scalar", monkeypatch)
+    for f, args in _every_function(k, seed=5):
+        got, want = getattr(scalar, f)(*args), getattr(k, f)(*args)
+        assert relative_error(got, want) <= 1e-13, f
+
+
+def test_target_clones_agree_bitwise(built, tmp_path, monkeypatch) -> None:
+    """With gcc on x86-64 glibc the expression code also has AVX-512 and AVX clones, one
+    picked at load time (target_clones). They are the same IEEE operations in the same
+    order, with no FMA contraction, so whichever this processor runs must agree with the
+    baseline build bit for bit, with and without the AVX-512 clone."""
+    k = built("hand")
+    baseline = _hand_built_with("HAND_NO_TARGET_CLONES", tmp_path / "baseline", monkeypatch)
+    avx = _hand_built_with("HAND_NO_AVX512", tmp_path / "avx", monkeypatch)
+    for f, args in _every_function(k, seed=6):
+        want = getattr(baseline, f)(*args)
+        for kernel in (k, avx):
+            np.testing.assert_array_equal(getattr(kernel, f)(*args), want, f)
+
+
+def test_forward_dynamics_with_nan_state(built) -> None:
+    """A NaN that reaches M is reported by the Cholesky's status code; one that does
+    not (the pendulum's M is constant) propagates to qdd."""
+    k = built("double_pendulum")
+    with pytest.raises(KernelError, match="not positive definite"):
+        k.forward_dynamics([np.nan, np.nan], [0.0, 0.0], [0.0, 0.0])
+    assert np.all(np.isnan(k.mass_matrix([np.nan, np.nan])[:, 0]))
+    p = built("pendulum")
+    assert np.isnan(p.forward_dynamics([np.nan], [0.0], [0.0])[0])
+    assert p.mass_matrix([np.nan])[0, 0] == pytest.approx(1 / 3)
+
+
+def test_kernel_metadata(built) -> None:
+    k = built("arm3")
+    assert k.nq == 3
+    assert k.joint_names == ("yaw", "shoulder", "extend")
+    assert [j["type"] for j in k.manifest["joints"]] == ["revolute", "revolute", "prismatic"]

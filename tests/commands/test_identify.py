@@ -1,0 +1,402 @@
+"""``ctcgen identify``: logs -> base parameters -> an identified description.
+
+End to end on arm3 (a tilted shoulder, a prismatic forearm and a fixed tool): a "true"
+robot (masses x0.8..1.2, COMs shifted by about 1 cm, the example's friction and armature
+increased) is driven along a multi-sine trajectory, its efforts come from its own
+compiled kernel, and the log is identified against the example without friction and
+armature (the description). Without noise, with the exact
+qd and qdd in the log, least squares recovers pi_b to 1e-6, and the consistent fit is
+physical and builds; a noisy log (q: 1e-4 rad or m, u: 2 % of each joint's effort RMS,
+Gaussian; no qd/qdd) gives a least-squares fit that is not physical, which is not
+written. The same chain through ``ctcgen excite`` and ``ctcgen simulate`` (a closed
+loop on the true robot), with the prediction and tracking on another trajectory, is
+tests/commands/test_identify_e2e.py.
+"""
+from __future__ import annotations
+
+import dataclasses
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import ctcgen
+from ctcgen.commands.identify import pseudo_inertia
+from ctcgen.commands.logs import read_log, write_log
+from ctcgen.core.errors import IdentificationError, LogError
+from ctcgen.description.robot import RobotDescription
+from ctcgen.model.recursive import RecursiveFormulation
+from ctcgen.pipeline.stages import build_kernel
+
+from helpers import ROOT
+
+pytest.importorskip("cvxpy")
+pytest.importorskip("scipy")
+
+RATE = 1000.0  # Hz
+DURATION = 10.0  # s
+Q_NOISE = 1e-4  # rad or m
+U_NOISE = 0.02  # of each joint's effort RMS
+
+
+def without_friction(desc: RobotDescription) -> RobotDescription:
+    """``desc`` with no friction and no armature: the description to identify (as a CAD
+    export gives it)."""
+    return dataclasses.replace(desc, joints=tuple(dataclasses.replace(
+        j, viscous=0.0, coulomb=0.0, armature=0.0) for j in desc.joints))
+
+
+def true_robot(desc: RobotDescription) -> RobotDescription:
+    """``desc`` with masses x1.2, x0.8, ... (by link), COMs moved by about 1 cm, and
+    more viscous and Coulomb friction and armature at every joint."""
+    links = tuple(dataclasses.replace(
+        lk, mass=lk.mass * (1.2 if i % 2 == 0 else 0.8),
+        com=tuple(float(c) for c in np.array(lk.com) + np.array([0.01, -0.006, 0.008])))
+        for i, lk in enumerate(desc.links))
+    joints = tuple(j if j.type == "fixed" else dataclasses.replace(
+        j, viscous=1.5 * j.viscous + 0.1, coulomb=2.0 * j.coulomb + 0.05,
+        armature=1.3 * j.armature + 0.005) for j in desc.joints)
+    return dataclasses.replace(desc, links=links, joints=joints)
+
+
+def multisine(desc: ctcgen.description.robot.RobotDescription, seed: int, t: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """q, qd, qdd (N, nq) of a sum of 5 harmonics of 0.2 Hz per joint (random phases
+    and amplitudes falling as 1/k), centred in the joint's range."""
+    rng = np.random.default_rng(seed)
+    w = 2 * np.pi * 0.2 * np.arange(1, 6)
+    q, qd, qdd = (np.zeros((len(t), desc.nq)) for _ in range(3))
+    for k, j in enumerate(desc.actuated):
+        lo, hi = (j.lower, j.upper) if np.isfinite(j.lower) else (-1.5, 1.5)
+        mid, amp = 0.5 * (lo + hi), 0.2 * (hi - lo)
+        a, b = rng.normal(0, 1, 5) / np.arange(1, 6), rng.normal(0, 1, 5) / np.arange(1, 6)
+        scale = amp / np.sum(np.hypot(a, b))
+        s, c = np.sin(np.outer(t, w)), np.cos(np.outer(t, w))
+        q[:, k] = mid + scale * (s @ a + c @ b)
+        qd[:, k] = scale * (c @ (a * w) - s @ (b * w))
+        qdd[:, k] = -scale * (s @ (a * w * w) + c @ (b * w * w))
+    return q, qd, qdd
+
+
+class Case:
+    """A description, its true robot (built), and logs of the true robot."""
+
+    def __init__(self, source: Path, base: Path):
+        given = ctcgen.load_description(source)
+        self.desc = without_friction(given)
+        self.true = true_robot(given)
+        self.true_kernel = build_kernel(self.true, base / "true")
+        self.t = np.arange(0.0, DURATION, 1.0 / RATE)
+        self.q, self.qd, self.qdd = multisine(self.desc, 1, self.t)
+        self.u = self.true_kernel.inverse_dynamics(self.q, self.qd, self.qdd)
+        self.exact = base / "exact.csv"
+        write_log(self.exact, self.desc.joint_names, self.t, self.q, self.u, self.qd, self.qdd)
+        form = RecursiveFormulation.of(self.true)
+        self.pi_b_true = form.base_parameters().to_base(form.parameters())
+        self.base = base
+
+
+@pytest.fixture(scope="module")
+def arm3(tmp_path_factory: pytest.TempPathFactory) -> Case:
+    return Case(ROOT / "examples" / "arm3.yaml", tmp_path_factory.mktemp("identify-arm3"))
+
+
+def relative(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.max(np.abs(a - b) / np.abs(b)))
+
+
+# ----------------------------------------------------------------------------- exact
+
+
+def test_least_squares_recovers_the_base_parameters_exactly(arm3: Case) -> None:
+    r = ctcgen.identify(arm3.desc, [arm3.exact], consistent=False)
+    assert relative(r.pi_b, arm3.pi_b_true) < 1e-6
+    assert relative(r.pi_b_ls, arm3.pi_b_true) < 1e-6
+    assert np.all(r.rms < 1e-9 * np.sqrt(np.mean(arm3.u ** 2, axis=0)))
+    assert r.roundtrip_error < 1e-9
+    assert r.samples == len(arm3.t) and r.filters[0].startswith("none")
+    # the written YAML loads back to the fitted pi
+    out = arm3.base / "ls.yaml"
+    r.write_yaml(out)
+    back = RecursiveFormulation.of(ctcgen.load_description(out)).parameters()
+    np.testing.assert_allclose(back, r.pi, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(r.base.to_base(back), arm3.pi_b_true, rtol=1e-6)
+
+
+def test_consistent_fit_is_physical_and_builds(arm3: Case) -> None:
+    r = ctcgen.identify(arm3.desc, [arm3.exact])
+    assert r.consistent and r.solver
+    nq = arm3.desc.nq
+    for i in range(nq):
+        assert np.linalg.eigvalsh(pseudo_inertia(r.pi[10 * i:10 * i + 10]))[0] >= -1e-9
+    assert np.all(r.pi[10 * nq:] >= 0)
+    # the truth is feasible: the fit is close to it (the regularisation biases only what
+    # the data hardly see)
+    assert relative(r.pi_b, arm3.pi_b_true) < 1e-3
+    assert r.roundtrip_error < 1e-9
+    out = arm3.base / "consistent.yaml"
+    r.write_yaml(out)
+    text = out.read_text()
+    assert text.startswith("# Identified by ctcgen") and "exact.csv" in text
+    kernel = build_kernel(ctcgen.load_description(out), arm3.base / "consistent")
+    u = kernel.inverse_dynamics(arm3.q, arm3.qd, arm3.qdd)
+    assert np.sqrt(np.mean((u - arm3.u) ** 2)) < 1e-3 * np.sqrt(np.mean(arm3.u ** 2))
+    report = r.report()
+    for words in ("condition number", "| b0 |", "rel. std", "samples used", "yaw"):
+        assert words in report
+
+
+def test_several_logs_are_stacked(arm3: Case, tmp_path: Path) -> None:
+    half = len(arm3.t) // 2
+    paths = []
+    for k, rows in enumerate((slice(0, half), slice(half, None))):
+        paths.append(tmp_path / f"part{k}.csv")
+        write_log(paths[-1], arm3.desc.joint_names, arm3.t[rows], arm3.q[rows], arm3.u[rows],
+                  arm3.qd[rows], arm3.qdd[rows])
+    r = ctcgen.identify(arm3.desc, paths, consistent=False)
+    assert relative(r.pi_b, arm3.pi_b_true) < 1e-6
+    assert r.segments == ((0, half), (half, len(arm3.t))) and len(r.logs) == 2
+    if pytest.importorskip("matplotlib"):
+        fig = r.figure()
+        assert [ax.get_label() for ax in fig.axes] == [f"{j}:effort" for j in
+                                                       arm3.desc.joint_names]
+
+
+# ----------------------------------------------------------------------------- noisy
+
+
+@pytest.fixture(scope="module")
+def noisy_log(arm3: Case) -> Path:
+    rng = np.random.default_rng(7)
+    u_rms = np.sqrt(np.mean(arm3.u ** 2, axis=0))
+    path = arm3.base / "noisy.csv"
+    write_log(path, arm3.desc.joint_names, arm3.t, arm3.q + rng.normal(0, Q_NOISE, arm3.q.shape),
+              arm3.u + rng.normal(0, 1, arm3.u.shape) * U_NOISE * u_rms)
+    return path
+
+
+def test_a_non_physical_least_squares_fit_is_not_written(arm3: Case, noisy_log: Path,
+                                                         tmp_path: Path,
+                                                         capsys: pytest.CaptureFixture[str]
+                                                         ) -> None:
+    from ctcgen.cli import main
+    from ctcgen.description.yaml_format import to_yaml
+
+    robot = tmp_path / "arm3.yaml"
+    robot.write_text(to_yaml(arm3.desc))
+    out = tmp_path / "id.yaml"
+    code = main(["identify", str(robot), "--data", str(noisy_log), "-o", str(out), "-q",
+                 "--no-consistent"])
+    err = capsys.readouterr().err
+    assert code == 2 and not out.exists()
+    assert "the least-squares parameters are not physical" in err and "--consistent" in err
+    assert len(err.strip().splitlines()) == 1
+
+
+# ----------------------------------------------------------------------------- URDF
+
+
+def test_urdf_robot(tmp_path: Path) -> None:
+    case = Case(ROOT / "examples" / "rrbot.urdf", tmp_path)
+    r = ctcgen.identify(case.desc, [case.exact])
+    assert relative(r.pi_b_ls, case.pi_b_true) < 1e-6
+    out = tmp_path / "rrbot.yaml"
+    r.write_yaml(out)
+    back = ctcgen.load_description(out)
+    assert back.joint_names == case.desc.joint_names
+    np.testing.assert_allclose(RecursiveFormulation.of(back).parameters(), r.pi, rtol=1e-9,
+                               atol=1e-12)
+
+
+# ----------------------------------------------------------------------------- the CLI
+
+
+def test_cli_writes_the_description_report_and_plot(arm3: Case, tmp_path: Path,
+                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("matplotlib")
+    from ctcgen.cli import main
+
+    log = tmp_path / "log.csv"  # with the columns a simulation log also has
+    cols = ["t"] + [f"{s}_{j}" for s in ("q", "qd", "qdd", "u", "q_ref")
+                    for j in arm3.desc.joint_names]
+    data = np.column_stack([arm3.t, arm3.q, arm3.qd, arm3.qdd, arm3.u, arm3.q])
+    np.savetxt(log, data, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
+    out, report, png = tmp_path / "id.yaml", tmp_path / "report.md", tmp_path / "fit.png"
+    code = main(["identify", str(ROOT / "examples" / "arm3.yaml"), "--data", str(log), "-o",
+                 str(out), "--report", str(report), "--plot", str(png), "-q"])  # the example
+    assert code == 0, capsys.readouterr().err
+    assert ctcgen.load_description(out).name == "arm3"
+    text = report.read_text()
+    assert "columns not used: q_ref_yaw, q_ref_shoulder, q_ref_extend" in text
+    assert png.stat().st_size > 1000
+    # a file that ctcgen did not write is not overwritten without --force
+    mine = tmp_path / "mine.yaml"
+    mine.write_text("name: mine\n")
+    code = main(["identify", str(ROOT / "examples" / "arm3.yaml"), "--data", str(log), "-o",
+                 str(mine), "-q"])
+    assert code == 2 and mine.read_text() == "name: mine\n"
+
+
+# ----------------------------------------------------------------------------- bad logs
+
+HEADER = "t,q_shoulder,q_elbow,u_shoulder,u_elbow"
+ROW = "{t},0.1,0.2,1.0,0.5"
+
+
+def _rows(n: int, dt: float = 0.01) -> list[str]:
+    return [ROW.format(t=round(k * dt, 6)) for k in range(n)]
+
+
+BAD = {
+    "empty": ("", 1, "empty: no header"),
+    "missing": ("t,q_shoulder,q_elbow,u_shoulder\n" + "0,1,2,3\n0.1,1,2,3\n", 1,
+                "missing column u_elbow"),
+    "misspelt": ("t,q_shoulder,q_elbow,u_shoulder,u_Elbow\n" + "\n".join(_rows(3)), 1,
+                 "did you mean: 'u_elbow' (found 'u_Elbow')"),
+    "twice": ("t,q_shoulder,q_elbow,u_shoulder,u_elbow,q_elbow\n", 1, "appears twice"),
+    "partial qd": ("t,q_shoulder,q_elbow,qd_shoulder,u_shoulder,u_elbow\n", 1,
+                   "qd given for some joints only: no qd_elbow"),
+    "fields": (HEADER + "\n" + "\n".join(_rows(2)) + "\n0.02,1,2,3\n", 4,
+               "4 fields, the header has 5"),
+    "text": (HEADER + "\n# a comment\n" + "\n".join(_rows(2)) + "\n0.02,1,x,3,4\n", 5,
+             "q_elbow: 'x' is not a number"),
+    "nan": (HEADER + "\n" + "0,1,nan,3,4\n", 2, "q_elbow: nan is not a finite number"),
+    "time": (HEADER + "\n" + "\n".join(_rows(3)) + "\n0.01,1,2,3,4\n", 5,
+             "t = 0.01 s is not after the previous sample's t = 0.02 s (line 4)"),
+    "one sample": (HEADER + "\n0,1,2,3,4\n", 2, "1 sample; the fit needs many"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_logs_get_one_line_with_file_and_line(case: str, tmp_path: Path) -> None:
+    text, line, words = BAD[case]
+    path = tmp_path / "log.csv"
+    path.write_text(text)
+    desc = ctcgen.load_description(ROOT / "examples" / "double_pendulum.yaml")
+    with pytest.raises(LogError) as err:
+        read_log(path, desc)
+    message = str(err.value)
+    assert "\n" not in message
+    assert message.startswith(f"{path}:{line}: "), message
+    assert words in message
+    assert "; " in message  # and the fix
+
+
+def test_bad_logs_in_the_cli_exit_2_with_no_output(tmp_path: Path,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    from ctcgen.cli import main
+
+    path = tmp_path / "log.csv"
+    path.write_text(BAD["nan"][0])
+    out = tmp_path / "id.yaml"
+    code = main(["identify", str(ROOT / "examples" / "double_pendulum.yaml"), "--data",
+                 str(path), "-o", str(out), "-q"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and not out.exists()
+    assert err == (f"{path}:2: q_elbow: nan is not a finite number; drop the row or fill in "
+                   "the value")
+
+
+def _log(tmp_path: Path, t: np.ndarray, derivatives: bool) -> Path:
+    desc = ctcgen.load_description(ROOT / "examples" / "double_pendulum.yaml")
+    q = np.column_stack([np.sin(t), np.cos(2 * t)])
+    path = tmp_path / "log.csv"
+    write_log(path, desc.joint_names, t, q, q, q if derivatives else None,
+              q if derivatives else None)
+    return path
+
+
+def test_filtering_needs_uniform_sampling(tmp_path: Path) -> None:
+    t = np.arange(0.0, 5.0, 0.001)
+    t[2000:] += 0.0005
+    path = _log(tmp_path, t, derivatives=False)
+    with pytest.raises(LogError, match=r"log.csv:2002: sample interval 0.0015 s differs from "
+                                       r"the median 0.001 s by more than 0.1%"):
+        ctcgen.identify(ROOT / "examples" / "double_pendulum.yaml", [path])
+
+
+def test_a_cutoff_needs_a_log_to_filter(tmp_path: Path) -> None:
+    path = _log(tmp_path, np.arange(0.0, 1.0, 0.01), derivatives=True)
+    with pytest.raises(LogError, match=r"log.csv:2: a cut-off was given but no log is filtered"):
+        ctcgen.identify(ROOT / "examples" / "double_pendulum.yaml", [path], cutoff=5.0)
+
+
+def test_too_few_samples_for_the_base_parameters(tmp_path: Path) -> None:
+    path = _log(tmp_path, np.arange(0.0, 0.1, 0.01), derivatives=True)  # 10 samples, NB 11
+    with pytest.raises(LogError, match=r"log.csv:11: 10 samples in all .* more than 11, the "
+                                       r"number of base parameters"):
+        ctcgen.identify(ROOT / "examples" / "double_pendulum.yaml", [path])
+
+
+def test_a_log_that_does_not_excite_the_robot(tmp_path: Path) -> None:
+    t = np.arange(0.0, 2.0, 0.01)
+    desc = ctcgen.load_description(ROOT / "examples" / "double_pendulum.yaml")
+    q = np.tile([0.3, 0.1], (len(t), 1))  # at rest
+    path = tmp_path / "rest.csv"
+    write_log(path, desc.joint_names, t, q, q, 0 * q, 0 * q)
+    with pytest.raises(IdentificationError, match=r"do not (move|determine)"):
+        ctcgen.identify(desc, [path])
+
+
+def test_import_ctcgen_does_not_import_the_solvers() -> None:
+    code = ("import sys, ctcgen, ctcgen.commands.identify, ctcgen.commands.logs; "
+            "print(sorted(m for m in ('cvxpy', 'scipy', 'casadi', 'sympy') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == "[]"
+
+
+def test_a_moving_link_that_would_break_the_triangle_inequality_takes_the_whole_body() -> None:
+    """arm3's forearm carries the tool (a fixed joint): a change of the body's I_xx that
+    leaves the body physical but the forearm alone within positive semi-definite and
+    outside the triangle inequality (I_xx + I_yy < I_zz about its COM) is written onto
+    the forearm with the whole body, so the YAML loads without an InertiaWarning."""
+    import warnings
+
+    from ctcgen.commands.identify import with_parameters
+    from ctcgen.description.robot import InertiaWarning
+    from ctcgen.description.yaml_format import parse_description, to_yaml
+
+    desc = ctcgen.load_description(ROOT / "examples" / "arm3.yaml")
+    pi = RecursiveFormulation.of(desc).parameters().copy()
+    pi[10 * 2 + 4] -= 0.00075  # body 2 (forearm + tool): I_xx about the forearm's origin
+    identified, problems, moved = with_parameters(desc, pi)
+    assert identified is not None and not problems
+    assert moved == ["forearm"]
+    assert [lk.mass for lk in identified.links if lk.name == "tool"] == [0.0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", InertiaWarning)
+        back = parse_description(to_yaml(identified), "identified")
+    np.testing.assert_allclose(RecursiveFormulation.of(back).parameters(), pi, rtol=1e-9,
+                               atol=1e-12)
+
+
+def test_filtered_logs_leave_out_each_joint_s_equations_near_its_velocity_reversals(
+        tmp_path: Path) -> None:
+    """Coulomb friction switches u at a reversal (and a sticking joint dwells there),
+    which the filtered derivatives cannot follow: a joint's equations within a window of
+    |qd| < SLOW_SHARE of its peak are not fitted; a log with qd and qdd keeps them all."""
+    from ctcgen.commands.logs import SLOW_SHARE, estimate
+
+    t = np.arange(0.0, 20.0, 0.001)
+    w = 2 * np.pi * 0.25
+    q = np.column_stack([np.sin(w * t), 0.3 * np.cos(2 * w * t)])
+    path = tmp_path / "reversals.csv"
+    write_log(path, ("shoulder", "elbow"), t, q, q)
+    desc = ctcgen.load_description(ROOT / "examples" / "double_pendulum.yaml")
+    s = estimate(read_log(path, desc))
+    assert s.use is not None and s.filter.window is not None
+    slow = np.abs(s.qd) < SLOW_SHARE * np.max(np.abs(s.qd), axis=0)
+    assert not np.any(s.use[slow])
+    # far (more than a window) from every slow sample, every equation is used
+    far = np.ones_like(s.use)
+    for j in range(2):
+        for k in np.flatnonzero(slow[:, j]):
+            far[max(0, k - s.filter.window):k + s.filter.window + 1, j] = False
+    assert np.all(s.use[far])
+    assert 0.02 < min(s.filter.slow) and max(s.filter.slow) < 0.3
+    assert "equations left out near velocity reversals" in s.filter.text()
+    exact = estimate(read_log(_log(tmp_path, t, derivatives=True), desc))
+    assert exact.use is None and exact.used().all()

@@ -1,0 +1,212 @@
+"""What the stages import: no package imports a later stage, and loading a description
+needs neither SymPy nor CasADi.
+
+The stages are the folders of generator/ (and bindings/, which the build compiles
+with), earliest first in STAGES; a module may import its own stage's modules and
+earlier stages', at module level or inside a function. ``ctcgen`` itself (the
+public API, generator/__init__.py) may be imported by any module: it imports no
+stage at import time. A new folder must be given its place in STAGES, so that whoever
+adds it decides where it belongs; pyproject.toml's package list must name it too.
+"""
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+import textwrap
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from helpers import ROOT
+
+#: The stages, earliest first: (package, what it holds).
+STAGES: list[tuple[str, str]] = [
+    ("core", "helpers every stage may use: errors, codes, files, progress, geometry"),
+    ("description", "readers and validation -> one frozen RobotDescription"),
+    ("model", "the numeric tree, the formulations, parameters, the numeric reference"),
+    ("control", "gains, the laws' numerics, robust bounds, adaptive settings, rates"),
+    ("codegen", "the kernel table, CasADi C, the manifest and rendering"),
+    ("templates", "the Jinja templates codegen renders (no Python beyond the package)"),
+    ("bindings", "the cffi compile and the Kernel loader"),
+    ("pipeline", "build: the stages chained, the output folder"),
+    ("commands", "what runs on a build: verify, simulate, tune, identify, ..."),
+    ("cli", "the command line, one module per subcommand"),
+]
+#: Where each stage's files are: generator/STAGE, except these top-level folders.
+TOP_LEVEL = {"bindings": "bindings", "templates": "templates"}
+
+
+def _folder(stage: str) -> Path:
+    return ROOT / TOP_LEVEL.get(stage, f"generator/{stage}")
+
+
+def _rank() -> dict[str, int]:
+    return {stage: i for i, (stage, _) in enumerate(STAGES)}
+
+
+def _modules() -> dict[str, Path]:
+    """Every module of the package: its dotted name under ctcgen -> its file."""
+    found = {"__init__": ROOT / "generator" / "__init__.py"}
+    roots = [(ROOT / "generator", ""), *((ROOT / folder, f"{stage}.")
+                                         for stage, folder in TOP_LEVEL.items())]
+    for root, prefix in roots:
+        for path in sorted(root.rglob("*.py")):
+            rel = path.relative_to(root).with_suffix("")
+            if rel == Path("__init__") and not prefix:
+                continue
+            parts = list(rel.parts)
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+            found[prefix + ".".join(parts) if parts else prefix.rstrip(".")] = path
+    return found
+
+
+def stage_of(module: str) -> str:
+    """The stage (first part of the dotted name) of a module; "__init__" for ctcgen."""
+    return module.split(".")[0]
+
+
+def _target(dotted: str) -> str | None:
+    """ctcgen.X.Y -> "X.Y" (the package itself: "__init__"); None if not ctcgen's."""
+    parts = dotted.split(".")
+    if parts[0] != "ctcgen":
+        return None
+    return ".".join(parts[1:]) or "__init__"
+
+
+def imports(name: str, source: str) -> list[tuple[int, str, str]]:
+    """(line, the enclosing function or "module level", imported module under ctcgen)
+    for every import of a ctcgen module in ``source`` (module ``name``), anywhere in the
+    file; relative imports are resolved against ``name``'s package."""
+    found: list[tuple[int, str, str]] = []
+    package = ["ctcgen", *name.split(".")[:-1]] if name != "__init__" else ["ctcgen"]
+    if name != "__init__" and _modules().get(name, Path()).name == "__init__.py":
+        package = ["ctcgen", *name.split(".")]
+
+    def visit(node: ast.AST, where: str) -> None:
+        for child in ast.iter_child_nodes(node):
+            inner = f"in {child.name}()" if isinstance(
+                child, (ast.FunctionDef, ast.AsyncFunctionDef)) else where
+            if isinstance(child, ast.Import):
+                for alias in child.names:
+                    t = _target(alias.name)
+                    if t is not None:
+                        found.append((child.lineno, where, t))
+            elif isinstance(child, ast.ImportFrom):
+                if child.level:
+                    base = package[:len(package) - child.level + 1]
+                    dotted = ".".join(base + ([child.module] if child.module else []))
+                else:
+                    dotted = child.module or ""
+                t = _target(dotted)
+                if t is not None:
+                    found.append((child.lineno, where, t))
+            visit(child, inner)
+
+    visit(ast.parse(source), "module level")
+    return found
+
+
+def violations(name: str, source: str, path: str) -> list[str]:
+    """One line per import of ``source`` (module ``name``, in file ``path``) from a later
+    stage or from a folder that is not in STAGES."""
+    rank = _rank()
+    out = []
+    own = stage_of(name)
+    for line, where, target in imports(name, source):
+        stage = stage_of(target)
+        if stage == "__init__" or stage == own:
+            continue
+        if stage not in rank:
+            out.append(f"{path}:{line} ({where}) imports ctcgen.{target}, whose stage "
+                       f"{stage!r} is not in STAGES")
+        elif own == "__init__" or rank[stage] > rank[own]:
+            out.append(f"{path}:{line} ({where}) imports ctcgen.{target} of the later "
+                       f"stage {stage!r} from the stage {own!r}; move what it needs to an "
+                       "earlier stage, or pass it in")
+    return out
+
+
+def test_every_folder_is_a_stage_and_a_package() -> None:
+    """Every folder of generator/ is a stage in STAGES, and pyproject.toml lists it."""
+    rank = _rank()
+    folders = sorted(p.name for p in (ROOT / "generator").iterdir()
+                     if p.is_dir() and p.name != "__pycache__")
+    assert folders, "no stage folders under generator/"
+    missing = [f for f in folders if f not in rank]
+    assert not missing, (f"generator/{', generator/'.join(missing)}: not in STAGES of "
+                         "tests/project/test_layers.py; add each where its stage belongs")
+    loose = sorted(p.name for p in (ROOT / "generator").glob("*.py") if p.name != "__init__.py")
+    assert not loose, f"modules outside a stage's folder: {loose}"
+    packages = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"][
+        "packages"]
+    for stage, _ in STAGES:
+        assert _folder(stage).is_dir(), f"{stage}: in STAGES but {_folder(stage)} is missing"
+        assert f"ctcgen.{stage}" in packages, f"pyproject.toml's packages lack ctcgen.{stage}"
+        assert (_folder(stage) / "__init__.py").is_file(), f"{_folder(stage)}: no __init__.py"
+
+
+def test_no_module_imports_a_later_stage() -> None:
+    found = []
+    for name, path in _modules().items():
+        found += violations(name, path.read_text(encoding="utf-8"),
+                            str(path.relative_to(ROOT)))
+    assert not found, "imports against the stages:\n" + "\n".join(found)
+
+
+def test_the_check_sees_every_kind_of_import() -> None:
+    """Module level, inside functions, relative, absolute and ``from ctcgen import``."""
+    source = textwrap.dedent("""
+        from .robot import WORLD
+        from ctcgen import __version__
+        import ctcgen.core.errors
+        def f():
+            from ..pipeline.stages import build
+            from ctcgen.bindings.kernel import load_kernel
+            from ctcgen.commands import verify
+        class C:
+            def g(self):
+                import ctcgen.newcomer.thing
+    """)
+    assert [(t, w) for _, w, t in imports("description.nodes", source)] == [
+        ("description.robot", "module level"), ("__init__", "module level"),
+        ("core.errors", "module level"), ("pipeline.stages", "in f()"),
+        ("bindings.kernel", "in f()"), ("commands", "in f()"), ("newcomer.thing", "in g()")]
+    found = violations("description.nodes", source, "generator/description/nodes.py")
+    assert len(found) == 4, found  # its own stage, ctcgen and core are allowed
+    assert found[0] == ("generator/description/nodes.py:6 (in f()) imports "
+                        "ctcgen.pipeline.stages of the later stage 'pipeline' from the stage "
+                        "'description'; move what it needs to an earlier stage, or pass it in")
+    assert "ctcgen.newcomer.thing, whose stage 'newcomer' is not in STAGES" in found[-1]
+    assert imports("bindings.kernel", "from .build import x\n") == \
+        [(1, "module level", "bindings.build")]
+
+
+def test_the_public_api_imports_no_stage() -> None:
+    """``import ctcgen`` (generator/__init__.py) imports no stage: every public name is
+    imported on first use."""
+    source = (ROOT / "generator" / "__init__.py").read_text()
+    assert imports("__init__", source) == []
+
+
+@pytest.mark.parametrize("path", ["examples/rrbot.urdf", "examples/arm3.yaml"])
+def test_loading_a_description_imports_neither_sympy_nor_casadi(path: str) -> None:
+    """In a fresh interpreter: ``ctcgen.load_description`` of a URDF and of a YAML file
+    (validation included, which computes the gains' settling constant) leaves SymPy and
+    CasADi unimported, and so does ``ctcgen.description``, which re-exports it."""
+    code = textwrap.dedent(f"""
+        import sys
+        import ctcgen
+        desc = ctcgen.load_description({path!r})
+        import ctcgen.description
+        assert ctcgen.description.load_description({path!r}) == desc
+        print(desc.nq, sorted(m for m in ("sympy", "casadi") if m in sys.modules))
+    """)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          cwd=ROOT, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    nq, heavy = proc.stdout.split(" ", 1)
+    assert int(nq) > 0
+    assert heavy.strip() == "[]", f"loading {path} imported {heavy.strip()}"
