@@ -35,7 +35,8 @@ def main(argv: list[str] | None = None) -> int:
     import ctcgen
     from ctcgen.commands.excite import excite
     from ctcgen.commands.scenario import load_scenario
-    from ctcgen.commands.simulate import estimate_errors, simulate_adaptive
+    from ctcgen.commands.simulate import simulate_adaptive
+    from ctcgen.commands.simulation.summary import estimate_errors
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--dt", type=float, default=0.00025)
@@ -172,7 +173,8 @@ def arm(robot: Path, scenario: Path | None, work: Path, dt: float, horizon: floa
     import ctcgen
     from ctcgen.commands.excite import excite
     from ctcgen.commands.scenario import load_scenario
-    from ctcgen.commands.simulate import estimate_errors, simulate_adaptive
+    from ctcgen.commands.simulate import simulate_adaptive
+    from ctcgen.commands.simulation.summary import estimate_errors
     from ctcgen.control.adaptive import excitation
 
     robot = robot.resolve()

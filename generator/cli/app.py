@@ -536,7 +536,9 @@ def _simulate(args: argparse.Namespace) -> int:
     from ctcgen.bindings.kernel import load_kernel
 
     from ..commands.scenario import default_scenario, load_scenario
-    from ..commands.simulate import plot, simulate, write_csv, write_json
+    from ..commands.simulate import simulate
+    from ..commands.simulation.figures import plot
+    from ..commands.simulation.summary import write_csv, write_json
     from ..pipeline.stages import build, default_out_dir
 
     if args.law is not None and len(args.law) > 1:
@@ -654,12 +656,9 @@ def _simulate_laws(args: argparse.Namespace) -> int:
     from ctcgen.bindings.kernel import load_kernel
 
     from ..commands.scenario import default_scenario, load_scenario
-    from ..commands.simulate import (
-        comparison_lines,
-        plot,
-        simulate_laws,
-        write_comparison_json,
-    )
+    from ..commands.simulate import simulate_laws
+    from ..commands.simulation.figures import plot
+    from ..commands.simulation.summary import comparison_lines, write_comparison_json
     from ..pipeline.stages import build, default_out_dir
 
     for flag in ("csv", "animate"):
@@ -704,8 +703,9 @@ def _simulate_laws(args: argparse.Namespace) -> int:
 
 def _plot_estimates(results: Sequence[Any], path: str, robot: str) -> None:
     """Beside --plot PATH, an adaptive run's estimates of the base parameters
-    (PATH_estimates.png: ctcgen.commands.simulate.estimates_path)."""
-    from ..commands.simulate import AdaptiveResult, estimates_path, plot_estimates
+    (PATH_estimates.png: ctcgen.commands.simulation.figures.estimates_path)."""
+    from ..commands.simulation.figures import estimates_path, plot_estimates
+    from ..commands.simulation.results import AdaptiveResult
 
     for result in results:
         if isinstance(result, AdaptiveResult) and result.pi_hat is not None:

@@ -40,7 +40,8 @@ from ..core.errors import CtcgenError, UsageError
 from ..core.files import atomic_write, check_output_file, umask
 from ..core.spatial import rpy_matrix
 from ..description.robot import WORLD, RobotDescription
-from .simulate import SimulationResult, _figure_class
+from .simulation.figures import figure_class
+from .simulation.results import SimulationResult
 
 #: The file types :func:`animate` writes (extension -> what writes it).
 FORMATS = {"gif": "GIF (Pillow)", "mp4": "MP4 (ffmpeg)",
@@ -293,7 +294,7 @@ class _Scene:
     def __init__(self, desc: RobotDescription, frames: _Frames, view: tuple[float, float],
                  title: str, cached_text: bool = True,
                  size: tuple[int | None, int | None] = (None, None)):
-        Figure = _figure_class()
+        Figure = figure_class()
         self.desc, self.frames = desc, frames
         self.skel = skeleton(desc)
         self.fig = fig = Figure(figsize=(4.0, 4.0), dpi=FRAME_DPI)
@@ -441,7 +442,7 @@ def _text_layer(texts: list[tuple[float, float, str, dict[str, Any]]],
     """Texts at figure coordinates, rendered on a transparent frame-sized image (RGBA)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    layer = _figure_class()(figsize=(size[0] / FRAME_DPI, size[1] / FRAME_DPI),
+    layer = figure_class()(figsize=(size[0] / FRAME_DPI, size[1] / FRAME_DPI),
                             dpi=FRAME_DPI, facecolor="none")
     canvas: Any = FigureCanvasAgg(layer)
     for x, y, text, style in texts:

@@ -319,11 +319,11 @@ class TuneResult:
     def figure(self, title: str = "") -> Any:
         """Peak effort against T_s, one panel per joint, with its limit and cap (needs
         ``curves``: tune(..., curves=True))."""
-        from .simulate import PLOT_COLUMNS, _figure_class
+        from .simulation.figures import PLOT_COLUMNS, figure_class
 
         if not self.curves:
             raise ValueError("figure() needs the curves: tune(..., curves=True)")
-        Figure = _figure_class()
+        Figure = figure_class()
         from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
 
         nq = len(self.joint_names)
@@ -401,7 +401,7 @@ class _Runner:
     def __call__(self, settling_time: Sequence[float] | np.ndarray) -> Evaluation:
         from ctcgen.bindings.kernel import KernelError
 
-        from .simulate import DIVERGED, SINGULAR
+        from .simulation.diagnosis import DIVERGED, SINGULAR
 
         key = tuple(float(v) for v in settling_time)
         hit = self.cache.get(key)
@@ -432,7 +432,8 @@ class _Runner:
         """Per joint, the longest time its steps take to settle in the run at
         ``settling_time``, measured as ``ctcgen simulate`` does (inf: a step not settled
         when its window ends; NaN: no step of that joint)."""
-        from .simulate import SimulationResult, summarize
+        from .simulation.results import SimulationResult
+        from .simulation.summary import summarize
 
         k, sc = self.kernel, self.scenario
         ts = [float(v) for v in settling_time]

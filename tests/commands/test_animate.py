@@ -25,7 +25,7 @@ from ctcgen.commands.animate import (
     skeleton,
 )
 from ctcgen.commands.scenario import Disturbance, PlantSpec, Scenario, Trajectory
-from ctcgen.commands.simulate import SimulationResult
+from ctcgen.commands.simulation.results import SimulationResult
 from ctcgen.description.loader import load_description
 
 from helpers import ROOT, build_example

@@ -10,7 +10,8 @@ import pytest
 
 from ctcgen.commands.excite import EFFORT_SHARE, VELOCITY_SHARE, excite, log_condition
 from ctcgen.commands.scenario import load_scenario
-from ctcgen.commands.simulate import CSV_COLUMNS, build_plant, simulate, write_csv
+from ctcgen.commands.simulate import build_plant, simulate
+from ctcgen.commands.simulation.summary import CSV_COLUMNS, write_csv
 from ctcgen.core.errors import DescriptionError
 from ctcgen.description import load_description
 
@@ -324,7 +325,7 @@ def test_qdd_of_a_failed_run_is_nan_where_the_state_is(arm3, tmp_path: Path) -> 
     np.testing.assert_array_equal(qdd[:4], arm3.forward_dynamics(q[:4], qd[:4], u[:4]))
     sc = load_scenario(ROOT / "examples" / "pendulum_scenario.yaml",
                        load_description(ROOT / "examples" / "pendulum.yaml"))
-    from ctcgen.commands.simulate import SimulationResult
+    from ctcgen.commands.simulation.results import SimulationResult
 
     res = SimulationResult(np.arange(6.0), q, qd, u, q, qd, qdd, np.zeros_like(q),
                            ("yaw", "shoulder", "extend"), sc)

@@ -14,14 +14,9 @@ import numpy as np
 import pytest
 
 from ctcgen.commands.scenario import Disturbance, PlantSpec, Scenario, Trajectory
-from ctcgen.commands.simulate import (
-    SimulationResult,
-    figure,
-    plot,
-    summarize,
-    summary_dict,
-    summary_lines,
-)
+from ctcgen.commands.simulation.figures import figure, plot
+from ctcgen.commands.simulation.results import SimulationResult
+from ctcgen.commands.simulation.summary import summarize, summary_dict, summary_lines
 from ctcgen.core.settling import settling_constant
 
 from helpers import ROOT

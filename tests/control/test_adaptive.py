@@ -15,16 +15,14 @@ import numpy as np
 import pytest
 
 import ctcgen
-from ctcgen.commands.simulate import (
+from ctcgen.commands.simulate import simulate_adaptive
+from ctcgen.commands.simulation.figures import ESTIMATE_NAMED, estimates_figure, plot_estimates
+from ctcgen.commands.simulation.results import AdaptiveResult
+from ctcgen.commands.simulation.summary import (
     ESTIMATE_FLOOR,
-    ESTIMATE_NAMED,
-    AdaptiveResult,
     estimate_changes,
     estimate_errors,
     estimate_scale,
-    estimates_figure,
-    plot_estimates,
-    simulate_adaptive,
 )
 from ctcgen.control.adaptive import Adaptive, law, lyapunov, reference_motion, reference_torque
 from ctcgen.model.reference import NumericReference
@@ -422,7 +420,8 @@ def test_the_law_selection_runs_the_adaptive_law(built, tmp_path) -> None:
     writes the estimates; NAME_simulate and Kernel.simulate refuse the law (its loop is
     another)."""
     from ctcgen.cli import main
-    from ctcgen.commands.simulate import AdaptiveResult, estimates_path
+    from ctcgen.commands.simulation.figures import estimates_path
+    from ctcgen.commands.simulation.results import AdaptiveResult
     from ctcgen.core.codes import LAW_IDS, RETURN_CODES
 
     k = built("pendulum")

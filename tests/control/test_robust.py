@@ -499,7 +499,7 @@ def test_cli_compares_laws_side_by_side(tmp_path: Path, capsys: pytest.CaptureFi
     assert [d["run"]["law"] for d in data["laws"]] == ["computed_torque", "robust"]
     assert data["laws"][1]["robust"]["ultimate_bound"] > 0
     assert "robust" not in data["laws"][0]
-    from ctcgen.commands.simulate import figure
+    from ctcgen.commands.simulation.figures import figure
 
     results = simulate_laws(tmp_path / "k", scenario, ["computed_torque", "robust"],
                             description=path)
