@@ -26,7 +26,7 @@ _PUBLIC = {
     "simulate": ("ctcgen.commands.simulate", "simulate"),
     "animate": ("ctcgen.commands.animate", "animate"),
     "load_scenario": ("ctcgen.commands.scenario", "load_scenario"),
-    "base_parameters": ("ctcgen.model.parameters", "base_parameters"),
+    "base_parameters": ("ctcgen.model.recursive", "base_parameters"),
     "excite": ("ctcgen.commands.excite", "excite"),
     "identify": ("ctcgen.commands.identify", "identify"),
     "tune": ("ctcgen.commands.tune", "tune"),

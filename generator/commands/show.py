@@ -771,8 +771,7 @@ __all__ = ["DROP", "ENTRY_MAX_OPS", "SYMPY_MAX_NQ", "Scales", "canonical", "entr
 def base_parameter_lines(desc: RobotDescription, digits: int = 6) -> list[str]:
     """``ctcgen show --base-parameters``: NB, how it was found, the parameters with no
     effect on u, then each base parameter as a combination of pi with its value."""
-    from ..model.parameters import base_parameters
-    from ..model.recursive import RecursiveFormulation
+    from ..model.recursive import RecursiveFormulation, base_parameters
 
     f = RecursiveFormulation.of(desc)
     b = base_parameters(desc)

@@ -261,18 +261,6 @@ def base_from_manifest(entry: dict[str, Any]) -> BaseParameters:
                           base["states"], base["seed"], base["tolerance"], base["gap"])
 
 
-def base_parameters(desc: Any) -> BaseParameters:
-    """The base parameters of a description (a :class:`~ctcgen.description.robot.RobotDescription`
-    or a path to one), as a build computes them: same states, seed and tolerance."""
-    from ..description.loader import load_description
-    from ..description.robot import RobotDescription
-    from .recursive import RecursiveFormulation
-
-    if not isinstance(desc, RobotDescription):
-        desc = load_description(desc)
-    return RecursiveFormulation.of(desc).base_parameters()
-
-
 def _c_text(name: str) -> str:
     """``name`` for a C comment: its C form, then the original quoted in ASCII (no
     ``*/``) where it differs, as the header lists the joints."""

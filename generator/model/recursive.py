@@ -29,7 +29,7 @@ Pinocchio by the tests; never the other way round.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TypeAlias
+from typing import Any, TypeAlias
 
 import casadi as ca
 import numpy as np
@@ -828,3 +828,13 @@ def numeric_mass_matrix(desc: RobotDescription):  # type: ignore[no-untyped-def]
             return np.array(f(qv))
         return np.array([np.array(f(qi)) for qi in qv])
     return evaluate
+
+
+def base_parameters(desc: Any) -> BaseParameters:
+    """The base parameters of a description (a :class:`~ctcgen.description.robot.RobotDescription`
+    or a path to one), as a build computes them: same states, seed and tolerance."""
+    from ..description.loader import load_description
+
+    if not isinstance(desc, RobotDescription):
+        desc = load_description(desc)
+    return RecursiveFormulation.of(desc).base_parameters()

@@ -76,17 +76,33 @@ def _target(dotted: str) -> str | None:
     return ".".join(parts[1:]) or "__init__"
 
 
-def imports(name: str, source: str) -> list[tuple[int, str, str]]:
+def _type_checking(node: ast.AST) -> bool:
+    """``if TYPE_CHECKING:`` (or ``typing.TYPE_CHECKING``): imports only mypy runs."""
+    if not isinstance(node, ast.If):
+        return False
+    test = node.test
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or \
+        (isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
+
+
+def imports(name: str, source: str, *, run_time: bool = False) -> list[tuple[int, str, str]]:
     """(line, the enclosing function or "module level", imported module under ctcgen)
     for every import of a ctcgen module in ``source`` (module ``name``), anywhere in the
-    file; relative imports are resolved against ``name``'s package."""
+    file; relative imports are resolved against ``name``'s package. ``run_time``: leave
+    out the imports under ``if TYPE_CHECKING:`` (never executed), and resolve
+    ``from PACKAGE import MODULE`` to the module."""
     found: list[tuple[int, str, str]] = []
+    known = _modules() if run_time else {}
     package = ["ctcgen", *name.split(".")[:-1]] if name != "__init__" else ["ctcgen"]
     if name != "__init__" and _modules().get(name, Path()).name == "__init__.py":
         package = ["ctcgen", *name.split(".")]
 
     def visit(node: ast.AST, where: str) -> None:
         for child in ast.iter_child_nodes(node):
+            if run_time and _type_checking(child):
+                for other in child.orelse:  # the else branch does run
+                    visit(ast.Module(body=[other], type_ignores=[]), where)
+                continue
             inner = f"in {child.name}()" if isinstance(
                 child, (ast.FunctionDef, ast.AsyncFunctionDef)) else where
             if isinstance(child, ast.Import):
@@ -101,7 +117,13 @@ def imports(name: str, source: str) -> list[tuple[int, str, str]]:
                 else:
                     dotted = child.module or ""
                 t = _target(dotted)
-                if t is not None:
+                if t is not None and run_time:
+                    sub = [f"{t}.{a.name}" if t != "__init__" else a.name for a in child.names]
+                    modules = [m for m in sub if m in known]
+                    found.extend((child.lineno, where, m) for m in modules)
+                    if len(modules) < len(sub):  # names of the package itself
+                        found.append((child.lineno, where, t))
+                elif t is not None:
                     found.append((child.lineno, where, t))
             visit(child, inner)
 
@@ -182,6 +204,79 @@ def test_the_check_sees_every_kind_of_import() -> None:
     assert "ctcgen.newcomer.thing, whose stage 'newcomer' is not in STAGES" in found[-1]
     assert imports("bindings.kernel", "from .build import x\n") == \
         [(1, "module level", "bindings.build")]
+
+
+def import_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The cycles of an import graph (module -> the modules it imports): each strongly
+    connected component of two or more modules, sorted (Tarjan's algorithm)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found: list[list[str]] = []
+
+    def connect(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph.get(v, ())):
+            if w not in index:
+                connect(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            connect(v)
+    return sorted(found)
+
+
+def import_graph() -> dict[str, set[str]]:
+    """Module -> the ctcgen modules it imports when it runs (module level and inside
+    functions; ``if TYPE_CHECKING:`` left out), itself excluded."""
+    graph: dict[str, set[str]] = {}
+    for name, path in _modules().items():
+        graph[name] = {t for _, _, t in imports(name, path.read_text(encoding="utf-8"),
+                                                run_time=True) if t != name}
+    return graph
+
+
+def test_no_modules_import_each_other() -> None:
+    """No import cycle among the modules, counting imports inside functions: a module
+    that needs another's helper and is needed by it shows that one of them holds
+    something of the other's stage (move it, so that imports go one way)."""
+    found = import_cycles(import_graph())
+    assert not found, "modules that import each other (directly or round a cycle):\n" + \
+        "\n".join(" -> ".join(c) for c in found)
+
+
+def test_the_cycle_check_finds_cycles() -> None:
+    """The check sees a cycle through a function-level import (the one there was, between
+    parameters and recursive), a longer one, and none in a one-way chain or through an
+    import only mypy runs; ``from PACKAGE import MODULE`` counts as that module."""
+    a = "from .recursive import x\n"
+    b = "def f():\n    from .parameters import base\n"
+    c = "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from .recursive import y\n"
+    graph = {"model.parameters": {t for *_, t in imports("model.parameters", a, run_time=True)},
+             "model.recursive": {t for *_, t in imports("model.recursive", b, run_time=True)}}
+    assert import_cycles(graph) == [["model.parameters", "model.recursive"]]
+    assert imports("model.parameters", c, run_time=True) == []
+    assert imports("model.parameters", c) == [(3, "module level", "model.recursive")]
+    assert imports("cli.main", "from ..commands import verify\n", run_time=True) == \
+        [(1, "module level", "commands.verify")]
+    assert import_cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert import_cycles({"a": {"b"}, "b": {"c"}, "c": set()}) == []
 
 
 def test_the_public_api_imports_no_stage() -> None:
