@@ -241,7 +241,7 @@ def simulate_adaptive(kernel_or_dir: Any,
             # the error loop of the adaptive law is critically damped at lam: the plain
             # law's kv = 2 lam, for the diagnosis
             raise diverged(exc.samples[:4], scenario, plant_damping,
-                            Gains(kp=lam * lam, kv=2 * lam)) from None
+                           Gains(kp=lam * lam, kv=2 * lam)) from None
         raise
     wall = time.perf_counter() - start
     qdd = plant_acceleration(simulated.forward_dynamics, q, qd, u + dist)
