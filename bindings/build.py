@@ -6,9 +6,7 @@ with the public header), so the extension cannot drift from the C API.
 from __future__ import annotations
 
 import functools
-import hashlib
 import io
-import json
 import os
 import re
 import shlex
@@ -25,7 +23,7 @@ from typing import Any
 
 import cffi
 
-from ctcgen.codegen.emit import inside, render
+from ctcgen.codegen.emit import render
 from ctcgen.core.errors import BuildError, CompilerNotFoundError
 
 #: Flags for the extension build. -O2 without -ffast-math: fast-math lets the
@@ -111,7 +109,7 @@ def _setuptools_compiler(cmd: list[str]) -> Iterator[None]:
         os.environ.pop("CC", None)
 
 
-def _compiler() -> str:
+def compiler_program() -> str:
     """The compiler's program, for the build fingerprint ("" when there is none)."""
     try:
         return find_compiler()[0]
@@ -415,141 +413,8 @@ def _captured_output(path: Path) -> Iterator[None]:
 
 # --------------------------------------------------------------------------- up to date
 
-#: Written next to the outputs after every build: the fingerprint of everything that
-#: shaped them and the sha256 of every file written. It depends on the host (compiler,
-#: ctcgen's source), so it is kept out of the committed text files (and gitignored).
-STAMP = ".ctcgen-stamp"
-STAMP_SCHEMA = 1
 
-
-@functools.cache
-def ctcgen_source_sha256() -> str:
-    """Hash of ctcgen's own code: generator/, bindings/ (Python) and templates/."""
-    import ctcgen
-    import ctcgen.templates
-
-    return tree_sha256([Path(ctcgen.__file__).parent, Path(ctcgen.templates.__file__).parent,
-                        Path(__file__).parent])
-
-
-def tree_sha256(roots: list[Path]) -> str:
-    """Hash of the source files (.py, .j2, .h, .c, .md) under ``roots``, by path and content."""
-    digest = hashlib.sha256()
-    for root in roots:
-        for path in sorted(root.rglob("*")):
-            if path.is_file() and "__pycache__" not in path.parts and \
-                    path.suffix in {".py", ".j2", ".h", ".c", ".md"}:
-                digest.update(f"{root.name}/{path.relative_to(root).as_posix()}".encode()
-                              + b"\0" + path.read_bytes() + b"\0")
-    return digest.hexdigest()
-
-
-@functools.cache
-def _compiler_identity(cc: str) -> str:
-    path = shutil.which(cc)
-    if path is None:
-        return f"{cc} (not found)"
-    try:
-        out = subprocess.run([path, "--version"], capture_output=True, text=True, check=False,
-                             timeout=30)
-        first = (out.stdout or out.stderr).strip().splitlines()
-    except (OSError, subprocess.SubprocessError):
-        first = []
-    return f"{os.path.realpath(path)}: {first[0] if first else 'unknown version'}"
-
-
-def fingerprint(manifest: dict[str, Any]) -> dict[str, Any]:
-    """Everything that shapes a build's output besides its text: the description and
-    options (from ``manifest``), ctcgen's version and source, CasADi's and SymPy's
-    versions, the compilers (the extension's, and the one that measures stack and code
-    size for the header) and CTCGEN_CFLAGS."""
-    from ctcgen import __version__
-    from ctcgen.codegen.resources import compiler as measuring_compiler
-
-    versions = manifest.get("versions", {})
-    measuring = measuring_compiler()
-    cc = _compiler()
-    return {
-        "description_sha256": manifest.get("source_sha256"),
-        "options": manifest.get("options"),
-        "ctcgen": __version__,
-        "ctcgen_source_sha256": ctcgen_source_sha256(),
-        "casadi": versions.get("casadi"),
-        "sympy": versions.get("sympy"),
-        "compiler": _compiler_identity(cc) if cc else None,
-        "measuring_compiler": _compiler_identity(measuring) if measuring else None,
-        "CTCGEN_CFLAGS": os.environ.get("CTCGEN_CFLAGS"),
-        "clone_targets": list(clone_targets()),
-    }
-
-
-_WHAT = {"description_sha256": "the description", "options": "the build options",
-         "ctcgen": "ctcgen's version", "ctcgen_source_sha256": "ctcgen's source (generator, "
-         "templates or bindings)", "casadi": "CasADi's version", "sympy": "SymPy's version",
-         "compiler": "the C compiler", "measuring_compiler": "the C compiler",
-         "CTCGEN_CFLAGS": "CTCGEN_CFLAGS",
-         "clone_targets": "the processor's instruction sets (AVX, AVX-512)"}
-
-
-def file_sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
-def write_stamp(folder: Path, manifest: dict[str, Any], files: list[str],
-                paths: dict[str, str] | None = None) -> str:
-    """Write the stamp of the build staged in ``folder`` (``files`` relative to it);
-    ``paths``: the absolute paths of the inputs on this machine (the description, an
-    overlay), which the portable outputs name by file name only."""
-    stamp = {"schema": STAMP_SCHEMA, "fingerprint": fingerprint(manifest),
-             "files": {rel: file_sha256(folder / rel) for rel in sorted(files)},
-             "paths": dict(paths or {})}
-    (folder / STAMP).write_text(json.dumps(stamp, indent=2, sort_keys=True) + "\n",
-                                encoding="utf-8")
-    return STAMP
-
-
-def read_stamp(out_dir: Path) -> dict[str, Any] | None:
-    try:
-        data = json.loads((out_dir / STAMP).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
-    return data if isinstance(data, dict) and data.get("schema") == STAMP_SCHEMA else None
-
-
-def stale_reason(out_dir: Path, wanted: dict[str, Any], compile: bool) -> str | None:
-    """Why the build in ``out_dir`` is not an up-to-date build of ``wanted`` (a
-    fingerprint-relevant manifest: source_sha256, options, versions), or None.
-
-    Also checks that every file the build wrote is still there, unchanged (a truncated
-    extension, a deleted or edited source is rebuilt)."""
-    stamp = read_stamp(out_dir)
-    if stamp is None:
-        return "no build stamp (built by an older ctcgen, or not by ctcgen)"
-    old, files = stamp.get("fingerprint"), stamp.get("files")
-    if not isinstance(old, dict) or not isinstance(files, dict):
-        return "the build stamp is damaged"
-    new = fingerprint(wanted)
-    changed = sorted({_WHAT.get(k, k) for k in set(old) | set(new) if old.get(k) != new.get(k)})
-    if changed:
-        return f"{' and '.join(changed)} changed since it was built"
-    for rel, sha in sorted(files.items()):
-        if not inside(rel):
-            return "the build stamp is damaged"
-        path = out_dir / rel
-        if not path.is_file():
-            return f"{rel} is missing"
-        if file_sha256(path) != sha:
-            return f"{rel} was changed or damaged since it was built"
-    if compile and not any(rel.startswith("_") and _is_extension(rel) for rel in files):
-        return "the extension was not compiled (built with --no-compile)"
-    return None
-
-
-def _is_extension(name: str) -> bool:
+def is_extension(name: str) -> bool:
     return any(name.endswith(s) for s in _suffixes())
 
 
@@ -568,36 +433,22 @@ def _suffixes() -> list[str]:
     return list(importlib.machinery.EXTENSION_SUFFIXES)
 
 
-def stale_extensions(out_dir: Path, manifest: dict[str, Any],
-                     keep: Path | None = None) -> list[Path]:
-    """Extensions of earlier builds of this robot in ``out_dir`` (ctcgen wrote them);
-    ``keep``: the one to keep (default: this manifest's)."""
-    keep = keep if keep is not None else find_extension(out_dir, manifest)
-    prefix = f"_{manifest['name']}_cffi_"
-    return [p for p in out_dir.glob(f"{prefix}*") if p != keep and p.is_file()
-            and _is_extension(p.name)]
-
-
 __all__ = [
     "CLONE_MAX_OPERATIONS",
     "DEFAULT_CFLAGS",
     "SPLIT_MIN_OPERATIONS",
-    "STAMP",
     "cflags",
     "clone_targets",
     "cloned",
     "compile_extension",
     "compile_units",
+    "compiler_program",
     "extension_source",
     "find_compiler",
     "find_extension",
-    "fingerprint",
+    "is_extension",
     "jobs",
     "module_name",
-    "read_stamp",
     "split_sources",
-    "stale_extensions",
-    "stale_reason",
     "unit_command",
-    "write_stamp",
 ]

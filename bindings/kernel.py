@@ -14,7 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from ctcgen.bindings.build import find_extension, module_name, read_stamp
+from ctcgen.bindings.build import find_extension, module_name
+from ctcgen.bindings.output import read_stamp
 from ctcgen.codegen.functions import TABLE, Arg, KernelFunction, structs_first
 from ctcgen.control.gains import Gains
 from ctcgen.core.errors import CtcgenError

@@ -11,12 +11,9 @@ import importlib.metadata
 import json
 import os
 import re
-import secrets
-import shutil
 import textwrap
 import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -640,125 +637,3 @@ def measured_resources(manifest: dict[str, Any], files: dict[str, str]) -> dict[
     return {**record, **found}
 
 
-def read_manifest(out_dir: Path) -> dict[str, Any] | None:
-    try:
-        with open(out_dir / MANIFEST, encoding="utf-8") as fh:
-            data = json.load(fh)
-        return data if isinstance(data, dict) else None
-    except (OSError, ValueError):
-        return None
-
-
-def staging_dir(out_dir: Path) -> Path:
-    """The path of a fresh temporary sibling of ``out_dir`` (same file system, so renames
-    are atomic), not yet created: the caller knows the name before the folder exists, so
-    an interrupt at any moment leaves nothing its ``finally`` cannot remove."""
-    return out_dir.parent / f".{out_dir.name}.tmp-{os.getpid()}-{secrets.token_hex(6)}"
-
-
-def make_staging_dir(stage: Path) -> None:
-    """Create the folder :func:`staging_dir` named, with the umask's permissions (it may
-    become the output folder: not private; mkdir applies the umask itself)."""
-    stage.parent.mkdir(parents=True, exist_ok=True)
-    stage.mkdir()
-
-
-def write_files(stage: Path, files: dict[str, str]) -> None:
-    for rel, text in files.items():
-        (stage / rel).parent.mkdir(parents=True, exist_ok=True)
-        (stage / rel).write_text(text, encoding="utf-8")
-
-
-def install(stage: Path, out_dir: Path, produced: list[str], last: str | None = None,
-            remove: list[str] | None = None) -> None:
-    """Move the staged outputs into ``out_dir``; the manifest goes last (then ``last``,
-    the build stamp, which marks the build complete).
-
-    A new ``out_dir`` is renamed into place in one step. An existing one keeps
-    files ctcgen did not write; files of an earlier build that this build no
-    longer produces (listed in its manifest) are removed, and so are ``remove``
-    (relative paths: another robot's build that ``--force`` replaces).
-    """
-    with _install_lock(out_dir):
-        if not out_dir.exists():
-            os.replace(stage, out_dir)
-            return
-        for rel in remove or []:
-            _remove(out_dir, rel)
-        _install_files(stage, out_dir, produced, last)
-
-
-def inside(rel: str) -> bool:
-    """Whether ``rel`` (from a manifest or stamp, which a user may have edited) names a
-    path inside the output folder."""
-    return isinstance(rel, str) and not Path(rel).is_absolute() and ".." not in Path(rel).parts
-
-
-def _remove(out_dir: Path, rel: str) -> None:
-    path = out_dir / rel
-    if not inside(rel) or not path.is_file():
-        return
-    path.unlink()
-    parent = path.parent
-    while parent != out_dir and parent.is_dir() and not any(parent.iterdir()):
-        parent.rmdir()
-        parent = parent.parent
-
-
-def foreign_files(out_dir: Path, produced: list[str], owned: set[str]) -> list[str]:
-    """Files in ``out_dir`` a build would overwrite that ctcgen did not write (not in
-    ``owned``: the files listed by the folder's manifest and stamp)."""
-    return [rel for rel in sorted(produced)
-            if rel not in owned and ((out_dir / rel).exists() or (out_dir / rel).is_symlink())]
-
-
-@contextmanager
-def _install_lock(out_dir: Path) -> Iterator[None]:
-    """Serialise installs into one folder (concurrent builds of the same robot).
-
-    The lock file ``.NAME.lock`` beside the folder exists only while a build holds it:
-    the holder deletes it before unlocking, and a process that got the lock on a file
-    already deleted (it opened the path before the holder deleted it) starts again, so
-    two processes never hold locks on different files of the same name at once.
-    """
-    try:
-        import fcntl
-    except ImportError:  # not POSIX: no locking
-        yield
-        return
-    lock = out_dir.parent / f".{out_dir.name}.lock"
-    while True:
-        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX)
-            try:
-                mine = os.stat(lock)
-                held = os.fstat(fd)
-                if (mine.st_dev, mine.st_ino) == (held.st_dev, held.st_ino):
-                    break
-            except FileNotFoundError:
-                pass
-        except BaseException:
-            os.close(fd)
-            raise
-        os.close(fd)  # the file was deleted by the previous holder: take the new one
-    try:
-        yield
-    finally:
-        try:
-            os.unlink(lock)
-        finally:
-            os.close(fd)
-
-
-def _install_files(stage: Path, out_dir: Path, produced: list[str],
-                   last: str | None = None) -> None:
-    old = read_manifest(out_dir) or {}
-    ordered = sorted(produced, key=lambda p: (p == last, p == MANIFEST))
-    for rel in ordered:
-        (out_dir / rel).parent.mkdir(parents=True, exist_ok=True)
-        os.replace(stage / rel, out_dir / rel)
-    for rel in old.get("files", []):
-        if rel not in produced and inside(rel) and (out_dir / rel).is_file():
-            (out_dir / rel).unlink()
-    shutil.rmtree(stage, ignore_errors=True)

@@ -16,6 +16,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ctcgen.bindings.output import read_manifest
+
 from .. import __version__
 from ..codegen.emit import (
     MANIFEST,
@@ -23,16 +25,10 @@ from ..codegen.emit import (
     RESOURCES,
     GeneratedFiles,
     build_options,
-    foreign_files,
-    install,
-    make_staging_dir,
-    read_manifest,
     render_sources,
     resources_text,
-    staging_dir,
     unmeasured_resources_text,
     versions,
-    write_files,
 )
 from ..codegen.kernels import KernelSet, lagrangian_kernels, missing, recursive_kernels, select
 from ..core.errors import DescriptionError, Problem, UsageError
@@ -204,12 +200,17 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
     folder that ctcgen did not write, and another robot's build, are never replaced
     without ``force``.
     """
-    from ctcgen.bindings.build import (
+    from ctcgen.bindings.build import find_extension
+    from ctcgen.bindings.output import (
         STAMP,
-        find_extension,
+        foreign_files,
+        install,
+        make_staging_dir,
         read_stamp,
+        staging_dir,
         stale_extensions,
         stale_reason,
+        write_files,
         write_stamp,
     )
 
@@ -451,7 +452,7 @@ def find_build(path: str | Path, base: Path = Path("generated")) -> Path | None:
 def input_paths(out_dir: str | Path) -> dict[str, str]:
     """The absolute paths of the inputs of the build in ``out_dir`` on this machine (the
     build stamp's "paths": "source", "overlay"), or {}."""
-    from ctcgen.bindings.build import read_stamp
+    from ctcgen.bindings.output import read_stamp
 
     paths = (read_stamp(Path(out_dir)) or {}).get("paths")
     return {k: v for k, v in paths.items() if isinstance(v, str)} \

@@ -323,7 +323,7 @@ def test_install_lock_excludes_and_cleans_up_under_contention(tmp_path: Path) ->
     import threading
     import time
 
-    from ctcgen.codegen.emit import _install_lock
+    from ctcgen.bindings.output import _install_lock
 
     out = tmp_path / "robot"
     inside, most, lock = [0], [0], threading.Lock()

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 import ctcgen
-from ctcgen.bindings.build import STAMP
+from ctcgen.bindings.output import STAMP
 from ctcgen.codegen.emit import RESOURCES, render_sources
 
 from helpers import EXAMPLES, KILL_TIMEOUT_S, ROOT, build_sources

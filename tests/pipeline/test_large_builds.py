@@ -14,6 +14,7 @@ import pytest
 
 import ctcgen
 from ctcgen.bindings import build as ext_build
+from ctcgen.bindings import output
 from ctcgen.codegen.functions import EXPRESSIONS
 from ctcgen.core.progress import Progress
 from ctcgen.description import load_description
@@ -126,8 +127,8 @@ def test_a_large_build_skips_resources_unless_asked(tmp_path: Path,
     measured = json.loads((out / "resources.json").read_text())
     assert "skipped" not in measured and measured["sources_sha256"] == skipped["sources_sha256"]
     after = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
-    assert {k: v for k, v in after.items() if k not in ("resources.json", ext_build.STAMP)} \
-        == {k: v for k, v in before.items() if k not in ("resources.json", ext_build.STAMP)}
+    assert {k: v for k, v in after.items() if k not in ("resources.json", output.STAMP)} \
+        == {k: v for k, v in before.items() if k not in ("resources.json", output.STAMP)}
     monkeypatch.setattr(ext_build, "CLONE_MAX_OPERATIONS", 10 ** 9)  # small: measured
     pipeline.build_description(desc, out, compile=False, formulation="recursive", force=True,
                                resources=False, progress=Progress(quiet=True))
@@ -242,4 +243,4 @@ def test_clones_only_for_instruction_sets_the_host_has() -> None:
     assert ('"avx512f"' in source) == ("avx512f" in flags)
     assert ('target_clones("avx", "default")' in source) == ("avx" in flags)
     assert source.count('target_clones("') <= 2
-    assert ext_build.fingerprint(manifest)["clone_targets"] == list(targets)
+    assert output.fingerprint(manifest)["clone_targets"] == list(targets)

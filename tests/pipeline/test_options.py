@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import ctcgen
-import ctcgen.bindings.build as bb
+import ctcgen.bindings.output as bo
 import ctcgen.codegen.emit
 import ctcgen.pipeline.stages
 from ctcgen.bindings.kernel import StaleBuildError
@@ -152,11 +152,11 @@ def test_verify_and_simulate_reuse_the_build_options(tmp_path: Path,
     opts = manifest(out)["options"]
     assert (opts["precision"], opts["mimic"], opts["settling_time"]) == ("float", "independent",
                                                                          [0.3])
-    stamp = (out / bb.STAMP).read_text()
+    stamp = (out / bo.STAMP).read_text()
     assert main(["simulate", str(mimic), "-o", str(out)]) == 0
     captured = capsys.readouterr()
     assert "up to date" in captured.err and "rebuild   " not in captured.err
-    assert (out / bb.STAMP).read_text() == stamp  # not rebuilt
+    assert (out / bo.STAMP).read_text() == stamp  # not rebuilt
     assert ctcgen.load(out).dtype == np.float32
     # an explicit option that differs wins: rebuilt with it, and said so
     assert main(["verify", str(mimic), "-o", str(out), "-n", "20", "--precision", "double"]) == 0
@@ -223,10 +223,10 @@ def test_fingerprint_changes_rebuild(tmp_path: Path, monkeypatch: pytest.MonkeyP
     monkeypatch.setenv("CTCGEN_CFLAGS", "-O1")
     assert main(args) == 0
     assert f"rebuild   {out}: CTCGEN_CFLAGS changed since it was built" in capsys.readouterr().err
-    monkeypatch.setattr(bb, "ctcgen_source_sha256", lambda: "0" * 64)  # an edited template
+    monkeypatch.setattr(bo, "ctcgen_source_sha256", lambda: "0" * 64)  # an edited template
     assert main(args) == 0
     assert "ctcgen's source (generator, templates or bindings) changed" in capsys.readouterr().err
-    monkeypatch.setattr(bb, "_compiler_identity", lambda cc: "/opt/cc: other cc 1.0")
+    monkeypatch.setattr(bo, "_compiler_identity", lambda cc: "/opt/cc: other cc 1.0")
     assert main(args) == 0
     assert "the C compiler changed" in capsys.readouterr().err
     monkeypatch.setattr(ctcgen, "__version__", "99.0")
@@ -239,17 +239,17 @@ def test_fingerprint_changes_rebuild(tmp_path: Path, monkeypatch: pytest.MonkeyP
 def test_source_hash_covers_templates(tmp_path: Path) -> None:
     tree = tmp_path / "templates"
     shutil.copytree(ROOT / "templates", tree)
-    before = bb.tree_sha256([tree])
+    before = bo.tree_sha256([tree])
     (tree / "c/kernel.c.j2").write_text((tree / "c/kernel.c.j2").read_text() + "\n")
-    assert bb.tree_sha256([tree]) != before
+    assert bo.tree_sha256([tree]) != before
     # The folders ctcgen runs from: the checkout (editable install) or site-packages.
     import ctcgen
     import ctcgen.templates
 
     roots = [Path(ctcgen.__file__).parent, Path(ctcgen.templates.__file__).parent,
-             Path(bb.__file__).parent]
+             Path(bo.__file__).parent]
     assert any((r / "c/kernel.c.j2").is_file() for r in roots)
-    assert bb.ctcgen_source_sha256() == bb.tree_sha256(roots)
+    assert bo.ctcgen_source_sha256() == bo.tree_sha256(roots)
 
 
 def test_damaged_outputs_are_rebuilt(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -335,9 +335,9 @@ def test_edited_manifest_and_stamp_never_reach_outside_the_folder(
     outside.write_text("keep")
     src = str(ROOT / "examples" / "pendulum.yaml")
     assert main(["build", src, "-o", str(out), "--no-compile", "-q"]) == 0
-    stamp = json.loads((out / bb.STAMP).read_text())
+    stamp = json.loads((out / bo.STAMP).read_text())
     stamp["files"][str(outside)] = "0" * 64
-    (out / bb.STAMP).write_text(json.dumps(stamp))
+    (out / bo.STAMP).write_text(json.dumps(stamp))
     assert main(["build", src, "-o", str(out), "--no-compile"]) == 0
     assert f"rebuild   {out}: the build stamp is damaged" in capsys.readouterr().err
     data = manifest(out)

@@ -152,7 +152,8 @@ def violations(name: str, source: str, path: str) -> list[str]:
 
 
 def test_every_folder_is_a_stage_and_a_package() -> None:
-    """Every folder of generator/ is a stage in STAGES, and pyproject.toml lists it."""
+    """Every folder of generator/ is a stage in STAGES, and pyproject.toml lists it and
+    every package inside one (commands/simulation/)."""
     rank = _rank()
     folders = sorted(p.name for p in (ROOT / "generator").iterdir()
                      if p.is_dir() and p.name != "__pycache__")
@@ -168,6 +169,10 @@ def test_every_folder_is_a_stage_and_a_package() -> None:
         assert _folder(stage).is_dir(), f"{stage}: in STAGES but {_folder(stage)} is missing"
         assert f"ctcgen.{stage}" in packages, f"pyproject.toml's packages lack ctcgen.{stage}"
         assert (_folder(stage) / "__init__.py").is_file(), f"{_folder(stage)}: no __init__.py"
+    inner = sorted("ctcgen." + ".".join(init.parent.relative_to(ROOT / "generator").parts)
+                   for init in (ROOT / "generator").glob("*/*/**/__init__.py"))
+    unlisted = [name for name in inner if name not in packages]
+    assert not unlisted, f"pyproject.toml's packages lack the sub-packages {unlisted}"
 
 
 def test_no_module_imports_a_later_stage() -> None:
