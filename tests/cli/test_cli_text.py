@@ -66,3 +66,19 @@ def test_verify_states_default_and_printed_count_agree(
                  "-n", "20"]) == 0
     out = capsys.readouterr().out
     assert f"{20 + edge} states" in out
+
+
+def test_every_subcommand_module_is_registered_once() -> None:
+    """Each module of generator/cli/ besides app, options and the package's own is one
+    subcommand of ``app.COMMANDS``, whose parser is the one ``ctcgen --help`` lists, in
+    that order."""
+    from ctcgen.cli import app
+
+    modules = sorted(p.stem for p in (ROOT / "generator" / "cli").glob("*.py")
+                     if p.stem not in ("__init__", "__main__", "app", "options"))
+    assert sorted(c.__name__.rsplit(".", 1)[1] for c in app.COMMANDS) == modules
+    names = [c.NAME for c in app.COMMANDS]
+    assert len(set(names)) == len(names)
+    assert list(_subparsers(_parser())) == names
+    for command in app.COMMANDS:
+        assert callable(command.run) and command.DESCRIPTION and command.HELP
