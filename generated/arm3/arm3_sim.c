@@ -213,7 +213,7 @@ int arm3_simulate(const arm3_sim_options_t *opt, const arm3_gains_t *g, const do
   return rc;
 }
 int arm3_simulate_adaptive(const arm3_sim_options_t *opt, const arm3_adaptive_t *a, const double q0[ARM3_NQ], const double qd0[ARM3_NQ], const double pi_hat0[ARM3_NB], const double q_ref[], const double qd_ref[], const double qdd_ref[], const double disturbance[], double t[], double q[], double qd[], double u[], double pi_hat[]) {
-static const double limit[ARM3_NQ] = ARM3_EFFORT_LIMIT;
+  static const double limit[ARM3_NQ] = ARM3_EFFORT_LIMIT;
   static const double viscous[ARM3_NQ] = ARM3_VISCOUS;
   arm3_plant_fn plant;
   arm3_mass_fn mass = arm3_mass_matrix;

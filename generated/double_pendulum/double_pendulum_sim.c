@@ -215,7 +215,7 @@ int double_pendulum_simulate(const double_pendulum_sim_options_t *opt, const dou
   return rc;
 }
 int double_pendulum_simulate_adaptive(const double_pendulum_sim_options_t *opt, const double_pendulum_adaptive_t *a, const double q0[DOUBLE_PENDULUM_NQ], const double qd0[DOUBLE_PENDULUM_NQ], const double pi_hat0[DOUBLE_PENDULUM_NB], const double q_ref[], const double qd_ref[], const double qdd_ref[], const double disturbance[], double t[], double q[], double qd[], double u[], double pi_hat[]) {
-static const double limit[DOUBLE_PENDULUM_NQ] = DOUBLE_PENDULUM_EFFORT_LIMIT;
+  static const double limit[DOUBLE_PENDULUM_NQ] = DOUBLE_PENDULUM_EFFORT_LIMIT;
   static const double viscous[DOUBLE_PENDULUM_NQ] = DOUBLE_PENDULUM_VISCOUS;
   double_pendulum_plant_fn plant;
   double_pendulum_mass_fn mass = double_pendulum_mass_matrix;

@@ -217,7 +217,7 @@ int hand_simulate(const hand_sim_options_t *opt, const hand_gains_t *g, const do
   return rc;
 }
 int hand_simulate_adaptive(const hand_sim_options_t *opt, const hand_adaptive_t *a, const double q0[HAND_NQ], const double qd0[HAND_NQ], const double pi_hat0[HAND_NB], const double q_ref[], const double qd_ref[], const double qdd_ref[], const double disturbance[], double t[], double q[], double qd[], double u[], double pi_hat[]) {
-static const double limit[HAND_NQ] = HAND_EFFORT_LIMIT;
+  static const double limit[HAND_NQ] = HAND_EFFORT_LIMIT;
   static const double viscous[HAND_NQ] = HAND_VISCOUS;
   hand_plant_fn plant;
   hand_mass_fn mass = hand_mass_matrix;

@@ -213,7 +213,7 @@ int pendulum_simulate(const pendulum_sim_options_t *opt, const pendulum_gains_t 
   return rc;
 }
 int pendulum_simulate_adaptive(const pendulum_sim_options_t *opt, const pendulum_adaptive_t *a, const double q0[PENDULUM_NQ], const double qd0[PENDULUM_NQ], const double pi_hat0[PENDULUM_NB], const double q_ref[], const double qd_ref[], const double qdd_ref[], const double disturbance[], double t[], double q[], double qd[], double u[], double pi_hat[]) {
-static const double limit[PENDULUM_NQ] = PENDULUM_EFFORT_LIMIT;
+  static const double limit[PENDULUM_NQ] = PENDULUM_EFFORT_LIMIT;
   static const double viscous[PENDULUM_NQ] = PENDULUM_VISCOUS;
   pendulum_plant_fn plant;
   pendulum_mass_fn mass = pendulum_mass_matrix;

@@ -542,6 +542,9 @@ def _environment() -> jinja2.Environment:
     env.filters.update(c_name=c_name, c_comment=_c_comment, md_cell=_md_cell, fill=_fill,
                        c_doc=_c_doc, c_member=_c_member, c_decl=_c_decl,
                        c_initializer=_c_initializer)
+    # each law's unit (ctcgen.control.laws): its loop call, its needs, its state, its
+    # firmware hook; the manifest's "laws" say the rest (LAW_UNITS[law.name])
+    env.globals["LAW_UNITS"] = {law.name: law for law in LAWS}
     return env
 
 

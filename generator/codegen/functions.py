@@ -27,12 +27,12 @@ from typing import Any
 from ..core.codes import ERROR_MESSAGES as ERROR_MESSAGES
 from ..core.codes import INTEGRATOR_IDS as INTEGRATOR_IDS
 from ..core.codes import INTEGRATORS as INTEGRATORS
-from ..core.codes import LAW_IDS as LAW_IDS
-from ..core.codes import LAWS as LAWS
 from ..core.codes import RETURN_CODES as RETURN_CODES
 from ..core.codes import Integrator as Integrator
-from ..core.codes import Law as Law
 from ..core.codes import ReturnCode as ReturnCode
+from ..control.laws import LAW_IDS as LAW_IDS
+from ..control.laws import LAWS as LAWS
+from ..control.laws import Law as Law
 
 
 def _require(ok: bool, what: str) -> None:

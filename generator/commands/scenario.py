@@ -52,6 +52,7 @@ from typing import Any, TypedDict
 
 import numpy as np
 
+from ..control import laws as control_laws
 from ..core import codes
 from ..core.errors import DescriptionError, Problem
 from ..description.nodes import FieldReader, Node, compose_document, read_text
@@ -61,7 +62,7 @@ from ..description.robot import Link, RobotDescription
 # ctcgen.control.rates.Damping.choose_integrator).
 INTEGRATORS = ("auto", *(i.name for i in codes.INTEGRATORS))
 #: The control laws a scenario may name (``controller: {law: ...}``; ``--law``).
-LAWS = tuple(law.name for law in codes.LAWS)
+LAWS = tuple(law.name for law in control_laws.LAWS)
 MAX_SAMPLES = 50_000_000
 #: Without a scenario file (and for ``check``): integrator step [s] and control period [steps].
 DEFAULT_DT = 1e-3

@@ -154,7 +154,7 @@ def simulate(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str] | N
         Where to build a differing plant (default: next to the kernel's folder).
     law : str, optional
         The control law (``computed_torque``, ``robust`` or ``adaptive``,
-        :data:`ctcgen.core.codes.LAWS`); default the scenario's ``controller: {law: ...}``.
+        :data:`ctcgen.control.laws.LAWS`); default the scenario's ``controller: {law: ...}``.
         ``adaptive`` runs :func:`simulate_adaptive` (its result has the estimates).
     robust : Robust, optional
         The robust law's constants; default the kernel's (``robust_default``), with the

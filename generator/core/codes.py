@@ -1,8 +1,8 @@
-"""The return codes of the generated C functions, the integrators and the control laws of
+"""The return codes of the generated C functions and the integrators of
 ``NAME_simulate``: defined once, here, for C (the header's macros, through the manifest)
-and Python (:class:`~ctcgen.bindings.kernel.KernelError`, the scenario's ``integrator:``
-and ``controller: {law: ...}``, the rate report, ``ctcgen simulate --law``). NumPy-free
-and stage-free: every stage may import it.
+and Python (:class:`~ctcgen.bindings.kernel.KernelError`, the scenario's ``integrator:``,
+the rate report). NumPy-free and stage-free: every stage may import it. The control laws
+are registered in :mod:`ctcgen.control.laws`.
 """
 from __future__ import annotations
 
@@ -58,33 +58,3 @@ INTEGRATORS: tuple[Integrator, ...] = (
     Integrator("implicit", "IMPLICIT", 2, math.inf),
 )
 INTEGRATOR_IDS: dict[str, int] = {i.name: i.value for i in INTEGRATORS}
-
-
-@dataclass(frozen=True)
-class Law:
-    """A control law ``NAME_simulate`` can run (``opt->law``) and the firmware example can
-    be built with (``-DCTCGEN_LAW=NAME_<macro>``): ``NAME_<macro>`` = ``value`` in C,
-    ``name`` in Python, the scenario and the CLI; ``function`` is the generated C function
-    that computes it (``NAME_<function>``); ``doc`` one line for the header and the help.
-
-    A law with state of its own (the adaptive law's parameter estimate) has a loop of its
-    own (``NAME_simulate_adaptive``, templates/loops/_simulate_adaptive.c.j2), which
-    ``NAME_simulate`` refuses to stand in for (``NAME_ERR_ARGUMENT``)."""
-
-    name: str
-    macro: str
-    value: int
-    function: str
-    doc: str
-
-
-LAWS: tuple[Law, ...] = (
-    Law("computed_torque", "LAW_COMPUTED_TORQUE", 0, "computed_torque",
-        "the computed-torque law (eq. 2.10 of the note)"),
-    Law("robust", "LAW_ROBUST", 1, "robust_torque",
-        "the robust computed-torque law (Spong's Lyapunov redesign, a boundary layer)"),
-    Law("adaptive", "LAW_ADAPTIVE", 2, "adaptive_torque",
-        "the adaptive law (Slotine-Li, base parameters estimated on line; its loop is "
-        "NAME_simulate_adaptive)"),
-)
-LAW_IDS: dict[str, int] = {law.name: law.value for law in LAWS}

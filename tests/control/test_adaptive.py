@@ -423,7 +423,8 @@ def test_the_law_selection_runs_the_adaptive_law(built, tmp_path) -> None:
     another)."""
     from ctcgen.cli import main
     from ctcgen.commands.simulate import AdaptiveResult, estimates_path
-    from ctcgen.core.codes import LAW_IDS, RETURN_CODES
+    from ctcgen.control.laws import LAW_IDS
+    from ctcgen.core.codes import RETURN_CODES
 
     k = built("pendulum")
     path = ROOT / "examples" / "pendulum.yaml"

@@ -33,7 +33,7 @@ from ctcgen.control.gains import (
     ultimate_bound,
     weighted_norm,
 )
-from ctcgen.core.codes import LAWS
+from ctcgen.control.laws import LAWS
 from ctcgen.core.errors import CtcgenError
 from ctcgen.model.reference import NumericReference
 
