@@ -69,6 +69,7 @@
  *   computed_torque                 317 ops  recursive
  *   computed_torque_derivatives    1139 ops  recursive (AD, du/dqd = 2 C)
  *   robust_torque                   374 ops  = forward_dynamics
+ *   pd_gravity_torque               180 ops  recursive
  *   regressor                       341 ops  recursive
  *   regressor_sl                    967 ops  recursive
  *   base_regressor                  262 ops  recursive
@@ -139,6 +140,7 @@ typedef struct {
 #define ARM3_LAW_COMPUTED_TORQUE 0
 #define ARM3_LAW_ROBUST 1
 #define ARM3_LAW_ADAPTIVE 2
+#define ARM3_LAW_PD_GRAVITY 3
 
 
 /** Settings of the Slotine-Li adaptive law (arm3_adaptive_torque; defaults:
@@ -414,6 +416,24 @@ int arm3_computed_torque_derivatives(const arm3_gains_t *g, const double q[ARM3_
 int arm3_robust_torque(const arm3_gains_t *g, const arm3_robust_t *r, const double q[ARM3_NQ],
     const double qd[ARM3_NQ], const double q_ref[ARM3_NQ], const double qd_ref[ARM3_NQ],
     const double qdd_ref[ARM3_NQ], double u[ARM3_NQ]);
+
+/**
+ * PD plus gravity (and friction) compensation:
+ * u = G(q) - u_f(qd) - M0 (Kp (q - q_ref) + Kv (qd - qd_ref)),
+ * M0 = diag M(q_ref) (each joint's inertia at the reference: the plain law's
+ * gains, on acceleration, scaled to effort). No feedforward of the reference's
+ * acceleration: a set point settles, a moving reference lags (docs/control.md).
+ *
+ * @param[in]  g        gains kp, kv (see gains_from_settling_time)
+ * @param[in]  q        joint positions [rad or m, per joint], length ARM3_NQ
+ * @param[in]  qd       joint velocities [rad or m, per joint/s], length ARM3_NQ
+ * @param[in]  q_ref    reference positions [rad or m, per joint], length ARM3_NQ
+ * @param[in]  qd_ref   reference velocities [rad or m, per joint/s], length ARM3_NQ
+ * @param[out] u        joint efforts [N m or N, per joint], length ARM3_NQ
+ * @return ARM3_OK, or ARM3_ERR_ARGUMENT for a NULL pointer
+ */
+int arm3_pd_gravity_torque(const arm3_gains_t *g, const double q[ARM3_NQ], const double qd[ARM3_NQ],
+    const double q_ref[ARM3_NQ], const double qd_ref[ARM3_NQ], double u[ARM3_NQ]);
 
 /**
  * Regressor Y(q, qd, qdd) of the dynamic parameters: u = Y pi.

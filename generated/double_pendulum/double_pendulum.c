@@ -673,6 +673,87 @@ DOUBLE_PENDULUM_EXPR_ATTR static int double_pendulum_cg_computed_torque_derivati
   return 0;
 }
 
+/* double_pendulum_cg_pd_gravity_torque:(kp[2],kv[2],q[2],qd[2],q_ref[2],qd_ref[2],trig[4])->(u[2]) */
+DOUBLE_PENDULUM_EXPR_ATTR static int double_pendulum_cg_pd_gravity_torque(const double** arg, double** res) {
+  double a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
+  a0=-5.0000000000000000e-01;
+  a1=arg[6][3];
+  a2=8.0000000000000004e-01;
+  a3=arg[6][1];
+  a4=9.8100000000000005e+00;
+  a5=arg[6][0];
+  a5=(a4*a5);
+  a6=(a3*a5);
+  a7=arg[6][2];
+  a4=(a4*a7);
+  a8=(a1*a4);
+  a6=(a6-a8);
+  a6=(a2*a6);
+  a6=(a1*a6);
+  a4=(a3*a4);
+  a1=(a1*a5);
+  a4=(a4+a1);
+  a2=(a2*a4);
+  a3=(a3*a2);
+  a6=(a6-a3);
+  a0=(a0*a6);
+  a6=-2.4525000000000001e+00;
+  a6=(a6*a7);
+  a7=-1.6000000000000003e-01;
+  a7=(a7*a4);
+  a6=(a6+a7);
+  a0=(a0-a6);
+  a6=5.0000000000000003e-02;
+  a4=arg[3][0];
+  a3=(a6*a4);
+  a2=2.0000000000000000e-02;
+  a1=double_pendulum_casadi_sign(a4);
+  a1=(a2*a1);
+  a3=(a3+a1);
+  a0=(a0+a3);
+  a3=1.2600000000000000e-01;
+  a1=2.0000000000000001e-01;
+  a5=1.6000000000000003e-01;
+  a8=arg[4][1];
+  a9=cos(a8);
+  a5=(a5*a9);
+  a1=(a1+a5);
+  a3=(a3+a1);
+  a1=arg[0][0];
+  a5=arg[2][0];
+  a9=arg[4][0];
+  a5=(a5-a9);
+  a1=(a1*a5);
+  a5=arg[1][0];
+  a9=arg[5][0];
+  a4=(a4-a9);
+  a5=(a5*a4);
+  a1=(a1+a5);
+  a3=(a3*a1);
+  a0=(a0-a3);
+  res[0][0]=a0;
+  a0=arg[3][1];
+  a6=(a6*a0);
+  a3=double_pendulum_casadi_sign(a0);
+  a2=(a2*a3);
+  a6=(a6+a2);
+  a6=(a6-a7);
+  a7=4.2666666666666679e-02;
+  a2=arg[0][1];
+  a3=arg[2][1];
+  a3=(a3-a8);
+  a2=(a2*a3);
+  a3=arg[1][1];
+  a8=arg[5][1];
+  a0=(a0-a8);
+  a3=(a3*a0);
+  a2=(a2+a3);
+  a7=(a7*a2);
+  a6=(a6-a7);
+  res[0][1]=a6;
+  return 0;
+}
+
 /* double_pendulum_cg_regressor:(q[2],qd[2],qdd[2],trig[4])->(Y[26x2]) */
 DOUBLE_PENDULUM_EXPR_ATTR static int double_pendulum_cg_regressor(const double** arg, double** res) {
   double a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -1457,6 +1538,23 @@ int double_pendulum_robust_torque(const double_pendulum_gains_t *g, const double
   scale = rho / (norm_w > r->epsilon ? norm_w : r->epsilon);
   for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) u[i] = ma[i] + h[i] - scale * w[i];
   return DOUBLE_PENDULUM_OK;
+}
+
+int double_pendulum_pd_gravity_torque(const double_pendulum_gains_t *g, const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ], const double q_ref[DOUBLE_PENDULUM_NQ], const double qd_ref[DOUBLE_PENDULUM_NQ], double u[DOUBLE_PENDULUM_NQ]) {
+  const double *arg[7] = {0};
+  double *res[1] = {0};
+  double trig[2 * DOUBLE_PENDULUM_NQ]; /* [cos q; sin q] */
+  if (!g || !q || !qd || !q_ref || !qd_ref || !u) return DOUBLE_PENDULUM_ERR_ARGUMENT;
+  arg[0] = g->kp;
+  arg[1] = g->kv;
+  arg[2] = q;
+  arg[3] = qd;
+  arg[4] = q_ref;
+  arg[5] = qd_ref;
+  res[0] = u;
+  DOUBLE_PENDULUM_TRIG(q, trig);
+  arg[6] = trig;
+  return double_pendulum_cg_pd_gravity_torque(arg, res) == 0 ? DOUBLE_PENDULUM_OK : DOUBLE_PENDULUM_ERR_INTERNAL;
 }
 
 int double_pendulum_regressor(const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ], const double qdd[DOUBLE_PENDULUM_NQ], double Y[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NP]) {

@@ -51,6 +51,7 @@
  *   computed_torque                  58 ops  recursive
  *   computed_torque_derivatives     111 ops  recursive (AD, du/dqd = 2 C)
  *   robust_torque                    40 ops  = forward_dynamics
+ *   pd_gravity_torque                46 ops  recursive
  *   regressor                        35 ops  recursive
  *   regressor_sl                     79 ops  recursive
  *   base_regressor                   32 ops  recursive
@@ -121,6 +122,7 @@ typedef struct {
 #define DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE 0
 #define DOUBLE_PENDULUM_LAW_ROBUST 1
 #define DOUBLE_PENDULUM_LAW_ADAPTIVE 2
+#define DOUBLE_PENDULUM_LAW_PD_GRAVITY 3
 
 
 /** Settings of the Slotine-Li adaptive law (double_pendulum_adaptive_torque; defaults:
@@ -414,6 +416,26 @@ int double_pendulum_robust_torque(const double_pendulum_gains_t *g,
     const double_pendulum_robust_t *r, const double q[DOUBLE_PENDULUM_NQ],
     const double qd[DOUBLE_PENDULUM_NQ], const double q_ref[DOUBLE_PENDULUM_NQ],
     const double qd_ref[DOUBLE_PENDULUM_NQ], const double qdd_ref[DOUBLE_PENDULUM_NQ],
+    double u[DOUBLE_PENDULUM_NQ]);
+
+/**
+ * PD plus gravity (and friction) compensation:
+ * u = G(q) - u_f(qd) - M0 (Kp (q - q_ref) + Kv (qd - qd_ref)),
+ * M0 = diag M(q_ref) (each joint's inertia at the reference: the plain law's
+ * gains, on acceleration, scaled to effort). No feedforward of the reference's
+ * acceleration: a set point settles, a moving reference lags (docs/control.md).
+ *
+ * @param[in]  g        gains kp, kv (see gains_from_settling_time)
+ * @param[in]  q        joint positions [rad], length DOUBLE_PENDULUM_NQ
+ * @param[in]  qd       joint velocities [rad/s], length DOUBLE_PENDULUM_NQ
+ * @param[in]  q_ref    reference positions [rad], length DOUBLE_PENDULUM_NQ
+ * @param[in]  qd_ref   reference velocities [rad/s], length DOUBLE_PENDULUM_NQ
+ * @param[out] u        joint efforts [N m], length DOUBLE_PENDULUM_NQ
+ * @return DOUBLE_PENDULUM_OK, or DOUBLE_PENDULUM_ERR_ARGUMENT for a NULL pointer
+ */
+int double_pendulum_pd_gravity_torque(const double_pendulum_gains_t *g,
+    const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ],
+    const double q_ref[DOUBLE_PENDULUM_NQ], const double qd_ref[DOUBLE_PENDULUM_NQ],
     double u[DOUBLE_PENDULUM_NQ]);
 
 /**

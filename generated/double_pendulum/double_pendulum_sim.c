@@ -3,7 +3,7 @@
  * double_pendulum_simulate (declared in double_pendulum.h): this model's control law (opt->law) in a
  * closed loop with a plant, integrated with fixed steps; double_pendulum_simulate_adaptive: the
  * same with the adaptive law and its estimates. Firmware that runs only the law leaves this
- * file out. Portable C99, needs only <math.h>; calls double_pendulum_computed_torque, double_pendulum_robust_torque, double_pendulum_adaptive_torque,
+ * file out. Portable C99, needs only <math.h>; calls double_pendulum_computed_torque, double_pendulum_robust_torque, double_pendulum_adaptive_torque, double_pendulum_pd_gravity_torque,
  * double_pendulum_forward_dynamics and double_pendulum_mass_matrix from double_pendulum.c.
  */
 #include <math.h>
@@ -19,6 +19,8 @@ static int double_pendulum_control(const double_pendulum_sim_options_t *opt,
   int i;
   int rc = opt->law == DOUBLE_PENDULUM_LAW_ROBUST
                ? double_pendulum_robust_torque(g, opt->robust, q, qd, q_ref, qd_ref, qdd_ref, u)
+               : opt->law == DOUBLE_PENDULUM_LAW_PD_GRAVITY
+               ? double_pendulum_pd_gravity_torque(g, q, qd, q_ref, qd_ref, u)
                : double_pendulum_computed_torque(g, q, qd, q_ref, qd_ref, qdd_ref, u);
   if (rc == DOUBLE_PENDULUM_OK && limit) {
     for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
@@ -109,7 +111,7 @@ int double_pendulum_simulate(const double_pendulum_sim_options_t *opt, const dou
        opt->integrator != DOUBLE_PENDULUM_SEMI_IMPLICIT_EULER &&
        opt->integrator != DOUBLE_PENDULUM_IMPLICIT))
     return DOUBLE_PENDULUM_ERR_ARGUMENT;
-  if ((opt->law != DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE && opt->law != DOUBLE_PENDULUM_LAW_ROBUST && opt->law != DOUBLE_PENDULUM_LAW_ADAPTIVE) ||
+  if ((opt->law != DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE && opt->law != DOUBLE_PENDULUM_LAW_ROBUST && opt->law != DOUBLE_PENDULUM_LAW_ADAPTIVE && opt->law != DOUBLE_PENDULUM_LAW_PD_GRAVITY) ||
       (opt->law == DOUBLE_PENDULUM_LAW_ROBUST && !opt->robust) ||
       opt->law == DOUBLE_PENDULUM_LAW_ADAPTIVE) /* its estimates: double_pendulum_simulate_adaptive */
     return DOUBLE_PENDULUM_ERR_ARGUMENT;

@@ -22,6 +22,7 @@ forward_dynamics_derivatives = kernel.forward_dynamics_derivatives
 computed_torque = kernel.computed_torque
 computed_torque_derivatives = kernel.computed_torque_derivatives
 robust_torque = kernel.robust_torque
+pd_gravity_torque = kernel.pd_gravity_torque
 regressor = kernel.regressor
 regressor_sl = kernel.regressor_sl
 base_regressor = kernel.base_regressor

@@ -92,6 +92,7 @@
  *   computed_torque                 413 ops  recursive
  *   computed_torque_derivatives    1570 ops  recursive (AD, du/dqd = 2 C)
  *   robust_torque                   463 ops  = forward_dynamics
+ *   pd_gravity_torque               285 ops  recursive
  *   regressor                       442 ops  recursive
  *   regressor_sl                   1261 ops  recursive
  *   base_regressor                  391 ops  recursive
@@ -162,6 +163,7 @@ typedef struct {
 #define HAND_LAW_COMPUTED_TORQUE 0
 #define HAND_LAW_ROBUST 1
 #define HAND_LAW_ADAPTIVE 2
+#define HAND_LAW_PD_GRAVITY 3
 
 
 /** Settings of the Slotine-Li adaptive law (hand_adaptive_torque; defaults:
@@ -439,6 +441,24 @@ int hand_computed_torque_derivatives(const hand_gains_t *g, const double q[HAND_
 int hand_robust_torque(const hand_gains_t *g, const hand_robust_t *r, const double q[HAND_NQ],
     const double qd[HAND_NQ], const double q_ref[HAND_NQ], const double qd_ref[HAND_NQ],
     const double qdd_ref[HAND_NQ], double u[HAND_NQ]);
+
+/**
+ * PD plus gravity (and friction) compensation:
+ * u = G(q) - u_f(qd) - M0 (Kp (q - q_ref) + Kv (qd - qd_ref)),
+ * M0 = diag M(q_ref) (each joint's inertia at the reference: the plain law's
+ * gains, on acceleration, scaled to effort). No feedforward of the reference's
+ * acceleration: a set point settles, a moving reference lags (docs/control.md).
+ *
+ * @param[in]  g        gains kp, kv (see gains_from_settling_time)
+ * @param[in]  q        joint positions [rad or m, per joint], length HAND_NQ
+ * @param[in]  qd       joint velocities [rad or m, per joint/s], length HAND_NQ
+ * @param[in]  q_ref    reference positions [rad or m, per joint], length HAND_NQ
+ * @param[in]  qd_ref   reference velocities [rad or m, per joint/s], length HAND_NQ
+ * @param[out] u        joint efforts [N m or N, per joint], length HAND_NQ
+ * @return HAND_OK, or HAND_ERR_ARGUMENT for a NULL pointer
+ */
+int hand_pd_gravity_torque(const hand_gains_t *g, const double q[HAND_NQ], const double qd[HAND_NQ],
+    const double q_ref[HAND_NQ], const double qd_ref[HAND_NQ], double u[HAND_NQ]);
 
 /**
  * Regressor Y(q, qd, qdd) of the dynamic parameters: u = Y pi.

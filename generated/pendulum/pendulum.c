@@ -178,6 +178,33 @@ PENDULUM_EXPR_ATTR static int pendulum_cg_computed_torque_derivatives(const doub
   return 0;
 }
 
+/* pendulum_cg_pd_gravity_torque:(kp,kv,q,qd,q_ref,qd_ref,trig[2])->(u) */
+PENDULUM_EXPR_ATTR static int pendulum_cg_pd_gravity_torque(const double** arg, double** res) {
+  double a0, a1, a2, a3, a4, a5;
+  a0=1.0000000000000001e-01;
+  a1=arg[3][0];
+  a0=(a0*a1);
+  a2=-4.9050000000000002e+00;
+  a3=arg[6][1];
+  a2=(a2*a3);
+  a0=(a0-a2);
+  a2=3.3333333333333331e-01;
+  a3=arg[0][0];
+  a4=arg[2][0];
+  a5=arg[4][0];
+  a4=(a4-a5);
+  a3=(a3*a4);
+  a4=arg[1][0];
+  a5=arg[5][0];
+  a1=(a1-a5);
+  a4=(a4*a1);
+  a3=(a3+a4);
+  a2=(a2*a3);
+  a0=(a0-a2);
+  res[0][0]=a0;
+  return 0;
+}
+
 /* pendulum_cg_regressor:(q,qd,qdd,trig[2])->(Y[13]) */
 PENDULUM_EXPR_ATTR static int pendulum_cg_regressor(const double** arg, double** res) {
   double a0, a1, a2;
@@ -616,6 +643,23 @@ int pendulum_robust_torque(const pendulum_gains_t *g, const pendulum_robust_t *r
   scale = rho / (norm_w > r->epsilon ? norm_w : r->epsilon);
   for (i = 0; i < PENDULUM_NQ; ++i) u[i] = ma[i] + h[i] - scale * w[i];
   return PENDULUM_OK;
+}
+
+int pendulum_pd_gravity_torque(const pendulum_gains_t *g, const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ], const double q_ref[PENDULUM_NQ], const double qd_ref[PENDULUM_NQ], double u[PENDULUM_NQ]) {
+  const double *arg[7] = {0};
+  double *res[1] = {0};
+  double trig[2 * PENDULUM_NQ]; /* [cos q; sin q] */
+  if (!g || !q || !qd || !q_ref || !qd_ref || !u) return PENDULUM_ERR_ARGUMENT;
+  arg[0] = g->kp;
+  arg[1] = g->kv;
+  arg[2] = q;
+  arg[3] = qd;
+  arg[4] = q_ref;
+  arg[5] = qd_ref;
+  res[0] = u;
+  PENDULUM_TRIG(q, trig);
+  arg[6] = trig;
+  return pendulum_cg_pd_gravity_torque(arg, res) == 0 ? PENDULUM_OK : PENDULUM_ERR_INTERNAL;
 }
 
 int pendulum_regressor(const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ], const double qdd[PENDULUM_NQ], double Y[PENDULUM_NQ * PENDULUM_NP]) {

@@ -42,6 +42,7 @@
  *   computed_torque                  14 ops  recursive
  *   computed_torque_derivatives       9 ops  recursive (AD, du/dqd = 2 C)
  *   robust_torque                     3 ops  = forward_dynamics
+ *   pd_gravity_torque                10 ops  recursive
  *   regressor                         5 ops  recursive
  *   regressor_sl                      5 ops  recursive
  *   base_regressor                    5 ops  recursive
@@ -112,6 +113,7 @@ typedef struct {
 #define PENDULUM_LAW_COMPUTED_TORQUE 0
 #define PENDULUM_LAW_ROBUST 1
 #define PENDULUM_LAW_ADAPTIVE 2
+#define PENDULUM_LAW_PD_GRAVITY 3
 
 
 /** Settings of the Slotine-Li adaptive law (pendulum_adaptive_torque; defaults:
@@ -379,6 +381,25 @@ int pendulum_computed_torque_derivatives(const pendulum_gains_t *g, const double
 int pendulum_robust_torque(const pendulum_gains_t *g, const pendulum_robust_t *r,
     const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ], const double q_ref[PENDULUM_NQ],
     const double qd_ref[PENDULUM_NQ], const double qdd_ref[PENDULUM_NQ], double u[PENDULUM_NQ]);
+
+/**
+ * PD plus gravity (and friction) compensation:
+ * u = G(q) - u_f(qd) - M0 (Kp (q - q_ref) + Kv (qd - qd_ref)),
+ * M0 = diag M(q_ref) (each joint's inertia at the reference: the plain law's
+ * gains, on acceleration, scaled to effort). No feedforward of the reference's
+ * acceleration: a set point settles, a moving reference lags (docs/control.md).
+ *
+ * @param[in]  g        gains kp, kv (see gains_from_settling_time)
+ * @param[in]  q        joint positions [rad], length PENDULUM_NQ
+ * @param[in]  qd       joint velocities [rad/s], length PENDULUM_NQ
+ * @param[in]  q_ref    reference positions [rad], length PENDULUM_NQ
+ * @param[in]  qd_ref   reference velocities [rad/s], length PENDULUM_NQ
+ * @param[out] u        joint efforts [N m], length PENDULUM_NQ
+ * @return PENDULUM_OK, or PENDULUM_ERR_ARGUMENT for a NULL pointer
+ */
+int pendulum_pd_gravity_torque(const pendulum_gains_t *g, const double q[PENDULUM_NQ],
+    const double qd[PENDULUM_NQ], const double q_ref[PENDULUM_NQ], const double qd_ref[PENDULUM_NQ],
+    double u[PENDULUM_NQ]);
 
 /**
  * Regressor Y(q, qd, qdd) of the dynamic parameters: u = Y pi.

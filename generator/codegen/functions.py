@@ -330,6 +330,22 @@ _qdd = Arg("qdd", "in", "vector", "joint accelerations [{q_unit}/s^2]")
 _OK = "{NAME}_OK, or {NAME}_ERR_ARGUMENT for a NULL pointer"
 
 #: The public C API, in header order.
+def _law_entry(law: Law) -> KernelFunction:
+    """The kernel function of a law that brings its own (:class:`~ctcgen.control.laws.LawFunction`):
+    CasADi's body, an array method, a verify row against the law's numpy reference."""
+    e = law.function_entry
+    assert e is not None
+    args = tuple(Arg(*a) for a in e.args)
+    inputs = tuple(n for a in args if a.direction == "in"
+                   for n in (("kp", "kv") if a.shape == "gains" else (a.name,)))
+    return KernelFunction(
+        law.function, e.summary, args, _OK, details=e.details,
+        expression=Expression(law.function, inputs,
+                              tuple((a.name, a.shape) for a in args if a.direction == "out"),
+                              e.build),
+        reference=e.reference, roundoff=e.roundoff)
+
+
 TABLE: tuple[KernelFunction, ...] = (
     KernelFunction(
         "inverse_dynamics",
@@ -482,6 +498,7 @@ TABLE: tuple[KernelFunction, ...] = (
                  "it is {name}_computed_torque, to roundoff."),
         body="robust_torque", uses=("forward_dynamics",), reference=_robust_row,
         roundoff=lambda s: s.m * (s.a + s.v * s.v + s.g)),
+    *(_law_entry(law) for law in LAWS if law.function_entry is not None),
     KernelFunction(
         "regressor",
         "Regressor Y(q, qd, qdd) of the dynamic parameters: u = Y pi.",

@@ -32,8 +32,8 @@
 #ifndef CTCGEN_LAW
 #define CTCGEN_LAW DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE
 #endif
-#if CTCGEN_LAW != DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE && CTCGEN_LAW != DOUBLE_PENDULUM_LAW_ROBUST && CTCGEN_LAW != DOUBLE_PENDULUM_LAW_ADAPTIVE
-#error "CTCGEN_LAW must be one of DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE, DOUBLE_PENDULUM_LAW_ROBUST, DOUBLE_PENDULUM_LAW_ADAPTIVE"
+#if CTCGEN_LAW != DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE && CTCGEN_LAW != DOUBLE_PENDULUM_LAW_ROBUST && CTCGEN_LAW != DOUBLE_PENDULUM_LAW_ADAPTIVE && CTCGEN_LAW != DOUBLE_PENDULUM_LAW_PD_GRAVITY
+#error "CTCGEN_LAW must be one of DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE, DOUBLE_PENDULUM_LAW_ROBUST, DOUBLE_PENDULUM_LAW_ADAPTIVE, DOUBLE_PENDULUM_LAW_PD_GRAVITY"
 #endif
 
 static const double effort_limit[DOUBLE_PENDULUM_NQ] = DOUBLE_PENDULUM_EFFORT_LIMIT;
@@ -47,6 +47,10 @@ static const double_pendulum_robust_t robust = DOUBLE_PENDULUM_ROBUST_DEFAULT;
 static double_pendulum_adaptive_t adaptive;
 static double pi_hat[DOUBLE_PENDULUM_NB] = DOUBLE_PENDULUM_DEFAULT_BASE_PARAMS;
 static double pi_hat_dot[DOUBLE_PENDULUM_NB];
+#endif
+#if CTCGEN_LAW == DOUBLE_PENDULUM_LAW_PD_GRAVITY
+/* PD plus gravity compensation (make LAW=PD_GRAVITY): double_pendulum_pd_gravity_torque, the
+ * gains' PD scaled by diag M(q_ref); no feedforward of the reference. */
 #endif
 
 /* Static buffers: no heap, nothing on the stack but the kernels' own work. */
@@ -115,6 +119,8 @@ static int control(void) {
     else if (pi_hat[b] > adaptive.upper[b]) pi_hat[b] = adaptive.upper[b];
   }
   return rc;
+#elif CTCGEN_LAW == DOUBLE_PENDULUM_LAW_PD_GRAVITY
+  return double_pendulum_pd_gravity_torque(&gains, q, qd, q_ref, qd_ref, u);
 #else
   return double_pendulum_computed_torque(&gains, q, qd, q_ref, qd_ref, qdd_ref, u);
 #endif

@@ -32,8 +32,8 @@
 #ifndef CTCGEN_LAW
 #define CTCGEN_LAW HAND_LAW_COMPUTED_TORQUE
 #endif
-#if CTCGEN_LAW != HAND_LAW_COMPUTED_TORQUE && CTCGEN_LAW != HAND_LAW_ROBUST && CTCGEN_LAW != HAND_LAW_ADAPTIVE
-#error "CTCGEN_LAW must be one of HAND_LAW_COMPUTED_TORQUE, HAND_LAW_ROBUST, HAND_LAW_ADAPTIVE"
+#if CTCGEN_LAW != HAND_LAW_COMPUTED_TORQUE && CTCGEN_LAW != HAND_LAW_ROBUST && CTCGEN_LAW != HAND_LAW_ADAPTIVE && CTCGEN_LAW != HAND_LAW_PD_GRAVITY
+#error "CTCGEN_LAW must be one of HAND_LAW_COMPUTED_TORQUE, HAND_LAW_ROBUST, HAND_LAW_ADAPTIVE, HAND_LAW_PD_GRAVITY"
 #endif
 
 static const double effort_limit[HAND_NQ] = HAND_EFFORT_LIMIT;
@@ -47,6 +47,10 @@ static const hand_robust_t robust = HAND_ROBUST_DEFAULT;
 static hand_adaptive_t adaptive;
 static double pi_hat[HAND_NB] = HAND_DEFAULT_BASE_PARAMS;
 static double pi_hat_dot[HAND_NB];
+#endif
+#if CTCGEN_LAW == HAND_LAW_PD_GRAVITY
+/* PD plus gravity compensation (make LAW=PD_GRAVITY): hand_pd_gravity_torque, the
+ * gains' PD scaled by diag M(q_ref); no feedforward of the reference. */
 #endif
 
 /* Static buffers: no heap, nothing on the stack but the kernels' own work. */
@@ -115,6 +119,8 @@ static int control(void) {
     else if (pi_hat[b] > adaptive.upper[b]) pi_hat[b] = adaptive.upper[b];
   }
   return rc;
+#elif CTCGEN_LAW == HAND_LAW_PD_GRAVITY
+  return hand_pd_gravity_torque(&gains, q, qd, q_ref, qd_ref, u);
 #else
   return hand_computed_torque(&gains, q, qd, q_ref, qd_ref, qdd_ref, u);
 #endif

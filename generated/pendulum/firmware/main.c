@@ -32,8 +32,8 @@
 #ifndef CTCGEN_LAW
 #define CTCGEN_LAW PENDULUM_LAW_COMPUTED_TORQUE
 #endif
-#if CTCGEN_LAW != PENDULUM_LAW_COMPUTED_TORQUE && CTCGEN_LAW != PENDULUM_LAW_ROBUST && CTCGEN_LAW != PENDULUM_LAW_ADAPTIVE
-#error "CTCGEN_LAW must be one of PENDULUM_LAW_COMPUTED_TORQUE, PENDULUM_LAW_ROBUST, PENDULUM_LAW_ADAPTIVE"
+#if CTCGEN_LAW != PENDULUM_LAW_COMPUTED_TORQUE && CTCGEN_LAW != PENDULUM_LAW_ROBUST && CTCGEN_LAW != PENDULUM_LAW_ADAPTIVE && CTCGEN_LAW != PENDULUM_LAW_PD_GRAVITY
+#error "CTCGEN_LAW must be one of PENDULUM_LAW_COMPUTED_TORQUE, PENDULUM_LAW_ROBUST, PENDULUM_LAW_ADAPTIVE, PENDULUM_LAW_PD_GRAVITY"
 #endif
 
 static const double effort_limit[PENDULUM_NQ] = PENDULUM_EFFORT_LIMIT;
@@ -47,6 +47,10 @@ static const pendulum_robust_t robust = PENDULUM_ROBUST_DEFAULT;
 static pendulum_adaptive_t adaptive;
 static double pi_hat[PENDULUM_NB] = PENDULUM_DEFAULT_BASE_PARAMS;
 static double pi_hat_dot[PENDULUM_NB];
+#endif
+#if CTCGEN_LAW == PENDULUM_LAW_PD_GRAVITY
+/* PD plus gravity compensation (make LAW=PD_GRAVITY): pendulum_pd_gravity_torque, the
+ * gains' PD scaled by diag M(q_ref); no feedforward of the reference. */
 #endif
 
 /* Static buffers: no heap, nothing on the stack but the kernels' own work. */
@@ -115,6 +119,8 @@ static int control(void) {
     else if (pi_hat[b] > adaptive.upper[b]) pi_hat[b] = adaptive.upper[b];
   }
   return rc;
+#elif CTCGEN_LAW == PENDULUM_LAW_PD_GRAVITY
+  return pendulum_pd_gravity_torque(&gains, q, qd, q_ref, qd_ref, u);
 #else
   return pendulum_computed_torque(&gains, q, qd, q_ref, qd_ref, qdd_ref, u);
 #endif

@@ -25,7 +25,7 @@ law: a module here, its registration line below, its firmware hook, its tests
 """
 from __future__ import annotations
 
-from . import adaptive, computed_torque, robust
+from . import adaptive, computed_torque, pd_gravity, robust
 from .law import Law as Law
 from .law import LawFunction as LawFunction
 
@@ -34,6 +34,7 @@ LAWS: tuple[Law, ...] = (
     computed_torque.LAW,
     robust.LAW,
     adaptive.LAW,
+    pd_gravity.LAW,
 )
 LAW_IDS: dict[str, int] = {law.name: law.value for law in LAWS}
 BY_NAME: dict[str, Law] = {law.name: law for law in LAWS}

@@ -1,0 +1,83 @@
+"""The laws that bring their own kernel function (ctcgen.control.laws: pd_gravity,
+feedforward): C against the numeric Newton-Euler reference, the closed loop on the
+pendulum and arm3, the firmware host build with each."""
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ctcgen.control.laws import LAWS
+from ctcgen.model.reference import NumericReference
+
+from ctcgen.description import load_description
+from helpers import ROOT, build_sources
+
+NEW = [law for law in LAWS if law.function_entry is not None]
+IDS = [law.name for law in NEW]
+
+
+def _states(kernel, n: int, seed: int) -> dict[str, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    nq = kernel.nq
+    return {k: rng.uniform(-s, s, (n, nq)) for k, s in
+            (("q", np.pi), ("qd", 2.0), ("q_ref", np.pi), ("qd_ref", 2.0), ("qdd_ref", 5.0))}
+
+
+@pytest.mark.parametrize("law", NEW, ids=IDS)
+@pytest.mark.parametrize("name", ["pendulum", "arm3"])
+def test_c_matches_numeric_reference(built, law, name: str) -> None:
+    """Each law's C (the Kernel's array method) against its formula on the numeric
+    Newton-Euler reference, rtol 1e-9 (atol 1e-9 times the effort scale)."""
+    kernel = built(name)
+    ref = NumericReference(load_description(ROOT / "examples" / f"{name}.yaml"))
+    g = kernel.default_gains()
+    x = _states(kernel, 50, 7)
+    method = getattr(kernel, law.function)
+    args = [a[0] for a in law.function_entry.args if a[1] == "in" and a[2] != "gains"]
+    got = np.array([method(g, *(x[a][i] for a in args)) for i in range(50)])
+    want = law.function_entry.reference(ref, {**x, "kp": np.asarray(g.kp), "kv": np.asarray(g.kv)})
+    scale = np.max(np.abs(want))
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9 * scale)
+    # and the formula is what it says: not the plain law (u differs where qdd_ref does)
+    ct = np.array([kernel.computed_torque(g, *(x[a][i] for a in
+                   ("q", "qd", "q_ref", "qd_ref", "qdd_ref"))) for i in range(50)])
+    assert np.max(np.abs(ct - got)) > 1e-3 * scale
+
+
+@pytest.mark.parametrize("law", NEW, ids=IDS)
+@pytest.mark.parametrize("name", ["pendulum", "arm3"])
+def test_closed_loop_settles_to_a_set_point(built, law, name: str) -> None:
+    """From rest at 0 to a set point 0.3 (rad or m) per joint, on the model itself: the
+    error after four settling times is below 2 % of the step (both laws compensate
+    gravity and friction exactly; their PD is the plain law's, scaled)."""
+    kernel = built(name)
+    nq, dt, n = kernel.nq, 0.001, 4000
+    t_s = np.full(nq, 0.5)
+    g = kernel.gains_from_settling_time(t_s)
+    q_ref = np.full((n + 1, nq), 0.3)
+    zero = np.zeros((n + 1, nq))
+    t, q, qd, u = kernel.simulate(g, np.zeros(nq), np.zeros(nq), q_ref, zero, zero,
+                                  dt=dt, control_every=1, law=law.name)
+    assert np.all(np.isfinite(q))
+    assert np.max(np.abs(q[-1] - 0.3)) < 0.02 * 0.3
+    # u[0] is the law at the start: check it against the Kernel method
+    args = {"q": np.zeros(nq), "qd": np.zeros(nq), "q_ref": q_ref[0], "qd_ref": zero[0],
+            "qdd_ref": zero[0]}
+    names = [a[0] for a in law.function_entry.args if a[1] == "in" and a[2] != "gains"]
+    np.testing.assert_allclose(u[0], getattr(kernel, law.function)(g, *(args[a] for a in names)),
+                               rtol=1e-12)
+
+
+@pytest.mark.parametrize("law", NEW, ids=IDS)
+def test_firmware_host_build(law, tmp_path: Path) -> None:
+    """make host LAW=<law>: the example compiles warning-free and its step settles."""
+    out = build_sources("pendulum", tmp_path / "pendulum")
+    flags = "-std=c99 -O2 -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Werror"
+    proc = subprocess.run(["make", "-C", str(out / "firmware"), "host",
+                           f"LAW={law.macro.removeprefix('LAW_')}", f"CFLAGS={flags}"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "largest |q - q_ref|" in proc.stdout
