@@ -23,6 +23,7 @@ computed_torque = kernel.computed_torque
 computed_torque_derivatives = kernel.computed_torque_derivatives
 robust_torque = kernel.robust_torque
 pd_gravity_torque = kernel.pd_gravity_torque
+feedforward_torque = kernel.feedforward_torque
 regressor = kernel.regressor
 regressor_sl = kernel.regressor_sl
 base_regressor = kernel.base_regressor

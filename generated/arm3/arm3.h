@@ -70,6 +70,7 @@
  *   computed_torque_derivatives    1139 ops  recursive (AD, du/dqd = 2 C)
  *   robust_torque                   374 ops  = forward_dynamics
  *   pd_gravity_torque               180 ops  recursive
+ *   feedforward_torque              397 ops  recursive
  *   regressor                       341 ops  recursive
  *   regressor_sl                    967 ops  recursive
  *   base_regressor                  262 ops  recursive
@@ -141,6 +142,7 @@ typedef struct {
 #define ARM3_LAW_ROBUST 1
 #define ARM3_LAW_ADAPTIVE 2
 #define ARM3_LAW_PD_GRAVITY 3
+#define ARM3_LAW_FEEDFORWARD 4
 
 
 /** Settings of the Slotine-Li adaptive law (arm3_adaptive_torque; defaults:
@@ -434,6 +436,25 @@ int arm3_robust_torque(const arm3_gains_t *g, const arm3_robust_t *r, const doub
  */
 int arm3_pd_gravity_torque(const arm3_gains_t *g, const double q[ARM3_NQ], const double qd[ARM3_NQ],
     const double q_ref[ARM3_NQ], const double qd_ref[ARM3_NQ], double u[ARM3_NQ]);
+
+/**
+ * Feedforward plus PD: the reference's inverse dynamics, and a PD on the error:
+ * u = ID(q_ref, qd_ref, qdd_ref) - M0 (Kp (q - q_ref) + Kv (qd - qd_ref)),
+ * ID = arm3_inverse_dynamics (at the reference: precomputable along a plan),
+ * M0 = diag M(q_ref) (the plain law's gains, on acceleration, scaled to effort).
+ *
+ * @param[in]  g        gains kp, kv (see gains_from_settling_time)
+ * @param[in]  q        joint positions [rad or m, per joint], length ARM3_NQ
+ * @param[in]  qd       joint velocities [rad or m, per joint/s], length ARM3_NQ
+ * @param[in]  q_ref    reference positions [rad or m, per joint], length ARM3_NQ
+ * @param[in]  qd_ref   reference velocities [rad or m, per joint/s], length ARM3_NQ
+ * @param[in]  qdd_ref  reference accelerations [rad or m, per joint/s^2], length ARM3_NQ
+ * @param[out] u        joint efforts [N m or N, per joint], length ARM3_NQ
+ * @return ARM3_OK, or ARM3_ERR_ARGUMENT for a NULL pointer
+ */
+int arm3_feedforward_torque(const arm3_gains_t *g, const double q[ARM3_NQ],
+    const double qd[ARM3_NQ], const double q_ref[ARM3_NQ], const double qd_ref[ARM3_NQ],
+    const double qdd_ref[ARM3_NQ], double u[ARM3_NQ]);
 
 /**
  * Regressor Y(q, qd, qdd) of the dynamic parameters: u = Y pi.

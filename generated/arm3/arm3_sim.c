@@ -3,7 +3,7 @@
  * arm3_simulate (declared in arm3.h): this model's control law (opt->law) in a
  * closed loop with a plant, integrated with fixed steps; arm3_simulate_adaptive: the
  * same with the adaptive law and its estimates. Firmware that runs only the law leaves this
- * file out. Portable C99, needs only <math.h>; calls arm3_computed_torque, arm3_robust_torque, arm3_adaptive_torque, arm3_pd_gravity_torque,
+ * file out. Portable C99, needs only <math.h>; calls arm3_computed_torque, arm3_robust_torque, arm3_adaptive_torque, arm3_pd_gravity_torque, arm3_feedforward_torque,
  * arm3_forward_dynamics and arm3_mass_matrix from arm3.c.
  */
 #include <math.h>
@@ -20,6 +20,8 @@ static int arm3_control(const arm3_sim_options_t *opt, const arm3_gains_t *g,
                ? arm3_robust_torque(g, opt->robust, q, qd, q_ref, qd_ref, qdd_ref, u)
                : opt->law == ARM3_LAW_PD_GRAVITY
                ? arm3_pd_gravity_torque(g, q, qd, q_ref, qd_ref, u)
+               : opt->law == ARM3_LAW_FEEDFORWARD
+               ? arm3_feedforward_torque(g, q, qd, q_ref, qd_ref, qdd_ref, u)
                : arm3_computed_torque(g, q, qd, q_ref, qd_ref, qdd_ref, u);
   if (rc == ARM3_OK && limit) {
     for (i = 0; i < ARM3_NQ; ++i) {
@@ -109,7 +111,7 @@ int arm3_simulate(const arm3_sim_options_t *opt, const arm3_gains_t *g, const do
        opt->integrator != ARM3_SEMI_IMPLICIT_EULER &&
        opt->integrator != ARM3_IMPLICIT))
     return ARM3_ERR_ARGUMENT;
-  if ((opt->law != ARM3_LAW_COMPUTED_TORQUE && opt->law != ARM3_LAW_ROBUST && opt->law != ARM3_LAW_ADAPTIVE && opt->law != ARM3_LAW_PD_GRAVITY) ||
+  if ((opt->law != ARM3_LAW_COMPUTED_TORQUE && opt->law != ARM3_LAW_ROBUST && opt->law != ARM3_LAW_ADAPTIVE && opt->law != ARM3_LAW_PD_GRAVITY && opt->law != ARM3_LAW_FEEDFORWARD) ||
       (opt->law == ARM3_LAW_ROBUST && !opt->robust) ||
       opt->law == ARM3_LAW_ADAPTIVE) /* its estimates: arm3_simulate_adaptive */
     return ARM3_ERR_ARGUMENT;

@@ -52,6 +52,7 @@
  *   computed_torque_derivatives     111 ops  recursive (AD, du/dqd = 2 C)
  *   robust_torque                    40 ops  = forward_dynamics
  *   pd_gravity_torque                46 ops  recursive
+ *   feedforward_torque               67 ops  recursive
  *   regressor                        35 ops  recursive
  *   regressor_sl                     79 ops  recursive
  *   base_regressor                   32 ops  recursive
@@ -123,6 +124,7 @@ typedef struct {
 #define DOUBLE_PENDULUM_LAW_ROBUST 1
 #define DOUBLE_PENDULUM_LAW_ADAPTIVE 2
 #define DOUBLE_PENDULUM_LAW_PD_GRAVITY 3
+#define DOUBLE_PENDULUM_LAW_FEEDFORWARD 4
 
 
 /** Settings of the Slotine-Li adaptive law (double_pendulum_adaptive_torque; defaults:
@@ -437,6 +439,26 @@ int double_pendulum_pd_gravity_torque(const double_pendulum_gains_t *g,
     const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ],
     const double q_ref[DOUBLE_PENDULUM_NQ], const double qd_ref[DOUBLE_PENDULUM_NQ],
     double u[DOUBLE_PENDULUM_NQ]);
+
+/**
+ * Feedforward plus PD: the reference's inverse dynamics, and a PD on the error:
+ * u = ID(q_ref, qd_ref, qdd_ref) - M0 (Kp (q - q_ref) + Kv (qd - qd_ref)),
+ * ID = double_pendulum_inverse_dynamics (at the reference: precomputable along a plan),
+ * M0 = diag M(q_ref) (the plain law's gains, on acceleration, scaled to effort).
+ *
+ * @param[in]  g        gains kp, kv (see gains_from_settling_time)
+ * @param[in]  q        joint positions [rad], length DOUBLE_PENDULUM_NQ
+ * @param[in]  qd       joint velocities [rad/s], length DOUBLE_PENDULUM_NQ
+ * @param[in]  q_ref    reference positions [rad], length DOUBLE_PENDULUM_NQ
+ * @param[in]  qd_ref   reference velocities [rad/s], length DOUBLE_PENDULUM_NQ
+ * @param[in]  qdd_ref  reference accelerations [rad/s^2], length DOUBLE_PENDULUM_NQ
+ * @param[out] u        joint efforts [N m], length DOUBLE_PENDULUM_NQ
+ * @return DOUBLE_PENDULUM_OK, or DOUBLE_PENDULUM_ERR_ARGUMENT for a NULL pointer
+ */
+int double_pendulum_feedforward_torque(const double_pendulum_gains_t *g,
+    const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ],
+    const double q_ref[DOUBLE_PENDULUM_NQ], const double qd_ref[DOUBLE_PENDULUM_NQ],
+    const double qdd_ref[DOUBLE_PENDULUM_NQ], double u[DOUBLE_PENDULUM_NQ]);
 
 /**
  * Regressor Y(q, qd, qdd) of the dynamic parameters: u = Y pi.

@@ -3,7 +3,7 @@
  * double_pendulum_simulate (declared in double_pendulum.h): this model's control law (opt->law) in a
  * closed loop with a plant, integrated with fixed steps; double_pendulum_simulate_adaptive: the
  * same with the adaptive law and its estimates. Firmware that runs only the law leaves this
- * file out. Portable C99, needs only <math.h>; calls double_pendulum_computed_torque, double_pendulum_robust_torque, double_pendulum_adaptive_torque, double_pendulum_pd_gravity_torque,
+ * file out. Portable C99, needs only <math.h>; calls double_pendulum_computed_torque, double_pendulum_robust_torque, double_pendulum_adaptive_torque, double_pendulum_pd_gravity_torque, double_pendulum_feedforward_torque,
  * double_pendulum_forward_dynamics and double_pendulum_mass_matrix from double_pendulum.c.
  */
 #include <math.h>
@@ -21,6 +21,8 @@ static int double_pendulum_control(const double_pendulum_sim_options_t *opt,
                ? double_pendulum_robust_torque(g, opt->robust, q, qd, q_ref, qd_ref, qdd_ref, u)
                : opt->law == DOUBLE_PENDULUM_LAW_PD_GRAVITY
                ? double_pendulum_pd_gravity_torque(g, q, qd, q_ref, qd_ref, u)
+               : opt->law == DOUBLE_PENDULUM_LAW_FEEDFORWARD
+               ? double_pendulum_feedforward_torque(g, q, qd, q_ref, qd_ref, qdd_ref, u)
                : double_pendulum_computed_torque(g, q, qd, q_ref, qd_ref, qdd_ref, u);
   if (rc == DOUBLE_PENDULUM_OK && limit) {
     for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
@@ -111,7 +113,7 @@ int double_pendulum_simulate(const double_pendulum_sim_options_t *opt, const dou
        opt->integrator != DOUBLE_PENDULUM_SEMI_IMPLICIT_EULER &&
        opt->integrator != DOUBLE_PENDULUM_IMPLICIT))
     return DOUBLE_PENDULUM_ERR_ARGUMENT;
-  if ((opt->law != DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE && opt->law != DOUBLE_PENDULUM_LAW_ROBUST && opt->law != DOUBLE_PENDULUM_LAW_ADAPTIVE && opt->law != DOUBLE_PENDULUM_LAW_PD_GRAVITY) ||
+  if ((opt->law != DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE && opt->law != DOUBLE_PENDULUM_LAW_ROBUST && opt->law != DOUBLE_PENDULUM_LAW_ADAPTIVE && opt->law != DOUBLE_PENDULUM_LAW_PD_GRAVITY && opt->law != DOUBLE_PENDULUM_LAW_FEEDFORWARD) ||
       (opt->law == DOUBLE_PENDULUM_LAW_ROBUST && !opt->robust) ||
       opt->law == DOUBLE_PENDULUM_LAW_ADAPTIVE) /* its estimates: double_pendulum_simulate_adaptive */
     return DOUBLE_PENDULUM_ERR_ARGUMENT;

@@ -93,6 +93,7 @@
  *   computed_torque_derivatives    1570 ops  recursive (AD, du/dqd = 2 C)
  *   robust_torque                   463 ops  = forward_dynamics
  *   pd_gravity_torque               285 ops  recursive
+ *   feedforward_torque              532 ops  recursive
  *   regressor                       442 ops  recursive
  *   regressor_sl                   1261 ops  recursive
  *   base_regressor                  391 ops  recursive
@@ -164,6 +165,7 @@ typedef struct {
 #define HAND_LAW_ROBUST 1
 #define HAND_LAW_ADAPTIVE 2
 #define HAND_LAW_PD_GRAVITY 3
+#define HAND_LAW_FEEDFORWARD 4
 
 
 /** Settings of the Slotine-Li adaptive law (hand_adaptive_torque; defaults:
@@ -459,6 +461,25 @@ int hand_robust_torque(const hand_gains_t *g, const hand_robust_t *r, const doub
  */
 int hand_pd_gravity_torque(const hand_gains_t *g, const double q[HAND_NQ], const double qd[HAND_NQ],
     const double q_ref[HAND_NQ], const double qd_ref[HAND_NQ], double u[HAND_NQ]);
+
+/**
+ * Feedforward plus PD: the reference's inverse dynamics, and a PD on the error:
+ * u = ID(q_ref, qd_ref, qdd_ref) - M0 (Kp (q - q_ref) + Kv (qd - qd_ref)),
+ * ID = hand_inverse_dynamics (at the reference: precomputable along a plan),
+ * M0 = diag M(q_ref) (the plain law's gains, on acceleration, scaled to effort).
+ *
+ * @param[in]  g        gains kp, kv (see gains_from_settling_time)
+ * @param[in]  q        joint positions [rad or m, per joint], length HAND_NQ
+ * @param[in]  qd       joint velocities [rad or m, per joint/s], length HAND_NQ
+ * @param[in]  q_ref    reference positions [rad or m, per joint], length HAND_NQ
+ * @param[in]  qd_ref   reference velocities [rad or m, per joint/s], length HAND_NQ
+ * @param[in]  qdd_ref  reference accelerations [rad or m, per joint/s^2], length HAND_NQ
+ * @param[out] u        joint efforts [N m or N, per joint], length HAND_NQ
+ * @return HAND_OK, or HAND_ERR_ARGUMENT for a NULL pointer
+ */
+int hand_feedforward_torque(const hand_gains_t *g, const double q[HAND_NQ],
+    const double qd[HAND_NQ], const double q_ref[HAND_NQ], const double qd_ref[HAND_NQ],
+    const double qdd_ref[HAND_NQ], double u[HAND_NQ]);
 
 /**
  * Regressor Y(q, qd, qdd) of the dynamic parameters: u = Y pi.

@@ -3,7 +3,7 @@
  * hand_simulate (declared in hand.h): this model's control law (opt->law) in a
  * closed loop with a plant, integrated with fixed steps; hand_simulate_adaptive: the
  * same with the adaptive law and its estimates. Firmware that runs only the law leaves this
- * file out. Portable C99, needs only <math.h>; calls hand_computed_torque, hand_robust_torque, hand_adaptive_torque, hand_pd_gravity_torque,
+ * file out. Portable C99, needs only <math.h>; calls hand_computed_torque, hand_robust_torque, hand_adaptive_torque, hand_pd_gravity_torque, hand_feedforward_torque,
  * hand_forward_dynamics and hand_mass_matrix from hand.c.
  */
 #include <math.h>
@@ -20,6 +20,8 @@ static int hand_control(const hand_sim_options_t *opt, const hand_gains_t *g,
                ? hand_robust_torque(g, opt->robust, q, qd, q_ref, qd_ref, qdd_ref, u)
                : opt->law == HAND_LAW_PD_GRAVITY
                ? hand_pd_gravity_torque(g, q, qd, q_ref, qd_ref, u)
+               : opt->law == HAND_LAW_FEEDFORWARD
+               ? hand_feedforward_torque(g, q, qd, q_ref, qd_ref, qdd_ref, u)
                : hand_computed_torque(g, q, qd, q_ref, qd_ref, qdd_ref, u);
   if (rc == HAND_OK && limit) {
     for (i = 0; i < HAND_NQ; ++i) {
@@ -113,7 +115,7 @@ int hand_simulate(const hand_sim_options_t *opt, const hand_gains_t *g, const do
        opt->integrator != HAND_SEMI_IMPLICIT_EULER &&
        opt->integrator != HAND_IMPLICIT))
     return HAND_ERR_ARGUMENT;
-  if ((opt->law != HAND_LAW_COMPUTED_TORQUE && opt->law != HAND_LAW_ROBUST && opt->law != HAND_LAW_ADAPTIVE && opt->law != HAND_LAW_PD_GRAVITY) ||
+  if ((opt->law != HAND_LAW_COMPUTED_TORQUE && opt->law != HAND_LAW_ROBUST && opt->law != HAND_LAW_ADAPTIVE && opt->law != HAND_LAW_PD_GRAVITY && opt->law != HAND_LAW_FEEDFORWARD) ||
       (opt->law == HAND_LAW_ROBUST && !opt->robust) ||
       opt->law == HAND_LAW_ADAPTIVE) /* its estimates: hand_simulate_adaptive */
     return HAND_ERR_ARGUMENT;

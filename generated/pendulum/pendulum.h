@@ -43,6 +43,7 @@
  *   computed_torque_derivatives       9 ops  recursive (AD, du/dqd = 2 C)
  *   robust_torque                     3 ops  = forward_dynamics
  *   pd_gravity_torque                10 ops  recursive
+ *   feedforward_torque               16 ops  recursive
  *   regressor                         5 ops  recursive
  *   regressor_sl                      5 ops  recursive
  *   base_regressor                    5 ops  recursive
@@ -114,6 +115,7 @@ typedef struct {
 #define PENDULUM_LAW_ROBUST 1
 #define PENDULUM_LAW_ADAPTIVE 2
 #define PENDULUM_LAW_PD_GRAVITY 3
+#define PENDULUM_LAW_FEEDFORWARD 4
 
 
 /** Settings of the Slotine-Li adaptive law (pendulum_adaptive_torque; defaults:
@@ -400,6 +402,25 @@ int pendulum_robust_torque(const pendulum_gains_t *g, const pendulum_robust_t *r
 int pendulum_pd_gravity_torque(const pendulum_gains_t *g, const double q[PENDULUM_NQ],
     const double qd[PENDULUM_NQ], const double q_ref[PENDULUM_NQ], const double qd_ref[PENDULUM_NQ],
     double u[PENDULUM_NQ]);
+
+/**
+ * Feedforward plus PD: the reference's inverse dynamics, and a PD on the error:
+ * u = ID(q_ref, qd_ref, qdd_ref) - M0 (Kp (q - q_ref) + Kv (qd - qd_ref)),
+ * ID = pendulum_inverse_dynamics (at the reference: precomputable along a plan),
+ * M0 = diag M(q_ref) (the plain law's gains, on acceleration, scaled to effort).
+ *
+ * @param[in]  g        gains kp, kv (see gains_from_settling_time)
+ * @param[in]  q        joint positions [rad], length PENDULUM_NQ
+ * @param[in]  qd       joint velocities [rad/s], length PENDULUM_NQ
+ * @param[in]  q_ref    reference positions [rad], length PENDULUM_NQ
+ * @param[in]  qd_ref   reference velocities [rad/s], length PENDULUM_NQ
+ * @param[in]  qdd_ref  reference accelerations [rad/s^2], length PENDULUM_NQ
+ * @param[out] u        joint efforts [N m], length PENDULUM_NQ
+ * @return PENDULUM_OK, or PENDULUM_ERR_ARGUMENT for a NULL pointer
+ */
+int pendulum_feedforward_torque(const pendulum_gains_t *g, const double q[PENDULUM_NQ],
+    const double qd[PENDULUM_NQ], const double q_ref[PENDULUM_NQ], const double qd_ref[PENDULUM_NQ],
+    const double qdd_ref[PENDULUM_NQ], double u[PENDULUM_NQ]);
 
 /**
  * Regressor Y(q, qd, qdd) of the dynamic parameters: u = Y pi.

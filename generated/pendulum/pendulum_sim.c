@@ -3,7 +3,7 @@
  * pendulum_simulate (declared in pendulum.h): this model's control law (opt->law) in a
  * closed loop with a plant, integrated with fixed steps; pendulum_simulate_adaptive: the
  * same with the adaptive law and its estimates. Firmware that runs only the law leaves this
- * file out. Portable C99, needs only <math.h>; calls pendulum_computed_torque, pendulum_robust_torque, pendulum_adaptive_torque, pendulum_pd_gravity_torque,
+ * file out. Portable C99, needs only <math.h>; calls pendulum_computed_torque, pendulum_robust_torque, pendulum_adaptive_torque, pendulum_pd_gravity_torque, pendulum_feedforward_torque,
  * pendulum_forward_dynamics and pendulum_mass_matrix from pendulum.c.
  */
 #include <math.h>
@@ -20,6 +20,8 @@ static int pendulum_control(const pendulum_sim_options_t *opt, const pendulum_ga
                ? pendulum_robust_torque(g, opt->robust, q, qd, q_ref, qd_ref, qdd_ref, u)
                : opt->law == PENDULUM_LAW_PD_GRAVITY
                ? pendulum_pd_gravity_torque(g, q, qd, q_ref, qd_ref, u)
+               : opt->law == PENDULUM_LAW_FEEDFORWARD
+               ? pendulum_feedforward_torque(g, q, qd, q_ref, qd_ref, qdd_ref, u)
                : pendulum_computed_torque(g, q, qd, q_ref, qd_ref, qdd_ref, u);
   if (rc == PENDULUM_OK && limit) {
     for (i = 0; i < PENDULUM_NQ; ++i) {
@@ -109,7 +111,7 @@ int pendulum_simulate(const pendulum_sim_options_t *opt, const pendulum_gains_t 
        opt->integrator != PENDULUM_SEMI_IMPLICIT_EULER &&
        opt->integrator != PENDULUM_IMPLICIT))
     return PENDULUM_ERR_ARGUMENT;
-  if ((opt->law != PENDULUM_LAW_COMPUTED_TORQUE && opt->law != PENDULUM_LAW_ROBUST && opt->law != PENDULUM_LAW_ADAPTIVE && opt->law != PENDULUM_LAW_PD_GRAVITY) ||
+  if ((opt->law != PENDULUM_LAW_COMPUTED_TORQUE && opt->law != PENDULUM_LAW_ROBUST && opt->law != PENDULUM_LAW_ADAPTIVE && opt->law != PENDULUM_LAW_PD_GRAVITY && opt->law != PENDULUM_LAW_FEEDFORWARD) ||
       (opt->law == PENDULUM_LAW_ROBUST && !opt->robust) ||
       opt->law == PENDULUM_LAW_ADAPTIVE) /* its estimates: pendulum_simulate_adaptive */
     return PENDULUM_ERR_ARGUMENT;

@@ -32,8 +32,8 @@
 #ifndef CTCGEN_LAW
 #define CTCGEN_LAW ARM3_LAW_COMPUTED_TORQUE
 #endif
-#if CTCGEN_LAW != ARM3_LAW_COMPUTED_TORQUE && CTCGEN_LAW != ARM3_LAW_ROBUST && CTCGEN_LAW != ARM3_LAW_ADAPTIVE && CTCGEN_LAW != ARM3_LAW_PD_GRAVITY
-#error "CTCGEN_LAW must be one of ARM3_LAW_COMPUTED_TORQUE, ARM3_LAW_ROBUST, ARM3_LAW_ADAPTIVE, ARM3_LAW_PD_GRAVITY"
+#if CTCGEN_LAW != ARM3_LAW_COMPUTED_TORQUE && CTCGEN_LAW != ARM3_LAW_ROBUST && CTCGEN_LAW != ARM3_LAW_ADAPTIVE && CTCGEN_LAW != ARM3_LAW_PD_GRAVITY && CTCGEN_LAW != ARM3_LAW_FEEDFORWARD
+#error "CTCGEN_LAW must be one of ARM3_LAW_COMPUTED_TORQUE, ARM3_LAW_ROBUST, ARM3_LAW_ADAPTIVE, ARM3_LAW_PD_GRAVITY, ARM3_LAW_FEEDFORWARD"
 #endif
 
 static const double effort_limit[ARM3_NQ] = ARM3_EFFORT_LIMIT;
@@ -51,6 +51,10 @@ static double pi_hat_dot[ARM3_NB];
 #if CTCGEN_LAW == ARM3_LAW_PD_GRAVITY
 /* PD plus gravity compensation (make LAW=PD_GRAVITY): arm3_pd_gravity_torque, the
  * gains' PD scaled by diag M(q_ref); no feedforward of the reference. */
+#endif
+#if CTCGEN_LAW == ARM3_LAW_FEEDFORWARD
+/* Feedforward plus PD (make LAW=FEEDFORWARD): arm3_feedforward_torque, the reference's
+ * inverse dynamics (precomputable along a plan) and the gains' PD scaled by diag M(q_ref). */
 #endif
 
 /* Static buffers: no heap, nothing on the stack but the kernels' own work. */
@@ -121,6 +125,8 @@ static int control(void) {
   return rc;
 #elif CTCGEN_LAW == ARM3_LAW_PD_GRAVITY
   return arm3_pd_gravity_torque(&gains, q, qd, q_ref, qd_ref, u);
+#elif CTCGEN_LAW == ARM3_LAW_FEEDFORWARD
+  return arm3_feedforward_torque(&gains, q, qd, q_ref, qd_ref, qdd_ref, u);
 #else
   return arm3_computed_torque(&gains, q, qd, q_ref, qd_ref, qdd_ref, u);
 #endif

@@ -32,8 +32,8 @@
 #ifndef CTCGEN_LAW
 #define CTCGEN_LAW DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE
 #endif
-#if CTCGEN_LAW != DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE && CTCGEN_LAW != DOUBLE_PENDULUM_LAW_ROBUST && CTCGEN_LAW != DOUBLE_PENDULUM_LAW_ADAPTIVE && CTCGEN_LAW != DOUBLE_PENDULUM_LAW_PD_GRAVITY
-#error "CTCGEN_LAW must be one of DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE, DOUBLE_PENDULUM_LAW_ROBUST, DOUBLE_PENDULUM_LAW_ADAPTIVE, DOUBLE_PENDULUM_LAW_PD_GRAVITY"
+#if CTCGEN_LAW != DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE && CTCGEN_LAW != DOUBLE_PENDULUM_LAW_ROBUST && CTCGEN_LAW != DOUBLE_PENDULUM_LAW_ADAPTIVE && CTCGEN_LAW != DOUBLE_PENDULUM_LAW_PD_GRAVITY && CTCGEN_LAW != DOUBLE_PENDULUM_LAW_FEEDFORWARD
+#error "CTCGEN_LAW must be one of DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE, DOUBLE_PENDULUM_LAW_ROBUST, DOUBLE_PENDULUM_LAW_ADAPTIVE, DOUBLE_PENDULUM_LAW_PD_GRAVITY, DOUBLE_PENDULUM_LAW_FEEDFORWARD"
 #endif
 
 static const double effort_limit[DOUBLE_PENDULUM_NQ] = DOUBLE_PENDULUM_EFFORT_LIMIT;
@@ -51,6 +51,10 @@ static double pi_hat_dot[DOUBLE_PENDULUM_NB];
 #if CTCGEN_LAW == DOUBLE_PENDULUM_LAW_PD_GRAVITY
 /* PD plus gravity compensation (make LAW=PD_GRAVITY): double_pendulum_pd_gravity_torque, the
  * gains' PD scaled by diag M(q_ref); no feedforward of the reference. */
+#endif
+#if CTCGEN_LAW == DOUBLE_PENDULUM_LAW_FEEDFORWARD
+/* Feedforward plus PD (make LAW=FEEDFORWARD): double_pendulum_feedforward_torque, the reference's
+ * inverse dynamics (precomputable along a plan) and the gains' PD scaled by diag M(q_ref). */
 #endif
 
 /* Static buffers: no heap, nothing on the stack but the kernels' own work. */
@@ -121,6 +125,8 @@ static int control(void) {
   return rc;
 #elif CTCGEN_LAW == DOUBLE_PENDULUM_LAW_PD_GRAVITY
   return double_pendulum_pd_gravity_torque(&gains, q, qd, q_ref, qd_ref, u);
+#elif CTCGEN_LAW == DOUBLE_PENDULUM_LAW_FEEDFORWARD
+  return double_pendulum_feedforward_torque(&gains, q, qd, q_ref, qd_ref, qdd_ref, u);
 #else
   return double_pendulum_computed_torque(&gains, q, qd, q_ref, qd_ref, qdd_ref, u);
 #endif

@@ -5,7 +5,7 @@
 #                `make clean` when you change it)
 NAME    = pendulum
 LAW    ?= COMPUTED_TORQUE
-LAWS    = COMPUTED_TORQUE ROBUST ADAPTIVE PD_GRAVITY
+LAWS    = COMPUTED_TORQUE ROBUST ADAPTIVE PD_GRAVITY FEEDFORWARD
 ifeq ($(filter $(LAW),$(LAWS)),)
 $(error LAW=$(LAW) is not a law of $(NAME).h; use one of $(LAWS))
 endif

@@ -25,7 +25,7 @@ law: a module here, its registration line below, its firmware hook, its tests
 """
 from __future__ import annotations
 
-from . import adaptive, computed_torque, pd_gravity, robust
+from . import adaptive, computed_torque, feedforward, pd_gravity, robust
 from .law import Law as Law
 from .law import LawFunction as LawFunction
 
@@ -35,6 +35,7 @@ LAWS: tuple[Law, ...] = (
     robust.LAW,
     adaptive.LAW,
     pd_gravity.LAW,
+    feedforward.LAW,
 )
 LAW_IDS: dict[str, int] = {law.name: law.value for law in LAWS}
 BY_NAME: dict[str, Law] = {law.name: law for law in LAWS}
