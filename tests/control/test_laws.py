@@ -51,8 +51,9 @@ def test_c_matches_numeric_reference(built, law, name: str) -> None:
 @pytest.mark.parametrize("name", ["pendulum", "arm3"])
 def test_closed_loop_settles_to_a_set_point(built, law, name: str) -> None:
     """From rest at 0 to a set point 0.3 (rad or m) per joint, on the model itself: the
-    error after four settling times is below 2 % of the step (both laws compensate
-    gravity and friction exactly; their PD is the plain law's, scaled)."""
+    error after eight settling times is below 2 % of the step plus, for a law that
+    compensates friction at the reference only (feedforward: u_f(qd_ref) = 0 at a set
+    point), the dead band Coulomb friction leaves a PD, coulomb_i / (M0_ii kp_i)."""
     kernel = built(name)
     nq, dt, n = kernel.nq, 0.001, 4000
     t_s = np.full(nq, 0.5)
@@ -62,7 +63,11 @@ def test_closed_loop_settles_to_a_set_point(built, law, name: str) -> None:
     t, q, qd, u = kernel.simulate(g, np.zeros(nq), np.zeros(nq), q_ref, zero, zero,
                                   dt=dt, control_every=1, law=law.name)
     assert np.all(np.isfinite(q))
-    assert np.max(np.abs(q[-1] - 0.3)) < 0.02 * 0.3
+    band = np.zeros(nq)
+    if law.name == "feedforward":
+        coulomb = np.array([j["coulomb"] for j in kernel.manifest["joints"]])
+        band = coulomb / (np.diag(kernel.mass_matrix(q_ref[0])) * np.asarray(g.kp))
+    assert np.all(np.abs(q[-1] - 0.3) < 0.02 * 0.3 + band), (q[-1], band)
     # u[0] is the law at the start: check it against the Kernel method
     args = {"q": np.zeros(nq), "qd": np.zeros(nq), "q_ref": q_ref[0], "qd_ref": zero[0],
             "qdd_ref": zero[0]}
