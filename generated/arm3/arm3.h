@@ -212,7 +212,8 @@ typedef struct {
   arm3_mass_fn plant_mass_matrix;
   const double *plant_viscous;
   int law;             /**< ARM3_LAW_COMPUTED_TORQUE (0, the default of a zeroed struct) or
-                            ARM3_LAW_ROBUST */
+                            another law of arm3_simulate (not ARM3_LAW_ADAPTIVE:
+                            arm3_simulate_adaptive) */
   const arm3_robust_t *robust; /**< ARM3_LAW_ROBUST: its constants (read only then) */
 } arm3_sim_options_t;
 
@@ -605,8 +606,10 @@ int arm3_default_adaptive(arm3_adaptive_t *a);
  * controller runs every opt->control_every steps with zero-order hold
  * (0: at every integrator stage, i.e. continuous control); with
  * opt->saturate, u is clamped to +-ARM3_EFFORT_LIMIT per joint. The law:
- * ARM3_LAW_COMPUTED_TORQUE (0) or ARM3_LAW_ROBUST (with opt->robust). The
- * reference and the disturbance are sampled at the start of each step.
+ * one of the ARM3_LAW_... above (default 0, ARM3_LAW_COMPUTED_TORQUE), but
+ * ARM3_LAW_ADAPTIVE (arm3_simulate_adaptive); ARM3_LAW_ROBUST needs
+ * opt->robust. The reference and the disturbance are sampled at the start
+ * of each step.
  * Sample k of every array is at t = opt->t0 + k opt->dt, k = 0..n_steps;
  * u[k] is the effort applied from sample k on (disturbance excluded).
  * On failure, samples after the failing step are set to NaN; a state

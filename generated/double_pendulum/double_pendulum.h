@@ -198,7 +198,9 @@ typedef struct {
   double_pendulum_mass_fn plant_mass_matrix;
   const double *plant_viscous;
   int law;                        /**< DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE (0, the default of a
-                                       zeroed struct) or DOUBLE_PENDULUM_LAW_ROBUST */
+                                       zeroed struct) or another law of double_pendulum_simulate
+                                       (not DOUBLE_PENDULUM_LAW_ADAPTIVE:
+                                       double_pendulum_simulate_adaptive) */
   const double_pendulum_robust_t *robust; /**< DOUBLE_PENDULUM_LAW_ROBUST: its constants (read
                                                only then) */
 } double_pendulum_sim_options_t;
@@ -619,8 +621,11 @@ int double_pendulum_default_adaptive(double_pendulum_adaptive_t *a);
  * controller runs every opt->control_every steps with zero-order hold
  * (0: at every integrator stage, i.e. continuous control); with
  * opt->saturate, u is clamped to +-DOUBLE_PENDULUM_EFFORT_LIMIT per joint. The law:
- * DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE (0) or DOUBLE_PENDULUM_LAW_ROBUST (with opt->robust). The
- * reference and the disturbance are sampled at the start of each step.
+ * one of the DOUBLE_PENDULUM_LAW_... above (default 0, DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE), but
+ * DOUBLE_PENDULUM_LAW_ADAPTIVE (double_pendulum_simulate_adaptive); DOUBLE_PENDULUM_LAW_ROBUST
+ * needs
+ * opt->robust. The reference and the disturbance are sampled at the start
+ * of each step.
  * Sample k of every array is at t = opt->t0 + k opt->dt, k = 0..n_steps;
  * u[k] is the effort applied from sample k on (disturbance excluded).
  * On failure, samples after the failing step are set to NaN; a state

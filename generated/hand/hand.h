@@ -237,7 +237,8 @@ typedef struct {
   hand_mass_fn plant_mass_matrix;
   const double *plant_viscous;
   int law;             /**< HAND_LAW_COMPUTED_TORQUE (0, the default of a zeroed struct) or
-                            HAND_LAW_ROBUST */
+                            another law of hand_simulate (not HAND_LAW_ADAPTIVE:
+                            hand_simulate_adaptive) */
   const hand_robust_t *robust; /**< HAND_LAW_ROBUST: its constants (read only then) */
 } hand_sim_options_t;
 
@@ -630,8 +631,10 @@ int hand_default_adaptive(hand_adaptive_t *a);
  * controller runs every opt->control_every steps with zero-order hold
  * (0: at every integrator stage, i.e. continuous control); with
  * opt->saturate, u is clamped to +-HAND_EFFORT_LIMIT per joint. The law:
- * HAND_LAW_COMPUTED_TORQUE (0) or HAND_LAW_ROBUST (with opt->robust). The
- * reference and the disturbance are sampled at the start of each step.
+ * one of the HAND_LAW_... above (default 0, HAND_LAW_COMPUTED_TORQUE), but
+ * HAND_LAW_ADAPTIVE (hand_simulate_adaptive); HAND_LAW_ROBUST needs
+ * opt->robust. The reference and the disturbance are sampled at the start
+ * of each step.
  * Sample k of every array is at t = opt->t0 + k opt->dt, k = 0..n_steps;
  * u[k] is the effort applied from sample k on (disturbance excluded).
  * On failure, samples after the failing step are set to NaN; a state

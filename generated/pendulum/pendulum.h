@@ -179,7 +179,8 @@ typedef struct {
   pendulum_mass_fn plant_mass_matrix;
   const double *plant_viscous;
   int law;                 /**< PENDULUM_LAW_COMPUTED_TORQUE (0, the default of a zeroed struct)
-                                or PENDULUM_LAW_ROBUST */
+                                or another law of pendulum_simulate (not PENDULUM_LAW_ADAPTIVE:
+                                pendulum_simulate_adaptive) */
   const pendulum_robust_t *robust; /**< PENDULUM_LAW_ROBUST: its constants (read only then) */
 } pendulum_sim_options_t;
 
@@ -575,8 +576,10 @@ int pendulum_default_adaptive(pendulum_adaptive_t *a);
  * controller runs every opt->control_every steps with zero-order hold
  * (0: at every integrator stage, i.e. continuous control); with
  * opt->saturate, u is clamped to +-PENDULUM_EFFORT_LIMIT per joint. The law:
- * PENDULUM_LAW_COMPUTED_TORQUE (0) or PENDULUM_LAW_ROBUST (with opt->robust). The
- * reference and the disturbance are sampled at the start of each step.
+ * one of the PENDULUM_LAW_... above (default 0, PENDULUM_LAW_COMPUTED_TORQUE), but
+ * PENDULUM_LAW_ADAPTIVE (pendulum_simulate_adaptive); PENDULUM_LAW_ROBUST needs
+ * opt->robust. The reference and the disturbance are sampled at the start
+ * of each step.
  * Sample k of every array is at t = opt->t0 + k opt->dt, k = 0..n_steps;
  * u[k] is the effort applied from sample k on (disturbance excluded).
  * On failure, samples after the failing step are set to NaN; a state

@@ -24,15 +24,15 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..control.laws import LAW_IDS as LAW_IDS
+from ..control.laws import LAWS as LAWS
+from ..control.laws import Law as Law
 from ..core.codes import ERROR_MESSAGES as ERROR_MESSAGES
 from ..core.codes import INTEGRATOR_IDS as INTEGRATOR_IDS
 from ..core.codes import INTEGRATORS as INTEGRATORS
 from ..core.codes import RETURN_CODES as RETURN_CODES
 from ..core.codes import Integrator as Integrator
 from ..core.codes import ReturnCode as ReturnCode
-from ..control.laws import LAW_IDS as LAW_IDS
-from ..control.laws import LAWS as LAWS
-from ..control.laws import Law as Law
 
 
 def _require(ok: bool, what: str) -> None:
@@ -636,8 +636,10 @@ TABLE: tuple[KernelFunction, ...] = (
                  "controller runs every opt->control_every steps with zero-order hold",
                  "(0: at every integrator stage, i.e. continuous control); with",
                  "opt->saturate, u is clamped to +-{NAME}_EFFORT_LIMIT per joint. The law:",
-                 "{NAME}_LAW_COMPUTED_TORQUE (0) or {NAME}_LAW_ROBUST (with opt->robust). The",
-                 "reference and the disturbance are sampled at the start of each step.",
+                 "one of the {NAME}_LAW_... above (default 0, {NAME}_LAW_COMPUTED_TORQUE), but",
+                 "{NAME}_LAW_ADAPTIVE ({name}_simulate_adaptive); {NAME}_LAW_ROBUST needs",
+                 "opt->robust. The reference and the disturbance are sampled at the start",
+                 "of each step.",
                  "Sample k of every array is at t = opt->t0 + k opt->dt, k = 0..n_steps;",
                  "u[k] is the effort applied from sample k on (disturbance excluded).",
                  "On failure, samples after the failing step are set to NaN; a state",

@@ -11,6 +11,7 @@ a plant that may differ from the controller's model::
     integrator: auto                # auto (default) | rk4 | semi_implicit_euler | implicit
     controller: {settling_time: 0.5}  # s: one value, a list (one per joint) or {joint: value}
     # controller: {law: robust, boundary_layer: 0.01}  # computed_torque (default) | robust
+    # controller: {law: pd_gravity}  # | pd_gravity | feedforward (docs/control.md)
     # controller: {law: adaptive, adaptation: 0.5, leakage: 0}  # | adaptive (docs/control.md)
     initial: {q: [0.0], qd: [0.0]}
     reference:

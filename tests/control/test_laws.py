@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from ctcgen.control.laws import LAWS
+from ctcgen.description import load_description
 from ctcgen.model.reference import NumericReference
 
-from ctcgen.description import load_description
 from helpers import ROOT, build_sources
 
 NEW = [law for law in LAWS if law.function_entry is not None]
@@ -60,8 +60,8 @@ def test_closed_loop_settles_to_a_set_point(built, law, name: str) -> None:
     g = kernel.gains_from_settling_time(t_s)
     q_ref = np.full((n + 1, nq), 0.3)
     zero = np.zeros((n + 1, nq))
-    t, q, qd, u = kernel.simulate(g, np.zeros(nq), np.zeros(nq), q_ref, zero, zero,
-                                  dt=dt, control_every=1, law=law.name)
+    _t, q, _qd, u = kernel.simulate(g, np.zeros(nq), np.zeros(nq), q_ref, zero, zero,
+                                    dt=dt, control_every=1, law=law.name)
     assert np.all(np.isfinite(q))
     band = np.zeros(nq)
     if law.name == "feedforward":
@@ -86,3 +86,48 @@ def test_firmware_host_build(law, tmp_path: Path) -> None:
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "largest |q - q_ref|" in proc.stdout
+
+
+def test_each_law_is_one_unit() -> None:
+    """Every registered law has its firmware hook, a unique C value in order, a loop call
+    (or extra state), and a scenario / --law name the scenario reader accepts."""
+    from ctcgen.codegen.functions import BY_NAME
+    from ctcgen.commands.scenario import LAWS as SCENARIO_LAWS
+    from ctcgen.commands.scenario import law_problem
+
+    assert [law.value for law in LAWS] == list(range(len(LAWS)))
+    assert SCENARIO_LAWS == tuple(law.name for law in LAWS)
+    for law in LAWS:
+        assert (ROOT / "templates" / law.firmware).is_file(), law.firmware
+        assert law.function in BY_NAME, law.function
+        assert bool(law.call)
+        assert law_problem(law.name) is None
+    for law in NEW:  # a law that brings its function: an array method and a verify row
+        fn = BY_NAME[law.function]
+        assert fn.python == "array" and fn.verify == "states" and fn.reference is not None
+    assert "pd_gravity" in (law_problem("pd_gravit") or "")  # the close match is offered
+
+
+def test_simulate_compares_the_laws(tmp_path: Path, capsys) -> None:
+    """ctcgen simulate --law computed_torque,pd_gravity,feedforward on the note's pendulum:
+    one summary per law and the table; on one joint (M constant) pd_gravity's error loop is
+    the plain law's, so its step settles in the same time; feedforward's differs (gravity
+    compensated at the reference)."""
+    import json
+
+    from ctcgen.cli.app import main
+
+    from helpers import at_root
+
+    out = tmp_path / "summary.json"
+    with at_root():
+        rc = main(["simulate", "examples/pendulum.yaml", "-s", "examples/pendulum_scenario.yaml",
+                   "-o", str(tmp_path / "pendulum"), "--law",
+                   "computed_torque,pd_gravity,feedforward", "--json", str(out), "-q"])
+    assert rc == 0
+    assert "compared: computed_torque, pd_gravity, feedforward" in capsys.readouterr().out
+    runs = {r["run"]["law"]: r["joints"][0]["steps"] for r in json.loads(out.read_text())["laws"]}
+    ct, pd, ff = (np.array([s["settling_time"] for s in runs[k]])
+                  for k in ("computed_torque", "pd_gravity", "feedforward"))
+    np.testing.assert_allclose(pd, ct, rtol=1e-6)
+    assert ff[0] > 1.5 * ct[0] and ff[1] < ct[1]  # up: against gravity's gradient; down: with it
