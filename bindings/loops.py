@@ -34,8 +34,9 @@ class Loops(KernelBase):
         kernel with the same joints whose forward dynamics (and, for ``implicit``,
         mass matrix and viscous friction) is integrated instead of this one's.
         ``integrator``: ``rk4``, ``semi_implicit_euler`` or ``implicit`` (Euler, implicit
-        in the joint damping). ``law``: ``computed_torque`` or ``robust`` (with ``robust``,
-        its constants; default :meth:`robust_default`). On a non-zero status the
+        in the joint damping). ``law``: the name of a law of ``ctcgen.control.laws.LAWS`` without
+        extra state (all but ``adaptive``, which :meth:`simulate_adaptive` runs); with
+        ``robust``, its constants (default :meth:`robust_default`). On a non-zero status the
         KernelError carries the arrays as ``samples`` (NaN after the failing step).
         """
         if law == "adaptive":

@@ -69,6 +69,8 @@
  *   computed_torque                 317 ops  recursive
  *   computed_torque_derivatives    1139 ops  recursive (AD, du/dqd = 2 C)
  *   robust_torque                   374 ops  = forward_dynamics
+ *   pd_gravity_torque               180 ops  recursive
+ *   feedforward_torque              397 ops  recursive
  *   regressor                       341 ops  recursive
  *   regressor_sl                    967 ops  recursive
  *   base_regressor                  262 ops  recursive
@@ -139,6 +141,8 @@ typedef struct {
 #define ARM3_LAW_COMPUTED_TORQUE 0
 #define ARM3_LAW_ROBUST 1
 #define ARM3_LAW_ADAPTIVE 2
+#define ARM3_LAW_PD_GRAVITY 3
+#define ARM3_LAW_FEEDFORWARD 4
 
 
 /** Settings of the Slotine-Li adaptive law (arm3_adaptive_torque; defaults:
@@ -208,7 +212,8 @@ typedef struct {
   arm3_mass_fn plant_mass_matrix;
   const double *plant_viscous;
   int law;             /**< ARM3_LAW_COMPUTED_TORQUE (0, the default of a zeroed struct) or
-                            ARM3_LAW_ROBUST */
+                            another law of arm3_simulate (not ARM3_LAW_ADAPTIVE:
+                            arm3_simulate_adaptive) */
   const arm3_robust_t *robust; /**< ARM3_LAW_ROBUST: its constants (read only then) */
 } arm3_sim_options_t;
 
@@ -416,6 +421,43 @@ int arm3_robust_torque(const arm3_gains_t *g, const arm3_robust_t *r, const doub
     const double qdd_ref[ARM3_NQ], double u[ARM3_NQ]);
 
 /**
+ * PD plus gravity (and friction) compensation:
+ * u = G(q) - u_f(qd) - M0 (Kp (q - q_ref) + Kv (qd - qd_ref)),
+ * M0 = diag M(q_ref) (each joint's inertia at the reference: the plain law's
+ * gains, on acceleration, scaled to effort). No feedforward of the reference's
+ * acceleration: a set point settles, a moving reference lags (docs/control.md).
+ *
+ * @param[in]  g        gains kp, kv (see gains_from_settling_time)
+ * @param[in]  q        joint positions [rad or m, per joint], length ARM3_NQ
+ * @param[in]  qd       joint velocities [rad or m, per joint/s], length ARM3_NQ
+ * @param[in]  q_ref    reference positions [rad or m, per joint], length ARM3_NQ
+ * @param[in]  qd_ref   reference velocities [rad or m, per joint/s], length ARM3_NQ
+ * @param[out] u        joint efforts [N m or N, per joint], length ARM3_NQ
+ * @return ARM3_OK, or ARM3_ERR_ARGUMENT for a NULL pointer
+ */
+int arm3_pd_gravity_torque(const arm3_gains_t *g, const double q[ARM3_NQ], const double qd[ARM3_NQ],
+    const double q_ref[ARM3_NQ], const double qd_ref[ARM3_NQ], double u[ARM3_NQ]);
+
+/**
+ * Feedforward plus PD: the reference's inverse dynamics, and a PD on the error:
+ * u = ID(q_ref, qd_ref, qdd_ref) - M0 (Kp (q - q_ref) + Kv (qd - qd_ref)),
+ * ID = arm3_inverse_dynamics (at the reference: precomputable along a plan),
+ * M0 = diag M(q_ref) (the plain law's gains, on acceleration, scaled to effort).
+ *
+ * @param[in]  g        gains kp, kv (see gains_from_settling_time)
+ * @param[in]  q        joint positions [rad or m, per joint], length ARM3_NQ
+ * @param[in]  qd       joint velocities [rad or m, per joint/s], length ARM3_NQ
+ * @param[in]  q_ref    reference positions [rad or m, per joint], length ARM3_NQ
+ * @param[in]  qd_ref   reference velocities [rad or m, per joint/s], length ARM3_NQ
+ * @param[in]  qdd_ref  reference accelerations [rad or m, per joint/s^2], length ARM3_NQ
+ * @param[out] u        joint efforts [N m or N, per joint], length ARM3_NQ
+ * @return ARM3_OK, or ARM3_ERR_ARGUMENT for a NULL pointer
+ */
+int arm3_feedforward_torque(const arm3_gains_t *g, const double q[ARM3_NQ],
+    const double qd[ARM3_NQ], const double q_ref[ARM3_NQ], const double qd_ref[ARM3_NQ],
+    const double qdd_ref[ARM3_NQ], double u[ARM3_NQ]);
+
+/**
  * Regressor Y(q, qd, qdd) of the dynamic parameters: u = Y pi.
  * pi (the banner lists its columns; ARM3_DEFAULT_PARAMS holds the
  * description's values): per body m, m c, I about the body frame's origin
@@ -564,8 +606,10 @@ int arm3_default_adaptive(arm3_adaptive_t *a);
  * controller runs every opt->control_every steps with zero-order hold
  * (0: at every integrator stage, i.e. continuous control); with
  * opt->saturate, u is clamped to +-ARM3_EFFORT_LIMIT per joint. The law:
- * ARM3_LAW_COMPUTED_TORQUE (0) or ARM3_LAW_ROBUST (with opt->robust). The
- * reference and the disturbance are sampled at the start of each step.
+ * one of the ARM3_LAW_... above (default 0, ARM3_LAW_COMPUTED_TORQUE), but
+ * ARM3_LAW_ADAPTIVE (arm3_simulate_adaptive); ARM3_LAW_ROBUST needs
+ * opt->robust. The reference and the disturbance are sampled at the start
+ * of each step.
  * Sample k of every array is at t = opt->t0 + k opt->dt, k = 0..n_steps;
  * u[k] is the effort applied from sample k on (disturbance excluded).
  * On failure, samples after the failing step are set to NaN; a state

@@ -51,6 +51,8 @@
  *   computed_torque                  58 ops  recursive
  *   computed_torque_derivatives     111 ops  recursive (AD, du/dqd = 2 C)
  *   robust_torque                    40 ops  = forward_dynamics
+ *   pd_gravity_torque                46 ops  recursive
+ *   feedforward_torque               67 ops  recursive
  *   regressor                        35 ops  recursive
  *   regressor_sl                     79 ops  recursive
  *   base_regressor                   32 ops  recursive
@@ -121,6 +123,8 @@ typedef struct {
 #define DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE 0
 #define DOUBLE_PENDULUM_LAW_ROBUST 1
 #define DOUBLE_PENDULUM_LAW_ADAPTIVE 2
+#define DOUBLE_PENDULUM_LAW_PD_GRAVITY 3
+#define DOUBLE_PENDULUM_LAW_FEEDFORWARD 4
 
 
 /** Settings of the Slotine-Li adaptive law (double_pendulum_adaptive_torque; defaults:
@@ -194,7 +198,9 @@ typedef struct {
   double_pendulum_mass_fn plant_mass_matrix;
   const double *plant_viscous;
   int law;                        /**< DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE (0, the default of a
-                                       zeroed struct) or DOUBLE_PENDULUM_LAW_ROBUST */
+                                       zeroed struct) or another law of double_pendulum_simulate
+                                       (not DOUBLE_PENDULUM_LAW_ADAPTIVE:
+                                       double_pendulum_simulate_adaptive) */
   const double_pendulum_robust_t *robust; /**< DOUBLE_PENDULUM_LAW_ROBUST: its constants (read
                                                only then) */
 } double_pendulum_sim_options_t;
@@ -417,6 +423,46 @@ int double_pendulum_robust_torque(const double_pendulum_gains_t *g,
     double u[DOUBLE_PENDULUM_NQ]);
 
 /**
+ * PD plus gravity (and friction) compensation:
+ * u = G(q) - u_f(qd) - M0 (Kp (q - q_ref) + Kv (qd - qd_ref)),
+ * M0 = diag M(q_ref) (each joint's inertia at the reference: the plain law's
+ * gains, on acceleration, scaled to effort). No feedforward of the reference's
+ * acceleration: a set point settles, a moving reference lags (docs/control.md).
+ *
+ * @param[in]  g        gains kp, kv (see gains_from_settling_time)
+ * @param[in]  q        joint positions [rad], length DOUBLE_PENDULUM_NQ
+ * @param[in]  qd       joint velocities [rad/s], length DOUBLE_PENDULUM_NQ
+ * @param[in]  q_ref    reference positions [rad], length DOUBLE_PENDULUM_NQ
+ * @param[in]  qd_ref   reference velocities [rad/s], length DOUBLE_PENDULUM_NQ
+ * @param[out] u        joint efforts [N m], length DOUBLE_PENDULUM_NQ
+ * @return DOUBLE_PENDULUM_OK, or DOUBLE_PENDULUM_ERR_ARGUMENT for a NULL pointer
+ */
+int double_pendulum_pd_gravity_torque(const double_pendulum_gains_t *g,
+    const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ],
+    const double q_ref[DOUBLE_PENDULUM_NQ], const double qd_ref[DOUBLE_PENDULUM_NQ],
+    double u[DOUBLE_PENDULUM_NQ]);
+
+/**
+ * Feedforward plus PD: the reference's inverse dynamics, and a PD on the error:
+ * u = ID(q_ref, qd_ref, qdd_ref) - M0 (Kp (q - q_ref) + Kv (qd - qd_ref)),
+ * ID = double_pendulum_inverse_dynamics (at the reference: precomputable along a plan),
+ * M0 = diag M(q_ref) (the plain law's gains, on acceleration, scaled to effort).
+ *
+ * @param[in]  g        gains kp, kv (see gains_from_settling_time)
+ * @param[in]  q        joint positions [rad], length DOUBLE_PENDULUM_NQ
+ * @param[in]  qd       joint velocities [rad/s], length DOUBLE_PENDULUM_NQ
+ * @param[in]  q_ref    reference positions [rad], length DOUBLE_PENDULUM_NQ
+ * @param[in]  qd_ref   reference velocities [rad/s], length DOUBLE_PENDULUM_NQ
+ * @param[in]  qdd_ref  reference accelerations [rad/s^2], length DOUBLE_PENDULUM_NQ
+ * @param[out] u        joint efforts [N m], length DOUBLE_PENDULUM_NQ
+ * @return DOUBLE_PENDULUM_OK, or DOUBLE_PENDULUM_ERR_ARGUMENT for a NULL pointer
+ */
+int double_pendulum_feedforward_torque(const double_pendulum_gains_t *g,
+    const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ],
+    const double q_ref[DOUBLE_PENDULUM_NQ], const double qd_ref[DOUBLE_PENDULUM_NQ],
+    const double qdd_ref[DOUBLE_PENDULUM_NQ], double u[DOUBLE_PENDULUM_NQ]);
+
+/**
  * Regressor Y(q, qd, qdd) of the dynamic parameters: u = Y pi.
  * pi (the banner lists its columns; DOUBLE_PENDULUM_DEFAULT_PARAMS holds the
  * description's values): per body m, m c, I about the body frame's origin
@@ -575,8 +621,11 @@ int double_pendulum_default_adaptive(double_pendulum_adaptive_t *a);
  * controller runs every opt->control_every steps with zero-order hold
  * (0: at every integrator stage, i.e. continuous control); with
  * opt->saturate, u is clamped to +-DOUBLE_PENDULUM_EFFORT_LIMIT per joint. The law:
- * DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE (0) or DOUBLE_PENDULUM_LAW_ROBUST (with opt->robust). The
- * reference and the disturbance are sampled at the start of each step.
+ * one of the DOUBLE_PENDULUM_LAW_... above (default 0, DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE), but
+ * DOUBLE_PENDULUM_LAW_ADAPTIVE (double_pendulum_simulate_adaptive); DOUBLE_PENDULUM_LAW_ROBUST
+ * needs
+ * opt->robust. The reference and the disturbance are sampled at the start
+ * of each step.
  * Sample k of every array is at t = opt->t0 + k opt->dt, k = 0..n_steps;
  * u[k] is the effort applied from sample k on (disturbance excluded).
  * On failure, samples after the failing step are set to NaN; a state

@@ -3,7 +3,7 @@
  * double_pendulum_simulate (declared in double_pendulum.h): this model's control law (opt->law) in a
  * closed loop with a plant, integrated with fixed steps; double_pendulum_simulate_adaptive: the
  * same with the adaptive law and its estimates. Firmware that runs only the law leaves this
- * file out. Portable C99, needs only <math.h>; calls double_pendulum_computed_torque, double_pendulum_robust_torque, double_pendulum_adaptive_torque,
+ * file out. Portable C99, needs only <math.h>; calls double_pendulum_computed_torque, double_pendulum_robust_torque, double_pendulum_adaptive_torque, double_pendulum_pd_gravity_torque, double_pendulum_feedforward_torque,
  * double_pendulum_forward_dynamics and double_pendulum_mass_matrix from double_pendulum.c.
  */
 #include <math.h>
@@ -19,6 +19,10 @@ static int double_pendulum_control(const double_pendulum_sim_options_t *opt,
   int i;
   int rc = opt->law == DOUBLE_PENDULUM_LAW_ROBUST
                ? double_pendulum_robust_torque(g, opt->robust, q, qd, q_ref, qd_ref, qdd_ref, u)
+               : opt->law == DOUBLE_PENDULUM_LAW_PD_GRAVITY
+               ? double_pendulum_pd_gravity_torque(g, q, qd, q_ref, qd_ref, u)
+               : opt->law == DOUBLE_PENDULUM_LAW_FEEDFORWARD
+               ? double_pendulum_feedforward_torque(g, q, qd, q_ref, qd_ref, qdd_ref, u)
                : double_pendulum_computed_torque(g, q, qd, q_ref, qd_ref, qdd_ref, u);
   if (rc == DOUBLE_PENDULUM_OK && limit) {
     for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
@@ -109,7 +113,7 @@ int double_pendulum_simulate(const double_pendulum_sim_options_t *opt, const dou
        opt->integrator != DOUBLE_PENDULUM_SEMI_IMPLICIT_EULER &&
        opt->integrator != DOUBLE_PENDULUM_IMPLICIT))
     return DOUBLE_PENDULUM_ERR_ARGUMENT;
-  if ((opt->law != DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE && opt->law != DOUBLE_PENDULUM_LAW_ROBUST && opt->law != DOUBLE_PENDULUM_LAW_ADAPTIVE) ||
+  if ((opt->law != DOUBLE_PENDULUM_LAW_COMPUTED_TORQUE && opt->law != DOUBLE_PENDULUM_LAW_ROBUST && opt->law != DOUBLE_PENDULUM_LAW_ADAPTIVE && opt->law != DOUBLE_PENDULUM_LAW_PD_GRAVITY && opt->law != DOUBLE_PENDULUM_LAW_FEEDFORWARD) ||
       (opt->law == DOUBLE_PENDULUM_LAW_ROBUST && !opt->robust) ||
       opt->law == DOUBLE_PENDULUM_LAW_ADAPTIVE) /* its estimates: double_pendulum_simulate_adaptive */
     return DOUBLE_PENDULUM_ERR_ARGUMENT;
@@ -215,7 +219,7 @@ int double_pendulum_simulate(const double_pendulum_sim_options_t *opt, const dou
   return rc;
 }
 int double_pendulum_simulate_adaptive(const double_pendulum_sim_options_t *opt, const double_pendulum_adaptive_t *a, const double q0[DOUBLE_PENDULUM_NQ], const double qd0[DOUBLE_PENDULUM_NQ], const double pi_hat0[DOUBLE_PENDULUM_NB], const double q_ref[], const double qd_ref[], const double qdd_ref[], const double disturbance[], double t[], double q[], double qd[], double u[], double pi_hat[]) {
-static const double limit[DOUBLE_PENDULUM_NQ] = DOUBLE_PENDULUM_EFFORT_LIMIT;
+  static const double limit[DOUBLE_PENDULUM_NQ] = DOUBLE_PENDULUM_EFFORT_LIMIT;
   static const double viscous[DOUBLE_PENDULUM_NQ] = DOUBLE_PENDULUM_VISCOUS;
   double_pendulum_plant_fn plant;
   double_pendulum_mass_fn mass = double_pendulum_mass_matrix;

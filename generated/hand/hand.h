@@ -92,6 +92,8 @@
  *   computed_torque                 413 ops  recursive
  *   computed_torque_derivatives    1570 ops  recursive (AD, du/dqd = 2 C)
  *   robust_torque                   463 ops  = forward_dynamics
+ *   pd_gravity_torque               285 ops  recursive
+ *   feedforward_torque              532 ops  recursive
  *   regressor                       442 ops  recursive
  *   regressor_sl                   1261 ops  recursive
  *   base_regressor                  391 ops  recursive
@@ -162,6 +164,8 @@ typedef struct {
 #define HAND_LAW_COMPUTED_TORQUE 0
 #define HAND_LAW_ROBUST 1
 #define HAND_LAW_ADAPTIVE 2
+#define HAND_LAW_PD_GRAVITY 3
+#define HAND_LAW_FEEDFORWARD 4
 
 
 /** Settings of the Slotine-Li adaptive law (hand_adaptive_torque; defaults:
@@ -233,7 +237,8 @@ typedef struct {
   hand_mass_fn plant_mass_matrix;
   const double *plant_viscous;
   int law;             /**< HAND_LAW_COMPUTED_TORQUE (0, the default of a zeroed struct) or
-                            HAND_LAW_ROBUST */
+                            another law of hand_simulate (not HAND_LAW_ADAPTIVE:
+                            hand_simulate_adaptive) */
   const hand_robust_t *robust; /**< HAND_LAW_ROBUST: its constants (read only then) */
 } hand_sim_options_t;
 
@@ -441,6 +446,43 @@ int hand_robust_torque(const hand_gains_t *g, const hand_robust_t *r, const doub
     const double qdd_ref[HAND_NQ], double u[HAND_NQ]);
 
 /**
+ * PD plus gravity (and friction) compensation:
+ * u = G(q) - u_f(qd) - M0 (Kp (q - q_ref) + Kv (qd - qd_ref)),
+ * M0 = diag M(q_ref) (each joint's inertia at the reference: the plain law's
+ * gains, on acceleration, scaled to effort). No feedforward of the reference's
+ * acceleration: a set point settles, a moving reference lags (docs/control.md).
+ *
+ * @param[in]  g        gains kp, kv (see gains_from_settling_time)
+ * @param[in]  q        joint positions [rad or m, per joint], length HAND_NQ
+ * @param[in]  qd       joint velocities [rad or m, per joint/s], length HAND_NQ
+ * @param[in]  q_ref    reference positions [rad or m, per joint], length HAND_NQ
+ * @param[in]  qd_ref   reference velocities [rad or m, per joint/s], length HAND_NQ
+ * @param[out] u        joint efforts [N m or N, per joint], length HAND_NQ
+ * @return HAND_OK, or HAND_ERR_ARGUMENT for a NULL pointer
+ */
+int hand_pd_gravity_torque(const hand_gains_t *g, const double q[HAND_NQ], const double qd[HAND_NQ],
+    const double q_ref[HAND_NQ], const double qd_ref[HAND_NQ], double u[HAND_NQ]);
+
+/**
+ * Feedforward plus PD: the reference's inverse dynamics, and a PD on the error:
+ * u = ID(q_ref, qd_ref, qdd_ref) - M0 (Kp (q - q_ref) + Kv (qd - qd_ref)),
+ * ID = hand_inverse_dynamics (at the reference: precomputable along a plan),
+ * M0 = diag M(q_ref) (the plain law's gains, on acceleration, scaled to effort).
+ *
+ * @param[in]  g        gains kp, kv (see gains_from_settling_time)
+ * @param[in]  q        joint positions [rad or m, per joint], length HAND_NQ
+ * @param[in]  qd       joint velocities [rad or m, per joint/s], length HAND_NQ
+ * @param[in]  q_ref    reference positions [rad or m, per joint], length HAND_NQ
+ * @param[in]  qd_ref   reference velocities [rad or m, per joint/s], length HAND_NQ
+ * @param[in]  qdd_ref  reference accelerations [rad or m, per joint/s^2], length HAND_NQ
+ * @param[out] u        joint efforts [N m or N, per joint], length HAND_NQ
+ * @return HAND_OK, or HAND_ERR_ARGUMENT for a NULL pointer
+ */
+int hand_feedforward_torque(const hand_gains_t *g, const double q[HAND_NQ],
+    const double qd[HAND_NQ], const double q_ref[HAND_NQ], const double qd_ref[HAND_NQ],
+    const double qdd_ref[HAND_NQ], double u[HAND_NQ]);
+
+/**
  * Regressor Y(q, qd, qdd) of the dynamic parameters: u = Y pi.
  * pi (the banner lists its columns; HAND_DEFAULT_PARAMS holds the
  * description's values): per body m, m c, I about the body frame's origin
@@ -589,8 +631,10 @@ int hand_default_adaptive(hand_adaptive_t *a);
  * controller runs every opt->control_every steps with zero-order hold
  * (0: at every integrator stage, i.e. continuous control); with
  * opt->saturate, u is clamped to +-HAND_EFFORT_LIMIT per joint. The law:
- * HAND_LAW_COMPUTED_TORQUE (0) or HAND_LAW_ROBUST (with opt->robust). The
- * reference and the disturbance are sampled at the start of each step.
+ * one of the HAND_LAW_... above (default 0, HAND_LAW_COMPUTED_TORQUE), but
+ * HAND_LAW_ADAPTIVE (hand_simulate_adaptive); HAND_LAW_ROBUST needs
+ * opt->robust. The reference and the disturbance are sampled at the start
+ * of each step.
  * Sample k of every array is at t = opt->t0 + k opt->dt, k = 0..n_steps;
  * u[k] is the effort applied from sample k on (disturbance excluded).
  * On failure, samples after the failing step are set to NaN; a state

@@ -42,6 +42,8 @@
  *   computed_torque                  14 ops  recursive
  *   computed_torque_derivatives       9 ops  recursive (AD, du/dqd = 2 C)
  *   robust_torque                     3 ops  = forward_dynamics
+ *   pd_gravity_torque                10 ops  recursive
+ *   feedforward_torque               16 ops  recursive
  *   regressor                         5 ops  recursive
  *   regressor_sl                      5 ops  recursive
  *   base_regressor                    5 ops  recursive
@@ -112,6 +114,8 @@ typedef struct {
 #define PENDULUM_LAW_COMPUTED_TORQUE 0
 #define PENDULUM_LAW_ROBUST 1
 #define PENDULUM_LAW_ADAPTIVE 2
+#define PENDULUM_LAW_PD_GRAVITY 3
+#define PENDULUM_LAW_FEEDFORWARD 4
 
 
 /** Settings of the Slotine-Li adaptive law (pendulum_adaptive_torque; defaults:
@@ -175,7 +179,8 @@ typedef struct {
   pendulum_mass_fn plant_mass_matrix;
   const double *plant_viscous;
   int law;                 /**< PENDULUM_LAW_COMPUTED_TORQUE (0, the default of a zeroed struct)
-                                or PENDULUM_LAW_ROBUST */
+                                or another law of pendulum_simulate (not PENDULUM_LAW_ADAPTIVE:
+                                pendulum_simulate_adaptive) */
   const pendulum_robust_t *robust; /**< PENDULUM_LAW_ROBUST: its constants (read only then) */
 } pendulum_sim_options_t;
 
@@ -381,6 +386,44 @@ int pendulum_robust_torque(const pendulum_gains_t *g, const pendulum_robust_t *r
     const double qd_ref[PENDULUM_NQ], const double qdd_ref[PENDULUM_NQ], double u[PENDULUM_NQ]);
 
 /**
+ * PD plus gravity (and friction) compensation:
+ * u = G(q) - u_f(qd) - M0 (Kp (q - q_ref) + Kv (qd - qd_ref)),
+ * M0 = diag M(q_ref) (each joint's inertia at the reference: the plain law's
+ * gains, on acceleration, scaled to effort). No feedforward of the reference's
+ * acceleration: a set point settles, a moving reference lags (docs/control.md).
+ *
+ * @param[in]  g        gains kp, kv (see gains_from_settling_time)
+ * @param[in]  q        joint positions [rad], length PENDULUM_NQ
+ * @param[in]  qd       joint velocities [rad/s], length PENDULUM_NQ
+ * @param[in]  q_ref    reference positions [rad], length PENDULUM_NQ
+ * @param[in]  qd_ref   reference velocities [rad/s], length PENDULUM_NQ
+ * @param[out] u        joint efforts [N m], length PENDULUM_NQ
+ * @return PENDULUM_OK, or PENDULUM_ERR_ARGUMENT for a NULL pointer
+ */
+int pendulum_pd_gravity_torque(const pendulum_gains_t *g, const double q[PENDULUM_NQ],
+    const double qd[PENDULUM_NQ], const double q_ref[PENDULUM_NQ], const double qd_ref[PENDULUM_NQ],
+    double u[PENDULUM_NQ]);
+
+/**
+ * Feedforward plus PD: the reference's inverse dynamics, and a PD on the error:
+ * u = ID(q_ref, qd_ref, qdd_ref) - M0 (Kp (q - q_ref) + Kv (qd - qd_ref)),
+ * ID = pendulum_inverse_dynamics (at the reference: precomputable along a plan),
+ * M0 = diag M(q_ref) (the plain law's gains, on acceleration, scaled to effort).
+ *
+ * @param[in]  g        gains kp, kv (see gains_from_settling_time)
+ * @param[in]  q        joint positions [rad], length PENDULUM_NQ
+ * @param[in]  qd       joint velocities [rad/s], length PENDULUM_NQ
+ * @param[in]  q_ref    reference positions [rad], length PENDULUM_NQ
+ * @param[in]  qd_ref   reference velocities [rad/s], length PENDULUM_NQ
+ * @param[in]  qdd_ref  reference accelerations [rad/s^2], length PENDULUM_NQ
+ * @param[out] u        joint efforts [N m], length PENDULUM_NQ
+ * @return PENDULUM_OK, or PENDULUM_ERR_ARGUMENT for a NULL pointer
+ */
+int pendulum_feedforward_torque(const pendulum_gains_t *g, const double q[PENDULUM_NQ],
+    const double qd[PENDULUM_NQ], const double q_ref[PENDULUM_NQ], const double qd_ref[PENDULUM_NQ],
+    const double qdd_ref[PENDULUM_NQ], double u[PENDULUM_NQ]);
+
+/**
  * Regressor Y(q, qd, qdd) of the dynamic parameters: u = Y pi.
  * pi (the banner lists its columns; PENDULUM_DEFAULT_PARAMS holds the
  * description's values): per body m, m c, I about the body frame's origin
@@ -533,8 +576,10 @@ int pendulum_default_adaptive(pendulum_adaptive_t *a);
  * controller runs every opt->control_every steps with zero-order hold
  * (0: at every integrator stage, i.e. continuous control); with
  * opt->saturate, u is clamped to +-PENDULUM_EFFORT_LIMIT per joint. The law:
- * PENDULUM_LAW_COMPUTED_TORQUE (0) or PENDULUM_LAW_ROBUST (with opt->robust). The
- * reference and the disturbance are sampled at the start of each step.
+ * one of the PENDULUM_LAW_... above (default 0, PENDULUM_LAW_COMPUTED_TORQUE), but
+ * PENDULUM_LAW_ADAPTIVE (pendulum_simulate_adaptive); PENDULUM_LAW_ROBUST needs
+ * opt->robust. The reference and the disturbance are sampled at the start
+ * of each step.
  * Sample k of every array is at t = opt->t0 + k opt->dt, k = 0..n_steps;
  * u[k] is the effort applied from sample k on (disturbance excluded).
  * On failure, samples after the failing step are set to NaN; a state

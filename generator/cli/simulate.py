@@ -8,6 +8,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from ..control.laws import LAWS
 from ..core.errors import UsageError
 from ..core.files import check_output_dir, check_output_file, writing_into
 from .options import (
@@ -49,7 +50,8 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     add_params(p, reuse=True)
     p.add_argument("--plot", metavar="PNG", help="write the figure (needs matplotlib)")
     p.add_argument("--law", metavar="LAW[,LAW...]", type=laws, default=None,
-                   help="the control law: computed_torque or robust (default: the scenario's "
+                   help=f"the control law: {', '.join(law.name for law in LAWS)} (default: "
+                        "the scenario's "
                         "controller.law, else computed_torque); several, comma-separated, run "
                         "one after another on the same plant and are compared side by side in "
                         "the summary, --plot and --json")

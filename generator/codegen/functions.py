@@ -24,14 +24,14 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..control.laws import LAW_IDS as LAW_IDS
+from ..control.laws import LAWS as LAWS
+from ..control.laws import Law as Law
 from ..core.codes import ERROR_MESSAGES as ERROR_MESSAGES
 from ..core.codes import INTEGRATOR_IDS as INTEGRATOR_IDS
 from ..core.codes import INTEGRATORS as INTEGRATORS
-from ..core.codes import LAW_IDS as LAW_IDS
-from ..core.codes import LAWS as LAWS
 from ..core.codes import RETURN_CODES as RETURN_CODES
 from ..core.codes import Integrator as Integrator
-from ..core.codes import Law as Law
 from ..core.codes import ReturnCode as ReturnCode
 
 
@@ -330,6 +330,22 @@ _qdd = Arg("qdd", "in", "vector", "joint accelerations [{q_unit}/s^2]")
 _OK = "{NAME}_OK, or {NAME}_ERR_ARGUMENT for a NULL pointer"
 
 #: The public C API, in header order.
+def _law_entry(law: Law) -> KernelFunction:
+    """The kernel function of a law that brings its own (:class:`~ctcgen.control.laws.LawFunction`):
+    CasADi's body, an array method, a verify row against the law's numpy reference."""
+    e = law.function_entry
+    assert e is not None
+    args = tuple(Arg(*a) for a in e.args)
+    inputs = tuple(n for a in args if a.direction == "in"
+                   for n in (("kp", "kv") if a.shape == "gains" else (a.name,)))
+    return KernelFunction(
+        law.function, e.summary, args, _OK, details=e.details,
+        expression=Expression(law.function, inputs,
+                              tuple((a.name, a.shape) for a in args if a.direction == "out"),
+                              e.build),
+        reference=e.reference, roundoff=e.roundoff)
+
+
 TABLE: tuple[KernelFunction, ...] = (
     KernelFunction(
         "inverse_dynamics",
@@ -482,6 +498,7 @@ TABLE: tuple[KernelFunction, ...] = (
                  "it is {name}_computed_torque, to roundoff."),
         body="robust_torque", uses=("forward_dynamics",), reference=_robust_row,
         roundoff=lambda s: s.m * (s.a + s.v * s.v + s.g)),
+    *(_law_entry(law) for law in LAWS if law.function_entry is not None),
     KernelFunction(
         "regressor",
         "Regressor Y(q, qd, qdd) of the dynamic parameters: u = Y pi.",
@@ -619,8 +636,10 @@ TABLE: tuple[KernelFunction, ...] = (
                  "controller runs every opt->control_every steps with zero-order hold",
                  "(0: at every integrator stage, i.e. continuous control); with",
                  "opt->saturate, u is clamped to +-{NAME}_EFFORT_LIMIT per joint. The law:",
-                 "{NAME}_LAW_COMPUTED_TORQUE (0) or {NAME}_LAW_ROBUST (with opt->robust). The",
-                 "reference and the disturbance are sampled at the start of each step.",
+                 "one of the {NAME}_LAW_... above (default 0, {NAME}_LAW_COMPUTED_TORQUE), but",
+                 "{NAME}_LAW_ADAPTIVE ({name}_simulate_adaptive); {NAME}_LAW_ROBUST needs",
+                 "opt->robust. The reference and the disturbance are sampled at the start",
+                 "of each step.",
                  "Sample k of every array is at t = opt->t0 + k opt->dt, k = 0..n_steps;",
                  "u[k] is the effort applied from sample k on (disturbance excluded).",
                  "On failure, samples after the failing step are set to NaN; a state",

@@ -11,6 +11,7 @@ a plant that may differ from the controller's model::
     integrator: auto                # auto (default) | rk4 | semi_implicit_euler | implicit
     controller: {settling_time: 0.5}  # s: one value, a list (one per joint) or {joint: value}
     # controller: {law: robust, boundary_layer: 0.01}  # computed_torque (default) | robust
+    # controller: {law: pd_gravity}  # | pd_gravity | feedforward (docs/control.md)
     # controller: {law: adaptive, adaptation: 0.5, leakage: 0}  # | adaptive (docs/control.md)
     initial: {q: [0.0], qd: [0.0]}
     reference:
@@ -52,6 +53,7 @@ from typing import Any, TypedDict
 
 import numpy as np
 
+from ..control import laws as control_laws
 from ..core import codes
 from ..core.errors import DescriptionError, Problem
 from ..description.nodes import FieldReader, Node, compose_document, read_text
@@ -61,7 +63,7 @@ from ..description.robot import Link, RobotDescription
 # ctcgen.control.rates.Damping.choose_integrator).
 INTEGRATORS = ("auto", *(i.name for i in codes.INTEGRATORS))
 #: The control laws a scenario may name (``controller: {law: ...}``; ``--law``).
-LAWS = tuple(law.name for law in codes.LAWS)
+LAWS = tuple(law.name for law in control_laws.LAWS)
 MAX_SAMPLES = 50_000_000
 #: Without a scenario file (and for ``check``): integrator step [s] and control period [steps].
 DEFAULT_DT = 1e-3
