@@ -28,7 +28,7 @@ from ctcgen.control.adaptive import Adaptive
 from ctcgen.control.gains import Gains, Robust
 from ctcgen.core.errors import CtcgenError
 from ctcgen.description.validation import payload_problem
-from ctcgen.model.parameters import base_from_manifest
+from ctcgen.model.parameters import Layout, base_from_manifest
 
 
 class KernelError(ValueError):
@@ -103,6 +103,9 @@ class Kernel:
         self.default_params: np.ndarray = np.array(params["default"] if params else [])
         #: The base parameters (columns of ``base_regressor``), as the build computed them.
         self.base_parameters = base_from_manifest(params) if params else None
+        #: pi's layout (10 per body, then viscous, Coulomb, armature per joint), as the
+        #: manifest's "parameters" / "layout" records it.
+        self.layout: Layout | None = Layout.from_manifest(params) if params else None
         runtime = manifest.get("runtime_params")
         #: Whether the functions read pi at run time (``--params runtime``): from the
         #: C struct behind :attr:`params`, passed to every call.

@@ -1,8 +1,9 @@
-"""KernelSet -> files: CasADi code generation, templates and ``manifest.json``.
+"""Plan -> files: CasADi code generation, templates and ``manifest.json``.
 
 The manifest is the only render context: templates, the cffi cdef and the
-Python ``Kernel`` read nothing else. Every decision (names, sizes, literals,
-argument docs) is made here; templates only loop and print.
+Python ``Kernel`` read nothing else. Its numbers are the
+:class:`~ctcgen.codegen.plan.Plan` serialised (computed once, before rendering); the
+names, literals and argument docs are made here; templates only loop and print.
 """
 from __future__ import annotations
 
@@ -22,18 +23,24 @@ from pathlib import Path
 from typing import Any
 
 import jinja2
-import numpy as np
 
 from .. import __version__
-from ..control.gains import round_up
 from ..core.errors import CodegenError
-from ..core.settling import settling_constant
 from ..description.robot import RobotDescription, c_name, internal_name
-from ..description.validation import INERTIA_TOLERANCE
 from ..model.formulation import trig_input
 from .casadi_c import MATH_FUNCTIONS, casadi_source
 from .functions import INTEGRATORS, LAWS, RETURN_CODES, SIZES, TABLE
-from .kernels import KernelSet, missing
+from .kernels import KernelSet
+from .plan import (  # noqa: F401  (blocks, tree: re-exported, where they used to live)
+    FIRMWARE_RATE_HZ,
+    PAYLOAD_TOLERANCE,
+    Plan,
+    blocks,
+    c_literal,
+    make_plan,
+    sizes,
+    tree,
+)
 from .resources import FLAGS, compiler, measure
 
 PRECISIONS = ("double", "float")
@@ -59,15 +66,17 @@ class GeneratedFiles:
                 f"{len(self.files)} files, rebuilt={self.rebuilt})")
 
 
-def function_table(desc: RobotDescription, kernels: KernelSet, real: str) -> list[dict[str, Any]]:
+def function_table(desc: RobotDescription, kernels: KernelSet, real: str,
+                   value: dict[str, int] | None = None) -> list[dict[str, Any]]:
     """The public C API as plain data for the templates and the Python kernel: one entry
-    per :data:`ctcgen.codegen.functions.TABLE` function, in header order, its docs filled in."""
+    per :data:`ctcgen.codegen.functions.TABLE` function, in header order, its docs filled
+    in; ``value``: the sizes (the plan's; default :func:`~ctcgen.codegen.plan.sizes`)."""
     name, NAME = desc.name, desc.name.upper()
     words = {"name": name, "NAME": NAME, "n": f"{NAME}_NQ", "q_unit": _unit_text(desc, "q"),
              "u_unit": _unit_text(desc, "u"), "inertia_unit": _inertia_unit(desc),
              "threshold": f"{desc.controller.threshold:g}",
              "t_s": ", ".join(f"{t:g}" for t in desc.controller.settling_time)}
-    value = sizes(desc, kernels)
+    value = sizes(desc, kernels) if value is None else value
     table = []
     params_arg = {"name": "p", "direction": "in", "shape": "params", "dims": [], "size": "1",
                   "decl": f"const {name}_params_t *p",
@@ -139,26 +148,6 @@ def function_table(desc: RobotDescription, kernels: KernelSet, real: str) -> lis
     return table
 
 
-def sizes(desc: RobotDescription, kernels: KernelSet) -> dict[str, int]:
-    """The value of every size of :data:`ctcgen.codegen.functions.SIZES`: nq from the description,
-    the others from the CasADi outputs that have them (the second of two dims)."""
-    found = {"nq": desc.nq}
-    for spec in TABLE:
-        if spec.expression is None:
-            continue
-        f = kernels.functions[spec.expression.name]
-        for i, a in enumerate(spec.outputs if spec.body == "casadi" else ()):
-            for k, d in enumerate(a.dims):
-                n = f.size1_out(i) if k == len(a.dims) - 1 else f.size2_out(i)  # transposed
-                if found.setdefault(d, n) != n:
-                    raise CodegenError(f"{spec.name}: {a.name} has {n} for size {d}, "
-                                       f"elsewhere {found[d]}")
-    missing = set(SIZES) - set(found)
-    if missing:
-        raise CodegenError(f"sizes {sorted(missing)} are not the size of any output")
-    return found
-
-
 def _unit_text(desc: RobotDescription, what: str) -> str:
     units = {(j.unit if what == "q" else j.effort_unit) for j in desc.actuated}
     return units.pop() if len(units) == 1 else (
@@ -169,14 +158,6 @@ def _inertia_unit(desc: RobotDescription) -> str:
     types = {j.type for j in desc.actuated}
     return "kg m^2" if types == {"revolute"} else ("kg" if types == {"prismatic"} else
                                                    "kg m^2 or kg m or kg, per entry")
-
-
-def c_literal(x: float, real: str) -> str:
-    """A float as a C literal that round-trips (``f``-suffixed for float)."""
-    text = repr(float(x))
-    if "e" not in text and "." not in text and "inf" not in text:
-        text += ".0"
-    return text + ("f" if real == "float" else "")
 
 
 #: What a build records of the options that loaded the description (the rest of
@@ -224,21 +205,22 @@ def versions() -> dict[str, str]:
 
 def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
                    formulation: str = "auto",
-                   load_options: dict[str, Any] | None = None) -> dict[str, Any]:
-    """Everything the templates, cdef and Python Kernel need, as plain data."""
+                   load_options: dict[str, Any] | None = None,
+                   plan: Plan | None = None) -> dict[str, Any]:
+    """Everything the templates, cdef and Python Kernel need, as plain data: the
+    :class:`~ctcgen.codegen.plan.Plan` (``plan``, default :func:`make_plan` of the
+    kernels) serialised, with the names, literals and the function table."""
     if precision not in PRECISIONS:
         raise CodegenError(f"unknown precision {precision!r}; use one of {', '.join(PRECISIONS)}")
-    lacking = missing(kernels)
-    if lacking:  # e.g. lagrangian_kernels alone: no regressors (pipeline.derive_kernels)
-        raise CodegenError(f"the kernel set ({kernels.formulation}) lacks "
-                           f"{', '.join(sorted(lacking))}; add a formulation that provides it")
     real = precision
-    P = settling_constant(desc.controller.threshold)
+    plan = make_plan(desc, kernels, real) if plan is None else plan
+    if plan.real != real:
+        raise CodegenError(f"the plan is for {plan.real}, the build for {real}")
+    P = plan.P
 
     def finite(x: float) -> float | None:
         return x if x not in (float("inf"), float("-inf")) else None
 
-    runtime = {"runtime_params": runtime_params(desc, kernels, real)} if kernels.runtime else {}
     return {
         "schema": 1,
         "name": desc.name,
@@ -250,12 +232,10 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
         "formulation_option": formulation,
         "options": build_options(precision, formulation, load_options,
                                  "runtime" if kernels.runtime else "literal"),
-        **runtime,
         "source": portable_name(desc.source),
         "source_sha256": desc.sha256,
         "versions": versions(),
         "gravity": list(desc.gravity),
-        "tree": tree(desc),
         "joints": [{"index": j.index, "name": j.name, "type": j.type, "unit": j.unit,
                     "effort_unit": j.effort_unit, "effort": finite(j.effort),
                     "lower": finite(j.lower), "upper": finite(j.upper),
@@ -274,9 +254,9 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
         "two": c_literal(2.0, real),
         "half": c_literal(0.5, real),
         "six": c_literal(6.0, real),
-        "functions": function_table(desc, kernels, real),
+        "functions": function_table(desc, kernels, real, plan.sizes),
         "sizes": [{"name": k, "macro": f"{desc.name.upper()}_{k.upper()}", "value": v,
-                   "doc": SIZES[k]} for k, v in sizes(desc, kernels).items()],
+                   "doc": SIZES[k]} for k, v in plan.sizes.items()],
         "return_codes": [{"name": f"{desc.name.upper()}_{c.name}", "value": c.value,
                           "doc": None if c.doc is None else c.doc.format(NAME=desc.name.upper()),
                           "message": c.message} for c in RETURN_CODES],
@@ -285,186 +265,13 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
         "laws": [{"name": law.name, "macro": f"{desc.name.upper()}_{law.macro}",
                   "value": law.value, "function": f"{desc.name}_{law.function}",
                   "doc": law.doc} for law in LAWS],
-        "robust": robust_constants(desc, kernels, real),
-        "control_rate": _control_rate(desc, kernels),
-        "adaptive": _adaptive(desc, kernels, real),
-        # pi of the regressors and the base parameters (ctcgen.model.parameters)
-        "parameters": None if kernels.parameters is None else
-        kernels.parameters.manifest(lambda x: c_literal(x, real)),
+        # tree, sample, robust, control_rate, adaptive, parameters, runtime_params
+        **plan.to_manifest(),
         # the firmware example: a step of 0.05 (rad or m) at 0.1 s, checked on the host
         # after two of the longest settling times
         "example": {"step": c_literal(0.05, real),
                     "host_ticks": int(1000 * (0.1 + 2 * max(desc.controller.settling_time)))},
     }
-
-
-def robust_constants(desc: RobotDescription, kernels: KernelSet, real: str) -> dict[str, Any]:
-    """The manifest's "robust": the robust law's constants of this build
-    (``NAME_ROBUST_DEFAULT``), sampled from the description's uncertainty with the
-    generated regressor (:mod:`ctcgen.control.robust`), and what they were sampled over."""
-    from ..control import robust
-
-    pi = kernels.parameters.values if kernels.runtime and kernels.parameters else None
-    bounds = robust.kernel_bounds(desc, kernels.functions["regressor"], pi)
-    if bounds is not None:  # the same bits on every host (see control.round_up)
-        bounds = bounds.rounded()
-    r = robust.design(desc, bounds)
-    values = {f: getattr(r, f) for f in r.FIELDS}
-    u = desc.uncertainty
-    if bounds is None:
-        origin = ("the description states no uncertainty: rho = 0, so robust_torque is "
-                  "computed_torque")
-    else:
-        assert u is not None
-        box = robust.groups(desc)
-        plants = robust.samples(desc, box).s.shape[0]
-        stated = [f"{g.name} {'0 to 1 x its mass' if g.lo == 0 else f'+-{g.hi:g}'}"
-                  if not g.name.startswith("joint") else g.name + " friction" for g in box]
-        origin = (f"sampled (not proven) from the description's uncertainty ({'; '.join(stated)})"
-                  f": the largest ||M^-1 dM|| and |M^-1 dh| terms (norms of the metric "
-                  f"of M) over "
-                  f"{robust.CONFIGURATIONS + 4} configurations within the joint limits, "
-                  f"{robust.DIRECTIONS} directions of qd each and {plants} plants of the "
-                  "uncertainty box; epsilon " + ("from the description" if u.boundary_layer
-                                                 is not None else
-                                                 f"for {robust.DESIGN_RATE_HZ:g} Hz control"))
-    if bounds is None:  # the ultimate bound needs M's range, with any constants
-        q = robust.samples(desc, []).q
-        M0, _, _ = robust.kernel_mass_matrices(desc, kernels.functions["regressor"], pi, q)
-        mass = tuple(round_up(x) for x in robust.mass_range(M0))  # as Bounds.rounded
-    else:
-        mass = (bounds.mass_min, bounds.mass_max)
-    return {**values, "uncertain": bounds is not None, "origin": origin,
-            "mass_range": list(mass),
-            "literals": [c_literal(values[f], real) for f in r.FIELDS]}
-
-
-def tree(desc: RobotDescription) -> dict[str, Any]:
-    """The manifest's "tree": each actuated joint's nearest actuated ancestor ("parents",
-    -1 for the base; fixed joints merged) and whether the tree branches (a chain has
-    parents[i] == i - 1 for every joint). A branching tree's mass matrix is factorised
-    without fill-in (Featherstone's LTL, templates/c/_solve_spd.c.j2)."""
-    from ..model.recursive import merged_bodies
-
-    parents = [b.parent for b in merged_bodies(desc)]
-    return {"parents": parents,
-            "branched": any(p != i - 1 for i, p in enumerate(parents)),
-            "blocks": (b := blocks(parents)),
-            "subtrees": 1 if b is None else len({tuple(x) for x in b})}
-
-
-def blocks(parents: list[int]) -> list[list[int]] | None:
-    """Where the joints hang from the base in more than one subtree (a hand's fingers,
-    a dual-arm torso's arms and head), M and M^-1 are block diagonal, one block per
-    subtree: per joint, the [first, end) range of its subtree's indices (contiguous, the
-    joints being in depth-first order); None for a single subtree. The forward-dynamics
-    derivatives' solves skip the columns outside a row's block, which stay 0."""
-    root: list[int] = []
-    for i, p in enumerate(parents):
-        root.append(i if p < 0 else root[p])
-    if len(set(root)) < 2:
-        return None
-    span = {r: [root.index(r), len(root) - root[::-1].index(r)] for r in set(root)}
-    if any(root[i] != r for r, (a, b) in span.items() for i in range(a, b)):
-        return None  # not contiguous (not depth-first order): no blocks
-    return [span[r] for r in root]
-
-
-#: NAME_params_add_payload refuses a payload inertia whose "second moment" matrix
-#: (tr I / 2) 1 - I (PSD exactly when I is PSD and meets the triangle inequalities) has
-#: an eigenvalue below -(PAYLOAD_TOLERANCE[real] * sum |I_ij| + INERTIA_TOLERANCE): at
-#: least as wide as the description's test, which Kernel.add_payload applies first, plus
-#: the rounding of the inputs to the real type.
-PAYLOAD_TOLERANCE = {"double": 1e-12, "float": 1e-5}
-
-
-def runtime_params(desc: RobotDescription, kernels: KernelSet, real: str) -> dict[str, Any]:
-    """The manifest's "runtime_params" (``--params runtime`` only): the fields of
-    ``NAME_params_t`` (one per entry of pi, in pi's order, C identifiers of pi's names),
-    and the bodies that ``NAME_params_add_payload`` indexes."""
-    pars = kernels.parameters
-    if pars is None:
-        raise CodegenError("--params runtime: the kernel set has no parameters pi")
-    fields = [c_name(n) for n in pars.names]
-    twice = sorted({f for f in fields if fields.count(f) > 1})
-    if twice:
-        raise CodegenError(f"--params runtime: the parameters {', '.join(twice)} have the same "
-                           "C name (link or joint names that differ only in characters C "
-                           "identifiers cannot hold); rename one of the links or joints")
-    nq = desc.nq
-    links = [pars.names[10 * i][len("m_"):] for i in range(nq)]
-    return {"struct": f"{desc.name}_params_t", "np": len(fields),
-            "fields": [{"name": n, "c_name": f, "default": lit}
-                       for n, f, lit in zip(pars.names, fields,
-                                            [c_literal(x, real) for x in pars.values],
-                                            strict=True)],
-            "bodies": [{"index": i, "link": lk, "c_link": c_name(lk)}
-                       for i, lk in enumerate(links)],
-            "body_list": ", ".join(f"{i} {c_name(lk)}" for i, lk in enumerate(links)),
-            # NAME_params_add_payload's test of the payload's inertia (see there)
-            "inertia_tolerance": c_literal(PAYLOAD_TOLERANCE[real], real),
-            "inertia_floor": c_literal(INERTIA_TOLERANCE, real)}
-
-
-def _adaptive(desc: RobotDescription, kernels: KernelSet, real: str) -> dict[str, Any]:
-    """The manifest's "adaptive": the :class:`~ctcgen.control.adaptive.Scaling` of the model (M
-    and the Slotine-Li base regressor at the base map's states) and the default settings
-    of the description's settling times, as C literals (an infinite bound as
-    -INFINITY / INFINITY, from <math.h>)."""
-    from ..control.adaptive import ADAPTATION, LEAKAGE, scaling, settings
-    from ..model.parameters import SEED, STATES, sample_states
-    from ..model.recursive import merged_bodies
-
-    pars = kernels.parameters
-    if pars is None:
-        raise CodegenError("the kernel set has no parameters pi (no regressor)")
-    bodies = merged_bodies(desc)
-    q, qd, qdd = sample_states(np.array([b.lower for b in bodies]),
-                               np.array([b.upper for b in bodies]),
-                               np.array([b.kind == "revolute" for b in bodies]), STATES, SEED)
-    M = np.array([np.array(kernels.evaluate("mass_matrix", *x)) for x in zip(q)])
-    Yb = np.array([np.array(kernels.evaluate("base_regressor_sl", *x)).T
-                   for x in zip(q, qd, qd, qdd)])
-    # the same bits on every host: M and Y_b from the kernels (CasADi's scalar code,
-    # libm's cos and sin), then elementwise products, einsum without BLAS and means
-    s = scaling(pars.base, M, Yb)
-    a = settings(s, desc.controller.settling_time, desc.controller.threshold,
-                 nominal=pars.base.to_base(pars.values))
-
-    def literals(x: np.ndarray) -> list[str]:
-        return [c_literal(v, real) if np.isfinite(v) else ("INFINITY" if v > 0 else "-INFINITY")
-                for v in x]
-    return {**s.manifest(), "adaptation": ADAPTATION, "leakage": LEAKAGE,
-            "default": {k: literals(getattr(a, k)) for k in ("lam", "kd", "gamma", "lower",
-                                                                "upper", "leak")}}
-
-
-#: The firmware example's controller rate (CONTROL_RATE_HZ of firmware/example.c.j2) [Hz].
-FIRMWARE_RATE_HZ = 1000.0
-
-
-def _control_rate(desc: RobotDescription, kernels: KernelSet) -> dict[str, Any]:
-    """The per-joint sampled-loop report at the firmware rate (see ctcgen.control.rates).
-
-    Its figures come from LAPACK (M^-1, eigenvalues), which differ from CPU to CPU in
-    the last digits; the report holds them as text to 3 or 4 significant digits (a
-    canonical rounding: two hosts write other text only where a figure lies within
-    1e-15 of a rounding point, a chance of about 1e-12), never as full doubles."""
-    from ..control.rates import damping, kernelset_mass_matrix, rate_report
-
-    report = rate_report(damping(desc, kernelset_mass_matrix(kernels)),
-                         desc.controller.settling_time, desc.controller.threshold,
-                         FIRMWARE_RATE_HZ)
-
-    def g(x: float | None) -> str:
-        return "-" if x is None else f"{x:.4g}"
-
-    return {"rate_hz": f"{report.rate_hz:g}", "ok": report.ok, "warnings": report.warnings(),
-            "joints": [{"name": j.name, "b_over_m": f"{j.rate:.3g}", "bT_m": f"{j.bT_m:.3g}",
-                        "w0T": f"{j.w0T:.3g}", "stable": j.stable, "t_s": f"{j.t_s:g}",
-                        "t_s_sampled": g(j.t_s_sampled),
-                        "drift": "-" if j.drift is None else f"{100 * j.drift:+.1f} %"}
-                       for j in report.joints]}
 
 
 # --------------------------------------------------------------------------- writing
@@ -557,8 +364,8 @@ def render(template: str, context: dict[str, Any]) -> str:
 
 def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = "double",
                    formulation: str = "auto", load_options: dict[str, Any] | None = None,
-                   resources: bool = True, report: Callable[[str], None] | None = None
-                   ) -> tuple[dict[str, Any], dict[str, str]]:
+                   resources: bool = True, report: Callable[[str], None] | None = None,
+                   plan: Plan | None = None) -> tuple[dict[str, Any], dict[str, str]]:
     """The manifest and the text of every generated file (nothing is written).
 
     Every file but ``resources.json`` depends only on the description, the options and
@@ -567,11 +374,17 @@ def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = 
     stack and code sizes measured with the host compiler, and is left out of
     ``sources_sha256``. ``resources=False``: ``resources.json`` is left for the caller
     to add (``measured_resources``; the pipeline measures while the extension compiles).
-    ``report`` is told each step and its time.
+    ``report`` is told each step and its time. ``plan``: the build's
+    :class:`~ctcgen.codegen.plan.Plan` (default: made here, reported as its own step).
     """
     report = report or (lambda text: None)
+    if plan is None:
+        start = time.perf_counter()
+        plan = make_plan(desc, kernels, precision) if precision in PRECISIONS else None
+        report(f"plan: robust constants, adaptive defaults, control rate "
+               f"({time.perf_counter() - start:.1f} s)")
     start = time.perf_counter()
-    manifest = build_manifest(desc, kernels, precision, formulation, load_options)
+    manifest = build_manifest(desc, kernels, precision, formulation, load_options, plan)
     name = desc.name
     report(f"manifest ({time.perf_counter() - start:.1f} s)")
     start = time.perf_counter()

@@ -34,6 +34,9 @@ from ..core.codes import Integrator as Integrator
 from ..core.codes import Law as Law
 from ..core.codes import ReturnCode as ReturnCode
 
+#: The reference trajectory's argument names, in the order every law takes them.
+REFERENCE = ("q_ref", "qd_ref", "qdd_ref")
+
 
 def _require(ok: bool, what: str) -> None:
     if not ok:
@@ -168,8 +171,7 @@ class KernelFunction:
 def _ct(f: Any, x: dict[str, Any]) -> tuple[Any, ...]:
     from ..control.gains import auxiliary_input
 
-    v = auxiliary_input(x["kp"], x["kv"], x["q"], x["qd"], x["q_ref"], x["qd_ref"],
-                        x["qdd_ref"])
+    v = auxiliary_input(x["kp"], x["kv"], x["q"], x["qd"], *(x[k] for k in REFERENCE))
     return (f.inverse_dynamics(x["q"], x["qd"], v),)
 
 
@@ -218,9 +220,8 @@ def _ct_derivatives(f: Any, x: dict[str, Any]) -> Any:
     at qdd = v, through v (the chain rule: - M Kp, - M Kv)."""
     from ..control.gains import auxiliary_input
 
-    v = auxiliary_input(x["kp"], x["kv"], x["q"], x["qd"], x["q_ref"], x["qd_ref"],
-                        x["qdd_ref"])
-    return _derivatives(f, x, ("kp", "kv", "q", "qd", "q_ref", "qd_ref", "qdd_ref"), v,
+    v = auxiliary_input(x["kp"], x["kv"], x["q"], x["qd"], *(x[k] for k in REFERENCE))
+    return _derivatives(f, x, ("kp", "kv", "q", "qd", *REFERENCE), v,
                         kv=x["kv"])
 
 
@@ -230,7 +231,7 @@ def _robust_row(ref: Any, x: dict[str, Any]) -> Any:
     from ..control.gains import robust_auxiliary
 
     v = robust_auxiliary(x["kp"], x["kv"], x["r"], ref.mass_matrix(x["q"]), x["q"], x["qd"],
-                         x["q_ref"], x["qd_ref"], x["qdd_ref"])
+                         *(x[k] for k in REFERENCE))
     return ref.inverse_dynamics(x["q"], x["qd"], v)
 
 
@@ -242,18 +243,20 @@ def _adaptive_row(ref: Any, x: dict[str, Any]) -> Any:
         return None
     from ..control.adaptive import reference_torque
 
-    return reference_torque(ref, x["a"], x["q"], x["qd"], x["q_ref"], x["qd_ref"],
-                            x["qdd_ref"], x["pi_hat"])
+    return reference_torque(ref, x["a"], x["q"], x["qd"], *(x[k] for k in REFERENCE),
+                            x["pi_hat"])
 
 
 def _robust_default_row(ref: Any, x: dict[str, Any]) -> Any:
     """The build's robust constants from the reference: the sampled bound computed from
-    each plant's own numpy Newton-Euler model (:func:`ctcgen.control.robust.reference_bounds`)."""
+    each plant's own numpy Newton-Euler model (:func:`ctcgen.control.robust.reference_bounds`)
+    at the build's samples (``x["sample"]``, the :class:`~ctcgen.codegen.plan.Sample` its
+    manifest records)."""
     import numpy as np
 
     from ..control.robust import design, reference_bounds
 
-    b = reference_bounds(ref.desc)  # rounded as the build's (ctcgen.codegen.emit.robust_constants)
+    b = reference_bounds(ref.desc, x["sample"].robust)  # rounded as the build's (plan.robust_plan)
     r = design(ref.desc, None if b is None else b.rounded())
     return np.array([getattr(r, f) for f in r.FIELDS])
 
@@ -274,23 +277,18 @@ def _default_gains_row(ref: Any, x: dict[str, Any]) -> Any:
 
 def _default_adaptive_row(ref: Any, x: dict[str, Any]) -> Any:
     """The default adaptive settings recomputed from the numeric reference of the
-    description (its M and Slotine-Li base regressor at the build's states): lam, kd,
-    gamma, then the box with an infinite bound read as +-1."""
+    description (its M and Slotine-Li base regressor at the build's states, ``x["sample"]``,
+    the :class:`~ctcgen.codegen.plan.Sample` its manifest records): lam, kd, gamma, then
+    the box with an infinite bound read as +-1."""
     import dataclasses
 
-    import numpy as np
-
     from ..control.adaptive import scaling, settings
-    from ..model.parameters import SEED, STATES, sample_states
     from ..model.recursive import RecursiveFormulation
     from ..model.reference import NumericReference
 
     desc = ref.desc
     num = NumericReference(desc)
-    joints = desc.actuated
-    q, qd, qdd = sample_states(np.array([j.lower for j in joints]),
-                               np.array([j.upper for j in joints]),
-                               np.array([j.type == "revolute" for j in joints]), STATES, SEED)
+    q, qd, qdd = x["sample"].q, x["sample"].qd, x["sample"].qdd
     # the reference's own base map, with pi's names (the box reads them)
     base = dataclasses.replace(num.base_parameters(),
                                names=RecursiveFormulation.of(desc).parameter_names())
@@ -327,6 +325,16 @@ _adaptive = Arg("a", "in", "adaptive", "settings lambda, kd, gamma, lower, upper
                 "nominal (see {name}_default_adaptive)")
 _qd = Arg("qd", "in", "vector", "joint velocities [{q_unit}/s]")
 _qdd = Arg("qdd", "in", "vector", "joint accelerations [{q_unit}/s^2]")
+#: The reference trajectory's arguments, as the laws take them (one sample) and as the
+#: simulation loops take them (every sample).
+_reference = tuple(Arg(n, "in", "vector", f"reference {what} [{{q_unit}}{unit}]")
+                   for n, what, unit in zip(REFERENCE, ("positions", "velocities",
+                                                        "accelerations"),
+                                            ("", "/s", "/s^2"), strict=True))
+_reference_samples = (
+    Arg(REFERENCE[0], "in", "samples", "reference positions, (n_steps + 1)*{n}, row-major"),
+    Arg(REFERENCE[1], "in", "samples", "reference velocities, same layout"),
+    Arg(REFERENCE[2], "in", "samples", "reference accelerations, same layout"))
 _OK = "{NAME}_OK, or {NAME}_ERR_ARGUMENT for a NULL pointer"
 
 #: The public C API, in header order.
@@ -422,25 +430,21 @@ TABLE: tuple[KernelFunction, ...] = (
         "computed_torque",
         "Computed-torque law (eq. 2.10 of the note):",
         (Arg("g", "in", "gains", "gains kp, kv (see gains_from_settling_time)"), _q, _qd,
-         Arg("q_ref", "in", "vector", "reference positions [{q_unit}]"),
-         Arg("qd_ref", "in", "vector", "reference velocities [{q_unit}/s]"),
-         Arg("qdd_ref", "in", "vector", "reference accelerations [{q_unit}/s^2]"),
+         *_reference,
          Arg("u", "out", "vector", "joint efforts [{u_unit}]")), _OK,
         details=("u = M(q) v + C(q, qd) qd + G(q) - u_f(qd),",
                  "v = qdd_ref - Kp (q - q_ref) - Kv (qd - qd_ref).",
                  "With an exact model every joint error e = q - q_ref obeys",
                  "e'' + kv e' + kp e = 0."),
         expression=Expression("computed_torque",
-                              ("kp", "kv", "q", "qd", "q_ref", "qd_ref", "qdd_ref"),
+                              ("kp", "kv", "q", "qd", *REFERENCE),
                               (("u", "vector"),), _ct),
         roundoff=lambda s: s.m * (s.a + s.v * s.v + s.g)),
     KernelFunction(
         "computed_torque_derivatives",
         "Derivatives of the computed-torque law in the state: du/dq, du/dqd.",
         (Arg("g", "in", "gains", "gains kp, kv (see gains_from_settling_time)"), _q, _qd,
-         Arg("q_ref", "in", "vector", "reference positions [{q_unit}]"),
-         Arg("qd_ref", "in", "vector", "reference velocities [{q_unit}/s]"),
-         Arg("qdd_ref", "in", "vector", "reference accelerations [{q_unit}/s^2]"),
+         *_reference,
          Arg("du_dq", "out", "matrix", "du/dq of the law [{u_unit}/{q_unit}]"),
          Arg("du_dqd", "out", "matrix", "du/dqd of the law [{u_unit} s/{q_unit}]")), _OK,
         details=("At a fixed reference: du_dq = du/dq(q, qd, v) - M(q) Kp and",
@@ -450,7 +454,7 @@ TABLE: tuple[KernelFunction, ...] = (
                  "the state, e.g. for gain scheduling or a stability analysis. The",
                  "derivatives with respect to the reference are M Kp, M Kv and M."),
         expression=Expression("computed_torque_derivatives",
-                              ("kp", "kv", "q", "qd", "q_ref", "qd_ref", "qdd_ref"),
+                              ("kp", "kv", "q", "qd", *REFERENCE),
                               (("du_dq", "matrix"), ("du_dqd", "matrix")), _ct_derivatives),
         roundoff=lambda s: s.m * (s.a + s.v * s.v + s.g)),
     KernelFunction(
@@ -459,9 +463,7 @@ TABLE: tuple[KernelFunction, ...] = (
         (Arg("g", "in", "gains", "gains kp, kv > 0 (see gains_from_settling_time)"),
          Arg("r", "in", "robust", "the law's constants (see {name}_robust_t, robust_default)"),
          _q, _qd,
-         Arg("q_ref", "in", "vector", "reference positions [{q_unit}]"),
-         Arg("qd_ref", "in", "vector", "reference velocities [{q_unit}/s]"),
-         Arg("qdd_ref", "in", "vector", "reference accelerations [{q_unit}/s^2]"),
+         *_reference,
          Arg("u", "out", "vector", "joint efforts [{u_unit}]")),
         "{NAME}_OK, or {NAME}_ERR_ARGUMENT (u unchanged) for a NULL pointer, a kp or kv that "
         "is not > 0, or constants out of range (alpha not in [0, 1), a phi < 0, epsilon not "
@@ -530,9 +532,7 @@ TABLE: tuple[KernelFunction, ...] = (
         "adaptive_torque",
         "Slotine-Li adaptive law on the base parameters pi_b (docs/control.md):",
         (_adaptive, _q, _qd,
-         Arg("q_ref", "in", "vector", "reference positions [{q_unit}]"),
-         Arg("qd_ref", "in", "vector", "reference velocities [{q_unit}/s]"),
-         Arg("qdd_ref", "in", "vector", "reference accelerations [{q_unit}/s^2]"),
+         *_reference,
          Arg("pi_hat", "in", "vector", "estimated base parameters (start from "
              "{NAME}_DEFAULT_BASE_PARAMS)", dims=("nb",)),
          Arg("u", "out", "vector", "joint efforts [{u_unit}]"),
@@ -601,9 +601,7 @@ TABLE: tuple[KernelFunction, ...] = (
          Arg("g", "in", "gains", "controller gains"),
          Arg("q0", "in", "vector", "initial positions [{q_unit}]"),
          Arg("qd0", "in", "vector", "initial velocities [{q_unit}/s]"),
-         Arg("q_ref", "in", "samples", "reference positions, (n_steps + 1)*{n}, row-major"),
-         Arg("qd_ref", "in", "samples", "reference velocities, same layout"),
-         Arg("qdd_ref", "in", "samples", "reference accelerations, same layout"),
+         *_reference_samples,
          Arg("disturbance", "in", "samples",
              "external efforts [{u_unit}] added to u, n_steps*{n}, or NULL"),
          Arg("t", "out", "samples", "sample times [s], n_steps + 1"),
@@ -638,9 +636,7 @@ TABLE: tuple[KernelFunction, ...] = (
          Arg("qd0", "in", "vector", "initial velocities [{q_unit}/s]"),
          Arg("pi_hat0", "in", "vector", "initial estimates of the base parameters",
              dims=("nb",)),
-         Arg("q_ref", "in", "samples", "reference positions, (n_steps + 1)*{n}, row-major"),
-         Arg("qd_ref", "in", "samples", "reference velocities, same layout"),
-         Arg("qdd_ref", "in", "samples", "reference accelerations, same layout"),
+         *_reference_samples,
          Arg("disturbance", "in", "samples",
              "external efforts [{u_unit}] added to u, n_steps*{n}, or NULL"),
          Arg("t", "out", "samples", "sample times [s], n_steps + 1"),

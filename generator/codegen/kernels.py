@@ -22,7 +22,7 @@ import numpy as np
 from ..description.robot import RobotDescription
 from ..model.formulation import Formulation, Route, count_operations, hoist_trig, trig_input
 from ..model.parameters import Parameters
-from .functions import EXPRESSIONS, SIGNATURES
+from .functions import EXPRESSIONS, REFERENCE, SIGNATURES
 
 if TYPE_CHECKING:
     from ..model.dynamics import Dynamics
@@ -91,7 +91,7 @@ def select(*sets: KernelSet) -> KernelSet:
 
 
 #: The SX input symbols, in the order they are created.
-INPUTS = ("kp", "kv", "q", "qd", "qdd", "q_ref", "qd_ref", "qdd_ref", "qd_r", "qdd_r")
+INPUTS = ("kp", "kv", "q", "qd", "qdd", *REFERENCE, "qd_r", "qdd_r")
 
 
 def make_kernels(nq: int, formulation: Formulation, prefix: str,

@@ -55,7 +55,7 @@ from .. import __version__
 from ..core.errors import CtcgenError, IdentificationError, LogError
 from ..core.progress import Progress
 from ..description.robot import WORLD, Joint, Link, RobotDescription
-from ..model.parameters import BaseParameters
+from ..model.parameters import BaseParameters, Layout
 from .logs import Log, Samples, estimate, read_log
 
 #: The weight lambda of the regularisation of the consistent fit (see the module doc).
@@ -498,15 +498,16 @@ def parameter_scales(desc: RobotDescription, pi0: np.ndarray,
     scale (the largest joint offset or COM distance, 1 m when there is none); joint j:
     U_j / rms(qd_j), U_j, U_j / rms(qdd_j) with U_j the RMS of its logged effort."""
     nq = desc.nq
-    masses = pi0[0:10 * nq:10]
+    layout = Layout(nq)
+    masses = pi0[0:layout.n_body:layout.BODY]
     mean = float(np.mean(masses)) if np.any(masses > 0) else 1.0
     lengths = [float(np.linalg.norm(j.xyz)) for j in desc.joints]
     lengths += [float(np.linalg.norm(lk.com)) for lk in desc.links]
     length = max(lengths, default=0.0) or 1.0
-    out = np.empty(13 * nq)
+    out = np.empty(layout.n_params)
     for i in range(nq):
         m = max(float(masses[i]), 0.1 * mean)
-        out[10 * i:10 * i + 10] = [m, m * length, m * length, m * length] + [m * length ** 2] * 6
+        out[layout.body(i)] = [m, m * length, m * length, m * length] + [m * length ** 2] * 6
     u = np.concatenate([s.u[s.keep] for s in samples])
     qd = np.concatenate([s.qd[s.keep] for s in samples])
     qdd = np.concatenate([s.qdd[s.keep] for s in samples])
@@ -515,7 +516,7 @@ def parameter_scales(desc: RobotDescription, pi0: np.ndarray,
         U = max(float(np.sqrt(np.mean(u[:, j] ** 2))), tiny)
         v = max(float(np.sqrt(np.mean(qd[:, j] ** 2))), tiny)
         a = max(float(np.sqrt(np.mean(qdd[:, j] ** 2))), tiny)
-        out[10 * nq + 3 * j:10 * nq + 3 * j + 3] = [U / v, U, U / a]
+        out[layout.joint(j)] = [U / v, U, U / a]
     return out
 
 
@@ -557,10 +558,12 @@ def _consistent_fit(ls: _LeastSquares, base: BaseParameters, pi0: np.ndarray,
     # J_i scaled by T J_i T / m_i (entries of order 1), as a (16, 10) map of pi_i
     E = np.stack([(T @ pseudo_inertia(e) @ T).ravel(order="F") for e in np.eye(10)], axis=1)
     constraints = []
+    layout = Layout(nq)
     for i in range(nq):
-        J = cp.reshape(E @ pi[10 * i:10 * i + 10] / scales[10 * i], (4, 4), order="F")
-        constraints += [(J + J.T) / 2 >> MARGIN * np.eye(4), pi[10 * i] >= 0]
-    constraints.append(pi[10 * nq:] >= 0)
+        body = layout.body(i)
+        J = cp.reshape(E @ pi[body] / scales[body.start], (4, 4), order="F")
+        constraints += [(J + J.T) / 2 >> MARGIN * np.eye(4), pi[body.start] >= 0]
+    constraints.append(pi[layout.n_body:] >= 0)
     problem = cp.Problem(cp.Minimize(objective), constraints)
     installed = cp.installed_solvers()
     solver = "CLARABEL" if "CLARABEL" in installed else "SCS"
@@ -578,7 +581,7 @@ def _consistent_fit(ls: _LeastSquares, base: BaseParameters, pi0: np.ndarray,
         raise IdentificationError(f"the consistent fit failed: {solver} ended {problem.status}; "
                                   "identify with --no-consistent to see the least-squares fit")
     out = pi0 + scales * np.asarray(delta.value)
-    joints = out[10 * nq:]
+    joints = out[layout.n_body:]
     joints[joints < 0] = 0.0  # roundoff of the solver below the bound
     return out, f"{solver.capitalize()}, {problem.status.replace('_', ' ')}"
 
@@ -590,7 +593,7 @@ def with_parameters(desc: RobotDescription, pi: np.ndarray
     moving link (see the module doc)."""
     from ..model.recursive import dynamic_parameters, merged_bodies
 
-    nq = desc.nq
+    layout = Layout(desc.nq)
     bodies = merged_bodies(desc)
     owner: dict[str, int] = {WORLD: -1, desc.root: -1}
     for j in desc.joints:
@@ -598,7 +601,7 @@ def with_parameters(desc: RobotDescription, pi: np.ndarray
     links = {lk.name: lk for lk in desc.links}
     problems, moved = [], []
     for i, body in enumerate(bodies):
-        new = pi[10 * i:10 * i + 10]
+        new = pi[layout.body(i)]
         moving = links[body.link]
         own = _link_parameters(moving)
         tried = own + new - dynamic_parameters(body)
@@ -620,7 +623,7 @@ def with_parameters(desc: RobotDescription, pi: np.ndarray
         if j.type == "fixed":
             joints.append(j)
             continue
-        v, c, a = pi[10 * nq + 3 * j.index:10 * nq + 3 * j.index + 3]
+        v, c, a = pi[layout.joint(j.index)]
         for what, x in (("viscous", v), ("coulomb", c), ("armature", a)):
             if x < 0:
                 problems.append(f"joint {j.name!r}: {what} {x:.4g} < 0")

@@ -771,12 +771,12 @@ __all__ = ["DROP", "ENTRY_MAX_OPS", "SYMPY_MAX_NQ", "Scales", "canonical", "entr
 def base_parameter_lines(desc: RobotDescription, digits: int = 6) -> list[str]:
     """``ctcgen show --base-parameters``: NB, how it was found, the parameters with no
     effect on u, then each base parameter as a combination of pi with its value."""
-    from ..model.parameters import base_parameters
+    from ..model.parameters import Layout, base_parameters
     from ..model.recursive import RecursiveFormulation
 
     f = RecursiveFormulation.of(desc)
     b = base_parameters(desc)
-    n_body = 10 * desc.nq
+    n_body = Layout(desc.nq).n_body
     body = sum(1 for c in b.columns if c < n_body)
     none = b.unidentifiable
     return [f"{desc.name}: NP = {b.n_params} dynamic parameters (10 per body, viscous, "

@@ -741,7 +741,7 @@ def simulate_reference(desc: RobotDescription, scenario: Scenario,
         from ..control.gains import robust_auxiliary
         from ..control.robust import design, reference_bounds
 
-        b = reference_bounds(desc)  # rounded as the build's (ctcgen.codegen.emit.robust_constants)
+        b = reference_bounds(desc)  # rounded as the build's (ctcgen.codegen.plan.robust_plan)
         constants = design(desc, None if b is None else b.rounded())
         if scenario.boundary_layer is not None:
             constants = constants.replace(epsilon=scenario.boundary_layer)

@@ -54,11 +54,13 @@ from typing import Any
 import numpy as np
 
 from ..codegen.functions import TABLE, KernelFunction, Scale, adaptive_row
+from ..codegen.plan import Sample, draw
 from ..control.adaptive import Adaptive
 from ..control.gains import Gains, Robust, auxiliary_input, lyapunov_blocks
 from ..core.errors import UsageError
 from ..description.robot import RobotDescription
 from ..model.dynamics import Dynamics
+from ..model.parameters import sampling_box
 from ..model.reference import NumericReference, forward_dynamics_derivatives
 
 TOLERANCE = {"double": 1e-10, "float": 1e-4}
@@ -197,10 +199,7 @@ def sample_states(model: Dynamics | RobotDescription, n: int,
     desc = model.desc if isinstance(model, Dynamics) else model
     joints = desc.actuated
     nq = desc.nq
-    lo = np.array([j.lower if np.isfinite(j.lower) else (-np.pi if j.type == "revolute" else -0.5)
-                   for j in joints])
-    hi = np.array([j.upper if np.isfinite(j.upper) else (np.pi if j.type == "revolute" else 0.5)
-                   for j in joints])
+    lo, hi = sampling_box(joints)
     q = rng.uniform(lo, hi, (n, nq))
     qd = rng.uniform(-3, 3, (n, nq))
     qdd = rng.uniform(-10, 10, (n, nq))
@@ -342,6 +341,15 @@ def _kernel_value(kernel: Any, fn: KernelFunction, inputs: dict[str, Any]) -> An
     if isinstance(out, tuple):
         return tuple(np.asarray(o) for o in out)
     return np.asarray(out) if fn.verify == "states" else np.asarray(out)[None]
+
+
+def build_sample(kernel: Any, desc: RobotDescription) -> Sample:
+    """The states the build's plan evaluated its analyses at (the manifest's "sample",
+    drawn again; a manifest written before it existed: the plan's default draw), where
+    the rows of the defaults (robust constants, adaptive settings) evaluate the
+    reference."""
+    entry = kernel.manifest.get("sample")
+    return draw(desc) if entry is None else Sample.from_manifest(entry, desc)
 
 
 def _adaptive_inputs(kernel: Any, n: int, seed: int) -> dict[str, Any]:
@@ -581,6 +589,7 @@ def verify(kernel: Any, model: Dynamics | RobotDescription, n: int = 1000, seed:
                   "kv": np.broadcast_to(g.kv, q.shape), **_adaptive_inputs(kernel, q.shape[0],
                                                                             seed)}
         inputs["r"] = verify_robust(inputs, precision, refs[0][0].mass_matrix(q))
+        inputs["sample"] = build_sample(kernel, desc)
         got = {fn.name: _kernel_value(kernel, fn, inputs) for fn in checked}
         by_reference: dict[str, dict[str, float]] = {}
         below: dict[str, frozenset[str]] = {}

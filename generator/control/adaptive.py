@@ -52,7 +52,7 @@ Default settings (:func:`settings`), from a settling time t_s per joint and the 
 - leak_b = leakage adaptation lam_mean (0 where gamma_b is 0), pi_nom the model's base
   parameters: a step of e rad leaks at ``leakage`` e times the adaptation rate.
 
-NumPy only; :mod:`ctcgen.codegen.emit` computes the :class:`Scaling` of a build from its kernels.
+NumPy only; :mod:`ctcgen.codegen.plan` computes the :class:`Scaling` of a build from its kernels.
 """
 from __future__ import annotations
 

@@ -72,7 +72,7 @@ BOUND_DIGITS = 6
 def round_up(x: float, digits: int = BOUND_DIGITS) -> float:
     """``x`` >= 0 rounded up to ``digits`` significant digits after a widening by 1e-9
     of itself: the canonical value of a sampled bound that a build writes (the robust
-    law's alpha and phi, :func:`ctcgen.codegen.emit.robust_constants`), the same bits on every
+    law's alpha and phi, :func:`ctcgen.codegen.plan.robust_plan`), the same bits on every
     host. Unrounded they are not: they are maxima of LAPACK inverses and norms (numpy's
     OpenBLAS picks its kernels by CPU at run time) and of numpy's cos and sin (SIMD code
     chosen by CPU), which differ in the last digits. Rounded, two hosts agree unless

@@ -32,6 +32,7 @@ import numpy as np
 from ..core.codes import INTEGRATORS
 from ..core.errors import CtcgenError
 from ..description.robot import UNITS, RobotDescription
+from ..model.parameters import sampling_box
 
 #: Largest x = (b/m) dt for which the integrator is stable on qd' = -(b/m) qd
 #: (RK4: the real stability interval, the root of 1 - x + x^2/2 - x^3/6 + x^4/24 = 1).
@@ -73,14 +74,12 @@ def joint_specs(model: RobotDescription | dict[str, Any]) -> tuple[JointSpec, ..
                  for j in model["joints"])
 
 
-def joint_samples(joints: Sequence[JointSpec], n: int = SAMPLES, seed: int = 0) -> np.ndarray:
+def joint_samples(joints: Sequence[JointSpec], n: int = SAMPLES, seed: int = 0,
+                  limits: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """``n`` configurations uniform within the joint limits (+-pi rad or +-0.5 m where a
-    joint has none), after zero (clipped into the limits), the lower limits, the upper
-    limits and the middle: shape (n + 4, nq)."""
-    lo = np.array([j.lower if math.isfinite(j.lower) else (-math.pi if j.type == "revolute"
-                                                           else -0.5) for j in joints])
-    hi = np.array([j.upper if math.isfinite(j.upper) else (math.pi if j.type == "revolute"
-                                                           else 0.5) for j in joints])
+    joint has none; or the (lo, hi) box ``limits``), after zero (clipped into the
+    limits), the lower limits, the upper limits and the middle: shape (n + 4, nq)."""
+    lo, hi = sampling_box(joints) if limits is None else limits
     rng = np.random.default_rng(seed)
     zero = np.clip(np.zeros(len(joints)), lo, hi)
     return np.vstack([zero, lo, hi, (lo + hi) / 2, rng.uniform(lo, hi, (n, len(joints)))])
@@ -142,12 +141,13 @@ class Damping:
 
 
 def damping(model: RobotDescription | dict[str, Any] | Sequence[JointSpec],
-            mass_matrix: MassMatrix) -> Damping:
+            mass_matrix: MassMatrix, q: np.ndarray | None = None) -> Damping:
     """Per joint b and m over the joint range of ``model`` (a description, a kernel's
     manifest or joint specs); ``mass_matrix`` maps (N, nq) configurations to (N, nq, nq)
-    matrices (a Kernel's ``mass_matrix``, or :func:`kernelset_mass_matrix`)."""
+    matrices (a Kernel's ``mass_matrix``, or :func:`kernelset_mass_matrix`), evaluated
+    at ``q`` (N, nq) (default :func:`joint_samples`; a build's plan passes its own)."""
     joints = joint_specs(model) if isinstance(model, (RobotDescription, dict)) else model
-    q = joint_samples(joints)
+    q = joint_samples(joints) if q is None else q
     nq = len(joints)
     M = np.asarray(mass_matrix(q), dtype=float).reshape(len(q), nq, nq)
     with np.errstate(invalid="ignore"):

@@ -61,6 +61,7 @@ import numpy as np
 
 from ..core.errors import DescriptionError, Problem
 from ..description.robot import Joint, Link, RobotDescription
+from ..model.parameters import Layout, sampling_box
 from .gains import Robust, round_up
 
 CONFIGURATIONS = 128
@@ -153,15 +154,14 @@ class Samples:
     s: np.ndarray
 
 
-def samples(desc: RobotDescription, box: list[Group]) -> Samples:
-    """The fixed samples of the bound (see the module's docstring)."""
+def samples(desc: RobotDescription, box: list[Group],
+            limits: tuple[np.ndarray, np.ndarray] | None = None) -> Samples:
+    """The fixed samples of the bound (see the module's docstring); ``limits``: the
+    (lo, hi) box of q (default :func:`ctcgen.model.parameters.sampling_box` of the
+    joints; a build's plan passes the box it recorded)."""
     rng = np.random.default_rng(SEED)
-    joints = desc.actuated
     nq = desc.nq
-    lo = np.array([j.lower if math.isfinite(j.lower) else
-                   (-math.pi if j.type == "revolute" else -0.5) for j in joints])
-    hi = np.array([j.upper if math.isfinite(j.upper) else
-                   (math.pi if j.type == "revolute" else 0.5) for j in joints])
+    lo, hi = sampling_box(desc.actuated) if limits is None else limits
     q = np.vstack([rng.uniform(lo, hi, (CONFIGURATIONS, nq)),
                    np.clip(np.zeros(nq), lo, hi), lo, hi, (lo + hi) / 2])
     d = rng.standard_normal((q.shape[0], DIRECTIONS, nq))
@@ -273,7 +273,7 @@ def kernel_mass_matrices(desc: RobotDescription, regressor: Any,
     q_all = np.vstack([q, np.repeat(q, nq, axis=0)])
     qd_all = np.zeros((S + S * nq, nq))
     qdd_all = np.vstack([zero, np.tile(np.eye(nq), (S, 1))])
-    Y = regressor_batch(regressor, runtime_pi, q_all, qd_all, qdd_all)[:, :, :10 * nq]
+    Y = regressor_batch(regressor, runtime_pi, q_all, qd_all, qdd_all)[:, :, :Layout(nq).n_body]
     Y0 = Y[:S]  # (S, nq, np): gravity
     cols = Y[S:].reshape(S, nq, nq, -1) - Y0[:, None]  # (S, k, nq, np)
     M0 = np.einsum("skip,p->sik", cols, body_parameters(desc))  # rows i, columns k
@@ -281,22 +281,23 @@ def kernel_mass_matrices(desc: RobotDescription, regressor: Any,
 
 
 def kernel_bounds(desc: RobotDescription, regressor: Any,
-                  runtime_pi: np.ndarray | None = None) -> Bounds | None:
+                  runtime_pi: np.ndarray | None = None,
+                  sm: Samples | None = None) -> Bounds | None:
     """The sampled bound from the generated regressor (``regressor``: its CasADi Function;
-    ``runtime_pi``: pi for a ``--params runtime`` one, whose first input is p). None
-    without an uncertainty."""
+    ``runtime_pi``: pi for a ``--params runtime`` one, whose first input is p) at the
+    samples ``sm`` (default :func:`samples`). None without an uncertainty."""
     box = groups(desc)
     if not box:
         return None
     nq = desc.nq
-    sm = samples(desc, box)
+    sm = samples(desc, box) if sm is None else sm
     S, D = sm.q.shape[0], DIRECTIONS
     M0, Y0, cols = kernel_mass_matrices(desc, regressor, runtime_pi, sm.q)
     directions = weighted_directions(M0, sm.directions)
     # (Y(q, d, 0) - Y0) pi = C(q, d) d at the directions d
     Yc = regressor_batch(regressor, runtime_pi, np.repeat(sm.q, D, axis=0),
                          directions.reshape(S * D, nq),
-                         np.zeros((S * D, nq)))[:, :, :10 * nq].reshape(S, D, nq, -1)
+                         np.zeros((S * D, nq)))[:, :, :Layout(nq).n_body].reshape(S, D, nq, -1)
     dpi = np.array([b.dpi for b in box])  # (G, 10 nq)
     s = sm.s  # (K, G)
     dpis = s @ dpi  # (K, 10 nq)
@@ -337,17 +338,18 @@ def plant(desc: RobotDescription, box: list[Group], s: np.ndarray) -> RobotDescr
     return dataclasses.replace(out, joints=tuple(friction(j) for j in out.joints))
 
 
-def reference_bounds(desc: RobotDescription) -> Bounds | None:
-    """The same maxima at the same samples as :func:`kernel_bounds`, each plant from its
-    own description through the numpy Newton-Euler model (:mod:`ctcgen.model.reference`):
-    M, G and the velocity term of every plant, minus the model's. The friction terms
-    are the box's directly (they are not in the Newton-Euler model's velocity term)."""
+def reference_bounds(desc: RobotDescription, sm: Samples | None = None) -> Bounds | None:
+    """The same maxima at the same samples as :func:`kernel_bounds` (``sm``, default
+    :func:`samples`), each plant from its own description through the numpy
+    Newton-Euler model (:mod:`ctcgen.model.reference`): M, G and the velocity term of
+    every plant, minus the model's. The friction terms are the box's directly (they are
+    not in the Newton-Euler model's velocity term)."""
     from ..model.reference import NumericReference, rnea
 
     box = groups(desc)
     if not box:
         return None
-    sm = samples(desc, box)
+    sm = samples(desc, box) if sm is None else sm
     S, D, nq = sm.q.shape[0], DIRECTIONS, desc.nq
     M0 = NumericReference(desc).mass_matrix(sm.q)
     directions = weighted_directions(M0, sm.directions)

@@ -20,9 +20,9 @@ evaluates Y.
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
@@ -198,16 +198,116 @@ def parameter_names(links: list[str], joints: list[str], body: tuple[str, ...],
             + tuple(f"{p}_{j}" for j in joints for p in joint))
 
 
+#: Where a joint states no limit, states are sampled within +-UNLIMITED of its kind:
+#: +-pi rad for a revolute joint, +-0.5 m for a prismatic one.
+UNLIMITED = {"revolute": float(np.pi), "prismatic": 0.5}
+
+
+def limits_box(lower: np.ndarray, upper: np.ndarray,
+               revolute: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The box states are sampled in, (lo, hi) of shape (nq,) each: the joints' limits
+    (``lower``, ``upper``), else +-pi rad (``revolute``) or +-0.5 m (:data:`UNLIMITED`).
+    The one statement of that rule: :func:`sampling_box` applies it to joints."""
+    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    wide = np.where(np.asarray(revolute, dtype=bool), UNLIMITED["revolute"],
+                    UNLIMITED["prismatic"])
+    return (np.where(np.isfinite(lower), lower, -wide),
+            np.where(np.isfinite(upper), upper, wide))
+
+
+class _Limited(Protocol):
+    @property
+    def lower(self) -> float: ...
+    @property
+    def upper(self) -> float: ...
+    @property
+    def type(self) -> str: ...
+
+
+def sampling_box(joints: Sequence[_Limited]) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`limits_box` of ``joints`` (a description's ``actuated`` joints, or anything
+    with ``lower``, ``upper`` and ``type``)."""
+    return limits_box(np.array([j.lower for j in joints], dtype=float),
+                      np.array([j.upper for j in joints], dtype=float),
+                      np.array([j.type == "revolute" for j in joints], dtype=bool))
+
+
 def sample_states(lower: np.ndarray, upper: np.ndarray, revolute: np.ndarray, n: int,
                   seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``n`` random (q, qd, qdd), each (n, nq): q within the limits (+-pi rad or +-0.5 m
-    where there are none), qd in +-3, qdd in +-10 per unit of q."""
+    """``n`` random (q, qd, qdd), each (n, nq): q within :func:`limits_box` (the limits,
+    else +-pi rad or +-0.5 m), qd in +-3, qdd in +-10 per unit of q."""
     rng = np.random.default_rng(seed)
-    lo = np.where(np.isfinite(lower), lower, np.where(revolute, -np.pi, -0.5))
-    hi = np.where(np.isfinite(upper), upper, np.where(revolute, np.pi, 0.5))
+    lo, hi = limits_box(lower, upper, revolute)
     nq = len(lo)
     return (rng.uniform(lo, hi, (n, nq)), rng.uniform(-3, 3, (n, nq)),
             rng.uniform(-10, 10, (n, nq)))
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where each parameter sits in pi (NP = 13 nq): :data:`BODY` per moving body (m, m c,
+    I; ``body(i)``), then :data:`JOINT` per joint (viscous, Coulomb, armature;
+    ``joint(j)``). The one statement of that layout; the manifest's "parameters" /
+    "layout" (:meth:`manifest`) carries it to the templates, the bindings and identify."""
+
+    nq: int
+    BODY: ClassVar[int] = 10
+    JOINT: ClassVar[int] = 3
+    JOINT_FIELDS: ClassVar[tuple[str, ...]] = ("viscous", "coulomb", "armature")
+
+    @property
+    def n_body(self) -> int:
+        """The length of pi's body part (10 nq)."""
+        return self.BODY * self.nq
+
+    @property
+    def n_params(self) -> int:
+        """NP, the length of pi (13 nq)."""
+        return (self.BODY + self.JOINT) * self.nq
+
+    def body(self, i: int) -> slice:
+        """Body ``i``'s ten entries."""
+        return slice(self.BODY * i, self.BODY * i + self.BODY)
+
+    def joint(self, j: int) -> slice:
+        """Joint ``j``'s viscous, Coulomb and armature entries."""
+        start = self.n_body + self.JOINT * j
+        return slice(start, start + self.JOINT)
+
+    def index(self, field: str, j: int) -> int:
+        """The entry of joint ``j``'s ``field`` (one of :data:`JOINT_FIELDS`)."""
+        return self.n_body + self.JOINT * j + self.JOINT_FIELDS.index(field)
+
+    def of(self, field: str) -> slice:
+        """Every joint's ``field`` entry (``pi[layout.of("viscous")]``: (nq,))."""
+        return slice(self.index(field, 0), self.n_params, self.JOINT)
+
+    @classmethod
+    def of_params(cls, n_params: int) -> Layout:
+        """The layout of a pi of ``n_params`` entries."""
+        nq, rest = divmod(n_params, cls.BODY + cls.JOINT)
+        if rest:
+            raise ValueError(f"pi has {n_params} entries, not a multiple of "
+                             f"{cls.BODY + cls.JOINT} (10 per body, 3 per joint)")
+        return cls(nq)
+
+    def manifest(self) -> dict[str, int]:
+        """The manifest's "parameters" / "layout": the strides and first entries."""
+        return {"body": self.BODY, "joint": self.JOINT, "n_body": self.n_body,
+                "np": self.n_params,
+                **{f: self.index(f, 0) for f in self.JOINT_FIELDS}}
+
+    @classmethod
+    def from_manifest(cls, entry: dict[str, Any]) -> Layout:
+        """The layout a manifest's "parameters" entry records (an older manifest without
+        "layout": from the number of names)."""
+        if "layout" not in entry:
+            return cls.of_params(len(entry["names"]))
+        layout = cls(entry["layout"]["n_body"] // entry["layout"]["body"])
+        if layout.manifest() != entry["layout"]:
+            raise ValueError(f"the manifest's parameter layout {entry['layout']} is not "
+                             f"this ctcgen's {layout.manifest()}; rebuild")
+        return layout
 
 
 @dataclass(frozen=True, eq=False)
@@ -219,23 +319,36 @@ class Parameters:
     values: np.ndarray
     base: BaseParameters
 
+    @property
+    def layout(self) -> Layout:
+        """pi's :class:`Layout`."""
+        return Layout.of_params(len(self.names))
+
+    @property
+    def links(self) -> list[str]:
+        """The moving bodies' link names, in pi's order (from the names ``m_<link>``)."""
+        return [self.names[self.layout.body(i).start][len("m_"):]
+                for i in range(self.layout.nq)]
+
     def manifest(self, literal: Callable[[float], str]) -> dict[str, Any]:
         """The manifest's "parameters" entry (``literal``: a float as a C literal); the
         base map as "combinations": per base parameter, its [column, coefficient] pairs
         (the non-zero entries of its row of ``base.matrix``)."""
         b = self.base
         base_values = b.to_base(self.values)
-        nq = len(self.names) // 13
-        links = [self.names[10 * i][len("m_"):] for i in range(nq)]
-        joints = [self.names[10 * nq + 3 * j][len("viscous_"):] for j in range(nq)]
-        columns = [f"{10 * i}-{10 * i + 9}: body {_c_text(lk)}: "
-                   + ", ".join(n[:len(n) - len(lk) - 1] for n in self.names[10 * i:10 * i + 10])
+        layout = self.layout
+        nq = layout.nq
+        links = self.links
+        joints = [self.names[layout.index("viscous", j)][len("viscous_"):] for j in range(nq)]
+        columns = [f"{layout.body(i).start}-{layout.body(i).stop - 1}: body {_c_text(lk)}: "
+                   + ", ".join(n[:len(n) - len(lk) - 1] for n in self.names[layout.body(i)])
                    for i, lk in enumerate(links)]
-        columns += [f"{10 * nq + 3 * j}-{10 * nq + 3 * j + 2}: joint {_c_text(jn)}: viscous, "
-                    "coulomb, armature" for j, jn in enumerate(joints)]
+        columns += [f"{layout.joint(j).start}-{layout.joint(j).stop - 1}: joint "
+                    f"{_c_text(jn)}: " + ", ".join(Layout.JOINT_FIELDS)
+                    for j, jn in enumerate(joints)]
         c_names = BaseParameters(tuple(c_name(n) for n in self.names), b.columns, b.matrix,
                                  b.states, b.seed, b.tolerance, b.gap)
-        return {"names": list(self.names), "columns": columns,
+        return {"names": list(self.names), "columns": columns, "layout": layout.manifest(),
                 "c_names": list(c_names.names),
                 "default": self.values.tolist(),
                 "default_literals": [literal(x) for x in self.values],

@@ -133,7 +133,7 @@ def test_outputs_do_not_depend_on_the_host(tmp_path: Path, how: str) -> None:
 _UNDER_KERNEL = """
 import ctypes, json, os, sys
 import ctcgen
-from ctcgen.codegen import emit
+from ctcgen.codegen import plan
 from ctcgen.codegen.kernels import recursive_kernels
 from ctcgen.model.recursive import merged_bodies
 
@@ -159,9 +159,10 @@ ks = recursive_kernels(desc, names=frozenset({"regressor", "base_regressor_sl", 
 numbers = {"bodies": [[x.tolist() for x in (b.rotation, b.translation, b.com, b.inertia)]
                       for b in merged_bodies(desc)],
            "parameters": ks.parameters.manifest(repr),
-           "adaptive": emit._adaptive(desc, ks, "double"),
-           "control_rate": emit._control_rate(desc, ks),
-           "robust": emit.robust_constants(desc, ks, "double")}
+           "adaptive": plan.adaptive_manifest(plan.adaptive_plan(desc, ks, s := plan.draw(desc)),
+                                              "double"),
+           "control_rate": plan.rate_manifest(plan.rate_report(desc, ks, s)),
+           "robust": plan.robust_manifest(desc, plan.robust_plan(desc, ks, s), s, "double")}
 with open(os.path.join(out, "kinova.json"), "w") as f:
     json.dump(numbers, f, indent=1)
 """

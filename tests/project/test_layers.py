@@ -27,7 +27,7 @@ STAGES: list[tuple[str, str]] = [
     ("description", "readers and validation -> one frozen RobotDescription"),
     ("model", "the numeric tree, the formulations, parameters, the numeric reference"),
     ("control", "gains, the laws' numerics, robust bounds, adaptive settings, rates"),
-    ("codegen", "the kernel table, CasADi C, the manifest and rendering"),
+    ("codegen", "the kernel table, the plan, CasADi C, the manifest and rendering"),
     ("templates", "the Jinja templates codegen renders (no Python beyond the package)"),
     ("bindings", "the cffi compile and the Kernel loader"),
     ("pipeline", "build: the stages chained, the output folder"),
@@ -154,6 +154,36 @@ def test_no_module_imports_a_later_stage() -> None:
         found += violations(name, path.read_text(encoding="utf-8"),
                             str(path.relative_to(ROOT)))
     assert not found, "imports against the stages:\n" + "\n".join(found)
+
+
+#: The analyses a build's plan runs (ctcgen.codegen.plan), which rendering may not run
+#: itself: it prints the plan.
+ANALYSES = ("control.rates", "control.robust", "control.adaptive", "model.reference")
+
+
+def _imported_modules(name: str) -> dict[str, int]:
+    """Every ctcgen module that module ``name`` imports -> the line: as :func:`imports`
+    finds them, and ``from PACKAGE import MODULE`` as PACKAGE.MODULE too."""
+    source = _modules()[name].read_text(encoding="utf-8")
+    at = {line: t for line, _, t in imports(name, source)}
+    found = {t: line for line, t in at.items()}
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.ImportFrom) and node.lineno in at:
+            found.update({f"{at[node.lineno]}.{a.name}": node.lineno for a in node.names})
+    return found
+
+
+def test_rendering_runs_no_analysis() -> None:
+    """codegen.emit (the manifest and the files) imports none of the analyses: their
+    numbers reach it through codegen.plan's Plan; codegen.plan is what imports them."""
+    found = [f"generator/codegen/emit.py:{line} imports ctcgen.{t}"
+             for t, line in _imported_modules("codegen.emit").items() if t in ANALYSES]
+    assert not found, ("rendering runs an analysis; move it to codegen.plan:\n"
+                       + "\n".join(found))
+    planned = _imported_modules("codegen.plan")
+    assert {"control.rates", "control.robust", "control.adaptive"} <= set(planned), planned
+    # the check sees the forms an import of an analysis may take
+    assert set(_imported_modules("codegen.plan")) >= {"control", "control.adaptive"}
 
 
 def test_the_check_sees_every_kind_of_import() -> None:
