@@ -168,10 +168,16 @@ class KernelFunction:
         return tuple(a for a in self.args if a.direction == "out")
 
 
+def _reference_of(x: dict[str, Any]) -> tuple[Any, Any, Any]:
+    """The reference trajectory's three inputs of ``x`` (:data:`REFERENCE`)."""
+    q_ref, qd_ref, qdd_ref = REFERENCE
+    return x[q_ref], x[qd_ref], x[qdd_ref]
+
+
 def _ct(f: Any, x: dict[str, Any]) -> tuple[Any, ...]:
     from ..control.gains import auxiliary_input
 
-    v = auxiliary_input(x["kp"], x["kv"], x["q"], x["qd"], *(x[k] for k in REFERENCE))
+    v = auxiliary_input(x["kp"], x["kv"], x["q"], x["qd"], *_reference_of(x))
     return (f.inverse_dynamics(x["q"], x["qd"], v),)
 
 
@@ -220,7 +226,7 @@ def _ct_derivatives(f: Any, x: dict[str, Any]) -> Any:
     at qdd = v, through v (the chain rule: - M Kp, - M Kv)."""
     from ..control.gains import auxiliary_input
 
-    v = auxiliary_input(x["kp"], x["kv"], x["q"], x["qd"], *(x[k] for k in REFERENCE))
+    v = auxiliary_input(x["kp"], x["kv"], x["q"], x["qd"], *_reference_of(x))
     return _derivatives(f, x, ("kp", "kv", "q", "qd", *REFERENCE), v,
                         kv=x["kv"])
 
@@ -231,7 +237,7 @@ def _robust_row(ref: Any, x: dict[str, Any]) -> Any:
     from ..control.gains import robust_auxiliary
 
     v = robust_auxiliary(x["kp"], x["kv"], x["r"], ref.mass_matrix(x["q"]), x["q"], x["qd"],
-                         *(x[k] for k in REFERENCE))
+                         *_reference_of(x))
     return ref.inverse_dynamics(x["q"], x["qd"], v)
 
 
@@ -243,7 +249,7 @@ def _adaptive_row(ref: Any, x: dict[str, Any]) -> Any:
         return None
     from ..control.adaptive import reference_torque
 
-    return reference_torque(ref, x["a"], x["q"], x["qd"], *(x[k] for k in REFERENCE),
+    return reference_torque(ref, x["a"], x["q"], x["qd"], *_reference_of(x),
                             x["pi_hat"])
 
 

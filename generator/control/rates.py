@@ -145,8 +145,14 @@ def damping(model: RobotDescription | dict[str, Any] | Sequence[JointSpec],
     """Per joint b and m over the joint range of ``model`` (a description, a kernel's
     manifest or joint specs); ``mass_matrix`` maps (N, nq) configurations to (N, nq, nq)
     matrices (a Kernel's ``mass_matrix``, or :func:`kernelset_mass_matrix`), evaluated
-    at ``q`` (N, nq) (default :func:`joint_samples`; a build's plan passes its own)."""
+    at ``q`` (N, nq): by default :func:`joint_samples`, those the manifest's "sample"
+    records (the build's plan's configurations: ``tune``, ``simulate`` and ``check`` of a
+    build read the ones it wrote its report from), else the default draw."""
     joints = joint_specs(model) if isinstance(model, (RobotDescription, dict)) else model
+    if q is None and isinstance(model, dict) and "sample" in model:
+        s = model["sample"]
+        q = joint_samples(joints, s["rates"]["configurations"] - 4, s["rates"]["seed"],
+                          (np.array(s["lower"], dtype=float), np.array(s["upper"], dtype=float)))
     q = joint_samples(joints) if q is None else q
     nq = len(joints)
     M = np.asarray(mass_matrix(q), dtype=float).reshape(len(q), nq, nq)

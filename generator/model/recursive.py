@@ -41,6 +41,7 @@ from .parameters import (
     SEED,
     STATES,
     BaseParameters,
+    Layout,
     base_map,
     parameter_names,
     sample_states,
@@ -521,8 +522,10 @@ def coriolis(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
 #: (``pinocchio.Inertia.toDynamicParameters``): mass, first moment h = m c, and the
 #: inertia about the body frame's origin, all in the body (joint child) frame.
 BODY_PARAMETERS = ("m", "mc_x", "mc_y", "mc_z", "I_xx", "I_xy", "I_yy", "I_xz", "I_yz", "I_zz")
-#: The three parameters of a joint: u gets viscous qd + coulomb sign(qd) + armature qdd.
-JOINT_PARAMETERS = ("viscous", "coulomb", "armature")
+#: The three parameters of a joint: u gets viscous qd + coulomb sign(qd) + armature qdd
+#: (their order in pi: :class:`~ctcgen.model.parameters.Layout`'s).
+JOINT_PARAMETERS = Layout.JOINT_FIELDS
+assert len(BODY_PARAMETERS) == Layout.BODY and len(JOINT_PARAMETERS) == Layout.JOINT
 _INERTIA_ENTRIES = ((0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2))
 
 
@@ -566,7 +569,8 @@ def body_regressor(model: Model, q: ca.SX, qd: ca.SX | None, qdd: ca.SX | None,
     w, dw, acc = motions(model, q, qd, qdd, gravity, X)
     zero = ca.SX.zeros(3, 1)
     parent = {b.index: b.parent for b in model.bodies}
-    Y = ca.SX(model.nq, 10 * model.nq)
+    layout = Layout(model.nq)
+    Y = ca.SX(model.nq, layout.n_body)
     for b in model.bodies:
         i = b.index
         wrenches = _unit_wrenches(w[i], dw[i], acc[i])
@@ -580,7 +584,7 @@ def body_regressor(model: Model, q: ca.SX, qd: ca.SX | None, qdd: ca.SX | None,
                 R, p = X[k]
                 s = (ca.mtimes(R.T, s[0]), ca.mtimes(R.T, s[1] - _cross(p, s[0])))
             for c, (n_c, f_c) in enumerate(wrenches):
-                Y[j, 10 * i + c] = ca.dot(s[0], n_c) + ca.dot(s[1], f_c)
+                Y[j, layout.body(i).start + c] = ca.dot(s[0], n_c) + ca.dot(s[1], f_c)
     return Y
 
 
@@ -599,7 +603,8 @@ def body_inertia(model: Model, b: Body) -> SpatialInertia:
     inertia about the origin): the body's numbers, or, with ``model.params``, its ten
     entries of pi (:data:`BODY_PARAMETERS`), a new SX each call."""
     if model.params is not None:
-        p = model.params[10 * b.index:10 * b.index + 10]
+        body = Layout(model.nq).body(b.index)
+        p = model.params[body.start:body.stop]
         Io = ca.SX(3, 3)
         for k, (r, c_) in enumerate(_INERTIA_ENTRIES):
             Io[r, c_] = Io[c_, r] = p[4 + k]
@@ -705,7 +710,8 @@ class RecursiveFormulation:
         p, n = self.model.params, self.model.nq
         if p is None:
             return _const((self.viscous, self.coulomb, self.armature)[k])
-        return ca.vertcat(*[p[10 * n + 3 * j + k] for j in range(n)])
+        layout = Layout(n)
+        return ca.vertcat(*[p[layout.index(Layout.JOINT_FIELDS[k], j)] for j in range(n)])
 
     def mass_matrix(self, q: ca.SX) -> ca.SX:
         """M = CRBA + diag(armature), (nq, nq). :attr:`accurate`: M = d rnea(q, 0,

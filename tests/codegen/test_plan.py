@@ -194,6 +194,27 @@ def test_the_rate_report_is_the_reference_models(built: tuple) -> None:
     assert pl.rate_manifest(p.rates) == pl.rate_manifest(report)
 
 
+def test_a_builds_rate_analysis_reads_its_recorded_sample(built: tuple) -> None:
+    """rates.damping of a build's manifest (what tune, simulate and check run) evaluates
+    M at the configurations the manifest's "sample" records: the plan's, and a narrower
+    recorded box gives configurations within it."""
+    desc, ks, p = built
+    m = build_manifest(desc, ks, "double", plan=p)
+    num = NumericReference(desc)
+    seen: list[np.ndarray] = []
+
+    def mass(q: np.ndarray) -> np.ndarray:
+        seen.append(q)
+        return num.mass_matrix(q)
+
+    rates.damping(m, mass)
+    assert np.array_equal(seen[0], p.sample.configurations)
+    narrow = {**m, "sample": {**m["sample"], "lower": [-0.1, -0.2], "upper": [0.1, 0.2]}}
+    rates.damping(narrow, mass)
+    assert seen[1].shape == seen[0].shape
+    assert np.all(np.abs(seen[1]) <= [0.1, 0.2]) and np.abs(seen[1][:, 1]).max() > 0.15
+
+
 def test_tree_and_blocks() -> None:
     """Two subtrees [0, 2) and [2, 4): blocks per joint; one subtree, or subtrees that are
     not contiguous: None."""
@@ -278,3 +299,30 @@ def test_runtime_params_headings_follow_the_layout(tmp_path: Path) -> None:
     heads = {k: f["heading"] for k, f in enumerate(entry["fields"]) if f["heading"]}
     assert heads == {0: "0: body upper", 10: "1: body lower", 20: "joint shoulder",
                      23: "joint elbow"}
+
+
+def test_verify_evaluates_the_defaults_at_the_builds_sample(built: tuple) -> None:
+    """verify's rows of the defaults (robust constants, adaptive settings) get the
+    sample the build's manifest records; a manifest without one (an older build) gets
+    the default draw."""
+    from ctcgen.codegen.functions import TABLE
+    from ctcgen.commands.verify import build_sample
+
+    desc, ks, p = built
+
+    from types import SimpleNamespace
+
+    for kernel in (SimpleNamespace(manifest=build_manifest(desc, ks, "double", plan=p)),
+                   SimpleNamespace(manifest={})):
+        s = build_sample(kernel, desc)
+        assert np.array_equal(s.q, p.sample.q) and np.array_equal(s.robust.q, p.sample.robust.q)
+    m = build_manifest(desc, ks, "double", plan=p)
+    narrow = {**m["sample"], "lower": [-0.1, -0.2], "upper": [0.1, 0.2]}
+    s = build_sample(SimpleNamespace(manifest={**m, "sample": narrow}), desc)
+    for q in (s.q, s.robust.q, s.configurations):  # the recorded box, not the default's
+        assert np.all(np.abs(q) <= [0.1, 0.2]) and np.abs(q[:, 1]).max() > 0.15
+    # the adaptive row at the build's states is the plan's default, from the reference
+    row = next(f for f in TABLE if f.name == "default_adaptive").reference
+    from ctcgen.codegen.functions import adaptive_row
+    got = row(NumericReference(desc), {"sample": p.sample})
+    np.testing.assert_allclose(got, adaptive_row(p.adaptive.default), rtol=RTOL)
