@@ -13,7 +13,7 @@ import numpy as np
 
 from ctcgen.codegen.functions import ERROR_MESSAGES
 from ctcgen.control.gains import Gains, Robust
-from ctcgen.model.parameters import base_from_manifest
+from ctcgen.model.parameters import Layout, base_from_manifest
 
 
 class KernelError(ValueError):
@@ -61,6 +61,9 @@ class KernelBase:
         self.default_params: np.ndarray = np.array(params["default"] if params else [])
         #: The base parameters (columns of ``base_regressor``), as the build computed them.
         self.base_parameters = base_from_manifest(params) if params else None
+        #: pi's layout (10 per body, then viscous, Coulomb, armature per joint), as the
+        #: manifest's "parameters" / "layout" records it.
+        self.layout: Layout | None = Layout.from_manifest(params) if params else None
         #: Whether the functions read pi at run time (``--params runtime``); the C struct
         #: of pi and the arguments every call passes first (set by RuntimeParams).
         self.runtime_params: bool = manifest.get("runtime_params") is not None
