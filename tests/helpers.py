@@ -11,6 +11,8 @@ import contextlib
 import os
 from collections.abc import Iterator
 from pathlib import Path
+from types import ModuleType
+from typing import NoReturn
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ("pendulum", "double_pendulum", "arm3", "hand")
@@ -64,3 +66,98 @@ def build_example(name: str, out: Path, precision: str = "double", *,
 def build_sources(name: str, out: Path, precision: str = "double") -> Path:
     """Generate (no compile) examples/NAME.yaml into ``out``; returns ``out``."""
     return build_example(name, out, precision, compile=False)
+
+
+# ------------------------------------------------------------------ independent references
+# What the tests compare against or drive, and how .ci/run installs it. Missing locally, a
+# test that needs one skips; missing in CI (CI=true), it fails: a CI that lost Pinocchio or
+# QEMU must not stay green by skipping the checks that use them.
+_PIP = "pip: .ci/run installs the test extra, python3 -m pip install '.[test]' ({})"
+_APT = "apt: .ci/run installs the Debian package {} (as root)"
+MODULES = {  # import name -> where .ci/run gets it
+    "pinocchio": _PIP.format("pin"),
+    "mujoco": _PIP.format("mujoco"),
+    "sympy": _PIP.format("sympy, a dependency of ctcgen"),
+    "scipy": _PIP.format("scipy"),
+    "cvxpy": _PIP.format("cvxpy"),
+    "matplotlib": _PIP.format("matplotlib"),
+    "PIL": _PIP.format("pillow, a dependency of matplotlib"),
+    "PIL.Image": _PIP.format("pillow, a dependency of matplotlib"),
+    "cmeel": _PIP.format("example-robot-data, which brings cmeel"),
+    "ruff": _PIP.format("ruff, pinned"),
+    "mypy": _PIP.format("mypy, pinned"),
+}
+TOOLS = {  # program -> where .ci/run gets it
+    "arm-none-eabi-gcc": _APT.format("gcc-arm-none-eabi"),
+    "qemu-system-arm": _APT.format("qemu-system-arm"),
+    "clang": _APT.format("clang"),
+    "valgrind": _APT.format("valgrind"),
+    "make": _APT.format("make"),
+    "gcc": "the CI image's C compiler (Debian: gcc), which every build needs",
+    "cc": "the CI image's C compiler (Debian: gcc), which every build needs",
+    "nm": "the CI image's binutils (Debian: binutils, a dependency of gcc)",
+}
+ROBOT_DATA = _PIP.format("example-robot-data")
+
+
+def in_ci() -> bool:
+    """True under CI (the CI variable GitHub, GitLab and .ci/run set to ``true``)."""
+    return os.environ.get("CI", "").strip().lower() in {"true", "1", "yes"}
+
+
+def missing(what: str, how: str) -> NoReturn:
+    """A reference the test needs is missing: skip locally, fail under CI=true. The
+    message names what is missing and how .ci/run installs it."""
+    import pytest
+
+    message = f"{what} is missing ({how})"
+    if in_ci():
+        pytest.fail(f"CI=true: {message}; a test of an independent reference must not skip "
+                    "in CI", pytrace=False)
+    pytest.skip(message, allow_module_level=True)
+
+
+def require(module: str) -> ModuleType:
+    """Import ``module`` (a reference the test needs: Pinocchio, MuJoCo, SymPy, ...) or
+    skip the test, failing it instead under CI=true (see ``missing``). Works at module
+    level as ``pytest.importorskip`` does."""
+    import importlib
+
+    if module not in MODULES:
+        raise KeyError(f"tests/helpers.py: MODULES has no entry for {module!r}: add it with "
+                       "the way .ci/run installs it")
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:
+        missing(f"Python module {module!r} ({exc})", MODULES[module])
+
+
+def require_tool(*tools: str) -> None:
+    """Each program on PATH (the ARM toolchain, QEMU, clang, valgrind, ...), or skip the
+    test, failing it under CI=true (see ``missing``)."""
+    import shutil
+
+    unknown = [t for t in tools if t not in TOOLS]
+    if unknown:
+        raise KeyError(f"tests/helpers.py: TOOLS has no entry for {unknown}: add it with the "
+                       "way .ci/run installs it")
+    absent = [t for t in tools if shutil.which(t) is None]
+    if absent:
+        missing(f"{', '.join(absent)} (not on PATH)", "; ".join(TOOLS[t] for t in absent))
+
+
+def robot_data(rel: str = "") -> Path:
+    """example-robot-data's robots folder, or the file ``rel`` inside it (e.g.
+    ``"panda_description/urdf/panda.urdf"``), found from the installed distribution (its
+    cmeel prefix); skips the test without it, failing it under CI=true."""
+    import importlib.metadata
+
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError:
+        missing("example-robot-data (not installed)", ROBOT_DATA)
+    robots = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))
+    path = robots / rel if rel else robots
+    if not (path.is_file() if rel else path.is_dir()):
+        missing(f"example-robot-data's {path}", ROBOT_DATA + "; a release without it?")
+    return path

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import os
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -12,7 +11,7 @@ import pytest
 
 from ctcgen.cli import main
 
-from helpers import ROOT
+from helpers import ROOT, require, require_tool
 
 
 @pytest.fixture(autouse=True)
@@ -140,8 +139,7 @@ def test_without_pythons_own_compiler_the_first_found_builds(
     import ctcgen
     from ctcgen.bindings import build
 
-    if shutil.which("cc") is None:
-        pytest.skip("no cc")
+    require_tool("cc")
     real = sysconfig.get_config_var
     monkeypatch.setattr(build.sysconfig, "get_config_var",
                         lambda name: "no-such-cc-4711 -pthread" if name == "CC" else real(name))
@@ -229,7 +227,7 @@ def test_verify_needs_a_positive_number_of_states(n: str,
 def test_plot_and_csv_paths_are_checked_before_the_simulation(
         option: str, path: str, why: str, tmp_path: Path,
         capsys: pytest.CaptureFixture[str]) -> None:
-    pytest.importorskip("matplotlib")
+    require("matplotlib")
     if path.startswith("/proc/") and not Path("/proc/self").is_dir():
         pytest.skip("no /proc")
     (tmp_path / "afile").write_text("")

@@ -19,6 +19,8 @@ import pytest
 from ctcgen.codegen.casadi_c import generate, rewrite
 from ctcgen.core.errors import CodegenError
 
+from helpers import require_tool
+
 STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror"]
 
 
@@ -61,7 +63,7 @@ def evaluate_compiled(code: str, tmp_path: Path, real: str = "double",
     input, as ctypes sees it; returns per Function name its outputs (dense, as stored)."""
     cc = shutil.which("gcc") or shutil.which("cc") or shutil.which("clang")
     if cc is None:
-        pytest.skip("no C compiler")
+        require_tool("gcc")
     fs = functions()
     exports = "\n".join(f"int call_{f.name()}(const {real}** a, {real}** r) "
                         f"{{ return {f.name()}(a, r); }}" for f in fs.values())
@@ -134,7 +136,7 @@ def test_a_work_array_is_kept_where_casadi_reads_one(tmp_path) -> None:
     entry = re.search(r"static int t_cg_mass_matrix\(const double\*\* arg, double\*\* res\) "
                       r"\{\n  double w\[(\d+)\];\n  return t_casadi_f0\(arg, res, w\);\n\}",
                       code)
-    assert entry and int(entry.group(1)) > 0
+    assert entry and int(entry.group(1)) == functions()["mass_matrix"].sz_w()  # CasADi's size
     assert evaluate_compiled(code, tmp_path) == expected()
 
 

@@ -15,7 +15,7 @@ from ctcgen.bindings.kernel import Kernel, KernelError
 from ctcgen.codegen.functions import ERROR_MESSAGES, INTEGRATORS, RETURN_CODES, TABLE, Arg
 from ctcgen.commands.verify import FUNCTIONS
 
-from helpers import EXAMPLES, ROOT
+from helpers import EXAMPLES, ROOT, RTOL
 
 
 def test_header_and_manifest_follow_the_table() -> None:
@@ -100,4 +100,5 @@ def test_a_new_function_is_one_table_entry(tmp_path: Path) -> None:
                            str(ROOT / "examples" / "arm3.yaml"), str(tmp_path / "arm3")],
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert proc.stdout.startswith("ok")
+    word, error = proc.stdout.split()
+    assert word == "ok" and 0 <= float(error) <= RTOL  # verify's error of the new row

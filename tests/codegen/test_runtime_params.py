@@ -33,7 +33,7 @@ from ctcgen.description.loader import load_description
 from ctcgen.description.robot import Joint, Link, RobotDescription
 from ctcgen.description.yaml_format import to_yaml
 
-from helpers import EXAMPLES, ROOT, at_root
+from helpers import EXAMPLES, ROOT, at_root, require, require_tool, robot_data
 
 ERR_ARGUMENT = next(c.value for c in RETURN_CODES if c.name == "ERR_ARGUMENT")
 URDF = "rrbot"  # examples/rrbot.urdf
@@ -176,7 +176,7 @@ def test_identified_pi_equals_the_kernel_rebuilt_from_the_identified_yaml(
     """The loop of issue 14 closed at run time: identify a log of a modified arm3
     against the example (consistent fit), load the identified pi into the runtime kernel,
     and it equals a literal build of IDENTIFIED.yaml to 1e-10."""
-    pytest.importorskip("cvxpy")
+    require("cvxpy")
     from ctcgen.commands.logs import write_log
 
     rt = kernels("arm3")
@@ -192,7 +192,7 @@ def test_identified_pi_equals_the_kernel_rebuilt_from_the_identified_yaml(
     write_log(tmp_path / "log.csv", desc.joint_names, t, q, true.inverse_dynamics(q, qd, qdd),
               qd, qdd)
     r = ctcgen.identify(desc, [tmp_path / "log.csv"])
-    assert r.description is not None
+    assert r.description.joint_names == desc.joint_names
     r.write_yaml(tmp_path / "identified.yaml")
     rebuilt = _build(tmp_path / "identified.yaml", tmp_path / "identified")
     np.testing.assert_allclose(rebuilt.default_params, r.pi, rtol=1e-9, atol=1e-12)
@@ -375,11 +375,9 @@ def test_runtime_c_compiles_strictly(cc: str, precision: str, tmp_path: Path) ->
     """NAME.c and NAME_sim.c of a runtime build compile with every warning an error, need
     only libm (no malloc) and export just the API, the two parameter helpers included."""
     import json
-    import shutil
     import subprocess
 
-    if shutil.which(cc) is None or shutil.which("nm") is None:
-        pytest.skip(f"{cc} or nm is not installed")
+    require_tool(cc, "nm")
     out = tmp_path / "arm3"
     with at_root():
         ctcgen.build("examples/arm3.yaml", out, precision=precision, params="runtime",
@@ -428,16 +426,7 @@ NOT_A_BODY = [
 
 
 def _twodof_urdf() -> Path:
-    import importlib.metadata
-
-    try:
-        dist = importlib.metadata.distribution("example-robot-data")
-    except importlib.metadata.PackageNotFoundError:
-        pytest.skip("example-robot-data is not installed")
-    urdf = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots"))) / TWODOF
-    if not urdf.is_file():
-        pytest.skip(f"example-robot-data has no {TWODOF}")
-    return urdf
+    return robot_data(TWODOF)
 
 
 @pytest.fixture(scope="module")

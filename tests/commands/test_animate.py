@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import base64
 import dataclasses
-import importlib.metadata
 import re
 from pathlib import Path
 
@@ -28,10 +27,10 @@ from ctcgen.commands.scenario import Disturbance, PlantSpec, Scenario, Trajector
 from ctcgen.commands.simulate import SimulationResult
 from ctcgen.description.loader import load_description
 
-from helpers import ROOT, build_example
+from helpers import ROOT, build_example, require, robot_data
 
-pytest.importorskip("matplotlib")
-Image = pytest.importorskip("PIL.Image")
+require("matplotlib")
+Image = require("PIL.Image")
 
 SCENARIO = ROOT / "examples" / "pendulum_scenario.yaml"
 
@@ -74,19 +73,12 @@ def _line(fig, gid: str):
 
 
 def _robots_dir() -> Path:
-    try:
-        dist = importlib.metadata.distribution("example-robot-data")
-    except importlib.metadata.PackageNotFoundError:
-        pytest.skip("example-robot-data is not installed")
-    path = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))
-    if not path.is_dir():
-        pytest.skip(f"example-robot-data has no robots folder at {path}")
-    return path
+    return robot_data()
 
 
 @pytest.mark.parametrize("robot", ["rrbot", "panda", "ur5"])
 def test_frames_match_pinocchio(robot: str) -> None:
-    pin = pytest.importorskip("pinocchio")
+    pin = require("pinocchio")
     if robot == "rrbot":
         urdf, mimic = ROOT / "examples" / "rrbot.urdf", "reject"
     else:
@@ -202,7 +194,9 @@ def test_mp4_when_ffmpeg_is_there(tmp_path: Path, monkeypatch) -> None:
         try:  # the static ffmpeg of imageio-ffmpeg, where that is installed
             import imageio_ffmpeg
         except ImportError:
-            pytest.skip("ffmpeg is not installed")
+            # not a reference: MP4 is an optional output (.ci/run installs no ffmpeg);
+            # the GIF tests above cover the animation itself
+            pytest.skip("ffmpeg is not installed: MP4 output needs it (GIFs are tested)")
         monkeypatch.setitem(matplotlib.rcParams, "animation.ffmpeg_path",
                             imageio_ffmpeg.get_ffmpeg_exe())
     desc = load_description(ROOT / "examples" / "pendulum.yaml")

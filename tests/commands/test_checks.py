@@ -89,7 +89,8 @@ def test_a_urdf_named_like_a_header_is_renamed_by_an_overlay(
     overlay = write(tmp_path, "name: math_arm\n", "m.ctcgen.yaml")
     ctcgen.build(src, tmp_path / "out", overlay=overlay)
     assert ctcgen.load(tmp_path / "out").name == "math_arm"
-    assert (tmp_path / "out" / "math_arm.h").is_file()
+    header = (tmp_path / "out" / "math_arm.h").read_text()
+    assert "#define MATH_ARM_NQ 2\n" in header and "int math_arm_mass_matrix(" in header
 
 
 # --------------------------------------------------------------------------- M positive definite

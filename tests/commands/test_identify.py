@@ -30,10 +30,10 @@ from ctcgen.description.robot import RobotDescription
 from ctcgen.model.recursive import RecursiveFormulation
 from ctcgen.pipeline.stages import build_kernel
 
-from helpers import ROOT
+from helpers import ROOT, require
 
-pytest.importorskip("cvxpy")
-pytest.importorskip("scipy")
+require("cvxpy")
+require("scipy")
 
 RATE = 1000.0  # Hz
 DURATION = 10.0  # s
@@ -158,7 +158,7 @@ def test_several_logs_are_stacked(arm3: Case, tmp_path: Path) -> None:
     r = ctcgen.identify(arm3.desc, paths, consistent=False)
     assert relative(r.pi_b, arm3.pi_b_true) < 1e-6
     assert r.segments == ((0, half), (half, len(arm3.t))) and len(r.logs) == 2
-    if pytest.importorskip("matplotlib"):
+    if require("matplotlib"):
         fig = r.figure()
         assert [ax.get_label() for ax in fig.axes] == [f"{j}:effort" for j in
                                                        arm3.desc.joint_names]
@@ -215,7 +215,7 @@ def test_urdf_robot(tmp_path: Path) -> None:
 
 def test_cli_writes_the_description_report_and_plot(arm3: Case, tmp_path: Path,
                                                     capsys: pytest.CaptureFixture[str]) -> None:
-    pytest.importorskip("matplotlib")
+    require("matplotlib")
     from ctcgen.cli import main
 
     log = tmp_path / "log.csv"  # with the columns a simulation log also has
@@ -363,7 +363,7 @@ def test_a_moving_link_that_would_break_the_triangle_inequality_takes_the_whole_
     pi = RecursiveFormulation.of(desc).parameters().copy()
     pi[10 * 2 + 4] -= 0.00075  # body 2 (forearm + tool): I_xx about the forearm's origin
     identified, problems, moved = with_parameters(desc, pi)
-    assert identified is not None and not problems
+    assert problems == [] and identified.joint_names == desc.joint_names
     assert moved == ["forearm"]
     assert [lk.mass for lk in identified.links if lk.name == "tool"] == [0.0]
     with warnings.catch_warnings():

@@ -22,10 +22,10 @@ from types import ModuleType
 
 import pytest
 
-from helpers import ROOT
+from helpers import ROOT, require
 
-pytest.importorskip("scipy")
-pytest.importorskip("cvxpy")
+require("scipy")
+require("cvxpy")
 pytestmark = pytest.mark.slow  # one run of the chain: about 30 s on 2 cores
 
 #: Small: 2 periods of 4 s with 4 harmonics, one start; validation: 1 period of 5 s. (With 3

@@ -24,9 +24,9 @@ from ctcgen.commands.simulate import (
 )
 from ctcgen.core.settling import settling_constant
 
-from helpers import ROOT
+from helpers import ROOT, require
 
-pytest.importorskip("matplotlib")
+require("matplotlib")
 
 
 def _result(nq: int, *, threshold: float = 0.02, t_s: float = 0.3, horizon: float = 1.2,
@@ -199,7 +199,8 @@ def test_summary_dict_has_stable_keys_and_json_values() -> None:
         assert step["settled"] is False and step["settling_time"] is None
         assert step["window_ended_by"] == "disturbance" and step["window_end"] == 0.3
         assert joint["peak_effort"] == s.peak_effort and joint["final_error"] == s.final_error
-    assert data["joints"][0]["disturbance_deviation"] is not None
+    assert data["joints"][0]["disturbance_deviation"] == res.summary[0].disturbance_deviation
+    assert res.summary[0].disturbance_deviation > 0  # the push moved the joint
     assert data["run"]["disturbances"] == [{"joint": "j0", "start": 0.3, "end": 0.35,
                                             "effort": 1.0}]
 

@@ -16,7 +16,7 @@ from ctcgen.core.errors import DescriptionError
 from ctcgen.core.settling import settling_constant
 from ctcgen.description import load_description
 
-from helpers import ROOT, at_root
+from helpers import ROOT, at_root, require, robot_data
 
 
 def _scenario(tmp_path: Path, text: str, robot: str = "pendulum"):
@@ -251,7 +251,7 @@ def test_cli_simulate_writes_plot_and_csv(tmp_path: Path, monkeypatch: pytest.Mo
 def test_closed_loop_matches_mujoco(built) -> None:
     """MuJoCo (RK4, same step, the law evaluated from its own M and bias forces)
     simulates the note's experiment and must land on the same trajectory."""
-    mujoco = pytest.importorskip("mujoco")
+    mujoco = require("mujoco")
     k = built("pendulum")
     sc = load_scenario(ROOT / "examples" / "pendulum_scenario.yaml",
                        load_description(ROOT / "examples" / "pendulum.yaml"))
@@ -551,16 +551,7 @@ def test_bad_scenario_controller(tmp_path: Path, text: str, message: str) -> Non
 @pytest.fixture(scope="module")
 def allegro(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     """example-robot-data's Allegro hand (b/m up to ~1e6 /s): (URDF, build folder)."""
-    import importlib.metadata
-
-    try:
-        dist = importlib.metadata.distribution("example-robot-data")
-    except importlib.metadata.PackageNotFoundError:
-        pytest.skip("example-robot-data is not installed")
-    urdf = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots"))) / \
-        "allegro_hand_description/urdf/allegro_right_hand.urdf"
-    if not urdf.is_file():
-        pytest.skip(f"no Allegro hand URDF at {urdf}")
+    urdf = robot_data("allegro_hand_description/urdf/allegro_right_hand.urdf")
     return urdf, tmp_path_factory.mktemp("allegro") / "k"
 
 

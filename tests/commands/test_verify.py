@@ -32,7 +32,7 @@ from ctcgen.description import load_description, parse_description
 from ctcgen.model.reference import NumericReference, rnea
 from ctcgen.pipeline.stages import build_description
 
-from helpers import EXAMPLES, RTOL, cpu_seconds
+from helpers import EXAMPLES, RTOL, cpu_seconds, require
 
 
 def chain_yaml(n: int, seed: int, name: str = "chain") -> str:
@@ -323,7 +323,7 @@ def test_numeric_reference_matches_pinocchio(robot: str) -> None:
     computeCoriolisMatrix and aba: no kernel involved."""
     import warnings
 
-    pin = pytest.importorskip("pinocchio")
+    pin = require("pinocchio")
     from test_pinocchio import URDFS, robots_dir
 
     rel, mimic = URDFS[robot]

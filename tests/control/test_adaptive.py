@@ -29,7 +29,7 @@ from ctcgen.commands.simulate import (
 from ctcgen.control.adaptive import Adaptive, law, lyapunov, reference_motion, reference_torque
 from ctcgen.model.reference import NumericReference
 
-from helpers import ROOT, RTOL
+from helpers import ROOT, RTOL, require
 
 DP = ROOT / "examples" / "double_pendulum.yaml"
 
@@ -185,7 +185,7 @@ def test_adaptive_law_on_a_heavier_plant_tracks_and_identifies(heavier) -> None:
 
 
 def test_the_estimates_plot(heavier) -> None:
-    pytest.importorskip("matplotlib")
+    require("matplotlib")
     _, _, adaptive, _, base = heavier
     fig = estimates_figure(adaptive)
     labels = [ax.get_label() for ax in fig.axes]
@@ -252,7 +252,7 @@ def test_estimates_plot_of_many_parameters_is_readable() -> None:
     """60 base parameters: each panel shows the spread (min to max, 10th to 90th
     percentile, median) and names the 5 largest at the end; every plotted value is the
     change or error on the parameter's scale, bounded (no 1e16 from roundoff starts)."""
-    pytest.importorskip("matplotlib")
+    require("matplotlib")
     r = _many_estimates()
     fig = estimates_figure(r)
     est, errs = fig.axes

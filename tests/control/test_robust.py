@@ -37,7 +37,7 @@ from ctcgen.core.codes import LAWS
 from ctcgen.core.errors import CtcgenError
 from ctcgen.model.reference import NumericReference
 
-from helpers import ROOT
+from helpers import ROOT, require, robot_data
 
 UNCERTAIN_ARM3 = """
 uncertainty:
@@ -194,16 +194,8 @@ def test_the_bound_does_not_depend_on_the_joints_units_or_scales() -> None:
 def _arm(robot: str) -> tuple[Any, Path, str]:
     """An arm of example-robot-data (skipped when it is not installed): its description,
     its URDF and the mimic policy to load it with."""
-    import importlib.metadata
-
-    try:
-        dist = importlib.metadata.distribution("example-robot-data")
-    except importlib.metadata.PackageNotFoundError:
-        pytest.skip("example-robot-data is not installed (pip install example-robot-data)")
     rel, mimic = ARMS[robot]
-    urdf = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots"))) / rel
-    if not urdf.is_file():
-        pytest.skip(f"example-robot-data has no {rel}")
+    urdf = robot_data(rel)
     return ctcgen.load_description(urdf, mimic=mimic), urdf, mimic
 
 
@@ -480,7 +472,7 @@ def test_cli_compares_laws_side_by_side(tmp_path: Path, capsys: pytest.CaptureFi
                                         ) -> None:
     """--law computed_torque,robust: each law's summary, the comparison with the robust
     law's predicted bound, one figure with both laws' curves, and the JSON of both."""
-    pytest.importorskip("matplotlib")
+    require("matplotlib")
     path = _robot(tmp_path, "pendulum", "uncertainty:\n  links: {rod: {mass: 0.2}}\n")
     scenario = tmp_path / "s.yaml"
     scenario.write_text("horizon: 3.0\ndt: 0.0005\ncontrol_rate: continuous\n"

@@ -24,7 +24,7 @@ import pytest
 
 from ctcgen.cli import main
 
-from helpers import CPU_GUARD_S, ROOT, cpu_seconds
+from helpers import CPU_GUARD_S, ROOT, cpu_seconds, robot_data
 
 BAD = Path("tests/fixtures/bad")  # relative to ROOT, as the messages print it
 FIXTURES = sorted((ROOT / BAD).glob("*.yaml"))
@@ -59,10 +59,6 @@ def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str]:
     capsys.readouterr()
     code = main(list(argv))
     return code, capsys.readouterr().err
-
-
-def test_there_are_enough_fixtures() -> None:
-    assert len(FIXTURES) >= 40
 
 
 @pytest.mark.parametrize("path", FIXTURES, ids=lambda p: p.stem)
@@ -108,21 +104,21 @@ def _overlay_target(path: Path) -> str:
     (on,) = [line[len("# on:"):].strip() for line in text.splitlines() if line.startswith("# on:")]
     if not on.startswith("example-robot-data:"):
         return on
-    import importlib.metadata
-
-    try:
-        dist = importlib.metadata.distribution("example-robot-data")
-    except importlib.metadata.PackageNotFoundError:
-        pytest.skip("example-robot-data is not installed")
-    target = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots"))) / \
-        on.split(":", 1)[1]
-    if not target.is_file():
-        pytest.skip(f"example-robot-data has no {on}")
-    return str(target)
+    return str(robot_data(on.split(":", 1)[1]))
 
 
-def test_there_are_overlay_fixtures() -> None:
-    assert len(OVERLAY_FIXTURES) >= 4
+@pytest.mark.parametrize(("folder", "fixtures"), [(BAD, FIXTURES),
+                                                  (BAD_OVERLAY, OVERLAY_FIXTURES)])
+def test_every_fixture_runs_and_adds_a_case(folder: Path, fixtures: list[Path]) -> None:
+    """Every file in the folder is a fixture the parametrised tests run (one saved under
+    another suffix would silently never run), each with '# expect:' lines, and no two
+    expect the same messages (a copy adds no case)."""
+    assert sorted((ROOT / folder).iterdir()) == fixtures
+    expected = {p.name: tuple(sorted(header(p)[0])) for p in fixtures}
+    assert [name for name, texts in expected.items() if not texts] == []
+    same = sorted(name for name, texts in expected.items()
+                  if list(expected.values()).count(texts) > 1)
+    assert same == []
 
 
 @pytest.mark.parametrize("path", OVERLAY_FIXTURES, ids=lambda p: p.stem)

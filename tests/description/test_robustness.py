@@ -22,7 +22,7 @@ from ctcgen.description import parse_description
 from ctcgen.model.dynamics import derive
 from ctcgen.pipeline.stages import build_description
 
-from helpers import CPU_GUARD_S, ROOT, cpu_seconds
+from helpers import CPU_GUARD_S, ROOT, cpu_seconds, require
 
 LINE = __import__("re").compile(r"^[^:]+:\d+:\d+: \S.*: .+")
 
@@ -88,7 +88,7 @@ def test_random_trees_match_sympy_and_pinocchio(text: str, tmp_path_factory) -> 
     assert relative_error(k.coriolis_matrix(s["q"], s["qd"]),
                           ref.coriolis_matrix(s["q"], s["qd"]),
                           atol["coriolis_matrix"]) <= 1e-9
-    pin = pytest.importorskip("pinocchio")
+    pin = require("pinocchio")
     from ctcgen.description.urdf import to_urdf
 
     urdf = tmp / "tree.urdf"

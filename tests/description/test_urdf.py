@@ -13,7 +13,7 @@ from ctcgen.description import RobotDescription, load_description, parse_descrip
 from ctcgen.description.robot import IgnoredWarning
 from ctcgen.description.urdf import to_urdf, urdf_nodes
 
-from helpers import CPU_GUARD_S, ROOT, cpu_seconds
+from helpers import CPU_GUARD_S, ROOT, cpu_seconds, robot_data
 
 BAD = ROOT / "tests" / "fixtures" / "bad_urdf"
 
@@ -137,17 +137,7 @@ def test_mimic_independent_builds_each_joint(tmp_path: Path) -> None:
 
 
 def _panda_urdf() -> Path:
-    import importlib.metadata
-
-    try:
-        dist = importlib.metadata.distribution("example-robot-data")
-    except importlib.metadata.PackageNotFoundError:
-        pytest.skip("example-robot-data is not installed")
-    path = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots"))) / \
-        "panda_description" / "urdf" / "panda.urdf"
-    if not path.is_file():
-        pytest.skip("example-robot-data has no panda.urdf")
-    return path
+    return robot_data("panda_description/urdf/panda.urdf")
 
 
 @pytest.mark.parametrize("mimic", ["reject", "independent"])

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import json
 import os
 import pkgutil
 import re
@@ -122,7 +123,8 @@ def test_readme_python_block_runs_as_written(tmp_path: Path,
     zeros = np.zeros(3)
     want = k.computed_torque(g, sensed, zeros, zeros, zeros, zeros)
     np.testing.assert_allclose(namespace["u"], want, rtol=1e-12)
-    assert (tmp_path / "generated" / "arm3" / "manifest.json").is_file()
+    manifest = json.loads((tmp_path / "generated" / "arm3" / "manifest.json").read_text())
+    assert (manifest["name"], manifest["nq"]) == ("arm3", 3)  # where the README says
 
 
 def test_build_result_has_a_short_repr(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

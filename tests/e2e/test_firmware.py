@@ -33,7 +33,7 @@ from ctcgen.bindings.build import extension_source
 from ctcgen.commands.verify import relative_error
 from ctcgen.control.gains import Robust
 
-from helpers import ROOT, at_root, build_sources
+from helpers import ROOT, at_root, build_sources, missing, require_tool
 
 HERE = ROOT / "tests" / "fixtures" / "firmware"
 M4F = ["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard", "-O2"]
@@ -45,11 +45,7 @@ FUNCTIONS = ("computed_torque", "robust_torque", "inverse_dynamics", "mass_matri
 ROBUST = Robust(0.25, 2.0, 0.5, 0.125, 0.3)
 
 
-def need(*tools: str) -> None:
-    missing = [t for t in tools if shutil.which(t) is None]
-    if missing:
-        pytest.skip(f"{', '.join(missing)} not installed (Debian: gcc-arm-none-eabi, "
-                    "libnewlib-arm-none-eabi, qemu-system-arm, valgrind; .ci/run installs them)")
+need = require_tool
 
 
 def need_newlib(*libraries: str) -> None:
@@ -61,9 +57,9 @@ def need_newlib(*libraries: str) -> None:
                               capture_output=True, text=True)
         found = proc.stdout.strip()
         if proc.returncode != 0 or found == lib or not Path(found).is_file():
-            pytest.skip(f"newlib for arm-none-eabi is not installed ({lib} not found by "
-                        f"arm-none-eabi-gcc -print-file-name; Debian: libnewlib-arm-none-eabi, "
-                        f".ci/run installs it)")
+            missing(f"newlib for arm-none-eabi ({lib} not found by arm-none-eabi-gcc "
+                    "-print-file-name)", "apt: .ci/run installs the Debian package "
+                    "libnewlib-arm-none-eabi (as root)")
 
 
 def sources(name: str, precision: str, tmp: Path) -> Path:
@@ -314,14 +310,16 @@ def test_runtime_params_build_compiles_strictly_for_cortex_m4(precision: str,
 
 def test_missing_newlib_skips_with_the_reason(tmp_path: Path,
                                               monkeypatch: pytest.MonkeyPatch) -> None:
-    """A cross compiler without newlib echoes the library name back: skip, saying so."""
+    """A cross compiler without newlib echoes the library name back: skip, saying so
+    (outside CI; under CI=true it fails, tests/project/test_suite.py checks that)."""
+    monkeypatch.delenv("CI", raising=False)
     fake = tmp_path / "arm-none-eabi-gcc"
     fake.write_text("#!/bin/sh\nfor a; do case $a in -print-file-name=*) "
                     "echo \"${a#-print-file-name=}\";; esac; done\n")
     fake.chmod(0o755)
     monkeypatch.setenv("PATH", f"{tmp_path}{os.pathsep}{os.environ['PATH']}")
-    with pytest.raises(pytest.skip.Exception, match=re.escape("newlib for arm-none-eabi is "
-                                                              "not installed (libc.a not found")):
+    with pytest.raises(pytest.skip.Exception, match=re.escape("newlib for arm-none-eabi "
+                                                              "(libc.a not found")):
         need_newlib("libc.a")
 
 

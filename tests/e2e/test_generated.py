@@ -16,7 +16,7 @@ import ctcgen
 from ctcgen.bindings.build import STAMP
 from ctcgen.codegen.emit import RESOURCES, render_sources
 
-from helpers import EXAMPLES, KILL_TIMEOUT_S, ROOT, build_sources
+from helpers import EXAMPLES, KILL_TIMEOUT_S, ROOT, build_sources, require_tool
 
 
 def _text_files(folder: Path) -> dict[str, str]:
@@ -100,8 +100,7 @@ def test_outputs_do_not_depend_on_the_host(tmp_path: Path, how: str) -> None:
     no absolute path enters any output (resources.json included)."""
     env = {**os.environ, "PYTHONHASHSEED": "3"}
     if how == "clang":
-        if shutil.which("clang") is None:
-            pytest.skip("clang is not installed")
+        require_tool("clang")
         env["CC"] = "clang"
     cwd = tmp_path / "elsewhere" / "deeper"
     cwd.mkdir(parents=True)
@@ -299,8 +298,7 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, cc: str, precision: str, s
         split_sources,
     )
 
-    if shutil.which(cc) is None:
-        pytest.skip(f"{cc} is not installed")
+    require_tool(cc)
     libm = {"sin", "cos", "sincos", "sqrt", "tan", "exp", "log", "fabs", "atan2", "pow"}
     libm |= {f + "f" for f in libm}
     # double on x86-64 glibc: libmvec's vector cos and sin (part of libm, linked by -lm),
@@ -403,8 +401,7 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, cc: str, precision: str, s
 def test_header_compiles_alone(tmp_path: Path, cc: str, precision: str) -> None:
     """The header, first in a translation unit, compiles strictly with every macro used
     (HUGE_VAL in the effort limits of a joint without one needs <math.h>)."""
-    if shutil.which(cc) is None:
-        pytest.skip(f"{cc} is not installed")
+    require_tool(cc)
     text = (ROOT / "examples" / "pendulum.yaml").read_text()
     assert "effort: 20.0, " in text
     src = tmp_path / "pendulum.yaml"
@@ -558,8 +555,9 @@ def test_code_size_counts_the_static_helpers(tmp_path: Path) -> None:
     translation units is measured through both."""
     from ctcgen.codegen.resources import compiler, measure
 
-    if compiler() is None or not shutil.which("nm"):
-        pytest.skip("no C compiler or nm")
+    require_tool("nm")
+    if compiler() is None:
+        require_tool("gcc")
     sources = {"a.c": "int b(int);\n__attribute__((noinline)) static int helper(int x) "
                       "{ return x * x + 3; }\nint a(int x) { return helper(x) + b(x); }\n",
                "b.c": "int c(int *v);\nint b(int x) { int v[32]; v[0] = x; return c(v); }\n"}

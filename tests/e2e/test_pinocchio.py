@@ -14,7 +14,6 @@ URDF.
 from __future__ import annotations
 
 import dataclasses
-import importlib.metadata
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -28,9 +27,9 @@ from ctcgen.description import load_description
 from ctcgen.description.urdf import to_urdf
 from ctcgen.pipeline.stages import build_description
 
-from helpers import ROOT
+from helpers import ROOT, require, robot_data
 
-pin = pytest.importorskip("pinocchio")
+pin = require("pinocchio")
 
 RTOL = 1e-9
 STATES = 100
@@ -38,14 +37,7 @@ STATES = 100
 
 def robots_dir() -> Path:
     """example-robot-data's URDFs, found from the installed package (cmeel prefix)."""
-    try:
-        dist = importlib.metadata.distribution("example-robot-data")
-    except importlib.metadata.PackageNotFoundError:
-        pytest.skip("example-robot-data is not installed (pip install example-robot-data)")
-    path = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))
-    if not path.is_dir():
-        pytest.skip(f"example-robot-data has no robots folder at {path}")
-    return path
+    return robot_data()
 
 
 URDFS = {

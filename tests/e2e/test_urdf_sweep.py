@@ -13,10 +13,10 @@ import warnings
 
 import pytest
 
-from helpers import ROOT
+from helpers import ROOT, require, robot_data
 
-pytest.importorskip("pinocchio")
-pytest.importorskip("cmeel")
+require("pinocchio")
+require("cmeel")
 
 
 def _sweep():
@@ -31,13 +31,7 @@ sweep = _sweep()
 
 
 def _path(rel: str):
-    try:
-        path = sweep.robots_dir() / rel
-    except importlib.metadata.PackageNotFoundError:
-        pytest.skip("example-robot-data is not installed")
-    if not path.is_file():
-        pytest.skip(f"example-robot-data has no {rel}")
-    return path
+    return robot_data(rel)
 
 
 @pytest.mark.parametrize("rel", ["double_pendulum_description/urdf/double_pendulum_continuous.urdf",

@@ -17,7 +17,7 @@ from ctcgen.description import load_description
 from ctcgen.model.parameters import base_map
 from ctcgen.model.recursive import RecursiveFormulation
 
-from helpers import EXAMPLES, ROOT
+from helpers import EXAMPLES, ROOT, require_tool
 
 #: Y pi against the kernels it must reproduce: normwise relative, as ctcgen verify.
 RTOL = 1e-10
@@ -187,10 +187,9 @@ def test_default_params_initializer_compiles_to_the_manifest_values(built, tmp_p
         "  for (i = 0; i < ARM3_NP; ++i) printf(\"%.17g\\n\", pi[i]);\n"
         "  for (i = 0; i < ARM3_NB; ++i) printf(\"%.17g\\n\", pb[i]);\n  return 0;\n}\n")
     exe = tmp_path / "p"
+    require_tool("cc")
     cc = subprocess.run(["cc", "-std=c99", "-Wall", "-Werror", f"-I{k.out_dir}", str(main_c),
                          "-o", str(exe)], capture_output=True, text=True)
-    if cc.returncode != 0 and "not found" in cc.stderr:
-        pytest.skip("no C compiler")
     assert cc.returncode == 0, cc.stderr
     values = np.array(subprocess.run([str(exe)], capture_output=True, text=True,
                                      check=True).stdout.split(), dtype=float)

@@ -60,7 +60,9 @@ def test_a_large_build_says_so_and_reports_each_kernel(tmp_path: Path,
             expression = fn["cg"]["name"].partition("_cg_")[2]
             assert f"  {expression}: {fn['operations']} operations (" in text
     assert f"  CasADi C of {len(EXPRESSIONS)} expression functions: " in text
-    assert (tmp_path / "arm3" / "resources.json").is_file()
+    resources = json.loads((tmp_path / "arm3" / "resources.json").read_text())
+    assert resources["name"] == "arm3"
+    assert resources["sources_sha256"] == manifest["sources_sha256"]  # of these sources
     monkeypatch.setattr(pipeline, "MINUTES_NQ", 4)
     out = io.StringIO()
     pipeline.build_description(desc, tmp_path / "arm3", compile=False, force=True,

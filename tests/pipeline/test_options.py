@@ -261,10 +261,11 @@ def test_damaged_outputs_are_rebuilt(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert f"rebuild   {out}: {ext.name} was changed or damaged since it was built" in \
         capsys.readouterr().err
     assert ctcgen.load(out).mass_matrix([0.1]).shape == (1, 1)
+    source = (out / "pendulum.c").read_bytes()
     (out / "pendulum.c").unlink()
     assert main(["build", str(src), "-o", str(out), "--no-compile"]) == 0
     assert "pendulum.c is missing" in capsys.readouterr().err
-    assert (out / "pendulum.c").is_file()
+    assert (out / "pendulum.c").read_bytes() == source  # written again, the same bytes
 
 
 # --------------------------------------------------------------------------- overwrites
@@ -358,4 +359,7 @@ def test_show_and_export_take_the_overlay(tmp_path: Path,
     urdf = tmp_path / "p.urdf"
     assert main(["export-urdf", pendulum, "--overlay", str(ov), "--settling-time", "0.2",
                  "-o", str(urdf), "-q"]) == 0
-    assert urdf.is_file()
+    # the overlay's armature, which URDF cannot hold, is written as a comment on its joint
+    assert "    <!-- armature 0.5 (not part of URDF) -->\n  </joint>" in urdf.read_text()
+    back, plain = load_description(urdf), load_description(pendulum)
+    assert back.links == plain.links and back.joint_names == plain.joint_names

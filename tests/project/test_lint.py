@@ -6,18 +6,16 @@ repo; mypy: generator/ and bindings/); the test fails on any finding.
 """
 from __future__ import annotations
 
-import importlib.util
 import subprocess
 import sys
 
 import pytest
 
-from helpers import ROOT
+from helpers import ROOT, require
 
 
 def _run(tool: str, *args: str) -> None:
-    if importlib.util.find_spec(tool) is None:
-        pytest.skip(f"{tool} is not installed (pip install -e '.[test]' installs it)")
+    require(tool)
     proc = subprocess.run([sys.executable, "-m", tool, *args], cwd=ROOT, capture_output=True,
                           text=True, timeout=600)
     output = proc.stdout + proc.stderr

@@ -16,6 +16,8 @@ from ctcgen.cli import main
 from ctcgen.core.errors import DescriptionError
 from ctcgen.description import c_name, load_description
 
+from helpers import in_ci, require_tool
+
 # original name -> its C form
 NAMES = {"shoulder.pitch": "shoulder_pitch", "ellbogen_ü": "ellbogen_u",
          "wrist roll */ x": "wrist_roll____x", "tool/flange-2": "tool_flange_2"}
@@ -98,6 +100,8 @@ def test_free_text_names_build_compile_and_round_trip(kind: str, tmp_path: Path)
     ctcgen.build(plain, tmp_path / "plain", quiet=True)
     q = np.random.default_rng(0).uniform(-2, 2, (5, 4))
     np.testing.assert_array_equal(k.mass_matrix(q), ctcgen.load(tmp_path / "plain").mass_matrix(q))
+    if in_ci():
+        require_tool("gcc", "clang")
     compiled = 0
     for cc in ("gcc", "clang"):
         if shutil.which(cc) is None:
@@ -109,7 +113,7 @@ def test_free_text_names_build_compile_and_round_trip(kind: str, tmp_path: Path)
             assert proc.returncode == 0, proc.stderr
             compiled += 1
     if not compiled:
-        pytest.skip("no C compiler (gcc, clang) for the strict compile")
+        require_tool("gcc")
 
 
 @pytest.mark.parametrize("kind", ["urdf", "yaml"])

@@ -1,11 +1,16 @@
 """The test suite's own rules: CI runs every test (slow ones included), tests import
-their helpers from tests/helpers.py, not from conftest."""
+their helpers from tests/helpers.py, not from conftest; a missing reference fails under
+CI=true instead of skipping; every module has its tests in the mirrored folder, or is
+named in an allow-list that says where its tests are instead."""
 from __future__ import annotations
 
 import re
 import shlex
 import tomllib
 
+import pytest
+
+import helpers
 from helpers import ROOT
 
 HERE = ROOT / "tests"
@@ -26,7 +31,150 @@ def test_ci_and_the_defaults_deselect_nothing() -> None:
 
 
 def test_tests_import_helpers_not_conftest() -> None:
-    offenders = [p.name for p in sorted(HERE.glob("*.py"))
+    offenders = [str(p.relative_to(HERE)) for p in sorted(HERE.rglob("*.py"))
                  if re.search(r"^\s*(from conftest import|import conftest)", p.read_text(),
                               re.MULTILINE)]
     assert offenders == []
+
+
+# ------------------------------------------------------------------ references in CI
+
+
+@pytest.fixture
+def fake_reference(monkeypatch: pytest.MonkeyPatch) -> str:
+    """A module and a program that do not exist, registered as references."""
+    monkeypatch.setitem(helpers.MODULES, "ctcgen_no_such_reference", "pip: the fake's way")
+    monkeypatch.setitem(helpers.TOOLS, "ctcgen-no-such-tool", "apt: the fake-tool package")
+    return "ctcgen_no_such_reference"
+
+
+@pytest.mark.parametrize("ci", ["true", "1"])
+def test_a_missing_reference_fails_under_ci(fake_reference: str, ci: str,
+                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("CI", ci)
+    with pytest.raises(pytest.fail.Exception) as info:
+        helpers.require(fake_reference)
+    assert str(info.value).startswith("CI=true: Python module 'ctcgen_no_such_reference' (No "
+                                      "module named 'ctcgen_no_such_reference') is missing "
+                                      "(pip: the fake's way); a test of an independent "
+                                      "reference must not skip in CI")
+    with pytest.raises(pytest.fail.Exception,
+                       match=r"^CI=true: ctcgen-no-such-tool \(not on PATH\) is missing "
+                             r"\(apt: the fake-tool package\)"):
+        helpers.require_tool("ctcgen-no-such-tool")
+    with pytest.raises(pytest.fail.Exception, match=r"example-robot-data's .*no_such\.urdf"):
+        helpers.robot_data("no_such.urdf")
+
+
+@pytest.mark.parametrize("ci", [None, "", "false"])
+def test_a_missing_reference_skips_outside_ci(fake_reference: str, ci: str | None,
+                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    if ci is None:
+        monkeypatch.delenv("CI", raising=False)
+    else:
+        monkeypatch.setenv("CI", ci)
+    with pytest.raises(pytest.skip.Exception) as info:
+        helpers.require(fake_reference)
+    assert str(info.value) == ("Python module 'ctcgen_no_such_reference' (No module named "
+                               "'ctcgen_no_such_reference') is missing (pip: the fake's way)")
+    with pytest.raises(pytest.skip.Exception, match=r"^ctcgen-no-such-tool \(not on PATH\)"):
+        helpers.require_tool("ctcgen-no-such-tool")
+
+
+def test_a_present_reference_is_returned(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("CI", "true")
+    import sympy
+
+    assert helpers.require("sympy") is sympy
+    helpers.require_tool("gcc")  # present: returns
+    with pytest.raises(KeyError, match="MODULES has no entry for 'json'"):
+        helpers.require("json")  # every reference says how .ci/run installs it
+    with pytest.raises(KeyError, match="TOOLS has no entry for \\['ls'\\]"):
+        helpers.require_tool("ls")
+
+
+def test_references_are_not_skipped_by_hand() -> None:
+    """No test skips for a missing reference except through helpers.require*: no
+    importorskip, no skip after shutil.which or a caught PackageNotFoundError."""
+    pattern = re.compile(r"pytest\.importorskip\(|which\([^)]*\) is None:\s*\n\s*pytest\.skip|"
+                         r"PackageNotFoundError:\s*\n\s*pytest\.skip")
+    offenders = [str(p.relative_to(HERE)) for p in sorted(HERE.rglob("test_*.py"))
+                 if pattern.search(p.read_text())]
+    assert offenders == []
+
+
+def test_ci_run_installs_what_the_references_need() -> None:
+    """Every apt package helpers.TOOLS names is in .ci/run's apt-get line, and .ci/run
+    sets CI=true for its pytest."""
+    text = (ROOT / ".ci" / "run").read_text()
+    for tool, how in helpers.TOOLS.items():
+        if how.startswith("apt:"):
+            package = re.search(r"Debian package (\S+)", how).group(1)
+            assert re.search(rf"\s{re.escape(package)}(\s|$)", text), (tool, package)
+    assert re.search(r"^export CI=true\b", text, re.MULTILINE)
+
+
+# ------------------------------------------------------------------ tests mirror the packages
+
+#: Modules without tests/<stage>/test_<module>.py, each with where its tests are today.
+#: Shrink this list: a new module comes with its test file (test_every_module_has_its_tests).
+WITHOUT_OWN_TEST_FILE = {
+    "cli/app": "tests/cli/test_cli.py, test_cli_text.py (the parser and each subcommand)",
+    "codegen/emit": "tests/e2e/test_generated.py (the rendered files), "
+                    "tests/pipeline/test_options.py",
+    "codegen/resources": "tests/e2e/test_generated.py (code size and stack, resources.json)",
+    "commands/logs": "tests/commands/test_identify.py (reading and writing logs)",
+    "commands/scenario": "tests/commands/test_simulate.py, test_tune.py (scenario files)",
+    "control/gains": "tests/codegen/test_kernels.py, tests/e2e/test_api.py (gains from T_s)",
+    "control/rates": "tests/commands/test_simulate.py (the control-rate report)",
+    "core/codes": "tests/control/test_adaptive.py, test_robust.py (return codes, laws)",
+    "core/errors": "every test of a refusal (tests/description/test_bad_input.py ...)",
+    "description/nodes": "tests/description/test_bad_input.py (file:line:col of YAML nodes)",
+    "description/overlay": "tests/description/test_bad_input.py (tests/fixtures/bad_overlay), "
+                           "tests/description/test_loader.py",
+    "description/robot": "tests/description/test_urdf.py (the frozen description)",
+    "description/validation": "tests/description/test_bad_input.py (tests/fixtures/bad), "
+                              "test_robustness.py",
+    "description/yaml_format": "tests/description/test_bad_input.py, test_loader.py",
+    "model/formulation": "tests/model/test_dynamics.py, tests/description/test_robustness.py",
+    "model/lowering": "tests/model/test_dynamics.py (through derive and the kernels)",
+    "model/parameters": "tests/model/test_regressor.py (pi's layout, base parameters)",
+    "model/recursive": "tests/model/test_regressor.py, test_derivatives.py",
+    "model/reference": "tests/commands/test_verify.py (the numeric Newton-Euler reference)",
+    "pipeline/stages": "tests/pipeline/test_options.py, test_large_builds.py, tests/e2e/",
+    "bindings/build": "tests/pipeline/test_options.py, tests/e2e/test_generated.py (the "
+                      "cffi compile)",
+    "bindings/kernel": "tests/codegen/test_kernels.py, tests/e2e/test_api.py (the Kernel)",
+}
+
+
+def _modules() -> list[str]:
+    """Every module of the package as STAGE/NAME (generator/STAGE/NAME.py and
+    bindings/NAME.py), __init__ and __main__ left out."""
+    files = [*ROOT.glob("generator/*/*.py"), *ROOT.glob("bindings/*.py")]
+    return sorted(f"{p.parent.name}/{p.stem}" for p in files
+                  if p.stem not in {"__init__", "__main__"})
+
+
+def test_every_module_has_its_tests() -> None:
+    """tests/STAGE/test_NAME.py for each module generator/STAGE/NAME.py (bindings/NAME.py:
+    tests/bindings/), where a reader looks for them; the allow-list names the exceptions
+    and where their tests are, and holds no module that has its file (or no longer exists)."""
+    modules = _modules()
+    assert len(modules) > 30  # the glob found the package
+    missing = [m for m in modules if not (HERE / f"{m.split('/')[0]}" /
+                                          f"test_{m.split('/')[1]}.py").is_file()]
+    unlisted = [m for m in missing if m not in WITHOUT_OWN_TEST_FILE]
+    assert unlisted == [], (f"modules without tests/STAGE/test_NAME.py: {unlisted}; add the "
+                            "test file (or, with a reason, an entry in "
+                            "WITHOUT_OWN_TEST_FILE)")
+    stale = sorted(set(WITHOUT_OWN_TEST_FILE) - set(missing))
+    assert stale == [], (f"WITHOUT_OWN_TEST_FILE names modules that have a test file or "
+                         f"are gone: {stale}; remove them from the list")
+
+
+def test_test_files_have_unique_names() -> None:
+    """pytest imports test files by their base name (no __init__.py in tests/): two
+    test_x.py in different folders would collide."""
+    names = [p.name for p in HERE.rglob("test_*.py") if "fixtures" not in p.parts]
+    assert sorted(n for n in set(names) if names.count(n) > 1) == []

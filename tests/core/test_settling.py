@@ -6,10 +6,12 @@ import pytest
 
 from ctcgen.core.settling import settling_constant
 
+from helpers import require
+
 
 def _sympy_settling_constant(threshold: float) -> float:
     """P = -1 - W_{-1}(-threshold / e) in SymPy, to 30 digits (ctcgen's earlier code)."""
-    sp = pytest.importorskip("sympy")
+    sp = require("sympy")
     w = sp.LambertW(-sp.Float(threshold, 30) / sp.E, -1)
     return float(sp.N(-1 - w, 30))
 
