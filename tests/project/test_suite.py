@@ -127,8 +127,6 @@ WITHOUT_OWN_TEST_FILE = {
     "commands/scenario": "tests/commands/test_simulate.py, test_tune.py (scenario files)",
     "control/gains": "tests/codegen/test_kernels.py, tests/e2e/test_api.py (gains from T_s)",
     "control/rates": "tests/commands/test_simulate.py (the control-rate report)",
-    "core/codes": "tests/control/test_adaptive.py, test_robust.py (return codes, laws)",
-    "core/errors": "every test of a refusal (tests/description/test_bad_input.py ...)",
     "description/nodes": "tests/description/test_bad_input.py (file:line:col of YAML nodes)",
     "description/overlay": "tests/description/test_bad_input.py (tests/fixtures/bad_overlay), "
                            "tests/description/test_loader.py",
