@@ -96,6 +96,7 @@ TOOLS = {  # program -> where .ci/run gets it
     "gcc": "the CI image's C compiler (Debian: gcc), which every build needs",
     "cc": "the CI image's C compiler (Debian: gcc), which every build needs",
     "nm": "the CI image's binutils (Debian: binutils, a dependency of gcc)",
+    "git": "the CI image's git (Debian: git), which checked the repository out",
 }
 ROBOT_DATA = _PIP.format("example-robot-data")
 

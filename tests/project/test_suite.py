@@ -103,6 +103,22 @@ def test_references_are_not_skipped_by_hand() -> None:
     assert offenders == []
 
 
+def test_every_reference_the_tests_ask_for_is_registered() -> None:
+    """The names the tests pass to require / require_tool (need, in test_firmware) as
+    literals are in MODULES / TOOLS, so none raises KeyError only where it runs."""
+    calls = re.compile(r"\b(require|require_tool|need)\(([^()]*)\)")
+    asked: dict[str, set[str]] = {"require": set(), "require_tool": set()}
+    for path in sorted(HERE.rglob("test_*.py")):
+        for kind, args in calls.findall(path.read_text()):
+            names = set(re.findall(r"\"([^\"]+)\"", args))
+            asked["require" if kind == "require" else "require_tool"] |= names
+    assert {"pinocchio", "mujoco", "sympy"} <= asked["require"]  # the scan sees them
+    assert {"arm-none-eabi-gcc", "qemu-system-arm", "valgrind"} <= asked["require_tool"]
+    fakes = {"ctcgen_no_such_reference", "ctcgen-no-such-tool", "json", "ls"}  # tests above
+    assert sorted(asked["require"] - set(helpers.MODULES) - fakes) == []
+    assert sorted(asked["require_tool"] - set(helpers.TOOLS) - fakes) == []
+
+
 def test_ci_run_installs_what_the_references_need() -> None:
     """Every apt package helpers.TOOLS names is in .ci/run's apt-get line, and .ci/run
     sets CI=true for its pytest."""
