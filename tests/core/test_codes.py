@@ -41,8 +41,9 @@ def test_stability_bounds_are_the_integrators_own() -> None:
     """On qdd = -x/dt qd (a damped joint, x = (b/m) dt): RK4's step multiplies by
     R(-x) = 1 - x + x^2/2 - x^3/6 + x^4/24, stable while |R(-x)| <= 1: R(-x) falls from 1
     to about 0.27 and climbs back, so its bound is the positive real root of R(-x) = 1
-    (R(-x) never reaches -1 for real x; codes.py's comment says -1); semi-implicit Euler's factor is 1 - x (bound 2); the implicit
-    step's 1/(1 + x) is stable for every x."""
+    (R(-x) never reaches -1 for real x; codes.py's comment says -1); semi-implicit
+    Euler's factor is 1 - x (bound 2); the implicit step's 1/(1 + x) is stable for
+    every x."""
     by_name = {i.name: i.stable_x for i in INTEGRATORS}
     roots = np.roots([1 / 24, -1 / 6, 1 / 2, -1])  # (R(-x) - 1) / x = 0
     real = sorted(r.real for r in roots if abs(r.imag) < 1e-12)
