@@ -28,21 +28,52 @@ def _cpu_seconds() -> float:
                                                  resource.getrusage(resource.RUSAGE_CHILDREN)))
 
 
+#: In-process kernel derivations and extension compiles so far (counted under
+#: CTCGEN_TEST_CPU; builds in subprocesses are not seen).
+BUILDS = {"derive": 0, "compile": 0}
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Under CTCGEN_TEST_CPU, count the pipeline's derivations and compiles (the work a
+    repeated build repeats), so that the log says how many builds each test did."""
+    if not os.environ.get("CTCGEN_TEST_CPU"):
+        return
+    from ctcgen.pipeline import stages
+
+    def counted(name: str, key: str):
+        original = getattr(stages, name)
+
+        def wrapper(*args, **kwargs):
+            BUILDS[key] += 1
+            return original(*args, **kwargs)
+
+        setattr(stages, name, wrapper)
+
+    counted("derive_kernels", "derive")
+    counted("_compile", "compile")
+
+
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None):
     """With CTCGEN_TEST_CPU=FILE, append each test's CPU seconds (setup, call and
-    teardown, module fixtures included where they run) to FILE as a JSON line;
-    ``python bench/test_cpu.py FILE`` sums them per test file."""
+    teardown, module fixtures included where they run) and the kernel derivations and
+    compiles it ran in-process to FILE as a JSON line; ``python bench/test_cpu.py FILE``
+    sums them per test file."""
     log = os.environ.get("CTCGEN_TEST_CPU")
-    start = _cpu_seconds()
+    start, builds = _cpu_seconds(), dict(BUILDS)
     yield
     if log:
+        row = {"test": item.nodeid, "cpu": _cpu_seconds() - start,
+               **{f"{k}s": BUILDS[k] - builds[k] for k in BUILDS}}
         with open(log, "a", encoding="utf-8") as f:
-            f.write(json.dumps({"test": item.nodeid, "cpu": _cpu_seconds() - start}) + "\n")
+            f.write(json.dumps(row) + "\n")
 
 
 class Built:
-    """Kernels of the examples, built once per test session (in a temp folder)."""
+    """Kernels of the examples, built once per test run: in a folder the xdist workers
+    of this run share (each build under a file lock, so the second worker to ask loads
+    the first one's build instead of building it again), or this session's own folder
+    without xdist. Treat them as read-only: other tests, on other workers, load them."""
 
     def __init__(self, base: Path):
         self.base = base
@@ -51,16 +82,30 @@ class Built:
     def __call__(self, name: str, precision: str = "double"):
         key = (name, precision)
         if key not in self._cache:
+            import fcntl
+
             import ctcgen
 
-            out = build_example(name, self.base / f"{name}-{precision}", precision)
+            out = self.base / f"{name}-{precision}"
+            with open(self.base / f"{name}-{precision}.lock", "w") as lock:
+                fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+                done = out.parent / f"{out.name}.done"
+                if not done.exists():
+                    build_example(name, out, precision)
+                    done.write_text("")
             self._cache[key] = ctcgen.load(out)
         return self._cache[key]
 
 
 @pytest.fixture(scope="session")
-def built(tmp_path_factory: pytest.TempPathFactory) -> Built:
-    return Built(tmp_path_factory.mktemp("kernels"))
+def built(tmp_path_factory: pytest.TempPathFactory, worker_id: str) -> Built:
+    if worker_id == "master":  # no xdist: this session's own folder
+        return Built(tmp_path_factory.mktemp("kernels"))
+    # xdist: every worker's basetemp is a folder of this run's own basetemp (pytest-N),
+    # fresh for each run, so nothing is shared with an earlier run
+    shared = tmp_path_factory.getbasetemp().parent / "kernels-shared"
+    shared.mkdir(exist_ok=True)
+    return Built(shared)
 
 
 @pytest.fixture(scope="session")
