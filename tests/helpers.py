@@ -162,3 +162,18 @@ def robot_data(rel: str = "") -> Path:
     if not (path.is_file() if rel else path.is_dir()):
         missing(f"example-robot-data's {path}", ROBOT_DATA + "; a release without it?")
     return path
+
+
+#: The real URDFs of example-robot-data the reference tests use, with the --mimic each
+#: needs: name -> (path under robot_data(), mimic).
+URDFS = {
+    "panda": ("panda_description/urdf/panda.urdf", "independent"),
+    "ur5": ("ur_description/urdf/ur5_robot.urdf", "reject"),
+    "double_pendulum": ("double_pendulum_description/urdf/double_pendulum.urdf", "reject"),
+    "allegro": ("allegro_hand_description/urdf/allegro_right_hand.urdf", "reject"),
+}
+
+
+def robots_dir() -> Path:
+    """example-robot-data's URDFs, found from the installed package (cmeel prefix)."""
+    return robot_data()

@@ -146,7 +146,7 @@ def test_printed_entries_equal_the_model(capsys: pytest.CaptureFixture[str], nam
 
 
 def _urdf(rel: str, mimic: str = "reject") -> RobotDescription:
-    from test_pinocchio import robots_dir
+    from helpers import robots_dir
 
     return load_description(robots_dir() / rel, mimic=mimic)
 
@@ -259,7 +259,7 @@ def test_term_bound() -> None:
 def test_large_robot_gives_a_short_useful_output(capsys: pytest.CaptureFixture[str]) -> None:
     """The 9-joint Panda: minutes and megabytes before show counted operations per
     entry (CPU time: bench/show_time.py)."""
-    from test_pinocchio import URDFS, robots_dir
+    from helpers import URDFS, robots_dir
 
     rel, mimic = URDFS["panda"]
     urdf = robots_dir() / rel

@@ -324,7 +324,7 @@ def test_numeric_reference_matches_pinocchio(robot: str) -> None:
     import warnings
 
     pin = require("pinocchio")
-    from test_pinocchio import URDFS, robots_dir
+    from helpers import URDFS, robots_dir
 
     rel, mimic = URDFS[robot]
     urdf = robots_dir() / rel

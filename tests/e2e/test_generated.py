@@ -177,7 +177,7 @@ def test_outputs_do_not_depend_on_the_blas_kernel(tmp_path: Path) -> None:
     one): the generated files, and every number a URDF arm's manifest holds, are the
     same bytes under two kernels. Before the generator avoided BLAS, the base map, the
     base parameters' values and the URDF's rotated inertias differed in the last digits."""
-    from test_pinocchio import robots_dir
+    from helpers import robots_dir
 
     urdf = robots_dir() / "kinova_description" / "robots" / "kinova.urdf"
     arm3 = tmp_path / "arm3u.yaml"

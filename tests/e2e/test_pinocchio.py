@@ -27,7 +27,7 @@ from ctcgen.description import load_description
 from ctcgen.description.urdf import to_urdf
 from ctcgen.pipeline.stages import build_description
 
-from helpers import ROOT, require, robot_data
+from helpers import ROOT, URDFS, require, robots_dir
 
 pin = require("pinocchio")
 
@@ -35,17 +35,6 @@ RTOL = 1e-9
 STATES = 100
 
 
-def robots_dir() -> Path:
-    """example-robot-data's URDFs, found from the installed package (cmeel prefix)."""
-    return robot_data()
-
-
-URDFS = {
-    "panda": ("panda_description/urdf/panda.urdf", "independent"),
-    "ur5": ("ur_description/urdf/ur5_robot.urdf", "reject"),
-    "double_pendulum": ("double_pendulum_description/urdf/double_pendulum.urdf", "reject"),
-    "allegro": ("allegro_hand_description/urdf/allegro_right_hand.urdf", "reject"),
-}
 
 
 class Pair:

@@ -7,6 +7,7 @@ from __future__ import annotations
 import re
 import shlex
 import tomllib
+from pathlib import Path
 
 import pytest
 
@@ -33,6 +34,16 @@ def test_ci_and_the_defaults_deselect_nothing() -> None:
 def test_tests_import_helpers_not_conftest() -> None:
     offenders = [str(p.relative_to(HERE)) for p in sorted(HERE.rglob("*.py"))
                  if re.search(r"^\s*(from conftest import|import conftest)", p.read_text(),
+                              re.MULTILINE)]
+    assert offenders == []
+
+
+def test_tests_do_not_import_other_test_modules() -> None:
+    """What several test files share lives in tests/helpers.py: a test module imported by
+    another one is found only when pytest happened to put its folder on sys.path, so the
+    importer fails when its own folder runs alone."""
+    offenders = [str(p.relative_to(HERE)) for p in sorted(HERE.rglob("*.py"))
+                 if re.search(r"^\s*(from test_\w+ import|import test_\w+)", p.read_text(),
                               re.MULTILINE)]
     assert offenders == []
 
@@ -158,15 +169,42 @@ WITHOUT_OWN_TEST_FILE = {
     "bindings/build": "tests/pipeline/test_options.py, tests/e2e/test_generated.py (the "
                       "cffi compile)",
     "bindings/kernel": "tests/codegen/test_kernels.py, tests/e2e/test_api.py (the Kernel)",
+    # The Kernel's parts (split from bindings/kernel.py), tested through the Kernel.
+    "bindings/bound": "tests/codegen/test_kernels.py (bind)",
+    "bindings/calls": "tests/codegen/test_kernels.py, tests/e2e/test_api.py (the call paths)",
+    "bindings/loops": "tests/commands/test_simulate.py, tests/control/test_adaptive.py",
+    "bindings/output": "tests/pipeline/test_options.py (stamp, staging, lock, install)",
+    "bindings/params": "tests/codegen/test_runtime_params.py",
+    # One module per subcommand: tests/cli/test_cli.py runs each, test_cli_text checks
+    # that every one is registered and its help.
+    **{f"cli/{name}": "tests/cli/test_cli.py, test_cli_text.py" for name in (
+        "build", "check", "excite", "export_urdf", "identify", "import_urdf", "options",
+        "show", "simulate", "tune", "verify")},
+    # The laws, one module each: tests/control/test_laws.py is parametrised over them.
+    **{f"control/laws/{name}": "tests/control/test_laws.py" for name in (
+        "adaptive", "computed_torque", "feedforward", "law", "pd_gravity", "robust")},
+    "commands/simulation/diagnosis": "tests/commands/test_simulate.py (divergence)",
+    "commands/simulation/figures": "tests/commands/test_plot.py",
+    "commands/simulation/results": "tests/commands/test_simulate.py",
+    "commands/simulation/summary": "tests/commands/test_simulate.py, test_plot.py",
 }
 
 
 def _modules() -> list[str]:
-    """Every module of the package as STAGE/NAME (generator/STAGE/NAME.py and
-    bindings/NAME.py), __init__ and __main__ left out."""
-    files = [*ROOT.glob("generator/*/*.py"), *ROOT.glob("bindings/*.py")]
-    return sorted(f"{p.parent.name}/{p.stem}" for p in files
-                  if p.stem not in {"__init__", "__main__"})
+    """Every module of the package by its path without .py: STAGE/NAME
+    (generator/STAGE/NAME.py, bindings/NAME.py) or STAGE/SUB/NAME in a sub-package,
+    __init__ and __main__ left out."""
+    files = [(p, p.relative_to(ROOT / "generator")) for p in ROOT.glob("generator/*/**/*.py")]
+    files += [(p, p.relative_to(ROOT)) for p in ROOT.glob("bindings/*.py")]
+    return sorted(str(rel.with_suffix("")) for p, rel in files
+                  if p.stem not in {"__init__", "__main__"} and "__pycache__" not in rel.parts)
+
+
+def _test_file(module: str) -> Path:
+    """tests/STAGE/test_NAME.py for STAGE/NAME; tests/STAGE/SUB/test_NAME.py for
+    STAGE/SUB/NAME."""
+    *folders, name = module.split("/")
+    return HERE.joinpath(*folders, f"test_{name}.py")
 
 
 def test_every_module_has_its_tests() -> None:
@@ -175,8 +213,8 @@ def test_every_module_has_its_tests() -> None:
     and where their tests are, and holds no module that has its file (or no longer exists)."""
     modules = _modules()
     assert len(modules) > 30  # the glob found the package
-    missing = [m for m in modules if not (HERE / f"{m.split('/')[0]}" /
-                                          f"test_{m.split('/')[1]}.py").is_file()]
+    assert "control/laws/feedforward" in modules  # and its sub-packages
+    missing = [m for m in modules if not _test_file(m).is_file()]
     unlisted = [m for m in missing if m not in WITHOUT_OWN_TEST_FILE]
     assert unlisted == [], (f"modules without tests/STAGE/test_NAME.py: {unlisted}; add the "
                             "test file (or, with a reason, an entry in "
