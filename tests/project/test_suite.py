@@ -162,7 +162,6 @@ WITHOUT_OWN_TEST_FILE = {
                               "test_robustness.py",
     "description/yaml_format": "tests/description/test_bad_input.py, test_loader.py",
     "model/formulation": "tests/model/test_dynamics.py, tests/description/test_robustness.py",
-    "model/parameters": "tests/model/test_regressor.py (pi's layout, base parameters)",
     "model/recursive": "tests/model/test_regressor.py, test_derivatives.py",
     "model/reference": "tests/commands/test_verify.py (the numeric Newton-Euler reference)",
     "pipeline/stages": "tests/pipeline/test_options.py, test_large_builds.py, tests/e2e/",
