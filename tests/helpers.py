@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 from collections.abc import Iterator
 from pathlib import Path
 from types import ModuleType
@@ -177,3 +178,56 @@ URDFS = {
 def robots_dir() -> Path:
     """example-robot-data's URDFs, found from the installed package (cmeel prefix)."""
     return robot_data()
+
+
+# ------------------------------------------------ bad-input fixtures (tests/fixtures/bad*)
+
+# file:line:col: field: problem[; fix]
+ERROR_LINE = re.compile(r"^(?P<path>[^:]+):(?P<line>[1-9]\d*):(?P<col>[1-9]\d*): "
+                        r"(?P<field>[^:]+): (?P<problem>\S.*)$")
+
+
+def fixture_header(path: Path) -> tuple[list[str], bool]:
+    """The ``# expect:`` texts and the ``# strict`` flag of a bad-input fixture's leading
+    comments (tests/fixtures/bad, tests/fixtures/bad_overlay)."""
+    text = path.read_bytes().decode("utf-8", errors="replace")  # not_utf8.yaml is not UTF-8
+    expects, strict = [], False
+    for line in text.splitlines():
+        if not line.startswith("#"):
+            break
+        body = line[1:].strip()
+        if body.startswith("expect:"):
+            expects.append(body[len("expect:"):].strip())
+        elif body == "strict":
+            strict = True
+    return expects, strict
+
+
+def check_located_errors(err: str, expects: list[str], rel: str) -> None:
+    """Every ``expects`` text in ``err``; every error line one of them, in ``rel``,
+    ``path:line:col: field: problem``, sorted by line."""
+    for text in expects:
+        assert text in err, f"missing {text!r} in:\n{err}"
+    assert "Traceback" not in err
+    errors = [line for line in err.splitlines() if line.strip() and not line.startswith("warning:")]
+    assert errors, "no error was printed"
+    for line in errors:
+        m = ERROR_LINE.match(line)
+        assert m, f"not 'path:line:col: field: problem': {line!r}"
+        assert m["path"] == rel
+        assert any(text in line for text in expects), f"unexpected message: {line!r}"
+    positions = [tuple(int(g) for g in ERROR_LINE.match(line).group("line", "col"))
+                 for line in errors]
+    assert positions == sorted(positions), "problems are not sorted by line"
+
+
+def check_fixture_folder(folder: Path, fixtures: list[Path]) -> None:
+    """Every file in ``folder`` (relative to ROOT) is one of ``fixtures``, the cases the
+    parametrised tests run (one saved under another suffix would silently never run),
+    each with '# expect:' lines, and no two expect the same messages (a copy adds no case)."""
+    assert sorted((ROOT / folder).iterdir()) == fixtures
+    expected = {p.name: tuple(sorted(fixture_header(p)[0])) for p in fixtures}
+    assert [name for name, texts in expected.items() if not texts] == []
+    same = sorted(name for name, texts in expected.items()
+                  if list(expected.values()).count(texts) > 1)
+    assert same == []

@@ -154,13 +154,9 @@ WITHOUT_OWN_TEST_FILE = {
     "commands/scenario": "tests/commands/test_simulate.py, test_tune.py (scenario files)",
     "control/gains": "tests/codegen/test_kernels.py, tests/e2e/test_api.py (gains from T_s)",
     "control/rates": "tests/commands/test_simulate.py (the control-rate report)",
-    "description/nodes": "tests/description/test_bad_input.py (file:line:col of YAML nodes)",
-    "description/overlay": "tests/description/test_bad_input.py (tests/fixtures/bad_overlay), "
-                           "tests/description/test_loader.py",
+    "description/nodes": "tests/description/test_validation.py (file:line:col of YAML nodes)",
     "description/robot": "tests/description/test_urdf.py (the frozen description)",
-    "description/validation": "tests/description/test_bad_input.py (tests/fixtures/bad), "
-                              "test_robustness.py",
-    "description/yaml_format": "tests/description/test_bad_input.py, test_loader.py",
+    "description/yaml_format": "tests/description/test_validation.py, test_loader.py",
     "model/formulation": "tests/model/test_dynamics.py, tests/description/test_robustness.py",
     "model/recursive": "tests/model/test_regressor.py, test_derivatives.py",
     "model/reference": "tests/commands/test_verify.py (the numeric Newton-Euler reference)",
