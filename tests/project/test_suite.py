@@ -154,7 +154,6 @@ WITHOUT_OWN_TEST_FILE = {
     "commands/scenario": "tests/commands/test_simulate.py, test_tune.py (scenario files)",
     "control/gains": "tests/codegen/test_kernels.py, tests/e2e/test_api.py (gains from T_s)",
     "control/rates": "tests/commands/test_simulate.py (the control-rate report)",
-    "description/nodes": "tests/description/test_validation.py (file:line:col of YAML nodes)",
     "description/robot": "tests/description/test_urdf.py (the frozen description)",
     "description/yaml_format": "tests/description/test_validation.py, test_loader.py",
     "model/formulation": "tests/model/test_dynamics.py, tests/description/test_robustness.py",
