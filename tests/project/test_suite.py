@@ -154,7 +154,6 @@ WITHOUT_OWN_TEST_FILE = {
     "commands/scenario": "tests/commands/test_simulate.py, test_tune.py (scenario files)",
     "control/gains": "tests/codegen/test_kernels.py, tests/e2e/test_api.py (gains from T_s)",
     "control/rates": "tests/commands/test_simulate.py (the control-rate report)",
-    "description/robot": "tests/description/test_urdf.py (the frozen description)",
     "model/formulation": "tests/model/test_dynamics.py, tests/description/test_robustness.py",
     "model/recursive": "tests/model/test_regressor.py, test_derivatives.py",
     "model/reference": "tests/commands/test_verify.py (the numeric Newton-Euler reference)",
