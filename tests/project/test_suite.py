@@ -156,7 +156,6 @@ WITHOUT_OWN_TEST_FILE = {
     "control/rates": "tests/commands/test_simulate.py (the control-rate report)",
     "model/formulation": "tests/model/test_dynamics.py, tests/description/test_robustness.py",
     "model/recursive": "tests/model/test_regressor.py, test_derivatives.py",
-    "model/reference": "tests/commands/test_verify.py (the numeric Newton-Euler reference)",
     "pipeline/stages": "tests/pipeline/test_options.py, test_large_builds.py, tests/e2e/",
     "bindings/build": "tests/pipeline/test_options.py, tests/e2e/test_generated.py (the "
                       "cffi compile)",
