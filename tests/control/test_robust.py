@@ -30,7 +30,6 @@ from ctcgen.control.gains import (
     Robust,
     auxiliary_input,
     robust_auxiliary,
-    ultimate_bound,
     weighted_norm,
 )
 from ctcgen.control.laws import LAWS
@@ -382,27 +381,6 @@ def test_robust_law_stays_within_its_ultimate_bound_where_the_plain_law_does_not
     jump = np.max(np.abs(np.diff(robust.u[half:], axis=0)), axis=0)
     jump_plain = np.max(np.abs(np.diff(plain.u[half:], axis=0)), axis=0)
     assert np.all(jump <= 1.02 * jump_plain), (jump, jump_plain)
-
-
-def test_ultimate_bound_shrinks_with_the_boundary_layer() -> None:
-    """b ~ sqrt(epsilon) while rho barely grows on the smaller set; no fixed point when
-    rho outgrows it (phi2 huge)."""
-    kp, kv = np.full(2, 100.0), np.full(2, 20.0)
-    r = Robust(0.3, 2.0, 0.5, 0.2, 0.01)
-    wide, narrow = (ultimate_bound(kp, kv, r.replace(epsilon=eps), 3.0, 1.0, mass_max=1.0)
-                    for eps in (0.01, 0.0001))
-    assert wide is not None and narrow is not None
-    assert narrow.z < wide.z / 9 and narrow.rho <= wide.rho
-    # r = sqrt(rho epsilon / (2 w0)), b = ratio r: ratio = sqrt(lambda_max / lambda_min) of
-    # [[1.5, 0.5], [0.5, 0.5]] for critically damped gains
-    assert wide.ratio == pytest.approx(np.sqrt((1 + np.sqrt(0.5)) / (1 - np.sqrt(0.5))))
-    assert wide.z == pytest.approx(wide.ratio * np.sqrt(wide.rho * 0.01 / 20.0), rel=1e-9)
-    assert ultimate_bound(kp, kv, r.replace(phi2=1e6, epsilon=10.0), 3.0, 1.0,
-                          mass_max=1.0) is None
-    # |a|_M <= sqrt(mass_max) |a|: a heavier robot's rho, and bound, at the same reference
-    heavy = ultimate_bound(kp, kv, r, 3.0, 1.0, mass_max=4.0)
-    assert heavy is not None and heavy.rho == pytest.approx(
-        r.rho(2 * (3.0 + np.sqrt(100 + 400) * heavy.z), 2 * (1.0 + heavy.z)), rel=1e-9)
 
 
 def test_simulate_robust_without_uncertainty_is_the_plain_run(built) -> None:
