@@ -152,7 +152,6 @@ WITHOUT_OWN_TEST_FILE = {
     "codegen/resources": "tests/e2e/test_generated.py (code size and stack, resources.json)",
     "commands/logs": "tests/commands/test_identify.py (reading and writing logs)",
     "commands/scenario": "tests/commands/test_simulate.py, test_tune.py (scenario files)",
-    "control/rates": "tests/commands/test_simulate.py (the control-rate report)",
     "model/formulation": "tests/model/test_dynamics.py, tests/description/test_robustness.py",
     "model/recursive": "tests/model/test_regressor.py, test_derivatives.py",
     "pipeline/stages": "tests/pipeline/test_options.py, test_large_builds.py, tests/e2e/",
