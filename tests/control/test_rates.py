@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from ctcgen.control.gains import gains
+from ctcgen.control.rates import period_map
 
 
 def test_sampled_loop_model() -> None:
@@ -45,3 +46,20 @@ def test_rate_report_warnings_name_the_cause() -> None:
         w_fast.endswith("lengthen its settling time")
     assert w_damped.startswith("joint damped settles in")
     assert "check the joint's damping" in w_damped
+
+
+@pytest.mark.parametrize("beta", [0.0, 5e-5, 0.1, 0.5, 40.0])  # beta T: 0 .. 0.16
+def test_period_map_is_the_matrix_exponential_of_the_held_loop(beta: float) -> None:
+    """Independent of the closed form: the plant with the held input (e_k, e'_k) as two
+    more states, exp(A T) by scipy (Pade), for beta on both sides of _phi's and _gam's
+    series switches (beta T = 1e-4, 1e-3)."""
+    from scipy.linalg import expm
+
+    g = gains([0.3])
+    kp, kv, T = float(g.kp[0]), float(g.kv[0]), 0.004
+    A = np.zeros((4, 4))
+    A[0, 1] = 1.0
+    A[1] = [0.0, -beta, -kp, beta - kv]
+    E = expm(A * T)
+    np.testing.assert_allclose(period_map(beta, kp, kv, T), E[:2, :2] + E[:2, 2:],
+                               rtol=1e-11, atol=1e-13)
