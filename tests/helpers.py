@@ -13,7 +13,10 @@ import re
 from collections.abc import Iterator
 from pathlib import Path
 from types import ModuleType
-from typing import NoReturn
+from typing import TYPE_CHECKING, NoReturn
+
+if TYPE_CHECKING:
+    import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ("pendulum", "double_pendulum", "arm3", "hand")
@@ -231,3 +234,19 @@ def check_fixture_folder(folder: Path, fixtures: list[Path]) -> None:
     same = sorted(name for name, texts in expected.items()
                   if list(expected.values()).count(texts) > 1)
     assert same == []
+
+
+def sine_log(folder: Path, t: np.ndarray, derivatives: bool) -> Path:
+    """folder/log.csv: a log of examples/double_pendulum.yaml, q = (sin t, cos 2t) and u
+    = q, with qd and qdd (= q, not q's derivatives) or without (to be filtered)."""
+    import numpy as np
+
+    import ctcgen
+    from ctcgen.commands.logs import write_log
+
+    desc = ctcgen.load_description(ROOT / "examples" / "double_pendulum.yaml")
+    q = np.column_stack([np.sin(t), np.cos(2 * t)])
+    path = folder / "log.csv"
+    write_log(path, desc.joint_names, t, q, q, q if derivatives else None,
+              q if derivatives else None)
+    return path
