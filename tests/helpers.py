@@ -250,3 +250,14 @@ def sine_log(folder: Path, t: np.ndarray, derivatives: bool) -> Path:
     write_log(path, desc.joint_names, t, q, q, q if derivatives else None,
               q if derivatives else None)
     return path
+
+
+def scenario_from_text(folder: Path, text: str, robot: str = "pendulum"):
+    """The scenario ``text``, written to folder/scenario.yaml, loaded for
+    examples/ROBOT.yaml (messages name ``scenario.yaml``)."""
+    from ctcgen.commands.scenario import load_scenario
+    from ctcgen.description import load_description
+
+    path = folder / "scenario.yaml"
+    path.write_text(text)
+    return load_scenario(path, load_description(ROOT / "examples" / f"{robot}.yaml"))

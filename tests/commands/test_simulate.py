@@ -12,17 +12,10 @@ import pytest
 from ctcgen.commands.scenario import load_scenario
 from ctcgen.commands.simulate import simulate, simulate_reference
 from ctcgen.control.gains import gains
-from ctcgen.core.errors import DescriptionError
 from ctcgen.core.settling import settling_constant
 from ctcgen.description import load_description
 
-from helpers import ROOT, at_root, require, robot_data
-
-
-def _scenario(tmp_path: Path, text: str, robot: str = "pendulum"):
-    path = tmp_path / "scenario.yaml"
-    path.write_text(text)
-    return load_scenario(path, load_description(ROOT / "examples" / f"{robot}.yaml"))
+from helpers import ROOT, at_root, require, robot_data, scenario_from_text
 
 
 def test_settling_constant_solves_the_note_equation() -> None:
@@ -40,7 +33,7 @@ def test_error_follows_the_critically_damped_curve(built, tmp_path: Path) -> Non
     """Exact model, continuous control: e(t) = e0 (1 + w0 t) exp(-w0 t) per joint,
     2 % at T_s, no overshoot, although the joints are dynamically coupled."""
     k = built("double_pendulum")
-    sc = _scenario(tmp_path, """
+    sc = scenario_from_text(tmp_path, """
 horizon: 2.0
 dt: 0.0005
 control_rate: continuous
@@ -82,7 +75,7 @@ def test_note_experiment(built) -> None:
 
 def test_c_loop_matches_reference_simulator(built, tmp_path: Path) -> None:
     k = built("pendulum")
-    sc = _scenario(tmp_path, """
+    sc = scenario_from_text(tmp_path, """
 horizon: 1.5
 dt: 0.002
 control_rate: 100
@@ -98,7 +91,7 @@ disturbances: [{joint: hinge, start: 1.0, end: 1.1, effort: 3.0}]
 @pytest.mark.slow
 def test_c_loop_matches_reference_with_model_mismatch(built, tmp_path: Path) -> None:
     k = built("arm3")
-    sc = _scenario(tmp_path, """
+    sc = scenario_from_text(tmp_path, """
 horizon: 0.4
 dt: 0.002
 control_rate: continuous
@@ -121,7 +114,7 @@ plant:
 
 def test_disturbance_is_rejected(built, tmp_path: Path) -> None:
     k = built("pendulum")
-    sc = _scenario(tmp_path, """
+    sc = scenario_from_text(tmp_path, """
 horizon: 3.0
 initial: {q: [3.141592653589793]}
 reference: [{constant: pi}]
@@ -141,8 +134,8 @@ horizon: 4.0
 reference: [{joint: hinge, steps: [{t: 0.5, q: pi}]}]
 saturation: SAT
 """
-    free = simulate(k, _scenario(tmp_path, text.replace("SAT", "false"))).summary[0]
-    clamped = simulate(k, _scenario(tmp_path, text.replace("SAT", "true")))
+    free = simulate(k, scenario_from_text(tmp_path, text.replace("SAT", "false"))).summary[0]
+    clamped = simulate(k, scenario_from_text(tmp_path, text.replace("SAT", "true")))
     s = clamped.summary[0]
     assert free.peak_effort > 30.0  # the unclamped law asks for more than the 20 N m limit
     assert s.peak_effort == pytest.approx(20.0)
@@ -159,8 +152,9 @@ def test_model_mismatch_leaves_a_tracking_error(built, tmp_path: Path) -> None:
 horizon: 5.0
 reference: [{joint: hinge, steps: [{t: 0.2, q: pi/2}]}]
 """
-    exact = simulate(k, _scenario(tmp_path, text)).summary[0]
-    heavy = simulate(k, _scenario(tmp_path, text + "plant: {links: {rod: {mass_scale: 1.2}}}\n"),
+    exact = simulate(k, scenario_from_text(tmp_path, text)).summary[0]
+    heavy = simulate(k, scenario_from_text(tmp_path,
+                                           text + "plant: {links: {rod: {mass_scale: 1.2}}}\n"),
                      description=ROOT / "examples" / "pendulum.yaml",
                      plant_dir=tmp_path / "plants").summary[0]
     assert exact.final_error < 1e-6
@@ -199,27 +193,10 @@ def test_building_a_plant_reports_progress(built, tmp_path: Path,
 def test_semi_implicit_euler_is_close_to_rk4(built, tmp_path: Path) -> None:
     k = built("pendulum")
     text = "horizon: 2.0\nintegrator: {i}\nreference: [{{steps: [{{t: 0.1, q: 1.0}}]}}]\n"
-    a = simulate(k, _scenario(tmp_path, text.format(i="rk4")))
-    b = simulate(k, _scenario(tmp_path, text.format(i="semi_implicit_euler")))
+    a = simulate(k, scenario_from_text(tmp_path, text.format(i="rk4")))
+    b = simulate(k, scenario_from_text(tmp_path, text.format(i="semi_implicit_euler")))
     assert np.max(np.abs(a.q - b.q)) < 2e-2
     assert np.max(np.abs(a.q - b.q)) > 0  # really another integrator
-
-
-@pytest.mark.parametrize("text, message", [
-    ("horizon: 1\nreference: [{joint: hing, constant: 0}]\n",
-     "scenario.yaml:2:21: reference[0].joint: unknown joint 'hing'; did you mean 'hinge'?"),
-    ("horizon: 1\ndt: 0.001\ncontrol_rate: 300\n",
-     "scenario.yaml:3:15: control_rate: a control period of 1/300 s is not a whole number"),
-    ("horizon: 1\nintegratr: rk4\n", "scenario.yaml:2:1: integratr: unknown key; did you mean"),
-    ("horizon: 1\nreference: [{steps: [{t: 1, q: 0}, {t: 0.5, q: 1}]}]\n",
-     "reference[0].steps[1].t: step times must increase"),
-    ("horizon: 1\nplant: {links: {bar: {mass_scale: 2}}}\n", "plant.links.bar: unknown link"),
-    ("horizon: 1.0005\ndt: 0.001\n", "horizon: horizon 1.0005 s is not a whole number"),
-])
-def test_bad_scenarios_are_reported(tmp_path: Path, text: str, message: str) -> None:
-    with pytest.raises(DescriptionError) as err:
-        _scenario(tmp_path, text)
-    assert message in str(err.value)
 
 
 def test_cli_simulate_writes_plot_and_csv(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
@@ -287,7 +264,7 @@ def test_long_runs_show_progress(built, tmp_path: Path, monkeypatch: pytest.Monk
 
     monkeypatch.setattr(sim, "PROGRESS_AFTER", 0.0)
     k = built("pendulum")
-    res = simulate(k, _scenario(tmp_path, "horizon: 20.0\n"), progress=True)
+    res = simulate(k, scenario_from_text(tmp_path, "horizon: 20.0\n"), progress=True)
     assert res.q.shape == (20001, 1)
     assert "simulate" in capsys.readouterr().err
 
@@ -480,7 +457,7 @@ def test_firmware_readme_has_the_control_rate_table(light) -> None:
 @pytest.mark.parametrize("value", ["0.5", "[0.5]", "{hinge: 0.5}"])
 def test_scenario_settling_time_sets_the_gains(built, tmp_path: Path, value: str) -> None:
     k = built("pendulum")
-    sc = _scenario(tmp_path, f"horizon: 2.0\ncontroller: {{settling_time: {value}}}\n"
+    sc = scenario_from_text(tmp_path, f"horizon: 2.0\ncontroller: {{settling_time: {value}}}\n"
                              "reference: [{steps: [{t: 0.1, q: 1.0}]}]\n")
     assert sc.settling_time == (0.5,)
     res = simulate(k, sc)
@@ -489,23 +466,6 @@ def test_scenario_settling_time_sets_the_gains(built, tmp_path: Path, value: str
     assert s.settling[0][1] == pytest.approx(0.5, rel=0.01)  # the description says 1 s
     ref = simulate_reference(load_description(ROOT / "examples" / "pendulum.yaml"), sc)
     assert np.max(np.abs(res.q - ref.q)) < 1e-7
-
-
-@pytest.mark.parametrize("text, message", [
-    ("controller: {settling_time: [1, 2]}\n",
-     "scenario.yaml:2:29: controller.settling_time: expected one value or 1"),
-    ("controller: {settling_time: {hinj: 1}}\n",
-     "scenario.yaml:2:30: controller.settling_time.hinj: unknown joint 'hinj'; did you mean "
-     "'hinge'?"),
-    ("controller: {settling_time: -1}\n", "scenario.yaml:2:29: controller.settling_time:"),
-    ("controller: {settling_time: 1e-200}\n",
-     "controller.settling_time: the gains of these settling times are not finite"),
-    ("controller: {threshold: 0.05}\n", "scenario.yaml:2:14: controller.threshold: unknown key"),
-])
-def test_bad_scenario_controller(tmp_path: Path, text: str, message: str) -> None:
-    with pytest.raises(DescriptionError) as err:
-        _scenario(tmp_path, "horizon: 1\n" + text)
-    assert message in str(err.value)
 
 
 # --------------------------------------------------------------------------- the Allegro hand

@@ -150,7 +150,6 @@ WITHOUT_OWN_TEST_FILE = {
     "codegen/emit": "tests/e2e/test_generated.py (the rendered files), "
                     "tests/pipeline/test_options.py",
     "codegen/resources": "tests/e2e/test_generated.py (code size and stack, resources.json)",
-    "commands/scenario": "tests/commands/test_simulate.py, test_tune.py (scenario files)",
     "model/formulation": "tests/model/test_dynamics.py, tests/description/test_robustness.py",
     "model/recursive": "tests/model/test_regressor.py, test_derivatives.py",
     "pipeline/stages": "tests/pipeline/test_options.py, test_large_builds.py, tests/e2e/",
