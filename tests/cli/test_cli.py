@@ -222,43 +222,6 @@ def test_os_errors_name_their_file_and_are_not_internal(
 # ----------------------------------------------------------------- what a build leaves behind
 
 
-def test_a_build_leaves_no_lock_file(tmp_path: Path) -> None:
-    out = tmp_path / "gen" / "pend"
-    assert main(["build", "examples/pendulum.yaml", "-o", str(out), "-q"]) == 0
-    assert main(["build", "examples/pendulum.yaml", "-o", str(out), "-q", "--force"]) == 0
-    left = sorted(p.name for p in (tmp_path / "gen").iterdir())
-    assert left == ["pend"], left  # no .pend.lock, no staging folder
-
-
-def test_install_lock_excludes_and_cleans_up_under_contention(tmp_path: Path) -> None:
-    """Threads stand in for processes: flock locks belong to open files, not processes."""
-    import threading
-    import time
-
-    from ctcgen.bindings.output import _install_lock
-
-    out = tmp_path / "robot"
-    inside, most, lock = [0], [0], threading.Lock()
-
-    def work() -> None:
-        for _ in range(20):
-            with _install_lock(out):
-                with lock:
-                    inside[0] += 1
-                    most[0] = max(most[0], inside[0])
-                time.sleep(0.0005)
-                with lock:
-                    inside[0] -= 1
-
-    threads = [threading.Thread(target=work) for _ in range(4)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join(timeout=60)
-    assert most[0] == 1 and inside[0] == 0
-    assert list(tmp_path.iterdir()) == []
-
-
 def test_only_writes_at_the_output_folder_are_blamed_on_it(tmp_path: Path) -> None:
     from ctcgen.core.errors import UsageError
     from ctcgen.core.files import writing_into

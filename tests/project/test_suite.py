@@ -158,7 +158,6 @@ WITHOUT_OWN_TEST_FILE = {
     "bindings/bound": "tests/codegen/test_kernels.py (bind)",
     "bindings/calls": "tests/codegen/test_kernels.py, tests/e2e/test_api.py (the call paths)",
     "bindings/loops": "tests/commands/test_simulate.py, tests/control/test_adaptive.py",
-    "bindings/output": "tests/pipeline/test_options.py (stamp, staging, lock, install)",
     "bindings/params": "tests/codegen/test_runtime_params.py",
     # One module per subcommand: tests/cli/test_cli.py runs each, test_cli_text checks
     # that every one is registered and its help.
