@@ -151,7 +151,6 @@ WITHOUT_OWN_TEST_FILE = {
                     "tests/pipeline/test_options.py",
     "codegen/resources": "tests/e2e/test_generated.py (code size and stack, resources.json)",
     "model/formulation": "tests/model/test_dynamics.py, tests/description/test_robustness.py",
-    "model/recursive": "tests/model/test_regressor.py, test_derivatives.py",
     "pipeline/stages": "tests/pipeline/test_options.py, test_large_builds.py, tests/e2e/",
     "bindings/kernel": "tests/codegen/test_kernels.py, tests/e2e/test_api.py (the Kernel)",
     # The Kernel's parts (split from bindings/kernel.py), tested through the Kernel.

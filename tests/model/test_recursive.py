@@ -1,0 +1,86 @@
+"""ctcgen.model.recursive: the CasADi recursive formulation that generates the kernels,
+evaluated symbolically (no compilation) against the independent numpy Newton-Euler
+reference (ctcgen.model.reference) at random states, rtol 1e-12: M (CRBA, and the
+accurate AD route), every Coriolis route, G, friction and inverse dynamics, on the
+examples (arm3's fixed tool merged into its body) and rrbot.urdf; merged bodies keep
+the total mass and first moment."""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from ctcgen.description import load_description
+from ctcgen.model.recursive import Model, RecursiveFormulation, coriolis_routes, crba, merged_bodies
+from ctcgen.model.reference import NumericReference
+
+from helpers import ROOT
+
+RTOL = 1e-12
+SOURCES = ["double_pendulum.yaml", "arm3.yaml", "hand.yaml", "rrbot.urdf"]
+
+
+def _states(nq: int, n: int = 20) -> tuple[np.ndarray, ...]:
+    rng = np.random.default_rng(nq)
+    return tuple(rng.uniform(-3, 3, (n, nq)) for _ in range(3))
+
+
+def _close(a: np.ndarray, b: np.ndarray) -> None:
+    np.testing.assert_allclose(a, b, rtol=RTOL, atol=RTOL * np.abs(b).max())
+
+
+@pytest.mark.parametrize("source", SOURCES)
+def test_the_formulation_is_the_numeric_reference(source: str) -> None:
+    desc = load_description(ROOT / "examples" / source)
+    f, ref, n = RecursiveFormulation.of(desc), NumericReference(desc), desc.nq
+    accurate = RecursiveFormulation.of(desc, accurate=True)
+    q, qd, qdd = (ca.SX.sym(s, n) for s in ("q", "qd", "qdd"))
+    out = ca.Function("f", [q, qd, qdd], [
+        f.mass_matrix(q), accurate.mass_matrix(q), f.coriolis_matrix(q, qd).expression,
+        f.gravity_vector(q), f.friction_force(qd), f.inverse_dynamics(q, qd, qdd),
+        f.nonlinear_effects(q, qd)])
+    Q, QD, QDD = _states(n)
+    for i in range(len(Q)):
+        M, M_acc, C, G, F, U, H = (np.array(x) for x in out(Q[i], QD[i], QDD[i]))
+        _close(M, ref.mass_matrix(Q[i])[0])
+        _close(M_acc, ref.mass_matrix(Q[i])[0])
+        _close(C, ref.coriolis_matrix(Q[i], QD[i])[0])
+        _close(G[:, 0], ref.gravity_vector(Q[i])[0])
+        _close(F[:, 0], ref.friction_force(QD[i])[0])
+        _close(U[:, 0], ref.inverse_dynamics(Q[i], QD[i], QDD[i])[0])
+        _close(H[:, 0], ref.nonlinear_effects(Q[i], QD[i])[0])
+
+
+def test_every_coriolis_route_is_the_same_matrix() -> None:
+    desc = load_description(ROOT / "examples" / "hand.yaml")
+    model, n = Model.of(desc), desc.nq
+    q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
+    routes = coriolis_routes(model, q, qd, crba(model, q))
+    assert len(routes) == 4
+    f = ca.Function("routes", [q, qd], list(routes.values()))
+    ref = NumericReference(desc)
+    Q, QD, _ = _states(n, 5)
+    for i in range(len(Q)):
+        for C in f(Q[i], QD[i]):
+            _close(np.array(C), ref.coriolis_matrix(Q[i], QD[i])[0])
+
+
+def test_merged_bodies_keep_mass_and_first_moment() -> None:
+    desc = load_description(ROOT / "examples" / "arm3.yaml")
+    bodies = merged_bodies(desc)
+    assert [b.index for b in bodies] == [0, 1, 2] and len(desc.links) == len(bodies) + 1
+    assert sum(b.mass for b in bodies) == pytest.approx(
+        sum(lk.mass for lk in desc.links), rel=1e-15)
+    last = bodies[-1]
+    fixed = [j for j in desc.joints if j.type == "fixed" and j.parent == last.link]
+    (tool,) = fixed
+    tl = desc.link(tool.child)
+    own = desc.link(last.link)
+    assert last.mass == own.mass + tl.mass
+    # the tool's frame: translated by xyz, turned about z by yaw (arm3: roll = pitch = 0)
+    roll, pitch, yaw = tool.rpy
+    assert roll == pitch == 0.0 and yaw != 0.0
+    Rz = np.array([[np.cos(yaw), -np.sin(yaw), 0.0], [np.sin(yaw), np.cos(yaw), 0.0],
+                   [0.0, 0.0, 1.0]])
+    moment = own.mass * np.array(own.com) + tl.mass * (np.array(tool.xyz) + Rz @ tl.com)
+    np.testing.assert_allclose(last.mass * last.com, moment, rtol=1e-14)
