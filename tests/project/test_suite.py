@@ -147,7 +147,6 @@ def test_ci_run_installs_what_the_references_need() -> None:
 #: Shrink this list: a new module comes with its test file (test_every_module_has_its_tests).
 WITHOUT_OWN_TEST_FILE = {
     "cli/app": "tests/cli/test_cli.py, test_cli_text.py (the parser and each subcommand)",
-    "codegen/resources": "tests/e2e/test_generated.py (code size and stack, resources.json)",
     "model/formulation": "tests/model/test_dynamics.py, tests/description/test_robustness.py",
     "pipeline/stages": "tests/pipeline/test_options.py, test_large_builds.py, tests/e2e/",
     "bindings/kernel": "tests/codegen/test_kernels.py, tests/e2e/test_api.py (the Kernel)",
