@@ -148,7 +148,6 @@ def test_ci_run_installs_what_the_references_need() -> None:
 WITHOUT_OWN_TEST_FILE = {
     "cli/app": "tests/cli/test_cli.py, test_cli_text.py (the parser and each subcommand)",
     "model/formulation": "tests/model/test_dynamics.py, tests/description/test_robustness.py",
-    "pipeline/stages": "tests/pipeline/test_options.py, test_large_builds.py, tests/e2e/",
     "bindings/kernel": "tests/codegen/test_kernels.py, tests/e2e/test_api.py (the Kernel)",
     # The Kernel's parts (split from bindings/kernel.py), tested through the Kernel.
     "bindings/bound": "tests/codegen/test_kernels.py (bind)",

@@ -1,0 +1,55 @@
+"""ctcgen.pipeline.stages: the options a command reuses from a build (recorded in its
+manifest, each given option winning, a note for each that differs), finding the build
+of a description under generated/, and the build-time estimate; on the committed
+generated/ folders, so nothing is built."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from ctcgen.pipeline.stages import (
+    REUSED_OPTIONS,
+    estimated_seconds,
+    find_build,
+    recorded_options,
+    reuse_options,
+)
+
+from helpers import EXAMPLES, ROOT
+
+GENERATED = ROOT / "generated"
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_the_committed_builds_record_the_default_options(name: str) -> None:
+    assert recorded_options(GENERATED / name) == REUSED_OPTIONS
+    assert find_build(ROOT / "examples" / f"{name}.yaml", GENERATED) == GENERATED / name
+
+
+def test_nothing_is_found_where_no_build_is(tmp_path: Path) -> None:
+    assert recorded_options(tmp_path) is None
+    assert find_build(ROOT / "examples" / "rrbot.urdf", GENERATED) is None
+    assert find_build(ROOT / "examples" / "pendulum.yaml", tmp_path) is None
+
+
+def test_given_options_win_and_say_how_they_differ() -> None:
+    path, out = ROOT / "examples" / "arm3.yaml", GENERATED / "arm3"
+    folder, options, notes = reuse_options(path, out, {})
+    assert (folder, options, notes) == (out, REUSED_OPTIONS, [])
+    folder, options, notes = reuse_options(
+        path, out, {"precision": "float", "settling_time": [0.5, 0.25, 1], "strict": True,
+                    "formulation": "auto"})
+    assert options == {**REUSED_OPTIONS, "precision": "float", "strict": True,
+                       "settling_time": [0.5, 0.25, 1]}
+    assert notes == [
+        f"rebuild   {out}: --precision float differs from the build's double",
+        f"rebuild   {out}: --settling-time 0.5,0.25,1 differs from the build's (none)"]
+
+
+def test_the_estimate_is_the_fit_of_the_large_builds() -> None:
+    assert estimated_seconds(12) == 35.0
+    assert estimated_seconds(24) == pytest.approx(4 * 35.0, rel=1e-15)
+    # bench/tree_build.py's Baxter (19 joints: 82 s) and TALOS (32: 230 s), within 20 %
+    assert estimated_seconds(19) == pytest.approx(82, rel=0.2)
+    assert estimated_seconds(32) == pytest.approx(230, rel=0.2)
