@@ -146,7 +146,6 @@ def test_ci_run_installs_what_the_references_need() -> None:
 #: Modules without tests/<stage>/test_<module>.py, each with where its tests are today.
 #: Shrink this list: a new module comes with its test file (test_every_module_has_its_tests).
 WITHOUT_OWN_TEST_FILE = {
-    "cli/app": "tests/cli/test_cli.py, test_cli_text.py (the parser and each subcommand)",
     "model/formulation": "tests/model/test_dynamics.py, tests/description/test_robustness.py",
     "bindings/kernel": "tests/codegen/test_kernels.py, tests/e2e/test_api.py (the Kernel)",
     # The Kernel's parts (split from bindings/kernel.py), tested through the Kernel.
@@ -155,11 +154,13 @@ WITHOUT_OWN_TEST_FILE = {
     "bindings/loops": "tests/commands/test_simulate.py, tests/control/test_adaptive.py",
     "bindings/params": "tests/codegen/test_runtime_params.py",
     # One module per subcommand: tests/cli/test_cli.py runs each, test_cli_text checks
-    # that every one is registered and its help.
+    # that every one is registered and its help. Most of their own files would collide
+    # with a basename taken (tests/commands/test_verify.py, tests/bindings/test_build.py).
     **{f"cli/{name}": "tests/cli/test_cli.py, test_cli_text.py" for name in (
         "build", "check", "excite", "export_urdf", "identify", "import_urdf", "options",
         "show", "simulate", "tune", "verify")},
-    # The laws, one module each: tests/control/test_laws.py is parametrised over them.
+    # The laws, one module each: tests/control/test_laws.py is parametrised over them
+    # (tests/control/laws/test_adaptive.py would collide with tests/control/test_adaptive.py).
     **{f"control/laws/{name}": "tests/control/test_laws.py" for name in (
         "adaptive", "computed_torque", "feedforward", "law", "pd_gravity", "robust")},
     "commands/simulation/diagnosis": "tests/commands/test_simulate.py (divergence)",
