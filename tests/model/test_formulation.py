@@ -1,0 +1,53 @@
+"""ctcgen.model.formulation: hoist_trig reads sin(q_i) and cos(q_i) from the added
+``trig`` input (same values, exactly; fewer instructions; nothing else changed),
+count_operations counts what is emitted, and cheapest picks the route with the fewest
+operations, with every route's count."""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from ctcgen.model.formulation import cheapest, count_operations, hoist_trig, trig_input
+
+
+def _f() -> tuple[ca.Function, ca.SX, ca.SX]:
+    q, qd = ca.SX.sym("q", 2), ca.SX.sym("qd", 2)
+    out = ca.vertcat(ca.sin(q[0]) * qd[0] + ca.cos(q[1]) * ca.cos(q[0]),
+                     ca.sin(q[1]) ** 2 + ca.sin(qd[1]))  # sin(qd) is not q's: kept
+    return ca.Function("f", [q, qd], [out], ["q", "qd"], ["u"]), q, qd
+
+
+def test_hoisted_trig_gives_the_same_values_exactly() -> None:
+    f, _, _ = _f()
+    g = hoist_trig(f)
+    assert g.name_in() == ["q", "qd", "trig"] and trig_input(g) == 2 and trig_input(f) is None
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        q, qd = rng.uniform(-4, 4, 2), rng.uniform(-4, 4, 2)
+        trig = np.concatenate([np.cos(q), np.sin(q)])
+        np.testing.assert_array_equal(np.array(g(q, qd, trig)), np.array(f(q, qd)))
+    # sin q0, sin q1, cos q0, cos q1 become inputs; sin(qd1) stays an instruction
+    assert count_operations(g) == count_operations(f) - 4
+    ops = [g.instruction_id(k) for k in range(g.n_instructions())]
+    assert ops.count(ca.OP_SIN) == 1 and ops.count(ca.OP_COS) == 0
+
+
+def test_a_function_without_trig_of_q_is_returned_as_it_is() -> None:
+    q = ca.SX.sym("q", 2)
+    f = ca.Function("f", [q], [q * q], ["q"], ["o"])
+    assert hoist_trig(f) is f
+    x = ca.SX.sym("x")
+    h = ca.Function("h", [x], [ca.sin(x)], ["x"], ["o"])  # no input named q
+    assert hoist_trig(h) is h
+
+
+def test_cheapest_picks_the_fewest_operations() -> None:
+    q = ca.SX.sym("q", 2)
+    plain = q[0] * q[0] + 2 * q[0] * q[1] + q[1] * q[1]
+    factored = (q[0] + q[1]) ** 2
+    route = cheapest([q], ["q"], {"plain": plain, "factored": factored})
+    assert route.name == "factored" and route.expression is factored
+    assert route.operations == {
+        "plain": count_operations(ca.Function("p", [q], [plain])),
+        "factored": count_operations(ca.Function("p", [q], [factored]))}
+    assert route.operations["factored"] < route.operations["plain"]
