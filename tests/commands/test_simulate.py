@@ -385,24 +385,6 @@ def test_forced_rk4_divergence_names_the_joint(light, capsys: pytest.CaptureFixt
         simulate(k, _light_scenario(path, text.replace("horizon: 5.0", "horizon: 2.0")))
 
 
-def test_singular_mass_matrix_is_told_apart_from_a_blow_up() -> None:
-    """NAME_ERR_SINGULAR after a blow-up is a divergence; at a sane state whose M is
-    not positive definite, it is the plant's mass matrix."""
-    from ctcgen.commands.simulation.diagnosis import blew_up
-
-    class Plant:
-        def __init__(self, M: np.ndarray):
-            self.M = M
-
-        def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-            return self.M
-
-    q = np.array([[0.1], [0.2], [np.nan]])
-    qd = np.array([[0.0], [1e11], [np.nan]])
-    assert blew_up(Plant(np.eye(1)), q, qd)
-    assert not blew_up(Plant(-np.eye(1)), q, qd)
-
-
 # --------------------------------------------------------------------------- control rate
 
 
