@@ -13,7 +13,7 @@ import re
 from collections.abc import Iterator
 from pathlib import Path
 from types import ModuleType
-from typing import TYPE_CHECKING, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 if TYPE_CHECKING:
     import numpy as np
@@ -261,3 +261,61 @@ def scenario_from_text(folder: Path, text: str, robot: str = "pendulum"):
     path = folder / "scenario.yaml"
     path.write_text(text)
     return load_scenario(path, load_description(ROOT / "examples" / f"{robot}.yaml"))
+
+
+# ------------------------------------------------ simulation results without a kernel
+
+
+def synthetic_result(nq: int, *, threshold: float = 0.02, t_s: float = 0.3,
+                     horizon: float = 1.2, steps: tuple[tuple[float, float], ...] = ((0.2, 0.5),),
+                     disturbances: tuple[Any, ...] = (), effort: float | None = 5.0,
+                     peak: float = 1.0, saturation: bool = False) -> Any:
+    """A SimulationResult, summarised, made without a kernel: a run whose error after
+    each step is e0 (1 + w0 t) exp(-w0 t) (the note's critically damped response) on
+    every joint; u is a decaying spike of ``peak``."""
+    import dataclasses
+    import math
+
+    import numpy as np
+
+    from ctcgen.commands.scenario import PlantSpec, Scenario, Trajectory
+    from ctcgen.commands.simulation.results import SimulationResult
+    from ctcgen.commands.simulation.summary import summarize
+    from ctcgen.core.settling import settling_constant
+
+    dt = 1e-3
+    sc = Scenario(horizon=horizon, dt=dt, control_every=1, integrator="rk4", q0=(0.0,) * nq,
+                  qd0=(0.0,) * nq,
+                  trajectories=tuple(Trajectory(j, "steps", {"steps": list(steps)})
+                                     for j in range(nq)),
+                  disturbances=disturbances, saturation=saturation, plant=PlantSpec())
+    t = sc.times()
+    q_ref, qd_ref, qdd_ref = sc.reference(nq)
+    w0 = settling_constant(threshold) / t_s
+    q = np.zeros(nq)[None].repeat(t.size, 0)
+    u = np.zeros_like(q)
+    before = 0.0
+    for t_step, value in steps:
+        tau = np.clip(t - t_step, 0.0, None)
+        on = t >= t_step - 1e-12
+        decay = (1 + w0 * tau) * np.exp(-w0 * tau)
+        q[on] = (value - (value - before) * decay[on])[:, None]
+        u[on] += (peak * math.copysign(1.0, value - before) * np.exp(-10 * tau[on]))[:, None]
+        before = value
+    if effort is not None and saturation:
+        u = np.clip(u, -effort, effort)
+    names = tuple(f"j{i}" for i in range(nq))
+    res = SimulationResult(t, q, np.zeros_like(q), u, q_ref, qd_ref, qdd_ref,
+                           sc.disturbance(nq), names, sc)
+    manifest = {"joints": [{"name": n, "unit": "rad", "effort": effort} for n in names],
+                "controller": {"settling_time": [t_s] * nq, "threshold": threshold}}
+    return dataclasses.replace(res, summary=tuple(summarize(res, manifest)))
+
+
+def png_size(path: Path) -> tuple[int, int]:
+    """The (width, height) of a PNG file."""
+    import struct
+
+    data = path.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    return struct.unpack(">II", data[16:24])

@@ -162,9 +162,7 @@ WITHOUT_OWN_TEST_FILE = {
     # (tests/control/laws/test_adaptive.py would collide with tests/control/test_adaptive.py).
     **{f"control/laws/{name}": "tests/control/test_laws.py" for name in (
         "adaptive", "computed_torque", "feedforward", "law", "pd_gravity", "robust")},
-    "commands/simulation/figures": "tests/commands/test_plot.py",
     "commands/simulation/results": "tests/commands/test_simulate.py",
-    "commands/simulation/summary": "tests/commands/test_simulate.py, test_plot.py",
 }
 
 
