@@ -162,7 +162,6 @@ WITHOUT_OWN_TEST_FILE = {
     # (tests/control/laws/test_adaptive.py would collide with tests/control/test_adaptive.py).
     **{f"control/laws/{name}": "tests/control/test_laws.py" for name in (
         "adaptive", "computed_torque", "feedforward", "law", "pd_gravity", "robust")},
-    "commands/simulation/results": "tests/commands/test_simulate.py",
 }
 
 
