@@ -148,8 +148,6 @@ def test_ci_run_installs_what_the_references_need() -> None:
 WITHOUT_OWN_TEST_FILE = {
     "bindings/kernel": "tests/codegen/test_kernels.py, tests/e2e/test_api.py (the Kernel)",
     # The Kernel's parts (split from bindings/kernel.py), tested through the Kernel.
-    "bindings/bound": "tests/codegen/test_kernels.py (bind)",
-    "bindings/calls": "tests/codegen/test_kernels.py, tests/e2e/test_api.py (the call paths)",
     "bindings/loops": "tests/commands/test_simulate.py, tests/control/test_adaptive.py",
     "bindings/params": "tests/codegen/test_runtime_params.py",
     # One module per subcommand: tests/cli/test_cli.py runs each, test_cli_text checks
