@@ -121,25 +121,6 @@ def test_energy_conserved_in_free_frictionless_motion(built, models, name: str) 
     assert abs(energy(q, qd) - e0) / scale < 1e-7
 
 
-def test_gains_from_settling_time(built) -> None:
-    from ctcgen.control.gains import gains
-    from ctcgen.core.settling import settling_constant
-
-    k = built("double_pendulum")
-    P = settling_constant(0.02)
-    assert P == pytest.approx(5.8339, abs=1e-4)
-    assert (1 + P) == pytest.approx(0.02 * np.exp(P), rel=1e-14)
-    g = k.gains_from_settling_time([0.8, 0.6])
-    np.testing.assert_allclose(g.kp, (P / np.array([0.8, 0.6])) ** 2, rtol=1e-15)
-    np.testing.assert_allclose(g.kv, 2 * P / np.array([0.8, 0.6]), rtol=1e-15)
-    d = k.default_gains()  # the description's settling_time: [0.8, 0.6]
-    np.testing.assert_array_equal(d.kp, g.kp)
-    np.testing.assert_allclose(gains([0.8, 0.6]).kp, g.kp, rtol=1e-15)
-    for bad in ([0.0, 1.0], [-1.0, 1.0], [np.inf, 1.0], [np.nan, 1.0]):
-        with pytest.raises(KernelError, match="settling time"):
-            k.gains_from_settling_time(bad)
-
-
 def test_computed_torque_rejects_gains_that_are_not_gains(built) -> None:
     k = built("double_pendulum")
     z = np.zeros(2)
@@ -218,10 +199,3 @@ def test_forward_dynamics_with_nan_state(built) -> None:
     p = built("pendulum")
     assert np.isnan(p.forward_dynamics([np.nan], [0.0], [0.0])[0])
     assert p.mass_matrix([np.nan])[0, 0] == pytest.approx(1 / 3)
-
-
-def test_kernel_metadata(built) -> None:
-    k = built("arm3")
-    assert k.nq == 3
-    assert k.joint_names == ("yaw", "shoulder", "extend")
-    assert [j["type"] for j in k.manifest["joints"]] == ["revolute", "revolute", "prismatic"]

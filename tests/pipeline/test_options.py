@@ -1,7 +1,7 @@
 """Options that stick (issue #12, sections 3, 4 and 6): overlays and --settling-time,
-options recorded by a build and reused, builds by another ctcgen version. The up-to-date
-fingerprint, damaged outputs and files ctcgen did not write are in
-tests/bindings/test_output.py."""
+options recorded by a build and reused. The up-to-date fingerprint, damaged outputs and
+files ctcgen did not write are in tests/bindings/test_output.py, a build by another
+version in tests/bindings/test_kernel.py."""
 from __future__ import annotations
 
 import json
@@ -15,7 +15,6 @@ import ctcgen
 import ctcgen.bindings.output as bo
 import ctcgen.codegen.emit
 import ctcgen.pipeline.stages
-from ctcgen.bindings.kernel import StaleBuildError
 from ctcgen.cli import main
 from ctcgen.core.errors import DescriptionError
 from ctcgen.description import load_description
@@ -209,30 +208,6 @@ def test_simulate_finds_the_default_folder_of_a_build(tmp_path: Path,
     assert main(["simulate", "m.urdf"]) == 0  # no --mimic: taken from generated/NAME
     assert "up to date" in capsys.readouterr().err
     assert ctcgen.load(folder).dtype == np.float32
-
-
-# --------------------------------------------------------------------------- other versions
-
-
-def test_build_by_another_version(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-                                  capsys: pytest.CaptureFixture[str]) -> None:
-    src, out = ROOT / "examples" / "pendulum.yaml", tmp_path / "out"
-    with monkeypatch.context() as m:
-        for module in (ctcgen, ctcgen.codegen.emit, ctcgen.pipeline.stages):
-            m.setattr(module, "__version__", "0.0.1")
-        ctcgen.build(src, out)
-    with pytest.raises(StaleBuildError) as info:
-        ctcgen.load(out)
-    assert str(info.value) == (
-        f"{out}: built by ctcgen 0.0.1 (manifest schema 1), which ctcgen "
-        f"{ctcgen.__version__} cannot load; rebuild with `ctcgen build {src} -o {out} --force`")
-    assert info.value.exit_code == 2
-    assert main(["verify", str(src), "-o", str(out), "-n", "10"]) == 0  # commands rebuild it
-    assert "ctcgen's version changed" in capsys.readouterr().err
-    assert ctcgen.load(out).manifest["versions"]["ctcgen"] == ctcgen.__version__
-    (out / "manifest.json").write_text("{")
-    with pytest.raises(StaleBuildError, match=r"manifest\.json cannot be read"):
-        ctcgen.load(out)
 
 
 def test_show_and_export_take_the_overlay(tmp_path: Path,

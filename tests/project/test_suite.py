@@ -146,7 +146,6 @@ def test_ci_run_installs_what_the_references_need() -> None:
 #: Modules without tests/<stage>/test_<module>.py, each with where its tests are today.
 #: Shrink this list: a new module comes with its test file (test_every_module_has_its_tests).
 WITHOUT_OWN_TEST_FILE = {
-    "bindings/kernel": "tests/codegen/test_kernels.py, tests/e2e/test_api.py (the Kernel)",
     # The Kernel's parts (split from bindings/kernel.py), tested through the Kernel.
     "bindings/loops": "tests/commands/test_simulate.py, tests/control/test_adaptive.py",
     "bindings/params": "tests/codegen/test_runtime_params.py",
