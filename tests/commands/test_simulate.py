@@ -308,27 +308,6 @@ def _light_scenario(path: Path, text: str):
     return load_scenario(sc, load_description(path))
 
 
-def test_implicit_is_first_order_and_close_to_rk4(built) -> None:
-    """The damping-implicit Euler converges to RK4's trajectory at order 1 (continuous
-    control, pendulum); at the default 1 ms / 1 kHz it stays within 1e-3 rad of RK4."""
-    k = built("pendulum")
-    g = k.default_gains()
-
-    def run(integrator: str, dt: float, control_every: int = 0) -> np.ndarray:
-        n = round(2.0 / dt)
-        ref = np.where(np.arange(n + 1)[:, None] * dt >= 0.1, 1.0, 0.0)
-        z = np.zeros((n + 1, 1))
-        return k.simulate(g, [0.0], [0.0], ref, z, z, dt=dt, control_every=control_every,
-                          integrator=integrator)[1][::round(4e-3 / dt), 0]
-
-    exact = run("rk4", 1e-4)
-    errors = [np.max(np.abs(run("implicit", dt) - exact)) for dt in (4e-3, 2e-3, 1e-3, 5e-4)]
-    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
-    np.testing.assert_allclose(orders, 1.0, atol=0.1)
-    zoh = np.max(np.abs(run("implicit", 1e-3, 1) - run("rk4", 1e-3, 1)))
-    assert 0 < zoh < 1e-3
-
-
 def test_auto_integrator_follows_the_damping(light, built) -> None:
     path, k = light
     fast = simulate(k, _light_scenario(path, "horizon: 0.2\ndt: 0.001\n"))

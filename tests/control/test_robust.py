@@ -483,10 +483,3 @@ def test_cli_compares_laws_side_by_side(tmp_path: Path, capsys: pytest.CaptureFi
         main(["simulate", str(path), "--law", "robust,nope"])
     assert exc.value.code == 2
     assert "unknown control law 'nope'" in capsys.readouterr().err
-
-
-def test_kernel_simulate_refuses_an_unknown_law(built) -> None:
-    k = built("pendulum")
-    ref = np.zeros((3, 1))
-    with pytest.raises(ValueError, match="law must be one of computed_torque, robust"):
-        k.simulate(k.default_gains(), [0.0], [0.0], ref, ref, ref, dt=0.001, law="adaptive_x")

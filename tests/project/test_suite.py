@@ -147,7 +147,6 @@ def test_ci_run_installs_what_the_references_need() -> None:
 #: Shrink this list: a new module comes with its test file (test_every_module_has_its_tests).
 WITHOUT_OWN_TEST_FILE = {
     # The Kernel's parts (split from bindings/kernel.py), tested through the Kernel.
-    "bindings/loops": "tests/commands/test_simulate.py, tests/control/test_adaptive.py",
     "bindings/params": "tests/codegen/test_runtime_params.py",
     # One module per subcommand: tests/cli/test_cli.py runs each, test_cli_text checks
     # that every one is registered and its help. Most of their own files would collide
