@@ -1,6 +1,8 @@
 """What the tests share that is not a fixture: the repo root, the examples, the
-tolerances, and the one way to build an example (tests import these from here; the
-fixtures stay in conftest.py).
+tolerances, the one way to build an example, the references and how CI gets them, and
+the inputs several test files make (the bad-input fixtures' headers, a log, a scenario
+from text, a simulation result without a kernel). Tests import these from here; the
+fixtures stay in conftest.py.
 
 RTOL is the agreement demanded between the SymPy reference, the numeric
 Newton-Euler reference and the compiled C, in double precision.
