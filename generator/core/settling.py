@@ -14,7 +14,7 @@ def settling_constant(threshold: float = 0.02) -> float:
     iteration converges from any start there, and the relative error at least squares
     each step, so a step below 1e-25 P leaves less than 1e-50. The result is rounded
     once to the nearest double: the same double as SymPy's 30-digit
-    ``-1 - LambertW(-threshold/e, -1)`` (``tests/control/test_control.py``).
+    ``-1 - LambertW(-threshold/e, -1)`` (``tests/core/test_settling.py``).
     """
     if not 0.0 < threshold < 1.0:
         raise ValueError(f"threshold must be in (0, 1), got {threshold}")
