@@ -97,11 +97,12 @@ def test_refusals_for_other_reasons_are_flagged() -> None:
                         "joint(s) (a combination of joints) move no inertia") == "M singular"
 
 
-# float builds verified (issue 23): the Kinova (cond(M) up to 2e4, whose
-# forward_dynamics_derivatives failed the constant 1e-4), another arm and a hand. The whole
-# sweep in float: python bench/urdf_sweep.py --precision float
-FLOAT_BUILDS = ["kinova_description/robots/kinova.urdf", "z1_description/urdf/z1.urdf",
-                "allegro_hand_description/urdf/allegro_left_hand.urdf"]
+# float builds verified (issue 23): the Kinova, the hardest case of the sweep (cond(M) up to
+# 2e4; its forward_dynamics_derivatives failed the constant 1e-4). The Z1 arm and the
+# Allegro hand ran the same float code path here (the same kernels, tolerances and solve
+# routes, at smaller cond(M)) for about 70 CPU s more; the whole sweep in float, every
+# robot: python bench/urdf_sweep.py --precision float
+FLOAT_BUILDS = ["kinova_description/robots/kinova.urdf"]
 
 
 @pytest.mark.slow
