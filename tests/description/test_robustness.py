@@ -74,20 +74,28 @@ ONE_JOINT_ZERO_C = (  # found by hypothesis: C and h vanish identically, SymPy h
 @given(text=trees())
 @example(text=ONE_JOINT_ZERO_C)
 def test_random_trees_match_sympy_and_pinocchio(text: str, tmp_path_factory) -> None:
+    """M, C and the inverse dynamics of the compiled kernel against SymPy (C up to two
+    joints, where its symbolic Christoffel symbols are cheap: from three on they cost more
+    than the build) and against Pinocchio (all three, at every size), at 30 states, rtol
+    1e-9. The build compiles at -O0 (the same IEEE results as the default -O2 -std=c99:
+    only the numbers are checked here)."""
     desc = parse_description(text, "random.yaml")
     tmp = tmp_path_factory.mktemp("tree")
-    build_description(desc, tmp / "k", formulation="recursive")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("CTCGEN_CFLAGS", "-O0 -std=c99")
+        build_description(desc, tmp / "k", formulation="recursive", resources=False)
     k = load_kernel(tmp / "k")
-    dyn = derive(desc, coriolis=desc.nq <= 3)
+    dyn = derive(desc, coriolis=desc.nq <= 2)
     ref, s = Reference(dyn), sample_states(dyn, 30)
     assert relative_error(k.mass_matrix(s["q"]), ref.mass_matrix(s["q"])) <= 1e-9
     atol = roundoff(ref, s["q"], s["qd"], s["qdd"])
     assert relative_error(k.inverse_dynamics(s["q"], s["qd"], s["qdd"]),
                           ref.inverse_dynamics(s["q"], s["qd"], s["qdd"]),
                           atol["inverse_dynamics"]) <= 1e-9
-    assert relative_error(k.coriolis_matrix(s["q"], s["qd"]),
-                          ref.coriolis_matrix(s["q"], s["qd"]),
-                          atol["coriolis_matrix"]) <= 1e-9
+    if desc.nq <= 2:
+        assert relative_error(k.coriolis_matrix(s["q"], s["qd"]),
+                              ref.coriolis_matrix(s["q"], s["qd"]),
+                              atol["coriolis_matrix"]) <= 1e-9
     pin = require("pinocchio")
     from ctcgen.description.urdf import to_urdf
 
@@ -99,16 +107,23 @@ def test_random_trees_match_sympy_and_pinocchio(text: str, tmp_path_factory) -> 
     iv = [model.joints[names.index(n)].idx_v for n in desc.joint_names]
     for j, v in zip(desc.actuated, iv):
         model.armature[v] = j.armature
-    for i in range(5):
+    want_u, want_M, want_C = [], [], []
+    for i in range(len(s["q"])):
         q = np.zeros(model.nq)
         q[iv] = s["q"][i]
         qd, qdd = np.zeros(model.nv), np.zeros(model.nv)
         qd[iv], qdd[iv] = s["qd"][i], s["qdd"][i]
-        want = pin.rnea(model, data, q, qd, qdd)[iv]
-        friction = np.array([j.viscous * a + j.coulomb * np.sign(a)
-                             for j, a in zip(desc.actuated, s["qd"][i])])
-        got = k.inverse_dynamics(s["q"][i], s["qd"][i], s["qdd"][i]) - friction
-        assert relative_error(got[None], want[None], atol["inverse_dynamics"]) <= 1e-9
+        want_u.append(pin.rnea(model, data, q, qd, qdd)[iv])
+        M = pin.crba(model, data, q)
+        want_M.append((np.triu(M) + np.triu(M, 1).T)[np.ix_(iv, iv)])  # upper triangle only
+        want_C.append(pin.computeCoriolisMatrix(model, data, q, qd)[np.ix_(iv, iv)])
+    friction = np.array([[j.viscous * a + j.coulomb * np.sign(a)
+                          for j, a in zip(desc.actuated, row)] for row in s["qd"]])
+    got = k.inverse_dynamics(s["q"], s["qd"], s["qdd"]) - friction
+    assert relative_error(got, np.array(want_u), atol["inverse_dynamics"]) <= 1e-9
+    assert relative_error(k.mass_matrix(s["q"]), np.array(want_M)) <= 1e-9
+    assert relative_error(k.coriolis_matrix(s["q"], s["qd"]), np.array(want_C),
+                          atol["coriolis_matrix"]) <= 1e-9
 
 
 @pytest.mark.filterwarnings("ignore::ctcgen.description.InertiaWarning")  # identities hold anyway
@@ -182,6 +197,13 @@ JUNK = ["", "-1", "1e400", "nan", "[1, 2]", "{a: 1}", "'text'", "__import__('os'
         "revolute", "0", "true", "null", "[[[[[]]]]]", "\t", "- x", ": :"]
 
 
+#: The robots that accepted mutants turned out to be, already derived and checked in this
+#: run: many mutations give the same robot (a comment or a blank line deleted or
+#: duplicated, the same line deleted whatever junk was drawn with it, a value that parses
+#: to the one it replaces), and its CasADi derivation, the costly part, would repeat.
+_ACCEPTED: set[object] = set()
+
+
 @pytest.mark.slow
 @settings(max_examples=300, deadline=None)
 @given(line=st.integers(0, EXAMPLE.count("\n")), junk=st.sampled_from(JUNK),
@@ -209,9 +231,13 @@ def test_mutated_descriptions_are_accepted_or_clearly_rejected(line: int, junk: 
     # accepted: then it is a consistent robot (a positive-definite M, finite dynamics)
     from ctcgen.codegen.kernels import recursive_kernels
 
+    # descriptions compare by value, ignoring where in the file each part was written
+    if desc in _ACCEPTED:
+        return  # this robot passed the check below already
     ks = recursive_kernels(desc)
     M = np.array(ks.evaluate("mass_matrix", np.full(desc.nq, 0.3)))
     assert np.all(np.isfinite(M)) and np.all(np.linalg.eigvalsh(M) > 0)
+    _ACCEPTED.add(desc)
 
 
 def test_huge_file_is_refused_quickly(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
