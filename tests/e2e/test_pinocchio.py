@@ -35,6 +35,17 @@ RTOL = 1e-9
 STATES = 100
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _fast_builds():
+    """This module compares numbers, not speed: its builds compile at -O0 in C99 (the same
+    IEEE results as the default flags: no contraction into FMA, no reassociation) and do
+    not measure resources.json. The default flags are built and checked by
+    tests/e2e/test_urdf_sweep.py and tests/e2e/test_generated.py."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("CTCGEN_CFLAGS", "-O0 -std=c99")
+        yield
+
+
 
 
 class Pair:
@@ -47,7 +58,7 @@ class Pair:
                                            armature=float(rng.uniform(0.0, 0.05)) if
                                            j.type != "fixed" else 0.0) for j in desc.joints)
         self.desc = dataclasses.replace(desc, joints=joints)
-        build_description(self.desc, tmp / self.desc.name)
+        build_description(self.desc, tmp / self.desc.name, resources=False)
         self.k = load_kernel(tmp / self.desc.name)
         self.model = pin.buildModelFromUrdf(str(urdf))
         self.data = self.model.createData()
@@ -155,6 +166,23 @@ def urdf_pair(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], Pair]
     return get
 
 
+@pytest.fixture(scope="module")
+def yaml_pair(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], Pair]:
+    """``yaml_pair(name)``: the Pair of examples/NAME.yaml exported to URDF, built once
+    per module (the kernel comparison and the regressor comparison share the build)."""
+    pairs: dict[str, Pair] = {}
+
+    def get(name: str) -> Pair:
+        if name not in pairs:
+            desc = load_description(ROOT / "examples" / f"{name}.yaml")
+            tmp = tmp_path_factory.mktemp(name)
+            urdf = tmp / f"{name}.urdf"
+            urdf.write_text(to_urdf(desc))
+            pairs[name] = Pair(urdf, desc, tmp)
+        return pairs[name]
+    return get
+
+
 @pytest.mark.parametrize("robot", [pytest.param(r, marks=pytest.mark.slow) if r == "panda" else r
                                    for r in URDFS])
 def test_urdf_robot_matches_pinocchio(robot: str, urdf_pair) -> None:
@@ -164,13 +192,9 @@ def test_urdf_robot_matches_pinocchio(robot: str, urdf_pair) -> None:
 
 
 @pytest.mark.parametrize("name", ["pendulum", "double_pendulum", "arm3", "hand"])
-def test_yaml_examples_match_pinocchio_via_urdf_export(name: str, tmp_path: Path) -> None:
+def test_yaml_examples_match_pinocchio_via_urdf_export(name: str, yaml_pair) -> None:
     """Our own format, cross-checked: the description exported to URDF, read by Pinocchio."""
-    desc = load_description(ROOT / "examples" / f"{name}.yaml")
-    urdf = tmp_path / f"{name}.urdf"
-    urdf.write_text(to_urdf(desc))
-    pair = Pair(urdf, desc, tmp_path)
-    errors = pair.compare()
+    errors = yaml_pair(name).compare()
     assert max(errors.values()) <= RTOL, errors
 
 
@@ -178,7 +202,7 @@ def test_friction_matches_the_urdf_dynamics_tags(tmp_path: Path) -> None:
     """u_f = -(damping qd + friction sign(qd)), with the values Pinocchio reads."""
     urdf = robots_dir() / URDFS["panda"][0]
     desc = _load(urdf, "independent")
-    build_description(desc, tmp_path / "panda")
+    build_description(desc, tmp_path / "panda", resources=False)
     k = load_kernel(tmp_path / "panda")
     model = pin.buildModelFromUrdf(str(urdf))
     names = list(model.names)
@@ -210,11 +234,8 @@ def test_regressor_matches_pinocchio(robot: str, urdf_pair) -> None:
 
 
 @pytest.mark.parametrize("name", ["double_pendulum", "arm3", "hand"])
-def test_regressor_of_yaml_examples_matches_pinocchio(name: str, tmp_path: Path) -> None:
-    desc = load_description(ROOT / "examples" / f"{name}.yaml")
-    urdf = tmp_path / f"{name}.urdf"
-    urdf.write_text(to_urdf(desc))
-    assert _regressor_error(Pair(urdf, desc, tmp_path)) <= RTOL
+def test_regressor_of_yaml_examples_matches_pinocchio(name: str, yaml_pair) -> None:
+    assert _regressor_error(yaml_pair(name)) <= RTOL
 
 
 def test_regressor_of_rrbot_matches_pinocchio(tmp_path: Path) -> None:
