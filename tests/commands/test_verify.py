@@ -261,18 +261,26 @@ def test_random_chains_verify_ok_against_the_numeric_reference(
         nq: int, tmp_path: Path, capsys: pytest.CaptureFixture[str],
         monkeypatch: pytest.MonkeyPatch) -> None:
     """Past SYMPY_MAX_NQ joints verify compares with the numpy Newton-Euler reference
-    alone, and passes, within a bound on the CPU seconds it uses (not wall time)."""
+    alone, and passes, within a bound on the CPU seconds it uses (not wall time).
+
+    At 12 joints at 100 random states (plus the edge states), not 1000: every output is
+    an analytic function of the state, so a wrong term shows at almost every random
+    state, and 100 of them catch what 1000 do; the thousand-state sample (its spread of
+    cond(M), the per-state tolerances) is the 6-joint chain's here and the examples' in
+    tests/codegen/test_kernels.py. The 900 states more cost about 23 of the 12-joint
+    case's 160 CPU s (CTCGEN_TEST_CPU; the rest is its build)."""
+    states = 1000 if nq <= 6 else 100
     path = _write(tmp_path, chain_yaml(nq, seed=nq), f"chain{nq}")
     out = tmp_path / "out"
     monkeypatch.setenv("CTCGEN_CFLAGS", "-O0 -std=c99")  # same IEEE results, faster build
     assert main(["build", str(path), "-o", str(out), "-q"]) == 0
     capsys.readouterr()
     start = cpu_seconds()
-    code = main(["verify", str(path), "-o", str(out)])
+    code = main(["verify", str(path), "-o", str(out), "-n", str(states)])
     used = cpu_seconds() - start
     cap = capsys.readouterr()
     assert code == 0, cap.out
-    assert "verify: ok (1008 states" in cap.out
+    assert f"verify: ok ({states + 8} states" in cap.out
     assert "reference numeric: numeric Newton-Euler" in cap.out
     assert f"reference sympy: not used: {nq} joints > {SYMPY_MAX_NQ}" in cap.out
     assert "reference numeric Newton-Euler (numpy)" in cap.err and "compare " in cap.err
