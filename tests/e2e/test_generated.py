@@ -54,12 +54,29 @@ def _assert_same_resources_layout(got: str, want: str, where: str) -> None:
             assert r["reason"], where
 
 
+@pytest.fixture(scope="module")
+def sources(tmp_path_factory: pytest.TempPathFactory):
+    """The examples' generated sources by (name, precision), generated once for this
+    module: the check of the committed outputs and the twelve compiler and C-standard
+    combinations of test_generated_c_compiles_cleanly (the sources depend on neither)
+    read one generation each instead of making their own. Read-only: copy before
+    writing next to them."""
+    cache: dict[tuple[str, str], Path] = {}
+
+    def get(name: str, precision: str) -> Path:
+        if (name, precision) not in cache:
+            out = tmp_path_factory.mktemp(f"sources-{precision}") / name
+            cache[name, precision] = build_sources(name, out, precision)
+        return cache[name, precision]
+
+    return get
+
+
 @pytest.mark.parametrize("name", EXAMPLES)
-def test_committed_outputs_are_current(name: str, tmp_path: Path, request) -> None:
+def test_committed_outputs_are_current(name: str, sources, request) -> None:
     """generated/NAME is exactly what the current generator writes (pytest
     --update-generated rewrites it); resources.json only in its layout."""
-    fresh = tmp_path / name
-    build_sources(name, fresh)
+    fresh = sources(name, "double")
     committed = ROOT / "generated" / name
     if request.config.getoption("--update-generated"):
         shutil.rmtree(committed, ignore_errors=True)
@@ -288,7 +305,8 @@ def test_portable_files_hold_nothing_for_one_target(name: str) -> None:
 @pytest.mark.parametrize("std", ["c99", "c11", "gnu11"])
 @pytest.mark.parametrize("precision", ["double", "float"])
 @pytest.mark.parametrize("cc", ["gcc", "clang"])
-def test_generated_c_compiles_cleanly(tmp_path: Path, cc: str, precision: str, std: str) -> None:
+def test_generated_c_compiles_cleanly(tmp_path: Path, sources, cc: str, precision: str,
+                                     std: str) -> None:
     """NAME.c and NAME_sim.c compile strictly, need only libm and export only the API;
     the extension's NAME_ext.c (NAME.c with the x86-64 speed-ups) compiles strictly too,
     with each opt-out macro, and holds the clones and vector calls just where they apply."""
@@ -328,7 +346,7 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, cc: str, precision: str, s
     libm = libm | {"memset", "memcpy"}
     for name in ("pendulum", "arm3", "hand"):
         out = tmp_path / f"{name}-{precision}"
-        build_sources(name, out, precision)
+        shutil.copytree(sources(name, precision), out)  # the objects go next to the C
         flags = STRICT + (["-Wdouble-promotion"] if precision == "float" else [])
         upper = name.upper()
         manifest = json.loads((out / "manifest.json").read_text())
