@@ -23,8 +23,10 @@ def test_verify_against_sympy(built, models, name: str) -> None:
                                   "forward_dynamics", "computed_torque"}
 
 
-@pytest.mark.parametrize("name", ["pendulum", "arm3"])
+@pytest.mark.parametrize("name", ["pendulum", "arm3", "hand"])
 def test_verify_float_build(built, models, name: str) -> None:
+    """Float builds verify within 1e-4: two chains and a tree (the hand: the only float
+    build of a tree the suite verifies)."""
     k = built(name, "float")
     assert k.dtype == np.float32
     report = verify(k, models(name), n=300)

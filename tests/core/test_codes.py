@@ -9,14 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from ctcgen.core.codes import (
-    ERROR_MESSAGES,
-    INTEGRATOR_IDS,
-    INTEGRATORS,
-    LAW_IDS,
-    LAWS,
-    RETURN_CODES,
-)
+from ctcgen.control.laws import LAW_IDS, LAWS
+from ctcgen.core.codes import ERROR_MESSAGES, INTEGRATOR_IDS, INTEGRATORS, RETURN_CODES
 
 
 @pytest.mark.parametrize("table", [RETURN_CODES, INTEGRATORS, LAWS],
