@@ -39,13 +39,28 @@ def test_a_failed_stage_says_so_and_records_no_time() -> None:
     assert out.getvalue() == "compile ... failed\n" and p.times == {}
 
 
-def test_cpu_seconds_count_the_work_of_the_stage() -> None:
+def test_cpu_seconds_count_the_work_of_the_stage(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A stage records the CPU seconds its clock (this process and its waited-for children)
+    advanced inside it: a fake clock, so that the clock's 10 ms ticks do not matter."""
+    from ctcgen.core import progress
+
+    readings = iter([10.0, 10.25])
+    monkeypatch.setattr(progress, "_cpu_seconds", lambda: next(readings))
     p = Progress(quiet=True)
     with p.stage("spin"):
-        end = time.process_time() + 0.2
-        while time.process_time() < end:
-            pass
-    assert p.cpu["spin"] >= 0.2 - 1e-3
+        pass
+    assert p.cpu["spin"] == 0.25
+
+
+def test_the_cpu_clock_counts_this_process() -> None:
+    """The real clock advances by the work done, to within its tick (os.times: 10 ms)."""
+    from ctcgen.core.progress import _cpu_seconds
+
+    start = _cpu_seconds()
+    end = time.process_time() + 0.2
+    while time.process_time() < end:
+        pass
+    assert _cpu_seconds() - start >= 0.2 - 0.02
 
 
 def test_quiet_prints_nothing() -> None:
