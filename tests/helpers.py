@@ -86,6 +86,7 @@ MODULES = {  # import name -> where .ci/run gets it
     "sympy": _PIP.format("sympy, a dependency of ctcgen"),
     "scipy": _PIP.format("scipy"),
     "cvxpy": _PIP.format("cvxpy"),
+    "rosbags": _PIP.format("rosbags"),
     "matplotlib": _PIP.format("matplotlib"),
     "PIL": _PIP.format("pillow, a dependency of matplotlib"),
     "PIL.Image": _PIP.format("pillow, a dependency of matplotlib"),

@@ -13,6 +13,7 @@ from .options import (
     check_conversion_target,
     load,
     plot_formats,
+    positive_float,
 )
 
 NAME = "identify"
@@ -28,9 +29,22 @@ DESCRIPTION = ("Fit the dynamic parameters (masses, first moments, inertias, fri
 def add_parser(sub: Any) -> argparse.ArgumentParser:
     p = sub.add_parser(NAME, help=HELP, description=DESCRIPTION)
     add_robot(p)
-    p.add_argument("--data", metavar="LOG.csv", action="append", required=True,
+    p.add_argument("--data", metavar="LOG.csv|BAG", action="append", required=True,
                    help="a log: t, q_<joint>, [qd_<joint>, qdd_<joint>,] u_<joint> (the "
-                        "total joint effort), SI units; repeat for more logs")
+                        "total joint effort), SI units; or a ROS bag of "
+                        "sensor_msgs/JointState (a rosbag2 folder, its .mcap or .db3, or a "
+                        "ROS 1 .bag); repeat for more logs")
+    p.add_argument("--topic", default=None,
+                   help="the JointState topic of the bags (default /joint_states)")
+    p.add_argument("--time", choices=("header", "receive"), default=None,
+                   help="a bag sample's time: its header stamp (default) or when it was "
+                        "received (recorded)")
+    p.add_argument("--max-gap", metavar="S", type=positive_float, default=None,
+                   help="the longest interval between a bag's samples that is interpolated "
+                        "across (default 4 median intervals); longer gaps split the log")
+    p.add_argument("--effort-scale", metavar="K", type=positive_float, default=1.0,
+                   help="multiply every logged effort by K (e.g. 0.001 for mN m); per joint "
+                        "sign, gear ratio and scale: the overlay's joints.NAME.logged_effort")
     p.add_argument("-o", "--out", required=True, help="identified description (YAML) to write")
     p.add_argument("--consistent", action=argparse.BooleanOptionalAction, default=True,
                    help="physically consistent fit (pseudo-inertias positive definite, "
@@ -69,8 +83,19 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--regularisation {regularisation:g}: expected a number > 0, "
                          "e.g. 1")
     desc = load(args)
+    from ..commands.bags import DEFAULT_TOPIC, is_bag
+    from ..description.overlay import logged_effort
+
+    bag_options = [o for o, v in (("--topic", args.topic), ("--time", args.time),
+                                  ("--max-gap", args.max_gap)) if v is not None]
+    if bag_options and not any(is_bag(p) for p in args.data):
+        raise UsageError(f"{', '.join(bag_options)} applies to bags (.bag, .mcap, .db3 or a "
+                         "rosbag2 folder); no --data is one")
     result = identify(desc, args.data, consistent=args.consistent, cutoff=args.cutoff,
-                      regularisation=regularisation, progress=Progress(args.quiet))
+                      regularisation=regularisation, progress=Progress(args.quiet),
+                      topic=args.topic or DEFAULT_TOPIC, time_source=args.time or "header",
+                      max_gap=args.max_gap, effort_scale=args.effort_scale,
+                      logged_effort=logged_effort(args.overlay, desc.joint_names))
     text = result.yaml_text()  # refuses a non-physical least-squares fit: nothing written
     figure = result.figure() if args.plot else None
     from ..core.files import atomic_write

@@ -44,7 +44,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -54,9 +54,11 @@ import numpy as np
 from .. import __version__
 from ..core.errors import CtcgenError, IdentificationError, LogError
 from ..core.progress import Progress
+from ..description.overlay import LoggedEffort
 from ..description.robot import WORLD, Joint, Link, RobotDescription
 from ..model.parameters import BaseParameters, Layout
-from .logs import Log, Samples, estimate, read_log
+from .bags import DEFAULT_TOPIC, EffortConvention, read_logs
+from .logs import Log, Samples, estimate
 
 #: The weight lambda of the regularisation of the consistent fit (see the module doc).
 REGULARISATION = 1.0
@@ -112,6 +114,7 @@ class Identification:
     roundtrip_error: float
     moved_whole: tuple[str, ...]
     seconds: float
+    notes: tuple[str, ...] = ()  # how bags were read and efforts converted (the report's)
 
     @property
     def relative_std(self) -> np.ndarray:
@@ -159,6 +162,7 @@ class Identification:
         out = [f"# Identification of {self.original.name}", "",
                f"- description: `{Path(self.original.source).name}`",
                f"- logs: {', '.join(f'`{Path(p).name}`' for p in self.logs)}",
+               *(f"- {n}" if not n.startswith("  ") else n for n in self.notes),
                f"- samples used: {self.samples} ({self.samples * len(joints)} equations, "
                f"{self.base.nb} base parameters)"]
         for p, f, ign in zip(self.logs, self.filters, self.ignored):
@@ -277,7 +281,9 @@ def _ratio(a: float, b: float) -> str:
 def identify(robot: RobotDescription | str | os.PathLike[str],
              logs: Sequence[Log | str | os.PathLike[str]], *, consistent: bool = True,
              cutoff: float | None = None, regularisation: float = REGULARISATION,
-             progress: Progress | None = None) -> Identification:
+             progress: Progress | None = None, topic: str = DEFAULT_TOPIC,
+             time_source: str = "header", max_gap: float | None = None, effort_scale: float = 1.0,
+             logged_effort: Mapping[str, LoggedEffort] | None = None) -> Identification:
     """Identify the dynamic parameters of ``robot`` from measurement logs.
 
     Parameters
@@ -285,7 +291,9 @@ def identify(robot: RobotDescription | str | os.PathLike[str],
     robot : RobotDescription or path-like
         The description (its geometry is kept; its pi is the prior of the fit).
     logs : sequence of Log or path-like
-        The logs (:func:`ctcgen.commands.logs.read_log`); at least one.
+        The logs (:func:`ctcgen.commands.logs.read_log`), or ROS bags
+        (:func:`ctcgen.commands.bags.read_bag`: a rosbag2 folder, .mcap, .db3, or a
+        ROS 1 .bag); at least one.
     consistent : bool
         Add the physically consistent fit (default); else least squares only.
     cutoff : float, optional
@@ -296,6 +304,14 @@ def identify(robot: RobotDescription | str | os.PathLike[str],
         lambda of the consistent fit (> 0).
     progress : Progress, optional
         Stage timings on stderr.
+    topic, time_source, max_gap : optional
+        For bags: the JointState topic, the time source ("header" stamps or "receive"
+        times) and the longest interval [s] interpolated across
+        (:func:`ctcgen.commands.bags.read_bag`).
+    effort_scale, logged_effort : optional
+        The logged effort -> the joint effort: u = effort_scale * sign * gear_ratio *
+        scale * logged, the last three per joint from ``logged_effort`` (an overlay's,
+        :func:`ctcgen.description.overlay.logged_effort`); for every log.
 
     Returns
     -------
@@ -320,7 +336,9 @@ def identify(robot: RobotDescription | str | os.PathLike[str],
     if not regularisation > 0:
         raise IdentificationError(f"identify: regularisation must be > 0, got {regularisation}")
     with progress.stage("read", f"{len(logs)} log{'s' if len(logs) > 1 else ''}"):
-        read = [lg if isinstance(lg, Log) else read_log(lg, desc) for lg in logs]
+        read, notes = read_logs(logs, desc, topic=topic, time=time_source, max_gap=max_gap,
+                                cutoff=cutoff,
+                                effort=EffortConvention(effort_scale, logged_effort or {}))
         for lg in read:
             if lg.joint_names != desc.joint_names:
                 raise IdentificationError(f"{lg.path}: a log of the joints "
@@ -381,7 +399,7 @@ def identify(robot: RobotDescription | str | os.PathLike[str],
         segments=tuple(segments), u=u, u_fit=u_fit, u_description=u_desc,
         regularisation=regularisation, solver=solver, problems=tuple(problems),
         roundtrip_error=float(roundtrip), moved_whole=tuple(moved),
-        seconds=time.perf_counter() - start)
+        seconds=time.perf_counter() - start, notes=tuple(notes))
 
 
 def _rms(r: np.ndarray, use: np.ndarray | None = None) -> np.ndarray:

@@ -6,14 +6,37 @@ from __future__ import annotations
 import difflib
 import os
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..core.errors import DescriptionError, Problem
 from .nodes import FieldReader, Node, compose_document, read_text
 
-OVERLAY_JOINT_KEYS = ("armature", "friction", "limits")
+OVERLAY_JOINT_KEYS = ("armature", "friction", "limits", "logged_effort")
 OVERLAY_KEYS = ("name", "gravity", "controller", "uncertainty", "joints")
+#: A joint's ``logged_effort`` (identification's logs, not the description): the joint
+#: effort is sign * gear_ratio * scale * the logged value.
+LOGGED_EFFORT_KEYS = ("scale", "gear_ratio", "sign")
+
+
+@dataclass(frozen=True)
+class LoggedEffort:
+    """How a joint's logged effort relates to the joint effort u of the description
+    (drivers that report a motor current or the motor-side torque): u = sign *
+    gear_ratio * scale * logged. ``scale`` converts the logged unit to the motor's
+    torque or force (e.g. a torque constant [N m/A]), ``gear_ratio`` the motor side
+    to the joint side (efficiency 1); ``where``: FILE:LINE:COL of the setting."""
+
+    scale: float = 1.0
+    gear_ratio: float = 1.0
+    sign: float = 1.0
+    where: str = ""
+
+    @property
+    def factor(self) -> float:
+        """sign * gear_ratio * scale."""
+        return self.sign * self.gear_ratio * self.scale
 
 
 #: What an overlay merger does: merge onto the node tree in place and return the
@@ -125,12 +148,16 @@ def _merge_overlay(root: Node, tree: Node) -> list[Problem]:
                                         "write e.g. {armature: 0.01, friction: {viscous: 0.1}}"))
                 continue
             for field, value in settings.value.items():
+                if field == "logged_effort":  # the logs' convention: not the description's
+                    problems += _logged_effort(value, f"{where}.{field}")[1]
+                    continue
                 if field not in OVERLAY_JOINT_KEYS:
                     close = difflib.get_close_matches(field, OVERLAY_JOINT_KEYS, n=1)
                     line, col = settings.key_pos[field]
                     problems.append(Problem(
                         value.path or "", line, col, f"{where}.{field}",
-                        "an overlay sets only armature, friction and limits of a joint",
+                        "an overlay sets only armature, friction, limits and logged_effort "
+                        "of a joint",
                         f"did you mean {close[0]!r}?" if close else
                         "change the joint itself in the description"))
                     continue
@@ -147,3 +174,72 @@ def _merge_into(parent: Node, key: str, node: Node, pos: tuple[int, int]) -> Non
         return
     parent.value[key] = node
     parent.key_pos[key] = pos
+
+
+def _logged_effort(node: Node, where: str) -> tuple[LoggedEffort | None, list[Problem]]:
+    """A joint's ``logged_effort: {scale: K, gear_ratio: N, sign: -1}`` (each optional),
+    checked: scale and gear_ratio > 0, sign 1 or -1."""
+    reader = FieldReader(node.path or "")
+    example = "{scale: 0.068, gear_ratio: 100, sign: -1}"
+    if not reader.mapping(node, where, dict.fromkeys(LOGGED_EFFORT_KEYS, False), example):
+        return None, reader.problems
+    values: dict[str, float] = {}
+    for key in LOGGED_EFFORT_KEYS:
+        sub = node.value.get(key)
+        if sub is None:
+            continue
+        if key == "sign":
+            x = reader.number(sub, f"{where}.{key}", example="-1")
+        else:
+            x = reader.number(sub, f"{where}.{key}", minimum=0.0, strict_min=True,
+                              example="100" if key == "gear_ratio" else "0.068")
+        if x is None:
+            continue
+        if key == "sign" and x not in (1.0, -1.0):
+            reader.error(sub, f"{where}.{key}", f"must be 1 or -1, got {x:g}",
+                         "write sign: -1 for a driver whose positive effort turns the joint "
+                         "the negative way, else leave it out")
+            continue
+        values[key] = x
+    if reader.problems:
+        return None, reader.problems
+    return LoggedEffort(where=f"{node.path}:{node.line}:{node.col}", **values), []
+
+
+def logged_effort(overlay: str | os.PathLike[str] | None,
+                  joint_names: Sequence[str]) -> dict[str, LoggedEffort]:
+    """The ``joints.NAME.logged_effort`` settings of ``overlay`` (a YAML file; None:
+    none), by joint name, for the joints of ``joint_names``.
+
+    Raises
+    ------
+    DescriptionError
+        Every problem of those settings (the description's loading with the same
+        overlay reports them too, with the rest).
+    """
+    if overlay is None:
+        return {}
+    text, shown = read_text(overlay)
+    reader = FieldReader(shown)
+    tree = compose_document(text, shown, reader, "write e.g. controller: {settling_time: 0.5}")
+    if reader.problems:
+        raise DescriptionError(reader.problems)
+    _set_path(tree, shown)
+    joints = tree.value.get("joints") if isinstance(tree.value, dict) else None
+    out: dict[str, LoggedEffort] = {}
+    problems: list[Problem] = []
+    if joints is None or not isinstance(joints.value, dict):
+        return out
+    for name, settings in joints.value.items():
+        if name not in joint_names or not isinstance(settings.value, dict):
+            continue  # the description's loading reports these
+        node = settings.value.get("logged_effort")
+        if node is None:
+            continue
+        found, more = _logged_effort(node, f"joints.{name}.logged_effort")
+        problems += more
+        if found is not None:
+            out[name] = found
+    if problems:
+        raise DescriptionError(problems)
+    return out
