@@ -18,8 +18,8 @@ What it does with a real recording, every step stated in the report (:attr:`BagL
   (out-of-order messages counted, with where) and a repeated stamp keeps its first
   message (the repeats dropped, counted);
 - an interval longer than ``max_gap`` (default :data:`GAP_INTERVALS` sample intervals,
-  :func:`nominal_interval`) splits the log into segments, each filtered on its own (the filters' trim
-  at both ends of each), and is never interpolated across; a segment too short for the
+  :func:`nominal_interval`) splits the log into segments, each filtered on its own (the
+  filters' trim at both ends of each), and is never interpolated across; a segment too short for the
   filters is left out (reported);
 - when the stamps of a segment are not uniform (intervals further than
   :data:`~ctcgen.commands.logs.UNIFORM_TOLERANCE` from the sample interval: jitter, a
@@ -182,6 +182,19 @@ def _kind(path: Path) -> str:
     return "rosbag2 folder"
 
 
+def _errors() -> tuple[type[BaseException], ...]:
+    """What rosbags raises for a file it cannot read (and the corrupt data under it)."""
+    import struct
+
+    from rosbags.highlevel import AnyReaderError
+    from rosbags.rosbag1 import ReaderError as Reader1Error
+    from rosbags.rosbag2 import ReaderError as Reader2Error
+    from rosbags.serde import SerdeError
+
+    return (AnyReaderError, Reader1Error, Reader2Error, SerdeError, OSError, ValueError,
+            KeyError, IndexError, struct.error)
+
+
 def _open(path: Path, shown: str) -> Any:
     try:
         from rosbags.highlevel import AnyReader
@@ -197,7 +210,7 @@ def _open(path: Path, shown: str) -> Any:
     try:
         # bags without message definitions (sqlite3 before ROS 2 Iron) use the standard ones
         return AnyReader([path], default_typestore=get_typestore(Stores.LATEST))
-    except Exception as exc:  # rosbags' reader errors name the problem
+    except _errors() as exc:  # rosbags' reader errors name the problem
         raise BagError(shown, f"cannot read the bag ({_reason(exc)})",
                        "give a ROS 1 .bag, or a rosbag2 folder, .mcap or .db3") from None
 
@@ -249,7 +262,7 @@ def read_bag(path: str | os.PathLike[str], desc: RobotDescription, *,
     reader = _open(p, shown)
     try:
         reader.open()
-    except Exception as exc:
+    except _errors() as exc:
         raise BagError(shown, f"cannot read the bag ({_reason(exc)})",
                        "give a ROS 1 .bag, or a rosbag2 folder, .mcap or .db3") from None
     try:
@@ -271,7 +284,7 @@ def read_bag(path: str | os.PathLike[str], desc: RobotDescription, *,
         raw = _collect(reader, connections, desc, shown, topic)
     except BagError:
         raise
-    except Exception as exc:  # a corrupt file or message: rosbags names it
+    except _errors() as exc:  # a corrupt file or message: rosbags names it
         raise BagError(shown, f"cannot read topic {topic} ({_reason(exc)})",
                        "check the recording (ros2 bag info / rosbag info)") from None
     finally:
@@ -449,7 +462,7 @@ def _segments(raw: _Raw, desc: RobotDescription, shown: str, kind: str, topic: s
             h = nominal_interval(t)
             off = np.abs(d - h) > UNIFORM_TOLERANCE * h
             if np.any(off):
-                grid = t[0] + h * np.arange(int(math.floor((t[-1] - t[0]) / h * (1 + 1e-12))) + 1)
+                grid = t[0] + h * np.arange(math.floor((t[-1] - t[0]) / h * (1 + 1e-12)) + 1)
                 at = np.clip(np.searchsorted(t, grid, side="right") - 1, 0, len(t) - 1)
                 qs = np.column_stack([np.interp(grid, t, qs[:, j]) for j in range(qs.shape[1])])
                 us = np.column_stack([np.interp(grid, t, us[:, j]) for j in range(us.shape[1])])

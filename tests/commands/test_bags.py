@@ -108,7 +108,7 @@ def messages(run: Run, stamps_ns: np.ndarray, *, velocity: bool, rng: np.random.
     out: list[Message] = []
     for k, ns in enumerate(stamps_ns):
         order = rng.permutation(len(names) + 1)
-        names_k = (names + [EXTRA])
+        names_k = [*names, EXTRA]
         pos = np.append(q[k], 0.01 * k)
         eff = np.append(u[k], 0.5)
         m = Message(int(ns) + 200_000, int(ns), [names_k[i] for i in order], pos[order],
@@ -336,7 +336,7 @@ def test_a_jittered_bag_with_gaps_identifies_the_true_robot(run: Run, clean: dic
     print(f"pi_b relative error median/max: CSV (uniform) {np.median(err_csv):.3g}/"
           f"{err_csv.max():.3g}, bag (jitter, gaps) {np.median(err_bag):.3g}/"
           f"{err_bag.max():.3g}; effort prediction error: CSV {pred_csv:.3g}, bag "
-          f"{pred_bag:.3g}")
+          f"{pred_bag:.3g}; condition number: CSV {csv.cond:.3g}, bag {bag.cond:.3g}")
     assert pred_bag < 1e-2 and pred_bag < 3 * pred_csv
     assert np.median(err_bag) < 3 * np.median(err_csv)
 
@@ -367,10 +367,10 @@ def test_current_and_motor_side_effort_are_converted(run: Run, folder: Path,
                  "-o", str(folder / "current.yaml"), "--report", str(report), "-q"])
     assert code == 0
     text = report.read_text()
-    assert "- effort: u = factor x the logged effort, per joint: yaw -0.005 = 0.001 " \
-           "(--effort-scale) x 0.05 (scale) x 100 (gear ratio) x -1 (sign); shoulder 0.05 = " \
-           "0.001 (--effort-scale) x 50 (gear ratio); extend 0.001 (--effort-scale) " \
-           "(logged_effort from driver.yaml)\n" in text
+    assert ("- effort: u = factor x the logged effort, per joint: yaw -0.005 = 0.001 "
+            "(--effort-scale) x 0.05 (scale) x 100 (gear ratio) x -1 (sign); shoulder 0.05 = "
+            "0.001 (--effort-scale) x 50 (gear ratio); extend 0.001 (--effort-scale) "
+            "(logged_effort from driver.yaml)\n") in text
     converted = ctcgen.identify(run.desc, [bag], consistent=False, effort_scale=1e-3,
                                 logged_effort=ctcgen.description.overlay.logged_effort(
                                     overlay, run.desc.joint_names))
