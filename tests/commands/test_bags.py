@@ -486,3 +486,86 @@ def test_cli_bag_errors_exit_2_and_write_nothing(run: Run, folder: Path,
                  str(clean["csv"]), "--topic", "/odom", "-o", str(out)])
     assert code == 2 and not out.exists()
     assert "--topic applies to bags" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------ a simulated run
+
+
+SIMULATED = """\
+robot: {robot}
+horizon: 8.0
+dt: 0.0001
+control_rate: 10000
+initial: {{q: [{q0}, {q1}], qd: [{qd0}, {qd1}]}}
+reference:
+  - joint: shoulder
+    fourier: {{period: 4.0, offset: 0.2, a: [1.2, -0.6, 0.4], b: [0.5, 0.3, -0.3]}}
+  - joint: elbow
+    fourier: {{period: 4.0, offset: -0.4, a: [-0.9, 0.8, 0.5], b: [0.6, -0.4, 0.2]}}
+plant:
+  links: {{upper: {{mass_scale: 1.2}}, lower: {{mass_scale: 0.8}}}}
+  joints: {{shoulder: {{viscous: 0.3, coulomb: 0.1}}, elbow: {{viscous: 0.2, coulomb: 0.15}}}}
+"""
+
+
+def fourier_start(offset: float, a: list[float], b: list[float], period: float
+                  ) -> tuple[float, float]:
+    wf = 2 * np.pi / period
+    return (offset - sum(bl / (wf * (i + 1)) for i, bl in enumerate(b)), sum(a))
+
+
+def test_a_simulated_closed_loop_run_recorded_as_a_bag(built, tmp_path: Path) -> None:
+    """The double pendulum's computed-torque loop (ctcgen's C simulator, RK4 at 10 kHz)
+    drives a "true" plant (masses x1.2 / x0.8, more friction) along a multi-sine; the
+    recorder takes one message per ms with its stamp off the 1 ms grid by up to 0.1 ms
+    (the sample nearest a jittered time), misses some, and stops for 0.25 s once. The
+    bag identifies the plant as the CSV of the uniform 1 ms samples does."""
+    from ctcgen.commands.scenario import load_scenario
+    from ctcgen.commands.simulate import build_plant, simulate
+
+    kernel = built("double_pendulum")
+    robot = ROOT / "examples" / "double_pendulum.yaml"
+    desc = ctcgen.load_description(robot)
+    q0, qd0 = fourier_start(0.2, [1.2, -0.6, 0.4], [0.5, 0.3, -0.3], 4.0)
+    q1, qd1 = fourier_start(-0.4, [-0.9, 0.8, 0.5], [0.6, -0.4, 0.2], 4.0)
+    path = tmp_path / "run.yaml"
+    path.write_text(SIMULATED.format(robot=robot, q0=q0, q1=q1, qd0=qd0, qd1=qd1))
+    sc = load_scenario(path, desc)
+    res = simulate(kernel, sc, description=desc, plant_dir=tmp_path / "plants")
+    plant = build_plant(desc, sc, kernel, tmp_path / "plants")
+    truth = kernel.base_parameters.to_base(plant.default_params)
+    assert not np.any(res.disturbance)
+    u = res.u  # what the motors applied: the controller's effort, held over 0.1 ms
+
+    every = 10  # 1 kHz out of 10 kHz
+    uniform = np.arange(0, len(res.t), every)
+    csv = tmp_path / "run.csv"
+    write_log(csv, desc.joint_names, res.t[uniform], res.q[uniform], u[uniform])
+    rng = np.random.default_rng(5)
+    picked = uniform + rng.integers(-1, 2, len(uniform))  # +-0.1 ms
+    picked = picked[(picked >= 0) & (picked < len(res.t))]
+    tk = res.t[picked]
+    keep = (np.arange(len(picked)) % 53 != 7) & ~((tk > 3.0) & (tk < 3.25))
+    picked = picked[keep]
+    stamps = START + np.round(res.t[picked] * 1e9).astype(np.int64)
+    msgs = []
+    for k, (i, ns) in enumerate(zip(picked, stamps)):
+        order = rng.permutation(3)
+        names = [[*desc.joint_names, EXTRA][j] for j in order]
+        msgs.append(Message(int(ns) + 150_000, int(ns), names,
+                            np.append(res.q[i], 0.0)[order], np.append(res.qd[i], 0.0)[order],
+                            np.append(u[i], 1.0)[order]))
+        if k % 800 == 400:  # a repeated message
+            msgs.append(dataclasses.replace(msgs[-1], receive=msgs[-1].receive + 500))
+    bag = write_bag(tmp_path / "run_ros1", "ros1", msgs)
+
+    from_csv = ctcgen.identify(desc, [csv])
+    from_bag = ctcgen.identify(desc, [bag])
+    assert len(from_bag.logs) == 2 and from_bag.description is not None
+    err_csv = relative(from_csv.pi_b, truth)
+    err_bag = relative(from_bag.pi_b, truth)
+    print(f"simulated run: pi_b relative error median/max: CSV {np.median(err_csv):.3g}/"
+          f"{err_csv.max():.3g}, bag {np.median(err_bag):.3g}/{err_bag.max():.3g}; "
+          f"condition number {from_csv.cond:.3g}")
+    assert np.median(err_bag) < max(2 * np.median(err_csv), 1e-3)
+    assert err_bag.max() < max(2 * err_csv.max(), 1e-2)
