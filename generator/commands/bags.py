@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from ..core.errors import LogError
+from ..core.errors import IdentificationError, LogError
 from ..description.overlay import LoggedEffort
 from ..description.robot import RobotDescription
 from .logs import SAVGOL_ORDER, UNIFORM_TOLERANCE, Log, default_cutoff, read_log
@@ -155,9 +155,8 @@ def read_logs(paths: Sequence[Log | str | os.PathLike[str]], desc: RobotDescript
     effort = effort or EffortConvention()
     unknown = sorted(set(effort.joints) - set(desc.joint_names))
     if unknown:
-        raise LogError(next(iter(effort.joints.values())).where.rsplit(":", 2)[0], 1,
-                       f"logged_effort for {', '.join(unknown)}, not joints of {desc.name}",
-                       f"name joints of {', '.join(desc.joint_names)}")
+        raise IdentificationError(f"logged_effort for {', '.join(unknown)}, not joints of "
+                                  f"{desc.name}: name joints of {', '.join(desc.joint_names)}")
     if not effort.identity:
         k = effort.factors(desc.joint_names)
         logs = [dataclasses.replace(lg, u=lg.u * k) for lg in logs]
@@ -459,9 +458,10 @@ def _segments(raw: _Raw, desc: RobotDescription, shown: str, kind: str, topic: s
         lines = number[a:b]
         if len(t) >= 2:
             d = np.diff(t)
-            h = nominal_interval(t)
-            off = np.abs(d - h) > UNIFORM_TOLERANCE * h
+            median = float(np.median(d))  # estimate's test of uniform sampling
+            off = np.abs(d - median) > UNIFORM_TOLERANCE * median
             if np.any(off):
+                h = nominal_interval(t)
                 grid = t[0] + h * np.arange(math.floor((t[-1] - t[0]) / h * (1 + 1e-12)) + 1)
                 at = np.clip(np.searchsorted(t, grid, side="right") - 1, 0, len(t) - 1)
                 qs = np.column_stack([np.interp(grid, t, qs[:, j]) for j in range(qs.shape[1])])
@@ -469,8 +469,8 @@ def _segments(raw: _Raw, desc: RobotDescription, shown: str, kind: str, topic: s
                 k = np.rint((t - t[0]) / h)
                 jitter = t - t[0] - k * h
                 segment_notes.append(
-                    f"  - {label}: stamps not uniform ({int(off.sum())} intervals off the "
-                    f"interval {h * 1e3:.6g} ms by more than {UNIFORM_TOLERANCE:.1%}; from "
+                    f"  - {label}: stamps not uniform ({int(off.sum())} intervals off their "
+                    f"median by more than {UNIFORM_TOLERANCE:.1%}; from "
                     f"{float(d.min()) * 1e3:.4g} to {float(d.max()) * 1e3:.4g} ms; the stamps "
                     f"off its grid by {float(np.std(jitter)) * 1e3:.3g} ms RMS, at most "
                     f"{float(np.max(np.abs(jitter))) * 1e3:.3g} ms): q and u resampled onto a "
