@@ -41,7 +41,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
                         "received (recorded)")
     p.add_argument("--max-gap", metavar="S", type=positive_float, default=None,
                    help="the longest interval between a bag's samples that is interpolated "
-                        "across (default 4 median intervals); longer gaps split the log")
+                        "across (default 4 sample intervals); longer gaps split the log")
     p.add_argument("--effort-scale", metavar="K", type=positive_float, default=1.0,
                    help="multiply every logged effort by K (e.g. 0.001 for mN m); per joint "
                         "sign, gear ratio and scale: the overlay's joints.NAME.logged_effort")

@@ -312,6 +312,7 @@ def prediction_error(run: Run, pi_b: np.ndarray) -> float:
                          / np.mean(u ** 2)))
 
 
+@pytest.mark.slow
 def test_a_bag_identifies_as_its_csv_does(run: Run, clean: dict[str, Path]) -> None:
     csv = ctcgen.identify(run.desc, [clean["csv"]], consistent=False)
     bag = ctcgen.identify(run.desc, [clean["mcap"]], consistent=False)
@@ -323,6 +324,7 @@ def test_a_bag_identifies_as_its_csv_does(run: Run, clean: dict[str, Path]) -> N
     assert f"joint {EXTRA} (not in the description)" in report
 
 
+@pytest.mark.slow
 def test_a_jittered_bag_with_gaps_identifies_the_true_robot(run: Run, clean: dict[str, Path],
                                                             jittered: dict[str, Path]) -> None:
     """The jittered bag (resampled, split at its gap) against the CSV of the uniform
@@ -344,6 +346,7 @@ def test_a_jittered_bag_with_gaps_identifies_the_true_robot(run: Run, clean: dic
 # ------------------------------------------------------------------ effort convention
 
 
+@pytest.mark.slow
 def test_current_and_motor_side_effort_are_converted(run: Run, folder: Path,
                                                      clean: dict[str, Path]) -> None:
     """A driver that logs the motor current of yaw (torque constant 0.05 N m/A, gear
@@ -514,6 +517,7 @@ def fourier_start(offset: float, a: list[float], b: list[float], period: float
     return (offset - sum(bl / (wf * (i + 1)) for i, bl in enumerate(b)), sum(a))
 
 
+@pytest.mark.slow
 def test_a_simulated_closed_loop_run_recorded_as_a_bag(built, tmp_path: Path) -> None:
     """The double pendulum's computed-torque loop (ctcgen's C simulator, RK4 at 10 kHz)
     drives a "true" plant (masses x1.2 / x0.8, more friction) along a multi-sine; the
