@@ -489,6 +489,11 @@ def test_cli_bag_errors_exit_2_and_write_nothing(run: Run, folder: Path,
                  str(clean["csv"]), "--topic", "/odom", "-o", str(out)])
     assert code == 2 and not out.exists()
     assert "--topic applies to bags" in capsys.readouterr().err
+    code = main(["identify", str(ROOT / "examples" / "arm3.yaml"), "--data",
+                 str(clean["mcap"]), "--max-gap", "0.0005", "--time", "receive", "-o", str(out)])
+    assert code == 2 and not out.exists()
+    assert (f"{clean['mcap']}: --max-gap 0.0005 s is shorter than the sample interval 0.001 s; "
+            "give at least 0.001") in capsys.readouterr().err
 
 
 # ------------------------------------------------------------------ a simulated run
@@ -573,3 +578,32 @@ def test_a_simulated_closed_loop_run_recorded_as_a_bag(built, tmp_path: Path) ->
           f"condition number {from_csv.cond:.3g}")
     assert np.median(err_bag) < max(2 * np.median(err_csv), 1e-3)
     assert err_bag.max() < max(2 * err_csv.max(), 1e-2)
+
+
+def test_segments_too_short_for_the_filters_are_left_out(run: Run,
+                                                         jittered: dict[str, Path]) -> None:
+    """read_bag's bound on a segment's length is estimate's own: a log of that many
+    samples is filtered, three fewer are refused (the rate's last bits may move the
+    ceiling of 3 rate / cut-off by one sample); a gap bound that splits the log at every
+    missed message leaves only segments too short, which is an error."""
+    from ctcgen.commands.bags import _needed
+    from ctcgen.commands.logs import Log, estimate
+
+    def log(n: int) -> Log:
+        t = np.arange(n) / RATE
+        q, u = run.at(t)
+        return Log("x", run.desc.joint_names, t, q, None, None, u, np.arange(1, n + 1))
+
+    need = _needed(log(4000), 5.0)
+    estimate(log(need), 5.0)
+    with pytest.raises(ctcgen.core.errors.LogError):
+        estimate(log(need - 3), 5.0)
+    # two missed messages in a row split the log: 389-message segments, some shorter
+    bag = read_bag(jittered["ros1"], run.desc, max_gap=0.0025, cutoff=20.0)
+    text = "\n".join(bag.notes)
+    assert "left out: the filters need at least" in text and len(bag.logs) > 10
+    assert all(lg.n >= _needed(lg, 20.0) for lg in bag.logs)
+    with pytest.raises(BagError) as info:
+        read_bag(jittered["ros1"], run.desc, max_gap=0.0015, cutoff=5.0)
+    assert one_line(info).startswith(f"{jittered['ros1']}: no segment of /joint_states long "
+                                     "enough for the filters (gaps longer than 1.5 ms")
