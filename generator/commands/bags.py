@@ -314,7 +314,7 @@ def _collect(reader: Any, connections: list[Any], desc: RobotDescription, shown:
     names = desc.joint_names
     wanted = set(names)
     maps: dict[tuple[str, ...], np.ndarray | None] = {}
-    number, receive, stamp, qs, us, nonfinite = [], [], [], [], [], []
+    number, receive, stamp, qs, us = [], [], [], [], []
     extra: dict[str, None] = {}
     orders: dict[tuple[str, ...], None] = {}
     velocity, other, k = True, 0, 0
@@ -359,16 +359,12 @@ def _collect(reader: Any, connections: list[Any], desc: RobotDescription, shown:
                            "identification needs the joint efforts: record the driver's "
                            "JointState with effort, or a topic that has it", k)
         velocity = velocity and len(vel) == m
-        q, u = position[cols], eff[cols]
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(u))):
-            nonfinite.append(k)
-            continue
         number.append(k)
         receive.append(int(timestamp))
         s = msg.header.stamp
         stamp.append(int(s.sec) * 1_000_000_000 + int(s.nanosec))
-        qs.append(q)
-        us.append(u)
+        qs.append(position[cols])
+        us.append(eff[cols])
     if k == 0:
         raise BagError(shown, f"topic {topic} has no messages", "record the robot moving")
     if not orders:
@@ -380,10 +376,12 @@ def _collect(reader: Any, connections: list[Any], desc: RobotDescription, shown:
                        "give the description of the recorded robot (joint names as "
                        "published)")
     nq = len(names)
-    return _Raw(np.array(number, dtype=int), np.array(receive, dtype=np.int64),
-                np.array(stamp, dtype=np.int64),
-                np.array(qs).reshape(-1, nq), np.array(us).reshape(-1, nq), k, velocity,
-                other, tuple(extra), tuple(orders), np.array(nonfinite, dtype=int))
+    q, u = np.array(qs).reshape(-1, nq), np.array(us).reshape(-1, nq)
+    finite = np.all(np.isfinite(q), axis=1) & np.all(np.isfinite(u), axis=1)
+    n = np.array(number, dtype=int)
+    return _Raw(n[finite], np.array(receive, dtype=np.int64)[finite],
+                np.array(stamp, dtype=np.int64)[finite], q[finite], u[finite], k, velocity,
+                other, tuple(extra), tuple(orders), n[~finite])
 
 
 def _segments(raw: _Raw, desc: RobotDescription, shown: str, kind: str, topic: str,

@@ -99,7 +99,8 @@ def messages(run: Run, stamps_ns: np.ndarray, *, velocity: bool, rng: np.random.
     """One JointState per stamp (shuffled joint order, the gripper joint added), in
     receive order, with the clutter of a real recording: every 500th message also comes
     from another publisher (the gripper alone) and unstamped (zero) garbage; every 700th
-    stamp repeated; every 900th pair swapped (stamps out of order in the bag)."""
+    stamp repeated, every 600th again with a NaN effort; every 900th pair swapped (stamps
+    out of order in the bag)."""
     t = (stamps_ns - START).astype(float) * 1e-9
     q, u = run.at(t)
     if factor is not None:
@@ -121,6 +122,9 @@ def messages(run: Run, stamps_ns: np.ndarray, *, velocity: bool, rng: np.random.
                                m.velocity, m.effort + 5.0))
         if k % 700 == 350:
             out.append(dataclasses.replace(m, receive=m.receive + 3000))
+        if k % 600 == 300:  # a driver's NaN effort (at a stamp already taken)
+            out.append(dataclasses.replace(m, receive=m.receive + 4000,
+                                           effort=np.where(order == 0, np.nan, m.effort)))
     for k in range(100, len(out) - 1, 900):  # the header stamps of two messages swapped
         a, b = out[k], out[k + 1]
         if a.stamp and b.stamp and len(a.names) == len(b.names):
@@ -249,6 +253,7 @@ def test_a_clean_bag_reads_as_the_csv_log_of_the_same_samples(run: Run, clean: d
         assert f"{n // 500} messages without the robot's joints skipped" in text
         assert f"{n // 500} messages without a header stamp (zero) dropped" in text
         assert f"{n // 700} messages repeat the stamp" in text
+        assert f"{n // 600} messages with a value that is not finite dropped" in text
         assert "out of order" in text and "sorted by time" in text
         assert "resampled" not in text and "gap" not in text
 
