@@ -389,7 +389,8 @@ def _segments(raw: _Raw, desc: RobotDescription, shown: str, kind: str, topic: s
     name = Path(shown).name
     notes = [f"`{name}`: {kind}, topic {topic} ({JOINT_STATE}), {raw.total} messages; time "
              f"from the {'header stamps' if time == 'header' else 'receive times (the bag)'}"]
-    orders = "; ".join(", ".join(o) for o in raw.orders)
+    orders = "; ".join(", ".join(o) for o in raw.orders[:2]) + (
+        f"; ... ({len(raw.orders)} orders)" if len(raw.orders) > 2 else "")
     notes.append(f"  - joints by name; order in the messages: {orders}" +
                  (f"; not in the description (ignored): {', '.join(raw.extra)}"
                   if raw.extra else ""))
