@@ -28,6 +28,16 @@ position and velocity constraints are linear in x, with their exact Jacobians. T
 result is then checked on a grid of DENSE x ``samples`` instants per period and its
 amplitudes shrunk, if need be, until every constraint holds there too.
 
+The gradients are analytic (:meth:`_Problem.gradient`): d log cond = d log s_max -
+d log s_min with d s = u^T dW v, and dW/dx by the chain rule through the Fourier basis
+and the derivatives of Y_b with respect to each instant's q, qd, qdd, which one batched
+call of the compiled regressor at samples (5 nq + 1) states gives (central differences
+in q; exact ones in qd and qdd, in which Y_b is a quadratic and linear, its Coulomb
+columns constant off qd = 0). The effort constraints' Jacobian is the same derivatives
+times pi_b (u = Y_b pi_b). The singular values come from the nb x nb factor R of W,
+and the whole optimisation runs on one BLAS thread (:mod:`ctcgen.core.blas`): on a
+loaded machine, OpenBLAS's threads made one small SVD take up to 300 ms.
+
 The compiled kernel evaluates Y_b and u (one batched call per evaluation): this is
 in the commands' layer, above the pipeline that builds it.
 """
@@ -43,6 +53,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.blas import single_threaded_blas
 from ..core.errors import CtcgenError, UsageError
 from ..core.files import atomic_write
 from ..core.progress import Progress
@@ -117,7 +128,8 @@ class Excitation:
     ``cond``: what was minimised (``criterion``), cond of the stacked base regressor
     at the ``samples`` instants of one period, scaled (W D^-1) or not; ``cond_start``:
     the same at the random start it was optimised from; ``starts``: (cond at the start,
-    cond optimised) of every start; ``cond_unit_norm`` and ``cond_unscaled``: cond of
+    cond optimised) of every start, ``iterations``: SLSQP's of each; ``cond_unit_norm``
+    and ``cond_unscaled``: cond of
     the optimised W with unit-norm columns and as it is.
     ``peak_q`` (nq, 2): min and max of q, ``peak_qd``, ``peak_u`` (nq,): max |qd|, |u|
     over a period on the dense grid.
@@ -136,6 +148,7 @@ class Excitation:
     cond: float
     cond_start: float
     starts: tuple[tuple[float, float], ...]
+    iterations: tuple[int, ...]
     cond_unit_norm: float
     cond_unscaled: float
     nb: int
@@ -182,6 +195,7 @@ class Excitation:
                  f"{len(self.starts)} start(s) from seed {self.seed}; {self.wall_time:.1f} s",
                  f"cond of the {self._which} base regressor ({self.nb} base parameters): "
                  f"{self.cond_start:.4g} at the random start -> {self.cond:.4g} optimised "
+                 f"in {sum(self.iterations)} SLSQP iterations "
                  f"(unit-norm columns: {self.cond_unit_norm:.4g}, unscaled: "
                  f"{self.cond_unscaled:.4g})"]
         for lim, (lo_q, hi_q), qd, u in zip(self.limits, self.peak_q, self.peak_qd,
@@ -270,6 +284,13 @@ class _Problem:
         self.limited = np.array([lim.effort is not None for lim in limits])
         self.umax = EFFORT_SHARE * np.array([lim.effort or 0.0 for lim in limits])
         self.scale = self.reference_scale() if criterion == "scaled" else None
+        names = tuple(kernel.base_parameters.base_names)
+        #: Y_b's Coulomb columns (sign(qd_j)), whose derivative in qd is zero a.e.
+        self.coulomb = np.array([n.startswith("coulomb_") for n in names])
+        #: The build's base parameters: u = Y_b pi_b.
+        self.pi_b = kernel.base_parameters.to_base(kernel.default_params)
+        self._cache: tuple[bytes, Any, Any] | None = None
+        self._dcache: tuple[bytes, np.ndarray] | None = None
 
     def reference_scale(self) -> np.ndarray:
         """The column norms of Y_b over REFERENCE_STATES random states (seeded): q within
@@ -305,7 +326,85 @@ class _Problem:
         return np.asarray(self.kernel.base_regressor(*self.states(x)))
 
     def log_cond(self, x: np.ndarray) -> float:
+        """The objective at ``x``: log cond(W D^-1) (or of W), by
+        :func:`log_condition_vectors`."""
+        return self._evaluate(x)[0]
+
+    def exact_log_cond(self, x: np.ndarray) -> float:
+        """:meth:`log_cond` from the SVD of W (what is reported)."""
         return log_condition(self.regressor(x), self.scale)
+
+    def gradient(self, x: np.ndarray) -> np.ndarray:
+        """d log_cond / dx, (nq (2L + 1),): analytic through the singular vectors and the
+        regressor's derivatives along the trajectory (:meth:`_derivatives`)."""
+        return self._evaluate(x, derivatives=True)[1]
+
+    def _evaluate(self, x: np.ndarray, derivatives: bool = False) -> tuple[float, np.ndarray]:
+        """(log cond, its gradient) at ``x``; the gradient (empty unless ``derivatives``;
+        NaN where cond is infinite) costs one batched regressor call of samples (5 nq + 1)
+        states. The last point's results are kept (SLSQP asks for the value, then the
+        gradient, then the effort constraint's Jacobian at one x)."""
+        key = x.tobytes()
+        if self._cache is None or self._cache[0] != key:
+            self._cache = (key, log_condition_vectors(self.regressor(x), self.scale), None)
+        _, (f, W, (lo, hi)), grad = self._cache
+        if not derivatives:
+            return float(f), np.empty(0)
+        if grad is None:
+            dY = self._derivatives(x) if math.isfinite(f) else None
+            if dY is None or lo is None:
+                grad = np.full(x.size, np.nan)
+            else:
+                # d log cond = d log s_max - d log s_min, d s = u^T dW v per singular pair,
+                # so d log s = (W v)^T dW v / s^2 (W v = s u): contracted with each state
+                # derivative dY (samples, 3, nq_var, nq_row, nb) of W = Y D^-1
+                dY = dY / self.scale if self.scale is not None else dY
+                g = np.zeros(dY.shape[:3])
+                for v, sign in ((hi, 1.0), (lo, -1.0)):
+                    Wv = (W @ v).reshape(-1, self.nq)  # (samples, nq_row)
+                    lam = float(Wv.ravel() @ Wv.ravel())
+                    g += sign / lam * np.einsum("ktjrb,b,kr->ktj", dY, v, Wv)
+                grad = self._chain(g)
+            self._cache = (key, self._cache[1], grad)
+        return float(f), grad
+
+    def _chain(self, g: np.ndarray) -> np.ndarray:
+        """d/dx of a function of the states, from its derivatives ``g`` (samples, 3, nq)
+        with respect to each sample's q_j, qd_j, qdd_j: (nq (2L + 1),)."""
+        return np.concatenate([sum(S.T @ g[:, t, j] for t, S in enumerate(self.grid))
+                               for j in range(self.nq)])
+
+    def _derivatives(self, x: np.ndarray) -> np.ndarray:
+        """The derivatives of Y_b at the grid with respect to each
+        sample's q_j, qd_j and qdd_j, (samples, 3, nq, nq, nb), in one batched call: central
+        differences in q (step FD_STEP; O(step^2)), exact ones in qdd (Y_b is linear in
+        qdd) and in qd (quadratic in qd, plus viscous qd and Coulomb sign(qd) columns:
+        central differences are exact on the first two, and the Coulomb columns' derivative
+        is zero wherever qd_j != 0). The last point's are kept."""
+        key = x.tobytes()
+        if self._dcache is not None and self._dcache[0] == key:
+            return self._dcache[1]
+        q, qd, qdd = self.states(x)
+        n, nq, h = q.shape[0], self.nq, FD_STEP
+        eye = np.eye(nq)
+        plus = [np.repeat(a[:, None, :], nq, axis=1) for a in (q, qd, qdd)]
+        batch: list[tuple[np.ndarray, ...]] = [(q[:, None], qd[:, None], qdd[:, None])]
+        for var in range(3):
+            for step in ((h, -h) if var < 2 else (1.0,)):
+                moved = [a.copy() for a in plus]
+                moved[var] = moved[var] + step * eye
+                batch.append(tuple(moved))
+        Q, QD, QDD = (np.concatenate([b[i] for b in batch], axis=1).reshape(-1, nq)
+                      for i in range(3))
+        Y = np.asarray(self.kernel.base_regressor(Q, QD, QDD)).reshape(n, 1 + 5 * nq, nq, -1)
+        base = Y[:, 0]
+        dq = (Y[:, 1:1 + nq] - Y[:, 1 + nq:1 + 2 * nq]) / (2 * h)
+        dqd = (Y[:, 1 + 2 * nq:1 + 3 * nq] - Y[:, 1 + 3 * nq:1 + 4 * nq]) / (2 * h)
+        dqd[..., self.coulomb] = 0.0
+        dqdd = Y[:, 1 + 4 * nq:] - base[:, None]
+        out = np.stack([dq, dqd, dqdd], axis=1)
+        self._dcache = (key, out)
+        return out
 
     def linear(self) -> tuple[np.ndarray, np.ndarray]:
         """A, c of the position and velocity constraints A x + c >= 0 at the grid's
@@ -331,6 +430,21 @@ class _Problem:
         """1 - |u| / umax >= 0 per instant and limited joint, as two smooth sides."""
         u = self.effort(x)[:, self.limited] / self.umax[self.limited]
         return np.concatenate([(1 - u).ravel(), (1 + u).ravel()])
+
+    def effort_jacobian(self, x: np.ndarray) -> np.ndarray:
+        """d effort_margin / dx: du = dY_b pi_b (pi_b: the build's base parameters, whose
+        u = Y_b pi_b is the inverse dynamics) through the same derivatives as the
+        objective's gradient."""
+        dY = self._derivatives(x)
+        du = (dY @ self.pi_b)[..., self.limited] / self.umax[self.limited]  # (n, 3, nq, nl)
+        n, nl = du.shape[0], du.shape[-1]
+        J = np.zeros((n, nl, self.nq * self.width))
+        for j in range(self.nq):
+            cols = slice(j * self.width, (j + 1) * self.width)
+            J[:, :, cols] = sum(np.einsum("ki,kc->kic", du[:, t, j], S)
+                                for t, S in enumerate(self.grid))
+        J = J.reshape(n * nl, -1)
+        return np.vstack([-J, J])
 
     def worst(self, x: np.ndarray) -> float:
         """The largest use of a constraint on the dense grid (<= 1: all hold)."""
@@ -382,6 +496,8 @@ class _Problem:
 #: over reference states within the limits (``scaled``, the default: see
 #: :func:`reference_scale`), or of W as it is, in SI units (``unscaled``).
 CRITERIA = ("scaled", "unscaled")
+#: The central-difference step in q of the objective's gradient (rad or m).
+FD_STEP = 1e-5
 #: The reference states of the ``scaled`` criterion: how many, and their seed.
 REFERENCE_STATES, REFERENCE_SEED = 256, 20240614
 
@@ -397,6 +513,24 @@ def log_condition(Yb: np.ndarray, scale: np.ndarray | None = None) -> float:
         return math.inf
     s = np.linalg.svd(W, compute_uv=False)
     return math.inf if not s[-1] > 0 else float(math.log(s[0] / s[-1]))
+
+
+def log_condition_vectors(Yb: np.ndarray, scale: np.ndarray | None = None
+                          ) -> tuple[float, np.ndarray, tuple[Any, Any]]:
+    """:func:`log_condition` with what its gradient needs: (log cond, W, (v_min, v_max)),
+    v the right singular vectors of the smallest and largest singular values. From the
+    SVD of the nb x nb triangle R of W = Q R (the same singular values and right vectors
+    as W's, at a fraction of the cost of the tall W's SVD); (inf, W, (None, None)) when W
+    is singular or not finite."""
+    W = np.asarray(Yb).reshape(-1, np.shape(Yb)[-1])
+    if scale is not None:
+        W = W / scale
+    if not np.all(np.isfinite(W)) or W.shape[0] < W.shape[1]:
+        return math.inf, W, (None, None)
+    _, s, Vt = np.linalg.svd(np.linalg.qr(W, mode="r"))
+    if not s[-1] > 0:
+        return math.inf, W, (None, None)
+    return float(math.log(s[0] / s[-1])), W, (Vt[-1], Vt[0])
 
 
 def unit_norm_condition(Yb: np.ndarray) -> float:
@@ -475,28 +609,10 @@ def excite(robot: RobotDescription | str | os.PathLike[str], *, periods: int = P
     constraints: Any = [  # SLSQP's own form (scipy-stubs types the dicts privately)
         {"type": "ineq", "fun": lambda x: A @ x + c, "jac": lambda x: A}]
     if problem.limited.any():
-        constraints.append({"type": "ineq", "fun": problem.effort_margin})
-    rng = np.random.default_rng(seed)
-    best: tuple[float, np.ndarray, float] | None = None
-    starts = []
-    for i in range(restarts):
-        x0 = problem.random_start(rng)
-        f0 = problem.log_cond(x0)
-        with progress.stage("excite", f"start {i + 1}/{restarts}: cond {math.exp(f0):.4g}"):
-            res = minimize(problem.log_cond, x0, method="SLSQP", constraints=constraints,
-                           options={"maxiter": MAX_ITERATIONS, "ftol": TOLERANCE})
-            try:
-                x = problem.shrink(res.x) if np.all(np.isfinite(res.x)) else x0
-            except CtcgenError:  # SLSQP ended far outside: keep the (feasible) start
-                x = x0
-            f = problem.log_cond(x)
-            if not f <= f0:  # never worse than where it started
-                x, f = x0, f0
-        progress.say(f"          -> cond {math.exp(f):.4g} ({res.nit} iterations)")
-        starts.append((math.exp(f0), math.exp(f)))
-        if best is None or f < best[0]:
-            best = (f, x, f0)
-    assert best is not None
+        constraints.append({"type": "ineq", "fun": problem.effort_margin,
+                            "jac": problem.effort_jacobian})
+    with single_threaded_blas():
+        best, starts = _optimise(problem, constraints, minimize, seed, restarts, progress)
     f, x, f0 = best
     X = x.reshape(problem.nq, problem.width)
     q, qd, _ = problem.states(x, dense=True)
@@ -507,13 +623,50 @@ def excite(robot: RobotDescription | str | os.PathLike[str], *, periods: int = P
         robot=desc.name, source=desc.source, joint_names=desc.joint_names,
         units=tuple(j.unit for j in desc.actuated), period=period, periods=periods,
         offset=X[:, 0].copy(), a=X[:, 1:harmonics + 1].copy(), b=X[:, harmonics + 1:].copy(),
-        criterion=criterion, cond=math.exp(f), cond_start=math.exp(f0), starts=tuple(starts),
+        criterion=criterion, cond=math.exp(f), cond_start=math.exp(f0),
+        starts=tuple(s[:2] for s in starts), iterations=tuple(s[2] for s in starts),
         cond_unit_norm=unit_norm_condition(W), cond_unscaled=math.exp(log_condition(W)), nb=nb,
         samples=n_samples, seed=seed, dt=dt, control_rate=control_rate,
         settling_time=tuple(desc.controller.settling_time), limits=limits,
         peak_q=np.column_stack([q.min(axis=0), q.max(axis=0)]),
         peak_qd=np.max(np.abs(qd), axis=0), peak_u=np.max(np.abs(u), axis=0),
         wall_time=time.perf_counter() - start_time)
+
+
+def _optimise(problem: _Problem, constraints: Any, minimize: Any, seed: int, restarts: int,
+              progress: Progress, analytic: bool = True
+              ) -> tuple[tuple[float, np.ndarray, float], list[tuple[float, float, int]]]:
+    """SLSQP from ``restarts`` random starts: the best (log cond, x, log cond at its start)
+    and (cond at the start, cond optimised, SLSQP's iterations) of each. ``analytic``
+    False: what ctcgen 0.1 did (SciPy's finite differences of the SVD's log cond and of
+    the efforts; bench/excite_speed.py compares the two)."""
+    if not analytic:
+        constraints = [{"type": "ineq", "fun": c["fun"]} if c["fun"] == problem.effort_margin
+                       else c for c in constraints]
+    rng = np.random.default_rng(seed)
+    best: tuple[float, np.ndarray, float] | None = None
+    starts = []
+    for i in range(restarts):
+        x0 = problem.random_start(rng)
+        f0 = problem.exact_log_cond(x0)
+        with progress.stage("excite", f"start {i + 1}/{restarts}: cond {math.exp(f0):.4g}"):
+            res = minimize(problem.log_cond if analytic else problem.exact_log_cond, x0,
+                           jac=problem.gradient if analytic else None, method="SLSQP",
+                           constraints=constraints,
+                           options={"maxiter": MAX_ITERATIONS, "ftol": TOLERANCE})
+            try:
+                x = problem.shrink(res.x) if np.all(np.isfinite(res.x)) else x0
+            except CtcgenError:  # SLSQP ended far outside: keep the (feasible) start
+                x = x0
+            f = problem.exact_log_cond(x)
+            if not f <= f0:  # never worse than where it started
+                x, f = x0, f0
+        progress.say(f"          -> cond {math.exp(f):.4g} ({res.nit} iterations)")
+        starts.append((math.exp(f0), math.exp(f), int(res.nit)))
+        if best is None or f < best[0]:
+            best = (f, x, f0)
+    assert best is not None
+    return best, starts
 
 
 def _check_options(periods: int, harmonics: int, duration: float, restarts: int,

@@ -344,3 +344,97 @@ def test_excite_without_scipy_says_what_to_install(arm3, monkeypatch: pytest.Mon
     monkeypatch.setitem(sys.modules, "scipy.optimize", None)  # import fails
     with pytest.raises(CtcgenError, match=r"excite needs SciPy .*ctcgen\[identify\]"):
         excite(ARM3, kernel=arm3, **SMALL)
+
+
+# --------------------------------------------------------------------------- the optimiser
+
+
+def _problem(kernel, robot: Path = ARM3):
+    from ctcgen.commands.excite import _Problem, joint_limits
+
+    return _Problem(kernel, joint_limits(load_description(robot)), 2.0, 3, 64)
+
+
+def test_gradient_is_the_objective_s_derivative(arm3) -> None:
+    """The analytic gradient of log cond(W D^-1) (through W^T W's eigenvectors and the
+    regressor's derivatives along the trajectory) and the effort constraints' Jacobian
+    (dY_b pi_b) against central differences of the functions themselves, at a random
+    start and at a point of the path (arm3: revolute and prismatic joints, Coulomb
+    friction, effort limits)."""
+    problem = _problem(arm3)
+    rng = np.random.default_rng(5)
+    for x in (problem.random_start(rng), problem.random_start(rng) * 0.7):
+        grad, jac = problem.gradient(x), problem.effort_jacobian(x)
+        h, eye = 1e-5, np.eye(x.size)
+        fd = np.array([(problem.log_cond(x + h * e) - problem.log_cond(x - h * e)) / (2 * h)
+                       for e in eye])
+        jfd = np.array([(problem.effort_margin(x + h * e) - problem.effort_margin(x - h * e))
+                        / (2 * h) for e in eye]).T
+        assert np.max(np.abs(grad - fd)) <= 1e-6 * np.max(np.abs(fd))
+        assert np.max(np.abs(jac - jfd)) <= 1e-7 * np.max(np.abs(jfd))
+        # the objective is the SVD's log cond, to rounding
+        assert problem.log_cond(x) == pytest.approx(problem.exact_log_cond(x), rel=1e-9)
+
+
+def test_objective_is_the_condition_number_with_its_singular_vectors() -> None:
+    """log cond through W = Q R and R's SVD: the tall W's, with the right singular
+    vectors of the extreme singular values; inf when W has fewer rows than columns or is
+    not finite."""
+    from ctcgen.commands.excite import log_condition_vectors
+
+    rng = np.random.default_rng(2)
+    U, _ = np.linalg.qr(rng.normal(size=(90, 6)))
+    V, _ = np.linalg.qr(rng.normal(size=(6, 6)))
+    for top in (1e2, 1e4, 1e6):
+        s = np.geomspace(top, 1.0, 6)
+        W = (U * s) @ V.T
+        f, _, (lo, hi) = log_condition_vectors(W.reshape(30, 3, 6))
+        assert f == pytest.approx(math.log(top), rel=1e-9)
+        assert f == pytest.approx(log_condition(W), rel=1e-9)
+        assert abs(lo @ V[:, -1]) == pytest.approx(1.0, rel=1e-9)
+        assert abs(hi @ V[:, 0]) == pytest.approx(1.0, rel=1e-9)
+    W[:, 2] = 0.0  # singular: cond at rounding level
+    assert log_condition_vectors(W)[0] > math.log(1e12) and log_condition(W) > math.log(1e12)
+    assert log_condition_vectors(W[:5])[0] == math.inf  # fewer rows than columns
+    W[0, 0] = np.nan
+    assert log_condition_vectors(W)[0] == math.inf
+
+
+def test_analytic_gradients_end_no_worse_than_finite_differences(arm3) -> None:
+    """From the same start, SLSQP with the analytic gradients ends at a cond no worse than
+    with SciPy's finite differences of the SVD's log cond (what ctcgen 0.1 did), and both
+    results keep within the limits on the dense grid."""
+    from scipy.optimize import minimize
+
+    from ctcgen.commands.excite import _optimise
+    from ctcgen.core.blas import single_threaded_blas
+    from ctcgen.core.progress import Progress
+
+    problem = _problem(arm3)
+    A, c = problem.linear()
+    constraints = [{"type": "ineq", "fun": lambda x: A @ x + c, "jac": lambda x: A},
+                   {"type": "ineq", "fun": problem.effort_margin,
+                    "jac": problem.effort_jacobian}]
+    found = {}
+    with single_threaded_blas():
+        for analytic in (True, False):
+            (f, x, f0), _ = _optimise(problem, constraints, minimize, 1, 1,
+                                           Progress(quiet=True), analytic=analytic)
+            assert problem.worst(x) <= 1.0 and f < f0 - 1.0
+            found[analytic] = f
+    assert found[True] <= found[False]
+
+
+def test_single_threaded_blas_sets_and_restores_the_thread_count() -> None:
+    from ctcgen.core import blas
+
+    libs = blas._loaded_openblas()
+    if not libs:
+        pytest.skip("no OpenBLAS library loaded (numpy built against another BLAS)")
+    before = [get() for get, _ in libs]
+    with blas.single_threaded_blas():
+        assert [get() for get, _ in libs] == [1] * len(libs)
+        W = np.random.default_rng(0).normal(size=(300, 40))
+        inside = np.linalg.svd(W, compute_uv=False)
+    assert [get() for get, _ in libs] == before
+    np.testing.assert_allclose(inside, np.linalg.svd(W, compute_uv=False), rtol=1e-12)
