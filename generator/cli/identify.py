@@ -44,6 +44,11 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--regularisation", metavar="LAMBDA", type=float, default=None,
                    help="weight of the pull towards the description's values in the "
                         "consistent fit (default 1: a prior worth one sample)")
+    p.add_argument("--patch", metavar="ROBOT.urdf",
+                   help="write the identified values into this URDF (the one ROBOT was read "
+                        "from) instead: -o is then the patched URDF, byte for byte the same "
+                        "but for the changed <inertial> and <dynamics>, and the armature goes "
+                        "into OUT's overlay NAME.ctcgen.yaml beside it")
     p.add_argument("--force", action="store_true",
                    help="overwrite OUT even if ctcgen did not write it")
     return p
@@ -53,7 +58,13 @@ def run(args: argparse.Namespace) -> int:
     from ..commands.identify import IDENTIFIED_MARKER, REGULARISATION, identify
     from ..core.progress import Progress
 
-    check_conversion_target(args, IDENTIFIED_MARKER)
+    if args.patch:
+        from ..description.urdf_patch import check_patch_target
+
+        check_patch_target(args.out, (args.file, args.patch, *args.data), args.force,
+                           IDENTIFIED_MARKER)
+    else:
+        check_conversion_target(args, IDENTIFIED_MARKER)
     for log in args.data:
         if Path(os.path.abspath(log)) == Path(os.path.abspath(args.out)):
             raise UsageError(f"{args.out}: -o is the log {log}; give another -o")
@@ -75,7 +86,15 @@ def run(args: argparse.Namespace) -> int:
     figure = result.figure() if args.plot else None
     from ..core.files import atomic_write
 
-    atomic_write(args.out, lambda fh: fh.write(text))
+    overlay = None
+    if args.patch:
+        from ..description.urdf_patch import write_patched
+
+        assert result.description is not None  # yaml_text refused it otherwise
+        overlay, _ = write_patched(args.patch, args.out, desc, result.description,
+                                   result.header())
+    else:
+        atomic_write(args.out, lambda fh: fh.write(text))
     if args.report:
         result.write_report(args.report)
     if figure is not None:
@@ -87,5 +106,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"identify: {result.base.nb} base parameters from {result.samples} samples, "
               f"condition number {result.cond:.3g}; residual RMS (description -> "
               f"identified): {joints}")
-        print(f"wrote {args.out}" + "".join(f", {p}" for p in (args.report, args.plot) if p))
+        written = (args.out, overlay, args.report, args.plot)
+        print("wrote " + ", ".join(str(p) for p in written if p))
     return 0
