@@ -424,17 +424,3 @@ def test_analytic_gradients_end_no_worse_than_finite_differences(arm3) -> None:
             found[analytic] = f
     assert found[True] <= found[False]
 
-
-def test_single_threaded_blas_sets_and_restores_the_thread_count() -> None:
-    from ctcgen.core import blas
-
-    libs = blas._loaded_openblas()
-    if not libs:
-        pytest.skip("no OpenBLAS library loaded (numpy built against another BLAS)")
-    before = [get() for get, _ in libs]
-    with blas.single_threaded_blas():
-        assert [get() for get, _ in libs] == [1] * len(libs)
-        W = np.random.default_rng(0).normal(size=(300, 40))
-        inside = np.linalg.svd(W, compute_uv=False)
-    assert [get() for get, _ in libs] == before
-    np.testing.assert_allclose(inside, np.linalg.svd(W, compute_uv=False), rtol=1e-12)

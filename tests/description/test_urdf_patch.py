@@ -18,7 +18,7 @@ from ctcgen.description.robot import RobotDescription
 from ctcgen.description.urdf_patch import overlay_text, patch_urdf
 from ctcgen.model.recursive import RecursiveFormulation
 
-from helpers import URDFS, robot_data
+from helpers import URDFS, require, robot_data
 
 #: A URDF written the way people write them: declaration, comments everywhere, single
 #: quotes, tabs, a mesh visual, <ros2_control>, an inertial frame rotated by rpy, a link
@@ -194,7 +194,7 @@ def test_cli_identify_patch_writes_the_urdf_and_its_overlay(
     """``ctcgen identify ROBOT.urdf --data LOG --patch ROBOT.urdf -o OUT.urdf``: OUT plus
     its overlay load to the same dynamic parameters as the YAML that identify writes
     without --patch, and OUT is the user's file outside the changed elements."""
-    pytest.importorskip("cvxpy")
+    require("cvxpy")
     from ctcgen.cli import main
     from ctcgen.commands.logs import write_log
     from ctcgen.model.reference import rnea
