@@ -91,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
         from ..description.urdf_patch import write_patched
 
         assert result.description is not None  # yaml_text refused it otherwise
-        overlay, _ = write_patched(args.patch, args.out, desc, result.description,
+        overlay, _ = write_patched(args.patch, args.out, result.description,
                                    result.header())
     else:
         atomic_write(args.out, lambda fh: fh.write(text))

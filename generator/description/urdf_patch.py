@@ -13,8 +13,10 @@ of a link that became massless) whole elements. What a URDF cannot hold, each jo
 armature, goes into an overlay (:func:`overlay_text`, docs/description.md "Overlays"):
 ``ctcgen build PATCHED.urdf --overlay PATCHED.ctcgen.yaml`` is then the description.
 
-Numbers are written as Python's repr (read back, the same double). The file must be the
-one the description was read from, or one with the same links and joints.
+Numbers are written as Python's repr (read back, the same double). The values are compared
+with what the file itself says (not with the description the fit started from, which an
+overlay may have changed), so an unchanged link or joint keeps its bytes too. The file
+must have the description's links and joints (by name).
 """
 from __future__ import annotations
 
@@ -24,6 +26,8 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from xml.parsers import expat
+
+import numpy as np
 
 from ..core.errors import UsageError
 from ..core.spatial import rpy_matrix
@@ -255,11 +259,38 @@ def _dynamics(edits: _Edits, joint_el: _Span, joint: Joint) -> None:
     edits.attr(dyn, "friction", _num(joint.coulomb))
 
 
-def patch_urdf(text: str, path: str, original: RobotDescription,
-               identified: RobotDescription) -> tuple[str, tuple[str, ...]]:
-    """``text`` (the URDF ``path``, which ``original`` was read from) with the links'
-    and joints' dynamic parameters of ``identified`` where they differ from
-    ``original``'s: (the patched text, the names of the links and joints changed).
+def _file_values(link_el: _Span) -> tuple[float, np.ndarray, np.ndarray]:
+    """What the file says of a link: mass, COM (3,) and inertia about the COM (3, 3) in
+    the link frame (NaN where a value does not parse)."""
+    inertial = link_el.first("inertial")
+    if inertial is None:
+        return 0.0, np.zeros(3), np.zeros((3, 3))
+    origin, mass, inertia = (inertial.first(t) for t in ("origin", "mass", "inertia"))
+    xyz = _floats(origin.attrs.get("xyz") if origin is not None else None, 3)
+    rpy = _floats(origin.attrs.get("rpy") if origin is not None else None, 3)
+    m = _floats(mass.attrs.get("value") if mass is not None else None, 1)[0]
+    i = {k: _floats(inertia.attrs.get(k, "nan") if inertia is not None else "nan", 1)[0]
+         for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+    I0 = np.array([[i["ixx"], i["ixy"], i["ixz"]], [i["ixy"], i["iyy"], i["iyz"]],
+                   [i["ixz"], i["iyz"], i["izz"]]])
+    if all(math.isfinite(r) for r in rpy) and any(rpy):
+        R = rpy_matrix((rpy[0], rpy[1], rpy[2]))
+        I0 = R @ I0 @ R.T
+    return m, np.array(xyz), I0
+
+
+def _close(a: object, b: object) -> bool:
+    """Equal to rounding (the file's inertia rotated by its rpy and back)."""
+    x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return bool(np.all(np.abs(x - y) <= 1e-12 * max(1e-300, float(np.max(np.abs(y)))))) \
+        if np.all(np.isfinite(x)) else False
+
+
+def patch_urdf(text: str, path: str, identified: RobotDescription
+               ) -> tuple[str, tuple[str, ...]]:
+    """``text`` (the URDF ``path``) with the links' and joints' dynamic parameters of
+    ``identified`` where they differ from what the file says: (the patched text, the
+    names of the links and joints changed).
 
     Raises
     ------
@@ -271,27 +302,27 @@ def patch_urdf(text: str, path: str, original: RobotDescription,
     robot = _parse(data, path)
     links = {el.attrs.get("name"): el for el in robot.children if el.tag == "link"}
     joints = {el.attrs.get("name"): el for el in robot.children if el.tag == "joint"}
-    before_links = {lk.name: lk for lk in original.links}
-    before_joints = {j.name: j for j in original.joints}
-    missing = [f"link {lk.name!r}" for lk in identified.links if lk.name not in links
-               and lk != before_links.get(lk.name)]
+    missing = [f"link {lk.name!r}" for lk in identified.links if lk.name not in links]
     missing += [f"joint {j.name!r}" for j in identified.joints
                 if j.type != "fixed" and j.name not in joints]
     if missing:
         raise UsageError(f"{path}: has no {', '.join(missing)} of the description "
-                         f"{original.name!r}; --patch the URDF that ROBOT was read from")
+                         f"{identified.name!r}; --patch the URDF that ROBOT was read from")
     edits, changed = _Edits(data), []
     for lk in identified.links:
-        old = before_links.get(lk.name)
-        if old is not None and (old.mass, old.com, old.inertia) == (lk.mass, lk.com,
-                                                                    lk.inertia):
+        m, com, inertia = _file_values(links[lk.name])
+        if _close(m, lk.mass) and _close(com, lk.com) and _close(inertia, lk.inertia_matrix()):
             continue
         _inertial(edits, links[lk.name], lk)
         changed.append(lk.name)
     for j in identified.joints:
-        old_j = before_joints.get(j.name)
-        if j.type == "fixed" or (old_j is not None and (old_j.viscous, old_j.coulomb)
-                                 == (j.viscous, j.coulomb)):
+        if j.type == "fixed":
+            continue
+        dyn = joints[j.name].first("dynamics")
+        attrs = dyn.attrs if dyn is not None else {}
+        damping = _floats(attrs.get("damping", "0"), 1)[0]
+        friction = _floats(attrs.get("friction", "0"), 1)[0]
+        if _close(damping, j.viscous) and _close(friction, j.coulomb):
             continue
         _dynamics(edits, joints[j.name], j)
         changed.append(j.name)
@@ -341,8 +372,7 @@ def check_patch_target(out: str | os.PathLike[str], inputs: tuple[str, ...], for
 
 
 def write_patched(urdf: str | os.PathLike[str], out: str | os.PathLike[str],
-                  original: RobotDescription, identified: RobotDescription,
-                  header: str) -> tuple[Path, tuple[str, ...]]:
+                  identified: RobotDescription, header: str) -> tuple[Path, tuple[str, ...]]:
     """Patch the URDF file ``urdf`` (:func:`patch_urdf`) into ``out`` and write the
     overlay (:func:`overlay_text`, with ``header``) beside it, each atomically: (the
     overlay's path, the links and joints changed)."""
@@ -357,7 +387,7 @@ def write_patched(urdf: str | os.PathLike[str], out: str | os.PathLike[str],
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise UsageError(f"{urdf}: --patch: not UTF-8 text") from None
-    patched, changed = patch_urdf(text, str(urdf), original, identified)
+    patched, changed = patch_urdf(text, str(urdf), identified)
     overlay = overlay_path(out)
     body = overlay_text(identified, header + f"\nArmature of {Path(out).name}, which URDF "
                         f"cannot hold: ctcgen build {Path(out).name} --overlay {overlay.name}")

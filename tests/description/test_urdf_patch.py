@@ -118,7 +118,7 @@ def _pi(desc: RobotDescription) -> np.ndarray:
 
 def _check(tmp_path: Path, text: str, original: RobotDescription,
            identified: RobotDescription, mimic: str = "reject") -> str:
-    patched, changed = patch_urdf(text, "robot.urdf", original, identified)
+    patched, changed = patch_urdf(text, "robot.urdf", identified)
     out = tmp_path / "robot.identified.urdf"
     out.write_text(patched)
     overlay = tmp_path / "robot.identified.ctcgen.yaml"
@@ -152,8 +152,18 @@ def test_hand_written_urdf_is_patched_in_place(tmp_path: Path) -> None:
     text = _check(tmp_path, HAND_WRITTEN, original, lost)
     assert "\t<inertial>" not in text
     # unchanged values: the file comes back as it was
-    same, changed = patch_urdf(HAND_WRITTEN, "arm.urdf", original, original)
+    same, changed = patch_urdf(HAND_WRITTEN, "arm.urdf", original)
     assert same == HAND_WRITTEN and changed == ()
+    # values are compared with the file's, not with a description an overlay changed:
+    # armature alone (the overlay's business) leaves the file as it is, friction does not
+    armature = dataclasses.replace(original, joints=tuple(
+        dataclasses.replace(j, armature=0.3) for j in original.joints))
+    assert patch_urdf(HAND_WRITTEN, "arm.urdf", armature) == (HAND_WRITTEN, ())
+    rubbing = dataclasses.replace(original, joints=tuple(
+        dataclasses.replace(j, coulomb=0.25) if j.name == "shoulder" else j
+        for j in original.joints))
+    text, changed = patch_urdf(HAND_WRITTEN, "arm.urdf", rubbing)
+    assert changed == ("shoulder",) and '<dynamics damping="0.0" friction="0.25"/>' in text
 
 
 def test_crlf_and_real_urdfs_keep_every_other_byte(tmp_path: Path) -> None:
@@ -181,12 +191,12 @@ def test_patch_refuses_another_robot_s_file(tmp_path: Path) -> None:
     other = HAND_WRITTEN.replace('name="elbow"', 'name="hand"')
     with pytest.raises(UsageError, match=r"other.urdf: has no joint 'elbow' of the "
                                          r"description 'arm'; --patch the URDF"):
-        patch_urdf(other, "other.urdf", original, identified)
+        patch_urdf(other, "other.urdf", identified)
     dtd = HAND_WRITTEN.replace("<robot", '<!DOCTYPE robot [<!ENTITY x "1">]>\n<robot', 1)
     with pytest.raises(UsageError, match="DTD or entity"):
-        patch_urdf(dtd, "dtd.urdf", original, identified)
+        patch_urdf(dtd, "dtd.urdf", identified)
     with pytest.raises(UsageError, match=r"bad.urdf:\d+:\d+: not well-formed XML"):
-        patch_urdf(HAND_WRITTEN.replace("</robot>", ""), "bad.urdf", original, identified)
+        patch_urdf(HAND_WRITTEN.replace("</robot>", ""), "bad.urdf", identified)
 
 
 def test_cli_identify_patch_writes_the_urdf_and_its_overlay(
