@@ -36,7 +36,8 @@ in q; exact ones in qd and qdd, in which Y_b is a quadratic and linear, its Coul
 columns constant off qd = 0). The effort constraints' Jacobian is the same derivatives
 times pi_b (u = Y_b pi_b). The singular values come from the nb x nb factor R of W,
 and the whole optimisation runs on one BLAS thread (:mod:`ctcgen.core.blas`): on a
-loaded machine, OpenBLAS's threads made one small SVD take up to 300 ms.
+loaded machine, OpenBLAS's threads waiting on each other took most of the time
+(bench/excite_speed.py).
 
 The compiled kernel evaluates Y_b and u (one batched call per evaluation): this is
 in the commands' layer, above the pipeline that builds it.

@@ -2,11 +2,12 @@
 
 OpenBLAS (numpy's and SciPy's wheels) splits even a 600 x 60 SVD or a 60 x 60
 eigenproblem over every core; on a machine whose cores other processes keep busy its
-threads then wait on each other, and one such call was measured at 300 ms instead of
-1 ms (``ctcgen excite``, bench/excite_speed.py). Thousands of small calls in a row are
-faster on one thread whatever the load. The limit is set through the
-``*_set_num_threads`` entry of each OpenBLAS library the process has loaded (Linux:
-/proc/self/maps; threadpoolctl's way, without the dependency), and restored on exit;
+threads then wait on each other, and most of an optimisation's time goes there
+(``ctcgen excite``: bench/excite_speed.py's "before" against "before, 1 BLAS thread").
+Thousands of small calls in a row are faster on one thread whatever the load. The
+limit is set through the ``*_set_num_threads`` entry of each OpenBLAS library the
+process has loaded (Linux: /proc/self/maps; threadpoolctl's way, without the
+dependency), and restored on exit;
 where none is found (another BLAS, another system) it does nothing: the results are
 the same, only slower on a loaded machine.
 """
