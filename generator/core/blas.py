@@ -7,9 +7,8 @@ threads then wait on each other, and most of an optimisation's time goes there
 Thousands of small calls in a row are faster on one thread whatever the load. The
 limit is set through the ``*_set_num_threads`` entry of each OpenBLAS library the
 process has loaded (Linux: /proc/self/maps; threadpoolctl's way, without the
-dependency), and restored on exit;
-where none is found (another BLAS, another system) it does nothing: the results are
-the same, only slower on a loaded machine.
+dependency), and restored on exit; where none is found (another BLAS, another system)
+it does nothing: the results are the same, only slower on a loaded machine.
 """
 from __future__ import annotations
 
