@@ -42,8 +42,10 @@ would then not be physical: it then takes the whole body and they become massles
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import time
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -56,7 +58,7 @@ from ..core.errors import CtcgenError, IdentificationError, LogError
 from ..core.progress import Progress
 from ..description.robot import WORLD, Joint, Link, RobotDescription
 from ..model.parameters import BaseParameters, Layout
-from .logs import Log, Samples, estimate, read_log
+from .logs import Log, Samples, check_log, estimate, read_log
 
 #: The weight lambda of the regularisation of the consistent fit (see the module doc).
 REGULARISATION = 1.0
@@ -112,6 +114,13 @@ class Identification:
     roundtrip_error: float
     moved_whole: tuple[str, ...]
     seconds: float
+    #: warnings, one line each (units, glitches, the cut-off, a projection, parameters
+    #: the logs hardly determine); :func:`identify` also issues each as an
+    #: :class:`IdentificationWarning`, and the report lists them
+    notes: tuple[str, ...] = ()
+    #: (nb,) bool: the base parameters that the logs determine (std within DETERMINED of
+    #: their typical size); None: not assessed
+    determined: np.ndarray | None = None
 
     @property
     def relative_std(self) -> np.ndarray:
@@ -137,7 +146,8 @@ class Identification:
 
         if self.description is None:
             fit = "consistent" if self.consistent else "least-squares"
-            hint = ("report this as a bug" if self.consistent else
+            hint = ("give a larger --regularisation, or logs that excite the robot more"
+                    if self.consistent else
                     "identify with the consistent fit (--consistent, the default)")
             raise IdentificationError(
                 f"the {fit} parameters are not physical (" + "; ".join(self.problems)
@@ -172,6 +182,8 @@ class Identification:
                              f"lambda = {self.regularisation:g})" if self.consistent else
                              "weighted least squares only (--no-consistent)"),
                 f"- identify took {self.seconds:.2f} s", ""]
+        if self.notes:
+            out += ["## Warnings", ""] + [f"- {n}" for n in self.notes] + [""]
         if self.problems:
             out += ["**Not physical:** " + "; ".join(self.problems), ""]
         if self.moved_whole:
@@ -198,7 +210,7 @@ class Identification:
                         f"(b{worst}).", ""]
         out += ["", "## Base parameters", "",
                 "| | name | description | least squares | identified | std | rel. std % "
-                "| combination |", "|---|---|---|---|---|---|---|---|"]
+                "| determined | combination |", "|---|---|---|---|---|---|---|---|---|"]
         lines = self.base.lines(digits)
         desc_b = self.base.to_base(self.pi_description)
         rel = self.relative_std
@@ -206,11 +218,18 @@ class Identification:
             combination = lines[b].split(" = ", 1)[1]
             out.append(f"| b{b} | {name} | {desc_b[b]:.{digits}g} | {self.pi_b_ls[b]:.{digits}g}"
                        f" | {self.pi_b[b]:.{digits}g} | {self.std[b]:.3g} | "
-                       f"{rel[b]:.3g} | {combination} |")
+                       f"{rel[b]:.3g} | {self._determined_text(b)} | {combination} |")
         if self.base.unidentifiable:
             out += ["", "No effect on u (kept from the description where the fit allows): "
                     + ", ".join(self.base.unidentifiable)]
         return "\n".join(out) + "\n"
+
+    def _determined_text(self, b: int) -> str:
+        if self.determined is None:
+            return ""
+        if self.determined[b]:
+            return "yes"
+        return "**no**: the description's" if self.consistent else "**no**: noise"
 
     def write_report(self, path: str | os.PathLike[str]) -> None:
         """Write :meth:`report` to ``path`` (atomically)."""
@@ -263,6 +282,11 @@ class Identification:
         fig = self.figure()
         atomic_write(path, lambda fh: fig.savefig(fh, format=Path(path).suffix[1:] or "png"),
                      binary=True)
+
+
+class IdentificationWarning(UserWarning):
+    """A log's likely problem (units, a glitch, the cut-off) or a result's caveat (a
+    projection onto physical parameters, base parameters the logs hardly determine)."""
 
 
 #: The header comment of an identified description (the CLI overwrites only such files
@@ -319,27 +343,28 @@ def identify(robot: RobotDescription | str | os.PathLike[str],
         raise IdentificationError("identify: no logs given; give at least one (--data LOG.csv)")
     if not regularisation > 0:
         raise IdentificationError(f"identify: regularisation must be > 0, got {regularisation}")
+    notes: list[str] = []
     with progress.stage("read", f"{len(logs)} log{'s' if len(logs) > 1 else ''}"):
-        read = [lg if isinstance(lg, Log) else read_log(lg, desc) for lg in logs]
+        read = [lg if isinstance(lg, Log) else read_log(lg, desc, progress) for lg in logs]
         for lg in read:
             if lg.joint_names != desc.joint_names:
                 raise IdentificationError(f"{lg.path}: a log of the joints "
                                           f"{', '.join(lg.joint_names)}, not of {desc.name}'s")
+            notes += check_log(lg, desc)
         if cutoff is not None and all(lg.qd is not None for lg in read):
             raise LogError(read[0].path, int(read[0].lines[0]), "a cut-off was given but no "
                            "log is filtered (every one has qd and qdd)",
                            "leave out --cutoff, or drop the qd_ and qdd_ columns")
         samples = [estimate(lg, cutoff) for lg in read]
+        del read
+        for smp in samples:
+            notes += smp.filter.notes
     form = RecursiveFormulation.of(desc)
-    with progress.stage("regressor", "base parameters and Y_b at every sample"):
+    with progress.stage("regressor", "base parameters and the base regressor"):
         base = form.base_parameters()
         regressor = _base_regressor(form)
-        # the same low-pass on both sides of u = Y_b pi_b, then the filters' edges dropped
-        Yb = np.concatenate([s.smooth(regressor(s.q, s.qd, s.qdd))[s.keep]
-                             for s in samples])  # (N, nq, nb)
-    u = np.concatenate([s.smooth(s.u)[s.keep] for s in samples])
-    use = np.concatenate([s.used() for s in samples])  # (N, nq): the equations fitted
-    n, nq, nb = Yb.shape
+    nq, nb = desc.nq, base.nb
+    n = sum(len(smp.t[smp.keep]) for smp in samples)
     if n <= nb:
         last = samples[-1]
         raise LogError(last.path, int(last.lines[-1]),
@@ -347,41 +372,207 @@ def identify(robot: RobotDescription | str | os.PathLike[str],
                        f"more than {nb}, the number of base parameters",
                        "log a longer run (or more runs)")
     pi0 = form.parameters()
+    b0 = base.to_base(pi0)
+    with progress.stage("accumulate", f"Y_b in chunks, {n * nq} equations, {nb} unknowns"):
+        sums = [_accumulate(smp, regressor, nb, b0, progress) for smp in samples]
+    u = np.concatenate([x.u for x in sums])
+    u_desc = np.concatenate([x.u_model for x in sums])
+    use = np.concatenate([smp.used() for smp in samples])  # (N, nq): the equations fitted
+    notes += _effort_notes(samples, sums, desc)
     with progress.stage("fit", f"weighted least squares, {n * nq} equations, {nb} unknowns"):
-        correlation = np.concatenate([np.full(len(s.t[s.keep]), s.filter.correlation)
-                                      for s in samples])
-        ls = _weighted_least_squares(Yb, u, base, correlation, use)
+        ls = _weighted_least_squares([x.factor for x in sums],
+                                     [smp.filter.correlation for smp in samples],
+                                     use.sum(axis=0), base)
     scales = parameter_scales(desc, pi0, samples)
     solver = ""
+    problems: list[str] = []
     if consistent:
         with progress.stage("consistent", "pseudo-inertias positive definite (cvxpy)"):
             pi, solver = _consistent_fit(ls, base, pi0, scales, regularisation, desc)
+            pi, _ = project_physical(pi, scales)  # the solver's roundoff at the cone's boundary
     else:
         pi = pi0 + _min_change(base.matrix, scales, ls.x - base.to_base(pi0))
+        physical, projected = project_physical(pi, scales)
+        if projected:
+            problems = with_parameters(desc, pi)[1]
+            rms_ls = float(np.sqrt(np.mean(_factor_rms(ls.joint_factors, ls.counts, ls.x) ** 2)))
+            rms_p = float(np.sqrt(np.mean(_factor_rms(ls.joint_factors, ls.counts,
+                                                      base.to_base(physical)) ** 2)))
+            notes.append(f"the least-squares parameters are not physical ("
+                         + "; ".join(problems) + f"): written projected onto the physical "
+                         f"ones (bodies, with the scaled distance: {', '.join(projected)}; residual RMS {rms_ls:.4g} -> "
+                         f"{rms_p:.4g}); the consistent fit (--consistent, the default) fits "
+                         f"within them")
+            pi = physical
     pi_b = base.to_base(pi)
-    identified, problems, moved = with_parameters(desc, pi)
+    identified, found, moved = with_parameters(desc, pi)
+    problems = problems or found
     roundtrip = np.nan
     if identified is not None:
         identified, roundtrip = _check_roundtrip(identified, pi, desc)
-    u_fit = np.einsum("njb,b->nj", Yb, pi_b)
-    u_desc = np.einsum("njb,b->nj", Yb, base.to_base(pi0))
+    with progress.stage("predict", "the identified model's efforts at the samples"):
+        u_fit = np.concatenate([_predict(smp, regressor, pi_b) for smp in samples])
+    determined = _determined(ls, base, scales)
+    if not np.all(determined):
+        weak = [f"b{k} = {base.base_names[k]}" for k in np.flatnonzero(~determined)]
+        source = ("from the description (the consistent fit's prior)" if consistent else
+                  "mostly noise")
+        notes.append(f"the logs hardly determine {len(weak)} of the {nb} base parameters "
+                     f"(std above {100 * DETERMINED:g} % of their typical size): "
+                     f"{', '.join(weak)}; their values are {source}; log a richer "
+                     f"excitation (ctcgen excite)")
     segments, first = [], 0
-    for s in samples:
-        used = len(s.t[s.keep])
+    for smp in samples:
+        used = len(smp.t[smp.keep])
         segments.append((first, first + used))
         first += used
-    return Identification(
+    result = Identification(
         original=desc, description=identified, base=base, consistent=consistent, pi=pi,
         pi_b=pi_b, pi_b_ls=ls.x, pi_description=pi0, std=ls.std, sigma=ls.sigma,
-        rms_description=_rms(u - u_desc, use),
-        rms_ls=_rms(u - np.einsum("njb,b->nj", Yb, ls.x), use), rms=_rms(u - u_fit, use),
+        rms_description=_factor_rms(ls.joint_factors, ls.counts, b0),
+        rms_ls=_factor_rms(ls.joint_factors, ls.counts, ls.x),
+        rms=_factor_rms(ls.joint_factors, ls.counts, pi_b),
         cond=ls.cond, cond_unscaled=ls.cond_unscaled, samples=n,
-        logs=tuple(s.path for s in samples), filters=tuple(s.filter.text() for s in samples),
-        ignored=tuple(s.ignored for s in samples), t=np.concatenate([s.t[s.keep] for s in samples]),
+        logs=tuple(smp.path for smp in samples),
+        filters=tuple(smp.filter.text() for smp in samples),
+        ignored=tuple(smp.ignored for smp in samples),
+        t=np.concatenate([smp.t[smp.keep] for smp in samples]),
         segments=tuple(segments), u=u, u_fit=u_fit, u_description=u_desc,
         regularisation=regularisation, solver=solver, problems=tuple(problems),
         roundtrip_error=float(roundtrip), moved_whole=tuple(moved),
-        seconds=time.perf_counter() - start)
+        seconds=time.perf_counter() - start, notes=tuple(notes),
+        determined=determined)
+    for note in notes:
+        warnings.warn(note, IdentificationWarning, stacklevel=2)
+    return result
+
+
+#: Samples of the base regressor evaluated at once (times nq nb doubles per sample).
+CHUNK_VALUES = 4_000_000
+#: A filtered chunk is computed with this many periods of the cut-off of the log on
+#: either side, which the Butterworth filter's transient (its slowest pole decays by
+#: exp(-2.4) per period) leaves below roundoff: the same as filtering the whole log.
+CHUNK_PERIODS = 16
+
+
+@dataclass(frozen=True, eq=False)
+class _Sums:
+    """One log accumulated: ``factor`` (nq, nb + 1, nb + 1), per joint the R of the QR of
+    [Y_j, u_j] over its used equations (Y_j its rows of the filtered base regressor);
+    ``u`` (n, nq) the filtered effort and ``u_model`` the description's, kept samples."""
+
+    factor: np.ndarray
+    u: np.ndarray
+    u_model: np.ndarray
+
+
+def _chunks(smp: Samples, nq: int, nb: int) -> tuple[int, int, int]:
+    """The chunk length, the margin on either side and the number of kept samples."""
+    kept = range(len(smp.t))[smp.keep]
+    margin = 0 if smp.filter.cutoff is None else math.ceil(
+        CHUNK_PERIODS * smp.filter.rate / smp.filter.cutoff)
+    size = max(1024, CHUNK_VALUES // (nq * nb), 8 * margin)
+    return size, margin, len(kept)
+
+
+def _accumulate(smp: Samples, regressor: Any, nb: int, b0: np.ndarray,
+                progress: Progress) -> _Sums:
+    """Y_b of ``smp`` in chunks (never the whole (N, nq, nb) array): each chunk with a
+    margin, low-passed (:meth:`Samples.smooth`), its kept rows folded into each joint's
+    R factor by a QR update."""
+    nq = smp.q.shape[1]
+    size, margin, count = _chunks(smp, nq, nb)
+    first = range(len(smp.t))[smp.keep].start
+    u = smp.smooth(smp.u)[smp.keep]
+    use = smp.used()
+    factor = np.zeros((nq, nb + 1, nb + 1))
+    model = np.empty((count, nq))
+    total = len(smp.t)
+    chunks = max(1, math.ceil(count / size))
+    for k, a in enumerate(range(0, count, size)):
+        b = min(a + size, count)
+        lo, hi = max(0, first + a - margin), min(total, first + b + margin)
+        Y = regressor(smp.q[lo:hi], smp.qd[lo:hi], smp.qdd[lo:hi])
+        Y = smp.smooth(Y)[first + a - lo:first + b - lo]  # (b - a, nq, nb)
+        model[a:b] = Y @ b0
+        for j in range(nq):
+            w = use[a:b, j]
+            block = np.column_stack([Y[:, j, :] * w[:, None], u[a:b, j] * w])
+            factor[j] = _qr_r(np.vstack([factor[j], block]), nb + 1)
+        if chunks > 4 and (k + 1) % max(1, chunks // 10) == 0:
+            progress.step(f"{smp.path}: {b} of {count} samples ({100 * b / count:.0f} %)")
+    return _Sums(factor, u, model)
+
+
+def _predict(smp: Samples, regressor: Any, pi_b: np.ndarray) -> np.ndarray:
+    """The filtered Y_b pi_b at the kept samples (n, nq), in chunks: the low-pass is
+    linear, so it is filter(Y_b pi_b), one (N, nq) array."""
+    nq = smp.q.shape[1]
+    size = max(1024, CHUNK_VALUES // (nq * len(pi_b)))
+    out = np.empty(smp.q.shape)
+    for a in range(0, len(smp.t), size):
+        b = min(a + size, len(smp.t))
+        out[a:b] = regressor(smp.q[a:b], smp.qd[a:b], smp.qdd[a:b]) @ pi_b
+    return np.asarray(smp.smooth(out)[smp.keep])
+
+
+def _qr_r(A: np.ndarray, k: int) -> np.ndarray:
+    """The (k, k) R of A's QR (zero rows below when A has fewer rows)."""
+    R = np.asarray(np.linalg.qr(A, mode="r"))
+    if R.shape[0] < k:
+        R = np.vstack([R, np.zeros((k - R.shape[0], A.shape[1]))])
+    return R[:k]
+
+
+def _factor_rms(factors: np.ndarray, counts: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Per joint, the RMS of u_j - Y_j x over its used equations, from its R factor of
+    [Y_j, u_j]: ||[Y_j, u_j] [x; -1]|| = ||R_j [x; -1]||."""
+    v = np.append(x, -1.0)
+    return np.asarray(np.sqrt(np.sum((factors @ v) ** 2, axis=1) / np.maximum(counts, 1)))
+
+
+#: A base parameter is determined by the logs when its standard deviation is at most
+#: this fraction of its typical size (the base map applied to the consistent fit's
+#: scales, :func:`parameter_scales`).
+DETERMINED = 0.1
+
+
+def _determined(ls: Any, base: BaseParameters, scales: np.ndarray) -> np.ndarray:
+    """(nb,) bool: the base parameters whose std is within DETERMINED of their size."""
+    typical = np.abs(base.matrix) @ scales
+    return np.asarray(ls.std <= DETERMINED * typical)
+
+
+#: A joint's logged effort more than this many times (or less than its inverse) the
+#: description's prediction (least squares of one factor) is likely in other units.
+EFFORT_FACTOR = 3.0
+
+
+def _effort_notes(samples: Sequence[Samples], sums: Sequence[_Sums],
+                  desc: RobotDescription) -> list[str]:
+    """Warnings for a joint whose logged effort is off the description's prediction by a
+    factor (units, a gear ratio, the motor side) or has the opposite sign."""
+    notes = []
+    for smp, x in zip(samples, sums):
+        use = smp.used()
+        for k, j in enumerate(desc.actuated):
+            m, v = x.u_model[:, k] * use[:, k], x.u[:, k] * use[:, k]
+            mm = float(m @ m)
+            if not mm > 0 or not float(v @ v) > 0:
+                continue
+            factor = float(v @ m) / mm
+            fit = 1.0 - float(np.sum((v - factor * m) ** 2)) / float(v @ v)
+            if fit < 0.5:  # the prediction does not explain the effort: no factor to judge
+                continue
+            col = f"u_{j.name}"
+            if factor < 0:
+                notes.append(f"{smp.path}: {col}: the effort is {factor:.3g} times the "
+                             f"description's prediction: the opposite sign convention?")
+            elif not 1.0 / EFFORT_FACTOR <= factor <= EFFORT_FACTOR:
+                notes.append(f"{smp.path}: {col}: the effort is {factor:.3g} times the "
+                             f"description's prediction: other units (mN m, N cm?), a gear "
+                             f"ratio or the motor side, or a current?")
+    return notes
 
 
 def _rms(r: np.ndarray, use: np.ndarray | None = None) -> np.ndarray:
@@ -393,24 +584,53 @@ def _rms(r: np.ndarray, use: np.ndarray | None = None) -> np.ndarray:
 
 def _base_regressor(form: Any) -> Any:
     """Y_b of the recursive formulation, evaluated by CasADi (no build, no compiler):
-    (N, nq) arrays -> (N, nq, nb)."""
+    (N, nq) arrays -> (N, nq, nb). Batches of BATCH samples go through one mapped
+    Function, written straight into numpy's memory (``Function.buffer``, CasADi 3.6+;
+    the DM interface otherwise)."""
     import casadi as ca
 
     nq = form.model.nq
     q, qd, qdd = ca.SX.sym("q", nq), ca.SX.sym("qd", nq), ca.SX.sym("qdd", nq)
-    f = ca.Function("Yb", [q, qd, qdd], [ca.densify(form.base_regressor(q, qd, qdd))])
+    expr = ca.densify(form.base_regressor(q, qd, qdd))
+    try:
+        f = ca.Function("Yb", [q, qd, qdd], [expr], {"cse": True})
+    except RuntimeError:  # an older CasADi without the option
+        f = ca.Function("Yb", [q, qd, qdd], [expr])
     nb = f.size2_out(0)
+    maps: dict[int, Any] = {}
+
+    def batch(m: int) -> Any:
+        if m not in maps:
+            fm = f.map(m)
+            if hasattr(fm, "buffer"):
+                maps[m] = (fm, *fm.buffer())
+            else:
+                maps[m] = (fm, None, None)
+        return maps[m]
 
     def evaluate(qv: np.ndarray, qdv: np.ndarray, qddv: np.ndarray) -> np.ndarray:
-        out = []
-        chunk = 4096
-        for s in range(0, len(qv), chunk):
-            m = min(chunk, len(qv) - s)
-            fm = f.map(m)
-            Y = np.array(fm(qv[s:s + m].T, qdv[s:s + m].T, qddv[s:s + m].T))  # (nq, m nb)
-            out.append(Y.reshape(nq, m, nb).transpose(1, 0, 2))
-        return np.concatenate(out) if out else np.zeros((0, nq, nb))
+        out = np.empty((len(qv), nq, nb))
+        for s in range(0, len(qv), BATCH):
+            m = min(BATCH, len(qv) - s)
+            fm, buf, run = batch(m)
+            if buf is None:
+                Y = np.array(fm(qv[s:s + m].T, qdv[s:s + m].T, qddv[s:s + m].T))  # (nq, m nb)
+                out[s:s + m] = Y.reshape(nq, m, nb).transpose(1, 0, 2)
+                continue
+            # (m, nq) row-major is the (nq, m) column-major matrix CasADi reads
+            args = [np.ascontiguousarray(x[s:s + m], dtype=float) for x in (qv, qdv, qddv)]
+            res = np.empty(nq * nb * m)
+            for i, x in enumerate(args):
+                buf.set_arg(i, memoryview(x))
+            buf.set_res(0, memoryview(res))
+            run()
+            out[s:s + m] = res.reshape(m, nb, nq).transpose(0, 2, 1)
+        return out
     return evaluate
+
+
+#: Samples per evaluation of the mapped base regressor.
+BATCH = 4096
 
 
 @dataclass(frozen=True, eq=False)
@@ -424,51 +644,56 @@ class _LeastSquares:
     c: np.ndarray  # Q^T (W u) (nb,)
     scale: np.ndarray  # the column norms (nb,)
     norm: float  # ||W u||
+    joint_factors: np.ndarray  # (nq, nb + 1, nb + 1): per joint the R of [Y_j, u_j], all logs
+    counts: np.ndarray  # (nq,) the equations used per joint
 
 
-def _weighted_least_squares(Yb: np.ndarray, u: np.ndarray, base: BaseParameters,
-                            correlation: np.ndarray, use: np.ndarray | None = None
-                            ) -> _LeastSquares:
-    """OLS, then WLS with joint j's rows weighted by 1 / sigma_j. ``correlation`` (N,):
-    per sample, how many consecutive samples share one sample's worth of noise (1 for
-    logs used as they are; rate / (2 cutoff) for low-passed ones, whose residuals are
-    correlated over that many samples): the covariance is the sandwich
-    (A^T A)^-1 (sum_k c_k a_k^T a_k) (A^T A)^-1 s^2, which is s^2 (A^T A)^-1 for
-    independent samples. ``use`` (N, nq) bool: the equations fitted (default all); the
-    others get weight 0."""
-    n, nq, nb = Yb.shape
-    if use is None:
-        use = np.ones((n, nq), dtype=bool)
-    Yb, u = Yb * use[:, :, None], u * use
-    A = Yb.reshape(n * nq, nb)
-    x0 = _solve(A, u.reshape(-1), base)[0]
-    r = u - np.einsum("njb,b->nj", Yb, x0)
-    dof = np.maximum(use.sum(axis=0) - nb / nq, 1.0)
-    sigma = np.sqrt(np.sum(r ** 2, axis=0) / dof)
-    floor = SIGMA_FLOOR * max(float(np.max(_rms(u, use))), np.finfo(float).tiny)
+def _weighted_least_squares(factors: Sequence[np.ndarray], correlation: Sequence[float],
+                            counts: np.ndarray, base: BaseParameters) -> _LeastSquares:
+    """OLS, then WLS with joint j's rows weighted by 1 / sigma_j, from the accumulated
+    factors: per log (nq, nb + 1, nb + 1), per joint the R of the QR of [Y_j, u_j] over
+    its used equations (the others weigh 0), which gives every sum of squares of the
+    rows' combinations: ||[Y_j, u_j] v|| = ||R_j v||. ``correlation``: per log, how many
+    consecutive samples share one sample's worth of noise (1 for logs used as they are;
+    rate / (2 cutoff) for low-passed ones, whose residuals are correlated over that many
+    samples): the covariance is the sandwich (A^T A)^-1 (sum_k c_k a_k^T a_k) (A^T A)^-1
+    s^2, which is s^2 (A^T A)^-1 for independent samples. ``counts`` (nq,): the
+    equations used per joint."""
+    nq, nb = factors[0].shape[0], factors[0].shape[1] - 1
+    joint = np.stack([_qr_r(np.vstack([F[j] for F in factors]), nb + 1) for j in range(nq)])
+    x0 = _solve(joint.reshape(-1, nb + 1), base)[0]
+    v0 = np.append(x0, -1.0)
+    dof = np.maximum(counts - nb / nq, 1.0)
+    sigma = np.sqrt(np.sum((joint @ v0) ** 2, axis=1) / dof)
+    u_rms = np.sqrt(np.sum(joint[:, :, nb] ** 2, axis=1) / np.maximum(counts, 1))
+    floor = SIGMA_FLOOR * max(float(np.max(u_rms)), np.finfo(float).tiny)
     sigma = np.maximum(sigma, floor)
-    w = np.tile(1.0 / sigma, n)
-    Aw, bw = A * w[:, None], u.reshape(-1) * w
-    x, scale, R, c, Vt, sv = _solve(Aw, bw, base)
-    s2 = float(np.sum((Aw @ x - bw) ** 2)) / max(int(use.sum()) - nb, 1)
+    weighted = (joint / sigma[:, None, None]).reshape(-1, nb + 1)
+    x, scale, R, c, Vt, sv = _solve(weighted, base)
+    v = np.append(x, -1.0)
+    s2 = float(np.sum((weighted @ v) ** 2)) / max(int(np.sum(counts)) - nb, 1)
     inverse = (Vt.T / sv ** 2) @ Vt  # ((A S^-1)^T (A S^-1))^-1
-    As = Aw / scale
-    rows = np.repeat(correlation, nq)
-    meat = (As * rows[:, None]).T @ As
+    meat = np.zeros((nb, nb))
+    for F, cor in zip(factors, correlation):
+        for j in range(nq):
+            G = F[j][:, :nb] / (sigma[j] * scale)
+            meat += cor * (G.T @ G)
     cov = inverse @ meat @ inverse / np.outer(scale, scale)
     std = np.sqrt(s2 * np.diag(cov))
     unscaled = np.linalg.svd(R * scale, compute_uv=False)
     return _LeastSquares(x, std, sigma, float(sv[0] / sv[-1]),
                          float(unscaled[0] / unscaled[-1]), R, c, scale,
-                         float(np.linalg.norm(bw)))
+                         float(np.linalg.norm(weighted[:, nb])), joint, np.asarray(counts))
 
 
-def _solve(A: np.ndarray, b: np.ndarray, base: BaseParameters
+def _solve(Ab: np.ndarray, base: BaseParameters
            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Least squares with columns scaled to unit norm (S), by QR then the SVD of R;
-    refuses a rank-deficient (not excited) regressor, naming the base parameters of the
-    weakest direction. Returns x, the column norms, R and Q^T b of A S^-1 = Q R, and the
-    SVD's V^T and singular values."""
+    """Least squares of [A, b] (rows of the problem, or stacked R factors of them) with
+    A's columns scaled to unit norm (S), by QR then the SVD of R; refuses a
+    rank-deficient (not excited) regressor, naming every base parameter of the
+    directions it does not determine. Returns x, the column norms, R and Q^T b of
+    A S^-1 = Q R, and the SVD's V^T and singular values."""
+    A, b = Ab[:, :-1], Ab[:, -1]
     scale = np.linalg.norm(A, axis=0)
     if np.any(scale == 0):
         dead = [f"b{k} = {base.base_names[k]}" for k in np.flatnonzero(scale == 0)]
@@ -481,12 +706,15 @@ def _solve(A: np.ndarray, b: np.ndarray, base: BaseParameters
     U, sv, Vt = np.linalg.svd(R)
     cond = sv[0] / sv[-1] if sv[-1] > 0 else np.inf
     if cond > MAX_CONDITION:
-        weak = np.argsort(-np.abs(Vt[-1]))[:3]
-        names = ", ".join(f"b{k} = {base.base_names[k]}" for k in weak)
+        null = Vt[sv < sv[0] / MAX_CONDITION]  # the directions the logs do not determine
+        share = np.sqrt(np.sum(null ** 2, axis=0))
+        weak = [k for k in np.argsort(-share) if share[k] > 0.1] or [int(np.argmax(share))]
+        names = ", ".join(f"b{k} = {base.base_names[k]}" for k in sorted(weak))
         raise IdentificationError(f"the logs do not determine the base parameters: the "
                                   f"condition number of the column-scaled regressor is "
-                                  f"{cond:.3g} (over {MAX_CONDITION:g}), weakest in {names}; "
-                                  f"log a richer excitation trajectory")
+                                  f"{cond:.3g} (over {MAX_CONDITION:g}); not determined "
+                                  f"({len(weak)} of {len(sv)}): {names}; log a richer "
+                                  f"excitation trajectory")
     x = (Vt.T @ ((U.T @ c) / sv)) / scale
     return x, scale, R, c, Vt, sv
 
@@ -584,6 +812,48 @@ def _consistent_fit(ls: _LeastSquares, base: BaseParameters, pi0: np.ndarray,
     joints = out[layout.n_body:]
     joints[joints < 0] = 0.0  # roundoff of the solver below the bound
     return out, f"{solver.capitalize()}, {problem.status.replace('_', ' ')}"
+
+
+def _scaled_pseudo_inertia_map(scales: np.ndarray, body: slice) -> tuple[np.ndarray, float]:
+    """T and the mass scale of the consistent fit's scaled pseudo-inertia T J T / m."""
+    length = scales[1] / scales[0]
+    return np.diag([1.0 / length] * 3 + [1.0]), float(scales[body.start])
+
+
+def project_physical(pi: np.ndarray, scales: np.ndarray, margin: float = MARGIN
+                     ) -> tuple[np.ndarray, list[str]]:
+    """``pi`` with each body's scaled pseudo-inertia T J_i T / m_i (as the consistent fit
+    scales it, ``scales`` from :func:`parameter_scales`) projected onto {J >= margin}:
+    its eigenvalues below ``2 margin`` raised to it (the nearest such matrix in the
+    Frobenius norm), and negative friction and armature set to 0. Returns the projected
+    pi and the bodies changed ("b<i> by <distance>", the scaled distance): none when pi
+    is physical with the margin. A solver's solution on the cone's boundary is only
+    roundoff away; a least-squares pi may be far."""
+    nq = (len(pi)) // 13
+    layout = Layout(nq)
+    out = pi.copy()
+    moved: list[str] = []
+    for i in range(nq):
+        body = layout.body(i)
+        T, m = _scaled_pseudo_inertia_map(scales, body)
+        J = T @ pseudo_inertia(out[body]) @ T / m
+        w, V = np.linalg.eigh(0.5 * (J + J.T))
+        if w[0] >= margin:
+            continue
+        Jp = (V * np.maximum(w, 2.0 * margin)) @ V.T
+        Ti = np.linalg.inv(T)
+        J = Ti @ (0.5 * (Jp + Jp.T)) @ Ti * m
+        sigma = J[:3, :3]
+        inertia = np.trace(sigma) * np.eye(3) - sigma
+        out[body] = [J[3, 3], J[0, 3], J[1, 3], J[2, 3], inertia[0, 0], inertia[0, 1],
+                     inertia[1, 1], inertia[0, 2], inertia[1, 2], inertia[2, 2]]
+        moved.append(f"{i} ({float(np.linalg.norm(Jp - (V * w) @ V.T)):.3g})")
+    joints = out[layout.n_body:]
+    negative = joints < 0
+    if np.any(negative):
+        joints[negative] = 0.0
+        moved.append("friction and armature")
+    return out, moved
 
 
 def with_parameters(desc: RobotDescription, pi: np.ndarray
@@ -695,5 +965,6 @@ def _check_roundtrip(identified: RobotDescription, pi: np.ndarray, desc: RobotDe
     return dataclasses.replace(loaded, source=desc.source), err
 
 
-__all__ = ["IDENTIFIED_MARKER", "REGULARISATION", "Identification", "identify",
+__all__ = ["IDENTIFIED_MARKER", "REGULARISATION", "Identification", "IdentificationWarning",
+           "identify", "project_physical",
            "parameter_scales", "pseudo_inertia", "with_parameters"]

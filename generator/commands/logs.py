@@ -32,10 +32,12 @@ import difflib
 import math
 import os
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from ..core.errors import LogError
+from ..core.progress import Progress
 from ..description.robot import RobotDescription
 
 #: Columns whose values the fit uses, by prefix (``q`` + ``_`` + the joint's name).
@@ -93,6 +95,7 @@ class Filter:
     polyorder: int = SAVGOL_ORDER
     trimmed: int = 0  # samples dropped at each end
     slow: tuple[float, ...] = ()  # per joint, the share of its equations left out (kept rows)
+    notes: tuple[str, ...] = ()  # warnings about the automatic cut-off (one line each)
 
     @property
     def correlation(self) -> float:
@@ -158,8 +161,14 @@ class Samples:
         return np.asarray(filtfilt(b, a, x, axis=0))
 
 
-def read_log(path: str | os.PathLike[str], desc: RobotDescription) -> Log:
-    """Read and check a log of ``desc``'s joints.
+#: Rows parsed at once by :func:`read_log` (the memory it holds beyond the log's arrays).
+READ_CHUNK = 65536
+
+
+def read_log(path: str | os.PathLike[str], desc: RobotDescription,
+             progress: Progress | None = None) -> Log:
+    """Read and check a log of ``desc``'s joints, in chunks of READ_CHUNK rows (only the
+    columns the fit uses are kept; a UTF-8 byte-order mark is skipped).
 
     Raises
     ------
@@ -172,20 +181,33 @@ def read_log(path: str | os.PathLike[str], desc: RobotDescription) -> Log:
     shown = os.fspath(path)
     names = desc.joint_names
     try:
-        with open(path, encoding="utf-8", newline="") as fh:
-            rows = [(i + 1, row) for i, row in enumerate(csv.reader(fh))]
+        size = os.path.getsize(path)
+        with open(path, encoding="utf-8-sig", newline="") as fh:
+            return _read(fh, shown, names, size, progress)
     except UnicodeDecodeError as exc:
         raise LogError(shown, 1, f"not UTF-8 text ({exc.reason})",
                        "write the log as a CSV text file") from None
-    except csv.Error as exc:
-        raise LogError(shown, 1, f"not a CSV file ({exc})", "write one row per sample") from None
-    rows = [(n, r) for n, r in rows
-            if r and not (len(r) == 1 and not r[0].strip()) and not r[0].lstrip().startswith("#")]
-    if not rows:
+
+
+def _read(fh: Any, shown: str, names: tuple[str, ...], size: int,
+          progress: Progress | None) -> Log:
+    line_no, header_line, header = 0, 0, None
+    for text in fh:
+        line_no += 1
+        if _skipped(text):
+            continue
+        try:
+            header = next(csv.reader([text]))
+        except csv.Error as exc:
+            raise LogError(shown, line_no, f"not a CSV file ({exc})",
+                           "write one row per sample") from None
+        header_line = line_no
+        break
+    if header is None:
         raise LogError(shown, 1, "empty: no header",
                        f"write a header such as t,{','.join(f'q_{j}' for j in names)},"
                        f"{','.join(f'u_{j}' for j in names)} and one row per sample")
-    head_line, header = rows[0]
+    head_line = header_line
     header = [h.strip() for h in header]
     seen: dict[str, int] = {}
     for k, h in enumerate(header):
@@ -215,10 +237,89 @@ def read_log(path: str | os.PathLike[str], desc: RobotDescription) -> Log:
                            f"{', '.join(missing)}", f"give {s}_<joint> for every joint or "
                                                     "for none (then it is estimated)")
         optional[s] = bool(given)
-    data = np.empty((len(rows) - 1, len(header)))
-    for r, (line, row) in enumerate(rows[1:]):
-        if len(row) != len(header):
-            raise LogError(shown, line, f"{len(row)} fields, the header has {len(header)}",
+    both = optional["qd"] and optional["qdd"]
+    kept = ["t"] + [f"{s}_{j}" for s in (("q", "qd", "qdd", "u") if both else ("q", "u"))
+                    for j in names]
+    usecols = [seen[c] for c in kept]
+    parts: list[np.ndarray] = []
+    line_parts: list[np.ndarray] = []
+    chunk: list[str] = []
+    numbers: list[int] = []
+    done = 0
+
+    def flush() -> None:
+        nonlocal done
+        if chunk:
+            parts.append(_parse(chunk, numbers, header, usecols, shown))
+            line_parts.append(np.array(numbers, dtype=np.int64))
+            done += sum(len(x) for x in chunk)
+            chunk.clear()
+            numbers.clear()
+            if progress is not None and size > 50 * 2 ** 20:
+                progress.step(f"{shown}: {done / 2 ** 20:.0f} of {size / 2 ** 20:.0f} MB read")
+
+    for text in fh:
+        line_no += 1
+        if _skipped(text):
+            continue
+        chunk.append(text)
+        numbers.append(line_no)
+        if len(chunk) >= READ_CHUNK:
+            flush()
+    flush()
+    data = np.concatenate(parts) if parts else np.empty((0, len(kept)))
+    del parts
+    lines = np.concatenate(line_parts) if line_parts else np.empty(0, dtype=np.int64)
+    if len(data) < 2:
+        raise LogError(shown, int(lines[-1]) if len(lines) else head_line,
+                       f"{len(data)} sample{'' if len(data) == 1 else 's'}; the fit needs many",
+                       "log the robot moving along an excitation trajectory")
+    t = np.ascontiguousarray(data[:, 0])
+    bad = np.flatnonzero(np.diff(t) <= 0.0)
+    if len(bad):
+        r = int(bad[0])
+        raise LogError(shown, int(lines[r + 1]), f"t = {t[r + 1]:.10g} s is not after the "
+                       f"previous sample's t = {t[r]:.10g} s (line {lines[r]})",
+                       "sort the rows by time and drop repeated samples")
+    nq = len(names)
+
+    def columns(k: int) -> np.ndarray:
+        return np.ascontiguousarray(data[:, 1 + k * nq:1 + (k + 1) * nq])
+
+    unused = [h for h in header if h in unknown]
+    if not both:  # a lone qd (or qdd) is estimated again with the other, for one phase
+        unused += [h for h in header if wanted.get(h) in ("qd", "qdd")]
+    if both:
+        return Log(shown, names, t, columns(0), columns(1), columns(2), columns(3), lines,
+                   tuple(unused))
+    return Log(shown, names, t, columns(0), None, None, columns(1), lines, tuple(unused))
+
+
+def _skipped(text: str) -> bool:
+    """A blank line or a comment (``#``)."""
+    stripped = text.strip()
+    return not stripped or stripped.startswith("#")
+
+
+def _parse(chunk: list[str], numbers: list[int], header: list[str], usecols: list[int],
+           shown: str) -> np.ndarray:
+    """The columns ``usecols`` of the rows ``chunk`` (file lines ``numbers``), (n, k):
+    numpy's C parser, and where it fails the row-by-row check that names the line."""
+    width = len(header)
+    counts = [text.count(",") + 1 for text in chunk]
+    if all(c == width for c in counts) and not any('"' in text for text in chunk):
+        try:
+            data = np.loadtxt(chunk, delimiter=",", usecols=usecols, ndmin=2, dtype=float,
+                              comments=None)
+        except ValueError:
+            data = None
+        if data is not None and np.all(np.isfinite(data)):
+            return data
+    out = np.empty((len(chunk), len(usecols)))
+    for r, row in enumerate(csv.reader(chunk)):
+        line = numbers[r]
+        if len(row) != width:
+            raise LogError(shown, line, f"{len(row)} fields, the header has {width}",
                            "write one value per column")
         for k, text in enumerate(row):
             try:
@@ -229,29 +330,93 @@ def read_log(path: str | os.PathLike[str], desc: RobotDescription) -> Log:
             if not math.isfinite(x):
                 raise LogError(shown, line, f"{header[k]}: {text.strip()} is not a finite "
                                "number", "drop the row or fill in the value")
-            data[r, k] = x
-    lines = np.array([line for line, _ in rows[1:]], dtype=int)
-    if len(data) < 2:
-        raise LogError(shown, lines[-1] if len(lines) else head_line,
-                       f"{len(data)} sample{'' if len(data) == 1 else 's'}; the fit needs many",
-                       "log the robot moving along an excitation trajectory")
-    t = data[:, seen["t"]]
-    bad = np.flatnonzero(np.diff(t) <= 0.0)
-    if len(bad):
-        r = int(bad[0])
-        raise LogError(shown, int(lines[r + 1]), f"t = {t[r + 1]:.10g} s is not after the "
-                       f"previous sample's t = {t[r]:.10g} s (line {lines[r]})",
-                       "sort the rows by time and drop repeated samples")
+        out[r] = [float(row[k]) for k in usecols]
+    return out
 
-    def columns(s: str) -> np.ndarray:
-        return np.ascontiguousarray(data[:, [seen[f"{s}_{j}"] for j in names]])
 
-    both = optional["qd"] and optional["qdd"]
-    unused = [h for h in header if h in unknown]
-    if not both:  # a lone qd (or qdd) is estimated again with the other, for one phase
-        unused += [h for h in header if wanted.get(h) in ("qd", "qdd")]
-    return Log(shown, names, t, columns("q"), columns("qd") if both else None,
-               columns("qdd") if both else None, columns("u"), lines, tuple(unused))
+#: A joint's positions may leave its limits by this fraction of its range at most.
+LIMIT_SLACK = 0.1
+#: Sample rates below this [Hz] cannot give a robot's accelerations (t is not in s?).
+MIN_RATE = 20.0
+#: A step of q in one sample is a jump (a glitch) when it exceeds JUMP_FACTOR times what
+#: the joint's velocity limit allows in that interval, and JUMP_NOISE times the 99th
+#: percentile of the joint's steps (noise at a high sample rate is not a jump).
+JUMP_FACTOR = 5.0
+JUMP_NOISE = 20.0
+#: The log's peak |qd| (its differences) may exceed the velocity limit this many times.
+VELOCITY_SLACK = 3.0
+
+
+def _limited(x: float) -> bool:
+    return 0.0 < x < math.inf
+
+
+def check_log(log: Log, desc: RobotDescription) -> list[str]:
+    """What a log's values say about its units and glitches, before any filter: raises
+    a :class:`~ctcgen.core.errors.LogError` naming the file, line and column for a
+    sample rate below MIN_RATE (t in ms?), positions beyond a joint's limits by more
+    than LIMIT_SLACK of its range (degrees?), and jumps of q in one sample (JUMP_FACTOR,
+    JUMP_NOISE); returns warnings (one line each, ``FILE: column: ...``) for a velocity
+    far above the joint's limit. Applies to a :class:`Log` from any reader."""
+    notes: list[str] = []
+    dt = np.diff(log.t)
+    step = float(np.median(dt))
+    rate = 1.0 / step
+    if rate < MIN_RATE:
+        ms = " (t in milliseconds? then divide it by 1000)" if step >= 0.5 else ""
+        raise LogError(log.path, int(log.lines[1]), f"t: the median sample interval is "
+                       f"{step:.6g} s ({rate:.3g} Hz){ms}, too slow for a robot's "
+                       f"accelerations (at least {MIN_RATE:g} Hz)",
+                       "write t in seconds, and log at 100 Hz or more")
+    for k, j in enumerate(desc.actuated):
+        col = f"q_{j.name}"
+        q = log.q[:, k]
+        if math.isfinite(j.lower) and math.isfinite(j.upper) and j.upper > j.lower:
+            slack = LIMIT_SLACK * (j.upper - j.lower)
+            out = np.flatnonzero((q < j.lower - slack) | (q > j.upper + slack))
+            if len(out):
+                r = int(out[0])
+                lo, hi = float(np.min(q)), float(np.max(q))
+                deg = np.radians([lo, hi])
+                cause = (" (in degrees? in radians it lies within the limits)"
+                         if j.unit == "rad" and deg[0] >= j.lower - slack
+                         and deg[1] <= j.upper + slack else
+                         " (in mm? in m it lies within the limits)"
+                         if j.unit == "m" and lo / 1000 >= j.lower - slack
+                         and hi / 1000 <= j.upper + slack else "")
+                raise LogError(log.path, int(log.lines[r]), f"{col} = {q[r]:.6g} is outside "
+                               f"the joint's limits [{j.lower:.6g}, {j.upper:.6g}] {j.unit} "
+                               f"(the log spans [{lo:.6g}, {hi:.6g}]){cause}",
+                               f"write q in {j.unit}, or correct the limits in the "
+                               "description")
+        steps = np.abs(np.diff(q))
+        if not len(steps):
+            continue
+        limit = JUMP_NOISE * float(np.percentile(steps, 99))
+        if _limited(j.velocity):
+            limit = max(limit, JUMP_FACTOR * j.velocity * float(np.max(dt)))
+        jumps = np.flatnonzero(steps > limit) if limit > 0 else np.flatnonzero(steps > 0)
+        if len(jumps):
+            r = int(jumps[0])
+            more = (f"; {len(jumps) - 1} more, the next at line "
+                    f"{int(log.lines[jumps[1] + 1])}" if len(jumps) > 1 else "")
+            why = (f"{JUMP_FACTOR:g} times what its velocity limit {j.velocity:g} "
+                   f"{j.unit}/s allows" if _limited(j.velocity) else
+                   f"{JUMP_NOISE:g} times its 99th-percentile step")
+            raise LogError(log.path, int(log.lines[r + 1]), f"{col} jumps by "
+                           f"{q[r + 1] - q[r]:+.6g} {j.unit} from the previous sample "
+                           f"(line {int(log.lines[r])}) in {dt[r]:.3g} s, more than {why}"
+                           f"{more}: a glitch (or an angle wrapped at +-pi)",
+                           "fix or drop those rows (unwrap a wrapped angle), or split the "
+                           "log there")
+        lag = max(1, round(0.01 * rate))  # over 10 ms: the noise of q hardly counts
+        if _limited(j.velocity) and len(q) > lag:
+            peak = float(np.max(np.abs(q[lag:] - q[:-lag]) / (log.t[lag:] - log.t[:-lag])))
+            if peak > VELOCITY_SLACK * j.velocity:
+                notes.append(f"{log.path}: {col}: moves at up to {peak:.3g} {j.unit}/s, "
+                             f"{peak / j.velocity:.3g} times the velocity limit "
+                             f"{j.velocity:g}: q not in {j.unit}, or t not in s?")
+    return notes
 
 
 def default_cutoff(q: np.ndarray, rate: float) -> float:
@@ -260,17 +425,24 @@ def default_cutoff(q: np.ndarray, rate: float) -> float:
     lies (Welch's periodogram, ``scipy.signal.welch``, linear trend removed; the largest
     over the joints), at most CUTOFF_FRACTION of the rate. The motion then passes
     unchanged, and the sensor noise above it, which differentiation amplifies, does not."""
+    bands = joint_bands(q, rate)
+    return min(CUTOFF_FACTOR * float(np.max(bands)), CUTOFF_FRACTION * rate)
+
+
+def joint_bands(q: np.ndarray, rate: float) -> np.ndarray:
+    """Per joint (nq,), the frequency [Hz] below which CUTOFF_POWER of the power of its q
+    lies (the lowest nonzero frequency of the periodogram for a joint that does not move)."""
     from scipy.signal import detrend, welch
 
     f, P = welch(detrend(q, axis=0), fs=rate, nperseg=min(len(q), 4096), axis=0)
     cumulative = np.cumsum(P, axis=0)
     total = cumulative[-1]
-    band = 0.0
+    bands = np.full(q.shape[1], float(f[1]))
     for k in range(q.shape[1]):
         if total[k] > 0:
-            band = max(band, float(f[np.searchsorted(cumulative[:, k], CUTOFF_POWER * total[k])]))
-    band = band or float(f[1])
-    return min(CUTOFF_FACTOR * band, CUTOFF_FRACTION * rate)
+            bands[k] = max(float(f[np.searchsorted(cumulative[:, k], CUTOFF_POWER * total[k])]),
+                           float(f[1]))
+    return bands
 
 
 def estimate(log: Log, cutoff: float | None = None) -> Samples:
@@ -305,7 +477,25 @@ def estimate(log: Log, cutoff: float | None = None) -> Samples:
                        f"differs from the median {step:.6g} s by more than "
                        f"{UNIFORM_TOLERANCE:.1%}: the filters need uniform sampling",
                        "resample the log onto a uniform time grid, or log qd_ and qdd_ too")
-    fc = default_cutoff(log.q, rate) if cutoff is None else float(cutoff)
+    notes: list[str] = []
+    if cutoff is None:
+        bands = joint_bands(log.q, rate)
+        fc = min(CUTOFF_FACTOR * float(np.max(bands)), CUTOFF_FRACTION * rate)
+        top = int(np.argmax(bands))
+        others = np.delete(bands, top)
+        column = f"q_{log.joint_names[top]}"
+        if CUTOFF_FACTOR * bands[top] >= CUTOFF_FRACTION * rate:
+            notes.append(f"{log.path}: {column}: {100 * CUTOFF_POWER:g} % of its power lies "
+                         f"below {bands[top]:.3g} Hz, so the automatic cut-off is capped at "
+                         f"{100 * CUTOFF_FRACTION:g} % of the sample rate ({fc:.3g} Hz): noise, "
+                         f"steps or glitches in {column}? give --cutoff HZ")
+        elif len(others) and bands[top] > 5.0 * float(np.max(others)):
+            notes.append(f"{log.path}: {column} alone sets the automatic cut-off "
+                         f"{fc:.3g} Hz (its band {bands[top]:.3g} Hz, the other joints' at "
+                         f"most {float(np.max(others)):.3g} Hz): noise or a glitch in "
+                         f"{column}? give --cutoff HZ")
+    else:
+        fc = float(cutoff)
     if not 0.0 < fc < 0.5 * rate:
         raise LogError(log.path, int(log.lines[0]), f"cut-off {fc:g} Hz is not between 0 and "
                        f"the Nyquist frequency {0.5 * rate:g} Hz of this log",
@@ -331,7 +521,8 @@ def estimate(log: Log, cutoff: float | None = None) -> Samples:
     kept = use[trim:log.n - trim]
     slow = tuple(float(x) for x in 1.0 - np.mean(kept, axis=0))
     return Samples(log.path, log.t, q_s, qd_s, qdd_s, log.u, log.lines,
-                   Filter(rate, fc, BUTTER_ORDER, window, SAVGOL_ORDER, trim, slow),
+                   Filter(rate, fc, BUTTER_ORDER, window, SAVGOL_ORDER, trim, slow,
+                          tuple(notes)),
                    slice(trim, log.n - trim), log.ignored, use)
 
 

@@ -177,11 +177,17 @@ def noisy_log(arm3: Case) -> Path:
     return path
 
 
-def test_a_non_physical_least_squares_fit_is_not_written(arm3: Case, noisy_log: Path,
-                                                         tmp_path: Path,
-                                                         capsys: pytest.CaptureFixture[str]
-                                                         ) -> None:
+def test_a_non_physical_least_squares_fit_is_written_projected_with_a_warning(
+        arm3: Case, noisy_log: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """--no-consistent on a noisy log: the least-squares pi is not physical; the written
+    model is its projection onto the physical set (every pseudo-inertia positive
+    definite), it loads without an InertiaWarning, and one warning line says so (before:
+    exit 2 and no model)."""
+    import warnings
+
     from ctcgen.cli import main
+    from ctcgen.description.robot import InertiaWarning
     from ctcgen.description.yaml_format import to_yaml
 
     robot = tmp_path / "arm3.yaml"
@@ -190,9 +196,46 @@ def test_a_non_physical_least_squares_fit_is_not_written(arm3: Case, noisy_log: 
     code = main(["identify", str(robot), "--data", str(noisy_log), "-o", str(out), "-q",
                  "--no-consistent"])
     err = capsys.readouterr().err
-    assert code == 2 and not out.exists()
-    assert "the least-squares parameters are not physical" in err and "--consistent" in err
-    assert len(err.strip().splitlines()) == 1
+    assert code == 0 and out.exists(), err
+    lines = [x for x in err.strip().splitlines() if "not physical" in x]
+    assert len(lines) == 1 and lines[0].startswith("warning: the least-squares parameters")
+    assert "projected onto the physical ones" in lines[0] and "--consistent" in lines[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", InertiaWarning)
+        back = ctcgen.load_description(out)
+    pi = RecursiveFormulation.of(back).parameters()
+    for i in range(arm3.desc.nq):
+        assert np.linalg.eigvalsh(pseudo_inertia(pi[10 * i:10 * i + 10]))[0] > 0
+    assert np.all(pi[10 * arm3.desc.nq:] >= 0)
+
+
+def test_a_solution_on_the_cone_s_boundary_is_projected_inside() -> None:
+    """The solver's solution may sit on the cone's boundary, a pseudo-inertia eigenvalue
+    roundoff below zero (the issue's Kinova: -1.44e-10): with_parameters refuses such a
+    body, project_physical moves it inside (eigenvalues >= the margin) by about that
+    roundoff, and the result is written."""
+    from ctcgen.commands.identify import MARGIN, project_physical, with_parameters
+
+    desc = ctcgen.load_description(ROOT / "examples" / "arm3.yaml")
+    pi = RecursiveFormulation.of(desc).parameters().copy()
+    body = slice(10, 20)  # the upper arm: make its J singular, then a little indefinite
+    J = pseudo_inertia(pi[body])
+    w, V = np.linalg.eigh(J)
+    w[0] = -1.44e-10
+    J = (V * w) @ V.T
+    sigma = J[:3, :3]
+    inertia = np.trace(sigma) * np.eye(3) - sigma
+    pi[body] = [J[3, 3], *J[:3, 3], inertia[0, 0], inertia[0, 1], inertia[1, 1],
+                inertia[0, 2], inertia[1, 2], inertia[2, 2]]
+    assert with_parameters(desc, pi)[0] is None  # refused before the projection
+    scales = np.ones_like(pi)
+    fixed, moved = project_physical(pi, scales)
+    assert moved and moved[0].startswith("1 (")
+    assert np.linalg.eigvalsh(pseudo_inertia(fixed[body]))[0] >= MARGIN * (1 - 1e-6)
+    np.testing.assert_allclose(fixed, pi, rtol=0, atol=1e-8)
+    np.testing.assert_array_equal(fixed[:10], pi[:10])  # physical bodies untouched
+    identified, problems, _ = with_parameters(desc, fixed)
+    assert identified is not None and problems == []
 
 
 # ----------------------------------------------------------------------------- URDF
