@@ -58,7 +58,7 @@ from ..core.errors import CtcgenError, IdentificationError, LogError
 from ..core.progress import Progress
 from ..description.robot import WORLD, Joint, Link, RobotDescription
 from ..model.parameters import BaseParameters, Layout
-from .logs import Log, Samples, check_log, estimate, read_log
+from .logs import STILL_NOISE, Log, Samples, check_log, estimate, read_log, still_joints
 
 #: The weight lambda of the regularisation of the consistent fit (see the module doc).
 REGULARISATION = 1.0
@@ -356,6 +356,7 @@ def identify(robot: RobotDescription | str | os.PathLike[str],
                            "log is filtered (every one has qd and qdd)",
                            "leave out --cutoff, or drop the qd_ and qdd_ columns")
         samples = [estimate(lg, cutoff) for lg in read]
+        stills = [still_joints(lg) for lg in read]
         del read
         for smp in samples:
             notes += smp.filter.notes
@@ -382,7 +383,13 @@ def identify(robot: RobotDescription | str | os.PathLike[str],
     with progress.stage("fit", f"weighted least squares, {n * nq} equations, {nb} unknowns"):
         ls = _weighted_least_squares([x.factor for x in sums],
                                      [smp.filter.correlation for smp in samples],
-                                     use.sum(axis=0), base)
+                                     use.sum(axis=0), base, b0)
+    if not np.all(ls.live):
+        dead = [f"b{k} = {base.base_names[k]}" for k in np.flatnonzero(~ls.live)]
+        notes.append(f"the logs do not move {', '.join(dead)} at all (their regressor columns "
+                     f"are zero in every equation fitted): not identified, "
+                     + ("the consistent fit takes them from the description" if consistent
+                        else "kept at the description's values"))
     scales = parameter_scales(desc, pi0, samples)
     solver = ""
     problems: list[str] = []
@@ -413,6 +420,15 @@ def identify(robot: RobotDescription | str | os.PathLike[str],
     with progress.stage("predict", "the identified model's efforts at the samples"):
         u_fit = np.concatenate([_predict(smp, regressor, pi_b) for smp in samples])
     determined = _determined(ls, base, scales)
+    layout = Layout(nq)
+    for smp, still in zip(samples, stills):
+        for k in still:
+            notes.append(f"{smp.path}: q_{desc.joint_names[k]} does not move (it spans no "
+                         f"more than {STILL_NOISE:g} times its noise): its friction and "
+                         f"armature are not identified by this log")
+    moving = set(range(nq)).difference(*[set(x) for x in stills]) if stills else set()
+    for k in set(range(nq)) - moving:  # still in every log
+        determined &= ~np.any(base.matrix[:, layout.joint(k)] != 0, axis=1)
     if not np.all(determined):
         weak = [f"b{k} = {base.base_names[k]}" for k in np.flatnonzero(~determined)]
         source = ("from the description (the consistent fit's prior)" if consistent else
@@ -646,10 +662,12 @@ class _LeastSquares:
     norm: float  # ||W u||
     joint_factors: np.ndarray  # (nq, nb + 1, nb + 1): per joint the R of [Y_j, u_j], all logs
     counts: np.ndarray  # (nq,) the equations used per joint
+    live: np.ndarray  # (nb,) bool: the base parameters the logs move (R, c, scale: these)
 
 
 def _weighted_least_squares(factors: Sequence[np.ndarray], correlation: Sequence[float],
-                            counts: np.ndarray, base: BaseParameters) -> _LeastSquares:
+                            counts: np.ndarray, base: BaseParameters,
+                            fallback: np.ndarray) -> _LeastSquares:
     """OLS, then WLS with joint j's rows weighted by 1 / sigma_j, from the accumulated
     factors: per log (nq, nb + 1, nb + 1), per joint the R of the QR of [Y_j, u_j] over
     its used equations (the others weigh 0), which gives every sum of squares of the
@@ -661,32 +679,51 @@ def _weighted_least_squares(factors: Sequence[np.ndarray], correlation: Sequence
     equations used per joint."""
     nq, nb = factors[0].shape[0], factors[0].shape[1] - 1
     joint = np.stack([_qr_r(np.vstack([F[j] for F in factors]), nb + 1) for j in range(nq)])
-    x0 = _solve(joint.reshape(-1, nb + 1), base)[0]
+    # base parameters whose regressor column is zero in every used equation: not
+    # determined at all; least squares keeps the description's value for them
+    live = np.linalg.norm(joint[:, :, :nb].reshape(-1, nb), axis=0) > 0
+    if not np.any(live):
+        raise IdentificationError("the logs do not move the robot at all (every regressor "
+                                  "column is zero): log a trajectory that excites every "
+                                  "joint (position, velocity and acceleration)")
+    cols = np.append(np.flatnonzero(live), nb)
+    fixed = np.where(live, 0.0, fallback)
+    joint = joint[:, :, cols]
+    names = tuple(f"b{k} = {base.base_names[k]}" for k in np.flatnonzero(live))
+    x0 = _solve(joint.reshape(-1, len(cols)), names)[0]
     v0 = np.append(x0, -1.0)
     dof = np.maximum(counts - nb / nq, 1.0)
     sigma = np.sqrt(np.sum((joint @ v0) ** 2, axis=1) / dof)
-    u_rms = np.sqrt(np.sum(joint[:, :, nb] ** 2, axis=1) / np.maximum(counts, 1))
+    u_rms = np.sqrt(np.sum(joint[:, :, -1] ** 2, axis=1) / np.maximum(counts, 1))
     floor = SIGMA_FLOOR * max(float(np.max(u_rms)), np.finfo(float).tiny)
     sigma = np.maximum(sigma, floor)
-    weighted = (joint / sigma[:, None, None]).reshape(-1, nb + 1)
-    x, scale, R, c, Vt, sv = _solve(weighted, base)
+    n_live = len(cols) - 1
+    weighted = (joint / sigma[:, None, None]).reshape(-1, n_live + 1)
+    x, scale, R, c, Vt, sv = _solve(weighted, names)
     v = np.append(x, -1.0)
-    s2 = float(np.sum((weighted @ v) ** 2)) / max(int(np.sum(counts)) - nb, 1)
+    s2 = float(np.sum((weighted @ v) ** 2)) / max(int(np.sum(counts)) - n_live, 1)
     inverse = (Vt.T / sv ** 2) @ Vt  # ((A S^-1)^T (A S^-1))^-1
-    meat = np.zeros((nb, nb))
+    meat = np.zeros((n_live, n_live))
     for F, cor in zip(factors, correlation):
         for j in range(nq):
-            G = F[j][:, :nb] / (sigma[j] * scale)
+            G = F[j][:, cols[:-1]] / (sigma[j] * scale)
             meat += cor * (G.T @ G)
     cov = inverse @ meat @ inverse / np.outer(scale, scale)
-    std = np.sqrt(s2 * np.diag(cov))
+    std = np.full(nb, np.inf)
+    std[live] = np.sqrt(s2 * np.diag(cov))
+    full = fixed.copy()
+    full[live] = x
     unscaled = np.linalg.svd(R * scale, compute_uv=False)
-    return _LeastSquares(x, std, sigma, float(sv[0] / sv[-1]),
+    # the factors over every base parameter (dead columns zero) for the residuals
+    every = np.zeros((nq, nb + 1, nb + 1))
+    every[:, :, cols] = joint
+    return _LeastSquares(full, std, sigma, float(sv[0] / sv[-1]),
                          float(unscaled[0] / unscaled[-1]), R, c, scale,
-                         float(np.linalg.norm(weighted[:, nb])), joint, np.asarray(counts))
+                         float(np.linalg.norm(weighted[:, n_live])), every,
+                         np.asarray(counts), live)
 
 
-def _solve(Ab: np.ndarray, base: BaseParameters
+def _solve(Ab: np.ndarray, names: Sequence[str]
            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Least squares of [A, b] (rows of the problem, or stacked R factors of them) with
     A's columns scaled to unit norm (S), by QR then the SVD of R; refuses a
@@ -695,11 +732,6 @@ def _solve(Ab: np.ndarray, base: BaseParameters
     A S^-1 = Q R, and the SVD's V^T and singular values."""
     A, b = Ab[:, :-1], Ab[:, -1]
     scale = np.linalg.norm(A, axis=0)
-    if np.any(scale == 0):
-        dead = [f"b{k} = {base.base_names[k]}" for k in np.flatnonzero(scale == 0)]
-        raise IdentificationError(f"the logs do not move {', '.join(dead)} at all (its "
-                                  "regressor column is zero): log a trajectory that excites "
-                                  "every joint (position, velocity and acceleration)")
     # QR of [A S^-1, b] without forming Q: its R holds R and Q^T b in its last column
     Rb = np.asarray(np.linalg.qr(np.column_stack([A / scale, b]), mode="r"))
     R, c = Rb[:-1, :-1], Rb[:-1, -1]
@@ -709,11 +741,11 @@ def _solve(Ab: np.ndarray, base: BaseParameters
         null = Vt[sv < sv[0] / MAX_CONDITION]  # the directions the logs do not determine
         share = np.sqrt(np.sum(null ** 2, axis=0))
         weak = [k for k in np.argsort(-share) if share[k] > 0.1] or [int(np.argmax(share))]
-        names = ", ".join(f"b{k} = {base.base_names[k]}" for k in sorted(weak))
+        listed = ", ".join(names[k] for k in sorted(weak))
         raise IdentificationError(f"the logs do not determine the base parameters: the "
                                   f"condition number of the column-scaled regressor is "
                                   f"{cond:.3g} (over {MAX_CONDITION:g}); not determined "
-                                  f"({len(weak)} of {len(sv)}): {names}; log a richer "
+                                  f"({len(weak)} of {len(sv)}): {listed}; log a richer "
                                   f"excitation trajectory")
     x = (Vt.T @ ((U.T @ c) / sv)) / scale
     return x, scale, R, c, Vt, sv
@@ -779,7 +811,7 @@ def _consistent_fit(ls: _LeastSquares, base: BaseParameters, pi0: np.ndarray,
     nq, npar = desc.nq, len(pi0)
     delta = cp.Variable(npar)  # D (pi - pi0), dimensionless
     pi = pi0 + cp.multiply(scales, delta)
-    M = ls.R @ np.diag(ls.scale) @ base.matrix  # data term: M pi - c
+    M = ls.R @ np.diag(ls.scale) @ base.matrix[ls.live]  # data term: M pi - c
     objective = cp.norm(cp.hstack([M @ pi - ls.c, np.sqrt(regularisation) * delta]), 2)
     length = scales[1] / scales[0]
     T = np.diag([1.0 / length] * 3 + [1.0])

@@ -419,6 +419,22 @@ def check_log(log: Log, desc: RobotDescription) -> list[str]:
     return notes
 
 
+#: A joint whose positions span less than STILL_NOISE times their noise (estimated from
+#: second differences) does not move in the log.
+STILL_NOISE = 50.0
+
+
+def still_joints(log: Log) -> list[int]:
+    """The joints (indices in q) that do not move in ``log``: the peak-to-peak of q below
+    STILL_NOISE times its noise, std(second difference) / sqrt(6) (a smooth motion's
+    second differences are a dt^2, far below a sensor's noise)."""
+    if log.n < 3:
+        return list(range(log.q.shape[1]))
+    noise = np.std(np.diff(log.q, n=2, axis=0), axis=0) / math.sqrt(6.0)
+    span = np.ptp(log.q, axis=0)
+    return [int(k) for k in np.flatnonzero(span <= STILL_NOISE * noise)]
+
+
 def default_cutoff(q: np.ndarray, rate: float) -> float:
     """The default low-pass cut-off [Hz] for positions ``q`` (N, nq) sampled at ``rate``
     [Hz]: CUTOFF_FACTOR times the frequency below which CUTOFF_POWER of the power of q
@@ -480,6 +496,9 @@ def estimate(log: Log, cutoff: float | None = None) -> Samples:
     notes: list[str] = []
     if cutoff is None:
         bands = joint_bands(log.q, rate)
+        still = still_joints(log)
+        if len(still) < len(bands):  # a joint that does not move has only noise's band
+            bands[still] = 0.0
         fc = min(CUTOFF_FACTOR * float(np.max(bands)), CUTOFF_FRACTION * rate)
         top = int(np.argmax(bands))
         others = np.delete(bands, top)
