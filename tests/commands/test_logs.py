@@ -3,6 +3,7 @@ and fix), the filter's checks (uniform sampling) and the equations it leaves out
 velocity reversals. The fit itself is in test_identify.py."""
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -108,3 +109,194 @@ def test_filtered_logs_leave_out_each_joint_s_equations_near_its_velocity_revers
     assert "equations left out near velocity reversals" in s.filter.text()
     exact = estimate(read_log(sine_log(tmp_path, t, derivatives=True), desc))
     assert exact.use is None and exact.used().all()
+
+
+# ------------------------------------------------------- real logs (issue 25, section 0)
+
+
+def model_log(path: Path, robot: str, t: np.ndarray, *, seed: int = 0,
+              noise: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """path: a log of examples/ROBOT.yaml along a multisine (3 harmonics of 0.5 Hz per
+    joint, within its position and velocity limits, 1 rad / 0.5 rad/s where it has
+    none), u the description's own inverse dynamics (CasADi, no build), noise q 1e-5,
+    u 0.5 % of its RMS; no qd, qdd. Returns q and u as written."""
+    import casadi as ca
+
+    from ctcgen.model.recursive import RecursiveFormulation
+
+    desc = ctcgen.load_description(ROOT / "examples" / f"{robot}.yaml")
+    rng = np.random.default_rng(seed)
+    w = 2 * np.pi * 0.5 * np.arange(1, 4)
+    nq = desc.nq
+    q, qd, qdd = (np.zeros((len(t), nq)) for _ in range(3))
+    for k, j in enumerate(desc.actuated):
+        finite = np.isfinite(j.lower) and np.isfinite(j.upper)
+        mid = 0.5 * (j.lower + j.upper) if finite else 0.0
+        amp = 0.3 * (j.upper - j.lower) if finite else 1.0
+        vmax = j.velocity if 0 < j.velocity < np.inf else 0.5
+        a, b = rng.normal(0, 1, 3), rng.normal(0, 1, 3)
+        s_ = min(amp / np.sum(np.hypot(a, b)), 0.8 * vmax / np.sum(np.hypot(a, b) * w))
+        s, c = np.sin(np.outer(t, w)), np.cos(np.outer(t, w))
+        q[:, k] = mid + s_ * (s @ a + c @ b)
+        qd[:, k] = s_ * (c @ (a * w) - s @ (b * w))
+        qdd[:, k] = -s_ * (s @ (a * w * w) + c @ (b * w * w))
+    form = RecursiveFormulation.of(desc)
+    x, v, acc = (ca.SX.sym(n, nq) for n in ("q", "qd", "qdd"))
+    f = ca.Function("id", [x, v, acc], [form.inverse_dynamics(x, v, acc)])
+    u = np.array(f.map(len(t))(q.T, qd.T, qdd.T)).T
+    if noise:
+        q = q + rng.normal(0, 1e-5, q.shape)
+        u = u + rng.normal(0, 1, u.shape) * 0.005 * np.sqrt(np.mean(u ** 2, axis=0))
+    write_log(path, desc.joint_names, t, q, u)
+    return q, u
+
+
+def test_a_csv_with_a_utf8_byte_order_mark_is_read(tmp_path: Path) -> None:
+    """Spreadsheets write a BOM before the header: it was read as part of 't' ("missing
+    column t")."""
+    path = tmp_path / "log.csv"
+    path.write_text(HEADER + "\n" + "\n".join(_rows(3)) + "\n", encoding="utf-8-sig")
+    assert path.read_bytes().startswith(b"\xef\xbb\xbft,")
+    log = read_log(path, ctcgen.load_description(ROOT / "examples" / "double_pendulum.yaml"))
+    np.testing.assert_array_equal(log.t, [0.0, 0.01, 0.02])
+    np.testing.assert_array_equal(log.lines, [2, 3, 4])
+
+
+def test_a_log_read_in_chunks_equals_one_read_at_once(tmp_path: Path,
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    """read_log parses READ_CHUNK rows at a time (numpy's parser, comments and blank lines
+    between them): the arrays and the file lines are those of one chunk."""
+    from ctcgen.commands import logs
+
+    path = tmp_path / "log.csv"
+    q, u = model_log(path, "double_pendulum", np.arange(0.0, 1.0, 0.001))
+    text = path.read_text().splitlines()
+    text.insert(300, "# a comment")
+    text.insert(700, "")
+    path.write_text("\n".join(text) + "\n")
+    desc = ctcgen.load_description(ROOT / "examples" / "double_pendulum.yaml")
+    whole = read_log(path, desc)
+    monkeypatch.setattr(logs, "READ_CHUNK", 97)
+    chunked = read_log(path, desc)
+    for name in ("t", "q", "u", "lines"):
+        np.testing.assert_array_equal(getattr(chunked, name), getattr(whole, name))
+    np.testing.assert_array_equal(whole.q, q)  # repr round-trips
+    assert whole.lines[298] == 300 and whole.lines[299] == 302 and whole.lines[-1] == 1003
+
+
+@pytest.mark.parametrize("case", ["degrees", "milliseconds", "jump"])
+def test_logs_in_wrong_units_or_with_a_glitch_are_refused_naming_file_line_and_column(
+        case: str, tmp_path: Path) -> None:
+    """q in degrees (far outside arm3's limits), t in ms (a 1 kHz log "at 1 Hz"), a +1 rad
+    step in one q column from one row on: each gave a badly wrong model with exit 0
+    (the step raised the automatic cut-off to the cap, 20 % of the rate)."""
+    t = np.arange(0.0, 4.0, 0.001)
+    path = tmp_path / "log.csv"
+    q, u = model_log(path, "arm3", t)
+    names = ("yaw", "shoulder", "extend")
+    if case == "degrees":
+        q = q.copy()
+        q[:, :2] = np.degrees(q[:, :2])
+        expect = (r"log.csv:(\d+): q_(yaw|shoulder) = [-\d.]+ is outside the joint's limits "
+                  r"\[[-\d.]+, [\d.]+\] rad .*\(in degrees\? in radians it lies within the "
+                  r"limits\); write q in rad")
+    elif case == "milliseconds":
+        t = 1000 * t
+        expect = (r"log.csv:3: t: the median sample interval is 1 s \(1 Hz\) \(t in "
+                  r"milliseconds\? then divide it by 1000\)")
+    else:
+        q = q.copy()
+        q[1234:, 1] += 1.0
+        expect = (r"log.csv:1236: q_shoulder jumps by \+0.99\d+ rad from the previous sample \(line "
+                  r"1235\) in 0.001 s, more than 5 times what its velocity limit 3 rad/s allows")
+    write_log(path, names, t, q, u)
+    with pytest.raises(LogError, match=expect) as err:
+        ctcgen.identify(ROOT / "examples" / "arm3.yaml", [path])
+    if case == "degrees":
+        found = re.search(r"log.csv:(\d+): q_(\w+) = ", str(err.value))
+        line, joint = int(found.group(1)), found.group(2)
+        row = path.read_text().splitlines()[line - 1].split(",")
+        limit = {"yaw": np.pi, "shoulder": 2.0}[joint]
+        value = float(row[1 + names.index(joint)])
+        assert abs(value) > 1.1 * limit  # that line's value is outside the limits
+        shown = float(re.search(r" = ([-\d.e+]+) is", str(err.value)).group(1))
+        assert abs(value - shown) <= 1e-5 * abs(value)  # as printed, 6 digits
+    assert "\n" not in str(err.value)
+
+
+def test_a_joint_that_sets_the_cut_off_alone_is_named(tmp_path: Path) -> None:
+    """One column with much more high-frequency content than the others (noise, or small
+    glitches below the jump test) sets the automatic cut-off for the whole log: said."""
+    from ctcgen.commands.logs import estimate
+
+    t = np.arange(0.0, 4.0, 0.001)
+    path = tmp_path / "log.csv"
+    q, u = model_log(path, "double_pendulum", t, noise=False)
+    q = q.copy()
+    q[:, 1] += 0.02 * np.sin(2 * np.pi * 30 * t)  # a 30 Hz vibration on the elbow only
+    write_log(path, ("shoulder", "elbow"), t, q, u)
+    desc = ctcgen.load_description(ROOT / "examples" / "double_pendulum.yaml")
+    s = estimate(read_log(path, desc))
+    assert len(s.filter.notes) == 1
+    note = s.filter.notes[0]
+    assert note.startswith(f"{path}: q_elbow ") and "--cutoff" in note
+    assert s.filter.cutoff > 100.0  # 5 x 30 Hz (or the cap)
+    quiet = estimate(read_log(path, desc), cutoff=5.0)
+    assert quiet.filter.notes == ()
+
+
+def test_efforts_off_by_a_factor_or_sign_are_warned_naming_file_and_column(
+        tmp_path: Path) -> None:
+    from ctcgen.commands.identify import IdentificationWarning
+
+    t = np.arange(0.0, 6.0, 0.001)
+    path = tmp_path / "log.csv"
+    q, u = model_log(path, "double_pendulum", t)
+    robot = ROOT / "examples" / "double_pendulum.yaml"
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", IdentificationWarning)
+        r = ctcgen.identify(robot, [path])
+    assert r.notes == ()
+    u = u.copy()
+    u[:, 0] *= 1000.0  # mN m
+    u[:, 1] *= -1.0
+    write_log(path, ("shoulder", "elbow"), t, q, u)
+    with pytest.warns(IdentificationWarning) as record:
+        r = ctcgen.identify(robot, [path])
+    texts = [str(w.message) for w in record]
+    shoulder = [x for x in texts if x.startswith(f"{path}: u_shoulder: the effort is ")]
+    assert len(shoulder) == 1 and "times the description's prediction: other units" in shoulder[0]
+    factor = float(shoulder[0].split("the effort is ")[1].split(" ")[0])
+    assert 900 < factor < 1100, shoulder  # the description's prediction has no noise
+    elbow = [x for x in texts if x.startswith(f"{path}: u_elbow: the effort is -")]
+    assert len(elbow) == 1 and "the opposite sign convention" in elbow[0], texts
+
+
+def test_a_joint_that_does_not_move_is_reported_per_parameter(tmp_path: Path) -> None:
+    """The elbow held still (noise only): its friction and armature base parameters are
+    reported as not identified (their columns are zero once its equations near qd = 0 are
+    left out), the rest is identified and the model is written, not refused."""
+    from ctcgen.commands.identify import IdentificationWarning
+
+    t = np.arange(0.0, 6.0, 0.001)
+    path = tmp_path / "log.csv"
+    q, u = model_log(path, "double_pendulum", t)
+    q = q.copy()
+    q[:, 1] = 0.4 + np.random.default_rng(2).normal(0, 1e-5, len(t))
+    write_log(path, ("shoulder", "elbow"), t, q, u)
+    with pytest.warns(IdentificationWarning) as record:
+        r = ctcgen.identify(ROOT / "examples" / "double_pendulum.yaml", [path])
+    texts = " | ".join(str(w.message) for w in record)
+    assert f"{path}: q_elbow does not move" in texts
+    names = r.base.base_names
+    elbow = [k for k, n in enumerate(names) if n.endswith("_elbow")
+             and n.split("_")[0] in ("viscous", "coulomb", "armature")]
+    assert elbow and r.determined is not None
+    assert not np.any(r.determined[elbow])
+    shoulder = [k for k, n in enumerate(names) if n in ("viscous_shoulder", "coulomb_shoulder")]
+    assert np.all(r.determined[shoulder])
+    assert r.description is not None
+    report = r.report()
+    assert "## Warnings" in report and "**no**" in report
