@@ -469,6 +469,9 @@ CHUNK_VALUES = 4_000_000
 #: either side, which the Butterworth filter's transient (its slowest pole decays by
 #: exp(-2.4) per period) leaves below roundoff: the same as filtering the whole log.
 CHUNK_PERIODS = 16
+#: A filtered chunk is at least this many margins long (the margins' cost is at most
+#: 2 / CHUNK_MARGINS of the regressor's evaluations).
+CHUNK_MARGINS = 8
 
 
 @dataclass(frozen=True, eq=False)
@@ -487,7 +490,7 @@ def _chunks(smp: Samples, nq: int, nb: int) -> tuple[int, int, int]:
     kept = range(len(smp.t))[smp.keep]
     margin = 0 if smp.filter.cutoff is None else math.ceil(
         CHUNK_PERIODS * smp.filter.rate / smp.filter.cutoff)
-    size = max(1024, CHUNK_VALUES // (nq * nb), 8 * margin)
+    size = max(1024, CHUNK_VALUES // (nq * nb), CHUNK_MARGINS * margin)
     return size, margin, len(kept)
 
 

@@ -18,7 +18,7 @@ Columns are matched by name, in any order; other columns (``q_ref_<joint>``,
 
 When qd and qdd are given for every joint they are used as they are. Otherwise
 :func:`estimate` low-passes q with a zero-phase filter (SciPy's Butterworth through
-``filtfilt``) and differentiates it with a Savitzky-Golay filter (SciPy's
+``sosfiltfilt``, second-order sections) and differentiates it with a Savitzky-Golay filter (SciPy's
 ``savgol_filter``, deriv 1 and 2); the fit then applies the same low-pass to u and to
 the regressor's columns (:meth:`Samples.smooth`) and drops the samples near both ends
 where the filters have transients, and each joint's equations near its velocity
@@ -49,7 +49,7 @@ UNIFORM_TOLERANCE = 1e-3
 CUTOFF_FACTOR = 5.0
 CUTOFF_POWER = 0.999
 CUTOFF_FRACTION = 0.2
-#: Butterworth order (filtfilt applies it twice: order 8 magnitude, zero phase).
+#: Butterworth order (sosfiltfilt applies it twice: order 8 magnitude, zero phase).
 BUTTER_ORDER = 4
 #: Savitzky-Golay polynomial order.
 SAVGOL_ORDER = 3
@@ -109,7 +109,7 @@ class Filter:
             return (f"none: qd and qdd as logged ({self.rate:.6g} Hz mean sample rate)")
         slow = ", ".join(f"{100 * x:.3g} %" for x in self.slow)
         return (f"zero-phase Butterworth low-pass (order {self.order}, applied forward and "
-                f"backward by scipy.signal.filtfilt) at {self.cutoff:.3g} Hz on q, then "
+                f"backward by scipy.signal.sosfiltfilt) at {self.cutoff:.3g} Hz on q, then "
                 f"Savitzky-Golay (scipy.signal.savgol_filter, order {self.polyorder}, window "
                 f"{self.window} samples) for q, qd, qdd; the same low-pass on u and on the "
                 f"regressor's columns; {self.rate:.6g} Hz sampling, {self.trimmed} samples "
@@ -155,10 +155,10 @@ class Samples:
         f = self.filter
         if f.cutoff is None:
             return x
-        from scipy.signal import butter, filtfilt
+        from scipy.signal import butter, sosfiltfilt
 
-        b, a = butter(f.order, f.cutoff, fs=f.rate)
-        return np.asarray(filtfilt(b, a, x, axis=0))
+        sos = butter(f.order, f.cutoff, fs=f.rate, output="sos")
+        return np.asarray(sosfiltfilt(sos, x, axis=0))
 
 
 #: Rows parsed at once by :func:`read_log` (the memory it holds beyond the log's arrays).
@@ -483,7 +483,7 @@ def estimate(log: Log, cutoff: float | None = None) -> Samples:
         return Samples(log.path, log.t, log.q, log.qd, log.qdd, log.u, log.lines,
                        Filter(rate=(log.n - 1) / float(log.t[-1] - log.t[0])),
                        ignored=log.ignored)
-    from scipy.signal import butter, filtfilt, savgol_filter
+    from scipy.signal import butter, savgol_filter, sosfiltfilt
 
     step = float(np.median(dt))
     off = np.flatnonzero(np.abs(dt - step) > UNIFORM_TOLERANCE * step)
@@ -528,8 +528,9 @@ def estimate(log: Log, cutoff: float | None = None) -> Samples:
         raise LogError(log.path, int(log.lines[-1]), f"{log.n} samples; the filters need "
                        f"more than {2 * trim + 1} ({trim} are dropped at each end at "
                        f"{fc:g} Hz)", "log a longer run, or give qd_ and qdd_ columns")
-    b, a = butter(BUTTER_ORDER, fc, fs=rate)
-    q_f = filtfilt(b, a, log.q, axis=0)
+    # second-order sections: the (b, a) form loses ~1e-10 of the signal at cut-offs of
+    # 1 % of the rate (its coefficients cancel), enough to move ill-determined parameters
+    q_f = sosfiltfilt(butter(BUTTER_ORDER, fc, fs=rate, output="sos"), log.q, axis=0)
 
     def sg(x: np.ndarray, deriv: int) -> np.ndarray:
         return np.asarray(savgol_filter(x, window, SAVGOL_ORDER, deriv=deriv, delta=step,

@@ -1,0 +1,134 @@
+"""``ctcgen identify`` on long logs: the base regressor is accumulated in chunks, per
+joint into the R factor of [Y_j, u_j] (a QR update per chunk), so memory does not grow
+with nq nb per sample. Checked against the direct solution (numpy's lstsq on the whole
+stacked regressor, weighted as docs/identification.md says), chunked against unchunked
+(a filtered log: each chunk low-passed with a margin), and by the peak of numpy's
+allocations (tracemalloc). bench/identify_log.py measures a long log's time and memory."""
+from __future__ import annotations
+
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import ctcgen
+from ctcgen.commands import identify as ident
+from ctcgen.commands.logs import write_log
+
+from helpers import ROOT, require
+
+require("scipy")
+# these logs are noisy and short: the fits' warnings (not physical, hardly determined)
+# are expected; test_logs.py checks the warnings
+pytestmark = pytest.mark.filterwarnings("ignore::ctcgen.commands.identify.IdentificationWarning")
+
+
+def arm3_log(path: Path, n: int, derivatives: bool, seed: int = 0) -> None:
+    """A log of examples/arm3.yaml at 1 kHz along 3 harmonics of 0.5 Hz per joint, u its
+    own inverse dynamics plus 1 % noise (CasADi, no build); q, qd, qdd exact."""
+    import casadi as ca
+
+    from ctcgen.model.recursive import RecursiveFormulation
+
+    desc = ctcgen.load_description(ROOT / "examples" / "arm3.yaml")
+    t = np.arange(n) * 1e-3
+    rng = np.random.default_rng(seed)
+    w = 2 * np.pi * 0.5 * np.arange(1, 4)
+    q, qd, qdd = (np.zeros((n, 3)) for _ in range(3))
+    for k, (mid, amp) in enumerate(((0.0, 1.0), (0.0, 0.6), (0.1, 0.04))):
+        a, b = rng.normal(0, 1, 3) / 3, rng.normal(0, 1, 3) / 3
+        s, c = np.sin(np.outer(t, w)), np.cos(np.outer(t, w))
+        scale = amp / np.sum(np.hypot(a, b) * w / w[0])
+        q[:, k] = mid + scale * (s @ a + c @ b)
+        qd[:, k] = scale * (c @ (a * w) - s @ (b * w))
+        qdd[:, k] = -scale * (s @ (a * w * w) + c @ (b * w * w))
+    form = RecursiveFormulation.of(desc)
+    x, v, acc = (ca.SX.sym(s_, 3) for s_ in ("q", "qd", "qdd"))
+    f = ca.Function("id", [x, v, acc], [form.inverse_dynamics(x, v, acc)])
+    u = np.array(f.map(n)(q.T, qd.T, qdd.T)).T
+    u = u + rng.normal(0, 1, u.shape) * 0.01 * np.sqrt(np.mean(u ** 2, axis=0))
+    write_log(path, desc.joint_names, t, q, u, qd if derivatives else None,
+              qdd if derivatives else None)
+
+
+def test_accumulated_factors_give_the_direct_weighted_least_squares(tmp_path: Path) -> None:
+    """The fit from the per-joint R factors equals weighted least squares on the whole
+    stacked regressor (numpy's lstsq, OLS then rows weighted by 1 / sigma_j), and so do
+    the residual RMS per joint and sigma_j; rtol 1e-9."""
+    from ctcgen.commands.logs import estimate, read_log
+    from ctcgen.model.recursive import RecursiveFormulation
+
+    path = tmp_path / "log.csv"
+    arm3_log(path, 3000, derivatives=True)
+    desc = ctcgen.load_description(ROOT / "examples" / "arm3.yaml")
+    r = ctcgen.identify(desc, [path], consistent=False)
+    smp = estimate(read_log(path, desc))
+    form = RecursiveFormulation.of(desc)
+    Y = ident._base_regressor(form)(smp.q, smp.qd, smp.qdd)  # (N, nq, nb)
+    n, nq, nb = Y.shape
+    A, b = Y.reshape(n * nq, nb), smp.u.reshape(-1)
+    x0 = np.linalg.lstsq(A, b, rcond=None)[0]
+    res = smp.u - Y @ x0
+    sigma = np.sqrt(np.sum(res ** 2, axis=0) / (n - nb / nq))
+    w = np.tile(1.0 / sigma, n)
+    x = np.linalg.lstsq(A * w[:, None], b * w, rcond=None)[0]
+    np.testing.assert_allclose(r.sigma, sigma, rtol=1e-9)
+    np.testing.assert_allclose(r.pi_b_ls, x, rtol=1e-9, atol=1e-12 * np.max(np.abs(x)))
+    np.testing.assert_allclose(r.rms_ls, np.sqrt(np.mean((smp.u - Y @ x) ** 2, axis=0)),
+                               rtol=1e-9)
+    np.testing.assert_allclose(r.u_fit, Y @ r.pi_b, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("derivatives", [False, True], ids=["filtered", "as logged"])
+def test_chunks_give_the_fit_of_the_whole_log(tmp_path: Path, derivatives: bool,
+                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    """Chunks of ~1000 samples (the filtered ones as long as their margin of
+    CHUNK_PERIODS periods of the cut-off on either side) against one chunk: the same
+    base parameters and residuals to rtol 1e-9; the std to 1e-6 (the covariance goes
+    with the square of the condition number, ~1e4 here: measured 2.8e-8)."""
+    path = tmp_path / "log.csv"
+    arm3_log(path, 8000, derivatives=derivatives)
+    robot = ROOT / "examples" / "arm3.yaml"
+    whole = ctcgen.identify(robot, [path], consistent=False)
+    monkeypatch.setattr(ident, "CHUNK_VALUES", 1000 * 3 * 20)
+    monkeypatch.setattr(ident, "CHUNK_MARGINS", 1)
+    calls = []
+    original = ident._accumulate
+
+    def counting(*args, **kwargs):  # type: ignore[no-untyped-def]
+        out = original(*args, **kwargs)
+        calls.append(ident._chunks(args[0], 3, 20))
+        return out
+    monkeypatch.setattr(ident, "_accumulate", counting)
+    chunked = ctcgen.identify(robot, [path], consistent=False)
+    size, margin, count = calls[0]
+    assert count > 2 * size  # several chunks
+    assert (margin == 0) == derivatives
+    for name in ("pi_b_ls", "sigma", "rms_ls", "rms_description", "u_fit"):
+        np.testing.assert_allclose(getattr(chunked, name), getattr(whole, name), rtol=1e-9,
+                                   atol=1e-12, err_msg=name)
+    np.testing.assert_allclose(chunked.std, whole.std, rtol=1e-6)
+
+
+def test_memory_does_not_hold_the_whole_regressor(tmp_path: Path,
+                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    """arm3 (nq 3, nb 20), 40 000 samples: the whole base regressor would be 19 MB (the
+    fit held several copies of it); accumulated in chunks of 2000 samples, numpy's
+    allocations peak below a third of it (tracemalloc)."""
+    path = tmp_path / "log.csv"
+    n = 40_000
+    arm3_log(path, n, derivatives=True)
+    desc = ctcgen.load_description(ROOT / "examples" / "arm3.yaml")
+    from ctcgen.commands.logs import read_log
+
+    log = read_log(path, desc)
+    monkeypatch.setattr(ident, "CHUNK_VALUES", 2000 * 3 * 20)
+    whole = n * 3 * 20 * 8
+    tracemalloc.start()
+    try:
+        ctcgen.identify(desc, [log], consistent=False)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < whole / 3, (peak, whole)
