@@ -34,7 +34,9 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("-o", "--out", required=True, help="identified description (YAML) to write")
     p.add_argument("--consistent", action=argparse.BooleanOptionalAction, default=True,
                    help="physically consistent fit (pseudo-inertias positive definite, "
-                        "friction and armature >= 0; default), or least squares only")
+                        "friction and armature >= 0; default), or least squares only "
+                        "(projected onto physical parameters, with a warning, where it is "
+                        "not physical)")
     p.add_argument("--report", metavar="REPORT.md", help="write the report (markdown)")
     p.add_argument("--plot", metavar="PNG", help="write measured vs predicted effort (needs "
                                                  "matplotlib)")
@@ -71,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
     desc = load(args)
     result = identify(desc, args.data, consistent=args.consistent, cutoff=args.cutoff,
                       regularisation=regularisation, progress=Progress(args.quiet))
-    text = result.yaml_text()  # refuses a non-physical least-squares fit: nothing written
+    text = result.yaml_text()  # refuses a model that is not physical: nothing written
     figure = result.figure() if args.plot else None
     from ..core.files import atomic_write
 

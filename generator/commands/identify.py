@@ -405,11 +405,11 @@ def identify(robot: RobotDescription | str | os.PathLike[str],
             rms_ls = float(np.sqrt(np.mean(_factor_rms(ls.joint_factors, ls.counts, ls.x) ** 2)))
             rms_p = float(np.sqrt(np.mean(_factor_rms(ls.joint_factors, ls.counts,
                                                       base.to_base(physical)) ** 2)))
-            notes.append(f"the least-squares parameters are not physical ("
-                         + "; ".join(problems) + f"): written projected onto the physical "
-                         f"ones (bodies, with the scaled distance: {', '.join(projected)}; residual RMS {rms_ls:.4g} -> "
-                         f"{rms_p:.4g}); the consistent fit (--consistent, the default) fits "
-                         f"within them")
+            notes.append("the least-squares parameters are not physical ("
+                         + "; ".join(problems) + "): written projected onto the physical "
+                         f"ones (bodies, with the scaled distance: {', '.join(projected)}; "
+                         f"residual RMS {rms_ls:.4g} -> {rms_p:.4g}); the consistent fit "
+                         "(--consistent, the default) fits within them")
             pi = physical
     pi_b = base.to_base(pi)
     identified, found, moved = with_parameters(desc, pi)
@@ -640,8 +640,8 @@ def _base_regressor(form: Any) -> Any:
             args = [np.ascontiguousarray(x[s:s + m], dtype=float) for x in (qv, qdv, qddv)]
             res = np.empty(nq * nb * m)
             for i, x in enumerate(args):
-                buf.set_arg(i, memoryview(x))
-            buf.set_res(0, memoryview(res))
+                buf.set_arg(i, memoryview(x))  # type: ignore[arg-type]
+            buf.set_res(0, memoryview(res))  # type: ignore[arg-type]
             run()
             out[s:s + m] = res.reshape(m, nb, nq).transpose(0, 2, 1)
         return out
@@ -1001,5 +1001,5 @@ def _check_roundtrip(identified: RobotDescription, pi: np.ndarray, desc: RobotDe
 
 
 __all__ = ["IDENTIFIED_MARKER", "REGULARISATION", "Identification", "IdentificationWarning",
-           "identify", "project_physical",
-           "parameter_scales", "pseudo_inertia", "with_parameters"]
+           "identify", "parameter_scales", "project_physical", "pseudo_inertia",
+           "with_parameters"]

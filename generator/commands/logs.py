@@ -268,7 +268,7 @@ def _read(fh: Any, shown: str, names: tuple[str, ...], size: int,
             flush()
     flush()
     data = np.concatenate(parts) if parts else np.empty((0, len(kept)))
-    del parts
+    parts.clear()
     lines = np.concatenate(line_parts) if line_parts else np.empty(0, dtype=np.int64)
     if len(data) < 2:
         raise LogError(shown, int(lines[-1]) if len(lines) else head_line,
@@ -339,8 +339,9 @@ LIMIT_SLACK = 0.1
 #: Sample rates below this [Hz] cannot give a robot's accelerations (t is not in s?).
 MIN_RATE = 20.0
 #: A step of q in one sample is a jump (a glitch) when it exceeds JUMP_FACTOR times what
-#: the joint's velocity limit allows in that interval, and JUMP_NOISE times the 99th
-#: percentile of the joint's steps (noise at a high sample rate is not a jump).
+#: the joint's velocity limit allows in that interval, JUMP_NOISE times the 99th
+#: percentile of the joint's steps (noise at a high sample rate is not a jump) and
+#: JUMP_NOISE times the smaller of the steps before and after it (it is abrupt).
 JUMP_FACTOR = 5.0
 JUMP_NOISE = 20.0
 #: The log's peak |qd| (its differences) may exceed the velocity limit this many times.
@@ -359,6 +360,9 @@ def check_log(log: Log, desc: RobotDescription) -> list[str]:
     JUMP_NOISE); returns warnings (one line each, ``FILE: column: ...``) for a velocity
     far above the joint's limit. Applies to a :class:`Log` from any reader."""
     notes: list[str] = []
+    if log.n < 2:
+        raise LogError(log.path, int(log.lines[-1]) if log.n else 1, f"{log.n} samples; the "
+                       "fit needs many", "log the robot moving along an excitation trajectory")
     dt = np.diff(log.t)
     step = float(np.median(dt))
     rate = 1.0 / step
@@ -395,7 +399,10 @@ def check_log(log: Log, desc: RobotDescription) -> list[str]:
         limit = JUMP_NOISE * float(np.percentile(steps, 99))
         if _limited(j.velocity):
             limit = max(limit, JUMP_FACTOR * j.velocity * float(np.max(dt)))
-        jumps = np.flatnonzero(steps > limit) if limit > 0 else np.flatnonzero(steps > 0)
+        # a glitch is also abrupt: JUMP_NOISE times the smaller of its neighbouring steps
+        # (a joint that rests, then moves fast, speeds up over several samples)
+        neighbour = np.minimum(np.r_[np.inf, steps[:-1]], np.r_[steps[1:], np.inf])
+        jumps = np.flatnonzero((steps > limit) & (steps > JUMP_NOISE * neighbour))
         if len(jumps):
             r = int(jumps[0])
             more = (f"; {len(jumps) - 1} more, the next at line "

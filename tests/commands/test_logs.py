@@ -169,7 +169,7 @@ def test_a_log_read_in_chunks_equals_one_read_at_once(tmp_path: Path,
     from ctcgen.commands import logs
 
     path = tmp_path / "log.csv"
-    q, u = model_log(path, "double_pendulum", np.arange(0.0, 1.0, 0.001))
+    q, _ = model_log(path, "double_pendulum", np.arange(0.0, 1.0, 0.001))
     text = path.read_text().splitlines()
     text.insert(300, "# a comment")
     text.insert(700, "")
@@ -207,8 +207,9 @@ def test_logs_in_wrong_units_or_with_a_glitch_are_refused_naming_file_line_and_c
     else:
         q = q.copy()
         q[1234:, 1] += 1.0
-        expect = (r"log.csv:1236: q_shoulder jumps by \+0.99\d+ rad from the previous sample \(line "
-                  r"1235\) in 0.001 s, more than 5 times what its velocity limit 3 rad/s allows")
+        expect = (r"log.csv:1236: q_shoulder jumps by \+0.99\d+ rad from the previous sample "
+                  r"\(line 1235\) in 0.001 s, more than 5 times what its velocity limit 3 rad/s "
+                  r"allows")
     write_log(path, names, t, q, u)
     with pytest.raises(LogError, match=expect) as err:
         ctcgen.identify(ROOT / "examples" / "arm3.yaml", [path])
@@ -222,6 +223,27 @@ def test_logs_in_wrong_units_or_with_a_glitch_are_refused_naming_file_line_and_c
         shown = float(re.search(r" = ([-\d.e+]+) is", str(err.value)).group(1))
         assert abs(value - shown) <= 1e-5 * abs(value)  # as printed, 6 digits
     assert "\n" not in str(err.value)
+
+
+def test_jumps_without_a_velocity_limit(tmp_path: Path) -> None:
+    """The double pendulum has no velocity limits: a one-sample spike is a jump, a joint
+    that rests for 2 s and then moves at 3 rad/s (a fast start) is not."""
+    from ctcgen.commands.logs import Log, check_log
+
+    desc = ctcgen.load_description(ROOT / "examples" / "double_pendulum.yaml")
+    t = np.arange(0.0, 4.0, 0.001)
+    rng = np.random.default_rng(0)
+    move = np.where(t < 2, 0.0, 3.0 * (t - 2) - 3.0 * 0.05 * (1 - np.exp(-(t - 2) / 0.05)))
+    q = np.column_stack([move, 0.2 * np.sin(t)]) + rng.normal(0, 1e-5, (len(t), 2))
+    lines = np.arange(2, len(t) + 2)
+    log = Log("log.csv", desc.joint_names, t, q, None, None, q, lines)
+    assert check_log(log, desc) == []
+    spiked = q.copy()
+    spiked[3000, 1] += 0.5
+    with pytest.raises(LogError, match=r"^log.csv:3002: q_elbow jumps by \+0.49\d* rad .*"
+                                       r"20 times its 99th-percentile step; 1 more, the next "
+                                       r"at line 3003"):
+        check_log(Log("log.csv", desc.joint_names, t, spiked, None, None, q, lines), desc)
 
 
 def test_a_joint_that_sets_the_cut_off_alone_is_named(tmp_path: Path) -> None:

@@ -1,0 +1,153 @@
+"""`ctcgen identify` on a real arm's kind of log (issue 25, section 0): time, peak memory and
+the recovered parameters.
+
+    python bench/identify_log.py [--robot kinova] [--rows 800000] [--work DIR] [--keep]
+                                 [--consistent]
+
+The log: example-robot-data's Kinova (6 joints; or --robot PATH) along a multisine (4
+harmonics of 0.25 Hz per joint, within 90 % of the velocity limits, centred in the
+position limits), u the inverse dynamics of a "true" robot (masses x1.2 / x0.8 by
+link, COMs moved by (1, -0.6, 0.8) cm, viscous 0.5, Coulomb 0.3, armature 0.02 at every
+joint) evaluated by CasADi, noise q +- 1e-4 rad, u +- 2 % of each joint's RMS
+(Gaussian), no qd/qdd columns; --rows samples at 1 kHz, written by
+`ctcgen.commands.logs.write_log` (about 260 bytes a row: 800 000 rows are 210 MB, the
+issue's "200 MB CSV"). The description is the Kinova without friction and armature.
+
+`ctcgen identify` then runs in a child process (the CLI, its progress lines on stderr):
+wall time, and peak resident memory from resource.getrusage(RUSAGE_CHILDREN).ru_maxrss
+(the child's high-water mark, Python and CasADi included). Printed: the file size, rows,
+time, peak memory, and the relative errors of the identified base parameters against
+the true robot's (its pi under the description's base map): median and largest.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "bench"))
+
+
+def robot_path(name: str) -> Path:
+    if name == "kinova":
+        from tree_build import robots_dir
+
+        return robots_dir() / "kinova_description/robots/kinova.urdf"
+    return Path(name)
+
+
+def make_log(robot: Path, rows: int, work: Path) -> tuple[Path, Path, np.ndarray]:
+    """Write the description (work/robot.yaml) and the log (work/log.csv) in blocks; return
+    their paths and the true robot's base parameters."""
+    import casadi as ca
+
+    import ctcgen
+    from ctcgen.commands.logs import write_log
+    from ctcgen.description.yaml_format import to_yaml
+    from ctcgen.model.recursive import RecursiveFormulation
+
+    given = ctcgen.load_description(robot)
+    desc = dataclasses.replace(given, joints=tuple(dataclasses.replace(
+        j, viscous=0.0, coulomb=0.0, armature=0.0) for j in given.joints))
+    links = tuple(dataclasses.replace(
+        lk, mass=lk.mass * (1.2 if i % 2 == 0 else 0.8),
+        com=tuple(float(c) for c in np.array(lk.com) + np.array([0.01, -0.006, 0.008])))
+        for i, lk in enumerate(given.links))
+    joints = tuple(j if j.type == "fixed" else dataclasses.replace(
+        j, viscous=0.5, coulomb=0.3, armature=0.02) for j in given.joints)
+    true = dataclasses.replace(given, links=links, joints=joints)
+    described = work / "robot.yaml"
+    described.write_text(to_yaml(desc))
+    nq = desc.nq
+    form = RecursiveFormulation.of(true)
+    q, qd, qdd = (ca.SX.sym(n, nq) for n in ("q", "qd", "qdd"))
+    f = ca.Function("id", [q, qd, qdd], [form.inverse_dynamics(q, qd, qdd)])
+    rng = np.random.default_rng(1)
+    w = 2 * np.pi * 0.25 * np.arange(1, 5)
+    coef = []
+    for j in desc.actuated:
+        lo, hi = (j.lower, j.upper) if np.isfinite(j.lower) else (-1.5, 1.5)
+        mid, amp = 0.5 * (lo + hi), min(0.25 * (hi - lo), 1.2)
+        vmax = j.velocity if 0 < j.velocity < np.inf else 2.0
+        a, b = rng.normal(0, 1, 4) / np.arange(1, 5), rng.normal(0, 1, 4) / np.arange(1, 5)
+        scale = min(amp / np.sum(np.hypot(a, b)), 0.9 * vmax / np.sum(np.hypot(a, b) * w))
+        coef.append((mid, scale * a, scale * b))
+    noise = np.random.default_rng(7)
+    path = work / "log.csv"
+    block = 100_000
+    u_rms = None
+    parts = []
+    for start in range(0, rows, block):
+        t = np.arange(start, min(rows, start + block)) * 1e-3
+        s, c = np.sin(np.outer(t, w)), np.cos(np.outer(t, w))
+        Q = np.column_stack([m + s @ a + c @ b for m, a, b in coef])
+        QD = np.column_stack([c @ (a * w) - s @ (b * w) for _, a, b in coef])
+        QDD = np.column_stack([-(s @ (a * w * w) + c @ (b * w * w)) for _, a, b in coef])
+        U = np.array(f.map(len(t))(Q.T, QD.T, QDD.T)).T
+        if u_rms is None:
+            u_rms = np.sqrt(np.mean(U ** 2, axis=0))
+        part = work / f"part{start // block}.csv"
+        write_log(part, desc.joint_names, t, Q + noise.normal(0, 1e-4, Q.shape),
+                  U + noise.normal(0, 1, U.shape) * 0.02 * u_rms)
+        parts.append(part)
+    with open(path, "w", encoding="utf-8") as out:
+        for k, part in enumerate(parts):
+            with open(part, encoding="utf-8") as fh:
+                if k:
+                    fh.readline()  # the header once
+                out.write(fh.read())
+            part.unlink()
+    mine = RecursiveFormulation.of(desc).base_parameters()
+    return described, path, mine.to_base(RecursiveFormulation.of(true).parameters())
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--robot", default="kinova", help="kinova (example-robot-data) or a path")
+    ap.add_argument("--rows", type=int, default=800_000)
+    ap.add_argument("--work", type=Path, help="folder for the log (default: a temporary one)")
+    ap.add_argument("--consistent", action="store_true",
+                    help="the consistent fit too (default: --no-consistent, least squares)")
+    args = ap.parse_args()
+    work = args.work or Path(tempfile.mkdtemp(prefix="ctcgen-bench-identify-"))
+    work.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    robot, log, pi_b_true = make_log(robot_path(args.robot), args.rows, work)
+    print(f"log: {log} ({log.stat().st_size / 1e6:.0f} MB, {args.rows} rows), written in "
+          f"{time.perf_counter() - start:.1f} s", flush=True)
+    out = work / "identified.yaml"
+    command = [sys.executable, "-m", "ctcgen.cli", "identify", str(robot), "--data", str(log),
+               "-o", str(out), "--force",
+               "--consistent" if args.consistent else "--no-consistent"]
+    start = time.perf_counter()
+    done = subprocess.run(command, check=False)
+    wall = time.perf_counter() - start
+    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 2 ** 20  # kB -> GB
+    if done.returncode:
+        print(f"identify failed (exit {done.returncode})")
+        return done.returncode
+    import ctcgen
+    from ctcgen.model.recursive import RecursiveFormulation
+
+    back = ctcgen.load_description(out)
+    form = RecursiveFormulation.of(ctcgen.load_description(robot))
+    pi_b = form.base_parameters().to_base(RecursiveFormulation.of(back).parameters())
+    err = np.abs(pi_b - pi_b_true) / np.maximum(np.abs(pi_b_true), 1e-3)
+    print(f"identify: {wall:.1f} s wall, peak resident memory {peak:.2f} GB "
+          f"(ru_maxrss of the child)")
+    print(f"base parameters (error relative to |pi_b| at least 1e-3): median "
+          f"{np.median(err):.3g}, largest {np.max(err):.3g} "
+          f"(b{int(np.argmax(err))} = {form.base_parameters().base_names[int(np.argmax(err))]})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
