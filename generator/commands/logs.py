@@ -334,8 +334,13 @@ def _parse(chunk: list[str], numbers: list[int], header: list[str], usecols: lis
     return out
 
 
-#: A joint's positions may leave its limits by this fraction of its range at most.
+#: A joint's positions may leave its limits by this fraction of its range (a warning
+#: beyond), and are refused beyond LIMIT_REFUSE of it, or beyond LIMIT_SLACK when in
+#: degrees (mm) they would lie within the limits.
 LIMIT_SLACK = 0.1
+LIMIT_REFUSE = 1.0
+#: ... where the motion in degrees (mm) spans this fraction of the range at least.
+UNIT_SPAN = 0.02
 #: Sample rates below this [Hz] cannot give a robot's accelerations (t is not in s?).
 MIN_RATE = 20.0
 #: A step of q in one sample is a jump (a glitch) when it exceeds JUMP_FACTOR times what
@@ -356,9 +361,11 @@ def check_log(log: Log, desc: RobotDescription) -> list[str]:
     """What a log's values say about its units and glitches, before any filter: raises
     a :class:`~ctcgen.core.errors.LogError` naming the file, line and column for a
     sample rate below MIN_RATE (t in ms?), positions beyond a joint's limits by more
-    than LIMIT_SLACK of its range (degrees?), and jumps of q in one sample (JUMP_FACTOR,
-    JUMP_NOISE); returns warnings (one line each, ``FILE: column: ...``) for a velocity
-    far above the joint's limit. Applies to a :class:`Log` from any reader."""
+    than LIMIT_REFUSE of its range, or by LIMIT_SLACK where in degrees (mm) they would
+    lie within them, and jumps of q in one sample (JUMP_FACTOR, JUMP_NOISE); returns
+    warnings (one line each, ``FILE[:LINE]: column: ...``) for positions beyond the
+    limits by LIMIT_SLACK and a velocity far above the joint's limit. Applies to a
+    :class:`Log` from any reader."""
     notes: list[str] = []
     if log.n < 2:
         raise LogError(log.path, int(log.lines[-1]) if log.n else 1, f"{log.n} samples; the "
@@ -376,23 +383,28 @@ def check_log(log: Log, desc: RobotDescription) -> list[str]:
         col = f"q_{j.name}"
         q = log.q[:, k]
         if math.isfinite(j.lower) and math.isfinite(j.upper) and j.upper > j.lower:
-            slack = LIMIT_SLACK * (j.upper - j.lower)
+            span = j.upper - j.lower
+            slack = LIMIT_SLACK * span
             out = np.flatnonzero((q < j.lower - slack) | (q > j.upper + slack))
             if len(out):
                 r = int(out[0])
                 lo, hi = float(np.min(q)), float(np.max(q))
-                deg = np.radians([lo, hi])
-                cause = (" (in degrees? in radians it lies within the limits)"
-                         if j.unit == "rad" and deg[0] >= j.lower - slack
-                         and deg[1] <= j.upper + slack else
-                         " (in mm? in m it lies within the limits)"
-                         if j.unit == "m" and lo / 1000 >= j.lower - slack
-                         and hi / 1000 <= j.upper + slack else "")
-                raise LogError(log.path, int(log.lines[r]), f"{col} = {q[r]:.6g} is outside "
-                               f"the joint's limits [{j.lower:.6g}, {j.upper:.6g}] {j.unit} "
-                               f"(the log spans [{lo:.6g}, {hi:.6g}]){cause}",
-                               f"write q in {j.unit}, or correct the limits in the "
-                               "description")
+                scale = {"rad": math.pi / 180.0, "m": 1e-3}[j.unit]
+                # in degrees (mm) the motion would lie within the limits, and span
+                # UNIT_SPAN of their range at least (small values fit in any unit)
+                converted = (lo * scale >= j.lower - slack and hi * scale <= j.upper + slack
+                             and (hi - lo) * scale >= UNIT_SPAN * span)
+                cause = ((" (in degrees? in radians it lies within the limits)" if j.unit == "rad"
+                          else " (in mm? in m it lies within the limits)") if converted else "")
+                text = (f"{col} = {q[r]:.6g} is outside the joint's limits [{j.lower:.6g}, "
+                        f"{j.upper:.6g}] {j.unit} (the log spans [{lo:.6g}, {hi:.6g}]){cause}")
+                far = lo < j.lower - LIMIT_REFUSE * span or hi > j.upper + LIMIT_REFUSE * span
+                if converted or far:
+                    raise LogError(log.path, int(log.lines[r]), text,
+                                   f"write q in {j.unit}, or correct the limits in the "
+                                   "description")
+                notes.append(f"{log.path}:{int(log.lines[r])}: {text}: an offset, or limits "
+                             "that the description has wrong?")
         steps = np.abs(np.diff(q))
         if not len(steps):
             continue

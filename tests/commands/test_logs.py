@@ -225,6 +225,32 @@ def test_logs_in_wrong_units_or_with_a_glitch_are_refused_naming_file_line_and_c
     assert "\n" not in str(err.value)
 
 
+def test_positions_a_little_beyond_the_limits_are_warned_not_refused() -> None:
+    """arm3's extend [0, 0.2] m logged up to 0.26 m (beyond by 30 % of the range, an
+    offset or wrong limits): a warning naming the file, line and column; beyond by more
+    than the range itself (or in mm), refused."""
+    from ctcgen.commands.logs import Log, check_log
+
+    desc = ctcgen.load_description(ROOT / "examples" / "arm3.yaml")
+    t = np.arange(0.0, 2.0, 0.001)
+    q = np.column_stack([0.3 * np.sin(t), 0.2 * np.sin(t), 0.13 + 0.13 * np.sin(t)])
+    lines = np.arange(2, len(t) + 2)
+    notes = check_log(Log("log.csv", desc.joint_names, t, q, None, None, q, lines), desc)
+    first = int(np.flatnonzero(q[:, 2] > 0.22)[0])
+    assert notes == [f"log.csv:{first + 2}: q_extend = {q[first, 2]:.6g} is outside the joint's "
+                     "limits [0, 0.2] m (the log spans [0.13, 0.26]): an offset, or limits "
+                     "that the description has wrong?"]
+    far = q.copy()
+    far[:, 2] += 0.2
+    with pytest.raises(LogError, match=r"^log.csv:\d+: q_extend = .* is outside the joint's "
+                                       r"limits \[0, 0.2\] m"):
+        check_log(Log("log.csv", desc.joint_names, t, far, None, None, q, lines), desc)
+    mm = q.copy()
+    mm[:, 2] = 1000 * (0.1 + 0.08 * np.sin(t))  # within the limits, in mm
+    with pytest.raises(LogError, match=r"\(in mm\? in m it lies within the limits\)"):
+        check_log(Log("log.csv", desc.joint_names, t, mm, None, None, q, lines), desc)
+
+
 def test_jumps_without_a_velocity_limit(tmp_path: Path) -> None:
     """The double pendulum has no velocity limits: a one-sample spike is a jump, a joint
     that rests for 2 s and then moves at 3 rad/s (a fast start) is not."""
