@@ -31,8 +31,14 @@
    solver minimises the norm of the stacked residual, which has the same minimiser.
 3. With ``consistent=False``, pi is the description's pi moved by the smallest scaled
    change that gives the least-squares pi_b:
-   pi = pi_0 + D^-1 (B D^-1)^+ (pi_b - B pi_0); it is not checked to be physical, and
-   a description is written only when it is valid.
+   pi = pi_0 + D^-1 (B D^-1)^+ (pi_b - B pi_0); where it is not physical it is
+   projected onto the physical set (:func:`project_physical`) with a warning.
+
+The regressor is never held whole: :func:`_accumulate` evaluates and filters it in
+chunks and folds each joint's rows into the R factor of [Y_j, u_j]; every fit and
+residual comes from those factors. Warnings (units, glitches, the cut-off, a
+projection, base parameters the logs do not determine) are issued as
+:class:`IdentificationWarning` and kept in ``Identification.notes``.
 
 The identified pi is written into a copy of the description (:func:`with_parameters`):
 each body's change is put on its moving link (the joint's child, in its frame), and

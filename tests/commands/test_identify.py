@@ -7,9 +7,10 @@ compiled kernel, and the log is identified against the example without friction 
 armature (the description). Without noise, with the exact
 qd and qdd in the log, least squares recovers pi_b to 1e-6, and the consistent fit is
 physical and builds; a noisy log (q: 1e-4 rad or m, u: 2 % of each joint's effort RMS,
-Gaussian; no qd/qdd) gives a least-squares fit that is not physical, which is not
-written. The same chain through ``ctcgen excite`` and ``ctcgen simulate`` (a closed
-loop on the true robot), with the prediction and tracking on another trajectory, is
+Gaussian; no qd/qdd) gives a least-squares fit that is not physical, which
+--no-consistent writes projected onto the physical set, with a warning. The same
+chain through ``ctcgen excite`` and ``ctcgen simulate`` (a closed loop on the true
+robot), with the prediction and tracking on another trajectory, is
 tests/commands/test_identify_e2e.py.
 """
 from __future__ import annotations
