@@ -47,6 +47,7 @@ from typing import Any
 import numpy as np
 
 from ..core.errors import IdentificationError, LogError
+from ..core.progress import Progress
 from ..description.overlay import LoggedEffort
 from ..description.robot import RobotDescription
 from .logs import SAVGOL_ORDER, UNIFORM_TOLERANCE, Log, default_cutoff, read_log
@@ -136,8 +137,8 @@ class EffortConvention:
 
 def read_logs(paths: Sequence[Log | str | os.PathLike[str]], desc: RobotDescription, *,
               topic: str = DEFAULT_TOPIC, time: str = "header", max_gap: float | None = None,
-              cutoff: float | None = None, effort: EffortConvention | None = None
-              ) -> tuple[list[Log], list[str]]:
+              cutoff: float | None = None, effort: EffortConvention | None = None,
+              progress: Progress | None = None) -> tuple[list[Log], list[str]]:
     """The logs of ``paths`` (CSV files, bags, or :class:`Log` values as they are),
     bags split into their segments, with ``effort`` applied to each; and the notes of
     the bags and of the effort convention for the report."""
@@ -151,7 +152,7 @@ def read_logs(paths: Sequence[Log | str | os.PathLike[str]], desc: RobotDescript
             logs += bag.logs
             notes += bag.notes
         else:
-            logs.append(read_log(p, desc))
+            logs.append(read_log(p, desc, progress))
     effort = effort or EffortConvention()
     unknown = sorted(set(effort.joints) - set(desc.joint_names))
     if unknown:
