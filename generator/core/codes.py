@@ -53,7 +53,7 @@ class Integrator:
 
 
 INTEGRATORS: tuple[Integrator, ...] = (
-    Integrator("rk4", "RK4", 0, 2.785293563405282),  # the real root of RK4's R(-x) = -1
+    Integrator("rk4", "RK4", 0, 2.785293563405282),  # the positive real root of RK4's R(-x) = 1
     Integrator("semi_implicit_euler", "SEMI_IMPLICIT_EULER", 1, 2.0),
     Integrator("implicit", "IMPLICIT", 2, math.inf),
 )

@@ -35,7 +35,7 @@ def test_stability_bounds_are_the_integrators_own() -> None:
     """On qdd = -x/dt qd (a damped joint, x = (b/m) dt): RK4's step multiplies by
     R(-x) = 1 - x + x^2/2 - x^3/6 + x^4/24, stable while |R(-x)| <= 1: R(-x) falls from 1
     to about 0.27 and climbs back, so its bound is the positive real root of R(-x) = 1
-    (R(-x) never reaches -1 for real x; codes.py's comment says -1); semi-implicit
+    (R(-x) never reaches -1 for real x); semi-implicit
     Euler's factor is 1 - x (bound 2); the implicit step's 1/(1 + x) is stable for
     every x."""
     by_name = {i.name: i.stable_x for i in INTEGRATORS}

@@ -222,5 +222,9 @@ def test_show_and_export_take_the_overlay(tmp_path: Path,
                  "-o", str(urdf), "-q"]) == 0
     # the overlay's armature, which URDF cannot hold, is written as a comment on its joint
     assert "    <!-- armature 0.5 (not part of URDF) -->\n  </joint>" in urdf.read_text()
+    # --settling-time is not dropped: the controller, which URDF cannot hold either, is a
+    # comment with the given settling time (the description's is 1.0)
+    assert ("<!-- controller (not part of URDF; give it back in an overlay): settling_time "
+            "[0.2] s, threshold 0.02 -->") in urdf.read_text()
     back, plain = load_description(urdf), load_description(pendulum)
     assert back.links == plain.links and back.joint_names == plain.joint_names
