@@ -6,7 +6,7 @@ import argparse
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..control.laws import LAWS
 from ..core.errors import UsageError
@@ -29,6 +29,12 @@ from .options import (
     view,
     with_control_rate,
 )
+
+if TYPE_CHECKING:  # imported when the command runs (start-up time)
+    from ctcgen.bindings.kernel import Kernel
+
+    from ..commands.scenario import Scenario
+    from ..description.robot import RobotDescription
 
 NAME = "simulate"
 #: ``ctcgen --help``'s line.
@@ -75,33 +81,13 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ctcgen.bindings.kernel import load_kernel
-
-    from ..commands.scenario import default_scenario, load_scenario
     from ..commands.simulate import simulate
     from ..commands.simulation.figures import plot
     from ..commands.simulation.summary import write_csv, write_json
-    from ..pipeline.stages import build, default_out_dir
 
     if args.law is not None and len(args.law) > 1:
         return _simulate_laws(args)
-    out, opts = reuse(args)
-    desc = load(args, **loading(opts))
-    scenario = load_scenario(args.scenario, desc) if args.scenario else default_scenario(desc)
-    if args.control_rate is not None:
-        scenario = with_control_rate(scenario, args.control_rate)
-    out = check_output_dir(out or default_out_dir(desc))
-    if args.csv:
-        check_output_file(args.csv, "--csv")
-    if args.json:
-        check_output_file(args.json, "--json")
-    if args.plot:  # checked now, not after the simulation has run
-        check_output_file(args.plot, "--plot", plot_formats())
-    animation = _animation_options(args)
-    with writing_into(out), kernel_needed("simulate"):
-        build(args.file, out, quiet=args.quiet, **opts)
-    kernel = load_kernel(out)
-    rate_report(desc, kernel, args, scenario)
+    desc, scenario, kernel, animation = _prepare(args)
     result = simulate(kernel, scenario, description=desc, progress=not args.quiet,
                       law=args.law[0] if args.law else None)
     for line in result.summary_lines():
@@ -132,33 +118,15 @@ def _simulate_laws(args: argparse.Namespace) -> int:
     """``simulate --law a,b``: one run per law on the same plant, each law's summary, then
     the side-by-side comparison; --plot and --json compare them (--csv and --animate take
     one run: refused)."""
-    from ctcgen.bindings.kernel import load_kernel
-
-    from ..commands.scenario import default_scenario, load_scenario
     from ..commands.simulate import simulate_laws
     from ..commands.simulation.figures import plot
     from ..commands.simulation.summary import comparison_lines, write_comparison_json
-    from ..pipeline.stages import build, default_out_dir
 
     for flag in ("csv", "animate"):
         if getattr(args, flag):
             raise UsageError(f"--{flag} writes one run; with --law {','.join(args.law)} "
                              f"give one law (e.g. --law {args.law[-1]}), or drop --{flag}")
-    out, opts = reuse(args)
-    desc = load(args, **loading(opts))
-    scenario = load_scenario(args.scenario, desc) if args.scenario else default_scenario(desc)
-    if args.control_rate is not None:
-        scenario = with_control_rate(scenario, args.control_rate)
-    out = check_output_dir(out or default_out_dir(desc))
-    if args.json:
-        check_output_file(args.json, "--json")
-    if args.plot:
-        check_output_file(args.plot, "--plot", plot_formats())
-    _animation_options(args)
-    with writing_into(out), kernel_needed("simulate"):
-        build(args.file, out, quiet=args.quiet, **opts)
-    kernel = load_kernel(out)
-    rate_report(desc, kernel, args, scenario)
+    desc, scenario, kernel, _ = _prepare(args)
     results = simulate_laws(kernel, scenario, args.law, description=desc,
                             progress=not args.quiet)
     for result in results:
@@ -178,6 +146,36 @@ def _simulate_laws(args: argparse.Namespace) -> int:
         print(f"wrote {args.plot}")
         _plot_estimates(results, args.plot, desc.name)
     return 0
+
+
+def _prepare(args: argparse.Namespace) -> tuple[RobotDescription, Scenario, Kernel,
+                                                 dict[str, Any]]:
+    """What every simulate run sets up first: the description (with the build's recorded
+    options), the scenario, the output files checked before the simulation runs (--csv,
+    --json, --plot, --animate's options), the build, its kernel and the control-rate
+    report. Returns (description, scenario, kernel, --animate's options)."""
+    from ctcgen.bindings.kernel import load_kernel
+
+    from ..commands.scenario import default_scenario, load_scenario
+    from ..pipeline.stages import build, default_out_dir
+
+    out, opts = reuse(args)
+    desc = load(args, **loading(opts))
+    scenario = load_scenario(args.scenario, desc) if args.scenario else default_scenario(desc)
+    if args.control_rate is not None:
+        scenario = with_control_rate(scenario, args.control_rate)
+    out = check_output_dir(out or default_out_dir(desc))
+    for flag in ("csv", "json"):
+        if getattr(args, flag):
+            check_output_file(getattr(args, flag), f"--{flag}")
+    if args.plot:  # checked now, not after the simulation has run
+        check_output_file(args.plot, "--plot", plot_formats())
+    animation = _animation_options(args)
+    with writing_into(out), kernel_needed("simulate"):
+        build(args.file, out, quiet=args.quiet, **opts)
+    kernel = load_kernel(out)
+    rate_report(desc, kernel, args, scenario)
+    return desc, scenario, kernel, animation
 
 
 def _plot_estimates(results: Sequence[Any], path: str, robot: str) -> None:

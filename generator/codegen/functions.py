@@ -344,6 +344,18 @@ _reference_samples = (
 _OK = "{NAME}_OK, or {NAME}_ERR_ARGUMENT for a NULL pointer"
 
 #: The public C API, in header order.
+def _once(name: str, summary: str, args: tuple[Arg, ...],
+          reference: Callable[[Any, dict[str, Any]], Any], returns: str = _OK,
+          details: tuple[str, ...] = ()) -> KernelFunction:
+    """The entry of a function with no state input, evaluated once (gains and a law's
+    default settings): its body is the template of its own name, it is not batched, its
+    ``Kernel`` method is written by hand, verify compares it once with ``reference``, and
+    it takes no parameters ``p``."""
+    return KernelFunction(name, summary, args, returns, details=details, body=name,
+                          batch=False, python="custom", verify="once", reference=reference,
+                          takes_params=False)
+
+
 def _law_entry(law: Law) -> KernelFunction:
     """The kernel function of a law that brings its own (:class:`~ctcgen.control.laws.LawFunction`):
     CasADi's body, an array method, a verify row against the law's numpy reference."""
@@ -577,45 +589,37 @@ TABLE: tuple[KernelFunction, ...] = (
         body="adaptive_torque", uses=("base_regressor_sl",), python="custom",
         reference=_adaptive_row,
         roundoff=lambda s: s.a + s.v * s.v + s.g),
-    KernelFunction(
+    _once(
         "gains_from_settling_time",
         "Gains for a settling time per joint: w0 = P / t_s, kp = w0^2, kv = 2 w0.",
         (Arg("t_s", "in", "vector", "settling times [s], each finite and > 0, and large "
              "enough that kp, kv are finite"),
          Arg("g", "out", "gains", "gains, written only on success")),
-        "{NAME}_OK, or {NAME}_ERR_ARGUMENT (g unchanged)",
-        details=("P solves (1 + P) = threshold e^P with threshold = {threshold}: the error "
-                 "from rest stays below",
-                 "threshold times its initial value after t_s, with no overshoot."),
-        body="gains_from_settling_time", batch=False, python="custom", verify="once",
-        reference=_gains_row, takes_params=False),
-    KernelFunction(
+        _gains_row, "{NAME}_OK, or {NAME}_ERR_ARGUMENT (g unchanged)",
+        ("P solves (1 + P) = threshold e^P with threshold = {threshold}: the error "
+         "from rest stays below",
+         "threshold times its initial value after t_s, with no overshoot.")),
+    _once(
         "default_gains",
         "Gains for the description's settling times: t_s = [{t_s}] s.",
-        (Arg("g", "out", "gains", "gains"),), _OK,
-        body="default_gains", batch=False, python="custom", verify="once",
-        reference=_default_gains_row, takes_params=False),
-    KernelFunction(
+        (Arg("g", "out", "gains", "gains"),), _default_gains_row),
+    _once(
         "robust_default",
         "The robust law's constants of this build: {NAME}_ROBUST_DEFAULT.",
-        (Arg("r", "out", "robust", "the constants"),), _OK,
+        (Arg("r", "out", "robust", "the constants"),), _robust_default_row,
         details=("From the description's uncertainty (a sampled bound, not a proof; see",
-                 "{name}_robust_t); without one, alpha = phi = 0: the plain law."),
-        body="robust_default", batch=False, python="custom", verify="once",
-        reference=_robust_default_row, takes_params=False),
-    KernelFunction(
+                 "{name}_robust_t); without one, alpha = phi = 0: the plain law.")),
+    _once(
         "default_adaptive",
         "Settings of {name}_adaptive_torque for the description's settling times:",
-        (Arg("a", "out", "adaptive", "settings"),), _OK,
+        (Arg("a", "out", "adaptive", "settings"),), _default_adaptive_row,
         details=("lambda = w0 = P / t_s (as {name}_gains_from_settling_time), kd = lambda m",
                  "with m per joint the largest M_ii over sampled configurations, gamma from",
                  "the scale of each base parameter's effect on the efforts, and the",
                  "box [0, inf) for base parameters no consistent model makes negative,",
                  "(-inf, inf) for the others, the leak's rates and, as its nominal values,",
                  "{NAME}_DEFAULT_BASE_PARAMS. The values and their derivation: manifest.json",
-                 "(\"adaptive\") and docs/control.md."),
-        body="default_adaptive", batch=False, python="custom", verify="once",
-        reference=_default_adaptive_row, takes_params=False),
+                 "(\"adaptive\") and docs/control.md.")),
     KernelFunction(
         "simulate",
         "Closed-loop simulation: this model's control law (opt->law) on a plant.",

@@ -13,7 +13,10 @@ from typing import Any
 
 import numpy as np
 
-from .law import Law, LawFunction, expression, torque_gains
+from .law import Law, LawFunction, arguments, effort_roundoff, expression, torque_gains
+
+#: the C arguments of its function, and what the loop passes it
+ARGS = ("g", "q", "qd", "q_ref", "qd_ref", "qdd_ref", "u")
 
 
 def build(f: Any, x: dict[str, Any]) -> tuple[Any, ...]:
@@ -36,17 +39,11 @@ def reference(ref: Any, x: dict[str, Any]) -> np.ndarray:
 LAW = Law(
     "feedforward", "LAW_FEEDFORWARD", 4, "feedforward_torque",
     "feedforward of the reference's inverse dynamics plus PD on diag M(q_ref)",
-    call="g, q, qd, q_ref, qd_ref, qdd_ref, u",
+    call=", ".join(ARGS),
     function_entry=LawFunction(
         "Feedforward plus PD: the reference's inverse dynamics, and a PD on the error:",
-        (("g", "in", "gains", "gains kp, kv (see gains_from_settling_time)"),
-         ("q", "in", "vector", "joint positions [{q_unit}]"),
-         ("qd", "in", "vector", "joint velocities [{q_unit}/s]"),
-         ("q_ref", "in", "vector", "reference positions [{q_unit}]"),
-         ("qd_ref", "in", "vector", "reference velocities [{q_unit}/s]"),
-         ("qdd_ref", "in", "vector", "reference accelerations [{q_unit}/s^2]"),
-         ("u", "out", "vector", "joint efforts [{u_unit}]")),
+        arguments(*ARGS),
         ("u = ID(q_ref, qd_ref, qdd_ref) - M0 (Kp (q - q_ref) + Kv (qd - qd_ref)),",
          "ID = {name}_inverse_dynamics (at the reference: precomputable along a plan),",
          "M0 = diag M(q_ref) (the plain law's gains, on acceleration, scaled to effort)."),
-        build, reference, lambda s: s.m * (s.a + s.v * s.v + s.g)))
+        build, reference, effort_roundoff))

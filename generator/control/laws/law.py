@@ -64,3 +64,28 @@ def torque_gains(kp: Any, kv: Any, m0: Any, e: Any, ed: Any) -> Any:
     ``m0 (kp e + kv ed)``, elementwise, ``m0`` the diagonal of M at the reference
     (:mod:`~ctcgen.control.laws.pd_gravity`). NumPy arrays and CasADi vectors alike."""
     return m0 * (kp * e + kv * ed)
+
+
+#: The C arguments a law's function may take, as :attr:`LawFunction.args` spells them
+#: (direction, shape, doc), written once for every law: pick them with :func:`arguments`.
+ARGUMENTS: dict[str, tuple[str, str, str]] = {
+    "g": ("in", "gains", "gains kp, kv (see gains_from_settling_time)"),
+    "q": ("in", "vector", "joint positions [{q_unit}]"),
+    "qd": ("in", "vector", "joint velocities [{q_unit}/s]"),
+    "q_ref": ("in", "vector", "reference positions [{q_unit}]"),
+    "qd_ref": ("in", "vector", "reference velocities [{q_unit}/s]"),
+    "qdd_ref": ("in", "vector", "reference accelerations [{q_unit}/s^2]"),
+    "u": ("out", "vector", "joint efforts [{u_unit}]"),
+}
+
+
+def arguments(*names: str) -> tuple[tuple[str, str, str, str], ...]:
+    """:attr:`LawFunction.args` of the :data:`ARGUMENTS` ``names``, in that order (also
+    the loop's ``call``: ``", ".join(names)``)."""
+    return tuple((n, *ARGUMENTS[n]) for n in names)
+
+
+def effort_roundoff(s: Any) -> float:
+    """:attr:`LawFunction.roundoff` of a law that sums efforts of the model (M qdd,
+    C qd, G: m (a + v^2 + g) on the roundoff scale ``s``)."""
+    return float(s.m * (s.a + s.v * s.v + s.g))

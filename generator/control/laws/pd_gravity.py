@@ -14,7 +14,10 @@ from typing import Any
 
 import numpy as np
 
-from .law import Law, LawFunction, expression, torque_gains
+from .law import Law, LawFunction, arguments, effort_roundoff, expression, torque_gains
+
+#: the C arguments of its function, and what the loop passes it
+ARGS = ("g", "q", "qd", "q_ref", "qd_ref", "u")
 
 
 def build(f: Any, x: dict[str, Any]) -> tuple[Any, ...]:
@@ -36,17 +39,12 @@ def reference(ref: Any, x: dict[str, Any]) -> np.ndarray:
 LAW = Law(
     "pd_gravity", "LAW_PD_GRAVITY", 3, "pd_gravity_torque",
     "PD plus gravity compensation, the PD on the effort scale of diag M(q_ref)",
-    call="g, q, qd, q_ref, qd_ref, u",
+    call=", ".join(ARGS),
     function_entry=LawFunction(
         "PD plus gravity (and friction) compensation:",
-        (("g", "in", "gains", "gains kp, kv (see gains_from_settling_time)"),
-         ("q", "in", "vector", "joint positions [{q_unit}]"),
-         ("qd", "in", "vector", "joint velocities [{q_unit}/s]"),
-         ("q_ref", "in", "vector", "reference positions [{q_unit}]"),
-         ("qd_ref", "in", "vector", "reference velocities [{q_unit}/s]"),
-         ("u", "out", "vector", "joint efforts [{u_unit}]")),
+        arguments(*ARGS),
         ("u = G(q) - u_f(qd) - M0 (Kp (q - q_ref) + Kv (qd - qd_ref)),",
          "M0 = diag M(q_ref) (each joint's inertia at the reference: the plain law's",
          "gains, on acceleration, scaled to effort). No feedforward of the reference's",
          "acceleration: a set point settles, a moving reference lags (docs/control.md)."),
-        build, reference, lambda s: s.m * (s.a + s.v * s.v + s.g)))
+        build, reference, effort_roundoff))
