@@ -9,6 +9,7 @@ Newton-Euler reference and the compiled C, in double precision.
 """
 from __future__ import annotations
 
+import argparse
 import contextlib
 import os
 import re
@@ -321,3 +322,89 @@ def png_size(path: Path) -> tuple[int, int]:
     data = path.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n"
     return struct.unpack(">II", data[16:24])
+
+
+def subparsers(p: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    """The subcommands of an argparse parser, by name."""
+    (sub,) = [a for a in p._actions if isinstance(a, argparse._SubParsersAction)]
+    return dict(sub.choices)
+
+
+# ------------------------------------------------------------------ the laws
+# What tests/control/laws/test_<law>.py check of each law that brings its own kernel
+# function (pd_gravity, feedforward).
+
+
+def _law_states(kernel: Any, n: int, seed: int) -> dict[str, Any]:
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    nq = kernel.nq
+    return {k: rng.uniform(-s, s, (n, nq)) for k, s in
+            (("q", np.pi), ("qd", 2.0), ("q_ref", np.pi), ("qd_ref", 2.0), ("qdd_ref", 5.0))}
+
+
+def law_matches_reference(built: Any, law: Any, name: str) -> None:
+    """Each law's C (the Kernel's array method) against its formula on the numeric
+    Newton-Euler reference, rtol 1e-9 (atol 1e-9 times the effort scale)."""
+    import numpy as np
+
+    from ctcgen.description import load_description
+    from ctcgen.model.reference import NumericReference
+
+    kernel = built(name)
+    ref = NumericReference(load_description(ROOT / "examples" / f"{name}.yaml"))
+    g = kernel.default_gains()
+    x = _law_states(kernel, 50, 7)
+    method = getattr(kernel, law.function)
+    args = [a[0] for a in law.function_entry.args if a[1] == "in" and a[2] != "gains"]
+    got = np.array([method(g, *(x[a][i] for a in args)) for i in range(50)])
+    want = law.function_entry.reference(ref, {**x, "kp": np.asarray(g.kp), "kv": np.asarray(g.kv)})
+    scale = np.max(np.abs(want))
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9 * scale)
+    # and the formula is what it says: not the plain law (u differs where qdd_ref does)
+    ct = np.array([kernel.computed_torque(g, *(x[a][i] for a in
+                   ("q", "qd", "q_ref", "qd_ref", "qdd_ref"))) for i in range(50)])
+    assert np.max(np.abs(ct - got)) > 1e-3 * scale
+
+
+def law_settles_to_a_set_point(built: Any, law: Any, name: str) -> None:
+    """From rest at 0 to a set point 0.3 (rad or m) per joint, on the model itself: the
+    error after eight settling times is below 2 % of the step plus, for a law that
+    compensates friction at the reference only (feedforward: u_f(qd_ref) = 0 at a set
+    point), the dead band Coulomb friction leaves a PD, coulomb_i / (M0_ii kp_i)."""
+    import numpy as np
+
+    kernel = built(name)
+    nq, dt, n = kernel.nq, 0.001, 4000
+    t_s = np.full(nq, 0.5)
+    g = kernel.gains_from_settling_time(t_s)
+    q_ref = np.full((n + 1, nq), 0.3)
+    zero = np.zeros((n + 1, nq))
+    _t, q, _qd, u = kernel.simulate(g, np.zeros(nq), np.zeros(nq), q_ref, zero, zero,
+                                    dt=dt, control_every=1, law=law.name)
+    assert np.all(np.isfinite(q))
+    band = np.zeros(nq)
+    if law.name == "feedforward":
+        coulomb = np.array([j["coulomb"] for j in kernel.manifest["joints"]])
+        band = coulomb / (np.diag(kernel.mass_matrix(q_ref[0])) * np.asarray(g.kp))
+    assert np.all(np.abs(q[-1] - 0.3) < 0.02 * 0.3 + band), (q[-1], band)
+    # u[0] is the law at the start: check it against the Kernel method
+    args = {"q": np.zeros(nq), "qd": np.zeros(nq), "q_ref": q_ref[0], "qd_ref": zero[0],
+            "qdd_ref": zero[0]}
+    names = [a[0] for a in law.function_entry.args if a[1] == "in" and a[2] != "gains"]
+    np.testing.assert_allclose(u[0], getattr(kernel, law.function)(g, *(args[a] for a in names)),
+                               rtol=1e-12)
+
+
+def law_firmware_host_build(law: Any, tmp_path: Path) -> None:
+    """make host LAW=<law>: the example compiles warning-free and its step settles."""
+    import subprocess
+
+    out = build_sources("pendulum", tmp_path / "pendulum")
+    flags = "-std=c99 -O2 -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Werror"
+    proc = subprocess.run(["make", "-C", str(out / "firmware"), "host",
+                           f"LAW={law.macro.removeprefix('LAW_')}", f"CFLAGS={flags}"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "largest |q - q_ref|" in proc.stdout

@@ -25,8 +25,9 @@ Roundoff: a term of an expanded entry is dropped when its bound over the joint r
 (|sin|, |cos| <= 1, |q_k| within the joint's limits, |qd_k| <= 1 per unit velocity) is
 below DROP = 1e-10 times the entry's scale (:class:`Scales`): sqrt(max M_ii max M_jj)
 for M_ij and C_ij (C per unit joint velocity, 1 rad/s or 1 m/s), sqrt(max M_ii m) |g|
-for G_i (m the mass the joints move), the maxima over SCALE_STATES states within the
-limits. Such terms are the float roundoff of the kernels (about 1e-16 of the scale per
+for G_i (m the mass the joints move), the maxima over the states of the build's plan
+(its "sample", :func:`plan_sample`: drawn within the limits). Such
+terms are the float roundoff of the kernels (about 1e-16 of the scale per
 operation) and of the rounded digits of the description's numbers (a URDF's pi/2
 written 1.57079632679 tilts an axis by 4.9e-12 rad, which leaves terms near 5e-12 of
 the scale): 1e-10 is above both and far below what 6 printed digits resolve. The
@@ -40,7 +41,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import sympy as sp
@@ -51,6 +52,9 @@ from sympy.simplify.fu import TR8
 from ..description.robot import RobotDescription
 from ..model.dynamics import symbols
 
+if TYPE_CHECKING:
+    from ..codegen.plan import Sample
+
 SYMPY_MAX_NQ = 2
 SIMPLIFY_MAX_TERMS = 1000
 KERNEL_TR8_MAX_TERMS = 64
@@ -58,8 +62,6 @@ KERNEL_ENTRY_MAX_OPS = 60
 ENTRY_MAX_OPS = 60
 #: a term whose bound over the joint range is below DROP times its entry's scale is dropped
 DROP = 1e-10
-#: the states (within the joint limits) whose largest M_ii make the scales
-SCALE_STATES = 30
 #: up to this many joints, C is the kernel that build makes (the cheapest of four routes)
 ROUTES_MAX_NQ = 20
 #: zero entries of a matrix are named in its summary line up to this many, else counted
@@ -92,14 +94,25 @@ class Scales:
         return 0.0
 
 
-def entry_scales(desc: RobotDescription) -> Scales:
-    """:class:`Scales` of ``desc``, from the numeric reference's M at SCALE_STATES
-    states within the joint limits (:func:`ctcgen.commands.verify.sample_states`, seed 0)."""
+def plan_sample(desc: RobotDescription, manifest: Mapping[str, Any] | None = None) -> Sample:
+    """The states of ``desc``'s plan (:class:`ctcgen.codegen.plan.Sample`): those a build's
+    ``manifest`` records ("sample", drawn again and checked), else those a build of
+    ``desc`` draws (:func:`ctcgen.codegen.plan.draw`). ``show`` evaluates its scales there
+    rather than drawing states of its own."""
+    from ..codegen.plan import Sample, draw
+
+    if manifest is not None and "sample" in manifest:
+        return Sample.from_manifest(dict(manifest["sample"]), desc)
+    return draw(desc)
+
+
+def entry_scales(desc: RobotDescription, sample: Sample | None = None) -> Scales:
+    """:class:`Scales` of ``desc``, from the numeric reference's M at the states of the
+    plan's ``sample`` (default :func:`plan_sample`: what a build of ``desc`` draws)."""
     from ..model.recursive import merged_bodies
     from ..model.reference import NumericReference
-    from .verify import sample_states
 
-    q = sample_states(desc, SCALE_STATES, seed=0)["q"]
+    q = (sample or plan_sample(desc)).q
     M = NumericReference(desc).mass_matrix(q)
     mass = np.max(np.diagonal(M, axis1=1, axis2=2), axis=0)
     g = float(np.linalg.norm(desc.gravity))
@@ -601,8 +614,10 @@ def _summary(part: _Part, zeros: list[int], hidden: dict[int, int],
 
 
 def show_lines(desc: RobotDescription, digits: int = 6, latex: bool = False,
-               progress: Any = None) -> list[str]:
-    """The lines ``ctcgen show`` prints (see the module docstring for the rule)."""
+               progress: Any = None, manifest: Mapping[str, Any] | None = None) -> list[str]:
+    """The lines ``ctcgen show`` prints (see the module docstring for the rule); the
+    scales at the states of the plan of ``manifest`` (a build of ``desc``), else at those
+    a build of ``desc`` draws (:func:`plan_sample`)."""
     from ..core.progress import Progress
 
     progress = progress or Progress(quiet=True)
@@ -617,8 +632,9 @@ def show_lines(desc: RobotDescription, digits: int = 6, latex: bool = False,
            f"joint range; scale of M[i,j] and C[i,j] (per unit joint velocity): "
            f"sqrt(max M[i,i] max M[j,j]), of G[i]: sqrt(max M[i,i] m) |g|, m the mass "
            f"moved; u_f is exact; entries that are 0 are counted, not listed"]
-    with progress.stage("scales", f"max M[i,i] at {SCALE_STATES} states"):
-        scales = entry_scales(desc)
+    with progress.stage("scales", "max M[i,i] at the plan's states"):
+        sample = plan_sample(desc, manifest)
+        scales = entry_scales(desc, sample)
     bounds = joint_bounds(desc)
     alg = TrigAlgebra(q)
     parts: list[_Part] = []
@@ -762,20 +778,28 @@ def check_digits(digits: int) -> int:
 
 
 __all__ = ["DROP", "ENTRY_MAX_OPS", "SYMPY_MAX_NQ", "Scales", "canonical", "entry_scales",
-           "joint_bounds", "show_lines", "term_bound"]
+           "joint_bounds", "plan_sample", "show_lines", "term_bound"]
 
 
 # --------------------------------------------------------------------------- base parameters
 
 
-def base_parameter_lines(desc: RobotDescription, digits: int = 6) -> list[str]:
+def base_parameter_lines(desc: RobotDescription, digits: int = 6,
+                         manifest: Mapping[str, Any] | None = None) -> list[str]:
     """``ctcgen show --base-parameters``: NB, how it was found, the parameters with no
-    effect on u, then each base parameter as a combination of pi with its value."""
-    from ..model.parameters import Layout
-    from ..model.recursive import RecursiveFormulation, base_parameters
+    effect on u, then each base parameter as a combination of pi with its value. From
+    the plan a build of ``desc`` wrote (``manifest``'s "parameters"), else computed from
+    ``desc`` as a build computes them (:func:`ctcgen.model.recursive.base_parameters`)."""
+    from ..model.parameters import Layout, base_from_manifest
 
-    f = RecursiveFormulation.of(desc)
-    b = base_parameters(desc)
+    if manifest is not None:
+        b = base_from_manifest(manifest["parameters"])
+        values = np.array(manifest["parameters"]["default"], dtype=float)
+    else:
+        from ..model.recursive import RecursiveFormulation, base_parameters
+
+        b = base_parameters(desc)
+        values = RecursiveFormulation.of(desc).parameters()
     n_body = Layout(desc.nq).n_body
     body = sum(1 for c in b.columns if c < n_body)
     none = b.unidentifiable
@@ -786,4 +810,4 @@ def base_parameter_lines(desc: RobotDescription, digits: int = 6) -> list[str]:
             f"(seed {b.seed}, within the joint limits), tolerance {b.tolerance:g} "
             f"(rank gap {b.gap:.1e})",
             f"no effect on u ({len(none)}): {', '.join(none) if none else '-'}",
-            *b.lines(digits, f.parameters())]
+            *b.lines(digits, values)]

@@ -1,22 +1,20 @@
 """ctcgen.cli.app: main()'s exit codes and what it prints for each kind of failure (bad
-usage, a missing file, an OS error naming its file, an internal error with a traceback
-only on request, a closed pipe). Each subcommand's behaviour is in test_cli.py; the
-parser's help and registrations in test_cli_text.py."""
+usage, a missing file, an empty path, an OS error naming its file, an internal error with
+a traceback only on request, a closed pipe), the help of every subcommand and option, and
+the registration of each subcommand module. Each subcommand's behaviour is in
+tests/cli/test_<module>.py."""
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
 import pytest
 
 from ctcgen.cli import main
+from ctcgen.cli.app import _parser
 
-from helpers import ROOT
-
-
-@pytest.fixture(autouse=True)
-def _in_root(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.chdir(ROOT)
+from helpers import ROOT, subparsers
 
 
 def test_missing_file_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
@@ -87,3 +85,54 @@ def test_output_cut_short_by_the_reader_is_not_an_internal_error(
     assert code == 141
     err = capsys.readouterr().err
     assert "internal error" not in err and "Broken pipe" not in err
+
+
+@pytest.mark.parametrize("args", [["build", "examples/pendulum.yaml", "-o", ""],
+                                  ["simulate", "examples/pendulum.yaml", "--plot", ""],
+                                  ["check", ""]])
+def test_an_empty_path_is_refused_not_taken_as_the_current_folder(
+        args: list[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / "examples").symlink_to(ROOT / "examples")
+    monkeypatch.chdir(tmp_path)
+    assert main(args) == 2
+    assert "is empty; give a path" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["examples"]
+
+
+def test_every_subcommand_and_option_has_help(capsys: pytest.CaptureFixture[str]) -> None:
+    top = _parser()
+    subs = subparsers(top)
+    assert set(subs) >= {"build", "check", "show", "simulate", "verify", "import", "export-urdf",
+                         "identify"}
+    for name, sp in [("ctcgen", top), *subs.items()]:
+        assert sp.description, f"{name}: no description"
+        for action in sp._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for choice in action._choices_actions:
+                    assert choice.help, f"subcommand {choice.dest}: no help"
+                continue
+            assert action.help and action.help != argparse.SUPPRESS, \
+                f"{name} {'/'.join(action.option_strings) or action.dest}: no help"
+    for name, sp in subs.items():
+        with pytest.raises(SystemExit) as exc:
+            main([name, "--help"])
+        assert exc.value.code == 0
+        out = " ".join(capsys.readouterr().out.split())
+        assert " ".join(sp.description.split()) in out
+
+
+def test_every_subcommand_module_is_registered_once() -> None:
+    """Each module of generator/cli/ besides app, options and the package's own is one
+    subcommand of ``app.COMMANDS``, whose parser is the one ``ctcgen --help`` lists, in
+    that order."""
+    from ctcgen.cli import app
+
+    modules = sorted(p.stem for p in (ROOT / "generator" / "cli").glob("*.py")
+                     if p.stem not in ("__init__", "__main__", "app", "options"))
+    assert sorted(c.__name__.rsplit(".", 1)[1] for c in app.COMMANDS) == modules
+    names = [c.NAME for c in app.COMMANDS]
+    assert len(set(names)) == len(names)
+    assert list(subparsers(_parser())) == names
+    for command in app.COMMANDS:
+        assert callable(command.run) and command.DESCRIPTION and command.HELP

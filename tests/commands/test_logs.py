@@ -57,21 +57,6 @@ def test_bad_logs_get_one_line_with_file_and_line(case: str, tmp_path: Path) -> 
     assert "; " in message  # and the fix
 
 
-def test_bad_logs_in_the_cli_exit_2_with_no_output(tmp_path: Path,
-                                                   capsys: pytest.CaptureFixture[str]) -> None:
-    from ctcgen.cli import main
-
-    path = tmp_path / "log.csv"
-    path.write_text(BAD["nan"][0])
-    out = tmp_path / "id.yaml"
-    code = main(["identify", str(ROOT / "examples" / "double_pendulum.yaml"), "--data",
-                 str(path), "-o", str(out), "-q"])
-    err = capsys.readouterr().err.strip()
-    assert code == 2 and not out.exists()
-    assert err == (f"{path}:2: q_elbow: nan is not a finite number; drop the row or fill in "
-                   "the value")
-
-
 def test_filtering_needs_uniform_sampling(tmp_path: Path) -> None:
     t = np.arange(0.0, 5.0, 0.001)
     t[2000:] += 0.0005

@@ -220,22 +220,6 @@ def test_a_small_genuine_inertia_is_kept() -> None:
     assert np.max(np.abs(want["C"][:, 0, 0])) > 0
 
 
-def test_digits(capsys: pytest.CaptureFixture[str]) -> None:
-    out = "\n".join(_show(capsys, "examples/double_pendulum.yaml", "--digits", "3"))
-    assert "M[1,1] = 0.0427\n" in out and "0.0426667" not in out
-    assert "numbers to 3 significant digits" in out
-    out = "\n".join(_show(capsys, "examples/double_pendulum.yaml", "--digits", "12"))
-    assert "M[1,1] = 0.0426666666667\n" in out
-    assert main(["show", "examples/pendulum.yaml", "--digits", "0"]) == 2
-    assert "--digits 0: give 1 to 17 significant digits" in capsys.readouterr().err
-
-
-def test_latex(capsys: pytest.CaptureFixture[str]) -> None:
-    out = "\n".join(_show(capsys, "examples/double_pendulum.yaml", "--latex"))
-    assert r"C_{1,0} = 0.08 qd_{0} \sin{\left(q_{1} \right)}" in out
-    assert r"u_{f,1} = " in out
-
-
 def test_canonical_form_drops_roundoff_and_uses_identities() -> None:
     q0, q1 = sp.symbols("q0 q1", real=True)
     e = 0.3 * sp.sin(q1) ** 2 + 0.3 * sp.cos(q1) ** 2 + 1e-18 * q0
@@ -275,3 +259,53 @@ def test_large_robot_gives_a_short_useful_output(capsys: pytest.CaptureFixture[s
     M0 = NumericReference(desc).mass_matrix(np.zeros((1, 9)))[0]
     finger = float(entries["M[7,7]"])  # the gripper finger's own mass: a constant
     assert relative_error(np.array([[finger]]), np.array([[M0[7, 7]]])) <= 1e-5
+
+
+@pytest.mark.parametrize("robot", ["double_pendulum", "arm3"])
+def test_show_reads_the_build_plan(robot: str, monkeypatch: pytest.MonkeyPatch,
+                                   capsys: pytest.CaptureFixture[str]) -> None:
+    """With a build of the description (the committed generated/ROBOT, whose manifest is
+    its plan serialised), show evaluates its scales at the plan's recorded states and
+    prints the plan's base parameters: it draws no states of its own
+    (verify.sample_states is not called), and it does not derive the base map again.
+    Its output is the same lines as without a build, where it draws what a build draws.
+    double_pendulum takes the SymPy route, arm3 the kernels'."""
+    import json
+
+    import ctcgen.codegen.plan as plan
+    import ctcgen.commands.verify as verify
+    from ctcgen.commands.show import base_parameter_lines, plan_sample
+    from ctcgen.model.recursive import RecursiveFormulation
+
+    from helpers import ROOT
+
+    desc = load_description(ROOT / "examples" / f"{robot}.yaml")
+    manifest = json.loads((ROOT / "generated" / robot / "manifest.json").read_text())
+    assert manifest["source_sha256"] == desc.sha256  # the plan of this very description
+    without_build = show_lines(desc), base_parameter_lines(desc)
+
+    def refused(*args: object, **kwargs: object) -> None:
+        raise AssertionError("show re-derived what the plan holds")
+
+    draws: list[object] = []
+    real_draw = plan.draw
+
+    def counted(*args: object, **kwargs: object) -> plan.Sample:
+        draws.append(args)
+        return real_draw(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(verify, "sample_states", refused)
+    monkeypatch.setattr(RecursiveFormulation, "base_parameters", refused)
+    monkeypatch.setattr(plan, "draw", counted)
+    sample = plan_sample(desc, manifest)
+    assert len(draws) == 1  # Sample.from_manifest: the recorded box, counts and seeds
+    assert sample.manifest() == manifest["sample"]
+    np.testing.assert_array_equal(sample.q, real_draw(desc).q)  # the build's states
+    with_build = show_lines(desc, manifest=manifest), base_parameter_lines(desc,
+                                                                           manifest=manifest)
+    assert with_build == without_build
+    assert with_build[1][0].startswith(f"{desc.name}: NP = {13 * desc.nq} dynamic parameters")
+    # the CLI finds the build under generated/ by itself (run from the project root)
+    monkeypatch.chdir(ROOT)
+    assert main(["show", f"examples/{robot}.yaml", "--base-parameters", "-q"]) == 0
+    assert capsys.readouterr().out.splitlines() == with_build[1]

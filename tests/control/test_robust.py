@@ -10,7 +10,6 @@ own Newton-Euler model at 1e-12 (same samples, roundoff of differences of M only
 """
 from __future__ import annotations
 
-import json
 import re
 from pathlib import Path
 from typing import Any
@@ -36,7 +35,7 @@ from ctcgen.control.laws import LAWS
 from ctcgen.core.errors import CtcgenError
 from ctcgen.model.reference import NumericReference
 
-from helpers import ROOT, require, robot_data
+from helpers import ROOT, robot_data
 
 UNCERTAIN_ARM3 = """
 uncertainty:
@@ -395,37 +394,6 @@ def test_simulate_robust_without_uncertainty_is_the_plain_run(built) -> None:
         "\n".join(robust.summary_lines())
 
 
-def test_c_loop_runs_the_robust_law_as_the_reference_simulator(tmp_path: Path) -> None:
-    """The C loop with the robust law against the SymPy model integrated by SciPy with
-    the law written in numpy (constants from the reference route), on a plant 20 %
-    heavier, control at 100 Hz held: |dq| <= 1e-8 rad, as for the plain law."""
-    from ctcgen.commands.simulate import simulate_reference
-
-    path = _robot(tmp_path, "pendulum", "uncertainty:\n  links: {rod: {mass: 0.2}}\n")
-    scenario = tmp_path / "s.yaml"
-    scenario.write_text("horizon: 1.0\ndt: 0.002\ncontrol_rate: 100\n"
-                        "controller: {law: robust, boundary_layer: 0.05}\n"
-                        "reference: [{steps: [{t: 0.1, q: 1.0}]}]\n"
-                        "plant: {links: {rod: {mass_scale: 1.2}}}\n")
-    out = tmp_path / "k"
-    ctcgen.build(path, out, quiet=True)
-    desc = ctcgen.load_description(path)
-    c = simulate(out, scenario, description=desc, plant_dir=tmp_path / "plants")
-    sc = load_scenario(scenario, desc)
-    ref = simulate_reference(desc, sc, plant=plant_description(desc, sc.plant))
-    assert c.law == ref.law == "robust" and c.robust is not None and ref.robust is not None
-    assert np.allclose([getattr(c.robust, f) for f in Robust.FIELDS],
-                       [getattr(ref.robust, f) for f in Robust.FIELDS], rtol=1e-12)
-    np.testing.assert_allclose(c.q, ref.q, atol=1e-8)
-    np.testing.assert_allclose(c.u, ref.u, atol=1e-6)
-    # bind: the loop's fast path gives the method's value
-    k = ctcgen.load(out)
-    g, r = k.default_gains(), k.robust_default()
-    x = [np.array([0.3]), np.array([0.2]), np.array([0.0]), np.array([0.0]), np.array([0.0])]
-    bound = k.bind("robust_torque", g, r, *x)
-    assert np.array_equal(bound(), k.robust_torque(g, r, *x))
-
-
 # --------------------------------------------------------------------------- selection
 
 
@@ -444,42 +412,3 @@ def test_scenario_law_and_its_errors(tmp_path: Path) -> None:
     assert (f"bad.yaml:2:19: controller.law: unknown control law 'sliding_mode'; the laws are "
             f"{laws}") in text
     assert "bad.yaml:2:49: controller.boundary_layer: must be > 0, got -1" in text
-
-
-def test_cli_compares_laws_side_by_side(tmp_path: Path, capsys: pytest.CaptureFixture[str]
-                                        ) -> None:
-    """--law computed_torque,robust: each law's summary, the comparison with the robust
-    law's predicted bound, one figure with both laws' curves, and the JSON of both."""
-    require("matplotlib")
-    path = _robot(tmp_path, "pendulum", "uncertainty:\n  links: {rod: {mass: 0.2}}\n")
-    scenario = tmp_path / "s.yaml"
-    scenario.write_text("horizon: 3.0\ndt: 0.0005\ncontrol_rate: continuous\n"
-                        "reference: [{sinusoid: {amplitude: 0.5, frequency: 0.5}}]\n"
-                        "plant: {links: {rod: {mass_scale: 1.2}}}\n")
-    png, summary = tmp_path / "cmp.png", tmp_path / "cmp.json"
-    argv = ["simulate", str(path), "-o", str(tmp_path / "k"), "-s", str(scenario), "-q",
-            "--law", "computed_torque,robust", "--plot", str(png), "--json", str(summary)]
-    assert main(argv) == 0
-    out = capsys.readouterr().out
-    assert "== law computed_torque" in out and "== law robust" in out
-    assert "compared: computed_torque, robust" in out
-    assert "robust's predicted ultimate bound" in out
-    assert png.stat().st_size > 10_000
-    data = json.loads(summary.read_text())
-    assert [d["run"]["law"] for d in data["laws"]] == ["computed_torque", "robust"]
-    assert data["laws"][1]["robust"]["ultimate_bound"] > 0
-    assert "robust" not in data["laws"][0]
-    from ctcgen.commands.simulation.figures import figure
-
-    results = simulate_laws(tmp_path / "k", scenario, ["computed_torque", "robust"],
-                            description=path)
-    fig = figure(results)
-    gids = {line.get_gid() for ax in fig.axes for line in ax.get_lines()}
-    assert {"q:computed_torque", "q:robust", "effort:robust", "error:robust"} <= gids
-    # one run per law only: --csv refused with several
-    assert main([*argv[:-4], "--csv", str(tmp_path / "x.csv")]) == 2
-    assert "--csv writes one run" in capsys.readouterr().err
-    with pytest.raises(SystemExit) as exc:  # argparse's usage error
-        main(["simulate", str(path), "--law", "robust,nope"])
-    assert exc.value.code == 2
-    assert "unknown control law 'nope'" in capsys.readouterr().err

@@ -194,15 +194,6 @@ def test_urdf_mapping() -> None:
     assert [j.type for j in desc.joints] == ["fixed", "revolute", "revolute", "fixed"]
 
 
-def test_import_is_lossless(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.chdir(ROOT)
-    out = tmp_path / "rrbot.yaml"
-    assert main(["import", "examples/rrbot.urdf", "-o", str(out), "-q"]) == 0
-    text = out.read_text()
-    assert text.startswith("# Imported by ctcgen") and "examples/rrbot.urdf" in text.splitlines()[0]
-    assert load_description(out).sha256 == load_description(ROOT / "examples" / "rrbot.urdf").sha256
-
-
 def test_export_then_import_round_trips() -> None:
     desc = load_description(ROOT / "examples" / "arm3.yaml")
     again = parse_description(to_yaml(desc), "arm3.yaml")

@@ -143,22 +143,9 @@ def test_ci_run_installs_what_the_references_need() -> None:
 
 # ------------------------------------------------------------------ tests mirror the packages
 
-#: Modules without tests/<stage>/test_<module>.py, each with where its tests are today.
-#: Shrink this list: a new module comes with its test file (test_every_module_has_its_tests).
-WITHOUT_OWN_TEST_FILE = {
-    # The Kernel's parts (split from bindings/kernel.py), tested through the Kernel.
-    "bindings/params": "tests/codegen/test_runtime_params.py",
-    # One module per subcommand: tests/cli/test_cli.py runs each, test_cli_text checks
-    # that every one is registered and its help. Most of their own files would collide
-    # with a basename taken (tests/commands/test_verify.py, tests/bindings/test_build.py).
-    **{f"cli/{name}": "tests/cli/test_cli.py, test_cli_text.py" for name in (
-        "build", "check", "excite", "export_urdf", "identify", "import_urdf", "options",
-        "show", "simulate", "tune", "verify")},
-    # The laws, one module each: tests/control/test_laws.py is parametrised over them
-    # (tests/control/laws/test_adaptive.py would collide with tests/control/test_adaptive.py).
-    **{f"control/laws/{name}": "tests/control/test_laws.py" for name in (
-        "adaptive", "computed_torque", "feedforward", "law", "pd_gravity", "robust")},
-}
+#: Modules without tests/<stage>/test_<module>.py, each with where its tests are. Keep it
+#: empty: a new module comes with its test file (test_every_module_has_its_tests).
+WITHOUT_OWN_TEST_FILE: dict[str, str] = {}
 
 
 def _modules() -> list[str]:
@@ -195,8 +182,24 @@ def test_every_module_has_its_tests() -> None:
                          f"are gone: {stale}; remove them from the list")
 
 
-def test_test_files_have_unique_names() -> None:
-    """pytest imports test files by their base name (no __init__.py in tests/): two
-    test_x.py in different folders would collide."""
+def test_test_files_are_imported_by_their_path() -> None:
+    """Test files of one name in two folders (tests/cli/test_build.py beside
+    tests/bindings/test_build.py; tests/control/laws/test_adaptive.py beside
+    tests/control/test_adaptive.py) are two modules: pytest imports them by path
+    (--import-mode=importlib in addopts; tests/ has no __init__.py), with tests/ on
+    sys.path (pythonpath) for the helpers; collecting two same-named files finds both."""
+    import subprocess
+    import sys
+
+    opts = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["pytest"]["ini_options"]
+    assert "--import-mode=importlib" in shlex.split(opts["addopts"])
+    assert opts["pythonpath"] == ["tests"]
+    assert not list(HERE.rglob("__init__.py"))
     names = [p.name for p in HERE.rglob("test_*.py") if "fixtures" not in p.parts]
-    assert sorted(n for n in set(names) if names.count(n) > 1) == []
+    assert {"test_build.py", "test_adaptive.py"} <= {n for n in names if names.count(n) > 1}
+    same = ["tests/cli/test_build.py", "tests/bindings/test_build.py"]
+    proc = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q", "-n", "0",
+                           "-p", "no:cacheprovider", *same], cwd=ROOT, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert {line.split("::")[0] for line in proc.stdout.splitlines() if "::" in line} == set(same)
