@@ -69,8 +69,8 @@
  *   computed_torque                 317 ops  recursive
  *   computed_torque_derivatives    1139 ops  recursive (AD, du/dqd = 2 C)
  *   robust_torque                   374 ops  = forward_dynamics
- *   pd_gravity_torque               180 ops  recursive
- *   feedforward_torque              397 ops  recursive
+ *   pd_gravity_torque               178 ops  recursive
+ *   feedforward_torque              395 ops  recursive
  *   regressor                       341 ops  recursive
  *   regressor_sl                    967 ops  recursive
  *   base_regressor                  262 ops  recursive

@@ -673,9 +673,9 @@ DOUBLE_PENDULUM_EXPR_ATTR static int double_pendulum_cg_computed_torque_derivati
   return 0;
 }
 
-/* double_pendulum_cg_pd_gravity_torque:(kp[2],kv[2],q[2],qd[2],q_ref[2],qd_ref[2],trig[4])->(u[2]) */
+/* double_pendulum_cg_pd_gravity_torque:(kp[2],kv[2],q[2],qd[2],q_ref[2],qd_ref[2],trig[4],trig_q_ref[4])->(u[2]) */
 DOUBLE_PENDULUM_EXPR_ATTR static int double_pendulum_cg_pd_gravity_torque(const double** arg, double** res) {
-  double a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
+  double a0, a1, a2, a3, a4, a5, a6, a7, a8;
   a0=-5.0000000000000000e-01;
   a1=arg[6][3];
   a2=8.0000000000000004e-01;
@@ -714,19 +714,18 @@ DOUBLE_PENDULUM_EXPR_ATTR static int double_pendulum_cg_pd_gravity_torque(const 
   a3=1.2600000000000000e-01;
   a1=2.0000000000000001e-01;
   a5=1.6000000000000003e-01;
-  a8=arg[4][1];
-  a9=cos(a8);
-  a5=(a5*a9);
+  a8=arg[7][1];
+  a5=(a5*a8);
   a1=(a1+a5);
   a3=(a3+a1);
   a1=arg[0][0];
   a5=arg[2][0];
-  a9=arg[4][0];
-  a5=(a5-a9);
+  a8=arg[4][0];
+  a5=(a5-a8);
   a1=(a1*a5);
   a5=arg[1][0];
-  a9=arg[5][0];
-  a4=(a4-a9);
+  a8=arg[5][0];
+  a4=(a4-a8);
   a5=(a5*a4);
   a1=(a1+a5);
   a3=(a3*a1);
@@ -741,11 +740,12 @@ DOUBLE_PENDULUM_EXPR_ATTR static int double_pendulum_cg_pd_gravity_torque(const 
   a7=4.2666666666666679e-02;
   a2=arg[0][1];
   a3=arg[2][1];
-  a3=(a3-a8);
+  a1=arg[4][1];
+  a3=(a3-a1);
   a2=(a2*a3);
   a3=arg[1][1];
-  a8=arg[5][1];
-  a0=(a0-a8);
+  a1=arg[5][1];
+  a0=(a0-a1);
   a3=(a3*a0);
   a2=(a2+a3);
   a7=(a7*a2);
@@ -754,106 +754,105 @@ DOUBLE_PENDULUM_EXPR_ATTR static int double_pendulum_cg_pd_gravity_torque(const 
   return 0;
 }
 
-/* double_pendulum_cg_feedforward_torque:(kp[2],kv[2],q[2],qd[2],q_ref[2],qd_ref[2],qdd_ref[2])->(u[2]) */
+/* double_pendulum_cg_feedforward_torque:(kp[2],kv[2],q[2],qd[2],q_ref[2],qd_ref[2],qdd_ref[2],trig_q_ref[4])->(u[2]) */
 DOUBLE_PENDULUM_EXPR_ATTR static int double_pendulum_cg_feedforward_torque(const double** arg, double** res) {
   double a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  double a12, a13;
   a00=2.0833333333333329e-02;
   a01=arg[6][0];
   a00=(a00*a01);
   a02=-2.5000000000000000e-01;
   a03=(a02*a01);
   a04=9.8100000000000005e+00;
-  a05=arg[4][0];
-  a06=sin(a05);
-  a06=(a04*a06);
-  a03=(a03-a06);
+  a05=arg[7][2];
+  a05=(a04*a05);
+  a03=(a03-a05);
   a02=(a02*a03);
   a00=(a00+a02);
   a02=1.0666666666666665e-02;
   a03=arg[6][1];
   a03=(a01+a03);
   a02=(a02*a03);
-  a07=-1.6000000000000003e-01;
-  a08=arg[4][1];
-  a09=cos(a08);
-  a10=-5.0000000000000000e-01;
-  a01=(a10*a01);
-  a01=(a01-a06);
-  a06=(a09*a01);
-  a11=sin(a08);
-  a12=cos(a05);
-  a04=(a04*a12);
-  a12=arg[5][0];
-  a13=(a10*a12);
-  a13=(a12*a13);
-  a04=(a04-a13);
-  a13=(a11*a04);
-  a06=(a06-a13);
-  a13=-2.0000000000000004e-01;
-  a03=(a13*a03);
-  a06=(a06+a03);
-  a07=(a07*a06);
-  a02=(a02+a07);
+  a06=-1.6000000000000003e-01;
+  a07=arg[7][1];
+  a08=-5.0000000000000000e-01;
+  a01=(a08*a01);
+  a01=(a01-a05);
+  a05=(a07*a01);
+  a09=arg[7][3];
+  a10=arg[7][0];
+  a04=(a04*a10);
+  a10=arg[5][0];
+  a11=(a08*a10);
+  a11=(a10*a11);
+  a04=(a04-a11);
+  a11=(a09*a04);
+  a05=(a05-a11);
+  a11=-2.0000000000000004e-01;
+  a03=(a11*a03);
+  a05=(a05+a03);
+  a06=(a06*a05);
+  a02=(a02+a06);
   a00=(a00+a02);
-  a07=8.0000000000000004e-01;
-  a06=(a07*a06);
-  a06=(a09*a06);
-  a01=(a11*a01);
-  a04=(a09*a04);
+  a06=8.0000000000000004e-01;
+  a05=(a06*a05);
+  a05=(a07*a05);
+  a01=(a09*a01);
+  a04=(a07*a04);
   a01=(a01+a04);
   a04=arg[5][1];
-  a03=(a12+a04);
-  a13=(a13*a03);
-  a03=(a03*a13);
+  a03=(a10+a04);
+  a11=(a11*a03);
+  a03=(a03*a11);
   a01=(a01-a03);
-  a07=(a07*a01);
-  a11=(a11*a07);
-  a06=(a06+a11);
-  a10=(a10*a06);
-  a00=(a00+a10);
-  a10=5.0000000000000003e-02;
-  a06=(a10*a12);
-  a11=2.0000000000000000e-02;
-  a07=double_pendulum_casadi_sign(a12);
-  a07=(a11*a07);
-  a06=(a06+a07);
-  a00=(a00+a06);
-  a06=1.2600000000000000e-01;
-  a07=2.0000000000000001e-01;
+  a06=(a06*a01);
+  a09=(a09*a06);
+  a05=(a05+a09);
+  a08=(a08*a05);
+  a00=(a00+a08);
+  a08=5.0000000000000003e-02;
+  a05=(a08*a10);
+  a09=2.0000000000000000e-02;
+  a06=double_pendulum_casadi_sign(a10);
+  a06=(a09*a06);
+  a05=(a05+a06);
+  a00=(a00+a05);
+  a05=1.2600000000000000e-01;
+  a06=2.0000000000000001e-01;
   a01=1.6000000000000003e-01;
-  a01=(a01*a09);
-  a07=(a07+a01);
-  a06=(a06+a07);
-  a07=arg[0][0];
+  a01=(a01*a07);
+  a06=(a06+a01);
+  a05=(a05+a06);
+  a06=arg[0][0];
   a01=arg[2][0];
-  a01=(a01-a05);
-  a07=(a07*a01);
+  a07=arg[4][0];
+  a01=(a01-a07);
+  a06=(a06*a01);
   a01=arg[1][0];
-  a05=arg[3][0];
-  a05=(a05-a12);
-  a01=(a01*a05);
-  a07=(a07+a01);
-  a06=(a06*a07);
-  a00=(a00-a06);
+  a07=arg[3][0];
+  a07=(a07-a10);
+  a01=(a01*a07);
+  a06=(a06+a01);
+  a05=(a05*a06);
+  a00=(a00-a05);
   res[0][0]=a00;
-  a10=(a10*a04);
+  a08=(a08*a04);
   a00=double_pendulum_casadi_sign(a04);
-  a11=(a11*a00);
-  a10=(a10+a11);
-  a02=(a02+a10);
-  a10=4.2666666666666679e-02;
-  a11=arg[0][1];
+  a09=(a09*a00);
+  a08=(a08+a09);
+  a02=(a02+a08);
+  a08=4.2666666666666679e-02;
+  a09=arg[0][1];
   a00=arg[2][1];
-  a00=(a00-a08);
-  a11=(a11*a00);
+  a05=arg[4][1];
+  a00=(a00-a05);
+  a09=(a09*a00);
   a00=arg[1][1];
-  a08=arg[3][1];
-  a08=(a08-a04);
-  a00=(a00*a08);
-  a11=(a11+a00);
-  a10=(a10*a11);
-  a02=(a02-a10);
+  a05=arg[3][1];
+  a05=(a05-a04);
+  a00=(a00*a05);
+  a09=(a09+a00);
+  a08=(a08*a09);
+  a02=(a02-a08);
   res[0][1]=a02;
   return 0;
 }
@@ -1645,9 +1644,10 @@ int double_pendulum_robust_torque(const double_pendulum_gains_t *g, const double
 }
 
 int double_pendulum_pd_gravity_torque(const double_pendulum_gains_t *g, const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ], const double q_ref[DOUBLE_PENDULUM_NQ], const double qd_ref[DOUBLE_PENDULUM_NQ], double u[DOUBLE_PENDULUM_NQ]) {
-  const double *arg[7] = {0};
+  const double *arg[8] = {0};
   double *res[1] = {0};
   double trig[2 * DOUBLE_PENDULUM_NQ]; /* [cos q; sin q] */
+  double trig_q_ref[2 * DOUBLE_PENDULUM_NQ]; /* [cos q_ref; sin q_ref] */
   if (!g || !q || !qd || !q_ref || !qd_ref || !u) return DOUBLE_PENDULUM_ERR_ARGUMENT;
   arg[0] = g->kp;
   arg[1] = g->kv;
@@ -1658,12 +1658,15 @@ int double_pendulum_pd_gravity_torque(const double_pendulum_gains_t *g, const do
   res[0] = u;
   DOUBLE_PENDULUM_TRIG(q, trig);
   arg[6] = trig;
+  DOUBLE_PENDULUM_TRIG(q_ref, trig_q_ref);
+  arg[7] = trig_q_ref;
   return double_pendulum_cg_pd_gravity_torque(arg, res) == 0 ? DOUBLE_PENDULUM_OK : DOUBLE_PENDULUM_ERR_INTERNAL;
 }
 
 int double_pendulum_feedforward_torque(const double_pendulum_gains_t *g, const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ], const double q_ref[DOUBLE_PENDULUM_NQ], const double qd_ref[DOUBLE_PENDULUM_NQ], const double qdd_ref[DOUBLE_PENDULUM_NQ], double u[DOUBLE_PENDULUM_NQ]) {
-  const double *arg[7] = {0};
+  const double *arg[8] = {0};
   double *res[1] = {0};
+  double trig_q_ref[2 * DOUBLE_PENDULUM_NQ]; /* [cos q_ref; sin q_ref] */
   if (!g || !q || !qd || !q_ref || !qd_ref || !qdd_ref || !u) return DOUBLE_PENDULUM_ERR_ARGUMENT;
   arg[0] = g->kp;
   arg[1] = g->kv;
@@ -1673,6 +1676,8 @@ int double_pendulum_feedforward_torque(const double_pendulum_gains_t *g, const d
   arg[5] = qd_ref;
   arg[6] = qdd_ref;
   res[0] = u;
+  DOUBLE_PENDULUM_TRIG(q_ref, trig_q_ref);
+  arg[7] = trig_q_ref;
   return double_pendulum_cg_feedforward_torque(arg, res) == 0 ? DOUBLE_PENDULUM_OK : DOUBLE_PENDULUM_ERR_INTERNAL;
 }
 

@@ -51,8 +51,8 @@
  *   computed_torque                  58 ops  recursive
  *   computed_torque_derivatives     111 ops  recursive (AD, du/dqd = 2 C)
  *   robust_torque                    40 ops  = forward_dynamics
- *   pd_gravity_torque                46 ops  recursive
- *   feedforward_torque               67 ops  recursive
+ *   pd_gravity_torque                45 ops  recursive
+ *   feedforward_torque               63 ops  recursive
  *   regressor                        35 ops  recursive
  *   regressor_sl                     79 ops  recursive
  *   base_regressor                   32 ops  recursive

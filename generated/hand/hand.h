@@ -92,8 +92,8 @@
  *   computed_torque                 413 ops  recursive
  *   computed_torque_derivatives    1570 ops  recursive (AD, du/dqd = 2 C)
  *   robust_torque                   463 ops  = forward_dynamics
- *   pd_gravity_torque               285 ops  recursive
- *   feedforward_torque              532 ops  recursive
+ *   pd_gravity_torque               279 ops  recursive
+ *   feedforward_torque              524 ops  recursive
  *   regressor                       442 ops  recursive
  *   regressor_sl                   1261 ops  recursive
  *   base_regressor                  391 ops  recursive

@@ -205,7 +205,7 @@ PENDULUM_EXPR_ATTR static int pendulum_cg_pd_gravity_torque(const double** arg, 
   return 0;
 }
 
-/* pendulum_cg_feedforward_torque:(kp,kv,q,qd,q_ref,qd_ref,qdd_ref)->(u) */
+/* pendulum_cg_feedforward_torque:(kp,kv,q,qd,q_ref,qd_ref,qdd_ref,trig_q_ref[2])->(u) */
 PENDULUM_EXPR_ATTR static int pendulum_cg_feedforward_torque(const double** arg, double** res) {
   double a0, a1, a2, a3, a4, a5;
   a0=8.3333333333333315e-02;
@@ -214,9 +214,8 @@ PENDULUM_EXPR_ATTR static int pendulum_cg_feedforward_torque(const double** arg,
   a2=-5.0000000000000000e-01;
   a1=(a2*a1);
   a3=9.8100000000000005e+00;
-  a4=arg[4][0];
-  a5=sin(a4);
-  a3=(a3*a5);
+  a4=arg[7][1];
+  a3=(a3*a4);
   a1=(a1-a3);
   a2=(a2*a1);
   a0=(a0+a2);
@@ -226,14 +225,15 @@ PENDULUM_EXPR_ATTR static int pendulum_cg_feedforward_torque(const double** arg,
   a0=(a0+a2);
   a2=3.3333333333333331e-01;
   a3=arg[0][0];
-  a5=arg[2][0];
-  a5=(a5-a4);
-  a3=(a3*a5);
-  a5=arg[1][0];
-  a4=arg[3][0];
-  a4=(a4-a1);
-  a5=(a5*a4);
-  a3=(a3+a5);
+  a4=arg[2][0];
+  a5=arg[4][0];
+  a4=(a4-a5);
+  a3=(a3*a4);
+  a4=arg[1][0];
+  a5=arg[3][0];
+  a5=(a5-a1);
+  a4=(a4*a5);
+  a3=(a3+a4);
   a2=(a2*a3);
   a0=(a0-a2);
   res[0][0]=a0;
@@ -698,8 +698,9 @@ int pendulum_pd_gravity_torque(const pendulum_gains_t *g, const double q[PENDULU
 }
 
 int pendulum_feedforward_torque(const pendulum_gains_t *g, const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ], const double q_ref[PENDULUM_NQ], const double qd_ref[PENDULUM_NQ], const double qdd_ref[PENDULUM_NQ], double u[PENDULUM_NQ]) {
-  const double *arg[7] = {0};
+  const double *arg[8] = {0};
   double *res[1] = {0};
+  double trig_q_ref[2 * PENDULUM_NQ]; /* [cos q_ref; sin q_ref] */
   if (!g || !q || !qd || !q_ref || !qd_ref || !qdd_ref || !u) return PENDULUM_ERR_ARGUMENT;
   arg[0] = g->kp;
   arg[1] = g->kv;
@@ -709,6 +710,8 @@ int pendulum_feedforward_torque(const pendulum_gains_t *g, const double q[PENDUL
   arg[5] = qd_ref;
   arg[6] = qdd_ref;
   res[0] = u;
+  PENDULUM_TRIG(q_ref, trig_q_ref);
+  arg[7] = trig_q_ref;
   return pendulum_cg_feedforward_torque(arg, res) == 0 ? PENDULUM_OK : PENDULUM_ERR_INTERNAL;
 }
 

@@ -43,7 +43,7 @@
  *   computed_torque_derivatives       9 ops  recursive (AD, du/dqd = 2 C)
  *   robust_torque                     3 ops  = forward_dynamics
  *   pd_gravity_torque                10 ops  recursive
- *   feedforward_torque               16 ops  recursive
+ *   feedforward_torque               15 ops  recursive
  *   regressor                         5 ops  recursive
  *   regressor_sl                      5 ops  recursive
  *   base_regressor                    5 ops  recursive

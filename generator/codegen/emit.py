@@ -24,7 +24,7 @@ import jinja2
 from .. import __version__
 from ..core.errors import CodegenError
 from ..description.robot import RobotDescription, c_name, internal_name
-from ..model.formulation import trig_input
+from ..model.formulation import trig_input, trig_inputs, trig_name
 from .casadi_c import MATH_FUNCTIONS, casadi_source
 from .functions import INTEGRATORS, LAWS, RETURN_CODES, SIZES, TABLE
 from .kernels import KernelSet
@@ -129,9 +129,18 @@ def function_table(desc: RobotDescription, kernels: KernelSet, real: str,
                 outs = [o for o, _ in spec.expression.outputs]
             if kernels.runtime:  # pi, first: the struct's fields viewed as an array
                 ins.insert(0, f"(const {real} *)p")
+            # [cos x; sin x] of the other angle inputs (a law's q_ref): filled by the
+            # casadi body only (the others evaluate functions of q)
+            others = [(i, a) for i, a in trig_inputs(f) if a != "q"]
+            if others and spec.body != "casadi":
+                raise CodegenError(f"{spec.name}: its {spec.body} body fills no "
+                                   f"{', '.join(trig_name(a) for _, a in others)} input")
             fn["cg"] = {"name": f.name(), "sz_arg": max(1, f.sz_arg()),
                         "sz_res": max(1, f.sz_res()), "trig": trig_input(f),
                         "inputs": ins, "outputs": outs}
+            if others:  # "trigs" only where there are some (the manifests stay as they were)
+                fn["cg"]["trigs"] = [{"index": i, "of": a, "name": trig_name(a)}
+                                     for i, a in others]
             fn["operations"] = kernels.op_count(k)
             fn["formulation"] = kernels.chosen.get(k, kernels.formulation)
             fn["operations_by_formulation"] = kernels.operations.get(k, {})

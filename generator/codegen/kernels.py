@@ -2,8 +2,8 @@
 :data:`ctcgen.codegen.functions.TABLE`, built from a formulation (:func:`make_kernels`).
 
 Matrices are returned transposed and dense, so that CasADi's column-major storage is
-row-major in C; sin and cos of q are hoisted into a ``trig`` input
-(:func:`ctcgen.model.formulation.hoist_trig`). :func:`recursive_kernels` and
+row-major in C; sin and cos of q (and of a law's q_ref) are hoisted into a ``trig``
+(``trig_q_ref``) input (:func:`ctcgen.model.formulation.hoist_trig`). :func:`recursive_kernels` and
 :func:`lagrangian_kernels` are the two formulations' kernel sets; :func:`select` keeps,
 per function, the cheaper. This module imports no SymPy (the Lagrangian's comes in with
 the :class:`~ctcgen.model.dynamics.Dynamics` it is given).
@@ -20,7 +20,7 @@ import casadi as ca
 import numpy as np
 
 from ..description.robot import RobotDescription
-from ..model.formulation import Formulation, Route, count_operations, hoist_trig, trig_input
+from ..model.formulation import Formulation, Route, count_operations, hoist_trig, trig_inputs
 from ..model.parameters import Parameters
 from .functions import EXPRESSIONS, REFERENCE, SIGNATURES
 
@@ -52,18 +52,19 @@ class KernelSet:
 
     def evaluate(self, name: str, *args: Any) -> Any:
         """Evaluate kernel ``name`` numerically with its signature's inputs; the
-        [cos q; sin q] input of :func:`hoist_trig` is computed from q here. With
+        [cos x; sin x] inputs of :func:`hoist_trig` are computed from q (q_ref) here. With
         run-time parameters, ``p`` may be left out: the description's pi."""
         f = self.functions[name]
-        if self.runtime and len(args) == f.n_in() - 1 - (trig_input(f) is not None):
+        trigs = trig_inputs(f)
+        if self.runtime and len(args) == f.n_in() - 1 - len(trigs):
             if self.parameters is None:
                 raise ValueError(f"{name}: a run-time parameter set without pi's values")
             args = (self.parameters.values, *args)  # p left out: the description's pi
-        if trig_input(f) is not None:
+        for _, angle in trigs:
             # libm's cos and sin (math, as CasADi's own evaluation and the C kernels call
             # them), not numpy's, whose SIMD code is chosen by CPU: the numbers a build
             # writes from its kernels (ctcgen.codegen.emit) are then the same on every host
-            q = np.asarray(args[f.index_in("q")], dtype=float).ravel()
+            q = np.asarray(args[f.index_in(angle)], dtype=float).ravel()
             args = (*args, np.array([math.cos(x) for x in q] + [math.sin(x) for x in q]))
         return f(*args)
 

@@ -7,9 +7,10 @@ chose among exact alternatives, to record which one and what each would cost.
 :func:`ctcgen.codegen.kernels.make_kernels` turns a formulation into the kernels of the table.
 This module imports neither SymPy nor the description's readers.
 
-Every kernel that takes sin(q_i) or cos(q_i) reads them from one more, last input
-``trig`` = [cos q; sin q] (:func:`hoist_trig`): the C wrapper evaluates them for all
-joints at once, vectorised where it can.
+Every kernel that takes sin(q_i) or cos(q_i) reads them from one more input ``trig`` =
+[cos q; sin q], and likewise for each other angle input (:data:`ANGLES`: the reference
+positions q_ref of the laws, ``trig_q_ref``) (:func:`hoist_trig`): the C wrapper
+evaluates them for all joints at once, vectorised where it can.
 """
 from __future__ import annotations
 
@@ -80,29 +81,49 @@ def count_operations(f: ca.Function) -> int:
     return sum(1 for k in range(f.n_instructions()) if f.instruction_id(k) not in skip)
 
 
+#: The inputs that are joint positions, whose sines and cosines :func:`hoist_trig` reads
+#: from an input of their own: q, and the laws' reference positions q_ref.
+ANGLES = ("q", "q_ref")
+
+
+def trig_name(angle: str) -> str:
+    """The name of the [cos x; sin x] input of angle input ``x``: ``trig`` for q (every
+    kernel's), ``trig_<x>`` for the others."""
+    return "trig" if angle == "q" else f"trig_{angle}"
+
+
 def trig_input(f: ca.Function) -> int | None:
     """Index of the [cos q; sin q] input that :func:`hoist_trig` added to ``f``, or None."""
     return f.index_in("trig") if "trig" in f.name_in() else None
 
 
+def trig_inputs(f: ca.Function) -> list[tuple[int, str]]:
+    """(index, angle input) of each [cos x; sin x] input :func:`hoist_trig` added to
+    ``f``, in input order (q's first)."""
+    names = f.name_in()
+    return [(names.index(trig_name(a)), a) for a in ANGLES if trig_name(a) in names]
+
+
 def hoist_trig(f: ca.Function) -> ca.Function:
-    """``f`` with every sin(q_i) and cos(q_i) of its input ``q`` read from a new last
-    input ``trig`` = [cos q; sin q] (length 2 nq); ``f`` itself when it has none.
+    """``f`` with every sin(x_i) and cos(x_i) of each angle input x (:data:`ANGLES`: q,
+    q_ref) read from a new input [cos x; sin x] (length 2 nq) after the others, named
+    :func:`trig_name` (``trig`` for q), one per angle input whose sines or cosines ``f``
+    takes; ``f`` itself when it takes none.
 
     The Function's instructions are replayed into a new SX graph, so the
     expression DAG (and its common subexpressions) is kept as it was.
     """
     names = f.name_in()
-    if "q" not in names:
+    angles = [(names.index(a), a) for a in ANGLES if a in names]
+    if not angles:
         return f
-    iq = names.index("q")
-    nq = f.nnz_in(iq)
     ins = [ca.SX.sym(n, f.sparsity_in(i)) for i, n in enumerate(names)]
-    trig = ca.SX.sym("trig", 2 * nq)
+    trig = {i: ca.SX.sym(trig_name(a), 2 * f.nnz_in(i)) for i, a in angles}
     outs = [ca.SX(f.sparsity_out(i)) for i in range(f.n_out())]
     work: list[ca.SX] = [ca.SX(0)] * f.sz_w()  # every slot is written before it is read
-    joint: dict[int, int | None] = {}  # work slot -> i, while it holds q[i] as read
-    hoisted = False
+    # work slot -> (angle input, i) while it holds x[i] as read
+    joint: dict[int, tuple[int, int] | None] = {}
+    hoisted: set[int] = set()
     for k in range(f.n_instructions()):
         op, o, i = f.instruction_id(k), f.instruction_output(k), f.instruction_input(k)
         if op == ca.OP_OUTPUT:
@@ -110,14 +131,15 @@ def hoist_trig(f: ca.Function) -> ca.Function:
             continue
         if op == ca.OP_INPUT:
             work[o[0]] = ins[i[0]].nz[i[1]]
-            joint[o[0]] = i[1] if i[0] == iq else None
+            joint[o[0]] = (i[0], i[1]) if i[0] in trig else None
             continue
         j = joint.get(i[0]) if op in (ca.OP_COS, ca.OP_SIN) else None
         if op == ca.OP_CONST:
             value = ca.SX(f.instruction_constant(k))
         elif j is not None:
-            value = trig[j + (nq if op == ca.OP_SIN else 0)]
-            hoisted = True
+            x, n = j
+            value = trig[x][n + (f.nnz_in(x) if op == ca.OP_SIN else 0)]
+            hoisted.add(x)
         elif len(i) == 1:
             value = ca.SX.unary(op, work[i[0]])
         elif len(i) == 2:
@@ -127,4 +149,6 @@ def hoist_trig(f: ca.Function) -> ca.Function:
         work[o[0]], joint[o[0]] = value, None
     if not hoisted:
         return f
-    return ca.Function(f.name(), [*ins, trig], outs, [*names, "trig"], f.name_out())
+    added = [(trig[x], trig_name(a)) for x, a in angles if x in hoisted]
+    return ca.Function(f.name(), [*ins, *(t for t, _ in added)], outs,
+                       [*names, *(n for _, n in added)], f.name_out())

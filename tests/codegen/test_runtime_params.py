@@ -379,9 +379,7 @@ def test_runtime_c_compiles_strictly(cc: str, precision: str, tmp_path: Path) ->
     manifest = json.loads((out / "manifest.json").read_text())
     api = {f["c_name"] for f in manifest["functions"]}
     helpers = {"arm3_params_default", "arm3_params_add_payload"}
-    # sincos: gcc fuses sin(x) and cos(x) of one x into glibc's sincos (the feedforward
-    # law's trig of q_ref, which is not hoisted); as in test_generated's strict compiles
-    libm = {"sin", "cos", "sincos", "sqrt", "fabs", "memset", "memcpy"}
+    libm = {"sin", "cos", "sqrt", "fabs", "memset", "memcpy"}
     libm |= {f + "f" for f in libm}
     flags = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Wshadow", "-Wconversion",
              "-Werror", *(["-Wdouble-promotion"] if precision == "float" else [])]

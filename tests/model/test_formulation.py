@@ -1,5 +1,6 @@
 """ctcgen.model.formulation: hoist_trig reads sin(q_i) and cos(q_i) from the added
-``trig`` input (same values, exactly; fewer instructions; nothing else changed),
+``trig`` input, and those of a law's q_ref from ``trig_q_ref`` (same values, exactly;
+fewer instructions; nothing else changed),
 count_operations counts what is emitted, and cheapest picks the route with the fewest
 operations, with every route's count."""
 from __future__ import annotations
@@ -7,7 +8,13 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ctcgen.model.formulation import cheapest, count_operations, hoist_trig, trig_input
+from ctcgen.model.formulation import (
+    cheapest,
+    count_operations,
+    hoist_trig,
+    trig_input,
+    trig_inputs,
+)
 
 
 def _f() -> tuple[ca.Function, ca.SX, ca.SX]:
@@ -30,6 +37,32 @@ def test_hoisted_trig_gives_the_same_values_exactly() -> None:
     assert count_operations(g) == count_operations(f) - 4
     ops = [g.instruction_id(k) for k in range(g.n_instructions())]
     assert ops.count(ca.OP_SIN) == 1 and ops.count(ca.OP_COS) == 0
+
+
+def test_every_angle_input_is_hoisted_into_its_own_input() -> None:
+    """A law of q and q_ref (feedforward's ID at the reference, pd_gravity's M(q_ref)):
+    sin and cos of each come from its own input, appended after the others, q's first;
+    a function with trig of q_ref only gets trig_q_ref alone. The values are the same
+    bits as the unhoisted function's, and no sin or cos of either is left."""
+    q, qd, q_ref = ca.SX.sym("q", 2), ca.SX.sym("qd", 2), ca.SX.sym("q_ref", 2)
+    out = ca.vertcat(ca.sin(q_ref[0]) * ca.cos(q[1]) + ca.cos(q_ref[1]) * qd[0],
+                     ca.sin(q[0]) - ca.sin(q_ref[1]) ** 2)
+    f = ca.Function("f", [q, qd, q_ref], [out], ["q", "qd", "q_ref"], ["u"])
+    g = hoist_trig(f)
+    assert g.name_in() == ["q", "qd", "q_ref", "trig", "trig_q_ref"]
+    assert trig_inputs(g) == [(3, "q"), (4, "q_ref")] and trig_input(g) == 3
+    ops = [g.instruction_id(k) for k in range(g.n_instructions())]
+    assert ops.count(ca.OP_SIN) == 0 and ops.count(ca.OP_COS) == 0
+    assert count_operations(g) == count_operations(f) - 5  # sin, cos of q; of q_ref
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        x, v, r = rng.uniform(-4, 4, (3, 2))
+        got = g(x, v, r, np.concatenate([np.cos(x), np.sin(x)]),
+                np.concatenate([np.cos(r), np.sin(r)]))
+        np.testing.assert_array_equal(np.array(got), np.array(f(x, v, r)))
+    ref_only = ca.Function("h", [q, q_ref], [ca.cos(q_ref) * q], ["q", "q_ref"], ["u"])
+    assert hoist_trig(ref_only).name_in() == ["q", "q_ref", "trig_q_ref"]
+    assert trig_input(hoist_trig(ref_only)) is None
 
 
 def test_a_function_without_trig_of_q_is_returned_as_it_is() -> None:
