@@ -2,6 +2,8 @@
 conversions' output checks (import, export-urdf)."""
 from __future__ import annotations
 
+import argparse
+import re
 from pathlib import Path
 
 import pytest
@@ -41,3 +43,22 @@ def test_conversions_overwrite_only_their_own_files_without_force(
     written = out.read_text()
     assert main([command, src, "-o", str(out), "-q"]) == 0  # ctcgen's own: replaced
     assert out.read_text() == written
+
+
+def test_option_value_types_parse_and_refuse_with_the_fix() -> None:
+    """--view, --settling-time, a count and a positive number: the parsed values, and a
+    message that says what to write for a bad one."""
+    from ctcgen.cli.options import positive_float, positive_int, settling_times, view
+
+    assert view("-60,20") == (-60.0, 20.0)
+    assert settling_times("0.5,0.3") == [0.5, 0.3] and settling_times("2") == [2.0]
+    assert positive_int("7") == 7 and positive_float("1e-3") == 1e-3
+    for parse, text, message in (
+            (view, "-60", "expected azimuth,elevation in degrees, e.g. --view=-60,20"),
+            (view, "0,95", "the elevation within [-90, 90] degrees"),
+            (settling_times, "0.5;0.3", "write e.g. --settling-time 0.5 or --settling-time "
+                                        "0.5,0.3"),
+            (positive_int, "0", "must be at least 1, got 0"),
+            (positive_float, "inf", "must be a number > 0, got inf")):
+        with pytest.raises(argparse.ArgumentTypeError, match=re.escape(message)):
+            parse(text)
