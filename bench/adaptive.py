@@ -11,6 +11,15 @@ its error at the end.
     python bench/adaptive.py --robot kinova.urdf [--scenario EXCITE.yaml | --multisine]
                              [--work DIR] [--dt 0.0005] [--horizon 60] [--leakage B]
                              [--gamma states|reference]
+    python bench/adaptive.py --robot kinova.urdf --multisine --composite [--every 2]
+                             [--gain 100] [--weight 1] [--forgetting 0] [--filter F]
+
+--composite: the gradient law (C loop) against the composite law with the least-squares
+gain (ctcgen.control.composite, its sampled loop in numpy on the compiled kernels), both
+controlled every --every steps of --dt (zero-order hold, the estimates updated once per
+period, as firmware would), on the same plant and reference; per base parameter the
+excitation of the filtered regressor W_f (ctcgen.control.adaptive.excitation of W_f
+sampled along the run) against the two laws' errors at the end.
 
 Builds the robot and the plant under $TMPDIR/ctcgen-bench-adaptive/ (or --work; ctcgen
 build reuses them). Without --scenario the arm's trajectory is made by ctcgen excite with
@@ -52,9 +61,22 @@ def main(argv: list[str] | None = None) -> int:
                     "--scenario: a random Fourier series per joint instead of ctcgen excite")
     ap.add_argument("--gamma", choices=("states", "reference"), default="states",
                     help="with --robot: Gamma's scaling (controller: {gamma: ...})")
+    ap.add_argument("--composite", action="store_true", help="with --robot: gradient "
+                    "against composite (see the module docstring)")
+    ap.add_argument("--every", type=int, default=2, help="with --composite: steps per "
+                    "control update")
+    ap.add_argument("--gain", type=float, default=None, help="composite: P(0) = GAIN Gamma")
+    ap.add_argument("--weight", type=float, default=None, help="composite: kappa")
+    ap.add_argument("--forgetting", type=float, default=None, help="composite: l0 [1/s]")
+    ap.add_argument("--filter", type=float, default=None, help="composite: lam_f [1/s]")
     args = ap.parse_args(argv)
     work = args.work or Path(tempfile.gettempdir()) / "ctcgen-bench-adaptive"
     work.mkdir(parents=True, exist_ok=True)
+    if args.robot is not None and args.composite:
+        return compare(args.robot, work, args.dt, args.horizon, args.every,
+                       {k: v for k, v in (("gain", args.gain), ("weight", args.weight),
+                                          ("forgetting", args.forgetting),
+                                          ("filter", args.filter)) if v is not None})
     if args.robot is not None:
         return arm(args.robot, args.scenario, work, args.dt, args.horizon, args.leakage,
                    args.multisine, args.gamma)
@@ -165,6 +187,148 @@ def multisine_text(desc, harmonics: int = 3, period: float = 4.0,  # type: ignor
                      f"a: {[float(x) for x in a]}, b: {[float(x) for x in b]}}}}}")
     lines.insert(3, f"initial: {{q: {[float(x) for x in mids]}}}")
     return "\n".join(lines) + "\n"
+
+
+def arm_scenario(robot: Path, work: Path, dt: float, horizon: float, every: int):
+    """The arm's kernel, description and multisine scenario on the +-20 % plant (as
+    :func:`arm`), controlled every ``every`` steps."""
+    import ctcgen
+    from ctcgen.commands.scenario import load_scenario
+
+    robot = robot.resolve()
+    name = robot.stem
+    k = ctcgen.load(ctcgen.build(robot, work / name).out_dir)
+    desc = ctcgen.load_description(robot)
+    text = multisine_text(desc)
+    text = re.sub(r"(?m)^horizon: .*$", f"horizon: {horizon:g}", text)
+    text = re.sub(r"(?m)^dt: .*$", f"dt: {dt:g}", text)
+    text = re.sub(r"(?m)^control_rate: .*$", f"control_rate: {1 / (every * dt):g}", text)
+    links = [lk.name for lk in desc.links if lk.mass > 0]
+    scales = ", ".join(f"{lk!r}: {{mass_scale: {1.2 if i % 2 == 0 else 0.8}}}"
+                       for i, lk in enumerate(links))
+    text += f"plant:\n  links: {{{scales}}}\n"
+    path = work / f"{name}_composite.yaml"
+    path.write_text(text, encoding="utf-8")
+    sc = load_scenario(path, desc)
+    return k, desc, dataclasses.replace(sc, control_every=every), len(links)
+
+
+def compare(robot: Path, work: Path, dt: float, horizon: float, every: int,
+            options: dict[str, float]) -> int:
+    """Gradient (C loop) against composite (numpy loop on the kernels), the same plant,
+    reference and sampling (see the module docstring)."""
+    import time
+
+    from ctcgen.commands.simulate import _plant, simulate_adaptive
+    from ctcgen.commands.simulation.summary import estimate_errors, estimate_scale
+    from ctcgen.control import composite as comp
+    from ctcgen.core.progress import Progress
+
+    k, desc, sc, nlinks = arm_scenario(robot, work, dt, horizon, every)
+    a = k.adaptive_settings(sc.settling_time, sc.adaptation, sc.leakage)
+    plants = work / "plants"
+    from ctcgen.core.errors import SimulationDiverged
+
+    sampled = "ran"
+    try:  # the gradient law sampled as the composite law is (it may not survive)
+        grad = simulate_adaptive(k, sc, description=desc, adaptive=a, plant_dir=plants)
+    except SimulationDiverged as exc:
+        sampled = str(exc).split(":")[1].split("(")[0].strip()
+    # and in continuous control (pi_hat integrated with the state by RK4), the figures
+    # of docs/control.md's table "On the Kinova"
+    t0 = time.perf_counter()
+    grad = simulate_adaptive(k, dataclasses.replace(sc, control_every=0), description=desc,
+                             adaptive=a, plant_dir=plants)
+    t_grad = time.perf_counter() - t0
+    _, simulated, _, sc = _plant(k, desc, sc, plants, Progress(quiet=True))
+    c = comp.composite(a, **options)
+    q_ref, qd_ref, qdd_ref = sc.reference(k.nq)
+    pi0 = k.base_parameters.to_base(k.default_params)
+    t0 = time.perf_counter()
+    run = comp.simulate(c, k.base_regressor_sl, simulated.forward_dynamics,
+                        np.array(sc.q0, dtype=float), np.array(sc.qd0, dtype=float), pi0,
+                        q_ref, qd_ref, qdd_ref, sc.dt, sc.control_every)
+    t_comp = time.perf_counter() - t0
+    scale = estimate_scale(grad.pi_plant, grad.sensitivity)
+    err_g = estimate_errors(grad)
+    err_c = np.abs(run.pi_hat - grad.pi_plant) / scale
+    n = len(run.t)
+
+    def rms(q) -> float:  # type: ignore[no-untyped-def]
+        return float(np.sqrt(np.mean((q - q_ref)[3 * n // 4:] ** 2)))
+
+    nb = len(grad.base_names)
+    print(f"{robot.stem}: {k.nq} joints, {nb} base parameters; plant: links' mass and "
+          f"inertia x1.2 / x0.8 alternately ({nlinks} links); {sc.horizon:g} s, RK4 at dt "
+          f"{sc.dt:g} s, control every {sc.control_every} steps (T = "
+          f"{sc.control_every * sc.dt:g} s, ZOH); multisine reference")
+    print(f"  composite: lam_f {c.filter:.4g} /s, weight {c.weight:g}, gain {c.gain:g}, "
+          f"forgetting {c.forgetting:g} /s, bound {c.k0:g}; wall {t_comp:.0f} s "
+          f"(gradient, C loop: {t_grad:.1f} s)")
+    print(f"  gradient law sampled like the composite (ZOH, Euler steps of pi_hat): {sampled}; "
+          "below: the gradient law in continuous control (RK4 with pi_hat in the state)")
+    for label, e, q in (("gradient", err_g, grad.q), ("composite", err_c, run.q)):
+        print(f"  {label:<9}: estimates' error median {np.median(e[0]):.3g} -> "
+              f"{np.median(e[-1]):.3g}, largest {np.max(e[0]):.3g} -> {np.max(e[-1]):.3g}, "
+              f"within 1 % at the end {np.mean(e[-1] <= 0.01) * 100:.0f} % "
+              f"({np.sum(e[-1] <= 0.01)}/{nb}); RMS e last quarter {rms(q):.3e} rad")
+    half = n // 2
+    print(f"  composite: |e_p| / |F[u]| median over the second half "
+          f"{np.nanmedian(run.prediction[half:]):.3g}; rho(P) = max P_bb / gamma_b: start "
+          f"{run.gain[0]:.3g}, end {run.gain[-1]:.3g}; P's eigenvalues / gamma scale at the "
+          f"end: min {np.min(np.linalg.eigvalsh(run.P)):.3g}, SPD "
+          f"{bool(np.all(np.linalg.eigvalsh(run.P) > 0))}")
+    # the excitation of W_f along the run (every 10 ms): its eigen-directions under the
+    # prior c0 Gamma. The least-squares estimate in a direction of information rate r
+    # keeps about 1 / (1 + c0 kappa r T) of its initial error.
+    ex, info = information(k, c, run, sc.dt, sc.horizon)
+    mu = ex.eigenvalues[ex.eigenvalues > 0]
+    print(f"  W_f's rates under Gamma (Gamma^1/2 mean W_f^T K_D^-1 W_f Gamma^1/2): "
+          f"{mu.min():.3g} .. {mu.max():.3g} /s (spread {mu.max() / mu.min():.3g}; "
+          f"{nb - mu.size} unexcited directions)")
+    for lo, hi, label in ((100, np.inf, "c0 kappa r_b T >= 100"), (1, 100, "1 .. 100"),
+                          (-1, 1, "< 1 (data weaker than the prior)")):
+        sel = (info >= lo) & (info < hi)
+        if sel.any():
+            print(f"  {label}: {sel.sum()} parameters; composite median error at the end "
+                  f"{np.median(err_c[-1][sel]):.3g}, within 1 %: "
+                  f"{np.sum(err_c[-1][sel] <= 0.01)}; gradient median "
+                  f"{np.median(err_g[-1][sel]):.3g}, within 1 %: "
+                  f"{np.sum(err_g[-1][sel] <= 0.01)}")
+    print(f"  {'base parameter':<28} {'c0 k r T':>9} {'error 0':>9} {'gradient':>9} "
+          f"{'composite':>9}")
+    for b in np.argsort(-info):
+        print(f"  {grad.base_names[b]:<28} {info[b]:9.3g} {err_g[0][b]:9.3g} "
+              f"{err_g[-1][b]:9.3g} {err_c[-1][b]:9.3g}")
+    return 0
+
+
+def information(k, c, run, dt: float, horizon: float):  # type: ignore[no-untyped-def]
+    """(excitation, c0 kappa r_b T): ctcgen.control.adaptive.excitation of W_f sampled
+    every 10 ms along the run (after its first tenth), and per base parameter the
+    information the run gathered on it relative to the prior c0 Gamma."""
+    from ctcgen.control import composite as comp
+    from ctcgen.control.adaptive import excitation
+
+    idx = np.arange(0, len(run.t), max(1, round(0.01 / dt)))
+    Yp, Yr = comp.pieces(k.base_regressor_sl, run.q[idx], run.qd[idx])
+    Wf = _filtered(c, Yp, Yr, dt * (idx[1] - idx[0]), Yp[0])
+    ex = excitation(c.adaptive, Wf[len(idx) // 10:])
+    return ex, c.gain * c.weight * ex.rate * horizon
+
+
+def _filtered(c, Yp: np.ndarray, Yr: np.ndarray, h: float,  # type: ignore[no-untyped-def]
+              Yp0: np.ndarray) -> np.ndarray:
+    """W_f along samples every h seconds (the filters by exact first-order steps of the
+    sampled inputs; for the excitation report only)."""
+    decay = np.exp(-c.filter * h)
+    Fp, Fr = Yp0.copy(), np.zeros_like(Yp0)
+    out = np.empty_like(Yp)
+    for j in range(len(Yp)):
+        out[j] = c.filter * (Yp[j] - Fp) + Fr
+        Fp = decay * Fp + (1 - decay) * Yp[j]
+        Fr = decay * Fr + (1 - decay) * Yr[j]
+    return out
 
 
 def arm(robot: Path, scenario: Path | None, work: Path, dt: float, horizon: float,
