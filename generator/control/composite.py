@@ -52,10 +52,11 @@ P^-1 <- P^-1 + T kappa W_f^T K_D^-1 W_f in its Woodbury form (an nq x nq solve,
 P <- P - G S^-1 G^T, G = P W_f^T, S = K_D / (kappa T) + W_f G), which keeps P symmetric
 positive definite for any T; pi_hat += T pi_hat' with that P, then the box (in P^-1's
 metric, :func:`project`); P *= 1 + T l(t); the filters by Euler steps with the
-sample's values, F[x] += T lam_f (x - F[x]) (the same for u, held over the period), except F[Y_r], which is stepped one update late
-by the trapezoid of Y_r at the two ends of the period (so W_f at an update uses the
-Y_r just computed). With u held the filtered identity is then exact up to the trapezoid
-rule on Y_r pi over a period, O(T^2) (the momentum part telescopes, u's is exact).
+sample's values, F[x] += T lam_f (x - F[x]) (the same for u, held over the period),
+except F[Y_r], which is stepped one update late by the trapezoid of Y_r at the two ends
+of the period (so W_f at an update uses the Y_r just computed). With u held the filtered
+identity is then exact up to the trapezoid rule on Y_r pi over a period, O(T^2) (the
+momentum part telescopes, u's is exact).
 P is nb x nb (52^2 reals on the Kinova): it is updated at the control period, not
 integrated with the plant's state.
 
