@@ -12,7 +12,13 @@ its error at the end.
                              [--work DIR] [--dt 0.0005] [--horizon 60] [--leakage B]
                              [--gamma states|reference]
     python bench/adaptive.py --robot kinova.urdf --multisine --composite [--every 2]
-                             [--gain 100] [--weight 1] [--forgetting 0] [--filter F]
+                             [--gain 1] [--weight 1000] [--forgetting 0] [--filter F]
+    python bench/adaptive.py --composite-step
+
+--composite-step: the leak on the double pendulum's default step scenario (no
+excitation, plant = model, pi_hat(0) exact, 1 kHz ZOH), gradient (C loop) against
+composite, leakage 0 and 10: the estimates' error at the end and the largest during the
+run, the overshoot.
 
 --composite: the gradient law (C loop) against the composite law with the least-squares
 gain (ctcgen.control.composite, its sampled loop in numpy on the compiled kernels), both
@@ -69,9 +75,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--weight", type=float, default=None, help="composite: kappa")
     ap.add_argument("--forgetting", type=float, default=None, help="composite: l0 [1/s]")
     ap.add_argument("--filter", type=float, default=None, help="composite: lam_f [1/s]")
+    ap.add_argument("--composite-step", action="store_true", help="the leak on the step "
+                    "scenario, gradient against composite")
     args = ap.parse_args(argv)
     work = args.work or Path(tempfile.gettempdir()) / "ctcgen-bench-adaptive"
     work.mkdir(parents=True, exist_ok=True)
+    if args.composite_step:
+        return composite_step(work)
     if args.robot is not None and args.composite:
         return compare(args.robot, work, args.dt, args.horizon, args.every,
                        {k: v for k, v in (("gain", args.gain), ("weight", args.weight),
@@ -301,6 +311,46 @@ def compare(robot: Path, work: Path, dt: float, horizon: float, every: int,
         print(f"  {grad.base_names[b]:<28} {info[b]:9.3g} {err_g[0][b]:9.3g} "
               f"{err_g[-1][b]:9.3g} {err_c[-1][b]:9.3g}")
     return 0
+
+
+def composite_step(work: Path) -> int:
+    """The leak on the default step scenario (see the module docstring)."""
+    import ctcgen
+    from ctcgen.commands.scenario import default_scenario
+    from ctcgen.commands.simulate import simulate_adaptive
+    from ctcgen.commands.simulation.summary import estimate_errors, estimate_scale
+    from ctcgen.control import composite as comp
+
+    k = ctcgen.load(ctcgen.build(DP, work / "double_pendulum").out_dir)
+    desc = ctcgen.load_description(DP)
+    step = default_scenario(desc)
+    q_ref, qd_ref, qdd_ref = step.reference(k.nq)
+    pi0 = k.base_parameters.to_base(k.default_params)
+    print(f"double pendulum, default step scenario ({step.horizon:g} s, dt {step.dt:g} s, "
+          f"control every {step.control_every} steps, plant = model, pi_hat(0) exact)")
+    for leakage in (0.0, 10.0):
+        a = k.adaptive_settings(step.settling_time, None, leakage)
+        g = simulate_adaptive(k, dataclasses.replace(step, leakage=leakage), description=DP,
+                              adaptive=a)
+        scale = estimate_scale(g.pi_plant, g.sensitivity)
+        run = comp.simulate(comp.composite(a), k.base_regressor_sl, k.forward_dynamics,
+                            np.array(step.q0, float), np.array(step.qd0, float), pi0,
+                            q_ref, qd_ref, qdd_ref, step.dt, step.control_every)
+        ec = np.abs(run.pi_hat - pi0) / scale
+        oc = _overshoot(run.q, q_ref, step.q0)
+        og = _overshoot(g.q, q_ref, step.q0)
+        eg = estimate_errors(g)
+        print(f"  leakage {leakage:g}: gradient: error at the end {np.max(eg[-1]):.3g} "
+              f"(largest {np.max(eg):.3g}), overshoot {og:.2f} % | composite: error at the "
+              f"end {np.max(ec[-1]):.3g} (largest {np.max(ec):.3g}), overshoot {oc:.2f} %")
+    return 0
+
+
+def _overshoot(q: np.ndarray, q_ref: np.ndarray, q0) -> float:  # type: ignore[no-untyped-def]
+    """The largest overshoot past the final reference, % of the step (per joint)."""
+    size = q_ref[-1] - np.asarray(q0, dtype=float)
+    over = (q - q_ref[-1]) * np.sign(size)
+    return float(np.max(np.max(over, axis=0) / np.abs(size)) * 100)
 
 
 def information(k, c, run, dt: float, horizon: float):  # type: ignore[no-untyped-def]
