@@ -305,17 +305,21 @@ def simulate(c: Composite, regressor: Regressor,
         if k == n:
             break
         ua = u + (disturbance[k] if disturbance is not None else 0.0)
-        k1v = plant(x_q, x_v, ua)
-        k2v = plant(x_q + 0.5 * dt * x_v, x_v + 0.5 * dt * k1v, ua)
-        v2 = x_v + 0.5 * dt * k1v
-        k3v = plant(x_q + 0.5 * dt * v2, x_v + 0.5 * dt * k2v, ua)
-        v3 = x_v + 0.5 * dt * k2v
-        k4v = plant(x_q + dt * v3, x_v + dt * k3v, ua)
-        v4 = x_v + dt * k3v
+        try:
+            k1v = plant(x_q, x_v, ua)
+            k2v = plant(x_q + 0.5 * dt * x_v, x_v + 0.5 * dt * k1v, ua)
+            v2 = x_v + 0.5 * dt * k1v
+            k3v = plant(x_q + 0.5 * dt * v2, x_v + 0.5 * dt * k2v, ua)
+            v3 = x_v + 0.5 * dt * k2v
+            k4v = plant(x_q + dt * v3, x_v + dt * k3v, ua)
+            v4 = x_v + dt * k3v
+        except Exception as exc:  # the plant's kernel refuses a state gone wild
+            raise FloatingPointError(f"the composite loop diverged at t = {k * dt:g} s "
+                                     f"({exc})") from exc
         x_q = x_q + dt / 6 * (x_v + 2 * v2 + 2 * v3 + v4)
         x_v = x_v + dt / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
         if not (np.all(np.isfinite(x_q)) and np.all(np.isfinite(x_v))):
-            raise FloatingPointError(f"the composite loop diverged at step {k}")
+            raise FloatingPointError(f"the composite loop diverged at t = {k * dt:g} s")
     t = np.arange(n + 1) * dt
     assert state is not None
     return Run(t, qs, qds, us, ph, pred, gain, state.P)
