@@ -257,7 +257,8 @@ def compare(robot: Path, work: Path, dt: float, horizon: float, every: int,
     t0 = time.perf_counter()
     run = comp.simulate(c, k.base_regressor_sl, simulated.forward_dynamics,
                         np.array(sc.q0, dtype=float), np.array(sc.qd0, dtype=float), pi0,
-                        q_ref, qd_ref, qdd_ref, sc.dt, sc.control_every)
+                        q_ref, qd_ref, qdd_ref, sc.dt, sc.control_every,
+                        implicit=_implicit(simulated, sc))
     t_comp = time.perf_counter() - t0
     scale = estimate_scale(grad.pi_plant, grad.sensitivity)
     err_g = estimate_errors(grad)
@@ -269,7 +270,8 @@ def compare(robot: Path, work: Path, dt: float, horizon: float, every: int,
 
     nb = len(grad.base_names)
     print(f"{robot.stem}: {k.nq} joints, {nb} base parameters; plant: links' mass and "
-          f"inertia x1.2 / x0.8 alternately ({nlinks} links); {sc.horizon:g} s, RK4 at dt "
+          f"inertia x1.2 / x0.8 alternately ({nlinks} links); {sc.horizon:g} s, "
+          f"{sc.integrator} at dt "
           f"{sc.dt:g} s, control every {sc.control_every} steps (T = "
           f"{sc.control_every * sc.dt:g} s, ZOH); multisine reference")
     print(f"  composite: lam_f {c.filter:.4g} /s, weight {c.weight:g}, gain {c.gain:g}, "
@@ -365,6 +367,15 @@ def information(k, c, run, dt: float, horizon: float):  # type: ignore[no-untype
     Wf = _filtered(c, Yp, Yr, dt * (idx[1] - idx[0]), Yp[0])
     ex = excitation(c.adaptive, Wf[len(idx) // 10:])
     return ex, c.gain * c.weight * ex.rate * horizon
+
+
+def _implicit(simulated, sc):  # type: ignore[no-untyped-def]
+    """composite.simulate's ``implicit`` where the scenario's integrator resolved to the
+    implicit step (as the C loop integrates that plant), else None (RK4)."""
+    if sc.integrator != "implicit":
+        return None
+    return (simulated.mass_matrix,
+            np.array([j["viscous"] for j in simulated.manifest["joints"]], dtype=float))
 
 
 def _filtered(c, Yp: np.ndarray, Yr: np.ndarray, h: float,  # type: ignore[no-untyped-def]

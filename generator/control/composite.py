@@ -261,12 +261,17 @@ def simulate(c: Composite, regressor: Regressor,
              plant: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray],
              q0: np.ndarray, qd0: np.ndarray, pi_hat0: np.ndarray, q_ref: np.ndarray,
              qd_ref: np.ndarray, qdd_ref: np.ndarray, dt: float, control_every: int = 1,
-             disturbance: np.ndarray | None = None) -> Run:
+             disturbance: np.ndarray | None = None,
+             implicit: tuple[Callable[[np.ndarray], np.ndarray], np.ndarray] | None = None
+             ) -> Run:
     """The composite law on ``plant(q, qd, u) -> qdd`` (one state, (nq,)), classic RK4
     at ``dt`` with u (and the disturbance) held between the control updates every
     ``control_every`` steps (the reference sampled at the update, as ``NAME_simulate``'s
     zero-order hold); the estimator's sampled update of period T = control_every dt.
-    The reference arrays are (n + 1, nq)."""
+    The reference arrays are (n + 1, nq). ``implicit`` = (the plant's mass matrix
+    function, its viscous coefficients (nq,)): ``NAME_simulate``'s implicit step instead
+    of RK4, (M + dt B)(qd+ - qd) = dt M a, q += dt qd+ (a plant with stiff damping, which
+    the scenario's ``integrator: auto`` resolves to it)."""
     q_ref, qd_ref, qdd_ref = (np.asarray(x, dtype=float) for x in (q_ref, qd_ref, qdd_ref))
     n = q_ref.shape[0] - 1
     nq = q_ref.shape[1]
@@ -305,6 +310,13 @@ def simulate(c: Composite, regressor: Regressor,
         if k == n:
             break
         ua = u + (disturbance[k] if disturbance is not None else 0.0)
+        if implicit is not None:
+            mass, viscous = implicit
+            acc = plant(x_q, x_v, ua)
+            Mq = np.asarray(mass(x_q), dtype=float).reshape(nq, nq)
+            x_v = x_v + np.linalg.solve(Mq + dt * np.diag(viscous), dt * (Mq @ acc))
+            x_q = x_q + dt * x_v
+            continue
         try:
             k1v = plant(x_q, x_v, ua)
             k2v = plant(x_q + 0.5 * dt * x_v, x_v + 0.5 * dt * k1v, ua)
