@@ -81,7 +81,7 @@ FILTER = 1.0
 WEIGHT = 1000.0
 #: Default initial gain: P(0) = GAIN Gamma, the gradient law's; also the forgetting's
 #: bound k0. A larger P(0) makes the tracking term's start faster than the error loop
-#: (c0 = 100 diverged on the double pendulum at 1 kHz); the weight above gives the data
+#: (c0 = 100: the double pendulum's estimates ran off at 1 kHz); the weight gives the data
 #: their say instead.
 GAIN = 1.0
 #: Default forgetting rate l0 [1/s].
