@@ -62,8 +62,26 @@ def need_newlib(*libraries: str) -> None:
                     "libnewlib-arm-none-eabi (as root)")
 
 
-def sources(name: str, precision: str, tmp: Path) -> Path:
-    return build_sources(name, tmp / f"{name}-{precision}", precision)
+@pytest.fixture(scope="module")
+def sources(tmp_path_factory: pytest.TempPathFactory):
+    """``sources(name, precision, tmp)``: a copy in ``tmp`` of the example's generated
+    sources (NAME.c, NAME_sim.c, the header, the firmware example, the manifest), which
+    this module generates once per (name, precision) instead of once per test (13 of its
+    tests used to derive the hand's kernels again). Each test gets its own copy, since
+    they write next to the sources (states.h, objects, make's products); the generation
+    is deterministic (tests/e2e/test_generated.py checks it byte for byte), so a copy is
+    what a fresh generation would write."""
+    cache: dict[tuple[str, str], Path] = {}
+
+    def copy(name: str, precision: str, tmp: Path) -> Path:
+        if (name, precision) not in cache:
+            base = tmp_path_factory.mktemp(f"sources-{name}-{precision}")
+            cache[name, precision] = build_sources(name, base / name, precision)
+        out = tmp / f"{name}-{precision}"
+        shutil.copytree(cache[name, precision], out)
+        return out
+
+    return copy
 
 
 def write_states(out: Path, nq: int, precision: str, seed: int = 0) -> dict[str, np.ndarray]:
@@ -148,7 +166,7 @@ def host_kernels(built):
 @pytest.mark.parametrize("precision", ["float", "double"])
 @pytest.mark.parametrize("name", ["pendulum", "hand"])
 def test_runs_on_emulated_cortex_m4(name: str, precision: str, tmp_path: Path,
-                                    host_kernels) -> None:
+                                    host_kernels, sources) -> None:
     need("arm-none-eabi-gcc", "qemu-system-arm")
     need_newlib("libc.a", "librdimon.a")
     out = sources(name, precision, tmp_path)
@@ -168,7 +186,8 @@ def test_runs_on_emulated_cortex_m4(name: str, precision: str, tmp_path: Path,
 
 @pytest.mark.parametrize("precision", ["float", "double"])
 @pytest.mark.parametrize("name", ["pendulum", "hand"])
-def test_firmware_example_cross_compiles(name: str, precision: str, tmp_path: Path) -> None:
+def test_firmware_example_cross_compiles(name: str, precision: str, tmp_path: Path,
+                                         sources) -> None:
     need("arm-none-eabi-gcc", "make")
     need_newlib("libc_nano.a", "libm.a")
     out = sources(name, precision, tmp_path)
@@ -187,7 +206,7 @@ def test_firmware_example_cross_compiles(name: str, precision: str, tmp_path: Pa
 
 
 @pytest.mark.parametrize("precision", ["double", "float"])
-def test_firmware_example_runs_on_host(precision: str, tmp_path: Path) -> None:
+def test_firmware_example_runs_on_host(precision: str, tmp_path: Path, sources) -> None:
     need("make")
     out = sources("hand", precision, tmp_path)
     flags = "-std=c99 -O2 -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Werror" + (
@@ -215,7 +234,7 @@ def test_firmware_example_runs_on_host(precision: str, tmp_path: Path) -> None:
 @pytest.mark.parametrize("extension", [False, True], ids=["portable", "extension"])
 @pytest.mark.parametrize("name", ["arm3", "hand"])
 def test_sanitizers_report_nothing(name: str, extension: bool, tmp_path: Path,
-                                   built) -> None:
+                                   built, sources) -> None:
     """The portable files, and the extension's C (the clones, the vector cos and sin)."""
     need("gcc")
     out = sources(name, "double", tmp_path)
@@ -233,7 +252,7 @@ def test_sanitizers_report_nothing(name: str, extension: bool, tmp_path: Path,
 
 
 @pytest.mark.parametrize("name", ["arm3", "hand"])
-def test_valgrind_reports_nothing(name: str, tmp_path: Path, built) -> None:
+def test_valgrind_reports_nothing(name: str, tmp_path: Path, built, sources) -> None:
     need("gcc", "valgrind")
     out = sources(name, "double", tmp_path)
     write_states(out, built(name).nq, "double")
@@ -246,7 +265,7 @@ def test_valgrind_reports_nothing(name: str, tmp_path: Path, built) -> None:
 
 
 @pytest.mark.parametrize("precision", ["double", "float"])
-def test_no_mutable_global_state(precision: str, tmp_path: Path) -> None:
+def test_no_mutable_global_state(precision: str, tmp_path: Path, sources) -> None:
     """The kernel and simulator objects define no writable data (no .data/.bss symbols):
     reentrant."""
     need("gcc", "nm")
@@ -262,7 +281,8 @@ def test_no_mutable_global_state(precision: str, tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("precision", ["double", "float"])
-def test_portable_files_compile_strictly_for_cortex_m4(precision: str, tmp_path: Path) -> None:
+def test_portable_files_compile_strictly_for_cortex_m4(precision: str, tmp_path: Path,
+                                                       sources) -> None:
     """NAME.c and NAME_sim.c as a firmware build compiles them: arm-none-eabi-gcc, ISO C99,
     every warning an error (the host compilers' checks are in test_generated.py)."""
     need("arm-none-eabi-gcc")
@@ -323,7 +343,7 @@ def test_missing_newlib_skips_with_the_reason(tmp_path: Path,
         need_newlib("libc.a")
 
 
-def test_gitignore_covers_what_the_makefile_builds(tmp_path: Path) -> None:
+def test_gitignore_covers_what_the_makefile_builds(tmp_path: Path, sources) -> None:
     """firmware/.gitignore ignores exactly the Makefile's products: those `make clean`
     removes, and every file `make host` leaves behind (checked with git itself)."""
     need("make", "cc", "git")
