@@ -78,6 +78,10 @@ class Built:
     def __init__(self, base: Path):
         self.base = base
         self._cache: dict[tuple[str, str], object] = {}
+        # the flags the run started with (the defaults unless the caller set CTCGEN_CFLAGS):
+        # a module that compiles its own builds at -O0 (helpers.numbers_only_cflags) must
+        # not make the shared builds, which other modules check at the default flags
+        self.cflags = os.environ.get("CTCGEN_CFLAGS")
 
     def __call__(self, name: str, precision: str = "double"):
         key = (name, precision)
@@ -91,7 +95,12 @@ class Built:
                 fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
                 done = out.parent / f"{out.name}.done"
                 if not done.exists():
-                    build_example(name, out, precision)
+                    with pytest.MonkeyPatch.context() as mp:
+                        if self.cflags is None:
+                            mp.delenv("CTCGEN_CFLAGS", raising=False)
+                        else:
+                            mp.setenv("CTCGEN_CFLAGS", self.cflags)
+                        build_example(name, out, precision)
                     done.write_text("")
             self._cache[key] = ctcgen.load(out)
         return self._cache[key]

@@ -69,6 +69,21 @@ def build_example(name: str, out: Path, precision: str = "double", *,
     return out
 
 
+def numbers_only_cflags(*names: str) -> str:
+    """CTCGEN_CFLAGS for a build whose numbers (or messages) a test checks, not its speed:
+    -O0 in C99, and for each robot NAME (as in the manifest; any case) one copy of the
+    expression code (NAME_NO_TARGET_CLONES) and the large functions at -O0 as well
+    (NAME_LARGE empty, instead of GCC's optimize("O1")). The same IEEE operations in the
+    same order as the default build (no contraction into FMA, no reassociation at any -O
+    in ISO C; the clones are bitwise equal to the baseline, tests/codegen/test_kernels.py
+    checks that), so the same numbers, for a fraction of the compile time. The default
+    flags are built and checked by conftest's ``built``, tests/e2e/test_generated.py and
+    tests/codegen/test_kernels.py."""
+    defines = [f"-D{n.upper()}_{what}" for n in names for what in ("NO_TARGET_CLONES",
+                                                                 "LARGE=")]
+    return " ".join(["-O0", "-std=c99", *defines])
+
+
 def build_sources(name: str, out: Path, precision: str = "double") -> Path:
     """Generate (no compile) examples/NAME.yaml into ``out``; returns ``out``."""
     return build_example(name, out, precision, compile=False)

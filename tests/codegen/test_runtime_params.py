@@ -33,7 +33,8 @@ from ctcgen.description.loader import load_description
 from ctcgen.description.robot import Joint, Link, RobotDescription
 from ctcgen.description.yaml_format import to_yaml
 
-from helpers import EXAMPLES, ROOT, at_root, require, require_tool, robot_data
+from helpers import (EXAMPLES, ROOT, at_root, numbers_only_cflags, require, require_tool,
+                     robot_data)
 
 ERR_ARGUMENT = next(c.value for c in RETURN_CODES if c.name == "ERR_ARGUMENT")
 URDF = "rrbot"  # examples/rrbot.urdf
@@ -45,7 +46,11 @@ def _path(name: str) -> Path:
 
 
 def _build(source: Path | str, out: Path, **options: Any) -> Any:
-    with at_root():
+    """Build and load; at -O0 with one copy of the expression code (numbers_only_cflags:
+    the same IEEE results as the default flags, which conftest's ``built`` uses for the
+    literal kernels compared with here)."""
+    with at_root(), pytest.MonkeyPatch.context() as mp:
+        mp.setenv("CTCGEN_CFLAGS", numbers_only_cflags(load_description(source).name))
         ctcgen.build(source, out, force=True, **options)
     return ctcgen.load(out)
 

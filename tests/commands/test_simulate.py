@@ -15,7 +15,8 @@ from ctcgen.control.gains import gains
 from ctcgen.core.settling import settling_constant
 from ctcgen.description import load_description
 
-from helpers import ROOT, at_root, require, robot_data, scenario_from_text
+from helpers import (ROOT, at_root, numbers_only_cflags, require, robot_data,
+                     scenario_from_text)
 
 
 def test_settling_constant_solves_the_note_equation() -> None:
@@ -415,8 +416,17 @@ def test_firmware_readme_has_the_control_rate_table(light) -> None:
 # --------------------------------------------------------------------------- scenario gains
 
 
+#: SciPy reference runs by scenario (its source path left out): the three spellings of
+#: one settling time below parse to equal scenarios, whose reference is the same
+#: deterministic computation (about 11 CPU s each), so it runs once; a spelling that parsed
+#: to anything else would differ in a field and get a run of its own.
+_REFERENCES: dict[str, object] = {}
+
+
 @pytest.mark.parametrize("value", ["0.5", "[0.5]", "{hinge: 0.5}"])
 def test_scenario_settling_time_sets_the_gains(built, tmp_path: Path, value: str) -> None:
+    import dataclasses
+
     k = built("pendulum")
     sc = scenario_from_text(tmp_path, f"horizon: 2.0\ncontroller: {{settling_time: {value}}}\n"
                              "reference: [{steps: [{t: 0.1, q: 1.0}]}]\n")
@@ -425,18 +435,31 @@ def test_scenario_settling_time_sets_the_gains(built, tmp_path: Path, value: str
     (s,) = res.summary
     assert s.requested_t_s == 0.5
     assert s.settling[0][1] == pytest.approx(0.5, rel=0.01)  # the description says 1 s
-    ref = simulate_reference(load_description(ROOT / "examples" / "pendulum.yaml"), sc)
-    assert np.max(np.abs(res.q - ref.q)) < 1e-7
+    key = repr(dataclasses.replace(sc, source=""))  # every field, by value
+    if key not in _REFERENCES:
+        _REFERENCES[key] = simulate_reference(
+            load_description(ROOT / "examples" / "pendulum.yaml"), sc)
+    assert np.max(np.abs(res.q - _REFERENCES[key].q)) < 1e-7
 
 
 # --------------------------------------------------------------------------- the Allegro hand
 
 
 @pytest.fixture(scope="module")
-def allegro(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
-    """example-robot-data's Allegro hand (b/m up to ~1e6 /s): (URDF, build folder)."""
+def _allegro(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     urdf = robot_data("allegro_hand_description/urdf/allegro_right_hand.urdf")
     return urdf, tmp_path_factory.mktemp("allegro") / "k"
+
+
+@pytest.fixture
+def allegro(_allegro: tuple[Path, Path], monkeypatch: pytest.MonkeyPatch) -> tuple[Path, Path]:
+    """example-robot-data's Allegro hand (b/m up to ~1e6 /s): (URDF, build folder), the
+    build shared by the tests here. They check messages and the loop's behaviour, not
+    speed: the extension compiles at -O0 with one copy of the code (numbers_only_cflags,
+    the same numbers as the default flags), the same flags in every test, since they are
+    part of the build's fingerprint."""
+    monkeypatch.setenv("CTCGEN_CFLAGS", numbers_only_cflags("allegro_hand_right"))
+    return _allegro
 
 
 @pytest.mark.slow

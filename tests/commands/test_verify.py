@@ -32,7 +32,7 @@ from ctcgen.description import load_description, parse_description
 from ctcgen.model.reference import NumericReference, rnea
 from ctcgen.pipeline.stages import build_description
 
-from helpers import EXAMPLES, RTOL, cpu_seconds, require
+from helpers import EXAMPLES, RTOL, cpu_seconds, numbers_only_cflags, require
 
 
 def chain_yaml(n: int, seed: int, name: str = "chain") -> str:
@@ -267,12 +267,14 @@ def test_random_chains_verify_ok_against_the_numeric_reference(
     an analytic function of the state, so a wrong term shows at almost every random
     state, and 100 of them catch what 1000 do; the thousand-state sample (its spread of
     cond(M), the per-state tolerances) is the 6-joint chain's here and the examples' in
-    tests/codegen/test_kernels.py. The 900 states more cost about 23 of the 12-joint
-    case's 160 CPU s (CTCGEN_TEST_CPU; the rest is its build)."""
+    tests/codegen/test_kernels.py. The 900 states more cost about 23 CPU s. The build
+    compiles at numbers_only_cflags (the same numbers): the 12-joint case took 104 CPU s
+    with its large functions at GCC's -O1 and its small ones in target clones, 53 without
+    (CTCGEN_TEST_CPU, bench/test_cpu.py)."""
     states = 1000 if nq <= 6 else 100
     path = _write(tmp_path, chain_yaml(nq, seed=nq), f"chain{nq}")
     out = tmp_path / "out"
-    monkeypatch.setenv("CTCGEN_CFLAGS", "-O0 -std=c99")  # same IEEE results, faster build
+    monkeypatch.setenv("CTCGEN_CFLAGS", numbers_only_cflags("chain"))  # same IEEE results
     assert main(["build", str(path), "-o", str(out), "-q"]) == 0
     capsys.readouterr()
     start = cpu_seconds()
@@ -295,7 +297,7 @@ def test_a_kernel_built_with_another_mass_fails(tmp_path: Path,
                                                monkeypatch: pytest.MonkeyPatch) -> None:
     """Against each reference on its own: the 2R arm (numeric and SymPy) and a chain
     just too large for the SymPy reference (numeric only)."""
-    monkeypatch.setenv("CTCGEN_CFLAGS", "-O0 -std=c99")
+    monkeypatch.setenv("CTCGEN_CFLAGS", numbers_only_cflags("double_pendulum", "chain"))
     for desc in (load_description("examples/double_pendulum.yaml"),
                  parse_description(chain_yaml(SYMPY_MAX_NQ + 1, seed=6), "chain.yaml")):
         heavier = dataclasses.replace(desc, links=tuple(

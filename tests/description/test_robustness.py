@@ -3,6 +3,7 @@ concurrency, and run-time behaviour on NaN, inf and badly shaped input."""
 from __future__ import annotations
 
 import math
+import os
 import signal
 import subprocess
 import sys
@@ -22,7 +23,7 @@ from ctcgen.description import parse_description
 from ctcgen.model.dynamics import derive
 from ctcgen.pipeline.stages import build_description
 
-from helpers import CPU_GUARD_S, ROOT, cpu_seconds, require
+from helpers import CPU_GUARD_S, ROOT, cpu_seconds, numbers_only_cflags, require
 
 LINE = __import__("re").compile(r"^[^:]+:\d+:\d+: \S.*: .+")
 
@@ -77,12 +78,12 @@ def test_random_trees_match_sympy_and_pinocchio(text: str, tmp_path_factory) -> 
     """M, C and the inverse dynamics of the compiled kernel against SymPy (C up to two
     joints, where its symbolic Christoffel symbols are cheap: from three on they cost more
     than the build) and against Pinocchio (all three, at every size), at 30 states, rtol
-    1e-9. The build compiles at -O0 (the same IEEE results as the default -O2 -std=c99:
-    only the numbers are checked here)."""
+    1e-9. The build compiles at -O0 with one copy of the code (numbers_only_cflags: the
+    same IEEE results as the default flags; only the numbers are checked here)."""
     desc = parse_description(text, "random.yaml")
     tmp = tmp_path_factory.mktemp("tree")
     with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("CTCGEN_CFLAGS", "-O0 -std=c99")
+        mp.setenv("CTCGEN_CFLAGS", numbers_only_cflags(desc.name))
         build_description(desc, tmp / "k", formulation="recursive", resources=False)
     k = load_kernel(tmp / "k")
     dyn = derive(desc, coriolis=desc.nq <= 2)
@@ -314,7 +315,10 @@ def test_concurrent_builds_leave_one_valid_output(tmp_path: Path) -> None:
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "ctcgen.cli", "build", str(ROOT / "examples" / "arm3.yaml"),
            "-o", str(out), "-q", "--force"]
-    procs = [subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    # the extension at -O0 (numbers_only_cflags): the race is over the output folder
+    env = {**os.environ, "CTCGEN_CFLAGS": numbers_only_cflags("arm3")}
+    procs = [subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True, env=env)
+             for _ in range(2)]
     for p in procs:
         assert p.wait(timeout=300) == 0, p.stderr.read()
     k = load_kernel(out)

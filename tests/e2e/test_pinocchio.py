@@ -27,7 +27,7 @@ from ctcgen.description import load_description
 from ctcgen.description.urdf import to_urdf
 from ctcgen.pipeline.stages import build_description
 
-from helpers import ROOT, URDFS, require, robots_dir
+from helpers import ROOT, URDFS, numbers_only_cflags, require, robots_dir
 
 pin = require("pinocchio")
 
@@ -35,15 +35,15 @@ RTOL = 1e-9
 STATES = 100
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _fast_builds():
-    """This module compares numbers, not speed: its builds compile at -O0 in C99 (the same
-    IEEE results as the default flags: no contraction into FMA, no reassociation) and do
-    not measure resources.json. The default flags are built and checked by
-    tests/e2e/test_urdf_sweep.py and tests/e2e/test_generated.py."""
+def _build(desc, out: Path):
+    """This module compares numbers, not speed: its builds compile at -O0 in C99, one copy
+    of the expression code (helpers.numbers_only_cflags: the same IEEE results as the
+    default flags) and do not measure resources.json. The default flags are built and
+    checked by tests/e2e/test_urdf_sweep.py and tests/e2e/test_generated.py."""
     with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("CTCGEN_CFLAGS", "-O0 -std=c99")
-        yield
+        mp.setenv("CTCGEN_CFLAGS", numbers_only_cflags(desc.name))
+        build_description(desc, out, resources=False)
+    return load_kernel(out)
 
 
 
@@ -58,8 +58,7 @@ class Pair:
                                            armature=float(rng.uniform(0.0, 0.05)) if
                                            j.type != "fixed" else 0.0) for j in desc.joints)
         self.desc = dataclasses.replace(desc, joints=joints)
-        build_description(self.desc, tmp / self.desc.name, resources=False)
-        self.k = load_kernel(tmp / self.desc.name)
+        self.k = _build(self.desc, tmp / self.desc.name)
         self.model = pin.buildModelFromUrdf(str(urdf))
         self.data = self.model.createData()
         names = list(self.model.names)
@@ -202,8 +201,7 @@ def test_friction_matches_the_urdf_dynamics_tags(tmp_path: Path) -> None:
     """u_f = -(damping qd + friction sign(qd)), with the values Pinocchio reads."""
     urdf = robots_dir() / URDFS["panda"][0]
     desc = _load(urdf, "independent")
-    build_description(desc, tmp_path / "panda", resources=False)
-    k = load_kernel(tmp_path / "panda")
+    k = _build(desc, tmp_path / "panda")
     model = pin.buildModelFromUrdf(str(urdf))
     names = list(model.names)
     iv = [model.joints[names.index(n)].idx_v for n in desc.joint_names]

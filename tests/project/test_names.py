@@ -16,7 +16,7 @@ from ctcgen.cli import main
 from ctcgen.core.errors import DescriptionError
 from ctcgen.description import c_name, load_description
 
-from helpers import in_ci, require_tool
+from helpers import in_ci, numbers_only_cflags, require_tool
 
 # original name -> its C form
 NAMES = {"shoulder.pitch": "shoulder_pitch", "ellbogen_ü": "ellbogen_u",
@@ -69,9 +69,13 @@ def test_c_name_rule() -> None:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("kind", ["urdf", "yaml"])
-def test_free_text_names_build_compile_and_round_trip(kind: str, tmp_path: Path) -> None:
+def test_free_text_names_build_compile_and_round_trip(kind: str, tmp_path: Path,
+                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    """The extensions compile at -O0 (helpers.numbers_only_cflags: the same numbers as the
+    default flags); named.c is compiled strictly at -O2 below, with gcc and clang."""
     import ctcgen
 
+    monkeypatch.setenv("CTCGEN_CFLAGS", numbers_only_cflags("named"))
     joints = list(NAMES)
     src = tmp_path / f"named.{kind}"
     src.write_text(_urdf(joints, LINKS) if kind == "urdf" else _yaml(joints, LINKS),
