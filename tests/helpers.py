@@ -57,15 +57,16 @@ def at_root() -> Iterator[Path]:
 
 
 def build_example(name: str, out: Path, precision: str = "double", *,
-                  compile: bool = True) -> Path:
+                  compile: bool = True, resources: bool | None = None) -> Path:
     """Build examples/NAME.yaml into ``out`` (forced) from the repo root, so that the
     recorded source is ``examples/NAME.yaml`` as in generated/; returns ``out``.
-    ``compile=False`` writes the sources only."""
+    ``compile=False`` writes the sources only; ``resources=False`` leaves out the second
+    compile of NAME.c that measures resources.json (for a test that does not read it)."""
     import ctcgen
 
     with at_root():
         ctcgen.build(f"examples/{name}.yaml", out, precision=precision, compile=compile,
-                     force=True)
+                     force=True, resources=resources)
     return out
 
 
@@ -82,6 +83,24 @@ def numbers_only_cflags(*names: str) -> str:
     defines = [f"-D{n.upper()}_{what}" for n in names for what in ("NO_TARGET_CLONES",
                                                                  "LARGE=")]
     return " ".join(["-O0", "-std=c99", *defines])
+
+
+def recompiled(kernel: Any, out: Path) -> Any:
+    """A copy in ``out`` of ``kernel``'s build folder with its extension compiled again,
+    under the CTCGEN_CFLAGS and ``ctcgen.bindings.build`` settings in force now, loaded.
+    The C sources do not depend on either, so a test that varies only the compile of a
+    build copies them instead of deriving the kernels again."""
+    import json
+    import shutil
+
+    import ctcgen
+    from ctcgen.bindings.build import compile_extension, module_name
+
+    src = Path(kernel.out_dir)
+    manifest = json.loads((src / "manifest.json").read_text())
+    shutil.copytree(src, out, ignore=shutil.ignore_patterns(f"{module_name(manifest)}*"))
+    compile_extension(out, manifest)
+    return ctcgen.load(out)
 
 
 def build_sources(name: str, out: Path, precision: str = "double") -> Path:

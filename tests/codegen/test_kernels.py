@@ -10,7 +10,7 @@ from ctcgen.commands.verify import Reference, relative_error, sample_states, ver
 from ctcgen.core.errors import UsageError
 from ctcgen.model.reference import rnea
 
-from helpers import EXAMPLES, RTOL, build_example
+from helpers import EXAMPLES, RTOL, recompiled
 
 
 @pytest.mark.parametrize("name", EXAMPLES)
@@ -147,13 +147,14 @@ def test_computed_torque_linearises_the_error(built, models) -> None:
     assert relative_error(k.forward_dynamics(s["q"], s["qd"], u), v) <= 1e-8
 
 
-def _hand_built_with(define: str, out, monkeypatch):
-    """examples/hand.yaml built into ``out`` with the default flags plus -D``define``."""
-    import ctcgen
+def _hand_built_with(built, define: str, out, monkeypatch):
+    """The session's hand build (conftest's ``built``: the default flags) with its
+    extension compiled again into ``out`` with the default flags plus -D``define``
+    (helpers.recompiled: the same sources, not derived again)."""
     from ctcgen.bindings.build import DEFAULT_CFLAGS
 
     monkeypatch.setenv("CTCGEN_CFLAGS", " ".join([*DEFAULT_CFLAGS, f"-D{define}"]))
-    return ctcgen.load(build_example("hand", out))
+    return recompiled(built("hand"), out)
 
 
 def _every_function(k, seed: int) -> list[tuple[str, tuple]]:
@@ -171,7 +172,7 @@ def test_vector_and_scalar_trig_paths_agree(built, tmp_path, monkeypatch) -> Non
     functions where available (x86-64 glibc with AVX2), libm otherwise. Both paths give
     the same results to a few ulp."""
     k = built("hand")
-    scalar = _hand_built_with("HAND_NO_LIBMVEC", tmp_path / "scalar", monkeypatch)
+    scalar = _hand_built_with(built, "HAND_NO_LIBMVEC", tmp_path / "scalar", monkeypatch)
     for f, args in _every_function(k, seed=5):
         got, want = getattr(scalar, f)(*args), getattr(k, f)(*args)
         assert relative_error(got, want) <= 1e-13, f
@@ -183,8 +184,9 @@ def test_target_clones_agree_bitwise(built, tmp_path, monkeypatch) -> None:
     order, with no FMA contraction, so whichever this processor runs must agree with the
     baseline build bit for bit, with and without the AVX-512 clone."""
     k = built("hand")
-    baseline = _hand_built_with("HAND_NO_TARGET_CLONES", tmp_path / "baseline", monkeypatch)
-    avx = _hand_built_with("HAND_NO_AVX512", tmp_path / "avx", monkeypatch)
+    baseline = _hand_built_with(built, "HAND_NO_TARGET_CLONES", tmp_path / "baseline",
+                                monkeypatch)
+    avx = _hand_built_with(built, "HAND_NO_AVX512", tmp_path / "avx", monkeypatch)
     for f, args in _every_function(k, seed=6):
         want = getattr(baseline, f)(*args)
         for kernel in (k, avx):

@@ -33,8 +33,7 @@ from ctcgen.description.loader import load_description
 from ctcgen.description.robot import Joint, Link, RobotDescription
 from ctcgen.description.yaml_format import to_yaml
 
-from helpers import (EXAMPLES, ROOT, at_root, numbers_only_cflags, require, require_tool,
-                     robot_data)
+from helpers import EXAMPLES, ROOT, at_root, numbers_only_cflags, require, require_tool, robot_data
 
 ERR_ARGUMENT = next(c.value for c in RETURN_CODES if c.name == "ERR_ARGUMENT")
 URDF = "rrbot"  # examples/rrbot.urdf
@@ -374,19 +373,39 @@ def test_header_documents_the_parameters(kernels: Kernels) -> None:
         assert len({len(ln) - len(ln.split(maxsplit=3)[-1]) for ln in params}) <= 1, params
 
 
+@pytest.fixture(scope="module")
+def runtime_sources(tmp_path_factory: pytest.TempPathFactory, kernels: Kernels):
+    """``runtime_sources(precision)``: the sources of arm3's runtime build, once per
+    precision for both compilers: in double the module's compiled runtime kernel's (the C
+    does not depend on the extension's flags), in float generated (read-only: the objects
+    go elsewhere)."""
+    cache: dict[str, Path] = {}
+
+    def get(precision: str) -> Path:
+        if precision == "double":
+            return Path(kernels("arm3").out_dir)
+        if precision not in cache:
+            out = tmp_path_factory.mktemp(f"runtime-{precision}") / "arm3"
+            with at_root():
+                ctcgen.build("examples/arm3.yaml", out, precision=precision,
+                             params="runtime", compile=False, force=True, resources=False)
+            cache[precision] = out
+        return cache[precision]
+
+    return get
+
+
 @pytest.mark.parametrize("precision", ["double", "float"])
 @pytest.mark.parametrize("cc", ["gcc", "clang"])
-def test_runtime_c_compiles_strictly(cc: str, precision: str, tmp_path: Path) -> None:
+def test_runtime_c_compiles_strictly(cc: str, precision: str, tmp_path: Path,
+                                     runtime_sources) -> None:
     """NAME.c and NAME_sim.c of a runtime build compile with every warning an error, need
     only libm (no malloc) and export just the API, the two parameter helpers included."""
     import json
     import subprocess
 
     require_tool(cc, "nm")
-    out = tmp_path / "arm3"
-    with at_root():
-        ctcgen.build("examples/arm3.yaml", out, precision=precision, params="runtime",
-                     compile=False, force=True)
+    out = runtime_sources(precision)
     manifest = json.loads((out / "manifest.json").read_text())
     api = {f["c_name"] for f in manifest["functions"]}
     helpers = {"arm3_params_default", "arm3_params_add_payload"}

@@ -15,8 +15,7 @@ from ctcgen.control.gains import gains
 from ctcgen.core.settling import settling_constant
 from ctcgen.description import load_description
 
-from helpers import (ROOT, at_root, numbers_only_cflags, require, robot_data,
-                     scenario_from_text)
+from helpers import ROOT, at_root, numbers_only_cflags, require, robot_data, scenario_from_text
 
 
 def test_settling_constant_solves_the_note_equation() -> None:

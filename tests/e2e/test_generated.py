@@ -146,6 +146,8 @@ def test_outputs_do_not_depend_on_the_host(tmp_path: Path, how: str) -> None:
 #: and, of a URDF arm with frames and inertias rotated (the Kinova, with an uncertainty
 #: overlay), what a build's manifest holds of numbers: pi, the base map and its values,
 #: the adaptive scaling and settings, the control-rate report and the robust constants.
+#: resources.json is not measured (a compile of NAME.c per robot and kernel): its figures
+#: come from the C compiler, not from numpy, and the comparison leaves it out.
 _UNDER_KERNEL = """
 import ctypes, json, os, sys
 import ctcgen
@@ -168,8 +170,8 @@ def corename():
 import numpy  # loads OpenBLAS
 print(corename())
 arm3, hand, urdf, overlay, out = sys.argv[1:6]
-ctcgen.build(arm3, os.path.join(out, "arm3u"), compile=False)
-ctcgen.build(hand, os.path.join(out, "hand"), compile=False)
+ctcgen.build(arm3, os.path.join(out, "arm3u"), compile=False, resources=False)
+ctcgen.build(hand, os.path.join(out, "hand"), compile=False, resources=False)
 desc = ctcgen.load_description(urdf, overlay=overlay)
 ks = recursive_kernels(desc, names=frozenset({"regressor", "base_regressor_sl", "mass_matrix"}))
 numbers = {"bodies": [[x.tolist() for x in (b.rotation, b.translation, b.com, b.inertia)]

@@ -20,7 +20,7 @@ from ctcgen.core.progress import Progress
 from ctcgen.description import load_description
 from ctcgen.pipeline import stages as pipeline
 
-from helpers import ROOT, build_example
+from helpers import ROOT, build_example, recompiled
 
 
 def test_steps_within_a_stage_and_ticks() -> None:
@@ -215,7 +215,7 @@ def test_split_and_single_unit_extensions_agree_bitwise(built, tmp_path: Path,
     the resolvers of the units' clones default visibility)."""
     k = built("hand")  # split: hand has functions above SPLIT_MIN_OPERATIONS
     monkeypatch.setattr(ext_build, "SPLIT_MIN_OPERATIONS", 10 ** 9)
-    one = ctcgen.load(build_example("hand", tmp_path / "hand"))
+    one = recompiled(k, tmp_path / "hand")  # the same sources, compiled as one unit
     rng = np.random.default_rng(4)
     q, qd, qdd = (rng.uniform(-3, 3, (50, k.nq)) for _ in range(3))
     for f, args in (("mass_matrix", (q,)), ("inverse_dynamics", (q, qd, qdd)),

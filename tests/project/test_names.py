@@ -72,7 +72,9 @@ def test_c_name_rule() -> None:
 def test_free_text_names_build_compile_and_round_trip(kind: str, tmp_path: Path,
                                                      monkeypatch: pytest.MonkeyPatch) -> None:
     """The extensions compile at -O0 (helpers.numbers_only_cflags: the same numbers as the
-    default flags); named.c is compiled strictly at -O2 below, with gcc and clang."""
+    default flags) and resources.json is not measured (its functions carry the robot's
+    name, not the joints'); named.c is compiled strictly at -O2 below, with gcc and
+    clang."""
     import ctcgen
 
     monkeypatch.setenv("CTCGEN_CFLAGS", numbers_only_cflags("named"))
@@ -81,7 +83,7 @@ def test_free_text_names_build_compile_and_round_trip(kind: str, tmp_path: Path,
     src.write_text(_urdf(joints, LINKS) if kind == "urdf" else _yaml(joints, LINKS),
                    encoding="utf-8")
     out = tmp_path / "out"
-    ctcgen.build(src, out, quiet=True)
+    ctcgen.build(src, out, quiet=True, resources=False)
     k = ctcgen.load(out)
     assert k.joint_names == tuple(joints)
     manifest = json.loads((out / "manifest.json").read_text(encoding="utf-8"))
@@ -101,7 +103,7 @@ def test_free_text_names_build_compile_and_round_trip(kind: str, tmp_path: Path,
     plain_links = [c_name(lk) for lk in LINKS]
     plain.write_text(_urdf(idents, plain_links) if kind == "urdf" else
                      _yaml(idents, plain_links))
-    ctcgen.build(plain, tmp_path / "plain", quiet=True)
+    ctcgen.build(plain, tmp_path / "plain", quiet=True, resources=False)
     q = np.random.default_rng(0).uniform(-2, 2, (5, 4))
     np.testing.assert_array_equal(k.mass_matrix(q), ctcgen.load(tmp_path / "plain").mass_matrix(q))
     if in_ci():
