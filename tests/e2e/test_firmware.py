@@ -33,7 +33,7 @@ from ctcgen.bindings.build import extension_source
 from ctcgen.commands.verify import relative_error
 from ctcgen.control.gains import Robust
 
-from helpers import ROOT, at_root, build_sources, missing, require_tool
+from helpers import ROOT, at_root, missing, require_tool
 
 HERE = ROOT / "tests" / "fixtures" / "firmware"
 M4F = ["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard", "-O2"]
@@ -63,22 +63,19 @@ def need_newlib(*libraries: str) -> None:
 
 
 @pytest.fixture(scope="module")
-def sources(tmp_path_factory: pytest.TempPathFactory):
+def sources(built):
     """``sources(name, precision, tmp)``: a copy in ``tmp`` of the example's generated
-    sources (NAME.c, NAME_sim.c, the header, the firmware example, the manifest), which
-    this module generates once per (name, precision) instead of once per test (13 of its
-    tests used to derive the hand's kernels again). Each test gets its own copy, since
-    they write next to the sources (states.h, objects, make's products); the generation
-    is deterministic (tests/e2e/test_generated.py checks it byte for byte), so a copy is
-    what a fresh generation would write."""
-    cache: dict[tuple[str, str], Path] = {}
+    sources (NAME.c, NAME_sim.c, the header, the firmware example, the manifest,
+    resources.json), taken from the session's build of it (conftest's ``built``, which
+    other tests load: the sources do not depend on the extension's compile) instead of
+    generated again by each test (13 tests here used to derive the hand's kernels again,
+    each). Each test gets its own copy, since they write next to the sources (states.h,
+    objects, make's products)."""
 
     def copy(name: str, precision: str, tmp: Path) -> Path:
-        if (name, precision) not in cache:
-            base = tmp_path_factory.mktemp(f"sources-{name}-{precision}")
-            cache[name, precision] = build_sources(name, base / name, precision)
         out = tmp / f"{name}-{precision}"
-        shutil.copytree(cache[name, precision], out)
+        shutil.copytree(built(name, precision).out_dir, out,
+                        ignore=shutil.ignore_patterns("_*_cffi_*", "__pycache__"))
         return out
 
     return copy
