@@ -16,7 +16,7 @@ from ctcgen.cli import main
 from ctcgen.core.errors import DescriptionError
 from ctcgen.description import c_name, load_description
 
-from helpers import in_ci, require_tool
+from helpers import in_ci, numbers_only_cflags, require_tool
 
 # original name -> its C form
 NAMES = {"shoulder.pitch": "shoulder_pitch", "ellbogen_ü": "ellbogen_u",
@@ -69,15 +69,21 @@ def test_c_name_rule() -> None:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("kind", ["urdf", "yaml"])
-def test_free_text_names_build_compile_and_round_trip(kind: str, tmp_path: Path) -> None:
+def test_free_text_names_build_compile_and_round_trip(kind: str, tmp_path: Path,
+                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    """The extensions compile at -O0 (helpers.numbers_only_cflags: the same numbers as the
+    default flags) and resources.json is not measured (its functions carry the robot's
+    name, not the joints'); named.c is compiled strictly at -O2 below, with gcc and
+    clang."""
     import ctcgen
 
+    monkeypatch.setenv("CTCGEN_CFLAGS", numbers_only_cflags("named"))
     joints = list(NAMES)
     src = tmp_path / f"named.{kind}"
     src.write_text(_urdf(joints, LINKS) if kind == "urdf" else _yaml(joints, LINKS),
                    encoding="utf-8")
     out = tmp_path / "out"
-    ctcgen.build(src, out, quiet=True)
+    ctcgen.build(src, out, quiet=True, resources=False)
     k = ctcgen.load(out)
     assert k.joint_names == tuple(joints)
     manifest = json.loads((out / "manifest.json").read_text(encoding="utf-8"))
@@ -97,7 +103,7 @@ def test_free_text_names_build_compile_and_round_trip(kind: str, tmp_path: Path)
     plain_links = [c_name(lk) for lk in LINKS]
     plain.write_text(_urdf(idents, plain_links) if kind == "urdf" else
                      _yaml(idents, plain_links))
-    ctcgen.build(plain, tmp_path / "plain", quiet=True)
+    ctcgen.build(plain, tmp_path / "plain", quiet=True, resources=False)
     q = np.random.default_rng(0).uniform(-2, 2, (5, 4))
     np.testing.assert_array_equal(k.mass_matrix(q), ctcgen.load(tmp_path / "plain").mass_matrix(q))
     if in_ci():
