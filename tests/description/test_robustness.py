@@ -7,7 +7,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -70,8 +69,11 @@ ONE_JOINT_ZERO_C = (  # found by hypothesis: C and h vanish identically, SymPy h
 
 
 @pytest.mark.slow
-@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow,
-                                                                HealthCheck.function_scoped_fixture])
+# derandomize: the same 8 trees each run (each one a build), so that the suite's CPU time
+# does not swing with the trees drawn (27 to 73 CPU s); the tests below that build nothing
+# keep drawing new trees every run.
+@settings(max_examples=8, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(text=trees())
 @example(text=ONE_JOINT_ZERO_C)
 def test_random_trees_match_sympy_and_pinocchio(text: str, tmp_path_factory) -> None:
@@ -277,34 +279,36 @@ def test_failing_compiler_keeps_the_previous_output(tmp_path: Path,
 
 
 def test_interrupted_build_keeps_the_previous_output(tmp_path: Path) -> None:
+    """Ctrl-C while the build writes its staging folder: exit 130, no traceback, the
+    previous output untouched, no staging folder left. The child pauses right after it
+    has written the staging folder's files (output.write_files wrapped, in the child only)
+    and says so on stdout, so the signal lands there on any machine, loaded or not."""
     src = tmp_path / "p.yaml"
     src.write_text((ROOT / "examples" / "hand.yaml").read_text())
     out = tmp_path / "out"
     ctcgen.build(src, out, compile=False)
     before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
     src.write_text(src.read_text().replace("mass: 0.4", "mass: 0.5"))
-    for attempt in range(5):
-        proc = subprocess.Popen([sys.executable, "-m", "ctcgen.cli", "build", str(src), "-o",
-                                 str(out), "-q"], stderr=subprocess.PIPE, text=True)
-        deadline = time.time() + 60
-        while time.time() < deadline and proc.poll() is None:
-            if any(p.name.startswith(".out.tmp") for p in tmp_path.iterdir()):
-                break  # the build is writing its staging folder: interrupt it now
-            time.sleep(0.01)
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-            err = proc.communicate(timeout=60)[1]
-            if proc.returncode != 0:  # 0: it finished between the poll and the signal
-                assert proc.returncode == 130, err
-                assert "Traceback" not in err
-                break
-            before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
-        else:
-            proc.communicate()
-            before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
-        src.write_text(src.read_text().replace("mass: 0.5", f"mass: 0.5{attempt}"))
-    else:
-        pytest.skip("the build always finished before it could be interrupted")
+    child = ("import sys, time\n"
+             "import ctcgen.bindings.output as output\n"
+             "from ctcgen.cli.app import main\n"
+             "write = output.write_files\n"
+             "def paused(stage, files):\n"
+             "    write(stage, files)\n"
+             "    print('staged', flush=True)\n"
+             "    time.sleep(120)\n"
+             "output.write_files = paused\n"
+             "sys.exit(main(sys.argv[1:]))\n")
+    proc = subprocess.Popen([sys.executable, "-c", child, "build", str(src), "-o", str(out),
+                             "-q", "--no-compile"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    assert proc.stdout.readline() == "staged\n", proc.communicate(timeout=60)[1]
+    assert [p for p in tmp_path.iterdir() if p.name.startswith(".out.tmp")]
+    proc.send_signal(signal.SIGINT)
+    err = proc.communicate(timeout=60)[1]
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
     after = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
     assert after == before
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".out.tmp")]

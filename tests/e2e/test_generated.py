@@ -377,6 +377,8 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, sources, cc: str, precisio
                                  ([f"-D{upper}_NO_LIBMVEC", f"-D{upper}_NO_AVX512"],
                                   libm | clones),
                                  ([f"-D{upper}_NO_LIBMVEC", f"-D{upper}_NO_TARGET_CLONES"], libm)):
+            if cc == "clang" and f"-D{upper}_NO_TARGET_CLONES" in defines:
+                continue  # clang makes no target clones: the same code as the line before
             obj = compile_unit(ext, defines, flags)
             symbols = {s for s in nm("-u", str(obj)) if s != "U"}
             assert symbols <= allowed, f"{defines}: other symbols {sorted(symbols - allowed)}"
