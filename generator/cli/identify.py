@@ -34,6 +34,14 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
                         "total joint effort), SI units; or a ROS bag of "
                         "sensor_msgs/JointState (a rosbag2 folder, its .mcap or .db3, or a "
                         "ROS 1 .bag); repeat for more logs")
+    p.add_argument("--validate", metavar="LOG.csv|BAG", action="append", default=[],
+                   help="a held-out log (read as --data is, not fitted): the report and the "
+                        "summary give the description's and the identified model's "
+                        "prediction error on it; repeat for more")
+    p.add_argument("--holdout", metavar="FRACTION", type=float, default=0.0,
+                   help="hold out the last FRACTION (e.g. 0.2) of each --data log's rows "
+                        "(contiguous, not random): fit the rest, report the prediction "
+                        "error on these as on a --validate log")
     p.add_argument("--topic", default=None,
                    help="the JointState topic of the bags (default /joint_states)")
     p.add_argument("--time", choices=("header", "receive"), default=None,
@@ -77,11 +85,11 @@ def run(args: argparse.Namespace) -> int:
     if args.patch:
         from ..description.urdf_patch import check_patch_target
 
-        check_patch_target(args.out, (args.file, args.patch, *args.data), args.force,
-                           IDENTIFIED_MARKER)
+        check_patch_target(args.out, (args.file, args.patch, *args.data, *args.validate),
+                           args.force, IDENTIFIED_MARKER)
     else:
         check_conversion_target(args, IDENTIFIED_MARKER)
-    for log in args.data:
+    for log in (*args.data, *args.validate):
         if Path(os.path.abspath(log)) == Path(os.path.abspath(args.out)):
             raise UsageError(f"{args.out}: -o is the log {log}; give another -o")
     if args.report:
@@ -95,20 +103,24 @@ def run(args: argparse.Namespace) -> int:
     if not regularisation > 0:
         raise UsageError(f"--regularisation {regularisation:g}: expected a number > 0, "
                          "e.g. 1")
+    if not 0.0 <= args.holdout < 1.0:
+        raise UsageError(f"--holdout {args.holdout:g}: expected a fraction of the rows, "
+                         ">= 0 and < 1, e.g. 0.2")
     desc = load(args)
     from ..commands.bags import DEFAULT_TOPIC, is_bag
     from ..description.overlay import logged_effort
 
     bag_options = [o for o, v in (("--topic", args.topic), ("--time", args.time),
                                   ("--max-gap", args.max_gap)) if v is not None]
-    if bag_options and not any(is_bag(p) for p in args.data):
+    if bag_options and not any(is_bag(p) for p in (*args.data, *args.validate)):
         raise UsageError(f"{', '.join(bag_options)} applies to bags (.bag, .mcap, .db3 or a "
-                         "rosbag2 folder); no --data is one")
+                         "rosbag2 folder); no --data or --validate is one")
     result = identify(desc, args.data, consistent=args.consistent, cutoff=args.cutoff,
                       regularisation=regularisation, progress=Progress(args.quiet),
                       topic=args.topic or DEFAULT_TOPIC, time_source=args.time or "header",
                       max_gap=args.max_gap, effort_scale=args.effort_scale,
-                      logged_effort=logged_effort(args.overlay, desc.joint_names))
+                      logged_effort=logged_effort(args.overlay, desc.joint_names),
+                      validate=args.validate, holdout=args.holdout)
     text = result.yaml_text()  # refuses a model that is not physical: nothing written
     figure = result.figure() if args.plot else None
     from ..core.files import atomic_write
@@ -133,6 +145,13 @@ def run(args: argparse.Namespace) -> int:
         print(f"identify: {result.base.nb} base parameters from {result.samples} samples, "
               f"condition number {result.cond:.3g}; residual RMS (description -> "
               f"identified): {joints}")
+        for v in result.validation:
+            held = ", ".join(f"{j} {a:.3g} -> {b:.3g} ({100 * c:.3g} % of u, x {r:.3g})"
+                             for j, a, b, c, r in zip(desc.joint_names, v.rms_description,
+                                                      v.rms, v.relative, v.ratio))
+            print(f"held-out {v.path}:{v.lines[0]}-{v.lines[1]} ({v.samples} samples): "
+                  f"prediction RMS (description "
+                  f"-> identified): {held}")
         written = (args.out, overlay, args.report, args.plot)
         print("wrote " + ", ".join(str(p) for p in written if p))
     return 0

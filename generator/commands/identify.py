@@ -82,6 +82,40 @@ SIGMA_FLOOR = 1e-7
 
 
 @dataclass(frozen=True, eq=False)
+class HeldOut:
+    """The prediction on one held-out log (``identify(..., validate=...)``): per joint the
+    RMS of the measured effort (low-passed as the fitted logs are) and of its difference
+    from the effort that the description and the identified model predict (Y_b at the
+    log's filtered q, qd, qdd times their pi_b), over the equations the fit would use."""
+
+    path: str
+    samples: int
+    rms_u: np.ndarray  # (nq,)
+    rms_description: np.ndarray  # (nq,)
+    rms: np.ndarray  # (nq,) the identified model's
+    lines: tuple[int, int] = (0, 0)  # the file lines of its first and last sample
+
+    @property
+    def relative_description(self) -> np.ndarray:
+        """rms_description / rms_u per joint (inf where u is 0)."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(self.rms_u > 0, self.rms_description / self.rms_u, np.inf)
+
+    @property
+    def relative(self) -> np.ndarray:
+        """rms / rms_u per joint (inf where u is 0)."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(self.rms_u > 0, self.rms / self.rms_u, np.inf)
+
+    @property
+    def ratio(self) -> np.ndarray:
+        """rms_description / rms per joint: how many times the identified model predicts
+        better (inf where its error is 0)."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(self.rms > 0, self.rms_description / self.rms, np.inf)
+
+
+@dataclass(frozen=True, eq=False)
 class Identification:
     """The result of :func:`identify`. Arrays: pi (np,), pi_b and std (nb,), per-joint
     values (nq,); ``u``, ``u_fit``, ``u_description`` (N, nq) the efforts used, as fitted
@@ -130,6 +164,8 @@ class Identification:
     #: (nb,) bool: the base parameters that the logs determine (std within DETERMINED of
     #: their typical size); None: not assessed
     determined: np.ndarray | None = None
+    #: the prediction on each held-out log (``validate``); () when none was given
+    validation: tuple[HeldOut, ...] = ()
 
     @property
     def relative_std(self) -> np.ndarray:
@@ -232,7 +268,28 @@ class Identification:
         if self.base.unidentifiable:
             out += ["", "No effect on u (kept from the description where the fit allows): "
                     + ", ".join(self.base.unidentifiable)]
+        out += ["", "## Held-out prediction", "", *self._held_out_lines(digits, units)]
         return "\n".join(out) + "\n"
+
+    def _held_out_lines(self, digits: int, units: Sequence[str]) -> list[str]:
+        if not self.validation:
+            return ["No held-out log was given (--validate LOG): the residuals above are "
+                    "of the fitted logs only."]
+        out = ["The effort that each model predicts on logs the fit did not see (Y_b at "
+               "the log's filtered q, qd, qdd times the model's pi_b) against the measured "
+               "(low-passed) effort: RMS of the difference over the equations a fit would "
+               "use, and that RMS relative to the effort's.", "",
+               "| log | joint | unit | samples | u RMS | description | identified | "
+               "description % | identified % | description / identified |",
+               "|---|---|---|---|---|---|---|---|---|---|"]
+        for v in self.validation:
+            for k, j in enumerate(self.original.joint_names):
+                out.append(f"| `{Path(v.path).name}`:{v.lines[0]}-{v.lines[1]} | {j} | "
+                           f"{units[k]} | {v.samples} | {v.rms_u[k]:.{digits}g} | "
+                           f"{v.rms_description[k]:.{digits}g} | {v.rms[k]:.{digits}g} | "
+                           f"{100 * v.relative_description[k]:.3g} | "
+                           f"{100 * v.relative[k]:.3g} | {v.ratio[k]:.3g} |")
+        return out
 
     def _determined_text(self, b: int) -> str:
         if self.determined is None:
@@ -313,7 +370,9 @@ def identify(robot: RobotDescription | str | os.PathLike[str],
              cutoff: float | None = None, regularisation: float = REGULARISATION,
              progress: Progress | None = None, topic: str = DEFAULT_TOPIC,
              time_source: str = "header", max_gap: float | None = None, effort_scale: float = 1.0,
-             logged_effort: Mapping[str, LoggedEffort] | None = None) -> Identification:
+             logged_effort: Mapping[str, LoggedEffort] | None = None,
+             validate: Sequence[Log | str | os.PathLike[str]] = (),
+             holdout: float = 0.0) -> Identification:
     """Identify the dynamic parameters of ``robot`` from measurement logs.
 
     Parameters
@@ -342,6 +401,14 @@ def identify(robot: RobotDescription | str | os.PathLike[str],
         The logged effort -> the joint effort: u = effort_scale * sign * gear_ratio *
         scale * logged, the last three per joint from ``logged_effort`` (an overlay's,
         :func:`ctcgen.description.overlay.logged_effort`); for every log.
+    validate : sequence of Log or path-like, optional
+        Held-out logs (read, converted and filtered as ``logs`` are, but not fitted): the
+        description's and the identified model's prediction error on each
+        (:attr:`Identification.validation`, the report's "Held-out prediction").
+    holdout : float, optional
+        Hold out the last ``holdout`` fraction (0 <= holdout < 1) of the rows of each of
+        ``logs`` (contiguous, not random rows): fit the rest, validate on these (filtered
+        at the fitted part's cut-off); after ``validate``'s logs.
 
     Returns
     -------
@@ -365,25 +432,43 @@ def identify(robot: RobotDescription | str | os.PathLike[str],
         raise IdentificationError("identify: no logs given; give at least one (--data LOG.csv)")
     if not regularisation > 0:
         raise IdentificationError(f"identify: regularisation must be > 0, got {regularisation}")
+    if not 0.0 <= holdout < 1.0:
+        raise IdentificationError(f"identify: holdout {holdout:g}: expected a fraction of "
+                                  "the rows, 0 <= holdout < 1, e.g. 0.2")
     notes: list[str] = []
-    with progress.stage("read", f"{len(logs)} log{'s' if len(logs) > 1 else ''}"):
-        read, reading = read_logs(logs, desc, topic=topic, time=time_source,
-                                  max_gap=max_gap, cutoff=cutoff, progress=progress,
-                                  effort=EffortConvention(effort_scale,
-                                                          logged_effort or {}))
-        for lg in read:
-            if lg.joint_names != desc.joint_names:
-                raise IdentificationError(f"{lg.path}: a log of the joints "
-                                          f"{', '.join(lg.joint_names)}, not of {desc.name}'s")
-            notes += check_log(lg, desc)
+    count = len(logs) + len(validate)
+    with progress.stage("read", f"{count} log{'s' if count > 1 else ''}"):
+        def read_all(paths: Sequence[Log | str | os.PathLike[str]]
+                     ) -> tuple[list[Log], list[str]]:
+            read, reading = read_logs(paths, desc, topic=topic, time=time_source,
+                                      max_gap=max_gap, cutoff=cutoff, progress=progress,
+                                      effort=EffortConvention(effort_scale,
+                                                              logged_effort or {}))
+            for lg in read:
+                if lg.joint_names != desc.joint_names:
+                    raise IdentificationError(f"{lg.path}: a log of the joints "
+                                              f"{', '.join(lg.joint_names)}, not of "
+                                              f"{desc.name}'s")
+                notes.extend(check_log(lg, desc))
+            return read, reading
+
+        read, reading = read_all(logs)
+        held, _ = read_all(validate)  # the same bags and efforts: their notes are the same
+        tails: list[Log] = []
+        if holdout > 0:
+            parts = [_split(lg, holdout) for lg in read]
+            read, tails = [head for head, _ in parts], [tail for _, tail in parts]
         if cutoff is not None and all(lg.qd is not None for lg in read):
             raise LogError(read[0].path, int(read[0].lines[0]), "a cut-off was given but no "
                            "log is filtered (every one has qd and qdd)",
                            "leave out --cutoff, or drop the qd_ and qdd_ columns")
         samples = [estimate(lg, cutoff) for lg in read]
         stills = [still_joints(lg) for lg in read]
-        del read
-        for smp in samples:
+        held_samples = [estimate(lg, cutoff) for lg in held]
+        held_samples += [estimate(lg, smp.filter.cutoff or cutoff)
+                         for lg, smp in zip(tails, samples)]
+        del read, held, tails
+        for smp in samples + held_samples:
             notes += smp.filter.notes
     form = RecursiveFormulation.of(desc)
     with progress.stage("regressor", "base parameters and the base regressor"):
@@ -444,6 +529,7 @@ def identify(robot: RobotDescription | str | os.PathLike[str],
         identified, roundtrip = _check_roundtrip(identified, pi, desc)
     with progress.stage("predict", "the identified model's efforts at the samples"):
         u_fit = np.concatenate([_predict(smp, regressor, pi_b) for smp in samples])
+        validation = tuple(_held_out(smp, regressor, b0, pi_b) for smp in held_samples)
     determined = _determined(ls, base, scales)
     layout = Layout(nq)
     for smp, still in zip(samples, stills):
@@ -482,7 +568,7 @@ def identify(robot: RobotDescription | str | os.PathLike[str],
         regularisation=regularisation, solver=solver, problems=tuple(problems),
         roundtrip_error=float(roundtrip), moved_whole=tuple(moved),
         seconds=time.perf_counter() - start, notes=tuple(notes), reading=tuple(reading),
-        determined=determined)
+        determined=determined, validation=validation)
     for note in notes:
         warnings.warn(note, IdentificationWarning, stacklevel=2)
     return result
@@ -558,6 +644,30 @@ def _predict(smp: Samples, regressor: Any, pi_b: np.ndarray) -> np.ndarray:
         b = min(a + size, len(smp.t))
         out[a:b] = regressor(smp.q[a:b], smp.qd[a:b], smp.qdd[a:b]) @ pi_b
     return np.asarray(smp.smooth(out)[smp.keep])
+
+
+def _held_out(smp: Samples, regressor: Any, b0: np.ndarray, pi_b: np.ndarray) -> HeldOut:
+    """The description's (``b0``) and the identified (``pi_b``) prediction error on the
+    held-out ``smp``, over its used equations (as the fit's residuals are)."""
+    u = smp.smooth(smp.u)[smp.keep]
+    use = smp.used()
+    lines = smp.lines[smp.keep]
+    return HeldOut(path=smp.path, samples=len(u), rms_u=_rms(u, use),
+                   rms_description=_rms(u - _predict(smp, regressor, b0), use),
+                   rms=_rms(u - _predict(smp, regressor, pi_b), use),
+                   lines=(int(lines[0]), int(lines[-1])) if len(lines) else (0, 0))
+
+
+def _split(lg: Log, fraction: float) -> tuple[Log, Log]:
+    """``lg``'s first rows and its last ``fraction`` of them (at least one row each)."""
+    cut = min(max(1, round(lg.n * (1.0 - fraction))), lg.n - 1)
+
+    def rows(r: slice) -> Log:
+        return dataclasses.replace(
+            lg, t=lg.t[r], q=lg.q[r], u=lg.u[r], lines=lg.lines[r],
+            qd=None if lg.qd is None else lg.qd[r], qdd=None if lg.qdd is None else lg.qdd[r])
+
+    return rows(slice(0, cut)), rows(slice(cut, None))
 
 
 def _qr_r(A: np.ndarray, k: int) -> np.ndarray:

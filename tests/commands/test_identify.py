@@ -25,7 +25,7 @@ import pytest
 
 import ctcgen
 from ctcgen.commands.identify import pseudo_inertia
-from ctcgen.commands.logs import write_log
+from ctcgen.commands.logs import Log, write_log
 from ctcgen.core.errors import IdentificationError, LogError
 from ctcgen.description.robot import RobotDescription
 from ctcgen.model.recursive import RecursiveFormulation
@@ -339,3 +339,122 @@ def test_a_moving_link_that_would_break_the_triangle_inequality_takes_the_whole_
         back = parse_description(to_yaml(identified), "identified")
     np.testing.assert_allclose(RecursiveFormulation.of(back).parameters(), pi, rtol=1e-9,
                                atol=1e-12)
+
+
+# ----------------------------------------------------------------------------- held out
+
+
+def held_out_log(case: Case, path: Path, noise: int | None = None) -> tuple[np.ndarray, ...]:
+    """path: a log of the true robot on another trajectory (multisine seed 2), exact (with
+    qd, qdd) or, with a ``noise`` seed, as noisy as ``noisy_log`` (no qd, qdd)."""
+    q, qd, qdd = multisine(case.desc, 2, case.t)
+    u = case.true_kernel.inverse_dynamics(q, qd, qdd)
+    if noise is None:
+        write_log(path, case.desc.joint_names, case.t, q, u, qd, qdd)
+    else:
+        rng = np.random.default_rng(noise)
+        u_rms = np.sqrt(np.mean(u ** 2, axis=0))
+        write_log(path, case.desc.joint_names, case.t, q + rng.normal(0, Q_NOISE, q.shape),
+                  u + rng.normal(0, 1, u.shape) * U_NOISE * u_rms)
+    return q, qd, qdd, u
+
+
+def test_the_held_out_prediction_of_the_exact_model_is_exact(arm3: Case, tmp_path: Path) -> None:
+    """Fitted on an exact log, validated on an exact log of another trajectory: the
+    identified model (pi_b to 1e-6 of the truth) predicts it to 1e-6 of u's RMS; the
+    description's error and u's RMS agree with the numpy reference RNEA (rtol 1e-9)."""
+    from ctcgen.model.reference import rnea
+
+    path = tmp_path / "held.csv"
+    q, qd, qdd, u = held_out_log(arm3, path)
+    r = ctcgen.identify(arm3.desc, [arm3.exact], consistent=False, validate=[path])
+    assert len(r.validation) == 1 and r.logs == (str(arm3.exact),)
+    v = r.validation[0]
+    assert v.path == str(path) and v.samples == len(arm3.t)
+    np.testing.assert_allclose(v.rms_u, np.sqrt(np.mean(u ** 2, axis=0)), rtol=1e-9)
+    expected = np.sqrt(np.mean((u - rnea(arm3.desc, q, qd, qdd)) ** 2, axis=0))
+    np.testing.assert_allclose(v.rms_description, expected, rtol=1e-9)
+    assert np.all(v.relative < 1e-6) and np.all(v.relative_description > 1e-3)
+    assert np.all(v.ratio > 1e3)
+    text = r.report()
+    section = text.split("## Held-out prediction", 1)[1]
+    assert f"| `held.csv`:2-{len(arm3.t) + 1} | {arm3.desc.joint_names[0]} |" in section
+    assert v.lines == (2, len(arm3.t) + 1)
+    assert "No held-out log" not in text
+
+
+def test_the_identified_model_predicts_a_noisy_held_out_log_better(
+        arm3: Case, noisy_log: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The CLI on noisy logs of the true robot (filtered, no qd/qdd): on the held-out
+    trajectory the identified model's error is several times below the description's on
+    every joint, and both the report and the printed summary say so."""
+    from ctcgen.cli import main
+    from ctcgen.description.yaml_format import to_yaml
+
+    robot = tmp_path / "arm3.yaml"
+    robot.write_text(to_yaml(arm3.desc))
+    held = tmp_path / "held.csv"
+    held_out_log(arm3, held, noise=8)
+    out, report = tmp_path / "id.yaml", tmp_path / "report.md"
+    code = main(["identify", str(robot), "--data", str(noisy_log), "--validate", str(held),
+                 "-o", str(out), "--report", str(report), "--no-consistent"])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    line = [x for x in captured.out.splitlines() if x.startswith("held-out ")]
+    assert len(line) == 1 and str(held) in line[0]
+    text = report.read_text().split("## Held-out prediction", 1)[1]
+    rows = [x.split("|") for x in text.splitlines() if x.startswith("| `held.csv`:")]
+    assert len(rows) == arm3.desc.nq
+    for row in rows:
+        description, identified, ratio = float(row[6]), float(row[7]), float(row[10])
+        assert identified < description / 5 and ratio > 5
+        # identified: near the noise left after the low-pass (2 % of u before it)
+        assert float(row[9]) < 1.5
+
+
+def test_without_validate_the_report_says_no_held_out_log(arm3: Case) -> None:
+    r = ctcgen.identify(arm3.desc, [arm3.exact], consistent=False)
+    assert r.validation == ()
+    section = r.report().split("## Held-out prediction", 1)[1]
+    assert section.strip().startswith("No held-out log was given (--validate LOG)")
+
+
+def test_a_bad_validate_log_errors_as_data_does(arm3: Case, tmp_path: Path) -> None:
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t," + ",".join(f"q_{j}" for j in arm3.desc.joint_names) + "\n0,0,0,0\n")
+    with pytest.raises(LogError) as as_data:
+        ctcgen.identify(arm3.desc, [bad], consistent=False)
+    with pytest.raises(LogError) as as_validate:
+        ctcgen.identify(arm3.desc, [arm3.exact], consistent=False, validate=[bad])
+    assert str(as_validate.value) == str(as_data.value)
+    assert str(as_data.value).startswith(f"{bad}:1: missing column")
+    from ctcgen.cli import main
+
+    code = main(["identify", str(ROOT / "examples" / "arm3.yaml"), "--data", str(arm3.exact),
+                 "--validate", str(bad), "-o", str(tmp_path / "id.yaml"), "-q"])
+    assert code != 0 and not (tmp_path / "id.yaml").exists()
+    code = main(["identify", str(ROOT / "examples" / "arm3.yaml"), "--data", str(arm3.exact),
+                 "--holdout", "1", "-o", str(tmp_path / "id.yaml"), "-q"])
+    assert code == 2 and not (tmp_path / "id.yaml").exists()
+
+
+def test_holdout_fits_the_first_rows_and_validates_on_the_last(arm3: Case) -> None:
+    """--holdout 0.25 on the exact log: the fit sees the first 75 % of the rows (the same
+    pi_b as fitting those rows alone), the held-out part is the last 25 % (file lines),
+    and the exact model predicts it to 1e-6 of u's RMS."""
+    n = len(arm3.t)
+    cut = round(0.75 * n)
+    r = ctcgen.identify(arm3.desc, [arm3.exact], consistent=False, holdout=0.25)
+    head = ctcgen.identify(arm3.desc, [Log(str(arm3.exact), arm3.desc.joint_names,
+                                           arm3.t[:cut], arm3.q[:cut], arm3.qd[:cut],
+                                           arm3.qdd[:cut], arm3.u[:cut],
+                                           np.arange(2, cut + 2))], consistent=False)
+    assert r.samples == cut
+    np.testing.assert_allclose(r.pi_b_ls, head.pi_b_ls, rtol=1e-9)
+    (v,) = r.validation
+    assert v.samples == n - cut and v.lines == (cut + 2, n + 1)
+    np.testing.assert_allclose(v.rms_u, np.sqrt(np.mean(arm3.u[cut:] ** 2, axis=0)),
+                               rtol=1e-9)
+    assert np.all(v.relative < 1e-6) and np.all(v.ratio > 1e3)
+    with pytest.raises(IdentificationError, match=r"holdout 1: expected a fraction"):
+        ctcgen.identify(arm3.desc, [arm3.exact], holdout=1.0)
