@@ -453,7 +453,8 @@ def identify(robot: RobotDescription | str | os.PathLike[str],
             return read, reading
 
         read, reading = read_all(logs)
-        held, _ = read_all(validate)  # the same bags and efforts: their notes are the same
+        held, held_reading = read_all(validate)
+        reading += [x for x in held_reading if x not in reading]  # the effort's note once
         tails: list[Log] = []
         if holdout > 0:
             parts = [_split(lg, holdout) for lg in read]

@@ -612,3 +612,17 @@ def test_segments_too_short_for_the_filters_are_left_out(run: Run,
         read_bag(jittered["ros1"], run.desc, max_gap=0.0015, cutoff=5.0)
     assert one_line(info).startswith(f"{jittered['ros1']}: no segment of /joint_states long "
                                      "enough for the filters (gaps longer than 1.5 ms")
+
+
+def test_a_bag_validates_as_its_csv_does(run: Run, clean: dict[str, Path]) -> None:
+    """--validate reads a bag as --data does: the held-out prediction on the bag of the
+    run equals that on its CSV (same samples, same filter), description and identified."""
+    r = ctcgen.identify(run.desc, [clean["csv"]], consistent=False,
+                        validate=[clean["mcap"], clean["csv"]])
+    bag, csv = r.validation
+    assert bag.samples == csv.samples
+    for field in ("rms_u", "rms_description", "rms"):
+        np.testing.assert_allclose(getattr(bag, field), getattr(csv, field), rtol=1e-6,
+                                   err_msg=field)
+    assert np.all(bag.ratio > 10)
+    assert "topic /joint_states (sensor_msgs/msg/JointState)" in r.report()
