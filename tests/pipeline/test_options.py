@@ -92,8 +92,9 @@ def test_overlay_errors_point_into_the_overlay(tmp_path: Path,
     err = capsys.readouterr().err.splitlines()
     assert err == [f"{ov}:2:3: joints.elbw: no joint named 'elbw' in the description; "
                    "did you mean 'elbow'?",
-                   f"{ov}:3:14: joints.shoulder.axis: an overlay sets only armature, friction "
-                   "and limits of a joint; change the joint itself in the description"]
+                   f"{ov}:3:14: joints.shoulder.axis: an overlay sets only armature, friction, "
+                   "limits and logged_effort of a joint; change the joint itself in the "
+                   "description"]
     ov = write(tmp_path, "o.yaml", "joints:\n  elbow: {friction: {viscus: 0.1}, armature: -2}\n")
     with pytest.raises(DescriptionError) as info:
         load_description(RRBOT, overlay=ov)
