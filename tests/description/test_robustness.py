@@ -282,13 +282,14 @@ def test_interrupted_build_keeps_the_previous_output(tmp_path: Path) -> None:
     """Ctrl-C while the build writes its staging folder: exit 130, no traceback, the
     previous output untouched, no staging folder left. The child pauses right after it
     has written the staging folder's files (output.write_files wrapped, in the child only)
-    and says so on stdout, so the signal lands there on any machine, loaded or not."""
+    and says so on stdout, so the signal lands there on any machine, loaded or not (the
+    double pendulum: how long the build takes no longer matters)."""
     src = tmp_path / "p.yaml"
-    src.write_text((ROOT / "examples" / "hand.yaml").read_text())
+    src.write_text((ROOT / "examples" / "double_pendulum.yaml").read_text())
     out = tmp_path / "out"
     ctcgen.build(src, out, compile=False)
     before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
-    src.write_text(src.read_text().replace("mass: 0.4", "mass: 0.5"))
+    src.write_text(src.read_text().replace("mass: 0.8", "mass: 0.9"))
     child = ("import sys, time\n"
              "import ctcgen.bindings.output as output\n"
              "from ctcgen.cli.app import main\n"
