@@ -64,12 +64,7 @@ def overlay_merger(overlay: str | os.PathLike[str] | None,
     tree = None
     early: list[Problem] = []
     if overlay is not None:
-        text, shown = read_text(overlay)
-        reader = FieldReader(shown)
-        tree = compose_document(text, shown, reader, "write e.g. controller: {settling_time: 0.5}")
-        if reader.problems:
-            raise DescriptionError(reader.problems)
-        _set_path(tree, shown)
+        tree, reader = _read_overlay(overlay)
         if not reader.mapping(tree, "", dict.fromkeys(OVERLAY_KEYS, False),
                               "controller: {settling_time: 0.5}"):
             raise DescriptionError(reader.problems)
@@ -206,6 +201,18 @@ def _logged_effort(node: Node, where: str) -> tuple[LoggedEffort | None, list[Pr
     return LoggedEffort(where=f"{node.path}:{node.line}:{node.col}", **values), []
 
 
+def _read_overlay(overlay: str | os.PathLike[str]) -> tuple[Node, FieldReader]:
+    """The overlay file's YAML node tree (each node's path set) and its reader; a file
+    that cannot be read or parsed raises."""
+    text, shown = read_text(overlay)
+    reader = FieldReader(shown)
+    tree = compose_document(text, shown, reader, "write e.g. controller: {settling_time: 0.5}")
+    if reader.problems:
+        raise DescriptionError(reader.problems)
+    _set_path(tree, shown)
+    return tree, reader
+
+
 def logged_effort(overlay: str | os.PathLike[str] | None,
                   joint_names: Sequence[str]) -> dict[str, LoggedEffort]:
     """The ``joints.NAME.logged_effort`` settings of ``overlay`` (a YAML file; None:
@@ -219,12 +226,7 @@ def logged_effort(overlay: str | os.PathLike[str] | None,
     """
     if overlay is None:
         return {}
-    text, shown = read_text(overlay)
-    reader = FieldReader(shown)
-    tree = compose_document(text, shown, reader, "write e.g. controller: {settling_time: 0.5}")
-    if reader.problems:
-        raise DescriptionError(reader.problems)
-    _set_path(tree, shown)
+    tree, _ = _read_overlay(overlay)
     joints = tree.value.get("joints") if isinstance(tree.value, dict) else None
     out: dict[str, LoggedEffort] = {}
     problems: list[Problem] = []
