@@ -199,6 +199,15 @@ def multisine_text(desc, harmonics: int = 3, period: float = 4.0,  # type: ignor
     return "\n".join(lines) + "\n"
 
 
+def mass_plant(desc) -> tuple[str, list[str]]:  # type: ignore[no-untyped-def]
+    """The scenario's ``plant:`` block that scales the massive links' mass and inertia by
+    1.2 and 0.8 alternately, and those links' names."""
+    links = [lk.name for lk in desc.links if lk.mass > 0]
+    scales = ", ".join(f"{lk!r}: {{mass_scale: {1.2 if i % 2 == 0 else 0.8}}}"
+                       for i, lk in enumerate(links))
+    return f"plant:\n  links: {{{scales}}}\n", links
+
+
 def arm_scenario(robot: Path, work: Path, dt: float, horizon: float, every: int):
     """The arm's kernel, description and multisine scenario on the +-20 % plant (as
     :func:`arm`), controlled every ``every`` steps."""
@@ -213,10 +222,8 @@ def arm_scenario(robot: Path, work: Path, dt: float, horizon: float, every: int)
     text = re.sub(r"(?m)^horizon: .*$", f"horizon: {horizon:g}", text)
     text = re.sub(r"(?m)^dt: .*$", f"dt: {dt:g}", text)
     text = re.sub(r"(?m)^control_rate: .*$", f"control_rate: {1 / (every * dt):g}", text)
-    links = [lk.name for lk in desc.links if lk.mass > 0]
-    scales = ", ".join(f"{lk!r}: {{mass_scale: {1.2 if i % 2 == 0 else 0.8}}}"
-                       for i, lk in enumerate(links))
-    text += f"plant:\n  links: {{{scales}}}\n"
+    plant, links = mass_plant(desc)
+    text += plant
     path = work / f"{name}_composite.yaml"
     path.write_text(text, encoding="utf-8")
     sc = load_scenario(path, desc)
@@ -419,10 +426,8 @@ def arm(robot: Path, scenario: Path | None, work: Path, dt: float, horizon: floa
     text = re.sub(r"(?m)^control_rate: .*$", "control_rate: continuous", text)
     text = re.sub(r"(?m)^robot: .*$", f"robot: {robot.as_posix()!r}", text)
     text = re.sub(r"(?ms)^plant:.*\Z", "", text)
-    links = [lk.name for lk in desc.links if lk.mass > 0]
-    scales = ", ".join(f"{lk!r}: {{mass_scale: {1.2 if i % 2 == 0 else 0.8}}}"
-                       for i, lk in enumerate(links))
-    text += f"plant:\n  links: {{{scales}}}\n"
+    plant, links = mass_plant(desc)
+    text += plant
     path = work / f"{name}_adaptive.yaml"
     path.write_text(text, encoding="utf-8")
     sc = load_scenario(path, desc)

@@ -290,6 +290,33 @@ def sine_log(folder: Path, t: np.ndarray, derivatives: bool) -> Path:
     return path
 
 
+def without_friction(desc: Any) -> Any:
+    """``desc`` (a RobotDescription) with no friction and no armature (what a CAD export
+    gives): the description an identification test starts from."""
+    import dataclasses
+
+    return dataclasses.replace(desc, joints=tuple(dataclasses.replace(
+        j, viscous=0.0, coulomb=0.0, armature=0.0) for j in desc.joints))
+
+
+def true_robot(desc: Any) -> Any:
+    """``desc`` with masses x1.2, x0.8, ... (by link), COMs moved by about 1 cm, and
+    more viscous and Coulomb friction and armature at every joint: the "true" robot
+    that identification tests log."""
+    import dataclasses
+
+    import numpy as np
+
+    links = tuple(dataclasses.replace(
+        lk, mass=lk.mass * (1.2 if i % 2 == 0 else 0.8),
+        com=tuple(float(c) for c in np.array(lk.com) + np.array([0.01, -0.006, 0.008])))
+        for i, lk in enumerate(desc.links))
+    joints = tuple(j if j.type == "fixed" else dataclasses.replace(
+        j, viscous=1.5 * j.viscous + 0.1, coulomb=2.0 * j.coulomb + 0.05,
+        armature=1.3 * j.armature + 0.005) for j in desc.joints)
+    return dataclasses.replace(desc, links=links, joints=joints)
+
+
 def scenario_from_text(folder: Path, text: str, robot: str = "pendulum"):
     """The scenario ``text``, written to folder/scenario.yaml, loaded for
     examples/ROBOT.yaml (messages name ``scenario.yaml``)."""
@@ -357,6 +384,16 @@ def png_size(path: Path) -> tuple[int, int]:
     data = path.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n"
     return struct.unpack(">II", data[16:24])
+
+
+def run_cli(capsys: Any, *argv: str) -> tuple[int, str]:
+    """``ctcgen ARGV`` in this process (``capsys``: pytest's fixture): the exit code and
+    what it wrote to stderr."""
+    from ctcgen.cli import main
+
+    capsys.readouterr()
+    code = main(list(argv))
+    return code, capsys.readouterr().err
 
 
 def subparsers(p: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:

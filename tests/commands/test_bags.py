@@ -24,10 +24,9 @@ from ctcgen.commands.bags import BagError, read_bag
 from ctcgen.commands.identify import _base_regressor
 from ctcgen.commands.logs import read_log, write_log
 from ctcgen.core.errors import DescriptionError
-from ctcgen.description.robot import RobotDescription
 from ctcgen.model.recursive import RecursiveFormulation
 
-from helpers import ROOT, require
+from helpers import ROOT, require, true_robot, without_friction
 
 require("rosbags")
 require("scipy")
@@ -37,22 +36,6 @@ RATE = 1000.0  # Hz
 DURATION = 8.0  # s
 START = 1_766_000_000 * 10**9  # ns: the header stamp of the first sample (2025)
 EXTRA = "gripper_finger"  # a joint the description lacks
-
-
-def without_friction(desc: RobotDescription) -> RobotDescription:
-    return dataclasses.replace(desc, joints=tuple(dataclasses.replace(
-        j, viscous=0.0, coulomb=0.0, armature=0.0) for j in desc.joints))
-
-
-def true_robot(desc: RobotDescription) -> RobotDescription:
-    links = tuple(dataclasses.replace(
-        lk, mass=lk.mass * (1.2 if i % 2 == 0 else 0.8),
-        com=tuple(float(c) for c in np.array(lk.com) + np.array([0.01, -0.006, 0.008])))
-        for i, lk in enumerate(desc.links))
-    joints = tuple(j if j.type == "fixed" else dataclasses.replace(
-        j, viscous=1.5 * j.viscous + 0.1, coulomb=2.0 * j.coulomb + 0.05,
-        armature=1.3 * j.armature + 0.005) for j in desc.joints)
-    return dataclasses.replace(desc, links=links, joints=joints)
 
 
 class Run:

@@ -15,7 +15,6 @@ tests/commands/test_identify_e2e.py.
 """
 from __future__ import annotations
 
-import dataclasses
 import subprocess
 import sys
 from pathlib import Path
@@ -27,11 +26,10 @@ import ctcgen
 from ctcgen.commands.identify import pseudo_inertia
 from ctcgen.commands.logs import Log, write_log
 from ctcgen.core.errors import IdentificationError, LogError
-from ctcgen.description.robot import RobotDescription
 from ctcgen.model.recursive import RecursiveFormulation
 from ctcgen.pipeline.stages import build_kernel
 
-from helpers import ROOT, require, sine_log
+from helpers import ROOT, require, sine_log, true_robot, without_friction
 
 require("cvxpy")
 require("scipy")
@@ -40,26 +38,6 @@ RATE = 1000.0  # Hz
 DURATION = 10.0  # s
 Q_NOISE = 1e-4  # rad or m
 U_NOISE = 0.02  # of each joint's effort RMS
-
-
-def without_friction(desc: RobotDescription) -> RobotDescription:
-    """``desc`` with no friction and no armature: the description to identify (as a CAD
-    export gives it)."""
-    return dataclasses.replace(desc, joints=tuple(dataclasses.replace(
-        j, viscous=0.0, coulomb=0.0, armature=0.0) for j in desc.joints))
-
-
-def true_robot(desc: RobotDescription) -> RobotDescription:
-    """``desc`` with masses x1.2, x0.8, ... (by link), COMs moved by about 1 cm, and
-    more viscous and Coulomb friction and armature at every joint."""
-    links = tuple(dataclasses.replace(
-        lk, mass=lk.mass * (1.2 if i % 2 == 0 else 0.8),
-        com=tuple(float(c) for c in np.array(lk.com) + np.array([0.01, -0.006, 0.008])))
-        for i, lk in enumerate(desc.links))
-    joints = tuple(j if j.type == "fixed" else dataclasses.replace(
-        j, viscous=1.5 * j.viscous + 0.1, coulomb=2.0 * j.coulomb + 0.05,
-        armature=1.3 * j.armature + 0.005) for j in desc.joints)
-    return dataclasses.replace(desc, links=links, joints=joints)
 
 
 def multisine(desc: ctcgen.description.robot.RobotDescription, seed: int, t: np.ndarray

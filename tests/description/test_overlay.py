@@ -9,9 +9,14 @@ from pathlib import Path
 
 import pytest
 
-from ctcgen.cli import main
-
-from helpers import ROOT, check_fixture_folder, check_located_errors, fixture_header, robot_data
+from helpers import (
+    ROOT,
+    check_fixture_folder,
+    check_located_errors,
+    fixture_header,
+    robot_data,
+    run_cli,
+)
 
 BAD_OVERLAY = Path("tests/fixtures/bad_overlay")  # relative to ROOT, as the messages print it
 OVERLAY_FIXTURES = sorted((ROOT / BAD_OVERLAY).glob("*.yaml"))
@@ -20,13 +25,6 @@ OVERLAY_FIXTURES = sorted((ROOT / BAD_OVERLAY).glob("*.yaml"))
 @pytest.fixture(autouse=True)
 def at_root(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(ROOT)
-
-
-def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str]:
-    """``ctcgen ARGV``: exit code and stderr."""
-    capsys.readouterr()
-    code = main(list(argv))
-    return code, capsys.readouterr().err
 
 
 def _overlay_target(path: Path) -> str:
@@ -53,11 +51,11 @@ def test_an_overlay_reports_every_problem_at_once(path: Path, tmp_path: Path,
     expects, _ = fixture_header(path)
     assert expects, f"{path.name} has no '# expect:' line"
     rel, target = str(BAD_OVERLAY / path.name), _overlay_target(path)
-    code, err = run(capsys, "check", target, "--overlay", rel)
+    code, err = run_cli(capsys, "check", target, "--overlay", rel)
     assert code == 2, err
     check_located_errors(err, expects, rel)
     out = tmp_path / "out"
-    code, err = run(capsys, "build", target, "--overlay", rel, "-o", str(out), "-q")
+    code, err = run_cli(capsys, "build", target, "--overlay", rel, "-o", str(out), "-q")
     assert code == 2, err
     check_located_errors(err, expects, rel)
     assert list(tmp_path.iterdir()) == []

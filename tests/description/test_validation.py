@@ -19,8 +19,6 @@ from pathlib import Path
 
 import pytest
 
-from ctcgen.cli import main
-
 from helpers import (
     CPU_GUARD_S,
     ROOT,
@@ -28,6 +26,7 @@ from helpers import (
     check_located_errors,
     cpu_seconds,
     fixture_header,
+    run_cli,
 )
 
 BAD = Path("tests/fixtures/bad")  # relative to ROOT, as the messages print it
@@ -43,13 +42,6 @@ def at_root(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(ROOT)
 
 
-def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str]:
-    """``ctcgen ARGV``: exit code and stderr."""
-    capsys.readouterr()
-    code = main(list(argv))
-    return code, capsys.readouterr().err
-
-
 @pytest.mark.parametrize("path", FIXTURES, ids=lambda p: p.stem)
 def test_check_reports_every_expected_problem(path: Path,
                                               capsys: pytest.CaptureFixture[str]) -> None:
@@ -57,7 +49,7 @@ def test_check_reports_every_expected_problem(path: Path,
     assert expects, f"{path.name} has no '# expect:' line"
     rel = str(BAD / path.name)
     start = cpu_seconds()
-    code, err = run(capsys, "check", rel, *(["--strict"] if strict else []))
+    code, err = run_cli(capsys, "check", rel, *(["--strict"] if strict else []))
     assert cpu_seconds() - start < CPU_GUARD_S  # a hang guard, not a benchmark
 
     assert code == 2, err
@@ -69,7 +61,7 @@ def test_build_refuses_and_writes_nothing(path: Path, tmp_path: Path,
                                           capsys: pytest.CaptureFixture[str]) -> None:
     _, strict = fixture_header(path)
     out = tmp_path / "out"
-    code, err = run(capsys, "build", str(BAD / path.name), "-o", str(out), "-q",
+    code, err = run_cli(capsys, "build", str(BAD / path.name), "-o", str(out), "-q",
                     *(["--strict"] if strict else []))
 
     assert code == 2, err
@@ -82,7 +74,7 @@ def test_build_refuses_and_writes_nothing(path: Path, tmp_path: Path,
 def test_hostile_input_is_rejected_quickly(name: str, capsys: pytest.CaptureFixture[str]) -> None:
     """A hang guard, not a benchmark: these must be refused, never expanded or computed."""
     start = cpu_seconds()
-    code, _ = run(capsys, "check", str(BAD / f"{name}.yaml"))
+    code, _ = run_cli(capsys, "check", str(BAD / f"{name}.yaml"))
     used = cpu_seconds() - start
 
     assert code == 2
@@ -91,7 +83,7 @@ def test_hostile_input_is_rejected_quickly(name: str, capsys: pytest.CaptureFixt
 
 def test_triangle_inequality_is_only_a_warning_without_strict(
         capsys: pytest.CaptureFixture[str]) -> None:
-    code, err = run(capsys, "check", str(BAD / "triangle_inequality.yaml"))
+    code, err = run_cli(capsys, "check", str(BAD / "triangle_inequality.yaml"))
 
     assert code == 0, err
     warnings = [line for line in err.splitlines() if line.startswith("warning:")]
