@@ -636,11 +636,12 @@ def _accumulate(smp: Samples, regressor: Any, nb: int, b0: np.ndarray,
 
 
 def _predict(smp: Samples, regressor: Any, pi_b: np.ndarray) -> np.ndarray:
-    """The filtered Y_b pi_b at the kept samples (n, nq), in chunks: the low-pass is
-    linear, so it is filter(Y_b pi_b), one (N, nq) array."""
+    """The filtered Y_b pi_b at the kept samples, (n, nq) for ``pi_b`` (nb,) or (n, nq,
+    k) for k parameter vectors (nb, k) from one evaluation of Y_b, in chunks: the
+    low-pass is linear, so it is filter(Y_b pi_b), one (N, nq[, k]) array."""
     nq = smp.q.shape[1]
     size = max(1024, CHUNK_VALUES // (nq * len(pi_b)))
-    out = np.empty(smp.q.shape)
+    out = np.empty(smp.q.shape + pi_b.shape[1:])
     for a in range(0, len(smp.t), size):
         b = min(a + size, len(smp.t))
         out[a:b] = regressor(smp.q[a:b], smp.qd[a:b], smp.qdd[a:b]) @ pi_b
@@ -653,9 +654,10 @@ def _held_out(smp: Samples, regressor: Any, b0: np.ndarray, pi_b: np.ndarray) ->
     u = smp.smooth(smp.u)[smp.keep]
     use = smp.used()
     lines = smp.lines[smp.keep]
+    both = _predict(smp, regressor, np.column_stack([b0, pi_b]))
     return HeldOut(path=smp.path, samples=len(u), rms_u=_rms(u, use),
-                   rms_description=_rms(u - _predict(smp, regressor, b0), use),
-                   rms=_rms(u - _predict(smp, regressor, pi_b), use),
+                   rms_description=_rms(u - both[..., 0], use),
+                   rms=_rms(u - both[..., 1], use),
                    lines=(int(lines[0]), int(lines[-1])) if len(lines) else (0, 0))
 
 
