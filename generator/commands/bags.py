@@ -50,7 +50,7 @@ from ..core.errors import IdentificationError, LogError
 from ..core.progress import Progress
 from ..description.overlay import LoggedEffort
 from ..description.robot import RobotDescription
-from .logs import SAVGOL_ORDER, UNIFORM_TOLERANCE, Log, default_cutoff, read_log
+from .logs import SAVGOL_ORDER, UNIFORM_TOLERANCE, Log, automatic_cutoff, filter_span, read_log
 
 #: The message type read.
 JOINT_STATE = "sensor_msgs/msg/JointState"
@@ -516,17 +516,14 @@ def nominal_interval(t: np.ndarray) -> float:
 
 def _needed(log: Log, cutoff: float | None) -> int:
     """The fewest samples :func:`~ctcgen.commands.logs.estimate` accepts for ``log``:
-    2 trim + 2 (its formula for the window and the trim, at ``cutoff`` or the default
-    cut-off of this log)."""
+    2 trim + 2 (its trim, at ``cutoff`` or the cut-off it would pick for this log)."""
     if log.n < 2 * (SAVGOL_ORDER + 2):
         return 2 * (SAVGOL_ORDER + 2)
     rate = 1.0 / float(np.median(np.diff(log.t)))
-    fc = default_cutoff(log.q, rate) if cutoff is None else float(cutoff)
+    fc = automatic_cutoff(log, rate)[0] if cutoff is None else float(cutoff)
     if not 0.0 < fc < 0.5 * rate:
         return 0  # estimate reports the cut-off itself
-    window = max(SAVGOL_ORDER + 2, round(0.5 * rate / fc) | 1)
-    trim = math.ceil(3.0 * rate / fc) + window // 2
-    return 2 * trim + 2
+    return 2 * filter_span(rate, fc)[1] + 2
 
 __all__ = ["BAG_SUFFIXES", "DEFAULT_TOPIC", "GAP_INTERVALS", "JOINT_STATE", "TIME_SOURCES",
            "BagError", "BagLog", "EffortConvention", "is_bag", "nominal_interval", "read_bag",

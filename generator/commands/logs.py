@@ -480,6 +480,41 @@ def joint_bands(q: np.ndarray, rate: float) -> np.ndarray:
     return bands
 
 
+def automatic_cutoff(log: Log, rate: float) -> tuple[float, list[str]]:
+    """The cut-off [Hz] that :func:`estimate` picks for ``log`` at ``rate`` without
+    --cutoff (joints that do not move left out), and its warnings."""
+    notes: list[str] = []
+    bands = joint_bands(log.q, rate)
+    still = still_joints(log)
+    if len(still) < len(bands):  # a joint that does not move has only noise's band
+        bands[still] = 0.0
+    fc = min(CUTOFF_FACTOR * float(np.max(bands)), CUTOFF_FRACTION * rate)
+    top = int(np.argmax(bands))
+    others = np.delete(bands, top)
+    column = f"q_{log.joint_names[top]}"
+    if CUTOFF_FACTOR * bands[top] >= CUTOFF_FRACTION * rate:
+        notes.append(f"{log.path}: {column}: {100 * CUTOFF_POWER:g} % of its power lies "
+                     f"below {bands[top]:.3g} Hz, so the automatic cut-off is capped at "
+                     f"{100 * CUTOFF_FRACTION:g} % of the sample rate ({fc:.3g} Hz): noise, "
+                     f"steps or glitches in {column}? give --cutoff HZ")
+    elif len(others) and bands[top] > 5.0 * float(np.max(others)):
+        notes.append(f"{log.path}: {column} alone sets the automatic cut-off "
+                     f"{fc:.3g} Hz (its band {bands[top]:.3g} Hz, the other joints' at "
+                     f"most {float(np.max(others)):.3g} Hz): noise or a glitch in "
+                     f"{column}? give --cutoff HZ")
+    return fc, notes
+
+
+def filter_span(rate: float, fc: float) -> tuple[int, int]:
+    """The Savitzky-Golay window and the samples that :func:`estimate` drops at each end,
+    at ``rate`` and the cut-off ``fc`` [Hz]."""
+    # The Savitzky-Golay window spans about half a period of the cut-off (odd, and
+    # longer than the polynomial), so that it adds little filtering of its own.
+    window = max(SAVGOL_ORDER + 2, round(0.5 * rate / fc) | 1)
+    # The Butterworth transients last a few periods of the cut-off: drop 3 of them.
+    return window, math.ceil(3.0 * rate / fc) + window // 2
+
+
 def estimate(log: Log, cutoff: float | None = None) -> Samples:
     """The samples the fit uses: the log's own qd and qdd when it has them (nothing is
     filtered), else q low-passed at ``cutoff`` [Hz] (default :func:`default_cutoff` of
@@ -512,37 +547,15 @@ def estimate(log: Log, cutoff: float | None = None) -> Samples:
                        f"differs from the median {step:.6g} s by more than "
                        f"{UNIFORM_TOLERANCE:.1%}: the filters need uniform sampling",
                        "resample the log onto a uniform time grid, or log qd_ and qdd_ too")
-    notes: list[str] = []
     if cutoff is None:
-        bands = joint_bands(log.q, rate)
-        still = still_joints(log)
-        if len(still) < len(bands):  # a joint that does not move has only noise's band
-            bands[still] = 0.0
-        fc = min(CUTOFF_FACTOR * float(np.max(bands)), CUTOFF_FRACTION * rate)
-        top = int(np.argmax(bands))
-        others = np.delete(bands, top)
-        column = f"q_{log.joint_names[top]}"
-        if CUTOFF_FACTOR * bands[top] >= CUTOFF_FRACTION * rate:
-            notes.append(f"{log.path}: {column}: {100 * CUTOFF_POWER:g} % of its power lies "
-                         f"below {bands[top]:.3g} Hz, so the automatic cut-off is capped at "
-                         f"{100 * CUTOFF_FRACTION:g} % of the sample rate ({fc:.3g} Hz): noise, "
-                         f"steps or glitches in {column}? give --cutoff HZ")
-        elif len(others) and bands[top] > 5.0 * float(np.max(others)):
-            notes.append(f"{log.path}: {column} alone sets the automatic cut-off "
-                         f"{fc:.3g} Hz (its band {bands[top]:.3g} Hz, the other joints' at "
-                         f"most {float(np.max(others)):.3g} Hz): noise or a glitch in "
-                         f"{column}? give --cutoff HZ")
+        fc, notes = automatic_cutoff(log, rate)
     else:
-        fc = float(cutoff)
+        fc, notes = float(cutoff), []
     if not 0.0 < fc < 0.5 * rate:
         raise LogError(log.path, int(log.lines[0]), f"cut-off {fc:g} Hz is not between 0 and "
                        f"the Nyquist frequency {0.5 * rate:g} Hz of this log",
                        f"give e.g. --cutoff {default_cutoff(log.q, rate):.3g}")
-    # The Savitzky-Golay window spans about half a period of the cut-off (odd, and
-    # longer than the polynomial), so that it adds little filtering of its own.
-    window = max(SAVGOL_ORDER + 2, round(0.5 * rate / fc) | 1)
-    # The Butterworth transients last a few periods of the cut-off: drop 3 of them.
-    trim = math.ceil(3.0 * rate / fc) + window // 2
+    window, trim = filter_span(rate, fc)
     if log.n <= 2 * trim + 1:
         raise LogError(log.path, int(log.lines[-1]), f"{log.n} samples; the filters need "
                        f"more than {2 * trim + 1} ({trim} are dropped at each end at "
