@@ -1,4 +1,4 @@
-"""``ctcgen import``: a URDF converted into a YAML description."""
+"""``ctcgen import``: a description in another format (a URDF, ...) converted into YAML."""
 from __future__ import annotations
 
 import argparse
@@ -17,10 +17,10 @@ from .options import (
 IMPORT_MARKER = "Imported by ctcgen"
 NAME = "import"
 #: ``ctcgen --help``'s line.
-HELP = "convert a URDF into a YAML description (lossless)"
+HELP = "convert a URDF (or another format) into a YAML description (lossless)"
 #: What ``ctcgen import --help`` says first.
-DESCRIPTION = ("Convert a URDF into a YAML description, losing nothing that the dynamics use; "
-               "edit it from then on.")
+DESCRIPTION = ("Convert a URDF (or another format ctcgen reads, told by its content) into a "
+               "YAML description, losing nothing that the dynamics use; edit it from then on.")
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
@@ -35,18 +35,17 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     from ..core.files import atomic_write
+    from ..description.formats import detect, read_source
+    from ..description.loader import load_description
     from ..description.yaml_format import to_yaml
 
-    if not args.file.lower().endswith(".urdf"):
-        raise UsageError(f"{args.file}: import reads a URDF (*.urdf)")
-    from ..description.urdf import load_urdf
-
+    text, shown = read_source(args.file)
+    if detect(text) == "yaml":
+        raise UsageError(f"{shown}: already a YAML description; import converts other "
+                         "formats (a URDF, ...) into one")
     check_conversion_target(args, IMPORT_MARKER)
-
-    from ..description.overlay import overlay_merger
-
-    desc = load_urdf(args.file, strict=args.strict, mimic=args.mimic, name=args.name,
-                     merge=overlay_merger(args.overlay, args.settling_time))
+    desc = load_description(args.file, strict=args.strict, mimic=args.mimic, name=args.name,
+                            overlay=args.overlay, settling_time=args.settling_time)
     header = (f"{IMPORT_MARKER} {__version__} from {desc.source}\n"
               f"(ctcgen import {Path(args.file).name}); edit freely: this file is the source now.")
     atomic_write(args.out, lambda fh: fh.write(to_yaml(desc, header)))

@@ -11,7 +11,8 @@ The stage is split by job; each name lives in one of these modules:
 - :mod:`ctcgen.description.overlay`: overlays merged onto the node tree before validation;
 - :mod:`ctcgen.description.yaml_format`: YAML text -> description (:func:`parse_description`) and
   back (:func:`to_yaml`); :mod:`ctcgen.description.urdf` the same for URDF;
-- :mod:`ctcgen.description.loader`: :func:`load_description`, which picks the reader by suffix.
+- :mod:`ctcgen.description.formats`: the format told by content (:func:`detect`), a reader per format;
+- :mod:`ctcgen.description.loader`: :func:`load_description`, the one entry point (files and stdin).
 
 ctcgen's own modules import from those homes, not from here.
 """
@@ -30,6 +31,7 @@ HOMES: dict[str, tuple[str, ...]] = {
                    "describe_nodes", "payload_problem", "robot_name_problem"),
     "overlay": ("OVERLAY_JOINT_KEYS", "OVERLAY_KEYS", "overlay_merger"),
     "yaml_format": ("parse_description", "to_yaml"),
+    "formats": ("FORMATS", "detect"),
     "loader": ("load_description",),
 }
 _HOME = {name: module for module, names in HOMES.items() for name in names}

@@ -6,7 +6,8 @@ Used by the description (:mod:`ctcgen.description.yaml_format`), its overlays
 reader, which
 builds the same trees from XML. Guards: the file size (MAX_FILE_BYTES), the nesting
 depth (MAX_DEPTH, checked before PyYAML's recursive composer runs), the number of
-values after alias expansion (MAX_NODES), and only the standard tags.
+values after alias expansion (MAX_NODES), and only the standard tags. XML (URDF, MJCF, ...)
+is checked by :func:`check_xml` before any parser that expands entities sees it.
 """
 from __future__ import annotations
 
@@ -239,6 +240,32 @@ def read_text(path: str | os.PathLike[str]) -> tuple[str, str]:
         raise DescriptionError([Problem(shown, line, col, "(file)",
                                         f"not UTF-8 text ({exc.reason})",
                                         "save the file as UTF-8")]) from None
+
+
+def check_xml(text: str, shown: str) -> Any:
+    """The root element of XML ``text`` (an ``xml.etree`` element), parsed by
+    ``defusedxml``, which refuses DTDs, entity definitions and external references
+    before anything expands them; malformed XML is refused at its line and column."""
+    import xml.etree.ElementTree as ET
+
+    import defusedxml.ElementTree as DET
+    from defusedxml import DefusedXmlException
+
+    try:
+        return DET.fromstring(text.encode("utf-8"))
+    except DefusedXmlException as exc:
+        line = next((i for i, ln in enumerate(text.splitlines(), 1)
+                     if "<!ENTITY" in ln or "<!DOCTYPE" in ln), 1)
+        raise DescriptionError([Problem(shown, line, 1, "(xml)",
+                                        f"{type(exc).__name__}: DTDs and entities are not "
+                                        "allowed in a robot description",
+                                        "remove the <!DOCTYPE> and <!ENTITY> declarations")]
+                               ) from None
+    except ET.ParseError as exc:
+        line, col = exc.position
+        raise DescriptionError([Problem(shown, line, col + 1, "(xml)",
+                                        f"malformed XML: {str(exc).split(':')[0]}",
+                                        "check that every tag is closed and quoted")]) from None
 
 
 def _check_depth(text: str, path: str) -> None:

@@ -49,7 +49,7 @@ import numpy as np
 
 from ..core.errors import DescriptionError, Problem
 from ..core.spatial import matmul, rpy_matrix
-from .nodes import MAX_FILE_BYTES, FieldReader, Node, read_text
+from .nodes import MAX_FILE_BYTES, FieldReader, Node, check_xml, read_text
 from .robot import WORLD, IgnoredWarning, RobotDescription
 from .validation import describe_nodes
 
@@ -85,32 +85,6 @@ def _num(x: float) -> str:
 def _problem(path: str, line: int, field: str, problem: str, fix: str,
              col: int = 1) -> DescriptionError:
     return DescriptionError([Problem(path, line, col, field, problem, fix)])
-
-
-def _check_xml(text: str, path: str) -> None:
-    """Refuse malformed XML, DTDs and entities before any parser expands them."""
-    import defusedxml.ElementTree as DET
-    from defusedxml import DefusedXmlException
-
-    try:
-        DET.fromstring(text.encode("utf-8"))
-    except DefusedXmlException as exc:
-        line = _first_line(text, ("<!ENTITY", "<!DOCTYPE"))
-        raise _problem(path, line, "(xml)", f"{type(exc).__name__}: DTDs and entities are "
-                       "not allowed in a URDF", "remove the <!DOCTYPE> and <!ENTITY> "
-                       "declarations") from None
-    except ET.ParseError as exc:
-        line, col = exc.position
-        raise DescriptionError([Problem(path, line, col + 1, "(xml)",
-                                        f"malformed XML: {str(exc).split(':')[0]}",
-                                        "check that every tag is closed and quoted")]) from None
-
-
-def _first_line(text: str, needles: tuple[str, ...]) -> int:
-    for i, line in enumerate(text.splitlines(), 1):
-        if any(n in line for n in needles):
-            return i
-    return 1
 
 
 def _c_identifier(name: str) -> str:
@@ -236,7 +210,7 @@ def urdf_nodes(text: str, path: str, *, mimic: str = "reject",
     """Parse URDF ``text`` into the node tree of a description (with URDF positions)."""
     if mimic not in MIMIC_MODES:
         raise ValueError(f"mimic must be one of {MIMIC_MODES}")
-    _check_xml(text, path)
+    check_xml(text, path)
     robot = _read_subset(text, path)
 
     def node(value: Any, pos: tuple[int, int]) -> Node:
@@ -412,6 +386,12 @@ def load_urdf(path: str | os.PathLike[str], *, strict: bool = False, mimic: str 
     :func:`ctcgen.description.overlay.overlay_merger`) changes the node tree first, and its problems
     are reported with the description's."""
     text, shown = read_text(path)
+    return urdf_description(text, shown, strict=strict, mimic=mimic, name=name, merge=merge)
+
+
+def urdf_description(text: str, shown: str, *, strict: bool = False, mimic: str = "reject",
+                     name: str | None = None, merge: Any = None) -> RobotDescription:
+    """:func:`load_urdf` of URDF ``text``; ``shown`` names it in messages."""
     root = urdf_nodes(text, shown, mimic=mimic, name=name)
     reader = FieldReader(shown)
     if merge is not None:

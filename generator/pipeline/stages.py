@@ -282,7 +282,8 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
         extension = [_compile(stage, manifest, files, operations, progress,
                               measure=unmeasured is None).name] if compile else []
         produced = [*files, *extension]
-        paths = {"source": os.path.abspath(desc.source)}  # the outputs name only the file
+        # the outputs name only the file; standard input has no path
+        paths = {"source": os.path.abspath(desc.source)} if os.path.isfile(desc.source) else {}
         overlay = (load_options or {}).get("overlay")
         if overlay is not None:
             paths["overlay"] = os.path.abspath(overlay)

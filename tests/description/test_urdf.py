@@ -22,7 +22,7 @@ BAD = ROOT / "tests" / "fixtures" / "bad_urdf"
 EXPECTED = {
     "malformed": "malformed.urdf:3:3: (xml): malformed XML: mismatched tag",
     "entity_bomb": "entity_bomb.urdf:2:1: (xml): EntitiesForbidden: DTDs and entities are not "
-                   "allowed in a URDF",
+                   "allowed in a robot description",
     "external_entity": "external_entity.urdf:2:1: (xml): EntitiesForbidden",
     "floating": "floating.urdf:4:3: joint 'free': a floating joint is not actuated",
     "planar": "planar.urdf:4:3: joint 'slide': a planar joint is not actuated",
@@ -41,7 +41,8 @@ EXPECTED = {
     "no_joint": "no_joint.urdf:2:1: (urdf): the URDF has no <joint>: there is nothing to "
                 "actuate",
     "xacro": "xacro.urdf:3:3: (urdf): <xacro:macro> is xacro, not URDF; expand the file first",
-    "not_robot": "not_robot.urdf:1:1: (urdf): the root element is <model>, not <robot>",
+    "not_robot": "not_robot.urdf:1:1: (format): this is an XML document with the root element "
+                 "<model>, which ctcgen does not read; ctcgen reads a URDF (<robot>)",
     "axis_two_numbers": "axis_two_numbers.urdf:5:59: joint 'j'.axis.xyz: '0 1' is not three "
                         "numbers",
     "inertia_missing_izz": "inertia_missing_izz.urdf:4:5: link 'b'.inertia: <inertia> has no izz",
