@@ -290,7 +290,10 @@ def test_interrupted_build_keeps_the_previous_output(tmp_path: Path) -> None:
     ctcgen.build(src, out, compile=False)
     before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
     src.write_text(src.read_text().replace("mass: 0.8", "mass: 0.9"))
-    child = ("import sys, time\n"
+    # SIGINT as a terminal gives it, whatever this process inherited (a shell's background
+    # job starts with SIGINT ignored, and Python keeps it ignored)
+    child = ("import signal, sys, time\n"
+             "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
              "import ctcgen.bindings.output as output\n"
              "from ctcgen.cli.app import main\n"
              "write = output.write_files\n"
