@@ -174,6 +174,49 @@ typedef struct {
 /** Effort limits per joint [N m or N] (HUGE_VAL where the description sets none). */
 #define ARM3_EFFORT_LIMIT { 50.0, 40.0, 100.0 }
 
+/** The joints in index order, as the description names them (UTF-8), to map a hardware
+ *  interface's joints by name (arm3_joint_index), with the unit of q and of u per joint,
+ *  initializers: static const char *const names[ARM3_NQ] = ARM3_JOINT_NAMES; */
+#define ARM3_JOINT_NAMES { "yaw", "shoulder", "extend" }
+#define ARM3_JOINT_UNITS { "rad", "rad", "m" }
+#define ARM3_EFFORT_UNITS { "N m", "N m", "N" }
+
+/** Position limits [rad or m] (-HUGE_VAL, HUGE_VAL where the description sets none, e.g. a
+ *  continuous joint) and velocity limits [rad/s or m/s] (HUGE_VAL: none) per joint. */
+#define ARM3_POSITION_LOWER { -3.141592653589793, -2.0, 0.0 }
+#define ARM3_POSITION_UPPER { 3.141592653589793, 2.0, 0.2 }
+#define ARM3_VELOCITY_LIMIT { 3.0, 3.0, 0.5 }
+
+/** The description's settling times T_s [s] per joint, and the gains they give
+ *  (arm3_default_gains: kp = w0^2, kv = 2 w0, w0 = P / T_s), an initializer of arm3_gains_t. */
+#define ARM3_SETTLING_TIME { 0.5, 0.5, 0.4 }
+#define ARM3_GAINS_DEFAULT { \
+    { 136.13856969641083, 136.13856969641083, 212.71651515064192 }, { 23.335686807669564, \
+    23.335686807669564, 29.169608509586954 } }
+
+/**
+ * The index of the joint called name (a NUL-terminated UTF-8 string) in ARM3_JOINT_NAMES,
+ * or -1 if no joint has that name: a controller maps its hardware interface's joints once,
+ * at start-up, and refuses a mismatch. Reentrant; no allocation.
+ */
+static inline int arm3_joint_index(const char *name)
+{
+  static const char *const names[ARM3_NQ] = ARM3_JOINT_NAMES;
+  int i;
+  for (i = 0; name != 0 && i < ARM3_NQ; ++i) {
+    const char *a = names[i];
+    const char *b = name;
+    while (*a != '\0' && *a == *b) {
+      ++a;
+      ++b;
+    }
+    if (*a == *b) {
+      return i;
+    }
+  }
+  return -1;
+}
+
 /** The description's dynamic parameters pi (ARM3_NP, in the banner's order), an initializer:
  *  static const double pi[ARM3_NP] = ARM3_DEFAULT_PARAMS; puts them in flash, a non-const array
  *  in RAM (for an adaptive law). */

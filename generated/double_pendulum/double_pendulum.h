@@ -68,6 +68,8 @@
 #ifndef DOUBLE_PENDULUM_H
 #define DOUBLE_PENDULUM_H
 
+#include <math.h> /* HUGE_VAL, in the limits' initializers */
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -156,6 +158,50 @@ typedef struct {
 
 /** Effort limits per joint [N m or N] (HUGE_VAL where the description sets none). */
 #define DOUBLE_PENDULUM_EFFORT_LIMIT { 40.0, 20.0 }
+
+/** The joints in index order, as the description names them (UTF-8), to map a hardware
+ *  interface's joints by name (double_pendulum_joint_index), with the unit of q and of u per
+ *  joint, initializers: static const char *const names[DOUBLE_PENDULUM_NQ] =
+ *  DOUBLE_PENDULUM_JOINT_NAMES; */
+#define DOUBLE_PENDULUM_JOINT_NAMES { "shoulder", "elbow" }
+#define DOUBLE_PENDULUM_JOINT_UNITS { "rad", "rad" }
+#define DOUBLE_PENDULUM_EFFORT_UNITS { "N m", "N m" }
+
+/** Position limits [rad or m] (-HUGE_VAL, HUGE_VAL where the description sets none, e.g. a
+ *  continuous joint) and velocity limits [rad/s or m/s] (HUGE_VAL: none) per joint. */
+#define DOUBLE_PENDULUM_POSITION_LOWER { -HUGE_VAL, -HUGE_VAL }
+#define DOUBLE_PENDULUM_POSITION_UPPER { HUGE_VAL, HUGE_VAL }
+#define DOUBLE_PENDULUM_VELOCITY_LIMIT { HUGE_VAL, HUGE_VAL }
+
+/** The description's settling times T_s [s] per joint, and the gains they give
+ *  (double_pendulum_default_gains: kp = w0^2, kv = 2 w0, w0 = P / T_s), an initializer of
+ *  double_pendulum_gains_t. */
+#define DOUBLE_PENDULUM_SETTLING_TIME { 0.8, 0.6 }
+#define DOUBLE_PENDULUM_GAINS_DEFAULT { \
+    { 53.17912878766048, 94.5406734002853 }, { 14.584804254793477, 19.44640567305797 } }
+
+/**
+ * The index of the joint called name (a NUL-terminated UTF-8 string) in DOUBLE_PENDULUM_JOINT_NAMES,
+ * or -1 if no joint has that name: a controller maps its hardware interface's joints once,
+ * at start-up, and refuses a mismatch. Reentrant; no allocation.
+ */
+static inline int double_pendulum_joint_index(const char *name)
+{
+  static const char *const names[DOUBLE_PENDULUM_NQ] = DOUBLE_PENDULUM_JOINT_NAMES;
+  int i;
+  for (i = 0; name != 0 && i < DOUBLE_PENDULUM_NQ; ++i) {
+    const char *a = names[i];
+    const char *b = name;
+    while (*a != '\0' && *a == *b) {
+      ++a;
+      ++b;
+    }
+    if (*a == *b) {
+      return i;
+    }
+  }
+  return -1;
+}
 
 /** The description's dynamic parameters pi (DOUBLE_PENDULUM_NP, in the banner's order), an
  *  initializer: static const double pi[DOUBLE_PENDULUM_NP] = DOUBLE_PENDULUM_DEFAULT_PARAMS;

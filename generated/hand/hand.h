@@ -109,6 +109,8 @@
 #ifndef HAND_H
 #define HAND_H
 
+#include <math.h> /* HUGE_VAL, in the limits' initializers */
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -196,6 +198,50 @@ typedef struct {
 
 /** Effort limits per joint [N m or N] (HUGE_VAL where the description sets none). */
 #define HAND_EFFORT_LIMIT { 5.0, 1.0, 1.0, 1.0, 10.0 }
+
+/** The joints in index order, as the description names them (UTF-8), to map a hardware
+ *  interface's joints by name (hand_joint_index), with the unit of q and of u per joint,
+ *  initializers: static const char *const names[HAND_NQ] = HAND_JOINT_NAMES; */
+#define HAND_JOINT_NAMES { "wrist", "finger_base", "finger_tip", "thumb_base", "thumb_slide" }
+#define HAND_JOINT_UNITS { "rad", "rad", "rad", "rad", "m" }
+#define HAND_EFFORT_UNITS { "N m", "N m", "N m", "N m", "N" }
+
+/** Position limits [rad or m] (-HUGE_VAL, HUGE_VAL where the description sets none, e.g. a
+ *  continuous joint) and velocity limits [rad/s or m/s] (HUGE_VAL: none) per joint. */
+#define HAND_POSITION_LOWER { -1.5, 0.0, 0.0, -0.5, 0.0 }
+#define HAND_POSITION_UPPER { 1.5, 1.6, 1.6, 1.2, 0.02 }
+#define HAND_VELOCITY_LIMIT { HUGE_VAL, HUGE_VAL, HUGE_VAL, HUGE_VAL, HUGE_VAL }
+
+/** The description's settling times T_s [s] per joint, and the gains they give
+ *  (hand_default_gains: kp = w0^2, kv = 2 w0, w0 = P / T_s), an initializer of hand_gains_t. */
+#define HAND_SETTLING_TIME { 0.3, 0.3, 0.3, 0.3, 0.3 }
+#define HAND_GAINS_DEFAULT { \
+    { 378.1626936011412, 378.1626936011412, 378.1626936011412, 378.1626936011412, \
+    378.1626936011412 }, { 38.89281134611594, 38.89281134611594, 38.89281134611594, \
+    38.89281134611594, 38.89281134611594 } }
+
+/**
+ * The index of the joint called name (a NUL-terminated UTF-8 string) in HAND_JOINT_NAMES,
+ * or -1 if no joint has that name: a controller maps its hardware interface's joints once,
+ * at start-up, and refuses a mismatch. Reentrant; no allocation.
+ */
+static inline int hand_joint_index(const char *name)
+{
+  static const char *const names[HAND_NQ] = HAND_JOINT_NAMES;
+  int i;
+  for (i = 0; name != 0 && i < HAND_NQ; ++i) {
+    const char *a = names[i];
+    const char *b = name;
+    while (*a != '\0' && *a == *b) {
+      ++a;
+      ++b;
+    }
+    if (*a == *b) {
+      return i;
+    }
+  }
+  return -1;
+}
 
 /** The description's dynamic parameters pi (HAND_NP, in the banner's order), an initializer:
  *  static const double pi[HAND_NP] = HAND_DEFAULT_PARAMS; puts them in flash, a non-const array

@@ -59,6 +59,8 @@
 #ifndef PENDULUM_H
 #define PENDULUM_H
 
+#include <math.h> /* HUGE_VAL, in the limits' initializers */
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -146,6 +148,48 @@ typedef struct {
 
 /** Effort limits per joint [N m or N] (HUGE_VAL where the description sets none). */
 #define PENDULUM_EFFORT_LIMIT { 20.0 }
+
+/** The joints in index order, as the description names them (UTF-8), to map a hardware
+ *  interface's joints by name (pendulum_joint_index), with the unit of q and of u per joint,
+ *  initializers: static const char *const names[PENDULUM_NQ] = PENDULUM_JOINT_NAMES; */
+#define PENDULUM_JOINT_NAMES { "hinge" }
+#define PENDULUM_JOINT_UNITS { "rad" }
+#define PENDULUM_EFFORT_UNITS { "N m" }
+
+/** Position limits [rad or m] (-HUGE_VAL, HUGE_VAL where the description sets none, e.g. a
+ *  continuous joint) and velocity limits [rad/s or m/s] (HUGE_VAL: none) per joint. */
+#define PENDULUM_POSITION_LOWER { -HUGE_VAL }
+#define PENDULUM_POSITION_UPPER { HUGE_VAL }
+#define PENDULUM_VELOCITY_LIMIT { 20.0 }
+
+/** The description's settling times T_s [s] per joint, and the gains they give
+ *  (pendulum_default_gains: kp = w0^2, kv = 2 w0, w0 = P / T_s), an initializer of
+ *  pendulum_gains_t. */
+#define PENDULUM_SETTLING_TIME { 1.0 }
+#define PENDULUM_GAINS_DEFAULT { { 34.03464242410271 }, { 11.667843403834782 } }
+
+/**
+ * The index of the joint called name (a NUL-terminated UTF-8 string) in PENDULUM_JOINT_NAMES,
+ * or -1 if no joint has that name: a controller maps its hardware interface's joints once,
+ * at start-up, and refuses a mismatch. Reentrant; no allocation.
+ */
+static inline int pendulum_joint_index(const char *name)
+{
+  static const char *const names[PENDULUM_NQ] = PENDULUM_JOINT_NAMES;
+  int i;
+  for (i = 0; name != 0 && i < PENDULUM_NQ; ++i) {
+    const char *a = names[i];
+    const char *b = name;
+    while (*a != '\0' && *a == *b) {
+      ++a;
+      ++b;
+    }
+    if (*a == *b) {
+      return i;
+    }
+  }
+  return -1;
+}
 
 /** The description's dynamic parameters pi (PENDULUM_NP, in the banner's order), an initializer:
  *  static const double pi[PENDULUM_NP] = PENDULUM_DEFAULT_PARAMS; puts them in flash, a

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import jinja2
+import numpy as np
 
 from .. import __version__
 from ..core.errors import CodegenError
@@ -254,6 +255,7 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
         "effort_limits": [c_literal(j.effort, real) if j.effort != float("inf") else
                           ("HUGE_VALF" if real == "float" else "HUGE_VAL") for j in desc.actuated],
         "viscous_literals": [c_literal(j.viscous, real) for j in desc.actuated],
+        "joint_literals": _joint_literals(desc, real, P),
         "math": {f: (f + "f" if real == "float" else f) for f in MATH_FUNCTIONS},
         "zero": c_literal(0.0, real),
         "one": c_literal(1.0, real),
@@ -278,6 +280,40 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
         "example": {"step": c_literal(0.05, real),
                     "host_ticks": int(1000 * (0.1 + 2 * max(desc.controller.settling_time)))},
     }
+
+
+def c_string(text: str) -> str:
+    """``text`` as a C string literal of its UTF-8 bytes: printable ASCII as itself,
+    ``"``, ``\\`` and ``?`` (trigraphs: ``??=`` is ``#`` under -std=c99) escaped, every
+    other byte as a three-digit octal escape."""
+    out = []
+    for b in text.encode("utf-8"):
+        ch = chr(b)
+        out.append("\\" + ch if ch in '"\\?' else ch if 0x20 <= b < 0x7F else f"\\{b:03o}")
+    return '"' + "".join(out) + '"'
+
+
+def _joint_literals(desc: RobotDescription, real: str, P: float) -> dict[str, list[str]]:
+    """The header's per-joint initializers: names and units as C strings, the limits
+    (HUGE_VAL where there is none, negated below) and the default gains."""
+    huge = "HUGE_VALF" if real == "float" else "HUGE_VAL"
+
+    def limit(x: float) -> str:
+        return huge if x == float("inf") else f"-{huge}" if x == float("-inf") else \
+            c_literal(x, real)
+
+    joints = desc.actuated
+    # as NAME_gains_from_settling_time computes them, in the build's real type
+    f = np.float32 if real == "float" else np.float64
+    w0 = [f(P) / f(t) for t in desc.controller.settling_time]
+    return {"names": [c_string(j.name) for j in joints],
+            "units": [c_string(j.unit) for j in joints],
+            "effort_units": [c_string(j.effort_unit) for j in joints],
+            "lower": [limit(j.lower) for j in joints],
+            "upper": [limit(j.upper) for j in joints],
+            "velocity": [limit(j.velocity) for j in joints],
+            "kp": [c_literal(float(w * w), real) for w in w0],
+            "kv": [c_literal(float(f(2.0) * w), real) for w in w0]}
 
 
 # --------------------------------------------------------------------------- writing
@@ -406,11 +442,16 @@ def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = 
         f"{name}.h": render("c/kernel.h.j2", manifest),
         f"{name}.c": render("c/kernel.c.j2", {**manifest, "casadi_code": code}),
         f"{name}_sim.c": render("loops/sim.c.j2", manifest),
+        f"{name}.hpp": render("cpp/kernel.hpp.j2", manifest),
+        "controller/main.cpp": render("cpp/controller.cpp.j2", manifest),
         "__init__.py": render("python/package.py.j2", {**manifest, "package": name}),
         "firmware/main.c": render("firmware/example.c.j2", manifest),
         "firmware/Makefile": render("firmware/Makefile.j2", manifest),
         "firmware/README.md": render("firmware/README.md.j2", manifest),
         "firmware/.gitignore": render("firmware/gitignore.j2", manifest),
+        "CMakeLists.txt": render("cmake/CMakeLists.txt.j2", manifest),
+        f"cmake/{name}Config.cmake.in": render("cmake/Config.cmake.in.j2", manifest),
+        f"cmake/{name}.pc.in": render("cmake/pc.in.j2", manifest),
     }
     digest = hashlib.sha256()
     for key in sorted(files):

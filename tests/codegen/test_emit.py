@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import subprocess
 
 import pytest
 
@@ -18,11 +19,12 @@ from ctcgen.codegen.emit import (
     _c_initializer,
     _md_cell,
     build_options,
+    c_string,
     portable_name,
 )
 from ctcgen.core.errors import CodegenError
 
-from helpers import EXAMPLES, ROOT
+from helpers import EXAMPLES, ROOT, require_tool
 
 
 @pytest.mark.parametrize("name", EXAMPLES)
@@ -32,7 +34,9 @@ def test_sources_sha256_is_the_digest_of_the_committed_files(name: str) -> None:
     hashed = sorted(set(manifest["files"]) - {RESOURCES, MANIFEST})
     assert hashed == sorted(["__init__.py", "firmware/.gitignore", "firmware/Makefile",
                              "firmware/README.md", "firmware/main.c", f"{name}.c",
-                             f"{name}.h", f"{name}_sim.c"])
+                             f"{name}.h", f"{name}_sim.c", f"{name}.hpp", "CMakeLists.txt",
+                             f"cmake/{name}Config.cmake.in", f"cmake/{name}.pc.in",
+                             "controller/main.cpp"])
     digest = hashlib.sha256()
     for key in hashed:
         digest.update(key.encode() + b"\0" + (folder / key).read_bytes() + b"\0")
@@ -74,3 +78,24 @@ def test_c_initializers_comments_and_markdown_cells_are_escaped() -> None:
         "#define X_INIT { " + ", ".join(values) + " }"
     assert _c_comment('a */ "b"') == '"a *\\/ \\"b\\""'
     assert _md_cell("a|b `c` <d>") == "a\\|b \\`c\\` \\<d\\>"
+
+
+def test_c_strings_hold_the_names_bytes(tmp_path) -> None:
+    """Joint names are free text: NAME_JOINT_NAMES must hold each one's UTF-8 bytes
+    exactly, whatever C would make of them (quotes, backslashes, trigraphs under -std=c99,
+    control characters, non-ASCII, an octal escape followed by a digit)."""
+    require_tool("cc")
+    names = ['plain_1', 'quote"d', "back\\slash", "tri??=graph??/", "tab\there\nnl", "épaule",
+             "\x01" + "7digit", "日本"]
+    prog = tmp_path / "names.c"
+    prog.write_text("#include <stdio.h>\nstatic const char *const n[] = {"
+                    + ", ".join(c_string(n) for n in names) + "};\nint main(void) {\n"
+                    "  unsigned i; const unsigned char *p;\n"
+                    "  for (i = 0; i < sizeof n / sizeof *n; ++i) {\n"
+                    "    for (p = (const unsigned char *)n[i]; *p; ++p) printf(\"%02x\", *p);\n"
+                    "    printf(\"\\n\");\n  }\n  return 0;\n}\n")
+    exe = tmp_path / "names"
+    subprocess.run(["cc", "-std=c99", "-Wall", "-Werror", "-Wtrigraphs", str(prog), "-o",
+                    str(exe)], check=True)
+    out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout
+    assert out.split() == [n.encode().hex() for n in names]

@@ -9,7 +9,7 @@
  *                                   LAW=ADAPTIVE: the adaptive law)
  *
  * Units SI: q [rad or m], u [N m or N]; arrays of DOUBLE_PENDULUM_NQ = 2 values, joint
- * order as in double_pendulum.h.
+ * order as in double_pendulum.h (DOUBLE_PENDULUM_JOINT_NAMES; the drives are mapped to it by name).
  */
 #include "double_pendulum.h"
 
@@ -37,6 +37,24 @@
 #endif
 
 static const double effort_limit[DOUBLE_PENDULUM_NQ] = DOUBLE_PENDULUM_EFFORT_LIMIT;
+
+/* The drives in the board's order, by joint name (TODO: your hardware's names and order).
+ * At start-up map_joints() finds each in DOUBLE_PENDULUM_JOINT_NAMES and refuses to run on a
+ * mismatch; drive d then carries the kernel's joint joint_of_drive[d]. */
+static const char *const drive_names[DOUBLE_PENDULUM_NQ] = DOUBLE_PENDULUM_JOINT_NAMES;
+static int joint_of_drive[DOUBLE_PENDULUM_NQ];
+
+static int map_joints(void) {
+  int seen[DOUBLE_PENDULUM_NQ] = {0};
+  int d;
+  for (d = 0; d < DOUBLE_PENDULUM_NQ; ++d) {
+    int j = double_pendulum_joint_index(drive_names[d]);
+    if (j < 0 || seen[j]) return 1; /* a joint the model lacks, or one named twice */
+    seen[j] = 1;
+    joint_of_drive[d] = j;
+  }
+  return 0;
+}
 #if CTCGEN_LAW == DOUBLE_PENDULUM_LAW_ROBUST
 static const double_pendulum_robust_t robust = DOUBLE_PENDULUM_ROBUST_DEFAULT;
 #endif
@@ -85,13 +103,16 @@ static void write_actuators(const double u_in[]) {
 static void wait_for_tick(void) {}
 #else
 static void read_sensors(double q_out[], double qd_out[]) {
-  /* TODO: read the joint positions [rad or m] and velocities [rad/s or m/s]. */
-  int i;
-  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) { q_out[i] = 0; qd_out[i] = 0; }
+  /* TODO: read drive d's position [rad or m] and velocity [rad/s or m/s]. */
+  int d;
+  for (d = 0; d < DOUBLE_PENDULUM_NQ; ++d) {
+    q_out[joint_of_drive[d]] = 0;
+    qd_out[joint_of_drive[d]] = 0;
+  }
 }
 
 static void write_actuators(const double u_in[]) {
-  /* TODO: command the joint efforts [N m or N] to the drives. */
+  /* TODO: command drive d's effort [N m or N], u_in[joint_of_drive[d]]. */
   (void)u_in;
 }
 
@@ -144,6 +165,7 @@ static void reference(unsigned long tick) {
 int main(void) {
   unsigned long tick;
   int i;
+  if (map_joints() != 0) return 1;
   /* Gains from the description's settling times; retune at run time with
    * double_pendulum_gains_from_settling_time(t_s, &gains). */
   if (double_pendulum_default_gains(&gains) != DOUBLE_PENDULUM_OK) return 1;
