@@ -1,10 +1,11 @@
 """`ctcgen identify` on a real arm's kind of log (issue 25, section 0): time, peak memory and
 the recovered parameters.
 
-    python bench/identify_log.py [--robot kinova] [--rows 800000] [--work DIR] [--keep]
+    python bench/identify_log.py [--robot kinova|panda7|PATH] [--rows 800000] [--work DIR]
                                  [--consistent]
 
-The log: example-robot-data's Kinova (6 joints; or --robot PATH) along a multisine (4
+The log: example-robot-data's Kinova (6 joints; panda7: the Panda's 7-joint arm; or
+--robot PATH) along a multisine (4
 harmonics of 0.25 Hz per joint, within 90 % of the velocity limits, centred in the
 position limits), u the inverse dynamics of a "true" robot (masses x1.2 / x0.8 by
 link, COMs moved by (1, -0.6, 0.8) cm, viscous 0.5, Coulomb 0.3, armature 0.02 at every
@@ -14,7 +15,8 @@ joint) evaluated by CasADi, noise q +- 1e-4 rad, u +- 2 % of each joint's RMS
 issue's "200 MB CSV"). The description is the Kinova without friction and armature.
 
 `ctcgen identify` then runs in a child process (the CLI, its progress lines on stderr):
-wall time, and peak resident memory from resource.getrusage(RUSAGE_CHILDREN).ru_maxrss
+wall time, each stage's wall time (the CLI's stage lines), CPU time and peak resident
+memory from resource.getrusage(RUSAGE_CHILDREN).ru_maxrss
 (the child's high-water mark, Python and CasADi included). Printed: the file size, rows,
 time, peak memory, and the relative errors of the identified base parameters against
 the true robot's (its pi under the description's base map): median and largest.
@@ -44,17 +46,30 @@ def robot_path(name: str) -> Path:
     return Path(name)
 
 
-def make_log(robot: Path, rows: int, work: Path) -> tuple[Path, Path, np.ndarray]:
+def load_robot(name: str) -> object:
+    """The description: a path, kinova, or panda7 (example-robot-data's Panda with its
+    fingers made fixed: the 7-joint arm)."""
+    import ctcgen
+
+    if name == "panda7":
+        from perf import fix_fingers
+        from tree_build import robots_dir
+
+        return fix_fingers(ctcgen.load_description(
+            robots_dir() / "panda_description/urdf/panda.urdf", mimic="independent"))
+    return ctcgen.load_description(robot_path(name))
+
+
+def make_log(robot: str, rows: int, work: Path) -> tuple[Path, Path, np.ndarray]:
     """Write the description (work/robot.yaml) and the log (work/log.csv) in blocks; return
     their paths and the true robot's base parameters."""
     import casadi as ca
 
-    import ctcgen
     from ctcgen.commands.logs import write_log
     from ctcgen.description.yaml_format import to_yaml
     from ctcgen.model.recursive import RecursiveFormulation
 
-    given = ctcgen.load_description(robot)
+    given = load_robot(robot)
     desc = dataclasses.replace(given, joints=tuple(dataclasses.replace(
         j, viscous=0.0, coulomb=0.0, armature=0.0) for j in given.joints))
     links = tuple(dataclasses.replace(
@@ -111,7 +126,8 @@ def make_log(robot: Path, rows: int, work: Path) -> tuple[Path, Path, np.ndarray
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--robot", default="kinova", help="kinova (example-robot-data) or a path")
+    ap.add_argument("--robot", default="kinova",
+                    help="kinova or panda7 (example-robot-data), or a path")
     ap.add_argument("--rows", type=int, default=800_000)
     ap.add_argument("--work", type=Path, help="folder for the log (default: a temporary one)")
     ap.add_argument("--consistent", action="store_true",
@@ -120,7 +136,7 @@ def main() -> int:
     work = args.work or Path(tempfile.mkdtemp(prefix="ctcgen-bench-identify-"))
     work.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    robot, log, pi_b_true = make_log(robot_path(args.robot), args.rows, work)
+    robot, log, pi_b_true = make_log(args.robot, args.rows, work)
     print(f"log: {log} ({log.stat().st_size / 1e6:.0f} MB, {args.rows} rows), written in "
           f"{time.perf_counter() - start:.1f} s", flush=True)
     out = work / "identified.yaml"
@@ -128,9 +144,16 @@ def main() -> int:
                "-o", str(out), "--force",
                "--consistent" if args.consistent else "--no-consistent"]
     start = time.perf_counter()
-    done = subprocess.run(command, check=False)
+    done = subprocess.run(command, check=False, stderr=subprocess.PIPE, text=True)
     wall = time.perf_counter() - start
-    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 2 ** 20  # kB -> GB
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    peak = usage.ru_maxrss / 2 ** 20  # kB -> GB
+    cpu = usage.ru_utime + usage.ru_stime
+    # the CLI's stage lines ("accumulate 123.45 s"), its progress lines indented
+    stages = [line for line in done.stderr.splitlines()
+              if line.split() and line.split()[-1] == "s" and not line.startswith(" ")]
+    print("stages (wall):", "; ".join(" ".join(line.replace("...", " ").split())
+                                      for line in stages))
     if done.returncode:
         print(f"identify failed (exit {done.returncode})")
         return done.returncode
@@ -141,7 +164,7 @@ def main() -> int:
     form = RecursiveFormulation.of(ctcgen.load_description(robot))
     pi_b = form.base_parameters().to_base(RecursiveFormulation.of(back).parameters())
     err = np.abs(pi_b - pi_b_true) / np.maximum(np.abs(pi_b_true), 1e-3)
-    print(f"identify: {wall:.1f} s wall, peak resident memory {peak:.2f} GB "
+    print(f"identify: {wall:.1f} s wall, {cpu:.1f} s CPU, peak resident memory {peak:.2f} GB "
           f"(ru_maxrss of the child)")
     print(f"base parameters (error relative to |pi_b| at least 1e-3): median "
           f"{np.median(err):.3g}, largest {np.max(err):.3g} "

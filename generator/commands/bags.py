@@ -310,8 +310,115 @@ class _Raw:
     nonfinite: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
 
 
+@dataclass(frozen=True)
+class _Layout:
+    """Where a JointState's values lie in its serialised bytes, for every message of the
+    same length whose bytes from the stamp's end to the position values (frame id,
+    joint names, the position count) and whose velocity and effort counts equal the
+    first one's: the stamp's seconds and nanoseconds, and per array its first byte and
+    length (little-endian float64)."""
+
+    size: int
+    fixed: tuple[int, int]  # the bytes that must equal the template's (names ...)
+    counts: tuple[int, int]  # the velocity and effort counts' offsets
+    template: bytes
+    sec: int
+    position: int
+    velocity: int
+    effort: int
+    m: int  # the number of names (and of positions)
+    nv: int  # velocities (0 or m)
+
+    def matches(self, data: bytes | memoryview) -> bool:
+        a, b = self.fixed
+        v, e = self.counts
+        t = self.template
+        return (len(data) == self.size and data[a:b] == t[a:b] and data[v:v + 4] == t[v:v + 4]
+                and data[e:e + 4] == t[e:e + 4])
+
+
+def _layout(data: bytes, msg: Any, ros2: bool) -> _Layout | None:
+    """The layout of the serialised JointState ``data`` (CDR little-endian for ROS 2,
+    the ROS 1 serialisation otherwise), checked against its deserialised ``msg``: None
+    when the values read at the offsets found are not ``msg``'s (big-endian CDR, or a
+    layout this does not know), and the general path reads every message."""
+    import struct
+
+    data = bytes(data)
+    base = 4 if ros2 else 0  # CDR: a 4-byte encapsulation header; offsets align after it
+    if ros2 and data[:2] != b"\x00\x01":
+        return None
+
+    def align(pos: int, n: int) -> int:
+        return base + -(-(pos - base) // n) * n if ros2 else pos
+
+    try:
+        pos = base + (0 if ros2 else 4)  # ROS 1: the header's seq first
+        sec = pos
+        pos += 8
+        fixed_start = pos
+        pos = align(pos, 4)
+        pos += 4 + struct.unpack_from("<I", data, pos)[0]  # frame_id
+        pos = align(pos, 4)
+        count = struct.unpack_from("<I", data, pos)[0]
+        pos += 4
+        for _ in range(count):
+            pos = align(pos, 4)
+            pos += 4 + struct.unpack_from("<I", data, pos)[0]
+        starts, counts, offsets = [], [], []
+        for _ in range(3):
+            pos = align(pos, 4)
+            counts.append(pos)
+            n = struct.unpack_from("<I", data, pos)[0]
+            pos += 4
+            if n:
+                pos = align(pos, 8)
+            starts.append(pos)
+            offsets.append(n)
+            pos += 8 * n
+    except struct.error:
+        return None
+    if pos != len(data):
+        return None
+    m = len(msg.name)
+    out = _Layout(len(data), (fixed_start, starts[0]), (counts[1], counts[2]), data, sec,
+                  starts[0], starts[1], starts[2], m, offsets[1])
+    # read back as the bulk decoder will: equal to rosbags' values, bit for bit
+    row = np.frombuffer(data, dtype=np.uint8)[None, :]
+    got = _decode(row, out)
+    s = msg.header.stamp
+    if (offsets[0] != m or offsets[2] != m or offsets[1] not in (0, m)
+            or int(got[0][0]) != int(s.sec) * 1_000_000_000 + int(s.nanosec)
+            or not np.array_equal(got[1][0], np.asarray(msg.position, float), equal_nan=True)
+            or not np.array_equal(got[2][0], np.asarray(msg.effort, float), equal_nan=True)):
+        return None
+    return out
+
+
+def _decode(rows: np.ndarray, layout: _Layout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The stamps [ns] (n,), positions and efforts (n, m) of messages of ``layout``,
+    ``rows`` (n, size) their bytes."""
+    def doubles(at: int, count: int) -> np.ndarray:
+        return np.ascontiguousarray(rows[:, at:at + 8 * count]).view("<f8").astype(float)
+
+    stamp = np.ascontiguousarray(rows[:, layout.sec:layout.sec + 8])
+    sec = stamp[:, :4].copy().view("<i4")[:, 0].astype(np.int64)
+    nsec = stamp[:, 4:].copy().view("<u4")[:, 0].astype(np.int64)
+    return (sec * 1_000_000_000 + nsec, doubles(layout.position, layout.m),
+            doubles(layout.effort, layout.m))
+
+
+#: Messages of one layout decoded at once by the bulk decoder.
+DECODE_BLOCK = 65536
+
+
 def _collect(reader: Any, connections: list[Any], desc: RobotDescription, shown: str,
-             topic: str) -> _Raw:
+             topic: str, bulk: bool = True) -> _Raw:
+    """The robot's joints of every message: each message deserialised by rosbags, except
+    (``bulk``) the messages of the first usable message's byte layout (:class:`_Layout`:
+    the same joint names, in the same order, and the same array lengths), whose bytes
+    are decoded together with numpy; the same values, bit for bit, and the same
+    checks."""
     names = desc.joint_names
     wanted = set(names)
     maps: dict[tuple[str, ...], np.ndarray | None] = {}
@@ -320,8 +427,34 @@ def _collect(reader: Any, connections: list[Any], desc: RobotDescription, shown:
     orders: dict[tuple[str, ...], None] = {}
     velocity, other, k = True, 0, 0
     seen_names: dict[str, None] = {}
+    layout: _Layout | None = None
+    tried = not bulk
+    fast: list[bytes] = []  # messages of the layout, not yet decoded
+    fast_number: list[int] = []
+    fast_receive: list[int] = []
+    decoded: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+    fast_cols: np.ndarray | None = None
+
+    def flush() -> None:
+        if fast:
+            assert layout is not None and fast_cols is not None
+            rows = np.frombuffer(b"".join(fast), dtype=np.uint8).reshape(len(fast), -1)
+            ns, q, u = _decode(rows, layout)
+            decoded.append((np.array(fast_number), np.array(fast_receive, dtype=np.int64), ns,
+                            q[:, fast_cols], u[:, fast_cols]))
+            fast.clear()
+            fast_number.clear()
+            fast_receive.clear()
+
     for connection, timestamp, data in reader.messages(connections=connections):
         k += 1
+        if layout is not None and layout.matches(data):
+            fast.append(bytes(data))
+            fast_number.append(k)
+            fast_receive.append(int(timestamp))
+            if len(fast) >= DECODE_BLOCK:
+                flush()
+            continue
         msg = reader.deserialize(data, connection.msgtype)
         key = tuple(msg.name)
         if key not in maps:
@@ -366,6 +499,13 @@ def _collect(reader: Any, connections: list[Any], desc: RobotDescription, shown:
         stamp.append(int(s.sec) * 1_000_000_000 + int(s.nanosec))
         qs.append(position[cols])
         us.append(eff[cols])
+        if not tried:  # the first usable message sets the layout decoded in bulk
+            tried = True
+            layout = _layout(data, msg, bool(reader.is2))
+            fast_cols = cols
+            if layout is not None:
+                velocity = velocity and layout.nv == m
+    flush()
     if k == 0:
         raise BagError(shown, f"topic {topic} has no messages", "record the robot moving")
     if not orders:
@@ -377,11 +517,14 @@ def _collect(reader: Any, connections: list[Any], desc: RobotDescription, shown:
                        "give the description of the recorded robot (joint names as "
                        "published)")
     nq = len(names)
-    q, u = np.array(qs).reshape(-1, nq), np.array(us).reshape(-1, nq)
+    parts = [(np.array(number, dtype=int), np.array(receive, dtype=np.int64),
+              np.array(stamp, dtype=np.int64), np.array(qs).reshape(-1, nq),
+              np.array(us).reshape(-1, nq)), *decoded]
+    n, rec, st, q, u = (np.concatenate(x) for x in zip(*parts))
+    order = np.argsort(n, kind="stable")  # the bag's order
+    n, rec, st, q, u = n[order], rec[order], st[order], q[order], u[order]
     finite = np.all(np.isfinite(q), axis=1) & np.all(np.isfinite(u), axis=1)
-    n = np.array(number, dtype=int)
-    return _Raw(n[finite], np.array(receive, dtype=np.int64)[finite],
-                np.array(stamp, dtype=np.int64)[finite], q[finite], u[finite], k, velocity,
+    return _Raw(n[finite], rec[finite], st[finite], q[finite], u[finite], k, velocity,
                 other, tuple(extra), tuple(orders), n[~finite])
 
 

@@ -52,7 +52,7 @@ import math
 import os
 import time
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -485,23 +485,23 @@ def identify(robot: RobotDescription | str | os.PathLike[str],
                        "log a longer run (or more runs)")
     pi0 = form.parameters()
     b0 = base.to_base(pi0)
+    stride = max(1, math.ceil(n / PLOT_SAMPLES))  # every stride-th kept sample plotted
     with progress.stage("accumulate", f"Y_b in chunks, {n * nq} equations, {nb} unknowns"):
-        sums = [_accumulate(smp, regressor, nb, b0, progress) for smp in samples]
-    u = np.concatenate([x.u for x in sums])
-    u_desc = np.concatenate([x.u_model for x in sums])
-    use = np.concatenate([smp.used() for smp in samples])  # (N, nq): the equations fitted
+        sums = [_accumulate(smp, regressor, nb, b0, progress, stride) for smp in samples]
     notes += _effort_notes(samples, sums, desc)
     with progress.stage("fit", f"weighted least squares, {n * nq} equations, {nb} unknowns"):
         ls = _weighted_least_squares([x.factor for x in sums],
                                      [smp.filter.correlation for smp in samples],
-                                     use.sum(axis=0), base, b0)
+                                     np.sum([x.counts for x in sums], axis=0), base, b0)
     if not np.all(ls.live):
         dead = [f"b{k} = {base.base_names[k]}" for k in np.flatnonzero(~ls.live)]
         notes.append(f"the logs do not move {', '.join(dead)} at all (their regressor columns "
                      f"are zero in every equation fitted): not identified, "
                      + ("the consistent fit takes them from the description" if consistent
                         else "kept at the description's values"))
-    scales = parameter_scales(desc, pi0, samples)
+    kept = sum(x.kept for x in sums)
+    scales = parameter_scales(desc, pi0, samples, rms=np.sqrt(
+        np.sum([x.squares for x in sums], axis=0) / kept))
     solver = ""
     problems: list[str] = []
     if consistent:
@@ -528,9 +528,13 @@ def identify(robot: RobotDescription | str | os.PathLike[str],
     roundtrip = np.nan
     if identified is not None:
         identified, roundtrip = _check_roundtrip(identified, pi, desc)
-    with progress.stage("predict", "the identified model's efforts at the samples"):
-        u_fit = np.concatenate([_predict(smp, regressor, pi_b) for smp in samples])
-        validation = tuple(_held_out(smp, regressor, b0, pi_b) for smp in held_samples)
+    u_fit = np.concatenate([x.plot_Y @ pi_b for x in sums])
+    if held_samples:
+        with progress.stage("predict", "the models' efforts on the held-out samples"):
+            validation = tuple(_held_out(smp, regressor, b0, pi_b, progress)
+                               for smp in held_samples)
+    else:
+        validation = ()
     determined = _determined(ls, base, scales)
     layout = Layout(nq)
     for smp, still in zip(samples, stills):
@@ -550,10 +554,9 @@ def identify(robot: RobotDescription | str | os.PathLike[str],
                      f"{', '.join(weak)}; their values are {source}; log a richer "
                      f"excitation (ctcgen excite)")
     segments, first = [], 0
-    for smp in samples:
-        used = len(smp.t[smp.keep])
-        segments.append((first, first + used))
-        first += used
+    for x in sums:
+        segments.append((first, first + len(x.plot_rows)))
+        first += len(x.plot_rows)
     result = Identification(
         original=desc, description=identified, base=base, consistent=consistent, pi=pi,
         pi_b=pi_b, pi_b_ls=ls.x, pi_description=pi0, std=ls.std, sigma=ls.sigma,
@@ -564,8 +567,9 @@ def identify(robot: RobotDescription | str | os.PathLike[str],
         logs=tuple(smp.path for smp in samples),
         filters=tuple(smp.filter.text() for smp in samples),
         ignored=tuple(smp.ignored for smp in samples),
-        t=np.concatenate([smp.t[smp.keep] for smp in samples]),
-        segments=tuple(segments), u=u, u_fit=u_fit, u_description=u_desc,
+        t=np.concatenate([smp.t[x.plot_rows] for smp, x in zip(samples, sums)]),
+        segments=tuple(segments), u=np.concatenate([x.plot_u for x in sums]), u_fit=u_fit,
+        u_description=np.concatenate([x.plot_model for x in sums]),
         regularisation=regularisation, solver=solver, problems=tuple(problems),
         roundtrip_error=float(roundtrip), moved_whole=tuple(moved),
         seconds=time.perf_counter() - start, notes=tuple(notes), reading=tuple(reading),
@@ -586,15 +590,32 @@ CHUNK_PERIODS = 16
 CHUNK_MARGINS = 8
 
 
+#: The most samples (all logs together) whose efforts :class:`Identification` keeps
+#: for the plot (``t``, ``u``, ``u_fit``, ``u_description``): beyond, every k-th kept
+#: sample, so that a long log's result does not grow with it.
+PLOT_SAMPLES = 10_000
+
+
 @dataclass(frozen=True, eq=False)
 class _Sums:
     """One log accumulated: ``factor`` (nq, nb + 1, nb + 1), per joint the R of the QR of
     [Y_j, u_j] over its used equations (Y_j its rows of the filtered base regressor);
-    ``u`` (n, nq) the filtered effort and ``u_model`` the description's, kept samples."""
+    ``counts`` (nq,) those equations; ``kept`` the kept samples and ``squares`` (3, nq)
+    the sums of squares of u, qd, qdd over them (:func:`parameter_scales`); ``effort``
+    (3, nq) the sums over the used equations of m m, v m and v v, m the description's
+    filtered effort and v the filtered u (:func:`_effort_notes`); the plotted samples:
+    ``plot_rows`` (their rows in the log), ``plot_u``, ``plot_model`` (p, nq) the
+    filtered u and the description's effort, ``plot_Y`` (p, nq, nb) the filtered Y_b."""
 
     factor: np.ndarray
-    u: np.ndarray
-    u_model: np.ndarray
+    counts: np.ndarray
+    kept: int
+    squares: np.ndarray
+    effort: np.ndarray
+    plot_rows: np.ndarray
+    plot_u: np.ndarray
+    plot_model: np.ndarray
+    plot_Y: np.ndarray
 
 
 def _chunks(smp: Samples, nq: int, nb: int) -> tuple[int, int, int]:
@@ -606,59 +627,111 @@ def _chunks(smp: Samples, nq: int, nb: int) -> tuple[int, int, int]:
     return size, margin, len(kept)
 
 
-def _accumulate(smp: Samples, regressor: Any, nb: int, b0: np.ndarray,
-                progress: Progress) -> _Sums:
-    """Y_b of ``smp`` in chunks (never the whole (N, nq, nb) array): each chunk with a
-    margin, low-passed (:meth:`Samples.smooth`), its kept rows folded into each joint's
-    R factor by a QR update."""
-    nq = smp.q.shape[1]
+@dataclass(frozen=True, eq=False)
+class _Chunk:
+    """Kept samples [a, b) of a log (``rows`` in the log): the filtered Y_b (b - a, nq,
+    nb) and u (b - a, nq), the equations used (b - a, nq) bool, qd and qdd (b - a, nq)."""
+
+    a: int
+    b: int
+    rows: slice
+    Y: np.ndarray
+    u: np.ndarray
+    use: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+
+
+def _chunked(smp: Samples, regressor: Any, nb: int, progress: Progress,
+             what: str = "") -> Iterator[_Chunk]:
+    """The kept samples of ``smp`` chunk by chunk (never the whole (N, nq, nb) Y_b, nor
+    the whole log's estimates): each chunk's estimates (:meth:`Samples.rows`), Y_b and u
+    with a margin on either side, low-passed (:meth:`Samples.smooth`), the chunk's rows
+    kept; a progress line every tenth of a long log."""
+    nq = smp.nq
     size, margin, count = _chunks(smp, nq, nb)
     first = range(len(smp.t))[smp.keep].start
-    u = smp.smooth(smp.u)[smp.keep]
-    use = smp.used()
-    factor = np.zeros((nq, nb + 1, nb + 1))
-    model = np.empty((count, nq))
     total = len(smp.t)
     chunks = max(1, math.ceil(count / size))
+    start = time.perf_counter()
     for k, a in enumerate(range(0, count, size)):
         b = min(a + size, count)
         lo, hi = max(0, first + a - margin), min(total, first + b + margin)
-        Y = regressor(smp.q[lo:hi], smp.qd[lo:hi], smp.qdd[lo:hi])
-        Y = smp.smooth(Y)[first + a - lo:first + b - lo]  # (b - a, nq, nb)
-        model[a:b] = Y @ b0
-        for j in range(nq):
-            w = use[a:b, j]
-            block = np.column_stack([Y[:, j, :] * w[:, None], u[a:b, j] * w])
-            factor[j] = _qr_r(np.vstack([factor[j], block]), nb + 1)
+        est = smp.rows(lo, hi)
+        inner = slice(first + a - lo, first + b - lo)
+        Y = regressor(est.q, est.qd, est.qdd)
+        Y = smp.smooth(Y)[inner]  # (b - a, nq, nb)
+        u = smp.smooth(smp.u[lo:hi])[inner]
+        use = np.ones((b - a, nq), dtype=bool) if est.use is None else est.use[inner]
+        yield _Chunk(a, b, slice(first + a, first + b), Y, u, use, est.qd[inner],
+                     est.qdd[inner])
         if chunks > 4 and (k + 1) % max(1, chunks // 10) == 0:
-            progress.step(f"{smp.path}: {b} of {count} samples ({100 * b / count:.0f} %)")
-    return _Sums(factor, u, model)
+            spent = time.perf_counter() - start
+            bar = "#" * round(20 * b / count)
+            progress.step(f"{smp.path}{what}: [{bar:<20}] {100 * b / count:3.0f} %, {b} of "
+                          f"{count} samples, {spent:.0f} s, about {spent * (count - b) / b:.0f}"
+                          f" s to go")
 
 
-def _predict(smp: Samples, regressor: Any, pi_b: np.ndarray) -> np.ndarray:
-    """The filtered Y_b pi_b at the kept samples, (n, nq) for ``pi_b`` (nb,) or (n, nq,
-    k) for k parameter vectors (nb, k) from one evaluation of Y_b, in chunks: the
-    low-pass is linear, so it is filter(Y_b pi_b), one (N, nq[, k]) array."""
-    nq = smp.q.shape[1]
-    size = max(1024, CHUNK_VALUES // (nq * len(pi_b)))
-    out = np.empty(smp.q.shape + pi_b.shape[1:])
-    for a in range(0, len(smp.t), size):
-        b = min(a + size, len(smp.t))
-        out[a:b] = regressor(smp.q[a:b], smp.qd[a:b], smp.qdd[a:b]) @ pi_b
-    return np.asarray(smp.smooth(out)[smp.keep])
+def _accumulate(smp: Samples, regressor: Any, nb: int, b0: np.ndarray,
+                progress: Progress, stride: int = 1) -> _Sums:
+    """Y_b of ``smp`` in chunks (:func:`_chunked`), its kept rows folded into each joint's
+    R factor by a QR update; the sums of :class:`_Sums`, and every ``stride``-th kept
+    sample for the plot."""
+    nq = smp.nq
+    factor = np.zeros((nq, nb + 1, nb + 1))
+    counts = np.zeros(nq, dtype=np.int64)
+    squares = np.zeros((3, nq))
+    effort = np.zeros((3, nq))
+    count = _chunks(smp, nq, nb)[2]
+    rows = np.arange(0, count, stride)  # the plotted kept samples
+    plot_u, plot_model = np.empty((len(rows), nq)), np.empty((len(rows), nq))
+    plot_Y = np.empty((len(rows), nq, nb))
+    kept = 0
+    for ch in _chunked(smp, regressor, nb, progress):
+        kept += ch.b - ch.a
+        model = ch.Y @ b0
+        counts += np.sum(ch.use, axis=0)
+        squares += [_column_squares(x) for x in (smp.u[ch.rows], ch.qd, ch.qdd)]
+        m, v = model * ch.use, ch.u * ch.use
+        effort += [np.sum(m * m, axis=0), np.sum(v * m, axis=0), np.sum(v * v, axis=0)]
+        for j in range(nq):
+            w = ch.use[:, j]
+            block = np.column_stack([ch.Y[:, j, :] * w[:, None], ch.u[:, j] * w])
+            factor[j] = _qr_r(np.vstack([factor[j], block]), nb + 1)
+        shown = slice(-(-ch.a // stride), -(-ch.b // stride))  # rows[shown] in [a, b)
+        local = rows[shown] - ch.a
+        plot_u[shown], plot_model[shown], plot_Y[shown] = ch.u[local], model[local], ch.Y[local]
+    first = range(len(smp.t))[smp.keep].start
+    return _Sums(factor, counts, kept, squares, effort, first + rows, plot_u, plot_model,
+                 plot_Y)
 
 
-def _held_out(smp: Samples, regressor: Any, b0: np.ndarray, pi_b: np.ndarray) -> HeldOut:
+def _column_squares(x: np.ndarray) -> np.ndarray:
+    """The sum of squares of each column of ``x`` (n, k), (k,) (column by column:
+    numpy's pairwise summation)."""
+    return np.array([np.sum(x[:, j] ** 2) for j in range(x.shape[1])])
+
+
+def _held_out(smp: Samples, regressor: Any, b0: np.ndarray, pi_b: np.ndarray,
+              progress: Progress) -> HeldOut:
     """The description's (``b0``) and the identified (``pi_b``) prediction error on the
-    held-out ``smp``, over its used equations (as the fit's residuals are)."""
-    u = smp.smooth(smp.u)[smp.keep]
-    use = smp.used()
+    held-out ``smp``, over its used equations (as the fit's residuals are), chunk by
+    chunk (:func:`_chunked`)."""
+    both = np.column_stack([b0, pi_b])
+    nq = smp.nq
+    sums = np.zeros((3, nq))
+    counts = np.zeros(nq, dtype=np.int64)
+    for ch in _chunked(smp, regressor, len(b0), progress, " (held out)"):
+        pred = ch.Y @ both  # (b - a, nq, 2)
+        sums += [np.sum(ch.u ** 2 * ch.use, axis=0),
+                 np.sum((ch.u - pred[..., 0]) ** 2 * ch.use, axis=0),
+                 np.sum((ch.u - pred[..., 1]) ** 2 * ch.use, axis=0)]
+        counts += np.sum(ch.use, axis=0)
+    rms = np.sqrt(sums / np.maximum(counts, 1))
     lines = smp.lines[smp.keep]
-    both = _predict(smp, regressor, np.column_stack([b0, pi_b]))
-    return HeldOut(path=smp.path, samples=len(u), rms_u=_rms(u, use),
-                   rms_description=_rms(u - both[..., 0], use),
-                   rms=_rms(u - both[..., 1], use),
-                   lines=(int(lines[0]), int(lines[-1])) if len(lines) else (0, 0))
+    return HeldOut(path=smp.path, samples=len(lines), rms_u=rms[0], rms_description=rms[1],
+                   rms=rms[2], lines=(int(lines[0]), int(lines[-1])) if len(lines) else (0, 0))
 
 
 def _split(lg: Log, fraction: float) -> tuple[Log, Log]:
@@ -711,14 +784,13 @@ def _effort_notes(samples: Sequence[Samples], sums: Sequence[_Sums],
     factor (units, a gear ratio, the motor side) or has the opposite sign."""
     notes = []
     for smp, x in zip(samples, sums):
-        use = smp.used()
         for k, j in enumerate(desc.actuated):
-            m, v = x.u_model[:, k] * use[:, k], x.u[:, k] * use[:, k]
-            mm = float(m @ m)
-            if not mm > 0 or not float(v @ v) > 0:
+            mm, vm, vv = (float(e) for e in x.effort[:, k])
+            if not mm > 0 or not vv > 0:
                 continue
-            factor = float(v @ m) / mm
-            fit = 1.0 - float(np.sum((v - factor * m) ** 2)) / float(v @ v)
+            factor = vm / mm
+            # 1 - ||v - factor m||^2 / ||v||^2, from the sums
+            fit = 1.0 - (vv - 2.0 * factor * vm + factor * factor * mm) / vv
             if fit < 0.5:  # the prediction does not explain the effort: no factor to judge
                 continue
             col = f"u_{j.name}"
@@ -730,13 +802,6 @@ def _effort_notes(samples: Sequence[Samples], sums: Sequence[_Sums],
                              f"description's prediction: other units (mN m, N cm?), a gear "
                              f"ratio or the motor side, or a current?")
     return notes
-
-
-def _rms(r: np.ndarray, use: np.ndarray | None = None) -> np.ndarray:
-    """RMS per joint of ``r`` (N, nq), over the equations ``use`` (N, nq) (default all)."""
-    if use is None:
-        return np.asarray(np.sqrt(np.mean(r ** 2, axis=0)))
-    return np.asarray(np.sqrt(np.sum(r ** 2 * use, axis=0) / np.maximum(use.sum(axis=0), 1)))
 
 
 def _base_regressor(form: Any) -> Any:
@@ -893,7 +958,7 @@ def _solve(Ab: np.ndarray, names: Sequence[str]
 
 
 def parameter_scales(desc: RobotDescription, pi0: np.ndarray,
-                     samples: Sequence[Samples]) -> np.ndarray:
+                     samples: Sequence[Samples], rms: np.ndarray | None = None) -> np.ndarray:
     """D^-1 of the consistent fit, (np,): a typical size of each parameter. Body i:
     m_i (at least 1/10 of the mean body mass), m_i L, m_i L^2 with L the robot's length
     scale (the largest joint offset or COM distance, 1 m when there is none); joint j:
@@ -909,14 +974,13 @@ def parameter_scales(desc: RobotDescription, pi0: np.ndarray,
     for i in range(nq):
         m = max(float(masses[i]), 0.1 * mean)
         out[layout.body(i)] = [m, m * length, m * length, m * length] + [m * length ** 2] * 6
-    u = np.concatenate([s.u[s.keep] for s in samples])
-    qd = np.concatenate([s.qd[s.keep] for s in samples])
-    qdd = np.concatenate([s.qdd[s.keep] for s in samples])
+    if rms is None:
+        rms = np.array([np.sqrt(_column_squares(np.concatenate(
+            [getattr(s, name)[s.keep] for s in samples])) / sum(len(s.t[s.keep]) for s in samples))
+            for name in ("u", "qd", "qdd")])
     tiny = np.finfo(float).tiny
     for j in range(nq):
-        U = max(float(np.sqrt(np.mean(u[:, j] ** 2))), tiny)
-        v = max(float(np.sqrt(np.mean(qd[:, j] ** 2))), tiny)
-        a = max(float(np.sqrt(np.mean(qdd[:, j] ** 2))), tiny)
+        U, v, a = (max(float(x), tiny) for x in rms[:, j])
         out[layout.joint(j)] = [U / v, U, U / a]
     return out
 

@@ -28,7 +28,9 @@ reversals, where Coulomb friction switches and a joint may stick (:data:`SLOW_SH
 from __future__ import annotations
 
 import csv
+import dataclasses
 import difflib
+import functools
 import math
 import os
 from dataclasses import dataclass, field
@@ -120,34 +122,161 @@ class Filter:
 
 
 @dataclass(frozen=True, eq=False)
-class Samples:
-    """One log as the fit uses it, after :func:`estimate`: t (N,), q, qd, qdd (as
-    logged, or estimated) and u (as logged) of shape (N, nq), the file line of each
-    sample (N,); ``keep``, the samples that the fit uses (the filters' edges dropped);
-    ``use`` (N, nq) bool, per sample and joint whether the fit uses that joint's
-    equation (None: all; see SLOW_SHARE) and :meth:`used`, its kept rows;
-    :meth:`smooth`, the low-pass filter that the fit applies to u and, alike, to the
-    columns of the regressor (Gautier's parallel filtering: filter(Y pi) = filter(Y)
-    pi, so both sides of u = Y pi see the same filter)."""
+class Estimates:
+    """The estimates of rows [a, b) of a log (:meth:`Samples.rows`): q, qd, qdd (b - a,
+    nq) and ``use`` ((b - a, nq) bool, None: every equation; see SLOW_SHARE)."""
 
-    path: str
-    t: np.ndarray
     q: np.ndarray
     qd: np.ndarray
     qdd: np.ndarray
+    use: np.ndarray | None
+
+
+#: Rows that :func:`estimate` and :meth:`Samples.rows` filter at once: a longer log is
+#: filtered in blocks of this many rows, each with a margin of FILTER_PERIODS periods of
+#: the cut-off (and two Savitzky-Golay windows) on either side, so that the memory does
+#: not grow with the log; a log of at most this many rows is filtered whole.
+ESTIMATE_BLOCK = 65_536
+#: The margin of a block, in periods of the cut-off: the Butterworth filter's slowest
+#: pole decays by exp(-2.4) per period, so that its transient at the block's edges has
+#: decayed below roundoff (exp(-38)) in the block's rows.
+FILTER_PERIODS = 16
+
+
+@dataclass(frozen=True, eq=False)
+class Samples:
+    """One log as the fit uses it, after :func:`estimate`: t (N,), u (as logged) (N,
+    nq), the file line of each sample (N,), and q, qd, qdd (N, nq), as logged or
+    estimated. Estimated ones are not held: :meth:`rows` computes the rows [a, b) from
+    the logged q (``raw``) with a margin, and the attributes ``q``, ``qd``, ``qdd`` and
+    ``use`` (the whole log's) compute them once when read. ``keep``: the samples that
+    the fit uses (the filters' edges dropped); ``use`` (N, nq) bool, per sample and
+    joint whether the fit uses that joint's equation (None: all; see SLOW_SHARE) and
+    :meth:`used`, its kept rows; :meth:`smooth`, the low-pass filter that the fit
+    applies to u and, alike, to the columns of the regressor (Gautier's parallel
+    filtering: filter(Y pi) = filter(Y) pi, so both sides of u = Y pi see the same
+    filter). ``peak`` (nq,): each joint's largest estimated |qd| (the reference of
+    SLOW_SHARE; None when qd is logged)."""
+
+    path: str
+    t: np.ndarray
+    raw: np.ndarray  # q as logged (N, nq)
+    logged: tuple[np.ndarray, np.ndarray] | None  # qd, qdd as logged; None: estimated
     u: np.ndarray
     lines: np.ndarray
     filter: Filter
     keep: slice = field(default_factory=lambda: slice(None))
     ignored: tuple[str, ...] = field(default=())
-    use: np.ndarray | None = None  # (N, nq) bool; None: every equation
+    peak: np.ndarray | None = None
+    interval: float = 0.0  # the sample interval [s] (the median; 0 when not filtered)
+    _cache: dict[int, Estimates] = field(default_factory=dict, init=False, repr=False)
+
+    @property
+    def n(self) -> int:
+        """The number of samples (N)."""
+        return len(self.t)
+
+    @property
+    def nq(self) -> int:
+        return int(self.raw.shape[1])
+
+    @property
+    def margin(self) -> int:
+        """The rows on either side of a block that :meth:`rows` filters with it."""
+        f = self.filter
+        if f.cutoff is None or f.window is None:
+            return 0
+        return math.ceil(FILTER_PERIODS * f.rate / f.cutoff) + 2 * f.window
+
+    def _filtered(self, lo: int, hi: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q, qd, qdd of the logged q's rows [lo, hi) alone: low-passed (sosfiltfilt),
+        then Savitzky-Golay (deriv 0, 1, 2)."""
+        from scipy.signal import butter, savgol_filter, sosfiltfilt
+
+        f = self.filter
+        assert f.cutoff is not None and f.window is not None
+        # second-order sections: the (b, a) form loses ~1e-10 of the signal at cut-offs
+        # of 1 % of the rate (its coefficients cancel), enough to move ill-determined
+        # parameters
+        q_f = sosfiltfilt(butter(f.order, f.cutoff, fs=f.rate, output="sos"),
+                          self.raw[lo:hi], axis=0)
+        step, window = self.interval, f.window
+
+        def sg(x: np.ndarray, deriv: int) -> np.ndarray:
+            return np.asarray(savgol_filter(x, window, f.polyorder, deriv=deriv,
+                                            delta=step, axis=0))
+
+        return sg(q_f, 0), sg(q_f, 1), sg(q_f, 2)
+
+    def rows(self, a: int, b: int) -> Estimates:
+        """The estimates of rows [a, b) (0 <= a < b <= N). The log is estimated in
+        blocks of ESTIMATE_BLOCK rows, each filtered with :attr:`margin` rows on either
+        side (the log's own ends where they are nearer) and its rows kept, so the same
+        rows always get the same values, whichever [a, b) asks for them; a log of at
+        most ESTIMATE_BLOCK rows is one block, filtered whole. The last two blocks are
+        kept for the next call."""
+        if self.logged is not None:
+            return Estimates(self.raw[a:b], self.logged[0][a:b], self.logged[1][a:b], None)
+        parts = []
+        for k in range(a // ESTIMATE_BLOCK, (b - 1) // ESTIMATE_BLOCK + 1):
+            start = k * ESTIMATE_BLOCK
+            est = self._block(k)
+            parts.append((est, slice(max(a, start) - start, min(b, start + len(est.q)) - start)))
+        if len(parts) == 1:
+            est, r = parts[0]
+            assert est.use is not None
+            return Estimates(est.q[r], est.qd[r], est.qdd[r], est.use[r])
+        return Estimates(*(np.concatenate([getattr(e, x)[r] for e, r in parts])
+                           for x in ("q", "qd", "qdd", "use")))
+
+    def _block(self, k: int) -> Estimates:
+        """The estimates of block k (rows k ESTIMATE_BLOCK ... of the log)."""
+        if k in self._cache:
+            return self._cache[k]
+        a, b = k * ESTIMATE_BLOCK, min(self.n, (k + 1) * ESTIMATE_BLOCK)
+        m = self.margin
+        lo, hi = max(0, a - m), min(self.n, b + m)
+        q, qd, qdd = self._filtered(lo, hi)
+        assert self.peak is not None and self.filter.window is not None
+        use = ~near_slow(qd, self.filter.window, self.peak)
+        s = slice(a - lo, b - lo)
+        est = Estimates(q[s], qd[s], qdd[s], use[s])
+        while len(self._cache) >= 2:
+            del self._cache[next(iter(self._cache))]
+        self._cache[k] = est
+        return est
+
+    @functools.cached_property
+    def _whole(self) -> Estimates:
+        return self.rows(0, self.n)
+
+    @property
+    def q(self) -> np.ndarray:
+        """q (N, nq), as logged or estimated (the whole log's: see :meth:`rows`)."""
+        return self._whole.q
+
+    @property
+    def qd(self) -> np.ndarray:
+        """qd (N, nq), as logged or estimated."""
+        return self._whole.qd
+
+    @property
+    def qdd(self) -> np.ndarray:
+        """qdd (N, nq), as logged or estimated."""
+        return self._whole.qdd
+
+    @property
+    def use(self) -> np.ndarray | None:
+        """(N, nq) bool, the equations the fit uses; None: every one."""
+        return self._whole.use
 
     def used(self) -> np.ndarray:
         """``use`` of the kept samples, (n_kept, nq) bool."""
         n = len(self.t[self.keep])
-        if self.use is None:
-            return np.ones((n, self.q.shape[1]), dtype=bool)
-        return self.use[self.keep]
+        use = self.use
+        if use is None:
+            return np.ones((n, self.nq), dtype=bool)
+        return use[self.keep]
 
     def smooth(self, x: np.ndarray) -> np.ndarray:
         """The zero-phase low-pass filter along the first axis (samples) of ``x``; ``x``
@@ -159,6 +288,11 @@ class Samples:
 
         sos = butter(f.order, f.cutoff, fs=f.rate, output="sos")
         return np.asarray(sosfiltfilt(sos, x, axis=0))
+
+
+def blocks(start: int, stop: int, size: int) -> list[tuple[int, int]]:
+    """[start, stop) cut into consecutive (a, b) of ``size`` rows (the last shorter)."""
+    return [(a, min(a + size, stop)) for a in range(start, stop, max(1, size))]
 
 
 #: Rows parsed at once by :func:`read_log` (the memory it holds beyond the log's arrays).
@@ -267,32 +401,42 @@ def _read(fh: Any, shown: str, names: tuple[str, ...], size: int,
         if len(chunk) >= READ_CHUNK:
             flush()
     flush()
-    data = np.concatenate(parts) if parts else np.empty((0, len(kept)))
-    parts.clear()
     lines = np.concatenate(line_parts) if line_parts else np.empty(0, dtype=np.int64)
-    if len(data) < 2:
+    line_parts.clear()
+    n_rows = len(lines)
+    if n_rows < 2:
         raise LogError(shown, int(lines[-1]) if len(lines) else head_line,
-                       f"{len(data)} sample{'' if len(data) == 1 else 's'}; the fit needs many",
+                       f"{n_rows} sample{'' if n_rows == 1 else 's'}; the fit needs many",
                        "log the robot moving along an excitation trajectory")
-    t = np.ascontiguousarray(data[:, 0])
+    # one contiguous array per signal, filled part by part as each part is freed (so
+    # that the log is held once, not twice, while it is assembled)
+    nq = len(names)
+    signals = 4 if both else 2
+    t = np.empty(n_rows)
+    columns = [np.empty((n_rows, nq)) for _ in range(signals)]
+    at = 0
+    parts.reverse()
+    while parts:
+        part = parts.pop()
+        m = len(part)
+        t[at:at + m] = part[:, 0]
+        for k, x in enumerate(columns):
+            x[at:at + m] = part[:, 1 + k * nq:1 + (k + 1) * nq]
+        at += m
+        del part
     bad = np.flatnonzero(np.diff(t) <= 0.0)
     if len(bad):
         r = int(bad[0])
         raise LogError(shown, int(lines[r + 1]), f"t = {t[r + 1]:.10g} s is not after the "
                        f"previous sample's t = {t[r]:.10g} s (line {lines[r]})",
                        "sort the rows by time and drop repeated samples")
-    nq = len(names)
-
-    def columns(k: int) -> np.ndarray:
-        return np.ascontiguousarray(data[:, 1 + k * nq:1 + (k + 1) * nq])
-
     unused = [h for h in header if h in unknown]
     if not both:  # a lone qd (or qdd) is estimated again with the other, for one phase
         unused += [h for h in header if wanted.get(h) in ("qd", "qdd")]
     if both:
-        return Log(shown, names, t, columns(0), columns(1), columns(2), columns(3), lines,
+        return Log(shown, names, t, columns[0], columns[1], columns[2], columns[3], lines,
                    tuple(unused))
-    return Log(shown, names, t, columns(0), None, None, columns(1), lines, tuple(unused))
+    return Log(shown, names, t, columns[0], None, None, columns[1], lines, tuple(unused))
 
 
 def _skipped(text: str) -> bool:
@@ -449,7 +593,11 @@ def still_joints(log: Log) -> list[int]:
     second differences are a dt^2, far below a sensor's noise)."""
     if log.n < 3:
         return list(range(log.q.shape[1]))
-    noise = np.std(np.diff(log.q, n=2, axis=0), axis=0) / math.sqrt(6.0)
+    if log.n <= ESTIMATE_BLOCK:
+        noise = np.std(np.diff(log.q, n=2, axis=0), axis=0) / math.sqrt(6.0)
+    else:  # a column at a time: no second copy of the whole log
+        noise = np.array([np.std(np.diff(log.q[:, k], n=2)) for k in range(log.q.shape[1])]
+                         ) / math.sqrt(6.0)
     span = np.ptp(log.q, axis=0)
     return [int(k) for k in np.flatnonzero(span <= STILL_NOISE * noise)]
 
@@ -464,12 +612,33 @@ def default_cutoff(q: np.ndarray, rate: float) -> float:
     return min(CUTOFF_FACTOR * float(np.max(bands)), CUTOFF_FRACTION * rate)
 
 
+#: The segment length of Welch's periodogram (samples), and the segments transformed at
+#: once in a log longer than ESTIMATE_BLOCK.
+WELCH_SEGMENT = 4096
+WELCH_BLOCK = 64
+
+
 def joint_bands(q: np.ndarray, rate: float) -> np.ndarray:
     """Per joint (nq,), the frequency [Hz] below which CUTOFF_POWER of the power of its q
     lies (the lowest nonzero frequency of the periodogram for a joint that does not move)."""
     from scipy.signal import detrend, welch
 
-    f, P = welch(detrend(q, axis=0), fs=rate, nperseg=min(len(q), 4096), axis=0)
+    nperseg = min(len(q), WELCH_SEGMENT)
+    f: np.ndarray = np.fft.rfftfreq(nperseg, 1.0 / rate)  # welch's frequencies
+    if len(q) <= ESTIMATE_BLOCK:
+        f, P = welch(detrend(q, axis=0), fs=rate, nperseg=nperseg, axis=0)
+    else:  # a column at a time, WELCH_BLOCK segments at once: the same mean periodogram
+        step = nperseg - nperseg // 2  # welch's default overlap, half a segment
+        count = (len(q) - nperseg) // step + 1  # the segments welch averages
+        columns = []
+        for k in range(q.shape[1]):
+            x = detrend(q[:, k])
+            power = np.zeros(len(f))
+            for a, b in blocks(0, count, WELCH_BLOCK):
+                f, Pk = welch(x[a * step:(b - 1) * step + nperseg], fs=rate, nperseg=nperseg)
+                power = power + Pk * (b - a)
+            columns.append(power / count)
+        P = np.stack(columns, axis=1)
     cumulative = np.cumsum(P, axis=0)
     total = cumulative[-1]
     bands = np.full(q.shape[1], float(f[1]))
@@ -534,19 +703,19 @@ def estimate(log: Log, cutoff: float | None = None) -> Samples:
     dt = np.diff(log.t)
     rate = 1.0 / float(np.median(dt))
     if log.qd is not None and log.qdd is not None:
-        return Samples(log.path, log.t, log.q, log.qd, log.qdd, log.u, log.lines,
+        return Samples(log.path, log.t, log.q, (log.qd, log.qdd), log.u, log.lines,
                        Filter(rate=(log.n - 1) / float(log.t[-1] - log.t[0])),
                        ignored=log.ignored)
-    from scipy.signal import butter, savgol_filter, sosfiltfilt
-
     step = float(np.median(dt))
     off = np.flatnonzero(np.abs(dt - step) > UNIFORM_TOLERANCE * step)
+    del dt
     if len(off):
         r = int(off[0])
-        raise LogError(log.path, int(log.lines[r + 1]), f"sample interval {dt[r]:.6g} s "
-                       f"differs from the median {step:.6g} s by more than "
-                       f"{UNIFORM_TOLERANCE:.1%}: the filters need uniform sampling",
-                       "resample the log onto a uniform time grid, or log qd_ and qdd_ too")
+        raise LogError(log.path, int(log.lines[r + 1]), f"sample interval "
+                       f"{log.t[r + 1] - log.t[r]:.6g} s differs from the median {step:.6g} "
+                       f"s by more than {UNIFORM_TOLERANCE:.1%}: the filters need uniform "
+                       f"sampling", "resample the log onto a uniform time grid, or log qd_ "
+                       "and qdd_ too")
     if cutoff is None:
         fc, notes = automatic_cutoff(log, rate)
     else:
@@ -560,28 +729,33 @@ def estimate(log: Log, cutoff: float | None = None) -> Samples:
         raise LogError(log.path, int(log.lines[-1]), f"{log.n} samples; the filters need "
                        f"more than {2 * trim + 1} ({trim} are dropped at each end at "
                        f"{fc:g} Hz)", "log a longer run, or give qd_ and qdd_ columns")
-    # second-order sections: the (b, a) form loses ~1e-10 of the signal at cut-offs of
-    # 1 % of the rate (its coefficients cancel), enough to move ill-determined parameters
-    q_f = sosfiltfilt(butter(BUTTER_ORDER, fc, fs=rate, output="sos"), log.q, axis=0)
+    smp = Samples(log.path, log.t, log.q, None, log.u, log.lines,
+                  Filter(rate, fc, BUTTER_ORDER, window, SAVGOL_ORDER, trim, (), tuple(notes)),
+                  slice(trim, log.n - trim), log.ignored, interval=step)
+    # the largest |qd| (all rows), then the share of each joint's kept equations left out
+    # near its velocity reversals: block by block (one block: the whole log)
+    peak = np.zeros(log.q.shape[1])
+    m = smp.margin
+    for a, b in blocks(0, log.n, ESTIMATE_BLOCK):
+        lo, hi = max(0, a - m), min(log.n, b + m)
+        qd = smp._filtered(lo, hi)[1][a - lo:b - lo]
+        peak = np.maximum(peak, np.max(np.abs(qd), axis=0))
+    smp = dataclasses.replace(smp, peak=peak)
+    used = np.zeros(log.q.shape[1], dtype=np.int64)
+    for a, b in blocks(trim, log.n - trim, ESTIMATE_BLOCK):
+        use = smp.rows(a, b).use
+        assert use is not None
+        used += np.sum(use, axis=0)
+    slow = tuple(float(x) for x in 1.0 - used / (log.n - 2 * trim))
+    return dataclasses.replace(smp, filter=dataclasses.replace(smp.filter, slow=slow))
 
-    def sg(x: np.ndarray, deriv: int) -> np.ndarray:
-        return np.asarray(savgol_filter(x, window, SAVGOL_ORDER, deriv=deriv, delta=step,
-                                        axis=0))
 
-    q_s, qd_s, qdd_s = sg(q_f, 0), sg(q_f, 1), sg(q_f, 2)
-    use = ~near_slow(qd_s, window)
-    kept = use[trim:log.n - trim]
-    slow = tuple(float(x) for x in 1.0 - np.mean(kept, axis=0))
-    return Samples(log.path, log.t, q_s, qd_s, qdd_s, log.u, log.lines,
-                   Filter(rate, fc, BUTTER_ORDER, window, SAVGOL_ORDER, trim, slow,
-                          tuple(notes)),
-                   slice(trim, log.n - trim), log.ignored, use)
-
-
-def near_slow(qd: np.ndarray, window: int) -> np.ndarray:
+def near_slow(qd: np.ndarray, window: int, peak: np.ndarray | None = None) -> np.ndarray:
     """(N, nq) bool: within ``window`` samples of a sample where the joint's |qd| is
-    below SLOW_SHARE of its largest |qd| (``qd`` (N, nq), the estimated velocity)."""
-    peak = np.max(np.abs(qd), axis=0)
+    below SLOW_SHARE of ``peak`` (nq,), its largest |qd| (default: of ``qd`` (N, nq), the
+    estimated velocity)."""
+    if peak is None:
+        peak = np.max(np.abs(qd), axis=0)
     slow = (np.abs(qd) < SLOW_SHARE * peak).astype(float)
     kernel = np.ones(2 * window + 1)
     spread = np.stack([np.convolve(slow[:, j], kernel, mode="same")

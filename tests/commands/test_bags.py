@@ -609,3 +609,48 @@ def test_a_bag_validates_as_its_csv_does(run: Run, clean: dict[str, Path]) -> No
                                    err_msg=field)
     assert np.all(bag.ratio > 10)
     assert "topic /joint_states (sensor_msgs/msg/JointState)" in r.report()
+
+
+def test_bulk_decoding_reads_what_rosbags_deserialises(run: Run, clean: dict[str, Path],
+                                                       folder: Path,
+                                                       monkeypatch: pytest.MonkeyPatch) -> None:
+    """The messages of the first message's byte layout are decoded together with numpy
+    (bags._decode); every log, note and message number equals, bit for bit, what rosbags'
+    per-message deserialisation gives (bags._layout made to find no layout): on the clean
+    bags, whose joint order changes from message to message (the two paths mixed), and
+    on bags of one fixed order with clutter (other publishers, unstamped and NaN
+    messages), in blocks of 500 messages."""
+    import ctcgen.commands.bags as bags
+
+    rng = np.random.default_rng(5)
+    fixed = []
+    for m in messages(run, uniform_stamps()[:3000], velocity=True, rng=rng):
+        order = np.argsort(m.names)
+        fixed.append(dataclasses.replace(
+            m, names=[m.names[i] for i in order], position=m.position[order],
+            velocity=m.velocity[order] if len(m.velocity) else m.velocity,
+            effort=m.effort[order]))
+    paths = [clean["mcap"], clean["ros1"], write_bag(folder / "fixed_mcap", "mcap", fixed),
+             write_bag(folder / "fixed_ros1", "ros1", fixed)]
+    monkeypatch.setattr(bags, "DECODE_BLOCK", 500)
+    decoded = []
+    original = bags._decode
+
+    def counting(rows, layout):  # type: ignore[no-untyped-def]
+        decoded.append(len(rows))
+        return original(rows, layout)
+    monkeypatch.setattr(bags, "_decode", counting)
+    for path in paths:
+        decoded.clear()
+        bulk = read_bag(path, run.desc, cutoff=5.0)
+        in_bulk = sum(decoded) - 1  # less the template's check
+        with monkeypatch.context() as m:
+            m.setattr(bags, "_layout", lambda *a: None)
+            each = read_bag(path, run.desc, cutoff=5.0)
+        assert bulk.notes == each.notes
+        assert len(bulk.logs) == len(each.logs)
+        for a, b in zip(bulk.logs, each.logs):
+            for name in ("t", "q", "u", "lines"):
+                assert np.array_equal(getattr(a, name), getattr(b, name)), (path, name)
+        share = in_bulk / len(bulk.logs[0].t)
+        assert share > (0.9 if "fixed" in path.name else 0.01), (path, share)

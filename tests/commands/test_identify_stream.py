@@ -140,3 +140,93 @@ def test_memory_does_not_hold_the_whole_regressor(tmp_path: Path,
     assert one_chunk > whole, (one_chunk, whole)  # the measure sees the regressor
     assert chunked < whole, (chunked, whole)
     assert chunked < one_chunk / 3, (chunked, one_chunk)
+
+
+def filtered_arm3(tmp_path: Path, n: int) -> tuple[object, object]:
+    """arm3's description and a log of n samples without qd/qdd (filtered), read."""
+    from ctcgen.commands.logs import read_log
+
+    path = tmp_path / f"log{n}.csv"
+    arm3_log(path, n, derivatives=False)
+    desc = ctcgen.load_description(ROOT / "examples" / "arm3.yaml")
+    return desc, read_log(path, desc)
+
+
+def test_block_estimates_equal_the_whole_log_s(tmp_path: Path,
+                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    """q, qd, qdd estimated in blocks of 1500 rows (each low-passed with a margin of
+    FILTER_PERIODS periods of the cut-off) equal the whole log's to 1e-9 of each joint's
+    largest value (measured: 2e-11 for qdd, the roundoff of the Butterworth filter,
+    whose poles lie near the unit circle at this cut-off), and the equations used
+    (velocity reversals) are the same; so are the Welch bands that set the cut-off,
+    from 30 segments in blocks of 3."""
+    from ctcgen.commands import logs
+
+    _, log = filtered_arm3(tmp_path, 8000)
+    whole = logs.estimate(log)
+    monkeypatch.setattr(logs, "WELCH_SEGMENT", 512)
+    bands = logs.joint_bands(log.q, whole.filter.rate)
+    monkeypatch.setattr(logs, "ESTIMATE_BLOCK", 1500)
+    monkeypatch.setattr(logs, "WELCH_BLOCK", 3)
+    np.testing.assert_array_equal(logs.joint_bands(log.q, whole.filter.rate), bands)
+    monkeypatch.setattr(logs, "WELCH_SEGMENT", 4096)
+    blocked = logs.estimate(log)
+    assert blocked.filter == whole.filter
+    for a, b in ((0, 8000), (700, 5100), (4444, 8000)):
+        est = blocked.rows(a, b)
+        for name in ("q", "qd", "qdd"):
+            ref = getattr(whole, name)
+            scale = np.max(np.abs(ref), axis=0)
+            np.testing.assert_allclose(getattr(est, name) / scale, ref[a:b] / scale, rtol=0,
+                                       atol=1e-9, err_msg=name)
+        assert np.array_equal(est.use, whole.use[a:b])
+
+
+def test_a_log_in_small_blocks_identifies_as_in_one(tmp_path: Path,
+                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    """The same filtered log identified with its estimates in blocks of 1500 rows and the
+    regressor in chunks of 1000 samples, against one block and one chunk: the base
+    parameters to rtol 1e-7 (the estimates' roundoff, 2e-11, times the condition
+    number of the fit), residuals and sigma to 1e-9."""
+    from ctcgen.commands import logs
+
+    desc, log = filtered_arm3(tmp_path, 8000)
+    whole = ctcgen.identify(desc, [log], consistent=False)
+    monkeypatch.setattr(logs, "ESTIMATE_BLOCK", 1500)
+    monkeypatch.setattr(ident, "CHUNK_VALUES", 1000 * 3 * 20)
+    monkeypatch.setattr(ident, "CHUNK_MARGINS", 1)
+    small = ctcgen.identify(desc, [log], consistent=False)
+    np.testing.assert_allclose(small.pi_b_ls, whole.pi_b_ls, rtol=1e-7,
+                               atol=1e-12 * np.max(np.abs(whole.pi_b_ls)))
+    for name in ("sigma", "rms_ls", "rms_description"):
+        np.testing.assert_allclose(getattr(small, name), getattr(whole, name), rtol=1e-9,
+                                   err_msg=name)
+    assert small.filters == whole.filters
+
+
+def test_memory_beyond_the_log_does_not_grow_with_it(tmp_path: Path,
+                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    """numpy's allocations (tracemalloc) while identifying a read, filtered log of arm3
+    (the log's own arrays allocated before): a log 4 times longer adds less than 6
+    doubles per added sample (the checks' per-column temporaries), where holding the
+    estimates q, qd, qdd, their filtered copies, u's and the description's effort
+    would add 30 (nq 3)."""
+    from ctcgen.commands import logs
+
+    monkeypatch.setattr(logs, "ESTIMATE_BLOCK", 4096)
+    monkeypatch.setattr(ident, "CHUNK_VALUES", 2000 * 3 * 20)
+    monkeypatch.setattr(ident, "CHUNK_MARGINS", 1)
+    monkeypatch.setattr(ident, "PLOT_SAMPLES", 1000)
+
+    def peak(n: int) -> int:
+        desc, log = filtered_arm3(tmp_path, n)
+        tracemalloc.start()
+        try:
+            ctcgen.identify(desc, [log], consistent=False)
+            return tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+
+    short, long = peak(10_000), peak(40_000)
+    per_sample = (long - short) / 30_000 / 8
+    assert per_sample < 6, per_sample
