@@ -130,6 +130,11 @@ def main() -> int:
                     help="kinova or panda7 (example-robot-data), or a path")
     ap.add_argument("--rows", type=int, default=800_000)
     ap.add_argument("--work", type=Path, help="folder for the log (default: a temporary one)")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="write the log as REPEAT copies of the --rows rows one after the "
+                         "other, t continued (--rows a whole number of the multisine's 4 s "
+                         "periods, 4000 rows: the motion then continues smoothly; the noise "
+                         "repeats): a long log in a fraction of the time")
     ap.add_argument("--consistent", action="store_true",
                     help="the consistent fit too (default: --no-consistent, least squares)")
     args = ap.parse_args()
@@ -137,6 +142,21 @@ def main() -> int:
     work.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     robot, log, pi_b_true = make_log(args.robot, args.rows, work)
+    if args.repeat > 1:
+        if args.rows % 4000:
+            raise SystemExit("--repeat needs --rows a multiple of 4000 (the period)")
+        long = work / "long.csv"
+        with open(log, encoding="utf-8") as fh:
+            header, *lines = fh.read().splitlines()
+        with open(long, "w", encoding="utf-8") as out:
+            out.write(header + "\n")
+            for r in range(args.repeat):
+                out.write("".join(f"{repr((k + r * args.rows) * 1e-3)},{line.split(',', 1)[1]}\n"
+                                  for k, line in enumerate(lines)))
+        del lines
+        log.unlink()
+        log = long.rename(log)
+        args.rows *= args.repeat
     print(f"log: {log} ({log.stat().st_size / 1e6:.0f} MB, {args.rows} rows), written in "
           f"{time.perf_counter() - start:.1f} s", flush=True)
     out = work / "identified.yaml"

@@ -144,8 +144,10 @@ def read_logs(paths: Sequence[Log | str | os.PathLike[str]], desc: RobotDescript
     the bags and of the effort convention for the report."""
     logs: list[Log] = []
     notes: list[str] = []
+    given: set[int] = set()  # the logs passed as Log values (theirs: not changed in place)
     for p in paths:
         if isinstance(p, Log):
+            given.add(id(p))
             logs.append(p)
         elif is_bag(p):
             bag = read_bag(p, desc, topic=topic, time=time, max_gap=max_gap, cutoff=cutoff)
@@ -160,7 +162,9 @@ def read_logs(paths: Sequence[Log | str | os.PathLike[str]], desc: RobotDescript
                                   f"{desc.name}: name joints of {', '.join(desc.joint_names)}")
     if not effort.identity:
         k = effort.factors(desc.joint_names)
-        logs = [dataclasses.replace(lg, u=lg.u * k) for lg in logs]
+        # in place for the logs read here: a long log's u is not held twice
+        logs = [dataclasses.replace(lg, u=lg.u * k) if id(lg) in given
+                else dataclasses.replace(lg, u=np.multiply(lg.u, k, out=lg.u)) for lg in logs]
         notes.append(effort.note(desc.joint_names))
     elif any(not isinstance(p, Log) and is_bag(p) for p in paths):
         notes.append(effort.note(desc.joint_names))

@@ -34,9 +34,11 @@
    pi = pi_0 + D^-1 (B D^-1)^+ (pi_b - B pi_0); where it is not physical it is
    projected onto the physical set (:func:`project_physical`) with a warning.
 
-The regressor is never held whole: :func:`_accumulate` evaluates and filters it in
-chunks and folds each joint's rows into the R factor of [Y_j, u_j]; every fit and
-residual comes from those factors. Warnings (units, glitches, the cut-off, a
+The regressor is never held whole, nor are the log's estimates: :func:`_accumulate`
+evaluates and filters it in chunks (:func:`_chunked`, each chunk's q, qd, qdd from
+:meth:`~ctcgen.commands.logs.Samples.rows`) and folds each joint's rows into the R factor
+of [Y_j, u_j]; every fit and residual comes from those factors, and the memory that grows
+with a log is the log as read. Warnings (units, glitches, the cut-off, a
 projection, base parameters the logs do not determine) are issued as
 :class:`IdentificationWarning` and kept in ``Identification.notes``.
 
@@ -118,9 +120,10 @@ class HeldOut:
 @dataclass(frozen=True, eq=False)
 class Identification:
     """The result of :func:`identify`. Arrays: pi (np,), pi_b and std (nb,), per-joint
-    values (nq,); ``u``, ``u_fit``, ``u_description`` (N, nq) the efforts used, as fitted
-    and as the description predicts them, ``t`` (N,) and ``segments`` (a (start, stop)
-    row range per log) for the plot.
+    values (nq,); ``u``, ``u_fit``, ``u_description`` (n, nq) the efforts used, as fitted
+    and as the description predicts them, ``t`` (n,) and ``segments`` (a (start, stop)
+    row range per log) for the plot: every kept sample, or every k-th of them when the
+    logs have more than PLOT_SAMPLES (n at most PLOT_SAMPLES plus one per log).
 
     ``description`` is the identified description (None when the least-squares pi is
     not physical: ``problems`` says why, and :meth:`write_yaml` refuses).

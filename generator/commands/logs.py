@@ -23,7 +23,10 @@ When qd and qdd are given for every joint they are used as they are. Otherwise
 the regressor's columns (:meth:`Samples.smooth`) and drops the samples near both ends
 where the filters have transients, and each joint's equations near its velocity
 reversals, where Coulomb friction switches and a joint may stick (:data:`SLOW_SHARE`,
-``Samples.use``). The log must then be uniformly sampled.
+``Samples.use``). The log must then be uniformly sampled. The estimates are not held:
+:meth:`Samples.rows` computes any rows of them, a block of ESTIMATE_BLOCK rows at a
+time with a margin of FILTER_PERIODS periods of the cut-off (a log of one block is
+filtered whole), so that identification's memory grows only with the log as read.
 """
 from __future__ import annotations
 
