@@ -150,9 +150,8 @@ def main() -> int:
             header, *lines = fh.read().splitlines()
         with open(long, "w", encoding="utf-8") as out:
             out.write(header + "\n")
-            for r in range(args.repeat):
-                out.write("".join(f"{repr((k + r * args.rows) * 1e-3)},{line.split(',', 1)[1]}\n"
-                                  for k, line in enumerate(lines)))
+            out.writelines("".join(f"{(k + r * args.rows) * 1e-3!r},{line.split(',', 1)[1]}\n"
+                                  for k, line in enumerate(lines)) for r in range(args.repeat))
         del lines
         log.unlink()
         log = long.rename(log)

@@ -156,8 +156,8 @@ def test_block_estimates_equal_the_whole_log_s(tmp_path: Path,
                                                monkeypatch: pytest.MonkeyPatch) -> None:
     """q, qd, qdd estimated in blocks of 1500 rows (each low-passed with a margin of
     FILTER_PERIODS periods of the cut-off) equal the whole log's to 1e-9 of each joint's
-    largest value (measured: 2e-11 for qdd, the roundoff of the Butterworth filter,
-    whose poles lie near the unit circle at this cut-off), and the equations used
+    largest value (what differs is the roundoff of the Butterworth filter, whose poles
+    lie near the unit circle at this cut-off), and the equations used
     (velocity reversals) are the same; so are the Welch bands that set the cut-off,
     from 30 segments in blocks of 3."""
     from ctcgen.commands import logs
@@ -186,8 +186,8 @@ def test_a_log_in_small_blocks_identifies_as_in_one(tmp_path: Path,
                                                     monkeypatch: pytest.MonkeyPatch) -> None:
     """The same filtered log identified with its estimates in blocks of 1500 rows and the
     regressor in chunks of 1000 samples, against one block and one chunk: the base
-    parameters to rtol 1e-7 (the estimates' roundoff, 2e-11, times the condition
-    number of the fit), residuals and sigma to 1e-9."""
+    parameters to rtol 1e-7 (the estimates' roundoff times the condition number of the
+    fit), residuals and sigma to 1e-9."""
     from ctcgen.commands import logs
 
     desc, log = filtered_arm3(tmp_path, 8000)
@@ -208,9 +208,9 @@ def test_memory_beyond_the_log_does_not_grow_with_it(tmp_path: Path,
                                                      monkeypatch: pytest.MonkeyPatch) -> None:
     """numpy's allocations (tracemalloc) while identifying a read, filtered log of arm3
     (the log's own arrays allocated before): a log 4 times longer adds less than 6
-    doubles per added sample (the checks' per-column temporaries), where holding the
-    estimates q, qd, qdd, their filtered copies, u's and the description's effort
-    would add 30 (nq 3)."""
+    doubles per added sample (measured 1.75: the checks' per-column temporaries), where
+    the whole log's estimates held at once (ESTIMATE_BLOCK above the log's length) add
+    9.6."""
     from ctcgen.commands import logs
 
     monkeypatch.setattr(logs, "ESTIMATE_BLOCK", 4096)
@@ -227,6 +227,8 @@ def test_memory_beyond_the_log_does_not_grow_with_it(tmp_path: Path,
         finally:
             tracemalloc.stop()
 
+    desc, log = filtered_arm3(tmp_path, 10_000)
+    ctcgen.identify(desc, [log], consistent=False)  # imports and caches, not traced
     short, long = peak(10_000), peak(40_000)
     per_sample = (long - short) / 30_000 / 8
     assert per_sample < 6, per_sample
