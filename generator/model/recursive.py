@@ -80,8 +80,22 @@ def _snap(a: np.ndarray) -> np.ndarray:
     return out
 
 
-def merged_bodies(desc: RobotDescription) -> list[Body]:
-    """One :class:`Body` per actuated joint, in q order, with fixed joints merged."""
+def link_frames(desc: RobotDescription) -> dict[str, tuple[int, np.ndarray, np.ndarray]]:
+    """Per link (and the world): the index of the body it belongs to (-1: fixed to the
+    base) and its frame in that body's frame, (R (3, 3), p (3,)): x_body = R x_link + p
+    (the identity for a joint's child link; fixed joints' origins composed)."""
+    owner, pose, _, _ = _tree(desc)
+    return {name: (owner[name], *pose[name]) for name in pose}
+
+
+def _tree(desc: RobotDescription) -> tuple[dict[str, int],
+                                           dict[str, tuple[np.ndarray, np.ndarray]],
+                                           dict[int, tuple[int, str, np.ndarray, np.ndarray,
+                                                           np.ndarray]],
+                                           dict[int, Joint]]:
+    """The owner body and pose of every link, and each actuated joint's (parent body,
+    kind, origin rotation, origin translation, axis) and joint, for
+    :func:`merged_bodies`."""
     # pose of every link relative to the frame of the body it belongs to
     owner: dict[str, int] = {WORLD: -1, desc.root: -1}
     pose: dict[str, tuple[np.ndarray, np.ndarray]] = {WORLD: (np.eye(3), np.zeros(3)),
@@ -101,6 +115,12 @@ def merged_bodies(desc: RobotDescription) -> list[Body]:
             pose[j.child] = (np.eye(3), np.zeros(3))
             joint_of[j.index] = (owner[j.parent], j.type, R_o, p_o, np.array(j.axis))
             named[j.index] = j
+    return owner, pose, joint_of, named
+
+
+def merged_bodies(desc: RobotDescription) -> list[Body]:
+    """One :class:`Body` per actuated joint, in q order, with fixed joints merged."""
+    owner, pose, joint_of, named = _tree(desc)
     mass = dict.fromkeys(joint_of, 0.0)
     first = {i: np.zeros(3) for i in joint_of}
     inertia_o = {i: np.zeros((3, 3)) for i in joint_of}  # about the body origin
