@@ -14,7 +14,7 @@ from ..core.errors import DescriptionError, Problem
 from .nodes import FieldReader, Node, compose_document, read_text
 
 OVERLAY_JOINT_KEYS = ("armature", "friction", "limits", "logged_effort")
-OVERLAY_KEYS = ("name", "gravity", "controller", "uncertainty", "joints")
+OVERLAY_KEYS = ("name", "gravity", "controller", "uncertainty", "joints", "payloads")
 #: A joint's ``logged_effort`` (identification's logs, not the description): the joint
 #: effort is sign * gear_ratio * scale * the logged value.
 LOGGED_EFFORT_KEYS = ("scale", "gear_ratio", "sign")
@@ -52,12 +52,14 @@ def overlay_merger(overlay: str | os.PathLike[str] | None,
 
     The overlay has the description's keys ``name``, ``gravity``, ``controller`` and
     ``uncertainty``, and ``joints``: a mapping from joint name to ``armature``, ``friction`` and
-    ``limits``. Mappings are merged key by key (the overlay wins), other values are
-    replaced. Its values keep their file and position, so the description's checks
-    report them in the overlay. An unknown key or joint is left out of the merge and
-    returned as a problem, so that the loader reports it with every problem of the
-    merged values at once; only a file that cannot be read or parsed as YAML, or is not
-    a mapping, raises here.
+    ``limits``, and ``payloads``: a list of rigid payloads ``{link: LINK, mass: KG, com:
+    [x, y, z], inertia: {ixx: ..}}`` (com in LINK's frame, inertia about the com), each
+    added as a link of its own fixed to LINK (:func:`_merge_payloads`). Mappings are
+    merged key by key (the overlay wins), other values are replaced. Its values keep
+    their file and position, so the description's checks report them in the overlay.
+    An unknown key or joint is left out of the merge and returned as a problem, so that
+    the loader reports it with every problem of the merged values at once; only a file
+    that cannot be read or parsed as YAML, or is not a mapping, raises here.
     """
     if overlay is None and settling_time is None:
         return None
@@ -111,6 +113,9 @@ def _merge_overlay(root: Node, tree: Node) -> list[Problem]:
     problems: list[Problem] = []
     doc = root.value
     for key, node in tree.value.items():
+        if key == "payloads":
+            problems += _merge_payloads(root, node)
+            continue
         if key != "joints":
             _merge_into(root, key, node, tree.key_pos[key])
             continue
@@ -158,6 +163,62 @@ def _merge_overlay(root: Node, tree: Node) -> list[Problem]:
                     continue
                 _merge_into(target, field, value, settings.key_pos[field])
     return problems
+
+
+def _merge_payloads(root: Node, node: Node) -> list[Problem]:
+    """Each payload of ``payloads: [{link: tool0, mass: 0.7, com: [..], inertia: {..}}]``
+    appended to the node tree as a link ``<LINK>_payload`` (``_payload_2``, ...: a name
+    the description does not use) with the payload's mass, com and inertia, and a fixed
+    joint ``<that name>_mount`` from LINK to it at LINK's origin: the description's
+    merged body then holds it exactly (parallel-axis theorem), as
+    ``NAME_params_add_payload`` adds it at run time. Checked first (link known, mass >
+    0, a rigid body's inertia); the problems of those not merged."""
+    from .validation import read_payload
+
+    doc = root.value
+    links, joints = doc.get("links"), doc.get("joints")
+    if not (isinstance(doc, dict) and links is not None and isinstance(links.value, list)
+            and joints is not None and isinstance(joints.value, list)):
+        return []  # the description's own checks report its links and joints
+    taken = set()
+    for item in links.value + joints.value:
+        name = item.value.get("name") if isinstance(item.value, dict) else None
+        if name is not None and isinstance(name.value, str):
+            taken.add(name.value)
+    link_names = [n.value["name"].value for n in links.value if isinstance(n.value, dict)
+                  and isinstance(n.value.get("name", Node(None, 0, 0)).value, str)]
+    reader = FieldReader(node.path or "")
+    example = "payloads: [{link: tool0, mass: 0.7, com: [0, 0, 0.05]}]"
+    if not isinstance(node.value, list):
+        reader.error(node, "payloads", f"expected a list of payloads, got a {node.kind}",
+                     f"write e.g. {example}")
+        return reader.problems
+    for k, item in enumerate(node.value):
+        payload = read_payload(reader, item, link_names, f"payloads[{k}]")
+        if payload is None:
+            continue
+        name, count = f"{payload.link}_payload", 1
+        while name in taken or f"{name}_mount" in taken:
+            count += 1
+            name = f"{payload.link}_payload_{count}"
+        taken.update((name, f"{name}_mount"))
+
+        def leaf(value: object, item: Node = item) -> Node:
+            return Node(value if isinstance(value, str) else repr(float(value)),  # type: ignore[arg-type]
+                        item.line, item.col, path=item.path)
+
+        def mapping(values: dict[str, Node], item: Node = item) -> Node:
+            return Node(values, item.line, item.col, dict.fromkeys(values, (item.line, item.col)),
+                        path=item.path)
+
+        keys = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
+        links.value.append(mapping({
+            "name": leaf(name), "mass": leaf(payload.mass),
+            "com": Node([leaf(c) for c in payload.com], item.line, item.col, path=item.path),
+            "inertia": mapping({k: leaf(v) for k, v in zip(keys, payload.inertia)})}))
+        joints.value.append(mapping({"name": leaf(f"{name}_mount"), "type": leaf("fixed"),
+                                     "parent": leaf(payload.link), "child": leaf(name)}))
+    return reader.problems
 
 
 def _merge_into(parent: Node, key: str, node: Node, pos: tuple[int, int]) -> None:

@@ -807,7 +807,15 @@ def _mass_uncertainty(r: FieldReader, node: Node, where: str, mass: float) -> fl
 def _payload(r: FieldReader, node: Node, links: list[str]) -> Payload | None:
     """``payload: {link: hand, mass: 2.0, com: [0, 0, 0.05], inertia: {...}}``: 0 to
     ``mass`` kg on ``link``; com (link frame) and inertia (about the com) default to 0."""
-    where = "uncertainty.payload"
+    return read_payload(r, node, links, "uncertainty.payload")
+
+
+def read_payload(r: FieldReader, node: Node, links: list[str], where: str) -> Payload | None:
+    """A payload ``{link: hand, mass: 2.0, com: [0, 0, 0.05], inertia: {...}}`` at
+    ``where`` (the uncertainty's, an overlay's ``payloads``): ``link`` one of ``links``
+    (else "did you mean"), mass > 0, com (link frame) and inertia (about the com, link
+    axes) default 0 and must be a rigid body's (:func:`check_inertia`); None, every
+    problem in ``r``, when any is wrong."""
     if not r.mapping(node, where, {"link": True, "mass": True, "com": False,
                                    "inertia": False}, "{link: hand, mass: 2.0}"):
         return None
