@@ -73,6 +73,12 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
                         "from) instead: -o is then the patched URDF, byte for byte the same "
                         "but for the changed <inertial> and <dynamics>, and the armature goes "
                         "into OUT's overlay NAME.ctcgen.yaml beside it")
+    p.add_argument("--payload", metavar="LINK",
+                   help="keep ROBOT's model (as given, or identified) and fit only the ten "
+                        "inertial parameters of a rigid payload on LINK (a link behind fixed "
+                        "joints, e.g. a tool flange, is fine): -o is then an overlay that adds "
+                        "it (build --overlay OUT), and the report gives it as add_payload's "
+                        "arguments (docs/identification.md, \"Payloads\")")
     p.add_argument("--force", action="store_true",
                    help="overwrite OUT even if ctcgen did not write it")
     return p
@@ -103,10 +109,19 @@ def run(args: argparse.Namespace) -> int:
     if not regularisation > 0:
         raise UsageError(f"--regularisation {regularisation:g}: expected a number > 0, "
                          "e.g. 1")
+    if args.payload is not None:
+        given = [o for o, v in (("--patch", args.patch), ("--validate", args.validate),
+                                ("--holdout", args.holdout), ("--plot", args.plot),
+                                ("--regularisation", args.regularisation)) if v]
+        if given:
+            raise UsageError(f"{', '.join(given)} does not apply to --payload (which writes an "
+                             "overlay and a report); drop it")
     if not 0.0 <= args.holdout < 1.0:
         raise UsageError(f"--holdout {args.holdout:g}: expected a fraction of the rows, "
                          ">= 0 and < 1, e.g. 0.2")
     desc = load(args)
+    if args.payload is not None:
+        return _run_payload(args, desc)
     from ..commands.bags import DEFAULT_TOPIC, is_bag
     from ..description.overlay import logged_effort
 
@@ -154,4 +169,39 @@ def run(args: argparse.Namespace) -> int:
                   f"-> identified): {held}")
         written = (args.out, overlay, args.report, args.plot)
         print("wrote " + ", ".join(str(p) for p in written if p))
+    return 0
+
+
+def _run_payload(args: argparse.Namespace, desc: Any) -> int:
+    """``identify --payload LINK``: the payload's fit, its overlay (-o) and report."""
+    from ..commands.bags import DEFAULT_TOPIC, is_bag
+    from ..commands.payload import identify_payload
+    from ..core.progress import Progress
+    from ..description.overlay import logged_effort
+
+    bag_options = [o for o, v in (("--topic", args.topic), ("--time", args.time),
+                                  ("--max-gap", args.max_gap)) if v is not None]
+    if bag_options and not any(is_bag(p) for p in args.data):
+        raise UsageError(f"{', '.join(bag_options)} applies to bags (.bag, .mcap, .db3 or a "
+                         "rosbag2 folder); no --data is one")
+    fit = identify_payload(desc, args.payload, args.data, consistent=args.consistent,
+                           cutoff=args.cutoff, progress=Progress(args.quiet),
+                           topic=args.topic or DEFAULT_TOPIC, time_source=args.time or "header",
+                           max_gap=args.max_gap, effort_scale=args.effort_scale,
+                           logged_effort=logged_effort(args.overlay, desc.joint_names))
+    fit.write_overlay(args.out)
+    if args.report:
+        fit.write_report(args.report)
+    if not args.quiet:
+        sm, _sc, _si = fit.std_rigid()
+        undetermined = [n for n, d in zip(fit.parameter_names, fit.determined) if not d]
+        print(f"identify: payload on {fit.link}: mass {fit.mass:.4g} +- {sm:.2g} kg, com "
+              f"[{', '.join(f'{c:.4g}' for c in fit.com())}] m ({fit.link} frame), from "
+              f"{fit.samples} samples; residual RMS (robot alone -> with the payload): "
+              + ", ".join(f"{j} {a:.3g} -> {b:.3g}" for j, a, b in
+                          zip(desc.joint_names, fit.rms_robot, fit.rms)))
+        if undetermined:
+            print(f"not determined by the logs (warnings above): {', '.join(undetermined)}")
+        print(fit.arguments())
+        print("wrote " + ", ".join(str(p) for p in (args.out, args.report) if p))
     return 0
