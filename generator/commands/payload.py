@@ -36,9 +36,9 @@ columns, the velocity-reversal rows left out):
    it is not physical (with a warning).
 
 A parameter is *determined* when its standard error is at most DETERMINED (10 %) of its
-typical size (:func:`_typical`: the estimate's mass, first moment and largest principal
-moment, with floors from the robot's mass and length scale); each one that is not gets
-a warning, and a log that determines none of the ten is an error.
+typical size (:func:`_typical` of a ridge estimate: its mass, first moment and largest
+principal moment, with floors from the robot's mass and length scale); each one that is
+not gets a warning, and a log that determines none of the ten is an error.
 """
 from __future__ import annotations
 
@@ -424,7 +424,7 @@ def _typical(pi: np.ndarray, robot_mass: float, robot_length: float
     max(m_s L_s, |h|), L_s = max(LENGTH_SHARE robot length, |h| / m_s); the inertia
     entries max(m_s L_s^2, the largest principal moment of I_o), all of the estimate
     ``pi``: a parameter is determined when it is known to DETERMINED of these."""
-    m_s = max(float(pi[0]), MASS_FLOOR * robot_mass, np.finfo(float).tiny)
+    m_s = max(float(pi[0]), MASS_FLOOR * robot_mass, 1e-9)
     h = float(np.linalg.norm(pi[1:4]))
     length = max(LENGTH_SHARE * robot_length, h / m_s)
     _, ixy, _, ixz, iyz, _ = pi[4:]
@@ -508,7 +508,13 @@ def identify_payload(robot: RobotDescription | str | os.PathLike[str], link: str
     with progress.stage("fit", f"weighted least squares, {n * desc.nq} equations, 10 "
                                "unknowns"):
         ls = _least_squares(rows, [smp.filter.correlation for smp in samples])
-    typical, length = _typical(ls.x, robot_mass, robot_length)
+    # the typical sizes from a ridge estimate (the consistent fit's prior, at the floors'
+    # scale): directions the log hardly excites are shrunk towards no payload there, so
+    # their noise cannot inflate the sizes they are judged against
+    floors, _ = _typical(np.zeros(10), robot_mass, robot_length)
+    M = ls.R[:, :10] * floors
+    ridge = floors * np.linalg.solve(M.T @ M + REGULARISATION * np.eye(10), M.T @ ls.R[:, 10])
+    typical, length = _typical(ridge, robot_mass, robot_length)
     determined = np.asarray(ls.std <= DETERMINED * typical)
     if not np.any(determined):
         last = samples[-1]
@@ -606,8 +612,11 @@ def _least_squares(rows: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]],
         for j in range(nq):
             G = blocks[j][:, :10] / (sigma[j] * scale)
             meat += cor * (G.T @ G)
-    cov = s2 * (inverse @ meat @ inverse) / np.outer(scale, scale)
-    std = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    # inverse meat inverse as H H^T (positive semi-definite also where roundoff is not)
+    e, Q = np.linalg.eigh(0.5 * (meat + meat.T))
+    H = inverse @ (Q * np.sqrt(np.maximum(e, 0.0))) / scale[:, None]
+    cov = s2 * (H @ H.T)
+    std = np.sqrt(s2 * np.sum(H ** 2, axis=1))
     null = Vt[~live]
     if len(null):
         share = np.sqrt(np.sum(null ** 2, axis=0))

@@ -25,6 +25,7 @@ from ctcgen.commands.logs import Log, write_log
 from ctcgen.commands.payload import identify_payload, rigid_body, to_body
 from ctcgen.core.errors import DescriptionError, IdentificationError, LogError
 from ctcgen.description.robot import Joint, Link
+from ctcgen.description.validation import payload_problem
 from ctcgen.model.recursive import RecursiveFormulation, link_frames
 
 from helpers import ROOT, URDFS, require, robot_data, run_cli, without_friction
@@ -146,6 +147,10 @@ def test_an_exact_log_gives_the_payload_behind_a_fixed_joint(arm3, tmp_path: Pat
     m, c, inertia = fit.mass, fit.com("body"), fit.inertia("body")
     np.testing.assert_allclose(true_pi((m, c, inertia)), change, rtol=RTOL, atol=1e-12)
     assert f"k.add_payload('forearm', {m:.9g}, com=[" in fit.arguments()
+    # named by the body's own link, the same payload in that frame
+    own, _ = quiet(given, "forearm", [log_of(true, given, t, 0.5, noise=False)])
+    assert own.body == 2 and np.allclose(own.pose[0], np.eye(3)) and not own.pose[1].any()
+    np.testing.assert_allclose(own.pi, to_body(*fit.pose) @ pi, rtol=RTOL, atol=1e-12)
     # the overlay adds it: the description with it is the true robot
     out = tmp_path / "payload.yaml"
     fit.write_overlay(out)
@@ -159,13 +164,13 @@ def test_a_short_noisy_log_gives_the_payload_within_its_standard_errors(arm3) ->
     t = np.arange(0.0, 4.0, 1.0 / RATE)
     fit, notes = quiet(given, "tool", [log_of(true, given, t, 0.3, noise=True)])
     mass, com, inertia = errors(fit, MASS, COM, INERTIA)
-    # measured: 0.32 %, 2.5 %, 21 % (4 s at 500 Hz, q +-1e-4, u +-2 %); arm3 has no
-    # wrist, and 4 of the 6 inertia entries are not determined by this log (warned)
+    # measured: 0.38 %, 3.2 %, 21 % (4 s at 500 Hz, q +-1e-4, u +-2 %); arm3 has no
+    # wrist, and its inertia entries are not determined by this log (each warned)
     assert mass < 0.01 and com < 0.06, (mass, com, inertia)
     pi = true_pi((MASS, COM, INERTIA))
     assert fit.determined[:4].all(), notes
     # the standard errors are honest: every least-squares value within 4.5 of them
-    # (measured: at most 2.0)
+    # (measured: at most 2.0 here, 1.8 on the UR5)
     assert np.all(np.abs(fit.pi_ls - pi) < 4.5 * fit.std), (fit.pi_ls - pi) / fit.std
     for name, determined in zip(fit.parameter_names, fit.determined):
         assert determined != any(n.startswith(f"payload {name}: not determined") for n in notes)
@@ -187,8 +192,14 @@ def test_a_log_moving_one_joint_warns_per_parameter_it_does_not_determine(arm3) 
     assert all(f"payload {n}:" not in " ".join(notes) for n, d in
                zip(fit.parameter_names, fit.determined) if d)
     assert "Not determined by the log" in fit.overlay_text()
-    # the written payload is a rigid body all the same
+    # the written payload is a rigid body all the same, least squares projected onto it
     assert np.linalg.eigvalsh(pseudo_inertia(fit.pi))[0] > 0
+    ls, ls_notes = quiet(given, "tool", [log_of(true, given, t, 0.5, noise=True, moving={2})],
+                         consistent=False)
+    # (its inertia is noise of 1e6 kg m^2, projected: a rigid body to roundoff of that)
+    assert payload_problem(ls.mass, ls.com(), ls.inertia()) is None and not ls.consistent
+    if np.linalg.eigvalsh(pseudo_inertia(ls.pi_ls))[0] < 0:
+        assert any("least-squares payload is not physical" in n for n in ls_notes)
 
 
 def test_bad_links_and_logs_are_one_line_errors(arm3) -> None:
