@@ -541,10 +541,11 @@ def identify_payload(robot: RobotDescription | str | os.PathLike[str], link: str
         why = ("not excited at all" if not np.isfinite(ls.std[k]) else
                f"std {ls.std[k]:.3g} is {ls.std[k] / typical[k]:.3g} times its typical "
                f"size {typical[k]:.3g}")
-        value = ("the consistent fit's prior (no payload) within the physical set"
-                 if consistent else "noise")
+        source = ("what the log leaves free comes from the consistent fit's prior (no "
+                  "payload) within the physical set" if consistent else
+                  "least squares: mostly noise")
         notes.append(f"payload {name}: not determined by the logs ({why}); its value "
-                     f"{pi[k]:.4g} is mostly {value}; log a motion that excites it "
+                     f"{pi[k]:.4g} is uncertain ({source}); log a motion that excites it "
                      f"(ctcgen excite)")
     mass, com, inertia = rigid_body(to_body(R, p) @ pi)
     problem = payload_problem(mass, com, inertia)

@@ -31,8 +31,8 @@ def load_description(path: str | os.PathLike[str], *, strict: bool = False,
         URDF mimic joints: refuse them, or make each its own actuated joint.
     overlay : path-like, optional
         A YAML overlay (name, gravity, controller, per-joint armature, friction and
-        limits) merged onto the description before it is validated; its problems are
-        reported at their place in the overlay file.
+        limits, payloads) merged onto the description before it is validated; its
+        problems are reported at their place in the overlay file.
     settling_time : float or sequence, optional
         Replaces the settling times (one value, or one per actuated joint), after the
         overlay; checked like the description's.
