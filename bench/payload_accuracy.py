@@ -6,9 +6,10 @@ COM (Frobenius norm), how many of its ten parameters the log determines, and the
 Robots and logs are those of tests/commands/test_payload.py: arm3 (examples/arm3.yaml)
 with a 1 kg tool on ``tool`` (behind a fixed joint), efforts from CasADi's Newton-Euler
 pass of the description with the tool as a link; the UR5 of example-robot-data with a
-1.2 kg tool on ``tool0``, efforts from pinocchio.rnea. Multi-sine trajectories (5
-harmonics of F0 per joint), 500 Hz, q +-1e-4 rad, u +-2 % of each joint's RMS, no qd/qdd
-columns (the filters estimate them)::
+1.2 kg tool on ``tool0``, and its Kinova (6 joints) with a 0.8 kg tool on
+``j2s6s200_end_effector`` (behind a fixed joint), efforts from pinocchio.rnea.
+Multi-sine trajectories (5 harmonics of F0 per joint), 500 Hz, q +-1e-4 rad, u +-2 % of
+each joint's RMS, no qd/qdd columns (the filters estimate them)::
 
     OPENBLAS_NUM_THREADS=1 python bench/payload_accuracy.py [--seeds 5] [--scales 1 2 3]
 """
@@ -48,14 +49,25 @@ def main() -> None:
         return given, tp.log_of(true, given, t, 0.3, noise=True, seed=seed), arm3, "tool"
 
     def ur5_case(seed: int, duration: float):
-        desc, log, _, _ = tp.ur5_log(duration, 0.5, 0.02, seed)
+        desc, log, _, _ = tp.pinocchio_log(tp.URDFS["ur5"][0], "tool0", tp.UR5_TOOL, duration,
+                                           0.5, 0.02, seed)
         return desc, log, tp.UR5_TOOL, "tool0"
+
+    kinova_tool = (0.8, np.array([0.005, 0.01, -0.05]),
+                   np.array([2e-3, 2.5e-3, 1e-3, 1e-4, 0.0, -1e-4]))
+
+    def kinova_case(seed: int, duration: float):
+        desc, log, _, _ = tp.pinocchio_log("kinova_description/robots/kinova.urdf",
+                                           "j2s6s200_end_effector", kinova_tool,
+                                           duration, 0.5, 0.02, seed)
+        return desc, log, kinova_tool, "j2s6s200_end_effector"
 
     print("robot  log    scale | mass err %      | COM err %       | inertia err %   | "
           "determined | max |z| | CPU s/fit")
     print("                    | median    max   | median    max   | median    max   |"
           "  min-max   |         |")
-    for name, case, duration in (("arm3", arm3_case, 4.0), ("ur5", ur5_case, 3.0)):
+    for name, case, duration in (("arm3", arm3_case, 4.0), ("ur5", ur5_case, 3.0),
+                                 ("kinova", kinova_case, 3.0)):
         for scale in args.scales:
             rows = []
             cpu = 0.0

@@ -273,37 +273,44 @@ def test_cli_writes_the_overlay_and_the_report(arm3, tmp_path: Path, capsys) -> 
 UR5_TOOL = (1.2, np.array([0.01, -0.02, 0.06]), np.array([4e-3, 5e-3, 2e-3, 2e-4, -1e-4, 3e-4]))
 
 
-def ur5_log(duration: float, f0: float = 0.5, u_noise: float = 0.02, seed: int = 3):
-    """The UR5 of example-robot-data (no friction: Pinocchio's rnea has none) and a noisy
-    log (q +-1e-4, u +-``u_noise`` of each joint's RMS) of it with UR5_TOOL on
-    ``tool0`` (behind a fixed joint), the efforts from pinocchio.rnea with the tool added
-    to the wrist joint's inertia at tool0's placement; also that placement (R, p) and
-    the joint's name, Pinocchio's."""
+def pinocchio_log(rel: str, link: str, tool, duration: float, f0: float = 0.5,
+                  u_noise: float = 0.02, seed: int = 3):
+    """A robot of example-robot-data (``rel`` its URDF in helpers.robot_data(); no friction:
+    Pinocchio's rnea has none) and a noisy log (q +-1e-4, u +-``u_noise`` of each
+    joint's RMS) of it with the rigid body ``tool`` (mass, com, inertia about the com, in
+    ``link``'s frame) on ``link``, the efforts from pinocchio.rnea with the tool added to
+    the inertia of ``link``'s joint at ``link``'s placement; also that placement (R, p)
+    and the joint's name, Pinocchio's."""
     pin = require("pinocchio")
-    urdf = robot_data(URDFS["ur5"][0])
+    urdf = robot_data(rel)
     desc = without_friction(ctcgen.load_description(urdf))
     model = pin.buildModelFromUrdf(str(urdf))
-    frame = model.frames[model.getFrameId("tool0")]
+    frame = model.frames[model.getFrameId(link)]
     parent = frame.parentJoint if hasattr(frame, "parentJoint") else frame.parent
-    mass, com, inertia = UR5_TOOL
+    mass, com, inertia = tool
     ixx, iyy, izz, ixy, ixz, iyz = inertia
     tensor = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
     model.inertias[parent] = model.inertias[parent] + frame.placement.act(
         pin.Inertia(mass, com, tensor))
     data = model.createData()
     names = list(model.names)
-    ids = [model.joints[names.index(n)].idx_v for n in desc.joint_names]
+    joints = [model.joints[names.index(n)] for n in desc.joint_names]
     t = np.arange(0.0, duration, 1.0 / RATE)
     q, qd, qdd = multisine(desc, t, f0)
     u = np.empty_like(q)
     for k in range(len(t)):
-        x = [np.zeros(model.nv) for _ in range(3)]
-        for v, ours in zip(x, (q[k], qd[k], qdd[k])):
-            v[ids] = ours
-        u[k] = pin.rnea(model, data, *x)[ids]
+        x = pin.neutral(model)
+        v, a = np.zeros(model.nv), np.zeros(model.nv)
+        for i, jm in enumerate(joints):
+            if jm.nq == 2:  # continuous joint: (cos, sin)
+                x[jm.idx_q:jm.idx_q + 2] = np.cos(q[k, i]), np.sin(q[k, i])
+            else:
+                x[jm.idx_q] = q[k, i]
+            v[jm.idx_v], a[jm.idx_v] = qd[k, i], qdd[k, i]
+        u[k] = pin.rnea(model, data, x, v, a)[[jm.idx_v for jm in joints]]
     rng = np.random.default_rng(seed)
-    log = Log("ur5.csv", desc.joint_names, t, q + rng.normal(0, 1e-4, q.shape), None, None,
-              u + rng.normal(0, u_noise, u.shape) * np.sqrt(np.mean(u ** 2, axis=0)),
+    log = Log(f"{Path(rel).stem}.csv", desc.joint_names, t, q + rng.normal(0, 1e-4, q.shape), None,
+              None, u + rng.normal(0, u_noise, u.shape) * np.sqrt(np.mean(u ** 2, axis=0)),
               np.arange(len(t)) + 2)
     placement = (frame.placement.rotation.copy(), frame.placement.translation.copy())
     return desc, log, placement, names[parent]
@@ -311,7 +318,7 @@ def ur5_log(duration: float, f0: float = 0.5, u_noise: float = 0.02, seed: int =
 
 def test_ur5_payload_on_tool0_against_pinocchio() -> None:
     """A 1.2 kg tool on the UR5's ``tool0``, a 3 s noisy log."""
-    desc, log, (R0, p0), joint = ur5_log(3.0)
+    desc, log, (R0, p0), joint = pinocchio_log(URDFS["ur5"][0], "tool0", UR5_TOOL, 3.0)
     # the frames agree: tool0 is where our description puts it
     body, R, p = link_frames(desc)["tool0"]
     assert desc.actuated[body].name == joint
