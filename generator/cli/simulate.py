@@ -76,6 +76,13 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--size", metavar="N|WxH", default=None,
                    help="frame of --animate in pixels: the longer side N (default 480; the "
                         "other from the robot's extent) or WxH; the robot fills it")
+    p.add_argument("--plant-mujoco", metavar="MODEL", default=None,
+                   help="run the law against MuJoCo's simulation of MODEL (an MJCF or a URDF "
+                        "MuJoCo loads; its joints matched by name) instead of the generated "
+                        "C loop's plant; needs the mujoco package (docs/simulation.md)")
+    p.add_argument("--compare", action="store_true",
+                   help="with --plant-mujoco: run both plants, the C loop's and MuJoCo's, "
+                        "and compare them in the summary, --plot and --json")
     add_control_rate(p, "the scenario's; this option overrides it")
     return p
 
@@ -85,11 +92,21 @@ def run(args: argparse.Namespace) -> int:
     from ..commands.simulation.figures import plot
     from ..commands.simulation.summary import write_csv, write_json
 
-    if args.law is not None and len(args.law) > 1:
+    if args.compare and not args.plant_mujoco:
+        raise UsageError("--compare compares the C loop's plant with MuJoCo's: give "
+                         "--plant-mujoco MODEL too")
+    if (args.law is not None and len(args.law) > 1) or args.compare:
         return _simulate_laws(args)
     desc, scenario, kernel, animation = _prepare(args)
-    result = simulate(kernel, scenario, description=desc, progress=not args.quiet,
-                      law=args.law[0] if args.law else None)
+    law = args.law[0] if args.law else None
+    if args.plant_mujoco:
+        from ..commands.mujoco_plant import simulate_mujoco
+
+        result = simulate_mujoco(kernel, args.plant_mujoco, scenario, description=desc,
+                                 law=law, progress=not args.quiet)
+    else:
+        result = simulate(kernel, scenario, description=desc, progress=not args.quiet,
+                          law=law)
     for line in result.summary_lines():
         print(line)
     if args.csv:
@@ -117,20 +134,31 @@ def run(args: argparse.Namespace) -> int:
 def _simulate_laws(args: argparse.Namespace) -> int:
     """``simulate --law a,b``: one run per law on the same plant, each law's summary, then
     the side-by-side comparison; --plot and --json compare them (--csv and --animate take
-    one run: refused)."""
+    one run: refused). With --compare, each law runs on both plants, the C loop's and
+    MuJoCo's (--plant-mujoco)."""
     from ..commands.simulate import simulate_laws
     from ..commands.simulation.figures import plot
     from ..commands.simulation.summary import comparison_lines, write_comparison_json
 
+    given = ",".join(args.law) if args.law else None
     for flag in ("csv", "animate"):
         if getattr(args, flag):
-            raise UsageError(f"--{flag} writes one run; with --law {','.join(args.law)} "
-                             f"give one law (e.g. --law {args.law[-1]}), or drop --{flag}")
+            what = f"--law {given}" if given and len(args.law) > 1 else "--compare"
+            raise UsageError(f"--{flag} writes one run; with {what} give one law and one "
+                             f"plant, or drop --{flag}")
     desc, scenario, kernel, _ = _prepare(args)
-    results = simulate_laws(kernel, scenario, args.law, description=desc,
-                            progress=not args.quiet)
+    names = args.law or [scenario.law]
+    results = [] if args.plant_mujoco and not args.compare else \
+        simulate_laws(kernel, scenario, names, description=desc, progress=not args.quiet)
+    if args.plant_mujoco:
+        from ..commands.mujoco_plant import simulate_mujoco
+
+        results = [x for law in names for x in [
+            *(r for r in results if r.law == law),
+            simulate_mujoco(kernel, args.plant_mujoco, scenario, description=desc, law=law,
+                            progress=not args.quiet)]]
     for result in results:
-        print(f"== law {result.law}")
+        print(f"== {result.name}")
         for line in result.summary_lines():
             print(line)
     print("==")
@@ -140,7 +168,7 @@ def _simulate_laws(args: argparse.Namespace) -> int:
         write_comparison_json(results, args.json, robot=desc.name, description=args.file)
         print(f"wrote {args.json}")
     if args.plot:
-        title = f"{desc.name}: {', '.join(args.law)} compared" + (
+        title = f"{desc.name}: {', '.join(r.name for r in results)} compared" + (
             f" ({Path(args.scenario).name})" if args.scenario else "")
         plot(results, args.plot, title)
         print(f"wrote {args.plot}")

@@ -92,13 +92,7 @@ def simulate(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str] | N
     problem = law_problem(law)
     if problem is not None:
         raise CtcgenError(f"simulate: {problem}")
-    constants = None
-    if law == "robust":
-        constants = robust
-        if constants is None:
-            constants = kernel.robust_default()
-            if scenario.boundary_layer is not None:
-                constants = constants.replace(epsilon=scenario.boundary_layer)
+    constants = robust_constants(kernel, scenario, law, robust)
     n = scenario.n_steps
     t = np.empty(n + 1)
     q, qd, u = (np.empty((n + 1, nq)) for _ in range(3))
@@ -175,6 +169,20 @@ def simulate_laws(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str
 
 #: Samples of the reference per second for ``controller: {gamma: reference}``.
 GAMMA_SAMPLES_PER_S = 100
+
+
+def robust_constants(kernel: Any, scenario: Scenario, law: str,
+                     robust: Robust | None = None) -> Robust | None:
+    """The robust law's constants for a run (None for another law): ``robust``, else the
+    kernel's (``robust_default``) with the scenario's ``boundary_layer`` as epsilon."""
+    if law != "robust":
+        return None
+    if robust is not None:
+        return robust
+    constants = kernel.robust_default()
+    if scenario.boundary_layer is not None:
+        constants = constants.replace(epsilon=scenario.boundary_layer)
+    return constants
 
 
 def _along_reference(kernel: Any, scenario: Scenario, adaptive: Any) -> Any:

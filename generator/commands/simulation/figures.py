@@ -76,6 +76,9 @@ def figure(result: SimulationResult | Sequence[SimulationResult], title: str = "
     rows = -(-nq // PLOT_COLUMNS)
     cols = -(-nq // rows)  # balanced: 5 joints in 3 + 2, not 4 + 1
     legend_cols = min(len(handles), 5 if cols > 1 else 3)
+    # long labels (runs named by law and plant) take more room: fewer columns
+    longest = max(len(h.get_label()) for h in handles)
+    legend_cols = max(1, min(legend_cols, int(12 * max(PLOT_PANEL[0] * cols, 6.4) // longest)))
     # Fixed margins in inches (title, y labels, x labels and legend), so that text keeps
     # its size and place whatever the number of panels.
     w, h = PLOT_PANEL
@@ -135,10 +138,10 @@ def figure(result: SimulationResult | Sequence[SimulationResult], title: str = "
         ax_e.axhline(0.0, color="0.6", lw=0.8)
         for k, r in enumerate(results):
             colour = LAW_COLOURS[k % len(LAW_COLOURS)] if compared else None
-            ax_q.plot(r.t, r.q[:, i], color=colour or "C0", lw=1.4, gid=f"q:{r.law}")
+            ax_q.plot(r.t, r.q[:, i], color=colour or "C0", lw=1.4, gid=f"q:{r.name}")
             ax_e.plot(r.t, r.q[:, i] - r.q_ref[:, i], color=colour or "C3", lw=1.2,
-                      gid=f"error:{r.law}")
-            ax_u.plot(r.t, r.u[:, i], color=colour or "C2", lw=1.2, gid=f"effort:{r.law}")
+                      gid=f"error:{r.name}")
+            ax_u.plot(r.t, r.u[:, i], color=colour or "C2", lw=1.2, gid=f"effort:{r.name}")
         e = np.concatenate([r.q[:, i] - r.q_ref[:, i] for r in results])
         if s.steps:
             # Zoomed on the band, where settling is decided; the position shows the rest.
@@ -160,7 +163,7 @@ def figure(result: SimulationResult | Sequence[SimulationResult], title: str = "
         first.set_xlim(t[0], t[-1])
 
     default = "computed-torque control: tracking, error and effort" if not compared else \
-        "control laws compared: " + ", ".join(r.law for r in results)
+        "compared: " + ", ".join(r.name for r in results)
     fig.suptitle(title or default, fontsize=12,
                  y=1 - 0.12 / height, va="top")
     fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 0.0),
@@ -180,7 +183,7 @@ def _legend_handles(result: SimulationResult,
     handles: list[Artist] = [Line2D([], [], ls="--", color="0.35", label="q_ref (reference)")]
     if compared:
         handles += [Line2D([], [], color=LAW_COLOURS[k % len(LAW_COLOURS)],
-                           label=f"{r.law}: q, error, u") for k, r in enumerate(compared)]
+                           label=f"{r.name}: q, error, u") for k, r in enumerate(compared)]
     else:
         handles += [Line2D([], [], color="C0", label="q (simulated)"),
                     Line2D([], [], color="C3", label="error q - q_ref"),

@@ -21,7 +21,8 @@ class SimulationResult:
     acceleration at each sample, its forward dynamics at (q, qd, u + disturbance) (NaN
     where the state is not finite; None for a result made without it). ``law`` is the
     control law, ``gains`` its gains; for the robust law ``robust`` holds its constants
-    and ``bound`` its predicted ultimate bound (None if there is none).
+    and ``bound`` its predicted ultimate bound (None if there is none). ``plant`` names
+    the plant when it is not the generated C loop's ("MuJoCo rrbot.urdf"; "" otherwise).
     """
 
     t: np.ndarray
@@ -41,6 +42,12 @@ class SimulationResult:
     gains: Gains | None = None
     robust: Robust | None = None
     bound: UltimateBound | None = None
+    plant: str = ""
+
+    @property
+    def name(self) -> str:
+        """The run in comparisons: the law, and the plant when it is not the C loop's."""
+        return self.law + (f" on {self.plant}" if self.plant else "")
 
     def summary_lines(self) -> list[str]:
         return summary_lines(self)

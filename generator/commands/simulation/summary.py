@@ -177,6 +177,7 @@ def summary_lines(result: SimulationResult) -> list[str]:
              + (", effort saturation on" if sc.saturation else "")
              + ("" if sc.plant.is_model else ", plant differs from the model")
              + ("" if result.law == "computed_torque" else f", {result.law} law")
+             + (f", plant: {result.plant}" if result.plant else "")
              + (f"; {result.wall_time * 1e3:.1f} ms" if result.wall_time else "")]
     lines.extend(_robust_lines(result))
     for s in result.summary:
@@ -221,7 +222,7 @@ def comparison_lines(results: Sequence[SimulationResult]) -> list[str]:
     """Several laws on one scenario, side by side: per joint the settling time of each
     step, the RMS and final error and the peak effort, then |(w0 e, e')| over the second
     half of the run against the robust law's predicted ultimate bound."""
-    laws = [r.law for r in results]
+    laws = [r.name for r in results]
     width = max(12, *(len(law) for law in laws))
     label = 38
 
@@ -249,7 +250,7 @@ def comparison_lines(results: Sequence[SimulationResult]) -> list[str]:
     for r in results:
         if r.bound is not None:
             over = [law for law, m in zip(laws, measured) if m is not None and m > r.bound.z]
-            lines.append(f"  {r.law}'s predicted ultimate bound {r.bound.z:.4g}: "
+            lines.append(f"  {r.name}'s predicted ultimate bound {r.bound.z:.4g}: "
                          + (f"exceeded by {', '.join(over)}" if over else
                             "every law stays within it"))
     return lines
@@ -276,6 +277,7 @@ def summary_dict(result: SimulationResult, **run: Any) -> dict[str, Any]:
         "control_rate": None if sc.control_every == 0 else 1 / (sc.control_every * sc.dt),
         "saturation": sc.saturation, "plant_is_model": sc.plant.is_model,
         "scenario": sc.source, "wall_time": result.wall_time, "law": result.law,
+        "plant": result.plant or "ctcgen",
         "disturbances": [{"joint": result.joint_names[d.joint], "start": d.start, "end": d.end,
                           "effort": d.effort} for d in sc.disturbances], **run}
     joints = []
