@@ -77,14 +77,20 @@ def _read_urdf(text: str, shown: str, opts: ReadOptions) -> RobotDescription:
                             name=opts.name, merge=opts.merge)
 
 
+def _read_mjcf(text: str, shown: str, opts: ReadOptions) -> RobotDescription:
+    from .mjcf import mjcf_description
+
+    return mjcf_description(text, shown, strict=opts.strict, mimic=opts.mimic,
+                            name=opts.name, merge=opts.merge)
+
+
 #: Every format ctcgen tells apart, by :func:`detect`'s key. Readers are imported on use.
 FORMATS: dict[str, Format] = {
     "yaml": Format("yaml", "a YAML description", _read_yaml),
     "urdf": Format("urdf", "a URDF <robot>", _read_urdf),
     # Until ctcgen expands xacro, the URDF reader refuses it at its first xacro element.
     "xacro": Format("xacro", "a xacro <robot> (xacro markup)", _read_urdf),
-    "mjcf": Format("mjcf", "an MJCF <mujoco> model", None,
-                   "convert it to a URDF first"),
+    "mjcf": Format("mjcf", "an MJCF <mujoco> model", _read_mjcf),
     "sdf": Format("sdf", "an SDFormat <sdf> model", None,
                   "convert it to a URDF: gz sdf -p model.sdf > model.urdf"),
     "xml": Format("xml", "an XML document of an unknown kind", None,
