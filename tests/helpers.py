@@ -118,6 +118,7 @@ _APT = "apt: .ci/run installs the Debian package {} (as root)"
 MODULES = {  # import name -> where .ci/run gets it
     "pinocchio": _PIP.format("pin"),
     "mujoco": _PIP.format("mujoco"),
+    "gymnasium": _PIP.format("gymnasium, for its MuJoCo models"),
     "sympy": _PIP.format("sympy, a dependency of ctcgen"),
     "scipy": _PIP.format("scipy"),
     "cvxpy": _PIP.format("cvxpy"),

@@ -144,8 +144,8 @@ def _compile_error(src: _Source, exc: Exception) -> DescriptionError:
     line = int(m.group(1)) if m else 1
     element = re.search(r"Element (?:name )?'([^']*)'", message)
     message = re.sub(r"\s*Element '[^']*'(, id \d+)?, line \d+\s*$", "", message)
-    fix = "fix the model so that MuJoCo compiles it (python -c \"import mujoco; " \
-          "mujoco.MjModel.from_xml_path('FILE')\" shows the same message)"
+    fix = ("fix the model so that MuJoCo compiles it (python -c \"import mujoco; "
+           "mujoco.MjModel.from_xml_path('FILE')\" shows the same message)")
     if "opening file" in message or "could not open" in message.lower():
         fix = ("check the path: includes, meshes and textures are found relative to the "
                "model's folder (and <compiler meshdir/texturedir>)")
