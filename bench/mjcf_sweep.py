@@ -159,7 +159,8 @@ def pinocchio_terms(path: Path, desc, q: np.ndarray, qd: np.ndarray):
         M = np.triu(M) + np.triu(M, 1).T
         out["M"].append(M[np.ix_(iv, iv)])
         out["bias"].append(pin.rnea(model, data, pq, pv, np.zeros(model.nv))[iv])
-    return {"M": np.array(out["M"]), "bias": np.array(out["bias"]), "armature": arm[iv]}, ""
+    return {"mass": sum(i.mass for i in model.inertias),
+            "gravity": np.array(model.gravity.linear), "M": np.array(out["M"]), "bias": np.array(out["bias"]), "armature": arm[iv]}, ""
 
 
 class _quiet:
@@ -235,7 +236,9 @@ def sweep_one(label: str, path: Path, build: bool, max_build: int) -> Result:
 
         os.environ.setdefault("CTCGEN_CFLAGS", "-O1 -std=c99")
         with tempfile.TemporaryDirectory() as tmp:
-            ctcgen.build(path, Path(tmp) / "out", quiet=True, force=True, resources=False)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # the ignored lines, said by the load
+                ctcgen.build(path, Path(tmp) / "out", quiet=True, force=True, resources=False)
             kernel = load_kernel(Path(tmp) / "out")
             M = kernel.mass_matrix(q)
             bias = kernel.nonlinear_effects(q, qd) + kernel.friction_force(qd)
@@ -245,6 +248,13 @@ def sweep_one(label: str, path: Path, build: bool, max_build: int) -> Result:
         # Pinocchio's crba leaves armature out: added to its diagonal here
         Mp = pin_terms["M"] + np.diag(pin_terms["armature"])
         res.pinocchio = max(relative(got["M"], Mp), relative(got["bias"], pin_terms["bias"]))
+        mass = sum(lk.mass for lk in desc.links)
+        if res.pinocchio > RTOL and not np.isclose(pin_terms["mass"], mass, rtol=1e-12):
+            details.append(f"Pinocchio's parser reads other masses (total "
+                           f"{pin_terms['mass']:.4g} kg, MuJoCo's {mass:.4g} kg)")
+        elif res.pinocchio > RTOL and not np.array_equal(pin_terms["gravity"], desc.gravity):
+            details.append(f"Pinocchio's parser reads another gravity "
+                           f"({pin_terms['gravity'].tolist()}, MuJoCo's {list(desc.gravity)})")
     else:
         details.append(f"Pinocchio: {why}")
     worst = max(e for e in (res.mujoco, res.kernel) if e is not None)
@@ -271,10 +281,11 @@ def summary(results: list[Result]) -> str:
     counts: dict[str, int] = {}
     for r in results:
         counts[r.outcome] = counts.get(r.outcome, 0) + 1
-    worst = max((max(e for e in (r.mujoco, r.kernel, r.pinocchio) if e is not None)
+    worst = max((max(e for e in (r.mujoco, r.kernel) if e is not None)
                  for r in results if r.mujoco is not None), default=None)
     text = ", ".join(f"{v} {k}" for k, v in sorted(counts.items()))
-    return f"{len(results)} models: {text}" + (f"; largest error {worst:.1e}" if worst else "")
+    return f"{len(results)} models: {text}" + (f"; largest error against MuJoCo {worst:.1e}"
+                                                if worst else "")
 
 
 def main(argv: list[str] | None = None) -> int:
