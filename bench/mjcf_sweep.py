@@ -160,7 +160,8 @@ def pinocchio_terms(path: Path, desc, q: np.ndarray, qd: np.ndarray):
         out["M"].append(M[np.ix_(iv, iv)])
         out["bias"].append(pin.rnea(model, data, pq, pv, np.zeros(model.nv))[iv])
     return {"mass": sum(i.mass for i in model.inertias),
-            "gravity": np.array(model.gravity.linear), "M": np.array(out["M"]), "bias": np.array(out["bias"]), "armature": arm[iv]}, ""
+            "gravity": np.array(model.gravity.linear), "M": np.array(out["M"]),
+            "bias": np.array(out["bias"]), "armature": arm[iv]}, ""
 
 
 class _quiet:
