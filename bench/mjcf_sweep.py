@@ -7,7 +7,8 @@
 Models: gymnasium's MuJoCo assets, dm_control's suite (``pip install gymnasium
 dm_control``), mujoco's own test models and ctcgen's MJCF test fixtures. Each file is
 read with ctcgen's MJCF reader (:mod:`ctcgen.description.mjcf`) and either refused, for a
-reason about dynamics (a free or ball joint, a coupling tendon, an equality constraint),
+reason about dynamics (a free or ball joint, a coupling tendon, an equality constraint;
+a model refused for a coupling that ``--mimic independent`` drops is tried again with it),
 or checked at STATES random states (q in the joint ranges or [-pi, pi], qd in [-2, 2]):
 
 - M: the description's numeric reference (``ctcgen.model.reference``: Newton-Euler,
@@ -45,6 +46,7 @@ RTOL = 1e-9
 REASONS = (
     ("free joint", r"a free joint"), ("ball joint", r"a ball joint"),
     ("coupling tendon", r"the tendon couples joints"),
+    ("spatial tendon", r"the tendon pulls on bodies along a path"),
     ("equality constraint", r"equality constraint"),
     ("mocap body with children", r"a mocap body with children"),
     ("no joint", r"no hinge or slide joint"),
@@ -65,6 +67,8 @@ def model_files() -> list[tuple[str, Path]]:
     out = []
     for label, folder in (("gymnasium", package_dir("gymnasium", "envs/mujoco/assets")),
                           ("dm_control", package_dir("dm_control", "suite")),
+                          ("gymnasium_robotics", package_dir("gymnasium_robotics",
+                                                             "envs/assets")),
                           ("mujoco", package_dir("mujoco", "testdata")),
                           ("ctcgen", ROOT / "tests" / "fixtures" / "mjcf")):
         if folder is None or not folder.is_dir():
@@ -183,7 +187,7 @@ class _quiet:
 @dataclass
 class Result:
     file: str
-    outcome: str  # agrees | DISAGREES | refused | WRONG REFUSAL | ERROR
+    outcome: str  # agrees | DISAGREES | refused | skipped | WRONG REFUSAL | ERROR
     nq: int | None = None
     mujoco: float | None = None
     kernel: float | None = None
@@ -193,7 +197,7 @@ class Result:
 
     @property
     def ok(self) -> bool:
-        return self.outcome in ("agrees", "refused")
+        return self.outcome in ("agrees", "refused", "skipped")
 
 
 def sweep_one(label: str, path: Path, build: bool, max_build: int) -> Result:
@@ -204,17 +208,28 @@ def sweep_one(label: str, path: Path, build: bool, max_build: int) -> Result:
     from ctcgen.description.mjcf import compile_mjcf
 
     start = time.perf_counter()
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            desc = load_description(path)
-    except DescriptionError as exc:
-        first = exc.problems[0]
-        why = next((r for r, pat in REASONS if re.search(pat, first.problem)), None)
-        text = f"{first.field}: {first.problem}"
-        return Result(label, "refused" if why else "WRONG REFUSAL",
-                      detail=f"{why}: {first.field}" if why else text[:160],
-                      seconds=time.perf_counter() - start)
+    mimic = "reject"
+    while True:
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                desc = load_description(path, mimic=mimic)
+            break
+        except DescriptionError as exc:
+            first = exc.problems[0]
+            if first.problem.startswith("MuJoCo: "):  # a fragment, or a file MuJoCo refuses
+                return Result(label, "skipped", detail=f"MuJoCo does not compile it: "
+                              f"{first.problem.removeprefix('MuJoCo: ')}"[:160],
+                              seconds=time.perf_counter() - start)
+            if mimic == "reject" and "--mimic independent" in first.fix:
+                mimic = "independent"  # couplings mapped like URDF mimic joints: try again
+                continue
+            why = next((r for r, pat in REASONS if re.search(pat, first.problem)), None)
+            text = f"{first.field}: {first.problem}"
+            return Result(label, "refused" if why else "WRONG REFUSAL",
+                          detail=(f"{why}: {first.field}" if why else text[:160])
+                          + (" (with --mimic independent)" if mimic == "independent" else ""),
+                          seconds=time.perf_counter() - start)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         model = compile_mjcf(path.read_text(), str(path))
@@ -227,7 +242,8 @@ def sweep_one(label: str, path: Path, build: bool, max_build: int) -> Result:
     want = mujoco_terms(model, q, qd)
     got = reference_terms(desc, q, qd)
     res.mujoco = max(relative(got[k], want[k]) for k in want)
-    details = [f"M {relative(got['M'], want['M']):.0e}, bias "
+    details = ["--mimic independent"] if mimic == "independent" else []
+    details += [f"M {relative(got['M'], want['M']):.0e}, bias "
                f"{relative(got['bias'], want['bias']):.0e}"]
     if any(j.viscous for j in desc.actuated):
         details.append(f"damping {relative(got['damping'], want['damping']):.0e}")
@@ -239,7 +255,8 @@ def sweep_one(label: str, path: Path, build: bool, max_build: int) -> Result:
         with tempfile.TemporaryDirectory() as tmp:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # the ignored lines, said by the load
-                ctcgen.build(path, Path(tmp) / "out", quiet=True, force=True, resources=False)
+                ctcgen.build(path, Path(tmp) / "out", quiet=True, force=True, resources=False,
+                             mimic=mimic)
             kernel = load_kernel(Path(tmp) / "out")
             M = kernel.mass_matrix(q)
             bias = kernel.nonlinear_effects(q, qd) + kernel.friction_force(qd)

@@ -21,9 +21,10 @@ inertias inferred from geoms. So the file is compiled with the ``mujoco`` packag
   the smaller of the two ends of a range; the sum when several motors drive it.
 
 Refused, with the element's name and the reason: free and ball joints, tendons that
-do anything (they couple joints), active equality constraints (a joint equality is
-dropped with ``--mimic independent``, as a URDF mimic joint is), mocap bodies with
-children. Ignored, one warning each: joint springs, gravity compensation, contacts,
+do anything (they couple joints), active equality constraints, mocap bodies with
+children. With ``--mimic independent`` a joint equality and a fixed tendon (one that
+couples joints only, without armature) and an equality between such tendons are dropped, each joint its own actuated joint,
+as a URDF mimic joint is. Ignored, one warning each: joint springs, gravity compensation, contacts,
 actuators that are not motors on one joint, sensors, visuals. A mesh whose file is
 missing is replaced by a stand-in, compiled twice at two sizes: if the inertias
 differ, the mesh's inertia is needed and the mesh is reported missing.
@@ -338,6 +339,7 @@ def mjcf_nodes(text: str, shown: str, *, mimic: str = "reject", name: str | None
             if model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_TENDON}
     used |= {int(model.eq_obj1id[e]) for e in range(model.neq)
              if model.eq_type[e] == mujoco.mjtEq.mjEQ_TENDON}
+    fixed_tendons: set[int] = set()
     for t in range(model.ntendon):
         effects = [what for what, on in (
             ("an actuator drives it", t in used), ("it is limited", model.tendon_limited[t]),
@@ -345,11 +347,23 @@ def mjcf_nodes(text: str, shown: str, *, mimic: str = "reject", name: str | None
             ("it has damping", np.any(model.tendon_damping[t] != 0)),
             ("it has frictionloss", model.tendon_frictionloss[t] != 0)) if on]
         tag = "(?:fixed|spatial)"
-        if effects:
+        adr, num = int(model.tendon_adr[t]), int(model.tendon_num[t])
+        fixed = bool(np.all(model.wrap_type[adr:adr + num] == mujoco.mjtWrap.mjWRAP_JOINT))
+        if fixed:
+            fixed_tendons.add(t)
+        armature = bool(np.any(getattr(model, "tendon_armature", np.zeros(model.ntendon))[t]))
+        if effects and fixed and not armature and mimic == "independent":
+            ignored.append(f"{shown}:{at(tag, tendons[t])[0]}: tendon {tendons[t]!r}: a joint "
+                           f"coupling ({', '.join(effects)}); with --mimic independent each "
+                           "joint is its own actuated joint")
+        elif effects or armature:
+            kind = "couples joints" if fixed else "pulls on bodies along a path"
             refuse(tag, tendons[t], f"tendon {tendons[t]!r}",
-                   f"the tendon couples joints ({', '.join(effects)}); computed-torque "
-                   "control needs every joint actuated on its own",
-                   "remove the tendon and what uses it, or drive the joints with motors")
+                   f"the tendon {kind} ({', '.join(effects + ['it has armature'] * armature)}"
+                   "); computed-torque control needs every joint actuated on its own",
+                   "remove the tendon and what uses it, or drive the joints with motors"
+                   + (", or pass --mimic independent to make each joint its own actuated "
+                      "joint" if fixed and not armature else ""))
         else:
             ignored.append(f"{shown}:{at(tag, tendons[t])[0]}: tendon {tendons[t]!r}: has no "
                            "effect on the dynamics; ignored")
@@ -358,16 +372,20 @@ def mjcf_nodes(text: str, shown: str, *, mimic: str = "reject", name: str | None
         if not model.eq_active0[e]:
             continue
         kind = mujoco.mjtEq(model.eq_type[e]).name.removeprefix("mjEQ_").lower()
-        if kind == "joint" and mimic == "independent":
-            ignored.append(f"{shown}:{at('joint', equalities[e])[0]}: equality "
+        # a joint equality, or one between fixed tendons: MuJoCo's mimic joints
+        coupling = kind == "joint" or (kind == "tendon" and all(
+            t < 0 or t in fixed_tendons for t in (int(model.eq_obj1id[e]),
+                                                  int(model.eq_obj2id[e]))))
+        if coupling and mimic == "independent":
+            ignored.append(f"{shown}:{at(kind, equalities[e])[0]}: equality "
                            f"{equalities[e]!r}: a joint coupling; with --mimic independent "
                            "each joint is its own actuated joint")
             continue
         fix = ("remove the <equality> element" + (", or pass --mimic independent to make each "
-               "joint its own actuated joint" if kind == "joint" else ""))
+               "joint its own actuated joint" if coupling else ""))
         refuse(kind, equalities[e], f"equality {equalities[e]!r}",
                f"a {kind} equality constraint "
-               + ("couples two joints" if kind == "joint" else "closes a kinematic loop or "
+               + ("couples joints" if coupling else "closes a kinematic loop or "
                   "constrains the bodies") + "; computed-torque control needs an open chain "
                "of independently actuated joints", fix)
     for b in range(1, model.nbody):

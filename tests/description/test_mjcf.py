@@ -77,6 +77,21 @@ def test_gymnasium_models_agree_with_mujoco() -> None:
         _agree(desc, model, lambda q, qd, d=desc: sweep.reference_terms(d, q, qd))
 
 
+def test_inverted_pendulum_agrees_with_pinocchio() -> None:
+    """Pinocchio's MJCF parser, where it reads the model as MuJoCo does (a slide and a
+    hinge; the sweep lists the models where it reads other masses or gravity)."""
+    require("gymnasium")
+    require("pinocchio")
+    path = sweep.package_dir("gymnasium", "envs/mujoco/assets") / "inverted_pendulum.xml"
+    desc = _load(path)
+    q, qd = sweep.states(desc, 6)
+    got = sweep.reference_terms(desc, q, qd)
+    want, why = sweep.pinocchio_terms(path, desc, q, qd)
+    assert want is not None, why
+    assert sweep.relative(got["M"], want["M"] + np.diag(want["armature"])) <= RTOL
+    assert sweep.relative(got["bias"], want["bias"]) <= RTOL
+
+
 def test_arm_kernels_agree_with_mujoco(tmp_path, monkeypatch) -> None:
     """The one compiled build: the kernels, not only the reference, are MuJoCo's."""
     import ctcgen
@@ -134,9 +149,15 @@ def test_refusals_are_one_line(name, place, expect, tmp_path, capsys) -> None:
     assert not out.exists()
 
 
-def test_joint_equality_with_mimic_independent() -> None:
-    desc = _load(FIXTURES / "bad" / "joint_equality.xml", mimic="independent")
+def test_couplings_with_mimic_independent() -> None:
+    """A joint equality and a fixed tendon are MuJoCo's mimic joints: dropped with
+    --mimic independent (each joint its own), said in one line each."""
+    with pytest.warns(UserWarning, match="equality 'mirror': a joint coupling; with --mimic"):
+        desc = load_description(FIXTURES / "bad" / "joint_equality.xml", mimic="independent")
     assert desc.joint_names == ("l", "r")
+    with pytest.warns(UserWarning, match="tendon 'coupling': a joint coupling"):
+        desc = load_description(FIXTURES / "bad" / "coupled_tendon.xml", mimic="independent")
+    assert desc.joint_names == ("j1", "j2")
 
 
 _MESH = """<mujoco model="meshy"><asset><mesh name="shell" file="gone.stl"/></asset>
