@@ -21,13 +21,14 @@ inertias inferred from geoms. So the file is compiled with the ``mujoco`` packag
   the smaller of the two ends of a range; the sum when several motors drive it.
 
 Refused, with the element's name and the reason: free and ball joints, tendons that
-do anything (they couple joints), active equality constraints, mocap bodies with
-children. With ``--mimic independent`` a joint equality and a fixed tendon (one that
-couples joints only, without armature) and an equality between such tendons are dropped, each joint its own actuated joint,
-as a URDF mimic joint is. Ignored, one warning each: joint springs, gravity compensation, contacts,
-actuators that are not motors on one joint, sensors, visuals. A mesh whose file is
-missing is replaced by a stand-in, compiled twice at two sizes: if the inertias
-differ, the mesh's inertia is needed and the mesh is reported missing.
+do anything (they couple joints, or pull on bodies), active equality constraints,
+mocap bodies with children. With ``--mimic independent`` a joint equality, a fixed
+tendon (one that couples joints only, without armature) and an equality between such
+tendons are dropped, each joint its own actuated joint, as a URDF mimic joint is.
+Ignored, one warning each: joint springs, gravity compensation, contacts, actuators
+that are not motors on one joint, sensors, visuals. A mesh whose file is missing is
+replaced by a stand-in, compiled twice at two sizes: if the inertias differ, the
+mesh's inertia is needed and the mesh is reported missing.
 """
 from __future__ import annotations
 
