@@ -148,11 +148,27 @@ def pinocchio_terms(path: Path, desc, q: np.ndarray, qd: np.ndarray):
     except Exception as exc:  # noqa: BLE001 -- any refusal of Pinocchio's is a skip
         return None, " ".join(str(exc).split())[:80]
     names = list(model.names)
-    if model.nv != desc.nq or any(n not in names for n in desc.joint_names) or \
-            model.nq != model.nv:
-        return None, "not the same joints (free base or other joints)"
-    ids = [names.index(n) for n in desc.joint_names]
-    iv = [model.joints[i].idx_v for i in ids]
+    where: dict[str, int] = {}  # joint name -> its index in Pinocchio's v
+    for jid in range(1, model.njoints):
+        jm, name = model.joints[jid], names[jid]
+        if name.startswith("Composite_"):  # a body's several joints, in MuJoCo's order
+            first = name.removeprefix("Composite_")
+            if first in desc.joint_names:
+                k0 = desc.joint_names.index(first)
+                for k in range(jm.nv):
+                    if k0 + k < desc.nq:
+                        where[desc.joint_names[k0 + k]] = jm.idx_v + k
+        elif jm.nv == 1:
+            where[name] = jm.idx_v
+    missing = [n for n in desc.joint_names if n not in where]
+    if model.nq != model.nv:
+        return None, "its model has joints with nq != nv"
+    if missing:
+        return None, (f"its parser leaves out joint(s) {', '.join(missing[:3])}"
+                      + (", ..." if len(missing) > 3 else ""))
+    if model.nv != desc.nq:
+        return None, f"its model has {model.nv} dof, MuJoCo's {desc.nq}"
+    iv = [where[n] for n in desc.joint_names]
     data = model.createData()
     out: dict[str, list[np.ndarray]] = {"M": [], "bias": []}
     arm = np.asarray(model.armature)
