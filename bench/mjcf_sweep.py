@@ -4,8 +4,9 @@
     python bench/mjcf_sweep.py --build          # ... and the compiled kernels checked too
     python bench/mjcf_sweep.py --build --write-docs   # ... and the table in docs/mjcf.md
 
-Models: gymnasium's MuJoCo assets, dm_control's suite (``pip install gymnasium
-dm_control``), mujoco's own test models and ctcgen's MJCF test fixtures. Each file is
+Models: gymnasium's MuJoCo assets, dm_control's suite, gymnasium-robotics' assets
+(``pip install gymnasium dm_control gymnasium-robotics``), mujoco's own test models and
+ctcgen's MJCF test fixtures. Each file is
 read with ctcgen's MJCF reader (:mod:`ctcgen.description.mjcf`) and either refused, for a
 reason about dynamics (a free or ball joint, a coupling tendon, an equality constraint;
 a model refused for a coupling that ``--mimic independent`` drops is tried again with it),
@@ -17,7 +18,7 @@ or checked at STATES random states (q in the joint ranges or [-pi, pi], qd in [-
 - bias: C qd + G against MuJoCo's ``qfrc_bias`` (``mj_rne``), the same state;
 - damping: the viscous friction -b qd against MuJoCo's ``qfrc_passive`` of the damping
   alone (springs, gravity compensation and fluid forces switched off in that call);
-- Pinocchio: M (``crba`` plus its ``armature``) and ``rnea`` where
+- Pinocchio: M (``crba``, which adds the ``armature`` it reads) and ``rnea`` where
   ``pin.buildModelFromMJCF`` loads the file as a fixed-base model.
 
 Errors are normwise relative, max over states of |a - b| / max(|b|, tiny); the rule is 1e-9.
@@ -137,7 +138,7 @@ def reference_terms(desc, q: np.ndarray, qd: np.ndarray) -> dict[str, np.ndarray
 
 
 def pinocchio_terms(path: Path, desc, q: np.ndarray, qd: np.ndarray):
-    """Pinocchio's M (crba + armature) and rnea(q, qd, 0), or why it cannot say."""
+    """Pinocchio's M (crba, armature included) and rnea(q, qd, 0), or why it cannot say."""
     try:
         import pinocchio as pin
     except ImportError:
@@ -171,7 +172,6 @@ def pinocchio_terms(path: Path, desc, q: np.ndarray, qd: np.ndarray):
     iv = [where[n] for n in desc.joint_names]
     data = model.createData()
     out: dict[str, list[np.ndarray]] = {"M": [], "bias": []}
-    arm = np.asarray(model.armature)
     for qi, qdi in zip(q, qd):
         pq, pv = np.zeros(model.nq), np.zeros(model.nv)
         pq[iv], pv[iv] = qi, qdi
@@ -181,7 +181,7 @@ def pinocchio_terms(path: Path, desc, q: np.ndarray, qd: np.ndarray):
         out["bias"].append(pin.rnea(model, data, pq, pv, np.zeros(model.nv))[iv])
     return {"mass": sum(i.mass for i in model.inertias),
             "gravity": np.array(model.gravity.linear), "M": np.array(out["M"]),
-            "bias": np.array(out["bias"]), "armature": arm[iv]}, ""
+            "bias": np.array(out["bias"])}, ""
 
 
 class _quiet:
@@ -279,8 +279,7 @@ def sweep_one(label: str, path: Path, build: bool, max_build: int) -> Result:
             res.kernel = max(relative(M, want["M"]), relative(bias, want["bias"]))
     pin_terms, why = pinocchio_terms(path, desc, q, qd)
     if pin_terms is not None:
-        # Pinocchio's crba leaves armature out: added to its diagonal here
-        Mp = pin_terms["M"] + np.diag(pin_terms["armature"])
+        Mp = pin_terms["M"]  # crba adds model.armature to the diagonal (Pinocchio >= 3)
         res.pinocchio = max(relative(got["M"], Mp), relative(got["bias"], pin_terms["bias"]))
         mass = sum(lk.mass for lk in desc.links)
         if res.pinocchio > RTOL and not np.isclose(pin_terms["mass"], mass, rtol=1e-12):

@@ -88,7 +88,7 @@ def test_inverted_pendulum_agrees_with_pinocchio() -> None:
     got = sweep.reference_terms(desc, q, qd)
     want, why = sweep.pinocchio_terms(path, desc, q, qd)
     assert want is not None, why
-    assert sweep.relative(got["M"], want["M"] + np.diag(want["armature"])) <= RTOL
+    assert sweep.relative(got["M"], want["M"]) <= RTOL  # armature included by crba
     assert sweep.relative(got["bias"], want["bias"]) <= RTOL
 
 
