@@ -152,12 +152,14 @@ def test_refusals_are_one_line(name, place, expect, tmp_path, capsys) -> None:
 def test_couplings_with_mimic_independent() -> None:
     """A joint equality and a fixed tendon are MuJoCo's mimic joints: dropped with
     --mimic independent (each joint its own), said in one line each."""
-    with pytest.warns(UserWarning, match="equality 'mirror': a joint coupling; with --mimic"):
-        desc = load_description(FIXTURES / "bad" / "joint_equality.xml", mimic="independent")
-    assert desc.joint_names == ("l", "r")
-    with pytest.warns(UserWarning, match="tendon 'coupling': a joint coupling"):
-        desc = load_description(FIXTURES / "bad" / "coupled_tendon.xml", mimic="independent")
-    assert desc.joint_names == ("j1", "j2")
+    for name, said, joints in (
+            ("joint_equality.xml", "equality 'mirror': a joint coupling; with --mimic", ("l", "r")),
+            ("coupled_tendon.xml", "tendon 'coupling': a joint coupling", ("j1", "j2"))):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            desc = load_description(FIXTURES / "bad" / name, mimic="independent")
+        assert desc.joint_names == joints
+        assert sum(said in str(w.message) for w in caught) == 1, caught
 
 
 _MESH = """<mujoco model="meshy"><asset><mesh name="shell" file="gone.stl"/></asset>
