@@ -150,7 +150,9 @@ def _compile_error(src: _Source, exc: Exception) -> DescriptionError:
            "mujoco.MjModel.from_xml_path('FILE')\" shows the same message)")
     if "opening file" in message or "could not open" in message.lower():
         fix = ("check the path: includes, meshes and textures are found relative to the "
-               "model's folder (and <compiler meshdir/texturedir>)")
+               "model's folder (and <compiler meshdir/texturedir>)" if src.file else
+               "from standard input, includes and assets are found relative to the current "
+               "folder: run ctcgen in the model's folder, or give the file's path")
     return DescriptionError([Problem(src.shown, line, 1, f"<{element.group(1)}>" if element
                                      else "(mjcf)", f"MuJoCo: {message}", fix)])
 

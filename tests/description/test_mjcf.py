@@ -162,6 +162,35 @@ def test_couplings_with_mimic_independent() -> None:
         assert sum(said in str(w.message) for w in caught) == 1, caught
 
 
+def test_without_mujoco_one_line(monkeypatch) -> None:
+    from ctcgen.description import mjcf
+
+    monkeypatch.setattr(mjcf, "_mujoco", lambda: None)
+    with pytest.raises(DescriptionError) as exc:
+        _load(ARM)
+    assert str(exc.value).endswith("reading MJCF needs the mujoco package, which is not "
+                                   "installed; pip install 'ctcgen[mjcf]' (or pip install "
+                                   "mujoco)"), exc.value
+
+
+def test_standard_input_includes_are_relative_to_the_folder(monkeypatch, tmp_path) -> None:
+    """``-``: the model has no folder; its includes are found from the current one."""
+    import io
+
+    from ctcgen.description import formats
+
+    text = ARM.read_text()
+    monkeypatch.setattr(formats, "_STDIN", {})
+    monkeypatch.setattr(sys, "stdin", io.TextIOWrapper(io.BytesIO(text.encode())))
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(DescriptionError) as exc:
+        _load("-")
+    assert str(exc.value).startswith("<stdin>:7:1: <include>: MuJoCo: Error opening file "
+                                     "'arm_defaults.xml'; from standard input"), exc.value
+    monkeypatch.chdir(FIXTURES)  # standard input was read once: the same text, from here
+    assert _load("-").normalised() == _load(ARM).normalised()
+
+
 _MESH = """<mujoco model="meshy"><asset><mesh name="shell" file="gone.stl"/></asset>
 <worldbody><body name="link"><joint name="j" axis="0 1 0"/>{inertial}
 <geom type="mesh" mesh="shell"/></body></worldbody></mujoco>"""
