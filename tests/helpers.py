@@ -126,6 +126,7 @@ MODULES = {  # import name -> where .ci/run gets it
     "PIL": _PIP.format("pillow, a dependency of matplotlib"),
     "PIL.Image": _PIP.format("pillow, a dependency of matplotlib"),
     "cmeel": _PIP.format("example-robot-data, which brings cmeel"),
+    "roboticstoolbox": _PIP.format("roboticstoolbox-python"),
     "ruff": _PIP.format("ruff, pinned"),
     "mypy": _PIP.format("mypy, pinned"),
 }

@@ -11,7 +11,10 @@ The stage is split by job; each name lives in one of these modules:
 - :mod:`ctcgen.description.overlay`: overlays merged onto the node tree before validation;
 - :mod:`ctcgen.description.yaml_format`: YAML text -> description (:func:`parse_description`) and
   back (:func:`to_yaml`); :mod:`ctcgen.description.urdf` the same for URDF;
-- :mod:`ctcgen.description.formats`: the format told by content (:func:`detect`), a reader per format;
+- :mod:`ctcgen.description.dh`: the YAML description's ``dh:`` form, a DH table -> links and
+  joints (standard and modified conventions);
+- :mod:`ctcgen.description.formats`: the format told by content (:func:`detect`), a reader
+  per format;
 - :mod:`ctcgen.description.loader`: :func:`load_description`, the one entry point (files and stdin).
 
 ctcgen's own modules import from those homes, not from here.

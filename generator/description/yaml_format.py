@@ -37,6 +37,7 @@ import math
 from collections.abc import Callable
 
 from ..core.errors import Problem
+from .dh import dh_description, dh_nodes, is_dh
 from .nodes import FieldReader, Node, compose_document
 from .robot import WORLD, RobotDescription
 from .validation import describe_nodes
@@ -103,12 +104,18 @@ def to_yaml(desc: RobotDescription, header: str = "") -> str:
 def parse_description(text: str, path: str = "<string>", *, strict: bool = False,
                       merge: Callable[[Node], list[Problem]] | None = None
                       ) -> RobotDescription:
-    """Validate description ``text``; ``path`` is used in messages only; ``merge``
+    """Validate description ``text`` (links and joints, or a DH table: ``dh:``, see
+    :mod:`ctcgen.description.dh`); ``path`` is used in messages only; ``merge``
     (see :func:`overlay_merger`) changes the node tree before it is validated, and its
     problems are reported with the description's."""
     reader = FieldReader(path)
     root = compose_document(text, path, reader, "write a robot description, see "
                                                 "examples/pendulum.yaml")
+    if is_dh(root):  # the dh: form: a DH table, converted to links and joints first
+        tree, places = dh_nodes(reader, root)
+        if merge is not None:
+            reader.problems += merge(tree)
+        return dh_description(reader, tree, places, path, strict)
     if merge is not None:
         reader.problems += merge(root)
     return describe_nodes(reader, root, path, strict)
