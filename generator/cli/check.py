@@ -16,7 +16,8 @@ NAME = "check"
 HELP = "validate a description and report every problem"
 #: What ``ctcgen check --help`` says first.
 DESCRIPTION = ("Validate a description and report every problem, one line each with file, line, "
-               "column and the fix; builds nothing.")
+               "column and the fix; builds nothing. A valid one is listed as read (each "
+               "joint and body, one line each) with what the reader ignored.")
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
@@ -27,6 +28,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..description.summary import ignored_lines, read_lines
     from ..model.recursive import numeric_mass_matrix
     from ..pipeline.stages import check_description
 
@@ -36,5 +38,9 @@ def run(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(f"{args.file}: ok: robot {desc.name!r}, {desc.nq} actuated joint(s): "
               f"{', '.join(desc.joint_names)}")
+        print("read:")
+        print("\n".join(f"  {line}" for line in read_lines(desc)))
+        print("ignored:")
+        print("\n".join(f"  {line}" for line in ignored_lines(desc)))
     rate_report(desc, None, args, mass_matrix=mass_matrix)
     return 0

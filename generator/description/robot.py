@@ -166,6 +166,9 @@ class RobotDescription:
     root: str
     #: None: no ``uncertainty:`` (the robust law's bound is zero: it is the plain law)
     uncertainty: Uncertainty | None = None
+    #: What the reader left out of the file, one line each (``<visual> x6: geometry, not
+    #: dynamics``): the per-format list ``ctcgen check`` shows; not part of the hash.
+    ignored: tuple[str, ...] = field(default=(), compare=False)
 
     @property
     def actuated(self) -> tuple[Joint, ...]:
@@ -186,6 +189,7 @@ class RobotDescription:
         """Plain-data form, independent of file layout, comments and line numbers."""
         data = asdict(self)
         data.pop("source")
+        data.pop("ignored")
         for item in data["links"] + data["joints"]:
             item.pop("line")
         if data["uncertainty"] is None:  # descriptions without one hash as before it existed

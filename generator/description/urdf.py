@@ -36,6 +36,7 @@ Mapping (see docs/urdf.md), as in urdfdom (ROS's C++ parser, which Pinocchio use
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import re
@@ -171,6 +172,49 @@ def _read_subset(text: str, path: str) -> _Element:
     if problems:
         raise DescriptionError(problems[:1])
     return root[0]
+
+
+#: Why an element outside the dynamics subset does not matter, for ``ctcgen check``.
+_IGNORED_WHY = {"visual": "geometry, not dynamics", "collision": "geometry, not dynamics",
+                "material": "appearance", "gazebo": "simulator settings",
+                "transmission": "actuator interface (the effort limit is <limit effort>)",
+                "ros2_control": "actuator interface (the effort limit is <limit effort>)",
+                "safety_controller": "the ROS controller's soft limits",
+                "calibration": "encoder references"}
+
+
+def ignored_elements(text: str) -> tuple[str, ...]:
+    """What a well-formed URDF holds outside the dynamics subset, one line per element
+    path (``<link>/<visual> x6 (first at line 12): geometry, not dynamics``): the
+    subtrees the reader skips."""
+    parser = expat.ParserCreate()
+    tags: list[str] = []
+    kept: list[bool] = []
+    found: dict[tuple[str, ...], list[int]] = {}
+
+    def start(tag: str, attrs: dict[str, str]) -> None:
+        tags.append(tag)
+        where = tuple(tags)
+        inside = not kept or kept[-1]
+        keep = where in _READ and inside
+        if inside and not keep:
+            found.setdefault(where[1:], []).append(parser.CurrentLineNumber)
+        kept.append(keep)
+
+    def end(tag: str) -> None:
+        tags.pop()
+        kept.pop()
+
+    parser.StartElementHandler = start
+    parser.EndElementHandler = end
+    parser.Parse(text.encode("utf-8"), True)
+    out = []
+    for where, lines in found.items():
+        shown = "/".join(f"<{t}>" for t in where)
+        why = _IGNORED_WHY.get(where[-1], "not part of the dynamics subset")
+        count = f" x{len(lines)}" if len(lines) > 1 else ""
+        out.append(f"{shown}{count} (first at line {lines[0]}): {why}")
+    return tuple(out)
 
 
 def _number(el: _Element, attr: str, path: str, where: str, problems: list[Problem],
@@ -391,7 +435,9 @@ def load_urdf(path: str | os.PathLike[str], *, strict: bool = False, mimic: str 
 
 def urdf_description(text: str, shown: str, *, strict: bool = False, mimic: str = "reject",
                      name: str | None = None, merge: Any = None) -> RobotDescription:
-    """:func:`load_urdf` of URDF ``text``; ``shown`` names it in messages."""
+    """:func:`load_urdf` of URDF ``text``; ``shown`` names it in messages. What the
+    reader skipped is in the description's ``ignored`` (:func:`ignored_elements`)."""
+    text_in = text
     root = urdf_nodes(text, shown, mimic=mimic, name=name)
     reader = FieldReader(shown)
     if merge is not None:
@@ -406,7 +452,7 @@ def urdf_description(text: str, shown: str, *, strict: bool = False, mimic: str 
         text = re.sub(r": (links|joints)\[(\d+)\]", lambda m: ": " + _element(root, m),
                       str(w.message))
         warnings.warn(text, w.category, stacklevel=2)
-    return desc
+    return dataclasses.replace(desc, ignored=ignored_elements(text_in))
 
 
 def _element(root: Node, m: re.Match[str]) -> str:
