@@ -15,9 +15,12 @@ with ctcgen's numeric Newton-Euler reference of the converted description: M aga
 ``rne_python``; the error is the largest normwise relative error over the states and
 the five quantities. Models the toolbox ships without masses (kinematic models) are
 listed as such; a model ctcgen refuses is listed with its first reason. With
-``--build``, the named models are built (``ctcgen build``, compiled with
+``check`` is ``ctcgen check``'s verdict (its mass-matrix test included: a joint whose
+moved bodies have no inertia about its axis leaves M singular). With ``--build``, the
+named models that pass it are built (``ctcgen build``, compiled with
 ``CTCGEN_CFLAGS=-O1 -std=c99``) and the kernels' ``mass_matrix``, ``coriolis_matrix``,
-``gravity_vector`` and ``inverse_dynamics`` are compared with the toolbox the same way.
+``gravity_vector`` and ``inverse_dynamics`` are compared with the toolbox's
+``inertia``, ``coriolis``, ``rne_python(q, 0, 0)`` and ``rne_python``.
 Requires the test extras (``pip install -e ".[test]"``: roboticstoolbox-python).
 """
 from __future__ import annotations
@@ -55,7 +58,9 @@ def sweep(build: list[str]) -> list[dict[str, str]]:
 
     from ctcgen.core.errors import DescriptionError
     from ctcgen.description.yaml_format import parse_description
+    from ctcgen.model.recursive import numeric_mass_matrix
     from ctcgen.model.reference import NumericReference
+    from ctcgen.pipeline.stages import check_description
 
     rows = []
     names = sorted(n for n in dir(rtb.models.DH) if not n.startswith("_"))
@@ -97,13 +102,21 @@ def sweep(build: list[str]) -> list[dict[str, str]]:
                            "own rne_python, which ctcgen matches")
         row["outcome"] = "agrees" if _err(u, want_py) <= 1e-9 and (
             _worst(got, want) <= 1e-9 or "note" in row) else "DISAGREES"
-        if name in build:
-            row["kernels"] = f"{_kernels(text, name, q, qd, qdd, want, want_py):.1e}"
+        try:
+            check_description(desc, numeric_mass_matrix(desc))
+            row["check"] = "ok"
+        except DescriptionError as exc:
+            first = exc.problems[0]
+            row["check"] = f"refused: {first.problem}"
+        if name in build and row["check"] == "ok":
+            zero = np.zeros(robot.n)
+            want_g = np.array([robot.rne_python(x, zero, zero) for x in q])
+            row["kernels"] = f"{_kernels(text, name, q, qd, qdd, want, want_py, want_g):.1e}"
     return rows
 
 
 def _kernels(text: str, name: str, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
-             want: dict[str, np.ndarray], want_py: np.ndarray) -> float:
+             want: dict[str, np.ndarray], want_py: np.ndarray, want_g: np.ndarray) -> float:
     import ctcgen
 
     os.environ.setdefault("CTCGEN_CFLAGS", "-O1 -std=c99")
@@ -113,17 +126,16 @@ def _kernels(text: str, name: str, q: np.ndarray, qd: np.ndarray, qdd: np.ndarra
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             k = ctcgen.load(ctcgen.build(src, Path(tmp) / "out", resources=False).out_dir)
-        got = {"M": np.array([k.mass_matrix(x) for x in q]),
-               "C": np.array([k.coriolis_matrix(x, y) for x, y in zip(q, qd)]),
-               "G": np.array([k.gravity_vector(x) for x in q])}
+        M = np.array([k.mass_matrix(x) for x in q])
+        C = np.array([k.coriolis_matrix(x, y) for x, y in zip(q, qd)])
+        G = np.array([k.gravity_vector(x) for x in q])
         u = np.array([k.inverse_dynamics(x, y, z) for x, y, z in zip(q, qd, qdd)])
-        errs = [_err(got[key], want[key]) for key in got] + [_err(u, want_py)]
-        return max(errs)
+        return max(_err(M, want["M"]), _err(C, want["C"]), _err(G, want_g), _err(u, want_py))
 
 
 def table(rows: list[dict[str, str]]) -> str:
     cols = ["model", "convention", "joints", "prismatic", "outcome", "reference",
-            "rne_python", "kernels"]
+            "rne_python", "check", "kernels"]
     out = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for r in rows:
         out.append("| " + " | ".join(r.get(c, "") for c in cols) + " |")

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -98,8 +99,12 @@ def test_puma560_example_is_the_toolbox_puma(rtb) -> None:  # type: ignore[no-un
     for link in stock.links:
         c = (abs(link.Tc[0]) + abs(link.Tc[1])) / 2
         link.Tc = [c, -c]
-    with pytest.warns(InertiaWarning, match=r"dh\[0\]\.inertia: link 'link1'"):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         desc = load_description(ROOT / "examples" / "puma560_dh.yaml")
+    # the published inertias of links 1 and 3 break the triangle inequality: said at the row
+    assert [(w.category, str(w.message).split(": link")[0].split(": ")[-1]) for w in caught] \
+        == [(InertiaWarning, "dh[0].inertia"), (InertiaWarning, "dh[2].inertia")]
     assert desc.joint_names == ("waist", "shoulder", "elbow", "wrist_roll", "wrist_bend",
                                 "wrist_swivel")
     q, qd, qdd = _states(6, seed=7)
