@@ -35,14 +35,15 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     from ..core.files import atomic_write
+    from ..description.dh import is_dh_text
     from ..description.formats import detect, read_source
     from ..description.loader import load_description
     from ..description.yaml_format import to_yaml
 
     text, shown = read_source(args.file)
-    if detect(text) == "yaml":
+    if detect(text) == "yaml" and not is_dh_text(text, shown):
         raise UsageError(f"{shown}: already a YAML description; import converts other "
-                         "formats (a URDF, ...) into one")
+                         "formats (a URDF, a DH table, ...) into one")
     check_conversion_target(args, IMPORT_MARKER)
     desc = load_description(args.file, strict=args.strict, mimic=args.mimic, name=args.name,
                             overlay=args.overlay, settling_time=args.settling_time)

@@ -47,7 +47,7 @@ import numpy as np
 
 from ..core.errors import DescriptionError, Problem
 from ..core.spatial import SNAP, matmul, rpy_matrix
-from .nodes import FieldReader, Node
+from .nodes import FieldReader, Node, compose_document
 from .robot import RobotDescription
 from .validation import describe_nodes
 
@@ -91,6 +91,15 @@ class Places:
 def is_dh(root: Node) -> bool:
     """Whether a YAML description's node tree is the ``dh:`` form."""
     return isinstance(root.value, dict) and "dh" in root.value
+
+
+def is_dh_text(text: str, shown: str) -> bool:
+    """Whether YAML ``text`` is a description in the ``dh:`` form (False for text that
+    does not parse: loading it reports why)."""
+    try:
+        return is_dh(compose_document(text, shown, FieldReader(shown), ""))
+    except DescriptionError:
+        return False
 
 
 def _num(x: float) -> str:

@@ -268,3 +268,13 @@ def test_bad_tables_are_one_line_each_and_build_nothing(
     code, err = run_cli(capsys, "build", rel, "-o", str(out), "-q")
     assert code == 2, err
     assert not out.exists()
+
+
+def test_import_writes_the_table_as_links_and_joints(tmp_path: Path,
+                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    src, out = tmp_path / "rows.yaml", tmp_path / "links.yaml"
+    src.write_text(_table("standard"))
+    code, err = run_cli(capsys, "import", str(src), "-o", str(out))
+    assert code == 0, err
+    assert "links:" in out.read_text() and "dh:" not in out.read_text()
+    assert load_description(out).sha256 == load_description(src).sha256
