@@ -267,13 +267,13 @@ def dh_nodes(r: FieldReader, root: Node) -> tuple[Node, Places]:
                 "convention", "write convention: standard (Denavit-Hartenberg; the "
                 "toolbox's RevoluteDH) or convention: modified (Craig; RevoluteMDH)")
     table = doc["dh"]
-    rows: list[Node] = []
     if not isinstance(table.value, list) or not table.value:
-        r.error(table, "dh", f"expected a non-empty list of rows, got a {table.kind}",
+        got = "an empty list" if isinstance(table.value, list) else f"a {table.kind}"
+        r.error(table, "dh", f"expected a non-empty list of rows, got {got}",
                 "write dh: [{a: 0, alpha: pi/2, d: 0.1, theta: 0, type: revolute, "
                 "mass: 1.0}, ...]")
-    else:
-        rows = table.value
+        raise DescriptionError(r.problems)  # nothing to convert: the rest says nothing more
+    rows = table.value
     good: list[tuple[Node, dict[str, float] | None]] = []
     for i, row in enumerate(rows):
         where = f"dh[{i}]"
