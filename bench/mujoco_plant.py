@@ -42,6 +42,8 @@ def main() -> None:
                                  integrator="implicit")
         n = sc.n_steps
         rates = {}
+        simulate_mujoco(kernel, args.urdf, dataclasses.replace(sc, horizon=0.01))  # imports
+        simulate(kernel, dataclasses.replace(sc, horizon=0.01))
         start = time.perf_counter()
         mj = simulate_mujoco(kernel, args.urdf, sc)
         loop = "simulate --plant-mujoco (law + mj_step, Python loop)"

@@ -38,6 +38,8 @@ from .simulation.summary import with_summary
 
 #: A state beyond this (|q| or |qd|) has diverged, as NAME_SIM_BOUND says for the C loop.
 SIM_BOUND = 1e12
+#: Steps between the checks of the state (and the progress bar's updates).
+CHECK_EVERY = 1000
 
 #: MuJoCo's joint types that are one degree of freedom (mjtJoint: slide 2, hinge 3).
 ONE_DOF = {2: "slide", 3: "hinge"}
@@ -137,11 +139,15 @@ def simulate_mujoco(kernel_or_dir: Any, model: str | os.PathLike[str],
     gains = kernel.default_gains() if scenario.settling_time is None else \
         kernel.gains_from_settling_time(scenario.settling_time)
     constants = robust_constants(kernel, scenario, law)
-    evaluate, names = _law_call(kernel, law)
+    function, names = _law_call(law)
     limit = np.array([j["effort"] if j["effort"] is not None else np.inf
                       for j in kernel.manifest["joints"]])
     t = scenario.dt * np.arange(n + 1)
     q, qd, u, qdd = (np.empty((n + 1, nq)) for _ in range(4))
+    # the law bound once to buffers (one cffi call per control period, kernel.bind)
+    buf = {a: np.zeros(nq) for a in ("q", "qd", "q_ref", "qd_ref", "qdd_ref")}
+    law_now = kernel.bind(function, *(gains if a == "g" else constants if a == "r" else buf[a]
+                                      for a in names))
     mujoco.mj_resetData(m, d)
     d.qpos[plant.qpos] = scenario.q0
     d.qvel[plant.dof] = scenario.qd0
@@ -149,35 +155,31 @@ def simulate_mujoco(kernel_or_dir: Any, model: str | os.PathLike[str],
     every = max(scenario.control_every, 1)
     start = time.perf_counter()
     held = np.zeros(nq)
+    applied = np.zeros(m.nv)
     bar = None
     for k in range(n + 1):
-        if progress and bar is None and k == 1000 and \
-                (time.perf_counter() - start) * n / k > PROGRESS_AFTER:
-            bar = _progress_bar(n, k)
-        if bar is not None and k % 1000 == 0:
-            bar.update(1000)
-        q[k], qd[k] = d.qpos[plant.qpos], d.qvel[plant.dof]
-        if not (np.all(np.isfinite(q[k])) and np.all(np.isfinite(qd[k]))
-                and np.max(np.abs(q[k])) <= SIM_BOUND and np.max(np.abs(qd[k])) <= SIM_BOUND):
-            if bar is not None:
-                bar.close()
-            raise CtcgenError(f"simulate --plant-mujoco: the MuJoCo plant's state diverged at "
-                              f"t = {t[k]:.4g} s; shorten dt or check the model")
+        if k % CHECK_EVERY == 0 or k == n:
+            bar = _check(plant, q, qd, t, k, bar, progress and k > 0 and bar is None and
+                         (time.perf_counter() - start) * n / k > PROGRESS_AFTER, n)
+        np.take(d.qpos, plant.qpos, out=q[k])
+        np.take(d.qvel, plant.dof, out=qd[k])
         if k % every == 0:
-            state = {"g": gains, "r": constants, "q": q[k], "qd": qd[k], "q_ref": q_ref[k],
-                     "qd_ref": qd_ref[k], "qdd_ref": qdd_ref[k]}
-            held = np.asarray(evaluate(*(state[a] for a in names)), dtype=float)
+            buf["q"][:], buf["qd"][:] = q[k], qd[k]
+            buf["q_ref"][:], buf["qd_ref"][:], buf["qdd_ref"][:] = \
+                q_ref[k], qd_ref[k], qdd_ref[k]
+            held = law_now()
             if scenario.saturation:
                 held = np.clip(held, -limit, limit)
         u[k] = held
-        d.qfrc_applied[:] = 0.0
-        d.qfrc_applied[plant.dof] = held + dist[k]
+        applied[plant.dof] = held + dist[k]
+        d.qfrc_applied[:] = applied
         if k == n:
             mujoco.mj_forward(m, d)  # qacc at the last sample, without a step
-            qdd[k] = d.qacc[plant.dof]
+            np.take(d.qacc, plant.dof, out=qdd[k])
             break
         mujoco.mj_step(m, d)
-        qdd[k] = d.qacc[plant.dof]  # of the step just taken: at sample k's state and effort
+        np.take(d.qacc, plant.dof, out=qdd[k])  # of the step just taken: at sample k
+    _check(plant, q, qd, t, n + 1, bar, False, n)
     if bar is not None:
         bar.close()
     wall = time.perf_counter() - start
@@ -189,14 +191,36 @@ def simulate_mujoco(kernel_or_dir: Any, model: str | os.PathLike[str],
     return with_summary(result, _with_settling_time(kernel.manifest, scenario))
 
 
-def _law_call(kernel: Any, law: str) -> tuple[Any, list[str]]:
-    """The Kernel method that evaluates ``law`` and the names of its inputs, from the
-    kernel table's entry of the law's C function (``g``: gains, ``r``: the robust
-    constants, the state and the reference; a --params runtime build's ``p`` is the
-    kernel's own)."""
+def _law_call(law: str) -> tuple[str, list[str]]:
+    """The Kernel method that evaluates ``law`` and the names of its inputs, in order
+    (``g``: the gains, ``r``: the robust constants, then the state and the reference), as
+    :meth:`Kernel.bind` takes them."""
     from ..control.laws import LAWS
 
     (unit,) = [x for x in LAWS if x.name == law]
-    (entry,) = [f for f in kernel.manifest["functions"] if f["name"] == unit.function]
-    names = [a["name"] for a in entry["args"] if a["direction"] == "in" and a["name"] != "p"]
-    return getattr(kernel, unit.function), names
+    names = [a.strip().lstrip("&").removeprefix("opt->") for a in unit.call.split(",")]
+    return unit.function, [{"robust": "r"}.get(a, a) for a in names if a != "u"]
+
+
+def _check(plant: MujocoPlant, q: np.ndarray, qd: np.ndarray, t: np.ndarray, k: int,
+           bar: Any, start_bar: bool, n: int) -> Any:
+    """Every CHECK_EVERY steps: the samples so far finite and within SIM_BOUND, and MuJoCo
+    not reset by its own instability check (a bad qacc: it would restart from the initial
+    state silently); the progress bar started or moved. Returns the bar."""
+    import mujoco
+
+    lo = max(0, k - CHECK_EVERY)
+    bad = ~(np.isfinite(q[lo:k]) & np.isfinite(qd[lo:k]) & (np.abs(q[lo:k]) <= SIM_BOUND)
+            & (np.abs(qd[lo:k]) <= SIM_BOUND)).all(axis=1)
+    reset = plant.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0
+    if bad.any() or reset:
+        if bar is not None:
+            bar.close()
+        when = t[lo + int(np.argmax(bad))] if bad.any() else t[min(k, n)]
+        raise CtcgenError(f"simulate --plant-mujoco: the MuJoCo plant's state diverged at "
+                          f"t = {when:.4g} s; shorten dt or check the model")
+    if start_bar:
+        bar = _progress_bar(n, k)
+    elif bar is not None and k <= n:
+        bar.update(CHECK_EVERY)
+    return bar
