@@ -194,11 +194,9 @@ typedef struct {
     { 136.13856969641083, 136.13856969641083, 212.71651515064192 }, { 23.335686807669564, \
     23.335686807669564, 29.169608509586954 } }
 
-/**
- * The index of the joint called name (a NUL-terminated UTF-8 string) in ARM3_JOINT_NAMES,
- * or -1 if no joint has that name: a controller maps its hardware interface's joints once,
- * at start-up, and refuses a mismatch. Reentrant; no allocation.
- */
+/** The index of the joint called name (a NUL-terminated UTF-8 string) in ARM3_JOINT_NAMES, or -1
+ *  if no joint has that name: a controller maps its hardware interface's joints once, at
+ *  start-up, and refuses a mismatch. Reentrant; no allocation. */
 static inline int arm3_joint_index(const char *name)
 {
   static const char *const names[ARM3_NQ] = ARM3_JOINT_NAMES;

@@ -180,11 +180,9 @@ typedef struct {
 #define DOUBLE_PENDULUM_GAINS_DEFAULT { \
     { 53.17912878766048, 94.5406734002853 }, { 14.584804254793477, 19.44640567305797 } }
 
-/**
- * The index of the joint called name (a NUL-terminated UTF-8 string) in DOUBLE_PENDULUM_JOINT_NAMES,
- * or -1 if no joint has that name: a controller maps its hardware interface's joints once,
- * at start-up, and refuses a mismatch. Reentrant; no allocation.
- */
+/** The index of the joint called name (a NUL-terminated UTF-8 string) in
+ *  DOUBLE_PENDULUM_JOINT_NAMES, or -1 if no joint has that name: a controller maps its hardware
+ *  interface's joints once, at start-up, and refuses a mismatch. Reentrant; no allocation. */
 static inline int double_pendulum_joint_index(const char *name)
 {
   static const char *const names[DOUBLE_PENDULUM_NQ] = DOUBLE_PENDULUM_JOINT_NAMES;

@@ -220,11 +220,9 @@ typedef struct {
     378.1626936011412 }, { 38.89281134611594, 38.89281134611594, 38.89281134611594, \
     38.89281134611594, 38.89281134611594 } }
 
-/**
- * The index of the joint called name (a NUL-terminated UTF-8 string) in HAND_JOINT_NAMES,
- * or -1 if no joint has that name: a controller maps its hardware interface's joints once,
- * at start-up, and refuses a mismatch. Reentrant; no allocation.
- */
+/** The index of the joint called name (a NUL-terminated UTF-8 string) in HAND_JOINT_NAMES, or -1
+ *  if no joint has that name: a controller maps its hardware interface's joints once, at
+ *  start-up, and refuses a mismatch. Reentrant; no allocation. */
 static inline int hand_joint_index(const char *name)
 {
   static const char *const names[HAND_NQ] = HAND_JOINT_NAMES;

@@ -168,11 +168,9 @@ typedef struct {
 #define PENDULUM_SETTLING_TIME { 1.0 }
 #define PENDULUM_GAINS_DEFAULT { { 34.03464242410271 }, { 11.667843403834782 } }
 
-/**
- * The index of the joint called name (a NUL-terminated UTF-8 string) in PENDULUM_JOINT_NAMES,
- * or -1 if no joint has that name: a controller maps its hardware interface's joints once,
- * at start-up, and refuses a mismatch. Reentrant; no allocation.
- */
+/** The index of the joint called name (a NUL-terminated UTF-8 string) in PENDULUM_JOINT_NAMES,
+ *  or -1 if no joint has that name: a controller maps its hardware interface's joints once, at
+ *  start-up, and refuses a mismatch. Reentrant; no allocation. */
 static inline int pendulum_joint_index(const char *name)
 {
   static const char *const names[PENDULUM_NQ] = PENDULUM_JOINT_NAMES;

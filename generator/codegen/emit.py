@@ -356,19 +356,23 @@ def _c_member(decl: str, doc: str, column: int) -> str:
     return _fill(doc, first, " " * len(first), WIDTH - 3) + " */"
 
 
-def _c_decl(head: str, params: list[str], end: str = ";") -> str:
+def _c_decl(head: str, params: list[str], end: str = ";", close: str = ")") -> str:
     """``head`` (up to and including the opening parenthesis), the ``params`` and
-    ``)end``, wrapped after commas with 4-space continuations to fit ``WIDTH``."""
+    ``)end``, wrapped after commas with 4-space continuations to fit ``WIDTH`` (more after
+    an indented head). ``close="}"``: a braced initializer list, ``head`` ending in ``{``."""
     lines, line = [], head
+    indent = " " * (len(head) - len(head.lstrip()) + 4)
     for i, param in enumerate(params):
-        piece = param + ("," if i + 1 < len(params) else ")" + end)
+        piece = param + ("," if i + 1 < len(params) else
+                         (" " if close == "}" else "") + close + end)
         joined = line + ("" if line.endswith("(") else " ") + piece
         if len(joined) > WIDTH and line.strip() and not line.endswith("("):
             lines.append(line)
-            line = "    " + piece
+            line = indent + piece
         else:
             line = joined
-    return "\n".join([*lines, line if params else head + "void)" + end])
+    return "\n".join([*lines, line if params else head + ("void" if close == ")" else "") +
+                      close + end])
 
 
 def _c_initializer(name: str, values: list[str]) -> str:

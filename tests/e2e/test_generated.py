@@ -454,10 +454,14 @@ def _assert_fits(text: str, where: str, width: int = 100) -> None:
 
 @pytest.mark.parametrize("name", EXAMPLES)
 def test_header_lines_fit_and_comments_align(name: str) -> None:
-    """Prototypes and comments wrap at 100 columns; a struct's member comments start in
-    one column, and so do a function's @param descriptions."""
+    """Prototypes and comments wrap at 100 columns (in the C++ header, the loop example
+    and the CMake file too); a struct's member comments start in one column, and so do a
+    function's @param descriptions."""
     header = (ROOT / "generated" / name / f"{name}.h").read_text()
     _assert_fits(header, f"generated/{name}/{name}.h")
+    for other in (f"{name}.hpp", "controller/main.cpp", "CMakeLists.txt"):
+        _assert_fits((ROOT / "generated" / name / other).read_text(),
+                     f"generated/{name}/{other}")
     lines = header.splitlines()
     start = lines.index("typedef struct {", lines.index(f"/** Options of {name}_simulate. */"))
     members = [ln for ln in lines[start + 1:] if ln.startswith("  ") and "/**<" in ln]
