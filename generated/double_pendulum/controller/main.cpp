@@ -120,10 +120,10 @@ int main(int argc, char **argv)
   const double max_us = *std::max_element(latency_us.begin(), latency_us.end());
   const double p99 = percentile(latency_us, 0.99);
   const double median = percentile(latency_us, 0.5);
-  const char *robot = "double_pendulum";
+  const char *name = "double_pendulum";
   std::printf("%s: %ld cycles, update latency median %.3f us, p99 %.3f us, max %.3f us\n",
-              robot, cycles, median, p99, max_us);
-  std::printf("%s: largest |q - q_ref| at the end %.3g (step %.3g)\n", robot, worst,
+              name, cycles, median, p99, max_us);
+  std::printf("%s: largest |q - q_ref| at the end %.3g (step %.3g)\n", name, worst,
               static_cast<double>(step));
   // after two of the longest settling times past the step, the error is below 2 % of it
   const double t_s = *std::max_element(k::settling_time.begin(), k::settling_time.end());
