@@ -158,7 +158,7 @@ def _simulate_laws(args: argparse.Namespace) -> int:
             simulate_mujoco(kernel, args.plant_mujoco, scenario, description=desc, law=law,
                             progress=not args.quiet)]]
     for result in results:
-        print(f"== {result.name}")
+        print(f"== law {result.name}")
         for line in result.summary_lines():
             print(line)
     print("==")

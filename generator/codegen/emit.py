@@ -285,11 +285,13 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
 def c_string(text: str) -> str:
     """``text`` as a C string literal of its UTF-8 bytes: printable ASCII as itself,
     ``"``, ``\\`` and ``?`` (trigraphs: ``??=`` is ``#`` under -std=c99) escaped, every
-    other byte as a three-digit octal escape."""
+    other byte, and ``/`` (so that no name reads as ``/*`` or ``*/`` to a tool that scans
+    for comments), as a three-digit octal escape."""
     out = []
     for b in text.encode("utf-8"):
         ch = chr(b)
-        out.append("\\" + ch if ch in '"\\?' else ch if 0x20 <= b < 0x7F else f"\\{b:03o}")
+        out.append("\\" + ch if ch in '"\\?' else
+                   ch if 0x20 <= b < 0x7F and ch != "/" else f"\\{b:03o}")
     return '"' + "".join(out) + '"'
 
 

@@ -86,6 +86,7 @@ def test_c_strings_hold_the_names_bytes(tmp_path) -> None:
     control characters, non-ASCII, an octal escape followed by a digit)."""
     require_tool("cc")
     names = ['plain_1', 'quote"d', "back\\slash", "tri??=graph??/", "tab\there\nnl", "épaule",
+             "/* a comment */", "// line",
              "\x01" + "7digit", "日本"]
     prog = tmp_path / "names.c"
     prog.write_text("#include <stdio.h>\nstatic const char *const n[] = {"

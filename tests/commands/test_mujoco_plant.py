@@ -78,7 +78,7 @@ def test_cli_compares_both_plants(rrbot, tmp_path: Path, capsys) -> None:
     assert main(["simulate", str(urdf), "-o", str(kernel.out_dir), "--plant-mujoco", str(urdf),
                  "--compare", "--json", str(summary), "-q"]) == 0
     out = capsys.readouterr().out
-    assert "== computed_torque on MuJoCo rrbot.urdf" in out
+    assert "== law computed_torque on MuJoCo rrbot.urdf" in out
     assert "compared: computed_torque, computed_torque on MuJoCo rrbot.urdf" in out
     assert main(["simulate", str(urdf), "-o", str(kernel.out_dir), "--compare", "-q"]) == 2
     assert "--compare compares the C loop's plant with MuJoCo's" in capsys.readouterr().err
