@@ -285,11 +285,13 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
 def c_string(text: str) -> str:
     """``text`` as a C string literal of its UTF-8 bytes: printable ASCII as itself,
     ``"``, ``\\`` and ``?`` (trigraphs: ``??=`` is ``#`` under -std=c99) escaped, every
-    other byte as a three-digit octal escape."""
+    other byte, and ``/`` (so that no name reads as ``/*`` or ``*/`` to a tool that scans
+    for comments), as a three-digit octal escape."""
     out = []
     for b in text.encode("utf-8"):
         ch = chr(b)
-        out.append("\\" + ch if ch in '"\\?' else ch if 0x20 <= b < 0x7F else f"\\{b:03o}")
+        out.append("\\" + ch if ch in '"\\?' else
+                   ch if 0x20 <= b < 0x7F and ch != "/" else f"\\{b:03o}")
     return '"' + "".join(out) + '"'
 
 
@@ -356,19 +358,23 @@ def _c_member(decl: str, doc: str, column: int) -> str:
     return _fill(doc, first, " " * len(first), WIDTH - 3) + " */"
 
 
-def _c_decl(head: str, params: list[str], end: str = ";") -> str:
+def _c_decl(head: str, params: list[str], end: str = ";", close: str = ")") -> str:
     """``head`` (up to and including the opening parenthesis), the ``params`` and
-    ``)end``, wrapped after commas with 4-space continuations to fit ``WIDTH``."""
+    ``)end``, wrapped after commas with 4-space continuations to fit ``WIDTH`` (more after
+    an indented head). ``close="}"``: a braced initializer list, ``head`` ending in ``{``."""
     lines, line = [], head
+    indent = " " * (len(head) - len(head.lstrip()) + 4)
     for i, param in enumerate(params):
-        piece = param + ("," if i + 1 < len(params) else ")" + end)
+        piece = param + ("," if i + 1 < len(params) else
+                         (" " if close == "}" else "") + close + end)
         joined = line + ("" if line.endswith("(") else " ") + piece
         if len(joined) > WIDTH and line.strip() and not line.endswith("("):
             lines.append(line)
-            line = "    " + piece
+            line = indent + piece
         else:
             line = joined
-    return "\n".join([*lines, line if params else head + "void)" + end])
+    return "\n".join([*lines, line if params else head + ("void" if close == ")" else "") +
+                      close + end])
 
 
 def _c_initializer(name: str, values: list[str]) -> str:
