@@ -14,6 +14,16 @@ its error at the end.
     python bench/adaptive.py --robot kinova.urdf --multisine --composite [--every 2]
                              [--gain 1] [--weight 1000] [--forgetting 0] [--filter F]
     python bench/adaptive.py --composite-step
+    python bench/adaptive.py --robot kinova.urdf --exact [--horizon 10]
+
+--exact: the exact-model law without adaptation (plant = model, pi_hat(0) = the
+description's base parameters, Gamma = 0) on the arm's multisine reference at dt =
+0.25 ms (RK4, or the implicit step where the joints' damping is stiff: the scenario's
+``integrator: auto``), controlled at 500 Hz, 1 kHz and 2 kHz (zero-order hold), from rest at the
+reference's start (a transient while qd catches up with qd_ref): the RMS and largest
+tracking error over the run and over its second half, or that it diverged. What it
+shows is the sampled loop's stability under the adaptive law's K_D alone
+(docs/control.md, "The gain K_D").
 
 --composite-step: the leak on the double pendulum's default step scenario (no
 excitation, plant = model, pi_hat(0) exact, 1 kHz ZOH), gradient (C loop) against
@@ -75,6 +85,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--weight", type=float, default=None, help="composite: kappa")
     ap.add_argument("--forgetting", type=float, default=None, help="composite: l0 [1/s]")
     ap.add_argument("--filter", type=float, default=None, help="composite: lam_f [1/s]")
+    ap.add_argument("--exact", action="store_true", help="with --robot: the exact-model "
+                    "law without adaptation at 0.5, 1 and 2 kHz (see the module docstring)")
     ap.add_argument("--composite-step", action="store_true", help="the leak on the step "
                     "scenario, gradient against composite")
     args = ap.parse_args(argv)
@@ -82,6 +94,8 @@ def main(argv: list[str] | None = None) -> int:
     work.mkdir(parents=True, exist_ok=True)
     if args.composite_step:
         return composite_step(work)
+    if args.robot is not None and args.exact:
+        return exact(args.robot, work, args.horizon)
     if args.robot is not None and args.composite:
         return compare(args.robot, work, args.dt, args.horizon, args.every,
                        {k: v for k, v in (("gain", args.gain), ("weight", args.weight),
@@ -137,7 +151,9 @@ def main(argv: list[str] | None = None) -> int:
     idx = slice(0, None, 40)
     Y = k.base_regressor_sl(q_ref[idx], qd_ref[idx], qd_ref[idx], qdd_ref[idx])
     a = k.adaptive_settings(sc.settling_time)
-    W = np.einsum("nib,i,nic->bc", Y, 1 / a.kd, Y) / Y.shape[0]
+    from ctcgen.control.adaptive import information as information_matrix
+
+    W = information_matrix(a.kd, k.mass_matrix(q_ref[idx]), Y)
     pi_b = k.base_parameters.to_base(k.default_params)
     for label, gamma in (("Gamma ~ 1/g_b (default)", a.gamma),
                          ("Gamma ~ pi_b^2", np.maximum(np.abs(pi_b), 1e-3) ** 2)):
@@ -262,7 +278,7 @@ def compare(robot: Path, work: Path, dt: float, horizon: float, every: int,
     q_ref, qd_ref, qdd_ref = sc.reference(k.nq)
     pi0 = k.base_parameters.to_base(k.default_params)
     t0 = time.perf_counter()
-    run = comp.simulate(c, k.base_regressor_sl, simulated.forward_dynamics,
+    run = comp.simulate(c, k.base_regressor_sl, k.mass_matrix, simulated.forward_dynamics,
                         np.array(sc.q0, dtype=float), np.array(sc.qd0, dtype=float), pi0,
                         q_ref, qd_ref, qdd_ref, sc.dt, sc.control_every,
                         implicit=_implicit(simulated, sc))
@@ -322,6 +338,56 @@ def compare(robot: Path, work: Path, dt: float, horizon: float, every: int,
     return 0
 
 
+def exact(robot: Path, work: Path, horizon: float) -> int:
+    """The exact-model law with Gamma = 0 at three control rates (module docstring)."""
+    import ctcgen
+    from ctcgen.bindings.calls import KernelError
+    from ctcgen.commands.scenario import load_scenario
+    from ctcgen.commands.simulate import _plant
+    from ctcgen.core.errors import CtcgenError
+    from ctcgen.core.progress import Progress
+
+    robot = robot.resolve()
+    k = ctcgen.load(ctcgen.build(robot, work / robot.stem).out_dir)
+    desc = ctcgen.load_description(robot)
+    dt = 0.00025
+    text = multisine_text(desc)
+    text = re.sub(r"(?m)^horizon: .*$", f"horizon: {horizon:g}", text)
+    text = re.sub(r"(?m)^dt: .*$", f"dt: {dt:g}", text)
+    path = work / f"{robot.stem}_exact.yaml"
+    path.write_text(text, encoding="utf-8")
+    sc = load_scenario(path, desc)
+    _, _, _, sc = _plant(k, desc, sc, work / "plants", Progress(quiet=True))  # integrator
+    q_ref, qd_ref, qdd_ref = sc.reference(k.nq)
+    a0 = k.default_adaptive()
+    a = dataclasses.replace(a0, gamma=np.zeros_like(a0.gamma), struct=None)
+    pi0 = k.base_parameters.to_base(k.default_params)
+    inertia = np.array(k.manifest["adaptive"]["inertia"])
+    print(f"{robot.stem}: {k.nq} joints; exact model, Gamma = 0, multisine reference, "
+          f"{horizon:g} s at dt {dt:g} s ({sc.integrator}); lambda {np.min(a.lam):.4g} /s; "
+          f"max_q M_ii {inertia.min():.3g} .. {inertia.max():.3g}")
+    for rate in (500, 1000, 2000):
+        every = round(1 / (rate * dt))
+        try:
+            t, q, *_ = k.simulate_adaptive(a, np.array(sc.q0, dtype=float),
+                                           np.array(sc.qd0, dtype=float), pi0, q_ref,
+                                           qd_ref, qdd_ref, dt=dt, control_every=every,
+                                           integrator=sc.integrator)
+        except (CtcgenError, KernelError) as exc:
+            print(f"  {rate:5d} Hz: {str(exc).splitlines()[0][:150]}")
+            continue
+        e = q - q_ref
+        if not np.all(np.isfinite(e)):
+            bad = int(np.argmax(~np.all(np.isfinite(e), axis=1)))
+            print(f"  {rate:5d} Hz: diverged at t = {t[bad]:.3g} s")
+            continue
+        late = e[len(t) // 2:]
+        print(f"  {rate:5d} Hz: RMS error {np.sqrt(np.mean(e ** 2)):.3e} rad (second half "
+              f"{np.sqrt(np.mean(late ** 2)):.3e}), largest {np.max(np.abs(e)):.3e} rad "
+              f"(second half {np.max(np.abs(late)):.3e})")
+    return 0
+
+
 def composite_step(work: Path) -> int:
     """The leak on the default step scenario (see the module docstring)."""
     import ctcgen
@@ -342,7 +408,8 @@ def composite_step(work: Path) -> int:
         g = simulate_adaptive(k, dataclasses.replace(step, leakage=leakage), description=DP,
                               adaptive=a)
         scale = estimate_scale(g.pi_plant, g.sensitivity)
-        run = comp.simulate(comp.composite(a), k.base_regressor_sl, k.forward_dynamics,
+        run = comp.simulate(comp.composite(a), k.base_regressor_sl, k.mass_matrix,
+                            k.forward_dynamics,
                             np.array(step.q0, float), np.array(step.qd0, float), pi0,
                             q_ref, qd_ref, qdd_ref, step.dt, step.control_every)
         ec = np.abs(run.pi_hat - pi0) / scale
@@ -372,7 +439,8 @@ def information(k, c, run, dt: float, horizon: float):  # type: ignore[no-untype
     idx = np.arange(0, len(run.t), max(1, round(0.01 / dt)))
     Yp, Yr = comp.pieces(k.base_regressor_sl, run.q[idx], run.qd[idx])
     Wf = _filtered(c, Yp, Yr, dt * (idx[1] - idx[0]), Yp[0])
-    ex = excitation(c.adaptive, Wf[len(idx) // 10:])
+    late = slice(len(idx) // 10, None)
+    ex = excitation(c.adaptive, Wf[late], k.mass_matrix(run.q[idx][late]))
     return ex, c.gain * c.weight * ex.rate * horizon
 
 
@@ -440,10 +508,10 @@ def arm(robot: Path, scenario: Path | None, work: Path, dt: float, horizon: floa
     if gamma == "reference":
         from ctcgen.control.adaptive import along_reference
 
-        a = along_reference(a, Y)
+        a = along_reference(a, Y, k.mass_matrix(q_ref[idx]))
     res = simulate_adaptive(k, sc, description=robot, adaptive=a, plant_dir=work / "plants")
     err = estimate_errors(res)
-    ex = excitation(a, Y)
+    ex = excitation(a, Y, k.mass_matrix(q_ref[idx]))
     folds = ex.e_folds(sc.horizon)
     n = len(res.t)
     rms = float(np.sqrt(np.mean((res.q - res.q_ref)[3 * n // 4:] ** 2)))

@@ -8456,6 +8456,10 @@ int arm3_base_regressor_sl(const double q[ARM3_NQ], const double qd[ARM3_NQ], co
 int arm3_adaptive_torque(const arm3_adaptive_t *a, const double q[ARM3_NQ], const double qd[ARM3_NQ], const double q_ref[ARM3_NQ], const double qd_ref[ARM3_NQ], const double qdd_ref[ARM3_NQ], const double pi_hat[ARM3_NB], double u[ARM3_NQ], double pi_hat_dot[ARM3_NB]) {
   const double *arg[5] = {0};
   double *res[1] = {0};
+  const double *arg_m[2] = {0};
+  double *res_m[1] = {0};
+  double M[ARM3_NQ * ARM3_NQ]; /* the description's M(q), for K_D(q) */
+  double ds[ARM3_NQ]; /* D s, D = diag(sqrt(kd)) */
   double trig[2 * ARM3_NQ]; /* [cos q; sin q] */
   double Yb[ARM3_NQ * ARM3_NB]; /* Yb(q, qd, qd_r, qdd_r), row-major */
   double s[ARM3_NQ], qd_r[ARM3_NQ], qdd_r[ARM3_NQ], eps = 0.0;
@@ -8475,14 +8479,21 @@ int arm3_adaptive_torque(const arm3_adaptive_t *a, const double q[ARM3_NQ], cons
   arg[4] = trig;
   res[0] = Yb;
   if (arm3_cg_base_regressor_sl(arg, res) != 0) return ARM3_ERR_INTERNAL;
+  arg_m[0] = q;
+  arg_m[1] = trig;
+  res_m[0] = M;
+  if (arm3_cg_mass_matrix(arg_m, res_m) != 0) return ARM3_ERR_INTERNAL;
+  for (i = 0; i < ARM3_NQ; ++i) ds[i] = sqrt(a->kd[i]) * s[i];
   for (i = 0; i < ARM3_NQ; ++i) { /* eps = max |s_i| / lambda_i, the leak's error size */
     const double r = fabs(s[i]) / a->lambda[i];
     if (r > eps) eps = r;
   }
-  for (i = 0; i < ARM3_NQ; ++i) {
-    double y = -a->kd[i] * s[i];
+  for (i = 0; i < ARM3_NQ; ++i) { /* u = Yb pi_hat - K_D(q) s, K_D(q) = D M(q) D */
+    double y = 0.0, kds = 0.0;
+    int j;
+    for (j = 0; j < ARM3_NQ; ++j) kds += M[i * ARM3_NQ + j] * ds[j];
     for (b = 0; b < ARM3_NB; ++b) y += Yb[i * ARM3_NB + b] * pi_hat[b];
-    u[i] = y;
+    u[i] = y - sqrt(a->kd[i]) * kds;
   }
   for (b = 0; b < ARM3_NB; ++b) {
     double y = 0.0;
@@ -8533,13 +8544,13 @@ int arm3_default_adaptive(arm3_adaptive_t *a) {
   static const double lambda[ARM3_NQ] = {
     11.667843403834782, 11.667843403834782, 14.584804254793477 };
   static const double kd[ARM3_NQ] = {
-    5.4202895659812, 5.420980002475138, 15.31404446753315 };
+    11.667843403834782, 11.667843403834782, 14.584804254793477 };
   static const double gamma[ARM3_NB] = {
-    1.2414045233047153, 0.9477041637435336, 0.723260925230424, 2.0495455137577876,
-    0.9237759963822934, 2.4186172355931594, 0.9027349631862507, 1.0712188939247789,
-    0.6998659372613172, 0.3356024104929329, 0.35485796799609537, 0.7608184964397785,
-    12.500867355777544, 37.11139647994137, 12.512838868386217, 37.11612372968655,
-    1.2373522472260283, 30.7725895251784, 83.88121247440279, 2.5953500285058335 };
+    0.17573025275348933, 0.643054332462073, 0.420710749674073, 0.2211260710431292,
+    0.1527575439960119, 0.9517968317815724, 0.17957269084707486, 0.31561649774125755,
+    0.6386875075633273, 0.23249544808021186, 0.1929644131001452, 0.16361960095553144,
+    1.6895591534061656, 5.490480144785657, 7.77082094685243, 22.9780832517122,
+    0.7740131883979806, 30.701068012537704, 83.68944678188748, 2.589330624894523 };
   static const double lower[ARM3_NB] = {
     -INFINITY, -INFINITY, -INFINITY, -INFINITY, -INFINITY, -INFINITY, -INFINITY, -INFINITY, 0.0,
     -INFINITY, -INFINITY, -INFINITY, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0 };

@@ -1742,6 +1742,10 @@ int double_pendulum_base_regressor_sl(const double q[DOUBLE_PENDULUM_NQ], const 
 int double_pendulum_adaptive_torque(const double_pendulum_adaptive_t *a, const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ], const double q_ref[DOUBLE_PENDULUM_NQ], const double qd_ref[DOUBLE_PENDULUM_NQ], const double qdd_ref[DOUBLE_PENDULUM_NQ], const double pi_hat[DOUBLE_PENDULUM_NB], double u[DOUBLE_PENDULUM_NQ], double pi_hat_dot[DOUBLE_PENDULUM_NB]) {
   const double *arg[5] = {0};
   double *res[1] = {0};
+  const double *arg_m[2] = {0};
+  double *res_m[1] = {0};
+  double M[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ]; /* the description's M(q), for K_D(q) */
+  double ds[DOUBLE_PENDULUM_NQ]; /* D s, D = diag(sqrt(kd)) */
   double trig[2 * DOUBLE_PENDULUM_NQ]; /* [cos q; sin q] */
   double Yb[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NB]; /* Yb(q, qd, qd_r, qdd_r), row-major */
   double s[DOUBLE_PENDULUM_NQ], qd_r[DOUBLE_PENDULUM_NQ], qdd_r[DOUBLE_PENDULUM_NQ], eps = 0.0;
@@ -1761,14 +1765,21 @@ int double_pendulum_adaptive_torque(const double_pendulum_adaptive_t *a, const d
   arg[4] = trig;
   res[0] = Yb;
   if (double_pendulum_cg_base_regressor_sl(arg, res) != 0) return DOUBLE_PENDULUM_ERR_INTERNAL;
+  arg_m[0] = q;
+  arg_m[1] = trig;
+  res_m[0] = M;
+  if (double_pendulum_cg_mass_matrix(arg_m, res_m) != 0) return DOUBLE_PENDULUM_ERR_INTERNAL;
+  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) ds[i] = sqrt(a->kd[i]) * s[i];
   for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) { /* eps = max |s_i| / lambda_i, the leak's error size */
     const double r = fabs(s[i]) / a->lambda[i];
     if (r > eps) eps = r;
   }
-  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
-    double y = -a->kd[i] * s[i];
+  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) { /* u = Yb pi_hat - K_D(q) s, K_D(q) = D M(q) D */
+    double y = 0.0, kds = 0.0;
+    int j;
+    for (j = 0; j < DOUBLE_PENDULUM_NQ; ++j) kds += M[i * DOUBLE_PENDULUM_NQ + j] * ds[j];
     for (b = 0; b < DOUBLE_PENDULUM_NB; ++b) y += Yb[i * DOUBLE_PENDULUM_NB + b] * pi_hat[b];
-    u[i] = y;
+    u[i] = y - sqrt(a->kd[i]) * kds;
   }
   for (b = 0; b < DOUBLE_PENDULUM_NB; ++b) {
     double y = 0.0;
@@ -1819,11 +1830,11 @@ int double_pendulum_default_adaptive(double_pendulum_adaptive_t *a) {
   static const double lambda[DOUBLE_PENDULUM_NQ] = {
     7.2924021273967385, 9.723202836528985 };
   static const double kd[DOUBLE_PENDULUM_NQ] = {
-    3.543853470333084, 0.41485665435857016 };
+    7.2924021273967385, 9.723202836528985 };
   static const double gamma[DOUBLE_PENDULUM_NB] = {
-    0.3523725413951263, 0.37966984306454055, 0.5221713761338344, 0.024537923224168808,
-    0.025495918116100975, 0.02199488539761088, 6.0425084842132675, 17.58773645452401,
-    0.52468290804677, 1.54416433220466, 0.04879080410576417 };
+    0.1425645148722031, 0.15953815370452998, 0.21830457811537082, 0.018962833916387856,
+    0.019531414147942565, 0.01695184137086544, 2.4684118578246794, 7.245351431757245,
+    0.31115605210156805, 0.928678482685339, 0.02938207400588873 };
   static const double lower[DOUBLE_PENDULUM_NB] = {
     -INFINITY, -INFINITY, 0.0, -INFINITY, -INFINITY, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0 };
   static const double upper[DOUBLE_PENDULUM_NB] = {

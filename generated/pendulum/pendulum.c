@@ -776,6 +776,10 @@ int pendulum_base_regressor_sl(const double q[PENDULUM_NQ], const double qd[PEND
 int pendulum_adaptive_torque(const pendulum_adaptive_t *a, const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ], const double q_ref[PENDULUM_NQ], const double qd_ref[PENDULUM_NQ], const double qdd_ref[PENDULUM_NQ], const double pi_hat[PENDULUM_NB], double u[PENDULUM_NQ], double pi_hat_dot[PENDULUM_NB]) {
   const double *arg[5] = {0};
   double *res[1] = {0};
+  const double *arg_m[1] = {0};
+  double *res_m[1] = {0};
+  double M[PENDULUM_NQ * PENDULUM_NQ]; /* the description's M(q), for K_D(q) */
+  double ds[PENDULUM_NQ]; /* D s, D = diag(sqrt(kd)) */
   double trig[2 * PENDULUM_NQ]; /* [cos q; sin q] */
   double Yb[PENDULUM_NQ * PENDULUM_NB]; /* Yb(q, qd, qd_r, qdd_r), row-major */
   double s[PENDULUM_NQ], qd_r[PENDULUM_NQ], qdd_r[PENDULUM_NQ], eps = 0.0;
@@ -795,14 +799,20 @@ int pendulum_adaptive_torque(const pendulum_adaptive_t *a, const double q[PENDUL
   arg[4] = trig;
   res[0] = Yb;
   if (pendulum_cg_base_regressor_sl(arg, res) != 0) return PENDULUM_ERR_INTERNAL;
+  arg_m[0] = q;
+  res_m[0] = M;
+  if (pendulum_cg_mass_matrix(arg_m, res_m) != 0) return PENDULUM_ERR_INTERNAL;
+  for (i = 0; i < PENDULUM_NQ; ++i) ds[i] = sqrt(a->kd[i]) * s[i];
   for (i = 0; i < PENDULUM_NQ; ++i) { /* eps = max |s_i| / lambda_i, the leak's error size */
     const double r = fabs(s[i]) / a->lambda[i];
     if (r > eps) eps = r;
   }
-  for (i = 0; i < PENDULUM_NQ; ++i) {
-    double y = -a->kd[i] * s[i];
+  for (i = 0; i < PENDULUM_NQ; ++i) { /* u = Yb pi_hat - K_D(q) s, K_D(q) = D M(q) D */
+    double y = 0.0, kds = 0.0;
+    int j;
+    for (j = 0; j < PENDULUM_NQ; ++j) kds += M[i * PENDULUM_NQ + j] * ds[j];
     for (b = 0; b < PENDULUM_NB; ++b) y += Yb[i * PENDULUM_NB + b] * pi_hat[b];
-    u[i] = y;
+    u[i] = y - sqrt(a->kd[i]) * kds;
   }
   for (b = 0; b < PENDULUM_NB; ++b) {
     double y = 0.0;
@@ -853,10 +863,10 @@ int pendulum_default_adaptive(pendulum_adaptive_t *a) {
   static const double lambda[PENDULUM_NQ] = {
     5.833921701917391 };
   static const double kd[PENDULUM_NQ] = {
-    1.944640567305797 };
+    5.833921701917391 };
   static const double gamma[PENDULUM_NB] = {
-    0.12735480166692503, 0.10972761925917798, 0.16614831742096756, 2.0343582483660723,
-    5.6724404040171175 };
+    0.12735480166692503, 0.10972761925917796, 0.16614831742096753, 2.034358248366072,
+    5.672440404017117 };
   static const double lower[PENDULUM_NB] = {
     -INFINITY, -INFINITY, 0.0, 0.0, 0.0 };
   static const double upper[PENDULUM_NB] = {

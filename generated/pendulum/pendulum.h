@@ -48,7 +48,7 @@
  *   regressor_sl                      5 ops  recursive
  *   base_regressor                    5 ops  recursive
  *   base_regressor_sl                 5 ops  recursive
- *   adaptive_torque                   5 ops  = base_regressor_sl
+ *   adaptive_torque                   5 ops  = base_regressor_sl + mass_matrix
  *   gains_from_settling_time          - ops
  *   default_gains                     - ops
  *   robust_default                    - ops
@@ -122,7 +122,7 @@ typedef struct {
  *  pendulum_default_adaptive). Lambda, K_D, Gamma are diagonal. */
 typedef struct {
   double lambda[PENDULUM_NQ]; /**< Lambda's diagonal [1/s], > 0 */
-  double kd[PENDULUM_NQ];     /**< K_D's diagonal [effort s per unit of q], > 0 */
+  double kd[PENDULUM_NQ];     /**< K_D's rates [1/s], > 0: K_D(q) = D M(q) D, D = diag(sqrt(kd)) */
   double gamma[PENDULUM_NB];  /**< Gamma's diagonal, >= 0 (0: that estimate is held) */
   double lower[PENDULUM_NB];  /**< projection box of pi_hat; -INFINITY: no bound */
   double upper[PENDULUM_NB];  /**< +INFINITY: no bound */
@@ -493,15 +493,17 @@ int pendulum_base_regressor_sl(const double q[PENDULUM_NQ], const double qd[PEND
  * Slotine-Li adaptive law on the base parameters pi_b (docs/control.md):
  * e = q - q_ref, s = (qd - qd_ref) + Lambda e, qd_r = qd_ref - Lambda e,
  * qdd_r = qdd_ref - Lambda (qd - qd_ref),
- * u = Yb(q, qd, qd_r, qdd_r) pi_hat - K_D s,
- * pi_hat_dot = -Gamma Yb(q, qd, qd_r, qdd_r)^T s - eps L (pi_hat - a->nominal),
+ * u = Yb(q, qd, qd_r, qdd_r) pi_hat - K_D(q) s, K_D(q) = D M(q) D,
+ * D = diag(sqrt(a->kd)) (M the description's, pendulum_mass_matrix: every
+ * joint damped at the rate a->kd[i] at every q),pi_hat_dot = -Gamma Yb(q, qd, qd_r, qdd_r)^T s -
+ * eps L (pi_hat - a->nominal),
  * eps = max_i |s_i| / lambda_i (the leak, e-modification; L = diag(a->leak)),
  * with each component that would leave the box [a->lower, a->upper] at its
  * face set to 0.
- * Lambda, K_D, Gamma: the diagonals a->lambda, a->kd, a->gamma; Yb is
+ * Lambda, Gamma: the diagonals a->lambda, a->gamma; Yb is
  * pendulum_base_regressor_sl (evaluated on the stack, PENDULUM_NQ*PENDULUM_NB).
  * On a plant of this structure the error s and the estimation error obey
- * V' = -s^T K_D s <= 0 for V = s^T M s / 2 + (pi_hat - pi_b)^T Gamma^-1
+ * V' = -s^T K_D(q) s <= 0 for V = s^T M s / 2 + (pi_hat - pi_b)^T Gamma^-1
  * (pi_hat - pi_b) / 2 without the leak; with it, pi_hat stays bounded.
  *
  * @param[in]  a          settings lambda, kd, gamma, lower, upper, leak, nominal (see
@@ -555,9 +557,9 @@ int pendulum_robust_default(pendulum_robust_t *r);
 
 /**
  * Settings of pendulum_adaptive_torque for the description's settling times:
- * lambda = w0 = P / t_s (as pendulum_gains_from_settling_time), kd = lambda m
- * with m per joint the largest M_ii over sampled configurations, gamma from
- * the scale of each base parameter's effect on the efforts, and the
+ * lambda = w0 = P / t_s (as pendulum_gains_from_settling_time), kd = lambda
+ * (K_D(q) = lambda M(q) for one settling time), gamma from the scale
+ * of each base parameter's effect on the efforts (in M^-1's metric), the
  * box [0, inf) for base parameters no consistent model makes negative,
  * (-inf, inf) for the others, the leak's rates and, as its nominal values,
  * PENDULUM_DEFAULT_BASE_PARAMS. The values and their derivation: manifest.json

@@ -186,7 +186,7 @@ def _along_reference(kernel: Any, scenario: Scenario, adaptive: Any) -> Any:
     every = slice(0, None, max(1, round(1.0 / (GAMMA_SAMPLES_PER_S * scenario.dt))))
     Y = kernel.base_regressor_sl(q_ref[every], qd_ref[every], qd_ref[every], qdd_ref[every])
     alpha = ADAPTATION if scenario.adaptation is None else scenario.adaptation
-    return along_reference(adaptive, Y, alpha)
+    return along_reference(adaptive, Y, kernel.mass_matrix(q_ref[every]), alpha)
 
 
 def simulate_adaptive(kernel_or_dir: Any,

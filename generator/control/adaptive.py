@@ -5,17 +5,32 @@ With e = q - q_ref and Lambda = diag(lam) (per joint, [1/s]):
     s     = (qd - qd_ref) + Lambda e          (the sliding variable)
     qd_r  = qd_ref - Lambda e                 (so that s = qd - qd_r)
     qdd_r = qdd_ref - Lambda (qd - qd_ref)
-    u          = Y_b(q, qd, qd_r, qdd_r) pi_hat - K_D s
+    u          = Y_b(q, qd, qd_r, qdd_r) pi_hat - K_D(q) s
+    K_D(q)     = D M(q) D,  D = diag(sqrt(kd))              (kd [1/s] per joint)
     pi_hat_dot = -Gamma Y_b(q, qd, qd_r, qdd_r)^T s - eps(s) L (pi_hat - pi_nom)
                                                           (then projected, see below)
     eps(s)     = max_i |s_i| / lam_i                      (in the joints' units, rad or m)
 
 Y_b is the Slotine-Li base regressor, Y_b pi_b = M qdd_r + C(q, qd) qd_r + G - u_f(qd)
-with the Christoffel C (``NAME_base_regressor_sl``), K_D = diag(kd) and Gamma =
-diag(gamma). On a plant of this structure with base parameters pi_b the closed loop is
-M s' + (C + K_D) s = Y_b (pi_hat - pi_b), and V = s^T M s / 2 + (pi_hat - pi_b)^T
-Gamma^-1 (pi_hat - pi_b) / 2 has V' = -s^T K_D s <= 0 (M' - 2 C is skew-symmetric)
-without the leak (L = 0).
+with the Christoffel C (``NAME_base_regressor_sl``), M(q) the description's mass matrix
+(``NAME_mass_matrix``, the model's, not the estimates') and Gamma = diag(gamma). On a
+plant of this structure with base parameters pi_b the closed loop is
+M s' + (C + K_D(q)) s = Y_b (pi_hat - pi_b), and V = s^T M s / 2 + (pi_hat - pi_b)^T
+Gamma^-1 (pi_hat - pi_b) / 2 has V' = -s^T K_D(q) s <= 0 (M' - 2 C is skew-symmetric)
+without the leak (L = 0). The argument needs K_D symmetric positive definite at each
+instant, not constant: D M(q) D is, for every q (M is SPD, D diagonal with kd > 0), and
+V' <= -min_q lambda_min(K_D(q)) |s|^2 still bounds s in L2. With an exact model and
+kd = lam (the default) the error obeys M s' + C s = -lam M s, i.e. s' = -lam s -
+M^-1 C s.
+
+**Why K_D follows M(q).** A diagonal K_D (kd_i [effort s per unit of q], as before) is a
+damping whose rate on joint i is kd_i / M_ii(q): set from max_q M_ii it is lam where the
+joint's inertia is largest, and 500 times lam on a Kinova's first joint where it is
+smallest, beyond the sampled loop's stability limit at 1 kHz (docs/control.md, "The gain
+K_D"). K_D(q) = D M(q) D gives every joint the rate kd_i at every q (M^-1 K_D = lam I
+for kd = lam), transforms as M does under a change of the joints' units or scale
+(q = S q': K_D' = S K_D S), so the sampled loop's rate kd T is what the control period
+T allows, for any robot and any pose.
 
 The leak (e-modification, Narendra and Annaswamy 1987; L = diag(leak) [1/(s unit of
 q)], pi_nom the model's base parameters) pulls the estimates back to the model's values
@@ -37,22 +52,25 @@ others.
 Default settings (:func:`settings`), from a settling time t_s per joint and the build's
 :class:`Scaling` of the model:
 
-- lam = w0 = P / t_s (P of :func:`ctcgen.core.settling.settling_constant`), kd = lam m_i with
-  m_i = max over sampled q of M_ii(q). For a joint with a constant inertia m (the
-  pendulum) the error then obeys e'' + 2 w0 e' + w0^2 e = 0 with an exact model: the
-  plain law's kp = w0^2, kv = 2 w0, and the same settling time.
+- lam = w0 = P / t_s (P of :func:`ctcgen.core.settling.settling_constant`), kd = lam.
+  With an exact model and a constant M (the pendulum) the error then obeys
+  e'' + 2 w0 e' + w0^2 e = 0: the plain law's kp = w0^2, kv = 2 w0, and the same
+  settling time.
 - gamma_b = adaptation lam_mean^2 / g_b, with g_b = mean over the sampled states of
-  sum_i Y_b[i, b]^2 / m_i, the scale of base parameter b's effect on the efforts in the
-  description's model (Y_b's column b is the effort per unit of pi_b; m_i the inertias
-  above). Near convergence the estimates move as pi_tilde' ~ -Gamma Y_b^T K_D^-1 Y_b
-  pi_tilde; this gamma makes each diagonal entry of that rate, averaged over the
-  states, ``adaptation`` times lam_mean [1/s] (a diagonal, Jacobi, scaling). Scaling by
-  the parameters' magnitudes instead (gamma_b ~ |pi_b|^2) spreads the rates over five
+  (Y_b^T M^-1 Y_b)_bb, the scale of base parameter b's effect on the efforts in the
+  description's model, in M^-1's metric (Y_b's column b is the effort per unit of pi_b).
+  Near convergence the estimates move as pi_tilde' ~ -Gamma Y_b^T K_D^-1 Y_b pi_tilde
+  with K_D^-1 = M^-1 / lam (kd = lam); this gamma makes each diagonal entry of that
+  rate, averaged over the states, ``adaptation`` times lam_mean [1/s] (a diagonal,
+  Jacobi, scaling), invariant to the units and scaling of the joints. Scaling by the
+  parameters' magnitudes instead (gamma_b ~ |pi_b|^2) spreads the rates over five
   decades on the double pendulum's excitation trajectory (docs/control.md).
 - leak_b = leakage adaptation lam_mean (0 where gamma_b is 0), pi_nom the model's base
   parameters: a step of e rad leaks at ``leakage`` e times the adaptation rate.
 
-NumPy only; :mod:`ctcgen.codegen.plan` computes the :class:`Scaling` of a build from its kernels.
+NumPy only; :mod:`ctcgen.codegen.plan` computes the :class:`Scaling` of a build from its
+kernels. :func:`whiten` solves with M by a Cholesky factorisation written in elementwise
+numpy (no LAPACK), so the defaults written into a build are the same bits on every host.
 """
 from __future__ import annotations
 
@@ -88,7 +106,7 @@ LEAKAGE = 0.0
 class Adaptive:
     """The settings of the adaptive law; the Python side of ``NAME_adaptive_t``.
 
-    ``lam``, ``kd``: (nq,) [1/s] and [effort s / unit of q]; ``gamma``, ``lower``,
+    ``lam``, ``kd``: (nq,) [1/s] (K_D(q) = D M(q) D, D = diag(sqrt(kd))); ``gamma``, ``lower``,
     ``upper``: (nb,) (Gamma's diagonal, the projection box); ``leak``, ``nominal``:
     (nb,) the leak's rates [1/(s unit of q)] and the values it pulls towards (None: no
     leak, zeros). Settings made by a kernel carry their C struct (``struct``)."""
@@ -117,7 +135,8 @@ class Adaptive:
 @dataclass(frozen=True)
 class Scaling:
     """What the default settings are made from (the manifest's "adaptive" entry):
-    ``inertia`` (nq,) m_i = max M_ii over the sampled q; ``sensitivity`` (nb,) g_b;
+    ``inertia`` (nq,) m_i = max M_ii over the sampled q (reported: the gain no longer
+    uses it); ``sensitivity`` (nb,) g_b;
     ``lower``, ``upper`` (nb,) the default box."""
 
     inertia: np.ndarray
@@ -148,7 +167,8 @@ def scaling(base: BaseParameters, mass_matrices: np.ndarray,
     M = np.asarray(mass_matrices, dtype=float)
     Y = np.asarray(base_regressors, dtype=float)
     inertia = np.max(np.diagonal(M, axis1=1, axis2=2), axis=0)
-    sensitivity = np.mean(np.einsum("nib,i->nb", Y * Y, 1.0 / inertia), axis=0)
+    Z = whiten(M, Y)
+    sensitivity = np.mean(np.einsum("nib,nib->nb", Z, Z), axis=0)
     signs = [n.startswith(NON_NEGATIVE) for n in base.names]
     lower = np.full(base.nb, -np.inf)
     for b, row in enumerate(base.matrix):
@@ -181,7 +201,50 @@ def settings(s: Scaling, t_s: Any, threshold: float = 0.02,
     gamma = np.zeros_like(s.sensitivity)
     gamma[live] = adaptation * float(np.mean(lam)) ** 2 / s.sensitivity[live]
     leak = np.where(gamma > 0, leakage * adaptation * float(np.mean(lam)), 0.0)
-    return Adaptive(lam, lam * s.inertia, gamma, s.lower.copy(), s.upper.copy(), leak, nom)
+    return Adaptive(lam, lam.copy(), gamma, s.lower.copy(), s.upper.copy(), leak, nom)
+
+
+def whiten(M: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    """L^-1 Y for M = L L^T (Cholesky), batched: M (..., nq, nq) symmetric positive
+    definite, Y (..., nq, k); so that Y^T M^-1 Y = Z^T Z. Elementwise numpy in a fixed
+    order (no BLAS or LAPACK: the same bits on every host)."""
+    M, Y = np.asarray(M, dtype=float), np.asarray(Y, dtype=float)
+    n = M.shape[-1]
+    L = np.zeros_like(M)
+    for j in range(n):
+        d = M[..., j, j].copy()
+        for k in range(j):
+            d = d - L[..., j, k] * L[..., j, k]
+        if not np.all(d > 0):
+            raise ValueError("whiten: M is not positive definite at a sample")
+        L[..., j, j] = np.sqrt(d)
+        for i in range(j + 1, n):
+            x = M[..., i, j].copy()
+            for k in range(j):
+                x = x - L[..., i, k] * L[..., j, k]
+            L[..., i, j] = x / L[..., j, j]
+    Z = np.empty(np.broadcast_shapes(M.shape[:-1], Y.shape[:-1]) + Y.shape[-1:])
+    for i in range(n):
+        x = np.array(Y[..., i, :], dtype=float)
+        for k in range(i):
+            x = x - L[..., i, k, None] * Z[..., k, :]
+        Z[..., i, :] = x / L[..., i, i, None]
+    return Z
+
+
+def damping(kd: np.ndarray, M: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """K_D(q) s = D M(q) D s, D = diag(sqrt(kd)): M (..., nq, nq), s (..., nq)."""
+    d = np.sqrt(np.asarray(kd, dtype=float))
+    return d * np.einsum("...ij,...j->...i", M, d * s)
+
+
+def information(kd: np.ndarray, mass_matrices: np.ndarray,
+                regressors: np.ndarray) -> np.ndarray:
+    """W = mean over the samples of Y^T K_D(q)^-1 Y (nb, nb), from M (N, nq, nq) and Y
+    (N, nq, nb) at the same states (K_D^-1 = D^-1 M^-1 D^-1)."""
+    d = np.sqrt(np.asarray(kd, dtype=float))
+    Z = whiten(mass_matrices, np.asarray(regressors, dtype=float) / d[:, None])
+    return np.einsum("nib,nic->bc", Z, Z) / Z.shape[0]
 
 
 def reference_motion(lam: np.ndarray, q: np.ndarray, qd: np.ndarray, q_ref: np.ndarray,
@@ -207,13 +270,13 @@ def error_size(lam: np.ndarray, s: np.ndarray) -> np.ndarray:
     return np.asarray(np.max(np.abs(s) / lam, axis=-1))
 
 
-def law(a: Adaptive, Yb: np.ndarray, s: np.ndarray,
+def law(a: Adaptive, Yb: np.ndarray, M: np.ndarray, s: np.ndarray,
         pi_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """u (..., nq) and pi_hat_dot (..., nb) from the base regressor at (q, qd, qd_r,
-    qdd_r), Yb (..., nq, nb), the sliding variable s (..., nq) and the estimates
-    pi_hat (..., nb)."""
+    qdd_r), Yb (..., nq, nb), the description's mass matrix M(q) (..., nq, nq), the
+    sliding variable s (..., nq) and the estimates pi_hat (..., nb)."""
     leak, nominal = a.leak_terms()
-    u = np.einsum("...ib,...b->...i", Yb, pi_hat) - a.kd * s
+    u = np.einsum("...ib,...b->...i", Yb, pi_hat) - damping(a.kd, M, s)
     rate = -a.gamma * np.einsum("...ib,...i->...b", Yb, s)
     rate = rate - error_size(a.lam, s)[..., None] * leak * (pi_hat - nominal)
     return u, project(pi_hat, rate, a.lower, a.upper)
@@ -250,13 +313,14 @@ class Excitation:
         return self.rate * horizon
 
 
-def excitation(a: Adaptive, base_regressors: np.ndarray, cutoff: float = 1e-12) -> Excitation:
+def excitation(a: Adaptive, base_regressors: np.ndarray, mass_matrices: np.ndarray,
+               cutoff: float = 1e-12) -> Excitation:
     """The :class:`Excitation` of the base regressors ``base_regressors`` (N, nq, nb)
-    sampled along a reference (Y_b(q_ref, qd_ref, qd_ref, qdd_ref)) under the settings
-    ``a``; eigenvalues below ``cutoff`` times the largest count as 0 (unexcited). Only
-    the adapted parameters (gamma > 0) are analysed; a held one gets rate 0."""
-    Y = np.asarray(base_regressors, dtype=float)
-    W = np.einsum("nib,i,nic->bc", Y, 1.0 / np.asarray(a.kd, dtype=float), Y) / Y.shape[0]
+    sampled along a reference (Y_b(q_ref, qd_ref, qd_ref, qdd_ref)), with the
+    description's M at the same q (N, nq, nq), under the settings ``a``; eigenvalues
+    below ``cutoff`` times the largest count as 0 (unexcited). Only the adapted
+    parameters (gamma > 0) are analysed; a held one gets rate 0."""
+    W = information(a.kd, mass_matrices, base_regressors)
     g = np.sqrt(np.asarray(a.gamma, dtype=float))
     A = g[:, None] * W * g[None, :]
     A = 0.5 * (A + A.T)
@@ -270,16 +334,15 @@ def excitation(a: Adaptive, base_regressors: np.ndarray, cutoff: float = 1e-12) 
     return Excitation(np.where(live, mu, 0.0), rate)
 
 
-def along_reference(a: Adaptive, base_regressors: np.ndarray,
+def along_reference(a: Adaptive, base_regressors: np.ndarray, mass_matrices: np.ndarray,
                     adaptation: float = ADAPTATION) -> Adaptive:
     """``a`` with Gamma rescaled to the reference instead of the sampled states: gamma_b
     = adaptation lam_mean / W_bb with W = mean over ``base_regressors`` (N, nq, nb; Y_b
-    along the reference) of Y_b^T K_D^-1 Y_b, so that each diagonal entry of Gamma W
-    is adaptation lam_mean on this trajectory (the Jacobi scaling of the module
-    docstring, on the run's own information). A column that is zero along the
-    reference keeps its gamma. The leak keeps its rates."""
-    Y = np.asarray(base_regressors, dtype=float)
-    w = np.einsum("nib,i,nib->b", Y, 1.0 / np.asarray(a.kd, dtype=float), Y) / Y.shape[0]
+    along the reference, M (N, nq, nq) at the same q) of Y_b^T K_D(q)^-1 Y_b, so that
+    each diagonal entry of Gamma W is adaptation lam_mean on this trajectory (the Jacobi
+    scaling of the module docstring, on the run's own information). A column that is
+    zero along the reference keeps its gamma. The leak keeps its rates."""
+    w = np.diagonal(information(a.kd, mass_matrices, base_regressors)).copy()
     gamma = np.array(a.gamma, dtype=float)
     live = (w > 0) & (gamma > 0)
     gamma[live] = adaptation * float(np.mean(a.lam)) / w[live]
@@ -290,10 +353,12 @@ def along_reference(a: Adaptive, base_regressors: np.ndarray,
 def reference_torque(ref: Any, adaptive: Any, q: np.ndarray, qd: np.ndarray,
                      q_ref: np.ndarray, qd_ref: np.ndarray, qdd_ref: np.ndarray,
                      pi_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The law on a reference model's own base regressor ``ref.base_regressor_sl`` (the
-    numpy Newton-Euler reference's): u (N, nq) and pi_hat_dot (N, nb), for verify."""
+    """The law on a reference model's own base regressor ``ref.base_regressor_sl`` and
+    mass matrix ``ref.mass_matrix`` (the numpy Newton-Euler reference's): u (N, nq) and
+    pi_hat_dot (N, nb), for verify."""
     q, qd, q_ref, qd_ref, qdd_ref = (np.atleast_2d(np.asarray(x, dtype=float))
                                      for x in (q, qd, q_ref, qd_ref, qdd_ref))
     s, qd_r, qdd_r = reference_motion(adaptive.lam, q, qd, q_ref, qd_ref, qdd_ref)
     pi_hat = np.atleast_2d(np.asarray(pi_hat, dtype=float))
-    return law(adaptive, ref.base_regressor_sl(q, qd, qd_r, qdd_r), s, pi_hat)
+    return law(adaptive, ref.base_regressor_sl(q, qd, qd_r, qdd_r), ref.mass_matrix(q), s,
+               pi_hat)

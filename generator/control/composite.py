@@ -27,7 +27,7 @@ evaluations), no derivative of it. F[d/dt x] = lam_f (x - F[x]) with F[x](0) = x
 **The law.** s, qd_r, qdd_r and u as the gradient law; e_p = W_f pi_hat - F[u] (u the
 effort applied, the plant's tau):
 
-    u      = Y_b(q, qd, qd_r, qdd_r) pi_hat - K_D s
+    u      = Y_b(q, qd, qd_r, qdd_r) pi_hat - K_D(q) s      (K_D(q) = D M(q) D, as there)
     pi_hat' = -P (Y_b^T s + kappa W_f^T K_D^-1 e_p) - eps(s) L (pi_hat - pi_nom)   (box)
     P'     = l(t) P - kappa P W_f^T K_D^-1 W_f P,   P(0) = c0 Gamma
     l(t)   = l0 max(0, 1 - rho(P) / k0),            rho(P) = max_b P_bb / gamma_b
@@ -70,7 +70,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .adaptive import Adaptive, error_size, reference_motion
+from .adaptive import Adaptive, damping, error_size, reference_motion
 
 #: Default filter bandwidth factor: lam_f = FILTER * mean(lam) [1/s].
 FILTER = 1.0
@@ -212,14 +212,22 @@ def project(P: np.ndarray, pi: np.ndarray, lower: np.ndarray, upper: np.ndarray
     return np.clip(out, lower, upper)
 
 
+def gain_matrix(a: Adaptive, M: np.ndarray) -> np.ndarray:
+    """K_D(q) = D M(q) D (nq, nq), D = diag(sqrt(kd)), of the settings ``a`` at the
+    description's M(q)."""
+    d = np.sqrt(np.asarray(a.kd, dtype=float))
+    return d[:, None] * np.asarray(M, dtype=float) * d[None, :]
+
+
 def update(c: Composite, x: State, Yb: np.ndarray, Yp: np.ndarray, Yr: np.ndarray,
-           s: np.ndarray, u: np.ndarray, T: float) -> tuple[State, np.ndarray]:
+           s: np.ndarray, u: np.ndarray, T: float, M: np.ndarray) -> tuple[State, np.ndarray]:
     """One sampled update of period ``T`` (module docstring) from the regressors at the
     update's state: Yb at (q, qd, qd_r, qdd_r), Yp, Yr at (q, qd) (nq, nb), the sliding
-    variable s and the applied effort u (nq,). Returns the next state and the
-    prediction error e_p (nq,) before the update."""
+    variable s, the applied effort u (nq,) and the description's M(q) (nq, nq) (K_D(q)
+    = D M(q) D weighs the prediction error). Returns the next state and the prediction
+    error e_p (nq,) before the update."""
     a = c.adaptive
-    kd = np.asarray(a.kd, dtype=float)
+    K = gain_matrix(a, M)
     f = T * c.filter
     Fr = x.Fr if x.Yr is None else x.Fr + f * (0.5 * (x.Yr + Yr) - x.Fr)
     W = c.filter * (Yp - x.Fp) + Fr
@@ -227,10 +235,10 @@ def update(c: Composite, x: State, Yb: np.ndarray, Yp: np.ndarray, Yr: np.ndarra
     P = x.P
     if c.weight > 0:
         G = P @ W.T
-        S = np.diag(kd / (c.weight * T)) + W @ G
+        S = K / (c.weight * T) + W @ G
         P = P - G @ np.linalg.solve(S, G.T)
         P = 0.5 * (P + P.T)
-    rate = -P @ (Yb.T @ s + c.weight * (W.T @ (ep / kd)))
+    rate = -P @ (Yb.T @ s + c.weight * (W.T @ np.linalg.solve(K, ep)))
     leak, nominal = a.leak_terms()
     rate = rate - float(error_size(a.lam, s)) * leak * (x.pi_hat - nominal)
     pi_hat = project(P, x.pi_hat + T * rate, a.lower, a.upper)
@@ -258,13 +266,15 @@ class Run:
 
 
 def simulate(c: Composite, regressor: Regressor,
+             mass: Callable[[np.ndarray], np.ndarray],
              plant: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray],
              q0: np.ndarray, qd0: np.ndarray, pi_hat0: np.ndarray, q_ref: np.ndarray,
              qd_ref: np.ndarray, qdd_ref: np.ndarray, dt: float, control_every: int = 1,
              disturbance: np.ndarray | None = None,
              implicit: tuple[Callable[[np.ndarray], np.ndarray], np.ndarray] | None = None
              ) -> Run:
-    """The composite law on ``plant(q, qd, u) -> qdd`` (one state, (nq,)), classic RK4
+    """The composite law on ``plant(q, qd, u) -> qdd`` (one state, (nq,)), with the
+    description's mass matrix ``mass(q) -> M`` (K_D(q) = D M(q) D), classic RK4
     at ``dt`` with u (and the disturbance) held between the control updates every
     ``control_every`` steps (the reference sampled at the update, as ``NAME_simulate``'s
     zero-order hold); the estimator's sampled update of period T = control_every dt.
@@ -278,7 +288,7 @@ def simulate(c: Composite, regressor: Regressor,
     every = max(1, int(control_every))
     T = every * dt
     a = c.adaptive
-    lam, kd = np.asarray(a.lam, dtype=float), np.asarray(a.kd, dtype=float)
+    lam = np.asarray(a.lam, dtype=float)
     x_q, x_v = np.array(q0, dtype=float), np.array(qd0, dtype=float)
     qs, qds, us = np.empty((n + 1, nq)), np.empty((n + 1, nq)), np.empty((n + 1, nq))
     nb = len(a.gamma)
@@ -297,9 +307,10 @@ def simulate(c: Composite, regressor: Regressor,
             Yp, Yr = _split(Y[1:].reshape(1, nq + 3, nq, nb), x_v)
             if state is None:
                 state = start(c, pi_hat0, Yp[0])
-            u = Yb @ state.pi_hat - kd * s
+            Mq = np.asarray(mass(x_q), dtype=float).reshape(nq, nq)
+            u = Yb @ state.pi_hat - damping(a.kd, Mq, s)
             ph[k] = state.pi_hat
-            state, ep = update(c, state, Yb, Yp[0], Yr[0], s, u, T)
+            state, ep = update(c, state, Yb, Yp[0], Yr[0], s, u, T, Mq)
             norm = float(np.linalg.norm(state.Fu))
             pred[k] = np.linalg.norm(ep) / norm if norm > 0 else np.nan
         else:
@@ -311,10 +322,10 @@ def simulate(c: Composite, regressor: Regressor,
             break
         ua = u + (disturbance[k] if disturbance is not None else 0.0)
         if implicit is not None:
-            mass, viscous = implicit
+            plant_mass, viscous = implicit
             acc = plant(x_q, x_v, ua)
-            Mq = np.asarray(mass(x_q), dtype=float).reshape(nq, nq)
-            x_v = x_v + np.linalg.solve(Mq + dt * np.diag(viscous), dt * (Mq @ acc))
+            Mp = np.asarray(plant_mass(x_q), dtype=float).reshape(nq, nq)
+            x_v = x_v + np.linalg.solve(Mp + dt * np.diag(viscous), dt * (Mp @ acc))
             x_q = x_q + dt * x_v
             continue
         try:
@@ -337,5 +348,6 @@ def simulate(c: Composite, regressor: Regressor,
     return Run(t, qs, qds, us, ph, pred, gain, state.P)
 
 
-__all__ = ["Composite", "Run", "State", "composite", "gain_ratio", "pieces", "project",
+__all__ = ["Composite", "Run", "State", "composite", "gain_matrix", "gain_ratio", "pieces",
+           "project",
            "simulate", "start", "update"]

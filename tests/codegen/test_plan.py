@@ -158,10 +158,10 @@ def test_without_uncertainty_rho_is_zero_and_the_mass_range_is_m() -> None:
 
 
 def test_adaptive_defaults_follow_the_documented_formula(built: tuple) -> None:
-    """lam = P / t_s, kd = lam max_q M_ii, gamma_b = adaptation mean(lam)^2 / g_b with
-    g_b = mean over the states of sum_i Y_b[i, b]^2 / m_i, leak = leakage adaptation
-    mean(lam): recomputed here from the numpy reference's M and base regressor at the
-    plan's states (rtol 1e-9)."""
+    """lam = P / t_s, kd = lam (K_D(q) = lam M(q)), gamma_b = adaptation mean(lam)^2 /
+    g_b with g_b = mean over the states of (Y_b^T M^-1 Y_b)_bb, leak = leakage
+    adaptation mean(lam): recomputed here from the numpy reference's M and base
+    regressor at the plan's states, M^-1 by LAPACK (rtol 1e-9)."""
     desc, _, p = built
     s, a = p.sample, p.adaptive.default
     num = NumericReference(desc)
@@ -169,9 +169,10 @@ def test_adaptive_defaults_follow_the_documented_formula(built: tuple) -> None:
     lam = settling_constant(desc.controller.threshold) / t_s
     m = np.max(np.diagonal(num.mass_matrix(s.q), axis1=1, axis2=2), axis=0)
     Yb = num.base_regressor_sl(s.q, s.qd, s.qd, s.qdd)  # (N, nq, nb)
-    g = np.mean(np.sum(Yb ** 2 / m[None, :, None], axis=1), axis=0)
+    g = np.mean(np.einsum("nib,nib->nb", Yb, np.linalg.solve(num.mass_matrix(s.q), Yb)), axis=0)
     np.testing.assert_allclose(a.lam, lam, rtol=RTOL)
-    np.testing.assert_allclose(a.kd, lam * m, rtol=RTOL)
+    np.testing.assert_allclose(p.adaptive.scaling.inertia, m, rtol=RTOL)
+    np.testing.assert_array_equal(a.kd, a.lam)
     np.testing.assert_allclose(a.gamma, ADAPTATION * np.mean(lam) ** 2 / g, rtol=RTOL)
     np.testing.assert_allclose(a.leak, LEAKAGE * ADAPTATION * np.mean(lam), rtol=RTOL)
     f = RecursiveFormulation.of(desc)

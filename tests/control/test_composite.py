@@ -104,7 +104,8 @@ def test_gain_stays_bounded_and_positive_definite(forgetting: float) -> None:
     rho = []
     for _ in range(5000):
         Y = rng.normal(size=(2, 2)) @ basis * 30
-        x, _ = comp.update(c, x, Y, Y, Y, rng.normal(size=2) * 0.1, rng.normal(size=2), 1e-3)
+        x, _ = comp.update(c, x, Y, Y, Y, rng.normal(size=2) * 0.1, rng.normal(size=2), 1e-3,
+                           np.diag([2.0, 0.5]))
         ev = np.linalg.eigvalsh(x.P)
         assert np.all(ev > 0) and np.array_equal(x.P, x.P.T)
         rho.append(comp.gain_ratio(c, x.P))
@@ -157,7 +158,7 @@ def test_without_prediction_it_is_the_gradient_law(heavier) -> None:
     _, simulated, _, sc = _plant(k, desc, sc, base / "plants", Progress(quiet=True))
     q_ref, qd_ref, qdd_ref = sc.reference(k.nq)
     run = comp.simulate(comp.composite(a, weight=0.0, gain=1.0), k.base_regressor_sl,
-                        simulated.forward_dynamics, np.array(sc.q0, float),
+                        k.mass_matrix, simulated.forward_dynamics, np.array(sc.q0, float),
                         np.array(sc.qd0, float), grad.pi_hat[0], q_ref, qd_ref, qdd_ref,
                         sc.dt, sc.control_every)
     np.testing.assert_allclose(run.q, grad.q, rtol=1e-9, atol=1e-12)
@@ -177,7 +178,7 @@ def test_sampled_prediction_error_is_the_sampling_floor(heavier) -> None:
     q_ref, qd_ref, qdd_ref = s2.reference(k.nq)
     for every in (4, 2):
         run = comp.simulate(comp.composite(a, gain=1e-12), k.base_regressor_sl,
-                            k.forward_dynamics, np.array(sc.q0, float),
+                            k.mass_matrix, k.forward_dynamics, np.array(sc.q0, float),
                             np.array(sc.qd0, float), pi, q_ref, qd_ref, qdd_ref, sc.dt, every)
         med = float(np.nanmedian(run.prediction[len(run.t) // 2:]))
         assert med < 2e-4, (every, med)
@@ -207,7 +208,7 @@ def test_composite_identifies_a_two_joint_urdf(tmp_path) -> None:
     _, simulated, _, sc = _plant(k, desc, sc, tmp_path / "p", Progress(quiet=True))
     q_ref, qd_ref, qdd_ref = sc.reference(k.nq)
     c = comp.composite(a)
-    run = comp.simulate(c, k.base_regressor_sl, simulated.forward_dynamics,
+    run = comp.simulate(c, k.base_regressor_sl, k.mass_matrix, simulated.forward_dynamics,
                         np.array(sc.q0, float), np.array(sc.qd0, float), grad.pi_hat[0],
                         q_ref, qd_ref, qdd_ref, sc.dt, sc.control_every)
     err_c = np.abs(run.pi_hat[-1] - grad.pi_plant) / estimate_scale(grad.pi_plant,
