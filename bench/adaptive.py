@@ -14,12 +14,14 @@ its error at the end.
     python bench/adaptive.py --robot kinova.urdf --multisine --composite [--every 2]
                              [--gain 1] [--weight 1000] [--forgetting 0] [--filter F]
     python bench/adaptive.py --composite-step
-    python bench/adaptive.py --robot kinova.urdf --exact [--horizon 10]
+    python bench/adaptive.py --robot kinova.urdf --exact [--horizon 10] [--dt 0.00025]
+                             [--integrator auto|rk4|implicit]
 
 --exact: the exact-model law without adaptation (plant = model, pi_hat(0) = the
-description's base parameters, Gamma = 0) on the arm's multisine reference at dt =
-0.25 ms (RK4, or the implicit step where the joints' damping is stiff: the scenario's
-``integrator: auto``), controlled at 500 Hz, 1 kHz and 2 kHz (zero-order hold), from rest at the
+description's base parameters, Gamma = 0) on the arm's multisine reference at dt
+(default 0.25 ms; RK4, or the implicit step where the joints' damping is stiff: the
+scenario's ``integrator: auto``), controlled at 500 Hz, 1 kHz and 2 kHz (zero-order
+hold) and continuously, beside the plain computed-torque law in the same loop, from rest at the
 reference's start (a transient while qd catches up with qd_ref): the RMS and largest
 tracking error over the run and over its second half, or that it diverged. What it
 shows is the sampled loop's stability under the adaptive law's K_D alone
@@ -85,6 +87,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--weight", type=float, default=None, help="composite: kappa")
     ap.add_argument("--forgetting", type=float, default=None, help="composite: l0 [1/s]")
     ap.add_argument("--filter", type=float, default=None, help="composite: lam_f [1/s]")
+    ap.add_argument("--integrator", default="auto", choices=("auto", "rk4", "implicit"),
+                    help="with --exact: the loop's integrator (auto: the scenario's)")
     ap.add_argument("--exact", action="store_true", help="with --robot: the exact-model "
                     "law without adaptation at 0.5, 1 and 2 kHz (see the module docstring)")
     ap.add_argument("--composite-step", action="store_true", help="the leak on the step "
@@ -95,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.composite_step:
         return composite_step(work)
     if args.robot is not None and args.exact:
-        return exact(args.robot, work, args.horizon)
+        return exact(args.robot, work, args.horizon, args.dt, args.integrator)
     if args.robot is not None and args.composite:
         return compare(args.robot, work, args.dt, args.horizon, args.every,
                        {k: v for k, v in (("gain", args.gain), ("weight", args.weight),
@@ -338,8 +342,10 @@ def compare(robot: Path, work: Path, dt: float, horizon: float, every: int,
     return 0
 
 
-def exact(robot: Path, work: Path, horizon: float) -> int:
-    """The exact-model law with Gamma = 0 at three control rates (module docstring)."""
+def exact(robot: Path, work: Path, horizon: float, dt: float = 0.00025,
+          integrator: str = "auto") -> int:
+    """The exact-model law with Gamma = 0 at three control rates and in continuous
+    control, beside the plain computed-torque law in the same loop (module docstring)."""
     import ctcgen
     from ctcgen.bindings.calls import KernelError
     from ctcgen.commands.scenario import load_scenario
@@ -350,41 +356,46 @@ def exact(robot: Path, work: Path, horizon: float) -> int:
     robot = robot.resolve()
     k = ctcgen.load(ctcgen.build(robot, work / robot.stem).out_dir)
     desc = ctcgen.load_description(robot)
-    dt = 0.00025
     text = multisine_text(desc)
     text = re.sub(r"(?m)^horizon: .*$", f"horizon: {horizon:g}", text)
     text = re.sub(r"(?m)^dt: .*$", f"dt: {dt:g}", text)
     path = work / f"{robot.stem}_exact.yaml"
     path.write_text(text, encoding="utf-8")
-    sc = load_scenario(path, desc)
+    sc = dataclasses.replace(load_scenario(path, desc), integrator=integrator)
     _, _, _, sc = _plant(k, desc, sc, work / "plants", Progress(quiet=True))  # integrator
     q_ref, qd_ref, qdd_ref = sc.reference(k.nq)
     a0 = k.default_adaptive()
     a = dataclasses.replace(a0, gamma=np.zeros_like(a0.gamma), struct=None)
     pi0 = k.base_parameters.to_base(k.default_params)
+    g = k.default_gains()
     inertia = np.array(k.manifest["adaptive"]["inertia"])
     print(f"{robot.stem}: {k.nq} joints; exact model, Gamma = 0, multisine reference, "
           f"{horizon:g} s at dt {dt:g} s ({sc.integrator}); lambda {np.min(a.lam):.4g} /s; "
           f"max_q M_ii {inertia.min():.3g} .. {inertia.max():.3g}")
-    for rate in (500, 1000, 2000):
-        every = round(1 / (rate * dt))
-        try:
-            t, q, *_ = k.simulate_adaptive(a, np.array(sc.q0, dtype=float),
-                                           np.array(sc.qd0, dtype=float), pi0, q_ref,
-                                           qd_ref, qdd_ref, dt=dt, control_every=every,
-                                           integrator=sc.integrator)
-        except (CtcgenError, KernelError) as exc:
-            print(f"  {rate:5d} Hz: {str(exc).splitlines()[0][:150]}")
-            continue
-        e = q - q_ref
-        if not np.all(np.isfinite(e)):
-            bad = int(np.argmax(~np.all(np.isfinite(e), axis=1)))
-            print(f"  {rate:5d} Hz: diverged at t = {t[bad]:.3g} s")
-            continue
-        late = e[len(t) // 2:]
-        print(f"  {rate:5d} Hz: RMS error {np.sqrt(np.mean(e ** 2)):.3e} rad (second half "
-              f"{np.sqrt(np.mean(late ** 2)):.3e}), largest {np.max(np.abs(e)):.3e} rad "
-              f"(second half {np.max(np.abs(late)):.3e})")
+    x0 = (np.array(sc.q0, dtype=float), np.array(sc.qd0, dtype=float))
+    loops = {"adaptive": lambda every: k.simulate_adaptive(
+                 a, *x0, pi0, q_ref, qd_ref, qdd_ref, dt=dt, control_every=every,
+                 integrator=sc.integrator),
+             "computed torque": lambda every: k.simulate(
+                 g, *x0, q_ref, qd_ref, qdd_ref, dt=dt, control_every=every,
+                 integrator=sc.integrator)}
+    for rate in (500, 1000, 2000, 0):
+        every = round(1 / (rate * dt)) if rate else 0
+        label = f"{rate:5d} Hz" if rate else "continuous"
+        for law, run in loops.items():
+            try:
+                t, q, *_ = run(every)
+            except (CtcgenError, KernelError) as exc:
+                print(f"  {label} {law}: {str(exc).splitlines()[0][:150]}")
+                continue
+            e = q - q_ref
+            if not np.all(np.isfinite(e)):
+                print(f"  {label} {law}: diverged")
+                continue
+            late = e[len(t) // 2:]
+            print(f"  {label} {law}: RMS error {np.sqrt(np.mean(e ** 2)):.3e} rad (second "
+                  f"half {np.sqrt(np.mean(late ** 2)):.3e}), largest {np.max(np.abs(e)):.3e} "
+                  f"rad (second half {np.max(np.abs(late)):.3e})")
     return 0
 
 
