@@ -380,8 +380,8 @@ def estimate_scale(reference: np.ndarray, sensitivity: np.ndarray | None = None
     else the initial estimates).
 
     The floor is physical: with g_b = ``sensitivity`` (the mean squared effort per unit
-    of pi_b over the joint range, divided by the joints' inertia: the manifest's
-    ``adaptive.sensitivity``), sqrt(g_b) |pi_b| is the size of parameter b's effect on
+    of pi_b over the joint range in the metric of M^-1, (Y_b^T M^-1 Y_b)_bb: the
+    manifest's ``adaptive.sensitivity``), sqrt(g_b) |pi_b| is the size of parameter b's effect on
     the efforts, in the same unit for every parameter (pi_b are in kg, kg m, kg m^2,
     N m s/rad, ...: their magnitudes are not comparable, their effects are). floor_b is
     the value whose effect is ESTIMATE_FLOOR x the largest effect, ``ESTIMATE_FLOOR max_c
