@@ -95,9 +95,9 @@ ADAPTATION = 0.5
 
 #: The default leak factor of :func:`settings` (e-modification): none. A leak strong
 #: enough to hold the estimates through a step's transient (10: the double pendulum's
-#: default step scenario ends 4.0 instead of 27.8 off, its overshoot 0.7 % instead of
-#: 9.9 %) biases them on an excitation trajectory (12.8 instead of 2e-3 off; 0.1 keeps
-#: them within 4e-3): a choice per task, ``controller: {leakage: ...}`` (docs/control.md
+#: default step scenario ends 6.9 instead of 40 off, its overshoot 0.3 % instead of
+#: 9.1 %) biases them on an excitation trajectory (8.0 instead of 1.2e-2 off; 0.1 keeps
+#: them within 1.5e-2): a choice per task, ``controller: {leakage: ...}`` (docs/control.md
 #: has the sweep, bench/adaptive.py).
 LEAKAGE = 0.0
 
