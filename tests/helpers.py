@@ -128,6 +128,7 @@ MODULES = {  # import name -> where .ci/run gets it
     "cmeel": _PIP.format("example-robot-data, which brings cmeel"),
     "ruff": _PIP.format("ruff, pinned"),
     "mypy": _PIP.format("mypy, pinned"),
+    "xacro": _PIP.format("xacro, the extra ctcgen[xacro]"),
 }
 TOOLS = {  # program -> where .ci/run gets it
     "arm-none-eabi-gcc": _APT.format("gcc-arm-none-eabi"),

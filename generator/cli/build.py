@@ -12,6 +12,7 @@ from .options import (
     add_params,
     add_precision,
     add_robot,
+    extra,
     load,
 )
 
@@ -54,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
                        compile=not args.no_compile, force=args.force, strict=args.strict,
                        quiet=args.quiet, formulation=args.formulation, mimic=args.mimic,
                        overlay=args.overlay, settling_time=args.settling_time,
-                       params=args.params, resources=args.resources)
+                       params=args.params, resources=args.resources, extra=extra(args))
     if not args.quiet:
         print(f"{result.out_dir}", file=sys.stdout)
     return 0

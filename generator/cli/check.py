@@ -28,13 +28,13 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     from ..model.recursive import numeric_mass_matrix
-    from ..pipeline.stages import check_description
+    from ..pipeline.stages import check_description, shown_path
 
     desc = load(args)
     mass_matrix = numeric_mass_matrix(desc)  # for the M test and the rate report
     check_description(desc, mass_matrix)
     if not args.quiet:
-        print(f"{args.file}: ok: robot {desc.name!r}, {desc.nq} actuated joint(s): "
+        print(f"{shown_path(args.file)}: ok: robot {desc.name!r}, {desc.nq} actuated joint(s): "
               f"{', '.join(desc.joint_names)}")
     rate_report(desc, None, args, mass_matrix=mass_matrix)
     return 0

@@ -11,6 +11,7 @@ from ..core.files import check_output_file
 from .options import (
     add_robot,
     check_conversion_target,
+    extra,
     load,
     plot_formats,
     positive_float,
@@ -131,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
 
         assert result.description is not None  # yaml_text refused it otherwise
         overlay, _ = write_patched(args.patch, args.out, result.description,
-                                   result.header())
+                                   result.header(), extra(args))
     else:
         atomic_write(args.out, lambda fh: fh.write(text))
     if args.report:

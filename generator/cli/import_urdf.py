@@ -10,6 +10,7 @@ from ..core.errors import UsageError
 from .options import (
     add_robot,
     check_conversion_target,
+    extra,
 )
 
 #: The header comment of the YAML files ``import`` writes: an existing file without it
@@ -45,7 +46,8 @@ def run(args: argparse.Namespace) -> int:
                          "formats (a URDF, ...) into one")
     check_conversion_target(args, IMPORT_MARKER)
     desc = load_description(args.file, strict=args.strict, mimic=args.mimic, name=args.name,
-                            overlay=args.overlay, settling_time=args.settling_time)
+                            overlay=args.overlay, settling_time=args.settling_time,
+                            extra=extra(args))
     header = (f"{IMPORT_MARKER} {__version__} from {desc.source}\n"
               f"(ctcgen import {Path(args.file).name}); edit freely: this file is the source now.")
     atomic_write(args.out, lambda fh: fh.write(to_yaml(desc, header)))

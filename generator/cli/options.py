@@ -94,7 +94,8 @@ def laws(text: str) -> list[str]:
 def add_robot(sp: argparse.ArgumentParser, reuse: bool = False) -> None:
     # reuse: options left out are those recorded by the build in -o DIR (None here)
     recorded = " (default: as recorded by the build, else %s)" if reuse else " (default %s)"
-    sp.add_argument("file", help="robot description (YAML, or URDF: *.urdf)")
+    sp.add_argument("file", help="robot description: YAML, URDF or xacro, told by its "
+                                 "content; - reads standard input")
     sp.add_argument("--strict", action="store_true", default=None if reuse else False,
                     help="inertia that breaks the triangle inequalities is an error")
     sp.add_argument("--mimic", choices=("reject", "independent"),
@@ -108,6 +109,49 @@ def add_robot(sp: argparse.ArgumentParser, reuse: bool = False) -> None:
                     default=None, help="settling times [s], one or one per joint; replace "
                                        "the description's")
     sp.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+    add_xacro(sp)
+
+
+# xacro (docs/formats.md#xacro): its arguments and the ROS packages of $(find NAME)
+def xacro_arg(text: str) -> tuple[str, str]:
+    """``--xacro-arg NAME:=VALUE``, as ``xacro`` takes it on its command line."""
+    name, sep, value = text.partition(":=")
+    if not sep or not name.strip() or not name.strip().isidentifier():
+        raise argparse.ArgumentTypeError(f"{text!r}: expected NAME:=VALUE, e.g. "
+                                         "--xacro-arg prefix:=left_")
+    return name.strip(), value.strip()
+
+
+def package_dir(text: str) -> tuple[str, str]:
+    """``--package NAME=DIR``: a ROS package's folder, for $(find NAME) and package://."""
+    name, sep, folder = text.partition("=")
+    if not sep or not name or not folder:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected NAME=DIR, e.g. "
+                                         "--package my_robot_description=src/my_robot_description")
+    if not os.path.isdir(folder):
+        raise argparse.ArgumentTypeError(f"{text!r}: {folder} is not a folder (give the "
+                                         f"folder of package {name}, which holds its "
+                                         "package.xml)")
+    return name, folder
+
+
+def add_xacro(sp: argparse.ArgumentParser) -> None:
+    sp.add_argument("--xacro-arg", metavar="NAME:=VALUE", type=xacro_arg, action="append",
+                    default=None, help="a xacro argument ($(arg NAME)); repeatable")
+    sp.add_argument("--package", metavar="NAME=DIR", type=package_dir, action="append",
+                    default=None, help="the folder of ROS package NAME, for a xacro's "
+                                       "$(find NAME) and package://NAME/ (before "
+                                       "AMENT_PREFIX_PATH and ROS_PACKAGE_PATH); repeatable")
+
+
+def extra(args: argparse.Namespace) -> dict[str, Any] | None:
+    """The format options given on the command line (``ReadOptions.extra``), or None."""
+    given: dict[str, Any] = {}
+    if getattr(args, "xacro_arg", None):
+        given["xacro_args"] = dict(args.xacro_arg)
+    if getattr(args, "package", None):
+        given["packages"] = dict(args.package)
+    return given or None
 
 
 def add_formulation(sp: argparse.ArgumentParser, reuse: bool = False) -> None:
@@ -146,7 +190,7 @@ def load(args: argparse.Namespace, **options: object) -> RobotDescription:
     from ..description.loader import load_description
 
     opts = {"strict": args.strict, "mimic": args.mimic, "overlay": args.overlay,
-            "settling_time": args.settling_time, **options}
+            "settling_time": args.settling_time, "extra": extra(args), **options}
     return load_description(args.file, **opts)
 
 
@@ -157,6 +201,7 @@ def reuse(args: argparse.Namespace) -> tuple[Path | None, dict[str, Any]]:
 
     given = {k: getattr(args, k) for k in ("precision", "formulation", "mimic", "strict",
                                             "overlay", "settling_time", "params")}
+    given["extra"] = extra(args)
     out, opts, notes = reuse_options(args.file, args.out, given)
     if not args.quiet:
         for note in notes:
@@ -165,7 +210,7 @@ def reuse(args: argparse.Namespace) -> tuple[Path | None, dict[str, Any]]:
 
 
 def loading(opts: dict[str, Any]) -> dict[str, Any]:
-    return {k: opts[k] for k in ("strict", "mimic", "overlay", "settling_time")}
+    return {k: opts[k] for k in ("strict", "mimic", "overlay", "settling_time", "extra")}
 
 
 @contextmanager

@@ -171,6 +171,10 @@ def _inertia_unit(desc: RobotDescription) -> str:
 #: "options" in the manifest is precision and formulation); verify and simulate reuse them.
 LOAD_OPTIONS = {"mimic": "reject", "strict": False, "overlay": None, "overlay_sha256": None,
                 "settling_time": None}
+#: Recorded only when given (so that other builds' manifests are what they were): the
+#: format's own options (xacro arguments, package names) and the sha256 of a xacro's
+#: expansion, which the build keeps as NAME.expanded.urdf.
+OPTIONAL_LOAD_OPTIONS = ("extra", "expanded_sha256")
 
 
 #: How the kernels get the dynamic parameters pi: baked in as literals (the default), or
@@ -184,7 +188,7 @@ def build_options(precision: str, formulation: str,
     """The manifest's "options": every option given at build time, defaults filled in;
     "params" only when it is not the default "literal" (so that a literal build's
     manifest is what it was before the option existed)."""
-    unknown = set(load_options or {}) - set(LOAD_OPTIONS)
+    unknown = set(load_options or {}) - set(LOAD_OPTIONS) - set(OPTIONAL_LOAD_OPTIONS)
     if unknown:
         raise CodegenError(f"unknown build option(s) {sorted(unknown)}")
     if params not in PARAMS:
@@ -195,6 +199,11 @@ def build_options(precision: str, formulation: str,
     if options["overlay"] is not None:
         options["overlay"] = portable_name(options["overlay"])
     return options
+
+
+def expanded_name(name: str) -> str:
+    """The file of a build that holds the URDF a xacro description expanded to."""
+    return f"{name}.expanded.urdf"
 
 
 def portable_name(path: str | os.PathLike[str]) -> str:
@@ -453,6 +462,8 @@ def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = 
         f"cmake/{name}Config.cmake.in": render("cmake/Config.cmake.in.j2", manifest),
         f"cmake/{name}.pc.in": render("cmake/pc.in.j2", manifest),
     }
+    if desc.expanded is not None:  # xacro's expansion, which the description was read from
+        files[expanded_name(name)] = desc.expanded
     digest = hashlib.sha256()
     for key in sorted(files):
         digest.update(key.encode() + b"\0" + files[key].encode() + b"\0")

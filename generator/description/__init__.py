@@ -12,6 +12,7 @@ The stage is split by job; each name lives in one of these modules:
 - :mod:`ctcgen.description.yaml_format`: YAML text -> description (:func:`parse_description`) and
   back (:func:`to_yaml`); :mod:`ctcgen.description.urdf` the same for URDF;
 - :mod:`ctcgen.description.formats`: the format told by content (:func:`detect`), its reader;
+- :mod:`ctcgen.description.xacro_format`: xacro expanded (the PyPI xacro) for the URDF reader;
 - :mod:`ctcgen.description.loader`: :func:`load_description`, the one entry point (files and stdin).
 
 ctcgen's own modules import from those homes, not from here.

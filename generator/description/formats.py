@@ -77,12 +77,17 @@ def _read_urdf(text: str, shown: str, opts: ReadOptions) -> RobotDescription:
                             name=opts.name, merge=opts.merge)
 
 
+def _read_xacro(text: str, shown: str, opts: ReadOptions) -> RobotDescription:
+    from .xacro_format import read_xacro
+
+    return read_xacro(text, shown, opts)
+
+
 #: Every format ctcgen tells apart, by :func:`detect`'s key. Readers are imported on use.
 FORMATS: dict[str, Format] = {
     "yaml": Format("yaml", "a YAML description", _read_yaml),
     "urdf": Format("urdf", "a URDF <robot>", _read_urdf),
-    # Until ctcgen expands xacro, the URDF reader refuses it at its first xacro element.
-    "xacro": Format("xacro", "a xacro <robot> (xacro markup)", _read_urdf),
+    "xacro": Format("xacro", "a xacro <robot> (xacro markup)", _read_xacro),
     "mjcf": Format("mjcf", "an MJCF <mujoco> model", None,
                    "convert it to a URDF first"),
     "sdf": Format("sdf", "an SDFormat <sdf> model", None,
@@ -131,6 +136,12 @@ def read_source(path: str | os.PathLike[str]) -> tuple[str, str]:
     if os.fspath(path) != STDIN:
         return read_text(path)
     if "text" not in _STDIN:
+        if sys.stdin is None or sys.stdin.isatty():  # nothing piped in: do not wait for typing
+            raise DescriptionError([Problem(STDIN_SHOWN, 1, 1, "(file)",
+                                            "standard input is a terminal, not a description",
+                                            "pipe one in, e.g. ros2 param get "
+                                            "/robot_state_publisher robot_description "
+                                            "--hide-type | ctcgen build - -o out")])
         raw = sys.stdin.buffer.read(MAX_FILE_BYTES + 1)
         if len(raw) > MAX_FILE_BYTES:
             raise DescriptionError([Problem(STDIN_SHOWN, 1, 1, "(file)",

@@ -166,6 +166,9 @@ class RobotDescription:
     root: str
     #: None: no ``uncertainty:`` (the robust law's bound is zero: it is the plain law)
     uncertainty: Uncertainty | None = None
+    #: The URDF the description was read from when that is not ``source`` itself (xacro's
+    #: expansion; kept beside the build); not part of the normalised description.
+    expanded: str | None = field(default=None, compare=False, repr=False)
 
     @property
     def actuated(self) -> tuple[Joint, ...]:
@@ -186,6 +189,7 @@ class RobotDescription:
         """Plain-data form, independent of file layout, comments and line numbers."""
         data = asdict(self)
         data.pop("source")
+        data.pop("expanded")
         for item in data["links"] + data["joints"]:
             item.pop("line")
         if data["uncertainty"] is None:  # descriptions without one hash as before it existed

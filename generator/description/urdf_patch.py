@@ -25,6 +25,7 @@ import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 from xml.parsers import expat
 
 import numpy as np
@@ -371,11 +372,69 @@ def check_patch_target(out: str | os.PathLike[str], inputs: tuple[str, ...], for
                              "give another -o, or --force to overwrite")
 
 
+def xacro_hints(sources: dict[str, str], expanded: str, shown: str,
+                identified: RobotDescription) -> list[str]:
+    """Where a xacro's value can be traced to a property, the property to change: a
+    ``<xacro:property name="P" value="NUMBER"/>`` used as the whole ``${P}`` of a
+    ``<mass value>`` or a ``<dynamics damping|friction>``, whose number is what the
+    expansion says of links or joints that the fit changed. One line each,
+    ``FILE:LINE: property P = OLD: ... -> NEW``."""
+    from .urdf import urdf_description
+
+    original = urdf_description(expanded, shown)
+    prop = re.compile(r"<xacro:property\s[^>]*?name\s*=\s*[\"']([A-Za-z_]\w*)[\"'][^>]*?"
+                      r"value\s*=\s*[\"']\s*([-+0-9.eE]+)\s*[\"']")
+    uses = {"mass": re.compile(r"<mass\s[^>]*?value\s*=\s*[\"']\$\{(\w+)\}[\"']"),
+            "damping": re.compile(r"<dynamics\s[^>]*?damping\s*=\s*[\"']\$\{(\w+)\}[\"']"),
+            "friction": re.compile(r"<dynamics\s[^>]*?friction\s*=\s*[\"']\$\{(\w+)\}[\"']")}
+    # one level of macros: <xacro:rod mass="${upper_mass}"/> of a macro whose
+    # <mass value="${mass}"/> uses its parameter directly
+    used = {k: {n for src in sources.values() for n in rx.findall(src)}
+            for k, rx in uses.items()}
+    for src in sources.values():
+        for tag in re.finditer(r"<xacro:[\w.]+\s[^>]*>", src):
+            for param, prop_name in re.findall(r"\b(\w+)\s*=\s*[\"']\$\{(\w+)\}[\"']",
+                                               tag.group(0)):
+                for names in used.values():
+                    if param in names:
+                        names.add(prop_name)
+    hints = []
+    for path, body in sources.items():
+        for m in prop.finditer(body):
+            name, text = m.group(1), m.group(2)
+            try:
+                value = float(text)
+            except ValueError:
+                continue
+            kinds = {k for k, names in used.items() if name in names}
+            changes = []
+            for kind in sorted(kinds):
+                if kind == "mass":
+                    pairs = [(lk.name, original.link(lk.name).mass, lk.mass)
+                             for lk in identified.links
+                             if any(o.name == lk.name for o in original.links)]
+                else:
+                    attr = "viscous" if kind == "damping" else "coulomb"
+                    old = {j.name: getattr(j, attr) for j in original.joints}
+                    pairs = [(j.name, old[j.name], getattr(j, attr)) for j in identified.joints
+                             if j.name in old and j.type != "fixed"]
+                changes += [f"{kind} of {n} {b:.6g}" for n, a, b in pairs
+                            if a == value and not _close(a, b)]
+            if changes:
+                line = body.count("\n", 0, m.start()) + 1
+                hints.append(f"{path}:{line}: xacro property {name} = {text}: identified "
+                             + ", ".join(changes))
+    return hints
+
+
 def write_patched(urdf: str | os.PathLike[str], out: str | os.PathLike[str],
-                  identified: RobotDescription, header: str) -> tuple[Path, tuple[str, ...]]:
+                  identified: RobotDescription, header: str,
+                  extra: dict[str, Any] | None = None) -> tuple[Path, tuple[str, ...]]:
     """Patch the URDF file ``urdf`` (:func:`patch_urdf`) into ``out`` and write the
     overlay (:func:`overlay_text`, with ``header``) beside it, each atomically: (the
-    overlay's path, the links and joints changed)."""
+    overlay's path, the links and joints changed). A xacro ``urdf`` is expanded
+    (``extra``: its arguments and packages) and the expansion patched; the overlay's
+    header then lists the xacro properties to change (:func:`xacro_hints`)."""
     from ..core.files import atomic_write
 
     urdf = Path(urdf)
@@ -387,6 +446,20 @@ def write_patched(urdf: str | os.PathLike[str], out: str | os.PathLike[str],
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise UsageError(f"{urdf}: --patch: not UTF-8 text") from None
+    hints: list[str] = []
+    from .formats import detect
+
+    if detect(text, str(urdf)) == "xacro":
+        from .xacro_format import ARGS, PACKAGES, expand
+
+        sources: dict[str, str] = {}
+        text = expand(text, str(urdf), (extra or {}).get(ARGS) or {},
+                      (extra or {}).get(PACKAGES) or {}, sources)
+        hints = xacro_hints(sources, text, str(urdf), identified)
+        header += (f"\n{Path(out).name}: the expansion of {urdf.name}, patched; to keep the "
+                   f"xacro, change it:" + "".join(f"\n  {h}" for h in hints) if hints else
+                   f"\n{Path(out).name}: the expansion of {urdf.name}, patched (no value "
+                   "traced to a xacro property: change the xacro where it makes them)")
     patched, changed = patch_urdf(text, str(urdf), identified)
     overlay = overlay_path(out)
     body = overlay_text(identified, header + f"\nArmature of {Path(out).name}, which URDF "

@@ -10,7 +10,7 @@ import json
 import os
 import shutil
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -50,7 +50,8 @@ def build(path: str | Path, out_dir: str | Path | None = None, *, precision: str
           quiet: bool = True, formulation: str = "auto", mimic: str = "reject",
           overlay: str | Path | None = None,
           settling_time: float | Sequence[float] | None = None,
-          params: str = "literal", resources: bool | None = None) -> GeneratedFiles:
+          params: str = "literal", resources: bool | None = None,
+          extra: Mapping[str, Any] | None = None) -> GeneratedFiles:
     """Build a description into C sources, a manifest and (by default) a Python extension.
 
     Parameters
@@ -88,33 +89,52 @@ def build(path: str | Path, out_dir: str | Path | None = None, *, precision: str
         ``RESOURCES_MAX_OPERATIONS`` operations in all (a 6-7-joint arm:
         :func:`unmeasured_reason`). Unmeasured, the file
         holds the reason instead of the figures. It does not change the other files.
+    extra : mapping, optional
+        Options of the description's format (xacro: ``xacro_args``, ``packages``).
 
     Returns
     -------
     GeneratedFiles
     """
     progress = Progress(quiet)
-    with progress.stage("describe", str(path)):
+    with progress.stage("describe", shown_path(path)):
         desc = load_description(path, strict=strict, mimic=mimic, overlay=overlay,
-                                settling_time=settling_time)
+                                settling_time=settling_time, extra=extra)
     return build_description(desc, out_dir, precision=precision, compile=compile, force=force,
                              formulation=formulation, progress=progress, params=params,
                              resources=resources,
                              load_options=load_options(strict=strict, mimic=mimic,
                                                        overlay=overlay,
-                                                       settling_time=settling_time))
+                                                       settling_time=settling_time,
+                                                       extra=extra),
+                             packages=(extra or {}).get("packages"))
+
+
+def shown_path(path: str | os.PathLike[str]) -> str:
+    """A description's path as messages show it (standard input, ``-``, as <stdin>)."""
+    from ..description.formats import STDIN, STDIN_SHOWN
+
+    return STDIN_SHOWN if os.fspath(path) == STDIN else os.fspath(path)
 
 
 def load_options(*, strict: bool = False, mimic: str = "reject",
                  overlay: str | Path | None = None,
-                 settling_time: float | Sequence[float] | None = None) -> dict[str, Any]:
-    """The options that shaped a description, as the manifest records them."""
+                 settling_time: float | Sequence[float] | None = None,
+                 extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The options that shaped a description, as the manifest records them; ``extra``
+    (the format's options) only when given, its packages by name (the build stamp
+    keeps their folders, as it keeps the overlay's path)."""
     ts = None if settling_time is None else [float(t) for t in np.atleast_1d(settling_time)]
-    return {"strict": bool(strict), "mimic": mimic,
-            "overlay": None if overlay is None else str(overlay),
-            "overlay_sha256": None if overlay is None else
-            hashlib.sha256(Path(overlay).read_bytes()).hexdigest(),
-            "settling_time": ts}
+    options = {"strict": bool(strict), "mimic": mimic,
+               "overlay": None if overlay is None else str(overlay),
+               "overlay_sha256": None if overlay is None else
+               hashlib.sha256(Path(overlay).read_bytes()).hexdigest(),
+               "settling_time": ts}
+    if extra:
+        options["extra"] = {k: (sorted(v) if k == "packages" else
+                                dict(sorted(v.items())) if isinstance(v, Mapping) else v)
+                            for k, v in sorted(extra.items())}
+    return options
 
 
 #: Up to this many joints, ``auto`` also derives the SymPy Lagrangian (seconds) and
@@ -190,9 +210,11 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
                       precision: str = "double", compile: bool = True, force: bool = False,
                       formulation: str = "auto", progress: Progress | None = None,
                       load_options: dict[str, Any] | None = None,
-                      params: str = "literal", resources: bool | None = None
-                      ) -> GeneratedFiles:
-    """Like :func:`build`, from a validated :class:`RobotDescription`.
+                      params: str = "literal", resources: bool | None = None,
+                      packages: Mapping[str, str] | None = None) -> GeneratedFiles:
+    """Like :func:`build`, from a validated :class:`RobotDescription`; ``packages``:
+    the folders of the ROS packages a xacro description was expanded with (kept in the
+    build stamp, for verify and simulate on this machine).
 
     The folder is up to date, and left alone, when its build stamp holds the same
     fingerprint (description, options, ctcgen's version and source, CasADi, the
@@ -215,6 +237,9 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
     )
 
     progress = progress or Progress(quiet=True)
+    if desc.expanded is not None:  # the expansion kept beside the build shapes it too
+        load_options = {**(load_options or {}), "expanded_sha256":
+                        hashlib.sha256(desc.expanded.encode("utf-8")).hexdigest()}
     out = Path(out_dir) if out_dir is not None else default_out_dir(desc)
     if out.exists() and not out.is_dir():
         raise UsageError(f"{out}: exists and is not a folder; give -o a folder")
@@ -287,6 +312,8 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
         overlay = (load_options or {}).get("overlay")
         if overlay is not None:
             paths["overlay"] = os.path.abspath(overlay)
+        for name, folder in sorted((packages or {}).items()):
+            paths[f"package:{name}"] = os.path.abspath(folder)
         produced.append(write_stamp(stage, manifest, produced, paths))
         install(stage, out, produced, last=STAMP, remove=remove)
     finally:
@@ -420,7 +447,7 @@ def build_kernel(desc: RobotDescription, out_dir: str | Path, *,
 #: The options a build records and verify/simulate reuse, with their defaults.
 REUSED_OPTIONS = {"precision": "double", "formulation": "auto", "mimic": "reject",
                   "strict": False, "overlay": None, "settling_time": None,
-                  "params": "literal"}
+                  "params": "literal", "extra": None}
 
 
 def recorded_options(out_dir: str | Path) -> dict[str, Any] | None:
@@ -431,6 +458,11 @@ def recorded_options(out_dir: str | Path) -> dict[str, Any] | None:
     recorded = dict(manifest.get("options") or {})
     if recorded.get("overlay") is not None:  # the manifest names it; the stamp locates it
         recorded["overlay"] = input_paths(out_dir).get("overlay", recorded["overlay"])
+    extra = recorded.get("extra")
+    if isinstance(extra, dict) and isinstance(extra.get("packages"), list):
+        paths = input_paths(out_dir)  # the manifest names them; the stamp locates them
+        recorded["extra"] = {**extra, "packages": {
+            n: paths[f"package:{n}"] for n in extra["packages"] if f"package:{n}" in paths}}
     recorded.setdefault("precision", manifest.get("precision", "double"))
     recorded.setdefault("formulation", manifest.get("formulation_option", "auto"))
     return {k: recorded.get(k, default) for k, default in REUSED_OPTIONS.items()}
@@ -439,10 +471,11 @@ def recorded_options(out_dir: str | Path) -> dict[str, Any] | None:
 def find_build(path: str | Path, base: Path = Path("generated")) -> Path | None:
     """The one folder under ``base`` whose manifest says it was built from ``path``."""
     full = os.path.abspath(path)
+    name = shown_path(path) if os.fspath(path) == "-" else Path(path).name
     named, found = [], []
     for manifest in sorted(base.glob(f"*/{MANIFEST}")):
         data = read_manifest(manifest.parent)
-        if data is not None and data.get("source") == Path(path).name:
+        if data is not None and data.get("source") == name:
             named.append(manifest.parent)
             if input_paths(manifest.parent).get("source") == full:
                 found.append(manifest.parent)
@@ -504,6 +537,11 @@ def _check_recorded_overlay(path: str | Path, out: Path, overlay: str | None) ->
 
 
 def _differs(a: Any, b: Any) -> bool:
+    if isinstance(a, Mapping) and isinstance(b, Mapping):  # extra: packages by folder
+        def portable(e: Mapping[str, Any]) -> dict[str, Any]:
+            return {k: sorted((n, os.path.abspath(d)) for n, d in v.items())
+                    if k == "packages" and isinstance(v, Mapping) else v for k, v in e.items()}
+        return portable(a) != portable(b)
     if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
         return [float(x) for x in a] != [float(x) for x in b]
     return str(a) != str(b) if a is not None and b is not None else a is not b
@@ -514,6 +552,10 @@ def _shown(value: Any) -> str:
         return "(none)"
     if isinstance(value, (list, tuple)):
         return ",".join(f"{float(v):g}" for v in value)
+    if isinstance(value, Mapping):  # extra: as the options are given
+        args = [f"--xacro-arg {k}:={v}" for k, v in (value.get("xacro_args") or {}).items()]
+        return " ".join(args + [f"--package {k}={v}"
+                                for k, v in (value.get("packages") or {}).items()]) or "(none)"
     return str(value)
 
 

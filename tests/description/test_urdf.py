@@ -40,7 +40,6 @@ EXPECTED = {
     "not_a_number": "not_a_number.urdf:3:34: link 'b'.mass.value: 'heavy' is not a number",
     "no_joint": "no_joint.urdf:2:1: (urdf): the URDF has no <joint>: there is nothing to "
                 "actuate",
-    "xacro": "xacro.urdf:3:3: (urdf): <xacro:macro> is xacro, not URDF; expand the file first",
     "not_robot": "not_robot.urdf:1:1: (format): this is an XML document with the root element "
                  "<model>, which ctcgen does not read; ctcgen reads a URDF (<robot>)",
     "axis_two_numbers": "axis_two_numbers.urdf:5:59: joint 'j'.axis.xyz: '0 1' is not three "
