@@ -22,13 +22,11 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..core.errors import DescriptionError, Problem
-from .nodes import MAX_FILE_BYTES, check_xml, read_text
+from .nodes import MAX_FILE_BYTES, STDIN_SHOWN, check_xml, read_text
 from .robot import RobotDescription
 
 #: The path that means standard input.
 STDIN = "-"
-#: How standard input is named in messages and manifests.
-STDIN_SHOWN = "<stdin>"
 
 
 @dataclass(frozen=True)
@@ -80,7 +78,8 @@ def _read_urdf(text: str, shown: str, opts: ReadOptions) -> RobotDescription:
 def _read_xacro(text: str, shown: str, opts: ReadOptions) -> RobotDescription:
     from .xacro_format import read_xacro
 
-    return read_xacro(text, shown, opts)
+    return read_xacro(text, shown, strict=opts.strict, mimic=opts.mimic, name=opts.name,
+                      merge=opts.merge, extra=opts.extra)
 
 
 #: Every format ctcgen tells apart, by :func:`detect`'s key. Readers are imported on use.

@@ -23,6 +23,8 @@ import yaml
 from ..core.errors import DescriptionError, Problem
 from ..core.expressions import ExpressionError, evaluate
 
+#: How standard input is named in messages and manifests (its path is ``-``).
+STDIN_SHOWN = "<stdin>"
 MAX_FILE_BYTES = 4 * 1024 * 1024
 MAX_NODES = 200_000
 MAX_DEPTH = 64

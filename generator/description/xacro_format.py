@@ -35,13 +35,12 @@ import io
 import os
 import re
 import warnings
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
 from ..core.errors import DescriptionError, Problem, UsageError
-from .formats import STDIN_SHOWN, ReadOptions
-from .nodes import check_xml, read_text
+from .nodes import STDIN_SHOWN, check_xml, read_text
 from .robot import RobotDescription
 
 #: ``ReadOptions.extra`` keys of this reader: ``{NAME: VALUE}`` (``--xacro-arg``) and
@@ -104,17 +103,21 @@ def _package_name(manifest: Path) -> str | None:
     return text.strip() if text else None
 
 
-def read_xacro(text: str, shown: str, opts: ReadOptions) -> RobotDescription:
+def read_xacro(text: str, shown: str, *, strict: bool = False, mimic: str = "reject",
+               name: str | None = None, merge: Callable[..., Any] | None = None,
+               extra: Mapping[str, Any] | None = None) -> RobotDescription:
     """The description of the xacro ``text`` (the file ``shown``): expanded
-    (:func:`expand`), then read by the URDF reader, whose problems point into the
-    expansion; ``source`` is the xacro file and ``expanded`` the expansion."""
+    (:func:`expand`, with ``extra``'s ARGS and PACKAGES), then read by the URDF reader
+    (the other options are its own), whose problems point into the expansion;
+    ``source`` is the xacro file and ``expanded`` the expansion."""
     from .urdf import urdf_description
 
-    expanded = expand(text, shown, opts.extra.get(ARGS) or {}, opts.extra.get(PACKAGES) or {})
+    extra = extra or {}
+    expanded = expand(text, shown, extra.get(ARGS) or {}, extra.get(PACKAGES) or {})
     where = EXPANDED.format(shown)
     try:
-        desc = urdf_description(expanded, where, strict=opts.strict, mimic=opts.mimic,
-                                name=opts.name, merge=opts.merge)
+        desc = urdf_description(expanded, where, strict=strict, mimic=mimic, name=name,
+                                merge=merge)
     except DescriptionError as exc:
         raise DescriptionError([dataclasses.replace(
             p, fix=(p.fix + " " if p.fix else "") + "(a line of xacro's expansion, which a "

@@ -112,7 +112,8 @@ def build(path: str | Path, out_dir: str | Path | None = None, *, precision: str
 
 def shown_path(path: str | os.PathLike[str]) -> str:
     """A description's path as messages show it (standard input, ``-``, as <stdin>)."""
-    from ..description.formats import STDIN, STDIN_SHOWN
+    from ..description.formats import STDIN
+    from ..description.nodes import STDIN_SHOWN
 
     return STDIN_SHOWN if os.fspath(path) == STDIN else os.fspath(path)
 

@@ -107,7 +107,8 @@ def _variant(tmp_path: Path, old: str, new: str, file: Path = XACRO) -> Path:
 BAD = {
     # name: (old, new, file, extra CLI arguments, the message after "FILE:")
     "missing_include": ('urdf/parts.xacro"', 'urdf/part.xacro"', XACRO, (),
-                        "arm.urdf.xacro:13:51: (xacro): xacro:include: no such file arm_parts/urdf/part.xacro"),
+                        "arm.urdf.xacro:13:51: (xacro): xacro:include: no such file "
+                        "arm_parts/urdf/part.xacro"),
     "unknown_package": ("$(find arm_parts)", "$(find arm_partz)", XACRO, (),
                         "arm.urdf.xacro:13:30: (xacro): $(find arm_partz): unknown ROS "
                         "package 'arm_partz'; pass --package arm_partz=DIR"),
