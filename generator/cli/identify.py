@@ -73,7 +73,9 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
                    help="write the identified values into this URDF (the one ROBOT was read "
                         "from) instead: -o is then the patched URDF, byte for byte the same "
                         "but for the changed <inertial> and <dynamics>, and the armature goes "
-                        "into OUT's overlay NAME.ctcgen.yaml beside it")
+                        "into OUT's overlay NAME.ctcgen.yaml beside it; a xacro: OUT is its "
+                        "patched expansion, and the overlay names the xacro properties to "
+                        "change (docs/xacro.md)")
     p.add_argument("--force", action="store_true",
                    help="overwrite OUT even if ctcgen did not write it")
     return p

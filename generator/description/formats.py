@@ -157,7 +157,22 @@ def read_source(path: str | os.PathLike[str]) -> tuple[str, str]:
             raise DescriptionError([Problem(STDIN_SHOWN, 1, 1, "(file)",
                                             f"not UTF-8 text ({exc.reason})",
                                             "pipe UTF-8 text")]) from None
+        _check_ros_output(_STDIN["text"])
     return _STDIN["text"], STDIN_SHOWN
+
+
+def _check_ros_output(text: str) -> None:
+    """Refuse what ``ros2 param get`` / ``ros2 topic echo`` print without the option that
+    leaves only the description: it would be read as (broken) YAML."""
+    head = text.lstrip()[:200]
+    for start, command, fix in (
+            ("String value is:", "ros2 param get", "add --hide-type"),
+            ("data:", "ros2 topic echo", "add --field data")):
+        if head.startswith(start) and "<robot" in text:
+            raise DescriptionError([Problem(
+                STDIN_SHOWN, 1, 1, "(file)", f"this is {command}'s output with the "
+                f"description inside ({start!r} first)", fix + ", which prints the "
+                "description alone")])
 
 
 def read_description(text: str, shown: str, opts: ReadOptions) -> RobotDescription:

@@ -75,3 +75,17 @@ def test_a_xacro_piped_in_includes_from_the_working_folder(
     desc = load_description("-")
     assert desc.source == "<stdin>"
     assert desc.sha256 == load_description(fixtures / "arm.urdf").sha256
+
+
+@pytest.mark.parametrize("prefix, fix", [("String value is: ", "add --hide-type"),
+                                         ("data: ", "add --field data")])
+def test_ros_output_with_its_wrapping_says_the_option(prefix: str, fix: str,
+                                                      monkeypatch: pytest.MonkeyPatch,
+                                                      capsys: pytest.CaptureFixture[str]
+                                                      ) -> None:
+    """``ros2 param get`` without --hide-type, ``ros2 topic echo`` without --field data:
+    one line naming the option, not a YAML syntax error at line 60."""
+    _pipe(monkeypatch, prefix.encode() + URDF.read_bytes())
+    code, err = run_cli(capsys, "check", "-")
+    assert code == 2 and err.startswith("<stdin>:1:1: (file): this is ros2 ") and fix in err
+    assert len(err.strip().splitlines()) == 1
