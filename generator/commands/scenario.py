@@ -774,4 +774,5 @@ def plant_description(desc: RobotDescription, spec: PlantSpec,
     links = tuple(scaled(lk) for lk in base.links)
     joints = tuple(dataclasses.replace(j, **spec.friction.get(j.name, {})) for j in base.joints)
     return dataclasses.replace(base, name=f"{desc.name}_plant", links=links, joints=joints,
-                               source=f"plant of {desc.source}")
+                               source=f"plant of {desc.source}",
+                               expanded=None)  # not the URDF of this plant
