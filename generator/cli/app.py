@@ -23,6 +23,7 @@ from . import (
     build,
     check,
     excite,
+    expand,
     export_urdf,
     identify,
     import_urdf,
@@ -35,7 +36,7 @@ from .options import Parser
 
 #: The subcommands, in the order ``ctcgen --help`` lists them.
 COMMANDS = (build, check, show, simulate, tune, verify, excite, import_urdf, export_urdf,
-            identify)
+            identify, expand)
 
 
 def _parser() -> argparse.ArgumentParser:

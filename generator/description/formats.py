@@ -21,7 +21,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..core.errors import DescriptionError, Problem
+from ..core.errors import DescriptionError, Problem, UsageError
 from .nodes import MAX_FILE_BYTES, STDIN_SHOWN, check_xml, read_text
 from .robot import RobotDescription
 
@@ -175,9 +175,22 @@ def _check_ros_output(text: str) -> None:
                 "description alone")])
 
 
+#: The ``ReadOptions.extra`` keys each format takes (by FORMATS key), with the option
+#: that gives each; another format given one refuses it (it would be ignored).
+EXTRA_KEYS: dict[str, dict[str, str]] = {
+    "xacro": {"xacro_args": "--xacro-arg", "packages": "--package"},
+}
+
+
 def read_description(text: str, shown: str, opts: ReadOptions) -> RobotDescription:
-    """``text`` read by the reader of its format; a format without one is refused."""
+    """``text`` read by the reader of its format; a format without one is refused, and
+    so are options of another format (``opts.extra``)."""
     fmt = FORMATS[detect(text, shown)]
+    foreign = [k for k in opts.extra if opts.extra[k] and k not in EXTRA_KEYS.get(fmt.key, {})]
+    if foreign:
+        flags = [next((f[k] for f in EXTRA_KEYS.values() if k in f), k) for k in foreign]
+        raise UsageError(f"{' and '.join(flags)}: {shown} is {fmt.looks_like}, which "
+                         "takes no such option; drop it")
     if fmt.key == "xml":
         tag = check_xml(text, shown).tag.rsplit("}", 1)[-1]
         fmt = Format("xml", f"an XML document with the root element <{tag}>",

@@ -120,9 +120,10 @@ def read_xacro(text: str, shown: str, *, strict: bool = False, mimic: str = "rej
                                 merge=merge)
     except DescriptionError as exc:
         raise DescriptionError([dataclasses.replace(
-            p, fix=(p.fix + " " if p.fix else "") + "(a line of xacro's expansion, which a "
-            f"build keeps as NAME.expanded.urdf: the value comes from {shown} or a file it "
-            "includes)") if p.path == where else p for p in exc.problems]) from None
+            p, fix=(p.fix + " " if p.fix else "") + "(a line of xacro's expansion: ctcgen "
+            "expand writes it, a build keeps it as NAME.expanded.urdf; the value comes from "
+            f"{shown} or a file it includes)") if p.path == where else p
+            for p in exc.problems]) from None
     return dataclasses.replace(desc, source=shown, expanded=expanded)
 
 

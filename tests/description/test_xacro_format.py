@@ -256,3 +256,10 @@ def test_identify_patch_of_a_xacro_writes_the_patched_expansion(tmp_path: Path) 
     assert "armature: 0.01" in header
     with pytest.raises(UsageError, match="declares no xacro argument 'nope'"):
         write_patched(XACRO, out, identified, "", {**PACKAGES, "xacro_args": {"nope": "1"}})
+
+
+def test_xacro_options_on_another_format_are_refused() -> None:
+    """--xacro-arg on a URDF would be ignored: refused, naming the option."""
+    with pytest.raises(UsageError, match=r"^--xacro-arg: .*arm.urdf is a URDF <robot>, "
+                                         r"which takes no such option; drop it$"):
+        load_description(EXPANDED, extra={"xacro_args": {"prefix": "x"}})
