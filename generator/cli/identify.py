@@ -129,16 +129,23 @@ def run(args: argparse.Namespace) -> int:
     from ..core.files import atomic_write
 
     overlay = None
+    hints: list[str] = []  # the xacro properties to change (--patch of a xacro)
     if args.patch:
         from ..description.urdf_patch import write_patched
 
         assert result.description is not None  # yaml_text refused it otherwise
-        overlay, _ = write_patched(args.patch, args.out, result.description,
-                                   result.header(), extra(args))
+        overlay, _, hints = write_patched(args.patch, args.out, result.description,
+                                          result.header(), extra(args))
     else:
         atomic_write(args.out, lambda fh: fh.write(text))
     if args.report:
         result.write_report(args.report)
+        if hints:  # the xacro properties to change, after the report's own sections
+            section = ("\n## The xacro\n\n" + f"`{args.out}` is the patched expansion of "
+                       f"`{args.patch}`; to keep the xacro, change:\n\n" +
+                       "".join(f"- {h}\n" for h in hints))
+            report = Path(args.report).read_text(encoding="utf-8") + section
+            atomic_write(args.report, lambda fh: fh.write(report))
     if figure is not None:
         atomic_write(args.plot, lambda fh: figure.savefig(
             fh, format=Path(args.plot).suffix[1:] or "png"), binary=True)
@@ -155,6 +162,8 @@ def run(args: argparse.Namespace) -> int:
             print(f"held-out {v.path}:{v.lines[0]}-{v.lines[1]} ({v.samples} samples): "
                   f"prediction RMS (description "
                   f"-> identified): {held}")
+        for hint in hints:
+            print(f"xacro: change {hint}")
         written = (args.out, overlay, args.report, args.plot)
         print("wrote " + ", ".join(str(p) for p in written if p))
     return 0

@@ -429,12 +429,14 @@ def xacro_hints(sources: dict[str, str], expanded: str, shown: str,
 
 def write_patched(urdf: str | os.PathLike[str], out: str | os.PathLike[str],
                   identified: RobotDescription, header: str,
-                  extra: dict[str, Any] | None = None) -> tuple[Path, tuple[str, ...]]:
+                  extra: dict[str, Any] | None = None
+                  ) -> tuple[Path, tuple[str, ...], list[str]]:
     """Patch the URDF file ``urdf`` (:func:`patch_urdf`) into ``out`` and write the
     overlay (:func:`overlay_text`, with ``header``) beside it, each atomically: (the
-    overlay's path, the links and joints changed). A xacro ``urdf`` is expanded
-    (``extra``: its arguments and packages) and the expansion patched; the overlay's
-    header then lists the xacro properties to change (:func:`xacro_hints`)."""
+    overlay's path, the links and joints changed, the xacro properties to change). A
+    xacro ``urdf`` is expanded (``extra``: its arguments and packages) and the expansion
+    patched; the overlay's header lists the xacro properties to change
+    (:func:`xacro_hints`; none for a URDF)."""
     from ..core.files import atomic_write
 
     urdf = Path(urdf)
@@ -466,7 +468,7 @@ def write_patched(urdf: str | os.PathLike[str], out: str | os.PathLike[str],
                         f"cannot hold: ctcgen build {Path(out).name} --overlay {overlay.name}")
     atomic_write(out, lambda fh: fh.write(patched.encode("utf-8")), binary=True)
     atomic_write(overlay, lambda fh: fh.write(body))
-    return overlay, changed
+    return overlay, changed, hints
 
 
 def _quoted(text: str) -> str:
@@ -476,4 +478,4 @@ def _quoted(text: str) -> str:
 
 
 __all__ = ["check_patch_target", "overlay_path", "overlay_text", "patch_urdf",
-           "write_patched"]
+           "write_patched", "xacro_hints"]

@@ -242,7 +242,10 @@ def test_identify_patch_of_a_xacro_writes_the_patched_expansion(tmp_path: Path) 
                    else j for j in desc.joints)
     identified = dataclasses.replace(desc, links=links, joints=joints)
     out = tmp_path / "arm.identified.urdf"
-    overlay, changed = write_patched(XACRO, out, identified, "Identified", PACKAGES)
+    overlay, changed, hints = write_patched(XACRO, out, identified, "Identified", PACKAGES)
+    assert [h.split(": ", 1)[1] for h in hints] == [
+        "xacro property upper_mass = 1.5: identified mass of upper 1.75",
+        "xacro property friction = 0.0625: identified friction of elbow 0.07"]
     assert set(changed) == {"upper", "elbow"}
     patched = load_urdf(out)
     assert patched.link("upper").mass == 1.75 and patched.link("lower").mass == 0.75
@@ -263,3 +266,51 @@ def test_xacro_options_on_another_format_are_refused() -> None:
     with pytest.raises(UsageError, match=r"^--xacro-arg: .*arm.urdf is a URDF <robot>, "
                                          r"which takes no such option; drop it$"):
         load_description(EXPANDED, extra={"xacro_args": {"prefix": "x"}})
+
+
+def test_cli_identify_patch_of_a_xacro(tmp_path: Path, capsys: pytest.CaptureFixture[str]
+                                       ) -> None:
+    """``ctcgen identify arm.urdf.xacro --data LOG --patch arm.urdf.xacro -o OUT.urdf
+    --report R.md``: OUT is the patched expansion (the same dynamic parameters as the
+    YAML identify writes), and the properties to change are printed and in the report."""
+    import dataclasses
+
+    import numpy as np
+
+    from ctcgen.cli import main
+    from ctcgen.commands.logs import write_log
+    from ctcgen.description.urdf import load_urdf
+    from ctcgen.model.reference import rnea
+
+    require("cvxpy")
+    desc = load_description(XACRO, extra=PACKAGES)
+    true = dataclasses.replace(desc, links=tuple(
+        dataclasses.replace(lk, mass=1.75) if lk.name == "upper" else lk for lk in desc.links),
+        joints=tuple(dataclasses.replace(j, coulomb=0.08) if j.name == "elbow" else j
+                     for j in desc.joints))
+    t = np.arange(0.0, 6.0, 4e-3)
+    w = 2 * np.pi * 0.25 * np.arange(1, 5)
+    amp = np.array([[0.5, 0.3, 0.2, 0.1], [0.4, -0.3, 0.2, -0.1]])
+    q = np.column_stack([np.sin(np.outer(t, w)) @ a for a in amp])
+    qd = np.column_stack([np.cos(np.outer(t, w)) @ (a * w) for a in amp])
+    qdd = np.column_stack([-np.sin(np.outer(t, w)) @ (a * w * w) for a in amp])
+    log = tmp_path / "log.csv"
+    write_log(log, desc.joint_names, t, q, rnea(true, q, qd, qdd), qd, qdd)
+    out, yaml, report = (tmp_path / n for n in ("arm.identified.urdf", "arm.yaml", "r.md"))
+    args = ["identify", str(XACRO), "--package", f"arm_parts={PACKAGE}", "--data", str(log)]
+    capsys.readouterr()
+    assert main([*args, "--patch", str(XACRO), "-o", str(out), "--report", str(report)]) == 0
+    printed = [ln[len("xacro: change "):] for ln in capsys.readouterr().out.splitlines()
+               if ln.startswith("xacro: change ")]
+    assert printed and all(re.search(r"arm.urdf.xacro:\d+: xacro property (upper_mass|"
+                                     r"friction|upper_length|effort) = ", h) for h in printed)
+    assert "friction of elbow" in " ".join(printed)
+    section = report.read_text().split("## The xacro\n", 1)[1]
+    assert [ln[2:] for ln in section.splitlines() if ln.startswith("- ")] == printed
+    assert main([*args, "-o", str(yaml), "-q"]) == 0
+    patched, identified = load_urdf(out), load_description(yaml)
+    # values within 1e-12 of the file's keep its bytes (urdf_patch), hence the tolerance
+    np.testing.assert_allclose([lk.mass for lk in patched.links],
+                               [lk.mass for lk in identified.links], rtol=1e-12)
+    np.testing.assert_allclose([j.coulomb for j in patched.joints],
+                               [j.coulomb for j in identified.joints], rtol=1e-12)
