@@ -33,6 +33,7 @@ HOMES: dict[str, tuple[str, ...]] = {
     "overlay": ("OVERLAY_JOINT_KEYS", "OVERLAY_KEYS", "overlay_merger"),
     "yaml_format": ("parse_description", "to_yaml"),
     "formats": ("FORMATS", "detect"),
+    "xacro_format": ("expand", "find_package", "read_xacro"),
     "loader": ("load_description",),
 }
 _HOME = {name: module for module, names in HOMES.items() for name in names}
