@@ -509,11 +509,14 @@ def reuse_options(path: str | Path, out_dir: str | Path | None, given: dict[str,
     options, notes = {}, []
     for key, default in REUSED_OPTIONS.items():
         value = given.get(key)
+        if key == "extra" and value is not None and recorded is not None and recorded[key]:
+            value = {**recorded[key], **value}  # each format option given replaces its own
         if value is None:
             value = recorded[key] if recorded is not None else default
         elif recorded is not None and key != "strict" and _differs(value, recorded[key]):
-            flag = "--" + key.replace("_", "-")
-            notes.append(f"rebuild   {out}: {flag} {_shown(value)} differs from the build's "
+            flag = "the format's options" if key == "extra" else "--" + key.replace("_", "-")
+            verb = "differ" if key == "extra" else "differs"
+            notes.append(f"rebuild   {out}: {flag} {_shown(value)} {verb} from the build's "
                          f"{_shown(recorded[key])}")
         options[key] = value
     if given.get("overlay") is None and recorded is not None and out is not None:

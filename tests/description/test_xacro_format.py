@@ -218,6 +218,13 @@ def test_the_build_keeps_the_expansion_and_records_it(tmp_path: Path,
     _, opts, notes = reuse_options(XACRO.name, out, {})
     assert opts["extra"] == {"packages": {"arm_parts": str(PACKAGE)},
                              "xacro_args": {"with_tool": "true"}} and notes == []
+    _, opts, notes = reuse_options(XACRO.name, out, {"extra": {"xacro_args": {
+        "with_tool": "false"}}})  # given: replaces the recorded arguments, keeps the packages
+    assert opts["extra"] == {"packages": {"arm_parts": str(PACKAGE)},
+                             "xacro_args": {"with_tool": "false"}}
+    assert notes == [f"rebuild   {out}: the format's options --xacro-arg with_tool:=false "
+                     f"--package arm_parts={PACKAGE} differ from the build's --xacro-arg "
+                     f"with_tool:=true --package arm_parts={PACKAGE}"]
     reference = tmp_path / "ref"
     code, err = run_cli(capsys, "build", EXPANDED.name, "-o", str(reference),
                         "--no-compile", "--no-resources", "-q")
