@@ -130,6 +130,7 @@ MODULES = {  # import name -> where .ci/run gets it
     "roboticstoolbox": _PIP.format("roboticstoolbox-python"),
     "ruff": _PIP.format("ruff, pinned"),
     "mypy": _PIP.format("mypy, pinned"),
+    "xacro": _PIP.format("xacro, the extra ctcgen[xacro]"),
 }
 TOOLS = {  # program -> where .ci/run gets it
     "arm-none-eabi-gcc": _APT.format("gcc-arm-none-eabi"),

@@ -11,6 +11,7 @@ from ..core.files import check_output_file
 from .options import (
     add_robot,
     check_conversion_target,
+    extra,
     load,
     plot_formats,
     positive_float,
@@ -72,7 +73,9 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
                    help="write the identified values into this URDF (the one ROBOT was read "
                         "from) instead: -o is then the patched URDF, byte for byte the same "
                         "but for the changed <inertial> and <dynamics>, and the armature goes "
-                        "into OUT's overlay NAME.ctcgen.yaml beside it")
+                        "into OUT's overlay NAME.ctcgen.yaml beside it; a xacro: OUT is its "
+                        "patched expansion, and the overlay names the xacro properties to "
+                        "change (docs/xacro.md)")
     p.add_argument("--payload", metavar="LINK",
                    help="keep ROBOT's model (as given, or identified) and fit only the ten "
                         "inertial parameters of a rigid payload on LINK (a link behind fixed "
@@ -141,16 +144,23 @@ def run(args: argparse.Namespace) -> int:
     from ..core.files import atomic_write
 
     overlay = None
+    hints: list[str] = []  # the xacro properties to change (--patch of a xacro)
     if args.patch:
         from ..description.urdf_patch import write_patched
 
         assert result.description is not None  # yaml_text refused it otherwise
-        overlay, _ = write_patched(args.patch, args.out, result.description,
-                                   result.header())
+        overlay, _, hints = write_patched(args.patch, args.out, result.description,
+                                          result.header(), extra(args))
     else:
         atomic_write(args.out, lambda fh: fh.write(text))
     if args.report:
         result.write_report(args.report)
+        if hints:  # the xacro properties to change, after the report's own sections
+            section = ("\n## The xacro\n\n" + f"`{args.out}` is the patched expansion of "
+                       f"`{args.patch}`; to keep the xacro, change:\n\n" +
+                       "".join(f"- {h}\n" for h in hints))
+            report = Path(args.report).read_text(encoding="utf-8") + section
+            atomic_write(args.report, lambda fh: fh.write(report))
     if figure is not None:
         atomic_write(args.plot, lambda fh: figure.savefig(
             fh, format=Path(args.plot).suffix[1:] or "png"), binary=True)
@@ -167,6 +177,8 @@ def run(args: argparse.Namespace) -> int:
             print(f"held-out {v.path}:{v.lines[0]}-{v.lines[1]} ({v.samples} samples): "
                   f"prediction RMS (description "
                   f"-> identified): {held}")
+        for hint in hints:
+            print(f"xacro: change {hint}")
         written = (args.out, overlay, args.report, args.plot)
         print("wrote " + ", ".join(str(p) for p in written if p))
     return 0

@@ -15,6 +15,7 @@ The stage is split by job; each name lives in one of these modules:
 - :mod:`ctcgen.description.dh`: the YAML description's ``dh:`` form, a DH table -> links and
   joints (standard and modified conventions);
 - :mod:`ctcgen.description.formats`: the format told by content (:func:`detect`), its reader;
+- :mod:`ctcgen.description.xacro_format`: xacro expanded (the PyPI xacro) for the URDF reader;
 - :mod:`ctcgen.description.loader`: :func:`load_description`, the one entry point (files and stdin).
 
 ctcgen's own modules import from those homes, not from here.
@@ -35,6 +36,7 @@ HOMES: dict[str, tuple[str, ...]] = {
     "overlay": ("OVERLAY_JOINT_KEYS", "OVERLAY_KEYS", "overlay_merger"),
     "yaml_format": ("parse_description", "to_yaml"),
     "formats": ("FORMATS", "detect"),
+    "xacro_format": ("expand", "find_package", "read_xacro"),
     "loader": ("load_description",),
 }
 _HOME = {name: module for module, names in HOMES.items() for name in names}

@@ -21,14 +21,12 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..core.errors import DescriptionError, Problem
-from .nodes import MAX_FILE_BYTES, check_xml, read_text
+from ..core.errors import DescriptionError, Problem, UsageError
+from .nodes import MAX_FILE_BYTES, STDIN_SHOWN, check_xml, read_text
 from .robot import RobotDescription
 
 #: The path that means standard input.
 STDIN = "-"
-#: How standard input is named in messages and manifests.
-STDIN_SHOWN = "<stdin>"
 
 
 @dataclass(frozen=True)
@@ -84,12 +82,18 @@ def _read_mjcf(text: str, shown: str, opts: ReadOptions) -> RobotDescription:
                             name=opts.name, merge=opts.merge)
 
 
+def _read_xacro(text: str, shown: str, opts: ReadOptions) -> RobotDescription:
+    from .xacro_format import read_xacro
+
+    return read_xacro(text, shown, strict=opts.strict, mimic=opts.mimic, name=opts.name,
+                      merge=opts.merge, extra=opts.extra)
+
+
 #: Every format ctcgen tells apart, by :func:`detect`'s key. Readers are imported on use.
 FORMATS: dict[str, Format] = {
     "yaml": Format("yaml", "a YAML description", _read_yaml),
     "urdf": Format("urdf", "a URDF <robot>", _read_urdf),
-    # Until ctcgen expands xacro, the URDF reader refuses it at its first xacro element.
-    "xacro": Format("xacro", "a xacro <robot> (xacro markup)", _read_urdf),
+    "xacro": Format("xacro", "a xacro <robot> (xacro markup)", _read_xacro),
     "mjcf": Format("mjcf", "an MJCF <mujoco> model", _read_mjcf),
     "sdf": Format("sdf", "an SDFormat <sdf> model", None,
                   "convert it to a URDF: gz sdf -p model.sdf > model.urdf"),
@@ -137,6 +141,12 @@ def read_source(path: str | os.PathLike[str]) -> tuple[str, str]:
     if os.fspath(path) != STDIN:
         return read_text(path)
     if "text" not in _STDIN:
+        if sys.stdin is None or sys.stdin.isatty():  # nothing piped in: do not wait for typing
+            raise DescriptionError([Problem(STDIN_SHOWN, 1, 1, "(file)",
+                                            "standard input is a terminal, not a description",
+                                            "pipe one in, e.g. ros2 param get "
+                                            "/robot_state_publisher robot_description "
+                                            "--hide-type | ctcgen build - -o out")])
         raw = sys.stdin.buffer.read(MAX_FILE_BYTES + 1)
         if len(raw) > MAX_FILE_BYTES:
             raise DescriptionError([Problem(STDIN_SHOWN, 1, 1, "(file)",
@@ -153,12 +163,40 @@ def read_source(path: str | os.PathLike[str]) -> tuple[str, str]:
             raise DescriptionError([Problem(STDIN_SHOWN, 1, 1, "(file)",
                                             f"not UTF-8 text ({exc.reason})",
                                             "pipe UTF-8 text")]) from None
+        _check_ros_output(_STDIN["text"])
     return _STDIN["text"], STDIN_SHOWN
 
 
+def _check_ros_output(text: str) -> None:
+    """Refuse what ``ros2 param get`` / ``ros2 topic echo`` print without the option that
+    leaves only the description: it would be read as (broken) YAML."""
+    head = text.lstrip()[:200]
+    for start, command, fix in (
+            ("String value is:", "ros2 param get", "add --hide-type"),
+            ("data:", "ros2 topic echo", "add --field data")):
+        if head.startswith(start) and "<robot" in text:
+            raise DescriptionError([Problem(
+                STDIN_SHOWN, 1, 1, "(file)", f"this is {command}'s output with the "
+                f"description inside ({start!r} first)", fix + ", which prints the "
+                "description alone")])
+
+
+#: The ``ReadOptions.extra`` keys each format takes (by FORMATS key), with the option
+#: that gives each; another format given one refuses it (it would be ignored).
+EXTRA_KEYS: dict[str, dict[str, str]] = {
+    "xacro": {"xacro_args": "--xacro-arg", "packages": "--package"},
+}
+
+
 def read_description(text: str, shown: str, opts: ReadOptions) -> RobotDescription:
-    """``text`` read by the reader of its format; a format without one is refused."""
+    """``text`` read by the reader of its format; a format without one is refused, and
+    so are options of another format (``opts.extra``)."""
     fmt = FORMATS[detect(text, shown)]
+    foreign = [k for k in opts.extra if opts.extra[k] and k not in EXTRA_KEYS.get(fmt.key, {})]
+    if foreign:
+        flags = [next((f[k] for f in EXTRA_KEYS.values() if k in f), k) for k in foreign]
+        raise UsageError(f"{' and '.join(flags)}: {shown} is {fmt.looks_like}, which "
+                         "takes no such option; drop it")
     if fmt.key == "xml":
         tag = check_xml(text, shown).tag.rsplit("}", 1)[-1]
         fmt = Format("xml", f"an XML document with the root element <{tag}>",

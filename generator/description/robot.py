@@ -169,6 +169,9 @@ class RobotDescription:
     #: What the reader left out of the file, one line each (``<visual> x6: geometry, not
     #: dynamics``): the per-format list ``ctcgen check`` shows; not part of the hash.
     ignored: tuple[str, ...] = field(default=(), compare=False)
+    #: The URDF the description was read from when that is not ``source`` itself (xacro's
+    #: expansion; kept beside the build); not part of the normalised description.
+    expanded: str | None = field(default=None, compare=False, repr=False)
 
     @property
     def actuated(self) -> tuple[Joint, ...]:
@@ -190,6 +193,7 @@ class RobotDescription:
         data = asdict(self)
         data.pop("source")
         data.pop("ignored")
+        data.pop("expanded")
         for item in data["links"] + data["joints"]:
             item.pop("line")
         if data["uncertainty"] is None:  # descriptions without one hash as before it existed
