@@ -19,14 +19,16 @@ Everything comes from one algorithm, :func:`rnea` (same quantity as
   Gamma_ijj = c_i(e_j), Gamma_ijk = (c_i(e_j + e_k) - c_i(e_j) - c_i(e_k)) / 2, and
   C_ij = sum_k Gamma_ijk qd_k. That is the Christoffel C of the note (Mdot - 2 C
   skew-symmetric), with no numerical differentiation: only roundoff of n (n + 1) / 2
-  velocity passes.
+  velocity passes;
+- the regressors Y (u = Y pi) and Y_sl: rnea's backward pass is linear in each body's
+  (m, m c, I about its origin), so one forward pass (one per velocity term for Y_sl) gives
+  each body's force and moment per parameter, carried to the joints above it.
 
 Cost per state: 1 + n + n (n + 1) / 2 passes of O(n) each, so O(n^3) for all
 functions; 1000 states of a 12-joint chain take about a second.
 """
 from __future__ import annotations
 
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -60,25 +62,21 @@ def _mv(R: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.einsum("bij,bj->bi", R, v)
 
 
-def rnea(desc: RobotDescription, q: np.ndarray, qd: np.ndarray | None,
-         qdd: np.ndarray | None, gravity: bool = True, friction: bool = True) -> np.ndarray:
-    """Joint efforts u = M qdd + C qd + G - u_f at B states (arrays (B, nq) or (nq,)).
+Frames = dict[str, tuple[np.ndarray, ...]]
 
-    ``qd`` or ``qdd`` None means zero; ``gravity=False`` drops G, ``friction=False``
-    drops u_f (viscous qd + Coulomb sign(qd)). Armature is part of M (armature qdd).
-    """
-    q = _real_or_complex(q)
-    single = q.ndim == 1
-    q = np.atleast_2d(q)
-    b, nq = q.shape
-    qd = np.zeros_like(q) if qd is None else np.atleast_2d(_real_or_complex(qd))
-    qdd = np.zeros_like(q) if qdd is None else np.atleast_2d(_real_or_complex(qdd))
+
+def _forward(desc: RobotDescription, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+             gravity: bool) -> tuple[Frames, dict[str, np.ndarray]]:
+    """rnea's forward pass at B states (arrays (B, nq)): per link (R, p, w, dw, a), its
+    rotation, origin, angular velocity and acceleration and its origin's acceleration in
+    the world frame, and per joint its axis in the world frame."""
+    b = q.shape[0]
     zero = np.zeros((b, 3))
     g = np.array(desc.gravity, dtype=float) if gravity else np.zeros(3)
     # Per frame: R, p (origin), w, dw (angular velocity, acceleration), a (origin accel.);
     # gravity enters as an upward acceleration of the base.
     base = (np.broadcast_to(np.eye(3), (b, 3, 3)), zero, zero, zero, np.broadcast_to(-g, (b, 3)))
-    state: dict[str, tuple[np.ndarray, ...]] = {desc.root: base, "world": base}
+    state: Frames = {desc.root: base, "world": base}
     axes: dict[str, np.ndarray] = {}
     for j in desc.joints:
         R_p, p_p, w_p, dw_p, a_p = state[j.parent]
@@ -108,6 +106,23 @@ def rnea(desc: RobotDescription, q: np.ndarray, qd: np.ndarray | None,
             R_c, p_c, w_c, dw_c, a_c = R_j, p_j, w_p, dw_p, a_j
         state[j.child] = (R_c, p_c, w_c, dw_c, a_c)
         axes[j.name] = z
+    return state, axes
+
+
+def rnea(desc: RobotDescription, q: np.ndarray, qd: np.ndarray | None,
+         qdd: np.ndarray | None, gravity: bool = True, friction: bool = True) -> np.ndarray:
+    """Joint efforts u = M qdd + C qd + G - u_f at B states (arrays (B, nq) or (nq,)).
+
+    ``qd`` or ``qdd`` None means zero; ``gravity=False`` drops G, ``friction=False``
+    drops u_f (viscous qd + Coulomb sign(qd)). Armature is part of M (armature qdd).
+    """
+    q = _real_or_complex(q)
+    single = q.ndim == 1
+    q = np.atleast_2d(q)
+    b, nq = q.shape
+    qd = np.zeros_like(q) if qd is None else np.atleast_2d(_real_or_complex(qd))
+    qdd = np.zeros_like(q) if qdd is None else np.atleast_2d(_real_or_complex(qdd))
+    state, axes = _forward(desc, q, qd, qdd, gravity)
 
     # Backward pass: force F and moment N (about the link origin) carried by each link.
     F: dict[str, np.ndarray] = {}
@@ -274,61 +289,72 @@ class NumericReference:
 
     # ------------------------------------------------------------------ regressors
 
-    def _unit_bodies(self) -> list[list[tuple[float, RobotDescription]]]:
-        """Per actuated joint i, per body parameter k (ctcgen.model.parameters' order: m, m c,
-        I about the origin of the joint's child frame), descriptions whose rigid-body
-        efforts, weighted and summed, are column 10 i + k of the regressor: every link
-        massless but the joint's child, no armature. rnea is linear in each link's
-        (m, m c, I about its origin); a link holds (m, c, I about c), so m c alone is
-        (m = 1, c = e, I_c = -(I - e e^T)) minus (m = 1), and I alone is m = 0, I_c = E."""
-        if not hasattr(self, "_units"):
-            bare = [replace(lk, mass=0.0, com=(0.0, 0.0, 0.0), inertia=(0.0,) * 6)
-                    for lk in self.desc.links]
-            joints = tuple(replace(j, armature=0.0) for j in self.desc.joints)
-            names = [lk.name for lk in self.desc.links]
+    def _rigid(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+               gravity: bool) -> np.ndarray:
+        """(N, nq, 10 nq): the rigid-body efforts per body parameter (ctcgen.model.
+        parameters' order per actuated joint i: m, m c, I about the origin of the joint's
+        child frame, in that frame), from one forward pass of :func:`rnea`. rnea's
+        backward pass is linear in each link's (m, m c, I_o): in the world frame the link's
+        force is m a + (dw x + w x w x) R (m c) and its moment about its origin
+        I dw + w x I w + R (m c) x a with I = R I_o R^T; a joint k above the link carries the
+        force (prismatic: z_k . f) and the moment about its child's origin p_k
+        (revolute: z_k . (n + (p - p_k) x f)), and no other joint sees the link."""
+        desc = self.desc
+        n, nq = q.shape
+        state, axes = _forward(desc, q, qd, qdd, gravity)
+        above = {j.child: j for j in desc.joints}
+        Y = np.zeros((n, nq, 10 * nq), dtype=np.result_type(q, qd, qdd))
+        pairs = ((0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2))
+        for j in desc.actuated:
+            R, p, w, dw, a = state[j.child]
+            f = np.zeros((n, 10, 3), dtype=Y.dtype)
+            m = np.zeros((n, 10, 3), dtype=Y.dtype)
+            f[:, 0] = a
+            for k in range(3):
+                e = R[:, :, k]
+                f[:, 1 + k] = np.cross(dw, e) + np.cross(w, np.cross(w, e))
+                m[:, 1 + k] = np.cross(e, a)
+            for col, (r, c) in enumerate(pairs, start=4):
+                er, ec = R[:, :, r], R[:, :, c]
 
-            def one(link: str, mass: float, com: np.ndarray,
-                    inertia: np.ndarray) -> RobotDescription:
-                links = list(bare)
-                k = names.index(link)
-                links[k] = replace(bare[k], mass=mass, com=tuple(com), inertia=(
-                    inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1],
-                    inertia[0, 2], inertia[1, 2]))
-                return replace(self.desc, links=tuple(links), joints=joints)
+                def rotated(v: np.ndarray, er: np.ndarray = er, ec: np.ndarray = ec,
+                            r: int = r, c: int = c) -> np.ndarray:
+                    """R E R^T v, E the unit inertia with E_rc = E_cr = 1."""
+                    dot = np.einsum("bi,bi->b", ec, v)[:, None] * er
+                    if r == c:
+                        return dot
+                    return dot + np.einsum("bi,bi->b", er, v)[:, None] * ec
 
-            zero, eye = np.zeros(3), np.eye(3)
-            units = []
-            for j in self.desc.actuated:
-                mass = one(j.child, 1.0, zero, np.zeros((3, 3)))
-                cols = [[(1.0, mass)]]
-                for e in eye:
-                    cols.append([(1.0, one(j.child, 1.0, e, -(eye - np.outer(e, e)))),
-                                 (-1.0, mass)])
-                for r, c in ((0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2)):
-                    E = np.zeros((3, 3))
-                    E[r, c] = E[c, r] = 1.0
-                    cols.append([(1.0, one(j.child, 0.0, zero, E))])
-                units.extend(cols)
-            self._units = units
-        return self._units
+                m[:, col] = rotated(dw) + np.cross(w, rotated(w))
+            block = slice(10 * j.index, 10 * j.index + 10)
+            link = j.child
+            while link in above:
+                k = above[link]
+                if k.type == "revolute":
+                    arm = (p - state[k.child][1])[:, None, :]
+                    Y[:, k.index, block] = np.einsum("bi,bci->bc", axes[k.name],
+                                                     m + np.cross(arm, f))
+                elif k.type == "prismatic":
+                    Y[:, k.index, block] = np.einsum("bi,bci->bc", axes[k.name], f)
+                link = k.parent
+        return Y
 
-    def _regressor(self, columns: Any, friction: tuple[np.ndarray, np.ndarray, np.ndarray]
-                   ) -> np.ndarray:
-        """(N, nq, 13 nq): ``columns(desc)`` (N, nq) per weighted unit description, then
-        the joint columns (qd, sign(qd), acceleration) of ``friction``."""
-        body = [sum(w * columns(d) for w, d in unit) for unit in self._unit_bodies()]
+    @staticmethod
+    def _with_joints(body: np.ndarray, friction: tuple[np.ndarray, np.ndarray, np.ndarray]
+                     ) -> np.ndarray:
+        """(N, nq, 13 nq): ``body`` (N, nq, 10 nq), then the joint columns (qd, sign(qd),
+        acceleration) of ``friction``."""
         v, s, a = friction
         n, nq = v.shape
-        joints = np.zeros((n, nq, 3 * nq))
+        joints = np.zeros((n, nq, 3 * nq), dtype=np.result_type(body, v, a))
         for j in range(nq):
             joints[:, j, 3 * j:3 * j + 3] = np.stack([v[:, j], s[:, j], a[:, j]], axis=1)
-        return np.concatenate([np.stack(body, axis=2), joints], axis=2)
+        return np.concatenate([body, joints], axis=2)
 
     def regressor(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
         """Y (N, nq, 13 nq) with inverse_dynamics = Y pi, by linearity of :func:`rnea`."""
         q, qd, qdd = self._states(q), self._states(qd), self._states(qdd)
-        return self._regressor(lambda d: rnea(d, q, qd, qdd, friction=False),
-                               (qd, np.sign(qd), qdd))
+        return self._with_joints(self._rigid(q, qd, qdd, gravity=True), (qd, np.sign(qd), qdd))
 
     def regressor_sl(self, q: np.ndarray, qd: np.ndarray, qd_r: np.ndarray,
                      qdd_r: np.ndarray) -> np.ndarray:
@@ -336,13 +362,13 @@ class NumericReference:
         velocity term c(v) = C(q, v) v is quadratic with symmetric coefficients, so
         C(q, qd) qd_r = (c(qd + qd_r) - c(qd) - c(qd_r)) / 2."""
         q, qd, qd_r, qdd_r = (self._states(x) for x in (q, qd, qd_r, qdd_r))
+        zero = np.zeros_like(q)
 
-        def column(d: RobotDescription) -> np.ndarray:
-            def c(v: np.ndarray) -> np.ndarray:
-                return rnea(d, q, v, None, gravity=False, friction=False)
-            return (rnea(d, q, None, qdd_r, friction=False)
-                    + (c(qd + qd_r) - c(qd) - c(qd_r)) / 2)
-        return self._regressor(column, (qd, np.sign(qd), qdd_r))
+        def c(v: np.ndarray) -> np.ndarray:
+            return self._rigid(q, v, zero, gravity=False)
+        body = (self._rigid(q, zero, qdd_r, gravity=True)
+                + (c(qd + qd_r) - c(qd) - c(qd_r)) / 2)
+        return self._with_joints(body, (qd, np.sign(qd), qdd_r))
 
     def base_parameters(self) -> Any:
         """The base parameters of :meth:`regressor` (:func:`ctcgen.model.parameters.base_map`

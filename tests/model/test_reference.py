@@ -75,3 +75,27 @@ def test_properties_of_every_robot(name: str) -> None:
     np.testing.assert_allclose(S + S.transpose(0, 2, 1), 0, atol=1e-7 * np.abs(mdot).max())
     u = ref.inverse_dynamics(q, qd, qdd)
     np.testing.assert_allclose(ref.forward_dynamics(q, qd, u), qdd, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", ["arm3", "hand"])
+def test_regressors_times_pi_are_the_newton_euler_efforts(name: str) -> None:
+    """The reference's regressors, built per body from rnea's forward pass, against rnea
+    itself (rtol 1e-12): Y pi is the inverse dynamics and Y_sl pi is
+    M qdd_r + C(q, qd) qd_r + G - u_f(qd), and Y_sl at (qd_r, qdd_r) = (qd, qdd) is Y; on a
+    chain with a prismatic joint (arm3) and a tree with a fixed joint (hand). pi is the
+    recursive formulation's (m, m c, I about the origin per body; viscous, Coulomb,
+    armature per joint)."""
+    from ctcgen.model.recursive import RecursiveFormulation
+
+    desc = load_description(ROOT / "examples" / f"{name}.yaml")
+    ref, pi = NumericReference(desc), RecursiveFormulation.of(desc).parameters()
+    q, qd, qdd = _states(ref.nq, seed=3)
+    qd_r, qdd_r = _states(ref.nq, seed=4)[1:]
+    Y = ref.regressor(q, qd, qdd)
+    np.testing.assert_allclose(Y @ pi, ref.inverse_dynamics(q, qd, qdd), rtol=RTOL, atol=1e-12)
+    want = (np.einsum("nij,nj->ni", ref.mass_matrix(q), qdd_r)
+            + np.einsum("nij,nj->ni", ref.coriolis_matrix(q, qd), qd_r)
+            + ref.gravity_vector(q) - ref.friction_force(qd))
+    np.testing.assert_allclose(ref.regressor_sl(q, qd, qd_r, qdd_r) @ pi, want,
+                               rtol=RTOL, atol=1e-12)
+    np.testing.assert_allclose(ref.regressor_sl(q, qd, qd, qdd), Y, rtol=0, atol=1e-13)
