@@ -29,6 +29,7 @@ functions; 1000 states of a 12-joint chain take about a second.
 """
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import numpy as np
@@ -329,14 +330,14 @@ class NumericReference:
             block = slice(10 * j.index, 10 * j.index + 10)
             link = j.child
             while link in above:
-                k = above[link]
-                if k.type == "revolute":
-                    arm = (p - state[k.child][1])[:, None, :]
-                    Y[:, k.index, block] = np.einsum("bi,bci->bc", axes[k.name],
-                                                     m + np.cross(arm, f))
-                elif k.type == "prismatic":
-                    Y[:, k.index, block] = np.einsum("bi,bci->bc", axes[k.name], f)
-                link = k.parent
+                up = above[link]
+                if up.type == "revolute":
+                    arm = (p - state[up.child][1])[:, None, :]
+                    Y[:, up.index, block] = np.einsum("bi,bci->bc", axes[up.name],
+                                                      m + np.cross(arm, f))
+                elif up.type == "prismatic":
+                    Y[:, up.index, block] = np.einsum("bi,bci->bc", axes[up.name], f)
+                link = up.parent
         return Y
 
     @staticmethod
@@ -372,18 +373,11 @@ class NumericReference:
 
     def base_parameters(self) -> Any:
         """The base parameters of :meth:`regressor` (:func:`ctcgen.model.parameters.base_map`
-        at the states and seed the kernels' are computed from)."""
-        from .parameters import SEED, STATES, base_map, sample_states
-
-        if not hasattr(self, "_base"):
-            joints = self.desc.actuated
-            xs = sample_states(np.array([j.lower for j in joints]),
-                               np.array([j.upper for j in joints]),
-                               np.array([j.type == "revolute" for j in joints]), STATES, SEED)
-            Y = self.regressor(*xs)
-            names = tuple(f"p{k}" for k in range(Y.shape[2]))
-            self._base = base_map(Y.reshape(-1, Y.shape[2]), names, states=STATES, seed=SEED)
-        return self._base
+        at the states and seed the kernels' are computed from). A function of the
+        description alone, kept for the last few descriptions (``verify`` builds a
+        reference for its own rows and one for the adaptive defaults' row, and the rank
+        decision's SVD of the stacked Y is most of the map's cost)."""
+        return _base_parameters(self.desc)
 
     def base_regressor(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
         """Y_b (N, nq, nb): the base columns of :meth:`regressor`, chosen from this
@@ -395,6 +389,21 @@ class NumericReference:
         """Y_b,sl (N, nq, nb): the base columns of :meth:`regressor_sl`."""
         return self.regressor_sl(q, qd, qd_r, qdd_r)[:, :, list(self.base_parameters().columns)]
 
+
+@functools.lru_cache(maxsize=8)
+def _base_parameters(desc: RobotDescription) -> Any:
+    """:meth:`NumericReference.base_parameters` of ``desc`` (descriptions compare and hash
+    by value)."""
+    from .parameters import SEED, STATES, base_map, sample_states
+
+    joints = desc.actuated
+    xs = sample_states(np.array([j.lower for j in joints]), np.array([j.upper for j in joints]),
+                       np.array([j.type == "revolute" for j in joints]), STATES, SEED)
+    Y = NumericReference(desc).regressor(*xs)
+    names = tuple(f"p{k}" for k in range(Y.shape[2]))
+    base = base_map(Y.reshape(-1, Y.shape[2]), names, states=STATES, seed=SEED)
+    base.matrix.setflags(write=False)  # shared by every caller of the same description
+    return base
 
 
 __all__ = ["NumericReference", "complex_step", "forward_dynamics_derivatives", "rnea"]

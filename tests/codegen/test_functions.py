@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import inspect
 import json
+import os
 import re
 import subprocess
 import sys
@@ -15,7 +16,7 @@ from ctcgen.bindings.kernel import Kernel, KernelError
 from ctcgen.codegen.functions import ERROR_MESSAGES, INTEGRATORS, RETURN_CODES, TABLE, Arg
 from ctcgen.commands.verify import FUNCTIONS
 
-from helpers import EXAMPLES, ROOT, RTOL
+from helpers import EXAMPLES, ROOT, RTOL, numbers_only_cflags
 
 
 def test_header_and_manifest_follow_the_table() -> None:
@@ -78,7 +79,7 @@ import ctcgen
 from ctcgen.commands.verify import verify
 
 out = sys.argv[2]
-ctcgen.build(sys.argv[1], out, force=True)
+ctcgen.build(sys.argv[1], out, force=True, resources=False)
 k = ctcgen.load(out)
 q = np.array([0.3, -0.4, 0.5])[:k.nq]
 assert np.allclose(k.double_gravity(q), 2 * k.gravity_vector(q), rtol=1e-15, atol=0)
@@ -95,10 +96,13 @@ print("ok", report.errors["double_gravity"])
 @pytest.mark.slow
 def test_a_new_function_is_one_table_entry(tmp_path: Path) -> None:
     """Adding an entry to TABLE (in a fresh interpreter, before anything else reads it)
-    gives the C function, its batch wrapper, the Kernel method and its verify row."""
+    gives the C function, its batch wrapper, the Kernel method and its verify row. The
+    build compiles at numbers_only_cflags and measures no resources.json (the test reads
+    numbers and the header; the default flags are conftest's ``built``)."""
+    env = {**os.environ, "CTCGEN_CFLAGS": numbers_only_cflags("arm3")}
     proc = subprocess.run([sys.executable, "-c", NEW_FUNCTION,
                            str(ROOT / "examples" / "arm3.yaml"), str(tmp_path / "arm3")],
-                          capture_output=True, text=True, timeout=600)
+                          capture_output=True, text=True, timeout=600, env=env)
     assert proc.returncode == 0, proc.stderr[-3000:]
     word, error = proc.stdout.split()
     assert word == "ok" and 0 <= float(error) <= RTOL  # verify's error of the new row

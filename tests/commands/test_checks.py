@@ -31,6 +31,16 @@ controller: {{settling_time: {settling_time}}}
 """
 
 
+@pytest.fixture(autouse=True)
+def _numbers_only(monkeypatch: pytest.MonkeyPatch) -> None:
+    """This module checks names, messages and numbers, not speed: its builds compile the
+    extension at -O0 in C99 (the same IEEE results as the default flags, as
+    helpers.numbers_only_cflags says; its robots have one or two joints, so the clones cost
+    little at -O0). resources.json is still measured: that compile reads the robot's name.
+    The default flags are conftest's ``built`` and tests/e2e/test_generated.py's."""
+    monkeypatch.setenv("CTCGEN_CFLAGS", "-O0 -std=c99")
+
+
 def write(tmp_path: Path, text: str, name: str = "robot.yaml") -> Path:
     path = tmp_path / name
     path.write_text(text)

@@ -20,6 +20,7 @@ from ctcgen.commands.verify import Reference, relative_error, roundoff, sample_s
 from ctcgen.core.errors import DescriptionError
 from ctcgen.description import parse_description
 from ctcgen.model.dynamics import derive
+from ctcgen.model.reference import NumericReference
 from ctcgen.pipeline.stages import build_description
 
 from helpers import CPU_GUARD_S, ROOT, cpu_seconds, numbers_only_cflags, require
@@ -77,28 +78,32 @@ ONE_JOINT_ZERO_C = (  # found by hypothesis: C and h vanish identically, SymPy h
 @given(text=trees())
 @example(text=ONE_JOINT_ZERO_C)
 def test_random_trees_match_sympy_and_pinocchio(text: str, tmp_path_factory) -> None:
-    """M, C and the inverse dynamics of the compiled kernel against SymPy (C up to two
-    joints, where its symbolic Christoffel symbols are cheap: from three on they cost more
-    than the build) and against Pinocchio (all three, at every size), at 30 states, rtol
-    1e-9. The build compiles at -O0 with one copy of the code (numbers_only_cflags: the
-    same IEEE results as the default flags; only the numbers are checked here)."""
+    """M, C and the inverse dynamics of the compiled kernel against Pinocchio (all three,
+    at every size) and against SymPy (M and the inverse dynamics up to three joints, C up
+    to two: beyond that the symbolic derivation costs more than the build, and Pinocchio
+    checks the same functions), at 30 states, rtol 1e-9. The build compiles at -O0 with
+    one copy of the code (numbers_only_cflags: the same IEEE results as the default flags;
+    only the numbers are checked here)."""
     desc = parse_description(text, "random.yaml")
     tmp = tmp_path_factory.mktemp("tree")
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("CTCGEN_CFLAGS", numbers_only_cflags(desc.name))
         build_description(desc, tmp / "k", formulation="recursive", resources=False)
     k = load_kernel(tmp / "k")
-    dyn = derive(desc, coriolis=desc.nq <= 2)
-    ref, s = Reference(dyn), sample_states(dyn, 30)
-    assert relative_error(k.mass_matrix(s["q"]), ref.mass_matrix(s["q"])) <= 1e-9
-    atol = roundoff(ref, s["q"], s["qd"], s["qdd"])
-    assert relative_error(k.inverse_dynamics(s["q"], s["qd"], s["qdd"]),
-                          ref.inverse_dynamics(s["q"], s["qd"], s["qdd"]),
-                          atol["inverse_dynamics"]) <= 1e-9
-    if desc.nq <= 2:
-        assert relative_error(k.coriolis_matrix(s["q"], s["qd"]),
-                              ref.coriolis_matrix(s["q"], s["qd"]),
-                              atol["coriolis_matrix"]) <= 1e-9
+    s = sample_states(desc, 30)
+    if desc.nq <= 3:
+        ref = Reference(derive(desc, coriolis=desc.nq <= 2))
+        assert relative_error(k.mass_matrix(s["q"]), ref.mass_matrix(s["q"])) <= 1e-9
+        atol = roundoff(ref, s["q"], s["qd"], s["qdd"])
+        assert relative_error(k.inverse_dynamics(s["q"], s["qd"], s["qdd"]),
+                              ref.inverse_dynamics(s["q"], s["qd"], s["qdd"]),
+                              atol["inverse_dynamics"]) <= 1e-9
+        if desc.nq <= 2:
+            assert relative_error(k.coriolis_matrix(s["q"], s["qd"]),
+                                  ref.coriolis_matrix(s["q"], s["qd"]),
+                                  atol["coriolis_matrix"]) <= 1e-9
+    else:  # the roundoff thresholds only, from the sample's physical scale
+        atol = roundoff(NumericReference(desc), s["q"], s["qd"], s["qdd"])
     pin = require("pinocchio")
     from ctcgen.description.urdf import to_urdf
 

@@ -110,12 +110,16 @@ for name in sys.argv[4:]:
 _ABSOLUTE = re.compile(r"(?<![\w.:/*<])/(?:[\w.+-]+/)+[\w.+-]+")
 
 
-@pytest.mark.parametrize("how", ["absolute", "relative", "clang"])
-def test_outputs_do_not_depend_on_the_host(tmp_path: Path, how: str) -> None:
+@pytest.mark.parametrize(("how", "seed"), [("absolute", "1"), ("relative", "2"), ("clang", "3")])
+def test_outputs_do_not_depend_on_the_host(tmp_path: Path, sources, how: str, seed: str) -> None:
     """The golden-compared files are the same bytes whichever working directory, absolute
     or relative description and output paths, or compiler ($CC) the build ran with, and
-    no absolute path enters any output (resources.json included)."""
-    env = {**os.environ, "PYTHONHASHSEED": "3"}
+    no absolute path enters any output (resources.json included). Each build runs in a
+    fresh interpreter with its own hash seed (set and dict order, id()s), so the three
+    agreeing with the committed bytes are also builds in separate processes agreeing with
+    each other; and with the same compiler, resources.json is the same bytes as this
+    process's build of the robot (the module's ``sources``)."""
+    env = {**os.environ, "PYTHONHASHSEED": seed}
     if how == "clang":
         require_tool("clang")
         env["CC"] = "clang"
@@ -132,6 +136,9 @@ def test_outputs_do_not_depend_on_the_host(tmp_path: Path, how: str) -> None:
         for fname, text in _portable(got).items():
             assert text == committed[fname], f"{how}: {name}/{fname} differs"
         _assert_same_resources_layout(got[RESOURCES], committed[RESOURCES], f"{how}: {name}")
+        if how != "clang":
+            assert got[RESOURCES] == (sources(name, "double") / RESOURCES).read_text(), \
+                f"{how}: {name}/{RESOURCES} differs from this process's build"
         for fname, text in got.items():
             for root in {str(ROOT), str(tmp_path), str(Path.home()), sys.prefix}:
                 assert root not in text, f"{how}: {root} in {name}/{fname}"
@@ -239,19 +246,6 @@ def test_no_absolute_path_pattern_is_missed() -> None:
     assert _ABSOLUTE.findall('from /home/me/robot.yaml; "x": "/tmp/a/b.c"') == \
         ["/home/me/robot.yaml", "/tmp/a/b.c"]
     assert not _ABSOLUTE.findall("[rad or m, per joint/s^2] /* a/b */ https://a.b/c/d")
-
-
-@pytest.mark.slow
-def test_output_is_byte_identical_across_processes(tmp_path: Path) -> None:
-    """Two builds in fresh interpreters with different hash seeds write the same bytes."""
-    outs = []
-    for seed in ("1", "2"):
-        out = tmp_path / f"run{seed}"
-        code = f"import ctcgen; ctcgen.build('examples/arm3.yaml', {str(out)!r}, compile=False)"
-        env = {**os.environ, "PYTHONHASHSEED": seed}
-        subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, check=True)
-        outs.append(_text_files(out))
-    assert outs[0] == outs[1]
 
 
 def test_unchanged_description_is_not_rebuilt(tmp_path: Path) -> None:
@@ -379,6 +373,12 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, sources, cc: str, precisio
                                  ([f"-D{upper}_NO_LIBMVEC", f"-D{upper}_NO_TARGET_CLONES"], libm)):
             if cc == "clang" and f"-D{upper}_NO_TARGET_CLONES" in defines:
                 continue  # clang makes no target clones: the same code as the line before
+            if std != "c99" and defines:
+                # the opt-out macros in c99 only: their #if tests do not read the C mode,
+                # and a GNU mode's one difference, no AVX-512 clone (__STRICT_ANSI__ unset),
+                # is the default line's check (CPU: two compiles of the hand's expression
+                # code with its clones per precision)
+                continue
             obj = compile_unit(ext, defines, flags)
             symbols = {s for s in nm("-u", str(obj)) if s != "U"}
             assert symbols <= allowed, f"{defines}: other symbols {sorted(symbols - allowed)}"
