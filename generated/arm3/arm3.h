@@ -146,10 +146,10 @@ typedef struct {
 
 
 /** Settings of the Slotine-Li adaptive law (arm3_adaptive_torque; defaults:
- *  arm3_default_adaptive). Lambda, K_D, Gamma are diagonal. */
+ *  arm3_default_adaptive). Lambda and Gamma are diagonal; K_D(q) = D M(q) D. */
 typedef struct {
   double lambda[ARM3_NQ]; /**< Lambda's diagonal [1/s], > 0 */
-  double kd[ARM3_NQ];     /**< K_D's rates [1/s], > 0: K_D(q) = D M(q) D, D = diag(sqrt(kd)) */
+  double kd[ARM3_NQ];     /**< rates [1/s], > 0: K_D(q) = D M(q) D, D = diag(sqrt(kd)) */
   double gamma[ARM3_NB];  /**< Gamma's diagonal, >= 0 (0: that estimate is held) */
   double lower[ARM3_NB];  /**< projection box of pi_hat; -INFINITY: no bound */
   double upper[ARM3_NB];  /**< +INFINITY: no bound */

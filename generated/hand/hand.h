@@ -171,10 +171,10 @@ typedef struct {
 
 
 /** Settings of the Slotine-Li adaptive law (hand_adaptive_torque; defaults:
- *  hand_default_adaptive). Lambda, K_D, Gamma are diagonal. */
+ *  hand_default_adaptive). Lambda and Gamma are diagonal; K_D(q) = D M(q) D. */
 typedef struct {
   double lambda[HAND_NQ]; /**< Lambda's diagonal [1/s], > 0 */
-  double kd[HAND_NQ];     /**< K_D's rates [1/s], > 0: K_D(q) = D M(q) D, D = diag(sqrt(kd)) */
+  double kd[HAND_NQ];     /**< rates [1/s], > 0: K_D(q) = D M(q) D, D = diag(sqrt(kd)) */
   double gamma[HAND_NB];  /**< Gamma's diagonal, >= 0 (0: that estimate is held) */
   double lower[HAND_NB];  /**< projection box of pi_hat; -INFINITY: no bound */
   double upper[HAND_NB];  /**< +INFINITY: no bound */

@@ -121,10 +121,10 @@ typedef struct {
 
 
 /** Settings of the Slotine-Li adaptive law (pendulum_adaptive_torque; defaults:
- *  pendulum_default_adaptive). Lambda, K_D, Gamma are diagonal. */
+ *  pendulum_default_adaptive). Lambda and Gamma are diagonal; K_D(q) = D M(q) D. */
 typedef struct {
   double lambda[PENDULUM_NQ]; /**< Lambda's diagonal [1/s], > 0 */
-  double kd[PENDULUM_NQ];     /**< K_D's rates [1/s], > 0: K_D(q) = D M(q) D, D = diag(sqrt(kd)) */
+  double kd[PENDULUM_NQ];     /**< rates [1/s], > 0: K_D(q) = D M(q) D, D = diag(sqrt(kd)) */
   double gamma[PENDULUM_NB];  /**< Gamma's diagonal, >= 0 (0: that estimate is held) */
   double lower[PENDULUM_NB];  /**< projection box of pi_hat; -INFINITY: no bound */
   double upper[PENDULUM_NB];  /**< +INFINITY: no bound */
