@@ -8,8 +8,8 @@ evaluated at MuJoCo's state; its effort (clamped to the description's effort lim
 the law's joints (``qfrc_applied``), and :func:`mujoco.mj_step` advances the model by the
 scenario's ``dt`` with the model's own integrator, joint limits, contacts, passive forces
 (damping, springs, armature, frictionloss) and constraint solver. MuJoCo's actuators are
-left out (their control inputs stay zero): the law commands joint efforts, as a torque-
-controlled drive does.
+switched off (mjDSBL_ACTUATION: a position actuator would act even at zero control): the
+law commands joint efforts, as a torque-controlled drive does.
 
 The joints are matched by name: every joint of the law must be a hinge or slide joint of
 the model; a model with other degrees of freedom (a free or ball joint, a joint the law
@@ -133,6 +133,9 @@ def simulate_mujoco(kernel_or_dir: Any, model: str | os.PathLike[str],
     plant = load_plant(model, kernel.joint_names)
     m, d = plant.model, plant.data
     m.opt.timestep = scenario.dt
+    # the law is the only actuation: MuJoCo's actuators off (a position actuator acts at
+    # zero control too)
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
     nq, n = kernel.nq, scenario.n_steps
     q_ref, qd_ref, qdd_ref = scenario.reference(nq)
     dist = scenario.disturbance(nq)
