@@ -33,7 +33,7 @@ def test_effort_wording_follows_the_limit() -> None:
 
 
 RUN_KEYS = {"horizon", "dt", "n_steps", "integrator", "control_rate", "saturation",
-            "plant_is_model", "scenario", "wall_time", "disturbances", "law"}
+            "plant_is_model", "scenario", "wall_time", "disturbances", "law", "plant"}
 
 
 JOINT_KEYS = {"name", "unit", "requested_settling_time", "threshold", "steps", "peak_effort",
@@ -49,7 +49,7 @@ def test_summary_dict_has_stable_keys_and_json_values() -> None:
     res = synthetic_result(2, horizon=0.4, disturbances=(Disturbance(0, 0.3, 0.35, 1.0),))
     data = json.loads(json.dumps(summary_dict(res, robot="r"), allow_nan=False))
     assert set(data) == {"format", "ctcgen", "run", "joints"} and data["format"] == 1
-    assert set(data["run"]) == RUN_KEYS | {"robot"}
+    assert set(data["run"]) == RUN_KEYS | {"robot"} and data["run"]["plant"] == "ctcgen"
     for joint, s in zip(data["joints"], res.summary):
         assert set(joint) == JOINT_KEYS
         (step,) = joint["steps"]
