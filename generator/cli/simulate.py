@@ -150,13 +150,16 @@ def _simulate_laws(args: argparse.Namespace) -> int:
     names = args.law or [scenario.law]
     results = [] if args.plant_mujoco and not args.compare else \
         simulate_laws(kernel, scenario, names, description=desc, progress=not args.quiet)
-    if args.plant_mujoco:
+    if args.plant_mujoco:  # each law's MuJoCo run after its C-loop run (with --compare)
         from ..commands.mujoco_plant import simulate_mujoco
 
-        results = [x for law in names for x in [
-            *(r for r in results if r.law == law),
-            simulate_mujoco(kernel, args.plant_mujoco, scenario, description=desc, law=law,
-                            progress=not args.quiet)]]
+        c_loop = {r.law: r for r in results}
+        results = []
+        for law in names:
+            if law in c_loop:
+                results.append(c_loop[law])
+            results.append(simulate_mujoco(kernel, args.plant_mujoco, scenario,
+                                           description=desc, law=law, progress=not args.quiet))
     for result in results:
         print(f"== law {result.name}")
         for line in result.summary_lines():

@@ -32,7 +32,14 @@ import numpy as np
 from ..core.errors import CtcgenError
 from ..description.robot import RobotDescription
 from .scenario import Scenario, law_problem
-from .simulate import PROGRESS_AFTER, _inputs, _progress_bar, _with_settling_time, robust_constants
+from .simulate import (
+    PROGRESS_AFTER,
+    _inputs,
+    _progress_bar,
+    _with_settling_time,
+    robust_constants,
+    scenario_gains,
+)
 from .simulation.results import SimulationResult
 from .simulation.summary import with_summary
 
@@ -139,8 +146,7 @@ def simulate_mujoco(kernel_or_dir: Any, model: str | os.PathLike[str],
     nq, n = kernel.nq, scenario.n_steps
     q_ref, qd_ref, qdd_ref = scenario.reference(nq)
     dist = scenario.disturbance(nq)
-    gains = kernel.default_gains() if scenario.settling_time is None else \
-        kernel.gains_from_settling_time(scenario.settling_time)
+    gains = scenario_gains(kernel, scenario)
     constants = robust_constants(kernel, scenario, law)
     function, names = _law_call(law)
     limit = np.array([j["effort"] if j["effort"] is not None else np.inf
@@ -161,9 +167,12 @@ def simulate_mujoco(kernel_or_dir: Any, model: str | os.PathLike[str],
     applied = np.zeros(m.nv)
     bar = None
     for k in range(n + 1):
-        if k % CHECK_EVERY == 0 or k == n:
-            bar = _check(plant, q, qd, t, k, bar, progress and k > 0 and bar is None and
-                         (time.perf_counter() - start) * n / k > PROGRESS_AFTER, n)
+        if k and k % CHECK_EVERY == 0:
+            _check(plant, q, qd, t, k - CHECK_EVERY, k, bar)
+            if bar is not None:
+                bar.update(CHECK_EVERY)
+            elif progress and (time.perf_counter() - start) * n / k > PROGRESS_AFTER:
+                bar = _progress_bar(n, k)
         np.take(d.qpos, plant.qpos, out=q[k])
         np.take(d.qvel, plant.dof, out=qd[k])
         if k % every == 0:
@@ -182,7 +191,7 @@ def simulate_mujoco(kernel_or_dir: Any, model: str | os.PathLike[str],
             break
         mujoco.mj_step(m, d)
         np.take(d.qacc, plant.dof, out=qdd[k])  # of the step just taken: at sample k
-    _check(plant, q, qd, t, n + 1, bar, False, n)
+    _check(plant, q, qd, t, n - n % CHECK_EVERY, n + 1, bar)
     if bar is not None:
         bar.close()
     wall = time.perf_counter() - start
@@ -205,25 +214,19 @@ def _law_call(law: str) -> tuple[str, list[str]]:
     return unit.function, [{"robust": "r"}.get(a, a) for a in names if a != "u"]
 
 
-def _check(plant: MujocoPlant, q: np.ndarray, qd: np.ndarray, t: np.ndarray, k: int,
-           bar: Any, start_bar: bool, n: int) -> Any:
-    """Every CHECK_EVERY steps: the samples so far finite and within SIM_BOUND, and MuJoCo
-    not reset by its own instability check (a bad qacc: it would restart from the initial
-    state silently); the progress bar started or moved. Returns the bar."""
+def _check(plant: MujocoPlant, q: np.ndarray, qd: np.ndarray, t: np.ndarray, lo: int,
+           hi: int, bar: Any) -> None:
+    """Samples lo to hi - 1 finite and within SIM_BOUND, and MuJoCo not reset by its own
+    instability check (a bad qacc: it would restart from the initial state silently);
+    else the bar closed and the divergence reported."""
     import mujoco
 
-    lo = max(0, k - CHECK_EVERY)
-    bad = ~(np.isfinite(q[lo:k]) & np.isfinite(qd[lo:k]) & (np.abs(q[lo:k]) <= SIM_BOUND)
-            & (np.abs(qd[lo:k]) <= SIM_BOUND)).all(axis=1)
+    bad = ~(np.isfinite(q[lo:hi]) & np.isfinite(qd[lo:hi]) & (np.abs(q[lo:hi]) <= SIM_BOUND)
+            & (np.abs(qd[lo:hi]) <= SIM_BOUND)).all(axis=1)
     reset = plant.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0
     if bad.any() or reset:
         if bar is not None:
             bar.close()
-        when = t[lo + int(np.argmax(bad))] if bad.any() else t[min(k, n)]
+        when = t[lo + int(np.argmax(bad))] if bad.any() else t[hi - 1]
         raise CtcgenError(f"simulate --plant-mujoco: the MuJoCo plant's state diverged at "
                           f"t = {when:.4g} s; shorten dt or check the model")
-    if start_bar:
-        bar = _progress_bar(n, k)
-    elif bar is not None and k <= n:
-        bar.update(CHECK_EVERY)
-    return bar

@@ -84,8 +84,7 @@ def simulate(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str] | N
     nq = kernel.nq
     q_ref, qd_ref, qdd_ref = scenario.reference(nq)
     dist = scenario.disturbance(nq)
-    gains = kernel.default_gains() if scenario.settling_time is None else \
-        kernel.gains_from_settling_time(scenario.settling_time)
+    gains = scenario_gains(kernel, scenario)
     law = law or scenario.law
     from .scenario import law_problem
 
@@ -169,6 +168,14 @@ def simulate_laws(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str
 
 #: Samples of the reference per second for ``controller: {gamma: reference}``.
 GAMMA_SAMPLES_PER_S = 100
+
+
+def scenario_gains(kernel: Any, scenario: Scenario) -> Any:
+    """The run's gains: from the scenario's ``settling_time`` if it has one, else the
+    kernel's defaults."""
+    if scenario.settling_time is None:
+        return kernel.default_gains()
+    return kernel.gains_from_settling_time(scenario.settling_time)
 
 
 def robust_constants(kernel: Any, scenario: Scenario, law: str,
