@@ -16,7 +16,7 @@ import numpy as np
 
 from ctcgen.bindings.build import find_extension, module_name
 from ctcgen.bindings.output import read_stamp
-from ctcgen.codegen.functions import TABLE, Arg, KernelFunction, structs_first
+from ctcgen.codegen.functions import TABLE, Arg, KernelFunction, roots, structs_first
 from ctcgen.control.gains import Gains
 from ctcgen.core.errors import CtcgenError
 
@@ -139,6 +139,32 @@ for _spec in TABLE:
 del _spec
 
 
+class _NotBuilt:
+    """A :class:`Kernel` method of a function the build left out (``build --functions``):
+    reading it raises an AttributeError of one line that says how to rebuild with it."""
+
+    def __init__(self, name: str, built: tuple[str, ...]):
+        self.name, self.built = name, built
+
+    def __get__(self, obj: Any, owner: Any = None) -> Any:
+        raise AttributeError(f"{self.name}: not built: rebuild with --functions "
+                             f"{','.join((*self.built, self.name))}")
+
+
+def _kernel_class(manifest: dict[str, Any]) -> type[Kernel]:
+    """:class:`Kernel`, or for a build of some functions (``build --functions``, the
+    manifest's "options"/"functions") a subclass whose methods of the functions left out
+    raise AttributeError (:class:`_NotBuilt`)."""
+    chosen = (manifest.get("options") or {}).get("functions")
+    if chosen is None:
+        return Kernel
+    built = {f["name"] for f in manifest["functions"]}
+    return type("Kernel", (Kernel,), {
+        "__module__": Kernel.__module__, "__qualname__": Kernel.__qualname__,
+        **{spec.name: _NotBuilt(spec.name, roots(chosen)) for spec in TABLE
+           if spec.name not in built}})
+
+
 def _reload(out_dir: str, sources_sha256: str, params: list[float] | None = None) -> Kernel:
     """Unpickle a :class:`Kernel`: load its folder, which must still hold that build
     (and set its run-time parameters, if it had them)."""
@@ -211,7 +237,7 @@ def load_kernel(out_dir: str | Path) -> Kernel:
     module = importlib.util.module_from_spec(spec)
     try:
         spec.loader.exec_module(module)
-        return Kernel(out_dir, manifest, module)
+        return _kernel_class(manifest)(out_dir, manifest, module)
     except (ImportError, AttributeError, KeyError, TypeError) as exc:  # damaged or mismatched
         raise StaleBuildError(f"{path}: cannot be loaded ({type(exc).__name__}: "
                               f"{str(exc).splitlines()[0] if str(exc) else ''}); "

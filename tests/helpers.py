@@ -58,17 +58,31 @@ def at_root() -> Iterator[Path]:
 
 
 def build_example(name: str, out: Path, precision: str = "double", *,
-                  compile: bool = True, resources: bool | None = None) -> Path:
+                  compile: bool = True, resources: bool | None = None,
+                  functions: tuple[str, ...] | None = None) -> Path:
     """Build examples/NAME.yaml into ``out`` (forced) from the repo root, so that the
     recorded source is ``examples/NAME.yaml`` as in generated/; returns ``out``.
     ``compile=False`` writes the sources only; ``resources=False`` leaves out the second
-    compile of NAME.c that measures resources.json (for a test that does not read it)."""
+    compile of NAME.c that measures resources.json (for a test that does not read it);
+    ``functions``: only these functions and what they need (``build --functions``; see
+    :func:`build_functions`)."""
     import ctcgen
 
     with at_root():
         ctcgen.build(f"examples/{name}.yaml", out, precision=precision, compile=compile,
-                     force=True, resources=resources)
+                     force=True, resources=resources, functions=functions)
     return out
+
+
+def build_functions(name: str, out: Path, *functions: str, precision: str = "double") -> Any:
+    """The kernel of examples/NAME.yaml built in ``out`` with only ``functions`` (and what
+    they need: ``ctcgen build --functions``), resources.json not measured, loaded: for a
+    test that calls a few functions, a fraction of a whole build's derivation and
+    compile (the numbers of those functions are the whole build's, bit for bit)."""
+    import ctcgen
+
+    build_example(name, out, precision, resources=False, functions=functions)
+    return ctcgen.load(out)
 
 
 def numbers_only_cflags(*names: str) -> str:

@@ -42,7 +42,18 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
                         "operations (a large tree), where it would double the build's time, "
                         "or the extension is compiled and its functions have more than 15000 "
                         "operations in all (a 6-7-joint arm: a quarter of the build's time)")
+    p.add_argument("--functions", type=function_names, metavar="NAME[,NAME...]", default=None,
+                   help="build only these functions of NAME.h (and the ones they need, "
+                        "e.g. computed_torque brings the gains functions; listed as the "
+                        "build starts): header, extension, verify and simulate follow; "
+                        "default: every function (or the overlay's build: {functions: "
+                        "[...]})")
     return p
+
+
+def function_names(text: str) -> list[str]:
+    """``--functions``' value: names separated by commas."""
+    return [name.strip() for name in text.split(",")]
 
 
 def run(args: argparse.Namespace) -> int:
@@ -55,7 +66,8 @@ def run(args: argparse.Namespace) -> int:
                        compile=not args.no_compile, force=args.force, strict=args.strict,
                        quiet=args.quiet, formulation=args.formulation, mimic=args.mimic,
                        overlay=args.overlay, settling_time=args.settling_time,
-                       params=args.params, resources=args.resources, extra=extra(args))
+                       params=args.params, resources=args.resources, extra=extra(args),
+                       functions=args.functions)
     if not args.quiet:
         print(f"{result.out_dir}", file=sys.stdout)
     return 0

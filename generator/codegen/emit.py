@@ -28,7 +28,7 @@ from ..description.robot import RobotDescription, c_name, internal_name
 from ..model.formulation import trig_input, trig_inputs, trig_name
 from .casadi_c import MATH_FUNCTIONS, casadi_source
 from .functions import INTEGRATORS, LAWS, RETURN_CODES, SIZES, TABLE
-from .kernels import KernelSet
+from .kernels import KernelSet, emitted
 from .plan import (  # noqa: F401  (blocks, tree: re-exported, where they used to live)
     FIRMWARE_RATE_HZ,
     PAYLOAD_TOLERANCE,
@@ -65,21 +65,24 @@ class GeneratedFiles:
 
 
 def function_table(desc: RobotDescription, kernels: KernelSet, real: str,
-                   value: dict[str, int] | None = None) -> list[dict[str, Any]]:
+                   value: dict[str, int] | None = None,
+                   functions: tuple[str, ...] | None = None) -> list[dict[str, Any]]:
     """The public C API as plain data for the templates and the Python kernel: one entry
-    per :data:`ctcgen.codegen.functions.TABLE` function, in header order, its docs filled
-    in; ``value``: the sizes (the plan's; default :func:`~ctcgen.codegen.plan.sizes`)."""
+    per :data:`ctcgen.codegen.functions.TABLE` function (of ``functions``, if given: a
+    :func:`~ctcgen.codegen.functions.selection`), in header order, its docs filled in;
+    ``value``: the sizes (the plan's; default :func:`~ctcgen.codegen.plan.sizes`)."""
     name, NAME = desc.name, desc.name.upper()
     words = {"name": name, "NAME": NAME, "n": f"{NAME}_NQ", "q_unit": _unit_text(desc, "q"),
              "u_unit": _unit_text(desc, "u"), "inertia_unit": _inertia_unit(desc),
              "threshold": f"{desc.controller.threshold:g}",
              "t_s": ", ".join(f"{t:g}" for t in desc.controller.settling_time)}
-    value = sizes(desc, kernels) if value is None else value
+    value = sizes(desc, kernels, functions) if value is None else value
+    specs = [spec for spec in TABLE if functions is None or spec.name in functions]
     table = []
     params_arg = {"name": "p", "direction": "in", "shape": "params", "dims": [], "size": "1",
                   "decl": f"const {name}_params_t *p",
                   "doc": f"dynamic parameters pi ({NAME}_NP; see {name}_params_t)"}
-    for spec in TABLE:
+    for spec in specs:
         args: list[dict[str, Any]] = []
         if kernels.runtime and spec.takes_params:
             args.append(dict(params_arg))
@@ -147,7 +150,7 @@ def function_table(desc: RobotDescription, kernels: KernelSet, real: str,
             fn["operations_by_formulation"] = kernels.operations.get(k, {})
         table.append(fn)
     by_name = {fn["name"]: fn for fn in table}
-    for spec in TABLE:  # a body that evaluates other functions' code: their counts, summed
+    for spec in specs:  # a body that evaluates other functions' code: their counts, summed
         if spec.uses:
             used = [by_name[u] for u in spec.uses]
             by_name[spec.name]["operations"] = sum(u["operations"] for u in used)
@@ -184,10 +187,13 @@ PARAMS = ("literal", "runtime")
 
 def build_options(precision: str, formulation: str,
                   load_options: dict[str, Any] | None = None,
-                  params: str = "literal") -> dict[str, Any]:
+                  params: str = "literal",
+                  functions: tuple[str, ...] | None = None) -> dict[str, Any]:
     """The manifest's "options": every option given at build time, defaults filled in;
-    "params" only when it is not the default "literal" (so that a literal build's
-    manifest is what it was before the option existed)."""
+    "params" only when it is not the default "literal", "functions" (the functions built,
+    what was asked and what it needs, :func:`~ctcgen.codegen.functions.selection`) only
+    when not all are (so that other builds' manifests are what they were before the
+    options existed)."""
     unknown = set(load_options or {}) - set(LOAD_OPTIONS) - set(OPTIONAL_LOAD_OPTIONS)
     if unknown:
         raise CodegenError(f"unknown build option(s) {sorted(unknown)}")
@@ -195,6 +201,7 @@ def build_options(precision: str, formulation: str,
         raise CodegenError(f"unknown params {params!r}; use one of {', '.join(PARAMS)}")
     options = {"precision": precision, "formulation": formulation,
                **({"params": params} if params != "literal" else {}),
+               **({"functions": list(functions)} if functions is not None else {}),
                **LOAD_OPTIONS, **(load_options or {})}
     if options["overlay"] is not None:
         options["overlay"] = portable_name(options["overlay"])
@@ -222,14 +229,17 @@ def versions() -> dict[str, str]:
 def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
                    formulation: str = "auto",
                    load_options: dict[str, Any] | None = None,
-                   plan: Plan | None = None) -> dict[str, Any]:
+                   plan: Plan | None = None,
+                   functions: tuple[str, ...] | None = None) -> dict[str, Any]:
     """Everything the templates, cdef and Python Kernel need, as plain data: the
     :class:`~ctcgen.codegen.plan.Plan` (``plan``, default :func:`make_plan` of the
-    kernels) serialised, with the names, literals and the function table."""
+    kernels) serialised, with the names, literals and the function table (of
+    ``functions``, a :func:`~ctcgen.codegen.functions.selection`; None: all). The laws
+    are those whose function is built."""
     if precision not in PRECISIONS:
         raise CodegenError(f"unknown precision {precision!r}; use one of {', '.join(PRECISIONS)}")
     real = precision
-    plan = make_plan(desc, kernels, real) if plan is None else plan
+    plan = make_plan(desc, kernels, real, functions=functions) if plan is None else plan
     if plan.real != real:
         raise CodegenError(f"the plan is for {plan.real}, the build for {real}")
     P = plan.P
@@ -247,7 +257,7 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
         "formulation": kernels.formulation,
         "formulation_option": formulation,
         "options": build_options(precision, formulation, load_options,
-                                 "runtime" if kernels.runtime else "literal"),
+                                 "runtime" if kernels.runtime else "literal", functions),
         "source": portable_name(desc.source),
         "source_sha256": desc.sha256,
         "versions": versions(),
@@ -271,7 +281,7 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
         "two": c_literal(2.0, real),
         "half": c_literal(0.5, real),
         "six": c_literal(6.0, real),
-        "functions": function_table(desc, kernels, real, plan.sizes),
+        "functions": function_table(desc, kernels, real, plan.sizes, functions),
         "sizes": [{"name": k, "macro": f"{desc.name.upper()}_{k.upper()}", "value": v,
                    "doc": SIZES[k]} for k, v in plan.sizes.items()],
         "return_codes": [{"name": f"{desc.name.upper()}_{c.name}", "value": c.value,
@@ -281,7 +291,8 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
                          "value": i.value} for i in INTEGRATORS],
         "laws": [{"name": law.name, "macro": f"{desc.name.upper()}_{law.macro}",
                   "value": law.value, "function": f"{desc.name}_{law.function}",
-                  "doc": law.doc} for law in LAWS],
+                  "doc": law.doc} for law in LAWS
+                 if functions is None or law.function in functions],
         # tree, sample, robust, control_rate, adaptive, parameters, runtime_params
         **plan.to_manifest(),
         # the firmware example: a step of 0.05 (rad or m) at 0.1 s, checked on the host
@@ -425,7 +436,8 @@ def render(template: str, context: dict[str, Any]) -> str:
 def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = "double",
                    formulation: str = "auto", load_options: dict[str, Any] | None = None,
                    resources: bool = True, report: Callable[[str], None] | None = None,
-                   plan: Plan | None = None) -> tuple[dict[str, Any], dict[str, str]]:
+                   plan: Plan | None = None, functions: tuple[str, ...] | None = None
+                   ) -> tuple[dict[str, Any], dict[str, str]]:
     """The manifest and the text of every generated file (nothing is written).
 
     Every file but ``resources.json`` depends only on the description, the options and
@@ -436,38 +448,49 @@ def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = 
     to add (``measured_resources``; the pipeline measures while the extension compiles).
     ``report`` is told each step and its time. ``plan``: the build's
     :class:`~ctcgen.codegen.plan.Plan` (default: made here, reported as its own step).
+    ``functions``: build only these (a :func:`~ctcgen.codegen.functions.selection`;
+    None: all): the files declare and define only them; ``NAME_sim.c`` is written only
+    with a simulator, the firmware example and ``controller/main.cpp`` only with a law
+    and forward_dynamics (their plant), as :func:`outputs` says.
     """
     report = report or (lambda text: None)
     if plan is None:
         start = time.perf_counter()
-        plan = make_plan(desc, kernels, precision) if precision in PRECISIONS else None
+        plan = make_plan(desc, kernels, precision, functions=functions) \
+            if precision in PRECISIONS else None
         report(f"plan: robust constants, adaptive defaults, control rate "
                f"({time.perf_counter() - start:.1f} s)")
     start = time.perf_counter()
-    manifest = build_manifest(desc, kernels, precision, formulation, load_options, plan)
+    manifest = build_manifest(desc, kernels, precision, formulation, load_options, plan,
+                              functions)
     name = desc.name
     report(f"manifest ({time.perf_counter() - start:.1f} s)")
     start = time.perf_counter()
-    code = casadi_source(internal_name(name), kernels.functions, manifest["real"],
+    written = emitted(kernels, functions)
+    code = casadi_source(internal_name(name), written, manifest["real"],
                          f"{manifest['NAME']}_EXPR_ATTR")
-    report(f"CasADi C of {len(kernels.functions)} expression functions: "
+    report(f"CasADi C of {len(written)} expression functions: "
            f"{len(code) / 1e6:.1f} MB ({time.perf_counter() - start:.1f} s)")
     start = time.perf_counter()
-    files = {
-        f"{name}.h": render("c/kernel.h.j2", manifest),
-        f"{name}.c": render("c/kernel.c.j2", {**manifest, "casadi_code": code}),
-        f"{name}_sim.c": render("loops/sim.c.j2", manifest),
-        f"{name}.hpp": render("cpp/kernel.hpp.j2", manifest),
-        "controller/main.cpp": render("cpp/controller.cpp.j2", manifest),
-        "__init__.py": render("python/package.py.j2", {**manifest, "package": name}),
-        "firmware/main.c": render("firmware/example.c.j2", manifest),
-        "firmware/Makefile": render("firmware/Makefile.j2", manifest),
-        "firmware/README.md": render("firmware/README.md.j2", manifest),
-        "firmware/.gitignore": render("firmware/gitignore.j2", manifest),
-        "CMakeLists.txt": render("cmake/CMakeLists.txt.j2", manifest),
-        f"cmake/{name}Config.cmake.in": render("cmake/Config.cmake.in.j2", manifest),
-        f"cmake/{name}.pc.in": render("cmake/pc.in.j2", manifest),
+    templates = {
+        f"{name}.h": "c/kernel.h.j2",
+        f"{name}.c": "c/kernel.c.j2",
+        f"{name}_sim.c": "loops/sim.c.j2",
+        f"{name}.hpp": "cpp/kernel.hpp.j2",
+        "controller/main.cpp": "cpp/controller.cpp.j2",
+        "__init__.py": "python/package.py.j2",
+        "firmware/main.c": "firmware/example.c.j2",
+        "firmware/Makefile": "firmware/Makefile.j2",
+        "firmware/README.md": "firmware/README.md.j2",
+        "firmware/.gitignore": "firmware/gitignore.j2",
+        "CMakeLists.txt": "cmake/CMakeLists.txt.j2",
+        f"cmake/{name}Config.cmake.in": "cmake/Config.cmake.in.j2",
+        f"cmake/{name}.pc.in": "cmake/pc.in.j2",
     }
+    extra = {f"{name}.c": {"casadi_code": code}, "__init__.py": {"package": name}}
+    made = outputs(manifest)
+    files = {rel: render(t, {**manifest, "outputs": made, **extra.get(rel, {})})
+             for rel, t in templates.items() if made[_output_kind(rel, name)]}
     if desc.expanded is not None:  # xacro's expansion, which the description was read from
         files[expanded_name(name)] = desc.expanded
     digest = hashlib.sha256()
@@ -482,6 +505,24 @@ def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = 
         report(f"stack and code size, {RESOURCES} ({time.perf_counter() - start:.1f} s)")
     files[MANIFEST] = json.dumps(manifest, indent=2, sort_keys=True) + "\n"
     return manifest, files
+
+
+def outputs(manifest: dict[str, Any]) -> dict[str, bool]:
+    """Which optional outputs a build writes, by what its functions (the manifest's) are:
+    ``sim`` (``NAME_sim.c``: with simulate or simulate_adaptive), ``example`` (the firmware
+    example and ``controller/main.cpp``: with a law, its gains, and forward_dynamics for
+    the host plant); ``kernel``: the rest, always."""
+    built = {fn["name"] for fn in manifest["functions"]}
+    return {"kernel": True, "sim": any(fn["c_file"].endswith("_sim.c")
+                                       for fn in manifest["functions"]),
+            "example": bool(manifest["laws"]) and {"forward_dynamics", "default_gains"} <= built}
+
+
+def _output_kind(rel: str, name: str) -> str:
+    """The :func:`outputs` kind of the file ``rel`` of robot ``name``."""
+    if rel == f"{name}_sim.c":
+        return "sim"
+    return "example" if rel.startswith(("firmware/", "controller/")) else "kernel"
 
 
 def resources_text(manifest: dict[str, Any], files: dict[str, str]) -> str:

@@ -20,7 +20,7 @@ nor CasADi.
 """
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -33,6 +33,7 @@ from ..core.codes import INTEGRATORS as INTEGRATORS
 from ..core.codes import RETURN_CODES as RETURN_CODES
 from ..core.codes import Integrator as Integrator
 from ..core.codes import ReturnCode as ReturnCode
+from ..core.errors import UsageError
 
 #: The reference trajectory's argument names, in the order every law takes them.
 REFERENCE = ("q_ref", "qd_ref", "qdd_ref")
@@ -704,6 +705,75 @@ def derived(table: tuple[KernelFunction, ...]) -> tuple[
 BY_NAME, EXPRESSIONS, SIGNATURES = derived(TABLE)
 
 
+#: What a function needs beside its ``uses`` (whose CasADi code its body evaluates),
+#: for ``build --functions`` (:func:`needs`): the functions whose values a build computes
+#: it from (the robust constants from the regressor, the adaptive defaults from M and
+#: the Slotine-Li base regressor) and, for the simulators, the plant (forward dynamics,
+#: M for the implicit integrator) and the default law (``opt->law`` 0).
+NEEDS: dict[str, tuple[str, ...]] = {
+    "robust_default": ("regressor",),
+    "default_adaptive": ("base_regressor_sl", "mass_matrix"),
+    "simulate": ("forward_dynamics", "mass_matrix", "computed_torque"),
+    "simulate_adaptive": ("forward_dynamics", "mass_matrix", "adaptive_torque"),
+}
+#: The functions a struct argument of each shape brings along (how to fill it).
+STRUCT_NEEDS: dict[str, tuple[str, ...]] = {
+    "gains": ("gains_from_settling_time", "default_gains"),
+    "robust": ("robust_default",),
+    "adaptive": ("default_adaptive",),
+}
+
+
+def needs(fn: KernelFunction) -> tuple[str, ...]:
+    """The functions ``fn`` directly needs in a build (:data:`NEEDS`, its ``uses``, and
+    the functions that fill its struct arguments, :data:`STRUCT_NEEDS`), in table order."""
+    wanted = {*fn.uses, *NEEDS.get(fn.name, ()),
+              *(n for a in fn.inputs for n in STRUCT_NEEDS.get(a.shape, ()))} - {fn.name}
+    return tuple(f.name for f in TABLE if f.name in wanted)
+
+
+def closure(names: Iterable[str]) -> tuple[str, ...]:
+    """``names`` and everything they need (:func:`needs`, transitively), in table order."""
+    found: set[str] = set()
+    todo = list(names)
+    while todo:
+        name = todo.pop()
+        if name not in found:
+            found.add(name)
+            todo.extend(needs(BY_NAME[name]))
+    return tuple(f.name for f in TABLE if f.name in found)
+
+
+def roots(names: Iterable[str]) -> tuple[str, ...]:
+    """The fewest of ``names`` whose :func:`closure` holds them all: those that no other
+    of them needs (what to pass to ``--functions`` to build them again)."""
+    given = list(names)
+    needed = {n for g in given for n in closure(needs(BY_NAME[g]))}
+    return tuple(n for n in given if n not in needed)
+
+
+def selection(names: Iterable[str] | None, option: str = "--functions") -> tuple[str, ...] | None:
+    """The functions a build asked for ``names`` makes (:func:`closure`), or None for
+    every function (``names`` None). A name that is not a function of the table is a
+    :class:`~ctcgen.core.errors.UsageError` of one line naming ``option``, the name, the
+    closest valid name and the list."""
+    if names is None:
+        return None
+    given = [n.strip() for n in names]
+    for n in given:
+        if n not in BY_NAME:
+            import difflib
+
+            close = difflib.get_close_matches(n, list(BY_NAME), n=1)
+            hint = f"did you mean {close[0]!r}? " if close else ""
+            shown = repr(n) if n else "an empty name"
+            raise UsageError(f"{option}: {shown} is not a generated function; {hint}"
+                             f"choose from {', '.join(BY_NAME)}")
+    if not given:
+        raise UsageError(f"{option}: no function named; choose from {', '.join(BY_NAME)}")
+    return closure(given)
+
+
 def structs_first(fn: KernelFunction) -> tuple[Arg, ...]:
     """The leading struct arguments of ``fn`` (:data:`STRUCTS`: gains, robust constants)."""
     out = []
@@ -735,6 +805,8 @@ def _check_table() -> None:
             _require(tuple(ins) == e.inputs, f"{fn.name}: inputs differ from the expression's")
             _require(tuple(a.name for a in fn.outputs) == tuple(o for o, _ in e.outputs),
                      f"{fn.name}: outputs differ from the expression's")
+        _require(all(n in known for n in NEEDS.get(fn.name, ())),
+                 f"{fn.name}: needs a function that is not in the table")
         _require(all(u in known and known[u].expression is not None for u in fn.uses),
                  f"{fn.name}: uses a function that is not in the table or has no expression")
         if fn.python == "array":

@@ -22,7 +22,7 @@ import numpy as np
 from ..description.robot import RobotDescription
 from ..model.formulation import Formulation, Route, count_operations, hoist_trig, trig_inputs
 from ..model.parameters import Parameters
-from .functions import EXPRESSIONS, REFERENCE, SIGNATURES
+from .functions import BY_NAME, EXPRESSIONS, REFERENCE, SIGNATURES
 
 if TYPE_CHECKING:
     from ..model.dynamics import Dynamics
@@ -145,8 +145,8 @@ def make_kernels(nq: int, formulation: Formulation, prefix: str,
             report(f"{e.name}: {operations[e.name][label]} operations "
                    f"({time.perf_counter() - start:.1f} s)")
     parameters = None
-    if any(e.optional for e in EXPRESSIONS if e.name in functions) and \
-            hasattr(formulation, "base_parameters"):
+    if (any(e.optional for e in EXPRESSIONS if e.name in functions) or params is not None) \
+            and hasattr(formulation, "base_parameters"):  # runtime: pi's struct needs them
         rf: Any = formulation
         start = time.perf_counter()
         parameters = Parameters(rf.parameter_names(), rf.parameters(), rf.base_parameters())
@@ -171,14 +171,40 @@ def recursive_kernels(desc: RobotDescription, prefix: str | None = None,
                         prefix or desc.name, names, report)
 
 
-def missing(ks: KernelSet) -> frozenset[str]:
-    """The expressions of the table that ``ks`` lacks (its formulation does not
-    provide them)."""
-    return frozenset(SIGNATURES) - set(ks.functions)
+def missing(ks: KernelSet, names: frozenset[str] | None = None) -> frozenset[str]:
+    """The expressions of the table (of ``names``, if given) that ``ks`` lacks (its
+    formulation does not provide them)."""
+    return frozenset(SIGNATURES if names is None else names) - set(ks.functions)
 
 
-def lagrangian_kernels(dyn: Dynamics, prefix: str | None = None) -> KernelSet:
-    """The kernels of the SymPy Lagrangian ``dyn`` (:mod:`ctcgen.model.lowering`)."""
+#: The expressions every build derives, built or not: M for the plan's control-rate
+#: report and the positive-definiteness check (:func:`expression_names`).
+PLAN_EXPRESSIONS = frozenset({"mass_matrix"})
+
+
+def expression_names(functions: tuple[str, ...] | None) -> frozenset[str] | None:
+    """The CasADi expressions a build of ``functions`` derives (None: all of them):
+    those the functions evaluate, and :data:`PLAN_EXPRESSIONS`."""
+    if functions is None:
+        return None
+    return frozenset({e.name for f in functions if (e := BY_NAME[f].expression) is not None}
+                     | PLAN_EXPRESSIONS)
+
+
+def lagrangian_kernels(dyn: Dynamics, prefix: str | None = None,
+                       names: frozenset[str] | None = None) -> KernelSet:
+    """The kernels of the SymPy Lagrangian ``dyn`` (:mod:`ctcgen.model.lowering`): all of
+    them, or those in ``names``."""
     from ..model.lowering import LagrangianFormulation
 
-    return make_kernels(dyn.nq, LagrangianFormulation(dyn), prefix or dyn.desc.name)
+    return make_kernels(dyn.nq, LagrangianFormulation(dyn), prefix or dyn.desc.name, names)
+
+
+def emitted(ks: KernelSet, functions: tuple[str, ...] | None) -> dict[str, ca.Function]:
+    """The CasADi Functions of ``ks`` whose C a build of ``functions`` writes (None: all),
+    in the set's order: those the functions evaluate (not the plan's own,
+    :data:`PLAN_EXPRESSIONS`, unless a function evaluates them too)."""
+    if functions is None:
+        return dict(ks.functions)
+    names = {e.name for f in functions if (e := BY_NAME[f].expression) is not None}
+    return {k: f for k, f in ks.functions.items() if k in names}

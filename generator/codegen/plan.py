@@ -28,8 +28,8 @@ from ..core.settling import settling_constant
 from ..description.robot import RobotDescription, c_name
 from ..description.validation import INERTIA_TOLERANCE
 from ..model.parameters import SEED, STATES, Layout, Parameters, sample_states, sampling_box
-from .functions import SIZES, TABLE
-from .kernels import KernelSet, missing
+from .functions import BY_NAME, SIZES, TABLE
+from .kernels import KernelSet, expression_names, missing
 
 #: The firmware example's controller rate (CONTROL_RATE_HZ of firmware/example.c.j2) [Hz].
 FIRMWARE_RATE_HZ = 1000.0
@@ -130,12 +130,15 @@ def draw(desc: RobotDescription, box: tuple[np.ndarray, np.ndarray] | None = Non
 # --------------------------------------------------------------------------- the analyses
 
 
-def sizes(desc: RobotDescription, kernels: KernelSet) -> dict[str, int]:
+def sizes(desc: RobotDescription, kernels: KernelSet,
+          functions: tuple[str, ...] | None = None) -> dict[str, int]:
     """The value of every size of :data:`ctcgen.codegen.functions.SIZES`: nq from the description,
-    the others from the CasADi outputs that have them (the second of two dims)."""
+    the others from the CasADi outputs that have them (the second of two dims). A build
+    of some ``functions`` only has the sizes of their outputs, and np and nb where it has
+    pi (``--params runtime``: its struct has np fields)."""
     found = {"nq": desc.nq}
     for spec in TABLE:
-        if spec.expression is None:
+        if spec.expression is None or (functions is not None and spec.name not in functions):
             continue
         f = kernels.functions[spec.expression.name]
         for i, a in enumerate(spec.outputs if spec.body == "casadi" else ()):
@@ -144,8 +147,12 @@ def sizes(desc: RobotDescription, kernels: KernelSet) -> dict[str, int]:
                 if found.setdefault(d, n) != n:
                     raise CodegenError(f"{spec.name}: {a.name} has {n} for size {d}, "
                                        f"elsewhere {found[d]}")
+    pars = kernels.parameters
+    if functions is not None and pars is not None:
+        found.setdefault("np", len(pars.names))
+        found.setdefault("nb", pars.base.nb)
     lacking = set(SIZES) - set(found)
-    if lacking:
+    if lacking and functions is None:
         raise CodegenError(f"sizes {sorted(lacking)} are not the size of any output")
     return found
 
@@ -354,15 +361,17 @@ class Plan:
     sample: Sample
     tree: dict[str, Any]
     sizes: dict[str, int]
-    parameters: Parameters
+    parameters: Parameters | None  # None: a build of no regressor (--functions)
     P: float
-    robust: RobustPlan
-    adaptive: AdaptivePlan
+    robust: RobustPlan | None  # None: a build without robust_default (--functions)
+    adaptive: AdaptivePlan | None  # None: a build without default_adaptive
     rates: _rates.RateReport
 
     @property
     def layout(self) -> Layout:
         """pi's :class:`~ctcgen.model.parameters.Layout`."""
+        if self.parameters is None:
+            raise CodegenError("this build has no parameters pi (no regressor was built)")
         return self.parameters.layout
 
     def literal(self, x: float) -> str:
@@ -372,32 +381,45 @@ class Plan:
     def to_manifest(self) -> dict[str, Any]:
         """The plan as the manifest's entries: "sample", "tree", "robust", "adaptive",
         "control_rate", "parameters" (with "layout") and, for ``--params runtime``,
-        "runtime_params"."""
+        "runtime_params"; "robust", "adaptive" and "parameters" are None in a build
+        (``--functions``) that has no use for them."""
         return {
             **({"runtime_params": runtime_params(self.desc, self.parameters, self.real)}
                if self.runtime else {}),
             "sample": self.sample.manifest(),
             "tree": self.tree,
-            "robust": robust_manifest(self.desc, self.robust, self.sample, self.real),
+            "robust": None if self.robust is None else
+            robust_manifest(self.desc, self.robust, self.sample, self.real),
             "control_rate": rate_manifest(self.rates),
-            "adaptive": adaptive_manifest(self.adaptive, self.real),
+            "adaptive": None if self.adaptive is None else
+            adaptive_manifest(self.adaptive, self.real),
             # pi of the regressors and the base parameters (ctcgen.model.parameters)
-            "parameters": self.parameters.manifest(self.literal),
+            "parameters": None if self.parameters is None else
+            self.parameters.manifest(self.literal),
         }
 
 
 def make_plan(desc: RobotDescription, kernels: KernelSet, real: str,
-              sample: Sample | None = None) -> Plan:
+              sample: Sample | None = None,
+              functions: tuple[str, ...] | None = None) -> Plan:
     """The :class:`Plan` of ``kernels`` (derived from ``desc``) in the real type ``real``,
-    every analysis at ``sample`` (default :func:`draw` of ``desc``, drawn once here)."""
-    lacking = missing(kernels)
+    every analysis at ``sample`` (default :func:`draw` of ``desc``, drawn once here).
+    ``functions``: the functions the build makes (a
+    :func:`~ctcgen.codegen.functions.selection`; None: all); the robust constants and the
+    adaptive defaults are planned only for a build of robust_default and
+    default_adaptive, pi only where the kernels have it (a regressor, or ``--params
+    runtime``)."""
+    built = set(BY_NAME) if functions is None else set(functions)
+    lacking = missing(kernels, expression_names(functions))
     if lacking:  # e.g. lagrangian_kernels alone: no regressors (pipeline.derive_kernels)
         raise CodegenError(f"the kernel set ({kernels.formulation}) lacks "
                            f"{', '.join(sorted(lacking))}; add a formulation that provides it")
-    if kernels.parameters is None:
+    if kernels.parameters is None and (functions is None or kernels.runtime):
         raise CodegenError("the kernel set has no parameters pi (no regressor)")
     sample = draw(desc) if sample is None else sample
-    return Plan(desc, real, kernels.runtime, sample, tree(desc), sizes(desc, kernels),
-                kernels.parameters, settling_constant(desc.controller.threshold),
-                robust_plan(desc, kernels, sample), adaptive_plan(desc, kernels, sample),
+    return Plan(desc, real, kernels.runtime, sample, tree(desc),
+                sizes(desc, kernels, functions), kernels.parameters,
+                settling_constant(desc.controller.threshold),
+                robust_plan(desc, kernels, sample) if "robust_default" in built else None,
+                adaptive_plan(desc, kernels, sample) if "default_adaptive" in built else None,
                 rate_report(desc, kernels, sample))

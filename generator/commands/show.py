@@ -792,7 +792,7 @@ def base_parameter_lines(desc: RobotDescription, digits: int = 6,
     ``desc`` as a build computes them (:func:`ctcgen.model.recursive.base_parameters`)."""
     from ..model.parameters import Layout, base_from_manifest
 
-    if manifest is not None:
+    if manifest is not None and manifest.get("parameters") is not None:  # not: --functions
         b = base_from_manifest(manifest["parameters"])
         values = np.array(manifest["parameters"]["default"], dtype=float)
     else:

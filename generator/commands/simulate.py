@@ -18,7 +18,7 @@ import numpy as np
 
 from ..control.gains import Robust, ultimate_bound
 from ..control.rates import damping as damping_of
-from ..core.errors import CtcgenError
+from ..core.errors import CtcgenError, UsageError
 from ..core.progress import Progress
 from ..description.loader import load_description
 from ..description.robot import RobotDescription
@@ -79,6 +79,7 @@ def simulate(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str] | N
     if (law or scenario.law) == "adaptive":  # its own loop, with the estimates
         return simulate_adaptive(kernel, scenario, description=desc, plant_dir=plant_dir,
                                  progress=progress)
+    require_functions(kernel, law or scenario.law)
     plant, simulated, plant_damping, scenario = _plant(kernel, desc, scenario, plant_dir,
                                                        Progress(quiet=not progress))
     nq = kernel.nq
@@ -226,6 +227,7 @@ def simulate_adaptive(kernel_or_dir: Any,
     from ..control.gains import Gains
 
     kernel, desc, scenario = _inputs(kernel_or_dir, scenario, description)
+    require_functions(kernel, "adaptive")
     report = Progress(quiet=not progress)
     plant, simulated, plant_damping, scenario = _plant(kernel, desc, scenario, plant_dir, report)
     base = kernel.base_parameters
@@ -267,6 +269,28 @@ def simulate_adaptive(kernel_or_dir: Any,
                             pi_plant=pi_plant,
                             sensitivity=None if g is None else np.asarray(g, dtype=float))
     return with_summary(result, _with_settling_time(kernel.manifest, scenario))  # type: ignore[return-value]
+
+
+def require_functions(kernel: Any, law: str) -> None:
+    """Raise :class:`UsageError` unless ``kernel`` has what a run of ``law`` in the C loop
+    calls: its loop (``simulate``, or ``simulate_adaptive`` for the adaptive law) and the
+    law's function, which a build of some functions (``build --functions``) may lack; the
+    message names them and the option that builds them."""
+    from ..codegen.functions import roots
+    from ..control.laws import BY_NAME as LAW_BY_NAME
+
+    built = [f["name"] for f in kernel.manifest["functions"]]
+    wanted = ["simulate_adaptive" if law == "adaptive" else "simulate"]
+    if law in LAW_BY_NAME:
+        wanted.append(LAW_BY_NAME[law].function)
+    lacking = [f for f in wanted if f not in built]
+    if not lacking:
+        return
+    chosen = (kernel.manifest.get("options") or {}).get("functions") or built
+    raise UsageError(f"simulate: {kernel.out_dir} has no {' and no '.join(lacking)} (built with "
+                     f"--functions {','.join(roots(chosen))}); the {law} law's run needs "
+                     f"{'them' if len(lacking) > 1 else 'it'}: rebuild with --functions "
+                     f"{','.join(roots([*chosen, *lacking]))}")
 
 
 def plant_acceleration(forward_dynamics: Any, q: np.ndarray, qd: np.ndarray,

@@ -536,7 +536,8 @@ def references(model: Dynamics | RobotDescription, policy: str = "auto",
 def verify(kernel: Any, model: Dynamics | RobotDescription, n: int = 1000, seed: int = 0,
            reference: Reference | None = None, policy: str = "auto",
            progress: Any = None) -> VerifyReport:
-    """Evaluate every compiled function against the references at ``n`` + edge states.
+    """Evaluate every compiled function against the references at ``n`` + edge states
+    (of a build of some functions, ``build --functions``: those it has).
 
     Parameters
     ----------
@@ -576,7 +577,8 @@ def verify(kernel: Any, model: Dynamics | RobotDescription, n: int = 1000, seed:
         t_s = t_s.astype(np.float32).astype(float)
     precision = kernel.manifest["real"]
     t0 = time.perf_counter()
-    checked = [fn for fn in TABLE if fn.verify is not None]
+    built = {f["name"] for f in kernel.manifest["functions"]}  # build --functions: some
+    checked = [fn for fn in TABLE if fn.verify is not None and fn.name in built]
     numeric = next(ref for ref, r in refs if r.label == "numeric")
     cond = condition_numbers(numeric.mass_matrix(q))
     per_state = tolerance_per_state(cond, desc.nq, precision)
@@ -584,10 +586,13 @@ def verify(kernel: Any, model: Dynamics | RobotDescription, n: int = 1000, seed:
                  else TOLERANCE[precision] for fn in checked}
     with progress.stage("compare", f"{q.shape[0]} states, {len(checked)} functions, "
                                    f"{len(refs)} reference(s)"):
-        g = kernel.gains_from_settling_time(t_s)
-        inputs = {**s, "t_s": t_s, "g": g, "kp": np.broadcast_to(g.kp, q.shape),
-                  "kv": np.broadcast_to(g.kv, q.shape), **_adaptive_inputs(kernel, q.shape[0],
-                                                                            seed)}
+        inputs: dict[str, Any] = {**s, "t_s": t_s}
+        if "gains_from_settling_time" in built:  # every function with gains needs it
+            g = kernel.gains_from_settling_time(t_s)
+            inputs.update(g=g, kp=np.broadcast_to(g.kp, q.shape),
+                          kv=np.broadcast_to(g.kv, q.shape))
+        if "default_adaptive" in built:
+            inputs.update(_adaptive_inputs(kernel, q.shape[0], seed))
         inputs["r"] = verify_robust(inputs, precision, refs[0][0].mass_matrix(q))
         inputs["sample"] = build_sample(kernel, desc)
         got = {fn.name: _kernel_value(kernel, fn, inputs) for fn in checked}
@@ -610,7 +615,7 @@ def verify(kernel: Any, model: Dynamics | RobotDescription, n: int = 1000, seed:
                     flags.add(fn.name)
             by_reference[r.label], below[r.label] = errs, frozenset(flags)
     worst = {name: max(errs[name] for errs in by_reference.values() if name in errs)
-             for name in FUNCTIONS}
+             for name in FUNCTIONS if name in built}
     scaled = {fn.name: float(np.max(per_state)) for fn in checked
               if fn.solves_m and fn.verify == "states"}
     return VerifyReport(worst, TOLERANCE[precision], q.shape[0], by_reference, below, used,

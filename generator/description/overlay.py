@@ -14,7 +14,10 @@ from ..core.errors import DescriptionError, Problem
 from .nodes import FieldReader, Node, compose_document, read_text
 
 OVERLAY_JOINT_KEYS = ("armature", "friction", "limits", "logged_effort")
-OVERLAY_KEYS = ("name", "gravity", "controller", "uncertainty", "joints", "payloads")
+OVERLAY_KEYS = ("name", "gravity", "controller", "uncertainty", "joints", "payloads", "build")
+#: The overlay's ``build:`` settings: options of the build, not of the description
+#: (:func:`overlay_functions`), left out of the merge.
+BUILD_KEYS = ("functions",)
 #: A joint's ``logged_effort`` (identification's logs, not the description): the joint
 #: effort is sign * gear_ratio * scale * the logged value.
 LOGGED_EFFORT_KEYS = ("scale", "gear_ratio", "sign")
@@ -71,7 +74,7 @@ def overlay_merger(overlay: str | os.PathLike[str] | None,
                               "controller: {settling_time: 0.5}"):
             raise DescriptionError(reader.problems)
         early = reader.problems  # unknown keys: left out of the merge
-        for key in [k for k in tree.value if k not in OVERLAY_KEYS]:
+        for key in [k for k in tree.value if k not in OVERLAY_KEYS or k == "build"]:
             del tree.value[key]
     ts_node = None
     if settling_time is not None:
@@ -272,6 +275,49 @@ def _read_overlay(overlay: str | os.PathLike[str]) -> tuple[Node, FieldReader]:
         raise DescriptionError(reader.problems)
     _set_path(tree, shown)
     return tree, reader
+
+
+def overlay_functions(overlay: str | os.PathLike[str]) -> OverlayFunctions | None:
+    """The functions ``build: {functions: [a, b]}`` of ``overlay`` asks for (what
+    ``build --functions a,b`` gives), with where they are written, or None when it has no
+    such setting.
+
+    Raises
+    ------
+    DescriptionError
+        A ``build`` that is not a mapping, a key of it that is not in BUILD_KEYS, or a
+        ``functions`` that is not a list of names (one line each, at their place).
+    """
+    tree, reader = _read_overlay(overlay)
+    build = tree.value.get("build") if isinstance(tree.value, dict) else None
+    if build is None:
+        return None
+    shown = build.path or ""
+    if not reader.mapping(build, "build", dict.fromkeys(BUILD_KEYS, False),
+                          "build: {functions: [computed_torque, forward_dynamics]}"):
+        raise DescriptionError(reader.problems)
+    if reader.problems:
+        raise DescriptionError(reader.problems)
+    node = build.value.get("functions")
+    if node is None:
+        return None
+    items = node.value if isinstance(node.value, list) else None
+    if items is None or not items or not all(isinstance(i.value, str) for i in items):
+        raise DescriptionError([Problem(
+            shown, node.line, node.col, "build.functions",
+            f"expected a list of function names, got a {node.kind}",
+            "write e.g. build: {functions: [computed_torque, forward_dynamics]}")])
+    return OverlayFunctions(tuple(i.value for i in items),
+                            f"{shown}:{node.line}:{node.col}: build.functions")
+
+
+@dataclass(frozen=True)
+class OverlayFunctions:
+    """An overlay's ``build: {functions: [...]}``: the names, and ``where``
+    (FILE:LINE:COL: build.functions) for messages about them."""
+
+    names: tuple[str, ...]
+    where: str
 
 
 def logged_effort(overlay: str | os.PathLike[str] | None,

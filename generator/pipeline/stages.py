@@ -30,7 +30,16 @@ from ..codegen.emit import (
     unmeasured_resources_text,
     versions,
 )
-from ..codegen.kernels import KernelSet, lagrangian_kernels, missing, recursive_kernels, select
+from ..codegen.functions import selection
+from ..codegen.kernels import (
+    KernelSet,
+    emitted,
+    expression_names,
+    lagrangian_kernels,
+    missing,
+    recursive_kernels,
+    select,
+)
 from ..core.errors import DescriptionError, Problem, UsageError
 from ..core.progress import Progress
 from ..description.loader import load_description
@@ -51,7 +60,8 @@ def build(path: str | Path, out_dir: str | Path | None = None, *, precision: str
           overlay: str | Path | None = None,
           settling_time: float | Sequence[float] | None = None,
           params: str = "literal", resources: bool | None = None,
-          extra: Mapping[str, Any] | None = None) -> GeneratedFiles:
+          extra: Mapping[str, Any] | None = None,
+          functions: Sequence[str] | None = None) -> GeneratedFiles:
     """Build a description into C sources, a manifest and (by default) a Python extension.
 
     Parameters
@@ -91,18 +101,35 @@ def build(path: str | Path, out_dir: str | Path | None = None, *, precision: str
         holds the reason instead of the figures. It does not change the other files.
     extra : mapping, optional
         Options of the description's format (xacro: ``xacro_args``, ``packages``).
+    functions : sequence of str, optional
+        Build only these functions of the kernel table (and what they need:
+        :func:`ctcgen.codegen.functions.closure`); default: every function. An overlay's
+        ``build: {functions: [...]}`` gives the default.
 
     Returns
     -------
     GeneratedFiles
     """
     progress = Progress(quiet)
+    option = "--functions"
+    if functions is None and overlay is not None:
+        from ..description.overlay import overlay_functions
+
+        written = overlay_functions(overlay)
+        if written is not None:
+            functions, option = list(written.names), written.where
+    chosen = selection(functions, option)  # a bad name fails before any work
+    if chosen is not None and functions is not None:
+        asked = [f for f in chosen if f in {n.strip() for n in functions}]
+        added = [f for f in chosen if f not in asked]
+        progress.say(f"functions {', '.join(asked)}" + (f"; and what they need: "
+                                                       f"{', '.join(added)}" if added else ""))
     with progress.stage("describe", shown_path(path)):
         desc = load_description(path, strict=strict, mimic=mimic, overlay=overlay,
                                 settling_time=settling_time, extra=extra)
     return build_description(desc, out_dir, precision=precision, compile=compile, force=force,
                              formulation=formulation, progress=progress, params=params,
-                             resources=resources,
+                             resources=resources, functions=chosen,
                              load_options=load_options(strict=strict, mimic=mimic,
                                                        overlay=overlay,
                                                        settling_time=settling_time,
@@ -146,15 +173,19 @@ FORMULATIONS = ("auto", "recursive", "lagrangian")
 
 def derive_kernels(desc: RobotDescription, formulation: str = "auto",
                    progress: Progress | None = None, params: str = "literal",
-                   precision: str = "double") -> KernelSet:
+                   precision: str = "double",
+                   functions: tuple[str, ...] | None = None) -> KernelSet:
     """The kernels of ``desc``: recursive, SymPy Lagrangian, or per function the
     cheaper of the two (``auto``; the Lagrangian only up to LAGRANGIAN_MAX_NQ joints).
     The functions the Lagrangian does not provide (the regressors) are recursive with
     ``lagrangian`` too. ``params="runtime"``: recursive only (pi as an SX input; the
     SymPy Lagrangian holds numbers), so ``auto`` means ``recursive`` then. In float the
     recursive kernels take the routes accurate row by row for the solves with M
-    (:attr:`ctcgen.model.recursive.RecursiveFormulation.accurate`)."""
+    (:attr:`ctcgen.model.recursive.RecursiveFormulation.accurate`). ``functions``: only the
+    expressions those functions (a :func:`~ctcgen.codegen.functions.selection`) and the
+    plan need (:func:`~ctcgen.codegen.kernels.expression_names`); default all."""
     accurate = precision == "float"
+    names = expression_names(functions)
     if formulation not in FORMULATIONS:
         raise UsageError(f"unknown formulation {formulation!r}; use one of "
                          f"{', '.join(FORMULATIONS)}")
@@ -169,7 +200,7 @@ def derive_kernels(desc: RobotDescription, formulation: str = "auto",
                              "recursive")
         with progress.stage("recursive", f"Newton-Euler + CRBA in CasADi, {desc.nq} joints, "
                                          "parameters at run time"):
-            rec = recursive_kernels(desc, prefix, runtime=True, report=progress.step,
+            rec = recursive_kernels(desc, prefix, names, runtime=True, report=progress.step,
                                     accurate=accurate)
             check_mass_matrix(desc, lambda q: np.array(rec.evaluate("mass_matrix", q)))
         return rec
@@ -178,15 +209,16 @@ def derive_kernels(desc: RobotDescription, formulation: str = "auto",
         with progress.stage("derive", f"SymPy Lagrangian, {desc.nq} joints"):
             dyn = derive(desc)
         with progress.stage("lower", "SymPy -> CasADi"):
-            sets.append(lagrangian_kernels(dyn, prefix))
+            sets.append(lagrangian_kernels(dyn, prefix, names))
     if formulation != "lagrangian":
         with progress.stage("recursive", f"Newton-Euler + CRBA in CasADi, {desc.nq} joints"):
-            rec = recursive_kernels(desc, prefix, report=progress.step, accurate=accurate)
+            rec = recursive_kernels(desc, prefix, names, report=progress.step,
+                                    accurate=accurate)
             if not sets:
                 check_mass_matrix(desc, lambda q: np.array(rec.evaluate("mass_matrix", q)))
             sets.append(rec)
     else:
-        lacking = missing(sets[0])  # what the Lagrangian does not provide: the regressors
+        lacking = missing(sets[0], names)  # what the Lagrangian lacks: the regressors
         if lacking:
             with progress.stage("recursive", f"{', '.join(sorted(lacking))} (Newton-Euler "
                                              "in CasADi)"):
@@ -212,10 +244,13 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
                       formulation: str = "auto", progress: Progress | None = None,
                       load_options: dict[str, Any] | None = None,
                       params: str = "literal", resources: bool | None = None,
-                      packages: Mapping[str, str] | None = None) -> GeneratedFiles:
+                      packages: Mapping[str, str] | None = None,
+                      functions: tuple[str, ...] | None = None) -> GeneratedFiles:
     """Like :func:`build`, from a validated :class:`RobotDescription`; ``packages``:
     the folders of the ROS packages a xacro description was expanded with (kept in the
-    build stamp, for verify and simulate on this machine).
+    build stamp, for verify and simulate on this machine); ``functions``: the functions
+    to build, what they need included (:func:`~ctcgen.codegen.functions.selection`;
+    None: all).
 
     The folder is up to date, and left alone, when its build stamp holds the same
     fingerprint (description, options, ctcgen's version and source, CasADi, the
@@ -261,7 +296,8 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
             remove += [p.name for p in stale_extensions(out, old, keep=out / STAMP)]
         owned = set()
     wanted = {"source_sha256": desc.sha256, "versions": versions(),
-              "options": build_options(precision, formulation, load_options, params)}
+              "options": build_options(precision, formulation, load_options, params,
+                                       functions)}
     if not force and not remove and old is not None and old.get("name") == desc.name:
         reason = stale_reason(out, wanted, compile)
         if reason is None and resources is True and not resources_measured(out):
@@ -279,11 +315,12 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
         progress.say(f"large     {desc.nq} joints: this build takes minutes (about "
                      f"{_minutes(estimated_seconds(desc.nq))} on an idle core; "
                      "docs/performance.md, \"Large trees\")")
-    kernels = derive_kernels(desc, formulation, progress, params, precision)
-    operations = sum(kernels.op_count(k) for k in kernels.functions)
+    kernels = derive_kernels(desc, formulation, progress, params, precision, functions)
+    operations = sum(kernels.op_count(k) for k in emitted(kernels, functions))
     with progress.stage("generate", f"C of {operations} operations"):
         manifest, files = render_sources(desc, kernels, precision, formulation, load_options,
-                                         resources=False, report=progress.step)
+                                         resources=False, report=progress.step,
+                                         functions=functions)
         unmeasured = unmeasured_reason(manifest, resources, compile)
         if unmeasured is not None:
             files[RESOURCES] = unmeasured_resources_text(manifest, unmeasured)
@@ -448,7 +485,7 @@ def build_kernel(desc: RobotDescription, out_dir: str | Path, *,
 #: The options a build records and verify/simulate reuse, with their defaults.
 REUSED_OPTIONS = {"precision": "double", "formulation": "auto", "mimic": "reject",
                   "strict": False, "overlay": None, "settling_time": None,
-                  "params": "literal", "extra": None}
+                  "params": "literal", "extra": None, "functions": None}
 
 
 def recorded_options(out_dir: str | Path) -> dict[str, Any] | None:
@@ -547,6 +584,8 @@ def _differs(a: Any, b: Any) -> bool:
                     if k == "packages" and isinstance(v, Mapping) else v for k, v in e.items()}
         return portable(a) != portable(b)
     if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        if all(isinstance(x, str) for x in [*a, *b]):  # functions
+            return list(a) != list(b)
         return [float(x) for x in a] != [float(x) for x in b]
     return str(a) != str(b) if a is not None and b is not None else a is not b
 
@@ -555,7 +594,7 @@ def _shown(value: Any) -> str:
     if value is None:
         return "(none)"
     if isinstance(value, (list, tuple)):
-        return ",".join(f"{float(v):g}" for v in value)
+        return ",".join(v if isinstance(v, str) else f"{float(v):g}" for v in value)
     if isinstance(value, Mapping):  # extra: as the options are given
         args = [f"--xacro-arg {k}:={v}" for k, v in (value.get("xacro_args") or {}).items()]
         return " ".join(args + [f"--package {k}={v}"
