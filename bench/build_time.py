@@ -4,6 +4,9 @@
                                [--baseline REV] [--write FILE.json] [--compare FILE.json]
                                [--work DIR] [--params literal|runtime] [--markdown]
     python bench/build_time.py --from-json FILE.json   # the tables of a stored run
+    python bench/build_time.py --robots panda7 --functions computed_torque,forward_dynamics
+    python bench/build_time.py --robots talos --functions computed_torque,forward_dynamics \
+                               --functions-only            # the subset alone (issue 28)
 
 Each robot is built into a fresh folder under --work (default build/build_time) by a child
 process (`build_description(..., force=True)`, the default options of `ctcgen build`),
@@ -24,9 +27,16 @@ figure. The wall time of an idle machine is estimated as the derivation's CPU se
 say how many compilers it runs at once (before bindings.build.jobs) is counted as one:
 an upper bound for those that ran resources.json's compile in a second process.
 
+`--functions A,B` also builds each robot with `ctcgen build --functions A,B` (only those
+functions and what they need), labelled "functions", right after the default build
+("current") in the same run; `--functions-only` leaves the default build out (for a
+robot whose whole build takes minutes).
+
 `panda7` is bench/perf.py's Panda with its finger joints fixed (7 DOF); `kinova` is
 example-robot-data's kinova.urdf (6 joints), `ur5` its ur5_robot.urdf, `allegro` the
-Allegro right hand (16 joints in four chains), `pendulum` examples/pendulum.yaml.
+Allegro right hand (16 joints in four chains), `pendulum` examples/pendulum.yaml; `talos`
+(not run by default) example-robot-data's talos_data/robots/talos_reduced.urdf (32
+joints), as bench/tree_build.py loads it.
 """
 from __future__ import annotations
 
@@ -46,8 +56,9 @@ ROBOTS = {  # name -> (file: examples/ or example-robot-data's robots/, mimic)
     "kinova": ("kinova_description/robots/kinova.urdf", "reject"),
     "panda7": ("panda_description/urdf/panda.urdf", "independent"),
     "allegro": ("allegro_hand_description/urdf/allegro_right_hand.urdf", "reject"),
+    "talos": ("talos_data/robots/talos_reduced.urdf", "independent"),
 }
-DEFAULT_ROBOTS = tuple(ROBOTS)
+DEFAULT_ROBOTS = ("pendulum", "ur5", "kinova", "panda7", "allegro")
 
 #: The child: loads the robot, builds it with every Progress stage timed (wall, CPU),
 #: prints one JSON line. {root}: the folder whose ctcgen is imported (a package tree).
@@ -75,6 +86,7 @@ P.Progress.stage = stage
 from ctcgen.pipeline.stages import build_description
 from ctcgen.description import load_description
 robot, path, mimic, out, params = {robot!r}, {path!r}, {mimic!r}, {out!r}, {params!r}
+functions = {functions!r}
 t0, c0 = time.perf_counter(), cpu()
 with warnings.catch_warnings():
     warnings.simplefilter("ignore")
@@ -85,6 +97,9 @@ with warnings.catch_warnings():
         desc = load_description(path, mimic=mimic)
 wall["describe"], cpus["describe"] = time.perf_counter() - t0, cpu() - c0
 kw = {{"params": params}} if params != "literal" else {{}}
+if functions is not None:
+    from ctcgen.codegen.functions import selection
+    kw["functions"] = selection(functions)
 build_description(desc, out, force=True, progress=P.Progress(quiet=True), **kw)
 ru = [resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
 total_cpu = sum(r.ru_utime + r.ru_stime for r in ru)
@@ -131,10 +146,11 @@ def loadavg() -> str:
         return "?"
 
 
-def measure(robot: str, pkg: Path, out: Path, params: str) -> dict:
+def measure(robot: str, pkg: Path, out: Path, params: str,
+            functions: list[str] | None = None) -> dict:
     code = CHILD.format(pkg=str(pkg), bench=str(ROOT / "bench"), robot=robot,
                         path=robot_path(robot), mimic=ROBOTS[robot][1], out=str(out),
-                        params=params)
+                        params=params, functions=functions)
     before = loadavg()
     start = time.perf_counter()
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
@@ -144,6 +160,10 @@ def measure(robot: str, pkg: Path, out: Path, params: str) -> dict:
         raise SystemExit(f"{robot}: the build failed:\n{proc.stderr[-3000:]}")
     data = json.loads(proc.stdout.strip().splitlines()[-1])
     data.update(total_wall=total, load_before=before, load_after=loadavg())
+    manifest = json.loads((out / "manifest.json").read_text())
+    data["functions"] = [f["name"] for f in manifest["functions"]]
+    data["operations"] = sum(f["operations"] or 0 for f in manifest["functions"]
+                             if f.get("cg") is not None)
     return data
 
 
@@ -175,6 +195,9 @@ def table(results: dict[str, dict[str, dict]], cores: int) -> str:
             f"{r['total_wall']:>16.1f}{r['total_cpu']:>14.1f}" for r in runs.values()))
         lines.append(f"  idle {cores}-core estimate " + "".join(
             f"{idle_estimate(r, cores):>10.1f} s ({label})" for label, r in runs.items()))
+        lines.append("  functions built, operations: " + "; ".join(
+            f"{label}: {len(r['functions'])}, {r['operations']}" for label, r in runs.items()
+            if "functions" in r))
         lines.append("  load average before/after: " + "; ".join(
             f"{label}: {r['load_before']} / {r['load_after']}" for label, r in runs.items()))
         if len(runs) == 2:
@@ -217,13 +240,18 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--markdown", action="store_true", help="also print a Markdown table")
     ap.add_argument("--from-json", type=Path,
                     help="print the tables of a stored run (--write) and exit")
+    ap.add_argument("--functions", type=lambda t: t.split(","), metavar="A,B",
+                    help="also build with --functions A,B (labelled 'functions')")
+    ap.add_argument("--functions-only", action="store_true",
+                    help="with --functions: leave the default build out")
     ap.add_argument("--cores", type=int, default=2,
                     help="cores of the idle machine the estimate is for (default 2)")
     args = ap.parse_args(argv)
     if args.from_json:
         data = json.loads(args.from_json.read_text())
         runs = {r: {**({v["baseline_rev"]: v["baseline"]} if "baseline" in v else {}),
-                    "current": v["current"]} for r, v in data.items()}
+                    **{k: v[k] for k in ("current", "functions") if k in v}}
+                for r, v in data.items()}
         print(table(runs, args.cores))
         print(markdown(runs, args.cores))
         return
@@ -242,9 +270,13 @@ def main(argv: list[str] | None = None) -> None:
                 runs = {}
                 if robot in stored:
                     runs[f"stored {args.compare.name}"] = stored[robot]["current"]
-                for label, pkg in pkgs.items():
+                variants = [(label, pkg, None) for label, pkg in pkgs.items()
+                            if not (args.functions and args.functions_only)]
+                if args.functions:
+                    variants.append(("functions", pkgs["current"], args.functions))
+                for label, pkg, functions in variants:
                     out = Path(tempfile.mkdtemp(prefix=f"{robot}-", dir=args.work))
-                    runs[label] = measure(robot, pkg, out, args.params)
+                    runs[label] = measure(robot, pkg, out, args.params, functions)
                     print(f"{robot} {label}: {runs[label]['total_wall']:.1f} s wall, "
                           f"{runs[label]['total_cpu']:.1f} s CPU (load "
                           f"{runs[label]['load_before']})", file=sys.stderr, flush=True)
@@ -255,12 +287,15 @@ def main(argv: list[str] | None = None) -> None:
                                 str(Path(tmp) / "baseline-src")], check=False,
                                capture_output=True)
     print(f"build time, --params {args.params}, {os.cpu_count()} processors here; "
-          "seconds (wall, CPU = own + compilers')")
+          "seconds (wall, CPU = own + compilers')"
+          + (f"; 'functions': --functions {','.join(args.functions)}" if args.functions
+             else ""))
     print(table(results, args.cores))
     if args.markdown:
         print(markdown(results, args.cores))
     if args.write:
-        args.write.write_text(json.dumps({r: {"current": runs["current"], **(
+        kept = ("current", "functions")
+        args.write.write_text(json.dumps({r: {**{k: v for k, v in runs.items() if k in kept}, **(
             {"baseline": runs[args.baseline], "baseline_rev": args.baseline}
             if args.baseline else {})} for r, runs in results.items()}, indent=1))
 

@@ -458,7 +458,9 @@ def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = 
         start = time.perf_counter()
         plan = make_plan(desc, kernels, precision, functions=functions) \
             if precision in PRECISIONS else None
-        report(f"plan: robust constants, adaptive defaults, control rate "
+        parts = [] if plan is None else [what for what, made in (
+            ("robust constants", plan.robust), ("adaptive defaults", plan.adaptive)) if made]
+        report(f"plan: {', '.join([*parts, 'control rate'])} "
                f"({time.perf_counter() - start:.1f} s)")
     start = time.perf_counter()
     manifest = build_manifest(desc, kernels, precision, formulation, load_options, plan,

@@ -149,7 +149,7 @@ def test_an_unknown_function_is_one_line_with_the_closest_name() -> None:
 
 
 def _declared(header: str, name: str) -> list[str]:
-    return re.findall(rf"^int {name}_(\w+)\(", header, flags=re.M)
+    return re.findall(rf"^int {name}_(\w+)\(", header, flags=re.MULTILINE)
 
 
 @pytest.mark.parametrize("functions", [("gravity_vector",), ("simulate",),
