@@ -23,7 +23,14 @@ from ctcgen.model.dynamics import derive
 from ctcgen.model.reference import NumericReference
 from ctcgen.pipeline.stages import build_description
 
-from helpers import CPU_GUARD_S, ROOT, cpu_seconds, numbers_only_cflags, require
+from helpers import (
+    CPU_GUARD_S,
+    ROOT,
+    build_functions,
+    cpu_seconds,
+    numbers_only_cflags,
+    require,
+)
 
 LINE = __import__("re").compile(r"^[^:]+:\d+:\d+: \S.*: .+")
 
@@ -368,9 +375,9 @@ def test_nan_and_inf_inputs_never_crash(built) -> None:
 
 def test_singular_mass_matrix_is_a_return_code(tmp_path: Path) -> None:
     """Descriptions with a singular M are refused at build time, so a non-positive-
-    definite M only arises at run time from bad input: a NaN angle. Code 1, no crash."""
-    k = ctcgen.load(ctcgen.build(ROOT / "examples" / "double_pendulum.yaml",
-                                 tmp_path / "dp").out_dir)
+    definite M only arises at run time from bad input: a NaN angle. Code 1, no crash.
+    (Only forward_dynamics is built: helpers.build_functions.)"""
+    k = build_functions("double_pendulum", tmp_path / "dp", "forward_dynamics")
     with pytest.raises(KernelError) as exc:
         k.forward_dynamics([0.0, np.nan], [0.0, 0.0], [0.0, 0.0])
     assert exc.value.code == 1
