@@ -139,16 +139,23 @@ for _spec in TABLE:
 del _spec
 
 
+class NotBuiltError(CtcgenError, AttributeError):
+    """A function the build left out (``build --functions``): an AttributeError (so
+    ``hasattr`` says False) and, on the command line, a usage error (exit 2)."""
+
+    exit_code = 2
+
+
 class _NotBuilt:
     """A :class:`Kernel` method of a function the build left out (``build --functions``):
-    reading it raises an AttributeError of one line that says how to rebuild with it."""
+    reading it raises :class:`NotBuiltError`, one line that says how to rebuild with it."""
 
     def __init__(self, name: str, built: tuple[str, ...]):
         self.name, self.built = name, built
 
     def __get__(self, obj: Any, owner: Any = None) -> Any:
-        raise AttributeError(f"{self.name}: not built: rebuild with --functions "
-                             f"{','.join((*self.built, self.name))}")
+        raise NotBuiltError(f"{self.name}: not built: rebuild with --functions "
+                            f"{','.join((*self.built, self.name))}")
 
 
 def _kernel_class(manifest: dict[str, Any]) -> type[Kernel]:

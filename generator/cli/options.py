@@ -280,8 +280,9 @@ def rate_report(desc: RobotDescription, kernel: Kernel | None, args: argparse.Na
                              "> 0; use e.g. --control-rate 1000")
         t_s = desc.controller.settling_time
     try:
-        model = damping(kernel.manifest, kernel.mass_matrix) if kernel is not None else \
-            description_damping(desc, mass_matrix)
+        model = damping(kernel.manifest, kernel.mass_matrix) \
+            if kernel is not None and hasattr(kernel, "mass_matrix") else \
+            description_damping(desc, mass_matrix)  # (a build without M: --functions)
     except CtcgenError as exc:
         print(f"warning: {exc}", file=sys.stderr)
         return

@@ -188,6 +188,7 @@ def _prepare(args: argparse.Namespace) -> tuple[RobotDescription, Scenario, Kern
     from ctcgen.bindings.kernel import load_kernel
 
     from ..commands.scenario import default_scenario, load_scenario
+    from ..commands.simulate import require_functions
     from ..pipeline.stages import build, default_out_dir
 
     out, opts = reuse(args)
@@ -205,6 +206,8 @@ def _prepare(args: argparse.Namespace) -> tuple[RobotDescription, Scenario, Kern
     with writing_into(out), kernel_needed("simulate"):
         build(args.file, out, quiet=args.quiet, **opts)
     kernel = load_kernel(out)
+    for law in args.law or [scenario.law]:  # a build of some functions: what it lacks
+        require_functions(kernel, law, loop=not args.plant_mujoco)
     rate_report(desc, kernel, args, scenario)
     return desc, scenario, kernel, animation
 

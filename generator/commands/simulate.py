@@ -271,16 +271,17 @@ def simulate_adaptive(kernel_or_dir: Any,
     return with_summary(result, _with_settling_time(kernel.manifest, scenario))  # type: ignore[return-value]
 
 
-def require_functions(kernel: Any, law: str) -> None:
+def require_functions(kernel: Any, law: str, loop: bool = True) -> None:
     """Raise :class:`UsageError` unless ``kernel`` has what a run of ``law`` in the C loop
-    calls: its loop (``simulate``, or ``simulate_adaptive`` for the adaptive law) and the
-    law's function, which a build of some functions (``build --functions``) may lack; the
-    message names them and the option that builds them."""
+    calls: its loop (``simulate``, or ``simulate_adaptive`` for the adaptive law; not with
+    ``loop`` False: another plant's loop, MuJoCo's) and the law's function, which a build
+    of some functions (``build --functions``) may lack; the message names them and the
+    option that builds them."""
     from ..codegen.functions import roots
     from ..control.laws import BY_NAME as LAW_BY_NAME
 
     built = [f["name"] for f in kernel.manifest["functions"]]
-    wanted = ["simulate_adaptive" if law == "adaptive" else "simulate"]
+    wanted = ["simulate_adaptive" if law == "adaptive" else "simulate"] if loop else []
     if law in LAW_BY_NAME:
         wanted.append(LAW_BY_NAME[law].function)
     lacking = [f for f in wanted if f not in built]

@@ -226,6 +226,16 @@ def test_a_build_of_the_law_alone(tmp_path: Path, capsys: pytest.CaptureFixture[
                        r"forward_dynamics,computed_torque\).*rebuild with --functions "
                        r"simulate$"):  # which brings the law and the plant
         ctcgen.simulate(k)
+    os.environ["CTCGEN_CFLAGS"] = numbers_only_cflags("pendulum")  # the build's: up to date
+    try:
+        code, err = run_cli(capsys, "simulate", str(ROOT / "examples" / "pendulum.yaml"),
+                            "-o", str(k.out_dir), "--law", "robust", "-q")
+    finally:
+        del os.environ["CTCGEN_CFLAGS"]
+    assert code == 2 and err.splitlines() == [
+        f"ctcgen: error: simulate: {k.out_dir} has no simulate and no robust_torque (built "
+        "with --functions forward_dynamics,computed_torque); the robust law's run needs them: "
+        "rebuild with --functions simulate,robust_torque"]
     out = Path(k.out_dir)
     assert not (out / "pendulum_sim.c").exists()
     require_tool("make", "g++")
