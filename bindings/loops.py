@@ -224,6 +224,53 @@ class Loops(KernelBase):
             raise KernelError(fname, rc)
         return u, rate
 
+    def composite_update(self, adaptive: Adaptive, c: Any, q: Any, qd: Any, q_ref: Any,
+                         qd_ref: Any, qdd_ref: Any, u: Any, pi_hat: Any, P: Any, Fp: Any,
+                         Fr: Any, Fu: Any, Yr: Any) -> tuple[np.ndarray, ...]:
+        """One update of the composite law's estimator (``NAME_composite_update``):
+        returns pi_hat (nb,), P (nb, nb), F[Y_p], F[Y_r] (nq, nb), F[u] (nq,), Y_r (nq, nb)
+        after it and e_p (nq,); a batch of N states (every argument but ``c`` with a
+        leading N) gives each with a leading N (one C call per state). ``c``: the six
+        constants of :func:`ctcgen.control.composite.constants`."""
+        fname, nq, nb = "composite_update", self.nq, self._nb()
+        const = np.ascontiguousarray(np.asarray(c, dtype=self.dtype))
+        if const.shape != (6,):
+            raise ValueError(f"{fname}: c must have shape (6,), got {const.shape}")
+        shapes = {"q": (nq,), "qd": (nq,), "q_ref": (nq,), "qd_ref": (nq,), "qdd_ref": (nq,),
+                  "u": (nq,), "pi_hat": (nb,), "P": (nb, nb), "Fp": (nq, nb), "Fr": (nq, nb),
+                  "Fu": (nq,), "Yr": (nq, nb)}
+        given = dict(zip(shapes, (q, qd, q_ref, qd_ref, qdd_ref, u, pi_hat, P, Fp, Fr, Fu, Yr),
+                         strict=True))
+        arrays, leads = [], set()
+        for name, shape in shapes.items():
+            x = np.asarray(given[name])
+            if x.dtype.kind not in "fiu":
+                raise TypeError(f"{fname}: {name} must be numeric, got dtype {x.dtype}")
+            if x.shape[x.ndim - len(shape):] != shape or x.ndim - len(shape) not in (0, 1):
+                raise ValueError(f"{fname}: {name} must have shape {shape} or (N, "
+                                 f"{', '.join(map(str, shape))}), got {x.shape}")
+            leads.add(x.shape[:x.ndim - len(shape)])
+            arrays.append(np.ascontiguousarray(x, dtype=self.dtype))
+        if len(leads) != 1:
+            raise ValueError(f"{fname}: give all inputs as single states or all as one batch "
+                             f"of N, got shapes {[a.shape for a in arrays]}")
+        lead = leads.pop()
+        out_shapes = ((nb,), (nb, nb), (nq, nb), (nq, nb), (nq,), (nq, nb), (nq,))
+        outs = [np.empty((*lead, *shape), dtype=self.dtype) for shape in out_shapes]
+        T = f"{self._ctype}[]"
+        a = self._adaptive_struct(adaptive)
+        cb = self._ffi.from_buffer(T, const)
+        for k in range(lead[0] if lead else 1):
+            ins = [self._ffi.from_buffer(T, np.ascontiguousarray(x[k] if lead else x))
+                   for x in arrays]
+            res = [o[k] if lead else o for o in outs]
+            rc = self._single[fname](*self._pargs, a, cb, *ins,
+                                     *(self._ffi.from_buffer(T, r, require_writable=True)
+                                       for r in res))
+            if rc != 0:
+                raise KernelError(fname, rc)
+        return tuple(outs)
+
     def simulate_adaptive(self, adaptive: Adaptive, q0: Any, qd0: Any, pi_hat0: Any,
                           q_ref: Any, qd_ref: Any, qdd_ref: Any, disturbance: Any = None, *,
                           dt: float, control_every: int = 1, integrator: str = "rk4",

@@ -158,6 +158,10 @@ class KernelFunction:
     #: condition number, and so does the tolerance ``verify`` holds them to (see
     #: :func:`ctcgen.commands.verify.tolerance_per_state`).
     solves_m: bool = False
+    #: ``verify`` compares it at this many of the sampled states (evenly spread, the
+    #: edge states' last included) instead of all: for a reference that costs many
+    #: regressor evaluations per state (None: all).
+    verify_states: int | None = None
 
     @property
     def inputs(self) -> tuple[Arg, ...]:
@@ -251,6 +255,18 @@ def _adaptive_row(ref: Any, x: dict[str, Any]) -> Any:
 
     return reference_torque(ref, x["a"], x["q"], x["qd"], *_reference_of(x),
                             x["pi_hat"])
+
+
+def _composite_row(ref: Any, x: dict[str, Any]) -> Any:
+    """The reference's composite update (:func:`ctcgen.control.composite.update` on the
+    reference's own base Slotine-Li regressor and M): the seven outputs (N, ...); None for
+    a reference without a regressor."""
+    if not hasattr(ref, "base_regressor_sl"):
+        return None
+    from ..control.composite import reference_update
+
+    return reference_update(ref, x["a"], x["c"], x["q"], x["qd"], *_reference_of(x), x["u"],
+                            x["pi_hat"], x["P"], x["Fp"], x["Fr"], x["Fu"], x["Yr"])
 
 
 def _robust_default_row(ref: Any, x: dict[str, Any]) -> Any:
@@ -591,6 +607,51 @@ TABLE: tuple[KernelFunction, ...] = (
         body="adaptive_torque", uses=("base_regressor_sl", "mass_matrix"), python="custom",
         reference=_adaptive_row,
         roundoff=lambda s: s.a + s.v * s.v + s.g),
+    KernelFunction(
+        "composite_update",
+        "One sampled update of the composite adaptive law's estimator (docs/control.md):",
+        (_adaptive,
+         Arg("c", "in", "samples", "constants, 6: lam_f [1/s] (> 0), kappa (>= 0), l0 [1/s] "
+             "(>= 0), k0 (> 0), T [s] (> 0), started (0 at the first update: F[Y_r] is "
+             "not stepped)"),
+         _q, _qd, *_reference,
+         Arg("u", "in", "vector", "the effort applied over the period [{u_unit}] (as "
+             "{name}_adaptive_torque's u at this state and pi_hat)"),
+         Arg("pi_hat", "in", "vector", "estimated base parameters", dims=("nb",)),
+         Arg("P", "in", "matrix", "the least-squares gain, symmetric positive definite "
+             "(start: c0 diag(a->gamma))", dims=("nb", "nb")),
+         Arg("Fp", "in", "matrix", "F[Y_p], the filtered momentum regressor (start: Y_p "
+             "at the first state)", dims=("nq", "nb")),
+         Arg("Fr", "in", "matrix", "F[Y_r] (start: 0)", dims=("nq", "nb")),
+         Arg("Fu", "in", "vector", "F[u], the filtered effort (start: 0)"),
+         Arg("Yr", "in", "matrix", "the previous update's Y_r (read only when started)",
+             dims=("nq", "nb")),
+         Arg("pi_hat_next", "out", "vector", "the estimates after the update",
+             dims=("nb",)),
+         Arg("P_next", "out", "matrix", "P after the update", dims=("nb", "nb")),
+         Arg("Fp_next", "out", "matrix", "F[Y_p] after the update", dims=("nq", "nb")),
+         Arg("Fr_next", "out", "matrix", "F[Y_r] after the update", dims=("nq", "nb")),
+         Arg("Fu_next", "out", "vector", "F[u] after the update"),
+         Arg("Yr_next", "out", "matrix", "Y_r at this state (the next update's Yr)",
+             dims=("nq", "nb")),
+         Arg("e_p", "out", "vector", "the prediction error W_f pi_hat - F[u] before the "
+             "update [{u_unit}]")),
+        "{NAME}_OK; {NAME}_ERR_ARGUMENT for a NULL pointer or an invalid constant; "
+        "{NAME}_ERR_SINGULAR if K_D(q) or the Woodbury matrix is not positive definite",
+        details=("ctcgen.control.composite.update (its reference, compared by verify):",
+                 "s, qd_r, qdd_r as {name}_adaptive_torque; Y_p, Y_r from nq + 4",
+                 "evaluations of {name}_base_regressor_sl; F[Y_r] += T lam_f ((Yr + Y_r)",
+                 "/ 2 - F[Y_r]) when started; W_f = lam_f (Y_p - F[Y_p]) + F[Y_r];",
+                 "e_p = W_f pi_hat - F[u]; P <- P - G S^-1 G^T (G = P W_f^T, S =",
+                 "K_D(q) / (kappa T) + W_f G, K_D(q) = D M(q) D) when kappa > 0;",
+                 "pi_hat += T (-P (Yb^T s + kappa W_f^T K_D^-1 e_p) - eps L (pi_hat -",
+                 "a->nominal)), brought into [a->lower, a->upper] in P^-1's metric; P *=",
+                 "1 + T l0 max(0, 1 - rho(P) / k0), rho = max_b P_bb / gamma_b; F[Y_p] and",
+                 "F[u] by Euler steps T lam_f (x - F[x]). No allocation: the stack holds",
+                 "about (6 nq + 3 nb) nb reals. Outputs must not alias inputs."),
+        body="composite_update", uses=("base_regressor_sl", "mass_matrix"), batch=False,
+        python="custom", reference=_composite_row, verify_states=100,
+        codes=("OK", "ERR_ARGUMENT", "ERR_SINGULAR")),
     _once(
         "gains_from_settling_time",
         "Gains for a settling time per joint: w0 = P / t_s, kp = w0^2, kv = 2 w0.",
@@ -725,6 +786,9 @@ def _check_table() -> None:
     for fn in TABLE:
         _require(set(fn.codes) <= codes, f"{fn.name}: unknown return code")
         _require(fn.verify in ("states", "once", None), f"{fn.name}: verify")
+        _require(fn.verify_states is None or (fn.verify == "states" and not fn.solves_m
+                                              and fn.verify_states > 0),
+                 f"{fn.name}: verify_states needs verify='states' and one tolerance")
         _require(fn.python in ("array", "custom"), f"{fn.name}: python")
         e = fn.expression
         if fn.body == "casadi":  # C arguments map onto the expression one to one

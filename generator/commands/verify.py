@@ -328,6 +328,17 @@ def verify_robust(inputs: dict[str, Any], precision: str, M: np.ndarray) -> Robu
 FUNCTIONS = tuple(fn.name for fn in TABLE if fn.verify is not None)
 
 
+def _states_of(fn: KernelFunction, inputs: dict[str, Any], n: int) -> dict[str, Any]:
+    """``inputs`` at the states ``fn`` is compared at (``fn.verify_states`` of the ``n``,
+    evenly spread with the last included; all when None): its vector and matrix inputs
+    sliced, the rest as they are."""
+    if fn.verify_states is None or fn.verify_states >= n:
+        return inputs
+    pick = np.unique(np.linspace(0, n - 1, fn.verify_states).round().astype(int))
+    return {**inputs, **{a.name: np.asarray(inputs[a.name])[pick] for a in fn.inputs
+                         if a.shape in ("vector", "matrix")}}
+
+
 def _kernel_value(kernel: Any, fn: KernelFunction, inputs: dict[str, Any]) -> Any:
     """The kernel's value of ``fn``: an array, or a tuple of arrays for a function with
     several outputs (compared one by one)."""
@@ -363,6 +374,34 @@ def _adaptive_inputs(kernel: Any, n: int, seed: int) -> dict[str, Any]:
     if kernel.manifest["real"] == "float":
         pi_hat = pi_hat.astype(np.float32).astype(float)
     return {"a": a, "pi_hat": pi_hat}
+
+
+def _composite_inputs(kernel: Any, inputs: dict[str, Any], seed: int) -> dict[str, Any]:
+    """The composite update's inputs beyond the adaptive law's (``a``, ``pi_hat``, the
+    states, the efforts ``u``): the constants ``c`` (the default filter, weight and
+    bound, a forgetting rate of 1/s so that its branch runs, T = 1 ms, started), and per
+    state a gain P = D (I + R R^T / nb) D, D = diag(sqrt(c0 gamma)) (symmetric positive
+    definite, correlated), filter states F[Y_p], F[Y_r], previous Y_r of the regressor's
+    scale (its base columns at the state, times factors uniform in [0.5, 1.5]) and
+    F[u] = u times such factors (drawn from their own generator: the rest is unchanged)."""
+    from ..control.composite import composite, constants
+
+    a = inputs["a"]
+    law = composite(a, forgetting=1.0)
+    n, nq = inputs["q"].shape
+    nb = inputs["pi_hat"].shape[1]
+    rng = np.random.default_rng([seed, 23])
+    d = np.sqrt(law.gain * np.asarray(a.gamma, dtype=float))
+    R = rng.standard_normal((n, nb, nb))
+    P = d[:, None] * (np.eye(nb) + R @ R.transpose(0, 2, 1) / nb) * d[None, :]
+    Yb = np.asarray(kernel.base_regressor(inputs["q"], inputs["qd"], inputs["qdd"]))
+    out = {"c": constants(law, 1e-3, True), "P": P, "Fu": inputs["u"] * rng.uniform(
+        0.5, 1.5, (n, nq))}
+    for name in ("Fp", "Fr", "Yr"):
+        out[name] = Yb * rng.uniform(0.5, 1.5, Yb.shape)
+    if kernel.manifest["real"] == "float":
+        out = {k: v.astype(np.float32).astype(float) for k, v in out.items()}
+    return out
 
 
 def _reference_value(ref: Any, fn: KernelFunction, inputs: dict[str, Any]) -> Any:
@@ -588,9 +627,11 @@ def verify(kernel: Any, model: Dynamics | RobotDescription, n: int = 1000, seed:
         inputs = {**s, "t_s": t_s, "g": g, "kp": np.broadcast_to(g.kp, q.shape),
                   "kv": np.broadcast_to(g.kv, q.shape), **_adaptive_inputs(kernel, q.shape[0],
                                                                             seed)}
+        inputs.update(_composite_inputs(kernel, inputs, seed))
         inputs["r"] = verify_robust(inputs, precision, refs[0][0].mass_matrix(q))
         inputs["sample"] = build_sample(kernel, desc)
-        got = {fn.name: _kernel_value(kernel, fn, inputs) for fn in checked}
+        at = {fn.name: _states_of(fn, inputs, q.shape[0]) for fn in checked}
+        got = {fn.name: _kernel_value(kernel, fn, at[fn.name]) for fn in checked}
         by_reference: dict[str, dict[str, float]] = {}
         below: dict[str, frozenset[str]] = {}
         margins: dict[str, float] = {}
@@ -600,7 +641,7 @@ def verify(kernel: Any, model: Dynamics | RobotDescription, n: int = 1000, seed:
             for fn in checked:
                 if fn.reference is None and not hasattr(ref, fn.name):
                     continue  # e.g. the SymPy reference has no regressor
-                expected = _reference_value(ref, fn, inputs)
+                expected = _reference_value(ref, fn, at[fn.name])
                 if expected is None:
                     continue  # the table's reference row has no value for this reference
                 errs[fn.name], flag, margin = _check(

@@ -67,6 +67,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -247,6 +248,48 @@ def update(c: Composite, x: State, Yb: np.ndarray, Yp: np.ndarray, Yr: np.ndarra
     return State(pi_hat, P, x.Fp + f * (Yp - x.Fp), Fr, x.Fu + f * (u - x.Fu), Yr), ep
 
 
+def constants(c: Composite, T: float, started: bool) -> np.ndarray:
+    """The constants ``c`` of ``NAME_composite_update`` (6,): lam_f, kappa, l0, k0, the
+    period T and started (0 at the first update)."""
+    if not (np.isfinite(T) and T > 0):
+        raise ValueError(f"composite period T must be finite and > 0, got {T}")
+    return np.array([c.filter, c.weight, c.forgetting, c.k0, T, 1.0 if started else 0.0])
+
+
+def reference_update(ref: Any, a: Adaptive, c: np.ndarray, q: np.ndarray, qd: np.ndarray,
+                     q_ref: np.ndarray, qd_ref: np.ndarray, qdd_ref: np.ndarray,
+                     u: np.ndarray, pi_hat: np.ndarray, P: np.ndarray, Fp: np.ndarray,
+                     Fr: np.ndarray, Fu: np.ndarray, Yr: np.ndarray
+                     ) -> tuple[np.ndarray, ...]:
+    """:func:`update` at N states on a reference model's own base Slotine-Li regressor
+    ``ref.base_regressor_sl`` and mass matrix ``ref.mass_matrix``, with the arguments
+    of ``NAME_composite_update`` (``c`` as :func:`constants`; the others (N, ...)):
+    pi_hat, P, F[Y_p], F[Y_r], F[u], Y_r after the update and e_p, each (N, ...), for
+    verify."""
+    c = np.asarray(c, dtype=float)
+    law_settings = Composite(a, float(c[0]), weight=float(c[1]), forgetting=float(c[2]),
+                             bound=float(c[3]))
+    T, started = float(c[4]), bool(c[5] != 0)
+    q, qd, q_ref, qd_ref, qdd_ref, u, Fu = (np.atleast_2d(np.asarray(x, dtype=float))
+                                            for x in (q, qd, q_ref, qd_ref, qdd_ref, u, Fu))
+    s, qd_r, qdd_r = reference_motion(np.asarray(a.lam, dtype=float), q, qd, q_ref, qd_ref,
+                                      qdd_ref)
+    regressor = ref.base_regressor_sl
+    Yb = np.asarray(regressor(q, qd, qd_r, qdd_r), dtype=float)
+    Yp, Yr_now = pieces(regressor, q, qd)
+    M = np.asarray(ref.mass_matrix(q), dtype=float)
+    outs: list[list[np.ndarray]] = [[] for _ in range(7)]
+    for k in range(q.shape[0]):
+        x = State(np.asarray(pi_hat[k], dtype=float), np.asarray(P[k], dtype=float),
+                  np.asarray(Fp[k], dtype=float), np.asarray(Fr[k], dtype=float), Fu[k],
+                  np.asarray(Yr[k], dtype=float) if started else None)
+        nxt, ep = update(law_settings, x, Yb[k], Yp[k], Yr_now[k], s[k], u[k], T, M[k])
+        for o, v in zip(outs, (nxt.pi_hat, nxt.P, nxt.Fp, nxt.Fr, nxt.Fu, Yr_now[k], ep),
+                        strict=True):
+            o.append(v)
+    return tuple(np.array(o) for o in outs)
+
+
 @dataclass(frozen=True)
 class Run:
     """A sampled run of the composite law: t, q, qd, u (n + 1, nq) per step; pi_hat
@@ -348,6 +391,5 @@ def simulate(c: Composite, regressor: Regressor,
     return Run(t, qs, qds, us, ph, pred, gain, state.P)
 
 
-__all__ = ["Composite", "Run", "State", "composite", "gain_matrix", "gain_ratio", "pieces",
-           "project",
-           "simulate", "start", "update"]
+__all__ = ["Composite", "Run", "State", "composite", "constants", "gain_matrix", "gain_ratio",
+           "pieces", "project", "reference_update", "simulate", "start", "update"]

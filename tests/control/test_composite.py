@@ -223,3 +223,47 @@ def test_composite_identifies_a_two_joint_urdf(tmp_path) -> None:
     assert np.sum(info >= 100) >= 2 and np.all(err_c[info >= 100] <= 0.01), (info, err_c)
     assert np.median(err_c) * 3 <= np.median(err_g), (err_c, err_g)
     assert rms(run.q) * 10 <= rms(grad.q), (rms(run.q), rms(grad.q))
+
+
+def test_c_update_follows_the_numpy_update_over_a_run(built) -> None:
+    """NAME_composite_update (the C estimator step) chained over 300 updates from
+    :func:`comp.start` (the first with started = 0) along a moving state, against
+    :func:`comp.reference_update` (numpy) on the kernel's regressor and M (which verify
+    compares with the Newton-Euler reference's; verify's composite_update row compares
+    the whole step with it at 1000 states), each fed its own previous state: pi_hat, P,
+    the filters and e_p agree at 1e-9 relative to each one's scale at every update (the
+    box and the forgetting active)."""
+    from types import SimpleNamespace
+
+    from ctcgen.bindings.kernel import KernelError
+
+    k = built("double_pendulum")
+    ref = SimpleNamespace(base_regressor_sl=k.base_regressor_sl, mass_matrix=k.mass_matrix)
+    a = k.default_adaptive()
+    law = comp.composite(a, forgetting=2.0, bound=1.5)
+    T = 1e-3
+    pi0 = k.base_parameters.to_base(k.default_params) * np.linspace(0.6, 1.4, k.sizes["nb"])
+    t = np.arange(300) * T
+    w = np.array([[3.0, 5.0]])
+    q, qd = np.sin(w * t[:, None]), w * np.cos(w * t[:, None])
+    q_ref, qd_ref, qdd_ref = 0.9 * q + 0.1, 0.9 * qd, -0.9 * w ** 2 * q
+    Yp0 = comp.pieces(k.base_regressor_sl, q[:1], qd[:1])[0][0]
+    x0 = comp.start(law, pi0, Yp0)
+    state_c = [x0.pi_hat, x0.P, x0.Fp, x0.Fr, x0.Fu, np.zeros_like(x0.Fr)]
+    state_n = [v.copy() for v in state_c]
+    faces = 0
+    for i in range(t.size):
+        c = comp.constants(law, T, i > 0)
+        u = k.adaptive_torque(a, q[i], qd[i], q_ref[i], qd_ref[i], qdd_ref[i], state_n[0])[0]
+        args = (q[i], qd[i], q_ref[i], qd_ref[i], qdd_ref[i], u)
+        got = k.composite_update(a, c, *args, *state_c)
+        want = comp.reference_update(ref, a, c, *(x[None] for x in (*args, *state_n)))
+        for g, w_ in zip(got, want, strict=True):
+            np.testing.assert_allclose(g, w_[0], rtol=0, atol=1e-9 * np.max(np.abs(w_)))
+        state_c, state_n = list(got[:6]), [w_[0] for w_ in want[:6]]
+        faces += int(np.any(state_n[0] == np.asarray(a.lower)))
+    assert faces > 0  # the projection ran
+    assert np.linalg.eigvalsh(state_c[1])[0] > 0
+    with pytest.raises(KernelError):
+        k.composite_update(a, comp.constants(law, T, True) * [1, 1, 1, 1, 0, 1], *args,
+                           *state_c)
