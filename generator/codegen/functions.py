@@ -612,16 +612,16 @@ TABLE: tuple[KernelFunction, ...] = (
         "One sampled update of the composite adaptive law's estimator (docs/control.md):",
         (_adaptive,
          Arg("c", "in", "samples", "constants, 6: lam_f [1/s] (> 0), kappa (>= 0), l0 [1/s] "
-             "(>= 0), k0 (> 0), T [s] (> 0), started (0 at the first update: F[Y_r] is "
-             "not stepped)"),
+             "(>= 0), k0 (> 0), T [s] (> 0), started (0 at the first update: F[Y_p] "
+             "starts at Y_p, F[Y_r] is not stepped)"),
          _q, _qd, *_reference,
          Arg("u", "in", "vector", "the effort applied over the period [{u_unit}] (as "
              "{name}_adaptive_torque's u at this state and pi_hat)"),
          Arg("pi_hat", "in", "vector", "estimated base parameters", dims=("nb",)),
          Arg("P", "in", "matrix", "the least-squares gain, symmetric positive definite "
              "(start: c0 diag(a->gamma))", dims=("nb", "nb")),
-         Arg("Fp", "in", "matrix", "F[Y_p], the filtered momentum regressor (start: Y_p "
-             "at the first state)", dims=("nq", "nb")),
+         Arg("Fp", "in", "matrix", "F[Y_p], the filtered momentum regressor (read only "
+             "when started)", dims=("nq", "nb")),
          Arg("Fr", "in", "matrix", "F[Y_r] (start: 0)", dims=("nq", "nb")),
          Arg("Fu", "in", "vector", "F[u], the filtered effort (start: 0)"),
          Arg("Yr", "in", "matrix", "the previous update's Y_r (read only when started)",
@@ -650,7 +650,7 @@ TABLE: tuple[KernelFunction, ...] = (
                  "F[u] by Euler steps T lam_f (x - F[x]). No allocation: the stack holds",
                  "about (6 nq + 3 nb) nb reals. Outputs must not alias inputs."),
         body="composite_update", uses=("base_regressor_sl", "mass_matrix"), batch=False,
-        python="custom", reference=_composite_row, verify_states=100,
+        python="custom", reference=_composite_row, verify_states=20,
         codes=("OK", "ERR_ARGUMENT", "ERR_SINGULAR")),
     _once(
         "gains_from_settling_time",

@@ -263,7 +263,8 @@ def reference_update(ref: Any, a: Adaptive, c: np.ndarray, q: np.ndarray, qd: np
                      ) -> tuple[np.ndarray, ...]:
     """:func:`update` at N states on a reference model's own base Slotine-Li regressor
     ``ref.base_regressor_sl`` and mass matrix ``ref.mass_matrix``, with the arguments
-    of ``NAME_composite_update`` (``c`` as :func:`constants`; the others (N, ...)):
+    of ``NAME_composite_update`` (``c`` as :func:`constants`; the others (N, ...); not
+    started: F[Y_p] = Y_p at the state, as :func:`start`):
     pi_hat, P, F[Y_p], F[Y_r], F[u], Y_r after the update and e_p, each (N, ...), for
     verify."""
     c = np.asarray(c, dtype=float)
@@ -281,7 +282,8 @@ def reference_update(ref: Any, a: Adaptive, c: np.ndarray, q: np.ndarray, qd: np
     outs: list[list[np.ndarray]] = [[] for _ in range(7)]
     for k in range(q.shape[0]):
         x = State(np.asarray(pi_hat[k], dtype=float), np.asarray(P[k], dtype=float),
-                  np.asarray(Fp[k], dtype=float), np.asarray(Fr[k], dtype=float), Fu[k],
+                  np.asarray(Fp[k], dtype=float) if started else Yp[k],
+                  np.asarray(Fr[k], dtype=float), Fu[k],
                   np.asarray(Yr[k], dtype=float) if started else None)
         nxt, ep = update(law_settings, x, Yb[k], Yp[k], Yr_now[k], s[k], u[k], T, M[k])
         for o, v in zip(outs, (nxt.pi_hat, nxt.P, nxt.Fp, nxt.Fr, nxt.Fu, Yr_now[k], ep),

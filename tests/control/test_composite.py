@@ -227,7 +227,8 @@ def test_composite_identifies_a_two_joint_urdf(tmp_path) -> None:
 
 def test_c_update_follows_the_numpy_update_over_a_run(built) -> None:
     """NAME_composite_update (the C estimator step) chained over 300 updates from
-    :func:`comp.start` (the first with started = 0) along a moving state, against
+    :func:`comp.start` (the first with started = 0, given NaN for the F[Y_p] and Y_r it
+    must not read) along a moving state, against
     :func:`comp.reference_update` (numpy) on the kernel's regressor and M (which verify
     compares with the Newton-Euler reference's; verify's composite_update row compares
     the whole step with it at 1000 states), each fed its own previous state: pi_hat, P,
@@ -249,8 +250,10 @@ def test_c_update_follows_the_numpy_update_over_a_run(built) -> None:
     q_ref, qd_ref, qdd_ref = 0.9 * q + 0.1, 0.9 * qd, -0.9 * w ** 2 * q
     Yp0 = comp.pieces(k.base_regressor_sl, q[:1], qd[:1])[0][0]
     x0 = comp.start(law, pi0, Yp0)
-    state_c = [x0.pi_hat, x0.P, x0.Fp, x0.Fr, x0.Fu, np.zeros_like(x0.Fr)]
-    state_n = [v.copy() for v in state_c]
+    state_n = [x0.pi_hat, x0.P, x0.Fp, x0.Fr, x0.Fu, np.zeros_like(x0.Fr)]
+    # not started, the C update takes F[Y_p] = Y_p itself: its Fp and Yr are not read
+    state_c = [x0.pi_hat, x0.P, np.full_like(x0.Fp, np.nan), x0.Fr, x0.Fu,
+               np.full_like(x0.Fr, np.nan)]
     faces = 0
     for i in range(t.size):
         c = comp.constants(law, T, i > 0)
