@@ -116,6 +116,8 @@ def function_table(desc: RobotDescription, kernels: KernelSet, real: str,
             "prototype": f"int {name}_{spec.name}(" + ", ".join(a["decl"] for a in args) + ")",
             "cg": None, "operations": None, "formulation": None,
             "operations_by_formulation": {}}
+        if spec.leave_out:
+            fn["leave_out"] = f"{NAME}_{spec.leave_out}"
         if spec.expression is not None:
             k = spec.expression.name
             f = kernels.functions[k]

@@ -162,6 +162,10 @@ class KernelFunction:
     #: edge states' last included) instead of all: for a reference that costs many
     #: regressor evaluations per state (None: all).
     verify_states: int | None = None
+    #: A macro suffix: with ``NAME_<leave_out>`` defined, NAME.c leaves the function out
+    #: (its declaration stays), for a function whose stack a small target cannot hold;
+    #: the firmware example defines it ("": always defined).
+    leave_out: str = ""
 
     @property
     def inputs(self) -> tuple[Arg, ...]:
@@ -648,9 +652,11 @@ TABLE: tuple[KernelFunction, ...] = (
                  "a->nominal)), brought into [a->lower, a->upper] in P^-1's metric; P *=",
                  "1 + T l0 max(0, 1 - rho(P) / k0), rho = max_b P_bb / gamma_b; F[Y_p] and",
                  "F[u] by Euler steps T lam_f (x - F[x]). No allocation: the stack holds",
-                 "about (6 nq + 3 nb) nb reals. Outputs must not alias inputs."),
+                 "about (6 nq + 3 nb) nb reals. Outputs must not alias inputs.",
+                 "With {NAME}_NO_COMPOSITE defined {name}.c leaves it out (the firmware",
+                 "example does: its stack exceeds a small target's)."),
         body="composite_update", uses=("base_regressor_sl", "mass_matrix"), batch=False,
-        python="custom", reference=_composite_row, verify_states=20,
+        python="custom", reference=_composite_row, verify_states=20, leave_out="NO_COMPOSITE",
         codes=("OK", "ERR_ARGUMENT", "ERR_SINGULAR")),
     _once(
         "gains_from_settling_time",
