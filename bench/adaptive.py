@@ -7,7 +7,7 @@ and inertias +-20 % (alternately 1.2 and 0.8), and per base parameter its excita
 (ctcgen.control.adaptive.excitation: the rate at which the trajectory lets it converge) against
 its error at the end.
 
-    python bench/adaptive.py [--dt 0.00025] [--horizon 60] [--sweep]
+    python bench/adaptive.py [--dt 0.00025] [--horizon 60] [--sweep | --tail]
     python bench/adaptive.py --robot kinova.urdf [--scenario EXCITE.yaml | --multisine]
                              [--work DIR] [--dt 0.0005] [--horizon 60] [--leakage B]
                              [--gamma states|reference]
@@ -69,6 +69,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--dt", type=float, default=0.00025)
     ap.add_argument("--horizon", type=float, default=60.0)
     ap.add_argument("--sweep", action="store_true", help="also the sweep of adaptation")
+    ap.add_argument("--tail", action="store_true", help="only why the friction estimates "
+                    "end where they do at the horizon: their error over time, against kd, "
+                    "the step, a 4x longer run and the averaged linearisation's rates")
     ap.add_argument("--robot", type=Path, help="a URDF or YAML arm instead of the double "
                     "pendulum: the per-parameter excitation report")
     ap.add_argument("--scenario", type=Path, help="with --robot: its excitation scenario")
@@ -122,6 +125,8 @@ def main(argv: list[str] | None = None) -> int:
         path.write_text(text, encoding="utf-8")
         sc = load_scenario(path, desc)
     plants = work / "plants"
+    if args.tail:
+        return tail(k, sc, DP, desc, plants, text)
 
     def run(adaptation: float | None, scenario=sc):  # type: ignore[no-untyped-def]
         a = k.adaptive_settings(scenario.settling_time, adaptation)
@@ -192,6 +197,70 @@ def main(argv: list[str] | None = None) -> int:
             r = run(alpha)
             print(f"    {alpha:4g}: {rms_last_quarter(r):.3e} rad, "
                   f"{np.max(estimate_errors(r)[-1]):.3g}")
+    return 0
+
+
+def tail(k, sc, robot: Path, desc, plants: Path, text: str) -> int:  # type: ignore[no-untyped-def]
+    """--tail: the default run's worst estimate at the end, its error at each quarter of
+    the run; the same with kd scaled (0.5, 2, 4: Gamma unchanged), with the step dt / 4,
+    over 4 times the horizon; per mode of the averaged linearisation pi_tilde' = -Gamma W
+    pi_tilde (W = mean Y^T K_D^-1 Y on the reference) its rate against the rate the run
+    measured over its second half (docs/control.md, "Measured")."""
+    from ctcgen.commands.scenario import load_scenario
+    from ctcgen.commands.simulate import simulate_adaptive
+    from ctcgen.commands.simulation.summary import estimate_errors
+    from ctcgen.control.adaptive import information as information_matrix
+
+    a = k.adaptive_settings(sc.settling_time)
+
+    def line(label: str, r, worst: int | None = None) -> int:  # type: ignore[no-untyped-def]
+        err = estimate_errors(r)
+        n = len(r.t)
+        i = int(np.argmax(err[-1])) if worst is None else worst
+        at = " ".join(f"{r.t[j]:.0f} s {err[j, i]:.3g}" for j in
+                      (n // 4, n // 2, 3 * n // 4, n - 1))
+        print(f"  {label:<24} largest at the end {np.max(err[-1]):.3g} "
+              f"({r.base_names[int(np.argmax(err[-1]))]}); {r.base_names[i]}: {at}")
+        return i
+
+    def scaled(**changes: float):  # type: ignore[no-untyped-def]
+        body = text
+        for key, value in changes.items():
+            body = re.sub(rf"(?m)^{key}: .*$", f"{key}: {value:g}", body)
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / "tail.yaml"
+            path.write_text(body, encoding="utf-8")
+            return load_scenario(path, desc)
+
+    print(f"double pendulum, plant 30 % heavier, {sc.horizon:g} s, dt {sc.dt:g} s, "
+          f"continuous control; kd {np.array2string(np.asarray(a.kd), precision=3)}, "
+          f"leak {np.array2string(np.asarray(a.leak), precision=3)}")
+    base = simulate_adaptive(k, sc, description=robot, adaptive=a, plant_dir=plants)
+    worst = line("default", base)
+    for f in (0.5, 2.0, 4.0):
+        af = dataclasses.replace(a, kd=np.asarray(a.kd) * f, struct=None)
+        line(f"kd x {f:g}", simulate_adaptive(k, sc, description=robot, adaptive=af,
+                                              plant_dir=plants), worst)
+    line("dt / 4", simulate_adaptive(k, scaled(dt=sc.dt / 4), description=robot,
+                                     adaptive=a, plant_dir=plants), worst)
+    line(f"horizon {4 * sc.horizon:g} s", simulate_adaptive(
+        k, scaled(horizon=4 * sc.horizon), description=robot, adaptive=a,
+        plant_dir=plants), worst)
+    q_ref, qd_ref, qdd_ref = sc.reference(k.nq)
+    idx = slice(0, None, 40)
+    Y = k.base_regressor_sl(q_ref[idx], qd_ref[idx], qd_ref[idx], qdd_ref[idx])
+    W = information_matrix(a.kd, k.mass_matrix(q_ref[idx]), Y)
+    g = np.sqrt(np.asarray(a.gamma, dtype=float))
+    ev, V = np.linalg.eigh(g[:, None] * W * g[None, :])
+    modes = ((base.pi_hat - base.pi_plant) / g[None, :]) @ V
+    n = len(base.t)
+    i1, i2 = n // 2, n - 1
+    print("  modes of the averaged linearisation (Gamma^-1/2 coordinates): averaged rate | "
+          "rate measured over the second half | largest components")
+    for j in range(ev.size):
+        rate = np.log(abs(modes[i1, j]) / abs(modes[i2, j])) / (base.t[i2] - base.t[i1])
+        top = [base.base_names[t] for t in np.argsort(-np.abs(V[:, j]))[:2]]
+        print(f"    {ev[j]:7.3g} /s | {rate:7.3g} /s | {', '.join(top)}")
     return 0
 
 

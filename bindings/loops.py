@@ -232,7 +232,12 @@ class Loops(KernelBase):
         after it and e_p (nq,); a batch of N states (every argument but ``c`` with a
         leading N) gives each with a leading N (one C call per state). ``c``: the six
         constants of :func:`ctcgen.control.composite.constants`."""
-        fname, nq, nb = "composite_update", self.nq, self._nb()
+        fname = "composite_update"
+        if fname not in self._single:  # a float build leaves it out (its "left_out")
+            why = next((f["why"] for f in self.manifest.get("left_out", ())
+                        if f["name"] == fname), "not in this build")
+            raise AttributeError(f"{self.name}_{fname}: {why}")
+        nq, nb = self.nq, self._nb()
         const = np.ascontiguousarray(np.asarray(c, dtype=self.dtype))
         if const.shape != (6,):
             raise ValueError(f"{fname}: c must have shape (6,), got {const.shape}")

@@ -76,6 +76,7 @@
  *   base_regressor                  262 ops  recursive
  *   base_regressor_sl               710 ops  recursive
  *   adaptive_torque                 812 ops  = base_regressor_sl + mass_matrix
+ *   composite_update                812 ops  = base_regressor_sl + mass_matrix
  *   gains_from_settling_time          - ops
  *   default_gains                     - ops
  *   robust_default                    - ops
@@ -595,6 +596,64 @@ int arm3_adaptive_torque(const arm3_adaptive_t *a, const double q[ARM3_NQ],
     const double qd[ARM3_NQ], const double q_ref[ARM3_NQ], const double qd_ref[ARM3_NQ],
     const double qdd_ref[ARM3_NQ], const double pi_hat[ARM3_NB], double u[ARM3_NQ],
     double pi_hat_dot[ARM3_NB]);
+
+/**
+ * One sampled update of the composite adaptive law's estimator (docs/control.md):
+ * ctcgen.control.composite.update (its reference, compared by verify):
+ * s, qd_r, qdd_r as arm3_adaptive_torque; Y_p, Y_r from nq + 4
+ * evaluations of arm3_base_regressor_sl; F[Y_r] += T lam_f ((Yr + Y_r)
+ * / 2 - F[Y_r]) when started; W_f = lam_f (Y_p - F[Y_p]) + F[Y_r];
+ * e_p = W_f pi_hat - F[u]; P <- P - G S^-1 G^T (G = P W_f^T, S =
+ * K_D(q) / (kappa T) + W_f G, K_D(q) = D M(q) D) when kappa > 0;
+ * pi_hat += T (-P (Yb^T s + kappa W_f^T K_D^-1 e_p) - eps L (pi_hat -
+ * a->nominal)), brought into [a->lower, a->upper] in P^-1's metric; P *=
+ * 1 + T l0 max(0, 1 - rho(P) / k0), rho = max_b P_bb / gamma_b; F[Y_p] and
+ * F[u] by Euler steps T lam_f (x - F[x]). No allocation: the stack holds
+ * about (6 nq + 3 nb) nb reals. Outputs must not alias inputs.
+ * With ARM3_NO_COMPOSITE defined arm3.c leaves it out (the firmware
+ * example does: its stack exceeds a small target's).
+ *
+ * @param[in]  a           settings lambda, kd, gamma, lower, upper, leak, nominal (see
+ *                         arm3_default_adaptive)
+ * @param[in]  c           constants, 6: lam_f [1/s] (> 0), kappa (>= 0), l0 [1/s] (>= 0), k0 (> 0),
+ *                         T [s] (> 0), started (0 at the first update: F[Y_p] starts at Y_p, F[Y_r]
+ *                         is not stepped)
+ * @param[in]  q           joint positions [rad or m, per joint], length ARM3_NQ
+ * @param[in]  qd          joint velocities [rad or m, per joint/s], length ARM3_NQ
+ * @param[in]  q_ref       reference positions [rad or m, per joint], length ARM3_NQ
+ * @param[in]  qd_ref      reference velocities [rad or m, per joint/s], length ARM3_NQ
+ * @param[in]  qdd_ref     reference accelerations [rad or m, per joint/s^2], length ARM3_NQ
+ * @param[in]  u           the effort applied over the period [N m or N, per joint] (as
+ *                         arm3_adaptive_torque's u at this state and pi_hat), length ARM3_NQ
+ * @param[in]  pi_hat      estimated base parameters, length ARM3_NB
+ * @param[in]  P           the least-squares gain, symmetric positive definite (start: c0
+ *                         diag(a->gamma)), ARM3_NB*ARM3_NB, row-major
+ * @param[in]  Fp          F[Y_p], the filtered momentum regressor (read only when started),
+ *                         ARM3_NQ*ARM3_NB, row-major
+ * @param[in]  Fr          F[Y_r] (start: 0), ARM3_NQ*ARM3_NB, row-major
+ * @param[in]  Fu          F[u], the filtered effort (start: 0), length ARM3_NQ
+ * @param[in]  Yr          the previous update's Y_r (read only when started), ARM3_NQ*ARM3_NB,
+ *                         row-major
+ * @param[out] pi_hat_next the estimates after the update, length ARM3_NB
+ * @param[out] P_next      P after the update, ARM3_NB*ARM3_NB, row-major
+ * @param[out] Fp_next     F[Y_p] after the update, ARM3_NQ*ARM3_NB, row-major
+ * @param[out] Fr_next     F[Y_r] after the update, ARM3_NQ*ARM3_NB, row-major
+ * @param[out] Fu_next     F[u] after the update, length ARM3_NQ
+ * @param[out] Yr_next     Y_r at this state (the next update's Yr), ARM3_NQ*ARM3_NB, row-major
+ * @param[out] e_p         the prediction error W_f pi_hat - F[u] before the update [N m or N, per
+ *                         joint], length ARM3_NQ
+ * @return ARM3_OK; ARM3_ERR_ARGUMENT for a NULL pointer or an invalid constant; ARM3_ERR_SINGULAR
+ *         if K_D(q) or the Woodbury matrix is not positive definite
+ */
+int arm3_composite_update(const arm3_adaptive_t *a, const double c[], const double q[ARM3_NQ],
+    const double qd[ARM3_NQ], const double q_ref[ARM3_NQ], const double qd_ref[ARM3_NQ],
+    const double qdd_ref[ARM3_NQ], const double u[ARM3_NQ], const double pi_hat[ARM3_NB],
+    const double P[ARM3_NB * ARM3_NB], const double Fp[ARM3_NQ * ARM3_NB],
+    const double Fr[ARM3_NQ * ARM3_NB], const double Fu[ARM3_NQ],
+    const double Yr[ARM3_NQ * ARM3_NB], double pi_hat_next[ARM3_NB],
+    double P_next[ARM3_NB * ARM3_NB], double Fp_next[ARM3_NQ * ARM3_NB],
+    double Fr_next[ARM3_NQ * ARM3_NB], double Fu_next[ARM3_NQ], double Yr_next[ARM3_NQ * ARM3_NB],
+    double e_p[ARM3_NQ]);
 
 /**
  * Gains for a settling time per joint: w0 = P / t_s, kp = w0^2, kv = 2 w0.

@@ -29,6 +29,7 @@ regressor_sl = kernel.regressor_sl
 base_regressor = kernel.base_regressor
 base_regressor_sl = kernel.base_regressor_sl
 adaptive_torque = kernel.adaptive_torque
+composite_update = kernel.composite_update
 gains_from_settling_time = kernel.gains_from_settling_time
 default_gains = kernel.default_gains
 robust_default = kernel.robust_default

@@ -1793,6 +1793,303 @@ int double_pendulum_adaptive_torque(const double_pendulum_adaptive_t *a, const d
   return DOUBLE_PENDULUM_OK;
 }
 
+#ifndef DOUBLE_PENDULUM_NO_COMPOSITE /* defined: double_pendulum_composite_update left out (the firmware example) */
+int double_pendulum_composite_update(const double_pendulum_adaptive_t *a, const double c[], const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ], const double q_ref[DOUBLE_PENDULUM_NQ], const double qd_ref[DOUBLE_PENDULUM_NQ], const double qdd_ref[DOUBLE_PENDULUM_NQ], const double u[DOUBLE_PENDULUM_NQ], const double pi_hat[DOUBLE_PENDULUM_NB], const double P[DOUBLE_PENDULUM_NB * DOUBLE_PENDULUM_NB], const double Fp[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NB], const double Fr[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NB], const double Fu[DOUBLE_PENDULUM_NQ], const double Yr[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NB], double pi_hat_next[DOUBLE_PENDULUM_NB], double P_next[DOUBLE_PENDULUM_NB * DOUBLE_PENDULUM_NB], double Fp_next[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NB], double Fr_next[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NB], double Fu_next[DOUBLE_PENDULUM_NQ], double Yr_next[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NB], double e_p[DOUBLE_PENDULUM_NQ]) {
+  const double *arg[5] = {0};
+  double *res[1] = {0};
+  const double *arg_m[2] = {0};
+  double *res_m[1] = {0};
+  const double *v_qd, *v_qdr, *v_qddr, *fp;
+  double trig[2 * DOUBLE_PENDULUM_NQ]; /* [cos q; sin q] */
+  double M[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ], K[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ], S[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ];
+  double d[DOUBLE_PENDULUM_NQ], s[DOUBLE_PENDULUM_NQ], qd_r[DOUBLE_PENDULUM_NQ], qdd_r[DOUBLE_PENDULUM_NQ], zeros[DOUBLE_PENDULUM_NQ], unit[DOUBLE_PENDULUM_NQ];
+  double y[DOUBLE_PENDULUM_NQ], eps = 0.0;
+  double Yb[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NB], Y1[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NB], Y0[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NB];
+  double Yp[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NB], W[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NB];
+  double G[DOUBLE_PENDULUM_NB * DOUBLE_PENDULUM_NQ], Z[DOUBLE_PENDULUM_NB * DOUBLE_PENDULUM_NQ]; /* G = P W^T, Z[c] = S^-1 G[c] */
+  double r[DOUBLE_PENDULUM_NB], face[DOUBLE_PENDULUM_NB];
+  double PAA[DOUBLE_PENDULUM_NB * DOUBLE_PENDULUM_NB], z[DOUBLE_PENDULUM_NB]; /* the projection's active block */
+  int idx[DOUBLE_PENDULUM_NB];
+  unsigned char active[DOUBLE_PENDULUM_NB];
+  const double lam_f = c ? c[0] : 0.0, kappa = c ? c[1] : 0.0;
+  const double l0 = c ? c[2] : 0.0, k0 = c ? c[3] : 0.0, T = c ? c[4] : 0.0;
+  const int started = c ? c[5] != 0.0 : 0;
+  const double f = T * lam_f;
+  int i, j, b, k, ok = 1;
+  if (!a || !c || !q || !qd || !q_ref || !qd_ref || !qdd_ref || !u || !pi_hat || !P || !Fp || !Fr || !Fu || !Yr || !pi_hat_next || !P_next || !Fp_next || !Fr_next || !Fu_next || !Yr_next || !e_p) return DOUBLE_PENDULUM_ERR_ARGUMENT;
+  if (!(T > 0.0) || !(lam_f > 0.0) || !(kappa >= 0.0) || !(l0 >= 0.0)
+      || !(k0 > 0.0)) return DOUBLE_PENDULUM_ERR_ARGUMENT;
+  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
+    const double e = q[i] - q_ref[i], ed = qd[i] - qd_ref[i];
+    s[i] = ed + a->lambda[i] * e;
+    qd_r[i] = qd_ref[i] - a->lambda[i] * e;
+    qdd_r[i] = qdd_ref[i] - a->lambda[i] * ed;
+    zeros[i] = 0.0;
+    unit[i] = 0.0;
+    d[i] = sqrt(a->kd[i]);
+  }
+  DOUBLE_PENDULUM_TRIG(q, trig);
+  /* Yb(q, qd, qd_r, qdd_r); Y_p = Y(q, 0, 0, qd) - Y(q, 0, 0, 0); Y0 = Y(q, qd, 0, 0) */
+  v_qd = qd; v_qdr = qd_r; v_qddr = qdd_r;
+  arg[0] = q;
+  arg[1] = v_qd;
+  arg[2] = v_qdr;
+  arg[3] = v_qddr;
+  arg[4] = trig;
+  res[0] = Yb;
+  if (double_pendulum_cg_base_regressor_sl(arg, res) != 0) return DOUBLE_PENDULUM_ERR_INTERNAL;
+  v_qd = zeros; v_qdr = zeros; v_qddr = qd;
+  arg[0] = q;
+  arg[1] = v_qd;
+  arg[2] = v_qdr;
+  arg[3] = v_qddr;
+  arg[4] = trig;
+  res[0] = Yp;
+  if (double_pendulum_cg_base_regressor_sl(arg, res) != 0) return DOUBLE_PENDULUM_ERR_INTERNAL;
+  v_qddr = zeros;
+  arg[0] = q;
+  arg[1] = v_qd;
+  arg[2] = v_qdr;
+  arg[3] = v_qddr;
+  arg[4] = trig;
+  res[0] = Y1;
+  if (double_pendulum_cg_base_regressor_sl(arg, res) != 0) return DOUBLE_PENDULUM_ERR_INTERNAL;
+  for (k = 0; k < DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NB; ++k) Yp[k] -= Y1[k];
+  v_qd = qd;
+  arg[0] = q;
+  arg[1] = v_qd;
+  arg[2] = v_qdr;
+  arg[3] = v_qddr;
+  arg[4] = trig;
+  res[0] = Y0;
+  if (double_pendulum_cg_base_regressor_sl(arg, res) != 0) return DOUBLE_PENDULUM_ERR_INTERNAL;
+  /* Y_r = Y0 - Y_c, (Y_c)_i = sum_j qd_j [Y(q, qd, e_i, 0) - Y0]_j (C^T qd); into Yr_next */
+  v_qdr = unit;
+  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
+    unit[i] = 1.0;
+  arg[0] = q;
+  arg[1] = v_qd;
+  arg[2] = v_qdr;
+  arg[3] = v_qddr;
+  arg[4] = trig;
+  res[0] = Y1;
+  if (double_pendulum_cg_base_regressor_sl(arg, res) != 0) return DOUBLE_PENDULUM_ERR_INTERNAL;
+    unit[i] = 0.0;
+    for (b = 0; b < DOUBLE_PENDULUM_NB; ++b) {
+      double t = 0.0;
+      for (j = 0; j < DOUBLE_PENDULUM_NQ; ++j) t += qd[j] * (Y1[j * DOUBLE_PENDULUM_NB + b] - Y0[j * DOUBLE_PENDULUM_NB + b]);
+      Yr_next[i * DOUBLE_PENDULUM_NB + b] = Y0[i * DOUBLE_PENDULUM_NB + b] - t;
+    }
+  }
+  arg_m[0] = q;
+  arg_m[1] = trig;
+  res_m[0] = M;
+  if (double_pendulum_cg_mass_matrix(arg_m, res_m) != 0) return DOUBLE_PENDULUM_ERR_INTERNAL;
+  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) /* K_D(q) = D M(q) D */
+    for (j = 0; j < DOUBLE_PENDULUM_NQ; ++j) K[i * DOUBLE_PENDULUM_NQ + j] = d[i] * M[i * DOUBLE_PENDULUM_NQ + j] * d[j];
+  fp = started ? Fp : Yp; /* F[Y_p] starts at Y_p: the filtered derivative starts at 0 */
+  /* F[Y_r] by the trapezoid of the previous and this update's Y_r; W_f; e_p */
+  for (k = 0; k < DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NB; ++k) {
+    Fr_next[k] = started ? Fr[k] + f * ((double)0.5 * (Yr[k] + Yr_next[k]) - Fr[k]) : Fr[k];
+    W[k] = lam_f * (Yp[k] - fp[k]) + Fr_next[k];
+  }
+  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
+    double t = 0.0;
+    for (b = 0; b < DOUBLE_PENDULUM_NB; ++b) t += W[i * DOUBLE_PENDULUM_NB + b] * pi_hat[b];
+    e_p[i] = t - Fu[i];
+  }
+  for (k = 0; k < DOUBLE_PENDULUM_NB * DOUBLE_PENDULUM_NB; ++k) P_next[k] = P[k];
+  if (kappa > 0.0) {
+    /* Woodbury: P <- P - G S^-1 G^T, G = P W^T, S = K_D / (kappa T) + W G */
+    for (b = 0; b < DOUBLE_PENDULUM_NB; ++b)
+      for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
+        double t = 0.0;
+        for (k = 0; k < DOUBLE_PENDULUM_NB; ++k) t += P[b * DOUBLE_PENDULUM_NB + k] * W[i * DOUBLE_PENDULUM_NB + k];
+        G[b * DOUBLE_PENDULUM_NQ + i] = t;
+      }
+    for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i)
+      for (j = 0; j < DOUBLE_PENDULUM_NQ; ++j) {
+        double t = 0.0;
+        for (b = 0; b < DOUBLE_PENDULUM_NB; ++b) t += W[i * DOUBLE_PENDULUM_NB + b] * G[b * DOUBLE_PENDULUM_NQ + j];
+        S[i * DOUBLE_PENDULUM_NQ + j] = K[i * DOUBLE_PENDULUM_NQ + j] / (kappa * T) + t;
+      }
+  {
+    int ci, cj, ck;
+    for (cj = 0; cj < DOUBLE_PENDULUM_NQ && ok; ++cj) {
+      double cd = S[cj * DOUBLE_PENDULUM_NQ + cj];
+      for (ck = 0; ck < cj; ++ck) cd -= S[cj * DOUBLE_PENDULUM_NQ + ck] * S[cj * DOUBLE_PENDULUM_NQ + ck];
+      if (!(cd > 0.0)) { ok = 0; break; } /* also catches NaN */
+      cd = sqrt(cd);
+      S[cj * DOUBLE_PENDULUM_NQ + cj] = cd;
+      for (ci = cj + 1; ci < DOUBLE_PENDULUM_NQ; ++ci) {
+        double ct = S[ci * DOUBLE_PENDULUM_NQ + cj];
+        for (ck = 0; ck < cj; ++ck) ct -= S[ci * DOUBLE_PENDULUM_NQ + ck] * S[cj * DOUBLE_PENDULUM_NQ + ck];
+        S[ci * DOUBLE_PENDULUM_NQ + cj] = ct / cd;
+      }
+    }
+  }
+    if (!ok) return DOUBLE_PENDULUM_ERR_SINGULAR;
+    for (b = 0; b < DOUBLE_PENDULUM_NB; ++b) {
+      double *zb = Z + b * DOUBLE_PENDULUM_NQ;
+      for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) zb[i] = G[b * DOUBLE_PENDULUM_NQ + i];
+  {
+    int ci, ck;
+    for (ci = 0; ci < DOUBLE_PENDULUM_NQ; ++ci) {
+      for (ck = 0; ck < ci; ++ck) zb[ci] -= S[ci * DOUBLE_PENDULUM_NQ + ck] * zb[ck];
+      zb[ci] /= S[ci * DOUBLE_PENDULUM_NQ + ci];
+    }
+    for (ci = DOUBLE_PENDULUM_NQ - 1; ci >= 0; --ci) {
+      for (ck = ci + 1; ck < DOUBLE_PENDULUM_NQ; ++ck) zb[ci] -= S[ck * DOUBLE_PENDULUM_NQ + ci] * zb[ck];
+      zb[ci] /= S[ci * DOUBLE_PENDULUM_NQ + ci];
+    }
+  }
+    }
+    for (b = 0; b < DOUBLE_PENDULUM_NB; ++b)
+      for (k = 0; k < DOUBLE_PENDULUM_NB; ++k) {
+        double t = 0.0;
+        for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) t += G[b * DOUBLE_PENDULUM_NQ + i] * Z[k * DOUBLE_PENDULUM_NQ + i];
+        P_next[b * DOUBLE_PENDULUM_NB + k] = P[b * DOUBLE_PENDULUM_NB + k] - t;
+      }
+    for (b = 0; b < DOUBLE_PENDULUM_NB; ++b) /* symmetric: (P + P^T) / 2 */
+      for (k = b + 1; k < DOUBLE_PENDULUM_NB; ++k) {
+        const double t = (double)0.5 * (P_next[b * DOUBLE_PENDULUM_NB + k] + P_next[k * DOUBLE_PENDULUM_NB + b]);
+        P_next[b * DOUBLE_PENDULUM_NB + k] = t;
+        P_next[k * DOUBLE_PENDULUM_NB + b] = t;
+      }
+  }
+  /* r = Yb^T s + kappa W^T K_D^-1 e_p */
+  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) y[i] = e_p[i];
+  for (k = 0; k < DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ; ++k) S[k] = K[k];
+  {
+    int ci, cj, ck;
+    for (cj = 0; cj < DOUBLE_PENDULUM_NQ && ok; ++cj) {
+      double cd = S[cj * DOUBLE_PENDULUM_NQ + cj];
+      for (ck = 0; ck < cj; ++ck) cd -= S[cj * DOUBLE_PENDULUM_NQ + ck] * S[cj * DOUBLE_PENDULUM_NQ + ck];
+      if (!(cd > 0.0)) { ok = 0; break; } /* also catches NaN */
+      cd = sqrt(cd);
+      S[cj * DOUBLE_PENDULUM_NQ + cj] = cd;
+      for (ci = cj + 1; ci < DOUBLE_PENDULUM_NQ; ++ci) {
+        double ct = S[ci * DOUBLE_PENDULUM_NQ + cj];
+        for (ck = 0; ck < cj; ++ck) ct -= S[ci * DOUBLE_PENDULUM_NQ + ck] * S[cj * DOUBLE_PENDULUM_NQ + ck];
+        S[ci * DOUBLE_PENDULUM_NQ + cj] = ct / cd;
+      }
+    }
+  }
+  if (!ok) return DOUBLE_PENDULUM_ERR_SINGULAR;
+  {
+    int ci, ck;
+    for (ci = 0; ci < DOUBLE_PENDULUM_NQ; ++ci) {
+      for (ck = 0; ck < ci; ++ck) y[ci] -= S[ci * DOUBLE_PENDULUM_NQ + ck] * y[ck];
+      y[ci] /= S[ci * DOUBLE_PENDULUM_NQ + ci];
+    }
+    for (ci = DOUBLE_PENDULUM_NQ - 1; ci >= 0; --ci) {
+      for (ck = ci + 1; ck < DOUBLE_PENDULUM_NQ; ++ck) y[ci] -= S[ck * DOUBLE_PENDULUM_NQ + ci] * y[ck];
+      y[ci] /= S[ci * DOUBLE_PENDULUM_NQ + ci];
+    }
+  }
+  for (b = 0; b < DOUBLE_PENDULUM_NB; ++b) {
+    double t = 0.0, w = 0.0;
+    for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
+      t += Yb[i * DOUBLE_PENDULUM_NB + b] * s[i];
+      w += W[i * DOUBLE_PENDULUM_NB + b] * y[i];
+    }
+    r[b] = t + kappa * w;
+  }
+  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) { /* eps = max |s_i| / lambda_i, the leak's error size */
+    const double t = fabs(s[i]) / a->lambda[i];
+    if (t > eps) eps = t;
+  }
+  /* pi_hat + T pi_hat', pi_hat' = -P r - eps L (pi_hat - nominal) */
+  for (b = 0; b < DOUBLE_PENDULUM_NB; ++b) {
+    double t = 0.0;
+    for (k = 0; k < DOUBLE_PENDULUM_NB; ++k) t += P_next[b * DOUBLE_PENDULUM_NB + k] * r[k];
+    pi_hat_next[b] = pi_hat[b] + T * (-t - eps * a->leak[b] * (pi_hat[b] - a->nominal[b]));
+    active[b] = 0;
+  }
+  /* the box in the metric of P^-1 (ctcgen.control.composite.project): an active set
+   * that only grows; the free components move by -P_FA P_AA^-1 (pi_A - face_A) */
+  for (k = 0; k < DOUBLE_PENDULUM_NB; ++k) {
+    int grew = 0, na = 0;
+    for (b = 0; b < DOUBLE_PENDULUM_NB; ++b)
+      if (!active[b] && (pi_hat_next[b] < a->lower[b] || pi_hat_next[b] > a->upper[b])) {
+        active[b] = 1;
+        grew = 1;
+      }
+    if (!grew) break;
+    for (b = 0; b < DOUBLE_PENDULUM_NB; ++b) {
+      const double v = pi_hat_next[b];
+      face[b] = v < a->lower[b] ? a->lower[b] : (v > a->upper[b] ? a->upper[b] : v);
+      if (active[b]) idx[na++] = b;
+    }
+    if (na < DOUBLE_PENDULUM_NB) {
+      ok = 1;
+      for (i = 0; i < na; ++i) {
+        z[i] = pi_hat_next[idx[i]] - face[idx[i]];
+        for (j = 0; j < na; ++j) {
+          const double t = P_next[idx[i] * DOUBLE_PENDULUM_NB + idx[j]];
+          if (!(t - t == 0.0)) ok = 0; /* not finite */
+          PAA[i * DOUBLE_PENDULUM_NB + j] = t;
+        }
+      }
+      if (ok) {
+  {
+    int ci, cj, ck;
+    for (cj = 0; cj < na && ok; ++cj) {
+      double cd = PAA[cj * DOUBLE_PENDULUM_NB + cj];
+      for (ck = 0; ck < cj; ++ck) cd -= PAA[cj * DOUBLE_PENDULUM_NB + ck] * PAA[cj * DOUBLE_PENDULUM_NB + ck];
+      if (!(cd > 0.0)) { ok = 0; break; } /* also catches NaN */
+      cd = sqrt(cd);
+      PAA[cj * DOUBLE_PENDULUM_NB + cj] = cd;
+      for (ci = cj + 1; ci < na; ++ci) {
+        double ct = PAA[ci * DOUBLE_PENDULUM_NB + cj];
+        for (ck = 0; ck < cj; ++ck) ct -= PAA[ci * DOUBLE_PENDULUM_NB + ck] * PAA[cj * DOUBLE_PENDULUM_NB + ck];
+        PAA[ci * DOUBLE_PENDULUM_NB + cj] = ct / cd;
+      }
+    }
+  }
+      }
+      if (ok) {
+  {
+    int ci, ck;
+    for (ci = 0; ci < na; ++ci) {
+      for (ck = 0; ck < ci; ++ck) z[ci] -= PAA[ci * DOUBLE_PENDULUM_NB + ck] * z[ck];
+      z[ci] /= PAA[ci * DOUBLE_PENDULUM_NB + ci];
+    }
+    for (ci = na - 1; ci >= 0; --ci) {
+      for (ck = ci + 1; ck < na; ++ck) z[ci] -= PAA[ck * DOUBLE_PENDULUM_NB + ci] * z[ck];
+      z[ci] /= PAA[ci * DOUBLE_PENDULUM_NB + ci];
+    }
+  }
+        for (b = 0; b < DOUBLE_PENDULUM_NB; ++b) {
+          double t = 0.0;
+          if (active[b]) continue;
+          for (i = 0; i < na; ++i) t += P_next[b * DOUBLE_PENDULUM_NB + idx[i]] * z[i];
+          pi_hat_next[b] -= t;
+        }
+      }
+      ok = 1;
+    }
+    for (i = 0; i < na; ++i) pi_hat_next[idx[i]] = face[idx[i]];
+  }
+  for (b = 0; b < DOUBLE_PENDULUM_NB; ++b) {
+    const double v = pi_hat_next[b];
+    pi_hat_next[b] = v < a->lower[b] ? a->lower[b] : (v > a->upper[b] ? a->upper[b] : v);
+  }
+  if (l0 > 0.0) { /* bounded-gain forgetting: P *= 1 + T l0 max(0, 1 - rho(P) / k0) */
+    double rho = 0.0, g;
+    for (b = 0; b < DOUBLE_PENDULUM_NB; ++b)
+      if (a->gamma[b] > 0.0 && P_next[b * DOUBLE_PENDULUM_NB + b] / a->gamma[b] > rho)
+        rho = P_next[b * DOUBLE_PENDULUM_NB + b] / a->gamma[b];
+    g = 1.0 - rho / k0;
+    g = 1.0 + T * l0 * (g > 0.0 ? g : 0.0);
+    for (k = 0; k < DOUBLE_PENDULUM_NB * DOUBLE_PENDULUM_NB; ++k) P_next[k] *= g;
+  }
+  for (k = 0; k < DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NB; ++k) Fp_next[k] = fp[k] + f * (Yp[k] - fp[k]);
+  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) Fu_next[i] = Fu[i] + f * (u[i] - Fu[i]);
+  return DOUBLE_PENDULUM_OK;
+}
+#endif
+
 int double_pendulum_gains_from_settling_time(const double t_s[DOUBLE_PENDULUM_NQ], double_pendulum_gains_t *g) {
   /* (1 + P) = 0.02 e^P  =>  P = 5.833921701917391 */
   const double P = 5.833921701917391;

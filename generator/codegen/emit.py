@@ -80,6 +80,8 @@ def function_table(desc: RobotDescription, kernels: KernelSet, real: str,
                   "decl": f"const {name}_params_t *p",
                   "doc": f"dynamic parameters pi ({NAME}_NP; see {name}_params_t)"}
     for spec in TABLE:
+        if real not in spec.precisions:
+            continue  # the manifest's "left_out" says why
         args: list[dict[str, Any]] = []
         if kernels.runtime and spec.takes_params:
             args.append(dict(params_arg))
@@ -150,11 +152,20 @@ def function_table(desc: RobotDescription, kernels: KernelSet, real: str,
         table.append(fn)
     by_name = {fn["name"]: fn for fn in table}
     for spec in TABLE:  # a body that evaluates other functions' code: their counts, summed
-        if spec.uses:
+        if spec.uses and spec.name in by_name:
             used = [by_name[u] for u in spec.uses]
             by_name[spec.name]["operations"] = sum(u["operations"] for u in used)
             by_name[spec.name]["formulation"] = "= " + " + ".join(spec.uses)
     return table
+
+
+def left_out(desc: RobotDescription, real: str) -> dict[str, Any]:
+    """The manifest's "left_out" (only where a build of this real type leaves functions
+    of the table out, so that the other manifests stay as they were): their C names and
+    why (the header's banner prints them, verify too)."""
+    out = [{"name": spec.name, "c_name": f"{desc.name}_{spec.name}", "why": spec.why_not}
+           for spec in TABLE if real not in spec.precisions]
+    return {"left_out": out} if out else {}
 
 
 def _unit_text(desc: RobotDescription, what: str) -> str:
@@ -274,6 +285,7 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
         "half": c_literal(0.5, real),
         "six": c_literal(6.0, real),
         "functions": function_table(desc, kernels, real, plan.sizes),
+        **left_out(desc, real),
         "sizes": [{"name": k, "macro": f"{desc.name.upper()}_{k.upper()}", "value": v,
                    "doc": SIZES[k]} for k, v in plan.sizes.items()],
         "return_codes": [{"name": f"{desc.name.upper()}_{c.name}", "value": c.value,

@@ -166,6 +166,16 @@ class KernelFunction:
     #: (its declaration stays), for a function whose stack a small target cannot hold;
     #: the firmware example defines it ("": always defined).
     leave_out: str = ""
+    #: The real types of the builds that hold it (a float build without it says so in
+    #: its header and manifest, ``"left_out"``, and ``verify`` prints why: ``why_not``).
+    precisions: tuple[str, ...] = ("double", "float")
+    why_not: str = ""
+    #: ``verify`` holds its outputs at each state to their first-order roundoff bound
+    #: instead of the fixed tolerance: ``error_bound(ref, inputs, expected)`` gives, per
+    #: state and output, the absolute error bound in units of the unit roundoff (N,
+    #: outputs), NaN for an output held to the fixed tolerance (see
+    #: :func:`ctcgen.commands.verify.bounded_tolerance`).
+    error_bound: Callable[[Any, dict[str, Any], Any], Any] | None = None
 
     @property
     def inputs(self) -> tuple[Arg, ...]:
@@ -271,6 +281,22 @@ def _composite_row(ref: Any, x: dict[str, Any]) -> Any:
 
     return reference_update(ref, x["a"], x["c"], x["q"], x["qd"], *_reference_of(x), x["u"],
                             x["pi_hat"], x["P"], x["Fp"], x["Fr"], x["Fu"], x["Yr"])
+
+
+def _composite_bound(ref: Any, x: dict[str, Any], expected: Any) -> Any:
+    """Per state (N, 7) the roundoff bounds of the composite update's outputs in units
+    of u (:func:`ctcgen.control.composite.roundoff_bounds`): pi_hat, P and e_p; NaN for
+    the filters and Y_r (sums of regressor values: the fixed tolerance)."""
+    import numpy as np
+
+    from ..control.composite import reference_bounds
+
+    b = reference_bounds(ref, x["a"], x["c"], x["q"], x["qd"], *_reference_of(x), x["u"],
+                         x["pi_hat"], x["P"], x["Fp"], x["Fr"], x["Fu"], x["Yr"],
+                         expected[0])
+    out = np.full((b.shape[0], 7), np.nan)
+    out[:, 0], out[:, 1], out[:, 6] = b[:, 0], b[:, 1], b[:, 2]
+    return out
 
 
 def _robust_default_row(ref: Any, x: dict[str, Any]) -> Any:
@@ -657,7 +683,11 @@ TABLE: tuple[KernelFunction, ...] = (
                  "example does: its stack exceeds a small target's)."),
         body="composite_update", uses=("base_regressor_sl", "mass_matrix"), batch=False,
         python="custom", reference=_composite_row, verify_states=20, leave_out="NO_COMPOSITE",
-        codes=("OK", "ERR_ARGUMENT", "ERR_SINGULAR")),
+        codes=("OK", "ERR_ARGUMENT", "ERR_SINGULAR"), precisions=("double",),
+        why_not="the information step's cancellation leaves P's error at u |P|, which the "
+        "rate P r amplifies by |P| |r| / |P r| (up to 1e5 on the hand); in float its "
+        "roundoff bound exceeds the estimates (docs/control.md, \"Its verify row\")",
+        error_bound=_composite_bound),
     _once(
         "gains_from_settling_time",
         "Gains for a settling time per joint: w0 = P / t_s, kp = w0^2, kv = 2 w0.",
@@ -792,6 +822,11 @@ def _check_table() -> None:
     for fn in TABLE:
         _require(set(fn.codes) <= codes, f"{fn.name}: unknown return code")
         _require(fn.verify in ("states", "once", None), f"{fn.name}: verify")
+        _require(bool(fn.precisions) and set(fn.precisions) <= {"double", "float"}
+                 and (len(fn.precisions) == 2 or bool(fn.why_not)),
+                 f"{fn.name}: precisions (one left out needs why_not)")
+        _require(fn.error_bound is None or (fn.verify == "states" and not fn.solves_m),
+                 f"{fn.name}: error_bound needs verify='states' and no cond(M) tolerance")
         _require(fn.verify_states is None or (fn.verify == "states" and not fn.solves_m
                                               and fn.verify_states > 0),
                  f"{fn.name}: verify_states needs verify='states' and one tolerance")

@@ -44,6 +44,13 @@ off by O(1). On the Kinova arm (cond(M) up to 2.1e4 at 1008 states) the float ke
 error is at most 0.16 u cond(M), and its own float inputs solved exactly in double give
 about the same: the loss is the inputs' roundoff amplified by cond(M), not the solve
 (docs/firmware.md, ``bench/float_accuracy.py``).
+
+A function with an ``error_bound`` in the kernel table (``composite_update``, whose
+information step cancels: docs/control.md, "Its verify row") is held per state and
+output to that first-order roundoff bound over the output's scale, between the same
+TOLERANCE and TOLERANCE_CAP (:func:`bounded_tolerance`); the report marks it ``+``. A
+function the build does not have (``composite_update`` in a float build: the manifest's
+"left_out") is not compared: the report says "not in a float build".
 """
 from __future__ import annotations
 
@@ -245,20 +252,39 @@ def tolerance_per_state(cond: np.ndarray, nq: int, precision: str) -> np.ndarray
                       np.maximum(TOLERANCE[precision], nq * u * np.asarray(cond, dtype=float)))
 
 
-def _compare(got: Any, want: Any, atol: float, tolerance: float | np.ndarray
-             ) -> tuple[float, bool]:
+def bounded_tolerance(bound: np.ndarray, want: Any, precision: str) -> tuple[Any, ...]:
+    """The tolerance per output and state of a function with an ``error_bound`` (the
+    kernel table's): each output's first-order roundoff bound ``bound`` (N, outputs;
+    in units of u, NaN: the fixed tolerance) divided by the output's scale as the error
+    measure takes it (max(|reference|_inf, floor)), then min(TOLERANCE_CAP,
+    max(TOLERANCE, u bound / scale)), as for the functions that solve with M."""
+    u, fixed, cap = UNIT_ROUNDOFF[precision], TOLERANCE[precision], TOLERANCE_CAP[precision]
+    outs: list[Any] = []
+    for k, w in enumerate(want):
+        b = bound[:, k]
+        if np.all(np.isnan(b)):
+            outs.append(fixed)
+            continue
+        scale = np.max(np.abs(np.asarray(w).reshape(w.shape[0], -1)), axis=1)
+        floor = max(1e-3 * float(np.max(scale)), np.finfo(float).tiny)
+        outs.append(np.minimum(cap, np.maximum(fixed, np.where(
+            np.isnan(b), fixed, u * b / np.maximum(scale, floor)))))
+    return tuple(outs)
+
+
+def _compare(got: Any, want: Any, atol: float, tolerance: Any) -> tuple[float, bool]:
     """(error, below roundoff) of :func:`_check`."""
     err, flag, _ = _check(got, want, atol, tolerance)
     return err, flag
 
 
-def _check(got: Any, want: Any, atol: float, tolerance: float | np.ndarray
-           ) -> tuple[float, bool, float]:
+def _check(got: Any, want: Any, atol: float, tolerance: Any) -> tuple[float, bool, float]:
     """:func:`_check_one`, of one output or the worst of several (each output compared
-    at its own scale)."""
+    at its own scale, and with its own tolerance where ``tolerance`` is a tuple)."""
     if not isinstance(got, tuple):
         return _check_one(got, want, atol, tolerance)
-    results = [_check_one(g, w, atol, tolerance) for g, w in zip(got, want, strict=True)]
+    tols = tolerance if isinstance(tolerance, tuple) else (tolerance,) * len(got)
+    results = [_check_one(g, w, atol, t) for g, w, t in zip(got, want, tols, strict=True)]
     return (max(e for e, _, _ in results), all(flag for _, flag, _ in results),
             max(m for _, _, m in results))
 
@@ -461,6 +487,12 @@ class VerifyReport:
     unit_roundoff: float = 0.0
     cap: float = 0.0
     capped: int = 0
+    #: the functions held to their roundoff bound per state and output (the kernel
+    #: table's ``error_bound``), with the largest such tolerance of the sample
+    bounded: dict[str, float] = field(default_factory=dict)
+    #: the functions of the table this build does not have, and why ("not in a float
+    #: build"; the manifest's "left_out")
+    left_out: dict[str, str] = field(default_factory=dict)
 
     def passed(self, name: str) -> bool:
         if name in self.margins:
@@ -487,9 +519,16 @@ class VerifyReport:
                     cells.append(f" {'below roundoff':>15}")
                 else:
                     cells.append(f" {e:>15.3e}")
-            mark = "*" if name in self.scaled else ""
+            mark = "*" if name in self.scaled else ("+" if name in self.bounded else "")
             out.append(f"{name + mark:<30}" + "".join(cells)
                        + f"   {'ok' if self.passed(name) else 'FAIL'}")
+        for name, why in self.left_out.items():
+            out.append(f"{name:<30} {why} (docs/control.md)")
+        for name, top in self.bounded.items():
+            out.append(f"+ {name}: held at each state, per output, to its first-order "
+                       f"roundoff bound (docs/control.md), between {self.tolerance:.0e} and "
+                       f"{self.cap:.0e}; up to {top:.2e} here; worst error / tolerance "
+                       f"{self.margins.get(name, 0.0):.2f}")
         if self.scaled:
             worst = max(self.margins.get(name, 0.0) for name in self.scaled)
             capped = (f"; the cap applied at {self.capped} state(s)" if self.capped else "")
@@ -615,12 +654,15 @@ def verify(kernel: Any, model: Dynamics | RobotDescription, n: int = 1000, seed:
         t_s = t_s.astype(np.float32).astype(float)
     precision = kernel.manifest["real"]
     t0 = time.perf_counter()
-    checked = [fn for fn in TABLE if fn.verify is not None]
+    built_functions = {f["name"] for f in kernel.manifest["functions"]}
+    checked = [fn for fn in TABLE if fn.verify is not None and fn.name in built_functions]
+    left_out = {f["name"]: f"not in a {precision} build" for f in
+                kernel.manifest.get("left_out", ())}
     numeric = next(ref for ref, r in refs if r.label == "numeric")
     cond = condition_numbers(numeric.mass_matrix(q))
     per_state = tolerance_per_state(cond, desc.nq, precision)
-    tolerance = {fn.name: per_state if fn.solves_m and fn.verify == "states"
-                 else TOLERANCE[precision] for fn in checked}
+    tolerance: dict[str, Any] = {fn.name: per_state if fn.solves_m and fn.verify == "states"
+                                 else TOLERANCE[precision] for fn in checked}
     with progress.stage("compare", f"{q.shape[0]} states, {len(checked)} functions, "
                                    f"{len(refs)} reference(s)"):
         g = kernel.gains_from_settling_time(t_s)
@@ -635,6 +677,7 @@ def verify(kernel: Any, model: Dynamics | RobotDescription, n: int = 1000, seed:
         by_reference: dict[str, dict[str, float]] = {}
         below: dict[str, frozenset[str]] = {}
         margins: dict[str, float] = {}
+        bounded: dict[str, float] = {}
         for ref, r in refs:
             atol = roundoff(ref, q, qd, np.concatenate([qdd, s["qdd_ref"]]))
             errs, flags = {}, set()
@@ -644,6 +687,12 @@ def verify(kernel: Any, model: Dynamics | RobotDescription, n: int = 1000, seed:
                 expected = _reference_value(ref, fn, at[fn.name])
                 if expected is None:
                     continue  # the table's reference row has no value for this reference
+                if fn.error_bound is not None and fn.name not in bounded:
+                    # the bound at the first reference that has the function (numeric)
+                    tolerance[fn.name] = bounded_tolerance(
+                        np.asarray(fn.error_bound(ref, at[fn.name], expected)), expected,
+                        precision)
+                    bounded[fn.name] = max(float(np.max(t)) for t in tolerance[fn.name])
                 errs[fn.name], flag, margin = _check(
                     got[fn.name], expected, atol.get(fn.name, 0.0), tolerance[fn.name])
                 margins[fn.name] = max(margins.get(fn.name, 0.0), margin)
@@ -651,10 +700,11 @@ def verify(kernel: Any, model: Dynamics | RobotDescription, n: int = 1000, seed:
                     flags.add(fn.name)
             by_reference[r.label], below[r.label] = errs, frozenset(flags)
     worst = {name: max(errs[name] for errs in by_reference.values() if name in errs)
-             for name in FUNCTIONS}
+             for name in FUNCTIONS if name in got}
     scaled = {fn.name: float(np.max(per_state)) for fn in checked
               if fn.solves_m and fn.verify == "states"}
     return VerifyReport(worst, TOLERANCE[precision], q.shape[0], by_reference, below, used,
                         time.perf_counter() - t0, margins, scaled, float(np.max(cond)),
                         desc.nq, UNIT_ROUNDOFF[precision], TOLERANCE_CAP[precision],
-                        int(np.sum(per_state >= TOLERANCE_CAP[precision])))
+                        int(np.sum(per_state >= TOLERANCE_CAP[precision])), bounded,
+                        left_out)

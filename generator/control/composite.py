@@ -256,17 +256,13 @@ def constants(c: Composite, T: float, started: bool) -> np.ndarray:
     return np.array([c.filter, c.weight, c.forgetting, c.k0, T, 1.0 if started else 0.0])
 
 
-def reference_update(ref: Any, a: Adaptive, c: np.ndarray, q: np.ndarray, qd: np.ndarray,
-                     q_ref: np.ndarray, qd_ref: np.ndarray, qdd_ref: np.ndarray,
-                     u: np.ndarray, pi_hat: np.ndarray, P: np.ndarray, Fp: np.ndarray,
-                     Fr: np.ndarray, Fu: np.ndarray, Yr: np.ndarray
-                     ) -> tuple[np.ndarray, ...]:
-    """:func:`update` at N states on a reference model's own base Slotine-Li regressor
-    ``ref.base_regressor_sl`` and mass matrix ``ref.mass_matrix``, with the arguments
-    of ``NAME_composite_update`` (``c`` as :func:`constants`; the others (N, ...); not
-    started: F[Y_p] = Y_p at the state, as :func:`start`):
-    pi_hat, P, F[Y_p], F[Y_r], F[u], Y_r after the update and e_p, each (N, ...), for
-    verify."""
+def _reference_states(ref: Any, a: Adaptive, c: np.ndarray, q: np.ndarray, qd: np.ndarray,
+                      q_ref: np.ndarray, qd_ref: np.ndarray, qdd_ref: np.ndarray,
+                      u: np.ndarray, pi_hat: np.ndarray, P: np.ndarray, Fp: np.ndarray,
+                      Fr: np.ndarray, Fu: np.ndarray, Yr: np.ndarray
+                      ) -> tuple[Composite, float, list[tuple[Any, ...]]]:
+    """The settings, T and per state the arguments of :func:`update` (x, Yb, Yp, Yr,
+    s, u, T, M) of :func:`reference_update` (and :func:`reference_bounds`)."""
     c = np.asarray(c, dtype=float)
     law_settings = Composite(a, float(c[0]), weight=float(c[1]), forgetting=float(c[2]),
                              bound=float(c[3]))
@@ -279,17 +275,102 @@ def reference_update(ref: Any, a: Adaptive, c: np.ndarray, q: np.ndarray, qd: np
     Yb = np.asarray(regressor(q, qd, qd_r, qdd_r), dtype=float)
     Yp, Yr_now = pieces(regressor, q, qd)
     M = np.asarray(ref.mass_matrix(q), dtype=float)
-    outs: list[list[np.ndarray]] = [[] for _ in range(7)]
+    per_state = []
     for k in range(q.shape[0]):
         x = State(np.asarray(pi_hat[k], dtype=float), np.asarray(P[k], dtype=float),
                   np.asarray(Fp[k], dtype=float) if started else Yp[k],
                   np.asarray(Fr[k], dtype=float), Fu[k],
                   np.asarray(Yr[k], dtype=float) if started else None)
-        nxt, ep = update(law_settings, x, Yb[k], Yp[k], Yr_now[k], s[k], u[k], T, M[k])
-        for o, v in zip(outs, (nxt.pi_hat, nxt.P, nxt.Fp, nxt.Fr, nxt.Fu, Yr_now[k], ep),
+        per_state.append((x, Yb[k], Yp[k], Yr_now[k], s[k], u[k], T, M[k]))
+    return law_settings, T, per_state
+
+
+def reference_update(ref: Any, a: Adaptive, c: np.ndarray, q: np.ndarray, qd: np.ndarray,
+                     q_ref: np.ndarray, qd_ref: np.ndarray, qdd_ref: np.ndarray,
+                     u: np.ndarray, pi_hat: np.ndarray, P: np.ndarray, Fp: np.ndarray,
+                     Fr: np.ndarray, Fu: np.ndarray, Yr: np.ndarray
+                     ) -> tuple[np.ndarray, ...]:
+    """:func:`update` at N states on a reference model's own base Slotine-Li regressor
+    ``ref.base_regressor_sl`` and mass matrix ``ref.mass_matrix``, with the arguments
+    of ``NAME_composite_update`` (``c`` as :func:`constants`; the others (N, ...); not
+    started: F[Y_p] = Y_p at the state, as :func:`start`):
+    pi_hat, P, F[Y_p], F[Y_r], F[u], Y_r after the update and e_p, each (N, ...), for
+    verify."""
+    law_settings, _, per_state = _reference_states(ref, a, c, q, qd, q_ref, qd_ref, qdd_ref,
+                                                   u, pi_hat, P, Fp, Fr, Fu, Yr)
+    outs: list[list[np.ndarray]] = [[] for _ in range(7)]
+    for args in per_state:
+        nxt, ep = update(law_settings, *args)
+        for o, v in zip(outs, (nxt.pi_hat, nxt.P, nxt.Fp, nxt.Fr, nxt.Fu, args[3], ep),
                         strict=True):
             o.append(v)
     return tuple(np.array(o) for o in outs)
+
+
+def roundoff_bounds(c: Composite, x: State, Yb: np.ndarray, Yp: np.ndarray, Yr: np.ndarray,
+                    s: np.ndarray, u: np.ndarray, T: float, M: np.ndarray,
+                    pi_next: np.ndarray) -> tuple[float, float, float]:
+    """First-order bounds, in units of the unit roundoff u, on the absolute error an
+    implementation of :func:`update` in floating point makes at this state (its
+    arguments; ``pi_next`` the exact update's estimates, whose faces give the
+    projection's active set): (pi_hat, P, e_p), each an inf-norm. The sources:
+
+    - P+ = P - G S^-1 G^T cancels (G S^-1 G^T <= P): its error is absolute, of P's
+      size, (nb + cond(S)) u |P| (the sums of G and S, the solve with S);
+    - the rate's r = Yb^T s + kappa W^T K_D^-1 e_p carries cond(K_D) u |r| (the solve
+      with K_D); P+ r then has the error (nb + cond(S) + cond(K_D)) u T |P| |r|
+      (|P| |r| componentwise), which P+ r itself does not shrink: r lies mostly along
+      W^T, the directions the information step just took out of P+;
+    - the box moves the free components by -P_FA P_AA^-1 (pi_A - face_A): the error
+      of pi_A times 1 + |P_FA P_AA^-1| (inf-norm; P = P+, A the components on a face);
+    - e_p = W pi_hat - F[u]: nb u (|W| |pi_hat| + |F[u]|).
+
+    ``verify`` divides them by each output's scale (its error measure) for the
+    tolerance of NAME_composite_update (docs/control.md, "Its verify row")."""
+    a = c.adaptive
+    K = gain_matrix(a, M)
+    nb = x.P.shape[0]
+    f = T * c.filter
+    Fr = x.Fr if x.Yr is None else x.Fr + f * (0.5 * (x.Yr + Yr) - x.Fr)
+    W = c.filter * (Yp - x.Fp) + Fr
+    ep = W @ x.pi_hat - x.Fu
+    P = x.P
+    cond_k = float(np.linalg.cond(K))
+    cond_s = 0.0
+    if c.weight > 0:
+        G = P @ W.T
+        S = K / (c.weight * T) + W @ G
+        cond_s = float(np.linalg.cond(S))
+        P = P - G @ np.linalg.solve(S, G.T)
+    r = Yb.T @ s + c.weight * (W.T @ np.linalg.solve(K, ep))
+    lower, upper = np.asarray(a.lower, dtype=float), np.asarray(a.upper, dtype=float)
+    on_face = (pi_next == lower) | (pi_next == upper)
+    box = 1.0
+    if on_face.any() and not on_face.all():
+        A, F = np.flatnonzero(on_face), np.flatnonzero(~on_face)
+        box += float(np.max(np.sum(np.abs(P[np.ix_(F, A)] @ np.linalg.inv(P[np.ix_(A, A)])),
+                                   axis=1)))
+    absP = np.abs(x.P)
+    b_pi = (nb + cond_s + cond_k) * box * T * float(np.max(absP @ np.abs(r)))
+    b_p = (nb + cond_s) * float(np.max(absP))
+    b_e = nb * float(np.max(np.abs(W) @ np.abs(x.pi_hat) + np.abs(x.Fu)))
+    return b_pi, b_p, b_e
+
+
+def reference_bounds(ref: Any, a: Adaptive, c: np.ndarray, q: np.ndarray, qd: np.ndarray,
+                     q_ref: np.ndarray, qd_ref: np.ndarray, qdd_ref: np.ndarray,
+                     u: np.ndarray, pi_hat: np.ndarray, P: np.ndarray, Fp: np.ndarray,
+                     Fr: np.ndarray, Fu: np.ndarray, Yr: np.ndarray, pi_next: np.ndarray
+                     ) -> np.ndarray:
+    """:func:`roundoff_bounds` at the N states of :func:`reference_update` (its
+    arguments, and its pi_hat output ``pi_next``): (N, 3), in units of u."""
+    law_settings, _, per_state = _reference_states(ref, a, c, q, qd, q_ref, qd_ref, qdd_ref,
+                                                   u, pi_hat, P, Fp, Fr, Fu, Yr)
+    out = []
+    for (x, Yb, Yp, Yr_now, s, u_k, T, M), pn in zip(per_state, pi_next, strict=True):
+        out.append(roundoff_bounds(law_settings, x, Yb, Yp, Yr_now, s, u_k, T, M,
+                                   np.asarray(pn, dtype=float)))
+    return np.array(out)
 
 
 @dataclass(frozen=True)
@@ -394,4 +475,5 @@ def simulate(c: Composite, regressor: Regressor,
 
 
 __all__ = ["Composite", "Run", "State", "composite", "constants", "gain_matrix", "gain_ratio",
-           "pieces", "project", "reference_update", "simulate", "start", "update"]
+           "pieces", "project", "reference_bounds", "reference_update", "roundoff_bounds",
+           "simulate", "start", "update"]

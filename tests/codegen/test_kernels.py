@@ -26,12 +26,19 @@ def test_verify_against_sympy(built, models, name: str) -> None:
 @pytest.mark.parametrize("name", ["pendulum", "arm3", "hand"])
 def test_verify_float_build(built, models, name: str) -> None:
     """Float builds verify within 1e-4: two chains and a tree (the hand: the only float
-    build of a tree the suite verifies)."""
+    build of a tree the suite verifies); they leave composite_update out, and say so."""
     k = built(name, "float")
     assert k.dtype == np.float32
     report = verify(k, models(name), n=300)
     assert report.tolerance == 1e-4
     assert report.ok, "\n".join(report.lines())
+    # the composite update is not in a float build (docs/control.md): said, not compared
+    assert "composite_update" not in report.errors
+    assert report.left_out == {"composite_update": "not in a float build"}
+    assert f"{name}_composite_update is not in a float build" in " ".join(
+        (k.out_dir / f"{name}.h").read_text().replace(" * ", " ").split())
+    with pytest.raises(AttributeError, match="roundoff bound exceeds the estimates"):
+        k.composite_update(*[None] * 14)
 
 
 def test_verify_refuses_a_kernel_of_other_joints(built, models) -> None:

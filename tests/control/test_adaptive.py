@@ -64,15 +64,13 @@ def test_base_regressor_sl_is_m_c_g_and_friction_on_the_base_parameters(built, n
 def test_verify_rows_of_the_adaptive_law(built, name) -> None:
     """ctcgen verify's rows: adaptive_torque (u and pi_hat_dot) and base_regressor_sl
     against the numpy Newton-Euler reference, default_adaptive against the settings
-    recomputed from that reference, each at 1e-10; composite_update (the composite law's
-    estimator step) against ctcgen.control.composite.update on that reference's
-    regressor and M, at 1e-10 too."""
+    recomputed from that reference, each at 1e-10."""
     from ctcgen.commands.verify import verify
 
     k = built(name)
     desc = ctcgen.load_description(ROOT / "examples" / f"{name}.yaml")
     report = verify(k, desc, n=200, policy="numeric")
-    for fn in ("base_regressor_sl", "adaptive_torque", "default_adaptive", "composite_update"):
+    for fn in ("base_regressor_sl", "adaptive_torque", "default_adaptive"):
         assert report.errors[fn] <= 1e-10, (fn, report.errors[fn])
 
 

@@ -270,3 +270,53 @@ def test_c_update_follows_the_numpy_update_over_a_run(built) -> None:
     with pytest.raises(KernelError):
         k.composite_update(a, comp.constants(law, T, True) * [1, 1, 1, 1, 0, 1], *args,
                            *state_c)
+
+
+@pytest.mark.parametrize("name", ["pendulum", "arm3", "hand"])
+def test_verify_row_holds_to_the_roundoff_bound(built, name) -> None:
+    """ctcgen verify's composite_update row (the C step against comp.update on the
+    numpy Newton-Euler reference's regressor and M) passes in double, each output held
+    per state to its first-order roundoff bound (comp.roundoff_bounds; between 1e-10
+    and 1e-8): a chain, a 3-joint arm and the hand (a tree, where the fixed 1e-10 failed:
+    4.3e-10). The bound is not vacuous: the cap keeps it at most 1e-8."""
+    from ctcgen.commands.verify import verify
+
+    k = built(name)
+    desc = ctcgen.load_description(ROOT / "examples" / f"{name}.yaml")
+    report = verify(k, desc, n=20, policy="numeric")
+    assert report.passed("composite_update"), report.lines()
+    assert 1e-10 <= report.bounded["composite_update"] <= 1e-8
+    assert "composite_update+" in "\n".join(report.lines())
+
+
+class _Perturbed:
+    """A kernel whose composite_update output ``which`` is off by ``rel`` times its
+    largest entry (a deliberately wrong kernel); everything else is the kernel's."""
+
+    def __init__(self, kernel, which: int, rel: float):
+        self._k, self._which, self._rel = kernel, which, rel
+
+    def __getattr__(self, name):
+        return getattr(self._k, name)
+
+    def composite_update(self, *args):
+        out = list(self._k.composite_update(*args))
+        x = out[self._which]
+        out[self._which] = x + self._rel * np.max(np.abs(x))
+        return tuple(out)
+
+
+@pytest.mark.parametrize("which, rel", [(0, 1e-7), (1, 1e-9), (6, 1e-9), (2, 1e-9)])
+def test_a_wrong_update_fails_the_verify_row(built, which, rel) -> None:
+    """The row's tolerance can fail: pi_hat off by 1e-7 of its scale (above the 1e-8
+    cap), P, e_p or F[Y_p] off by 1e-9 (above the fixed 1e-10 their bounds stay at on
+    arm3) are reported FAIL."""
+    from ctcgen.commands.verify import verify
+
+    k = built("arm3")
+    desc = ctcgen.load_description(ROOT / "examples" / "arm3.yaml")
+    report = verify(_Perturbed(k, which, rel), desc, n=20, policy="numeric")
+    assert not report.passed("composite_update"), report.lines()
+    assert report.passed("adaptive_torque")
+    line = next(x for x in report.lines() if x.startswith("composite_update"))
+    assert line.rstrip().endswith("FAIL"), line

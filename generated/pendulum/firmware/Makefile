@@ -14,22 +14,24 @@ ARM_CC ?= arm-none-eabi-gcc
 CFLAGS ?= -std=c99 -O2 -Wall -Wextra -Wpedantic -Wshadow -Wconversion
 ARM_FLAGS ?= -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard -O2 \
              -ffunction-sections -fdata-sections -fstack-usage
-# The law needs only the kernel; ../$(NAME)_sim.c (the host simulator) is left out.
+# The law needs only the kernel; ../$(NAME)_sim.c (the host simulator) is left out, and
+# so are the kernel's functions that a small target's stack cannot hold.
 KERNEL  = ../$(NAME).c ../$(NAME).h
+LEAVE_OUT = -DPENDULUM_NO_COMPOSITE
 
 .PHONY: host arm clean
 host: $(NAME)_host
 	./$(NAME)_host
 
 $(NAME)_host: main.c $(KERNEL)
-	$(CC) $(CFLAGS) -DCTCGEN_HOST_SIMULATION -DCTCGEN_LAW=PENDULUM_LAW_$(LAW) -I.. main.c \
+	$(CC) $(CFLAGS) -DCTCGEN_HOST_SIMULATION -DCTCGEN_LAW=PENDULUM_LAW_$(LAW) $(LEAVE_OUT) -I.. main.c \
 	    ../$(NAME).c -lm -o $@
 
 arm: $(NAME).elf
 	arm-none-eabi-size $(NAME).elf
 
 $(NAME).elf: main.c $(KERNEL)
-	$(ARM_CC) $(ARM_FLAGS) -std=c99 -DCTCGEN_LAW=PENDULUM_LAW_$(LAW) -I.. main.c ../$(NAME).c \
+	$(ARM_CC) $(ARM_FLAGS) -std=c99 -DCTCGEN_LAW=PENDULUM_LAW_$(LAW) $(LEAVE_OUT) -I.. main.c ../$(NAME).c \
 	    -Wl,--gc-sections \
 	    --specs=nano.specs --specs=nosys.specs -lm -o $@
 
