@@ -44,6 +44,13 @@ off by O(1). On the Kinova arm (cond(M) up to 2.1e4 at 1008 states) the float ke
 error is at most 0.16 u cond(M), and its own float inputs solved exactly in double give
 about the same: the loss is the inputs' roundoff amplified by cond(M), not the solve
 (docs/firmware.md, ``bench/float_accuracy.py``).
+
+A function with an ``error_bound`` in the kernel table (``composite_update``, whose
+information step cancels: docs/control.md, "Its verify row") is held per state and
+output to that first-order roundoff bound over the output's scale, between the same
+TOLERANCE and TOLERANCE_CAP (:func:`bounded_tolerance`); the report marks it ``+``. A
+function the build does not have (``composite_update`` in a float build: the manifest's
+"left_out") is not compared: the report says "not in a float build".
 """
 from __future__ import annotations
 
@@ -245,20 +252,39 @@ def tolerance_per_state(cond: np.ndarray, nq: int, precision: str) -> np.ndarray
                       np.maximum(TOLERANCE[precision], nq * u * np.asarray(cond, dtype=float)))
 
 
-def _compare(got: Any, want: Any, atol: float, tolerance: float | np.ndarray
-             ) -> tuple[float, bool]:
+def bounded_tolerance(bound: np.ndarray, want: Any, precision: str) -> tuple[Any, ...]:
+    """The tolerance per output and state of a function with an ``error_bound`` (the
+    kernel table's): each output's first-order roundoff bound ``bound`` (N, outputs;
+    in units of u, NaN: the fixed tolerance) divided by the output's scale as the error
+    measure takes it (max(|reference|_inf, floor)), then min(TOLERANCE_CAP,
+    max(TOLERANCE, u bound / scale)), as for the functions that solve with M."""
+    u, fixed, cap = UNIT_ROUNDOFF[precision], TOLERANCE[precision], TOLERANCE_CAP[precision]
+    outs: list[Any] = []
+    for k, w in enumerate(want):
+        b = bound[:, k]
+        if np.all(np.isnan(b)):
+            outs.append(fixed)
+            continue
+        scale = np.max(np.abs(np.asarray(w).reshape(w.shape[0], -1)), axis=1)
+        floor = max(1e-3 * float(np.max(scale)), np.finfo(float).tiny)
+        outs.append(np.minimum(cap, np.maximum(fixed, np.where(
+            np.isnan(b), fixed, u * b / np.maximum(scale, floor)))))
+    return tuple(outs)
+
+
+def _compare(got: Any, want: Any, atol: float, tolerance: Any) -> tuple[float, bool]:
     """(error, below roundoff) of :func:`_check`."""
     err, flag, _ = _check(got, want, atol, tolerance)
     return err, flag
 
 
-def _check(got: Any, want: Any, atol: float, tolerance: float | np.ndarray
-           ) -> tuple[float, bool, float]:
+def _check(got: Any, want: Any, atol: float, tolerance: Any) -> tuple[float, bool, float]:
     """:func:`_check_one`, of one output or the worst of several (each output compared
-    at its own scale)."""
+    at its own scale, and with its own tolerance where ``tolerance`` is a tuple)."""
     if not isinstance(got, tuple):
         return _check_one(got, want, atol, tolerance)
-    results = [_check_one(g, w, atol, tolerance) for g, w in zip(got, want, strict=True)]
+    tols = tolerance if isinstance(tolerance, tuple) else (tolerance,) * len(got)
+    results = [_check_one(g, w, atol, t) for g, w, t in zip(got, want, tols, strict=True)]
     return (max(e for e, _, _ in results), all(flag for _, flag, _ in results),
             max(m for _, _, m in results))
 
@@ -328,6 +354,17 @@ def verify_robust(inputs: dict[str, Any], precision: str, M: np.ndarray) -> Robu
 FUNCTIONS = tuple(fn.name for fn in TABLE if fn.verify is not None)
 
 
+def _states_of(fn: KernelFunction, inputs: dict[str, Any], n: int) -> dict[str, Any]:
+    """``inputs`` at the states ``fn`` is compared at (``fn.verify_states`` of the ``n``,
+    evenly spread with the last included; all when None): its vector and matrix inputs
+    sliced, the rest as they are."""
+    if fn.verify_states is None or fn.verify_states >= n:
+        return inputs
+    pick = np.unique(np.linspace(0, n - 1, fn.verify_states).round().astype(int))
+    return {**inputs, **{a.name: np.asarray(inputs[a.name])[pick] for a in fn.inputs
+                         if a.shape in ("vector", "matrix")}}
+
+
 def _kernel_value(kernel: Any, fn: KernelFunction, inputs: dict[str, Any]) -> Any:
     """The kernel's value of ``fn``: an array, or a tuple of arrays for a function with
     several outputs (compared one by one)."""
@@ -363,6 +400,34 @@ def _adaptive_inputs(kernel: Any, n: int, seed: int) -> dict[str, Any]:
     if kernel.manifest["real"] == "float":
         pi_hat = pi_hat.astype(np.float32).astype(float)
     return {"a": a, "pi_hat": pi_hat}
+
+
+def _composite_inputs(kernel: Any, inputs: dict[str, Any], seed: int) -> dict[str, Any]:
+    """The composite update's inputs beyond the adaptive law's (``a``, ``pi_hat``, the
+    states, the efforts ``u``): the constants ``c`` (the default filter, weight and
+    bound, a forgetting rate of 1/s so that its branch runs, T = 1 ms, started), and per
+    state a gain P = D (I + R R^T / nb) D, D = diag(sqrt(c0 gamma)) (symmetric positive
+    definite, correlated), filter states F[Y_p], F[Y_r], previous Y_r of the regressor's
+    scale (its base columns at the state, times factors uniform in [0.5, 1.5]) and
+    F[u] = u times such factors (drawn from their own generator: the rest is unchanged)."""
+    from ..control.composite import composite, constants
+
+    a = inputs["a"]
+    law = composite(a, forgetting=1.0)
+    n, nq = inputs["q"].shape
+    nb = inputs["pi_hat"].shape[1]
+    rng = np.random.default_rng([seed, 23])
+    d = np.sqrt(law.gain * np.asarray(a.gamma, dtype=float))
+    R = rng.standard_normal((n, nb, nb))
+    P = d[:, None] * (np.eye(nb) + R @ R.transpose(0, 2, 1) / nb) * d[None, :]
+    Yb = np.asarray(kernel.base_regressor(inputs["q"], inputs["qd"], inputs["qdd"]))
+    out = {"c": constants(law, 1e-3, True), "P": P, "Fu": inputs["u"] * rng.uniform(
+        0.5, 1.5, (n, nq))}
+    for name in ("Fp", "Fr", "Yr"):
+        out[name] = Yb * rng.uniform(0.5, 1.5, Yb.shape)
+    if kernel.manifest["real"] == "float":
+        out = {k: v.astype(np.float32).astype(float) for k, v in out.items()}
+    return out
 
 
 def _reference_value(ref: Any, fn: KernelFunction, inputs: dict[str, Any]) -> Any:
@@ -422,6 +487,12 @@ class VerifyReport:
     unit_roundoff: float = 0.0
     cap: float = 0.0
     capped: int = 0
+    #: the functions held to their roundoff bound per state and output (the kernel
+    #: table's ``error_bound``), with the largest such tolerance of the sample
+    bounded: dict[str, float] = field(default_factory=dict)
+    #: the functions of the table this build does not have, and why ("not in a float
+    #: build"; the manifest's "left_out")
+    left_out: dict[str, str] = field(default_factory=dict)
 
     def passed(self, name: str) -> bool:
         if name in self.margins:
@@ -448,9 +519,16 @@ class VerifyReport:
                     cells.append(f" {'below roundoff':>15}")
                 else:
                     cells.append(f" {e:>15.3e}")
-            mark = "*" if name in self.scaled else ""
+            mark = "*" if name in self.scaled else ("+" if name in self.bounded else "")
             out.append(f"{name + mark:<30}" + "".join(cells)
                        + f"   {'ok' if self.passed(name) else 'FAIL'}")
+        for name, why in self.left_out.items():
+            out.append(f"{name:<30} {why} (docs/control.md)")
+        for name, top in self.bounded.items():
+            out.append(f"+ {name}: held at each state, per output, to its first-order "
+                       f"roundoff bound (docs/control.md), between {self.tolerance:.0e} and "
+                       f"{self.cap:.0e}; up to {top:.2e} here; worst error / tolerance "
+                       f"{self.margins.get(name, 0.0):.2f}")
         if self.scaled:
             worst = max(self.margins.get(name, 0.0) for name in self.scaled)
             capped = (f"; the cap applied at {self.capped} state(s)" if self.capped else "")
@@ -579,11 +657,13 @@ def verify(kernel: Any, model: Dynamics | RobotDescription, n: int = 1000, seed:
     t0 = time.perf_counter()
     built = {f["name"] for f in kernel.manifest["functions"]}  # build --functions: some
     checked = [fn for fn in TABLE if fn.verify is not None and fn.name in built]
+    left_out = {f["name"]: f"not in a {precision} build" for f in
+                kernel.manifest.get("left_out", ())}
     numeric = next(ref for ref, r in refs if r.label == "numeric")
     cond = condition_numbers(numeric.mass_matrix(q))
     per_state = tolerance_per_state(cond, desc.nq, precision)
-    tolerance = {fn.name: per_state if fn.solves_m and fn.verify == "states"
-                 else TOLERANCE[precision] for fn in checked}
+    tolerance: dict[str, Any] = {fn.name: per_state if fn.solves_m and fn.verify == "states"
+                                 else TOLERANCE[precision] for fn in checked}
     with progress.stage("compare", f"{q.shape[0]} states, {len(checked)} functions, "
                                    f"{len(refs)} reference(s)"):
         inputs: dict[str, Any] = {**s, "t_s": t_s}
@@ -593,21 +673,31 @@ def verify(kernel: Any, model: Dynamics | RobotDescription, n: int = 1000, seed:
                           kv=np.broadcast_to(g.kv, q.shape))
         if "default_adaptive" in built:
             inputs.update(_adaptive_inputs(kernel, q.shape[0], seed))
+        if "composite_update" in built:
+            inputs.update(_composite_inputs(kernel, inputs, seed))
         inputs["r"] = verify_robust(inputs, precision, refs[0][0].mass_matrix(q))
         inputs["sample"] = build_sample(kernel, desc)
-        got = {fn.name: _kernel_value(kernel, fn, inputs) for fn in checked}
+        at = {fn.name: _states_of(fn, inputs, q.shape[0]) for fn in checked}
+        got = {fn.name: _kernel_value(kernel, fn, at[fn.name]) for fn in checked}
         by_reference: dict[str, dict[str, float]] = {}
         below: dict[str, frozenset[str]] = {}
         margins: dict[str, float] = {}
+        bounded: dict[str, float] = {}
         for ref, r in refs:
             atol = roundoff(ref, q, qd, np.concatenate([qdd, s["qdd_ref"]]))
             errs, flags = {}, set()
             for fn in checked:
                 if fn.reference is None and not hasattr(ref, fn.name):
                     continue  # e.g. the SymPy reference has no regressor
-                expected = _reference_value(ref, fn, inputs)
+                expected = _reference_value(ref, fn, at[fn.name])
                 if expected is None:
                     continue  # the table's reference row has no value for this reference
+                if fn.error_bound is not None and fn.name not in bounded:
+                    # the bound at the first reference that has the function (numeric)
+                    tolerance[fn.name] = bounded_tolerance(
+                        np.asarray(fn.error_bound(ref, at[fn.name], expected)), expected,
+                        precision)
+                    bounded[fn.name] = max(float(np.max(t)) for t in tolerance[fn.name])
                 errs[fn.name], flag, margin = _check(
                     got[fn.name], expected, atol.get(fn.name, 0.0), tolerance[fn.name])
                 margins[fn.name] = max(margins.get(fn.name, 0.0), margin)
@@ -615,10 +705,11 @@ def verify(kernel: Any, model: Dynamics | RobotDescription, n: int = 1000, seed:
                     flags.add(fn.name)
             by_reference[r.label], below[r.label] = errs, frozenset(flags)
     worst = {name: max(errs[name] for errs in by_reference.values() if name in errs)
-             for name in FUNCTIONS if name in built}
+             for name in FUNCTIONS if name in got}
     scaled = {fn.name: float(np.max(per_state)) for fn in checked
               if fn.solves_m and fn.verify == "states"}
     return VerifyReport(worst, TOLERANCE[precision], q.shape[0], by_reference, below, used,
                         time.perf_counter() - t0, margins, scaled, float(np.max(cond)),
                         desc.nq, UNIT_ROUNDOFF[precision], TOLERANCE_CAP[precision],
-                        int(np.sum(per_state >= TOLERANCE_CAP[precision])))
+                        int(np.sum(per_state >= TOLERANCE_CAP[precision])), bounded,
+                        left_out)

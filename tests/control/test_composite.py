@@ -223,3 +223,100 @@ def test_composite_identifies_a_two_joint_urdf(tmp_path) -> None:
     assert np.sum(info >= 100) >= 2 and np.all(err_c[info >= 100] <= 0.01), (info, err_c)
     assert np.median(err_c) * 3 <= np.median(err_g), (err_c, err_g)
     assert rms(run.q) * 10 <= rms(grad.q), (rms(run.q), rms(grad.q))
+
+
+def test_c_update_follows_the_numpy_update_over_a_run(built) -> None:
+    """NAME_composite_update (the C estimator step) chained over 300 updates from
+    :func:`comp.start` (the first with started = 0, given NaN for the F[Y_p] and Y_r it
+    must not read) along a moving state, against
+    :func:`comp.reference_update` (numpy) on the kernel's regressor and M (which verify
+    compares with the Newton-Euler reference's; verify's composite_update row compares
+    the whole step with it at 1000 states), each fed its own previous state: pi_hat, P,
+    the filters and e_p agree at 1e-9 relative to each one's scale at every update (the
+    box and the forgetting active)."""
+    from types import SimpleNamespace
+
+    from ctcgen.bindings.kernel import KernelError
+
+    k = built("double_pendulum")
+    ref = SimpleNamespace(base_regressor_sl=k.base_regressor_sl, mass_matrix=k.mass_matrix)
+    a = k.default_adaptive()
+    law = comp.composite(a, forgetting=2.0, bound=1.5)
+    T = 1e-3
+    pi0 = k.base_parameters.to_base(k.default_params) * np.linspace(0.6, 1.4, k.sizes["nb"])
+    t = np.arange(300) * T
+    w = np.array([[3.0, 5.0]])
+    q, qd = np.sin(w * t[:, None]), w * np.cos(w * t[:, None])
+    q_ref, qd_ref, qdd_ref = 0.9 * q + 0.1, 0.9 * qd, -0.9 * w ** 2 * q
+    Yp0 = comp.pieces(k.base_regressor_sl, q[:1], qd[:1])[0][0]
+    x0 = comp.start(law, pi0, Yp0)
+    state_n = [x0.pi_hat, x0.P, x0.Fp, x0.Fr, x0.Fu, np.zeros_like(x0.Fr)]
+    # not started, the C update takes F[Y_p] = Y_p itself: its Fp and Yr are not read
+    state_c = [x0.pi_hat, x0.P, np.full_like(x0.Fp, np.nan), x0.Fr, x0.Fu,
+               np.full_like(x0.Fr, np.nan)]
+    faces = 0
+    for i in range(t.size):
+        c = comp.constants(law, T, i > 0)
+        u = k.adaptive_torque(a, q[i], qd[i], q_ref[i], qd_ref[i], qdd_ref[i], state_n[0])[0]
+        args = (q[i], qd[i], q_ref[i], qd_ref[i], qdd_ref[i], u)
+        got = k.composite_update(a, c, *args, *state_c)
+        want = comp.reference_update(ref, a, c, *(x[None] for x in (*args, *state_n)))
+        for g, w_ in zip(got, want, strict=True):
+            np.testing.assert_allclose(g, w_[0], rtol=0, atol=1e-9 * np.max(np.abs(w_)))
+        state_c, state_n = list(got[:6]), [w_[0] for w_ in want[:6]]
+        faces += int(np.any(state_n[0] == np.asarray(a.lower)))
+    assert faces > 0  # the projection ran
+    assert np.linalg.eigvalsh(state_c[1])[0] > 0
+    with pytest.raises(KernelError):
+        k.composite_update(a, comp.constants(law, T, True) * [1, 1, 1, 1, 0, 1], *args,
+                           *state_c)
+
+
+@pytest.mark.parametrize("name", ["pendulum", "arm3", "hand"])
+def test_verify_row_holds_to_the_roundoff_bound(built, name) -> None:
+    """ctcgen verify's composite_update row (the C step against comp.update on the
+    numpy Newton-Euler reference's regressor and M) passes in double, each output held
+    per state to its first-order roundoff bound (comp.roundoff_bounds; between 1e-10
+    and 1e-8): a chain, a 3-joint arm and the hand (a tree, where the fixed 1e-10 failed:
+    4.3e-10). The bound is not vacuous: the cap keeps it at most 1e-8."""
+    from ctcgen.commands.verify import verify
+
+    k = built(name)
+    desc = ctcgen.load_description(ROOT / "examples" / f"{name}.yaml")
+    report = verify(k, desc, n=20, policy="numeric")
+    assert report.passed("composite_update"), report.lines()
+    assert 1e-10 <= report.bounded["composite_update"] <= 1e-8
+    assert "composite_update+" in "\n".join(report.lines())
+
+
+class _Perturbed:
+    """A kernel whose composite_update output ``which`` is off by ``rel`` times its
+    largest entry (a deliberately wrong kernel); everything else is the kernel's."""
+
+    def __init__(self, kernel, which: int, rel: float):
+        self._k, self._which, self._rel = kernel, which, rel
+
+    def __getattr__(self, name):
+        return getattr(self._k, name)
+
+    def composite_update(self, *args):
+        out = list(self._k.composite_update(*args))
+        x = out[self._which]
+        out[self._which] = x + self._rel * np.max(np.abs(x))
+        return tuple(out)
+
+
+@pytest.mark.parametrize("which, rel", [(0, 1e-7), (1, 1e-9), (6, 1e-9), (2, 1e-9)])
+def test_a_wrong_update_fails_the_verify_row(built, which, rel) -> None:
+    """The row's tolerance can fail: pi_hat off by 1e-7 of its scale (above the 1e-8
+    cap), P, e_p or F[Y_p] off by 1e-9 (above the fixed 1e-10 their bounds stay at on
+    arm3) are reported FAIL."""
+    from ctcgen.commands.verify import verify
+
+    k = built("arm3")
+    desc = ctcgen.load_description(ROOT / "examples" / "arm3.yaml")
+    report = verify(_Perturbed(k, which, rel), desc, n=20, policy="numeric")
+    assert not report.passed("composite_update"), report.lines()
+    assert report.passed("adaptive_torque")
+    line = next(x for x in report.lines() if x.startswith("composite_update"))
+    assert line.rstrip().endswith("FAIL"), line
