@@ -675,7 +675,8 @@ def verify(kernel: Any, model: Dynamics | RobotDescription, n: int = 1000, seed:
             inputs.update(_adaptive_inputs(kernel, q.shape[0], seed))
         if "composite_update" in built:
             inputs.update(_composite_inputs(kernel, inputs, seed))
-        inputs["r"] = verify_robust(inputs, precision, refs[0][0].mass_matrix(q))
+        if "kp" in inputs:  # the robust law's constants are drawn from the gains
+            inputs["r"] = verify_robust(inputs, precision, refs[0][0].mass_matrix(q))
         inputs["sample"] = build_sample(kernel, desc)
         at = {fn.name: _states_of(fn, inputs, q.shape[0]) for fn in checked}
         got = {fn.name: _kernel_value(kernel, fn, at[fn.name]) for fn in checked}
