@@ -15,16 +15,26 @@ joint) evaluated by CasADi, noise q +- 1e-4 rad, u +- 2 % of each joint's RMS
 issue's "200 MB CSV"). The description is the Kinova without friction and armature.
 
 `ctcgen identify` then runs in a child process (the CLI, its progress lines on stderr):
-wall time, each stage's wall time (the CLI's stage lines), CPU time and peak resident
-memory from resource.getrusage(RUSAGE_CHILDREN).ru_maxrss
-(the child's high-water mark, Python and CasADi included). Printed: the file size, rows,
-time, peak memory, and the relative errors of the identified base parameters against
-the true robot's (its pi under the description's base map): median and largest.
+wall time, each stage's wall and CPU time (the CLI's stage lines; the CPU seconds of
+each stage from ctcgen.core.progress.Progress.cpu, printed by the child as it exits), CPU
+time and peak resident memory from resource.getrusage(RUSAGE_CHILDREN).ru_maxrss (the
+child's high-water mark, Python and CasADi included), and the load average before and
+after (the machine may be shared: the CPU seconds are the figure to compare). Printed: the
+file size, rows, time, peak memory, and the relative errors of the identified base
+parameters against the true robot's (its pi under the description's base map): median
+and largest. The log is deleted afterwards (--keep keeps it).
+
+The 1e7-sample run of docs/identification.md (a 7-joint arm, 3 hours at 1 kHz; 2.8 GB
+of CSV written a copy at a time, never held)::
+
+    nice python bench/identify_log.py --robot panda7 --rows 200000 --repeat 50 --work /tmp/long
 """
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
+import os
 import resource
 import subprocess
 import sys
@@ -124,6 +134,26 @@ def make_log(robot: str, rows: int, work: Path) -> tuple[Path, Path, np.ndarray]
     return described, path, mine.to_base(RecursiveFormulation.of(true).parameters())
 
 
+#: The child: the CLI (python -m ctcgen.cli ARGS), printing each stage's CPU seconds
+#: (Progress.cpu) as JSON on stderr as it exits.
+CPU_MARK = "stage-cpu "
+CHILD = f"""
+import atexit, json, sys
+from ctcgen.core import progress
+seen = []
+init = progress.Progress.__init__
+def record(self, *args, **kwargs):
+    init(self, *args, **kwargs)
+    seen.append(self)
+progress.Progress.__init__ = record
+atexit.register(lambda: print({CPU_MARK!r} + json.dumps(
+    {{k: v for p in seen for k, v in p.cpu.items()}}), file=sys.stderr))
+from ctcgen.cli.app import main
+sys.argv = ["ctcgen"] + sys.argv[1:]
+raise SystemExit(main())
+"""
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--robot", default="kinova",
@@ -137,7 +167,9 @@ def main() -> int:
                          "repeats): a long log in a fraction of the time")
     ap.add_argument("--consistent", action="store_true",
                     help="the consistent fit too (default: --no-consistent, least squares)")
+    ap.add_argument("--keep", action="store_true", help="keep the log (default: delete it)")
     args = ap.parse_args()
+    print("load average before: " + ", ".join(f"{x:.2f}" for x in os.getloadavg()), flush=True)
     work = args.work or Path(tempfile.mkdtemp(prefix="ctcgen-bench-identify-"))
     work.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
@@ -159,12 +191,19 @@ def main() -> int:
     print(f"log: {log} ({log.stat().st_size / 1e6:.0f} MB, {args.rows} rows), written in "
           f"{time.perf_counter() - start:.1f} s", flush=True)
     out = work / "identified.yaml"
-    command = [sys.executable, "-m", "ctcgen.cli", "identify", str(robot), "--data", str(log),
+    command = [sys.executable, "-c", CHILD, "identify", str(robot), "--data", str(log),
                "-o", str(out), "--force",
                "--consistent" if args.consistent else "--no-consistent"]
     start = time.perf_counter()
     done = subprocess.run(command, check=False, stderr=subprocess.PIPE, text=True)
     wall = time.perf_counter() - start
+    print("load average after: " + ", ".join(f"{x:.2f}" for x in os.getloadavg()))
+    if not args.keep:
+        log.unlink()
+    cpu_lines = [line for line in done.stderr.splitlines() if line.startswith(CPU_MARK)]
+    if cpu_lines:
+        print("stages (CPU):", "; ".join(f"{k} {v:.1f} s" for k, v in
+                                        json.loads(cpu_lines[-1][len(CPU_MARK):]).items()))
     usage = resource.getrusage(resource.RUSAGE_CHILDREN)
     peak = usage.ru_maxrss / 2 ** 20  # kB -> GB
     cpu = usage.ru_utime + usage.ru_stime

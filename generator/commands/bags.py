@@ -299,11 +299,14 @@ def read_bag(path: str | os.PathLike[str], desc: RobotDescription, *,
 @dataclass
 class _Raw:
     """The messages of the robot's joints, in the bag's order: receive time and header
-    stamp [ns], q, u (n, nq), whether every message had velocity, and counts."""
+    stamp [ns] of those with finite values (n,), and their ``rows`` (n,) in q and u (m,
+    nq), which hold every message of the robot's joints (m >= n: with the ones that are
+    not finite); whether every message had velocity, and counts."""
 
     number: np.ndarray  # message number on the topic, 1-based (n,)
     receive: np.ndarray
     stamp: np.ndarray
+    rows: np.ndarray
     q: np.ndarray
     u: np.ndarray
     total: int = 0
@@ -524,12 +527,29 @@ def _collect(reader: Any, connections: list[Any], desc: RobotDescription, shown:
     parts = [(np.array(number, dtype=int), np.array(receive, dtype=np.int64),
               np.array(stamp, dtype=np.int64), np.array(qs).reshape(-1, nq),
               np.array(us).reshape(-1, nq)), *decoded]
-    n, rec, st, q, u = (np.concatenate(x) for x in zip(*parts))
+    qs.clear()
+    us.clear()
+    decoded.clear()
+    n, rec, st = (np.concatenate(x) for x in list(zip(*parts))[:3])
     order = np.argsort(n, kind="stable")  # the bag's order
-    n, rec, st, q, u = n[order], rec[order], st[order], q[order], u[order]
+    n, rec, st = n[order], rec[order], st[order]
+    # q and u filled in the bag's order part by part, each part freed once placed (the
+    # messages are held once, not twice)
+    dest = np.empty_like(order)
+    dest[order] = np.arange(len(order))
+    q, u = np.empty((len(n), nq)), np.empty((len(n), nq))
+    at = 0
+    parts.reverse()
+    while parts:
+        part = parts.pop()
+        m = len(part[0])
+        q[dest[at:at + m]], u[dest[at:at + m]] = part[3], part[4]
+        at += m
+        del part
+    del dest, order
     finite = np.all(np.isfinite(q), axis=1) & np.all(np.isfinite(u), axis=1)
-    return _Raw(n[finite], rec[finite], st[finite], q[finite], u[finite], k, velocity,
-                other, tuple(extra), tuple(orders), n[~finite])
+    return _Raw(n[finite], rec[finite], st[finite], np.flatnonzero(finite), q, u, k,
+                velocity, other, tuple(extra), tuple(orders), n[~finite])
 
 
 def _segments(raw: _Raw, desc: RobotDescription, shown: str, kind: str, topic: str,
@@ -551,7 +571,9 @@ def _segments(raw: _Raw, desc: RobotDescription, shown: str, kind: str, topic: s
     if len(raw.nonfinite):
         notes.append(f"  - {len(raw.nonfinite)} messages with a value that is not finite "
                      f"dropped (messages {_places(raw.nonfinite)})")
-    number, q, u = raw.number, raw.q, raw.u
+    # the messages kept and their order are decided on the 1-D arrays (rows: where each
+    # message's q and u lie in raw.q and raw.u), then q and u gathered once, in place
+    number, rows = raw.number, raw.rows
     ns = raw.stamp if time == "header" else raw.receive
     if time == "header":
         zero = ns == 0
@@ -561,19 +583,19 @@ def _segments(raw: _Raw, desc: RobotDescription, shown: str, kind: str, topic: s
         if np.any(zero):
             notes.append(f"  - {int(zero.sum())} messages without a header stamp (zero) "
                          f"dropped (messages {_places(number[zero])})")
-            number, q, u, ns = number[~zero], q[~zero], u[~zero], ns[~zero]
+            number, rows, ns = number[~zero], rows[~zero], ns[~zero]
     # out of order: a stamp before one that came earlier in the bag
     late = ns < np.maximum.accumulate(np.concatenate([[ns[0]], ns[:-1]]))
     if np.any(late):
         notes.append(f"  - {int(late.sum())} messages out of order (stamped before an "
                      f"earlier message: messages {_places(number[late])}), sorted by time")
     order = np.argsort(ns, kind="stable")
-    number, q, u, ns = number[order], q[order], u[order], ns[order]
+    number, rows, ns = number[order], rows[order], ns[order]
     repeat = np.concatenate([[False], np.diff(ns) == 0])
     if np.any(repeat):
         notes.append(f"  - {int(repeat.sum())} messages repeat the stamp of the one before "
                      f"(dropped, the first kept: messages {_places(number[repeat])})")
-        number, q, u, ns = number[~repeat], q[~repeat], u[~repeat], ns[~repeat]
+        number, rows, ns = number[~repeat], rows[~repeat], ns[~repeat]
     if len(ns) < 3:
         raise BagError(shown, f"{len(ns)} usable messages on {topic}; the fit needs many",
                        "record the robot moving along an excitation trajectory")
@@ -597,6 +619,8 @@ def _segments(raw: _Raw, desc: RobotDescription, shown: str, kind: str, topic: s
                      f"segments, each filtered on its own")
     starts = np.concatenate([[0], gaps + 1])
     stops = np.concatenate([gaps + 1, [len(ns)]])
+    q, u = gather_in_place(raw.q, rows), gather_in_place(raw.u, rows)
+    del rows
     logs: list[Log] = []
     segment_notes: list[str] = []
     for a, b in zip(starts, stops):
@@ -642,6 +666,30 @@ def _segments(raw: _Raw, desc: RobotDescription, shown: str, kind: str, topic: s
                        f"longer than {rule} split it into {len(starts)})",
                        "record without gaps, or give a longer --max-gap")
     return BagLog(shown, tuple(logs), tuple(notes))
+
+
+#: Rows moved at once by :func:`gather_in_place`.
+GATHER_BLOCK = 65536
+
+
+def gather_in_place(x: np.ndarray, rows: np.ndarray, block: int = GATHER_BLOCK) -> np.ndarray:
+    """``x[rows]`` written over x's own first len(rows) rows, and returned as that view of
+    ``x``: a block of rows [i0, i1) at a time, each block ending where no later row is
+    read from before it (min(rows[i1:]) >= i1; rows that drop some of x's and move a few
+    locally, as a bag's repeated or swapped messages do, have such ends everywhere), so
+    that a block never overwrites what a later one reads. Memory: one block beyond x
+    (the whole x[rows] when ``rows`` reorders x throughout)."""
+    n = len(rows)
+    if n == 0:
+        return x[:0]
+    later = np.minimum.accumulate(rows[::-1])[::-1]  # later[i] = min(rows[i:])
+    ends = np.append(np.flatnonzero(later >= np.arange(n))[1:], n)  # safe block ends
+    i0 = 0
+    while i0 < n:
+        i1 = int(ends[min(np.searchsorted(ends, i0 + block), len(ends) - 1)])
+        x[i0:i1] = x[rows[i0:i1]]
+        i0 = i1
+    return x[:n]
 
 
 def nominal_interval(t: np.ndarray) -> float:

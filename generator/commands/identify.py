@@ -67,8 +67,10 @@ from ..core.progress import Progress
 from ..description.overlay import LoggedEffort
 from ..description.robot import WORLD, Joint, Link, RobotDescription
 from ..model.parameters import BaseParameters, Layout
+from ..core.blas import single_threaded_blas
 from .bags import DEFAULT_TOPIC, EffortConvention, read_logs
 from .logs import STILL_NOISE, Log, Samples, check_log, estimate, still_joints
+from .regressor import COMPILE_SAMPLES, SparseRegressor, sparse_regressor
 
 #: The weight lambda of the regularisation of the consistent fit (see the module doc).
 REGULARISATION = 1.0
@@ -475,11 +477,13 @@ def identify(robot: RobotDescription | str | os.PathLike[str],
         for smp in samples + held_samples:
             notes += smp.filter.notes
     form = RecursiveFormulation.of(desc)
-    with progress.stage("regressor", "base parameters and the base regressor"):
-        base = form.base_parameters()
-        regressor = _base_regressor(form)
-    nq, nb = desc.nq, base.nb
     n = sum(len(smp.t[smp.keep]) for smp in samples)
+    with progress.stage("regressor", "base parameters and the base regressor's nonzeros"):
+        base = form.base_parameters()
+        regressor = sparse_regressor(form)
+        if n + sum(len(smp.t[smp.keep]) for smp in held_samples) >= COMPILE_SAMPLES:
+            regressor = regressor.compiled()
+    nq, nb = desc.nq, base.nb
     if n <= nb:
         last = samples[-1]
         raise LogError(last.path, int(last.lines[-1]),
@@ -489,10 +493,12 @@ def identify(robot: RobotDescription | str | os.PathLike[str],
     pi0 = form.parameters()
     b0 = base.to_base(pi0)
     stride = max(1, math.ceil(n / PLOT_SAMPLES))  # every stride-th kept sample plotted
-    with progress.stage("accumulate", f"Y_b in chunks, {n * nq} equations, {nb} unknowns"):
+    with progress.stage("accumulate", f"Y_b in chunks, {n * nq} equations, {nb} unknowns"), \
+            single_threaded_blas():
         sums = [_accumulate(smp, regressor, nb, b0, progress, stride) for smp in samples]
     notes += _effort_notes(samples, sums, desc)
-    with progress.stage("fit", f"weighted least squares, {n * nq} equations, {nb} unknowns"):
+    with progress.stage("fit", f"weighted least squares, {n * nq} equations, {nb} unknowns"), \
+            single_threaded_blas():
         ls = _weighted_least_squares([x.factor for x in sums],
                                      [smp.filter.correlation for smp in samples],
                                      np.sum([x.counts for x in sums], axis=0), base, b0)
@@ -533,7 +539,8 @@ def identify(robot: RobotDescription | str | os.PathLike[str],
         identified, roundtrip = _check_roundtrip(identified, pi, desc)
     u_fit = np.concatenate([x.plot_Y @ pi_b for x in sums])
     if held_samples:
-        with progress.stage("predict", "the models' efforts on the held-out samples"):
+        with progress.stage("predict", "the models' efforts on the held-out samples"), \
+                single_threaded_blas():
             validation = tuple(_held_out(smp, regressor, b0, pi_b, progress)
                                for smp in held_samples)
     else:
@@ -632,8 +639,9 @@ def _chunks(smp: Samples, nq: int, nb: int) -> tuple[int, int, int]:
 
 @dataclass(frozen=True, eq=False)
 class _Chunk:
-    """Kept samples [a, b) of a log (``rows`` in the log): the filtered Y_b (b - a, nq,
-    nb) and u (b - a, nq), the equations used (b - a, nq) bool, qd and qdd (b - a, nq)."""
+    """Kept samples [a, b) of a log (``rows`` in the log): ``Y`` the filtered nonzeros of
+    Y_b (nnz, b - a) (``regressor``'s, time-last) and u (b - a, nq), the equations used
+    (b - a, nq) bool, qd and qdd (b - a, nq)."""
 
     a: int
     b: int
@@ -643,14 +651,25 @@ class _Chunk:
     use: np.ndarray
     qd: np.ndarray
     qdd: np.ndarray
+    regressor: SparseRegressor
+
+    def times(self, x: np.ndarray) -> np.ndarray:
+        """Y_b x for x (nb,) or (nb, k): (b - a, nq) or (b - a, nq, k)."""
+        reg = self.regressor
+        xs = x.reshape(len(x), -1)
+        out = np.empty((self.b - self.a, reg.nq, xs.shape[1]))
+        for j, part in enumerate(reg.joints):
+            out[:, j, :] = self.Y[part].T @ xs[reg.column[part]]
+        return out.reshape(out.shape[:2] + x.shape[1:])
 
 
-def _chunked(smp: Samples, regressor: Any, nb: int, progress: Progress,
+def _chunked(smp: Samples, regressor: SparseRegressor, nb: int, progress: Progress,
              what: str = "") -> Iterator[_Chunk]:
     """The kept samples of ``smp`` chunk by chunk (never the whole (N, nq, nb) Y_b, nor
-    the whole log's estimates): each chunk's estimates (:meth:`Samples.rows`), Y_b and u
-    with a margin on either side, low-passed (:meth:`Samples.smooth`), the chunk's rows
-    kept; a progress line every tenth of a long log."""
+    the whole log's estimates): each chunk's estimates (:meth:`Samples.rows`), Y_b's
+    nonzeros and u with a margin on either side, low-passed (:meth:`Samples.smooth`, Y_b
+    along its last axis), the chunk's rows kept; a progress line every tenth of a long
+    log."""
     nq = smp.nq
     size, margin, count = _chunks(smp, nq, nb)
     first = range(len(smp.t))[smp.keep].start
@@ -662,12 +681,11 @@ def _chunked(smp: Samples, regressor: Any, nb: int, progress: Progress,
         lo, hi = max(0, first + a - margin), min(total, first + b + margin)
         est = smp.rows(lo, hi)
         inner = slice(first + a - lo, first + b - lo)
-        Y = regressor(est.q, est.qd, est.qdd)
-        Y = smp.smooth(Y)[inner]  # (b - a, nq, nb)
+        Y = smp.smooth(regressor.evaluate(est.q, est.qd, est.qdd), axis=-1)[:, inner]
         u = smp.smooth(smp.u[lo:hi])[inner]
         use = np.ones((b - a, nq), dtype=bool) if est.use is None else est.use[inner]
         yield _Chunk(a, b, slice(first + a, first + b), Y, u, use, est.qd[inner],
-                     est.qdd[inner])
+                     est.qdd[inner], regressor)
         if chunks > 4 and (k + 1) % max(1, chunks // 10) == 0:
             spent = time.perf_counter() - start
             bar = "#" * round(20 * b / count)
@@ -676,13 +694,14 @@ def _chunked(smp: Samples, regressor: Any, nb: int, progress: Progress,
                           f" s to go")
 
 
-def _accumulate(smp: Samples, regressor: Any, nb: int, b0: np.ndarray,
+def _accumulate(smp: Samples, regressor: SparseRegressor, nb: int, b0: np.ndarray,
                 progress: Progress, stride: int = 1) -> _Sums:
     """Y_b of ``smp`` in chunks (:func:`_chunked`), its kept rows folded into each joint's
-    R factor by a QR update; the sums of :class:`_Sums`, and every ``stride``-th kept
-    sample for the plot."""
+    R factor by a QR update (over the joint's nonzero columns of Y_b only, then placed
+    among all nb + 1); the sums of :class:`_Sums`, and every ``stride``-th kept sample
+    for the plot."""
     nq = smp.nq
-    factor = np.zeros((nq, nb + 1, nb + 1))
+    compact = [np.zeros((p.stop - p.start + 1,) * 2) for p in regressor.joints]
     counts = np.zeros(nq, dtype=np.int64)
     squares = np.zeros((3, nq))
     effort = np.zeros((3, nq))
@@ -693,21 +712,43 @@ def _accumulate(smp: Samples, regressor: Any, nb: int, b0: np.ndarray,
     kept = 0
     for ch in _chunked(smp, regressor, nb, progress):
         kept += ch.b - ch.a
-        model = ch.Y @ b0
+        model = ch.times(b0)
         counts += np.sum(ch.use, axis=0)
         squares += [_column_squares(x) for x in (smp.u[ch.rows], ch.qd, ch.qdd)]
         m, v = model * ch.use, ch.u * ch.use
         effort += [np.sum(m * m, axis=0), np.sum(v * m, axis=0), np.sum(v * v, axis=0)]
-        for j in range(nq):
-            w = ch.use[:, j]
-            block = np.column_stack([ch.Y[:, j, :] * w[:, None], ch.u[:, j] * w])
-            factor[j] = _qr_r(np.vstack([factor[j], block]), nb + 1)
+        for j, part in enumerate(regressor.joints):
+            compact[j] = _r_update(compact[j], ch.Y[part], ch.u[:, j], ch.use[:, j])
         shown = slice(-(-ch.a // stride), -(-ch.b // stride))  # rows[shown] in [a, b)
         local = rows[shown] - ch.a
-        plot_u[shown], plot_model[shown], plot_Y[shown] = ch.u[local], model[local], ch.Y[local]
+        plot_u[shown], plot_model[shown] = ch.u[local], model[local]
+        plot_Y[shown] = regressor.dense(ch.Y[:, local])
+    factor = np.zeros((nq, nb + 1, nb + 1))
+    for j, (part, R) in enumerate(zip(regressor.joints, compact)):
+        cols = np.append(regressor.column[part], nb)
+        factor[j, :len(cols)][:, cols] = R
     first = range(len(smp.t))[smp.keep].start
     return _Sums(factor, counts, kept, squares, effort, first + rows, plot_u, plot_model,
                  plot_Y)
+
+
+def _r_update(R: np.ndarray, Y: np.ndarray, u: np.ndarray, use: np.ndarray) -> np.ndarray:
+    """The (k, k) R of the QR of [R; [Y^T, u] (rows not ``use``d zero)]: R (k, k), Y
+    (k - 1, n) time-last, u and use (n,). The stack is assembled in Fortran order, as
+    LAPACK's dgeqrf (SciPy's, numpy's without SciPy) reads it."""
+    k, n = R.shape[0], len(u)
+    A = np.empty((k + n, k), order="F")
+    A[:k] = R
+    np.multiply(Y.T, use[:, None], out=A[k:, :-1])
+    np.multiply(u, use, out=A[k:, -1])
+    try:
+        from scipy.linalg.lapack import dgeqrf
+    except ImportError:
+        return _qr_r(A, k)
+    qr, _, _, info = dgeqrf(A, overwrite_a=True)
+    if info != 0:  # an argument LAPACK refused (not reached)
+        return _qr_r(A, k)
+    return np.triu(qr[:k])
 
 
 def _column_squares(x: np.ndarray) -> np.ndarray:
@@ -716,7 +757,7 @@ def _column_squares(x: np.ndarray) -> np.ndarray:
     return np.array([np.sum(x[:, j] ** 2) for j in range(x.shape[1])])
 
 
-def _held_out(smp: Samples, regressor: Any, b0: np.ndarray, pi_b: np.ndarray,
+def _held_out(smp: Samples, regressor: SparseRegressor, b0: np.ndarray, pi_b: np.ndarray,
               progress: Progress) -> HeldOut:
     """The description's (``b0``) and the identified (``pi_b``) prediction error on the
     held-out ``smp``, over its used equations (as the fit's residuals are), chunk by
@@ -726,7 +767,7 @@ def _held_out(smp: Samples, regressor: Any, b0: np.ndarray, pi_b: np.ndarray,
     sums = np.zeros((3, nq))
     counts = np.zeros(nq, dtype=np.int64)
     for ch in _chunked(smp, regressor, len(b0), progress, " (held out)"):
-        pred = ch.Y @ both  # (b - a, nq, 2)
+        pred = ch.times(both)  # (b - a, nq, 2)
         sums += [np.sum(ch.u ** 2 * ch.use, axis=0),
                  np.sum((ch.u - pred[..., 0]) ** 2 * ch.use, axis=0),
                  np.sum((ch.u - pred[..., 1]) ** 2 * ch.use, axis=0)]

@@ -191,9 +191,10 @@ class Samples:
             return 0
         return math.ceil(FILTER_PERIODS * f.rate / f.cutoff) + 2 * f.window
 
-    def _filtered(self, lo: int, hi: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """q, qd, qdd of the logged q's rows [lo, hi) alone: low-passed (sosfiltfilt),
-        then Savitzky-Golay (deriv 0, 1, 2)."""
+    def _filtered(self, lo: int, hi: int, derivs: tuple[int, ...] = (0, 1, 2)
+                  ) -> tuple[np.ndarray, ...]:
+        """q, qd, qdd (``derivs`` of them: 0 q, 1 qd, 2 qdd) of the logged q's rows [lo,
+        hi) alone: low-passed (sosfiltfilt), then Savitzky-Golay (deriv 0, 1, 2)."""
         from scipy.signal import butter, savgol_filter, sosfiltfilt
 
         f = self.filter
@@ -209,7 +210,7 @@ class Samples:
             return np.asarray(savgol_filter(x, window, f.polyorder, deriv=deriv,
                                             delta=step, axis=0))
 
-        return sg(q_f, 0), sg(q_f, 1), sg(q_f, 2)
+        return tuple(sg(q_f, d) for d in derivs)
 
     def rows(self, a: int, b: int) -> Estimates:
         """The estimates of rows [a, b) (0 <= a < b <= N). The log is estimated in
@@ -232,17 +233,23 @@ class Samples:
         return Estimates(*(np.concatenate([getattr(e, x)[r] for e, r in parts])
                            for x in ("q", "qd", "qdd", "use")))
 
-    def _block(self, k: int) -> Estimates:
-        """The estimates of block k (rows k ESTIMATE_BLOCK ... of the log)."""
+    def _block(self, k: int, velocity: bool = False) -> Estimates:
+        """The estimates of block k (rows k ESTIMATE_BLOCK ... of the log); ``velocity``:
+        qd and use only (q and qdd empty, not cached)."""
         if k in self._cache:
             return self._cache[k]
         a, b = k * ESTIMATE_BLOCK, min(self.n, (k + 1) * ESTIMATE_BLOCK)
         m = self.margin
         lo, hi = max(0, a - m), min(self.n, b + m)
-        q, qd, qdd = self._filtered(lo, hi)
         assert self.peak is not None and self.filter.window is not None
-        use = ~near_slow(qd, self.filter.window, self.peak)
         s = slice(a - lo, b - lo)
+        if velocity:
+            qd, = self._filtered(lo, hi, (1,))
+            use = ~near_slow(qd, self.filter.window, self.peak)
+            nothing = np.empty((0, self.nq))
+            return Estimates(nothing, qd[s], nothing, use[s])
+        q, qd, qdd = self._filtered(lo, hi)
+        use = ~near_slow(qd, self.filter.window, self.peak)
         est = Estimates(q[s], qd[s], qdd[s], use[s])
         while len(self._cache) >= 2:
             del self._cache[next(iter(self._cache))]
@@ -281,16 +288,18 @@ class Samples:
             return np.ones((n, self.nq), dtype=bool)
         return use[self.keep]
 
-    def smooth(self, x: np.ndarray) -> np.ndarray:
-        """The zero-phase low-pass filter along the first axis (samples) of ``x``; ``x``
-        itself when the log is not filtered."""
+    def smooth(self, x: np.ndarray, axis: int = 0) -> np.ndarray:
+        """The zero-phase low-pass filter along ``axis`` (the samples) of ``x``; ``x``
+        itself when the log is not filtered. Each signal is filtered on its own, so the
+        layout changes no number; a C-contiguous ``x`` with the samples last (axis -1) is
+        the fastest (scipy's sosfilt copies other layouts)."""
         f = self.filter
         if f.cutoff is None:
             return x
         from scipy.signal import butter, sosfiltfilt
 
         sos = butter(f.order, f.cutoff, fs=f.rate, output="sos")
-        return np.asarray(sosfiltfilt(sos, x, axis=0))
+        return np.asarray(sosfiltfilt(sos, x, axis=axis))
 
 
 def blocks(start: int, stop: int, size: int) -> list[tuple[int, int]]:
@@ -741,14 +750,14 @@ def estimate(log: Log, cutoff: float | None = None) -> Samples:
     m = smp.margin
     for a, b in blocks(0, log.n, ESTIMATE_BLOCK):
         lo, hi = max(0, a - m), min(log.n, b + m)
-        qd = smp._filtered(lo, hi)[1][a - lo:b - lo]
-        peak = np.maximum(peak, np.max(np.abs(qd), axis=0))
+        qd, = smp._filtered(lo, hi, (1,))
+        peak = np.maximum(peak, np.max(np.abs(qd[a - lo:b - lo]), axis=0))
     smp = dataclasses.replace(smp, peak=peak)
     used = np.zeros(log.q.shape[1], dtype=np.int64)
-    for a, b in blocks(trim, log.n - trim, ESTIMATE_BLOCK):
-        use = smp.rows(a, b).use
+    for k, (a, b) in enumerate(blocks(0, log.n, ESTIMATE_BLOCK)):  # rows()'s blocks: qd only
+        use = smp._block(k, velocity=True).use
         assert use is not None
-        used += np.sum(use, axis=0)
+        used += np.sum(use[max(trim, a) - a:max(0, min(log.n - trim, b) - a)], axis=0)
     slow = tuple(float(x) for x in 1.0 - used / (log.n - 2 * trim))
     return dataclasses.replace(smp, filter=dataclasses.replace(smp.filter, slow=slow))
 
