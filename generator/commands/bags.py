@@ -575,6 +575,7 @@ def _segments(raw: _Raw, desc: RobotDescription, shown: str, kind: str, topic: s
     # message's q and u lie in raw.q and raw.u), then q and u gathered once, in place
     number, rows = raw.number, raw.rows
     ns = raw.stamp if time == "header" else raw.receive
+    raw.number = raw.rows = raw.stamp = raw.receive = np.zeros(0, dtype=np.int64)  # freed
     if time == "header":
         zero = ns == 0
         if np.all(zero):
@@ -585,7 +586,8 @@ def _segments(raw: _Raw, desc: RobotDescription, shown: str, kind: str, topic: s
                          f"dropped (messages {_places(number[zero])})")
             number, rows, ns = number[~zero], rows[~zero], ns[~zero]
     # out of order: a stamp before one that came earlier in the bag
-    late = ns < np.maximum.accumulate(np.concatenate([[ns[0]], ns[:-1]]))
+    late = np.zeros(len(ns), dtype=bool)
+    late[1:] = ns[1:] < np.maximum.accumulate(ns[:-1])
     if np.any(late):
         notes.append(f"  - {int(late.sum())} messages out of order (stamped before an "
                      f"earlier message: messages {_places(number[late])}), sorted by time")

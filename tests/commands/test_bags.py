@@ -654,3 +654,60 @@ def test_bulk_decoding_reads_what_rosbags_deserialises(run: Run, clean: dict[str
                 assert np.array_equal(getattr(a, name), getattr(b, name)), (path, name)
         share = in_bulk / len(bulk.logs[0].t)
         assert share > (0.9 if "fixed" in path.name else 0.01), (path, share)
+
+
+def test_a_long_bag_is_read_holding_its_samples_once(run: Run, folder: Path,
+                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    """numpy's and Python's allocations (tracemalloc) while reading MCAP bags of 4000 and
+    16000 messages of arm3 (the joints in one order, so that the messages are decoded in
+    bulk, in blocks of 1024; the clutter of ``messages``: other publishers, unstamped,
+    repeated, swapped and NaN messages): 4 times the messages add fewer than 14 doubles
+    per added message (measured 11.3, of which the log's own t, q, u and lines are 8). With
+    q and u copied at each step (concatenated, put in the bag's order, the finite ones,
+    the stamped ones, sorted by time, the repeats dropped) instead of assembled once and
+    gathered in place, it was 16.9, and this test failed."""
+    import tracemalloc
+
+    from ctcgen.commands import bags
+
+    monkeypatch.setattr(bags, "DECODE_BLOCK", 1024)
+    peaks = {}
+    for n in (4000, 16000):
+        msgs = messages(run, START + np.arange(n) * 1_000_000, velocity=True,
+                        rng=np.random.default_rng(1))
+        fixed = []
+        for m in msgs:  # the publisher's order, the same in every message
+            i = np.argsort(m.names)
+            fixed.append(dataclasses.replace(
+                m, names=[m.names[k] for k in i], position=m.position[i],
+                velocity=m.velocity[i] if len(m.velocity) else m.velocity, effort=m.effort[i]))
+        path = write_bag(folder / f"long{n}", "mcap", fixed)
+        read_bag(path, run.desc)  # imports and caches, not traced
+        tracemalloc.start()
+        try:
+            bag = read_bag(path, run.desc)
+            peaks[n] = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+        assert [lg.n for lg in bag.logs] == [n]
+    per_message = (peaks[16000] - peaks[4000]) / 12000 / 8
+    assert per_message < 14, per_message
+
+
+def test_gather_in_place_is_the_fancy_index() -> None:
+    """bags.gather_in_place(x, rows) equals x[rows], bit for bit, and is a view of x: for
+    rows that drop some and swap neighbours (a bag's repeats and out-of-order stamps),
+    for rows that reverse x (no block end but the last: one block), the identity and
+    none; blocks of 64 rows."""
+    from ctcgen.commands.bags import gather_in_place
+
+    rng = np.random.default_rng(2)
+    x = rng.normal(size=(1000, 3))
+    local = np.flatnonzero(rng.uniform(size=1000) > 0.1)
+    for k in range(3, len(local) - 1, 37):
+        local[k], local[k + 1] = local[k + 1], local[k]
+    for rows in (local, np.arange(999, -1, -1), np.arange(1000), np.zeros(0, dtype=np.int64)):
+        y = x.copy()
+        out = gather_in_place(y, rows, block=64)
+        assert np.shares_memory(out, y) or len(rows) == 0
+        np.testing.assert_array_equal(out, x[rows])
