@@ -688,7 +688,7 @@ def gather_in_place(x: np.ndarray, rows: np.ndarray, block: int = GATHER_BLOCK) 
     ends = np.append(np.flatnonzero(later >= np.arange(n))[1:], n)  # safe block ends
     i0 = 0
     while i0 < n:
-        i1 = int(ends[min(np.searchsorted(ends, i0 + block), len(ends) - 1)])
+        i1 = int(ends[min(int(np.searchsorted(ends, i0 + block)), len(ends) - 1)])
         x[i0:i1] = x[rows[i0:i1]]
         i0 = i1
     return x[:n]

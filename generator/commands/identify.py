@@ -62,12 +62,12 @@ from typing import Any
 import numpy as np
 
 from .. import __version__
+from ..core.blas import single_threaded_blas
 from ..core.errors import CtcgenError, IdentificationError, LogError
 from ..core.progress import Progress
 from ..description.overlay import LoggedEffort
 from ..description.robot import WORLD, Joint, Link, RobotDescription
 from ..model.parameters import BaseParameters, Layout
-from ..core.blas import single_threaded_blas
 from .bags import DEFAULT_TOPIC, EffortConvention, read_logs
 from .logs import STILL_NOISE, Log, Samples, check_log, estimate, still_joints
 from .regressor import COMPILE_SAMPLES, SparseRegressor, sparse_regressor

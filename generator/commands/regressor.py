@@ -20,6 +20,7 @@ test_identify_stream.py compares them), only slower.
 from __future__ import annotations
 
 import hashlib
+import itertools
 import os
 import subprocess
 import tempfile
@@ -65,7 +66,7 @@ class SparseRegressor:
     def joints(self) -> tuple[slice, ...]:
         """Per joint, the slice of its entries among the nonzeros."""
         ends = np.searchsorted(self.joint, np.arange(self.nq + 1))
-        return tuple(slice(int(a), int(b)) for a, b in zip(ends[:-1], ends[1:]))
+        return tuple(slice(int(a), int(b)) for a, b in itertools.pairwise(ends))
 
     def compiled(self) -> SparseRegressor:
         """The same regressor evaluated by compiled C (see the module doc); itself when
@@ -134,7 +135,7 @@ def _compile(f: Any) -> Any:
     """``f`` as compiled C through ``casadi.external`` (cached per process), or None."""
     import casadi as ca
 
-    from ..bindings.build import CompilerNotFoundError, find_compiler
+    from ctcgen.bindings.build import CompilerNotFoundError, find_compiler
 
     try:
         cc = find_compiler()
