@@ -216,10 +216,15 @@ def main() -> int:
         print(f"identify failed (exit {done.returncode})")
         return done.returncode
     import ctcgen
+    from ctcgen.commands.regressor import sparse_regressor
     from ctcgen.model.recursive import RecursiveFormulation
 
     back = ctcgen.load_description(out)
     form = RecursiveFormulation.of(ctcgen.load_description(robot))
+    nz = sparse_regressor(form)
+    share = sum((p.stop - p.start + 1) ** 2 for p in nz.joints) / (nz.nq * (nz.nb + 1) ** 2)
+    print(f"Y_b: {nz.nnz} structural nonzeros of {nz.nq} x {nz.nb}; the QR updates over each "
+          f"joint's: {share:.0%} of the dense updates' columns squared")
     pi_b = form.base_parameters().to_base(RecursiveFormulation.of(back).parameters())
     err = np.abs(pi_b - pi_b_true) / np.maximum(np.abs(pi_b_true), 1e-3)
     print(f"identify: {wall:.1f} s wall, {cpu:.1f} s CPU, peak resident memory {peak:.2f} GB "
