@@ -851,9 +851,9 @@ def _effort_notes(samples: Sequence[Samples], sums: Sequence[_Sums],
 def _base_regressor(form: Any) -> Any:
     """Y_b of the recursive formulation, evaluated by CasADi (no build, no compiler):
     (N, nq) arrays -> (N, nq, nb), dense (the tests' reference; :func:`identify` evaluates
-    only its structural nonzeros, :mod:`ctcgen.commands.regressor`). Batches of BATCH samples go through one mapped
-    Function, written straight into numpy's memory (``Function.buffer``, CasADi 3.6+;
-    the DM interface otherwise)."""
+    only its structural nonzeros, :mod:`ctcgen.commands.regressor`). Batches of BATCH
+    samples go through one mapped Function, written straight into numpy's memory
+    (``Function.buffer``, CasADi 3.6+; the DM interface otherwise)."""
     import casadi as ca
 
     nq = form.model.nq
