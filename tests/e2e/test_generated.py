@@ -16,7 +16,7 @@ import ctcgen
 from ctcgen.bindings.output import STAMP
 from ctcgen.codegen.emit import RESOURCES, render_sources
 
-from helpers import EXAMPLES, KILL_TIMEOUT_S, ROOT, build_sources, require_tool
+from helpers import EXAMPLES, KILL_TIMEOUT_S, ROOT, build_example, build_sources, require_tool
 
 
 def _text_files(folder: Path) -> dict[str, str]:
@@ -60,13 +60,16 @@ def sources(tmp_path_factory: pytest.TempPathFactory):
     module: the check of the committed outputs and the twelve compiler and C-standard
     combinations of test_generated_c_compiles_cleanly (the sources depend on neither)
     read one generation each instead of making their own. Read-only: copy before
-    writing next to them."""
+    writing next to them. Only the double builds measure resources.json (the committed
+    outputs and the host builds compare it; the float ones are only compiled)."""
     cache: dict[tuple[str, str], Path] = {}
 
     def get(name: str, precision: str) -> Path:
         if (name, precision) not in cache:
             out = tmp_path_factory.mktemp(f"sources-{precision}") / name
-            cache[name, precision] = build_sources(name, out, precision)
+            cache[name, precision] = build_example(
+                name, out, precision, compile=False,
+                resources=None if precision == "double" else False)
         return cache[name, precision]
 
     return get
@@ -126,7 +129,9 @@ def test_outputs_do_not_depend_on_the_host(tmp_path: Path, sources, how: str, se
     cwd = tmp_path / "elsewhere" / "deeper"
     cwd.mkdir(parents=True)
     out = tmp_path / "out"
-    names = ["pendulum", "arm3"]
+    # $CC shapes resources.json alone (its compiler): the clang build makes the pendulum
+    # (arm3's derivation, seconds, is the other two builds' with two more hash seeds)
+    names = ["pendulum"] if how == "clang" else ["pendulum", "arm3"]
     subprocess.run([sys.executable, "-c", _ELSEWHERE, str(ROOT), str(out),
                     "absolute" if how == "clang" else how, *names],
                    cwd=cwd, env=env, check=True)
@@ -144,7 +149,7 @@ def test_outputs_do_not_depend_on_the_host(tmp_path: Path, sources, how: str, se
                 assert root not in text, f"{how}: {root} in {name}/{fname}"
             assert not _ABSOLUTE.findall(text), f"{how}: {name}/{fname}"
     if how == "clang":
-        resources = json.loads((out / "arm3" / RESOURCES).read_text())
+        resources = json.loads((out / "pendulum" / RESOURCES).read_text())
         assert resources["compiler"] is None or resources["compiler"].startswith("clang")
 
 
@@ -303,7 +308,8 @@ def test_portable_files_hold_nothing_for_one_target(name: str) -> None:
 @pytest.mark.parametrize("cc", ["gcc", "clang"])
 def test_generated_c_compiles_cleanly(tmp_path: Path, sources, cc: str, precision: str,
                                      std: str) -> None:
-    """NAME.c and NAME_sim.c compile strictly, need only libm and export only the API;
+    """NAME.c and NAME_sim.c compile strictly (at -O2 in C99, the front end's checks in
+    C11 and gnu11), need only libm and export only the API;
     the extension's NAME_ext.c (NAME.c with the x86-64 speed-ups) compiles strictly too,
     with each opt-out macro, and holds the clones and vector calls just where they apply."""
     from ctcgen.bindings.build import (
@@ -332,6 +338,11 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, sources, cc: str, precisio
         assert proc.returncode == 0, proc.stderr
         return obj
 
+    def syntax_only(src: Path, flags: list[str]) -> None:
+        proc = subprocess.run([cc, f"-std={std}", "-fsyntax-only", *flags, "-I", str(out),
+                               str(src)], capture_output=True, text=True)
+        assert proc.returncode == 0, proc.stderr
+
     def nm(*args: str) -> list[str]:
         return subprocess.run(["nm", *args], capture_output=True, text=True,
                               check=True).stdout.split()
@@ -347,6 +358,13 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, sources, cc: str, precisio
         upper = name.upper()
         manifest = json.loads((out / "manifest.json").read_text())
         for unit in (f"{name}.c", f"{name}_sim.c"):  # the portable files, as users copy them
+            if std != "c99":
+                # in C11 and gnu11, what the C mode changes: the front end's diagnostics
+                # (-Wpedantic's rules, the headers' declarations); the objects, their
+                # symbols and -O2's warnings are the same code's as in c99, checked there
+                # (CPU: 48 compiles at -O2 of the three robots' portable files)
+                syntax_only(out / unit, flags)
+                continue
             obj = compile_unit(out / unit, [], flags)
             undefined = {s for s in nm("-u", str(obj)) if s != "U"}
             # NAME_sim.c calls NAME.c's API, and takes the address of two of its functions
