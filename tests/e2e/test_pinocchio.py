@@ -197,19 +197,25 @@ def test_yaml_examples_match_pinocchio_via_urdf_export(name: str, yaml_pair) -> 
     assert max(errors.values()) <= RTOL, errors
 
 
-def test_friction_matches_the_urdf_dynamics_tags(tmp_path: Path) -> None:
-    """u_f = -(damping qd + friction sign(qd)), with the values Pinocchio reads."""
+def test_friction_matches_the_urdf_dynamics_tags() -> None:
+    """u_f = -(damping qd + friction sign(qd)), with the values Pinocchio reads: the
+    build's friction_force (the recursive formulation's CasADi Function, which the C is
+    generated from; a 7-joint arm has no Lagrangian one), evaluated without compiling
+    the Panda (12 CPU s): the compiled C of friction_force is checked against the
+    references on the examples (tests/codegen/test_kernels.py)."""
+    from ctcgen.codegen.kernels import recursive_kernels
+
     urdf = robots_dir() / URDFS["panda"][0]
     desc = _load(urdf, "independent")
-    k = _build(desc, tmp_path / "panda")
+    ks = recursive_kernels(desc, names=frozenset({"friction_force"}))
     model = pin.buildModelFromUrdf(str(urdf))
     names = list(model.names)
     iv = [model.joints[names.index(n)].idx_v for n in desc.joint_names]
     damping, friction = np.asarray(model.damping)[iv], np.asarray(model.friction)[iv]
     assert np.any(damping > 0)
     qd = np.random.default_rng(2).uniform(-2, 2, (50, desc.nq))
-    np.testing.assert_allclose(k.friction_force(qd), -(damping * qd + friction * np.sign(qd)),
-                               rtol=1e-15)
+    got = np.array([np.asarray(ks.evaluate("friction_force", row)).ravel() for row in qd])
+    np.testing.assert_allclose(got, -(damping * qd + friction * np.sign(qd)), rtol=1e-15)
 
 
 def _regressor_error(pair: Pair, n: int = STATES) -> float:
