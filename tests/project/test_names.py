@@ -71,10 +71,15 @@ def test_c_name_rule() -> None:
 @pytest.mark.parametrize("kind", ["urdf", "yaml"])
 def test_free_text_names_build_compile_and_round_trip(kind: str, tmp_path: Path,
                                                      monkeypatch: pytest.MonkeyPatch) -> None:
-    """The extensions compile at -O0 (helpers.numbers_only_cflags: the same numbers as the
+    """The kernels are the recursive formulation's (names reach the description, the C,
+    the header, the manifest and the README, not the formulations, which use the symbols
+    q0, qd0, ...: the SymPy Lagrangian of these four joints would cost 5 CPU s per build),
+    the extensions compile at -O0 (helpers.numbers_only_cflags: the same numbers as the
     default flags) and resources.json is not measured (its functions carry the robot's
-    name, not the joints'); named.c is compiled strictly at -O2 below, with gcc and
-    clang."""
+    name, not the joints'); named.c is checked strictly below by gcc's and clang's front
+    ends (-fsyntax-only: what a name can break, an identifier, a comment, a string, is
+    the parser's to warn about; the warnings of optimised code, the same for any names,
+    are tests/e2e/test_generated.py's, at -O2, on the examples)."""
     import ctcgen
 
     monkeypatch.setenv("CTCGEN_CFLAGS", numbers_only_cflags("named"))
@@ -83,7 +88,7 @@ def test_free_text_names_build_compile_and_round_trip(kind: str, tmp_path: Path,
     src.write_text(_urdf(joints, LINKS) if kind == "urdf" else _yaml(joints, LINKS),
                    encoding="utf-8")
     out = tmp_path / "out"
-    ctcgen.build(src, out, quiet=True, resources=False)
+    ctcgen.build(src, out, quiet=True, resources=False, formulation="recursive")
     k = ctcgen.load(out)
     assert k.joint_names == tuple(joints)
     manifest = json.loads((out / "manifest.json").read_text(encoding="utf-8"))
@@ -103,7 +108,8 @@ def test_free_text_names_build_compile_and_round_trip(kind: str, tmp_path: Path,
     plain_links = [c_name(lk) for lk in LINKS]
     plain.write_text(_urdf(idents, plain_links) if kind == "urdf" else
                      _yaml(idents, plain_links))
-    ctcgen.build(plain, tmp_path / "plain", quiet=True, resources=False)
+    ctcgen.build(plain, tmp_path / "plain", quiet=True, resources=False,
+                 formulation="recursive")
     q = np.random.default_rng(0).uniform(-2, 2, (5, 4))
     np.testing.assert_array_equal(k.mass_matrix(q), ctcgen.load(tmp_path / "plain").mass_matrix(q))
     if in_ci():
@@ -113,9 +119,8 @@ def test_free_text_names_build_compile_and_round_trip(kind: str, tmp_path: Path,
         if shutil.which(cc) is None:
             continue
         for std in ("c99", "c11"):
-            proc = subprocess.run([cc, f"-std={std}", "-O2", *STRICT, "-c", str(out / "named.c"),
-                                   "-o", str(tmp_path / "named.o")], capture_output=True,
-                                  text=True)
+            proc = subprocess.run([cc, f"-std={std}", "-fsyntax-only", *STRICT,
+                                   str(out / "named.c")], capture_output=True, text=True)
             assert proc.returncode == 0, proc.stderr
             compiled += 1
     if not compiled:
