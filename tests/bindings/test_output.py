@@ -17,6 +17,15 @@ from ctcgen.cli import main
 from helpers import ROOT
 
 
+@pytest.fixture(autouse=True)
+def _numbers_only(monkeypatch: pytest.MonkeyPatch) -> None:
+    """This module checks what makes a build out of date and what it may touch, not the
+    kernels' speed: its extensions compile at -O0 in C99 (the same IEEE results as the
+    default flags, helpers.numbers_only_cflags; the default flags are conftest's
+    ``built``). A change of CTCGEN_CFLAGS from this value still rebuilds (below)."""
+    monkeypatch.setenv("CTCGEN_CFLAGS", "-O0 -std=c99")
+
+
 def test_fingerprint_changes_rebuild(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                      capsys: pytest.CaptureFixture[str]) -> None:
     src, out = ROOT / "examples" / "pendulum.yaml", tmp_path / "out"

@@ -41,10 +41,11 @@ def _path(name: str) -> Path:
 def _build(source: Path | str, out: Path, **options: Any) -> Any:
     """Build and load; at -O0 with one copy of the expression code (numbers_only_cflags:
     the same IEEE results as the default flags, which conftest's ``built`` uses for the
-    literal kernels compared with here)."""
+    literal kernels compared with here), without measuring resources.json (a second
+    compile of NAME.c at -O2; this module reads numbers and headers only)."""
     with at_root(), pytest.MonkeyPatch.context() as mp:
         mp.setenv("CTCGEN_CFLAGS", numbers_only_cflags(load_description(source).name))
-        ctcgen.build(source, out, force=True, **options)
+        ctcgen.build(source, out, force=True, resources=False, **options)
     return ctcgen.load(out)
 
 

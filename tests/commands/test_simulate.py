@@ -89,7 +89,12 @@ disturbances: [{joint: hinge, start: 1.0, end: 1.1, effort: 3.0}]
 
 
 @pytest.mark.slow
-def test_c_loop_matches_reference_with_model_mismatch(built, tmp_path: Path) -> None:
+def test_c_loop_matches_reference_with_model_mismatch(built, tmp_path: Path,
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    """The plant (arm3 with a heavier forearm and more damping) is built here at
+    numbers_only_cflags: the same IEEE results as the default flags, which the model's
+    kernel (conftest's ``built``) has."""
+    monkeypatch.setenv("CTCGEN_CFLAGS", numbers_only_cflags("arm3"))
     k = built("arm3")
     sc = scenario_from_text(tmp_path, """
 horizon: 0.4

@@ -304,7 +304,8 @@ def test_a_kernel_built_with_another_mass_fails(tmp_path: Path,
             dataclasses.replace(lk, mass=lk.mass * 1.001) if k == len(desc.links) - 1 else lk
             for k, lk in enumerate(desc.links)))
         out = tmp_path / desc.name
-        build_description(heavier, out, force=True, formulation="recursive")
+        build_description(heavier, out, force=True, formulation="recursive",
+                          resources=False)  # numbers only: no second compile of NAME.c
         report = verify(load_kernel(out), desc, n=50)
         assert not report.ok
         for label, errors in report.by_reference.items():

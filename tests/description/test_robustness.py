@@ -326,16 +326,18 @@ def test_interrupted_build_keeps_the_previous_output(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_concurrent_builds_leave_one_valid_output(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "ctcgen.cli", "build", str(ROOT / "examples" / "arm3.yaml"),
-           "-o", str(out), "-q", "--force"]
-    # the extension at -O0 (numbers_only_cflags): the race is over the output folder
-    env = {**os.environ, "CTCGEN_CFLAGS": numbers_only_cflags("arm3")}
+    # the double pendulum (its kernels derived in under a CPU second, arm3's in about
+    # four, by each of the two processes) with its extension at -O0 (numbers_only_cflags):
+    # the race is over the output folder, which every robot's build writes the same way
+    cmd = [sys.executable, "-m", "ctcgen.cli", "build",
+           str(ROOT / "examples" / "double_pendulum.yaml"), "-o", str(out), "-q", "--force"]
+    env = {**os.environ, "CTCGEN_CFLAGS": numbers_only_cflags("double_pendulum")}
     procs = [subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True, env=env)
              for _ in range(2)]
     for p in procs:
         assert p.wait(timeout=300) == 0, p.stderr.read()
     k = load_kernel(out)
-    assert k.nq == 3 and np.all(np.isfinite(k.mass_matrix([0.1, 0.2, 0.05])))
+    assert k.nq == 2 and np.all(np.isfinite(k.mass_matrix([0.1, 0.2])))
     manifest_files = set(__import__("json").loads((out / "manifest.json").read_text())["files"])
     assert manifest_files <= {str(p.relative_to(out)) for p in out.rglob("*") if p.is_file()}
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".out.tmp")]

@@ -94,17 +94,20 @@ def test_nuisance_fixtures_cover_the_issue() -> None:
             "transmission_old_style"} <= names  # the PR2's WristTransmission
 
 
-def test_nuisances_build_kernels_equal_to_the_clean_file(tmp_path: Path) -> None:
+def test_nuisances_build_kernels_equal_to_the_clean_file(tmp_path: Path,
+                                                         monkeypatch: pytest.MonkeyPatch) -> None:
     """All nuisances in one file (late_error's robot, with its error fixed), built and
-    compiled: every kernel equals the clean file's at random states."""
+    compiled: every kernel equals the clean file's at random states. Both compile at -O0
+    in C99 (the same IEEE results as the default flags, helpers.numbers_only_cflags)."""
     import ctcgen
 
+    monkeypatch.setenv("CTCGEN_CFLAGS", "-O0 -std=c99")
     text = (BAD / "late_error.urdf").read_text().replace('effort="strong"', 'effort="20"')
     (tmp_path / "all.urdf").write_text(text)
     assert load_description(tmp_path / "all.urdf").sha256 == \
         load_description(NUISANCE / "clean.urdf").sha256
-    ctcgen.build(tmp_path / "all.urdf", tmp_path / "all", quiet=True)
-    ctcgen.build(NUISANCE / "clean.urdf", tmp_path / "clean", quiet=True)
+    ctcgen.build(tmp_path / "all.urdf", tmp_path / "all", quiet=True, resources=False)
+    ctcgen.build(NUISANCE / "clean.urdf", tmp_path / "clean", quiet=True, resources=False)
     a, b = ctcgen.load(tmp_path / "all"), ctcgen.load(tmp_path / "clean")
     rng = np.random.default_rng(3)
     q, qd, qdd = (rng.uniform(-2, 2, (20, 2)) for _ in range(3))

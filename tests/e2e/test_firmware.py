@@ -306,7 +306,7 @@ def test_runtime_params_build_compiles_strictly_for_cortex_m4(precision: str,
     out = tmp_path / "arm3"
     with at_root():
         ctcgen.build("examples/arm3.yaml", out, precision=precision, params="runtime",
-                     compile=False, force=True)
+                     compile=False, force=True, resources=False)  # not read here
     for unit in ("arm3.c", "arm3_sim.c"):
         obj = tmp_path / f"{unit}.o"
         proc = subprocess.run(["arm-none-eabi-gcc", *M4F, "-std=c99", "-pedantic", "-Wall",

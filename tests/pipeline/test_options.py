@@ -22,6 +22,15 @@ from ctcgen.description import load_description
 from helpers import ROOT
 
 RRBOT = ROOT / "examples" / "rrbot.urdf"
+
+
+@pytest.fixture(autouse=True)
+def _numbers_only(monkeypatch: pytest.MonkeyPatch) -> None:
+    """This module checks the options a build records and reuses, and numbers: its
+    extensions compile at -O0 in C99 (the same IEEE results as the default flags,
+    helpers.numbers_only_cflags; the default flags are conftest's ``built``)."""
+    monkeypatch.setenv("CTCGEN_CFLAGS", "-O0 -std=c99")
+
 OVERLAY = """# settings a URDF cannot hold
 controller:
   settling_time: [0.4, 0.6]
