@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from helpers import ROOT, build_example
+from helpers import ROOT, build_example, memoised
 
 # SymPy -> CasADi translation recurses over expression trees; set the limit once, before
 # hypothesis records it (it warns when a test changes it).
@@ -33,53 +33,6 @@ def _cpu_seconds() -> float:
 #: ``_memoise_derivations`` answers from its cache is not counted: no derivation ran.
 BUILDS = {"derive": 0, "compile": 0}
 
-#: CTCGEN_TEST_NO_CACHE=1 turns the per-process cache of derivations off (to measure
-#: what it saves, or to rule it out when a test fails).
-NO_CACHE = os.environ.get("CTCGEN_TEST_NO_CACHE", "") not in ("", "0")
-
-
-def _memoised(function, copy=lambda value: value, counter: str | None = None):
-    """``function`` answering each call from a per-process cache of its results, keyed
-    by all its arguments (bound to its signature, defaults applied, so that a parameter
-    added to it later is part of the key), where the arguments are hashable and a
-    ``progress`` argument, if any, is None or quiet (a call whose stage lines a test reads
-    runs afresh). A ``desc`` argument (a RobotDescription) keys by its normalised hash,
-    which tells -0.0 from 0.0 as the generated C does, and by the description itself,
-    equal only with the same source path, names and file lines, which the results and
-    messages may quote. A call that raises is not cached; ``copy`` makes what each call
-    gets of a cached value; ``counter``: the BUILDS entry that counts the calls that ran."""
-    import functools
-    import inspect
-
-    signature = inspect.signature(function)
-    cache: dict[tuple, object] = {}
-
-    @functools.wraps(function)
-    def cached(*args, **kwargs):
-        bound = signature.bind(*args, **kwargs)
-        bound.apply_defaults()
-        items = dict(bound.arguments)
-        progress = items.pop("progress", None)
-        key = None
-        if not NO_CACHE and (progress is None or getattr(progress, "quiet", False)):
-            if "desc" in items:
-                items["desc"] = (items["desc"].sha256, items["desc"])
-            key = tuple(sorted(items.items()))
-            try:
-                hash(key)
-            except TypeError:
-                key = None
-        if key is None or key not in cache:
-            value = function(*args, **kwargs)
-            if counter is not None:
-                BUILDS[counter] += 1
-            if key is None:
-                return value
-            cache[key] = value
-        return copy(cache[key])
-
-    return cached
-
 
 def _memoise_derivations() -> None:
     """Derive each description once per test process: the SymPy Lagrangian
@@ -89,7 +42,7 @@ def _memoise_derivations() -> None:
     their options (the hash-seed and two-process tests of tests/e2e/test_generated.py
     check that in fresh interpreters, where nothing is cached), so a test that builds a
     robot another test of this process built gets the same kernels; its render, compile
-    and checks run as before (see ``_memoised``). The kernel set is handed out as a copy
+    and checks run as before (see ``helpers.memoised``). The kernel set is handed out as a copy
     (its dicts are mutable); CTCGEN_TEST_NO_CACHE=1 turns the cache off."""
     import dataclasses
 
@@ -100,9 +53,12 @@ def _memoise_derivations() -> None:
         return dataclasses.replace(ks, functions=dict(ks.functions), chosen=dict(ks.chosen),
                                    operations={k: dict(v) for k, v in ks.operations.items()})
 
-    dynamics.derive = _memoised(dynamics.derive)
+    def ran() -> None:
+        BUILDS["derive"] += 1
+
+    dynamics.derive = memoised(dynamics.derive)
     stages.derive = dynamics.derive  # bound at import; verify, simulate, show import it late
-    stages.derive_kernels = _memoised(stages.derive_kernels, kernel_set_copy, "derive")
+    stages.derive_kernels = memoised(stages.derive_kernels, kernel_set_copy, ran)
 
 
 def pytest_configure(config: pytest.Config) -> None:

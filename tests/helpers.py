@@ -71,6 +71,55 @@ def build_example(name: str, out: Path, precision: str = "double", *,
     return out
 
 
+#: CTCGEN_TEST_NO_CACHE=1 turns the per-process cache of derivations off (to measure
+#: what it saves, or to rule it out when a test fails).
+NO_CACHE = os.environ.get("CTCGEN_TEST_NO_CACHE", "") not in ("", "0")
+
+
+def memoised(function: Any, copy: Any = lambda value: value, ran: Any = None) -> Any:
+    """``function`` answering each call from a per-process cache of its results, keyed
+    by all its arguments (bound to its signature, defaults applied, so that a parameter
+    added to it later is part of the key), where the arguments are hashable and a
+    ``progress`` argument, if any, is None or quiet (a call whose stage lines a test reads
+    runs afresh). A ``desc`` argument (a RobotDescription) keys by its normalised hash,
+    which tells -0.0 from 0.0 as the generated C does, and by the description itself,
+    equal only with the same source path, names and file lines, which the results and
+    messages may quote. A call that raises is not cached; ``copy`` makes what each call
+    gets of a cached value; ``ran()`` is called after each call that ran ``function``.
+    conftest.py wraps the derivations with it (CTCGEN_TEST_NO_CACHE=1: no cache)."""
+    import functools
+    import inspect
+
+    signature = inspect.signature(function)
+    cache: dict[tuple[Any, ...], Any] = {}
+
+    @functools.wraps(function)
+    def cached(*args: Any, **kwargs: Any) -> Any:
+        bound = signature.bind(*args, **kwargs)
+        bound.apply_defaults()
+        items = dict(bound.arguments)
+        progress = items.pop("progress", None)
+        key: tuple[Any, ...] | None = None
+        if not NO_CACHE and (progress is None or getattr(progress, "quiet", False)):
+            if "desc" in items:
+                items["desc"] = (items["desc"].sha256, items["desc"])
+            key = tuple(sorted(items.items()))
+            try:
+                hash(key)
+            except TypeError:
+                key = None
+        if key is None or key not in cache:
+            value = function(*args, **kwargs)
+            if ran is not None:
+                ran()
+            if key is None:
+                return value
+            cache[key] = value
+        return copy(cache[key])
+
+    return cached
+
+
 def numbers_only_cflags(*names: str) -> str:
     """CTCGEN_CFLAGS for a build whose numbers (or messages) a test checks, not its speed:
     -O0 in C99, and for each robot NAME (as in the manifest; any case) one copy of the

@@ -203,3 +203,48 @@ def test_test_files_are_imported_by_their_path() -> None:
                           text=True, timeout=300)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert {line.split("::")[0] for line in proc.stdout.splitlines() if "::" in line} == set(same)
+
+
+def test_the_derivation_cache_keys_by_the_whole_description_and_every_option() -> None:
+    """helpers.memoised, which conftest.py wraps the derivations with: the same
+    description and options give the cached result (a copy each time: an edit stays
+    the caller's), a quiet progress too; a progress that prints, another option,
+    another source path and a -0.0 for a 0.0 (equal as floats, not in the C) each run the
+    function again; so does every call under CTCGEN_TEST_NO_CACHE=1."""
+    import dataclasses
+    import io
+
+    from ctcgen.core.progress import Progress
+    from ctcgen.description import load_description
+    from ctcgen.model import dynamics
+    from ctcgen.pipeline import stages
+
+    ran: list[str] = []
+
+    def derive(desc: object, formulation: str = "auto", progress: object = None) -> dict:
+        ran.append(formulation)
+        return {"formulation": formulation}
+
+    cached = helpers.memoised(derive, copy=dict)
+    desc = load_description(ROOT / "examples" / "pendulum.yaml")
+    first = cached(desc)
+    first["formulation"] = "edited"
+    assert cached(desc) == {"formulation": "auto"}
+    assert cached(desc, progress=Progress(quiet=True)) == {"formulation": "auto"}
+    assert len(ran) == (3 if helpers.NO_CACHE else 1)
+    link = desc.links[-1]
+    assert link.com[0] == 0.0
+    zero = dataclasses.replace(link, com=(-0.0, *link.com[1:]))
+    signed = dataclasses.replace(desc, links=(*desc.links[:-1], zero))
+    assert signed == desc and signed.sha256 != desc.sha256
+    for call in (lambda: cached(desc, progress=Progress(stream=io.StringIO())),
+                 lambda: cached(desc, "recursive"),
+                 lambda: cached(dataclasses.replace(desc, source="other.yaml")),
+                 lambda: cached(signed)):
+        before = len(ran)
+        call()
+        assert len(ran) == before + 1
+    # and the pipeline's derivations are the wrapped ones
+    assert stages.derive_kernels.__wrapped__ is not None  # type: ignore[attr-defined]
+    assert dynamics.derive.__wrapped__ is not None  # type: ignore[attr-defined]
+    assert stages.derive is dynamics.derive
