@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from helpers import ROOT, build_example
+from helpers import ROOT, build_example, memoised
 
 # SymPy -> CasADi translation recurses over expression trees; set the limit once, before
 # hypothesis records it (it warns when a test changes it).
@@ -29,28 +29,54 @@ def _cpu_seconds() -> float:
 
 
 #: In-process kernel derivations and extension compiles so far (counted under
-#: CTCGEN_TEST_CPU; builds in subprocesses are not seen).
+#: CTCGEN_TEST_CPU; builds in subprocesses are not seen). A derivation that
+#: ``_memoise_derivations`` answers from its cache is not counted: no derivation ran.
 BUILDS = {"derive": 0, "compile": 0}
 
 
+def _memoise_derivations() -> None:
+    """Derive each description once per test process: the SymPy Lagrangian
+    (``ctcgen.model.dynamics.derive``: builds, verify's and simulate's SymPy reference,
+    show and the ``models`` fixture all call it) and a silent build's kernel set
+    (``stages.derive_kernels``). Both are pure functions of a frozen description and
+    their options (the hash-seed and two-process tests of tests/e2e/test_generated.py
+    check that in fresh interpreters, where nothing is cached), so a test that builds a
+    robot another test of this process built gets the same kernels; its render, compile
+    and checks run as before (see ``helpers.memoised``). The kernel set is handed out as a copy
+    (its dicts are mutable); CTCGEN_TEST_NO_CACHE=1 turns the cache off."""
+    import dataclasses
+
+    from ctcgen.model import dynamics
+    from ctcgen.pipeline import stages
+
+    def kernel_set_copy(ks):
+        return dataclasses.replace(ks, functions=dict(ks.functions), chosen=dict(ks.chosen),
+                                   operations={k: dict(v) for k, v in ks.operations.items()})
+
+    def ran() -> None:
+        BUILDS["derive"] += 1
+
+    dynamics.derive = memoised(dynamics.derive)
+    stages.derive = dynamics.derive  # bound at import; verify, simulate, show import it late
+    stages.derive_kernels = memoised(stages.derive_kernels, kernel_set_copy, ran)
+
+
 def pytest_configure(config: pytest.Config) -> None:
-    """Under CTCGEN_TEST_CPU, count the pipeline's derivations and compiles (the work a
-    repeated build repeats), so that the log says how many builds each test did."""
+    """Cache derivations per process (``_memoise_derivations``); under CTCGEN_TEST_CPU,
+    also count the pipeline's compiles (the work a repeated build repeats), so that the
+    log says how many derivations and builds each test did."""
+    _memoise_derivations()
     if not os.environ.get("CTCGEN_TEST_CPU"):
         return
     from ctcgen.pipeline import stages
 
-    def counted(name: str, key: str):
-        original = getattr(stages, name)
+    original = stages._compile
 
-        def wrapper(*args, **kwargs):
-            BUILDS[key] += 1
-            return original(*args, **kwargs)
+    def counted(*args, **kwargs):
+        BUILDS["compile"] += 1
+        return original(*args, **kwargs)
 
-        setattr(stages, name, wrapper)
-
-    counted("derive_kernels", "derive")
-    counted("_compile", "compile")
+    stages._compile = counted
 
 
 @pytest.hookimpl(hookwrapper=True)
