@@ -7,9 +7,11 @@ For each robot it builds the recursive formulation's expressions (no C compile) 
 prints the CasADi SX operation count (after CSE, sin and cos hoisted, as emitted) of
 inverse_dynamics, of each exact route to inverse_dynamics_derivatives and
 computed_torque_derivatives (the one with the fewest is generated), and of
-forward_dynamics_derivatives (forward_dynamics' M and h plus the derivatives; its
-factorisation of M and its three solves of nq right-hand sides, up to about 3 nq^3
-multiply-adds for a chain, come on top).
+forward_dynamics_derivatives' routes (one expression: M's Cholesky factor, qdd = M^-1 (u -
+h) and the derivatives at that qdd, CSE sharing what they have in common; its three solves
+of nq right-hand sides, up to about 3 nq^3 multiply-adds for a chain, come on top),
+beside what the two expressions it evaluated before cost apart (forward_dynamics' M and
+h plus inverse_dynamics_derivatives; the factorisation and qdd's solve on top).
 Speed against Pinocchio is bench/perf.py's job.
 """
 from __future__ import annotations
@@ -39,11 +41,11 @@ def main(argv: list[str] | None = None) -> int:
     from ctcgen.codegen.kernels import recursive_kernels
 
     names = frozenset({"inverse_dynamics", "mass_and_bias", "inverse_dynamics_derivatives",
-                       "computed_torque_derivatives"})
+                       "computed_torque_derivatives", "forward_dynamics_derivatives"})
     print("| robot (nq) | inverse_dynamics | inverse_dynamics_derivatives: routes | "
-          "computed_torque_derivatives: routes | forward_dynamics_derivatives | "
-          "ID derivatives / ID | seconds |")
-    print("|---|---|---|---|---|---|---|")
+          "computed_torque_derivatives: routes | forward_dynamics_derivatives: routes | "
+          "FD + ID derivatives apart | ID derivatives / ID | seconds |")
+    print("|---|---|---|---|---|---|---|---|")
     for robot in args.robots:
         desc = description(robot)
         t0 = time.perf_counter()
@@ -51,7 +53,8 @@ def main(argv: list[str] | None = None) -> int:
         seconds = time.perf_counter() - t0
         print(f"| {robot} ({desc.nq}) | {ks.op_count('inverse_dynamics')} | "
               f"{_routes(ks, 'inverse_dynamics_derivatives')} | "
-              f"{_routes(ks, 'computed_torque_derivatives')} | ", end="")
+              f"{_routes(ks, 'computed_torque_derivatives')} | "
+              f"{_routes(ks, 'forward_dynamics_derivatives')} | ", end="")
         n_id, n_dd = ks.op_count("inverse_dynamics"), ks.op_count("inverse_dynamics_derivatives")
         print(f"{ks.op_count('mass_and_bias') + n_dd} | {n_dd / n_id:.1f} | {seconds:.1f} |")
     return 0

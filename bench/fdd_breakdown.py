@@ -17,7 +17,10 @@ and times, best of --batches passes over 1000 random states (ns per call):
 
 The difference between ``fd;idd`` and the sum of the two alone is what running the two
 expression functions in turn costs beyond each one's own time (their code does not stay
-in the instruction cache together: the driver prints the code sizes from ``nm``).
+in the instruction cache together). It prints the code sizes from ``nm``: each public
+function with the expression functions it calls (forward_dynamics_derivatives: its own,
+which evaluates M's factor, qdd and the derivatives in one graph; in a build from before
+that, forward_dynamics' and inverse_dynamics_derivatives').
 """
 from __future__ import annotations
 
@@ -103,7 +106,7 @@ def main() -> int:
     print(f"ns per call, best of {args.batches} passes over 1000 states; gcc -O2 -std=c99"
           + (" -march=native" if args.native else ""))
     print(f"{'robot':<10} {'FD':>8} {'dID':>8} {'FD+dID':>8} {'fd;idd':>8} {'dFD':>8} "
-          f"{'solves':>8}  code of the expression functions [KB]")
+          f"{'solves':>8}  code: FD, dID, dFD [KB]")
     for robot in args.robots:
         desc = description(robot)
         out = work / robot
@@ -119,17 +122,27 @@ def main() -> int:
             [str(exe), str(args.batches)], capture_output=True, text=True,
             check=True).stdout.splitlines())
         t = {k: float(v) for k, v in t.items()}
-        sizes = {}
+        symbols = {}
         for line in subprocess.run(["nm", "-S", str(exe)], capture_output=True, text=True,
                                    check=True).stdout.splitlines():
             parts = line.split()
-            if len(parts) == 4 and parts[3] in (f"{name}_cg_mass_and_bias",
-                                                f"{name}_cg_inverse_dynamics_derivatives"):
-                sizes[parts[3].partition("_cg_")[2]] = int(parts[1], 16) / 1024
+            if len(parts) == 4:
+                symbols[parts[3]] = int(parts[1], 16)
+        # each public function with the expression function it calls (gcc inlines one
+        # with a single caller: then the public symbol holds it)
+        sizes = {}
+        for fn, calls in (("forward_dynamics", ("mass_and_bias",)),
+                          ("inverse_dynamics_derivatives", ("inverse_dynamics_derivatives",)),
+                          ("forward_dynamics_derivatives",
+                           ("forward_dynamics_derivatives",) if
+                           f"{name}_cg_forward_dynamics_derivatives" in symbols else
+                           ("mass_and_bias", "inverse_dynamics_derivatives"))):
+            sizes[fn] = (symbols.get(f"{name}_{fn}", 0) + sum(
+                symbols.get(f"{name}_cg_{c}", 0) for c in calls)) / 1024
         fd, did = t["forward_dynamics"], t["inverse_dynamics_derivatives"]
         print(f"{robot:<10} {fd:>8.0f} {did:>8.0f} {fd + did:>8.0f} {t['fd;idd']:>8.0f} "
               f"{t['forward_dynamics_derivatives']:>8.0f} {t['3 solves']:>8.0f}  "
-              + ", ".join(f"{k} {v:.0f}" for k, v in sizes.items()))
+              + ", ".join(f"{v:.0f}" for v in sizes.values()))
     return 0
 
 

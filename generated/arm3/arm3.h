@@ -65,7 +65,7 @@
  *   nonlinear_effects               280 ops  recursive
  *   forward_dynamics                374 ops  recursive
  *   inverse_dynamics_derivatives    937 ops  recursive (AD, du/dqd = 2 C)
- *   forward_dynamics_derivatives   1311 ops  = forward_dynamics + inverse_dynamics_derivatives
+ *   forward_dynamics_derivatives   1161 ops  recursive (AD, du/dqd = 2 C)
  *   computed_torque                 317 ops  recursive
  *   computed_torque_derivatives    1139 ops  recursive (AD, du/dqd = 2 C)
  *   robust_torque                   374 ops  = forward_dynamics

@@ -418,6 +418,165 @@ DOUBLE_PENDULUM_EXPR_ATTR static int double_pendulum_cg_inverse_dynamics_derivat
   return 0;
 }
 
+/* double_pendulum_cg_forward_dynamics_derivatives:(q[2],qd[2],u[2],trig[4])->(L[2x2],du_dq[2x2],du_dqd[2x2]) */
+DOUBLE_PENDULUM_EXPR_ATTR static int double_pendulum_cg_forward_dynamics_derivatives(const double** arg, double** res) {
+  double a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  double a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  double a24, a25;
+  a00=1.2600000000000000e-01;
+  a01=2.0000000000000001e-01;
+  a02=1.6000000000000003e-01;
+  a03=arg[3][1];
+  a04=(a02*a03);
+  a01=(a01+a04);
+  a00=(a00+a01);
+  a00=sqrt(a00);
+  res[0][0]=a00;
+  a01=0.;
+  res[0][1]=a01;
+  a01=4.2666666666666679e-02;
+  a04=8.0000000000000016e-02;
+  a05=(a04*a03);
+  a05=(a01+a05);
+  a05=(a05/a00);
+  res[0][2]=a05;
+  a06=double_pendulum_casadi_sq(a05);
+  a01=(a01-a06);
+  a01=sqrt(a01);
+  res[0][3]=a01;
+  a06=-1.6000000000000003e-01;
+  a07=arg[3][3];
+  a08=9.8100000000000005e+00;
+  a09=arg[3][2];
+  a10=(a08*a09);
+  a11=(a07*a10);
+  a12=arg[3][0];
+  a08=(a08*a12);
+  a13=(a03*a08);
+  a13=(a11-a13);
+  a14=(a06*a13);
+  a15=-2.4525000000000001e+00;
+  a12=(a15*a12);
+  a12=(a14-a12);
+  a16=-5.0000000000000000e-01;
+  a17=8.0000000000000004e-01;
+  a13=(a17*a13);
+  a13=(a03*a13);
+  a18=(a07*a08);
+  a19=(a03*a10);
+  a18=(a18+a19);
+  a18=(a17*a18);
+  a18=(a07*a18);
+  a13=(a13-a18);
+  a13=(a16*a13);
+  a12=(a12+a13);
+  res[1][0]=a12;
+  a12=arg[2][0];
+  a13=arg[1][0];
+  a18=(a16*a13);
+  a18=(a13*a18);
+  a08=(a08-a18);
+  a18=(a03*a08);
+  a11=(a18-a11);
+  a20=arg[1][1];
+  a21=(a13+a20);
+  a22=-2.0000000000000004e-01;
+  a23=(a22*a21);
+  a21=(a21*a23);
+  a11=(a11-a21);
+  a11=(a17*a11);
+  a11=(a07*a11);
+  a23=(a07*a08);
+  a19=(a19+a23);
+  a24=(a17*a19);
+  a24=(a03*a24);
+  a11=(a11-a24);
+  a11=(a16*a11);
+  a15=(a15*a09);
+  a19=(a06*a19);
+  a15=(a15+a19);
+  a11=(a11-a15);
+  a15=5.0000000000000003e-02;
+  a09=(a15*a13);
+  a24=2.0000000000000000e-02;
+  a25=double_pendulum_casadi_sign(a13);
+  a25=(a24*a25);
+  a09=(a09+a25);
+  a11=(a11+a09);
+  a12=(a12-a11);
+  a12=(a12/a00);
+  a11=arg[2][1];
+  a09=(a15*a20);
+  a25=double_pendulum_casadi_sign(a20);
+  a24=(a24*a25);
+  a09=(a09+a24);
+  a09=(a09-a19);
+  a11=(a11-a09);
+  a09=(a05*a12);
+  a11=(a11-a09);
+  a11=(a11/a01);
+  a11=(a11/a01);
+  a05=(a05*a11);
+  a12=(a12-a05);
+  a12=(a12/a00);
+  a00=(a16*a12);
+  a00=(a00-a10);
+  a10=(a07*a00);
+  a10=(a10+a18);
+  a10=(a10-a21);
+  a10=(a17*a10);
+  a10=(a10*a03);
+  a21=(a00*a03);
+  a18=(a08*a07);
+  a21=(a21-a18);
+  a21=(a17*a21);
+  a21=(a07*a21);
+  a10=(a10+a21);
+  a21=(a03*a00);
+  a21=(a21-a23);
+  a12=(a12+a11);
+  a22=(a22*a12);
+  a21=(a21+a22);
+  a21=(a17*a21);
+  a21=(a21*a07);
+  a00=(a00*a07);
+  a08=(a08*a03);
+  a00=(a00+a08);
+  a17=(a17*a00);
+  a03=(a03*a17);
+  a21=(a21+a03);
+  a10=(a10-a21);
+  a16=(a16*a10);
+  a06=(a06*a00);
+  a16=(a16-a06);
+  res[1][1]=a16;
+  res[1][2]=a14;
+  a06=(-a06);
+  res[1][3]=a06;
+  a06=(a07*a20);
+  a06=(a04*a06);
+  a14=(-a06);
+  a14=(2.*a14);
+  a16=-5.0000000000000003e-02;
+  a14=(a14-a16);
+  res[2][0]=a14;
+  a14=5.0000000000000000e-01;
+  a02=(a02*a07);
+  a13=(a13*a02);
+  a04=(a04*a07);
+  a20=(a20*a04);
+  a13=(a13+a20);
+  a20=(a06+a13);
+  a14=(a14*a20);
+  a14=(-a14);
+  a14=(2.*a14);
+  res[2][1]=a14;
+  a13=(a13-a06);
+  res[2][2]=a13;
+  res[2][3]=a15;
+  return 0;
+}
+
 /* double_pendulum_cg_computed_torque:(kp[2],kv[2],q[2],qd[2],q_ref[2],qd_ref[2],qdd_ref[2],trig[4])->(u[2]) */
 DOUBLE_PENDULUM_EXPR_ATTR static int double_pendulum_cg_computed_torque(const double** arg, double** res) {
   double a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -1494,39 +1653,34 @@ int double_pendulum_inverse_dynamics_derivatives(const double q[DOUBLE_PENDULUM_
 
 int double_pendulum_forward_dynamics_derivatives(const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ], const double u[DOUBLE_PENDULUM_NQ], double dqdd_dq[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ], double dqdd_dqd[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ], double M_inv[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ]) {
   const double *arg[4] = {0};
-  double *res[2] = {0};
+  double *res[3] = {0};
   double trig[2 * DOUBLE_PENDULUM_NQ]; /* [cos q; sin q] */
-  double L[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ]; /* M, then its Cholesky factor (lower) */
-  double y[DOUBLE_PENDULUM_NQ];                /* h, then u - h, then qdd */
+  double L[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ]; /* the Cholesky factor of M (lower) */
   double *out[3];
   int i, k;
   if (!q || !qd || !u || !dqdd_dq || !dqdd_dqd || !M_inv) return DOUBLE_PENDULUM_ERR_ARGUMENT;
   out[0] = dqdd_dq;
   out[1] = dqdd_dqd;
   out[2] = M_inv;
-  DOUBLE_PENDULUM_TRIG(q, trig);
-  /* qdd = M^-1 (u - h), as forward_dynamics */
+  /* one expression: M's factor, qdd = M^-1 (u - h) as forward_dynamics, and du/dq, du/dqd
+   * of the inverse dynamics at (q, qd, qdd), sharing what they have in common */
   arg[0] = q;
   arg[1] = qd;
-  arg[2] = trig;
+  arg[2] = u;
+  DOUBLE_PENDULUM_TRIG(q, trig);
+  arg[3] = trig;
   res[0] = L;
-  res[1] = y;
-  if (double_pendulum_cg_mass_and_bias(arg, res) != 0) return DOUBLE_PENDULUM_ERR_INTERNAL;
-  if (double_pendulum_cholesky(L) != DOUBLE_PENDULUM_OK) {
+  res[1] = dqdd_dq;
+  res[2] = dqdd_dqd;
+  if (double_pendulum_cg_forward_dynamics_derivatives(arg, res) != 0) return DOUBLE_PENDULUM_ERR_INTERNAL;
+  /* a diagonal entry of the factor that is not > 0 (0, or NaN): M is not positive
+   * definite (or not finite), as double_pendulum_cholesky's check */
+  for (i = 0; i < DOUBLE_PENDULUM_NQ && L[i * DOUBLE_PENDULUM_NQ + i] > 0.0; ++i) {}
+  if (i < DOUBLE_PENDULUM_NQ) {
     for (k = 0; k < 3; ++k)
       for (i = 0; i < DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ; ++i) out[k][i] = NAN;
     return DOUBLE_PENDULUM_ERR_SINGULAR;
   }
-  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) y[i] = u[i] - y[i];
-  double_pendulum_cholesky_solve(L, y);
-  /* du/dq and du/dqd of the inverse dynamics at (q, qd, qdd) */
-  arg[0] = q;
-  arg[1] = qd;
-  arg[2] = y;
-  arg[3] = trig;
-  res[0] = dqdd_dq;
-  res[1] = dqdd_dqd;
-  if (double_pendulum_cg_inverse_dynamics_derivatives(arg, res) != 0) return DOUBLE_PENDULUM_ERR_INTERNAL;
   /* dqdd_dq = -M^-1 du/dq, dqdd_dqd = -M^-1 du/dqd, M_inv = M^-1 */
   for (i = 0; i < DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ; ++i) {
     dqdd_dq[i] = -dqdd_dq[i];

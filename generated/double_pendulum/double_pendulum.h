@@ -47,7 +47,7 @@
  *   nonlinear_effects                35 ops  recursive
  *   forward_dynamics                 40 ops  recursive
  *   inverse_dynamics_derivatives     72 ops  recursive (AD, du/dqd = 2 C)
- *   forward_dynamics_derivatives    112 ops  = forward_dynamics + inverse_dynamics_derivatives
+ *   forward_dynamics_derivatives    115 ops  recursive (AD, du/dqd = 2 C)
  *   computed_torque                  58 ops  recursive
  *   computed_torque_derivatives     111 ops  recursive (AD, du/dqd = 2 C)
  *   robust_torque                    40 ops  = forward_dynamics

@@ -88,7 +88,7 @@
  *   nonlinear_effects               334 ops  recursive
  *   forward_dynamics                463 ops  recursive
  *   inverse_dynamics_derivatives   1352 ops  recursive (AD, du/dqd = 2 C)
- *   forward_dynamics_derivatives   1815 ops  = forward_dynamics + inverse_dynamics_derivatives
+ *   forward_dynamics_derivatives   1648 ops  recursive (AD, du/dqd = 2 C)
  *   computed_torque                 413 ops  recursive
  *   computed_torque_derivatives    1570 ops  recursive (AD, du/dqd = 2 C)
  *   robust_torque                   463 ops  = forward_dynamics

@@ -120,6 +120,21 @@ PENDULUM_EXPR_ATTR static int pendulum_cg_inverse_dynamics_derivatives(const dou
   return 0;
 }
 
+/* pendulum_cg_forward_dynamics_derivatives:(q,qd,u,trig[2])->(L,du_dq,du_dqd) */
+PENDULUM_EXPR_ATTR static int pendulum_cg_forward_dynamics_derivatives(const double** arg, double** res) {
+  double a0, a1;
+  a0=5.7735026918962573e-01;
+  res[0][0]=a0;
+  a0=-4.9050000000000002e+00;
+  a1=arg[3][0];
+  a0=(a0*a1);
+  a0=(-a0);
+  res[1][0]=a0;
+  a0=1.0000000000000001e-01;
+  res[2][0]=a0;
+  return 0;
+}
+
 /* pendulum_cg_computed_torque:(kp,kv,q,qd,q_ref,qd_ref,qdd_ref,trig[2])->(u) */
 PENDULUM_EXPR_ATTR static int pendulum_cg_computed_torque(const double** arg, double** res) {
   double a0, a1, a2, a3, a4, a5;
@@ -531,39 +546,34 @@ int pendulum_inverse_dynamics_derivatives(const double q[PENDULUM_NQ], const dou
 
 int pendulum_forward_dynamics_derivatives(const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ], const double u[PENDULUM_NQ], double dqdd_dq[PENDULUM_NQ * PENDULUM_NQ], double dqdd_dqd[PENDULUM_NQ * PENDULUM_NQ], double M_inv[PENDULUM_NQ * PENDULUM_NQ]) {
   const double *arg[4] = {0};
-  double *res[2] = {0};
+  double *res[3] = {0};
   double trig[2 * PENDULUM_NQ]; /* [cos q; sin q] */
-  double L[PENDULUM_NQ * PENDULUM_NQ]; /* M, then its Cholesky factor (lower) */
-  double y[PENDULUM_NQ];                /* h, then u - h, then qdd */
+  double L[PENDULUM_NQ * PENDULUM_NQ]; /* the Cholesky factor of M (lower) */
   double *out[3];
   int i, k;
   if (!q || !qd || !u || !dqdd_dq || !dqdd_dqd || !M_inv) return PENDULUM_ERR_ARGUMENT;
   out[0] = dqdd_dq;
   out[1] = dqdd_dqd;
   out[2] = M_inv;
-  PENDULUM_TRIG(q, trig);
-  /* qdd = M^-1 (u - h), as forward_dynamics */
+  /* one expression: M's factor, qdd = M^-1 (u - h) as forward_dynamics, and du/dq, du/dqd
+   * of the inverse dynamics at (q, qd, qdd), sharing what they have in common */
   arg[0] = q;
   arg[1] = qd;
-  arg[2] = trig;
+  arg[2] = u;
+  PENDULUM_TRIG(q, trig);
+  arg[3] = trig;
   res[0] = L;
-  res[1] = y;
-  if (pendulum_cg_mass_and_bias(arg, res) != 0) return PENDULUM_ERR_INTERNAL;
-  if (pendulum_cholesky(L) != PENDULUM_OK) {
+  res[1] = dqdd_dq;
+  res[2] = dqdd_dqd;
+  if (pendulum_cg_forward_dynamics_derivatives(arg, res) != 0) return PENDULUM_ERR_INTERNAL;
+  /* a diagonal entry of the factor that is not > 0 (0, or NaN): M is not positive
+   * definite (or not finite), as pendulum_cholesky's check */
+  for (i = 0; i < PENDULUM_NQ && L[i * PENDULUM_NQ + i] > 0.0; ++i) {}
+  if (i < PENDULUM_NQ) {
     for (k = 0; k < 3; ++k)
       for (i = 0; i < PENDULUM_NQ * PENDULUM_NQ; ++i) out[k][i] = NAN;
     return PENDULUM_ERR_SINGULAR;
   }
-  for (i = 0; i < PENDULUM_NQ; ++i) y[i] = u[i] - y[i];
-  pendulum_cholesky_solve(L, y);
-  /* du/dq and du/dqd of the inverse dynamics at (q, qd, qdd) */
-  arg[0] = q;
-  arg[1] = qd;
-  arg[2] = y;
-  arg[3] = trig;
-  res[0] = dqdd_dq;
-  res[1] = dqdd_dqd;
-  if (pendulum_cg_inverse_dynamics_derivatives(arg, res) != 0) return PENDULUM_ERR_INTERNAL;
   /* dqdd_dq = -M^-1 du/dq, dqdd_dqd = -M^-1 du/dqd, M_inv = M^-1 */
   for (i = 0; i < PENDULUM_NQ * PENDULUM_NQ; ++i) {
     dqdd_dq[i] = -dqdd_dq[i];

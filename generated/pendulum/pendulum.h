@@ -38,7 +38,7 @@
  *   nonlinear_effects                 3 ops  lagrangian
  *   forward_dynamics                  3 ops  recursive
  *   inverse_dynamics_derivatives      2 ops  recursive (AD)
- *   forward_dynamics_derivatives      5 ops  = forward_dynamics + inverse_dynamics_derivatives
+ *   forward_dynamics_derivatives      2 ops  recursive (AD)
  *   computed_torque                  14 ops  recursive
  *   computed_torque_derivatives       9 ops  recursive (AD, du/dqd = 2 C)
  *   robust_torque                     3 ops  = forward_dynamics

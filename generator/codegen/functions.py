@@ -151,8 +151,7 @@ class KernelFunction:
     #: function of the model; not the gains, which depend on the settling times only).
     takes_params: bool = True
     #: Other functions of the table whose CasADi code a template body evaluates (e.g.
-    #: forward_dynamics_derivatives: forward_dynamics' M and h, then the derivatives of
-    #: the inverse dynamics); its operation count is theirs, summed.
+    #: the robust law: forward_dynamics' M and h); its operation count is theirs, summed.
     uses: tuple[str, ...] = ()
     #: Its outputs apply M(q)^-1 (a solve with M): their roundoff grows with M's
     #: condition number, and so does the tolerance ``verify`` holds them to (see
@@ -199,14 +198,20 @@ def _derivatives(f: Any, x: dict[str, Any], inputs: tuple[str, ...], qdd: Any,
     the rows of 2 C for a small inertia carry the roundoff of the large ones (in float
     on the Kinova arm, 1500 u; M^-1 du/dqd then 20 times less accurate;
     bench/float_accuracy.py)."""
-    import casadi as ca
-
     from ..model.formulation import cheapest
+
+    names = (["p"] if "p" in x else []) + list(inputs)
+    return cheapest([x[i] for i in names], names, _derivative_routes(f, x, qdd, kv))
+
+
+def _derivative_routes(f: Any, x: dict[str, Any], qdd: Any, kv: Any = None
+                       ) -> dict[str, tuple[Any, Any]]:
+    """The exact routes of :func:`_derivatives`, by name: (du/dq, du/dqd) each."""
+    import casadi as ca
 
     q, qd = x["q"], x["qd"]
     u = _expression(f.inverse_dynamics(q, qd, qdd))
     du_dq = ca.jacobian(u, q)
-    names = (["p"] if "p" in x else []) + list(inputs)
     candidates = {"AD": (du_dq, ca.jacobian(u, qd))}
     if kv is not None or not getattr(f, "accurate", False):
         closed = 2 * _expression(f.coriolis_matrix(q, qd)) - ca.jacobian(
@@ -214,11 +219,33 @@ def _derivatives(f: Any, x: dict[str, Any], inputs: tuple[str, ...], qdd: Any,
         if kv is not None:
             closed = closed - ca.mtimes(_expression(f.mass_matrix(q)), ca.diag(kv))
         candidates["AD, du/dqd = 2 C"] = (du_dq, closed)
-    return cheapest([x[i] for i in names], names, candidates)
+    return candidates
 
 
 def _id_derivatives(f: Any, x: dict[str, Any]) -> Any:
     return _derivatives(f, x, ("q", "qd", "qdd"), x["qdd"])
+
+
+def _fd_derivatives(f: Any, x: dict[str, Any]) -> Any:
+    """forward_dynamics_derivatives' expression, one graph: the Cholesky factor L of M
+    and qdd = M^-1 (u - h) by forward_dynamics' operations
+    (:func:`~ctcgen.model.formulation.cholesky_solve`), then du/dq and du/dqd of the
+    inverse dynamics at that qdd (differentiated with qdd an independent input, then
+    qdd substituted), so that CSE evaluates what M, h and the derivatives share (the
+    sines and cosines, the bodies' rotations and velocities) once, and the C makes one
+    call instead of two. The route to du/dqd is the cheaper of :func:`_derivatives`'
+    with M and h in the graph. Returns a Route to (L, du/dq, du/dqd)."""
+    import casadi as ca
+
+    from ..model.formulation import cheapest, cholesky_solve
+
+    q, qd, qdd = x["q"], x["qd"], x["qdd"]
+    L, solved = cholesky_solve(_expression(f.mass_matrix(q)),
+                               x["u"] - _expression(f.nonlinear_effects(q, qd)), f.parents)
+    candidates = {name: (L, *ca.substitute(list(d), [qdd], [solved]))
+                  for name, d in _derivative_routes(f, x, qdd).items()}
+    names = (["p"] if "p" in x else []) + ["q", "qd", "u"]
+    return cheapest([x[i] for i in names], names, candidates)
 
 
 def _ct_derivatives(f: Any, x: dict[str, Any]) -> Any:
@@ -457,7 +484,9 @@ TABLE: tuple[KernelFunction, ...] = (
                  "factorisation of M on the stack (Cholesky; L^T L along the tree where it",
                  "branches), then three solves of NQ right-hand sides each."),
         body="forward_dynamics_derivatives", solves_m=True,
-        uses=("forward_dynamics", "inverse_dynamics_derivatives"),
+        expression=Expression("forward_dynamics_derivatives", ("q", "qd", "u"),
+                              (("L", "matrix"), ("du_dq", "matrix"), ("du_dqd", "matrix")),
+                              _fd_derivatives),
         codes=("OK", "ERR_SINGULAR", "ERR_ARGUMENT"),
         roundoff=lambda s: s.a + s.v * s.v + s.v + s.g),  # M^-1 du/dq, M^-1 du/dqd
     KernelFunction(

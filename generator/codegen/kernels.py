@@ -92,7 +92,7 @@ def select(*sets: KernelSet) -> KernelSet:
 
 
 #: The SX input symbols, in the order they are created.
-INPUTS = ("kp", "kv", "q", "qd", "qdd", *REFERENCE, "qd_r", "qdd_r")
+INPUTS = ("kp", "kv", "q", "qd", "qdd", *REFERENCE, "qd_r", "qdd_r", "u")
 
 
 def make_kernels(nq: int, formulation: Formulation, prefix: str,

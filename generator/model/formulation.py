@@ -56,6 +56,9 @@ class Formulation(Protocol):
 
     def inverse_dynamics(self, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> ca.SX | Route: ...
 
+    @property
+    def parents(self) -> tuple[int, ...]: ...  # each joint's actuated parent, -1: the base
+
 
 
 
@@ -73,6 +76,71 @@ def cheapest(inputs: list[ca.SX], names: list[str],
     operations = {name: count(outs) for name, outs in candidates.items()}
     best = min(operations, key=operations.__getitem__)
     return Route(best, candidates[best], operations)
+
+
+def cholesky_solve(M: ca.SX, b: ca.SX, parents: tuple[int, ...] | list[int]
+                   ) -> tuple[ca.SX, ca.SX]:
+    """The Cholesky factor L of the symmetric positive definite ``M`` (nq, nq) and the
+    solution x of M x = ``b`` (nq, 1), in SX, by the operations of
+    templates/c/_solve_spd.c.j2's ``NAME_cholesky`` and ``NAME_cholesky_solve`` in their
+    order (so the C CasADi emits gives the C loops' results bit for bit): L L^T for a
+    chain (``parents[i] == i - 1``), else L^T L along the tree without fill-in (the
+    entries of L off the tree's structure are 0 here). L is lower triangular, row k
+    holding what the C leaves in row k of its array. A matrix that is not positive
+    definite gives a diagonal entry of L that is not > 0 (0 or NaN: sqrt of a value
+    <= 0 or NaN), which is what the C's check reads."""
+    n = M.shape[0]
+    A = [[M[i, j] for j in range(n)] for i in range(n)]
+    x = [b[i] for i in range(n)]
+    if any(p != i - 1 for i, p in enumerate(parents)):
+        def ancestors(k: int) -> list[int]:
+            out, i = [], parents[k]
+            while i >= 0:
+                out.append(i)
+                i = parents[i]
+            return out
+
+        for k in range(n - 1, -1, -1):
+            A[k][k] = ca.sqrt(A[k][k])
+            up = ancestors(k)
+            for i in up:
+                A[k][i] = A[k][i] / A[k][k]
+            for i in up:
+                for j in [i, *ancestors(i)]:
+                    A[i][j] = A[i][j] - A[k][i] * A[k][j]
+        for k in range(n - 1, -1, -1):
+            x[k] = x[k] / A[k][k]
+            for i in ancestors(k):
+                x[i] = x[i] - A[k][i] * x[k]
+        for k in range(n):
+            for i in ancestors(k):
+                x[k] = x[k] - A[k][i] * x[i]
+            x[k] = x[k] / A[k][k]
+        lower = [(k, i) for k in range(n) for i in [k, *ancestors(k)]]
+    else:
+        for j in range(n):
+            d = A[j][j]
+            for k in range(j):
+                d = d - A[j][k] * A[j][k]
+            A[j][j] = ca.sqrt(d)
+            for i in range(j + 1, n):
+                s = A[i][j]
+                for k in range(j):
+                    s = s - A[i][k] * A[j][k]
+                A[i][j] = s / A[j][j]
+        for i in range(n):
+            for k in range(i):
+                x[i] = x[i] - A[i][k] * x[k]
+            x[i] = x[i] / A[i][i]
+        for i in range(n - 1, -1, -1):
+            for k in range(i + 1, n):
+                x[i] = x[i] - A[k][i] * x[k]
+            x[i] = x[i] / A[i][i]
+        lower = [(i, j) for i in range(n) for j in range(i + 1)]
+    L = ca.SX.zeros(n, n)
+    for i, j in lower:
+        L[i, j] = A[i][j]
+    return L, ca.vertcat(*x)
 
 
 def count_operations(f: ca.Function) -> int:

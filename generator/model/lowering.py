@@ -66,5 +66,12 @@ class LagrangianFormulation:
         return (ca.mtimes(self.coriolis_matrix(q, qd), qd) + self.gravity_vector(q)
                 - self.friction_force(qd))
 
+    @property
+    def parents(self) -> tuple[int, ...]:
+        """Each joint's nearest actuated ancestor, -1 for the base (the merged bodies')."""
+        from .recursive import merged_bodies
+
+        return tuple(b.parent for b in merged_bodies(self.dyn.desc))
+
     def inverse_dynamics(self, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> ca.SX:
         return ca.mtimes(self.mass_matrix(q), qdd) + self.nonlinear_effects(q, qd)

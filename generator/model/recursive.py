@@ -771,6 +771,11 @@ class RecursiveFormulation:
         """h = C qd + G - u_f = rnea(q, qd, 0) - u_f, (nq, 1)."""
         return rnea(self.model, q, qd, None) - self.friction_force(qd)
 
+    @property
+    def parents(self) -> tuple[int, ...]:
+        """Each joint's nearest actuated ancestor, -1 for the base (the merged bodies')."""
+        return tuple(b.parent for b in self.model.bodies)
+
     def inverse_dynamics(self, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> ca.SX:
         """u = M qdd + C qd + G - u_f = rnea(q, qd, qdd) + armature qdd - u_f, (nq, 1)."""
         return (rnea(self.model, q, qd, qdd) + self._joint_parameter(2) * qdd

@@ -1,8 +1,9 @@
 """ctcgen.model.formulation: hoist_trig reads sin(q_i) and cos(q_i) from the added
 ``trig`` input, and those of a law's q_ref from ``trig_q_ref`` (same values, exactly;
 fewer instructions; nothing else changed),
-count_operations counts what is emitted, and cheapest picks the route with the fewest
-operations, with every route's count."""
+count_operations counts what is emitted, cheapest picks the route with the fewest
+operations, with every route's count, and cholesky_solve factorises and solves in SX
+(L L^T on a chain, L^T L without fill-in on a branching tree)."""
 from __future__ import annotations
 
 import casadi as ca
@@ -10,6 +11,7 @@ import numpy as np
 
 from ctcgen.model.formulation import (
     cheapest,
+    cholesky_solve,
     count_operations,
     hoist_trig,
     trig_input,
@@ -84,3 +86,37 @@ def test_cheapest_picks_the_fewest_operations() -> None:
         "plain": count_operations(ca.Function("p", [q], [plain])),
         "factored": count_operations(ca.Function("p", [q], [factored]))}
     assert route.operations["factored"] < route.operations["plain"]
+
+
+def _tree_spd(parents: list[int], seed: int) -> np.ndarray:
+    """A random symmetric positive definite matrix with a tree's structure: entry (i, j)
+    is 0 unless one of i, j is an ancestor of the other (what M(q) of a tree has)."""
+    n = len(parents)
+    rng = np.random.default_rng(seed)
+    chain = [{i} for i in range(n)]  # each joint and its ancestors
+    for i, p in enumerate(parents):
+        if p >= 0:
+            chain[i] |= chain[p]
+    related = np.array([[j in chain[i] or i in chain[j] for j in range(n)] for i in range(n)])
+    a = rng.normal(size=(n, n))
+    m = np.where(related, a @ a.T, 0.0)
+    return m + n * np.eye(n) * (1.0 + np.abs(m).sum(axis=1).max())  # diagonally dominant
+
+
+def test_cholesky_solve_factorises_and_solves_a_chain_and_a_tree() -> None:
+    for parents, ltl in (([-1, 0, 1, 2], False), ([-1, 0, 1, 0, 3, -1, 5], True)):
+        n = len(parents)
+        m_sx, b_sx = ca.SX.sym("M", n, n), ca.SX.sym("b", n)
+        L_sx, x_sx = cholesky_solve(m_sx, b_sx, parents)
+        f = ca.Function("f", [m_sx, b_sx], [L_sx, x_sx])
+        m = _tree_spd(parents, seed=n)
+        b = np.linspace(-1.0, 2.0, n)
+        L, x = (np.array(v) for v in f(m, b))
+        assert np.allclose(np.triu(L, 1), 0.0) and np.all(np.diag(L) > 0)
+        assert np.allclose(L.T @ L if ltl else L @ L.T, m, rtol=1e-12, atol=1e-12 * m.max())
+        assert np.allclose(x.ravel(), np.linalg.solve(m, b), rtol=1e-12, atol=1e-12)
+        if ltl:  # no fill-in: L is zero wherever M is
+            assert np.all(L[np.tril(m == 0.0)] == 0.0)
+        # not positive definite: a diagonal entry that is not > 0 (what the C checks)
+        L_bad = np.array(f(-m, b)[0])
+        assert not np.all(np.diag(L_bad) > 0)
