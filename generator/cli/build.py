@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ..codegen.resources import TARGETS
 from ..core.files import check_output_dir, writing_into
 from .options import (
     add_formulation,
@@ -42,7 +43,21 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
                         "operations (a large tree), where it would double the build's time, "
                         "or the extension is compiled and its functions have more than 15000 "
                         "operations in all (a 6-7-joint arm: a quarter of the build's time)")
+    p.add_argument("--resources-targets", type=_targets, default=(), metavar="TARGET[,...]",
+                   help="also measure them with a cross compiler, in resources.json's "
+                        f"\"targets\" ({', '.join(TARGETS)}: {TARGETS['cortex-m4'][0]} "
+                        f"{' '.join(TARGETS['cortex-m4'][1])}); implies --resources")
     return p
+
+
+def _targets(text: str) -> tuple[str, ...]:
+    """``--resources-targets``' value: names of TARGETS, comma-separated."""
+    names = tuple(t.strip() for t in text.split(",") if t.strip())
+    for t in names:
+        if t not in TARGETS:
+            raise argparse.ArgumentTypeError(
+                f"unknown target {t!r}; choose from {', '.join(TARGETS)}")
+    return names
 
 
 def run(args: argparse.Namespace) -> int:
@@ -55,7 +70,8 @@ def run(args: argparse.Namespace) -> int:
                        compile=not args.no_compile, force=args.force, strict=args.strict,
                        quiet=args.quiet, formulation=args.formulation, mimic=args.mimic,
                        overlay=args.overlay, settling_time=args.settling_time,
-                       params=args.params, resources=args.resources, extra=extra(args))
+                       params=args.params, resources=args.resources,
+                       resources_targets=args.resources_targets, extra=extra(args))
     if not args.quiet:
         print(f"{result.out_dir}", file=sys.stdout)
     return 0

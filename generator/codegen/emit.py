@@ -14,7 +14,7 @@ import os
 import re
 import textwrap
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -39,7 +39,7 @@ from .plan import (  # noqa: F401  (blocks, tree: re-exported, where they used t
     sizes,
     tree,
 )
-from .resources import FLAGS, compiler, measure
+from .resources import FLAGS, TARGETS, compiler, measure, target_compiler
 
 PRECISIONS = ("double", "float")
 MANIFEST = "manifest.json"
@@ -484,9 +484,11 @@ def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = 
     return manifest, files
 
 
-def resources_text(manifest: dict[str, Any], files: dict[str, str]) -> str:
+def resources_text(manifest: dict[str, Any], files: dict[str, str],
+                   targets: Sequence[str] = ()) -> str:
     """The text of ``resources.json`` (:func:`measured_resources`)."""
-    return json.dumps(measured_resources(manifest, files), indent=2, sort_keys=True) + "\n"
+    return json.dumps(measured_resources(manifest, files, targets), indent=2,
+                      sort_keys=True) + "\n"
 
 
 def unmeasured_resources_text(manifest: dict[str, Any], reason: str) -> str:
@@ -498,25 +500,37 @@ def unmeasured_resources_text(manifest: dict[str, Any], reason: str) -> str:
     return json.dumps(record, indent=2, sort_keys=True) + "\n"
 
 
-def measured_resources(manifest: dict[str, Any], files: dict[str, str]) -> dict[str, Any]:
+def measured_resources(manifest: dict[str, Any], files: dict[str, str],
+                       targets: Sequence[str] = ()) -> dict[str, Any]:
     """The content of ``resources.json``: per public function, the worst-case stack and
     code size [bytes] measured with the host compiler, of NAME.c and NAME_sim.c as
     written (each its own translation unit, as in firmware); without a working compiler,
-    the reason instead of the figures."""
+    the reason instead of the figures. Each of ``targets``
+    (:data:`~ctcgen.codegen.resources.TARGETS`, e.g. ``cortex-m4``) adds the same figures
+    from its cross compiler under ``"targets"``, or the reason it has none (its compiler
+    is not installed)."""
     name = manifest["name"]
     units = sorted({fn["c_file"] for fn in manifest["functions"]})
     record: dict[str, Any] = {"schema": 1, "name": name, "sources_sha256":
                               manifest["sources_sha256"], "flags": list(FLAGS)}
-    cc = compiler()
-    if cc is None:
-        return {**record, "compiler": None,
-                "reason": "no C compiler found (tried $CC, gcc, cc)"}
-    found = measure({f: files[f] for f in (f"{name}.h", *units)}, units,
-                    [fn["c_name"] for fn in manifest["functions"]], FLAGS, cc)
-    if found is None:
-        return {**record, "compiler": None,
-                "reason": f"{Path(cc).name} could not compile {' and '.join(units)} with "
-                          "-fstack-usage -fcallgraph-info=su (gcc >= 10 can)"}
-    return {**record, **found}
+    sources = {f: files[f] for f in (f"{name}.h", *units)}
+    public = [fn["c_name"] for fn in manifest["functions"]]
+
+    def one(cc: str | None, flags: tuple[str, ...], tried: str) -> dict[str, Any]:
+        if cc is None:
+            return {"compiler": None, "reason": f"no C compiler found (tried {tried})"}
+        found = measure(sources, units, public, flags, cc)
+        if found is None:
+            return {"compiler": None,
+                    "reason": f"{Path(cc).name} could not compile {' and '.join(units)} "
+                              "with -fstack-usage -fcallgraph-info=su (gcc >= 10 can)"}
+        return found
+
+    out = {**record, **one(compiler(), FLAGS, "$CC, gcc, cc")}
+    if targets:
+        out["targets"] = {t: {"flags": list(TARGETS[t][1]),
+                              **one(target_compiler(t), TARGETS[t][1], TARGETS[t][0])}
+                          for t in targets}
+    return out
 
 

@@ -18,6 +18,15 @@ from typing import Any
 
 FLAGS = ("-std=c99", "-O2")
 
+#: The targets ``resources.json`` can hold besides the host's figures (``"targets"``,
+#: on request: ``ctcgen build --resources-targets cortex-m4``): name -> (compiler,
+#: flags). ``cortex-m4``: the firmware Makefile's ``ARM_FLAGS`` (a Cortex-M4F, hard
+#: single-precision floating point: a double build calls software floating point).
+TARGETS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "cortex-m4": ("arm-none-eabi-gcc", (*FLAGS, "-mcpu=cortex-m4", "-mthumb",
+                                        "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard")),
+}
+
 
 def compiler() -> str | None:
     """The host C compiler used for measuring (CC, else gcc, else cc), or None."""
@@ -25,6 +34,12 @@ def compiler() -> str | None:
         if name and shutil.which(name):
             return name
     return None
+
+
+def target_compiler(target: str) -> str | None:
+    """The compiler of ``target`` (:data:`TARGETS`) if it is on the PATH, else None."""
+    cc = TARGETS[target][0]
+    return cc if shutil.which(cc) else None
 
 
 def _version(cc: str) -> str:
@@ -84,7 +99,7 @@ def measure(sources: dict[str, str], c_files: str | Sequence[str], public: list[
     edges: dict[str, set[str]] = {}
     sizes: dict[str, int] = {}
     total = 0
-    nm_tool = "arm-none-eabi-nm" if Path(cc).name.startswith("arm-none-eabi") else "nm"
+    nm_tool = nm_for(cc)
     with tempfile.TemporaryDirectory() as tmp:
         for name, text in sources.items():
             (Path(tmp) / name).write_text(text, encoding="utf-8")
@@ -116,6 +131,13 @@ def measure(sources: dict[str, str], c_files: str | Sequence[str], public: list[
             "code_bytes": {fn: sum(sizes.get(g, 0) for g in reachable(fn, edges))
                            for fn in public},
             "text_bytes_total": total}
+
+
+def nm_for(cc: str) -> str:
+    """The ``nm`` that reads ``cc``'s objects (a cross compiler's own, by its prefix)."""
+    name = Path(cc).name
+    prefix = name[: -len(name.rpartition("-")[2])] if name.startswith("arm-none-eabi") else ""
+    return f"{prefix}nm"
 
 
 def reachable(fn: str, edges: dict[str, set[str]]) -> set[str]:

@@ -31,6 +31,7 @@ from ..codegen.emit import (
     versions,
 )
 from ..codegen.kernels import KernelSet, lagrangian_kernels, missing, recursive_kernels, select
+from ..codegen.resources import TARGETS
 from ..core.errors import DescriptionError, Problem, UsageError
 from ..core.progress import Progress
 from ..description.loader import load_description
@@ -51,6 +52,7 @@ def build(path: str | Path, out_dir: str | Path | None = None, *, precision: str
           overlay: str | Path | None = None,
           settling_time: float | Sequence[float] | None = None,
           params: str = "literal", resources: bool | None = None,
+          resources_targets: Sequence[str] = (),
           extra: Mapping[str, Any] | None = None) -> GeneratedFiles:
     """Build a description into C sources, a manifest and (by default) a Python extension.
 
@@ -89,6 +91,10 @@ def build(path: str | Path, out_dir: str | Path | None = None, *, precision: str
         ``RESOURCES_MAX_OPERATIONS`` operations in all (a 6-7-joint arm:
         :func:`unmeasured_reason`). Unmeasured, the file
         holds the reason instead of the figures. It does not change the other files.
+    resources_targets : sequence of str, optional
+        Also measure them for these targets (``ctcgen.codegen.resources.TARGETS``:
+        ``"cortex-m4"``, with ``arm-none-eabi-gcc``), in ``resources.json``'s
+        ``"targets"``; implies ``resources=True``.
     extra : mapping, optional
         Options of the description's format (xacro: ``xacro_args``, ``packages``).
 
@@ -102,7 +108,7 @@ def build(path: str | Path, out_dir: str | Path | None = None, *, precision: str
                                 settling_time=settling_time, extra=extra)
     return build_description(desc, out_dir, precision=precision, compile=compile, force=force,
                              formulation=formulation, progress=progress, params=params,
-                             resources=resources,
+                             resources=resources, resources_targets=resources_targets,
                              load_options=load_options(strict=strict, mimic=mimic,
                                                        overlay=overlay,
                                                        settling_time=settling_time,
@@ -212,6 +218,7 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
                       formulation: str = "auto", progress: Progress | None = None,
                       load_options: dict[str, Any] | None = None,
                       params: str = "literal", resources: bool | None = None,
+                      resources_targets: Sequence[str] = (),
                       packages: Mapping[str, str] | None = None) -> GeneratedFiles:
     """Like :func:`build`, from a validated :class:`RobotDescription`; ``packages``:
     the folders of the ROS packages a xacro description was expanded with (kept in the
@@ -238,6 +245,13 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
     )
 
     progress = progress or Progress(quiet=True)
+    targets = tuple(resources_targets)
+    unknown = sorted(set(targets) - set(TARGETS))
+    if unknown:
+        raise UsageError(f"resources target {unknown[0]!r}: unknown; choose from "
+                         f"{', '.join(TARGETS)}")
+    if targets:
+        resources = True
     if desc.expanded is not None:  # the expansion kept beside the build shapes it too
         load_options = {**(load_options or {}), "expanded_sha256":
                         hashlib.sha256(desc.expanded.encode("utf-8")).hexdigest()}
@@ -264,8 +278,9 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
               "options": build_options(precision, formulation, load_options, params)}
     if not force and not remove and old is not None and old.get("name") == desc.name:
         reason = stale_reason(out, wanted, compile)
-        if reason is None and resources is True and not resources_measured(out):
-            reason = f"{RESOURCES} was not measured (--resources)"
+        if reason is None and resources is True and not resources_measured(out, targets):
+            reason = f"{RESOURCES} was not measured (--resources" + \
+                (f"-targets {','.join(targets)})" if targets else ")")
         if reason is None and (not compile or find_extension(out, old) is not None):
             progress.say(f"up to date {out} (nothing that shapes it changed; --force rebuilds)")
             return GeneratedFiles(out, old, tuple(old.get("files", [])), rebuilt=False)
@@ -290,7 +305,7 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
             progress.step(f"{RESOURCES}: not measured ({unmeasured})")
         elif not compile:
             start = time.perf_counter()
-            files[RESOURCES] = resources_text(manifest, files)
+            files[RESOURCES] = resources_text(manifest, files, targets)
             progress.step(f"stack and code size, {RESOURCES} "
                           f"({time.perf_counter() - start:.1f} s)")
     foreign = foreign_files(out, list(files), owned) if out.is_dir() else []
@@ -306,7 +321,8 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
         make_staging_dir(stage)
         write_files(stage, files)
         extension = [_compile(stage, manifest, files, operations, progress,
-                              measure=unmeasured is None).name] if compile else []
+                              measure=unmeasured is None, targets=targets).name] \
+            if compile else []
         produced = [*files, *extension]
         # the outputs name only the file; standard input has no path
         paths = {"source": os.path.abspath(desc.source)} if os.path.isfile(desc.source) else {}
@@ -348,13 +364,16 @@ def _minutes(seconds: float) -> str:
     return f"{seconds:.0f} s" if seconds < 90 else f"{seconds / 60:.0f} min"
 
 
-def resources_measured(out_dir: Path) -> bool:
-    """Whether ``out_dir/resources.json`` was measured (not skipped: its ``"skipped"``)."""
+def resources_measured(out_dir: Path, targets: Sequence[str] = ()) -> bool:
+    """Whether ``out_dir/resources.json`` was measured (not skipped: its ``"skipped"``),
+    for each of ``targets`` too."""
     try:
         data = json.loads((out_dir / RESOURCES).read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return False
-    return isinstance(data, dict) and not data.get("skipped", False)
+    held = data.get("targets") if isinstance(data, dict) else None
+    return isinstance(data, dict) and not data.get("skipped", False) and \
+        all(isinstance(held, dict) and t in held for t in targets)
 
 
 #: A build that compiles the extension measures resources.json by default only up to this
@@ -396,7 +415,7 @@ def unmeasured_reason(manifest: dict[str, Any], resources: bool | None,
 
 
 def _compile(stage: Path, manifest: dict[str, Any], files: dict[str, str], operations: int,
-             progress: Progress, measure: bool = True) -> Path:
+             progress: Progress, measure: bool = True, targets: Sequence[str] = ()) -> Path:
     """Compile the extension in ``stage`` and, if ``measure``, at the same time (among its
     compiler processes: bindings.build.compile_units) measure the stack and code size of NAME.c for
     ``resources.json``, which is added to ``files`` and written to ``stage`` (else
@@ -418,12 +437,13 @@ def _compile(stage: Path, manifest: dict[str, Any], files: dict[str, str], opera
         measured: dict[str, Any] = {}
 
         def stack_and_size() -> None:
-            measured["text"] = resources_text(manifest, files)
+            measured["text"] = resources_text(manifest, files, targets)
             measured["took"] = time.perf_counter() - start
 
         with progress.own_stream(), progress.ticking("compiling"):
             ext = compile_extension(stage, manifest, beside=stack_and_size,
-                                    beside_cost=len(files[f"{manifest['name']}.c"]))
+                                    beside_cost=len(files[f"{manifest['name']}.c"])
+                                    * (1 + len(targets)))
             progress.step(f"extension compiled ({time.perf_counter() - start:.1f} s, "
                           f"{jobs()} jobs)")
         files[RESOURCES] = measured["text"]

@@ -57,3 +57,56 @@ def test_measure_a_known_program() -> None:
     assert got["code_bytes"]["top"] > got["code_bytes"]["alone"] > 0
     assert got["text_bytes_total"] >= got["code_bytes"]["top"] + got["code_bytes"]["alone"]
     assert measure({"p.c": "int broken("}, "p.c", ["top"], cc="gcc") is None
+
+
+def _committed(name: str) -> tuple[dict, dict[str, str]]:
+    """The manifest and the sources of the committed example ``generated/NAME``."""
+    import json
+
+    from helpers import ROOT
+
+    folder = ROOT / "generated" / name
+    manifest = json.loads((folder / "manifest.json").read_text(encoding="utf-8"))
+    files = {p.name: p.read_text(encoding="utf-8") for p in folder.glob(f"{name}*.[ch]")}
+    return manifest, files
+
+
+def test_resources_json_has_every_function_for_the_host_and_the_cortex_m4() -> None:
+    """resources.json's figures (ctcgen.codegen.emit.measured_resources) list every public
+    function with a positive code size and stack, for the host and, asked for, for the
+    Cortex-M4F (its own compiler and flags: Thumb code, not the host's measured again)."""
+    require_tool("gcc", "arm-none-eabi-gcc")
+    from ctcgen.codegen.emit import measured_resources
+    from ctcgen.codegen.resources import TARGETS
+
+    manifest, files = _committed("double_pendulum")
+    public = {fn["c_name"] for fn in manifest["functions"]}
+    record = measured_resources(manifest, files, ("cortex-m4",))
+    arm = record["targets"]["cortex-m4"]
+    assert record["compiler"].endswith("(x86_64)") and arm["compiler"].endswith("(arm)")
+    assert arm["flags"] == list(TARGETS["cortex-m4"][1])
+    for r in (record, arm):
+        assert set(r["code_bytes"]) == set(r["stack_bytes"]) == public
+        assert all(isinstance(v, int) and v > 0 for v in r["code_bytes"].values())
+        # a Thumb leaf function may push nothing: 0 bytes of stack
+        assert all(isinstance(v, int) and v >= 0 for v in r["stack_bytes"].values())
+        assert r["text_bytes_total"] >= max(r["code_bytes"].values())
+    assert arm["code_bytes"] != record["code_bytes"]
+    # the expression function of forward_dynamics_derivatives is counted in it (one
+    # function that evaluates M's factor, qdd and the derivatives)
+    fdd = "double_pendulum_forward_dynamics_derivatives"
+    assert record["code_bytes"][fdd] > record["code_bytes"]["double_pendulum_mass_matrix"]
+
+
+def test_a_target_without_its_compiler_says_why(monkeypatch: pytest.MonkeyPatch) -> None:
+    import ctcgen.codegen.emit as emit
+
+    monkeypatch.setattr(emit, "compiler", lambda: None)
+    monkeypatch.setattr(emit, "target_compiler", lambda target: None)
+    manifest, files = _committed("pendulum")
+    record = emit.measured_resources(manifest, files, ("cortex-m4",))
+    assert record["compiler"] is None and "tried $CC, gcc, cc" in record["reason"]
+    arm = record["targets"]["cortex-m4"]
+    assert arm["compiler"] is None and "arm-none-eabi-gcc" in arm["reason"]
+    assert "targets" not in emit.measured_resources(manifest, files)  # only when asked
+

@@ -41,9 +41,10 @@ def _assert_same_resources_layout(got: str, want: str, where: str) -> None:
     a, b = json.loads(got), json.loads(want)
     assert a["name"] == b["name"] and a["flags"] == b["flags"], where
     measured = [r for r in (a, b) if r["compiler"] is not None]
-    for r in measured:
-        assert set(r) == {"schema", "name", "sources_sha256", "flags", "compiler",
-                          "stack_bytes", "code_bytes", "text_bytes_total"}, where
+    for r in measured:  # "targets": cross compilers' figures, only when asked for
+        assert set(r) - {"targets"} == {"schema", "name", "sources_sha256", "flags",
+                                        "compiler", "stack_bytes", "code_bytes",
+                                        "text_bytes_total"}, where
         assert all(isinstance(v, int) and v > 0 for key in ("stack_bytes", "code_bytes")
                    for v in r[key].values()), where
     if len(measured) == 2:

@@ -53,3 +53,17 @@ def test_the_estimate_is_the_fit_of_the_large_builds() -> None:
     # bench/tree_build.py's Baxter (19 joints: 82 s) and TALOS (32: 230 s), within 20 %
     assert estimated_seconds(19) == pytest.approx(82, rel=0.2)
     assert estimated_seconds(32) == pytest.approx(230, rel=0.2)
+
+
+def test_a_build_asked_for_a_target_is_stale_until_measured_for_it(tmp_path: Path) -> None:
+    import json
+
+    from ctcgen.pipeline.stages import resources_measured
+
+    path = tmp_path / "resources.json"
+    path.write_text(json.dumps({"compiler": "gcc 12", "code_bytes": {}}))
+    assert resources_measured(tmp_path) and not resources_measured(tmp_path, ("cortex-m4",))
+    path.write_text(json.dumps({"compiler": "gcc 12", "targets": {"cortex-m4": {}}}))
+    assert resources_measured(tmp_path, ("cortex-m4",))
+    path.write_text(json.dumps({"skipped": True, "targets": {"cortex-m4": {}}}))
+    assert not resources_measured(tmp_path, ("cortex-m4",))
