@@ -90,3 +90,17 @@ def test_only_writes_at_the_output_folder_are_blamed_on_it(tmp_path: Path) -> No
     for name in (tmp_path / "elsewhere" / "file", tmp_path / "gen" / "other" / "deep", None):
         with pytest.raises(PermissionError), writing_into(out):
             raise PermissionError(13, "Permission denied", name)
+
+
+def test_an_unknown_resources_target_is_a_usage_error(tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    """--resources-targets names the cross targets it knows (resources.TARGETS); another
+    name is refused before any work (exit 2, nothing written)."""
+    out = tmp_path / "o"
+    with pytest.raises(SystemExit) as stop:
+        main(["build", "examples/pendulum.yaml", "-o", str(out), "-q",
+              "--resources-targets", "cortex-m7"])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert "unknown target 'cortex-m7'; choose from cortex-m4" in err
+    assert not out.exists()
