@@ -97,9 +97,10 @@ def measure_robot(robot: str, work: Path) -> dict:
             result["compilers"]["ext"] = f"the extension's flags, {how}"
             result["total"]["ext"] = sum(ext.values())
             for fn in manifest["functions"]:
-                if fn["cg"] is not None and fn["c_file"] == f"{name}.c":
-                    if fn["cg"]["name"] in ext:  # else inlined into its caller
-                        result["functions"][fn["name"]]["ext"] = ext[fn["cg"]["name"]]
+                # an expression function missing from ext was inlined into its caller
+                if fn["cg"] is not None and fn["c_file"] == f"{name}.c" and \
+                        fn["cg"]["name"] in ext:
+                    result["functions"][fn["name"]]["ext"] = ext[fn["cg"]["name"]]
     return result
 
 
