@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ..codegen.resources import TARGETS
 from ..core.files import check_output_dir, writing_into
 from .options import (
     add_formulation,
@@ -48,12 +49,26 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
                         "build starts): header, extension, verify and simulate follow; "
                         "default: every function (or the overlay's build: {functions: "
                         "[...]})")
+    p.add_argument("--resources-targets", type=_targets, default=(), metavar="TARGET[,...]",
+                   help="also measure them with a cross compiler, in resources.json's "
+                        f"\"targets\" ({', '.join(TARGETS)}: {TARGETS['cortex-m4'][0]} "
+                        f"{' '.join(TARGETS['cortex-m4'][1])}); implies --resources")
     return p
 
 
 def function_names(text: str) -> list[str]:
     """``--functions``' value: names separated by commas."""
     return [name.strip() for name in text.split(",")]
+
+
+def _targets(text: str) -> tuple[str, ...]:
+    """``--resources-targets``' value: names of TARGETS, comma-separated."""
+    names = tuple(t.strip() for t in text.split(",") if t.strip())
+    for t in names:
+        if t not in TARGETS:
+            raise argparse.ArgumentTypeError(
+                f"unknown target {t!r}; choose from {', '.join(TARGETS)}")
+    return names
 
 
 def run(args: argparse.Namespace) -> int:
@@ -67,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
                        quiet=args.quiet, formulation=args.formulation, mimic=args.mimic,
                        overlay=args.overlay, settling_time=args.settling_time,
                        params=args.params, resources=args.resources, extra=extra(args),
-                       functions=args.functions)
+                       resources_targets=args.resources_targets, functions=args.functions)
     if not args.quiet:
         print(f"{result.out_dir}", file=sys.stdout)
     return 0
