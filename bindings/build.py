@@ -23,6 +23,7 @@ from typing import Any
 
 import cffi
 
+from ctcgen.bindings import pieces
 from ctcgen.codegen.emit import render
 from ctcgen.core.errors import BuildError, CompilerNotFoundError
 
@@ -136,14 +137,16 @@ def clone_targets() -> tuple[str, ...]:
 
 
 def _context(manifest: dict[str, Any], functions: list[str], *, source: str,
-             external: list[str], storage: str, trig: bool) -> dict[str, Any]:
+             external: list[str], storage: str, trig: bool, pieces: tuple[str, ...] = (),
+             external_pieces: tuple[str, ...] = ()) -> dict[str, Any]:
     names = set(functions)
     return {**manifest, "lanes": (manifest["nq"] + 3) // 4 * 4, "vector_trig": trig,
             "cloned": [n for n in cloned(manifest) if n in names],
             "large": [n for n in expression_operations(manifest)
                       if n in names and n not in cloned(manifest)],
             "targets": clone_targets(), "source": source, "external": external,
-            "storage": storage}
+            "storage": storage, "pieces": list(pieces),
+            "external_pieces": list(external_pieces)}
 
 
 def _vector_trig(manifest: dict[str, Any]) -> bool:
@@ -223,10 +226,14 @@ def split_sources(manifest: dict[str, Any], c_text: str) -> dict[str, str]:
     """The extension's translation units for NAME.c (text ``c_text``), by file name:
     NAME_ext.c (NAME.c but for the expression functions of at least SPLIT_MIN_OPERATIONS
     operations, with the speed-ups of :func:`extension_source`) and one NAME_ext_K.c per
-    such function (NAME.c's preamble, the CasADi helpers, and that function with the same
-    attributes, hidden instead of static), each including a NAME_part_K.inc beside it.
-    The same functions with the same attributes and flags: the same machine code as
-    the one unit of :func:`extension_source`, compiled concurrently. With nothing to split
+    such function (NAME.c's preamble, the CasADi helpers it calls, and that function with
+    the same attributes, hidden instead of static), each including a NAME_part_K.inc beside
+    it. A function compiled once (above CLONE_MAX_OPERATIONS) is first rewritten by
+    :func:`ctcgen.bindings.pieces.rewrite` (its long-lived values through a volatile work
+    array, and cut into pieces of at most PIECE_OPERATIONS statements), each piece a unit of
+    its own after the function's, which calls them. The same operations in the same order
+    with the same attributes and flags: the same numbers bit for bit as the one unit of
+    :func:`extension_source`, compiled concurrently and much faster. With nothing to split
     (or NAME.c not as emit writes it), NAME_ext.c alone, as :func:`extension_source`."""
     name = manifest["name"]
     ops = expression_operations(manifest)
@@ -247,14 +254,32 @@ def split_sources(manifest: dict[str, Any], c_text: str) -> dict[str, str]:
         manifest, [fn for fn in ops if fn not in spans], source=f"{name}_part_0.inc",
         external=big, storage="static", trig=_vector_trig(manifest))),
         f"{name}_part_0.inc": "".join(rest)}
-    for k, fn in enumerate(big, 1):
+    once = set(ops) - set(cloned(manifest))
+    k = 0
+    for fn in big:
         start, end = spans[fn]
-        body = c_text[start:end].replace(f"{upper}_EXPR_ATTR static int {fn}(",
-                                         f"{upper}_EXPR_ATTR int {fn}(", 1)
+        text = c_text[start:end]
+        rewritten = pieces.rewrite(text) if fn in once else None
+        if rewritten is None:
+            body = text.replace(f"{upper}_EXPR_ATTR static int {fn}(",
+                                f"{upper}_EXPR_ATTR int {fn}(", 1)
+            parts: list[tuple[str, str, tuple[str, ...]]] = []
+        else:
+            body = rewritten.function
+            parts = [(piece, definition, (piece,)) for piece, definition in
+                     zip(rewritten.pieces, rewritten.definitions)]
+        k += 1
         units[f"{name}_ext_{k}.c"] = render("python/extension.c.j2", _context(
             manifest, [fn], source=f"{name}_part_{k}.inc", external=[], storage=_HIDDEN,
-            trig=False))
+            trig=False, external_pieces=rewritten.pieces if rewritten else ()))
         units[f"{name}_part_{k}.inc"] = _used_helpers(preamble, body, name) + body
+        for _, definition, declared in parts:
+            k += 1
+            units[f"{name}_ext_{k}.c"] = render("python/extension.c.j2", _context(
+                manifest, [], source=f"{name}_part_{k}.inc", external=[], storage=_HIDDEN,
+                trig=False, pieces=declared))
+            units[f"{name}_part_{k}.inc"] = _used_helpers(preamble, definition, name) + \
+                definition
     return units
 
 
