@@ -272,15 +272,29 @@ def split_sources(manifest: dict[str, Any], c_text: str) -> dict[str, str]:
         units[f"{name}_ext_{k}.c"] = render("python/extension.c.j2", _context(
             manifest, [fn], source=f"{name}_part_{k}.inc", external=[], storage=_HIDDEN,
             trig=False, external_pieces=rewritten.pieces if rewritten else ()))
-        units[f"{name}_part_{k}.inc"] = _used_helpers(preamble, body, name) + body
+        units[f"{name}_part_{k}.inc"] = _part(preamble, body, manifest)
         for _, definition, declared in parts:
             k += 1
             units[f"{name}_ext_{k}.c"] = render("python/extension.c.j2", _context(
                 manifest, [], source=f"{name}_part_{k}.inc", external=[], storage=_HIDDEN,
                 trig=False, pieces=declared))
-            units[f"{name}_part_{k}.inc"] = _used_helpers(preamble, definition, name) + \
-                definition
+            units[f"{name}_part_{k}.inc"] = _part(preamble, definition, manifest)
     return units
+
+
+def _part(preamble: str, body: str, manifest: dict[str, Any]) -> str:
+    """A NAME_part_K.inc of :func:`split_sources`: NAME.c's preamble with the CasADi helpers
+    that ``body`` calls, and ``body`` with a compiler barrier every BARRIER_STORES stores
+    (:func:`ctcgen.bindings.pieces.with_barriers`), where the compiler is GCC or Clang."""
+    barrier = f"{manifest['NAME']}_MEMORY_BARRIER"
+    fenced = pieces.with_barriers(body, f"{barrier}()")
+    if fenced == body:
+        return _used_helpers(preamble, body, manifest["name"]) + body
+    return (_used_helpers(preamble, body, manifest["name"]) +
+            f"\n/* Ends gcc's search for earlier stores of a value (ctcgen.bindings.pieces."
+            f"with_barriers). */\n#if defined(__GNUC__)\n"
+            f'#define {barrier}() __asm__ __volatile__("" ::: "memory")\n#else\n'
+            f"#define {barrier}() ((void)0)\n#endif\n\n" + fenced)
 
 
 def jobs() -> int:

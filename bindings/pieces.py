@@ -96,6 +96,36 @@ def _cuts(counts: list[int], n: int, pieces: int) -> list[int]:
     return cuts
 
 
+#: A compiler barrier after every this many stores (to ``res`` or ``w``) of an expression
+#: function the extension compiles in a unit of its own (:func:`with_barriers`).
+BARRIER_STORES = 64
+
+_STORE = re.compile(r"  (?:res|w)\[")
+
+
+def with_barriers(text: str, barrier: str, every: int | None = None) -> str:
+    """``text`` (definitions of expression functions) with the statement ``barrier`` (an
+    empty ``asm volatile`` with a "memory" clobber, as NAME_MEMORY_BARRIER expands to) after
+    every ``every`` (BARRIER_STORES) stores of a function. gcc's value numbering looks, for
+    each store, through the stores before it for one of the same value (up to a thousand
+    alias queries each), and dead-store elimination through the ones after it: a regressor's
+    thousands of stores to ``res`` took most of gcc -O2's time on it (Baxter's regressor,
+    4,693 stores: 5.0 s of gcc, 1.9 s with a barrier every 64; docs/performance.md). A
+    barrier moves no value and orders nothing but memory, which the stores already are: the
+    same operations, and the same numbers."""
+    every = BARRIER_STORES if every is None else max(1, every)
+    out, stores = [], 0
+    for line in text.splitlines(keepends=True):
+        out.append(line)
+        if line.startswith("}"):
+            stores = 0
+        elif _STORE.match(line):
+            stores += 1
+            if stores % every == 0:
+                out.append(f"  {barrier};\n")
+    return "".join(out)
+
+
 def _declarations(real: str, names: list[str]) -> list[str]:
     """Declarations of ``names``, twelve a line as CasADi writes them."""
     return [f"  {real} {', '.join(names[i:i + 12])};\n" for i in range(0, len(names), 12)]
@@ -217,4 +247,5 @@ def rewrite(text: str, size: int | None = None, distance: int | None = None
     return Rewritten(function, pieces, tuple(definitions))
 
 
-__all__ = ["PIECE_OPERATIONS", "SPILL_DISTANCE", "Rewritten", "rewrite"]
+__all__ = ["BARRIER_STORES", "PIECE_OPERATIONS", "SPILL_DISTANCE", "Rewritten", "rewrite",
+           "with_barriers"]

@@ -1,7 +1,7 @@
 """ctcgen.bindings.pieces: a large expression function rewritten for the extension's compile
 (long-lived values through a volatile work array, the function cut into pieces that are
-translation units of their own) keeps every statement in order and every number bit for
-bit."""
+translation units of their own, compiler barriers between its stores) keeps every statement
+in order and every number bit for bit."""
 from __future__ import annotations
 
 import json
@@ -57,6 +57,10 @@ def test_pieces_keep_every_statement_in_order_and_pass_live_values_through_w() -
     whole = pieces.rewrite(SMALL, size=100, distance=1)
     assert whole is not None and whole.pieces == () and "static" not in whole.function
     assert _statements(whole.function) == _statements(SMALL)
+    # a barrier after every second store of a function, counted afresh in each
+    fenced = pieces.with_barriers(SMALL + SMALL, "B()", every=2)
+    assert fenced.count("  res[0][1]=a2;\n  B();\n") == 2
+    assert fenced.count("B()") == 2 and fenced.replace("  B();\n", "") == SMALL + SMALL
     # not as CasADi writes it: compiled as it is
     assert pieces.rewrite(SMALL.replace("  a2=(a0*a1);", "  if (a0) a2=a1;")) is None
     assert pieces.rewrite(SMALL.replace("a0=arg[0][0];", "a1=arg[0][0];"), 3, 1) is None
@@ -79,10 +83,12 @@ def test_forced_pieces_give_the_same_numbers_bitwise(built, tmp_path: Path,
     monkeypatch.setattr(ext_build, "SPLIT_MIN_OPERATIONS", 0)
     monkeypatch.setattr(pieces, "PIECE_OPERATIONS", 300)
     monkeypatch.setattr(pieces, "SPILL_DISTANCE", 5)
+    monkeypatch.setattr(pieces, "BARRIER_STORES", 3)
     units = ext_build.split_sources(manifest, (Path(k.out_dir) / "arm3.c").read_text())
     cut = {m for text in units.values() for m in re.findall(r"\bint (arm3_cg_\w+)_piece1\(",
                                                               text)}
     assert len(cut) >= 5, cut  # the larger functions are cut
+    assert sum(text.count("  ARM3_MEMORY_BARRIER();") for text in units.values()) > 20
     monkeypatch.setenv("CTCGEN_CFLAGS", numbers_only_cflags("arm3"))
     split = recompiled(k, tmp_path / "arm3")
     s = sample_states(load_description(ROOT / "examples" / "arm3.yaml"), 16, seed=3)
