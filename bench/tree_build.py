@@ -4,6 +4,7 @@
     python bench/tree_build.py --robots chain24 tree60 --limit 600 --markdown
     python bench/tree_build.py --robots chain12 --cflags "-O1 -std=c99"   # CTCGEN_CFLAGS
     python bench/tree_build.py --profile chain12 --markdown  # gcc on the largest functions
+    python bench/tree_build.py --rewrite baxter --functions 4 --markdown  # and as pieces
 
 Each build runs ``ctcgen.pipeline.stages.build_description`` (the default build: recursive
 formulation, double, compiled extension) in a fresh child process, as ``generation()``
@@ -240,6 +241,130 @@ def profile(robot: str, work: Path, count: int) -> list[dict]:
     return rows
 
 
+HASHED = r"""
+#include <stdint.h>
+#include <stdio.h>
+#include <string.h>
+#include <time.h>
+int FN(const double **arg, double **res);
+static double in[NARG][8192], out[NRES][8192];
+int main(void) {
+  const double *arg[NARG]; double *res[NRES]; double best = 1e30; int i, j, r, k;
+  uint64_t h = 1469598103934665603ULL;
+  for (i = 0; i < NARG; ++i) {
+    arg[i] = in[i];
+    for (j = 0; j < 8192; ++j) in[i][j] = 0.1 * ((i * 7 + j) % 13) - 0.5 + 1e-3 * j;
+  }
+  for (i = 0; i < NRES; ++i) res[i] = out[i];
+  for (r = 0; r < 15; ++r) {
+    struct timespec a, b; double t;
+    clock_gettime(CLOCK_MONOTONIC, &a);
+    for (k = 0; k < 200; ++k) FN(arg, res);
+    clock_gettime(CLOCK_MONOTONIC, &b);
+    t = ((b.tv_sec - a.tv_sec) * 1e9 + (b.tv_nsec - a.tv_nsec)) / 200;
+    if (t < best) best = t;
+  }
+  for (i = 0; i < NRES; ++i)
+    for (j = 0; j < 8192; ++j) {
+      uint64_t u;
+      memcpy(&u, &out[i][j], 8);
+      h = (h ^ u) * 1099511628211ULL;
+    }
+  printf("%.0f %016llx\n", best, (unsigned long long)h);
+  return 0;
+}
+"""
+
+
+def rewrite_profile(robot: str, work: Path, count: int, flags: list[str],
+                    names: list[str] | None = None) -> list[dict]:
+    """gcc's CPU seconds (all units, and the longest one) and ns per call of ``robot``'s
+    ``count`` largest expression functions compiled with ``flags``: as NAME.c holds them,
+    with barriers only (:func:`ctcgen.bindings.pieces.with_barriers`), cut into pieces
+    only (values through w only from one piece to another), rewritten
+    (:func:`ctcgen.bindings.pieces.rewrite`: long-lived values through w, pieces, one unit
+    each) and rewritten with barriers, as the extension compiles a function above
+    CLONE_MAX_OPERATIONS; and a hash of every output bit, which must be one per function.
+    ``names``: these functions instead of the largest."""
+    import resource
+
+    from ctcgen.bindings import pieces
+    from ctcgen.description import load_description
+    from ctcgen.pipeline.stages import build_description
+
+    desc = load_description(description_path(robot, work), mimic="independent")
+    out = work / robot
+    build_description(desc, out, compile=False, force=True, resources=False)
+    manifest = json.loads((out / "manifest.json").read_text())
+    text = (out / f"{manifest['name']}.c").read_text()
+    first = re.search(r"/\* \w+_cg_\w+:\(", text)
+    assert first is not None, "no expression function in the C"
+    head = text[:first.start()] + ('#define B() __asm__ __volatile__("" ::: "memory")\n')
+    fns = sorted((fn for fn in manifest["functions"] if fn["cg"] is not None
+                  and (names is None or fn["name"] in names)),
+                 key=lambda fn: -fn["operations"])[:count]
+    real = manifest["real"]
+    rows = []
+    for fn in fns:
+        name = fn["cg"]["name"]
+        start = re.search(rf"^/\* {name}:", text, re.MULTILINE)
+        assert start is not None
+        body = text[start.start():text.index("\n}\n", start.start()) + 3]
+        drv = work / f"{name}_hashed.c"
+        drv.write_text(HASHED.replace("FN", name).replace("NARG", str(fn["cg"]["sz_arg"]))
+                       .replace("NRES", str(fn["cg"]["sz_res"])))
+        r = pieces.rewrite(body)
+        variants = {"as is": [body.replace(" static int ", " int ", 1)]}
+        variants["barriers"] = [pieces.with_barriers(variants["as is"][0], "B()")]
+        only = pieces.rewrite(body, distance=10 ** 9)  # w only between pieces
+        if only is not None and only.pieces:
+            protos = "".join(f"int {p}(const {real}** arg, {real}** res, volatile {real}* w);\n"
+                             for p in only.pieces)
+            variants["pieces only"] = [protos + only.function, *only.definitions]
+        if r is not None:
+            protos = "".join(f"int {p}(const {real}** arg, {real}** res, volatile {real}* w);\n"
+                             for p in r.pieces)
+            variants["rewritten"] = [protos + r.function, *r.definitions]
+            variants["rewritten, barriers"] = [pieces.with_barriers(u, "B()")
+                                               for u in variants["rewritten"]]
+        for label, units in variants.items():
+            times, objs = [], []
+            for k, unit_text in enumerate(units):
+                unit = work / f"{name}_{len(rows)}_{k}.c"
+                unit.write_text(head + unit_text)
+                before = resource.getrusage(resource.RUSAGE_CHILDREN)
+                subprocess.run(["gcc", "-std=c99", "-fPIC", *flags, f"-I{out}", "-c", str(unit),
+                                "-o", str(unit.with_suffix(".o")), "-w"], check=True)
+                after = resource.getrusage(resource.RUSAGE_CHILDREN)
+                times.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
+                objs.append(str(unit.with_suffix(".o")))
+            exe = work / f"{name}.x"
+            subprocess.run(["gcc", "-O2", str(drv), *objs, "-lm", "-o", str(exe)], check=True,
+                           capture_output=True)
+            runs = [subprocess.run([str(exe)], capture_output=True, text=True,
+                                   check=True).stdout.split() for _ in range(3)]
+            rows.append({"function": name.partition("_cg_")[2], "operations": fn["operations"],
+                         "flags": " ".join(flags), "variant": label, "units": len(units),
+                         "gcc_s": sum(times), "longest_s": max(times),
+                         "ns": min(float(x[0]) for x in runs), "hash": runs[0][1]})
+            print(f"{rows[-1]['function']} {label}: {len(units)} units, gcc {sum(times):.1f} s "
+                  f"(longest {max(times):.1f}), {rows[-1]['ns']:.0f} ns/call, {runs[0][1]}",
+                  file=sys.stderr, flush=True)
+    return rows
+
+
+def rewrite_markdown(rows: list[dict]) -> str:
+    lines = ["| function | operations | flags | variant | units | gcc CPU [s] | longest unit [s] "
+             "| ns/call | outputs |", "|---|---:|---|---|---:|---:|---:|---:|---|"]
+    first: dict[str, str] = {}
+    for r in rows:
+        same = first.setdefault(r["function"], r["hash"]) == r["hash"]
+        lines.append(f"| {r['function']} | {r['operations']} | `{r['flags']}` | {r['variant']} | "
+                     f"{r['units']} | {r['gcc_s']:.1f} | {r['longest_s']:.1f} | {r['ns']:.0f} | "
+                     f"{'bitwise equal' if same else '**differ**'} |")
+    return "\n".join(lines)
+
+
 def profile_markdown(rows: list[dict]) -> str:
     lines = ["| function | operations | flags | gcc CPU [s] | ns/call |",
              "|---|---:|---|---:|---:|"]
@@ -296,9 +421,24 @@ def main() -> int:
     ap.add_argument("--profile", metavar="ROBOT",
                     help="compile ROBOT's largest functions alone with each of VARIANTS")
     ap.add_argument("--functions", type=int, default=3,
-                    help="how many functions --profile compiles (3)")
+                    help="how many functions --profile or --rewrite compiles (3)")
+    ap.add_argument("--rewrite", metavar="ROBOT",
+                    help="compile ROBOT's largest functions as they are and as the extension's "
+                         "pieces (bindings/pieces.py), gcc seconds, ns/call, output bits")
+    ap.add_argument("--names", nargs="+", help="--rewrite: these functions instead")
+    ap.add_argument("--rewrite-flags", default="-O1 -g0",
+                    help="gcc flags for --rewrite (default: %(default)s, the large functions')")
     args = ap.parse_args()
     rows = []
+    if args.rewrite:
+        with tempfile.TemporaryDirectory(prefix="tree_build-") as tmp:
+            rows = rewrite_profile(args.rewrite, Path(tmp), args.functions,
+                                   args.rewrite_flags.split(), args.names)
+        if args.json:
+            Path(args.json).write_text(json.dumps(rows, indent=2) + "\n")
+        if args.markdown:
+            print(rewrite_markdown(rows))
+        return 0
     if args.profile:
         with tempfile.TemporaryDirectory(prefix="tree_build-") as tmp:
             rows = profile(args.profile, Path(tmp), args.functions)

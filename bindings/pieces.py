@@ -110,7 +110,7 @@ def with_barriers(text: str, barrier: str, every: int | None = None) -> str:
     each store, through the stores before it for one of the same value (up to a thousand
     alias queries each), and dead-store elimination through the ones after it: a regressor's
     thousands of stores to ``res`` took most of gcc -O2's time on it (Baxter's regressor,
-    4,693 stores: 5.0 s of gcc, 1.9 s with a barrier every 64; docs/performance.md). A
+    4,693 stores: 6.1 s of gcc, 2.1 s with a barrier every 64; docs/performance.md). A
     barrier moves no value and orders nothing but memory, which the stores already are: the
     same operations, and the same numbers."""
     every = BARRIER_STORES if every is None else max(1, every)
@@ -184,15 +184,15 @@ def rewrite(text: str, size: int | None = None, distance: int | None = None
     busy: list[tuple[int, int]] = []
     slots = 0
     for i in sorted(uses):
-        reads = uses[i]
+        readers = uses[i]
         while busy and busy[0][0] < i:
             heapq.heappush(free, heapq.heappop(busy)[1])
-        if reads and (reads[-1] - i > distance or piece(reads[-1]) != piece(i)):
+        if readers and (readers[-1] - i > distance or piece(readers[-1]) != piece(i)):
             if free:
                 slot[i] = heapq.heappop(free)
             else:
                 slot[i], slots = slots, slots + 1
-            heapq.heappush(busy, (reads[-1], slot[i]))
+            heapq.heappush(busy, (readers[-1], slot[i]))
     if not slot and count == 1:
         return None
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import re
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -89,6 +90,18 @@ def test_forced_pieces_give_the_same_numbers_bitwise(built, tmp_path: Path,
                                                               text)}
     assert len(cut) >= 5, cut  # the larger functions are cut
     assert sum(text.count("  ARM3_MEMORY_BARRIER();") for text in units.values()) > 20
+    # a function's units (the driver and its pieces) compile as strictly as NAME.c does
+    src = tmp_path / "units"
+    src.mkdir()
+    for rel, text in units.items():
+        (src / rel).write_text(text)
+    fn = min(cut)
+    for rel, text in units.items():
+        if rel.endswith(".inc") and f" {fn}_piece" in text:
+            unit = src / rel.replace("_part_", "_ext_").replace(".inc", ".c")
+            subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wshadow",
+                            "-Wconversion", "-Werror", "-fsyntax-only", "-I", str(k.out_dir),
+                            str(unit)], check=True, capture_output=True)
     monkeypatch.setenv("CTCGEN_CFLAGS", numbers_only_cflags("arm3"))
     split = recompiled(k, tmp_path / "arm3")
     s = sample_states(load_description(ROOT / "examples" / "arm3.yaml"), 16, seed=3)
