@@ -117,8 +117,9 @@ def test_a_selection_brings_what_it_needs_in_table_order() -> None:
     assert selection(None) is None
     assert selection(["computed_torque", "forward_dynamics"]) == (
         "forward_dynamics", "computed_torque", "gains_from_settling_time", "default_gains")
-    assert selection(["forward_dynamics_derivatives"]) == (
-        "forward_dynamics", "inverse_dynamics_derivatives", "forward_dynamics_derivatives")
+    # forward_dynamics_derivatives is one expression of its own (M's factor, qdd and the
+    # inverse dynamics' derivatives in one graph): it needs no other function
+    assert selection(["forward_dynamics_derivatives"]) == ("forward_dynamics_derivatives",)
     # the robust constants are sampled with the regressor; the adaptive law's defaults
     # from M and the Slotine-Li base regressor; the simulators need the plant and the
     # default law
