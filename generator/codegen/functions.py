@@ -187,18 +187,21 @@ def _expression(built: Any) -> Any:
 
 
 def _derivatives(f: Any, x: dict[str, Any], inputs: tuple[str, ...], qdd: Any,
-                 kv: Any = None) -> Any:
+                 kp: Any = None, kv: Any = None) -> Any:
     """du/dq and du/dqd of the inverse dynamics at (q, qd, ``qdd``) where ``qdd`` may
-    depend on q and qd (the law's auxiliary input v = ... - Kv qd: then ``kv``), by the
-    cheaper of two exact routes: both by CasADi's algorithmic differentiation
-    (forward mode on the formulation's graph, CSE after), or du/dqd in closed form,
-    2 C(q, qd) - du_f/dqd (- M Kv): C qd = sum Gamma_ijk qd_j qd_k with Gamma symmetric
-    in j, k, so d(C qd)/dqd = 2 C. The inverse dynamics' (no ``kv``) of a formulation
+    depend on q and qd (the law's auxiliary input v = ... - Kp q - Kv qd: then ``kp``
+    and ``kv``), by the cheapest of three exact routes: both by CasADi's algorithmic
+    differentiation (forward mode on the formulation's graph, CSE after); du/dqd in
+    closed form, 2 C(q, qd) - du_f/dqd (- M Kv): C qd = sum Gamma_ijk qd_j qd_k with
+    Gamma symmetric in j, k, so d(C qd)/dqd = 2 C; or, for a formulation with
+    ``rnea_derivatives`` (the recursive one), both by the analytic recursion in
+    body-local spatial algebra (:func:`ctcgen.model.recursive.rnea_derivatives`),
+    - du_f/dqd (- M Kp, - M Kv). The inverse dynamics' (no ``kv``) of a formulation
     that is ``accurate`` (float builds, whose forward_dynamics_derivatives solves with
     M) takes AD: each row of du/dqd to a few units of roundoff of its own size, where
-    the rows of 2 C for a small inertia carry the roundoff of the large ones (in float
-    on the Kinova arm, 1500 u; M^-1 du/dqd then 20 times less accurate;
-    bench/float_accuracy.py)."""
+    the rows of 2 C (and of the recursion's composite inertias) for a small inertia
+    carry the roundoff of the large ones (in float on the Kinova arm, 1500 u; M^-1
+    du/dqd then 20 times less accurate; bench/float_accuracy.py)."""
     import casadi as ca
 
     from ..model.formulation import cheapest
@@ -209,11 +212,18 @@ def _derivatives(f: Any, x: dict[str, Any], inputs: tuple[str, ...], qdd: Any,
     names = (["p"] if "p" in x else []) + list(inputs)
     candidates = {"AD": (du_dq, ca.jacobian(u, qd))}
     if kv is not None or not getattr(f, "accurate", False):
-        closed = 2 * _expression(f.coriolis_matrix(q, qd)) - ca.jacobian(
-            _expression(f.friction_force(qd)), qd)
-        if kv is not None:
-            closed = closed - ca.mtimes(_expression(f.mass_matrix(q)), ca.diag(kv))
+        friction = ca.jacobian(_expression(f.friction_force(qd)), qd)
+        closed = 2 * _expression(f.coriolis_matrix(q, qd)) - friction
+        M = _expression(f.mass_matrix(q)) if kv is not None else None
+        if M is not None:
+            closed = closed - ca.mtimes(M, ca.diag(kv))
         candidates["AD, du/dqd = 2 C"] = (du_dq, closed)
+        if hasattr(f, "rnea_derivatives"):
+            dq, dqd = f.rnea_derivatives(q, qd, qdd)
+            dqd = dqd - friction
+            if M is not None:
+                dq, dqd = dq - ca.mtimes(M, ca.diag(kp)), dqd - ca.mtimes(M, ca.diag(kv))
+            candidates["analytic"] = (dq, dqd)
     return cheapest([x[i] for i in names], names, candidates)
 
 
@@ -228,7 +238,7 @@ def _ct_derivatives(f: Any, x: dict[str, Any]) -> Any:
 
     v = auxiliary_input(x["kp"], x["kv"], x["q"], x["qd"], *_reference_of(x))
     return _derivatives(f, x, ("kp", "kv", "q", "qd", *REFERENCE), v,
-                        kv=x["kv"])
+                        kp=x["kp"], kv=x["kv"])
 
 
 def _robust_row(ref: Any, x: dict[str, Any]) -> Any:

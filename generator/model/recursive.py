@@ -246,11 +246,14 @@ def transforms(model: Model, q: ca.SX) -> list[tuple[ca.SX, ca.SX]]:
 
 
 def motions(model: Model, q: ca.SX, qd: ca.SX | None, qdd: ca.SX | None,
-            gravity: bool, X: list[tuple[ca.SX, ca.SX]]) -> tuple[
+            gravity: bool, X: list[tuple[ca.SX, ca.SX]],
+            inherited: dict[int, tuple[ca.SX, ca.SX, ca.SX]] | None = None) -> tuple[
                 dict[int, ca.SX], dict[int, ca.SX], dict[int, ca.SX]]:
     """The forward pass of Newton-Euler: per body, its angular velocity w, angular
     acceleration dw and origin acceleration a (base acceleration -g with ``gravity``),
-    in its own frame. ``qd`` or ``qdd`` None means zero; ``X`` = :func:`transforms`."""
+    in its own frame. ``qd`` or ``qdd`` None means zero; ``X`` = :func:`transforms`.
+    ``inherited``, if given, receives per body the (w, dw, a) its origin has from the
+    parent's motion alone (in its frame, before its own joint's terms)."""
     zero = ca.SX.zeros(3, 1)
     w: dict[int, ca.SX] = {}
     dw: dict[int, ca.SX] = {}
@@ -268,6 +271,8 @@ def motions(model: Model, q: ca.SX, qd: ca.SX | None, qdd: ca.SX | None,
         wi = ca.mtimes(Rt, w_p)
         dwi = ca.mtimes(Rt, dw_p)
         ai = ca.mtimes(Rt, acc_o)
+        if inherited is not None:
+            inherited[b.index] = (wi, dwi, ai)
         rate = qd[b.index] if qd is not None else 0
         acc_q = qdd[b.index] if qdd is not None else 0
         if b.kind == "revolute":
@@ -290,6 +295,15 @@ def rnea(model: Model, q: ca.SX, qd: ca.SX | None, qdd: ca.SX | None,
     """Rigid-body efforts M qdd + C qd + G (no friction, no armature)."""
     X = transforms(model, q)
     w, dw, acc = motions(model, q, qd, qdd, gravity, X)
+    return ca.vertcat(*_backward(model, X, w, dw, acc)[0])
+
+
+def _backward(model: Model, X: list[tuple[ca.SX, ca.SX]], w: dict[int, ca.SX],
+              dw: dict[int, ca.SX], acc: dict[int, ca.SX]) -> tuple[
+                  list[ca.SX], dict[int, ca.SX], dict[int, ca.SX]]:
+    """The backward pass of Newton-Euler on the motions of :func:`motions`: the efforts
+    (a list of nq SX), and per body the moment N (about its origin) and force F that its
+    subtree needs, in its frame."""
     F: dict[int, ca.SX] = {}
     N: dict[int, ca.SX] = {}
     for b in model.bodies:
@@ -314,7 +328,7 @@ def rnea(model: Model, q: ca.SX, qd: ca.SX | None, qdd: ca.SX | None,
             fp = ca.mtimes(R, f)
             F[b.parent] = F[b.parent] + fp
             N[b.parent] = N[b.parent] + ca.mtimes(R, n) + _cross(p, fp)
-    return ca.vertcat(*tau)
+    return tau, N, F
 
 
 def composite_inertias(model: Model, q: ca.SX,
@@ -328,27 +342,34 @@ def composite_inertias(model: Model, q: ca.SX,
     for b in reversed(model.bodies):  # composite inertias, leaves first
         if b.parent < 0:
             continue
-        R, p = X[b.index]
-        hp = ca.mtimes(R, h[b.index])
-        spun = _spin(b.axis, q[b.index], J[b.index]) \
-            if b.kind == "revolute" and model.spin else None
-        if spun is None:
-            T = ca.mtimes(R, J[b.index])
-        else:  # R = E Rot(q): Rot J Rot^T by double angles, then E (.) E^T
-            T, R = ca.mtimes(_const(b.rotation), spun), _const(b.rotation)
         mi = m[b.index]
-        pp, php = ca.dot(p, p), ca.dot(p, hp)
-        Jn = J[b.parent]
-        for r, c_ in _UPPER:  # symmetric: each entry computed once, then mirrored
-            shift = -mi * p[r] * p[c_] - p[r] * hp[c_] - hp[r] * p[c_]
-            if r == c_:
-                shift = shift + mi * pp + 2 * php
-            Jn[r, c_] = Jn[r, c_] + ca.dot(T[r, :].T, R[c_, :].T) + shift
-            Jn[c_, r] = Jn[r, c_]
+        hp = _inertia_to_parent(model, b, q, X, mi, h[b.index], J[b.index], J[b.parent])
         m[b.parent] = m[b.parent] + mi
-        h[b.parent] = h[b.parent] + hp + mi * p
-        J[b.parent] = Jn
+        h[b.parent] = h[b.parent] + hp + mi * X[b.index][1]
     return {i: (m[i], h[i], J[i]) for i in m}
+
+
+def _inertia_to_parent(model: Model, b: Body, q: ca.SX, X: list[tuple[ca.SX, ca.SX]],
+                       mi: float | ca.SX, h: ca.SX, J: ca.SX, Jn: ca.SX) -> ca.SX:
+    """Adds body ``b``'s (mass ``mi``, first moment ``h``, symmetric 3x3 ``J`` about its
+    origin), moved to its parent's frame, to the parent's ``Jn`` (in place: each upper
+    entry computed once, then mirrored; Rot J Rot^T by double angles where
+    ``model.spin``); returns R h (the first moment is R h + mi p there)."""
+    R, p = X[b.index]
+    hp = ca.mtimes(R, h)
+    spun = _spin(b.axis, q[b.index], J) if b.kind == "revolute" and model.spin else None
+    if spun is None:
+        T = ca.mtimes(R, J)
+    else:  # R = E Rot(q): Rot J Rot^T by double angles, then E (.) E^T
+        T, R = ca.mtimes(_const(b.rotation), spun), _const(b.rotation)
+    pp, php = ca.dot(p, p), ca.dot(p, hp)
+    for r, c_ in _UPPER:  # symmetric: each entry computed once, then mirrored
+        shift = -mi * p[r] * p[c_] - p[r] * hp[c_] - hp[r] * p[c_]
+        if r == c_:
+            shift = shift + mi * pp + 2 * php
+        Jn[r, c_] = Jn[r, c_] + ca.dot(T[r, :].T, R[c_, :].T) + shift
+        Jn[c_, r] = Jn[r, c_]
+    return hp
 
 
 def crba(model: Model, q: ca.SX) -> ca.SX:
@@ -534,6 +555,126 @@ def coriolis(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
                 C[i, j] = ca.dot(ag, _vec6(Sd[j])) + ca.dot(
                     ca.mtimes(BC[i].T, si), _vec6(S[j]))
     return C
+
+
+# ------------------------------------------- derivatives of the inverse dynamics
+
+def rnea_derivatives(model: Model, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """(d tau/dq, d tau/dqd), each (nq, nq), of tau = rnea(q, qd, qdd) (gravity
+    included): the first-order derivatives of inverse dynamics in closed form, in
+    body-local spatial algebra (no differentiation of the graph). Same quantities as
+    pinocchio.computeRNEADerivatives.
+
+    Turning joint j moves its subtree rigidly, which leaves every pairing of a motion
+    and a force within the subtree unchanged; what is left is the change of the
+    subtree's velocities and accelerations relative to its parent (the identities of
+    Singh, Russell and Wensing's IDSVA, 2022). With S_j the joint's motion subspace,
+    v, a the spatial velocity and acceleration of its parent, Sd_j = v x S_j and
+    Sdd_j = a x S_j + v x Sd_j, and per subtree i its composite inertia I_i, its
+    inertia's rate Id_i = sum_k (v_k x* I_k - I_k v_k x), its momentum h_i and the
+    wrench F_i it needs (2 B_i u = Id_i u + u x* h_i is then the composite of the body
+    Coriolis matrices of Echeandia and Wensing):
+
+    - j an ancestor of i, or i: dtau_i/dq_j = S_i . (I_i Sdd_j + 2 B_i Sd_j) and
+      dtau_i/dqd_j = S_i . (2 I_i Sd_j + 2 B_i S_j);
+    - j a descendant of i: dtau_i/dq_j = S_i . (S_j x* F_j + I_j Sdd_j + 2 B_j Sd_j) and
+      dtau_i/dqd_j = S_i . (2 I_j Sd_j + 2 B_j S_j).
+
+    Each pairing is taken in the frame of the ancestor: the forces I_i S_i and
+    2 B_i^T S_i of body i, and those in brackets of the second case, are carried up
+    from body i one force transform per step, as the CRBA carries I_i S_i. The motion
+    subspaces are constant unit axes in the bodies' frames, so SX folds most of the
+    products with them away. Exact to roundoff; checked against AD of :func:`rnea` by
+    the tests.
+    """
+    X = transforms(model, q)
+    inherited: dict[int, tuple[ca.SX, ca.SX, ca.SX]] = {}
+    w, dw, acc = motions(model, q, qd, qdd, True, X, inherited)
+    _, N, F = _backward(model, X, w, dw, acc)
+    zero = ca.SX.zeros(3, 1)
+    S: dict[int, tuple[ca.SX, ca.SX]] = {}
+    Sd: dict[int, tuple[ca.SX, ca.SX]] = {}
+    Sdd: dict[int, tuple[ca.SX, ca.SX]] = {}
+    vel: dict[int, ca.SX] = {}  # the linear velocity of each body's origin
+    H: dict[int, tuple[ca.SX, ca.SX]] = {}  # momenta, then the subtrees'
+    hd: dict[int, ca.SX] = {}  # the rate of the first moment, then the subtrees'
+    Jd: dict[int, ca.SX] = {}  # the rate of the inertia about the origin, then the subtrees'
+    for b in model.bodies:  # the parent's motion in the body's frame; the body's rates
+        i = b.index
+        R, p = X[i]
+        axis = _const(b.axis)
+        s = (axis, zero) if b.kind == "revolute" else (zero, axis)
+        w_in, dw_in, acc_in = inherited[i]  # a classical acceleration: a - w x v spatial
+        vel_in = zero if b.parent < 0 else \
+            ca.mtimes(R.T, vel[b.parent] + _cross(w[b.parent], p))
+        v_in = (w_in, vel_in)
+        sd = _motion_cross(v_in, s)
+        S[i], Sd[i] = s, sd
+        Sdd[i] = _add(_motion_cross((dw_in, acc_in - _cross(w_in, vel_in)), s),
+                      _motion_cross(v_in, sd))
+        vel[i] = vel_in if b.kind == "revolute" else vel_in + axis * qd[i]
+        Y = body_inertia(model, b)
+        mass, h, Io = Y
+        wi, vi = w[i], vel[i]
+        H[i] = _inertia_action(Y, (wi, vi))
+        hd[i] = mass * vi + _cross(wi, h)
+        # Io' = [w x] Io - Io [w x] + 2 (h . v) 1 - v h^T - h v^T (symmetric)
+        Wx = _skew(wi)
+        WI = ca.mtimes(Wx, Io)
+        hv = ca.dot(h, vi)
+        rate = ca.SX(3, 3)
+        for r, c_ in _UPPER:
+            e = WI[r, c_] + WI[c_, r] - vi[r] * h[c_] - h[r] * vi[c_]
+            rate[r, c_] = rate[c_, r] = e + 2 * hv if r == c_ else e
+        Jd[i] = rate
+    for b in reversed(model.bodies):  # composites, leaves first
+        if b.parent < 0:
+            continue
+        i, j = b.index, b.parent
+        H[j] = _add(H[j], _force_to_parent(X[i], H[i]))
+        hd[j] = hd[j] + _inertia_to_parent(model, b, q, X, 0, hd[i], Jd[i], Jd[j])
+    inertia = composite_inertias(model, q, X)
+    n = model.nq
+    du_dq, du_dqd = ca.SX(n, n), ca.SX(n, n)
+    parent = {b.index: b.parent for b in model.bodies}
+    for b in model.bodies:
+        i = b.index
+        s, sd, sdd, h_i = S[i], Sd[i], Sdd[i], H[i]
+        rate_i: SpatialInertia = (0, hd[i], Jd[i])
+        alpha = _inertia_action(inertia[i], s)  # I_i S_i (the CRBA's)
+        P, Q = _inertia_action(rate_i, s), _force_cross(s, h_i)
+        beta = _add(P, _neg(Q))  # 2 B_i^T S_i
+        I_sd = _inertia_action(inertia[i], sd)
+        g = _add(_add(_inertia_action(inertia[i], sdd), _inertia_action(rate_i, sd)),
+                 _force_cross(sd, h_i))  # I_i Sdd_i + 2 B_i Sd_i
+        d = _add(_add(I_sd, I_sd), P)  # 2 I_i Sd_i + 2 B_i S_i, less S_i x* h_i
+        du_dq[i, i], du_dqd[i, i] = _pair(s, g), _pair(s, d)  # S_i . S_i x* (.) = 0
+        gamma, delta = _add(_force_cross(s, (N[i], F[i])), g), _add(d, Q)
+        k = i
+        while parent[k] >= 0:
+            alpha, beta, gamma, delta = (_force_to_parent(X[k], f)
+                                         for f in (alpha, beta, gamma, delta))
+            k = parent[k]
+            du_dq[i, k] = _pair(Sdd[k], alpha) + _pair(Sd[k], beta)
+            du_dqd[i, k] = 2 * _pair(Sd[k], alpha) + _pair(S[k], beta)
+            du_dq[k, i], du_dqd[k, i] = _pair(S[k], gamma), _pair(S[k], delta)
+    return du_dq, du_dqd
+
+
+def _skew(a: ca.SX) -> ca.SX:
+    """[a x], the 3x3 cross-product matrix."""
+    out = ca.SX(3, 3)
+    out[0, 1], out[0, 2], out[1, 2] = -a[2], a[1], -a[0]
+    out[1, 0], out[2, 0], out[2, 1] = a[2], -a[1], a[0]
+    return out
+
+
+def _add(a: tuple[ca.SX, ca.SX], b: tuple[ca.SX, ca.SX]) -> tuple[ca.SX, ca.SX]:
+    return a[0] + b[0], a[1] + b[1]
+
+
+def _neg(a: tuple[ca.SX, ca.SX]) -> tuple[ca.SX, ca.SX]:
+    return -a[0], -a[1]
 
 
 # ------------------------------------------------------------------------ regressor
@@ -758,6 +899,12 @@ class RecursiveFormulation:
                                   crba(self.model, q) + ca.diag(self._joint_parameter(2)))
         self._coriolis.append((q, qd, route))
         return route
+
+    def rnea_derivatives(self, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> tuple[ca.SX, ca.SX]:
+        """d/dq and d/dqd of the rigid bodies' efforts rnea(q, qd, qdd), each (nq, nq),
+        by the analytic recursion :func:`rnea_derivatives` (armature adds nothing;
+        friction's d/dqd is the caller's: ``ctcgen.codegen.functions``' derivatives)."""
+        return rnea_derivatives(self.model, q, qd, qdd)
 
     def gravity_vector(self, q: ca.SX) -> ca.SX:
         """G = rnea(q, 0, 0), (nq, 1)."""
