@@ -64,10 +64,10 @@
  *   friction_force                   11 ops  lagrangian
  *   nonlinear_effects               280 ops  recursive
  *   forward_dynamics                374 ops  recursive
- *   inverse_dynamics_derivatives    937 ops  recursive (AD, du/dqd = 2 C)
- *   forward_dynamics_derivatives   1311 ops  = forward_dynamics + inverse_dynamics_derivatives
+ *   inverse_dynamics_derivatives    803 ops  recursive (analytic)
+ *   forward_dynamics_derivatives   1177 ops  = forward_dynamics + inverse_dynamics_derivatives
  *   computed_torque                 317 ops  recursive
- *   computed_torque_derivatives    1139 ops  recursive (AD, du/dqd = 2 C)
+ *   computed_torque_derivatives     916 ops  recursive (analytic)
  *   robust_torque                   374 ops  = forward_dynamics
  *   pd_gravity_torque               178 ops  recursive
  *   feedforward_torque              395 ops  recursive
@@ -343,8 +343,10 @@ int arm3_forward_dynamics(const double q[ARM3_NQ], const double qd[ARM3_NQ],
  * du/dqdd is M(q) (ARM3_mass_matrix). Same quantities as
  * pinocchio.computeRNEADerivatives, plus friction and armature: viscous
  * friction adds diag(viscous) to du_dqd; Coulomb's sign(qd) adds nothing
- * (its derivative is taken as 0 everywhere, at qd = 0 too). Exact:
- * algorithmic differentiation of the inverse dynamics, no finite differences.
+ * (its derivative is taken as 0 everywhere, at qd = 0 too). Exact, no
+ * finite differences: by the route listed above, algorithmic differentiation
+ * of the inverse dynamics or the analytic recursion in body-local spatial
+ * algebra (IDSVA's identities; docs/derivatives.md).
  *
  * @param[in]  q        joint positions [rad or m, per joint], length ARM3_NQ
  * @param[in]  qd       joint velocities [rad or m, per joint/s], length ARM3_NQ

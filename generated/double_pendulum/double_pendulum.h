@@ -49,7 +49,7 @@
  *   inverse_dynamics_derivatives     72 ops  recursive (AD, du/dqd = 2 C)
  *   forward_dynamics_derivatives    112 ops  = forward_dynamics + inverse_dynamics_derivatives
  *   computed_torque                  58 ops  recursive
- *   computed_torque_derivatives     111 ops  recursive (AD, du/dqd = 2 C)
+ *   computed_torque_derivatives     105 ops  recursive (analytic)
  *   robust_torque                    40 ops  = forward_dynamics
  *   pd_gravity_torque                45 ops  recursive
  *   feedforward_torque               63 ops  recursive
@@ -341,8 +341,10 @@ int double_pendulum_forward_dynamics(const double q[DOUBLE_PENDULUM_NQ],
  * du/dqdd is M(q) (DOUBLE_PENDULUM_mass_matrix). Same quantities as
  * pinocchio.computeRNEADerivatives, plus friction and armature: viscous
  * friction adds diag(viscous) to du_dqd; Coulomb's sign(qd) adds nothing
- * (its derivative is taken as 0 everywhere, at qd = 0 too). Exact:
- * algorithmic differentiation of the inverse dynamics, no finite differences.
+ * (its derivative is taken as 0 everywhere, at qd = 0 too). Exact, no
+ * finite differences: by the route listed above, algorithmic differentiation
+ * of the inverse dynamics or the analytic recursion in body-local spatial
+ * algebra (IDSVA's identities; docs/derivatives.md).
  *
  * @param[in]  q        joint positions [rad], length DOUBLE_PENDULUM_NQ
  * @param[in]  qd       joint velocities [rad/s], length DOUBLE_PENDULUM_NQ

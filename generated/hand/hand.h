@@ -87,10 +87,10 @@
  *   friction_force                   11 ops  lagrangian
  *   nonlinear_effects               334 ops  recursive
  *   forward_dynamics                463 ops  recursive
- *   inverse_dynamics_derivatives   1352 ops  recursive (AD, du/dqd = 2 C)
- *   forward_dynamics_derivatives   1815 ops  = forward_dynamics + inverse_dynamics_derivatives
+ *   inverse_dynamics_derivatives   1274 ops  recursive (analytic)
+ *   forward_dynamics_derivatives   1737 ops  = forward_dynamics + inverse_dynamics_derivatives
  *   computed_torque                 413 ops  recursive
- *   computed_torque_derivatives    1570 ops  recursive (AD, du/dqd = 2 C)
+ *   computed_torque_derivatives    1425 ops  recursive (analytic)
  *   robust_torque                   463 ops  = forward_dynamics
  *   pd_gravity_torque               279 ops  recursive
  *   feedforward_torque              524 ops  recursive
@@ -371,8 +371,10 @@ int hand_forward_dynamics(const double q[HAND_NQ], const double qd[HAND_NQ],
  * du/dqdd is M(q) (HAND_mass_matrix). Same quantities as
  * pinocchio.computeRNEADerivatives, plus friction and armature: viscous
  * friction adds diag(viscous) to du_dqd; Coulomb's sign(qd) adds nothing
- * (its derivative is taken as 0 everywhere, at qd = 0 too). Exact:
- * algorithmic differentiation of the inverse dynamics, no finite differences.
+ * (its derivative is taken as 0 everywhere, at qd = 0 too). Exact, no
+ * finite differences: by the route listed above, algorithmic differentiation
+ * of the inverse dynamics or the analytic recursion in body-local spatial
+ * algebra (IDSVA's identities; docs/derivatives.md).
  *
  * @param[in]  q        joint positions [rad or m, per joint], length HAND_NQ
  * @param[in]  qd       joint velocities [rad or m, per joint/s], length HAND_NQ

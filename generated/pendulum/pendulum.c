@@ -155,25 +155,20 @@ PENDULUM_EXPR_ATTR static int pendulum_cg_computed_torque(const double** arg, do
 
 /* pendulum_cg_computed_torque_derivatives:(kp,kv,q,qd,q_ref,qd_ref,qdd_ref,trig[2])->(du_dq,du_dqd) */
 PENDULUM_EXPR_ATTR static int pendulum_cg_computed_torque_derivatives(const double** arg, double** res) {
-  double a0, a1, a2, a3, a4;
-  a0=8.3333333333333315e-02;
-  a1=arg[0][0];
+  double a0, a1, a2;
+  a0=-4.9050000000000002e+00;
+  a1=arg[7][0];
   a0=(a0*a1);
-  a2=-5.0000000000000000e-01;
-  a1=(a2*a1);
-  a3=9.8100000000000005e+00;
-  a4=arg[7][0];
-  a3=(a3*a4);
-  a1=(a1+a3);
-  a2=(a2*a1);
+  a1=3.3333333333333331e-01;
+  a2=arg[0][0];
+  a2=(a1*a2);
   a0=(a0+a2);
   a0=(-a0);
   res[0][0]=a0;
   a0=1.0000000000000001e-01;
-  a2=3.3333333333333331e-01;
-  a1=arg[1][0];
-  a2=(a2*a1);
-  a0=(a0-a2);
+  a2=arg[1][0];
+  a1=(a1*a2);
+  a0=(a0-a1);
   res[1][0]=a0;
   return 0;
 }

@@ -40,7 +40,7 @@
  *   inverse_dynamics_derivatives      2 ops  recursive (AD)
  *   forward_dynamics_derivatives      5 ops  = forward_dynamics + inverse_dynamics_derivatives
  *   computed_torque                  14 ops  recursive
- *   computed_torque_derivatives       9 ops  recursive (AD, du/dqd = 2 C)
+ *   computed_torque_derivatives       6 ops  recursive (analytic)
  *   robust_torque                     3 ops  = forward_dynamics
  *   pd_gravity_torque                10 ops  recursive
  *   feedforward_torque               15 ops  recursive
@@ -312,8 +312,10 @@ int pendulum_forward_dynamics(const double q[PENDULUM_NQ], const double qd[PENDU
  * du/dqdd is M(q) (PENDULUM_mass_matrix). Same quantities as
  * pinocchio.computeRNEADerivatives, plus friction and armature: viscous
  * friction adds diag(viscous) to du_dqd; Coulomb's sign(qd) adds nothing
- * (its derivative is taken as 0 everywhere, at qd = 0 too). Exact:
- * algorithmic differentiation of the inverse dynamics, no finite differences.
+ * (its derivative is taken as 0 everywhere, at qd = 0 too). Exact, no
+ * finite differences: by the route listed above, algorithmic differentiation
+ * of the inverse dynamics or the analytic recursion in body-local spatial
+ * algebra (IDSVA's identities; docs/derivatives.md).
  *
  * @param[in]  q        joint positions [rad], length PENDULUM_NQ
  * @param[in]  qd       joint velocities [rad/s], length PENDULUM_NQ
