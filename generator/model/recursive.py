@@ -7,7 +7,10 @@
   (see :func:`coriolis_routes`): AD of the CRBA mass matrix, the same with the
   Jacobian of M qd in closed form, half the velocity Jacobian of the Newton-Euler
   bias, or the recursion of Echeandia and Wensing (2021) behind
-  pinocchio.computeCoriolisMatrix.
+  pinocchio.computeCoriolisMatrix;
+- d tau/dq and d tau/dqd: the analytic first-order derivatives of Newton-Euler in
+  body-local spatial algebra (:func:`rnea_derivatives`, IDSVA's identities), one route
+  of the derivative kernels (``ctcgen.codegen.functions``).
 
 Fixed joints are merged first: each actuated joint moves one rigid body, the union
 of the links attached to its child by fixed joints, with mass, centre of mass and
@@ -18,8 +21,9 @@ zero inertia products) are folded away by CasADi's SX simplification.
 As in Pinocchio, the model and the algorithms are apart: :class:`Model` is a frozen
 value (the merged bodies, nq, gravity and one CRBA option, decided once by
 :meth:`Model.of`), and :func:`transforms`, :func:`rnea`, :func:`composite_inertias`,
-:func:`crba`, :func:`momentum_jacobian`, :func:`coriolis`, :func:`coriolis_routes` and
-:func:`cheapest_coriolis` are free functions of it that build SX and keep nothing.
+:func:`crba`, :func:`momentum_jacobian`, :func:`coriolis`, :func:`coriolis_routes`,
+:func:`cheapest_coriolis` and :func:`rnea_derivatives` are free functions of it that build
+SX and keep nothing.
 :class:`RecursiveFormulation` adds armature and friction and is the
 :class:`~ctcgen.model.formulation.Formulation` that :func:`recursive_kernels` lowers.
 
