@@ -205,25 +205,28 @@ def _expression(built: Any) -> Any:
 
 
 def _derivatives(f: Any, x: dict[str, Any], inputs: tuple[str, ...], qdd: Any,
-                 kv: Any = None) -> Any:
+                 kp: Any = None, kv: Any = None) -> Any:
     """du/dq and du/dqd of the inverse dynamics at (q, qd, ``qdd``) where ``qdd`` may
-    depend on q and qd (the law's auxiliary input v = ... - Kv qd: then ``kv``), by the
-    cheaper of two exact routes: both by CasADi's algorithmic differentiation
-    (forward mode on the formulation's graph, CSE after), or du/dqd in closed form,
-    2 C(q, qd) - du_f/dqd (- M Kv): C qd = sum Gamma_ijk qd_j qd_k with Gamma symmetric
-    in j, k, so d(C qd)/dqd = 2 C. The inverse dynamics' (no ``kv``) of a formulation
+    depend on q and qd (the law's auxiliary input v = ... - Kp q - Kv qd: then ``kp``
+    and ``kv``), by the cheapest of three exact routes: both by CasADi's algorithmic
+    differentiation (forward mode on the formulation's graph, CSE after); du/dqd in
+    closed form, 2 C(q, qd) - du_f/dqd (- M Kv): C qd = sum Gamma_ijk qd_j qd_k with
+    Gamma symmetric in j, k, so d(C qd)/dqd = 2 C; or, for a formulation with
+    ``rnea_derivatives`` (the recursive one), both by the analytic recursion in
+    body-local spatial algebra (:func:`ctcgen.model.recursive.rnea_derivatives`),
+    - du_f/dqd (- M Kp, - M Kv). The inverse dynamics' (no ``kv``) of a formulation
     that is ``accurate`` (float builds, whose forward_dynamics_derivatives solves with
     M) takes AD: each row of du/dqd to a few units of roundoff of its own size, where
-    the rows of 2 C for a small inertia carry the roundoff of the large ones (in float
-    on the Kinova arm, 1500 u; M^-1 du/dqd then 20 times less accurate;
-    bench/float_accuracy.py)."""
+    the rows of 2 C (and of the recursion's composite inertias) for a small inertia
+    carry the roundoff of the large ones (in float on the Kinova arm, 1500 u; M^-1
+    du/dqd then 20 times less accurate; bench/float_accuracy.py)."""
     from ..model.formulation import cheapest
 
     names = (["p"] if "p" in x else []) + list(inputs)
-    return cheapest([x[i] for i in names], names, _derivative_routes(f, x, qdd, kv))
+    return cheapest([x[i] for i in names], names, _derivative_routes(f, x, qdd, kp, kv))
 
 
-def _derivative_routes(f: Any, x: dict[str, Any], qdd: Any, kv: Any = None
+def _derivative_routes(f: Any, x: dict[str, Any], qdd: Any, kp: Any = None, kv: Any = None
                        ) -> dict[str, tuple[Any, Any]]:
     """The exact routes of :func:`_derivatives`, by name: (du/dq, du/dqd) each."""
     import casadi as ca
@@ -233,11 +236,18 @@ def _derivative_routes(f: Any, x: dict[str, Any], qdd: Any, kv: Any = None
     du_dq = ca.jacobian(u, q)
     candidates = {"AD": (du_dq, ca.jacobian(u, qd))}
     if kv is not None or not getattr(f, "accurate", False):
-        closed = 2 * _expression(f.coriolis_matrix(q, qd)) - ca.jacobian(
-            _expression(f.friction_force(qd)), qd)
-        if kv is not None:
-            closed = closed - ca.mtimes(_expression(f.mass_matrix(q)), ca.diag(kv))
+        friction = ca.jacobian(_expression(f.friction_force(qd)), qd)
+        closed = 2 * _expression(f.coriolis_matrix(q, qd)) - friction
+        M = _expression(f.mass_matrix(q)) if kv is not None else None
+        if M is not None:
+            closed = closed - ca.mtimes(M, ca.diag(kv))
         candidates["AD, du/dqd = 2 C"] = (du_dq, closed)
+        if hasattr(f, "rnea_derivatives"):
+            dq, dqd = f.rnea_derivatives(q, qd, qdd)
+            dqd = dqd - friction
+            if M is not None:
+                dq, dqd = dq - ca.mtimes(M, ca.diag(kp)), dqd - ca.mtimes(M, ca.diag(kv))
+            candidates["analytic"] = (dq, dqd)
     return candidates
 
 
@@ -252,7 +262,7 @@ def _fd_derivatives(f: Any, x: dict[str, Any]) -> Any:
     inverse dynamics at that qdd (differentiated with qdd an independent input, then
     qdd substituted), so that CSE evaluates what M, h and the derivatives share (the
     sines and cosines, the bodies' rotations and velocities) once, and the C makes one
-    call instead of two. The route to du/dqd is the cheaper of :func:`_derivatives`'
+    call instead of two. The route is the cheapest of :func:`_derivatives`'
     with M and h in the graph. Returns a Route to (L, du/dq, du/dqd)."""
     import casadi as ca
 
@@ -274,7 +284,7 @@ def _ct_derivatives(f: Any, x: dict[str, Any]) -> Any:
 
     v = auxiliary_input(x["kp"], x["kv"], x["q"], x["qd"], *_reference_of(x))
     return _derivatives(f, x, ("kp", "kv", "q", "qd", *REFERENCE), v,
-                        kv=x["kv"])
+                        kp=x["kp"], kv=x["kv"])
 
 
 def _robust_row(ref: Any, x: dict[str, Any]) -> Any:
@@ -509,8 +519,10 @@ TABLE: tuple[KernelFunction, ...] = (
         details=("du/dqdd is M(q) ({NAME}_mass_matrix). Same quantities as",
                  "pinocchio.computeRNEADerivatives, plus friction and armature: viscous",
                  "friction adds diag(viscous) to du_dqd; Coulomb's sign(qd) adds nothing",
-                 "(its derivative is taken as 0 everywhere, at qd = 0 too). Exact:",
-                 "algorithmic differentiation of the inverse dynamics, no finite differences."),
+                 "(its derivative is taken as 0 everywhere, at qd = 0 too). Exact, no",
+                 "finite differences: by the route listed above, algorithmic differentiation",
+                 "of the inverse dynamics or the analytic recursion in body-local spatial",
+                 "algebra (IDSVA's identities; docs/derivatives.md)."),
         expression=Expression("inverse_dynamics_derivatives", ("q", "qd", "qdd"),
                               (("du_dq", "matrix"), ("du_dqd", "matrix")), _id_derivatives),
         roundoff=lambda s: s.m * (s.a + s.v * s.v + s.g)),
