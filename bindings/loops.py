@@ -1,6 +1,6 @@
 """The C loops of a kernel: the closed loop ``NAME_simulate`` (computed torque, robust)
-and the adaptive law's ``NAME_simulate_adaptive`` with its estimates, and the adaptive
-law's settings and torque.
+and the adaptive laws' ``NAME_simulate_adaptive`` and ``NAME_simulate_composite`` with
+their estimates, and the adaptive law's settings and torque.
 """
 from __future__ import annotations
 
@@ -39,9 +39,11 @@ class Loops(KernelBase):
         ``robust``, its constants (default :meth:`robust_default`). On a non-zero status the
         KernelError carries the arrays as ``samples`` (NaN after the failing step).
         """
-        if law == "adaptive":
-            raise ValueError("simulate: the adaptive law carries its estimates in a loop of its "
-                             "own: call simulate_adaptive")
+        from ctcgen.control.laws import BY_NAME
+
+        if law in BY_NAME and BY_NAME[law].state:
+            raise ValueError(f"simulate: the {law} law carries its estimates in a loop of its "
+                             f"own: call simulate_{law}")
         return self._run_loop("simulate", lambda: [self._gains_struct(gains)], q0, qd0, q_ref,
                               qd_ref, qdd_ref, disturbance, dt=dt, control_every=control_every,
                               integrator=integrator, saturate=saturate, plant=plant, t0=t0,
@@ -285,6 +287,36 @@ class Loops(KernelBase):
         q, qd, u (n+1, nq) and pi_hat (n+1, nb). Arguments as :meth:`simulate`, with
         the settings ``adaptive`` and the initial estimates ``pi_hat0`` (nb,)."""
         return self._run_loop("simulate_adaptive", lambda: [self._adaptive_struct(adaptive)],
+                              q0, qd0, q_ref, qd_ref, qdd_ref, disturbance, dt=dt,
+                              control_every=control_every, integrator=integrator,
+                              saturate=saturate, plant=plant, t0=t0, pi_hat0=pi_hat0)
+
+    def simulate_composite(self, adaptive: Adaptive, composite: Any, q0: Any, qd0: Any,
+                           pi_hat0: Any, q_ref: Any, qd_ref: Any, qdd_ref: Any,
+                           disturbance: Any = None, *, dt: float, control_every: int = 1,
+                           integrator: str = "rk4", saturate: bool = False,
+                           plant: Kernel | None = None, t0: float = 0.0
+                           ) -> tuple[np.ndarray, ...]:
+        """The composite law in the C loop (``NAME_simulate_composite``; double builds
+        only): returns t (n+1,), q, qd, u (n+1, nq) and pi_hat (n+1, nb). Arguments as
+        :meth:`simulate_adaptive`, with ``composite`` a
+        :class:`~ctcgen.control.composite.Composite` (its filter, weight, forgetting,
+        bound and gain; its ``adaptive`` is not read: ``adaptive`` is). The estimator is
+        updated every ``control_every`` steps (0 or 1: every step)."""
+        from ctcgen.control.composite import Composite
+
+        fname = "simulate_composite"
+        if fname not in self._single:  # a float build leaves it out (its "left_out")
+            why = next((f["why"] for f in self.manifest.get("left_out", ())
+                        if f["name"] == fname), "not in this build")
+            raise AttributeError(f"{self.name}_{fname}: {why}")
+        if not isinstance(composite, Composite):
+            raise TypeError(f"composite must be a ctcgen.control.composite.Composite, not "
+                            f"{type(composite).__name__}")
+        constants = np.array([composite.filter, composite.weight, composite.forgetting,
+                              composite.k0, composite.gain], dtype=self.dtype)
+        buf = self._ffi.from_buffer(f"{self._ctype}[]", constants)
+        return self._run_loop(fname, lambda: [self._adaptive_struct(adaptive), buf],
                               q0, qd0, q_ref, qd_ref, qdd_ref, disturbance, dt=dt,
                               control_every=control_every, integrator=integrator,
                               saturate=saturate, plant=plant, t0=t0, pi_hat0=pi_hat0)

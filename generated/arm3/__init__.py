@@ -36,3 +36,4 @@ robust_default = kernel.robust_default
 default_adaptive = kernel.default_adaptive
 simulate = kernel.simulate
 simulate_adaptive = kernel.simulate_adaptive
+simulate_composite = kernel.simulate_composite

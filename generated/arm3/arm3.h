@@ -83,6 +83,7 @@
  *   default_adaptive                  - ops
  *   simulate                          - ops
  *   simulate_adaptive                 - ops
+ *   simulate_composite                - ops
  */
 #ifndef ARM3_H
 #define ARM3_H
@@ -144,6 +145,7 @@ typedef struct {
 #define ARM3_LAW_ADAPTIVE 2
 #define ARM3_LAW_PD_GRAVITY 3
 #define ARM3_LAW_FEEDFORWARD 4
+#define ARM3_LAW_COMPOSITE 5
 
 
 /** Settings of the Slotine-Li adaptive law (arm3_adaptive_torque; defaults:
@@ -255,7 +257,8 @@ typedef struct {
   const double *plant_viscous;
   int law;             /**< ARM3_LAW_COMPUTED_TORQUE (0, the default of a zeroed struct) or
                             another law of arm3_simulate (not ARM3_LAW_ADAPTIVE:
-                            arm3_simulate_adaptive) */
+                            arm3_simulate_adaptive, nor ARM3_LAW_COMPOSITE:
+                            arm3_simulate_composite) */
   const arm3_robust_t *robust; /**< ARM3_LAW_ROBUST: its constants (read only then) */
 } arm3_sim_options_t;
 
@@ -709,7 +712,8 @@ int arm3_default_adaptive(arm3_adaptive_t *a);
  * (0: at every integrator stage, i.e. continuous control); with
  * opt->saturate, u is clamped to +-ARM3_EFFORT_LIMIT per joint. The law:
  * one of the ARM3_LAW_... above (default 0, ARM3_LAW_COMPUTED_TORQUE), but
- * ARM3_LAW_ADAPTIVE (arm3_simulate_adaptive); ARM3_LAW_ROBUST needs
+ * ARM3_LAW_ADAPTIVE (arm3_simulate_adaptive) and ARM3_LAW_COMPOSITE
+ * (arm3_simulate_composite); ARM3_LAW_ROBUST needs
  * opt->robust. The reference and the disturbance are sampled at the start
  * of each step.
  * Sample k of every array is at t = opt->t0 + k opt->dt, k = 0..n_steps;
@@ -772,6 +776,46 @@ int arm3_simulate_adaptive(const arm3_sim_options_t *opt, const arm3_adaptive_t 
     const double q0[ARM3_NQ], const double qd0[ARM3_NQ], const double pi_hat0[ARM3_NB],
     const double q_ref[], const double qd_ref[], const double qdd_ref[], const double disturbance[],
     double t[], double q[], double qd[], double u[], double pi_hat[]);
+
+/**
+ * Closed-loop simulation of the composite adaptive law on a plant, estimates included.
+ * As arm3_simulate_adaptive, with the composite law's estimator: at each
+ * control update, every T = opt->control_every opt->dt (0 or 1: every step),
+ * u = arm3_adaptive_torque at pi_hat (clamped with opt->saturate), then
+ * arm3_composite_update from that state and u (c[5] = 0 at the first
+ * update). Its state (pi_hat, P, F[Y_p], F[Y_r], F[u], Y_r: NB^2 + 3 NQ NB
+ * + NB + NQ reals) is on the stack, twice (the update writes the next one),
+ * plus arm3_composite_update's own. Sample k of pi_hat is the estimate
+ * u[k] is computed from (before that update). ctcgen.control.composite.simulate
+ * is its numpy reference. Defined in arm3_sim.c.
+ *
+ * @param[in]  opt         as for arm3_simulate
+ * @param[in]  a           settings lambda, kd, gamma, lower, upper, leak, nominal (see
+ *                         arm3_default_adaptive)
+ * @param[in]  constants   5: lam_f [1/s] (> 0), kappa (>= 0), l0 [1/s] (>= 0), k0 (> 0), c0 (> 0;
+ *                         P(0) = c0 diag(a->gamma))
+ * @param[in]  q0          initial positions [rad or m, per joint], length ARM3_NQ
+ * @param[in]  qd0         initial velocities [rad or m, per joint/s], length ARM3_NQ
+ * @param[in]  pi_hat0     initial estimates of the base parameters, length ARM3_NB
+ * @param[in]  q_ref       reference positions, (n_steps + 1)*ARM3_NQ, row-major
+ * @param[in]  qd_ref      reference velocities, same layout
+ * @param[in]  qdd_ref     reference accelerations, same layout
+ * @param[in]  disturbance external efforts [N m or N, per joint] added to u, n_steps*ARM3_NQ, or
+ *                         NULL
+ * @param[out] t           sample times [s], n_steps + 1
+ * @param[out] q           positions, (n_steps + 1)*ARM3_NQ
+ * @param[out] qd          velocities, (n_steps + 1)*ARM3_NQ
+ * @param[out] u           applied efforts, (n_steps + 1)*ARM3_NQ
+ * @param[out] pi_hat      estimates, (n_steps + 1)*ARM3_NB
+ * @return ARM3_OK; ARM3_ERR_ARGUMENT for NULL pointers or invalid options or constants;
+ *         ARM3_ERR_DIVERGED for a diverging state or estimate; ARM3_ERR_SINGULAR from
+ *         arm3_composite_update; the plant's code if it fails
+ */
+int arm3_simulate_composite(const arm3_sim_options_t *opt, const arm3_adaptive_t *a,
+    const double constants[], const double q0[ARM3_NQ], const double qd0[ARM3_NQ],
+    const double pi_hat0[ARM3_NB], const double q_ref[], const double qd_ref[],
+    const double qdd_ref[], const double disturbance[], double t[], double q[], double qd[],
+    double u[], double pi_hat[]);
 
 #ifdef __cplusplus
 } /* extern "C" */

@@ -2,8 +2,9 @@
  * Template: loops/sim.c.j2.  DO NOT EDIT: run `ctcgen build arm3.yaml`.
  * arm3_simulate (declared in arm3.h): this model's control law (opt->law) in a
  * closed loop with a plant, integrated with fixed steps; arm3_simulate_adaptive: the
- * same with the adaptive law and its estimates. Firmware that runs only the law leaves this
- * file out. Portable C99, needs only <math.h>; calls arm3_computed_torque, arm3_robust_torque, arm3_adaptive_torque, arm3_pd_gravity_torque, arm3_feedforward_torque,
+ * same with the adaptive law and its estimates;
+ * arm3_simulate_composite: with the composite law's estimator. Firmware that runs only the law leaves this
+ * file out. Portable C99, needs only <math.h>; calls arm3_computed_torque, arm3_robust_torque, arm3_adaptive_torque, arm3_pd_gravity_torque, arm3_feedforward_torque, arm3_composite_update,
  * arm3_forward_dynamics and arm3_mass_matrix from arm3.c.
  */
 #include <math.h>
@@ -32,7 +33,7 @@ static int arm3_control(const arm3_sim_options_t *opt, const arm3_gains_t *g,
   return rc;
 }
 
-/* The adaptive law, then (if limit is not NULL) clamping u to +-limit. */
+/* The adaptive law (the composite law's torque too), then (if limit is not NULL) clamping u to +-limit. */
 static int arm3_adaptive_control(const arm3_adaptive_t *a, const double q[ARM3_NQ],
     const double qd[ARM3_NQ], const double q_ref[ARM3_NQ], const double qd_ref[ARM3_NQ],
     const double qdd_ref[ARM3_NQ], const double pi_hat[ARM3_NB], const double *limit,
@@ -111,9 +112,10 @@ int arm3_simulate(const arm3_sim_options_t *opt, const arm3_gains_t *g, const do
        opt->integrator != ARM3_SEMI_IMPLICIT_EULER &&
        opt->integrator != ARM3_IMPLICIT))
     return ARM3_ERR_ARGUMENT;
-  if ((opt->law != ARM3_LAW_COMPUTED_TORQUE && opt->law != ARM3_LAW_ROBUST && opt->law != ARM3_LAW_ADAPTIVE && opt->law != ARM3_LAW_PD_GRAVITY && opt->law != ARM3_LAW_FEEDFORWARD) ||
+  if ((opt->law != ARM3_LAW_COMPUTED_TORQUE && opt->law != ARM3_LAW_ROBUST && opt->law != ARM3_LAW_ADAPTIVE && opt->law != ARM3_LAW_PD_GRAVITY && opt->law != ARM3_LAW_FEEDFORWARD && opt->law != ARM3_LAW_COMPOSITE) ||
       (opt->law == ARM3_LAW_ROBUST && !opt->robust) ||
-      opt->law == ARM3_LAW_ADAPTIVE) /* its estimates: arm3_simulate_adaptive */
+      opt->law == ARM3_LAW_ADAPTIVE || /* its estimates: arm3_simulate_adaptive */
+      opt->law == ARM3_LAW_COMPOSITE) /* its composite: arm3_simulate_composite */
     return ARM3_ERR_ARGUMENT;
   plant = opt->plant ? opt->plant : arm3_forward_dynamics;
   if (opt->plant && opt->integrator == ARM3_IMPLICIT) {
@@ -338,6 +340,150 @@ int arm3_simulate_adaptive(const arm3_sim_options_t *opt, const arm3_adaptive_t 
     }
     for (i = 0; i < ARM3_NB; ++i)
       if (!(fabs(ph[i]) <= (double)ARM3_SIM_BOUND)) rc = ARM3_ERR_DIVERGED;
+    if (rc != ARM3_OK) break;
+  }
+  if (rc != ARM3_OK) {
+    for (j = k + 1; j <= opt->n_steps; ++j) {
+      t[j] = opt->t0 + (double)j * opt->dt;
+      for (i = 0; i < ARM3_NQ; ++i) {
+        q[j * ARM3_NQ + i] = NAN;
+        qd[j * ARM3_NQ + i] = NAN;
+        u[j * ARM3_NQ + i] = NAN;
+      }
+      for (i = 0; i < ARM3_NB; ++i) pi_hat[j * ARM3_NB + i] = NAN;
+    }
+  }
+  return rc;
+}
+int arm3_simulate_composite(const arm3_sim_options_t *opt, const arm3_adaptive_t *a, const double constants[], const double q0[ARM3_NQ], const double qd0[ARM3_NQ], const double pi_hat0[ARM3_NB], const double q_ref[], const double qd_ref[], const double qdd_ref[], const double disturbance[], double t[], double q[], double qd[], double u[], double pi_hat[]) {
+  static const double limit[ARM3_NQ] = ARM3_EFFORT_LIMIT;
+  static const double viscous[ARM3_NQ] = ARM3_VISCOUS;
+  arm3_plant_fn plant;
+  arm3_mass_fn mass = arm3_mass_matrix;
+  const double *b = viscous;
+  double A[ARM3_NQ * ARM3_NQ];
+  /* the estimator's state, twice: composite_update writes the next from the current */
+  struct {
+    double pi_hat[ARM3_NB], P[ARM3_NB * ARM3_NB], Fp[ARM3_NQ * ARM3_NB];
+    double Fr[ARM3_NQ * ARM3_NB], Fu[ARM3_NQ], Yr[ARM3_NQ * ARM3_NB];
+  } cs[2], *cx = cs, *cy = cs + 1, *cw;
+  double x[ARM3_NQ], v[ARM3_NQ], uh[ARM3_NQ], phd[ARM3_NB], ep[ARM3_NQ];
+  double dx[4][ARM3_NQ], dv[4][ARM3_NQ], xs[ARM3_NQ], vs[ARM3_NQ];
+  double us[ARM3_NQ], cu[6];
+  int started = 0;
+  long k, j;
+  int i, s, updated, rc = ARM3_OK;
+  /* the estimator is sampled: control_every 0 (continuous) updates it every step */
+  if (!opt || !a || !constants || !q0 || !qd0 || !pi_hat0 || !q_ref || !qd_ref || !qdd_ref || !t || !q || !qd || !u || !pi_hat ||
+      !(constants[4] > 0.0)) /* c0; the others: composite_update checks them */
+    return ARM3_ERR_ARGUMENT;
+  if (!(opt->dt > 0.0) || opt->n_steps < 0 || opt->control_every < 0 ||
+      (opt->integrator != ARM3_RK4 &&
+       opt->integrator != ARM3_SEMI_IMPLICIT_EULER &&
+       opt->integrator != ARM3_IMPLICIT))
+    return ARM3_ERR_ARGUMENT;
+  /* c of composite_update: lam_f, kappa, l0, k0, T, started */
+  for (i = 0; i < 4; ++i) cu[i] = constants[i];
+  cu[4] = (opt->control_every > 1 ? (double)opt->control_every : 1.0) * opt->dt;
+  plant = opt->plant ? opt->plant : arm3_forward_dynamics;
+  if (opt->plant && opt->integrator == ARM3_IMPLICIT) {
+    /* the damping and the mass matrix must be the plant's */
+    if (!opt->plant_mass_matrix || !opt->plant_viscous) return ARM3_ERR_ARGUMENT;
+    mass = opt->plant_mass_matrix;
+    b = opt->plant_viscous;
+  }
+  for (i = 0; i < ARM3_NQ; ++i) { x[i] = q0[i]; v[i] = qd0[i]; }
+  /* as ctcgen.control.composite.start: P = c0 diag(gamma), the filters 0 (F[Y_p] and Y_r
+   * are set by the first update) */
+  for (j = 0; j < ARM3_NB * ARM3_NB; ++j) cx->P[j] = 0.0;
+  for (j = 0; j < ARM3_NQ * ARM3_NB; ++j) cx->Fp[j] = cx->Fr[j] = cx->Yr[j] = 0.0;
+  for (i = 0; i < ARM3_NB; ++i) {
+    cx->pi_hat[i] = pi_hat0[i];
+    cx->P[i * ARM3_NB + i] = constants[4] * a->gamma[i];
+  }
+  for (i = 0; i < ARM3_NQ; ++i) cx->Fu[i] = 0.0;
+  for (k = 0; ; ++k) {
+    const double *r = q_ref + k * ARM3_NQ, *rd = qd_ref + k * ARM3_NQ;
+    const double *rdd = qdd_ref + k * ARM3_NQ;
+    const double *dist = (disturbance && k < opt->n_steps) ? disturbance + k * ARM3_NQ : 0;
+    t[k] = opt->t0 + (double)k * opt->dt;
+    for (i = 0; i < ARM3_NQ; ++i) {
+      q[k * ARM3_NQ + i] = x[i];
+      qd[k * ARM3_NQ + i] = v[i];
+    }
+    for (i = 0; i < ARM3_NB; ++i) pi_hat[k * ARM3_NB + i] = cx->pi_hat[i];
+    updated = opt->control_every <= 1 || k % opt->control_every == 0;
+    if (updated) { /* u: the adaptive law's at pi_hat */
+      rc = arm3_adaptive_control(a, x, v, r, rd, rdd, cx->pi_hat, opt->saturate ? limit : 0, uh, phd);
+      if (rc != ARM3_OK) break;
+    }
+    for (i = 0; i < ARM3_NQ; ++i) u[k * ARM3_NQ + i] = uh[i];
+    if (k == opt->n_steps) break;
+    if (updated) { /* the estimator's step from this state and the applied u */
+      cu[5] = started ? 1.0 : 0.0;
+      rc = arm3_composite_update(a, cu, x, v, r, rd, rdd, uh,
+                                   cx->pi_hat, cx->P, cx->Fp, cx->Fr, cx->Fu, cx->Yr,
+                                   cy->pi_hat, cy->P, cy->Fp, cy->Fr, cy->Fu, cy->Yr, ep);
+      if (rc != ARM3_OK) break;
+      cw = cx; cx = cy; cy = cw;
+      started = 1;
+    }
+    if (opt->integrator == ARM3_SEMI_IMPLICIT_EULER) {
+      for (i = 0; i < ARM3_NQ; ++i) us[i] = uh[i] + (dist ? dist[i] : 0.0);
+      rc = plant(x, v, us, dv[0]);
+      if (rc != ARM3_OK) break;
+      for (i = 0; i < ARM3_NQ; ++i) {
+        v[i] += opt->dt * dv[0][i];
+        x[i] += opt->dt * v[i];
+      }
+    } else if (opt->integrator == ARM3_IMPLICIT) {
+      /* as in arm3_simulate: (M + dt B)(qd+ - qd) = dt M a, a = plant(q, qd, u + d) */
+      for (i = 0; i < ARM3_NQ; ++i) us[i] = uh[i] + (dist ? dist[i] : 0.0);
+      rc = plant(x, v, us, dv[0]);
+      if (rc != ARM3_OK) break;
+      rc = mass(x, A);
+      if (rc != ARM3_OK) break;
+      for (i = 0; i < ARM3_NQ; ++i) {
+        double y = 0.0;
+        for (s = 0; s < ARM3_NQ; ++s) y += A[i * ARM3_NQ + s] * dv[0][s];
+        dv[1][i] = opt->dt * y;
+      }
+      for (i = 0; i < ARM3_NQ; ++i) A[i * ARM3_NQ + i] += opt->dt * b[i];
+      rc = arm3_solve_spd(A, dv[1]);
+      if (rc != ARM3_OK) break;
+      for (i = 0; i < ARM3_NQ; ++i) {
+        v[i] += dv[1][i];
+        x[i] += opt->dt * v[i];
+      }
+    } else {
+      /* Classic RK4; stage s is evaluated at x + c_s dt dx[s-1]. */
+      for (s = 0; s < 4 && rc == ARM3_OK; ++s) {
+        const double c = s == 0 ? 0.0 : (s == 3 ? opt->dt : 0.5 * opt->dt);
+        for (i = 0; i < ARM3_NQ; ++i) {
+          xs[i] = s == 0 ? x[i] : x[i] + c * dx[s - 1][i];
+          vs[i] = s == 0 ? v[i] : v[i] + c * dv[s - 1][i];
+        }
+        { /* u held over the step */
+        }
+        for (i = 0; i < ARM3_NQ; ++i) {
+          us[i] = uh[i] + (dist ? dist[i] : 0.0);
+          dx[s][i] = vs[i];
+        }
+        rc = plant(xs, vs, us, dv[s]);
+      }
+      if (rc != ARM3_OK) break;
+      for (i = 0; i < ARM3_NQ; ++i) {
+        x[i] += opt->dt / 6.0 * (dx[0][i] + 2.0 * dx[1][i] + 2.0 * dx[2][i] + dx[3][i]);
+        v[i] += opt->dt / 6.0 * (dv[0][i] + 2.0 * dv[1][i] + 2.0 * dv[2][i] + dv[3][i]);
+      }
+    }
+    for (i = 0; i < ARM3_NQ; ++i) { /* a diverging run: stop at the last sane sample */
+      if (!(fabs(x[i]) <= (double)ARM3_SIM_BOUND &&
+            fabs(v[i]) <= (double)ARM3_SIM_BOUND))
+        rc = ARM3_ERR_DIVERGED;
+    }
+    for (i = 0; i < ARM3_NB; ++i)
+      if (!(fabs(cx->pi_hat[i]) <= (double)ARM3_SIM_BOUND)) rc = ARM3_ERR_DIVERGED;
     if (rc != ARM3_OK) break;
   }
   if (rc != ARM3_OK) {

@@ -106,6 +106,7 @@
  *   default_adaptive                  - ops
  *   simulate                          - ops
  *   simulate_adaptive                 - ops
+ *   simulate_composite                - ops
  */
 #ifndef HAND_H
 #define HAND_H
@@ -169,6 +170,7 @@ typedef struct {
 #define HAND_LAW_ADAPTIVE 2
 #define HAND_LAW_PD_GRAVITY 3
 #define HAND_LAW_FEEDFORWARD 4
+#define HAND_LAW_COMPOSITE 5
 
 
 /** Settings of the Slotine-Li adaptive law (hand_adaptive_torque; defaults:
@@ -283,7 +285,8 @@ typedef struct {
   const double *plant_viscous;
   int law;             /**< HAND_LAW_COMPUTED_TORQUE (0, the default of a zeroed struct) or
                             another law of hand_simulate (not HAND_LAW_ADAPTIVE:
-                            hand_simulate_adaptive) */
+                            hand_simulate_adaptive, nor HAND_LAW_COMPOSITE:
+                            hand_simulate_composite) */
   const hand_robust_t *robust; /**< HAND_LAW_ROBUST: its constants (read only then) */
 } hand_sim_options_t;
 
@@ -737,7 +740,8 @@ int hand_default_adaptive(hand_adaptive_t *a);
  * (0: at every integrator stage, i.e. continuous control); with
  * opt->saturate, u is clamped to +-HAND_EFFORT_LIMIT per joint. The law:
  * one of the HAND_LAW_... above (default 0, HAND_LAW_COMPUTED_TORQUE), but
- * HAND_LAW_ADAPTIVE (hand_simulate_adaptive); HAND_LAW_ROBUST needs
+ * HAND_LAW_ADAPTIVE (hand_simulate_adaptive) and HAND_LAW_COMPOSITE
+ * (hand_simulate_composite); HAND_LAW_ROBUST needs
  * opt->robust. The reference and the disturbance are sampled at the start
  * of each step.
  * Sample k of every array is at t = opt->t0 + k opt->dt, k = 0..n_steps;
@@ -800,6 +804,46 @@ int hand_simulate_adaptive(const hand_sim_options_t *opt, const hand_adaptive_t 
     const double q0[HAND_NQ], const double qd0[HAND_NQ], const double pi_hat0[HAND_NB],
     const double q_ref[], const double qd_ref[], const double qdd_ref[], const double disturbance[],
     double t[], double q[], double qd[], double u[], double pi_hat[]);
+
+/**
+ * Closed-loop simulation of the composite adaptive law on a plant, estimates included.
+ * As hand_simulate_adaptive, with the composite law's estimator: at each
+ * control update, every T = opt->control_every opt->dt (0 or 1: every step),
+ * u = hand_adaptive_torque at pi_hat (clamped with opt->saturate), then
+ * hand_composite_update from that state and u (c[5] = 0 at the first
+ * update). Its state (pi_hat, P, F[Y_p], F[Y_r], F[u], Y_r: NB^2 + 3 NQ NB
+ * + NB + NQ reals) is on the stack, twice (the update writes the next one),
+ * plus hand_composite_update's own. Sample k of pi_hat is the estimate
+ * u[k] is computed from (before that update). ctcgen.control.composite.simulate
+ * is its numpy reference. Defined in hand_sim.c.
+ *
+ * @param[in]  opt         as for hand_simulate
+ * @param[in]  a           settings lambda, kd, gamma, lower, upper, leak, nominal (see
+ *                         hand_default_adaptive)
+ * @param[in]  constants   5: lam_f [1/s] (> 0), kappa (>= 0), l0 [1/s] (>= 0), k0 (> 0), c0 (> 0;
+ *                         P(0) = c0 diag(a->gamma))
+ * @param[in]  q0          initial positions [rad or m, per joint], length HAND_NQ
+ * @param[in]  qd0         initial velocities [rad or m, per joint/s], length HAND_NQ
+ * @param[in]  pi_hat0     initial estimates of the base parameters, length HAND_NB
+ * @param[in]  q_ref       reference positions, (n_steps + 1)*HAND_NQ, row-major
+ * @param[in]  qd_ref      reference velocities, same layout
+ * @param[in]  qdd_ref     reference accelerations, same layout
+ * @param[in]  disturbance external efforts [N m or N, per joint] added to u, n_steps*HAND_NQ, or
+ *                         NULL
+ * @param[out] t           sample times [s], n_steps + 1
+ * @param[out] q           positions, (n_steps + 1)*HAND_NQ
+ * @param[out] qd          velocities, (n_steps + 1)*HAND_NQ
+ * @param[out] u           applied efforts, (n_steps + 1)*HAND_NQ
+ * @param[out] pi_hat      estimates, (n_steps + 1)*HAND_NB
+ * @return HAND_OK; HAND_ERR_ARGUMENT for NULL pointers or invalid options or constants;
+ *         HAND_ERR_DIVERGED for a diverging state or estimate; HAND_ERR_SINGULAR from
+ *         hand_composite_update; the plant's code if it fails
+ */
+int hand_simulate_composite(const hand_sim_options_t *opt, const hand_adaptive_t *a,
+    const double constants[], const double q0[HAND_NQ], const double qd0[HAND_NQ],
+    const double pi_hat0[HAND_NB], const double q_ref[], const double qd_ref[],
+    const double qdd_ref[], const double disturbance[], double t[], double q[], double qd[],
+    double u[], double pi_hat[]);
 
 #ifdef __cplusplus
 } /* extern "C" */

@@ -2,8 +2,9 @@
  * Template: loops/sim.c.j2.  DO NOT EDIT: run `ctcgen build hand.yaml`.
  * hand_simulate (declared in hand.h): this model's control law (opt->law) in a
  * closed loop with a plant, integrated with fixed steps; hand_simulate_adaptive: the
- * same with the adaptive law and its estimates. Firmware that runs only the law leaves this
- * file out. Portable C99, needs only <math.h>; calls hand_computed_torque, hand_robust_torque, hand_adaptive_torque, hand_pd_gravity_torque, hand_feedforward_torque,
+ * same with the adaptive law and its estimates;
+ * hand_simulate_composite: with the composite law's estimator. Firmware that runs only the law leaves this
+ * file out. Portable C99, needs only <math.h>; calls hand_computed_torque, hand_robust_torque, hand_adaptive_torque, hand_pd_gravity_torque, hand_feedforward_torque, hand_composite_update,
  * hand_forward_dynamics and hand_mass_matrix from hand.c.
  */
 #include <math.h>
@@ -32,7 +33,7 @@ static int hand_control(const hand_sim_options_t *opt, const hand_gains_t *g,
   return rc;
 }
 
-/* The adaptive law, then (if limit is not NULL) clamping u to +-limit. */
+/* The adaptive law (the composite law's torque too), then (if limit is not NULL) clamping u to +-limit. */
 static int hand_adaptive_control(const hand_adaptive_t *a, const double q[HAND_NQ],
     const double qd[HAND_NQ], const double q_ref[HAND_NQ], const double qd_ref[HAND_NQ],
     const double qdd_ref[HAND_NQ], const double pi_hat[HAND_NB], const double *limit,
@@ -115,9 +116,10 @@ int hand_simulate(const hand_sim_options_t *opt, const hand_gains_t *g, const do
        opt->integrator != HAND_SEMI_IMPLICIT_EULER &&
        opt->integrator != HAND_IMPLICIT))
     return HAND_ERR_ARGUMENT;
-  if ((opt->law != HAND_LAW_COMPUTED_TORQUE && opt->law != HAND_LAW_ROBUST && opt->law != HAND_LAW_ADAPTIVE && opt->law != HAND_LAW_PD_GRAVITY && opt->law != HAND_LAW_FEEDFORWARD) ||
+  if ((opt->law != HAND_LAW_COMPUTED_TORQUE && opt->law != HAND_LAW_ROBUST && opt->law != HAND_LAW_ADAPTIVE && opt->law != HAND_LAW_PD_GRAVITY && opt->law != HAND_LAW_FEEDFORWARD && opt->law != HAND_LAW_COMPOSITE) ||
       (opt->law == HAND_LAW_ROBUST && !opt->robust) ||
-      opt->law == HAND_LAW_ADAPTIVE) /* its estimates: hand_simulate_adaptive */
+      opt->law == HAND_LAW_ADAPTIVE || /* its estimates: hand_simulate_adaptive */
+      opt->law == HAND_LAW_COMPOSITE) /* its composite: hand_simulate_composite */
     return HAND_ERR_ARGUMENT;
   plant = opt->plant ? opt->plant : hand_forward_dynamics;
   if (opt->plant && opt->integrator == HAND_IMPLICIT) {
@@ -342,6 +344,150 @@ int hand_simulate_adaptive(const hand_sim_options_t *opt, const hand_adaptive_t 
     }
     for (i = 0; i < HAND_NB; ++i)
       if (!(fabs(ph[i]) <= (double)HAND_SIM_BOUND)) rc = HAND_ERR_DIVERGED;
+    if (rc != HAND_OK) break;
+  }
+  if (rc != HAND_OK) {
+    for (j = k + 1; j <= opt->n_steps; ++j) {
+      t[j] = opt->t0 + (double)j * opt->dt;
+      for (i = 0; i < HAND_NQ; ++i) {
+        q[j * HAND_NQ + i] = NAN;
+        qd[j * HAND_NQ + i] = NAN;
+        u[j * HAND_NQ + i] = NAN;
+      }
+      for (i = 0; i < HAND_NB; ++i) pi_hat[j * HAND_NB + i] = NAN;
+    }
+  }
+  return rc;
+}
+int hand_simulate_composite(const hand_sim_options_t *opt, const hand_adaptive_t *a, const double constants[], const double q0[HAND_NQ], const double qd0[HAND_NQ], const double pi_hat0[HAND_NB], const double q_ref[], const double qd_ref[], const double qdd_ref[], const double disturbance[], double t[], double q[], double qd[], double u[], double pi_hat[]) {
+  static const double limit[HAND_NQ] = HAND_EFFORT_LIMIT;
+  static const double viscous[HAND_NQ] = HAND_VISCOUS;
+  hand_plant_fn plant;
+  hand_mass_fn mass = hand_mass_matrix;
+  const double *b = viscous;
+  double A[HAND_NQ * HAND_NQ];
+  /* the estimator's state, twice: composite_update writes the next from the current */
+  struct {
+    double pi_hat[HAND_NB], P[HAND_NB * HAND_NB], Fp[HAND_NQ * HAND_NB];
+    double Fr[HAND_NQ * HAND_NB], Fu[HAND_NQ], Yr[HAND_NQ * HAND_NB];
+  } cs[2], *cx = cs, *cy = cs + 1, *cw;
+  double x[HAND_NQ], v[HAND_NQ], uh[HAND_NQ], phd[HAND_NB], ep[HAND_NQ];
+  double dx[4][HAND_NQ], dv[4][HAND_NQ], xs[HAND_NQ], vs[HAND_NQ];
+  double us[HAND_NQ], cu[6];
+  int started = 0;
+  long k, j;
+  int i, s, updated, rc = HAND_OK;
+  /* the estimator is sampled: control_every 0 (continuous) updates it every step */
+  if (!opt || !a || !constants || !q0 || !qd0 || !pi_hat0 || !q_ref || !qd_ref || !qdd_ref || !t || !q || !qd || !u || !pi_hat ||
+      !(constants[4] > 0.0)) /* c0; the others: composite_update checks them */
+    return HAND_ERR_ARGUMENT;
+  if (!(opt->dt > 0.0) || opt->n_steps < 0 || opt->control_every < 0 ||
+      (opt->integrator != HAND_RK4 &&
+       opt->integrator != HAND_SEMI_IMPLICIT_EULER &&
+       opt->integrator != HAND_IMPLICIT))
+    return HAND_ERR_ARGUMENT;
+  /* c of composite_update: lam_f, kappa, l0, k0, T, started */
+  for (i = 0; i < 4; ++i) cu[i] = constants[i];
+  cu[4] = (opt->control_every > 1 ? (double)opt->control_every : 1.0) * opt->dt;
+  plant = opt->plant ? opt->plant : hand_forward_dynamics;
+  if (opt->plant && opt->integrator == HAND_IMPLICIT) {
+    /* the damping and the mass matrix must be the plant's */
+    if (!opt->plant_mass_matrix || !opt->plant_viscous) return HAND_ERR_ARGUMENT;
+    mass = opt->plant_mass_matrix;
+    b = opt->plant_viscous;
+  }
+  for (i = 0; i < HAND_NQ; ++i) { x[i] = q0[i]; v[i] = qd0[i]; }
+  /* as ctcgen.control.composite.start: P = c0 diag(gamma), the filters 0 (F[Y_p] and Y_r
+   * are set by the first update) */
+  for (j = 0; j < HAND_NB * HAND_NB; ++j) cx->P[j] = 0.0;
+  for (j = 0; j < HAND_NQ * HAND_NB; ++j) cx->Fp[j] = cx->Fr[j] = cx->Yr[j] = 0.0;
+  for (i = 0; i < HAND_NB; ++i) {
+    cx->pi_hat[i] = pi_hat0[i];
+    cx->P[i * HAND_NB + i] = constants[4] * a->gamma[i];
+  }
+  for (i = 0; i < HAND_NQ; ++i) cx->Fu[i] = 0.0;
+  for (k = 0; ; ++k) {
+    const double *r = q_ref + k * HAND_NQ, *rd = qd_ref + k * HAND_NQ;
+    const double *rdd = qdd_ref + k * HAND_NQ;
+    const double *dist = (disturbance && k < opt->n_steps) ? disturbance + k * HAND_NQ : 0;
+    t[k] = opt->t0 + (double)k * opt->dt;
+    for (i = 0; i < HAND_NQ; ++i) {
+      q[k * HAND_NQ + i] = x[i];
+      qd[k * HAND_NQ + i] = v[i];
+    }
+    for (i = 0; i < HAND_NB; ++i) pi_hat[k * HAND_NB + i] = cx->pi_hat[i];
+    updated = opt->control_every <= 1 || k % opt->control_every == 0;
+    if (updated) { /* u: the adaptive law's at pi_hat */
+      rc = hand_adaptive_control(a, x, v, r, rd, rdd, cx->pi_hat, opt->saturate ? limit : 0, uh, phd);
+      if (rc != HAND_OK) break;
+    }
+    for (i = 0; i < HAND_NQ; ++i) u[k * HAND_NQ + i] = uh[i];
+    if (k == opt->n_steps) break;
+    if (updated) { /* the estimator's step from this state and the applied u */
+      cu[5] = started ? 1.0 : 0.0;
+      rc = hand_composite_update(a, cu, x, v, r, rd, rdd, uh,
+                                   cx->pi_hat, cx->P, cx->Fp, cx->Fr, cx->Fu, cx->Yr,
+                                   cy->pi_hat, cy->P, cy->Fp, cy->Fr, cy->Fu, cy->Yr, ep);
+      if (rc != HAND_OK) break;
+      cw = cx; cx = cy; cy = cw;
+      started = 1;
+    }
+    if (opt->integrator == HAND_SEMI_IMPLICIT_EULER) {
+      for (i = 0; i < HAND_NQ; ++i) us[i] = uh[i] + (dist ? dist[i] : 0.0);
+      rc = plant(x, v, us, dv[0]);
+      if (rc != HAND_OK) break;
+      for (i = 0; i < HAND_NQ; ++i) {
+        v[i] += opt->dt * dv[0][i];
+        x[i] += opt->dt * v[i];
+      }
+    } else if (opt->integrator == HAND_IMPLICIT) {
+      /* as in hand_simulate: (M + dt B)(qd+ - qd) = dt M a, a = plant(q, qd, u + d) */
+      for (i = 0; i < HAND_NQ; ++i) us[i] = uh[i] + (dist ? dist[i] : 0.0);
+      rc = plant(x, v, us, dv[0]);
+      if (rc != HAND_OK) break;
+      rc = mass(x, A);
+      if (rc != HAND_OK) break;
+      for (i = 0; i < HAND_NQ; ++i) {
+        double y = 0.0;
+        for (s = 0; s < HAND_NQ; ++s) y += A[i * HAND_NQ + s] * dv[0][s];
+        dv[1][i] = opt->dt * y;
+      }
+      for (i = 0; i < HAND_NQ; ++i) A[i * HAND_NQ + i] += opt->dt * b[i];
+      rc = hand_solve_spd(A, dv[1]);
+      if (rc != HAND_OK) break;
+      for (i = 0; i < HAND_NQ; ++i) {
+        v[i] += dv[1][i];
+        x[i] += opt->dt * v[i];
+      }
+    } else {
+      /* Classic RK4; stage s is evaluated at x + c_s dt dx[s-1]. */
+      for (s = 0; s < 4 && rc == HAND_OK; ++s) {
+        const double c = s == 0 ? 0.0 : (s == 3 ? opt->dt : 0.5 * opt->dt);
+        for (i = 0; i < HAND_NQ; ++i) {
+          xs[i] = s == 0 ? x[i] : x[i] + c * dx[s - 1][i];
+          vs[i] = s == 0 ? v[i] : v[i] + c * dv[s - 1][i];
+        }
+        { /* u held over the step */
+        }
+        for (i = 0; i < HAND_NQ; ++i) {
+          us[i] = uh[i] + (dist ? dist[i] : 0.0);
+          dx[s][i] = vs[i];
+        }
+        rc = plant(xs, vs, us, dv[s]);
+      }
+      if (rc != HAND_OK) break;
+      for (i = 0; i < HAND_NQ; ++i) {
+        x[i] += opt->dt / 6.0 * (dx[0][i] + 2.0 * dx[1][i] + 2.0 * dx[2][i] + dx[3][i]);
+        v[i] += opt->dt / 6.0 * (dv[0][i] + 2.0 * dv[1][i] + 2.0 * dv[2][i] + dv[3][i]);
+      }
+    }
+    for (i = 0; i < HAND_NQ; ++i) { /* a diverging run: stop at the last sane sample */
+      if (!(fabs(x[i]) <= (double)HAND_SIM_BOUND &&
+            fabs(v[i]) <= (double)HAND_SIM_BOUND))
+        rc = HAND_ERR_DIVERGED;
+    }
+    for (i = 0; i < HAND_NB; ++i)
+      if (!(fabs(cx->pi_hat[i]) <= (double)HAND_SIM_BOUND)) rc = HAND_ERR_DIVERGED;
     if (rc != HAND_OK) break;
   }
   if (rc != HAND_OK) {

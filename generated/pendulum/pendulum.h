@@ -56,6 +56,7 @@
  *   default_adaptive                  - ops
  *   simulate                          - ops
  *   simulate_adaptive                 - ops
+ *   simulate_composite                - ops
  */
 #ifndef PENDULUM_H
 #define PENDULUM_H
@@ -119,6 +120,7 @@ typedef struct {
 #define PENDULUM_LAW_ADAPTIVE 2
 #define PENDULUM_LAW_PD_GRAVITY 3
 #define PENDULUM_LAW_FEEDFORWARD 4
+#define PENDULUM_LAW_COMPOSITE 5
 
 
 /** Settings of the Slotine-Li adaptive law (pendulum_adaptive_torque; defaults:
@@ -223,7 +225,8 @@ typedef struct {
   const double *plant_viscous;
   int law;                 /**< PENDULUM_LAW_COMPUTED_TORQUE (0, the default of a zeroed struct)
                                 or another law of pendulum_simulate (not PENDULUM_LAW_ADAPTIVE:
-                                pendulum_simulate_adaptive) */
+                                pendulum_simulate_adaptive, nor PENDULUM_LAW_COMPOSITE:
+                                pendulum_simulate_composite) */
   const pendulum_robust_t *robust; /**< PENDULUM_LAW_ROBUST: its constants (read only then) */
 } pendulum_sim_options_t;
 
@@ -682,7 +685,8 @@ int pendulum_default_adaptive(pendulum_adaptive_t *a);
  * (0: at every integrator stage, i.e. continuous control); with
  * opt->saturate, u is clamped to +-PENDULUM_EFFORT_LIMIT per joint. The law:
  * one of the PENDULUM_LAW_... above (default 0, PENDULUM_LAW_COMPUTED_TORQUE), but
- * PENDULUM_LAW_ADAPTIVE (pendulum_simulate_adaptive); PENDULUM_LAW_ROBUST needs
+ * PENDULUM_LAW_ADAPTIVE (pendulum_simulate_adaptive) and PENDULUM_LAW_COMPOSITE
+ * (pendulum_simulate_composite); PENDULUM_LAW_ROBUST needs
  * opt->robust. The reference and the disturbance are sampled at the start
  * of each step.
  * Sample k of every array is at t = opt->t0 + k opt->dt, k = 0..n_steps;
@@ -745,6 +749,45 @@ int pendulum_simulate_adaptive(const pendulum_sim_options_t *opt, const pendulum
     const double q0[PENDULUM_NQ], const double qd0[PENDULUM_NQ], const double pi_hat0[PENDULUM_NB],
     const double q_ref[], const double qd_ref[], const double qdd_ref[], const double disturbance[],
     double t[], double q[], double qd[], double u[], double pi_hat[]);
+
+/**
+ * Closed-loop simulation of the composite adaptive law on a plant, estimates included.
+ * As pendulum_simulate_adaptive, with the composite law's estimator: at each
+ * control update, every T = opt->control_every opt->dt (0 or 1: every step),
+ * u = pendulum_adaptive_torque at pi_hat (clamped with opt->saturate), then
+ * pendulum_composite_update from that state and u (c[5] = 0 at the first
+ * update). Its state (pi_hat, P, F[Y_p], F[Y_r], F[u], Y_r: NB^2 + 3 NQ NB
+ * + NB + NQ reals) is on the stack, twice (the update writes the next one),
+ * plus pendulum_composite_update's own. Sample k of pi_hat is the estimate
+ * u[k] is computed from (before that update). ctcgen.control.composite.simulate
+ * is its numpy reference. Defined in pendulum_sim.c.
+ *
+ * @param[in]  opt         as for pendulum_simulate
+ * @param[in]  a           settings lambda, kd, gamma, lower, upper, leak, nominal (see
+ *                         pendulum_default_adaptive)
+ * @param[in]  constants   5: lam_f [1/s] (> 0), kappa (>= 0), l0 [1/s] (>= 0), k0 (> 0), c0 (> 0;
+ *                         P(0) = c0 diag(a->gamma))
+ * @param[in]  q0          initial positions [rad], length PENDULUM_NQ
+ * @param[in]  qd0         initial velocities [rad/s], length PENDULUM_NQ
+ * @param[in]  pi_hat0     initial estimates of the base parameters, length PENDULUM_NB
+ * @param[in]  q_ref       reference positions, (n_steps + 1)*PENDULUM_NQ, row-major
+ * @param[in]  qd_ref      reference velocities, same layout
+ * @param[in]  qdd_ref     reference accelerations, same layout
+ * @param[in]  disturbance external efforts [N m] added to u, n_steps*PENDULUM_NQ, or NULL
+ * @param[out] t           sample times [s], n_steps + 1
+ * @param[out] q           positions, (n_steps + 1)*PENDULUM_NQ
+ * @param[out] qd          velocities, (n_steps + 1)*PENDULUM_NQ
+ * @param[out] u           applied efforts, (n_steps + 1)*PENDULUM_NQ
+ * @param[out] pi_hat      estimates, (n_steps + 1)*PENDULUM_NB
+ * @return PENDULUM_OK; PENDULUM_ERR_ARGUMENT for NULL pointers or invalid options or constants;
+ *         PENDULUM_ERR_DIVERGED for a diverging state or estimate; PENDULUM_ERR_SINGULAR from
+ *         pendulum_composite_update; the plant's code if it fails
+ */
+int pendulum_simulate_composite(const pendulum_sim_options_t *opt, const pendulum_adaptive_t *a,
+    const double constants[], const double q0[PENDULUM_NQ], const double qd0[PENDULUM_NQ],
+    const double pi_hat0[PENDULUM_NB], const double q_ref[], const double qd_ref[],
+    const double qdd_ref[], const double disturbance[], double t[], double q[], double qd[],
+    double u[], double pi_hat[]);
 
 #ifdef __cplusplus
 } /* extern "C" */

@@ -221,7 +221,7 @@ def _plot_estimates(results: Sequence[Any], path: str, robot: str) -> None:
     for result in results:
         if isinstance(result, AdaptiveResult) and result.pi_hat is not None:
             where = estimates_path(path)
-            plot_estimates(result, where, f"{robot}: adaptive law, estimates of the "
+            plot_estimates(result, where, f"{robot}: {result.law} law, estimates of the "
                                           f"{result.pi_hat.shape[1]} base parameters")
             print(f"wrote {where}")
 

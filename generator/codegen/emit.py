@@ -27,7 +27,7 @@ from ..core.errors import CodegenError
 from ..description.robot import RobotDescription, c_name, internal_name
 from ..model.formulation import trig_input, trig_inputs, trig_name
 from .casadi_c import MATH_FUNCTIONS, casadi_source
-from .functions import INTEGRATORS, LAWS, RETURN_CODES, SIZES, TABLE
+from .functions import BY_NAME, INTEGRATORS, LAWS, RETURN_CODES, SIZES, TABLE
 from .kernels import KernelSet, emitted
 from .plan import (  # noqa: F401  (blocks, tree: re-exported, where they used to live)
     FIRMWARE_RATE_HZ,
@@ -309,7 +309,8 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
         "laws": [{"name": law.name, "macro": f"{desc.name.upper()}_{law.macro}",
                   "value": law.value, "function": f"{desc.name}_{law.function}",
                   "doc": law.doc} for law in LAWS
-                 if functions is None or law.function in functions],
+                 if (functions is None or law.function in functions)
+                 and real in BY_NAME[law.function].precisions],
         # tree, sample, robust, control_rate, adaptive, parameters, runtime_params
         **plan.to_manifest(),
         # the firmware example: a step of 0.05 (rad or m) at 0.1 s, checked on the host
@@ -528,13 +529,22 @@ def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = 
 
 def outputs(manifest: dict[str, Any]) -> dict[str, bool]:
     """Which optional outputs a build writes, by what its functions (the manifest's) are:
-    ``sim`` (``NAME_sim.c``: with simulate or simulate_adaptive), ``example`` (the firmware
-    example and ``controller/main.cpp``: with a law, its gains, and forward_dynamics for
-    the host plant); ``kernel``: the rest, always."""
+    ``sim`` (``NAME_sim.c``: with a simulator), ``example`` (the firmware example and
+    ``controller/main.cpp``: with a law it can run, :func:`firmware_laws`, its gains, and
+    forward_dynamics for the host plant); ``kernel``: the rest, always."""
     built = {fn["name"] for fn in manifest["functions"]}
     return {"kernel": True, "sim": any(fn["c_file"].endswith("_sim.c")
                                        for fn in manifest["functions"]),
-            "example": bool(manifest["laws"]) and {"forward_dynamics", "default_gains"} <= built}
+            "example": bool(firmware_laws(manifest))
+            and {"forward_dynamics", "default_gains"} <= built}
+
+
+def firmware_laws(manifest: dict[str, Any]) -> list[dict[str, Any]]:
+    """The manifest's laws the firmware example can be built with: those whose function
+    it does not leave out (``KernelFunction.leave_out``: the composite law's update,
+    ``NAME_NO_COMPOSITE``). The firmware templates filter ``laws`` the same way."""
+    left = {fn["c_name"] for fn in manifest["functions"] if "leave_out" in fn}
+    return [law for law in manifest["laws"] if law["function"] not in left]
 
 
 def _output_kind(rel: str, name: str) -> str:

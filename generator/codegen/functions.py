@@ -745,7 +745,8 @@ TABLE: tuple[KernelFunction, ...] = (
                  "(0: at every integrator stage, i.e. continuous control); with",
                  "opt->saturate, u is clamped to +-{NAME}_EFFORT_LIMIT per joint. The law:",
                  "one of the {NAME}_LAW_... above (default 0, {NAME}_LAW_COMPUTED_TORQUE), but",
-                 "{NAME}_LAW_ADAPTIVE ({name}_simulate_adaptive); {NAME}_LAW_ROBUST needs",
+                 "{NAME}_LAW_ADAPTIVE ({name}_simulate_adaptive) and {NAME}_LAW_COMPOSITE",
+                 "({name}_simulate_composite); {NAME}_LAW_ROBUST needs",
                  "opt->robust. The reference and the disturbance are sampled at the start",
                  "of each step.",
                  "Sample k of every array is at t = opt->t0 + k opt->dt, k = 0..n_steps;",
@@ -785,6 +786,41 @@ TABLE: tuple[KernelFunction, ...] = (
                  "Defined in {name}_sim.c."),
         body="simulate_adaptive", batch=False, python="custom", verify=None, c_file="_sim",
         codes=("OK", "ERR_SINGULAR", "ERR_ARGUMENT", "ERR_DIVERGED")),
+    KernelFunction(
+        "simulate_composite",
+        "Closed-loop simulation of the composite adaptive law on a plant, estimates included.",
+        (Arg("opt", "in", "options", "as for {name}_simulate"),
+         _adaptive,
+         Arg("constants", "in", "samples", "5: lam_f [1/s] (> 0), kappa (>= 0), l0 [1/s] "
+             "(>= 0), k0 (> 0), c0 (> 0; P(0) = c0 diag(a->gamma))"),
+         Arg("q0", "in", "vector", "initial positions [{q_unit}]"),
+         Arg("qd0", "in", "vector", "initial velocities [{q_unit}/s]"),
+         Arg("pi_hat0", "in", "vector", "initial estimates of the base parameters",
+             dims=("nb",)),
+         *_reference_samples,
+         Arg("disturbance", "in", "samples",
+             "external efforts [{u_unit}] added to u, n_steps*{n}, or NULL"),
+         Arg("t", "out", "samples", "sample times [s], n_steps + 1"),
+         Arg("q", "out", "samples", "positions, (n_steps + 1)*{n}"),
+         Arg("qd", "out", "samples", "velocities, (n_steps + 1)*{n}"),
+         Arg("u", "out", "samples", "applied efforts, (n_steps + 1)*{n}"),
+         Arg("pi_hat", "out", "samples", "estimates, (n_steps + 1)*{NAME}_NB")),
+        "{NAME}_OK; {NAME}_ERR_ARGUMENT for NULL pointers or invalid options or constants; "
+        "{NAME}_ERR_DIVERGED for a diverging state or estimate; {NAME}_ERR_SINGULAR from "
+        "{name}_composite_update; the plant's code if it fails",
+        details=("As {name}_simulate_adaptive, with the composite law's estimator: at each",
+                 "control update, every T = opt->control_every opt->dt (0 or 1: every step),",
+                 "u = {name}_adaptive_torque at pi_hat (clamped with opt->saturate), then",
+                 "{name}_composite_update from that state and u (c[5] = 0 at the first",
+                 "update). Its state (pi_hat, P, F[Y_p], F[Y_r], F[u], Y_r: NB^2 + 3 NQ NB",
+                 "+ NB + NQ reals) is on the stack, twice (the update writes the next one),",
+                 "plus {name}_composite_update's own. Sample k of pi_hat is the estimate",
+                 "u[k] is computed from (before that update). ctcgen.control.composite.simulate",
+                 "is its numpy reference. Defined in {name}_sim.c."),
+        body="simulate_composite", batch=False, python="custom", verify=None, c_file="_sim",
+        codes=("OK", "ERR_SINGULAR", "ERR_ARGUMENT", "ERR_DIVERGED"), precisions=("double",),
+        why_not="it runs composite_update, which a float build leaves out (its "
+        "information step's cancellation; docs/control.md, \"Its verify row\")"),
 )
 
 
@@ -812,6 +848,8 @@ NEEDS: dict[str, tuple[str, ...]] = {
     "default_adaptive": ("base_regressor_sl", "mass_matrix"),
     "simulate": ("forward_dynamics", "mass_matrix", "computed_torque"),
     "simulate_adaptive": ("forward_dynamics", "mass_matrix", "adaptive_torque"),
+    "simulate_composite": ("forward_dynamics", "mass_matrix", "adaptive_torque",
+                           "composite_update"),
     # verify draws its filter states from the base regressor's columns (its adaptive
     # struct comes with the struct argument)
     "composite_update": ("base_regressor",),

@@ -131,9 +131,9 @@ def simulate_mujoco(kernel_or_dir: Any, model: str | os.PathLike[str],
     problem = law_problem(law)
     if problem is not None:
         raise CtcgenError(f"simulate: {problem}")
-    if law == "adaptive":
-        raise CtcgenError("simulate --plant-mujoco: the adaptive law runs in its own loop "
-                          "(NAME_simulate_adaptive); use another law with a MuJoCo plant")
+    if law in ("adaptive", "composite"):
+        raise CtcgenError(f"simulate --plant-mujoco: the {law} law runs in its own loop "
+                          f"(NAME_simulate_{law}); use another law with a MuJoCo plant")
     if not scenario.plant.is_model:
         raise CtcgenError(f"{scenario.source}: the scenario's plant: and --plant-mujoco both "
                           "say what the plant is; keep one")

@@ -63,7 +63,8 @@ def simulate(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str] | N
     law : str, optional
         The control law (``computed_torque``, ``robust`` or ``adaptive``,
         :data:`ctcgen.control.laws.LAWS`); default the scenario's ``controller: {law: ...}``.
-        ``adaptive`` runs :func:`simulate_adaptive` (its result has the estimates).
+        ``adaptive`` runs :func:`simulate_adaptive`, ``composite``
+        :func:`simulate_composite` (their results have the estimates).
     robust : Robust, optional
         The robust law's constants; default the kernel's (``robust_default``), with the
         scenario's ``boundary_layer`` as epsilon when it gives one.
@@ -79,6 +80,9 @@ def simulate(kernel_or_dir: Any, scenario: Scenario | str | os.PathLike[str] | N
     if (law or scenario.law) == "adaptive":  # its own loop, with the estimates
         return simulate_adaptive(kernel, scenario, description=desc, plant_dir=plant_dir,
                                  progress=progress)
+    if (law or scenario.law) == "composite":
+        return simulate_composite(kernel, scenario, description=desc, plant_dir=plant_dir,
+                                  progress=progress)
     require_functions(kernel, law or scenario.law)
     plant, simulated, plant_damping, scenario = _plant(kernel, desc, scenario, plant_dir,
                                                        Progress(quiet=not progress))
@@ -222,12 +226,37 @@ def simulate_adaptive(kernel_or_dir: Any,
     continuous control with RK4 the estimates are integrated with the state; otherwise
     they are updated at each control update (see the C function). ``progress``: the
     plant's build and, after a second, how long the run has taken, on stderr."""
+    return _estimating(kernel_or_dir, scenario, description, "adaptive", adaptive, None,
+                       pi_hat0, plant_dir, progress)
+
+
+def simulate_composite(kernel_or_dir: Any,
+                       scenario: Scenario | str | os.PathLike[str] | None = None, *,
+                       description: RobotDescription | str | os.PathLike[str] | None = None,
+                       adaptive: Any = None, composite: Any = None, pi_hat0: Any = None,
+                       plant_dir: str | os.PathLike[str] | None = None,
+                       progress: bool = False) -> AdaptiveResult:
+    """Run ``scenario`` with the composite adaptive law in the generated C loop
+    (``NAME_simulate_composite``, double builds only); arguments as
+    :func:`simulate_adaptive`. ``composite``: the law's settings
+    (:class:`ctcgen.control.composite.Composite`; default
+    ``composite.composite(adaptive)``: its filter, weight, gain and forgetting defaults).
+    The estimator is updated at each control update (every step for continuous
+    control); u is the adaptive law's at the estimates."""
+    return _estimating(kernel_or_dir, scenario, description, "composite", adaptive,
+                       composite, pi_hat0, plant_dir, progress)
+
+
+def _estimating(kernel_or_dir: Any, scenario: Any, description: Any, law: str,
+                adaptive: Any, composite: Any, pi_hat0: Any, plant_dir: Any,
+                progress: bool) -> AdaptiveResult:
+    """:func:`simulate_adaptive` or :func:`simulate_composite` (``law``)."""
     from ctcgen.bindings.kernel import KernelError
 
     from ..control.gains import Gains
 
     kernel, desc, scenario = _inputs(kernel_or_dir, scenario, description)
-    require_functions(kernel, "adaptive")
+    require_functions(kernel, law)
     report = Progress(quiet=not progress)
     plant, simulated, plant_damping, scenario = _plant(kernel, desc, scenario, plant_dir, report)
     base = kernel.base_parameters
@@ -237,6 +266,10 @@ def simulate_adaptive(kernel_or_dir: Any,
                                             scenario.leakage)
         if scenario.gamma == "reference":
             adaptive = _along_reference(kernel, scenario, adaptive)
+    if law == "composite" and composite is None:
+        from ..control.composite import composite as composite_settings
+
+        composite = composite_settings(adaptive)
     p0 = np.asarray(pi_hat0 if pi_hat0 is not None else
                     kernel.base_parameters.to_base(kernel.default_params), dtype=float)
     q_ref, qd_ref, qdd_ref = scenario.reference(kernel.nq)
@@ -246,10 +279,11 @@ def simulate_adaptive(kernel_or_dir: Any,
     try:
         # one C call (pi_hat is part of the state): no bar, a line every few seconds
         with report.ticking(
-                f"simulate: adaptive law, {scenario.n_steps} steps", every=10.0,
+                f"simulate: {law} law, {scenario.n_steps} steps", every=10.0,
                 first=PROGRESS_AFTER):
-            t, q, qd, u, pi_hat = kernel.simulate_adaptive(
-                adaptive, np.array(scenario.q0, dtype=float),
+            settings = (adaptive,) if law == "adaptive" else (adaptive, composite)
+            t, q, qd, u, pi_hat = getattr(kernel, f"simulate_{law}")(
+                *settings, np.array(scenario.q0, dtype=float),
                 np.array(scenario.qd0, dtype=float), p0, q_ref, qd_ref, qdd_ref, dist,
                 dt=scenario.dt, control_every=scenario.control_every,
                 integrator=scenario.integrator, saturate=scenario.saturation, plant=plant)
@@ -264,7 +298,7 @@ def simulate_adaptive(kernel_or_dir: Any,
     qdd = plant_acceleration(simulated.forward_dynamics, q, qd, u + dist)
     g = (kernel.manifest.get("adaptive") or {}).get("sensitivity")
     result = AdaptiveResult(t, q, qd, u, q_ref, qd_ref, qdd_ref, dist, kernel.joint_names,
-                            scenario, wall_time=wall, qdd=qdd, law="adaptive", pi_hat=pi_hat,
+                            scenario, wall_time=wall, qdd=qdd, law=law, pi_hat=pi_hat,
                             base_names=() if base is None else base.base_names,
                             pi_plant=pi_plant,
                             sensitivity=None if g is None else np.asarray(g, dtype=float))
@@ -273,20 +307,29 @@ def simulate_adaptive(kernel_or_dir: Any,
 
 def require_functions(kernel: Any, law: str, loop: bool = True) -> None:
     """Raise :class:`UsageError` unless ``kernel`` has what a run of ``law`` in the C loop
-    calls: its loop (``simulate``, or ``simulate_adaptive`` for the adaptive law; not with
-    ``loop`` False: another plant's loop, MuJoCo's) and the law's function, which a build
-    of some functions (``build --functions``) may lack; the message names them and the
-    option that builds them."""
+    calls: its loop (``simulate``, or ``simulate_<law>`` for a law with extra state, the
+    adaptive and the composite law; not with ``loop`` False: another plant's loop,
+    MuJoCo's) and the law's function, which a build of some functions (``build
+    --functions``) may lack, or a float build (the composite law's); the message names
+    them and the option that builds them, or why a float build has none."""
     from ..codegen.functions import roots
     from ..control.laws import BY_NAME as LAW_BY_NAME
 
     built = [f["name"] for f in kernel.manifest["functions"]]
-    wanted = ["simulate_adaptive" if law == "adaptive" else "simulate"] if loop else []
-    if law in LAW_BY_NAME:
-        wanted.append(LAW_BY_NAME[law].function)
+    unit = LAW_BY_NAME.get(law)
+    wanted = [f"simulate_{law}" if unit is not None and unit.state else "simulate"] \
+        if loop else []
+    if unit is not None:
+        wanted.append(unit.function)
     lacking = [f for f in wanted if f not in built]
     if not lacking:
         return
+    left = {f["name"]: f["why"] for f in kernel.manifest.get("left_out", ())}
+    for f in lacking:
+        if f in left:
+            raise UsageError(f"simulate: the {law} law needs a double build: "
+                             f"{kernel.manifest['real']} builds leave out {kernel.name}_{f} "
+                             f"({left[f]}); rebuild with --precision double")
     chosen = (kernel.manifest.get("options") or {}).get("functions") or built
     raise UsageError(f"simulate: {kernel.out_dir} has no {' and no '.join(lacking)} (built with "
                      f"--functions {','.join(roots(chosen))}); the {law} law's run needs "
@@ -496,6 +539,7 @@ __all__: Sequence[str] = [
     "plant_acceleration",
     "simulate",
     "simulate_adaptive",
+    "simulate_composite",
     "simulate_laws",
     "simulate_reference",
 ]

@@ -657,8 +657,9 @@ def verify(kernel: Any, model: Dynamics | RobotDescription, n: int = 1000, seed:
     t0 = time.perf_counter()
     built = {f["name"] for f in kernel.manifest["functions"]}  # build --functions: some
     checked = [fn for fn in TABLE if fn.verify is not None and fn.name in built]
+    rows = {fn.name for fn in TABLE if fn.verify is not None}  # a loop has no row to miss
     left_out = {f["name"]: f"not in a {precision} build" for f in
-                kernel.manifest.get("left_out", ())}
+                kernel.manifest.get("left_out", ()) if f["name"] in rows}
     numeric = next(ref for ref, r in refs if r.label == "numeric")
     cond = condition_numbers(numeric.mass_matrix(q))
     per_state = tolerance_per_state(cond, desc.nq, precision)

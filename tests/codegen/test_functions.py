@@ -153,7 +153,9 @@ def _declared(header: str, name: str) -> list[str]:
 
 
 @pytest.mark.parametrize("functions", [("gravity_vector",), ("simulate",),
-                                       ("simulate_adaptive",),
+                                       ("simulate_adaptive",), ("simulate_composite",),
+                                       ("composite_update", "forward_dynamics",
+                                        "default_gains", "gains_from_settling_time"),
                                        ("forward_dynamics_derivatives", "robust_torque")])
 def test_a_subset_declares_only_its_functions_and_compiles_clean(
         tmp_path: Path, functions: tuple[str, ...]) -> None:
@@ -177,6 +179,9 @@ def test_a_subset_declares_only_its_functions_and_compiles_clean(
     assert ("pendulum_adaptive_t;" in header) == ("default_adaptive" in chosen)
     sim = any(f.startswith("simulate") for f in chosen)
     assert (out / "pendulum_sim.c").is_file() == sim
+    if functions[0] == "composite_update":  # a law, but none the firmware example runs
+        assert [law["name"] for law in manifest["laws"]] == ["composite"]
+        assert not (out / "firmware").exists()
     for unit in ["pendulum.c"] + (["pendulum_sim.c"] if sim else []):
         subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-c",
                         unit, "-o", str(tmp_path / (unit + ".o"))], cwd=out, check=True)

@@ -111,7 +111,7 @@ def program(manifest: dict, eigen: bool) -> str:
     functions = {f["c_name"]: f for f in manifest["functions"]}
     for law in manifest["laws"]:
         f = functions[law["function"]]
-        if law["name"] == "adaptive":
+        if law["name"] in ("adaptive", "composite"):  # their state: not Controller's
             continue
         c_args = ", ".join(args[a["name"]] for a in f["args"])
         lines += [f"  controller.set_law(k::Controller::Law::{law['name']});",

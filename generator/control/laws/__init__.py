@@ -13,7 +13,8 @@ A law is one unit. Its module (``ctcgen.control.laws.<name>``) defines ``LAW``, 
   its C body, its ``Kernel`` method and its ``ctcgen verify`` row follow from it);
 - its piece of the closed loop: the call ``NAME_simulate`` makes each control period
   (``call``), an option it needs (``needs``), or the extra state it carries
-  (``state``: the adaptive law's estimates pi_hat, which its loop integrates);
+  (``state``: the adaptive law's estimates pi_hat, which its loop integrates; the
+  composite law's estimator state, which its loop updates each control period);
 - its firmware hook: ``templates/firmware/laws/<name>.c.j2`` (what ``main.c`` declares,
   sets up and calls each tick when built with this law).
 
@@ -25,7 +26,7 @@ law: a module here, its registration line below, its firmware hook, its tests
 """
 from __future__ import annotations
 
-from . import adaptive, computed_torque, feedforward, pd_gravity, robust
+from . import adaptive, composite, computed_torque, feedforward, pd_gravity, robust
 from .law import Law as Law
 from .law import LawFunction as LawFunction
 
@@ -36,6 +37,7 @@ LAWS: tuple[Law, ...] = (
     adaptive.LAW,
     pd_gravity.LAW,
     feedforward.LAW,
+    composite.LAW,
 )
 LAW_IDS: dict[str, int] = {law.name: law.value for law in LAWS}
 BY_NAME: dict[str, Law] = {law.name: law for law in LAWS}

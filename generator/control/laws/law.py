@@ -34,8 +34,9 @@ class Law:
     period (after ``p`` in a ``--params runtime`` build), of ``opt``, ``g`` and the
     loop's ``q, qd, q_ref, qd_ref, qdd_ref, u``; ``needs``: a C condition on ``opt`` the
     law needs (``NAME_simulate`` refuses it otherwise). A law with ``state`` (the name of
-    extra state the loop integrates: the adaptive law's ``pi_hat``) runs in a loop of
-    its own, ``NAME_simulate_<name>``, which ``NAME_simulate`` refuses to stand in for.
+    extra state the loop carries: the adaptive law's ``pi_hat``, the composite law's
+    ``composite``) runs in a loop of its own, ``NAME_simulate_<name>``, which
+    ``NAME_simulate`` refuses to stand in for.
     ``function_entry``: the law's kernel function, for a law that brings its own."""
 
     name: str

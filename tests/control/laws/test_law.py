@@ -15,8 +15,10 @@ NEW = [law for law in LAWS if law.function_entry is not None]
 
 
 def test_each_law_is_one_unit() -> None:
-    """Every registered law has its firmware hook, a unique C value in order, a loop call
-    (or extra state), and a scenario / --law name the scenario reader accepts."""
+    """Every registered law has its firmware hook (but a law whose function the firmware
+    example leaves out, the composite law's update: NAME_NO_COMPOSITE), a unique C value
+    in order, a loop call (or extra state), and a scenario / --law name the scenario
+    reader accepts."""
     from ctcgen.codegen.functions import BY_NAME
     from ctcgen.commands.scenario import LAWS as SCENARIO_LAWS
     from ctcgen.commands.scenario import law_problem
@@ -24,14 +26,16 @@ def test_each_law_is_one_unit() -> None:
     assert [law.value for law in LAWS] == list(range(len(LAWS)))
     assert SCENARIO_LAWS == tuple(law.name for law in LAWS)
     for law in LAWS:
-        assert (ROOT / "templates" / law.firmware).is_file(), law.firmware
         assert law.function in BY_NAME, law.function
+        hook = (ROOT / "templates" / law.firmware).is_file()
+        assert hook != bool(BY_NAME[law.function].leave_out), law.firmware
         assert bool(law.call)
         assert law_problem(law.name) is None
     for law in NEW:  # a law that brings its function: an array method and a verify row
         fn = BY_NAME[law.function]
         assert fn.python == "array" and fn.verify == "states" and fn.reference is not None
     assert "pd_gravity" in (law_problem("pd_gravit") or "")  # the close match is offered
+    assert BY_NAME["composite_update"].leave_out  # the composite law: no firmware hook
 
 
 @pytest.mark.parametrize("law", LAWS, ids=[law.name for law in LAWS])
