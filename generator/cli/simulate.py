@@ -214,16 +214,19 @@ def _prepare(args: argparse.Namespace) -> tuple[RobotDescription, Scenario, Kern
 
 def _plot_estimates(results: Sequence[Any], path: str, robot: str) -> None:
     """Beside --plot PATH, an adaptive run's estimates of the base parameters
-    (PATH_estimates.png: ctcgen.commands.simulation.figures.estimates_path)."""
+    (PATH_estimates.png: ctcgen.commands.simulation.figures.estimates_path; with two
+    estimating laws, PATH_estimates_LAW.png each)."""
     from ..commands.simulation.figures import estimates_path, plot_estimates
     from ..commands.simulation.results import AdaptiveResult
 
-    for result in results:
-        if isinstance(result, AdaptiveResult) and result.pi_hat is not None:
-            where = estimates_path(path)
-            plot_estimates(result, where, f"{robot}: {result.law} law, estimates of the "
-                                          f"{result.pi_hat.shape[1]} base parameters")
-            print(f"wrote {where}")
+    estimating = [r for r in results if isinstance(r, AdaptiveResult) and r.pi_hat is not None]
+    for result in estimating:
+        where = estimates_path(path)
+        if len(estimating) > 1:  # --law adaptive,composite: one file per law
+            where = where.with_name(f"{where.stem}_{result.law}{where.suffix}")
+        plot_estimates(result, where, f"{robot}: {result.law} law, estimates of the "
+                                      f"{result.pi_hat.shape[1]} base parameters")
+        print(f"wrote {where}")
 
 
 def _animation_options(args: argparse.Namespace) -> dict[str, Any]:
