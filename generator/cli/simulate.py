@@ -221,6 +221,7 @@ def _plot_estimates(results: Sequence[Any], path: str, robot: str) -> None:
 
     estimating = [r for r in results if isinstance(r, AdaptiveResult) and r.pi_hat is not None]
     for result in estimating:
+        assert result.pi_hat is not None
         where = estimates_path(path)
         if len(estimating) > 1:  # --law adaptive,composite: one file per law
             where = where.with_name(f"{where.stem}_{result.law}{where.suffix}")
