@@ -4,6 +4,7 @@ and Python overhead.
     pip install pin example-robot-data cmeel-eigen [cmeel-cppad cmeel-cppadcodegen]
     python bench/perf.py [--robots panda7 panda ur5 allegro baxter talos] [--states 1000]
                          [--batches 31] [--clones all|avx|none] [--peers library,codegen]
+                         [--source extension|portable]
                          [--work DIR] [--regenerate]
 
 For each robot it builds our kernels (double, default flags), builds Pinocchio's model
@@ -26,6 +27,9 @@ headers the codegen peer is skipped with a one-line message.
 Derivative kernels (NAME_inverse_dynamics_derivatives, NAME_forward_dynamics_derivatives,
 NAME_computed_torque_derivatives) are timed where the build's manifest lists them, against
 computeRNEADerivatives and computeABADerivatives and their generated code.
+
+`--source portable` links the portable NAME.c instead (gcc -O2 -std=c99, no clones: what a
+C or firmware user compiles); `--compare ext.json portable.json` then prints the quotient.
 
 On x86-64 that C carries AVX-512 and AVX clones of its expression code, one picked at load
 time for the processor; `--clones avx` or `--clones none` times the others (the Pinocchio
@@ -684,9 +688,12 @@ def codegen_peer(robot: str, model_file: Path, work: Path, regenerate: bool) -> 
 
 def kernel_speed(robot: str, desc, out: Path, n: int, batches: int, work: Path,
                  clones: str = "all", peers: tuple[str, ...] = ("library",),
-                 regenerate: bool = False) -> tuple[dict[str, np.ndarray], dict]:
+                 regenerate: bool = False, source: str = "extension",
+                 ) -> tuple[dict[str, np.ndarray], dict]:
     """Batches of every pair (ours against each peer asked for), and what the driver
-    checked and how the codegen peer was made."""
+    checked and how the codegen peer was made. ``source``: which C of ours the driver
+    links: ``extension`` (NAME_ext.c, what the Python extension compiles) or ``portable``
+    (NAME.c as a C or firmware user compiles it: gcc -O2 -std=c99, nothing else)."""
     from ctcgen.bindings.build import extension_source
 
     model = pinocchio_model(robot, desc)
@@ -717,15 +724,30 @@ def kernel_speed(robot: str, desc, out: Path, n: int, batches: int, work: Path,
                    .replace("@PAIRS@", "\n".join(driver_pairs(ours, available))))
     prefix = cmeel_prefix()
     obj = work / f"{name}.o"
-    ext = work / f"{name}_ext.c"  # what the Python extension compiles in place of NAME.c
-    ext.write_text(extension_source(manifest))
-    subprocess.run(["gcc", "-O2", "-std=c99", *(f"-D{name.upper()}_{d}" for d in CLONES[clones]),
-                    "-c", str(ext), "-I", str(out), "-o", str(obj)], check=True)
+    if source == "portable":  # the file users copy, with the flags they would use
+        subprocess.run(["gcc", "-O2", "-std=c99", "-c", str(out / f"{name}.c"), "-I", str(out),
+                        "-o", str(obj)], check=True)
+    else:
+        ext = work / f"{name}_ext.c"  # what the Python extension compiles in place of NAME.c
+        ext.write_text(extension_source(manifest))
+        subprocess.run(["gcc", "-O2", "-std=c99",
+                        *(f"-D{name.upper()}_{d}" for d in CLONES[clones]),
+                        "-c", str(ext), "-I", str(out), "-o", str(obj)], check=True)
     exe = work / f"driver_{robot}"
-    subprocess.run(["g++", "-O2", "-std=c++17", "-Wno-deprecated-declarations",
-                    "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", *PIN_FLAGS, *defines,
-                    f"-I{prefix / 'include'}", f"-I{prefix / 'include' / 'eigen3'}",
-                    f"-I{out}", str(src), str(obj), *objects, "-o", str(exe),
+    driver_obj = work / f"driver_{robot}.o"
+    compile_cmd = ["g++", "-O2", "-std=c++17", "-Wno-deprecated-declarations",
+                   "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", *PIN_FLAGS, *defines,
+                   f"-I{prefix / 'include'}", f"-I{prefix / 'include' / 'eigen3'}",
+                   f"-I{out}", "-c", str(src), "-o", str(driver_obj)]
+    # the driver's object is kept while its source, flags and our header are the same
+    # (e.g. from one --source to the next)
+    key = hashlib.sha256("\0".join([*compile_cmd, src.read_text(),
+                                    (out / f"{name}.h").read_text()]).encode()).hexdigest()
+    stamp = work / f"driver_{robot}.o.sha256"
+    if not (driver_obj.exists() and stamp.exists() and stamp.read_text() == key):
+        subprocess.run(compile_cmd, check=True)
+        stamp.write_text(key)
+    subprocess.run(["g++", str(driver_obj), str(obj), *objects, "-o", str(exe),
                     f"-L{prefix / 'lib'}", "-lpinocchio_default", "-lboost_serialization",
                     f"-Wl,-rpath,{prefix / 'lib'}"], check=True)
     proc = subprocess.run([str(exe), str(model_file), str(states), str(n), str(batches)],
@@ -792,6 +814,12 @@ def main() -> int:
     p.add_argument("--clones", choices=list(CLONES), default="all",
                    help="x86-64 clones of our expression code the driver may pick: all "
                         "(default), avx (no AVX-512), none (baseline x86-64 only)")
+    p.add_argument("--source", default="extension",
+                   help="our C in the driver: extension (default: NAME_ext.c, as the Python "
+                        "extension compiles it) or portable (NAME.c alone, gcc -O2 -std=c99, "
+                        "as a C or firmware user compiles it); extension,portable times "
+                        "both, one after the other on the same build, and writes --json "
+                        "STEM-SOURCE.json for each")
     p.add_argument("--peers", default="library,codegen",
                    help="comma-separated: library (libpinocchio_default), codegen (the C "
                         "of Pinocchio's CodeGen classes; needs cmeel-cppad and "
@@ -830,9 +858,12 @@ def main() -> int:
         print("codegen peer skipped: the CppAD/CppADCodeGen headers are not installed "
               "(pip install cmeel-cppad cmeel-cppadcodegen)")
         peers = tuple(x for x in peers if x != "codegen")
+    sources = [x.strip() for x in args.source.split(",") if x.strip()]
+    if not sources or set(sources) - {"extension", "portable"}:
+        p.error(f"--source: {args.source!r}: extension, portable or extension,portable")
     work = Path(args.work).resolve()
     work.mkdir(parents=True, exist_ok=True)
-    results = {}
+    by_source: dict[str, dict] = {source: {} for source in sources}
     for robot in args.robots:
         desc = description(robot)
         out = work / desc.name
@@ -840,18 +871,25 @@ def main() -> int:
         manifest = json.loads((out / "manifest.json").read_text())
         ops = {f["name"]: f["operations_by_formulation"] for f in manifest["functions"]
                if f["operations"] is not None}
-        batches_ns, info = kernel_speed(robot, desc, out, args.states, args.batches, work,
-                                        args.clones, peers, args.regenerate)
-        results[robot] = {"nq": desc.nq, "generation": gen, "operations": ops,
-                          "speed": speed_rows(batches_ns), "clones": args.clones,
-                          "peers": list(peers), **info}
-        if desc.nq == 7:
-            results[robot]["python"] = python_overhead(out)
-        print_robot(robot, results[robot])
-    if args.json:
-        Path(args.json).write_text(json.dumps(results, indent=2))
-    if args.markdown:
-        Path(args.markdown).write_text(markdown(results))
+        for source in sources:
+            batches_ns, info = kernel_speed(robot, desc, out, args.states, args.batches,
+                                            work, args.clones, peers, args.regenerate, source)
+            results = by_source[source]
+            results[robot] = {"nq": desc.nq, "generation": gen, "operations": ops,
+                              "speed": speed_rows(batches_ns), "clones": args.clones,
+                              "source": source, "peers": list(peers), **info}
+            if desc.nq == 7:
+                results[robot]["python"] = python_overhead(out)
+            print(f"\n# --source {source}")
+            print_robot(robot, results[robot])
+    for source, results in by_source.items():
+        if args.json:
+            path = Path(args.json)
+            if len(sources) > 1:
+                path = path.with_name(f"{path.stem}-{source}{path.suffix}")
+            path.write_text(json.dumps(results, indent=2))
+        if args.markdown:
+            Path(args.markdown).write_text(markdown(results))
     return 0
 
 
@@ -931,10 +969,17 @@ def markdown(results: dict) -> str:
 
 
 def compare(runs: list[dict]) -> str:
-    """Markdown: per robot, function and peer, the ratio ours / Pinocchio of each run."""
-    names = [f"`--clones {next(iter(r.values()))['clones']}`" for r in runs]
+    """Markdown: per robot, function and peer, the ratio ours / Pinocchio of each run;
+    with two runs, also the second's time over the first's (the quotient of their
+    ratios: e.g. ``--source portable`` over ``--source extension``)."""
+    def name(run: dict) -> str:
+        first = next(iter(run.values()))
+        source = first.get("source", "extension")
+        return f"`--clones {first['clones']}`" + ("" if source == "extension" else f" {source}")
+
+    names = [name(r) for r in runs] + (["second / first"] if len(runs) == 2 else [])
     out = ["| robot | function | peer | " + " | ".join(names) + " | target |",
-           "|---|---|---|" + "---:|" * len(runs) + "---|"]
+           "|---|---|---|" + "---:|" * len(names) + "---|"]
 
     def rows(run: dict, robot: str) -> dict:
         return {(row["ours"], row.get("kind", "library")): row for row in run[robot]["speed"]}
@@ -945,6 +990,9 @@ def compare(runs: list[dict]) -> str:
                 continue
             ratios = [rows(r, robot).get((ours, kind)) for r in runs]
             shown = [f"{x['ratio']:.3f}" if x else "-" for x in ratios]
+            if len(runs) == 2:
+                shown.append(f"{ratios[1]['ratio'] / ratios[0]['ratio']:.2f}"
+                             if ratios[0] and ratios[1] else "-")
             out.append(f"| {robot} | {ours} | {kind} | " + " | ".join(shown)
                        + f" | <= {row['target']} |")
     return "\n".join(out)

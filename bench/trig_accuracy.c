@@ -1,44 +1,128 @@
-/* How far glibc's libmvec 4-lane cos and sin (used by the generated kernels on x86-64
- * with AVX2) are from libm's scalar cos and sin, in units of the last place.
+/* How far NAME.c's own cos and sin of the joint positions (NAME_sincos, templates/c/
+ * _sincos.c.j2) are from the exact values, in units of the last place (ulp), in double and
+ * float; glibc's libm alongside, measured the same way.
  *
- *     gcc -O2 bench/trig_accuracy.c -o /tmp/trig_accuracy -lm && /tmp/trig_accuracy
+ *     python bench/trig_accuracy.py [--float-stride 8]
  *
- * glibc documents no accuracy for its vector functions, so we measure it.
+ * renders the routine for 8 joints in both precisions (trigd_sincos, trigf_sincos:
+ * ctcgen.codegen.trig.standalone_source), compiles this file with them (gcc -O2 -std=c99,
+ * libquadmath) and runs it. The reference is libquadmath's sinq and cosq (113-bit
+ * binary128, within an ulp of binary128: 2^-60 of a double's ulp) of the same input; the
+ * error is |got - exact| / ulp(exact), ulp(y) = 2^(floor(log2 |y|) - 52) (- 23 in float).
+ *
+ * double, |q| <= the routine's range (2^18 pi): 10^6 uniform random angles in
+ * [-limit, limit] and 10^6 in [-8, 8]; and, where the reduction is hardest, the doubles
+ * nearest n pi/2 and their neighbours, for every n = 1 .. 2^19. float, |q| <= 2^7 pi: every
+ * FLOAT_STRIDE-th float in [0, limit] (1: all 1.1e9 of them; the routine is odd in sin and
+ * even in cos, bit for bit) against double libm's sin and cos (within an ulp of a double:
+ * 2^-29 of a float's ulp).
  */
-#include <immintrin.h>
 #include <math.h>
+#include <quadmath.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 
-__attribute__((target("avx2"))) __m256d _ZGVdN4v_cos(__m256d x);
-__attribute__((target("avx2"))) __m256d _ZGVdN4v_sin(__m256d x);
+#define NQ 8
+void trigd_trig(const double q[NQ], double t[2 * NQ]);
+void trigf_trig(const float q[NQ], float t[2 * NQ]);
 
-static double ulps(double got, double want) {
-  return fabs(got - want) / (nextafter(fabs(want), INFINITY) - fabs(want));
+static double ulps(__float128 got, __float128 exact, int mantissa, int emin) {
+  int e;
+  if (exact == 0) return got == 0 ? 0.0 : HUGE_VAL;
+  frexpq(fabsq(exact), &e); /* |exact| = f 2^e, f in [0.5, 1) */
+  if (e - 1 < emin) e = emin + 1;
+  return (double)(fabsq(got - exact) / ldexpq(1, e - mantissa));
 }
 
-__attribute__((target("avx2"))) static double worst(int n, double range) {
-  double x[4], s[4], c[4], w = 0.0;
-  int k, j;
-  srand(1);
-  for (k = 0; k < n; ++k) {
-    for (j = 0; j < 4; ++j) x[j] = ((double)rand() / RAND_MAX * 2.0 - 1.0) * range;
-    const __m256d v = _mm256_loadu_pd(x);
-    _mm256_storeu_pd(s, _ZGVdN4v_sin(v));
-    _mm256_storeu_pd(c, _ZGVdN4v_cos(v));
-    for (j = 0; j < 4; ++j) {
-      w = fmax(w, fmax(ulps(s[j], sin(x[j])), ulps(c[j], cos(x[j]))));
+static uint64_t state = 88172645463325252u;
+static double uniform(void) { /* xorshift64: [0, 1) */
+  state ^= state << 13;
+  state ^= state >> 7;
+  state ^= state << 17;
+  return (double)(state >> 11) * 0x1p-53;
+}
+
+typedef struct { double own_sin, own_cos, libm_sin, libm_cos; long points; } worst_t;
+
+static void take(worst_t *w, const double q[NQ], const double t[2 * NQ]) {
+  int j;
+  for (j = 0; j < NQ; ++j) {
+    const __float128 s = sinq(q[j]), c = cosq(q[j]);
+    w->own_sin = fmax(w->own_sin, ulps(t[NQ + j], s, 53, -1022));
+    w->own_cos = fmax(w->own_cos, ulps(t[j], c, 53, -1022));
+    w->libm_sin = fmax(w->libm_sin, ulps(sin(q[j]), s, 53, -1022));
+    w->libm_cos = fmax(w->libm_cos, ulps(cos(q[j]), c, 53, -1022));
+  }
+  w->points += NQ;
+}
+
+static void print(const char *what, const worst_t *w) {
+  printf("%-44s %10ld %8.3f %8.3f %8.3f %8.3f\n", what, w->points, w->own_sin, w->own_cos,
+         w->libm_sin, w->libm_cos);
+}
+
+int main(int argc, char **argv) {
+  const long stride = argc > 1 ? atol(argv[1]) : 8;
+  const double dlimit = 0x1.921fb54442d18p+19; /* 2^18 pi */
+  const float flimit = 0x1.921fb6p+7f;          /* 2^7 pi */
+  double q[NQ], t[2 * NQ];
+  worst_t w = {0, 0, 0, 0, 0};
+  long k, n;
+  int j;
+
+  printf("%-44s %10s %8s %8s %8s %8s\n", "max error [ulp]", "points", "own sin", "own cos",
+         "libm sin", "libm cos");
+  for (k = 0; k < 1000000 / NQ; ++k) {
+    for (j = 0; j < NQ; ++j) q[j] = (2 * uniform() - 1) * dlimit;
+    trigd_trig(q, t);
+    take(&w, q, t);
+  }
+  print("double, uniform in [-2^18 pi, 2^18 pi]", &w);
+  w = (worst_t){0, 0, 0, 0, 0};
+  for (k = 0; k < 1000000 / NQ; ++k) {
+    for (j = 0; j < NQ; ++j) q[j] = (2 * uniform() - 1) * 8.0;
+    trigd_trig(q, t);
+    take(&w, q, t);
+  }
+  print("double, uniform in [-8, 8]", &w);
+  w = (worst_t){0, 0, 0, 0, 0};
+  j = 0;
+  for (n = 1; n <= 1L << 19; ++n) { /* the doubles nearest n pi/2 (and -), and neighbours */
+    const double x = (double)(n * (M_PIq / 2));
+    q[j++] = x;
+    q[j++] = -x;
+    q[j++] = nextafter(x, 0.0);
+    q[j++] = nextafter(x, HUGE_VAL);
+    if (j == NQ) {
+      trigd_trig(q, t);
+      take(&w, q, t);
+      j = 0;
     }
   }
-  return w;
-}
-
-int main(void) {
-  if (!__builtin_cpu_supports("avx2")) {
-    puts("this processor has no AVX2: the kernels use libm's cos and sin");
-    return 0;
+  print("double, nearest n pi/2 +-1 ulp, n <= 2^19", &w);
+  {
+    float fq[NQ], ft[2 * NQ], x = 0.0f;
+    double fs = 0, fc = 0, ls = 0, lc = 0;
+    long points = 0;
+    while (x <= flimit) {
+      for (j = 0; j < NQ; ++j) {
+        fq[j] = x;
+        for (k = 0; k < stride; ++k) x = nextafterf(x, HUGE_VALF);
+      }
+      trigf_trig(fq, ft);
+      for (j = 0; j < NQ; ++j) {
+        const double s = sin((double)fq[j]), c = cos((double)fq[j]);
+        if (fq[j] > flimit) continue;
+        fs = fmax(fs, ulps(ft[NQ + j], s, 24, -126));
+        fc = fmax(fc, ulps(ft[j], c, 24, -126));
+        ls = fmax(ls, ulps(sinf(fq[j]), s, 24, -126));
+        lc = fmax(lc, ulps(cosf(fq[j]), c, 24, -126));
+        ++points;
+      }
+    }
+    printf("float, every %ld%s float in [0, 2^7 pi]%*s %10ld %8.3f %8.3f %8.3f %8.3f\n", stride,
+           stride == 1 ? "st" : "th", stride < 10 ? 6 : 5, "", points, fs, fc, ls, lc);
   }
-  printf("max difference from libm: %.2f ulp (4e6 angles in [-50, 50] rad)\n",
-         worst(1000000, 50.0));
   return 0;
 }

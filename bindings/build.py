@@ -136,9 +136,9 @@ def clone_targets() -> tuple[str, ...]:
 
 
 def _context(manifest: dict[str, Any], functions: list[str], *, source: str,
-             external: list[str], storage: str, trig: bool) -> dict[str, Any]:
+             external: list[str], storage: str) -> dict[str, Any]:
     names = set(functions)
-    return {**manifest, "lanes": (manifest["nq"] + 3) // 4 * 4, "vector_trig": trig,
+    return {**manifest,
             "cloned": [n for n in cloned(manifest) if n in names],
             "large": [n for n in expression_operations(manifest)
                       if n in names and n not in cloned(manifest)],
@@ -146,20 +146,15 @@ def _context(manifest: dict[str, Any], functions: list[str], *, source: str,
             "storage": storage}
 
 
-def _vector_trig(manifest: dict[str, Any]) -> bool:
-    trig = any(fn["cg"] and fn["cg"]["trig"] is not None for fn in manifest["functions"])
-    return bool(trig and manifest["real"] == "double" and manifest["nq"] >= 2)
-
-
 def extension_source(manifest: dict[str, Any]) -> str:
     """The C of NAME_ext.c, the extension's translation unit for NAME.c: it includes NAME.c
-    with the speed-ups for x86-64 that the portable file leaves out (target clones of the
-    expression code; glibc's vector cos and sin in double precision, where there are at
-    least two joints to share a vector). See python/extension.c.j2. The extension itself compiles
+    with the speed-up for x86-64 that the portable file leaves out (target clones of the
+    expression code; cos and sin are NAME.c's own, as in the portable file). See
+    python/extension.c.j2. The extension itself compiles
     the same code split into several units (:func:`split_sources`)."""
     return render("python/extension.c.j2", _context(
         manifest, list(expression_operations(manifest)), source=f"{manifest['name']}.c",
-        external=[], storage="static", trig=_vector_trig(manifest)))
+        external=[], storage="static"))
 
 
 def expression_operations(manifest: dict[str, Any]) -> dict[str, int]:
@@ -245,15 +240,14 @@ def split_sources(manifest: dict[str, Any], c_text: str) -> dict[str, str]:
     upper = manifest["NAME"]
     units = {f"{name}_ext.c": render("python/extension.c.j2", _context(
         manifest, [fn for fn in ops if fn not in spans], source=f"{name}_part_0.inc",
-        external=big, storage="static", trig=_vector_trig(manifest))),
+        external=big, storage="static")),
         f"{name}_part_0.inc": "".join(rest)}
     for k, fn in enumerate(big, 1):
         start, end = spans[fn]
         body = c_text[start:end].replace(f"{upper}_EXPR_ATTR static int {fn}(",
                                          f"{upper}_EXPR_ATTR int {fn}(", 1)
         units[f"{name}_ext_{k}.c"] = render("python/extension.c.j2", _context(
-            manifest, [fn], source=f"{name}_part_{k}.inc", external=[], storage=_HIDDEN,
-            trig=False))
+            manifest, [fn], source=f"{name}_part_{k}.inc", external=[], storage=_HIDDEN))
         units[f"{name}_part_{k}.inc"] = _used_helpers(preamble, body, name) + body
     return units
 

@@ -344,8 +344,9 @@ PENDULUM_EXPR_ATTR static int pendulum_cg_base_regressor_sl(const double** arg, 
 
 /* ---- cos and sin of the joint positions ---------------------------------------------------- */
 
-/* t = [cos q; sin q] by libm, read by the expression code in place of calls to cos and sin. */
-static void pendulum_trig(const double q[PENDULUM_NQ], double t[2 * PENDULUM_NQ]) {
+#ifndef PENDULUM_TRIG
+/* t = [cos q; sin q] by libm, one joint at a time. */
+static void pendulum_trig_libm(const double q[PENDULUM_NQ], double t[2 * PENDULUM_NQ]) {
   int i;
   for (i = 0; i < PENDULUM_NQ; ++i) {
     t[i] = cos(q[i]);
@@ -353,9 +354,78 @@ static void pendulum_trig(const double q[PENDULUM_NQ], double t[2 * PENDULUM_NQ]
   }
 }
 
-/* What fills t (ctcgen's Python extension: glibc's vector cos and sin, where it can). */
-#ifndef PENDULUM_TRIG
-#define PENDULUM_TRIG pendulum_trig
+#ifndef PENDULUM_LIBM_TRIG
+/* t = [cos q; sin q], ctcgen's own: within 1 ulp of the exact values for
+ * |q| <= 2^18 pi (measured by ctcgen's bench/trig_accuracy.c), and libm's cos and sin
+ * for every joint if one is outside that (or not finite). Per joint: n = nearest integer
+ * to q 2/pi (adding and subtracting 1.5 2^52: IEEE rounding to nearest); r + rl = q - n pi/2
+ * with pi/2 = P1 + P2 + P3 + P4 (Cody and Waite: n P1, n P2, n P3 exact for |n| <= 1048576;
+ * the first difference exact, the next two added exactly by TwoSum, only the tail
+ * rounded); cos r and sin r by minimax polynomials on [-pi/4, pi/4], the tail rl folded in
+ * (coefficients of FreeBSD msun's k_sin.c and k_cos.c, from Sun's fdlibm);
+ * the quadrant n mod 4 selects and signs them.
+ * PENDULUM_LIBM_TRIG: libm only. */
+static void pendulum_sincos(const double q[PENDULUM_NQ], double t[2 * PENDULUM_NQ]) {
+  const double S1 = -0x1.5555555555549p-3;
+  const double S2 = 0x1.111111110f8a6p-7;
+  const double S3 = -0x1.a01a019c161d5p-13;
+  const double S4 = 0x1.71de357b1fe7dp-19;
+  const double S5 = -0x1.ae5e68a2b9cebp-26;
+  const double S6 = 0x1.5d93a5acfd57cp-33;
+  const double K1 = 0x1.555555555554cp-5;
+  const double K2 = -0x1.6c16c16c15177p-10;
+  const double K3 = 0x1.a01a019cb1590p-16;
+  const double K4 = -0x1.27e4f809c52adp-22;
+  const double K5 = 0x1.1ee9ebdb4b1c4p-29;
+  const double K6 = -0x1.8fae9be8838d4p-37;
+  double c[PENDULUM_NQ], s[PENDULUM_NQ];
+  int i, out = 0;
+  for (i = 0; i < PENDULUM_NQ; ++i) {
+    const double xi = q[i];
+    const double n = (xi * 0x1.45f306dc9c883p-1 + 0x1.8p+52) - 0x1.8p+52;
+    const double a = xi - n * 0x1.921fb544p+0;
+    const double p2 = -(n * 0x1.0b4611a6p-34);
+    const double b = a + p2, bv = b - a;
+    const double e = (a - (b - bv)) + (p2 - bv);
+    const double p3 = -(n * 0x1.3198a2ep-69);
+    const double h = b + p3, hv = h - b;
+    const double e2 = (b - (h - hv)) + (p3 - hv);
+    const double tail = (e + e2) - n * 0x1.b839a252049c1p-104;
+    const double r = h + tail, rl = (h - r) + tail;
+    const double z = r * r, v = z * r;
+    const double ps = S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)));
+    const double sr = r - ((z * (0.5 * rl - v * ps) - rl) - v * S1);
+    const double pc = z * (K1 + z * (K2 + z * (K3 + z * (K4 + z * (K5 + z * K6)))));
+    const double hz = 0.5 * z, w = 1.0 - hz;
+    const double cr = w + (((1.0 - w) - hz) + (z * pc - r * rl));
+    /* m = n mod 4 in -2..2: sin xi = sr, cr, -sr, -cr and cos xi = cr, -sr, -cr, sr for
+     * m = 0, 1, 2 or -2, -1 */
+    const double m = n - 4.0 * ((0.25 * n + 0x1.8p+52) - 0x1.8p+52);
+    const int odd = fabs(m) == 1.0;
+    const double us = odd ? cr : sr, uc = odd ? sr : cr;
+    const double sq = fabs(m - 0.5) > 1.0 ? -us : us;
+    c[i] = fabs(m + 0.5) > 1.0 ? -uc : uc;
+    s[i] = xi == 0.0 ? xi : sq; /* sin(-0) = -0 */
+    out = fabs(xi) <= 0x1.921fb54442d18p+19 ? out : 1;
+  }
+  if (out) {
+    pendulum_trig_libm(q, t);
+    return;
+  }
+  for (i = 0; i < PENDULUM_NQ; ++i) {
+    t[i] = c[i];
+    t[PENDULUM_NQ + i] = s[i];
+  }
+}
+#endif
+
+/* What fills t: pendulum_sincos, or libm with PENDULUM_LIBM_TRIG defined
+ * (PENDULUM_TRIG defined beforehand names a function of the same signature instead). */
+#ifdef PENDULUM_LIBM_TRIG
+#define PENDULUM_TRIG pendulum_trig_libm
+#else
+#define PENDULUM_TRIG pendulum_sincos
+#endif
 #endif
 
 /* Cholesky factorisation in place of the symmetric positive definite A: its lower

@@ -40,6 +40,7 @@ from .plan import (  # noqa: F401  (blocks, tree: re-exported, where they used t
     tree,
 )
 from .resources import FLAGS, compiler, measure
+from .trig import sincos_context
 
 PRECISIONS = ("double", "float")
 MANIFEST = "manifest.json"
@@ -455,7 +456,9 @@ def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = 
     start = time.perf_counter()
     files = {
         f"{name}.h": render("c/kernel.h.j2", manifest),
-        f"{name}.c": render("c/kernel.c.j2", {**manifest, "casadi_code": code}),
+        f"{name}.c": render("c/kernel.c.j2", {**manifest, "casadi_code": code,
+                                               "sincos": sincos_context(manifest["real"],
+                                                                        desc.nq)}),
         f"{name}_sim.c": render("loops/sim.c.j2", manifest),
         f"{name}.hpp": render("cpp/kernel.hpp.j2", manifest),
         "controller/main.cpp": render("cpp/controller.cpp.j2", manifest),

@@ -143,12 +143,12 @@ def _every_function(k, seed: int) -> list[tuple[str, tuple]]:
             ("computed_torque", (k.default_gains(), q, qd, qdd, qd, qdd))]
 
 
-def test_vector_and_scalar_trig_paths_agree(built, tmp_path, monkeypatch) -> None:
-    """The kernels read cos q and sin q from one up-front evaluation: libmvec's vector
-    functions where available (x86-64 glibc with AVX2), libm otherwise. Both paths give
-    the same results to a few ulp."""
+def test_own_and_libm_trig_paths_agree(built, tmp_path, monkeypatch) -> None:
+    """The kernels read cos q and sin q from one up-front evaluation: NAME.c's own
+    NAME_sincos by default, libm's cos and sin with NAME_LIBM_TRIG. Both are within an ulp
+    of the exact values, so the kernels agree to a few ulp."""
     k = built("hand")
-    scalar = _hand_built_with(built, "HAND_NO_LIBMVEC", tmp_path / "scalar", monkeypatch)
+    scalar = _hand_built_with(built, "HAND_LIBM_TRIG", tmp_path / "scalar", monkeypatch)
     for f, args in _every_function(k, seed=5):
         got, want = getattr(scalar, f)(*args), getattr(k, f)(*args)
         assert relative_error(got, want) <= 1e-13, f

@@ -2,9 +2,8 @@
 (CMakeLists.txt, cmake/NAMEConfig.cmake.in, cmake/NAME.pc.in): ``add_subdirectory``, an
 installed package found by ``find_package(NAME CONFIG)``, and pkg-config. The consumer
 (tests/fixtures/cmake/consumer.c) maps the joints by name and calls the law; its output
-equals the Python kernel's to the last bit (double) where both evaluate sin and cos with
-libm (the extension compiled with NAME_NO_LIBMVEC), and the default extension's (glibc's
-vector sin/cos, within 4 ulp of libm's: docs/performance.md) to 1e-14; the header's joint
+equals the Python kernel's to the last bit (double): both evaluate cos and sin with
+NAME.c's own NAME_sincos, not the host's libm or libmvec; the header's joint
 metadata (NAME_JOINT_NAMES, NAME_GAINS_DEFAULT, NAME_joint_index) says what the
 description says. The installed build also compiles its C++ control-loop example
 (controller/main.cpp) with -Wall -Wextra -Werror -pedantic and runs it.
@@ -21,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import ROOT, numbers_only_cflags, recompiled, require_tool
+from helpers import ROOT, require_tool
 
 CONSUMER = ROOT / "tests" / "fixtures" / "cmake"
 
@@ -51,18 +50,13 @@ def _check(out: str, kernel, stdin: str, u: np.ndarray) -> None:
 
 
 @pytest.fixture(scope="module")
-def arm3(built, tmp_path_factory: pytest.TempPathFactory):
+def arm3(built):
     require_tool("cmake", "pkg-config", "cc", "g++")
     kernel = built("arm3")
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("CTCGEN_CFLAGS", numbers_only_cflags("arm3") + " -DARM3_NO_LIBMVEC")
-        scalar = recompiled(kernel, tmp_path_factory.mktemp("cmake") / "arm3")
     rng = np.random.default_rng(7)
     x = rng.uniform(-1.0, 1.0, (5, kernel.nq))
     stdin = " ".join(v.hex() for v in x.ravel())
-    u = np.asarray(scalar.computed_torque(scalar.default_gains(), *x), dtype=float)
-    vector = np.asarray(kernel.computed_torque(kernel.default_gains(), *x), dtype=float)
-    np.testing.assert_allclose(vector, u, rtol=1e-14, atol=0)
+    u = np.asarray(kernel.computed_torque(kernel.default_gains(), *x), dtype=float)
     return kernel, stdin, u
 
 
