@@ -5,7 +5,7 @@
  *     python bench/trig_accuracy.py [--float-stride 8]
  *
  * renders the routine for 8 joints in both precisions (trigd_sincos, trigf_sincos:
- * ctcgen.codegen.trig.standalone_source), compiles this file with them (gcc -O2 -std=c99,
+ * ctcgen.codegen.emit.standalone_sincos), compiles this file with them (gcc -O2 -std=c99,
  * libquadmath) and runs it. The reference is libquadmath's sinq and cosq (113-bit
  * binary128, within an ulp of binary128: 2^-60 of a double's ulp) of the same input; the
  * error is |got - exact| / ulp(exact), ulp(y) = 2^(floor(log2 |y|) - 52) (- 23 in float).

@@ -12,7 +12,7 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-from ctcgen.codegen.trig import standalone_source
+from ctcgen.codegen.emit import standalone_sincos
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -26,7 +26,7 @@ def main() -> int:
         sources = []
         for real, name in (("double", "trigd"), ("float", "trigf")):
             path = Path(tmp) / f"{name}.c"
-            path.write_text(standalone_source(real, 8, name))
+            path.write_text(standalone_sincos(real, 8, name))
             sources.append(str(path))
         exe = Path(tmp) / "trig_accuracy"
         subprocess.run(["gcc", "-O2", "-std=c99", str(ROOT / "bench" / "trig_accuracy.c"),

@@ -423,6 +423,25 @@ def render(template: str, context: dict[str, Any]) -> str:
         raise CodegenError(f"template {template}: {exc}") from None
 
 
+def standalone_sincos(real: str, nq: int, name: str) -> str:
+    """C99 of ``name``_sincos alone for ``nq`` joints (what NAME.c holds, with
+    ``NAME_NQ`` defined), plus an exported ``name``_trig(q, t) that calls the hook
+    ``NAME_TRIG`` (so ``-DNAME_LIBM_TRIG`` selects libm): for bench/trig_accuracy.c and
+    the tests, which measure the routine apart from any kernel."""
+    upper = name.upper()
+    one = {"math": {f: (f + "f" if real == "float" else f) for f in ("cos", "sin", "fabs")},
+           "zero": c_literal(0.0, real), "one": c_literal(1.0, real),
+           "half": c_literal(0.5, real)}
+    body = render("c/_sincos.c.j2", {"name": name, "NAME": upper, "real": real, "nq": nq,
+                                     "sincos": sincos_context(real, nq), **one})
+    return (f"/* {name}_sincos for {nq} joints in {real}, rendered from templates/c/_sincos.c.j2\n"
+            f" * by ctcgen.codegen.emit.standalone_sincos. */\n#include <math.h>\n\n"
+            f"#define {upper}_NQ {nq}\n\n{body}\n"
+            f"void {name}_trig(const {real} q[{upper}_NQ], {real} t[2 * {upper}_NQ]);\n"
+            f"void {name}_trig(const {real} q[{upper}_NQ], {real} t[2 * {upper}_NQ]) {{\n"
+            f"  {upper}_TRIG(q, t);\n}}\n")
+
+
 def render_sources(desc: RobotDescription, kernels: KernelSet, precision: str = "double",
                    formulation: str = "auto", load_options: dict[str, Any] | None = None,
                    resources: bool = True, report: Callable[[str], None] | None = None,

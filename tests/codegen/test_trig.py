@@ -1,5 +1,5 @@
 """NAME.c's own cos and sin of the joint positions (NAME_sincos, templates/c/_sincos.c.j2),
-compiled alone (ctcgen.codegen.trig.standalone_source, 8 joints) and called through
+compiled alone (ctcgen.codegen.emit.standalone_sincos, 8 joints) and called through
 ctypes: within 1 ulp of mpmath's values over its range in double and in float (the bound
 the generated comment and docs/performance.md state; bench/trig_accuracy.c measures the
 maximum on millions of points), exactly libm's values for every joint when one is outside
@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from ctcgen.bindings.build import find_compiler
-from ctcgen.codegen.trig import CONSTANTS, standalone_source
+from ctcgen.codegen.emit import standalone_sincos
+from ctcgen.codegen.trig import CONSTANTS
 
 NQ = 8
 CTYPE = {"double": (ctypes.c_double, np.float64), "float": (ctypes.c_float, np.float32)}
@@ -23,7 +24,7 @@ CTYPE = {"double": (ctypes.c_double, np.float64), "float": (ctypes.c_float, np.f
 
 def _compile(real: str, folder: Path, libm: bool) -> ctypes.CDLL:
     src = folder / f"trig_{real}_{'libm' if libm else 'own'}.c"
-    src.write_text(standalone_source(real, NQ, "tt"))
+    src.write_text(standalone_sincos(real, NQ, "tt"))
     lib = src.with_suffix(".so")
     subprocess.run([*find_compiler(), "-O2", "-std=c99", "-fPIC", "-shared",
                     *(["-DTT_LIBM_TRIG"] if libm else []), str(src), "-o", str(lib), "-lm"],
@@ -47,8 +48,8 @@ def trig(request, tmp_path_factory):
             q = np.asarray(q, dtype=dtype)
             pad = np.zeros(-len(q) % NQ, dtype=dtype)
             c, s = [], []
-            for block in np.concatenate([q, pad]).reshape(-1, NQ):
-                block = np.ascontiguousarray(block)
+            for row in np.concatenate([q, pad]).reshape(-1, NQ):
+                block = np.ascontiguousarray(row)
                 t = np.empty(2 * NQ, dtype=dtype)
                 fn(block.ctypes.data_as(ctypes.POINTER(ctype)),
                    t.ctypes.data_as(ctypes.POINTER(ctype)))
@@ -149,7 +150,7 @@ def test_reduction_constants() -> None:
             assert real == "double" or float(np.float32(x)) == x, v
         assert abs(sum(c) - mpmath.pi / 2) < abs(c[3]) * mpmath.mpf(2) ** -(k.mantissa - 1)
         for ci in c[:3]:
-            m, e = mpmath.frexp(abs(ci))
+            m, _ = mpmath.frexp(abs(ci))
             assert (m * mpmath.mpf(2) ** k.split_bits) % 1 == 0, (real, ci)
         limit = float.fromhex(k.limit.removesuffix("f"))
         assert round(limit * 2 / np.pi) <= 2 ** (k.mantissa - k.split_bits)

@@ -283,8 +283,8 @@ NOT_PORTABLE = ("__attribute__", "__builtin", "#pragma", "immintrin", "__x86_64_
 @pytest.mark.parametrize("name", EXAMPLES)
 def test_portable_files_hold_nothing_for_one_target(name: str) -> None:
     """NAME.c and NAME_sim.c, the files firmware copies, are plain C99: the x86-64 clones
-    and glibc's vector cos and sin live in the extension's translation unit only, and
-    NAME.c only leaves a neutral hook for each (NAME_EXPR_ATTR, NAME_TRIG)."""
+    live in the extension's translation unit only, and NAME.c only leaves a neutral hook
+    for them (NAME_EXPR_ATTR); cos and sin are its own NAME_sincos, behind NAME_TRIG."""
     folder = ROOT / "generated" / name
     upper = name.upper()
     for fname in (f"{name}.c", f"{name}_sim.c", f"{name}.h"):
@@ -305,7 +305,8 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, sources, cc: str, precisio
                                      std: str) -> None:
     """NAME.c and NAME_sim.c compile strictly, need only libm and export only the API;
     the extension's NAME_ext.c (NAME.c with the x86-64 speed-ups) compiles strictly too,
-    with each opt-out macro, and holds the clones and vector calls just where they apply."""
+    with each opt-out macro, holds the clones just where they apply and calls no vector
+    library."""
     from ctcgen.bindings.build import (
         clone_targets,
         expression_operations,
@@ -316,9 +317,8 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, sources, cc: str, precisio
     require_tool(cc)
     libm = {"sin", "cos", "sincos", "sqrt", "tan", "exp", "log", "fabs", "atan2", "pow"}
     libm |= {f + "f" for f in libm}
-    # double on x86-64 glibc: libmvec's vector cos and sin (part of libm, linked by -lm),
-    # chosen at run time by libgcc's CPU detection (__builtin_cpu_supports)
-    vector = {"_ZGVdN4v_cos", "_ZGVdN4v_sin", "__cpu_model", "_GLOBAL_OFFSET_TABLE_"}
+    # no vector library: cos and sin are NAME.c's own (NAME_sincos), also in the extension
+    vector = {"_ZGVdN4v_cos", "_ZGVdN4v_sin", "__cpu_model"}
     # gcc on x86-64 glibc: the expression code's AVX clones, chosen at load time by a
     # resolver that calls libgcc's CPU detection
     clones = ({"__cpu_indicator_init", "__cpu_model", "_GLOBAL_OFFSET_TABLE_"} if cc == "gcc"
@@ -358,7 +358,7 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, sources, cc: str, precisio
             assert defined == {f["c_name"] for f in manifest["functions"]
                                if f["c_file"] == unit}, unit  # nothing of CasADi's
         # The extension's C with gcc in one ISO and one GNU mode (c11 clones as c99
-        # does), with clang (no clones) in c99, on the one-joint robot (no vector trig)
+        # does), with clang (no clones) in c99, on the one-joint robot
         # and the tree; the split units in c99 only: the same code as NAME_ext.c's,
         # compiled apart (CPU: about 8 compiles of the expression code per combination
         # otherwise).
@@ -367,10 +367,10 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, sources, cc: str, precisio
         ext = tmp_path / "ext" / f"{name}-{precision}" / f"{name}_ext.c"
         ext.parent.mkdir(parents=True)
         ext.write_text(extension_source(manifest))
-        for defines, allowed in (([], libm | vector | clones),
-                                 ([f"-D{upper}_NO_LIBMVEC", f"-D{upper}_NO_AVX512"],
+        for defines, allowed in (([], libm | clones),
+                                 ([f"-D{upper}_LIBM_TRIG", f"-D{upper}_NO_AVX512"],
                                   libm | clones),
-                                 ([f"-D{upper}_NO_LIBMVEC", f"-D{upper}_NO_TARGET_CLONES"], libm)):
+                                 ([f"-D{upper}_LIBM_TRIG", f"-D{upper}_NO_TARGET_CLONES"], libm)):
             if cc == "clang" and f"-D{upper}_NO_TARGET_CLONES" in defines:
                 continue  # clang makes no target clones: the same code as the line before
             if std != "c99" and defines:
@@ -382,13 +382,8 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, sources, cc: str, precisio
             obj = compile_unit(ext, defines, flags)
             symbols = {s for s in nm("-u", str(obj)) if s != "U"}
             assert symbols <= allowed, f"{defines}: other symbols {sorted(symbols - allowed)}"
-            if precision == "float" or defines or name == "pendulum":  # one joint: no vector
-                assert not symbols & (vector - clones)
-            elif x86:
-                assert {"_ZGVdN4v_cos", "_ZGVdN4v_sin"} <= symbols
+            assert not symbols & (vector - clones)
             baseline = f"-D{upper}_NO_TARGET_CLONES" in defines
-            if baseline:
-                assert not symbols & vector
             local = set(nm(str(obj)))
             found = {c for c in (".avx", ".avx512f") if f"{name}_cg_mass_matrix{c}" in local}
             targets = clone_targets()  # only the best the building processor has
@@ -411,7 +406,7 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, sources, cc: str, precisio
             if rel.endswith(".c"):
                 obj = compile_unit(ext.parent / rel, [], flags)
                 symbols = {s for s in nm("-u", str(obj)) if s != "U"}
-                assert symbols <= libm | vector | clones | set(expression_operations(manifest))
+                assert symbols <= libm | clones | set(expression_operations(manifest))
                 defined |= set(nm("-g", "--defined-only", str(obj))[2::3])
         api = {f["c_name"] for f in manifest["functions"] if f["c_file"] == f"{name}.c"}
         moved = set(expression_operations(manifest))
