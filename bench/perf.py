@@ -971,13 +971,15 @@ def markdown(results: dict) -> str:
 def compare(runs: list[dict]) -> str:
     """Markdown: per robot, function and peer, the ratio ours / Pinocchio of each run;
     with two runs, also the second's time over the first's (the quotient of their
-    ratios: e.g. ``--source portable`` over ``--source extension``)."""
+    ratios, e.g. ``--source portable`` over ``--source extension``, and of our fastest
+    batches)."""
     def name(run: dict) -> str:
         first = next(iter(run.values()))
         source = first.get("source", "extension")
         return f"`--clones {first['clones']}`" + ("" if source == "extension" else f" {source}")
 
-    names = [name(r) for r in runs] + (["second / first"] if len(runs) == 2 else [])
+    names = [name(r) for r in runs] + (["second / first", "second / first (fastest batches)"]
+                                       if len(runs) == 2 else [])
     out = ["| robot | function | peer | " + " | ".join(names) + " | target |",
            "|---|---|---|" + "---:|" * len(names) + "---|"]
 
@@ -990,9 +992,11 @@ def compare(runs: list[dict]) -> str:
                 continue
             ratios = [rows(r, robot).get((ours, kind)) for r in runs]
             shown = [f"{x['ratio']:.3f}" if x else "-" for x in ratios]
-            if len(runs) == 2:
-                shown.append(f"{ratios[1]['ratio'] / ratios[0]['ratio']:.2f}"
-                             if ratios[0] and ratios[1] else "-")
+            if len(runs) == 2:  # the quotient of the ratios, and of our fastest batches
+                both = ratios[0] and ratios[1]
+                shown.append(f"{ratios[1]['ratio'] / ratios[0]['ratio']:.2f}" if both else "-")
+                shown.append(f"{ratios[1]['ours_ns'][1] / ratios[0]['ours_ns'][1]:.2f}"
+                             if both else "-")
             out.append(f"| {robot} | {ours} | {kind} | " + " | ".join(shown)
                        + f" | <= {row['target']} |")
     return "\n".join(out)

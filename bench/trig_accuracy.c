@@ -16,6 +16,10 @@
  * FLOAT_STRIDE-th float in [0, limit] (1: all 1.1e9 of them; the routine is odd in sin and
  * even in cos, bit for bit) against double libm's sin and cos (within an ulp of a double:
  * 2^-29 of a float's ulp).
+ *
+ * Measured (gcc 12.2, glibc 2.36, x86-64; docs/performance.md): the own routine at most
+ * 0.767 ulp in double (sin; cos 0.765) over the whole range and 0.500 at the angles nearest
+ * n pi/2, 0.790 ulp in float (sin; cos 0.788); glibc's libm 0.515 and 0.561 ulp.
  */
 #include <math.h>
 #include <quadmath.h>
