@@ -137,10 +137,10 @@ def clone_targets() -> tuple[str, ...]:
 
 
 def _context(manifest: dict[str, Any], functions: list[str], *, source: str,
-             external: list[str], storage: str, trig: bool, pieces: tuple[str, ...] = (),
+             external: list[str], storage: str, pieces: tuple[str, ...] = (),
              external_pieces: tuple[str, ...] = ()) -> dict[str, Any]:
     names = set(functions)
-    return {**manifest, "lanes": (manifest["nq"] + 3) // 4 * 4, "vector_trig": trig,
+    return {**manifest,
             "cloned": [n for n in cloned(manifest) if n in names],
             "large": [n for n in expression_operations(manifest)
                       if n in names and n not in cloned(manifest)],
@@ -149,20 +149,15 @@ def _context(manifest: dict[str, Any], functions: list[str], *, source: str,
             "external_pieces": list(external_pieces)}
 
 
-def _vector_trig(manifest: dict[str, Any]) -> bool:
-    trig = any(fn["cg"] and fn["cg"]["trig"] is not None for fn in manifest["functions"])
-    return bool(trig and manifest["real"] == "double" and manifest["nq"] >= 2)
-
-
 def extension_source(manifest: dict[str, Any]) -> str:
     """The C of NAME_ext.c, the extension's translation unit for NAME.c: it includes NAME.c
-    with the speed-ups for x86-64 that the portable file leaves out (target clones of the
-    expression code; glibc's vector cos and sin in double precision, where there are at
-    least two joints to share a vector). See python/extension.c.j2. The extension itself compiles
+    with the speed-up for x86-64 that the portable file leaves out (target clones of the
+    expression code; cos and sin are NAME.c's own, as in the portable file). See
+    python/extension.c.j2. The extension itself compiles
     the same code split into several units (:func:`split_sources`)."""
     return render("python/extension.c.j2", _context(
         manifest, list(expression_operations(manifest)), source=f"{manifest['name']}.c",
-        external=[], storage="static", trig=_vector_trig(manifest)))
+        external=[], storage="static"))
 
 
 def expression_operations(manifest: dict[str, Any]) -> dict[str, int]:
@@ -252,7 +247,7 @@ def split_sources(manifest: dict[str, Any], c_text: str) -> dict[str, str]:
     upper = manifest["NAME"]
     units = {f"{name}_ext.c": render("python/extension.c.j2", _context(
         manifest, [fn for fn in ops if fn not in spans], source=f"{name}_part_0.inc",
-        external=big, storage="static", trig=_vector_trig(manifest))),
+        external=big, storage="static")),
         f"{name}_part_0.inc": "".join(rest)}
     once = set(ops) - set(cloned(manifest))
     k = 0
@@ -271,13 +266,13 @@ def split_sources(manifest: dict[str, Any], c_text: str) -> dict[str, str]:
         k += 1
         units[f"{name}_ext_{k}.c"] = render("python/extension.c.j2", _context(
             manifest, [fn], source=f"{name}_part_{k}.inc", external=[], storage=_HIDDEN,
-            trig=False, external_pieces=rewritten.pieces if rewritten else ()))
+            external_pieces=rewritten.pieces if rewritten else ()))
         units[f"{name}_part_{k}.inc"] = _part(preamble, body, manifest)
         for _, definition, declared in parts:
             k += 1
             units[f"{name}_ext_{k}.c"] = render("python/extension.c.j2", _context(
                 manifest, [], source=f"{name}_part_{k}.inc", external=[], storage=_HIDDEN,
-                trig=False, pieces=declared))
+                pieces=declared))
             units[f"{name}_part_{k}.inc"] = _part(preamble, definition, manifest)
     return units
 
