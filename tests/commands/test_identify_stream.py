@@ -14,42 +14,13 @@ import pytest
 
 import ctcgen
 from ctcgen.commands import identify as ident
-from ctcgen.commands.logs import write_log
 
-from helpers import ROOT, require
+from helpers import ROOT, arm3_log, require
 
 require("scipy")
 # these logs are noisy and short: the fits' warnings (not physical, hardly determined)
 # are expected; test_logs.py checks the warnings
 pytestmark = pytest.mark.filterwarnings("ignore::ctcgen.commands.identify.IdentificationWarning")
-
-
-def arm3_log(path: Path, n: int, derivatives: bool, seed: int = 0) -> None:
-    """A log of examples/arm3.yaml at 1 kHz along 3 harmonics of 0.5 Hz per joint, u its
-    own inverse dynamics plus 1 % noise (CasADi, no build); q, qd, qdd exact."""
-    import casadi as ca
-
-    from ctcgen.model.recursive import RecursiveFormulation
-
-    desc = ctcgen.load_description(ROOT / "examples" / "arm3.yaml")
-    t = np.arange(n) * 1e-3
-    rng = np.random.default_rng(seed)
-    w = 2 * np.pi * 0.5 * np.arange(1, 4)
-    q, qd, qdd = (np.zeros((n, 3)) for _ in range(3))
-    for k, (mid, amp) in enumerate(((0.0, 1.0), (0.0, 0.6), (0.1, 0.04))):
-        a, b = rng.normal(0, 1, 3) / 3, rng.normal(0, 1, 3) / 3
-        s, c = np.sin(np.outer(t, w)), np.cos(np.outer(t, w))
-        scale = amp / np.sum(np.hypot(a, b) * w / w[0])
-        q[:, k] = mid + scale * (s @ a + c @ b)
-        qd[:, k] = scale * (c @ (a * w) - s @ (b * w))
-        qdd[:, k] = -scale * (s @ (a * w * w) + c @ (b * w * w))
-    form = RecursiveFormulation.of(desc)
-    x, v, acc = (ca.SX.sym(s_, 3) for s_ in ("q", "qd", "qdd"))
-    f = ca.Function("id", [x, v, acc], [form.inverse_dynamics(x, v, acc)])
-    u = np.array(f.map(n)(q.T, qd.T, qdd.T)).T
-    u = u + rng.normal(0, 1, u.shape) * 0.01 * np.sqrt(np.mean(u ** 2, axis=0))
-    write_log(path, desc.joint_names, t, q, u, qd if derivatives else None,
-              qdd if derivatives else None)
 
 
 def test_accumulated_factors_give_the_direct_weighted_least_squares(tmp_path: Path) -> None:

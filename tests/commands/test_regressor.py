@@ -6,12 +6,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_identify_stream import arm3_log
 
 import ctcgen
 from ctcgen.commands import identify as ident
 
-from helpers import ROOT
+from helpers import ROOT, arm3_log
 
 pytestmark = pytest.mark.filterwarnings("ignore::ctcgen.commands.identify.IdentificationWarning")
 
