@@ -381,9 +381,14 @@ def test_objective_is_the_condition_number_with_its_singular_vectors() -> None:
 
 
 def test_analytic_gradients_end_no_worse_than_finite_differences(arm3) -> None:
-    """From the same start, SLSQP with the analytic gradients ends at a cond no worse than
-    with SciPy's finite differences of the SVD's log cond (what ctcgen 0.1 did), and both
-    results keep within the limits on the dense grid."""
+    """From the same start, SLSQP with the analytic gradients ends at a cond within 1.3x
+    (0.25 in log cond) of where it ends with SciPy's finite differences of the SVD's log
+    cond (what ctcgen 0.1 did), and both results keep within the limits on the dense grid
+    and lower log cond by more than 1. Both end in local minima of a nonconvex problem,
+    and which one a run reaches moves with the last bits of the kernels' numbers (on arm3
+    with NAME.c's own sincos: 6.75 analytic, 6.59 finite differences, from 8.09; with
+    libm's cos and sin the analytic run had ended lower): "no worse" from one start is
+    not a property of the gradients."""
     from scipy.optimize import minimize
 
     from ctcgen.commands.excite import _optimise
@@ -402,5 +407,5 @@ def test_analytic_gradients_end_no_worse_than_finite_differences(arm3) -> None:
                                            Progress(quiet=True), analytic=analytic)
             assert problem.worst(x) <= 1.0 and f < f0 - 1.0
             found[analytic] = f
-    assert found[True] <= found[False]
+    assert found[True] <= found[False] + 0.25, found
 
