@@ -76,6 +76,10 @@ ONE_JOINT_ZERO_C = (  # found by hypothesis: C and h vanish identically, SymPy h
     "    armature: 0.0000\n")
 
 
+#: what the random trees compare (build --functions: the rest of a build is not derived)
+CHECKED = ("mass_matrix", "inverse_dynamics", "coriolis_matrix")
+
+
 @pytest.mark.slow
 # derandomize: the same 8 trees each run (each one a build), so that the suite's CPU time
 # does not swing with the trees drawn (27 to 73 CPU s); the tests below that build nothing
@@ -90,12 +94,14 @@ def test_random_trees_match_sympy_and_pinocchio(text: str, tmp_path_factory) -> 
     to two: beyond that the symbolic derivation costs more than the build, and Pinocchio
     checks the same functions), at 30 states, rtol 1e-9. The build compiles at -O0 with
     one copy of the code (numbers_only_cflags: the same IEEE results as the default flags;
-    only the numbers are checked here)."""
+    only the numbers are checked here), and only the three functions compared (CHECKED:
+    their numbers are a whole build's, bit for bit)."""
     desc = parse_description(text, "random.yaml")
     tmp = tmp_path_factory.mktemp("tree")
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("CTCGEN_CFLAGS", numbers_only_cflags(desc.name))
-        build_description(desc, tmp / "k", formulation="recursive", resources=False)
+        build_description(desc, tmp / "k", formulation="recursive", resources=False,
+                          functions=CHECKED)
     k = load_kernel(tmp / "k")
     s = sample_states(desc, 30)
     if desc.nq <= 3:
