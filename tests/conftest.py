@@ -46,8 +46,11 @@ def _memoise_derivations() -> None:
     (its dicts are mutable); CTCGEN_TEST_NO_CACHE=1 turns the cache off."""
     import dataclasses
 
-    from ctcgen.model import dynamics
-    from ctcgen.pipeline import stages
+    try:
+        from ctcgen.model import dynamics
+        from ctcgen.pipeline import stages
+    except ImportError:  # .ci/casadi-oldest's venv: CasADi and pytest only, nothing to cache
+        return
 
     def kernel_set_copy(ks):
         return dataclasses.replace(ks, functions=dict(ks.functions), chosen=dict(ks.chosen),
