@@ -9,6 +9,7 @@ from __future__ import annotations
 import importlib.util
 import inspect
 import json
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -18,7 +19,7 @@ from ctcgen.bindings.build import find_extension, module_name
 from ctcgen.bindings.output import read_stamp
 from ctcgen.codegen.functions import TABLE, Arg, KernelFunction, roots, structs_first
 from ctcgen.control.gains import Gains
-from ctcgen.core.errors import CtcgenError
+from ctcgen.core.errors import CtcgenError, UsageError
 
 from .bound import Binding
 from .calls import KernelError
@@ -156,6 +157,22 @@ class _NotBuilt:
     def __get__(self, obj: Any, owner: Any = None) -> Any:
         raise NotBuiltError(f"{self.name}: not built: rebuild with --functions "
                             f"{','.join((*self.built, self.name))}")
+
+
+def require_built(kernel: Kernel, wanted: Iterable[str], command: str, purpose: str) -> None:
+    """Raise :class:`UsageError` unless ``kernel``'s build holds every function of
+    ``wanted``, which ``purpose`` (e.g. "the robust law's run", "tuning") calls: one line,
+    prefixed by ``command``, naming every function it lacks at once and the ``--functions``
+    that builds them too (a build of some functions, ``build --functions``)."""
+    built = [f["name"] for f in kernel.manifest["functions"]]
+    lacking = [n for n in dict.fromkeys(wanted) if n not in built]
+    if not lacking:
+        return
+    chosen = (kernel.manifest.get("options") or {}).get("functions") or built
+    raise UsageError(f"{command}: {kernel.out_dir} has no {' and no '.join(lacking)} (built "
+                     f"with --functions {','.join(roots(chosen))}); {purpose} needs "
+                     f"{'them' if len(lacking) > 1 else 'it'}: rebuild with --functions "
+                     f"{','.join(roots([*chosen, *lacking]))}")
 
 
 def _kernel_class(manifest: dict[str, Any]) -> type[Kernel]:

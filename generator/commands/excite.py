@@ -697,7 +697,7 @@ def _check_options(periods: int, harmonics: int, duration: float, restarts: int,
 def _kernel(desc: RobotDescription, kernel: Any) -> Any:
     """The double-precision kernel of ``desc``: ``kernel`` (checked) or a build in
     generated/NAME."""
-    from ctcgen.bindings.kernel import Kernel, load_kernel
+    from ctcgen.bindings.kernel import Kernel, load_kernel, require_built
 
     from ..pipeline.stages import build_kernel, default_out_dir
 
@@ -711,6 +711,7 @@ def _kernel(desc: RobotDescription, kernel: Any) -> Any:
     if kernel.manifest["real"] != "double":
         raise UsageError(f"excite: the kernel in {kernel.out_dir} is a {kernel.manifest['real']}"
                          " build; the optimisation needs double precision")
+    require_built(kernel, ["base_regressor", "inverse_dynamics"], "excite", "the optimisation")
     return kernel
 
 

@@ -312,7 +312,8 @@ def require_functions(kernel: Any, law: str, loop: bool = True) -> None:
     MuJoCo's) and the law's function, which a build of some functions (``build
     --functions``) may lack, or a float build (the composite law's); the message names
     them and the option that builds them, or why a float build has none."""
-    from ..codegen.functions import roots
+    from ctcgen.bindings.kernel import require_built
+
     from ..control.laws import BY_NAME as LAW_BY_NAME
 
     built = [f["name"] for f in kernel.manifest["functions"]]
@@ -330,11 +331,7 @@ def require_functions(kernel: Any, law: str, loop: bool = True) -> None:
             raise UsageError(f"simulate: the {law} law needs a double build: "
                              f"{kernel.manifest['real']} builds leave out {kernel.name}_{f} "
                              f"({left[f]}); rebuild with --precision double")
-    chosen = (kernel.manifest.get("options") or {}).get("functions") or built
-    raise UsageError(f"simulate: {kernel.out_dir} has no {' and no '.join(lacking)} (built with "
-                     f"--functions {','.join(roots(chosen))}); the {law} law's run needs "
-                     f"{'them' if len(lacking) > 1 else 'it'}: rebuild with --functions "
-                     f"{','.join(roots([*chosen, *lacking]))}")
+    require_built(kernel, lacking, "simulate", f"the {law} law's run")
 
 
 def plant_acceleration(forward_dynamics: Any, q: np.ndarray, qd: np.ndarray,

@@ -562,12 +562,17 @@ def tune(kernel: Any, scenario: Scenario, description: RobotDescription, *,
     Raises
     ------
     UsageError
-        Bad margin, mode or tolerance; no joint with an effort limit.
+        Bad margin, mode or tolerance; no joint with an effort limit; a build of some
+        functions (``build --functions``) without those tuning calls.
     TuneError
         The reference needs more than a cap with zero tracking error, or no T_s up to
         MAX_DOUBLINGS doublings keeps the effort within the caps.
     """
+    from ctcgen.bindings.kernel import require_built
+
     check_options(margin, mode, tolerance)
+    require_built(kernel, ["simulate", "inverse_dynamics", "mass_matrix",
+                           "gains_from_settling_time"], "tune", "tuning")
     if tuple(kernel.joint_names) != description.joint_names:
         raise UsageError(f"{kernel.out_dir}: the kernel's joints {kernel.joint_names} are "
                          f"not the description's {description.joint_names}")

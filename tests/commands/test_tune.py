@@ -391,3 +391,35 @@ def test_a_run_that_diverges_counts_as_infinite_effort(built) -> None:
     ev = _Runner(kernel, scenario)([0.001])
     assert ev.diverged and ev.peak[0] == math.inf
     assert not _Runner(kernel, scenario)([1.0]).diverged
+
+
+def test_a_build_without_what_tune_and_excite_call_is_refused_in_one_line(
+        tmp_path: Path) -> None:
+    """A build of the law alone (``build --functions computed_torque``): ``tune`` and
+    ``excite`` refuse before any work, naming at once every function they lack and the
+    ``--functions`` that builds them too (not the first missing method mid-run)."""
+    import os
+
+    from ctcgen.commands.excite import excite
+
+    from helpers import build_functions, numbers_only_cflags
+
+    os.environ["CTCGEN_CFLAGS"] = numbers_only_cflags("pendulum")
+    try:
+        k = build_functions("pendulum", tmp_path / "out", "computed_torque")
+    finally:
+        del os.environ["CTCGEN_CFLAGS"]
+    desc = load_description(ROOT / "examples" / "pendulum.yaml")
+    scenario = load_scenario(ROOT / "examples" / "pendulum_scenario.yaml", desc)
+    with pytest.raises(UsageError) as tuned:
+        tune(k, scenario, desc)
+    assert str(tuned.value) == (
+        f"tune: {k.out_dir} has no simulate and no inverse_dynamics and no mass_matrix (built "
+        "with --functions computed_torque); tuning needs them: rebuild with --functions "
+        "simulate,inverse_dynamics")
+    with pytest.raises(UsageError) as excited:
+        excite(desc, kernel=k)
+    assert str(excited.value) == (
+        f"excite: {k.out_dir} has no base_regressor and no inverse_dynamics (built with "
+        "--functions computed_torque); the optimisation needs them: rebuild with --functions "
+        "computed_torque,base_regressor,inverse_dynamics")
