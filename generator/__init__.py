@@ -11,9 +11,12 @@ listed in docs/architecture.md; no public function shares its name with a module
 """
 from __future__ import annotations
 
+import importlib.metadata
 from typing import Any
 
-__version__ = "0.1.0"
+#: The installed distribution's version: pyproject.toml is the one place it is written
+#: (an editable install records it when installed: reinstall after changing it).
+__version__: str = importlib.metadata.version("ctcgen")
 
 #: Every public name: (the module that defines it, its name there).
 _PUBLIC = {

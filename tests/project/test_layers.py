@@ -43,7 +43,9 @@ def _folder(stage: str) -> Path:
 
 
 def _rank() -> dict[str, int]:
-    return {stage: i for i, (stage, _) in enumerate(STAGES)}
+    """Each stage's place; ``ctcgen.__main__`` (``python -m ctcgen``, the command line's
+    entry) comes after all of them."""
+    return {**{stage: i for i, (stage, _) in enumerate(STAGES)}, "__main__": len(STAGES)}
 
 
 def _modules() -> dict[str, Path]:
@@ -161,7 +163,8 @@ def test_every_folder_is_a_stage_and_a_package() -> None:
     missing = [f for f in folders if f not in rank]
     assert not missing, (f"generator/{', generator/'.join(missing)}: not in STAGES of "
                          "tests/project/test_layers.py; add each where its stage belongs")
-    loose = sorted(p.name for p in (ROOT / "generator").glob("*.py") if p.name != "__init__.py")
+    loose = sorted(p.name for p in (ROOT / "generator").glob("*.py")
+                   if p.name not in {"__init__.py", "__main__.py"})
     assert not loose, f"modules outside a stage's folder: {loose}"
     packages = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"][
         "packages"]
