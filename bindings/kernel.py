@@ -16,6 +16,7 @@ import numpy as np
 
 from ctcgen.bindings.build import find_extension, module_name
 from ctcgen.bindings.output import read_stamp
+from ctcgen.codegen.emit import MANIFEST_FORMAT_VERSION
 from ctcgen.codegen.functions import TABLE, Arg, KernelFunction, roots, structs_first
 from ctcgen.control.gains import Gains
 from ctcgen.core.errors import CtcgenError
@@ -185,8 +186,16 @@ def _reload(out_dir: str, sources_sha256: str, params: list[float] | None = None
     return kernel
 
 
-#: The manifest layout this version of ctcgen reads (``schema`` in manifest.json).
-MANIFEST_SCHEMA = 1
+#: The manifest layout this version of ctcgen reads: ``format_version``'s MAJOR in
+#: manifest.json (a MINOR only adds keys).
+MANIFEST_MAJOR = MANIFEST_FORMAT_VERSION[0]
+
+
+def _format_major(manifest: dict[str, Any]) -> int | None:
+    """The MAJOR of a manifest's ``format_version``; None if it has none (an older build)."""
+    version = manifest.get("format_version")
+    major = version.get("major") if isinstance(version, dict) else None
+    return major if isinstance(major, int) else None
 
 
 class StaleBuildError(CtcgenError, RuntimeError):
@@ -229,10 +238,12 @@ def load_kernel(out_dir: str | Path) -> Kernel:
                               f"{_rebuild_hint(out_dir, {})}")
     built_by = (manifest.get("versions") or {}).get("ctcgen") \
         if isinstance(manifest.get("versions"), dict) else None
-    if manifest.get("schema") != MANIFEST_SCHEMA or built_by != __version__:
+    major = _format_major(manifest)
+    if major != MANIFEST_MAJOR or built_by != __version__:
         raise StaleBuildError(
-            f"{out_dir}: built by ctcgen {built_by or '(unknown version)'} (manifest schema "
-            f"{manifest.get('schema')}), which ctcgen {__version__} cannot load; "
+            f"{out_dir}: built by ctcgen {built_by or '(unknown version)'} (manifest format "
+            f"{major if major is not None else '(none)'}), which ctcgen {__version__} cannot "
+            "load; "
             f"{_rebuild_hint(out_dir, manifest)}")
     path = find_extension(out_dir, manifest)
     if path is None:

@@ -67,6 +67,11 @@
 extern "C" {
 #endif
 
+/** Version of the C API ctcgen writes (the same in every header of one ctcgen version):
+ *  MINOR grows when declarations are only added, MAJOR when one changes or goes. */
+#define PENDULUM_API_VERSION_MAJOR 1
+#define PENDULUM_API_VERSION_MINOR 0
+
 /** Number of actuated joints (length of q, qd, qdd, u). */
 #define PENDULUM_NQ 1
 /** Number of dynamic parameters pi (columns of the regressor): 10 per body, 3 per joint. */

@@ -44,6 +44,23 @@ from .trig import sincos_context
 
 PRECISIONS = ("double", "float")
 MANIFEST = "manifest.json"
+
+#: The version of the C API that every header declares (``NAME_API_VERSION_MAJOR`` and
+#: ``_MINOR``; the manifest's ``c_api_version``): the declarations of ``NAME.h``, whatever
+#: the robot (function signatures, struct layouts, the names of the macros and the values
+#: of the codes, laws and integrators). MINOR grows when declarations are only added;
+#: MAJOR (MINOR back to 0) when one changes or goes. tests/project/test_release.py fails
+#: on a change without a bump; docs/integration.md has the rule for users.
+C_API_VERSION = (1, 0)
+#: The version of ``manifest.json``'s layout (its ``format_version``: its keys and the
+#: types of their values), by the same rule: MINOR for keys added, MAJOR for a key that
+#: changes type, moves or goes. :func:`ctcgen.load` reads a manifest of the same MAJOR.
+MANIFEST_FORMAT_VERSION = (1, 0)
+
+
+def version_record(version: tuple[int, int]) -> dict[str, int]:
+    """``(1, 0)`` as the manifest records it: ``{"major": 1, "minor": 0}``."""
+    return {"major": version[0], "minor": version[1]}
 #: Stack and code size measured with the host compiler: the one output that depends on
 #: the host (the golden test compares only its layout).
 RESOURCES = "resources.json"
@@ -265,7 +282,8 @@ def build_manifest(desc: RobotDescription, kernels: KernelSet, precision: str,
         return x if x not in (float("inf"), float("-inf")) else None
 
     return {
-        "schema": 1,
+        "format_version": version_record(MANIFEST_FORMAT_VERSION),
+        "c_api_version": version_record(C_API_VERSION),
         "name": desc.name,
         "NAME": desc.name.upper(),
         "nq": desc.nq,

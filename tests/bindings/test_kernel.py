@@ -3,6 +3,8 @@ rtol 1e-15; the description's by default; bad times refused), its metadata, and 
 build by another ctcgen version refused with the command that rebuilds it."""
 from __future__ import annotations
 
+import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -53,12 +55,20 @@ def test_build_by_another_version(tmp_path: Path, monkeypatch: pytest.MonkeyPatc
     with pytest.raises(StaleBuildError) as info:
         ctcgen.load(out)
     assert str(info.value) == (
-        f"{out}: built by ctcgen 0.0.1 (manifest schema 1), which ctcgen "
+        f"{out}: built by ctcgen 0.0.1 (manifest format 1), which ctcgen "
         f"{ctcgen.__version__} cannot load; rebuild with `ctcgen build {src} -o {out} --force`")
     assert info.value.exit_code == 2
     assert main(["verify", str(src), "-o", str(out), "-n", "10"]) == 0  # commands rebuild it
     assert "ctcgen's version changed" in capsys.readouterr().err
     assert ctcgen.load(out).manifest["versions"]["ctcgen"] == ctcgen.__version__
+    # the same ctcgen version, but a manifest of another format (MAJOR) or of none
+    text = (out / "manifest.json").read_text()
+    major = json.loads(text)["format_version"]["major"]
+    for version, shown in ({"major": major + 1, "minor": 0}, f"{major + 1}"), (None, "(none)"):
+        (out / "manifest.json").write_text(json.dumps({**json.loads(text),
+                                                       "format_version": version}))
+        with pytest.raises(StaleBuildError, match=rf"\(manifest format {re.escape(shown)}\)"):
+            ctcgen.load(out)
     (out / "manifest.json").write_text("{")
     with pytest.raises(StaleBuildError, match=r"manifest\.json cannot be read"):
         ctcgen.load(out)
