@@ -194,6 +194,7 @@ MODULES = {  # import name -> where .ci/run gets it
     "ruff": _PIP.format("ruff, pinned"),
     "mypy": _PIP.format("mypy, pinned"),
     "xacro": _PIP.format("xacro, the extra ctcgen[xacro]"),
+    "build": _PIP.format("build, the PyPA build frontend: the sdist and the wheel"),
 }
 TOOLS = {  # program -> where .ci/run gets it
     "arm-none-eabi-gcc": _APT.format("gcc-arm-none-eabi"),
