@@ -1,6 +1,6 @@
 """ctcgen as it is released: the sdist and the wheel that ``python -m build`` makes (the
-wheel's file list as tests/fixtures/wheel_files.txt expects, installed into a fresh venv
-outside the checkout, where the pendulum job runs), one version read from the package's
+wheel's file list as tests/fixtures/wheel_files.txt expects; each installed into a fresh
+venv outside the checkout, where the pendulum job runs), one version read from the package's
 metadata, ``python -m ctcgen``, the changelog, and the format versions of the C API and
 the manifest (tests/fixtures/c_api.txt and manifest_format.txt record what each version
 holds: a change without a bump fails)."""
@@ -368,6 +368,31 @@ def _deps_view(dest: Path) -> Path:
     return dest
 
 
+def _fresh_venv(venv: Path, deps: Path, package: Path, env: dict[str, str],
+                *pip_options: str) -> Path:
+    """A venv without pip or site packages, ``deps`` on its path, ``package`` (the wheel or
+    the sdist) installed with no index: a dependency that is not there fails the install.
+    Checks that ctcgen is imported from the venv and that no source tree is on its path;
+    returns its python."""
+    _run([sys.executable, "-m", "venv", "--without-pip", str(venv)], cwd=venv.parent)
+    python = venv / "bin" / "python"
+    site = Path(_run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()"
+                      "['purelib'])"], cwd=venv.parent).strip())
+    (site / "_ctcgen_test_deps.pth").write_text(f"{deps}\n")
+    _run([str(python), "-m", "pip", "install", "-q", "--no-compile", *pip_options,
+          str(package)], cwd=venv.parent, env=env)
+    where = json.loads(_run([str(python), "-c", "import json, sys, ctcgen, ctcgen.templates; "
+                             "print(json.dumps([ctcgen.__file__, ctcgen.templates.__file__, "
+                             "ctcgen.__version__, sys.path]))"], cwd=venv.parent, env=env))
+    for path in where[:2]:
+        assert Path(path).is_relative_to(site), f"ctcgen imported from {path}, not {site}"
+    assert where[2] == _version()
+    root = str(ROOT)
+    assert not [p for p in where[3] if p and (p == root or p.startswith(root + os.sep))], \
+        where[3]
+    return python
+
+
 def _wheel_files(wheel: Path, version: str) -> list[str]:
     names = zipfile.ZipFile(wheel).namelist()
     return sorted(n.replace(f"ctcgen-{version}.dist-info", "ctcgen-VERSION.dist-info")
@@ -380,7 +405,8 @@ def test_the_wheel_installs_and_runs_the_pendulum_job_outside_the_checkout(
     """``python -m build`` (sdist, then the wheel from the sdist); the wheel holds the files
     tests/fixtures/wheel_files.txt lists; installed into a fresh venv that sees no source
     tree, its ``ctcgen`` builds, verifies and simulates the pendulum of the examples the
-    sdist ships, from a folder outside the checkout."""
+    sdist ships, from a folder outside the checkout; the sdist, installed into another,
+    verifies that build."""
     require("build")
     version = _version()
     src = _copy_of_the_checkout(tmp_path / "src")
@@ -426,28 +452,13 @@ def test_the_wheel_installs_and_runs_the_pendulum_job_outside_the_checkout(
     assert "ctcgen/py.typed" in files and "ctcgen/__main__.py" in files
 
     # a fresh venv, outside the checkout, that sees this environment's packages but ctcgen
-    venv, work = tmp_path / "venv", tmp_path / "work"
-    _run([sys.executable, "-m", "venv", "--without-pip", str(venv)], cwd=tmp_path)
-    python = venv / "bin" / "python"
-    site = Path(_run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()"
-                      "['purelib'])"], cwd=tmp_path).strip())
-    (site / "_ctcgen_test_deps.pth").write_text(f"{_deps_view(tmp_path / 'deps')}\n")
+    deps = _deps_view(tmp_path / "deps")
     env = {k: v for k, v in os.environ.items() if k not in {"PYTHONPATH", "PYTHONHOME"}}
     env.update(PIP_NO_INDEX="1", PIP_DISABLE_PIP_VERSION_CHECK="1",
                CTCGEN_CFLAGS="-O0 -std=c99")  # the same numbers, compiled faster
-    # --no-index: the dependencies must already be there (a missing one fails here)
-    _run([str(python), "-m", "pip", "install", "-q", "--no-compile", str(wheel)],
-         cwd=tmp_path, env=env)
-    where = json.loads(_run([str(python), "-c", "import json, sys, ctcgen, ctcgen.templates; "
-                             "print(json.dumps([ctcgen.__file__, ctcgen.templates.__file__, "
-                             "ctcgen.__version__, sys.path]))"], cwd=tmp_path, env=env))
-    for path in where[:2]:
-        assert Path(path).is_relative_to(site), f"ctcgen imported from {path}, not the venv"
-    assert where[2] == version
-    root = str(ROOT)
-    assert not [p for p in where[3] if p and (p == root or p.startswith(root + os.sep))], \
-        where[3]
-
+    venv = tmp_path / "venv"
+    python = _fresh_venv(venv, deps, wheel, env)
+    work = tmp_path / "work"
     # the pendulum job, with the examples from the sdist
     work.mkdir()
     for name in ("pendulum.yaml", "pendulum_scenario.yaml"):
@@ -457,7 +468,14 @@ def test_the_wheel_installs_and_runs_the_pendulum_job_outside_the_checkout(
     _run([ctcgen_cli, "build", "pendulum.yaml"], work, env)
     assert (work / "generated" / "pendulum" / "pendulum.h").is_file()
     said = _run([ctcgen_cli, "verify", "pendulum.yaml"], work, env)
-    assert "FAIL" not in said, said
+    assert "verify: ok (1008 states" in said, said
     said = _run([ctcgen_cli, "simulate", "pendulum.yaml", "--scenario",
                  "pendulum_scenario.yaml"], work, env)
     assert "hinge" in said, said  # the per-joint summary
+
+    # the sdist installs too (pip builds it with this environment's setuptools), and its
+    # ctcgen, of the same sources, verifies the wheel's build as it is (no rebuild)
+    _fresh_venv(tmp_path / "venv-sdist", deps, sdist, env, "--no-build-isolation")
+    said = _run([str(tmp_path / "venv-sdist" / "bin" / "ctcgen"), "verify", "pendulum.yaml"],
+                work, env)
+    assert "up to date" in said and "verify: ok (1008 states" in said, said
