@@ -27,7 +27,7 @@ from ..core.errors import CodegenError
 from ..description.robot import RobotDescription, c_name, internal_name
 from ..model.formulation import trig_input, trig_inputs, trig_name
 from .casadi_c import MATH_FUNCTIONS, casadi_source
-from .functions import BY_NAME, INTEGRATORS, LAWS, RETURN_CODES, SIZES, TABLE
+from .functions import BY_NAME, INTEGRATORS, LAWS, RETURN_CODES, SIZES, TABLE, Arg
 from .kernels import KernelSet, emitted
 from .plan import (  # noqa: F401  (blocks, tree: re-exported, where they used to live)
     FIRMWARE_RATE_HZ,
@@ -65,6 +65,27 @@ class GeneratedFiles:
                 f"{len(self.files)} files, rebuilt={self.rebuilt})")
 
 
+def arg_declaration(a: Arg, words: dict[str, str], real: str) -> tuple[str, str]:
+    """The C declaration of argument ``a`` and its doc line, as the header prints them:
+    ``words`` fills the doc's {name}, {NAME}, {n}, units (:class:`~ctcgen.codegen.functions.Arg`);
+    a vector's and a matrix's doc get their length and layout in the size macros. Also
+    used by docs/gen_c_api.py, so the C API page and the header cannot differ."""
+    name, NAME = words["name"], words["NAME"]
+    const = "const " if a.direction == "in" else ""
+    doc = a.doc.format(**words)
+    macros = [f"{NAME}_{d.upper()}" for d in a.dims]
+    if a.shape == "vector":
+        return f"{const}{real} {a.name}[{macros[0]}]", f"{doc}, length {macros[0]}"
+    if a.shape == "matrix":
+        return (f"{const}{real} {a.name}[{' * '.join(macros)}]",
+                f"{doc}, {'*'.join(macros)}, row-major")
+    if a.shape == "samples":
+        return f"{const}{real} {a.name}[]", doc
+    struct = {"gains": "gains_t", "robust": "robust_t", "adaptive": "adaptive_t",
+              "options": "sim_options_t"}[a.shape]
+    return f"{const}{name}_{struct} *{a.name}", doc
+
+
 def function_table(desc: RobotDescription, kernels: KernelSet, real: str,
                    value: dict[str, int] | None = None,
                    functions: tuple[str, ...] | None = None) -> list[dict[str, Any]]:
@@ -90,26 +111,13 @@ def function_table(desc: RobotDescription, kernels: KernelSet, real: str,
         if kernels.runtime and spec.takes_params:
             args.append(dict(params_arg))
         for a in spec.args:
-            const = "const " if a.direction == "in" else ""
-            doc = a.doc.format(**words)
-            macros = [f"{NAME}_{d.upper()}" for d in a.dims]
+            decl, doc = arg_declaration(a, words, real)
             if a.shape == "vector":
-                size, decl = str(value[a.dims[0]]), f"{const}{real} {a.name}[{macros[0]}]"
-                doc = f"{doc}, length {macros[0]}"
+                size = str(value[a.dims[0]])
             elif a.shape == "matrix":
                 size = str(value[a.dims[0]] * value[a.dims[1]])
-                decl = f"{const}{real} {a.name}[{' * '.join(macros)}]"
-                doc = f"{doc}, {'*'.join(macros)}, row-major"
-            elif a.shape == "gains":
-                size, decl = "1", f"{const}{name}_gains_t *{a.name}"
-            elif a.shape == "robust":
-                size, decl = "1", f"{const}{name}_robust_t *{a.name}"
-            elif a.shape == "adaptive":
-                size, decl = "1", f"{const}{name}_adaptive_t *{a.name}"
-            elif a.shape == "options":
-                size, decl = "1", f"{const}{name}_sim_options_t *{a.name}"
-            else:  # samples
-                size, decl = "steps", f"{const}{real} {a.name}[]"
+            else:  # a struct pointer, or samples
+                size = "steps" if a.shape == "samples" else "1"
             args.append({"name": a.name, "direction": a.direction, "shape": a.shape,
                          "dims": list(a.dims), "size": size, "decl": decl, "doc": doc})
         fn: dict[str, Any] = {
