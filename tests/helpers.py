@@ -194,6 +194,8 @@ MODULES = {  # import name -> where .ci/run gets it
     "ruff": _PIP.format("ruff, pinned"),
     "mypy": _PIP.format("mypy, pinned"),
     "xacro": _PIP.format("xacro, the extra ctcgen[xacro]"),
+    "mkdocs": _PIP.format("mkdocs, the extra ctcgen[docs]"),
+    "mkdocstrings": _PIP.format("mkdocstrings[python], the extra ctcgen[docs]"),
 }
 TOOLS = {  # program -> where .ci/run gets it
     "arm-none-eabi-gcc": _APT.format("gcc-arm-none-eabi"),
