@@ -1,5 +1,5 @@
-"""The Python API as documented: public names that stay what they are, the README's
-Python block, and objects that are pleasant in a REPL and in process pools."""
+"""The Python API as documented: public names that stay what they are, the block of
+docs/python-api.md, and objects that are pleasant in a REPL and in process pools."""
 from __future__ import annotations
 
 import importlib
@@ -98,25 +98,26 @@ def test_verify_and_simulate_after_every_submodule_import(tmp_path: Path) -> Non
     assert out.count("verify True") == 2 and out.count("simulate 1") == 2, out
 
 
-def _readme_python_block() -> str:
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
-    section = text.split("## The Python API", 1)[1]
-    match = re.search(r"```python\n(.*?)```", section, re.DOTALL)
-    assert match, "no ```python block in README's 'The Python API'"
+def _python_api_block() -> str:
+    """The first Python block of docs/python-api.md (its run-by comment names this test:
+    tests/project/test_docs.py runs the docs' other blocks)."""
+    text = (ROOT / "docs" / "python-api.md").read_text(encoding="utf-8")
+    match = re.search(r"```python\n(.*?)```", text, re.DOTALL)
+    assert match, "no ```python block in docs/python-api.md"
     return match.group(1)
 
 
-def test_readme_python_block_runs_as_written(tmp_path: Path,
+def test_python_api_block_runs_as_written(tmp_path: Path,
                                              monkeypatch: pytest.MonkeyPatch) -> None:
-    block = _readme_python_block()
-    # Only names the README itself says are the user's own are supplied here.
+    block = _python_api_block()
+    # Only names the page itself says are the user's own are supplied here.
     placeholders = re.findall(r"(\w+)\(\) is yours", block)
     assert placeholders == ["read_sensors"]
     (tmp_path / "examples").symlink_to(ROOT / "examples")  # it writes generated/arm3 here
     monkeypatch.chdir(tmp_path)
     sensed = np.array([0.3, -0.2, 0.02])
     namespace: dict[str, object] = {"read_sensors": sensed.copy}
-    exec(compile(block, "README.md", "exec"), namespace)  # noqa: S102 -- the README's own code
+    exec(compile(block, "python-api.md", "exec"), namespace)  # noqa: S102 -- the docs' own code
     k, g = namespace["k"], namespace["g"]
     assert (k.nq, k.joint_names) == (3, ("yaw", "shoulder", "extend"))
     assert namespace["M"].shape == (3, 3) and namespace["U"].shape == (100, 3)
@@ -124,7 +125,7 @@ def test_readme_python_block_runs_as_written(tmp_path: Path,
     want = k.computed_torque(g, sensed, zeros, zeros, zeros, zeros)
     np.testing.assert_allclose(namespace["u"], want, rtol=1e-12)
     manifest = json.loads((tmp_path / "generated" / "arm3" / "manifest.json").read_text())
-    assert (manifest["name"], manifest["nq"]) == ("arm3", 3)  # where the README says
+    assert (manifest["name"], manifest["nq"]) == ("arm3", 3)  # where the page says
 
 
 def test_build_result_has_a_short_repr(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
