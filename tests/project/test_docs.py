@@ -258,3 +258,13 @@ def test_site_builds_strict(tmp_path: Path) -> None:
         assert (site / page / "index.html").is_file(), page
     api = (site / "python-api" / "index.html").read_text(encoding="utf-8")
     assert 'id="ctcgen.bindings.kernel.Kernel.bind"' in api  # mkdocstrings found the class
+
+
+def test_readme_links_resolve() -> None:
+    """README.md is not a page of the site (whose links mkdocs checks): its relative links
+    name files of the repo."""
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    links = re.findall(r"\]\(([^)#\s]+)(#[^)\s]+)?\)", text)
+    assert len(links) > 10
+    for target, _ in links:
+        assert "://" in target or (ROOT / target).exists(), f"README.md: no {target}"
