@@ -268,3 +268,14 @@ def test_readme_links_resolve() -> None:
     assert len(links) > 10
     for target, _ in links:
         assert "://" in target or (ROOT / target).exists(), f"README.md: no {target}"
+
+
+def test_python_api_page_documents_every_public_name() -> None:
+    """docs/python-api.md has a mkdocstrings entry for each name of ``ctcgen._PUBLIC`` (at
+    the module that defines it) and for Kernel."""
+    import ctcgen
+
+    text = (ROOT / "docs" / "python-api.md").read_text(encoding="utf-8")
+    entries = set(re.findall(r"^::: (\S+)$", text, re.MULTILINE))
+    wanted = {f"{module}.{attr}" for module, attr in ctcgen._PUBLIC.values()}
+    assert wanted | {"ctcgen.bindings.kernel.Kernel"} <= entries, wanted - entries
