@@ -195,6 +195,8 @@ MODULES = {  # import name -> where .ci/run gets it
     "mypy": _PIP.format("mypy, pinned"),
     "xacro": _PIP.format("xacro, the extra ctcgen[xacro]"),
     "build": _PIP.format("build, the PyPA build frontend: the sdist and the wheel"),
+    "mkdocs": _PIP.format("mkdocs, the extra ctcgen[docs]"),
+    "mkdocstrings": _PIP.format("mkdocstrings[python], the extra ctcgen[docs]"),
 }
 TOOLS = {  # program -> where .ci/run gets it
     "arm-none-eabi-gcc": _APT.format("gcc-arm-none-eabi"),
