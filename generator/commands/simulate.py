@@ -6,6 +6,7 @@ files, figures) is :mod:`ctcgen.commands.simulation`.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 import os
 import sys
@@ -31,6 +32,15 @@ from .simulation.summary import with_summary
 CHUNK_SECONDS = 0.2
 #: A progress bar appears when a run is predicted to take longer than this [s].
 PROGRESS_AFTER = 1.0
+
+#: What a run calls on a plant that differs from the model: its forward dynamics (the
+#: loop's plant, the results' qdd) and mass matrix (the implicit integrator, the damping
+#: and the divergence diagnosis); its inverse dynamics and a regressor, cheap beside the
+#: derivative kernels, give what a log of the run is checked and identified against (the
+#: plant's efforts, its parameters pi: ``Kernel.default_params``, which the estimating
+#: laws' runs compare their estimates with). A plant's build holds only these (``build
+#: --functions``): a fraction of a whole build's time.
+PLANT_FUNCTIONS = ("forward_dynamics", "mass_matrix", "inverse_dynamics", "regressor")
 
 
 # --------------------------------------------------------------------------- the C loop
@@ -430,18 +440,26 @@ def _description(kernel: Any, scenario: Any, description: Any) -> RobotDescripti
 
 def build_plant(desc: RobotDescription, scenario: Scenario, kernel: Any,
                 plant_dir: str | os.PathLike[str] | None = None,
-                progress: Progress | None = None) -> Any:
-    """Build (once, cached by content) the kernel of the scenario's plant; ``progress``
-    reports where and the build's stages (a first build takes as long as the model's)."""
+                progress: Progress | None = None,
+                functions: Sequence[str] | None = PLANT_FUNCTIONS) -> Any:
+    """Build (once, cached by content) the kernel of the scenario's plant: ``functions``
+    and what they need (default: those the simulation calls, :data:`PLANT_FUNCTIONS`;
+    None: every function), in a folder of its own per choice; ``progress`` reports where
+    and the build's stages."""
+    from ..codegen.functions import selection
     from ..pipeline.stages import build_kernel
 
     progress = progress or Progress(quiet=True)
     other = load_description(scenario.plant.description) if scenario.plant.description else None
     pdesc = plant_description(desc, scenario.plant, other)
     base = Path(plant_dir) if plant_dir else Path(kernel.out_dir).resolve().parent / ".plants"
-    out = base / f"{pdesc.name}-{pdesc.sha256[:12]}"
+    chosen = selection(functions)
+    tag = "" if chosen is None else "-" + hashlib.sha256(
+        ",".join(chosen).encode()).hexdigest()[:6]
+    out = base / f"{pdesc.name}-{pdesc.sha256[:12]}{tag}"
     progress.say(f"plant     the scenario's plant differs from the model: its build in {out}")
-    return build_kernel(pdesc, out, precision=kernel.manifest["real"], progress=progress)
+    return build_kernel(pdesc, out, precision=kernel.manifest["real"], progress=progress,
+                        functions=None if functions is None else tuple(functions))
 
 
 # --------------------------------------------------------------------------- reference

@@ -492,14 +492,17 @@ def _compile(stage: Path, manifest: dict[str, Any], files: dict[str, str], opera
 
 def build_kernel(desc: RobotDescription, out_dir: str | Path, *,
                  precision: str = "double", params: str = "literal",
-                 progress: Progress | None = None) -> Kernel:
+                 progress: Progress | None = None,
+                 functions: tuple[str, ...] | None = None) -> Kernel:
     """Build ``desc`` into ``out_dir`` (left alone when up to date, as by
     :func:`build_description`) and load its kernel: how a stage above the pipeline
     (the plant models of ``ctcgen simulate``) gets a kernel of a description it made.
-    ``progress``: the build's stages on stderr (default: silent)."""
+    ``progress``: the build's stages on stderr (default: silent); ``functions``: only
+    those and what they need (``build --functions``; None: every function)."""
     from ctcgen.bindings.kernel import load_kernel
 
-    build_description(desc, out_dir, precision=precision, params=params, progress=progress)
+    build_description(desc, out_dir, precision=precision, params=params, progress=progress,
+                      functions=functions)
     return load_kernel(out_dir)
 
 

@@ -1,6 +1,7 @@
 """Closed-loop simulation: the note's claims, checked on the generated C loop."""
 from __future__ import annotations
 
+import json
 import math
 import re
 import shutil
@@ -169,9 +170,9 @@ reference: [{joint: hinge, steps: [{t: 0.2, q: pi/2}]}]
 
 def test_building_a_plant_reports_progress(built, tmp_path: Path,
                                           capfd: pytest.CaptureFixture[str]) -> None:
-    """``simulate`` with a plant that differs from the model builds it (as long as the
-    model's build): stderr says so and shows the build's stages; -q silences them; a
-    second run reuses the plant and says that."""
+    """``simulate`` with a plant that differs from the model builds it, only the functions
+    a run and its log call (not the derivatives): stderr says so and shows the
+    build's stages; -q silences them; a second run reuses the plant and says that."""
     from ctcgen.cli import main
 
     k = built("pendulum")
@@ -184,6 +185,10 @@ def test_building_a_plant_reports_progress(built, tmp_path: Path,
         assert capfd.readouterr().err == ""  # -q: nothing on stderr (the plant was built)
         plants = Path(k.out_dir).resolve().parent / ".plants"
         (folder,) = [p for p in plants.iterdir() if p.name.startswith("pendulum_plant-")]
+        manifest = json.loads((folder / "manifest.json").read_text())
+        assert manifest["options"]["functions"] == ["forward_dynamics", "mass_matrix",
+                                                    "inverse_dynamics", "regressor"]
+        assert "inverse_dynamics_derivatives" not in {f["name"] for f in manifest["functions"]}
         shutil.rmtree(folder)  # built again, now with the progress shown
         assert main(argv) == 0
         err = capfd.readouterr().err
