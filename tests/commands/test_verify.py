@@ -256,6 +256,14 @@ def test_verify_refuses_a_kernel_with_other_joint_names(built) -> None:
         verify(built("double_pendulum"), renamed, n=5)
 
 
+#: What the 12-joint chain builds and verifies: every function but the derivatives, the
+#: _sl regressors and the adaptive ones (the 6-joint chain's build has those).
+_LARGE_CHAIN_FUNCTIONS = ("inverse_dynamics", "mass_matrix", "coriolis_matrix", "gravity_vector",
+                          "friction_force", "nonlinear_effects", "forward_dynamics",
+                          "computed_torque", "robust_torque", "pd_gravity_torque",
+                          "feedforward_torque", "regressor", "base_regressor")
+
+
 @pytest.mark.parametrize("nq", [6, pytest.param(12, marks=pytest.mark.slow)])
 def test_random_chains_verify_ok_against_the_numeric_reference(
         nq: int, tmp_path: Path, capsys: pytest.CaptureFixture[str],
@@ -270,12 +278,16 @@ def test_random_chains_verify_ok_against_the_numeric_reference(
     tests/codegen/test_kernels.py. The 900 states more cost about 23 CPU s. The build
     compiles at numbers_only_cflags (the same numbers): the 12-joint case took 104 CPU s
     with its large functions at GCC's -O1 and its small ones in target clones, 53 without
-    (CTCGEN_TEST_CPU, bench/test_cpu.py)."""
+    (CTCGEN_TEST_CPU, bench/test_cpu.py). At 12 joints the build holds the dynamics, the
+    laws and the regressors (``--functions``; the mass and Coriolis matrices are still cut
+    into pieces), not the derivatives, the _sl regressors and the adaptive functions, which
+    are three quarters of its operations and the 6-joint chain verifies (21 CPU s, not 55)."""
     states = 1000 if nq <= 6 else 100
     path = _write(tmp_path, chain_yaml(nq, seed=nq), f"chain{nq}")
     out = tmp_path / "out"
     monkeypatch.setenv("CTCGEN_CFLAGS", numbers_only_cflags("chain"))  # same IEEE results
-    assert main(["build", str(path), "-o", str(out), "-q"]) == 0
+    subset = [] if nq <= 6 else ["--functions", ",".join(_LARGE_CHAIN_FUNCTIONS)]
+    assert main(["build", str(path), "-o", str(out), "-q", *subset]) == 0
     capsys.readouterr()
     start = cpu_seconds()
     code = main(["verify", str(path), "-o", str(out), "-n", str(states)])
@@ -283,6 +295,9 @@ def test_random_chains_verify_ok_against_the_numeric_reference(
     cap = capsys.readouterr()
     assert code == 0, cap.out
     assert f"verify: ok ({states + 8} states" in cap.out
+    compared = {line.split()[0].rstrip("*+") for line in cap.out.splitlines()
+                if line.rstrip().endswith(" ok")}
+    assert compared >= set(_LARGE_CHAIN_FUNCTIONS), sorted(compared)
     assert "reference numeric: numeric Newton-Euler" in cap.out
     assert f"reference sympy: not used: {nq} joints > {SYMPY_MAX_NQ}" in cap.out
     assert "reference numeric Newton-Euler (numpy)" in cap.err and "compare " in cap.err
