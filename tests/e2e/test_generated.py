@@ -309,11 +309,20 @@ def test_portable_files_hold_nothing_for_one_target(name: str) -> None:
 @pytest.mark.parametrize("cc", ["gcc", "clang"])
 def test_generated_c_compiles_cleanly(tmp_path: Path, sources, cc: str, precision: str,
                                      std: str) -> None:
-    """NAME.c and NAME_sim.c compile strictly (at -O2 in C99, the front end's checks in
+    """NAME.c and NAME_sim.c compile strictly (objects in C99, the front end's checks in
     C11 and gnu11), need only libm and export only the API;
     the extension's NAME_ext.c (NAME.c with the x86-64 speed-ups) compiles strictly too,
     with each opt-out macro, holds the clones just where they apply and calls no vector
-    library."""
+    library.
+
+    One cell compiles at -O2, for the warnings only GCC's optimiser finds
+    (-Wmaybe-uninitialized, -Warray-bounds, -Wstringop-overflow, ...): gcc, double, C99,
+    the portable units and the extension's default NAME_ext.c. Every other compile is at
+    -O0, which shows every front-end warning (clang's are all front-end) and makes the same
+    symbols and clones (target_clones is an attribute, honoured at any -O): the float
+    build's code is the double one's with other types, the opt-out macros only change
+    attributes and the split units are NAME_ext.c's functions moved (CPU: the matrix took
+    about 100 s with every object at -O2)."""
     from ctcgen.bindings.build import (
         clone_targets,
         expression_operations,
@@ -332,9 +341,12 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, sources, cc: str, precisio
               else set())
     x86 = platform.machine() == "x86_64"
 
-    def compile_unit(src: Path, defines: list[str], flags: list[str]) -> Path:
+    optimised = (cc, precision, std) == ("gcc", "double", "c99")  # the -O2 cell
+
+    def compile_unit(src: Path, defines: list[str], flags: list[str], o2: bool = False) -> Path:
         obj = src.with_suffix(".o")
-        proc = subprocess.run([cc, f"-std={std}", "-O2", *flags, *defines, "-I", str(out),
+        level = "-O2" if o2 and optimised else "-O0"
+        proc = subprocess.run([cc, f"-std={std}", level, *flags, *defines, "-I", str(out),
                                "-c", str(src), "-o", str(obj)], capture_output=True, text=True)
         assert proc.returncode == 0, proc.stderr
         return obj
@@ -366,7 +378,7 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, sources, cc: str, precisio
                 # (CPU: 48 compiles at -O2 of the three robots' portable files)
                 syntax_only(out / unit, flags)
                 continue
-            obj = compile_unit(out / unit, [], flags)
+            obj = compile_unit(out / unit, [], flags, o2=True)
             undefined = {s for s in nm("-u", str(obj)) if s != "U"}
             # NAME_sim.c calls NAME.c's API, and takes the address of two of its functions
             # (a linker symbol in position-independent code)
@@ -398,7 +410,7 @@ def test_generated_c_compiles_cleanly(tmp_path: Path, sources, cc: str, precisio
                 # is the default line's check (CPU: two compiles of the hand's expression
                 # code with its clones per precision)
                 continue
-            obj = compile_unit(ext, defines, flags)
+            obj = compile_unit(ext, defines, flags, o2=not defines)
             symbols = {s for s in nm("-u", str(obj)) if s != "U"}
             assert symbols <= allowed, f"{defines}: other symbols {sorted(symbols - allowed)}"
             assert not symbols & (vector - clones)
