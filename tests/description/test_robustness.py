@@ -223,6 +223,7 @@ JUNK = ["", "-1", "1e400", "nan", "[1, 2]", "{a: 1}", "'text'", "__import__('os'
 #: duplicated, the same line deleted whatever junk was drawn with it, a value that parses
 #: to the one it replaces), and its CasADi derivation, the costly part, would repeat.
 _ACCEPTED: set[object] = set()
+_DYNAMICS = frozenset({"mass_matrix", "inverse_dynamics", "coriolis_matrix"})
 
 
 @pytest.mark.slow
@@ -255,9 +256,16 @@ def test_mutated_descriptions_are_accepted_or_clearly_rejected(line: int, junk: 
     # descriptions compare by value, ignoring where in the file each part was written
     if desc in _ACCEPTED:
         return  # this robot passed the check below already
-    ks = recursive_kernels(desc)
-    M = np.array(ks.evaluate("mass_matrix", np.full(desc.nq, 0.3)))
+    # the dynamics a consistent robot gives finite (M positive definite, so forward
+    # dynamics exists; the inverse dynamics and the Coriolis matrix), not every kernel (the
+    # derivatives and regressors: 1.8 CPU s for arm3 against 0.3; the random trees of this
+    # file derive those for other robots)
+    ks = recursive_kernels(desc, names=_DYNAMICS)
+    x = np.full(desc.nq, 0.3)
+    M = np.array(ks.evaluate("mass_matrix", x))
     assert np.all(np.isfinite(M)) and np.all(np.linalg.eigvalsh(M) > 0)
+    assert np.all(np.isfinite(np.array(ks.evaluate("inverse_dynamics", x, -x, 2 * x))))
+    assert np.all(np.isfinite(np.array(ks.evaluate("coriolis_matrix", x, -x))))
     _ACCEPTED.add(desc)
 
 
