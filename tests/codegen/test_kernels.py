@@ -10,7 +10,7 @@ from ctcgen.commands.verify import Reference, relative_error, sample_states, ver
 from ctcgen.core.errors import UsageError
 from ctcgen.model.reference import rnea
 
-from helpers import EXAMPLES, RTOL, recompiled
+from helpers import EXAMPLES, RTOL, numbers_only_cflags, recompiled
 
 
 @pytest.mark.parametrize("name", EXAMPLES)
@@ -130,13 +130,17 @@ def test_energy_conserved_in_free_frictionless_motion(built, models, name: str) 
     assert abs(energy(q, qd) - e0) / scale < 1e-7
 
 
-def _hand_built_with(built, define: str, out, monkeypatch):
+def _hand_built_with(built, define: str, out, monkeypatch, numbers_only: bool = False):
     """The session's hand build (conftest's ``built``: the default flags) with its
-    extension compiled again into ``out`` with the default flags plus -D``define``
-    (helpers.recompiled: the same sources, not derived again)."""
+    extension compiled again into ``out`` with the default flags plus -D``define``, or
+    with ``numbers_only``, helpers.numbers_only_cflags plus -D``define`` (-O0, one copy of
+    the expression code, the large functions at -O0 too: the same IEEE operations in the
+    same order, a fifth of the compile); helpers.recompiled: the same sources, not
+    derived again."""
     from ctcgen.bindings.build import DEFAULT_CFLAGS
 
-    monkeypatch.setenv("CTCGEN_CFLAGS", " ".join([*DEFAULT_CFLAGS, f"-D{define}"]))
+    flags = numbers_only_cflags("hand").split() if numbers_only else list(DEFAULT_CFLAGS)
+    monkeypatch.setenv("CTCGEN_CFLAGS", " ".join([*flags, f"-D{define}"]))
     return recompiled(built("hand"), out)
 
 
@@ -153,9 +157,11 @@ def _every_function(k, seed: int) -> list[tuple[str, tuple]]:
 def test_own_and_libm_trig_paths_agree(built, tmp_path, monkeypatch) -> None:
     """The kernels read cos q and sin q from one up-front evaluation: NAME.c's own
     NAME_sincos by default, libm's cos and sin with NAME_LIBM_TRIG. Both are within an ulp
-    of the exact values, so the kernels agree to a few ulp."""
+    of the exact values, so the kernels agree to a few ulp. (libm's build at
+    numbers_only_cflags: the same numbers as at the default flags.)"""
     k = built("hand")
-    scalar = _hand_built_with(built, "HAND_LIBM_TRIG", tmp_path / "scalar", monkeypatch)
+    scalar = _hand_built_with(built, "HAND_LIBM_TRIG", tmp_path / "scalar", monkeypatch,
+                              numbers_only=True)
     for f, args in _every_function(k, seed=5):
         got, want = getattr(scalar, f)(*args), getattr(k, f)(*args)
         assert relative_error(got, want) <= 1e-13, f
@@ -165,10 +171,13 @@ def test_target_clones_agree_bitwise(built, tmp_path, monkeypatch) -> None:
     """With gcc on x86-64 glibc the expression code also has AVX-512 and AVX clones, one
     picked at load time (target_clones). They are the same IEEE operations in the same
     order, with no FMA contraction, so whichever this processor runs must agree with the
-    baseline build bit for bit, with and without the AVX-512 clone."""
+    baseline build bit for bit, with and without the AVX-512 clone. The baseline is one
+    copy of the expression code at -O0 (helpers.numbers_only_cflags, which the tests'
+    numbers-only builds use): the default -O2 build and its clones give its numbers bit
+    for bit, which is what those builds rely on."""
     k = built("hand")
     baseline = _hand_built_with(built, "HAND_NO_TARGET_CLONES", tmp_path / "baseline",
-                                monkeypatch)
+                                monkeypatch, numbers_only=True)
     avx = _hand_built_with(built, "HAND_NO_AVX512", tmp_path / "avx", monkeypatch)
     for f, args in _every_function(k, seed=6):
         want = getattr(baseline, f)(*args)
