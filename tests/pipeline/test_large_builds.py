@@ -3,6 +3,7 @@ minutes and report progress within each stage, and the extension compiles a func
 above ``CLONE_MAX_OPERATIONS`` once instead of in x86-64 clones (same numbers)."""
 from __future__ import annotations
 
+import functools
 import io
 import json
 import subprocess
@@ -102,29 +103,33 @@ def test_functions_above_the_threshold_are_not_cloned(built, tmp_path: Path,
                                       np.asarray(getattr(k, f)(*args)), f)
 
 
+#: What the resources policy test builds of arm3.
+_FEW = ("mass_matrix", "inverse_dynamics")
+
+
 def test_a_large_build_skips_resources_unless_asked(tmp_path: Path,
                                                     monkeypatch: pytest.MonkeyPatch) -> None:
     """Above CLONE_MAX_OPERATIONS resources.json is not measured by default (it says why,
     and that --resources measures it); --resources measures it, rebuilding a folder that
     holds an unmeasured one, and --no-resources skips it for any build. The other files
-    do not change."""
+    do not change. (arm3's M and inverse dynamics only, ``functions=``: the same policy
+    as for a whole build, a fraction of its derivations and of the compile that measures.)"""
     desc = load_description(ROOT / "examples" / "arm3.yaml")
     out, text = tmp_path / "arm3", io.StringIO()
     monkeypatch.setattr(ext_build, "CLONE_MAX_OPERATIONS", 100)
-    pipeline.build_description(desc, out, compile=False, formulation="recursive",
-                               progress=Progress(stream=text))
+    build = functools.partial(pipeline.build_description, functions=_FEW)
+    build(desc, out, compile=False, formulation="recursive", progress=Progress(stream=text))
     skipped = json.loads((out / "resources.json").read_text())
     assert skipped["skipped"] is True and "functions" not in skipped
     assert "above 100" in skipped["reason"] and "--resources" in skipped["reason"]
     assert "resources.json: not measured (a large build: " in text.getvalue()
     before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
     text = io.StringIO()
-    pipeline.build_description(desc, out, compile=False, formulation="recursive",
-                               progress=Progress(stream=text))
+    build(desc, out, compile=False, formulation="recursive", progress=Progress(stream=text))
     assert "up to date" in text.getvalue()
     text = io.StringIO()
-    pipeline.build_description(desc, out, compile=False, formulation="recursive",
-                               resources=True, progress=Progress(stream=text))
+    build(desc, out, compile=False, formulation="recursive", resources=True,
+          progress=Progress(stream=text))
     assert "resources.json was not measured (--resources)" in text.getvalue()
     measured = json.loads((out / "resources.json").read_text())
     assert "skipped" not in measured and measured["sources_sha256"] == skipped["sources_sha256"]
@@ -132,8 +137,8 @@ def test_a_large_build_skips_resources_unless_asked(tmp_path: Path,
     assert {k: v for k, v in after.items() if k not in ("resources.json", output.STAMP)} \
         == {k: v for k, v in before.items() if k not in ("resources.json", output.STAMP)}
     monkeypatch.setattr(ext_build, "CLONE_MAX_OPERATIONS", 10 ** 9)  # small: measured
-    pipeline.build_description(desc, out, compile=False, formulation="recursive", force=True,
-                               resources=False, progress=Progress(quiet=True))
+    build(desc, out, compile=False, formulation="recursive", force=True, resources=False,
+          progress=Progress(quiet=True))
     assert "--no-resources" in json.loads((out / "resources.json").read_text())["reason"]
 
 

@@ -109,7 +109,7 @@ def test_free_text_names_build_compile_and_round_trip(kind: str, tmp_path: Path,
     plain.write_text(_urdf(idents, plain_links) if kind == "urdf" else
                      _yaml(idents, plain_links))
     ctcgen.build(plain, tmp_path / "plain", quiet=True, resources=False,
-                 formulation="recursive")
+                 formulation="recursive", functions=("mass_matrix",))  # what it compares
     q = np.random.default_rng(0).uniform(-2, 2, (5, 4))
     np.testing.assert_array_equal(k.mass_matrix(q), ctcgen.load(tmp_path / "plain").mass_matrix(q))
     if in_ci():
