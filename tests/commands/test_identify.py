@@ -23,13 +23,14 @@ import numpy as np
 import pytest
 
 import ctcgen
+from ctcgen.bindings.kernel import load_kernel
 from ctcgen.commands.identify import pseudo_inertia
 from ctcgen.commands.logs import Log, write_log
 from ctcgen.core.errors import IdentificationError, LogError
 from ctcgen.model.recursive import RecursiveFormulation
-from ctcgen.pipeline.stages import build_kernel
+from ctcgen.pipeline.stages import build_description
 
-from helpers import ROOT, require, sine_log, true_robot, without_friction
+from helpers import ROOT, numbers_only_cflags, require, sine_log, true_robot, without_friction
 
 require("cvxpy")
 require("scipy")
@@ -59,6 +60,16 @@ def multisine(desc: ctcgen.description.robot.RobotDescription, seed: int, t: np.
     return q, qd, qdd
 
 
+def inverse_dynamics_kernel(desc: ctcgen.description.robot.RobotDescription, out: Path):
+    """The kernel of ``desc`` with its inverse dynamics only (what these tests call of a
+    robot they build: ``build --functions inverse_dynamics``, the numbers of a whole
+    build bit for bit), at numbers_only_cflags, resources.json not measured."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("CTCGEN_CFLAGS", numbers_only_cflags(desc.name))
+        build_description(desc, out, resources=False, functions=("inverse_dynamics",))
+    return load_kernel(out)
+
+
 class Case:
     """A description, its true robot (built), and logs of the true robot."""
 
@@ -66,7 +77,7 @@ class Case:
         given = ctcgen.load_description(source)
         self.desc = without_friction(given)
         self.true = true_robot(given)
-        self.true_kernel = build_kernel(self.true, base / "true")
+        self.true_kernel = inverse_dynamics_kernel(self.true, base / "true")
         self.t = np.arange(0.0, DURATION, 1.0 / RATE)
         self.q, self.qd, self.qdd = multisine(self.desc, 1, self.t)
         self.u = self.true_kernel.inverse_dynamics(self.q, self.qd, self.qdd)
@@ -119,7 +130,7 @@ def test_consistent_fit_is_physical_and_builds(arm3: Case) -> None:
     r.write_yaml(out)
     text = out.read_text()
     assert text.startswith("# Identified by ctcgen") and "exact.csv" in text
-    kernel = build_kernel(ctcgen.load_description(out), arm3.base / "consistent")
+    kernel = inverse_dynamics_kernel(ctcgen.load_description(out), arm3.base / "consistent")
     u = kernel.inverse_dynamics(arm3.q, arm3.qd, arm3.qdd)
     assert np.sqrt(np.mean((u - arm3.u) ** 2)) < 1e-3 * np.sqrt(np.mean(arm3.u ** 2))
     report = r.report()

@@ -6,13 +6,14 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import ctcgen
 from ctcgen.commands.scenario import load_scenario, plant_description
 from ctcgen.commands.simulate import simulate
 from ctcgen.control.gains import Robust
 
-from helpers import ROOT
+from helpers import ROOT, numbers_only_cflags
 
 
 def _robot(tmp_path: Path, name: str, extra: str) -> Path:
@@ -21,12 +22,15 @@ def _robot(tmp_path: Path, name: str, extra: str) -> Path:
     return path
 
 
-def test_c_loop_runs_the_robust_law_as_the_reference_simulator(tmp_path: Path) -> None:
+def test_c_loop_runs_the_robust_law_as_the_reference_simulator(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """The C loop with the robust law against the SymPy model integrated by SciPy with
     the law written in numpy (constants from the reference route), on a plant 20 %
-    heavier, control at 100 Hz held: |dq| <= 1e-8 rad, as for the plain law."""
+    heavier, control at 100 Hz held: |dq| <= 1e-8 rad, as for the plain law. The model
+    and the plant compile at numbers_only_cflags (the same numbers as the default flags)."""
     from ctcgen.commands.simulate import simulate_reference
 
+    monkeypatch.setenv("CTCGEN_CFLAGS", numbers_only_cflags("pendulum", "pendulum_plant"))
     path = _robot(tmp_path, "pendulum", "uncertainty:\n  links: {rod: {mass: 0.2}}\n")
     scenario = tmp_path / "s.yaml"
     scenario.write_text("horizon: 1.0\ndt: 0.002\ncontrol_rate: 100\n"
@@ -34,7 +38,7 @@ def test_c_loop_runs_the_robust_law_as_the_reference_simulator(tmp_path: Path) -
                         "reference: [{steps: [{t: 0.1, q: 1.0}]}]\n"
                         "plant: {links: {rod: {mass_scale: 1.2}}}\n")
     out = tmp_path / "k"
-    ctcgen.build(path, out, quiet=True)
+    ctcgen.build(path, out, quiet=True, resources=False)  # not read here
     desc = ctcgen.load_description(path)
     c = simulate(out, scenario, description=desc, plant_dir=tmp_path / "plants")
     sc = load_scenario(scenario, desc)
