@@ -38,6 +38,18 @@ def _path(name: str) -> Path:
     return ROOT / "examples" / (f"{name}.urdf" if name == URDF else f"{name}.yaml")
 
 
+#: The functions :func:`_outputs` compares (``simulate`` brings the gains functions): a
+#: build that serves only those comparisons builds just these (``functions=``, ``build
+#: --functions``: the same numbers, bit for bit, without the derivatives, the adaptive
+#: functions and the other laws, most of a build's derivation and compile). arm3's runtime
+#: kernel is whole (every function's NULL-p check, the header's declarations), and so is
+#: the double pendulum's (verify checks every function of a runtime build).
+COMPARED = ("inverse_dynamics", "mass_matrix", "coriolis_matrix", "gravity_vector",
+            "friction_force", "nonlinear_effects", "forward_dynamics", "computed_torque",
+            "regressor", "regressor_sl", "base_regressor", "simulate")
+WHOLE = ("arm3", "double_pendulum")
+
+
 def _build(source: Path | str, out: Path, **options: Any) -> Any:
     """Build and load; at -O0 with one copy of the expression code (numbers_only_cflags:
     the same IEEE results as the default flags, which conftest's ``built`` uses for the
@@ -63,7 +75,8 @@ class Kernels:
             return self.built(name, precision)
         if key not in self._cache:
             self._cache[key] = _build(_path(name), self.base / "-".join(key), params=params,
-                                      precision=precision)
+                                      precision=precision,
+                                      functions=None if name in WHOLE else COMPARED)
         return self._cache[key]
 
 
@@ -159,7 +172,7 @@ def test_identified_params_equal_a_rebuilt_kernel(kernels: Kernels, name: str,
     rt = kernels(name)
     desc = load_description(_path(name))
     changed = load_description(_write(modified(desc), tmp_path / f"{name}_mod.yaml"))
-    rebuilt = _build(tmp_path / f"{name}_mod.yaml", tmp_path / "rebuilt")
+    rebuilt = _build(tmp_path / f"{name}_mod.yaml", tmp_path / "rebuilt", functions=COMPARED)
     assert not np.allclose(rebuilt.default_params, rt.default_params)
     try:
         rt.params = rebuilt.default_params
@@ -180,7 +193,8 @@ def test_identified_pi_equals_the_kernel_rebuilt_from_the_identified_yaml(
 
     rt = kernels("arm3")
     desc = load_description(_path("arm3"))
-    true = _build(_write(modified(desc), tmp_path / "true.yaml"), tmp_path / "true")
+    true = _build(_write(modified(desc), tmp_path / "true.yaml"), tmp_path / "true",
+                  functions=("inverse_dynamics",))
     t = np.arange(0.0, 4.0, 2e-3)
     w = 2 * np.pi * 0.25 * np.arange(1, 4)
     phase = np.arange(desc.nq)[:, None] + np.arange(1, 4)[None, :]
@@ -193,7 +207,7 @@ def test_identified_pi_equals_the_kernel_rebuilt_from_the_identified_yaml(
     r = ctcgen.identify(desc, [tmp_path / "log.csv"])
     assert r.description.joint_names == desc.joint_names
     r.write_yaml(tmp_path / "identified.yaml")
-    rebuilt = _build(tmp_path / "identified.yaml", tmp_path / "identified")
+    rebuilt = _build(tmp_path / "identified.yaml", tmp_path / "identified", functions=COMPARED)
     np.testing.assert_allclose(rebuilt.default_params, r.pi, rtol=1e-9, atol=1e-12)
     try:
         rt.params = r.pi
@@ -212,7 +226,7 @@ def test_payload_equals_a_fixed_link(kernels: Kernels, tmp_path: Path) -> None:
     inertia = (2e-3, 3e-3, 1.5e-3, 1e-4, -2e-4, 5e-5)
     loaded = load_description(_write(with_payload(desc, 2, mass, com, inertia),
                                      tmp_path / "payload.yaml"))
-    rebuilt = _build(tmp_path / "payload.yaml", tmp_path / "payload")
+    rebuilt = _build(tmp_path / "payload.yaml", tmp_path / "payload", functions=COMPARED)
     try:
         rt.add_payload(2, mass, com, inertia)
         np.testing.assert_allclose(rt.params, rebuilt.default_params, rtol=1e-13, atol=1e-15)
@@ -321,15 +335,19 @@ def test_float_precision(kernels: Kernels) -> None:
 
 
 def test_verify_and_recorded_option(kernels: Kernels, tmp_path: Path,
-                                    capsys: pytest.CaptureFixture[str]) -> None:
+                                    capsys: pytest.CaptureFixture[str],
+                                    monkeypatch: pytest.MonkeyPatch) -> None:
     """verify passes on a runtime build (at the default params); verify and simulate
-    reuse the recorded --params; bad values and the Lagrangian are usage errors."""
+    reuse the recorded --params; bad values and the Lagrangian are usage errors. (The
+    command's build compiles at numbers_only_cflags, as the module's builds do.)"""
     rt = kernels("double_pendulum")
     desc = load_description(_path("double_pendulum"))
     assert verify(rt, desc, n=20, policy="numeric").ok
     source = str(_path("double_pendulum"))
     out = tmp_path / "dp"
-    assert main(["build", source, "-o", str(out), "--params", "runtime", "-q"]) == 0
+    monkeypatch.setenv("CTCGEN_CFLAGS", numbers_only_cflags("double_pendulum"))
+    assert main(["build", source, "-o", str(out), "--params", "runtime", "--no-resources",
+                 "-q"]) == 0
     assert main(["verify", source, "-o", str(out), "-n", "5", "-q",
                  "--reference", "numeric"]) == 0
     assert ctcgen.load(out).runtime_params
