@@ -22,7 +22,7 @@ from types import ModuleType
 
 import pytest
 
-from helpers import ROOT, require
+from helpers import ROOT, numbers_only_cflags, require
 
 require("scipy")
 require("cvxpy")
@@ -49,9 +49,15 @@ def _demo() -> ModuleType:
 
 @pytest.fixture(scope="module")
 def numbers(tmp_path_factory: pytest.TempPathFactory):
+    """The chain's numbers and folder. Its builds (the description, the plant, the
+    identified robot, all named arm3) compile at numbers_only_cflags: the same numbers
+    as the default flags' (the tests compare numbers, not speed), for a fraction of the
+    compile."""
     out: Path = tmp_path_factory.mktemp("identify-e2e")
-    return _demo().run(out, excitation=EXCITATION, validation=VALIDATION, floor=False,
-                       plot=False, echo=False), out
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("CTCGEN_CFLAGS", numbers_only_cflags("arm3"))
+        return _demo().run(out, excitation=EXCITATION, validation=VALIDATION, floor=False,
+                           plot=False, echo=False), out
 
 
 def test_exact_log_recovers_the_base_parameters(numbers) -> None:
