@@ -115,6 +115,10 @@ class Reference:
         self._C = ca.Function("C", [q, qd], [C])
         self._G = ca.Function("G", [q], [tr.matrix(dyn.G)])
         self._u_f = ca.Function("u_f", [qd], [tr.matrix(dyn.u_f)])
+        # the four at once, for the dynamics of a state (the reference simulator calls it
+        # at every stage of every step): the same expressions, one call instead of four
+        self._MCGU = ca.Function("MCGu_f", [q, qd], [M, C, tr.matrix(dyn.G),
+                                                     tr.matrix(dyn.u_f)])
         self._V = ca.Function("V", [q], [tr(dyn.V)])
         # the derivatives: CasADi's AD of this model's u = M qdd + C qd + G - u_f (the
         # law's through its auxiliary input), not of the kernels' formulation
@@ -147,7 +151,8 @@ class Reference:
         xs2 = [np.atleast_2d(np.asarray(x, dtype=float)) for x in xs]
         n = max(x.shape[0] for x in xs2)
         xs2 = [np.broadcast_to(x, (n, x.shape[1])) for x in xs2]
-        outs = f.map(n)(*[x.T for x in xs2])  # each (rows, cols * N)
+        # one state (the reference simulator's steps): f itself, which is what map(1) calls
+        outs = (f if n == 1 else f.map(n))(*[x.T for x in xs2])  # each (rows, cols * N)
         outs = [outs] if f.n_out() == 1 else list(outs)
         return [np.array(o).reshape(f.size1_out(k), n, f.size2_out(k)).transpose(1, 0, 2)
                 for k, o in enumerate(outs)]
@@ -167,16 +172,21 @@ class Reference:
     def potential_energy(self, q: np.ndarray) -> np.ndarray:
         return self._eval(self._V, q)[..., 0, 0]
 
+    def _dynamics(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """M (N, nq, nq) and the nonlinear effects C qd + G - u_f (N, nq), from one call."""
+        M, C, G, u_f = self._eval_all(self._MCGU, q, qd)
+        return M, np.einsum("nij,nj->ni", C, qd) + G[..., 0] - u_f[..., 0]
+
     def nonlinear_effects(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-        return (np.einsum("nij,nj->ni", self.coriolis_matrix(q, qd), qd)
-                + self.gravity_vector(q) - self.friction_force(qd))
+        return self._dynamics(q, qd)[1]
 
     def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
-        return np.einsum("nij,nj->ni", self.mass_matrix(q), qdd) + self.nonlinear_effects(q, qd)
+        M, h = self._dynamics(q, qd)
+        return np.einsum("nij,nj->ni", M, qdd) + h
 
     def forward_dynamics(self, q: np.ndarray, qd: np.ndarray, u: np.ndarray) -> np.ndarray:
-        rhs = u - self.nonlinear_effects(q, qd)
-        return np.linalg.solve(self.mass_matrix(q), rhs[..., None])[..., 0]
+        M, h = self._dynamics(q, qd)
+        return np.linalg.solve(M, (u - h)[..., None])[..., 0]
 
     def computed_torque(self, kp: np.ndarray, kv: np.ndarray, q: np.ndarray, qd: np.ndarray,
                         q_ref: np.ndarray, qd_ref: np.ndarray, qdd_ref: np.ndarray) -> np.ndarray:
