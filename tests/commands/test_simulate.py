@@ -4,6 +4,7 @@ from __future__ import annotations
 import math
 import re
 import shutil
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -449,10 +450,25 @@ def test_scenario_settling_time_sets_the_gains(built, tmp_path: Path, value: str
 # --------------------------------------------------------------------------- the Allegro hand
 
 
+#: The Allegro hand's build flags (part of its fingerprint: the same in every test here).
+_ALLEGRO_CFLAGS = numbers_only_cflags("allegro_hand_right")
+
+
 @pytest.fixture(scope="module")
 def _allegro(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """The hand's URDF and its build, made here with only what simulate and tune call
+    (``build --functions simulate,inverse_dynamics``: the loop, M, the forward dynamics,
+    the law and the gains, and the inverse dynamics that tune's check of the reference
+    calls; 4 CPU s, not 14), which the commands then find up to date and reuse."""
+    import ctcgen
+
     urdf = robot_data("allegro_hand_description/urdf/allegro_right_hand.urdf")
-    return urdf, tmp_path_factory.mktemp("allegro") / "k"
+    out = tmp_path_factory.mktemp("allegro") / "k"
+    with pytest.MonkeyPatch.context() as mp, warnings.catch_warnings():
+        mp.setenv("CTCGEN_CFLAGS", _ALLEGRO_CFLAGS)
+        warnings.simplefilter("ignore")  # its inertias' triangle inequality: the tests' own
+        ctcgen.build(urdf, out, functions=("simulate", "inverse_dynamics"))
+    return urdf, out
 
 
 @pytest.fixture
@@ -462,7 +478,7 @@ def allegro(_allegro: tuple[Path, Path], monkeypatch: pytest.MonkeyPatch) -> tup
     speed: the extension compiles at -O0 with one copy of the code (numbers_only_cflags,
     the same numbers as the default flags), the same flags in every test, since they are
     part of the build's fingerprint."""
-    monkeypatch.setenv("CTCGEN_CFLAGS", numbers_only_cflags("allegro_hand_right"))
+    monkeypatch.setenv("CTCGEN_CFLAGS", _ALLEGRO_CFLAGS)
     return _allegro
 
 
