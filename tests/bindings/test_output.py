@@ -29,7 +29,8 @@ def _numbers_only(monkeypatch: pytest.MonkeyPatch) -> None:
 def test_fingerprint_changes_rebuild(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                      capsys: pytest.CaptureFixture[str]) -> None:
     src, out = ROOT / "examples" / "pendulum.yaml", tmp_path / "out"
-    args = ["build", str(src), "-o", str(out), "--no-compile"]
+    # --no-resources: six builds, none of whose resources.json this test reads
+    args = ["build", str(src), "-o", str(out), "--no-compile", "--no-resources"]
     assert main(args) == 0
     assert main(args) == 0
     assert "up to date" in capsys.readouterr().err

@@ -110,7 +110,7 @@ def test_tiny_pendulum_passes_check_and_builds(tmp_path: Path) -> None:
     """1 mg at 0.5 mm: M = 2.5e-13 kg m^2, below the old absolute floor of 1e-12."""
     src = write(tmp_path, pendulum(mass=1e-6, length=5e-4, inertia=0.0))
     assert main(["check", str(src), "-q"]) == 0
-    ctcgen.build(src, tmp_path / "out")
+    ctcgen.build(src, tmp_path / "out", resources=False)  # not read here
     k = ctcgen.load(tmp_path / "out")
     np.testing.assert_allclose(k.mass_matrix([0.0]), [[2.5e-13]], rtol=1e-12)
     assert np.isfinite(k.forward_dynamics([0.1], [0.0], [0.0])).all()
@@ -130,7 +130,8 @@ joints:
     src = write(tmp_path, text)
     assert main(["check", str(src), "-q"]) == 0
     for formulation in ("recursive", "lagrangian"):
-        ctcgen.build(src, tmp_path / formulation, formulation=formulation)
+        ctcgen.build(src, tmp_path / formulation, formulation=formulation,
+                     resources=False)  # not read here
         M = ctcgen.load(tmp_path / formulation).mass_matrix([0.2, 0.4])
         assert np.linalg.eigvalsh(M)[0] > 0
 
@@ -173,7 +174,7 @@ def test_settling_time_list_names_the_entry(tmp_path: Path) -> None:
 
 def test_smallest_accepted_settling_time_gives_finite_gains(tmp_path: Path) -> None:
     src = write(tmp_path, pendulum(settling_time="4e-19"))
-    ctcgen.build(src, tmp_path / "out", precision="float")
+    ctcgen.build(src, tmp_path / "out", precision="float", resources=False)  # not read here
     k = ctcgen.load(tmp_path / "out")
     g = k.default_gains()
     assert np.isfinite(g.kp).all() and np.isfinite(g.kv).all()
