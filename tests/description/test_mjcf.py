@@ -93,14 +93,16 @@ def test_inverted_pendulum_agrees_with_pinocchio() -> None:
 
 
 def test_arm_kernels_agree_with_mujoco(tmp_path, monkeypatch) -> None:
-    """The one compiled build: the kernels, not only the reference, are MuJoCo's."""
+    """The one compiled build: the kernels, not only the reference, are MuJoCo's (the
+    functions compared, ``build --functions``: the numbers of a whole build, bit for bit)."""
     import ctcgen
     from ctcgen.bindings.kernel import load_kernel
 
     monkeypatch.setenv("CTCGEN_CFLAGS", numbers_only_cflags("mjcf_arm"))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        ctcgen.build(ARM, tmp_path / "out", quiet=True, resources=False)
+        ctcgen.build(ARM, tmp_path / "out", quiet=True, resources=False,
+                     functions=("mass_matrix", "nonlinear_effects", "friction_force"))
     kernel = load_kernel(tmp_path / "out")
     desc, model = _load(ARM), mujoco.MjModel.from_xml_path(str(ARM))
     _agree(desc, model, lambda q, qd: {
