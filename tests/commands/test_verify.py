@@ -331,6 +331,25 @@ def test_a_kernel_built_with_another_mass_fails(tmp_path: Path,
         assert any(line.rstrip().endswith("FAIL") for line in report.lines())
 
 
+def test_sympy_reference_dynamics_are_its_own_matrices(models) -> None:
+    """The SymPy reference's inverse and forward dynamics and nonlinear effects (M, C, G
+    and u_f from one CasADi call: the reference simulator's right-hand side) are, bit for
+    bit, M qdd + C qd + G - u_f of its separate matrices, for many states and for one."""
+    ref = Reference(models("double_pendulum"))  # with friction: u_f is not zero
+    s = sample_states(ref.dyn, 20, seed=8)
+    q, qd, qdd = s["q"], s["qd"], s["qdd"]
+    for rows in (slice(None), slice(3, 4)):
+        x, v, a = q[rows], qd[rows], qdd[rows]
+        M = ref.mass_matrix(x)
+        h = (np.einsum("nij,nj->ni", ref.coriolis_matrix(x, v), v) + ref.gravity_vector(x)
+             - ref.friction_force(v))
+        np.testing.assert_array_equal(ref.nonlinear_effects(x, v), h)
+        np.testing.assert_array_equal(ref.inverse_dynamics(x, v, a),
+                                      np.einsum("nij,nj->ni", M, a) + h)
+        np.testing.assert_array_equal(ref.forward_dynamics(x, v, a),
+                                      np.linalg.solve(M, (a - h)[..., None])[..., 0])
+
+
 def test_numeric_reference_is_numpy_only() -> None:
     """Independent of the SymPy model and of the CasADi kernels: imports neither."""
     import subprocess
