@@ -35,7 +35,7 @@ from ctcgen.control.laws import LAWS
 from ctcgen.core.errors import CtcgenError
 from ctcgen.model.reference import NumericReference
 
-from helpers import ROOT, robot_data
+from helpers import ROOT, numbers_only_cflags, robot_data
 
 UNCERTAIN_ARM3 = """
 uncertainty:
@@ -69,13 +69,27 @@ def _robot(tmp_path: Path, name: str, extra: str) -> Path:
     return path
 
 
+#: The flags of this module's builds of arm3 and of its plants: it checks numbers,
+#: messages and headers, not speed (numbers_only_cflags: the same IEEE results as the
+#: default flags, for a fraction of the compile). Part of a build's fingerprint, so the
+#: same in every test here (``_numbers_only``).
+CFLAGS = numbers_only_cflags("arm3", "arm3_plant")
+
+
+@pytest.fixture(autouse=True)
+def _numbers_only(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("CTCGEN_CFLAGS", CFLAGS)
+
+
 @pytest.fixture(scope="module")
 def arm3(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     """arm3 with UNCERTAIN_ARM3, built once: (description, build folder)."""
     tmp = tmp_path_factory.mktemp("arm3u")
     path = _robot(tmp, "arm3", UNCERTAIN_ARM3)
     out = tmp / "build"
-    ctcgen.build(path, out, quiet=True)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("CTCGEN_CFLAGS", CFLAGS)
+        ctcgen.build(path, out, quiet=True, resources=False)  # not read here
     return path, out
 
 
@@ -94,7 +108,8 @@ uncertainty:
   payload: {link: lower, mass: 0.1, com: [0.1, 0, 0], inertia: {ixx: 0.001, iyy: 0.001, izz: 0.001}}
 """)
     desc = ctcgen.load_description(path)
-    kernel = rb.kernel_bounds(desc, recursive_kernels(desc).functions["regressor"])
+    kernel = rb.kernel_bounds(desc, recursive_kernels(desc, names=frozenset({"regressor"}))
+                              .functions["regressor"])
     reference = rb.reference_bounds(desc)
     assert kernel is not None and reference is not None
     assert np.allclose(kernel.as_tuple(), reference.as_tuple(), rtol=1e-12, atol=0)
@@ -249,7 +264,8 @@ def test_sampled_bound_from_the_regressor_on_a_real_arm(tmp_path: Path) -> None:
                        "".join(f"    {name}: {{mass: 0.2}}\n" for name in links) +
                        f"  payload: {{link: {links[-1]}, mass: 2.0, com: [0, 0, 0.05]}}\n")
     desc = ctcgen.load_description(urdf, mimic=mimic, overlay=overlay)
-    kernel = rb.kernel_bounds(desc, recursive_kernels(desc).functions["regressor"])
+    regressor = recursive_kernels(desc, names=frozenset({"regressor"})).functions["regressor"]
+    kernel = rb.kernel_bounds(desc, regressor)
     reference = rb.reference_bounds(desc)
     assert kernel is not None and reference is not None
     assert np.allclose(kernel.as_tuple(), reference.as_tuple(), rtol=1e-12, atol=0)
