@@ -35,14 +35,23 @@ RTOL = 1e-9
 STATES = 100
 
 
+#: The functions compared with Pinocchio's here (Pair.compare, _regressor_error).
+COMPARED = ("inverse_dynamics", "mass_matrix", "gravity_vector", "coriolis_matrix",
+            "forward_dynamics", "inverse_dynamics_derivatives", "forward_dynamics_derivatives",
+            "regressor")
+
+
 def _build(desc, out: Path):
     """This module compares numbers, not speed: its builds compile at -O0 in C99, one copy
     of the expression code (helpers.numbers_only_cflags: the same IEEE results as the
-    default flags) and do not measure resources.json. The default flags are built and
-    checked by tests/e2e/test_urdf_sweep.py and tests/e2e/test_generated.py."""
+    default flags), do not measure resources.json and hold only the functions compared
+    (``functions=``, ``build --functions``: the same numbers, bit for bit, without the
+    laws' derivatives, the _sl regressors and the adaptive functions). The default flags
+    and whole builds are built and checked by tests/e2e/test_urdf_sweep.py and
+    tests/e2e/test_generated.py."""
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("CTCGEN_CFLAGS", numbers_only_cflags(desc.name))
-        build_description(desc, out, resources=False)
+        build_description(desc, out, resources=False, functions=COMPARED)
     return load_kernel(out)
 
 
