@@ -36,7 +36,7 @@ from ctcgen.core.errors import UsageError
 from ctcgen.core.settling import settling_constant
 from ctcgen.description import load_description
 
-from helpers import ROOT, at_root
+from helpers import ROOT, at_root, numbers_only_cflags
 
 PENDULUM_SCENARIO = ROOT / "examples" / "pendulum_scenario.yaml"
 ARM_SCENARIO = ROOT / "examples" / "arm3_scenario.yaml"
@@ -258,7 +258,9 @@ def test_joints_without_a_limit_are_reported(built, tmp_path: Path) -> None:
     robot.write_text(text.replace("limits: {effort: 20}", "limits: {}"))
     scenario_path = tmp_path / "steps.yaml"
     scenario_path.write_text("horizon: 3.0\nreference:\n  - steps: [{t: 0.2, q: 0.6}]\n")
-    ctcgen.build(robot, tmp_path / "k")
+    with pytest.MonkeyPatch.context() as mp:  # numbers and messages, not speed
+        mp.setenv("CTCGEN_CFLAGS", numbers_only_cflags("double_pendulum"))
+        ctcgen.build(robot, tmp_path / "k", resources=False)
     kernel = ctcgen.load(tmp_path / "k")
     desc = load_description(robot)
     scenario = load_scenario(scenario_path, desc)
