@@ -214,11 +214,14 @@ def test_firmware_example_runs_on_host(precision: str, tmp_path: Path, sources) 
     assert "largest |q - q_ref|" in proc.stdout
     # the law chosen at build time: the robust law (its constants zero without an
     # uncertainty, so it settles as the plain law does), the adaptive law (its estimates
-    # start at the model's, in RAM, an Euler step per period), and an unknown law refused
+    # start at the model's, in RAM, an Euler step per period), and an unknown law refused.
+    # These at -O0 (every front-end warning; the kernel's -O2 warnings are the line above's
+    # and tests/e2e/test_generated.py's): each build compiles the hand's NAME.c again.
     for law, ok in (("ROBUST", True), ("ADAPTIVE", True), ("ADAPTIVE_X", False)):
         subprocess.run(["make", "-C", str(out / "firmware"), "clean"], capture_output=True)
         proc = subprocess.run(["make", "-C", str(out / "firmware"), "host", f"LAW={law}",
-                               f"CFLAGS={flags}"], capture_output=True, text=True)
+                               f"CFLAGS={flags.replace('-O2', '-O0')}"], capture_output=True,
+                              text=True)
         assert (proc.returncode == 0) == ok, proc.stdout + proc.stderr
         assert ("largest |q - q_ref|" in proc.stdout) == ok
     readme = (out / "firmware" / "README.md").read_text()
@@ -232,13 +235,16 @@ def test_firmware_example_runs_on_host(precision: str, tmp_path: Path, sources) 
 @pytest.mark.parametrize("name", ["arm3", "hand"])
 def test_sanitizers_report_nothing(name: str, extension: bool, tmp_path: Path,
                                    built, sources) -> None:
-    """The portable files, and the extension's C (the clones, the vector cos and sin)."""
+    """The portable files, and the extension's C (the clones, the vector cos and sin).
+    At -O0: the sanitizers' checks are inserted whatever the level (ASan instruments every
+    access there, none optimised away), for a third of the compile at -O1 (the hand: 3.6
+    against 11.8 CPU s)."""
     need("gcc")
     out = sources(name, "double", tmp_path)
     k = built(name)
     s = write_states(out, k.nq, "double")
     exe = tmp_path / "check_asan"
-    compile_harness("gcc", ["-O1", "-g", "-fsanitize=address,undefined",
+    compile_harness("gcc", ["-O0", "-g", "-fsanitize=address,undefined",
                             "-fno-sanitize-recover=all", "-fno-omit-frame-pointer"],
                     out, name, "double", exe, extension=extension)
     proc = subprocess.run([str(exe)], capture_output=True, text=True, timeout=120)
@@ -250,11 +256,13 @@ def test_sanitizers_report_nothing(name: str, extension: bool, tmp_path: Path,
 
 @pytest.mark.parametrize("name", ["arm3", "hand"])
 def test_valgrind_reports_nothing(name: str, tmp_path: Path, built, sources) -> None:
+    """Memcheck on the portable files, built at -O0 -g (what valgrind's manual advises:
+    every read as written; a fifth of -O2's compile)."""
     need("gcc", "valgrind")
     out = sources(name, "double", tmp_path)
     write_states(out, built(name).nq, "double")
     exe = tmp_path / "check"
-    compile_harness("gcc", ["-O2", "-g"], out, name, "double", exe)
+    compile_harness("gcc", ["-O0", "-g"], out, name, "double", exe)
     proc = subprocess.run(["valgrind", "--error-exitcode=3", "--leak-check=full", str(exe)],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
@@ -317,7 +325,9 @@ def test_runtime_params_build_compiles_strictly_for_cortex_m4(precision: str,
         assert proc.returncode == 0, f"{unit}: {proc.stderr}"
     assert "arm3_params_t" in (out / "arm3.h").read_text()
     if shutil.which("make") and shutil.which("gcc"):  # the example's loop, on the host
-        flags = "-std=c99 -O2 -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Werror" + (
+        # at -O0: the host compilers' -O2 warnings on a runtime build are
+        # tests/codegen/test_runtime_params.py's (test_runtime_c_compiles_strictly)
+        flags = "-std=c99 -O0 -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Werror" + (
             " -Wdouble-promotion" if precision == "float" else "")
         proc = subprocess.run(["make", "-C", str(out / "firmware"), "host", f"CFLAGS={flags}"],
                               capture_output=True, text=True)
