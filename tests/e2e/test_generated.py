@@ -1,6 +1,7 @@
 """Generated code: committed outputs, reproducibility, C hygiene, importability."""
 from __future__ import annotations
 
+import functools
 import json
 import os
 import platform
@@ -160,7 +161,11 @@ def test_outputs_do_not_depend_on_the_host(tmp_path: Path, sources, how: str, se
 #: overlay), what a build's manifest holds of numbers: pi, the base map and its values,
 #: the adaptive scaling and settings, the control-rate report and the robust constants.
 #: resources.json is not measured (a compile of NAME.c per robot and kernel): its figures
-#: come from the C compiler, not from numpy, and the comparison leaves it out.
+#: come from the C compiler, not from numpy, and the comparison leaves it out. arm3 and
+#: the hand are built with the functions the manifest's numbers need (``--functions
+#: robust_default,default_adaptive``: M and the regressors, with every literal of the
+#: bodies' frames and inertias), not the derivatives and the other laws, whose C is
+#: CasADi's from the same literals.
 _UNDER_KERNEL = """
 import ctypes, json, os, sys
 import ctcgen
@@ -183,8 +188,9 @@ def corename():
 import numpy  # loads OpenBLAS
 print(corename())
 arm3, hand, urdf, overlay, out = sys.argv[1:6]
-ctcgen.build(arm3, os.path.join(out, "arm3u"), compile=False, resources=False)
-ctcgen.build(hand, os.path.join(out, "hand"), compile=False, resources=False)
+few = ("robust_default", "default_adaptive")  # and M, the regressors they need
+ctcgen.build(arm3, os.path.join(out, "arm3u"), compile=False, resources=False, functions=few)
+ctcgen.build(hand, os.path.join(out, "hand"), compile=False, resources=False, functions=few)
 desc = ctcgen.load_description(urdf, overlay=overlay)
 ks = recursive_kernels(desc, names=frozenset({"regressor", "base_regressor_sl", "mass_matrix"}))
 numbers = {"bodies": [[x.tolist() for x in (b.rotation, b.translation, b.com, b.inertia)]
@@ -257,16 +263,18 @@ def test_no_absolute_path_pattern_is_missed() -> None:
 def test_unchanged_description_is_not_rebuilt(tmp_path: Path) -> None:
     src = tmp_path / "pendulum.yaml"
     shutil.copy(ROOT / "examples" / "pendulum.yaml", src)
-    first = ctcgen.build(src, tmp_path / "out", compile=False)
+    # resources=False: four builds, none of whose resources.json this test reads
+    build = functools.partial(ctcgen.build, compile=False, resources=False)
+    first = build(src, tmp_path / "out")
     assert first.rebuilt
     stamp = (tmp_path / "out" / "pendulum.c").stat().st_mtime_ns
     src.write_text(src.read_text() + "\n# a comment changes nothing\n")
-    again = ctcgen.build(src, tmp_path / "out", compile=False)
+    again = build(src, tmp_path / "out")
     assert not again.rebuilt
     assert (tmp_path / "out" / "pendulum.c").stat().st_mtime_ns == stamp
     src.write_text(src.read_text().replace("mass: 1.0", "mass: 1.5"))
-    assert ctcgen.build(src, tmp_path / "out", compile=False).rebuilt
-    assert ctcgen.build(src, tmp_path / "out", compile=False, force=True).rebuilt
+    assert build(src, tmp_path / "out").rebuilt
+    assert build(src, tmp_path / "out", force=True).rebuilt
 
 
 def test_build_keeps_files_it_did_not_write(tmp_path: Path) -> None:
@@ -456,7 +464,7 @@ def test_header_compiles_alone(tmp_path: Path, cc: str, precision: str) -> None:
     src = tmp_path / "pendulum.yaml"
     src.write_text(text.replace("effort: 20.0, ", ""))  # no effort limit: HUGE_VAL
     out = tmp_path / "out"
-    ctcgen.build(src, out, precision=precision, compile=False)
+    ctcgen.build(src, out, precision=precision, compile=False, resources=False)  # not read
     header = (out / "pendulum.h").read_text()
     assert "HUGE_VAL" in header.split("_EFFORT_LIMIT {")[1].split("}")[0]
     real = "float" if precision == "float" else "double"
