@@ -15,7 +15,7 @@ from ctcgen.commands.simulation.summary import CSV_COLUMNS, write_csv
 from ctcgen.core.errors import DescriptionError
 from ctcgen.description import load_description
 
-from helpers import ROOT
+from helpers import ROOT, numbers_only_cflags
 
 ARM3 = ROOT / "examples" / "arm3.yaml"
 #: Small, so that the module stays fast: 3 harmonics, two periods of 2 s, 2 starts.
@@ -182,11 +182,13 @@ def test_written_scenario_runs_and_its_csv_is_the_log_format(
 
 
 def test_csv_qdd_is_the_plant_s_and_identifies_its_base_parameters(
-        excitation, arm3, tmp_path: Path) -> None:
+        excitation, arm3, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """The issue's demo in small: a "true" robot (masses +-20 %, COMs shifted, more
     friction and armature) runs the excitation (with a push); from the log, the plant's
     inverse dynamics gives back u + disturbance, and least squares on the model's base
-    regressor gives back the plant's base parameters."""
+    regressor gives back the plant's base parameters. (The plant compiles at
+    numbers_only_cflags: the same numbers as the default flags.)"""
+    monkeypatch.setenv("CTCGEN_CFLAGS", numbers_only_cflags("arm3", "arm3_plant"))
     text = ARM3.read_text()
     for old, new in (("mass: 1.5", "mass: 1.8"), ("mass: 0.7", "mass: 0.56"),
                      ("com: [0.15, 0.01, 0]", "com: [0.17, 0.0, 0.01]"),
