@@ -98,6 +98,10 @@ def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None):
             f.write(json.dumps(row) + "\n")
 
 
+#: The examples whose shared builds measure resources.json (the others' no test reads).
+MEASURED = ("hand",)
+
+
 class Built:
     """Kernels of the examples, built once per test run: in a folder the xdist workers
     of this run share (each build under a file lock, so the second worker to ask loads
@@ -129,7 +133,10 @@ class Built:
                             mp.delenv("CTCGEN_CFLAGS", raising=False)
                         else:
                             mp.setenv("CTCGEN_CFLAGS", self.cflags)
-                        build_example(name, out, precision)
+                        # resources.json (a second compile of NAME.c at -O2) only where
+                        # a test reads it: the hand's (tests/e2e/test_firmware.py)
+                        build_example(name, out, precision,
+                                      resources=None if name in MEASURED else False)
                     done.write_text("")
             self._cache[key] = ctcgen.load(out)
         return self._cache[key]
