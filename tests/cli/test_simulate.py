@@ -11,7 +11,15 @@ import pytest
 from ctcgen.cli import main
 from ctcgen.commands.simulate import simulate_laws
 
-from helpers import ROOT, require
+from helpers import ROOT, numbers_only_cflags, require
+
+
+@pytest.fixture(autouse=True)
+def _numbers_only(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The builds made here (the pendulums and their plants) compile at -O0
+    (numbers_only_cflags: the same IEEE results as the default flags): these tests check
+    the command's output, not speed."""
+    monkeypatch.setenv("CTCGEN_CFLAGS", numbers_only_cflags("pendulum", "pendulum_plant"))
 
 
 def _uncertain_pendulum(tmp_path: Path) -> Path:

@@ -34,9 +34,18 @@ from ctcgen.control.adaptive import (
 )
 from ctcgen.model.reference import NumericReference
 
-from helpers import ROOT, RTOL, require
+from helpers import ROOT, RTOL, numbers_only_cflags, require
 
 DP = ROOT / "examples" / "double_pendulum.yaml"
+
+
+@pytest.fixture(autouse=True)
+def _numbers_only(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The builds made here (rrbot, the scenarios' plants) compile at numbers_only_cflags:
+    these tests check numbers and convergence, not speed (the same IEEE results as the
+    default flags, which conftest's ``built`` kernels keep)."""
+    monkeypatch.setenv("CTCGEN_CFLAGS", numbers_only_cflags(
+        "rrbot", *(f"{n}_plant" for n in ("pendulum", "double_pendulum", "arm3", "rrbot"))))
 
 
 def _states(k, n: int, seed: int = 1):

@@ -19,9 +19,17 @@ from ctcgen.commands.simulate import simulate_adaptive
 from ctcgen.control import composite as comp
 from ctcgen.control.adaptive import Adaptive
 
-from helpers import ROOT, RTOL, robot_data
+from helpers import ROOT, RTOL, numbers_only_cflags, robot_data
 
 DP = ROOT / "examples" / "double_pendulum.yaml"
+
+
+@pytest.fixture(autouse=True)
+def _numbers_only(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The builds made here (the scenarios' plants, the URDF arm) compile at -O0
+    (numbers_only_cflags: the same IEEE results as the default flags, which conftest's
+    ``built`` kernels keep): these tests check numbers and convergence, not speed."""
+    monkeypatch.setenv("CTCGEN_CFLAGS", numbers_only_cflags("double_pendulum_plant"))
 
 
 def test_momentum_and_remainder_regressors(built) -> None:
