@@ -272,12 +272,13 @@ def test_valgrind_reports_nothing(name: str, tmp_path: Path, built, sources) -> 
 @pytest.mark.parametrize("precision", ["double", "float"])
 def test_no_mutable_global_state(precision: str, tmp_path: Path, sources) -> None:
     """The kernel and simulator objects define no writable data (no .data/.bss symbols):
-    reentrant."""
+    reentrant. At -O0, which keeps every object the C defines (-O2 may drop an unused
+    one), for a fifth of the compile."""
     need("gcc", "nm")
     out = sources("hand", precision, tmp_path)
     for unit in ("hand.c", "hand_sim.c"):
         obj = tmp_path / "hand.o"
-        subprocess.run(["gcc", "-std=c99", "-O2", "-I", str(out), "-c", str(out / unit), "-o",
+        subprocess.run(["gcc", "-std=c99", "-O0", "-I", str(out), "-c", str(out / unit), "-o",
                         str(obj)], check=True)
         symbols = subprocess.run(["nm", str(obj)], capture_output=True, text=True,
                                  check=True).stdout.split("\n")
