@@ -50,6 +50,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
+sys.path.insert(1, str(ROOT / "tests" / "commands"))  # test_verify's chain_yaml
 
 URDFS = {"baxter": "baxter_description/urdf/baxter.urdf",
          "talos": "talos_data/robots/talos_reduced.urdf"}

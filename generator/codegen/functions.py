@@ -228,7 +228,18 @@ def _derivatives(f: Any, x: dict[str, Any], inputs: tuple[str, ...], qdd: Any,
 
 def _derivative_routes(f: Any, x: dict[str, Any], qdd: Any, kp: Any = None, kv: Any = None
                        ) -> dict[str, tuple[Any, Any]]:
-    """The exact routes of :func:`_derivatives`, by name: (du/dq, du/dqd) each."""
+    """The exact routes of :func:`_derivatives`, by name: (du/dq, du/dqd) each; built once
+    per formulation (one that has ``cached``) and symbols where the law's gains take no
+    part (the inverse dynamics' and forward_dynamics_derivatives' are the same)."""
+    cached = getattr(f, "cached", None)
+    if cached is None or kp is not None or kv is not None:
+        return _build_derivative_routes(f, x, qdd, kp, kv)
+    return cached("derivative_routes", (x["q"], x["qd"], qdd),
+                  lambda: _build_derivative_routes(f, x, qdd))  # type: ignore[no-any-return]
+
+
+def _build_derivative_routes(f: Any, x: dict[str, Any], qdd: Any, kp: Any = None,
+                             kv: Any = None) -> dict[str, tuple[Any, Any]]:
     import casadi as ca
 
     q, qd = x["q"], x["qd"]

@@ -46,9 +46,18 @@ class KernelSet:
     parameters: Parameters | None = None
     #: ``--params runtime``: every function takes pi as its first input ``p`` (13 nq)
     runtime: bool = False
+    #: :meth:`op_count`'s counts, by name: (the Function counted, its count)
+    counted: dict[str, tuple[ca.Function, int]] = field(default_factory=dict, repr=False,
+                                                        compare=False)
 
     def op_count(self, name: str) -> int:
-        return count_operations(self.functions[name])
+        """:func:`count_operations` of function ``name``, counted once (a pass over its
+        instructions; a build asks for each count several times)."""
+        f = self.functions[name]
+        held = self.counted.get(name)
+        if held is None or held[0] is not f:
+            held = self.counted[name] = (f, count_operations(f))
+        return held[1]
 
     def evaluate(self, name: str, *args: Any) -> Any:
         """Evaluate kernel ``name`` numerically with its signature's inputs; the
@@ -87,8 +96,10 @@ def select(*sets: KernelSet) -> KernelSet:
     runtime = {ks.runtime for ks in sets}
     if len(runtime) > 1:
         raise ValueError("select: kernel sets with and without run-time parameters")
+    counted = {name: held for ks in sets for name, held in ks.counted.items()
+               if functions.get(name) is held[0]}
     return KernelSet(sets[0].nq, functions, names[0] if len(names) == 1 else "+".join(names),
-                     chosen, operations, parameters, runtime.pop())
+                     chosen, operations, parameters, runtime.pop(), counted)
 
 
 #: The SX input symbols, in the order they are created.
@@ -118,6 +129,7 @@ def make_kernels(nq: int, formulation: Formulation, prefix: str,
     functions: dict[str, ca.Function] = {}
     chosen: dict[str, str] = {}
     operations: dict[str, dict[str, int]] = {}
+    counted: dict[str, tuple[ca.Function, int]] = {}
     for e in EXPRESSIONS:
         if (names is not None and e.name not in names) or \
                 not all(hasattr(formulation, m) for m in e.optional):
@@ -140,7 +152,8 @@ def make_kernels(nq: int, formulation: Formulation, prefix: str,
         f = hoist_trig(ca.Function(f"{prefix}_cg_{e.name}", [x[i] for i in inputs],
                                    ca.cse(exprs), list(inputs), [o for o, _ in e.outputs]))
         functions[e.name] = f
-        operations[e.name] = {label: count_operations(f), **others}
+        counted[e.name] = (f, count_operations(f))
+        operations[e.name] = {label: counted[e.name][1], **others}
         if report is not None:
             report(f"{e.name}: {operations[e.name][label]} operations "
                    f"({time.perf_counter() - start:.1f} s)")
@@ -153,7 +166,8 @@ def make_kernels(nq: int, formulation: Formulation, prefix: str,
         if report is not None:
             report(f"base parameters: {len(parameters.base.columns)} of "
                    f"{len(parameters.names)} ({time.perf_counter() - start:.1f} s)")
-    return KernelSet(nq, functions, label, chosen, operations, parameters, params is not None)
+    return KernelSet(nq, functions, label, chosen, operations, parameters, params is not None,
+                     counted)
 
 
 def recursive_kernels(desc: RobotDescription, prefix: str | None = None,

@@ -247,18 +247,19 @@ def regressor_batch(regressor: Any, runtime_pi: np.ndarray | None, q: np.ndarray
                     qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
     """The regressor's CasADi Function (as :func:`ctcgen.codegen.kernels.make_kernels` built it:
     Y transposed, maybe with pi first and [cos q; sin q] last) at N states: (N, nq, np)."""
-    from ..model.formulation import trig_input
+    from ..model.formulation import evaluate_states, trig_input
 
     n = q.shape[0]
-    values = {"q": q.T, "qd": qd.T, "qdd": qdd.T,
-              "trig": np.vstack([np.cos(q.T), np.sin(q.T)])}
+    # cos and sin as before this evaluation went state by state (numpy's, on q.T: its
+    # SIMD code may depend on the layout), so the plan's numbers stay the same bits
+    values = {"q": q, "qd": qd, "qdd": qdd,
+              "trig": np.vstack([np.cos(q.T), np.sin(q.T)]).T}
     if runtime_pi is not None:
-        values["p"] = np.tile(runtime_pi[:, None], (1, n))
+        values["p"] = np.tile(runtime_pi[None, :], (n, 1))
     names = regressor.name_in()
     assert trig_input(regressor) is None or "trig" in names
-    out = np.array(regressor.map(n)(*[values[name] for name in names]))  # (np, N nq)
-    npar = out.shape[0]
-    return out.reshape(npar, n, -1).transpose(1, 2, 0)
+    return evaluate_states(regressor, [values[name] for name in names])
+
 
 
 def kernel_mass_matrices(desc: RobotDescription, regressor: Any,

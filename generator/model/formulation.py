@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import casadi as ca
+import numpy as np
 
 
 @dataclass(frozen=True)
@@ -76,6 +77,28 @@ def cheapest(inputs: list[ca.SX], names: list[str],
     operations = {name: count(outs) for name, outs in candidates.items()}
     best = min(operations, key=operations.__getitem__)
     return Route(best, candidates[best], operations)
+
+
+def evaluate_states(f: ca.Function, args: list[np.ndarray]) -> np.ndarray:
+    """``f`` (an SX Function of dense vector inputs and one dense output, an (a, b)
+    matrix) at N states, row k of each of ``args`` (each (N, nnz of its input)) the k-th:
+    the outputs transposed, (N, b, a). Evaluated state by state into one numpy array
+    through CasADi's :meth:`~casadi.Function.buffer` (the same evaluation, operation for
+    operation, as a call or ``f.map(N)``, without building the map, nor converting its
+    output, an (a, N b) DM of millions of entries for a large tree, element by element)."""
+    n = args[0].shape[0] if args else 0
+    rows, cols = f.size_out(0)
+    assert f.n_out() == 1 and f.sparsity_out(0).is_dense()
+    ins = [np.ascontiguousarray(a, dtype=float) for a in args]
+    assert all(a.shape == (n, f.nnz_in(i)) for i, a in enumerate(ins))
+    out = np.empty((n, cols, rows))  # state k: (a, b) column-major
+    buf, run = f.buffer()
+    for k in range(n):
+        for i, a in enumerate(ins):
+            buf.set_arg(i, memoryview(a[k]))
+        buf.set_res(0, memoryview(out[k]))
+        run()
+    return out
 
 
 def cholesky_solve(M: ca.SX, b: ca.SX, parents: tuple[int, ...] | list[int]

@@ -32,15 +32,16 @@ Pinocchio by the tests; never the other way round.
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, TypeAlias
+from typing import Any, TypeAlias, TypeVar
 
 import casadi as ca
 import numpy as np
 
 from ..core.spatial import SNAP, dot, matmul, rpy_matrix
 from ..description.robot import WORLD, Joint, RobotDescription
-from .formulation import Route, cheapest, count_operations
+from .formulation import Route, cheapest, count_operations, evaluate_states
 from .parameters import (
     SEED,
     STATES,
@@ -75,6 +76,7 @@ _UPPER = [(r, c) for r in range(3) for c in range(r, 3)]
 
 #: A spatial inertia: (mass, first moment h = m c, inertia about the origin).
 SpatialInertia: TypeAlias = tuple[float | ca.SX, ca.SX, ca.SX]
+_T = TypeVar("_T")
 
 
 def _snap(a: np.ndarray) -> np.ndarray:
@@ -155,8 +157,10 @@ def _const(a: np.ndarray) -> ca.SX:
 
 
 def _cross(a: ca.SX, b: ca.SX) -> ca.SX:
-    return ca.vertcat(a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
-                      a[0] * b[1] - a[1] * b[0])
+    """a x b of 3-vectors: CasADi's ``cross``, which builds (a1 b2 - a2 b1, a2 b0 - a0 b2,
+    a0 b1 - a1 b0), the same nodes as writing it out here, in one call instead of
+    sixteen (the recursions make tens of thousands)."""
+    return ca.cross(a, b)
 
 
 def _rotation(axis: np.ndarray, angle: ca.SX) -> ca.SX:
@@ -846,6 +850,12 @@ class RecursiveFormulation:
     #: derivatives), and choosing its route costs seconds (four routes, each CSE'd)
     _coriolis: list[tuple[ca.SX, ca.SX, Route]] = field(default_factory=list, repr=False,
                                                         compare=False)
+    #: Expressions by the symbols they were built on (:meth:`cached`): the regressors
+    #: (the base regressors are their columns, and the base parameters are found from the
+    #: regressor's values) and the derivatives' routes (the inverse dynamics' and the
+    #: forward dynamics' are the same), each built once: seconds of graph on a big tree
+    _built: list[tuple[str, tuple[ca.SX, ...], Any]] = field(default_factory=list,
+                                                             repr=False, compare=False)
     #: Routes accurate row by row rather than the cheapest, where a solve with M would
     #: amplify their roundoff (float builds; see :meth:`mass_matrix` and
     #: ``ctcgen.codegen.functions``' derivatives).
@@ -946,10 +956,22 @@ class RecursiveFormulation:
         joints = np.column_stack([self.viscous, self.coulomb, self.armature]).ravel()
         return np.concatenate([*(dynamic_parameters(b) for b in self.model.bodies), joints])
 
+    def cached(self, name: str, args: tuple[ca.SX, ...], build: Callable[[], _T]) -> _T:
+        """``build()``, the expression (or expressions) of ``name`` at ``args``, made once
+        per name and argument symbols (by identity: an SX is immutable, so the one graph
+        serves every caller, and a Function of it is the one a new, equal graph gives)."""
+        for n, a, expr in self._built:
+            if n == name and len(a) == len(args) and all(x is y for x, y in zip(a, args)):
+                return expr
+        expr = build()
+        self._built.append((name, args, expr))
+        return expr
+
     def regressor(self, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> ca.SX:
         """Y, (nq, 13 nq), with u = inverse_dynamics(q, qd, qdd) = Y pi: the columns of
         :func:`body_regressor`, then those of :func:`joint_regressor`."""
-        return ca.horzcat(body_regressor(self.model, q, qd, qdd), joint_regressor(qd, qdd))
+        return self.cached("regressor", (q, qd, qdd), lambda: ca.horzcat(
+            body_regressor(self.model, q, qd, qdd), joint_regressor(qd, qdd)))
 
     def regressor_sl(self, q: ca.SX, qd: ca.SX, qd_r: ca.SX, qdd_r: ca.SX) -> ca.SX:
         """The Slotine-Li regressor, (nq, 13 nq): Y pi = M qdd_r + C(q, qd) qd_r + G
@@ -960,31 +982,38 @@ class RecursiveFormulation:
         (c(qd + qd_r) - c(qd) - c(qd_r)) / 2; c(v) / 2 = c(v / sqrt 2). Hence three body
         regressor passes, the first with qdd_r and gravity."""
         h = 1.0 / np.sqrt(2.0)
-        body = (body_regressor(self.model, q, (qd + qd_r) * h, qdd_r)
-                - body_regressor(self.model, q, qd * h, None, gravity=False)
-                - body_regressor(self.model, q, qd_r * h, None, gravity=False))
-        return ca.horzcat(body, joint_regressor(qd, qdd_r))
 
-    def base_parameters(self) -> BaseParameters:
+        def build() -> ca.SX:
+            body = (body_regressor(self.model, q, (qd + qd_r) * h, qdd_r)
+                    - body_regressor(self.model, q, qd * h, None, gravity=False)
+                    - body_regressor(self.model, q, qd_r * h, None, gravity=False))
+            return ca.horzcat(body, joint_regressor(qd, qdd_r))
+        return self.cached("regressor_sl", (q, qd, qd_r, qdd_r), build)
+
+    def base_parameters(self, symbols: tuple[ca.SX, ca.SX, ca.SX] | None = None
+                        ) -> BaseParameters:
         """The base parameters of :meth:`regressor` (:func:`ctcgen.model.parameters.base_map`),
-        from Y at STATES states drawn with SEED within the joint limits; computed once."""
+        from Y at STATES states drawn with SEED within the joint limits; computed once.
+        ``symbols``: (q, qd, qdd) whose regressor is built already (its graph is then
+        evaluated instead of a new one: the same values)."""
         if not self._base:
             n, bodies = self.model.nq, self.model.bodies
-            q, qd, qdd = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n)
+            q, qd, qdd = symbols if symbols is not None else \
+                (ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n))
             f = ca.Function("Y", [q, qd, qdd], [ca.densify(self.regressor(q, qd, qdd))])
             xs = sample_states(np.array([b.lower for b in bodies]),
                                np.array([b.upper for b in bodies]),
                                np.array([b.kind == "revolute" for b in bodies]), STATES, SEED)
-            Y = np.array(f.map(STATES)(*[x.T for x in xs]))  # (n, STATES * np)
-            npar = Y.shape[1] // STATES
-            stacked = Y.reshape(n, STATES, npar).transpose(1, 0, 2).reshape(-1, npar)
+            Y = evaluate_states(f, list(xs))  # (STATES, np, n)
+            npar = Y.shape[1]
+            stacked = Y.transpose(0, 2, 1).reshape(-1, npar)
             self._base.append(base_map(stacked, self.parameter_names(), states=STATES,
                                        seed=SEED))
         return self._base[0]
 
     def base_regressor(self, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> ca.SX:
         """Y_b, (nq, nb): the base columns of :meth:`regressor`, u = Y_b pi_b."""
-        return self.regressor(q, qd, qdd)[:, list(self.base_parameters().columns)]
+        return self.regressor(q, qd, qdd)[:, list(self.base_parameters((q, qd, qdd)).columns)]
 
     def base_regressor_sl(self, q: ca.SX, qd: ca.SX, qd_r: ca.SX, qdd_r: ca.SX) -> ca.SX:
         """Y_b,sl, (nq, nb): the base columns of :meth:`regressor_sl`, with Y_b,sl pi_b =
