@@ -20,7 +20,14 @@ import casadi as ca
 import numpy as np
 
 from ..description.robot import RobotDescription
-from ..model.formulation import Formulation, Route, count_operations, hoist_trig, trig_inputs
+from ..model.formulation import (
+    Formulation,
+    Route,
+    count_operations,
+    hoist_trig,
+    kernel_form,
+    trig_inputs,
+)
 from ..model.parameters import Parameters
 from .functions import BY_NAME, EXPRESSIONS, REFERENCE, SIGNATURES
 
@@ -134,23 +141,40 @@ def make_kernels(nq: int, formulation: Formulation, prefix: str,
         if (names is not None and e.name not in names) or \
                 not all(hasattr(formulation, m) for m in e.optional):
             continue
-        exprs, chosen[e.name], others = [], label, {}
+        chosen[e.name], others = label, {}
         start = time.perf_counter()
-        outputs = e.build(formulation, x)
+        inputs = first + e.inputs
+
+        def form(sx: list[Any], names: list[str], outs: list[Any], e: Any = e,
+                 inputs: tuple[str, ...] = inputs) -> ca.Function | None:
+            """The kernel's Function of outputs ``outs`` on symbols ``sx`` (None unless
+            they are its inputs and as many as its outputs): matrices transposed, dense,
+            CSE'd, sin and cos hoisted."""
+            if names != list(inputs) or len(outs) != len(e.outputs) or \
+                    any(a is not x[i] for a, i in zip(sx, inputs, strict=True)):
+                return None
+            exprs = [ca.densify(o.T) if shape == "matrix" else ca.densify(o)
+                     for (_, shape), o in zip(e.outputs, outs)]
+            return hoist_trig(ca.Function(f"{prefix}_cg_{e.name}", sx, ca.cse(exprs),
+                                          list(inputs), [o for o, _ in e.outputs]))
+
+        with kernel_form(form):
+            outputs = e.build(formulation, x)
+        made = None
         if not isinstance(outputs, Route) and len(outputs) == 1 and \
                 isinstance(outputs[0], Route):  # one output, by a route
             one: Any = outputs[0]
-            outputs = Route(one.name, (one.expression,), one.operations)
+            outputs = Route(one.name, (one.expression,), one.operations, one.function)
         if isinstance(outputs, Route):  # label the function with the route taken
             chosen[e.name] = f"{label} ({outputs.name})"
             others = {f"{label} ({k})": v for k, v in outputs.operations.items()}
+            made = outputs.function if outputs.function is not None and \
+                outputs.function.name() == f"{prefix}_cg_{e.name}" else None
             outputs = outputs.expression
-        for (_, shape), built in zip(e.outputs, outputs, strict=True):
-            sx: Any = built.expression if isinstance(built, Route) else built
-            exprs.append(ca.densify(sx.T) if shape == "matrix" else ca.densify(sx))
-        inputs = first + e.inputs
-        f = hoist_trig(ca.Function(f"{prefix}_cg_{e.name}", [x[i] for i in inputs],
-                                   ca.cse(exprs), list(inputs), [o for o, _ in e.outputs]))
+        outs = [built.expression if isinstance(built, Route) else built
+                for built in outputs]
+        f = made if made is not None else form([x[i] for i in inputs], list(inputs), outs)
+        assert f is not None
         functions[e.name] = f
         counted[e.name] = (f, count_operations(f))
         operations[e.name] = {label: counted[e.name][1], **others}

@@ -14,12 +14,15 @@ evaluates them for all joints at once, vectorised where it can.
 """
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
+from contextvars import ContextVar
 from dataclasses import dataclass
 from typing import Protocol
 
 import casadi as ca
 import numpy as np
+from casadi import _casadi
 
 
 @dataclass(frozen=True)
@@ -32,6 +35,9 @@ class Route:
     name: str
     expression: ca.SX | tuple[ca.SX, ...]
     operations: dict[str, int]
+    #: The kernel's Function of the route taken, where :func:`cheapest` counted the
+    #: candidates as the kernel being built emits them (:func:`kernel_form`), else None
+    function: ca.Function | None = None
 
 
 class Formulation(Protocol):
@@ -63,20 +69,52 @@ class Formulation(Protocol):
 
 
 
+#: While :func:`ctcgen.codegen.kernels.make_kernels` builds a kernel: the Function it
+#: would make of outputs (a list of SX) on input symbols (a list, and their names), or
+#: None where they are not the kernel's (:func:`kernel_form`).
+_KERNEL_FORM: ContextVar[Callable[[list[ca.SX], list[str], list[ca.SX]],
+                                  ca.Function | None] | None] = ContextVar("kernel_form",
+                                                                           default=None)
+
+
+@contextmanager
+def kernel_form(form: Callable[[list[ca.SX], list[str], list[ca.SX]], ca.Function | None]
+                ) -> Iterator[None]:
+    """Within it, :func:`cheapest` counts a candidate that has the kernel's inputs and
+    outputs on ``form``'s Function (the kernel's own, CSE'd and hoisted), the one the
+    kernel is then made of if the candidate is chosen (:attr:`Route.function`): counted
+    once instead of twice. The count is the same (CSE and :func:`hoist_trig` keep one
+    node per distinct value, whatever the outputs' order and storage: the manifests
+    are unchanged)."""
+    token = _KERNEL_FORM.set(form)
+    try:
+        yield
+    finally:
+        _KERNEL_FORM.reset(token)
+
+
 def cheapest(inputs: list[ca.SX], names: list[str],
              candidates: Mapping[str, ca.SX | tuple[ca.SX, ...]]) -> Route:
     """The :class:`Route` to the candidate (an expression, or a tuple of them for a
     function with several outputs) with the fewest operations after CSE, counted as
     emitted (sin and cos of q hoisted, :func:`hoist_trig`), with every candidate's
     count; ``inputs`` are the SX symbols it is a function of, ``names`` theirs."""
-    def count(outs: ca.SX | tuple[ca.SX, ...]) -> int:
-        exprs = list(outs) if isinstance(outs, tuple) else [outs]
-        return count_operations(hoist_trig(ca.Function(
-            "c", inputs, ca.cse(exprs), names, [f"o{k}" for k in range(len(exprs))])))
+    form = _KERNEL_FORM.get()
+    built: dict[str, ca.Function] = {}
 
-    operations = {name: count(outs) for name, outs in candidates.items()}
+    def count(name: str, outs: ca.SX | tuple[ca.SX, ...]) -> int:
+        exprs = list(outs) if isinstance(outs, tuple) else [outs]
+        f = form(inputs, names, exprs) if form is not None else None
+        if f is None:
+            f = hoist_trig(ca.Function("c", inputs, ca.cse(exprs), names,
+                                       [f"o{k}" for k in range(len(exprs))]))
+        else:
+            built[name] = f
+        return count_operations(f)
+
+    operations = {name: count(name, outs) for name, outs in candidates.items()}
     best = min(operations, key=operations.__getitem__)
-    return Route(best, candidates[best], operations)
+    return Route(best, candidates[best], operations, built.get(best))
 
 
 def evaluate_states(f: ca.Function, args: list[np.ndarray]) -> np.ndarray:
@@ -210,36 +248,52 @@ def hoist_trig(f: ca.Function) -> ca.Function:
         return f
     ins = [ca.SX.sym(n, f.sparsity_in(i)) for i, n in enumerate(names)]
     trig = {i: ca.SX.sym(trig_name(a), 2 * f.nnz_in(i)) for i, a in angles}
-    outs = [ca.SX(f.sparsity_out(i)) for i in range(f.n_out())]
+    # the nonzeros as lists of 1x1 SX (one lookup each instead of an SX index per read)
+    nz = [ca.vertsplit(s) if s.nnz() else [] for s in ins]
+    trig_nz = {i: ca.vertsplit(t) for i, t in trig.items()}
+    outs: list[list[ca.SX | None]] = [[None] * f.nnz_out(i) for i in range(f.n_out())]
     work: list[ca.SX] = [ca.SX(0)] * f.sz_w()  # every slot is written before it is read
     # work slot -> (angle input, i) while it holds x[i] as read
     joint: dict[int, tuple[int, int] | None] = {}
     hoisted: set[int] = set()
+    # CasADi's own accessors, without its Python wrappers: this loop runs once per
+    # instruction of every kernel (hundreds of thousands on a large tree)
+    instruction_id, instruction_output, instruction_input, unary, binary = (
+        getattr(_casadi, "Function_instruction_id", ca.Function.instruction_id),
+        getattr(_casadi, "Function_instruction_output", ca.Function.instruction_output),
+        getattr(_casadi, "Function_instruction_input", ca.Function.instruction_input),
+        getattr(_casadi, "SX_unary", ca.SX.unary), getattr(_casadi, "SX_binary", ca.SX.binary))
+    OUTPUT, INPUT, CONST, COS, SIN = ca.OP_OUTPUT, ca.OP_INPUT, ca.OP_CONST, ca.OP_COS, ca.OP_SIN
     for k in range(f.n_instructions()):
-        op, o, i = f.instruction_id(k), f.instruction_output(k), f.instruction_input(k)
-        if op == ca.OP_OUTPUT:
-            outs[o[0]].nz[o[1]] = work[i[0]]
+        op, o, i = instruction_id(f, k), instruction_output(f, k), instruction_input(f, k)
+        if op == OUTPUT:
+            outs[o[0]][o[1]] = work[i[0]]
             continue
-        if op == ca.OP_INPUT:
-            work[o[0]] = ins[i[0]].nz[i[1]]
+        if op == INPUT:
+            work[o[0]] = nz[i[0]][i[1]]
             joint[o[0]] = (i[0], i[1]) if i[0] in trig else None
             continue
-        j = joint.get(i[0]) if op in (ca.OP_COS, ca.OP_SIN) else None
-        if op == ca.OP_CONST:
+        j = joint.get(i[0]) if op == COS or op == SIN else None
+        if op == CONST:
             value = ca.SX(f.instruction_constant(k))
         elif j is not None:
             x, n = j
-            value = trig[x][n + (f.nnz_in(x) if op == ca.OP_SIN else 0)]
+            value = trig_nz[x][n + (f.nnz_in(x) if op == SIN else 0)]
             hoisted.add(x)
-        elif len(i) == 1:
-            value = ca.SX.unary(op, work[i[0]])
         elif len(i) == 2:
-            value = ca.SX.binary(op, work[i[0]], work[i[1]])
+            value = binary(op, work[i[0]], work[i[1]])
+        elif len(i) == 1:
+            value = unary(op, work[i[0]])
         else:  # pragma: no cover - our kernels use no other instructions
             raise NotImplementedError(f"{f.name()}: SX instruction {op} with {len(i)} inputs")
-        work[o[0]], joint[o[0]] = value, None
+        work[o[0]] = value
+        joint[o[0]] = None
     if not hoisted:
         return f
     added = [(trig[x], trig_name(a)) for x, a in angles if x in hoisted]
-    return ca.Function(f.name(), [*ins, *(t for t, _ in added)], outs,
+    zero = ca.SX(0)
+    # every output nonzero is written by an OP_OUTPUT instruction
+    out_sx = [ca.SX(f.sparsity_out(m), ca.vertcat(*[zero if v is None else v for v in vals]))
+              if vals else ca.SX(f.sparsity_out(m)) for m, vals in enumerate(outs)]
+    return ca.Function(f.name(), [*ins, *(t for t, _ in added)], out_sx,
                        [*names, *(n for _, n in added)], f.name_out())
