@@ -7,6 +7,7 @@ names, literals and argument docs are made here; templates only loop and print.
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.metadata
 import json
@@ -427,7 +428,11 @@ def _c_initializer(name: str, values: list[str]) -> str:
     return f"#define {name} {{ \\\n" + " \\\n".join("    " + b for b in body) + " }"
 
 
+@functools.lru_cache(maxsize=1)
 def _environment() -> jinja2.Environment:
+    """The templates' environment, made once: it keeps each template compiled (a build
+    renders about 60, and compiling them was seconds of every build; jinja reloads one
+    whose file changed)."""
     env = jinja2.Environment(
         loader=jinja2.PackageLoader("ctcgen.templates", "."),
         undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True,

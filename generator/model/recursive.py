@@ -897,7 +897,8 @@ class RecursiveFormulation:
         of M[0, 0] at a folded pose; M^-1 then 30 times less accurate;
         bench/float_accuracy.py)."""
         if not self.accurate:
-            return crba(self.model, q) + ca.diag(self._joint_parameter(2))
+            return self.cached("mass_matrix", (q,), lambda: crba(self.model, q)
+                               + ca.diag(self._joint_parameter(2)))
         qdd = ca.SX.sym("qdd", self.model.nq)
         return (ca.jacobian(rnea(self.model, q, None, qdd, gravity=False), qdd)
                 + ca.diag(self._joint_parameter(2)))
@@ -909,8 +910,8 @@ class RecursiveFormulation:
         for q0, qd0, route in self._coriolis:
             if q0 is q and qd0 is qd:
                 return route
-        route = cheapest_coriolis(self.model, q, qd,
-                                  crba(self.model, q) + ca.diag(self._joint_parameter(2)))
+        route = cheapest_coriolis(self.model, q, qd, self.cached(
+            "mass_matrix", (q,), lambda: crba(self.model, q) + ca.diag(self._joint_parameter(2))))
         self._coriolis.append((q, qd, route))
         return route
 
@@ -922,7 +923,7 @@ class RecursiveFormulation:
 
     def gravity_vector(self, q: ca.SX) -> ca.SX:
         """G = rnea(q, 0, 0), (nq, 1)."""
-        return rnea(self.model, q, None, None)
+        return self.cached("gravity_vector", (q,), lambda: rnea(self.model, q, None, None))
 
     def friction_force(self, qd: ca.SX) -> ca.SX:
         """u_f = -(viscous qd + coulomb sign(qd)), (nq, 1)."""
@@ -930,7 +931,8 @@ class RecursiveFormulation:
 
     def nonlinear_effects(self, q: ca.SX, qd: ca.SX) -> ca.SX:
         """h = C qd + G - u_f = rnea(q, qd, 0) - u_f, (nq, 1)."""
-        return rnea(self.model, q, qd, None) - self.friction_force(qd)
+        return self.cached("nonlinear_effects", (q, qd), lambda: rnea(self.model, q, qd, None)
+                           - self.friction_force(qd))
 
     @property
     def parents(self) -> tuple[int, ...]:
@@ -939,8 +941,9 @@ class RecursiveFormulation:
 
     def inverse_dynamics(self, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> ca.SX:
         """u = M qdd + C qd + G - u_f = rnea(q, qd, qdd) + armature qdd - u_f, (nq, 1)."""
-        return (rnea(self.model, q, qd, qdd) + self._joint_parameter(2) * qdd
-                - self.friction_force(qd))
+        return self.cached("inverse_dynamics", (q, qd, qdd), lambda: (
+            rnea(self.model, q, qd, qdd) + self._joint_parameter(2) * qdd
+            - self.friction_force(qd)))
 
     # the regressors: methods the Lagrangian formulation lacks (make_kernels skips them)
 
