@@ -207,7 +207,8 @@ def cholesky_solve(M: ca.SX, b: ca.SX, parents: tuple[int, ...] | list[int]
 def count_operations(f: ca.Function) -> int:
     """Arithmetic and elementary-function instructions of an SX Function."""
     skip = {ca.OP_CONST, ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_PARAMETER}
-    return sum(1 for k in range(f.n_instructions()) if f.instruction_id(k) not in skip)
+    instruction_id = getattr(_casadi, "Function_instruction_id", ca.Function.instruction_id)
+    return sum(1 for k in range(f.n_instructions()) if instruction_id(f, k) not in skip)
 
 
 #: The inputs that are joint positions, whose sines and cosines :func:`hoist_trig` reads
