@@ -135,7 +135,8 @@ def base_map(Y: np.ndarray, names: tuple[str, ...], *, states: int, seed: int,
     the last digits from one CPU to another): the Gram-Schmidt (classical, applied twice)
     and the back substitution for K use only elementwise products, ``np.add.reduce`` and
     ``sqrt``, whose order of operations numpy fixes. Only the SVD cross-check of the
-    rank calls LAPACK; it decides nothing but whether to raise."""
+    rank (of the R of a QR of the scaled columns) calls LAPACK; it decides nothing but
+    whether to raise."""
     Y = np.asarray(Y, dtype=float)
     if Y.ndim != 2 or Y.shape[1] != len(names):
         raise ValueError(f"base_map: Y must have {len(names)} columns, got shape {Y.shape}")
@@ -161,7 +162,15 @@ def base_map(Y: np.ndarray, names: tuple[str, ...], *, states: int, seed: int,
             basis[len(kept)] = r / residual[k]
             kept.append(int(k))
     scaled = Y[:, live] / norms[live]
-    rank = int(np.linalg.matrix_rank(scaled, tol=tolerance * np.sqrt(rows)))
+    # the singular values of the scaled columns from the triangle of LAPACK's Householder
+    # QR (the same values, to roundoff, as the tall matrix's own SVD, for a fraction of
+    # its time: seconds on a large tree's thousands of rows)
+    if scaled.shape[1] == 0:
+        rank = 0
+    else:
+        tri = np.linalg.qr(scaled, mode="r") if rows > scaled.shape[1] else scaled
+        rank = int(np.count_nonzero(np.linalg.svd(tri, compute_uv=False)
+                                    > tolerance * np.sqrt(rows)))
     if rank != len(kept):
         raise ValueError(f"base parameters: {len(kept)} independent columns in pi's order "
                          f"but rank {rank} by SVD: the regressor is ill-conditioned at "

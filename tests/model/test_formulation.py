@@ -2,8 +2,10 @@
 ``trig`` input, and those of a law's q_ref from ``trig_q_ref`` (same values, exactly;
 fewer instructions; nothing else changed),
 count_operations counts what is emitted, cheapest picks the route with the fewest
-operations, with every route's count, and cholesky_solve factorises and solves in SX
-(L L^T on a chain, L^T L without fill-in on a branching tree)."""
+operations, with every route's count (within kernel_form counted on the kernel's own
+Function, the same counts, and that Function of the route taken), evaluate_states gives
+the bits of a mapped call, and cholesky_solve factorises and solves in SX (L L^T on a
+chain, L^T L without fill-in on a branching tree)."""
 from __future__ import annotations
 
 import casadi as ca
@@ -13,7 +15,9 @@ from ctcgen.model.formulation import (
     cheapest,
     cholesky_solve,
     count_operations,
+    evaluate_states,
     hoist_trig,
+    kernel_form,
     trig_input,
     trig_inputs,
 )
@@ -86,6 +90,52 @@ def test_cheapest_picks_the_fewest_operations() -> None:
         "plain": count_operations(ca.Function("p", [q], [plain])),
         "factored": count_operations(ca.Function("p", [q], [factored]))}
     assert route.operations["factored"] < route.operations["plain"]
+
+
+def test_cheapest_counts_on_the_kernel_form_and_keeps_the_function_taken() -> None:
+    """Within kernel_form, a candidate with the kernel's inputs is counted on the form's
+    Function (here transposed and dense, its trig hoisted, as make_kernels emits it): the
+    counts are those of the plain count, and the Route holds the form's Function of the
+    route taken; a candidate on other inputs (the form says None) is counted plainly."""
+    q, qd = ca.SX.sym("q", 2), ca.SX.sym("qd", 2)
+    a = ca.horzcat(ca.vertcat(ca.sin(q[0]) * qd[1], 0), ca.vertcat(ca.cos(q[1]) * qd[0],
+                                                                   ca.sin(q[0]) * qd[0]))
+    b = ca.horzcat(ca.vertcat(ca.sin(q[0]) * qd[1] + 0 * qd[0], q[0] * q[1]),
+                   ca.vertcat(ca.cos(q[1]) ** 2 * qd[0], ca.sin(q[0]) * qd[0] * qd[1]))
+    candidates = {"a": a, "b": b}
+    plain = cheapest([q, qd], ["q", "qd"], candidates)
+    assert plain.function is None
+    made: list[ca.Function] = []
+
+    def form(sx: list[ca.SX], names: list[str], outs: list[ca.SX]) -> ca.Function | None:
+        if names != ["q", "qd"]:
+            return None
+        made.append(hoist_trig(ca.Function("k", sx, ca.cse([ca.densify(outs[0].T)]),
+                                           names, ["C"])))
+        return made[-1]
+
+    with kernel_form(form):
+        route = cheapest([q, qd], ["q", "qd"], candidates)
+        other = cheapest([qd, q], ["qd", "q"], candidates)
+    assert route.operations == plain.operations == other.operations
+    assert route.name == plain.name == "a" and route.function is made[0]
+    assert other.function is None and len(made) == 2
+    assert count_operations(route.function) == plain.operations["a"]
+
+
+def test_evaluate_states_gives_the_bits_of_the_mapped_call() -> None:
+    """f at N states, state by state into one array: the values of f.map(N), bit for bit,
+    each state's (rows, cols) output as (cols, rows)."""
+    q, qd = ca.SX.sym("q", 3), ca.SX.sym("qd", 3)
+    Y = ca.densify(ca.vertcat(ca.horzcat(ca.sin(q) * qd[0], ca.cos(q[1]) * qd),
+                              ca.horzcat(q * q[2], qd / (2 + ca.cos(q)))).T)  # (2, 6)
+    f = ca.Function("Y", [q, qd], [Y])
+    rng = np.random.default_rng(3)
+    xs = [rng.uniform(-3, 3, (7, 3)) for _ in range(2)]
+    out = evaluate_states(f, xs)
+    assert out.shape == (7, 6, 2)
+    mapped = np.array(f.map(7)(*[x.T for x in xs]))  # (2, 7 * 6)
+    np.testing.assert_array_equal(out, mapped.reshape(2, 7, 6).transpose(1, 2, 0))
 
 
 def _tree_spd(parents: list[int], seed: int) -> np.ndarray:

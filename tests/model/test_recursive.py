@@ -3,7 +3,8 @@ evaluated symbolically (no compilation) against the independent numpy Newton-Eul
 reference (ctcgen.model.reference) at random states, rtol 1e-12: M (CRBA, and the
 accurate AD route), every Coriolis route, G, friction and inverse dynamics, on the
 examples (arm3's fixed tool merged into its body) and rrbot.urdf; merged bodies keep
-the total mass and first moment."""
+the total mass and first moment; an expression asked for again on the same symbols is
+the one built before, and the same graph as a new formulation builds."""
 from __future__ import annotations
 
 import casadi as ca
@@ -84,3 +85,26 @@ def test_merged_bodies_keep_mass_and_first_moment() -> None:
                    [0.0, 0.0, 1.0]])
     moment = own.mass * np.array(own.com) + tl.mass * (np.array(tool.xyz) + Rz @ tl.com)
     np.testing.assert_allclose(last.mass * last.com, moment, rtol=1e-14)
+
+
+def test_an_expression_is_built_once_per_symbols() -> None:
+    """The regressors, M, G, h and the inverse dynamics are built once per symbols (the
+    base regressors take the regressor's columns, the routes share M): asked again, the
+    same SX; on other symbols, a new one. The base regressor's Function, made from the
+    cached regressor, has the instructions of the one a fresh formulation makes, and the
+    base parameters found from it are the same bits."""
+    desc = load_description(ROOT / "examples" / "arm3.yaml")
+    f = RecursiveFormulation.of(desc)
+    q, qd, qdd = (ca.SX.sym(n, desc.nq) for n in ("q", "qd", "qdd"))
+    assert f.regressor(q, qd, qdd) is f.regressor(q, qd, qdd)
+    assert f.inverse_dynamics(q, qd, qdd) is f.inverse_dynamics(q, qd, qdd)
+    assert f.mass_matrix(q) is f.mass_matrix(q)
+    assert f.regressor(q, qd, ca.SX.sym("qdd", desc.nq)) is not f.regressor(q, qd, qdd)
+    Yb = ca.Function("Yb", [q, qd, qdd], [f.base_regressor(q, qd, qdd)])
+    fresh = RecursiveFormulation.of(desc)
+    Yf = ca.Function("Yb", [q, qd, qdd], [fresh.base_regressor(q, qd, qdd)])
+    assert Yb.str(True) == Yf.str(True)
+    other = RecursiveFormulation.of(desc).base_parameters()  # on symbols of its own
+    base = f.base_parameters()
+    assert base.columns == other.columns
+    np.testing.assert_array_equal(base.matrix, other.matrix)
