@@ -235,7 +235,7 @@ def _derivative_routes(f: Any, x: dict[str, Any], qdd: Any, kp: Any = None, kv: 
     if cached is None or kp is not None or kv is not None:
         return _build_derivative_routes(f, x, qdd, kp, kv)
     return cached("derivative_routes", (x["q"], x["qd"], qdd),
-                  lambda: _build_derivative_routes(f, x, qdd))  # type: ignore[no-any-return]
+                  lambda: _build_derivative_routes(f, x, qdd))
 
 
 def _build_derivative_routes(f: Any, x: dict[str, Any], qdd: Any, kp: Any = None,

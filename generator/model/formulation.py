@@ -18,11 +18,11 @@ from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from contextvars import ContextVar
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import casadi as ca
 import numpy as np
-from casadi import _casadi
+from casadi import _casadi  # type: ignore[attr-defined]
 
 
 @dataclass(frozen=True)
@@ -130,7 +130,8 @@ def evaluate_states(f: ca.Function, args: list[np.ndarray]) -> np.ndarray:
     ins = [np.ascontiguousarray(a, dtype=float) for a in args]
     assert all(a.shape == (n, f.nnz_in(i)) for i, a in enumerate(ins))
     out = np.empty((n, cols, rows))  # state k: (a, b) column-major
-    buf, run = f.buffer()
+    buf: Any
+    buf, run = f.buffer()  # its typing stubs ask a size that the binding takes from the view
     for k in range(n):
         for i, a in enumerate(ins):
             buf.set_arg(i, memoryview(a[k]))
@@ -274,7 +275,7 @@ def hoist_trig(f: ca.Function) -> ca.Function:
             work[o[0]] = nz[i[0]][i[1]]
             joint[o[0]] = (i[0], i[1]) if i[0] in trig else None
             continue
-        j = joint.get(i[0]) if op == COS or op == SIN else None
+        j = joint.get(i[0]) if op in (COS, SIN) else None
         if op == CONST:
             value = ca.SX(f.instruction_constant(k))
         elif j is not None:

@@ -388,9 +388,12 @@ MINUTES_NQ = 12
 #: (19 joints: 82 s), random tree of 24 (130 s) and TALOS (32: 230 s). Rough: a serial
 #: chain of general geometry costs more than a tree of as many joints.
 ESTIMATE_SECONDS, ESTIMATE_POWER = 35.0, 2.0
-#: Seconds per operation (the kernels' counts, summed) of the compile stage, the
-#: largest part of a large build, for its estimate (the same runs: 5e-4 to 1e-3).
-COMPILE_SECONDS_PER_OPERATION = 7e-4
+#: CPU seconds per operation (the kernels' counts, summed) of the compile stage, for
+#: its estimate, which divides them among the compiler jobs (bindings.build.jobs): the
+#: extension's units, pieces and barriers included, bench/tree_build.py measured
+#: Baxter 2.6e-4 (32.4 CPU s for 122,624 operations) and TALOS 3.8e-4 (68.5 for
+#: 181,280; docs/performance.md, "Large trees: build time").
+COMPILE_SECONDS_PER_OPERATION = 3e-4
 
 
 def estimated_seconds(nq: int) -> float:
@@ -461,7 +464,7 @@ def _compile(stage: Path, manifest: dict[str, Any], files: dict[str, str], opera
     from ctcgen.bindings.build import cloned, compile_extension, expression_operations, jobs
 
     n, k = len(expression_operations(manifest)), len(cloned(manifest))
-    guess = COMPILE_SECONDS_PER_OPERATION * operations
+    guess = COMPILE_SECONDS_PER_OPERATION * operations / jobs()
     with progress.stage("compile", f"extension: {n} expression functions, {k} in x86-64 "
                                    f"clones{f', about {_minutes(guess)}' if guess > 60 else ''}"
                                    f"{f'; {RESOURCES} beside it' if measure else ''}"):
