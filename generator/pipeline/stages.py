@@ -384,15 +384,17 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
 #: From this many joints a build is said at its start to take minutes, with an estimate.
 MINUTES_NQ = 12
 #: The estimate: seconds of a whole build of a tree of ``nq`` joints, ESTIMATE_SECONDS *
-#: (nq / 12) ** ESTIMATE_POWER, fitted to the CPU seconds of bench/tree_build.py's Baxter
-#: (19 joints: 82 s), random tree of 24 (130 s) and TALOS (32: 230 s). Rough: a serial
-#: chain of general geometry costs more than a tree of as many joints.
-ESTIMATE_SECONDS, ESTIMATE_POWER = 35.0, 2.0
+#: (nq / 12) ** ESTIMATE_POWER, fitted (least squares in log-log) to the CPU seconds of
+#: bench/tree_build.py's Baxter (19 joints: 50 s), TALOS (32: 81 s) and random tree of 60
+#: (203 s), measured under load (docs/performance.md, "The serial Python"). Rough: a
+#: serial chain of general geometry costs more than a tree of as many joints.
+ESTIMATE_SECONDS, ESTIMATE_POWER = 27.0, 1.25
 #: CPU seconds per operation (the kernels' counts, summed) of the compile stage, for
 #: its estimate, which divides them among the compiler jobs (bindings.build.jobs): the
 #: extension's units, pieces and barriers included, bench/tree_build.py measured
-#: Baxter 2.6e-4 (32.4 CPU s for 122,624 operations) and TALOS 3.8e-4 (68.5 for
-#: 181,280; docs/performance.md, "Large trees: build time").
+#: Baxter 2.6e-4 (32.4 CPU s for 122,624 operations), TALOS 2.8e-4 and 3.8e-4 (50.6 and
+#: 68.5 for 181,280) and the random tree of 60 joints 1.7e-4 (102.7 for 595,053;
+#: docs/performance.md, "Large trees: build time").
 COMPILE_SECONDS_PER_OPERATION = 3e-4
 
 

@@ -48,11 +48,13 @@ def test_given_options_win_and_say_how_they_differ() -> None:
 
 
 def test_the_estimate_is_the_fit_of_the_large_builds() -> None:
-    assert estimated_seconds(12) == 35.0
-    assert estimated_seconds(24) == pytest.approx(4 * 35.0, rel=1e-15)
-    # bench/tree_build.py's Baxter (19 joints: 82 s) and TALOS (32: 230 s), within 20 %
-    assert estimated_seconds(19) == pytest.approx(82, rel=0.2)
-    assert estimated_seconds(32) == pytest.approx(230, rel=0.2)
+    assert estimated_seconds(12) == 27.0
+    assert estimated_seconds(24) == pytest.approx(27.0 * 2 ** 1.25, rel=1e-15)
+    # bench/tree_build.py's Baxter (19 joints: 50 CPU s), TALOS (32: 81 s) and random tree
+    # of 60 (203 s), within 20 %
+    assert estimated_seconds(19) == pytest.approx(50, rel=0.2)
+    assert estimated_seconds(32) == pytest.approx(81, rel=0.2)
+    assert estimated_seconds(60) == pytest.approx(203, rel=0.2)
 
 
 def test_a_build_asked_for_a_target_is_stale_until_measured_for_it(tmp_path: Path) -> None:
