@@ -17,7 +17,8 @@ HELP = "validate a description and report every problem"
 #: What ``ctcgen check --help`` says first.
 DESCRIPTION = ("Validate a description and report every problem, one line each with file, line, "
                "column and the fix; builds nothing. A valid one is listed as read (each "
-               "joint and body, one line each) with what the reader ignored.")
+               "joint and body, one line each), the angles read as an exact multiple of pi/2 "
+               "(file:line, as written, as read) and what the reader ignored.")
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
@@ -28,7 +29,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..description.summary import ignored_lines, read_lines
+    from ..description.summary import ignored_lines, read_lines, snapped_lines
     from ..model.recursive import numeric_mass_matrix
     from ..pipeline.stages import check_description, shown_path
 
@@ -40,6 +41,8 @@ def run(args: argparse.Namespace) -> int:
               f"{', '.join(desc.joint_names)}")
         print("read:")
         print("\n".join(f"  {line}" for line in read_lines(desc)))
+        print("read as exact (within 1e-10 of a multiple of pi/2, or of 0):")
+        print("\n".join(f"  {line}" for line in snapped_lines(desc)))
         print("ignored:")
         print("\n".join(f"  {line}" for line in ignored_lines(desc)))
     rate_report(desc, None, args, mass_matrix=mass_matrix)

@@ -28,7 +28,7 @@ from typing import Any
 #: Where each public name of the description stage lives (imported on first use).
 HOMES: dict[str, tuple[str, ...]] = {
     "robot": ("JOINT_TYPES", "WORLD", "Controller", "IgnoredWarning", "InertiaWarning",
-              "Joint", "Link", "RobotDescription", "c_name", "internal_name"),
+              "Joint", "Link", "RobotDescription", "Snapped", "c_name", "internal_name"),
     "nodes": ("MAX_DEPTH", "MAX_FILE_BYTES", "MAX_NODES", "FieldReader", "Node",
               "compose_document", "read_text"),
     "validation": ("C_HEADERS", "MAX_GAIN", "PYTHON_MODULES", "check_inertia",

@@ -22,6 +22,7 @@ import yaml
 
 from ..core.errors import DescriptionError, Problem
 from ..core.expressions import ExpressionError, evaluate
+from .robot import Snapped
 
 #: How standard input is named in messages and manifests (its path is ``-``).
 STDIN_SHOWN = "<stdin>"
@@ -120,6 +121,8 @@ class FieldReader:
         self.path = path
         self.problems: list[Problem] = []
         self.warnings: list[str] = []
+        #: values read as the exact number they are within ANGLE_SNAP of (validation's)
+        self.snapped: list[Snapped] = []
 
     def error(self, node: Node | tuple[int, int], where: str, problem: str, fix: str = "",
               path: str | None = None) -> None:

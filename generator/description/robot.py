@@ -39,6 +39,29 @@ class IgnoredWarning(UserWarning):
     joint's ``<mimic>``); the message names its place and says why."""
 
 
+@dataclass(frozen=True)
+class Snapped:
+    """A joint origin's rpy angle or axis component read as the exact value it is within
+    :data:`~ctcgen.core.spatial.ANGLE_SNAP` of (a multiple of pi/2, or 0): ``place``
+    (``joint 'elbow'.origin.rpy[0]``), the value as written and as read, ``read_as_text``
+    (``pi/2``), and where it is (``path`` when an overlay gave it)."""
+
+    place: str
+    written: float
+    read_as: float
+    read_as_text: str
+    line: int = field(default=0, compare=False)
+    col: int = field(default=0, compare=False)
+    path: str | None = field(default=None, compare=False)
+
+    def line_text(self, source: str) -> str:
+        """``robot.urdf:12:5: joint 'elbow'.origin.rpy[0]: written 1.57079632679, read
+        as pi/2 (1.5707963267948966, 4.9e-12 off)``."""
+        return (f"{self.path or source}:{self.line}:{self.col}: {self.place}: written "
+                f"{self.written!r}, read as {self.read_as_text} ({self.read_as!r}, "
+                f"{abs(self.written - self.read_as):.2g} off)")
+
+
 #: SI units per unit of q (rad: revolute, m: prismatic): of the effort, of the inertia
 #: that a joint moves, and of a viscous friction coefficient.
 UNITS: dict[str, dict[str, str]] = {
@@ -172,6 +195,9 @@ class RobotDescription:
     #: The URDF the description was read from when that is not ``source`` itself (xacro's
     #: expansion; kept beside the build); not part of the normalised description.
     expanded: str | None = field(default=None, compare=False, repr=False)
+    #: The joint origins' angles and axis components read as an exact multiple of pi/2
+    #: or 0 (:class:`Snapped`, in file order); hashed (place and values) when not empty.
+    snapped: tuple[Snapped, ...] = field(default=(), compare=False)
 
     @property
     def actuated(self) -> tuple[Joint, ...]:
@@ -196,6 +222,12 @@ class RobotDescription:
         data.pop("expanded")
         for item in data["links"] + data["joints"]:
             item.pop("line")
+        if not data["snapped"]:  # descriptions without snapped values hash as before
+            data.pop("snapped")
+        else:
+            for item in data["snapped"]:
+                for key in ("line", "col", "path"):
+                    item.pop(key)
         if data["uncertainty"] is None:  # descriptions without one hash as before it existed
             data.pop("uncertainty")
         else:

@@ -1,6 +1,7 @@
 """What a reader read, one line each, from the :class:`RobotDescription` alone (so the same
-for every format), and what it left out (the reader's :attr:`RobotDescription.ignored`):
-``ctcgen check`` prints both, so a user sees what ctcgen will model before building."""
+for every format), what it read as an exact multiple of pi/2 (:func:`snapped_lines`) and
+what it left out (the reader's :attr:`RobotDescription.ignored`): ``ctcgen check`` prints
+them, so a user sees what ctcgen will model before building."""
 from __future__ import annotations
 
 import math
@@ -44,6 +45,14 @@ def read_lines(desc: RobotDescription) -> list[str]:
             lines.append(f"body {lk.name!r}: mass {_g(lk.mass)} kg, COM {_vec(lk.com)} m, "
                          f"inertia (ixx iyy izz ixy ixz iyz) {_vec(lk.inertia)} kg m^2")
     return lines
+
+
+def snapped_lines(desc: RobotDescription) -> list[str]:
+    """One line per joint origin angle or axis component read as an exact multiple of
+    pi/2 or 0 (:class:`~ctcgen.description.robot.Snapped`: file:line:col, as written,
+    as read); a line that says so when there is none."""
+    return [s.line_text(desc.source) for s in desc.snapped] or [
+        "nothing: every angle and axis as written"]
 
 
 def ignored_lines(desc: RobotDescription) -> list[str]:

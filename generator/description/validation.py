@@ -21,6 +21,7 @@ import numpy as np
 
 from ..core.errors import DescriptionError
 from ..core.settling import settling_constant
+from ..core.spatial import snap_angle, snap_component
 from .nodes import FieldReader, Node, number_problem
 from .robot import (
     JOINT_TYPES,
@@ -33,6 +34,7 @@ from .robot import (
     LinkUncertainty,
     Payload,
     RobotDescription,
+    Snapped,
     Uncertainty,
     c_name,
 )
@@ -131,7 +133,8 @@ def _build(r: FieldReader, root: Node, path: str, strict: bool) -> RobotDescript
     ordered, root_name = tree
     desc = RobotDescription(name=name, source=path, gravity=gravity, links=tuple(links),
                             joints=tuple(ordered), controller=controller, root=root_name,
-                            uncertainty=uncertainty)
+                            uncertainty=uncertainty,
+                            snapped=tuple(sorted(r.snapped, key=lambda s: (s.line, s.col))))
     _check_inertia_carried(r, desc, joints_raw)
     return desc
 
@@ -395,6 +398,8 @@ def _joint(r: FieldReader, item: Node, where: str, seen: dict[str, Node]) -> Joi
                 xyz = r.vector(o.value["xyz"], f"{where}.origin.xyz", "[0, 0, 0.1]")
             if "rpy" in o.value:
                 rpy = r.vector(o.value["rpy"], f"{where}.origin.rpy", "[0, 0, pi/2]")
+                if rpy is not None:
+                    rpy = _snapped_angles(r, o.value["rpy"], rpy, _place(name, where))
         else:
             xyz = None
 
@@ -403,6 +408,9 @@ def _joint(r: FieldReader, item: Node, where: str, seen: dict[str, Node]) -> Joi
         axis = r.vector(d["axis"], f"{where}.axis", "[0, 0, 1]")
         if axis is not None:
             norm = math.sqrt(sum(a * a for a in axis))
+            if norm >= 1e-12 and any(snap_component(a, norm) for a in axis):
+                axis = _snapped_components(r, d["axis"], axis, norm, _place(name, where))
+                norm = math.sqrt(sum(a * a for a in axis))
             if norm < 1e-12:
                 r.error(d["axis"], f"{where}.axis", "axis is the zero vector",
                         "write a direction, e.g. axis: [0, 0, 1]")
@@ -465,6 +473,39 @@ def _joint(r: FieldReader, item: Node, where: str, seen: dict[str, Node]) -> Joi
     return Joint(name, jtype, parent, child, xyz, rpy, axis,  # type: ignore[arg-type]
                  viscous, coulomb, armature, effort, lower, upper, velocity,
                  -1, item.line)
+
+
+def _place(name: str | None, where: str) -> str:
+    return f"joint {name!r}" if name is not None else where
+
+
+def _snapped_angles(r: FieldReader, node: Node, rpy: tuple[float, ...],
+                    place: str) -> tuple[float, ...]:
+    """``rpy`` with each angle within ANGLE_SNAP of a multiple of pi/2 read as that
+    multiple, each one recorded in ``r.snapped``."""
+    out = []
+    for i, (x, item) in enumerate(zip(rpy, node.value, strict=True)):
+        found = snap_angle(x)
+        if found is not None:
+            r.snapped.append(Snapped(f"{place}.origin.rpy[{i}]", x, found[0], found[1],
+                                     item.line, item.col, item.path))
+            x = found[0]
+        out.append(x)
+    return tuple(out)
+
+
+def _snapped_components(r: FieldReader, node: Node, axis: tuple[float, ...], norm: float,
+                        place: str) -> tuple[float, ...]:
+    """``axis`` with each component within ANGLE_SNAP (of its length) of 0 read as 0,
+    each one recorded in ``r.snapped``."""
+    out = []
+    for i, (x, item) in enumerate(zip(axis, node.value, strict=True)):
+        if snap_component(x, norm):
+            r.snapped.append(Snapped(f"{place}.axis[{i}]", x, 0.0, "0", item.line, item.col,
+                                     item.path))
+            x = 0.0
+        out.append(x)
+    return tuple(out)
 
 
 def _tree(r: FieldReader, root: Node, links: list[Link],

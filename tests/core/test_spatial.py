@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from ctcgen.core.spatial import dot, matmul, rpy_matrix
+from ctcgen.core.spatial import ANGLE_SNAP, dot, matmul, rpy_matrix, snap_angle, snap_component
 
 
 def _rx(a: float) -> np.ndarray:
@@ -72,3 +72,20 @@ def test_matmul_is_the_sum_in_index_order(shape: tuple[int, int, int]) -> None:
     for x, y in zip(a[0], v):
         s += float(x) * float(y)
     assert dot(a[0], v) == s and type(dot(a[0], v)) is float
+
+
+def test_angles_within_1e_10_of_a_multiple_of_pi_over_2_are_snapped() -> None:
+    """pi/2 to 12 digits (4.9e-12 off) and pi to 12 (2.1e-13) are read as the doubles that
+    pi/2 and -pi evaluate to; to 10 digits (3.2e-10 off), UR's 1.570796325 (1.8e-9) and
+    1.5708 stay; the exact doubles are not 'snapped' (nothing to list)."""
+    assert snap_angle(1.57079632679) == (math.pi / 2, "pi/2")
+    assert snap_angle(-3.14159265359) == (-math.pi, "-pi")
+    assert snap_angle(4.71238898038) == (3 * math.pi / 2, "3*pi/2")
+    assert snap_angle(2 * math.pi + 1e-12) == (2 * math.pi, "2*pi")
+    assert snap_angle(-1e-11) == (0.0, "0")
+    for kept in (1.570796327, 1.570796325, 1.5708, math.pi / 2, -math.pi, 0.0, 0.3):
+        assert snap_angle(kept) is None, kept
+    assert snap_angle(math.pi / 2 + 0.99 * ANGLE_SNAP) is not None
+    assert snap_angle(math.pi / 2 + 2 * ANGLE_SNAP) is None
+    assert snap_component(1e-12, 1.0) and snap_component(-2e-10, 3.0)
+    assert not snap_component(0.0, 1.0) and not snap_component(1e-9, 1.0)

@@ -68,3 +68,29 @@ def test_c_name(name: str, ident: str) -> None:
     ("a___b_", "a_b")])
 def test_internal_name(name: str, prefix: str) -> None:
     assert internal_name(name) == prefix
+
+
+def test_angles_near_pi_over_2_read_as_pi_over_2_and_hashed(tmp_path) -> None:
+    """arm3's shoulder origin (rpy [pi/2, 0, 0], axis [0, 0.2, 1]) written with
+    1.57079632679 (pi/2 to 12 digits) and a 1e-12 axis component: read as pi/2 and 0, so
+    the joints equal the example's; the snapped values (place, as written, as read; not
+    the line) are in the hash. 1.5708 is kept as written."""
+    text = (ROOT / "examples" / "arm3.yaml").read_text()
+    exact = load_description(ROOT / "examples" / "arm3.yaml")
+    assert exact.snapped == ()
+
+    def variant(rpy: str, axis: str, name: str):
+        path = tmp_path / name
+        path.write_text(text.replace("rpy: [pi/2, 0, 0]}", f"rpy: {rpy}}}")
+                        .replace("axis: [0, 0.2, 1]", f"axis: {axis}"))
+        return load_description(path)
+    near = variant("[1.57079632679, 0, 0]", "[1e-12, 0.2, 1]", "near.yaml")
+    moved = variant("[1.57079632679,  0, 0]", "[1e-12,  0.2, 1]", "moved.yaml")
+    coarse = variant("[1.5708, 0, 0]", "[1e-9, 0.2, 1]", "coarse.yaml")
+    assert near.joints == exact.joints and coarse.snapped == ()
+    assert [(s.place, s.written, s.read_as, s.read_as_text) for s in near.snapped] == [
+        ("joint 'shoulder'.origin.rpy[0]", 1.57079632679, np.pi / 2, "pi/2"),
+        ("joint 'shoulder'.axis[0]", 1e-12, 0.0, "0")]
+    assert near.sha256 != exact.sha256 and near.sha256 == moved.sha256
+    shoulder = next(j for j in coarse.joints if j.name == "shoulder")
+    assert shoulder.rpy[0] == 1.5708 and shoulder.axis[0] != 0.0
