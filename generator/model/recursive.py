@@ -3,11 +3,12 @@
 - inverse dynamics, gravity, C qd + G and the control law: recursive Newton-Euler
   (body-frame 3-vectors; base acceleration -g carries gravity);
 - M: composite-rigid-body algorithm, each entry computed once and mirrored;
-- C: the Christoffel-consistent Coriolis matrix, by the cheapest of four exact routes
+- C: the Christoffel-consistent Coriolis matrix, by the cheapest of five exact routes
   (see :func:`coriolis_routes`): AD of the CRBA mass matrix, the same with the
   Jacobian of M qd in closed form, half the velocity Jacobian of the Newton-Euler
-  bias, or the recursion of Echeandia and Wensing (2021) behind
-  pinocchio.computeCoriolisMatrix;
+  bias, the recursion of Echeandia and Wensing (2021) behind
+  pinocchio.computeCoriolisMatrix, or half the analytic d tau/d qd in body-local
+  frames (:func:`coriolis_local`);
 - d tau/dq and d tau/dqd: the analytic first-order derivatives of Newton-Euler in
   body-local spatial algebra (:func:`rnea_derivatives`, IDSVA's identities), one route
   of the derivative kernels (``ctcgen.codegen.functions``).
@@ -21,7 +22,8 @@ zero inertia products) are folded away by CasADi's SX simplification.
 As in Pinocchio, the model and the algorithms are apart: :class:`Model` is a frozen
 value (the merged bodies, nq, gravity and one CRBA option, decided once by
 :meth:`Model.of`), and :func:`transforms`, :func:`rnea`, :func:`composite_inertias`,
-:func:`crba`, :func:`momentum_jacobian`, :func:`coriolis`, :func:`coriolis_routes`,
+:func:`crba`, :func:`momentum_jacobian`, :func:`coriolis`, :func:`coriolis_local`,
+:func:`coriolis_routes`,
 :func:`cheapest_coriolis` and :func:`rnea_derivatives` are free functions of it that build
 SX and keep nothing.
 :class:`RecursiveFormulation` adds armature and friction and is the
@@ -454,7 +456,7 @@ def momentum_jacobian(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
 # ------------------------------------------------------------------- Coriolis matrix
 
 def coriolis_routes(model: Model, q: ca.SX, qd: ca.SX, M: ca.SX) -> dict[str, ca.SX]:
-    """Four exact routes to the Christoffel-consistent C (equal to roundoff):
+    """Five exact routes to the Christoffel-consistent C (equal to roundoff):
 
     - ``christoffel_ad``: C = (Mdot + J - J^T) / 2, J = d(M qd)/dq, by CasADi's
       algorithmic differentiation of the CRBA mass matrix;
@@ -462,7 +464,12 @@ def coriolis_routes(model: Model, q: ca.SX, qd: ca.SX, M: ca.SX) -> dict[str, ca
       (:func:`momentum_jacobian`);
     - ``velocity_jacobian``: C = (1/2) d(C qd)/d(qd), the velocity Jacobian of the
       Newton-Euler bias (C qd = sum Gamma_ijk qd_j qd_k with Gamma symmetric in j, k);
-    - ``echeandia_wensing``: the recursion of :func:`coriolis`.
+    - ``echeandia_wensing``: the recursion of :func:`coriolis`;
+    - ``body_local``: half the analytic d tau/d qd in body-local frames
+      (:func:`coriolis_local`).
+
+    On a tie the first in this order is taken (the routes that came first keep their
+    place), so the choice depends on the counts alone.
     """
     J = ca.jacobian(ca.mtimes(M, qd), q)
     Mdot = ca.jtimes(M, q, qd)
@@ -471,7 +478,8 @@ def coriolis_routes(model: Model, q: ca.SX, qd: ca.SX, M: ca.SX) -> dict[str, ca
             "christoffel_mixed": 0.5 * (Mdot + Jc - Jc.T),
             "velocity_jacobian": 0.5 * ca.jacobian(rnea(model, q, qd, None, gravity=False),
                                                     qd),
-            "echeandia_wensing": coriolis(model, q, qd)}
+            "echeandia_wensing": coriolis(model, q, qd),
+            "body_local": coriolis_local(model, q, qd)}
 
 
 def cheapest_coriolis(model: Model, q: ca.SX, qd: ca.SX, M: ca.SX) -> Route:
@@ -558,6 +566,85 @@ def coriolis(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
                 ag = _vec6(_inertia_action(YC[i], S[i]))
                 C[i, j] = ca.dot(ag, _vec6(Sd[j])) + ca.dot(
                     ca.mtimes(BC[i].T, si), _vec6(S[j]))
+    return C
+
+
+def coriolis_local(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
+    """The Christoffel-consistent Coriolis matrix, C = (1/2) d tau/d qd, from the body-local
+    composites of :func:`rnea_derivatives` (per subtree i its composite inertia I_i,
+    inertia rate Id_i and momentum h_i; 2 B_i u = Id_i u + u x* h_i), the 6x6 body
+    Coriolis matrices of :func:`coriolis` never formed. With S_j, Sd_j = v x S_j as there:
+
+    - j an ancestor of i, or i: C_ij = Sd_j . (I_i S_i) + S_j . (B_i^T S_i);
+    - j a descendant of i: C_ij = S_i . (I_j Sd_j + B_j S_j).
+
+    The three forces I_i S_i, B_i^T S_i and I_i Sd_i + B_i S_i are formed in body i's
+    frame and carried up to each ancestor one force transform per step, as the CRBA
+    carries I_i S_i: the joints' transforms are sparse (axis-aligned joints, origins
+    snapped to multiples of pi/2), which the world-frame products of :func:`coriolis`
+    are not; so S_k . f reads one entry of f for an axis-aligned S_k. (Expressing each
+    body's forces and S, Sd in the base frame once instead, every pair then a product of
+    6-vectors there, cost 1.3 to 1.6 times more on the arms and trees measured.) Exact
+    to roundoff; checked against the other routes and SymPy by the tests."""
+    X = transforms(model, q)
+    w, _, _ = motions(model, q, qd, None, False, X)
+    zero = ca.SX.zeros(3, 1)
+    S: dict[int, tuple[ca.SX, ca.SX]] = {}
+    Sd: dict[int, tuple[ca.SX, ca.SX]] = {}
+    vel: dict[int, ca.SX] = {}
+    H: dict[int, tuple[ca.SX, ca.SX]] = {}
+    hd: dict[int, ca.SX] = {}
+    Jd: dict[int, ca.SX] = {}
+    for b in model.bodies:
+        i = b.index
+        R, p = X[i]
+        axis = _const(b.axis)
+        s = (axis, zero) if b.kind == "revolute" else (zero, axis)
+        w_in = zero if b.parent < 0 else ca.mtimes(R.T, w[b.parent])
+        vel_in = zero if b.parent < 0 else \
+            ca.mtimes(R.T, vel[b.parent] + _cross(w[b.parent], p))
+        S[i], Sd[i] = s, _motion_cross((w_in, vel_in), s)
+        vel[i] = vel_in if b.kind == "revolute" else vel_in + axis * qd[i]
+        Y = body_inertia(model, b)
+        mass, h, Io = Y
+        wi, vi = w[i], vel[i]
+        H[i] = _inertia_action(Y, (wi, vi))
+        hd[i] = mass * vi + _cross(wi, h)
+        WI = ca.mtimes(_skew(wi), Io)
+        hv = ca.dot(h, vi)
+        rate = ca.SX(3, 3)
+        for r, c_ in _UPPER:
+            e = WI[r, c_] + WI[c_, r] - vi[r] * h[c_] - h[r] * vi[c_]
+            rate[r, c_] = rate[c_, r] = e + 2 * hv if r == c_ else e
+        Jd[i] = rate
+    for b in reversed(model.bodies):  # composites, leaves first
+        if b.parent >= 0:
+            i, j = b.index, b.parent
+            H[j] = _add(H[j], _force_to_parent(X[i], H[i]))
+            hd[j] = hd[j] + _inertia_to_parent(model, b, q, X, 0, hd[i], Jd[i], Jd[j])
+    inertia = composite_inertias(model, q, X)
+    forces: dict[int, tuple[tuple[ca.SX, ca.SX], ...]] = {}
+    n = model.nq
+    C = ca.SX(n, n)
+    for b in model.bodies:
+        i = b.index
+        s, sd = S[i], Sd[i]
+        alpha = _inertia_action(inertia[i], s)  # I_i S_i
+        P = _inertia_action((0, 0.5 * hd[i], 0.5 * Jd[i]), s)  # Id_i S_i / 2
+        Q = _force_cross(s, (0.5 * H[i][0], 0.5 * H[i][1]))  # S_i x* h_i / 2
+        I_sd = _inertia_action(inertia[i], sd)
+        beta, delta = _add(P, _neg(Q)), _add(_add(I_sd, P), Q)  # B^T S, I Sd + B S
+        C[i, i] = _pair(s, _add(I_sd, P))  # S_i . S_i x* h_i = 0
+        forces[i] = (alpha, beta, delta)
+    parent = {b.index: b.parent for b in model.bodies}
+    for i in parent:
+        alpha, beta, delta = forces[i]
+        k = i
+        while parent[k] >= 0:  # carry the three forces up to each ancestor's frame
+            alpha, beta, delta = (_force_to_parent(X[k], f) for f in (alpha, beta, delta))
+            k = parent[k]
+            C[i, k] = _pair(Sd[k], alpha) + _pair(S[k], beta)
+            C[k, i] = _pair(S[k], delta)
     return C
 
 

@@ -200,7 +200,8 @@ def test_recursive_formulation_returns_its_route_and_keeps_no_state() -> None:
     q, qd = ca.SX.sym("q", desc.nq), ca.SX.sym("qd", desc.nq)
     route, again = f.coriolis_matrix(q, qd), f.coriolis_matrix(q, qd)
     assert isinstance(route, Route) and set(route.operations) == {
-        "christoffel_ad", "christoffel_mixed", "velocity_jacobian", "echeandia_wensing"}
+        "christoffel_ad", "christoffel_mixed", "velocity_jacobian", "echeandia_wensing",
+        "body_local"}
     assert (again.name, again.operations) == (route.name, route.operations)
     assert route.operations[route.name] == min(route.operations.values())
     ks = recursive_kernels(desc)

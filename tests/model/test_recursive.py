@@ -56,13 +56,36 @@ def test_every_coriolis_route_is_the_same_matrix() -> None:
     model, n = Model.of(desc), desc.nq
     q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
     routes = coriolis_routes(model, q, qd, crba(model, q))
-    assert len(routes) == 4
+    assert len(routes) == 5
     f = ca.Function("routes", [q, qd], list(routes.values()))
     ref = NumericReference(desc)
     Q, QD, _ = _states(n, 5)
     for i in range(len(Q)):
         for C in f(Q[i], QD[i]):
             _close(np.array(C), ref.coriolis_matrix(Q[i], QD[i])[0])
+
+
+@pytest.mark.parametrize("name", ["double_pendulum", "arm3", "hand"])
+def test_body_local_coriolis_is_the_sympy_c_and_mdot_minus_2c_is_skew(models, name: str) -> None:
+    """The body-local route (half the analytic d tau/d qd) against the SymPy Lagrangian's
+    C, from the Christoffel symbols of M (rtol 1e-12), and Mdot - 2 C skew for it, Mdot
+    from the route's own M by AD (1e-12 of |Mdot|); hand has a prismatic joint and a
+    branch."""
+    import sympy as sp
+
+    from ctcgen.model.recursive import coriolis_local
+
+    desc = load_description(ROOT / "examples" / f"{name}.yaml")
+    dyn, model, n = models(name), Model.of(desc), desc.nq
+    q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
+    f = ca.Function("c", [q, qd], [coriolis_local(model, q, qd), ca.jtimes(crba(model, q), q, qd)])
+    want = sp.lambdify([dyn.q, dyn.qd], dyn.C, "numpy", cse=True)
+    Q, QD, _ = _states(n, 10)
+    for i in range(len(Q)):
+        C, Mdot = (np.array(x) for x in f(Q[i], QD[i]))
+        _close(C, np.array(want(Q[i], QD[i]), dtype=float))
+        N = Mdot - 2 * C
+        assert np.abs(N + N.T).max() <= 1e-12 * np.abs(Mdot).max()
 
 
 def test_merged_bodies_keep_mass_and_first_moment() -> None:
