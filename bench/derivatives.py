@@ -1,7 +1,7 @@
 """Operation counts of the derivative kernels, per route, against the inverse dynamics.
 
     pip install example-robot-data
-    python bench/derivatives.py [--robots panda7 ur5 allegro]
+    python bench/derivatives.py [--robots panda7 ur5 allegro] [--coriolis]
 
 For each robot it builds the recursive formulation's expressions (no C compile) and
 prints the CasADi SX operation count (after CSE, sin and cos hoisted, as emitted) of
@@ -12,6 +12,8 @@ h) and the derivatives at that qdd, CSE sharing what they have in common; its th
 of nq right-hand sides, up to about 3 nq^3 multiply-adds for a chain, come on top),
 beside what the two expressions it evaluated before cost apart (forward_dynamics' M and
 h plus inverse_dynamics_derivatives; the factorisation and qdd's solve on top).
+``--coriolis`` prints mass_matrix and each route to coriolis_matrix instead, with C's
+count over the inverse dynamics'.
 Speed against Pinocchio is bench/perf.py's job.
 """
 from __future__ import annotations
@@ -35,10 +37,15 @@ def _routes(ks: Any, name: str) -> str:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--robots", nargs="+", default=["panda7", "ur5", "allegro"])
+    p.add_argument("--coriolis", action="store_true",
+                   help="the Coriolis matrix's routes instead of the derivatives'")
     args = p.parse_args(argv)
     from perf import description
 
     from ctcgen.codegen.kernels import recursive_kernels
+
+    if args.coriolis:
+        return _coriolis(args.robots)
 
     names = frozenset({"inverse_dynamics", "mass_and_bias", "inverse_dynamics_derivatives",
                        "computed_torque_derivatives", "forward_dynamics_derivatives"})
@@ -57,6 +64,26 @@ def main(argv: list[str] | None = None) -> int:
               f"{_routes(ks, 'forward_dynamics_derivatives')} | ", end="")
         n_id, n_dd = ks.op_count("inverse_dynamics"), ks.op_count("inverse_dynamics_derivatives")
         print(f"{ks.op_count('mass_and_bias') + n_dd} | {n_dd / n_id:.1f} | {seconds:.1f} |")
+    return 0
+
+
+def _coriolis(robots: list[str]) -> int:
+    from perf import description
+
+    from ctcgen.codegen.kernels import recursive_kernels
+
+    names = frozenset({"inverse_dynamics", "mass_matrix", "coriolis_matrix"})
+    print("| robot (nq) | inverse_dynamics | mass_matrix | coriolis_matrix: routes | "
+          "C / ID | seconds |")
+    print("|---|---|---|---|---|---|")
+    for robot in robots:
+        desc = description(robot)
+        t0 = time.perf_counter()
+        ks = recursive_kernels(desc, names=names)
+        seconds = time.perf_counter() - t0
+        n_id, n_c = ks.op_count("inverse_dynamics"), ks.op_count("coriolis_matrix")
+        print(f"| {robot} ({desc.nq}) | {n_id} | {ks.op_count('mass_matrix')} | "
+              f"{_routes(ks, 'coriolis_matrix')} | {n_c / n_id:.1f} | {seconds:.1f} |")
     return 0
 
 

@@ -489,8 +489,7 @@ def _snapped_angles(r: FieldReader, node: Node, rpy: tuple[float, ...],
         if found is not None:
             r.snapped.append(Snapped(f"{place}.origin.rpy[{i}]", x, found[0], found[1],
                                      item.line, item.col, item.path))
-            x = found[0]
-        out.append(x)
+        out.append(x if found is None else found[0])
     return tuple(out)
 
 
@@ -500,11 +499,11 @@ def _snapped_components(r: FieldReader, node: Node, axis: tuple[float, ...], nor
     each one recorded in ``r.snapped``."""
     out = []
     for i, (x, item) in enumerate(zip(axis, node.value, strict=True)):
-        if snap_component(x, norm):
+        snapped = snap_component(x, norm)
+        if snapped:
             r.snapped.append(Snapped(f"{place}.axis[{i}]", x, 0.0, "0", item.line, item.col,
                                      item.path))
-            x = 0.0
-        out.append(x)
+        out.append(0.0 if snapped else x)
     return tuple(out)
 
 
