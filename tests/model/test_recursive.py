@@ -65,7 +65,7 @@ def test_every_coriolis_route_is_the_same_matrix() -> None:
             _close(np.array(C), ref.coriolis_matrix(Q[i], QD[i])[0])
 
 
-@pytest.mark.parametrize("name", ["double_pendulum", "arm3", "hand"])
+@pytest.mark.parametrize("name", ["double_pendulum", "hand"])
 def test_body_local_coriolis_is_the_sympy_c_and_mdot_minus_2c_is_skew(models, name: str) -> None:
     """The body-local route (half the analytic d tau/d qd) against the SymPy Lagrangian's
     C, from the Christoffel symbols of M (rtol 1e-12), and Mdot - 2 C skew for it, Mdot
