@@ -584,7 +584,7 @@ def coriolis_local(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
     snapped to multiples of pi/2), which the world-frame products of :func:`coriolis`
     are not; so S_k . f reads one entry of f for an axis-aligned S_k. (Expressing each
     body's forces and S, Sd in the base frame once instead, every pair then a product of
-    6-vectors there, cost 1.3 to 1.6 times more on the arms and trees measured.) Exact
+    6-vectors there, cost 1.2 to 1.6 times more on the arms and trees tried.) Exact
     to roundoff; checked against the other routes and SymPy by the tests."""
     X = transforms(model, q)
     w, _, _ = motions(model, q, qd, None, False, X)
