@@ -14,6 +14,9 @@ on all of them alike. It prints per route the operation count (after CSE, sin an
 hoisted, as the build counts them) and ns per call (median over the batches, and the
 fastest batch); the route the build generates is the one with the fewest operations.
 The sines and cosines are inside each route here (the same nq of them in every one).
+For ``inverse_dynamics_derivatives`` the driver passes qd as qdd too (two inputs), so
+its counts are those of the routes with qdd = qd substituted, a few percent off the
+build's.
 
 The build itself never times anything: its output must be the same bytes on every host,
 so the choice is made by the counts alone (ties: the first route in the formulation's
