@@ -41,6 +41,10 @@ def test_frames_match_pinocchio(robot: str) -> None:
     urdf = ROOT / "examples" / "rrbot.urdf" if robot == "rrbot" else \
         robot_data("ur_description/urdf/ur5_robot.urdf")
     desc = load_description(urdf)
+    # Angles within 1e-10 of a multiple of pi/2 are read as exact (docs/description.md):
+    # each moves every frame below it by at most its change, which Pinocchio keeps.
+    atol = ATOL + sum(abs(s.written - s.read_as) for s in desc.snapped)
+    assert (robot == "ur5") == bool(desc.snapped)  # UR5 writes pi/2 as 1.57079632679
     q_sym = sp.symbols(f"q0:{desc.nq}")
     f = frames(desc, q_sym)
     links = [j.child for j in desc.joints]
@@ -66,13 +70,13 @@ def test_frames_match_pinocchio(robot: str) -> None:
             ref = data.oMf[model.getFrameId(link, pin.BODY)]
             np.testing.assert_allclose(np.asarray(ours, dtype=float),
                                        np.hstack([ref.rotation, ref.translation[:, None]]),
-                                       rtol=0, atol=ATOL, err_msg=f"{robot}: {link}")
+                                       rtol=0, atol=atol, err_msg=f"{robot}: {link}")
         for j in desc.joints:
             if j.type == "fixed":
                 continue
             axis = np.asarray(f.axis_world[j.name].subs(dict(zip(q_sym, q))), dtype=float)
             ref_axis = data.oMi[names.index(j.name)].rotation @ np.array(j.axis)
-            np.testing.assert_allclose(axis[:, 0], ref_axis, rtol=0, atol=ATOL)
+            np.testing.assert_allclose(axis[:, 0], ref_axis, rtol=0, atol=atol)
     # a serial arm: the last actuated joint's link has every actuated joint above it
     last = [j for j in desc.joints if j.type != "fixed"][-1]
     assert [a.name for a in f.ancestors[last.child]] == \
