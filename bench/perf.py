@@ -4,15 +4,18 @@ and Python overhead.
     pip install pin example-robot-data cmeel-eigen [cmeel-cppad cmeel-cppadcodegen]
     python bench/perf.py [--robots panda7 panda ur5 allegro baxter talos] [--states 1000]
                          [--batches 31] [--clones all|avx|none] [--peers library,codegen]
-                         [--source extension|portable]
-                         [--work DIR] [--regenerate]
+                         [--source extension|portable|extension-unit]
+                         [--work DIR] [--reuse-build] [--regenerate]
 
 For each robot it builds our kernels (double, default flags), builds Pinocchio's model
 from the same URDF in Python and serializes it, then compiles one C++ driver (g++ -O2)
 that links Pinocchio from the pip wheel (`libpinocchio_default`, Eigen from cmeel-eigen)
-and our generated C as the Python extension compiles it (NAME_ext.c, i.e. NAME.c with the
-x86-64 speed-ups, gcc -O2 -std=c99), evaluates both over the same pool of random states
-and prints ns/call (median, min, max over batches) and our/Pinocchio ratios.
+and our generated C as the Python extension compiles and runs it (the translation units of
+ctcgen.bindings.build.split_sources: NAME.c with the x86-64 speed-ups, its large functions
+rewritten and cut into pieces by bindings/pieces.py, each unit compiled with the
+extension's command, ctcgen.bindings.build.unit_command: Python's CFLAGS, -fPIC, then
+-O2 -std=c99 -g0), evaluates both over the same pool of random states and prints ns/call
+(median, min, max over batches) and our/Pinocchio ratios.
 
 Peers (`--peers`, default both): `library`, Pinocchio's functions in libpinocchio_default;
 `codegen`, the C that Pinocchio's own code generation writes (its CodeGenRNEA, CodeGenCRBA,
@@ -30,6 +33,8 @@ computeRNEADerivatives and computeABADerivatives and their generated code.
 
 `--source portable` links the portable NAME.c instead (gcc -O2 -std=c99, no clones: what a
 C or firmware user compiles); `--compare ext.json portable.json` then prints the quotient.
+`--source extension-unit` links NAME_ext.c in one unit without the pieces' rewrite (what
+this script timed before; the same numbers bit for bit).
 
 On x86-64 that C carries AVX-512 and AVX clones of its expression code, one picked at load
 time for the processor; `--clones avx` or `--clones none` times the others (the Pinocchio
@@ -686,6 +691,49 @@ def codegen_peer(robot: str, model_file: Path, work: Path, regenerate: bool) -> 
     return {**info, "cached": False, "failed": failed, "generators": build}
 
 
+SOURCES = ("extension", "portable", "extension-unit")
+
+
+def ours_c(name: str, manifest: dict, out: Path, work: Path, source: str, clones: str
+           ) -> list[str]:
+    """Our C for the driver, compiled; the objects. ``source``:
+
+    - ``extension``: what the Python extension runs: the translation units that
+      ``ctcgen.bindings.build.split_sources`` makes of NAME.c (large functions rewritten and
+      cut into pieces by bindings/pieces.py, barriers), each compiled with the command the
+      extension's build gives it (``unit_command``: Python's CFLAGS, -fPIC, then
+      $CTCGEN_CFLAGS or -O2 -std=c99 -g0), in parallel;
+    - ``extension-unit``: the one-unit NAME_ext.c (``extension_source``: the same code
+      without the pieces' rewrite) at gcc -O2 -std=c99, as this script compiled it before;
+    - ``portable``: NAME.c alone at gcc -O2 -std=c99, what a C or firmware user compiles.
+
+    ``clones`` (``CLONES``) adds its defines to the two extension variants."""
+    from ctcgen.bindings.build import extension_source, extension_units, unit_command
+
+    defines = [f"-D{name.upper()}_{d}" for d in CLONES[clones]]
+    obj = work / f"{name}.o"
+    if source == "portable":  # the file users copy, with the flags they would use
+        subprocess.run(["gcc", "-O2", "-std=c99", "-c", str(out / f"{name}.c"), "-I", str(out),
+                        "-o", str(obj)], check=True)
+        return [str(obj)]
+    if source == "extension-unit":
+        ext = work / f"{name}_ext.c"  # the extension's C in one unit, without the rewrite
+        ext.write_text(extension_source(manifest))
+        subprocess.run(["gcc", "-O2", "-std=c99", *defines, "-c", str(ext), "-I", str(out),
+                        "-o", str(obj)], check=True)
+        return [str(obj)]
+    units_dir = work / f"{name}_units"  # the extension's own units (NAME_sim.c left out)
+    shutil.rmtree(units_dir, ignore_errors=True)
+    units_dir.mkdir(parents=True)
+    units = [u for u in extension_units(out, manifest, units_dir) if u.parent == units_dir]
+    commands = [[*unit_command(u, u.with_suffix(".o"), out), *defines] for u in units]
+    for unit, res in zip(units, run_parallel(commands)):
+        if res.returncode != 0:
+            raise RuntimeError(f"compiling {unit.name} as the extension does failed:\n"
+                               f"{res.stderr[-2000:]}")
+    return [str(u.with_suffix(".o")) for u in units]
+
+
 def kernel_speed(robot: str, desc, out: Path, n: int, batches: int, work: Path,
                  clones: str = "all", peers: tuple[str, ...] = ("library",),
                  regenerate: bool = False, source: str = "extension",
@@ -693,9 +741,8 @@ def kernel_speed(robot: str, desc, out: Path, n: int, batches: int, work: Path,
     """Batches of every pair (ours against each peer asked for), and what the driver
     checked and how the codegen peer was made. ``source``: which C of ours the driver
     links: ``extension`` (NAME_ext.c, what the Python extension compiles) or ``portable``
-    (NAME.c as a C or firmware user compiles it: gcc -O2 -std=c99, nothing else)."""
-    from ctcgen.bindings.build import extension_source
-
+    (NAME.c as a C or firmware user compiles it: gcc -O2 -std=c99, nothing else); see
+    :func:`ours_c`."""
     model = pinocchio_model(robot, desc)
     model_file = work / f"{robot}.bin"
     model.saveToBinary(str(model_file))
@@ -723,16 +770,7 @@ def kernel_speed(robot: str, desc, out: Path, n: int, batches: int, work: Path,
                    .replace("@PINCG_DECLS@", decls)
                    .replace("@PAIRS@", "\n".join(driver_pairs(ours, available))))
     prefix = cmeel_prefix()
-    obj = work / f"{name}.o"
-    if source == "portable":  # the file users copy, with the flags they would use
-        subprocess.run(["gcc", "-O2", "-std=c99", "-c", str(out / f"{name}.c"), "-I", str(out),
-                        "-o", str(obj)], check=True)
-    else:
-        ext = work / f"{name}_ext.c"  # what the Python extension compiles in place of NAME.c
-        ext.write_text(extension_source(manifest))
-        subprocess.run(["gcc", "-O2", "-std=c99",
-                        *(f"-D{name.upper()}_{d}" for d in CLONES[clones]),
-                        "-c", str(ext), "-I", str(out), "-o", str(obj)], check=True)
+    ours_objects = ours_c(name, manifest, out, work, source, clones)
     exe = work / f"driver_{robot}"
     driver_obj = work / f"driver_{robot}.o"
     compile_cmd = ["g++", "-O2", "-std=c++17", "-Wno-deprecated-declarations",
@@ -747,7 +785,7 @@ def kernel_speed(robot: str, desc, out: Path, n: int, batches: int, work: Path,
     if not (driver_obj.exists() and stamp.exists() and stamp.read_text() == key):
         subprocess.run(compile_cmd, check=True)
         stamp.write_text(key)
-    subprocess.run(["g++", str(driver_obj), str(obj), *objects, "-o", str(exe),
+    subprocess.run(["g++", str(driver_obj), *ours_objects, *objects, "-o", str(exe),
                     f"-L{prefix / 'lib'}", "-lpinocchio_default", "-lboost_serialization",
                     f"-Wl,-rpath,{prefix / 'lib'}"], check=True)
     proc = subprocess.run([str(exe), str(model_file), str(states), str(n), str(batches)],
@@ -815,11 +853,13 @@ def main() -> int:
                    help="x86-64 clones of our expression code the driver may pick: all "
                         "(default), avx (no AVX-512), none (baseline x86-64 only)")
     p.add_argument("--source", default="extension",
-                   help="our C in the driver: extension (default: NAME_ext.c, as the Python "
-                        "extension compiles it) or portable (NAME.c alone, gcc -O2 -std=c99, "
-                        "as a C or firmware user compiles it); extension,portable times "
-                        "both, one after the other on the same build, and writes --json "
-                        "STEM-SOURCE.json for each")
+                   help="our C in the driver: extension (default: the Python extension's "
+                        "translation units, large functions in pieces, compiled with its "
+                        "flags: what the extension runs), portable (NAME.c alone, gcc -O2 "
+                        "-std=c99, as a C or firmware user compiles it) or extension-unit "
+                        "(NAME_ext.c in one unit, without the pieces' rewrite, -O2 -std=c99); "
+                        "comma-separated (e.g. extension,portable) times each, one after the "
+                        "other on the same build, and writes --json STEM-SOURCE.json for each")
     p.add_argument("--peers", default="library,codegen",
                    help="comma-separated: library (libpinocchio_default), codegen (the C "
                         "of Pinocchio's CodeGen classes; needs cmeel-cppad and "
@@ -827,6 +867,10 @@ def main() -> int:
     p.add_argument("--work", default=str(ROOT / "build" / "perf"),
                    help="work folder; Pinocchio's generated code is kept there per robot "
                         "(default: build/perf)")
+    p.add_argument("--reuse-build", action="store_true",
+                   help="time the build already in --work (made by an earlier run of this "
+                        "script) instead of building the robot afresh: a second run of the "
+                        "same code without its minutes of build")
     p.add_argument("--regenerate", action="store_true",
                    help="regenerate Pinocchio's code even where it is kept in --work")
     p.add_argument("--json", help="also write the results here")
@@ -859,15 +903,22 @@ def main() -> int:
               "(pip install cmeel-cppad cmeel-cppadcodegen)")
         peers = tuple(x for x in peers if x != "codegen")
     sources = [x.strip() for x in args.source.split(",") if x.strip()]
-    if not sources or set(sources) - {"extension", "portable"}:
-        p.error(f"--source: {args.source!r}: extension, portable or extension,portable")
+    if not sources or set(sources) - set(SOURCES):
+        p.error(f"--source: {args.source!r}: comma-separated, of {', '.join(SOURCES)}")
     work = Path(args.work).resolve()
     work.mkdir(parents=True, exist_ok=True)
     by_source: dict[str, dict] = {source: {} for source in sources}
     for robot in args.robots:
         desc = description(robot)
         out = work / desc.name
-        gen = generation(robot, out)
+        stamp = out / "perf_generation.json"  # the stage times of the build in out
+        if args.reuse_build and stamp.is_file() and (out / "manifest.json").is_file():
+            gen = json.loads(stamp.read_text())
+            print(f"{robot}: the build in {out} reused (--reuse-build); its generation times "
+                  "are those of the run that made it")
+        else:
+            gen = generation(robot, out)
+            stamp.write_text(json.dumps(gen))
         manifest = json.loads((out / "manifest.json").read_text())
         ops = {f["name"]: f["operations_by_formulation"] for f in manifest["functions"]
                if f["operations"] is not None}

@@ -146,7 +146,15 @@ def _context(manifest: dict[str, Any], functions: list[str], *, source: str,
                       if n in names and n not in cloned(manifest)],
             "targets": clone_targets(), "source": source, "external": external,
             "storage": storage, "pieces": list(pieces),
+            "sincos": source.endswith((".c", "_part_0.inc")) and trig_used(manifest),
             "external_pieces": list(external_pieces)}
+
+
+def trig_used(manifest: dict[str, Any]) -> bool:
+    """Whether NAME.c defines NAME_sincos (a function of it takes [cos q; sin q])."""
+    return any(fn["cg"] is not None and (fn["cg"].get("trig") is not None
+                                          or fn["cg"].get("trigs"))
+               for fn in manifest["functions"])
 
 
 def extension_source(manifest: dict[str, Any]) -> str:

@@ -162,8 +162,9 @@ def test_own_and_libm_trig_paths_agree(built, tmp_path, monkeypatch) -> None:
 
 
 def test_target_clones_agree_bitwise(built, tmp_path, monkeypatch) -> None:
-    """With gcc on x86-64 glibc the expression code also has AVX-512 and AVX clones, one
-    picked at load time (target_clones). They are the same IEEE operations in the same
+    """With gcc on x86-64 glibc the expression code and NAME_sincos also have AVX-512 and
+    AVX clones, one picked at load time (target_clones). They are the same IEEE operations
+    in the same
     order, with no FMA contraction, so whichever this processor runs must agree with the
     baseline build bit for bit, with and without the AVX-512 clone."""
     k = built("hand")
