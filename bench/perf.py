@@ -55,6 +55,7 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 import warnings
 from pathlib import Path
@@ -190,12 +191,12 @@ DRIVER = r"""
 #include <pinocchio/algorithm/rnea-derivatives.hpp>
 #include <pinocchio/algorithm/aba-derivatives.hpp>
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
 #include <string>
+#include <time.h>
 #include <vector>
 extern "C" {
 #include "@NAME@.h"
@@ -219,8 +220,18 @@ struct LangCAtomicFun {
 @PINCG_DECLS@
 #endif
 }
-using Clock = std::chrono::steady_clock;
 static volatile double sink;
+
+/* The clock of the batches: this thread's CPU time (CLOCK_THREAD_CPUTIME_ID, the
+ * default), which leaves out the time other processes hold the core (on a shared machine
+ * a batch longer than a scheduler slice otherwise takes the others' slices too), or the
+ * wall clock (CLOCK_MONOTONIC, argv[5] = "wall"). */
+static clockid_t batch_clock = CLOCK_THREAD_CPUTIME_ID;
+static double now_ns() {
+  timespec t;
+  clock_gettime(batch_clock, &t);
+  return t.tv_sec * 1e9 + t.tv_nsec;
+}
 
 /* Interleaves the batches of two functions (a, b, a, b, ...), after one warm-up pass of
  * each, so that a burst of machine noise hits both alike; prints every batch's ns per
@@ -228,14 +239,14 @@ static volatile double sink;
 template <class F, class G> void pair(const char *id, F fa, G fb, int n, int batches) {
   std::vector<double> ta, tb;
   for (int b = -1; b < batches; ++b) {
-    auto t0 = Clock::now();
+    const double t0 = now_ns();
     for (int i = 0; i < n; ++i) fa(i);
-    auto t1 = Clock::now();
+    const double t1 = now_ns();
     for (int i = 0; i < n; ++i) fb(i);
-    auto t2 = Clock::now();
+    const double t2 = now_ns();
     if (b >= 0) {
-      ta.push_back(std::chrono::duration<double, std::nano>(t1 - t0).count() / n);
-      tb.push_back(std::chrono::duration<double, std::nano>(t2 - t1).count() / n);
+      ta.push_back((t1 - t0) / n);
+      tb.push_back((t2 - t1) / n);
     }
   }
   std::printf("%s:ours", id);
@@ -272,6 +283,7 @@ int main(int argc, char **argv) {
   model.loadFromBinary(argv[1]);
   pinocchio::Data data(model);
   const int n = std::atoi(argv[3]), batches = std::atoi(argv[4]);
+  if (argc > 5 && std::string(argv[5]) == "wall") batch_clock = CLOCK_MONOTONIC;
   const int nq = @NAME_UPPER@_NQ, pq = model.nq, nv = model.nv;
   std::ifstream in(argv[2], std::ios::binary);
   auto read = [&](int rows, int cols) {
@@ -723,20 +735,33 @@ def ours_c(name: str, manifest: dict, out: Path, work: Path, source: str, clones
                         "-o", str(obj)], check=True)
         return [str(obj)]
     units_dir = work / f"{name}_units"  # the extension's own units (NAME_sim.c left out)
+    stamp = units_dir / "units.sha256"
+    texts = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        units = [u for u in extension_units(out, manifest, Path(tmp)) if u.parent == Path(tmp)]
+        texts = {f.name: f.read_text() for f in Path(tmp).iterdir()}
+    commands = [[*unit_command(units_dir / u.name, units_dir / f"{u.stem}.o", out), *defines]
+                for u in units]
+    key = hashlib.sha256(json.dumps([sorted(texts.items()), commands,
+                                     (out / f"{name}.h").read_text()]).encode()).hexdigest()
+    objs = [str(units_dir / f"{u.stem}.o") for u in units]
+    if stamp.is_file() and stamp.read_text() == key and all(Path(o).is_file() for o in objs):
+        return objs  # the same units, compiled the same way: kept from an earlier run
     shutil.rmtree(units_dir, ignore_errors=True)
     units_dir.mkdir(parents=True)
-    units = [u for u in extension_units(out, manifest, units_dir) if u.parent == units_dir]
-    commands = [[*unit_command(u, u.with_suffix(".o"), out), *defines] for u in units]
+    for rel, text in texts.items():
+        (units_dir / rel).write_text(text)
     for unit, res in zip(units, run_parallel(commands)):
         if res.returncode != 0:
             raise RuntimeError(f"compiling {unit.name} as the extension does failed:\n"
                                f"{res.stderr[-2000:]}")
-    return [str(u.with_suffix(".o")) for u in units]
+    stamp.write_text(key)
+    return objs
 
 
 def kernel_speed(robot: str, desc, out: Path, n: int, batches: int, work: Path,
                  clones: str = "all", peers: tuple[str, ...] = ("library",),
-                 regenerate: bool = False, source: str = "extension",
+                 regenerate: bool = False, source: str = "extension", clock: str = "cpu",
                  ) -> tuple[dict[str, np.ndarray], dict]:
     """Batches of every pair (ours against each peer asked for), and what the driver
     checked and how the codegen peer was made. ``source``: which C of ours the driver
@@ -788,7 +813,8 @@ def kernel_speed(robot: str, desc, out: Path, n: int, batches: int, work: Path,
     subprocess.run(["g++", str(driver_obj), *ours_objects, *objects, "-o", str(exe),
                     f"-L{prefix / 'lib'}", "-lpinocchio_default", "-lboost_serialization",
                     f"-Wl,-rpath,{prefix / 'lib'}"], check=True)
-    proc = subprocess.run([str(exe), str(model_file), str(states), str(n), str(batches)],
+    proc = subprocess.run([str(exe), str(model_file), str(states), str(n), str(batches),
+                           clock],
                           check=False, capture_output=True, text=True)
     if proc.returncode != 0:
         raise SystemExit(f"{robot}: the driver failed (status {proc.returncode}):\n"
@@ -867,6 +893,10 @@ def main() -> int:
     p.add_argument("--work", default=str(ROOT / "build" / "perf"),
                    help="work folder; Pinocchio's generated code is kept there per robot "
                         "(default: build/perf)")
+    p.add_argument("--clock", choices=("cpu", "wall"), default="cpu",
+                   help="what a batch's time is: cpu (default), the driver thread's CPU time, "
+                        "which leaves out what other processes take of the core; wall, the "
+                        "monotonic clock (as before issue 28's re-timing)")
     p.add_argument("--reuse-build", action="store_true",
                    help="time the build already in --work (made by an earlier run of this "
                         "script) instead of building the robot afresh: a second run of the "
@@ -924,11 +954,13 @@ def main() -> int:
                if f["operations"] is not None}
         for source in sources:
             batches_ns, info = kernel_speed(robot, desc, out, args.states, args.batches,
-                                            work, args.clones, peers, args.regenerate, source)
+                                            work, args.clones, peers, args.regenerate, source,
+                                            args.clock)
             results = by_source[source]
             results[robot] = {"nq": desc.nq, "generation": gen, "operations": ops,
                               "speed": speed_rows(batches_ns), "clones": args.clones,
-                              "source": source, "peers": list(peers), **info}
+                              "source": source, "peers": list(peers), "clock": args.clock,
+                              "states": args.states, "batches": args.batches, **info}
             if desc.nq == 7:
                 results[robot]["python"] = python_overhead(out)
             print(f"\n# --source {source}")
