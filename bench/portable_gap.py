@@ -47,7 +47,7 @@ DRIVER = r"""
 #include "@NAME@.h"
 #define NQ @NAME_UP@_NQ
 #define POOL 1000
-static double now(void) { struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t);
+static double now(void) { struct timespec t; clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t); /* CPU time: not the other processes' */
   return t.tv_sec * 1e9 + t.tv_nsec; }
 static volatile double sink;
 static double q[POOL][NQ], qd[POOL][NQ], qdd[POOL][NQ], u[POOL][NQ];
