@@ -47,7 +47,8 @@ DRIVER = r"""
 #include "@NAME@.h"
 #define NQ @NAME_UP@_NQ
 #define POOL 1000
-static double now(void) { struct timespec t; clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t); /* CPU time: not the other processes' */
+/* this thread's CPU time: not what other processes take of the core */
+static double now(void) { struct timespec t; clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
   return t.tv_sec * 1e9 + t.tv_nsec; }
 static volatile double sink;
 static double q[POOL][NQ], qd[POOL][NQ], qdd[POOL][NQ], u[POOL][NQ];
