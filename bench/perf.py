@@ -4,15 +4,18 @@ and Python overhead.
     pip install pin example-robot-data cmeel-eigen [cmeel-cppad cmeel-cppadcodegen]
     python bench/perf.py [--robots panda7 panda ur5 allegro baxter talos] [--states 1000]
                          [--batches 31] [--clones all|avx|none] [--peers library,codegen]
-                         [--source extension|portable]
-                         [--work DIR] [--regenerate]
+                         [--source extension|portable|extension-unit]
+                         [--work DIR] [--reuse-build] [--regenerate]
 
 For each robot it builds our kernels (double, default flags), builds Pinocchio's model
 from the same URDF in Python and serializes it, then compiles one C++ driver (g++ -O2)
 that links Pinocchio from the pip wheel (`libpinocchio_default`, Eigen from cmeel-eigen)
-and our generated C as the Python extension compiles it (NAME_ext.c, i.e. NAME.c with the
-x86-64 speed-ups, gcc -O2 -std=c99), evaluates both over the same pool of random states
-and prints ns/call (median, min, max over batches) and our/Pinocchio ratios.
+and our generated C as the Python extension compiles and runs it (the translation units of
+ctcgen.bindings.build.split_sources: NAME.c with the x86-64 speed-ups, its large functions
+rewritten and cut into pieces by bindings/pieces.py, each unit compiled with the
+extension's command, ctcgen.bindings.build.unit_command: Python's CFLAGS, -fPIC, then
+-O2 -std=c99 -g0), evaluates both over the same pool of random states and prints ns/call
+(median, min, max over batches) and our/Pinocchio ratios.
 
 Peers (`--peers`, default both): `library`, Pinocchio's functions in libpinocchio_default;
 `codegen`, the C that Pinocchio's own code generation writes (its CodeGenRNEA, CodeGenCRBA,
@@ -30,6 +33,8 @@ computeRNEADerivatives and computeABADerivatives and their generated code.
 
 `--source portable` links the portable NAME.c instead (gcc -O2 -std=c99, no clones: what a
 C or firmware user compiles); `--compare ext.json portable.json` then prints the quotient.
+`--source extension-unit` links NAME_ext.c in one unit without the pieces' rewrite (what
+this script timed before; the same numbers bit for bit).
 
 On x86-64 that C carries AVX-512 and AVX clones of its expression code, one picked at load
 time for the processor; `--clones avx` or `--clones none` times the others (the Pinocchio
@@ -50,6 +55,7 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 import warnings
 from pathlib import Path
@@ -185,12 +191,12 @@ DRIVER = r"""
 #include <pinocchio/algorithm/rnea-derivatives.hpp>
 #include <pinocchio/algorithm/aba-derivatives.hpp>
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
 #include <string>
+#include <time.h>
 #include <vector>
 extern "C" {
 #include "@NAME@.h"
@@ -214,8 +220,18 @@ struct LangCAtomicFun {
 @PINCG_DECLS@
 #endif
 }
-using Clock = std::chrono::steady_clock;
 static volatile double sink;
+
+/* The clock of the batches: this thread's CPU time (CLOCK_THREAD_CPUTIME_ID, the
+ * default), which leaves out the time other processes hold the core (on a shared machine
+ * a batch longer than a scheduler slice otherwise takes the others' slices too), or the
+ * wall clock (CLOCK_MONOTONIC, argv[5] = "wall"). */
+static clockid_t batch_clock = CLOCK_THREAD_CPUTIME_ID;
+static double now_ns() {
+  timespec t;
+  clock_gettime(batch_clock, &t);
+  return t.tv_sec * 1e9 + t.tv_nsec;
+}
 
 /* Interleaves the batches of two functions (a, b, a, b, ...), after one warm-up pass of
  * each, so that a burst of machine noise hits both alike; prints every batch's ns per
@@ -223,14 +239,14 @@ static volatile double sink;
 template <class F, class G> void pair(const char *id, F fa, G fb, int n, int batches) {
   std::vector<double> ta, tb;
   for (int b = -1; b < batches; ++b) {
-    auto t0 = Clock::now();
+    const double t0 = now_ns();
     for (int i = 0; i < n; ++i) fa(i);
-    auto t1 = Clock::now();
+    const double t1 = now_ns();
     for (int i = 0; i < n; ++i) fb(i);
-    auto t2 = Clock::now();
+    const double t2 = now_ns();
     if (b >= 0) {
-      ta.push_back(std::chrono::duration<double, std::nano>(t1 - t0).count() / n);
-      tb.push_back(std::chrono::duration<double, std::nano>(t2 - t1).count() / n);
+      ta.push_back((t1 - t0) / n);
+      tb.push_back((t2 - t1) / n);
     }
   }
   std::printf("%s:ours", id);
@@ -267,6 +283,7 @@ int main(int argc, char **argv) {
   model.loadFromBinary(argv[1]);
   pinocchio::Data data(model);
   const int n = std::atoi(argv[3]), batches = std::atoi(argv[4]);
+  if (argc > 5 && std::string(argv[5]) == "wall") batch_clock = CLOCK_MONOTONIC;
   const int nq = @NAME_UPPER@_NQ, pq = model.nq, nv = model.nv;
   std::ifstream in(argv[2], std::ios::binary);
   auto read = [&](int rows, int cols) {
@@ -686,16 +703,71 @@ def codegen_peer(robot: str, model_file: Path, work: Path, regenerate: bool) -> 
     return {**info, "cached": False, "failed": failed, "generators": build}
 
 
+SOURCES = ("extension", "portable", "extension-unit")
+
+
+def ours_c(name: str, manifest: dict, out: Path, work: Path, source: str, clones: str
+           ) -> list[str]:
+    """Our C for the driver, compiled; the objects. ``source``:
+
+    - ``extension``: what the Python extension runs: the translation units that
+      ``ctcgen.bindings.build.split_sources`` makes of NAME.c (large functions rewritten and
+      cut into pieces by bindings/pieces.py, barriers), each compiled with the command the
+      extension's build gives it (``unit_command``: Python's CFLAGS, -fPIC, then
+      $CTCGEN_CFLAGS or -O2 -std=c99 -g0), in parallel;
+    - ``extension-unit``: the one-unit NAME_ext.c (``extension_source``: the same code
+      without the pieces' rewrite) at gcc -O2 -std=c99, as this script compiled it before;
+    - ``portable``: NAME.c alone at gcc -O2 -std=c99, what a C or firmware user compiles.
+
+    ``clones`` (``CLONES``) adds its defines to the two extension variants."""
+    from ctcgen.bindings.build import extension_source, extension_units, unit_command
+
+    defines = [f"-D{name.upper()}_{d}" for d in CLONES[clones]]
+    obj = work / f"{name}.o"
+    if source == "portable":  # the file users copy, with the flags they would use
+        subprocess.run(["gcc", "-O2", "-std=c99", "-c", str(out / f"{name}.c"), "-I", str(out),
+                        "-o", str(obj)], check=True)
+        return [str(obj)]
+    if source == "extension-unit":
+        ext = work / f"{name}_ext.c"  # the extension's C in one unit, without the rewrite
+        ext.write_text(extension_source(manifest))
+        subprocess.run(["gcc", "-O2", "-std=c99", *defines, "-c", str(ext), "-I", str(out),
+                        "-o", str(obj)], check=True)
+        return [str(obj)]
+    units_dir = work / f"{name}_units"  # the extension's own units (NAME_sim.c left out)
+    stamp = units_dir / "units.sha256"
+    texts = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        units = [u for u in extension_units(out, manifest, Path(tmp)) if u.parent == Path(tmp)]
+        texts = {f.name: f.read_text() for f in Path(tmp).iterdir()}
+    commands = [[*unit_command(units_dir / u.name, units_dir / f"{u.stem}.o", out), *defines]
+                for u in units]
+    key = hashlib.sha256(json.dumps([sorted(texts.items()), commands,
+                                     (out / f"{name}.h").read_text()]).encode()).hexdigest()
+    objs = [str(units_dir / f"{u.stem}.o") for u in units]
+    if stamp.is_file() and stamp.read_text() == key and all(Path(o).is_file() for o in objs):
+        return objs  # the same units, compiled the same way: kept from an earlier run
+    shutil.rmtree(units_dir, ignore_errors=True)
+    units_dir.mkdir(parents=True)
+    for rel, text in texts.items():
+        (units_dir / rel).write_text(text)
+    for unit, res in zip(units, run_parallel(commands)):
+        if res.returncode != 0:
+            raise RuntimeError(f"compiling {unit.name} as the extension does failed:\n"
+                               f"{res.stderr[-2000:]}")
+    stamp.write_text(key)
+    return objs
+
+
 def kernel_speed(robot: str, desc, out: Path, n: int, batches: int, work: Path,
                  clones: str = "all", peers: tuple[str, ...] = ("library",),
-                 regenerate: bool = False, source: str = "extension",
+                 regenerate: bool = False, source: str = "extension", clock: str = "cpu",
                  ) -> tuple[dict[str, np.ndarray], dict]:
     """Batches of every pair (ours against each peer asked for), and what the driver
     checked and how the codegen peer was made. ``source``: which C of ours the driver
     links: ``extension`` (NAME_ext.c, what the Python extension compiles) or ``portable``
-    (NAME.c as a C or firmware user compiles it: gcc -O2 -std=c99, nothing else)."""
-    from ctcgen.bindings.build import extension_source
-
+    (NAME.c as a C or firmware user compiles it: gcc -O2 -std=c99, nothing else); see
+    :func:`ours_c`."""
     model = pinocchio_model(robot, desc)
     model_file = work / f"{robot}.bin"
     model.saveToBinary(str(model_file))
@@ -723,16 +795,7 @@ def kernel_speed(robot: str, desc, out: Path, n: int, batches: int, work: Path,
                    .replace("@PINCG_DECLS@", decls)
                    .replace("@PAIRS@", "\n".join(driver_pairs(ours, available))))
     prefix = cmeel_prefix()
-    obj = work / f"{name}.o"
-    if source == "portable":  # the file users copy, with the flags they would use
-        subprocess.run(["gcc", "-O2", "-std=c99", "-c", str(out / f"{name}.c"), "-I", str(out),
-                        "-o", str(obj)], check=True)
-    else:
-        ext = work / f"{name}_ext.c"  # what the Python extension compiles in place of NAME.c
-        ext.write_text(extension_source(manifest))
-        subprocess.run(["gcc", "-O2", "-std=c99",
-                        *(f"-D{name.upper()}_{d}" for d in CLONES[clones]),
-                        "-c", str(ext), "-I", str(out), "-o", str(obj)], check=True)
+    ours_objects = ours_c(name, manifest, out, work, source, clones)
     exe = work / f"driver_{robot}"
     driver_obj = work / f"driver_{robot}.o"
     compile_cmd = ["g++", "-O2", "-std=c++17", "-Wno-deprecated-declarations",
@@ -747,10 +810,11 @@ def kernel_speed(robot: str, desc, out: Path, n: int, batches: int, work: Path,
     if not (driver_obj.exists() and stamp.exists() and stamp.read_text() == key):
         subprocess.run(compile_cmd, check=True)
         stamp.write_text(key)
-    subprocess.run(["g++", str(driver_obj), str(obj), *objects, "-o", str(exe),
+    subprocess.run(["g++", str(driver_obj), *ours_objects, *objects, "-o", str(exe),
                     f"-L{prefix / 'lib'}", "-lpinocchio_default", "-lboost_serialization",
                     f"-Wl,-rpath,{prefix / 'lib'}"], check=True)
-    proc = subprocess.run([str(exe), str(model_file), str(states), str(n), str(batches)],
+    proc = subprocess.run([str(exe), str(model_file), str(states), str(n), str(batches),
+                           clock],
                           check=False, capture_output=True, text=True)
     if proc.returncode != 0:
         raise SystemExit(f"{robot}: the driver failed (status {proc.returncode}):\n"
@@ -815,11 +879,13 @@ def main() -> int:
                    help="x86-64 clones of our expression code the driver may pick: all "
                         "(default), avx (no AVX-512), none (baseline x86-64 only)")
     p.add_argument("--source", default="extension",
-                   help="our C in the driver: extension (default: NAME_ext.c, as the Python "
-                        "extension compiles it) or portable (NAME.c alone, gcc -O2 -std=c99, "
-                        "as a C or firmware user compiles it); extension,portable times "
-                        "both, one after the other on the same build, and writes --json "
-                        "STEM-SOURCE.json for each")
+                   help="our C in the driver: extension (default: the Python extension's "
+                        "translation units, large functions in pieces, compiled with its "
+                        "flags: what the extension runs), portable (NAME.c alone, gcc -O2 "
+                        "-std=c99, as a C or firmware user compiles it) or extension-unit "
+                        "(NAME_ext.c in one unit, without the pieces' rewrite, -O2 -std=c99); "
+                        "comma-separated (e.g. extension,portable) times each, one after the "
+                        "other on the same build, and writes --json STEM-SOURCE.json for each")
     p.add_argument("--peers", default="library,codegen",
                    help="comma-separated: library (libpinocchio_default), codegen (the C "
                         "of Pinocchio's CodeGen classes; needs cmeel-cppad and "
@@ -827,6 +893,14 @@ def main() -> int:
     p.add_argument("--work", default=str(ROOT / "build" / "perf"),
                    help="work folder; Pinocchio's generated code is kept there per robot "
                         "(default: build/perf)")
+    p.add_argument("--clock", choices=("cpu", "wall"), default="cpu",
+                   help="what a batch's time is: cpu (default), the driver thread's CPU time, "
+                        "which leaves out what other processes take of the core; wall, the "
+                        "monotonic clock (as before issue 28's re-timing)")
+    p.add_argument("--reuse-build", action="store_true",
+                   help="time the build already in --work (made by an earlier run of this "
+                        "script) instead of building the robot afresh: a second run of the "
+                        "same code without its minutes of build")
     p.add_argument("--regenerate", action="store_true",
                    help="regenerate Pinocchio's code even where it is kept in --work")
     p.add_argument("--json", help="also write the results here")
@@ -859,25 +933,34 @@ def main() -> int:
               "(pip install cmeel-cppad cmeel-cppadcodegen)")
         peers = tuple(x for x in peers if x != "codegen")
     sources = [x.strip() for x in args.source.split(",") if x.strip()]
-    if not sources or set(sources) - {"extension", "portable"}:
-        p.error(f"--source: {args.source!r}: extension, portable or extension,portable")
+    if not sources or set(sources) - set(SOURCES):
+        p.error(f"--source: {args.source!r}: comma-separated, of {', '.join(SOURCES)}")
     work = Path(args.work).resolve()
     work.mkdir(parents=True, exist_ok=True)
     by_source: dict[str, dict] = {source: {} for source in sources}
     for robot in args.robots:
         desc = description(robot)
         out = work / desc.name
-        gen = generation(robot, out)
+        stamp = out / "perf_generation.json"  # the stage times of the build in out
+        if args.reuse_build and stamp.is_file() and (out / "manifest.json").is_file():
+            gen = json.loads(stamp.read_text())
+            print(f"{robot}: the build in {out} reused (--reuse-build); its generation times "
+                  "are those of the run that made it")
+        else:
+            gen = generation(robot, out)
+            stamp.write_text(json.dumps(gen))
         manifest = json.loads((out / "manifest.json").read_text())
         ops = {f["name"]: f["operations_by_formulation"] for f in manifest["functions"]
                if f["operations"] is not None}
         for source in sources:
             batches_ns, info = kernel_speed(robot, desc, out, args.states, args.batches,
-                                            work, args.clones, peers, args.regenerate, source)
+                                            work, args.clones, peers, args.regenerate, source,
+                                            args.clock)
             results = by_source[source]
             results[robot] = {"nq": desc.nq, "generation": gen, "operations": ops,
                               "speed": speed_rows(batches_ns), "clones": args.clones,
-                              "source": source, "peers": list(peers), **info}
+                              "source": source, "peers": list(peers), "clock": args.clock,
+                              "states": args.states, "batches": args.batches, **info}
             if desc.nq == 7:
                 results[robot]["python"] = python_overhead(out)
             print(f"\n# --source {source}")
