@@ -234,13 +234,12 @@ def test_c_api_page_is_what_the_table_writes() -> None:
 
 
 def test_no_internal_issue_numbers_in_user_facing_text() -> None:
-    # docs/performance.md still names the issues its targets came from; the lead rewrites
-    # those headings once the benchmark tables of this sitting are merged
+    """No page names the tracker's issues, the developers' sittings or a path of the
+    machine they worked on: a reader has none of them."""
     for page in PAGES:
-        if page in ("docs/performance.md", "docs/architecture.md"):
-            continue
         text = (ROOT / page).read_text(encoding="utf-8")
-        found = re.findall(r".{0,30}\bissues? \d+.{0,30}", text, re.IGNORECASE)
+        found = re.findall(r".{0,30}(?:\bissues? \d+|\bsittings?\b|/work/).{0,30}", text,
+                           re.IGNORECASE)
         assert not found, f"{page}: {found}"
 
 
