@@ -319,11 +319,13 @@ def pinocchio_log(rel: str, link: str, tool, duration: float, f0: float = 0.5,
 def test_ur5_payload_on_tool0_against_pinocchio() -> None:
     """A 1.2 kg tool on the UR5's ``tool0``, a 3 s noisy log."""
     desc, log, (R0, p0), joint = pinocchio_log(URDFS["ur5"][0], "tool0", UR5_TOOL, 3.0)
-    # the frames agree: tool0 is where our description puts it
+    # the frames agree: tool0 is where our description puts it (within 1e-12 plus the
+    # angles read as exact, which Pinocchio keeps as written: docs/description.md)
     body, R, p = link_frames(desc)["tool0"]
     assert desc.actuated[body].name == joint
-    np.testing.assert_allclose(R, R0, atol=1e-12)
-    np.testing.assert_allclose(p, p0, atol=1e-12)
+    atol = 1e-12 + sum(abs(s.written - s.read_as) for s in desc.snapped)
+    np.testing.assert_allclose(R, R0, atol=atol)
+    np.testing.assert_allclose(p, p0, atol=atol)
     fit, notes = quiet(desc, "tool0", [log])
     e_mass, e_com, e_inertia = errors(fit, *UR5_TOOL)
     # measured: 0.44 %, 1.1 %, 4.1 % (3 s at 500 Hz, q +-1e-4, u +-2 %): all ten determined
