@@ -609,23 +609,8 @@ def coriolis_local(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
             ca.mtimes(R.T, vel[b.parent] + _cross(w[b.parent], p))
         S[i], Sd[i] = s, _motion_cross((w_in, vel_in), s)
         vel[i] = vel_in if b.kind == "revolute" else vel_in + axis * qd[i]
-        Y = body_inertia(model, b)
-        mass, h, Io = Y
-        wi, vi = w[i], vel[i]
-        H[i] = _inertia_action(Y, (wi, vi))
-        hd[i] = mass * vi + _cross(wi, h)
-        WI = ca.mtimes(_skew(wi), Io)
-        hv = ca.dot(h, vi)
-        rate = ca.SX(3, 3)
-        for r, c_ in _UPPER:
-            e = WI[r, c_] + WI[c_, r] - vi[r] * h[c_] - h[r] * vi[c_]
-            rate[r, c_] = rate[c_, r] = e + 2 * hv if r == c_ else e
-        Jd[i] = rate
-    for b in reversed(model.bodies):  # composites, leaves first
-        if b.parent >= 0:
-            i, j = b.index, b.parent
-            H[j] = _add(H[j], _force_to_parent(X[i], H[i]))
-            hd[j] = hd[j] + _inertia_to_parent(model, b, q, X, 0, hd[i], Jd[i], Jd[j])
+        H[i], hd[i], Jd[i] = _body_momentum(model, b, w[i], vel[i])
+    _subtree_momenta(model, q, X, H, hd, Jd)
     inertia = composite_inertias(model, q, X)
     forces: dict[int, tuple[tuple[ca.SX, ca.SX], ...]] = {}
     n = model.nq
@@ -708,26 +693,8 @@ def rnea_derivatives(model: Model, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> tuple[ca.
         Sdd[i] = _add(_motion_cross((dw_in, acc_in - _cross(w_in, vel_in)), s),
                       _motion_cross(v_in, sd))
         vel[i] = vel_in if b.kind == "revolute" else vel_in + axis * qd[i]
-        Y = body_inertia(model, b)
-        mass, h, Io = Y
-        wi, vi = w[i], vel[i]
-        H[i] = _inertia_action(Y, (wi, vi))
-        hd[i] = mass * vi + _cross(wi, h)
-        # Io' = [w x] Io - Io [w x] + 2 (h . v) 1 - v h^T - h v^T (symmetric)
-        Wx = _skew(wi)
-        WI = ca.mtimes(Wx, Io)
-        hv = ca.dot(h, vi)
-        rate = ca.SX(3, 3)
-        for r, c_ in _UPPER:
-            e = WI[r, c_] + WI[c_, r] - vi[r] * h[c_] - h[r] * vi[c_]
-            rate[r, c_] = rate[c_, r] = e + 2 * hv if r == c_ else e
-        Jd[i] = rate
-    for b in reversed(model.bodies):  # composites, leaves first
-        if b.parent < 0:
-            continue
-        i, j = b.index, b.parent
-        H[j] = _add(H[j], _force_to_parent(X[i], H[i]))
-        hd[j] = hd[j] + _inertia_to_parent(model, b, q, X, 0, hd[i], Jd[i], Jd[j])
+        H[i], hd[i], Jd[i] = _body_momentum(model, b, w[i], vel[i])
+    _subtree_momenta(model, q, X, H, hd, Jd)
     inertia = composite_inertias(model, q, X)
     n = model.nq
     du_dq, du_dqd = ca.SX(n, n), ca.SX(n, n)
@@ -754,6 +721,37 @@ def rnea_derivatives(model: Model, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> tuple[ca.
             du_dqd[i, k] = 2 * _pair(Sd[k], alpha) + _pair(S[k], beta)
             du_dq[k, i], du_dqd[k, i] = _pair(S[k], gamma), _pair(S[k], delta)
     return du_dq, du_dqd
+
+
+def _body_momentum(model: Model, b: Body, wi: ca.SX, vi: ca.SX
+                   ) -> tuple[tuple[ca.SX, ca.SX], ca.SX, ca.SX]:
+    """Body ``b``'s momentum, the rate of its first moment and the rate of its inertia
+    about its origin, at angular velocity ``wi`` and origin velocity ``vi`` (its frame):
+    Io' = [w x] Io - Io [w x] + 2 (h . v) 1 - v h^T - h v^T (symmetric)."""
+    Y = body_inertia(model, b)
+    mass, h, Io = Y
+    momentum = _inertia_action(Y, (wi, vi))
+    h_rate = mass * vi + _cross(wi, h)
+    WI = ca.mtimes(_skew(wi), Io)
+    hv = ca.dot(h, vi)
+    rate = ca.SX(3, 3)
+    for r, c_ in _UPPER:
+        e = WI[r, c_] + WI[c_, r] - vi[r] * h[c_] - h[r] * vi[c_]
+        rate[r, c_] = rate[c_, r] = e + 2 * hv if r == c_ else e
+    return momentum, h_rate, rate
+
+
+def _subtree_momenta(model: Model, q: ca.SX, X: list[tuple[ca.SX, ca.SX]],
+                     H: dict[int, tuple[ca.SX, ca.SX]], hd: dict[int, ca.SX],
+                     Jd: dict[int, ca.SX]) -> None:
+    """The bodies' momenta and rates (:func:`_body_momentum`) made, in place, those of
+    their subtrees: each added to its parent's, leaves first."""
+    for b in reversed(model.bodies):
+        if b.parent < 0:
+            continue
+        i, j = b.index, b.parent
+        H[j] = _add(H[j], _force_to_parent(X[i], H[i]))
+        hd[j] = hd[j] + _inertia_to_parent(model, b, q, X, 0, hd[i], Jd[i], Jd[j])
 
 
 def _skew(a: ca.SX) -> ca.SX:
