@@ -436,6 +436,19 @@ _reference_samples = (
     Arg(REFERENCE[0], "in", "samples", "reference positions, (n_steps + 1)*{n}, row-major"),
     Arg(REFERENCE[1], "in", "samples", "reference velocities, same layout"),
     Arg(REFERENCE[2], "in", "samples", "reference accelerations, same layout"))
+# What the C loops (simulate, simulate_adaptive, simulate_composite) share: the initial
+# state, then the disturbance and the samples of the run; the estimating loops' estimates.
+_start = (Arg("q0", "in", "vector", "initial positions [{q_unit}]"),
+          Arg("qd0", "in", "vector", "initial velocities [{q_unit}/s]"))
+_run = (Arg("disturbance", "in", "samples",
+            "external efforts [{u_unit}] added to u, n_steps*{n}, or NULL"),
+        Arg("t", "out", "samples", "sample times [s], n_steps + 1"),
+        Arg("q", "out", "samples", "positions, (n_steps + 1)*{n}"),
+        Arg("qd", "out", "samples", "velocities, (n_steps + 1)*{n}"),
+        Arg("u", "out", "samples", "applied efforts, (n_steps + 1)*{n}"))
+_pi_hat0 = Arg("pi_hat0", "in", "vector", "initial estimates of the base parameters",
+               dims=("nb",))
+_pi_hat = Arg("pi_hat", "out", "samples", "estimates, (n_steps + 1)*{NAME}_NB")
 _OK = "{NAME}_OK, or {NAME}_ERR_ARGUMENT for a NULL pointer"
 
 #: The public C API, in header order.
@@ -778,15 +791,7 @@ TABLE: tuple[KernelFunction, ...] = (
         (Arg("opt", "in", "options", "step, length, control period, integrator, saturation, "
              "plant, law"),
          Arg("g", "in", "gains", "controller gains"),
-         Arg("q0", "in", "vector", "initial positions [{q_unit}]"),
-         Arg("qd0", "in", "vector", "initial velocities [{q_unit}/s]"),
-         *_reference_samples,
-         Arg("disturbance", "in", "samples",
-             "external efforts [{u_unit}] added to u, n_steps*{n}, or NULL"),
-         Arg("t", "out", "samples", "sample times [s], n_steps + 1"),
-         Arg("q", "out", "samples", "positions, (n_steps + 1)*{n}"),
-         Arg("qd", "out", "samples", "velocities, (n_steps + 1)*{n}"),
-         Arg("u", "out", "samples", "applied efforts, (n_steps + 1)*{n}")),
+         *_start, *_reference_samples, *_run),
         "{NAME}_OK; {NAME}_ERR_ARGUMENT for NULL pointers or invalid options; "
         "{NAME}_ERR_DIVERGED for a diverging state; the plant's code (e.g. "
         "{NAME}_ERR_SINGULAR) if it fails",
@@ -814,18 +819,7 @@ TABLE: tuple[KernelFunction, ...] = (
         "Closed-loop simulation of {name}_adaptive_torque on a plant, estimates included.",
         (Arg("opt", "in", "options", "as for {name}_simulate"),
          _adaptive,
-         Arg("q0", "in", "vector", "initial positions [{q_unit}]"),
-         Arg("qd0", "in", "vector", "initial velocities [{q_unit}/s]"),
-         Arg("pi_hat0", "in", "vector", "initial estimates of the base parameters",
-             dims=("nb",)),
-         *_reference_samples,
-         Arg("disturbance", "in", "samples",
-             "external efforts [{u_unit}] added to u, n_steps*{n}, or NULL"),
-         Arg("t", "out", "samples", "sample times [s], n_steps + 1"),
-         Arg("q", "out", "samples", "positions, (n_steps + 1)*{n}"),
-         Arg("qd", "out", "samples", "velocities, (n_steps + 1)*{n}"),
-         Arg("u", "out", "samples", "applied efforts, (n_steps + 1)*{n}"),
-         Arg("pi_hat", "out", "samples", "estimates, (n_steps + 1)*{NAME}_NB")),
+         *_start, _pi_hat0, *_reference_samples, *_run, _pi_hat),
         "{NAME}_OK; {NAME}_ERR_ARGUMENT for NULL pointers or invalid options; "
         "{NAME}_ERR_DIVERGED for a diverging state or estimate; the plant's code if it fails",
         details=("As {name}_simulate, with the estimates pi_hat part of the state. In",
@@ -845,18 +839,7 @@ TABLE: tuple[KernelFunction, ...] = (
          _adaptive,
          Arg("constants", "in", "samples", "5: lam_f [1/s] (> 0), kappa (>= 0), l0 [1/s] "
              "(>= 0), k0 (> 0), c0 (> 0; P(0) = c0 diag(a->gamma))"),
-         Arg("q0", "in", "vector", "initial positions [{q_unit}]"),
-         Arg("qd0", "in", "vector", "initial velocities [{q_unit}/s]"),
-         Arg("pi_hat0", "in", "vector", "initial estimates of the base parameters",
-             dims=("nb",)),
-         *_reference_samples,
-         Arg("disturbance", "in", "samples",
-             "external efforts [{u_unit}] added to u, n_steps*{n}, or NULL"),
-         Arg("t", "out", "samples", "sample times [s], n_steps + 1"),
-         Arg("q", "out", "samples", "positions, (n_steps + 1)*{n}"),
-         Arg("qd", "out", "samples", "velocities, (n_steps + 1)*{n}"),
-         Arg("u", "out", "samples", "applied efforts, (n_steps + 1)*{n}"),
-         Arg("pi_hat", "out", "samples", "estimates, (n_steps + 1)*{NAME}_NB")),
+         *_start, _pi_hat0, *_reference_samples, *_run, _pi_hat),
         "{NAME}_OK; {NAME}_ERR_ARGUMENT for NULL pointers or invalid options or constants; "
         "{NAME}_ERR_DIVERGED for a diverging state or estimate; {NAME}_ERR_SINGULAR from "
         "{name}_composite_update; the plant's code if it fails",
