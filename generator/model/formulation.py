@@ -14,7 +14,7 @@ evaluates them for all joints at once, vectorised where it can.
 """
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from contextvars import ContextVar
 from dataclasses import dataclass
@@ -140,6 +140,16 @@ def evaluate_states(f: ca.Function, args: list[np.ndarray]) -> np.ndarray:
     return out
 
 
+def ancestors(parents: Sequence[int] | Mapping[int, int], k: int) -> list[int]:
+    """The ancestors of body ``k`` in a tree given by each body's parent index (-1: the
+    root's), nearest first."""
+    out, i = [], parents[k]
+    while i >= 0:
+        out.append(i)
+        i = parents[i]
+    return out
+
+
 def cholesky_solve(M: ca.SX, b: ca.SX, parents: tuple[int, ...] | list[int]
                    ) -> tuple[ca.SX, ca.SX]:
     """The Cholesky factor L of the symmetric positive definite ``M`` (nq, nq) and the
@@ -155,30 +165,23 @@ def cholesky_solve(M: ca.SX, b: ca.SX, parents: tuple[int, ...] | list[int]
     A = [[M[i, j] for j in range(n)] for i in range(n)]
     x = [b[i] for i in range(n)]
     if any(p != i - 1 for i, p in enumerate(parents)):
-        def ancestors(k: int) -> list[int]:
-            out, i = [], parents[k]
-            while i >= 0:
-                out.append(i)
-                i = parents[i]
-            return out
-
         for k in range(n - 1, -1, -1):
             A[k][k] = ca.sqrt(A[k][k])
-            up = ancestors(k)
+            up = ancestors(parents, k)
             for i in up:
                 A[k][i] = A[k][i] / A[k][k]
             for i in up:
-                for j in [i, *ancestors(i)]:
+                for j in [i, *ancestors(parents, i)]:
                     A[i][j] = A[i][j] - A[k][i] * A[k][j]
         for k in range(n - 1, -1, -1):
             x[k] = x[k] / A[k][k]
-            for i in ancestors(k):
+            for i in ancestors(parents, k):
                 x[i] = x[i] - A[k][i] * x[k]
         for k in range(n):
-            for i in ancestors(k):
+            for i in ancestors(parents, k):
                 x[k] = x[k] - A[k][i] * x[i]
             x[k] = x[k] / A[k][k]
-        lower = [(k, i) for k in range(n) for i in [k, *ancestors(k)]]
+        lower = [(k, i) for k in range(n) for i in [k, *ancestors(parents, k)]]
     else:
         for j in range(n):
             d = A[j][j]

@@ -43,7 +43,7 @@ import numpy as np
 
 from ..core.spatial import SNAP, dot, matmul, rpy_matrix
 from ..description.robot import WORLD, Joint, RobotDescription
-from .formulation import Route, cheapest, count_operations, evaluate_states
+from .formulation import Route, ancestors, cheapest, count_operations, evaluate_states
 from .parameters import (
     SEED,
     STATES,
@@ -552,21 +552,14 @@ def coriolis(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
             BC[b.parent] = BC[b.parent] + BC[b.index]
     parent = {b.index: b.parent for b in model.bodies}
 
-    def ancestors(i: int) -> list[int]:
-        out, j = [], parent[i]
-        while j >= 0:
-            out.append(j)
-            j = parent[j]
-        return out
-
     C = ca.SX(n, n)
     for i in range(n):
         si = _vec6(S[i])
         for j in range(n):
-            if i == j or i in ancestors(j):  # j in the subtree of i
+            if i == j or i in ancestors(parent, j):  # j in the subtree of i
                 dFdv = _vec6(_inertia_action(YC[j], Sd[j])) + ca.mtimes(BC[j], _vec6(S[j]))
                 C[i, j] = ca.dot(si, dFdv)
-            elif j in ancestors(i):
+            elif j in ancestors(parent, i):
                 ag = _vec6(_inertia_action(YC[i], S[i]))
                 C[i, j] = ca.dot(ag, _vec6(Sd[j])) + ca.dot(
                     ca.mtimes(BC[i].T, si), _vec6(S[j]))
