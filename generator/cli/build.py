@@ -13,6 +13,7 @@ from .options import (
     add_params,
     add_precision,
     add_robot,
+    comma_list,
     extra,
     load,
 )
@@ -43,7 +44,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
                         "operations (a large tree), where it would double the build's time, "
                         "or the extension is compiled and its functions have more than 15000 "
                         "operations in all (a 6-7-joint arm: a quarter of the build's time)")
-    p.add_argument("--functions", type=function_names, metavar="NAME[,NAME...]", default=None,
+    p.add_argument("--functions", type=comma_list, metavar="NAME[,NAME...]", default=None,
                    help="build only these functions of NAME.h (and the ones they need, "
                         "e.g. computed_torque brings the gains functions; listed as the "
                         "build starts): header, extension, verify and simulate follow; "
@@ -56,14 +57,9 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     return p
 
 
-def function_names(text: str) -> list[str]:
-    """``--functions``' value: names separated by commas."""
-    return [name.strip() for name in text.split(",")]
-
-
 def _targets(text: str) -> tuple[str, ...]:
     """``--resources-targets``' value: names of TARGETS, comma-separated."""
-    names = tuple(t.strip() for t in text.split(",") if t.strip())
+    names = tuple(t for t in comma_list(text) if t)
     for t in names:
         if t not in TARGETS:
             raise argparse.ArgumentTypeError(

@@ -50,6 +50,12 @@ def positive_float(text: str) -> float:
     return value
 
 
+def comma_list(text: str) -> list[str]:
+    """An option's value of names separated by commas, each stripped (empty ones kept,
+    for the caller's check to name)."""
+    return [part.strip() for part in text.split(",")]
+
+
 def view(text: str) -> tuple[float, float]:
     """``--view=-60,20``: azimuth and elevation in degrees."""
     parts = text.split(",")
@@ -81,7 +87,7 @@ def laws(text: str) -> list[str]:
     """--law's value: one law or several, comma-separated, each once."""
     from ..commands.scenario import law_problem
 
-    laws = [w.strip() for w in text.split(",")]
+    laws = comma_list(text)
     for law in laws:
         problem = law_problem(law)
         if problem is not None:
