@@ -10,7 +10,11 @@
 # Options: HAND_WITH_SIM (also hand_sim.c, the closed-loop simulation),
 # HAND_PIC (position-independent code, to link into a shared library or a Python
 # extension), HAND_INSTALL (the install step; default on only as the top project),
-# HAND_CONTROLLER_EXAMPLE (controller/main.cpp, a timed C++ control loop; off).
+# HAND_CONTROLLER_EXAMPLE (controller/main.cpp, a timed C++ control loop; off),
+# HAND_TARGET_CLONES (GCC on x86-64 glibc: the expression code also compiled for AVX and
+# AVX-512, one picked at load time for the processor, as the Python extension does: the same
+# numbers bit for bit, faster where the processor has them (ctcgen's docs/performance.md),
+# about three times the compile time; off: the portable code alone).
 # The precision is the build's (double): `ctcgen build --precision` chooses it.
 cmake_minimum_required(VERSION 3.16)
 project(hand VERSION 0.1.0 LANGUAGES C)
@@ -29,6 +33,22 @@ option(HAND_INSTALL "the install step (headers, library, package, .pc)"
 option(HAND_CONTROLLER_EXAMPLE "build controller/main.cpp, a C++17 control loop" OFF)
 
 add_library(hand STATIC hand.c)
+option(HAND_TARGET_CLONES
+  "GCC on x86-64 glibc: also compile the expression code for AVX and AVX-512" OFF)
+if(HAND_TARGET_CLONES)
+  include(CheckSymbolExists)
+  check_symbol_exists(__GLIBC__ "features.h" HAND_HAS_GLIBC)
+  if(CMAKE_C_COMPILER_ID STREQUAL "GNU" AND HAND_HAS_GLIBC AND
+     CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
+    # The ISO C mode below (C_EXTENSIONS OFF) keeps GCC from contracting a*b+c into FMA,
+    # so that every clone runs the same IEEE operations.
+    target_compile_definitions(hand PRIVATE
+      "HAND_EXPR_ATTR=__attribute__((target_clones(\"avx512f\",\"avx\",\"default\")))")
+  else()
+    message(WARNING "HAND_TARGET_CLONES needs GCC on x86-64 with glibc "
+                    "(${CMAKE_C_COMPILER_ID}, ${CMAKE_SYSTEM_PROCESSOR}): the portable code only")
+  endif()
+endif()
 if(HAND_WITH_SIM)
   target_sources(hand PRIVATE hand_sim.c)
 endif()

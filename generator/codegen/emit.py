@@ -499,7 +499,8 @@ def standalone_sincos(real: str, nq: int, name: str) -> str:
                                      "sincos": sincos_context(real, nq), **one})
     return (f"/* {name}_sincos for {nq} joints in {real}, rendered from templates/c/_sincos.c.j2\n"
             f" * by ctcgen.codegen.emit.standalone_sincos. */\n#include <math.h>\n\n"
-            f"#define {upper}_NQ {nq}\n\n{body}\n"
+            f"#define {upper}_NQ {nq}\n#ifndef {upper}_EXPR_ATTR\n#define {upper}_EXPR_ATTR\n"
+            f"#endif\n\n{body}\n"
             f"void {name}_trig(const {real} q[{upper}_NQ], {real} t[2 * {upper}_NQ]);\n"
             f"void {name}_trig(const {real} q[{upper}_NQ], {real} t[2 * {upper}_NQ]) {{\n"
             f"  {upper}_TRIG(q, t);\n}}\n")

@@ -13,6 +13,7 @@ Debian's cmake and pkg-config (installed by .ci/run); skipped locally without th
 from __future__ import annotations
 
 import os
+import platform
 import re
 import subprocess
 from pathlib import Path
@@ -60,13 +61,23 @@ def arm3(built):
     return kernel, stdin, u
 
 
-def test_add_subdirectory(arm3, tmp_path: Path) -> None:
+def test_add_subdirectory_with_target_clones(arm3, tmp_path: Path) -> None:
+    """``NAME_TARGET_CLONES=ON``: with GCC on x86-64 glibc the library holds the AVX and
+    AVX-512 clones of the expression code and NAME_sincos (elsewhere CMake warns and builds
+    the portable code); either way the law's numbers are the Python kernel's bit for bit."""
     kernel, stdin, u = arm3
     src = _consumer(kernel.name, tmp_path / "src")
     _run(["cmake", "-S", str(src), "-B", str(tmp_path / "b"), "-DMODE=subdirectory",
-          f"-DBUILD={kernel.out_dir}", f"-DROBOT={kernel.name}"])
+          f"-DBUILD={kernel.out_dir}", f"-DROBOT={kernel.name}",
+          f"-D{kernel.name.upper()}_TARGET_CLONES=ON", "-DCMAKE_C_COMPILER=gcc"])
     _run(["cmake", "--build", str(tmp_path / "b")])
     _check(_run([str(tmp_path / "b" / "consumer")], input=stdin), kernel, stdin, u)
+    if platform.machine() in ("x86_64", "AMD64") and platform.libc_ver()[0] == "glibc":
+        (lib,) = (tmp_path / "b" / "kernel").glob("lib*.a")
+        symbols = _run(["nm", str(lib)])
+        for clone in (f"{kernel.name}_sincos.avx", f"{kernel.name}_sincos.avx512f"):
+            assert clone in symbols, clone
+        assert re.search(r"\.avx\n", symbols.replace(f"{kernel.name}_sincos.avx\n", ""))
 
 
 def test_installed_package_and_pkg_config(arm3, tmp_path: Path) -> None:
