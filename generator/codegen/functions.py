@@ -266,6 +266,34 @@ def _id_derivatives(f: Any, x: dict[str, Any]) -> Any:
     return _derivatives(f, x, ("q", "qd", "qdd"), x["qdd"])
 
 
+def _forward_dynamics(f: Any, x: dict[str, Any]) -> Any:
+    """forward_dynamics' expression, (qdd, pivots), by the cheapest of two exact routes
+    (operation count after CSE, as emitted; a tie goes to the first):
+
+    - ``cholesky``: M (the CRBA's, for the recursive formulation) and h, M's Cholesky
+      factor L (L^T L along a branching tree) and qdd = M^-1 (u - h), by the operations
+      of templates/c/_solve_spd.c.j2's loops (:func:`~ctcgen.model.formulation.cholesky_solve`);
+      pivots: L's diagonal;
+    - ``aba`` (the recursive formulation, double builds): the articulated-body algorithm
+      (:func:`ctcgen.model.recursive.aba`); pivots: its D_i.
+
+    Either way every pivot is > 0 exactly when M is positive definite (a NaN input
+    gives NaN), which is what the C checks. A float build (``accurate``) keeps
+    ``cholesky``, with the accurate M: its roundoff is what docs/firmware.md bounds."""
+    import casadi as ca
+
+    from ..model.formulation import cheapest, cholesky_solve
+
+    q, qd, u = x["q"], x["qd"], x["u"]
+    L, qdd = cholesky_solve(_expression(f.mass_matrix(q)),
+                            u - _expression(f.nonlinear_effects(q, qd)), f.parents)
+    candidates = {"cholesky": (qdd, ca.diag(L))}
+    if hasattr(f, "forward_dynamics_aba") and not getattr(f, "accurate", False):
+        candidates["aba"] = f.forward_dynamics_aba(q, qd, u)
+    names = (["p"] if "p" in x else []) + ["q", "qd", "u"]
+    return cheapest([x[i] for i in names], names, candidates)
+
+
 def _fd_derivatives(f: Any, x: dict[str, Any]) -> Any:
     """forward_dynamics_derivatives' expression, one graph: the Cholesky factor L of M
     and qdd = M^-1 (u - h) by forward_dynamics' operations
@@ -527,12 +555,13 @@ TABLE: tuple[KernelFunction, ...] = (
          Arg("qdd", "out", "vector", "joint accelerations [{q_unit}/s^2]")),
         "{NAME}_OK; {NAME}_ERR_SINGULAR if M is not positive definite (qdd set to NaN); "
         "{NAME}_ERR_ARGUMENT for a NULL pointer",
-        details=("Solved by a Cholesky factorisation of M on the stack.",
-                 "Same quantity as pinocchio.aba, plus friction and armature."),
+        details=("By the route listed above: M by the composite-rigid-body algorithm and",
+                 "its Cholesky factorisation, or the articulated-body algorithm, whichever",
+                 "has fewer operations for this robot. Same quantity as pinocchio.aba, plus",
+                 "friction and armature."),
         body="forward_dynamics", solves_m=True,
-        expression=Expression("mass_and_bias", ("q", "qd"), (("M", "matrix"), ("h", "vector")),
-                              lambda f, x: (f.mass_matrix(x["q"]),
-                                            f.nonlinear_effects(x["q"], x["qd"]))),
+        expression=Expression("forward_dynamics", ("q", "qd", "u"),
+                              (("qdd", "vector"), ("pivots", "vector")), _forward_dynamics),
         codes=("OK", "ERR_SINGULAR", "ERR_ARGUMENT")),
     KernelFunction(
         "inverse_dynamics_derivatives",
@@ -628,7 +657,10 @@ TABLE: tuple[KernelFunction, ...] = (
                  "error is ultimately bounded, the bound shrinking with epsilon. With rho = 0",
                  "(a build without uncertainty: {NAME}_ROBUST_DEFAULT's phi and alpha are 0)",
                  "it is {name}_computed_torque, to roundoff."),
-        body="robust_torque", uses=("forward_dynamics",), reference=_robust_row,
+        body="robust_torque", reference=_robust_row,
+        expression=Expression("mass_and_bias", ("q", "qd"), (("M", "matrix"), ("h", "vector")),
+                              lambda f, x: (f.mass_matrix(x["q"]),
+                                            f.nonlinear_effects(x["q"], x["qd"]))),
         roundoff=lambda s: s.m * (s.a + s.v * s.v + s.g)),
     *(_law_entry(law) for law in LAWS if law.function_entry is not None),
     KernelFunction(

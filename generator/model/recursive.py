@@ -314,6 +314,24 @@ def _backward(model: Model, X: list[tuple[ca.SX, ca.SX]], w: dict[int, ca.SX],
     """The backward pass of Newton-Euler on the motions of :func:`motions`: the efforts
     (a list of nq SX), and per body the moment N (about its origin) and force F that its
     subtree needs, in its frame."""
+    N, F = _body_wrenches(model, w, dw, acc)
+    tau = [ca.SX(0)] * model.nq
+    for b in reversed(model.bodies):
+        a = _const(b.axis)
+        f, n = F[b.index], N[b.index]
+        tau[b.index] = ca.dot(a, n) if b.kind == "revolute" else ca.dot(a, f)
+        if b.parent >= 0:
+            R, p = X[b.index]
+            fp = ca.mtimes(R, f)
+            F[b.parent] = F[b.parent] + fp
+            N[b.parent] = N[b.parent] + ca.mtimes(R, n) + _cross(p, fp)
+    return tau, N, F
+
+
+def _body_wrenches(model: Model, w: dict[int, ca.SX], dw: dict[int, ca.SX],
+                   acc: dict[int, ca.SX]) -> tuple[dict[int, ca.SX], dict[int, ca.SX]]:
+    """Per body, the moment N (about its origin) and the force F that the body alone
+    needs for the motions of :func:`motions`, in its frame (Newton-Euler)."""
     F: dict[int, ca.SX] = {}
     N: dict[int, ca.SX] = {}
     for b in model.bodies:
@@ -328,17 +346,7 @@ def _backward(model: Model, X: list[tuple[ca.SX, ca.SX]], w: dict[int, ca.SX],
         f = m * ac
         F[b.index] = f
         N[b.index] = ca.mtimes(Ic, dwi) + _cross(wi, ca.mtimes(Ic, wi)) + _cross(c, f)
-    tau = [ca.SX(0)] * model.nq
-    for b in reversed(model.bodies):
-        a = _const(b.axis)
-        f, n = F[b.index], N[b.index]
-        tau[b.index] = ca.dot(a, n) if b.kind == "revolute" else ca.dot(a, f)
-        if b.parent >= 0:
-            R, p = X[b.index]
-            fp = ca.mtimes(R, f)
-            F[b.parent] = F[b.parent] + fp
-            N[b.parent] = N[b.parent] + ca.mtimes(R, n) + _cross(p, fp)
-    return tau, N, F
+    return N, F
 
 
 def composite_inertias(model: Model, q: ca.SX,
@@ -455,6 +463,185 @@ def momentum_jacobian(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
             J[i, j] = _pair(Sd[j], a_i)
             J[j, i] = _pair(S[j], k_i)
     return J
+
+
+# ------------------------------------------------------- forward dynamics by the ABA
+
+#: An articulated-body inertia in a body's frame, the symmetric 6x6 [[A, B], [B^T, C]]
+#: as its three 3x3 blocks (A and C symmetric): a spatial acceleration (dw, a) needs the
+#: force (A dw + B a, B^T dw + C a). A rigid body's is (Io, [h x], m 1).
+ArticulatedInertia: TypeAlias = tuple[ca.SX, ca.SX, ca.SX]
+
+
+def aba(model: Model, q: ca.SX, qd: ca.SX, u: ca.SX,
+        armature: np.ndarray | ca.SX | None = None) -> tuple[ca.SX, ca.SX]:
+    """(qdd, D), each (nq, 1): the joint accelerations of the rigid bodies under the
+    efforts ``u`` (gravity included), M qdd = u - rnea(q, qd, 0) with M the CRBA's plus
+    diag(``armature``) (literals, (nq,), or an SX column; None: none), by Featherstone's
+    articulated-body algorithm in body-local frames; the same quantity as pinocchio.aba.
+    D_i = S_i . I^A_i S_i + armature_i, the pivots of M (all > 0 exactly when M is
+    positive definite; a NaN input gives NaN): what the C checks.
+
+    Three passes. Out from the base: the Newton-Euler motions at qdd = 0 (:func:`motions`,
+    gravity as the base's acceleration -g) and each body's wrench for them
+    (:func:`_body_wrenches`), the bias p_i. In from the leaves: U_i = I^A_i S_i, D_i,
+    u_i = u_i - S_i . p^A_i, then I^a = I^A - U U^T / D and p^a = p^A + U u_i / D carried
+    to the parent (:func:`_articulated_to_parent`, the force transform). Out again: the
+    accelerations a_i = X_i a_parent + S_i qdd_i relative to those at qdd = 0 (zero at
+    the base), qdd_i = (u_i - U_i . X_i a_parent) / D_i. The bias is Newton-Euler's, so the
+    velocity-product terms I^a c of the textbook's pass are not needed.
+
+    Exploited: the motion subspaces are constant unit axes (U_i is a column of I^A_i, D_i
+    one entry); an axis along x, y or z turns by double angles (:func:`_spin`,
+    :func:`_spin_general`); where a joint has no armature and its axis is along x, y or
+    z, I^a S = U - U D / D vanishes exactly, so that row and column of I^a are written as
+    0 (the roundoff left there by the subtraction is not carried up); the joints' origin
+    rotations are snapped (signed permutations fold away). Exact to roundoff; checked
+    against the CRBA, its Cholesky solve and SymPy by the tests."""
+    X = transforms(model, q)
+    zero = ca.SX.zeros(3, 1)
+    w, dw, acc = motions(model, q, qd, None, True, X)
+    N, F = _body_wrenches(model, w, dw, acc)
+    n = model.nq
+    extra: list[Any] = [0.0] * n if armature is None else \
+        [armature[i] for i in range(n)]
+    S: dict[int, tuple[ca.SX, ca.SX]] = {}
+    inertia: dict[int, ArticulatedInertia] = {}
+    bias: dict[int, tuple[ca.SX, ca.SX]] = {}
+    for b in model.bodies:
+        i = b.index
+        axis = _const(b.axis)
+        S[i] = (axis, zero) if b.kind == "revolute" else (zero, axis)
+        mass, h, Io = body_inertia(model, b)
+        inertia[i] = (Io, _skew(h), mass * ca.SX.eye(3))
+        bias[i] = (N[i], F[i])
+    U: dict[int, tuple[ca.SX, ca.SX]] = {}
+    D: dict[int, ca.SX] = {}
+    left: dict[int, ca.SX] = {}  # u_i - S_i . p^A_i
+    for b in reversed(model.bodies):  # leaves first
+        i = b.index
+        U[i] = _articulated_action(inertia[i], S[i])
+        D[i] = _pair(S[i], U[i]) + extra[i]
+        left[i] = u[i] - _pair(S[i], bias[i])
+        if b.parent < 0:
+            continue
+        ud = (U[i][0] / D[i], U[i][1] / D[i])
+        Ia = _project(inertia[i], U[i], ud)
+        aligned = np.flatnonzero(b.axis)
+        if len(aligned) == 1 and isinstance(extra[i], float) and extra[i] == 0.0:
+            _zero_axis(Ia, int(aligned[0]), b.kind)
+        pa = (bias[i][0] + ud[0] * left[i], bias[i][1] + ud[1] * left[i])
+        up = _articulated_to_parent(b, q, X[i], Ia)
+        k = b.parent
+        inertia[k] = (inertia[k][0] + up[0], inertia[k][1] + up[1], inertia[k][2] + up[2])
+        bias[k] = _add(bias[k], _force_to_parent(X[i], pa))
+    qdd: list[ca.SX] = [ca.SX(0)] * n
+    rel: dict[int, tuple[ca.SX, ca.SX]] = {}  # accelerations less those at qdd = 0
+    for b in model.bodies:  # out from the base
+        i = b.index
+        if b.parent < 0:
+            qdd[i] = left[i] / D[i]
+            rel[i] = (S[i][0] * qdd[i], S[i][1] * qdd[i])
+            continue
+        R, p = X[i]
+        dw_p, a_p = rel[b.parent]
+        a_in = (ca.mtimes(R.T, dw_p), ca.mtimes(R.T, a_p - _cross(p, dw_p)))
+        qdd[i] = (left[i] - _pair(U[i], a_in)) / D[i]
+        rel[i] = (a_in[0] + S[i][0] * qdd[i], a_in[1] + S[i][1] * qdd[i])
+    return ca.vertcat(*qdd), ca.vertcat(*[D[i] for i in range(n)])
+
+
+def _articulated_action(Y: ArticulatedInertia, m: tuple[ca.SX, ca.SX]) -> tuple[ca.SX, ca.SX]:
+    """The force Y m of an articulated inertia and a motion (w, v)."""
+    A, B, C = Y
+    return ca.mtimes(A, m[0]) + ca.mtimes(B, m[1]), ca.mtimes(B.T, m[0]) + ca.mtimes(C, m[1])
+
+
+def _project(Y: ArticulatedInertia, U: tuple[ca.SX, ca.SX],
+             ud: tuple[ca.SX, ca.SX]) -> ArticulatedInertia:
+    """I^a = Y - ud U^T, ud = U / D (each entry of the symmetric blocks once, then
+    mirrored)."""
+    A, B, C = Y
+    Aa, Ba, Ca = ca.SX(3, 3), ca.SX(3, 3), ca.SX(3, 3)
+    for r, c in _UPPER:
+        Aa[r, c] = Aa[c, r] = A[r, c] - ud[0][r] * U[0][c]
+        Ca[r, c] = Ca[c, r] = C[r, c] - ud[1][r] * U[1][c]
+    for r in range(3):
+        for c in range(3):
+            Ba[r, c] = B[r, c] - ud[0][r] * U[1][c]
+    return Aa, Ba, Ca
+
+
+def _zero_axis(Y: ArticulatedInertia, k: int, kind: str) -> None:
+    """Sets, in place, the row and column of I^a along a joint's axis e_k to 0 (I^a S = 0
+    for S = (e_k, 0), revolute, or (0, e_k), prismatic)."""
+    A, B, C = Y
+    for j in range(3):
+        if kind == "revolute":
+            A[k, j] = A[j, k] = 0
+            B[k, j] = 0
+        else:
+            C[k, j] = C[j, k] = 0
+            B[j, k] = 0
+
+
+def _rotate_symmetric(R: ca.SX, A: ca.SX) -> ca.SX:
+    """R A R^T for a symmetric A (each entry once, then mirrored)."""
+    T = ca.mtimes(R, A)
+    out = ca.SX(3, 3)
+    for r, c in _UPPER:
+        out[r, c] = out[c, r] = ca.dot(T[r, :].T, R[c, :].T)
+    return out
+
+
+def _spin_general(axis: np.ndarray, angle: ca.SX, B: ca.SX) -> ca.SX | None:
+    """Rot B Rot^T for Rot = _rotation(axis, angle) and any 3x3 B: the symmetric part of
+    the block in the plane turned by double angles, its antisymmetric part unchanged;
+    None unless the axis is +-x, +-y or +-z."""
+    nonzero = np.flatnonzero(axis)
+    if len(nonzero) != 1:
+        return None
+    k = int(nonzero[0])
+    c, s = ca.cos(angle), ca.sin(angle)
+    s = s if axis[k] > 0 else -s
+    a, b = [(1, 2), (2, 0), (0, 1)][k]  # the plane rotated about axis k
+    c2, s2 = c * c - s * s, 2 * c * s
+    out = ca.SX(3, 3)
+    out[k, k] = B[k, k]
+    out[a, k], out[b, k] = c * B[a, k] - s * B[b, k], s * B[a, k] + c * B[b, k]
+    out[k, a], out[k, b] = c * B[k, a] - s * B[k, b], s * B[k, a] + c * B[k, b]
+    mean, half = 0.5 * (B[a, a] + B[b, b]), 0.5 * (B[a, a] - B[b, b])
+    sym, anti = 0.5 * (B[a, b] + B[b, a]), 0.5 * (B[b, a] - B[a, b])
+    t, o = half * c2 - sym * s2, half * s2 + sym * c2
+    out[a, a], out[b, b] = mean + t, mean - t
+    out[a, b], out[b, a] = o - anti, o + anti
+    return out
+
+
+def _articulated_to_parent(b: Body, q: ca.SX, X: tuple[ca.SX, ca.SX],
+                           Y: ArticulatedInertia) -> ArticulatedInertia:
+    """Body ``b``'s articulated inertia ``Y`` in its parent's frame, X^* Y X^-1 for
+    X = (R, p): rotated (about the joint axis by double angles where it is along x, y
+    or z, then by the constant origin rotation), then shifted by p: with P = [p x],
+    A - B P + P B^T - P C P, B + P C, C."""
+    A, B, C = Y
+    R, p = X
+    spun = (_spin(b.axis, q[b.index], A), _spin_general(b.axis, q[b.index], B),
+            _spin(b.axis, q[b.index], C)) if b.kind == "revolute" else (None, None, None)
+    if spun[0] is not None and spun[1] is not None and spun[2] is not None:
+        E = _const(b.rotation)  # R = E Rot(q)
+        A1, B1, C1 = (_rotate_symmetric(E, spun[0]), ca.mtimes(ca.mtimes(E, spun[1]), E.T),
+                      _rotate_symmetric(E, spun[2]))
+    else:
+        A1, B1, C1 = _rotate_symmetric(R, A), ca.mtimes(ca.mtimes(R, B), R.T), \
+            _rotate_symmetric(R, C)
+    P = _skew(p)
+    Bp = B1 + ca.mtimes(P, C1)
+    G, H = -ca.mtimes(B1, P), ca.mtimes(P, Bp.T)  # A1 + G + H = A1 - B P + P B^T - P C P
+    Ap = ca.SX(3, 3)
+    for r, c in _UPPER:
+        Ap[r, c] = Ap[c, r] = A1[r, c] + G[r, c] + H[r, c]
+    return Ap, Bp, C1
 
 
 # ------------------------------------------------------------------- Coriolis matrix
@@ -998,6 +1185,14 @@ class RecursiveFormulation:
         by the analytic recursion :func:`rnea_derivatives` (armature adds nothing;
         friction's d/dqd is the caller's: ``ctcgen.codegen.functions``' derivatives)."""
         return rnea_derivatives(self.model, q, qd, qdd)
+
+    def forward_dynamics_aba(self, q: ca.SX, qd: ca.SX, u: ca.SX) -> tuple[ca.SX, ca.SX]:
+        """(qdd, D), each (nq, 1): qdd = M^-1 (u - h) by the articulated-body algorithm
+        (:func:`aba`), friction added to the efforts (u + u_f) and armature to the pivots
+        D, as M and h have them; D > 0 exactly when M is positive definite."""
+        armature = self.armature if self.model.params is None else self._joint_parameter(2)
+        return self.cached("forward_dynamics_aba", (q, qd, u), lambda: aba(
+            self.model, q, qd, u + self.friction_force(qd), armature))
 
     def gravity_vector(self, q: ca.SX) -> ca.SX:
         """G = rnea(q, 0, 0), (nq, 1)."""

@@ -147,3 +147,21 @@ def test_a_mass_matrix_that_is_not_positive_definite_gives_the_code_and_nan(buil
         bound()
     assert exc.value.code == 1
     assert all(np.isnan(o).all() for o in bound.out)
+
+
+@pytest.mark.parametrize("name, route", [("double_pendulum", "aba"), ("arm3", "cholesky")])
+def test_forward_dynamics_by_either_route_gives_the_code_and_nan(built, name, route):
+    """forward_dynamics by the articulated-body algorithm (the double pendulum) or M's
+    Cholesky factor (arm3), as the manifest records: a NaN angle makes a pivot NaN,
+    hence code 1 (NAME_ERR_SINGULAR) and qdd NaN; at a sane state, qdd solves
+    M qdd = u - h with the build's own M and h (rtol 1e-12)."""
+    k = built(name)
+    fd = next(f for f in k.manifest["functions"] if f["name"] == "forward_dynamics")
+    assert fd["formulation"] == f"recursive ({route})"
+    n = k.nq
+    with pytest.raises(KernelError) as exc:
+        k.forward_dynamics(np.full(n, np.nan), np.zeros(n), np.zeros(n))
+    assert exc.value.code == 1
+    q, qd, u = np.linspace(0.2, 0.9, n), np.linspace(-1, 1, n), np.linspace(1, 2, n)
+    want = np.linalg.solve(k.mass_matrix(q), u - k.nonlinear_effects(q, qd))
+    np.testing.assert_allclose(k.forward_dynamics(q, qd, u), want, rtol=1e-12)

@@ -131,3 +131,60 @@ def test_an_expression_is_built_once_per_symbols() -> None:
     base = f.base_parameters()
     assert base.columns == other.columns
     np.testing.assert_array_equal(base.matrix, other.matrix)
+
+
+@pytest.mark.parametrize("name", ["double_pendulum", "arm3", "hand"])
+def test_aba_is_the_sympy_forward_dynamics_and_the_cholesky_route(models, name: str) -> None:
+    """recursive.aba, as forward_dynamics' route takes it (friction in the efforts,
+    armature in the pivots), against the SymPy Lagrangian's M^-1 (u - h) (numpy's
+    solve) and the CRBA's Cholesky route, rtol 1e-12; its pivots D are > 0 and their
+    product is det M (the pivots of M along the tree). arm3 has a prismatic joint, a
+    tilted axis, armature and friction; hand a branched tree with a prismatic joint and
+    armature; the double pendulum none, so its articulated inertias' axis rows are
+    written as 0."""
+    import sympy as sp
+
+    from ctcgen.model.formulation import cholesky_solve
+
+    desc = load_description(ROOT / "examples" / f"{name}.yaml")
+    dyn, f, n = models(name), RecursiveFormulation.of(desc), desc.nq
+    q, qd, u = (ca.SX.sym(s, n) for s in ("q", "qd", "u"))
+    qdd, D = f.forward_dynamics_aba(q, qd, u)
+    L, solved = cholesky_solve(f.mass_matrix(q), u - f.nonlinear_effects(q, qd), f.parents)
+    fun = ca.Function("fd", [q, qd, u], [qdd, D, solved])
+    M_h = sp.lambdify([dyn.q, dyn.qd], [dyn.M, dyn.h], "numpy", cse=True)
+    Q, QD, U = _states(n, 10)
+    for i in range(len(Q)):
+        a, d, c = (np.array(x)[:, 0] for x in fun(Q[i], QD[i], U[i]))
+        M, h = (np.array(x, dtype=float) for x in M_h(Q[i], QD[i]))
+        want = np.linalg.solve(M, U[i] - h[:, 0])
+        _close(a, want)
+        _close(a, c)
+        assert (d > 0).all()
+        np.testing.assert_allclose(np.prod(d), np.linalg.det(M), rtol=RTOL)
+
+
+def test_aba_with_parameters_at_run_time_is_the_literal_one() -> None:
+    """With pi read at run time (armature and friction among them), the ABA at the
+    description's pi gives the literal build's qdd and pivots, rtol 1e-12; at another
+    pi, the Cholesky route's qdd for that pi."""
+    from ctcgen.model.formulation import cholesky_solve
+
+    desc = load_description(ROOT / "examples" / "arm3.yaml")
+    literal, runtime, n = RecursiveFormulation.of(desc), RecursiveFormulation.of(desc, True), desc.nq
+    q, qd, u = (ca.SX.sym(s, n) for s in ("q", "qd", "u"))
+    p = runtime.params
+    L, solved = cholesky_solve(runtime.mass_matrix(q), u - runtime.nonlinear_effects(q, qd),
+                               runtime.parents)
+    fun = ca.Function("fd", [p, q, qd, u], [*runtime.forward_dynamics_aba(q, qd, u), solved])
+    ref = ca.Function("fd", [q, qd, u], list(literal.forward_dynamics_aba(q, qd, u)))
+    pi = literal.parameters()
+    other = pi * np.linspace(0.8, 1.3, pi.size)  # every mass, moment and joint term changed
+    Q, QD, U = _states(n, 5)
+    for i in range(len(Q)):
+        a, d, _ = (np.array(x)[:, 0] for x in fun(pi, Q[i], QD[i], U[i]))
+        a0, d0 = (np.array(x)[:, 0] for x in ref(Q[i], QD[i], U[i]))
+        _close(a, a0)
+        _close(d, d0)
+        b, _, c = (np.array(x)[:, 0] for x in fun(other, Q[i], QD[i], U[i]))
+        _close(b, c)
