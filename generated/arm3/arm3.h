@@ -63,12 +63,12 @@
  *   gravity_vector                   13 ops  lagrangian
  *   friction_force                   11 ops  lagrangian
  *   nonlinear_effects               280 ops  recursive
- *   forward_dynamics                374 ops  recursive
+ *   forward_dynamics                409 ops  recursive (cholesky)
  *   inverse_dynamics_derivatives    803 ops  recursive (analytic)
  *   forward_dynamics_derivatives   1049 ops  recursive (analytic)
  *   computed_torque                 317 ops  recursive
  *   computed_torque_derivatives     916 ops  recursive (analytic)
- *   robust_torque                   374 ops  = forward_dynamics
+ *   robust_torque                   374 ops  recursive
  *   pd_gravity_torque               178 ops  recursive
  *   feedforward_torque              395 ops  recursive
  *   regressor                       341 ops  recursive
@@ -334,8 +334,10 @@ int arm3_nonlinear_effects(const double q[ARM3_NQ], const double qd[ARM3_NQ], do
 
 /**
  * Forward dynamics: qdd = M(q)^-1 (u - C(q, qd) qd - G(q) + u_f(qd)).
- * Solved by a Cholesky factorisation of M on the stack.
- * Same quantity as pinocchio.aba, plus friction and armature.
+ * By the route listed above: M by the composite-rigid-body algorithm and
+ * its Cholesky factorisation, or the articulated-body algorithm, whichever
+ * has fewer operations for this robot. Same quantity as pinocchio.aba, plus
+ * friction and armature.
  *
  * @param[in]  q        joint positions [rad or m, per joint], length ARM3_NQ
  * @param[in]  qd       joint velocities [rad or m, per joint/s], length ARM3_NQ

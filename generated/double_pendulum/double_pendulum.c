@@ -241,74 +241,90 @@ DOUBLE_PENDULUM_EXPR_ATTR static int double_pendulum_cg_nonlinear_effects(const 
   return 0;
 }
 
-/* double_pendulum_cg_mass_and_bias:(q[2],qd[2],trig[4])->(M[2x2],h[2]) */
-DOUBLE_PENDULUM_EXPR_ATTR static int double_pendulum_cg_mass_and_bias(const double** arg, double** res) {
+/* double_pendulum_cg_forward_dynamics:(q[2],qd[2],u[2],trig[4])->(qdd[2],pivots[2]) */
+DOUBLE_PENDULUM_EXPR_ATTR static int double_pendulum_cg_forward_dynamics(const double** arg, double** res) {
   double a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  a00=1.2600000000000000e-01;
-  a01=2.0000000000000001e-01;
-  a02=1.6000000000000003e-01;
-  a03=arg[2][1];
-  a02=(a02*a03);
-  a01=(a01+a02);
-  a00=(a00+a01);
-  res[0][0]=a00;
-  a00=4.2666666666666679e-02;
-  a01=8.0000000000000016e-02;
-  a01=(a01*a03);
-  a01=(a00+a01);
-  res[0][1]=a01;
-  res[0][2]=a01;
-  res[0][3]=a00;
-  a00=-5.0000000000000000e-01;
-  a01=arg[2][3];
-  a02=8.0000000000000004e-01;
-  a04=9.8100000000000005e+00;
-  a05=arg[2][0];
+  double a12, a13, a14;
+  a00=arg[2][0];
+  a01=5.0000000000000003e-02;
+  a02=arg[1][0];
+  a03=(a01*a02);
+  a04=2.0000000000000000e-02;
+  a05=double_pendulum_casadi_sign(a02);
   a05=(a04*a05);
-  a06=arg[1][0];
-  a07=(a00*a06);
-  a07=(a06*a07);
-  a05=(a05-a07);
-  a07=(a03*a05);
-  a08=arg[2][2];
-  a04=(a04*a08);
-  a09=(a01*a04);
-  a07=(a07-a09);
-  a09=arg[1][1];
-  a10=(a06+a09);
-  a11=-2.0000000000000004e-01;
-  a11=(a11*a10);
-  a10=(a10*a11);
-  a07=(a07-a10);
-  a07=(a02*a07);
-  a07=(a01*a07);
-  a04=(a03*a04);
+  a03=(a03+a05);
+  a00=(a00-a03);
+  a03=arg[2][1];
+  a05=arg[1][1];
   a01=(a01*a05);
-  a04=(a04+a01);
-  a02=(a02*a04);
-  a03=(a03*a02);
-  a07=(a07-a03);
-  a00=(a00*a07);
-  a07=-2.4525000000000001e+00;
-  a07=(a07*a08);
-  a08=-1.6000000000000003e-01;
-  a08=(a08*a04);
-  a07=(a07+a08);
-  a00=(a00-a07);
-  a07=5.0000000000000003e-02;
-  a04=(a07*a06);
-  a03=2.0000000000000000e-02;
-  a06=double_pendulum_casadi_sign(a06);
-  a06=(a03*a06);
-  a04=(a04+a06);
-  a00=(a00+a04);
-  res[1][0]=a00;
-  a07=(a07*a09);
-  a09=double_pendulum_casadi_sign(a09);
-  a03=(a03*a09);
-  a07=(a07+a03);
-  a07=(a07-a08);
-  res[1][1]=a07;
+  a06=double_pendulum_casadi_sign(a05);
+  a04=(a04*a06);
+  a01=(a01+a04);
+  a03=(a03-a01);
+  a01=-5.0000000000000000e-01;
+  a04=arg[3][1];
+  a06=-3.7499999999999996e+00;
+  a07=-1.6000000000000003e-01;
+  a08=9.8100000000000005e+00;
+  a09=arg[3][2];
+  a10=(a08*a09);
+  a11=(a04*a10);
+  a12=arg[3][3];
+  a13=arg[3][0];
+  a08=(a08*a13);
+  a13=(a01*a02);
+  a13=(a02*a13);
+  a08=(a08-a13);
+  a13=(a12*a08);
+  a11=(a11+a13);
+  a13=(a07*a11);
+  a13=(a03+a13);
+  a06=(a06*a13);
+  a14=8.0000000000000004e-01;
+  a11=(a14*a11);
+  a06=(a06-a11);
+  a06=(a04*a06);
+  a08=(a04*a08);
+  a10=(a12*a10);
+  a08=(a08-a10);
+  a02=(a02+a05);
+  a05=-2.0000000000000004e-01;
+  a05=(a05*a02);
+  a02=(a02*a05);
+  a08=(a08-a02);
+  a14=(a14*a08);
+  a14=(a12*a14);
+  a06=(a06+a14);
+  a06=(a01*a06);
+  a03=(a03+a06);
+  a06=-2.4525000000000001e+00;
+  a06=(a06*a09);
+  a03=(a03-a06);
+  a00=(a00-a03);
+  a03=8.3333333333333329e-02;
+  a06=2.5000000000000000e-01;
+  a09=5.0000000000000000e-01;
+  a14=3.0000000000000004e-01;
+  a08=double_pendulum_casadi_sq(a04);
+  a12=double_pendulum_casadi_sq(a12);
+  a08=(a08-a12);
+  a14=(a14*a08);
+  a09=(a09-a14);
+  a06=(a06*a09);
+  a03=(a03+a06);
+  a00=(a00/a03);
+  res[0][0]=a00;
+  a06=4.2666666666666679e-02;
+  a09=(a06*a00);
+  a01=(a01*a00);
+  a04=(a04*a01);
+  a07=(a07*a04);
+  a09=(a09+a07);
+  a13=(a13-a09);
+  a13=(a13/a06);
+  res[0][1]=a13;
+  res[1][0]=a03;
+  res[1][1]=a06;
   return 0;
 }
 
@@ -824,6 +840,77 @@ DOUBLE_PENDULUM_EXPR_ATTR static int double_pendulum_cg_computed_torque_derivati
   a10=(a10*a24);
   a17=(a17-a10);
   res[1][3]=a17;
+  return 0;
+}
+
+/* double_pendulum_cg_mass_and_bias:(q[2],qd[2],trig[4])->(M[2x2],h[2]) */
+DOUBLE_PENDULUM_EXPR_ATTR static int double_pendulum_cg_mass_and_bias(const double** arg, double** res) {
+  double a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  a00=1.2600000000000000e-01;
+  a01=2.0000000000000001e-01;
+  a02=1.6000000000000003e-01;
+  a03=arg[2][1];
+  a02=(a02*a03);
+  a01=(a01+a02);
+  a00=(a00+a01);
+  res[0][0]=a00;
+  a00=4.2666666666666679e-02;
+  a01=8.0000000000000016e-02;
+  a01=(a01*a03);
+  a01=(a00+a01);
+  res[0][1]=a01;
+  res[0][2]=a01;
+  res[0][3]=a00;
+  a00=-5.0000000000000000e-01;
+  a01=arg[2][3];
+  a02=8.0000000000000004e-01;
+  a04=9.8100000000000005e+00;
+  a05=arg[2][0];
+  a05=(a04*a05);
+  a06=arg[1][0];
+  a07=(a00*a06);
+  a07=(a06*a07);
+  a05=(a05-a07);
+  a07=(a03*a05);
+  a08=arg[2][2];
+  a04=(a04*a08);
+  a09=(a01*a04);
+  a07=(a07-a09);
+  a09=arg[1][1];
+  a10=(a06+a09);
+  a11=-2.0000000000000004e-01;
+  a11=(a11*a10);
+  a10=(a10*a11);
+  a07=(a07-a10);
+  a07=(a02*a07);
+  a07=(a01*a07);
+  a04=(a03*a04);
+  a01=(a01*a05);
+  a04=(a04+a01);
+  a02=(a02*a04);
+  a03=(a03*a02);
+  a07=(a07-a03);
+  a00=(a00*a07);
+  a07=-2.4525000000000001e+00;
+  a07=(a07*a08);
+  a08=-1.6000000000000003e-01;
+  a08=(a08*a04);
+  a07=(a07+a08);
+  a00=(a00-a07);
+  a07=5.0000000000000003e-02;
+  a04=(a07*a06);
+  a03=2.0000000000000000e-02;
+  a06=double_pendulum_casadi_sign(a06);
+  a06=(a03*a06);
+  a04=(a04+a06);
+  a00=(a00+a04);
+  res[1][0]=a00;
+  a07=(a07*a09);
+  a09=double_pendulum_casadi_sign(a09);
+  a03=(a03*a09);
+  a07=(a07+a03);
+  a07=(a07-a08);
+  res[1][1]=a07;
   return 0;
 }
 
@@ -1594,13 +1681,6 @@ static void double_pendulum_cholesky_solve_matrix(const double L[DOUBLE_PENDULUM
   }
 }
 
-/* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
- * positive definite A, overwritten by its factor. */
-static int double_pendulum_solve_spd(double A[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ], double b[DOUBLE_PENDULUM_NQ]) {
-  if (double_pendulum_cholesky(A) != DOUBLE_PENDULUM_OK) return DOUBLE_PENDULUM_ERR_SINGULAR;
-  double_pendulum_cholesky_solve(A, b);
-  return DOUBLE_PENDULUM_OK;
-}
 
 /* ---- Public API --------------------------------------------------------------------------- */
 
@@ -1678,22 +1758,24 @@ int double_pendulum_nonlinear_effects(const double q[DOUBLE_PENDULUM_NQ], const 
 }
 
 int double_pendulum_forward_dynamics(const double q[DOUBLE_PENDULUM_NQ], const double qd[DOUBLE_PENDULUM_NQ], const double u[DOUBLE_PENDULUM_NQ], double qdd[DOUBLE_PENDULUM_NQ]) {
-  const double *arg[3] = {0};
+  const double *arg[4] = {0};
   double *res[2] = {0};
   double trig[2 * DOUBLE_PENDULUM_NQ]; /* [cos q; sin q] */
-  double L[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ]; /* M, then its Cholesky factor (lower) */
-  double y[DOUBLE_PENDULUM_NQ];                /* h, then u - h, then qdd */
+  double y[DOUBLE_PENDULUM_NQ];      /* qdd (written last: qdd may be one of the inputs) */
+  double pivots[DOUBLE_PENDULUM_NQ]; /* the Cholesky factor's diagonal, or the ABA's D */
   int i;
   if (!q || !qd || !u || !qdd) return DOUBLE_PENDULUM_ERR_ARGUMENT;
   arg[0] = q;
   arg[1] = qd;
-  res[0] = L;
-  res[1] = y;
+  arg[2] = u;
+  res[0] = y;
+  res[1] = pivots;
   DOUBLE_PENDULUM_TRIG(q, trig);
-  arg[2] = trig;
-  if (double_pendulum_cg_mass_and_bias(arg, res) != 0) return DOUBLE_PENDULUM_ERR_INTERNAL;
-  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) y[i] = u[i] - y[i];
-  if (double_pendulum_solve_spd(L, y) != DOUBLE_PENDULUM_OK) {
+  arg[3] = trig;
+  if (double_pendulum_cg_forward_dynamics(arg, res) != 0) return DOUBLE_PENDULUM_ERR_INTERNAL;
+  /* a pivot that is not > 0 (0, or NaN): M is not positive definite (or not finite) */
+  for (i = 0; i < DOUBLE_PENDULUM_NQ && pivots[i] > 0.0; ++i) {}
+  if (i < DOUBLE_PENDULUM_NQ) {
     for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) qdd[i] = NAN;
     return DOUBLE_PENDULUM_ERR_SINGULAR;
   }
@@ -1823,7 +1905,7 @@ int double_pendulum_robust_torque(const double_pendulum_gains_t *g, const double
     a[i] = qdd_ref[i] - kp * e - kv * ed;
     w[i] = 0.5 * w0 * e + w0 / kv * ed; /* P12 e + P22 e' */
   }
-  /* M(q) and h(q, qd), as forward_dynamics */
+  /* M(q) and h(q, qd) */
   arg[0] = q;
   arg[1] = qd;
   res[0] = M;

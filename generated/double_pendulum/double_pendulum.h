@@ -45,12 +45,12 @@
  *   gravity_vector                    8 ops  lagrangian
  *   friction_force                    8 ops  lagrangian
  *   nonlinear_effects                35 ops  recursive
- *   forward_dynamics                 40 ops  recursive
+ *   forward_dynamics                 54 ops  recursive (aba)
  *   inverse_dynamics_derivatives     72 ops  recursive (AD, du/dqd = 2 C)
  *   forward_dynamics_derivatives    115 ops  recursive (AD, du/dqd = 2 C)
  *   computed_torque                  58 ops  recursive
  *   computed_torque_derivatives     105 ops  recursive (analytic)
- *   robust_torque                    40 ops  = forward_dynamics
+ *   robust_torque                    40 ops  recursive
  *   pd_gravity_torque                45 ops  recursive
  *   feedforward_torque               63 ops  recursive
  *   regressor                        35 ops  recursive
@@ -332,8 +332,10 @@ int double_pendulum_nonlinear_effects(const double q[DOUBLE_PENDULUM_NQ],
 
 /**
  * Forward dynamics: qdd = M(q)^-1 (u - C(q, qd) qd - G(q) + u_f(qd)).
- * Solved by a Cholesky factorisation of M on the stack.
- * Same quantity as pinocchio.aba, plus friction and armature.
+ * By the route listed above: M by the composite-rigid-body algorithm and
+ * its Cholesky factorisation, or the articulated-body algorithm, whichever
+ * has fewer operations for this robot. Same quantity as pinocchio.aba, plus
+ * friction and armature.
  *
  * @param[in]  q        joint positions [rad], length DOUBLE_PENDULUM_NQ
  * @param[in]  qd       joint velocities [rad/s], length DOUBLE_PENDULUM_NQ

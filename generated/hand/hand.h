@@ -86,12 +86,12 @@
  *   gravity_vector                   73 ops  lagrangian
  *   friction_force                   11 ops  lagrangian
  *   nonlinear_effects               334 ops  recursive
- *   forward_dynamics                463 ops  recursive
+ *   forward_dynamics                517 ops  recursive (cholesky)
  *   inverse_dynamics_derivatives   1274 ops  recursive (analytic)
  *   forward_dynamics_derivatives   1573 ops  recursive (analytic)
  *   computed_torque                 413 ops  recursive
  *   computed_torque_derivatives    1425 ops  recursive (analytic)
- *   robust_torque                   463 ops  = forward_dynamics
+ *   robust_torque                   463 ops  recursive
  *   pd_gravity_torque               279 ops  recursive
  *   feedforward_torque              524 ops  recursive
  *   regressor                       442 ops  recursive
@@ -362,8 +362,10 @@ int hand_nonlinear_effects(const double q[HAND_NQ], const double qd[HAND_NQ], do
 
 /**
  * Forward dynamics: qdd = M(q)^-1 (u - C(q, qd) qd - G(q) + u_f(qd)).
- * Solved by a Cholesky factorisation of M on the stack.
- * Same quantity as pinocchio.aba, plus friction and armature.
+ * By the route listed above: M by the composite-rigid-body algorithm and
+ * its Cholesky factorisation, or the articulated-body algorithm, whichever
+ * has fewer operations for this robot. Same quantity as pinocchio.aba, plus
+ * friction and armature.
  *
  * @param[in]  q        joint positions [rad or m, per joint], length HAND_NQ
  * @param[in]  qd       joint velocities [rad or m, per joint/s], length HAND_NQ

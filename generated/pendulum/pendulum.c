@@ -91,19 +91,22 @@ PENDULUM_EXPR_ATTR static int pendulum_cg_nonlinear_effects(const double** arg, 
   return 0;
 }
 
-/* pendulum_cg_mass_and_bias:(q,qd,trig[2])->(M,h) */
-PENDULUM_EXPR_ATTR static int pendulum_cg_mass_and_bias(const double** arg, double** res) {
+/* pendulum_cg_forward_dynamics:(q,qd,u,trig[2])->(qdd,pivots) */
+PENDULUM_EXPR_ATTR static int pendulum_cg_forward_dynamics(const double** arg, double** res) {
   double a0, a1, a2;
-  a0=3.3333333333333331e-01;
-  res[0][0]=a0;
-  a0=1.0000000000000001e-01;
-  a1=arg[1][0];
-  a0=(a0*a1);
-  a1=-4.9050000000000002e+00;
-  a2=arg[2][1];
+  a0=arg[2][0];
+  a1=1.0000000000000001e-01;
+  a2=arg[1][0];
   a1=(a1*a2);
   a0=(a0-a1);
-  res[1][0]=a0;
+  a1=-4.9050000000000002e+00;
+  a2=arg[3][1];
+  a1=(a1*a2);
+  a0=(a0+a1);
+  a1=3.3333333333333331e-01;
+  a0=(a0/a1);
+  res[0][0]=a0;
+  res[1][0]=a1;
   return 0;
 }
 
@@ -182,6 +185,22 @@ PENDULUM_EXPR_ATTR static int pendulum_cg_computed_torque_derivatives(const doub
   res[0][0]=a0;
   a0=1.0000000000000001e-01;
   a2=arg[1][0];
+  a1=(a1*a2);
+  a0=(a0-a1);
+  res[1][0]=a0;
+  return 0;
+}
+
+/* pendulum_cg_mass_and_bias:(q,qd,trig[2])->(M,h) */
+PENDULUM_EXPR_ATTR static int pendulum_cg_mass_and_bias(const double** arg, double** res) {
+  double a0, a1, a2;
+  a0=3.3333333333333331e-01;
+  res[0][0]=a0;
+  a0=1.0000000000000001e-01;
+  a1=arg[1][0];
+  a0=(a0*a1);
+  a1=-4.9050000000000002e+00;
+  a2=arg[2][1];
   a1=(a1*a2);
   a0=(a0-a1);
   res[1][0]=a0;
@@ -493,13 +512,6 @@ static void pendulum_cholesky_solve_matrix(const double L[PENDULUM_NQ * PENDULUM
   }
 }
 
-/* Solve A x = b in place (x overwrites b) by a Cholesky factorisation of the symmetric
- * positive definite A, overwritten by its factor. */
-static int pendulum_solve_spd(double A[PENDULUM_NQ * PENDULUM_NQ], double b[PENDULUM_NQ]) {
-  if (pendulum_cholesky(A) != PENDULUM_OK) return PENDULUM_ERR_SINGULAR;
-  pendulum_cholesky_solve(A, b);
-  return PENDULUM_OK;
-}
 
 /* ---- Public API --------------------------------------------------------------------------- */
 
@@ -571,22 +583,24 @@ int pendulum_nonlinear_effects(const double q[PENDULUM_NQ], const double qd[PEND
 }
 
 int pendulum_forward_dynamics(const double q[PENDULUM_NQ], const double qd[PENDULUM_NQ], const double u[PENDULUM_NQ], double qdd[PENDULUM_NQ]) {
-  const double *arg[3] = {0};
+  const double *arg[4] = {0};
   double *res[2] = {0};
   double trig[2 * PENDULUM_NQ]; /* [cos q; sin q] */
-  double L[PENDULUM_NQ * PENDULUM_NQ]; /* M, then its Cholesky factor (lower) */
-  double y[PENDULUM_NQ];                /* h, then u - h, then qdd */
+  double y[PENDULUM_NQ];      /* qdd (written last: qdd may be one of the inputs) */
+  double pivots[PENDULUM_NQ]; /* the Cholesky factor's diagonal, or the ABA's D */
   int i;
   if (!q || !qd || !u || !qdd) return PENDULUM_ERR_ARGUMENT;
   arg[0] = q;
   arg[1] = qd;
-  res[0] = L;
-  res[1] = y;
+  arg[2] = u;
+  res[0] = y;
+  res[1] = pivots;
   PENDULUM_TRIG(q, trig);
-  arg[2] = trig;
-  if (pendulum_cg_mass_and_bias(arg, res) != 0) return PENDULUM_ERR_INTERNAL;
-  for (i = 0; i < PENDULUM_NQ; ++i) y[i] = u[i] - y[i];
-  if (pendulum_solve_spd(L, y) != PENDULUM_OK) {
+  arg[3] = trig;
+  if (pendulum_cg_forward_dynamics(arg, res) != 0) return PENDULUM_ERR_INTERNAL;
+  /* a pivot that is not > 0 (0, or NaN): M is not positive definite (or not finite) */
+  for (i = 0; i < PENDULUM_NQ && pivots[i] > 0.0; ++i) {}
+  if (i < PENDULUM_NQ) {
     for (i = 0; i < PENDULUM_NQ; ++i) qdd[i] = NAN;
     return PENDULUM_ERR_SINGULAR;
   }
@@ -716,7 +730,7 @@ int pendulum_robust_torque(const pendulum_gains_t *g, const pendulum_robust_t *r
     a[i] = qdd_ref[i] - kp * e - kv * ed;
     w[i] = 0.5 * w0 * e + w0 / kv * ed; /* P12 e + P22 e' */
   }
-  /* M(q) and h(q, qd), as forward_dynamics */
+  /* M(q) and h(q, qd) */
   arg[0] = q;
   arg[1] = qd;
   res[0] = M;

@@ -36,12 +36,12 @@
  *   gravity_vector                    1 ops  lagrangian
  *   friction_force                    1 ops  lagrangian
  *   nonlinear_effects                 3 ops  lagrangian
- *   forward_dynamics                  3 ops  recursive
+ *   forward_dynamics                  5 ops  recursive (aba)
  *   inverse_dynamics_derivatives      2 ops  recursive (AD)
  *   forward_dynamics_derivatives      2 ops  recursive (AD)
  *   computed_torque                  14 ops  recursive
  *   computed_torque_derivatives       6 ops  recursive (analytic)
- *   robust_torque                     3 ops  = forward_dynamics
+ *   robust_torque                     3 ops  recursive
  *   pd_gravity_torque                10 ops  recursive
  *   feedforward_torque               15 ops  recursive
  *   regressor                         5 ops  recursive
@@ -303,8 +303,10 @@ int pendulum_nonlinear_effects(const double q[PENDULUM_NQ], const double qd[PEND
 
 /**
  * Forward dynamics: qdd = M(q)^-1 (u - C(q, qd) qd - G(q) + u_f(qd)).
- * Solved by a Cholesky factorisation of M on the stack.
- * Same quantity as pinocchio.aba, plus friction and armature.
+ * By the route listed above: M by the composite-rigid-body algorithm and
+ * its Cholesky factorisation, or the articulated-body algorithm, whichever
+ * has fewer operations for this robot. Same quantity as pinocchio.aba, plus
+ * friction and armature.
  *
  * @param[in]  q        joint positions [rad], length PENDULUM_NQ
  * @param[in]  qd       joint velocities [rad/s], length PENDULUM_NQ
