@@ -1,7 +1,7 @@
 """Operation counts of the derivative kernels, per route, against the inverse dynamics.
 
     pip install example-robot-data
-    python bench/derivatives.py [--robots panda7 ur5 allegro] [--coriolis]
+    python bench/derivatives.py [--robots panda7 ur5 allegro] [--coriolis | --forward]
 
 For each robot it builds the recursive formulation's expressions (no C compile) and
 prints the CasADi SX operation count (after CSE, sin and cos hoisted, as emitted) of
@@ -14,6 +14,11 @@ beside what the two expressions it evaluated before cost apart (forward_dynamics
 h plus inverse_dynamics_derivatives; the factorisation and qdd's solve on top).
 ``--coriolis`` prints mass_matrix and each route to coriolis_matrix instead, with C's
 count over the inverse dynamics'.
+``--forward`` prints forward_dynamics' two routes (M's Cholesky solve, the articulated-body
+algorithm; the one with fewer is generated), beside forward_dynamics_derivatives' chosen
+route and the same graph with qdd from the articulated-body algorithm instead of M's factor
+(the factor L is still needed for its solves).
+A robot is a name of bench/perf.py's, an example's name (``arm3``) or a description's path.
 Speed against Pinocchio is bench/perf.py's job.
 """
 from __future__ import annotations
@@ -37,15 +42,18 @@ def _routes(ks: Any, name: str) -> str:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--robots", nargs="+", default=["panda7", "ur5", "allegro"])
-    p.add_argument("--coriolis", action="store_true",
-                   help="the Coriolis matrix's routes instead of the derivatives'")
+    which = p.add_mutually_exclusive_group()
+    which.add_argument("--coriolis", action="store_true",
+                       help="the Coriolis matrix's routes instead of the derivatives'")
+    which.add_argument("--forward", action="store_true",
+                       help="forward_dynamics' routes, and qdd by the ABA in its derivatives")
     args = p.parse_args(argv)
-    from perf import description
-
     from ctcgen.codegen.kernels import recursive_kernels
 
     if args.coriolis:
         return _coriolis(args.robots)
+    if args.forward:
+        return _forward(args.robots)
 
     names = frozenset({"inverse_dynamics", "mass_and_bias", "inverse_dynamics_derivatives",
                        "computed_torque_derivatives", "forward_dynamics_derivatives"})
@@ -67,9 +75,52 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _coriolis(robots: list[str]) -> int:
-    from perf import description
+def description(robot: str) -> Any:
+    """bench/perf.py's robot of that name, else an example's (``arm3``), else a file."""
+    import perf
 
+    if robot in perf.ROBOTS:
+        return perf.description(robot)
+    from ctcgen.description import load_description
+
+    example = Path(__file__).resolve().parent.parent / "examples" / f"{robot}.yaml"
+    return load_description(example if example.exists() else Path(robot))
+
+
+def _forward(robots: list[str]) -> int:
+    import casadi as ca
+
+    from ctcgen.codegen.functions import _derivative_routes
+    from ctcgen.codegen.kernels import recursive_kernels
+    from ctcgen.model.formulation import cheapest, cholesky_solve
+    from ctcgen.model.recursive import RecursiveFormulation
+
+    names = frozenset({"mass_and_bias", "forward_dynamics", "forward_dynamics_derivatives"})
+    print("| robot (nq) | mass_and_bias | forward_dynamics: routes | "
+          "forward_dynamics_derivatives (route) | the same, qdd by the ABA | seconds |")
+    print("|---|---|---|---|---|---|")
+    for robot in robots:
+        desc = description(robot)
+        t0 = time.perf_counter()
+        ks = recursive_kernels(desc, names=names)
+        chosen = ks.chosen["forward_dynamics_derivatives"].split("(", 1)[1].rstrip(")")
+        f = RecursiveFormulation.of(desc)  # the same graph on fresh symbols
+        x = {n: ca.SX.sym(n, desc.nq) for n in ("q", "qd", "qdd", "u")}
+        q, qd = x["q"], x["qd"]
+        L, _ = cholesky_solve(f.mass_matrix(q), x["u"] - f.nonlinear_effects(q, qd), f.parents)
+        qdd, _ = f.forward_dynamics_aba(q, qd, x["u"])
+        d = _derivative_routes(f, x, x["qdd"])[chosen]
+        by_aba = cheapest([q, qd, x["u"]], ["q", "qd", "u"],
+                          {"aba": (L, *ca.substitute(list(d), [x["qdd"]], [qdd]))})
+        seconds = time.perf_counter() - t0
+        print(f"| {robot} ({desc.nq}) | {ks.op_count('mass_and_bias')} | "
+              f"{_routes(ks, 'forward_dynamics')} | "
+              f"{ks.op_count('forward_dynamics_derivatives')} ({chosen}) | "
+              f"{by_aba.operations['aba']} | {seconds:.1f} |", flush=True)
+    return 0
+
+
+def _coriolis(robots: list[str]) -> int:
     from ctcgen.codegen.kernels import recursive_kernels
 
     names = frozenset({"inverse_dynamics", "mass_matrix", "coriolis_matrix"})

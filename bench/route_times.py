@@ -6,7 +6,9 @@ the fastest where the counts are close (issue 28's "timed tie-break").
 
 For each robot it builds each route of ``--function`` (``coriolis_matrix``: the routes of
 ``ctcgen.model.recursive.coriolis_routes``; ``inverse_dynamics_derivatives``: those of
-``ctcgen.codegen.functions._derivative_routes``) as one CasADi Function after CSE, has
+``ctcgen.codegen.functions._derivative_routes``; ``forward_dynamics``: M's Cholesky solve
+and the articulated-body algorithm, ``ctcgen.codegen.functions._forward_dynamics``) as one
+CasADi Function after CSE, has
 CasADi write them into one C file, compiles it with a driver (gcc -O2 -std=c99, the
 extension's optimisation level, no -march) and times them over the same pool of random
 states, the routes interleaved batch by batch so that the load of a shared machine falls
@@ -16,7 +18,8 @@ fastest batch); the route the build generates is the one with the fewest operati
 The sines and cosines are inside each route here (the same nq of them in every one).
 For ``inverse_dynamics_derivatives`` the driver passes qd as qdd too (two inputs), so
 its counts are those of the routes with qdd = qd substituted, a few percent off the
-build's.
+build's; for ``forward_dynamics`` it passes qd as u too (the counts are the build's: u
+enters each route linearly).
 
 The build itself never times anything: its output must be the same bytes on every host,
 so the choice is made by the counts alone (ties: the first route in the formulation's
@@ -100,6 +103,12 @@ def routes(desc, function: str) -> dict[str, tuple]:
         M = crba(f.model, q) + ca.diag(f._joint_parameter(2))
         return {k: ([q, qd], ["q", "qd"], [v]) for k, v in
                 coriolis_routes(f.model, q, qd, M).items()}
+    if function == "forward_dynamics":
+        from ctcgen.codegen.functions import _fd_routes
+
+        u = ca.SX.sym("u", n)
+        return {k: ([q, qd], ["q", "qd"], list(ca.Function("g", [q, qd, u], list(v))(q, qd, qd)))
+                for k, v in _fd_routes(f, {"q": q, "qd": qd, "u": u}).items()}
     qdd = ca.SX.sym("qdd", n)
     x = {"q": q, "qd": qd, "qdd": qdd}
     # qdd is the second input of the driver's pair: time at qdd = qd's pool
@@ -159,7 +168,8 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--robots", nargs="+", default=["baxter", "talos"])
     p.add_argument("--function", default="coriolis_matrix",
-                   choices=["coriolis_matrix", "inverse_dynamics_derivatives"])
+                   choices=["coriolis_matrix", "inverse_dynamics_derivatives",
+                            "forward_dynamics"])
     p.add_argument("--states", type=int, default=256)
     p.add_argument("--batches", type=int, default=41)
     args = p.parse_args(argv)

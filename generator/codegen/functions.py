@@ -152,7 +152,8 @@ class KernelFunction:
     #: function of the model; not the gains, which depend on the settling times only).
     takes_params: bool = True
     #: Other functions of the table whose CasADi code a template body evaluates (e.g.
-    #: the robust law: forward_dynamics' M and h); its operation count is theirs, summed.
+    #: the adaptive law: the base Slotine-Li regressor's and M's); its operation count is
+    #: theirs, summed.
     uses: tuple[str, ...] = ()
     #: Its outputs apply M(q)^-1 (a solve with M): their roundoff grows with M's
     #: condition number, and so does the tolerance ``verify`` holds them to (see
@@ -280,9 +281,17 @@ def _forward_dynamics(f: Any, x: dict[str, Any]) -> Any:
     Either way every pivot is > 0 exactly when M is positive definite (a NaN input
     gives NaN), which is what the C checks. A float build (``accurate``) keeps
     ``cholesky``, with the accurate M: its roundoff is what docs/firmware.md bounds."""
+    from ..model.formulation import cheapest
+
+    names = (["p"] if "p" in x else []) + ["q", "qd", "u"]
+    return cheapest([x[i] for i in names], names, _fd_routes(f, x))
+
+
+def _fd_routes(f: Any, x: dict[str, Any]) -> dict[str, tuple[Any, Any]]:
+    """The exact routes of :func:`_forward_dynamics`, by name: (qdd, pivots) each."""
     import casadi as ca
 
-    from ..model.formulation import cheapest, cholesky_solve
+    from ..model.formulation import cholesky_solve
 
     q, qd, u = x["q"], x["qd"], x["u"]
     L, qdd = cholesky_solve(_expression(f.mass_matrix(q)),
@@ -290,8 +299,7 @@ def _forward_dynamics(f: Any, x: dict[str, Any]) -> Any:
     candidates = {"cholesky": (qdd, ca.diag(L))}
     if hasattr(f, "forward_dynamics_aba") and not getattr(f, "accurate", False):
         candidates["aba"] = f.forward_dynamics_aba(q, qd, u)
-    names = (["p"] if "p" in x else []) + ["q", "qd", "u"]
-    return cheapest([x[i] for i in names], names, candidates)
+    return candidates
 
 
 def _fd_derivatives(f: Any, x: dict[str, Any]) -> Any:

@@ -150,7 +150,7 @@ def test_aba_is_the_sympy_forward_dynamics_and_the_cholesky_route(models, name: 
     dyn, f, n = models(name), RecursiveFormulation.of(desc), desc.nq
     q, qd, u = (ca.SX.sym(s, n) for s in ("q", "qd", "u"))
     qdd, D = f.forward_dynamics_aba(q, qd, u)
-    L, solved = cholesky_solve(f.mass_matrix(q), u - f.nonlinear_effects(q, qd), f.parents)
+    _, solved = cholesky_solve(f.mass_matrix(q), u - f.nonlinear_effects(q, qd), f.parents)
     fun = ca.Function("fd", [q, qd, u], [qdd, D, solved])
     M_h = sp.lambdify([dyn.q, dyn.qd], [dyn.M, dyn.h], "numpy", cse=True)
     Q, QD, U = _states(n, 10)
@@ -171,10 +171,11 @@ def test_aba_with_parameters_at_run_time_is_the_literal_one() -> None:
     from ctcgen.model.formulation import cholesky_solve
 
     desc = load_description(ROOT / "examples" / "arm3.yaml")
-    literal, runtime, n = RecursiveFormulation.of(desc), RecursiveFormulation.of(desc, True), desc.nq
+    literal, runtime = RecursiveFormulation.of(desc), RecursiveFormulation.of(desc, True)
+    n = desc.nq
     q, qd, u = (ca.SX.sym(s, n) for s in ("q", "qd", "u"))
     p = runtime.params
-    L, solved = cholesky_solve(runtime.mass_matrix(q), u - runtime.nonlinear_effects(q, qd),
+    _, solved = cholesky_solve(runtime.mass_matrix(q), u - runtime.nonlinear_effects(q, qd),
                                runtime.parents)
     fun = ca.Function("fd", [p, q, qd, u], [*runtime.forward_dynamics_aba(q, qd, u), solved])
     ref = ca.Function("fd", [q, qd, u], list(literal.forward_dynamics_aba(q, qd, u)))
