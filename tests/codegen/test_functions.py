@@ -120,10 +120,11 @@ def test_a_selection_brings_what_it_needs_in_table_order() -> None:
     # forward_dynamics_derivatives is one expression of its own (M's factor, qdd and the
     # inverse dynamics' derivatives in one graph): it needs no other function
     assert selection(["forward_dynamics_derivatives"]) == ("forward_dynamics_derivatives",)
-    # the robust constants are sampled with the regressor; the adaptive law's defaults
-    # from M and the Slotine-Li base regressor; the simulators need the plant and the
-    # default law
-    assert {"regressor", "robust_default", "forward_dynamics"} <= set(selection(["robust_torque"]))
+    # the robust constants are sampled with the regressor (the law evaluates M and h of
+    # its own, not forward_dynamics'); the adaptive law's defaults from M and the
+    # Slotine-Li base regressor; the simulators need the plant and the default law
+    robust = set(selection(["robust_torque"]))
+    assert {"regressor", "robust_default"} <= robust and "forward_dynamics" not in robust
     # default_gains' struct is an output, filled by gains_from_settling_time's code
     assert selection(["default_gains"]) == ("gains_from_settling_time", "default_gains")
     assert {"mass_matrix", "base_regressor_sl", "default_adaptive"} <= \
