@@ -492,10 +492,10 @@ def aba(model: Model, q: ca.SX, qd: ca.SX, u: ca.SX,
     velocity-product terms I^a c of the textbook's pass are not needed.
 
     Exploited: the motion subspaces are constant unit axes (U_i is a column of I^A_i, D_i
-    one entry); an axis along x, y or z turns by double angles (:func:`_spin`,
-    :func:`_spin_general`); where a joint has no armature and its axis is along x, y or
-    z, I^a S = U - U D / D vanishes exactly, so that row and column of I^a are written as
-    0 (the roundoff left there by the subtraction is not carried up); the joints' origin
+    one entry); an axis along x, y or z turns by double angles (:func:`_turn`); where a
+    joint has no armature and its axis is along x, y or z, I^a S = U - U D / D vanishes
+    exactly, so that row and column of I^a are written as 0 (the roundoff left there by
+    the subtraction is not carried up); the joints' origin
     rotations are snapped (signed permutations fold away). Exact to roundoff; checked
     against the CRBA, its Cholesky solve and SymPy by the tests."""
     X = transforms(model, q)
@@ -594,10 +594,13 @@ def _rotate_symmetric(R: ca.SX, A: ca.SX) -> ca.SX:
     return out
 
 
-def _spin_general(axis: np.ndarray, angle: ca.SX, B: ca.SX) -> ca.SX | None:
-    """Rot B Rot^T for Rot = _rotation(axis, angle) and any 3x3 B: the symmetric part of
-    the block in the plane turned by double angles, its antisymmetric part unchanged;
-    None unless the axis is +-x, +-y or +-z."""
+def _turn(axis: np.ndarray, angle: ca.SX, Y: ArticulatedInertia
+          ) -> ArticulatedInertia | None:
+    """Rot Y Rot^T, block by block, for Rot = _rotation(axis, angle): in the plane turned
+    about the axis, a symmetric block's mean and difference of the diagonal and its
+    off-diagonal entry, and the other block's symmetric and antisymmetric parts, by
+    double angles (the antisymmetric part unchanged), the halves of cos 2 angle and
+    sin 2 angle shared by the three blocks; None unless the axis is +-x, +-y or +-z."""
     nonzero = np.flatnonzero(axis)
     if len(nonzero) != 1:
         return None
@@ -605,17 +608,30 @@ def _spin_general(axis: np.ndarray, angle: ca.SX, B: ca.SX) -> ca.SX | None:
     c, s = ca.cos(angle), ca.sin(angle)
     s = s if axis[k] > 0 else -s
     a, b = [(1, 2), (2, 0), (0, 1)][k]  # the plane rotated about axis k
-    c2, s2 = c * c - s * s, 2 * c * s
+    c2 = c * c - s * s
+    ch, sh = 0.5 * c2, c * s  # cos 2 angle / 2, sin 2 angle / 2
+    s2 = sh + sh
+
+    def symmetric(J: ca.SX) -> ca.SX:
+        out = ca.SX(3, 3)
+        t, mean = (J[a, a] - J[b, b]) * ch - J[a, b] * s2, 0.5 * (J[a, a] + J[b, b])
+        out[a, a], out[b, b], out[k, k] = mean + t, mean - t, J[k, k]
+        out[a, b] = out[b, a] = (J[a, a] - J[b, b]) * sh + J[a, b] * c2
+        out[a, k] = out[k, a] = c * J[a, k] - s * J[b, k]
+        out[b, k] = out[k, b] = s * J[a, k] + c * J[b, k]
+        return out
+
+    A, B, C = Y
     out = ca.SX(3, 3)
     out[k, k] = B[k, k]
     out[a, k], out[b, k] = c * B[a, k] - s * B[b, k], s * B[a, k] + c * B[b, k]
     out[k, a], out[k, b] = c * B[k, a] - s * B[k, b], s * B[k, a] + c * B[k, b]
-    mean, half = 0.5 * (B[a, a] + B[b, b]), 0.5 * (B[a, a] - B[b, b])
-    sym, anti = 0.5 * (B[a, b] + B[b, a]), 0.5 * (B[b, a] - B[a, b])
-    t, o = half * c2 - sym * s2, half * s2 + sym * c2
+    half, sym = B[a, a] - B[b, b], B[a, b] + B[b, a]
+    t, o = half * ch - sym * sh, half * sh + sym * ch
+    mean, anti = 0.5 * (B[a, a] + B[b, b]), 0.5 * (B[b, a] - B[a, b])
     out[a, a], out[b, b] = mean + t, mean - t
     out[a, b], out[b, a] = o - anti, o + anti
-    return out
+    return symmetric(A), out, symmetric(C)
 
 
 def _articulated_to_parent(b: Body, q: ca.SX, X: tuple[ca.SX, ca.SX],
@@ -626,9 +642,8 @@ def _articulated_to_parent(b: Body, q: ca.SX, X: tuple[ca.SX, ca.SX],
     A - B P + P B^T - P C P, B + P C, C."""
     A, B, C = Y
     R, p = X
-    spun = (_spin(b.axis, q[b.index], A), _spin_general(b.axis, q[b.index], B),
-            _spin(b.axis, q[b.index], C)) if b.kind == "revolute" else (None, None, None)
-    if spun[0] is not None and spun[1] is not None and spun[2] is not None:
+    spun = _turn(b.axis, q[b.index], Y) if b.kind == "revolute" else None
+    if spun is not None:
         E = _const(b.rotation)  # R = E Rot(q)
         A1, B1, C1 = (_rotate_symmetric(E, spun[0]), ca.mtimes(ca.mtimes(E, spun[1]), E.T),
                       _rotate_symmetric(E, spun[2]))
