@@ -106,35 +106,120 @@ def cpu():
     s, c = r.getrusage(r.RUSAGE_SELF), r.getrusage(r.RUSAGE_CHILDREN)
     return s.ru_utime + s.ru_stime + c.ru_utime + c.ru_stime
 
+def own():
+    s = r.getrusage(r.RUSAGE_SELF)
+    return s.ru_utime + s.ru_stime
+
 class CPUProgress(Progress):  # also the CPU seconds of each stage (this process + compilers)
-    cpu = {}
+    cpu, own, rss = {}, {}, {}
     @contextlib.contextmanager
     def stage(self, name, what=""):
-        start = cpu()
+        start, mine = cpu(), own()
         with super().stage(name, what):
             yield
-        self.cpu[name] = cpu() - start
+        self.cpu[name], self.own[name] = cpu() - start, own() - mine
+        self.rss[name] = [r.getrusage(w).ru_maxrss / 1024 for w in (r.RUSAGE_SELF,
+                                                                    r.RUSAGE_CHILDREN)]
+
+record = {"tasks": [], "waits": []}
+try:  # the compile pool's record of each unit (ctcgen with bindings/pool.py)
+    from ctcgen.bindings import pool as P
+    close, wait = P.CompilerPool.close, P.CompilerPool.wait
+    def closing(self):
+        close(self)
+        record["tasks"] += [{"label": t.label, "cost": t.cost, "released": t.released_cpu,
+                             "cpu": t.cpu, "started": t.started, "ended": t.ended,
+                             "cancelled": t.cancelled} for t in self.tasks]
+    def waiting(self, tasks):
+        start = own()
+        try:
+            return wait(self, tasks)
+        finally:
+            record["waits"].append([start, own()])
+    P.CompilerPool.close, P.CompilerPool.wait = closing, waiting
+except ImportError:
+    pass
 
 p = CPUProgress(quiet=False)
 with p.stage("describe"):
     d = load_description(sys.argv[1], mimic="independent")
-build_description(d, sys.argv[2], force=True, progress=p)
+kw = {}
+if sys.argv[3]:
+    from ctcgen.codegen.functions import selection
+    kw["functions"] = selection(sys.argv[3].split(","))
+build_description(d, sys.argv[2], force=True, progress=p, **kw)
 peak = max(r.getrusage(r.RUSAGE_SELF).ru_maxrss, r.getrusage(r.RUSAGE_CHILDREN).ru_maxrss)
-print(json.dumps({"nq": d.nq, "stages": p.times, "cpu": p.cpu, "cpu_total": cpu(),
-                  "wall": time.perf_counter() - t0, "peak_MB": peak / 1024}))
+print(json.dumps({"nq": d.nq, "stages": p.times, "cpu": p.cpu, "own": p.own, "rss": p.rss,
+                  "cpu_total": cpu(), "own_total": own(), "wall": time.perf_counter() - t0,
+                  "peak_MB": peak / 1024, **record}))
 """
 
 
-def build(robot: str, work: Path, limit: float, cflags: str | None) -> dict:
-    """One fresh build in a child process; its stage times, peak memory, C size and
-    operation counts (or how far it got when it ran past ``limit``)."""
+def load() -> float:
+    """The 1-minute load average (/proc/loadavg)."""
+    try:
+        return float(Path("/proc/loadavg").read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        return float("nan")
+
+
+def old_estimate(row: dict, cores: int = 2) -> float:
+    """The idle estimate of a build that compiles only in its compile stage: its CPU
+    seconds outside that stage (start-up and imports included), serial, plus the compile
+    stage's CPU seconds over ``cores`` (the formula before the compile overlapped the
+    derivation; for a build that overlaps, it counts the compiles that ran during the
+    derivation as serial, an upper bound)."""
+    compile_cpu = row["cpu"].get("compile", 0.0)
+    return row["cpu_total"] - compile_cpu + compile_cpu / cores
+
+
+def idle_estimate(row: dict, cores: int = 2) -> float | None:
+    """The wall seconds the build would take on an idle machine of ``cores`` cores, from
+    the compile pool's record (None without one: :func:`old_estimate`). This process's own
+    CPU seconds are its serial chain (one core); up to the moment it waits for the
+    compilers (W, its own CPU seconds then), ``cores - 1`` compilers run beside it, then
+    ``cores``, as the pool does; each unit is released at its submission (the process's own
+    CPU seconds then) and takes its compiler's CPU seconds, the costliest released first.
+    After the last unit: the rest, serial (the cffi module's compile and link, the
+    compilers' CPU seconds outside the units, and the process's own CPU after the wait)."""
+    tasks = [t for t in row.get("tasks", []) if t["cpu"] is not None and not t["cancelled"]]
+    if not tasks or not row.get("waits"):
+        return None
+    wait_start, wait_end = row["waits"][-1]
+    free = [0.0] * (cores - 1) + [wait_start]  # when each compiler slot is next free
+    pending = sorted(tasks, key=lambda t: t["released"])
+    ready: list[dict] = []
+    end = 0.0
+    while pending or ready:
+        slot = min(range(cores), key=lambda i: free[i])
+        now = free[slot]
+        ready += [t for t in pending if t["released"] <= now]
+        pending = [t for t in pending if t["released"] > now]
+        if not ready:
+            free[slot] = max(now, pending[0]["released"])
+            continue
+        task = max(ready, key=lambda t: t["cost"])
+        ready.remove(task)
+        free[slot] = now + task["cpu"]
+        end = max(end, free[slot])
+    children = row["cpu_total"] - row["own_total"]
+    tail = (children - sum(t["cpu"] for t in tasks)) + (row["own_total"] - wait_end)
+    return max(end, wait_start) + tail
+
+
+def build(robot: str, work: Path, limit: float, cflags: str | None,
+          only: str | None = None) -> dict:
+    """One fresh build in a child process (of the functions ``only``, "A,B", if given);
+    its stage times, peak memory, C size and operation counts (or how far it got when it
+    ran past ``limit``)."""
     src = description_path(robot, work)
     out = work / robot
     env = dict(os.environ)
     if cflags is not None:
         env["CTCGEN_CFLAGS"] = cflags
-    start = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, "-c", CHILD, str(src), str(out)], env=env,
+    start, load_start = time.perf_counter(), load()
+    proc = subprocess.Popen([sys.executable, "-c", CHILD, str(src), str(out), only or ""],
+                            env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     try:
@@ -149,8 +234,12 @@ def build(robot: str, work: Path, limit: float, cflags: str | None) -> dict:
     if proc.returncode != 0:
         return {"robot": robot, "error": (stderr.strip().splitlines() or ["?"])[-1],
                 "wall": time.perf_counter() - start}
-    row = {"robot": robot, **json.loads(stdout.strip().splitlines()[-1]),
-           "process": time.perf_counter() - start, "progress": stderr}
+    row = {"robot": robot if only is None else f"{robot} ({only})",
+           **json.loads(stdout.strip().splitlines()[-1]),
+           "process": time.perf_counter() - start, "progress": stderr,
+           "load": [load_start, load()]}
+    row["estimate_old"] = old_estimate(row)
+    row["estimate"] = idle_estimate(row)
     manifest = json.loads((out / "manifest.json").read_text())
     row["c_MB"] = (out / f"{manifest['name']}.c").stat().st_size / 1e6
     row["ext_MB"] = sum(p.stat().st_size for p in out.glob(f"_{manifest['name']}_cffi_*")) / 1e6
@@ -379,8 +468,8 @@ STAGES = ("describe", "recursive", "generate", "compile")
 
 def markdown(rows: list[dict]) -> str:
     head = ("| robot | nq | " + " | ".join(f"{s} [s]" for s in STAGES) +
-            " | total [s] | CPU [s] | peak RSS [GB] | NAME.c [MB] | extension [MB] | "
-            "operations |")
+            " | total [s] | CPU [s] | idle 2-core estimate [s] | peak RSS [GB] | NAME.c [MB] "
+            "| extension [MB] | operations | load at start / end |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for r in rows:
         if "error" in r:
@@ -388,14 +477,52 @@ def markdown(rows: list[dict]) -> str:
             lines.append(f"| {r['robot']} | | " + " | ".join(
                 f"{done[s]:.1f}" if s in done else "" for s in STAGES) +
                 f" | {r['error']} (stage reached: {_reached(r.get('progress', ''))}) |" +
-                " |" * 5)
+                " |" * 7)
             continue
         ops = sum(r["operations"].values())
         lines.append(f"| {r['robot']} | {r['nq']} | " +
                      " | ".join(_stage(r, s) for s in STAGES) +
-                     f" | {r['process']:.1f} | {r.get('cpu_total', float('nan')):.0f} | "
-                     f"{r['peak_MB'] / 1024:.2f} | {r['c_MB']:.1f} | "
-                     f"{r['ext_MB']:.1f} | {ops} |")
+                     f" | {r['process']:.1f} | {r.get('cpu_total', float('nan')):.1f} | "
+                     f"{_estimate(r)} | {r['peak_MB'] / 1024:.2f} | {r['c_MB']:.1f} | "
+                     f"{r['ext_MB']:.1f} | {ops} | {r['load'][0]:.1f} / {r['load'][1]:.1f} |")
+    return "\n".join(lines)
+
+
+def _estimate(row: dict) -> str:
+    """The idle estimate: the pool's (:func:`idle_estimate`), with the old formula's
+    (:func:`old_estimate`) after it; the old formula alone for a build without the pool."""
+    if row.get("estimate") is None:
+        return f"{row['estimate_old']:.1f} (old formula)"
+    return f"{row['estimate']:.1f} (old formula: {row['estimate_old']:.1f})"
+
+
+def memory_markdown(rows: list[dict]) -> str:
+    """Peak resident memory after each stage: this process's (RUSAGE_SELF) and the largest
+    of its waited-for children, the compilers (RUSAGE_CHILDREN), in GB."""
+    lines = ["| robot | " + " | ".join(f"after {s} [GB]" for s in STAGES) + " |",
+             "|---|" + "---|" * len(STAGES)]
+    for r in rows:
+        if "rss" in r:
+            lines.append(f"| {r['robot']} | " + " | ".join(
+                "{:.2f} / {:.2f}".format(*(v / 1024 for v in r["rss"][s])) if s in r["rss"]
+                else "" for s in STAGES) + " |")
+    return "\n".join(lines)
+
+
+def units_markdown(rows: list[dict]) -> str:
+    """Each unit the pool compiled: when it was released (the process's own CPU seconds
+    then), its compiler's CPU seconds, and the wall seconds from the build's first unit."""
+    lines = ["| robot | unit | released at [own CPU s] | gcc CPU [s] | started / ended [s] |",
+             "|---|---|---:|---:|---|"]
+    for r in rows:
+        tasks = [t for t in r.get("tasks", []) if t["started"] is not None]
+        t0 = min((t["started"] for t in tasks), default=0.0)
+        for t in r.get("tasks", []):
+            cpu = "" if t["cpu"] is None else f"{t['cpu']:.2f}"
+            when = "" if t["started"] is None else \
+                f"{t['started'] - t0:.1f} / {t['ended'] - t0:.1f}"
+            lines.append(f"| {r['robot']} | {t['label']}{' (cancelled)' if t['cancelled'] else ''}"
+                         f" | {t['released']:.1f} | {cpu} | {when} |")
     return "\n".join(lines)
 
 
@@ -417,6 +544,10 @@ def main() -> int:
                     help="baxter, talos, chainN, treeN (default: %(default)s)")
     ap.add_argument("--limit", type=float, default=420, help="seconds per build (420)")
     ap.add_argument("--cflags", help="CTCGEN_CFLAGS for the builds (default: ctcgen's)")
+    ap.add_argument("--only", metavar="A,B",
+                    help="build only these functions (ctcgen build --functions A,B)")
+    ap.add_argument("--units", action="store_true",
+                    help="with --markdown: also each unit the compile pool compiled")
     ap.add_argument("--markdown", action="store_true", help="a markdown table")
     ap.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
     ap.add_argument("--profile", metavar="ROBOT",
@@ -450,7 +581,7 @@ def main() -> int:
         return 0
     with tempfile.TemporaryDirectory(prefix="tree_build-") as tmp:
         for robot in args.robots:
-            row = build(robot, Path(tmp), args.limit, args.cflags)
+            row = build(robot, Path(tmp), args.limit, args.cflags, args.only)
             rows.append(row)
             if "error" in row:
                 print(f"{robot}: {row['error']}; reached {_reached(row.get('progress', ''))}",
@@ -458,8 +589,10 @@ def main() -> int:
                 continue
             stages = ", ".join(f"{k} {v:.1f} s" for k, v in row["stages"].items())
             print(f"{robot} ({row['nq']} joints): {stages}; total {row['process']:.1f} s, "
+                  f"{row['cpu_total']:.1f} CPU s, idle estimate {_estimate(row)} s, "
                   f"peak {row['peak_MB']:.0f} MB, {row['c_MB']:.1f} MB of C, extension "
-                  f"{row['ext_MB']:.1f} MB", file=sys.stderr, flush=True)
+                  f"{row['ext_MB']:.1f} MB, load {row['load'][0]:.1f} / {row['load'][1]:.1f}",
+                  file=sys.stderr, flush=True)
             ops = row["operations"]
             print("  operations: " + ", ".join(f"{k} {v}" for k, v in ops.items()),
                   file=sys.stderr, flush=True)
@@ -467,6 +600,11 @@ def main() -> int:
         Path(args.json).write_text(json.dumps(rows, indent=2) + "\n")
     if args.markdown:
         print(markdown(rows))
+        print()
+        print(memory_markdown(rows))
+        if args.units:
+            print()
+            print(units_markdown(rows))
     return 0
 
 

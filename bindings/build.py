@@ -11,12 +11,10 @@ import os
 import re
 import shlex
 import shutil
-import subprocess
 import sys
 import sysconfig
 import tempfile
 from collections.abc import Callable, Iterator
-from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager, redirect_stderr, redirect_stdout
 from pathlib import Path
 from typing import Any
@@ -24,6 +22,7 @@ from typing import Any
 import cffi
 
 from ctcgen.bindings import pieces
+from ctcgen.bindings.pool import CompilerPool, Task
 from ctcgen.codegen.emit import render
 from ctcgen.core.errors import BuildError, CompilerNotFoundError
 
@@ -138,9 +137,9 @@ def clone_targets() -> tuple[str, ...]:
 
 def _context(manifest: dict[str, Any], functions: list[str], *, source: str,
              external: list[str], storage: str, pieces: tuple[str, ...] = (),
-             external_pieces: tuple[str, ...] = ()) -> dict[str, Any]:
+             external_pieces: tuple[str, ...] = (), header: bool = True) -> dict[str, Any]:
     names = set(functions)
-    return {**manifest,
+    return {**manifest, "header": header,
             "cloned": [n for n in cloned(manifest) if n in names],
             "large": [n for n in expression_operations(manifest)
                       if n in names and n not in cloned(manifest)],
@@ -207,34 +206,27 @@ def _definitions(manifest: dict[str, Any], c_text: str, names: list[str]
     return spans
 
 
-def _used_helpers(preamble: str, body: str, name: str) -> str:
-    """``preamble`` without the definitions of the CasADi helpers (``NAME_casadi_sq``, ...)
-    that ``body`` does not call: an unused static function is a warning."""
-    for helper in re.findall(rf"^static [^\n(]*\b({re.escape(name)}_casadi_\w+)\(",
-                             preamble, re.MULTILINE):
-        if re.search(rf"\b{helper}\(", body):
-            continue
-        m = re.search(rf"^static [^\n(]*\b{helper}\(", preamble, re.MULTILINE)
-        assert m is not None
-        eol = preamble.index("\n", m.start())
-        end = eol + 1 if preamble[:eol].rstrip().endswith("}") else \
-            preamble.index("\n}\n", m.start()) + 3
-        if preamble.startswith("\n", end):
-            end += 1
-        preamble = preamble[:m.start()] + preamble[end:]
-    return preamble
+def _helpers_called(helpers: str, body: str, name: str) -> str:
+    """The definitions of the CasADi helpers (``NAME_casadi_sq``, ...) in ``helpers`` that
+    ``body`` calls (an unused static function is a warning), each followed by a blank
+    line, by name: CasADi writes them in the order the functions of one code generator
+    first need them, which differs between NAME.c and one function's own C, and a unit
+    holds the same text either way."""
+    found = {}
+    for m in re.finditer(rf"^static [^\n(]*\b({re.escape(name)}_casadi_\w+)\(", helpers,
+                         re.MULTILINE):
+        eol = helpers.index("\n", m.start())
+        end = eol + 1 if helpers[:eol].rstrip().endswith("}") else \
+            helpers.index("\n}\n", m.start()) + 3
+        found[m.group(1)] = helpers[m.start():end]
+    return "".join(found[h] + "\n" for h in sorted(found) if re.search(rf"\b{h}\(", body))
 
 
 def split_sources(manifest: dict[str, Any], c_text: str) -> dict[str, str]:
     """The extension's translation units for NAME.c (text ``c_text``), by file name:
     NAME_ext.c (NAME.c but for the expression functions of at least SPLIT_MIN_OPERATIONS
-    operations, with the speed-ups of :func:`extension_source`) and one NAME_ext_K.c per
-    such function (NAME.c's preamble, the CasADi helpers it calls, and that function with
-    the same attributes, hidden instead of static), each including a NAME_part_K.inc beside
-    it. A function compiled once (above CLONE_MAX_OPERATIONS) is first rewritten by
-    :func:`ctcgen.bindings.pieces.rewrite` (its long-lived values through a volatile work
-    array, and cut into pieces of at most PIECE_OPERATIONS statements), each piece a unit of
-    its own after the function's, which calls them. The same operations in the same order
+    operations, with the speed-ups of :func:`extension_source`) and, for each such
+    function, the units of :func:`function_units`. The same operations in the same order
     with the same attributes and flags: the same numbers bit for bit as the one unit of
     :func:`extension_source`, compiled concurrently and much faster. With nothing to split
     (or NAME.c not as emit writes it), NAME_ext.c alone, as :func:`extension_source`."""
@@ -252,49 +244,86 @@ def split_sources(manifest: dict[str, Any], c_text: str) -> dict[str, str]:
         rest.append(c_text[at:start])
         at = end
     rest.append(c_text[at:])
-    upper = manifest["NAME"]
     units = {f"{name}_ext.c": render("python/extension.c.j2", _context(
         manifest, [fn for fn in ops if fn not in spans], source=f"{name}_part_0.inc",
         external=big, storage="static")),
         f"{name}_part_0.inc": "".join(rest)}
-    once = set(ops) - set(cloned(manifest))
-    k = 0
+    helpers = helper_definitions(preamble, name)
     for fn in big:
         start, end = spans[fn]
-        text = c_text[start:end]
-        rewritten = pieces.rewrite(text) if fn in once else None
-        if rewritten is None:
-            body = text.replace(f"{upper}_EXPR_ATTR static int {fn}(",
-                                f"{upper}_EXPR_ATTR int {fn}(", 1)
-            parts: list[tuple[str, str, tuple[str, ...]]] = []
-        else:
-            body = rewritten.function
-            parts = [(piece, definition, (piece,)) for piece, definition in
-                     zip(rewritten.pieces, rewritten.definitions)]
-        k += 1
-        units[f"{name}_ext_{k}.c"] = render("python/extension.c.j2", _context(
-            manifest, [fn], source=f"{name}_part_{k}.inc", external=[], storage=_HIDDEN,
-            external_pieces=rewritten.pieces if rewritten else ()))
-        units[f"{name}_part_{k}.inc"] = _part(preamble, body, manifest)
-        for _, definition, declared in parts:
-            k += 1
-            units[f"{name}_ext_{k}.c"] = render("python/extension.c.j2", _context(
-                manifest, [], source=f"{name}_part_{k}.inc", external=[], storage=_HIDDEN,
-                pieces=declared))
-            units[f"{name}_part_{k}.inc"] = _part(preamble, definition, manifest)
+        units.update(function_units(manifest, fn, c_text[start:end], helpers))
     return units
 
 
-def _part(preamble: str, body: str, manifest: dict[str, Any]) -> str:
-    """A NAME_part_K.inc of :func:`split_sources`: NAME.c's preamble with the CasADi helpers
-    that ``body`` calls, and ``body`` with a compiler barrier every BARRIER_STORES stores
-    (:func:`ctcgen.bindings.pieces.with_barriers`), where the compiler is GCC or Clang."""
-    barrier = f"{manifest['NAME']}_MEMORY_BARRIER"
+def helper_definitions(text: str, name: str) -> str:
+    """The CasADi helpers (``NAME_casadi_sq``, ...) that ``text`` defines before its first
+    expression function (NAME.c's preamble, or :func:`ctcgen.codegen.casadi_c.casadi_source`'s
+    code): the text from the first one on, "" where there is none."""
+    m = re.search(rf"^static [^\n(]*\b{re.escape(name)}_casadi_\w+\(", text, re.MULTILINE)
+    return text[m.start():] if m else ""
+
+
+def _unit_name(fn: str) -> str:
+    """What names the units of expression function (or piece) ``fn``: its name after
+    ``_cg_`` (``inverse_dynamics_derivatives``, ``regressor_piece2``)."""
+    return fn.partition("_cg_")[2] or fn
+
+
+def function_units(manifest: dict[str, Any], fn: str, definition: str, helpers: str
+                   ) -> dict[str, str]:
+    """The translation units of expression function ``fn`` (``definition``: its text as
+    NAME.c holds it, comment line through closing brace; ``helpers``: CasADi helper
+    definitions, :func:`helper_definitions`), by file name: NAME_ext_E.c (E: the function's
+    name after ``_cg_``) including NAME_part_E.inc, which holds the helpers it calls and the
+    function, with the same attributes, hidden instead of static. A function compiled once
+    (above CLONE_MAX_OPERATIONS) is first rewritten by :func:`ctcgen.bindings.pieces.rewrite`
+    (its long-lived values through a volatile work array, and cut into pieces of at most
+    PIECE_OPERATIONS statements), each piece in units of its own (NAME_ext_E_pieceJ.c,
+    NAME_part_E_pieceJ.inc), which the function calls.
+
+    The units depend on nothing else of the build (not NAME.h, nor the other functions:
+    ``manifest`` is read for the robot's name, the real type and ``fn``'s operation
+    count), so that ``ctcgen build`` can compile them as soon as the function's kernel is
+    derived (:class:`EarlyUnits`), long before NAME.c and NAME.h are written."""
+    name, upper = manifest["name"], manifest["NAME"]
+    once = fn not in cloned(manifest)
+    rewritten = pieces.rewrite(definition) if once else None
+    if rewritten is None:
+        body = definition.replace(f"{upper}_EXPR_ATTR static int {fn}(",
+                                  f"{upper}_EXPR_ATTR int {fn}(", 1)
+        parts: list[tuple[str, str]] = []
+    else:
+        body = rewritten.function
+        parts = list(zip(rewritten.pieces, rewritten.definitions))
+    unit = _unit_name(fn)
+    units = {f"{name}_ext_{unit}.c": render("python/extension.c.j2", _context(
+        manifest, [fn], source=f"{name}_part_{unit}.inc", external=[], storage=_HIDDEN,
+        external_pieces=rewritten.pieces if rewritten else (), header=False)),
+        f"{name}_part_{unit}.inc": _part(helpers, body, manifest)}
+    for piece, piece_definition in parts:
+        unit = _unit_name(piece)
+        units[f"{name}_ext_{unit}.c"] = render("python/extension.c.j2", _context(
+            manifest, [], source=f"{name}_part_{unit}.inc", external=[], storage=_HIDDEN,
+            pieces=(piece,), header=False))
+        units[f"{name}_part_{unit}.inc"] = _part(helpers, piece_definition, manifest)
+    return units
+
+
+def _part(helpers: str, body: str, manifest: dict[str, Any]) -> str:
+    """A NAME_part_E.inc of :func:`function_units`: NAME.c's attribute macro, the CasADi
+    helpers of ``helpers`` that ``body`` calls, and ``body`` with a compiler barrier every
+    BARRIER_STORES stores (:func:`ctcgen.bindings.pieces.with_barriers`), where the compiler
+    is GCC or Clang."""
+    upper = manifest["NAME"]
+    barrier = f"{upper}_MEMORY_BARRIER"
+    head = (f"/* An expression function of {manifest['name']}.c for the extension (ctcgen."
+            f"bindings.build.function_units). */\n#ifndef {upper}_EXPR_ATTR\n"
+            f"#define {upper}_EXPR_ATTR\n#endif\n\n" +
+            _helpers_called(helpers, body, manifest["name"]))
     fenced = pieces.with_barriers(body, f"{barrier}()")
     if fenced == body:
-        return _used_helpers(preamble, body, manifest["name"]) + body
-    return (_used_helpers(preamble, body, manifest["name"]) +
-            f"\n/* Ends gcc's search for earlier stores of a value (ctcgen.bindings.pieces."
+        return head + body
+    return (head + f"\n/* Ends gcc's search for earlier stores of a value (ctcgen.bindings.pieces."
             f"with_barriers). */\n#if defined(__GNUC__)\n"
             f'#define {barrier}() __asm__ __volatile__("" ::: "memory")\n#else\n'
             f"#define {barrier}() ((void)0)\n#endif\n\n" + fenced)
@@ -313,8 +342,8 @@ def jobs() -> int:
 
 
 def extension_units(src_dir: Path, manifest: dict[str, Any], work: Path) -> list[Path]:
-    """The C files the extension compiles besides the cffi module, largest first: the
-    units of :func:`split_sources`, written to ``work`` (they include NAME.h from
+    """The C files the extension compiles besides the cffi module: the units of
+    :func:`split_sources`, written to ``work`` (NAME_ext.c includes NAME.h from
     ``src_dir``), and every other C file of the build (NAME_sim.c), each its own
     translation unit. Compile them with ``-I src_dir``."""
     name = manifest["name"]
@@ -324,19 +353,27 @@ def extension_units(src_dir: Path, manifest: dict[str, Any], work: Path) -> list
         (work / rel).write_text(text, encoding="utf-8")
         if rel.endswith(".c"):
             units.append(work / rel)
-    others = sorted({fn["c_file"] for fn in manifest["functions"]} - {f"{name}.c"})
-    return [*units, *(src_dir / f for f in others)]
+    return [*units, *(src_dir / f for f in _other_sources(manifest))]
 
 
-def _unit_cost(manifest: dict[str, Any], unit: Path) -> int:
+def _other_sources(manifest: dict[str, Any]) -> list[str]:
+    """The build's C files besides NAME.c (NAME_sim.c), which the extension compiles as
+    they are."""
+    return sorted({fn["c_file"] for fn in manifest["functions"]} - {f"{manifest['name']}.c"})
+
+
+def _included(rel: str, name: str) -> str:
+    """The NAME_part_*.inc that unit ``rel`` (NAME_ext.c, NAME_ext_E.c) includes."""
+    stem = rel.removesuffix(".c")
+    return f"{name}_part_0.inc" if stem == f"{name}_ext" else \
+        f"{name}_part_{stem.removeprefix(f'{name}_ext_')}.inc"
+
+
+def _unit_cost(manifest: dict[str, Any], text: str, included: str | None) -> int:
     """A guess at a unit's compile time, to start the longest first: the size of the C it
-    compiles (the NAME_part_K.inc that NAME_ext[_K].c includes), times the clones where
-    it holds cloned functions."""
-    name = manifest["name"]
-    k = "0" if unit.stem == f"{name}_ext" else unit.stem.rpartition("_")[2]
-    inc = unit.with_name(f"{name}_part_{k}.inc")
-    size = (inc if inc.is_file() else unit).stat().st_size
-    text = unit.read_text(encoding="utf-8", errors="replace")
+    compiles (``included``, the NAME_part_*.inc that it includes, else its own ``text``),
+    times the clones where it holds cloned functions."""
+    size = len(included if included is not None else text)
     clones = 1 + bool(clone_targets()) if any(f" {fn}(" in text for fn in cloned(manifest)) \
         else 1
     return size * clones
@@ -354,49 +391,147 @@ def unit_command(unit: Path, obj: Path, src_dir: Path) -> list[str]:
             "-o", str(obj)]
 
 
+def build_log(out_parent: Path, manifest: dict[str, Any]) -> Path:
+    """Where a failed compile's log goes: NAME-build.log beside the output folder (in
+    ``out_parent``, the folder that holds it and its staging folder)."""
+    return out_parent / f"{manifest['name']}-build.log"
+
+
+def _unit_task(rel: str, text: str, included: str | None, manifest: dict[str, Any],
+               work: Path, src_dir: Path, log: Path) -> Task:
+    """The compile of unit ``rel`` (written to ``work`` with the file it includes) into
+    ``work``/its stem.o."""
+    unit = work / rel
+    unit.write_text(text, encoding="utf-8")
+    if included is not None:
+        (work / _included(rel, manifest["name"])).write_text(included, encoding="utf-8")
+    obj = work / f"{unit.stem}.o"
+    return Task(rel, _unit_cost(manifest, text, included),
+                command=unit_command(unit, obj, src_dir), output=obj, log=log)
+
+
+class EarlyUnits:
+    """The units of each large expression function (:func:`function_units`), compiled in
+    ``pool`` as soon as the derivation makes the function's kernel (:meth:`add`, which
+    :func:`ctcgen.codegen.kernels.make_kernels` calls), while the derivation and the
+    generation go on. Their C is CasADi's for that function alone
+    (:func:`ctcgen.codegen.casadi_c.casadi_source`), which is its text in NAME.c:
+    :meth:`take` hands the compile of a unit to the extension's build only where the
+    unit that NAME.c then gives is the same text (else it is compiled again, from NAME.c),
+    so the objects, and every number, are those of a build without this.
+
+    ``name``, ``real``: the robot's name and real type; ``prefix``: its internal name
+    (CasADi's functions); ``expressions``: the expressions whose C the build writes (None:
+    all); ``log``: where a failed compile's log goes (:func:`build_log`). :meth:`close`
+    drops what was not taken and removes the folder."""
+
+    def __init__(self, pool: CompilerPool, name: str, real: str, prefix: str, log: Path,
+                 expressions: frozenset[str] | None = None):
+        self.pool, self.log, self.expressions = pool, log, expressions
+        self.manifest: dict[str, Any] = {"name": name, "NAME": name.upper(), "real": real,
+                                         "functions": []}
+        self.prefix = prefix
+        self.work = Path(tempfile.mkdtemp(prefix=f"ctcgen-{name}-units-"))
+        self._units: dict[str, tuple[str, str | None, Task]] = {}
+
+    def add(self, expression: str, function: Any, operations: int) -> None:
+        """Queue the units of ``function`` (a kernel's CasADi Function, of ``operations``
+        operations) if it is large enough for units of its own and its C is written;
+        first raise a failed earlier compile (BuildError)."""
+        from ctcgen.codegen.casadi_c import casadi_source
+
+        self.pool.check()
+        if operations < SPLIT_MIN_OPERATIONS or \
+                (self.expressions is not None and expression not in self.expressions):
+            return
+        fn = function.name()
+        manifest = {**self.manifest, "functions": [{"cg": {"name": fn},
+                                                    "operations": operations}]}
+        code = casadi_source(self.prefix, {expression: function}, manifest["real"],
+                             f"{manifest['NAME']}_EXPR_ATTR")
+        spans = _definitions(manifest, code, [fn])
+        if spans is None:
+            return  # not as emit writes it: split_sources compiles NAME.c as one unit then
+        start, end = spans[fn]
+        units = function_units(manifest, fn, code[start:end],
+                               helper_definitions(code[:start], manifest["name"]))
+        for rel, text in units.items():
+            if rel.endswith(".c"):
+                included = units.get(_included(rel, manifest["name"]))
+                task = _unit_task(rel, text, included, manifest, self.work, self.work,
+                                  self.log)
+                self._units[rel] = (text, included, self.pool.submit(task))
+
+    def take(self, rel: str, text: str, included: str | None) -> Task | None:
+        """The compile of unit ``rel`` if it was queued here with the same ``text`` and the
+        same included file (None: compile it)."""
+        held = self._units.pop(rel, None)
+        if held is None:
+            return None
+        if held[:2] != (text, included):
+            self.pool.cancel(held[2])
+            return None
+        return held[2]
+
+    def discard(self) -> None:
+        """Cancel the compiles that were not taken (no unit of NAME.c is theirs)."""
+        for _, _, task in self._units.values():
+            self.pool.cancel(task)
+        self._units.clear()
+
+    def close(self) -> None:
+        self._units.clear()
+        shutil.rmtree(self.work, ignore_errors=True)
+
+
 def compile_units(src_dir: Path, manifest: dict[str, Any], work: Path,
-                  beside: Callable[[], object] | None = None, beside_cost: int = 0
+                  beside: Callable[[], object] | None = None, beside_cost: int = 0,
+                  pool: CompilerPool | None = None, early: EarlyUnits | None = None
                   ) -> list[Path]:
     """Compile the units of :func:`extension_units` into objects in ``work``, up to
-    :func:`jobs` compiler processes at once, longest first; ``beside`` (another compile,
-    of about ``beside_cost`` operations: resources.json's) runs in the same pool. A
-    compile error raises BuildError with the log in ``src_dir``'s parent."""
-    units = extension_units(src_dir, manifest, work)
-    tasks: list[tuple[int, Callable[[], object]]] = []
-
-    def compile_one(unit: Path, obj: Path) -> Callable[[], object]:
-        def run() -> object:
-            cmd = unit_command(unit, obj, src_dir)
-            proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
-            if proc.returncode != 0:
-                log = src_dir.parent / f"{manifest['name']}-build.log"
-                log.write_text(" ".join(cmd) + "\n" + proc.stdout + proc.stderr,
-                               encoding="utf-8")
-                first = next((ln for ln in proc.stderr.splitlines() if "error" in ln),
-                             proc.stderr.strip().splitlines()[0] if proc.stderr.strip()
-                             else "unknown")
-                raise BuildError(" ".join(cmd), str(log), first)
-            return obj
-        return run
-
-    objects = [work / f"{u.stem}.o" for u in units]
-    tasks = [(_unit_cost(manifest, u), compile_one(u, o)) for u, o in zip(units, objects)]
-    if beside is not None:
-        tasks.append((beside_cost, beside))
-    tasks.sort(key=lambda t: -t[0])
-    with ThreadPoolExecutor(max(1, min(jobs(), len(tasks)))) as pool:
-        futures = [pool.submit(task) for _, task in tasks]
-        for future in futures:
-            future.result()
-    return objects
+    :func:`jobs` compiler processes at once, longest first, in ``pool`` (default: a pool of
+    its own); those ``early`` compiled already (or is compiling) are taken from it.
+    ``beside`` (another compile, of about ``beside_cost`` bytes: resources.json's) runs in
+    the same pool. A compile error raises BuildError with the log in ``src_dir``'s parent."""
+    name = manifest["name"]
+    log = build_log(src_dir.parent, manifest)
+    units = split_sources(manifest, (src_dir / f"{name}.c").read_text(encoding="utf-8"))
+    own = pool is None
+    pool = CompilerPool(jobs()) if pool is None else pool
+    try:
+        tasks = []
+        for rel, text in units.items():
+            if not rel.endswith(".c"):
+                continue
+            included = units.get(_included(rel, name))
+            task = early.take(rel, text, included) if early is not None else None
+            tasks.append(task if task is not None else pool.submit(
+                _unit_task(rel, text, included, manifest, work, src_dir, log)))
+        if early is not None:
+            early.discard()
+        for rel in _other_sources(manifest):
+            unit = src_dir / rel
+            obj = work / f"{unit.stem}.o"
+            tasks.append(pool.submit(Task(rel, unit.stat().st_size, output=obj, log=log,
+                                          command=unit_command(unit, obj, src_dir))))
+        if beside is not None:
+            tasks.append(pool.submit(Task("resources", beside_cost, call=beside)))
+        pool.set_limit(jobs())
+        pool.wait(tasks)
+        return [t.output for t in tasks if t.output is not None]
+    finally:
+        if own:
+            pool.close()
 
 
 def compile_extension(src_dir: Path, manifest: dict[str, Any],
-                      beside: Callable[[], object] | None = None, beside_cost: int = 0
+                      beside: Callable[[], object] | None = None, beside_cost: int = 0,
+                      pool: CompilerPool | None = None, early: EarlyUnits | None = None
                       ) -> Path:
     """Build the extension next to the sources in ``src_dir``; return its path. Its C is
-    compiled by :func:`compile_units` (``beside`` runs among those compiles), then the cffi
-    module, linked with those objects."""
+    compiled by :func:`compile_units` (``beside`` runs among those compiles; ``pool`` and
+    ``early``: the build's, which compiled some units already), then the cffi module,
+    linked with those objects."""
     name = manifest["name"]
     src_dir = src_dir.resolve()
     mod = module_name(manifest)
@@ -406,7 +541,8 @@ def compile_extension(src_dir: Path, manifest: dict[str, Any],
     build_tmp = Path(tempfile.mkdtemp(prefix=f"ctcgen-{name}-"))
     log_file = build_tmp / "compile.log"
     try:
-        objects = compile_units(src_dir, manifest, build_tmp, beside, beside_cost)
+        objects = compile_units(src_dir, manifest, build_tmp, beside, beside_cost, pool,
+                                early)
         link = []
         if sys.platform.startswith("linux"):  # export the module's init only: GCC gives
             # the resolvers of non-static target clones default visibility, hidden or not
@@ -479,6 +615,7 @@ __all__ = [
     "CLONE_MAX_OPERATIONS",
     "DEFAULT_CFLAGS",
     "SPLIT_MIN_OPERATIONS",
+    "EarlyUnits",
     "cflags",
     "clone_targets",
     "cloned",
@@ -488,6 +625,7 @@ __all__ = [
     "extension_source",
     "find_compiler",
     "find_extension",
+    "function_units",
     "is_extension",
     "jobs",
     "module_name",

@@ -113,9 +113,15 @@ def select(*sets: KernelSet) -> KernelSet:
 INPUTS = ("kp", "kv", "q", "qd", "qdd", *REFERENCE, "qd_r", "qdd_r", "u")
 
 
+#: Told of each kernel as :func:`make_kernels` makes it: its expression's name, its CasADi
+#: Function and operation count (``ctcgen build`` starts compiling it then).
+Made = Callable[[str, ca.Function, int], None]
+
+
 def make_kernels(nq: int, formulation: Formulation, prefix: str,
                  names: frozenset[str] | None = None,
-                 report: Callable[[str], None] | None = None) -> KernelSet:
+                 report: Callable[[str], None] | None = None,
+                 on_kernel: Made | None = None) -> KernelSet:
     """The CasADi Function of every :data:`ctcgen.codegen.functions.EXPRESSIONS` entry (of
     those in ``names``, if given) that ``formulation`` provides (it has every method of
     the expression's ``optional``), built from its methods: named ``<prefix>_cg_<name>``,
@@ -126,7 +132,8 @@ def make_kernels(nq: int, formulation: Formulation, prefix: str,
     taken and the operation counts of the alternatives are recorded. A formulation whose
     ``params`` is an SX symbol (pi read at run time) gives every function that symbol as
     its first input, ``p``, whether its expression depends on it or not (the regressors
-    do not). ``report`` is told each function's operation count and time as it is made."""
+    do not). ``report`` is told each function's operation count and time as it is made,
+    ``on_kernel`` each function (:data:`Made`)."""
     x = {n: ca.SX.sym(n, nq) for n in INPUTS}
     params = getattr(formulation, "params", None)
     first: tuple[str, ...] = ()
@@ -181,6 +188,8 @@ def make_kernels(nq: int, formulation: Formulation, prefix: str,
         if report is not None:
             report(f"{e.name}: {operations[e.name][label]} operations "
                    f"({time.perf_counter() - start:.1f} s)")
+        if on_kernel is not None:
+            on_kernel(e.name, f, counted[e.name][1])
     parameters = None
     if (any(e.optional for e in EXPRESSIONS if e.name in functions) or params is not None) \
             and hasattr(formulation, "base_parameters"):  # runtime: pi's struct needs them
@@ -197,16 +206,17 @@ def make_kernels(nq: int, formulation: Formulation, prefix: str,
 def recursive_kernels(desc: RobotDescription, prefix: str | None = None,
                       names: frozenset[str] | None = None, runtime: bool = False,
                       report: Callable[[str], None] | None = None,
-                      accurate: bool = False) -> KernelSet:
+                      accurate: bool = False, on_kernel: Made | None = None) -> KernelSet:
     """The kernels of the recursive formulations (:mod:`ctcgen.model.recursive`): all of
     them, or those in ``names``; ``runtime``: pi is every function's first input ``p``
     (``--params runtime``) instead of literals; ``accurate``: the routes accurate row
     by row for the solves with M (float builds;
-    :attr:`~ctcgen.model.recursive.RecursiveFormulation.accurate`)."""
+    :attr:`~ctcgen.model.recursive.RecursiveFormulation.accurate`); ``on_kernel``: see
+    :func:`make_kernels`."""
     from ..model.recursive import RecursiveFormulation
 
     return make_kernels(desc.nq, RecursiveFormulation.of(desc, runtime, accurate),
-                        prefix or desc.name, names, report)
+                        prefix or desc.name, names, report, on_kernel)
 
 
 def missing(ks: KernelSet, names: frozenset[str] | None = None) -> frozenset[str]:
@@ -242,7 +252,14 @@ def emitted(ks: KernelSet, functions: tuple[str, ...] | None) -> dict[str, ca.Fu
     """The CasADi Functions of ``ks`` whose C a build of ``functions`` writes (None: all),
     in the set's order: those the functions evaluate (not the plan's own,
     :data:`PLAN_EXPRESSIONS`, unless a function evaluates them too)."""
+    names = emitted_names(functions)
+    return dict(ks.functions) if names is None else \
+        {k: f for k, f in ks.functions.items() if k in names}
+
+
+def emitted_names(functions: tuple[str, ...] | None) -> frozenset[str] | None:
+    """The expressions whose C a build of ``functions`` writes (None: all): those the
+    functions evaluate (:func:`emitted`)."""
     if functions is None:
-        return dict(ks.functions)
-    names = {e.name for f in functions if (e := BY_NAME[f].expression) is not None}
-    return {k: f for k, f in ks.functions.items() if k in names}
+        return None
+    return frozenset(e.name for f in functions if (e := BY_NAME[f].expression) is not None)

@@ -5,6 +5,7 @@ their own modules; only this module and ``cli.py`` chain them.
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -33,7 +34,9 @@ from ..codegen.emit import (
 from ..codegen.functions import selection
 from ..codegen.kernels import (
     KernelSet,
+    Made,
     emitted,
+    emitted_names,
     expression_names,
     lagrangian_kernels,
     missing,
@@ -48,7 +51,9 @@ from ..description.robot import RobotDescription, internal_name
 from ..model.dynamics import check_mass_matrix, derive
 
 if TYPE_CHECKING:
+    from ctcgen.bindings.build import EarlyUnits
     from ctcgen.bindings.kernel import Kernel
+    from ctcgen.bindings.pool import CompilerPool
 
 
 def default_out_dir(desc: RobotDescription) -> Path:
@@ -181,7 +186,8 @@ FORMULATIONS = ("auto", "recursive", "lagrangian")
 def derive_kernels(desc: RobotDescription, formulation: str = "auto",
                    progress: Progress | None = None, params: str = "literal",
                    precision: str = "double",
-                   functions: tuple[str, ...] | None = None) -> KernelSet:
+                   functions: tuple[str, ...] | None = None,
+                   on_kernel: Made | None = None) -> KernelSet:
     """The kernels of ``desc``: recursive, SymPy Lagrangian, or per function the
     cheaper of the two (``auto``; the Lagrangian only up to LAGRANGIAN_MAX_NQ joints).
     The functions the Lagrangian does not provide (the regressors) are recursive with
@@ -190,7 +196,9 @@ def derive_kernels(desc: RobotDescription, formulation: str = "auto",
     recursive kernels take the routes accurate row by row for the solves with M
     (:attr:`ctcgen.model.recursive.RecursiveFormulation.accurate`). ``functions``: only the
     expressions those functions (a :func:`~ctcgen.codegen.functions.selection`) and the
-    plan need (:func:`~ctcgen.codegen.kernels.expression_names`); default all."""
+    plan need (:func:`~ctcgen.codegen.kernels.expression_names`); default all.
+    ``on_kernel`` is told of each recursive kernel as it is made
+    (:data:`~ctcgen.codegen.kernels.Made`)."""
     accurate = precision == "float"
     names = expression_names(functions)
     if formulation not in FORMULATIONS:
@@ -208,7 +216,7 @@ def derive_kernels(desc: RobotDescription, formulation: str = "auto",
         with progress.stage("recursive", f"Newton-Euler + CRBA in CasADi, {desc.nq} joints, "
                                          "parameters at run time"):
             rec = recursive_kernels(desc, prefix, names, runtime=True, report=progress.step,
-                                    accurate=accurate)
+                                    accurate=accurate, on_kernel=on_kernel)
             check_mass_matrix(desc, lambda q: np.array(rec.evaluate("mass_matrix", q)))
         return rec
     sets = []
@@ -220,7 +228,7 @@ def derive_kernels(desc: RobotDescription, formulation: str = "auto",
     if formulation != "lagrangian":
         with progress.stage("recursive", f"Newton-Euler + CRBA in CasADi, {desc.nq} joints"):
             rec = recursive_kernels(desc, prefix, names, report=progress.step,
-                                    accurate=accurate)
+                                    accurate=accurate, on_kernel=on_kernel)
             if not sets:
                 check_mass_matrix(desc, lambda q: np.array(rec.evaluate("mass_matrix", q)))
             sets.append(rec)
@@ -331,52 +339,60 @@ def build_description(desc: RobotDescription, out_dir: str | Path | None = None,
         progress.say(f"large     {desc.nq} joints: this build takes minutes (about "
                      f"{_minutes(estimated_seconds(desc.nq))} on an idle core; "
                      "docs/performance.md, \"Large trees\")")
-    kernels = derive_kernels(desc, formulation, progress, params, precision, functions)
-    operations = sum(kernels.op_count(k) for k in emitted(kernels, functions))
-    with progress.stage("generate", f"C of {operations} operations"):
-        manifest, files = render_sources(desc, kernels, precision, formulation, load_options,
-                                         resources=False, report=progress.step,
-                                         functions=functions)
-        unmeasured = unmeasured_reason(manifest, resources, compile)
-        if unmeasured is not None:
-            files[RESOURCES] = unmeasured_resources_text(manifest, unmeasured)
-            progress.step(f"{RESOURCES}: not measured ({unmeasured})")
-        elif not compile:
-            start = time.perf_counter()
-            files[RESOURCES] = resources_text(manifest, files, targets)
-            progress.step(f"stack and code size, {RESOURCES} "
-                          f"({time.perf_counter() - start:.1f} s)")
-    foreign = foreign_files(out, list(files), owned) if out.is_dir() else []
-    if foreign and not force:
-        shown = ", ".join(str(out / rel) for rel in foreign[:3]) + \
-            (f" and {len(foreign) - 3} more" if len(foreign) > 3 else "")
-        raise UsageError(f"{shown}: not written by ctcgen; building into {out} would overwrite "
-                         f"{'it' if len(foreign) == 1 else 'them'}: move "
-                         f"{'it' if len(foreign) == 1 else 'them'} away, choose another -o "
-                         "folder, or add --force to overwrite")
-    stage = staging_dir(out)
-    try:
-        make_staging_dir(stage)
-        write_files(stage, files)
-        extension = [_compile(stage, manifest, files, operations, progress,
-                              measure=unmeasured is None, targets=targets).name] \
-            if compile else []
-        produced = [*files, *extension]
-        # the outputs name only the file; standard input has no path
-        paths = {"source": os.path.abspath(desc.source)} if os.path.isfile(desc.source) else {}
-        overlay = (load_options or {}).get("overlay")
-        if overlay is not None:
-            paths["overlay"] = os.path.abspath(overlay)
-        for name, folder in sorted((packages or {}).items()):
-            paths[f"package:{name}"] = os.path.abspath(folder)
-        produced.append(write_stamp(stage, manifest, produced, paths))
-        install(stage, out, produced, last=STAMP, remove=remove)
-    finally:
-        if stage.exists():
-            shutil.rmtree(stage, ignore_errors=True)
-    if compile:
-        for stale in stale_extensions(out, manifest):
-            stale.unlink()
+    with contextlib.ExitStack() as stack:
+        pool, early = _early_compile(desc, out, formulation, params, precision, functions) \
+            if compile else (None, None)
+        if early is not None:  # on any exit (last in, first out): the compilers stop, then
+            stack.callback(early.close)  # their folder goes
+        if pool is not None:
+            stack.callback(pool.close)
+        kernels = derive_kernels(desc, formulation, progress, params, precision, functions,
+                                 on_kernel=early.add if early is not None else None)
+        operations = sum(kernels.op_count(k) for k in emitted(kernels, functions))
+        with progress.stage("generate", f"C of {operations} operations"):
+            manifest, files = render_sources(desc, kernels, precision, formulation, load_options,
+                                             resources=False, report=progress.step,
+                                             functions=functions)
+            unmeasured = unmeasured_reason(manifest, resources, compile)
+            if unmeasured is not None:
+                files[RESOURCES] = unmeasured_resources_text(manifest, unmeasured)
+                progress.step(f"{RESOURCES}: not measured ({unmeasured})")
+            elif not compile:
+                start = time.perf_counter()
+                files[RESOURCES] = resources_text(manifest, files, targets)
+                progress.step(f"stack and code size, {RESOURCES} "
+                              f"({time.perf_counter() - start:.1f} s)")
+        foreign = foreign_files(out, list(files), owned) if out.is_dir() else []
+        if foreign and not force:
+            shown = ", ".join(str(out / rel) for rel in foreign[:3]) + \
+                (f" and {len(foreign) - 3} more" if len(foreign) > 3 else "")
+            raise UsageError(f"{shown}: not written by ctcgen; building into {out} would overwrite "
+                             f"{'it' if len(foreign) == 1 else 'them'}: move "
+                             f"{'it' if len(foreign) == 1 else 'them'} away, choose another -o "
+                             "folder, or add --force to overwrite")
+        stage = staging_dir(out)
+        try:
+            make_staging_dir(stage)
+            write_files(stage, files)
+            extension = [_compile(stage, manifest, files, operations, progress,
+                                  measure=unmeasured is None, targets=targets, pool=pool,
+                                  early=early).name] if compile else []
+            produced = [*files, *extension]
+            # the outputs name only the file; standard input has no path
+            paths = {"source": os.path.abspath(desc.source)} if os.path.isfile(desc.source) else {}
+            overlay = (load_options or {}).get("overlay")
+            if overlay is not None:
+                paths["overlay"] = os.path.abspath(overlay)
+            for name, folder in sorted((packages or {}).items()):
+                paths[f"package:{name}"] = os.path.abspath(folder)
+            produced.append(write_stamp(stage, manifest, produced, paths))
+            install(stage, out, produced, last=STAMP, remove=remove)
+        finally:
+            if stage.exists():
+                shutil.rmtree(stage, ignore_errors=True)
+        if compile:
+            for stale in stale_extensions(out, manifest):
+                stale.unlink()
     progress.say(f"wrote     {out}/ ({', '.join(sorted(files))})")
     return GeneratedFiles(out, manifest, tuple(sorted(files)), rebuilt=True)
 
@@ -457,23 +473,55 @@ def unmeasured_reason(manifest: dict[str, Any], resources: bool | None,
     return None
 
 
+def _early_compile(desc: RobotDescription, out: Path, formulation: str, params: str,
+                   precision: str, functions: tuple[str, ...] | None
+                   ) -> tuple[CompilerPool | None, EarlyUnits | None]:
+    """The compiler pool of a build that compiles the extension, and, where every kernel
+    comes from the recursive formulation (more than LAGRANGIAN_MAX_NQ joints, or
+    ``recursive``, or run-time parameters: no formulation is chosen per function
+    afterwards), the :class:`~ctcgen.bindings.build.EarlyUnits` that compile each large
+    kernel's units while the rest is derived and generated. While this process's Python
+    works, the pool runs one compiler fewer than :func:`~ctcgen.bindings.build.jobs`
+    (that thread needs a core; at least one); the compile stage raises it to all."""
+    from ctcgen.bindings.build import EarlyUnits, build_log, jobs
+    from ctcgen.bindings.pool import CompilerPool
+
+    recursive_only = formulation == "recursive" or (formulation == "auto" and (
+        params == "runtime" or desc.nq > LAGRANGIAN_MAX_NQ))
+    if not recursive_only or precision not in ("double", "float"):
+        return None, None
+    pool = CompilerPool(jobs(), limit=jobs() - 1)
+    try:
+        early = EarlyUnits(pool, desc.name, precision, internal_name(desc.name),
+                           build_log(out.parent, {"name": desc.name}), emitted_names(functions))
+    except BaseException:
+        pool.close()
+        raise
+    return pool, early
+
+
 def _compile(stage: Path, manifest: dict[str, Any], files: dict[str, str], operations: int,
-             progress: Progress, measure: bool = True, targets: Sequence[str] = ()) -> Path:
+             progress: Progress, measure: bool = True, targets: Sequence[str] = (),
+             pool: CompilerPool | None = None, early: EarlyUnits | None = None) -> Path:
     """Compile the extension in ``stage`` and, if ``measure``, at the same time (among its
     compiler processes: bindings.build.compile_units) measure the stack and code size of NAME.c for
     ``resources.json``, which is added to ``files`` and written to ``stage`` (else
-    ``files`` holds it already)."""
+    ``files`` holds it already). ``pool``, ``early``: the build's (:func:`_early_compile`),
+    which may have compiled some units already."""
     from ctcgen.bindings.build import cloned, compile_extension, expression_operations, jobs
 
     n, k = len(expression_operations(manifest)), len(cloned(manifest))
     guess = COMPILE_SECONDS_PER_OPERATION * operations / jobs()
+    ahead = "" if pool is None or not pool.tasks else (
+        f"; {sum(t.done.is_set() for t in pool.tasks)} of its {len(pool.tasks)} units "
+        "compiled already")
     with progress.stage("compile", f"extension: {n} expression functions, {k} in x86-64 "
                                    f"clones{f', about {_minutes(guess)}' if guess > 60 else ''}"
-                                   f"{f'; {RESOURCES} beside it' if measure else ''}"):
+                                   f"{f'; {RESOURCES} beside it' if measure else ''}{ahead}"):
         start = time.perf_counter()
         if not measure:
             with progress.own_stream(), progress.ticking("compiling"):
-                ext = compile_extension(stage, manifest)
+                ext = compile_extension(stage, manifest, pool=pool, early=early)
             (stage / RESOURCES).write_text(files[RESOURCES], encoding="utf-8")
             return ext
 
@@ -486,7 +534,7 @@ def _compile(stage: Path, manifest: dict[str, Any], files: dict[str, str], opera
         with progress.own_stream(), progress.ticking("compiling"):
             ext = compile_extension(stage, manifest, beside=stack_and_size,
                                     beside_cost=len(files[f"{manifest['name']}.c"])
-                                    * (1 + len(targets)))
+                                    * (1 + len(targets)), pool=pool, early=early)
             progress.step(f"extension compiled ({time.perf_counter() - start:.1f} s, "
                           f"{jobs()} jobs)")
         files[RESOURCES] = measured["text"]

@@ -182,8 +182,9 @@ def test_a_compiled_build_of_many_operations_skips_resources(tmp_path: Path,
 
 def test_the_extension_is_split_into_units_that_define_each_function_once() -> None:
     """NAME_ext.c keeps the small expression functions and the public API; each function
-    of at least SPLIT_MIN_OPERATIONS operations is defined in a unit of its own (hidden,
-    with the same clone attribute), and nowhere else; the units hold all of NAME.c."""
+    of at least SPLIT_MIN_OPERATIONS operations is defined in a unit of its own, named for
+    it (hidden, with the same clone attribute, and needing nothing of NAME.h: the build
+    compiles it before NAME.h exists), and nowhere else; the units hold all of NAME.c."""
     manifest = json.loads((ROOT / "generated" / "hand" / "manifest.json").read_text())
     c_text = (ROOT / "generated" / "hand" / "hand.c").read_text()
     ops = ext_build.expression_operations(manifest)
@@ -191,8 +192,8 @@ def test_the_extension_is_split_into_units_that_define_each_function_once() -> N
     assert big and big != set(ops)  # hand has both kinds
     units = ext_build.split_sources(manifest, c_text)
     included = {rel: text for rel, text in units.items() if rel.endswith(".inc")}
-    assert sorted(units) == sorted([f"hand_ext{'' if k == 0 else f'_{k}'}.c"
-                                    for k in range(len(big) + 1)] + list(included))
+    assert sorted(units) == sorted(["hand_ext.c", *(f"hand_ext_{n.partition('_cg_')[2]}.c"
+                                                    for n in big), *included])
     for name in ops:
         defined = [rel for rel, text in included.items() if f" int {name}(const" in text]
         assert len(defined) == 1 and (defined[0] == "hand_part_0.inc") == (name not in big), \
@@ -204,6 +205,8 @@ def test_the_extension_is_split_into_units_that_define_each_function_once() -> N
                     "hand_ext.c" and f" int {name}(" in text)
         clone = "HAND_CLONES" if name in ext_build.cloned(manifest) else "HAND_LARGE"
         assert f'{clone} __attribute__((visibility("hidden"))) int {name}(' in units[unit]
+        inc = unit.replace("_ext_", "_part_").replace(".c", ".inc")
+        assert '#include "hand.h"' not in units[unit] + units[inc], unit
     # every line of hand.c is in exactly one .inc but the preamble, which each repeats
     preamble = c_text[:c_text.index("/* hand_cg_")]
     assert included["hand_part_0.inc"].startswith(preamble)
