@@ -5,6 +5,8 @@
     python bench/tree_build.py --robots chain12 --cflags "-O1 -std=c99"   # CTCGEN_CFLAGS
     python bench/tree_build.py --profile chain12 --markdown  # gcc on the largest functions
     python bench/tree_build.py --rewrite baxter --functions 4 --markdown  # and as pieces
+    python bench/tree_build.py --robots talos --only computed_torque,forward_dynamics
+    python bench/tree_build.py --robots baxter --markdown --units   # each unit's compile
 
 Each build runs ``ctcgen.pipeline.stages.build_description`` (the default build: recursive
 formulation, double, compiled extension) in a fresh child process, as ``generation()``
@@ -14,8 +16,24 @@ and the compilers it ran: less sensitive to a shared machine; before issue 15
 ``generate`` included the stack and code size measurement of resources.json, since it
 runs beside the extension's compile, in ``compile``), the
 process's wall time, the peak resident memory (the largest of the process and of its
-children, the compilers: ``getrusage`` ``ru_maxrss``), the size of NAME.c and each
-kernel's operation count.
+children, the compilers: ``getrusage`` ``ru_maxrss``; and after each stage, the process's
+and the largest child's so far), the size of NAME.c and each kernel's operation count,
+the 1-minute load average at the start and the end; ``--only A,B`` builds only those
+functions (``ctcgen build --functions A,B``).
+
+The idle 2-core estimate (:func:`idle_estimate`) is the wall time the build would take
+on an idle machine of two cores. Since the compile overlaps the derivation (the
+extension's large units are compiled as their kernels are made: ctcgen.bindings.build.
+EarlyUnits), it is computed from the compile pool's record (the child wraps
+``ctcgen.bindings.pool.CompilerPool`` to keep it): each unit's release (the process's own
+CPU seconds when it was queued) and its compiler's CPU seconds, scheduled as the pool
+does (one compiler beside the process's Python, both once only the compile is left,
+the costliest released unit first), then the serial rest (the cffi module's compile and
+link, the Python after the wait). ``--units`` prints that record. The formula before
+(:func:`old_estimate`: the CPU seconds outside the compile stage, serial, plus the compile
+stage's over 2) counts the compiles that finish during the derivation as serial, and a
+build of a ctcgen without the pool (the old one, by ``PYTHONPATH``) is estimated as its
+own CPU seconds plus its compilers' over 2.
 
 Robots: ``baxter`` (19 joints) and ``talos`` (32) are example-robot-data's
 ``baxter_description/urdf/baxter.urdf`` and ``talos_data/robots/talos_reduced.urdf``
@@ -139,6 +157,16 @@ try:  # the compile pool's record of each unit (ctcgen with bindings/pool.py)
     P.CompilerPool.close, P.CompilerPool.wait = closing, waiting
 except ImportError:
     pass
+import cffi  # the cffi module's compile and link, after the pool: its compilers' CPU
+compile_module = cffi.FFI.compile
+def compiling(self, *args, **kwargs):
+    c0 = r.getrusage(r.RUSAGE_CHILDREN)
+    try:
+        return compile_module(self, *args, **kwargs)
+    finally:
+        c1 = r.getrusage(r.RUSAGE_CHILDREN)
+        record["cffi"] = c1.ru_utime + c1.ru_stime - c0.ru_utime - c0.ru_stime
+cffi.FFI.compile = compiling
 
 p = CPUProgress(quiet=False)
 with p.stage("describe"):
@@ -173,18 +201,30 @@ def old_estimate(row: dict, cores: int = 2) -> float:
     return row["cpu_total"] - compile_cpu + compile_cpu / cores
 
 
-def idle_estimate(row: dict, cores: int = 2) -> float | None:
-    """The wall seconds the build would take on an idle machine of ``cores`` cores, from
-    the compile pool's record (None without one: :func:`old_estimate`). This process's own
+def idle_estimate(row: dict, cores: int = 2) -> float:
+    """The wall seconds the build would take on an idle machine of ``cores`` cores. From
+    the compile pool's record where there is one (ctcgen with bindings/pool.py); without,
+    this process's own CPU seconds (serial) plus its compilers' over ``cores`` (they all
+    ran after its Python, in parallel: a lower bound, it takes no imbalance into account;
+    the old formula, :func:`old_estimate`, also counted the compile stage's Python, the
+    split into units and setuptools, as parallel). With the record: this process's own
     CPU seconds are its serial chain (one core); up to the moment it waits for the
     compilers (W, its own CPU seconds then), ``cores - 1`` compilers run beside it, then
     ``cores``, as the pool does; each unit is released at its submission (the process's own
     CPU seconds then) and takes its compiler's CPU seconds, the costliest released first.
-    After the last unit: the rest, serial (the cffi module's compile and link, the
-    compilers' CPU seconds outside the units, and the process's own CPU after the wait)."""
-    tasks = [t for t in row.get("tasks", []) if t["cpu"] is not None and not t["cancelled"]]
-    if not tasks or not row.get("waits"):
-        return None
+    A task that is a Python call (resources.json's measurement, which runs its compiler
+    itself) takes the compilers' CPU seconds that are neither the units' nor the cffi
+    module's. After the last unit: the rest, serial (the cffi module's compile and link,
+    and the process's own CPU after the wait)."""
+    done = [t for t in row.get("tasks", []) if not t["cancelled"] and t["started"] is not None]
+    if not done or not row.get("waits"):
+        return row["own_total"] + (row["cpu_total"] - row["own_total"]) / cores
+    children = row["cpu_total"] - row["own_total"]
+    calls = [t for t in done if t["cpu"] is None]
+    units = sum(t["cpu"] for t in done if t["cpu"] is not None)
+    module = row.get("cffi", 0.0)
+    tasks = [{**t, "cpu": max(0.0, children - units - module) / len(calls)
+              if t["cpu"] is None else t["cpu"]} for t in done]
     wait_start, wait_end = row["waits"][-1]
     free = [0.0] * (cores - 1) + [wait_start]  # when each compiler slot is next free
     pending = sorted(tasks, key=lambda t: t["released"])
@@ -202,8 +242,7 @@ def idle_estimate(row: dict, cores: int = 2) -> float | None:
         ready.remove(task)
         free[slot] = now + task["cpu"]
         end = max(end, free[slot])
-    children = row["cpu_total"] - row["own_total"]
-    tail = (children - sum(t["cpu"] for t in tasks)) + (row["own_total"] - wait_end)
+    tail = (module if calls else children - units) + (row["own_total"] - wait_end)
     return max(end, wait_start) + tail
 
 
@@ -489,10 +528,8 @@ def markdown(rows: list[dict]) -> str:
 
 
 def _estimate(row: dict) -> str:
-    """The idle estimate: the pool's (:func:`idle_estimate`), with the old formula's
-    (:func:`old_estimate`) after it; the old formula alone for a build without the pool."""
-    if row.get("estimate") is None:
-        return f"{row['estimate_old']:.1f} (old formula)"
+    """The idle estimate (:func:`idle_estimate`), with the old formula's
+    (:func:`old_estimate`) after it."""
     return f"{row['estimate']:.1f} (old formula: {row['estimate_old']:.1f})"
 
 

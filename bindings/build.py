@@ -14,6 +14,7 @@ import shutil
 import sys
 import sysconfig
 import tempfile
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager, redirect_stderr, redirect_stdout
 from pathlib import Path
@@ -222,14 +223,18 @@ def _helpers_called(helpers: str, body: str, name: str) -> str:
     return "".join(found[h] + "\n" for h in sorted(found) if re.search(rf"\b{h}\(", body))
 
 
-def split_sources(manifest: dict[str, Any], c_text: str) -> dict[str, str]:
+def split_sources(manifest: dict[str, Any], c_text: str,
+                  units_of: Callable[[dict[str, Any], str, str, str], dict[str, str]]
+                  | None = None) -> dict[str, str]:
     """The extension's translation units for NAME.c (text ``c_text``), by file name:
     NAME_ext.c (NAME.c but for the expression functions of at least SPLIT_MIN_OPERATIONS
     operations, with the speed-ups of :func:`extension_source`) and, for each such
     function, the units of :func:`function_units`. The same operations in the same order
     with the same attributes and flags: the same numbers bit for bit as the one unit of
     :func:`extension_source`, compiled concurrently and much faster. With nothing to split
-    (or NAME.c not as emit writes it), NAME_ext.c alone, as :func:`extension_source`."""
+    (or NAME.c not as emit writes it), NAME_ext.c alone, as :func:`extension_source`.
+    ``units_of``: what makes a function's units (default :func:`function_units`;
+    :meth:`EarlyUnits.units_of` hands back those it made already)."""
     name = manifest["name"]
     ops = expression_operations(manifest)
     big = sorted((fn for fn, n in ops.items() if n >= SPLIT_MIN_OPERATIONS),
@@ -251,7 +256,7 @@ def split_sources(manifest: dict[str, Any], c_text: str) -> dict[str, str]:
     helpers = helper_definitions(preamble, name)
     for fn in big:
         start, end = spans[fn]
-        units.update(function_units(manifest, fn, c_text[start:end], helpers))
+        units.update((units_of or function_units)(manifest, fn, c_text[start:end], helpers))
     return units
 
 
@@ -433,17 +438,28 @@ class EarlyUnits:
         self.prefix = prefix
         self.work = Path(tempfile.mkdtemp(prefix=f"ctcgen-{name}-units-"))
         self._units: dict[str, tuple[str, str | None, Task]] = {}
+        #: seconds :meth:`add` took (CasADi's C of each function, its units)
+        self.seconds = 0.0
+        #: each function's units, by what made them (:meth:`units_of`)
+        self._made: dict[str, tuple[tuple[Any, ...], dict[str, str]]] = {}
 
     def add(self, expression: str, function: Any, operations: int) -> None:
         """Queue the units of ``function`` (a kernel's CasADi Function, of ``operations``
         operations) if it is large enough for units of its own and its C is written;
         first raise a failed earlier compile (BuildError)."""
-        from ctcgen.codegen.casadi_c import casadi_source
-
         self.pool.check()
         if operations < SPLIT_MIN_OPERATIONS or \
                 (self.expressions is not None and expression not in self.expressions):
             return
+        start = time.perf_counter()
+        try:
+            self._add(expression, function, operations)
+        finally:
+            self.seconds += time.perf_counter() - start
+
+    def _add(self, expression: str, function: Any, operations: int) -> None:
+        from ctcgen.codegen.casadi_c import casadi_source
+
         fn = function.name()
         manifest = {**self.manifest, "functions": [{"cg": {"name": fn},
                                                     "operations": operations}]}
@@ -453,14 +469,33 @@ class EarlyUnits:
         if spans is None:
             return  # not as emit writes it: split_sources compiles NAME.c as one unit then
         start, end = spans[fn]
-        units = function_units(manifest, fn, code[start:end],
-                               helper_definitions(code[:start], manifest["name"]))
+        helpers = helper_definitions(code[:start], manifest["name"])
+        units = function_units(manifest, fn, code[start:end], helpers)
+        self._made[fn] = (self._key(manifest, fn, code[start:end], helpers), units)
         for rel, text in units.items():
             if rel.endswith(".c"):
                 included = units.get(_included(rel, manifest["name"]))
                 task = _unit_task(rel, text, included, manifest, self.work, self.work,
                                   self.log)
                 self._units[rel] = (text, included, self.pool.submit(task))
+
+    @staticmethod
+    def _key(manifest: dict[str, Any], fn: str, definition: str, helpers: str
+             ) -> tuple[Any, ...]:
+        """What :func:`function_units` makes ``fn``'s units of."""
+        return (manifest["name"], manifest["NAME"], manifest["real"],
+                expression_operations(manifest)[fn], definition,
+                _helpers_called(helpers, definition, manifest["name"]))
+
+    def units_of(self, manifest: dict[str, Any], fn: str, definition: str, helpers: str
+                 ) -> dict[str, str]:
+        """:func:`function_units`, handing back the units :meth:`add` made where they are
+        of the same function text, helpers and operation count (not made again: the
+        rewrite into pieces of a large function takes seconds)."""
+        held = self._made.get(fn)
+        if held is not None and held[0] == self._key(manifest, fn, definition, helpers):
+            return held[1]
+        return function_units(manifest, fn, definition, helpers)
 
     def take(self, rel: str, text: str, included: str | None) -> Task | None:
         """The compile of unit ``rel`` if it was queued here with the same ``text`` and the
@@ -481,6 +516,7 @@ class EarlyUnits:
 
     def close(self) -> None:
         self._units.clear()
+        self._made.clear()
         shutil.rmtree(self.work, ignore_errors=True)
 
 
@@ -495,7 +531,8 @@ def compile_units(src_dir: Path, manifest: dict[str, Any], work: Path,
     the same pool. A compile error raises BuildError with the log in ``src_dir``'s parent."""
     name = manifest["name"]
     log = build_log(src_dir.parent, manifest)
-    units = split_sources(manifest, (src_dir / f"{name}.c").read_text(encoding="utf-8"))
+    units = split_sources(manifest, (src_dir / f"{name}.c").read_text(encoding="utf-8"),
+                          early.units_of if early is not None else None)
     own = pool is None
     pool = CompilerPool(jobs()) if pool is None else pool
     try:

@@ -514,7 +514,7 @@ def _compile(stage: Path, manifest: dict[str, Any], files: dict[str, str], opera
     guess = COMPILE_SECONDS_PER_OPERATION * operations / jobs()
     ahead = "" if pool is None or not pool.tasks else (
         f"; {sum(t.done.is_set() for t in pool.tasks)} of its {len(pool.tasks)} units "
-        "compiled already")
+        f"compiled already (their C made in {early.seconds if early else 0.0:.1f} s)")
     with progress.stage("compile", f"extension: {n} expression functions, {k} in x86-64 "
                                    f"clones{f', about {_minutes(guess)}' if guess > 60 else ''}"
                                    f"{f'; {RESOURCES} beside it' if measure else ''}{ahead}"):
