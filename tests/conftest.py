@@ -45,6 +45,7 @@ def _memoise_derivations() -> None:
     and checks run as before (see ``helpers.memoised``). The kernel set is handed out as a copy
     (its dicts are mutable); CTCGEN_TEST_NO_CACHE=1 turns the cache off."""
     import dataclasses
+    import functools
 
     try:
         from ctcgen.model import dynamics
@@ -61,7 +62,21 @@ def _memoise_derivations() -> None:
 
     dynamics.derive = memoised(dynamics.derive)
     stages.derive = dynamics.derive  # bound at import; verify, simulate, show import it late
-    stages.derive_kernels = memoised(stages.derive_kernels, kernel_set_copy, ran)
+    derive_kernels = memoised(stages.derive_kernels, kernel_set_copy, ran)
+
+    @functools.wraps(stages.derive_kernels)
+    def told(*args, on_kernel=None, **kwargs):
+        # a build's on_kernel (its early compiles, bindings.build.EarlyUnits: a new one per
+        # build) is no part of the key; it is told of each kernel after the derivation,
+        # cached or not (tests/pipeline/test_overlap.py unwraps this to test the derivation's
+        # own calls)
+        ks = derive_kernels(*args, **kwargs)
+        if on_kernel is not None:
+            for name, f in ks.functions.items():
+                on_kernel(name, f, ks.op_count(name))
+        return ks
+
+    stages.derive_kernels = told
 
 
 def pytest_configure(config: pytest.Config) -> None:
