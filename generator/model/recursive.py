@@ -11,7 +11,10 @@
   frames (:func:`coriolis_local`);
 - d tau/dq and d tau/dqd: the analytic first-order derivatives of Newton-Euler in
   body-local spatial algebra (:func:`rnea_derivatives`, IDSVA's identities), one route
-  of the derivative kernels (``ctcgen.codegen.functions``).
+  of the derivative kernels (``ctcgen.codegen.functions``);
+- both body-local recursions also on other frames (:func:`local_frames`): the bodies'
+  origins moved along their joint axes (:func:`along_axes`) and the pairs of a body
+  and an ancestor met half-way (:class:`_Carry`), chosen by count.
 
 Fixed joints are merged first: each actuated joint moves one rigid body, the union
 of the links attached to its child by fixed joints, with mass, centre of mass and
@@ -460,7 +463,8 @@ def momentum_jacobian(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
 # ------------------------------------------------------------------- Coriolis matrix
 
 def coriolis_routes(model: Model, q: ca.SX, qd: ca.SX, M: ca.SX) -> dict[str, ca.SX]:
-    """Five exact routes to the Christoffel-consistent C (equal to roundoff):
+    """Five exact routes, and variants of the fifth, to the Christoffel-consistent C
+    (equal to roundoff):
 
     - ``christoffel_ad``: C = (Mdot + J - J^T) / 2, J = d(M qd)/dq, by CasADi's
       algorithmic differentiation of the CRBA mass matrix;
@@ -470,7 +474,9 @@ def coriolis_routes(model: Model, q: ca.SX, qd: ca.SX, M: ca.SX) -> dict[str, ca
       Newton-Euler bias (C qd = sum Gamma_ijk qd_j qd_k with Gamma symmetric in j, k);
     - ``echeandia_wensing``: the recursion of :func:`coriolis`;
     - ``body_local``: half the analytic d tau/d qd in body-local frames
-      (:func:`coriolis_local`).
+      (:func:`coriolis_local`);
+    - ``body_local, ...``: the same with other frames (:func:`local_frames`: the bodies'
+      origins moved along their axes, the pairs met half-way).
 
     On a tie the first in this order is taken (the routes that came first keep their
     place), so the choice depends on the counts alone.
@@ -483,7 +489,9 @@ def coriolis_routes(model: Model, q: ca.SX, qd: ca.SX, M: ca.SX) -> dict[str, ca
             "velocity_jacobian": 0.5 * ca.jacobian(rnea(model, q, qd, None, gravity=False),
                                                     qd),
             "echeandia_wensing": coriolis(model, q, qd),
-            "body_local": coriolis_local(model, q, qd)}
+            "body_local": coriolis_local(model, q, qd),
+            **{f"body_local, {name}": coriolis_local(framed, q, qd, meet)
+               for name, framed, meet in local_frames(model, symmetric=True)}}
 
 
 def cheapest_coriolis(model: Model, q: ca.SX, qd: ca.SX, M: ca.SX) -> Route:
@@ -566,7 +574,8 @@ def coriolis(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
     return C
 
 
-def coriolis_local(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
+def coriolis_local(model: Model, q: ca.SX, qd: ca.SX,
+                   meet: tuple[int, int] | None = None) -> ca.SX:
     """The Christoffel-consistent Coriolis matrix, C = (1/2) d tau/d qd, from the body-local
     composites of :func:`rnea_derivatives` (per subtree i its composite inertia I_i,
     inertia rate Id_i and momentum h_i; 2 B_i u = Id_i u + u x* h_i), the 6x6 body
@@ -582,7 +591,12 @@ def coriolis_local(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
     are not; so S_k . f reads one entry of f for an axis-aligned S_k. (Expressing each
     body's forces and S, Sd in the base frame once instead, every pair then a product of
     6-vectors there, cost 1.2 to 1.6 times more on the arms and trees tried.) Exact
-    to roundoff; checked against the other routes and SymPy by the tests."""
+    to roundoff; checked against the other routes and SymPy by the tests.
+
+    ``meet`` (lower, upper): each pair is taken instead in the frame where body i's
+    forces, carried up, meet ancestor k's motions S_k, Sd_k, carried down: at depth
+    ``lower`` for C_ik, ``upper`` for C_ki, clamped to the path (:class:`_Carry`; (0, 0):
+    every pair in k's frame, the same numbers as None but another graph)."""
     X = transforms(model, q)
     w, _, _ = motions(model, q, qd, None, False, X)
     zero = ca.SX.zeros(3, 1)
@@ -618,21 +632,31 @@ def coriolis_local(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
         beta, delta = _add(P, _neg(Q)), _add(_add(I_sd, P), Q)  # B^T S, I Sd + B S
         C[i, i] = _pair(s, _add(I_sd, P))  # S_i . S_i x* h_i = 0
         forces[i] = (alpha, beta, delta)
-    parent = {b.index: b.parent for b in model.bodies}
-    for i in parent:
-        alpha, beta, delta = forces[i]
-        k = i
-        while parent[k] >= 0:  # carry the three forces up to each ancestor's frame
-            alpha, beta, delta = (_force_to_parent(X[k], f) for f in (alpha, beta, delta))
-            k = parent[k]
-            C[i, k] = _pair(Sd[k], alpha) + _pair(S[k], beta)
-            C[k, i] = _pair(S[k], delta)
+    if meet is None:
+        parent = {b.index: b.parent for b in model.bodies}
+        for i in parent:
+            alpha, beta, delta = forces[i]
+            k = i
+            while parent[k] >= 0:  # carry the three forces up to each ancestor's frame
+                alpha, beta, delta = (_force_to_parent(X[k], f) for f in (alpha, beta, delta))
+                k = parent[k]
+                C[i, k] = _pair(Sd[k], alpha) + _pair(S[k], beta)
+                C[k, i] = _pair(S[k], delta)
+        return C
+    carry = _Carry(model, X, {i: f[:2] for i, f in forces.items()},
+                   {i: f[2:] for i, f in forces.items()}, {i: (S[i], Sd[i]) for i in S})
+    for i, k in carry.pairs():
+        (alpha, beta), (s_k, sd_k) = carry.lower(i, k, meet[0])
+        C[i, k] = _pair(sd_k, alpha) + _pair(s_k, beta)
+        (delta,), (s_k, _) = carry.upper(i, k, meet[1])
+        C[k, i] = _pair(s_k, delta)
     return C
 
 
 # ------------------------------------------- derivatives of the inverse dynamics
 
-def rnea_derivatives(model: Model, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> tuple[ca.SX, ca.SX]:
+def rnea_derivatives(model: Model, q: ca.SX, qd: ca.SX, qdd: ca.SX,
+                     meet: tuple[int, int] | None = None) -> tuple[ca.SX, ca.SX]:
     """(d tau/dq, d tau/dqd), each (nq, nq), of tau = rnea(q, qd, qdd) (gravity
     included): the first-order derivatives of inverse dynamics in closed form, in
     body-local spatial algebra (no differentiation of the graph). Same quantities as
@@ -658,7 +682,8 @@ def rnea_derivatives(model: Model, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> tuple[ca.
     from body i one force transform per step, as the CRBA carries I_i S_i. The motion
     subspaces are constant unit axes in the bodies' frames, so SX folds most of the
     products with them away. Exact to roundoff; checked against AD of :func:`rnea` by
-    the tests.
+    the tests. ``meet`` (lower, upper): the pairs taken where the forces meet the
+    ancestor's S_k, Sd_k, Sdd_k carried down, as in :func:`coriolis_local`.
     """
     X = transforms(model, q)
     inherited: dict[int, tuple[ca.SX, ca.SX, ca.SX]] = {}
@@ -692,6 +717,8 @@ def rnea_derivatives(model: Model, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> tuple[ca.
     n = model.nq
     du_dq, du_dqd = ca.SX(n, n), ca.SX(n, n)
     parent = {b.index: b.parent for b in model.bodies}
+    lows: dict[int, tuple[tuple[ca.SX, ca.SX], ...]] = {}
+    ups: dict[int, tuple[tuple[ca.SX, ca.SX], ...]] = {}
     for b in model.bodies:
         i = b.index
         s, sd, sdd, h_i = S[i], Sd[i], Sdd[i], H[i]
@@ -705,6 +732,9 @@ def rnea_derivatives(model: Model, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> tuple[ca.
         d = _add(_add(I_sd, I_sd), P)  # 2 I_i Sd_i + 2 B_i S_i, less S_i x* h_i
         du_dq[i, i], du_dqd[i, i] = _pair(s, g), _pair(s, d)  # S_i . S_i x* (.) = 0
         gamma, delta = _add(_force_cross(s, (N[i], F[i])), g), _add(d, Q)
+        if meet is not None:
+            lows[i], ups[i] = (alpha, beta), (gamma, delta)
+            continue
         k = i
         while parent[k] >= 0:
             alpha, beta, gamma, delta = (_force_to_parent(X[k], f)
@@ -713,7 +743,86 @@ def rnea_derivatives(model: Model, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> tuple[ca.
             du_dq[i, k] = _pair(Sdd[k], alpha) + _pair(Sd[k], beta)
             du_dqd[i, k] = 2 * _pair(Sd[k], alpha) + _pair(S[k], beta)
             du_dq[k, i], du_dqd[k, i] = _pair(S[k], gamma), _pair(S[k], delta)
+    if meet is None:
+        return du_dq, du_dqd
+    carry = _Carry(model, X, lows, ups, {i: (S[i], Sd[i], Sdd[i]) for i in S})
+    for i, k in carry.pairs():
+        (alpha, beta), (s_k, sd_k, sdd_k) = carry.lower(i, k, meet[0])
+        du_dq[i, k] = _pair(sdd_k, alpha) + _pair(sd_k, beta)
+        du_dqd[i, k] = 2 * _pair(sd_k, alpha) + _pair(s_k, beta)
+        (gamma, delta), (s_k, _, _) = carry.upper(i, k, meet[1])
+        du_dq[k, i], du_dqd[k, i] = _pair(s_k, gamma), _pair(s_k, delta)
     return du_dq, du_dqd
+
+
+class _Carry:
+    """Pairings of body i's forces with an ancestor k's motions, each taken in a frame on
+    the path between them: the ancestor of i (or i) at depth ``clamp(meet, depth k,
+    depth i)`` (``meet`` 0: k's frame, the forces carried up; ``meet`` at least i's
+    depth: i's frame, the motions carried down). Each force or motion is moved one
+    transform per step and kept, so every frame's copy is made once for all the pairs
+    that meet there."""
+
+    def __init__(self, model: Model, X: list[tuple[ca.SX, ca.SX]],
+                 lower: dict[int, tuple[tuple[ca.SX, ca.SX], ...]],
+                 upper: dict[int, tuple[tuple[ca.SX, ca.SX], ...]],
+                 motion: dict[int, tuple[tuple[ca.SX, ca.SX], ...]]) -> None:
+        self.parent = {b.index: b.parent for b in model.bodies}
+        self.depth: dict[int, int] = {}
+        for b in model.bodies:
+            self.depth[b.index] = 0 if b.parent < 0 else self.depth[b.parent] + 1
+        self.X = X
+        self.forces = {"lower": {(i, i): f for i, f in lower.items()},
+                       "upper": {(i, i): f for i, f in upper.items()}}
+        self.motion = {(k, k): m for k, m in motion.items()}
+
+    def pairs(self) -> list[tuple[int, int]]:
+        """(i, k) for each body i and each of its ancestors k, i first, then k upwards."""
+        out = []
+        for i in self.parent:
+            k = self.parent[i]
+            while k >= 0:
+                out.append((i, k))
+                k = self.parent[k]
+        return out
+
+    def _frame(self, i: int, k: int, meet: int) -> int:
+        j = i
+        while self.depth[j] > max(meet, self.depth[k]):
+            j = self.parent[j]
+        return j
+
+    def _force(self, kind: str, i: int, j: int) -> tuple[tuple[ca.SX, ca.SX], ...]:
+        memo = self.forces[kind]
+        if (i, j) not in memo:
+            c = i  # the child of j on the path from i
+            while self.parent[c] != j:
+                c = self.parent[c]
+            memo[i, j] = tuple(_force_to_parent(self.X[c], f) for f in self._force(kind, i, c))
+        return memo[i, j]
+
+    def _motion(self, k: int, j: int) -> tuple[tuple[ca.SX, ca.SX], ...]:
+        if (k, j) not in self.motion:
+            self.motion[k, j] = tuple(_motion_to_child(self.X[j], m)
+                                      for m in self._motion(k, self.parent[j]))
+        return self.motion[k, j]
+
+    def lower(self, i: int, k: int, meet: int) -> tuple[tuple[tuple[ca.SX, ca.SX], ...], ...]:
+        """Body i's lower forces and k's motions, in their meeting frame."""
+        j = self._frame(i, k, meet)
+        return self._force("lower", i, j), self._motion(k, j)
+
+    def upper(self, i: int, k: int, meet: int) -> tuple[tuple[tuple[ca.SX, ca.SX], ...], ...]:
+        """Body i's upper forces and k's motions, in their meeting frame."""
+        j = self._frame(i, k, meet)
+        return self._force("upper", i, j), self._motion(k, j)
+
+
+def _motion_to_child(X: tuple[ca.SX, ca.SX], m: tuple[ca.SX, ca.SX]) -> tuple[ca.SX, ca.SX]:
+    """A motion (w, v) in a body's parent's frame, expressed in the body's:
+    (R^T w, R^T (v - p x w))."""
+    R, p = X
+    return ca.mtimes(R.T, m[0]), ca.mtimes(R.T, m[1] - _cross(p, m[0]))
 
 
 def _body_momentum(model: Model, b: Body, wi: ca.SX, vi: ca.SX
@@ -999,6 +1108,24 @@ class RecursiveFormulation:
         friction's d/dqd is the caller's: ``ctcgen.codegen.functions``' derivatives)."""
         return rnea_derivatives(self.model, q, qd, qdd)
 
+    def rnea_derivatives_framed(self, q: ca.SX, qd: ca.SX, qdd: ca.SX
+                                ) -> tuple[str, tuple[ca.SX, ca.SX]] | None:
+        """:meth:`rnea_derivatives` by the cheapest of its variants on other frames
+        (:func:`cheapest_derivatives`: origins moved along the axes, pairs met half-way),
+        chosen once per (q, qd) symbols at a symbol qdd (``qdd`` may be an expression:
+        the law's v), then built at ``qdd``: (its name, (d/dq, d/dqd)); None where the
+        model has no variant."""
+        n = self.model.nq
+        route = self.cached("derivative_frames", (q, qd), lambda: cheapest_derivatives(
+            self.model, q, qd, ca.SX.sym("qdd", n)))
+        if route is None:
+            return None
+        choice = route.name
+        _, framed, meet = next(v for v in local_frames(self.model, symmetric=False)
+                               if v[0] == choice)
+        return choice, self.cached("rnea_derivatives_framed", (q, qd, qdd),
+                                   lambda: rnea_derivatives(framed, q, qd, qdd, meet))
+
     def gravity_vector(self, q: ca.SX) -> ca.SX:
         """G = rnea(q, 0, 0), (nq, 1)."""
         return self.cached("gravity_vector", (q,), lambda: rnea(self.model, q, None, None))
@@ -1130,3 +1257,121 @@ def base_parameters(desc: Any) -> BaseParameters:
     if not isinstance(desc, RobotDescription):
         desc = load_description(desc)
     return RecursiveFormulation.of(desc).base_parameters()
+
+
+#: The depths of the meeting frames that the body-local routes try (:class:`_Carry`):
+#: shallower than the tree's deepest body (meeting deeper is every pair in the
+#: descendant's frame, which cost more on every robot measured).
+MEET_DEPTHS = (2, 3, 4)
+
+
+def local_frames(model: Model, symmetric: bool) -> list[tuple[str, Model, tuple[int, int]]]:
+    """The frame choices the body-local routes (:func:`coriolis_local`,
+    :func:`rnea_derivatives`) try besides their plain one, each (name, model, meet):
+    the origins moved along the axes (:func:`along_axes`), where that moves any, and
+    on that model (or the plain one) the pairs met at each of :data:`MEET_DEPTHS`
+    shallower than the deepest body: both kinds of entries at the same depth
+    (``symmetric``), or also (the derivatives) the lower entries in the ancestor's frame
+    and the upper ones at that depth. Exact, equal to roundoff; the count decides."""
+    shifted = along_axes(model)
+    base, axes = (model, "") if shifted is None else (shifted, ", origins on axes")
+    out: list[tuple[str, Model, tuple[int, int]]] = []
+    if shifted is not None:
+        out.append(("origins on axes", shifted, (0, 0)))
+    depth: dict[int, int] = {}
+    for b in model.bodies:
+        depth[b.index] = 0 if b.parent < 0 else depth[b.parent] + 1
+    for d in (d for d in MEET_DEPTHS if d < max(depth.values(), default=0)):
+        if not symmetric:
+            out.append((f"upper pairs met at depth {d}{axes}", base, (0, d)))
+        out.append((f"pairs met at depth {d}{axes}", base, (d, d)))
+    return out
+
+
+def cheapest_derivatives(model: Model, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> Route | None:
+    """The variant of :func:`rnea_derivatives` on :func:`local_frames` with the fewest
+    operations after CSE (as emitted, :func:`~ctcgen.model.formulation.cheapest`), the
+    first on a tie; its expression is (d tau/dq, d tau/dqd). None where there is none."""
+    variants = {name: rnea_derivatives(framed, q, qd, qdd, meet)
+                for name, framed, meet in local_frames(model, symmetric=False)}
+    if not variants:
+        return None
+    ins, names = ([q, qd, qdd], ["q", "qd", "qdd"]) if model.params is None else \
+        ([model.params, q, qd, qdd], ["p", "q", "qd", "qdd"])
+    return cheapest(ins, names, variants)
+
+
+def _shift_candidates(b: Body, t_parent: float, parent_axis: np.ndarray | None,
+                      children: list[Body]) -> list[float]:
+    """Shifts t of body ``b``'s origin along its axis worth trying: 0, and each that makes
+    a component of its own origin's offset, or of a child's, exactly 0."""
+    e = matmul(b.rotation, b.axis)
+    p = b.translation - (t_parent * parent_axis if parent_axis is not None else 0.0)
+    out = [0.0]
+    out += [-float(p[r]) / float(e[r]) for r in range(3) if abs(e[r]) == 1.0 and p[r] != 0.0]
+    for c in children:
+        out += [float(c.translation[r]) / float(b.axis[r]) for r in range(3)
+                if abs(b.axis[r]) == 1.0 and c.translation[r] != 0.0]
+    return sorted(set(out), key=lambda t: (abs(t), t))
+
+
+def _shifted_offset(b: Body, t: float, t_parent: float,
+                    parent_axis: np.ndarray | None) -> np.ndarray:
+    """The origin offset of body ``b`` with its origin moved by t along its axis and its
+    parent's by t_parent along the parent's: p + t E a - t_parent a_parent (components
+    that cancel exactly stay exact: E a is a signed unit vector where it is used)."""
+    e = matmul(b.rotation, b.axis)
+    p = b.translation.copy()
+    if parent_axis is not None and t_parent != 0.0:
+        p = p - t_parent * parent_axis
+    if t != 0.0:
+        p = p + t * e
+    return p
+
+
+def along_axes(model: Model) -> Model | None:
+    """The same mechanism with each revolute body's origin moved along its joint axis (a
+    free choice: the axis line, the motion subspace and every joint-space quantity stay
+    the same) so that its and its children's origin offsets have fewer non-zero
+    components: each force or motion carried across a joint then costs fewer products
+    (p x f). Chosen top-down, each body's shift by the non-zeros of its offset and its
+    children's best offsets. None where no origin moves, or where the parameters are
+    read at run time (pi is about the description's origins)."""
+    if model.params is not None:
+        return None
+    kids: dict[int, list[Body]] = {b.index: [] for b in model.bodies}
+    for b in model.bodies:
+        if b.parent >= 0:
+            kids[b.parent].append(b)
+    shift: dict[int, float] = {}
+
+    def axis_of(i: int) -> np.ndarray | None:
+        return None if i < 0 else model.bodies[i].axis
+
+    def nnz(p: np.ndarray) -> int:
+        return int(np.count_nonzero(p))
+
+    for b in model.bodies:  # parents first
+        t_parent = shift.get(b.parent, 0.0)
+        if b.kind != "revolute":
+            shift[b.index] = 0.0
+            continue
+        best: tuple[int, float] | None = None
+        for t in _shift_candidates(b, t_parent, axis_of(b.parent), kids[b.index]):
+            cost = nnz(_shifted_offset(b, t, t_parent, axis_of(b.parent)))
+            for c in kids[b.index]:  # each child at its own best shift, given t
+                cost += min(nnz(_shifted_offset(c, tc, t, b.axis)) for tc in (
+                    _shift_candidates(c, t, b.axis, []) if c.kind == "revolute" else [0.0]))
+            if best is None or cost < best[0]:
+                best = (cost, t)
+        assert best is not None
+        shift[b.index] = best[1]
+    if not any(shift.values()):
+        return None
+    bodies = []
+    for b in model.bodies:
+        t = shift[b.index]
+        p = _shifted_offset(b, t, shift.get(b.parent, 0.0), axis_of(b.parent))
+        bodies.append(Body(b.index, b.parent, b.kind, b.rotation, p, b.axis, b.mass,
+                           b.com - t * b.axis, b.inertia, b.link, b.joint, b.lower, b.upper))
+    return Model(tuple(bodies), model.nq, model.gravity, model.spin, None)

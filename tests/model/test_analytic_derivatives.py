@@ -86,3 +86,36 @@ def test_the_build_records_every_route_and_takes_the_cheapest() -> None:
         assert set(counts) == set(ROUTES)
         assert ks.chosen[name] == "recursive (analytic)"
         assert counts["analytic"] == min(counts.values()) == ks.op_count(name)
+
+
+def test_the_frame_variants_are_the_ad_derivatives() -> None:
+    """Each variant of the analytic recursion on other frames (ctcgen.model.recursive
+    .local_frames: origins moved along the axes, the upper or all pairs met at depth 2) on
+    a branched tree with origins off and along their axes, a general axis and a prismatic
+    joint, against CasADi's AD of the Newton-Euler recursion (rtol 1e-12 of each
+    output's largest entry); the build offers the cheapest of them as a fourth route."""
+    from ctcgen.model.recursive import local_frames, rnea, rnea_derivatives
+
+    desc = load_description(ROOT / "tests" / "fixtures" / "offset_tree.yaml")
+    f, n = RecursiveFormulation.of(desc), desc.nq
+    model = f.model
+    q, qd, qdd = (ca.SX.sym(s, n) for s in ("q", "qd", "qdd"))
+    variants = local_frames(model, symmetric=False)
+    assert len(variants) == 3
+    u = rnea(model, q, qd, qdd)
+    outs = [ca.jacobian(u, q), ca.jacobian(u, qd)]
+    for _, m, meet in variants:
+        outs += list(rnea_derivatives(m, q, qd, qdd, meet))
+    g = ca.Function("g", [q, qd, qdd], [ca.densify(e) for e in outs])
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        out = [np.array(o) for o in g(*(rng.uniform(-2, 2, n) for _ in range(3)))]
+        for k, mine in enumerate(out[2:]):
+            ref = out[k % 2]
+            np.testing.assert_allclose(mine, ref, rtol=RTOL, atol=RTOL * np.abs(ref).max())
+    x = {name: ca.SX.sym(name, n) for name in INPUTS}
+    route = functions._id_derivatives(f, x)
+    framed = f.rnea_derivatives_framed(x["q"], x["qd"], x["qdd"])
+    assert framed is not None and framed[0] in {name for name, _, _ in variants}
+    assert f"analytic, {framed[0]}" in route.operations
+    assert route.operations[route.name] == min(route.operations.values())
