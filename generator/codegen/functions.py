@@ -259,9 +259,9 @@ def _build_derivative_routes(f: Any, x: dict[str, Any], qdd: Any, kp: Any = None
             if M is not None:
                 dq, dqd = dq - ca.mtimes(M, ca.diag(kp)), dqd - ca.mtimes(M, ca.diag(kv))
             candidates["analytic"] = (dq, dqd)
-            framed = f.rnea_derivatives_framed(q, qd, qdd)
-            if framed is not None:  # the recursion on other frames, the cheapest of them
-                variant, (dq, dqd) = framed
+            # the recursion on other frames: the cheapest on the plain model, and on the
+            # origins moved along the axes
+            for variant, (dq, dqd) in f.rnea_derivatives_framed(q, qd, qdd):
                 dqd = dqd - friction
                 if M is not None:
                     dq = dq - ca.mtimes(M, ca.diag(kp))

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Any, TypeAlias, TypeVar
 
 import casadi as ca
@@ -475,8 +476,9 @@ def coriolis_routes(model: Model, q: ca.SX, qd: ca.SX, M: ca.SX) -> dict[str, ca
     - ``echeandia_wensing``: the recursion of :func:`coriolis`;
     - ``body_local``: half the analytic d tau/d qd in body-local frames
       (:func:`coriolis_local`);
-    - ``body_local, ...``: the same with other frames (:func:`local_frames`: the bodies'
-      origins moved along their axes, the pairs met half-way).
+    - ``body_local, ...``: the same with other frames or rates (:func:`local_frames`:
+      the bodies' origins moved along their axes, the pairs met half-way, the inertias'
+      rates relative to each subtree's root).
 
     On a tie the first in this order is taken (the routes that came first keep their
     place), so the choice depends on the counts alone.
@@ -490,8 +492,8 @@ def coriolis_routes(model: Model, q: ca.SX, qd: ca.SX, M: ca.SX) -> dict[str, ca
                                                     qd),
             "echeandia_wensing": coriolis(model, q, qd),
             "body_local": coriolis_local(model, q, qd),
-            **{f"body_local, {name}": coriolis_local(framed, q, qd, meet)
-               for name, framed, meet in local_frames(model, symmetric=True)}}
+            **{f"body_local, {name}": coriolis_local(framed, q, qd, meet, relative)
+               for name, framed, meet, relative in local_frames(model, symmetric=True)}}
 
 
 def cheapest_coriolis(model: Model, q: ca.SX, qd: ca.SX, M: ca.SX) -> Route:
@@ -575,7 +577,7 @@ def coriolis(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
 
 
 def coriolis_local(model: Model, q: ca.SX, qd: ca.SX,
-                   meet: tuple[int, int] | None = None) -> ca.SX:
+                   meet: tuple[int, int] | None = None, relative: bool = False) -> ca.SX:
     """The Christoffel-consistent Coriolis matrix, C = (1/2) d tau/d qd, from the body-local
     composites of :func:`rnea_derivatives` (per subtree i its composite inertia I_i,
     inertia rate Id_i and momentum h_i; 2 B_i u = Id_i u + u x* h_i), the 6x6 body
@@ -596,7 +598,9 @@ def coriolis_local(model: Model, q: ca.SX, qd: ca.SX,
     ``meet`` (lower, upper): each pair is taken instead in the frame where body i's
     forces, carried up, meet ancestor k's motions S_k, Sd_k, carried down: at depth
     ``lower`` for C_ik, ``upper`` for C_ki, clamped to the path (:class:`_Carry`; (0, 0):
-    every pair in k's frame, the same numbers as None but another graph)."""
+    every pair in k's frame, the same numbers as None but another graph). ``relative``:
+    the rates Id_i from the rates relative to each subtree's root (:func:`_relative_rates`)
+    instead of the bodies' own rates summed."""
     X = transforms(model, q)
     w, _, _ = motions(model, q, qd, None, False, X)
     zero = ca.SX.zeros(3, 1)
@@ -616,9 +620,19 @@ def coriolis_local(model: Model, q: ca.SX, qd: ca.SX,
             ca.mtimes(R.T, vel[b.parent] + _cross(w[b.parent], p))
         S[i], Sd[i] = s, _motion_cross((w_in, vel_in), s)
         vel[i] = vel_in if b.kind == "revolute" else vel_in + axis * qd[i]
-        H[i], hd[i], Jd[i] = _body_momentum(model, b, w[i], vel[i])
-    _subtree_momenta(model, q, X, H, hd, Jd)
+        if relative:
+            H[i] = _inertia_action(body_inertia(model, b), (w[i], vel[i]))
+        else:
+            H[i], hd[i], Jd[i] = _body_momentum(model, b, w[i], vel[i])
+    if relative:
+        for b in reversed(model.bodies):
+            if b.parent >= 0:
+                H[b.parent] = _add(H[b.parent], _force_to_parent(X[b.index], H[b.index]))
+    else:
+        _subtree_momenta(model, q, X, H, hd, Jd)
     inertia = composite_inertias(model, q, X)
+    if relative:
+        hd, Jd = _relative_rates(model, q, qd, X, inertia)
     forces: dict[int, tuple[tuple[ca.SX, ca.SX], ...]] = {}
     n = model.nq
     C = ca.SX(n, n)
@@ -626,9 +640,14 @@ def coriolis_local(model: Model, q: ca.SX, qd: ca.SX,
         i = b.index
         s, sd = S[i], Sd[i]
         alpha = _inertia_action(inertia[i], s)  # I_i S_i
-        P = _inertia_action((0, 0.5 * hd[i], 0.5 * Jd[i]), s)  # Id_i S_i / 2
-        Q = _force_cross(s, (0.5 * H[i][0], 0.5 * H[i][1]))  # S_i x* h_i / 2
         I_sd = _inertia_action(inertia[i], sd)
+        if relative:  # Id_i S_i = v_i x* (I_i S_i) - I_i Sd_i + K_i S_i (hd, Jd: K_i's)
+            P = _add(_force_cross((w[i], vel[i]), alpha),
+                     _add(_neg(I_sd), _inertia_action((0, hd[i], Jd[i]), s)))
+            P = (0.5 * P[0], 0.5 * P[1])
+        else:
+            P = _inertia_action((0, 0.5 * hd[i], 0.5 * Jd[i]), s)  # Id_i S_i / 2
+        Q = _force_cross(s, (0.5 * H[i][0], 0.5 * H[i][1]))  # S_i x* h_i / 2
         beta, delta = _add(P, _neg(Q)), _add(_add(I_sd, P), Q)  # B^T S, I Sd + B S
         C[i, i] = _pair(s, _add(I_sd, P))  # S_i . S_i x* h_i = 0
         forces[i] = (alpha, beta, delta)
@@ -854,6 +873,40 @@ def _subtree_momenta(model: Model, q: ca.SX, X: list[tuple[ca.SX, ca.SX]],
         i, j = b.index, b.parent
         H[j] = _add(H[j], _force_to_parent(X[i], H[i]))
         hd[j] = hd[j] + _inertia_to_parent(model, b, q, X, 0, hd[i], Jd[i], Jd[j])
+
+
+def _relative_rates(model: Model, q: ca.SX, qd: ca.SX, X: list[tuple[ca.SX, ca.SX]],
+                    inertia: dict[int, SpatialInertia]) -> tuple[dict[int, ca.SX],
+                                                                 dict[int, ca.SX]]:
+    """Per body i, K_i = sum over its subtree of (r_l x* I_l - I_l r_l x), r_l = v_l - v_i
+    the body's velocity relative to body i (its frame): a spatial inertia of mass 0, as
+    (first moment, inertia about the origin). Then Id_i = v_i x* I_i - I_i v_i x + K_i, and
+    since r_l = r_l' + S_c qd_c below child c, K_i = sum over the children c of K_c plus
+    qd_c (S_c x* I_c - I_c S_c x), moved to i's frame: the rate of the composite I_c
+    under its own joint's motion alone (an axis, sparse), never a body's dense rate."""
+    K_h = {b.index: ca.SX.zeros(3, 1) for b in model.bodies}
+    K_J = {b.index: ca.SX(3, 3) for b in model.bodies}
+    for b in reversed(model.bodies):  # leaves first: K_c is complete when c is reached
+        if b.parent < 0:
+            continue
+        i, a = b.index, _const(b.axis)
+        m_c, h_c, J_c = inertia[i]
+        rate = ca.SX(3, 3)
+        if b.kind == "revolute":  # w = a qd: h' = w x h, J' = [w x] J - J [w x]
+            h_rate = _cross(a, h_c) * qd[i]
+            AJ = ca.mtimes(_skew(a), J_c)
+            for r, c_ in _UPPER:
+                rate[r, c_] = rate[c_, r] = (AJ[r, c_] + AJ[c_, r]) * qd[i]
+        else:  # v = a qd: h' = m v, J' = 2 (h . v) 1 - v h^T - h v^T
+            v = a * qd[i]
+            h_rate = m_c * v
+            hv = ca.dot(h_c, v)
+            for r, c_ in _UPPER:
+                e = -v[r] * h_c[c_] - h_c[r] * v[c_]
+                rate[r, c_] = rate[c_, r] = e + 2 * hv if r == c_ else e
+        K_h[b.parent] = K_h[b.parent] + _inertia_to_parent(
+            model, b, q, X, 0, K_h[i] + h_rate, K_J[i] + rate, K_J[b.parent])
+    return K_h, K_J
 
 
 def _skew(a: ca.SX) -> ca.SX:
@@ -1109,22 +1162,23 @@ class RecursiveFormulation:
         return rnea_derivatives(self.model, q, qd, qdd)
 
     def rnea_derivatives_framed(self, q: ca.SX, qd: ca.SX, qdd: ca.SX
-                                ) -> tuple[str, tuple[ca.SX, ca.SX]] | None:
-        """:meth:`rnea_derivatives` by the cheapest of its variants on other frames
-        (:func:`cheapest_derivatives`: origins moved along the axes, pairs met half-way),
-        chosen once per (q, qd) symbols at a symbol qdd (``qdd`` may be an expression:
-        the law's v), then built at ``qdd``: (its name, (d/dq, d/dqd)); None where the
-        model has no variant."""
+                                ) -> list[tuple[str, tuple[ca.SX, ca.SX]]]:
+        """:meth:`rnea_derivatives` by the cheapest of its variants on other frames, per
+        model (:func:`cheapest_derivatives`: pairs met half-way, origins moved along the
+        axes), chosen once per (q, qd) symbols at a symbol qdd (``qdd`` may be an
+        expression: the law's v), then built at ``qdd``: [(name, (d/dq, d/dqd))], empty
+        where the model has no variant."""
         n = self.model.nq
-        route = self.cached("derivative_frames", (q, qd), lambda: cheapest_derivatives(
+        routes = self.cached("derivative_frames", (q, qd), lambda: cheapest_derivatives(
             self.model, q, qd, ca.SX.sym("qdd", n)))
-        if route is None:
-            return None
-        choice = route.name
-        _, framed, meet = next(v for v in local_frames(self.model, symmetric=False)
-                               if v[0] == choice)
-        return choice, self.cached("rnea_derivatives_framed", (q, qd, qdd),
-                                   lambda: rnea_derivatives(framed, q, qd, qdd, meet))
+        frames = {v[0]: v for v in local_frames(self.model, symmetric=False)}
+        out = []
+        for route in routes:
+            _, framed, meet, _ = frames[route.name]
+            out.append((route.name, self.cached(
+                f"rnea_derivatives, {route.name}", (q, qd, qdd),
+                partial(rnea_derivatives, framed, q, qd, qdd, meet))))
+        return out
 
     def gravity_vector(self, q: ca.SX) -> ca.SX:
         """G = rnea(q, 0, 0), (nq, 1)."""
@@ -1265,40 +1319,55 @@ def base_parameters(desc: Any) -> BaseParameters:
 MEET_DEPTHS = (2, 3, 4)
 
 
-def local_frames(model: Model, symmetric: bool) -> list[tuple[str, Model, tuple[int, int]]]:
-    """The frame choices the body-local routes (:func:`coriolis_local`,
-    :func:`rnea_derivatives`) try besides their plain one, each (name, model, meet):
-    the origins moved along the axes (:func:`along_axes`), where that moves any, and
-    on that model (or the plain one) the pairs met at each of :data:`MEET_DEPTHS`
-    shallower than the deepest body: both kinds of entries at the same depth
-    (``symmetric``), or also (the derivatives) the lower entries in the ancestor's frame
-    and the upper ones at that depth. Exact, equal to roundoff; the count decides."""
+#: A frame choice of the body-local routes: (name, model, meet, relative rates).
+Frames: TypeAlias = tuple[str, Model, tuple[int, int], bool]
+
+
+def local_frames(model: Model, symmetric: bool) -> list[Frames]:
+    """The variants the body-local routes (:func:`coriolis_local`,
+    :func:`rnea_derivatives`) try besides their plain one, each (name, model, meet,
+    relative): the origins moved along the axes (:func:`along_axes`), where that moves
+    any, and on that model (or the plain one) the pairs met at each of
+    :data:`MEET_DEPTHS` shallower than the deepest body: both kinds of entries at the
+    same depth, or also (the derivatives, not ``symmetric``: on both models) the lower
+    entries in the ancestor's frame and the upper ones at that depth. For C (``symmetric``) each of
+    them, and the plain route, also with the inertias' rates relative to each subtree's
+    root (:func:`_relative_rates`). Exact, equal to roundoff; the count decides."""
     shifted = along_axes(model)
     base, axes = (model, "") if shifted is None else (shifted, ", origins on axes")
-    out: list[tuple[str, Model, tuple[int, int]]] = []
+    out: list[Frames] = []
     if shifted is not None:
-        out.append(("origins on axes", shifted, (0, 0)))
+        out.append(("origins on axes", shifted, (0, 0), False))
     depth: dict[int, int] = {}
     for b in model.bodies:
         depth[b.index] = 0 if b.parent < 0 else depth[b.parent] + 1
-    for d in (d for d in MEET_DEPTHS if d < max(depth.values(), default=0)):
-        if not symmetric:
-            out.append((f"upper pairs met at depth {d}{axes}", base, (0, d)))
-        out.append((f"pairs met at depth {d}{axes}", base, (d, d)))
+    # the derivatives' graphs also hold M or h on the plain model, which shares its
+    # transforms and composites with the variants on it: those on both models
+    models = [(base, axes)] if symmetric or shifted is None else [(model, ""), (base, axes)]
+    for m, text in models:
+        for d in (d for d in MEET_DEPTHS if d < max(depth.values(), default=0)):
+            if not symmetric:
+                out.append((f"upper pairs met at depth {d}{text}", m, (0, d), False))
+            out.append((f"pairs met at depth {d}{text}", m, (d, d), False))
+    if symmetric:
+        out += [("relative rates", model, (0, 0), True)] + [
+            (f"{name}, relative rates", m, meet, True) for name, m, meet, _ in out]
     return out
 
 
-def cheapest_derivatives(model: Model, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> Route | None:
-    """The variant of :func:`rnea_derivatives` on :func:`local_frames` with the fewest
-    operations after CSE (as emitted, :func:`~ctcgen.model.formulation.cheapest`), the
-    first on a tie; its expression is (d tau/dq, d tau/dqd). None where there is none."""
-    variants = {name: rnea_derivatives(framed, q, qd, qdd, meet)
-                for name, framed, meet in local_frames(model, symmetric=False)}
-    if not variants:
-        return None
+def cheapest_derivatives(model: Model, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> list[Route]:
+    """The variants of :func:`rnea_derivatives` on :func:`local_frames` with the fewest
+    operations after CSE (as emitted, :func:`~ctcgen.model.formulation.cheapest`, the
+    first on a tie), one per model: those on the plain model first (a graph that also
+    holds the plain model's M or h shares their transforms and composites), then those
+    on the origins moved along the axes; each expression (d tau/dq, d tau/dqd)."""
+    groups: dict[bool, dict[str, tuple[ca.SX, ca.SX]]] = {}
+    for name, framed, meet, _ in local_frames(model, symmetric=False):
+        groups.setdefault(framed is not model, {})[name] = rnea_derivatives(
+            framed, q, qd, qdd, meet)
     ins, names = ([q, qd, qdd], ["q", "qd", "qdd"]) if model.params is None else \
         ([model.params, q, qd, qdd], ["p", "q", "qd", "qdd"])
-    return cheapest(ins, names, variants)
+    return [cheapest(ins, names, groups[moved]) for moved in (False, True) if moved in groups]
 
 
 def _shift_candidates(b: Body, t_parent: float, parent_axis: np.ndarray | None,

@@ -90,10 +90,12 @@ def test_the_build_records_every_route_and_takes_the_cheapest() -> None:
 
 def test_the_frame_variants_are_the_ad_derivatives() -> None:
     """Each variant of the analytic recursion on other frames (ctcgen.model.recursive
-    .local_frames: origins moved along the axes, the upper or all pairs met at depth 2) on
+    .local_frames: origins moved along the axes, the upper or all pairs met at depth 2, on
+    the plain model and on the moved one) on
     a branched tree with origins off and along their axes, a general axis and a prismatic
     joint, against CasADi's AD of the Newton-Euler recursion (rtol 1e-12 of each
-    output's largest entry); the build offers the cheapest of them as a fourth route."""
+    output's largest entry); the build offers the cheapest of them on each model (the
+    plain one, the origins moved) as further routes."""
     from ctcgen.model.recursive import local_frames, rnea, rnea_derivatives
 
     desc = load_description(ROOT / "tests" / "fixtures" / "offset_tree.yaml")
@@ -101,10 +103,10 @@ def test_the_frame_variants_are_the_ad_derivatives() -> None:
     model = f.model
     q, qd, qdd = (ca.SX.sym(s, n) for s in ("q", "qd", "qdd"))
     variants = local_frames(model, symmetric=False)
-    assert len(variants) == 3
+    assert len(variants) == 5
     u = rnea(model, q, qd, qdd)
     outs = [ca.jacobian(u, q), ca.jacobian(u, qd)]
-    for _, m, meet in variants:
+    for _, m, meet, _ in variants:
         outs += list(rnea_derivatives(m, q, qd, qdd, meet))
     g = ca.Function("g", [q, qd, qdd], [ca.densify(e) for e in outs])
     rng = np.random.default_rng(7)
@@ -116,6 +118,8 @@ def test_the_frame_variants_are_the_ad_derivatives() -> None:
     x = {name: ca.SX.sym(name, n) for name in INPUTS}
     route = functions._id_derivatives(f, x)
     framed = f.rnea_derivatives_framed(x["q"], x["qd"], x["qdd"])
-    assert framed is not None and framed[0] in {name for name, _, _ in variants}
-    assert f"analytic, {framed[0]}" in route.operations
+    assert [name.endswith("origins on axes") for name, _ in framed] == [False, True]
+    for name, _ in framed:
+        assert name in {name for name, *_ in variants}
+        assert f"analytic, {name}" in route.operations
     assert route.operations[route.name] == min(route.operations.values())

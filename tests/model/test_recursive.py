@@ -57,7 +57,8 @@ def test_every_coriolis_route_is_the_same_matrix() -> None:
     model, n = Model.of(desc), desc.nq
     q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
     routes = coriolis_routes(model, q, qd, crba(model, q))
-    assert len(routes) == 5
+    assert list(routes) == ["christoffel_ad", "christoffel_mixed", "velocity_jacobian",
+                            "echeandia_wensing", "body_local", "body_local, relative rates"]
     f = ca.Function("routes", [q, qd], list(routes.values()))
     ref = NumericReference(desc)
     Q, QD, _ = _states(n, 5)
@@ -135,7 +136,7 @@ def test_an_expression_is_built_once_per_symbols() -> None:
 
 def test_the_frame_variants_of_the_body_local_coriolis_route() -> None:
     """Each variant of :func:`local_frames` (origins moved along the axes, pairs met at
-    depth 2) on a branched tree with origins off and along their axes, a general axis
+    depth 2, the rates relative to each subtree's root) on a branched tree with origins off and along their axes, a general axis
     and a prismatic joint: C against the numeric reference (rtol 1e-12) and Mdot - 2 C
     skew, Mdot by AD of the plain model's M (1e-12 of |Mdot|); the variants are routes
     of coriolis_matrix, and moving the origins changes the model's offsets, not M."""
@@ -144,17 +145,18 @@ def test_the_frame_variants_of_the_body_local_coriolis_route() -> None:
     desc = load_description(ROOT / "tests" / "fixtures" / "offset_tree.yaml")
     model, n = Model.of(desc), desc.nq
     variants = local_frames(model, symmetric=True)
-    assert [name for name, _, _ in variants] == [
-        "origins on axes", "pairs met at depth 2, origins on axes"]
+    assert [name for name, *_ in variants] == [
+        "origins on axes", "pairs met at depth 2, origins on axes", "relative rates",
+        "origins on axes, relative rates", "pairs met at depth 2, origins on axes, relative rates"]
     shifted = along_axes(model)
     assert shifted is not None and sum(np.count_nonzero(b.translation) for b in shifted.bodies) \
         < sum(np.count_nonzero(b.translation) for b in model.bodies)
     q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
     routes = coriolis_routes(model, q, qd, crba(model, q))
-    assert {f"body_local, {name}" for name, _, _ in variants} <= set(routes)
+    assert {f"body_local, {name}" for name, *_ in variants} <= set(routes)
     f = ca.Function("c", [q, qd], [ca.jtimes(crba(model, q), q, qd), crba(shifted, q),
                                    crba(model, q)]
-                    + [coriolis_local(m, q, qd, meet) for _, m, meet in variants])
+                    + [coriolis_local(m, q, qd, meet, rel) for _, m, meet, rel in variants])
     ref = NumericReference(desc)
     Q, QD, _ = _states(n, 6)
     for i in range(len(Q)):
@@ -168,7 +170,8 @@ def test_the_frame_variants_of_the_body_local_coriolis_route() -> None:
 
 def test_the_origins_on_axes_route_is_the_sympy_c() -> None:
     """rrbot.urdf (two parallel joints, origins along their axes): the body-local route on
-    its origins moved along the axes against the SymPy Lagrangian's C, rtol 1e-12."""
+    its origins moved along the axes, and with the rates relative to each subtree's root,
+    against the SymPy Lagrangian's C, rtol 1e-12."""
     import sympy as sp
 
     from ctcgen.model.dynamics import derive
@@ -176,11 +179,14 @@ def test_the_origins_on_axes_route_is_the_sympy_c() -> None:
 
     desc = load_description(ROOT / "examples" / "rrbot.urdf")
     dyn, model, n = derive(desc), Model.of(desc), desc.nq
-    (name, shifted, meet), = local_frames(model, symmetric=True)
-    assert name == "origins on axes"
+    variants = local_frames(model, symmetric=True)
+    assert [name for name, *_ in variants] == [
+        "origins on axes", "relative rates", "origins on axes, relative rates"]
     q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
-    f = ca.Function("c", [q, qd], [coriolis_local(shifted, q, qd, meet)])
+    f = ca.Function("c", [q, qd], [coriolis_local(m, q, qd, meet, rel)
+                                   for _, m, meet, rel in variants])
     want = sp.lambdify([dyn.q, dyn.qd], dyn.C, "numpy", cse=True)
     Q, QD, _ = _states(n, 10)
     for i in range(len(Q)):
-        _close(np.array(f(Q[i], QD[i])), np.array(want(Q[i], QD[i]), dtype=float))
+        for C in f(Q[i], QD[i]):
+            _close(np.array(C), np.array(want(Q[i], QD[i]), dtype=float))
