@@ -13,7 +13,10 @@ of nq right-hand sides, up to about 3 nq^3 multiply-adds for a chain, come on to
 beside what the two expressions it evaluated before cost apart (forward_dynamics' M and
 h plus inverse_dynamics_derivatives; the factorisation and qdd's solve on top).
 ``--coriolis`` prints mass_matrix and each route to coriolis_matrix instead, with C's
-count over the inverse dynamics'.
+count over the inverse dynamics'. ``--parts``: where the body-local recursions' operations
+go (C's and the ID derivatives', each plain and on its cheapest frame variant): the
+diagonal alone, with the (descendant, ancestor) entries, and all, beside the number of
+(body, ancestor) pairs.
 Speed against Pinocchio is bench/perf.py's job.
 """
 from __future__ import annotations
@@ -39,6 +42,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--robots", nargs="+", default=["panda7", "ur5", "allegro"])
     p.add_argument("--coriolis", action="store_true",
                    help="the Coriolis matrix's routes instead of the derivatives'")
+    p.add_argument("--parts", action="store_true",
+                   help="the body-local recursions' operations by kind of entry")
     args = p.parse_args(argv)
     from perf import description
 
@@ -46,6 +51,8 @@ def main(argv: list[str] | None = None) -> int:
 
     if args.coriolis:
         return _coriolis(args.robots)
+    if args.parts:
+        return _parts(args.robots)
 
     names = frozenset({"inverse_dynamics", "mass_and_bias", "inverse_dynamics_derivatives",
                        "computed_torque_derivatives", "forward_dynamics_derivatives"})
@@ -84,6 +91,56 @@ def _coriolis(robots: list[str]) -> int:
         n_id, n_c = ks.op_count("inverse_dynamics"), ks.op_count("coriolis_matrix")
         print(f"| {robot} ({desc.nq}) | {n_id} | {ks.op_count('mass_matrix')} | "
               f"{_routes(ks, 'coriolis_matrix')} | {n_c / n_id:.1f} | {seconds:.1f} |")
+    return 0
+
+
+def _body_local(symmetric: bool, model: Any, ins: list[Any], meet: Any,
+                relative: bool) -> tuple[Any, ...]:
+    """C by coriolis_local (``symmetric``) or the ID derivatives by rnea_derivatives."""
+    from ctcgen.model import recursive as rec
+
+    if symmetric:
+        return (rec.coriolis_local(model, *ins, meet, relative),)
+    return rec.rnea_derivatives(model, *ins, meet)
+
+
+def _parts(robots: list[str]) -> int:
+    import casadi as ca
+    from perf import description
+
+    from ctcgen.model import recursive as rec
+    from ctcgen.model.formulation import cheapest
+
+    print("| robot (nq) | pairs | function | variant | diagonal | + lower | all |")
+    print("|---|---|---|---|---|---|---|")
+    for robot in robots:
+        desc = description(robot)
+        model, n = rec.Model.of(desc), desc.nq
+        q, qd, qdd = (ca.SX.sym(s, n) for s in ("q", "qd", "qdd"))
+        parent = [b.parent for b in model.bodies]
+        lower = []  # (descendant, ancestor)
+        for i in range(n):
+            k = parent[i]
+            while k >= 0:
+                lower.append((i, k))
+                k = parent[k]
+        for name, symmetric, ins in (("coriolis_matrix", True, [q, qd]),
+                                     ("inverse_dynamics_derivatives", False, [q, qd, qdd])):
+            variants = {"plain": _body_local(symmetric, model, ins, None, False)}
+            variants.update({v: _body_local(symmetric, m, ins, meet, rel) for v, m, meet, rel
+                             in rec.local_frames(model, symmetric)})
+            names = ["q", "qd", "qdd"][:len(ins)]
+            best = cheapest(ins, names, variants).name
+            for variant in dict.fromkeys(["plain", best]):
+                outs = variants[variant]
+                parts = {
+                    "diagonal": ca.vertcat(*[ca.diag(o) for o in outs]),
+                    "lower": ca.vertcat(*[ca.diag(o) for o in outs],
+                                        *[o[i, k] for o in outs for i, k in lower]),
+                    "all": ca.vertcat(*[ca.vec(o) for o in outs])}
+                c = cheapest(ins, names, parts).operations
+                print(f"| {robot} ({n}) | {len(lower)} | {name} | {variant} | {c['diagonal']} | "
+                      f"{c['lower'] - c['diagonal']} | {c['all']} |", flush=True)
     return 0
 
 

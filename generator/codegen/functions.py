@@ -261,12 +261,13 @@ def _build_derivative_routes(f: Any, x: dict[str, Any], qdd: Any, kp: Any = None
             candidates["analytic"] = (dq, dqd)
             # the recursion on other frames: the cheapest on the plain model, and on the
             # origins moved along the axes
-            for variant, (dq, dqd) in f.rnea_derivatives_framed(q, qd, qdd):
-                dqd = dqd - friction
-                if M is not None:
-                    dq = dq - ca.mtimes(M, ca.diag(kp))
-                    dqd = dqd - ca.mtimes(M, ca.diag(kv))
-                candidates[f"analytic, {variant}"] = (dq, dqd)
+            for variant, (d_q, d_qd) in f.rnea_derivatives_framed(q, qd, qdd):
+                if M is None:
+                    candidates[f"analytic, {variant}"] = (d_q, d_qd - friction)
+                else:
+                    candidates[f"analytic, {variant}"] = (
+                        d_q - ca.mtimes(M, ca.diag(kp)),
+                        d_qd - friction - ca.mtimes(M, ca.diag(kv)))
     return candidates
 
 

@@ -477,8 +477,8 @@ def coriolis_routes(model: Model, q: ca.SX, qd: ca.SX, M: ca.SX) -> dict[str, ca
     - ``body_local``: half the analytic d tau/d qd in body-local frames
       (:func:`coriolis_local`);
     - ``body_local, ...``: the same with other frames or rates (:func:`local_frames`:
-      the bodies' origins moved along their axes, the pairs met half-way, the inertias'
-      rates relative to each subtree's root).
+      the bodies' origins moved along their axes, the pairs met half-way, the subtrees'
+      rates and momenta from the motions relative to each subtree's root).
 
     On a tie the first in this order is taken (the routes that came first keep their
     place), so the choice depends on the counts alone.
@@ -599,8 +599,9 @@ def coriolis_local(model: Model, q: ca.SX, qd: ca.SX,
     forces, carried up, meet ancestor k's motions S_k, Sd_k, carried down: at depth
     ``lower`` for C_ik, ``upper`` for C_ki, clamped to the path (:class:`_Carry`; (0, 0):
     every pair in k's frame, the same numbers as None but another graph). ``relative``:
-    the rates Id_i from the rates relative to each subtree's root (:func:`_relative_rates`)
-    instead of the bodies' own rates summed."""
+    the rates Id_i and the momenta h_i from the motions relative to each subtree's root
+    (:func:`_relative_rates`, :func:`_relative_momenta`: per joint its composite's terms,
+    sparse along the axis) instead of each body's own rate and momentum summed."""
     X = transforms(model, q)
     w, _, _ = motions(model, q, qd, None, False, X)
     zero = ca.SX.zeros(3, 1)
@@ -620,19 +621,14 @@ def coriolis_local(model: Model, q: ca.SX, qd: ca.SX,
             ca.mtimes(R.T, vel[b.parent] + _cross(w[b.parent], p))
         S[i], Sd[i] = s, _motion_cross((w_in, vel_in), s)
         vel[i] = vel_in if b.kind == "revolute" else vel_in + axis * qd[i]
-        if relative:
-            H[i] = _inertia_action(body_inertia(model, b), (w[i], vel[i]))
-        else:
+        if not relative:
             H[i], hd[i], Jd[i] = _body_momentum(model, b, w[i], vel[i])
-    if relative:
-        for b in reversed(model.bodies):
-            if b.parent >= 0:
-                H[b.parent] = _add(H[b.parent], _force_to_parent(X[b.index], H[b.index]))
-    else:
+    if not relative:
         _subtree_momenta(model, q, X, H, hd, Jd)
     inertia = composite_inertias(model, q, X)
     if relative:
         hd, Jd = _relative_rates(model, q, qd, X, inertia)
+        H = _relative_momenta(model, X, inertia, S, qd, w, vel)
     forces: dict[int, tuple[tuple[ca.SX, ca.SX], ...]] = {}
     n = model.nq
     C = ca.SX(n, n)
@@ -907,6 +903,26 @@ def _relative_rates(model: Model, q: ca.SX, qd: ca.SX, X: list[tuple[ca.SX, ca.S
         K_h[b.parent] = K_h[b.parent] + _inertia_to_parent(
             model, b, q, X, 0, K_h[i] + h_rate, K_J[i] + rate, K_J[b.parent])
     return K_h, K_J
+
+
+def _relative_momenta(model: Model, X: list[tuple[ca.SX, ca.SX]],
+                      inertia: dict[int, SpatialInertia], S: dict[int, tuple[ca.SX, ca.SX]],
+                      qd: ca.SX, w: dict[int, ca.SX], vel: dict[int, ca.SX]
+                      ) -> dict[int, tuple[ca.SX, ca.SX]]:
+    """Per body i, its subtree's momentum h_i = I_i v_i + L_i, with L_i = sum over the
+    subtree of I_l r_l (r_l = v_l - v_i, as in :func:`_relative_rates`) = sum over the
+    children c of L_c + (I_c S_c) qd_c, moved to i's frame: the composite inertia times
+    the body's velocity, and one force per joint (I_c S_c, the CRBA's), instead of each
+    body's own momentum summed."""
+    zero = ca.SX.zeros(3, 1)
+    L = {b.index: (zero, zero) for b in model.bodies}
+    for b in reversed(model.bodies):
+        c = b.index
+        if b.parent >= 0:
+            a_c = _inertia_action(inertia[c], S[c])
+            L[b.parent] = _add(L[b.parent], _force_to_parent(
+                X[c], _add(L[c], (a_c[0] * qd[c], a_c[1] * qd[c]))))
+    return {i: _add(_inertia_action(inertia[i], (w[i], vel[i])), L[i]) for i in L}
 
 
 def _skew(a: ca.SX) -> ca.SX:
@@ -1319,7 +1335,7 @@ def base_parameters(desc: Any) -> BaseParameters:
 MEET_DEPTHS = (2, 3, 4)
 
 
-#: A frame choice of the body-local routes: (name, model, meet, relative rates).
+#: A frame choice of the body-local routes: (name, model, meet, relative motions).
 Frames: TypeAlias = tuple[str, Model, tuple[int, int], bool]
 
 
@@ -1331,8 +1347,9 @@ def local_frames(model: Model, symmetric: bool) -> list[Frames]:
     :data:`MEET_DEPTHS` shallower than the deepest body: both kinds of entries at the
     same depth, or also (the derivatives, not ``symmetric``: on both models) the lower
     entries in the ancestor's frame and the upper ones at that depth. For C (``symmetric``) each of
-    them, and the plain route, also with the inertias' rates relative to each subtree's
-    root (:func:`_relative_rates`). Exact, equal to roundoff; the count decides."""
+    them, and the plain route, also with the subtrees' rates and momenta from the
+    motions relative to each subtree's root (:func:`_relative_rates`,
+    :func:`_relative_momenta`). Exact, equal to roundoff; the count decides."""
     shifted = along_axes(model)
     base, axes = (model, "") if shifted is None else (shifted, ", origins on axes")
     out: list[Frames] = []
@@ -1350,8 +1367,8 @@ def local_frames(model: Model, symmetric: bool) -> list[Frames]:
                 out.append((f"upper pairs met at depth {d}{text}", m, (0, d), False))
             out.append((f"pairs met at depth {d}{text}", m, (d, d), False))
     if symmetric:
-        out += [("relative rates", model, (0, 0), True)] + [
-            (f"{name}, relative rates", m, meet, True) for name, m, meet, _ in out]
+        out += [("relative motions", model, (0, 0), True)] + [
+            (f"{name}, relative motions", m, meet, True) for name, m, meet, _ in out]
     return out
 
 

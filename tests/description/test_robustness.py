@@ -201,7 +201,7 @@ def test_recursive_formulation_returns_its_route_and_keeps_no_state() -> None:
     route, again = f.coriolis_matrix(q, qd), f.coriolis_matrix(q, qd)
     assert isinstance(route, Route) and set(route.operations) == {
         "christoffel_ad", "christoffel_mixed", "velocity_jacobian", "echeandia_wensing",
-        "body_local", "body_local, relative rates"}
+        "body_local", "body_local, relative motions"}
     assert (again.name, again.operations) == (route.name, route.operations)
     assert route.operations[route.name] == min(route.operations.values())
     ks = recursive_kernels(desc)

@@ -58,7 +58,7 @@ def test_every_coriolis_route_is_the_same_matrix() -> None:
     q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
     routes = coriolis_routes(model, q, qd, crba(model, q))
     assert list(routes) == ["christoffel_ad", "christoffel_mixed", "velocity_jacobian",
-                            "echeandia_wensing", "body_local", "body_local, relative rates"]
+                            "echeandia_wensing", "body_local", "body_local, relative motions"]
     f = ca.Function("routes", [q, qd], list(routes.values()))
     ref = NumericReference(desc)
     Q, QD, _ = _states(n, 5)
@@ -136,18 +136,20 @@ def test_an_expression_is_built_once_per_symbols() -> None:
 
 def test_the_frame_variants_of_the_body_local_coriolis_route() -> None:
     """Each variant of :func:`local_frames` (origins moved along the axes, pairs met at
-    depth 2, the rates relative to each subtree's root) on a branched tree with origins off and along their axes, a general axis
-    and a prismatic joint: C against the numeric reference (rtol 1e-12) and Mdot - 2 C
-    skew, Mdot by AD of the plain model's M (1e-12 of |Mdot|); the variants are routes
-    of coriolis_matrix, and moving the origins changes the model's offsets, not M."""
+    depth 2, the rates and momenta relative to each subtree's root) on a branched tree
+    with origins off and along their axes, a general axis and a prismatic joint: C
+    against the numeric reference (rtol 1e-12) and Mdot - 2 C skew, Mdot by AD of the
+    plain model's M (1e-12 of |Mdot|); the variants are routes of coriolis_matrix, and
+    moving the origins changes the model's offsets, not M."""
     from ctcgen.model.recursive import along_axes, coriolis_local, local_frames
 
     desc = load_description(ROOT / "tests" / "fixtures" / "offset_tree.yaml")
     model, n = Model.of(desc), desc.nq
     variants = local_frames(model, symmetric=True)
     assert [name for name, *_ in variants] == [
-        "origins on axes", "pairs met at depth 2, origins on axes", "relative rates",
-        "origins on axes, relative rates", "pairs met at depth 2, origins on axes, relative rates"]
+        "origins on axes", "pairs met at depth 2, origins on axes", "relative motions",
+        "origins on axes, relative motions",
+        "pairs met at depth 2, origins on axes, relative motions"]
     shifted = along_axes(model)
     assert shifted is not None and sum(np.count_nonzero(b.translation) for b in shifted.bodies) \
         < sum(np.count_nonzero(b.translation) for b in model.bodies)
@@ -181,7 +183,7 @@ def test_the_origins_on_axes_route_is_the_sympy_c() -> None:
     dyn, model, n = derive(desc), Model.of(desc), desc.nq
     variants = local_frames(model, symmetric=True)
     assert [name for name, *_ in variants] == [
-        "origins on axes", "relative rates", "origins on axes, relative rates"]
+        "origins on axes", "relative motions", "origins on axes, relative motions"]
     q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
     f = ca.Function("c", [q, qd], [coriolis_local(m, q, qd, meet, rel)
                                    for _, m, meet, rel in variants])
