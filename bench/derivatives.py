@@ -17,7 +17,10 @@ count over the inverse dynamics'.
 ``--forward`` prints forward_dynamics' two routes (M's Cholesky solve, the articulated-body
 algorithm; the one with fewer is generated), beside forward_dynamics_derivatives' chosen
 route and the same graph with qdd from the articulated-body algorithm instead of M's factor
-(the factor L is still needed for its solves).
+(the factor L is still needed for its solves). ``--parts``: where the body-local recursions' operations
+go (C's and the ID derivatives', each plain and on its cheapest frame variant): the
+diagonal alone, with the (descendant, ancestor) entries, and all, beside the number of
+(body, ancestor) pairs.
 A robot is a name of bench/perf.py's, an example's name (``arm3``) or a description's path.
 Speed against Pinocchio is bench/perf.py's job.
 """
@@ -47,6 +50,8 @@ def main(argv: list[str] | None = None) -> int:
                        help="the Coriolis matrix's routes instead of the derivatives'")
     which.add_argument("--forward", action="store_true",
                        help="forward_dynamics' routes, and qdd by the ABA in its derivatives")
+    which.add_argument("--parts", action="store_true",
+                       help="the body-local recursions' operations by kind of entry")
     args = p.parse_args(argv)
     from ctcgen.codegen.kernels import recursive_kernels
 
@@ -54,6 +59,8 @@ def main(argv: list[str] | None = None) -> int:
         return _coriolis(args.robots)
     if args.forward:
         return _forward(args.robots)
+    if args.parts:
+        return _parts(args.robots)
 
     names = frozenset({"inverse_dynamics", "mass_and_bias", "inverse_dynamics_derivatives",
                        "computed_torque_derivatives", "forward_dynamics_derivatives"})
@@ -135,6 +142,55 @@ def _coriolis(robots: list[str]) -> int:
         n_id, n_c = ks.op_count("inverse_dynamics"), ks.op_count("coriolis_matrix")
         print(f"| {robot} ({desc.nq}) | {n_id} | {ks.op_count('mass_matrix')} | "
               f"{_routes(ks, 'coriolis_matrix')} | {n_c / n_id:.1f} | {seconds:.1f} |")
+    return 0
+
+
+def _body_local(symmetric: bool, model: Any, ins: list[Any], meet: Any,
+                relative: bool) -> tuple[Any, ...]:
+    """C by coriolis_local (``symmetric``) or the ID derivatives by rnea_derivatives."""
+    from ctcgen.model import recursive as rec
+
+    if symmetric:
+        return (rec.coriolis_local(model, *ins, meet, relative),)
+    return rec.rnea_derivatives(model, *ins, meet)
+
+
+def _parts(robots: list[str]) -> int:
+    import casadi as ca
+
+    from ctcgen.model import recursive as rec
+    from ctcgen.model.formulation import cheapest
+
+    print("| robot (nq) | pairs | function | variant | diagonal | + lower | all |")
+    print("|---|---|---|---|---|---|---|")
+    for robot in robots:
+        desc = description(robot)
+        model, n = rec.Model.of(desc), desc.nq
+        q, qd, qdd = (ca.SX.sym(s, n) for s in ("q", "qd", "qdd"))
+        parent = [b.parent for b in model.bodies]
+        lower = []  # (descendant, ancestor)
+        for i in range(n):
+            k = parent[i]
+            while k >= 0:
+                lower.append((i, k))
+                k = parent[k]
+        for name, symmetric, ins in (("coriolis_matrix", True, [q, qd]),
+                                     ("inverse_dynamics_derivatives", False, [q, qd, qdd])):
+            variants = {"plain": _body_local(symmetric, model, ins, None, False)}
+            variants.update({v: _body_local(symmetric, m, ins, meet, rel) for v, m, meet, rel
+                             in rec.local_frames(model, symmetric)})
+            names = ["q", "qd", "qdd"][:len(ins)]
+            best = cheapest(ins, names, variants).name
+            for variant in dict.fromkeys(["plain", best]):
+                outs = variants[variant]
+                parts = {
+                    "diagonal": ca.vertcat(*[ca.diag(o) for o in outs]),
+                    "lower": ca.vertcat(*[ca.diag(o) for o in outs],
+                                        *[o[i, k] for o in outs for i, k in lower]),
+                    "all": ca.vertcat(*[ca.vec(o) for o in outs])}
+                c = cheapest(ins, names, parts).operations
+                print(f"| {robot} ({n}) | {len(lower)} | {name} | {variant} | {c['diagonal']} | "
+                      f"{c['lower'] - c['diagonal']} | {c['all']} |", flush=True)
     return 0
 
 

@@ -260,6 +260,15 @@ def _build_derivative_routes(f: Any, x: dict[str, Any], qdd: Any, kp: Any = None
             if M is not None:
                 dq, dqd = dq - ca.mtimes(M, ca.diag(kp)), dqd - ca.mtimes(M, ca.diag(kv))
             candidates["analytic"] = (dq, dqd)
+            # the recursion on other frames: the cheapest on the plain model, and on the
+            # origins moved along the axes
+            for variant, (d_q, d_qd) in f.rnea_derivatives_framed(q, qd, qdd):
+                if M is None:
+                    candidates[f"analytic, {variant}"] = (d_q, d_qd - friction)
+                else:
+                    candidates[f"analytic, {variant}"] = (
+                        d_q - ca.mtimes(M, ca.diag(kp)),
+                        d_qd - friction - ca.mtimes(M, ca.diag(kv)))
     return candidates
 
 

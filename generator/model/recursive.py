@@ -11,7 +11,10 @@
   frames (:func:`coriolis_local`);
 - d tau/dq and d tau/dqd: the analytic first-order derivatives of Newton-Euler in
   body-local spatial algebra (:func:`rnea_derivatives`, IDSVA's identities), one route
-  of the derivative kernels (``ctcgen.codegen.functions``).
+  of the derivative kernels (``ctcgen.codegen.functions``);
+- both body-local recursions also on other frames (:func:`local_frames`): the bodies'
+  origins moved along their joint axes (:func:`along_axes`) and the pairs of a body
+  and an ancestor met half-way (:class:`_Carry`), chosen by count.
 
 Fixed joints are merged first: each actuated joint moves one rigid body, the union
 of the links attached to its child by fixed joints, with mass, centre of mass and
@@ -36,6 +39,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Any, TypeAlias, TypeVar
 
 import casadi as ca
@@ -662,7 +666,8 @@ def _articulated_to_parent(b: Body, q: ca.SX, X: tuple[ca.SX, ca.SX],
 # ------------------------------------------------------------------- Coriolis matrix
 
 def coriolis_routes(model: Model, q: ca.SX, qd: ca.SX, M: ca.SX) -> dict[str, ca.SX]:
-    """Five exact routes to the Christoffel-consistent C (equal to roundoff):
+    """Five exact routes, and variants of the fifth, to the Christoffel-consistent C
+    (equal to roundoff):
 
     - ``christoffel_ad``: C = (Mdot + J - J^T) / 2, J = d(M qd)/dq, by CasADi's
       algorithmic differentiation of the CRBA mass matrix;
@@ -672,7 +677,10 @@ def coriolis_routes(model: Model, q: ca.SX, qd: ca.SX, M: ca.SX) -> dict[str, ca
       Newton-Euler bias (C qd = sum Gamma_ijk qd_j qd_k with Gamma symmetric in j, k);
     - ``echeandia_wensing``: the recursion of :func:`coriolis`;
     - ``body_local``: half the analytic d tau/d qd in body-local frames
-      (:func:`coriolis_local`).
+      (:func:`coriolis_local`);
+    - ``body_local, ...``: the same with other frames or rates (:func:`local_frames`:
+      the bodies' origins moved along their axes, the pairs met half-way, the subtrees'
+      rates and momenta from the motions relative to each subtree's root).
 
     On a tie the first in this order is taken (the routes that came first keep their
     place), so the choice depends on the counts alone.
@@ -685,7 +693,9 @@ def coriolis_routes(model: Model, q: ca.SX, qd: ca.SX, M: ca.SX) -> dict[str, ca
             "velocity_jacobian": 0.5 * ca.jacobian(rnea(model, q, qd, None, gravity=False),
                                                     qd),
             "echeandia_wensing": coriolis(model, q, qd),
-            "body_local": coriolis_local(model, q, qd)}
+            "body_local": coriolis_local(model, q, qd),
+            **{f"body_local, {name}": coriolis_local(framed, q, qd, meet, relative)
+               for name, framed, meet, relative in local_frames(model, symmetric=True)}}
 
 
 def cheapest_coriolis(model: Model, q: ca.SX, qd: ca.SX, M: ca.SX) -> Route:
@@ -768,7 +778,8 @@ def coriolis(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
     return C
 
 
-def coriolis_local(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
+def coriolis_local(model: Model, q: ca.SX, qd: ca.SX,
+                   meet: tuple[int, int] | None = None, relative: bool = False) -> ca.SX:
     """The Christoffel-consistent Coriolis matrix, C = (1/2) d tau/d qd, from the body-local
     composites of :func:`rnea_derivatives` (per subtree i its composite inertia I_i,
     inertia rate Id_i and momentum h_i; 2 B_i u = Id_i u + u x* h_i), the 6x6 body
@@ -784,7 +795,15 @@ def coriolis_local(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
     are not; so S_k . f reads one entry of f for an axis-aligned S_k. (Expressing each
     body's forces and S, Sd in the base frame once instead, every pair then a product of
     6-vectors there, cost 1.2 to 1.6 times more on the arms and trees tried.) Exact
-    to roundoff; checked against the other routes and SymPy by the tests."""
+    to roundoff; checked against the other routes and SymPy by the tests.
+
+    ``meet`` (lower, upper): each pair is taken instead in the frame where body i's
+    forces, carried up, meet ancestor k's motions S_k, Sd_k, carried down: at depth
+    ``lower`` for C_ik, ``upper`` for C_ki, clamped to the path (:class:`_Carry`; (0, 0):
+    every pair in k's frame, the same numbers as None but another graph). ``relative``:
+    the rates Id_i and the momenta h_i from the motions relative to each subtree's root
+    (:func:`_relative_rates`, :func:`_relative_momenta`: per joint its composite's terms,
+    sparse along the axis) instead of each body's own rate and momentum summed."""
     X = transforms(model, q)
     w, _, _ = motions(model, q, qd, None, False, X)
     zero = ca.SX.zeros(3, 1)
@@ -804,9 +823,14 @@ def coriolis_local(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
             ca.mtimes(R.T, vel[b.parent] + _cross(w[b.parent], p))
         S[i], Sd[i] = s, _motion_cross((w_in, vel_in), s)
         vel[i] = vel_in if b.kind == "revolute" else vel_in + axis * qd[i]
-        H[i], hd[i], Jd[i] = _body_momentum(model, b, w[i], vel[i])
-    _subtree_momenta(model, q, X, H, hd, Jd)
+        if not relative:
+            H[i], hd[i], Jd[i] = _body_momentum(model, b, w[i], vel[i])
+    if not relative:
+        _subtree_momenta(model, q, X, H, hd, Jd)
     inertia = composite_inertias(model, q, X)
+    if relative:
+        hd, Jd = _relative_rates(model, q, qd, X, inertia)
+        H = _relative_momenta(model, X, inertia, S, qd, w, vel)
     forces: dict[int, tuple[tuple[ca.SX, ca.SX], ...]] = {}
     n = model.nq
     C = ca.SX(n, n)
@@ -814,27 +838,42 @@ def coriolis_local(model: Model, q: ca.SX, qd: ca.SX) -> ca.SX:
         i = b.index
         s, sd = S[i], Sd[i]
         alpha = _inertia_action(inertia[i], s)  # I_i S_i
-        P = _inertia_action((0, 0.5 * hd[i], 0.5 * Jd[i]), s)  # Id_i S_i / 2
-        Q = _force_cross(s, (0.5 * H[i][0], 0.5 * H[i][1]))  # S_i x* h_i / 2
         I_sd = _inertia_action(inertia[i], sd)
+        if relative:  # Id_i S_i = v_i x* (I_i S_i) - I_i Sd_i + K_i S_i (hd, Jd: K_i's)
+            P = _add(_force_cross((w[i], vel[i]), alpha),
+                     _add(_neg(I_sd), _inertia_action((0, hd[i], Jd[i]), s)))
+            P = (0.5 * P[0], 0.5 * P[1])
+        else:
+            P = _inertia_action((0, 0.5 * hd[i], 0.5 * Jd[i]), s)  # Id_i S_i / 2
+        Q = _force_cross(s, (0.5 * H[i][0], 0.5 * H[i][1]))  # S_i x* h_i / 2
         beta, delta = _add(P, _neg(Q)), _add(_add(I_sd, P), Q)  # B^T S, I Sd + B S
         C[i, i] = _pair(s, _add(I_sd, P))  # S_i . S_i x* h_i = 0
         forces[i] = (alpha, beta, delta)
-    parent = {b.index: b.parent for b in model.bodies}
-    for i in parent:
-        alpha, beta, delta = forces[i]
-        k = i
-        while parent[k] >= 0:  # carry the three forces up to each ancestor's frame
-            alpha, beta, delta = (_force_to_parent(X[k], f) for f in (alpha, beta, delta))
-            k = parent[k]
-            C[i, k] = _pair(Sd[k], alpha) + _pair(S[k], beta)
-            C[k, i] = _pair(S[k], delta)
+    if meet is None:
+        parent = {b.index: b.parent for b in model.bodies}
+        for i in parent:
+            alpha, beta, delta = forces[i]
+            k = i
+            while parent[k] >= 0:  # carry the three forces up to each ancestor's frame
+                alpha, beta, delta = (_force_to_parent(X[k], f) for f in (alpha, beta, delta))
+                k = parent[k]
+                C[i, k] = _pair(Sd[k], alpha) + _pair(S[k], beta)
+                C[k, i] = _pair(S[k], delta)
+        return C
+    carry = _Carry(model, X, {i: f[:2] for i, f in forces.items()},
+                   {i: f[2:] for i, f in forces.items()}, {i: (S[i], Sd[i]) for i in S})
+    for i, k in carry.pairs():
+        (alpha, beta), (s_k, sd_k) = carry.lower(i, k, meet[0])
+        C[i, k] = _pair(sd_k, alpha) + _pair(s_k, beta)
+        (delta,), (s_k, _) = carry.upper(i, k, meet[1])
+        C[k, i] = _pair(s_k, delta)
     return C
 
 
 # ------------------------------------------- derivatives of the inverse dynamics
 
-def rnea_derivatives(model: Model, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> tuple[ca.SX, ca.SX]:
+def rnea_derivatives(model: Model, q: ca.SX, qd: ca.SX, qdd: ca.SX,
+                     meet: tuple[int, int] | None = None) -> tuple[ca.SX, ca.SX]:
     """(d tau/dq, d tau/dqd), each (nq, nq), of tau = rnea(q, qd, qdd) (gravity
     included): the first-order derivatives of inverse dynamics in closed form, in
     body-local spatial algebra (no differentiation of the graph). Same quantities as
@@ -860,7 +899,8 @@ def rnea_derivatives(model: Model, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> tuple[ca.
     from body i one force transform per step, as the CRBA carries I_i S_i. The motion
     subspaces are constant unit axes in the bodies' frames, so SX folds most of the
     products with them away. Exact to roundoff; checked against AD of :func:`rnea` by
-    the tests.
+    the tests. ``meet`` (lower, upper): the pairs taken where the forces meet the
+    ancestor's S_k, Sd_k, Sdd_k carried down, as in :func:`coriolis_local`.
     """
     X = transforms(model, q)
     inherited: dict[int, tuple[ca.SX, ca.SX, ca.SX]] = {}
@@ -894,6 +934,8 @@ def rnea_derivatives(model: Model, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> tuple[ca.
     n = model.nq
     du_dq, du_dqd = ca.SX(n, n), ca.SX(n, n)
     parent = {b.index: b.parent for b in model.bodies}
+    lows: dict[int, tuple[tuple[ca.SX, ca.SX], ...]] = {}
+    ups: dict[int, tuple[tuple[ca.SX, ca.SX], ...]] = {}
     for b in model.bodies:
         i = b.index
         s, sd, sdd, h_i = S[i], Sd[i], Sdd[i], H[i]
@@ -907,6 +949,9 @@ def rnea_derivatives(model: Model, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> tuple[ca.
         d = _add(_add(I_sd, I_sd), P)  # 2 I_i Sd_i + 2 B_i S_i, less S_i x* h_i
         du_dq[i, i], du_dqd[i, i] = _pair(s, g), _pair(s, d)  # S_i . S_i x* (.) = 0
         gamma, delta = _add(_force_cross(s, (N[i], F[i])), g), _add(d, Q)
+        if meet is not None:
+            lows[i], ups[i] = (alpha, beta), (gamma, delta)
+            continue
         k = i
         while parent[k] >= 0:
             alpha, beta, gamma, delta = (_force_to_parent(X[k], f)
@@ -915,7 +960,86 @@ def rnea_derivatives(model: Model, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> tuple[ca.
             du_dq[i, k] = _pair(Sdd[k], alpha) + _pair(Sd[k], beta)
             du_dqd[i, k] = 2 * _pair(Sd[k], alpha) + _pair(S[k], beta)
             du_dq[k, i], du_dqd[k, i] = _pair(S[k], gamma), _pair(S[k], delta)
+    if meet is None:
+        return du_dq, du_dqd
+    carry = _Carry(model, X, lows, ups, {i: (S[i], Sd[i], Sdd[i]) for i in S})
+    for i, k in carry.pairs():
+        (alpha, beta), (s_k, sd_k, sdd_k) = carry.lower(i, k, meet[0])
+        du_dq[i, k] = _pair(sdd_k, alpha) + _pair(sd_k, beta)
+        du_dqd[i, k] = 2 * _pair(sd_k, alpha) + _pair(s_k, beta)
+        (gamma, delta), (s_k, _, _) = carry.upper(i, k, meet[1])
+        du_dq[k, i], du_dqd[k, i] = _pair(s_k, gamma), _pair(s_k, delta)
     return du_dq, du_dqd
+
+
+class _Carry:
+    """Pairings of body i's forces with an ancestor k's motions, each taken in a frame on
+    the path between them: the ancestor of i (or i) at depth ``clamp(meet, depth k,
+    depth i)`` (``meet`` 0: k's frame, the forces carried up; ``meet`` at least i's
+    depth: i's frame, the motions carried down). Each force or motion is moved one
+    transform per step and kept, so every frame's copy is made once for all the pairs
+    that meet there."""
+
+    def __init__(self, model: Model, X: list[tuple[ca.SX, ca.SX]],
+                 lower: dict[int, tuple[tuple[ca.SX, ca.SX], ...]],
+                 upper: dict[int, tuple[tuple[ca.SX, ca.SX], ...]],
+                 motion: dict[int, tuple[tuple[ca.SX, ca.SX], ...]]) -> None:
+        self.parent = {b.index: b.parent for b in model.bodies}
+        self.depth: dict[int, int] = {}
+        for b in model.bodies:
+            self.depth[b.index] = 0 if b.parent < 0 else self.depth[b.parent] + 1
+        self.X = X
+        self.forces = {"lower": {(i, i): f for i, f in lower.items()},
+                       "upper": {(i, i): f for i, f in upper.items()}}
+        self.motion = {(k, k): m for k, m in motion.items()}
+
+    def pairs(self) -> list[tuple[int, int]]:
+        """(i, k) for each body i and each of its ancestors k, i first, then k upwards."""
+        out = []
+        for i in self.parent:
+            k = self.parent[i]
+            while k >= 0:
+                out.append((i, k))
+                k = self.parent[k]
+        return out
+
+    def _frame(self, i: int, k: int, meet: int) -> int:
+        j = i
+        while self.depth[j] > max(meet, self.depth[k]):
+            j = self.parent[j]
+        return j
+
+    def _force(self, kind: str, i: int, j: int) -> tuple[tuple[ca.SX, ca.SX], ...]:
+        memo = self.forces[kind]
+        if (i, j) not in memo:
+            c = i  # the child of j on the path from i
+            while self.parent[c] != j:
+                c = self.parent[c]
+            memo[i, j] = tuple(_force_to_parent(self.X[c], f) for f in self._force(kind, i, c))
+        return memo[i, j]
+
+    def _motion(self, k: int, j: int) -> tuple[tuple[ca.SX, ca.SX], ...]:
+        if (k, j) not in self.motion:
+            self.motion[k, j] = tuple(_motion_to_child(self.X[j], m)
+                                      for m in self._motion(k, self.parent[j]))
+        return self.motion[k, j]
+
+    def lower(self, i: int, k: int, meet: int) -> tuple[tuple[tuple[ca.SX, ca.SX], ...], ...]:
+        """Body i's lower forces and k's motions, in their meeting frame."""
+        j = self._frame(i, k, meet)
+        return self._force("lower", i, j), self._motion(k, j)
+
+    def upper(self, i: int, k: int, meet: int) -> tuple[tuple[tuple[ca.SX, ca.SX], ...], ...]:
+        """Body i's upper forces and k's motions, in their meeting frame."""
+        j = self._frame(i, k, meet)
+        return self._force("upper", i, j), self._motion(k, j)
+
+
+def _motion_to_child(X: tuple[ca.SX, ca.SX], m: tuple[ca.SX, ca.SX]) -> tuple[ca.SX, ca.SX]:
+    """A motion (w, v) in a body's parent's frame, expressed in the body's:
+    (R^T w, R^T (v - p x w))."""
+    R, p = X
+    return ca.mtimes(R.T, m[0]), ca.mtimes(R.T, m[1] - _cross(p, m[0]))
 
 
 def _body_momentum(model: Model, b: Body, wi: ca.SX, vi: ca.SX
@@ -947,6 +1071,60 @@ def _subtree_momenta(model: Model, q: ca.SX, X: list[tuple[ca.SX, ca.SX]],
         i, j = b.index, b.parent
         H[j] = _add(H[j], _force_to_parent(X[i], H[i]))
         hd[j] = hd[j] + _inertia_to_parent(model, b, q, X, 0, hd[i], Jd[i], Jd[j])
+
+
+def _relative_rates(model: Model, q: ca.SX, qd: ca.SX, X: list[tuple[ca.SX, ca.SX]],
+                    inertia: dict[int, SpatialInertia]) -> tuple[dict[int, ca.SX],
+                                                                 dict[int, ca.SX]]:
+    """Per body i, K_i = sum over its subtree of (r_l x* I_l - I_l r_l x), r_l = v_l - v_i
+    the body's velocity relative to body i (its frame): a spatial inertia of mass 0, as
+    (first moment, inertia about the origin). Then Id_i = v_i x* I_i - I_i v_i x + K_i, and
+    since r_l = r_l' + S_c qd_c below child c, K_i = sum over the children c of K_c plus
+    qd_c (S_c x* I_c - I_c S_c x), moved to i's frame: the rate of the composite I_c
+    under its own joint's motion alone (an axis, sparse), never a body's dense rate."""
+    K_h = {b.index: ca.SX.zeros(3, 1) for b in model.bodies}
+    K_J = {b.index: ca.SX(3, 3) for b in model.bodies}
+    for b in reversed(model.bodies):  # leaves first: K_c is complete when c is reached
+        if b.parent < 0:
+            continue
+        i, a = b.index, _const(b.axis)
+        m_c, h_c, J_c = inertia[i]
+        rate = ca.SX(3, 3)
+        if b.kind == "revolute":  # w = a qd: h' = w x h, J' = [w x] J - J [w x]
+            h_rate = _cross(a, h_c) * qd[i]
+            AJ = ca.mtimes(_skew(a), J_c)
+            for r, c_ in _UPPER:
+                rate[r, c_] = rate[c_, r] = (AJ[r, c_] + AJ[c_, r]) * qd[i]
+        else:  # v = a qd: h' = m v, J' = 2 (h . v) 1 - v h^T - h v^T
+            v = a * qd[i]
+            h_rate = m_c * v
+            hv = ca.dot(h_c, v)
+            for r, c_ in _UPPER:
+                e = -v[r] * h_c[c_] - h_c[r] * v[c_]
+                rate[r, c_] = rate[c_, r] = e + 2 * hv if r == c_ else e
+        K_h[b.parent] = K_h[b.parent] + _inertia_to_parent(
+            model, b, q, X, 0, K_h[i] + h_rate, K_J[i] + rate, K_J[b.parent])
+    return K_h, K_J
+
+
+def _relative_momenta(model: Model, X: list[tuple[ca.SX, ca.SX]],
+                      inertia: dict[int, SpatialInertia], S: dict[int, tuple[ca.SX, ca.SX]],
+                      qd: ca.SX, w: dict[int, ca.SX], vel: dict[int, ca.SX]
+                      ) -> dict[int, tuple[ca.SX, ca.SX]]:
+    """Per body i, its subtree's momentum h_i = I_i v_i + L_i, with L_i = sum over the
+    subtree of I_l r_l (r_l = v_l - v_i, as in :func:`_relative_rates`) = sum over the
+    children c of L_c + (I_c S_c) qd_c, moved to i's frame: the composite inertia times
+    the body's velocity, and one force per joint (I_c S_c, the CRBA's), instead of each
+    body's own momentum summed."""
+    zero = ca.SX.zeros(3, 1)
+    L = {b.index: (zero, zero) for b in model.bodies}
+    for b in reversed(model.bodies):
+        c = b.index
+        if b.parent >= 0:
+            a_c = _inertia_action(inertia[c], S[c])
+            L[b.parent] = _add(L[b.parent], _force_to_parent(
+                X[c], _add(L[c], (a_c[0] * qd[c], a_c[1] * qd[c]))))
+    return {i: _add(_inertia_action(inertia[i], (w[i], vel[i])), L[i]) for i in L}
 
 
 def _skew(a: ca.SX) -> ca.SX:
@@ -1209,6 +1387,25 @@ class RecursiveFormulation:
         return self.cached("forward_dynamics_aba", (q, qd, u), lambda: aba(
             self.model, q, qd, u + self.friction_force(qd), armature))
 
+    def rnea_derivatives_framed(self, q: ca.SX, qd: ca.SX, qdd: ca.SX
+                                ) -> list[tuple[str, tuple[ca.SX, ca.SX]]]:
+        """:meth:`rnea_derivatives` by the cheapest of its variants on other frames, per
+        model (:func:`cheapest_derivatives`: pairs met half-way, origins moved along the
+        axes), chosen once per (q, qd) symbols at a symbol qdd (``qdd`` may be an
+        expression: the law's v), then built at ``qdd``: [(name, (d/dq, d/dqd))], empty
+        where the model has no variant."""
+        n = self.model.nq
+        routes = self.cached("derivative_frames", (q, qd), lambda: cheapest_derivatives(
+            self.model, q, qd, ca.SX.sym("qdd", n)))
+        frames = {v[0]: v for v in local_frames(self.model, symmetric=False)}
+        out = []
+        for route in routes:
+            _, framed, meet, _ = frames[route.name]
+            out.append((route.name, self.cached(
+                f"rnea_derivatives, {route.name}", (q, qd, qdd),
+                partial(rnea_derivatives, framed, q, qd, qdd, meet))))
+        return out
+
     def gravity_vector(self, q: ca.SX) -> ca.SX:
         """G = rnea(q, 0, 0), (nq, 1)."""
         return self.cached("gravity_vector", (q,), lambda: rnea(self.model, q, None, None))
@@ -1340,3 +1537,137 @@ def base_parameters(desc: Any) -> BaseParameters:
     if not isinstance(desc, RobotDescription):
         desc = load_description(desc)
     return RecursiveFormulation.of(desc).base_parameters()
+
+
+#: The depths of the meeting frames that the body-local routes try (:class:`_Carry`):
+#: shallower than the tree's deepest body (meeting deeper is every pair in the
+#: descendant's frame, which cost more on every robot measured).
+MEET_DEPTHS = (2, 3, 4)
+
+
+#: A frame choice of the body-local routes: (name, model, meet, relative motions).
+Frames: TypeAlias = tuple[str, Model, tuple[int, int], bool]
+
+
+def local_frames(model: Model, symmetric: bool) -> list[Frames]:
+    """The variants the body-local routes (:func:`coriolis_local`,
+    :func:`rnea_derivatives`) try besides their plain one, each (name, model, meet,
+    relative): the origins moved along the axes (:func:`along_axes`), where that moves
+    any, and on that model (or the plain one) the pairs met at each of
+    :data:`MEET_DEPTHS` shallower than the deepest body: both kinds of entries at the
+    same depth, or also (the derivatives, not ``symmetric``: on both models) the lower
+    entries in the ancestor's frame and the upper ones at that depth. For C (``symmetric``) each of
+    them, and the plain route, also with the subtrees' rates and momenta from the
+    motions relative to each subtree's root (:func:`_relative_rates`,
+    :func:`_relative_momenta`). Exact, equal to roundoff; the count decides."""
+    shifted = along_axes(model)
+    base, axes = (model, "") if shifted is None else (shifted, ", origins on axes")
+    out: list[Frames] = []
+    if shifted is not None:
+        out.append(("origins on axes", shifted, (0, 0), False))
+    depth: dict[int, int] = {}
+    for b in model.bodies:
+        depth[b.index] = 0 if b.parent < 0 else depth[b.parent] + 1
+    # the derivatives' graphs also hold M or h on the plain model, which shares its
+    # transforms and composites with the variants on it: those on both models
+    models = [(base, axes)] if symmetric or shifted is None else [(model, ""), (base, axes)]
+    for m, text in models:
+        for d in (d for d in MEET_DEPTHS if d < max(depth.values(), default=0)):
+            if not symmetric:
+                out.append((f"upper pairs met at depth {d}{text}", m, (0, d), False))
+            out.append((f"pairs met at depth {d}{text}", m, (d, d), False))
+    if symmetric:
+        out += [("relative motions", model, (0, 0), True)] + [
+            (f"{name}, relative motions", m, meet, True) for name, m, meet, _ in out]
+    return out
+
+
+def cheapest_derivatives(model: Model, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> list[Route]:
+    """The variants of :func:`rnea_derivatives` on :func:`local_frames` with the fewest
+    operations after CSE (as emitted, :func:`~ctcgen.model.formulation.cheapest`, the
+    first on a tie), one per model: those on the plain model first (a graph that also
+    holds the plain model's M or h shares their transforms and composites), then those
+    on the origins moved along the axes; each expression (d tau/dq, d tau/dqd)."""
+    groups: dict[bool, dict[str, tuple[ca.SX, ca.SX]]] = {}
+    for name, framed, meet, _ in local_frames(model, symmetric=False):
+        groups.setdefault(framed is not model, {})[name] = rnea_derivatives(
+            framed, q, qd, qdd, meet)
+    ins, names = ([q, qd, qdd], ["q", "qd", "qdd"]) if model.params is None else \
+        ([model.params, q, qd, qdd], ["p", "q", "qd", "qdd"])
+    return [cheapest(ins, names, groups[moved]) for moved in (False, True) if moved in groups]
+
+
+def _shift_candidates(b: Body, t_parent: float, parent_axis: np.ndarray | None,
+                      children: list[Body]) -> list[float]:
+    """Shifts t of body ``b``'s origin along its axis worth trying: 0, and each that makes
+    a component of its own origin's offset, or of a child's, exactly 0."""
+    e = matmul(b.rotation, b.axis)
+    p = b.translation - (t_parent * parent_axis if parent_axis is not None else 0.0)
+    out = [0.0]
+    out += [-float(p[r]) / float(e[r]) for r in range(3) if abs(e[r]) == 1.0 and p[r] != 0.0]
+    for c in children:
+        out += [float(c.translation[r]) / float(b.axis[r]) for r in range(3)
+                if abs(b.axis[r]) == 1.0 and c.translation[r] != 0.0]
+    return sorted(set(out), key=lambda t: (abs(t), t))
+
+
+def _shifted_offset(b: Body, t: float, t_parent: float,
+                    parent_axis: np.ndarray | None) -> np.ndarray:
+    """The origin offset of body ``b`` with its origin moved by t along its axis and its
+    parent's by t_parent along the parent's: p + t E a - t_parent a_parent (components
+    that cancel exactly stay exact: E a is a signed unit vector where it is used)."""
+    e = matmul(b.rotation, b.axis)
+    p = b.translation.copy()
+    if parent_axis is not None and t_parent != 0.0:
+        p = p - t_parent * parent_axis
+    if t != 0.0:
+        p = p + t * e
+    return p
+
+
+def along_axes(model: Model) -> Model | None:
+    """The same mechanism with each revolute body's origin moved along its joint axis (a
+    free choice: the axis line, the motion subspace and every joint-space quantity stay
+    the same) so that its and its children's origin offsets have fewer non-zero
+    components: each force or motion carried across a joint then costs fewer products
+    (p x f). Chosen top-down, each body's shift by the non-zeros of its offset and its
+    children's best offsets. None where no origin moves, or where the parameters are
+    read at run time (pi is about the description's origins)."""
+    if model.params is not None:
+        return None
+    kids: dict[int, list[Body]] = {b.index: [] for b in model.bodies}
+    for b in model.bodies:
+        if b.parent >= 0:
+            kids[b.parent].append(b)
+    shift: dict[int, float] = {}
+
+    def axis_of(i: int) -> np.ndarray | None:
+        return None if i < 0 else model.bodies[i].axis
+
+    def nnz(p: np.ndarray) -> int:
+        return int(np.count_nonzero(p))
+
+    for b in model.bodies:  # parents first
+        t_parent = shift.get(b.parent, 0.0)
+        if b.kind != "revolute":
+            shift[b.index] = 0.0
+            continue
+        best: tuple[int, float] | None = None
+        for t in _shift_candidates(b, t_parent, axis_of(b.parent), kids[b.index]):
+            cost = nnz(_shifted_offset(b, t, t_parent, axis_of(b.parent)))
+            for c in kids[b.index]:  # each child at its own best shift, given t
+                cost += min(nnz(_shifted_offset(c, tc, t, b.axis)) for tc in (
+                    _shift_candidates(c, t, b.axis, []) if c.kind == "revolute" else [0.0]))
+            if best is None or cost < best[0]:
+                best = (cost, t)
+        assert best is not None
+        shift[b.index] = best[1]
+    if not any(shift.values()):
+        return None
+    bodies = []
+    for b in model.bodies:
+        t = shift[b.index]
+        p = _shifted_offset(b, t, shift.get(b.parent, 0.0), axis_of(b.parent))
+        bodies.append(Body(b.index, b.parent, b.kind, b.rotation, p, b.axis, b.mass,
+                           b.com - t * b.axis, b.inertia, b.link, b.joint, b.lower, b.upper))
+    return Model(tuple(bodies), model.nq, model.gravity, model.spin, None)
