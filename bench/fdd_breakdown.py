@@ -12,8 +12,9 @@ and times, best of --batches passes over 1000 random states (ns per call):
 - ``fd;idd``: the two public functions called one after the other for each state (the
   second at the first's qdd): what forward_dynamics_derivatives does before its solves;
 - ``forward_dynamics_derivatives``;
-- ``3 solves``: its three NQ x NQ solves with the Cholesky factor of M (du/dq, du/dqd,
-  the identity), alone.
+- ``3 solves``: its solves with the Cholesky factor of M (du/dq, du/dqd, the identity:
+  ``NAME_solve_derivatives``), alone, with the copies of the two right-hand sides into
+  its outputs (two memcpy of NQ x NQ) that it overwrites.
 
 The difference between ``fd;idd`` and the sum of the two alone is what running the two
 expression functions in turn costs beyond each one's own time (their code does not stay
@@ -43,7 +44,7 @@ DRIVER = r"""
 static double now(void) { struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t);
   return t.tv_sec * 1e9 + t.tv_nsec; }
 static double Q[POOL][N], QD[POOL][N], QDD[POOL][N], U[POOL][N], L[POOL][N * N];
-static double d1[N * N], d2[N * N], d3[N * N], y[N];
+static double d1[N * N], d2[N * N], d3[N * N], d4[N * N], y[N];
 volatile double sink;
 static double uniform(double a) { return a * (2.0 * rand() / RAND_MAX - 1.0); }
 int main(int argc, char **argv) {
@@ -74,11 +75,10 @@ int main(int argc, char **argv) {
           case 3: @NAME@_forward_dynamics_derivatives(Q[p], QD[p], U[p], d1, d2, d3); break;
           default:
             memcpy(d2, d1, sizeof d2);
-            @NAME@_cholesky_solve_matrix(L[p], d2);
-            @NAME@_cholesky_solve_matrix(L[p], d2);
-            @NAME@_cholesky_solve_matrix(L[p], d2);
+            memcpy(d3, d1, sizeof d3);
+            @NAME@_solve_derivatives(L[p], d2, d3, d4);
         }
-        sink = d1[0] + d2[0];
+        sink = d1[0] + d2[0] + d4[0];
       }
       t = (now() - t0) / POOL;
       if (t < best[k]) best[k] = t;

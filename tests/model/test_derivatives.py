@@ -18,8 +18,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import ctcgen
 from ctcgen.bindings.kernel import KernelError
 from ctcgen.commands.verify import relative_error
+from ctcgen.description import load_description
+
+from helpers import ROOT, numbers_only_cflags
 
 H = (1e-5, 1e-3, 1e-3)  # the step per argument: q, then qd, then qdd or u
 RTOL_FD = 1e-7
@@ -147,3 +151,36 @@ def test_a_mass_matrix_that_is_not_positive_definite_gives_the_code_and_nan(buil
         bound()
     assert exc.value.code == 1
     assert all(np.isnan(o).all() for o in bound.out)
+
+
+def test_forward_dynamics_derivatives_of_two_subtrees(tmp_path):
+    """The hand with its wrist fixed: the finger and the thumb hang from the base, two
+    subtrees, so M is block diagonal and the solves run per block (the manifest's
+    tree.blocks; the examples have one subtree each). Against numpy's LAPACK on the
+    kernel's own M and du/dq at its qdd (rtol 1e-9), with the entries outside the blocks
+    exactly 0, in double and in float (1e-4, as tests/codegen/test_kernels.py's float
+    builds)."""
+    text = (ROOT / "examples" / "hand.yaml").read_text().replace("name: hand", "name: hand2")
+    src = tmp_path / "hand2.yaml"
+    src.write_text(text.replace("type: revolute\n    parent: world",
+                                "type: fixed\n    parent: world"))  # the wrist
+    assert load_description(src).actuated[0].name == "finger_base"
+    for precision, rtol in (("double", 1e-9), ("float", 1e-4)):
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setenv("CTCGEN_CFLAGS", numbers_only_cflags("hand2"))
+            ctcgen.build(src, tmp_path / precision, precision=precision, force=True,
+                         resources=False, functions=("forward_dynamics_derivatives",
+                                                     "inverse_dynamics_derivatives",
+                                                     "forward_dynamics", "mass_matrix"))
+        k = ctcgen.load(tmp_path / precision)
+        assert k.manifest["tree"]["blocks"] == [[0, 2], [0, 2], [2, 4], [2, 4]]
+        q, qd, _, u = (a.astype(k.dtype) for a in _states(k))
+        dq, dqd, M_inv = k.forward_dynamics_derivatives(q, qd, u)
+        M = k.mass_matrix(q).astype(float)
+        du_dq, du_dqd = k.inverse_dynamics_derivatives(q, qd, k.forward_dynamics(q, qd, u))
+        assert relative_error(dq, -np.linalg.solve(M, du_dq.astype(float))) <= rtol
+        assert relative_error(dqd, -np.linalg.solve(M, du_dqd.astype(float))) <= rtol
+        assert relative_error(M_inv, np.linalg.inv(M)) <= rtol
+        off = np.ones((4, 4), bool)
+        off[:2, :2] = off[2:, 2:] = False
+        assert all(np.all(a[:, off] == 0) for a in (dq, dqd, M_inv))
