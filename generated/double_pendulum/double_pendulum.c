@@ -1574,23 +1574,54 @@ static void double_pendulum_cholesky_solve(const double L[DOUBLE_PENDULUM_NQ * D
   }
 }
 
-/* The same for NQ right-hand sides at once: X (NQ x NQ, row-major) overwrites B; the
- * inner loops run along its rows, and multiply by the reciprocals of L's diagonal
- * (the results differ from NQ vector solves at roundoff level). */
-static void double_pendulum_cholesky_solve_matrix(const double L[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ],
-                                             double X[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ]) {
-  double r[DOUBLE_PENDULUM_NQ]; /* 1 / L's diagonal: NQ divisions instead of 2 NQ^2 */
+/* forward_dynamics_derivatives' solves with L from double_pendulum_cholesky (M = L L^T): A and B
+ * hold du/dq and du/dqd on entry, -M^-1 du/dq and -M^-1 du/dqd on return, and X = M^-1.
+ * One pass over the rows for the three, each entry summed in a register by a vector
+ * solve's operations in its order (times the reciprocals of L's diagonal instead of
+ * divisions): L Y = B from the first row down, then L^T X = Y from the last up. Row i of
+ * the identity's Y is nonzero in columns <= i only (L^-1 is lower triangular): its zeros
+ * are not summed (they would subtract nothing). */
+static void double_pendulum_solve_derivatives(const double L[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ],
+                                        double A[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ],
+                                        double B[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ],
+                                        double X[DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ]) {
+  double r[DOUBLE_PENDULUM_NQ]; /* 1 / L's diagonal: NQ divisions instead of 6 NQ^2 */
   int i, k, c;
   for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) r[i] = 1.0 / L[i * DOUBLE_PENDULUM_NQ + i];
   for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) {
-    for (k = 0; k < i; ++k)
-      for (c = 0; c < DOUBLE_PENDULUM_NQ; ++c) X[i * DOUBLE_PENDULUM_NQ + c] -= L[i * DOUBLE_PENDULUM_NQ + k] * X[k * DOUBLE_PENDULUM_NQ + c];
-    for (c = 0; c < DOUBLE_PENDULUM_NQ; ++c) X[i * DOUBLE_PENDULUM_NQ + c] *= r[i];
+    const double *l = L + i * DOUBLE_PENDULUM_NQ;
+    double *a = A + i * DOUBLE_PENDULUM_NQ, *b = B + i * DOUBLE_PENDULUM_NQ, *x = X + i * DOUBLE_PENDULUM_NQ;
+    for (c = 0; c < DOUBLE_PENDULUM_NQ; ++c) {
+      double sa = -a[c], sb = -b[c];
+      for (k = 0; k < i; ++k) {
+        sa -= l[k] * A[k * DOUBLE_PENDULUM_NQ + c];
+        sb -= l[k] * B[k * DOUBLE_PENDULUM_NQ + c];
+      }
+      a[c] = sa * r[i];
+      b[c] = sb * r[i];
+    }
+    for (c = 0; c < i; ++c) {
+      double sx = 0.0;
+      for (k = c; k < i; ++k) sx -= l[k] * X[k * DOUBLE_PENDULUM_NQ + c];
+      x[c] = sx * r[i];
+    }
+    x[i] = r[i];
+    for (c = i + 1; c < DOUBLE_PENDULUM_NQ; ++c) x[c] = 0.0;
   }
   for (i = DOUBLE_PENDULUM_NQ - 1; i >= 0; --i) {
-    for (k = i + 1; k < DOUBLE_PENDULUM_NQ; ++k)
-      for (c = 0; c < DOUBLE_PENDULUM_NQ; ++c) X[i * DOUBLE_PENDULUM_NQ + c] -= L[k * DOUBLE_PENDULUM_NQ + i] * X[k * DOUBLE_PENDULUM_NQ + c];
-    for (c = 0; c < DOUBLE_PENDULUM_NQ; ++c) X[i * DOUBLE_PENDULUM_NQ + c] *= r[i];
+    double *a = A + i * DOUBLE_PENDULUM_NQ, *b = B + i * DOUBLE_PENDULUM_NQ, *x = X + i * DOUBLE_PENDULUM_NQ;
+    for (c = 0; c < DOUBLE_PENDULUM_NQ; ++c) {
+      double sa = a[c], sb = b[c], sx = x[c];
+      for (k = i + 1; k < DOUBLE_PENDULUM_NQ; ++k) {
+        const double lki = L[k * DOUBLE_PENDULUM_NQ + i];
+        sa -= lki * A[k * DOUBLE_PENDULUM_NQ + c];
+        sb -= lki * B[k * DOUBLE_PENDULUM_NQ + c];
+        sx -= lki * X[k * DOUBLE_PENDULUM_NQ + c];
+      }
+      a[c] = sa * r[i];
+      b[c] = sb * r[i];
+      x[c] = sx * r[i];
+    }
   }
 }
 
@@ -1746,16 +1777,8 @@ int double_pendulum_forward_dynamics_derivatives(const double q[DOUBLE_PENDULUM_
       for (i = 0; i < DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ; ++i) out[k][i] = NAN;
     return DOUBLE_PENDULUM_ERR_SINGULAR;
   }
-  /* dqdd_dq = -M^-1 du/dq, dqdd_dqd = -M^-1 du/dqd, M_inv = M^-1 */
-  for (i = 0; i < DOUBLE_PENDULUM_NQ * DOUBLE_PENDULUM_NQ; ++i) {
-    dqdd_dq[i] = -dqdd_dq[i];
-    dqdd_dqd[i] = -dqdd_dqd[i];
-    M_inv[i] = 0.0;
-  }
-  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) M_inv[i * DOUBLE_PENDULUM_NQ + i] = 1.0;
-  double_pendulum_cholesky_solve_matrix(L, dqdd_dq);
-  double_pendulum_cholesky_solve_matrix(L, dqdd_dqd);
-  double_pendulum_cholesky_solve_matrix(L, M_inv);
+  /* dqdd_dq = -M^-1 du/dq, dqdd_dqd = -M^-1 du/dqd, M_inv = M^-1: one pass of solves */
+  double_pendulum_solve_derivatives(L, dqdd_dq, dqdd_dqd, M_inv);
   return DOUBLE_PENDULUM_OK;
 }
 

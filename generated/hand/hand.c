@@ -13475,23 +13475,73 @@ static void hand_cholesky_solve(const double L[HAND_NQ * HAND_NQ],
   }
 }
 
-/* The same for NQ right-hand sides at once: X (NQ x NQ, row-major) overwrites B; the
- * inner loops run along its rows, and multiply by the reciprocals of L's diagonal
- * (the results differ from NQ vector solves at roundoff level). */
-static void hand_cholesky_solve_matrix(const double L[HAND_NQ * HAND_NQ],
-                                             double X[HAND_NQ * HAND_NQ]) {
-  double r[HAND_NQ]; /* 1 / L's diagonal: NQ divisions instead of 2 NQ^2 */
-  int i, k, c;
-  for (i = 0; i < HAND_NQ; ++i) r[i] = 1.0 / L[i * HAND_NQ + i];
+/* forward_dynamics_derivatives' solves with L from hand_cholesky (M = L^T L): A and B
+ * hold du/dq and du/dqd on entry, -M^-1 du/dq and -M^-1 du/dqd on return, and X = M^-1.
+ * One pass over the rows for the three, each entry summed in a register by a vector
+ * solve's operations in its order (times the reciprocals of L's diagonal instead of
+ * divisions): L^T Y = B from the last row up (row i less L_ki times the row of each joint
+ * k of i's subtree, (i, end_i) in depth-first order, from the last), then L X = Y from the
+ * first row down (row k less L_ki times each ancestor i's row, nearest first). Row i of the
+ * identity's Y is nonzero in i's subtree's columns only: its zeros are not summed (they
+ * would subtract nothing).
+ */
+static void hand_solve_derivatives(const double L[HAND_NQ * HAND_NQ],
+                                        double A[HAND_NQ * HAND_NQ],
+                                        double B[HAND_NQ * HAND_NQ],
+                                        double X[HAND_NQ * HAND_NQ]) {
+  double r[HAND_NQ]; /* 1 / L's diagonal: NQ divisions instead of 6 NQ^2 */
+  double l[HAND_NQ]; /* the L_ki of a row's descendants or ancestors */
+  int end[HAND_NQ];      /* i's subtree is [i, end[i]) */
+  int up[HAND_NQ];       /* a row's ancestors' offsets i * NQ, nearest first */
+  int i, k, c, j, m;
+  for (i = 0; i < HAND_NQ; ++i) {
+    r[i] = 1.0 / L[i * HAND_NQ + i];
+    end[i] = i + 1;
+  }
   for (k = HAND_NQ - 1; k >= 0; --k) {
-    for (c = 0; c < HAND_NQ; ++c) X[k * HAND_NQ + c] *= r[k];
-    for (i = hand_parent[k]; i >= 0; i = hand_parent[i])
-      for (c = 0; c < HAND_NQ; ++c) X[i * HAND_NQ + c] -= L[k * HAND_NQ + i] * X[k * HAND_NQ + c];
+    const int p = hand_parent[k];
+    if (p >= 0 && end[k] > end[p]) end[p] = end[k];
+  }
+  for (i = HAND_NQ - 1; i >= 0; --i) {
+    double *a = A + i * HAND_NQ, *b = B + i * HAND_NQ, *x = X + i * HAND_NQ;
+    const int e = end[i];
+    for (k = i + 1; k < e; ++k) l[k] = L[k * HAND_NQ + i];
+    for (c = 0; c < HAND_NQ; ++c) {
+      double sa = -a[c], sb = -b[c];
+      for (k = e - 1; k > i; --k) {
+        sa -= l[k] * A[k * HAND_NQ + c];
+        sb -= l[k] * B[k * HAND_NQ + c];
+      }
+      a[c] = sa * r[i];
+      b[c] = sb * r[i];
+    }
+    for (c = 0; c < i; ++c) x[c] = 0.0;
+    x[i] = r[i];
+    for (c = i + 1; c < e; ++c) {
+      double sx = 0.0;
+      for (k = c; k > i; --k) sx -= l[k] * X[k * HAND_NQ + c];
+      x[c] = sx * r[i];
+    }
+    for (c = e; c < HAND_NQ; ++c) x[c] = 0.0;
   }
   for (k = 0; k < HAND_NQ; ++k) {
-    for (i = hand_parent[k]; i >= 0; i = hand_parent[i])
-      for (c = 0; c < HAND_NQ; ++c) X[k * HAND_NQ + c] -= L[k * HAND_NQ + i] * X[i * HAND_NQ + c];
-    for (c = 0; c < HAND_NQ; ++c) X[k * HAND_NQ + c] *= r[k];
+    double *a = A + k * HAND_NQ, *b = B + k * HAND_NQ, *x = X + k * HAND_NQ;
+    m = 0;
+    for (i = hand_parent[k]; i >= 0; i = hand_parent[i]) {
+      up[m] = i * HAND_NQ;
+      l[m++] = L[k * HAND_NQ + i];
+    }
+    for (c = 0; c < HAND_NQ; ++c) {
+      double sa = a[c], sb = b[c], sx = x[c];
+      for (j = 0; j < m; ++j) {
+        sa -= l[j] * A[up[j] + c];
+        sb -= l[j] * B[up[j] + c];
+        sx -= l[j] * X[up[j] + c];
+      }
+      a[c] = sa * r[k];
+      b[c] = sb * r[k];
+      x[c] = sx * r[k];
+    }
   }
 }
 
@@ -13647,16 +13697,8 @@ int hand_forward_dynamics_derivatives(const double q[HAND_NQ], const double qd[H
       for (i = 0; i < HAND_NQ * HAND_NQ; ++i) out[k][i] = NAN;
     return HAND_ERR_SINGULAR;
   }
-  /* dqdd_dq = -M^-1 du/dq, dqdd_dqd = -M^-1 du/dqd, M_inv = M^-1 */
-  for (i = 0; i < HAND_NQ * HAND_NQ; ++i) {
-    dqdd_dq[i] = -dqdd_dq[i];
-    dqdd_dqd[i] = -dqdd_dqd[i];
-    M_inv[i] = 0.0;
-  }
-  for (i = 0; i < HAND_NQ; ++i) M_inv[i * HAND_NQ + i] = 1.0;
-  hand_cholesky_solve_matrix(L, dqdd_dq);
-  hand_cholesky_solve_matrix(L, dqdd_dqd);
-  hand_cholesky_solve_matrix(L, M_inv);
+  /* dqdd_dq = -M^-1 du/dq, dqdd_dqd = -M^-1 du/dqd, M_inv = M^-1: one pass of solves */
+  hand_solve_derivatives(L, dqdd_dq, dqdd_dqd, M_inv);
   return HAND_OK;
 }
 

@@ -405,7 +405,8 @@ int hand_inverse_dynamics_derivatives(const double q[HAND_NQ], const double qd[H
  * Same quantities as pinocchio.computeABADerivatives, plus friction and
  * armature (Coulomb friction: as for inverse_dynamics_derivatives). One
  * factorisation of M on the stack (Cholesky; L^T L along the tree where it
- * branches), then three solves of NQ right-hand sides each.
+ * branches), then one pass of solves over the 3 NQ right-hand sides (du/dq,
+ * du/dqd, the identity, whose zeros are skipped).
  *
  * @param[in]  q        joint positions [rad or m, per joint], length HAND_NQ
  * @param[in]  qd       joint velocities [rad or m, per joint/s], length HAND_NQ

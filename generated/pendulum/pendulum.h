@@ -346,7 +346,8 @@ int pendulum_inverse_dynamics_derivatives(const double q[PENDULUM_NQ], const dou
  * Same quantities as pinocchio.computeABADerivatives, plus friction and
  * armature (Coulomb friction: as for inverse_dynamics_derivatives). One
  * factorisation of M on the stack (Cholesky; L^T L along the tree where it
- * branches), then three solves of NQ right-hand sides each.
+ * branches), then one pass of solves over the 3 NQ right-hand sides (du/dq,
+ * du/dqd, the identity, whose zeros are skipped).
  *
  * @param[in]  q        joint positions [rad], length PENDULUM_NQ
  * @param[in]  qd       joint velocities [rad/s], length PENDULUM_NQ
