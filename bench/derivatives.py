@@ -17,10 +17,10 @@ count over the inverse dynamics'.
 ``--forward`` prints forward_dynamics' two routes (M's Cholesky solve, the articulated-body
 algorithm; the one with fewer is generated), beside forward_dynamics_derivatives' chosen
 route and the same graph with qdd from the articulated-body algorithm instead of M's factor
-(the factor L is still needed for its solves). ``--parts``: where the body-local recursions' operations
-go (C's and the ID derivatives', each plain and on its cheapest frame variant): the
-diagonal alone, with the (descendant, ancestor) entries, and all, beside the number of
-(body, ancestor) pairs.
+(the factor L is still needed for its solves). ``--parts``: where the body-local
+recursions' operations go (C's and the ID derivatives', each plain and on its cheapest
+frame variant): the diagonal alone, with the (descendant, ancestor) entries, and all,
+beside the number of (body, ancestor) pairs.
 A robot is a name of bench/perf.py's, an example's name (``arm3``) or a description's path.
 Speed against Pinocchio is bench/perf.py's job.
 """

@@ -563,6 +563,33 @@ def _coriolis_one_route(desc: RobotDescription) -> Any:
                                   ca.cse([ca.densify(C.T)]), ["q", "qd"], ["C"]))
 
 
+def _coriolis_smallest_entries(desc: RobotDescription) -> Any:
+    """C with each entry by the route of :func:`ctcgen.model.recursive.coriolis_routes`
+    whose expression of that entry alone has the fewest operations (the routes are exact,
+    so the entries are C's to roundoff), as a kernel like :func:`_coriolis_one_route`'s:
+    what ``show`` prints entries from, since the route a build takes for the whole matrix
+    (fewest operations in all, sharing across entries) can make single entries long."""
+    import casadi as ca
+
+    from ..model.formulation import count_operations, hoist_trig
+    from ..model.recursive import RecursiveFormulation, coriolis_routes
+
+    n = desc.nq
+    rf = RecursiveFormulation.of(desc)
+    q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
+    routes = list(coriolis_routes(rf.model, q, qd, rf.mass_matrix(q)).values())
+
+    def size(e: ca.SX) -> int:
+        return count_operations(ca.Function("e", [q, qd], [ca.cse(e)]))
+
+    C = ca.SX(n, n)
+    for i in range(n):
+        for j in range(n):
+            C[i, j] = min((r[i, j] for r in routes), key=size)
+    return hoist_trig(ca.Function(f"{desc.name}_cg_coriolis_matrix", [q, qd],
+                                  ca.cse([ca.densify(C.T)]), ["q", "qd"], ["C"]))
+
+
 # --------------------------------------------------------------------------- show
 
 
@@ -731,6 +758,9 @@ def _kernel_parts(desc: RobotDescription, alg: TrigAlgebra, out: list[str],
         functions = dict(kernels.functions)
         if one_route:
             functions["coriolis_matrix"] = _coriolis_one_route(desc)
+            entries: dict[str, Any] = {}
+        else:  # each entry by its shortest route: the build's route minimises the sum
+            entries = {"coriolis_matrix": _coriolis_smallest_entries(desc)}
     from ..model.formulation import count_operations
 
     out.append(f"# no SymPy closed form: {n} joints > {SYMPY_MAX_NQ} (its derivation "
@@ -760,7 +790,7 @@ def _kernel_parts(desc: RobotDescription, alg: TrigAlgebra, out: list[str],
                                     ("G", "gravity_vector", False)):
             # matrices are output transposed (row-major in C): nonzero k is entry
             # (k // n, k % n)
-            counts, small = kernel_entries(functions[name], alg, values,
+            counts, small = kernel_entries(entries.get(name, functions[name]), alg, values,
                                            KERNEL_ENTRY_MAX_OPS)
             big = {k: c for k, c in enumerate(counts) if k not in small}
             parts.append(_Part(label, n, n if square else 1, small, big))
