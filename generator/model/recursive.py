@@ -1543,6 +1543,12 @@ def base_parameters(desc: Any) -> BaseParameters:
 #: shallower than the tree's deepest body (meeting deeper is every pair in the
 #: descendant's frame, which cost more on every robot measured).
 MEET_DEPTHS = (2, 3, 4)
+#: Beyond this many bodies the variants of :func:`local_frames` are not searched: each is
+#: a whole recursion built and counted (up to 13 for the derivatives, 9 for C), so the
+#: search grows with the tree while what it saves does not (a random tree of 60 joints:
+#: bench/tree_build.py's idle estimate 234 s with the search, against 145 s without;
+#: TALOS, 32 joints, 58 s with it). Such a tree keeps the plain body-local routes.
+LOCAL_FRAMES_MAX_BODIES = 40
 
 
 #: A frame choice of the body-local routes: (name, model, meet, relative motions).
@@ -1559,7 +1565,10 @@ def local_frames(model: Model, symmetric: bool) -> list[Frames]:
     entries in the ancestor's frame and the upper ones at that depth. For C (``symmetric``) each of
     them, and the plain route, also with the subtrees' rates and momenta from the
     motions relative to each subtree's root (:func:`_relative_rates`,
-    :func:`_relative_momenta`). Exact, equal to roundoff; the count decides."""
+    :func:`_relative_momenta`). Exact, equal to roundoff; the count decides. None for a
+    model of more than :data:`LOCAL_FRAMES_MAX_BODIES` bodies."""
+    if len(model.bodies) > LOCAL_FRAMES_MAX_BODIES:
+        return []
     shifted = along_axes(model)
     base, axes = (model, "") if shifted is None else (shifted, ", origins on axes")
     out: list[Frames] = []

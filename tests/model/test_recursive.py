@@ -191,6 +191,7 @@ def test_aba_with_parameters_at_run_time_is_the_literal_one() -> None:
         b, _, c = (np.array(x)[:, 0] for x in fun(other, Q[i], QD[i], U[i]))
         _close(b, c)
 
+
 def test_the_frame_variants_of_the_body_local_coriolis_route() -> None:
     """Each variant of :func:`local_frames` (origins moved along the axes, pairs met at
     depth 2, the rates and momenta relative to each subtree's root) on a branched tree
@@ -249,3 +250,20 @@ def test_the_origins_on_axes_route_is_the_sympy_c() -> None:
     for i in range(len(Q)):
         for C in f(Q[i], QD[i]):
             _close(np.array(C), np.array(want(Q[i], QD[i]), dtype=float))
+
+
+def test_no_frame_variants_beyond_the_body_limit(monkeypatch) -> None:
+    """A tree of more than LOCAL_FRAMES_MAX_BODIES bodies searches no frame variant (their
+    search grows with the tree): coriolis_matrix keeps its plain routes, body_local
+    among them, and the derivatives no variant."""
+    from ctcgen.model import recursive
+
+    desc = load_description(ROOT / "tests" / "fixtures" / "offset_tree.yaml")
+    model, n = Model.of(desc), desc.nq
+    assert recursive.local_frames(model, symmetric=True)
+    monkeypatch.setattr(recursive, "LOCAL_FRAMES_MAX_BODIES", len(model.bodies) - 1)
+    assert recursive.local_frames(model, symmetric=False) == []
+    q, qd, qdd = (ca.SX.sym(s, n) for s in ("q", "qd", "qdd"))
+    routes = coriolis_routes(model, q, qd, crba(model, q))
+    assert "body_local" in routes and not any(r.startswith("body_local,") for r in routes)
+    assert recursive.cheapest_derivatives(model, q, qd, qdd) == []
