@@ -39,7 +39,7 @@ dropped is 0.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -544,50 +544,63 @@ def _apply(alg: TrigAlgebra, op: int, args: list[Any]) -> dict[Key, float] | Non
     return None
 
 
-def _coriolis_one_route(desc: RobotDescription) -> Any:
-    """The ``christoffel_mixed`` route of :func:`ctcgen.model.recursive.coriolis_routes` alone,
-    as a kernel (inputs q, qd and the hoisted trig; output C transposed): what ``show``
-    uses beyond ROUTES_MAX_NQ joints instead of building all four routes."""
+def _coriolis_kernel(desc: RobotDescription, C_of: Callable[[Any, Any, Any], Any]) -> Any:
+    """C = ``C_of(formulation, q, qd)`` (the recursive formulation of ``desc``, SX symbols
+    q and qd) as a kernel like the build's: inputs q, qd and the hoisted trig; output C
+    transposed (row-major in C)."""
     import casadi as ca
 
     from ..model.formulation import hoist_trig
-    from ..model.recursive import RecursiveFormulation, momentum_jacobian
+    from ..model.recursive import RecursiveFormulation
 
     n = desc.nq
-    rf = RecursiveFormulation.of(desc)
     q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
-    M = rf.mass_matrix(q)
-    Jc = momentum_jacobian(rf.model, q, qd)
-    C = 0.5 * (ca.jtimes(M, q, qd) + Jc - Jc.T)
+    C = C_of(RecursiveFormulation.of(desc), q, qd)
     return hoist_trig(ca.Function(f"{desc.name}_cg_coriolis_matrix", [q, qd],
                                   ca.cse([ca.densify(C.T)]), ["q", "qd"], ["C"]))
+
+
+def _coriolis_one_route(desc: RobotDescription) -> Any:
+    """The ``christoffel_mixed`` route of :func:`ctcgen.model.recursive.coriolis_routes` alone,
+    as a kernel (:func:`_coriolis_kernel`): what ``show`` uses beyond ROUTES_MAX_NQ joints
+    instead of building all four routes."""
+    import casadi as ca
+
+    from ..model.recursive import momentum_jacobian
+
+    def mixed(rf: Any, q: Any, qd: Any) -> Any:
+        M = rf.mass_matrix(q)
+        Jc = momentum_jacobian(rf.model, q, qd)
+        return 0.5 * (ca.jtimes(M, q, qd) + Jc - Jc.T)
+
+    return _coriolis_kernel(desc, mixed)
 
 
 def _coriolis_smallest_entries(desc: RobotDescription) -> Any:
     """C with each entry by the route of :func:`ctcgen.model.recursive.coriolis_routes`
     whose expression of that entry alone has the fewest operations (the routes are exact,
-    so the entries are C's to roundoff), as a kernel like :func:`_coriolis_one_route`'s:
-    what ``show`` prints entries from, since the route a build takes for the whole matrix
+    so the entries are C's to roundoff), as a kernel (:func:`_coriolis_kernel`): what
+    ``show`` prints entries from, since the route a build takes for the whole matrix
     (fewest operations in all, sharing across entries) can make single entries long."""
     import casadi as ca
 
-    from ..model.formulation import count_operations, hoist_trig
-    from ..model.recursive import RecursiveFormulation, coriolis_routes
+    from ..model.formulation import count_operations
+    from ..model.recursive import coriolis_routes
 
-    n = desc.nq
-    rf = RecursiveFormulation.of(desc)
-    q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
-    routes = list(coriolis_routes(rf.model, q, qd, rf.mass_matrix(q)).values())
+    def smallest(rf: Any, q: Any, qd: Any) -> Any:
+        routes = list(coriolis_routes(rf.model, q, qd, rf.mass_matrix(q)).values())
 
-    def size(e: ca.SX) -> int:
-        return count_operations(ca.Function("e", [q, qd], [ca.cse(e)]))
+        def size(e: ca.SX) -> int:
+            return count_operations(ca.Function("e", [q, qd], [ca.cse(e)]))
 
-    C = ca.SX(n, n)
-    for i in range(n):
-        for j in range(n):
-            C[i, j] = min((r[i, j] for r in routes), key=size)
-    return hoist_trig(ca.Function(f"{desc.name}_cg_coriolis_matrix", [q, qd],
-                                  ca.cse([ca.densify(C.T)]), ["q", "qd"], ["C"]))
+        n = desc.nq
+        C = ca.SX(n, n)
+        for i in range(n):
+            for j in range(n):
+                C[i, j] = min((r[i, j] for r in routes), key=size)
+        return C
+
+    return _coriolis_kernel(desc, smallest)
 
 
 # --------------------------------------------------------------------------- show
